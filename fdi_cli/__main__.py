@@ -1,0 +1,3 @@
+from fdi_cli.cli import main
+
+main()

@@ -1,0 +1,279 @@
+"""The ``fdi`` command line (DESIGN §5). Click commands only: parse, call the pipeline, print,
+return the exit code. Heavy libraries are imported inside the commands so ``fdi --help`` is fast.
+
+Exit codes: 0 success; 1 a requirement is not met or a fault is not detectable; 2 invalid spec or
+usage; 3 the method does not apply or the numerics failed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import click
+
+from fdi_cli import __version__
+from fdi_cli.errors import EXIT_NUMERICS, EXIT_OK, EXIT_REQUIREMENT, FdiError, SpecError
+
+
+def _fail(exc: Exception, as_json: bool) -> int:
+    code = exc.exit_code if isinstance(exc, FdiError) else EXIT_NUMERICS
+    msg = str(exc) if isinstance(exc, FdiError) else f"internal error: {exc.__class__.__name__}: {exc}"
+    if os.environ.get("FDI_DEBUG"):
+        import traceback
+
+        traceback.print_exc()
+    if as_json:
+        click.echo(json.dumps({"error": msg, "exit_code": code}))
+    click.echo(f"fdi: error: {msg}", err=True)
+    return code
+
+
+def _run(fn, as_json: bool):
+    try:
+        code = fn()
+    except click.exceptions.Exit:
+        raise
+    except (FdiError, Exception) as exc:  # noqa: B014 - FdiError first for clarity
+        code = _fail(exc, as_json)
+    sys.exit(code or 0)
+
+
+def _parse_overrides(pairs: tuple[str, ...]) -> dict:
+    import yaml
+
+    out = {}
+    for p in pairs:
+        if "=" not in p:
+            raise SpecError("-o", f"expected key=value, got {p!r}")
+        k, v = p.split("=", 1)
+        try:
+            out[k.strip()] = yaml.safe_load(v)
+        except yaml.YAMLError:
+            raise SpecError(f"-o {k}", f"cannot read value {v!r}") from None
+    return out
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="fdi")
+def main():
+    """fdi — design workbench for model-based fault detection, isolation and identification
+    (after S.X. Ding, Model-based Fault Diagnosis Techniques, Springer 2008).
+
+    SPEC is a YAML file or the name of a bundled benchmark (dc_motor, inverted_pendulum,
+    three_tank, vehicle_lateral, ehsa)."""
+
+
+@main.command()
+@click.argument("spec")
+@click.option("--method", "-m", help="design method (overrides the spec); see `fdi methods`")
+@click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override (repeatable)")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), help="report folder (default reports/<spec>)")
+@click.option("--runs", type=click.IntRange(min=1), help="Monte Carlo runs (overrides the spec)")
+@click.option("--seed", type=click.IntRange(min=0), help="random seed (overrides the spec)")
+@click.option("--json", "as_json", is_flag=True, help="write only result JSON to stdout")
+def design(spec, method, overrides, out_dir, runs, seed, as_json):
+    """Check, design, threshold, simulate and write the report for SPEC."""
+
+    def go():
+        from fdi_cli.pipeline import run_design
+        from fdi_cli.report.writer import write_report
+        from fdi_cli.spec import load_spec
+
+        s = load_spec(spec)
+        opts = _parse_overrides(overrides)
+        out = run_design(s, method=method, options=opts, runs=runs, seed=seed)
+        folder = Path(out_dir) if out_dir else Path("reports") / s.name
+        result = write_report(out, folder)
+        if as_json:
+            click.echo(json.dumps(result, indent=2))
+        else:
+            _print_summary(result)
+            click.echo(f"report: {folder / 'report.html'}")
+        return EXIT_OK if result["requirements_met"] else EXIT_REQUIREMENT
+
+    _run(go, as_json)
+
+
+def _print_summary(result: dict) -> None:
+    d = result["design"]
+    click.echo(f"{result['spec']}: method {d['method']} (order {d['order']}, {d['domain']}, "
+               f"{'stable' if d['stable'] else 'UNSTABLE'})")
+    for w in result["warnings"]:
+        click.echo(f"  warning: {w}")
+    th = result.get("threshold")
+    if th:
+        click.echo(f"  threshold ({th['method']}, {th['function']}, window {th['window']:g} s): {th['value']:.6g}")
+    a = result.get("assessment")
+    if a:
+        click.echo(f"  FAR {a['far']:.4g} over {a['runs']} runs (seed {a['seed']})")
+        for name, sc in a["scenarios"].items():
+            delay = "–" if sc["delay_mean"] is None else f"{sc['delay_mean']:.4g} s"
+            click.echo(f"  {name:<28} FDR {sc['fdr']:.4g}  mean delay {delay}")
+    for item in result.get("requirements", []):
+        if not item["met"]:
+            click.echo(f"  requirement not met: {item['what']} {item['required']} (achieved {item['achieved']})")
+
+
+@main.command()
+@click.argument("spec")
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def check(spec, as_json):
+    """Structural detectability, isolability, identifiability and decoupling existence."""
+
+    def go():
+        from fdi_cli.pipeline import run_check
+        from fdi_cli.report.jsonout import jsonable
+        from fdi_cli.spec import load_spec
+
+        s = load_spec(spec)
+        res = run_check(s)
+        if res is None:
+            raise FdiError("structural analysis is not available in this build")
+        res = jsonable({"spec": s.name, **res})
+        if as_json:
+            click.echo(json.dumps(res, indent=2))
+        else:
+            from fdi_cli.analysis import format_check_table
+
+            click.echo(format_check_table(res))
+        return EXIT_OK if all(res["detectable"].values()) else EXIT_REQUIREMENT
+
+    _run(go, as_json)
+
+
+@main.command()
+@click.argument("specs", nargs=-1, required=True)
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def validate(specs, as_json):
+    """Parse and validate SPEC files; print a model summary."""
+
+    def go():
+        from fdi_cli.spec import load_spec
+
+        rows = []
+        for sp in specs:
+            s = load_spec(sp)
+            p = s.plant
+            rows.append({"spec": s.name, "file": str(sp), "domain": p.domain, "ts": p.ts, "n": p.n,
+                         "inputs": list(p.inputs), "outputs": list(p.outputs),
+                         "disturbances": list(p.disturbance_channels), "faults": list(p.fault_names),
+                         "closed_loop": s.closed_loop, "uncertainty": (s.uncertainty or {}).get("kind"),
+                         "designs": [c.method or "auto" for c in s.designs]})
+        if as_json:
+            click.echo(json.dumps(rows if len(rows) > 1 else rows[0], indent=2))
+        else:
+            for r in rows:
+                click.echo(f"{r['file']}: ok — {r['spec']}: {r['domain']}"
+                           + (f" (ts {r['ts']:g} s)" if r["ts"] else "")
+                           + f", n={r['n']}, inputs [{', '.join(r['inputs'])}], outputs [{', '.join(r['outputs'])}], "
+                           f"disturbances [{', '.join(r['disturbances'])}], faults [{', '.join(r['faults'])}]"
+                           + (", closed loop" if r["closed_loop"] else "")
+                           + (f", uncertainty {r['uncertainty']}" if r["uncertainty"] else ""))
+        return EXIT_OK
+
+    _run(go, as_json)
+
+
+@main.command()
+@click.argument("spec")
+@click.option("--method", "-m", help="design method (overrides the spec)")
+@click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override")
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def export(spec, method, overrides, as_json):
+    """The designed residual generator: state space from [u; y] to r (implementation form)."""
+
+    def go():
+        from fdi_cli.pipeline import design_one
+        from fdi_cli.report.jsonout import jsonable
+        from fdi_cli.spec import load_spec
+
+        s = load_spec(spec)
+        d = design_one(s, s.designs[0], method, _parse_overrides(overrides))
+        g = d.result.generator
+        sysg = g.system
+        res = jsonable({"spec": s.name, "method": g.method, "domain": g.domain, "ts": sysg.ts,
+                        "inputs": list(s.plant.inputs) + list(s.plant.outputs), "outputs": list(g.residuals),
+                        "A": sysg.A, "B": sysg.B, "C": sysg.C, "D": sysg.D,
+                        "matrices": {k: v for k, v in g.matrices.items()}})
+        if as_json:
+            click.echo(json.dumps(res, indent=2))
+        else:
+            import numpy as np
+
+            with np.printoptions(precision=6, suppress=False, linewidth=120):
+                click.echo(f"{s.name}: method {g.method}, {g.domain}" + (f" ts={sysg.ts:g}" if sysg.ts else "")
+                           + f", order {sysg.n}")
+                click.echo(f"inputs  [{', '.join(res['inputs'])}]\noutputs [{', '.join(res['outputs'])}]")
+                for k in "ABCD":
+                    click.echo(f"{k} =\n{getattr(sysg, k)}")
+        return EXIT_OK
+
+    _run(go, as_json)
+
+
+@main.command()
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def methods(as_json):
+    """Every design method with its book section, options and applicability conditions."""
+
+    def go():
+        from fdi_cli.design.registry import all_methods
+
+        rows = []
+        for m in all_methods():
+            opts = {k: f.node.doc or "" for k, f in m.options.fields.items()}
+            rows.append({"name": m.name, "section": m.section, "summary": m.summary, "conditions": m.conditions,
+                         "options": opts})
+        if as_json:
+            click.echo(json.dumps(rows, indent=2))
+        else:
+            for r in rows:
+                click.echo(f"{r['name']}  ({r['section']})\n    {r['summary']}\n    applies when: {r['conditions']}")
+                for k, doc in r["options"].items():
+                    click.echo(f"    option {k}: {doc}")
+        return EXIT_OK
+
+    _run(go, as_json)
+
+
+@main.command()
+def schema():
+    """Print the JSON Schema of the spec format."""
+    from fdi_cli.spec.format import json_schema
+
+    click.echo(json.dumps(json_schema(), indent=2))
+
+
+@main.command()
+@click.argument("paths", nargs=-1, required=True)
+@click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, help="parallel processes")
+@click.option("--junit", type=click.Path(dir_okay=False), help="write a JUnit XML report")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="reports", help="reports root")
+@click.option("--runs", type=click.IntRange(min=1), help="Monte Carlo runs (overrides every spec)")
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def batch(paths, jobs, junit, out_dir, runs, as_json):
+    """Run `design` on many specs; summary table; exit code from the specs' requirements."""
+
+    def go():
+        from fdi_cli.batch import collect_specs, run_batch, summary_table, write_junit
+
+        files = collect_specs(paths)
+        rows = run_batch(files, jobs=jobs, out_root=Path(out_dir), runs=runs,
+                         progress=None if as_json or not sys.stderr.isatty() else
+                         (lambda r: click.echo(f"  {r['spec']}: exit {r['exit_code']}", err=True)))
+        if junit:
+            write_junit(rows, Path(junit))
+        if as_json:
+            click.echo(json.dumps(rows, indent=2))
+        else:
+            click.echo(summary_table(rows))
+        return max((r["exit_code"] for r in rows), default=EXIT_OK)
+
+    _run(go, as_json)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,1 @@
+"""Residual-generator design methods, one module per family, behind a registry."""

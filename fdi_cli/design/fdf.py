@@ -1,0 +1,138 @@
+"""Fault detection filter (Ding 2008, Sec. 5.4, eqs. 5.26–5.28).
+
+    x̂' = A x̂ + B u + L (y − C x̂ − D u),      r = V (y − C x̂ − D u)
+
+Implementation form from [u; y]: (A − LC, [B − LD, L], −VC, [−VD, V]). The observer gain L is
+given, placed at given poles, or (default) the steady-state Kalman/Riccati gain for the declared
+noise (identity weights when none is declared), which exists whenever (C, A) is detectable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.registry import Method
+from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.statespace import SS
+from fdi_cli.spec.schema import F, Map, Matrix, Poles
+
+OPTIONS = Map({
+    "poles": F(Poles("observer poles (eigenvalues of A − LC); n values")),
+    "L": F(Matrix("observer gain L (n x m), used as given")),
+    "V": F(Matrix("constant post-filter V (q x m); identity if omitted")),
+}, exclusive=[("poles", "L")])
+
+
+def detectability_defect(A: np.ndarray, C: np.ndarray, discrete: bool) -> str | None:
+    """PBH test on the unstable eigenvalues: None if (C, A) is detectable, else the failed mode."""
+    from fdi_cli.numerics.parity import time_scale
+
+    n = A.shape[0]
+    lam = np.linalg.eigvals(A)
+    unstable = lam[np.abs(lam) >= 1 - 1e-12] if discrete else lam[lam.real >= -1e-12 * max(1.0, np.abs(lam).max())]
+    if unstable.size == 0:
+        return None
+    # balanced, time-scaled and row-normalised copy (stiff plants such as EHSA need it)
+    alpha, (Ah, Ch), _ = time_scale(A, C=C, output_scaling=True, alpha=None if not discrete else 1.0)
+    for z in unstable:
+        M = np.vstack([(z / alpha) * np.eye(n) - Ah, Ch])
+        sv = np.linalg.svd(M, compute_uv=False)
+        if sv[-1] <= 1e-10 * sv[0]:
+            return f"(C, A) is not detectable: the mode λ = {z:.4g} is unobservable and not stable"
+    return None
+
+
+def riccati_gain(A, C, Q, R, discrete: bool) -> np.ndarray:
+    """Steady-state Kalman gain (filter Riccati equation), verified after solving."""
+    from scipy.linalg import solve_continuous_are, solve_discrete_are
+
+    try:
+        if discrete:
+            P = solve_discrete_are(A.T, C.T, Q, R)
+            S = C @ P @ C.T + R
+            L = A @ P @ C.T @ np.linalg.inv(S)
+            res = A @ P @ A.T - P - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) + Q
+        else:
+            P = solve_continuous_are(A.T, C.T, Q, R)
+            L = P @ C.T @ np.linalg.inv(R)
+            res = A @ P + P @ A.T - P @ C.T @ np.linalg.solve(R, C @ P) + Q
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise NumericsError(f"filter Riccati equation has no stabilising solution ({exc}); give poles or L") from None
+    scale = max(np.linalg.norm(A @ P), np.linalg.norm(Q), 1e-300)
+    if not np.isfinite(P).all() or np.linalg.norm(res) > 1e-6 * scale:
+        raise NumericsError(f"filter Riccati solution does not verify (relative residual "
+                            f"{np.linalg.norm(res) / scale:.2e}); give poles or L")
+    return L
+
+
+def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
+    A, C, n, m = plant.A, plant.C, plant.n, plant.m
+    if opts.get("L") is not None:
+        L = opts["L"]
+        if L.shape != (n, m):
+            raise MethodNotApplicable("fdf", f"option L must be {n}x{m} (n x m), got {L.shape[0]}x{L.shape[1]}")
+        return L, "given"
+    if opts.get("poles") is not None:
+        from scipy.signal import place_poles
+
+        poles = opts["poles"]
+        if poles.size != n:
+            raise MethodNotApplicable("fdf", f"option poles needs n = {n} values, got {poles.size}")
+        try:
+            res = place_poles(A.T, C.T, poles)
+        except ValueError as exc:
+            raise MethodNotApplicable("fdf", f"pole placement failed: {exc}") from None
+        return res.gain_matrix.T, "placed"
+    if plant.Bw is not None and plant.Qw is not None:
+        Q = plant.Bw @ plant.Qw @ plant.Bw.T
+        Q = Q + 1e-9 * max(np.trace(Q), 1e-300) / n * np.eye(n)
+    else:
+        Q = np.eye(n)
+    R = plant.Rv if plant.Rv is not None and np.linalg.matrix_rank(plant.Rv) == m else np.eye(m)
+    return riccati_gain(A, C, Q, R, plant.discrete), "riccati"
+
+
+def design_fdf(plant, opts: dict) -> DesignResult:
+    A, B, C, D = plant.A, plant.B, plant.C, plant.D
+    L, how = observer_gain(plant, opts)
+    V = opts.get("V") if opts.get("V") is not None else np.eye(plant.m)
+    if V.shape[1] != plant.m:
+        raise MethodNotApplicable("fdf", f"option V must have m = {plant.m} columns, got {V.shape[1]}")
+    Ao = A - L @ C
+    ts = plant.ts if plant.discrete else None
+    gen = SS(Ao, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)
+    poles = gen.poles()
+    if not gen.is_stable():
+        raise NumericsError(f"fdf: A − LC is not stable (poles {np.round(poles, 6).tolist()}); "
+                            "choose stable poles or another L")
+    checks = {"gain": how}
+    warnings = []
+    if how == "placed":
+        want = np.sort_complex(opts["poles"])
+        got = np.sort_complex(poles)
+        err = float(np.max(np.abs(want - got)) / max(np.max(np.abs(want)), 1e-300))
+        checks["pole_placement_relative_error"] = err
+        if err > 1e-6:
+            warnings.append(f"placed poles deviate from the requested ones by {err:.2e} (relative)")
+    names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
+    generator = ResidualGenerator(gen, "fdf", opts, names, {"L": L, "V": V})
+    return DesignResult(generator, checks=checks, warnings=warnings)
+
+
+def _applies(plant) -> str | None:
+    if plant.m == 0:
+        return "the plant has no outputs"
+    return detectability_defect(plant.A, plant.C, plant.discrete)
+
+
+METHODS = [Method(
+    name="fdf",
+    section="Ding 2008, Sec. 5.4",
+    summary="fault detection filter: full-order observer, output estimation error with post-filter V",
+    options=OPTIONS,
+    conditions="(C, A) detectable (observable for arbitrary pole placement)",
+    applies=_applies,
+    design=design_fdf,
+    priority=10,
+)]

@@ -1,0 +1,87 @@
+"""The internal form of a residual generator: its composition with the plant (DESIGN §3).
+
+For the plant  x' = A x + B u + E_d d + E_f f + B_w w,  y = C x + D u + F_d d + F_f f + v  and the
+generator  z' = A_g z + B_gu u + B_gy y,  r = C_g z + D_gu u + D_gy y, the composed system maps
+[u; d; f; w; v] to r. Its u-block R_u must vanish (the generator decouples the known input);
+R_d and R_f are what robustness and sensitivity indices are computed from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fdi_cli.numerics.statespace import SS
+
+
+@dataclass(frozen=True)
+class InternalForm:
+    system: SS  # [u, d, f, w, v] -> r
+    slices: dict  # channel group -> slice of the inputs
+
+    def block(self, name: str) -> SS:
+        return self.system.columns(self.slices[name])
+
+    def fault(self, plant, name: str) -> SS:
+        """r's transfer from one additive fault."""
+        f = plant.fault(name)
+        start = self.slices["f"].start
+        return self.system.columns(slice(start + f.column, start + f.column + 1))
+
+
+def plant_in_domain(plant, generator_system: SS):
+    """The plant in the generator's time domain (ZOH-discretised for sampled generators)."""
+    if generator_system.discrete and not plant.discrete:
+        return plant.c2d(generator_system.ts)
+    if not generator_system.discrete and plant.discrete:
+        raise ValueError("a continuous-time generator cannot be composed with a discrete plant")
+    return plant
+
+
+def internal_form(plant, generator_system: SS) -> InternalForm:
+    p = plant_in_domain(plant, generator_system)
+    g = generator_system
+    ku, m = p.ku, p.m
+    Bgu, Bgy = g.B[:, :ku], g.B[:, ku:]
+    Dgu, Dgy = g.D[:, :ku], g.D[:, ku:]
+    n, ng = p.n, g.n
+    Bw = p.Bw if p.Bw is not None else np.zeros((n, 0))
+    q = Bw.shape[1]
+    A = np.block([[p.A, np.zeros((n, ng))], [Bgy @ p.C, g.A]])
+    B = np.block([
+        [p.B, p.Ed, p.Ef, Bw, np.zeros((n, m))],
+        [Bgu + Bgy @ p.D, Bgy @ p.Fd, Bgy @ p.Ff, np.zeros((ng, q)), Bgy],
+    ])
+    C = np.hstack([Dgy @ p.C, g.C])
+    D = np.hstack([Dgu + Dgy @ p.D, Dgy @ p.Fd, Dgy @ p.Ff, np.zeros((g.n_outputs, q)), Dgy])
+    sizes = {"u": ku, "d": p.kd, "f": p.kf, "w": q, "v": m}
+    slices, col = {}, 0
+    for key, k in sizes.items():
+        slices[key] = slice(col, col + k)
+        col += k
+    return InternalForm(SS(A, B, C, D, g.ts), slices)
+
+
+def decoupling_residual(plant, generator_system: SS, block: str = "u", npoints: int = 8, seed: int = 0) -> float:
+    """max over random test points of ‖R_block(p)‖ / (‖G_y,block(p)‖ ‖R_y(p)‖): relative size of
+    what should cancel exactly (R_u = R_y G_yu + R_u,direct = 0)."""
+    p = plant_in_domain(plant, generator_system)
+    form = internal_form(plant, generator_system)
+    sys_block = form.block(block)
+    if sys_block.n_inputs == 0:
+        return 0.0
+    rng = np.random.default_rng(seed)
+    if generator_system.discrete:
+        pts = np.exp(1j * rng.uniform(0.05, np.pi - 0.05, npoints)) * rng.uniform(0.8, 1.2, npoints)
+    else:
+        mags = np.abs(np.concatenate([np.linalg.eigvals(p.A), generator_system.poles(), [1.0]]))
+        scale = np.median(mags[mags > 0]) if np.any(mags > 0) else 1.0
+        pts = scale * rng.uniform(0.1, 10, npoints) * np.exp(1j * rng.uniform(0.1, np.pi / 2, npoints))
+    R = sys_block.freqresp(pts)
+    gplant = {"u": (p.B, p.D), "d": (p.Ed, p.Fd)}[block]
+    G = SS(p.A, gplant[0], p.C, gplant[1], generator_system.ts).freqresp(pts)
+    Ry = generator_system.columns(slice(p.ku, p.ku + p.m)).freqresp(pts)
+    rel = [np.linalg.norm(R[i], 2) / max(np.linalg.norm(Ry[i], 2) * np.linalg.norm(G[i], 2), 1e-300)
+           for i in range(len(pts))]
+    return float(max(rel))

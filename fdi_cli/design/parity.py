@@ -1,0 +1,118 @@
+"""Parity space residual generator (Ding 2008, Sec. 5.6), realised as diagnostic observers
+(Thm 5.12, the parity ⇄ observer equivalence of Sec. 5.7) so that it is one discrete state space.
+
+    r(k) = V_s ( y_s(k) − H_{u,s} u_s(k) ),     V_s H_{o,s} = 0
+
+Continuous plants are discretised (ZOH) with the spec's ``ts``. Each parity vector becomes a
+dead-beat observer of order s (or one with the given poles), whose residual equals the parity
+residual exactly when the poles are zero (Ding 2008, eqs. 5.104–5.105).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.observer_forms import (
+    companion_last_column,
+    do_from_parity_vector,
+    luenberger_residuals,
+)
+from fdi_cli.design.registry import Method
+from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.statespace import SS, stack_outputs
+from fdi_cli.spec.schema import AnyOf, F, Map, Num, Poles, Str
+
+OPTIONS = Map({
+    "order": F(AnyOf(Num(integer=True, minimum=1), Str(enum=["auto", "min"]),
+                     expected="a whole number s >= 1, 'auto' (observability index) or 'min' (sigma_min)"),
+               default="auto"),
+    "vectors": F(AnyOf(Num(integer=True, minimum=1), Str(enum=["all"]),
+                       expected="a number of parity vectors or 'all'"), default="all"),
+    "poles": F(Poles("poles of each observer realisation (s values); dead-beat (all 0) if omitted")),
+})
+
+
+def parity_order(plant_d, order) -> tuple[int, dict]:
+    from fdi_cli.numerics.parity import observability_indices
+
+    smin, smax, rho = observability_indices(plant_d.A, plant_d.C)
+    info = {"sigma_min": smin, "sigma_max": smax, "rank_increments": rho}
+    if order == "auto":
+        s = max(smax, 1)
+    elif order == "min":
+        s = max(smin, 1)
+    else:
+        s = int(order)
+        if s < smin:
+            raise MethodNotApplicable("parity", f"order s = {s} is below the minimum parity order "
+                                      f"sigma_min = {smin}: the parity space is empty")
+    return s, info
+
+
+def design_parity(plant, opts: dict) -> DesignResult:
+    from fdi_cli.numerics.parity import markov_toeplitz, observability_matrix, parity_space
+
+    if not plant.discrete:
+        if plant.ts is None:
+            raise MethodNotApplicable("parity", "a continuous plant needs plant.ts to be discretised")
+        plant_d = plant.c2d(plant.ts)
+    else:
+        plant_d = plant
+    A, B, C, D = plant_d.A, plant_d.B, plant_d.C, plant_d.D
+    s, info = parity_order(plant_d, opts.get("order", "auto"))
+    Vs, rinfo = parity_space(A, C, s)
+    if Vs.shape[0] == 0:
+        raise MethodNotApplicable("parity", f"the parity space of order {s} is empty")
+    if opts.get("vectors", "all") != "all":
+        k = int(opts["vectors"])
+        if k > Vs.shape[0]:
+            raise MethodNotApplicable("parity", f"only {Vs.shape[0]} independent parity vectors at order {s}, "
+                                      f"{k} requested")
+        Vs = Vs[:k]
+    if opts.get("poles") is not None:
+        if opts["poles"].size != s:
+            raise MethodNotApplicable("parity", f"option poles needs s = {s} values, got {opts['poles'].size}")
+        g = companion_last_column(opts["poles"])
+    else:
+        g = np.zeros(s)
+    Ho = observability_matrix(A, C, s)
+    scale = np.linalg.norm(Ho) * np.linalg.norm(Vs, axis=1).max()
+    null_res = float(np.linalg.norm(Vs @ Ho) / max(scale, 1e-300))
+    if null_res > 1e-8:
+        raise NumericsError(f"parity vectors do not verify: ||V_s H_o,s|| / (||V_s|| ||H_o,s||) = {null_res:.2e}")
+    systems, worst = [], {"luenberger_TA_GT_LC": 0.0, "output_vC_wT": 0.0}
+    for v in Vs:
+        obs = do_from_parity_vector(A, B, C, D, v, g)
+        for key, val in luenberger_residuals(A, C, obs).items():
+            worst[key] = max(worst[key], val)
+        systems.append(SS(obs.G, np.hstack([obs.H, obs.L]), -obs.w, np.hstack([-obs.q, obs.v]), plant_d.ts))
+    if max(worst.values()) > 1e-8:
+        raise NumericsError(f"diagnostic-observer realisation does not verify: {worst}")
+    gen = stack_outputs(*systems)
+    Hu = markov_toeplitz(A, B, C, D, s)
+    checks = {"order_s": s, **info, "parity_space_dim": int(Vs.shape[0]), "rank_H_os": rinfo.to_dict(),
+              "vs_Hos_relative": null_res, **worst}
+    names = tuple(f"r{i + 1}" for i in range(Vs.shape[0]))
+    matrices = {"parity_vectors": Vs, "H_os": Ho, "H_us": Hu, "g": g}
+    return DesignResult(ResidualGenerator(gen, "parity", opts, names, matrices), checks=checks)
+
+
+def _applies(plant) -> str | None:
+    if plant.m == 0:
+        return "the plant has no outputs"
+    if not plant.discrete and plant.ts is None:
+        return "a continuous plant needs plant.ts (sampling time) for the parity relation"
+    return None
+
+
+METHODS = [Method(
+    name="parity",
+    section="Ding 2008, Sec. 5.6 (realised by Thm 5.12, Sec. 5.7)",
+    summary="parity space: residual v_s (y_s − H_u,s u_s) on a window of s+1 samples, dead-beat observer form",
+    options=OPTIONS,
+    conditions="plant.ts given (continuous plants are discretised); any (C, A)",
+    applies=_applies,
+    design=design_parity,
+    priority=5,
+)]

@@ -1,0 +1,59 @@
+"""Error types of fdi and the exit codes they map to (DESIGN §5).
+
+* :class:`SpecError`  — invalid spec or usage: exit 2, message names the YAML path.
+* :class:`MethodNotApplicable` — the design method does not apply to this plant: exit 3.
+* :class:`NumericsError` — a solver failed or a result did not verify: exit 3.
+"""
+
+from __future__ import annotations
+
+EXIT_OK = 0
+EXIT_REQUIREMENT = 1
+EXIT_SPEC = 2
+EXIT_NUMERICS = 3
+
+
+class FdiError(Exception):
+    """Base class: every fdi error carries the exit code the command line returns."""
+
+    exit_code = EXIT_NUMERICS
+
+
+class SpecError(FdiError):
+    """An invalid specification: ``path`` is the YAML path (``plant.A[1][2]``), ``line`` 1-based."""
+
+    exit_code = EXIT_SPEC
+
+    def __init__(self, path: str, message: str, line: int | None = None, file: str | None = None):
+        self.path = path
+        self.message = message
+        self.line = line
+        self.file = file
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = self.file or "spec"
+        if self.line is not None:
+            where += f":{self.line}"
+        return f"{where}: {self.path or '<root>'}: {self.message}"
+
+
+class MethodNotApplicable(FdiError):
+    """The chosen design method cannot be applied: names the failed condition and alternatives."""
+
+    exit_code = EXIT_NUMERICS
+
+    def __init__(self, method: str, condition: str, alternatives: list[str] | None = None):
+        self.method = method
+        self.condition = condition
+        self.alternatives = alternatives or []
+        msg = f"method '{method}' does not apply: {condition}"
+        if self.alternatives:
+            msg += f" (methods that apply: {', '.join(self.alternatives)})"
+        super().__init__(msg)
+
+
+class NumericsError(FdiError):
+    """A numerical computation failed or its result did not pass verification."""
+
+    exit_code = EXIT_NUMERICS

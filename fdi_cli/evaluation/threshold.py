@@ -1,0 +1,117 @@
+"""Thresholds (Ding 2008, Ch. 9): the nominal norm-based threshold and the simulation threshold.
+
+Norm-based, for bounded unknown inputs (Sec. 9.4–9.6, eqs. 9.31–9.33): with the d → r transfer
+split by disturbance group g (bound δ_g) the fault-free evaluation is bounded by Σ_g γ_g δ_g, where
+
+* RMS/average evaluation, L2-bounded d:  γ = ‖R_d‖∞ / √W  (W = window in s, or samples if discrete)
+* peak evaluation, L2-bounded d:         γ = ‖R_d‖_g (generalised H2 norm, peak-to-energy gain)
+* any evaluation, peak-bounded d:        γ = ∫ σ_max(h(τ)) dτ + σ_max(D) ≥ peak-to-peak gain
+
+(the average never exceeds the RMS, and the RMS never exceeds the peak). The simulation threshold
+is the empirical (1 − α) quantile of the per-run maximum of J over fault-free runs, with an
+order-statistic confidence interval for the FAR it implies.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.statespace import SS
+
+
+def peak_gain_bound(sys: SS, rtol: float = 1e-4) -> float:
+    """Upper bound of the peak-to-peak (L∞ → L∞, Euclidean) gain: ∫ ‖h(τ)‖₂ dτ + ‖D‖₂.
+
+    The impulse response is integrated on a grid of the slowest pole's time scale until the
+    tail bound is below ``rtol`` of the integral (Ding 2008, Lemma 9.2 states the LMI version).
+    """
+    from fdi_cli.numerics.norms import stable_part
+
+    sys = stable_part(sys, "peak-to-peak gain")  # cancelled unstable plant modes are removed
+    Dn = float(np.linalg.norm(sys.D, 2)) if sys.D.size else 0.0
+    if sys.n == 0 or not np.any(sys.C) or not np.any(sys.B):
+        return Dn
+    lam = sys.poles()
+    if sys.discrete:
+        rho = float(np.max(np.abs(lam)))
+        Ad, Bd = sys.A, sys.B
+        nsteps = int(min(2e6, max(50, math.ceil(np.log(rtol * 1e-3) / np.log(max(rho, 1e-16))) + 10)))
+        step = 1.0
+    else:
+        from scipy.linalg import expm
+
+        decay = float(-np.max(lam.real))
+        fastest = float(np.max(np.abs(lam)))
+        horizon = -np.log(rtol * 1e-3) / decay
+        step = min(1.0 / fastest, horizon / 200) / 4
+        nsteps = int(min(2e6, math.ceil(horizon / step)))
+        Ad, Bd = expm(sys.A * step), sys.B
+    total, x = 0.0, Bd.copy()
+    vals = np.empty(nsteps)
+    for k in range(nsteps):
+        vals[k] = np.linalg.norm(sys.C @ x, 2)
+        x = Ad @ x
+    if sys.discrete:
+        # h(0) = D, h(k) = C A^{k-1} B for k >= 1
+        total = Dn + float(vals.sum())
+    else:
+        total = Dn + float(np.trapezoid(vals, dx=step)) if hasattr(np, "trapezoid") else Dn + float(np.trapz(vals, dx=step))
+    return total
+
+
+def group_gain(sys_d: SS, function: str, bound_kind: str, window_measure: float) -> float:
+    """γ_g of one disturbance group's d → r transfer for the evaluation function."""
+    from fdi_cli.numerics.norms import generalised_h2_norm, hinf_norm
+
+    if bound_kind == "peak":
+        return peak_gain_bound(sys_d)
+    if function in ("rms", "average"):
+        return hinf_norm(sys_d) / math.sqrt(window_measure)
+    if not sys_d.discrete and np.linalg.norm(sys_d.D) > 1e-12 * max(1.0, np.linalg.norm(sys_d.C)):
+        raise NumericsError("peak evaluation with an L2-bounded disturbance that reaches r through a "
+                            "feedthrough: the peak is unbounded; use evaluation.function: rms")
+    return generalised_h2_norm(SS(sys_d.A, sys_d.B, sys_d.C, np.zeros_like(sys_d.D), sys_d.ts)
+                               if not sys_d.discrete else sys_d)
+
+
+def norm_threshold(form, plant, function: str, window_measure: float) -> dict:
+    """Σ_g γ_g δ_g over the disturbance groups, with the parts reported."""
+    parts = []
+    total = 0.0
+    d0 = form.slices["d"].start
+    for g in plant.disturbances:
+        cols = [d0 + c for c in g.cols]
+        sys_g = form.system.columns(cols)
+        if g.bound is None:
+            raise NumericsError(f"disturbance {g.name} has no bound: a norm-based threshold needs one "
+                                "(disturbances[].bound) or use threshold method: simulation")
+        gamma = group_gain(sys_g, function, g.bound_kind, window_measure)
+        parts.append({"disturbance": g.name, "bound_kind": g.bound_kind, "bound": g.bound, "gain": gamma,
+                      "contribution": gamma * g.bound})
+        total += gamma * g.bound
+    return {"value": total, "parts": parts}
+
+
+def quantile_threshold(run_max: np.ndarray, far: float) -> dict:
+    """Empirical threshold from per-run maxima of fault-free evaluations.
+
+    J_th is the ⌈(1−α)(N+1)⌉-th order statistic, so P(run max > J_th) ≤ α for exchangeable runs
+    (conformal guarantee). The 99 % Clopper–Pearson-free interval for the run FAR at that threshold
+    comes from the Beta distribution of the order statistic's coverage.
+    """
+    from scipy.stats import beta
+
+    x = np.sort(np.asarray(run_max, dtype=float))
+    N = x.size
+    k = int(math.ceil((1 - far) * (N + 1)))
+    if k > N:
+        raise NumericsError(f"{N} fault-free runs are too few for FAR {far}: need at least "
+                            f"{int(math.ceil(1 / far)) - 1}; raise evaluation.threshold.runs")
+    value = float(x[k - 1])
+    # coverage of the k-th order statistic ~ Beta(k, N + 1 - k); FAR = 1 - coverage
+    lo_cov, hi_cov = beta.ppf([0.005, 0.995], k, N + 1 - k)
+    return {"value": value, "runs": N, "order_statistic": k,
+            "far_interval_99": [float(1 - hi_cov), float(1 - lo_cov)]}

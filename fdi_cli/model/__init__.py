@@ -1,0 +1,1 @@
+"""Plant models: named channel groups, discretisation, closed loop, expression models."""

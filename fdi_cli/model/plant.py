@@ -1,0 +1,189 @@
+"""The plant: nominal state space with named channel groups (Ding 2008, Sec. 3.1–3.5).
+
+    x' = A x + B u + E_d d + E_f f + B_w w          (x(k+1) = ... if discrete)
+    y  = C x + D u + F_d d + F_f f + v
+
+u known inputs, d deterministic unknown inputs (grouped, each group with an optional L2 or peak
+bound), f additive faults, w process noise (covariance Q_w), v measurement noise (covariance R_v).
+Multiplicative faults are kept separately as (dA, dB, dC, dD): the faulty plant is A + θ dA, ...
+(Ding 2008, eq. 3.36–3.40).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class DisturbanceGroup:
+    """One declared unknown input: columns ``cols`` of E_d/F_d and its bound."""
+
+    name: str
+    cols: tuple[int, ...]
+    bound_kind: str | None = None  # "l2" | "peak" | None
+    bound: float | None = None
+    signal: str = "random"
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        if len(self.cols) == 1:
+            return (self.name,)
+        return tuple(f"{self.name}[{i}]" for i in range(len(self.cols)))
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A declared fault. Additive faults index a column of E_f/F_f; multiplicative carry dA..dD."""
+
+    name: str
+    kind: str  # actuator | sensor | process | multiplicative
+    column: int | None = None  # additive: column of E_f, F_f
+    dA: np.ndarray | None = None
+    dB: np.ndarray | None = None
+    dC: np.ndarray | None = None
+    dD: np.ndarray | None = None
+    target: str | None = None  # input/output name for actuator/sensor faults
+    range: tuple[float, float] | None = None
+
+    @property
+    def additive(self) -> bool:
+        return self.kind != "multiplicative"
+
+
+@dataclass(frozen=True)
+class Plant:
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    Ed: np.ndarray
+    Fd: np.ndarray
+    Ef: np.ndarray
+    Ff: np.ndarray
+    domain: str = "continuous"  # "continuous" | "discrete"
+    ts: float | None = None
+    states: tuple[str, ...] = ()
+    inputs: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
+    disturbances: tuple[DisturbanceGroup, ...] = ()
+    faults: tuple[Fault, ...] = ()  # spec order, additive and multiplicative
+    Bw: np.ndarray | None = None  # process noise input (n x q)
+    Qw: np.ndarray | None = None  # its covariance (q x q)
+    Rv: np.ndarray | None = None  # measurement noise covariance (m x m)
+    x0: np.ndarray | None = None
+    meta: dict = field(default_factory=dict, compare=False)
+
+    # ---- sizes -------------------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def m(self) -> int:
+        return self.C.shape[0]
+
+    @property
+    def ku(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def kd(self) -> int:
+        return self.Ed.shape[1]
+
+    @property
+    def kf(self) -> int:
+        return self.Ef.shape[1]
+
+    @property
+    def discrete(self) -> bool:
+        return self.domain == "discrete"
+
+    @property
+    def fault_names(self) -> tuple[str, ...]:
+        return tuple(f.name for f in self.faults)
+
+    @property
+    def additive_faults(self) -> tuple[Fault, ...]:
+        return tuple(f for f in self.faults if f.additive)
+
+    @property
+    def multiplicative_faults(self) -> tuple[Fault, ...]:
+        return tuple(f for f in self.faults if not f.additive)
+
+    @property
+    def disturbance_channels(self) -> tuple[str, ...]:
+        return tuple(c for g in self.disturbances for c in g.channels)
+
+    def fault(self, name: str) -> Fault:
+        for f in self.faults:
+            if f.name == name:
+                return f
+        raise KeyError(name)
+
+    def fault_columns(self, fault: Fault) -> tuple[np.ndarray, np.ndarray]:
+        """(E, F) columns through which ``fault`` enters, n×1 and m×1. Additive faults only."""
+        return self.Ef[:, [fault.column]], self.Ff[:, [fault.column]]
+
+    def with_faults(self, thetas: dict[str, float]) -> Plant:
+        """The plant with multiplicative faults set to constant values θ (Ding 2008, eq. 3.36)."""
+        A, B, C, D = self.A.copy(), self.B.copy(), self.C.copy(), self.D.copy()
+        for name, theta in thetas.items():
+            f = self.fault(name)
+            for M, dM in ((A, f.dA), (B, f.dB), (C, f.dC), (D, f.dD)):
+                if dM is not None:
+                    M += theta * dM
+        return replace(self, A=A, B=B, C=C, D=D)
+
+    # ---- discretisation ----------------------------------------------------------------------
+    def c2d(self, ts: float) -> Plant:
+        """Zero-order-hold discretisation of every channel group (u, d, f, w) with step ``ts``.
+
+        Multiplicative fault matrices are mapped to first order in θ: dA_d = ∂/∂θ expm((A+θ dA) ts)
+        and dB_d likewise, computed exactly by one block exponential (Van Loan). Noise w is taken as
+        a sampled sequence held over each interval, so its input matrix is discretised like u.
+        """
+        if self.discrete:
+            if self.ts is not None and not np.isclose(self.ts, ts):
+                raise ValueError(f"plant is discrete with ts={self.ts}; cannot resample to {ts}")
+            return self
+        n = self.n
+        Bw = self.Bw if self.Bw is not None else np.zeros((n, 0))
+        blocks = [self.B, self.Ed, self.Ef, Bw]
+        Ball = np.hstack(blocks)
+        Ad, Bd_all = zoh(self.A, Ball, ts)
+        sizes = np.cumsum([0] + [b.shape[1] for b in blocks])
+        Bu, Ed, Ef, Bwd = (Bd_all[:, sizes[i]:sizes[i + 1]] for i in range(4))
+        faults = tuple(self._c2d_fault(f, ts) if not f.additive else f for f in self.faults)
+        return replace(self, A=Ad, B=Bu, Ed=Ed, Ef=Ef, Bw=Bwd if self.Bw is not None else None,
+                       domain="discrete", ts=float(ts), faults=faults)
+
+    def _c2d_fault(self, f: Fault, ts: float) -> Fault:
+        from scipy.linalg import expm
+
+        n, ku = self.n, self.ku
+        dA = f.dA if f.dA is not None else np.zeros((n, n))
+        dB = f.dB if f.dB is not None else np.zeros((n, ku))
+        # d/dθ of [[A+θdA, B+θdB],[0,0]] exponential via the block-triangular trick
+        M0 = np.zeros((n + ku, n + ku))
+        M0[:n, :n], M0[:n, n:] = self.A, self.B
+        M1 = np.zeros_like(M0)
+        M1[:n, :n], M1[:n, n:] = dA, dB
+        big = np.block([[M0, M1], [np.zeros_like(M0), M0]]) * ts
+        E = expm(big)
+        dE = E[: n + ku, n + ku:]
+        dAd = dE[:n, :n] if f.dA is not None or f.dB is not None else None
+        dBd = dE[:n, n:] if f.dA is not None or f.dB is not None else None
+        return replace(f, dA=dAd, dB=dBd)
+
+
+def zoh(A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH discretisation: (e^{A ts}, ∫_0^ts e^{A τ} dτ B), by one block exponential."""
+    from scipy.linalg import expm
+
+    n, k = A.shape[0], B.shape[1]
+    M = np.zeros((n + k, n + k))
+    M[:n, :n], M[:n, n:] = A, B
+    E = expm(M * ts)
+    return E[:n, :n], E[:n, n:]

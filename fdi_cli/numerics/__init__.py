@@ -1,0 +1,1 @@
+"""Shared numerical kernels (pure functions on numpy arrays)."""

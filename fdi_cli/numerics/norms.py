@@ -1,0 +1,435 @@
+"""System norms and frequency-domain indices of an :class:`~fdi_cli.numerics.statespace.SS`.
+
+Continuous time if ``sys.ts is None``, discrete otherwise. Every value is verified before it is
+returned (Lyapunov residuals, a frequency-sweep lower bound for H∞, a Richardson error estimate for
+the ℓ1/L1 integral); a failed verification raises :class:`~fdi_cli.errors.NumericsError` (DESIGN §7).
+
+Definitions follow Ding 2008, Sec. 2/7 (H2, H∞), Sec. 7.2 (H− index: inf over ω of σ_min(G(jω))),
+and the peak-to-peak (L∞/ℓ∞-induced) gain used for norm-based thresholds (Sec. 9.2, 11.1).
+
+Unstable systems: the norms are only defined for stable transfer matrices. Unstable modes that are
+uncontrollable or unobservable (typical of an internal form generator∘plant of an unstable plant)
+are removed first by a stable/unstable decomposition; if an unstable part remains, the functions
+raise NumericsError naming the poles.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.statespace import SS
+
+#: relative tolerance for the Lyapunov residual checks
+LYAP_RTOL = 1e-8
+
+
+# ---------------------------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------------------------
+def _balanced(sys: SS) -> SS:
+    """Diagonal similarity balancing of A (transfer unchanged)."""
+    if sys.n == 0 or not np.any(sys.A):
+        return sys
+    from scipy.linalg import matrix_balance
+
+    _, (t, _) = matrix_balance(sys.A, permute=False, separate=True)
+    A = sys.A * t[None, :] / t[:, None]
+    return SS(A, sys.B / t[:, None], sys.C * t[None, :], sys.D, sys.ts)
+
+
+def _is_zero_system(sys: SS, rtol: float = 1e-12, ref: tuple[float, float] | None = None) -> bool:
+    """Transfer identically zero: D = 0 and all Markov parameters C A^k B = 0 (k < n), scaled.
+
+    ``ref`` = (‖B‖, ‖C‖) of the system this block was cut from: the Markov parameters are then
+    measured relative to that scale (a block whose C is itself rounding noise must not be
+    normalised up to unit size).
+    """
+    scale = max(np.abs(sys.D).max(initial=0.0), 0.0)
+    if scale > 0:
+        return False
+    if sys.n == 0 or not np.any(sys.B) or not np.any(sys.C):
+        return True
+    b = _balanced(sys)
+    rho = float(np.max(np.abs(np.linalg.eigvals(b.A)))) or float(np.linalg.norm(b.A, 2)) or 1.0
+    nb, nc = ref if ref is not None else (np.linalg.norm(b.B), np.linalg.norm(b.C))
+    A, B, C = b.A / rho, b.B / max(nb, np.linalg.norm(b.B)), b.C / max(nc, np.linalg.norm(b.C))
+    X = B
+    for _ in range(b.n):
+        if np.abs(C @ X).max() > rtol:
+            return False
+        X = A @ X
+    return True
+
+
+def _unstable_mask(p: np.ndarray, discrete: bool) -> np.ndarray:
+    if p.size == 0:
+        return np.zeros(0, bool)
+    scale = max(1.0, float(np.max(np.abs(p))))
+    if discrete:
+        return np.abs(p) >= 1.0 - 1e-12
+    return p.real >= -1e-10 * scale
+
+
+def stable_part(sys: SS, what: str = "norm") -> SS:
+    """The system with unstable modes removed if they do not appear in the transfer matrix.
+
+    Ordered real Schur form (stable block first), block diagonalisation by a Sylvester equation,
+    then the unstable block's transfer must be identically zero (its Markov parameters vanish);
+    otherwise NumericsError("… unstable …") names the poles.
+    """
+    if sys.n == 0:
+        return sys
+    p = sys.poles()
+    bad = _unstable_mask(p, sys.discrete)
+    if not bad.any():
+        return sys
+    from scipy.linalg import schur, solve_sylvester
+
+    b = _balanced(sys)
+    if sys.discrete:
+        sort = lambda x: abs(x) < 1.0 - 1e-12  # noqa: E731
+    else:
+        scale = max(1.0, float(np.max(np.abs(p))))
+        sort = lambda x: x.real < -1e-10 * scale  # noqa: E731
+    T, Z, k = schur(b.A, output="real", sort=sort)
+    n = sys.n
+    Bz, Cz = Z.T @ b.B, b.C @ Z
+    if k == 0:
+        A22, B2, C2 = T, Bz, Cz
+        As, Bs, Cs = np.zeros((0, 0)), np.zeros((0, sys.n_inputs)), np.zeros((sys.n_outputs, 0))
+    else:
+        A11, A12, A22 = T[:k, :k], T[:k, k:], T[k:, k:]
+        # [I X; 0 I]^{-1} T [I X; 0 I] block diagonal  <=>  A11 X - X A22 + A12 = 0
+        X = solve_sylvester(A11, -A22, -A12)
+        B1 = Bz[:k] - X @ Bz[k:]
+        B2 = Bz[k:]
+        C1 = Cz[:, :k]
+        C2 = Cz[:, :k] @ X + Cz[:, k:]
+        As, Bs, Cs = A11, B1, C1
+    unstable = SS(A22, B2, C2, np.zeros_like(sys.D), sys.ts)
+    if not _is_zero_system(unstable, rtol=1e-9, ref=(float(np.linalg.norm(b.B)), float(np.linalg.norm(b.C)))):
+        poles = np.linalg.eigvals(A22)
+        raise NumericsError(
+            f"{what} undefined: the system is unstable (poles {np.array2string(poles, precision=4)} "
+            f"{'on or outside the unit circle' if sys.discrete else 'with Re >= 0'} appear in the transfer matrix)"
+        )
+    del n
+    return SS(As, Bs, Cs, sys.D, sys.ts)
+
+
+def _sigma(G: np.ndarray) -> np.ndarray:
+    if G.shape[1] == 0 or G.shape[2] == 0:
+        return np.zeros((G.shape[0], 0))
+    return np.linalg.svd(G, compute_uv=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# frequency-domain helpers
+# ---------------------------------------------------------------------------------------------
+def frequency_grid(sys_list, n: int = 400) -> np.ndarray:
+    """Log-spaced frequency grid [rad/s] covering the poles' magnitudes ±2 decades.
+
+    Parameters
+    ----------
+    sys_list : SS or sequence of SS
+    n : int
+        Number of points.
+
+    Returns
+    -------
+    ndarray
+        Increasing frequencies. For discrete systems the grid ends at the Nyquist frequency π/ts
+        (of the smallest ts) and the pole magnitudes are those of the equivalent s = ln(z)/ts.
+    """
+    if isinstance(sys_list, SS):
+        sys_list = [sys_list]
+    mags = []
+    nyq = None
+    for s in sys_list:
+        p = s.poles()
+        if s.discrete:
+            nyq = math.pi / s.ts if nyq is None else min(nyq, math.pi / s.ts)
+            p = p[np.abs(p) > 0]
+            p = np.log(p.astype(complex)) / s.ts
+        m = np.abs(p)
+        mags.extend(m[m > 1e-12 * max(1.0, m.max(initial=0.0))].tolist())
+    if mags:
+        lo, hi = min(mags) / 100.0, max(mags) * 100.0
+    else:
+        lo, hi = 1e-2, 1e2
+    if nyq is not None:
+        hi = nyq
+        lo = min(lo, hi / 1e4)
+    if lo >= hi:
+        lo = hi / 1e4
+    return np.logspace(math.log10(lo), math.log10(hi), int(n))
+
+
+def sigma_over_frequency(sys: SS, omega) -> np.ndarray:
+    """Singular values of G(jω) (or G(e^{jω ts})), shape (len(ω), min(ny, nu)), descending."""
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    return _sigma(_balanced(sys).at_frequencies(omega))
+
+
+# ---------------------------------------------------------------------------------------------
+# H-infinity
+# ---------------------------------------------------------------------------------------------
+def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
+    """H∞ norm sup_ω σ_max(G(jω)) (Ding 2008, Sec. 2.1/7.1), by slycot ab13dd via ``control.linfnorm``.
+
+    Raises NumericsError if the transfer matrix is unstable (the condition is named), or if the
+    slycot value is below a frequency-sweep lower bound by more than 1e-6 relative. Returns 0.0 for
+    an identically zero system.
+    """
+    if _is_zero_system(sys):
+        return 0.0
+    st = stable_part(sys, "H-infinity norm")
+    if st.n == 0:
+        return float(np.linalg.norm(st.D, 2)) if st.D.size else 0.0
+    st = _balanced(st)
+    import control
+
+    try:
+        csys = control.ss(st.A, st.B, st.C, st.D, 0 if st.ts is None else st.ts)
+        gpeak, fpeak = control.linfnorm(csys)
+    except Exception as exc:  # slycot failure
+        raise NumericsError(f"H-infinity norm: slycot ab13dd failed ({exc})") from exc
+    gpeak = float(gpeak)
+    if not np.isfinite(gpeak):
+        raise NumericsError("H-infinity norm: slycot returned a non-finite value for a stable system")
+    w = frequency_grid(st, sweep_points)
+    if st.discrete:
+        w = np.concatenate([[0.0], w])
+    else:
+        w = np.concatenate([[0.0], w])
+    lb = float(np.max(sigma_over_frequency(st, w)[:, 0])) if min(st.D.shape) else 0.0
+    if not st.discrete:
+        lb = max(lb, float(np.linalg.norm(st.D, 2)))
+    if gpeak < lb * (1.0 - 1e-6):
+        raise NumericsError(f"H-infinity norm: slycot value {gpeak:.6g} is below the frequency-sweep lower bound {lb:.6g}")
+    return gpeak
+
+
+# ---------------------------------------------------------------------------------------------
+# H2 and generalised H2
+# ---------------------------------------------------------------------------------------------
+def _gramian(st: SS) -> np.ndarray:
+    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
+
+    A, B = st.A, st.B
+    Q = B @ B.T
+    if st.discrete:
+        P = solve_discrete_lyapunov(A, Q)
+        res = A @ P @ A.T - P + Q
+        scale = np.linalg.norm(A, 2) ** 2 * np.linalg.norm(P, 2) + np.linalg.norm(P, 2) + np.linalg.norm(Q, 2)
+    else:
+        P = solve_continuous_lyapunov(A, -Q)
+        res = A @ P + P @ A.T + Q
+        scale = 2 * np.linalg.norm(A, 2) * np.linalg.norm(P, 2) + np.linalg.norm(Q, 2)
+    P = (P + P.T) / 2
+    if not np.all(np.isfinite(P)):
+        raise NumericsError("Lyapunov equation: non-finite solution")
+    r = float(np.linalg.norm(res, 2))
+    if r > LYAP_RTOL * max(scale, np.finfo(float).tiny):
+        raise NumericsError(f"Lyapunov equation: relative residual {r / scale:.2e} exceeds {LYAP_RTOL:g}")
+    ev = np.linalg.eigvalsh(P) if P.size else np.zeros(0)
+    if ev.size and ev.min() < -1e-8 * max(ev.max(), 1e-300):
+        raise NumericsError(f"Lyapunov equation: gramian not positive semidefinite (λmin = {ev.min():.3e})")
+    return P
+
+
+def h2_norm(sys: SS) -> float:
+    """H2 norm from the controllability gramian (Ding 2008, Sec. 2.1, (7.4)).
+
+    Continuous: ‖G‖₂² = tr(C P Cᵀ), A P + P Aᵀ + B Bᵀ = 0; it is **infinite** when D ≠ 0, and
+    ``math.inf`` is returned in that case (a continuous-time H2 norm with feedthrough does not exist).
+    Discrete: ‖G‖₂² = tr(C P Cᵀ + D Dᵀ), A P Aᵀ − P + B Bᵀ = 0. Unstable: NumericsError.
+    """
+    if _is_zero_system(sys):
+        return 0.0
+    if not sys.discrete and np.any(sys.D):
+        return math.inf
+    st = _balanced(stable_part(sys, "H2 norm"))
+    val = 0.0
+    if st.n:
+        P = _gramian(st)
+        val += float(np.trace(st.C @ P @ st.C.T))
+    if st.discrete:
+        val += float(np.sum(st.D ** 2))
+    return math.sqrt(max(val, 0.0))
+
+
+def generalised_h2_norm(sys: SS) -> float:
+    """Generalised H2 norm (L2 → L∞ peak gain): sqrt(λmax(C P Cᵀ)) continuous (D = 0),
+    sqrt(λmax(C P Cᵀ + D Dᵀ)) discrete, P the controllability gramian.
+
+    Continuous with D ≠ 0 returns ``math.inf`` (the gain is unbounded). Unstable: NumericsError.
+    Used for peak thresholds under energy-bounded disturbances (Ding 2008, Sec. 9.2).
+    """
+    if _is_zero_system(sys):
+        return 0.0
+    if not sys.discrete and np.any(sys.D):
+        return math.inf
+    st = _balanced(stable_part(sys, "generalised H2 norm"))
+    M = np.zeros((st.n_outputs, st.n_outputs))
+    if st.n:
+        P = _gramian(st)
+        M = M + st.C @ P @ st.C.T
+    if st.discrete:
+        M = M + st.D @ st.D.T
+    ev = np.linalg.eigvalsh((M + M.T) / 2) if M.size else np.zeros(1)
+    return math.sqrt(max(float(ev.max()), 0.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# peak-to-peak
+# ---------------------------------------------------------------------------------------------
+def peak_to_peak_details(sys: SS, rtol: float = 1e-6, max_samples: int = 2_000_000) -> dict:
+    """The ℓ∞/L∞-induced gain max_i Σ_j ‖h_ij‖₁ with its numerical error estimate.
+
+    Continuous: h(t) = C e^{At} B integrated (trapezoid on a uniform grid fine enough for the
+    fastest mode, Richardson estimate from the grid and its half) until ‖h(t)‖ has decayed to
+    ``rtol`` of its peak and the exponential tail bound is below ``rtol`` of the integral; the
+    feedthrough adds |D_ij|. Discrete: Σ_k |h_ij(k)|, h(0) = D, h(k) = C A^{k-1} B, summed until the
+    tail bound is below ``rtol``.
+
+    Returns dict(value, error_estimate, rtol, horizon, samples).
+    """
+    if _is_zero_system(sys):
+        return {"value": 0.0, "error_estimate": 0.0, "rtol": rtol, "horizon": 0.0, "samples": 0}
+    st = _balanced(stable_part(sys, "peak-to-peak gain"))
+    absD = np.abs(st.D)
+    if st.n == 0:
+        return {"value": float(absD.sum(axis=1).max()) if absD.size else 0.0, "error_estimate": 0.0,
+                "rtol": rtol, "horizon": 0.0, "samples": 0}
+    p = np.linalg.eigvals(st.A)
+    if st.discrete:
+        rho = float(np.max(np.abs(p)))
+        total = absD.copy()
+        X = st.B.copy()
+        k = 0
+        peak = 0.0
+        while True:
+            h = np.abs(st.C @ X)
+            total += h
+            peak = max(peak, float(h.max(initial=0.0)))
+            k += 1
+            X = st.A @ X
+            # tail bound: ‖C A^k B‖ decays at least like rho^k (asymptotically)
+            tail = float(np.abs(st.C @ X).max(initial=0.0)) / max(1e-300, 1.0 - rho)
+            if k > st.n and tail <= rtol * max(float(total.sum(axis=1).max()), 1e-300):
+                break
+            if k > max_samples:
+                raise NumericsError(f"peak-to-peak gain: impulse response not decayed after {k} samples (ρ = {rho:.6f})")
+        val = float(total.sum(axis=1).max())
+        return {"value": val, "error_estimate": tail, "rtol": rtol, "horizon": float(k), "samples": k}
+
+    from scipy.linalg import expm
+
+    fast = float(np.max(np.abs(p)))
+    slow = float(np.min(-p.real))
+    horizon = -math.log(rtol * 1e-2) / slow
+    dt = min(0.02 / fast, horizon / 200.0)
+    nsteps = int(math.ceil(horizon / dt))
+    if nsteps > max_samples:
+        nsteps = max_samples
+        dt = horizon / nsteps
+    Phi = expm(st.A * dt)
+    X = st.B.copy()
+    vals = np.empty((nsteps + 1, *st.D.shape))
+    for k in range(nsteps + 1):
+        vals[k] = np.abs(st.C @ X)
+        X = Phi @ X
+    def trap(v, h):
+        return h * (v.sum(axis=0) - 0.5 * (v[0] + v[-1]))
+    I1 = trap(vals, dt)
+    I2 = trap(vals[::2], 2 * dt) if nsteps >= 4 else I1
+    integral = I1 + (I1 - I2) / 3.0  # Richardson (trapezoid error ~ h^2)
+    err = float(np.abs(I1 - I2).sum(axis=1).max()) / 3.0
+    last = vals[-1].max()
+    tail = float(last) / slow
+    value = float((integral + absD).sum(axis=1).max())
+    err += tail
+    if err > max(1e-3, 100 * rtol) * max(value, 1e-300):
+        raise NumericsError(f"peak-to-peak gain: integration error estimate {err:.2e} too large for value {value:.4g}")
+    return {"value": value, "error_estimate": err, "rtol": rtol, "horizon": float(nsteps * dt), "samples": nsteps + 1}
+
+
+def peak_to_peak_bound(sys: SS, rtol: float = 1e-6) -> float:
+    """ℓ∞/L∞-induced norm max_i Σ_j ‖h_ij‖₁ (+|D_ij|), a numerical value (see
+    :func:`peak_to_peak_details` for the error estimate; relative accuracy about ``rtol`` to 1e-4).
+
+    This is the exact peak-to-peak gain of an LTI system (not a bound) up to the integration error;
+    the name reflects its use as the bound in peak-threshold computations (Ding 2008, Sec. 9.2).
+    """
+    return float(peak_to_peak_details(sys, rtol)["value"])
+
+
+# ---------------------------------------------------------------------------------------------
+# H- index
+# ---------------------------------------------------------------------------------------------
+def hminus_details(sys: SS, omega=None, refine: bool = True) -> dict:
+    """H− index by frequency sweep, with the frequency where the minimum occurs.
+
+    Ding 2008, Sec. 7.2 (Def. of the H− index): inf over ω of σ_min(G(jω)), σ_min the smallest of
+    the min(ny, nu) singular values. Without ``omega``: a dense log grid from :func:`frequency_grid`
+    (3× denser), plus ω = 0 and, continuous, ω → ∞ (σ_min(D)); discrete up to π/ts. With ``omega``:
+    the finite-band variant over exactly those frequencies (labelled ``band: "given"``).
+    A grid infimum is an upper bound of the true infimum; a local bounded refinement around the grid
+    minimum tightens it. Poles on the axis make σ_min unbounded there, which does not lower the inf.
+    """
+    given = omega is not None
+    if _is_zero_system(sys):
+        return {"value": 0.0, "omega": 0.0, "band": "given" if given else "full",
+                "method": "frequency sweep", "points": 0}
+    b = _balanced(sys)
+    if given:
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+    else:
+        w = np.concatenate([[0.0], frequency_grid(b, 1200)])
+    # drop frequencies on poles (the response is unbounded there)
+    with np.errstate(all="ignore"):
+        G = b.at_frequencies(w)
+    finite = np.all(np.isfinite(G.reshape(G.shape[0], -1)), axis=1)
+    sv = np.full(w.size, np.inf)
+    if min(b.D.shape) == 0:
+        return {"value": 0.0, "omega": 0.0, "band": "given" if given else "full", "method": "frequency sweep", "points": int(w.size)}
+    if finite.any():
+        sv[finite] = _sigma(G[finite])[:, -1]
+    i = int(np.argmin(sv))
+    val, wmin = float(sv[i]), float(w[i])
+    if not given and not b.discrete:
+        dmin = float(np.linalg.svd(b.D, compute_uv=False)[-1])
+        if dmin < val:
+            val, wmin = dmin, math.inf
+    if refine and not given and math.isfinite(wmin) and w.size > 2:
+        from scipy.optimize import minimize_scalar
+
+        lo = w[max(i - 1, 0)]
+        hi = w[min(i + 1, w.size - 1)]
+        if hi > lo:
+            def f(x):
+                g = b.at_frequencies(np.array([x]))
+                return float(_sigma(g)[0, -1]) if np.all(np.isfinite(g)) else np.inf
+            r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(hi, 1e-300)})
+            if r.success and r.fun < val:
+                val, wmin = float(r.fun), float(r.x)
+    return {"value": val, "omega": wmin, "band": "given" if given else "full",
+            "method": "frequency sweep", "points": int(w.size)}
+
+
+def hminus_index(sys: SS, omega=None) -> float:
+    """Ding's H− index inf_ω σ_min(G(jω)) as a **frequency-sweep value** (see :func:`hminus_details`).
+
+    With ``omega`` given it is the finite-band variant over those frequencies.
+    """
+    return float(hminus_details(sys, omega)["value"])
+
+
+__all__ = [
+    "frequency_grid", "generalised_h2_norm", "h2_norm", "hinf_norm", "hminus_details", "hminus_index",
+    "peak_to_peak_bound", "peak_to_peak_details", "sigma_over_frequency", "stable_part",
+]

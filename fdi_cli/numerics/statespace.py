@@ -1,0 +1,123 @@
+"""A light state-space system and the interconnections fdi needs.
+
+:class:`SS` is an immutable (A, B, C, D) with a time domain (``ts=None`` continuous, else the
+sampling time). It carries no names; channel bookkeeping is done by the callers with index slices.
+Heavy libraries are not imported here so that the whole package stays cheap to import.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SS:
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    ts: float | None = None  # None: continuous time
+
+    def __post_init__(self):
+        A = np.atleast_2d(np.asarray(self.A, dtype=float))
+        n = A.shape[0] if A.size else 0
+        B = np.asarray(self.B, dtype=float).reshape(n, -1) if n else np.asarray(self.B, dtype=float)
+        C = np.asarray(self.C, dtype=float)
+        D = np.atleast_2d(np.asarray(self.D, dtype=float))
+        if A.size == 0:
+            A = np.zeros((0, 0))
+            B = np.zeros((0, D.shape[1]))
+            C = np.zeros((D.shape[0], 0))
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "B", B.reshape(A.shape[0], D.shape[1]))
+        object.__setattr__(self, "C", C.reshape(D.shape[0], A.shape[0]))
+        object.__setattr__(self, "D", D)
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.D.shape[1]
+
+    @property
+    def n_outputs(self) -> int:
+        return self.D.shape[0]
+
+    @property
+    def discrete(self) -> bool:
+        return self.ts is not None
+
+    def poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A) if self.n else np.zeros(0, dtype=complex)
+
+    def is_stable(self, margin: float = 0.0) -> bool:
+        """Asymptotic stability: Re λ < -margin (continuous) or |λ| < 1 - margin (discrete)."""
+        p = self.poles()
+        if p.size == 0:
+            return True
+        if self.discrete:
+            return bool(np.max(np.abs(p)) < 1.0 - margin)
+        return bool(np.max(p.real) < -margin)
+
+    def columns(self, idx) -> SS:
+        """The subsystem from a subset of the inputs."""
+        return SS(self.A, self.B[:, idx], self.C, self.D[:, idx], self.ts)
+
+    def rows(self, idx) -> SS:
+        """The subsystem to a subset of the outputs."""
+        return SS(self.A, self.B, self.C[idx, :], self.D[idx, :], self.ts)
+
+    def freqresp(self, points: np.ndarray) -> np.ndarray:
+        """G(p) at complex points p (s for continuous, z for discrete); shape (len(p), ny, nu).
+
+        Solved by one batched linear solve through a Hessenberg-free eigen-free route: (pI - A)^-1 B.
+        """
+        points = np.atleast_1d(np.asarray(points, dtype=complex))
+        ny, nu = self.D.shape
+        out = np.empty((points.size, ny, nu), dtype=complex)
+        out[:] = self.D
+        if self.n:
+            eye = np.eye(self.n)
+            M = points[:, None, None] * eye[None] - self.A[None]
+            X = np.linalg.solve(M, np.broadcast_to(self.B, (points.size, *self.B.shape)))
+            out += self.C[None] @ X
+        return out
+
+    def at_frequencies(self, omega: np.ndarray) -> np.ndarray:
+        """Frequency response at real ω [rad/s]: s = jω, or z = e^{jω ts}."""
+        omega = np.asarray(omega, dtype=float)
+        pts = np.exp(1j * omega * self.ts) if self.discrete else 1j * omega
+        return self.freqresp(pts)
+
+
+def series(first: SS, second: SS) -> SS:
+    """second ∘ first: u → first → second → y."""
+    _same_domain(first, second)
+    n1, n2 = first.n, second.n
+    A = np.block([[first.A, np.zeros((n1, n2))], [second.B @ first.C, second.A]])
+    B = np.vstack([first.B, second.B @ first.D])
+    C = np.hstack([second.D @ first.C, second.C])
+    D = second.D @ first.D
+    return SS(A, B, C, D, first.ts)
+
+
+def stack_outputs(*systems: SS) -> SS:
+    """Systems sharing the same inputs, outputs stacked: y = [G1; G2; ...] u (block-diagonal state)."""
+    for s in systems[1:]:
+        _same_domain(systems[0], s)
+    from scipy.linalg import block_diag
+
+    A = block_diag(*[s.A for s in systems]) if any(s.n for s in systems) else np.zeros((0, 0))
+    B = np.vstack([s.B for s in systems])
+    C = block_diag(*[s.C for s in systems])
+    D = np.vstack([s.D for s in systems])
+    return SS(A, B, C, D, systems[0].ts)
+
+
+def _same_domain(a: SS, b: SS) -> None:
+    if (a.ts is None) != (b.ts is None) or (a.ts is not None and not np.isclose(a.ts, b.ts)):
+        raise ValueError(f"time domains differ: ts={a.ts} vs ts={b.ts}")

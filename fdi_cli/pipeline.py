@@ -1,0 +1,307 @@
+"""One spec end to end: check → design → threshold → assess → report (DESIGN §1); and batch.
+
+Pure orchestration: every mathematical step lives in a stage module. The result is a plain
+JSON-serialisable dict following the contract of DESIGN §6, plus the arrays the report plots.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fdi_cli.errors import MethodNotApplicable
+
+U_DECOUPLING_RTOL = 1e-9
+
+
+@dataclass
+class DesignOutcome:
+    label: str
+    result: object  # DesignResult
+    form: object  # InternalForm
+    plant_used: object  # plant in the generator's domain
+
+
+@dataclass
+class Outcome:
+    spec: object
+    check: dict | None
+    designs: list[DesignOutcome]
+    threshold: dict | None = None
+    assessment: dict | None = None
+    requirements: dict | None = None
+    signals: dict = field(default_factory=dict)  # arrays for the plots
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def primary(self) -> DesignOutcome:
+        return self.designs[0]
+
+
+# ---- design ------------------------------------------------------------------------------------
+
+def design_one(spec, choice, method_override=None, option_overrides=None) -> DesignOutcome:
+    from fdi_cli.design.internal import internal_form, plant_in_domain
+    from fdi_cli.design.options import validate_options
+    from fdi_cli.design.registry import check_applies, choose_method, get_method
+
+    plant = spec.plant
+    name = method_override or choice.method
+    notes = []
+    if name is None:
+        method = choose_method(plant)
+        notes.append(f"no method named in the spec: chose '{method.name}' ({method.section}), the best "
+                     "applicable method in the registry")
+    else:
+        try:
+            method = get_method(name)
+        except KeyError:
+            from fdi_cli.design.registry import method_names
+            from fdi_cli.errors import SpecError
+
+            raise SpecError("--method", f"unknown method {name!r}; available: {', '.join(method_names())}") from None
+    options = dict(choice.options)
+    if method_override and method_override != choice.method:
+        options = {}
+    options.update(option_overrides or {})
+    opts = validate_options(method.options, options, choice.path, spec.context)
+    check_applies(method, plant)
+    result = method.design(plant, opts)
+    result.notes[:0] = notes
+    gen = result.generator
+    form = internal_form(plant, gen.system)
+    pdom = plant_in_domain(plant, gen.system)
+    result.indices = design_indices(plant, gen, form)
+    if result.indices["known_input_decoupling"] > U_DECOUPLING_RTOL:
+        from fdi_cli.errors import NumericsError
+
+        raise NumericsError(f"{method.name}: the generator does not decouple the known input "
+                            f"(relative ‖R_u‖ = {result.indices['known_input_decoupling']:.2e} > "
+                            f"{U_DECOUPLING_RTOL:g})")
+    ignored = ignored_sections(spec, method.name)
+    result.warnings.extend(ignored)
+    return DesignOutcome(choice.label or method.name, result, form, pdom)
+
+
+def ignored_sections(spec, method: str) -> list[str]:
+    out = []
+    if spec.uncertainty is not None:
+        out.append(f"uncertainty ({spec.uncertainty['kind']}) is declared but method '{method}' designs "
+                   "for the nominal plant; it is not used in the design or the simulation")
+    if spec.nonlinear is not None:
+        out.append("plant.nonlinear is declared but the simulation uses the linear model")
+    if spec.plant.multiplicative_faults and method in ("fdf", "parity"):
+        names = ", ".join(f.name for f in spec.plant.multiplicative_faults)
+        out.append(f"multiplicative faults ({names}) are not part of the design; they are simulated "
+                   "as parameter changes of the plant")
+    return out
+
+
+def design_indices(plant, gen, form) -> dict:
+    """Achieved indices of a generator, computed from its implementation form composed with the
+    plant (never from the design's own matrices)."""
+    from fdi_cli.design.internal import decoupling_residual
+    from fdi_cli.numerics.norms import h2_norm, hinf_norm
+
+    sysg = gen.system
+    idx = {"known_input_decoupling": decoupling_residual(plant, sysg, "u")}
+    stable = sysg.is_stable()
+    Rd = form.block("d")
+    if stable and Rd.n_inputs:
+        idx["Rd_hinf"] = hinf_norm(Rd)
+        try:
+            idx["Rd_h2"] = h2_norm(Rd)
+        except Exception:  # continuous feedthrough: H2 infinite
+            idx["Rd_h2"] = math.inf
+    faults = {}
+    for f in plant.additive_faults:
+        Rf = form.fault(plant, f.name)
+        entry = {"hinf": hinf_norm(Rf) if stable else None, "dc_gain": dc_gain(Rf)}
+        faults[f.name] = entry
+    idx["faults"] = faults
+    idx["sensitive_to"] = {name: bool(v["hinf"] is not None and v["hinf"] > 1e-9 * max(
+        [w["hinf"] or 0.0 for w in faults.values()] + [1e-300])) for name, v in faults.items()}
+    if "Rd_hinf" in idx and faults:
+        idx["sensitivity_robustness_ratio"] = {
+            name: (v["hinf"] / idx["Rd_hinf"] if idx["Rd_hinf"] > 0 else math.inf) for name, v in faults.items()}
+    return idx
+
+
+def dc_gain(sys) -> float | None:
+    try:
+        pt = np.array([1.0 + 0j]) if sys.discrete else np.array([0j])
+        return float(np.linalg.norm(sys.freqresp(pt)[0], 2))
+    except np.linalg.LinAlgError:
+        return None  # pole at DC
+
+
+# ---- threshold and assessment -----------------------------------------------------------------
+
+def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, dict, dict]:
+    """Threshold, Monte Carlo FAR/FDR/delays, and the signals for plotting."""
+    from fdi_cli.evaluation.functions import evaluate
+    from fdi_cli.evaluation.threshold import norm_threshold, quantile_threshold
+    from fdi_cli.simulate.montecarlo import (
+        SimulationSetup,
+        alarms,
+        detection_statistics,
+        fault_free_runs,
+        far_statistics,
+        scenario_runs,
+        window_samples,
+    )
+
+    plant = spec.plant
+    ev = spec.evaluation
+    sim = spec.simulation
+    ts = plant.ts
+    function = ev["function"]
+    nw = window_samples(ev.get("window"), ts)
+    window_s = nw * ts
+    window_measure = nw if plant.discrete else window_s
+    th_spec = ev["threshold"]
+    n_runs = int(runs if runs is not None else sim["runs"])
+    seed = int(seed if seed is not None else sim["seed"])
+    gen = outcome.result.generator.system
+    setup = SimulationSetup(plant, spec.controller, gen, sim, n_runs, seed, ts)
+
+    threshold = {"function": function, "window": window_s, "window_samples": nw, "method": th_spec["method"]}
+    base, asm, inputs = fault_free_runs(setup, stream=1)
+    J0 = evaluate(base.r, function, nw)
+    # numerical floor: the known-input response of r is zero in exact arithmetic
+    Jk = evaluate(base.extra["r_known_input"][None], function, nw)
+    floor = float(10 * Jk.max()) if Jk.size else 0.0
+    if th_spec["method"] == "norm":
+        nt = norm_threshold(outcome.form, plant, function, window_measure)
+        value = nt["value"]
+        threshold["parts"] = nt["parts"]
+        threshold["basis"] = ("worst-case gain of d → r times the disturbance bounds (Ding 2008, Sec. 9.4–9.6); "
+                              "a bound on the fault-free evaluation for every disturbance within its bound")
+        if plant.Qw is not None or plant.Rv is not None:
+            threshold["warning"] = "noise is declared but a norm-based threshold does not cover it"
+    else:
+        from fdi_cli.simulate.montecarlo import SimulationSetup as _S
+
+        th_runs = int(th_spec.get("runs") or n_runs)
+        th_setup = _S(plant, spec.controller, gen, sim, th_runs, seed, ts)
+        th_base, _, _ = fault_free_runs(th_setup, stream=2)
+        qt = quantile_threshold(evaluate(th_base.r, function, nw).max(axis=1), th_spec["far"])
+        value = qt["value"]
+        threshold.update({"far_target": th_spec["far"], **{k: v for k, v in qt.items() if k != "value"},
+                          "basis": "empirical (1 − FAR) quantile of the per-run maximum of J over fault-free "
+                                   "runs independent of the assessment runs"})
+    value *= th_spec.get("margin", 1.0)
+    threshold["computed"] = value
+    if floor > value:
+        threshold["numerical_floor"] = floor
+        value = floor
+    threshold["value"] = float(value)
+
+    a0 = alarms(J0, value)
+    assessment = {"runs": n_runs, "seed": seed, **far_statistics(a0), "fdr": {}, "delay": {}, "scenarios": {}}
+    signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
+               "J_fault_free_max": J0.max(axis=1)}
+    for sc in sim.get("scenarios") or []:
+        runs_sc = scenario_runs(setup, sc, base, asm, inputs)
+        J = evaluate(runs_sc.r, function, nw)
+        st = detection_statistics(alarms(J, value), base.t, sc["start"])
+        assessment["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
+        assessment["fdr"][sc["name"]] = st["fdr"]
+        assessment["delay"][sc["name"]] = st["delay_mean"]
+        lo, mid, hi = np.percentile(J, [5, 50, 95], axis=0)
+        signals["scenarios"][sc["name"]] = {"J_band": (lo, mid, hi), "J0": J[0], "start": sc["start"],
+                                            "fault": sc["fault"], "r0": runs_sc.r[0]}
+    return threshold, assessment, signals
+
+
+def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> dict:
+    req = spec.requirements or {}
+    items = []
+    if assessment is not None:
+        if req.get("far") is not None:
+            items.append({"what": "far", "required": f"<= {req['far']}", "achieved": assessment["far"],
+                          "met": assessment["far"] <= req["far"]})
+        fdr = req.get("fdr")
+        for name, sc in assessment["scenarios"].items():
+            need = None
+            if isinstance(fdr, dict):
+                need = fdr.get(name, fdr.get(sc["fault"]))
+            elif fdr is not None:
+                need = fdr
+            if need is not None:
+                items.append({"what": f"fdr[{name}]", "required": f">= {need}", "achieved": sc["fdr"],
+                              "met": sc["fdr"] >= need})
+            if req.get("max_delay") is not None:
+                d = sc["delay_mean"]
+                items.append({"what": f"delay[{name}]", "required": f"<= {req['max_delay']}", "achieved": d,
+                              "met": d is not None and d <= req["max_delay"]})
+    undetectable = []
+    sens = design.result.indices.get("sensitive_to", {})
+    for sc in (spec.simulation or {}).get("scenarios") or []:
+        if sens.get(sc["fault"]) is False:
+            undetectable.append(sc["fault"])
+    for f in sorted(set(undetectable)):
+        items.append({"what": f"detectable[{f}]", "required": "R_f != 0", "achieved": "R_f = 0", "met": False})
+    return {"met": all(i["met"] for i in items), "items": items}
+
+
+# ---- one spec ------------------------------------------------------------------------------------
+
+def run_check(spec) -> dict | None:
+    try:
+        from fdi_cli.analysis import check_plant
+    except ImportError:
+        return None
+    return check_plant(spec.plant)
+
+
+def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True) -> Outcome:
+    check = run_check(spec)
+    choices = spec.designs[:1] if method else spec.designs
+    designs = [design_one(spec, c, method, options) for c in choices]
+    out = Outcome(spec, check, designs, warnings=list(spec.warnings))
+    for d in designs:
+        out.warnings.extend(f"[{d.label}] {w}" for w in d.result.warnings)
+    if simulate and spec.simulation is not None:
+        if not designs[0].result.generator.system.is_stable():
+            raise MethodNotApplicable(designs[0].label, "the residual generator is unstable; cannot assess it")
+        out.threshold, out.assessment, out.signals = assess(spec, designs[0], runs, seed)
+    out.requirements = check_requirements(spec, out.assessment, designs[0])
+    return out
+
+
+def design_json(d: DesignOutcome) -> dict:
+    from fdi_cli.report.jsonout import jsonable
+
+    g = d.result.generator
+    poles = g.system.poles()
+    return jsonable({
+        "label": d.label, "method": g.method, "options": g.options, "order": g.order,
+        "domain": g.domain, "ts": g.system.ts,
+        "poles": [[float(p.real), float(p.imag)] for p in poles], "stable": g.system.is_stable(),
+        "residuals": list(g.residuals), "indices": d.result.indices, "checks": d.result.checks,
+        "warnings": d.result.warnings, "notes": d.result.notes,
+    })
+
+
+def result_json(out: Outcome, report_paths: dict | None = None) -> dict:
+    from fdi_cli.report.jsonout import jsonable, versions
+
+    spec = out.spec
+    res = {
+        "spec": spec.name,
+        "spec_file": spec.file,
+        "design": design_json(out.primary),
+        "designs": [design_json(d) for d in out.designs],
+        "check": out.check,
+        "threshold": out.threshold,
+        "assessment": out.assessment,
+        "requirements": out.requirements["items"] if out.requirements else [],
+        "requirements_met": bool(out.requirements["met"]) if out.requirements else True,
+        "warnings": out.warnings,
+        "report": report_paths or {},
+        "versions": versions(),
+    }
+    return jsonable(res)

@@ -1,0 +1,1 @@
+"""Report writing: PNG plots, Markdown, self-contained HTML and result.json."""

@@ -1,0 +1,92 @@
+"""Report figures (matplotlib, Agg backend): evaluation vs time with threshold and fault onset,
+singular values of R_d and R_f over frequency, FAR/FDR chart."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def evaluation_plot(path: Path, t, scen: dict, threshold: float, function: str, fault_free_J, title: str):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 3.6), dpi=100)
+    lo, mid, hi = scen["J_band"]
+    ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.25, label="faulty runs, 5–95 %")
+    ax.plot(t, mid, color="tab:blue", lw=1.2, label="faulty runs, median")
+    ax.plot(t, fault_free_J, color="tab:gray", lw=0.9, label="a fault-free run")
+    ax.axhline(threshold, color="tab:red", lw=1.4, ls="--", label=f"threshold J_th = {threshold:.4g}")
+    ax.axvline(scen["start"], color="k", lw=1.0, ls=":", label=f"fault onset t = {scen['start']:g} s")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(f"J ({function}) [residual units]")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def frequency_plot(path: Path, form, plant, title: str):
+    from fdi_cli.numerics.norms import frequency_grid, sigma_over_frequency
+
+    plt = _plt()
+    systems = []
+    if plant.kd:
+        systems.append(("R_d", form.block("d")))
+    for f in plant.additive_faults:
+        systems.append((f"R_f {f.name}", form.fault(plant, f.name)))
+    if not systems:
+        return False
+    omega = frequency_grid([s for _, s in systems])
+    fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (name, sys) in enumerate(systems):
+        sv = sigma_over_frequency(sys, omega)
+        c = colors[i % len(colors)]
+        smax = np.maximum(sv[:, 0], 1e-300)
+        ax.loglog(omega, smax, color=c, lw=1.5 if name == "R_d" else 1.1,
+                  ls="-" if name != "R_d" else "-.", label=f"σ_max {name}")
+        if sv.shape[1] > 1:
+            ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=c, lw=0.8, ls=":", label=f"σ_min {name}")
+    ax.set_xlabel("frequency ω [rad/s]")
+    ax.set_ylabel("singular value [residual units / input unit]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    ymax = ax.get_ylim()[1]
+    ax.set_ylim(max(ymax * 1e-12, ax.get_ylim()[0]), ymax)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return True
+
+
+def rates_plot(path: Path, assessment: dict, title: str):
+    plt = _plt()
+    names = ["fault-free (FAR)"] + list(assessment["scenarios"])
+    vals = [assessment["far"]] + [s["fdr"] for s in assessment["scenarios"].values()]
+    colors = ["tab:red"] + ["tab:green"] * (len(names) - 1)
+    fig, ax = plt.subplots(figsize=(8, 0.5 * len(names) + 1.4), dpi=100)
+    y = np.arange(len(names))
+    ax.barh(y, vals, color=colors)
+    for yi, v in zip(y, vals):
+        ax.text(min(v + 0.01, 0.92), yi, f"{v:.3f}", va="center", fontsize=8)
+    ax.set_yticks(y, names, fontsize=8)
+    ax.set_xlim(0, 1)
+    ax.invert_yaxis()
+    ax.set_xlabel("rate of runs with an alarm [-] (FAR for fault-free runs, FDR for fault scenarios)")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, axis="x")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -1,0 +1,71 @@
+"""Write a report folder atomically: everything goes to a temporary sibling folder, which is
+renamed onto ``reports/<spec>/`` only when complete (no half-written report survives a failure)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+from fdi_cli.report import markdown
+from fdi_cli.report.plots import evaluation_plot, frequency_plot, rates_plot
+
+
+def write_report(out, folder: Path) -> dict:
+    """Write plots, report.md, report.html, result.json for the pipeline outcome ``out``."""
+    from fdi_cli.pipeline import result_json
+
+    folder = Path(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
+    try:
+        figures = _figures(out, tmp)
+        formats = out.spec.report.get("formats") or ["html", "md", "json"]
+        paths = {}
+        if "md" in formats:
+            paths["md"] = str(folder / "report.md")
+        if "html" in formats:
+            paths["html"] = str(folder / "report.html")
+        paths["json"] = str(folder / "result.json")
+        result = result_json(out, paths)
+        (tmp / "result.json").write_text(json.dumps(result, indent=2, allow_nan=False))
+        md = markdown.render(out, result, figures)
+        if "md" in formats:
+            (tmp / "report.md").write_text(md)
+        if "html" in formats:
+            from fdi_cli.report.html import render_html
+
+            (tmp / "report.html").write_text(render_html(md, tmp, out.spec.name))
+        if folder.exists():
+            old = folder.with_name(f".{folder.name}.old")
+            if old.exists():
+                shutil.rmtree(old)
+            folder.rename(old)
+            tmp.rename(folder)
+            shutil.rmtree(old)
+        else:
+            tmp.rename(folder)
+        return result
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _figures(out, tmp: Path) -> dict:
+    figs = {"scenarios": {}}
+    d = out.primary
+    if frequency_plot(tmp / "frequency.png", d.form, d.plant_used,
+                      f"{out.spec.name}: singular values of R_d and R_f ({d.label})"):
+        figs["frequency"] = "frequency.png"
+    if out.assessment is not None:
+        sig = out.signals
+        for i, (name, sc) in enumerate(sig["scenarios"].items()):
+            fname = f"evaluation_{i + 1:02d}_{name}.png"
+            evaluation_plot(tmp / fname, sig["t"], sc, out.threshold["value"], out.threshold["function"],
+                            sig["J_fault_free"], f"{out.spec.name} / {name}: fault {sc['fault']}, "
+                            f"{out.assessment['runs']} runs")
+            figs["scenarios"][name] = fname
+        rates_plot(tmp / "rates.png", out.assessment, f"{out.spec.name}: false alarm and detection rates")
+        figs["rates"] = "rates.png"
+    return figs

@@ -1,0 +1,1 @@
+"""Signal generation, fault injection, vectorised LTI simulation and Monte Carlo assessment."""

@@ -1,0 +1,43 @@
+"""YAML specs → validated :class:`Spec` objects (DESIGN §4); JSON Schema export."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fdi_cli.errors import SpecError
+from fdi_cli.spec.build import Controller, DesignChoice, Spec, build_spec
+
+__all__ = ["Controller", "DesignChoice", "Spec", "load_spec", "resolve_spec_path", "benchmark_names"]
+
+BENCHMARK_DIR = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def benchmark_names() -> list[str]:
+    return sorted(p.stem for p in BENCHMARK_DIR.glob("*.yaml"))
+
+
+def resolve_spec_path(arg: str) -> Path:
+    """A path as given, or a bare benchmark name (``three_tank``) → the bundled spec."""
+    p = Path(arg)
+    if p.exists() or p.suffix in (".yaml", ".yml") or "/" in arg:
+        return p
+    bundled = BENCHMARK_DIR / f"{arg}.yaml"
+    if bundled.exists():
+        return bundled
+    raise SpecError("", f"no such file, and not a bundled benchmark (benchmarks: {', '.join(benchmark_names())})",
+                    file=arg)
+
+
+def load_spec(arg: str | Path) -> Spec:
+    """Read, validate and build a spec; raise :class:`SpecError` (exit 2) on any defect."""
+    from fdi_cli.spec.format import SPEC
+    from fdi_cli.spec.schema import Context
+    from fdi_cli.spec.yamlio import read_spec_file
+
+    path = resolve_spec_path(str(arg))
+    data, lines = read_spec_file(path)
+    ctx = Context(file=str(arg), lines=lines)
+    if not isinstance(data, dict):
+        raise ctx.error((), "expected a mapping at the top level with keys fdi, name, plant, faults, ...")
+    validated = SPEC.validate(data, (), ctx)
+    return build_spec(validated, ctx)

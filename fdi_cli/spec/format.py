@@ -1,0 +1,214 @@
+"""The spec format, version 1 (DESIGN §4), as one schema tree.
+
+This tree is the single source of truth: :func:`fdi_cli.spec.load_spec` validates against it and
+``fdi schema`` prints it as JSON Schema. Semantic checks that need the model (dimensions, channel
+names) live in :mod:`fdi_cli.spec.build`.
+"""
+
+from __future__ import annotations
+
+from fdi_cli.spec.schema import AnyOf, AnyValue, Bool, Dict, F, List, Map, Matrix, Name, Num, Str, Vector
+
+SPEC_VERSION = 1
+
+_pos = dict(exclusive_minimum=0.0)
+
+TF = Map({
+    "num": F(List(List(Vector("polynomial coefficients, descending powers"), min_len=1), min_len=1,
+                  doc="num[i][j]: numerator of output i from input j"), required=True),
+    "den": F(AnyOf(Vector("one common denominator"),
+                   List(List(Vector(), min_len=1), min_len=1),
+                   expected="a common denominator (list of numbers) or one per entry (den[i][j])"),
+             required=True),
+}, doc="transfer matrix: polynomial coefficients in descending powers of s (or z)")
+
+BOUND = Map({
+    "l2": F(Num("energy bound ||d||_2 <= l2 over the whole run", **_pos)),
+    "peak": F(Num("amplitude bound |d(t)|_inf <= peak", **_pos)),
+}, doc="bound of a deterministic unknown input: one of l2, peak", exclusive=[("l2", "peak")])
+
+DISTURBANCE = Map({
+    "name": F(Name("channel name"), required=True),
+    "description": F(Str()),
+    "B": F(Matrix("state input columns (n x k); a flat list is one column")),
+    "D": F(Matrix("output feedthrough columns (m x k)")),
+    "tf": F(TF),
+    "bound": F(BOUND),
+    "signal": F(Str("random test signal used in simulation", enum=["random", "sine", "constant"]),
+                default="random"),
+}, doc="unknown input d (deterministic)", exclusive=[("B", "tf"), ("D", "tf")])
+
+NOISE = Map({
+    "process": F(Map({
+        "B": F(Matrix("noise input matrix (n x q); identity if omitted")),
+        "covariance": F(Matrix("covariance of the sampled noise (q x q)", square=True), required=True),
+    })),
+    "measurement": F(Map({
+        "covariance": F(Matrix("covariance of the measurement noise (m x m)", square=True), required=True),
+    })),
+}, doc="stochastic inputs: zero-mean white Gaussian sequences at the sampling time ts, held over each sample")
+
+FAULT = Map({
+    "name": F(Name("fault name"), required=True),
+    "kind": F(Str("fault kind", enum=["actuator", "sensor", "process", "multiplicative"]), required=True),
+    "description": F(Str()),
+    "input": F(Name("actuator faults: the plant input it adds to")),
+    "output": F(Name("sensor faults: the plant output it adds to")),
+    "B": F(Matrix("process faults: state column E_f; multiplicative: dB")),
+    "D": F(Matrix("process faults: output column F_f; multiplicative: dD")),
+    "tf": F(TF),
+    "A": F(Matrix("multiplicative: dA (A + theta dA)", square=True)),
+    "C": F(Matrix("multiplicative: dC")),
+    "range": F(Vector("physically meaningful range of theta [min, max]")),
+}, doc="a fault: additive (actuator/sensor/process) or multiplicative (theta scales dA, dB, dC, dD)")
+
+NONLINEAR = Map({
+    "parameters": F(Dict(Num())),
+    "definitions": F(Dict(Str())),
+    "dynamics": F(Dict(Str("expression for the time derivative (or next value) of a state")), required=True),
+    "outputs": F(Dict(Str("expression for an output")), required=True),
+    "operating_point": F(Map({"x": F(Vector(), required=True), "u": F(Vector(), required=True)})),
+    "state_limits": F(Map({"min": F(Vector()), "max": F(Vector())})),
+}, doc="nonlinear 'true' plant used for simulation (expressions in states, inputs, parameters, faults)")
+
+PLANT = Map({
+    "domain": F(Str("time domain", enum=["continuous", "discrete"]), required=True),
+    "ts": F(Num("sampling time [s]: required if discrete; used to discretise otherwise", **_pos)),
+    "states": F(List(Name(), unique_names=True)),
+    "inputs": F(List(Name(), min_len=0, unique_names=True)),
+    "outputs": F(List(Name(), unique_names=True)),
+    "A": F(Matrix("state matrix (n x n)", square=True)),
+    "B": F(Matrix("input matrix (n x k_u)")),
+    "C": F(Matrix("output matrix (m x n)")),
+    "D": F(Matrix("feedthrough (m x k_u); zeros if omitted")),
+    "tf": F(TF),
+    "x0": F(Vector("initial state for simulation (deviation coordinates)")),
+    "nonlinear": F(NONLINEAR),
+}, doc="the nominal linear plant: A, B, C, D or tf", exclusive=[("A", "tf"), ("C", "tf")])
+
+UNCERTAINTY = Map({
+    "norm_bounded": F(Map({
+        "E": F(Matrix("state channel of Delta (n x i)"), required=True),
+        "F": F(Matrix("output channel of Delta (m x i)")),
+        "G": F(Matrix("state factor (j x n)")),
+        "H": F(Matrix("input factor (j x k_u)")),
+        "J": F(Matrix("disturbance factor (j x k_d)")),
+        "bound": F(Num("sigma_max(Delta) <= bound", **_pos), required=True),
+    }, doc="[dA dB dEd; dC dD dFd] = [E; F] Delta [G H J], sigma_max(Delta) <= bound")),
+    "polytopic": F(Map({
+        "vertices": F(List(Map({
+            "A": F(Matrix(square=True)), "B": F(Matrix()), "C": F(Matrix()), "D": F(Matrix()),
+            "Ed": F(Matrix()), "Fd": F(Matrix()),
+        }), min_len=2), required=True),
+    }, doc="the plant lies in the convex hull of the vertices (omitted matrices are nominal)")),
+    "stochastic": F(Map({
+        "terms": F(List(Map({
+            "A": F(Matrix(square=True)), "B": F(Matrix()), "C": F(Matrix()), "D": F(Matrix()),
+            "variance": F(Num("variance of the scalar random parameter", minimum=0.0), required=True),
+        })), required=True),
+    }, doc="A + sum_i p_i A_i with zero-mean white p_i of the given variance")),
+}, doc="model uncertainty: at most one of norm_bounded, polytopic, stochastic",
+    exclusive=[("norm_bounded", "polytopic", "stochastic")])
+
+CONTROLLER = Map({
+    "A": F(Matrix(square=True)), "B": F(Matrix()), "C": F(Matrix()), "D": F(Matrix()),
+    "tf": F(TF),
+    "Bw": F(Matrix("positive feedback only: reference input matrix of the controller state")),
+    "Dw": F(Matrix("positive feedback only: reference feedthrough to u (identity if omitted)")),
+    "measured": F(List(Name(), unique_names=True, doc="outputs fed back (default: all)")),
+    "feedback": F(Str("negative: u = K (w - y_m); positive: u = K y_m + Gamma w", enum=["negative", "positive"]),
+                  default="negative"),
+}, doc="output-feedback controller (Ding 2008, Sec. 3.6, eq. 3.45). negative: x_c' = A x_c + B (w - y_m), "
+       "u = C x_c + D (w - y_m); positive: x_c' = A x_c + B y_m + Bw w, u = C x_c + D y_m + Dw w; "
+       "w is the reference (the simulation input)", exclusive=[("A", "tf")])
+
+DESIGN_ENTRY = Map({
+    "method": F(Str("design method (see `fdi methods`); best applicable if omitted")),
+    "name": F(Name("label for this design in comparisons")),
+    "options": F(Dict(AnyValue("method option; see `fdi methods`"))),
+})
+
+THRESHOLD = Map({
+    "method": F(Str("norm: worst-case gain x bound; simulation: empirical quantile of fault-free runs",
+                    enum=["norm", "simulation"]), default="norm"),
+    "far": F(Num("target false alarm rate per run (simulation threshold)", exclusive_minimum=0.0,
+                 maximum=0.5)),
+    "runs": F(Num("fault-free runs used to set a simulation threshold", integer=True, minimum=10)),
+    "margin": F(Num("multiply the computed threshold by this factor", **_pos), default=1.0),
+})
+
+EVALUATION = Map({
+    "function": F(Str("evaluation function", enum=["rms", "peak", "average"]), default="rms"),
+    "window": F(Num("evaluation window [s] (samples for discrete plants)", **_pos)),
+    "threshold": F(THRESHOLD),
+})
+
+REQUIREMENTS = Map({
+    "far": F(Num("maximum false alarm rate per run", minimum=0.0, maximum=1.0)),
+    "fdr": F(AnyOf(Num(minimum=0.0, maximum=1.0), Dict(Num(minimum=0.0, maximum=1.0)),
+                   expected="a rate for every scenario, or a mapping scenario-or-fault: rate")),
+    "max_delay": F(Num("maximum mean detection delay [s]", minimum=0.0)),
+})
+
+INPUT = Map({
+    "kind": F(Str("known input profile", enum=["zero", "step", "sine", "prbs", "table"]), default="zero"),
+    "value": F(Vector("step: level per input (or one for all)")),
+    "start": F(Num("step: start time [s]", minimum=0.0), default=0.0),
+    "amplitude": F(Vector("sine/prbs: amplitude per input")),
+    "frequency": F(Num("sine: frequency [Hz]", **_pos)),
+    "offset": F(Vector("sine/prbs: offset per input")),
+    "period": F(Num("prbs: hold time [s]", **_pos)),
+    "time": F(Vector("table: sample times [s]")),
+    "values": F(Matrix("table: one row per time, one column per input")),
+}, doc="known input u (the reference w in closed loop)")
+
+SCENARIO = Map({
+    "name": F(Name(), required=True),
+    "fault": F(Name("fault name"), required=True),
+    "shape": F(Str(enum=["step", "ramp", "sine", "pulse"]), default="step"),
+    "start": F(Num("onset time [s]", minimum=0.0), required=True),
+    "magnitude": F(Num("step/sine/pulse amplitude; ramp: final value (with duration)")),
+    "slope": F(Num("ramp: slope per second")),
+    "frequency": F(Num("sine: frequency [Hz]", **_pos)),
+    "duration": F(Num("pulse width / ramp length [s]", **_pos)),
+    "description": F(Str()),
+})
+
+SIMULATION = Map({
+    "duration": F(Num("simulated time [s] (samples for discrete plants)", **_pos), required=True),
+    "input": F(INPUT),
+    "runs": F(Num("Monte Carlo runs per scenario", integer=True, minimum=1), default=200),
+    "seed": F(Num(integer=True, minimum=0), default=1),
+    "scenarios": F(List(SCENARIO, min_len=0, unique_names=True), default=[]),
+})
+
+REPORT = Map({
+    "formats": F(List(Str(enum=["html", "md", "json"])), default=["html", "md", "json"]),
+})
+
+SPEC = Map({
+    "fdi": F(Num("spec format version", integer=True, minimum=1, maximum=SPEC_VERSION), required=True),
+    "name": F(Name("spec name (report folder)"), required=True),
+    "description": F(Str()),
+    "source": F(Str("where the data comes from")),
+    "plant": F(PLANT, required=True),
+    "disturbances": F(List(DISTURBANCE, min_len=0, unique_names=True), default=[]),
+    "noise": F(NOISE),
+    "faults": F(List(FAULT, unique_names=True), required=True),
+    "uncertainty": F(UNCERTAINTY),
+    "controller": F(CONTROLLER),
+    "design": F(DESIGN_ENTRY),
+    "designs": F(List(DESIGN_ENTRY)),
+    "evaluation": F(EVALUATION),
+    "requirements": F(REQUIREMENTS),
+    "simulation": F(SIMULATION),
+    "report": F(REPORT),
+}, doc="fdi plant specification", exclusive=[("design", "designs")])
+
+
+def json_schema() -> dict:
+    """The JSON Schema (draft 2020-12) of the spec format."""
+    s = SPEC.json_schema()
+    s["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    s["title"] = f"fdi spec, format version {SPEC_VERSION}"
+    return s

@@ -1,0 +1,120 @@
+# Inverted pendulum LIP100 (AMIRA): Ding (2008), Sec. 3.7.2, eqs. (3.57)-(3.65), Table 3.2;
+# Examples 5.4 and 9.3. Data were carried over from
+# ../shared/reference/benchmark-drafts/inverted_pendulum.yaml, with its errata corrections applied.
+# Tags: printed / "# derived" / "# corrected" / "# assumed" (see three_tank.yaml).
+# Linear model in NORMALISED coordinates x = [n11 r, n22 Phi, n33 r_dot, n44 Phi_dot] (all in volts),
+# linearised at the upright position. The open loop is UNSTABLE (eig A = 0, 4.4926, -4.7901, -1.7535, derived),
+# so the spec includes the book's observer-based controller (3.62)-(3.63) and runs closed loop.
+fdi: 1
+name: inverted_pendulum
+description: >
+  A cart driven by a current-controlled DC motor through a belt carries a pendulum rod. Input: control
+  voltage u [V] (force F = K_r u, K_r = 2.6 N/V). Measured: cart position r, pendulum angle Phi and cart
+  velocity r_dot, all normalised to volts. The loop is closed by an observer-based state feedback with
+  disturbance compensation (eqs. 3.62-3.63). The reference w is for x1 (normalised cart position).
+source: "S.X. Ding, Model-based Fault Diagnosis Techniques, Springer 2008, Sec. 3.7.2 (pp. 34-38), eqs. (3.57)-(3.65); Examples 5.4, 9.3"
+
+plant:
+  domain: continuous
+  ts: 0.03                 # printed: sampling time of the discrete model (3.58)
+  states: [x1_r, x2_phi, x3_rdot, x4_phidot]
+  inputs: [u]
+  outputs: [y_r, y_phi, y_rdot]
+  A: [[0.0,  0.0,      -1.95,    0.0],        # (3.57)
+      [0.0,  0.0,       0.0,     1.0],
+      [0.0, -0.12864,  -1.9148, -0.0082],     # A[3][4] kept as printed. Table 3.2 physics gives +8.16e-04, but (3.58) was computed from -0.0082 (its A_d[3][4] = -2.962e-04 is reproduced only with -0.0082)
+      [0.0, 21.4745,   26.31,   -0.1362]]
+  B: [0.0, 0.0, -6.1343, 84.303]               # (3.57), one column
+  C: [[1.0, 0.0, 0.0, 0.0],                    # corrected: printed with a missing column; C = [I3 0] (r, Phi, r_dot measured)
+      [0.0, 1.0, 0.0, 0.0],
+      [0.0, 0.0, 1.0, 0.0]]
+  D: [[0.0], [0.0], [0.0]]
+
+disturbances:
+  # Friction forces (Coulomb, static) lumped into d with F_sum = F + d, so E_d = B (3.57). The book gives no
+  # friction values. Example 9.3 (seed line 10168) uses delta_d,inf = 0.0096.
+  - name: d_friction
+    B: [0.0, 0.0, -6.1343, 84.303]             # E_d = B (3.57)
+    D: [0.0, 0.0, 0.0]
+    bound: {peak: 0.0096}                      # Example 9.3: delta_d,inf = 0.0096
+
+# noise: the book states y = C x + upsilon with upsilon ~ N(0, Sigma), but gives no Sigma, so there is none here.
+
+faults:
+  # (3.60): E_f = [B 0 0 0], F_f = [0 I3], f = [f_A, f_S1, f_S2, f_S3]
+  - {name: f_A,  kind: actuator, input: u,      description: "actuator (motor voltage) fault"}
+  - {name: f_S1, kind: sensor,   output: y_r,    description: "cart position sensor r"}
+  - {name: f_S2, kind: sensor,   output: y_phi,  description: "pendulum angle sensor Phi"}
+  - {name: f_S3, kind: sensor,   output: y_rdot, description: "cart velocity sensor r_dot"}
+
+uncertainty:
+  # (3.59): [dA dB dE] = E Delta(t) [G H H], sigma_max(Delta) <= 1.7221, Delta 2x3 =
+  # [[da32 da33 da34], [da42 da43 da44]]. The second row is printed "da42 da44 da44" (corrected). It is
+  # full, so the format's full Delta is exact here. dE uses the same H because E_d = B, so J = H.
+  norm_bounded:
+    E: [[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
+    F: [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]    # no output-matrix uncertainty
+    G: [[0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0]]
+    H: [[0.0], [3.2], [0.0]]
+    J: [[0.0], [3.2], [0.0]]                   # = H (dE = E Delta H, since E_d = B)
+    bound: 1.7221
+
+controller:
+  # (3.62)-(3.63): an observer for [x; d] (d modelled constant) and u = -K x_hat - d_hat + V w, with
+  #   L = [L1; L2] = [[6.9983, -0.0025, -1.9544], [-0.2552, 13.7523, -13.2474], [-0.4027, 0.0192, 11.9981],
+  #                   [3.5602, 64.3490, -158.1113], [0.4596, -0.2586, -7.7164]],
+  #   K = [-2.1000, 2.2151, 3.8604, 0.4819],  V = -2.1  (printed).
+  # Written as positive feedback from y (derived): controller state x_c = [x_hat; d_hat],
+  #   A_c = [[A - B K - L1 C, E_d - B], [-L2 C, 0]]  (E_d = B, so the last column is 0),
+  #   B_c = [L1; L2],  C_c = [-K, -1],  D_c = 0,  Bw = [B V; 0],  Dw = V.
+  # Closed-loop eigenvalues (derived; separation principle, eq. 3.64): eig(A - B K) = -5.412 +/- 0.484j,
+  # -4.086 +/- 0.270j, and the augmented-observer eigenvalues -6.0, -6.5, -7.0, -7.5, -7.8. All stable.
+  # The DC gain from w to y_r is 1.
+  feedback: positive
+  A: [[ -6.9983,     0.0025,       0.0044,       0.0,         0.0],
+      [  0.2552,   -13.7523,      13.2474,       1.0,         0.0],
+      [-12.47933,   13.44024793,   9.76795172,   2.94791917,  0.0],
+      [173.4761,  -229.6140753,  -141.0220012,  -40.7618157,  0.0],
+      [ -0.4596,     0.2586,       7.7164,       0.0,         0.0]]
+  B: [[ 6.9983,  -0.0025,   -1.9544],
+      [-0.2552,  13.7523,  -13.2474],
+      [-0.4027,   0.0192,   11.9981],
+      [ 3.5602,  64.3490, -158.1113],
+      [ 0.4596,  -0.2586,   -7.7164]]
+  C: [[2.1, -2.2151, -3.8604, -0.4819, -1.0]]
+  D: [[0.0, 0.0, 0.0]]
+  Bw: [0.0, 0.0, 12.88203, -177.0363, 0.0]    # derived: [B V; 0] with V = -2.1
+  Dw: [[-2.1]]                                 # V (printed)
+
+design:
+  method: fdf
+  options:
+    # The LCF observer gain printed in Sec. 3.7.2 (seed lines 1166-1179). The text says it places the poles at
+    # -6, -6.5, -7, -7.5, but eig(A - L C) = -6.169, -6.999, -7.817, -13.815 (derived, stable). The stated
+    # poles are those of the augmented observer in the controller.
+    L: [[ 6.9983, -0.0025,   -1.9544],
+        [-0.2552, 13.7523,  -13.2474],
+        [-0.4027,  0.0192,   11.9981],
+        [ 3.5602, 64.3490, -158.1113]]
+
+evaluation:
+  function: peak
+  window: 10.0                                 # Example 9.3: evaluation window 10 s (J_th,peak,peak)
+  threshold: {method: norm}
+
+simulation:
+  duration: 30.0                               # assumed; 1000 samples
+  # Reference w for x1 (normalised cart position, V). assumed: a smooth stand-in for the draft's square
+  # wave (period 20 s). The controller then needs |u| <= 0.06 V, within Example 9.3's delta_u,inf = 0.1 (derived).
+  input: {kind: sine, amplitude: [1.0], frequency: 0.05}
+  runs: 200
+  seed: 1
+  scenarios:
+    - {name: angle_sensor_unit_step, fault: f_S2, shape: step, start: 20.0, magnitude: 1.0}   # Example 5.4, Fig. 5.2: unit step fault in the angle sensor at 20 s
+    - {name: cart_velocity_sensor, fault: f_S3, shape: step, start: 6.0, magnitude: 0.5}      # Examples 9.3/9.4: fault at 6 s; magnitude 0.5 assumed (not printed)
+    - {name: actuator_offset, fault: f_A, shape: step, start: 10.0, magnitude: 0.2}           # Example 6.4: "faults after the 10th second"; magnitude assumed
+    - {name: position_sensor_drift, fault: f_S1, shape: ramp, start: 15.0, slope: 0.05}       # assumed
+
+report: {formats: [html, md, json]}

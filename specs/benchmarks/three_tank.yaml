@@ -1,0 +1,139 @@
+# Three-tank system DTS200 (AMIRA): Ding (2008), Sec. 3.7.3, eqs. (3.66)-(3.68), Table 3.3;
+# Examples 4.1-4.3, 10.1 and 11.1. Data were carried over from
+# ../shared/reference/benchmark-drafts/three_tank.yaml, with its errata corrections applied.
+# Tags: "printed" = printed in the book, "# derived" = computed by us from printed data,
+# "# corrected" = book typo fixed (the evidence is given), "# assumed" = our choice (the book is silent).
+# The linear model is in deviation coordinates about the printed operating point h = (45, 15, 30) cm.
+# (Note: that point is not an exact equilibrium of the nonlinear model: dh3/dt = +0.0056 cm/s there.
+# The draft documents this; it does not matter for the linear model.)
+fdi: 1
+name: three_tank
+description: >
+  Laboratory three-tank system DTS200. Pumps feed tanks 1 and 2 (Q1, Q2 in cm^3/s). Tank 1 drains
+  into tank 3, tank 3 into tank 2, and tank 2 into the reservoir. All three levels (cm) are measured.
+  Linearised Torricelli model at h = (45, 15, 30) cm, open loop.
+source: "S.X. Ding, Model-based Fault Diagnosis Techniques, Springer 2008, Sec. 3.7.3 (pp. 38-41), eqs. (3.66)-(3.68); Examples 4.1, 10.1, 11.1"
+
+plant:
+  domain: continuous
+  ts: 0.2                  # assumed: the book gives no sampling time (see the noise note below)
+  states: [h1, h2, h3]     # deviations of the levels [cm]
+  inputs: [Q1, Q2]         # deviations of the pump flows [cm^3/s]
+  outputs: [h1_meas, h2_meas, h3_meas]
+  A: [[-0.0085,  0.0,     0.0085],     # (3.66)
+      [ 0.0,    -0.0195,  0.0084],     # corrected: printed -0.00195. Torricelli gives -0.019495; Example 4.1's denominator s^3+0.0449s^2+0.0005s needs trace -0.0449
+      [ 0.0085,  0.0084, -0.0169]]
+  B: [[0.0065, 0.0],                   # (3.66): 1/A_t = 1/154 rounded
+      [0.0,    0.0065],
+      [0.0,    0.0]]                   # corrected: the third row is garbled in the source ("0 0 0"); tank 3 has no pump
+  C: [[1.0, 0.0, 0.0],
+      [0.0, 1.0, 0.0],
+      [0.0, 0.0, 1.0]]
+  D: [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+
+disturbances:
+  # Chapter 3 gives no deterministic disturbance for DTS200. Example 11.1 (seed lines 11528-11550)
+  # treats sensor offsets as a bounded unknown input with F_d = I3 and |d| <= 0.05.
+  - name: sensor_offsets
+    description: "level-sensor offsets as unknown input (Example 11.1)"
+    B: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    D: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    bound: {peak: 0.05}                # Example 11.1: delta_d = 0.05 cm
+    signal: constant                   # assumed: an offset is constant during a run
+
+noise:
+  # Example 10.1 (seed lines 11249-11285) uses a DISCRETE-time model with E_eta = I3,
+  # Sigma_eta = 0.1 I3 and Sigma_nu = 0.1 I3. Our noise is sampled at ts and held over each sample,
+  # and B is discretised like u. B = I3/ts = 5 I3 then gives E_eta,d = int_0^ts e^{A tau} d tau * 5 I3
+  # = I3 to within 2e-3 (derived). So the per-sample noise model is Example 10.1's. Change B if ts changes.
+  process:
+    B: [[5.0, 0.0, 0.0], [0.0, 5.0, 0.0], [0.0, 0.0, 5.0]]     # derived: = I3/ts (see above)
+    covariance: [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.1]]   # Example 10.1: Sigma_eta = 0.1 I3
+  measurement:
+    covariance: [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.1]]   # Example 10.1: Sigma_nu = 0.1 I3
+
+faults:
+  # Additive faults, eq. (3.68): E_f = [0 B], F_f = [I3 0], f = [f1 .. f5].
+  - {name: f1, kind: sensor, output: h1_meas, description: "offset/drift of level sensor 1 [cm]"}
+  - {name: f2, kind: sensor, output: h2_meas, description: "level sensor 2 [cm]"}
+  - {name: f3, kind: sensor, output: h3_meas, description: "level sensor 3 [cm]"}
+  - {name: f4, kind: actuator, input: Q1, description: "pump 1 flow fault [cm^3/s]"}
+  - {name: f5, kind: actuator, input: Q2, description: "pump 2 flow fault [cm^3/s]"}
+  # Multiplicative (component) faults, eq. (3.68): Delta A_F = sum_i A_i theta_Ai.
+  # Derived magnitude check: d sqrt(2 g h)/dh / A_t at h0 = 0.02144, 0.03713, 0.02626 (g = 981 cm/s^2), and
+  # dQ20/dh2 / A_t = 0.01114. theta_A1..A3 are effective leak areas [cm^2] (extra outflow theta sqrt(2 g h)).
+  # The linear term A_i theta only captures how the leak flow depends on the level. The constant part
+  # theta sqrt(2 g h0) is not in (3.68), so in this deviation model a leak has a small effect.
+  - name: theta_A1
+    kind: multiplicative
+    description: "leak in tank 1"
+    A: [[-0.0214, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    range: [0.0, 0.5]                  # assumed: the book gives theta >= 0 only; 0.5 cm^2 = pipe cross-section s13
+  - name: theta_A2
+    kind: multiplicative
+    description: "leak in tank 2"
+    A: [[0.0, 0.0, 0.0], [0.0, -0.0371, 0.0], [0.0, 0.0, 0.0]]   # corrected: printed +0.0371; an extra outflow lowers A22, like A1 and A3
+    range: [0.0, 0.5]                  # assumed (as theta_A1)
+  - name: theta_A3
+    kind: multiplicative
+    description: "leak in tank 3"
+    A: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, -0.0262]]
+    range: [0.0, 0.5]                  # assumed (as theta_A1)
+  - name: theta_A4
+    kind: multiplicative
+    description: "plugging of pipe 1->3: Q13 -> (1 + theta) Q13"
+    A: [[-0.0085, 0.0, 0.0085], [0.0, 0.0, 0.0], [0.0085, 0.0, -0.0085]]
+    range: [-1.0, 0.0]                 # printed: theta_A4..A6 in [-1, 0]
+  - name: theta_A5
+    kind: multiplicative
+    description: "plugging of the outlet of tank 2: Q20 -> (1 + theta) Q20"
+    A: [[0.0, 0.0, 0.0], [0.0, -0.0111, 0.0], [0.0, 0.0, 0.0]]   # corrected: printed +0.0111; the Q20 part of A22 is -0.0111 (same convention as A4, A6)
+    range: [-1.0, 0.0]
+  - name: theta_A6
+    kind: multiplicative
+    description: "plugging of pipe 3->2: Q32 -> (1 + theta) Q32"
+    A: [[0.0, 0.0, 0.0], [0.0, -0.0084, 0.0084], [0.0, 0.0084, -0.0084]]
+    range: [-1.0, 0.0]
+
+uncertainty:
+  # (3.67): Delta A = Delta(t) H, Delta = diag(D1, D2, D3), sigma_max(Delta) <= 1.3620, H = A (printed with
+  # the same -0.00195 typo as A; corrected). Generic form [dA dB dE] = E Delta [G H J] with E = I3, G = A.
+  # The book's Delta is diagonal. The format has a full Delta, which is a conservative superset.
+  norm_bounded:
+    E: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    F: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    G: [[-0.0085,  0.0,     0.0085],
+        [ 0.0,    -0.0195,  0.0084],   # corrected: printed -0.00195 (as A)
+        [ 0.0085,  0.0084, -0.0169]]
+    H: [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]                      # no input-matrix uncertainty
+    J: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]       # no disturbance-matrix uncertainty
+    bound: 1.3620                      # (3.67)
+
+# No controller. The book's decoupling controller (3.69)-(3.72) is nonlinear and has no printed gains,
+# so the benchmark is used open loop (as in Examples 4.1-4.3, 10.1, 11.1).
+
+design:
+  # No gain given, so fdf uses its default: the steady-state Kalman/Riccati gain for the declared noise. This
+  # follows Example 10.1, which uses a Kalman-filter residual generator. assumed: placed poles (e.g. -0.1 .. -0.14)
+  # make a slow observer. It lets the process noise dominate the residual and detects the 5 cm offset in only a
+  # few runs (our trial).
+  method: fdf
+
+evaluation:
+  function: rms
+  window: 3.2                          # Example 10.1: s + 1 = 16 samples (s = 15), i.e. 3.2 s at our ts
+  threshold: {method: simulation, far: 0.01}   # assumed: the noise is Gaussian, so the threshold is set from fault-free runs
+
+simulation:
+  duration: 600.0                      # assumed; 3000 samples. Plant time constants are 35 s .. 520 s
+  input: {kind: step, value: [5.0, 5.0], start: 0.0}   # assumed: moves the levels off the linearisation point so that the multiplicative faults act
+  runs: 200
+  seed: 1
+  scenarios:
+    - {name: sensor1_offset_5cm, fault: f1, shape: step, start: 12.0, magnitude: 5.0}   # Examples 10.1 / 11.1: 5 cm offset at t = 12 s
+    - {name: pump1_loss, fault: f4, shape: step, start: 100.0, magnitude: -10.0}        # assumed
+    - {name: leak_tank1, fault: theta_A1, shape: step, start: 100.0, magnitude: 0.02}   # assumed (draft); small effect in the linear model, see faults
+    - {name: plug_13_half, fault: theta_A4, shape: step, start: 100.0, magnitude: -0.5} # assumed
+    - {name: sensor2_drift, fault: f2, shape: ramp, start: 100.0, slope: 0.01}          # assumed: drift of 0.01 cm/s (Sec. 3.5)
+
+report: {formats: [html, md, json]}
