@@ -14,6 +14,7 @@ import numpy as np
 from fdi_cli.errors import MethodNotApplicable
 
 U_DECOUPLING_RTOL = 1e-9
+SENSITIVITY_RTOL = 1e-8
 
 
 @dataclass
@@ -102,11 +103,11 @@ def ignored_sections(spec, method: str) -> list[str]:
 def design_indices(plant, gen, form) -> dict:
     """Achieved indices of a generator, computed from its implementation form composed with the
     plant (never from the design's own matrices)."""
-    from fdi_cli.design.internal import decoupling_residual
+    from fdi_cli.design.internal import relative_transfer
     from fdi_cli.numerics.norms import h2_norm, hinf_norm
 
     sysg = gen.system
-    idx = {"known_input_decoupling": decoupling_residual(plant, sysg, "u")}
+    idx = {"known_input_decoupling": relative_transfer(plant, sysg, "u")}
     stable = sysg.is_stable()
     Rd = form.block("d")
     if stable and Rd.n_inputs:
@@ -118,11 +119,12 @@ def design_indices(plant, gen, form) -> dict:
     faults = {}
     for f in plant.additive_faults:
         Rf = form.fault(plant, f.name)
-        entry = {"hinf": hinf_norm(Rf) if stable else None, "dc_gain": dc_gain(Rf)}
-        faults[f.name] = entry
+        rel = relative_transfer(plant, sysg, "f", [f.column])
+        faults[f.name] = {"hinf": hinf_norm(Rf) if stable else None, "dc_gain": dc_gain(Rf),
+                          "relative_transfer": rel}
     idx["faults"] = faults
-    idx["sensitive_to"] = {name: bool(v["hinf"] is not None and v["hinf"] > 1e-9 * max(
-        [w["hinf"] or 0.0 for w in faults.values()] + [1e-300])) for name, v in faults.items()}
+    # a fault is seen when its transfer is not a numerical cancellation (relative size > 1e-8)
+    idx["sensitive_to"] = {name: bool(v["relative_transfer"] > SENSITIVITY_RTOL) for name, v in faults.items()}
     if "Rd_hinf" in idx and faults:
         idx["sensitivity_robustness_ratio"] = {
             name: (v["hinf"] / idx["Rd_hinf"] if idx["Rd_hinf"] > 0 else math.inf) for name, v in faults.items()}
@@ -147,8 +149,8 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         SimulationSetup,
         alarms,
         detection_statistics,
-        fault_free_runs,
         far_statistics,
+        fault_free_runs,
         scenario_runs,
         window_samples,
     )
@@ -182,10 +184,9 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         if plant.Qw is not None or plant.Rv is not None:
             threshold["warning"] = "noise is declared but a norm-based threshold does not cover it"
     else:
-        from fdi_cli.simulate.montecarlo import SimulationSetup as _S
-
-        th_runs = int(th_spec.get("runs") or n_runs)
-        th_setup = _S(plant, spec.controller, gen, sim, th_runs, seed, ts)
+        # enough independent runs that the (1 − α) order statistic is well inside the sample
+        th_runs = int(th_spec.get("runs") or max(n_runs, math.ceil(5 / th_spec["far"])))
+        th_setup = SimulationSetup(plant, spec.controller, gen, sim, th_runs, seed, ts)
         th_base, _, _ = fault_free_runs(th_setup, stream=2)
         qt = quantile_threshold(evaluate(th_base.r, function, nw).max(axis=1), th_spec["far"])
         value = qt["value"]

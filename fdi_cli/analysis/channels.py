@@ -65,22 +65,19 @@ class ScaledPlant:
         for nm, M in (("A", A), ("B", B), ("C", C), ("D", D), ("Ed", Ed), ("Fd", Fd), ("Ef", Ef), ("Ff", Ff)):
             if not np.all(np.isfinite(M)):
                 raise NumericsError(f"plant matrix {nm} has non-finite entries")
-        # --- balancing and time scaling
-        if n and np.any(A):
-            from scipy.linalg import matrix_balance
+        # --- system balancing (TB01ID on [A, (B E_d E_f); C, 0]) and time scaling
+        from fdi_cli.numerics.zeros import system_balance
 
-            _, (t, _) = matrix_balance(A, permute=False, separate=True)
-            t = np.asarray(t, dtype=float)
-        else:
-            t = np.ones(n)
-        Ab = A * t[None, :] / t[:, None] if n else A.reshape(0, 0)
+        Ab, _, _, t = system_balance(A, np.hstack([B, Ed, Ef]), C)
         rho = float(np.max(np.abs(np.linalg.eigvals(Ab)))) if n else 0.0
         if not np.isfinite(rho) or rho <= 0:
             rho = float(np.linalg.norm(Ab, 2)) if n else 0.0
         alpha = rho if rho > 0 else 1.0
-        # --- output scaling: rows of [C T, D, F_d, F_f] to unit norm
-        rows = np.hstack([C * t[None, :], D, Fd, Ff]) if n else np.hstack([D, Fd, Ff])
-        nr = np.linalg.norm(rows, axis=1) if rows.size else np.zeros(m)
+        # --- output scaling: rows of C T to unit norm (rows of [D F_d F_f] where C T has a zero row)
+        nr = np.linalg.norm(C * t[None, :], axis=1) if n else np.zeros(m)
+        rest = np.hstack([D, Fd, Ff])
+        nd = np.linalg.norm(rest, axis=1) if rest.size else np.zeros(m)
+        nr = np.where(nr > 0, nr, nd)
         out = np.where(nr > 0, 1.0 / np.where(nr > 0, nr, 1.0), 1.0)
         self.t, self.alpha, self.out = t, alpha, out
         self.A = Ab / alpha

@@ -63,13 +63,22 @@ def internal_form(plant, generator_system: SS) -> InternalForm:
     return InternalForm(SS(A, B, C, D, g.ts), slices)
 
 
-def decoupling_residual(plant, generator_system: SS, block: str = "u", npoints: int = 8, seed: int = 0) -> float:
-    """max over random test points of ‖R_block(p)‖ / (‖G_y,block(p)‖ ‖R_y(p)‖): relative size of
-    what should cancel exactly (R_u = R_y G_yu + R_u,direct = 0)."""
+def relative_transfer(plant, generator_system: SS, block: str = "u", cols=None, npoints: int = 8,
+                      seed: int = 0) -> float:
+    """Scale-free size of the transfer from inputs ``block`` (``u``, ``d`` or ``f``; ``cols``
+    selects columns) to r: max over random test points p of
+
+        ‖R(p)‖_F / ‖ |R_y(p)| |G_y·(p)| + |R_·,direct(p)| ‖_F      (entrywise absolute values)
+
+    R = R_y G_y· + R_direct is a sum of products; the denominator is the size those terms would
+    have without any cancellation. The value is ≈ 1e-15 when the transfer vanishes by exact
+    cancellation (decoupling) and O(1) when it does not, whatever the units of the channels.
+    """
     p = plant_in_domain(plant, generator_system)
     form = internal_form(plant, generator_system)
-    sys_block = form.block(block)
-    if sys_block.n_inputs == 0:
+    blk = form.slices[block]
+    local = list(range(blk.stop - blk.start)) if cols is None else list(cols)
+    if not local:
         return 0.0
     rng = np.random.default_rng(seed)
     if generator_system.discrete:
@@ -78,10 +87,12 @@ def decoupling_residual(plant, generator_system: SS, block: str = "u", npoints: 
         mags = np.abs(np.concatenate([np.linalg.eigvals(p.A), generator_system.poles(), [1.0]]))
         scale = np.median(mags[mags > 0]) if np.any(mags > 0) else 1.0
         pts = scale * rng.uniform(0.1, 10, npoints) * np.exp(1j * rng.uniform(0.1, np.pi / 2, npoints))
-    R = sys_block.freqresp(pts)
-    gplant = {"u": (p.B, p.D), "d": (p.Ed, p.Fd)}[block]
-    G = SS(p.A, gplant[0], p.C, gplant[1], generator_system.ts).freqresp(pts)
+    R = form.system.columns([blk.start + c for c in local]).freqresp(pts)
+    E, F = {"u": (p.B, p.D), "d": (p.Ed, p.Fd), "f": (p.Ef, p.Ff)}[block]
+    G = SS(p.A, E[:, local], p.C, F[:, local], generator_system.ts).freqresp(pts)
     Ry = generator_system.columns(slice(p.ku, p.ku + p.m)).freqresp(pts)
-    rel = [np.linalg.norm(R[i], 2) / max(np.linalg.norm(Ry[i], 2) * np.linalg.norm(G[i], 2), 1e-300)
-           for i in range(len(pts))]
+    den = np.abs(Ry) @ np.abs(G)
+    if block == "u":
+        den = den + np.abs(generator_system.columns(local).freqresp(pts))
+    rel = [np.linalg.norm(R[i]) / max(np.linalg.norm(den[i]), 1e-300) for i in range(len(pts))]
     return float(max(rel))

@@ -46,6 +46,30 @@ def balance(A, B=None, C=None):
     return Ab, Bb, Cb, t
 
 
+def system_balance(A, B, C):
+    """Diagonal state scaling T balancing the compound matrix [A B; C 0] (SLICOT TB01ID via slycot,
+    falling back to ``scipy.linalg.matrix_balance`` of A). Returns (T⁻¹AT, T⁻¹B, CT, t)."""
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    n = A.shape[0]
+    B = np.asarray(B, dtype=float).reshape(n, -1)
+    C = np.asarray(C, dtype=float).reshape(-1, n)
+    if n == 0 or not (np.any(A) or np.any(B) or np.any(C)):
+        return A, B, C, np.ones(n)
+    try:
+        from slycot import tb01id
+
+        m, p = max(B.shape[1], 1), max(C.shape[0], 1)
+        Bp = B if B.shape[1] else np.zeros((n, 1))
+        Cp = C if C.shape[0] else np.zeros((1, n))
+        out = tb01id(n, m, p, 0.0, A.copy(), Bp.copy(), Cp.copy(), job="A")
+        t = np.asarray(out[-1], dtype=float)
+        if t.shape != (n,) or not np.all(np.isfinite(t)) or np.any(t <= 0):
+            raise ValueError("bad scale")
+    except Exception:
+        return balance(A, B, C)
+    return A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :], t
+
+
 def _as_abcd(sys):
     if isinstance(sys, SS):
         return sys.A, sys.B, sys.C, sys.D
@@ -77,15 +101,16 @@ def scale_realisation(A, B, C, D) -> ScaledRealisation:
     """Balance, time-scale by the spectral radius and normalise output rows (digest P4.0)."""
     A, B, C, D = _as_abcd((A, B, C, D))
     n = A.shape[0]
-    Ab, Bb, Cb, t = balance(A, B, C)
+    Ab, Bb, Cb, t = system_balance(A, B, C)
     rho = float(np.max(np.abs(np.linalg.eigvals(Ab)))) if n else 0.0
     if not np.isfinite(rho) or rho <= 0:
         rho = float(np.linalg.norm(Ab, 2)) if n else 0.0
     alpha = rho if rho > 0 else 1.0
     Ah, Bh = Ab / alpha, Bb / alpha
-    # output scaling: make each output row of [C T, D] unit norm
-    rows = np.hstack([Cb, D]) if n else D
-    nr = np.linalg.norm(rows, axis=1) if rows.size else np.ones(D.shape[0])
+    # output scaling: each output row of C T (or of D where C T has a zero row) to unit norm
+    nr = np.linalg.norm(Cb, axis=1) if n else np.zeros(D.shape[0])
+    nd = np.linalg.norm(D, axis=1) if D.size else np.zeros(D.shape[0])
+    nr = np.where(nr > 0, nr, nd)
     out = np.where(nr > 0, 1.0 / np.where(nr > 0, nr, 1.0), 1.0)
     return ScaledRealisation(Ah, Bh, Cb * out[:, None], D * out[:, None], alpha, t, out)
 
@@ -269,4 +294,4 @@ def transmission_zeros(A, B, C, D) -> np.ndarray:
 
 
 __all__ = ["NORMAL_RANK_RTOL", "NormalRank", "balance", "invariant_zeros", "minimal_realisation",
-           "normal_rank", "random_points", "scale_realisation", "transmission_zeros"]
+           "normal_rank", "random_points", "scale_realisation", "system_balance", "transmission_zeros"]

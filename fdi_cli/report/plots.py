@@ -26,6 +26,10 @@ def evaluation_plot(path: Path, t, scen: dict, threshold: float, function: str, 
     ax.plot(t, fault_free_J, color="tab:gray", lw=0.9, label="a fault-free run")
     ax.axhline(threshold, color="tab:red", lw=1.4, ls="--", label=f"threshold J_th = {threshold:.4g}")
     ax.axvline(scen["start"], color="k", lw=1.0, ls=":", label=f"fault onset t = {scen['start']:g} s")
+    top = float(np.max(hi)) if np.size(hi) else 0.0
+    if threshold > 0 and top > 100 * threshold:  # wide dynamic range: the threshold must stay visible
+        ax.set_yscale("log")
+        ax.set_ylim(threshold / 100, top * 2)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"J ({function}) [residual units]")
     ax.set_title(title, fontsize=10)

@@ -7,7 +7,7 @@ names) live in :mod:`fdi_cli.spec.build`.
 
 from __future__ import annotations
 
-from fdi_cli.spec.schema import AnyOf, AnyValue, Bool, Dict, F, List, Map, Matrix, Name, Num, Str, Vector
+from fdi_cli.spec.schema import AnyOf, AnyValue, Dict, F, List, Map, Matrix, Name, Num, Str, Vector
 
 SPEC_VERSION = 1
 

@@ -1,0 +1,194 @@
+"""`fdi check`: structural analysis of a plant in one JSON-serialisable dict (DESIGN §6, issue 3).
+
+Keys of the contract: ``faults``, ``detectable``, ``isolable``, ``identifiable``, ``signatures``
+({"weak", "strong"}); extra keys carry the deciding numbers of every verdict.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fdi_cli.analysis.channels import ScaledPlant
+from fdi_cli.analysis.decoupling import parity_existence, puidp, uio_conditions
+from fdi_cli.analysis.detectability import detectability
+from fdi_cli.analysis.identifiability import identifiability_report
+from fdi_cli.analysis.isolability import isolability
+from fdi_cli.analysis.signatures import DecouplingEngine, fault_signatures
+from fdi_cli.numerics.linalg import rank_info
+
+
+def _plant_summary(plant, sp: ScaledPlant) -> dict:
+    from fdi_cli.numerics.parity import observability_indices
+
+    ev = sp.eigs
+    stable = bool(np.all(np.abs(ev) < 1)) if plant.discrete else bool(np.all(ev.real < 0))
+    smin, smax, rho = observability_indices(plant.A, plant.C)
+    obs_rank = int(sum(rho))
+    return {"n": plant.n, "m": plant.m, "ku": plant.ku, "kd": plant.kd, "kf": plant.kf,
+            "domain": plant.domain, "ts": plant.ts, "stable": stable,
+            "eigenvalues": [[float(x.real), float(x.imag)] for x in ev],
+            "observable": obs_rank == plant.n, "observability_rank": obs_rank,
+            "scaling": {"alpha": float(sp.alpha), "state_scale_decades": float(np.ptp(np.log10(sp.t))) if sp.t.size else 0.0}}
+
+
+def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | None = None,
+                points: int = 5, seed: int = 0) -> dict:
+    """Structural detectability, isolability, identifiability, decoupling existence and achievable
+    fault signatures of ``plant`` (Ding 2008, Ch. 4, Ch. 6, Sec. 13.1).
+
+    Parameters
+    ----------
+    plant : Plant
+    frequencies : sequence of float, optional
+        ω [rad/s] for the strong signatures (default DC: s = 0 / z = 1).
+    groups : list of list of str, optional
+        Fault groups to test for isolability and identifiability (Example 4.2 strategy).
+    u0 : array, optional
+        Constant input for weak isolability (Thm 4.5).
+    rtol : float, optional
+        Relative rank tolerance on scaled data (default 1e-9).
+    """
+    rt = 1e-9 if rtol is None else float(rtol)
+    names = list(plant.fault_names)
+    if len(set(names)) != len(names):
+        from fdi_cli.errors import SpecError
+
+        raise SpecError("faults", f"duplicate fault names {names}")
+    sp = ScaledPlant(plant, rt)
+    warnings = []
+    summary = _plant_summary(plant, sp)
+    if not summary["stable"]:
+        warnings.append("plant is unstable: structural results hold; designs need a stabilising observer gain")
+    if not summary["observable"]:
+        warnings.append(f"(C, A) is not observable (rank {summary['observability_rank']} < n = {plant.n})")
+    det = detectability(plant, rt, points, seed)
+    for nm, d in det.items():
+        if not d["detectable"]:
+            warnings.append(f"fault '{nm}' is not detectable (G ≡ 0): it enters nowhere the outputs see")
+    iso = isolability(plant, sp, groups, u0, rt, points, seed)
+    ident = identifiability_report(plant, groups, rt, points, seed)
+    pu = puidp(plant, rt, points, seed)
+    try:
+        par = parity_existence(plant, rt)
+    except Exception as exc:  # report, never crash the check
+        par = {"error": str(exc), "solvable": None}
+    uio = uio_conditions(plant, rt)
+    warnings.extend(uio.get("warnings", []))
+    eng = DecouplingEngine(sp, points, seed)
+    sig = fault_signatures(sp, frequencies, points, seed, engine=eng)
+    warnings.extend(sig.notes)
+    if par.get("solvable") is not None and pu.get("solvable") is not None and par["solvable"] != pu["solvable"]:
+        warnings.append("parity rank test (6.12) and Rosenbrock test (Thm 6.2) disagree (Thm 6.4 says they "
+                        "must agree): ill-conditioned parity matrices; the Rosenbrock verdict is used")
+    # per-fault detectability after decoupling d (digest 6.B) from the signature engine
+    free = sig.free_signature
+    det_dec = {nm: bool(free is not None and free[i] == "1") for i, nm in enumerate(names)}
+    dup = _duplicate_columns(plant, rt)
+    if dup:
+        warnings.append("faults with identical channels (cannot be isolated): " + "; ".join("/".join(d) for d in dup))
+    result = {
+        "faults": names,
+        "detectable": {nm: bool(det[nm]["detectable"]) for nm in names},
+        "isolable": bool(iso["isolable"]),
+        "identifiable": bool(ident["all"]["identifiable"]),
+        "signatures": {"weak": sig.weak, "strong": sig.strong},
+        "detectable_decoupled": det_dec,
+        "plant": summary,
+        "detectability": det,
+        "isolability": iso,
+        "identifiability": ident,
+        "decoupling": {"puidp": pu, "parity": par, "uio": uio},
+        "signature_details": sig.to_dict(),
+        "strong_at": "dc" if frequencies is None else [float(w) for w in frequencies],
+        "rtol": rt,
+        "points": points,
+        "seed": seed,
+        "warnings": warnings,
+    }
+    return _jsonable(result)
+
+
+def _duplicate_columns(plant, rtol):
+    out = []
+    add = [f for f in plant.faults if f.additive]
+    for i in range(len(add)):
+        for j in range(i + 1, len(add)):
+            a = np.vstack(plant.fault_columns(add[i]))
+            b = np.vstack(plant.fault_columns(add[j]))
+            if np.any(a) and rank_info(np.hstack([a, b]), rtol).rank <= 1:
+                out.append((add[i].name, add[j].name))
+    return out
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if np.isfinite(v) else (None if np.isnan(v) else ("inf" if v > 0 else "-inf"))
+    if isinstance(x, complex):
+        return [x.real, x.imag]
+    return x
+
+
+def format_check_table(result: dict) -> str:
+    """A terminal table of a :func:`check_plant` result."""
+    names = result["faults"]
+    lines = []
+    p = result.get("plant", {})
+    lines.append(f"plant: n={p.get('n')} m={p.get('m')} ku={p.get('ku')} kd={p.get('kd')} "
+                 f"{p.get('domain')}  stable={p.get('stable')}  observable={p.get('observable')}")
+    w = max([len(n) for n in names] + [5])
+    det = result.get("detectability", {})
+    dd = result.get("detectable_decoupled", {})
+    pu = result.get("decoupling", {}).get("puidp", {}).get("per_fault", {})
+    single = result.get("identifiability", {}).get("single", {})
+    hdr = f"{'fault':<{w}}  {'kind':<28} {'detect':>6} {'d-decoup':>8} {'ident':>5}  excitation"
+    lines += [hdr, "-" * len(hdr)]
+    for nm in names:
+        d = det.get(nm, {})
+        exc = "needs u≠0" if d.get("needs_excitation") else "-"
+        lines.append(f"{nm:<{w}}  {d.get('kind', ''):<28} {_yn(result['detectable'].get(nm)):>6} "
+                     f"{_yn(dd.get(nm)):>8} {_yn(single.get(nm)):>5}  {exc}")
+    iso = result.get("isolability", {})
+    lines.append("")
+    lines.append(f"isolable (all faults): {_yn(result['isolable'])}   rank {iso.get('rank_all')} vs Σ ranks "
+                 f"{iso.get('sum_of_ranks')}   (claim l ≤ m: {_yn(iso.get('claim_l_le_m', {}).get('holds'))})")
+    if iso.get("non_isolable_pairs"):
+        lines.append("  not isolable pairs: " + ", ".join("(" + ",".join(pr) + ")" for pr in iso["non_isolable_pairs"]))
+    for g, v in iso.get("groups", {}).items():
+        lines.append(f"  group {g}: isolable {_yn(v['isolable'])}")
+    lines.append(f"identifiable (all faults): {_yn(result['identifiable'])}")
+    dec = result.get("decoupling", {})
+    pud = dec.get("puidp", {})
+    lines.append(f"decoupling from d (Thm 6.2): {_yn(pud.get('solvable'))}   rank[P_fd] = {pud.get('rosenbrock_fd')} "
+                 f"vs rank[P_d] = {pud.get('rosenbrock_d')}")
+    par = dec.get("parity", {})
+    if par.get("min_order") is not None:
+        lines.append(f"  parity test (6.12): minimum order s = {par['min_order']} (σ_min={par.get('sigma_min')}, "
+                     f"σ_max={par.get('sigma_max')}, bound {par.get('bound_theorem_6_3')})")
+    uio = dec.get("uio", {})
+    lines.append(f"  UIO (Thm 6.11): {_yn(uio.get('exists'))}")
+    sig = result.get("signatures", {})
+    lines.append("")
+    lines.append(f"signatures (faults {' '.join(names)}):")
+    lines.append(f"  weak   ({len(sig.get('weak', []))}): " + " ".join(sig.get("weak", [])[:40]) + (" ..." if len(sig.get("weak", [])) > 40 else ""))
+    lines.append(f"  strong ({len(sig.get('strong', []))}): " + " ".join(sig.get("strong", [])[:40]) + (" ..." if len(sig.get("strong", [])) > 40 else ""))
+    for wmsg in result.get("warnings", []):
+        lines.append("warning: " + wmsg)
+    return "\n".join(lines)
+
+
+def _yn(v):
+    return "yes" if v is True else "no" if v is False else "-"
+
+
+__all__ = ["check_plant", "format_check_table"]

@@ -1,0 +1,185 @@
+"""Existence of perfect unknown-input decoupling (Ding 2008, Ch. 6, with the Ch. 6 digest fixes).
+
+* PUIDP (Thm 6.1/6.2): rank[A − pI, E_d; C, F_d] < rank[A − pI, E_f, E_d; C, F_f, F_d] (normal ranks);
+  per fault: rank[G_fi G_d] > rank G_d. Multiplicative faults use the additive rewrite (Sec. 3.5).
+* Parity test (6.12) for s = σ_min … σ_min + σ_max (Thm 6.3 bound, digest 6.D) and the minimum
+  order; a "solvable" verdict is confirmed by an actual parity vector v_s with v_s[H_o H_d] ≈ 0 and
+  v_s H_f ≠ 0 (residuals reported); Thm 6.4: both verdicts must agree (else a warning).
+* UIO (Thm 6.11, Cor. 6.6 with E_d): rank C E_d = rank E_d (= k_d), invariant zeros of
+  (A, E_d, C, F_d) and their stability, (C, TA) detectable; warning when m = k_d (CT = 0: useless).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fdi_cli.numerics.linalg import rank_info
+from fdi_cli.numerics.parity import (
+    markov_toeplitz,
+    observability_indices,
+    observability_matrix,
+    parity_rank_test,
+    parity_space,
+)
+from fdi_cli.numerics.zeros import invariant_zeros, normal_rank, scale_realisation
+
+#: largest parity matrix (rows) the parity test is run for
+MAX_PARITY_ROWS = 600
+
+
+def fault_input_matrices(plant, faults=None):
+    """(E, F) of all faults: additive columns and, for multiplicative ones, the rewrite
+    E = [dA dB], F = [dC dD] (f_M = θ [x; u], digest P3.4)."""
+    n, m, ku = plant.n, plant.m, plant.ku
+    Es, Fs = [], []
+    for f in plant.faults if faults is None else faults:
+        if f.additive:
+            e, fc = plant.fault_columns(f)
+            Es.append(np.asarray(e, float))
+            Fs.append(np.asarray(fc, float))
+        else:
+            dA = np.zeros((n, n)) if f.dA is None else np.asarray(f.dA, float).reshape(n, n)
+            dB = np.zeros((n, ku)) if f.dB is None else np.asarray(f.dB, float).reshape(n, ku)
+            dC = np.zeros((m, n)) if f.dC is None else np.asarray(f.dC, float).reshape(m, n)
+            dD = np.zeros((m, ku)) if f.dD is None else np.asarray(f.dD, float).reshape(m, ku)
+            Es.append(np.hstack([dA, dB]))
+            Fs.append(np.hstack([dC, dD]))
+    E = np.hstack(Es) if Es else np.zeros((n, 0))
+    F = np.hstack(Fs) if Fs else np.zeros((m, 0))
+    return E, F
+
+
+def _relres(v, M):
+    """max over columns of |v M|_c / (|v| |M|_c + 1e-8 max_c (|v| |M|)_c): an elementwise-scaled residual
+    (columns of badly scaled parity matrices differ by decades), floored so that rounding-level
+    entries of v in a column of tiny scale do not count as a violation."""
+    if M.size == 0:
+        return 0.0
+    num = np.abs(v @ M)
+    den = np.abs(v) @ np.abs(M)
+    if not np.any(den > 0):
+        return 0.0
+    den = den + 1e-8 * den.max()
+    return float(np.max(num / den))
+
+
+def puidp(plant, rtol=None, points=5, seed=0) -> dict:
+    """Thm 6.1/6.2 (Rosenbrock) verdict for the whole fault set and per fault."""
+    A, C = plant.A, plant.C
+    Ed, Fd = plant.Ed, plant.Fd
+    E, F = fault_input_matrices(plant)
+    kd = Ed.shape[1]
+    nr_d = normal_rank((A, Ed, C, Fd), rtol, points, seed) if kd else None
+    rd = nr_d.rank if nr_d else 0
+    out = {"rank_Gd": int(rd), "rosenbrock_d": int(plant.n + rd), "deciding_d": nr_d.to_dict() if nr_d else None}
+    if E.shape[1] == 0:
+        out.update({"solvable": False, "reason": "no faults"})
+        return out
+    nr_fd = normal_rank((A, np.hstack([E, Ed]), C, np.hstack([F, Fd])), rtol, points, seed)
+    out["rank_Gfd"] = int(nr_fd.rank)
+    out["rosenbrock_fd"] = int(plant.n + nr_fd.rank)
+    out["deciding_fd"] = nr_fd.to_dict()
+    out["solvable"] = bool(nr_fd.rank > rd)
+    per = {}
+    for f in plant.faults:
+        Ei, Fi = fault_input_matrices(plant, [f])
+        if not np.any(Ei) and not np.any(Fi):
+            per[f.name] = {"solvable": False, "rank": int(rd), "note": "fault enters nowhere"}
+            continue
+        r = normal_rank((A, np.hstack([Ei, Ed]), C, np.hstack([Fi, Fd])), rtol, points, seed)
+        per[f.name] = {"solvable": bool(r.rank > rd), "rank_Gfi_Gd": int(r.rank),
+                       "kept_min": r.kept_min, "dropped_max": r.dropped_max}
+    out["per_fault"] = per
+    if rd >= plant.m:
+        out["note"] = "rank G_d = m: no residual can be decoupled from d"
+    return out
+
+
+def parity_existence(plant, rtol=None) -> dict:
+    """Algorithm 6.2: the parity rank test (6.12) for s = σ_min .. σ_min+σ_max, with verification."""
+    A, C = plant.A, plant.C
+    Ed, Fd = plant.Ed, plant.Fd
+    E, F = fault_input_matrices(plant)
+    smin, smax, rho = observability_indices(A, C, rtol)
+    bound = smin + smax
+    res = {"sigma_min": smin, "sigma_max": smax, "rho": rho, "bound_theorem_6_3": bound, "orders": [],
+           "min_order": None}
+    if E.shape[1] == 0:
+        res["solvable"] = False
+        return res
+    if (bound + 1) * plant.m > MAX_PARITY_ROWS:
+        res["skipped"] = f"parity matrices too large ((s+1)m > {MAX_PARITY_ROWS}); Rosenbrock verdict used"
+        res["solvable"] = None
+        return res
+    for s in range(smin, bound + 1):
+        t = parity_rank_test(A, C, Ed, Fd, E, F, s, rtol)
+        res["orders"].append({"s": s, "rank_fod": t["rank_fod"], "rank_od": t["rank_od"], "solvable": t["solvable"],
+                              "od_kept_min": t["od"]["kept_min"], "od_dropped_max": t["od"]["dropped_max"],
+                              "fod_kept_min": t["fod"]["kept_min"], "fod_dropped_max": t["fod"]["dropped_max"]})
+        if t["solvable"] and res["min_order"] is None:
+            res["min_order"] = s
+            break
+    res["solvable"] = res["min_order"] is not None
+    if res["solvable"]:
+        s = res["min_order"]
+        V, _ = parity_space(A, C, s, Ed if Ed.shape[1] else None, Fd if Ed.shape[1] else None, rtol)
+        Ho = observability_matrix(A, C, s)
+        Hd = markov_toeplitz(A, Ed, C, Fd, s) if Ed.shape[1] else np.zeros((Ho.shape[0], 0))
+        Hf = markov_toeplitz(A, E, C, F, s)
+        if V.shape[0] == 0:
+            res["verification"] = {"ok": False, "note": "no parity vector found"}
+        else:
+            # the combination of the basis with the largest fault response
+            U, sv, _ = np.linalg.svd(V @ Hf / np.maximum(np.abs(Hf).max(axis=0, keepdims=True), 1e-300))
+            v = U[:, 0].conj() @ V
+            v = np.real_if_close(v)
+            dres = max(_relres(v, Ho), _relres(v, Hd))
+            fgain = _relres(v, Hf)
+            res["verification"] = {"parity_vector": [float(x) for x in np.real(v)], "decoupling_residual": dres,
+                                   "fault_gain": fgain, "ok": bool(dres < 1e-6 and fgain > 1e-6)}
+    return res
+
+
+def uio_conditions(plant, rtol=None) -> dict:
+    """Conditions of Thm 6.11 / Cor. 6.6 (E_d, digest fix 8) and the m = k_d warning."""
+    rt = 1e-9 if rtol is None else rtol
+    A, C, Ed, Fd = (np.asarray(x, float) for x in (plant.A, plant.C, plant.Ed, plant.Fd))
+    n, m, kd = plant.n, plant.m, Ed.shape[1]
+    out = {"k_d": kd, "m": m, "warnings": []}
+    if kd == 0:
+        out.update({"exists": True, "note": "no unknown inputs: an ordinary observer is a UIO"})
+        return out
+    sr = scale_realisation(A, Ed, C, Fd)
+    rCE = rank_info(sr.C @ sr.B, rt)
+    rE = rank_info(sr.B, rt)
+    cond1 = rCE.rank == rE.rank == kd
+    out["condition_I"] = {"rank_CEd": rCE.rank, "rank_Ed": rE.rank, "holds": bool(cond1),
+                          "kept_min": rCE.kept_min, "dropped_max": rCE.dropped_max}
+    if np.any(Fd):
+        out["warnings"].append("F_d ≠ 0: the UIO of Thm 6.11 assumes y = Cx (d not in the output)")
+    z = invariant_zeros(A, Ed, C, Fd)
+    zstable = bool(np.all(np.abs(z) < 1.0)) if plant.discrete else bool(np.all(z.real < 0))
+    out["invariant_zeros"] = [[float(x.real), float(x.imag)] for x in z]
+    out["zeros_stable"] = zstable
+    cond2 = None
+    if cond1:
+        Mce = np.linalg.pinv(sr.C @ sr.B)
+        TA = (np.eye(n) - sr.B @ Mce @ sr.C) @ sr.A
+        ev = np.linalg.eigvals(TA)
+        bad = []
+        for lam in ev:
+            unstable = abs(lam * sr.alpha) >= 1.0 - 1e-9 if plant.discrete else (lam.real * sr.alpha) >= -1e-9 * max(1.0, abs(lam * sr.alpha))
+            if unstable and rank_info(np.vstack([TA - lam * np.eye(n), sr.C]), 1e-7).rank < n:
+                bad.append(complex(lam * sr.alpha))
+        cond2 = not bad
+        out["condition_II"] = {"holds": bool(cond2), "unobservable_unstable_modes_of_(C,TA)": [[b.real, b.imag] for b in bad]}
+    if m == kd:
+        out["warnings"].append("m = k_d: C T = 0, the UIO residual does not depend on the faults; use parity space / "
+                               "UIDO (Alg. 6.12) instead")
+    out["exists"] = bool(cond1 and cond2 and m > kd and not np.any(Fd))
+    if not out["exists"]:
+        out["alternatives"] = ["parity", "uido"]
+    return out
+
+
+__all__ = ["fault_input_matrices", "parity_existence", "puidp", "uio_conditions"]

@@ -1,0 +1,143 @@
+"""Shared fixtures: seeded random plants and spec files.
+
+* :func:`random_plant` — a random :class:`fdi_cli.model.plant.Plant` with named channels, faults of
+  every additive kind (sensor: F_f = e_i; actuator: E_f = B column, F_f = D column; process: random
+  columns) and bounded disturbance groups. Generic random data make (C, A) observable and every
+  fault's G_yf nonzero with probability one.
+* :func:`plant_spec_dict` — the same plant as a spec dict (DESIGN §4) for the YAML loader.
+* ``write_spec`` fixture — writes a spec dict to a YAML file in ``tmp_path`` and returns its path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant
+
+
+def _random_A(rng, n, domain, stable, ts):
+    """A = T J T^-1 with J real block-diagonal: real poles and complex pairs with Re λ in [-3, -0.2]
+    (or one real unstable pole in [0.1, 1] if not ``stable``); discrete plants use e^{A ts}."""
+    J = np.zeros((n, n))
+    i = 0
+    while i < n:
+        re = -rng.uniform(0.2, 3.0)
+        if n - i >= 2 and rng.random() < 0.5:
+            im = rng.uniform(0.2, 3.0)
+            J[i:i + 2, i:i + 2] = [[re, im], [-im, re]]
+            i += 2
+        else:
+            J[i, i] = re
+            i += 1
+    if not stable:
+        J[n - 1, n - 1] = rng.uniform(0.1, 1.0)
+        if n >= 2 and J[n - 2, n - 1] != 0:  # the last block was a pair: make it two real poles
+            J[n - 2, n - 1] = J[n - 1, n - 2] = 0.0
+    T = rng.standard_normal((n, n)) + 2 * np.eye(n)
+    A = T @ J @ np.linalg.inv(T)
+    if domain == "discrete":
+        from scipy.linalg import expm
+
+        A = expm(A * ts)  # continuous spectrum mapped into (or, if unstable, out of) the unit disk
+    return A
+
+
+def random_plant(rng: np.random.Generator, n: int = 3, m: int = 2, ku: int = 1, kd: int = 1, kf: int = 2,
+                 domain: str = "continuous", ts: float = 0.1, stable: bool = True, feedthrough: bool = False,
+                 bound_kind: str = "l2", bound: float = 1.0, fault_kinds=None) -> Plant:
+    """A seeded random plant.
+
+    Faults cycle through ``fault_kinds`` (default sensor, actuator, process; kinds without a target
+    channel are skipped). Disturbances: one group per column, each with ``bound_kind`` (l2 | peak |
+    None) and ``bound``. ``feedthrough`` adds random D and F_d. ``ts`` is kept also for continuous
+    plants (used to discretise and to simulate).
+    """
+    A = _random_A(rng, n, domain, stable, ts)
+    B = rng.standard_normal((n, ku))
+    C = rng.standard_normal((m, n))
+    D = rng.standard_normal((m, ku)) if feedthrough else np.zeros((m, ku))
+    Ed = rng.standard_normal((n, kd))
+    Fd = rng.standard_normal((m, kd)) if feedthrough else np.zeros((m, kd))
+    kinds = list(fault_kinds or ("sensor", "actuator", "process"))
+    kinds = [k for k in kinds if not (k == "actuator" and ku == 0)]
+    states = tuple(f"x{i + 1}" for i in range(n))
+    inputs = tuple(f"u{i + 1}" for i in range(ku))
+    outputs = tuple(f"y{i + 1}" for i in range(m))
+    Ef, Ff, faults = np.zeros((n, kf)), np.zeros((m, kf)), []
+    for j in range(kf):
+        kind = kinds[j % len(kinds)]
+        if kind == "sensor":
+            i = j % m
+            Ff[i, j] = 1.0
+            faults.append(Fault(f"f{j + 1}", "sensor", j, target=outputs[i]))
+        elif kind == "actuator":
+            i = j % ku
+            Ef[:, j], Ff[:, j] = B[:, i], D[:, i]
+            faults.append(Fault(f"f{j + 1}", "actuator", j, target=inputs[i]))
+        else:
+            Ef[:, j] = rng.standard_normal(n)
+            faults.append(Fault(f"f{j + 1}", "process", j))
+    groups = tuple(DisturbanceGroup(f"d{i + 1}", (i,), bound_kind, bound if bound_kind else None)
+                   for i in range(kd))
+    return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, domain=domain, ts=ts, states=states,
+                 inputs=inputs, outputs=outputs, disturbances=groups, faults=tuple(faults))
+
+
+def plant_spec_dict(plant: Plant, name: str = "random", method: str | None = "fdf", **sections) -> dict:
+    """The spec dict (DESIGN §4) that the loader turns back into ``plant`` (same channel order)."""
+    def mat(M):
+        return np.asarray(M, float).tolist()
+
+    p = {"domain": plant.domain, "ts": plant.ts, "states": list(plant.states), "inputs": list(plant.inputs),
+         "outputs": list(plant.outputs), "A": mat(plant.A), "C": mat(plant.C), "D": mat(plant.D)}
+    if plant.ku:
+        p["B"] = mat(plant.B)
+    else:
+        p.pop("D")
+    dist = []
+    for g in plant.disturbances:
+        d = {"name": g.name, "B": mat(plant.Ed[:, list(g.cols)]), "D": mat(plant.Fd[:, list(g.cols)])}
+        if g.bound_kind:
+            d["bound"] = {g.bound_kind: float(g.bound)}
+        dist.append(d)
+    faults = []
+    for f in plant.faults:
+        if f.kind == "sensor":
+            faults.append({"name": f.name, "kind": "sensor", "output": f.target})
+        elif f.kind == "actuator":
+            faults.append({"name": f.name, "kind": "actuator", "input": f.target})
+        else:
+            faults.append({"name": f.name, "kind": "process", "B": mat(plant.Ef[:, [f.column]]),
+                           "D": mat(plant.Ff[:, [f.column]])})
+    spec = {"fdi": 1, "name": name, "plant": p, "disturbances": dist, "faults": faults}
+    if method:
+        spec["design"] = {"method": method}
+    spec.update(sections)
+    return spec
+
+
+def dump_spec(spec: dict, path) -> str:
+    """Write ``spec`` as YAML (floats round-trip exactly through repr) and return the path."""
+    with open(path, "w", encoding="utf-8") as fh:
+        yaml.safe_dump(spec, fh, sort_keys=False)
+    return str(path)
+
+
+@pytest.fixture
+def write_spec(tmp_path):
+    """``write_spec(spec_dict_or_text, name="spec")`` → path of a YAML file in ``tmp_path``."""
+    def _write(spec, name: str = "spec") -> str:
+        path = tmp_path / f"{name}.yaml"
+        if isinstance(spec, str):
+            path.write_text(spec, encoding="utf-8")
+            return str(path)
+        return dump_spec(spec, path)
+
+    return _write
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20080101)

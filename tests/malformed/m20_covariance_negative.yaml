@@ -1,0 +1,19 @@
+# Malformed spec for tests/test_malformed_specs.py: exactly one defect.
+# defect: the measurement-noise covariance is negative
+# path: noise.measurement.covariance
+# line: any
+fdi: 1
+name: m20_covariance_negative
+plant:
+  domain: continuous
+  ts: 0.1
+  states: [x1, x2]
+  inputs: [u]
+  outputs: [y]
+  A: [[0.0, 1.0], [-2.0, -3.0]]
+  B: [0.0, 1.0]
+  C: [[1.0, 0.0]]
+faults:
+  - {name: f_act, kind: actuator, input: u}
+noise:
+  measurement: {covariance: [[-0.1]]}

@@ -1,0 +1,18 @@
+# Malformed spec for tests/test_malformed_specs.py: exactly one defect.
+# defect: unknown design method
+# path: design.method
+# line: any
+fdi: 1
+name: m39_unknown_design_method
+plant:
+  domain: continuous
+  ts: 0.1
+  states: [x1, x2]
+  inputs: [u]
+  outputs: [y]
+  A: [[0.0, 1.0], [-2.0, -3.0]]
+  B: [0.0, 1.0]
+  C: [[1.0, 0.0]]
+faults:
+  - {name: f_act, kind: actuator, input: u}
+design: {method: magic_observer}
