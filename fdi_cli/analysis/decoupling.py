@@ -50,17 +50,31 @@ def fault_input_matrices(plant, faults=None):
 
 
 def _relres(v, M):
-    """max over columns of |v M|_c / (|v| |M|_c + 1e-8 max_c (|v| |M|)_c): an elementwise-scaled residual
-    (columns of badly scaled parity matrices differ by decades), floored so that rounding-level
-    entries of v in a column of tiny scale do not count as a violation."""
+    """max over columns of |v M|_c / (|v| |M|_c + 1e-8 ‖v‖∞ ‖M_c‖∞): an elementwise-scaled residual
+    (columns of badly scaled parity matrices differ by decades), with a floor so that rounding-level
+    entries of v meeting a large entry of M do not count as a violation."""
     if M.size == 0:
         return 0.0
     num = np.abs(v @ M)
-    den = np.abs(v) @ np.abs(M)
-    if not np.any(den > 0):
-        return 0.0
-    den = den + 1e-8 * den.max()
-    return float(np.max(num / den))
+    den = np.abs(v) @ np.abs(M) + 1e-8 * np.abs(v).max() * np.abs(M).max(axis=0)
+    ok = den > 0
+    return float(np.max(num[ok] / den[ok])) if ok.any() else 0.0
+
+
+def _scaled_check(plant, v, s, E, F):
+    """Residuals of v mapped to the scaled problem: v̂_i = v_i α^i / S (digest 5.G), relative."""
+    from fdi_cli.numerics.parity import _normalise_columns, scaled_parity_matrices
+
+    blocks = [(plant.Ed, plant.Fd), (E, F)]
+    Ho, (Hd, Hf), sc = scaled_parity_matrices(plant.A, plant.C, s, blocks)
+    m = plant.m
+    vh = np.array(v, dtype=float).copy()
+    for i in range(s + 1):
+        vh[i * m:(i + 1) * m] = vh[i * m:(i + 1) * m] * sc.alpha ** i / sc.out
+    vh = vh / np.linalg.norm(vh)
+    M = _normalise_columns(np.hstack([Ho, Hd]))
+    Mf = _normalise_columns(Hf)
+    return float(np.abs(vh @ M).max(initial=0.0)), float(np.abs(vh @ Mf).max(initial=0.0))
 
 
 def puidp(plant, rtol=None, points=5, seed=0) -> dict:
@@ -133,10 +147,13 @@ def parity_existence(plant, rtol=None) -> dict:
             U, sv, _ = np.linalg.svd(V @ Hf / np.maximum(np.abs(Hf).max(axis=0, keepdims=True), 1e-300))
             v = U[:, 0].conj() @ V
             v = np.real_if_close(v)
+            v = np.real(v)
             dres = max(_relres(v, Ho), _relres(v, Hd))
             fgain = _relres(v, Hf)
-            res["verification"] = {"parity_vector": [float(x) for x in np.real(v)], "decoupling_residual": dres,
-                                   "fault_gain": fgain, "ok": bool(dres < 1e-6 and fgain > 1e-6)}
+            sres, sgain = _scaled_check(plant, v, s, E, F)
+            res["verification"] = {"parity_vector": [float(x) for x in v], "decoupling_residual": dres,
+                                   "fault_gain": fgain, "scaled_decoupling_residual": sres, "scaled_fault_gain": sgain,
+                                   "ok": bool(dres < 1e-6 and fgain > 1e-6 and sres < 1e-8 and sgain > 1e-6)}
     return res
 
 

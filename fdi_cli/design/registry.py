@@ -1,6 +1,7 @@
 """The registry of design methods (``fdi methods``).
 
-Each method module defines one or more :class:`Method` objects and lists them in ``METHODS``.
+Each method module of :mod:`fdi_cli.design` that defines a module-level list ``METHODS`` of
+:class:`Method` objects is discovered automatically (one module per method family).
 A method declares its book section, its options as a schema :class:`~fdi_cli.spec.schema.Map`
 (so they are validated with YAML paths like everything else) and its applicability conditions.
 """
@@ -13,7 +14,16 @@ from dataclasses import dataclass
 
 from fdi_cli.errors import MethodNotApplicable
 
-_MODULES = ("fdi_cli.design.fdf", "fdi_cli.design.parity")
+_NOT_METHODS = {"base", "registry", "options", "internal", "observer_forms"}
+
+
+def _method_modules() -> list[str]:
+    import pkgutil
+
+    import fdi_cli.design as pkg
+
+    return sorted(f"fdi_cli.design.{m.name}" for m in pkgutil.iter_modules(pkg.__path__)
+                  if not m.name.startswith("_") and m.name not in _NOT_METHODS)
 
 
 @dataclass(frozen=True)
@@ -30,8 +40,12 @@ class Method:
 
 def all_methods() -> list[Method]:
     out = []
-    for mod in _MODULES:
-        out.extend(importlib.import_module(mod).METHODS)
+    for mod in _method_modules():
+        out.extend(getattr(importlib.import_module(mod), "METHODS", []))
+    names = [m.name for m in out]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise RuntimeError(f"design methods registered twice: {sorted(dup)}")
     return out
 
 

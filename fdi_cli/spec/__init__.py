@@ -40,4 +40,6 @@ def load_spec(arg: str | Path) -> Spec:
     if not isinstance(data, dict):
         raise ctx.error((), "expected a mapping at the top level with keys fdi, name, plant, faults, ...")
     validated = SPEC.validate(data, (), ctx)
-    return build_spec(validated, ctx)
+    spec = build_spec(validated, ctx)
+    spec.file = str(path)
+    return spec
