@@ -36,6 +36,9 @@ def _run(fn, as_json: bool):
         code = fn()
     except click.exceptions.Exit:
         raise
+    except BrokenPipeError:  # output piped into `head` and closed: not an error of ours
+        sys.stderr.close()
+        sys.exit(EXIT_OK)
     except (FdiError, Exception) as exc:  # noqa: B014 - FdiError first for clarity
         code = _fail(exc, as_json)
     sys.exit(code or 0)

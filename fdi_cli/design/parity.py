@@ -25,10 +25,12 @@ from fdi_cli.spec.schema import AnyOf, F, Map, Num, Poles, Str
 
 OPTIONS = Map({
     "order": F(AnyOf(Num(integer=True, minimum=1), Str(enum=["auto", "min"]),
-                     expected="a whole number s >= 1, 'auto' (observability index) or 'min' (sigma_min)"),
+                     expected="a whole number s >= 1, 'auto' (observability index) or 'min' (sigma_min)",
+                     doc="parity order s: a number, 'auto' (= sigma_max, every detectable fault seen) or 'min'"),
                default="auto"),
     "vectors": F(AnyOf(Num(integer=True, minimum=1), Str(enum=["all"]),
-                       expected="a number of parity vectors or 'all'"), default="all"),
+                       expected="a number of parity vectors or 'all'",
+                       doc="how many basis vectors of the parity space to use ('all' by default)"), default="all"),
     "poles": F(Poles("poles of each observer realisation (s values); dead-beat (all 0) if omitted")),
 })
 
