@@ -125,6 +125,13 @@ def design_indices(plant, gen, form) -> dict:
     idx["faults"] = faults
     # a fault is seen when its transfer is not a numerical cancellation (relative size > 1e-8)
     idx["sensitive_to"] = {name: bool(v["relative_transfer"] > SENSITIVITY_RTOL) for name, v in faults.items()}
+    if stable and plant.kf:
+        from fdi_cli.numerics.norms import hminus_details
+
+        hm = hminus_details(form.block("f"))
+        idx["Rf_hminus"] = {"value": hm["value"], "omega": hm["omega"], "method": "frequency sweep (whole axis)"}
+        if "Rd_hinf" in idx:
+            idx["hminus_hinf_ratio"] = hm["value"] / idx["Rd_hinf"] if idx["Rd_hinf"] > 0 else math.inf
     if "Rd_hinf" in idx and faults:
         idx["sensitivity_robustness_ratio"] = {
             name: (v["hinf"] / idx["Rd_hinf"] if idx["Rd_hinf"] > 0 else math.inf) for name, v in faults.items()}

@@ -50,6 +50,15 @@ def render(out, result: dict, figures: dict) -> str:
               ""]
 
     L += ["## Design", ""]
+    if len(result["designs"]) > 1:
+        L += ["Designs side by side (indices from each generator composed with the plant; H− by frequency "
+              "sweep). The first design is the one assessed below.", ""]
+        L += _table(["design", "method", "order", "‖R_d‖∞", "‖R_d‖₂", "H−(R_f)", "H−/‖R_d‖∞"],
+                    [[d["label"], d["method"], d["order"], d["indices"].get("Rd_hinf"), d["indices"].get("Rd_h2"),
+                      (d["indices"].get("Rf_hminus") or {}).get("value"), d["indices"].get("hminus_hinf_ratio")]
+                     for d in result["designs"]])
+        if "comparison" in figures:
+            L += [f"![fault sensitivity per design]({figures['comparison']})", ""]
     for d in result["designs"]:
         idx = d["indices"]
         L += [f"### {d['label']} — method `{d['method']}`", ""]
@@ -61,6 +70,8 @@ def render(out, result: dict, figures: dict) -> str:
             ["stable", d["stable"]], ["residuals", ", ".join(d["residuals"])],
             ["‖R_u‖ relative (must be ≈ 0)", idx["known_input_decoupling"]],
             ["‖R_d‖∞", idx.get("Rd_hinf")], ["‖R_d‖₂", idx.get("Rd_h2")],
+            ["H−(R_f), frequency sweep", (idx.get("Rf_hminus") or {}).get("value")],
+            ["H−(R_f) / ‖R_d‖∞", idx.get("hminus_hinf_ratio")],
         ])
         L += _table(["fault", "‖R_f‖∞", "DC gain", "sensitive"],
                     [[f, v["hinf"], v["dc_gain"], idx["sensitive_to"][f]] for f, v in idx["faults"].items()])

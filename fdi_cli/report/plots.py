@@ -94,3 +94,29 @@ def rates_plot(path: Path, assessment: dict, title: str):
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def comparison_plot(path: Path, designs: list, plant, title: str):
+    """σ_max and σ_min of R_f(jω) / ‖R_d‖∞ for each design (robustness-normalised sensitivity)."""
+    from fdi_cli.numerics.norms import frequency_grid, sigma_over_frequency
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    omega = frequency_grid([d.form.block("f") for d in designs])
+    for i, d in enumerate(designs):
+        rd = d.result.indices.get("Rd_hinf")
+        scale = rd if rd and rd > 0 else 1.0
+        sv = sigma_over_frequency(d.form.block("f"), omega) / scale
+        c = colors[i % len(colors)]
+        ax.loglog(omega, np.maximum(sv[:, 0], 1e-300), color=c, lw=1.3, label=f"σ_max, {d.label}")
+        if sv.shape[1] > 1:
+            ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=c, lw=0.9, ls=":", label=f"σ_min, {d.label}")
+    ax.set_xlabel("frequency ω [rad/s]")
+    ax.set_ylabel("σ(R_f(jω)) / ‖R_d‖∞ [-]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -9,7 +9,7 @@ import tempfile
 from pathlib import Path
 
 from fdi_cli.report import markdown
-from fdi_cli.report.plots import evaluation_plot, frequency_plot, rates_plot
+from fdi_cli.report.plots import comparison_plot, evaluation_plot, frequency_plot, rates_plot
 
 
 def write_report(out, folder: Path) -> dict:
@@ -58,6 +58,10 @@ def _figures(out, tmp: Path) -> dict:
     if frequency_plot(tmp / "frequency.png", d.form, d.plant_used,
                       f"{out.spec.name}: singular values of R_d and R_f ({d.label})"):
         figs["frequency"] = "frequency.png"
+    if len(out.designs) > 1 and out.spec.plant.kf:
+        comparison_plot(tmp / "comparison.png", out.designs, d.plant_used,
+                        f"{out.spec.name}: fault sensitivity relative to robustness, per design")
+        figs["comparison"] = "comparison.png"
     if out.assessment is not None:
         sig = out.signals
         for i, (name, sc) in enumerate(sig["scenarios"].items()):
