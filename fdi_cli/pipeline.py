@@ -104,7 +104,7 @@ def design_indices(plant, gen, form) -> dict:
     """Achieved indices of a generator, computed from its implementation form composed with the
     plant (never from the design's own matrices)."""
     from fdi_cli.design.internal import relative_transfer
-    from fdi_cli.numerics.norms import h2_norm, hinf_norm
+    from fdi_cli.numerics.norms import h2_norm, hinf_norm, stable_part
 
     sysg = gen.system
     idx = {"known_input_decoupling": relative_transfer(plant, sysg, "u")}
@@ -118,7 +118,7 @@ def design_indices(plant, gen, form) -> dict:
             idx["Rd_h2"] = math.inf
     faults = {}
     for f in plant.additive_faults:
-        Rf = form.fault(plant, f.name)
+        Rf = stable_part(form.fault(plant, f.name)) if stable else form.fault(plant, f.name)
         rel = relative_transfer(plant, sysg, "f", [f.column])
         faults[f.name] = {"hinf": hinf_norm(Rf) if stable else None, "dc_gain": dc_gain(Rf),
                           "relative_transfer": rel}
@@ -128,7 +128,7 @@ def design_indices(plant, gen, form) -> dict:
     if stable and plant.kf:
         from fdi_cli.numerics.norms import hminus_details
 
-        hm = hminus_details(form.block("f"))
+        hm = hminus_details(stable_part(form.block("f")))  # cancelled plant modes removed first
         idx["Rf_hminus"] = {"value": hm["value"], "omega": hm["omega"], "method": "frequency sweep (whole axis)"}
         if "Rd_hinf" in idx:
             idx["hminus_hinf_ratio"] = hm["value"] / idx["Rd_hinf"] if idx["Rd_hinf"] > 0 else math.inf

@@ -116,16 +116,23 @@ def parity_existence(plant, rtol=None) -> dict:
     E, F = fault_input_matrices(plant)
     smin, smax, rho = observability_indices(A, C, rtol)
     bound = smin + smax
-    res = {"sigma_min": smin, "sigma_max": smax, "rho": rho, "bound_theorem_6_3": bound, "orders": [],
-           "min_order": None}
+    # Thm 6.3's bound σ_min + σ_max (digest reading) fails when F_d has full rank (e.g. n = m = 3,
+    # k_d = 2, F_d ≠ 0 needs s = 3 > 2 by counting rows and columns). The left minimal indices of the
+    # pencil [A − pI, E_d; C, F_d] are at most n, so s ≤ max(σ_min + σ_max, n) is exhaustive.
+    search = max(bound, plant.n)
+    res = {"sigma_min": smin, "sigma_max": smax, "rho": rho, "bound_theorem_6_3": bound, "search_bound": search,
+           "orders": [], "min_order": None}
     if E.shape[1] == 0:
         res["solvable"] = False
         return res
-    if (bound + 1) * plant.m > MAX_PARITY_ROWS:
+    if (smin + 1) * plant.m > MAX_PARITY_ROWS:
         res["skipped"] = f"parity matrices too large ((s+1)m > {MAX_PARITY_ROWS}); Rosenbrock verdict used"
         res["solvable"] = None
         return res
-    for s in range(smin, bound + 1):
+    for s in range(smin, search + 1):
+        if (s + 1) * plant.m > MAX_PARITY_ROWS:
+            res["truncated_at"] = s - 1
+            break
         t = parity_rank_test(A, C, Ed, Fd, E, F, s, rtol)
         res["orders"].append({"s": s, "rank_fod": t["rank_fod"], "rank_od": t["rank_od"], "solvable": t["solvable"],
                               "od_kept_min": t["od"]["kept_min"], "od_dropped_max": t["od"]["dropped_max"],
@@ -134,6 +141,11 @@ def parity_existence(plant, rtol=None) -> dict:
             res["min_order"] = s
             break
     res["solvable"] = res["min_order"] is not None
+    if res["solvable"] and res["min_order"] > bound:
+        res["note"] = (f"minimum order {res['min_order']} exceeds the Thm 6.3 bound σ_min+σ_max = {bound} "
+                       "(the bound assumes F_d = 0; with F_d ≠ 0 it can fail)")
+    if not res["solvable"] and "truncated_at" in res:
+        res["solvable"] = None
     if res["solvable"]:
         s = res["min_order"]
         V, _ = parity_space(A, C, s, Ed if Ed.shape[1] else None, Fd if Ed.shape[1] else None, rtol)

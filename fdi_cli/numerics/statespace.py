@@ -74,7 +74,7 @@ class SS:
     def freqresp(self, points: np.ndarray) -> np.ndarray:
         """G(p) at complex points p (s for continuous, z for discrete); shape (len(p), ny, nu).
 
-        Solved by one batched linear solve through a Hessenberg-free eigen-free route: (pI - A)^-1 B.
+        One batched linear solve (pI − A)⁻¹ B; a point that is a pole of the realisation gives inf.
         """
         points = np.atleast_1d(np.asarray(points, dtype=complex))
         ny, nu = self.D.shape
@@ -83,7 +83,16 @@ class SS:
         if self.n:
             eye = np.eye(self.n)
             M = points[:, None, None] * eye[None] - self.A[None]
-            X = np.linalg.solve(M, np.broadcast_to(self.B, (points.size, *self.B.shape)))
+            rhs = np.broadcast_to(self.B, (points.size, *self.B.shape))
+            try:
+                X = np.linalg.solve(M, rhs)
+            except np.linalg.LinAlgError:  # a point on a pole: that point gets inf, the others their value
+                X = np.empty(rhs.shape, dtype=complex)
+                for i in range(points.size):
+                    try:
+                        X[i] = np.linalg.solve(M[i], rhs[i])
+                    except np.linalg.LinAlgError:
+                        X[i] = np.inf
             out += self.C[None] @ X
         return out
 
