@@ -177,7 +177,7 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     setup = SimulationSetup(plant, spec.controller, gen, sim, n_runs, seed, ts)
 
     threshold = {"function": function, "window": window_s, "window_samples": nw, "method": th_spec["method"]}
-    base, asm, inputs = fault_free_runs(setup, stream=1)
+    base, asm, exo = fault_free_runs(setup, stream=1)
     J0 = evaluate(base.r, function, nw)
     # numerical floor: the known-input response of r is zero in exact arithmetic
     Jk = evaluate(base.extra["r_known_input"][None], function, nw)
@@ -212,7 +212,7 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
                "J_fault_free_max": J0.max(axis=1)}
     for sc in sim.get("scenarios") or []:
-        runs_sc = scenario_runs(setup, sc, base, asm, inputs)
+        runs_sc = scenario_runs(setup, sc, base, asm, exo)
         J = evaluate(runs_sc.r, function, nw)
         st = detection_statistics(alarms(J, value), base.t, sc["start"])
         assessment["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}

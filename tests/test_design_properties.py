@@ -15,6 +15,8 @@ from __future__ import annotations
 import json
 
 import numpy as np
+
+from fdi_cli.errors import MethodNotApplicable
 import pytest
 from conftest import dump_spec, plant_spec_dict, random_plant
 from scipy.linalg import expm
@@ -144,11 +146,20 @@ def _design(method, plant, options=None):
 @pytest.mark.parametrize("method", ["fdf", "parity"])
 def test_random_plants_direct(method):
     """50 random plants per method, design(plant, validated options) directly."""
-    worst = 0.0
+    failures, refused = [], []
     for seed, n, m, ku, domain, stable, ft in CASES:
         rng = np.random.default_rng(seed)
         plant = random_plant(rng, n, m, ku, kd=1, kf=3, domain=domain, ts=0.1, stable=stable, feedthrough=ft)
-        abcd, ts, g = _design(method, plant)
+        try:
+            abcd, ts, g = _design(method, plant)
+        except MethodNotApplicable as exc:
+            # parity relations of order s >= 7 on one output with sampled poles clustered near z = 1
+            # are numerically ill-posed (cond(H_o,s) ~ 1e10): the method must refuse (exit 3) with the
+            # reason rather than return a generator that does not decouple u
+            assert method == "parity" and m == 1 and n >= 7, f"seed={seed}: unexpected refusal: {exc}"
+            assert "decouples the known input" in str(exc)
+            refused.append(seed)
+            continue
         if method == "fdf":
             # the fdf generator is in the plant's domain (DESIGN §3)
             assert (ts is None) == (domain == "continuous")
@@ -156,10 +167,12 @@ def test_random_plants_direct(method):
         else:
             assert ts == pytest.approx(0.1)  # parity is discrete with the spec's ts
         try:
-            worst = max(worst, check_promises(plant, abcd, ts, rng))
+            check_promises(plant, abcd, ts, rng)
         except AssertionError as exc:
-            raise AssertionError(f"case seed={seed} n={n} m={m} ku={ku} {domain} stable={stable}: {exc}") from None
-    assert worst <= RTOL_U
+            failures.append(f"seed={seed} n={n} m={m} ku={ku} {domain} stable={stable} order={g.order}: "
+                            f"{str(exc).splitlines()[0]}")
+    assert not failures, f"{len(failures)} of {len(CASES)} plants break a promise:\n" + "\n".join(failures)
+    assert len(refused) <= 2, f"parity refused too many plants: {refused}"
 
 
 @pytest.mark.parametrize("method", ["fdf", "parity"])
@@ -168,6 +181,7 @@ def test_random_plants_through_yaml_design_one(method, tmp_path):
     from fdi_cli.pipeline import design_one
     from fdi_cli.spec import load_spec
 
+    failures = []
     for seed, n, m, ku, domain, stable, ft in CASES[::5]:
         rng = np.random.default_rng(seed)
         plant = random_plant(rng, n, m, ku, kd=1, kf=3, domain=domain, ts=0.1, stable=stable, feedthrough=ft)
@@ -176,9 +190,13 @@ def test_random_plants_through_yaml_design_one(method, tmp_path):
         # the loader rebuilt the same matrices
         for key in ("A", "B", "C", "D", "Ed", "Fd", "Ef", "Ff"):
             np.testing.assert_array_equal(getattr(spec.plant, key), getattr(plant, key), err_msg=key)
-        d = design_one(spec, spec.designs[0], method, {})
-        s = d.result.generator.system
-        check_promises(spec.plant, (s.A, s.B, s.C, s.D), s.ts, rng)
+        try:
+            d = design_one(spec, spec.designs[0], method, {})
+            s = d.result.generator.system
+            check_promises(spec.plant, (s.A, s.B, s.C, s.D), s.ts, rng)
+        except Exception as exc:  # NumericsError from design_one's own check, or a broken promise
+            failures.append(f"seed={seed} n={n} m={m} ku={ku} {domain}: {type(exc).__name__}: {exc}")
+    assert not failures, "\n".join(failures)
 
 
 def test_parity_residual_equals_parity_relation():

@@ -149,7 +149,6 @@ def format_check_table(result: dict) -> str:
     w = max([len(n) for n in names] + [5])
     det = result.get("detectability", {})
     dd = result.get("detectable_decoupled", {})
-    pu = result.get("decoupling", {}).get("puidp", {}).get("per_fault", {})
     single = result.get("identifiability", {}).get("single", {})
     hdr = f"{'fault':<{w}}  {'kind':<28} {'detect':>6} {'d-decoup':>8} {'ident':>5}  excitation"
     lines += [hdr, "-" * len(hdr)]

@@ -92,7 +92,7 @@ class DecouplingEngine:
         self.sen_cols = [np.arange(0)] * self.k
         r0 = c0 = 0
         dec, self._dec_groups, self._sen_groups = [], [], []
-        for j, ch in enumerate(chans):
+        for ch in chans:
             w = ch.decouple.shape[1]
             self._dec_groups.append(np.arange(r0, r0 + w))
             r0 += w
@@ -207,7 +207,7 @@ class DecouplingEngine:
             notes.append(f"p0 = {p0 * sp.alpha:.4g} is a zero of the Rosenbrock pencil for {int(chain.sum())} subset(s): "
                          "limit null spaces of the polynomial annihilators used")
             Phi, valid = self._phi_all(p0)
-            n, m = sp.n, sp.m
+            n = sp.n
             for i in np.nonzero(chain)[0]:
                 S = np.nonzero(masks[i])[0]
                 cols = [sp.rosenbrock_d(p0)] + [self.Psi[:, self._dec_groups[j]] for j in S]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.internal import relative_transfer
 from fdi_cli.design.observer_forms import (
     companion_last_column,
     do_from_parity_vector,
@@ -52,6 +53,17 @@ def parity_order(plant_d, order) -> tuple[int, dict]:
     return s, info
 
 
+DECOUPLING_RTOL = 1e-9  # as the pipeline demands of every generator (pipeline.U_DECOUPLING_RTOL)
+
+
+def _companion_g(opts, s: int) -> np.ndarray:
+    if opts.get("poles") is None:
+        return np.zeros(s)
+    if opts["poles"].size != s:
+        raise MethodNotApplicable("parity", f"option poles needs s = {s} values, got {opts['poles'].size}")
+    return companion_last_column(opts["poles"])
+
+
 def design_parity(plant, opts: dict) -> DesignResult:
     from fdi_cli.numerics.parity import markov_toeplitz, observability_matrix, parity_space
 
@@ -62,39 +74,51 @@ def design_parity(plant, opts: dict) -> DesignResult:
     else:
         plant_d = plant
     A, B, C, D = plant_d.A, plant_d.B, plant_d.C, plant_d.D
-    s, info = parity_order(plant_d, opts.get("order", "auto"))
-    Vs, rinfo = parity_space(A, C, s)
-    if Vs.shape[0] == 0:
-        raise MethodNotApplicable("parity", f"the parity space of order {s} is empty")
+    order = opts.get("order", "auto")
+    s, info = parity_order(plant_d, order)
+    # A numerically rank-deficient but ill-conditioned H_o,s (poles clustered near z = 1) yields
+    # near-null vectors that are not parity vectors. Every vector is therefore kept only if its
+    # realisation decouples u to DECOUPLING_RTOL; 'auto'/'min' raise s until one survives.
+    s_max = s if isinstance(order, int) else max(s, plant_d.n) + 2
+    dropped = 0
+    while True:
+        g = _companion_g(opts, s)
+        Vs, rinfo = parity_space(A, C, s)
+        kept, systems, worst = [], [], {"luenberger_TA_GT_LC": 0.0, "output_vC_wT": 0.0}
+        for v in Vs:
+            obs = do_from_parity_vector(A, B, C, D, v, g)
+            sys_v = SS(obs.G, np.hstack([obs.H, obs.L]), -obs.w, np.hstack([-obs.q, obs.v]), plant_d.ts)
+            if relative_transfer(plant_d, sys_v, "u") > DECOUPLING_RTOL:
+                dropped += 1
+                continue
+            for key, val in luenberger_residuals(A, C, obs).items():
+                worst[key] = max(worst[key], val)
+            kept.append(v)
+            systems.append(sys_v)
+        if kept or s >= s_max:
+            break
+        s += 1
+    if not kept:
+        raise MethodNotApplicable("parity", f"no parity vector of order {s} decouples the known input to "
+                                  f"{DECOUPLING_RTOL:g} (H_o,s is numerically rank deficient: "
+                                  f"smallest kept singular value {rinfo.kept_min:.2e}); try a larger order "
+                                  "or a smaller plant.ts")
+    Vs = np.array(kept)
     if opts.get("vectors", "all") != "all":
         k = int(opts["vectors"])
         if k > Vs.shape[0]:
             raise MethodNotApplicable("parity", f"only {Vs.shape[0]} independent parity vectors at order {s}, "
                                       f"{k} requested")
-        Vs = Vs[:k]
-    if opts.get("poles") is not None:
-        if opts["poles"].size != s:
-            raise MethodNotApplicable("parity", f"option poles needs s = {s} values, got {opts['poles'].size}")
-        g = companion_last_column(opts["poles"])
-    else:
-        g = np.zeros(s)
+        Vs, systems = Vs[:k], systems[:k]
     Ho = observability_matrix(A, C, s)
     scale = np.linalg.norm(Ho) * np.linalg.norm(Vs, axis=1).max()
     null_res = float(np.linalg.norm(Vs @ Ho) / max(scale, 1e-300))
-    if null_res > 1e-8:
-        raise NumericsError(f"parity vectors do not verify: ||V_s H_o,s|| / (||V_s|| ||H_o,s||) = {null_res:.2e}")
-    systems, worst = [], {"luenberger_TA_GT_LC": 0.0, "output_vC_wT": 0.0}
-    for v in Vs:
-        obs = do_from_parity_vector(A, B, C, D, v, g)
-        for key, val in luenberger_residuals(A, C, obs).items():
-            worst[key] = max(worst[key], val)
-        systems.append(SS(obs.G, np.hstack([obs.H, obs.L]), -obs.w, np.hstack([-obs.q, obs.v]), plant_d.ts))
     if max(worst.values()) > 1e-8:
         raise NumericsError(f"diagnostic-observer realisation does not verify: {worst}")
     gen = stack_outputs(*systems)
     Hu = markov_toeplitz(A, B, C, D, s)
     checks = {"order_s": s, **info, "parity_space_dim": int(Vs.shape[0]), "rank_H_os": rinfo.to_dict(),
-              "vs_Hos_relative": null_res, **worst}
+              "vs_Hos_relative": null_res, "dropped_near_null_vectors": dropped, **worst}
     names = tuple(f"r{i + 1}" for i in range(Vs.shape[0]))
     matrices = {"parity_vectors": Vs, "H_os": Ho, "H_us": Hu, "g": g}
     return DesignResult(ResidualGenerator(gen, "parity", opts, names, matrices), checks=checks)

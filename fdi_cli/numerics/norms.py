@@ -209,8 +209,55 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
     if not st.discrete:
         lb = max(lb, float(np.linalg.norm(st.D, 2)))
     if gpeak < lb * (1.0 - 1e-6):
-        raise NumericsError(f"H-infinity norm: slycot value {gpeak:.6g} is below the frequency-sweep lower bound {lb:.6g}")
+        # ab13dd can miss a peak on non-minimal realisations (seen on fdf ∘ three-tank): fall back
+        # to the Hamiltonian two-step iteration from the sweep's lower bound, which is exact.
+        return _hinf_bbbs(st, lb)
     return gpeak
+
+
+def _to_continuous(st: SS) -> SS:
+    """Bilinear map z = (1 + s)/(1 − s): same H∞ norm, continuous time (needs no pole at z = −1)."""
+    n = st.n
+    I = np.eye(n)
+    M = np.linalg.inv(I + st.A)
+    A = (st.A - I) @ M
+    B = np.sqrt(2.0) * M @ st.B
+    C = np.sqrt(2.0) * st.C @ M
+    D = st.D - st.C @ M @ st.B
+    return SS(A, B, C, D)
+
+
+def _hinf_bbbs(st: SS, lower: float, rtol: float = 1e-9, maxit: int = 60) -> float:
+    """H∞ norm by the Boyd–Balakrishnan / Bruinsma–Steinbuch iteration on the Hamiltonian.
+
+    γ exceeds the norm iff H(γ) has no eigenvalue on the imaginary axis. Starting from a lower
+    bound, each step evaluates σ_max at the midpoints of the imaginary-axis intervals and raises
+    the bound; it stops when H((1 + 2 rtol) γ) has no imaginary eigenvalue.
+    """
+    c = _to_continuous(st) if st.discrete else st
+    A, B, C, D = c.A, c.B, c.C, c.D
+    # start from a sweep over the pole frequencies: a start at σ_max(D) makes H(γ) ill-conditioned
+    w0 = np.concatenate([[0.0], frequency_grid(c, 400)])
+    gamma = max(lower, float(np.max(sigma_over_frequency(c, w0)[:, 0])), float(np.linalg.norm(D, 2)), 1e-300)
+    for _ in range(maxit):
+        g = gamma * (1 + 2 * rtol)
+        R = g * g * np.eye(D.shape[1]) - D.T @ D
+        S = g * g * np.eye(D.shape[0]) - D @ D.T
+        Ri = np.linalg.inv(R)
+        Ah = A + B @ Ri @ D.T @ C
+        H = np.block([[Ah, B @ Ri @ B.T], [-C.T @ (g * g * np.linalg.inv(S)) @ C, -Ah.T]])
+        ev = np.linalg.eigvals(H)
+        scale = max(1.0, float(np.max(np.abs(ev))))
+        w = np.abs(ev[np.abs(ev.real) < 1e-6 * scale].imag)  # candidates; midpoints verify them
+        if w.size == 0:
+            return float(g)
+        w = np.unique(np.concatenate([[0.0], w]))  # σ_max may exceed γ on [0, ω_1]
+        mids = (w[:-1] + w[1:]) / 2 if w.size > 1 else w
+        val = float(np.max(sigma_over_frequency(c, mids)[:, 0]))
+        if val <= gamma * (1 + rtol):
+            return float(g)
+        gamma = val
+    raise NumericsError("H-infinity norm: the Hamiltonian iteration did not converge")
 
 
 # ---------------------------------------------------------------------------------------------

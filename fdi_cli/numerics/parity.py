@@ -206,7 +206,7 @@ def scaled_parity_matrices(A, C, s: int, blocks=(), alpha: float | None = None):
     Ah, Ch = sc[0], sc[-1]
     Ho = observability_matrix(Ah, Ch, s)
     Hs = []
-    for (E, F), Eh in zip(blocks, sc[1:-1]):
+    for (_E, F), Eh in zip(blocks, sc[1:-1]):
         F = np.asarray(F, dtype=float).reshape(Ch.shape[0], -1)
         Fh = F * scaling.out[:, None]
         Hs.append(markov_toeplitz(Ah, Eh, Ch, Fh, s))

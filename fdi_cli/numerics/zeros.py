@@ -249,7 +249,7 @@ def invariant_zeros(A, B, C, D, rtol: float | None = None) -> np.ndarray:
         z = eigvals(Af[:nu, :nu], Bf[:nu, :nu])
     except ImportError:
         if B.shape[1] != C.shape[0]:
-            raise NumericsError("invariant zeros of a non-square system need slycot (ab08nd)")
+            raise NumericsError("invariant zeros of a non-square system need slycot (ab08nd)") from None
         from scipy.linalg import eigvals
 
         m = B.shape[1]

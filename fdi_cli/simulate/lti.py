@@ -11,10 +11,12 @@ import numpy as np
 from fdi_cli.numerics.statespace import SS
 
 
-def simulate(sys: SS, U: np.ndarray, x0: np.ndarray | None = None, chunk: int = 256) -> np.ndarray:
+def simulate(sys: SS, U: np.ndarray, x0: np.ndarray | None = None, chunk: int | None = None,
+             max_bytes: float = 2.5e8) -> np.ndarray:
     """Outputs (runs, N, ny) of a discrete system for inputs U (runs, N, nu) or (N, nu).
 
-    ``x0`` is (n,) or (runs, n). Runs are processed in chunks of ``chunk`` to bound memory.
+    ``x0`` is (n,) or (runs, n). Runs are processed ``chunk`` at a time (default: 64, fewer if
+    the work arrays would exceed ``max_bytes``): small blocks keep the per-step slices in cache.
     """
     if not sys.discrete:
         raise ValueError("simulate() needs a discrete-time system; discretise first")
@@ -23,6 +25,9 @@ def simulate(sys: SS, U: np.ndarray, x0: np.ndarray | None = None, chunk: int = 
         U = U[None]
     runs, N, _ = U.shape
     out = np.empty((runs, N, sys.n_outputs))
+    if chunk is None:
+        width = max(sys.n, sys.n_outputs, sys.n_inputs, 1)
+        chunk = max(1, min(64, int(max_bytes / (8 * N * width * 4))))
     for lo in range(0, runs, chunk):
         hi = min(runs, lo + chunk)
         X0 = None
@@ -34,21 +39,29 @@ def simulate(sys: SS, U: np.ndarray, x0: np.ndarray | None = None, chunk: int = 
 
 
 def _simulate_block(A, B, C, D, U, X0):
-    """(Y, x_N): outputs over the block and the state after its last sample."""
-    runs, N, _ = U.shape
-    n = A.shape[0]
-    Y = U @ D.T
-    if n == 0:
-        return Y, np.zeros((runs, 0))
-    BU = U @ B.T  # (runs, N, n)
-    X = np.zeros((runs, N, n))
+    """(Y, x_N): outputs over the block and the state after its last sample.
+
+    The input and output maps are single 2-D BLAS products over all runs and samples (no
+    transposed copies of the large arrays); the recursion is one small matmul per step.
+    """
+    runs, N, nu = U.shape
+    n, ny = A.shape[0], C.shape[0]
+    U2 = np.ascontiguousarray(U).reshape(runs * N, nu)
+    BD = U2 @ np.vstack([B, D]).T  # one pass over the inputs for both maps
+    Y = BD[:, n:]
     x = np.zeros((runs, n)) if X0 is None else np.array(X0, dtype=float)
-    At = A.T
-    for k in range(N):
-        X[:, k] = x
-        x = x @ At + BU[:, k]
-    Y += X @ C.T
-    return Y, x
+    if n:
+        BU = BD[:, :n].reshape(runs, N, n)
+        X = np.empty((runs, N, n))
+        At = np.ascontiguousarray(A.T)
+        buf = np.empty_like(x)
+        for k in range(N):
+            X[:, k] = x
+            np.matmul(x, At, out=buf)
+            buf += BU[:, k]
+            x, buf = buf, x
+        Y += X.reshape(runs * N, n) @ C.T
+    return Y.reshape(runs, N, ny), x
 
 
 def simulate_segments(segments: list[tuple[int, SS]], U: np.ndarray, x0=None) -> np.ndarray:

@@ -46,24 +46,40 @@ class Runs:
     extra: dict = field(default_factory=dict)
 
 
-def _exogenous(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator):
-    """(common (N, ne), random (runs, N, ne)) exogenous inputs; faults zero."""
+@dataclass
+class Exogenous:
+    """The nonzero exogenous inputs, by column of E: the known part (common to all runs) and the
+    random part (per run). Only these columns are simulated."""
+
+    common_cols: list
+    common: np.ndarray  # (N, kc)
+    random_cols: list
+    random: np.ndarray  # (runs, N, kr)
+
+
+def _cols(sl: slice) -> list:
+    return list(range(sl.start, sl.stop))
+
+
+def _exogenous(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator) -> Exogenous:
     t = setup.t
     N = t.size
-    ne = asm.system.n_inputs
-    common = np.zeros((N, ne))
     ref = asm.inputs["ref"]
-    common[:, ref] = known_input(setup.sim.get("input"), t, ref.stop - ref.start, rng)
-    rand = np.zeros((runs, N, ne))
+    common = known_input(setup.sim.get("input"), t, ref.stop - ref.start, rng)
     plant = setup.plant
     energy_dt = 1.0 if plant.discrete else setup.ts
+    parts, cols = [], []
     if plant.kd:
-        rand[:, :, asm.inputs["d"]] = disturbance_signals(plant.disturbances, t, runs, rng, energy_dt)
+        parts.append(disturbance_signals(plant.disturbances, t, runs, rng, energy_dt))
+        cols += _cols(asm.inputs["d"])
     if plant.Qw is not None:
-        rand[:, :, asm.inputs["w"]] = gaussian_noise(plant.Qw, runs, N, rng)
+        parts.append(gaussian_noise(plant.Qw, runs, N, rng))
+        cols += _cols(asm.inputs["w"])
     if plant.Rv is not None:
-        rand[:, :, asm.inputs["v"]] = gaussian_noise(plant.Rv, runs, N, rng)
-    return common, rand
+        parts.append(gaussian_noise(plant.Rv, runs, N, rng))
+        cols += _cols(asm.inputs["v"])
+    rand = np.concatenate(parts, axis=2) if parts else np.zeros((runs, N, 0))
+    return Exogenous(_cols(ref), common, cols, rand)
 
 
 def _x0(setup, asm):
@@ -73,22 +89,33 @@ def _x0(setup, asm):
     return x0
 
 
-def fault_free_runs(setup: SimulationSetup, stream: int) -> tuple[Runs, object, tuple]:
+def _run(system_or_segments, exo: Exogenous, x0):
+    """(known-input response (N, ny), random response (runs, N, ny)) of a system or switched system."""
+    if isinstance(system_or_segments, list):
+        segs = system_or_segments
+        out_c = simulate_segments([(k, s.columns(exo.common_cols)) for k, s in segs], exo.common, x0)[0]
+        out_r = simulate_segments([(k, s.columns(exo.random_cols)) for k, s in segs], exo.random)
+    else:
+        sysd = system_or_segments
+        out_c = simulate(sysd.columns(exo.common_cols), exo.common, x0)[0]
+        out_r = simulate(sysd.columns(exo.random_cols), exo.random)
+    return out_c, out_r
+
+
+def fault_free_runs(setup: SimulationSetup, stream: int) -> tuple[Runs, object, Exogenous]:
     """Simulate the fault-free installation for ``setup.runs`` runs (random stream ``stream``)."""
     asm = assemble(setup.plant, setup.controller, setup.generator)
     rng = np.random.default_rng([setup.seed, stream])
-    common, rand = _exogenous(setup, asm, setup.runs, rng)
-    out_common = simulate(asm.system, common, _x0(setup, asm))[0]
-    out_rand = simulate(asm.system, rand)
-    ro = asm.outputs["r"]
-    r = out_common[None, :, ro] + out_rand[:, :, ro]
-    y0 = out_common[:, asm.outputs["y"]] + out_rand[0, :, asm.outputs["y"]]
-    u0 = out_common[:, asm.outputs["u"]] + out_rand[0, :, asm.outputs["u"]]
-    runs = Runs(setup.t, r, y0, u0, {"r_known_input": out_common[:, ro]})
-    return runs, asm, (common, rand)
+    exo = _exogenous(setup, asm, setup.runs, rng)
+    out_c, out_r = _run(asm.system, exo, _x0(setup, asm))
+    ro, yo, uo = asm.outputs["r"], asm.outputs["y"], asm.outputs["u"]
+    r = out_c[None, :, ro] + out_r[:, :, ro]
+    runs = Runs(setup.t, r, out_c[:, yo] + out_r[0, :, yo], out_c[:, uo] + out_r[0, :, uo],
+                {"r_known_input": out_c[:, ro]})
+    return runs, asm, exo
 
 
-def scenario_runs(setup: SimulationSetup, scenario: dict, base: Runs, asm, inputs) -> Runs:
+def scenario_runs(setup: SimulationSetup, scenario: dict, base: Runs, asm, exo: Exogenous) -> Runs:
     """Residuals of every run under one fault scenario."""
     t = setup.t
     plant = setup.plant
@@ -96,12 +123,10 @@ def scenario_runs(setup: SimulationSetup, scenario: dict, base: Runs, asm, input
     fsig = fault_signal(scenario, t)
     ro, yo, uo = asm.outputs["r"], asm.outputs["y"], asm.outputs["u"]
     if fault.additive:
-        U = np.zeros((t.size, asm.system.n_inputs))
-        U[:, asm.inputs["f"].start + fault.column] = fsig
-        out_f = simulate(asm.system, U)[0]
+        col = asm.inputs["f"].start + fault.column
+        out_f = simulate(asm.system.columns([col]), fsig[:, None])[0]
         return Runs(t, base.r + out_f[None, :, ro], base.y0 + out_f[:, yo], base.u0 + out_f[:, uo])
     # multiplicative: switched system, one segment per distinct theta value (piecewise constant)
-    common, rand = inputs
     segments, cache = [], {}
     values = np.round(fsig, 12)
     change = np.flatnonzero(np.r_[True, values[1:] != values[:-1]])
@@ -110,9 +135,7 @@ def scenario_runs(setup: SimulationSetup, scenario: dict, base: Runs, asm, input
         if th not in cache:
             cache[th] = assemble(plant.with_faults({fault.name: th}), setup.controller, setup.generator).system
         segments.append((int(k), cache[th]))
-    x0 = _x0(setup, asm)
-    out_c = simulate_segments(segments, common, x0)[0]
-    out_r = simulate_segments(segments, rand)
+    out_c, out_r = _run(segments, exo, _x0(setup, asm))
     r = out_c[None, :, ro] + out_r[:, :, ro]
     return Runs(t, r, out_c[:, yo] + out_r[0, :, yo], out_c[:, uo] + out_r[0, :, uo])
 
