@@ -150,8 +150,9 @@ def dc_gain(sys) -> float | None:
 
 def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, dict, dict]:
     """Threshold, Monte Carlo FAR/FDR/delays, and the signals for plotting."""
+    from fdi_cli.design.options import validate_options
     from fdi_cli.evaluation.functions import evaluate
-    from fdi_cli.evaluation.threshold import norm_threshold, quantile_threshold
+    from fdi_cli.evaluation.registry import ThresholdContext, get_threshold
     from fdi_cli.simulate.montecarlo import (
         SimulationSetup,
         alarms,
@@ -167,54 +168,57 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     sim = spec.simulation
     ts = plant.ts
     function = ev["function"]
+    ev_opts = ev.get("options") or {}
     nw = window_samples(ev.get("window"), ts)
     window_s = nw * ts
-    window_measure = nw if plant.discrete else window_s
     th_spec = ev["threshold"]
     n_runs = int(runs if runs is not None else sim["runs"])
     seed = int(seed if seed is not None else sim["seed"])
     gen = outcome.result.generator.system
     setup = SimulationSetup(plant, spec.controller, gen, sim, n_runs, seed, ts)
 
-    threshold = {"function": function, "window": window_s, "window_samples": nw, "method": th_spec["method"]}
-    base, asm, exo = fault_free_runs(setup, stream=1)
-    J0 = evaluate(base.r, function, nw)
-    # numerical floor: the known-input response of r is zero in exact arithmetic
-    Jk = evaluate(base.extra["r_known_input"][None], function, nw)
-    floor = float(10 * Jk.max()) if Jk.size else 0.0
-    if th_spec["method"] == "norm":
-        nt = norm_threshold(outcome.form, plant, function, window_measure)
-        value = nt["value"]
-        threshold["parts"] = nt["parts"]
-        threshold["basis"] = ("worst-case gain of d → r times the disturbance bounds (Ding 2008, Sec. 9.4–9.6); "
-                              "a bound on the fault-free evaluation for every disturbance within its bound")
-        if plant.Qw is not None or plant.Rv is not None:
-            threshold["warning"] = "noise is declared but a norm-based threshold does not cover it"
-    else:
-        # enough independent runs that the (1 − α) order statistic is well inside the sample
-        th_runs = int(th_spec.get("runs") or max(n_runs, math.ceil(5 / th_spec["far"])))
-        th_setup = SimulationSetup(plant, spec.controller, gen, sim, th_runs, seed, ts)
-        th_base, _, _ = fault_free_runs(th_setup, stream=2)
-        qt = quantile_threshold(evaluate(th_base.r, function, nw).max(axis=1), th_spec["far"])
-        value = qt["value"]
-        threshold.update({"far_target": th_spec["far"], **{k: v for k, v in qt.items() if k != "value"},
-                          "basis": "empirical (1 − FAR) quantile of the per-run maximum of J over fault-free "
-                                   "runs independent of the assessment runs"})
-    value *= th_spec.get("margin", 1.0)
-    threshold["computed"] = value
-    if floor > value:
-        threshold["numerical_floor"] = floor
-        value = floor
-    threshold["value"] = float(value)
+    def J_of(r):
+        return evaluate(r, function, nw, ev_opts)
 
-    a0 = alarms(J0, value)
+    def independent_runs(count: int, stream: int):
+        return fault_free_runs(SimulationSetup(plant, spec.controller, gen, sim, int(count), seed, ts), stream)[0]
+
+    base, asm, exo = fault_free_runs(setup, stream=1)
+    method = get_threshold(th_spec["method"])
+    opts = validate_options(method.options, th_spec.get("options") or {}, "evaluation.threshold", spec.context)
+    if th_spec.get("runs"):
+        opts["runs"] = th_spec["runs"]
+    ctx = ThresholdContext(plant=plant, form=outcome.form, generator=gen, function=function, nw=nw,
+                           window_measure=nw if plant.discrete else window_s, options=opts, far=th_spec.get("far"),
+                           evaluate=J_of, fault_free=independent_runs, known_input=exo.common, t=base.t,
+                           default_runs=n_runs, seed=seed)
+    threshold = {"function": function, "window": window_s, "window_samples": nw, "method": method.name,
+                 "section": method.section}
+    computed = method.compute(ctx)
+    series = np.asarray(computed.pop("value"), dtype=float) * th_spec.get("margin", 1.0)
+    threshold.update(computed)
+    threshold["computed"] = float(series.max()) if series.ndim else float(series)
+    # numerical floor: the known-input response of r is zero in exact arithmetic
+    Jk = J_of(base.extra["r_known_input"][None])
+    floor = float(10 * Jk.max()) if Jk.size else 0.0
+    if np.any(series < floor):
+        threshold["numerical_floor"] = floor
+        series = np.maximum(series, floor)
+    if series.ndim == 0:
+        threshold["value"] = float(series)
+    else:
+        threshold.update({"adaptive": True, "value": float(series.max()), "value_min": float(series.min()),
+                          "value_final": float(series[-1])})
+
+    J0 = J_of(base.r)
+    a0 = alarms(J0, series)
     assessment = {"runs": n_runs, "seed": seed, **far_statistics(a0), "fdr": {}, "delay": {}, "scenarios": {}}
     signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
-               "J_fault_free_max": J0.max(axis=1)}
+               "J_fault_free_max": J0.max(axis=1), "threshold": series}
     for sc in sim.get("scenarios") or []:
         runs_sc = scenario_runs(setup, sc, base, asm, exo)
-        J = evaluate(runs_sc.r, function, nw)
-        st = detection_statistics(alarms(J, value), base.t, sc["start"])
+        J = J_of(runs_sc.r)
+        st = detection_statistics(alarms(J, series), base.t, sc["start"])
         assessment["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
         assessment["fdr"][sc["name"]] = st["fdr"]
         assessment["delay"][sc["name"]] = st["delay_mean"]

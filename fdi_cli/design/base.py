@@ -17,11 +17,22 @@ from fdi_cli.numerics.statespace import SS
 
 @dataclass
 class ResidualGenerator:
+    """The implementation form [u; y] → r.
+
+    A *bank* of residual generators (isolation schemes, Ding 2008, Ch. 13) is one system whose
+    outputs are split into ``groups`` (indices into ``residuals``); ``signatures`` maps each fault to
+    the tuple of 0/1 expected per group (1 = the group fires for that fault). ``estimates`` maps
+    a fault name to the residual index that estimates it (identification filters, Ch. 14).
+    """
+
     system: SS  # [u; y] -> r
     method: str
     options: dict
     residuals: tuple[str, ...]
     matrices: dict[str, np.ndarray] = field(default_factory=dict)
+    groups: tuple[tuple[int, ...], ...] | None = None
+    signatures: dict[str, tuple[int, ...]] | None = None
+    estimates: dict[str, int] | None = None
 
     @property
     def order(self) -> int:

@@ -26,8 +26,8 @@ def _trailing_sum(x: np.ndarray, nw: int) -> np.ndarray:
     return out
 
 
-def evaluate(r: np.ndarray, function: str, nw: int) -> np.ndarray:
-    """J(k) for every run and sample, shape (runs, N)."""
+def evaluate(r: np.ndarray, function: str, nw: int, options: dict | None = None) -> np.ndarray:
+    """J(k) for every run and sample, shape (runs, N). ``options`` are function-specific."""
     if r.ndim == 2:
         r = r[None]
     nw = max(int(nw), 1)

@@ -19,7 +19,9 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.evaluation.registry import ThresholdMethod
 from fdi_cli.numerics.statespace import SS
+from fdi_cli.spec.schema import Map
 
 
 def peak_gain_bound(sys: SS, rtol: float = 1e-4) -> float:
@@ -115,3 +117,33 @@ def quantile_threshold(run_max: np.ndarray, far: float) -> dict:
     lo_cov, hi_cov = beta.ppf([0.005, 0.995], k, N + 1 - k)
     return {"value": value, "runs": N, "order_statistic": k,
             "far_interval_99": [float(1 - hi_cov), float(1 - lo_cov)]}
+
+
+def _norm(ctx) -> dict:
+    nt = norm_threshold(ctx.form, ctx.plant, ctx.function, ctx.window_measure)
+    out = {"value": nt["value"], "parts": nt["parts"],
+           "basis": "worst-case gain of d → r times the disturbance bounds (Ding 2008, Sec. 9.4–9.6); a bound "
+                    "on the fault-free evaluation for every disturbance within its bound"}
+    if ctx.plant.Qw is not None or ctx.plant.Rv is not None:
+        out["warning"] = "noise is declared but a norm-based threshold does not cover it"
+    return out
+
+
+def _simulation(ctx) -> dict:
+    # enough independent runs that the (1 − α) order statistic is well inside the sample
+    runs = int(ctx.options.get("runs") or max(ctx.default_runs, math.ceil(5 / ctx.far)))
+    base = ctx.fault_free(runs, 2)
+    qt = quantile_threshold(ctx.evaluate(base.r).max(axis=1), ctx.far)
+    return {**qt, "far_target": ctx.far,
+            "basis": "empirical (1 − FAR) quantile of the per-run maximum of J over fault-free runs independent "
+                     "of the assessment runs"}
+
+
+THRESHOLDS = [
+    ThresholdMethod("norm", "Ding 2008, Sec. 9.4–9.6 (nominal plant)",
+                    "J_th = Σ_g γ_g δ_g: worst-case gain of each disturbance group times its bound",
+                    Map({}), _norm),
+    ThresholdMethod("simulation", "empirical (Monte Carlo) threshold",
+                    "(1 − FAR) order statistic of fault-free per-run maxima of J, with its 99 % FAR interval",
+                    Map({}), _simulation, needs_simulation=True),
+]

@@ -24,7 +24,12 @@ def evaluation_plot(path: Path, t, scen: dict, threshold: float, function: str, 
     ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.25, label="faulty runs, 5–95 %")
     ax.plot(t, mid, color="tab:blue", lw=1.2, label="faulty runs, median")
     ax.plot(t, fault_free_J, color="tab:gray", lw=0.9, label="a fault-free run")
-    ax.axhline(threshold, color="tab:red", lw=1.4, ls="--", label=f"threshold J_th = {threshold:.4g}")
+    th = np.asarray(threshold, dtype=float)
+    if th.ndim == 0:
+        ax.axhline(float(th), color="tab:red", lw=1.4, ls="--", label=f"threshold J_th = {float(th):.4g}")
+    else:
+        ax.plot(t, th, color="tab:red", lw=1.4, ls="--", label=f"adaptive threshold J_th(t), max {th.max():.4g}")
+    threshold = float(th.min()) if th.ndim else float(th)
     ax.axvline(scen["start"], color="k", lw=1.0, ls=":", label=f"fault onset t = {scen['start']:g} s")
     top = float(np.max(hi)) if np.size(hi) else 0.0
     if threshold > 0 and top > 100 * threshold:  # wide dynamic range: the threshold must stay visible

@@ -66,7 +66,7 @@ def _figures(out, tmp: Path) -> dict:
         sig = out.signals
         for i, (name, sc) in enumerate(sig["scenarios"].items()):
             fname = f"evaluation_{i + 1:02d}_{name}.png"
-            evaluation_plot(tmp / fname, sig["t"], sc, out.threshold["value"], out.threshold["function"],
+            evaluation_plot(tmp / fname, sig["t"], sc, sig["threshold"], out.threshold["function"],
                             sig["J_fault_free"], f"{out.spec.name} / {name}: fault {sc['fault']}, "
                             f"{out.assessment['runs']} runs")
             figs["scenarios"][name] = fname

@@ -128,18 +128,32 @@ DESIGN_ENTRY = Map({
     "options": F(Dict(AnyValue("method option; see `fdi methods`"))),
 })
 
+def _threshold_methods() -> list[str]:
+    from fdi_cli.evaluation.registry import threshold_names
+
+    return threshold_names()
+
+
 THRESHOLD = Map({
-    "method": F(Str("norm: worst-case gain x bound; simulation: empirical quantile of fault-free runs",
-                    enum=["norm", "simulation"]), default="norm"),
+    "method": F(Str("threshold method (see `fdi methods`): norm = worst-case gain x bound, simulation = "
+                    "empirical quantile of fault-free runs", enum=_threshold_methods()), default="norm"),
+    "options": F(Dict(AnyValue("threshold-method option"))),
     "far": F(Num("target false alarm rate per run (simulation threshold)", exclusive_minimum=0.0,
                  maximum=0.5)),
     "runs": F(Num("fault-free runs used to set a simulation threshold", integer=True, minimum=10)),
     "margin": F(Num("multiply the computed threshold by this factor", **_pos), default=1.0),
 })
 
+def _evaluation_functions() -> list[str]:
+    from fdi_cli.evaluation.functions import FUNCTIONS
+
+    return list(FUNCTIONS)
+
+
 EVALUATION = Map({
-    "function": F(Str("evaluation function", enum=["rms", "peak", "average"]), default="rms"),
-    "window": F(Num("evaluation window [s] (samples for discrete plants)", **_pos)),
+    "function": F(Str("evaluation function", enum=_evaluation_functions()), default="rms"),
+    "window": F(Num("evaluation window [s]", **_pos)),
+    "options": F(Dict(AnyValue("evaluation-function option"))),
     "threshold": F(THRESHOLD),
 })
 

@@ -1,0 +1,74 @@
+"""Registry of threshold methods (``evaluation.threshold.method``).
+
+A module of :mod:`fdi_cli.evaluation` with a module-level ``THRESHOLDS = [ThresholdMethod(...)]``
+is discovered automatically. A method receives a :class:`ThresholdContext` (everything the theory
+may need: the internal form, the evaluation function, a way to draw independent fault-free runs)
+and returns a dict with ``value`` — a number, or an array over the time grid for adaptive
+thresholds (threshold generators, Ding 2008, Sec. 9.8) — and a ``basis`` sentence that the report
+prints; every other key is reported as is.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+_NOT_METHODS = {"registry", "functions"}
+
+
+@dataclass
+class ThresholdContext:
+    plant: object  # Plant
+    form: object  # InternalForm of the generator (d, f, w, v -> r)
+    generator: object  # SS [u; y] -> r
+    function: str  # evaluation function name
+    nw: int  # window in samples
+    window_measure: float  # window in seconds (continuous plants) or samples (discrete)
+    options: dict  # validated threshold options
+    far: float | None
+    evaluate: Callable  # r (runs, N, nr) -> J (runs, N)
+    fault_free: Callable | None  # (runs, stream) -> Runs (independent fault-free runs); None without simulation
+    known_input: np.ndarray | None  # (N, nu) known input (or reference) over the simulation grid
+    t: np.ndarray | None  # the simulation time grid
+    default_runs: int = 200
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class ThresholdMethod:
+    name: str
+    section: str
+    summary: str
+    options: object  # fdi_cli.spec.schema.Map
+    compute: Callable  # (ThresholdContext) -> dict
+    needs_simulation: bool = False
+
+
+def _modules() -> list[str]:
+    import pkgutil
+
+    import fdi_cli.evaluation as pkg
+
+    return sorted(f"fdi_cli.evaluation.{m.name}" for m in pkgutil.iter_modules(pkg.__path__)
+                  if not m.name.startswith("_") and m.name not in _NOT_METHODS)
+
+
+def all_thresholds() -> list[ThresholdMethod]:
+    out = []
+    for mod in _modules():
+        out.extend(getattr(importlib.import_module(mod), "THRESHOLDS", []))
+    return out
+
+
+def threshold_names() -> list[str]:
+    return [t.name for t in all_thresholds()]
+
+
+def get_threshold(name: str) -> ThresholdMethod:
+    for t in all_thresholds():
+        if t.name == name:
+            return t
+    raise KeyError(name)
