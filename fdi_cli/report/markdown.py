@@ -43,11 +43,25 @@ def render(out, result: dict, figures: dict) -> str:
 
     chk = result.get("check")
     if chk:
-        L += ["## Structural check", ""]
-        rows = [[f, _fmt(chk["detectable"].get(f))] for f in chk["faults"]]
-        L += _table(["fault", "detectable"], rows)
-        L += [f"Isolable (all faults): {_fmt(chk.get('isolable'))}; identifiable: {_fmt(chk.get('identifiable'))}.",
-              ""]
+        L += ["## Structural check", "", "Ding 2008, Ch. 4 (detectability Thm 4.1, isolability Thm 4.2, "
+              "identifiability Def. 4.9) and Sec. 6.2 (decoupling); `fdi check` prints the deciding numbers.", ""]
+        dd = chk.get("detectable_decoupled") or {}
+        rows = [[f, _fmt(chk["detectable"].get(f)), _fmt(dd.get(f)) if f in dd else "–"] for f in chk["faults"]]
+        L += _table(["fault", "detectable", "detectable with d decoupled"], rows)
+        dec = (chk.get("decoupling") or {}).get("puidp") or {}
+        L += [f"Isolable (all faults): {_fmt(chk.get('isolable'))}; identifiable: {_fmt(chk.get('identifiable'))}"
+              + (f"; perfect unknown-input decoupling (PUIDP) solvable: {_fmt(dec.get('solvable'))}" if "solvable" in dec else "") + ".", ""]
+        sig = chk.get("signatures") or {}
+        if sig.get("weak"):
+            L += [f"Achievable fault signatures (faults {' '.join(chk['faults'])}): weak "
+                  f"{', '.join(sig['weak'])}; strong {', '.join(sig.get('strong') or []) or '–'}.", ""]
+        for w in chk.get("warnings") or []:
+            L += [f"- {w}"]
+        L += [""] if chk.get("warnings") else []
+        if "isolability" in figures:
+            L += [f"![pairwise isolability]({figures['isolability']})", ""]
+    if "fault_transfer" in figures:
+        L += [f"![fault transfer matrices]({figures['fault_transfer']})", ""]
 
     L += ["## Design", ""]
     if len(result["designs"]) > 1:

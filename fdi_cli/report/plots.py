@@ -125,3 +125,61 @@ def comparison_plot(path: Path, designs: list, plant, title: str):
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def isolability_plot(path: Path, check: dict, title: str):
+    """Pairwise isolability (Ding 2008, Thm 4.2 applied to each pair) as a heat map."""
+    plt = _plt()
+    names = check["faults"]
+    M = np.array(check["isolability"]["pairwise"], dtype=float)
+    k = len(names)
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.4 + 0.42 * k), max(3.6, 1.2 + 0.42 * k)), dpi=100)
+    from matplotlib.colors import ListedColormap
+
+    ax.imshow(M, cmap=ListedColormap(["#d62728", "#2ca02c"]), vmin=0, vmax=1)
+    ax.set_xticks(range(k), names, rotation=90, fontsize=7)
+    ax.set_yticks(range(k), names, fontsize=7)
+    for i in range(k):
+        for j in range(k):
+            ax.text(j, i, "✓" if M[i, j] else "✗", ha="center", va="center", fontsize=7, color="white")
+    ax.set_xlabel("fault j")
+    ax.set_ylabel("fault i")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def fault_transfer_plot(path: Path, plant, title: str):
+    """σ_max and σ_min of each additive fault's transfer G_yf(jω) = C (jωI − A)⁻¹ E_f + F_f."""
+    from fdi_cli.numerics.norms import frequency_grid, sigma_over_frequency
+    from fdi_cli.numerics.statespace import SS
+
+    plt = _plt()
+    ts = plant.ts if plant.discrete else None
+    systems = [(f.name, SS(plant.A, plant.Ef[:, [f.column]], plant.C, plant.Ff[:, [f.column]], ts))
+               for f in plant.additive_faults]
+    if plant.kd:
+        systems.append(("G_yd", SS(plant.A, plant.Ed, plant.C, plant.Fd, ts)))
+    if not systems:
+        return False
+    omega = frequency_grid([s for _, s in systems])
+    fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (name, sys) in enumerate(systems):
+        with np.errstate(all="ignore"):
+            sv = sigma_over_frequency(sys, omega)
+        ax.loglog(omega, np.maximum(sv[:, 0], 1e-300), color=colors[i % len(colors)],
+                  ls="-." if name == "G_yd" else "-", lw=1.2, label=f"σ_max {name}")
+        if sv.shape[1] > 1:
+            ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=colors[i % len(colors)], ls=":", lw=0.8,
+                      label=f"σ_min {name}")
+    ax.set_xlabel("frequency ω [rad/s]")
+    ax.set_ylabel("singular value [output unit / input unit]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return True

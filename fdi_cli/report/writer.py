@@ -9,7 +9,14 @@ import tempfile
 from pathlib import Path
 
 from fdi_cli.report import markdown
-from fdi_cli.report.plots import comparison_plot, evaluation_plot, frequency_plot, rates_plot
+from fdi_cli.report.plots import (
+    comparison_plot,
+    evaluation_plot,
+    fault_transfer_plot,
+    frequency_plot,
+    isolability_plot,
+    rates_plot,
+)
 
 
 def write_report(out, folder: Path) -> dict:
@@ -55,6 +62,12 @@ def write_report(out, folder: Path) -> dict:
 def _figures(out, tmp: Path) -> dict:
     figs = {"scenarios": {}}
     d = out.primary
+    if out.check is not None and len(out.check.get("faults", [])) > 1 and "isolability" in out.check:
+        isolability_plot(tmp / "isolability.png", out.check, f"{out.spec.name}: pairwise isolability")
+        figs["isolability"] = "isolability.png"
+    if fault_transfer_plot(tmp / "fault_transfer.png", out.spec.plant,
+                           f"{out.spec.name}: fault and disturbance transfer matrices G_yf, G_yd"):
+        figs["fault_transfer"] = "fault_transfer.png"
     if frequency_plot(tmp / "frequency.png", d.form, d.plant_used,
                       f"{out.spec.name}: singular values of R_d and R_f ({d.label})"):
         figs["frequency"] = "frequency.png"
