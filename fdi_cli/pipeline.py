@@ -228,6 +228,13 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     return threshold, assessment, signals
 
 
+def _per_scenario(req, scenario: str, fault: str):
+    """A requirement given for all scenarios (a number) or by scenario or fault name (a mapping)."""
+    if isinstance(req, dict):
+        return req.get(scenario, req.get(fault))
+    return req
+
+
 def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> dict:
     req = spec.requirements or {}
     items = []
@@ -235,20 +242,16 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
         if req.get("far") is not None:
             items.append({"what": "far", "required": f"<= {req['far']}", "achieved": assessment["far"],
                           "met": assessment["far"] <= req["far"]})
-        fdr = req.get("fdr")
         for name, sc in assessment["scenarios"].items():
-            need = None
-            if isinstance(fdr, dict):
-                need = fdr.get(name, fdr.get(sc["fault"]))
-            elif fdr is not None:
-                need = fdr
+            need = _per_scenario(req.get("fdr"), name, sc["fault"])
             if need is not None:
                 items.append({"what": f"fdr[{name}]", "required": f">= {need}", "achieved": sc["fdr"],
                               "met": sc["fdr"] >= need})
-            if req.get("max_delay") is not None:
+            limit = _per_scenario(req.get("max_delay"), name, sc["fault"])
+            if limit is not None:
                 d = sc["delay_mean"]
-                items.append({"what": f"delay[{name}]", "required": f"<= {req['max_delay']}", "achieved": d,
-                              "met": d is not None and d <= req["max_delay"]})
+                items.append({"what": f"delay[{name}]", "required": f"<= {limit}", "achieved": d,
+                              "met": d is not None and d <= limit})
     undetectable = []
     sens = design.result.indices.get("sensitive_to", {})
     for sc in (spec.simulation or {}).get("scenarios") or []:

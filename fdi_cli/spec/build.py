@@ -560,12 +560,13 @@ def _check_simulation(sim, plant: Plant, controller, ctx):
 
 
 def _check_requirements(req, plant, sim, ctx):
+    scen = {s["name"] for s in (sim or {}).get("scenarios") or []}
+    for what in ("fdr", "max_delay"):
+        if isinstance(req.get(what), dict):
+            for key in req[what]:
+                if key not in scen and key not in plant.fault_names:
+                    raise ctx.error(("requirements", what, key), f"not a scenario or fault name (scenarios: "
+                                    f"{', '.join(sorted(scen)) or 'none'}; faults: {', '.join(plant.fault_names)})")
     fdr = req.get("fdr")
-    if isinstance(fdr, dict):
-        scen = {s["name"] for s in (sim or {}).get("scenarios") or []}
-        for key in fdr:
-            if key not in scen and key not in plant.fault_names:
-                raise ctx.error(("requirements", "fdr", key), f"not a scenario or fault name (scenarios: "
-                                f"{', '.join(sorted(scen)) or 'none'}; faults: {', '.join(plant.fault_names)})")
     if (fdr is not None or req.get("max_delay") is not None or req.get("far") is not None) and sim is None:
         raise ctx.error(("requirements",), "requirements need a simulation section to be assessed")

@@ -161,7 +161,9 @@ REQUIREMENTS = Map({
     "far": F(Num("maximum false alarm rate per run", minimum=0.0, maximum=1.0)),
     "fdr": F(AnyOf(Num(minimum=0.0, maximum=1.0), Dict(Num(minimum=0.0, maximum=1.0)),
                    expected="a rate for every scenario, or a mapping scenario-or-fault: rate")),
-    "max_delay": F(Num("maximum mean detection delay [s]", minimum=0.0)),
+    "max_delay": F(AnyOf(Num(minimum=0.0), Dict(Num(minimum=0.0)),
+                         expected="a mean detection delay [s] for every scenario, or a mapping scenario-or-fault: delay",
+                         doc="maximum mean detection delay [s]")),
 })
 
 INPUT = Map({

@@ -99,4 +99,12 @@ simulation:
     - {name: tacho_m0p125, fault: f_S1, shape: step, start: 25.0, magnitude: -0.125}    # Example 9.6, Fig. 9.9
     - {name: tacho_gain_loss, fault: f_S2, shape: step, start: 25.0, magnitude: -0.2}   # assumed
 
+# Regression gate for `fdi batch` (CI). Measured with seeds 1 and 2: FAR 0 (the norm threshold bounds every
+# run), tacho offset -0.25 and gain loss detected in every run. The actuator faults and the -0.125 tacho offset
+# stay below the norm threshold (the load-torque integrator absorbs a constant actuator offset): no FDR claim.
+requirements:
+  far: 0.0
+  fdr: {tacho_m0p25: 0.99, tacho_gain_loss: 0.99}
+  max_delay: {tacho_m0p25: 0.5, tacho_gain_loss: 0.5}
+
 report: {formats: [html, md, json]}

@@ -94,4 +94,11 @@ simulation:
     - {name: xp_sensor_offset, fault: f3, shape: step, start: 1.0, magnitude: 1.0e-03}    # assumed
     - {name: valve_gain_loss, fault: theta_B, shape: step, start: 1.0, magnitude: -0.5}   # assumed
 
+# Regression gate for `fdi batch` (CI). Measured with seeds 1 and 2: FAR 0 (norm threshold), every scenario
+# detected in every run, mean delays <= 0.007 s.
+requirements:
+  far: 0.0
+  fdr: 0.99
+  max_delay: 0.05
+
 report: {formats: [html, md, json]}

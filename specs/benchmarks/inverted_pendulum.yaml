@@ -117,4 +117,11 @@ simulation:
     - {name: actuator_offset, fault: f_A, shape: step, start: 10.0, magnitude: 0.2}           # Example 6.4: "faults after the 10th second"; magnitude assumed
     - {name: position_sensor_drift, fault: f_S1, shape: ramp, start: 15.0, slope: 0.05}       # assumed
 
+# Regression gate for `fdi batch` (CI). Measured with seeds 1 and 2: FAR 0 (norm threshold), every scenario
+# detected in every run, mean delays <= 0.111 s (the drift needs a few samples to exceed the threshold).
+requirements:
+  far: 0.0
+  fdr: 0.99
+  max_delay: 0.5
+
 report: {formats: [html, md, json]}

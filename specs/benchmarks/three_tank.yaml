@@ -136,4 +136,13 @@ simulation:
     - {name: plug_13_half, fault: theta_A4, shape: step, start: 100.0, magnitude: -0.5} # assumed
     - {name: sensor2_drift, fault: f2, shape: ramp, start: 100.0, slope: 0.01}          # assumed: drift of 0.01 cm/s (Sec. 3.5)
 
+# Regression gate for `fdi batch` (CI). The threshold is set for FAR 0.01; with 200 assessment runs the 99 %
+# binomial upper limit around 0.01 is about 0.035, hence 0.04. Measured with seeds 1 and 2: the 5 cm sensor
+# offset is detected in every run at once. The pump, leak, plugging and drift scenarios stay at FDR ~ FAR in this
+# noise (Example 10.1's covariances): no claim is made for them.
+requirements:
+  far: 0.04
+  fdr: {sensor1_offset_5cm: 0.95}
+  max_delay: {sensor1_offset_5cm: 1.0}
+
 report: {formats: [html, md, json]}

@@ -102,4 +102,13 @@ simulation:
     - {name: lat_acc_ramp_4, fault: f1, shape: ramp, start: 8.0, slope: 4.0}                 # 4 m/s^2 per s
     - {name: steering_offset_15deg_wheel, fault: f3, shape: step, start: 8.0, magnitude: 0.014544}   # 15 deg read as steering-WHEEL degrees / i_L = 18, in rad (assumed reading)
 
+# Regression gate for `fdi batch` (CI). Threshold set for FAR 0.01 (0.04 allows for 200 runs, see three_tank).
+# Measured with seeds 1 and 2: the yaw-rate and lateral-acceleration offsets and the 4 m/s^3 ramp are detected in
+# every run (mean delays 0.10-0.60 s), the yaw-rate ramp in 94-98 % (8.8-8.9 s). The steering offset is not
+# detectable above the noise (FDR ~ 0.07): no claim.
+requirements:
+  far: 0.04
+  fdr: {yaw_rate_offset_5deg: 0.99, lat_acc_offset_2: 0.99, lat_acc_ramp_4: 0.99, yaw_rate_ramp: 0.9}
+  max_delay: {yaw_rate_offset_5deg: 1.0, lat_acc_offset_2: 0.5, lat_acc_ramp_4: 1.5, yaw_rate_ramp: 15.0}
+
 report: {formats: [html, md, json]}
