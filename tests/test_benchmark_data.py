@@ -103,7 +103,9 @@ def test_spec_structure(name):
     s = load(name)
     assert s["fdi"] == 1
     assert s["name"] == name, "name must equal the file stem"
-    assert "requirements" not in s, "requirements are added by the lead after measuring"
+    # every benchmark is a CI regression gate: it states a FAR and at least one detection requirement
+    req = s["requirements"]
+    assert "far" in req and ("fdr" in req or "max_delay" in req)
     p = s["plant"]
     assert p["domain"] == "continuous"
     ts = float(p["ts"])
