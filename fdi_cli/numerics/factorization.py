@@ -1,0 +1,161 @@
+"""The filter Riccati equation and the co-inner–outer factorisation (CIOF) built on it.
+
+One routine serves the unified solution (Ding 2008, Thms 7.16/7.18), the H2-optimal observer
+(Thm 7.9), the analytic H∞/H− design (Thm 7.14, Alg. 7.8) and the CIOF of Lemmas 7.4/7.5 — the
+"shared machinery (1)" of the Ch. 7 digest §4, with the corrections of its Appendix A:
+
+* CT (Lemma 7.4, (7.294)):  AY + YAᵀ + EEᵀ − (YCᵀ + EFᵀ)(FFᵀ)⁻¹(CY + FEᵀ) = 0,
+  L = (YCᵀ + EFᵀ)(FFᵀ)⁻¹, V = (FFᵀ)^{−1/2};
+* DT (Lemma 7.5, (7.299) in the explicit form of digest [U3]; the book's L = (AᵀXCᵀ + …) is a typo,
+  digest A.3):  X = AXAᵀ + EEᵀ − (AXCᵀ + EFᵀ)(CXCᵀ + FFᵀ)⁻¹(CXAᵀ + FEᵀ),
+  L = (AXCᵀ + EFᵀ)(CXCᵀ + FFᵀ)⁻¹, V = (CXCᵀ + FFᵀ)^{−1/2}.
+
+Then V(F + C(pI − A + LC)⁻¹(E − LF)) is co-inner and M̂ = V(I − C(pI − A + LC)⁻¹L) is the inverse of
+the co-outer factor: G = (A, E, C, F) = M̂⁻¹ N̂.
+
+Every solution is verified: relative Riccati residual, symmetry/positive semidefiniteness and the
+*stabilising* property (eigenvalues of A − LC strictly inside the stability region by a relative
+margin). A failure raises :class:`~fdi_cli.errors.NumericsError` naming the failed condition.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.statespace import SS
+
+#: accepted relative Riccati residual
+RICCATI_RTOL = 1e-8
+#: relative stability margin required of A − LC (CT: Re λ < −tol·max(1, |λ|max); DT: |λ| < 1 − tol)
+STAB_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class FilterRiccati:
+    L: np.ndarray  # FDF (predictor) gain
+    V: np.ndarray  # post-filter (H)^{-1/2}
+    P: np.ndarray  # Y (CT) or X (DT)
+    H: np.ndarray  # FFᵀ (CT) or CXCᵀ + FFᵀ (DT)
+    residual: float  # relative Riccati residual
+    closed_loop: np.ndarray  # eigenvalues of A − LC
+    stability_margin: float  # CT: −max Re λ / scale; DT: 1 − max |λ|
+    discrete: bool
+
+    def checks(self, prefix: str = "riccati") -> dict:
+        return {f"{prefix}_relative_residual": self.residual,
+                f"{prefix}_stability_margin": self.stability_margin,
+                f"{prefix}_closed_loop_poles": [complex(z) for z in np.round(self.closed_loop, 10)]}
+
+
+def inv_sqrt_psd(H: np.ndarray, what: str = "matrix") -> np.ndarray:
+    """Symmetric H^{-1/2} of a positive definite H (eigendecomposition); NumericsError if not PD."""
+    H = (H + H.T) / 2
+    w, U = np.linalg.eigh(H)
+    if w.size and w[0] <= 1e-13 * max(w[-1], np.finfo(float).tiny):
+        raise NumericsError(f"{what} is not positive definite (λ_min/λ_max = {w[0] / max(w[-1], 1e-300):.2e})")
+    return (U / np.sqrt(w)[None, :]) @ U.T
+
+
+def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equation",
+                   require_stabilising: bool = True) -> FilterRiccati:
+    """Stabilising solution of the filter Riccati equation with cross term (see module docstring).
+
+    scipy mapping (digest §0): CT ``solve_continuous_are(A.T, C.T, E Eᵀ, F Fᵀ, s=E Fᵀ)``, DT
+    ``solve_discrete_are(A.T, C.T, E Eᵀ, F Fᵀ, s=E Fᵀ)``. The state is balanced first (diagonal
+    similarity, exact in floating point) and the result mapped back.
+
+    ``require_stabilising=False`` returns a maximal, non-stabilising solution (e.g. Ding's Ex. 7.4,
+    where Thm 7.9's A3 fails) instead of raising — the margin is then reported, not enforced.
+    """
+    from scipy.linalg import solve_continuous_are, solve_discrete_are
+
+    from fdi_cli.numerics.zeros import balance
+
+    A = np.atleast_2d(np.asarray(A, float))
+    n = A.shape[0]
+    C = np.asarray(C, float).reshape(-1, n)
+    E = np.asarray(E, float).reshape(n, -1)
+    m = C.shape[0]
+    F = np.asarray(F, float).reshape(m, -1)
+    Ab, Eb, Cb, t = balance(A, E, C)
+    R, S, Q = F @ F.T, Eb @ F.T, Eb @ Eb.T
+    if not discrete:
+        w = np.linalg.eigvalsh((R + R.T) / 2) if m else np.zeros(0)
+        if m and w[0] <= 1e-12 * max(w[-1], 1e-300):
+            raise NumericsError(f"{what}: F Fᵀ is singular (F lacks full row rank: zeros at infinity); the "
+                                "continuous-time filter Riccati equation needs F Fᵀ ≻ 0")
+    try:
+        if discrete:
+            P = solve_discrete_are(Ab.T, Cb.T, Q, R, s=S)
+        else:
+            P = solve_continuous_are(Ab.T, Cb.T, Q, R, s=S)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise NumericsError(f"{what}: no stabilising solution ({exc}); the rank condition "
+                            "rank [A − pI, E; C, F] = n + m on the stability boundary probably fails") from None
+    P = (P + P.T) / 2
+    if discrete:
+        H = Cb @ P @ Cb.T + R
+        K = (Ab @ P @ Cb.T + S) @ np.linalg.inv(H)
+        res = Ab @ P @ Ab.T - P + Q - (Ab @ P @ Cb.T + S) @ np.linalg.solve(H, Cb @ P @ Ab.T + S.T)
+        scale = np.linalg.norm(Ab @ P @ Ab.T) + np.linalg.norm(P) + np.linalg.norm(Q)
+    else:
+        H = R
+        K = (P @ Cb.T + S) @ np.linalg.inv(R)
+        res = Ab @ P + P @ Ab.T + Q - (P @ Cb.T + S) @ np.linalg.solve(R, Cb @ P + S.T)
+        scale = 2 * np.linalg.norm(Ab @ P) + np.linalg.norm(Q) + np.linalg.norm(K @ R @ K.T)
+    if not np.all(np.isfinite(P)):
+        raise NumericsError(f"{what}: non-finite solution")
+    rel = float(np.linalg.norm(res) / max(scale, np.finfo(float).tiny))
+    if rel > RICCATI_RTOL:
+        raise NumericsError(f"{what}: the solution does not verify (relative residual {rel:.2e} > {RICCATI_RTOL:g})")
+    ev = np.linalg.eigvalsh(P) if n else np.zeros(0)
+    psd_scale = max(abs(ev[-1]) if ev.size else 0.0, float(np.linalg.norm(Q)) / max(float(np.linalg.norm(Ab)), 1e-300))
+    if ev.size and ev[0] < -1e-8 * max(psd_scale, 1e-300):
+        raise NumericsError(f"{what}: solution not positive semidefinite (λ_min = {ev[0]:.3e})")
+    L = t[:, None] * K  # back to the original coordinates (Ab = T⁻¹AT, so L = T K̂)
+    Pm = (t[:, None] * P) * t[None, :]
+    cl = np.linalg.eigvals(A - L @ C) if n else np.zeros(0, complex)
+    if discrete:
+        margin = float(1.0 - np.max(np.abs(cl))) if n else 1.0
+        ok = margin > STAB_TOL
+    else:
+        sc = max(1.0, float(np.max(np.abs(cl)))) if n else 1.0
+        margin = float(-np.max(cl.real) / sc) if n else 1.0
+        ok = margin > STAB_TOL
+    if require_stabilising and not ok:
+        raise NumericsError(f"{what}: the solution is not stabilising (A − LC has eigenvalues "
+                            f"{np.array2string(cl[np.argsort(-cl.real)][:3], precision=4)}, relative margin "
+                            f"{margin:.2e}); the rank condition on the stability boundary fails")
+    V = inv_sqrt_psd(H, f"{what}: {'C X Cᵀ + F Fᵀ' if discrete else 'F Fᵀ'}")
+    return FilterRiccati(L=L, V=V, P=Pm, H=H, residual=rel, closed_loop=cl, stability_margin=margin,
+                         discrete=discrete)
+
+
+def ciof(sys: SS, what: str = "co-inner–outer factorisation") -> tuple[SS, SS, FilterRiccati]:
+    """CIOF of a surjective G = (A, B, C, D) (Ding 2008, Lemma 7.4 CT / Lemma 7.5 DT): returns
+    (M̂, N̂, riccati) with G = M̂⁻¹ N̂, N̂ co-inner and M̂ = V(I − C(pI − A + LC)⁻¹L) ∈ RH∞ the inverse
+    of the co-outer factor (when G is stable). Conditions: (C, A) detectable and
+    rank [A − pI, B; C, D] = n + m on the stability boundary (incl. ∞ in CT)."""
+    r = filter_riccati(sys.A, sys.C, sys.B, sys.D, sys.discrete, what)
+    Ao = sys.A - r.L @ sys.C
+    Mh = SS(Ao, r.L, -r.V @ sys.C, r.V, sys.ts)
+    Nh = SS(Ao, sys.B - r.L @ sys.D, r.V @ sys.C, r.V @ sys.D, sys.ts)
+    return Mh, Nh, r
+
+
+def coinner_error(sys: SS, omega=None) -> float:
+    """max over a frequency grid of ‖G(jω)G*(jω) − I‖₂ (0 for a co-inner G); 200 log-spaced points
+    (40 for n > 60: each point costs a dense n×n solve)."""
+    from fdi_cli.numerics.norms import frequency_grid
+
+    if omega is None:
+        omega = np.concatenate([[0.0], frequency_grid(sys, 200 if sys.n <= 60 else 40)])
+    G = sys.at_frequencies(np.asarray(omega, float))
+    I = np.eye(sys.n_outputs)
+    return float(max(np.linalg.norm(g @ g.conj().T - I, 2) for g in G))
+
+
+__all__ = ["FilterRiccati", "ciof", "coinner_error", "filter_riccati", "inv_sqrt_psd"]

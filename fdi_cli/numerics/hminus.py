@@ -1,0 +1,305 @@
+"""H− index and H∞ norm by LMIs, and a finite-band H− index (clearly labelled as an extension).
+
+* H− index (Ding 2008, Def. 7.4, (7.220)–(7.221)): ‖G‖_− = inf over the *whole* axis (ω ∈ [0, ∞],
+  DT θ ∈ [0, 2π]) of σ_k(G) (injective, k = #inputs) or σ_m(G) (surjective, m = #outputs).
+  LMIs of Thm 7.13 (CT) and Cor. 7.6 (DT) in the Schur-complement form of the Ch. 7 digest [L3]
+  (the printed (7.240)–(7.243) contain typos, digest App. A): maximise g = γ² subject to
+
+  - CT, case I (injective):   [[XA + AᵀX + CᵀC, XB + CᵀD], [BᵀX + DᵀC, DᵀD − gI]] ≻ 0
+  - CT, case II (surjective): [[YAᵀ + AY + BBᵀ, YCᵀ + BDᵀ], [CY + DBᵀ, DDᵀ − gI]] ≻ 0
+  - DT, case I:  [[AᵀXA − X + CᵀC, AᵀXB + CᵀD], [BᵀXA + DᵀC, DᵀD + BᵀXB − gI]] ≻ 0
+  - DT, case II: [[AYAᵀ − Y + BBᵀ, AYCᵀ + BDᵀ], [CYAᵀ + DBᵀ, DDᵀ + CYCᵀ − gI]] ≻ 0
+
+  with X, Y symmetric and *sign-indefinite*. Conditions (Thms 7.11–7.13): D of full column rank
+  (I) / full row rank (II) in CT (the index includes ω = ∞), and no zeros on the jω axis / unit
+  circle (else the index is 0 and the strict LMI is infeasible for every γ > 0).
+* H∞ norm by the Bounded Real Lemma (Lemma 7.8 (7.52), Lemma 7.9 (7.53)): minimise γ.
+* Finite-band H− index min over ω ∈ [ω1, ω2] of σ_min(G(jω)) — **not in Ding 2008 Ch. 7** (digest
+  [L3] "[not in book]"); evaluated by a frequency grid with local refinement, no LMI certificate.
+
+Every LMI result is re-verified with numpy (eigenvalues of the constraint matrices at the returned
+variables, relative margin) and the solver status is checked (:mod:`fdi_cli.numerics.lmi`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, solve, sym, verify_definite
+from fdi_cli.numerics.statespace import SS
+
+#: relative strictness margin of the LMIs (on the normalised data)
+LMI_MARGIN = 1e-9
+#: relative rank tolerance for the feedthrough rank conditions
+RANK_RTOL = 1e-9
+
+
+def _normalised(sys: SS):
+    """Balanced and (CT) time-scaled copy with the same H∞/H− values up to the returned output gain.
+
+    CT: s = α ŝ gives Â = T⁻¹AT/α, B̂ = T⁻¹B/√α, Ĉ = CT/√α (the transfer on the whole axis is only
+    re-parametrised in frequency). Output gain c: the data are divided by c = max(‖D‖, ‖C B̂-part‖)
+    so that the optimal γ is O(1); values are multiplied back by c.
+    """
+    from fdi_cli.numerics.norms import _balanced
+
+    b = _balanced(sys) if sys.n else sys
+    A, B, C, D = b.A, b.B, b.C, b.D
+    if sys.n and sys.is_stable():
+        A, B, C = _gramian_balanced(A, B, C, sys.discrete)
+    alpha = 1.0
+    if sys.n and not sys.discrete:
+        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+        alpha = rho if rho > 0 and np.isfinite(rho) else 1.0
+        A, B, C = A / alpha, B / math.sqrt(alpha), C / math.sqrt(alpha)
+    c = max(float(np.linalg.norm(D, 2)) if D.size else 0.0,
+            float(np.sqrt(np.linalg.norm(B, 2) * np.linalg.norm(C, 2))) if sys.n else 0.0)
+    if c <= 0 or not np.isfinite(c):
+        c = 1.0
+    return A, B / math.sqrt(c), C / math.sqrt(c), D / c, c, alpha
+
+
+def _gramian_balanced(A, B, C, discrete: bool):
+    """Internally balanced coordinates (equal diagonal gramians) of a stable system, which makes the
+    BRL/KYP multipliers well conditioned; falls back to the given coordinates when the system is
+    close to non-minimal (condition number of the transformation > 1e8) or a gramian fails."""
+    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
+
+    try:
+        if discrete:
+            P = solve_discrete_lyapunov(A, B @ B.T)
+            Q = solve_discrete_lyapunov(A.T, C.T @ C)
+        else:
+            P = solve_continuous_lyapunov(A, -B @ B.T)
+            Q = solve_continuous_lyapunov(A.T, -C.T @ C)
+
+        def sqrtm_psd(M):
+            w, V = np.linalg.eigh((M + M.T) / 2)
+            return V * np.sqrt(np.clip(w, 0, None))[None, :]
+
+        R, L = sqrtm_psd(P), sqrtm_psd(Q)
+        U, sv, Vt = np.linalg.svd(L.T @ R)
+        if sv[-1] <= 1e-8 * sv[0]:
+            return A, B, C
+        T = R @ Vt.T / np.sqrt(sv)[None, :]
+        Ti = (U / np.sqrt(sv)[None, :]).T @ L.T
+        if not np.all(np.isfinite(T)) or np.linalg.norm(Ti @ T - np.eye(A.shape[0])) > 1e-6:
+            return A, B, C
+        return Ti @ A @ T, Ti @ B, C @ T
+    except (np.linalg.LinAlgError, ValueError):
+        return A, B, C
+
+
+def feedthrough_rank_condition(D: np.ndarray, case: str) -> tuple[bool, float]:
+    """(holds, σ_min/σ_max of D) for the full column (I) / row (II) rank requirement."""
+    D = np.atleast_2d(D)
+    if D.size == 0:
+        return False, 0.0
+    sv = np.linalg.svd(D, compute_uv=False)
+    need = D.shape[1] if case == "injective" else D.shape[0]
+    if sv.size < need:
+        return False, 0.0
+    ratio = float(sv[need - 1] / sv[0]) if sv[0] > 0 else 0.0
+    return ratio > RANK_RTOL, ratio
+
+
+def hminus_case(sys: SS) -> str:
+    """'injective' if #inputs ≤ #outputs (Def. 7.4 (7.221)) else 'surjective' ((7.220))."""
+    return "injective" if sys.n_inputs <= sys.n_outputs else "surjective"
+
+
+def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: float = LMI_MARGIN,
+               cross_check: bool = False) -> dict:
+    """H− index by the LMI of Thm 7.13 (CT) / Cor. 7.6 (DT), Ding 2008 Sec. 7.9.2, in the corrected
+    Schur-complement form of the Ch. 7 digest [L3].
+
+    Parameters
+    ----------
+    sys : SS
+    case : 'auto' | 'injective' | 'surjective'
+        'auto' picks injective when #inputs ≤ #outputs (Def. 7.4).
+    solvers : solver order (Clarabel, then SCS)
+    margin : relative strictness margin of ``≻ 0``
+    cross_check : also compute the frequency-sweep value (:func:`fdi_cli.numerics.norms.hminus_index`)
+        and report the relative difference (no error is raised on disagreement here).
+
+    Returns
+    -------
+    dict with ``value`` (the index), ``g`` (= value²), ``case``, ``domain``, ``solver``, ``status``,
+    ``verification`` (relative eigenvalue margin of the constraint at the returned X),
+    ``rank_ratio`` (σ_min/σ_max of D), and, with ``cross_check``, ``sweep`` and ``relative_difference``.
+
+    Raises
+    ------
+    NumericsError
+        If the feedthrough rank condition fails in CT (the whole-axis index is then 0 and the strict
+        LMI infeasible; use :func:`hminus_band`), if no solver succeeds, or if the returned matrices
+        do not verify.
+    """
+    import cvxpy as cp
+
+    if case == "auto":
+        case = hminus_case(sys)
+    if case not in ("injective", "surjective"):
+        raise ValueError(f"case must be 'injective', 'surjective' or 'auto', got {case!r}")
+    ok, ratio = feedthrough_rank_condition(sys.D, case)
+    if not ok and not sys.discrete:
+        cond = "full column rank (injective)" if case == "injective" else "full row rank (surjective)"
+        raise NumericsError(f"H− index LMI (Thm 7.13, case {'I' if case == 'injective' else 'II'}): D lacks {cond} "
+                            f"(σ_min/σ_max = {ratio:.2e}); the whole-axis H− index is 0 and the strict LMI is "
+                            "infeasible — use the finite-band H− index (hminus_band)")
+    A, B, C, D, c, alpha = _normalised(sys)
+    n, k, m = A.shape[0], B.shape[1], C.shape[0]
+    if case == "surjective":  # dual: G surjective <=> G^T injective (same singular values)
+        A, B, C, D = A.T, C.T, B.T, D.T
+        n, k, m = n, m, k
+    label = (f"H− index LMI ({'Cor. 7.6' if sys.discrete else 'Thm 7.13'}, case "
+             f"{'I' if case == 'injective' else 'II'})")
+    g = cp.Variable()
+    if n == 0:
+        sv = np.linalg.svd(D, compute_uv=False)
+        val = float(sv[k - 1]) if sv.size >= k else 0.0
+        return {"value": val * c, "g": (val * c) ** 2, "case": case, "domain": "discrete" if sys.discrete else "continuous",
+                "solver": "none (static)", "status": "optimal", "verification": 0.0, "rank_ratio": ratio}
+    X = cp.Variable((n, n), symmetric=True)
+    if sys.discrete:
+        M = cp.bmat([[A.T @ X @ A - X + C.T @ C, A.T @ X @ B + C.T @ D],
+                     [B.T @ X @ A + D.T @ C, D.T @ D + B.T @ X @ B - g * np.eye(k)]])
+    else:
+        M = cp.bmat([[X @ A + A.T @ X + C.T @ C, X @ B + C.T @ D],
+                     [B.T @ X + D.T @ C, D.T @ D - g * np.eye(k)]])
+    cons = [sym(M) >> margin * np.eye(n + k)]
+    # keep X bounded (the optimum is approached with finite X when the conditions hold)
+    bound = 1e8
+    cons += [X << bound * np.eye(n), X >> -bound * np.eye(n)]
+    bound_hit = []
+
+    def matrices():
+        gv = float(g.value)
+        Xv = (np.asarray(X.value) + np.asarray(X.value).T) / 2
+        if sys.discrete:
+            Mv = np.block([[A.T @ Xv @ A - Xv + C.T @ C, A.T @ Xv @ B + C.T @ D],
+                           [B.T @ Xv @ A + D.T @ C, D.T @ D + B.T @ Xv @ B - gv * np.eye(k)]])
+        else:
+            Mv = np.block([[Xv @ A + A.T @ Xv + C.T @ C, Xv @ B + C.T @ D],
+                           [B.T @ Xv + D.T @ C, D.T @ D - gv * np.eye(k)]])
+        return gv, Xv, Mv
+
+    def verify():
+        gv, Xv, Mv = matrices()
+        ver = verify_definite(Mv, f"{label} matrix", +1, scale=max(1.0, float(np.linalg.norm(Mv, 2))))
+        if np.max(np.abs(np.linalg.eigvalsh(Xv))) > 0.99 * bound:
+            bound_hit.append(True)
+        return {"verification": ver}
+
+    res = solve(cp.Maximize(g), cons, solvers, what=label, verify=verify)
+    gv, Xv, _ = matrices()
+    ver = res.checks["verification"]
+    if bound_hit:
+        raise NumericsError(f"{label}: the multiplier X hit its bound {bound:g} — the rank/zero condition "
+                            "(no zeros on the jω axis / unit circle) is probably violated")
+    gv = max(gv, 0.0)
+    out = {"value": math.sqrt(gv) * c, "g": gv * c * c, "case": case,
+           "domain": "discrete" if sys.discrete else "continuous", "solver": res.solver, "status": res.status,
+           "verification": ver, "rank_ratio": ratio, "attempts": res.attempts}
+    if cross_check:
+        from fdi_cli.numerics.norms import hminus_index
+
+        sw = hminus_index(sys)
+        out["sweep"] = sw
+        out["relative_difference"] = abs(out["value"] - sw) / max(abs(sw), 1e-300)
+    return out
+
+
+def hinf_lmi(sys: SS, solvers=DEFAULT_SOLVERS, margin: float = LMI_MARGIN) -> dict:
+    """H∞ norm by the Bounded Real Lemma, Ding 2008 Lemma 7.8 (7.52) (CT) / Lemma 7.9 (7.53) (DT):
+    minimise γ s.t. Y ≻ 0 and the BRL matrix ≺ 0 (γ enters linearly).
+
+    The system must be stable (Y ≻ 0 with the BRL implies it); data are balanced, time-scaled and
+    normalised first. Returns dict(value, solver, status, verification_brl, verification_Y).
+    Raises NumericsError on an unstable system, a solver failure or a failed re-verification.
+    """
+    import cvxpy as cp
+
+    if not sys.is_stable():
+        raise NumericsError("H∞ norm by the BRL LMI: the system is not stable (no Y ≻ 0 exists)")
+    A, B, C, D, c, alpha = _normalised(sys)
+    n, k, m = A.shape[0], B.shape[1], C.shape[0]
+    if n == 0:
+        return {"value": float(np.linalg.norm(sys.D, 2)), "solver": "none (static)", "status": "optimal"}
+    label = f"H∞ norm by the BRL ({'Lemma 7.9' if sys.discrete else 'Lemma 7.8'})"
+    Y = cp.Variable((n, n), symmetric=True)
+    gam = cp.Variable()
+    Ik, Im = np.eye(k), np.eye(m)
+
+    def brl(Yv, gv, lib):
+        blk = lib.bmat if lib is cp else np.block
+        if sys.discrete:
+            Z = np.zeros  # noqa: N806
+            return blk([[-Yv, Yv @ A, Yv @ B, Z((n, m))],
+                        [A.T @ Yv, -Yv, Z((n, k)), C.T],
+                        [B.T @ Yv, Z((k, n)), -gv * Ik, D.T],
+                        [Z((m, n)), C, D, -gv * Im]])
+        return blk([[A.T @ Yv + Yv @ A, Yv @ B, C.T],
+                    [B.T @ Yv, -gv * Ik, D.T],
+                    [C, D, -gv * Im]])
+
+    N = brl(Y, gam, cp)
+    size = N.shape[0]
+    cons = [sym(N) << -margin * np.eye(size), Y >> margin * np.eye(n)]  # (an upper bound on Y hurts Clarabel)
+    def verify():
+        Yv = (np.asarray(Y.value) + np.asarray(Y.value).T) / 2
+        Nv = brl(Yv, float(gam.value), np)
+        v1 = verify_definite(Nv, f"{label} matrix", -1, scale=max(1.0, float(np.linalg.norm(Nv, 2))))
+        v2 = verify_definite(Yv, f"{label}: Y", +1, scale=max(1.0, float(np.linalg.norm(Yv, 2))))
+        return {"brl": v1, "Y": v2}
+
+    res = solve(cp.Minimize(gam), cons, solvers, what=label, verify=verify)
+    gv = float(gam.value)
+    v1, v2 = res.checks["brl"], res.checks["Y"]
+    return {"value": gv * c, "solver": res.solver, "status": res.status, "verification_brl": v1,
+            "verification_Y": v2, "attempts": res.attempts}
+
+
+def hminus_band(sys: SS, band: tuple[float, float], points: int = 800) -> dict:
+    """**Finite-band** H− index min over ω ∈ [ω1, ω2] of σ_min(G(jω)) (DT: G(e^{jωts})).
+
+    Not in Ding 2008 Ch. 7 (digest [L3], "[not in book]"): offered where the whole-axis index is 0
+    (F_f rank deficient, strictly proper N̂_f). Evaluated on a log grid over the band (linear if
+    ω1 = 0) with a bounded local refinement around the grid minimum; it is a grid value (an upper
+    bound of the true band infimum), not LMI-certified (that would need the generalised KYP lemma).
+    """
+    from scipy.optimize import minimize_scalar
+
+    from fdi_cli.numerics.norms import _balanced, _sigma
+
+    w1, w2 = float(band[0]), float(band[1])
+    if not (0 <= w1 < w2):
+        raise ValueError(f"band must satisfy 0 <= ω1 < ω2, got {band}")
+    if sys.discrete and w2 > math.pi / sys.ts * (1 + 1e-12):
+        raise ValueError(f"band upper edge {w2} exceeds the Nyquist frequency {math.pi / sys.ts:.6g}")
+    b = _balanced(sys)
+    w = np.linspace(w1, w2, points) if w1 == 0 else np.logspace(math.log10(w1), math.log10(w2), points)
+    w = np.unique(np.concatenate([w, [w1, w2]]))
+    with np.errstate(all="ignore"):
+        G = b.at_frequencies(w)
+    sv = _sigma(G)[:, -1] if min(b.D.shape) else np.zeros(w.size)
+    sv = np.where(np.isfinite(sv), sv, np.inf)
+    i = int(np.argmin(sv))
+    val, wmin = float(sv[i]), float(w[i])
+    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+    if hi > lo:
+        def f(x):
+            g = b.at_frequencies(np.array([x]))
+            return float(_sigma(g)[0, -1]) if np.all(np.isfinite(g)) else np.inf
+        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(hi, 1e-300)})
+        if r.success and r.fun < val:
+            val, wmin = float(r.fun), float(r.x)
+    return {"value": val, "omega": wmin, "band": [w1, w2], "method": "frequency sweep (finite band)",
+            "label": "finite-band H− index (extension, not in Ding 2008 Ch. 7)", "points": int(w.size)}
+
+
+__all__ = ["LMI_MARGIN", "feedthrough_rank_condition", "hinf_lmi", "hminus_band", "hminus_case", "hminus_lmi"]

@@ -1,0 +1,134 @@
+"""Small LMI layer on cvxpy: solve with Clarabel (SCS fallback) and re-verify every result.
+
+Ding 2008, Sec. 7.1.7 (Lemmas 7.8–7.9, Bounded Real Lemma; Schur complement (7.54)–(7.55)), used by
+the H− LMIs (Thm 7.13, Cor. 7.6) and the trade-off designs of Sec. 7.9 (Ch. 7 digest [P8], [L3]–[L5]).
+
+Conventions (digest [P8] recipe):
+
+* a strict inequality ``M ≻ 0`` is imposed as ``M ⪰ margin·I``; the margin is *relative* to the
+  scale of the data (``margin = rmargin · scale``);
+* every symmetric block matrix is symmetrised ``(M + Mᵀ)/2`` before it is constrained;
+* after solving, the constraint matrices are re-evaluated **with numpy** at the returned variable
+  values and their extreme eigenvalues are checked (``verify_definite``); a failed check or a solver
+  status other than optimal raises :class:`~fdi_cli.errors.NumericsError` naming the condition.
+
+cvxpy is imported inside the functions only (``fdi --help`` stays fast).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fdi_cli.errors import NumericsError
+
+#: solver order: Clarabel (interior point, accurate) first, SCS (first order) as fallback
+DEFAULT_SOLVERS = ("CLARABEL", "SCS")
+#: accepted relative eigenvalue violation when a returned matrix is re-verified
+VERIFY_RTOL = 1e-7
+
+
+@dataclass
+class LMIResult:
+    """Outcome of :func:`solve`: status, objective, solver used and the verification record."""
+
+    status: str
+    value: float
+    solver: str
+    attempts: list = field(default_factory=list)  # [(solver, status or error)]
+    checks: dict = field(default_factory=dict)  # name -> smallest eigenvalue margin (relative)
+
+
+def sym(M):
+    """(M + Mᵀ)/2 for a cvxpy expression or an array."""
+    return (M + M.T) / 2
+
+
+def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", verbose: bool = False,
+          accept_inaccurate: bool = True, verify=None) -> LMIResult:
+    """Solve a cvxpy problem, trying ``solvers`` in order until one reports (near) optimality.
+
+    Parameters
+    ----------
+    objective : cvxpy objective (Minimize / Maximize)
+    constraints : list of cvxpy constraints
+    solvers : sequence of solver names (default Clarabel then SCS)
+    what : str
+        Name used in error messages ("H− index LMI (Thm 7.13, case I)").
+    accept_inaccurate : bool
+        Accept ``optimal_inaccurate`` (the result is re-verified anyway).
+    verify : callable () -> dict, optional
+        Re-verification of the returned variable values (e.g. :func:`verify_definite` on the
+        constraint matrices); it raises NumericsError on failure, and then the next solver is
+        tried. Its dict is stored in ``LMIResult.checks``.
+
+    Raises
+    ------
+    NumericsError
+        If no solver reached an optimal status; the message lists every attempt (infeasible /
+        unbounded / solver error), so the user sees which condition failed.
+    """
+    import cvxpy as cp
+
+    prob = cp.Problem(objective, constraints)
+    attempts = []
+    ok = {cp.OPTIMAL} | ({cp.OPTIMAL_INACCURATE} if accept_inaccurate else set())
+    for name in solvers:
+        if name not in cp.installed_solvers():
+            attempts.append((name, "not installed"))
+            continue
+        try:
+            kw = {"max_iters": 20000, "eps": 1e-9} if name == "SCS" else {}
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": we re-verify
+                prob.solve(solver=name, verbose=verbose, **kw)
+        except Exception as exc:  # noqa: BLE001 — solver failure: try the next one
+            attempts.append((name, f"error: {type(exc).__name__}: {exc}"[:200]))
+            continue
+        attempts.append((name, prob.status))
+        if prob.status in ok and prob.value is not None and np.isfinite(prob.value):
+            if verify is None:
+                return LMIResult(prob.status, float(prob.value), name, attempts)
+            try:
+                checks = verify() or {}
+            except NumericsError as exc:
+                attempts[-1] = (name, f"{prob.status}, but {exc}")
+                continue
+            return LMIResult(prob.status, float(prob.value), name, attempts, checks)
+    detail = "; ".join(f"{s}: {st}" for s, st in attempts)
+    raise NumericsError(f"{what}: no solver returned an optimal, verified solution ({detail})")
+
+
+def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float = VERIFY_RTOL,
+                    scale: float | None = None) -> float:
+    """Check ``sign·M ⪰ −rtol·scale·I`` for a numeric symmetric matrix; return the relative margin.
+
+    ``sign = +1`` verifies M ≻ 0 (up to the tolerance), ``−1`` verifies M ≺ 0. The returned number is
+    λ_min(sign·M)/scale (≥ −rtol when the check passes). ``scale`` defaults to max(‖M‖₂, tiny).
+
+    Raises NumericsError naming ``name`` and the violation when the check fails.
+    """
+    M = np.asarray(M, dtype=float)
+    S = sign * (M + M.T) / 2
+    ev = np.linalg.eigvalsh(S)
+    sc = float(scale) if scale is not None else max(float(np.max(np.abs(ev))), np.finfo(float).tiny)
+    margin = float(ev[0]) / sc
+    if not np.isfinite(margin) or margin < -rtol:
+        rel = "≻ 0" if sign > 0 else "≺ 0"
+        raise NumericsError(f"LMI verification failed: {name} {rel} does not hold for the returned solution "
+                            f"(λ_min(±M)/scale = {margin:.3e} < −{rtol:g})")
+    return margin
+
+
+def value(expr) -> np.ndarray:
+    """Numeric value of a cvxpy variable (as a float ndarray; symmetric variables symmetrised)."""
+    v = np.asarray(expr.value, dtype=float)
+    if v.ndim == 2 and v.shape[0] == v.shape[1]:
+        return v
+    return v
+
+
+__all__ = ["DEFAULT_SOLVERS", "LMIResult", "VERIFY_RTOL", "solve", "sym", "value", "verify_definite"]
