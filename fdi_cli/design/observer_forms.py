@@ -315,7 +315,7 @@ def select_parity_vectors(prob: ScaledParityProblem, selection: str = "auto", in
     want = visible_faults(prob) if want is None else list(want)
     best = [float(np.linalg.norm(N @ H, 2)) if H.size else 0.0 for H in prob.Hf]
     rng = np.random.default_rng(seed)
-    for attempt in range(30):
+    for attempt in range(30):  # noqa: B007 (reported after the loop)
         vh = w @ N
         gains = prob.fault_gains(vh)
         vss = float(np.linalg.norm(vh[-m:])) / max(float(np.linalg.norm(vh)), 1e-300)

@@ -22,7 +22,7 @@ from fdi_cli.design.observer_forms import (
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS, stack_outputs
-from fdi_cli.spec.schema import AnyOf, F, Map, Num, Poles, Str
+from fdi_cli.spec.schema import AnyOf, F, Map, Num, Poles, Str, Vector
 
 OPTIONS = Map({
     "order": F(AnyOf(Num(integer=True, minimum=1), Str(enum=["auto", "min"]),
@@ -33,7 +33,13 @@ OPTIONS = Map({
                        expected="a number of parity vectors or 'all'",
                        doc="how many basis vectors of the parity space to use ('all' by default)"), default="all"),
     "poles": F(Poles("poles of each observer realisation (s values); dead-beat (all 0) if omitted")),
-})
+    "selection": F(Str(enum=["auto", "max_vss", "first", "all"],
+                       doc="parity-vector choice (Ch. 5–6 digest §3.2): auto (one vector seeing every fault), "
+                           "max_vss, first, all; given (or index/weights/normalize) → the scaled selection route")),
+    "index": F(Num(integer=True, minimum=0, doc="use basis vector k of the parity space (0-based)")),
+    "weights": F(Vector("combination weights of the parity-space basis (dim P_s numbers)")),
+    "normalize": F(Str(enum=["unit", "max"], doc="parity-vector normalisation: unit 2-norm or largest entry = 1")),
+}, exclusive=[("index", "weights"), ("vectors", "selection"), ("vectors", "index"), ("vectors", "weights")])
 
 
 def parity_order(plant_d, order) -> tuple[int, dict]:
@@ -66,6 +72,24 @@ def _companion_g(opts, s: int) -> np.ndarray:
 
 def design_parity(plant, opts: dict) -> DesignResult:
     from fdi_cli.numerics.parity import markov_toeplitz, observability_matrix, parity_space
+
+    if any(opts.get(k) is not None for k in ("selection", "index", "weights", "normalize")):
+        # parity-vector selection (Ch. 5–6 digest §3.2) through the scaled parity/DO driver of
+        # observers.py (Alg. 5.1 / Thm 5.12 realisation, dead-beat unless poles are given)
+        from fdi_cli.design.observers import parity_observer_design
+
+        o = dict(opts)
+        o.setdefault("selection", None)
+        o["selection"] = o["selection"] or "all"
+        o["normalize"] = o.get("normalize") or "unit"
+        if o.get("poles") is None:
+            o["deadbeat"] = True
+        res = parity_observer_design(plant, o, "parity", decouple=False, sampled=True, order_auto="sigma_max")
+        pd = plant.c2d(plant.ts) if not plant.discrete else plant
+        Hu = markov_toeplitz(pd.A, pd.B, pd.C, pd.D, res.checks["order_s"])
+        res.generator.matrices["H_us"] = Hu
+        res.generator.matrices["vs_Hus"] = res.generator.matrices["parity_vectors"] @ Hu
+        return res
 
     if not plant.discrete:
         if plant.ts is None:

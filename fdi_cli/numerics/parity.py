@@ -248,6 +248,12 @@ def observability_indices(A, C, rtol: float | None = None):
     if n == 0:
         return 0, 0, [0]
     _, (Ah, Ch), _ = time_scale(A, C=C, output_scaling=True)
+    # rank H_o,j(A − cI) = rank H_o,j(A) for every j (block-triangular regular factor); shifting by
+    # the mean eigenvalue conditions sampled plants whose eigenvalues cluster near z = 1
+    c = float(np.trace(Ah)) / n
+    rho = float(np.max(np.abs(np.linalg.eigvals(Ah))))
+    if rho > 0 and float(np.max(np.abs(np.linalg.eigvals(Ah - c * np.eye(n))))) < 0.5 * rho:
+        Ah = Ah - c * np.eye(n)
     ranks = []
     rho = []
     Ho = Ch
