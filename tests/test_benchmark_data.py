@@ -292,10 +292,16 @@ def test_lip100_zoh_reproduces_discrete_model_3_58():
     assert abs(zoh(A_phys, B, 0.03)[0][2, 3] - (-2.962e-4)) > 1e-4
 
 
+def book_gain(s):
+    """The printed LCF gain: option L of the spec's fdf design (single `design` or in `designs`)."""
+    designs = s.get("designs") or [s["design"]]
+    return next(d["options"]["L"] for d in designs if d.get("method") == "fdf")
+
+
 def test_lip100_lcf_gain():
     s = load("inverted_pendulum")
     A, B, C, D = plant_mats(s)
-    L = mat(s["design"]["options"]["L"])
+    L = mat(book_gain(s))
     assert np.array_equal(L, LIP_L[:4])                      # the LCF gain of Sec. 3.7.2 = L1 of (3.62)
     # printed A - LC (seed lines 1166-1179). It agrees to rounding, except for 2 entries that are off by 2e-3
     # (-42.8745 vs -42.8760, -13.9129 vs -13.9131).
@@ -462,7 +468,7 @@ def test_ehsa_eigenvalues_and_lcf_gain():
     A, B, C, D = plant_mats(s)
     # printed eig(A): -35101, -1143.1, -442.3 +/- 331.7j, 0.0 (derived -35101.5, -1142.5, -442.3 +/- 332.2j, ~0)
     match_eigs(np.linalg.eigvals(A), [-35101.0, -1143.1, -442.3 + 331.7j, -442.3 - 331.7j, 0.0], rtol=2e-3, atol=1e-3)
-    L = mat(s["design"]["options"]["L"])
+    L = mat(book_gain(s))
     assert np.array_equal(L, EHSA_L)
     # printed eig(A - LC): -38611, -1257.4, -486.5 +/- 364.9j, -30000
     match_eigs(np.linalg.eigvals(A - L @ C), [-38611.0, -1257.4, -486.5 + 364.9j, -486.5 - 364.9j, -30000.0],

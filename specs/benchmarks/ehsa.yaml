@@ -65,16 +65,22 @@ faults:
 # No controller: Table 3.7 lists a position-controller gain k_p = 2.88 A/m, but the text does not describe the
 # loop. The open loop is used as in Examples 5.2, 6.2, 9.2.
 
-design:
-  method: fdf
-  options:
-    # The LCF observer gain printed in Sec. 3.7.5 (also Example 5.2). eig(A - L C) printed: -38611, -1257.4,
-    # -486.5 +/- 364.9j, -30000. Derived: -38611.6, -1257.8, -486.5 +/- 365.3j, -29999.1.
-    L: [[-9.2418e-05,  3.0326e+03],
-        [ 1.6676e-03,  7.1992e+04],
-        [ 5.6e-07,    -19.116],
-        [ 3.2451e+04, -1.02e+12],
-        [-1.8795e-07,  1.262e+03]]
+# Two designs side by side; the first is the one assessed. The load F_L can be decoupled exactly
+# (Example 6.2: PUIDP solvable), so the numerical unknown-input decoupled observer (Alg. 6.12) leaves the
+# residual at numerical zero until a fault occurs; the book's LCF filter is shown for comparison.
+designs:
+  - name: uido
+    method: uido
+  - name: fdf_book_L
+    method: fdf
+    options:
+      # The LCF observer gain printed in Sec. 3.7.5 (also Example 5.2). eig(A - L C) printed: -38611, -1257.4,
+      # -486.5 +/- 364.9j, -30000. Derived: -38611.6, -1257.8, -486.5 +/- 365.3j, -29999.1.
+      L: [[-9.2418e-05,  3.0326e+03],
+          [ 1.6676e-03,  7.1992e+04],
+          [ 5.6e-07,    -19.116],
+          [ 3.2451e+04, -1.02e+12],
+          [-1.8795e-07,  1.262e+03]]
 
 evaluation:
   function: rms

@@ -29,6 +29,53 @@ plant:
       [0.0, 1.0, 0.0, 0.0],
       [0.0, 0.0, 1.0, 0.0]]
   D: [[0.0], [0.0], [0.0]]
+  # Nonlinear 'true' plant for simulation: eqs. (3.55)-(3.56) of Ding (2008), Sec. 3.7.2, as reconstructed in
+  # ../shared/reference/benchmark-drafts/inverted_pendulum.yaml (Lagrange equations, Phi from the upright;
+  # corrected: beta uses sin^2 Phi, a35 = Theta N/N01^2, a45 = -N^2/N01^2, the dots lost in the print restored).
+  # Coordinates: the expressions are written in the spec's NORMALISED states x = T [r, Phi, r_dot, Phi_dot],
+  # T = diag(n11, n22, n33, n44) (volts); the definitions r = x1_r/n11, ... recover the physical variables
+  # [m, rad, m/s, rad/s], and dx/dt = T d[r, Phi, r_dot, Phi_dot]/dt. The operating point is the upright rest
+  # position (all zero, u = 0), so deviation and absolute coordinates coincide. The friction d_friction and
+  # the actuator fault f_A are in volts like u (E_d = E_fA = B): F_sum = K_r (u + f_A + d_friction).
+  # Linearised at the origin this reproduces (3.57) entrywise to <= 4e-4 relative, except A[3][4]
+  # (1-based): physics gives +8.16e-4, (3.57) prints -0.0082 (kept in A above, see its comment).
+  # Validity range (book): |F| <= 20 N, |r| <= 0.5 m, |Phi| <= 10 deg; no state_limits (the track end is
+  # not modelled).
+  nonlinear:
+    parameters:                        # Table 3.2
+      K_r: 2.6                         # [N/V]: F = K_r u
+      n11: 14.9                        # [V/m]
+      n22: -52.27                      # [V/rad]
+      n33: -7.64                       # [Vs/m]
+      n44: -52.27                      # [Vs/rad]
+      M: 3.529                         # [kg] cart + pendulum (M0 + M1 = 3.2 + 0.329)
+      Theta: 0.072                     # [kg m^2] pendulum inertia about the pivot
+      N: 0.1446                        # [kg m] = M1 l_s
+      N01_sq: 0.23315                  # [kg^2 m^2] = M Theta - N^2 (printed; 0.23318 from M, Theta, N)
+      F_r: 6.2                         # [kg/s] cart friction
+      C: 0.009                         # [kg m^2/s] pendulum friction
+      g: 9.81                          # assumed [m/s^2]
+    definitions:
+      r: "x1_r/n11"
+      Phi: "x2_phi/n22"
+      r_dot: "x3_rdot/n33"
+      Phi_dot: "x4_phidot/n44"
+      F_sum: "K_r*(u + f_A + d_friction)"      # force [N]; friction lumped into d (Sec. 3.7.2)
+      den: "N01_sq + N**2*sin(Phi)**2"          # = N01^2 / beta(Phi)
+      r_ddot: "(-N**2*g*sin(Phi)*cos(Phi) - Theta*F_r*r_dot + N*C*Phi_dot*cos(Phi) + Theta*N*Phi_dot**2*sin(Phi) + Theta*F_sum)/den"
+      Phi_ddot: "(M*N*g*sin(Phi) - M*C*Phi_dot + N*F_r*r_dot*cos(Phi) - N**2*Phi_dot**2*sin(Phi)*cos(Phi) - N*F_sum*cos(Phi))/den"
+    dynamics:                          # d/dt of the normalised states [V/s]
+      x1_r: "n11*r_dot"
+      x2_phi: "n22*Phi_dot"
+      x3_rdot: "n33*r_ddot"
+      x4_phidot: "n44*Phi_ddot"
+    outputs:                           # normalised measurements with the additive sensor faults (3.60)
+      y_r: "x1_r + f_S1"
+      y_phi: "x2_phi + f_S2"
+      y_rdot: "x3_rdot + f_S3"
+    operating_point:                   # corrected: printed r = 1 m is outside |r| <= 0.5 m; r drops out anyway
+      x: [0.0, 0.0, 0.0, 0.0]
+      u: [0.0]
 
 disturbances:
   # Friction forces (Coulomb, static) lumped into d with F_sum = F + d, so E_d = B (3.57). The book gives no
@@ -88,16 +135,22 @@ controller:
   Bw: [0.0, 0.0, 12.88203, -177.0363, 0.0]    # derived: [B V; 0] with V = -2.1
   Dw: [[-2.1]]                                 # V (printed)
 
-design:
-  method: fdf
-  options:
-    # The LCF observer gain printed in Sec. 3.7.2 (seed lines 1166-1179). The text says it places the poles at
-    # -6, -6.5, -7, -7.5, but eig(A - L C) = -6.169, -6.999, -7.817, -13.815 (derived, stable). The stated
-    # poles are those of the augmented observer in the controller.
-    L: [[ 6.9983, -0.0025,   -1.9544],
-        [-0.2552, 13.7523,  -13.2474],
-        [-0.4027,  0.0192,   11.9981],
-        [ 3.5602, 64.3490, -158.1113]]
+# Two designs side by side; the first is the one assessed. The friction enters like the actuator (E_d = B), so
+# the decoupled observer (Alg. 6.12) cannot see f_A (its R_f is zero, as the report shows); the fdf sees all
+# four faults at the price of a friction-driven threshold.
+designs:
+  - name: fdf_book_L
+    method: fdf
+    options:
+      # The LCF observer gain printed in Sec. 3.7.2 (seed lines 1166-1179). The text says it places the poles at
+      # -6, -6.5, -7, -7.5, but eig(A - L C) = -6.169, -6.999, -7.817, -13.815 (derived, stable). The stated
+      # poles are those of the augmented observer in the controller.
+      L: [[ 6.9983, -0.0025,   -1.9544],
+          [-0.2552, 13.7523,  -13.2474],
+          [-0.4027,  0.0192,   11.9981],
+          [ 3.5602, 64.3490, -158.1113]]
+  - name: uido
+    method: uido
 
 evaluation:
   function: peak

@@ -30,6 +30,51 @@ plant:
       [0.0, 1.0, 0.0],
       [0.0, 0.0, 1.0]]
   D: [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+  # Nonlinear 'true' plant for simulation: Torricelli model of Ding (2008), Sec. 3.7.3, Table 3.3, carried over
+  # from ../shared/reference/benchmark-drafts/three_tank.yaml (nonlinear_model) with its corrections.
+  # Coordinates: in these expressions h1..h3 are the ABSOLUTE levels [cm] and Q1, Q2 the absolute pump flows
+  # [cm^3/s]. The linear model above is in deviations from operating_point (identity map: dh = h - h_op,
+  # dQ = Q - Q_op; y_op = h_op). Every fault (f1..f5, theta_A1..A6) appears in the expressions, so none is
+  # injected generically; the 3-channel sensor_offsets disturbance and the noise enter through their linear
+  # columns (rule in fdi_cli/model/linearise.py).
+  nonlinear:
+    parameters:
+      A_t: 154.0                       # tank cross-section [cm^2] (symbol "A" in the book)
+      s13: 0.5                         # corrected: Table 3.3 lists "s12"; the model uses s13 (pipe 1->3) [cm^2]
+      s23: 0.5                         # pipe 3->2 [cm^2]
+      s0: 0.5                          # outlet of tank 2 [cm^2]
+      a1: 0.46                         # outflow coefficients (Table 3.3)
+      a2: 0.60
+      a3: 0.45
+      g: 981.0                         # assumed [cm/s^2]: not in Table 3.3; reproduces (3.66)
+      Q1_max: 100.0                    # [cm^3/s]
+      Q2_max: 100.0
+    definitions:
+      Q13: "(1 + theta_A4)*a1*s13*sign(h1 - h3)*sqrt(2*g*abs(h1 - h3))"   # theta_A4: plugging of pipe 1->3
+      Q32: "(1 + theta_A6)*a3*s23*sign(h3 - h2)*sqrt(2*g*abs(h3 - h2))"   # theta_A6: plugging of pipe 3->2
+      Q20: "(1 + theta_A5)*a2*s0*sqrt(2*g*maximum(h2, 0.0))"              # theta_A5: plugging of the outlet
+      leak1: "theta_A1*sqrt(2*g*maximum(h1, 0.0))"     # theta_A1..A3: effective leak areas [cm^2]
+      leak2: "theta_A2*sqrt(2*g*maximum(h2, 0.0))"
+      leak3: "theta_A3*sqrt(2*g*maximum(h3, 0.0))"
+      Q1_eff: "minimum(maximum(Q1 + f4, 0.0), Q1_max)"  # assumed: pump saturation 0..Q_max; f4, f5 pump faults
+      Q2_eff: "minimum(maximum(Q2 + f5, 0.0), Q2_max)"
+    dynamics:                          # dh/dt [cm/s]
+      h1: "(Q1_eff - Q13 - leak1)/A_t"
+      h2: "(Q2_eff + Q32 - Q20 - leak2)/A_t"
+      h3: "(Q13 - Q32 - leak3)/A_t"
+    outputs:                           # measured levels with additive sensor faults f1..f3 [cm]
+      h1_meas: "h1 + f1"
+      h2_meas: "h2 + f2"
+      h3_meas: "h3 + f3"
+    operating_point:
+      # derived: the exact equilibrium with h1 = 45, h2 = 15 cm: h3 = (a1^2 h1 + a3^2 h2)/(a1^2 + a3^2),
+      # Q1 = Q13, Q2 = Q20 - Q32. The printed point h3 = 30 is not an equilibrium (dh3/dt = +0.0056 cm/s for
+      # any pump flows), so simulation starts here instead. Linearised here the model differs from (3.66)
+      # by 1.0 % in A (Frobenius; max entry 1.4e-4: e.g. A11 = -0.008636 vs -0.0085) and 0.1 % in B (1/154
+      # rounded); linearised at the printed point it reproduces (3.66) to its 4 printed decimals.
+      x: [45.0, 15.0, 30.329630524]
+      u: [39.020952242, 12.444570198]
+    state_limits: {min: [0.0, 0.0, 0.0], max: [62.0, 62.0, 62.0]}   # assumed: empty tank / overflow at H_max = 62 cm
 
 disturbances:
   # Chapter 3 gives no deterministic disturbance for DTS200. Example 11.1 (seed lines 11528-11550)
