@@ -151,7 +151,7 @@ def dc_gain(sys) -> float | None:
 def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, dict, dict]:
     """Threshold, Monte Carlo FAR/FDR/delays, and the signals for plotting."""
     from fdi_cli.design.options import validate_options
-    from fdi_cli.evaluation.functions import evaluate
+    from fdi_cli.evaluation.functions import evaluate, prepare_options
     from fdi_cli.evaluation.registry import ThresholdContext, get_threshold
     from fdi_cli.simulate.montecarlo import (
         SimulationSetup,
@@ -177,6 +177,8 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     gen = outcome.result.generator.system
     setup = SimulationSetup(plant, spec.controller, gen, sim, n_runs, seed, ts)
 
+    ev_opts = prepare_options(function, ev_opts, outcome.form, plant)  # e.g. chi2 weight Σ_r⁻¹
+
     def J_of(r):
         return evaluate(r, function, nw, ev_opts)
 
@@ -191,7 +193,8 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     ctx = ThresholdContext(plant=plant, form=outcome.form, generator=gen, function=function, nw=nw,
                            window_measure=nw if plant.discrete else window_s, options=opts, far=th_spec.get("far"),
                            evaluate=J_of, fault_free=independent_runs, known_input=exo.common, t=base.t,
-                           default_runs=n_runs, seed=seed)
+                           default_runs=n_runs, seed=seed, uncertainty=spec.uncertainty,
+                           plant_input=base.u0 if spec.controller is not None else exo.common)
     threshold = {"function": function, "window": window_s, "window_samples": nw, "method": method.name,
                  "section": method.section}
     computed = method.compute(ctx)

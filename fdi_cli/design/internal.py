@@ -68,7 +68,7 @@ def relative_transfer(plant, generator_system: SS, block: str = "u", cols=None, 
     """Scale-free size of the transfer from inputs ``block`` (``u``, ``d`` or ``f``; ``cols``
     selects columns) to r: max over random test points p of
 
-        ‖R(p)‖_F / ‖ |R_y(p)| |G_y·(p)| + |R_·,direct(p)| ‖_F      (entrywise absolute values)
+        ‖R(p)‖_F / max(‖ |R_y(p)| |G_y·(p)| + |R_·,direct(p)| ‖_F, 1e-6 ‖R_y(p)‖_F ‖G_y·(p)‖_F)
 
     R = R_y G_y· + R_direct is a sum of products; the denominator is the size those terms would
     have without any cancellation. The value is ≈ 1e-15 when the transfer vanishes by exact
@@ -94,5 +94,9 @@ def relative_transfer(plant, generator_system: SS, block: str = "u", cols=None, 
     den = np.abs(Ry) @ np.abs(G)
     if block == "u":
         den = den + np.abs(generator_system.columns(local).freqresp(pts))
-    rel = [np.linalg.norm(R[i]) / max(np.linalg.norm(den[i]), 1e-300) for i in range(len(pts))]
+    # a channel that reaches only outputs the residual ignores has den ≈ 0 too: floor it at the scale
+    # of the generator and the channel (1e-6 ‖R_y‖ ‖G‖) so that rounding noise over rounding noise
+    # does not read as a transfer
+    floor = [1e-6 * np.linalg.norm(Ry[i]) * np.linalg.norm(G[i]) for i in range(len(pts))]
+    rel = [np.linalg.norm(R[i]) / max(np.linalg.norm(den[i]), floor[i], 1e-300) for i in range(len(pts))]
     return float(max(rel))

@@ -1,20 +1,35 @@
-"""Evaluation functions over trailing windows (Ding 2008, Sec. 9.3, eqs. 9.1–9.15).
+"""Evaluation functions over trailing windows (Ding 2008, Sec. 9.3, eqs. 9.1–9.15; Sec. 10.2.5).
 
 For residuals r of shape (runs, N, n_r) and a window of N_w samples:
 
-* ``peak``:    J(k) = ‖r(k)‖₂ (an alarm at any instant is the sup over the window)
-* ``rms``:     J(k) = ( (1/N_w) Σ_{j=k−N_w+1}^{k} ‖r(j)‖₂² )^{1/2}
-* ``average``: J(k) = ‖ (1/N_w) Σ_{j=k−N_w+1}^{k} r(j) ‖₂
+* ``peak``:    J(k) = ‖r(k)‖₂ (an alarm at any instant is the sup over the window)        (9.1–9.3)
+* ``rms``:     J(k) = ( (1/N_w) Σ_{j=k−N_w+1}^{k} ‖r(j)‖₂² )^{1/2}                      (9.14–9.15)
+* ``average``: J(k) = ‖ (1/N_w) Σ_{j=k−N_w+1}^{k} r(j) ‖₂                              (9.9–9.11)
+* ``trend``:   J(k) = ‖Δr(k)‖₂ / ts_unit with Δr(k) = r(k) − r(k−1) (9.8), or the filtered derivative
+  (p/(αp+1)) r of (9.6) discretised exactly for a held r (option ``trend_filter: α`` [s])
+* ``chi2``:    J(k) = Σ_{j=k−N_w+1}^{k} r(j)ᵀ W r(j), W = ``weight`` (default I). With W = Σ_r⁻¹ and a white
+  Gaussian residual this is χ²(n_r N_w) under H0 (Sec. 10.2.3, 10.4.1); the ``chi2`` threshold method
+  computes the quantile for whatever W and colour the residual has.
 
-Samples before the start count as zero (the installation starts at rest). Computed with
-cumulative sums: O(N) per run, vectorised over runs.
+Options (``evaluation.options``):
+
+* ``forgetting: λ`` (0 < λ < 1) replaces the sliding window by exponential forgetting, the recursive
+  form of Sec. 9.3/10.2.5: S(k) = λ S(k−1) + (1 − λ) x(k) for the mean-type functions (average, rms, chi2
+  — normalised to DC gain 1, so λ = 1 − 1/N_w has the memory of the window; the book's un-normalised
+  (9.13) r̄(k+1) = (1−β) r̄(k) + r(k) is ``normalise: false``);
+* ``window_samples: N`` overrides the window (samples) for this function;
+* ``weight``: the chi2 weight matrix (n_r × n_r).
+
+Samples before the start count as zero (the installation starts at rest). Sliding windows are computed
+with cumulative sums, O(N) per run, vectorised over runs; :class:`OnlineEvaluator` is the recursive
+per-sample form used on line (ring buffer, O(n_r) per sample and run).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-FUNCTIONS = ("rms", "peak", "average")
+FUNCTIONS = ("rms", "peak", "average", "trend", "chi2")
 
 
 def _trailing_sum(x: np.ndarray, nw: int) -> np.ndarray:
@@ -26,15 +41,132 @@ def _trailing_sum(x: np.ndarray, nw: int) -> np.ndarray:
     return out
 
 
+def _forget(x: np.ndarray, lam: float, normalise: bool = True) -> np.ndarray:
+    """S(k) = λ S(k−1) + g x(k) along axis 1, g = 1 − λ (normalised) or 1; by scipy.signal.lfilter."""
+    from scipy.signal import lfilter
+
+    g = (1.0 - lam) if normalise else 1.0
+    return lfilter([g], [1.0, -lam], x, axis=1)
+
+
+def weight_matrix(options: dict | None, nr: int) -> np.ndarray:
+    W = (options or {}).get("weight")
+    if W is None:
+        return np.eye(nr)
+    if isinstance(W, str):
+        raise ValueError("evaluation.options.weight: auto must be resolved to Σ_r⁻¹ by prepare_options() "
+                         "before evaluating (pipeline hook)")
+    W = np.asarray(W, dtype=float).reshape(nr, nr)
+    return (W + W.T) / 2
+
+
 def evaluate(r: np.ndarray, function: str, nw: int, options: dict | None = None) -> np.ndarray:
     """J(k) for every run and sample, shape (runs, N). ``options`` are function-specific."""
     if r.ndim == 2:
         r = r[None]
-    nw = max(int(nw), 1)
+    opts = options or {}
+    nw = max(int(opts.get("window_samples") or nw), 1)
+    lam = opts.get("forgetting")
+    norm = opts.get("normalise", True)
     if function == "peak":
         return np.sqrt((r ** 2).sum(axis=2))
     if function == "rms":
-        return np.sqrt(np.maximum(_trailing_sum((r ** 2).sum(axis=2), nw), 0.0) / nw)
+        e = (r ** 2).sum(axis=2)
+        if lam is not None:
+            return np.sqrt(np.maximum(_forget(e, float(lam), norm), 0.0))
+        return np.sqrt(np.maximum(_trailing_sum(e, nw), 0.0) / nw)
     if function == "average":
+        if lam is not None:
+            return np.sqrt((_forget(r, float(lam), norm) ** 2).sum(axis=2))
         return np.sqrt((_trailing_sum(r, nw) ** 2).sum(axis=2)) / nw
+    if function == "trend":
+        alpha = opts.get("trend_filter")
+        ts = float(opts.get("ts") or 1.0)
+        if alpha is None:
+            dr = np.diff(r, axis=1, prepend=0.0)
+            return np.sqrt((dr ** 2).sum(axis=2)) / ts
+        from scipy.signal import lfilter
+
+        # (p/(αp+1)) r = (1/α)(r − x), x' = (r − x)/α; exact ZOH: x(k+1) = a x(k) + (1−a) r(k), a = e^{−ts/α}
+        a = float(np.exp(-ts / float(alpha)))
+        x = lfilter([0.0, 1.0 - a], [1.0, -a], r, axis=1)
+        return np.sqrt(((r - x) ** 2).sum(axis=2)) / float(alpha)
+    if function == "chi2":
+        W = weight_matrix(opts, r.shape[2])
+        q = np.einsum("rni,ij,rnj->rn", r, W, r)
+        if lam is not None:
+            return _forget(q, float(lam), norm)
+        return _trailing_sum(q, nw)
     raise ValueError(f"unknown evaluation function {function!r}")
+
+
+class OnlineEvaluator:
+    """Recursive, per-sample evaluation for ``runs`` parallel residual streams (on-line form of Sec. 9.3).
+
+    ``step(r_k)`` with r_k of shape (runs, n_r) returns J(k) (runs,). Sliding windows keep a ring buffer of
+    the last N_w per-sample terms and a running sum (O(n_r) per sample and run); forgetting needs only
+    the state. Matches :func:`evaluate` sample by sample (up to round-off of the running sums).
+    """
+
+    def __init__(self, function: str, nw: int, options: dict | None, nr: int, runs: int):
+        self.function, self.opts = function, dict(options or {})
+        self.nw = max(int(self.opts.get("window_samples") or nw), 1)
+        self.lam = self.opts.get("forgetting")
+        self.norm = self.opts.get("normalise", True)
+        self.W = weight_matrix(self.opts, nr)
+        width = nr if function == "average" else 1
+        self.buf = np.zeros((self.nw, runs, width))
+        self.acc = np.zeros((runs, width))
+        self.prev = np.zeros((runs, nr))
+        self.k = 0
+
+    def _term(self, r):
+        if self.function == "average":
+            return r
+        if self.function == "rms":
+            return (r ** 2).sum(axis=1, keepdims=True)
+        return np.einsum("ri,ij,rj->r", r, self.W, r)[:, None]
+
+    def step(self, r: np.ndarray) -> np.ndarray:
+        f = self.function
+        if f == "peak":
+            return np.sqrt((r ** 2).sum(axis=1))
+        if f == "trend":
+            dr = r - self.prev
+            self.prev = r.copy()
+            return np.sqrt((dr ** 2).sum(axis=1)) / float(self.opts.get("ts") or 1.0)
+        x = self._term(r)
+        if self.lam is not None:
+            g = (1 - self.lam) if self.norm else 1.0
+            self.acc = self.lam * self.acc + g * x
+            s = self.acc
+        else:
+            i = self.k % self.nw
+            self.acc += x - self.buf[i]
+            self.buf[i] = x
+            s = self.acc / (self.nw if f in ("rms", "average") else 1)
+        self.k += 1
+        if f == "rms":
+            return np.sqrt(np.maximum(s[:, 0], 0.0))
+        if f == "average":
+            return np.sqrt((s ** 2).sum(axis=1))
+        return s[:, 0]
+
+
+def prepare_options(function: str, options: dict | None, form, plant) -> dict:
+    """Resolve model-dependent evaluation options before evaluating (pipeline hook).
+
+    ``chi2`` with ``weight: auto`` (the default for chi2) → W = Σ_r⁻¹, the inverse steady-state residual
+    covariance under the declared noise (discrete Lyapunov equation on the internal form, Ding 2008,
+    Sec. 11.1 eq. 11.8), so that the statistic is the whitened rᵀΣ_r⁻¹r of Secs. 10.2.3/10.4.1.
+    """
+    opts = dict(options or {})
+    w = opts.get("weight")
+    if function == "chi2" and (w is None or (isinstance(w, str) and w == "auto")):
+        from fdi_cli.evaluation.statistical import residual_covariance
+
+        R0 = residual_covariance(form, plant)["R0"]
+        opts["weight"] = np.linalg.pinv(R0, hermitian=True)
+    if function == "trend" and opts.get("ts") is None and getattr(plant, "ts", None):
+        opts["ts"] = float(plant.ts)
+    return opts

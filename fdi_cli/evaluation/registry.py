@@ -35,6 +35,9 @@ class ThresholdContext:
     t: np.ndarray | None  # the simulation time grid
     default_runs: int = 200
     seed: int = 1
+    uncertainty: dict | None = None  # the spec's uncertainty section (kind + matrices)
+    plant_input: np.ndarray | None = None  # (N, k_u) plant input u of a fault-free run (differs from
+    #                                        known_input in closed loop, where that is the reference)
 
 
 @dataclass(frozen=True)

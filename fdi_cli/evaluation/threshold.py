@@ -120,6 +120,11 @@ def quantile_threshold(run_max: np.ndarray, far: float) -> dict:
 
 
 def _norm(ctx) -> dict:
+    if ctx.function not in ("rms", "average", "peak"):
+        raise NumericsError(f"norm-based threshold for evaluation function {ctx.function!r} is not defined; "
+                            "use rms, average or peak (or threshold method chi2 / simulation)")
+    if (ctx.options or {}).get("forgetting") is not None:
+        raise NumericsError("norm-based threshold with a forgetting-factor evaluation is not defined")
     nt = norm_threshold(ctx.form, ctx.plant, ctx.function, ctx.window_measure)
     out = {"value": nt["value"], "parts": nt["parts"],
            "basis": "worst-case gain of d → r times the disturbance bounds (Ding 2008, Sec. 9.4–9.6); a bound "

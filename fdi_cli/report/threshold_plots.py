@@ -1,0 +1,132 @@
+"""Threshold plots (Ding 2008, Figs 9.2–9.9, 10.2–10.3, 11.2–11.6; Tables 11.1–11.2).
+
+Plot functions only (the lead wires them into the report): Agg backend, labelled axes with units, each
+returns the written path. matplotlib and scipy are imported inside the functions.
+
+* :func:`plot_evaluation` — J(t) with the constant and/or adaptive threshold and the fault onset;
+* :func:`plot_statistic_histogram` — the fault-free statistic's histogram against its theoretical density
+  (χ², noncentral χ², or a weighted sum of χ²(1) given by its λ's);
+* :func:`far_threshold_tables` — FAR-vs-threshold and threshold-vs-FAR tables (Markdown), from samples
+  of the fault-free run maximum or from a distribution's survival function;
+* :func:`plot_far_curve` — FAR(J_th) curve with the chosen threshold;
+* :func:`basis_text` — the bound or distribution each threshold rests on, one line for the report.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_evaluation(path, t, J, threshold=None, adaptive=None, onset=None, unit="s", j_label="J",
+                    title=None) -> str:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.plot(t, J, lw=1, label=f"{j_label}(t)")
+    if threshold is not None:
+        ax.axhline(float(threshold), color="r", ls="--", lw=1, label="constant threshold")
+    if adaptive is not None:
+        ax.plot(t, np.broadcast_to(adaptive, np.shape(t)), color="m", lw=1, label="threshold generator J_th(t)")
+    if onset is not None:
+        ax.axvline(onset, color="k", ls=":", lw=1, label="fault onset")
+    ax.set_xlabel(f"time [{unit}]")
+    ax.set_ylabel(f"{j_label} [residual units]")
+    ax.legend(loc="upper left", fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def _density(x, dist: dict):
+    from scipy.stats import chi2, ncx2
+
+    if dist.get("lambdas") is not None:  # weighted sum of χ²(1): density by numerical differentiation of Imhof
+        from fdi_cli.evaluation.statistical import gchi2_sf
+
+        lam = np.asarray(dist["lambdas"], float)
+        sf = np.array([gchi2_sf(v, lam) for v in x])
+        return -np.gradient(sf, x)
+    scale = float(dist.get("scale", 1.0))
+    if dist.get("nc"):
+        return ncx2.pdf(x / scale, dist["dof"], dist["nc"]) / scale
+    return chi2.pdf(x / scale, dist["dof"]) / scale
+
+
+def plot_statistic_histogram(path, samples, dist: dict, threshold=None, label="fault-free statistic") -> str:
+    """``dist``: {"dof", "nc"?, "scale"?} or {"lambdas"}; ``samples``: fault-free statistic values."""
+    plt = _plt()
+    x = np.asarray(samples, float).ravel()
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.hist(x, bins=60, density=True, alpha=0.5, label=f"{label} ({x.size} samples)")
+    grid = np.linspace(max(x.min(), 1e-9), x.max(), 200)
+    ax.plot(grid, _density(grid, dist), "k", lw=1.2, label="theoretical density")
+    if threshold is not None:
+        ax.axvline(threshold, color="r", ls="--", label="threshold")
+    ax.set_xlabel("statistic value [-]")
+    ax.set_ylabel("probability density [1/unit]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def far_curve(samples=None, thresholds=None, sf=None):
+    """FAR(J_th): empirical from samples (fraction above) or from a survival function ``sf``."""
+    th = np.asarray(thresholds, float)
+    if sf is not None:
+        return th, np.array([float(sf(v)) for v in th])
+    x = np.sort(np.asarray(samples, float))
+    return th, 1.0 - np.searchsorted(x, th, side="right") / x.size
+
+
+def far_threshold_tables(samples=None, thresholds=None, fars=(0.1, 0.05, 0.02, 0.01), sf=None, isf=None) -> str:
+    """Markdown: FAR vs threshold (Table 11.1 style) and threshold vs FAR (Table 11.2 style)."""
+    th, far = far_curve(samples, thresholds, sf)
+    lines = ["| J_th | " + " | ".join(f"{v:.4g}" for v in th) + " |", "|---|" + "---|" * th.size,
+             "| FAR (%) | " + " | ".join(f"{100 * v:.2f}" for v in far) + " |", ""]
+    if isf is not None:
+        vals = [float(isf(a)) for a in fars]
+    else:
+        x = np.sort(np.asarray(samples, float))
+        vals = [float(x[min(int(np.ceil((1 - a) * x.size)) - 1, x.size - 1)]) for a in fars]
+    lines += ["| FAR_a (%) | " + " | ".join(f"{100 * a:g}" for a in fars) + " |", "|---|" + "---|" * len(fars),
+              "| J_th | " + " | ".join(f"{v:.4g}" for v in vals) + " |"]
+    return "\n".join(lines)
+
+
+def plot_far_curve(path, thresholds, far, chosen=None, target=None) -> str:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.semilogy(thresholds, np.maximum(far, 1e-6), lw=1.2, label="FAR(J_th)")
+    if chosen is not None:
+        ax.axvline(chosen, color="r", ls="--", label="chosen threshold")
+    if target is not None:
+        ax.axhline(target, color="g", ls=":", label="target FAR")
+    ax.set_xlabel("threshold J_th [residual units]")
+    ax.set_ylabel("false alarm rate [-]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def basis_text(threshold: dict) -> str:
+    """One line: method, value and the bound or distribution it rests on."""
+    parts = [f"{threshold.get('method', '?')}: J_th = {threshold.get('value', float('nan')):.5g}"]
+    for key in ("formula", "distribution", "bound", "claim"):
+        if threshold.get(key):
+            parts.append(str(threshold[key]))
+    return "; ".join(parts)
