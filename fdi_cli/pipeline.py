@@ -228,7 +228,29 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         lo, mid, hi = np.percentile(J, [5, 50, 95], axis=0)
         signals["scenarios"][sc["name"]] = {"J_band": (lo, mid, hi), "J0": J[0], "start": sc["start"],
                                             "fault": sc["fault"], "r0": runs_sc.r[0]}
+    if outcome.result.generator.groups:
+        ths = _group_thresholds(outcome, plant, method.name, th_spec, ctx, independent_runs, J_of, floor)
+        from fdi_cli.isolation.assessment import assess_bank
+
+        assessment["isolation"] = assess_bank(spec, outcome, setup, base, asm, exo, lambda i, grp: ths[i])
+        signals["isolation_thresholds"] = ths
     return threshold, assessment, signals
+
+
+def _group_thresholds(outcome, plant, method: str, th_spec, ctx, independent_runs, J_of, floor) -> list:
+    """One threshold per residual group of a bank (Ding 2008, Ch. 13 decision logic): norm-based
+    per group for the norm method, else empirical with the FAR split over the groups."""
+    from fdi_cli.isolation.assessment import norm_group_thresholds, quantile_group_thresholds
+
+    groups = outcome.result.generator.groups
+    if method == "norm":
+        ths = norm_group_thresholds(outcome.form, plant, groups, ctx.function, ctx.window_measure)
+    else:
+        far = th_spec.get("far") or 0.01
+        runs = max(ctx.default_runs, math.ceil(5 * len(groups) / far))
+        ths = [d["value"] for d in quantile_group_thresholds(independent_runs(runs, 3).r, groups, J_of, far)]
+    margin = th_spec.get("margin", 1.0)
+    return [max(float(t) * margin, floor) for t in ths]
 
 
 def _per_scenario(req, scenario: str, fault: str):
@@ -299,7 +321,8 @@ def design_json(d: DesignOutcome) -> dict:
         "label": d.label, "method": g.method, "options": g.options, "order": g.order,
         "domain": g.domain, "ts": g.system.ts,
         "poles": [[float(p.real), float(p.imag)] for p in poles], "stable": g.system.is_stable(),
-        "residuals": list(g.residuals), "indices": d.result.indices, "checks": d.result.checks,
+        "residuals": list(g.residuals), "groups": g.groups, "signatures": g.signatures, "estimates": g.estimates,
+        "indices": d.result.indices, "checks": d.result.checks,
         "warnings": d.result.warnings, "notes": d.result.notes,
     })
 

@@ -130,6 +130,11 @@ def render(out, result: dict, figures: dict) -> str:
             L += [f"![FAR and FDR]({figures['rates']})", ""]
         for name, fname in figures["scenarios"].items():
             L += [f"![evaluation, scenario {name}]({fname})", ""]
+        iso = a.get("isolation")
+        if iso:
+            L += _isolation_section(iso, figures)
+    for name, fname in (figures.get("estimates") or {}).items():
+        L += [f"![fault estimate, scenario {name}]({fname})", ""]
 
     if result["requirements"]:
         L += ["## Requirements", ""]
@@ -141,3 +146,27 @@ def render(out, result: dict, figures: dict) -> str:
     L += ["## Reproduce", "", f"`fdi design {spec.file} --seed {a['seed'] if a else 1}` with "
           + ", ".join(f"{k} {val}" for k, val in v.items()) + ".", ""]
     return "\n".join(L)
+
+
+def _isolation_section(iso: dict, figures: dict) -> list[str]:
+    """Fault isolation by a residual bank (Ding 2008, Ch. 13): signature table, logic, confusion."""
+    L = ["## Fault isolation", ""]
+    if "signatures" in figures:
+        L += [f"![fault signature table]({figures['signatures']})", ""]
+    L += [f"- {line}" for line in iso.get("logic") or []] + [""]
+    L += [f"Per-group thresholds: {', '.join(f'{t:.4g}' for t in iso['thresholds'])}.", ""]
+    cm = iso.get("confusion_matrix") or {}
+    rows = cm.get("rows") or []
+    cols = cm.get("columns") or []
+    if rows and cols:
+        L += _table(["injected \\ decided"] + list(cols),
+                    [[r] + [cm["rates"][i][j] for j in range(len(cols))] for i, r in enumerate(rows)])
+    rows = [[n, s["fault"], s["rates"]["correct"], s["rates"]["wrong"], s["rates"]["ambiguous"],
+             s["rates"]["missed"], s.get("isolation_delay_mean")]
+            for n, s in iso.get("scenarios", {}).items() if "skipped" not in s]
+    if rows:
+        L += _table(["scenario", "fault", "correct", "wrong", "ambiguous", "missed", "mean isolation delay [s]"],
+                    rows)
+    if "residual_grid" in figures:
+        L += [f"![residual groups per scenario]({figures['residual_grid']})", ""]
+    return L

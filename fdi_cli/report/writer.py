@@ -85,4 +85,41 @@ def _figures(out, tmp: Path) -> dict:
             figs["scenarios"][name] = fname
         rates_plot(tmp / "rates.png", out.assessment, f"{out.spec.name}: false alarm and detection rates")
         figs["rates"] = "rates.png"
+    figs.update(_bank_figures(out, tmp))
+    return figs
+
+
+def _bank_figures(out, tmp: Path) -> dict:
+    """Isolation banks: signature table and the residual-group grid; identification: f̂ vs f."""
+    import numpy as np
+
+    from fdi_cli.evaluation.functions import evaluate
+    from fdi_cli.isolation.assessment import bank_table
+    from fdi_cli.isolation.plots import estimate_plot, residual_grid, signature_heatmap
+    from fdi_cli.simulate.signals import fault_signal
+
+    figs = {}
+    gen = out.primary.result.generator
+    table = bank_table(gen)
+    if table is not None:
+        signature_heatmap(tmp / "signatures.png", table)
+        figs["signatures"] = "signatures.png"
+    sig = out.signals or {}
+    if table is not None and sig.get("isolation_thresholds") is not None and sig.get("scenarios"):
+        nw = out.threshold["window_samples"]
+        J = {}
+        for name, sc in sig["scenarios"].items():
+            Jg = [evaluate(sc["r0"][None][:, :, list(g)], out.threshold["function"], nw)[0] for g in gen.groups]
+            J[name] = np.column_stack(Jg)
+        residual_grid(tmp / "residual_grid.png", sig["t"], J, sig["isolation_thresholds"], list(table.residuals))
+        figs["residual_grid"] = "residual_grid.png"
+    if gen.estimates and sig.get("scenarios"):
+        for name, sc in sig["scenarios"].items():
+            if sc["fault"] in gen.estimates:
+                spec_sc = next(s for s in out.spec.simulation["scenarios"] if s["name"] == name)
+                f = fault_signal(spec_sc, sig["t"])
+                fhat = sc["r0"][:, gen.estimates[sc["fault"]]]
+                fname = f"estimate_{name}.png"
+                estimate_plot(tmp / fname, sig["t"], f[:, None], fhat[:, None], [sc["fault"]])
+                figs.setdefault("estimates", {})[name] = fname
     return figs
