@@ -128,6 +128,12 @@ def render(out, result: dict, figures: dict) -> str:
                         rows)
         if "rates" in figures:
             L += [f"![FAR and FDR]({figures['rates']})", ""]
+        if "far_table" in figures:
+            L += ["Run false alarm rate of the fault-free assessment runs against the threshold (empirical, from "
+                  "each run's maximum of J), and the threshold each FAR would need:", "",
+                  figures["far_table"], ""]
+        if "far_curve" in figures:
+            L += [f"![FAR against threshold]({figures['far_curve']})", ""]
         for name, fname in figures["scenarios"].items():
             L += [f"![evaluation, scenario {name}]({fname})", ""]
         iso = a.get("isolation")

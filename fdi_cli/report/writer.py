@@ -85,6 +85,7 @@ def _figures(out, tmp: Path) -> dict:
             figs["scenarios"][name] = fname
         rates_plot(tmp / "rates.png", out.assessment, f"{out.spec.name}: false alarm and detection rates")
         figs["rates"] = "rates.png"
+        figs.update(_far_curve(out, tmp))
     figs.update(_bank_figures(out, tmp))
     return figs
 
@@ -123,3 +124,22 @@ def _bank_figures(out, tmp: Path) -> dict:
                 estimate_plot(tmp / fname, sig["t"], f[:, None], fhat[:, None], [sc["fault"]])
                 figs.setdefault("estimates", {})[name] = fname
     return figs
+
+
+def _far_curve(out, tmp: Path) -> dict:
+    """Run FAR against the threshold, from the assessment's fault-free per-run maxima of J."""
+    import numpy as np
+
+    from fdi_cli.report.threshold_plots import far_curve, far_threshold_tables, plot_far_curve
+
+    runmax = np.asarray(out.signals.get("J_fault_free_max"))
+    if runmax.size < 10 or not np.all(np.isfinite(runmax)) or runmax.max() <= 0:
+        return {}
+    chosen = out.threshold["value"]
+    lo, hi = float(runmax.min()), float(max(runmax.max(), chosen))
+    grid = np.linspace(lo, hi * 1.05, 200)
+    th, far = far_curve(runmax, grid)
+    plot_far_curve(tmp / "far_curve.png", th, far, chosen=chosen if not out.threshold.get("adaptive") else None,
+                   target=out.threshold.get("far_target"))
+    table = far_threshold_tables(runmax, np.linspace(lo, hi, 6))
+    return {"far_curve": "far_curve.png", "far_table": table}
