@@ -32,6 +32,7 @@ from dataclasses import replace
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.internal import relative_transfer
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS, stack_outputs
@@ -55,44 +56,8 @@ def without_disturbances(plant):
     return replace(plant, Ed=np.zeros((n, 0)), Fd=np.zeros((m, 0)), disturbances=())
 
 
-def relative_gain(plant, generator_system: SS, block: str = "f", cols=None, npoints: int = 8, seed: int = 0,
-                  floor: float = 1e-6) -> float:
-    """Scale-free size of the transfer ``block`` → r, as :func:`fdi_cli.design.internal.relative_transfer`
-    (‖R(p)‖ / ‖|R_y(p)| |G(p)|‖), with the denominator floored at ``floor`` · ‖R_y(p)‖ ‖G(p)‖: a
-    transfer that vanishes because the generator does not use the outputs a fault reaches (gains
-    ≈ 1e-17 instead of a cancellation) is then also ≈ 0, not O(1)."""
-    from fdi_cli.design.internal import internal_form, plant_in_domain
-
-    p = plant_in_domain(plant, generator_system)
-    form = internal_form(plant, generator_system)
-    blk = form.slices[block]
-    local = list(range(blk.stop - blk.start)) if cols is None else list(cols)
-    if not local:
-        return 0.0
-    rng = np.random.default_rng(seed)
-    if generator_system.discrete:
-        pts = np.exp(1j * rng.uniform(0.05, np.pi - 0.05, npoints)) * rng.uniform(0.8, 1.2, npoints)
-    else:
-        mags = np.abs(np.concatenate([np.linalg.eigvals(p.A), generator_system.poles(), [1.0]]))
-        sc = np.median(mags[mags > 0]) if np.any(mags > 0) else 1.0
-        pts = sc * rng.uniform(0.1, 10, npoints) * np.exp(1j * rng.uniform(0.1, np.pi / 2, npoints))
-    R = form.system.columns([blk.start + c for c in local]).freqresp(pts)
-    E, Fm = {"u": (p.B, p.D), "d": (p.Ed, p.Fd), "f": (p.Ef, p.Ff)}[block]
-    G = SS(p.A, E[:, local], p.C, Fm[:, local], generator_system.ts).freqresp(pts)
-    Ry = generator_system.columns(slice(p.ku, p.ku + p.m)).freqresp(pts)
-    out = 0.0
-    for i in range(len(pts)):
-        den = np.linalg.norm(np.abs(Ry[i]) @ np.abs(G[i]))
-        if block == "u":
-            den += np.linalg.norm(generator_system.columns(local).freqresp(pts[i:i + 1])[0])
-        den = max(den, floor * np.linalg.norm(Ry[i]) * np.linalg.norm(G[i]), 1e-300)
-        out = max(out, float(np.linalg.norm(R[i]) / den))
-    return out
-
-
 def measured_signatures(plant, systems) -> tuple[dict, dict]:
     """fault → 0/1 per group (one system per group), and the relative transfers that decided it."""
-    relative_transfer = relative_gain
     sig, rel = {}, {}
     for f in plant.additive_faults:
         vals = [relative_transfer(plant, g, "f", [f.column]) for g in systems]
@@ -247,7 +212,7 @@ def decoupled_residual(plant, Edec, Fdec, targets, method: str, poles_scaled=Non
             if not ok:
                 continue
             gen = _realise(plant, sc, vh, s, poles_scaled, method)
-            dec = relative_gain(check_plant, gen, "f") if check_plant is not None else 0.0
+            dec = relative_transfer(check_plant, gen, "f") if check_plant is not None else 0.0
             if dec <= DECOUPLING_RTOL:
                 done = True
                 break
@@ -288,7 +253,6 @@ def _finish(plant_full, plant_a, systems, groups, names, method, opts, matrices,
             decoupled=None):
     """Stack the group systems (block-diagonal), measure signatures on each group's own system,
     verify decoupling, assemble the DesignResult."""
-    relative_transfer = relative_gain
 
     gen = stack_outputs(*systems)
 
