@@ -272,9 +272,7 @@ def hminus_band(sys: SS, band: tuple[float, float], points: int = 800) -> dict:
     ω1 = 0) with a bounded local refinement around the grid minimum; it is a grid value (an upper
     bound of the true band infimum), not LMI-certified (that would need the generalised KYP lemma).
     """
-    from scipy.optimize import minimize_scalar
-
-    from fdi_cli.numerics.norms import _balanced, _sigma
+    from fdi_cli.numerics.norms import _balanced, _sigma, refine_sigma_min
 
     w1, w2 = float(band[0]), float(band[1])
     if not (0 <= w1 < w2):
@@ -289,15 +287,7 @@ def hminus_band(sys: SS, band: tuple[float, float], points: int = 800) -> dict:
     sv = _sigma(G)[:, -1] if min(b.D.shape) else np.zeros(w.size)
     sv = np.where(np.isfinite(sv), sv, np.inf)
     i = int(np.argmin(sv))
-    val, wmin = float(sv[i]), float(w[i])
-    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
-    if hi > lo:
-        def f(x):
-            g = b.at_frequencies(np.array([x]))
-            return float(_sigma(g)[0, -1]) if np.all(np.isfinite(g)) else np.inf
-        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(hi, 1e-300)})
-        if r.success and r.fun < val:
-            val, wmin = float(r.fun), float(r.x)
+    val, wmin = refine_sigma_min(b, w, i, float(sv[i]), float(w[i]))
     return {"value": val, "omega": wmin, "band": [w1, w2], "method": "frequency sweep (finite band)",
             "label": "finite-band H− index (extension, not in Ding 2008 Ch. 7)", "points": int(w.size)}
 

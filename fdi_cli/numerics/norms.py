@@ -453,19 +453,25 @@ def hminus_details(sys: SS, omega=None, refine: bool = True) -> dict:
         if dmin < val:
             val, wmin = dmin, math.inf
     if refine and not given and math.isfinite(wmin) and w.size > 2:
-        from scipy.optimize import minimize_scalar
-
-        lo = w[max(i - 1, 0)]
-        hi = w[min(i + 1, w.size - 1)]
-        if hi > lo:
-            def f(x):
-                g = b.at_frequencies(np.array([x]))
-                return float(_sigma(g)[0, -1]) if np.all(np.isfinite(g)) else np.inf
-            r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(hi, 1e-300)})
-            if r.success and r.fun < val:
-                val, wmin = float(r.fun), float(r.x)
+        val, wmin = refine_sigma_min(b, w, i, val, wmin)
     return {"value": val, "omega": wmin, "band": "given" if given else "full",
             "method": "frequency sweep", "points": int(w.size)}
+
+
+def refine_sigma_min(b: SS, w: np.ndarray, i: int, val: float, wmin: float) -> tuple[float, float]:
+    """Bounded 1-D minimisation of σ_min(G(jω)) between the grid neighbours of the grid minimum
+    w[i]; returns the better of (val, wmin) and the refined point."""
+    from scipy.optimize import minimize_scalar
+
+    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+    if hi > lo:
+        def f(x):
+            g = b.at_frequencies(np.array([x]))
+            return float(_sigma(g)[0, -1]) if np.all(np.isfinite(g)) else np.inf
+        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(hi, 1e-300)})
+        if r.success and r.fun < val:
+            return float(r.fun), float(r.x)
+    return val, wmin
 
 
 def hminus_index(sys: SS, omega=None) -> float:
@@ -478,5 +484,6 @@ def hminus_index(sys: SS, omega=None) -> float:
 
 __all__ = [
     "frequency_grid", "generalised_h2_norm", "h2_norm", "hinf_norm", "hminus_details", "hminus_index",
+    "refine_sigma_min",
     "peak_to_peak_bound", "peak_to_peak_details", "sigma_over_frequency", "stable_part",
 ]
