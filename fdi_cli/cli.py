@@ -243,6 +243,44 @@ def methods(as_json):
 
 
 @main.command()
+@click.argument("spec")
+@click.option("--data", "data", required=True, type=click.Path(dir_okay=False),
+              help="CSV of measurements: a time column, then the spec's input and output names")
+@click.option("--out", "out_file", type=click.Path(dir_okay=False),
+              help="output CSV (default <data stem>_monitor.csv beside the data)")
+@click.option("--method", "-m", help="design method (overrides the spec)")
+@click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override")
+@click.option("--offsets", type=click.Choice(["auto", "operating-point", "none"]), default="auto",
+              help="subtract the operating point (absolute data) or not (deviation data); auto: by the spec")
+@click.option("--threshold", type=float, help="use this threshold instead of the spec's threshold method")
+@click.option("--runs", type=click.IntRange(min=1), help="Monte Carlo runs for a simulation threshold")
+@click.option("--seed", type=click.IntRange(min=0), help="random seed for a simulation threshold")
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, seed, as_json):
+    """On-line detection on recorded data: residual, evaluation, threshold and alarm columns."""
+
+    def go():
+        from fdi_cli.monitor import run_monitor
+        from fdi_cli.report.jsonout import jsonable
+        from fdi_cli.spec import load_spec
+
+        s = load_spec(spec)
+        out = Path(out_file) if out_file else Path(data).with_name(Path(data).stem + "_monitor.csv")
+        summary = run_monitor(s, data, out, offsets=offsets, threshold=threshold, method=method,
+                              options=_parse_overrides(overrides), runs=runs, seed=seed)
+        summary = jsonable({"spec": s.name, "data": str(data), "output": str(out), **summary})
+        if as_json:
+            click.echo(json.dumps(summary, indent=2))
+        else:
+            for k, v in summary.items():
+                if not isinstance(v, dict | list):
+                    click.echo(f"{k}: {v}")
+        return EXIT_OK
+
+    _run(go, as_json)
+
+
+@main.command()
 def schema():
     """Print the JSON Schema of the spec format."""
     from fdi_cli.spec.format import json_schema

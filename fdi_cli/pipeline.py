@@ -91,8 +91,9 @@ def ignored_sections(spec, method: str) -> list[str]:
     if spec.uncertainty is not None:
         out.append(f"uncertainty ({spec.uncertainty['kind']}) is declared but method '{method}' designs "
                    "for the nominal plant; it is not used in the design or the simulation")
-    if spec.nonlinear is not None:
-        out.append("plant.nonlinear is declared but the simulation uses the linear model")
+    if spec.nonlinear is not None and (spec.simulation or {}).get("plant") != "nonlinear":
+        out.append("plant.nonlinear is declared but the simulation uses the linear model "
+                   "(simulation.plant: nonlinear assesses the design on it)")
     if spec.plant.multiplicative_faults and method in ("fdf", "parity"):
         names = ", ".join(f.name for f in spec.plant.multiplicative_faults)
         out.append(f"multiplicative faults ({names}) are not part of the design; they are simulated "
@@ -213,13 +214,26 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         threshold.update({"adaptive": True, "value": float(series.max()), "value_min": float(series.min()),
                           "value_final": float(series[-1])})
 
+    nonlinear = sim.get("plant") == "nonlinear"
+    if nonlinear:  # the design's threshold (above) stays that of the linear model; assess on the true plant
+        from fdi_cli.model.linearise import compare_linearisation
+        from fdi_cli.simulate.nonlinear import nonlinear_fault_free_runs, nonlinear_scenario_runs
+
+        no = sim.get("nonlinear") or {}
+        base, asm, exo = nonlinear_fault_free_runs(
+            setup, 1, spec.nonlinear, generator_mode=no.get("generator") or "auto",
+            controller_mode=no.get("controller") or "continuous", substeps=no.get("substeps"))
+        cmp = compare_linearisation(asm.model)
     J0 = J_of(base.r)
     a0 = alarms(J0, series)
-    assessment = {"runs": n_runs, "seed": seed, **far_statistics(a0), "fdr": {}, "delay": {}, "scenarios": {}}
+    assessment = {"runs": n_runs, "seed": seed, **far_statistics(a0), "fdr": {}, "delay": {}, "scenarios": {},
+                  "plant": "nonlinear" if nonlinear else "linear"}
+    if nonlinear:
+        assessment["linearisation"] = {k: cmp[k] for k in ("worst_relative", "equilibrium_residual_norm")}
     signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
                "J_fault_free_max": J0.max(axis=1), "threshold": series}
     for sc in sim.get("scenarios") or []:
-        runs_sc = scenario_runs(setup, sc, base, asm, exo)
+        runs_sc = (nonlinear_scenario_runs if nonlinear else scenario_runs)(setup, sc, base, asm, exo)
         J = J_of(runs_sc.r)
         st = detection_statistics(alarms(J, series), base.t, sc["start"])
         assessment["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}

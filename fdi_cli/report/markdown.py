@@ -121,6 +121,12 @@ def render(out, result: dict, figures: dict) -> str:
         L += ["## Assessment (Monte Carlo)", ""]
         L += [f"{a['runs']} runs, seed {a['seed']}. FAR (fault-free runs with an alarm) = {a['far']:.4g}; "
               f"per-sample alarm rate {a['sample_alarm_rate']:.3g}.", ""]
+        if a.get("plant") == "nonlinear":
+            lin = a.get("linearisation") or {}
+            L += ["Simulated plant: the nonlinear model (plant.nonlinear), with the linear design and its "
+                  f"threshold; linearisation at the operating point vs the spec's linear model: worst relative "
+                  f"mismatch {_fmt(lin.get('worst_relative'))}, equilibrium residual "
+                  f"{_fmt(lin.get('equilibrium_residual_norm'))}.", ""]
         rows = [[n, s["fault"], s["fdr"], s["delay_mean"], s["delay_median"], s["delay_p90"], s["alarm_before_onset"]]
                 for n, s in a["scenarios"].items()]
         if rows:

@@ -83,6 +83,7 @@ def build_spec(data: dict, ctx: Context) -> Spec:
     nonlinear = data["plant"].get("nonlinear")
     if nonlinear is not None:
         _check_nonlinear(nonlinear, plant, ctx)
+        plant.meta["nonlinear_declared"] = True
 
     designs = _build_designs(data, ctx)
     evaluation = _build_evaluation(data.get("evaluation"), plant, ctx)
@@ -512,6 +513,8 @@ def _check_simulation(sim, plant: Plant, controller, ctx):
     path = ("simulation",)
     if plant.ts is None:
         raise ctx.error(("plant", "ts"), "missing: simulation needs a sampling time ts > 0 for the continuous plant")
+    if sim.get("plant") == "nonlinear" and plant.meta.get("nonlinear_declared") is not True:
+        raise ctx.error(path + ("plant",), "simulating the nonlinear plant needs a plant.nonlinear section")
     duration = sim["duration"]
     if duration / plant.ts < 2:
         raise ctx.error(path + ("duration",), f"shorter than two samples (ts = {plant.ts})")

@@ -192,6 +192,16 @@ SCENARIO = Map({
 
 SIMULATION = Map({
     "duration": F(Num("simulated time [s] (samples for discrete plants)", **_pos), required=True),
+    "plant": F(Str("model simulated for the assessment: the linear model, or plant.nonlinear (the design stays "
+                   "linear; threshold from the linear model)", enum=["linear", "nonlinear"]), default="linear"),
+    "nonlinear": F(Map({
+        "generator": F(Str("continuous generators: integrated with the plant, or ZOH-sampled as on-line",
+                           enum=["auto", "continuous", "sampled"]), default="auto"),
+        "controller": F(Str("controller: integrated with the plant, or ZOH-discretised at ts (digital)",
+                            enum=["continuous", "zoh"]), default="continuous"),
+        "substeps": F(Num("RK4 substeps per sample (default from the linearised loop's spectral radius)",
+                          integer=True, minimum=1)),
+    })),
     "input": F(INPUT),
     "runs": F(Num("Monte Carlo runs per scenario", integer=True, minimum=1), default=200),
     "seed": F(Num(integer=True, minimum=0), default=1),

@@ -1,0 +1,307 @@
+"""Monte Carlo simulation of the nonlinear 'true' plant (``plant.nonlinear``), open or closed loop.
+
+Same shape as :mod:`fdi_cli.simulate.montecarlo`: :func:`nonlinear_fault_free_runs` and
+:func:`nonlinear_scenario_runs` return :class:`~fdi_cli.simulate.montecarlo.Runs` whose ``r``, ``y0``,
+``u0`` are in the *deviation* coordinates of the linear model (Ding 2008, Sec. 3.7: the linear
+benchmark models are linearisations at an operating point). The generator sees
+u_dev = u − u₀ and y_dev = y − y₀; the plant sees u = u₀ + u_dev (+ faults, see
+:mod:`fdi_cli.model.linearise` for the injection rule). The known input is u₀ + the spec's input
+profile (open loop) or the reference w of the controller (closed loop).
+
+Random inputs are drawn exactly as in the linear simulator (:func:`montecarlo._exogenous`, same
+streams), so linear and nonlinear assessments of one spec use common random numbers.
+
+Integrator: classical fixed-step RK4 with ``substeps`` steps per sample, vectorised over runs (the
+state is an array (runs, n); every right-hand-side evaluation covers all runs). Why not ``solve_ivp``:
+the exogenous inputs are held over each sample (ZOH, as in the linear path), so an adaptive solver must
+restart at every sample (N restarts) and would adapt its step to the worst run of a stacked
+runs·n-dimensional system; the Python overhead per call then dominates. RK4 on piecewise-constant
+inputs converges with O(h⁴) on each sample interval; the default number of substeps keeps
+h·ρ ≤ 0.25 with ρ the spectral radius of the linearised loop (local error ≲ 1e-5 relative).
+
+Loop and generator (continuous plants):
+
+* controller (Ding 2008, Sec. 3.6, eq. 3.45, in the normalised form of
+  :class:`fdi_cli.spec.build.Controller`): ``controller_mode="continuous"`` (default) integrates its
+  state together with the plant — exactly the interconnection the linear path discretises;
+  ``"zoh"`` runs the ZOH-discretised controller at the samples, u held over each sample (a digital
+  controller; needs D_c = 0 or a plant without feedthrough);
+* generator: discrete generators run at the samples on (u_k, y_k) (as in the linear path).
+  Continuous generators are integrated with the plant (``generator_mode="continuous"``, default; as the
+  linear path, where the generator sees the continuous y(t)), or ZOH-discretised and run on the samples
+  (``"sampled"``: the real-time implementation of :mod:`fdi_cli.monitor`, which sees samples only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.statespace import SS
+from fdi_cli.simulate.montecarlo import Exogenous, Runs, SimulationSetup, _exogenous
+from fdi_cli.simulate.signals import fault_signal
+
+
+@dataclass
+class NonlinearAssembly:
+    """What the fault-free call hands to the scenario calls (like montecarlo's Assembly)."""
+
+    model: object  # NonlinearPlant
+    linear: object  # the linear Assembly (channel slices of the exogenous inputs)
+    generator: SS  # as run: continuous (joint integration) or discrete
+    generator_mode: str  # "continuous" | "sampled" | "discrete"
+    controller_mode: str  # "continuous" | "zoh" | "none"
+    substeps: int
+    x_init: np.ndarray  # absolute initial plant state
+
+
+def _model(nonlinear, plant):
+    from fdi_cli.model.linearise import NonlinearPlant
+
+    if isinstance(nonlinear, NonlinearPlant):
+        return nonlinear
+    if nonlinear is None:
+        raise ValueError("the spec has no plant.nonlinear block")
+    return NonlinearPlant(nonlinear, plant)
+
+
+def default_substeps(plant, controller, generator: SS, ts: float, joint_generator: bool) -> int:
+    """Substeps per sample with h·ρ ≤ 0.25, ρ = spectral radius of the linearised loop (+ generator)."""
+    from fdi_cli.simulate.assembly import loop_system
+
+    if plant.discrete:
+        return 1
+    loop, _ = loop_system(plant, controller)
+    rho = float(np.max(np.abs(np.linalg.eigvals(loop.A)))) if loop.n else 0.0
+    if joint_generator and generator.n:
+        rho = max(rho, float(np.max(np.abs(np.linalg.eigvals(generator.A)))))
+    return max(1, int(np.ceil(ts * rho / 0.25)))
+
+
+def prepare(setup: SimulationSetup, nonlinear=None, generator_mode: str = "auto",
+            controller_mode: str = "continuous", substeps: int | None = None) -> NonlinearAssembly:
+    from fdi_cli.model.plant import zoh
+    from fdi_cli.simulate.assembly import assemble
+
+    plant = setup.plant
+    nonlinear = nonlinear if nonlinear is not None else getattr(setup, "nonlinear", None)
+    model = _model(nonlinear, plant)
+    gen = setup.generator
+    asm = assemble(plant, setup.controller, gen)  # for the exogenous channel slices only
+    if plant.discrete:
+        if not gen.discrete:
+            raise ValueError("a discrete plant needs a discrete generator")
+        gmode = "discrete"
+    elif gen.discrete:
+        gmode = "discrete"
+    else:
+        gmode = "continuous" if generator_mode in ("auto", "continuous") else "sampled"
+        if generator_mode not in ("auto", "continuous", "sampled"):
+            raise ValueError(f"unknown generator_mode {generator_mode!r}")
+        if gmode == "sampled":
+            Ad, Bd = zoh(gen.A, gen.B, setup.ts)
+            gen = SS(Ad, Bd, gen.C, gen.D, setup.ts)
+    cmode = "none" if setup.controller is None else ("discrete" if plant.discrete else controller_mode)
+    if cmode not in ("none", "discrete", "continuous", "zoh"):
+        raise ValueError(f"unknown controller_mode {controller_mode!r}")
+    sub = int(substeps) if substeps else default_substeps(plant, setup.controller, gen, setup.ts,
+                                                         gmode == "continuous")
+    x_init = model.x0 + (plant.x0 if plant.x0 is not None else 0.0)
+    return NonlinearAssembly(model, asm, gen, gmode, cmode, sub, x_init)
+
+
+def _split_random(exo: Exogenous, asm) -> dict:
+    """The random exogenous part split into the plant's d, w (process noise) and v columns."""
+    out = {}
+    for key in ("d", "w", "v"):
+        sl = asm.inputs[key]
+        idx = [i for i, c in enumerate(exo.random_cols) if sl.start <= c < sl.stop]
+        out[key] = exo.random[:, :, idx] if idx and len(idx) == sl.stop - sl.start else None
+    return out
+
+
+def simulate_loop(nasm: NonlinearAssembly, setup: SimulationSetup, ref: np.ndarray, D=None, W=None, V=None,
+                  fault: tuple[str, np.ndarray] | None = None, runs: int | None = None) -> dict:
+    """One vectorised simulation of all runs: returns y, u (deviations), r, x (absolute), each (runs, N, ·).
+
+    ``ref`` (N, k), or (runs, N, k) per run, is the known input deviation (open loop) or the reference w
+    (closed loop); D, W, V
+    (runs, N, ·) or None; ``fault`` = (name, f(t_k) (N,)), held over each sample.
+    """
+    model, plant, K = nasm.model, setup.plant, setup.controller
+    t = setup.t
+    ts = setup.ts
+    N = t.size
+    if runs is None:
+        runs = next((a.shape[0] for a in (D, W, V) if a is not None), 1)
+    n, m, ku = plant.n, plant.m, plant.ku
+    u0, y0 = model.u0, model.y0
+    Bw = plant.Bw
+    gen = nasm.generator
+    joint_gen = nasm.generator_mode == "continuous"
+    ng = gen.n if joint_gen else 0
+    cont_ctrl = K is not None and nasm.controller_mode == "continuous"
+    nc = K.A.shape[0] if K is not None else 0
+    S = np.eye(m)[list(K.measured)] if K is not None else None
+    if K is not None and np.any(K.D) and np.any(plant.D):
+        raise NumericsError("nonlinear closed loop with D_c != 0 and plant feedthrough (algebraic loop) "
+                            "is not supported")
+    Kd = None
+    if K is not None and nasm.controller_mode == "zoh":
+        from fdi_cli.model.plant import zoh
+
+        Ad, Bd = zoh(K.A, np.hstack([K.B, K.Bw]), ts)
+        Kd = (Ad, Bd[:, :K.B.shape[1]], Bd[:, K.B.shape[1]:])
+    fname, fsig = (fault if fault is not None else (None, None))
+
+    Y = np.empty((runs, N, m))
+    U = np.empty((runs, N, ku))
+    X = np.empty((runs, N, n))
+    R = np.empty((runs, N, gen.n_outputs)) if joint_gen else None
+
+    x = np.broadcast_to(nasm.x_init, (runs, n)).astype(float).copy()
+    xc = np.zeros((runs, nc))
+    xg = np.zeros((runs, ng))
+    if Bw is not None and W is not None:
+        BwT = Bw.T
+    Ag_T = gen.A.T if joint_gen else None
+    Bg_T = gen.B.T if joint_gen else None
+
+    def outputs_u(xk, xck, tt, faults, dk, vk, refk):
+        """(u_dev, y_dev, xdot) at one instant, for all runs."""
+        if K is None:
+            u_dev = np.broadcast_to(refk, (runs, ku))
+        else:
+            u_dev = xck @ K.C.T + refk @ K.Dw.T if nasm.controller_mode != "zoh" else u_hold
+        u_abs = u0 + u_dev
+        xd, y = model.evaluate(xk, u_abs, tt, faults, dk, None, vk)
+        y_dev = y - y0
+        if K is not None and nasm.controller_mode != "zoh" and np.any(K.D):
+            u_dev = u_dev + (y_dev @ S.T) @ K.D.T  # plant has no feedthrough here (checked above)
+            xd, _ = model.evaluate(xk, u0 + u_dev, tt, faults, dk, None, vk)
+        return u_dev, y_dev, xd
+
+    def f(xx, cc, gg, tt, held, first=None):
+        """Time derivatives of (plant, controller, generator) states with the inputs ``held``."""
+        faults, dk, vk, refk, wk = held
+        if first is not None:
+            ud, yd, xdd = first
+        else:
+            ud, yd, xdd = outputs_u(xx, cc, tt, faults, dk, vk, refk)
+        if wk is not None:
+            xdd = xdd + wk
+        cd = (cc @ K.A.T + (yd @ S.T) @ K.B.T + refk @ K.Bw.T) if cont_ctrl else None
+        gd = (gg @ Ag_T + np.hstack([ud, yd]) @ Bg_T) if joint_gen else None
+        return xdd, cd, gd
+
+    u_hold = np.zeros((runs, ku))
+    substeps = nasm.substeps
+    h = ts / substeps
+    with np.errstate(all="ignore"):
+        for k in range(N):
+            tk = t[k]
+            refk = ref[k] if ref.ndim == 2 else ref[:, k]
+            dk = D[:, k] if D is not None else None
+            vk = V[:, k] if V is not None else None
+            wk = W[:, k] @ BwT if (W is not None and Bw is not None) else None
+            faults = {fname: float(fsig[k])} if fname is not None else {}
+            if nasm.controller_mode == "zoh":
+                # digital controller: u_k from the sample y_k (no feedthrough: y_k does not depend on u_k)
+                _, y_s = model.evaluate(x, u0 + u_hold, tk, faults, dk, None, vk)
+                yd = (y_s - y0) @ S.T
+                u_hold = xc @ K.C.T + yd @ K.D.T + refk @ K.Dw.T
+            u_dev, y_dev, xd = outputs_u(x, xc, tk, faults, dk, vk, refk)
+            Y[:, k], U[:, k], X[:, k] = y_dev, u_dev, x
+            if joint_gen:
+                R[:, k] = xg @ gen.C.T + np.hstack([u_dev, y_dev]) @ gen.D.T
+            if nasm.controller_mode == "zoh":
+                Ad, Bd, Bwd = Kd
+                xc = xc @ Ad.T + (y_dev @ S.T) @ Bd.T + refk @ Bwd.T
+            if plant.discrete:
+                if wk is not None:
+                    xd = xd + wk
+                if K is not None and nasm.controller_mode == "discrete":
+                    xc = xc @ K.A.T + (y_dev @ S.T) @ K.B.T + refk @ K.Bw.T
+                x = model.clip(xd)
+                continue
+            if k == N - 1:
+                break
+            # RK4 over [t_k, t_k + ts) with the exogenous inputs held
+            held = (faults, dk, vk, refk, wk)
+            for j in range(substeps):
+                tt = tk + j * h
+                k1 = f(x, xc, xg, tt, held, (u_dev, y_dev, xd) if j == 0 else None)
+                a = [_axpy(s, 0.5 * h, d) for s, d in zip((x, xc, xg), k1)]
+                k2 = f(*a, tt + 0.5 * h, held)
+                a = [_axpy(s, 0.5 * h, d) for s, d in zip((x, xc, xg), k2)]
+                k3 = f(*a, tt + 0.5 * h, held)
+                a = [_axpy(s, h, d) for s, d in zip((x, xc, xg), k3)]
+                k4 = f(*a, tt + h, held)
+                x = model.clip(x + (h / 6.0) * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]))
+                if cont_ctrl:
+                    xc = xc + (h / 6.0) * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+                if joint_gen:
+                    xg = xg + (h / 6.0) * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+    if not np.all(np.isfinite(Y)):
+        raise NumericsError("nonlinear simulation diverged (non-finite outputs); check the model, the "
+                            "operating point and the input amplitudes")
+    if not joint_gen:
+        from fdi_cli.simulate.lti import simulate
+
+        R = simulate(gen, np.concatenate([U, Y], axis=2))
+    return {"y": Y, "u": U, "r": R, "x": X}
+
+
+def _axpy(s, a, d):
+    return s if d is None else s + a * d
+
+
+def _simulate_all(setup, nasm, exo: Exogenous, fault=None) -> dict:
+    """All runs plus one extra deterministic run (known input only) appended last."""
+    parts = _split_random(exo, nasm.linear)
+    runs = setup.runs
+
+    def padded(a):
+        if a is None:
+            return None
+        return np.concatenate([a, np.zeros((1,) + a.shape[1:])], axis=0)
+
+    return simulate_loop(nasm, setup, exo.common, padded(parts["d"]), padded(parts["w"]), padded(parts["v"]),
+                         fault, runs=runs + 1)
+
+
+def _runs(setup, out) -> Runs:
+    r, y, u = out["r"], out["y"], out["u"]
+    return Runs(setup.t, r[:-1], y[0], u[0], {"r_known_input": np.zeros_like(r[-1]), "r_nominal": r[-1],
+                                             "y_nominal": y[-1], "x_abs0": out["x"][0]})
+
+
+def nonlinear_fault_free_runs(setup: SimulationSetup, stream: int, nonlinear=None, *, generator_mode="auto",
+                              controller_mode="continuous", substeps=None):
+    """Fault-free runs of the nonlinear plant: (Runs, NonlinearAssembly, Exogenous), as
+    :func:`fdi_cli.simulate.montecarlo.fault_free_runs`.
+
+    ``nonlinear`` is the spec's ``plant.nonlinear`` dict (or a compiled NonlinearPlant; default
+    ``setup.nonlinear`` if the setup carries one). ``Runs.extra["r_known_input"]`` is zero: the pipeline's
+    numerical floor must come from the *linear* known-input response (in the nonlinear plant the known
+    input leaves a genuine model-mismatch residual, reported as ``extra["r_nominal"]``: the deterministic
+    run with the known input only).
+    """
+    nasm = prepare(setup, nonlinear, generator_mode, controller_mode, substeps)
+    rng = np.random.default_rng([setup.seed, stream])
+    exo = _exogenous(setup, nasm.linear, setup.runs, rng)
+    return _runs(setup, _simulate_all(setup, nasm, exo)), nasm, exo
+
+
+def nonlinear_scenario_runs(setup: SimulationSetup, scenario: dict, base: Runs, nasm: NonlinearAssembly,
+                            exo: Exogenous) -> Runs:
+    """Residuals of every run under one fault scenario (same random inputs as the fault-free runs).
+
+    Additive and multiplicative faults alike act on the nonlinear plant (a θ(t) in the expressions or
+    the generic injection), so every scenario is a full re-simulation.
+    """
+    fsig = fault_signal(scenario, setup.t)
+    out = _simulate_all(setup, nasm, exo, (scenario["fault"], fsig))
+    return _runs(setup, out)
