@@ -151,6 +151,92 @@ def test_dc_motor_norm_bounded_thresholds_hold(dc_motor, method):
         assert th.get("adaptive") and th["value_min"] < th["value"]
 
 
+def _dc_motor_thresholds(spec, d, methods=("norm-lmi", "generator"), options=None):
+    from fdi_cli import pipeline
+
+    out = {}
+    for method in methods:
+        spec.evaluation["threshold"] = {"method": method, "margin": 1.0, "options": dict(options or {})}
+        th, _, sig = pipeline.assess(spec, d, runs=2)
+        out[method] = (th, np.broadcast_to(np.asarray(sig["threshold"], float), sig["t"].shape))
+    return out
+
+
+def test_dc_motor_norm_bounded_promise_many_runs_and_worst_case():
+    """The promise J(t) ≤ J_th(t) at every sample, through the pipeline's threshold and simulator: 500 fault-free
+    runs each at Δ = −100, +100, 0 and two random admissible Δ (B + E Δ H, the generator designed on the nominal
+    plant, the same known input), then the worst-case direction of the d_meas channel: a held sinusoid at the
+    peak of the *sampled* frequency response with its whole energy in one window. The continuous-energy gain
+    (option energy: continuous, the book's ∫‖r‖² convention) is violated by that input: the sampled residual's
+    energy Σ r(t_k)² ts exceeds ∫ r² dt (γ_sampled 0.01351 > γ_continuous 0.01309)."""
+    import copy
+    from dataclasses import replace
+
+    from fdi_cli import pipeline
+    from fdi_cli.evaluation.functions import evaluate as ev
+    from fdi_cli.simulate.assembly import assemble
+    from fdi_cli.simulate.lti import simulate
+    from fdi_cli.simulate.montecarlo import SimulationSetup, fault_free_runs, window_samples
+    from fdi_cli.spec import load_spec
+
+    spec = load_spec("dc_motor")
+    spec.simulation["duration"] = 20.0
+    spec.simulation["scenarios"] = []
+    d = pipeline.design_one(spec, spec.designs[0])
+    gen = d.result.generator.system
+    plant, unc = spec.plant, spec.uncertainty
+    nw = window_samples(spec.evaluation["window"], plant.ts)
+    ths = _dc_motor_thresholds(spec, d)
+    for th, _ in ths.values():
+        u = th["known_input"]
+        assert th["uncertainty"].startswith("norm-bounded") and u["u_measure"] == "growing"
+        # Δ enters linearly (G = 0): the exact robust u gain is 100 ‖G_E‖∞ = 0.0015922 (was 0.00278)
+        assert 0.0015922 <= u["gamma"] <= 0.0015922 * 1.01
+        dm = next(p for p in th["parts"] if p["disturbance"] == "d_meas")
+        assert dm["gamma_sampled"] > dm["gamma_continuous"] and dm["gamma"] == dm["gamma_sampled"]
+    rng = np.random.default_rng(11)
+    deltas = [-100.0, 100.0, 0.0, *rng.uniform(-100.0, 100.0, 2)]
+    for k, dl in enumerate(deltas):
+        pl = replace(plant, B=plant.B + unc["E"] @ (dl * unc["H"]))
+        base = fault_free_runs(SimulationSetup(pl, None, gen, spec.simulation, 500, 100 + k, plant.ts), 1)[0]
+        J = ev(base.r, "rms", nw)
+        for method, (th, series) in ths.items():
+            assert np.all(J <= series[None] * (1 + 1e-9)), (method, dl, float((J / series[None]).max()))
+
+    # worst-case direction of the d_meas channel alone (M_L bound → 0, u = 0), Δ = ±100
+    sp = copy.deepcopy(spec)
+    g_ml, g_dm = sp.plant.disturbances
+    sp.plant = replace(sp.plant, disturbances=(replace(g_ml, bound=1e-12), g_dm))
+    sp.simulation["input"] = {"kind": "zero"}
+    d2 = pipeline.design_one(sp, sp.designs[0])
+    rig = _dc_motor_thresholds(sp, d2, ("norm-lmi",))["norm-lmi"][1]
+    book = _dc_motor_thresholds(sp, d2, ("norm-lmi",), {"energy": "continuous"})["norm-lmi"][1]
+    ts, N = plant.ts, rig.size
+    col = 1  # d_meas within the d block
+    asm = assemble(sp.plant, None, gen)
+    dcol = asm.inputs["d"].start + col
+    S = asm.system.columns([dcol])
+    ro = asm.outputs["r"]
+    w = np.linspace(0.5, np.pi / ts, 20000)
+    lam, V = np.linalg.eig(S.A)
+    cb = (S.C[ro] @ V).ravel() * np.linalg.solve(V, S.B).ravel()
+    resp = np.abs((cb[None] / (np.exp(1j * w * ts)[:, None] - lam[None])).sum(1) + S.D[ro][0, 0])
+    wst = w[np.argmax(resp)]
+    k0 = N - nw
+    sig = np.zeros(N)
+    sig[k0:] = np.sin(wst * ts * np.arange(nw))
+    sig *= g_dm.bound / math.sqrt((sig ** 2).sum() * ts)  # ‖d_meas‖₂ = 1.8 exactly
+    worst_book = 0.0
+    for dl in (-100.0, 100.0):
+        pl = replace(sp.plant, B=sp.plant.B + unc["E"] @ (dl * unc["H"]))
+        a = assemble(pl, None, gen)
+        r = simulate(a.system.columns([dcol]), sig[:, None])[:, :, ro]
+        J = ev(r, "rms", nw)[0]
+        assert np.all(J <= rig * (1 + 1e-9)), float((J / rig).max())
+        worst_book = max(worst_book, float((J / book).max()))
+    assert worst_book > 1.0  # the continuous-energy (book) gain is not a bound for the sampled evaluation
+
+
 # ---- Ch. 10–11 statistical thresholds -----------------------------------------------------------------------
 
 A_T = np.array([[-0.0085, 0, 0.0085], [0, -0.0195, 0.0084], [0.0085, 0.0084, -0.0169]])

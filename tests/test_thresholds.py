@@ -196,3 +196,43 @@ def test_peak_gain_bound_at_least_hinf():
         grid = max(np.linalg.svd(g, compute_uv=False)[0] for g in sys.at_frequencies(w))
         assert pg >= grid * (1 - 1e-6)
         assert pg >= hinf_norm(sys) * (1 - 1e-6)
+
+
+def test_norm_threshold_holds_for_the_worst_sampled_disturbance():
+    """The nominal RMS threshold bounds the *sampled* evaluation: a held sinusoid at the peak frequency
+    of the ZOH-discretised d → r transfer, with all its L2 energy inside one window, stays below J_th
+    and comes within 5 % of it (the threshold is tight). DC motor, measurement-noise channel d_meas
+    (l2 bound 1.8, Example 9.1), fdf design of the spec; the continuous H∞ norm alone is 3 % too low here."""
+    from fdi_cli.evaluation.functions import evaluate
+    from fdi_cli.evaluation.threshold import norm_threshold
+    from fdi_cli.model.plant import zoh
+    from fdi_cli.numerics.norms import sigma_over_frequency, stable_part
+    from fdi_cli.numerics.statespace import SS
+    from fdi_cli.pipeline import design_one
+    from fdi_cli.simulate.lti import simulate
+    from fdi_cli.spec import load_spec
+
+    spec = load_spec("dc_motor")
+    plant = spec.plant
+    d = design_one(spec, spec.designs[0])
+    ts, window = plant.ts, spec.evaluation["window"]
+    nw = int(round(window / ts))
+    nt = norm_threshold(d.form, plant, "rms", nw * ts)
+    g = next(g for g in plant.disturbances if g.name == "d_meas")
+    # this input drives d_meas only (M_L = 0 is within its bound): compare with that channel's share γ·δ
+    th = next(p["contribution"] for p in nt["parts"] if p["disturbance"] == "d_meas")
+    assert th <= nt["value"]
+    col = d.form.slices["d"].start + g.cols[0]
+    st = stable_part(d.form.system.columns([col]))
+    Ad, Bd = zoh(st.A, st.B, ts)
+    sd = SS(Ad, Bd, st.C, st.D, ts)
+    w = np.linspace(1e-3, np.pi / ts, 20000)
+    w_peak = w[np.argmax(sigma_over_frequency(sd, w)[:, 0])]
+    N = 3 * nw
+    k = np.arange(N)
+    dk = np.where((k >= nw) & (k < 2 * nw), np.sin(w_peak * k * ts), 0.0)
+    dk *= g.bound / np.sqrt(ts * np.sum(dk ** 2))  # ∫ d² dt = bound² for the held signal
+    r = simulate(sd, dk[:, None])
+    J = evaluate(r, "rms", nw)
+    ratio = float(J.max() / th)
+    assert 0.95 < ratio <= 1.0 + 1e-9, ratio

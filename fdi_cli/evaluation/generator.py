@@ -103,26 +103,74 @@ def channel_gain(ctx, cols: list[int], kind: str, unc: dict | None, opts: dict) 
 
     form, plant, gen = ctx.form, ctx.plant, ctx.generator
     book2 = bool(opts.get("book_gamma2"))
+    # energy evaluation of a continuous system at the samples (the simulation and an on-line
+    # implementation see r(t_k) for held inputs): the gain must bound Σ‖r(t_k)‖² ts, which the continuous
+    # L2 gain does not (see uncertain.sampled_lft); peaks at the samples are ≤ the continuous peaks.
+    ts = _sampling_period(ctx)
+    sampled = kind == "l2" and ts is not None and opts.get("energy", "sampled") == "sampled"
     if unc is None or unc.get("kind") not in ("norm_bounded", "polytopic"):
         sys = form.system.columns(cols)
         if opts.get("lmi"):
             lft = U.nominal_lft(sys)
-            return _lft_gain(lft, kind, book2)
-        return _nominal_gain(sys, kind)
+            out = _lft_gain(lft, kind, book2)
+            return _with_sampled(out, U.sampled_lft(lft, ts), book2) if sampled else out
+        out = _nominal_gain(sys, kind)
+        return _with_sampled(out, U.sampled_lft(U.nominal_lft(sys), ts), book2, exact=True) if sampled else out
     s_u, s_d = form.slices["u"], form.slices["d"]
     if unc["kind"] == "norm_bounded":
         lft = U.uncertainty_lft(plant, gen, unc, "ud")
         # columns of the lft: u then d, same order as the internal form's u, d blocks
         loc = [c - s_u.start if s_u.start <= c < s_u.stop else (s_u.stop - s_u.start) + c - s_d.start for c in cols]
-        return _lft_gain(lft.columns(loc), kind, book2)
+        out = _lft_gain(lft.columns(loc), kind, book2)
+        if sampled:
+            out = _with_sampled(out, U.sampled_lft(lft.columns(loc), ts), book2)
+        return out
     verts = U.polytopic_vertices(plant, gen, unc, "ud")
     loc = [c - s_u.start if s_u.start <= c < s_u.stop else (s_u.stop - s_u.start) + c - s_d.start for c in cols]
     vs = [v.columns(loc) for v in verts]
     if kind == "l2":
-        return U.l2_gain_polytopic(vs)
+        out = U.l2_gain_polytopic(vs)
+        if sampled:
+            out["warning"] = ("continuous polytope: the gain bounds ∫‖r‖² but not the sampled energy Σ‖r(t_k)‖² ts "
+                              "(the ZOH image of a polytope is not a polytope); not covered")
+        return out
     if kind == "peak":
         return U.peak_gain_polytopic(vs)
     return U.peak2_gains_polytopic(vs, book_gamma2=book2)
+
+
+def _sampling_period(ctx) -> float | None:
+    """ts when a continuous plant and generator are evaluated at samples, else None."""
+    plant, gen = ctx.plant, ctx.generator
+    if plant.discrete or getattr(gen, "discrete", False) or not plant.ts:
+        return None
+    return float(plant.ts)
+
+
+def _with_sampled(out: dict, lft_s, book2: bool, exact: bool = False) -> dict:
+    """γ = max(continuous γ, sampled-data γ of the ZOH LFT) for an energy (RMS) evaluation at the samples."""
+    from fdi_cli.evaluation import uncertain as U
+    from fdi_cli.numerics.norms import _is_zero_system, hinf_norm, stable_part
+
+    out = dict(out)
+    gc = float(out["gamma"])
+    out["gamma_continuous"] = gc
+    if lft_s is None:
+        out["gamma_sampled"] = None
+        out["warning"] = ("uncertainty in A or C (G ≠ 0): the sampled-data energy Σ‖r(t_k)‖² ts has no exact "
+                          "discrete LFT and is not covered by the continuous L2 gain")
+        return out
+    if exact and not lft_s.q:
+        sys = lft_s.nominal()
+        gs = 0.0 if _is_zero_system(sys) else hinf_norm(stable_part(sys, "sampled-data L2 gain"))
+    else:
+        gs = float(U.l2_gain_lmi(lft_s)["gamma"])
+    out["gamma_sampled"] = gs
+    if gs > gc:
+        out["gamma"] = gs
+        out["note"] = (out.get("note") or "") + (" ; " if out.get("note") else "") + \
+            f"sampled-data gain (ZOH, Thm 9.2 form) {gs:.6g} > continuous {gc:.6g}: used"
+    return out
 
 
 def _lft_gain(lft, kind, book2):
@@ -188,7 +236,8 @@ def compute(ctx, adaptive: bool) -> dict:
             c = gg["gamma1"] * g.bound + gg["gamma2"] * dinf
             formula = f"{gg['gamma1']:.6g}·{g.bound:g} + {gg['gamma2']:.6g}·{dinf:g}"
         parts.append({"disturbance": g.name, "bound_kind": g.bound_kind, "bound": g.bound, "kind": kind,
-                      **{k: v for k, v in gg.items() if k in ("gamma", "gamma1", "gamma2", "lambda", "lmi", "note")},
+                      **{k: v for k, v in gg.items() if k in ("gamma", "gamma1", "gamma2", "lambda", "lmi", "note",
+                                                 "gamma_continuous", "gamma_sampled", "warning")},
                       "contribution": c, "formula": formula})
         const += c
     # the known input
@@ -221,7 +270,9 @@ def compute(ctx, adaptive: bool) -> dict:
             var = gu["gamma1"] * um["l2"] + gu["gamma2"] * um["inst"]
             uformula = f"{gu['gamma1']:.6g}·‖u‖₂ + {gu['gamma2']:.6g}·‖u(t)‖"
         series = series + var
-        u_part = {"kind": ukind, **{k: v for k, v in gu.items() if k in ("gamma", "gamma1", "gamma2", "lambda", "lmi")},
+        u_part = {"kind": ukind, **{k: v for k, v in gu.items() if k in ("gamma", "gamma1", "gamma2", "lambda", "lmi",
+                                                                          "gamma_continuous", "gamma_sampled",
+                                                                          "warning")},
                   "u_measure": how, "formula": uformula}
     elif ku:
         u_part = {"note": "nominal plant: the generator decouples u (R_u = 0), no u term"}
@@ -260,7 +311,7 @@ OPTIONS = Map({
                   "and the bound kinds", enum=list(TYPES)), default="auto"),
     "uncertainty": F(Str("use the declared uncertainty (auto) or the nominal plant", enum=["auto", "nominal"]),
                      default="auto"),
-    "u_measure": F(Str("online u-measure (Sec. 9.8): growing (rigorous), window (book), window_max, forgetting",
+    "u_measure": F(Str("online u-measure (Sec. 9.8): growing (default, rigorous: ‖u‖ over [0, t]); window, window_max, forgetting: book convention (not a rigorous bound: r remembers u from before the window)",
                        enum=["growing", "window", "window_max", "forgetting"]), default="growing"),
     "forgetting": F(Num("forgetting factor α of the recursive ‖u‖² (u_measure: forgetting)", exclusive_minimum=0.0,
                         maximum=1.0)),
@@ -270,6 +321,9 @@ OPTIONS = Map({
     "book_gamma2": F(Bool("use the book's squared γ2 of (9.57)/(9.66) linearly (default: its square root)"),
                      default=False),
     "lmi": F(Bool("nominal plant: compute the gains by the LMIs instead of the exact norms"), default=False),
+    "energy": F(Str("RMS evaluation of a continuous plant at the samples: sampled (rigorous: γ bounds Σ‖r(t_k)‖² ts "
+                    "for held inputs) or continuous (the book's ∫‖r‖² dt gain; not a bound for the sampled "
+                    "evaluation)", enum=["sampled", "continuous"]), default="sampled"),
 })
 
 THRESHOLDS = [

@@ -64,14 +64,29 @@ def peak_gain_bound(sys: SS, rtol: float = 1e-4) -> float:
     return total
 
 
-def group_gain(sys_d: SS, function: str, bound_kind: str, window_measure: float) -> float:
-    """γ_g of one disturbance group's d → r transfer for the evaluation function."""
+def group_gain(sys_d: SS, function: str, bound_kind: str, window_measure: float, ts: float | None = None) -> float:
+    """γ_g of one disturbance group's d → r transfer for the evaluation function.
+
+    RMS/average evaluations of a continuous transfer sum the *sampled* residual, Σ ‖r(t_k)‖² ts, with
+    inputs held between samples; sampling folds high-frequency energy back, so that sum is bounded by
+    the H∞ norm of the ZOH-discretised transfer, which can exceed the continuous one (by 3 % on the DC
+    motor's measurement channel). The larger of the two is used, so the bound holds for the sampled
+    evaluation and for the continuous one alike.
+    """
     from fdi_cli.numerics.norms import generalised_h2_norm, hinf_norm
 
     if bound_kind == "peak":
         return peak_gain_bound(sys_d)
     if function in ("rms", "average"):
-        return hinf_norm(sys_d) / math.sqrt(window_measure)
+        gamma = hinf_norm(sys_d)
+        if not sys_d.discrete and ts:
+            from fdi_cli.model.plant import zoh
+            from fdi_cli.numerics.norms import stable_part
+
+            st = stable_part(sys_d, "sampled H∞ norm")
+            Ad, Bd = zoh(st.A, st.B, ts)
+            gamma = max(gamma, hinf_norm(SS(Ad, Bd, st.C, st.D, ts)))
+        return gamma / math.sqrt(window_measure)
     if not sys_d.discrete and np.linalg.norm(sys_d.D) > 1e-12 * max(1.0, np.linalg.norm(sys_d.C)):
         raise NumericsError("peak evaluation with an L2-bounded disturbance that reaches r through a "
                             "feedthrough: the peak is unbounded; use evaluation.function: rms")
@@ -90,7 +105,7 @@ def norm_threshold(form, plant, function: str, window_measure: float) -> dict:
         if g.bound is None:
             raise NumericsError(f"disturbance {g.name} has no bound: a norm-based threshold needs one "
                                 "(disturbances[].bound) or use threshold method: simulation")
-        gamma = group_gain(sys_g, function, g.bound_kind, window_measure)
+        gamma = group_gain(sys_g, function, g.bound_kind, window_measure, plant.ts)
         parts.append({"disturbance": g.name, "bound_kind": g.bound_kind, "bound": g.bound, "gain": gamma,
                       "contribution": gamma * g.bound})
         total += gamma * g.bound

@@ -92,6 +92,28 @@ class LFT:
         return replace(self, Bw=self.Bw[:, idx], Dw=self.Dw[:, idx], Dzw=self.Dzw[:, idx])
 
 
+def sampled_lft(lft: LFT, ts: float) -> LFT | None:
+    """The LFT seen by a sampled evaluation of a continuous system: ZOH of the inputs, residual sampled.
+
+    The simulation (and an on-line implementation) holds w over each sample and evaluates r(t_k) only,
+    so the energy of the evaluation is Σ_k ‖r(t_k)‖² ts, **not** ∫‖r‖² dt: the continuous L2 gain does not
+    bound it (sampling folds high-frequency energy; on the DC motor the d_meas channel has a sampled gain
+    0.01351 against the continuous 0.01309). For held w and Δ constant over each sample, the map
+    w_k → r(t_k) is exactly the discrete LFT (e^{A ts}, Γ Bw, Γ Bp, C, Dw, Dp, Cz = 0, Dzw),
+    Γ = ∫_0^ts e^{A s} ds, **provided Cz = 0** (no uncertainty in A or C: then φ = Δ Dzw w is held too).
+    With Cz ≠ 0, φ(t) = Δ Cz x(t) is not held and there is no exact discrete LFT: returns None.
+    """
+    from fdi_cli.model.plant import zoh
+
+    if lft.discrete:
+        return lft
+    if lft.p and np.abs(lft.Cz).max(initial=0.0) > 0.0:
+        return None
+    nw = lft.nw
+    Ad, Bd = zoh(lft.A, np.hstack([lft.Bw, lft.Bp]), float(ts))
+    return LFT(Ad, Bd[:, :nw], Bd[:, nw:], lft.C, lft.Dw, lft.Dp, lft.Cz, lft.Dzw, float(ts))
+
+
 def nominal_lft(sys: SS) -> LFT:
     n, nw, nr = sys.n, sys.n_inputs, sys.n_outputs
     return LFT(sys.A, sys.B, np.zeros((n, 0)), sys.C, sys.D, np.zeros((nr, 0)), np.zeros((0, n)),
@@ -127,6 +149,61 @@ def _reduce(lft: LFT) -> LFT:
             s = math.sqrt(b / a)
             out = replace(out, Bp=out.Bp * s, Dp=out.Dp * s, Cz=out.Cz / s, Dzw=out.Dzw / s)
     return out
+
+
+def _minimal(L: LFT) -> LFT:
+    """Minimal realisation of [w φ] → [r z] (after :func:`_reduce`: every removed mode is stable, and a mode
+    that is uncontrollable from [w φ] or unobservable from [r z] stays so when φ = Δ z is closed, so every
+    closed-loop w → r is unchanged). Removes the non-minimal part that carries the generator's exact
+    cancellation of u (R_u = 0 at Δ = 0), which otherwise makes the LMI ill conditioned. Kept as is when
+    the reduction fails or removes nothing."""
+    from fdi_cli.numerics.zeros import minimal_realisation
+
+    if L.n <= 1:
+        return L
+    nw, q, nr = L.nw, L.q, L.nr
+    B = np.hstack([L.Bw, L.Bp])
+    C = np.vstack([L.C, L.Cz])
+    D = np.block([[L.Dw, L.Dp], [L.Dzw, np.zeros((L.p, q))]])
+    try:
+        A, Bm, Cm, _ = minimal_realisation(L.A, B, C, D)
+    except Exception:  # noqa: BLE001 — slycot/control missing or failed: keep the realisation
+        return L
+    A, Bm, Cm = np.asarray(A, float), np.asarray(Bm, float), np.asarray(Cm, float)
+    if A.shape[0] == 0 or A.shape[0] >= L.n:
+        return L
+    ev = np.linalg.eigvals(A)
+    if (np.abs(ev) >= 1).any() if L.discrete else (ev.real >= 0).any():
+        return L
+    A, Bm, Cm = _balanced(A, Bm, Cm, L.discrete)
+    return LFT(A, Bm[:, :nw], Bm[:, nw:], Cm[:nr], L.Dw, L.Dp, Cm[nr:], L.Dzw, L.ts)
+
+
+def _balanced(A, B, C, discrete):
+    """Square-root balanced coordinates of a stable minimal (A, B, C) (equal, diagonal Gramians): the
+    Lyapunov matrices of the LMIs are then well scaled. Unchanged if the Gramians are not definite."""
+    from scipy.linalg import cholesky, solve_continuous_lyapunov, solve_discrete_lyapunov, svd
+
+    try:
+        if discrete:
+            Wc = solve_discrete_lyapunov(A, B @ B.T)
+            Wo = solve_discrete_lyapunov(A.T, C.T @ C)
+        else:
+            Wc = solve_continuous_lyapunov(A, -B @ B.T)
+            Wo = solve_continuous_lyapunov(A.T, -C.T @ C)
+        Lc = cholesky((Wc + Wc.T) / 2, lower=True)
+        Lo = cholesky((Wo + Wo.T) / 2, lower=True)
+        U_, hsv, Vt = svd(Lo.T @ Lc)
+        if hsv.min() <= 1e-14 * hsv.max():
+            return A, B, C
+        S = np.diag(hsv ** -0.5)
+        T = Lc @ Vt.T @ S
+        Ti = S @ U_.T @ Lo.T
+    except (np.linalg.LinAlgError, ValueError):
+        return A, B, C
+    if not np.all(np.isfinite(T)) or not np.allclose(Ti @ T, np.eye(A.shape[0]), atol=1e-6):
+        return A, B, C
+    return Ti @ A @ T, Ti @ B, C @ T
 
 
 # ---- building the LFT from the generator's internal form ------------------------------------------
@@ -244,7 +321,14 @@ def l2_gain_lmi(lft: LFT, margin: float = 1e-9) -> dict:
     """
     import cvxpy as cp
 
-    L = _reduce(lft)
+    L = _minimal(_reduce(lft))
+    # output scaling: r → r/g0 with g0 the largest exact gain at sampled admissible Δ, so that the SDP
+    # solves for γ/g0 = O(1). Without it a small gain (γ² ~ 1e-6, the DC motor's u channel) sits at the
+    # level of the strictness margin and the solver tolerances: γ_u came out 0.00278 ("optimal_inaccurate")
+    # against the exact robust gain 0.00159 (conservative, never unsafe: the certificate is re-verified).
+    g0 = _sampled_exact_max(L, "l2")
+    so = 1.0 / g0 if g0 > 0 and math.isfinite(g0) else 1.0
+    L = replace(L, C=L.C * so, Dw=L.Dw * so, Dp=L.Dp * so)
     n, nw, q, nr, p = L.n, L.nw, L.q, L.nr, L.p
     P = cp.Variable((n, n), symmetric=True)
     g = cp.Variable(nonneg=True)
@@ -277,11 +361,11 @@ def l2_gain_lmi(lft: LFT, margin: float = 1e-9) -> dict:
         cons.append(eps >= margin)
     what = ("Theorem 9.2 (9.37)" if L.discrete else "Theorem 9.1 (9.34)") if q else "bounded real lemma (Lemma 7.8/7.9)"
     res = _solve_min(cp.Minimize(g), cons, [("(9.34)/(9.37)", big, -1, True)], f"L2 gain: {what}")
-    gamma = math.sqrt(max(float(g.value), 0.0))
+    gamma = math.sqrt(max(float(g.value), 0.0)) / so
     _check_sampled(lft, gamma, "l2")
     return {"gamma": gamma, "lmi": what, "solver": res.solver, "status": res.status,
             "margin": min(res.checks.values()) if res.checks else None,
-            "eps": float(eps.value) if q else None}
+            "eps": float(eps.value) if q else None, "output_scaling": so}
 
 
 def l2_gain_polytopic(vertices: list[SS], margin: float = 1e-9) -> dict:
@@ -624,6 +708,35 @@ def _genh2_dt_strict(sys):
     W = solve_discrete_lyapunov(sys.A, sys.B @ sys.B.T)
     M = sys.C @ W @ sys.C.T
     return math.sqrt(max(float(np.linalg.eigvalsh((M + M.T) / 2).max()), 0.0))
+
+
+def _sample_deltas(lft: LFT, samples: int = 6, seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    deltas = [np.zeros((lft.q, lft.p))]
+    if lft.q and lft.p:
+        if lft.q == 1 and lft.p == 1:
+            return [np.zeros((1, 1)), np.ones((1, 1)), -np.ones((1, 1))]
+        for _ in range(samples):
+            D = rng.standard_normal((lft.q, lft.p))
+            deltas.append(D / np.linalg.norm(D, 2))
+    return deltas
+
+
+def _sampled_exact_max(lft: LFT, kind: str) -> float:
+    """max of the exact gains at sampled admissible constant Δ (stable ones only): a lower bound of γ,
+    used to scale the SDP. 0 when none can be computed."""
+    from fdi_cli.numerics.norms import stable_part
+
+    best = 0.0
+    for D in _sample_deltas(lft):
+        try:
+            sys = lft.with_delta(D)
+            if not sys.is_stable():
+                sys = stable_part(sys)
+            best = max(best, float(_exact_gain(sys, kind)))
+        except (NumericsError, np.linalg.LinAlgError, ValueError):
+            continue
+    return best
 
 
 def _check_sampled(lft: LFT, gamma: float, kind: str, samples: int = 6, seed: int = 0):
