@@ -16,8 +16,12 @@ timed at RUNS runs.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
+
+# the setting of the CLI (fdi_cli/cli.py), for both contenders: single-threaded BLAS
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
@@ -27,8 +31,7 @@ def main(runs: int = 1000) -> int:
 
     from fdi_cli.pipeline import assess, design_one
     from fdi_cli.simulate.assembly import assemble
-    from fdi_cli.simulate.lti import simulate
-    from fdi_cli.simulate.montecarlo import SimulationSetup, _exogenous
+    from fdi_cli.simulate.montecarlo import SimulationSetup, _exogenous, _run
     from fdi_cli.spec import load_spec
 
     spec = load_spec("three_tank")
@@ -40,23 +43,25 @@ def main(runs: int = 1000) -> int:
     setup = SimulationSetup(plant, spec.controller, gen, spec.simulation, runs, 1, plant.ts)
     rng = np.random.default_rng([1, 1])
     exo = _exogenous(setup, asm, runs, rng)
-    # the pipeline's path: the known-input part once, the random part (d, w, v columns) for all runs
-    cols = exo.common_cols + exo.random_cols
-    U = np.concatenate([np.broadcast_to(exo.common, (runs, *exo.common.shape)), exo.random], axis=2)
-    sysd = sysd.columns(cols)
-    N = U.shape[1]
+    x0 = np.zeros(sysd.n)
+    N = exo.common.shape[0]
 
+    # the pipeline's path: known input once, random inputs (d, w, v columns) for all runs, r outputs
     t0 = time.perf_counter()
-    Y_vec = simulate(sysd.columns(list(range(len(exo.common_cols)))), exo.common)[0][None] + simulate(
-        sysd.columns(list(range(len(exo.common_cols), len(cols)))), exo.random)
+    Y_vec = _run(sysd, exo, x0, asm, setup.t).r
     t_vec = time.perf_counter() - t0
 
-    csys = control.ss(sysd.A, sysd.B, sysd.C, sysd.D, sysd.ts)
+    # baseline: one control.forced_response per run on the full installation, same signals
+    cols = exo.common_cols + exo.random_cols
+    ro = asm.outputs["r"]
+    full = sysd.columns(cols).rows(list(range(ro.start, ro.stop)))
+    csys = control.ss(full.A, full.B, full.C, full.D, full.ts)
     T = np.arange(N) * sysd.ts
     Y_loop = np.empty_like(Y_vec)
     t0 = time.perf_counter()
     for i in range(runs):
-        Y_loop[i] = np.asarray(control.forced_response(csys, T, U[i].T).outputs).reshape(sysd.n_outputs, N).T
+        U = np.hstack([exo.common, exo.random[i]])
+        Y_loop[i] = np.asarray(control.forced_response(csys, T, U.T, X0=x0).outputs).reshape(full.n_outputs, N).T
     t_loop = time.perf_counter() - t0
 
     scale = np.abs(Y_loop).max(axis=(0, 1))
@@ -68,8 +73,8 @@ def main(runs: int = 1000) -> int:
     threshold, assessment, _ = assess(spec, outcome, runs=runs, seed=1)
     t_assess = time.perf_counter() - t0
 
-    print(f"three_tank installation: n = {sysd.n}, exogenous inputs = {sysd.n_inputs}, outputs = "
-          f"{sysd.n_outputs}, samples = {N}, runs = {runs}")
+    print(f"three_tank installation: n = {sysd.n}, nonzero exogenous inputs = {len(cols)} of {sysd.n_inputs}, "
+          f"residual outputs = {full.n_outputs}, samples = {N}, runs = {runs}")
     print(f"{'what':<44} {'seconds':>9}")
     print("-" * 54)
     print(f"{'vectorised fdi_cli.simulate.lti.simulate':<44} {t_vec:>9.3f}")

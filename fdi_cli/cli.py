@@ -12,7 +12,12 @@ import os
 import sys
 from pathlib import Path
 
-import click
+# Single-threaded BLAS unless the user says otherwise: fdi's numerics are many small products, for
+# which OpenBLAS threads cost far more than they gain (5-10x slower on 2 busy cores, bench/montecarlo.py);
+# batch runs parallelise over specs instead. numpy is imported lazily, after this line.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import click  # noqa: E402
 
 from fdi_cli import __version__
 from fdi_cli.errors import EXIT_NUMERICS, EXIT_OK, EXIT_REQUIREMENT, FdiError, SpecError

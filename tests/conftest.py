@@ -10,11 +10,16 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-import yaml
+import os
 
-from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant
+# as the CLI does (fdi_cli/cli.py): single-threaded BLAS for many small products
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import yaml  # noqa: E402
+
+from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant  # noqa: E402
 
 
 def _random_A(rng, n, domain, stable, ts):

@@ -12,11 +12,11 @@ from fdi_cli.numerics.statespace import SS
 
 
 def simulate(sys: SS, U: np.ndarray, x0: np.ndarray | None = None, chunk: int | None = None,
-             max_bytes: float = 2.5e8) -> np.ndarray:
+             max_bytes: float = 5e8) -> np.ndarray:
     """Outputs (runs, N, ny) of a discrete system for inputs U (runs, N, nu) or (N, nu).
 
-    ``x0`` is (n,) or (runs, n). Runs are processed ``chunk`` at a time (default: 64, fewer if
-    the work arrays would exceed ``max_bytes``): small blocks keep the per-step slices in cache.
+    ``x0`` is (n,) or (runs, n). Runs are processed ``chunk`` at a time (default: as many as keep the
+    work arrays below ``max_bytes``).
     """
     if not sys.discrete:
         raise ValueError("simulate() needs a discrete-time system; discretise first")
@@ -27,7 +27,7 @@ def simulate(sys: SS, U: np.ndarray, x0: np.ndarray | None = None, chunk: int | 
     out = np.empty((runs, N, sys.n_outputs))
     if chunk is None:
         width = max(sys.n, sys.n_outputs, sys.n_inputs, 1)
-        chunk = max(1, min(64, int(max_bytes / (8 * N * width * 4))))
+        chunk = max(1, int(max_bytes / (8 * N * width)))
     for lo in range(0, runs, chunk):
         hi = min(runs, lo + chunk)
         X0 = None
@@ -41,27 +41,29 @@ def simulate(sys: SS, U: np.ndarray, x0: np.ndarray | None = None, chunk: int | 
 def _simulate_block(A, B, C, D, U, X0):
     """(Y, x_N): outputs over the block and the state after its last sample.
 
-    The input and output maps are single 2-D BLAS products over all runs and samples (no
-    transposed copies of the large arrays); the recursion is one small matmul per step.
+    One step for all runs is two small matmuls, [x_{k+1}, y_k] = x_k [A; C]ᵀ + u_k [B; D]ᵀ, into
+    preallocated buffers: no array of the size of the whole horizon is formed besides U and Y, so
+    the cost is the recursion itself (measured in bench/montecarlo.py).
     """
     runs, N, nu = U.shape
     n, ny = A.shape[0], C.shape[0]
-    U2 = np.ascontiguousarray(U).reshape(runs * N, nu)
-    BD = U2 @ np.vstack([B, D]).T  # one pass over the inputs for both maps
-    Y = BD[:, n:]
-    x = np.zeros((runs, n)) if X0 is None else np.array(X0, dtype=float)
-    if n:
-        BU = BD[:, :n].reshape(runs, N, n)
-        X = np.empty((runs, N, n))
-        At = np.ascontiguousarray(A.T)
-        buf = np.empty_like(x)
-        for k in range(N):
-            X[:, k] = x
-            np.matmul(x, At, out=buf)
-            buf += BU[:, k]
-            x, buf = buf, x
-        Y += X.reshape(runs * N, n) @ C.T
-    return Y.reshape(runs, N, ny), x
+    # z_k = [x_k, y_{k-1}]; z_{k+1} = z_k Wᵀ + u_k Vᵀ with W = [[A, 0], [C, 0]] acting on the x part
+    W = np.zeros((n + ny, n + ny))
+    W[:n] = np.vstack([A, C]).T
+    V = np.ascontiguousarray(np.vstack([B, D]).T)  # nu × (n + ny)
+    Y = np.empty((runs, N, ny))
+    z = np.zeros((runs, n + ny))
+    if X0 is not None:
+        z[:, :n] = X0
+    znew = np.empty_like(z)
+    tmp = np.empty_like(z)
+    for k in range(N):
+        np.matmul(z, W, out=znew)
+        np.matmul(U[:, k], V, out=tmp)
+        znew += tmp
+        Y[:, k] = znew[:, n:]
+        z, znew = znew, z
+    return Y, z[:, :n].copy()
 
 
 def simulate_segments(segments: list[tuple[int, SS]], U: np.ndarray, x0=None) -> np.ndarray:

@@ -89,17 +89,26 @@ def _x0(setup, asm):
     return x0
 
 
-def _run(system_or_segments, exo: Exogenous, x0):
-    """(known-input response (N, ny), random response (runs, N, ny)) of a system or switched system."""
+def _run(system_or_segments, exo: Exogenous, x0, asm, t: np.ndarray) -> Runs:
+    """Runs of a system (or switched system): the known-input response once, the random response of
+    the residual outputs for every run, and of all outputs (y, u) for the first run only."""
+    ro, yo, uo = asm.outputs["r"], asm.outputs["y"], asm.outputs["u"]
+    r_idx = list(range(ro.start, ro.stop))
     if isinstance(system_or_segments, list):
         segs = system_or_segments
-        out_c = simulate_segments([(k, s.columns(exo.common_cols)) for k, s in segs], exo.common, x0)[0]
-        out_r = simulate_segments([(k, s.columns(exo.random_cols)) for k, s in segs], exo.random)
+
+        def sim(cols, U, rows=None, x=None):
+            return simulate_segments([(k, (s.rows(rows) if rows else s).columns(cols)) for k, s in segs], U, x)
     else:
         sysd = system_or_segments
-        out_c = simulate(sysd.columns(exo.common_cols), exo.common, x0)[0]
-        out_r = simulate(sysd.columns(exo.random_cols), exo.random)
-    return out_c, out_r
+
+        def sim(cols, U, rows=None, x=None):
+            return simulate((sysd.rows(rows) if rows else sysd).columns(cols), U, x)
+    out_c = sim(exo.common_cols, exo.common, x=x0)[0]
+    r_rand = sim(exo.random_cols, exo.random, rows=r_idx)
+    first = sim(exo.random_cols, exo.random[:1])[0]
+    return Runs(t, out_c[None, :, ro] + r_rand, out_c[:, yo] + first[:, yo], out_c[:, uo] + first[:, uo],
+                {"r_known_input": out_c[:, ro]})
 
 
 def fault_free_runs(setup: SimulationSetup, stream: int) -> tuple[Runs, object, Exogenous]:
@@ -107,12 +116,7 @@ def fault_free_runs(setup: SimulationSetup, stream: int) -> tuple[Runs, object, 
     asm = assemble(setup.plant, setup.controller, setup.generator)
     rng = np.random.default_rng([setup.seed, stream])
     exo = _exogenous(setup, asm, setup.runs, rng)
-    out_c, out_r = _run(asm.system, exo, _x0(setup, asm))
-    ro, yo, uo = asm.outputs["r"], asm.outputs["y"], asm.outputs["u"]
-    r = out_c[None, :, ro] + out_r[:, :, ro]
-    runs = Runs(setup.t, r, out_c[:, yo] + out_r[0, :, yo], out_c[:, uo] + out_r[0, :, uo],
-                {"r_known_input": out_c[:, ro]})
-    return runs, asm, exo
+    return _run(asm.system, exo, _x0(setup, asm), asm, setup.t), asm, exo
 
 
 def scenario_runs(setup: SimulationSetup, scenario: dict, base: Runs, asm, exo: Exogenous) -> Runs:
@@ -135,9 +139,7 @@ def scenario_runs(setup: SimulationSetup, scenario: dict, base: Runs, asm, exo: 
         if th not in cache:
             cache[th] = assemble(plant.with_faults({fault.name: th}), setup.controller, setup.generator).system
         segments.append((int(k), cache[th]))
-    out_c, out_r = _run(segments, exo, _x0(setup, asm))
-    r = out_c[None, :, ro] + out_r[:, :, ro]
-    return Runs(t, r, out_c[:, yo] + out_r[0, :, yo], out_c[:, uo] + out_r[0, :, uo])
+    return _run(segments, exo, _x0(setup, asm), asm, t)
 
 
 def alarms(J: np.ndarray, threshold) -> np.ndarray:
