@@ -35,6 +35,7 @@ class Outcome:
     requirements: dict | None = None
     signals: dict = field(default_factory=dict)  # arrays for the plots
     warnings: list[str] = field(default_factory=list)
+    comparison: dict | None = None  # integrated design: detection per fault at the same FAR (Ch. 12)
 
     @property
     def primary(self) -> DesignOutcome:
@@ -323,6 +324,12 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
             raise MethodNotApplicable(designs[0].label, "the residual generator is unstable; cannot assess it")
         out.threshold, out.assessment, out.signals = assess(spec, designs[0], runs, seed)
     out.requirements = check_requirements(spec, out.assessment, designs[0])
+    integrated = next((d for d in designs if d.result.generator.method == "integrated"), None)
+    if integrated is not None:  # Ding 2008, Sec. 12.2.4: the same FAR for every method, who detects what
+        from fdi_cli.design.integrated import compare_at_far
+
+        far = integrated.result.generator.options.get("far") or 0.0
+        out.comparison = compare_at_far(spec.plant, float(far))
     return out
 
 
@@ -356,6 +363,7 @@ def result_json(out: Outcome, report_paths: dict | None = None) -> dict:
         "requirements": out.requirements["items"] if out.requirements else [],
         "requirements_met": bool(out.requirements["met"]) if out.requirements else True,
         "warnings": out.warnings,
+        "integrated_comparison": out.comparison,
         "report": report_paths or {},
         "versions": versions(),
     }

@@ -95,6 +95,9 @@ def render(out, result: dict, figures: dict) -> str:
     if "frequency" in figures:
         L += [f"![singular values over frequency]({figures['frequency']})", ""]
 
+    cmp = result.get("integrated_comparison")
+    if cmp:
+        L += _comparison_section(cmp)
     th = result.get("threshold")
     if th:
         L += ["## Evaluation and threshold", ""]
@@ -181,4 +184,25 @@ def _isolation_section(iso: dict, figures: dict) -> list[str]:
                     rows)
     if "residual_grid" in figures:
         L += [f"![residual groups per scenario]({figures['residual_grid']})", ""]
+    return L
+
+
+def _comparison_section(cmp: dict) -> list[str]:
+    """Ding 2008, Sec. 12.2.4: every applicable method at the same norm-based FAR; per test fault,
+    ‖r_f‖₂ / J_th (> 1: detected without disturbance; * detected for every admissible d)."""
+    methods = [m for m, v in cmp["methods"].items() if v.get("applies")]
+    L = ["## Methods at the same FAR (integrated design, Ch. 12)", "",
+         f"Norm-based FAR {cmp['far']:g}, disturbance bound δ_d = {cmp['delta_d']:.4g}; entries are ‖r_f‖₂ / J_th "
+         "for a unit-energy test fault (> 1: detected; * also detected for every admissible d).", ""]
+    rows = []
+    for fault, fr in cmp["faults"].items():
+        row = [fault]
+        for m in methods:
+            r = fr["results"].get(m)
+            row.append("–" if r is None else f"{r['margin']:.3g}{' *' if r['detected_for_all_d'] else ''}")
+        rows.append(row)
+    L += _table(["fault"] + methods, rows)
+    skipped = [f"{m} ({v['reason']})" for m, v in cmp["methods"].items() if not v.get("applies")]
+    if skipped:
+        L += ["Not applicable: " + "; ".join(skipped) + ".", ""]
     return L
