@@ -116,8 +116,8 @@ def _uncertain_fault_free_J(spec, d, deltas, rng, runs=4):
     from fdi_cli.evaluation.functions import evaluate as ev
     from fdi_cli.simulate.assembly import assemble
     from fdi_cli.simulate.lti import simulate
-    from fdi_cli.simulate.signals import disturbance_signals, known_input, time_grid
     from fdi_cli.simulate.montecarlo import window_samples
+    from fdi_cli.simulate.signals import disturbance_signals, known_input, time_grid
 
     plant, unc = spec.plant, spec.uncertainty
     t = time_grid(spec.simulation["duration"], plant.ts)
@@ -200,7 +200,7 @@ def test_dc_motor_norm_bounded_promise_many_runs_and_worst_case():
         pl = replace(plant, B=plant.B + unc["E"] @ (dl * unc["H"]))
         base = fault_free_runs(SimulationSetup(pl, None, gen, spec.simulation, 500, 100 + k, plant.ts), 1)[0]
         J = ev(base.r, "rms", nw)
-        for method, (th, series) in ths.items():
+        for method, (_th, series) in ths.items():
             assert np.all(J <= series[None] * (1 + 1e-9)), (method, dl, float((J / series[None]).max()))
 
     # worst-case direction of the d_meas channel alone (M_L bound → 0, u = 0), Δ = ±100

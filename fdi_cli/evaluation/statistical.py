@@ -192,7 +192,6 @@ def residual_covariance(form, plant, lags: int = 0) -> dict:
     from scipy.linalg import block_diag, solve_discrete_lyapunov
 
     from fdi_cli.numerics.norms import stable_part
-    from fdi_cli.numerics.statespace import SS
     from fdi_cli.simulate.assembly import discretise
 
     sl_w, sl_v = form.slices["w"], form.slices["v"]
@@ -350,7 +349,8 @@ def chi2_threshold(ctx) -> dict:
         scale = float(lam0.mean())
         nc = rho ** 2 * float(np.linalg.eigvalsh(W).max()) / scale if rho else 0.0
         q = scale * (ncx2.isf(alpha, dof_b, nc) if nc > 0 else chi2.isf(alpha, dof_b))
-        dist = f"{scale:.4g}·χ²({dof_b}{', nc=%.4g' % nc if nc else ''}) (book: white, s = N_w − 1 dof)"
+        nc_txt = f", nc={nc:.4g}" if nc else ""
+        dist = f"{scale:.4g}·χ²({dof_b}{nc_txt}) (book: white, s = N_w − 1 dof)"
     elif rho == 0.0:
         q = gchi2_isf(alpha, lam)
         dist = (f"{lam.mean():.4g}·χ²({dof})" if equal else f"Σ λ_i χ²(1), {dof} terms, λ ∈ [{lam.min():.4g}, "

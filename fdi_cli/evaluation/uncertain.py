@@ -294,22 +294,13 @@ def _solve_min(obj, cons, mats, what, solvers=("CLARABEL", "SCS")):
 
     def verify():
         out = {}
-        for name, expr, sign, strict in mats:
+        for name, expr, sign, _strict in mats:
             M = np.asarray(expr.value, float)
             out[name] = verify_definite(M, name, sign, rtol=1e-6)
         return out
 
     res = solve(obj, cons, solvers=solvers, what=what, verify=verify)
     return res
-
-
-def _psd(M, sign, margin):
-    """sign·sym(M) ⪰ margin I as a cvxpy constraint (sign −1: M ≺ 0)."""
-    import cvxpy as cp
-
-    k = M.shape[0]
-    S = (M + M.T) / 2
-    return (sign * S) >> margin * np.eye(k) if k else None
 
 
 # ---- L2 gain (Thms 9.1–9.4) ---------------------------------------------------------------------------
@@ -333,11 +324,10 @@ def l2_gain_lmi(lft: LFT, margin: float = 1e-9) -> dict:
     P = cp.Variable((n, n), symmetric=True)
     g = cp.Variable(nonneg=True)
     eps = cp.Variable(nonneg=True) if q else None
-    cons, mats = [], []
+    cons = []
     Bt = np.hstack([L.Bw, L.Bp])  # inputs [w, φ]
     Dt = np.hstack([L.Dw, L.Dp])
     Nz = np.hstack([L.Cz, L.Dzw, _Z(p, q)])  # z in terms of [x, w, φ]
-    k = n + nw + q
     Wd = cp.bmat([[g * _I(nw), _Z(nw, q)], [_Z(q, nw), eps * _I(q)]]) if q else g * _I(nw)
     cons.append(P >> margin * _I(n))
     if not L.discrete:
