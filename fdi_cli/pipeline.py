@@ -82,20 +82,23 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
         raise NumericsError(f"{method.name}: the generator does not decouple the known input "
                             f"(relative ‖R_u‖ = {result.indices['known_input_decoupling']:.2e} > "
                             f"{U_DECOUPLING_RTOL:g})")
-    ignored = ignored_sections(spec, method.name)
+    ignored = ignored_sections(spec, method)
     result.warnings.extend(ignored)
     return DesignOutcome(choice.label or method.name, result, form, pdom)
 
 
-def ignored_sections(spec, method: str) -> list[str]:
+def ignored_sections(spec, method) -> list[str]:
     out = []
-    if spec.uncertainty is not None:
-        out.append(f"uncertainty ({spec.uncertainty['kind']}) is declared but method '{method}' designs "
+    if spec.uncertainty is not None and not method.uses_uncertainty:
+        out.append(f"uncertainty ({spec.uncertainty['kind']}) is declared but method '{method.name}' designs "
                    "for the nominal plant; it is not used in the design or the simulation")
+    elif spec.uncertainty is not None:
+        out.append("the simulation uses the nominal plant; the design's certificate over the uncertainty is "
+                   "in its checks (certified_gamma_dr)")
     if spec.nonlinear is not None and (spec.simulation or {}).get("plant") != "nonlinear":
         out.append("plant.nonlinear is declared but the simulation uses the linear model "
                    "(simulation.plant: nonlinear assesses the design on it)")
-    if spec.plant.multiplicative_faults and method in ("fdf", "parity"):
+    if spec.plant.multiplicative_faults:
         names = ", ".join(f.name for f in spec.plant.multiplicative_faults)
         out.append(f"multiplicative faults ({names}) are not part of the design; they are simulated "
                    "as parameter changes of the plant")

@@ -36,6 +36,7 @@ class Method:
     applies: Callable  # (plant) -> None if applicable, else the failed condition (str)
     design: Callable  # (plant, options: dict) -> DesignResult
     priority: int = 0  # larger is preferred when the spec names no method
+    uses_uncertainty: bool = False  # designs for the declared model uncertainty (Ch. 8)
 
 
 def all_methods() -> list[Method]:

@@ -143,6 +143,16 @@ def render(out, result: dict, figures: dict) -> str:
                   figures["far_table"], ""]
         if "far_curve" in figures:
             L += [f"![FAR against threshold]({figures['far_curve']})", ""]
+        if "uncertainty_band" in figures or "uncertainty_gains" in figures:
+            L += ["### Under the declared model uncertainty", "",
+                  "The design evaluated on 50 plants sampled from the uncertainty (vertices first for polytopes): "
+                  "the evaluation function of the first fault scenario without disturbance, and the d → r gain "
+                  "of the exported generator composed with each sampled plant"
+                  + (f" ({figures['uncertainty_unstable']} sampled plants give an unstable composition)"
+                     if figures.get("uncertainty_unstable") else "") + ".", ""]
+            for key in ("uncertainty_band", "uncertainty_gains"):
+                if key in figures:
+                    L += [f"![{key}]({figures[key]})", ""]
         for name, fname in figures["scenarios"].items():
             L += [f"![evaluation, scenario {name}]({fname})", ""]
         iso = a.get("isolation")

@@ -86,6 +86,7 @@ def _figures(out, tmp: Path) -> dict:
         rates_plot(tmp / "rates.png", out.assessment, f"{out.spec.name}: false alarm and detection rates")
         figs["rates"] = "rates.png"
         figs.update(_far_curve(out, tmp))
+        figs.update(_uncertainty_figures(out, tmp))
     figs.update(_bank_figures(out, tmp))
     return figs
 
@@ -143,3 +144,63 @@ def _far_curve(out, tmp: Path) -> dict:
                    target=out.threshold.get("far_target"))
     table = far_threshold_tables(runmax, np.linspace(lo, hi, 6))
     return {"far_curve": "far_curve.png", "far_table": table}
+
+
+def _uncertainty_figures(out, tmp: Path) -> dict:
+    """Residual band over 50 plants sampled from the declared uncertainty (first fault scenario, no
+    disturbance) with the threshold, and the sampled d → r gains against a certified bound (Ding 2008,
+    Ch. 8; plots of fdi_cli.report.uncertainty_plots). Only for stable plants without a controller:
+    the open-loop composition of a perturbed unstable plant has no meaning."""
+    import numpy as np
+
+    from fdi_cli.numerics.norms import hinf_norm
+    from fdi_cli.report.uncertainty_plots import (
+        plot_gain_histogram,
+        plot_residual_band,
+        uncertain_residual_runs,
+    )
+    from fdi_cli.simulate.signals import fault_signal
+
+    spec, d = out.spec, out.primary
+    unc = spec.plant.meta.get("uncertainty")
+    plant = spec.plant
+    stable = np.all(np.abs(np.linalg.eigvals(plant.A)) < 1) if plant.discrete else np.all(
+        np.linalg.eigvals(plant.A).real < 0)
+    if unc is None or not hasattr(unc, "sample") or spec.controller is not None or not stable:
+        return {}
+    scen = next((s for s in spec.simulation.get("scenarios") or [] if plant.fault(s["fault"]).additive), None)
+    t = out.signals["t"]
+    f = np.zeros((t.size, plant.kf))
+    if scen is not None:
+        f[:, plant.fault(scen["fault"]).column] = fault_signal(scen, t)
+    gen = d.result.generator.system
+    res = uncertain_residual_runs(plant, unc, gen, out.signals["u0"], np.zeros((t.size, plant.kd)), f, plant.ts,
+                                  count=50, seed=spec.simulation.get("seed") or 0)
+    figs = {}
+    if np.all(np.isfinite(res["runs"])):
+        from fdi_cli.evaluation.functions import evaluate
+
+        nw = out.threshold["window_samples"]
+        J = evaluate(res["runs"], out.threshold["function"], nw)
+        Jn = evaluate(res["nominal"][None], out.threshold["function"], nw)[0]
+        # plot_residual_band draws ‖·‖ of its inputs: pass J as a one-channel residual
+        plot_residual_band(tmp / "uncertainty_band.png", t, J[:, :, None], Jn[:, None],
+                           threshold=float(np.max(out.threshold["value"])),
+                           onset=scen["start"] if scen else None, r_unit="evaluation J",
+                           title=f"{spec.name}: J over 50 sampled plants ({unc.kind}), {scen['name'] if scen else ''}")
+        figs["uncertainty_band"] = "uncertainty_band.png"
+    if plant.kd:
+        gains = []
+        for pv in unc.sample(plant, 50, np.random.default_rng(1)):
+            try:
+                from fdi_cli.design.internal import internal_form
+
+                gains.append(hinf_norm(internal_form(pv, gen).block("d")))
+            except Exception:  # an unstable sampled plant: no finite gain  # noqa: BLE001
+                gains.append(np.inf)
+        cert = d.result.checks.get("certified_gamma_dr")
+        plot_gain_histogram(tmp / "uncertainty_gains.png", gains, certified=cert,
+                            title=f"{spec.name}: ‖R_d‖∞ over 50 sampled plants")
+        figs["uncertainty_gains"] = "uncertainty_gains.png"
+        figs["uncertainty_unstable"] = int(np.sum(~np.isfinite(gains)))
+    return figs

@@ -7,7 +7,8 @@ scenario references. Every error names the YAML path.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import re
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -78,8 +79,9 @@ def build_spec(data: dict, ctx: Context) -> Spec:
         kind = next(k for k, v in uncertainty.items() if v is not None) if any(
             v is not None for v in uncertainty.values()) else None
         if kind is None:
-            raise ctx.error(("uncertainty",), "expected one of norm_bounded, polytopic, stochastic")
+            raise ctx.error(("uncertainty",), "expected one of norm_bounded, polytopic, stochastic, parametric")
         uncertainty = {"kind": kind, **uncertainty[kind]}
+        plant = replace(plant, meta={**plant.meta, "uncertainty": _typed_uncertainty(uncertainty, plant, ctx)})
     nonlinear = data["plant"].get("nonlinear")
     if nonlinear is not None:
         _check_nonlinear(nonlinear, plant, ctx)
@@ -433,13 +435,29 @@ def _check_uncertainty(u, plant: Plant, ctx):
                     _shape(vert[key], r, c, path + (v, key), ctx, f"vertex {key}")
     if u.get("stochastic") is not None:
         path = ("uncertainty", "stochastic", "terms")
-        dims = {"A": (n, n), "B": (n, ku), "C": (m, n), "D": (m, ku)}
+        dims = {"A": (n, n), "B": (n, ku), "C": (m, n), "D": (m, ku), "Ed": (n, kd), "Fd": (m, kd)}
         for t, term in enumerate(u["stochastic"]["terms"]):
+            if term.get("variance") is None and term.get("std") is None:
+                raise ctx.error(path + (t,), "missing: the term's variance (or std)")
             if all(term.get(k) is None for k in dims):
                 raise ctx.error(path + (t,), "a term needs at least one matrix")
             for key, (r, c) in dims.items():
                 if term.get(key) is not None:
                     _shape(term[key], r, c, path + (t, key), ctx, f"term {key}")
+
+
+def _typed_uncertainty(uncertainty: dict, plant: Plant, ctx):
+    """The typed uncertainty object (fdi_cli.model.uncertainty), its errors located in the YAML."""
+    from fdi_cli.errors import SpecError
+    from fdi_cli.model.uncertainty import from_spec
+
+    try:
+        return from_spec(uncertainty, plant)
+    except SpecError as exc:  # "uncertainty.parametric.parameters[0].A" -> YAML path with line
+        parts = []
+        for name, idx in re.findall(r"([^.\[\]]+)|\[(\d+)\]", exc.path):
+            parts.append(int(idx) if idx else name)
+        raise ctx.error(tuple(parts), exc.message) from None
 
 
 def _check_nonlinear(nl, plant: Plant, ctx):

@@ -93,7 +93,9 @@ UNCERTAINTY = Map({
         "G": F(Matrix("state factor (j x n)")),
         "H": F(Matrix("input factor (j x k_u)")),
         "J": F(Matrix("disturbance factor (j x k_d)")),
-        "bound": F(Num("sigma_max(Delta) <= bound", **_pos), required=True),
+        "bound": F(Num("sigma_max(Delta) <= bound (or Delta^T Delta <= bound I with bound_on: DtD)", **_pos),
+                   required=True),
+        "bound_on": F(Str("what the bound bounds", enum=["sigma_max", "DtD"]), default="sigma_max"),
     }, doc="[dA dB dEd; dC dD dFd] = [E; F] Delta [G H J], sigma_max(Delta) <= bound")),
     "polytopic": F(Map({
         "vertices": F(List(Map({
@@ -104,11 +106,20 @@ UNCERTAINTY = Map({
     "stochastic": F(Map({
         "terms": F(List(Map({
             "A": F(Matrix(square=True)), "B": F(Matrix()), "C": F(Matrix()), "D": F(Matrix()),
-            "variance": F(Num("variance of the scalar random parameter", minimum=0.0), required=True),
-        })), required=True),
-    }, doc="A + sum_i p_i A_i with zero-mean white p_i of the given variance")),
-}, doc="model uncertainty: at most one of norm_bounded, polytopic, stochastic",
-    exclusive=[("norm_bounded", "polytopic", "stochastic")])
+            "Ed": F(Matrix()), "Fd": F(Matrix()),
+            "variance": F(Num("variance of the scalar random parameter", minimum=0.0)),
+            "std": F(Num("standard deviation (instead of variance)", minimum=0.0)),
+        }, exclusive=[("variance", "std")])), required=True),
+    }, doc="A + sum_i p_i A_i with zero-mean white p_i of the given variance (or std)")),
+    "parametric": F(Map({
+        "parameters": F(List(Map({
+            "name": F(Name()), "lower": F(Num(), required=True), "upper": F(Num(), required=True),
+            "A": F(Matrix(square=True)), "B": F(Matrix()), "C": F(Matrix()), "D": F(Matrix()),
+            "Ed": F(Matrix()), "Fd": F(Matrix()),
+        }, doc="per-unit matrices: the plant is nominal + theta * M for theta in [lower, upper]")), required=True),
+    }, doc="affine parameters with box bounds; expands to the 2^p box corners (a polytope)")),
+}, doc="model uncertainty: at most one of norm_bounded, polytopic, stochastic, parametric",
+    exclusive=[("norm_bounded", "polytopic", "stochastic", "parametric")])
 
 CONTROLLER = Map({
     "A": F(Matrix(square=True)), "B": F(Matrix()), "C": F(Matrix()), "D": F(Matrix()),

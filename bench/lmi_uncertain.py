@@ -1,0 +1,116 @@
+"""Benchmark of the Ch. 8 polytopic reference-model LMI (Ding 2008, Alg. 8.2, (8.37)–(8.39)).
+
+Part 1: LMI size and solve time of the book's block-diagonal SDP against n (4, 8, 16) and the number of
+vertices (2, 8, 32), with Clarabel and with SCS (status, γ, re-verified or not).
+Part 2: on seeded random polytopic plants (n = 2..10, 2–8 vertices), the certified γ_ref of
+refmodel-polytopic against the nominal unified design applied to the same uncertain plant: its worst
+vertex gain (an uncertified lower bound of its worst case) and its full-P certificate.
+
+Run:  .venv/bin/python bench/lmi_uncertain.py [--quick]
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+
+def random_polytopic(seed, n, nv, m=2, size=0.5):
+    from conftest import random_plant
+    from scipy.linalg import solve_continuous_lyapunov
+
+    from fdi_cli.model.uncertainty import Polytopic
+
+    rng = np.random.default_rng(seed)
+    p = random_plant(rng, n=n, m=m, ku=1, kd=m, kf=2, feedthrough=True)
+    P = solve_continuous_lyapunov(p.A.T, -np.eye(n))
+    r = size / (2 * np.linalg.norm(P, 2))
+    verts = []
+    for _ in range(nv):
+        dA = rng.standard_normal((n, n))
+        v = {k: np.array(getattr(p, k)) for k in ("A", "B", "C", "D", "Ed", "Fd")}
+        v["A"] = p.A + r * dA / np.linalg.norm(dA, 2)
+        v["B"] = p.B * (1 + 0.2 * rng.standard_normal(p.B.shape))
+        v["C"] = p.C + 0.05 * np.abs(p.C).max() * rng.standard_normal(p.C.shape)
+        verts.append(v)
+    U = Polytopic(tuple(verts))
+    return replace(p, meta={"uncertainty": U}), U
+
+
+#: SCS is skipped from this order on (n = 8 with 32 vertices already takes ~190 s and fails); --all runs it
+SCS_MAX_N = 16
+ALL = "--all" in sys.argv
+
+
+def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
+    from fdi_cli.design.robust_uncertain import _reference, _synth_blockdiag, refmodel_context
+
+    print("Part 1: Alg. 8.2 SDP (block-diagonal P, one solve), size and time")
+    print(f"{'n':>3} {'verts':>5} {'LMI rows':>9} {'vars':>6} | {'solver':>8} {'time [s]':>9} {'gamma':>10}  status")
+    for n in ns:
+        for nv in nvs:
+            plant, U = random_polytopic(100 + n + nv, n, nv)
+            Lopt, Vopt, _ = _reference(plant, {})
+            for solver in ("CLARABEL", "SCS") if (n < SCS_MAX_N or ALL) else ("CLARABEL",):
+                ctx, _ = refmodel_context(plant, Lopt, Vopt, {"solver": solver}, vertex_deltas=U.deltas(plant))
+                m = plant.m
+                nvar = (2 * n) * (2 * n + 1) // 2 + n * (n + 1) // 2 + n * m + m * m + 1
+                t0 = time.perf_counter()
+                try:
+                    _, _, g, info = _synth_blockdiag(ctx)
+                    st, gs = info["status"] + " (verified)", f"{g:.5g}"
+                    rows = sum(info["lmi_sizes"])
+                except Exception as exc:  # noqa: BLE001
+                    st, gs, rows = f"FAILED: {str(exc)[:70]}", "-", nv * (3 * n + plant.ku + plant.kd + plant.kf + m)
+                dt = time.perf_counter() - t0
+                print(f"{n:>3} {nv:>5} {rows:>9} {nvar:>6} | {solver:>8} {dt:>9.3f} {gs:>10}  {st}")
+            sys.stdout.flush()
+
+
+def part2(count=24):
+    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.design.registry import get_method
+    from fdi_cli.design.robust_uncertain import RefModelData
+
+    print("\nPart 2: refmodel-polytopic vs the nominal unified design on the same polytope")
+    print(f"{'seed':>4} {'n':>3} {'verts':>5} {'gamma_ref':>10} {'unif. worst vtx':>15} {'unif. cert.':>11} "
+          f"{'ratio_vtx':>9} {'ratio_cert':>10} {'time [s]':>8}")
+    r_v, r_c = [], []
+    rng = np.random.default_rng(2024)
+    for seed in range(count):
+        n, nv = int(rng.integers(2, 11)), int(rng.integers(2, 9))
+        plant, U = random_polytopic(500 + seed, n, nv)
+        t0 = time.perf_counter()
+        try:
+            res = get_method("refmodel-polytopic").design(plant, {})
+        except Exception as exc:  # noqa: BLE001
+            print(f"{seed:>4} {n:>3} {nv:>5}  FAILED: {str(exc)[:90]}")
+            continue
+        dt = time.perf_counter() - t0
+        c = res.checks
+        uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
+                                     for d in U.deltas(plant)])["gamma"]
+        rv, rc = c["gamma_ref"] / c["unified_worst_vertex_gain_ref"], c["gamma_ref"] / uni
+        r_v.append(rv)
+        r_c.append(rc)
+        print(f"{seed:>4} {n:>3} {nv:>5} {c['gamma_ref']:>10.4g} {c['unified_worst_vertex_gain_ref']:>15.4g} "
+              f"{uni:>11.4g} {rv:>9.3f} {rc:>10.3f} {dt:>8.2f}")
+        sys.stdout.flush()
+    r_v, r_c = np.array(r_v), np.array(r_c)
+    q = lambda r: ", ".join(f"{p}%: {np.percentile(r, p):.3f}" for p in (0, 25, 50, 75, 100))  # noqa: E731
+    print(f"\nratio γ_ref / unified worst-vertex gain ({r_v.size} plants): {q(r_v)}; ≤ 1 in {np.mean(r_v <= 1):.0%}")
+    print(f"ratio γ_ref / unified full-P certificate: {q(r_c)}; ≤ 1 in {np.mean(r_c <= 1 + 1e-6):.0%}")
+
+
+if __name__ == "__main__":
+    quick = "--quick" in sys.argv
+    if "--part2" not in sys.argv:
+        part1(ns=(4, 8) if quick else (4, 8, 16), nvs=(2, 8) if quick else (2, 8, 32))
+    if "--part1" not in sys.argv:
+        part2(8 if quick else 16)

@@ -1,0 +1,517 @@
+"""Robust analysis over model uncertainty (Ding 2008, Sec. 8.1, Lemmas 8.1–8.4).
+
+* :func:`brl_blocks` / :func:`robustify` — the bounded real lemma (Lemma 7.8 CT, Lemma 7.9 DT) built
+  from the products ``P A``, ``P B`` (so that structured P and the observer change of variables
+  ``Y = P L`` can be used by the designs), and Lemma 8.1's bounding step
+  ``M0 + Lm Δ Nm + (·)ᵀ < 0  ⇐  [[M0 + ε Nmᵀ Nm, Lm], [Lmᵀ, −ε I]] < 0`` for ΔᵀΔ ≤ I
+  (Ch. 8 digest §1.1, "standard use pattern").
+* :func:`robust_hinf_polytopic` — Lemma 8.2: ‖y‖₂ < γ‖d‖₂ over a polytope with a common P (only
+  sufficient: quadratic stability, digest §1.2); CT (8.6) and the DT analogue of Lemma 7.9.
+* :func:`robust_hinf_normbounded` — Lemma 8.1 + BRL (the form of Theorem 8.1 (8.29) / Theorem 9.1–9.2)
+  for ``ΔA = Ē Δ Ḡ``, ``ΔB = Ē Δ H̄``, ``ΔC = F Δ Ḡ``, ``ΔD = F Δ H̄``.
+* :func:`robust_hminus_polytopic` — Lemma 8.3 with the [FIX] of digest §1.3 (the printed (8.7) is
+  infeasible; the corrected vertex condition is the 2×2 Riccati form of Thm 7.13 case I). Vertex
+  positivity does not imply positivity inside the polytope (C_βᵀC_β is convex in β): reported as a
+  *vertex heuristic*, validated by sampling interior points.
+* :func:`ms_stability` — Lemma 8.4: mean-square stability of x(k+1) = (A + Σ p_i A_i) x by the
+  Kronecker spectral radius ρ(A⊗A + Σ σ_i² A_i⊗A_i) < 1 (exact) and by the LMI
+  A P Aᵀ − P + Σ σ_i² A_i P A_iᵀ < 0, cross-checked.
+* :func:`generator_hinf_bound` — certified ‖d → r‖ (or u, f) of a residual generator composed with
+  every plant of the declared uncertainty (internal form), and :func:`sampled_gains` — the same
+  gain computed independently on sampled plants.
+
+cvxpy/scipy are imported inside the functions only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, solve, verify_definite
+from fdi_cli.numerics.statespace import SS
+
+#: strictness margin of the LMIs, relative to the data scale
+LMI_RMARGIN = 1e-8
+#: verification tolerance (λ_max(M)/‖M‖ allowed above 0) for returned solutions
+VERIFY_TOL = 1e-7
+
+
+# ------------------------------------------------------------------------------------------------
+# lib-agnostic block matrices (numpy for verification, cvxpy for solving)
+# ------------------------------------------------------------------------------------------------
+def _is_expr(x) -> bool:
+    return hasattr(x, "is_constant") and hasattr(x, "value") and not isinstance(x, np.ndarray)
+
+
+def bmat(rows):
+    """``np.block`` for arrays, ``cp.bmat`` as soon as one block is a cvxpy expression."""
+    if any(_is_expr(b) for r in rows for b in r):
+        import cvxpy as cp
+
+        return cp.bmat(rows)
+    return np.block([[np.asarray(b, float) for b in r] for r in rows])
+
+
+def symm(M):
+    return (M + M.T) / 2
+
+
+def Z(r, c):
+    return np.zeros((r, c))
+
+
+def I(k):  # noqa: E743 - block algebra reads better with I
+    return np.eye(k)
+
+
+def brl_blocks(P, PA, PB, C, D, g, discrete: bool, squared: bool) -> list[list]:
+    """Block rows of the BRL matrix that must be ≺ 0.
+
+    CT (Lemma 7.8): ``[[He(PA), PB, Cᵀ], [·, −gI, Dᵀ], [·, ·, −hI]]``;
+    DT (Lemma 7.9): ``[[−P, PA, PB, 0], [·, −P, 0, Cᵀ], [·, ·, −gI, Dᵀ], [·, ·, ·, −hI]]``.
+    ``squared``: g = γ², h = 1 (the form of (8.29)); else the "γ-form" g = h = γ of (8.6).
+    """
+    n, nw, nr = PA.shape[0], PB.shape[1], C.shape[0]
+    h = 1.0 if squared else g
+    if not discrete:
+        return [[PA + PA.T, PB, C.T],
+                [PB.T, -g * I(nw), D.T],
+                [C, D, -h * I(nr)]]
+    return [[-P, PA, PB, Z(n, nr)],
+            [PA.T, -P, Z(n, nw), C.T],
+            [PB.T, Z(nw, n), -g * I(nw), D.T],
+            [Z(nr, n), C, D, -h * I(nr)]]
+
+
+def robustify(rows: list[list], Lm_rows: list, Nm_cols: list, eps) -> list[list]:
+    """Lemma 8.1 (a): append the ``[Lm; −εI]`` row/column and add ``ε Nmᵀ Nm`` (Ch. 8 digest §1.1).
+
+    ``Lm_rows[i]`` is the block of Lm in block row i (None = zero), ``Nm_cols[j]`` the block of Nm in
+    block column j (None = zero). The result ≺ 0 implies ``M0 + Lm Δ Nm + (·)ᵀ ≺ 0`` for all ΔᵀΔ ≤ I.
+    """
+    sizes = [r[i].shape[0] for i, r in enumerate(rows)]
+    q = next(L.shape[1] for L in Lm_rows if L is not None)
+    p = next(N.shape[0] for N in Nm_cols if N is not None)
+    Nf = [N if N is not None else Z(p, s) for N, s in zip(Nm_cols, sizes)]
+    out = []
+    for i, r in enumerate(rows):
+        new = []
+        for j, b in enumerate(r):
+            if np.any(Nf[i]) and np.any(Nf[j]):
+                b = b + eps * (Nf[i].T @ Nf[j])
+            new.append(b)
+        new.append(Lm_rows[i] if Lm_rows[i] is not None else Z(sizes[i], q))
+        out.append(new)
+    out.append([(L.T if L is not None else Z(q, s)) for L, s in zip(Lm_rows, sizes)] + [-eps * I(q)])
+    return out
+
+
+def neg_def(M, margin: float):
+    """cvxpy constraint sym(M) ⪯ −margin I."""
+    k = M.shape[0]
+    return symm(M) << -margin * np.eye(k)
+
+
+def _scale(*mats) -> float:
+    vals = [float(np.max(np.abs(M))) for M in mats if M is not None and np.size(M)]
+    return max(vals + [1e-300]) if vals else 1.0
+
+
+def _verify_all(mats: dict, tol: float = VERIFY_TOL) -> dict:
+    """Verify every (name -> (numeric matrix, sign)) and return name -> relative margin."""
+    out = {}
+    for name, (M, sign) in mats.items():
+        out[name] = verify_definite(M, name, sign, rtol=tol)
+    return out
+
+
+def _state_scaling(A_list) -> np.ndarray:
+    """Diagonal similarity t (x = diag(t) x̃) balancing the sum of |A_i| (exact powers of 2)."""
+    from fdi_cli.numerics.zeros import balance
+
+    S = sum(np.abs(A) for A in A_list)
+    return balance(S)[3]
+
+
+# ------------------------------------------------------------------------------------------------
+# Lemma 8.2: robust H∞ over a polytope
+# ------------------------------------------------------------------------------------------------
+def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True) -> dict:
+    """Lemma 8.2 (CT (8.6)) / its DT analogue (Lemma 7.9 per vertex): min γ with a common P ≻ 0.
+
+    Returns ``{"gamma", "P", "solver", "status", "margins", "vertex_gamma_lower"}``; raises
+    NumericsError (naming the failed condition) when a vertex is unstable or the LMI is infeasible.
+    Only *sufficient* (quadratic stability); ``vertex_gamma_lower`` = max exact vertex H∞ norm is
+    a lower bound of the true worst case.
+    """
+    import cvxpy as cp
+
+    if not systems:
+        raise NumericsError("robust H∞ (Lemma 8.2): no vertex systems")
+    discrete = systems[0].discrete
+    for i, s in enumerate(systems):
+        if not s.is_stable():
+            ev = s.poles()
+            raise NumericsError(f"robust H∞ (Lemma 8.2): vertex {i} is unstable (eigenvalue "
+                                f"{ev[np.argmax(np.abs(ev) if discrete else ev.real)]:.4g}); no common P exists")
+    t = _state_scaling([s.A for s in systems]) if scale_states else np.ones(systems[0].n)
+    sysd = [SS(s.A * t[None, :] / t[:, None], s.B / t[:, None], s.C * t[None, :], s.D, s.ts) for s in systems]
+    n = sysd[0].n
+    sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
+    mg = LMI_RMARGIN * sc
+    P = cp.Variable((n, n), symmetric=True)
+    g = cp.Variable()
+    cons = [P >> mg * I(n)]
+    exprs = []
+    for s in sysd:
+        rows = brl_blocks(P, P @ s.A, P @ s.B, s.C, s.D, g, discrete, squared=False)
+        M = bmat(rows)
+        exprs.append(M)
+        cons.append(neg_def(M, mg))
+
+    def verify():
+        Pv, gv = P.value, float(g.value)
+        mats = {"P": (Pv, 1)}
+        for i, s in enumerate(sysd):
+            mats[f"(8.6) vertex {i}"] = (bmat(brl_blocks(Pv, Pv @ s.A, Pv @ s.B, s.C, s.D, gv, discrete, False)), -1)
+        return _verify_all(mats)
+
+    res = solve(cp.Minimize(g), cons, solvers=solvers, what="robust H∞ bound, Lemma 8.2 (common P over the vertices)",
+                verify=verify)
+    from fdi_cli.numerics.norms import hinf_norm
+
+    lower = max(hinf_norm(s) for s in systems)
+    gamma = float(g.value)
+    Pv = (t[:, None] ** -1) * P.value * (t[None, :] ** -1)
+    return {"gamma": max(gamma, lower), "gamma_lmi": gamma, "P": Pv, "solver": res.solver, "status": res.status,
+            "margins": res.checks, "vertex_gamma_lower": lower, "vertex_gains": [hinf_norm(s) for s in systems]}
+
+
+# ------------------------------------------------------------------------------------------------
+# norm-bounded: Lemma 8.1 + BRL
+# ------------------------------------------------------------------------------------------------
+def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndarray, Dzw: np.ndarray,
+                            solvers=DEFAULT_SOLVERS, scale_states: bool = True) -> dict:
+    """min γ with ‖r‖₂ < γ‖w‖₂ for the system ``x' = (A + Bp Δ Cz) x + (B + Bp Δ Dzw) w``,
+    ``r = (C + Dp Δ Cz) x + (D + Dp Δ Dzw) w`` and every ΔᵀΔ ≤ I (also time varying).
+
+    Lemma 8.1 (a) applied to the BRL in the γ²-form of Theorem 8.1 (8.29) (CT) and Theorem 9.2 (9.37)
+    (DT, the multiplier on the Ḡ, H̄ side). One SDP in (P, ε, γ²). ``Cz``, ``Dzw`` must already be
+    normalised (multiplied by the σ_max bound).
+    """
+    import cvxpy as cp
+
+    discrete = sys.discrete
+    n = sys.n
+    t = (_state_scaling([sys.A, np.abs(Bp) @ np.ones((Bp.shape[1], Cz.shape[0])) @ np.abs(Cz)])
+         if scale_states and n else np.ones(n))
+    A = sys.A * t[None, :] / t[:, None]
+    B = sys.B / t[:, None]
+    C = sys.C * t[None, :]
+    Bp_, Cz_ = Bp / t[:, None], Cz * t[None, :]
+    # balance the φ channel: Δ is invariant under φ → sφ, z → z/s
+    a, b = np.linalg.norm(np.vstack([Bp_, Dp])), np.linalg.norm(np.hstack([Cz_, Dzw]))
+    if a > 0 and b > 0:
+        s = math.sqrt(b / a)
+        Bp_, Dp_, Cz_, Dzw_ = Bp_ * s, Dp * s, Cz_ / s, Dzw / s
+    else:
+        Dp_, Dzw_ = Dp, Dzw
+    sc = _scale(A, B, C, sys.D, Bp_, Dp_, Cz_, Dzw_)
+    mg = LMI_RMARGIN * sc
+    P = cp.Variable((n, n), symmetric=True)
+    g = cp.Variable()
+    eps = cp.Variable()
+
+    def rows_of(Pv, gv, ev):
+        rows = brl_blocks(Pv, Pv @ A, Pv @ B, C, sys.D, gv, discrete, squared=True)
+        if not (np.any(Bp_) or np.any(Dp_)) or not (np.any(Cz_) or np.any(Dzw_)):
+            return rows
+        if discrete:
+            Lm = [Pv @ Bp_, None, None, Dp_]
+            Nm = [None, Cz_, Dzw_, None]
+        else:
+            Lm = [Pv @ Bp_, None, Dp_]
+            Nm = [Cz_, Dzw_, None]
+        return robustify(rows, Lm, Nm, ev)
+
+    M = bmat(rows_of(P, g, eps))
+    cons = [P >> mg * I(n), neg_def(M, mg), eps >= mg]
+
+    def verify():
+        Pv, gv, ev = P.value, float(g.value), float(eps.value)
+        return _verify_all({"P": (Pv, 1), "(8.29)/(9.37) robust BRL": (bmat(rows_of(Pv, gv, ev)), -1)})
+
+    what = "robust H∞ bound, Lemma 8.1 + BRL (Thm 8.1 (8.29) / Thm 9.2 (9.37) form)"
+    res = solve(cp.Minimize(g), cons, solvers=solvers, what=what, verify=verify)
+    gamma = math.sqrt(max(float(g.value), 0.0))
+    Pv = (t[:, None] ** -1) * P.value * (t[None, :] ** -1)
+    return {"gamma": gamma, "eps": float(eps.value), "P": Pv, "solver": res.solver, "status": res.status,
+            "margins": res.checks}
+
+
+# ------------------------------------------------------------------------------------------------
+# Lemma 8.3 (corrected): robust H− over a polytope (vertex heuristic)
+# ------------------------------------------------------------------------------------------------
+def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior_samples: int = 0,
+                            seed: int = 0) -> dict:
+    """Lemma 8.3 with the [FIX] of the Ch. 8 digest §1.3: max γ² with X = Xᵀ (sign-indefinite) and
+
+    CT: ``[[A_iᵀX + XA_i + C_iᵀC_i, XE_i + C_iᵀF_i], [·, F_iᵀF_i − γ²I]] ≻ 0``,
+    DT: ``[[A_iᵀXA_i − X + C_iᵀC_i, A_iᵀXE_i + C_iᵀF_i], [·, F_iᵀF_i + E_iᵀXE_i − γ²I]] ≻ 0``
+
+    for every vertex. Needs F_i of full column rank (CT). **Vertex heuristic**: with
+    ``interior_samples`` > 0 the H− index of systems at random convex combinations of the vertex
+    data is computed by frequency sweep and its minimum reported (``interior_min``).
+    """
+    import cvxpy as cp
+
+    from fdi_cli.numerics.norms import hminus_index
+
+    discrete = systems[0].discrete
+    n, k = systems[0].n, systems[0].n_inputs
+    if not discrete:
+        for i, s in enumerate(systems):
+            sv = np.linalg.svd(s.D, compute_uv=False)
+            if sv.size < k or sv[-1] <= 1e-10 * max(sv[0], 1e-300):
+                raise NumericsError(f"robust H− (Lemma 8.3): vertex {i}: F lacks full column rank, the H− index "
+                                    "over the whole axis is 0 (ill posed)")
+    sc = _scale(*[M for s in systems for M in (s.A, s.B, s.C, s.D)])
+    mg = LMI_RMARGIN * sc
+    X = cp.Variable((n, n), symmetric=True)
+    g = cp.Variable()
+
+    def mat(Xv, gv, s):
+        A, E, C, F = s.A, s.B, s.C, s.D
+        if discrete:
+            return bmat([[A.T @ Xv @ A - Xv + C.T @ C, A.T @ Xv @ E + C.T @ F],
+                         [E.T @ Xv @ A + F.T @ C, F.T @ F + E.T @ Xv @ E - gv * I(k)]])
+        return bmat([[A.T @ Xv + Xv @ A + C.T @ C, Xv @ E + C.T @ F],
+                     [E.T @ Xv + F.T @ C, F.T @ F - gv * I(k)]])
+
+    cons = [symm(mat(X, g, s)) >> mg * I(n + k) for s in systems] + [g >= 0]
+
+    def verify():
+        return _verify_all({f"Lemma 8.3 (corrected) vertex {i}": (mat(X.value, float(g.value), s), 1)
+                            for i, s in enumerate(systems)})
+
+    res = solve(cp.Maximize(g), cons, solvers=solvers, what="robust H− bound, Lemma 8.3 (corrected, vertex check)",
+                verify=verify)
+    out = {"gamma": math.sqrt(max(float(g.value), 0.0)), "solver": res.solver, "status": res.status,
+           "margins": res.checks, "heuristic": "vertex condition; interior points not certified (digest §1.3)",
+           "vertex_hminus": [hminus_index(s) for s in systems]}
+    if interior_samples:
+        rng = np.random.default_rng(seed)
+        vals = []
+        for _ in range(interior_samples):
+            b = rng.dirichlet(np.ones(len(systems)))
+            s = SS(*(sum(bi * getattr(si, key) for bi, si in zip(b, systems)) for key in "ABCD"), systems[0].ts)
+            vals.append(hminus_index(s))
+        out["interior_min"] = float(min(vals))
+    return out
+
+
+def quadratic_stability(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> bool:
+    """Whether the vertex matrices have a common quadratic Lyapunov matrix P ⪰ I:
+    A_iᵀP + PA_i ⪯ −I (CT) / A_iᵀPA_i − P ⪯ −I (DT). Necessary for every common-P robust LMI here."""
+    import cvxpy as cp
+
+    n = As[0].shape[0]
+    t = _state_scaling(As)
+    As = [A * t[None, :] / t[:, None] for A in As]
+    P = cp.Variable((n, n), symmetric=True)
+    cons = [P >> I(n)]
+    for A in As:
+        M = A.T @ P @ A - P if discrete else A.T @ P + P @ A
+        cons.append(symm(M) << -I(n))
+
+    def verify():
+        out = {}
+        for i, A in enumerate(As):
+            Pv = P.value
+            M = A.T @ Pv @ A - Pv if discrete else A.T @ Pv + Pv @ A
+            out[f"vertex {i}"] = verify_definite(M, f"Lyapunov vertex {i}", -1, rtol=1e-9)
+        return out
+
+    try:
+        solve(cp.Minimize(cp.trace(P)), cons, solvers=solvers, what="quadratic stability", verify=verify)
+        return True
+    except NumericsError:
+        return False
+
+
+# ------------------------------------------------------------------------------------------------
+# Lemma 8.4: mean-square stability
+# ------------------------------------------------------------------------------------------------
+def ms_operator(A: np.ndarray, As, variances) -> np.ndarray:
+    """A⊗A + Σ σ_i² A_i⊗A_i: vec(M(k+1)) = this · vec(M(k)) for M = E[x xᵀ] (Def. 8.1)."""
+    K = np.kron(A, A)
+    for Ai, v in zip(As, variances):
+        K = K + v * np.kron(Ai, Ai)
+    return K
+
+
+def ms_stability(A: np.ndarray, As, variances, lmi: bool = True, solvers=DEFAULT_SOLVERS) -> dict:
+    """Lemma 8.4: MS stability of x(k+1) = (A + Σ p_i(k) A_i) x(k), E p_i² = ``variances[i]``.
+
+    Primary test: ρ(A⊗A + Σ σ_i² A_i⊗A_i) < 1 (exact). Cross-check (``lmi``): feasibility of
+    P ⪰ I, A P Aᵀ − P + Σ σ_i² A_i P A_iᵀ ⪯ −I (homogeneous, so this normalisation is no loss).
+    Returns ``{"stable", "rho", "lmi_feasible", "consistent"}``.
+    """
+    A = np.atleast_2d(np.asarray(A, float))
+    n = A.shape[0]
+    rho = float(np.max(np.abs(np.linalg.eigvals(ms_operator(A, As, variances))))) if n else 0.0
+    out = {"stable": rho < 1.0, "rho": rho}
+    if lmi and n:
+        import cvxpy as cp
+
+        P = cp.Variable((n, n), symmetric=True)
+        M = A @ P @ A.T - P
+        for Ai, v in zip(As, variances):
+            M = M + v * (Ai @ P @ Ai.T)
+        cons = [P >> I(n), symm(M) << -I(n)]
+
+        def verify():
+            Pv = P.value
+            Mv = A @ Pv @ A.T - Pv + sum(v * (Ai @ Pv @ Ai.T) for Ai, v in zip(As, variances))
+            return _verify_all({"P": (Pv, 1), "Lemma 8.4 LMI": (Mv, -1)}, tol=1e-6)
+
+        try:
+            solve(cp.Minimize(cp.trace(P)), cons, solvers=solvers, what="Lemma 8.4 MS-stability LMI", verify=verify)
+            feas = True
+        except NumericsError:
+            feas = False
+        out["lmi_feasible"] = feas
+        # near ρ = 1 the LMI is ill conditioned: only flag an inconsistency away from the boundary
+        out["consistent"] = feas == out["stable"] or abs(rho - 1.0) < 1e-3
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# residual generators composed with uncertain plants
+# ------------------------------------------------------------------------------------------------
+def _channel_cols(form, channel: str):
+    return list(range(form.slices[channel].start, form.slices[channel].stop))
+
+
+def _error_coordinates(sys: SS, n: int) -> SS:
+    """Similarity [x; z] → [x; x − z] when the generator has the plant's order (observer-based generators:
+    z ≈ x, so the difference is the well-conditioned estimation error). Exact for any generator."""
+    if sys.n != 2 * n:
+        return sys
+    T = np.block([[np.eye(n), np.zeros((n, n))], [np.eye(n), -np.eye(n)]])  # new = T old, T⁻¹ = T
+    return SS(T @ sys.A @ T, T @ sys.B, sys.C @ T, sys.D, sys.ts)
+
+
+def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers=DEFAULT_SOLVERS) -> dict:
+    """Certified sup over the declared uncertainty of ‖``channel`` → r‖ (channel u, d or f) of
+    the generator composed with the plant (the internal form, :func:`fdi_cli.design.internal.internal_form`).
+
+    Polytopic / parametric: Lemma 8.2 on the vertex internal forms. Norm-bounded: Lemma 8.1 + BRL on
+    the LFT with Bp = [E; B_gy F], Dp = D_gy F, Cz = bound·[G 0], Dzw = bound·(H | J | 0).
+    """
+    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.uncertainty import NormBounded, as_polytope
+
+    poly = as_polytope(unc, plant)
+    if poly is not None:
+        systems = []
+        for pv in poly.vertex_plants(plant):
+            form = internal_form(pv, gen_system)
+            systems.append(_error_coordinates(form.system.columns(_channel_cols(form, channel)), plant.n))
+        out = robust_hinf_polytopic(systems, solvers=solvers)
+        out["worst_vertex"] = int(np.argmax(out["vertex_gains"]))
+        out["lemma"] = "Lemma 8.2 (common P over the vertices)"
+        return out
+    if isinstance(unc, NormBounded):
+        if gen_system.discrete != plant.discrete:
+            raise NumericsError("norm-bounded uncertainty: the generator and the plant must share the time domain")
+        form = internal_form(plant, gen_system)
+        sys = form.system.columns(_channel_cols(form, channel))
+        ku = plant.ku
+        Bgy, Dgy = gen_system.B[:, ku:], gen_system.D[:, ku:]
+        Bp = np.vstack([unc.E, Bgy @ unc.F])
+        Cz = np.hstack([unc.Gs, np.zeros((unc.p, gen_system.n))])
+        if gen_system.n == plant.n:
+            n = plant.n
+            T = np.block([[np.eye(n), np.zeros((n, n))], [np.eye(n), -np.eye(n)]])
+            sys = _error_coordinates(sys, n)
+            Bp, Cz = T @ Bp, Cz @ T
+        Dp = Dgy @ unc.F
+        Dzw = {"u": unc.Hs, "d": unc.Js, "f": np.zeros((unc.p, plant.kf))}[channel]
+        out = robust_hinf_normbounded(sys, Bp, Dp, Cz, Dzw, solvers=solvers)
+        out["lemma"] = "Lemma 8.1 + BRL"
+        return out
+    raise NumericsError(f"robust H∞ bound: uncertainty kind {getattr(unc, 'kind', unc)!r} has no H∞ certificate "
+                        "(stochastic uncertainty: use the mean-square bounds of Thms 8.2–8.3)")
+
+
+def sampled_gains(plant, unc, gen_system: SS, count: int = 200, seed: int = 0, channel: str = "d") -> dict:
+    """H∞ norm of ``channel`` → r of the generator composed with ``count`` sampled plants (all polytope
+    vertices first), computed independently of any LMI; also the stability of each composition."""
+    from fdi_cli.design.internal import internal_form
+    from fdi_cli.numerics.norms import hinf_norm
+
+    rng = np.random.default_rng(seed)
+    gains, stable = [], []
+    for pv in unc.sample(plant, count, rng):
+        form = internal_form(pv, gen_system)
+        s = form.system.columns(_channel_cols(form, channel))
+        ok = s.is_stable()
+        stable.append(ok)
+        gains.append(hinf_norm(s) if ok else np.inf)
+    return {"gains": np.asarray(gains), "stable": np.asarray(stable), "max": float(np.max(gains))}
+
+
+def stochastic_monte_carlo(plant, unc, L, V, u, d, f, runs: int = 2000, seed: int = 0, dist: str = "normal") -> dict:
+    """Monte Carlo of the FDF (L, V) on the stochastically uncertain plant (Ding 2008 (8.52)–(8.56)),
+    x(0) = x̂(0) = 0, inputs u (N×k_u), d (N×k_d), f (N×k_f) common to all runs. Returns the sample mean
+    ``r_mean`` (N×k_r) and the sample variance ``r_var`` = E‖r − r̄‖² (N,)."""
+    rng = np.random.default_rng(seed)
+    A, B, C, D, Ed, Fd, Ef, Ff = plant.A, plant.B, plant.C, plant.D, plant.Ed, plant.Fd, plant.Ef, plant.Ff
+    N, n = u.shape[0], plant.n
+    x = np.zeros((runs, n))
+    xh = np.zeros((runs, n))
+    R = np.zeros((N, runs, V.shape[0]))
+    s = np.asarray(unc.stds)
+    for k in range(N):
+        if dist == "uniform":
+            pk = rng.uniform(-1, 1, (runs, unc.count)) * math.sqrt(3.0) * s
+        else:
+            pk = rng.standard_normal((runs, unc.count)) * s
+        def pert(key, base, pk=pk):
+            out = np.broadcast_to(base, (runs,) + base.shape).copy()
+            for i, t in enumerate(unc.terms):
+                if np.any(t[key]):
+                    out += pk[:, i, None, None] * t[key][None]
+            return out
+        Ak, Bk, Ck, Dk, Ek, Fk = (pert(kk, M) for kk, M in (("A", A), ("B", B), ("C", C), ("D", D), ("Ed", Ed),
+                                                              ("Fd", Fd)))
+        y = (np.einsum("rij,rj->ri", Ck, x) + np.einsum("rij,j->ri", Dk, u[k]) + np.einsum("rij,j->ri", Fk, d[k])
+             + Ff @ f[k])
+        res = y - xh @ C.T - u[k] @ D.T
+        R[k] = res @ V.T
+        x = (np.einsum("rij,rj->ri", Ak, x) + np.einsum("rij,j->ri", Bk, u[k]) + np.einsum("rij,j->ri", Ek, d[k])
+             + Ef @ f[k])
+        xh = xh @ A.T + u[k] @ B.T + res @ L.T
+    mean = R.mean(axis=1)
+    var = ((R - mean[:, None, :]) ** 2).sum(axis=2).mean(axis=1)
+    return {"r_mean": mean, "r_var": var}
+
+
+def reference_residual(plant, Lopt, Vopt, d, f) -> np.ndarray:
+    """r_ref(k) of the nominal reference FDF (A − L_opt C, ...) driven by d, f from x_ref(0) = 0."""
+    A_ref = plant.A - Lopt @ plant.C
+    Ed, Ef = plant.Ed - Lopt @ plant.Fd, plant.Ef - Lopt @ plant.Ff
+    x = np.zeros(plant.n)
+    out = []
+    for k in range(d.shape[0]):
+        out.append(Vopt @ (plant.C @ x + plant.Fd @ d[k] + plant.Ff @ f[k]))
+        x = A_ref @ x + Ed @ d[k] + Ef @ f[k]
+    return np.array(out)
+
+
+__all__ = ["reference_residual", "stochastic_monte_carlo", "bmat", "brl_blocks", "generator_hinf_bound", "ms_operator", "ms_stability", "robust_hinf_normbounded",
+           "robust_hinf_polytopic", "robust_hminus_polytopic", "robustify", "sampled_gains"]

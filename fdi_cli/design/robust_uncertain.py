@@ -1,0 +1,851 @@
+"""Residual generators robust against model uncertainty (Ding 2008, Ch. 8, Secs. 8.2–8.4).
+
+Methods (names of the Ch. 8 digest §3.2):
+
+* ``refmodel-polytopic`` — Alg. 8.2 (CT, (8.37)–(8.39)) and its DT version (8.40)–(8.43) with the
+  [FIX] of digest §1.8 (N38 = [C_refᵀ; −C_iᵀVᵀ]): the FDF (L, V) minimising the L2 gain from
+  d̄ = [u; d; f] to r_ref − r over every plant of the polytope, where r_ref is the unified-solution
+  FDF of the nominal plant (reference model (8.21), Zhong et al.). P = blkdiag(P_xx, P33), Y = P33 L.
+* ``refmodel-normbounded`` — Thm 8.1 / Alg. 8.1 (CT (8.29), linearised to the 7×7 block LMI of
+  digest §1.7) and the DT analogue of Remark 8.4 (BRL of Lemma 7.9 + Lemma 8.1, as Thm 9.2).
+* ``uncertainty-as-disturbance`` — Sec. 8.2, (8.17)–(8.18): φ = Δ[G H J][x; u; d] treated as an
+  extra unknown input, E_d̃ = [E, E_d], F_d̃ = [F, F_d], and any Ch. 7 method (default ``unified``)
+  applied to the extended plant.
+* ``hminus-hinf-polytopic`` — Sec. 8.4.2, (8.44)–(8.51) with the [FIX] of digest §1.9 (the printed
+  H− LMIs are infeasible; corrected 2×2 vertex form), the book's convexification with the sign fixed, Q2 = −P2,
+  L = P2⁻¹Y and a fixed V: max γ1 (H− of f → r, vertex heuristic) s.t. ‖(u, d) → r‖∞ < γ (8.50).
+
+All SDPs are solved once for the optimal γ (no bisection, γ enters linearly), with a diagonal state
+scaling (on by default), and re-verified numerically (:mod:`fdi_cli.numerics.lmi`). Every design
+then certifies, **independently of the design LMI**, the robust d → r gain of the exported
+generator over the declared uncertainty (``checks["certified_gamma_dr"]``, Lemma 8.2 / Lemma 8.1
+with a full P, :func:`fdi_cli.analysis.robust.generator_hinf_bound`).
+
+The uncertainty is read from ``plant.meta["uncertainty"]`` (a :mod:`fdi_cli.model.uncertainty`
+object, or the spec dict).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.registry import Method
+from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.spec.schema import AnyValue, Bool, Dict, F, Map, Num, Str
+
+SOLVER_CHOICES = ["auto", "CLARABEL", "SCS"]
+
+COMMON_OPTIONS = {
+    "V": F(Str("post-filter V: free (an LMI variable), opt (V_opt of the reference model) or identity",
+               enum=["free", "opt", "identity"]), default="free"),
+    "L_bound": F(Num("norm cap κ: ‖L‖₂ ≤ κ (P33 ⪰ μI, [[P33, Y], [Yᵀ, κ²μI]] ⪰ 0); robust designs tend to "
+                     "large ‖L‖ (digest §1.7)", exclusive_minimum=0)),
+    "scale_states": F(Bool("diagonal state scaling before the LMI (undone on L)"), default=True),
+    "solver": F(Str("SDP solver (auto: Clarabel, then SCS)", enum=SOLVER_CHOICES), default="auto"),
+    "lmi_tol": F(Num("strictness margin of the LMIs, relative to the data scale", exclusive_minimum=0),
+                 default=1e-8),
+    "reference": F(Str("reference model: unified (Thm 7.16/7.18) or unified_general (Sec. 7.11, regularised); "
+                       "auto: unified when it applies", enum=["auto", "unified", "unified_general"]), default="auto"),
+    "delta": F(Num("δ of unified_general when it is the reference", exclusive_minimum=0), default=0.01),
+    "refine": F(Num("rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal LMI (0: off)",
+                    minimum=0, integer=True), default=2),
+}
+
+
+def _solvers(opts) -> tuple:
+    s = opts.get("solver", "auto")
+    return ("CLARABEL", "SCS") if s in (None, "auto") else (s,)
+
+
+# ---------------------------------------------------------------------------------------------
+# uncertainty access and applicability
+# ---------------------------------------------------------------------------------------------
+def plant_uncertainty(plant):
+    from fdi_cli.model.uncertainty import get_uncertainty
+
+    return get_uncertainty(plant)
+
+
+def _kind_defect(plant, kinds: tuple[str, ...]) -> str | None:
+    try:
+        unc = plant_uncertainty(plant)
+    except Exception as exc:  # noqa: BLE001 — an invalid declaration is a reason, not a crash
+        return f"the declared uncertainty is invalid: {exc}"
+    if unc is None:
+        return ("no model uncertainty is declared (plant.meta['uncertainty'] / spec key uncertainty: "
+                f"{' or '.join(kinds)})")
+    kind = "polytopic" if unc.kind == "parametric" else unc.kind
+    if kind not in kinds:
+        return f"the declared uncertainty is {unc.kind}; this method needs {' or '.join(kinds)}"
+    if plant.m == 0:
+        return "the plant has no outputs"
+    return None
+
+
+def _stability_defect(plant, unc) -> str | None:
+    """Vertices (or sampled boundary Δ) must be stable: the plant state is part of every LMI (digest pitfall 5)."""
+    from fdi_cli.model.uncertainty import NormBounded, as_polytope, unstable_vertices
+
+    ev = np.linalg.eigvals(plant.A)
+    if (plant.discrete and np.max(np.abs(ev)) >= 1) or (not plant.discrete and np.max(ev.real) >= 0):
+        return ("the nominal plant is not asymptotically stable (the plant state enters the robust LMIs; use the "
+                "closed-loop model, spec key controller)")
+    if as_polytope(unc, plant) is not None:
+        bad = unstable_vertices(plant, unc)
+        if bad:
+            i, v = bad[0]
+            return (f"vertex {i} of the polytope is unstable ({'spectral radius' if plant.discrete else 'spectral abscissa'} "
+                    f"{v:.4g}); Alg. 8.2 needs every vertex stable")
+    if isinstance(unc, NormBounded):
+        rng = np.random.default_rng(12345)
+        for D in unc.sample_deltas(16, rng, boundary_fraction=1.0):
+            A = unc.perturbed(plant, D).A
+            e = np.linalg.eigvals(A)
+            v = float(np.max(np.abs(e))) if plant.discrete else float(np.max(e.real))
+            if (plant.discrete and v >= 1) or (not plant.discrete and v >= 0):
+                return (f"the plant is not robustly stable: a Δ with σ_max(Δ) = {unc.bound:g} gives "
+                        f"{'spectral radius' if plant.discrete else 'spectral abscissa'} {v:.4g}")
+    return None
+
+
+def _reference(plant, opts) -> tuple[np.ndarray, np.ndarray, str]:
+    """(L_opt, V_opt) of the nominal unified solution (reference model (8.21)/(8.23))."""
+    from fdi_cli.design.unified import design_unified, design_unified_general, unified_defect
+
+    ref = opts.get("reference", "auto")
+    if ref == "auto":
+        ref = "unified" if unified_defect(plant) is None else "unified_general"
+    if ref == "unified":
+        res = design_unified(plant, {})
+    else:
+        res = design_unified_general(plant, {"delta": opts.get("delta", 0.01)})
+    return res.generator.matrices["L"], res.generator.matrices["V"], ref
+
+
+def _reference_defect(plant) -> str | None:
+    from fdi_cli.design.fdf import detectability_defect
+
+    if plant.kf == 0 and plant.kd == 0:
+        return "the plant has neither unknown inputs nor faults"
+    return detectability_defect(plant.A, plant.C, plant.discrete)
+
+
+# ---------------------------------------------------------------------------------------------
+# the augmented reference-model error system (8.26)–(8.27), affine in (L, V)
+# ---------------------------------------------------------------------------------------------
+class RefModelData:
+    """Data of x_o = [x_ref; x; e], d̄ = [u; d; f], output r_ref − r, for one vertex delta.
+
+    State rows of A_o, B_o: ``[Axx; Ae0 − L Ae1]``, ``[Bxx; Be0 − L Be1]``; output
+    ``C_o = Cc0 − V Cc1``, ``D_o = Dc0 − V Dc1`` (digest §1.7/§1.8 blocks, with the vertex deltas of
+    Alg. 8.2 and the [FIX] sign of N38).
+    """
+
+    def __init__(self, pl, Lopt, Vopt, dlt=None):
+        n, m, ku, kd, kf = pl.n, pl.m, pl.ku, pl.kd, pl.kf
+        z = {"A": np.zeros((n, n)), "B": np.zeros((n, ku)), "C": np.zeros((m, n)), "D": np.zeros((m, ku)),
+             "Ed": np.zeros((n, kd)), "Fd": np.zeros((m, kd))}
+        d = z if dlt is None else dlt
+        A, B, C, Ed, Fd, Ef, Ff = pl.A, pl.B, pl.C, pl.Ed, pl.Fd, pl.Ef, pl.Ff
+        Aref = A - Lopt @ C
+        Edr, Efr = Ed - Lopt @ Fd, Ef - Lopt @ Ff
+        O = np.zeros
+        self.n, self.k = n, ku + kd + kf
+        self.Axx = np.block([[Aref, O((n, n)), O((n, n))], [O((n, n)), A + d["A"], O((n, n))]])
+        self.Bxx = np.block([[O((n, ku)), Edr, Efr], [B + d["B"], Ed + d["Ed"], Ef]])
+        self.Ae0 = np.hstack([O((n, n)), d["A"], A])
+        self.Ae1 = np.hstack([O((m, n)), d["C"], C])
+        self.Be0 = np.hstack([d["B"], Ed + d["Ed"], Ef])
+        self.Be1 = np.hstack([d["D"], Fd + d["Fd"], Ff])
+        self.Cc0 = np.hstack([Vopt @ C, O((Vopt.shape[0], 2 * n))])
+        self.Cc1 = np.hstack([O((m, n)), d["C"], C])
+        self.Dc0 = np.hstack([O((Vopt.shape[0], ku)), Vopt @ Fd, Vopt @ Ff])
+        self.Dc1 = np.hstack([d["D"], Fd + d["Fd"], Ff])
+
+    def system(self, L, V, ts=None):
+        from fdi_cli.numerics.statespace import SS
+
+        A = np.vstack([self.Axx, self.Ae0 - L @ self.Ae1])
+        B = np.vstack([self.Bxx, self.Be0 - L @ self.Be1])
+        return SS(A, B, self.Cc0 - V @ self.Cc1, self.Dc0 - V @ self.Dc1, ts)
+
+    def products(self, Pxx, P33, Y, V):
+        """(P A_o, P B_o, C_o, D_o) with P = blkdiag(P_xx, P33) and Y = P33 L (linear in the variables)."""
+        from fdi_cli.analysis.robust import bmat
+
+        PA = bmat([[Pxx @ self.Axx], [P33 @ self.Ae0 - Y @ self.Ae1]])
+        PB = bmat([[Pxx @ self.Bxx], [P33 @ self.Be0 - Y @ self.Be1]])
+        return PA, PB, self.Cc0 - V @ self.Cc1, self.Dc0 - V @ self.Dc1
+
+
+def _scaled(plant, t):
+    """Plant in the coordinates x = diag(t) x̃."""
+    return replace(plant, A=plant.A * t[None, :] / t[:, None], B=plant.B / t[:, None], C=plant.C * t[None, :],
+                   Ed=plant.Ed / t[:, None], Ef=plant.Ef / t[:, None], meta={})
+
+
+def _scaled_delta(d, t):
+    return {"A": d["A"] * t[None, :] / t[:, None], "B": d["B"] / t[:, None], "C": d["C"] * t[None, :],
+            "D": d["D"], "Ed": d["Ed"] / t[:, None], "Fd": d["Fd"]}
+
+
+def _fixed_V(opts, Vopt, m):
+    choice = opts.get("V", "free")
+    if choice == "opt":
+        return Vopt
+    if choice == "identity":
+        return np.eye(m)
+    return None
+
+
+def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
+    """Scaled data of the reference-model LMIs (used by the designs and by bench/lmi_uncertain.py)."""
+    from fdi_cli.numerics.zeros import balance
+
+    n = plant.n
+    mats_for_scale = [np.abs(plant.A)] + [np.abs(d["A"]) for d in (vertex_deltas or [])]
+    if nb is not None:
+        mats_for_scale.append(np.abs(nb.E) @ np.ones((nb.q, nb.p)) @ np.abs(nb.Gs))
+    t = balance(sum(mats_for_scale))[3] if opts.get("scale_states", True) else np.ones(n)
+    ps = _scaled(plant, t)
+    Lo = Lopt / t[:, None]
+    deltas = [None] if vertex_deltas is None else [_scaled_delta(d, t) for d in vertex_deltas]
+    data = [RefModelData(ps, Lo, Vopt, d) for d in deltas]
+    nbs = None
+    if nb is not None:
+        nbs = {"E": nb.E / t[:, None], "F": nb.F, "q": nb.q, "p": nb.p,
+               "Gn": np.hstack([np.zeros((nb.p, n)), nb.Gs * t[None, :], np.zeros((nb.p, n))]),
+               "Hn": np.hstack([nb.Hs, nb.Js, np.zeros((nb.p, plant.kf))])}
+    sc = max(float(np.max(np.abs(M))) for dd in data for M in (dd.Axx, dd.Bxx, dd.Ae0, dd.Be0, dd.Cc0, dd.Dc1)
+             if M.size)
+    ctx = {"plant": ps, "data": data, "nb": nbs, "mg": float(opts.get("lmi_tol", 1e-8)) * sc,
+           "Vfix": _fixed_V(opts, Vopt, plant.m),
+           "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]) / float(np.max(t)), "solvers": _solvers(opts),
+           "kr": Vopt.shape[0]}
+    return ctx, t
+
+
+def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
+    """Alg. 8.2 (``vertex_deltas``, CT/DT) or Alg. 8.1 / Remark 8.4 (``nb``: NormBounded), solved in
+    scaled coordinates, followed by ``refine`` rounds of analysis/synthesis (full P at fixed (L, V),
+    then (L, V) at fixed P — each step keeps the previous point feasible, so the certified γ never
+    increases; the nominal unified gain is a second starting point). Returns (L, V, γ, info) in the
+    original coordinates; γ is the full-P certificate of the returned (L, V)."""
+    ctx, t = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb)
+    Lo = Lopt / t[:, None]
+    rounds = int(opts.get("refine", 2))
+    try:
+        L0, V0, g0, info = _synth_blockdiag(ctx)
+        history = [("Alg. 8.x block-diagonal P", g0)]
+        starts = [(L0, V0, "LMI")]
+    except NumericsError as exc:
+        # typically the infimum is approached with P33 → 0 (‖L‖ → ∞) and the solver stops inaccurate;
+        # the refinement from the nominal unified gain still yields a certified design
+        if rounds == 0:
+            raise
+        g0, info = None, {"blockdiag_error": str(exc), "solver": None, "status": None, "lmi_margins": {}}
+        history, starts = [("Alg. 8.x block-diagonal P: failed", float("nan"))], []
+    best = None
+    if ctx["Vfix"] is None or np.allclose(ctx["Vfix"], Vopt):
+        if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
+            starts.append((Lo, Vopt, "unified"))
+    for L, V, label in starts:
+        try:
+            ga, P = _analysis(ctx, L, V)
+        except NumericsError:
+            continue
+        history.append((f"{label}: full-P analysis", ga))
+        for _ in range(rounds):
+            try:
+                L1, V1, _g = _synth_fixedP(ctx, P)
+                ga1, P1 = _analysis(ctx, L1, V1)
+            except NumericsError:
+                break
+            history.append((f"{label}: (L, V) at fixed P, re-analysed", ga1))
+            if ga1 >= ga * (1 - 1e-6):
+                if ga1 <= ga:
+                    L, V, ga, P = L1, V1, ga1, P1
+                break
+            L, V, ga, P = L1, V1, ga1, P1
+        if best is None or ga < best[2]:
+            best = (L, V, ga, label)
+    if best is None:
+        raise NumericsError("reference-model design: the designed (L, V) could not be certified by the full-P "
+                            "analysis LMI (numerical trouble; try scale_states or the SCS solver)")
+    L, V, gamma, label = best
+    info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
+                 "selected_start": label, "state_scaling": t.tolist()})
+    return t[:, None] * L, V, gamma, info
+
+
+def _val(x):
+    return x if isinstance(x, np.ndarray) else np.asarray(x.value, float)
+
+
+def _rows(ctx, dd, PA, PB, C, D, P, g, eps, Lx, Fy):
+    from fdi_cli.analysis.robust import brl_blocks, robustify
+
+    nb = ctx["nb"]
+    rows = brl_blocks(P, PA, PB, C, D, g, ctx["plant"].discrete, squared=nb is not None)
+    if nb is not None:
+        if ctx["plant"].discrete:
+            rows = robustify(rows, [Lx, None, None, Fy], [None, nb["Gn"], nb["Hn"], None], eps)
+        else:
+            rows = robustify(rows, [Lx, None, Fy], [nb["Gn"], nb["Hn"], None], eps)
+    return rows
+
+
+def _Ebar(ctx, L):
+    nb, n = ctx["nb"], ctx["plant"].n
+    return np.vstack([np.zeros((n, nb["q"])), nb["E"], nb["E"] - L @ nb["F"]])
+
+
+def _synth_blockdiag(ctx):
+    """The design LMI of the book: P = blkdiag(P_xx, P33), Y = P33 L ((8.38)/(8.29) linearised)."""
+    import cvxpy as cp
+
+    from fdi_cli.analysis.robust import I, Z, bmat, neg_def, symm
+    from fdi_cli.numerics.lmi import solve, verify_definite
+
+    ps, data, nb, mg = ctx["plant"], ctx["data"], ctx["nb"], ctx["mg"]
+    n, m = ps.n, ps.m
+    Pxx = cp.Variable((2 * n, 2 * n), symmetric=True)
+    P33 = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((n, m))
+    V = cp.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
+    g = cp.Variable()
+    eps = cp.Variable() if nb is not None else None
+
+    def rows_for(dd, Pxx_, P33_, Y_, V_, g_, eps_):
+        PA, PB, C, D = dd.products(Pxx_, P33_, Y_, V_)
+        P = bmat([[Pxx_, Z(2 * n, n)], [Z(n, 2 * n), P33_]])
+        Lx = Fy = None
+        if nb is not None:
+            Lx = bmat([[Pxx_ @ np.vstack([np.zeros((n, nb["q"])), nb["E"]])], [P33_ @ nb["E"] - Y_ @ nb["F"]]])
+            Fy = -(V_ @ nb["F"])
+        return _rows(ctx, dd, PA, PB, C, D, P, g_, eps_, Lx, Fy)
+
+    cons = [Pxx >> mg * I(2 * n), P33 >> mg * I(n)]
+    sizes = []
+    for dd in data:
+        M = bmat(rows_for(dd, Pxx, P33, Y, V, g, eps))
+        sizes.append(M.shape[0])
+        cons.append(neg_def(M, mg))
+    if eps is not None:
+        cons.append(eps >= mg)
+    if ctx["kappa"] is not None:
+        mu = cp.Variable()
+        cons += [P33 >> mu * I(n), mu >= mg,
+                 symm(bmat([[P33, Y], [Y.T, (float(ctx["kappa"]) ** 2) * mu * I(m)]])) >> 0]
+
+    def verify():
+        Pxv, P3v, Yv, Vv, gv = _val(Pxx), _val(P33), _val(Y), _val(V), float(g.value)
+        ev = float(eps.value) if eps is not None else None
+        out = {"P_xx": verify_definite(Pxv, "P_xx", 1), "P33": verify_definite(P3v, "P33", 1)}
+        for i, dd in enumerate(data):
+            name = "(8.29) robust BRL" if nb is not None else f"N_{i + 1} ≺ 0 (8.39)/(8.43)"
+            out[name] = verify_definite(bmat(rows_for(dd, Pxv, P3v, Yv, Vv, gv, ev)), name, -1)
+        return out
+
+    what = ("Alg. 8.1 / Thm 8.1 (8.29), reference-model FDF, norm-bounded" if nb is not None
+            else f"Alg. 8.2 {'(8.40)–(8.43) DT' if ps.discrete else '(8.37)–(8.39)'}, reference-model FDF, polytopic")
+    try:
+        res = solve(cp.Minimize(g), cons, solvers=ctx["solvers"], what=what, verify=verify)
+    except NumericsError as exc:
+        raise NumericsError(f"{exc}. Possible causes: no common quadratic Lyapunov function of the plant over the "
+                            "uncertainty (quadratic stability fails), or the norm cap L_bound is too tight") from None
+    L = np.linalg.solve(_val(P33), _val(Y))
+    gv = float(g.value)
+    gamma = math.sqrt(max(gv, 0.0)) if nb is not None else gv
+    info = {"solver": res.solver, "status": res.status, "lmi_margins": res.checks, "lmi_sizes": sizes,
+            "eps": float(eps.value) if eps is not None else None}
+    return L, _val(V), gamma, info
+
+
+def _analysis(ctx, L, V):
+    """Full-P certificate of ‖r_ref − r‖ at fixed (L, V): (γ, P) (Lemma 8.2 / Lemma 8.1 + BRL)."""
+    from fdi_cli.analysis.robust import robust_hinf_normbounded, robust_hinf_polytopic
+
+    ps, nb = ctx["plant"], ctx["nb"]
+    ts = ps.ts if ps.discrete else None
+    systems = [dd.system(L, V, ts) for dd in ctx["data"]]
+    if nb is None:
+        r = robust_hinf_polytopic(systems, solvers=ctx["solvers"], scale_states=False)
+        return r["gamma_lmi"], r["P"]
+    r = robust_hinf_normbounded(systems[0], _Ebar(ctx, L), -V @ nb["F"], nb["Gn"], nb["Hn"], solvers=ctx["solvers"],
+                                scale_states=False)
+    return r["gamma"], r["P"]
+
+
+def _synth_fixedP(ctx, P):
+    """(L, V, γ) at a fixed full P: the BRL is linear in (L, V, γ, ε) then."""
+    import cvxpy as cp
+
+    from fdi_cli.analysis.robust import I, bmat, neg_def, symm
+    from fdi_cli.numerics.lmi import solve, verify_definite
+
+    ps, data, nb, mg = ctx["plant"], ctx["data"], ctx["nb"], ctx["mg"]
+    n, m = ps.n, ps.m
+    L = cp.Variable((n, m))
+    V = cp.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
+    g = cp.Variable()
+    eps = cp.Variable() if nb is not None else None
+    Pe = P[:, 2 * n:]
+
+    def rows_for(dd, L_, V_, g_, eps_):
+        PA = P @ np.vstack([dd.Axx, dd.Ae0]) - Pe @ L_ @ dd.Ae1
+        PB = P @ np.vstack([dd.Bxx, dd.Be0]) - Pe @ L_ @ dd.Be1
+        C, D = dd.Cc0 - V_ @ dd.Cc1, dd.Dc0 - V_ @ dd.Dc1
+        Lx = Fy = None
+        if nb is not None:
+            Lx = P @ np.vstack([np.zeros((n, nb["q"])), nb["E"], nb["E"]]) - Pe @ L_ @ nb["F"]
+            Fy = -(V_ @ nb["F"])
+        return _rows(ctx, dd, PA, PB, C, D, P, g_, eps_, Lx, Fy)
+
+    cons = [neg_def(bmat(rows_for(dd, L, V, g, eps)), mg) for dd in data]
+    if eps is not None:
+        cons.append(eps >= mg)
+    if ctx["kappa"] is not None:
+        k = float(ctx["kappa"])
+        cons.append(symm(bmat([[k * I(n), L], [L.T, k * I(m)]])) >> 0)
+
+    def verify():
+        ev = float(eps.value) if eps is not None else None
+        return {f"fixed-P BRL {i}": verify_definite(bmat(rows_for(dd, _val(L), _val(V), float(g.value), ev)),
+                                                    f"fixed-P BRL {i}", -1) for i, dd in enumerate(data)}
+
+    solve(cp.Minimize(g), cons, solvers=ctx["solvers"], what="reference-model design, (L, V) at fixed P", verify=verify)
+    gv = float(g.value)
+    return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
+
+
+def _common_checks(plant, unc, gen, L, V, opts) -> tuple[dict, list]:
+    """Independent certificate of the d → r gain of the exported generator over the uncertainty."""
+    from fdi_cli.analysis.robust import generator_hinf_bound
+
+    checks, warnings = {}, []
+    cl = np.linalg.eigvals(plant.A - L @ plant.C)
+    checks["eig_A_minus_LC"] = [complex(z) for z in np.round(cl, 10)]
+    checks["L_norm"] = float(np.linalg.norm(L, 2))
+    if plant.kd:
+        try:
+            cert = generator_hinf_bound(plant, unc, gen, "d", solvers=_solvers(opts))
+            checks["certified_gamma_dr"] = cert["gamma"]
+            checks["certified_gamma_dr_lemma"] = cert["lemma"]
+            checks["certified_gamma_dr_margins"] = cert["margins"]
+            if "worst_vertex" in cert:
+                checks["dr_vertex_gains"] = cert["vertex_gains"]
+                checks["dr_worst_vertex"] = cert["worst_vertex"]
+        except NumericsError as exc:
+            checks["certified_gamma_dr"] = None
+            warnings.append(f"no robust d → r certificate: {exc}")
+    kappa = opts.get("L_bound")
+    if kappa is not None and checks["L_norm"] > float(kappa) * (1 + 1e-6):
+        raise NumericsError(f"norm cap violated after the solve: ‖L‖₂ = {checks['L_norm']:.6g} > L_bound = {kappa}")
+    return checks, warnings
+
+
+def _require_quadratic_stability(plant, poly, opts, method):
+    from fdi_cli.analysis.robust import quadratic_stability
+
+    if not quadratic_stability([v["A"] for v in poly.vertices], plant.discrete, _solvers(opts)):
+        raise NumericsError(f"{method}: the vertex plants are stable but have no common quadratic Lyapunov matrix "
+                            "(quadratic stability fails), so the common-P LMIs of Lemma 8.2 / Alg. 8.2 are infeasible; "
+                            "shrink the polytope or split it")
+
+
+def _vertex_error_gains(plant, Lopt, Vopt, L, V, deltas) -> list[float]:
+    from fdi_cli.numerics.norms import hinf_norm
+
+    ts = plant.ts if plant.discrete else None
+    return [hinf_norm(RefModelData(plant, Lopt, Vopt, d).system(L, V, ts)) for d in deltas]
+
+
+# ---------------------------------------------------------------------------------------------
+# refmodel-polytopic (Alg. 8.2)
+# ---------------------------------------------------------------------------------------------
+POLY_OPTIONS = Map(dict(COMMON_OPTIONS))
+
+
+def _poly_defect(plant) -> str | None:
+    r = _kind_defect(plant, ("polytopic",))
+    if r:
+        return r
+    r = _reference_defect(plant)
+    if r:
+        return r
+    return _stability_defect(plant, plant_uncertainty(plant))
+
+
+def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Alg. 8.2 ((8.37)–(8.39), CT) and its DT version ((8.40)–(8.43)) with the [FIX] of the
+    Ch. 8 digest §1.8 (N38 sign); one SDP min γ; L = P33⁻¹Y; γ certifies
+    ‖r_ref − r‖₂ < γ‖[u; d; f]‖₂ for every plant of the polytope (common P, also time-varying β)."""
+    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.design.unified import fdf_generator
+    from fdi_cli.model.uncertainty import as_polytope
+
+    reason = _poly_defect(plant)
+    if reason:
+        raise MethodNotApplicable("refmodel-polytopic", reason)
+    unc = plant_uncertainty(plant)
+    poly = as_polytope(unc, plant)
+    deltas = poly.deltas(plant)
+    _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic")
+    Lopt, Vopt, ref = _reference(plant, opts)
+    L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas)
+    gen = fdf_generator(plant, L, V)
+    ts = plant.ts if plant.discrete else None
+    # independent re-certification of γ_ref with a full (unstructured) common P at the designed (L, V)
+    err_sys = [RefModelData(plant, Lopt, Vopt, d).system(L, V, ts) for d in deltas]
+    checks = {"gamma_ref_lmi": gamma}
+    try:
+        cert = robust_hinf_polytopic(err_sys, solvers=_solvers(opts))
+        checks["gamma_ref_full_P"] = cert["gamma"]
+        checks["gamma_ref_margins"] = cert["margins"]
+        gamma_ref = min(gamma, cert["gamma"])
+    except NumericsError:
+        gamma_ref = gamma
+    vg = _vertex_error_gains(plant, Lopt, Vopt, L, V, deltas)
+    base = _vertex_error_gains(plant, Lopt, Vopt, Lopt, Vopt, deltas)
+    checks.update({"gamma_ref": gamma_ref, "vertex_gains_ref": vg, "worst_vertex": int(np.argmax(vg)),
+                   "reference": ref, "L_opt": Lopt, "V_opt": Vopt, "vertices": poly.count,
+                   "unified_worst_vertex_gain_ref": max(base), **info})
+    more, warnings = _common_checks(plant, unc, gen, L, V, opts)
+    checks.update(more)
+    if info.get("blockdiag_error"):
+        warnings.append("the book's block-diagonal LMI did not return a verified solution (" + info["blockdiag_error"][:160]
+                        + " …); the design was obtained by refinement from the nominal unified gain")
+    notes = ["γ_ref bounds ‖r_ref − r‖₂/‖[u; d; f]‖₂ over the whole polytope (Lemma 8.2, common P: sufficient only); "
+             "r_ref is the nominal unified-solution FDF (reference model (8.21))",
+             "certified_gamma_dr: robust ‖d → r‖∞ of the exported generator, re-certified with a full P"]
+    if np.linalg.norm(V, 2) < 1e-3 * np.linalg.norm(Vopt, 2):
+        warnings.append(f"degenerate optimum: ‖V‖₂ = {np.linalg.norm(V, 2):.2e} ≈ 0, so r ≈ 0 and γ_ref = ‖r_ref‖ "
+                        "(the uncertainty is too large for the reference model to be tracked); the residual is useless")
+    if gamma_ref > max(base) * (1 + 1e-9):
+        warnings.append(f"the certified γ_ref = {gamma_ref:.4g} exceeds the worst vertex gain {max(base):.4g} of the "
+                        "nominal unified design (a lower bound of its worst case): the polytope is not exploited better")
+    names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
+    rg = ResidualGenerator(gen, "refmodel-polytopic", opts, names, {"L": L, "V": V, "L_opt": Lopt, "V_opt": Vopt})
+    return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
+
+
+# ---------------------------------------------------------------------------------------------
+# refmodel-normbounded (Alg. 8.1)
+# ---------------------------------------------------------------------------------------------
+NB_OPTIONS = Map(dict(COMMON_OPTIONS))
+
+
+def _nb_defect(plant) -> str | None:
+    r = _kind_defect(plant, ("norm_bounded",))
+    if r:
+        return r
+    r = _reference_defect(plant)
+    if r:
+        return r
+    return _stability_defect(plant, plant_uncertainty(plant))
+
+
+def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Thm 8.1 / Alg. 8.1 ((8.29) linearised to the 7×7 block LMI of the Ch. 8 digest §1.7,
+    ΔA_o factorisation [RECON] Ē = [0; E; E − LF], Ḡ = [0, G, 0], H̄ = [H, J, 0]); DT: Remark 8.4
+    (Lemma 7.9 + Lemma 8.1, the form of Thm 9.2). G, H, J are multiplied by the σ_max bound (digest §0)."""
+    from fdi_cli.analysis.robust import robust_hinf_normbounded
+    from fdi_cli.design.unified import fdf_generator
+
+    reason = _nb_defect(plant)
+    if reason:
+        raise MethodNotApplicable("refmodel-normbounded", reason)
+    unc = plant_uncertainty(plant)
+    Lopt, Vopt, ref = _reference(plant, opts)
+    L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, nb=unc)
+    gen = fdf_generator(plant, L, V)
+    ts = plant.ts if plant.discrete else None
+    dd = RefModelData(plant, Lopt, Vopt)
+    err = dd.system(L, V, ts)
+    n = plant.n
+    checks = {"gamma_ref_lmi": gamma}
+    Ebar = np.vstack([np.zeros((n, unc.q)), unc.E, unc.E - L @ unc.F])
+    Gn = np.hstack([np.zeros((unc.p, n)), unc.Gs, np.zeros((unc.p, n))])
+    Hn = np.hstack([unc.Hs, unc.Js, np.zeros((unc.p, plant.kf))])
+    try:
+        cert = robust_hinf_normbounded(err, Ebar, -V @ unc.F, Gn, Hn, solvers=_solvers(opts))
+        checks["gamma_ref_full_P"] = cert["gamma"]
+        checks["gamma_ref_margins"] = cert["margins"]
+        gamma_ref = min(gamma, cert["gamma"])
+    except NumericsError:
+        gamma_ref = gamma
+    checks.update({"gamma_ref": gamma_ref, "reference": ref, "L_opt": Lopt, "V_opt": Vopt,
+                   "delta_bound_sigma_max": unc.bound, **info})
+    more, warnings = _common_checks(plant, unc, gen, L, V, opts)
+    checks.update(more)
+    if checks["L_norm"] > 1e3 * max(1.0, float(np.linalg.norm(Lopt, 2))):
+        warnings.append(f"‖L‖₂ = {checks['L_norm']:.3g} is very large (typical of Alg. 8.1, digest §1.7); "
+                        "consider the option L_bound")
+    notes = ["γ_ref bounds ‖r_ref − r‖₂/‖[u; d; f]‖₂ for every Δ with σ_max(Δ) ≤ bound (Thm 8.1, also time varying)"]
+    names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
+    rg = ResidualGenerator(gen, "refmodel-normbounded", opts, names, {"L": L, "V": V, "L_opt": Lopt, "V_opt": Vopt})
+    return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
+
+
+# ---------------------------------------------------------------------------------------------
+# uncertainty-as-disturbance (Sec. 8.2)
+# ---------------------------------------------------------------------------------------------
+UAD_OPTIONS = Map({
+    "base": F(Str("the Ch. 7 (or any) design method applied to the extended plant"), default="unified"),
+    "base_options": F(Dict(AnyValue("option of the base method"))),
+    "weight": F(Num("weight w of φ in E_d̃ = [w E, E_d], F_d̃ = [w F, F_d] (book: 1)", exclusive_minimum=0),
+                default=1.0),
+    "solver": COMMON_OPTIONS["solver"],
+})
+
+
+def _uad_defect(plant) -> str | None:
+    r = _kind_defect(plant, ("norm_bounded",))
+    if r:
+        return r
+    return None
+
+
+def design_uncertainty_as_disturbance(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Sec. 8.2, (8.17)–(8.18): d̃ = [φ; d], E_d̃ = [E, E_d], F_d̃ = [F, F_d], then the
+    base method (default the unified solution, Thm 7.16/7.18) on the extended plant. Conservative:
+    the structure of Δ is ignored and φ depends on x (Remark 8.1)."""
+    from fdi_cli.design.registry import get_method
+    from fdi_cli.model.plant import DisturbanceGroup
+
+    reason = _uad_defect(plant)
+    if reason:
+        raise MethodNotApplicable("uncertainty-as-disturbance", reason)
+    unc = plant_uncertainty(plant)
+    w = float(opts.get("weight", 1.0))
+    base_name = opts.get("base", "unified")
+    if base_name == "uncertainty-as-disturbance":
+        raise MethodNotApplicable("uncertainty-as-disturbance", "base cannot be uncertainty-as-disturbance itself")
+    try:
+        base = get_method(base_name)
+    except KeyError:
+        raise MethodNotApplicable("uncertainty-as-disturbance", f"unknown base method {base_name!r}") from None
+    q = unc.q
+    groups = (DisturbanceGroup("phi", tuple(range(q))),) + tuple(
+        replace(g, cols=tuple(c + q for c in g.cols)) for g in plant.disturbances)
+    ext = replace(plant, Ed=np.hstack([w * unc.E, plant.Ed]), Fd=np.hstack([w * unc.F, plant.Fd]),
+                  disturbances=groups, meta={k: v for k, v in plant.meta.items() if k != "uncertainty"})
+    why = base.applies(ext)
+    if why is not None:
+        raise MethodNotApplicable("uncertainty-as-disturbance", f"base method {base_name!r} does not apply to the "
+                                  f"extended plant (E_d̃ = [E, E_d], F_d̃ = [F, F_d]): {why}")
+    from fdi_cli.design.options import validate_options
+
+    bopts = validate_options(base.options, opts.get("base_options") or {}, "design", None)
+    res = base.design(ext, bopts)
+    gen = res.generator
+    L = gen.matrices.get("L")
+    checks = {f"base_{k}": v for k, v in res.checks.items() if np.isscalar(v)}
+    checks["base_method"] = base_name
+    warnings = list(res.warnings)
+    from fdi_cli.analysis.robust import generator_hinf_bound
+
+    if plant.kd:
+        try:
+            cert = generator_hinf_bound(plant, unc, gen.system, "d", solvers=_solvers(opts))
+            checks["certified_gamma_dr"] = cert["gamma"]
+            checks["certified_gamma_dr_lemma"] = cert["lemma"]
+            checks["certified_gamma_dr_margins"] = cert["margins"]
+        except NumericsError as exc:
+            checks["certified_gamma_dr"] = None
+            warnings.append(f"no robust d → r certificate: {exc}")
+    if L is not None:
+        checks["L_norm"] = float(np.linalg.norm(L, 2))
+    rg = ResidualGenerator(gen.system, "uncertainty-as-disturbance", opts, gen.residuals,
+                           dict(gen.matrices), gen.groups, gen.signatures, gen.estimates)
+    notes = [f"Sec. 8.2: φ = Δ[G H J][x; u; d] modelled as an unknown input (weight {w:g}), base method {base_name}; "
+             "conservative (the structure of Δ is ignored, Remark 8.1)"] + list(res.notes)
+    return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
+
+
+# ---------------------------------------------------------------------------------------------
+# hminus-hinf-polytopic (Sec. 8.4.2)
+# ---------------------------------------------------------------------------------------------
+HH_OPTIONS = Map({
+    "gamma": F(Num("robustness bound γ of (8.44): ‖(u, d) → r‖∞ < γ over the polytope", exclusive_minimum=0),
+               required=True),
+    "V": F(Str("fixed post-filter V (the H− part is bilinear in V): opt (V_opt of the unified solution) or identity",
+               enum=["opt", "identity"]), default="opt"),
+    "scale_states": COMMON_OPTIONS["scale_states"],
+    "solver": COMMON_OPTIONS["solver"],
+    "lmi_tol": COMMON_OPTIONS["lmi_tol"],
+    "L_bound": COMMON_OPTIONS["L_bound"],
+})
+
+
+def _hh_defect(plant) -> str | None:
+    r = _kind_defect(plant, ("polytopic",))
+    if r:
+        return r
+    if plant.kf == 0:
+        return "the plant has no additive faults"
+    if not plant.discrete:
+        sv = np.linalg.svd(plant.Ff, compute_uv=False)
+        if sv.size < plant.kf or sv[-1] <= 1e-10 * max(sv[0], 1e-300):
+            return ("F_f lacks full column rank: the H− index of f → r over the whole axis is 0 (Sec. 8.4.2 needs "
+                    "F_f injective)")
+    return _stability_defect(plant, plant_uncertainty(plant))
+
+
+def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Sec. 8.4.2: robustness LMI (8.50) per vertex and the sensitivity condition in the
+    corrected vertex form of the Ch. 8 digest §1.9 [FIX], convexified with Q2 = −P2 (the book's Q2 = P2
+    is infeasible for a stable error system: its H− certificate is negative definite), L = P2⁻¹Y and a
+    fixed V; maximise γ1² (vertex heuristic for H−, digest §1.3)."""
+    import cvxpy as cp
+
+    from fdi_cli.analysis.robust import I, Z, bmat, neg_def, symm
+    from fdi_cli.design.unified import fdf_generator
+    from fdi_cli.model.uncertainty import as_polytope
+    from fdi_cli.numerics.lmi import solve, verify_definite
+    from fdi_cli.numerics.zeros import balance
+
+    reason = _hh_defect(plant)
+    if reason:
+        raise MethodNotApplicable("hminus-hinf-polytopic", reason)
+    unc = plant_uncertainty(plant)
+    poly = as_polytope(unc, plant)
+    deltas = poly.deltas(plant)
+    _require_quadratic_stability(plant, poly, opts, "hminus-hinf-polytopic")
+    n, m, ku, kd, kf = plant.n, plant.m, plant.ku, plant.kd, plant.kf
+    gamma = float(opts["gamma"])
+    if opts.get("V", "opt") == "opt":
+        from fdi_cli.design.unified import unified_defect
+
+        if unified_defect(plant) is None:
+            Vf = _reference(plant, {"reference": "unified"})[1]
+        else:
+            Vf = np.eye(m)
+    else:
+        Vf = np.eye(m)
+    t = (balance(sum([np.abs(plant.A)] + [np.abs(d["A"]) for d in deltas]))[3] if opts.get("scale_states", True)
+         else np.ones(n))
+    ps = _scaled(plant, t)
+    ds = [_scaled_delta(d, t) for d in deltas]
+    A, B, C, Ed, Fd, Ef, Ff = ps.A, ps.B, ps.C, ps.Ed, ps.Fd, ps.Ef, ps.Ff
+    P1 = cp.Variable((n, n), symmetric=True)
+    P2 = cp.Variable((n, n), symmetric=True)
+    Q1 = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((n, m))
+    g1 = cp.Variable()
+    sc = max(float(np.max(np.abs(M))) for M in (A, B, C, Ed, Ef, Ff) if M.size)
+    mg = float(opts.get("lmi_tol", 1e-8)) * sc
+    V = Vf
+    discrete = plant.discrete
+    if discrete:
+        raise MethodNotApplicable("hminus-hinf-polytopic", "only the continuous-time form (8.50)/(8.51) is implemented")
+
+    def hinf_rows(P1_, P2_, Y_, d):
+        Ai, Bi, Ci, Di, Ei, Fi = d["A"], d["B"], d["C"], d["D"], d["Ed"], d["Fd"]
+        X21 = P2_ @ Ai - Y_ @ Ci
+        N24 = P2_ @ (Ed + Ei) - Y_ @ (Fd + Fi)
+        return [[P1_ @ (A + Ai) + (A + Ai).T @ P1_, X21.T, P1_ @ (B + Bi), P1_ @ (Ed + Ei), (V @ Ci).T],
+                [X21, P2_ @ A - Y_ @ C + (P2_ @ A - Y_ @ C).T, P2_ @ Bi - Y_ @ Di, N24, (V @ C).T],
+                [(P1_ @ (B + Bi)).T, (P2_ @ Bi - Y_ @ Di).T, -gamma * I(ku), Z(ku, kd), (V @ Di).T],
+                [(P1_ @ (Ed + Ei)).T, N24.T, Z(kd, ku), -gamma * I(kd), (V @ (Fd + Fi)).T],
+                [V @ Ci, V @ C, V @ Di, V @ (Fd + Fi), -gamma * I(V.shape[0])]]
+
+    def hminus_rows(Q1_, P2_, Y_, g_, d):
+        Ai, Ci = d["A"], d["C"]
+        Chat = np.hstack([V @ Ci, V @ C])
+        # Q2 = −P2 (the book's Q2 = P2 ≻ 0 contradicts the H− LMI for a stable error system, whose
+        # Thm 7.13 certificate X is negative definite; with Q2 = −P2, Q2 L = −Y stays linear)
+        QA = bmat([[Q1_ @ (A + Ai), Z(n, n)], [-(P2_ @ Ai - Y_ @ Ci), -(P2_ @ A - Y_ @ C)]])
+        QE = bmat([[Q1_ @ Ef], [-(P2_ @ Ef - Y_ @ Ff)]])
+        Frf = V @ Ff
+        return [[QA + QA.T + Chat.T @ Chat, QE + Chat.T @ Frf],
+                [QE.T + Frf.T @ Chat, Frf.T @ Frf - g_ * I(kf)]]
+
+    cons = [P1 >> mg * I(n), P2 >> mg * I(n), g1 >= 0]
+    for d in ds:
+        cons.append(neg_def(bmat(hinf_rows(P1, P2, Y, d)), mg))
+        cons.append(symm(bmat(hminus_rows(Q1, P2, Y, g1, d))) >> mg * I(2 * n + kf))
+    kappa = opts.get("L_bound")
+    if kappa is not None:
+        mu = cp.Variable()
+        cons += [P2 >> mu * I(n), mu >= mg, symm(bmat([[P2, Y], [Y.T, float(kappa) ** 2 * mu * I(m)]])) >> 0]
+
+    def verify():
+        P1v, P2v, Q1v, Yv, gv = P1.value, P2.value, Q1.value, Y.value, float(g1.value)
+        out = {"P1 ≻ 0": verify_definite(P1v, "P1 ≻ 0", 1), "P2 ≻ 0": verify_definite(P2v, "P2 ≻ 0", 1)}
+        for i, d in enumerate(ds):
+            out[f"(8.50) vertex {i}"] = verify_definite(bmat(hinf_rows(P1v, P2v, Yv, d)), f"(8.50) vertex {i}", -1)
+            out[f"H− vertex {i}"] = verify_definite(bmat(hminus_rows(Q1v, P2v, Yv, gv, d)), f"H− vertex {i}", 1)
+        return out
+
+    try:
+        res = solve(cp.Maximize(g1), cons, solvers=_solvers(opts),
+                    what=f"Sec. 8.4.2 H−/H∞ design (8.50) + corrected (8.51), γ = {gamma:g}", verify=verify)
+    except NumericsError as exc:
+        raise NumericsError(f"{exc}. Possible causes: γ = {gamma:g} is too small for (8.50) with the structure "
+                            "P = blkdiag(P1, P2), Q2 = P2 (try a larger gamma), or a vertex is not quadratically stable") \
+            from None
+    L = t[:, None] * np.linalg.solve(P2.value, Y.value)
+    gen = fdf_generator(plant, L, V)
+    checks = {"gamma": gamma, "gamma1_hminus_vertex": math.sqrt(max(float(g1.value), 0.0)), "solver": res.solver,
+              "status": res.status, "lmi_margins": res.checks, "V_choice": opts.get("V", "opt")}
+    more, warnings = _common_checks(plant, unc, gen, L, V, opts)
+    checks.update(more)
+    notes = ["Sec. 8.4.2 with Q2 = −P2 and a fixed V (conservative); the H− bound is a vertex heuristic "
+             "(digest §1.3); ‖(u, d) → r‖∞ < γ is certified over the polytope by (8.50)"]
+    names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
+    rg = ResidualGenerator(gen, "hminus-hinf-polytopic", opts, names, {"L": L, "V": V})
+    return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
+
+
+METHODS = [
+    Method(
+        name="refmodel-polytopic",
+        section="Ding 2008, Sec. 8.3.3, Alg. 8.2 ((8.37)–(8.43), CT and DT)",
+        summary="reference-model FDF robust over a polytope: min ‖r_ref − r‖ (unified-solution reference), common P",
+        options=POLY_OPTIONS,
+        conditions="polytopic (or parametric) uncertainty declared; every vertex stable; (C, A) detectable",
+        applies=_poly_defect,
+        design=design_refmodel_polytopic,
+        priority=3,
+        uses_uncertainty=True,
+    ),
+    Method(
+        name="refmodel-normbounded",
+        section="Ding 2008, Sec. 8.3.2, Thm 8.1, Alg. 8.1 ((8.29)); DT by Remark 8.4",
+        summary="reference-model FDF robust against norm-bounded Δ: min ‖r_ref − r‖ by Lemma 8.1 + BRL",
+        options=NB_OPTIONS,
+        conditions="norm-bounded uncertainty declared; the plant robustly stable; (C, A) detectable",
+        applies=_nb_defect,
+        design=design_refmodel_normbounded,
+        priority=2,
+        uses_uncertainty=True,
+    ),
+    Method(
+        name="uncertainty-as-disturbance",
+        section="Ding 2008, Sec. 8.2, (8.17)–(8.18)",
+        summary="norm-bounded uncertainty treated as an extra unknown input, then a Ch. 7 design (default unified)",
+        options=UAD_OPTIONS,
+        conditions="norm-bounded uncertainty declared; the base method applies to the extended plant",
+        applies=_uad_defect,
+        design=design_uncertainty_as_disturbance,
+        priority=1,
+        uses_uncertainty=True,
+    ),
+    Method(
+        name="hminus-hinf-polytopic",
+        section="Ding 2008, Sec. 8.4.2, (8.44)–(8.51) (corrected H− form)",
+        summary="max vertex H− of f → r subject to ‖(u, d) → r‖∞ < γ over a polytope (Q2 = P2, fixed V)",
+        options=HH_OPTIONS,
+        conditions="polytopic uncertainty; continuous time; F_f of full column rank; every vertex stable",
+        applies=_hh_defect,
+        design=design_hminus_hinf_polytopic,
+        priority=0,
+        uses_uncertainty=True,
+    ),
+]

@@ -1,0 +1,99 @@
+"""Plots for residual generators under model uncertainty (Ding 2008, Ch. 8, Figs 8.2–8.3).
+
+Plot functions only (the lead wires them into the report): Agg backend, labelled axes with units, each
+returns the written path. matplotlib/scipy are imported inside the functions.
+
+* :func:`uncertain_residual_runs` — the residual of one generator composed with ``count`` plants sampled
+  from the declared uncertainty (all polytope vertices first), for common inputs u, d, f (ZOH-discretised
+  continuous plants, step ``ts``);
+* :func:`plot_residual_band` — ‖r(t)‖ over those plants: min–max band, the nominal plant's residual and
+  the threshold, with the fault onset marked;
+* :func:`plot_gain_histogram` — the sampled d → r gains against the certified γ.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def uncertain_residual_runs(plant, unc, gen_system, u, d, f, ts: float, count: int = 50, seed: int = 0) -> dict:
+    """Residuals (count, N, k_r) of ``gen_system`` composed with sampled plants; ``nominal`` (N, k_r).
+
+    u (N×k_u), d (N×k_d), f (N×k_f) are sampled inputs held over each step ``ts`` (continuous
+    compositions are ZOH-discretised)."""
+    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.plant import zoh
+    from fdi_cli.numerics.statespace import SS
+    from fdi_cli.simulate.lti import simulate
+
+    rng = np.random.default_rng(seed)
+    W = np.hstack([u, d, f])
+
+    def run(pv):
+        form = internal_form(pv, gen_system)
+        idx = list(range(form.slices["u"].start, form.slices["f"].stop))
+        s = form.system.columns(idx)
+        if not s.discrete:
+            Ad, Bd = zoh(s.A, s.B, ts)
+            s = SS(Ad, Bd, s.C, s.D, ts)
+        return simulate(s, W)[0]
+
+    runs = np.array([run(pv) for pv in unc.sample(plant, count, rng)])
+    return {"runs": runs, "nominal": run(plant), "t": np.arange(W.shape[0]) * ts}
+
+
+def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, unit="s", r_unit="residual units",
+                       title=None, count_label=None) -> str:
+    """‖r(t)‖ over the sampled plants: min–max band (grey), nominal (blue), threshold (red), onset (dotted)."""
+    plt = _plt()
+    norms = np.linalg.norm(np.asarray(runs), axis=2)
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.fill_between(t, norms.min(axis=0), norms.max(axis=0), color="0.75",
+                    label=f"‖r(t)‖ over {count_label or norms.shape[0]} sampled plants (min–max)")
+    if nominal is not None:
+        ax.plot(t, np.linalg.norm(nominal, axis=1), lw=1, color="C0", label="nominal plant")
+    if threshold is not None:
+        ax.axhline(float(threshold), color="r", ls="--", lw=1, label="threshold")
+    if onset is not None:
+        ax.axvline(onset, color="k", ls=":", lw=1, label="fault onset")
+    ax.set_xlabel(f"time [{unit}]")
+    ax.set_ylabel(f"‖r(t)‖ [{r_unit}]")
+    ax.legend(loc="upper left", fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def plot_gain_histogram(path, gains, certified=None, title=None) -> str:
+    """Histogram of sampled ‖d → r‖∞ with the certified robust bound γ."""
+    plt = _plt()
+    g = np.asarray(gains, float)
+    g = g[np.isfinite(g)]
+    fig, ax = plt.subplots(figsize=(6, 3.0))
+    ax.hist(g, bins=min(30, max(5, g.size // 5)), color="C0", alpha=0.7, label=f"{g.size} sampled plants")
+    if certified is not None:
+        ax.axvline(float(certified), color="r", ls="--", lw=1, label=f"certified γ = {float(certified):.4g}")
+    ax.set_xlabel("‖d → r‖∞ [residual units per disturbance unit]")
+    ax.set_ylabel("number of plants [-]")
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+__all__ = ["plot_gain_histogram", "plot_residual_band", "uncertain_residual_runs"]

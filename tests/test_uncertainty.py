@@ -1,0 +1,198 @@
+"""Model uncertainty objects (fdi_cli.model.uncertainty) and robust analysis (fdi_cli.analysis.robust):
+Ding 2008, Sec. 8.1, Lemmas 8.1–8.4, with the conventions of the Ch. 8 digest §0."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import random_plant
+
+from fdi_cli.errors import EXIT_SPEC, NumericsError, SpecError
+from fdi_cli.model.uncertainty import (
+    NormBounded,
+    ParametricBox,
+    Polytopic,
+    from_spec,
+    get_uncertainty,
+    unstable_vertices,
+)
+from fdi_cli.numerics.statespace import SS
+
+
+@pytest.fixture(scope="module")
+def benchmarks():
+    from fdi_cli.spec import load_spec
+
+    return {n: load_spec(n) for n in ("three_tank", "dc_motor", "inverted_pendulum", "vehicle_lateral")}
+
+
+# ---- building from the spec ---------------------------------------------------------------------------------------
+def test_benchmarks_convert(benchmarks):
+    kinds = {n: from_spec(s.uncertainty, s.plant) for n, s in benchmarks.items()}
+    assert isinstance(kinds["three_tank"], NormBounded) and kinds["three_tank"].bound == pytest.approx(1.362)
+    assert isinstance(kinds["inverted_pendulum"], NormBounded) and kinds["inverted_pendulum"].q == 2
+    assert kinds["inverted_pendulum"].p == 3
+    assert "σ_max(Δ) ≤ 100" in kinds["dc_motor"].describe()
+    veh = kinds["vehicle_lateral"]
+    assert isinstance(veh, Polytopic) and veh.count == 2
+    plant = benchmarks["vehicle_lateral"].plant
+    d = veh.deltas(plant)
+    assert all(np.allclose(d[1][k], 0) for k in d[1])  # vertex 2 is the nominal
+    assert d[0]["A"][1, 0] == pytest.approx(26.97749 - 29.8597)
+    assert np.allclose(d[0]["Ed"], 0)  # omitted matrices are nominal
+    # mapping view for code written against the raw dict
+    nb = kinds["dc_motor"]
+    assert nb["kind"] == "norm_bounded" and nb.get("bound") == 100.0 and np.allclose(nb["E"], nb.E)
+    p = replace(benchmarks["dc_motor"].plant, meta={"uncertainty": benchmarks["dc_motor"].uncertainty})
+    assert isinstance(get_uncertainty(p), NormBounded)  # a raw dict on meta is converted
+
+
+def _plant():
+    return random_plant(np.random.default_rng(0), n=3, m=2, ku=1, kd=2, kf=2)
+
+
+@pytest.mark.parametrize("spec, key", [
+    ({"kind": "norm_bounded", "E": np.ones((2, 1)), "G": np.ones((1, 3)), "bound": 1.0}, "uncertainty.norm_bounded.E"),
+    ({"kind": "norm_bounded", "E": np.ones((3, 1)), "G": np.ones((1, 3)), "bound": -1.0},
+     "uncertainty.norm_bounded.bound"),
+    ({"kind": "norm_bounded", "E": np.ones((3, 1)), "bound": 1.0}, "uncertainty.norm_bounded"),
+    ({"kind": "norm_bounded", "E": np.ones((3, 1)), "G": np.zeros((1, 3)), "bound": 1.0}, "uncertainty.norm_bounded"),
+    ({"kind": "norm_bounded", "E": np.ones((3, 1)), "G": np.ones((1, 3)), "H": np.ones((2, 1)), "bound": 1.0},
+     "uncertainty.norm_bounded.H"),
+    ({"kind": "polytopic", "vertices": [{"A": np.eye(3)}, {"A": np.eye(2)}]}, "uncertainty.polytopic.vertices[1].A"),
+    ({"kind": "polytopic", "vertices": [{"A": np.eye(3)}]}, "uncertainty.polytopic.vertices"),
+    ({"kind": "stochastic", "terms": [{"A": np.eye(3)}]}, "uncertainty.stochastic.terms[0].variance"),
+    ({"kind": "stochastic", "terms": [{"A": np.eye(3), "variance": -1}]}, "uncertainty.stochastic.terms[0].variance"),
+    ({"kind": "stochastic", "terms": [{"A": np.eye(3), "variance": 1, "std": 1}]}, "uncertainty.stochastic.terms[0]"),
+    ({"kind": "parametric", "parameters": [{"lower": 1, "upper": 0, "A": np.eye(3)}]},
+     "uncertainty.parametric.parameters[0].lower"),
+    ({"kind": "bogus"}, "uncertainty.bogus"),
+])
+def test_inconsistent_declarations_raise_spec_error(spec, key):
+    with pytest.raises(SpecError) as ei:
+        from_spec(spec, _plant())
+    assert ei.value.path == key and ei.value.exit_code == EXIT_SPEC
+
+
+def test_bound_on_DtD_is_converted():
+    U = from_spec({"kind": "norm_bounded", "E": np.ones((3, 1)), "G": np.ones((1, 3)), "bound": 4.0, "bound_on": "DtD"},
+                  _plant())
+    assert U.bound == pytest.approx(2.0) and np.allclose(U.Gs, 2.0 * U.G)  # multiply (digest §0), never divide
+
+
+# ---- sampling -------------------------------------------------------------------------------------------------------
+def test_normbounded_sampling():
+    p = _plant()
+    rng = np.random.default_rng(1)
+    U = NormBounded(rng.standard_normal((3, 2)), rng.standard_normal((2, 2)), rng.standard_normal((3, 3)),
+                    rng.standard_normal((3, 1)), rng.standard_normal((3, 2)), 0.7)
+    D = U.sample_deltas(200, rng)
+    s = np.array([np.linalg.norm(x, 2) for x in D])
+    assert np.all(s <= 0.7 * (1 + 1e-12)) and np.sum(np.isclose(s, 0.7)) >= 40 and s.min() < 0.5
+    pv = U.perturbed(p, D[0])
+    EF = np.vstack([U.E, U.F])
+    M = EF @ D[0] @ np.hstack([U.G, U.H, U.J])
+    assert np.allclose(pv.A - p.A, M[:3, :3]) and np.allclose(pv.D - p.D, M[3:, 3:4])
+    assert np.allclose(pv.Fd - p.Fd, M[3:, 4:])
+    assert len(U.sample(p, 10, rng)) == 10
+
+
+def test_polytopic_and_parametric():
+    p = _plant()
+    rng = np.random.default_rng(2)
+    box = ParametricBox(("a", "b"), (-1.0, 0.0), (1.0, 2.0),
+                        tuple({"A": 0.01 * rng.standard_normal((3, 3)), "B": np.zeros((3, 1)), "C": np.zeros((2, 3)),
+                               "D": np.zeros((2, 1)), "Ed": np.zeros((3, 2)), "Fd": np.zeros((2, 2))} for _ in range(2)))
+    poly = box.to_polytopic(p)
+    assert poly.count == 4
+    samples = poly.sample(p, 50, rng)
+    assert len(samples) == 50 and all(np.allclose(samples[i].A, poly.vertices[i]["A"]) for i in range(4))
+    centre, st = box.to_stochastic(p)
+    assert st.variances == pytest.approx((4 / 12, 4 / 12))
+    assert np.allclose(centre.A, p.A + 1.0 * box.per_unit[1]["A"])
+    assert poly.contains_nominal(box.at(p, (0.0, 1.0)))  # a box point is in the hull of the corners
+    assert unstable_vertices(p, poly) == []
+
+
+# ---- Lemma 8.4 ------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", range(6))
+def test_ms_stability_kronecker_vs_lmi_vs_simulation(seed):
+    from fdi_cli.analysis.robust import ms_operator, ms_stability
+
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((3, 3))
+    A *= 0.8 / max(abs(np.linalg.eigvals(A)))
+    A1 = rng.standard_normal((3, 3)) * 0.3
+    var = float(rng.uniform(0.1, 4.0))
+    r = ms_stability(A, [A1], [var])
+    assert r["consistent"]
+    # the second moment M(k+1) = A M Aᵀ + σ² A1 M A1ᵀ grows or decays as ρ says
+    M = np.eye(3)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for _ in range(400):
+            M = A @ M @ A.T + var * A1 @ M @ A1.T
+    with np.errstate(over="ignore", invalid="ignore"):
+        small = bool(np.linalg.norm(M) < 1e-3)
+    assert small == r["stable"] or abs(r["rho"] - 1) < 0.02
+    K = ms_operator(A, [A1], [var])
+    assert np.allclose(K @ np.eye(3).ravel(), (A @ A.T + var * A1 @ A1.T).ravel())
+
+
+# ---- Lemmas 8.1–8.3 -------------------------------------------------------------------------------------------------
+def _sys(seed, discrete=False):
+    p = random_plant(np.random.default_rng(seed), n=3, m=2, kd=2, feedthrough=True,
+                     domain="discrete" if discrete else "continuous")
+    return SS(p.A, p.Ed, p.C, p.Fd, p.ts if discrete else None)
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_robust_hinf_polytopic(discrete):
+    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.numerics.norms import hinf_norm
+
+    s = _sys(3, discrete)
+    r1 = robust_hinf_polytopic([s])
+    assert r1["gamma_lmi"] == pytest.approx(hinf_norm(s), rel=1e-5)  # one vertex: the BRL is exact
+    rng = np.random.default_rng(4)
+    s2 = SS(s.A + 0.02 * rng.standard_normal((3, 3)), s.B, s.C, s.D, s.ts)
+    r2 = robust_hinf_polytopic([s, s2])
+    assert r2["gamma"] >= max(hinf_norm(s), hinf_norm(s2)) * (1 - 1e-7)
+    for b in np.linspace(0, 1, 7):  # constant interior points are covered
+        sb = SS(b * s.A + (1 - b) * s2.A, s.B, s.C, s.D, s.ts)
+        assert hinf_norm(sb) <= r2["gamma"] * (1 + 1e-6)
+    bad = SS(np.eye(3) * (1.5 if discrete else 0.5), s.B, s.C, s.D, s.ts)
+    with pytest.raises(NumericsError, match="vertex 1 is unstable"):
+        robust_hinf_polytopic([s, bad])
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_robust_hinf_normbounded_vs_sampling_and_ch9(discrete):
+    from fdi_cli.analysis.robust import robust_hinf_normbounded
+    from fdi_cli.evaluation.uncertain import LFT, l2_gain_lmi
+    from fdi_cli.numerics.norms import hinf_norm
+
+    s = _sys(5, discrete)
+    rng = np.random.default_rng(6)
+    Bp, Cz = 0.2 * rng.standard_normal((3, 1)), 0.2 * rng.standard_normal((1, 3))
+    Dp, Dzw = 0.1 * rng.standard_normal((2, 1)), 0.1 * rng.standard_normal((1, 2))
+    r = robust_hinf_normbounded(s, Bp, Dp, Cz, Dzw)
+    other = l2_gain_lmi(LFT(s.A, s.B, Bp, s.C, s.D, Dp, Cz, Dzw, s.ts))["gamma"]
+    assert r["gamma"] == pytest.approx(other, rel=1e-4)  # same Lemma 8.1 + BRL certificate as Ch. 9's
+    for delta in (-1.0, -0.5, 0.5, 1.0):
+        sd = SS(s.A + delta * Bp @ Cz, s.B + delta * Bp @ Dzw, s.C + delta * Dp @ Cz, s.D + delta * Dp @ Dzw, s.ts)
+        assert hinf_norm(sd) <= r["gamma"] * (1 + 1e-6)
+
+
+def test_robust_hminus_vertex_heuristic():
+    from fdi_cli.analysis.robust import robust_hminus_polytopic
+
+    s = _sys(7)
+    s = SS(s.A, s.B, s.C, s.D + 2 * np.eye(2), None)  # F full column rank
+    s2 = SS(s.A * 1.05, s.B, s.C, s.D, None)
+    r = robust_hminus_polytopic([s, s2], interior_samples=5)
+    assert 0 < r["gamma"] <= min(r["vertex_hminus"]) * (1 + 1e-5)
+    assert "heuristic" in r["heuristic"] or "vertex" in r["heuristic"]
+    with pytest.raises(NumericsError, match="full column rank"):
+        robust_hminus_polytopic([SS(s.A, s.B, s.C, np.zeros((2, 2)))])
