@@ -471,14 +471,16 @@ def _vertex_error_gains(plant, Lopt, Vopt, L, V, deltas) -> list[float]:
 POLY_OPTIONS = Map(dict(COMMON_OPTIONS))
 
 
-def _poly_defect(plant) -> str | None:
-    r = _kind_defect(plant, ("polytopic",))
-    if r:
-        return r
-    r = _reference_defect(plant)
-    if r:
-        return r
-    return _stability_defect(plant, plant_uncertainty(plant))
+def _refmodel_defect(kinds: tuple):
+    """applies(plant) of a reference-model design: the uncertainty kind, the reference model's own
+    conditions, robust stability of the plant — the first that fails."""
+    def defect(plant) -> str | None:
+        return (_kind_defect(plant, kinds) or _reference_defect(plant)
+                or _stability_defect(plant, plant_uncertainty(plant)))
+    return defect
+
+
+_poly_defect = _refmodel_defect(("polytopic",))
 
 
 def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
@@ -540,14 +542,7 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
 NB_OPTIONS = Map(dict(COMMON_OPTIONS))
 
 
-def _nb_defect(plant) -> str | None:
-    r = _kind_defect(plant, ("norm_bounded",))
-    if r:
-        return r
-    r = _reference_defect(plant)
-    if r:
-        return r
-    return _stability_defect(plant, plant_uncertainty(plant))
+_nb_defect = _refmodel_defect(("norm_bounded",))
 
 
 def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:

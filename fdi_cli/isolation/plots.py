@@ -13,20 +13,13 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from fdi_cli.report.plots import agg_pyplot
 
 
 def residual_grid(path, t, J_by_scenario: dict, thresholds, group_names, time_unit: str = "s",
                   j_unit: str = "residual units"):
     """J_by_scenario: scenario label → array (N, G) of group evaluations (one run)."""
-    plt = _plt()
+    plt = agg_pyplot()
     labels = list(J_by_scenario)
     G = len(group_names)
     fig, axes = plt.subplots(G, max(len(labels), 1), figsize=(3.2 * max(len(labels), 1), 2.2 * G),
@@ -53,7 +46,7 @@ def residual_grid(path, t, J_by_scenario: dict, thresholds, group_names, time_un
 
 def signature_heatmap(path, table):
     """Heat map of a :class:`~fdi_cli.isolation.decision.SignatureTable` (1 = the group fires)."""
-    plt = _plt()
+    plt = agg_pyplot()
     M = np.asarray(table.matrix)
     fig, ax = plt.subplots(figsize=(0.6 * M.shape[1] + 2, 0.5 * M.shape[0] + 1.5))
     ax.imshow(M, cmap="Greys", vmin=0, vmax=1.6, aspect="auto")
@@ -73,7 +66,7 @@ def signature_heatmap(path, table):
 
 def estimate_plot(path, t, f, fhat, names, time_unit: str = "s", units=None):
     """f̂ vs f; f, fhat: (N, k)."""
-    plt = _plt()
+    plt = agg_pyplot()
     f, fhat = np.atleast_2d(np.asarray(f).T).T, np.atleast_2d(np.asarray(fhat).T).T
     k = f.shape[1]
     fig, axes = plt.subplots(k, 1, figsize=(7, 2.2 * k), squeeze=False, sharex=True)
@@ -92,7 +85,7 @@ def estimate_plot(path, t, f, fhat, names, time_unit: str = "s", units=None):
 
 def weighting_plot(path, omega, w, qg, label: str = "i"):
     """|w_i(jω)|, |q_i g_i(jω)| and |w_i − q_i g_i| vs ω [rad/s] (Ding 2008, Sec. 14.4–14.5)."""
-    plt = _plt()
+    plt = agg_pyplot()
     w, qg = np.asarray(w), np.asarray(qg)
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.loglog(omega, np.abs(w), label=f"|w_{label}(jω)|")

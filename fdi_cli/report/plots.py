@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 
-def _plt():
+def agg_pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (imported lazily: ``fdi --help`` stays fast)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -18,7 +19,7 @@ def _plt():
 
 
 def evaluation_plot(path: Path, t, scen: dict, threshold: float, function: str, fault_free_J, title: str):
-    plt = _plt()
+    plt = agg_pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.6), dpi=100)
     lo, mid, hi = scen["J_band"]
     ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.25, label="faulty runs, 5–95 %")
@@ -48,7 +49,7 @@ def evaluation_plot(path: Path, t, scen: dict, threshold: float, function: str, 
 def frequency_plot(path: Path, form, plant, title: str):
     from fdi_cli.numerics.norms import frequency_grid, sigma_over_frequency
 
-    plt = _plt()
+    plt = agg_pyplot()
     systems = []
     if plant.kd:
         systems.append(("R_d", form.block("d")))
@@ -81,7 +82,7 @@ def frequency_plot(path: Path, form, plant, title: str):
 
 
 def rates_plot(path: Path, assessment: dict, title: str):
-    plt = _plt()
+    plt = agg_pyplot()
     names = ["fault-free (FAR)"] + list(assessment["scenarios"])
     vals = [assessment["far"]] + [s["fdr"] for s in assessment["scenarios"].values()]
     colors = ["tab:red"] + ["tab:green"] * (len(names) - 1)
@@ -105,7 +106,7 @@ def comparison_plot(path: Path, designs: list, plant, title: str):
     """σ_max and σ_min of R_f(jω) / ‖R_d‖∞ for each design (robustness-normalised sensitivity)."""
     from fdi_cli.numerics.norms import frequency_grid, sigma_over_frequency
 
-    plt = _plt()
+    plt = agg_pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     omega = frequency_grid([d.form.block("f") for d in designs])
@@ -129,7 +130,7 @@ def comparison_plot(path: Path, designs: list, plant, title: str):
 
 def isolability_plot(path: Path, check: dict, title: str):
     """Pairwise isolability (Ding 2008, Thm 4.2 applied to each pair) as a heat map."""
-    plt = _plt()
+    plt = agg_pyplot()
     names = check["faults"]
     M = np.array(check["isolability"]["pairwise"], dtype=float)
     k = len(names)
@@ -155,7 +156,7 @@ def fault_transfer_plot(path: Path, plant, title: str):
     from fdi_cli.numerics.norms import frequency_grid, sigma_over_frequency
     from fdi_cli.numerics.statespace import SS
 
-    plt = _plt()
+    plt = agg_pyplot()
     ts = plant.ts if plant.discrete else None
     systems = [(f.name, SS(plant.A, plant.Ef[:, [f.column]], plant.C, plant.Ff[:, [f.column]], ts))
                for f in plant.additive_faults]

@@ -16,19 +16,12 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from fdi_cli.report.plots import agg_pyplot
 
 
 def plot_evaluation(path, t, J, threshold=None, adaptive=None, onset=None, unit="s", j_label="J",
                     title=None) -> str:
-    plt = _plt()
+    plt = agg_pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.2))
     ax.plot(t, J, lw=1, label=f"{j_label}(t)")
     if threshold is not None:
@@ -65,7 +58,7 @@ def _density(x, dist: dict):
 
 def plot_statistic_histogram(path, samples, dist: dict, threshold=None, label="fault-free statistic") -> str:
     """``dist``: {"dof", "nc"?, "scale"?} or {"lambdas"}; ``samples``: fault-free statistic values."""
-    plt = _plt()
+    plt = agg_pyplot()
     x = np.asarray(samples, float).ravel()
     fig, ax = plt.subplots(figsize=(6, 3.2))
     ax.hist(x, bins=60, density=True, alpha=0.5, label=f"{label} ({x.size} samples)")
@@ -107,7 +100,7 @@ def far_threshold_tables(samples=None, thresholds=None, fars=(0.1, 0.05, 0.02, 0
 
 
 def plot_far_curve(path, thresholds, far, chosen=None, target=None) -> str:
-    plt = _plt()
+    plt = agg_pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.2))
     ax.semilogy(thresholds, np.maximum(far, 1e-6), lw=1.2, label="FAR(J_th)")
     if chosen is not None:

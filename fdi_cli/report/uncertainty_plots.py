@@ -15,14 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from fdi_cli.report.plots import agg_pyplot
 
 
 def uncertain_residual_runs(plant, unc, gen_system, u, d, f, ts: float, count: int = 50, seed: int = 0) -> dict:
@@ -54,7 +47,7 @@ def uncertain_residual_runs(plant, unc, gen_system, u, d, f, ts: float, count: i
 def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, unit="s", r_unit="residual units",
                        title=None, count_label=None) -> str:
     """‖r(t)‖ over the sampled plants: min–max band (grey), nominal (blue), threshold (red), onset (dotted)."""
-    plt = _plt()
+    plt = agg_pyplot()
     norms = np.linalg.norm(np.asarray(runs), axis=2)
     fig, ax = plt.subplots(figsize=(7, 3.2))
     ax.fill_between(t, norms.min(axis=0), norms.max(axis=0), color="0.75",
@@ -78,7 +71,7 @@ def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, 
 
 def plot_gain_histogram(path, gains, certified=None, title=None) -> str:
     """Histogram of sampled ‖d → r‖∞ with the certified robust bound γ."""
-    plt = _plt()
+    plt = agg_pyplot()
     g = np.asarray(gains, float)
     g = g[np.isfinite(g)]
     fig, ax = plt.subplots(figsize=(6, 3.0))
