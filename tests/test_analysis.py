@@ -10,7 +10,7 @@ from fdi_cli.analysis import check_plant, format_check_table
 from fdi_cli.analysis.channels import ScaledPlant
 from fdi_cli.analysis.decoupling import parity_existence, puidp
 from fdi_cli.analysis.signatures import fault_signatures
-from fdi_cli.model.plant import Fault, Plant
+from fdi_cli.model.plant import Fault, plant_from_matrices
 from fdi_cli.numerics.linalg import left_null_space, rank_info
 from fdi_cli.numerics.statespace import SS
 
@@ -22,20 +22,7 @@ TANK_AI = [np.diag([-0.0214, 0, 0]), np.diag([0, 0.0371, 0]), np.diag([0, 0, -0.
 
 
 def plant(A, B, C, D=None, Ed=None, Fd=None, Ef=None, Ff=None, faults=None, mult=(), domain="continuous", ts=None):
-    A = np.atleast_2d(np.asarray(A, float))
-    n = A.shape[0]
-    B = np.asarray(B, float).reshape(n, -1)
-    C = np.asarray(C, float).reshape(-1, n)
-    m, ku = C.shape[0], B.shape[1]
-    D = np.zeros((m, ku)) if D is None else np.asarray(D, float).reshape(m, ku)
-    Ed = np.zeros((n, 0)) if Ed is None else np.asarray(Ed, float).reshape(n, -1)
-    Fd = np.zeros((m, Ed.shape[1])) if Fd is None else np.asarray(Fd, float).reshape(m, -1)
-    Ef = np.zeros((n, 0)) if Ef is None else np.asarray(Ef, float).reshape(n, -1)
-    Ff = np.zeros((m, Ef.shape[1])) if Ff is None else np.asarray(Ff, float).reshape(m, -1)
-    if faults is None:
-        faults = [Fault(name=f"f{i + 1}", kind="process", column=i) for i in range(Ef.shape[1])]
-    faults = list(faults) + list(mult)
-    return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, faults=tuple(faults), domain=domain, ts=ts)
+    return plant_from_matrices(A, B, C, D, Ed, Fd, Ef, Ff, domain=domain, ts=ts, faults=faults, extra_faults=mult)
 
 
 def three_tank(multiplicative=True, **kw):

@@ -15,26 +15,12 @@ import pytest
 from fdi_cli.design.internal import internal_form, relative_transfer
 from fdi_cli.design.registry import check_applies, choose_method, get_method
 from fdi_cli.errors import MethodNotApplicable
-from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant
+from fdi_cli.model.plant import Plant, plant_from_matrices
 from fdi_cli.numerics.norms import h2_norm, hinf_norm, hminus_index
 
 
 def mk(A, B, C, D=None, Ed=None, Fd=None, Ef=None, Ff=None, domain="continuous", ts=None) -> Plant:
-    A = np.atleast_2d(np.asarray(A, float))
-    n = A.shape[0]
-    B = np.zeros((n, 0)) if B is None else np.asarray(B, float).reshape(n, -1)
-    C = np.asarray(C, float).reshape(-1, n)
-    m, ku = C.shape[0], B.shape[1]
-    D = np.zeros((m, ku)) if D is None else np.asarray(D, float).reshape(m, ku)
-    Ed = np.zeros((n, 0)) if Ed is None else np.asarray(Ed, float).reshape(n, -1)
-    Fd = np.zeros((m, Ed.shape[1])) if Fd is None else np.asarray(Fd, float).reshape(m, -1)
-    Ef = np.zeros((n, 0)) if Ef is None else np.asarray(Ef, float).reshape(n, -1)
-    Ff = np.zeros((m, Ef.shape[1])) if Ff is None else np.asarray(Ff, float).reshape(m, -1)
-    faults = tuple(Fault(f"f{i + 1}", "process", i) for i in range(Ef.shape[1]))
-    dist = tuple(DisturbanceGroup(f"d{i + 1}", (i,)) for i in range(Ed.shape[1]))
-    return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, domain=domain, ts=ts, faults=faults,
-                 disturbances=dist, states=tuple(f"x{i}" for i in range(n)),
-                 inputs=tuple(f"u{i}" for i in range(ku)), outputs=tuple(f"y{i}" for i in range(m)))
+    return plant_from_matrices(A, B, C, D, Ed, Fd, Ef, Ff, domain=domain, ts=ts, names=True)
 
 
 def achieved(plant, result) -> dict:

@@ -34,7 +34,7 @@ from fdi_cli.design.observers import do_to_fdf, fdf_to_do
 from fdi_cli.design.options import validate_options
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
-from fdi_cli.model.plant import Fault, Plant
+from fdi_cli.model.plant import Fault, plant_from_matrices
 
 N_PLANTS = 50
 SLOW = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
@@ -53,19 +53,8 @@ LIP_C = np.eye(4)[:3]
 
 
 def make_plant(A, B, C, D=None, Ed=None, Fd=None, Ef=None, Ff=None, domain="continuous", ts=None, names=None):
-    A = np.atleast_2d(np.asarray(A, float))
-    n = A.shape[0]
-    B = np.asarray(B, float).reshape(n, -1)
-    C = np.asarray(C, float).reshape(-1, n)
-    m, ku = C.shape[0], B.shape[1]
-    D = np.zeros((m, ku)) if D is None else np.asarray(D, float).reshape(m, ku)
-    Ed = np.zeros((n, 0)) if Ed is None else np.asarray(Ed, float).reshape(n, -1)
-    Fd = np.zeros((m, Ed.shape[1])) if Fd is None else np.asarray(Fd, float).reshape(m, -1)
-    Ef = np.zeros((n, 0)) if Ef is None else np.asarray(Ef, float).reshape(n, -1)
-    Ff = np.zeros((m, Ef.shape[1])) if Ff is None else np.asarray(Ff, float).reshape(m, -1)
-    names = names or [f"f{i + 1}" for i in range(Ef.shape[1])]
-    faults = tuple(Fault(nm, "process", i) for i, nm in enumerate(names))
-    return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, domain=domain, ts=ts, faults=faults)
+    faults = None if names is None else [Fault(nm, "process", i) for i, nm in enumerate(names)]
+    return plant_from_matrices(A, B, C, D, Ed, Fd, Ef, Ff, domain=domain, ts=ts, faults=faults)
 
 
 def ehsa():

@@ -33,26 +33,13 @@ from fdi_cli.design.internal import internal_form, relative_transfer
 from fdi_cli.design.options import validate_options
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
-from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant
+from fdi_cli.model.plant import Plant, plant_from_matrices
 from fdi_cli.numerics.norms import hinf_norm, hminus_details, stable_part
 from fdi_cli.numerics.statespace import SS
 
 
 def mk(A, B, C, D=None, Ed=None, Fd=None, Ef=None, Ff=None, domain="continuous", ts=None, bound=1.0) -> Plant:
-    A = np.atleast_2d(np.asarray(A, float))
-    n = A.shape[0]
-    B = np.zeros((n, 0)) if B is None else np.asarray(B, float).reshape(n, -1)
-    C = np.asarray(C, float).reshape(-1, n)
-    m, ku = C.shape[0], B.shape[1]
-    D = np.zeros((m, ku)) if D is None else np.asarray(D, float).reshape(m, ku)
-    Ed = np.zeros((n, 0)) if Ed is None else np.asarray(Ed, float).reshape(n, -1)
-    Fd = np.zeros((m, Ed.shape[1])) if Fd is None else np.asarray(Fd, float).reshape(m, -1)
-    Ef = np.zeros((n, 0)) if Ef is None else np.asarray(Ef, float).reshape(n, -1)
-    Ff = np.zeros((m, Ef.shape[1])) if Ff is None else np.asarray(Ff, float).reshape(m, -1)
-    faults = tuple(Fault(f"f{i + 1}", "process", i) for i in range(Ef.shape[1]))
-    dist = tuple(DisturbanceGroup(f"d{i + 1}", (i,), "l2", bound) for i in range(Ed.shape[1]))
-    return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, domain=domain, ts=ts, faults=faults,
-                 disturbances=dist)
+    return plant_from_matrices(A, B, C, D, Ed, Fd, Ef, Ff, domain=domain, ts=ts, bound_kind="l2", bound=bound)
 
 
 def opts(**kw) -> dict:

@@ -178,6 +178,37 @@ class Plant:
         return replace(f, dA=dAd, dB=dBd)
 
 
+def plant_from_matrices(A, B=None, C=None, D=None, Ed=None, Fd=None, Ef=None, Ff=None, *,
+                        domain: str = "continuous", ts: float | None = None, faults=None, extra_faults=(),
+                        bound_kind: str | None = None, bound: float | None = None, names: bool = False) -> Plant:
+    """A :class:`Plant` from bare matrices, for the Python API and tests.
+
+    Omitted matrices are zero with the implied sizes (a flat B, E_d, E_f is reshaped to n rows).
+    Each E_f/F_f column becomes a process fault ``f1, f2, ...`` unless ``faults`` are given;
+    ``extra_faults`` (multiplicative ones) are appended. Each E_d column becomes a disturbance group
+    ``d1, d2, ...`` with the given bound. ``names`` gives states/inputs/outputs the names x_i, u_i, y_i.
+    """
+    A = np.atleast_2d(np.asarray(A, float))
+    n = A.shape[0]
+    B = np.zeros((n, 0)) if B is None else np.asarray(B, float).reshape(n, -1)
+    C = np.asarray(C, float).reshape(-1, n)
+    m, ku = C.shape[0], B.shape[1]
+    D = np.zeros((m, ku)) if D is None else np.asarray(D, float).reshape(m, ku)
+    Ed = np.zeros((n, 0)) if Ed is None else np.asarray(Ed, float).reshape(n, -1)
+    Fd = np.zeros((m, Ed.shape[1])) if Fd is None else np.asarray(Fd, float).reshape(m, -1)
+    Ef = np.zeros((n, 0)) if Ef is None else np.asarray(Ef, float).reshape(n, -1)
+    Ff = np.zeros((m, Ef.shape[1])) if Ff is None else np.asarray(Ff, float).reshape(m, -1)
+    if faults is None:
+        faults = [Fault(f"f{i + 1}", "process", i) for i in range(Ef.shape[1])]
+    groups = tuple(DisturbanceGroup(f"d{i + 1}", (i,), bound_kind, bound) for i in range(Ed.shape[1]))
+    labels = {}
+    if names:
+        labels = {"states": tuple(f"x{i}" for i in range(n)), "inputs": tuple(f"u{i}" for i in range(ku)),
+                  "outputs": tuple(f"y{i}" for i in range(m))}
+    return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, domain=domain, ts=ts,
+                 faults=tuple(faults) + tuple(extra_faults), disturbances=groups, **labels)
+
+
 def zoh(A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH discretisation: (e^{A ts}, ∫_0^ts e^{A τ} dτ B), by one block exponential."""
     from scipy.linalg import expm
