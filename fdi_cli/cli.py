@@ -92,8 +92,11 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json):
 
         s = load_spec(spec)
         opts = _parse_overrides(overrides)
-        out = run_design(s, method=method, options=opts, runs=runs, seed=seed)
+        progress = _progress(as_json)
+        out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress)
         folder = Path(out_dir) if out_dir else Path("reports") / s.name
+        if progress:
+            progress(f"report → {folder}")
         result = write_report(out, folder)
         if as_json:
             click.echo(json.dumps(result, indent=2))
@@ -103,6 +106,13 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json):
         return EXIT_OK if result["requirements_met"] else EXIT_REQUIREMENT
 
     _run(go, as_json)
+
+
+def _progress(as_json: bool):
+    """Stage messages on stderr when it is a terminal (long Monte Carlo runs), else None."""
+    if as_json or not sys.stderr.isatty():
+        return None
+    return lambda msg: click.echo(f"fdi: {msg} ...", err=True)
 
 
 def _print_summary(result: dict) -> None:

@@ -315,9 +315,14 @@ def run_check(spec) -> dict | None:
     return check_plant(spec.plant)
 
 
-def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True) -> Outcome:
+def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True, progress=None) -> Outcome:
+    """Steps 1–5 of DESIGN §1 for one spec; ``progress(message)`` is called at each stage (the CLI
+    passes one that writes to a terminal's stderr)."""
+    say = progress or (lambda msg: None)
+    say("structural check")
     check = run_check(spec)
     choices = spec.designs[:1] if method else spec.designs
+    say(f"design ({', '.join(method or c.method or 'auto' for c in choices)})")
     designs = [design_one(spec, c, method, options) for c in choices]
     out = Outcome(spec, check, designs, warnings=list(spec.warnings))
     for d in designs:
@@ -325,6 +330,8 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
     if simulate and spec.simulation is not None:
         if not designs[0].result.generator.system.is_stable():
             raise MethodNotApplicable(designs[0].label, "the residual generator is unstable; cannot assess it")
+        say(f"threshold and Monte Carlo assessment ({runs or spec.simulation['runs']} runs, "
+            f"{len(spec.simulation.get('scenarios') or [])} scenarios)")
         out.threshold, out.assessment, out.signals = assess(spec, designs[0], runs, seed)
     out.requirements = check_requirements(spec, out.assessment, designs[0])
     integrated = next((d for d in designs if d.result.generator.method == "integrated"), None)
