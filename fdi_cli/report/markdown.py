@@ -143,6 +143,9 @@ def render(out, result: dict, figures: dict) -> str:
                   figures["far_table"], ""]
         if "far_curve" in figures:
             L += [f"![FAR against threshold]({figures['far_curve']})", ""]
+        if "statistic" in figures:
+            L += ["The fault-free statistic against the χ² distribution its threshold rests on:", "",
+                  f"![statistic histogram]({figures['statistic']})", ""]
         if "uncertainty_band" in figures or "uncertainty_gains" in figures:
             L += ["### Under the declared model uncertainty", "",
                   "The design evaluated on 50 plants sampled from the uncertainty (vertices first for polytopes): "

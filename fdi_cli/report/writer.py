@@ -86,6 +86,7 @@ def _figures(out, tmp: Path) -> dict:
         rates_plot(tmp / "rates.png", out.assessment, f"{out.spec.name}: false alarm and detection rates")
         figs["rates"] = "rates.png"
         figs.update(_far_curve(out, tmp))
+        figs.update(_statistic_histogram(out, tmp))
         figs.update(_uncertainty_figures(out, tmp))
     figs.update(_bank_figures(out, tmp))
     return figs
@@ -204,3 +205,21 @@ def _uncertainty_figures(out, tmp: Path) -> dict:
         figs["uncertainty_gains"] = "uncertainty_gains.png"
         figs["uncertainty_unstable"] = int(np.sum(~np.isfinite(gains)))
     return figs
+
+
+def _statistic_histogram(out, tmp: Path) -> dict:
+    """χ²-type thresholds on a white residual: the fault-free statistic of the first run (after the
+    window has filled) against its theoretical χ²(dof) density (Ding 2008, Secs. 10.2.3, 10.4.1)."""
+    import numpy as np
+
+    from fdi_cli.report.threshold_plots import plot_statistic_histogram
+
+    th = out.threshold
+    if th["function"] != "chi2" or not th.get("dof") or not th.get("residual_whiteness"):
+        return {}
+    J = np.asarray(out.signals["J_fault_free"])[th["window_samples"]:]
+    if J.size < 50:
+        return {}
+    plot_statistic_histogram(tmp / "statistic.png", J, {"dof": th["dof"]}, threshold=th["value"],
+                             label="fault-free statistic, first run")
+    return {"statistic": "statistic.png"}

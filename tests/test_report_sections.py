@@ -1,0 +1,20 @@
+"""Report sections that depend on the threshold method: the χ² statistic against its distribution."""
+
+import yaml
+from click.testing import CliRunner
+
+from fdi_cli.cli import main
+from fdi_cli.spec import BENCHMARK_DIR
+
+
+def test_chi2_threshold_report_has_the_statistic_histogram(tmp_path):
+    data = yaml.safe_load((BENCHMARK_DIR / "three_tank.yaml").read_text())
+    data["evaluation"] = {"function": "chi2", "window": 3.2, "threshold": {"method": "chi2", "far": 0.01}}
+    data["simulation"].update(runs=20, duration=300.0)
+    data.pop("requirements")
+    p = tmp_path / "tt.yaml"
+    p.write_text(yaml.safe_dump(data))
+    res = CliRunner().invoke(main, ["design", str(p), "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "r" / "statistic.png").exists()
+    assert "χ² distribution its threshold rests on" in (tmp_path / "r" / "report.md").read_text()
