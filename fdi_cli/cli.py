@@ -296,7 +296,8 @@ def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, s
 
 
 @main.command()
-def schema():
+@click.option("--json", "as_json", is_flag=True, help="accepted for uniformity: the output is JSON anyway")
+def schema(as_json):
     """Print the JSON Schema of the spec format."""
     from fdi_cli.spec.format import json_schema
 
