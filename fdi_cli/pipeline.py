@@ -234,6 +234,10 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
                   "plant": "nonlinear" if nonlinear else "linear"}
     if nonlinear:
         assessment["linearisation"] = {k: cmp[k] for k in ("worst_relative", "equilibrium_residual_norm")}
+    else:
+        far_u = _far_under_uncertainty(plant, setup, n_runs, J_of, series)
+        if far_u is not None:
+            assessment["far_uncertain"] = far_u
     signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
                "J_fault_free_max": J0.max(axis=1), "threshold": series}
     for sc in sim.get("scenarios") or []:
@@ -253,6 +257,26 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         assessment["isolation"] = assess_bank(spec, outcome, setup, base, asm, exo, lambda i, grp: ths[i])
         signals["isolation_thresholds"] = ths
     return threshold, assessment, signals
+
+
+def _far_under_uncertainty(plant, setup, n_runs: int, J_of, series) -> dict | None:
+    """FAR of fault-free runs spread over plants sampled from the declared norm-bounded, polytopic or
+    parametric uncertainty (vertices first), with the nominal design and threshold (Ding 2008, Ch. 8)."""
+    from fdi_cli.model.uncertainty import get_uncertainty
+    from fdi_cli.simulate.montecarlo import alarms, far_statistics
+    from fdi_cli.simulate.uncertain import sampled_plant_runs
+
+    unc = get_uncertainty(plant)
+    if unc is None or unc.kind == "stochastic":
+        return None
+    count = min(n_runs, 50)
+    with np.errstate(all="ignore"):  # a sampled plant may be unstable: its runs diverge
+        runs = sampled_plant_runs(setup, unc, count, stream=9)
+        J = J_of(runs.r)
+    diverged = ~np.isfinite(J).all(axis=1)
+    J = np.where(np.isfinite(J), J, np.inf)
+    return {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind,
+            "diverged_runs": int(diverged.sum())}
 
 
 def _group_thresholds(outcome, plant, method: str, th_spec, ctx, independent_runs, J_of, floor) -> list:

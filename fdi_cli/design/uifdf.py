@@ -27,7 +27,7 @@ Methods
 
 * ``uido-gefang`` — Ge & Fang's unknown-input diagnostic observer with a Jordan-block G
   (Ding 2008, Sec. 6.5.1, Thm 6.10 / Alg. 6.9; see :mod:`fdi_cli.design.uido_gefang`).
-* ``uifdf-eigen`` (Alg. 6.5) and ``ui-freq`` (Alg. 6.3) are not implemented yet.
+* ``uifdf-eigen`` (Alg. 6.5) and ``ui-freq`` (Alg. 6.3) are in :mod:`fdi_cli.design.uifdf_eigen` and :mod:`fdi_cli.design.ui_freq`; they reuse the decomposition here.
 
 scipy is imported inside functions only.
 """

@@ -124,6 +124,12 @@ def render(out, result: dict, figures: dict) -> str:
         L += ["## Assessment (Monte Carlo)", ""]
         L += [f"{a['runs']} runs, seed {a['seed']}. FAR (fault-free runs with an alarm) = {a['far']:.4g}; "
               f"per-sample alarm rate {a['sample_alarm_rate']:.3g}.", ""]
+        fu = a.get("far_uncertain")
+        if fu:
+            L += [f"Under the declared {fu['uncertainty']} uncertainty: FAR = {fu['far']:.4g} over {fu['runs']} "
+                  f"fault-free runs spread over {fu['plants']} sampled plants (vertices first), nominal design and "
+                  "threshold" + (f"; {fu['diverged_runs']} runs diverge (the sampled plant is unstable)"
+                                 if fu.get("diverged_runs") else "") + ".", ""]
         if a.get("plant") == "nonlinear":
             lin = a.get("linearisation") or {}
             L += ["Simulated plant: the nonlinear model (plant.nonlinear), with the linear design and its "
