@@ -18,3 +18,16 @@ def test_chi2_threshold_report_has_the_statistic_histogram(tmp_path):
     assert res.exit_code == 0, res.output
     assert (tmp_path / "r" / "statistic.png").exists()
     assert "χ² distribution its threshold rests on" in (tmp_path / "r" / "report.md").read_text()
+
+
+def test_far_under_the_declared_uncertainty(tmp_path):
+    """DC motor (Example 9.1: |Δ| <= 100 on the input gain) with its norm threshold: runs over sampled
+    plants report their FAR, and the rigorous threshold holds there too (FAR 0); the report says so."""
+    import json
+
+    res = CliRunner().invoke(main, ["design", "dc_motor", "--runs", "20", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    fu = json.loads((tmp_path / "r" / "result.json").read_text())["assessment"]["far_uncertain"]
+    assert fu["uncertainty"] == "norm_bounded" and fu["plants"] == 20 and fu["runs"] == 20
+    assert fu["far"] == 0.0 and fu["diverged_runs"] == 0
+    assert "Under the declared norm_bounded uncertainty" in (tmp_path / "r" / "report.md").read_text()
