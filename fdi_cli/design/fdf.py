@@ -66,6 +66,27 @@ def riccati_gain(A, C, Q, R, discrete: bool) -> np.ndarray:
     return L
 
 
+def placed_or_riccati_gain(A, C, poles, discrete: bool, method: str, why: str = "") -> tuple[np.ndarray, str]:
+    """Observer gain L for (C, A): pole placement at ``poles`` (n values), or — without poles — the
+    identity-weight filter Riccati gain, which exists when (C, A) is detectable. Failures exit 3 naming
+    the method and ``why`` (the condition the caller's construction rests on)."""
+    n, m = A.shape[0], C.shape[0]
+    if poles is not None:
+        from scipy.signal import place_poles
+
+        p = np.asarray(poles, complex)
+        if p.size != n:
+            raise MethodNotApplicable(method, f"option poles needs n = {n} values, got {p.size}")
+        try:
+            return place_poles(A.T, C.T, p).gain_matrix.T, "placed"
+        except ValueError as exc:
+            raise MethodNotApplicable(method, f"pole placement failed{why and ' (' + why + ')'}: {exc}") from None
+    defect = detectability_defect(A, C, discrete)
+    if defect:
+        raise MethodNotApplicable(method, f"{defect}{why and ': ' + why}")
+    return riccati_gain(A, C, np.eye(n), np.eye(m), discrete), "riccati"
+
+
 def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
     A, C, n, m = plant.A, plant.C, plant.n, plant.m
     if opts.get("L") is not None:

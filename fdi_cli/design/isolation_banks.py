@@ -82,32 +82,16 @@ def output_observer(plant, rows, poles=None, method: str = "dos") -> tuple[SS, n
     """Full-order observer driven by the outputs ``rows`` only (Ding 2008, Remark 13.7; eq. 13.54 in
     state space): [u; y] → r = y_S − C_S x̂ − D_S u. Gain by pole placement (``poles``, n values) or the
     identity-weight Riccati gain; requires (C_S, A) detectable."""
-    from fdi_cli.design.fdf import detectability_defect, riccati_gain
+    from fdi_cli.design.fdf import placed_or_riccati_gain
 
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
-    n, m = plant.n, plant.m
+    m = plant.m
     rows = list(rows)
     CS, DS = C[rows], D[rows]
     S = np.eye(m)[rows]
-    if poles is not None:
-        from scipy.signal import place_poles
-
-        p = np.asarray(poles, complex)
-        if p.size != n:
-            raise MethodNotApplicable(method, f"option poles needs n = {n} values, got {p.size}")
-        try:
-            L = place_poles(A.T, CS.T, p).gain_matrix.T
-        except ValueError as exc:
-            raise MethodNotApplicable(method, f"pole placement with outputs {rows} failed: {exc}") from None
-        how = "placed"
-    else:
-        defect = detectability_defect(A, CS, plant.discrete)
-        if defect:
-            names = [plant.outputs[i] for i in rows] if plant.outputs else rows
-            raise MethodNotApplicable(method, f"observer on outputs {names}: {defect} (Ding 2008, Remark 13.7 needs "
-                                      "(C_i, A) detectable)")
-        L = riccati_gain(A, CS, np.eye(n), np.eye(len(rows)), plant.discrete)
-        how = "riccati"
+    names = [plant.outputs[i] for i in rows] if plant.outputs else rows
+    L, how = placed_or_riccati_gain(A, CS, poles, plant.discrete, method,
+                                    f"observer on outputs {names}; Ding 2008, Remark 13.7 needs (C_i, A) detectable")
     ts = plant.ts if plant.discrete else None
     gen = SS(A - L @ CS, np.hstack([B - L @ DS, L @ S]), -CS, np.hstack([-DS, S]), ts)
     if not gen.is_stable():

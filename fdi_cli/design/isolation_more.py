@@ -325,26 +325,10 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     cols = [f.column for f in fs]
     Ef, Ff = pa.Ef[:, cols], pa.Ff[:, cols]
     ts = pa.ts if pa.discrete else None
-    poles = opts.get("poles")
-    if poles is not None:
-        from scipy.signal import place_poles
+    from fdi_cli.design.fdf import placed_or_riccati_gain
 
-        p = np.asarray(poles, complex)
-        if p.size != n:
-            raise MethodNotApplicable(method, f"option poles needs n = {n} values, got {p.size}")
-        try:
-            L = place_poles(A.T, C.T, p).gain_matrix.T
-        except ValueError as exc:
-            raise MethodNotApplicable(method, f"pole placement of the FDF failed: {exc}") from None
-        how = "placed"
-    else:
-        from fdi_cli.design.fdf import detectability_defect, riccati_gain
-
-        defect = detectability_defect(A, C, pa.discrete)
-        if defect:
-            raise MethodNotApplicable(method, f"{defect}: the LCF M̂_u needs (C, A) detectable (Ding 2008, Sec. 13.2)")
-        L = riccati_gain(A, C, np.eye(n), np.eye(m), pa.discrete)
-        how = "riccati"
+    L, how = placed_or_riccati_gain(A, C, opts.get("poles"), pa.discrete, method,
+                                    "the LCF M̂_u needs (C, A) detectable (Ding 2008, Sec. 13.2)")
     Ao = A - L @ C
     fdf = SS(Ao, np.hstack([B - L @ D, L]), -C, np.hstack([-D, np.eye(m)]), ts)
     if not fdf.is_stable():
