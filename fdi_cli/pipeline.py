@@ -240,8 +240,12 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
             assessment["far_uncertain"] = far_u
     signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
                "J_fault_free_max": J0.max(axis=1), "threshold": series}
+    bank = bool(outcome.result.generator.groups)
+    sc_runs = {}  # kept for the isolation assessment of a bank (not simulated twice)
     for sc in sim.get("scenarios") or []:
         runs_sc = (nonlinear_scenario_runs if nonlinear else scenario_runs)(setup, sc, base, asm, exo)
+        if bank:
+            sc_runs[sc["name"]] = runs_sc
         J = J_of(runs_sc.r)
         st = detection_statistics(alarms(J, series), base.t, sc["start"])
         assessment["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
@@ -250,11 +254,12 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         lo, mid, hi = np.percentile(J, [5, 50, 95], axis=0)
         signals["scenarios"][sc["name"]] = {"J_band": (lo, mid, hi), "J0": J[0], "start": sc["start"],
                                             "fault": sc["fault"], "r0": runs_sc.r[0]}
-    if outcome.result.generator.groups:
+    if bank:
         ths = _group_thresholds(outcome, plant, method.name, th_spec, ctx, independent_runs, J_of, floor)
         from fdi_cli.isolation.assessment import assess_bank
 
-        assessment["isolation"] = assess_bank(spec, outcome, setup, base, asm, exo, lambda i, grp: ths[i])
+        assessment["isolation"] = assess_bank(spec, outcome, setup, base, asm, exo, lambda i, grp: ths[i],
+                                              runs_by_scenario=sc_runs)
         signals["isolation_thresholds"] = ths
     return threshold, assessment, signals
 

@@ -175,7 +175,8 @@ def bank_table(generator) -> SignatureTable | None:
     return SignatureTable.from_signatures(generator.signatures, names)
 
 
-def assess_bank(spec, outcome, setup, base, asm, exo, threshold_for_group, max_faults: int = 1) -> dict | None:
+def assess_bank(spec, outcome, setup, base, asm, exo, threshold_for_group, max_faults: int = 1,
+                runs_by_scenario: dict | None = None) -> dict | None:
     """Isolation assessment of a residual bank, for :func:`fdi_cli.pipeline.assess`.
 
     Parameters
@@ -185,6 +186,7 @@ def assess_bank(spec, outcome, setup, base, asm, exo, threshold_for_group, max_f
     setup, base, asm, exo : as in ``pipeline.assess`` (``fault_free_runs(setup, stream=1)``)
     threshold_for_group : callable (group index, residual indices) → threshold (scalar or (N,) series)
     max_faults : the number of simultaneous faults the hypotheses allow (scenarios inject one)
+    runs_by_scenario : scenario name → Runs already simulated by the caller (not simulated again)
 
     Returns None when the generator is not a bank; else a dict with the signature table, the logic
     in words, per-group thresholds, the fault-free false-isolation statistics, per-scenario
@@ -219,7 +221,7 @@ def assess_bank(spec, outcome, setup, base, asm, exo, threshold_for_group, max_f
         if sc["fault"] not in table.faults:
             res["scenarios"][sc["name"]] = {"fault": sc["fault"], "skipped": "fault not in the signature table"}
             continue
-        runs_sc = scenario_runs(setup, sc, base, asm, exo)
+        runs_sc = (runs_by_scenario or {}).get(sc["name"]) or scenario_runs(setup, sc, base, asm, exo)
         a = group_alarms(runs_sc.r, groups, ths, J_of)
         st = confusion(a, table, sc["fault"], base.t, sc["start"], max_faults)
         res["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
