@@ -135,11 +135,9 @@ def test_geometric_random_plants(big):  # noqa: C901
 
 
 def test_gefang_random_plants():
-    """Known limitation (see the closing note): on general random plants the joint null vectors of the
-    scaled problem fail the unscaled check T E_d = L F_d, and the method refuses. The promise tested here
-    is the safety one: it either returns a generator that decouples d exactly (checks of
-    test_design_uio) with the exact Jordan block G = qI + N, or exits 3 naming the rejected orders —
-    never a wrong observer."""
+    """The joint solve on general random plants (F_d, D ≠ 0 in some, any E_d): at least 12 of the 15 are
+    designed, with the exact Jordan block G = qI + N, and decouple d exactly (checks of
+    test_design_uio). The rest may refuse (exit 3 naming the rejected orders) — never a wrong observer."""
     from fdi_cli.errors import MethodNotApplicable
 
     rng = np.random.default_rng(650)
@@ -158,4 +156,4 @@ def test_gefang_random_plants():
         assert np.allclose(G, q * np.eye(s) + np.diag(np.ones(s - 1), -1))  # exact Jordan block
         check_decoupled(pl, res.generator.system, rng)
         outcomes.append("designed")
-    assert len(outcomes) == 15
+    assert len(outcomes) == 15 and outcomes.count("designed") >= 12, outcomes

@@ -2,11 +2,11 @@
 
 G is one Jordan block, G = q I_s + N (ones on the sub-diagonal, eq. 6.52). Thm 6.10 writes the rows
 as T_i = Σ_{k<i} X_{i−k} M_k with M_k = (1/k!) C Q^{(k)}(q), Q(q) = c(q)(qI − A)⁻¹ (Ch. 5–6 digest
-6.H), and L = −c(G) X. Here the same family is solved in resolvent form, which avoids the powers of A
-and c(G) of (6.54): with R = (qI − A)⁻¹, row i of TA − GT = LC reads T_i = −(L_i C + T_{i−1}) R. The
+6.H), and L = −c(G) X. Here the same family is solved as one linear problem in [T, L, v]
+(avoiding the powers of A and c(G) of (6.54) and the resolvent powers (qI − A)⁻ᵏ; see gefang_uido_rows). The
 decoupling conditions T E_d = L F_d (6.50–6.51 as repaired in the digest §0 item 6) and the output
 condition w T = v C, v F_d = 0 with w = e_sᵀ (no loss of generality: a polynomial in N commuting
-with G maps any w with w_s ≠ 0 to e_sᵀ) are solved **jointly** for [L_1 … L_s, v] (the digest's
+with G maps any w with w_s ≠ 0 to e_sᵀ) are solved **jointly** for [T, L_1 … L_s, v] (the digest's
 advice against the greedy recursion of Alg. 6.9 Steps 6–10), for s = 1, 2, … (Alg. 6.9 Steps 3, 9):
 the first s with a solution that sees every decouplable fault is used (Remark 6.5: minimal order).
 The book's X follows as X = −c(G)⁻¹ L (reported for small n). Everything is computed on the balanced,
@@ -43,43 +43,48 @@ def _jordan(q: float, s: int) -> np.ndarray:
 
 
 def gefang_uido_rows(Ah, Ch, Edh, Fdh, qh: float, s: int, rtol: float = RTOL):
-    """Basis of the solutions x = [L_1 … L_s, v] of the joint linear problem (scaled data), and the map
-    x ↦ T. Returns (list of (T, L, v) per basis vector)."""
+    """Basis of the solutions x = [T (row-major), L_1 … L_s, v] of the joint linear problem (scaled
+    data), and the map x ↦ (T, L, v). Returns (list of (T, L, v) per basis vector, the map).
+
+    The unknowns include T itself: the equations T_i (A − qI) − T_{i−1} − L_i C = 0, T E_d − L F_d = 0,
+    T_s − v C = 0, v F_d = 0 are all first order in the data. Eliminating T through the resolvent,
+    T_i = Σ_j ± L_j C R^{i−j+1} with R = (qI − A)⁻¹, is exact in theory but its columns grow like
+    ‖R‖^s (q near an eigenvalue of A, s up to n + 1): the rank decision then admits spurious null
+    vectors (relative residual 1e-3 … 1e-1) and the order is rejected."""
     from fdi_cli.numerics.linalg import null_space
 
     n, m = Ah.shape[0], Ch.shape[0]
-    R = np.linalg.inv(qh * np.eye(n) - Ah)
-    nx = s * m + m
-    # T_i = Σ_{j<=i} (−1)^{i−j+1} L_j C R^{i−j+1}: build the linear maps column by column
-    CR = [Ch @ R]
-    for _ in range(s - 1):
-        CR.append(CR[-1] @ R)
+    kd = Edh.shape[1]
+    G = _jordan(qh, s)
+    I_s, I_n = np.eye(s), np.eye(n)
+    nT, nL = s * n, s * m
+    # row-major vec: vec(X K) = (I ⊗ Kᵀ) vec X, vec(G X) = (G ⊗ I) vec X
+    es = I_s[-1:]
+    blocks = [
+        [np.kron(I_s, Ah.T) - np.kron(G, I_n), -np.kron(I_s, Ch.T), np.zeros((nT, m))],  # TA − GT − LC
+        [np.kron(I_s, Edh.T), -np.kron(I_s, Fdh.T), np.zeros((s * kd, m))],               # T E_d − L F_d
+        [np.kron(es, I_n), np.zeros((n, nL)), -Ch.T],                                      # e_sᵀT − v C
+        [np.zeros((kd, nT + nL)), Fdh.T],                                                  # v F_d
+    ]
+    Mx = np.vstack([np.hstack(b) for b in blocks])
 
     def rows_of(x):
-        Ls = [x[j * m:(j + 1) * m] for j in range(s)]
-        v = x[s * m:]
-        T = np.zeros((s, n))
-        for i in range(s):
-            for j in range(i + 1):
-                T[i] += (-1) ** (i - j + 1) * Ls[j] @ CR[i - j]
-        return T, np.array(Ls), v
+        return x[:nT].reshape(s, n), x[nT:nT + nL].reshape(s, m), x[nT + nL:]
 
-    cols = []
-    for k in range(nx):
-        e = np.zeros(nx)
-        e[k] = 1.0
-        T, Ls, v = rows_of(e)
-        eq = [(T @ Edh - Ls @ Fdh).ravel(), T[-1] - v @ Ch, v @ Fdh]
-        cols.append(np.concatenate(eq))
-    Mx = np.array(cols).T  # equations x unknowns
     sc = np.linalg.norm(Mx, axis=0)
-    Mh = Mx / np.where(sc > 0, sc, 1.0)[None, :]
-    Nb = null_space(Mh, rtol) / np.where(sc > 0, sc, 1.0)[:, None]
+    sc = np.where(sc > 0, sc, 1.0)
+    Nb = null_space(Mx / sc[None, :], rtol) / sc[:, None]
+    # drop the trivial directions T = 0 (L, v in the left null space of C when m > rank C): they carry
+    # no observer and, mixed in, make T pure rounding noise; keep the part of the basis that moves T
+    if Nb.shape[1]:
+        Nb = np.linalg.qr(Nb)[0]
+        _, sv, Vh = np.linalg.svd(Nb[:nT], full_matrices=False)
+        Nb = Nb @ Vh[:int(np.sum(sv > 1e-8))].T
     return [rows_of(Nb[:, k]) for k in range(Nb.shape[1])], rows_of
 
 
 def design_uido_gefang(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thm 6.10 / Alg. 6.9 (joint solve, resolvent form; see the module docstring)."""
+    """Ding 2008, Thm 6.10 / Alg. 6.9 (joint solve in [T, L, v]; see the module docstring)."""
     from fdi_cli.analysis.decoupling import puidp
     from fdi_cli.design.internal import relative_transfer
     from fdi_cli.design.observers import _selected_disturbances
@@ -120,7 +125,7 @@ def design_uido_gefang(plant, opts: dict) -> DesignResult:
             continue
         # a generic combination sees every fault seen by some basis vector
         w8 = rng.standard_normal(len(sols))
-        x = sum(c * np.concatenate([Ls.ravel(), v]) for c, (T, Ls, v) in zip(w8, sols))
+        x = sum(c * np.concatenate([T.ravel(), Ls.ravel(), v]) for c, (T, Ls, v) in zip(w8, sols))
         Th, Lsh, vh = rows_of(x)
         # map back: T = T̂ D⁻¹, L = α L̂ S, v = v̂ S
         # (the scaled Jordan block q/α I + N is α⁻¹(qI + αN); the row scaling diag(α^{s−i}) maps
@@ -187,7 +192,7 @@ METHODS = [
                 "decoupling and output conditions, smallest order)",
         options=OPTIONS,
         conditions="k_d > 0 and the PUIDP is solvable (Thm 6.2); q stable and not an eigenvalue of A; practical "
-                   "for moderate n (resolvent powers (qI - A)^-k)",
+                   "for moderate n (a dense null space of size s(n + m) + m)",
         applies=_decoupling_exists,
         design=design_uido_gefang,
         priority=1,
