@@ -114,7 +114,7 @@ def _requested(pl, A_block, generic: bool):
 @pytest.mark.parametrize("big", [False, True])
 def test_geometric_random_plants(big):  # noqa: C901
     rng = np.random.default_rng(640 + big)
-    for i in range(16):
+    for i in range(25 if big else 50):
         pl = _random_case(rng, big)
         form = "reduced" if i % 2 else "full"
         base = design("uifdf-geometric", pl, form=form)
@@ -142,7 +142,7 @@ def test_gefang_random_plants():
 
     rng = np.random.default_rng(650)
     outcomes = []
-    for _ in range(15):
+    for _ in range(50):
         pl = _random_case(rng, False)
         q = 0.3 if pl.discrete else -1.5
         try:
@@ -156,4 +156,4 @@ def test_gefang_random_plants():
         assert np.allclose(G, q * np.eye(s) + np.diag(np.ones(s - 1), -1))  # exact Jordan block
         check_decoupled(pl, res.generator.system, rng)
         outcomes.append("designed")
-    assert len(outcomes) == 15 and outcomes.count("designed") >= 12, outcomes
+    assert len(outcomes) == 50 and outcomes.count("designed") >= 40, outcomes

@@ -67,13 +67,23 @@ def test_ui_freq_filter_poles():
 
 
 def test_eigen_random_plants():
+    """50 random plants; a design whose own verification fails must refuse (exit 3), never leak d —
+    allowed for at most 2 plants (eigenvector conditioning of A − LC, seen once: R_d 6e-7 > 1e-7)."""
+    from fdi_cli.errors import NumericsError
+
     rng = np.random.default_rng(650)
-    for i in range(24):
+    refused = 0
+    for i in range(50):
         pl = _case(rng)
+        try:
+            base = design("uifdf-eigen", pl).checks
+        except NumericsError as exc:
+            assert "does not verify" in str(exc)
+            refused += 1
+            continue
         if i % 2:
             res = design("uifdf-eigen", pl)
         else:
-            base = design("uifdf-eigen", pl).checks
             k, kc = base["residual_order"], pl.n - base["dim_S"]
             grid = np.linspace(0.1, 0.6, k + kc) if pl.discrete else -np.linspace(1.0, 3.0, k + kc) - 0.013
             opts = {"poles": _fmt(grid[:k])} if k else {}
@@ -82,12 +92,13 @@ def test_eigen_random_plants():
             res = design("uifdf-eigen", pl, **opts)
             assert res.checks["pole_relative_error"] < 1e-5  # eigenvalue sensitivity of A - LC
         check_decoupled(pl, res.generator.system, rng)
+    assert refused <= 2, refused
 
 
 def test_ui_freq_random_plants():
     rng = np.random.default_rng(651)
     done = 0
-    for _ in range(24):
+    for _ in range(50):
         pl = _case(rng)
         res = design("ui-freq", pl)
         check_decoupled(pl, res.generator.system, rng)
