@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fdi_cli.report.plots import agg_pyplot
+from fdi_cli.report.plots import agg_pyplot, save_figure
 
 
 def residual_grid(path, t, J_by_scenario: dict, thresholds, group_names, time_unit: str = "s",
@@ -38,10 +38,7 @@ def residual_grid(path, t, J_by_scenario: dict, thresholds, group_names, time_un
             if g == G - 1:
                 ax.set_xlabel(f"t [{time_unit}]")
     axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def signature_heatmap(path, table):
@@ -58,10 +55,7 @@ def signature_heatmap(path, table):
     ax.set_xlabel("residual group (1 = fires)")
     ax.set_ylabel("fault")
     ax.set_title("fault signature table")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def estimate_plot(path, t, f, fhat, names, time_unit: str = "s", units=None):
@@ -77,10 +71,7 @@ def estimate_plot(path, t, f, fhat, names, time_unit: str = "s", units=None):
         ax.set_ylabel(f"{names[i]} [{(units or {}).get(names[i], 'fault units')}]")
         ax.legend(fontsize=7)
     axes[-1, 0].set_xlabel(f"t [{time_unit}]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def weighting_plot(path, omega, w, qg, label: str = "i"):
@@ -95,10 +86,7 @@ def weighting_plot(path, omega, w, qg, label: str = "i"):
     ax.set_ylabel("magnitude [-]")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 __all__ = ["estimate_plot", "residual_grid", "signature_heatmap", "weighting_plot"]

@@ -18,6 +18,31 @@ def agg_pyplot():
     return plt
 
 
+def save_figure(fig, path, dpi: int | None = None) -> str:
+    """tight_layout, write, close: the tail of every report figure."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, **({"dpi": dpi} if dpi else {}))
+    plt.close(fig)
+    return str(path)
+
+
+def sigma_lines(ax, omega, sv, color, label: str, lw: float = 1.2, ls: str = "-") -> None:
+    """σ_max (solid or ``ls``) and, for matrices, σ_min (dotted) of one transfer over frequency."""
+    ax.loglog(omega, np.maximum(sv[:, 0], 1e-300), color=color, lw=lw, ls=ls, label=f"σ_max {label}")
+    if sv.shape[1] > 1:
+        ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=color, lw=0.8, ls=":", label=f"σ_min {label}")
+
+
+def _frequency_axes(ax, ylabel: str, title: str, ncol: int) -> None:
+    ax.set_xlabel("frequency ω [rad/s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=ncol)
+
+
 def evaluation_plot(path: Path, t, scen: dict, threshold: float, function: str, fault_free_J, title: str):
     plt = agg_pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.6), dpi=100)
@@ -41,9 +66,7 @@ def evaluation_plot(path: Path, t, scen: dict, threshold: float, function: str, 
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=7, loc="upper left")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def frequency_plot(path: Path, form, plant, title: str):
@@ -61,23 +84,12 @@ def frequency_plot(path: Path, form, plant, title: str):
     fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (name, sys) in enumerate(systems):
-        sv = sigma_over_frequency(sys, omega)
-        c = colors[i % len(colors)]
-        smax = np.maximum(sv[:, 0], 1e-300)
-        ax.loglog(omega, smax, color=c, lw=1.5 if name == "R_d" else 1.1,
-                  ls="-" if name != "R_d" else "-.", label=f"σ_max {name}")
-        if sv.shape[1] > 1:
-            ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=c, lw=0.8, ls=":", label=f"σ_min {name}")
-    ax.set_xlabel("frequency ω [rad/s]")
-    ax.set_ylabel("singular value [residual units / input unit]")
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=2)
+        sigma_lines(ax, omega, sigma_over_frequency(sys, omega), colors[i % len(colors)], name,
+                    lw=1.5 if name == "R_d" else 1.1, ls="-." if name == "R_d" else "-")
+    _frequency_axes(ax, "singular value [residual units / input unit]", title, 2)
     ymax = ax.get_ylim()[1]
     ax.set_ylim(max(ymax * 1e-12, ax.get_ylim()[0]), ymax)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return True
 
 
@@ -97,9 +109,7 @@ def rates_plot(path: Path, assessment: dict, title: str):
     ax.set_xlabel("rate of runs with an alarm [-] (FAR for fault-free runs, FDR for fault scenarios)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, axis="x")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def comparison_plot(path: Path, designs: list, plant, title: str):
@@ -114,18 +124,9 @@ def comparison_plot(path: Path, designs: list, plant, title: str):
         rd = d.result.indices.get("Rd_hinf")
         scale = rd if rd and rd > 0 else 1.0
         sv = sigma_over_frequency(d.form.block("f"), omega) / scale
-        c = colors[i % len(colors)]
-        ax.loglog(omega, np.maximum(sv[:, 0], 1e-300), color=c, lw=1.3, label=f"σ_max, {d.label}")
-        if sv.shape[1] > 1:
-            ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=c, lw=0.9, ls=":", label=f"σ_min, {d.label}")
-    ax.set_xlabel("frequency ω [rad/s]")
-    ax.set_ylabel("σ(R_f(jω)) / ‖R_d‖∞ [-]")
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+        sigma_lines(ax, omega, sv, colors[i % len(colors)], d.label, lw=1.3)
+    _frequency_axes(ax, "σ(R_f(jω)) / ‖R_d‖∞ [-]", title, 2)
+    save_figure(fig, path)
 
 
 def isolability_plot(path: Path, check: dict, title: str):
@@ -146,9 +147,7 @@ def isolability_plot(path: Path, check: dict, title: str):
     ax.set_xlabel("fault j")
     ax.set_ylabel("fault i")
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def fault_transfer_plot(path: Path, plant, title: str):
@@ -170,17 +169,7 @@ def fault_transfer_plot(path: Path, plant, title: str):
     for i, (name, sys) in enumerate(systems):
         with np.errstate(all="ignore"):
             sv = sigma_over_frequency(sys, omega)
-        ax.loglog(omega, np.maximum(sv[:, 0], 1e-300), color=colors[i % len(colors)],
-                  ls="-." if name == "G_yd" else "-", lw=1.2, label=f"σ_max {name}")
-        if sv.shape[1] > 1:
-            ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=colors[i % len(colors)], ls=":", lw=0.8,
-                      label=f"σ_min {name}")
-    ax.set_xlabel("frequency ω [rad/s]")
-    ax.set_ylabel("singular value [output unit / input unit]")
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+        sigma_lines(ax, omega, sv, colors[i % len(colors)], name, ls="-." if name == "G_yd" else "-")
+    _frequency_axes(ax, "singular value [output unit / input unit]", title, 3)
+    save_figure(fig, path)
     return True

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fdi_cli.report.plots import agg_pyplot
+from fdi_cli.report.plots import agg_pyplot, save_figure
 
 
 def plot_evaluation(path, t, J, threshold=None, adaptive=None, onset=None, unit="s", j_label="J",
@@ -35,10 +35,7 @@ def plot_evaluation(path, t, J, threshold=None, adaptive=None, onset=None, unit=
     ax.legend(loc="upper left", fontsize=8)
     if title:
         ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def _density(x, dist: dict):
@@ -69,10 +66,7 @@ def plot_statistic_histogram(path, samples, dist: dict, threshold=None, label="f
     ax.set_xlabel("statistic value [-]")
     ax.set_ylabel("probability density [1/unit]")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def far_curve(samples=None, thresholds=None, sf=None):
@@ -110,10 +104,7 @@ def plot_far_curve(path, thresholds, far, chosen=None, target=None) -> str:
     ax.set_xlabel("threshold J_th [residual units]")
     ax.set_ylabel("false alarm rate [-]")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def basis_text(threshold: dict) -> str:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fdi_cli.report.plots import agg_pyplot
+from fdi_cli.report.plots import agg_pyplot, save_figure
 
 
 def uncertain_residual_runs(plant, unc, gen_system, u, d, f, ts: float, count: int = 50, seed: int = 0) -> dict:
@@ -45,13 +45,14 @@ def uncertain_residual_runs(plant, unc, gen_system, u, d, f, ts: float, count: i
 
 
 def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, unit="s", r_unit="residual units",
-                       title=None, count_label=None) -> str:
-    """‖r(t)‖ over the sampled plants: min–max band (grey), nominal (blue), threshold (red), onset (dotted)."""
+                       title=None, count_label=None, quantity="‖r(t)‖") -> str:
+    """``quantity`` (‖r(t)‖ of ``runs``, or an evaluation J passed as one channel) over the sampled plants:
+    min–max band (grey), nominal (blue), threshold (red), onset (dotted)."""
     plt = agg_pyplot()
     norms = np.linalg.norm(np.asarray(runs), axis=2)
     fig, ax = plt.subplots(figsize=(7, 3.2))
     ax.fill_between(t, norms.min(axis=0), norms.max(axis=0), color="0.75",
-                    label=f"‖r(t)‖ over {count_label or norms.shape[0]} sampled plants (min–max)")
+                    label=f"{quantity} over {count_label or norms.shape[0]} sampled plants (min–max)")
     if nominal is not None:
         ax.plot(t, np.linalg.norm(nominal, axis=1), lw=1, color="C0", label="nominal plant")
     if threshold is not None:
@@ -59,14 +60,11 @@ def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, 
     if onset is not None:
         ax.axvline(onset, color="k", ls=":", lw=1, label="fault onset")
     ax.set_xlabel(f"time [{unit}]")
-    ax.set_ylabel(f"‖r(t)‖ [{r_unit}]")
+    ax.set_ylabel(f"{quantity} [{r_unit}]")
     ax.legend(loc="upper left", fontsize=8)
     if title:
         ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_gain_histogram(path, gains, certified=None, title=None) -> str:
@@ -83,10 +81,7 @@ def plot_gain_histogram(path, gains, certified=None, title=None) -> str:
     ax.legend(fontsize=8)
     if title:
         ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 __all__ = ["plot_gain_histogram", "plot_residual_band", "uncertain_residual_runs"]

@@ -187,7 +187,7 @@ def _uncertainty_figures(out, tmp: Path) -> dict:
         # plot_residual_band draws ‖·‖ of its inputs: pass J as a one-channel residual
         plot_residual_band(tmp / "uncertainty_band.png", t, J[:, :, None], Jn[:, None],
                            threshold=float(np.max(out.threshold["value"])),
-                           onset=scen["start"] if scen else None, r_unit="evaluation J",
+                           onset=scen["start"] if scen else None, r_unit="residual units", quantity=f"J ({out.threshold['function']})",
                            title=f"{spec.name}: J over 50 sampled plants ({unc.kind}), {scen['name'] if scen else ''}")
         figs["uncertainty_band"] = "uncertainty_band.png"
     if plant.kd:
