@@ -21,8 +21,13 @@ Methods
   (s + 1/τ)^{ρ_i} and μ_i = p_i(0) does both at once: f̂_i = f_i/(τ s + 1)^{ρ_i}, i.e. f_i itself for
   static channels (ρ_i = 0) and f_i low-pass filtered (band ≈ [0, 1/τ] rad/s) for dynamic ones.
 
-Left out (described in the report): the derivative-aided FIF (Alg. 14.2), the UIO-based FIF
-(Alg. 14.3), the weighted/constrained H∞ problems (14.40)–(14.47) and Alg. 14.4 (Nehari).
+fid-pfi and fid-lcf work in continuous and discrete time (Thm 14.1/Cor. 14.1 with the unit disc; the DT Riccati of
+Thm 14.2 as reconstructed in the digest), except fid-two-step, whose
+estimate f_i/(τs + 1)^{ρ_i} is a continuous-time construction (refused for discrete plants, with the reason). Further FIFs: the derivative-aided and UIO-based FIFs (Alg. 14.2,
+14.3) in :mod:`fdi_cli.design.identification_more`; the weighted, fault-size and optimal H∞ problems
+(Alg. 14.4–14.7, (14.26)) in :mod:`fdi_cli.design.identification_optimal`, their disturbance-constrained
+versions (14.40)–(14.47) in :mod:`fdi_cli.design.identification_constrained`; the H2 OFIP in
+:mod:`fdi_cli.design.identification_h2`.
 """
 
 from __future__ import annotations
@@ -255,7 +260,13 @@ def design_two_step(plant, opts: dict) -> DesignResult:
     from fdi_cli.design.isolation_filter import design_isolation_filter
 
     method = "fid-two-step"
+    if plant.discrete:
+        raise MethodNotApplicable(method, "continuous time only: the choice p_i = (s + 1/τ)^{ρ_i}, μ_i = p_i(0) that "
+                                  "makes f̂_i = f_i/(τs + 1)^{ρ_i} is stated in s (the isolation step normalises at "
+                                  "s = 0); for discrete plants use fid-size or fid-weighted (isolated channels), "
+                                  "fid-optimal, fid-optimal-h2 or fid-derivative")
     tau = float(opts.get("tau", 0.1))
+    lp = f"1/({tau:g} s + 1)"
     iso_opts = {"faults": opts.get("faults"), "poles": [-1.0 / tau], "gain": "dc", "mu": 1.0,
                 "free_poles": opts.get("free_poles"), "postfilter": "off", "postfilter_poles": None}
     try:
@@ -269,7 +280,7 @@ def design_two_step(plant, opts: dict) -> DesignResult:
         if r == 0:
             notes.append(f"f̂_{f.name} = f_{f.name} (static channel, ρ = 0: perfect identification)")
         else:
-            notes.append(f"f̂_{f.name} = f_{f.name}/({tau:g} s + 1)^{r}: f low-pass filtered, band ≈ [0, {1 / tau:g}] "
+            notes.append(f"f̂_{f.name} = f_{f.name}·{lp}^{r}: f low-pass filtered, band ≈ [0, {1 / tau:g}] "
                          f"rad/s (zero at ∞ of order {r}: PFI impossible, Cor. 14.1); a step is tracked with an "
                          f"exponentially decaying error, a ramp with a lag of {r * tau:g} s")
     res.generator.method = method
@@ -277,7 +288,7 @@ def design_two_step(plant, opts: dict) -> DesignResult:
     res.generator.residuals = tuple(f"fhat_{f.name}" for f in faults)
     res.generator.estimates = {f.name: i for i, f in enumerate(faults)}
     res.notes.extend(notes)
-    res.checks["estimated"] = {f.name: ("f" if r == 0 else f"f/({tau:g}s+1)^{r}") for f, r in zip(faults, rho)}
+    res.checks["estimated"] = {f.name: ("f" if r == 0 else f"f·{lp}^{r}") for f, r in zip(faults, rho)}
     return res
 
 

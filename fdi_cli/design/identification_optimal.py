@@ -28,7 +28,15 @@ Methods
 The per-channel methods need fault channels that are already isolated (Ḡ_f a permuted diagonal, e.g. the
 residuals of Example 13.4, or a plant whose faults act on separate outputs); otherwise use fid-optimal or
 isolate first (Ch. 13). No disturbance constraint in the per-channel methods (the disturbance is assumed
-weak, as in Example 14.2); the disturbance gain ‖q_i g_d,i‖∞ is reported. Continuous time only.
+weak, as in Example 14.2) unless option ``gamma`` is given: then the constrained problems (14.43) (fid-size,
+which is also the convex restriction of (14.46)–(14.47)) and (14.45) (fid-weighted) are solved by
+:mod:`fdi_cli.design.identification_constrained`; the disturbance gain ‖q_i g_d,i‖∞ recomputed from the
+exported filter is reported (and checked < γ).
+
+Discrete time (not in the book: Secs. 14.3–14.5 are stated in s): every construction is carried out on the
+bilinear image z = (1 + s)/(1 − s), which preserves RH∞ and every H∞ norm — the factorisation g = g_o ḡ g_jω
+(zeros outside the unit disc → ḡ; a delay z⁻¹ is inner), Alg. 14.4, Lemma 7.7 (|w̄(z_0)|), the constrained
+LMIs and the filter LMI of fid-optimal (there equivalent to the discrete BRL) — and the filter is mapped back.
 """
 
 from __future__ import annotations
@@ -44,6 +52,7 @@ from fdi_cli.spec.schema import F, List, Map, Matrix, Num, Str, Vector
 
 OPT, WTD, SIZE = "fid-optimal", "fid-weighted", "fid-size"
 MARGIN = 1e-8
+YMAX = (1e8, 1e4)  # bounds on Y tried in turn (the bilinear image of a DT plant may need the tighter one)
 
 
 # ---- polynomial / SISO helpers -----------------------------------------------------------------------
@@ -98,21 +107,80 @@ def _ss_tf(sys: SS):
     return _cancel(num[0], den)
 
 
-def _tf_ss(tf) -> SS:
+def _tf_ss(tf, ts=None) -> SS:
     from scipy.signal import tf2ss
 
     num, den = tf
     if len(num) > len(den):
         raise NumericsError(f"improper transfer function {num}/{den}")
     if len(den) == 1:
-        return SS(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[num[0] / den[0]]]))
+        return SS(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[num[0] / den[0]]]), ts)
     A, B, C, D = tf2ss(num, den)
     return SS(np.atleast_2d(A), np.atleast_2d(B).reshape(-1, 1), np.atleast_2d(C).reshape(1, -1),
-              np.atleast_2d(D))
+              np.atleast_2d(D), ts)
 
 
-def weighting_tf(opt, method):
-    """w(s) from option {num, den} or {A, B, C, D} (SISO)."""
+# ---- discrete time: the bilinear image z = (1 + s)/(1 − s) -------------------------------------------
+# The map preserves RH∞, products, sums and every H∞ norm, so the continuous-time constructions of
+# Secs. 14.3–14.5 (factorisations, Alg. 14.4, the filter LMI) solve the discrete-time problems exactly on
+# the image and are mapped back [standard; the book states these sections in s only].
+
+def _moebius(tf, a, b, c, d):
+    """tf(x) with x = (a y + b)/(c y + d), as a rational function of y."""
+    num, den = tf
+    N = max(len(num), len(den)) - 1
+
+    def sub(p):
+        k = len(p) - 1
+        out = np.zeros(1)
+        for i, coef in enumerate(p):
+            e = k - i
+            out = np.polyadd(out, coef * _mul(*([np.array([a, b])] * e), *([np.array([c, d])] * (N - e))))
+        return out
+
+    return _cancel(sub(num), sub(den))
+
+
+def to_design_domain(tf, discrete: bool):
+    """g(z) → g((1 + s)/(1 − s)) for discrete plants (identity for continuous ones)."""
+    return _moebius(tf, 1.0, 1.0, -1.0, 1.0) if discrete else tf
+
+
+def from_design_domain(tf, discrete: bool):
+    """The inverse map: q(s) → q((z − 1)/(z + 1))."""
+    return _moebius(tf, 1.0, -1.0, 1.0, 1.0) if discrete else tf
+
+
+def ss_to_design_domain(sys: SS) -> SS:
+    """State-space image of a discrete system (same H∞ norm; needs no pole at z = −1)."""
+    from fdi_cli.numerics.norms import bilinear_to_continuous
+
+    return bilinear_to_continuous(sys) if sys.discrete and sys.n else SS(sys.A, sys.B, sys.C, sys.D)
+
+
+def ss_from_design_domain(sys: SS, ts) -> SS:
+    """Inverse of :func:`ss_to_design_domain`: A = (I + A_c)(I − A_c)⁻¹, B = √2 (I − A_c)⁻¹ B_c,
+    C = √2 C_c (I − A_c)⁻¹, D = D_c + C_c (I − A_c)⁻¹ B_c (identity for ts = None)."""
+    if ts is None:
+        return sys
+    if not sys.n:
+        return SS(sys.A, sys.B, sys.C, sys.D, ts)
+    M = np.linalg.inv(np.eye(sys.n) - sys.A)
+    return SS((np.eye(sys.n) + sys.A) @ M, np.sqrt(2.0) * M @ sys.B, np.sqrt(2.0) * sys.C @ M,
+              sys.D + sys.C @ M @ sys.B, ts)
+
+
+def _points(omega, ts):
+    """s = jω or z = e^{jωt_s}."""
+    return np.exp(1j * omega * ts) if ts is not None else 1j * omega
+
+
+def _grid(ts, npts):
+    return np.linspace(1e-3, 0.999 * np.pi / ts, npts) if ts is not None else np.logspace(-3, 3, npts)
+
+
+def weighting_tf(opt, method, discrete: bool = False):
+    """w(s) (w(z) for discrete plants) from option {num, den} or {A, B, C, D} (SISO)."""
     if opt is None:
         return None
     if opt.get("num") is not None:
@@ -128,8 +196,10 @@ def weighting_tf(opt, method):
         raise MethodNotApplicable(method, "weighting: give num/den or A, B, C, D")
     if len(tf[0]) > len(tf[1]):
         raise MethodNotApplicable(method, "the weighting w(s) must be proper")
-    if np.any(np.roots(tf[1]).real >= 0) if len(tf[1]) > 1 else False:
-        raise MethodNotApplicable(method, "the weighting w(s) must be stable (w ∈ RH∞)")
+    poles = np.roots(tf[1]) if len(tf[1]) > 1 else np.zeros(0)
+    if np.any(np.abs(poles) >= 1) if discrete else np.any(poles.real >= 0):
+        raise MethodNotApplicable(method, "the weighting w must be stable (w ∈ RH∞: poles "
+                                  + ("inside the unit disc)" if discrete else "in the open left half plane)"))
     return tf
 
 
@@ -212,14 +282,16 @@ def lemma_7_7_value(w, zeros):
 
 # ---- plant → isolated channels ---------------------------------------------------------------------
 
+def _ts(plant):
+    return plant.ts if plant.discrete else None
+
+
 def _fdf_gain(plant, opts, method):
     from fdi_cli.design.fdf import observer_gain
 
-    if plant.discrete:
-        raise MethodNotApplicable(method, "continuous-time plants only (Ding 2008, Sec. 14.3–14.5 are stated in s)")
     if opts.get("L") is not None:
         return observer_gain(plant, {"L": opts["L"]})[0], "given"
-    if plant.n == 0 or np.max(np.linalg.eigvals(plant.A).real) < 0:
+    if SS(plant.A, np.zeros((plant.n, 0)), np.zeros((0, plant.n)), np.zeros((0, 0)), _ts(plant)).is_stable():
         return np.zeros((plant.n, plant.m)), "L = 0 (A stable: Ḡ_f = G_yf)"
     return observer_gain(plant, {})[0], "riccati"
 
@@ -228,7 +300,7 @@ def _channels(plant, faults, L, method):
     """Ḡ_f = N̂_f must be a permuted diagonal: fault j → output row[j]."""
     A0 = plant.A - L @ plant.C
     cols = [f.column for f in faults]
-    Nf = SS(A0, plant.Ef[:, cols] - L @ plant.Ff[:, cols], plant.C, plant.Ff[:, cols])
+    Nf = SS(A0, plant.Ef[:, cols] - L @ plant.Ff[:, cols], plant.C, plant.Ff[:, cols], _ts(plant))
     pts = np.array([0.3 + 0.7j, 1.1 + 2.3j, 0.05 + 5j, 4 + 0.5j]) * max(1.0, float(np.median(np.abs(np.linalg.eigvals(A0)))) if plant.n else 1.0)
     G = np.abs(Nf.freqresp(pts))  # (npts, m, kf)
     Gm = G.max(axis=0)
@@ -245,7 +317,7 @@ def _channels(plant, faults, L, method):
         raise MethodNotApplicable(method, "the fault channels are not isolated (Ḡ_f is not a permuted diagonal): "
                                   "isolate first (Ch. 13, e.g. the isolation filter or fid-two-step) or use "
                                   "fid-optimal (Ding 2008, (14.27)–(14.29))")
-    Nd = SS(A0, plant.Ed - L @ plant.Fd, plant.C, plant.Fd)
+    Nd = SS(A0, plant.Ed - L @ plant.Fd, plant.C, plant.Fd, _ts(plant))
     return rows, Nf, Nd
 
 
@@ -257,63 +329,92 @@ def _band(omega, mag, level):
 
 
 def _design_channels(plant, opts, method):
+    """Alg. 14.5–14.7 per isolated channel; discrete plants on the bilinear image (see ``to_design_domain``);
+    with option ``gamma`` the constrained problems (14.43)/(14.45)/(14.46)–(14.47) (module
+    :mod:`fdi_cli.design.identification_constrained`)."""
     from fdi_cli.design.internal import internal_form
     from fdi_cli.design.unified import fdf_generator
     from fdi_cli.numerics.norms import hinf_norm
 
     faults = _faults(plant, opts.get("faults"), method)
     tau = float(opts.get("tau", 0.1))
+    dt, ts = plant.discrete, _ts(plant)
     L, how = _fdf_gain(plant, opts, method)
     rows, Nf, Nd = _channels(plant, faults, L, method)
-    wbar = weighting_tf(opts.get("weighting"), method) if method == WTD else None
-    if method == WTD and wbar is None:
-        raise MethodNotApplicable(method, "option weighting (w̄(s) as num/den or A, B, C, D) is required "
+    wbar_p = weighting_tf(opts.get("weighting"), method, dt) if method == WTD else None
+    if method == WTD and wbar_p is None:
+        raise MethodNotApplicable(method, "option weighting (w̄ as num/den or A, B, C, D) is required "
                                   "(Ding 2008, Alg. 14.6 step 2); use fid-size for w = g̃")
+    wbar = to_design_domain(wbar_p, dt) if wbar_p is not None else None
+    gamma = opts.get("gamma")
+    one = (np.array([1.0]), np.array([1.0]))
     qs, chk, notes, mats = [], {}, [], {}
-    om = np.logspace(-3, 3, 300)
+    om = _grid(ts, 300)
+    pts = _points(om, ts)
+    sd = 1j * np.logspace(-3, 3, 300)  # design-domain grid (the all-pass check)
     for j, (f, i) in enumerate(zip(faults, rows)):
-        g = _ss_tf(Nf.rows([i]).columns([j]))
+        g_p = _ss_tf(Nf.rows([i]).columns([j]))
+        g = to_design_domain(g_p, dt)
         fac = channel_factors(g, tau)
         go, gi, gjw = fac["g_o"], fac["g_inner"], fac["g_jw"]
+        if dt and np.real(_ev(gi, 0.0)) < 0:  # DT: ḡ(z = 1) = +1 (a delay becomes z⁻¹, not −z⁻¹)
+            gi, go = (-gi[0], gi[1]), (-go[0], go[1])
         if len(go[0]) != len(go[1]) or (len(go[0]) > 1 and np.any(np.roots(go[0]).real >= 0)):
             raise NumericsError(f"{method}: g_o of {f.name} is not invertible in RH∞ (factorisation failed)")
-        if method == SIZE:
-            lam, qbar, info, lem = 0.0, (np.array([1.0]), np.array([1.0])), {}, 0.0
-            target = _cancel(_mul(gi[0], gjw[0]), _mul(gi[1], gjw[1]))  # g̃ = ḡ g_jω
-        else:
-            lam, qbar, info = nehari_scalar(wbar, gi)
-            lem = lemma_7_7_value(wbar, fac["rhp_zeros"]) if len(set(np.round(fac["rhp_zeros"], 8))) == len(fac["rhp_zeros"]) else None
-            target = _cancel(_mul(wbar[0], gjw[0]), _mul(wbar[1], gjw[1]))  # w̄ g_jω
+        # the matching problem min ‖W − q̄ Ḡ‖∞ in q̄ (Alg. 14.5/14.7: W = Ḡ = 1; Alg. 14.6: W = w̄, Ḡ = ḡ)
+        # and target − q g = (W − q̄ Ḡ) X with X = ḡ g_jω (Alg. 14.5/14.7) or g_jω (Alg. 14.6)
+        W, Gb = (one, one) if method == SIZE else (wbar, gi)
+        X = _cancel(_mul(gi[0], gjw[0]), _mul(gi[1], gjw[1])) if method == SIZE else gjw
+        target = _cancel(_mul(W[0], X[0]), _mul(W[1], X[1]))  # g̃ = ḡ g_jω or w̄ g_jω
+        lam, qbar, info = nehari_scalar(W, Gb) if method == WTD else (0.0, one, {})
+        lem = (lemma_7_7_value(W, fac["rhp_zeros"]) if method == WTD and len(set(np.round(fac["rhp_zeros"], 8)))
+               == len(fac["rhp_zeros"]) else (0.0 if method == SIZE else None))
+        gjw_inf = hinf_norm(_tf_ss(gjw))
+        claim = lam * gjw_inf
+        cons = None
+        if gamma is not None:
+            from fdi_cli.design.identification_constrained import constrained_matching
+
+            h = series(ss_to_design_domain(Nd.rows([i])), _tf_ss(_cancel(go[1], go[0])))  # g_o⁻¹ g_d,i
+            qbar, cons = constrained_matching(W, Gb, h, float(gamma), opts, method, f.name, lower=lam)
+            err_tf = _cancel(np.polysub(_mul(W[0], qbar[1], Gb[1]), _mul(qbar[0], Gb[0], W[1])),
+                             _mul(W[1], qbar[1], Gb[1]))
+            claim = hinf_norm(_tf_ss(_cancel(_mul(err_tf[0], X[0]), _mul(err_tf[1], X[1]))))
         q = _cancel(np.polymul(qbar[0], go[1]), np.polymul(qbar[1], go[0]))
         if len(q[1]) > 1 and np.max(np.roots(q[1]).real) >= 0:
             raise NumericsError(f"{method}: q_{f.name} is unstable (pole–zero cancellation of the Nehari step failed)")
         if len(q[0]) > len(q[1]):
             raise NumericsError(f"{method}: q_{f.name} is improper")
-        qs.append(q)
-        gjw_inf = hinf_norm(_tf_ss(gjw))
-        claim = lam * gjw_inf
-        s = 1j * om
-        wv, qg, gj = _ev(target, s), _ev(q, s) * _ev(g, s), _ev(gjw, s)
-        err_allpass = float(np.max(np.abs(np.abs(_ev(wbar, s) - _ev(qbar, s) * _ev(gi, s)) - lam))) if method == WTD else 0.0
-        chk[f.name] = {"output_row": i, "g": [g[0].tolist(), g[1].tolist()], "g_o": [go[0].tolist(), go[1].tolist()],
+        q_p, target_p = from_design_domain(q, dt), from_design_domain(target, dt)
+        qs.append(q_p)
+        wv, qg, gj = _ev(target_p, pts), _ev(q_p, pts) * _ev(g_p, pts), _ev(from_design_domain(gjw, dt), pts)
+        err_allpass = (float(np.max(np.abs(np.abs(_ev(W, sd) - _ev(qbar, sd) * _ev(Gb, sd)) - lam)))
+                       if method == WTD and cons is None else 0.0)
+        chk[f.name] = {"output_row": i, "g": [g_p[0].tolist(), g_p[1].tolist()],
+                       "g_o": [go[0].tolist(), go[1].tolist()],
                        "g_inner": [gi[0].tolist(), gi[1].tolist()], "g_jw": [gjw[0].tolist(), gjw[1].tolist()],
-                       "q": [q[0].tolist(), q[1].tolist()], "qbar": [qbar[0].tolist(), qbar[1].tolist()],
+                       "q": [q_p[0].tolist(), q_p[1].tolist()], "qbar": [qbar[0].tolist(), qbar[1].tolist()],
                        "rhp_zeros": [[float(x.real), float(x.imag)] for x in fac["rhp_zeros"]],
                        "jw_zeros": [[float(x.real), float(x.imag)] for x in fac["jw_zeros"]],
                        "zeros_at_infinity": fac["relative_degree"], "nehari_lambda": lam, "lemma_7_7": lem,
                        "claimed_index": claim, "allpass_deviation": err_allpass,
-                       "target": [target[0].tolist(), target[1].tolist()],
-                       "disturbance_gain": hinf_norm(series(Nd.rows([i]), _tf_ss(q))) if plant.kd else 0.0,
+                       "target": [target_p[0].tolist(), target_p[1].tolist()],
                        "weighting_plot": {"omega": om.tolist(), "abs_w": np.abs(wv).tolist(),
                                           "abs_qg": np.abs(qg).tolist(), "abs_error": np.abs(wv - qg).tolist()}}
+        if cons is not None:
+            chk[f.name]["constrained"] = cons
         chk[f.name].update({k: v for k, v in info.items() if k == "lambda_sq"})
         mats[f"weighting_data_{f.name}"] = np.vstack([om, wv.real, wv.imag, qg.real, qg.imag])
         mag = np.abs(wv)
         band = _band(om, mag, np.max(mag) / np.sqrt(2))
         what = "g̃ f = ḡ g_jω f" if method == SIZE else "w̄ g_jω f"
-        note = (f"f̂_{f.name} estimates {what} (transfer {np.round(target[0], 4).tolist()}/"
-                f"{np.round(target[1], 4).tolist()}), pass band ≈ {band} rad/s within the grid [1e-3, 1e3]")
-        if method == WTD:
+        note = (f"f̂_{f.name} estimates {what} (transfer {np.round(target_p[0], 4).tolist()}/"
+                f"{np.round(target_p[1], 4).tolist()} in {'z' if dt else 's'}), pass band ≈ {band} rad/s within "
+                f"the grid [{om[0]:g}, {om[-1]:g}]")
+        if cons is not None:
+            note += (f"; disturbance-constrained ({cons['problem']}): ‖q̄ g_o⁻¹ g_d‖∞ = {cons['disturbance_gain']:.6g}"
+                     f" < γ = {float(gamma):g}, ‖target − q g‖∞ = {claim:.6g}")
+        elif method == WTD:
             note += f"; error w̄ − q̄ḡ all-pass with |·| = λ = {lam:.6g} (Alg. 14.4), ‖w̄g_jω − q g‖∞ = {claim:.6g}"
         else:
             bj = _band(om, np.abs(gj), 0.9)
@@ -324,39 +425,47 @@ def _design_channels(plant, opts, method):
         notes.append(note)
     # generator: f̂_j = q_j r_{row j}
     fdf = fdf_generator(plant, L, np.eye(plant.m))
-    Q = None
+    gen = None
     for q, i in zip(qs, rows):
-        qj = series(fdf.rows([i]), _tf_ss(q))
-        Q = qj if Q is None else _stack(Q, qj)
-    gen = Q
-    # independent check through the plant: ‖target − R_f,jj‖∞ per channel and off-diagonal R_f
+        qj = series(fdf.rows([i]), _tf_ss(q, ts))
+        gen = qj if gen is None else _stack(gen, qj)
+    # independent check through the plant: ‖target − R_f,jj‖∞ per channel, and the disturbance gain
     form = internal_form(plant, gen)
     fs = form.slices["f"].start
     for j, f in enumerate(faults):
         Rf = form.system.rows([j]).columns([fs + f.column])
-        err = hinf_norm(_sub(_tf_ss(_cancel(*[np.array(x) for x in chk[f.name]["target"]])), Rf))
+        err = hinf_norm(_sub(_tf_ss(_cancel(*[np.array(x) for x in chk[f.name]["target"]]), ts), Rf))
         chk[f.name]["achieved_index"] = err
         if abs(err - chk[f.name]["claimed_index"]) > 1e-6 * max(1.0, err):
             raise NumericsError(f"{method}: achieved ‖target − q g‖∞ = {err:.6g} ≠ claimed {chk[f.name]['claimed_index']:.6g}")
+        dg = hinf_norm(form.block("d").rows([j])) if plant.kd else 0.0
+        chk[f.name]["disturbance_gain"] = dg
+        if gamma is not None and dg >= float(gamma):
+            raise NumericsError(f"{method}: the exported filter violates ‖q g_d,{f.name}‖∞ < γ: {dg:.6g} ≥ {float(gamma):g}")
     chk["fdf_gain"] = how
     chk["estimated"] = {f.name: chk[f.name]["target"] for f in faults}
+    if dt:
+        chk["design_domain"] = ("bilinear image s = (z − 1)/(z + 1): g_o, g_inner, g_jw, qbar, rhp_zeros are in s; "
+                                "g, q, target in z")
     names = tuple(f"fhat_{f.name}" for f in faults)
     rg = ResidualGenerator(gen, method, opts, names, {"L": L, **mats}, estimates={f.name: k for k, f in enumerate(faults)})
-    return DesignResult(rg, checks=chk, notes=notes + ["the disturbance is not constrained (assumed weak, "
-                                                        "Example 14.2); see checks.<fault>.disturbance_gain"])
+    tail = (f"the disturbance is constrained: ‖q_i g_d,i‖∞ < γ = {float(gamma):g} (Ding 2008, (14.40)/(14.45)/(14.47))"
+            if gamma is not None else "the disturbance is not constrained (assumed weak, Example 14.2); see "
+            "checks.<fault>.disturbance_gain or give option gamma")
+    return DesignResult(rg, checks=chk, notes=notes + [tail])
 
 
 def _stack(a: SS, b: SS) -> SS:
     """[a; b] sharing the input."""
     from scipy.linalg import block_diag
 
-    return SS(block_diag(a.A, b.A), np.vstack([a.B, b.B]), block_diag(a.C, b.C), np.vstack([a.D, b.D]))
+    return SS(block_diag(a.A, b.A), np.vstack([a.B, b.B]), block_diag(a.C, b.C), np.vstack([a.D, b.D]), a.ts)
 
 
 def _sub(a: SS, b: SS) -> SS:
     from scipy.linalg import block_diag
 
-    return SS(block_diag(a.A, b.A), np.vstack([a.B, b.B]), np.hstack([a.C, -b.C]), a.D - b.D)
+    return SS(block_diag(a.A, b.A), np.vstack([a.B, b.B]), np.hstack([a.C, -b.C]), a.D - b.D, a.ts)
 
 
 def design_weighted(plant, opts):
@@ -371,40 +480,79 @@ def design_size(plant, opts):
 
 # ---- fid-optimal: H∞ filter LMI with a dynamic weighting ---------------------------------------------
 
-def design_optimal(plant, opts):
-    """Ding 2008, (14.19)/(14.26) with the disturbance: min ‖[W − RḠ_f, ρRḠ_d]‖∞, full-order H∞ filter LMI
-    (BRL, Lemma 7.8) on the plant augmented by W(s) = w(s) I [formulation not in the book]."""
-    import cvxpy as cp
+def optimal_setup(plant, opts, method):
+    """The common data of the optimal FIF problems: faults, FDF gain L0, ρ, w and the generalised plant
+    [z; y] = [[ρ·0, W], [ρḠ_d, Ḡ_f]] [d; f] of the error z − f̂ = [W − RḠ_f, ρRḠ_d] [f; d] (ordering d, f):
+    x_a = [x_FDF; x_W], (A_a, B_a, C_y, D_y, C_z, D_z) in the plant's time domain."""
     from scipy.linalg import block_diag
 
-    from fdi_cli.design.internal import internal_form
-    from fdi_cli.design.unified import fdf_generator
-    from fdi_cli.numerics.lmi import solve, sym, verify_definite
-    from fdi_cli.numerics.zeros import invariant_zeros as transmission_zeros
-
-    method = OPT
     faults = _faults(plant, opts.get("faults"), method)
     L0, how = _fdf_gain(plant, opts, method)
     rho = float(opts.get("rho", 1.0) if opts.get("rho") is not None else 1.0)
     cols = [f.column for f in faults]
     n, m, kd, kf = plant.n, plant.m, plant.kd, len(cols)
-    w = weighting_tf(opts.get("weighting"), method) or (np.array([1.0]), np.array([1.0]))
+    w = weighting_tf(opts.get("weighting"), method, plant.discrete) or (np.array([1.0]), np.array([1.0]))
     ws = _tf_ss(w)
     nw = ws.n
     Aw = block_diag(*([ws.A] * kf)) if nw else np.zeros((0, 0))
     Bw_ = block_diag(*([ws.B] * kf)) if nw else np.zeros((0, kf))
     Cw = block_diag(*([ws.C] * kf)) if nw else np.zeros((kf, 0))
     Dw = float(ws.D[0, 0]) * np.eye(kf)
-    A0 = plant.A - L0 @ plant.C
     Bd, Dd = rho * (plant.Ed - L0 @ plant.Fd), rho * plant.Fd
     Bf, Df = plant.Ef[:, cols] - L0 @ plant.Ff[:, cols], plant.Ff[:, cols]
-    N = n + kf * nw
-    Aa = block_diag(A0, Aw)
-    Ba = np.vstack([np.hstack([Bd, Bf]), np.hstack([np.zeros((kf * nw, kd)), Bw_])])
-    Ca = np.hstack([plant.C, np.zeros((m, kf * nw))])
-    Da = np.hstack([Dd, Df])
-    Cz = np.hstack([np.zeros((kf, n)), Cw])
-    Dz = np.hstack([np.zeros((kf, kd)), Dw])
+    aug = {"A": block_diag(plant.A - L0 @ plant.C, Aw),
+           "B": np.vstack([np.hstack([Bd, Bf]), np.hstack([np.zeros((kf * nw, kd)), Bw_])]),
+           "Cy": np.hstack([plant.C, np.zeros((m, kf * nw))]), "Dy": np.hstack([Dd, Df]),
+           "Cz": np.hstack([np.zeros((kf, n)), Cw]), "Dz": np.hstack([np.zeros((kf, kd)), Dw])}
+    return faults, L0, how, rho, w, nw, aug
+
+
+def optimal_notes(plant, gen, faults, w, nw, method):
+    """Zeros of Ḡ_f (Thm 14.5 warning), the weighting plot data and the pass band of w."""
+    from fdi_cli.design.internal import internal_form
+    from fdi_cli.numerics.zeros import invariant_zeros as transmission_zeros
+
+    cols = [f.column for f in faults]
+    kf, ts = len(cols), _ts(plant)
+    z = transmission_zeros(plant.A, plant.Ef[:, cols], plant.C, plant.Ff[:, cols]) if plant.n else np.zeros(0)
+    rhp = [v for v in z if (abs(v) >= 1 - 1e-9 if plant.discrete else v.real >= -1e-9)]
+    zinf = (np.linalg.matrix_rank(plant.Ff[:, cols]) if plant.Ff.size else 0) < kf
+    checks = {"rhp_zeros_Gf": [[float(v.real), float(v.imag)] for v in rhp], "zeros_at_infinity": bool(zinf)}
+    warnings = []
+    if (rhp or zinf) and nw == 0:
+        warnings.append(f"{method}: Ḡ_f has {'unstable' if plant.discrete else 'closed-RHP'} zeros "
+                        f"{np.round(rhp, 4).tolist()}" + (" and zeros at ∞" if zinf else "")
+                        + ": with a constant weighting min ‖W − RḠ_f‖ ≥ |w| (Ding 2008, Thm 14.5: R = 0 optimal "
+                        "without disturbance); give a frequency weighting")
+    om = _grid(ts, 200)
+    form = internal_form(plant, gen)
+    fs = form.slices["f"].start
+    Rf = form.system.columns([fs + c for c in cols]).at_frequencies(om)
+    wv = _ev(w, _points(om, ts))
+    mats = {f"weighting_data_{f.name}": np.vstack([om, wv.real, wv.imag, Rf[:, j, j].real, Rf[:, j, j].imag])
+            for j, f in enumerate(faults)}
+    band = _band(om, np.abs(wv), np.max(np.abs(wv)) / np.sqrt(2))
+    what = "f itself" if nw == 0 else f"f filtered by w, pass band ≈ {band} rad/s"
+    return checks, warnings, mats, what
+
+
+def design_optimal(plant, opts):
+    """Ding 2008, (14.19)/(14.26) with the disturbance: min ‖[W − RḠ_f, ρRḠ_d]‖∞, full-order H∞ filter LMI
+    (BRL, Lemma 7.8) on the plant augmented by W(s) = w(s) I [formulation not in the book]. Discrete plants:
+    the same LMI on the bilinear image of the generalised plant (= the discrete BRL), R mapped back."""
+    import cvxpy as cp
+
+    from fdi_cli.design.unified import fdf_generator
+    from fdi_cli.numerics.lmi import solve, sym, verify_definite
+
+    method = OPT
+    faults, L0, how, rho, w, nw, aug = optimal_setup(plant, opts, method)
+    m, kd, kf = plant.m, plant.kd, len(faults)
+    ts = _ts(plant)
+    Gc = ss_to_design_domain(SS(aug["A"], aug["B"], np.vstack([aug["Cz"], aug["Cy"]]),
+                                np.vstack([aug["Dz"], aug["Dy"]]), ts))
+    Aa, Ba, Cz, Ca, Dz, Da = Gc.A, Gc.B, Gc.C[:kf], Gc.C[kf:], Gc.D[:kf], Gc.D[kf:]
+    N = Aa.shape[0]
     Y = cp.Variable((N, N), symmetric=True)
     Qv = cp.Variable((N, N), symmetric=True)
     Ah, Bh = cp.Variable((N, N)), cp.Variable((N, m))
@@ -433,7 +581,17 @@ def design_optimal(plant, opts):
                 "brl": verify_definite(Mv, "fid-optimal BRL", -1, scale=max(1.0, float(np.linalg.norm(Mv, 2))))}
 
     what = "fid-optimal H∞ filter LMI (Ding 2008, (14.26); BRL Lemma 7.8)"
-    solve(cp.Minimize(g), cons_of(MARGIN, [Y << 1e8 * np.eye(N), g >= 0]), what=what, verify=verify)
+
+    def stage_one():
+        for i, ymax in enumerate(YMAX):
+            try:
+                return solve(cp.Minimize(g), cons_of(MARGIN, [Y << ymax * np.eye(N), g >= 0]), what=what,
+                             verify=verify)
+            except NumericsError:
+                if i == len(YMAX) - 1:
+                    raise
+
+    stage_one()
     gstar = float(g.value)
     relax = float(opts.get("relax") or 1e-3)
     t = cp.Variable()
@@ -443,54 +601,39 @@ def design_optimal(plant, opts):
         if float(t.value) <= 0:
             raise NumericsError("no slack")
     except NumericsError:
-        solve(cp.Minimize(g), cons_of(MARGIN, [Y << 1e8 * np.eye(N), g >= 0]), what=what, verify=verify)
+        stage_one()
     Qn = (np.asarray(Qv.value) + np.asarray(Qv.value).T) / 2
     Af, Bfl = np.linalg.solve(Qn, np.asarray(Ah.value)), np.linalg.solve(Qn, np.asarray(Bh.value))
     R = SS(Af, Bfl, np.asarray(Cr.value, float), np.asarray(Dr.value, float))
     if not R.is_stable():
         raise NumericsError(f"{method}: the filter R is not stable")
+    R = ss_from_design_domain(R, ts)
     gen = series(fdf_generator(plant, L0, np.eye(m)), R)
     # independent index: compose the exported generator with the plant
     index = optimal_index(plant, gen, faults, w, rho)
     bound = float(g.value)
     if index > bound * (1 + 1e-5) + 1e-7:
         raise NumericsError(f"{method}: achieved index {index:.6g} exceeds the LMI bound {bound:.6g}")
-    z = transmission_zeros(plant.A, plant.Ef[:, cols], plant.C, plant.Ff[:, cols]) if n else np.zeros(0)
-    rhp = [v for v in z if v.real >= -1e-9]
-    zinf = (np.linalg.matrix_rank(plant.Ff[:, cols]) if plant.Ff.size else 0) < kf
-    checks = {"formulation": "min_R ‖[w(s)I − R Ḡ_f, ρ R Ḡ_d]‖∞ (H∞, full-order filter LMI)", "rho": rho,
+    zchecks, warnings, mats, what = optimal_notes(plant, gen, faults, w, nw, method)
+    checks = {"formulation": "min_R ‖[w I − R Ḡ_f, ρ R Ḡ_d]‖∞ (H∞, full-order filter LMI"
+              + (" on the bilinear image z = (1 + s)/(1 − s))" if ts else ")"), "rho": rho,
               "weighting": [w[0].tolist(), w[1].tolist()], "lmi_optimum": gstar, "lmi_bound": bound,
-              "claimed_index": index, "relax": relax, "fdf_gain": how,
-              "rhp_zeros_Gf": [[float(v.real), float(v.imag)] for v in rhp], "zeros_at_infinity": bool(zinf)}
-    warnings = []
-    if (rhp or zinf) and nw == 0:
-        warnings.append(f"{method}: Ḡ_f has closed-RHP zeros {np.round(rhp, 4).tolist()}"
-                        + (" and zeros at ∞" if zinf else "") + ": with a constant weighting min ‖W − RḠ_f‖∞ ≥ |w| "
-                        "(Ding 2008, Thm 14.5: R = 0 optimal without disturbance); give a frequency weighting")
-    om = np.logspace(-3, 3, 200)
-    form = internal_form(plant, gen)
-    fs = form.slices["f"].start
-    Rf = form.system.columns([fs + c for c in cols]).at_frequencies(om)
-    wv = _ev(w, 1j * om)
-    mats = {"L0": L0, "R_A": Af, "R_B": Bfl, "R_C": R.C, "R_D": R.D}
-    for j, f in enumerate(faults):
-        mats[f"weighting_data_{f.name}"] = np.vstack([om, wv.real, wv.imag, Rf[:, j, j].real, Rf[:, j, j].imag])
-    band = _band(om, np.abs(wv), np.max(np.abs(wv)) / np.sqrt(2))
-    notes = [f"f̂ estimates W f = w(s) f ({'f itself' if nw == 0 else f'f filtered by w, pass band ≈ {band} rad/s'}) "
-             f"with worst-case error ‖[W − RḠ_f, ρRḠ_d]‖∞ = {index:.6g} (LMI optimum {gstar:.6g})",
-             "full-order H∞ filter LMI with P = [[Y, Q], [Q, Q]] on the plant augmented by W(s) [not in book; "
+              "claimed_index": index, "relax": relax, "fdf_gain": how, **zchecks}
+    mats.update({"L0": L0, "R_A": R.A, "R_B": R.B, "R_C": R.C, "R_D": R.D})
+    notes = [f"f̂ estimates W f = w f ({what}) with worst-case error ‖[W − RḠ_f, ρRḠ_d]‖∞ = {index:.6g} "
+             f"(LMI optimum {gstar:.6g})",
+             "full-order H∞ filter LMI with P = [[Y, Q], [Q, Q]] on the plant augmented by W [not in book; "
              "the book leaves (14.40)–(14.47) to known H∞ techniques]"]
     names = tuple(f"fhat_{f.name}" for f in faults)
     rg = ResidualGenerator(gen, method, opts, names, mats, estimates={f.name: j for j, f in enumerate(faults)})
     return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
 
 
-def optimal_index(plant, gen: SS, faults, w, rho: float = 1.0) -> float:
-    """‖[w I − R_f, ρ R_d]‖∞ of a generator composed with the plant (internal_form)."""
+def optimal_error_system(plant, gen: SS, faults, w, rho: float = 1.0) -> SS:
+    """[w I − R_f, −ρ R_d] of a generator composed with the plant (internal_form): inputs [f; d]."""
     from scipy.linalg import block_diag
 
     from fdi_cli.design.internal import internal_form
-    from fdi_cli.numerics.norms import hinf_norm
 
     form = internal_form(plant, gen)
     fs = form.slices["f"].start
@@ -499,15 +642,20 @@ def optimal_index(plant, gen: SS, faults, w, rho: float = 1.0) -> float:
     ws = _tf_ss(w)
     Wd = SS(block_diag(*([ws.A] * kf)) if ws.n else np.zeros((0, 0)),
             block_diag(*([ws.B] * kf)) if ws.n else np.zeros((0, kf)),
-            block_diag(*([ws.C] * kf)) if ws.n else np.zeros((kf, 0)), float(ws.D[0, 0]) * np.eye(kf))
+            block_diag(*([ws.C] * kf)) if ws.n else np.zeros((kf, 0)), float(ws.D[0, 0]) * np.eye(kf), gen.ts)
     E = _sub(Wd, Rf)
     if plant.kd:
         Rd = form.block("d")
-        Ed = SS(Rd.A, Rd.B * rho, -Rd.C, -Rd.D * rho)
-        from scipy.linalg import block_diag as bd
+        Ed = SS(Rd.A, Rd.B * rho, -Rd.C, -Rd.D * rho, gen.ts)
+        E = SS(block_diag(E.A, Ed.A), block_diag(E.B, Ed.B), np.hstack([E.C, Ed.C]), np.hstack([E.D, Ed.D]), gen.ts)
+    return E
 
-        E = SS(bd(E.A, Ed.A), bd(E.B, Ed.B), np.hstack([E.C, Ed.C]), np.hstack([E.D, Ed.D]))
-    return hinf_norm(E)
+
+def optimal_index(plant, gen: SS, faults, w, rho: float = 1.0) -> float:
+    """‖[w I − R_f, ρ R_d]‖∞ of a generator composed with the plant (internal_form)."""
+    from fdi_cli.numerics.norms import hinf_norm
+
+    return hinf_norm(optimal_error_system(plant, gen, faults, w, rho))
 
 
 # ---- registry ---------------------------------------------------------------------------------------------
@@ -525,13 +673,20 @@ OPTIMAL_OPTIONS = Map({"faults": _FAULTS, "weighting": WEIGHTING, "L": _L,
                                       maximum=0.1), default=1e-3)})
 _TAU = F(Num("time constant τ of the factors 1/(τs+1) for zeros at ∞ (and of jω-zero poles if g has too few "
              "real poles)", exclusive_minimum=0), default=0.1)
-WEIGHTED_OPTIONS = Map({"faults": _FAULTS, "weighting": WEIGHTING, "L": _L, "tau": _TAU})
-SIZE_OPTIONS = Map({"faults": _FAULTS, "L": _L, "tau": _TAU})
+_CONSTRAINT = {
+    "gamma": F(Num("disturbance bound γ: solve the constrained problem with ‖q_i g_d,i‖∞ < γ ((14.43)/(14.45)/"
+                   "(14.46)–(14.47), exact BRL LMIs over a Laguerre basis of q̄); default: unconstrained",
+                   exclusive_minimum=0)),
+    "basis_order": F(Num("order N of the Laguerre basis of q̄ (with gamma)", minimum=1, maximum=40, integer=True),
+                     default=6),
+    "basis_pole": F(Num("pole a of the Laguerre basis (s-domain, or its bilinear image for discrete plants; "
+                        "default: geometric mean of the data's pole magnitudes)", exclusive_minimum=0)),
+}
+WEIGHTED_OPTIONS = Map({"faults": _FAULTS, "weighting": WEIGHTING, "L": _L, "tau": _TAU, **_CONSTRAINT})
+SIZE_OPTIONS = Map({"faults": _FAULTS, "L": _L, "tau": _TAU, **_CONSTRAINT})
 
 
 def _applies(plant):
-    if plant.discrete:
-        return "continuous-time plants only"
     if not [f for f in plant.faults if f.additive]:
         return "no additive faults declared"
     return None
@@ -540,14 +695,14 @@ def _applies(plant):
 METHODS = [
     Method(OPT, "Ding 2008, Secs. 14.3–14.4 ((14.19), (14.26), Thm 14.5)",
            "optimal fault identification min ‖[W(s) − RḠ_f, ρRḠ_d]‖∞ by an H∞ filter LMI (W = w(s) I)",
-           OPTIMAL_OPTIONS, "continuous time, additive faults, (C, A) detectable", _applies, design_optimal,
+           OPTIMAL_OPTIONS, "additive faults, (C, A) detectable", _applies, design_optimal,
            priority=0),
     Method(WTD, "Ding 2008, Secs. 14.4–14.5 (Alg. 14.4, Alg. 14.6, Lemma 7.7)",
            "weighted fault identification per isolated channel: Nehari min ‖w̄ − q̄ḡ‖∞, q = q̄ g_o⁻¹",
-           WEIGHTED_OPTIONS, "continuous time, isolated fault channels (Ḡ_f permuted diagonal), weighting given",
+           WEIGHTED_OPTIONS, "isolated fault channels (Ḡ_f permuted diagonal), weighting given",
            _applies, design_weighted, priority=0),
     Method(SIZE, "Ding 2008, Sec. 14.5 (Alg. 14.5, Alg. 14.7)",
            "fault-size estimation per isolated channel: q = g_o⁻¹, f̂ = ḡ g_jω f, ‖f̂‖₂ ≈ ‖f‖₂",
-           SIZE_OPTIONS, "continuous time, isolated fault channels (Ḡ_f permuted diagonal)", _applies,
+           SIZE_OPTIONS, "isolated fault channels (Ḡ_f permuted diagonal)", _applies,
            design_size, priority=0),
 ]

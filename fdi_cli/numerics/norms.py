@@ -215,8 +215,9 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
     return gpeak
 
 
-def _to_continuous(st: SS) -> SS:
-    """Bilinear map z = (1 + s)/(1 − s): same H∞ norm, continuous time (needs no pole at z = −1)."""
+def bilinear_to_continuous(st: SS) -> SS:
+    """Bilinear map z = (1 + s)/(1 − s): the continuous-time system with the same H∞ norm and stability
+    (needs no pole at z = −1)."""
     n = st.n
     I = np.eye(n)
     M = np.linalg.inv(I + st.A)
@@ -234,7 +235,7 @@ def _hinf_bbbs(st: SS, lower: float, rtol: float = 1e-9, maxit: int = 60) -> flo
     bound, each step evaluates σ_max at the midpoints of the imaginary-axis intervals and raises
     the bound; it stops when H((1 + 2 rtol) γ) has no imaginary eigenvalue.
     """
-    c = _to_continuous(st) if st.discrete else st
+    c = bilinear_to_continuous(st) if st.discrete else st
     A, B, C, D = c.A, c.B, c.C, c.D
     # start from a sweep over the pole frequencies: a start at σ_max(D) makes H(γ) ill-conditioned
     w0 = np.concatenate([[0.0], frequency_grid(c, 400)])
@@ -483,7 +484,7 @@ def hminus_index(sys: SS, omega=None) -> float:
 
 
 __all__ = [
-    "frequency_grid", "generalised_h2_norm", "h2_norm", "hinf_norm", "hminus_details", "hminus_index",
+    "bilinear_to_continuous", "frequency_grid", "generalised_h2_norm", "h2_norm", "hinf_norm", "hminus_details", "hminus_index",
     "refine_sigma_min",
     "peak_to_peak_bound", "peak_to_peak_details", "sigma_over_frequency", "stable_part",
 ]
