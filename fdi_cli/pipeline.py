@@ -235,9 +235,9 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     if nonlinear:
         assessment["linearisation"] = {k: cmp[k] for k in ("worst_relative", "equilibrium_residual_norm")}
     else:
-        far_u = _far_under_uncertainty(plant, setup, n_runs, J_of, series)
-        if far_u is not None:
-            assessment["far_uncertain"] = far_u
+        under = _under_uncertainty(plant, setup, n_runs, J_of, series, sim.get("scenarios") or [])
+        if under is not None:
+            assessment["far_uncertain"], assessment["uncertainty"] = under
     signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
                "J_fault_free_max": J0.max(axis=1), "threshold": series}
     bank = bool(outcome.result.generator.groups)
@@ -264,24 +264,42 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     return threshold, assessment, signals
 
 
-def _far_under_uncertainty(plant, setup, n_runs: int, J_of, series) -> dict | None:
-    """FAR of fault-free runs spread over plants sampled from the declared norm-bounded, polytopic or
-    parametric uncertainty (vertices first), with the nominal design and threshold (Ding 2008, Ch. 8)."""
+def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios) -> tuple[dict, dict] | None:
+    """FAR of fault-free runs, and FDR / detection delays of every fault scenario on the same runs, spread over
+    plants sampled from the declared norm-bounded, polytopic or parametric uncertainty (vertices first), with the
+    nominal design, evaluation and threshold (Ding 2008, Ch. 8: the installation runs on an uncertain plant).
+
+    Returns (``far_uncertain``: the fault-free statistics, ``uncertainty``: {far, fdr, delay, scenarios, ...}
+    keyed like the nominal assessment) or None without such an uncertainty. Diverging runs (an unstable sampled
+    plant) get J = ∞: they raise alarms, counted in ``diverged_runs``."""
     from fdi_cli.model.uncertainty import get_uncertainty
-    from fdi_cli.simulate.montecarlo import alarms, far_statistics
+    from fdi_cli.simulate.montecarlo import alarms, detection_statistics, far_statistics
     from fdi_cli.simulate.uncertain import sampled_plant_runs
 
     unc = get_uncertainty(plant)
     if unc is None or unc.kind == "stochastic":
         return None
     count = min(n_runs, 50)
-    with np.errstate(all="ignore"):  # a sampled plant may be unstable: its runs diverge
-        runs = sampled_plant_runs(setup, unc, count, stream=9)
-        J = J_of(runs.r)
-    diverged = ~np.isfinite(J).all(axis=1)
-    J = np.where(np.isfinite(J), J, np.inf)
-    return {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind,
-            "diverged_runs": int(diverged.sum())}
+
+    def evaluated(r):
+        with np.errstate(all="ignore"):  # a sampled plant may be unstable: its runs diverge
+            J = J_of(r)
+        finite = np.isfinite(J).all(axis=1)
+        return np.where(np.isfinite(J), J, np.inf), int((~finite).sum())
+
+    with np.errstate(all="ignore"):
+        runs = sampled_plant_runs(setup, unc, count, stream=9, scenarios=scenarios)
+    J, diverged = evaluated(runs.r)
+    far_u = {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind, "diverged_runs": diverged}
+    out = {"plants": count, "uncertainty": unc.kind, "runs": far_u["runs"], "far": far_u["far"], "fdr": {},
+           "delay": {}, "scenarios": {}}
+    for sc in scenarios:
+        Jf, div_f = evaluated(runs.extra["scenario_r"][sc["name"]])
+        st = detection_statistics(alarms(Jf, series), runs.t, sc["start"])
+        out["scenarios"][sc["name"]] = {"fault": sc["fault"], **st, "diverged_runs": div_f}
+        out["fdr"][sc["name"]] = st["fdr"]
+        out["delay"][sc["name"]] = st["delay_mean"]
+    return far_u, out
 
 
 def _group_thresholds(outcome, plant, method: str, th_spec, ctx, independent_runs, J_of, floor) -> list:

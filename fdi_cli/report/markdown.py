@@ -141,6 +141,16 @@ def render(out, result: dict, figures: dict) -> str:
         if rows:
             L += _table(["scenario", "fault", "FDR", "mean delay [s]", "median [s]", "p90 [s]", "alarm before onset"],
                         rows)
+        un = a.get("uncertainty") or {}
+        if un.get("scenarios"):
+            L += [f"Under the declared {un['uncertainty']} uncertainty, every fault scenario on the same {un['runs']} "
+                  f"runs and {un['plants']} sampled plants (nominal threshold and evaluation), against the nominal "
+                  "plant:", ""]
+            L += _table(["scenario", "fault", "FDR nominal", "FDR uncertain", "mean delay nominal [s]",
+                         "mean delay uncertain [s]", "p90 uncertain [s]"],
+                        [[n, s["fault"], a["scenarios"].get(n, {}).get("fdr"), s["fdr"],
+                          a["scenarios"].get(n, {}).get("delay_mean"), s["delay_mean"], s["delay_p90"]]
+                         for n, s in un["scenarios"].items()])
         if "rates" in figures:
             L += [f"![FAR and FDR]({figures['rates']})", ""]
         if "far_table" in figures:

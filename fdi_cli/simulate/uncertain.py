@@ -1,4 +1,4 @@
-"""Fault-free Monte Carlo on sampled uncertain plants (FAR under model uncertainty).
+"""Monte Carlo on sampled uncertain plants (FAR and FDR under model uncertainty).
 
 The residual generator is designed for the nominal plant; the installation runs on a plant of the declared
 uncertainty set — norm-bounded (Ding 2008, (8.12)–(8.13)), polytopic ((8.5)/(8.35)) or a parametric box
@@ -10,10 +10,14 @@ samples the uncertainty so that the promise (FAR = 0) can be assessed.
 (:meth:`~fdi_cli.model.uncertainty.Polytopic.sample`: the vertices first, then Dirichlet(1) points;
 :meth:`~fdi_cli.model.uncertainty.NormBounded.sample`: Δ uniform in the bound plus boundary points;
 :class:`~fdi_cli.model.uncertainty.ParametricBox`: its 2^p box corners, then interior points), splits the
-``setup.runs`` runs into ``count`` groups, and simulates each group vectorised on its plant with the
+``setup.runs`` runs into ``count`` groups, and simulates each group on its plant with the
 machinery of :mod:`fdi_cli.simulate.montecarlo` (same exogenous-signal model, same assembly with the
-nominal generator and controller). Stochastic uncertainty (time-varying p_i(k), Sec. 8.5) is not a constant
-plant: use :func:`fdi_cli.analysis.robust.stochastic_monte_carlo` instead.
+nominal generator and controller). With ``scenarios`` the fault scenarios are simulated on the same plants and
+runs (common random numbers, as :func:`~fdi_cli.simulate.montecarlo.scenario_runs`: one deterministic fault
+response per plant for additive faults, switched systems for multiplicative ones). Every plant and run advances
+in one time recursion (:func:`_batch_simulate`, batched matmul over the plants). Stochastic uncertainty
+(time-varying p_i(k), Sec. 8.5) is not a constant plant: use :func:`fdi_cli.analysis.robust.stochastic_monte_carlo`
+instead.
 """
 
 from __future__ import annotations
@@ -21,7 +25,9 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.errors import NumericsError
-from fdi_cli.simulate.montecarlo import Runs, SimulationSetup, _exogenous, _run, _x0
+from fdi_cli.simulate.lti import simulate
+from fdi_cli.simulate.montecarlo import Runs, SimulationSetup, _exogenous, _x0
+from fdi_cli.simulate.signals import fault_signal
 
 _KINDS = ("norm_bounded", "polytopic", "parametric")
 
@@ -31,8 +37,8 @@ def _group_sizes(runs: int, count: int) -> list[int]:
     return [base + (1 if g < extra else 0) for g in range(count)]
 
 
-def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int) -> Runs:
-    """Fault-free runs of the installation on ``count`` plants sampled from ``unc``.
+def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, scenarios=()) -> Runs:
+    """Fault-free (and, with ``scenarios``, faulty) runs of the installation on ``count`` plants sampled from ``unc``.
 
     Parameters
     ----------
@@ -45,12 +51,15 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int) -> 
     stream : random stream (independent of :func:`~fdi_cli.simulate.montecarlo.fault_free_runs`'s stream when
         different); the plants come from ``default_rng([seed, stream, 0])``, the signals of group g from
         ``default_rng([seed, stream, 1, g])``.
+    scenarios : validated spec fault scenarios (``simulation.scenarios``); each is simulated on every sampled plant
+        with the same exogenous signals as the fault-free runs of its group.
 
     Returns
     -------
     Runs with ``r`` (runs, N, nr) over all groups, ``y0``/``u0`` of the first run of group 0, and ``extra``:
     ``group`` (runs,) the plant index of each run, ``plants`` the sampled plants, ``r_known_input``
-    (count, N, nr) the known-input response of r on each plant (nonzero under uncertainty: R_u ≠ 0).
+    (count, N, nr) the known-input response of r on each plant (nonzero under uncertainty: R_u ≠ 0),
+    ``scenario_r`` {scenario name: (runs, N, nr)} the residuals of the same runs under each scenario.
     """
     from fdi_cli.model.uncertainty import from_spec
     from fdi_cli.simulate.assembly import assemble
@@ -68,20 +77,91 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int) -> 
         raise NumericsError(f"sampled_plant_runs: count = {count} plants needs 1 ≤ count ≤ runs = {runs}")
     plants = list(unc.sample(setup.plant, count, np.random.default_rng([setup.seed, stream, 0])))[:count]
     t = setup.t
-    rs, groups, known = [], [], []
-    y0 = u0 = None
-    for g, (pv, size) in enumerate(zip(plants, _group_sizes(runs, count))):
-        asm = assemble(pv, setup.controller, setup.generator)
-        exo = _exogenous(setup, asm, size, np.random.default_rng([setup.seed, stream, 1, g]))
-        res = _run(asm.system, exo, _x0(setup, asm), asm, t)
-        rs.append(res.r)
-        groups.append(np.full(size, g))
-        known.append(res.extra["r_known_input"])
-        if g == 0:
-            y0, u0 = res.y0, res.u0
-    return Runs(t, np.concatenate(rs, axis=0), y0, u0,
-                {"group": np.concatenate(groups), "plants": plants, "r_known_input": np.stack(known),
-                 "uncertainty": kind})
+    sizes = _group_sizes(runs, count)
+    asms = [assemble(pv, setup.controller, setup.generator) for pv in plants]
+    asm = asms[0]  # every plant shares the structure (input/output slices) of the installation
+    exos = [_exogenous(setup, a, size, np.random.default_rng([setup.seed, stream, 1, g]))
+            for g, (a, size) in enumerate(zip(asms, sizes))]
+    x0 = _x0(setup, asm)
+    systems = [a.system for a in asms]
+    r, known = _batch_run([(0, systems)], exos, x0, asm)
+    ro, yo, uo = asm.outputs["r"], asm.outputs["y"], asm.outputs["u"]
+    # y, u of the first run of group 0 (plots), as montecarlo._run
+    first = simulate(systems[0].columns(exos[0].random_cols), exos[0].random[:1])[0]
+    out_c = simulate(systems[0].columns(exos[0].common_cols), exos[0].common, x0)[0]
+    faulty = {}
+    for sc in scenarios:
+        fault = setup.plant.fault(sc["fault"])
+        fsig = fault_signal(sc, t)
+        if fault.additive:  # superposition: one deterministic fault response per plant
+            col = [asm.inputs["f"].start + fault.column]
+            Uf = np.broadcast_to(fsig[None, None, :, None], (count, 1, t.size, 1))
+            rf = _batch_simulate([(0, [s.rows(list(range(ro.start, ro.stop))).columns(col) for s in systems])], Uf)
+            faulty[sc["name"]] = _ungroup(r + rf, sizes)
+        else:  # parameter change: switched systems, same switch instants on every plant
+            values = np.round(fsig, 12)
+            change = np.flatnonzero(np.r_[True, values[1:] != values[:-1]])
+            cache = {}
+            for k in change:
+                th = float(values[k])
+                if th not in cache:
+                    cache[th] = [assemble(pv.with_faults({fault.name: th}), setup.controller, setup.generator).system
+                                 for pv in plants]
+            faulty[sc["name"]] = _ungroup(_batch_run([(int(k), cache[float(values[k])]) for k in change], exos, x0,
+                                                     asm)[0], sizes)
+    return Runs(t, _ungroup(r, sizes), out_c[:, yo] + first[:, yo], out_c[:, uo] + first[:, uo],
+                {"group": np.repeat(np.arange(count), sizes), "plants": plants, "r_known_input": known,
+                 "uncertainty": kind, "scenario_r": faulty})
+
+
+def _ungroup(R: np.ndarray, sizes) -> np.ndarray:
+    """(G, R_max, N, k) padded groups -> (Σ sizes, N, k)."""
+    return np.concatenate([R[g, :size] for g, size in enumerate(sizes)], axis=0)
+
+
+def _batch_run(segments, exos, x0, asm) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals (G, R_max, N, nr) of every group (padded with zero-input runs) and the known-input response
+    (G, N, nr): the decomposition of :func:`~fdi_cli.simulate.montecarlo._run` (known input once per plant,
+    random inputs per run), with every plant in one recursion."""
+    ro = asm.outputs["r"]
+    r_idx = list(range(ro.start, ro.stop))
+    e0 = exos[0]
+    Rmax = max(e.random.shape[0] for e in exos)
+    Ur = np.zeros((len(exos), Rmax) + e0.random.shape[1:])
+    for g, e in enumerate(exos):
+        Ur[g, :e.random.shape[0]] = e.random
+    Uc = np.stack([e.common for e in exos])[:, None]
+    known = _batch_simulate([(k, [s.rows(r_idx).columns(e0.common_cols) for s in ss]) for k, ss in segments],
+                            Uc, x0)[:, 0]
+    rand = _batch_simulate([(k, [s.rows(r_idx).columns(e0.random_cols) for s in ss]) for k, ss in segments], Ur)
+    return known[:, None] + rand, known
+
+
+def _batch_simulate(segments, U: np.ndarray, x0=None) -> np.ndarray:
+    """Outputs (G, R, N, ny) of G discrete systems of equal size for inputs U (G, R, N, nu): one time recursion
+    advances every plant and run at once (batched matmul; the recursion of
+    :func:`~fdi_cli.simulate.lti._simulate_block` with a leading plant axis). ``segments`` = [(k_start, [sys_g]),
+    ...] sorted from 0, the state carried over at each switch (as :func:`~fdi_cli.simulate.lti.simulate_segments`);
+    ``x0`` (n,) or None."""
+    G, R, N, _ = U.shape
+    n, ny = segments[0][1][0].n, segments[0][1][0].n_outputs
+    Y = np.empty((G, R, N, ny))
+    z = np.zeros((G, R, n + ny))
+    if x0 is not None:
+        z[..., :n] = x0
+    znew, tmp = np.empty_like(z), np.empty_like(z)
+    bounds = [k for k, _ in segments[1:]] + [N]
+    for (k0, systems), k1 in zip(segments, bounds):
+        W = np.zeros((G, n + ny, n + ny))
+        W[:, :n] = np.stack([np.vstack([s.A, s.C]).T for s in systems])
+        V = np.stack([np.vstack([s.B, s.D]).T for s in systems])
+        for k in range(k0, k1):
+            np.matmul(z, W, out=znew)
+            np.matmul(U[:, :, k], V, out=tmp)
+            znew += tmp
+            Y[:, :, k] = znew[..., n:]
+            z, znew = znew, z
+    return Y
 
 
 __all__ = ["sampled_plant_runs"]
