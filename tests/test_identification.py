@@ -188,3 +188,72 @@ def test_two_step_estimates_filtered_fault_and_says_so():
         r = simulate_faults(pl, gen.system, [f.column], step[None])[0]
         est = r[:, gen.estimates[f.name]]
         assert np.abs(est - step)[t > 25].max() <= 1e-6 * 2.0
+
+
+def _dt_two_step_plants():
+    """Seeded DT plants where the two-step FIF exists (Alg. 13.3 with stable zeros): ZOH-sampled and directly
+    discrete, static (sensor, ρ = 0) and dynamic (process / actuator, ρ = 1) channels, m = k_f and m > k_f, and
+    one with ρ = (2, 2) (process faults in ker C)."""
+    from conftest import random_plant
+    from scipy.linalg import null_space
+
+    from fdi_cli.design.isolation_filter import prechecks
+
+    out = []
+    rng = np.random.default_rng(1405)
+    for i in range(12):
+        kinds = [("process", "sensor"), ("actuator", "sensor"), ("sensor", "sensor"), ("process", "process")][i % 4]
+        kw = dict(n=3, m=2 + (i % 3 == 2), ku=1, kd=0, kf=2, ts=[0.05, 0.1, 0.2][i % 3], fault_kinds=kinds)
+        pl = random_plant(rng, domain="discrete", **kw) if i % 2 else random_plant(rng, **kw).c2d(kw["ts"])
+        if prechecks(pl, list(pl.faults))["thm_13_8"]["holds"]:
+            out.append(pl)
+    pl = random_plant(rng, n=4, m=2, ku=1, kd=0, kf=2, ts=0.1, domain="discrete", fault_kinds=("process",))
+    from dataclasses import replace
+
+    out.append(replace(pl, Ef=null_space(pl.C) @ rng.standard_normal((2, 2))))
+    return out
+
+
+def test_dt_two_step_tracks_step_and_ramp():
+    """Discrete plants (before: refused; a first attempt normalised μ_i = p_i(0) and estimated a step of 2 with
+    error 5.08): p_i = (z − a)^{ρ_i}, a = e^{−t_s/τ}, μ_i = p_i(1), so f̂_i = ((1 − a)/(z − a))^{ρ_i} f_i —
+    f itself on static channels. Noise-free, with u ≠ 0: f̂ equals the stated filter's output (≤ 1e-6
+    relative), a step is tracked exactly after the transient, a ramp with the stated lag ρ t_s/(1 − a), the
+    other estimates stay at 0."""
+    import re
+
+    from scipy.signal import lfilter
+
+    plants = _dt_two_step_plants()
+    assert len(plants) >= 8
+    seen_rho = set()
+    for pl in plants:
+        tau = 2 * pl.ts
+        res = design_two_step(pl, vo(TWO_STEP_OPTIONS, {"tau": tau}, "d", None))
+        gen, c = res.generator, res.checks
+        a = np.exp(-pl.ts / tau)
+        assert gen.system.discrete and gen.system.is_stable()
+        k = np.arange(400)
+        step, ramp = 2.0 * (k >= 20), 0.05 * np.clip(k - 20, 0, None)
+        for f, rho, mu, p in zip(pl.faults, c["prechecks"]["rho"], c["mu"], c["p_i"]):
+            seen_rho.add(rho)
+            np.testing.assert_allclose(p, np.poly(np.full(rho, a)), rtol=1e-12)
+            assert mu == pytest.approx(np.polyval(p, 1.0), rel=1e-12)
+            note = next(n for n in res.notes if n.startswith(f"f̂_{f.name} ="))
+            if rho == 0:
+                assert c["estimated"][f.name] == "f" and "perfect identification" in note
+                lag = 0.0
+            else:
+                assert f"(z − {a:.6g}))^{rho}" in c["estimated"][f.name]
+                lag = float(re.search(r"lag of ([0-9.e+-]+) s", note).group(1))
+                assert lag == pytest.approx(rho * pl.ts / (1 - a), rel=1e-5)
+            b = np.concatenate([np.zeros(rho), [mu]])
+            for sig, late in ((step, step), (ramp, 0.05 * (k - 20 - lag / pl.ts))):
+                r = simulate_faults(pl, gen.system, [f.column], sig[None], u=np.sin(0.3 * k)[:, None])[0]
+                est = r[:, gen.estimates[f.name]]
+                scale = np.abs(sig).max()
+                assert np.abs(est - lfilter(b, p, sig)).max() <= 1e-6 * scale, f.name
+                assert np.abs(est - late)[k > 300].max() <= 1e-6 * scale, (f.name, rho)
+                others = [gen.estimates[g.name] for g in pl.faults if g.name != f.name]
+                assert np.abs(r[:, others]).max() <= 1e-6 * scale
+    assert seen_rho == {0, 1, 2}

@@ -236,12 +236,3 @@ def test_constrained_discrete_time():
         c = res.checks["f1"]
         assert _exported_disturbance_gain(pl, res.generator.system) < 0.2
         assert c["achieved_index"] == pytest.approx(c["claimed_index"], rel=1e-4)
-
-
-def test_dt_two_step_refused_with_reason():
-    from fdi_cli.design.identification import TWO_STEP_OPTIONS, design_two_step
-
-    pl = random_plant(np.random.default_rng(0), n=3, m=2, ku=1, kd=0, kf=2, domain="discrete", ts=0.1,
-                      fault_kinds=("process",))
-    with pytest.raises(MethodNotApplicable, match="continuous time only"):
-        design_two_step(pl, vo(TWO_STEP_OPTIONS, {}, "d", None))

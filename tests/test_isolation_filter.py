@@ -139,3 +139,98 @@ def test_violations_raise_with_condition():
     pl2 = _plant(pl.A, pl.B, pl.C, pl.D, rng.standard_normal((n, kf)), np.zeros((pl.m, kf)))
     with pytest.raises(MethodNotApplicable, match="Cor. 13.1"):
         design_isolation_filter(pl2, _opts())
+
+
+# ---- discrete time: z = 1 is DC, the unit disc is the stability region ------------------------------------
+
+def _random_dt_plant(rng, i, extra):
+    """Seeded DT plant: alternately a ZOH-sampled (Plant.c2d) and a directly discrete random plant, faults
+    cycling through process / sensor / actuator, every fourth plant unstable (A − LC does not depend on it)."""
+    from conftest import random_plant
+
+    kf = 2 + i % 2
+    kinds = [("process", "sensor"), ("actuator", "process", "sensor"), ("sensor", "process"),
+             ("process", "process", "sensor")][i % 4]
+    kw = dict(n=kf + int(rng.integers(0, 3)), m=kf + extra, ku=1, kd=0, kf=kf, ts=float(rng.choice([0.01, 0.1, 0.5])),
+              stable=i % 4 != 3, fault_kinds=kinds)
+    if i % 2:
+        return random_plant(rng, domain="discrete", **kw)
+    return random_plant(rng, **kw).c2d(kw["ts"])
+
+
+def _dt_fault_response(pl, gen, z):
+    from fdi_cli.design.internal import internal_form
+
+    return internal_form(pl, gen).block("f").freqresp(np.asarray(z, complex))
+
+
+def _postfilter_gain(checks, z):
+    """R(z) = Π(z − z_k)/Π(z − a_k) of the stabilising post-filter (1 without one)."""
+    pf = checks.get("postfilter")
+    if pf is None:
+        return np.ones_like(z)
+    zk, ak = ([complex(*v) for v in pf[k]] for k in ("zeros", "poles"))
+    return np.prod([z - x for x in zk], axis=0) / np.prod([z - x for x in ak], axis=0)
+
+
+@pytest.mark.parametrize("extra", [0, 1])
+def test_random_dt_plants_diagonal_stable_unit_dc_gain_at_z1(extra):
+    """≥ 20 seeded random DT plants per case (m = k_f and m > k_f; with ``gain: dc``): every pole inside the
+    unit disc, f → r diagonal on a unit-circle grid (largest off-diagonal ≤ 1e-8 × smallest diagonal gain),
+    and t_ii(z) = R(z) μ_i/p_i(z) with R(1) μ_i/p_i(1) = R(1) — unit DC gain at z = 1 without a post-filter
+    (Ding 2008, Alg. 13.3 / Thm 13.8 with z for s). Before the fix μ_i = p_i(0) gave t_ii(1) = −a/(1 − a)."""
+    rng = np.random.default_rng(1310 + extra)
+    theta = np.logspace(-3, np.log10(0.999 * np.pi), 120)
+    ok = post = 0
+    for i in range(60):
+        pl = _random_dt_plant(rng, i, extra)
+        if not prechecks(pl, list(pl.faults))["F_iso_left_invertible"]:
+            continue
+        a = float(rng.uniform(0.05, 0.9))
+        res = design_isolation_filter(pl, _opts(poles=[a], gain="dc"))
+        gen, c = res.generator.system, res.checks
+        assert gen.discrete and np.max(np.abs(gen.poles())) < 1
+        z = np.concatenate([[1.0], np.exp(1j * theta)])
+        G = _dt_fault_response(pl, gen, z)
+        k = G.shape[1]
+        off = np.abs(G[:, ~np.eye(k, dtype=bool)]).max()
+        diag = np.abs(np.stack([G[1:, j, j] for j in range(k)])).min()
+        assert off <= 1e-8 * diag, (i, off, diag)
+        want = np.stack([mu * np.ones_like(z) if len(p) == 1 else mu / np.polyval(p, z)
+                         for mu, p in zip(c["mu"], c["p_i"])], 1) * _postfilter_gain(c, z)[:, None]
+        np.testing.assert_allclose(np.stack([G[:, j, j] for j in range(k)], 1), want, rtol=1e-7, atol=1e-9)
+        R1 = _postfilter_gain(c, np.ones(1))[0]
+        np.testing.assert_allclose(np.diagonal(G[0]), np.full(k, R1), rtol=1e-7, atol=1e-9)  # unit DC gain · R(1)
+        ok += 1
+        post += "postfilter" in c
+    assert ok >= 20 and (post >= 5 or extra), (ok, post)  # m > k_f: generically no transmission zeros
+
+
+def test_dt_poles_live_in_the_unit_disc():
+    """Default p_i roots e^{−2 t_s} (the CT default −2 mapped by e^{s t_s}); CT poles are refused."""
+    pl = lip100().c2d(0.1)
+    res = design_isolation_filter(pl, _opts(postfilter_poles=[0.5, 0.5]))
+    np.testing.assert_allclose(res.checks["p_i"][2], [1, -np.exp(-0.2)], rtol=1e-12)
+    for name in ("poles", "postfilter_poles"):
+        with pytest.raises(MethodNotApplicable, match=rf"{name} must be stable, \|z\| < 1"):
+            design_isolation_filter(pl, _opts(**{name: [-2.0, -3.0]}))
+
+
+def test_example_13_4_sampled_postfilter_zero_at_z1():
+    """LIP100 sampled (ZOH, t_s = 0.01): the transmission zeros 0 and 4.3165 of Example 13.2 become z = 1
+    and e^{4.3165 t_s}; the post-filter R(z) = (z − 1)(z − e^{4.3165 t_s})/((z − e^{−t_s})(z − e^{−4.3165 t_s}))
+    (Example 13.4's rule in s, mapped) cancels them, r = R(z) diag(1, 1, 1/(z − e^{−2 t_s})) f, and the
+    zero at z = 1 (DC) is warned about."""
+    ts, z1 = 0.01, 4.316511443
+    res = design_isolation_filter(lip100().c2d(ts), _opts())
+    zk = sorted(x[0] for x in res.checks["postfilter"]["zeros"])
+    ak = sorted(x[0] for x in res.checks["postfilter"]["poles"])
+    np.testing.assert_allclose(zk, [1.0, np.exp(z1 * ts)], rtol=1e-6)  # sampled zeros: e^{s t_s} + O(t_s³)
+    np.testing.assert_allclose(ak, [1 / zk[1], np.exp(-ts)], rtol=1e-12)  # e^{−ln(z_k)}, e^{−1·t_s}
+    assert any("z = 1" in w for w in res.warnings)
+    assert res.generator.system.is_stable() and res.checks["diagonal_test"]["ratio"] <= 1e-8
+    z = np.array([np.exp(0.3j), 0.5 + 0.2j, -0.7])
+    G = _dt_fault_response(lip100().c2d(ts), res.generator.system, z)
+    R = (z - 1) * (z - zk[1]) / ((z - ak[0]) * (z - ak[1]))
+    np.testing.assert_allclose(G[:, 0, 0], R, rtol=1e-7)
+    np.testing.assert_allclose(G[:, 2, 2], R / (z - np.exp(-2 * ts)), rtol=1e-7)

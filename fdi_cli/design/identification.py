@@ -19,11 +19,13 @@ Methods
 * ``fid-two-step`` — the general two-step scheme (Sec. 14.4–14.5, Alg. 14.5 with w_i = g̃_i): isolate
   with the fault isolation filter (Alg. 13.3), then q_i = g_o⁻¹ per channel. Choosing p_i(s) =
   (s + 1/τ)^{ρ_i} and μ_i = p_i(0) does both at once: f̂_i = f_i/(τ s + 1)^{ρ_i}, i.e. f_i itself for
-  static channels (ρ_i = 0) and f_i low-pass filtered (band ≈ [0, 1/τ] rad/s) for dynamic ones.
+  static channels (ρ_i = 0) and f_i low-pass filtered (band ≈ [0, 1/τ] rad/s) for dynamic ones. In
+  discrete time the pole −1/τ maps to a = e^{−t_s/τ} and DC is z = 1: p_i(z) = (z − a)^{ρ_i},
+  μ_i = p_i(1), f̂_i = ((1 − a)/(z − a))^{ρ_i} f_i — the ZOH equivalent of 1/(τs + 1), ρ_i times
+  (the first-order ZOH pair (1 − a)/(z − a) ↔ 1/(τs + 1); a zero at ∞ of order ρ_i is a ρ_i-sample delay).
 
-fid-pfi and fid-lcf work in continuous and discrete time (Thm 14.1/Cor. 14.1 with the unit disc; the DT Riccati of
-Thm 14.2 as reconstructed in the digest), except fid-two-step, whose
-estimate f_i/(τs + 1)^{ρ_i} is a continuous-time construction (refused for discrete plants, with the reason). Further FIFs: the derivative-aided and UIO-based FIFs (Alg. 14.2,
+All three work in continuous and discrete time (Thm 14.1/Cor. 14.1 with the unit disc; the DT Riccati of
+Thm 14.2 as reconstructed in the digest; Alg. 13.3 in z). Further FIFs: the derivative-aided and UIO-based FIFs (Alg. 14.2,
 14.3) in :mod:`fdi_cli.design.identification_more`; the weighted, fault-size and optimal H∞ problems
 (Alg. 14.4–14.7, (14.26)) in :mod:`fdi_cli.design.identification_optimal`, their disturbance-constrained
 versions (14.40)–(14.47) in :mod:`fdi_cli.design.identification_constrained`; the H2 OFIP in
@@ -254,20 +256,28 @@ def design_lcf(plant, opts: dict) -> DesignResult:
     return _result(gen, method, opts, faults, {"L": L, "V": V, "W": W}, checks, notes, [])
 
 
+def _two_step_lowpass(tau: float, ts):
+    """The estimate's first-order factor with unit DC gain and its ramp lag [s]: 1/(τs + 1), lag τ; in
+    discrete time its ZOH equivalent (1 − a)/(z − a), a = e^{−t_s/τ}, lag t_s/(1 − a) (the DC group delay:
+    (z − a)·c(k − D) = (1 − a)·c k for a ramp c k gives D = 1/(1 − a) samples)."""
+    from fdi_cli.design.isolation_filter import domain_pole
+
+    a = float(np.real(domain_pole([-1.0 / tau], ts)[0]))
+    if ts is None:
+        return a, f"1/({tau:g} s + 1)", tau
+    return a, f"({1 - a:.6g}/(z − {a:.6g}))", ts / (1 - a)
+
+
 def design_two_step(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 14.4–14.5 (GOFIP reduction 14.27–14.29, Alg. 14.5 with w_i = g̃_i): isolation by
-    Alg. 13.3 with p_i = (s + 1/τ)^{ρ_i}, then q_i = g_o⁻¹ = p_i(s)/μ_i·(…): f̂_i = f_i/(τ s + 1)^{ρ_i}."""
+    Alg. 13.3 with p_i = (s + 1/τ)^{ρ_i}, then q_i = g_o⁻¹ = p_i(s)/μ_i·(…): f̂_i = f_i/(τ s + 1)^{ρ_i};
+    discrete plants: p_i = (z − e^{−t_s/τ})^{ρ_i}, μ_i = p_i(1) (see the module docstring)."""
     from fdi_cli.design.isolation_filter import design_isolation_filter
 
     method = "fid-two-step"
-    if plant.discrete:
-        raise MethodNotApplicable(method, "continuous time only: the choice p_i = (s + 1/τ)^{ρ_i}, μ_i = p_i(0) that "
-                                  "makes f̂_i = f_i/(τs + 1)^{ρ_i} is stated in s (the isolation step normalises at "
-                                  "s = 0); for discrete plants use fid-size or fid-weighted (isolated channels), "
-                                  "fid-optimal, fid-optimal-h2 or fid-derivative")
     tau = float(opts.get("tau", 0.1))
-    lp = f"1/({tau:g} s + 1)"
-    iso_opts = {"faults": opts.get("faults"), "poles": [-1.0 / tau], "gain": "dc", "mu": 1.0,
+    pole, lp, lag = _two_step_lowpass(tau, plant.ts if plant.discrete else None)
+    iso_opts = {"faults": opts.get("faults"), "poles": [pole], "gain": "dc", "mu": 1.0,
                 "free_poles": opts.get("free_poles"), "postfilter": "off", "postfilter_poles": None}
     try:
         res = design_isolation_filter(plant, iso_opts)
@@ -282,7 +292,7 @@ def design_two_step(plant, opts: dict) -> DesignResult:
         else:
             notes.append(f"f̂_{f.name} = f_{f.name}·{lp}^{r}: f low-pass filtered, band ≈ [0, {1 / tau:g}] "
                          f"rad/s (zero at ∞ of order {r}: PFI impossible, Cor. 14.1); a step is tracked with an "
-                         f"exponentially decaying error, a ramp with a lag of {r * tau:g} s")
+                         f"exponentially decaying error, a ramp with a lag of {r * lag:g} s")
     res.generator.method = method
     res.generator.options = opts
     res.generator.residuals = tuple(f"fhat_{f.name}" for f in faults)
@@ -302,7 +312,8 @@ PFI_OPTIONS = Map({
 LCF_OPTIONS = Map({**FAULTS_FIELD})
 TWO_STEP_OPTIONS = Map({
     **FAULTS_FIELD,
-    "tau": F(Num(exclusive_minimum=0, doc="time constant τ [s] of the estimate's low-pass 1/(τs+1)^ρ"), default=0.1),
+    "tau": F(Num(exclusive_minimum=0, doc="time constant τ [s] of the estimate's low-pass 1/(τs+1)^ρ (discrete "
+                 "plants: its ZOH equivalent ((1 − a)/(z − a))^ρ, a = e^{−t_s/τ})"), default=0.1),
     "free_poles": F(Poles("free eigenvalues of the isolation step when m > k_f")),
 })
 
@@ -325,7 +336,8 @@ METHODS = [
            "fault identification filter by the LCF = CIOF Riccati filter with (E_f, F_f)", LCF_OPTIONS,
            "m = k_f, F_f F_fᵀ > 0, Riccati solution exists", _applies_pfi, design_lcf, priority=1),
     Method("fid-two-step", "Ding 2008, Sec. 14.4–14.5 (Alg. 13.3 + Alg. 14.5)",
-           "two-step fault identification: isolation filter, then q_i = g_o⁻¹; estimates f_i/(τs+1)^ρ_i",
+           "two-step fault identification: isolation filter, then q_i = g_o⁻¹; estimates f_i/(τs+1)^ρ_i "
+           "(discrete: ((1 − a)/(z − a))^ρ_i f_i, a = e^{−t_s/τ})",
            TWO_STEP_OPTIONS, "the conditions of the isolation filter (Alg. 13.3) with stable zeros", _applies_pfi,
            design_two_step, priority=1),
 ]

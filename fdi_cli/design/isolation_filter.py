@@ -8,7 +8,8 @@ For the selected faults f_1 … f_kf (k_f ≤ m):
 * ρ_i = 0 if F_i ≠ 0, else ρ_i = min{j : C A^{j−1} e_fi ≠ 0}; F_iso = [F_i | C A^{ρ_i−1} e_fi] (13.21),
   which must have full column rank (Lemma 13.1; square and invertible for k_f = m);
 * p_i(s) = Π (s − λ) over ρ_i copies of the requested pole, α_ik = −c_ik (digest: the book's
-  companion column sign is wrong; with α = −c, det(sI − G_i) = p_i);
+  companion column sign is wrong; with α = −c, det(sI − G_i) = p_i); option ``gain: dc`` sets
+  μ_i = p_i(0), i.e. unit DC gain of r_i/f_i;
 * L = ([e_fi (static) | A^{ρ_i} e_fi − Σ_k α_ik A^k e_fi (dynamic)] − …) F_iso⁺ (13.23–13.24),
   V = diag(μ_i) F_iso⁺ (13.26); for m > k_f the free part Z (I − F_iso F_iso⁺) of L (Thm 13.4) places
   the assignable eigenvalues of the quotient dynamics (pole placement or Riccati);
@@ -19,6 +20,15 @@ some lie in the closed RHP the filter is unstable and, with ``postfilter: auto``
 by the scalar R(s) = Π(s − z_k)/Π(s − a_k) whose zeros are those eigenvalues (Example 13.4,
 eq. 13.43), realised exactly by the Cayley–Hamilton identity on the unstable modal part (no unstable
 filter is ever run). A zero of R at s = 0 makes the residuals blind to constant faults (warned).
+
+Discrete time. Alg. 13.3 is output injection and polynomial algebra in the shift operator, so every
+step holds with z for s (the model (13.20) is stated in p = s or z, and by Ding 2008, Remark 3.1, the
+results hold for both domains). Only the domain-specific pieces change: p_i(z) needs roots in the open
+unit disc, DC is z = 1 (``gain: dc``: μ_i = p_i(1)), "unstable" means |λ| ≥ 1, the frequency grid lies
+on the unit circle, and the default poles are the continuous ones mapped by λ = e^{s t_s} (the ZOH pole
+map): p_i roots e^{−2 t_s}, and for an unstable zero z_k the post-filter pole is the continuous rule
+applied to s_k = ln(z_k)/t_s, mapped back. R(z) = Π(z − z_k)/Π(z − a_k) is realised by the same
+Cayley–Hamilton identity; its zero at z = 1 is the one warned about.
 """
 
 from __future__ import annotations
@@ -59,6 +69,29 @@ def _range_rows(P):
     Ps = (P + P.T) / 2
     w, U = np.linalg.eigh(Ps)
     return U[:, w > 0.5].T
+
+
+def _dc_point(discrete: bool) -> float:
+    """Where DC is: s = 0 (continuous) or z = 1 (discrete)."""
+    return 1.0 if discrete else 0.0
+
+
+def _dc_label(discrete: bool) -> str:
+    return "z = 1" if discrete else "s = 0"
+
+
+def domain_pole(s_poles, ts):
+    """Continuous-time poles s in the plant's domain: s itself (ts None), or e^{s t_s}, the pole of the
+    ZOH equivalent of 1/(s − λ) (a CT pole −a maps to e^{−a t_s})."""
+    s_poles = np.asarray(s_poles, complex)
+    return s_poles if ts is None else np.exp(s_poles * ts)
+
+
+def _default_postfilter_poles(zeros, ts):
+    """One pole per unstable zero z_k (Example 13.4 style): −max(|Re z_k|, 1) for a real zero, −|z_k| for a
+    complex one; in discrete time the same rule on s_k = ln(z_k)/t_s, mapped by :func:`domain_pole`."""
+    s = np.asarray(zeros, complex) if ts is None else np.log(np.asarray(zeros, complex)) / ts
+    return domain_pole([-max(abs(x.real), 1.0) if abs(x.imag) < 1e-12 else -abs(x) for x in s], ts)
 
 
 def _scale(A):
@@ -210,16 +243,27 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
 
 
 def _unstable_mask(lam, discrete, scale):
+    """Closed RHP (continuous, relative to ``scale``) or outside the open unit disc (discrete)."""
+    lam = np.asarray(lam, complex)
     if discrete:
         return np.abs(lam) >= 1 - 1e-9
     return lam.real >= -1e-9 * scale
+
+
+def _require_stable(poles, name, discrete):
+    """Requested poles must lie in the stability region: Re s < 0, or |z| < 1 for a discrete plant."""
+    if poles is not None and np.any(_unstable_mask(poles, discrete, max(1.0, float(np.max(np.abs(poles)))))):
+        where = "|z| < 1 (discrete plant)" if discrete else "Re s < 0"
+        raise MethodNotApplicable(METHOD, f"option {name} must be stable, {where}: got "
+                                  f"{np.round(np.asarray(poles, complex), 6).tolist()}")
 
 
 def stabilising_postfilter(gen: SS, zeros, poles) -> SS:
     """R(s)·gen with the scalar R(s) = Π(s − z_k)/Π(s − a_k), the z_k being the unstable eigenvalues
     of gen.A (Ding 2008, eq. 13.43 and Example 13.4), realised without the unstable modes: on the
     unstable modal part (A_u, B_u, C_u), n_R(s)(sI − A_u)⁻¹ = Q(s) is a polynomial by Cayley–Hamilton
-    (n_R = char. poly of A_u), so R·C_u(sI − A_u)⁻¹B_u = C_u Q(s) B_u / d_R(s)."""
+    (n_R = char. poly of A_u), so R·C_u(sI − A_u)⁻¹B_u = C_u Q(s) B_u / d_R(s). Pure polynomial algebra:
+    identical in z for a discrete gen (unstable = outside the open unit disc)."""
     from scipy.linalg import schur, solve_sylvester
 
     A, B, C, D = gen.A, gen.B, gen.C, gen.D
@@ -227,8 +271,10 @@ def stabilising_postfilter(gen: SS, zeros, poles) -> SS:
     zeros = np.asarray(zeros, complex)
     k = zeros.size
     scale = _scale(A)
-    disc = gen.discrete
-    sel = (lambda x, y: abs(complex(x, y)) >= 1 - 1e-9) if disc else (lambda x, y: x >= -1e-9 * scale)
+
+    def sel(x, y):
+        return bool(_unstable_mask(complex(x, y), gen.discrete, scale))
+
     Tm, Z, sdim = schur(A, output="real", sort=sel)
     if sdim != k:
         raise NumericsError(f"post-filter: {sdim} unstable eigenvalues found, {k} zeros requested")
@@ -277,20 +323,28 @@ def stabilising_postfilter(gen: SS, zeros, poles) -> SS:
     return SS(Abig, Bbig, Cbig, D, gen.ts)
 
 
+def _frequency_grid(plant, gen: SS, npts: int) -> np.ndarray:
+    """ω [rad/s] of a log grid: on the upper unit circle z = e^{jθ}, θ = ω t_s ∈ [1e-3, 0.999 π] (discrete;
+    in normalised frequency, since next to z = 1 the shift-operator realisation of modes near z = 1 loses
+    ~ eps/θ² relative accuracy), or on the jω axis from 1e-3 × the slowest to 10 × the fastest plant and
+    filter pole (continuous)."""
+    if gen.discrete:
+        return np.logspace(-3, np.log10(0.999 * np.pi), npts) / gen.ts
+    poles = np.abs(np.concatenate([plant.A.diagonal(), gen.poles(), np.linalg.eigvals(plant.A)]))
+    hi = max(10.0, 10 * float(np.max(poles))) if poles.size else 10.0
+    lo = 1e-3 * max(float(np.min(poles[poles > 0])) if np.any(poles > 0) else 1.0, 1e-3)
+    return np.logspace(np.log10(lo), np.log10(hi), npts)
+
+
 def diagonal_test(plant, gen: SS, faults, npts: int = 200) -> dict:
-    """max off-diagonal gain / min diagonal gain of the f → r transfer over a frequency grid."""
+    """max off-diagonal gain / min diagonal gain of the f → r transfer over a frequency grid (the jω
+    axis, or the unit circle for a discrete filter)."""
     from fdi_cli.design.internal import internal_form
 
     form = internal_form(plant, gen)
     fs = form.slices["f"].start
     Rf = form.system.columns([fs + f.column for f in faults])
-    poles = np.abs(np.concatenate([plant.A.diagonal(), gen.poles(), np.linalg.eigvals(plant.A)]))
-    hi = max(10.0, 10 * float(np.max(poles))) if poles.size else 10.0
-    lo = 1e-3 * max(float(np.min(poles[poles > 0])) if np.any(poles > 0) else 1.0, 1e-3)
-    if plant.discrete or gen.discrete:
-        om = np.linspace(1e-3, np.pi / gen.ts * 0.999, npts)
-    else:
-        om = np.logspace(np.log10(lo), np.log10(hi), npts)
+    om = _frequency_grid(plant, gen, npts)
     G = Rf.at_frequencies(om)
     k = len(faults)
     absG = np.abs(G)
@@ -306,7 +360,8 @@ def diagonal_test(plant, gen: SS, faults, npts: int = 200) -> dict:
 def design_isolation_filter(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 13.3 / Thm 13.8 (generalised fault isolation filter), with the correction in the
     Ch. 13 digest (C13.8: α_k = −c_k, +α companion column, F_iso⁺ with the inverse), Thm 13.4's free part
-    for m > k_f, and the stabilising post-filter of eq. (13.43) / Example 13.4."""
+    for m > k_f, and the stabilising post-filter of eq. (13.43) / Example 13.4; continuous or discrete
+    time (the domain-specific pieces as in the module docstring)."""
     faults = selected_faults(plant, opts.get("faults"))
     if not faults:
         raise MethodNotApplicable(METHOD, "no additive faults to isolate")
@@ -325,8 +380,12 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     cols = [f.column for f in faults]
     Ef, Ff = plant.Ef[:, cols], plant.Ff[:, cols]
     rho, Fiso = pre["rho"], pre["F_iso"]
+    disc = plant.discrete
+    ts = plant.ts if disc else None
+    for name in ("poles", "free_poles", "postfilter_poles"):
+        _require_stable(opts.get(name), name, disc)
     pole = opts.get("poles")
-    base = np.asarray(pole if pole is not None else [-2.0], complex)
+    base = np.asarray(pole if pole is not None else domain_pole([-2.0], ts), complex)
     pole_sets = []
     for r in rho:
         if r == 0:
@@ -339,16 +398,16 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     mu = []
     for r, ps in zip(rho, pole_sets):
         if gain == "dc" and r > 0:
-            mu.append(float(np.real(np.prod(-ps))))
+            mu.append(float(np.real(np.polyval(_poly_from_poles(ps), _dc_point(disc)))))
         else:
             mu.append(1.0)
     mu = np.asarray(mu) * float(opts.get("mu", 1.0))
     L0, V, T, Fp = isolation_gains(A, C, Ef, Ff, rho, Fiso, pole_sets, mu)
-    L, free_how = free_gain(A, C, L0, T, Fiso, Fp, opts.get("free_poles"), plant.discrete)
-    ts = plant.ts if plant.discrete else None
+    L, free_how = free_gain(A, C, L0, T, Fiso, Fp, opts.get("free_poles"), disc)
     gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)
     lam = np.linalg.eigvals(A - L @ C)
-    unstable = lam[_unstable_mask(lam, plant.discrete, _scale(A))]
+    unstable = lam[_unstable_mask(lam, disc, _scale(A))]
+    p = "z" if disc else "s"
     warnings, notes = [], []
     checks = {"prechecks": pre, "free_gain": free_how, "eig_A_minus_LC": [[float(z.real), float(z.imag)] for z in lam],
               "mu": mu.tolist(), "p_i": [np.real(_poly_from_poles(ps)).tolist() for ps in pole_sets]}
@@ -359,24 +418,20 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
             raise MethodNotApplicable(METHOD, "the isolation filter is unstable: transmission zeros "
                                       f"{np.round(unstable, 6).tolist()} of (A, E_f, C, F_f) are eigenvalues of "
                                       "A − LC (Ding 2008, Thm 13.8); use postfilter: auto")
-        if plant.discrete:
-            raise MethodNotApplicable(METHOD, "unstable transmission zeros in discrete time: the post-filter is "
-                                      "implemented for continuous time only")
         pp = opts.get("postfilter_poles")
-        if pp is None:
-            pp = [-max(abs(z.real), 1.0) if abs(z.imag) < 1e-12 else -abs(z) for z in unstable]
-        pp = np.asarray(pp, complex)
+        pp = _default_postfilter_poles(unstable, ts) if pp is None else np.asarray(pp, complex)
         if pp.size != unstable.size:
             raise MethodNotApplicable(METHOD, f"postfilter_poles needs {unstable.size} values (one per unstable "
                                       "transmission zero)")
         gen = stabilising_postfilter(gen, unstable, pp)
         checks["postfilter"] = {"zeros": [[float(z.real), float(z.imag)] for z in unstable],
                                 "poles": [[float(z.real), float(z.imag)] for z in pp]}
-        notes.append("stabilising post-filter R(s) = Π(s − z_k)/Π(s − a_k) · I with z_k = "
-                     f"{np.round(unstable, 4).tolist()} (Ding 2008, eq. 13.43, Example 13.4): r_i = R(s) t_i(s) f_i")
-        if np.any(np.abs(unstable) < 1e-9 * _scale(A)):
-            warnings.append("the post-filter has a zero at s = 0: the residuals do not respond to constant faults in "
-                            "steady state (only to their changes)")
+        zk, ak = (np.round(np.real_if_close(x), 4).tolist() for x in (unstable, pp))
+        notes.append(f"stabilising post-filter R({p}) = Π({p} − z_k)/Π({p} − a_k) · I with z_k = {zk}, a_k = {ak} "
+                     f"(Ding 2008, eq. 13.43, Example 13.4): r_i = R({p}) t_i({p}) f_i")
+        if np.any(np.abs(unstable - _dc_point(disc)) < 1e-9 * _scale(A)):
+            warnings.append(f"the post-filter has a zero at {_dc_label(disc)}: the residuals do not respond to "
+                            "constant faults in steady state (only to their changes)")
     if not gen.is_stable():
         raise NumericsError(f"{METHOD}: the filter is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     dt = diagonal_test(plant, gen, faults)
@@ -390,7 +445,7 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     tr = []
     for f, r, ps, u in zip(faults, rho, pole_sets, mu):
         tr.append(f"r_{f.name} = {u:g} f_{f.name}" if r == 0 else
-                  f"r_{f.name} = {u:g}/p(s) f_{f.name}, p(s) = " + " ".join(f"{c:+.6g}" for c in _poly_from_poles(ps)))
+                  f"r_{f.name} = {u:g}/p({p}) f_{f.name}, p({p}) = " + " ".join(f"{c:+.6g}" for c in _poly_from_poles(ps)))
     checks["diagonal_transfer"] = tr
     others = [f.name for f in plant.faults if f.additive and f.name not in pre["faults"]]
     if others:
@@ -405,15 +460,16 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
 OPTIONS = Map({
     "faults": F(List(Str(), doc="faults to isolate, in order (default: all additive faults); k_f ≤ m")),
     "poles": F(Poles("roots of every p_i(s) (ρ_i values, or one value repeated); default [-2] as in Examples "
-                     "13.2–13.3")),
-    "gain": F(Str(enum=["unit", "dc"], doc="μ_i = 1 (book) or μ_i = p_i(0) (unit DC gain of r_i/f_i)"),
-              default="unit"),
+                     "13.2–13.3; discrete plants: roots of p_i(z) in the unit disc, default e^{-2 t_s}")),
+    "gain": F(Str(enum=["unit", "dc"], doc="μ_i = 1 (book) or μ_i = p_i(0), discrete p_i(1) (unit DC gain of "
+                  "r_i/f_i)"), default="unit"),
     "mu": F(Num(exclusive_minimum=0, doc="common scaling of all μ_i"), default=1.0),
     "free_poles": F(Poles("eigenvalues assigned by the free part of L when m > k_f (n − Σρ_i minus the fixed "
                           "zeros); default: Riccati")),
     "postfilter": F(Str(enum=["auto", "off"], doc="stabilising post-filter for unstable transmission zeros "
                         "(Example 13.4); off: refuse unstable filters"), default="auto"),
-    "postfilter_poles": F(Poles("poles of the post-filter R(s), one per unstable zero (Example 13.4: [-1, -3])")),
+    "postfilter_poles": F(Poles("poles of the post-filter R(s), one per unstable zero (Example 13.4: [-1, -3]); "
+                                "discrete plants: poles of R(z) in the unit disc")),
 })
 
 
@@ -429,11 +485,11 @@ def _applies(plant) -> str | None:
 METHODS = [Method(
     name=METHOD,
     section="Ding 2008, Sec. 13.3.3 (Alg. 13.3, Thm 13.8; Thm 13.4 for F_f = 0)",
-    summary="fault isolation filter: FDF with diagonal f → r (r_i = μ_i f_i or μ_i/p_i(s) f_i), stabilising "
-            "post-filter for unstable zeros",
+    summary="fault isolation filter: FDF with diagonal f → r (r_i = μ_i f_i or μ_i/p_i(s) f_i, p_i(z) in "
+            "discrete time), stabilising post-filter for unstable zeros",
     options=OPTIONS,
     conditions="m ≥ k_f, rank G_yf = k_f, F_iso left invertible; stable if the transmission zeros of "
-               "(A, E_f, C, F_f) are stable (else post-filter)",
+               "(A, E_f, C, F_f) are stable, LHP or inside the unit disc (else post-filter)",
     applies=_applies,
     design=design_isolation_filter,
     priority=2,
