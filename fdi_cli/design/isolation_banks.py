@@ -7,6 +7,10 @@ Methods
   r_i = y_i − C_i x̂_i − D_i u, so r_i sees only the sensor fault f_i among the sensor faults
   (signature I). Actuator faults: residual i is decoupled from the other inputs u_j, j ≠ i (treated
   as unknown inputs), so it reacts to f_i only.
+* ``dos-modified`` — the modified DOS of Remark 13.8 (digest C13.10): when only some sensors can fail,
+  observer i is driven by y_i, the fault-free outputs (option ``fault_free``; default: outputs without a
+  declared sensor fault) and u, r_i = F_i(u, y_i, y_{k_f+1}, …, y_m); signature I on the sensors that may
+  fail, with the fault-free outputs as extra design freedom (e.g. detectability that a single y_i lacks).
 * ``gos`` — generalised observer scheme (Sec. 13.5.2, eqs. 13.56–13.61; digest C13.11): residual
   group i uses every output except y_i (sensor faults), or is decoupled from u_i only (actuator
   faults); signature 1·1ᵀ − I, single-fault assumption.
@@ -36,7 +40,7 @@ from fdi_cli.design.internal import relative_transfer
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS, stack_outputs
-from fdi_cli.spec.schema import Bool, F, Map, Num, Poles, Str
+from fdi_cli.spec.schema import Bool, F, List, Map, Num, Poles, Str
 
 #: a fault is "seen" by a residual when its relative transfer exceeds this (pipeline convention)
 SENSITIVITY_RTOL = 1e-8
@@ -321,37 +325,48 @@ def _actuator_bank(plant, opts, method, dedicated: bool):
     return _finish(plant, pa, systems, groups, names, method, opts, {}, checks, notes, [], dec)
 
 
-def _sensor_bank(plant, opts, method, dedicated: bool):
+def _sensor_bank(plant, opts, method, dedicated: bool, healthy=()):
+    """One output observer per sensor i (Remark 13.7): on y_i (DOS), on every output but y_i (GOS), or on
+    y_i and the fault-free outputs ``healthy`` (modified DOS, Remark 13.8; then only the other sensors
+    get an observer)."""
     pa = additive_plant(plant)
     m = plant.m
     if not dedicated and m < 2:
         raise MethodNotApplicable(method, "the GOS needs m ≥ 2 outputs (each observer omits one, Ding 2008, eq. 13.60)")
+    observed = [i for i in range(m) if i not in healthy]
+    used_rows = {i: sorted([i, *healthy]) if dedicated else [j for j in range(m) if j != i] for i in observed}
     systems, groups, names, Ls, hows = [], [], [], {}, []
     row = 0
-    for i in range(m):
-        rows = [i] if dedicated else [j for j in range(m) if j != i]
+    for k, i in enumerate(observed):
+        rows = used_rows[i]
         gen_i, L, how = output_observer(plant, rows, opts.get("poles"), method)
         systems.append(gen_i)
         groups.append(tuple(range(row, row + len(rows))))
         for j in rows:
-            names.append(f"r{i + 1}_{plant.outputs[j]}" if plant.outputs else f"r{i + 1}_{j + 1}")
+            names.append(f"r{k + 1}_{plant.outputs[j]}" if plant.outputs else f"r{k + 1}_{j + 1}")
         row += len(rows)
-        Ls[f"L_{i + 1}"] = L
+        Ls[f"L_{k + 1}"] = L
         hows.append(how)
-    checks = {"scheme": ("DOS" if dedicated else "GOS") + " (sensor faults)", "gain": hows[0],
+    checks = {"scheme": ("DOS" if dedicated else "GOS") + (" modified" if healthy else "") + " (sensor faults)",
+              "gain": hows[0],
               "observer_eigenvalues": {f"observer_{i + 1}": [[float(z.real), float(z.imag)] for z in
                                                               np.linalg.eigvals(s.A)] for i, s in enumerate(systems)}}
     sens = [f for f in pa.faults if f.kind == "sensor"]
     notes = []
-    if dedicated:
+    if healthy:
+        hn = [plant.outputs[j] for j in healthy]
+        checks["fault_free_outputs"] = hn
+        notes.append(f"observer i uses y_i, the fault-free outputs {hn} and u (Ding 2008, Remark 13.8): sensor fault "
+                     "f_i can affect group i only; a fault on a fault-free output would reach every group")
+    elif dedicated:
         notes.append("observer i uses y_i and u only (Ding 2008, eq. 13.54): sensor fault f_i can affect r_i only")
     else:
         notes.append("observer i uses every output except y_i (Ding 2008, eq. 13.60): a single sensor fault f_i "
                      "fires every group except group i; two simultaneous faults fire all (eqs. 13.57–13.58)")
     dec = {}
-    for gi in range(m):
-        used = [gi] if dedicated else [j for j in range(m) if j != gi]
-        cols = [f.column for f in sens if f.target in plant.outputs and plant.outputs.index(f.target) not in used]
+    for gi, i in enumerate(observed):
+        cols = [f.column for f in sens if f.target in plant.outputs and plant.outputs.index(f.target) not in
+                used_rows[i]]
         dec[gi] = (cols, [])
     return _finish(plant, pa, systems, groups, names, method, opts, Ls, checks, notes, [], dec)
 
@@ -366,6 +381,30 @@ def design_gos(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 13.5.2 (GOS, eqs. 13.56–13.61) for sensor or actuator faults."""
     kind = _kind(plant, opts, "gos")
     return _sensor_bank(plant, opts, "gos", False) if kind == "sensor" else _actuator_bank(plant, opts, "gos", False)
+
+
+def design_dos_modified(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Sec. 13.5.1, Remark 13.8 (modified DOS, digest C13.10): when only some sensors can fail,
+    observer i is driven by y_i, the fault-free outputs and u, r_i = F_i(u, y_i, y_{k_f+1}, …, y_m); the
+    fault-free outputs are option ``fault_free`` (default: the outputs without a declared sensor fault)."""
+    method = "dos-modified"
+    outs = list(plant.outputs)
+    sens = [f for f in plant.faults if f.additive and f.kind == "sensor" and f.target in outs]
+    if not sens:
+        raise MethodNotApplicable(method, "no sensor faults declared (the modified DOS isolates sensor faults, "
+                                  "Ding 2008, Remark 13.8)")
+    free = opts.get("fault_free")
+    if free is None:
+        free = [o for o in outs if o not in {f.target for f in sens}]
+    unknown = [o for o in free if o not in outs]
+    if unknown:
+        raise MethodNotApplicable(method, f"option fault_free names unknown outputs {unknown}; outputs: {outs}")
+    if not free:
+        raise MethodNotApplicable(method, "every output may fail: no fault-free output to add, the modified DOS is "
+                                  "the DOS (Ding 2008, Remark 13.8)")
+    if len(free) == len(outs):
+        raise MethodNotApplicable(method, "every output is declared fault-free: no sensor left to isolate")
+    return _sensor_bank(plant, opts, method, True, healthy=sorted(outs.index(o) for o in free))
 
 
 # ---- fault-subset scheme ---------------------------------------------------------------------------
@@ -482,6 +521,12 @@ BANK_OPTIONS = Map({
     "seed": F(Num(integer=True, minimum=0, doc="seed of the parity-vector combination (actuator schemes)"), default=0),
 })
 
+MODIFIED_DOS_OPTIONS = Map({
+    "fault_free": F(List(Str(), doc="outputs assumed fault-free, used by every observer (default: the outputs "
+                                    "without a declared sensor fault)")),
+    "poles": BANK_OPTIONS.fields["poles"],
+})
+
 SUBSET_OPTIONS = Map({
     "size": F(Num(integer=True, minimum=0, doc="number of faults decoupled by each residual (default q − 1, "
                                                "q = m − rank G_yd; Ding 2008, Sec. 13.1.2: m − 1)")),
@@ -511,6 +556,15 @@ def _gos_applies(plant) -> str | None:
     return None
 
 
+def _dos_modified_applies(plant) -> str | None:
+    if plant.m < 2:
+        return "the modified DOS needs m ≥ 2 outputs (one to isolate, one fault-free)"
+    targets = {f.target for f in plant.faults if f.additive and f.kind == "sensor"}
+    if not targets:
+        return "no sensor faults declared (Ding 2008, Remark 13.8)"
+    return None
+
+
 def _subsets_applies(plant) -> str | None:
     if plant.m == 0:
         return "the plant has no outputs"
@@ -528,6 +582,10 @@ METHODS = [
            "decoupled from u_i); signature table 1·1ᵀ − I", BANK_OPTIONS,
            "sensor faults: m ≥ 2 and (C̄_i, A) detectable; actuator faults: decoupling from u_i exists",
            _gos_applies, design_gos, priority=1),
+    Method("dos-modified", "Ding 2008, Sec. 13.5.1 (Remark 13.8)", "modified dedicated observer scheme: observer "
+           "i uses y_i and the fault-free outputs; signature table I on the sensors that may fail",
+           MODIFIED_DOS_OPTIONS, "at least one fault-free output; (C_S, A) detectable for S = {i} ∪ fault-free",
+           _dos_modified_applies, design_dos_modified),
     Method("fault-subsets", "Ding 2008, Sec. 13.1.2 (Example 13.1)", "bank of residuals each decoupled from a "
            "fault subset (and d), built on the achievable signatures", SUBSET_OPTIONS,
            "a residual decoupled from the subset (and d) exists: rank[G_yd G_yS] < m (Thm 6.2)",

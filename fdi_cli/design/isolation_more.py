@@ -11,12 +11,16 @@ Methods
   and each vector is realised recursively as a diagnostic observer (Step 2b/3, Thm 5.12 mapping
   L^i = −[v_0; …; v_{s−1}] − g v_s) with the stable companion poles of option ``poles``.
   Signature table: I (plus whatever unselected faults do, measured).
-* ``isolation-freq`` — the frequency-domain approach of Sec. 13.2 (Alg. 13.1, with Alg. 6.3): row
-  Gaussian elimination of M̂_u G_yf = N̂_f (FDF with gain L) with transfer-function arithmetic, then
-  back substitution *without division* (digest C13.4 pitfall: row_j ← t̂_ii row_j − t_ji row_i, so
-  R stays in RH∞), giving R(p) with R N̂_f = diag(t_i). The transfer functions are kept as state-space
-  SISO systems (products = series, sums = parallel) and reduced by ``minreal`` after every operation
-  (Remark 13.2); rows are rescaled by constants to keep the numbers O(1). r = R(p)(y − ŷ).
+* ``isolation-freq`` — the frequency-domain approach of Sec. 13.2 (Alg. 13.1, with Alg. 6.3): R(p)
+  with R M̂_u G_yf = diag(t_i) on the FDF residual (gain L), r = R(p)(y − ŷ). Alg. 6.3's row interchanges
+  give k_f pivot rows Π; the division-free Gauss–Jordan elimination on S = Π N̂_f (digest C13.4) ends at
+  the adjugate of S times one scalar factor per row, which is removed: R = φ adj(S) Π, computed exactly
+  from values on the unit circle (see :func:`freq_postfilter`). The book's transfer-function arithmetic
+  with a minreal after every step (Remark 13.2) is not used: its realisations grow to hundreds of states
+  for n ≤ 6, k_f = 3, and the minreal then removes modes that are not exactly cancelled.
+  Known limit: pure sensor faults are decoupled by cancellation (R_i M̂_u e_j ≈ 0, not structurally), and in
+  discrete time the relative-transfer check of ``_finish`` can read that rounding as a transfer at test
+  points next to plant poles (measured 6e-8 … 2e-5 on 6 of 20 random discrete plants with sensor faults).
 
 Both return a bank (``groups``: one residual per fault, ``signatures`` measured from the composition
 with the plant and checked against the declared identity structure, decoupled faults ≤ 1e-8
@@ -44,10 +48,6 @@ from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
 PARITY = "isolation-parity"
 FREQ = "isolation-freq"
-#: tolerance of the minreal after every transfer-function operation (Remark 13.2)
-MINREAL_TOL = 1e-12
-#: intermediate results are kept exact (non-minimal) up to this order, then reduced
-REDUCE_ABOVE = 10**9  # i.e. exact arithmetic; one minreal per row at the end
 
 
 def _select(plant, names, method):
@@ -171,151 +171,137 @@ def _check_identity(res, fs, method):
 
 # ---- Sec. 13.2, Alg. 13.1 -----------------------------------------------------------------------------
 
-class _Tf:
-    """A SISO transfer function kept as a state-space system (A, b, c, d) in the plant's domain."""
-
-    def __init__(self, A, b, c, d, ts):
-        self.A, self.b, self.c, self.d, self.ts = (np.atleast_2d(np.asarray(A, float)).reshape(len(A), len(A)),
-                                                   np.asarray(b, float).reshape(-1, 1),
-                                                   np.asarray(c, float).reshape(1, -1), float(d), ts)
-
-    @classmethod
-    def zero(cls, ts):
-        return cls(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), 0.0, ts)
-
-    @property
-    def n(self):
-        return self.A.shape[0]
-
-    def is_structurally_zero(self):
-        return self.d == 0.0 and (self.n == 0 or not np.any(self.b) or not np.any(self.c))
-
-    def at(self, pts):
-        if self.n == 0:
-            return np.full(len(pts), self.d, complex)
-        eye = np.eye(self.n)
-        return np.array([(self.c @ np.linalg.solve(p * eye - self.A, self.b))[0, 0] + self.d for p in pts])
-
-    def __mul__(self, o):
-        if self.is_structurally_zero() or o.is_structurally_zero():
-            return _Tf.zero(self.ts)
-        n1, n2 = self.n, o.n
-        A = np.block([[self.A, np.zeros((n1, n2))], [o.b @ self.c, o.A]])
-        b = np.vstack([self.b, o.b * self.d])
-        c = np.hstack([o.d * self.c, o.c])
-        return _Tf(A, b, c, o.d * self.d, self.ts)._maybe_reduced()
-
-    def __sub__(self, o):
-        if o.is_structurally_zero():
-            return self
-        if self.is_structurally_zero():
-            return o.scaled(-1.0)
-        from scipy.linalg import block_diag
-
-        A = block_diag(self.A, o.A) if self.n + o.n else np.zeros((0, 0))
-        return _Tf(A, np.vstack([self.b, o.b]), np.hstack([self.c, -o.c]), self.d - o.d, self.ts)._maybe_reduced()
-
-    def scaled(self, k):
-        return _Tf(self.A, self.b, self.c * k, self.d * k, self.ts)
-
-    def _maybe_reduced(self):
-        return self.reduced() if self.n > REDUCE_ABOVE else self
-
-    def reduced(self):
-        from fdi_cli.numerics.zeros import minimal_realisation
-
-        if self.n == 0:
-            return self
-        A, b, c, d = minimal_realisation(self.A, self.b, self.c, np.array([[self.d]]), tol=MINREAL_TOL)
-        return _Tf(A, b, c, float(np.asarray(d).ravel()[0]), self.ts)
+def _rms_scales(Sv):
+    """Row (output) and column (fault) RMS magnitudes of N̂_f over the sample points (1 where zero)."""
+    rn = np.sqrt(np.mean(np.abs(Sv) ** 2, axis=(0, 2)))
+    cn = np.sqrt(np.mean(np.abs(Sv) ** 2, axis=(0, 1)))
+    return np.where(rn > 0, rn, 1.0), np.where(cn > 0, cn, 1.0)
 
 
-def _test_points(A, discrete, k=6, seed=0):
-    rng = np.random.default_rng(seed)
-    if discrete:
-        return np.exp(1j * rng.uniform(0.1, 3.0, k)) * rng.uniform(0.9, 1.1, k)
-    ev = np.abs(np.linalg.eigvals(A)) if A.size else np.array([1.0])
-    sc = float(np.median(ev[ev > 0])) if np.any(ev > 0) else 1.0
-    return sc * rng.uniform(0.2, 5, k) * np.exp(1j * rng.uniform(0.2, 1.4, k))
+def _pivot_rows(Sn, k):
+    """The k_f rows of N̂_f that Alg. 6.3's row interchanges keep as pivot rows: the k_f-subset whose
+    k_f×k_f block of the equilibrated N̂_f (values Sn on the sample points) is best conditioned
+    (geometric mean of σ_min/σ_max over the points)."""
+    import itertools
+
+    best, score = None, -np.inf
+    for rows in itertools.combinations(range(Sn.shape[1]), k):
+        sv = np.linalg.svd(Sn[:, list(rows), :], compute_uv=False)
+        sc = float(np.mean(np.log(np.maximum(sv[:, -1] / np.maximum(sv[:, 0], 1e-300), 1e-300))))
+        if sc > score:
+            best, score = list(rows), sc
+    return best
 
 
-def _row_scale(row_g, row_r, pts):
-    mags = [np.max(np.abs(t.at(pts))) for t in row_g + row_r if not t.is_structurally_zero()]
-    k = max(mags) if mags else 1.0
-    if k <= 0:
-        return row_g, row_r
-    return [t.scaled(1.0 / k) for t in row_g], [t.scaled(1.0 / k) for t in row_r]
-
-
-def tf_elimination(G, ts, pts, rtol=1e-12):
-    """Alg. 6.3 / Alg. 13.1 on the k_f columns of the m×k_f matrix G of _Tf entries.
-
-    Returns (R, T, pivots): R (k_f × m, _Tf entries) with R·G = diag(T) (division-free back substitution,
-    digest C13.4). Raises MethodNotApplicable when a column has no non-zero pivot (rank G < k_f)."""
-    m, k = len(G), len(G[0])
-    Gm = [list(r) for r in G]
-    Rm = [[_Tf(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), float(i == j), ts) for j in range(m)]
-          for i in range(m)]
-    vals = lambda t: np.abs(t.at(pts)) if not t.is_structurally_zero() else np.zeros(len(pts))  # noqa: E731
+def _rosenbrock_cofactors(p, Ao, Bf, C, Ff):
+    """Q(p) = a(p) adj(S(p)) for S = F_f + C (pI − Ao)^{-1} B_f (k × k), a = det(pI − Ao), entrywise:
+    Q_ij = (−1)^{i+j} det of the Rosenbrock matrix [pI − Ao, −B_f; C, F_f] (Thm 13.2) without its output
+    row n + j and fault column n + i. Polynomials of degree ≤ n, each computed by its own LU (relative
+    accuracy per entry; no pole–zero cancellation)."""
+    n, k = Bf.shape
+    M = np.zeros((p.size, n + k, n + k), complex)
+    M[:, :n, :n] = p[:, None, None] * np.eye(n) - Ao
+    M[:, :n, n:] = -Bf
+    M[:, n:, :n] = C
+    M[:, n:, n:] = Ff
+    Q = np.empty((p.size, k, k), complex)
     for i in range(k):
-        cand = [(float(np.max(vals(Gm[j][i]))), j) for j in range(i, m)]
-        big = max(c for c, _ in cand)
-        if big <= 0.0:
-            raise MethodNotApplicable(FREQ, f"column {i + 1} has no non-zero pivot: rank M̂_u G_yf < k_f "
-                                      "(Ding 2008, Thm 13.1)")
-        p = max(cand)[1]
-        Gm[i], Gm[p] = Gm[p], Gm[i]
-        Rm[i], Rm[p] = Rm[p], Rm[i]
-        gii = Gm[i][i]
-        for j in range(i + 1, m):
-            gji = Gm[j][i]
-            if gji.is_structurally_zero() or float(np.max(vals(gji))) <= rtol * big:
-                Gm[j][i] = _Tf.zero(ts)
-                continue
-            Gm[j] = [gii * Gm[j][c] - gji * Gm[i][c] if c != i else _Tf.zero(ts) for c in range(k)]
-            Rm[j] = [gii * Rm[j][c] - gji * Rm[i][c] for c in range(m)]
-            Gm[j], Rm[j] = _row_scale(Gm[j], Rm[j], pts)
-    # back substitution without division: row_j ← t̂_ii row_j − t_ji row_i (j < i)
-    for i in range(k - 1, 0, -1):
-        tii = Gm[i][i]
-        for j in range(i):
-            tji = Gm[j][i]
-            if tji.is_structurally_zero():
-                continue
-            Gm[j] = [tii * Gm[j][c] - tji * Gm[i][c] if c != i else _Tf.zero(ts) for c in range(k)]
-            Rm[j] = [tii * Rm[j][c] - tji * Rm[i][c] for c in range(m)]
-            Gm[j], Rm[j] = _row_scale(Gm[j], Rm[j], pts)
-    return Rm[:k], [Gm[i][i] for i in range(k)]
+        cc = [c for c in range(n + k) if c != n + i]
+        for j in range(k):
+            rr = [r for r in range(n + k) if r != n + j]
+            Q[:, i, j] = (-1) ** (i + j) * np.linalg.det(M[:, rr][:, :, cc])
+    return Q
 
 
-def _row_system(row, ts):
-    """1×m _Tf entries → SS (block-diagonal state), minimal."""
-    from scipy.linalg import block_diag
+def _cayley_points(n, discrete, beta):
+    """K ≥ 4(n + 1) points z_q on the unit circle (half-step offset, z ≠ −1) and the matching points
+    p_q of the plant's domain: p = z (discrete) or the Cayley image p = β(z − 1)/(z + 1) on the jω-axis."""
+    K = max(32, 4 * (n + 1))
+    z = np.exp(2j * np.pi * (np.arange(K) + 0.5) / K)
+    return z, (z if discrete else beta * (z - 1) / (z + 1))
 
-    from fdi_cli.numerics.zeros import minimal_realisation
 
-    m = len(row)
-    As = [t.A for t in row if t.n]
-    A = block_diag(*As) if As else np.zeros((0, 0))
-    n = A.shape[0]
-    B = np.zeros((n, m))
-    C = np.zeros((1, n))
-    D = np.array([[t.d for t in row]])
-    k = 0
-    for j, t in enumerate(row):
-        if t.n:
-            B[k:k + t.n, j] = t.b[:, 0]
-            C[0, k:k + t.n] = t.c[0]
-            k += t.n
-    if n:
-        A, B, C, D = minimal_realisation(A, B, C, D, tol=MINREAL_TOL)
-    return SS(A, B, C, D, ts)
+def _fir_row(h, discrete, beta, ts):
+    """SS realisation of R_i(z) = h_0 + Σ_{k=1..δ} h_k z^{-k} (rows h_k): observable shift form; for
+    continuous time mapped back through z = (β + s)/(β − s) (inverse Cayley / bilinear map)."""
+    d = h.shape[0] - 1
+    N = np.eye(d, k=1)
+    Bd, Cd, Dd = h[1:], np.eye(1, d), h[:1]
+    if discrete or d == 0:
+        return SS(N, Bd, Cd, Dd, ts)
+    Ji = np.linalg.inv(np.eye(d) + N)  # (I + A_d)^{-1}: unit upper triangular, entries ±1
+    rt = np.sqrt(2.0 * beta)
+    return SS(beta * Ji @ (N - np.eye(d)), rt * Ji @ Bd, rt * Cd @ Ji, Dd - Cd @ Ji @ Bd, None)
+
+
+#: a Cayley-domain FIR of degree δ is accepted when its DFT tail beyond δ is below this (relative)
+FIR_TAIL_RTOL = 1e-10
+
+
+def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
+    """Alg. 13.1 (Ding 2008, Sec. 13.2, with Alg. 6.3) for N̂_f = M̂_u G_yf = F_f + C (pI − Ao)^{-1} B_f
+    (m × k_f): R(p) with R N̂_f = diag(t_i).
+
+    Alg. 6.3's row interchanges pick k_f pivot rows Π (S = Π N̂_f square, det S ≢ 0). The division-free
+    Gauss–Jordan elimination of S ends at W S = diag(t_i) with W = diag(t_i / det S) adj(S): every row is the
+    adjugate row times a scalar factor (the product of the earlier pivots, which the book's division-free
+    back substitution — digest C13.4 — accumulates and which makes the order grow, Remark 13.2). Removing
+    it, R_i = φ_i adj(S)_i Π, t_i = φ_i det S. adj(S) = Q(p)/a(p), a = det(pI − Ao), Q the Rosenbrock
+    cofactors (:func:`_rosenbrock_cofactors`, degree δ_i ≤ n in row i); the free scalar unit
+    φ_i = a/d_i ∈ RH∞ with d_i = (p + β)^δ_i (continuous) or z^δ_i (discrete) makes R_i = Q_i/d_i an FIR
+    filter of degree δ_i in the Cayley variable z, whose coefficients are the exact DFT of Q_i/d_i on the
+    unit circle. δ_i is the smallest degree whose DFT tail vanishes (≤ FIR_TAIL_RTOL for every entry): a
+    smaller one leaves R_i improper, i.e. with a pole at z = −1. No transfer-function products are formed
+    and no minreal is needed. N̂_f is equilibrated first (balanced state, outputs and faults scaled to unit
+    RMS: R = D_c adj(D_r S D_c) D_r is a valid R as well); t_i is scaled to unit peak gain on the points.
+
+    Returns (rows: list of SS [r0 → r_i], pivot rows, β, DFT tails)."""
+    from fdi_cli.numerics.zeros import system_balance
+
+    n = Ao.shape[0]
+    m, k = Ff.shape
+    Ao, Bf, C, _ = system_balance(Ao, Bf, C)
+    # β: the geometric mean of |λ(Ao)|, so that the Cayley points resolve the FDF's time scale
+    lam = np.abs(np.linalg.eigvals(Ao))
+    beta = 1.0 if discrete or n == 0 else float(np.exp(np.mean(np.log(np.maximum(lam, 1e-300)))))
+    z, p = _cayley_points(n, discrete, beta)
+    Sv = SS(Ao, Bf, C, Ff, ts).freqresp(p)  # (K, m, k)
+    rs, cs = _rms_scales(Sv)
+    rows = _pivot_rows(Sv / rs[None, :, None] / cs[None, None, :], k)
+    if k == 1:  # adj of a 1×1 block is 1: R = Π (the pivot row), t = its entry
+        return [SS(np.zeros((0, 0)), np.zeros((0, m)), np.zeros((1, 0)), np.eye(m)[rows], ts)], rows, beta, [0.0]
+    Dr = 1.0 / rs[rows]
+    Q = _rosenbrock_cofactors(p, Ao, Bf / cs[None, :], C[rows] * Dr[:, None], Ff[rows] * Dr[:, None] / cs[None, :])
+    Q = Q * Dr[None, None, :]  # R = D_c adj(D_r S D_c) D_r; the row factor D_c is absorbed by the t_i scaling
+    d1 = p + (0.0 if discrete else beta)
+    zk = z[:, None] ** np.arange(z.size)[None, :]
+    out, tails = [], []
+    for i in range(k):
+        for deg in range(n + 1):
+            vals = Q[:, i, :] / d1[:, None] ** deg
+            h = np.einsum("qj,qk->kj", vals, zk) / z.size  # R(z) = Σ h_k z^{-k}  ⇒  h_k = mean_q R(z_q) z_q^k
+            sc = np.maximum(np.max(np.abs(h), axis=0), 1e-300)
+            tail = float(np.max(np.maximum(np.max(np.abs(h[deg + 1:]), axis=0), np.max(np.abs(h.imag), axis=0)) / sc))
+            if tail <= FIR_TAIL_RTOL:
+                break
+        else:
+            raise NumericsError(f"{FREQ}: φ adj(S) is no degree-≤{n} FIR in the Cayley variable (relative DFT tail "
+                                f"{tail:.1e} > {FIR_TAIL_RTOL:g}): A − LC or N̂_f too badly conditioned")
+        t_peak = float(np.max(np.abs(np.einsum("qj,qj->q", vals, Sv[:, rows, i]))))
+        hm = np.zeros((deg + 1, m))
+        hm[:, rows] = h.real[:deg + 1] / t_peak
+        out.append(_fir_row(hm, discrete, beta, ts))
+        tails.append(tail)
+    return out, rows, beta, tails
 
 
 def design_isolation_freq(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 13.2, Alg. 13.1 (with Alg. 6.3): R(p) from Gaussian elimination of M̂_u G_yf with
-    transfer-function arithmetic, R M̂_u G_yf = diag(t_i); division-free back substitution (digest C13.4)."""
-    from fdi_cli.design.isolation_filter import diagonal_test
+    """Ding 2008, Sec. 13.2, Alg. 13.1 (with Alg. 6.3): R(p) with R M̂_u G_yf = diag(t_i), computed as the
+    division-free Gauss–Jordan result on the pivot rows with its scalar row factors removed (R = φ adj(S) Π,
+    see :func:`freq_postfilter`; digest C13.4)."""
+    from fdi_cli.design.fdf import placed_or_riccati_gain
+    from fdi_cli.design.isolation_filter import DIAGONAL_RTOL, diagonal_test
+    from fdi_cli.numerics.statespace import series
 
     method = FREQ
     pa = additive_plant(plant)
@@ -325,41 +311,37 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     cols = [f.column for f in fs]
     Ef, Ff = pa.Ef[:, cols], pa.Ff[:, cols]
     ts = pa.ts if pa.discrete else None
-    from fdi_cli.design.fdf import placed_or_riccati_gain
-
     L, how = placed_or_riccati_gain(A, C, opts.get("poles"), pa.discrete, method,
                                     "the LCF M̂_u needs (C, A) detectable (Ding 2008, Sec. 13.2)")
     Ao = A - L @ C
     fdf = SS(Ao, np.hstack([B - L @ D, L]), -C, np.hstack([-D, np.eye(m)]), ts)
     if not fdf.is_stable():
         raise NumericsError(f"{method}: A − LC is not stable")
-    # N̂_f entries ḡ_ij = F_ij + c_i (pI − A + LC)^{-1} (e_j − L f_j), each reduced to a minimal SISO system
-    Bf = Ef - L @ Ff
-    G = [[_Tf(Ao, Bf[:, j], C[i], Ff[i, j], ts).reduced() for j in range(len(fs))] for i in range(m)]
-    pts = _test_points(Ao, pa.discrete, seed=int(opts.get("seed", 0)))
-    R, T = tf_elimination(G, ts, pts)
-    rows = [_row_system(r, ts) for r in R]
-    from fdi_cli.numerics.statespace import series
-
+    # N̂_f = M̂_u G_yf = F_f + C (pI − A + LC)^{-1} (E_f − L F_f)
+    Nf = SS(Ao, Ef - L @ Ff, C, Ff, ts)
+    rows, piv, beta, tails = freq_postfilter(Ao, Ef - L @ Ff, C, Ff, pa.discrete, ts)
     systems = [series(fdf, r) for r in rows]
-    for i, s in enumerate(systems):
-        if not s.is_stable():
-            raise NumericsError(f"{method}: residual {i + 1} is not stable (poles {np.round(s.poles(), 6).tolist()})")
     names = [f"r_{f.name}" for f in fs]
     groups = [(i,) for i in range(len(fs))]
     dec = {i: ([g.column for g in fs if g.name != f.name], []) for i, f in enumerate(fs)}
     orders = [r.n for r in rows]
+    piv_names = [pa.outputs[i] for i in piv] if pa.outputs else piv
     checks = {"scheme": "frequency-domain PFIs (Alg. 13.1)", "fdf_gain": how, "rank_Gyf": rk,
-              "postfilter_orders": orders,
-              "diagonal_orders": [t.n for t in T]}
-    notes = [f"R(p) of order {sum(orders)} (k_f rows of orders {orders}) on the FDF residual y − ŷ of order {n}: "
-             "the filter order exceeds n (Ding 2008, Remark 13.2)",
-             "back substitution without division (row_j ← t̂_ii row_j − t_ji row_i) keeps R ∈ RH∞; the diagonal "
-             "entries t_i are products of the pivots (digest C13.4)"]
+              "pivot_outputs": piv_names, "postfilter_orders": orders, "dft_tail_relative": tails}
+    if len(fs) > 1:
+        den = "z^δ_i" if pa.discrete else f"(p + β)^δ_i, β = {beta:.6g}"
+        checks["postfilter_denominator"] = den
+        notes = [f"R_i = φ_i adj(S)_i Π on the pivot outputs {piv_names} (S = Π M̂_u G_yf, φ_i = det(pI − A + LC)/"
+                 f"{den}): the division-free Gauss–Jordan result of Alg. 13.1 with its scalar row factors removed; "
+                 "t_i = c_i φ_i det S, c_i scaling t_i to unit peak gain",
+                 f"R(p) rows of orders δ_i = {orders} on the FDF residual y − ŷ of order {n} (Ding 2008, Remark "
+                 "13.2: the residual generator's order exceeds n)"]
+    else:
+        notes = [f"one fault: R selects the output {piv_names[0]} of the FDF residual (t = its entry of M̂_u G_yf)"]
     warnings = []
-    dc = [abs(t.at(np.array([1.0 if pa.discrete else 0.0]))[0]) for t in T]
-    scale_t = [float(np.max(np.abs(t.at(pts)))) for t in T]
-    blind = [f.name for f, d0, s0 in zip(fs, dc, scale_t) if d0 <= 1e-9 * max(s0, 1e-300)]
+    p0 = np.array([1.0 if pa.discrete else 0.0])
+    t0 = [abs((r.freqresp(p0)[0] @ Nf.freqresp(p0)[0])[0, i]) for i, r in enumerate(rows)]
+    blind = [f.name for f, v in zip(fs, t0) if v <= 1e-9]
     if blind:
         warnings.append(f"t_i has a zero at {'z = 1' if pa.discrete else 's = 0'} for {blind}: constant faults are "
                         "not seen in steady state")
@@ -367,8 +349,13 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     _check_identity(res, fs, method)
     dt = diagonal_test(pa, res.generator.system, fs)
     res.checks["diagonal_test"] = dt
-    if dt["ratio_per_frequency"] > 1e-6:
-        raise NumericsError(f"{method}: R N̂_f is not diagonal (off/diagonal ratio {dt['ratio_per_frequency']:.1e})")
+    dt["criterion"] = {"value": dt["ratio_per_frequency"], "tol": DIAGONAL_RTOL}
+    if dt["ratio_per_frequency"] > DIAGONAL_RTOL:
+        raise NumericsError(f"{method}: R M̂_u G_yf is not diagonal to {DIAGONAL_RTOL:g}: largest off-diagonal gain / "
+                            f"smallest diagonal gain at one frequency {dt['ratio_per_frequency']:.1e} on the grid "
+                            f"{dt['omega_range']} (conditioning of the FDF and of the isolation"
+                            + (f"; t_i vanishes at {'z = 1' if pa.discrete else 's = 0'} for {blind}" if blind else "")
+                            + "); try other FDF poles (option poles)")
     return res
 
 
@@ -392,7 +379,6 @@ FREQ_OPTIONS = Map({
     "faults": _FAULTS,
     "poles": F(Poles("eigenvalues of A − LC of the FDF behind M̂_u (n values); default: identity-weight Riccati "
                      "gain")),
-    "seed": F(Num(integer=True, minimum=0, doc="seed of the test points of the zero tests"), default=0),
 })
 
 
