@@ -169,8 +169,11 @@ def test_refmodel_polytopic_promise(seed, domain, nv):
 
 
 def test_refmodel_polytopic_not_worse_than_unified():
-    """Guaranteed: γ_ref ≤ the full-P certificate of the nominal unified design (it is a starting point of
-    the refinement). Reported (benchmark bench/lmi_uncertain.py): the ratio to its worst *vertex* gain."""
+    """Guaranteed: γ_ref ≤ the common-P certificate of the nominal unified design (a starting point of the
+    refinement), and the vertex-dependent rounds (default) never end above the common-P rounds. Measured: with
+    vertex-dependent Lyapunov matrices γ_ref gets below even the unified design's worst *vertex* gain (an
+    uncertified lower bound of its worst case) on 2 of these 3 plants (0.85, 1.24, 0.97; common P: 0.89, 1.73,
+    0.98); bench/lmi_uncertain.py reports the distribution on larger plants."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.robust_uncertain import RefModelData
 
@@ -183,8 +186,10 @@ def test_refmodel_polytopic_not_worse_than_unified():
         uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
                                      for d in deltas])["gamma"]
         assert c["gamma_ref"] <= uni * (1 + 1e-5)
+        common = min(v for h, v in c["refinement"] if "full-P" in h or "fixed P" in h)
+        assert c["gamma_ref"] <= common * (1 + 1e-6)
         ratios.append(c["gamma_ref"] / c["unified_worst_vertex_gain_ref"])
-    assert min(ratios) < 1.0  # usually better even than the unified design's (uncertified) vertex gains
+    assert sum(r < 1.0 for r in ratios) >= 2, ratios
 
 
 def test_vehicle_lateral_benchmark():

@@ -168,6 +168,35 @@ def test_robust_hinf_polytopic(discrete):
 
 
 @pytest.mark.parametrize("discrete", [False, True])
+def test_parameter_dependent_bounds_are_valid_and_tighter(discrete):
+    """Extended BRL with vertex P_i (and its piecewise version): exact for one vertex, an upper bound of every
+    sampled interior point, never below the vertex gains, and no worse than the common-P bound of Lemma 8.2
+    (up to the ε line search) on a polytope where the common P is conservative."""
+    from fdi_cli.analysis.robust import (
+        combine_systems,
+        robust_hinf_polytopic,
+        robust_hinf_polytopic_pd,
+        robust_hinf_polytopic_split,
+    )
+    from fdi_cli.numerics.norms import hinf_norm
+
+    s = _sys(3, discrete)
+    assert robust_hinf_polytopic_pd([s])["gamma_lmi"] == pytest.approx(hinf_norm(s), rel=1e-4)
+    rng = np.random.default_rng(7)
+    r = (0.3 if discrete else 0.6) * np.max(np.abs(np.linalg.eigvals(s.A).real if not discrete else 1 - np.abs(
+        np.linalg.eigvals(s.A))))
+    verts = [SS(s.A + r * rng.standard_normal((3, 3)) / 3, s.B, s.C * (1 + 0.3 * rng.standard_normal(s.C.shape)),
+                s.D, s.ts) for _ in range(3)]
+    common = robust_hinf_polytopic(verts)["gamma"]
+    pd = robust_hinf_polytopic_pd(verts)
+    split = robust_hinf_polytopic_split(verts, max_pieces=6)
+    assert pd["vertex_gamma_lower"] * (1 - 1e-9) <= split["gamma"] <= pd["gamma"] * (1 + 1e-9)
+    assert pd["gamma"] <= common * (1 + 1e-4)
+    for w in rng.dirichlet(np.ones(3), 40):
+        assert hinf_norm(combine_systems(verts, w)) <= split["gamma"] * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("discrete", [False, True])
 def test_robust_hinf_normbounded_vs_sampling_and_ch9(discrete):
     from fdi_cli.analysis.robust import robust_hinf_normbounded
     from fdi_cli.evaluation.uncertain import LFT, l2_gain_lmi

@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
-from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, solve, verify_definite
+from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, solve, solve_backoff, verify_definite
 from fdi_cli.numerics.statespace import SS
 
 #: strictness margin of the LMIs, relative to the data scale
@@ -84,6 +84,33 @@ def brl_blocks(P, PA, PB, C, D, g, discrete: bool, squared: bool) -> list[list]:
             [PA.T, -P, Z(n, nw), C.T],
             [PB.T, Z(nw, n), -g * I(nw), D.T],
             [Z(nr, n), C, D, -h * I(nr)]]
+
+
+def extended_brl_blocks(P, G, GA, GB, C, D, g, discrete: bool, eps=None) -> list[list]:
+    """Block rows of the *extended* (dilated) BRL that must be ≺ 0, with a slack G decoupled from P.
+
+    DT (de Oliveira, Geromel & Bernussou 2002): ``[[P − G − Gᵀ, GA, GB, 0], [·, −P, 0, Cᵀ],
+    [·, ·, −γI, Dᵀ], [·, ·, ·, −γI]] ≺ 0``; since G + Gᵀ − P ⪯ G P⁻¹ Gᵀ, a congruence with
+    diag(G⁻¹, I, I, I) and a Schur complement give the BRL of Lemma 7.9.
+    CT (Finsler's lemma on ẋ = Ax + Bw with the multiplier [G; εG; 0], Pipeleers et al. 2009):
+    ``[[He(GA), P − G + ε(GA)ᵀ, GB, Cᵀ], [·, −ε He(G), εGB, 0], [·, ·, −γI, Dᵀ], [·, ·, ·, −γI]] ≺ 0``
+    implies the BRL of Lemma 7.8 with the same P, for any fixed ε > 0.
+
+    Both are affine in (P, A, B, C, D) for a fixed G, so vertex matrices P_i with one G certify
+    ‖·‖∞ < γ on the whole polytope with the parameter-dependent P(β) = Σ βᵢ P_i (constant β).
+    ``GA``, ``GB`` are passed as products so that the designs can use Y = G L.
+    """
+    n, nw, nr = GA.shape[0], GB.shape[1], C.shape[0]
+    if discrete:
+        return [[P - G - G.T, GA, GB, Z(n, nr)],
+                [GA.T, -P, Z(n, nw), C.T],
+                [GB.T, Z(nw, n), -g * I(nw), D.T],
+                [Z(nr, n), C, D, -g * I(nr)]]
+    X12 = P - G + eps * GA.T
+    return [[GA + GA.T, X12, GB, C.T],
+            [X12.T, -eps * (G + G.T), eps * GB, Z(n, nr)],
+            [GB.T, eps * GB.T, -g * I(nw), D.T],
+            [C, Z(nr, n), D, -g * I(nr)]]
 
 
 def robustify(rows: list[list], Lm_rows: list, Nm_cols: list, eps) -> list[list]:
@@ -188,6 +215,146 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
     Pv = (t[:, None] ** -1) * P.value * (t[None, :] ** -1)
     return {"gamma": max(gamma, lower), "gamma_lmi": gamma, "P": Pv, "solver": res.solver, "status": res.status,
             "margins": res.checks, "vertex_gamma_lower": lower, "vertex_gains": [hinf_norm(s) for s in systems]}
+
+
+#: ε of the CT extended BRL, in units of 1/max‖A_i‖ (line search: the LMI is convex for fixed ε only), in the
+#: order tried: on random reference-model error systems 1–3 was best and the search stops at the vertex bound
+EPS_GRID = (1.0, 3.0, 0.3)
+
+
+def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True,
+                             eps_values=None) -> dict:
+    """Robust H∞ bound over a polytope with a parameter-dependent Lyapunov matrix P(β) = Σ βᵢ P_i:
+    min γ s.t. the extended BRL (:func:`extended_brl_blocks`) holds at every vertex with one slack G.
+
+    A refinement of Lemma 8.2 (Ding 2008, Sec. 8.1) for *constant* uncertain parameters: every common-P
+    certificate is (up to ε) a feasible point (G = P), so the bound is never much worse and often
+    far less conservative. CT: line search over ε (``eps_values``, absolute; default EPS_GRID/max‖A_i‖ of
+    the scaled data; the best is kept, the search stops within 1e-4 of the vertex gains). Only the first
+    of ``solvers`` is used for the search (a first-order fallback returns unverifiable points here). Returns
+    ``{"gamma", "gamma_lmi", "P_vertices", "G", "eps", "solver", "status", "margins", "vertex_gains"}``;
+    raises NumericsError when no ε gives a verified solution.
+    """
+    import cvxpy as cp
+
+    from fdi_cli.numerics.norms import hinf_norm
+
+    if not systems:
+        raise NumericsError("robust H∞ (parameter-dependent P): no vertex systems")
+    discrete = systems[0].discrete
+    for i, s in enumerate(systems):
+        if not s.is_stable():
+            raise NumericsError(f"robust H∞ (parameter-dependent P): vertex {i} is unstable")
+    t = _state_scaling([s.A for s in systems]) if scale_states else np.ones(systems[0].n)
+    sysd = [SS(s.A * t[None, :] / t[:, None], s.B / t[:, None], s.C * t[None, :], s.D, s.ts) for s in systems]
+    n = sysd[0].n
+    sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
+    mg = LMI_RMARGIN * sc
+    Ps = [cp.Variable((n, n), symmetric=True) for _ in sysd]
+    G = cp.Variable((n, n))
+    g = cp.Variable()
+    eps = None if discrete else cp.Parameter(nonneg=True)
+
+    def rows(P, Gv, s, gv, ev):
+        return extended_brl_blocks(P, Gv, Gv @ s.A, Gv @ s.B, s.C, s.D, gv, discrete, ev)
+
+    mu = cp.Variable()  # strictness margin (≥ mg), maximised when the optimum must be backed off
+    cons = ([P >> mu * I(n) for P in Ps] + [mu >= mg]
+            + [symm(bmat(rows(P, G, s, g, eps))) << -mu * np.eye(2 * n + s.n_inputs + s.n_outputs)
+               for P, s in zip(Ps, sysd)])
+    if discrete:
+        grid = [None]
+    elif eps_values is None:
+        tau = 1.0 / max(float(np.linalg.norm(s.A, 2)) for s in sysd)
+        grid = [c * tau for c in EPS_GRID]
+    else:
+        grid = list(np.atleast_1d(eps_values))
+    gains = [hinf_norm(s) for s in systems]
+    best, errors = None, []
+    for ev in grid:
+        if best is not None and best["gamma_lmi"] <= max(gains) * (1 + 1e-4):
+            break  # the vertex gains are a lower bound: no ε can do much better
+        if eps is not None:
+            eps.value = float(ev)
+
+        def verify(ev=ev):
+            mats = {f"P_{i}": (P.value, 1) for i, P in enumerate(Ps)}
+            for i, (P, s) in enumerate(zip(Ps, sysd)):
+                mats[f"extended BRL vertex {i}"] = (bmat(rows(P.value, G.value, s, float(g.value), ev)), -1)
+            return _verify_all(mats)
+
+        try:
+            res = solve_backoff(g, mu, cons, verify, solvers=tuple(solvers)[:1], margin_cap=1e-3 * sc,
+                                what="robust H∞ bound, parameter-dependent P (extended BRL at the vertices)")
+        except NumericsError as exc:
+            errors.append(str(exc))
+            continue
+        if best is None or res.value < best["gamma_lmi"]:
+            Ti = np.diag(1.0 / t)
+            best = {"gamma_lmi": res.value, "P_vertices": [Ti @ P.value @ Ti for P in Ps],
+                    "G": Ti @ G.value @ Ti, "eps": ev, "solver": res.solver, "status": res.status,
+                    "margins": res.checks}
+    if best is None:
+        raise NumericsError("robust H∞ bound with a parameter-dependent P: infeasible for every ε tried ("
+                            + (errors[-1] if errors else "no attempt") + ")")
+    best.update({"gamma": max(best["gamma_lmi"], max(gains)), "vertex_gains": gains,
+                 "vertex_gamma_lower": max(gains)})
+    return best
+
+
+def split_longest_edge(W: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bisect the longest edge of a sub-simplex of the polytope.
+
+    ``W`` (k × n_v): the piece's vertices as barycentric weights over the n_v polytope vertices; ``X``
+    (n_v × p): the vertex data as rows (edge length = ‖(W_a − W_b) X‖). Returns the two halves, each
+    with the midpoint replacing one end of the edge; their union is the piece.
+    """
+    k = W.shape[0]
+    pairs = [(a, b) for a in range(k) for b in range(a + 1, k)]
+    a, b = max(pairs, key=lambda ab: float(np.linalg.norm((W[ab[0]] - W[ab[1]]) @ X)))
+    mid = (W[a] + W[b]) / 2
+    W1, W2 = W.copy(), W.copy()
+    W1[b], W2[a] = mid, mid
+    return W1, W2
+
+
+def combine_systems(systems: list[SS], w: np.ndarray) -> SS:
+    """Σ w_j S_j matrix-wise: the system at a point of the polytope when the data are affine in β."""
+    return SS(*(sum(wj * getattr(s, key) for wj, s in zip(w, systems)) for key in "ABCD"), systems[0].ts)
+
+
+def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=DEFAULT_SOLVERS,
+                                rtol: float = 1e-3) -> dict:
+    """Robust H∞ bound over a polytope with *piecewise* parameter-dependent Lyapunov matrices.
+
+    :func:`robust_hinf_polytopic_pd` on the whole polytope, then, while the worst piece's bound exceeds
+    the H∞ norms at its own vertices by more than ``rtol`` (relative) and fewer than ``max_pieces``
+    pieces exist, that piece is bisected along its longest edge (:func:`split_longest_edge`) and both
+    halves are certified separately. The bound is the max over the pieces (valid for constant β; it
+    tends to the true worst case as the pieces shrink). Returns ``{"gamma", "gamma_lmi", "pieces",
+    "vertex_gains", "vertex_gamma_lower", "margins"}`` with ``pieces`` = [(W, γ_piece)].
+    """
+    from fdi_cli.numerics.norms import hinf_norm
+
+    X = np.array([np.concatenate([np.ravel(getattr(s, k)) for k in "ABCD"]) for s in systems])
+
+    def certify(W):
+        sub = [combine_systems(systems, w) for w in W]
+        r = robust_hinf_polytopic_pd(sub, solvers=solvers)
+        return {"W": W, "gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "margins": r["margins"]}
+
+    pieces = [certify(np.eye(len(systems)))]
+    while len(pieces) < max_pieces:
+        worst = max(pieces, key=lambda p: p["gamma"])
+        if worst["gamma"] <= worst["lower"] * (1 + rtol):
+            break
+        halves = [certify(W) for W in split_longest_edge(worst["W"], X)]
+        pieces = [p for p in pieces if p is not worst] + halves
+    gains = [hinf_norm(s) for s in systems]
+    g = max(p["gamma"] for p in pieces)
+    margins = {f"piece {i}: {k}": v for i, p in enumerate(pieces) for k, v in p["margins"].items()}
+    return {"gamma": max(g, max(gains)), "gamma_lmi": g, "pieces": [(p["W"], p["gamma"]) for p in pieces],
+            "vertex_gains": gains, "vertex_gamma_lower": max(gains), "margins": margins}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -409,7 +576,9 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
     """Certified sup over the declared uncertainty of ‖``channel`` → r‖ (channel u, d or f) of
     the generator composed with the plant (the internal form, :func:`fdi_cli.design.internal.internal_form`).
 
-    Polytopic / parametric: Lemma 8.2 on the vertex internal forms. Norm-bounded: Lemma 8.1 + BRL on
+    Polytopic / parametric: Lemma 8.2 on the vertex internal forms; when that common-P bound exceeds the vertex
+    gains, the piecewise parameter-dependent bound (:func:`robust_hinf_polytopic_split`) if smaller. Norm-bounded:
+    Lemma 8.1 + BRL on
     the LFT with Bp = [E; B_gy F], Dp = D_gy F, Cz = bound·[G 0], Dzw = bound·(H | J | 0).
     """
     from fdi_cli.design.internal import internal_form
@@ -421,9 +590,22 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
         for pv in poly.vertex_plants(plant):
             form = internal_form(pv, gen_system)
             systems.append(_error_coordinates(form.system.columns(_channel_cols(form, channel)), plant.n))
-        out = robust_hinf_polytopic(systems, solvers=solvers)
+        try:
+            out = robust_hinf_polytopic(systems, solvers=solvers)
+            out["lemma"] = "Lemma 8.2 (common P over the vertices)"
+        except NumericsError:
+            out = None
+        if out is None or out["gamma_lmi"] > out["vertex_gamma_lower"] * (1 + 1e-6):
+            try:
+                pd = robust_hinf_polytopic_split(systems, solvers=solvers)
+            except NumericsError:
+                if out is None:
+                    raise
+            else:
+                if out is None or pd["gamma"] < out["gamma"]:
+                    out = {**pd, "lemma": f"extended BRL, parameter-dependent P on {len(pd['pieces'])} "
+                           "piece(s) of the polytope (constant uncertain parameters)"}
         out["worst_vertex"] = int(np.argmax(out["vertex_gains"]))
-        out["lemma"] = "Lemma 8.2 (common P over the vertices)"
         return out
     if isinstance(unc, NormBounded):
         if gen_system.discrete != plant.discrete:

@@ -222,10 +222,10 @@ def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
                "Hn": np.hstack([nb.Hs, nb.Js, np.zeros((nb.p, plant.kf))])}
     sc = max(float(np.max(np.abs(M))) for dd in data for M in (dd.Axx, dd.Bxx, dd.Ae0, dd.Be0, dd.Cc0, dd.Dc1)
              if M.size)
-    ctx = {"plant": ps, "data": data, "nb": nbs, "mg": float(opts.get("lmi_tol", 1e-8)) * sc,
+    ctx = {"plant": ps, "data": data, "nb": nbs, "mg": float(opts.get("lmi_tol", 1e-8)) * sc, "scale": sc,
            "Vfix": _fixed_V(opts, Vopt, plant.m),
            "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]) / float(np.max(t)), "solvers": _solvers(opts),
-           "kr": Vopt.shape[0]}
+           "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt)}
     return ctx, t
 
 
@@ -233,8 +233,10 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
     """Alg. 8.2 (``vertex_deltas``, CT/DT) or Alg. 8.1 / Remark 8.4 (``nb``: NormBounded), solved in
     scaled coordinates, followed by ``refine`` rounds of analysis/synthesis (full P at fixed (L, V),
     then (L, V) at fixed P — each step keeps the previous point feasible, so the certified γ never
-    increases; the nominal unified gain is a second starting point). Returns (L, V, γ, info) in the
-    original coordinates; γ is the full-P certificate of the returned (L, V)."""
+    increases; the nominal unified gain is a second starting point), and, for polytopes with
+    ``lyapunov: vertex``, the parameter-dependent rounds of :func:`_refine_vertex`. Returns (L, V, γ, info)
+    in the original coordinates; γ is the (common or piecewise vertex-dependent) certificate of the
+    returned (L, V)."""
     ctx, t = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb)
     Lo = Lopt / t[:, None]
     rounds = int(opts.get("refine", 2))
@@ -249,19 +251,20 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
             raise
         g0, info = None, {"blockdiag_error": str(exc), "solver": None, "status": None, "lmi_margins": {}}
         history, starts = [("Alg. 8.x block-diagonal P: failed", float("nan"))], []
-    best = None
+    finals = []
     if ctx["Vfix"] is None or np.allclose(ctx["Vfix"], Vopt):
         if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
             starts.append((Lo, Vopt, "unified"))
     for L, V, label in starts:
         try:
             ga, P = _analysis(ctx, L, V)
-        except NumericsError:
+        except NumericsError:  # no common-P certificate: the vertex-dependent refinement may still find one
+            finals.append((L, V, math.inf, label))
             continue
         history.append((f"{label}: full-P analysis", ga))
         for _ in range(rounds):
             try:
-                L1, V1, _g = _synth_fixedP(ctx, P)
+                L1, V1, _g = _synth_fixed(ctx, {"P": P})
                 ga1, P1 = _analysis(ctx, L1, V1)
             except NumericsError:
                 break
@@ -271,15 +274,68 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
                     L, V, ga, P = L1, V1, ga1, P1
                 break
             L, V, ga, P = L1, V1, ga1, P1
-        if best is None or ga < best[2]:
-            best = (L, V, ga, label)
-    if best is None:
+        finals.append((L, V, ga, label))
+    best = min(finals, key=lambda c: c[2], default=None)
+    if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
+        best = _refine_vertex(ctx, *best, rounds, history, int(opts.get("pieces", 4))) or best
+    if best is None or not math.isfinite(best[2]):
         raise NumericsError("reference-model design: the designed (L, V) could not be certified by the full-P "
                             "analysis LMI (numerical trouble; try scale_states or the SCS solver)")
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
-                 "selected_start": label, "state_scaling": t.tolist()})
+                 "selected_start": label, "state_scaling": t.tolist(),
+                 "lyapunov": "vertex-dependent P_i" if label.endswith(VERTEX_TAG) else "common P"})
     return t[:, None] * L, V, gamma, info
+
+
+VERTEX_TAG = " + vertex P_i"
+
+
+def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
+    """Parameter-dependent rounds after the common-P ones, from the best common-P design.
+
+    Extended-BRL analysis at fixed (L, V) (slack G, vertex P_i); while the worst piece's bound exceeds the
+    gains at its own vertices (by 1e-3) and fewer than ``max_pieces`` exist, it is bisected along its
+    longest edge (piecewise parameter-dependent P); then (L, V) at the fixed slacks of all pieces, and
+    re-analysis. γ never increases. Skipped when the common-P γ already equals the worst vertex gain (a
+    lower bound). Returns (L, V, γ, label) or None."""
+    from fdi_cli.analysis.robust import split_longest_edge
+    from fdi_cli.numerics.norms import hinf_norm
+
+    ps = ctx["plant"]
+    lower = max(hinf_norm(dd.system(L, V, ps.ts if ps.discrete else None)) for dd in ctx["data"])
+    if ga <= lower * (1 + 1e-6):
+        return None
+    ds = ctx["vertex_deltas"]
+    X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in ds])
+    try:
+        pieces = [{"W": np.eye(len(ds)), **_analysis_pd(ctx, L, V, ctx["data"])}]
+        while len(pieces) < max_pieces:
+            worst = max(pieces, key=lambda p: p["gamma"])
+            if worst["gamma"] <= worst["lower"] * (1 + 1e-3):
+                break
+            halves = [{"W": W, **_analysis_pd(ctx, L, V, _piece_data(ctx, W))}
+                      for W in split_longest_edge(worst["W"], X)]
+            pieces = [p for p in pieces if p is not worst] + halves
+    except NumericsError:
+        return None
+    gp = max(p["gamma"] for p in pieces)
+    history.append((f"{label}: parameter-dependent analysis, {len(pieces)} piece(s)", gp))
+    for _ in range(rounds):
+        try:
+            L1, V1, g1 = _synth_fixed(ctx, {"pieces": pieces})
+        except NumericsError:
+            break
+        history.append((f"{label}: (L, V) at fixed slacks G", g1))
+        if g1 >= gp * (1 - 1e-6):
+            break
+        L, V, gp = L1, V1, g1
+        try:
+            pieces = [{**p, **_analysis_pd(ctx, L, V, p["data"], eps=p["eps"])} for p in pieces]
+        except NumericsError:
+            break
+        gp = max(p["gamma"] for p in pieces)
+    return L, V, gp, label + VERTEX_TAG
 
 
 def _val(x):
@@ -381,46 +437,90 @@ def _analysis(ctx, L, V):
     return r["gamma"], r["P"]
 
 
-def _synth_fixedP(ctx, P):
-    """(L, V, γ) at a fixed full P: the BRL is linear in (L, V, γ, ε) then."""
+def _synth_fixed(ctx, cert: dict):
+    """(L, V, γ) at fixed Lyapunov certificates, where the BRL is linear in (L, V, γ, ε):
+
+    * ``{"P": P}`` — a common full P (Lemma 8.2 / Lemma 8.1 + BRL);
+    * ``{"pieces": [{"data", "G", "eps"}, …]}`` — per piece of the polytope, the slack G of the extended
+      BRL (:func:`fdi_cli.analysis.robust.extended_brl_blocks`) with free matrices P_i at the piece's
+      vertices (polytopes only): G A_o = G [A_xx; A_e0] − G_e L A_e1 stays linear in L.
+    """
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import I, bmat, neg_def, symm
-    from fdi_cli.numerics.lmi import solve, verify_definite
+    from fdi_cli.analysis.robust import I, bmat, extended_brl_blocks, symm
+    from fdi_cli.numerics.lmi import solve_backoff, verify_definite
 
-    ps, data, nb, mg = ctx["plant"], ctx["data"], ctx["nb"], ctx["mg"]
+    ps, nb, mg = ctx["plant"], ctx["nb"], ctx["mg"]
     n, m = ps.n, ps.m
     L = cp.Variable((n, m))
     V = cp.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
     g = cp.Variable()
     eps = cp.Variable() if nb is not None else None
-    Pe = P[:, 2 * n:]
+    vertex = "pieces" in cert
+    if vertex:  # (vertex data, matrix multiplying A_o from the left, ε, Lyapunov matrix)
+        blocks = [(dd, p["G"], p["eps"], cp.Variable((3 * n, 3 * n), symmetric=True))
+                  for p in cert["pieces"] for dd in p["data"]]
+    else:
+        blocks = [(dd, cert["P"], None, cert["P"]) for dd in ctx["data"]]
 
-    def rows_for(dd, L_, V_, g_, eps_):
-        PA = P @ np.vstack([dd.Axx, dd.Ae0]) - Pe @ L_ @ dd.Ae1
-        PB = P @ np.vstack([dd.Bxx, dd.Be0]) - Pe @ L_ @ dd.Be1
+    def rows_for(block, P_, L_, V_, g_, eps_):
+        dd, W, ew, _ = block
+        We = W[:, 2 * n:]
+        WA = W @ np.vstack([dd.Axx, dd.Ae0]) - We @ L_ @ dd.Ae1
+        WB = W @ np.vstack([dd.Bxx, dd.Be0]) - We @ L_ @ dd.Be1
         C, D = dd.Cc0 - V_ @ dd.Cc1, dd.Dc0 - V_ @ dd.Dc1
+        if vertex:
+            return extended_brl_blocks(P_, W, WA, WB, C, D, g_, ps.discrete, ew)
         Lx = Fy = None
         if nb is not None:
-            Lx = P @ np.vstack([np.zeros((n, nb["q"])), nb["E"], nb["E"]]) - Pe @ L_ @ nb["F"]
+            Lx = W @ np.vstack([np.zeros((n, nb["q"])), nb["E"], nb["E"]]) - We @ L_ @ nb["F"]
             Fy = -(V_ @ nb["F"])
-        return _rows(ctx, dd, PA, PB, C, D, P, g_, eps_, Lx, Fy)
+        return _rows(ctx, dd, WA, WB, C, D, P_, g_, eps_, Lx, Fy)
 
-    cons = [neg_def(bmat(rows_for(dd, L, V, g, eps)), mg) for dd in data]
+    mu = cp.Variable()  # strictness margin (≥ mg), maximised when the optimum must be backed off
+    cons = [mu >= mg]
+    for b in blocks:
+        M = bmat(rows_for(b, b[3], L, V, g, eps))
+        cons.append(symm(M) << -mu * I(M.shape[0]))
+    if vertex:
+        cons += [b[3] >> mu * I(3 * n) for b in blocks]
     if eps is not None:
         cons.append(eps >= mg)
     if ctx["kappa"] is not None:
         k = float(ctx["kappa"])
         cons.append(symm(bmat([[k * I(n), L], [L.T, k * I(m)]])) >> 0)
+    kind = "extended BRL" if vertex else "fixed-P BRL"
 
     def verify():
         ev = float(eps.value) if eps is not None else None
-        return {f"fixed-P BRL {i}": verify_definite(bmat(rows_for(dd, _val(L), _val(V), float(g.value), ev)),
-                                                    f"fixed-P BRL {i}", -1) for i, dd in enumerate(data)}
+        out = {f"{kind} {i}": verify_definite(bmat(rows_for(b, _val(b[3]), _val(L), _val(V), float(g.value), ev)),
+                                              f"{kind} {i}", -1) for i, b in enumerate(blocks)}
+        if vertex:
+            out.update({f"P_{i}": verify_definite(_val(b[3]), f"P_{i}", 1) for i, b in enumerate(blocks)})
+        return out
 
-    solve(cp.Minimize(g), cons, solvers=ctx["solvers"], what="reference-model design, (L, V) at fixed P", verify=verify)
+    solve_backoff(g, mu, cons, verify, solvers=ctx["solvers"], margin_cap=1e-3 * ctx["scale"],
+                  what=f"reference-model design, (L, V) at a fixed {'slack G (vertex P_i)' if vertex else 'P'}")
     gv = float(g.value)
     return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
+
+
+def _analysis_pd(ctx, L, V, data, eps=None) -> dict:
+    """Parameter-dependent certificate of ‖r_ref − r‖ at fixed (L, V) over the polytope spanned by the
+    vertex ``data``: {gamma, lower (max vertex gain), G, eps, data}."""
+    from fdi_cli.analysis.robust import robust_hinf_polytopic_pd
+
+    ps = ctx["plant"]
+    systems = [dd.system(L, V, ps.ts if ps.discrete else None) for dd in data]
+    r = robust_hinf_polytopic_pd(systems, solvers=ctx["solvers"], eps_values=eps)
+    return {"gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "G": r["G"], "eps": r["eps"], "data": data}
+
+
+def _piece_data(ctx, W) -> list:
+    """RefModelData at the vertices of a sub-simplex (rows of W: barycentric weights; the data are affine)."""
+    ds, (Lo, Vo) = ctx["vertex_deltas"], ctx["ref"]
+    return [RefModelData(ctx["plant"], Lo, Vo, {k: sum(wj * d[k] for wj, d in zip(w, ds)) for k in ds[0]})
+            for w in W]
 
 
 def _common_checks(plant, unc, gen, L, V, opts) -> tuple[dict, list]:
@@ -468,7 +568,15 @@ def _vertex_error_gains(plant, Lopt, Vopt, L, V, deltas) -> list[float]:
 # ---------------------------------------------------------------------------------------------
 # refmodel-polytopic (Alg. 8.2)
 # ---------------------------------------------------------------------------------------------
-POLY_OPTIONS = Map(dict(COMMON_OPTIONS))
+POLY_OPTIONS = Map({
+    **COMMON_OPTIONS,
+    "lyapunov": F(Str("Lyapunov certificate of the refinement: common (one P, the book's Alg. 8.2, valid also for "
+                      "time-varying β) or vertex (vertex matrices P_i with one slack G, extended BRL: less conservative, "
+                      "valid for constant β)", enum=["common", "vertex"]), default="vertex"),
+    "pieces": F(Num("lyapunov: vertex — at most this many sub-polytopes (bisected along the longest edge while the "
+                    "certificate of the worst exceeds its vertex gains), each with its own slack G",
+                    minimum=1, integer=True), default=4),
+})
 
 
 def _refmodel_defect(kinds: tuple):
@@ -486,7 +594,10 @@ _poly_defect = _refmodel_defect(("polytopic",))
 def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 8.2 ((8.37)–(8.39), CT) and its DT version ((8.40)–(8.43)) with the [FIX] of the
     Ch. 8 digest §1.8 (N38 sign); one SDP min γ; L = P33⁻¹Y; γ certifies
-    ‖r_ref − r‖₂ < γ‖[u; d; f]‖₂ for every plant of the polytope (common P, also time-varying β)."""
+    ‖r_ref − r‖₂ < γ‖[u; d; f]‖₂ for every plant of the polytope (common P: also time-varying β). With
+    ``lyapunov: vertex`` (default) the design is refined with vertex-dependent Lyapunov matrices and one
+    slack per piece of the polytope (extended BRL, :func:`fdi_cli.analysis.robust.extended_brl_blocks`),
+    which certifies constant β only and is far less conservative."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.unified import fdf_generator
     from fdi_cli.model.uncertainty import as_polytope
@@ -522,9 +633,12 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     if info.get("blockdiag_error"):
         warnings.append("the book's block-diagonal LMI did not return a verified solution (" + info["blockdiag_error"][:160]
                         + " …); the design was obtained by refinement from the nominal unified gain")
-    notes = ["γ_ref bounds ‖r_ref − r‖₂/‖[u; d; f]‖₂ over the whole polytope (Lemma 8.2, common P: sufficient only); "
-             "r_ref is the nominal unified-solution FDF (reference model (8.21))",
-             "certified_gamma_dr: robust ‖d → r‖∞ of the exported generator, re-certified with a full P"]
+    lyap = ("a common P (Lemma 8.2), valid also for time-varying β" if info["lyapunov"] == "common P" else
+            "vertex-dependent Lyapunov matrices on pieces of the polytope (extended BRL), valid for constant β")
+    notes = [f"γ_ref bounds ‖r_ref − r‖₂/‖[u; d; f]‖₂ over the whole polytope, certified with {lyap} "
+             "(sufficient only); r_ref is the nominal unified-solution FDF (reference model (8.21))",
+             "certified_gamma_dr: robust ‖d → r‖∞ of the exported generator, re-certified independently "
+             f"({checks.get('certified_gamma_dr_lemma', 'no certificate')})"]
     if np.linalg.norm(V, 2) < 1e-3 * np.linalg.norm(Vopt, 2):
         warnings.append(f"degenerate optimum: ‖V‖₂ = {np.linalg.norm(V, 2):.2e} ≈ 0, so r ≈ 0 and γ_ref = ‖r_ref‖ "
                         "(the uncertainty is too large for the reference model to be tracked); the residual is useless")
@@ -667,7 +781,8 @@ METHODS = [
     Method(
         name="refmodel-polytopic",
         section="Ding 2008, Sec. 8.3.3, Alg. 8.2 ((8.37)–(8.43), CT and DT)",
-        summary="reference-model FDF robust over a polytope: min ‖r_ref − r‖ (unified-solution reference), common P",
+        summary="reference-model FDF robust over a polytope: min ‖r_ref − r‖ (unified-solution reference), "
+                "common P then vertex-dependent P_i",
         options=POLY_OPTIONS,
         conditions="polytopic (or parametric) uncertainty declared; every vertex stable; (C, A) detectable",
         applies=_poly_defect,

@@ -102,6 +102,32 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
     raise NumericsError(f"{what}: no solver returned an optimal, verified solution ({detail})")
 
 
+def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what: str = "LMI",
+                  rel: float = 1e-5, margin_cap: float = 1.0) -> LMIResult:
+    """min g with a verified solution, backing off from the boundary when needed.
+
+    ``margin`` is a cvxpy variable used as the strictness margin of the constraints (``M ⪯ −margin·I``,
+    ``P ⪰ margin·I``, with a lower bound on it among ``constraints``). Phase 1 minimises g; if its
+    solution does not pass ``verify`` (interior-point solutions sit on the boundary of the feasible
+    set, within the solver's tolerance), phase 2 fixes ``g ≤ g*·(1 + rel)`` and maximises the margin
+    (up to ``margin_cap``), which moves the point inside and makes the verification robust; the
+    certified value then is at most g*(1 + rel). Raises NumericsError naming ``what`` otherwise.
+    """
+    import cvxpy as cp
+
+    first = solve(cp.Minimize(g), constraints, solvers=solvers, what=what)
+    try:
+        checks = verify() or {}
+        return LMIResult(first.status, first.value, first.solver, first.attempts, checks)
+    except NumericsError:
+        pass
+    gstar = first.value
+    bound = gstar + rel * max(abs(gstar), 1e-12)
+    res = solve(cp.Maximize(margin), constraints + [g <= bound, margin <= margin_cap], solvers=solvers,
+                what=f"{what} (backed off to {bound:.6g})", verify=verify)
+    return LMIResult(res.status, float(g.value), res.solver, first.attempts + res.attempts, res.checks)
+
+
 def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float = VERIFY_RTOL,
                     scale: float | None = None) -> float:
     """Check ``sign·M ⪰ −rtol·scale·I`` for a numeric symmetric matrix; return the relative margin.
@@ -131,4 +157,5 @@ def value(expr) -> np.ndarray:
     return v
 
 
-__all__ = ["DEFAULT_SOLVERS", "LMIResult", "VERIFY_RTOL", "solve", "sym", "value", "verify_definite"]
+__all__ = ["DEFAULT_SOLVERS", "LMIResult", "VERIFY_RTOL", "solve", "solve_backoff", "sym", "value",
+           "verify_definite"]
