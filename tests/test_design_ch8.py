@@ -171,9 +171,9 @@ def test_refmodel_polytopic_promise(seed, domain, nv):
 def test_refmodel_polytopic_not_worse_than_unified():
     """Guaranteed: γ_ref ≤ the common-P certificate of the nominal unified design (a starting point of the
     refinement), and the vertex-dependent rounds (default) never end above the common-P rounds. Measured: with
-    vertex-dependent Lyapunov matrices γ_ref gets below even the unified design's worst *vertex* gain (an
-    uncertified lower bound of its worst case) on 2 of these 3 plants (0.85, 1.24, 0.97; common P: 0.89, 1.73,
-    0.98); bench/lmi_uncertain.py reports the distribution on larger plants."""
+    piecewise vertex-dependent Lyapunov matrices γ_ref gets below even the unified design's worst *vertex* gain
+    (an uncertified lower bound of its worst case) on all three plants (0.854, 0.910, 0.970; common P: 0.89,
+    1.73, 0.98); bench/lmi_uncertain.py reports the distribution on larger plants."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.robust_uncertain import RefModelData
 
@@ -189,7 +189,7 @@ def test_refmodel_polytopic_not_worse_than_unified():
         common = min(v for h, v in c["refinement"] if "full-P" in h or "fixed P" in h)
         assert c["gamma_ref"] <= common * (1 + 1e-6)
         ratios.append(c["gamma_ref"] / c["unified_worst_vertex_gain_ref"])
-    assert sum(r < 1.0 for r in ratios) >= 2, ratios
+    assert max(ratios) < 1.0, ratios
 
 
 def test_vehicle_lateral_benchmark():

@@ -327,7 +327,8 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
                                 rtol: float = 1e-3) -> dict:
     """Robust H∞ bound over a polytope with *piecewise* parameter-dependent Lyapunov matrices.
 
-    :func:`robust_hinf_polytopic_pd` on the whole polytope, then, while the worst piece's bound exceeds
+    The better of Lemma 8.2 (common P) and :func:`robust_hinf_polytopic_pd` on the whole polytope, then,
+    while the worst piece's bound exceeds
     the H∞ norms at its own vertices by more than ``rtol`` (relative) and fewer than ``max_pieces``
     pieces exist, that piece is bisected along its longest edge (:func:`split_longest_edge`) and both
     halves are certified separately. The bound is the max over the pieces (valid for constant β; it
@@ -338,10 +339,23 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
 
     X = np.array([np.concatenate([np.ravel(getattr(s, k)) for k in "ABCD"]) for s in systems])
 
-    def certify(W):
+    def certify(W):  # the better of a common P (tight on small pieces) and the extended BRL
         sub = [combine_systems(systems, w) for w in W]
-        r = robust_hinf_polytopic_pd(sub, solvers=solvers)
-        return {"W": W, "gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "margins": r["margins"]}
+        best = None
+        try:
+            best = robust_hinf_polytopic(sub, solvers=tuple(solvers)[:1])
+        except NumericsError:
+            pass
+        if best is None or best["gamma_lmi"] > best["vertex_gamma_lower"] * (1 + rtol):
+            try:
+                r = robust_hinf_polytopic_pd(sub, solvers=solvers)
+            except NumericsError:
+                if best is None:
+                    raise
+            else:
+                if best is None or r["gamma_lmi"] < best["gamma_lmi"]:
+                    best = r
+        return {"W": W, "gamma": best["gamma_lmi"], "lower": best["vertex_gamma_lower"], "margins": best["margins"]}
 
     pieces = [certify(np.eye(len(systems)))]
     while len(pieces) < max_pieces:

@@ -277,7 +277,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
         finals.append((L, V, ga, label))
     best = min(finals, key=lambda c: c[2], default=None)
     if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
-        best = _refine_vertex(ctx, *best, rounds, history, int(opts.get("pieces", 4))) or best
+        best = _refine_vertex(ctx, *best, rounds, history, int(opts.get("pieces", 8))) or best
     if best is None or not math.isfinite(best[2]):
         raise NumericsError("reference-model design: the designed (L, V) could not be certified by the full-P "
                             "analysis LMI (numerical trouble; try scale_states or the SCS solver)")
@@ -309,12 +309,12 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     ds = ctx["vertex_deltas"]
     X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in ds])
     try:
-        pieces = [{"W": np.eye(len(ds)), **_analysis_pd(ctx, L, V, ctx["data"])}]
+        pieces = [{"W": np.eye(len(ds)), **_analysis_piece(ctx, L, V, ctx["data"])}]
         while len(pieces) < max_pieces:
             worst = max(pieces, key=lambda p: p["gamma"])
             if worst["gamma"] <= worst["lower"] * (1 + 1e-3):
                 break
-            halves = [{"W": W, **_analysis_pd(ctx, L, V, _piece_data(ctx, W))}
+            halves = [{"W": W, **_analysis_piece(ctx, L, V, _piece_data(ctx, W))}
                       for W in split_longest_edge(worst["W"], X)]
             pieces = [p for p in pieces if p is not worst] + halves
     except NumericsError:
@@ -326,12 +326,12 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
             L1, V1, g1 = _synth_fixed(ctx, {"pieces": pieces})
         except NumericsError:
             break
-        history.append((f"{label}: (L, V) at fixed slacks G", g1))
+        history.append((f"{label}: (L, V) at the fixed certificates of the pieces", g1))
         if g1 >= gp * (1 - 1e-6):
             break
         L, V, gp = L1, V1, g1
         try:
-            pieces = [{**p, **_analysis_pd(ctx, L, V, p["data"], eps=p["eps"])} for p in pieces]
+            pieces = [{"W": p["W"], **_analysis_piece(ctx, L, V, p["data"], eps=p.get("eps"))} for p in pieces]
         except NumericsError:
             break
         gp = max(p["gamma"] for p in pieces)
@@ -422,13 +422,14 @@ def _synth_blockdiag(ctx):
     return L, _val(V), gamma, info
 
 
-def _analysis(ctx, L, V):
-    """Full-P certificate of ‖r_ref − r‖ at fixed (L, V): (γ, P) (Lemma 8.2 / Lemma 8.1 + BRL)."""
+def _analysis(ctx, L, V, data=None):
+    """Full-P certificate of ‖r_ref − r‖ at fixed (L, V): (γ, P) (Lemma 8.2 / Lemma 8.1 + BRL); ``data``: the
+    vertices of a piece of the polytope (default: all)."""
     from fdi_cli.analysis.robust import robust_hinf_normbounded, robust_hinf_polytopic
 
     ps, nb = ctx["plant"], ctx["nb"]
     ts = ps.ts if ps.discrete else None
-    systems = [dd.system(L, V, ts) for dd in ctx["data"]]
+    systems = [dd.system(L, V, ts) for dd in (ctx["data"] if data is None else data)]
     if nb is None:
         r = robust_hinf_polytopic(systems, solvers=ctx["solvers"], scale_states=False)
         return r["gamma_lmi"], r["P"]
@@ -441,9 +442,10 @@ def _synth_fixed(ctx, cert: dict):
     """(L, V, γ) at fixed Lyapunov certificates, where the BRL is linear in (L, V, γ, ε):
 
     * ``{"P": P}`` — a common full P (Lemma 8.2 / Lemma 8.1 + BRL);
-    * ``{"pieces": [{"data", "G", "eps"}, …]}`` — per piece of the polytope, the slack G of the extended
-      BRL (:func:`fdi_cli.analysis.robust.extended_brl_blocks`) with free matrices P_i at the piece's
-      vertices (polytopes only): G A_o = G [A_xx; A_e0] − G_e L A_e1 stays linear in L.
+    * ``{"pieces": [{"data", "G", "eps"} or {"data", "P"}, …]}`` — per piece of the polytope, either a
+      common P of the piece, or the slack G of the extended BRL
+      (:func:`fdi_cli.analysis.robust.extended_brl_blocks`) with free matrices P_i at the piece's vertices
+      (polytopes only): G A_o = G [A_xx; A_e0] − G_e L A_e1 stays linear in L.
     """
     import cvxpy as cp
 
@@ -456,20 +458,22 @@ def _synth_fixed(ctx, cert: dict):
     V = cp.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
     g = cp.Variable()
     eps = cp.Variable() if nb is not None else None
-    vertex = "pieces" in cert
-    if vertex:  # (vertex data, matrix multiplying A_o from the left, ε, Lyapunov matrix)
-        blocks = [(dd, p["G"], p["eps"], cp.Variable((3 * n, 3 * n), symmetric=True))
-                  for p in cert["pieces"] for dd in p["data"]]
-    else:
-        blocks = [(dd, cert["P"], None, cert["P"]) for dd in ctx["data"]]
+    # blocks: (vertex data, matrix multiplying A_o from the left, ε, Lyapunov matrix, extended BRL?)
+    blocks = []
+    for p in cert.get("pieces", [{"P": cert.get("P"), "data": ctx["data"]}]):
+        for dd in p["data"]:
+            if "G" in p:
+                blocks.append((dd, p["G"], p["eps"], cp.Variable((3 * n, 3 * n), symmetric=True), True))
+            else:
+                blocks.append((dd, p["P"], None, p["P"], False))
 
     def rows_for(block, P_, L_, V_, g_, eps_):
-        dd, W, ew, _ = block
+        dd, W, ew, _, extended = block
         We = W[:, 2 * n:]
         WA = W @ np.vstack([dd.Axx, dd.Ae0]) - We @ L_ @ dd.Ae1
         WB = W @ np.vstack([dd.Bxx, dd.Be0]) - We @ L_ @ dd.Be1
         C, D = dd.Cc0 - V_ @ dd.Cc1, dd.Dc0 - V_ @ dd.Dc1
-        if vertex:
+        if extended:
             return extended_brl_blocks(P_, W, WA, WB, C, D, g_, ps.discrete, ew)
         Lx = Fy = None
         if nb is not None:
@@ -482,25 +486,25 @@ def _synth_fixed(ctx, cert: dict):
     for b in blocks:
         M = bmat(rows_for(b, b[3], L, V, g, eps))
         cons.append(symm(M) << -mu * I(M.shape[0]))
-    if vertex:
-        cons += [b[3] >> mu * I(3 * n) for b in blocks]
+    cons += [b[3] >> mu * I(3 * n) for b in blocks if b[4]]
     if eps is not None:
         cons.append(eps >= mg)
     if ctx["kappa"] is not None:
         k = float(ctx["kappa"])
         cons.append(symm(bmat([[k * I(n), L], [L.T, k * I(m)]])) >> 0)
-    kind = "extended BRL" if vertex else "fixed-P BRL"
-
     def verify():
         ev = float(eps.value) if eps is not None else None
-        out = {f"{kind} {i}": verify_definite(bmat(rows_for(b, _val(b[3]), _val(L), _val(V), float(g.value), ev)),
-                                              f"{kind} {i}", -1) for i, b in enumerate(blocks)}
-        if vertex:
-            out.update({f"P_{i}": verify_definite(_val(b[3]), f"P_{i}", 1) for i, b in enumerate(blocks)})
+        out = {}
+        for i, b in enumerate(blocks):
+            kind = "extended BRL" if b[4] else "fixed-P BRL"
+            out[f"{kind} {i}"] = verify_definite(bmat(rows_for(b, _val(b[3]), _val(L), _val(V), float(g.value), ev)),
+                                                 f"{kind} {i}", -1)
+            if b[4]:
+                out[f"P_{i}"] = verify_definite(_val(b[3]), f"P_{i}", 1)
         return out
 
     solve_backoff(g, mu, cons, verify, solvers=ctx["solvers"], margin_cap=1e-3 * ctx["scale"],
-                  what=f"reference-model design, (L, V) at a fixed {'slack G (vertex P_i)' if vertex else 'P'}")
+                  what="reference-model design, (L, V) at fixed Lyapunov certificates")
     gv = float(g.value)
     return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
 
@@ -514,6 +518,31 @@ def _analysis_pd(ctx, L, V, data, eps=None) -> dict:
     systems = [dd.system(L, V, ps.ts if ps.discrete else None) for dd in data]
     r = robust_hinf_polytopic_pd(systems, solvers=ctx["solvers"], eps_values=eps)
     return {"gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "G": r["G"], "eps": r["eps"], "data": data}
+
+
+def _analysis_piece(ctx, L, V, data, eps=None) -> dict:
+    """The better certificate of one piece of the polytope: a common P (Lemma 8.2; tight on small pieces) or,
+    when that exceeds the vertex gains by 1e-3, the extended BRL with vertex P_i (:func:`_analysis_pd`)."""
+    from fdi_cli.numerics.norms import hinf_norm
+
+    ps = ctx["plant"]
+    out = None
+    try:
+        g, P = _analysis(ctx, L, V, data)
+        lower = max(hinf_norm(dd.system(L, V, ps.ts if ps.discrete else None)) for dd in data)
+        out = {"gamma": g, "lower": lower, "P": P, "data": data}
+    except NumericsError:
+        pass
+    if out is None or out["gamma"] > out["lower"] * (1 + 1e-3):
+        try:
+            pd = _analysis_pd(ctx, L, V, data, eps)
+        except NumericsError:
+            if out is None:
+                raise
+        else:
+            if out is None or pd["gamma"] < out["gamma"]:
+                out = pd
+    return out
 
 
 def _piece_data(ctx, W) -> list:
@@ -575,7 +604,7 @@ POLY_OPTIONS = Map({
                       "valid for constant β)", enum=["common", "vertex"]), default="vertex"),
     "pieces": F(Num("lyapunov: vertex — at most this many sub-polytopes (bisected along the longest edge while the "
                     "certificate of the worst exceeds its vertex gains), each with its own slack G",
-                    minimum=1, integer=True), default=4),
+                    minimum=1, integer=True), default=8),
 })
 
 
