@@ -374,3 +374,18 @@ def test_uncertainty_plots(tmp_path):
     sg = sampled_gains(plant, U, res.generator.system, count=50)
     p2 = plot_gain_histogram(tmp_path / "gains.png", sg["gains"], res.checks["certified_gamma_dr"])
     assert all((tmp_path / n).stat().st_size > 1000 for n in ("band.png", "gains.png")) and p1 and p2
+    # the before/after table of the report: same sampled plants as sampled_gains (seed 0)
+    from fdi_cli.analysis.robust import robustness_table
+    from fdi_cli.design.unified import fdf_generator
+
+    c = res.checks
+    ref, des = robustness_table(plant, U, {"reference": fdf_generator(plant, c["L_opt"], c["V_opt"]),
+                                          "design": res.generator.system}, count=50, seed=0)
+    assert des["worst_Rd"] == pytest.approx(sg["max"], rel=1e-9) and des["unstable"] == 0
+    assert des["nominal_Rd"] <= des["worst_Rd"] <= c["certified_gamma_dr"] * (1 + 1e-6)
+    from fdi_cli.design.internal import internal_form
+    from fdi_cli.numerics.norms import hminus_index
+
+    worst_h = min(hminus_index(internal_form(pv, res.generator.system).block("f"))
+                  for pv in U.sample(plant, 50, np.random.default_rng(0)))
+    assert des["worst_Hminus"] == pytest.approx(worst_h, rel=1e-9) and ref["worst_Hminus"] > 0

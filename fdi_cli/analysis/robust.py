@@ -661,6 +661,36 @@ def sampled_gains(plant, unc, gen_system: SS, count: int = 200, seed: int = 0, c
     return {"gains": np.asarray(gains), "stable": np.asarray(stable), "max": float(np.max(gains))}
 
 
+def robustness_table(plant, unc, generators: dict, count: int = 50, seed: int = 1) -> list[dict]:
+    """Nominal and sampled worst-case ‖R_d‖∞ and H−(R_f) of each generator composed with the plant and with
+    ``count`` plants sampled from ``unc`` (vertices first) — the before/after comparison of the Ch. 8 digest
+    §3.2 report (reference model vs robust design). Pure function; ``generators``: name → SS [u; y] → r.
+    Each row: generator, nominal_Rd, worst_Rd, nominal_Hminus, worst_Hminus, unstable (sampled compositions
+    that are unstable; their gains are ∞ and they are left out of the H− minimum), Rd_gains (all samples)."""
+    from fdi_cli.design.internal import internal_form
+    from fdi_cli.numerics.norms import hinf_norm, hminus_index
+
+    def indices(pv, gen):
+        form = internal_form(pv, gen)
+        if not form.system.is_stable():
+            return np.inf, np.nan
+        rd = hinf_norm(form.block("d")) if plant.kd else np.nan
+        hm = hminus_index(form.block("f")) if plant.kf else np.nan
+        return rd, hm
+
+    plants = list(unc.sample(plant, count, np.random.default_rng(seed)))
+    rows = []
+    for name, gen in generators.items():
+        rd0, hm0 = indices(plant, gen)
+        vals = np.array([indices(pv, gen) for pv in plants])
+        stable = np.isfinite(vals[:, 0])
+        rows.append({"generator": name, "nominal_Rd": float(rd0), "worst_Rd": float(np.max(vals[:, 0])),
+                     "nominal_Hminus": float(hm0),
+                     "worst_Hminus": float(np.nanmin(vals[stable, 1])) if plant.kf and stable.any() else float("nan"),
+                     "unstable": int(np.sum(~stable)), "Rd_gains": vals[:, 0].tolist()})
+    return rows
+
+
 def stochastic_monte_carlo(plant, unc, L, V, u, d, f, runs: int = 2000, seed: int = 0, dist: str = "normal") -> dict:
     """Monte Carlo of the FDF (L, V) on the stochastically uncertain plant (Ding 2008 (8.52)–(8.56)),
     x(0) = x̂(0) = 0, inputs u (N×k_u), d (N×k_d), f (N×k_f) common to all runs. Returns the sample mean
@@ -709,5 +739,5 @@ def reference_residual(plant, Lopt, Vopt, d, f) -> np.ndarray:
     return np.array(out)
 
 
-__all__ = ["reference_residual", "stochastic_monte_carlo", "bmat", "brl_blocks", "generator_hinf_bound", "ms_operator", "ms_stability", "robust_hinf_normbounded",
+__all__ = ["reference_residual", "robustness_table", "stochastic_monte_carlo", "bmat", "brl_blocks", "generator_hinf_bound", "ms_operator", "ms_stability", "robust_hinf_normbounded",
            "robust_hinf_polytopic", "robust_hminus_polytopic", "robustify", "sampled_gains"]

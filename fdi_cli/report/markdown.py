@@ -162,13 +162,20 @@ def render(out, result: dict, figures: dict) -> str:
         if "statistic" in figures:
             L += ["The fault-free statistic against the χ² distribution its threshold rests on:", "",
                   f"![statistic histogram]({figures['statistic']})", ""]
-        if "uncertainty_band" in figures or "uncertainty_gains" in figures:
+        if "uncertainty_band" in figures or "uncertainty_gains" in figures or figures.get("uncertainty_table"):
             L += ["### Under the declared model uncertainty", "",
                   "The design evaluated on 50 plants sampled from the uncertainty (vertices first for polytopes): "
                   "the evaluation function of the first fault scenario without disturbance, and the d → r gain "
                   "of the exported generator composed with each sampled plant"
                   + (f" ({figures['uncertainty_unstable']} sampled plants give an unstable composition)"
                      if figures.get("uncertainty_unstable") else "") + ".", ""]
+            rows = figures.get("uncertainty_table") or []
+            if rows:
+                L += ["Nominal against the worst of the 50 sampled plants (unstable compositions counted apart):", ""]
+                L += _table(["generator", "‖R_d‖∞ nominal", "‖R_d‖∞ worst sampled", "H−(R_f) nominal",
+                             "H−(R_f) worst sampled", "unstable"],
+                            [[r["generator"], r["nominal_Rd"], r["worst_Rd"], r["nominal_Hminus"], r["worst_Hminus"],
+                              r["unstable"]] for r in rows])
             for key in ("uncertainty_band", "uncertainty_gains"):
                 if key in figures:
                     L += [f"![{key}]({figures[key]})", ""]

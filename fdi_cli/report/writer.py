@@ -154,7 +154,7 @@ def _uncertainty_figures(out, tmp: Path) -> dict:
     the open-loop composition of a perturbed unstable plant has no meaning."""
     import numpy as np
 
-    from fdi_cli.numerics.norms import hinf_norm
+    from fdi_cli.analysis.robust import robustness_table
     from fdi_cli.report.uncertainty_plots import (
         plot_gain_histogram,
         plot_residual_band,
@@ -190,20 +190,21 @@ def _uncertainty_figures(out, tmp: Path) -> dict:
                            onset=scen["start"] if scen else None, r_unit="residual units", quantity=f"J ({out.threshold['function']})",
                            title=f"{spec.name}: J over 50 sampled plants ({unc.kind}), {scen['name'] if scen else ''}")
         figs["uncertainty_band"] = "uncertainty_band.png"
-    if plant.kd:
-        gains = []
-        for pv in unc.sample(plant, 50, np.random.default_rng(1)):
-            try:
-                from fdi_cli.design.internal import internal_form
+    gens = {"design": gen}
+    checks = d.result.checks
+    if checks.get("L_opt") is not None and checks.get("V_opt") is not None:
+        from fdi_cli.design.unified import fdf_generator
 
-                gains.append(hinf_norm(internal_form(pv, gen).block("d")))
-            except Exception:  # an unstable sampled plant: no finite gain  # noqa: BLE001
-                gains.append(np.inf)
-        cert = d.result.checks.get("certified_gamma_dr")
-        plot_gain_histogram(tmp / "uncertainty_gains.png", gains, certified=cert,
+        gens = {"reference model (nominal unified FDF)": fdf_generator(plant, np.asarray(checks["L_opt"]),
+                                                                      np.asarray(checks["V_opt"])), **gens}
+    table = robustness_table(plant, unc, gens, count=50, seed=1)
+    figs["uncertainty_table"] = [{k: v for k, v in row.items() if k != "Rd_gains"} for row in table]
+    if plant.kd:
+        gains = table[-1]["Rd_gains"]
+        plot_gain_histogram(tmp / "uncertainty_gains.png", gains, certified=checks.get("certified_gamma_dr"),
                             title=f"{spec.name}: ‖R_d‖∞ over 50 sampled plants")
         figs["uncertainty_gains"] = "uncertainty_gains.png"
-        figs["uncertainty_unstable"] = int(np.sum(~np.isfinite(gains)))
+        figs["uncertainty_unstable"] = table[-1]["unstable"]
     return figs
 
 
