@@ -6,7 +6,10 @@ Part 2: on seeded random polytopic plants (n = 2..10, 2–8 vertices), the certi
 refmodel-polytopic against the nominal unified design applied to the same uncertain plant: its worst
 vertex gain (an uncertified lower bound of its worst case) and its full-P certificate.
 
-Run:  .venv/bin/python bench/lmi_uncertain.py [--quick]
+Part 2 runs every plant twice, with ``lyapunov: common`` (one P, the book's Alg. 8.2) and ``vertex`` (the default
+refinement with vertex-dependent Lyapunov matrices), each design in a child process with a time limit.
+
+Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--part1 | --part2] [--timeout=SECONDS]
 """
 
 from __future__ import annotations
@@ -73,39 +76,64 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
             sys.stdout.flush()
 
 
-def part2(count=24):
+def _part2_case(seed, n, nv, lyapunov, queue):
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.registry import get_method
     from fdi_cli.design.robust_uncertain import RefModelData
 
+    plant, U = random_polytopic(500 + seed, n, nv)
+    t0 = time.perf_counter()
+    try:
+        c = get_method("refmodel-polytopic").design(plant, {"lyapunov": lyapunov}).checks
+    except Exception as exc:  # noqa: BLE001
+        queue.put(("failed", str(exc)[:80]))
+        return
+    dt = time.perf_counter() - t0
+    uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
+                                 for d in U.deltas(plant)])["gamma"]
+    queue.put(("ok", c["gamma_ref"], c["unified_worst_vertex_gain_ref"], uni, dt))
+
+
+def part2(count=24, timeout=180.0):
+    """Each design runs in a child process with a time limit (large n with many vertices: minutes per SDP)."""
+    import multiprocessing as mp
+
     print("\nPart 2: refmodel-polytopic vs the nominal unified design on the same polytope")
-    print(f"{'seed':>4} {'n':>3} {'verts':>5} {'gamma_ref':>10} {'unif. worst vtx':>15} {'unif. cert.':>11} "
-          f"{'ratio_vtx':>9} {'ratio_cert':>10} {'time [s]':>8}")
-    r_v, r_c = [], []
+    print(f"(per design at most {timeout:g} s; 'common': one P as in Alg. 8.2, 'vertex': the default refinement)")
+    print(f"{'seed':>4} {'n':>3} {'verts':>5} {'lyapunov':>8} {'gamma_ref':>10} {'unif. worst vtx':>15} "
+          f"{'unif. cert.':>11} {'ratio_vtx':>9} {'ratio_cert':>10} {'time [s]':>8}")
+    ratios = {"common": [], "vertex": []}
     rng = np.random.default_rng(2024)
+    ctx = mp.get_context("fork")
     for seed in range(count):
         n, nv = int(rng.integers(2, 11)), int(rng.integers(2, 9))
-        plant, U = random_polytopic(500 + seed, n, nv)
-        t0 = time.perf_counter()
-        try:
-            res = get_method("refmodel-polytopic").design(plant, {})
-        except Exception as exc:  # noqa: BLE001
-            print(f"{seed:>4} {n:>3} {nv:>5}  FAILED: {str(exc)[:90]}")
-            continue
-        dt = time.perf_counter() - t0
-        c = res.checks
-        uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
-                                     for d in U.deltas(plant)])["gamma"]
-        rv, rc = c["gamma_ref"] / c["unified_worst_vertex_gain_ref"], c["gamma_ref"] / uni
-        r_v.append(rv)
-        r_c.append(rc)
-        print(f"{seed:>4} {n:>3} {nv:>5} {c['gamma_ref']:>10.4g} {c['unified_worst_vertex_gain_ref']:>15.4g} "
-              f"{uni:>11.4g} {rv:>9.3f} {rc:>10.3f} {dt:>8.2f}")
-        sys.stdout.flush()
-    r_v, r_c = np.array(r_v), np.array(r_c)
+        for lyap in ("common", "vertex"):
+            q = ctx.Queue()
+            proc = ctx.Process(target=_part2_case, args=(seed, n, nv, lyap, q))
+            proc.start()
+            proc.join(timeout)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join()
+                print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  time limit ({timeout:g} s) reached")
+                continue
+            out = q.get() if not q.empty() else ("failed", f"exit code {proc.exitcode}")
+            if out[0] != "ok":
+                print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  FAILED: {out[1]}")
+                continue
+            _, g, uv, uc, dt = out
+            ratios[lyap].append((g / uv, g / uc))
+            print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8} {g:>10.4g} {uv:>15.4g} {uc:>11.4g} {g / uv:>9.3f} {g / uc:>10.3f} "
+                  f"{dt:>8.2f}")
+            sys.stdout.flush()
     q = lambda r: ", ".join(f"{p}%: {np.percentile(r, p):.3f}" for p in (0, 25, 50, 75, 100))  # noqa: E731
-    print(f"\nratio γ_ref / unified worst-vertex gain ({r_v.size} plants): {q(r_v)}; ≤ 1 in {np.mean(r_v <= 1):.0%}")
-    print(f"ratio γ_ref / unified full-P certificate: {q(r_c)}; ≤ 1 in {np.mean(r_c <= 1 + 1e-6):.0%}")
+    for lyap, rs in ratios.items():
+        if not rs:
+            continue
+        r_v, r_c = np.array(rs).T
+        print(f"\n{lyap}: ratio γ_ref / unified worst-vertex gain ({r_v.size} plants): {q(r_v)}; "
+              f"≤ 1 in {np.mean(r_v <= 1):.0%}")
+        print(f"{lyap}: ratio γ_ref / unified full-P certificate: {q(r_c)}; ≤ 1 in {np.mean(r_c <= 1 + 1e-6):.0%}")
 
 
 if __name__ == "__main__":
@@ -113,4 +141,5 @@ if __name__ == "__main__":
     if "--part2" not in sys.argv:
         part1(ns=(4, 8) if quick else (4, 8, 16), nvs=(2, 8) if quick else (2, 8, 32))
     if "--part1" not in sys.argv:
-        part2(8 if quick else 16)
+        limit = next((float(a.split("=", 1)[1]) for a in sys.argv if a.startswith("--timeout=")), None)
+        part2(8 if quick else 16, timeout=limit or (60.0 if quick else 180.0))

@@ -323,6 +323,28 @@ def combine_systems(systems: list[SS], w: np.ndarray) -> SS:
     return SS(*(sum(wj * getattr(s, key) for wj, s in zip(w, systems)) for key in "ABCD"), systems[0].ts)
 
 
+def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 1e-3, eps_values=None) -> dict:
+    """The better certificate of one (sub-)polytope: Lemma 8.2's common P (cheap, and tight on small pieces)
+    or, when that exceeds the vertex gains by more than ``rtol``, the extended BRL with vertex P_i
+    (:func:`robust_hinf_polytopic_pd`, ε from ``eps_values``). The result of the winner: common P → key
+    ``P``; extended BRL → keys ``G``, ``eps``, ``P_vertices``."""
+    best = None
+    try:
+        best = robust_hinf_polytopic(systems, solvers=tuple(solvers)[:1])
+    except NumericsError:
+        pass
+    if best is None or best["gamma_lmi"] > best["vertex_gamma_lower"] * (1 + rtol):
+        try:
+            r = robust_hinf_polytopic_pd(systems, solvers=solvers, eps_values=eps_values)
+        except NumericsError:
+            if best is None:
+                raise
+        else:
+            if best is None or r["gamma_lmi"] < best["gamma_lmi"]:
+                best = r
+    return best
+
+
 def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=DEFAULT_SOLVERS,
                                 rtol: float = 1e-3) -> dict:
     """Robust H∞ bound over a polytope with *piecewise* parameter-dependent Lyapunov matrices.
@@ -339,22 +361,8 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
 
     X = np.array([np.concatenate([np.ravel(getattr(s, k)) for k in "ABCD"]) for s in systems])
 
-    def certify(W):  # the better of a common P (tight on small pieces) and the extended BRL
-        sub = [combine_systems(systems, w) for w in W]
-        best = None
-        try:
-            best = robust_hinf_polytopic(sub, solvers=tuple(solvers)[:1])
-        except NumericsError:
-            pass
-        if best is None or best["gamma_lmi"] > best["vertex_gamma_lower"] * (1 + rtol):
-            try:
-                r = robust_hinf_polytopic_pd(sub, solvers=solvers)
-            except NumericsError:
-                if best is None:
-                    raise
-            else:
-                if best is None or r["gamma_lmi"] < best["gamma_lmi"]:
-                    best = r
+    def certify(W):
+        best = piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol)
         return {"W": W, "gamma": best["gamma_lmi"], "lower": best["vertex_gamma_lower"], "margins": best["margins"]}
 
     pieces = [certify(np.eye(len(systems)))]

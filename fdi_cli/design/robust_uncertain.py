@@ -422,14 +422,13 @@ def _synth_blockdiag(ctx):
     return L, _val(V), gamma, info
 
 
-def _analysis(ctx, L, V, data=None):
-    """Full-P certificate of ‖r_ref − r‖ at fixed (L, V): (γ, P) (Lemma 8.2 / Lemma 8.1 + BRL); ``data``: the
-    vertices of a piece of the polytope (default: all)."""
+def _analysis(ctx, L, V):
+    """Full-P certificate of ‖r_ref − r‖ at fixed (L, V): (γ, P) (Lemma 8.2 / Lemma 8.1 + BRL)."""
     from fdi_cli.analysis.robust import robust_hinf_normbounded, robust_hinf_polytopic
 
     ps, nb = ctx["plant"], ctx["nb"]
     ts = ps.ts if ps.discrete else None
-    systems = [dd.system(L, V, ts) for dd in (ctx["data"] if data is None else data)]
+    systems = [dd.system(L, V, ts) for dd in ctx["data"]]
     if nb is None:
         r = robust_hinf_polytopic(systems, solvers=ctx["solvers"], scale_states=False)
         return r["gamma_lmi"], r["P"]
@@ -509,40 +508,16 @@ def _synth_fixed(ctx, cert: dict):
     return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
 
 
-def _analysis_pd(ctx, L, V, data, eps=None) -> dict:
-    """Parameter-dependent certificate of ‖r_ref − r‖ at fixed (L, V) over the polytope spanned by the
-    vertex ``data``: {gamma, lower (max vertex gain), G, eps, data}."""
-    from fdi_cli.analysis.robust import robust_hinf_polytopic_pd
-
-    ps = ctx["plant"]
-    systems = [dd.system(L, V, ps.ts if ps.discrete else None) for dd in data]
-    r = robust_hinf_polytopic_pd(systems, solvers=ctx["solvers"], eps_values=eps)
-    return {"gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "G": r["G"], "eps": r["eps"], "data": data}
-
-
 def _analysis_piece(ctx, L, V, data, eps=None) -> dict:
-    """The better certificate of one piece of the polytope: a common P (Lemma 8.2; tight on small pieces) or,
-    when that exceeds the vertex gains by 1e-3, the extended BRL with vertex P_i (:func:`_analysis_pd`)."""
-    from fdi_cli.numerics.norms import hinf_norm
+    """Certificate of ‖r_ref − r‖ at fixed (L, V) on the piece of the polytope spanned by the vertex ``data``
+    (:func:`fdi_cli.analysis.robust.piece_certificate`): {gamma, lower (max vertex gain), data, P | G, eps}."""
+    from fdi_cli.analysis.robust import piece_certificate
 
     ps = ctx["plant"]
-    out = None
-    try:
-        g, P = _analysis(ctx, L, V, data)
-        lower = max(hinf_norm(dd.system(L, V, ps.ts if ps.discrete else None)) for dd in data)
-        out = {"gamma": g, "lower": lower, "P": P, "data": data}
-    except NumericsError:
-        pass
-    if out is None or out["gamma"] > out["lower"] * (1 + 1e-3):
-        try:
-            pd = _analysis_pd(ctx, L, V, data, eps)
-        except NumericsError:
-            if out is None:
-                raise
-        else:
-            if out is None or pd["gamma"] < out["gamma"]:
-                out = pd
-    return out
+    r = piece_certificate([dd.system(L, V, ps.ts if ps.discrete else None) for dd in data], solvers=ctx["solvers"],
+                          eps_values=eps)
+    cert = {"G": r["G"], "eps": r["eps"]} if "G" in r else {"P": r["P"]}
+    return {"gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "data": data, **cert}
 
 
 def _piece_data(ctx, W) -> list:
