@@ -390,6 +390,10 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
     return out
 
 
+#: design matrices (L, V, …) up to this many entries go into result.json (the full generator: ``fdi export``)
+MATRIX_JSON_MAX = 400
+
+
 def design_json(d: DesignOutcome) -> dict:
     from fdi_cli.report.jsonout import jsonable
 
@@ -401,6 +405,7 @@ def design_json(d: DesignOutcome) -> dict:
         "poles": [[float(p.real), float(p.imag)] for p in poles], "stable": g.system.is_stable(),
         "residuals": list(g.residuals), "groups": g.groups, "signatures": g.signatures, "estimates": g.estimates,
         "indices": d.result.indices, "checks": d.result.checks,
+        "matrices": {k: v for k, v in g.matrices.items() if np.size(v) <= MATRIX_JSON_MAX},
         "warnings": d.result.warnings, "notes": d.result.notes,
     })
 

@@ -13,6 +13,16 @@ def _fmt(x, digits=4) -> str:
     return str(x)
 
 
+def _entries(v) -> int:
+    return sum(_entries(x) for x in v) if isinstance(v, list) else 1
+
+
+def _matrix(v) -> str:
+    """A small matrix (nested lists) inline, rows separated by ';'."""
+    rows = v if v and isinstance(v[0], list) else [v]
+    return "[" + "; ".join(", ".join(_fmt(x) for x in r) for r in rows) + "]"
+
+
 def _table(header: list[str], rows: list[list]) -> list[str]:
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     out += ["| " + " | ".join(_fmt(c) for c in r) + " |" for r in rows]
@@ -89,9 +99,19 @@ def render(out, result: dict, figures: dict) -> str:
         ])
         L += _table(["fault", "‖R_f‖∞", "DC gain", "sensitive"],
                     [[f, v["hinf"], v["dc_gain"], idx["sensitive_to"][f]] for f, v in idx["faults"].items()])
+        small = {k: v for k, v in (d.get("matrices") or {}).items() if _entries(v) <= 36}
+        if small:
+            L += ["Design matrices: " + "; ".join(f"{k} = {_matrix(v)}" for k, v in small.items()), ""]
         checks = [[k, v] for k, v in d["checks"].items() if not isinstance(v, dict | list)]
         if checks:
             L += ["Verification and existence numbers:", ""] + _table(["check", "value"], checks)
+        margins = [[k, len(v), min(v.values())] for k, v in d["checks"].items()
+                   if k.endswith("margins") and isinstance(v, dict) and v
+                   and all(isinstance(x, float | int) for x in v.values())]
+        if margins:
+            L += ["LMI eigenvalue margins after solving (λ_min of ±M over its scale, re-evaluated with numpy; "
+                  "≥ −1e-7 passes):", ""]
+            L += _table(["record", "LMIs", "smallest margin"], margins)
     if "frequency" in figures:
         L += [f"![singular values over frequency]({figures['frequency']})", ""]
 
