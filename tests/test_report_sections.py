@@ -31,3 +31,26 @@ def test_far_under_the_declared_uncertainty(tmp_path):
     assert fu["uncertainty"] == "norm_bounded" and fu["plants"] == 20 and fu["runs"] == 20
     assert fu["far"] == 0.0 and fu["diverged_runs"] == 0
     assert "Under the declared norm_bounded uncertainty" in (tmp_path / "r" / "report.md").read_text()
+
+
+def test_design_matrices_and_uncertainty_table_in_report(tmp_path):
+    """The three-tank design (fdf, polytopic Δ): L in result.json gives the exported generator's A − LC, inline
+    in the report; the nominal/worst-sampled table is there with the design's nominal ‖R_d‖∞."""
+    import json
+
+    import numpy as np
+
+    res = CliRunner().invoke(main, ["design", "three_tank", "--runs", "20", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    d = json.loads((tmp_path / "r" / "result.json").read_text())["designs"][0]
+    exp = CliRunner().invoke(main, ["export", "three_tank", "--json"])
+    A_gen = np.array(json.loads(exp.output)["A"])
+    from fdi_cli.spec import load_spec
+
+    p = load_spec("three_tank").plant
+    L = np.array(d["matrices"]["L"])
+    assert np.allclose(p.A - L @ p.C, A_gen, rtol=1e-9, atol=1e-9 * np.abs(A_gen).max())
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert "Design matrices: L = [" in md
+    row = next(r for r in md.splitlines() if r.startswith("| design |"))
+    assert float(row.split("|")[2]) == float(f"{d['indices']['Rd_hinf']:.4g}")
