@@ -344,8 +344,14 @@ def test_applies_reasons_and_errors():
     p2 = Plant(A0, np.ones((2, 1)), np.array([[1.0, 0.0]]), np.zeros((1, 1)), np.zeros((2, 1)), np.ones((1, 1)),
                np.zeros((2, 1)), np.ones((1, 1)), faults=(Fault("f", "sensor", 0),))
     U2 = Polytopic(({k: getattr(p2, k) for k in KEYS} | {"A": A0}, {k: getattr(p2, k) for k in KEYS} | {"A": A1}))
+    p2u = replace(p2, meta={"uncertainty": U2})
     with pytest.raises(NumericsError, match="quadratic stability"):
-        get_method("refmodel-polytopic").design(replace(p2, meta={"uncertainty": U2}), {"refine": 0})
+        get_method("refmodel-polytopic").design(p2u, {"refine": 0, "lyapunov": "common"})
+    # … which vertex-dependent Lyapunov matrices on pieces of the segment do certify (every convex combination
+    # is stable): the design exists and keeps its promise on sampled plants
+    res = get_method("refmodel-polytopic").design(p2u, {})
+    assert res.checks["lyapunov"] == "vertex-dependent P_i"
+    _assert_promise(p2u, U2, res, count=40)
     # a plant that is not robustly stable
     pn, Un = random_normbounded_plant(3)
     big = replace(pn, meta={"uncertainty": replace(Un, bound=1e4)})

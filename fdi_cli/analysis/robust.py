@@ -218,8 +218,9 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
 
 
 #: ε of the CT extended BRL, in units of 1/max‖A_i‖ (line search: the LMI is convex for fixed ε only), in the
-#: order tried: on random reference-model error systems 1–3 was best and the search stops at the vertex bound
-EPS_GRID = (1.0, 3.0, 0.3)
+#: order tried (one per decade; the search stops at the vertex bound): 1–10 was best on random reference-model
+#: error systems, 100 was needed for a lightly damped polytope without a common Lyapunov matrix
+EPS_GRID = (1.0, 10.0, 0.1, 100.0)
 
 
 def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True,
@@ -361,8 +362,11 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
 
     X = np.array([np.concatenate([np.ravel(getattr(s, k)) for k in "ABCD"]) for s in systems])
 
-    def certify(W):
-        best = piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol)
+    def certify(W):  # a piece without a certificate (γ = ∞) is split like a loose one
+        try:
+            best = piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol)
+        except NumericsError:
+            return {"W": W, "gamma": math.inf, "lower": 0.0, "margins": {}}
         return {"W": W, "gamma": best["gamma_lmi"], "lower": best["vertex_gamma_lower"], "margins": best["margins"]}
 
     pieces = [certify(np.eye(len(systems)))]
@@ -374,6 +378,9 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
         pieces = [p for p in pieces if p is not worst] + halves
     gains = [hinf_norm(s) for s in systems]
     g = max(p["gamma"] for p in pieces)
+    if not math.isfinite(g):
+        raise NumericsError(f"robust H∞ bound with piecewise parameter-dependent P: no certificate for some of "
+                            f"{len(pieces)} pieces of the polytope")
     margins = {f"piece {i}: {k}": v for i, p in enumerate(pieces) for k, v in p["margins"].items()}
     return {"gamma": max(g, max(gains)), "gamma_lmi": g, "pieces": [(p["W"], p["gamma"]) for p in pieces],
             "vertex_gains": gains, "vertex_gamma_lower": max(gains), "margins": margins}

@@ -275,9 +275,15 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
                 break
             L, V, ga, P = L1, V1, ga1, P1
         finals.append((L, V, ga, label))
-    best = min(finals, key=lambda c: c[2], default=None)
+    ranked = sorted(finals, key=lambda c: c[2])
+    best = ranked[0] if ranked else None
     if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
-        best = _refine_vertex(ctx, *best, rounds, history, int(opts.get("pieces", 8))) or best
+        for cand in ranked:  # the best common-P design; the other starts only while none is certified
+            r = _refine_vertex(ctx, *cand, rounds, history, int(opts.get("pieces", 8)))
+            if r is not None and r[2] < best[2]:
+                best = r
+            if math.isfinite(best[2]):
+                break
     if best is None or not math.isfinite(best[2]):
         raise NumericsError("reference-model design: the designed (L, V) could not be certified by the full-P "
                             "analysis LMI (numerical trouble; try scale_states or the SCS solver)")
@@ -308,18 +314,23 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
         return None
     ds = ctx["vertex_deltas"]
     X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in ds])
-    try:
-        pieces = [{"W": np.eye(len(ds)), **_analysis_piece(ctx, L, V, ctx["data"])}]
-        while len(pieces) < max_pieces:
-            worst = max(pieces, key=lambda p: p["gamma"])
-            if worst["gamma"] <= worst["lower"] * (1 + 1e-3):
-                break
-            halves = [{"W": W, **_analysis_piece(ctx, L, V, _piece_data(ctx, W))}
-                      for W in split_longest_edge(worst["W"], X)]
-            pieces = [p for p in pieces if p is not worst] + halves
-    except NumericsError:
-        return None
+
+    def piece(W, data):  # a piece without a certificate (γ = ∞) is split like a loose one
+        try:
+            return {"W": W, **_analysis_piece(ctx, L, V, data)}
+        except NumericsError:
+            return {"W": W, "gamma": math.inf, "lower": 0.0, "data": data}
+
+    pieces = [piece(np.eye(len(ds)), ctx["data"])]
+    while len(pieces) < max_pieces:
+        worst = max(pieces, key=lambda p: p["gamma"])
+        if worst["gamma"] <= worst["lower"] * (1 + 1e-3):
+            break
+        pieces = [p for p in pieces if p is not worst] + [piece(W, _piece_data(ctx, W))
+                                                          for W in split_longest_edge(worst["W"], X)]
     gp = max(p["gamma"] for p in pieces)
+    if not math.isfinite(gp):
+        return None
     history.append((f"{label}: parameter-dependent analysis, {len(pieces)} piece(s)", gp))
     for _ in range(rounds):
         try:
@@ -612,9 +623,16 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     unc = plant_uncertainty(plant)
     poly = as_polytope(unc, plant)
     deltas = poly.deltas(plant)
-    _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic")
+    vertex_mode = opts.get("lyapunov", "vertex") == "vertex"
+    if not vertex_mode:
+        _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic")
     Lopt, Vopt, ref = _reference(plant, opts)
-    L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas)
+    try:
+        L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas)
+    except NumericsError as exc:
+        if vertex_mode:  # name the likelier cause first
+            _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic (common P and vertex-dependent P_i)")
+        raise exc from None
     gen = fdf_generator(plant, L, V)
     ts = plant.ts if plant.discrete else None
     # independent re-certification of γ_ref with a full (unstructured) common P at the designed (L, V)
