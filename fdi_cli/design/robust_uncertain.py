@@ -113,15 +113,24 @@ def _stability_defect(plant, unc) -> str | None:
 
 
 def _reference(plant, opts) -> tuple[np.ndarray, np.ndarray, str]:
-    """(L_opt, V_opt) of the nominal unified solution (reference model (8.21)/(8.23))."""
+    """(L_opt, V_opt) of the nominal unified solution (reference model (8.21)/(8.23)); with ``reference: auto``
+    the regularised unified_general (Sec. 7.11) when the unified solution does not apply or its Riccati
+    equation has no stabilising solution."""
     from fdi_cli.design.unified import design_unified, design_unified_general, unified_defect
 
     ref = opts.get("reference", "auto")
-    if ref == "auto":
+    auto = ref == "auto"
+    if auto:
         ref = "unified" if unified_defect(plant) is None else "unified_general"
+    res = None
     if ref == "unified":
-        res = design_unified(plant, {})
-    else:
+        try:
+            res = design_unified(plant, {})
+        except (MethodNotApplicable, NumericsError):
+            if not auto:
+                raise
+            ref = "unified_general"  # e.g. no stabilising solution of the Riccati equation (7.294)
+    if res is None:
         res = design_unified_general(plant, {"delta": opts.get("delta", 0.01)})
     return res.generator.matrices["L"], res.generator.matrices["V"], ref
 
