@@ -100,6 +100,25 @@ def _lip(closed_loop: bool):
     return Plant(A, LIP_B, C, np.zeros((3, 1)), Ed, Fd, Ef, Ff, faults=faults)
 
 
+def test_reference_falls_back_to_unified_general(monkeypatch):
+    """reference: auto uses unified_general when the unified solution fails (e.g. no stabilising Riccati
+    solution of (7.294)); an explicit reference: unified reports that failure instead."""
+    import fdi_cli.design.unified as U
+    from fdi_cli.design.robust_uncertain import _reference
+
+    plant, _ = random_polytopic_plant(1)
+    assert _reference(plant, {})[2] == "unified"
+
+    def fail(*a, **k):
+        raise NumericsError("unified solution Riccati (7.294): no stabilising solution")
+
+    monkeypatch.setattr(U, "design_unified", fail)
+    L, V, ref = _reference(plant, {})
+    assert ref == "unified_general" and np.all(np.linalg.eigvals(plant.A - L @ plant.C).real < 0)
+    with pytest.raises(NumericsError, match="7.294"):
+        _reference(plant, {"reference": "unified"})
+
+
 def test_reference_gain_examples_7_6_and_8_1():
     from fdi_cli.design.robust_uncertain import _reference
 
