@@ -319,12 +319,9 @@ TWO_STEP_OPTIONS = Map({
 
 
 def _applies_pfi(plant):
-    add = [f for f in plant.faults if f.additive]
-    if not add:
-        return "no additive faults declared"
-    if len(add) > plant.m:
-        return f"k_f = {len(add)} > m = {plant.m}"
-    return None
+    from fdi_cli.design.isolation_filter import fault_count_defect
+
+    return fault_count_defect(plant, source="Thm 14.1")
 
 
 METHODS = [

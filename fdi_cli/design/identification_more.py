@@ -46,7 +46,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from fdi_cli.design.base import DesignResult
-from fdi_cli.design.identification import _faults, _left_inverse_system, _result, pfi_prechecks
+from fdi_cli.design.identification import _applies_pfi, _faults, _left_inverse_system, _result, pfi_prechecks
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS, series
@@ -329,23 +329,14 @@ DERIV_OPTIONS = Map({**_COMMON, "poles": F(Poles("eigenvalues placed by the free
 UIO_OPTIONS = Map({**_COMMON, "poles": F(Poles("eigenvalues of N = TA − L̃C placed by L = L_0 P (n values)"))})
 
 
-def _applies(plant) -> str | None:
-    add = [f for f in plant.faults if f.additive]
-    if not add:
-        return "no additive faults declared"
-    if len(add) > plant.m:
-        return f"k_f = {len(add)} > m = {plant.m}"
-    return None
-
-
 METHODS = [
     Method(DERIV, "Ding 2008, Sec. 14.2 (Thm 14.3, Alg. 14.2)",
            "fault identification with ẏ: Alg. 14.1 on the extended model [y; Pẏ]; ẏ by s/(τs+1), f̂ = f/(τs+1) "
            "(DT: y(k+1) by one sample of delay, f̂(k) = f(k−1))",
            DERIV_OPTIONS, "rank G_yf = k_f ≤ m, rank [F_f; P C E_f] = k_f (14.13), finite zeros stable (14.14; DT: "
-           "inside the unit disc)", _applies, design_derivative, priority=1),
+           "inside the unit disc)", _applies_pfi, design_derivative, priority=1),
     Method(UIO, "Ding 2008, Sec. 14.2 (Alg. 14.3)",
            "UIO-based fault identification filter: f-independent state estimate, f̂ from y − ŷ and P(ẏ − …)",
            UIO_OPTIONS, "the conditions of Thm 14.3 (= UIO conditions, Cor. 6.6, for F_f = 0); DT: P y(k+1) delayed",
-           _applies, design_uio_fif, priority=1),
+           _applies_pfi, design_uio_fif, priority=1),
 ]

@@ -473,12 +473,16 @@ OPTIONS = Map({
 })
 
 
-def _applies(plant) -> str | None:
-    add = [f for f in plant.faults if f.additive]
-    if not add:
+def fault_count_defect(plant, exact: bool = False, source: str = "Cor. 13.1") -> str | None:
+    """applies() of the isolation and identification filters: additive faults, k_f ≤ m (Ding 2008, Cor. 13.1;
+    ``exact``: k_f = m, e.g. Thm 13.7); the reason names the option that selects fewer faults."""
+    kf = sum(1 for f in plant.faults if f.additive)
+    if not kf:
         return "no additive faults declared"
-    if len(add) > plant.m:
-        return f"k_f = {len(add)} > m = {plant.m} (Ding 2008, Cor. 13.1); select faults with option faults"
+    if kf > plant.m or (exact and kf != plant.m):
+        rel = "≠" if exact else ">"
+        return (f"k_f = {kf} {rel} m = {plant.m} (Ding 2008, {source}); select "
+                f"{'m' if exact else 'fewer'} faults with option faults")
     return None
 
 
@@ -490,7 +494,7 @@ METHODS = [Method(
     options=OPTIONS,
     conditions="m ≥ k_f, rank G_yf = k_f, F_iso left invertible; stable if the transmission zeros of "
                "(A, E_f, C, F_f) are stable, LHP or inside the unit disc (else post-filter)",
-    applies=_applies,
+    applies=fault_count_defect,
     design=design_isolation_filter,
     priority=2,
 )]

@@ -176,12 +176,9 @@ OPTIONS = Map({
 
 
 def _applies(plant) -> str | None:
-    add = [f for f in plant.faults if f.additive]
-    if not add:
-        return "no additive faults declared"
-    if len(add) != plant.m:
-        return f"k_f = {len(add)} ≠ m = {plant.m} (Ding 2008, Thm 13.7); select m faults with option faults"
-    return None
+    from fdi_cli.design.isolation_filter import fault_count_defect
+
+    return fault_count_defect(plant, exact=True, source="Thm 13.7")
 
 
 METHODS = [Method(
