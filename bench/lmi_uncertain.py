@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,26 +23,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 
-def random_polytopic(seed, n, nv, m=2, size=0.5):
-    from conftest import random_plant
-    from scipy.linalg import solve_continuous_lyapunov
+def random_polytopic(seed, n, nv):
+    """The seeded polytopic plants of the Ch. 8 tests (tests/conftest.py), n states, nv vertices."""
+    from conftest import random_polytopic_plant
 
-    from fdi_cli.model.uncertainty import Polytopic
-
-    rng = np.random.default_rng(seed)
-    p = random_plant(rng, n=n, m=m, ku=1, kd=m, kf=2, feedthrough=True)
-    P = solve_continuous_lyapunov(p.A.T, -np.eye(n))
-    r = size / (2 * np.linalg.norm(P, 2))
-    verts = []
-    for _ in range(nv):
-        dA = rng.standard_normal((n, n))
-        v = {k: np.array(getattr(p, k)) for k in ("A", "B", "C", "D", "Ed", "Fd")}
-        v["A"] = p.A + r * dA / np.linalg.norm(dA, 2)
-        v["B"] = p.B * (1 + 0.2 * rng.standard_normal(p.B.shape))
-        v["C"] = p.C + 0.05 * np.abs(p.C).max() * rng.standard_normal(p.C.shape)
-        verts.append(v)
-    U = Polytopic(tuple(verts))
-    return replace(p, meta={"uncertainty": U}), U
+    return random_polytopic_plant(seed, n=n, nv=nv)
 
 
 #: SCS is skipped from this order on (n = 8 with 32 vertices already takes ~190 s and fails); --all runs it

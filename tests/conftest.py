@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 
 # as the CLI does (fdi_cli/cli.py): single-threaded BLAS for many small products
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -88,6 +89,34 @@ def random_plant(rng: np.random.Generator, n: int = 3, m: int = 2, ku: int = 1, 
                    for i in range(kd))
     return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, domain=domain, ts=ts, states=states,
                  inputs=inputs, outputs=outputs, disturbances=groups, faults=tuple(faults))
+
+
+def random_polytopic_plant(seed: int, n: int = 3, nv: int = 2, m: int = 2, domain: str = "continuous",
+                           size: float = 0.5):
+    """Random plant with F_d of full row rank and ``nv`` vertices A + δ_i, B + β_i, C + κ_i, with
+    ‖δ_i‖ ≤ size/(2‖P‖) for Aᵀ P + P A = −I (so P is a common Lyapunov matrix: quadratically stable)."""
+    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
+
+    from fdi_cli.model.uncertainty import Polytopic
+
+    rng = np.random.default_rng(seed)
+    p = random_plant(rng, n=n, m=m, ku=1, kd=m, kf=2, feedthrough=True, domain=domain)
+    if domain == "discrete":
+        P = solve_discrete_lyapunov(p.A.T, np.eye(n))
+        r = size / (2 * np.linalg.norm(P, 2) * (np.linalg.norm(p.A, 2) + 1))
+    else:
+        P = solve_continuous_lyapunov(p.A.T, -np.eye(n))
+        r = size / (2 * np.linalg.norm(P, 2))
+    verts = []
+    for _ in range(nv):
+        dA = rng.standard_normal((n, n))
+        v = {k: np.array(getattr(p, k)) for k in ("A", "B", "C", "D", "Ed", "Fd")}
+        v["A"] = p.A + r * dA / np.linalg.norm(dA, 2)
+        v["B"] = p.B * (1 + 0.2 * rng.standard_normal(p.B.shape))
+        v["C"] = p.C + 0.05 * np.abs(p.C).max() * rng.standard_normal(p.C.shape)
+        verts.append(v)
+    U = Polytopic(tuple(verts))
+    return replace(p, meta={"uncertainty": U}), U
 
 
 def plant_spec_dict(plant: Plant, name: str = "random", method: str | None = "fdf", **sections) -> dict:

@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import random_plant
+from conftest import random_plant, random_polytopic_plant
 
 from fdi_cli.analysis.robust import sampled_gains
 from fdi_cli.design.registry import get_method
@@ -22,32 +22,6 @@ from fdi_cli.model.uncertainty import NormBounded, Polytopic, Stochastic
 
 SLOW = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
 KEYS = ("A", "B", "C", "D", "Ed", "Fd")
-
-
-def random_polytopic_plant(seed: int, n: int = 3, nv: int = 2, m: int = 2, domain: str = "continuous",
-                           size: float = 0.5):
-    """Random plant with F_d of full row rank and ``nv`` vertices A + δ_i, B + β_i, C + κ_i, with
-    ‖δ_i‖ ≤ size/(2‖P‖) for Aᵀ P + P A = −I (so P is a common Lyapunov matrix: quadratically stable)."""
-    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
-
-    rng = np.random.default_rng(seed)
-    p = random_plant(rng, n=n, m=m, ku=1, kd=m, kf=2, feedthrough=True, domain=domain)
-    if domain == "discrete":
-        P = solve_discrete_lyapunov(p.A.T, np.eye(n))
-        r = size / (2 * np.linalg.norm(P, 2) * (np.linalg.norm(p.A, 2) + 1))
-    else:
-        P = solve_continuous_lyapunov(p.A.T, -np.eye(n))
-        r = size / (2 * np.linalg.norm(P, 2))
-    verts = []
-    for _ in range(nv):
-        dA = rng.standard_normal((n, n))
-        v = {k: np.array(getattr(p, k)) for k in KEYS}
-        v["A"] = p.A + r * dA / np.linalg.norm(dA, 2)
-        v["B"] = p.B * (1 + 0.2 * rng.standard_normal(p.B.shape))
-        v["C"] = p.C + 0.05 * np.abs(p.C).max() * rng.standard_normal(p.C.shape)
-        verts.append(v)
-    U = Polytopic(tuple(verts))
-    return replace(p, meta={"uncertainty": U}), U
 
 
 def random_normbounded_plant(seed: int, n: int = 3, domain: str = "continuous", bound: float = 0.3):

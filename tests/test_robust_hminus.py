@@ -14,7 +14,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from test_design_ch8 import _assert_promise, random_polytopic_plant
+from conftest import random_polytopic_plant
+from test_design_ch8 import _assert_promise
 
 from fdi_cli.design.internal import internal_form
 from fdi_cli.design.registry import get_method
