@@ -346,6 +346,30 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
     return best
 
 
+def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3) -> list[dict]:
+    """Branch on the polytope: certify it whole, then, while the worst piece's bound exceeds the gains at its own
+    vertices by more than ``rtol`` (relative) and fewer than ``max_pieces`` pieces exist, bisect that piece along
+    its longest edge (:func:`split_longest_edge`; ``X``: vertex data as rows) and certify both halves.
+
+    ``certify(W)`` (W: the piece's vertices as barycentric weights) returns a dict with at least ``gamma`` and
+    ``lower``; when it raises NumericsError the piece gets γ = ∞ and is split like a loose one. Returns the
+    pieces, each the certificate dict plus ``W``.
+    """
+    def piece(W):
+        try:
+            return {"W": W, **certify(W)}
+        except NumericsError:
+            return {"W": W, "gamma": math.inf, "lower": 0.0, "margins": {}}
+
+    pieces = [piece(np.eye(X.shape[0]))]
+    while len(pieces) < max_pieces:
+        worst = max(pieces, key=lambda p: p["gamma"])
+        if worst["gamma"] <= worst["lower"] * (1 + rtol):
+            break
+        pieces = [p for p in pieces if p is not worst] + [piece(W) for W in split_longest_edge(worst["W"], X)]
+    return pieces
+
+
 def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=DEFAULT_SOLVERS,
                                 rtol: float = 1e-3) -> dict:
     """Robust H∞ bound over a polytope with *piecewise* parameter-dependent Lyapunov matrices.
@@ -362,20 +386,11 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
 
     X = np.array([np.concatenate([np.ravel(getattr(s, k)) for k in "ABCD"]) for s in systems])
 
-    def certify(W):  # a piece without a certificate (γ = ∞) is split like a loose one
-        try:
-            best = piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol)
-        except NumericsError:
-            return {"W": W, "gamma": math.inf, "lower": 0.0, "margins": {}}
-        return {"W": W, "gamma": best["gamma_lmi"], "lower": best["vertex_gamma_lower"], "margins": best["margins"]}
+    def certify(W):
+        best = piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol)
+        return {"gamma": best["gamma_lmi"], "lower": best["vertex_gamma_lower"], "margins": best["margins"]}
 
-    pieces = [certify(np.eye(len(systems)))]
-    while len(pieces) < max_pieces:
-        worst = max(pieces, key=lambda p: p["gamma"])
-        if worst["gamma"] <= worst["lower"] * (1 + rtol):
-            break
-        halves = [certify(W) for W in split_longest_edge(worst["W"], X)]
-        pieces = [p for p in pieces if p is not worst] + halves
+    pieces = bisect_pieces(certify, X, max_pieces, rtol)
     gains = [hinf_norm(s) for s in systems]
     g = max(p["gamma"] for p in pieces)
     if not math.isfinite(g):

@@ -314,7 +314,7 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     longest edge (piecewise parameter-dependent P); then (L, V) at the fixed slacks of all pieces, and
     re-analysis. γ never increases. Skipped when the common-P γ already equals the worst vertex gain (a
     lower bound). Returns (L, V, γ, label) or None."""
-    from fdi_cli.analysis.robust import split_longest_edge
+    from fdi_cli.analysis.robust import bisect_pieces
     from fdi_cli.numerics.norms import hinf_norm
 
     ps = ctx["plant"]
@@ -323,20 +323,7 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
         return None
     ds = ctx["vertex_deltas"]
     X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in ds])
-
-    def piece(W, data):  # a piece without a certificate (γ = ∞) is split like a loose one
-        try:
-            return {"W": W, **_analysis_piece(ctx, L, V, data)}
-        except NumericsError:
-            return {"W": W, "gamma": math.inf, "lower": 0.0, "data": data}
-
-    pieces = [piece(np.eye(len(ds)), ctx["data"])]
-    while len(pieces) < max_pieces:
-        worst = max(pieces, key=lambda p: p["gamma"])
-        if worst["gamma"] <= worst["lower"] * (1 + 1e-3):
-            break
-        pieces = [p for p in pieces if p is not worst] + [piece(W, _piece_data(ctx, W))
-                                                          for W in split_longest_edge(worst["W"], X)]
+    pieces = bisect_pieces(lambda W: _analysis_piece(ctx, L, V, _piece_data(ctx, W)), X, max_pieces)
     gp = max(p["gamma"] for p in pieces)
     if not math.isfinite(gp):
         return None
