@@ -9,7 +9,8 @@ vertex gain (an uncertified lower bound of its worst case) and its full-P certif
 Part 2 runs every plant twice, with ``lyapunov: common`` (one P, the book's Alg. 8.2) and ``vertex`` (the default
 refinement with vertex-dependent Lyapunov matrices), each design in a child process with a time limit.
 
-Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--part1 | --part2] [--timeout=SECONDS]
+Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--part1 | --part2] [--timeout=SECONDS] [--seeds=A-B]
+      [--modes=common,vertex]
 """
 
 from __future__ import annotations
@@ -78,8 +79,9 @@ def _part2_case(seed, n, nv, lyapunov, queue):
     queue.put(("ok", c["gamma_ref"], c["unified_worst_vertex_gain_ref"], uni, dt))
 
 
-def part2(count=24, timeout=180.0):
-    """Each design runs in a child process with a time limit (large n with many vertices: minutes per SDP)."""
+def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
+    """Each design runs in a child process with a time limit (large n with many vertices: minutes per SDP);
+    ``seeds`` (a range) selects plants of the sequence, ``modes`` the Lyapunov options run."""
     import multiprocessing as mp
 
     print("\nPart 2: refmodel-polytopic vs the nominal unified design on the same polytope")
@@ -91,7 +93,9 @@ def part2(count=24, timeout=180.0):
     ctx = mp.get_context("fork")
     for seed in range(count):
         n, nv = int(rng.integers(2, 11)), int(rng.integers(2, 9))
-        for lyap in ("common", "vertex"):
+        if seeds is not None and seed not in seeds:
+            continue
+        for lyap in modes:
             q = ctx.Queue()
             proc = ctx.Process(target=_part2_case, args=(seed, n, nv, lyap, q))
             proc.start()
@@ -125,5 +129,10 @@ if __name__ == "__main__":
     if "--part2" not in sys.argv:
         part1(ns=(4, 8) if quick else (4, 8, 16), nvs=(2, 8) if quick else (2, 8, 32))
     if "--part1" not in sys.argv:
-        limit = next((float(a.split("=", 1)[1]) for a in sys.argv if a.startswith("--timeout=")), None)
-        part2(8 if quick else 16, timeout=limit or (60.0 if quick else 180.0))
+        def arg(name):
+            return next((a.split("=", 1)[1] for a in sys.argv if a.startswith(f"--{name}=")), None)
+
+        limit, sel, modes = arg("timeout"), arg("seeds"), arg("modes")
+        seeds = None if sel is None else range(int(sel.split("-")[0]), int(sel.split("-")[-1]) + 1)
+        part2(8 if quick else 16, timeout=float(limit) if limit else (60.0 if quick else 180.0), seeds=seeds,
+              modes=tuple(modes.split(",")) if modes else ("common", "vertex"))

@@ -345,7 +345,7 @@ def test_applies_reasons_and_errors():
     # … which vertex-dependent Lyapunov matrices on pieces of the segment do certify (every convex combination
     # is stable): the design exists and keeps its promise on sampled plants
     res = get_method("refmodel-polytopic").design(p2u, {})
-    assert res.checks["lyapunov"] == "vertex-dependent P_i"
+    assert res.checks["lyapunov"] == "parameter-dependent (piecewise)"
     _assert_promise(p2u, U2, res, count=40)
     # a plant that is not robustly stable
     pn, Un = random_normbounded_plant(3)

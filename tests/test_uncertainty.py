@@ -196,6 +196,103 @@ def test_parameter_dependent_bounds_are_valid_and_tighter(discrete):
         assert hinf_norm(combine_systems(verts, w)) <= split["gamma"] * (1 + 1e-6)
 
 
+def _non_normal(rng, n, discrete):
+    """Stable A = S Λ S⁻¹ with badly conditioned eigenvectors (entries ~10–100 for eigenvalues of order 1)."""
+    S = rng.standard_normal((n, n)) * 10.0 ** rng.uniform(0, 2, n)[None, :]
+    lam = rng.uniform(-0.9, 0.9, n) if discrete else -rng.uniform(0.2, 3.0, n)
+    return S @ np.diag(lam) @ np.linalg.inv(S)
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_lmi_coordinates_make_the_identity_a_lyapunov_matrix(discrete):
+    """numerics.lmi.lmi_coordinates: |det T| = 1 and, for a stable centre, Ãᵀ + Ã ≺ 0 (DT ‖Ã‖₂ < 1) for
+    Ã = T⁻¹ Ā T; an unstable centre keeps the diagonal balancing only."""
+    from fdi_cli.numerics.lmi import lmi_coordinates
+
+    rng = np.random.default_rng(11)
+    for _ in range(25):
+        n = int(rng.integers(2, 9))
+        A = _non_normal(rng, n, discrete)
+        A2 = A + 1e-3 * rng.standard_normal((n, n))
+        T = lmi_coordinates([A, A2], discrete)
+        assert abs(np.linalg.det(T)) == pytest.approx(1.0, rel=1e-9)
+        At = np.linalg.solve(T, (A + A2) / 2 @ T)
+        if discrete:
+            assert np.linalg.norm(At, 2) < 1.0
+        else:
+            assert np.linalg.eigvalsh(At + At.T).max() < 0
+    T = lmi_coordinates([np.array([[1.0, 100.0], [0.0, -2.0]])], discrete=False)
+    assert np.count_nonzero(T - np.diag(np.diag(T))) == 0
+
+
+def test_lmi_coordinates_keep_the_optimum_and_fix_non_normal_plants():
+    """Lemma 8.2's optimum does not depend on the coordinates (random well-conditioned polytopes: both ways agree
+    to 1e-5); on the non-normal seeded plant 513 (n = 6, 5 vertices) the common-P analysis of the reference-model
+    error system at the nominal unified gain, where Clarabel stopped with a numerical error in the balanced
+    coordinates, is solved and verified, and its γ bounds the exact H∞ norms of the error system at every vertex."""
+    from conftest import random_polytopic_plant
+
+    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.design.robust_uncertain import RefModelData, _analysis, _reference, refmodel_context
+    from fdi_cli.numerics.norms import hinf_norm
+
+    for seed in range(4):
+        verts = [_sys(20 + seed, False)]
+        rng = np.random.default_rng(seed)
+        verts.append(SS(verts[0].A + 0.05 * rng.standard_normal((3, 3)), verts[0].B, verts[0].C, verts[0].D))
+        a = robust_hinf_polytopic(verts, scale_states=True)["gamma_lmi"]
+        b = robust_hinf_polytopic(verts, scale_states=False)["gamma_lmi"]
+        assert a == pytest.approx(b, rel=1e-5)
+    plant, U = random_polytopic_plant(513, n=6, nv=5)
+    Lopt, Vopt, _ = _reference(plant, {})
+    ctx, T = refmodel_context(plant, Lopt, Vopt, {}, vertex_deltas=U.deltas(plant))
+    g, P = _analysis(ctx, ctx["ref"][0], Vopt)
+    assert np.linalg.eigvalsh(P).min() > 0
+    gains = [hinf_norm(RefModelData(plant, Lopt, Vopt, d).system(Lopt, Vopt)) for d in U.deltas(plant)]
+    assert max(gains) <= g * (1 + 1e-6) and g <= 1.01 * max(gains)
+
+
+def test_bisect_pieces_inherit_the_parent_certificate():
+    """A half whose certification fails keeps its parent's bound (valid on every subset), so splitting never makes
+    the bound worse; an uncertified whole polytope is split like a loose piece."""
+    from fdi_cli.analysis.robust import bisect_pieces
+
+    X = np.eye(3)
+    calls = []
+
+    def certify(W):
+        calls.append(W)
+        if len(calls) == 1:
+            return {"gamma": 2.0, "lower": 1.0, "tag": "root"}
+        if len(calls) == 2:
+            raise NumericsError("solver failed")
+        return {"gamma": 1.5, "lower": 1.0, "tag": "child"}
+
+    pieces = bisect_pieces(certify, X, max_pieces=2)
+    assert sorted(p["gamma"] for p in pieces) == [1.5, 2.0]
+    inherited = [p for p in pieces if p.get("inherited")]
+    assert len(inherited) == 1 and inherited[0]["tag"] == "root" and inherited[0]["W"].shape == (3, 3)
+    assert not np.array_equal(inherited[0]["W"], np.eye(3))
+
+    def never(W):
+        raise NumericsError("no certificate")
+
+    assert all(p["gamma"] == np.inf for p in bisect_pieces(never, X, max_pieces=3))
+
+
+def test_piece_certificate_skips_large_vertex_dependent_lmis(monkeypatch):
+    """Above PD_MAX_UNKNOWNS only the common-P certificate is computed (a result with key P, no slack G)."""
+    import fdi_cli.analysis.robust as robust
+
+    s = _sys(3, False)
+    rng = np.random.default_rng(7)
+    verts = [SS(s.A + 0.3 * rng.standard_normal((3, 3)), s.B, s.C, s.D) for _ in range(3)]
+    assert robust.pd_unknowns(3, 3) == 3 * 6 + 9
+    monkeypatch.setattr(robust, "PD_MAX_UNKNOWNS", robust.pd_unknowns(3, 3) - 1)
+    r = robust.piece_certificate(verts)
+    assert "P" in r and "G" not in r
+
+
 @pytest.mark.parametrize("discrete", [False, True])
 def test_robust_hinf_normbounded_vs_sampling_and_ch9(discrete):
     from fdi_cli.analysis.robust import robust_hinf_normbounded

@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
-from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, solve, solve_backoff, verify_definite
+from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, lmi_coordinates, solve, solve_backoff, verify_definite
 from fdi_cli.numerics.statespace import SS
 
 #: strictness margin of the LMIs, relative to the data scale
@@ -155,12 +155,21 @@ def _verify_all(mats: dict, tol: float = VERIFY_TOL) -> dict:
     return out
 
 
-def _state_scaling(A_list) -> np.ndarray:
-    """Diagonal similarity t (x = diag(t) x̃) balancing the sum of |A_i| (exact powers of 2)."""
-    from fdi_cli.numerics.zeros import balance
+def _coordinates(systems: list[SS], scale_states: bool) -> tuple[np.ndarray, list[SS]]:
+    """(T, systems in the coordinates x = T x̃ of :func:`fdi_cli.numerics.lmi.lmi_coordinates`); T = I when
+    ``scale_states`` is off."""
+    n = systems[0].n
+    if not scale_states or n == 0:
+        return np.eye(n), list(systems)
+    T = lmi_coordinates([s.A for s in systems], systems[0].discrete)
+    Ti = np.linalg.inv(T)
+    return T, [SS(Ti @ s.A @ T, Ti @ s.B, s.C @ T, s.D, s.ts) for s in systems]
 
-    S = sum(np.abs(A) for A in A_list)
-    return balance(S)[3]
+
+def _back(T: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """A Lyapunov-type matrix found in the coordinates x̃ = T⁻¹x, in the original ones: T⁻ᵀ M T⁻¹."""
+    Ti = np.linalg.inv(T)
+    return Ti.T @ M @ Ti
 
 
 # ------------------------------------------------------------------------------------------------
@@ -184,8 +193,7 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
             ev = s.poles()
             raise NumericsError(f"robust H∞ (Lemma 8.2): vertex {i} is unstable (eigenvalue "
                                 f"{ev[np.argmax(np.abs(ev) if discrete else ev.real)]:.4g}); no common P exists")
-    t = _state_scaling([s.A for s in systems]) if scale_states else np.ones(systems[0].n)
-    sysd = [SS(s.A * t[None, :] / t[:, None], s.B / t[:, None], s.C * t[None, :], s.D, s.ts) for s in systems]
+    T, sysd = _coordinates(systems, scale_states)
     n = sysd[0].n
     sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
     mg = LMI_RMARGIN * sc
@@ -212,8 +220,7 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
 
     lower = max(hinf_norm(s) for s in systems)
     gamma = float(g.value)
-    Pv = (t[:, None] ** -1) * P.value * (t[None, :] ** -1)
-    return {"gamma": max(gamma, lower), "gamma_lmi": gamma, "P": Pv, "solver": res.solver, "status": res.status,
+    return {"gamma": max(gamma, lower), "gamma_lmi": gamma, "P": _back(T, P.value), "solver": res.solver, "status": res.status,
             "margins": res.checks, "vertex_gamma_lower": lower, "vertex_gains": [hinf_norm(s) for s in systems]}
 
 
@@ -246,8 +253,7 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
     for i, s in enumerate(systems):
         if not s.is_stable():
             raise NumericsError(f"robust H∞ (parameter-dependent P): vertex {i} is unstable")
-    t = _state_scaling([s.A for s in systems]) if scale_states else np.ones(systems[0].n)
-    sysd = [SS(s.A * t[None, :] / t[:, None], s.B / t[:, None], s.C * t[None, :], s.D, s.ts) for s in systems]
+    T, sysd = _coordinates(systems, scale_states)
     n = sysd[0].n
     sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
     mg = LMI_RMARGIN * sc
@@ -291,9 +297,8 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
             errors.append(str(exc))
             continue
         if best is None or res.value < best["gamma_lmi"]:
-            Ti = np.diag(1.0 / t)
-            best = {"gamma_lmi": res.value, "P_vertices": [Ti @ P.value @ Ti for P in Ps],
-                    "G": Ti @ G.value @ Ti, "eps": ev, "solver": res.solver, "status": res.status,
+            best = {"gamma_lmi": res.value, "P_vertices": [_back(T, P.value) for P in Ps],
+                    "G": _back(T, G.value), "eps": ev, "solver": res.solver, "status": res.status,
                     "margins": res.checks}
     if best is None:
         raise NumericsError("robust H∞ bound with a parameter-dependent P: infeasible for every ε tried ("
@@ -324,17 +329,29 @@ def combine_systems(systems: list[SS], w: np.ndarray) -> SS:
     return SS(*(sum(wj * getattr(s, key) for wj, s in zip(w, systems)) for key in "ABCD"), systems[0].ts)
 
 
+#: largest vertex-dependent LMI (unknowns Σ_i n(n+1)/2 + n² of the P_i and G) that :func:`piece_certificate`
+#: solves: Clarabel's cost grows with the cube of it (1181 unknowns, n = 18 with 5 vertices: ~60 s per solve, and
+#: the ε search needs up to eight); beyond it the common-P certificate on smaller pieces is used
+PD_MAX_UNKNOWNS = 700
+
+
+def pd_unknowns(n: int, vertices: int) -> int:
+    """Number of unknowns of :func:`robust_hinf_polytopic_pd` (P_i symmetric, G full) for n states."""
+    return vertices * n * (n + 1) // 2 + n * n
+
+
 def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 1e-3, eps_values=None) -> dict:
     """The better certificate of one (sub-)polytope: Lemma 8.2's common P (cheap, and tight on small pieces)
-    or, when that exceeds the vertex gains by more than ``rtol``, the extended BRL with vertex P_i
-    (:func:`robust_hinf_polytopic_pd`, ε from ``eps_values``). The result of the winner: common P → key
-    ``P``; extended BRL → keys ``G``, ``eps``, ``P_vertices``."""
+    or, when that exceeds the vertex gains by more than ``rtol`` and the LMI has at most PD_MAX_UNKNOWNS unknowns,
+    the extended BRL with vertex P_i (:func:`robust_hinf_polytopic_pd`, ε from ``eps_values``). The result of the
+    winner: common P → key ``P``; extended BRL → keys ``G``, ``eps``, ``P_vertices``."""
     best = None
     try:
         best = robust_hinf_polytopic(systems, solvers=tuple(solvers)[:1])
     except NumericsError:
         pass
-    if best is None or best["gamma_lmi"] > best["vertex_gamma_lower"] * (1 + rtol):
+    small = pd_unknowns(systems[0].n, len(systems)) <= PD_MAX_UNKNOWNS
+    if small and (best is None or best["gamma_lmi"] > best["vertex_gamma_lower"] * (1 + rtol)):
         try:
             r = robust_hinf_polytopic_pd(systems, solvers=solvers, eps_values=eps_values)
         except NumericsError:
@@ -343,6 +360,10 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
         else:
             if best is None or r["gamma_lmi"] < best["gamma_lmi"]:
                 best = r
+    if best is None:
+        raise NumericsError(f"robust H∞ bound: no common P over the {len(systems)} vertices of the piece (Lemma 8.2), "
+                            f"and the vertex-dependent LMI has {pd_unknowns(systems[0].n, len(systems))} > "
+                            f"{PD_MAX_UNKNOWNS} unknowns; a smaller piece may have one")
     return best
 
 
@@ -352,13 +373,16 @@ def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3) -
     its longest edge (:func:`split_longest_edge`; ``X``: vertex data as rows) and certify both halves.
 
     ``certify(W)`` (W: the piece's vertices as barycentric weights) returns a dict with at least ``gamma`` and
-    ``lower``; when it raises NumericsError the piece gets γ = ∞ and is split like a loose one. Returns the
-    pieces, each the certificate dict plus ``W``.
+    ``lower``. When it raises NumericsError on a half, the half keeps its parent's certificate (valid on every
+    subset, so the bound never gets worse by splitting; key ``inherited``); an uncertified whole polytope gets
+    γ = ∞ and is split like a loose piece. Returns the pieces, each the certificate dict plus ``W``.
     """
-    def piece(W):
+    def piece(W, parent=None):
         try:
             return {"W": W, **certify(W)}
         except NumericsError:
+            if parent is not None and math.isfinite(parent["gamma"]):
+                return {**parent, "W": W, "inherited": True}
             return {"W": W, "gamma": math.inf, "lower": 0.0, "margins": {}}
 
     pieces = [piece(np.eye(X.shape[0]))]
@@ -366,7 +390,7 @@ def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3) -
         worst = max(pieces, key=lambda p: p["gamma"])
         if worst["gamma"] <= worst["lower"] * (1 + rtol):
             break
-        pieces = [p for p in pieces if p is not worst] + [piece(W) for W in split_longest_edge(worst["W"], X)]
+        pieces = [p for p in pieces if p is not worst] + [piece(W, worst) for W in split_longest_edge(worst["W"], X)]
     return pieces
 
 
@@ -417,12 +441,11 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
 
     discrete = sys.discrete
     n = sys.n
-    t = (_state_scaling([sys.A, np.abs(Bp) @ np.ones((Bp.shape[1], Cz.shape[0])) @ np.abs(Cz)])
-         if scale_states and n else np.ones(n))
-    A = sys.A * t[None, :] / t[:, None]
-    B = sys.B / t[:, None]
-    C = sys.C * t[None, :]
-    Bp_, Cz_ = Bp / t[:, None], Cz * t[None, :]
+    T = (lmi_coordinates([sys.A], discrete, np.abs(Bp) @ np.ones((Bp.shape[1], Cz.shape[0])) @ np.abs(Cz))
+         if scale_states and n else np.eye(n))
+    Ti = np.linalg.inv(T)
+    A, B, C = Ti @ sys.A @ T, Ti @ sys.B, sys.C @ T
+    Bp_, Cz_ = Ti @ Bp, Cz @ T
     # balance the φ channel: Δ is invariant under φ → sφ, z → z/s
     a, b = np.linalg.norm(np.vstack([Bp_, Dp])), np.linalg.norm(np.hstack([Cz_, Dzw]))
     if a > 0 and b > 0:
@@ -458,8 +481,7 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
     what = "robust H∞ bound, Lemma 8.1 + BRL (Thm 8.1 (8.29) / Thm 9.2 (9.37) form)"
     res = solve(cp.Minimize(g), cons, solvers=solvers, what=what, verify=verify)
     gamma = math.sqrt(max(float(g.value), 0.0))
-    Pv = (t[:, None] ** -1) * P.value * (t[None, :] ** -1)
-    return {"gamma": gamma, "eps": float(eps.value), "P": Pv, "solver": res.solver, "status": res.status,
+    return {"gamma": gamma, "eps": float(eps.value), "P": _back(T, P.value), "solver": res.solver, "status": res.status,
             "margins": res.checks}
 
 
@@ -530,8 +552,9 @@ def quadratic_stability(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> bool:
     import cvxpy as cp
 
     n = As[0].shape[0]
-    t = _state_scaling(As)
-    As = [A * t[None, :] / t[:, None] for A in As]
+    T = lmi_coordinates(As, discrete)
+    Ti = np.linalg.inv(T)
+    As = [Ti @ A @ T for A in As]
     P = cp.Variable((n, n), symmetric=True)
     cons = [P >> I(n)]
     for A in As:

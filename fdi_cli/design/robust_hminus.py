@@ -59,6 +59,7 @@ from fdi_cli.design.robust_uncertain import (
     _scaled_delta,
     _solvers,
     _stability_defect,
+    lmi_state_coordinates,
     plant_uncertainty,
 )
 from fdi_cli.errors import MethodNotApplicable, NumericsError
@@ -213,7 +214,6 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     from fdi_cli.design.unified import fdf_generator, unified_defect
     from fdi_cli.model.uncertainty import as_polytope
     from fdi_cli.numerics.lmi import solve, verify_definite
-    from fdi_cli.numerics.zeros import balance
 
     reason = _hh_defect(plant)
     if reason:
@@ -227,10 +227,9 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     use_opt = opts.get("V", "opt") == "opt" and unified_defect(plant) is None
     V = _reference(plant, {"reference": "unified"})[1] if use_opt else np.eye(m)
     deltas = poly.deltas(plant)
-    t = (balance(sum([np.abs(plant.A)] + [np.abs(d["A"]) for d in deltas]))[3] if opts.get("scale_states", True)
-         else np.ones(n))
-    ps = _scaled(plant, t)
-    ds = [_scaled_delta(d, t) for d in deltas]
+    T, Ti = lmi_state_coordinates(plant, opts, deltas)
+    ps = _scaled(plant, T, Ti)
+    ds = [_scaled_delta(d, T, Ti) for d in deltas]
     P1 = cp.Variable((n, n), symmetric=True)
     P2 = cp.Variable((n, n), symmetric=True)
     Q1 = cp.Variable((n, n), symmetric=True)
@@ -250,7 +249,8 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     kappa = opts.get("L_bound")
     if kappa is not None:
         mu = cp.Variable()
-        cons += [P2 >> mu * I(n), mu >= mg, symm(bmat([[P2, Y], [Y.T, float(kappa) ** 2 * mu * I(m)]])) >> 0]
+        k = float(kappa) / float(np.linalg.norm(T, 2))  # ‖L̃‖ ≤ κ/‖T‖₂ implies ‖L‖ = ‖T L̃‖ ≤ κ
+        cons += [P2 >> mu * I(n), mu >= mg, symm(bmat([[P2, Y], [Y.T, k ** 2 * mu * I(m)]])) >> 0]
 
     def verify():
         P1v, P2v, Q1v, Yv, gv = P1.value, P2.value, Q1.value, Y.value, float(g1.value)
@@ -270,7 +270,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
         raise NumericsError(f"{exc}. Possible causes: {_zero_dynamics_cause(ps, ds, opts)}γ = {gamma:g} is too small "
                             f"for the robustness condition {hinf_name} with the structure P = blkdiag(P1, P2), "
                             "Q2 = −P2 (try a larger gamma), or the norm cap L_bound is too tight") from None
-    L = t[:, None] * np.linalg.solve(P2.value, Y.value)
+    L = T @ np.linalg.solve(P2.value, Y.value)
     gen = fdf_generator(plant, L, V)
     gamma1 = math.sqrt(max(float(g1.value), 0.0))
     actual = _vertex_hminus(plant, gen, poly)

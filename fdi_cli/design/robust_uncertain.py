@@ -44,7 +44,8 @@ COMMON_OPTIONS = {
                enum=["free", "opt", "identity"]), default="free"),
     "L_bound": F(Num("norm cap κ: ‖L‖₂ ≤ κ (P33 ⪰ μI, [[P33, Y], [Yᵀ, κ²μI]] ⪰ 0); robust designs tend to "
                      "large ‖L‖ (digest §1.7)", exclusive_minimum=0)),
-    "scale_states": F(Bool("diagonal state scaling before the LMI (undone on L)"), default=True),
+    "scale_states": F(Bool("state coordinates of the LMIs: diagonal balancing, then the Lyapunov coordinates of the "
+                           "(centre) plant, numerics.lmi.lmi_coordinates; undone on L"), default=True),
     "solver": F(Str("SDP solver (auto: Clarabel, then SCS)", enum=SOLVER_CHOICES), default="auto"),
     "lmi_tol": F(Num("strictness margin of the LMIs, relative to the data scale", exclusive_minimum=0),
                  default=1e-8),
@@ -191,15 +192,27 @@ class RefModelData:
         return PA, PB, self.Cc0 - V @ self.Cc1, self.Dc0 - V @ self.Dc1
 
 
-def _scaled(plant, t):
-    """Plant in the coordinates x = diag(t) x̃."""
-    return replace(plant, A=plant.A * t[None, :] / t[:, None], B=plant.B / t[:, None], C=plant.C * t[None, :],
-                   Ed=plant.Ed / t[:, None], Ef=plant.Ef / t[:, None], meta={})
+def _scaled(plant, T, Ti):
+    """Plant in the coordinates x = T x̃ (Ti = T⁻¹)."""
+    return replace(plant, A=Ti @ plant.A @ T, B=Ti @ plant.B, C=plant.C @ T, Ed=Ti @ plant.Ed, Ef=Ti @ plant.Ef,
+                   meta={})
 
 
-def _scaled_delta(d, t):
-    return {"A": d["A"] * t[None, :] / t[:, None], "B": d["B"] / t[:, None], "C": d["C"] * t[None, :],
-            "D": d["D"], "Ed": d["Ed"] / t[:, None], "Fd": d["Fd"]}
+def _scaled_delta(d, T, Ti):
+    return {"A": Ti @ d["A"] @ T, "B": Ti @ d["B"], "C": d["C"] @ T, "D": d["D"], "Ed": Ti @ d["Ed"], "Fd": d["Fd"]}
+
+
+def lmi_state_coordinates(plant, opts, vertex_deltas=None, magnitude=None) -> tuple[np.ndarray, np.ndarray]:
+    """(T, T⁻¹) of the LMIs of the Ch. 8 designs: :func:`fdi_cli.numerics.lmi.lmi_coordinates` of the vertex
+    matrices A + ΔA_i (balancing, then the Lyapunov coordinates of their centre), or I with
+    ``scale_states: false``. L found in these coordinates is T L̃ in the original ones."""
+    from fdi_cli.numerics.lmi import lmi_coordinates
+
+    if not opts.get("scale_states", True):
+        return np.eye(plant.n), np.eye(plant.n)
+    As = [plant.A + d["A"] for d in vertex_deltas] if vertex_deltas else [plant.A]
+    T = lmi_coordinates(As, plant.discrete, magnitude)
+    return T, np.linalg.inv(T)
 
 
 def _fixed_V(opts, Vopt, m):
@@ -213,29 +226,25 @@ def _fixed_V(opts, Vopt, m):
 
 def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
     """Scaled data of the reference-model LMIs (used by the designs and by bench/lmi_uncertain.py)."""
-    from fdi_cli.numerics.zeros import balance
-
     n = plant.n
-    mats_for_scale = [np.abs(plant.A)] + [np.abs(d["A"]) for d in (vertex_deltas or [])]
-    if nb is not None:
-        mats_for_scale.append(np.abs(nb.E) @ np.ones((nb.q, nb.p)) @ np.abs(nb.Gs))
-    t = balance(sum(mats_for_scale))[3] if opts.get("scale_states", True) else np.ones(n)
-    ps = _scaled(plant, t)
-    Lo = Lopt / t[:, None]
-    deltas = [None] if vertex_deltas is None else [_scaled_delta(d, t) for d in vertex_deltas]
+    mag = None if nb is None else np.abs(nb.E) @ np.ones((nb.q, nb.p)) @ np.abs(nb.Gs)
+    T, Ti = lmi_state_coordinates(plant, opts, vertex_deltas, mag)
+    ps = _scaled(plant, T, Ti)
+    Lo = Ti @ Lopt
+    deltas = [None] if vertex_deltas is None else [_scaled_delta(d, T, Ti) for d in vertex_deltas]
     data = [RefModelData(ps, Lo, Vopt, d) for d in deltas]
     nbs = None
     if nb is not None:
-        nbs = {"E": nb.E / t[:, None], "F": nb.F, "q": nb.q, "p": nb.p,
-               "Gn": np.hstack([np.zeros((nb.p, n)), nb.Gs * t[None, :], np.zeros((nb.p, n))]),
+        nbs = {"E": Ti @ nb.E, "F": nb.F, "q": nb.q, "p": nb.p,
+               "Gn": np.hstack([np.zeros((nb.p, n)), nb.Gs @ T, np.zeros((nb.p, n))]),
                "Hn": np.hstack([nb.Hs, nb.Js, np.zeros((nb.p, plant.kf))])}
     sc = max(float(np.max(np.abs(M))) for dd in data for M in (dd.Axx, dd.Bxx, dd.Ae0, dd.Be0, dd.Cc0, dd.Dc1)
              if M.size)
     ctx = {"plant": ps, "data": data, "nb": nbs, "mg": float(opts.get("lmi_tol", 1e-8)) * sc, "scale": sc,
            "Vfix": _fixed_V(opts, Vopt, plant.m),
-           "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]) / float(np.max(t)), "solvers": _solvers(opts),
+           "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]), "T": T, "solvers": _solvers(opts),
            "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt)}
-    return ctx, t
+    return ctx, T
 
 
 def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
@@ -246,8 +255,8 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
     ``lyapunov: vertex``, the parameter-dependent rounds of :func:`_refine_vertex`. Returns (L, V, γ, info)
     in the original coordinates; γ is the (common or piecewise vertex-dependent) certificate of the
     returned (L, V)."""
-    ctx, t = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb)
-    Lo = Lopt / t[:, None]
+    ctx, T = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb)
+    Lo = ctx["ref"][0]
     rounds = int(opts.get("refine", 2))
     try:
         L0, V0, g0, info = _synth_blockdiag(ctx)
@@ -298,9 +307,9 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
                             "analysis LMI (numerical trouble; try scale_states or the SCS solver)")
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
-                 "selected_start": label, "state_scaling": t.tolist(),
-                 "lyapunov": "vertex-dependent P_i" if label.endswith(VERTEX_TAG) else "common P"})
-    return t[:, None] * L, V, gamma, info
+                 "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
+                 "lyapunov": "parameter-dependent (piecewise)" if label.endswith(VERTEX_TAG) else "common P"})
+    return T @ L, V, gamma, info
 
 
 VERTEX_TAG = " + vertex P_i"
@@ -309,11 +318,12 @@ VERTEX_TAG = " + vertex P_i"
 def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     """Parameter-dependent rounds after the common-P ones, from the best common-P design.
 
-    Extended-BRL analysis at fixed (L, V) (slack G, vertex P_i); while the worst piece's bound exceeds the
-    gains at its own vertices (by 1e-3) and fewer than ``max_pieces`` exist, it is bisected along its
-    longest edge (piecewise parameter-dependent P); then (L, V) at the fixed slacks of all pieces, and
-    re-analysis. γ never increases. Skipped when the common-P γ already equals the worst vertex gain (a
-    lower bound). Returns (L, V, γ, label) or None."""
+    Analysis at fixed (L, V) per piece (:func:`fdi_cli.analysis.robust.piece_certificate`: a common P, or the
+    extended BRL with slack G and vertex P_i when that is tighter and small enough); while the worst piece's bound
+    exceeds the gains at its own vertices (by 1e-3) and fewer than ``max_pieces`` exist, it is bisected along its
+    longest edge (a piecewise parameter-dependent Lyapunov function); then (L, V) at the fixed certificates of all
+    pieces, and re-analysis. γ never increases. Skipped when the common-P γ already equals the worst vertex gain
+    (a lower bound). Returns (L, V, γ, label) or None."""
     from fdi_cli.analysis.robust import bisect_pieces
     from fdi_cli.numerics.norms import hinf_norm
 
@@ -327,7 +337,8 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     gp = max(p["gamma"] for p in pieces)
     if not math.isfinite(gp):
         return None
-    history.append((f"{label}: parameter-dependent analysis, {len(pieces)} piece(s)", gp))
+    history.append((f"{label}: parameter-dependent analysis, {len(pieces)} piece(s), "
+                    f"{sum('G' in p for p in pieces)} with vertex P_i", gp))
     for _ in range(rounds):
         try:
             L1, V1, g1 = _synth_fixed(ctx, {"pieces": pieces})
@@ -341,7 +352,7 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
             pieces = [{"W": p["W"], **_analysis_piece(ctx, L, V, p["data"], eps=p.get("eps"))} for p in pieces]
         except NumericsError:
             break
-        gp = max(p["gamma"] for p in pieces)
+        gp = min(gp, max(p["gamma"] for p in pieces))  # both certify (L, V); the pieces seed the next round
     return L, V, gp, label + VERTEX_TAG
 
 
@@ -400,10 +411,10 @@ def _synth_blockdiag(ctx):
         cons.append(neg_def(M, mg))
     if eps is not None:
         cons.append(eps >= mg)
-    if ctx["kappa"] is not None:
+    if ctx["kappa"] is not None:  # ‖L̃‖ ≤ κ/‖T‖₂ implies ‖L‖ = ‖T L̃‖ ≤ κ in the original coordinates
         mu = cp.Variable()
-        cons += [P33 >> mu * I(n), mu >= mg,
-                 symm(bmat([[P33, Y], [Y.T, (float(ctx["kappa"]) ** 2) * mu * I(m)]])) >> 0]
+        k = float(ctx["kappa"]) / float(np.linalg.norm(ctx["T"], 2))
+        cons += [P33 >> mu * I(n), mu >= mg, symm(bmat([[P33, Y], [Y.T, k ** 2 * mu * I(m)]])) >> 0]
 
     def verify():
         Pxv, P3v, Yv, Vv, gv = _val(Pxx), _val(P33), _val(Y), _val(V), float(g.value)
@@ -430,14 +441,15 @@ def _synth_blockdiag(ctx):
 
 
 def _analysis(ctx, L, V):
-    """Full-P certificate of ‖r_ref − r‖ at fixed (L, V): (γ, P) (Lemma 8.2 / Lemma 8.1 + BRL)."""
+    """Full-P certificate of ‖r_ref − r‖ at fixed (L, V): (γ, P) (Lemma 8.2 / Lemma 8.1 + BRL). Polytopes: the first
+    solver only, as in :func:`_synth_fixed` (these are refinement steps; a failure ends the refinement)."""
     from fdi_cli.analysis.robust import robust_hinf_normbounded, robust_hinf_polytopic
 
     ps, nb = ctx["plant"], ctx["nb"]
     ts = ps.ts if ps.discrete else None
     systems = [dd.system(L, V, ts) for dd in ctx["data"]]
     if nb is None:
-        r = robust_hinf_polytopic(systems, solvers=ctx["solvers"], scale_states=False)
+        r = robust_hinf_polytopic(systems, solvers=ctx["solvers"][:1], scale_states=False)
         return r["gamma_lmi"], r["P"]
     r = robust_hinf_normbounded(systems[0], _Ebar(ctx, L), -V @ nb["F"], nb["Gn"], nb["Hn"], solvers=ctx["solvers"],
                                 scale_states=False)
@@ -495,9 +507,9 @@ def _synth_fixed(ctx, cert: dict):
     cons += [b[3] >> mu * I(3 * n) for b in blocks if b[4]]
     if eps is not None:
         cons.append(eps >= mg)
-    if ctx["kappa"] is not None:
+    if ctx["kappa"] is not None:  # ‖T L̃‖₂ ≤ κ: the cap on L in the original coordinates
         k = float(ctx["kappa"])
-        cons.append(symm(bmat([[k * I(n), L], [L.T, k * I(m)]])) >> 0)
+        cons.append(symm(bmat([[k * I(n), ctx["T"] @ L], [(ctx["T"] @ L).T, k * I(m)]])) >> 0)
     def verify():
         ev = float(eps.value) if eps is not None else None
         out = {}
@@ -509,7 +521,7 @@ def _synth_fixed(ctx, cert: dict):
                 out[f"P_{i}"] = verify_definite(_val(b[3]), f"P_{i}", 1)
         return out
 
-    solve_backoff(g, mu, cons, verify, solvers=ctx["solvers"], margin_cap=1e-3 * ctx["scale"],
+    solve_backoff(g, mu, cons, verify, solvers=ctx["solvers"][:1], margin_cap=1e-3 * ctx["scale"],
                   what="reference-model design, (L, V) at fixed Lyapunov certificates")
     gv = float(g.value)
     return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
@@ -606,9 +618,10 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 8.2 ((8.37)–(8.39), CT) and its DT version ((8.40)–(8.43)) with the [FIX] of the
     Ch. 8 digest §1.8 (N38 sign); one SDP min γ; L = P33⁻¹Y; γ certifies
     ‖r_ref − r‖₂ < γ‖[u; d; f]‖₂ for every plant of the polytope (common P: also time-varying β). With
-    ``lyapunov: vertex`` (default) the design is refined with vertex-dependent Lyapunov matrices and one
-    slack per piece of the polytope (extended BRL, :func:`fdi_cli.analysis.robust.extended_brl_blocks`),
-    which certifies constant β only and is far less conservative."""
+    ``lyapunov: vertex`` (default) the design is refined with a piecewise parameter-dependent Lyapunov function:
+    per piece of the polytope a common P or vertex matrices with one slack (extended BRL,
+    :func:`fdi_cli.analysis.robust.extended_brl_blocks`), which certifies constant β only and is far less
+    conservative. The LMIs are solved in the coordinates of :func:`lmi_state_coordinates`."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.unified import fdf_generator
     from fdi_cli.model.uncertainty import as_polytope
@@ -652,7 +665,8 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
         warnings.append("the book's block-diagonal LMI did not return a verified solution (" + info["blockdiag_error"][:160]
                         + " …); the design was obtained by refinement from the nominal unified gain")
     lyap = ("a common P (Lemma 8.2), valid also for time-varying β" if info["lyapunov"] == "common P" else
-            "vertex-dependent Lyapunov matrices on pieces of the polytope (extended BRL), valid for constant β")
+            "a piecewise parameter-dependent Lyapunov function (per piece of the polytope a common P, or vertex "
+            "matrices P_i with one slack G, extended BRL), valid for constant β")
     notes = [f"γ_ref bounds ‖r_ref − r‖₂/‖[u; d; f]‖₂ over the whole polytope, certified with {lyap} "
              "(sufficient only); r_ref is the nominal unified-solution FDF (reference model (8.21))",
              "certified_gamma_dr: robust ‖d → r‖∞ of the exported generator, re-certified independently "

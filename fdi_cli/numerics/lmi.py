@@ -149,6 +149,45 @@ def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float = VERIF
     return margin
 
 
+def lmi_coordinates(As, discrete: bool, magnitude=None) -> np.ndarray:
+    """State coordinates x = T x̃ that precondition the Lyapunov-type LMIs of a family of systems.
+
+    Every Lyapunov-type LMI (BRL, Lemmas 7.8–7.9 and 8.1–8.2; the Ch. 8 designs) is invariant under a
+    state similarity (P → Tᵀ P T, A → T⁻¹ A T, B → T⁻¹ B, C → C T), so the optimum is unchanged, but the
+    conditioning is not: for a strongly non-normal A (entries ~50 with eigenvalues ~ −1) the optimal P spans
+    eight decades and an interior-point solver stops with a numerical error. T is
+
+    1. the diagonal balancing of Σ|A_i| (+ ``magnitude``, e.g. |E||G| of an uncertainty channel), exact
+       powers of 2 (:func:`fdi_cli.numerics.zeros.balance`), then
+    2. T_l = R⁻¹ with X = RᵀR the solution of Āᵀ X + X Ā = −I (DT: Āᵀ X Ā − X = −I) for the balanced centre
+       Ā = mean(A_i), so that the identity is a Lyapunov matrix of T⁻¹ Ā T (Ãᵀ + Ã ≺ 0, DT ‖Ã‖₂ < 1),
+
+    scaled to |det T| = 1. When Ā is not stable (a polytope whose centre is unstable), or X is too ill-conditioned
+    to be factorised (κ(X) > 1e12), step 2 is skipped. Returns T (n × n).
+    """
+    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
+
+    from fdi_cli.numerics.zeros import balance
+
+    As = [np.asarray(A, dtype=float) for A in As]
+    n = As[0].shape[0]
+    if n == 0:
+        return np.eye(0)
+    mag = sum(np.abs(A) for A in As) + (0 if magnitude is None else np.abs(magnitude))
+    t = balance(mag)[3]
+    Ac = sum(As) / len(As) * t[None, :] / t[:, None]
+    T = np.diag(t)
+    ev = np.linalg.eigvals(Ac)
+    if (np.max(np.abs(ev)) < 1) if discrete else (np.max(ev.real) < 0):
+        X = solve_discrete_lyapunov(Ac.T, np.eye(n)) if discrete else solve_continuous_lyapunov(Ac.T, -np.eye(n))
+        X = (X + X.T) / 2
+        w = np.linalg.eigvalsh(X)
+        if w[0] > 0 and w[-1] <= 1e12 * w[0]:
+            R = np.linalg.cholesky(X).T  # X = Rᵀ R
+            T = T @ np.linalg.inv(R)
+    return T * np.exp(-np.linalg.slogdet(T)[1] / n)
+
+
 def value(expr) -> np.ndarray:
     """Numeric value of a cvxpy variable (as a float ndarray; symmetric variables symmetrised)."""
     v = np.asarray(expr.value, dtype=float)
@@ -157,5 +196,5 @@ def value(expr) -> np.ndarray:
     return v
 
 
-__all__ = ["DEFAULT_SOLVERS", "LMIResult", "VERIFY_RTOL", "solve", "solve_backoff", "sym", "value",
+__all__ = ["DEFAULT_SOLVERS", "LMIResult", "VERIFY_RTOL", "lmi_coordinates", "solve", "solve_backoff", "sym", "value",
            "verify_definite"]
