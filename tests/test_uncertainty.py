@@ -260,7 +260,7 @@ def test_bisect_pieces_inherit_the_parent_certificate():
     X = np.eye(3)
     calls = []
 
-    def certify(W):
+    def certify(W, parent):
         calls.append(W)
         if len(calls) == 1:
             return {"gamma": 2.0, "lower": 1.0, "tag": "root"}
@@ -274,7 +274,7 @@ def test_bisect_pieces_inherit_the_parent_certificate():
     assert len(inherited) == 1 and inherited[0]["tag"] == "root" and inherited[0]["W"].shape == (3, 3)
     assert not np.array_equal(inherited[0]["W"], np.eye(3))
 
-    def never(W):
+    def never(W, parent):
         raise NumericsError("no certificate")
 
     assert all(p["gamma"] == np.inf for p in bisect_pieces(never, X, max_pieces=3))

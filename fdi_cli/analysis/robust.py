@@ -372,14 +372,15 @@ def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3) -
     vertices by more than ``rtol`` (relative) and fewer than ``max_pieces`` pieces exist, bisect that piece along
     its longest edge (:func:`split_longest_edge`; ``X``: vertex data as rows) and certify both halves.
 
-    ``certify(W)`` (W: the piece's vertices as barycentric weights) returns a dict with at least ``gamma`` and
-    ``lower``. When it raises NumericsError on a half, the half keeps its parent's certificate (valid on every
+    ``certify(W, parent)`` (W: the piece's vertices as barycentric weights; parent: the certificate of the piece
+    that was split, None for the whole polytope, so that e.g. its ε is reused) returns a dict with at least
+    ``gamma`` and ``lower``. When it raises NumericsError on a half, the half keeps its parent's certificate (valid on every
     subset, so the bound never gets worse by splitting; key ``inherited``); an uncertified whole polytope gets
     γ = ∞ and is split like a loose piece. Returns the pieces, each the certificate dict plus ``W``.
     """
     def piece(W, parent=None):
         try:
-            return {"W": W, **certify(W)}
+            return {"W": W, **certify(W, parent)}
         except NumericsError:
             if parent is not None and math.isfinite(parent["gamma"]):
                 return {**parent, "W": W, "inherited": True}
@@ -410,9 +411,11 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
 
     X = np.array([np.concatenate([np.ravel(getattr(s, k)) for k in "ABCD"]) for s in systems])
 
-    def certify(W):
-        best = piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol)
-        return {"gamma": best["gamma_lmi"], "lower": best["vertex_gamma_lower"], "margins": best["margins"]}
+    def certify(W, parent):  # the halves reuse the ε of their parent's extended BRL (one solve instead of the search)
+        best = piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol,
+                                 eps_values=None if parent is None else parent.get("eps"))
+        return {"gamma": best["gamma_lmi"], "lower": best["vertex_gamma_lower"], "margins": best["margins"],
+                "eps": best.get("eps")}
 
     pieces = bisect_pieces(certify, X, max_pieces, rtol)
     gains = [hinf_norm(s) for s in systems]

@@ -333,7 +333,9 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
         return None
     ds = ctx["vertex_deltas"]
     X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in ds])
-    pieces = bisect_pieces(lambda W: _analysis_piece(ctx, L, V, _piece_data(ctx, W)), X, max_pieces)
+    pieces = bisect_pieces(lambda W, parent: _analysis_piece(ctx, L, V, _piece_data(ctx, W),
+                                                             eps=None if parent is None else parent.get("eps")),
+                           X, max_pieces)
     gp = max(p["gamma"] for p in pieces)
     if not math.isfinite(gp):
         return None
