@@ -93,6 +93,25 @@ def test_reference_falls_back_to_unified_general(monkeypatch):
         _reference(plant, {"reference": "unified"})
 
 
+@pytest.mark.parametrize("lyapunov", ["common", "vertex"])
+def test_uncertified_design_names_the_failed_condition(monkeypatch, lyapunov):
+    """When no candidate (L, V) gets a verified certificate (every LMI solve fails), refmodel-polytopic raises
+    NumericsError (exit 3) naming the analysis LMI, its size, and in vertex mode the piecewise certificates."""
+    import fdi_cli.analysis.robust as robust
+    import fdi_cli.design.robust_uncertain as R
+
+    def fail(*a, **k):
+        raise NumericsError("solver failed")
+
+    for mod, name in ((R, "_synth_blockdiag"), (R, "_analysis"), (robust, "robust_hinf_polytopic"),
+                      (robust, "robust_hinf_polytopic_pd")):
+        monkeypatch.setattr(mod, name, fail)
+    plant, _ = random_polytopic_plant(1, n=3, nv=2)
+    with pytest.raises(NumericsError, match=r"full-P analysis LMI \(9 states, 2 vertex system") as info:
+        get_method("refmodel-polytopic").design(plant, {"lyapunov": lyapunov})
+    assert ("piecewise certificates on up to 8 pieces" in str(info.value)) == (lyapunov == "vertex")
+
+
 def test_reference_gain_examples_7_6_and_8_1():
     from fdi_cli.design.robust_uncertain import _reference
 

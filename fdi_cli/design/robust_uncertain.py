@@ -303,8 +303,14 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
             if math.isfinite(best[2]):
                 break
     if best is None or not math.isfinite(best[2]):
-        raise NumericsError("reference-model design: the designed (L, V) could not be certified by the full-P "
-                            "analysis LMI (numerical trouble; try scale_states or the SCS solver)")
+        n_o, verts = 3 * plant.n, len(ctx["data"])
+        pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', 8))} pieces"
+                  if nb is None and opts.get("lyapunov", "vertex") == "vertex" else "")
+        raise NumericsError(f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
+                            f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}) could be certified by the full-P analysis LMI "
+                            f"({n_o} states, {verts} vertex system(s)){pieces}: the solver stopped with a numerical "
+                            "error or reported infeasibility. Try solver: SCS, a smaller uncertainty, or a "
+                            "better-conditioned model")
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
                  "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
