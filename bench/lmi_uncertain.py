@@ -9,7 +9,7 @@ vertex gain (an uncertified lower bound of its worst case) and its full-P certif
 Part 2 runs every plant twice, with ``lyapunov: common`` (one P, the book's Alg. 8.2) and ``vertex`` (the default
 refinement with vertex-dependent Lyapunov matrices), each design in a child process with a time limit.
 
-Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--part1 | --part2] [--timeout=SECONDS] [--seeds=A-B]
+Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--part1 | --part2] [--timeout=SECONDS] [--seeds=A-B | --seeds=I,J,…]
       [--modes=common,vertex]
 """
 
@@ -133,6 +133,7 @@ if __name__ == "__main__":
             return next((a.split("=", 1)[1] for a in sys.argv if a.startswith(f"--{name}=")), None)
 
         limit, sel, modes = arg("timeout"), arg("seeds"), arg("modes")
-        seeds = None if sel is None else range(int(sel.split("-")[0]), int(sel.split("-")[-1]) + 1)
+        seeds = (None if sel is None else [int(x) for x in sel.split(",")] if "," in sel
+                 else range(int(sel.split("-")[0]), int(sel.split("-")[-1]) + 1))
         part2(8 if quick else 16, timeout=float(limit) if limit else (60.0 if quick else 180.0), seeds=seeds,
               modes=tuple(modes.split(",")) if modes else ("common", "vertex"))

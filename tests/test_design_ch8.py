@@ -180,6 +180,31 @@ def test_refmodel_polytopic_promise(seed, domain, nv):
     assert c["worst_vertex"] in range(nv)
 
 
+def test_refmodel_polytopic_with_ramos_peres_pieces(monkeypatch):
+    """With the extended BRL over its size limit (forced here), the pieces are certified by the Ramos–Peres vertex
+    pairs and (L, V) is re-designed at their fixed P_i: γ_ref stays below the common-P rounds, and the tracking
+    error of the exported generator at the vertices and 30 sampled plants stays below γ_ref."""
+    import fdi_cli.analysis.robust as robust
+    from fdi_cli.design.robust_uncertain import RefModelData
+    from fdi_cli.numerics.norms import hinf_norm
+
+    monkeypatch.setattr(robust, "PD_MAX_UNKNOWNS", 0)
+    plant, U = random_polytopic_plant(12, n=4, nv=4)
+    res = get_method("refmodel-polytopic").design(plant, {})
+    c, g = res.checks, res.generator.matrices
+    assert c["lyapunov"] == "parameter-dependent (piecewise)"
+    pd_rounds = [(h, v) for h, v in c["refinement"] if "parameter-dependent" in h]
+    assert pd_rounds and not pd_rounds[0][0].endswith(" 0 with vertex P_i"), pd_rounds
+    common = min(v for h, v in c["refinement"] if "full-P" in h or "fixed P" in h)
+    assert c["gamma_ref"] < common * (1 - 1e-3)
+    rng = np.random.default_rng(5)
+    deltas = U.deltas(plant) + [{k: getattr(pv, k) - getattr(plant, k) for k in KEYS}
+                                for pv in U.sample(plant, 30, rng)]
+    for d in deltas:
+        e = RefModelData(plant, c["L_opt"], c["V_opt"], d).system(g["L"], g["V"])
+        assert hinf_norm(e) <= c["gamma_ref"] * (1 + 1e-6)
+
+
 @pytest.mark.slow
 def test_refmodel_polytopic_not_worse_than_unified():
     """Guaranteed: γ_ref ≤ the common-P certificate of the nominal unified design (a starting point of the

@@ -169,19 +169,21 @@ def test_robust_hinf_polytopic(discrete):
 
 @pytest.mark.parametrize("discrete", [False, True])
 def test_parameter_dependent_bounds_are_valid_and_tighter(discrete):
-    """Extended BRL with vertex P_i (and its piecewise version): exact for one vertex, an upper bound of every
-    sampled interior point, never below the vertex gains, and no worse than the common-P bound of Lemma 8.2
-    (up to the ε line search) on a polytope where the common P is conservative."""
+    """Extended BRL with vertex P_i (and its piecewise version) and the Ramos–Peres pairs: exact for one vertex, an
+    upper bound of every sampled interior point, never below the vertex gains, and no worse than the common-P bound
+    of Lemma 8.2 (the extended BRL up to the ε line search) on a polytope where the common P is conservative."""
     from fdi_cli.analysis.robust import (
         combine_systems,
         robust_hinf_polytopic,
         robust_hinf_polytopic_pd,
+        robust_hinf_polytopic_pq,
         robust_hinf_polytopic_split,
     )
     from fdi_cli.numerics.norms import hinf_norm
 
     s = _sys(3, discrete)
     assert robust_hinf_polytopic_pd([s])["gamma_lmi"] == pytest.approx(hinf_norm(s), rel=1e-4)
+    assert robust_hinf_polytopic_pq([s])["gamma_lmi"] == pytest.approx(hinf_norm(s), rel=1e-4)
     rng = np.random.default_rng(7)
     r = (0.3 if discrete else 0.6) * np.max(np.abs(np.linalg.eigvals(s.A).real if not discrete else 1 - np.abs(
         np.linalg.eigvals(s.A))))
@@ -189,11 +191,14 @@ def test_parameter_dependent_bounds_are_valid_and_tighter(discrete):
                 s.D, s.ts) for _ in range(3)]
     common = robust_hinf_polytopic(verts)["gamma"]
     pd = robust_hinf_polytopic_pd(verts)
+    pq = robust_hinf_polytopic_pq(verts)
     split = robust_hinf_polytopic_split(verts, max_pieces=6)
     assert pd["vertex_gamma_lower"] * (1 - 1e-9) <= split["gamma"] <= pd["gamma"] * (1 + 1e-9)
     assert pd["gamma"] <= common * (1 + 1e-4)
+    assert pq["vertex_gamma_lower"] * (1 - 1e-9) <= pq["gamma"] <= common * (1 + 1e-5)
     for w in rng.dirichlet(np.ones(3), 40):
-        assert hinf_norm(combine_systems(verts, w)) <= split["gamma"] * (1 + 1e-6)
+        g = hinf_norm(combine_systems(verts, w))
+        assert g <= split["gamma"] * (1 + 1e-6) and g <= pq["gamma"] * (1 + 1e-6)
 
 
 def _non_normal(rng, n, discrete):
@@ -281,16 +286,21 @@ def test_bisect_pieces_inherit_the_parent_certificate():
 
 
 def test_piece_certificate_skips_large_vertex_dependent_lmis(monkeypatch):
-    """Above PD_MAX_UNKNOWNS only the common-P certificate is computed (a result with key P, no slack G)."""
+    """Above PD_MAX_UNKNOWNS the extended BRL is not solved (no slack G in the result): the Ramos–Peres pairs are
+    tried instead up to PQ_MAX_UNKNOWNS (never worse than the common P), and above both only the common P is."""
     import fdi_cli.analysis.robust as robust
 
     s = _sys(3, False)
     rng = np.random.default_rng(7)
     verts = [SS(s.A + 0.3 * rng.standard_normal((3, 3)), s.B, s.C, s.D) for _ in range(3)]
     assert robust.pd_unknowns(3, 3) == 3 * 6 + 9
+    common = robust.robust_hinf_polytopic(verts)["gamma_lmi"]
     monkeypatch.setattr(robust, "PD_MAX_UNKNOWNS", robust.pd_unknowns(3, 3) - 1)
     r = robust.piece_certificate(verts)
-    assert "P" in r and "G" not in r
+    assert "G" not in r and r["gamma_lmi"] <= common * (1 + 1e-6)
+    monkeypatch.setattr(robust, "PQ_MAX_UNKNOWNS", 3 * 6 - 1)
+    r = robust.piece_certificate(verts)
+    assert "P" in r and "G" not in r and "P_vertices" not in r
 
 
 @pytest.mark.parametrize("discrete", [False, True])

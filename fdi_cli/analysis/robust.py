@@ -308,6 +308,68 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
     return best
 
 
+def vertex_pairs(k: int) -> list[tuple[int, int]]:
+    """Index pairs (i, j), i ≤ j, of the conditions of :func:`robust_hinf_polytopic_pq`."""
+    return [(i, j) for i in range(k) for j in range(i, k)]
+
+
+def robust_hinf_polytopic_pq(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True) -> dict:
+    """Robust H∞ bound over a polytope with P(β) = Σ βᵢ P_i and no slack (Ramos & Peres 2002): the BRL matrix
+    M(β) is a homogeneous quadratic form in β, M(β) = Σᵢ βᵢ² M(P_i, S_i) + Σ_{i<j} βᵢβⱼ (M(P_i, S_j) + M(P_j, S_i))
+    (M affine in P and in the system S, the constant terms multiplied by (Σβ)² = 1), so
+    M(P_i, S_i) ≺ 0 and M(P_i, S_j) + M(P_j, S_i) ≺ 0 certify ‖·‖∞ < γ for every constant β.
+
+    The conditions keep the size of the BRL of Lemmas 7.8/7.9 (n + inputs + outputs in CT), where the extended BRL
+    of :func:`robust_hinf_polytopic_pd` doubles the state block, so this is the parameter-dependent certificate that
+    stays affordable for large n (Clarabel's cost grows with the cube of the LMI size). Equal P_i give Lemma 8.2, so
+    it is never worse than the common P. Returns ``{"gamma", "gamma_lmi", "P_vertices", "solver", "status",
+    "margins", "vertex_gains", "vertex_gamma_lower"}``.
+    """
+    import cvxpy as cp
+
+    from fdi_cli.numerics.norms import hinf_norm
+
+    if not systems:
+        raise NumericsError("robust H∞ (parameter-dependent P, Ramos–Peres): no vertex systems")
+    discrete = systems[0].discrete
+    for i, s in enumerate(systems):
+        if not s.is_stable():
+            raise NumericsError(f"robust H∞ (parameter-dependent P, Ramos–Peres): vertex {i} is unstable")
+    T, sysd = _coordinates(systems, scale_states)
+    n = sysd[0].n
+    sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
+    mg = LMI_RMARGIN * sc
+    Ps = [cp.Variable((n, n), symmetric=True) for _ in sysd]
+    g = cp.Variable()
+
+    def pair(Pa, Pb, gv, i, j):
+        Mi = bmat(brl_blocks(Pa[i], Pa[i] @ sysd[j].A, Pa[i] @ sysd[j].B, sysd[j].C, sysd[j].D, gv, discrete, False))
+        if i == j:
+            return Mi
+        return Mi + bmat(brl_blocks(Pb[j], Pb[j] @ sysd[i].A, Pb[j] @ sysd[i].B, sysd[i].C, sysd[i].D, gv, discrete,
+                                    False))
+
+    mu = cp.Variable()
+    cons = [P >> mu * I(n) for P in Ps] + [mu >= mg]
+    for i, j in vertex_pairs(len(sysd)):
+        M = pair(Ps, Ps, g, i, j)
+        cons.append(symm(M) << -mu * I(M.shape[0]))
+
+    def verify():
+        Pv = [P.value for P in Ps]
+        mats = {f"P_{i}": (P, 1) for i, P in enumerate(Pv)}
+        for i, j in vertex_pairs(len(sysd)):
+            mats[f"BRL pair ({i}, {j})"] = (pair(Pv, Pv, float(g.value), i, j), -1)
+        return _verify_all(mats)
+
+    res = solve_backoff(g, mu, cons, verify, solvers=tuple(solvers)[:1], margin_cap=1e-3 * sc,
+                        what="robust H∞ bound, parameter-dependent P (Ramos–Peres vertex pairs)")
+    gains = [hinf_norm(s) for s in systems]
+    return {"gamma": max(res.value, max(gains)), "gamma_lmi": res.value, "P_vertices": [_back(T, P.value) for P in Ps],
+            "solver": res.solver, "status": res.status, "margins": res.checks, "vertex_gains": gains,
+            "vertex_gamma_lower": max(gains)}
+
+
 def split_longest_edge(W: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Bisect the longest edge of a sub-simplex of the polytope.
 
@@ -329,10 +391,12 @@ def combine_systems(systems: list[SS], w: np.ndarray) -> SS:
     return SS(*(sum(wj * getattr(s, key) for wj, s in zip(w, systems)) for key in "ABCD"), systems[0].ts)
 
 
-#: largest vertex-dependent LMI (unknowns Σ_i n(n+1)/2 + n² of the P_i and G) that :func:`piece_certificate`
-#: solves: Clarabel's cost grows with the cube of it (1181 unknowns, n = 18 with 5 vertices: ~60 s per solve, and
-#: the ε search needs up to eight); beyond it the common-P certificate on smaller pieces is used
+#: largest extended-BRL LMI (unknowns Σ_i n(n+1)/2 + n² of the P_i and G) that :func:`piece_certificate`
+#: solves: Clarabel's cost grows with the cube of the LMI size (1181 unknowns, n = 18 with 5 vertices: ~60 s per
+#: solve, and the ε search needs up to eight)
 PD_MAX_UNKNOWNS = 700
+#: largest Ramos–Peres LMI (unknowns Σ_i n(n+1)/2, k(k+1)/2 BRL conditions of the plain size) tried instead
+PQ_MAX_UNKNOWNS = 2000
 
 
 def pd_unknowns(n: int, vertices: int) -> int:
@@ -341,19 +405,27 @@ def pd_unknowns(n: int, vertices: int) -> int:
 
 
 def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 1e-3, eps_values=None) -> dict:
-    """The better certificate of one (sub-)polytope: Lemma 8.2's common P (cheap, and tight on small pieces)
-    or, when that exceeds the vertex gains by more than ``rtol`` and the LMI has at most PD_MAX_UNKNOWNS unknowns,
-    the extended BRL with vertex P_i (:func:`robust_hinf_polytopic_pd`, ε from ``eps_values``). The result of the
-    winner: common P → key ``P``; extended BRL → keys ``G``, ``eps``, ``P_vertices``."""
+    """The best certificate of one (sub-)polytope: Lemma 8.2's common P (cheap, and tight on small pieces) or,
+    when that exceeds the vertex gains by more than ``rtol``, a parameter-dependent one: the extended BRL with
+    vertex P_i (:func:`robust_hinf_polytopic_pd`, ε from ``eps_values``) while it has at most PD_MAX_UNKNOWNS
+    unknowns, else the Ramos–Peres pairs (:func:`robust_hinf_polytopic_pq`) up to PQ_MAX_UNKNOWNS. The result of
+    the winner: common P → key ``P``; extended BRL → keys ``G``, ``eps``, ``P_vertices``; Ramos–Peres →
+    ``P_vertices`` only."""
     best = None
     try:
         best = robust_hinf_polytopic(systems, solvers=tuple(solvers)[:1])
     except NumericsError:
         pass
-    small = pd_unknowns(systems[0].n, len(systems)) <= PD_MAX_UNKNOWNS
-    if small and (best is None or best["gamma_lmi"] > best["vertex_gamma_lower"] * (1 + rtol)):
+    n, k = systems[0].n, len(systems)
+    loose = best is None or best["gamma_lmi"] > best["vertex_gamma_lower"] * (1 + rtol)
+    refine = None
+    if loose and k > 1 and pd_unknowns(n, k) <= PD_MAX_UNKNOWNS:
+        refine = lambda: robust_hinf_polytopic_pd(systems, solvers=solvers, eps_values=eps_values)  # noqa: E731
+    elif loose and k > 1 and k * n * (n + 1) // 2 <= PQ_MAX_UNKNOWNS:
+        refine = lambda: robust_hinf_polytopic_pq(systems, solvers=solvers)  # noqa: E731
+    if refine is not None:
         try:
-            r = robust_hinf_polytopic_pd(systems, solvers=solvers, eps_values=eps_values)
+            r = refine()
         except NumericsError:
             if best is None:
                 raise
@@ -361,9 +433,8 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
             if best is None or r["gamma_lmi"] < best["gamma_lmi"]:
                 best = r
     if best is None:
-        raise NumericsError(f"robust H∞ bound: no common P over the {len(systems)} vertices of the piece (Lemma 8.2), "
-                            f"and the vertex-dependent LMI has {pd_unknowns(systems[0].n, len(systems))} > "
-                            f"{PD_MAX_UNKNOWNS} unknowns; a smaller piece may have one")
+        raise NumericsError(f"robust H∞ bound: no common P over the {k} vertices of the piece (Lemma 8.2), and no "
+                            "parameter-dependent LMI within the size limits; a smaller piece may have one")
     return best
 
 

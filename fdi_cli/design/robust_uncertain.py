@@ -346,7 +346,7 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     if not math.isfinite(gp):
         return None
     history.append((f"{label}: parameter-dependent analysis, {len(pieces)} piece(s), "
-                    f"{sum('G' in p for p in pieces)} with vertex P_i", gp))
+                    f"{sum('G' in p or 'P_vertices' in p for p in pieces)} with vertex P_i", gp))
     for _ in range(rounds):
         try:
             L1, V1, g1 = _synth_fixed(ctx, {"pieces": pieces})
@@ -468,10 +468,11 @@ def _synth_fixed(ctx, cert: dict):
     """(L, V, γ) at fixed Lyapunov certificates, where the BRL is linear in (L, V, γ, ε):
 
     * ``{"P": P}`` — a common full P (Lemma 8.2 / Lemma 8.1 + BRL);
-    * ``{"pieces": [{"data", "G", "eps"} or {"data", "P"}, …]}`` — per piece of the polytope, either a
-      common P of the piece, or the slack G of the extended BRL
+    * ``{"pieces": [{"data", "G", "eps"} or {"data", "P_vertices"} or {"data", "P"}, …]}`` — per piece of the
+      polytope, a common P of the piece; or the slack G of the extended BRL
       (:func:`fdi_cli.analysis.robust.extended_brl_blocks`) with free matrices P_i at the piece's vertices
-      (polytopes only): G A_o = G [A_xx; A_e0] − G_e L A_e1 stays linear in L.
+      (polytopes only): G A_o = G [A_xx; A_e0] − G_e L A_e1 stays linear in L; or fixed vertex matrices P_i of
+      the Ramos–Peres pairs (:func:`fdi_cli.analysis.robust.robust_hinf_polytopic_pq`).
     """
     import cvxpy as cp
 
@@ -484,17 +485,27 @@ def _synth_fixed(ctx, cert: dict):
     V = cp.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
     g = cp.Variable()
     eps = cp.Variable() if nb is not None else None
-    # blocks: (vertex data, matrix multiplying A_o from the left, ε, Lyapunov matrix, extended BRL?)
+    # blocks: constraint terms [(vertex data, matrix multiplying A_o from the left, Lyapunov matrix)], ε, the free
+    # P_i of an extended BRL (None: fixed-P BRL, the sum of the terms ≺ 0)
     blocks = []
     for p in cert.get("pieces", [{"P": cert.get("P"), "data": ctx["data"]}]):
-        for dd in p["data"]:
-            if "G" in p:
-                blocks.append((dd, p["G"], p["eps"], cp.Variable((3 * n, 3 * n), symmetric=True), True))
-            else:
-                blocks.append((dd, p["P"], None, p["P"], False))
+        data = p["data"]
+        if "G" in p:
+            for dd in data:
+                Pi = cp.Variable((3 * n, 3 * n), symmetric=True)
+                blocks.append(([(dd, p["G"], Pi)], p["eps"], Pi))
+        elif "P_vertices" in p:  # Ramos–Peres pairs: M(P_i, S_j) + M(P_j, S_i) ≺ 0
+            from fdi_cli.analysis.robust import vertex_pairs
 
-    def rows_for(block, P_, L_, V_, g_, eps_):
-        dd, W, ew, _, extended = block
+            Pv = p["P_vertices"]
+            for i, j in vertex_pairs(len(data)):
+                terms = [(data[j], Pv[i], Pv[i])] + ([(data[i], Pv[j], Pv[j])] if i != j else [])
+                blocks.append((terms, None, None))
+        else:
+            blocks.extend(([(dd, p["P"], p["P"])], None, None) for dd in data)
+
+    def rows_for(term, P_, L_, V_, g_, eps_, ew, extended):
+        dd, W, _ = term
         We = W[:, 2 * n:]
         WA = W @ np.vstack([dd.Axx, dd.Ae0]) - We @ L_ @ dd.Ae1
         WB = W @ np.vstack([dd.Bxx, dd.Be0]) - We @ L_ @ dd.Be1
@@ -507,12 +518,17 @@ def _synth_fixed(ctx, cert: dict):
             Fy = -(V_ @ nb["F"])
         return _rows(ctx, dd, WA, WB, C, D, P_, g_, eps_, Lx, Fy)
 
+    def block_matrix(b, L_, V_, g_, eps_, Pfree=None):
+        terms, ew, Pvar = b  # an extended BRL has its own free P_i (DT: ε is None)
+        return sum(bmat(rows_for(t, t[2] if Pfree is None else Pfree, L_, V_, g_, eps_, ew, Pvar is not None))
+                   for t in terms)
+
     mu = cp.Variable()  # strictness margin (≥ mg), maximised when the optimum must be backed off
     cons = [mu >= mg]
     for b in blocks:
-        M = bmat(rows_for(b, b[3], L, V, g, eps))
+        M = block_matrix(b, L, V, g, eps)
         cons.append(symm(M) << -mu * I(M.shape[0]))
-    cons += [b[3] >> mu * I(3 * n) for b in blocks if b[4]]
+    cons += [b[2] >> mu * I(3 * n) for b in blocks if b[2] is not None]
     if eps is not None:
         cons.append(eps >= mg)
     if ctx["kappa"] is not None:  # ‖T L̃‖₂ ≤ κ: the cap on L in the original coordinates
@@ -522,11 +538,12 @@ def _synth_fixed(ctx, cert: dict):
         ev = float(eps.value) if eps is not None else None
         out = {}
         for i, b in enumerate(blocks):
-            kind = "extended BRL" if b[4] else "fixed-P BRL"
-            out[f"{kind} {i}"] = verify_definite(bmat(rows_for(b, _val(b[3]), _val(L), _val(V), float(g.value), ev)),
+            kind = "extended BRL" if b[2] is not None else "fixed-P BRL"
+            Pfree = None if b[2] is None else _val(b[2])
+            out[f"{kind} {i}"] = verify_definite(block_matrix(b, _val(L), _val(V), float(g.value), ev, Pfree),
                                                  f"{kind} {i}", -1)
-            if b[4]:
-                out[f"P_{i}"] = verify_definite(_val(b[3]), f"P_{i}", 1)
+            if b[2] is not None:
+                out[f"P_{i}"] = verify_definite(Pfree, f"P_{i}", 1)
         return out
 
     solve_backoff(g, mu, cons, verify, solvers=ctx["solvers"][:1], margin_cap=1e-3 * ctx["scale"],
@@ -543,7 +560,8 @@ def _analysis_piece(ctx, L, V, data, eps=None) -> dict:
     ps = ctx["plant"]
     r = piece_certificate([dd.system(L, V, ps.ts if ps.discrete else None) for dd in data], solvers=ctx["solvers"],
                           eps_values=eps)
-    cert = {"G": r["G"], "eps": r["eps"]} if "G" in r else {"P": r["P"]}
+    cert = ({"G": r["G"], "eps": r["eps"]} if "G" in r else {"P_vertices": r["P_vertices"]} if "P_vertices" in r
+            else {"P": r["P"]})
     return {"gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "data": data, **cert}
 
 
