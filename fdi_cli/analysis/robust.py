@@ -166,6 +166,23 @@ def _coordinates(systems: list[SS], scale_states: bool) -> tuple[np.ndarray, lis
     return T, [SS(Ti @ s.A @ T, Ti @ s.B, s.C @ T, s.D, s.ts) for s in systems]
 
 
+def _vertex_setup(systems: list[SS], scale_states: bool, what: str):
+    """Checks and data shared by the polytopic bounds: every vertex stable (else NumericsError naming ``what`` and
+    the eigenvalue), the vertex systems in the LMI coordinates of :func:`_coordinates`, the data scale and the
+    strictness margin. Returns (T, systems in the new coordinates, scale, margin)."""
+    if not systems:
+        raise NumericsError(f"robust H∞ ({what}): no vertex systems")
+    discrete = systems[0].discrete
+    for i, s in enumerate(systems):
+        if not s.is_stable():
+            ev = s.poles()
+            raise NumericsError(f"robust H∞ ({what}): vertex {i} is unstable (eigenvalue "
+                                f"{ev[np.argmax(np.abs(ev) if discrete else ev.real)]:.4g})")
+    T, sysd = _coordinates(systems, scale_states)
+    sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
+    return T, sysd, sc, LMI_RMARGIN * sc
+
+
 def _back(T: np.ndarray, M: np.ndarray) -> np.ndarray:
     """A Lyapunov-type matrix found in the coordinates x̃ = T⁻¹x, in the original ones: T⁻ᵀ M T⁻¹."""
     Ti = np.linalg.inv(T)
@@ -185,18 +202,8 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
     """
     import cvxpy as cp
 
-    if not systems:
-        raise NumericsError("robust H∞ (Lemma 8.2): no vertex systems")
-    discrete = systems[0].discrete
-    for i, s in enumerate(systems):
-        if not s.is_stable():
-            ev = s.poles()
-            raise NumericsError(f"robust H∞ (Lemma 8.2): vertex {i} is unstable (eigenvalue "
-                                f"{ev[np.argmax(np.abs(ev) if discrete else ev.real)]:.4g}); no common P exists")
-    T, sysd = _coordinates(systems, scale_states)
-    n = sysd[0].n
-    sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
-    mg = LMI_RMARGIN * sc
+    T, sysd, sc, mg = _vertex_setup(systems, scale_states, "Lemma 8.2")
+    discrete, n = systems[0].discrete, sysd[0].n
     P = cp.Variable((n, n), symmetric=True)
     g = cp.Variable()
     cons = [P >> mg * I(n)]
@@ -247,16 +254,8 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
 
     from fdi_cli.numerics.norms import hinf_norm
 
-    if not systems:
-        raise NumericsError("robust H∞ (parameter-dependent P): no vertex systems")
-    discrete = systems[0].discrete
-    for i, s in enumerate(systems):
-        if not s.is_stable():
-            raise NumericsError(f"robust H∞ (parameter-dependent P): vertex {i} is unstable")
-    T, sysd = _coordinates(systems, scale_states)
-    n = sysd[0].n
-    sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
-    mg = LMI_RMARGIN * sc
+    T, sysd, sc, mg = _vertex_setup(systems, scale_states, "parameter-dependent P")
+    discrete, n = systems[0].discrete, sysd[0].n
     Ps = [cp.Variable((n, n), symmetric=True) for _ in sysd]
     G = cp.Variable((n, n))
     g = cp.Variable()
@@ -329,16 +328,8 @@ def robust_hinf_polytopic_pq(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
 
     from fdi_cli.numerics.norms import hinf_norm
 
-    if not systems:
-        raise NumericsError("robust H∞ (parameter-dependent P, Ramos–Peres): no vertex systems")
-    discrete = systems[0].discrete
-    for i, s in enumerate(systems):
-        if not s.is_stable():
-            raise NumericsError(f"robust H∞ (parameter-dependent P, Ramos–Peres): vertex {i} is unstable")
-    T, sysd = _coordinates(systems, scale_states)
-    n = sysd[0].n
-    sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
-    mg = LMI_RMARGIN * sc
+    T, sysd, sc, mg = _vertex_setup(systems, scale_states, "parameter-dependent P, Ramos–Peres")
+    discrete, n = systems[0].discrete, sysd[0].n
     Ps = [cp.Variable((n, n), symmetric=True) for _ in sysd]
     g = cp.Variable()
 
