@@ -476,7 +476,7 @@ def _synth_fixed(ctx, cert: dict):
     """
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import I, bmat, extended_brl_blocks, symm
+    from fdi_cli.analysis.robust import I, bmat, extended_brl_blocks, symm, vertex_pairs
     from fdi_cli.numerics.lmi import solve_backoff, verify_definite
 
     ps, nb, mg = ctx["plant"], ctx["nb"], ctx["mg"]
@@ -495,8 +495,6 @@ def _synth_fixed(ctx, cert: dict):
                 Pi = cp.Variable((3 * n, 3 * n), symmetric=True)
                 blocks.append(([(dd, p["G"], Pi)], p["eps"], Pi))
         elif "P_vertices" in p:  # Ramos–Peres pairs: M(P_i, S_j) + M(P_j, S_i) ≺ 0
-            from fdi_cli.analysis.robust import vertex_pairs
-
             Pv = p["P_vertices"]
             for i, j in vertex_pairs(len(data)):
                 terms = [(data[j], Pv[i], Pv[i])] + ([(data[i], Pv[j], Pv[j])] if i != j else [])
