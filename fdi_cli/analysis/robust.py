@@ -409,14 +409,14 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
         pass
     n, k = systems[0].n, len(systems)
     loose = best is None or best["gamma_lmi"] > best["vertex_gamma_lower"] * (1 + rtol)
-    refine = None
+    refine, kw = None, {}
     if loose and k > 1 and pd_unknowns(n, k) <= PD_MAX_UNKNOWNS:
-        refine = lambda: robust_hinf_polytopic_pd(systems, solvers=solvers, eps_values=eps_values)  # noqa: E731
+        refine, kw = robust_hinf_polytopic_pd, {"eps_values": eps_values}
     elif loose and k > 1 and k * n * (n + 1) // 2 <= PQ_MAX_UNKNOWNS:
-        refine = lambda: robust_hinf_polytopic_pq(systems, solvers=solvers)  # noqa: E731
+        refine = robust_hinf_polytopic_pq
     if refine is not None:
         try:
-            r = refine()
+            r = refine(systems, solvers=solvers, **kw)
         except NumericsError:
             if best is None:
                 raise
