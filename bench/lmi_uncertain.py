@@ -61,31 +61,38 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
             sys.stdout.flush()
 
 
-def _part2_case(seed, n, nv, lyapunov, queue):
+def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.registry import get_method
     from fdi_cli.design.robust_uncertain import RefModelData
+    from fdi_cli.errors import NumericsError
 
     plant, U = random_polytopic(500 + seed, n, nv)
     t0 = time.perf_counter()
     try:
-        c = get_method("refmodel-polytopic").design(plant, {"lyapunov": lyapunov}).checks
+        c = get_method("refmodel-polytopic").design(plant, {"lyapunov": lyapunov, "time_limit": time_limit}).checks
     except Exception as exc:  # noqa: BLE001
         queue.put(("failed", str(exc)[:80]))
         return
     dt = time.perf_counter() - t0
-    uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
-                                 for d in U.deltas(plant)])["gamma"]
-    queue.put(("ok", c["gamma_ref"], c["unified_worst_vertex_gain_ref"], uni, dt))
+    try:  # the unified design's own common-P certificate (for n = 10 it may fail numerically: nan)
+        uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
+                                     for d in U.deltas(plant)])["gamma"]
+    except NumericsError:
+        uni = float("nan")
+    queue.put(("ok", c["gamma_ref"], c["unified_worst_vertex_gain_ref"], uni, dt, c["time_limit_reached"]))
 
 
 def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
-    """Each design runs in a child process with a time limit (large n with many vertices: minutes per SDP);
-    ``seeds`` (a range) selects plants of the sequence, ``modes`` the Lyapunov options run."""
+    """Each design runs in a child process with a time limit (large n with many vertices: minutes per SDP); the
+    design's own refinement budget (option ``time_limit``) is half of it, so that it returns its best certified
+    design (marked * in the table) before the process is stopped. ``seeds`` (a range) selects plants of the
+    sequence, ``modes`` the Lyapunov options run."""
     import multiprocessing as mp
 
     print("\nPart 2: refmodel-polytopic vs the nominal unified design on the same polytope")
-    print(f"(per design at most {timeout:g} s; 'common': one P as in Alg. 8.2, 'vertex': the default refinement)")
+    print(f"(per design at most {timeout:g} s, refinement budget {timeout / 2:g} s, * = budget reached; 'common': one "
+          "P as in Alg. 8.2, 'vertex': the default refinement)")
     print(f"{'seed':>4} {'n':>3} {'verts':>5} {'lyapunov':>8} {'gamma_ref':>10} {'unif. worst vtx':>15} "
           f"{'unif. cert.':>11} {'ratio_vtx':>9} {'ratio_cert':>10} {'time [s]':>8}")
     ratios = {"common": [], "vertex": []}
@@ -97,7 +104,7 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
             continue
         for lyap in modes:
             q = ctx.Queue()
-            proc = ctx.Process(target=_part2_case, args=(seed, n, nv, lyap, q))
+            proc = ctx.Process(target=_part2_case, args=(seed, n, nv, lyap, timeout / 2, q))
             proc.start()
             proc.join(timeout)
             if proc.is_alive():
@@ -109,10 +116,10 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
             if out[0] != "ok":
                 print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  FAILED: {out[1]}")
                 continue
-            _, g, uv, uc, dt = out
+            _, g, uv, uc, dt, budget = out
             ratios[lyap].append((g / uv, g / uc))
             print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8} {g:>10.4g} {uv:>15.4g} {uc:>11.4g} {g / uv:>9.3f} {g / uc:>10.3f} "
-                  f"{dt:>8.2f}")
+                  f"{dt:>8.2f}{'*' if budget else ''}")
             sys.stdout.flush()
     q = lambda r: ", ".join(f"{p}%: {np.percentile(r, p):.3f}" for p in (0, 25, 50, 75, 100))  # noqa: E731
     for lyap, rs in ratios.items():
@@ -121,7 +128,10 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
         r_v, r_c = np.array(rs).T
         print(f"\n{lyap}: ratio γ_ref / unified worst-vertex gain ({r_v.size} plants): {q(r_v)}; "
               f"≤ 1 in {np.mean(r_v <= 1):.0%}")
-        print(f"{lyap}: ratio γ_ref / unified full-P certificate: {q(r_c)}; ≤ 1 in {np.mean(r_c <= 1 + 1e-6):.0%}")
+        r_c = r_c[np.isfinite(r_c)]
+        if r_c.size:
+            print(f"{lyap}: ratio γ_ref / unified full-P certificate ({r_c.size} plants): {q(r_c)}; "
+                  f"≤ 1 in {np.mean(r_c <= 1 + 1e-6):.0%}")
 
 
 if __name__ == "__main__":

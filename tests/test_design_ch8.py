@@ -205,6 +205,25 @@ def test_refmodel_polytopic_with_ramos_peres_pieces(monkeypatch):
         assert hinf_norm(e) <= c["gamma_ref"] * (1 + 1e-6)
 
 
+def test_refmodel_polytopic_time_limit():
+    """A spent time budget ends the refinement after the first certified design: it is still certified (the tracking
+    error at the vertices stays below γ_ref), the report says why it stopped, and the full refinement is no worse."""
+    from fdi_cli.design.robust_uncertain import RefModelData
+    from fdi_cli.numerics.norms import hinf_norm
+
+    plant, U = random_polytopic_plant(1, n=3, nv=2)
+    short = get_method("refmodel-polytopic").design(plant, {"time_limit": 1e-9})
+    c, g = short.checks, short.generator.matrices
+    assert c["time_limit_reached"] and any("time budget" in w for w in short.warnings)
+    assert [h for h, _ in c["refinement"]] == ["Alg. 8.x block-diagonal P", "LMI: full-P analysis"]
+    for d in U.deltas(plant):
+        assert hinf_norm(RefModelData(plant, c["L_opt"], c["V_opt"], d).system(g["L"], g["V"])) <= c["gamma_ref"] * (
+            1 + 1e-6)
+    full = get_method("refmodel-polytopic").design(plant, {})
+    assert not full.checks["time_limit_reached"] and not any("time budget" in w for w in full.warnings)
+    assert full.checks["gamma_ref"] <= c["gamma_ref"] * (1 + 1e-6)
+
+
 @pytest.mark.slow
 def test_refmodel_polytopic_not_worse_than_unified():
     """Guaranteed: γ_ref ≤ the common-P certificate of the nominal unified design (a starting point of the

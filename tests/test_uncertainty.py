@@ -286,6 +286,32 @@ def test_bisect_pieces_inherit_the_parent_certificate():
     assert all(p["gamma"] == np.inf for p in bisect_pieces(never, X, max_pieces=3))
 
 
+def test_tighten_worst_solves_costly_certificates_only_where_they_decide_the_bound():
+    """Deferred pieces are tightened worst first, until the worst is final; a tightening that fails or does not
+    help keeps the piece's bound (unmarked); pieces below the final worst stay deferred (never solved)."""
+    from fdi_cli.analysis.robust import tighten_worst
+
+    def run(tight):
+        calls = []
+
+        def tighten(p):
+            calls.append(p["W"])
+            if tight[p["W"]] is None:
+                raise NumericsError("solver failed")
+            return {"gamma": tight[p["W"]], "tag": "tight"}
+
+        pieces = [{"W": w, "gamma": g, "deferred": True} for w, g in enumerate((3.0, 2.5, 2.4, 1.0))]
+        return calls, {p["W"]: p for p in tighten_worst(pieces, tighten)}
+
+    calls, out = run({0: 2.0, 1: 1.5, 2: None})  # helps, helps, fails: piece 2 decides with its own bound
+    assert calls == [0, 1, 2]
+    assert out[0]["gamma"] == 2.0 and out[0]["tag"] == "tight" and not out[0].get("deferred")
+    assert out[2]["gamma"] == 2.4 and "tag" not in out[2] and not out[2].get("deferred")
+    assert out[3]["deferred"] and out[3]["gamma"] == 1.0
+    calls, out = run({0: 2.0, 1: 2.6})  # piece 1 does not gain: it is kept (unmarked) and is the final worst
+    assert calls == [0, 1] and out[1]["gamma"] == 2.5 and "tag" not in out[1] and out[2]["deferred"]
+
+
 def test_piece_certificate_skips_large_vertex_dependent_lmis(monkeypatch):
     """Above PD_MAX_UNKNOWNS the extended BRL is not solved (no slack G in the result): the Ramos–Peres pairs are
     tried instead up to PQ_MAX_UNKNOWNS (never worse than the common P), and above both only the common P is."""

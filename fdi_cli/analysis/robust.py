@@ -395,13 +395,16 @@ def pd_unknowns(n: int, vertices: int) -> int:
     return vertices * n * (n + 1) // 2 + n * n
 
 
-def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 1e-3, eps_values=None) -> dict:
+def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 1e-3, eps_values=None,
+                      defer: bool = False) -> dict:
     """The best certificate of one (sub-)polytope: Lemma 8.2's common P (cheap, and tight on small pieces) or,
     when that exceeds the vertex gains by more than ``rtol``, a parameter-dependent one: the extended BRL with
     vertex P_i (:func:`robust_hinf_polytopic_pd`, ε from ``eps_values``) while it has at most PD_MAX_UNKNOWNS
     unknowns, else the Ramos–Peres pairs (:func:`robust_hinf_polytopic_pq`) up to PQ_MAX_UNKNOWNS. The result of
     the winner: common P → key ``P``; extended BRL → keys ``G``, ``eps``, ``P_vertices``; Ramos–Peres →
-    ``P_vertices`` only."""
+    ``P_vertices`` only. With ``defer``, a certified common P is returned with ``deferred: True`` instead of solving
+    the Ramos–Peres pairs (10–20 times its cost): :func:`tighten_worst` solves them only for the pieces that
+    determine the bound."""
     best = None
     try:
         best = robust_hinf_polytopic(systems, solvers=tuple(solvers)[:1])
@@ -413,6 +416,8 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
     if loose and k > 1 and pd_unknowns(n, k) <= PD_MAX_UNKNOWNS:
         refine, kw = robust_hinf_polytopic_pd, {"eps_values": eps_values}
     elif loose and k > 1 and k * n * (n + 1) // 2 <= PQ_MAX_UNKNOWNS:
+        if defer and best is not None:
+            return {**best, "deferred": True}
         refine = robust_hinf_polytopic_pq
     if refine is not None:
         try:
@@ -429,7 +434,28 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
     return best
 
 
-def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3) -> list[dict]:
+def tighten_worst(pieces: list[dict], tighten) -> list[dict]:
+    """While the worst piece's certificate is marked ``deferred`` (a costlier one exists that was not tried, see
+    :func:`piece_certificate`), replace it by ``tighten(piece)`` when that is lower (else keep it, unmarked), so that
+    the costly certificates are solved only where they decide the bound. ``tighten`` returns a certificate dict
+    (``gamma``, …) or raises NumericsError."""
+    pieces = list(pieces)
+    while pieces:
+        i = max(range(len(pieces)), key=lambda j: pieces[j]["gamma"])
+        p = pieces[i]
+        if not p.get("deferred"):
+            break
+        kept = {k: v for k, v in p.items() if k != "deferred"}
+        try:
+            t = tighten(p)
+        except NumericsError:
+            t = kept
+        pieces[i] = {**t, "W": p["W"]} if t["gamma"] < p["gamma"] else kept
+    return pieces
+
+
+def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3, tighten=None,
+                  stop=None) -> list[dict]:
     """Branch on the polytope: certify it whole, then, while the worst piece's bound exceeds the gains at its own
     vertices by more than ``rtol`` (relative) and fewer than ``max_pieces`` pieces exist, bisect that piece along
     its longest edge (:func:`split_longest_edge`; ``X``: vertex data as rows) and certify both halves.
@@ -438,7 +464,9 @@ def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3) -
     that was split, None for the whole polytope, so that e.g. its ε is reused) returns a dict with at least
     ``gamma`` and ``lower``. When it raises NumericsError on a half, the half keeps its parent's certificate (valid on every
     subset, so the bound never gets worse by splitting; key ``inherited``); an uncertified whole polytope gets
-    γ = ∞ and is split like a loose piece. Returns the pieces, each the certificate dict plus ``W``.
+    γ = ∞ and is split like a loose piece. ``tighten`` (optional, see :func:`tighten_worst`) is applied before
+    each split; ``stop()`` (optional) returning True ends the splitting (a time budget). Returns the pieces, each the
+    certificate dict plus ``W``.
     """
     def piece(W, parent=None):
         try:
@@ -449,7 +477,11 @@ def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3) -
             return {"W": W, "gamma": math.inf, "lower": 0.0, "margins": {}}
 
     pieces = [piece(np.eye(X.shape[0]))]
-    while len(pieces) < max_pieces:
+    while True:
+        if tighten is not None:
+            pieces = tighten_worst(pieces, tighten)
+        if len(pieces) >= max_pieces or (stop is not None and stop()):
+            break
         worst = max(pieces, key=lambda p: p["gamma"])
         if worst["gamma"] <= worst["lower"] * (1 + rtol):
             break
@@ -473,13 +505,18 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
 
     X = np.array([np.concatenate([np.ravel(getattr(s, k)) for k in "ABCD"]) for s in systems])
 
-    def certify(W, parent):  # the halves reuse the ε of their parent's extended BRL (one solve instead of the search)
-        best = piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol,
-                                 eps_values=None if parent is None else parent.get("eps"))
+    def summary(best):
         return {"gamma": best["gamma_lmi"], "lower": best["vertex_gamma_lower"], "margins": best["margins"],
-                "eps": best.get("eps")}
+                "eps": best.get("eps"), "deferred": best.get("deferred", False)}
 
-    pieces = bisect_pieces(certify, X, max_pieces, rtol)
+    def certify(W, parent):  # the halves reuse the ε of their parent's extended BRL (one solve instead of the search)
+        return summary(piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol,
+                                         eps_values=None if parent is None else parent.get("eps"), defer=True))
+
+    def tighten(p):
+        return summary(robust_hinf_polytopic_pq([combine_systems(systems, w) for w in p["W"]], solvers=solvers))
+
+    pieces = bisect_pieces(certify, X, max_pieces, rtol, tighten)
     gains = [hinf_norm(s) for s in systems]
     g = max(p["gamma"] for p in pieces)
     if not math.isfinite(g):

@@ -28,6 +28,7 @@ object, or the spec dict).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -54,6 +55,9 @@ COMMON_OPTIONS = {
     "delta": F(Num("δ of unified_general when it is the reference", exclusive_minimum=0), default=0.01),
     "refine": F(Num("rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal LMI (0: off)",
                     minimum=0, integer=True), default=2),
+    "time_limit": F(Num("wall-clock budget in seconds of the refinement: once it is spent, no further round, start or "
+                        "piece is begun (an SDP under way is finished) and the best certified design is returned",
+                        exclusive_minimum=0), default=600),
 }
 
 
@@ -243,8 +247,15 @@ def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
     ctx = {"plant": ps, "data": data, "nb": nbs, "mg": float(opts.get("lmi_tol", 1e-8)) * sc, "scale": sc,
            "Vfix": _fixed_V(opts, Vopt, plant.m),
            "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]), "T": T, "solvers": _solvers(opts),
-           "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt)}
+           "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt),
+           "deadline": time.monotonic() + float(opts.get("time_limit", 600)), "expired": False}
     return ctx, T
+
+
+def _expired(ctx) -> bool:
+    """Whether the refinement's time budget (option ``time_limit``) is spent; remembered for the report."""
+    ctx["expired"] = ctx["expired"] or time.monotonic() > ctx["deadline"]
+    return ctx["expired"]
 
 
 def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
@@ -274,6 +285,8 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
         if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
             starts.append((Lo, Vopt, "unified"))
     for L, V, label in starts:
+        if finals and math.isfinite(min(f[2] for f in finals)) and _expired(ctx):
+            break
         try:
             ga, P = _analysis(ctx, L, V)
         except NumericsError:  # no common-P certificate: the vertex-dependent refinement may still find one
@@ -281,6 +294,8 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
             continue
         history.append((f"{label}: full-P analysis", ga))
         for _ in range(rounds):
+            if _expired(ctx):
+                break
             try:
                 L1, V1, _g = _synth_fixed(ctx, {"P": P})
                 ga1, P1 = _analysis(ctx, L1, V1)
@@ -297,6 +312,8 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
     best = ranked[0] if ranked else None
     if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
         for cand in ranked:  # the best common-P design; the other starts only while none is certified
+            if math.isfinite(best[2]) and _expired(ctx):
+                break
             r = _refine_vertex(ctx, *cand, rounds, history, int(opts.get("pieces", 8)))
             if r is not None and r[2] < best[2]:
                 best = r
@@ -314,6 +331,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
                  "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
+                 "time_limit_reached": ctx["expired"],
                  "lyapunov": "parameter-dependent (piecewise)" if label.endswith(VERTEX_TAG) else "common P"})
     return T @ L, V, gamma, info
 
@@ -330,7 +348,7 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     longest edge (a piecewise parameter-dependent Lyapunov function); then (L, V) at the fixed certificates of all
     pieces, and re-analysis. γ never increases. Skipped when the common-P γ already equals the worst vertex gain
     (a lower bound). Returns (L, V, γ, label) or None."""
-    from fdi_cli.analysis.robust import bisect_pieces
+    from fdi_cli.analysis.robust import bisect_pieces, tighten_worst
     from fdi_cli.numerics.norms import hinf_norm
 
     ps = ctx["plant"]
@@ -339,15 +357,21 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
         return None
     ds = ctx["vertex_deltas"]
     X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in ds])
+
+    def tighten(p):  # at the current (L, V): also in the re-analysis rounds below
+        return _analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]), tighten=True)
+
     pieces = bisect_pieces(lambda W, parent: _analysis_piece(ctx, L, V, _piece_data(ctx, W),
                                                              eps=None if parent is None else parent.get("eps")),
-                           X, max_pieces)
+                           X, max_pieces, tighten=tighten, stop=lambda: _expired(ctx))
     gp = max(p["gamma"] for p in pieces)
     if not math.isfinite(gp):
         return None
     history.append((f"{label}: parameter-dependent analysis, {len(pieces)} piece(s), "
                     f"{sum('G' in p or 'P_vertices' in p for p in pieces)} with vertex P_i", gp))
     for _ in range(rounds):
+        if _expired(ctx):
+            break
         try:
             L1, V1, g1 = _synth_fixed(ctx, {"pieces": pieces})
         except NumericsError:
@@ -357,7 +381,8 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
             break
         L, V, gp = L1, V1, g1
         try:
-            pieces = [{"W": p["W"], **_analysis_piece(ctx, L, V, p["data"], eps=p.get("eps"))} for p in pieces]
+            pieces = tighten_worst([{"W": p["W"], **_analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]),
+                                                                    eps=p.get("eps"))} for p in pieces], tighten)
         except NumericsError:
             break
         gp = min(gp, max(p["gamma"] for p in pieces))  # both certify (L, V); the pieces seed the next round
@@ -550,17 +575,20 @@ def _synth_fixed(ctx, cert: dict):
     return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
 
 
-def _analysis_piece(ctx, L, V, data, eps=None) -> dict:
+def _analysis_piece(ctx, L, V, data, eps=None, tighten=False) -> dict:
     """Certificate of ‖r_ref − r‖ at fixed (L, V) on the piece of the polytope spanned by the vertex ``data``
-    (:func:`fdi_cli.analysis.robust.piece_certificate`): {gamma, lower (max vertex gain), data, P | G, eps}."""
-    from fdi_cli.analysis.robust import piece_certificate
+    (:func:`fdi_cli.analysis.robust.piece_certificate`, the Ramos–Peres pairs deferred; ``tighten``: those pairs
+    alone): {gamma, lower (max vertex gain), data, P | G, eps | P_vertices, deferred}."""
+    from fdi_cli.analysis.robust import piece_certificate, robust_hinf_polytopic_pq
 
     ps = ctx["plant"]
-    r = piece_certificate([dd.system(L, V, ps.ts if ps.discrete else None) for dd in data], solvers=ctx["solvers"],
-                          eps_values=eps)
+    systems = [dd.system(L, V, ps.ts if ps.discrete else None) for dd in data]
+    r = (robust_hinf_polytopic_pq(systems, solvers=ctx["solvers"]) if tighten
+         else piece_certificate(systems, solvers=ctx["solvers"], eps_values=eps, defer=True))
     cert = ({"G": r["G"], "eps": r["eps"]} if "G" in r else {"P_vertices": r["P_vertices"]} if "P_vertices" in r
             else {"P": r["P"]})
-    return {"gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "data": data, **cert}
+    return {"gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "data": data,
+            "deferred": r.get("deferred", False), **cert}
 
 
 def _piece_data(ctx, W) -> list:
@@ -594,6 +622,13 @@ def _common_checks(plant, unc, gen, L, V, opts) -> tuple[dict, list]:
     if kappa is not None and checks["L_norm"] > float(kappa) * (1 + 1e-6):
         raise NumericsError(f"norm cap violated after the solve: ‖L‖₂ = {checks['L_norm']:.6g} > L_bound = {kappa}")
     return checks, warnings
+
+
+def _budget_warnings(info: dict, opts) -> list[str]:
+    if not info.get("time_limit_reached"):
+        return []
+    return [f"the refinement stopped at its time budget (time_limit = {float(opts.get('time_limit', 600)):g} s): γ_ref "
+            "is certified for the design returned, a larger time_limit may lower it"]
 
 
 def _require_quadratic_stability(plant, poly, opts, method):
@@ -685,6 +720,7 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
                    "unified_worst_vertex_gain_ref": max(base), **info})
     more, warnings = _common_checks(plant, unc, gen, L, V, opts)
     checks.update(more)
+    warnings += _budget_warnings(info, opts)
     if info.get("blockdiag_error"):
         warnings.append("the book's block-diagonal LMI did not return a verified solution (" + info["blockdiag_error"][:160]
                         + " …); the design was obtained by refinement from the nominal unified gain")
@@ -748,6 +784,7 @@ def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:
                    "delta_bound_sigma_max": unc.bound, **info})
     more, warnings = _common_checks(plant, unc, gen, L, V, opts)
     checks.update(more)
+    warnings += _budget_warnings(info, opts)
     if checks["L_norm"] > 1e3 * max(1.0, float(np.linalg.norm(Lopt, 2))):
         warnings.append(f"‖L‖₂ = {checks['L_norm']:.3g} is very large (typical of Alg. 8.1, digest §1.7); "
                         "consider the option L_bound")
