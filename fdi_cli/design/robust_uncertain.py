@@ -40,6 +40,9 @@ from fdi_cli.spec.schema import AnyValue, Bool, Dict, F, Map, Num, Str
 
 SOLVER_CHOICES = ["auto", "CLARABEL", "SCS"]
 
+#: default wall-clock budget [s] of the reference-model refinement (option ``time_limit``)
+TIME_LIMIT = 300.0
+
 COMMON_OPTIONS = {
     "V": F(Str("post-filter V: free (an LMI variable), opt (V_opt of the reference model) or identity",
                enum=["free", "opt", "identity"]), default="free"),
@@ -57,7 +60,7 @@ COMMON_OPTIONS = {
                     minimum=0, integer=True), default=2),
     "time_limit": F(Num("wall-clock budget in seconds of the refinement: once it is spent, no further round, start or "
                         "piece is begun (an SDP under way is finished) and the best certified design is returned",
-                        exclusive_minimum=0), default=600),
+                        exclusive_minimum=0), default=TIME_LIMIT),
 }
 
 
@@ -248,7 +251,7 @@ def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
            "Vfix": _fixed_V(opts, Vopt, plant.m),
            "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]), "T": T, "solvers": _solvers(opts),
            "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt),
-           "deadline": time.monotonic() + float(opts.get("time_limit", 600)), "expired": False}
+           "deadline": time.monotonic() + float(opts.get("time_limit", TIME_LIMIT)), "expired": False}
     return ctx, T
 
 
@@ -627,7 +630,7 @@ def _common_checks(plant, unc, gen, L, V, opts) -> tuple[dict, list]:
 def _budget_warnings(info: dict, opts) -> list[str]:
     if not info.get("time_limit_reached"):
         return []
-    return [f"the refinement stopped at its time budget (time_limit = {float(opts.get('time_limit', 600)):g} s): γ_ref "
+    return [f"the refinement stopped at its time budget (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s): γ_ref "
             "is certified for the design returned, a larger time_limit may lower it"]
 
 
