@@ -229,14 +229,14 @@ def test_refmodel_polytopic_not_worse_than_unified():
     """Guaranteed: γ_ref ≤ the common-P certificate of the nominal unified design (a starting point of the
     refinement), and the vertex-dependent rounds (default) never end above the common-P rounds. Measured: with
     piecewise vertex-dependent Lyapunov matrices γ_ref gets below even the unified design's worst *vertex* gain
-    (an uncertified lower bound of its worst case) on all three plants (0.853, 0.927, 0.971; common P: 0.89,
+    (an uncertified lower bound of its worst case) on all three plants (0.853, 0.953, 0.971; common P: 0.89,
     1.72, 0.98); bench/lmi_uncertain.py reports the distribution on larger plants. FDI_SLOW_BUDGET < 1 skips
     the slowest plant."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.robust_uncertain import RefModelData
 
     ratios = []
-    for seed in (0, 2, 1)[:max(2, round(3 * SLOW))]:  # the n = 3 plant (seed 1, ~50 s) only with the full budget
+    for seed in (0, 2, 1)[:max(2, round(3 * SLOW))]:  # the n = 3 plant (seed 1, ~100 s) only with the full budget
         plant, U = random_polytopic_plant(10 + seed, n=2 + seed, nv=2 + seed)
         res = get_method("refmodel-polytopic").design(plant, {})
         c = res.checks
@@ -446,7 +446,9 @@ def test_uncertainty_plots(tmp_path):
     ref, des = robustness_table(plant, U, {"reference": fdf_generator(plant, c["L_opt"], c["V_opt"]),
                                           "design": res.generator.system}, count=50, seed=0)
     assert des["worst_Rd"] == pytest.approx(sg["max"], rel=1e-9) and des["unstable"] == 0
-    assert des["nominal_Rd"] <= des["worst_Rd"] <= c["certified_gamma_dr"] * (1 + 1e-6)
+    # the nominal plant of random_polytopic_plant need not lie in the polytope, so only the sampled worst case is
+    # bounded by the certificate (with refine: 5 the nominal gain 1.917 exceeds the sampled worst 1.556 here)
+    assert des["worst_Rd"] <= c["certified_gamma_dr"] * (1 + 1e-6) and des["nominal_Rd"] > 0
     from fdi_cli.design.internal import internal_form
     from fdi_cli.numerics.norms import hminus_index
 
