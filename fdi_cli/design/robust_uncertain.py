@@ -42,8 +42,11 @@ SOLVER_CHOICES = ["auto", "CLARABEL", "SCS"]
 
 #: default wall-clock budget [s] of the reference-model refinement (option ``time_limit``)
 TIME_LIMIT = 300.0
-#: a refinement round that lowers the certified γ by less than this (relative) ends the rounds; with up to 5 rounds
-#: (default ``refine``) γ_ref fell by 1–10 % against 2 rounds on seeded random polytopic plants, 10 rounds add < 0.5 %
+#: default ``refine``: at most this many analysis/synthesis rounds; a round that lowers the certified γ by less than
+#: REFINE_RTOL (relative) ends them. Measured on ten seeded random polytopic plants (n = 2–4) against 2 rounds:
+#: γ_ref 0.6–10 % lower on seven, unchanged on two, 2.8 % higher on one (the rounds are a local descent from the
+#: start); 10 rounds gained < 0.5 % more
+REFINE_ROUNDS = 5
 REFINE_RTOL = 1e-3
 
 COMMON_OPTIONS = {
@@ -61,7 +64,7 @@ COMMON_OPTIONS = {
     "delta": F(Num("δ of unified_general when it is the reference", exclusive_minimum=0), default=0.01),
     "refine": F(Num("at most this many rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal "
                     "LMI (0: off); a round that lowers γ by less than 0.1 % ends them", minimum=0, integer=True),
-                default=5),
+                default=REFINE_ROUNDS),
     "time_limit": F(Num("wall-clock budget in seconds of the refinement: once it is spent, no further round, start or "
                         "piece is begun (an SDP under way is finished) and the best certified design is returned",
                         exclusive_minimum=0), default=TIME_LIMIT),
@@ -275,7 +278,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
     returned (L, V)."""
     ctx, T = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb)
     Lo = ctx["ref"][0]
-    rounds = int(opts.get("refine", 5))
+    rounds = int(opts.get("refine", REFINE_ROUNDS))
     try:
         L0, V0, g0, info = _synth_blockdiag(ctx)
         history = [("Alg. 8.x block-diagonal P", g0)]
