@@ -44,7 +44,7 @@ SOLVER_CHOICES = ["auto", "CLARABEL", "SCS"]
 TIME_LIMIT = 300.0
 #: default ``refine``: at most this many analysis/synthesis rounds; a round that lowers the certified γ by less than
 #: REFINE_RTOL (relative) ends them. Measured on ten seeded random polytopic plants (n = 2–4) against 2 rounds:
-#: γ_ref 0.6–10 % lower on seven, unchanged on two, 2.8 % higher on one (the rounds are a local descent from the
+#: γ_ref 0.5–7.4 % lower on six, unchanged on three, 2.8 % higher on one (the rounds are a local descent from the
 #: start); 10 rounds gained < 0.5 % more
 REFINE_ROUNDS = 5
 REFINE_RTOL = 1e-3
