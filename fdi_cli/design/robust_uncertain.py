@@ -42,11 +42,13 @@ SOLVER_CHOICES = ["auto", "CLARABEL", "SCS"]
 
 #: default wall-clock budget [s] of the reference-model refinement (option ``time_limit``)
 TIME_LIMIT = 300.0
-#: default ``refine``: at most this many analysis/synthesis rounds; a round that lowers the certified γ by less than
-#: REFINE_RTOL (relative) ends them. Measured on ten seeded random polytopic plants (n = 2–4) against 2 rounds:
-#: γ_ref 0.5–7.4 % lower on six, unchanged on three, 2.8 % higher on one (the rounds are a local descent from the
-#: start); 10 rounds gained < 0.5 % more
-REFINE_ROUNDS = 5
+#: default ``refine`` (common-P rounds) and ``vertex_rounds`` (rounds at the piecewise certificates): at most this many
+#: analysis/synthesis rounds; a round that lowers the certified γ by less than REFINE_RTOL (relative) ends them.
+#: Measured on six seeded random polytopic plants (n = 2–8; ratio γ_ref / unified worst-vertex gain): 2 + 5 rounds
+#: sum to 4.283, 2 + 2 to 4.372, 5 + 5 to 4.320 (5 common rounds can lead the vertex rounds to a worse local optimum:
+#: 0.647 against 0.565 on one plant); 10 rounds gained < 0.5 % more
+REFINE_ROUNDS = 2
+VERTEX_ROUNDS = 5
 REFINE_RTOL = 1e-3
 
 COMMON_OPTIONS = {
@@ -324,7 +326,8 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
         for cand in ranked:  # the best common-P design; the other starts only while none is certified
             if math.isfinite(best[2]) and _expired(ctx):
                 break
-            r = _refine_vertex(ctx, *cand, rounds, history, int(opts.get("pieces", 8)))
+            r = _refine_vertex(ctx, *cand, int(opts.get("vertex_rounds", VERTEX_ROUNDS)), history,
+                               int(opts.get("pieces", 8)))
             if r is not None and r[2] < best[2]:
                 best = r
             if math.isfinite(best[2]):
@@ -670,6 +673,9 @@ POLY_OPTIONS = Map({
     "pieces": F(Num("lyapunov: vertex — at most this many sub-polytopes (bisected along the longest edge while the "
                     "certificate of the worst exceeds its vertex gains), each with its own slack G",
                     minimum=1, integer=True), default=8),
+    "vertex_rounds": F(Num("lyapunov: vertex — at most this many rounds of (L, V) at the fixed piecewise certificates "
+                           "and re-analysis; a round that lowers γ by less than 0.1 % ends them",
+                           minimum=0, integer=True), default=VERTEX_ROUNDS),
 })
 
 
