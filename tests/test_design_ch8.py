@@ -447,7 +447,7 @@ def test_uncertainty_plots(tmp_path):
                                           "design": res.generator.system}, count=50, seed=0)
     assert des["worst_Rd"] == pytest.approx(sg["max"], rel=1e-9) and des["unstable"] == 0
     # the nominal plant of random_polytopic_plant need not lie in the polytope, so only the sampled worst case is
-    # bounded by the certificate (with refine: 5 the nominal gain 1.917 exceeds the sampled worst 1.556 here)
+    # bounded by the certificate (seen with 5 common-P rounds: the nominal gain 1.917 above the sampled worst 1.556)
     assert des["worst_Rd"] <= c["certified_gamma_dr"] * (1 + 1e-6) and des["nominal_Rd"] > 0
     from fdi_cli.design.internal import internal_form
     from fdi_cli.numerics.norms import hminus_index
