@@ -288,10 +288,11 @@ def test_bisect_pieces_inherit_the_parent_certificate():
 
 def test_tighten_worst_solves_costly_certificates_only_where_they_decide_the_bound():
     """Deferred pieces are tightened worst first, until the worst is final; a tightening that fails or does not
-    help keeps the piece's bound (unmarked); pieces below the final worst stay deferred (never solved)."""
+    help keeps the piece's bound (unmarked); pieces below the final worst stay deferred (never solved), and so do all
+    pieces left when the time budget (``stop``) is spent."""
     from fdi_cli.analysis.robust import tighten_worst
 
-    def run(tight):
+    def run(tight, stop_after=None):
         calls = []
 
         def tighten(p):
@@ -301,7 +302,8 @@ def test_tighten_worst_solves_costly_certificates_only_where_they_decide_the_bou
             return {"gamma": tight[p["W"]], "tag": "tight"}
 
         pieces = [{"W": w, "gamma": g, "deferred": True} for w, g in enumerate((3.0, 2.5, 2.4, 1.0))]
-        return calls, {p["W"]: p for p in tighten_worst(pieces, tighten)}
+        stop = None if stop_after is None else (lambda: len(calls) >= stop_after)
+        return calls, {p["W"]: p for p in tighten_worst(pieces, tighten, stop)}
 
     calls, out = run({0: 2.0, 1: 1.5, 2: None})  # helps, helps, fails: piece 2 decides with its own bound
     assert calls == [0, 1, 2]
@@ -310,6 +312,8 @@ def test_tighten_worst_solves_costly_certificates_only_where_they_decide_the_bou
     assert out[3]["deferred"] and out[3]["gamma"] == 1.0
     calls, out = run({0: 2.0, 1: 2.6})  # piece 1 does not gain: it is kept (unmarked) and is the final worst
     assert calls == [0, 1] and out[1]["gamma"] == 2.5 and "tag" not in out[1] and out[2]["deferred"]
+    calls, out = run({0: 2.0, 1: 1.5}, stop_after=1)  # a spent budget: the rest keep their deferred bounds
+    assert calls == [0] and out[0]["gamma"] == 2.0 and out[1]["deferred"] and out[1]["gamma"] == 2.5
 
 
 def test_piece_certificate_skips_large_vertex_dependent_lmis(monkeypatch):

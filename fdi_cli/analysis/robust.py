@@ -434,13 +434,14 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
     return best
 
 
-def tighten_worst(pieces: list[dict], tighten) -> list[dict]:
+def tighten_worst(pieces: list[dict], tighten, stop=None) -> list[dict]:
     """While the worst piece's certificate is marked ``deferred`` (a costlier one exists that was not tried, see
     :func:`piece_certificate`), replace it by ``tighten(piece)`` when that is lower (else keep it, unmarked), so that
     the costly certificates are solved only where they decide the bound. ``tighten`` returns a certificate dict
-    (``gamma``, …) or raises NumericsError."""
+    (``gamma``, …) or raises NumericsError; ``stop()`` (optional) returning True ends the tightening (a time
+    budget: the deferred pieces keep their valid, looser bounds)."""
     pieces = list(pieces)
-    while pieces:
+    while pieces and not (stop is not None and stop()):
         i = max(range(len(pieces)), key=lambda j: pieces[j]["gamma"])
         p = pieces[i]
         if not p.get("deferred"):
@@ -479,7 +480,7 @@ def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3, t
     pieces = [piece(np.eye(X.shape[0]))]
     while True:
         if tighten is not None:
-            pieces = tighten_worst(pieces, tighten)
+            pieces = tighten_worst(pieces, tighten, stop)
         if len(pieces) >= max_pieces or (stop is not None and stop()):
             break
         worst = max(pieces, key=lambda p: p["gamma"])

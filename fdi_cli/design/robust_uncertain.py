@@ -397,7 +397,8 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
             break
         try:
             pieces = tighten_worst([{"W": p["W"], **_analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]),
-                                                                    eps=p.get("eps"))} for p in pieces], tighten)
+                                                                    eps=p.get("eps"))} for p in pieces], tighten,
+                                   lambda: _expired(ctx))
         except NumericsError:
             break
         gp = min(gp, max(p["gamma"] for p in pieces))  # both certify (L, V); the pieces seed the next round
