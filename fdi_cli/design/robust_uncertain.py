@@ -65,7 +65,7 @@ COMMON_OPTIONS = {
                        "auto: unified when it applies", enum=["auto", "unified", "unified_general"]), default="auto"),
     "delta": F(Num("δ of unified_general when it is the reference", exclusive_minimum=0), default=0.01),
     "refine": F(Num("at most this many rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal "
-                    "LMI (0: off); a round that lowers γ by less than 0.1 % ends them", minimum=0, integer=True),
+                    f"LMI (0: off); a round that lowers γ by less than {REFINE_RTOL:.1%} ends them", minimum=0, integer=True),
                 default=REFINE_ROUNDS),
     "time_limit": F(Num("wall-clock budget in seconds of the refinement: once it is spent, no further round, start or "
                         "piece is begun (an SDP under way is finished) and the best certified design is returned",
@@ -264,6 +264,11 @@ def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
     return ctx, T
 
 
+def _stalled(new: float, old: float) -> bool:
+    """Whether a refinement round lowered the certified γ by less than REFINE_RTOL (relative): the rounds end."""
+    return new > old * (1 - REFINE_RTOL)
+
+
 def _expired(ctx) -> bool:
     """Whether the refinement's time budget (option ``time_limit``) is spent; remembered for the report."""
     ctx["expired"] = ctx["expired"] or time.monotonic() > ctx["deadline"]
@@ -314,7 +319,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
             except NumericsError:
                 break
             history.append((f"{label}: (L, V) at fixed P, re-analysed", ga1))
-            stalled = ga1 > ga * (1 - REFINE_RTOL)
+            stalled = _stalled(ga1, ga)
             if ga1 <= ga:
                 L, V, ga, P = L1, V1, ga1, P1
             if stalled:
@@ -374,9 +379,12 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     def tighten(p):  # at the current (L, V): also in the re-analysis rounds below
         return _analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]), tighten=True)
 
+    def stop():
+        return _expired(ctx)
+
     pieces = bisect_pieces(lambda W, parent: _analysis_piece(ctx, L, V, _piece_data(ctx, W),
                                                              eps=None if parent is None else parent.get("eps")),
-                           X, max_pieces, tighten=tighten, stop=lambda: _expired(ctx))
+                           X, max_pieces, tighten=tighten, stop=stop)
     gp = max(p["gamma"] for p in pieces)
     if not math.isfinite(gp):
         return None
@@ -392,13 +400,14 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
         history.append((f"{label}: (L, V) at the fixed certificates of the pieces", g1))
         if g1 >= gp:
             break
-        stalled, (L, V, gp) = g1 > gp * (1 - REFINE_RTOL), (L1, V1, g1)
+        stalled = _stalled(g1, gp)
+        L, V, gp = L1, V1, g1
         if stalled:
             break
         try:
             pieces = tighten_worst([{"W": p["W"], **_analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]),
                                                                     eps=p.get("eps"))} for p in pieces], tighten,
-                                   lambda: _expired(ctx))
+                                   stop)
         except NumericsError:
             break
         gp = min(gp, max(p["gamma"] for p in pieces))  # both certify (L, V); the pieces seed the next round
@@ -675,7 +684,7 @@ POLY_OPTIONS = Map({
                     "certificate of the worst exceeds its vertex gains), each with its own slack G",
                     minimum=1, integer=True), default=8),
     "vertex_rounds": F(Num("lyapunov: vertex — at most this many rounds of (L, V) at the fixed piecewise certificates "
-                           "and re-analysis; a round that lowers γ by less than 0.1 % ends them",
+                           f"and re-analysis; a round that lowers γ by less than {REFINE_RTOL:.1%} ends them",
                            minimum=0, integer=True), default=VERTEX_ROUNDS),
 })
 
