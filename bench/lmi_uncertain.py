@@ -80,7 +80,8 @@ def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
                                      for d in U.deltas(plant)])["gamma"]
     except NumericsError:
         uni = float("nan")
-    queue.put(("ok", c["gamma_ref"], c["unified_worst_vertex_gain_ref"], uni, dt, c["time_limit_reached"]))
+    queue.put(("ok", c["gamma_ref"], max(c["vertex_gains_ref"]), c["unified_worst_vertex_gain_ref"], uni, dt,
+               c["time_limit_reached"]))
 
 
 def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
@@ -93,8 +94,11 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
     print("\nPart 2: refmodel-polytopic vs the nominal unified design on the same polytope")
     print(f"(per design at most {timeout:g} s, refinement budget {timeout / 2:g} s, * = budget reached; 'common': one "
           "P as in Alg. 8.2, 'vertex': the default refinement)")
-    print(f"{'seed':>4} {'n':>3} {'verts':>5} {'lyapunov':>8} {'gamma_ref':>10} {'unif. worst vtx':>15} "
-          f"{'unif. cert.':>11} {'ratio_vtx':>9} {'ratio_cert':>10} {'time [s]':>8}")
+    print("(ratio_vtx = gamma_ref / unif. worst vtx, the criterion of #7: a certified bound against a lower bound; "
+          "vtx/vtx = the worst vertex gains of the two designs, like for like)")
+    print(f"{'seed':>4} {'n':>3} {'verts':>5} {'lyapunov':>8} {'gamma_ref':>10} {'ref worst vtx':>13} "
+          f"{'unif. worst vtx':>15} {'unif. cert.':>11} {'ratio_vtx':>9} {'vtx/vtx':>7} {'ratio_cert':>10} "
+          f"{'time [s]':>8}")
     ratios = {"common": [], "vertex": []}
     rng = np.random.default_rng(2024)
     ctx = mp.get_context("fork")
@@ -116,18 +120,20 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
             if out[0] != "ok":
                 print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  FAILED: {out[1]}")
                 continue
-            _, g, uv, uc, dt, budget = out
-            ratios[lyap].append((g / uv, g / uc))
-            print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8} {g:>10.4g} {uv:>15.4g} {uc:>11.4g} {g / uv:>9.3f} {g / uc:>10.3f} "
-                  f"{dt:>8.2f}{'*' if budget else ''}")
+            _, g, rv, uv, uc, dt, budget = out
+            ratios[lyap].append((g / uv, rv / uv, g / uc))
+            print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8} {g:>10.4g} {rv:>13.4g} {uv:>15.4g} {uc:>11.4g} {g / uv:>9.3f} "
+                  f"{rv / uv:>7.3f} {g / uc:>10.3f} {dt:>8.2f}{'*' if budget else ''}")
             sys.stdout.flush()
     q = lambda r: ", ".join(f"{p}%: {np.percentile(r, p):.3f}" for p in (0, 25, 50, 75, 100))  # noqa: E731
     for lyap, rs in ratios.items():
         if not rs:
             continue
-        r_v, r_c = np.array(rs).T
+        r_v, r_vv, r_c = np.array(rs).T
         print(f"\n{lyap}: ratio γ_ref / unified worst-vertex gain ({r_v.size} plants): {q(r_v)}; "
               f"≤ 1 in {np.mean(r_v <= 1):.0%}")
+        print(f"{lyap}: ratio of the worst vertex gains, refmodel / unified ({r_vv.size} plants): {q(r_vv)}; "
+              f"≤ 1 in {np.mean(r_vv <= 1 + 1e-6):.0%}")
         r_c = r_c[np.isfinite(r_c)]
         if r_c.size:
             print(f"{lyap}: ratio γ_ref / unified full-P certificate ({r_c.size} plants): {q(r_c)}; "
