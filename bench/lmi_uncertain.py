@@ -1,7 +1,8 @@
 """Benchmark of the Ch. 8 polytopic reference-model LMI (Ding 2008, Alg. 8.2, (8.37)–(8.39)).
 
 Part 1: LMI size and solve time of the book's block-diagonal SDP against n (4, 8, 16) and the number of
-vertices (2, 8, 32), with Clarabel and with SCS (status, γ, re-verified or not).
+vertices (2, 8, 32), with the Schur-complement interior-point method (IPM, fdi_cli.numerics.sdp), Clarabel and SCS
+(status, γ, re-verified or not).
 Part 2: on seeded random polytopic plants (n = 2..10, 2–8 vertices), the certified γ_ref of
 refmodel-polytopic against the nominal unified design applied to the same uncertain plant: its worst
 vertex gain (an uncertified lower bound of its worst case) and its full-P certificate.
@@ -36,29 +37,50 @@ SCS_MAX_N = 16
 ALL = "--all" in sys.argv
 
 
+def _timed(fn):
+    t0 = time.perf_counter()
+    try:
+        g, st = fn()
+        out = f"{g:.6g}", st + " (verified)"
+    except Exception as exc:  # noqa: BLE001
+        out = "-", f"FAILED: {str(exc)[:70]}"
+    return time.perf_counter() - t0, out
+
+
 def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
+    """Per (n, vertices): the book's block-diagonal SDP (one solve of Alg. 8.2) and the full-P analysis LMI at the
+    nominal unified gain (Lemma 8.2 on the 3n-state error system: the step the refinement repeats), each with every
+    solver."""
+    from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.robust_uncertain import _reference, _synth_blockdiag, refmodel_context
 
-    print("Part 1: Alg. 8.2 SDP (block-diagonal P, one solve), size and time")
-    print(f"{'n':>3} {'verts':>5} {'LMI rows':>9} {'vars':>6} | {'solver':>8} {'time [s]':>9} {'gamma':>10}  status")
+    print("Part 1: size and time of the Alg. 8.2 SDP (block-diagonal P) and of the full-P analysis LMI (Lemma 8.2, "
+          "3n states, at the unified gain)")
+    print(f"{'n':>3} {'verts':>5} {'LMI':>9} {'rows':>6} {'vars':>6} | {'solver':>8} {'time [s]':>9} {'gamma':>10}  status")
     for n in ns:
         for nv in nvs:
             plant, U = random_polytopic(100 + n + nv, n, nv)
             Lopt, Vopt, _ = _reference(plant, {})
-            for solver in ("CLARABEL", "SCS") if (n < SCS_MAX_N or ALL) else ("CLARABEL",):
+            m, k = plant.m, plant.ku + plant.kd + plant.kf
+            sizes = {"Alg. 8.2": (nv * (3 * n + k + m), (2 * n) * (2 * n + 1) // 2 + n * (n + 1) // 2 + n * m + m * m + 1),
+                     "analysis": (3 * n + nv * (3 * n + k + m), 3 * n * (3 * n + 1) // 2 + 1)}
+            for solver in ("IPM", "CLARABEL", "SCS") if (n < SCS_MAX_N or ALL) else ("IPM", "CLARABEL"):
                 ctx, _ = refmodel_context(plant, Lopt, Vopt, {"solver": solver}, vertex_deltas=U.deltas(plant))
-                m = plant.m
-                nvar = (2 * n) * (2 * n + 1) // 2 + n * (n + 1) // 2 + n * m + m * m + 1
-                t0 = time.perf_counter()
-                try:
+                systems = [dd.system(*ctx["ref"]) for dd in ctx["data"]]
+
+                def blockdiag():
                     _, _, g, info = _synth_blockdiag(ctx)
-                    st, gs = info["status"] + " (verified)", f"{g:.5g}"
-                    rows = sum(info["lmi_sizes"])
-                except Exception as exc:  # noqa: BLE001
-                    st, gs, rows = f"FAILED: {str(exc)[:70]}", "-", nv * (3 * n + plant.ku + plant.kd + plant.kf + m)
-                dt = time.perf_counter() - t0
-                print(f"{n:>3} {nv:>5} {rows:>9} {nvar:>6} | {solver:>8} {dt:>9.3f} {gs:>10}  {st}")
-            sys.stdout.flush()
+                    return g, info["status"]
+
+                def analysis():
+                    r = robust_hinf_polytopic(systems, solvers=(solver,), scale_states=False)
+                    return r["gamma_lmi"], r["status"]
+
+                for name, fn in (("Alg. 8.2", blockdiag), ("analysis", analysis)):
+                    dt, (gs, st) = _timed(fn)
+                    rows, nvar = sizes[name]
+                    print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {dt:>9.3f} {gs:>10}  {st}")
+                sys.stdout.flush()
 
 
 def _part2_case(seed, n, nv, lyapunov, time_limit, queue):

@@ -207,7 +207,9 @@ def test_refmodel_polytopic_with_ramos_peres_pieces(monkeypatch):
 
 def test_refmodel_polytopic_time_limit():
     """A spent time budget ends the refinement after the first certified design: it is still certified (the tracking
-    error at the vertices stays below γ_ref), the report says why it stopped, and the full refinement is no worse."""
+    error at the vertices stays below γ_ref; the d → r certificate, whose splitting the budget also ends, holds on
+    the vertices and 40 sampled plants), the report says why it stopped, and the full refinement is no worse."""
+    from fdi_cli.analysis.robust import sampled_gains
     from fdi_cli.design.robust_uncertain import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
@@ -219,6 +221,8 @@ def test_refmodel_polytopic_time_limit():
     for d in U.deltas(plant):
         assert hinf_norm(RefModelData(plant, c["L_opt"], c["V_opt"], d).system(g["L"], g["V"])) <= c["gamma_ref"] * (
             1 + 1e-6)
+    sampled = sampled_gains(plant, U, short.generator.system, count=40)
+    assert sampled["stable"].all() and sampled["max"] <= c["certified_gamma_dr"] * (1 + 1e-6)
     full = get_method("refmodel-polytopic").design(plant, {})
     assert not full.checks["time_limit_reached"] and not any("time budget" in w for w in full.warnings)
     assert full.checks["gamma_ref"] <= c["gamma_ref"] * (1 + 1e-6)

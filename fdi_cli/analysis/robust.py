@@ -30,7 +30,14 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
-from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, lmi_coordinates, solve, solve_backoff, verify_definite
+from fdi_cli.numerics.lmi import (
+    DEFAULT_SOLVERS,
+    interior_point,
+    lmi_coordinates,
+    solve,
+    solve_backoff,
+    verify_definite,
+)
 from fdi_cli.numerics.statespace import SS
 
 #: strictness margin of the LMIs, relative to the data scale
@@ -290,7 +297,7 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
             return _verify_all(mats)
 
         try:
-            res = solve_backoff(g, mu, cons, verify, solvers=tuple(solvers)[:1], margin_cap=1e-3 * sc,
+            res = solve_backoff(g, mu, cons, verify, solvers=interior_point(solvers), margin_cap=1e-3 * sc,
                                 what="robust H∞ bound, parameter-dependent P (extended BRL at the vertices)")
         except NumericsError as exc:
             errors.append(str(exc))
@@ -353,7 +360,7 @@ def robust_hinf_polytopic_pq(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
             mats[f"BRL pair ({i}, {j})"] = (pair(Pv, Pv, float(g.value), i, j), -1)
         return _verify_all(mats)
 
-    res = solve_backoff(g, mu, cons, verify, solvers=tuple(solvers)[:1], margin_cap=1e-3 * sc,
+    res = solve_backoff(g, mu, cons, verify, solvers=interior_point(solvers), margin_cap=1e-3 * sc,
                         what="robust H∞ bound, parameter-dependent P (Ramos–Peres vertex pairs)")
     gains = [hinf_norm(s) for s in systems]
     return {"gamma": max(res.value, max(gains)), "gamma_lmi": res.value, "P_vertices": [_back(T, P.value) for P in Ps],
@@ -407,7 +414,7 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
     determine the bound."""
     best = None
     try:
-        best = robust_hinf_polytopic(systems, solvers=tuple(solvers)[:1])
+        best = robust_hinf_polytopic(systems, solvers=interior_point(solvers))
     except NumericsError:
         pass
     n, k = systems[0].n, len(systems)
@@ -491,7 +498,7 @@ def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3, t
 
 
 def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=DEFAULT_SOLVERS,
-                                rtol: float = 1e-3) -> dict:
+                                rtol: float = 1e-3, stop=None) -> dict:
     """Robust H∞ bound over a polytope with *piecewise* parameter-dependent Lyapunov matrices.
 
     The better of Lemma 8.2 (common P) and :func:`robust_hinf_polytopic_pd` on the whole polytope, then,
@@ -500,7 +507,8 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
     pieces exist, that piece is bisected along its longest edge (:func:`split_longest_edge`) and both
     halves are certified separately. The bound is the max over the pieces (valid for constant β; it
     tends to the true worst case as the pieces shrink). Returns ``{"gamma", "gamma_lmi", "pieces",
-    "vertex_gains", "vertex_gamma_lower", "margins"}`` with ``pieces`` = [(W, γ_piece)].
+    "vertex_gains", "vertex_gamma_lower", "margins"}`` with ``pieces`` = [(W, γ_piece)]. ``stop()`` (optional)
+    returning True ends the splitting and tightening (a time budget; the bound stays valid, only looser).
     """
     from fdi_cli.numerics.norms import hinf_norm
 
@@ -517,7 +525,7 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
     def tighten(p):
         return summary(robust_hinf_polytopic_pq([combine_systems(systems, w) for w in p["W"]], solvers=solvers))
 
-    pieces = bisect_pieces(certify, X, max_pieces, rtol, tighten)
+    pieces = bisect_pieces(certify, X, max_pieces, rtol, tighten, stop)
     gains = [hinf_norm(s) for s in systems]
     g = max(p["gamma"] for p in pieces)
     if not math.isfinite(g):
@@ -742,14 +750,14 @@ def _error_coordinates(sys: SS, n: int) -> SS:
     return SS(T @ sys.A @ T, T @ sys.B, sys.C @ T, sys.D, sys.ts)
 
 
-def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers=DEFAULT_SOLVERS) -> dict:
+def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers=DEFAULT_SOLVERS, stop=None) -> dict:
     """Certified sup over the declared uncertainty of ‖``channel`` → r‖ (channel u, d or f) of
     the generator composed with the plant (the internal form, :func:`fdi_cli.design.internal.internal_form`).
 
     Polytopic / parametric: Lemma 8.2 on the vertex internal forms; when that common-P bound exceeds the vertex
-    gains, the piecewise parameter-dependent bound (:func:`robust_hinf_polytopic_split`) if smaller. Norm-bounded:
-    Lemma 8.1 + BRL on
-    the LFT with Bp = [E; B_gy F], Dp = D_gy F, Cz = bound·[G 0], Dzw = bound·(H | J | 0).
+    gains, the piecewise parameter-dependent bound (:func:`robust_hinf_polytopic_split`, ended by ``stop()``) if
+    smaller. Norm-bounded: Lemma 8.1 + BRL on the LFT with Bp = [E; B_gy F], Dp = D_gy F, Cz = bound·[G 0],
+    Dzw = bound·(H | J | 0).
     """
     from fdi_cli.design.internal import internal_form
     from fdi_cli.model.uncertainty import NormBounded, as_polytope
@@ -767,7 +775,7 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
             out = None
         if out is None or out["gamma_lmi"] > out["vertex_gamma_lower"] * (1 + 1e-6):
             try:
-                pd = robust_hinf_polytopic_split(systems, solvers=solvers)
+                pd = robust_hinf_polytopic_split(systems, solvers=solvers, stop=stop)
             except NumericsError:
                 if out is None:
                     raise

@@ -36,9 +36,10 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.lmi import IPM, interior_point
 from fdi_cli.spec.schema import AnyValue, Bool, Dict, F, Map, Num, Str
 
-SOLVER_CHOICES = ["auto", "CLARABEL", "SCS"]
+SOLVER_CHOICES = ["auto", "IPM", "CLARABEL", "SCS"]
 
 #: default wall-clock budget [s] of the reference-model refinement (option ``time_limit``)
 TIME_LIMIT = 300.0
@@ -58,7 +59,9 @@ COMMON_OPTIONS = {
                      "large ‖L‖ (digest §1.7)", exclusive_minimum=0)),
     "scale_states": F(Bool("state coordinates of the LMIs: diagonal balancing, then the Lyapunov coordinates of the "
                            "(centre) plant, numerics.lmi.lmi_coordinates; undone on L"), default=True),
-    "solver": F(Str("SDP solver (auto: Clarabel, then SCS)", enum=SOLVER_CHOICES), default="auto"),
+    "solver": F(Str("SDP solver: IPM (the Schur-complement interior-point method of fdi_cli.numerics.sdp), CLARABEL or "
+                    "SCS; auto: IPM, then Clarabel, then SCS (the refinement steps: IPM, then Clarabel)",
+                    enum=SOLVER_CHOICES), default="auto"),
     "lmi_tol": F(Num("strictness margin of the LMIs, relative to the data scale", exclusive_minimum=0),
                  default=1e-8),
     "reference": F(Str("reference model: unified (Thm 7.16/7.18) or unified_general (Sec. 7.11, regularised); "
@@ -67,15 +70,17 @@ COMMON_OPTIONS = {
     "refine": F(Num("at most this many rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal "
                     f"LMI (0: off); a round that lowers γ by less than {REFINE_RTOL:.1%} ends them", minimum=0, integer=True),
                 default=REFINE_ROUNDS),
-    "time_limit": F(Num("wall-clock budget in seconds of the refinement: once it is spent, no further round, start or "
-                        "piece is begun (an SDP under way is finished) and the best certified design is returned",
+    "time_limit": F(Num("wall-clock budget in seconds of the refinement and of the d → r re-certification after it: "
+                        "once it is spent, no further round, start or piece is begun (an SDP under way is finished), "
+                        "the best certified design is returned and the d → r certificate keeps its valid, looser "
+                        "piece bounds",
                         exclusive_minimum=0), default=TIME_LIMIT),
 }
 
 
 def _solvers(opts) -> tuple:
     s = opts.get("solver", "auto")
-    return ("CLARABEL", "SCS") if s in (None, "auto") else (s,)
+    return (IPM, "CLARABEL", "SCS") if s in (None, "auto") else (s,)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -240,8 +245,9 @@ def _fixed_V(opts, Vopt, m):
     return None
 
 
-def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
-    """Scaled data of the reference-model LMIs (used by the designs and by bench/lmi_uncertain.py)."""
+def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline=None):
+    """Scaled data of the reference-model LMIs (used by the designs and by bench/lmi_uncertain.py); ``deadline``
+    (time.monotonic) ends the refinement, by default ``time_limit`` seconds from now."""
     n = plant.n
     mag = None if nb is None else np.abs(nb.E) @ np.ones((nb.q, nb.p)) @ np.abs(nb.Gs)
     T, Ti = lmi_state_coordinates(plant, opts, vertex_deltas, mag)
@@ -260,8 +266,13 @@ def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
            "Vfix": _fixed_V(opts, Vopt, plant.m),
            "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]), "T": T, "solvers": _solvers(opts),
            "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt),
-           "deadline": time.monotonic() + float(opts.get("time_limit", TIME_LIMIT)), "expired": False}
+           "deadline": _deadline(opts) if deadline is None else deadline, "expired": False}
     return ctx, T
+
+
+def _deadline(opts) -> float:
+    """time.monotonic() at which the budget ``time_limit`` (option) from now is spent."""
+    return time.monotonic() + float(opts.get("time_limit", TIME_LIMIT))
 
 
 def _stalled(new: float, old: float) -> bool:
@@ -275,7 +286,7 @@ def _expired(ctx) -> bool:
     return ctx["expired"]
 
 
-def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
+def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline=None):
     """Alg. 8.2 (``vertex_deltas``, CT/DT) or Alg. 8.1 / Remark 8.4 (``nb``: NormBounded), solved in
     scaled coordinates, followed by ``refine`` rounds of analysis/synthesis (full P at fixed (L, V),
     then (L, V) at fixed P — each step keeps the previous point feasible, so the certified γ never
@@ -283,7 +294,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None):
     ``lyapunov: vertex``, the parameter-dependent rounds of :func:`_refine_vertex`. Returns (L, V, γ, info)
     in the original coordinates; γ is the (common or piecewise vertex-dependent) certificate of the
     returned (L, V)."""
-    ctx, T = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb)
+    ctx, T = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb, deadline)
     Lo = ctx["ref"][0]
     rounds = int(opts.get("refine", REFINE_ROUNDS))
     try:
@@ -507,7 +518,7 @@ def _analysis(ctx, L, V):
     ts = ps.ts if ps.discrete else None
     systems = [dd.system(L, V, ts) for dd in ctx["data"]]
     if nb is None:
-        r = robust_hinf_polytopic(systems, solvers=ctx["solvers"][:1], scale_states=False)
+        r = robust_hinf_polytopic(systems, solvers=interior_point(ctx["solvers"]), scale_states=False)
         return r["gamma_lmi"], r["P"]
     r = robust_hinf_normbounded(systems[0], _Ebar(ctx, L), -V @ nb["F"], nb["Gn"], nb["Hn"], solvers=ctx["solvers"],
                                 scale_states=False)
@@ -594,7 +605,7 @@ def _synth_fixed(ctx, cert: dict):
                 out[f"P_{i}"] = verify_definite(Pfree, f"P_{i}", 1)
         return out
 
-    solve_backoff(g, mu, cons, verify, solvers=ctx["solvers"][:1], margin_cap=1e-3 * ctx["scale"],
+    solve_backoff(g, mu, cons, verify, solvers=interior_point(ctx["solvers"]), margin_cap=1e-3 * ctx["scale"],
                   what="reference-model design, (L, V) at fixed Lyapunov certificates")
     gv = float(g.value)
     return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
@@ -623,8 +634,9 @@ def _piece_data(ctx, W) -> list:
             for w in W]
 
 
-def _common_checks(plant, unc, gen, L, V, opts) -> tuple[dict, list]:
-    """Independent certificate of the d → r gain of the exported generator over the uncertainty."""
+def _common_checks(plant, unc, gen, L, V, opts, stop=None) -> tuple[dict, list]:
+    """Independent certificate of the d → r gain of the exported generator over the uncertainty (``stop()``: the
+    time budget, which ends the splitting of the polytope)."""
     from fdi_cli.analysis.robust import generator_hinf_bound
 
     checks, warnings = {}, []
@@ -633,7 +645,7 @@ def _common_checks(plant, unc, gen, L, V, opts) -> tuple[dict, list]:
     checks["L_norm"] = float(np.linalg.norm(L, 2))
     if plant.kd:
         try:
-            cert = generator_hinf_bound(plant, unc, gen, "d", solvers=_solvers(opts))
+            cert = generator_hinf_bound(plant, unc, gen, "d", solvers=_solvers(opts), stop=stop)
             checks["certified_gamma_dr"] = cert["gamma"]
             checks["certified_gamma_dr_lemma"] = cert["lemma"]
             checks["certified_gamma_dr_margins"] = cert["margins"]
@@ -723,8 +735,9 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     if not vertex_mode:
         _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic")
     Lopt, Vopt, ref = _reference(plant, opts)
+    deadline = _deadline(opts)
     try:
-        L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas)
+        L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas, deadline=deadline)
     except NumericsError as exc:
         if vertex_mode:  # name the likelier cause first
             _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic (common P and vertex-dependent P_i)")
@@ -746,7 +759,7 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     checks.update({"gamma_ref": gamma_ref, "vertex_gains_ref": vg, "worst_vertex": int(np.argmax(vg)),
                    "reference": ref, "L_opt": Lopt, "V_opt": Vopt, "vertices": poly.count,
                    "unified_worst_vertex_gain_ref": max(base), **info})
-    more, warnings = _common_checks(plant, unc, gen, L, V, opts)
+    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=lambda: time.monotonic() > deadline)
     checks.update(more)
     warnings += _budget_warnings(info, opts)
     if info.get("blockdiag_error"):

@@ -23,8 +23,12 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError
 
+#: the Schur-complement interior-point method of :mod:`fdi_cli.numerics.sdp` (not a cvxpy solver)
+IPM = "IPM"
 #: solver order: Clarabel (interior point, accurate) first, SCS (first order) as fallback
 DEFAULT_SOLVERS = ("CLARABEL", "SCS")
+#: first-order solvers: slow to reach the accuracy that the re-verification needs
+FIRST_ORDER = ("SCS",)
 #: accepted relative eigenvalue violation when a returned matrix is re-verified
 VERIFY_RTOL = 1e-7
 
@@ -45,6 +49,13 @@ def sym(M):
     return (M + M.T) / 2
 
 
+def interior_point(solvers) -> tuple:
+    """``solvers`` without the first-order ones (the first solver when all are): for refinement steps, where a
+    failure only ends the refinement and SCS would spend minutes on a point that rarely passes the verification."""
+    kept = tuple(s for s in solvers if s not in FIRST_ORDER)
+    return kept or tuple(solvers)[:1]
+
+
 def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", verbose: bool = False,
           accept_inaccurate: bool = True, verify=None) -> LMIResult:
     """Solve a cvxpy problem, trying ``solvers`` in order until one reports (near) optimality.
@@ -53,7 +64,7 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
     ----------
     objective : cvxpy objective (Minimize / Maximize)
     constraints : list of cvxpy constraints
-    solvers : sequence of solver names (default Clarabel then SCS)
+    solvers : sequence of solver names (default Clarabel then SCS; ``IPM``: :mod:`fdi_cli.numerics.sdp`)
     what : str
         Name used in error messages ("H− index LMI (Thm 7.13, case I)").
     accept_inaccurate : bool
@@ -75,7 +86,7 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
     attempts = []
     ok = {cp.OPTIMAL} | ({cp.OPTIMAL_INACCURATE} if accept_inaccurate else set())
     for name in solvers:
-        if name not in cp.installed_solvers():
+        if name != IPM and name not in cp.installed_solvers():
             attempts.append((name, "not installed"))
             continue
         try:
@@ -84,7 +95,12 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
 
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": we re-verify
-                prob.solve(solver=name, verbose=verbose, **kw)
+                if name == IPM:
+                    from fdi_cli.numerics.sdp import solve_problem
+
+                    solve_problem(prob)
+                else:
+                    prob.solve(solver=name, verbose=verbose, **kw)
         except Exception as exc:  # noqa: BLE001 — solver failure: try the next one
             attempts.append((name, f"error: {type(exc).__name__}: {exc}"[:200]))
             continue

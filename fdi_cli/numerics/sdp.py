@@ -1,0 +1,293 @@
+"""A primal–dual interior-point method for LMI problems whose cost grows with the unknowns.
+
+Solves the conic problem in the form cvxpy hands to Clarabel::
+
+    min cᵀx   s.t.   A x + s = b,   s ∈ {0}^z × ℝ₊^l × S₊^{n_1} × … × S₊^{n_p}
+
+(a PSD block of s is the upper triangle of a symmetric matrix, column by column, off-diagonal entries scaled by √2)
+by the infeasible-start path-following method with Nesterov–Todd scaling and Mehrotra's predictor–corrector
+(Todd, Toh & Tütüncü 1998, "On the Nesterov–Todd direction in semidefinite programming"; the scaling matrix R with
+Rᵀ Z R = R⁻¹ S R⁻ᵀ = Λ as in Vandenberghe 2010, "The CVXOPT linear and quadratic cone program solvers", §4.4). Each
+Newton system is reduced to the m × m Schur complement M_ij = Σ_k ⟨R_k⁻¹ A_ki R_k⁻ᵀ, R_k⁻¹ A_kj R_k⁻ᵀ⟩ (Jacobi-scaled
+before its Cholesky factorisation, one step of iterative refinement), so an iteration costs O(m² Σ n_k² + m Σ n_k³)
+flops in dense BLAS. A sparse KKT solver (Clarabel) factors dense blocks of the squared cone dimension instead. Measured
+(bench/lmi_uncertain.py, part 1, one thread): the full-P analysis LMI of Ch. 8 at n = 8 with 8 vertices (301 unknowns,
+8 blocks of 31 rows and P of 24) takes 1.75 s against 19.7 s with Clarabel, at n = 10 with 7 vertices (466 unknowns)
+5.7 s against 32.9 s, with the same γ to 1e-6.
+
+It does not detect infeasibility: a problem that does not converge ends with status ``InsufficientProgress``,
+``MaxIterations`` or ``NumericalError``, and :func:`fdi_cli.numerics.lmi.solve` then tries the next solver. Every
+result is re-verified by the caller anyway (the LMI layer's eigenvalue checks).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg as la
+
+#: relative primal/dual residual and duality gap of a solved problem
+TOL = 1e-8
+#: the same for "AlmostSolved": the best iterate, kept when the Schur complement becomes too ill-conditioned to go on
+#: (Clarabel's "AlmostSolved" allows 1e-4 in the residuals and 5e-5 in the gap)
+TOL_INACCURATE = 1e-5
+MAX_ITER = 100
+#: the dense coefficient tensors (m · Σ n_k² numbers, held twice) must stay below this count, else the problem is
+#: declined (status ``TooLarge``) and left to the sparse solvers
+MAX_TENSOR_ENTRIES = 2e7
+#: fraction of the step to the boundary of the cone
+STEP = 0.99
+#: the iteration ends (no convergence: infeasible, unbounded or ill-posed; or the best accuracy reached) when the
+#: largest of the relative residuals and gap has not fallen below half its earlier minimum in this many iterations
+STALL = 10
+
+
+@dataclass
+class ConicSolution:
+    """Result in the fields that cvxpy's Clarabel interface reads (``invert``): x, z (dual, same layout as s), s,
+    status (Clarabel's names), obj_val, iterations, solve_time."""
+
+    x: np.ndarray | None
+    z: np.ndarray | None
+    s: np.ndarray | None
+    status: str
+    obj_val: float
+    iterations: int
+    solve_time: float
+
+
+@lru_cache(maxsize=64)
+def _triangle(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row and column indices of the upper triangle of an n × n matrix, column by column, and the svec weights."""
+    j, i = np.nonzero(np.tril(np.ones((n, n))))  # (j, i) with i ≤ j, ordered by j, then i
+    return i, j, np.where(i == j, 1.0, np.sqrt(2.0))
+
+
+def _smat_columns(rows: np.ndarray, n: int) -> np.ndarray:
+    """The d × m rows of one PSD block (d = n(n+1)/2) as m symmetric n × n matrices, shape (m, n, n)."""
+    i, j, w = _triangle(n)
+    vals = (rows / w[:, None]).T
+    out = np.zeros((rows.shape[1], n, n))
+    out[:, i, j] = vals
+    out[:, j, i] = vals
+    return out
+
+
+def _svec(M: np.ndarray) -> np.ndarray:
+    i, j, w = _triangle(M.shape[0])
+    return M[i, j] * w
+
+
+def _step_to_boundary(lam: np.ndarray, D: np.ndarray) -> float:
+    """Largest α with diag(λ) + α D ⪰ 0 (a PSD block in the scaled coordinates) or λ + α d ≥ 0 (a vector)."""
+    if D.ndim == 1:
+        neg = D < 0
+        return float(np.min(-lam[neg] / D[neg])) if neg.any() else np.inf
+    r = 1 / np.sqrt(lam)
+    e = np.linalg.eigvalsh(r[:, None] * D * r[None, :])[0]
+    return -1 / e if e < 0 else np.inf
+
+
+@np.errstate(over="ignore", invalid="ignore")  # a diverging (infeasible) run ends by the checks below
+def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter: int = MAX_ITER) -> ConicSolution:
+    """min cᵀx s.t. A x + s = b, s in the cone described by (zero, nonneg, psd = [n_1, …]); see the module docstring.
+
+    ``A`` may be a scipy sparse matrix. Returns a :class:`ConicSolution` with status ``Solved`` (residuals and gap
+    below ``tol``), ``AlmostSolved`` (below TOL_INACCURATE when the iteration had to stop), ``InsufficientProgress``
+    (see STALL), ``MaxIterations``, ``NumericalError`` (a scaling or Schur complement lost definiteness) or
+    ``TooLarge`` (see MAX_TENSOR_ENTRIES).
+    """
+    t0 = time.perf_counter()
+    A = A.tocsr() if hasattr(A, "tocsr") else np.asarray(A, float)
+    c, b = np.asarray(c, float), np.asarray(b, float)
+    m = A.shape[1]
+    psd = [int(n) for n in psd]
+
+    def fail(status, it=0):
+        return ConicSolution(None, None, None, status, np.nan, it, time.perf_counter() - t0)
+
+    if m == 0 or 2 * m * sum(n * n for n in psd) > MAX_TENSOR_ENTRIES:
+        return fail("TooLarge")
+
+    def dense(rows):
+        block = A[rows]
+        return np.asarray(block.todense()) if hasattr(block, "todense") else block
+
+    Aeq, beq = dense(slice(0, zero)), b[:zero]
+    Al, bl = dense(slice(zero, zero + nonneg)), b[zero:zero + nonneg]
+    F, G, r0 = [], [], zero + nonneg  # per PSD block: coefficient matrices (m, n, n) and the constant matrix
+    for n in psd:
+        d = n * (n + 1) // 2
+        F.append(_smat_columns(dense(slice(r0, r0 + d)), n))
+        G.append(_smat_columns(b[r0:r0 + d, None], n)[0])
+        r0 += d
+    nu = nonneg + sum(psd)
+    K = range(len(psd))
+    x, y, zl, Z, sl, S = _initial_point(c, b, Aeq, Al, F, G)
+    nb, nc = 1 + np.linalg.norm(b), 1 + np.linalg.norm(c)
+    best, err, stalled = None, [], False
+    for it in range(max_iter):
+        Rp = [S[k] + np.tensordot(x, F[k], 1) - G[k] for k in K]
+        rl = sl + Al @ x - bl
+        re = Aeq @ x - beq
+        rd = c + Aeq.T @ y + Al.T @ zl + sum(F[k].reshape(m, -1) @ Z[k].ravel() for k in K)
+        gap = sum(np.vdot(S[k], Z[k]) for k in K) + sl @ zl
+        mu = gap / nu
+        pres = np.sqrt(sum(np.vdot(R, R) for R in Rp) + rl @ rl + re @ re) / nb
+        dres = np.linalg.norm(rd) / nc
+        pobj = c @ x
+        dobj = -(beq @ y + bl @ zl + sum(np.vdot(G[k], Z[k]) for k in K))
+        rgap = abs(pobj - dobj) / (1 + abs(pobj))
+        err.append(max(pres, dres, rgap))
+        if not np.isfinite(err[-1]):
+            break
+        if err[-1] < tol:
+            return _solution(x, y, zl, Z, sl, S, "Solved", pobj, it, t0)
+        if err[-1] < TOL_INACCURATE and (best is None or err[-1] < best[0]):
+            best = (err[-1], x.copy(), y.copy(), zl.copy(), [z.copy() for z in Z], sl.copy(), [s.copy() for s in S],
+                    pobj)
+        if len(err) > 2 * STALL and min(err[-STALL:]) > 0.5 * min(err[:-STALL]):
+            stalled = True
+            break
+        try:
+            nt = _NewtonSystem(S, Z, sl, zl, F, Al, Aeq, Rp, rl, re, rd)
+            aff = nt.direction([-np.diag(lk ** 2) for lk in nt.lam], -nt.laml ** 2)  # predictor (σ = 0)
+            a = nt.max_step(*aff[2:])
+            gap_a = (sum(np.vdot(np.diag(lk) + a * dS, np.diag(lk) + a * dZ) for lk, dS, dZ in zip(nt.lam, *aff[2:4]))
+                     + (nt.laml + a * aff[4]) @ (nt.laml + a * aff[5]))
+            sigma = min(1.0, (gap_a / gap) ** 3)
+            eta = [sigma * mu * np.eye(lk.size) - np.diag(lk ** 2) - (dS @ dZ + dZ @ dS) / 2
+                   for lk, dS, dZ in zip(nt.lam, *aff[2:4])]
+            dx, dy, dS, dZ, dsl, dzl = nt.direction(eta, sigma * mu - nt.laml ** 2 - aff[4] * aff[5])  # corrector
+        except np.linalg.LinAlgError:
+            break
+        a = STEP * nt.max_step(dS, dZ, dsl, dzl)
+        x, y = x + a * dx, y + a * dy
+        for k in K:
+            S[k] = S[k] + a * (nt.R[k] @ dS[k] @ nt.R[k].T)
+            Z[k] = Z[k] + a * (nt.Ri[k].T @ dZ[k] @ nt.Ri[k])
+            S[k], Z[k] = (S[k] + S[k].T) / 2, (Z[k] + Z[k].T) / 2
+        sl, zl = sl + a * dsl * nt.dl, zl + a * dzl / nt.dl
+    else:
+        it = max_iter
+    if best is not None:
+        return _solution(*best[1:7], "AlmostSolved", best[7], it, t0)
+    return fail("InsufficientProgress" if stalled else "MaxIterations" if it == max_iter else "NumericalError", it)
+
+
+class _NewtonSystem:
+    """The Newton system of one iteration, in the Nesterov–Todd scaled coordinates: per PSD block R with
+    R⁻¹ S R⁻ᵀ = Rᵀ Z R = diag(λ) (from the Cholesky factors of S and Z and one SVD), the scaled coefficient matrices
+    F̃_i = R⁻¹ F_i R⁻ᵀ, and the Cholesky factor of the Schur complement M = Σ_k F̃_kᵀ F̃_k (+ the nonnegative rows).
+    Raises LinAlgError when a scaling or M is not positive definite."""
+
+    def __init__(self, S, Z, sl, zl, F, Al, Aeq, Rp, rl, re, rd):
+        m = rd.size
+        self.R, self.Ri, self.lam, self.Ft = [], [], [], []
+        M = np.zeros((m, m))
+        for Sk, Zk, Fk in zip(S, Z, F):
+            Ls, Lz = np.linalg.cholesky(Sk), np.linalg.cholesky(Zk)
+            _, lk, Vt = np.linalg.svd(Lz.T @ Ls)
+            Rik = (np.sqrt(lk)[:, None] * Vt) @ np.linalg.inv(Ls)
+            Ftk = Rik @ Fk @ Rik.T
+            M += Ftk.reshape(m, -1) @ Ftk.reshape(m, -1).T
+            self.R.append(Ls @ Vt.T / np.sqrt(lk))
+            self.Ri.append(Rik)
+            self.lam.append(lk)
+            self.Ft.append(Ftk)
+        self.Rs = [Rik @ Rpk @ Rik.T for Rik, Rpk in zip(self.Ri, Rp)]  # the scaled primal residuals
+        self.dl, self.laml = np.sqrt(sl / zl), np.sqrt(sl * zl)
+        Alt = Al / self.dl[:, None]
+        M += Alt.T @ Alt
+        self.js = 1 / np.sqrt(np.maximum(np.diag(M), 1e-300))  # Jacobi scaling of M before its factorisation
+        Ms = self.js[:, None] * M * self.js[None, :]
+        Ms[np.diag_indices(m)] += 1e-14
+        self.Lm = np.linalg.cholesky(Ms)
+        self.M = M
+        self.Al, self.Aeq, self.rl, self.re, self.rd = Al, Aeq, rl, re, rd
+        self.Keq = Aeq @ self._msolve(Aeq.T) if Aeq.shape[0] else None
+
+    def _msolve(self, v):
+        """M⁻¹ v by the scaled Cholesky factor, with one step of iterative refinement."""
+        def once(r):
+            js = self.js if r.ndim == 1 else self.js[:, None]
+            return js * la.cho_solve((self.Lm, True), js * r)
+        u = once(v)
+        return u + once(v - self.M @ u)
+
+    def direction(self, eta, etal):
+        """(dx, dy, ΔS̃, ΔZ̃, Δs̃_l, Δz̃_l) for the linearised complementarity Λ∘(ΔS̃ + ΔZ̃) = η per block (∘ the
+        symmetrised product) and the residual equations."""
+        m = self.rd.size
+        T = [2 * e / (lk[:, None] + lk[None, :]) for e, lk in zip(eta, self.lam)]
+        Tl = etal / self.laml
+        rhs = -self.rd - self.Al.T @ ((Tl + self.rl / self.dl) / self.dl)
+        for Ftk, Tk, Rsk in zip(self.Ft, T, self.Rs):
+            rhs -= Ftk.reshape(m, -1) @ (Tk + Rsk).ravel()
+        if self.Keq is not None:
+            dy = np.linalg.solve(self.Keq, self.Aeq @ self._msolve(rhs) + self.re)
+            dx = self._msolve(rhs - self.Aeq.T @ dy)
+        else:
+            dy, dx = np.zeros(0), self._msolve(rhs)
+        dS = [-Rsk - np.tensordot(dx, Ftk, 1) for Rsk, Ftk in zip(self.Rs, self.Ft)]
+        dsl = (-self.rl - self.Al @ dx) / self.dl
+        return dx, dy, dS, [Tk - dSk for Tk, dSk in zip(T, dS)], dsl, Tl - dsl
+
+    def max_step(self, dS, dZ, dsl, dzl) -> float:
+        """Largest step ≤ 1 that keeps S and Z (and s_l, z_l) in the cone (one step length for both)."""
+        steps = [_step_to_boundary(lk, D) for lk, dSk, dZk in zip(self.lam, dS, dZ) for D in (dSk, dZk)]
+        return min([1.0] + steps + [_step_to_boundary(self.laml, D) for D in (dsl, dzl)])
+
+
+def _initial_point(c, b, Aeq, Al, F, G):
+    """Least-squares starting point, shifted into the cone (as CVXOPT's ``conelp`` does): x̂ = argmin ‖A x − b‖,
+    ŝ = b − A x̂ and ẑ = argmin ‖z‖ subject to Aᵀ z + c = 0, then ŝ + (1 + α) e when α = −min eig(ŝ) ≥ 0 (e: the
+    identity of the cone), and the same for ẑ. Returns (x, y, z_l, Z, s_l, S)."""
+    m = c.size
+    AtA = Aeq.T @ Aeq + Al.T @ Al + sum(Fk.reshape(m, -1) @ Fk.reshape(m, -1).T for Fk in F)
+    AtA[np.diag_indices(m)] += 1e-12 * max(1.0, float(np.max(np.diag(AtA))))
+    Atb = Aeq.T @ b[:Aeq.shape[0]] + Al.T @ b[Aeq.shape[0]:Aeq.shape[0] + Al.shape[0]] + sum(
+        Fk.reshape(m, -1) @ Gk.ravel() for Fk, Gk in zip(F, G))
+    x = np.linalg.solve(AtA, Atb)
+    w = np.linalg.solve(AtA, -c)  # z = A w
+    S = [Gk - np.tensordot(x, Fk, 1) for Fk, Gk in zip(F, G)]
+    Z = [np.tensordot(w, Fk, 1) for Fk in F]
+    sl, zl = b[Aeq.shape[0]:Aeq.shape[0] + Al.shape[0]] - Al @ x, Al @ w
+
+    def shifted(vec, mats):
+        alpha = max(([-float(np.min(vec))] if vec.size else []) + [-float(np.linalg.eigvalsh(M)[0]) for M in mats])
+        if alpha < 0:
+            return vec, mats
+        return vec + 1 + alpha, [M + (1 + alpha) * np.eye(M.shape[0]) for M in mats]
+
+    sl, S = shifted(sl, S)
+    zl, Z = shifted(zl, Z)
+    return x, Aeq @ w, zl, Z, sl, S
+
+
+def _solution(x, y, zl, Z, sl, S, status, pobj, it, t0) -> ConicSolution:
+    z = np.concatenate([y, zl] + [_svec(Zk) for Zk in Z])
+    s = np.concatenate([np.zeros_like(y), sl] + [_svec(Sk) for Sk in S])
+    return ConicSolution(x, z, s, status, float(pobj), it, time.perf_counter() - t0)
+
+
+def solve_problem(prob) -> None:
+    """Solve a cvxpy problem (an LMI problem: zero, nonnegative and PSD cones, linear objective) with
+    :func:`solve_conic` and load the result into it (``prob.status``, ``prob.value``, the variables' values).
+
+    Raises ValueError when the problem has other cones or a quadratic objective, or when the method did not reach
+    ``Solved`` / ``AlmostSolved`` (the status is named)."""
+    import cvxpy as cp
+
+    data, chain, inverse = prob.get_problem_data(cp.CLARABEL, solver_opts={})
+    dims = data["dims"]
+    if dims.soc or dims.exp or dims.p3d or getattr(dims, "pnd", None) or (data.get("P") is not None
+                                                                          and data["P"].nnz):
+        raise ValueError("not an LMI problem (second-order, exponential or power cones, or a quadratic objective)")
+    sol = solve_conic(data["c"], data["A"], data["b"], dims.zero, dims.nonneg, dims.psd)
+    if sol.x is None:
+        raise ValueError(f"interior-point method: {sol.status} after {sol.iterations} iterations")
+    prob.unpack_results(sol, chain, inverse)
