@@ -97,8 +97,8 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
 
     ``A`` may be a scipy sparse matrix. Returns a :class:`ConicSolution` with status ``Solved`` (residuals and gap
     below ``tol``), ``AlmostSolved`` (below TOL_INACCURATE when the iteration had to stop), ``InsufficientProgress``
-    (see STALL), ``MaxIterations``, ``NumericalError`` (a scaling or Schur complement lost definiteness) or
-    ``TooLarge`` (see MAX_TENSOR_ENTRIES).
+    (see STALL), ``MaxIterations``, ``NumericalError`` (a scaling or Schur complement lost definiteness),
+    ``TooLarge`` (see MAX_TENSOR_ENTRIES) or ``Unsupported`` (no unknowns, or no inequality cone).
     """
     t0 = time.perf_counter()
     A = A.tocsr() if hasattr(A, "tocsr") else np.asarray(A, float)
@@ -109,7 +109,9 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
     def fail(status, it=0):
         return ConicSolution(None, None, None, status, np.nan, it, time.perf_counter() - t0)
 
-    if m == 0 or 2 * m * sum(n * n for n in psd) > MAX_TENSOR_ENTRIES:
+    if m == 0 or not (psd or nonneg):
+        return fail("Unsupported")
+    if 2 * m * sum(n * n for n in psd) > MAX_TENSOR_ENTRIES:
         return fail("TooLarge")
 
     def dense(rows):
