@@ -1,8 +1,8 @@
 """Benchmark of the Ch. 8 polytopic reference-model LMI (Ding 2008, Alg. 8.2, (8.37)–(8.39)).
 
-Part 1: LMI size and solve time of the book's block-diagonal SDP against n (4, 8, 16) and the number of
-vertices (2, 8, 32), with the Schur-complement interior-point method (IPM, fdi_cli.numerics.sdp), Clarabel and SCS
-(status, γ, re-verified or not).
+Part 1: LMI size and solve time of the book's block-diagonal SDP and of the full-P analysis LMI at the unified gain
+(the step the refinement repeats) against n (4, 8, 16) and the number of vertices (2, 8, 32), with the
+Schur-complement interior-point method (IPM, fdi_cli.numerics.sdp), Clarabel and SCS (status, γ, re-verified or not).
 Part 2: on seeded random polytopic plants (n = 2..10, 2–8 vertices), the certified γ_ref of
 refmodel-polytopic against the nominal unified design applied to the same uncertain plant: its worst
 vertex gain (an uncertified lower bound of its worst case) and its full-P certificate.

@@ -234,13 +234,14 @@ def test_refmodel_polytopic_not_worse_than_unified():
     refinement), and the vertex-dependent rounds (default) never end above the common-P rounds. Measured: with
     piecewise vertex-dependent Lyapunov matrices γ_ref gets below even the unified design's worst *vertex* gain
     (an uncertified lower bound of its worst case) on all three plants (0.853, 0.940, 0.971 with the default solver
-    order, IPM first; 0.853, 0.901, 0.971 with Clarabel; common P: 0.89, 1.72, 0.98); bench/lmi_uncertain.py reports the distribution on larger plants. FDI_SLOW_BUDGET < 1 skips
-    the slowest plant."""
+    order, IPM first; 0.853, 0.901, 0.971 with Clarabel; common P: 0.89, 1.72, 0.98); bench/lmi_uncertain.py
+    reports the distribution on larger plants. FDI_SLOW_BUDGET < 1 skips the slowest plant."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.robust_uncertain import RefModelData
 
     ratios = []
-    for seed in (0, 2, 1)[:max(2, round(3 * SLOW))]:  # the n = 3 plant (seed 1, ~10 s, ~80 s with Clarabel) only with the full budget
+    # the n = 3 plant (seed 1: ~10 s; ~80 s with Clarabel) only with the full budget
+    for seed in (0, 2, 1)[:max(2, round(3 * SLOW))]:
         plant, U = random_polytopic_plant(10 + seed, n=2 + seed, nv=2 + seed)
         res = get_method("refmodel-polytopic").design(plant, {})
         c = res.checks

@@ -45,7 +45,7 @@ def test_bounded_real_lemma_optimum_is_the_hinf_norm(seed):
 
 def test_polytopic_lmis_with_equality_and_inequality_rows_agree_with_clarabel():
     rng = np.random.default_rng(7)
-    worst = 0.0
+    worst, compared = 0.0, 0
     for _ in range(12):
         n, nv = int(rng.integers(2, 6)), int(rng.integers(1, 4))
         A = _stable(rng, n)
@@ -60,6 +60,8 @@ def test_polytopic_lmis_with_equality_and_inequality_rows_agree_with_clarabel():
         ref = prob.value
         sdp.solve_problem(prob)
         worst = max(worst, abs(prob.value - ref) / abs(ref))
+        compared += 1
+    assert compared >= 10  # 11 of the 12 have a common P (Clarabel optimal)
     assert worst < 1e-6
 
 
