@@ -23,20 +23,47 @@ def collect_specs(paths) -> list[str]:
     return files
 
 
-def run_one(path: str, out_root: str, runs: int | None) -> dict:
-    """Design one spec and write its report; never raises (errors become a row)."""
+def report_folders(files, out_root: Path) -> list[tuple[Path, str | None]]:
+    """One report folder per spec file: ``out_root/<spec name>``, or, when several specs of the batch
+    share a name, ``<name>-2``, ``<name>-3``, … in file order, with a note saying so (no report is
+    written over another of the same batch). A spec that does not load keeps its file stem."""
+    from fdi_cli.spec import load_spec
+
+    names = []
+    for f in files:
+        try:
+            names.append(load_spec(f).name)
+        except FdiError:
+            names.append(Path(f).stem)
+    taken: dict[str, str] = {}
+    out = []
+    for f, name in zip(files, names):
+        folder, k = name, 1
+        while folder in taken:
+            k += 1
+            folder = f"{name}-{k}"
+        note = None if k == 1 else f"spec name {name!r} also used by {taken[name]}: report written to {folder}/"
+        taken[folder] = f
+        out.append((Path(out_root) / folder, note))
+    return out
+
+
+def run_one(path: str, folder: str, runs: int | None, note: str | None = None) -> dict:
+    """Design one spec and write its report into ``folder``; never raises (errors become a row)."""
     from fdi_cli.pipeline import run_design
+    from fdi_cli.report.folder import check_out_folder
     from fdi_cli.report.writer import write_report
     from fdi_cli.spec import load_spec
 
     t0 = time.perf_counter()
     row = {"file": path, "spec": Path(path).stem, "method": None, "threshold": None, "far": None,
-           "fdr_min": None, "requirements_met": None, "exit_code": EXIT_OK, "error": None}
+           "fdr_min": None, "requirements_met": None, "exit_code": EXIT_OK, "error": None, "note": note}
     try:
         s = load_spec(path)
         row["spec"] = s.name
+        check_out_folder(folder)
         out = run_design(s, runs=runs)
-        res = write_report(out, Path(out_root) / s.name)
+        res = write_report(out, Path(folder))
         row["method"] = res["design"]["method"]
         if res["threshold"]:
             row["threshold"] = res["threshold"]["value"]
@@ -57,14 +84,15 @@ def run_one(path: str, out_root: str, runs: int | None) -> dict:
 
 def run_batch(files, jobs=1, out_root=Path("reports"), runs=None, progress=None) -> list[dict]:
     rows = []
+    folders = report_folders(files, Path(out_root))
     if jobs == 1 or len(files) == 1:
-        for f in files:
-            rows.append(run_one(f, str(out_root), runs))
+        for f, (folder, note) in zip(files, folders):
+            rows.append(run_one(f, str(folder), runs, note))
             if progress:
                 progress(rows[-1])
         return rows
     with ProcessPoolExecutor(max_workers=jobs) as ex:
-        futures = [ex.submit(run_one, f, str(out_root), runs) for f in files]
+        futures = [ex.submit(run_one, f, str(folder), runs, note) for f, (folder, note) in zip(files, folders)]
         for fut in futures:
             rows.append(fut.result())
             if progress:
@@ -82,6 +110,8 @@ def summary_table(rows) -> str:
         req = "–" if r["requirements_met"] is None else ("ok" if r["requirements_met"] else "FAIL")
         lines.append(f"{r['spec']:<20} {f(r['method']):<8} {f(r['threshold']):>11} {f(r['far']):>7} "
                      f"{f(r['fdr_min']):>8} {req:>5} {r['exit_code']:>4} {r['seconds']:>6.1f}s")
+        if r.get("note"):
+            lines.append(f"    note: {r['note']}")
         if r["error"]:
             lines.append(f"    error: {r['error']}")
         for w in r.get("failed") or []:

@@ -78,7 +78,9 @@ def main():
 @click.argument("spec")
 @click.option("--method", "-m", help="design method (overrides the spec); see `fdi methods`")
 @click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override (repeatable)")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), help="report folder (default reports/<spec>)")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False),
+              help="report folder (default reports/<spec>); an existing one is replaced only if it holds an fdi "
+                   "report and nothing else")
 @click.option("--runs", type=click.IntRange(min=1), help="Monte Carlo runs (overrides the spec)")
 @click.option("--seed", type=click.IntRange(min=0), help="random seed (overrides the spec)")
 @click.option("--json", "as_json", is_flag=True, help="write only result JSON to stdout")
@@ -87,14 +89,15 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json):
 
     def go():
         from fdi_cli.pipeline import run_design
+        from fdi_cli.report.folder import check_out_folder
         from fdi_cli.report.writer import write_report
         from fdi_cli.spec import load_spec
 
         s = load_spec(spec)
+        folder = check_out_folder(Path(out_dir) if out_dir else Path("reports") / s.name)
         opts = _parse_overrides(overrides)
         progress = _progress(as_json)
         out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress)
-        folder = Path(out_dir) if out_dir else Path("reports") / s.name
         if progress:
             progress(f"report → {folder}")
         result = write_report(out, folder)
@@ -275,12 +278,13 @@ def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, s
     """On-line detection on recorded data: residual, evaluation, threshold and alarm columns."""
 
     def go():
-        from fdi_cli.monitor import run_monitor
+        from fdi_cli.monitor import check_out_file, run_monitor
         from fdi_cli.report.jsonout import jsonable
         from fdi_cli.spec import load_spec
 
         s = load_spec(spec)
-        out = Path(out_file) if out_file else Path(data).with_name(Path(data).stem + "_monitor.csv")
+        out = check_out_file(Path(out_file) if out_file else Path(data).with_name(Path(data).stem + "_monitor.csv"),
+                             Path(data))
         summary = run_monitor(s, data, out, offsets=offsets, threshold=threshold, method=method,
                               options=_parse_overrides(overrides), runs=runs, seed=seed)
         summary = jsonable({"spec": s.name, "data": str(data), "output": str(out), **summary})

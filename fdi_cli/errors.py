@@ -3,6 +3,7 @@
 * :class:`SpecError`  — invalid spec or usage: exit 2, message names the YAML path.
 * :class:`MethodNotApplicable` — the design method does not apply to this plant: exit 3.
 * :class:`NumericsError` — a solver failed or a result did not verify: exit 3.
+* :class:`UsageError` — a command-line problem outside the spec (e.g. an output path): exit 2.
 """
 
 from __future__ import annotations
@@ -57,3 +58,9 @@ class NumericsError(FdiError):
     """A numerical computation failed or its result did not pass verification."""
 
     exit_code = EXIT_NUMERICS
+
+
+class UsageError(FdiError):
+    """A command-line usage problem that is not in a spec (an output path fdi may not write): exit 2."""
+
+    exit_code = EXIT_SPEC

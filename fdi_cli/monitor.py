@@ -20,13 +20,15 @@ With ``offsets="auto"`` the measured data are taken as absolute values when the 
 
 :func:`run_monitor` reads measured u, y from a CSV (header: ``time``, then the spec's input and output
 names, any order, extra columns ignored) and writes ``time``, one column per residual, ``J``,
-``threshold`` and ``alarm`` (0/1).
+``threshold`` and ``alarm`` (0/1), written to a temporary file renamed into place when complete; the
+output may not be the data file itself (:func:`check_out_file`).
 """
 
 from __future__ import annotations
 
 import csv
 import math
+import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -241,6 +243,25 @@ def read_measurements(path, inputs, outputs, ts: float):
     return t, arr[:, 1:1 + ku], arr[:, 1 + ku:]
 
 
+def check_out_file(csv_out: Path, csv_in: Path) -> Path:
+    """Refuse (exit 2) an output CSV that is the recording itself, a folder, or not writable — before
+    any computation, so that a long design does not end in a failed write."""
+    from fdi_cli.errors import UsageError
+
+    csv_out = Path(csv_out)
+    if csv_out.absolute() == Path(csv_in).absolute() or (
+            csv_out.exists() and Path(csv_in).exists() and csv_out.samefile(csv_in)):
+        raise UsageError(f"--out {csv_out}: is the data file itself; it would be overwritten: name another file")
+    if csv_out.is_dir():
+        raise UsageError(f"--out {csv_out}: is a folder, expected a CSV file name")
+    parent = csv_out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {csv_out}: cannot write in {parent}")
+    return csv_out
+
+
 def run_monitor(spec, csv_in, csv_out, *, offsets: str = "auto", threshold: float | None = None,
                 method: str | None = None, options: dict | None = None, runs: int | None = None,
                 seed: int | None = None) -> dict:
@@ -262,17 +283,24 @@ def run_monitor(spec, csv_in, csv_out, *, offsets: str = "auto", threshold: floa
         th_info, threshold = th["info"], th["series"]
     det = OnlineDetector.from_spec(spec, outcome, threshold, offsets)
     names = list(det.residual_names) or [f"r{i + 1}" for i in range(det.system.n_outputs)]
-    Path(csv_out).parent.mkdir(parents=True, exist_ok=True)
+    csv_out = check_out_file(csv_out, csv_in)
+    csv_out.parent.mkdir(parents=True, exist_ok=True)
     n_alarm = 0
-    with open(csv_out, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["time", *names, "J", "threshold", "alarm"])
-        for k in range(t.size):
-            s = det.step(U[k], Y[k])
-            a = bool(s.alarm[0])
-            n_alarm += a
-            w.writerow([repr(float(t[k])), *(repr(float(v)) for v in s.r[0]), repr(float(s.J[0])),
-                        repr(float(s.threshold)), int(a)])
+    tmp = csv_out.with_name(f".{csv_out.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(["time", *names, "J", "threshold", "alarm"])
+            for k in range(t.size):
+                s = det.step(U[k], Y[k])
+                a = bool(s.alarm[0])
+                n_alarm += a
+                w.writerow([repr(float(t[k])), *(repr(float(v)) for v in s.r[0]), repr(float(s.J[0])),
+                            repr(float(s.threshold)), int(a)])
+        os.replace(tmp, csv_out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     first = int(det.first_alarm[0])
     return {"samples": int(t.size), "alarm_samples": int(n_alarm),
             "first_alarm_time": float(t[first]) if first >= 0 else None, "threshold": th_info or

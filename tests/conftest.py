@@ -159,6 +159,21 @@ def dump_spec(spec: dict, path) -> str:
     return str(path)
 
 
+def small_spec(name: str, **sections) -> dict:
+    """A 2-state continuous spec (one sensor fault f1, one l2-bounded disturbance, method fdf, 30 runs of
+    10 s, a 100-unit step fault at 5 s in scenario s1) that designs in about a second; ``sections``
+    replace top-level keys."""
+    rng = np.random.default_rng(42)
+    plant = random_plant(rng, 2, 1, 1, kd=1, kf=1, domain="continuous", ts=0.05, bound_kind="l2", bound=1.0,
+                         fault_kinds=["sensor"])
+    sim = {"duration": 10.0, "runs": 30, "seed": 3,
+           "scenarios": [{"name": "s1", "fault": "f1", "shape": "step", "start": 5.0, "magnitude": 100.0}]}
+    spec = plant_spec_dict(plant, name, "fdf", evaluation={"function": "rms", "window": 0.5},
+                           simulation=sim)
+    spec.update(sections)
+    return spec
+
+
 @pytest.fixture
 def write_spec(tmp_path):
     """``write_spec(spec_dict_or_text, name="spec")`` → path of a YAML file in ``tmp_path``."""

@@ -8,10 +8,9 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import plant_spec_dict, random_plant
+from conftest import small_spec
 
 from fdi_cli.cli import main
 
@@ -90,20 +89,8 @@ def test_design_json_contract_and_report(bench, tmp_path):
     assert na == nb
 
 
-def _small_spec(name, **sections):
-    rng = np.random.default_rng(42)
-    plant = random_plant(rng, 2, 1, 1, kd=1, kf=1, domain="continuous", ts=0.05, bound_kind="l2", bound=1.0,
-                         fault_kinds=["sensor"])
-    sim = {"duration": 10.0, "runs": 30, "seed": 3,
-           "scenarios": [{"name": "s1", "fault": "f1", "shape": "step", "start": 5.0, "magnitude": 100.0}]}
-    spec = plant_spec_dict(plant, name, "fdf", evaluation={"function": "rms", "window": 0.5},
-                           simulation=sim)
-    spec.update(sections)
-    return spec
-
-
 def test_requirement_not_met_exits_1(write_spec, tmp_path):
-    spec = _small_spec("tiny_fault", requirements={"fdr": 1.0})
+    spec = small_spec("tiny_fault", requirements={"fdr": 1.0})
     spec["simulation"]["scenarios"][0]["magnitude"] = 1e-9  # far below the norm threshold
     res = invoke("design", write_spec(spec), "--out", tmp_path / "r", "--json")
     assert res.exit_code == 1, res.output
@@ -113,7 +100,7 @@ def test_requirement_not_met_exits_1(write_spec, tmp_path):
 
 
 def test_good_spec_exits_0(write_spec, tmp_path):
-    spec = _small_spec("big_fault", requirements={"fdr": 0.9, "far": 0.0})
+    spec = small_spec("big_fault", requirements={"fdr": 0.9, "far": 0.0})
     res = invoke("design", write_spec(spec), "--out", tmp_path / "r", "--json")
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["requirements_met"] is True
@@ -137,7 +124,7 @@ def test_method_not_applicable_exits_3_without_report(write_spec, tmp_path):
 
 
 def test_invalid_spec_exits_2(write_spec):
-    spec = _small_spec("bad")
+    spec = small_spec("bad")
     spec["plant"]["Aa"] = spec["plant"].pop("A")
     res = invoke("design", write_spec(spec))
     assert res.exit_code == 2
@@ -149,9 +136,9 @@ def test_batch_junit_and_max_exit_code(tmp_path):
 
     d = tmp_path / "specs"
     d.mkdir()
-    dump_spec(_small_spec("good1"), d / "good1.yaml")
-    dump_spec(_small_spec("good2", requirements={"fdr": 0.9}), d / "good2.yaml")
-    bad = _small_spec("bad")
+    dump_spec(small_spec("good1"), d / "good1.yaml")
+    dump_spec(small_spec("good2", requirements={"fdr": 0.9}), d / "good2.yaml")
+    bad = small_spec("bad")
     bad["faults"][0]["kind"] = "sensr"
     dump_spec(bad, d / "bad.yaml")
     junit = tmp_path / "junit.xml"

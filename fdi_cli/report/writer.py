@@ -1,14 +1,16 @@
 """Write a report folder atomically: everything goes to a temporary sibling folder, which is
-renamed onto ``reports/<spec>/`` only when complete (no half-written report survives a failure)."""
+renamed onto ``reports/<spec>/`` only when complete (no half-written report survives a failure), and
+only over a folder that holds nothing but an earlier fdi report (:mod:`fdi_cli.report.folder`)."""
 
 from __future__ import annotations
 
 import json
 import shutil
-import tempfile
 from pathlib import Path
 
+from fdi_cli import __version__
 from fdi_cli.report import markdown
+from fdi_cli.report.folder import check_out_folder, replace_folder, temporary_folder
 from fdi_cli.report.plots import (
     comparison_plot,
     evaluation_plot,
@@ -20,12 +22,14 @@ from fdi_cli.report.plots import (
 
 
 def write_report(out, folder: Path) -> dict:
-    """Write plots, report.md, report.html, result.json for the pipeline outcome ``out``."""
+    """Write plots, report.md, report.html, result.json for the pipeline outcome ``out``.
+
+    Raises :class:`~fdi_cli.errors.UsageError` (exit 2) when ``folder`` holds files fdi did not write.
+    """
     from fdi_cli.pipeline import result_json
 
-    folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
+    folder = check_out_folder(folder)
+    tmp = temporary_folder(folder)
     try:
         figures = _figures(out, tmp)
         formats = out.spec.report.get("formats") or ["html", "md", "json"]
@@ -44,15 +48,7 @@ def write_report(out, folder: Path) -> dict:
             from fdi_cli.report.html import render_html
 
             (tmp / "report.html").write_text(render_html(md, tmp, out.spec.name))
-        if folder.exists():
-            old = folder.with_name(f".{folder.name}.old")
-            if old.exists():
-                shutil.rmtree(old)
-            folder.rename(old)
-            tmp.rename(folder)
-            shutil.rmtree(old)
-        else:
-            tmp.rename(folder)
+        replace_folder(tmp, folder, __version__)
         return result
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
