@@ -1,12 +1,12 @@
-"""``fdi batch``: many specs, a process pool, a summary table, JUnit XML and the CI exit code."""
+"""``fdi batch``: many specs, one process per spec (a crash or time-out fails that spec only), a summary
+table, JUnit XML and the CI exit code."""
 
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from fdi_cli.errors import EXIT_OK, EXIT_REQUIREMENT, EXIT_SPEC, FdiError, SpecError
+from fdi_cli.errors import EXIT_NUMERICS, EXIT_OK, EXIT_REQUIREMENT, EXIT_SPEC, FdiError, SpecError
 
 
 def collect_specs(paths) -> list[str]:
@@ -77,27 +77,87 @@ def run_one(path: str, folder: str, runs: int | None, note: str | None = None) -
     except FdiError as exc:
         row["exit_code"], row["error"] = exc.exit_code, str(exc)
     except Exception as exc:  # a bug must not take the whole batch down
-        row["exit_code"], row["error"] = 3, f"internal error: {exc.__class__.__name__}: {exc}"
+        row["exit_code"], row["error"] = EXIT_NUMERICS, f"internal error: {exc.__class__.__name__}: {exc}"
     row["seconds"] = round(time.perf_counter() - t0, 3)
     return row
 
 
-def run_batch(files, jobs=1, out_root=Path("reports"), runs=None, progress=None) -> list[dict]:
-    rows = []
-    folders = report_folders(files, Path(out_root))
-    if jobs == 1 or len(files) == 1:
-        for f, (folder, note) in zip(files, folders):
-            rows.append(run_one(f, str(folder), runs, note))
+def _failed_row(path: str, why: str, seconds: float) -> dict:
+    return {"file": path, "spec": Path(path).stem, "method": None, "threshold": None, "far": None,
+            "fdr_min": None, "requirements_met": None, "exit_code": EXIT_NUMERICS, "error": why, "note": None,
+            "seconds": round(seconds, 3)}
+
+
+def _child(conn, path: str, folder: str, runs: int | None, note: str | None) -> None:
+    try:
+        conn.send(run_one(path, folder, runs, note))
+    finally:
+        conn.close()
+
+
+def _isolated(tasks, jobs: int, timeout: float | None, progress) -> list[dict]:
+    """Each spec in its own process, at most ``jobs`` at a time: a worker that dies (a crash, the
+    out-of-memory killer) or exceeds ``timeout`` seconds becomes that spec's failed row (exit 3);
+    the other specs' results are unaffected."""
+    import multiprocessing as mp
+    from multiprocessing.connection import wait
+
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    rows: list[dict | None] = [None] * len(tasks)
+    pending = list(range(len(tasks)))
+    running = {}  # receiving end of the pipe → (task index, process, start time)
+
+    def finish(i, row):
+        rows[i] = row
+        if progress:
+            progress(row)
+
+    while pending or running:
+        while pending and len(running) < jobs:
+            i = pending.pop(0)
+            recv, send = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_child, args=(send, *tasks[i]), daemon=True)
+            proc.start()
+            send.close()
+            running[recv] = (i, proc, time.perf_counter())
+        for conn in wait(list(running), timeout=0.2):
+            i, proc, t0 = running.pop(conn)
+            try:
+                row = conn.recv()
+            except EOFError:
+                proc.join()
+                code = proc.exitcode
+                why = f"signal {-code}" if code is not None and code < 0 else f"exit status {code}"
+                row = _failed_row(tasks[i][0], f"the worker process died ({why}) while designing this spec; "
+                                               "the other specs are unaffected", time.perf_counter() - t0)
+            conn.close()
+            proc.join()
+            finish(i, row)
+        if timeout is not None:
+            for conn, (i, proc, t0) in list(running.items()):
+                if time.perf_counter() - t0 > timeout:
+                    proc.kill()
+                    proc.join()
+                    conn.close()
+                    del running[conn]
+                    finish(i, _failed_row(tasks[i][0], f"timed out after {timeout:g} s (--timeout)",
+                                          time.perf_counter() - t0))
+    return rows
+
+
+def run_batch(files, jobs=1, out_root=Path("reports"), runs=None, progress=None, timeout=None) -> list[dict]:
+    """Design every spec of ``files``; rows in file order. With ``jobs`` > 1 or a ``timeout`` (seconds
+    per spec), each spec runs in its own process (a crash or time-out fails that spec only); otherwise
+    in this process, one after the other. Never raises for a spec's failure."""
+    tasks = [(f, str(folder), runs, note) for f, (folder, note) in zip(files, report_folders(files, Path(out_root)))]
+    if jobs == 1 and timeout is None:
+        rows = []
+        for task in tasks:
+            rows.append(run_one(*task))
             if progress:
                 progress(rows[-1])
         return rows
-    with ProcessPoolExecutor(max_workers=jobs) as ex:
-        futures = [ex.submit(run_one, f, str(folder), runs, note) for f, (folder, note) in zip(files, folders)]
-        for fut in futures:
-            rows.append(fut.result())
-            if progress:
-                progress(rows[-1])
-    return rows
+    return _isolated(tasks, jobs, timeout, progress)
 
 
 def summary_table(rows) -> str:

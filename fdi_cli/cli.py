@@ -314,15 +314,17 @@ def schema(as_json):
 @click.option("--junit", type=click.Path(dir_okay=False), help="write a JUnit XML report")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="reports", help="reports root")
 @click.option("--runs", type=click.IntRange(min=1), help="Monte Carlo runs (overrides every spec)")
+@click.option("--timeout", type=click.FloatRange(min=0, min_open=True), metavar="SECONDS",
+              help="per-spec time limit: a spec still running then is stopped and reported as failed")
 @click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
-def batch(paths, jobs, junit, out_dir, runs, as_json):
+def batch(paths, jobs, junit, out_dir, runs, timeout, as_json):
     """Run `design` on many specs; summary table; exit code from the specs' requirements."""
 
     def go():
         from fdi_cli.batch import collect_specs, run_batch, summary_table, write_junit
 
         files = collect_specs(paths)
-        rows = run_batch(files, jobs=jobs, out_root=Path(out_dir), runs=runs,
+        rows = run_batch(files, jobs=jobs, out_root=Path(out_dir), runs=runs, timeout=timeout,
                          progress=None if as_json or not sys.stderr.isatty() else
                          (lambda r: click.echo(f"  {r['spec']}: exit {r['exit_code']}", err=True)))
         if junit:
