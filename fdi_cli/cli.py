@@ -64,7 +64,36 @@ def _parse_overrides(pairs: tuple[str, ...]) -> dict:
     return out
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Python warnings (numpy's RuntimeWarning, …) as one line without fdi's source paths."""
+    click.echo(f"fdi: warning: {category.__name__}: {message}", err=True)
+
+
+class _FdiGroup(click.Group):
+    """The command group: with ``--json`` on the command line a usage error is also answered as JSON on
+    stdout (``{"error": ..., "exit_code": 2}``), so a consumer parsing stdout sees the error."""
+
+    def main(self, args=None, **kwargs):
+        import warnings
+
+        warnings.showwarning = _show_warning
+        argv = list(sys.argv[1:] if args is None else args)
+        if "--json" not in argv:
+            return super().main(argv, **kwargs)
+        try:
+            return super().main(argv, standalone_mode=False, **kwargs)
+        except click.UsageError as exc:
+            click.echo(json.dumps({"error": exc.format_message(), "exit_code": exc.exit_code}))
+            exc.show()
+            sys.exit(exc.exit_code)
+        except click.exceptions.Exit as exc:
+            sys.exit(exc.exit_code)
+        except click.Abort:
+            click.echo("Aborted!", err=True)
+            sys.exit(1)
+
+
+@click.group(cls=_FdiGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="fdi")
 def main():
     """fdi — design workbench for model-based fault detection, isolation and identification
