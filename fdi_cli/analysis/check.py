@@ -13,14 +13,16 @@ from fdi_cli.analysis.decoupling import parity_existence, puidp, uio_conditions
 from fdi_cli.analysis.detectability import detectability
 from fdi_cli.analysis.identifiability import identifiability_report
 from fdi_cli.analysis.isolability import isolability
+from fdi_cli.analysis.realisation import reduction_warning, structural_realisation
 from fdi_cli.analysis.signatures import DecouplingEngine, fault_signatures
 from fdi_cli.numerics.linalg import rank_info
 
 
 def _plant_summary(plant, sp: ScaledPlant) -> dict:
+    """The spec's plant (eigenvalues, stability, observability) and the scaling of the structural tests."""
     from fdi_cli.numerics.parity import observability_indices
 
-    ev = sp.eigs
+    ev = np.linalg.eigvals(plant.A) if plant.n else np.zeros(0, complex)
     stable = bool(np.all(np.abs(ev) < 1)) if plant.discrete else bool(np.all(ev.real < 0))
     smin, smax, rho = observability_indices(plant.A, plant.C)
     obs_rank = int(sum(rho))
@@ -54,25 +56,28 @@ def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | Non
         from fdi_cli.errors import SpecError
 
         raise SpecError("faults", f"duplicate fault names {names}")
-    sp = ScaledPlant(plant, rt)
+    work, reduction = structural_realisation(plant, rt)
+    sp = ScaledPlant(work, rt)
     warnings = []
     summary = _plant_summary(plant, sp)
+    if reduction_warning(reduction):
+        warnings.append(reduction_warning(reduction))
     if not summary["stable"]:
         warnings.append("plant is unstable: structural results hold; designs need a stabilising observer gain")
     if not summary["observable"]:
         warnings.append(f"(C, A) is not observable (rank {summary['observability_rank']} < n = {plant.n})")
-    det = detectability(plant, rt, points, seed)
+    det = detectability(work, rt, points, seed)
     for nm, d in det.items():
         if not d["detectable"]:
             warnings.append(f"fault '{nm}' is not detectable (G ≡ 0): it enters nowhere the outputs see")
-    iso = isolability(plant, sp, groups, u0, rt, points, seed)
-    ident = identifiability_report(plant, groups, rt, points, seed)
-    pu = puidp(plant, rt, points, seed)
+    iso = isolability(work, sp, groups, u0, rt, points, seed)
+    ident = identifiability_report(work, groups, rt, points, seed)
+    pu = puidp(work, rt, points, seed)
     try:
-        par = parity_existence(plant, rt)
+        par = parity_existence(work, rt)
     except Exception as exc:  # report, never crash the check
         par = {"error": str(exc), "solvable": None}
-    uio = uio_conditions(plant, rt)
+    uio = uio_conditions(plant, rt)  # a full-order observer of the spec's realisation (Sec. 6.3)
     warnings.extend(uio.get("warnings", []))
     eng = DecouplingEngine(sp, points, seed)
     sig = fault_signatures(sp, frequencies, points, seed, engine=eng)
@@ -83,7 +88,7 @@ def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | Non
     # per-fault detectability after decoupling d (digest 6.B) from the signature engine
     free = sig.free_signature
     det_dec = {nm: bool(free is not None and free[i] == "1") for i, nm in enumerate(names)}
-    dup = _duplicate_columns(plant, rt)
+    dup = _duplicate_columns(work, rt)
     if dup:
         warnings.append("faults with identical channels (cannot be isolated): " + "; ".join("/".join(d) for d in dup))
     result = {
@@ -94,6 +99,7 @@ def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | Non
         "signatures": {"weak": sig.weak, "strong": sig.strong},
         "detectable_decoupled": det_dec,
         "plant": summary,
+        "structural_realisation": reduction,
         "detectability": det,
         "isolability": iso,
         "identifiability": ident,

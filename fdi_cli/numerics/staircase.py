@@ -1,0 +1,83 @@
+"""Minimal realisations by orthogonal staircase reductions, with the transformation and the removed modes.
+
+The controllable staircase form of (A, B) (SLICOT AB01ND via slycot: orthogonal similarity Z with
+Zᵀ A Z = [A_c *; 0 A_ū], Zᵀ B = [B_c; 0]) gives the reachable part; the same reduction of the dual
+pair (A_cᵀ, C_cᵀ) gives its observable part (Kalman decomposition). Only orthogonal transformations
+act on the balanced data (diagonal scaling, SLICOT TB01ID), so no power of A is formed.
+
+Rank decisions use the relative tolerance ``rtol`` on the balanced data with unit-norm input columns
+and output rows (absolute SLICOT tolerance ``rtol · ‖[A B]‖_F``); the tolerance is returned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Relative rank tolerance of the staircase reductions (balanced data, unit-norm columns/rows).
+STAIRCASE_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Reduction:
+    """x ≈ T x_r with x_r = L x (L T = I): A_r = L A T, B_r = L B, C_r = C T."""
+
+    T: np.ndarray  # n × r
+    L: np.ndarray  # r × n
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    uncontrollable: np.ndarray  # eigenvalues of the removed unreachable part
+    unobservable: np.ndarray  # eigenvalues of the removed unobservable part (of the reachable part)
+    tol: float  # the relative tolerance used
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+
+def _unit_columns(M: np.ndarray) -> np.ndarray:
+    nc = np.linalg.norm(M, axis=0)
+    keep = nc > 0
+    return M[:, keep] / nc[keep]
+
+
+def reachable_staircase(A: np.ndarray, B: np.ndarray, rtol: float = STAIRCASE_RTOL):
+    """(Z, n_c, eigenvalues of the unreachable part) of (A, B): Z orthogonal, Z[:, :n_c] spans the
+    reachable subspace (SLICOT AB01ND)."""
+    n = A.shape[0]
+    Bu = _unit_columns(np.asarray(B, float).reshape(n, -1)) if n else np.zeros((0, 0))
+    if n == 0 or Bu.shape[1] == 0:
+        return np.eye(n), 0, np.linalg.eigvals(A) if n else np.zeros(0, complex)
+    from slycot import ab01nd
+
+    tol = rtol * float(np.linalg.norm(np.hstack([A, Bu])))
+    Ac, _, nc, _, _, Z, _ = ab01nd(n, Bu.shape[1], A.copy(), Bu.copy(), jobz="I", tol=tol)
+    return np.asarray(Z), int(nc), np.linalg.eigvals(np.asarray(Ac)[nc:, nc:]) if nc < n else np.zeros(0, complex)
+
+
+def minimal_reduction(A, B, C, rtol: float = STAIRCASE_RTOL) -> Reduction:
+    """The minimal realisation of (A, B, C) by the Kalman decomposition, with the transformation.
+
+    Ding 2008 uses minimal realisations throughout Ch. 4 (structural properties are those of the
+    transfer matrices); the reduction itself is the standard orthogonal staircase (SLICOT AB01ND).
+    """
+    from fdi_cli.numerics.zeros import system_balance
+
+    A = np.atleast_2d(np.asarray(A, float))
+    n = A.shape[0]
+    B = np.asarray(B, float).reshape(n, -1)
+    C = np.asarray(C, float).reshape(-1, n)
+    Ab, Bb, Cb, t = system_balance(A, B, C)
+    Zc, nc, unreach = reachable_staircase(Ab, Bb, rtol)
+    Vc = Zc[:, :nc]
+    Ac, Cc = Vc.T @ Ab @ Vc, Cb @ Vc
+    Zo, no, unobs = reachable_staircase(Ac.T, Cc.T, rtol)
+    V = Vc @ Zo[:, :no]
+    T = V * t[:, None]  # x = diag(t) x_b, x_b = V x_r
+    L = V.T / t[None, :]
+    return Reduction(T, L, L @ A @ T, L @ B, C @ T, unreach, unobs, rtol)
+
+
+__all__ = ["STAIRCASE_RTOL", "Reduction", "minimal_reduction", "reachable_staircase"]
