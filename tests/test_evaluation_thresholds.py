@@ -23,6 +23,7 @@ from fdi_cli.errors import NumericsError
 from fdi_cli.evaluation import glr, randomized, statistical
 from fdi_cli.evaluation.functions import OnlineEvaluator, evaluate
 from fdi_cli.evaluation.uncertain import LFT, l2_gain_lmi, peak2_gains_lmi, peak_gain_lmi
+from fdi_cli.numerics.hinf_batch import hinf_norms
 
 # ---- Ex. 9.1 data (Ch. 8–9 digest §2) --------------------------------------------------------------------
 G91 = np.array([[0, 0, -1000], [1, 0, -300], [0, 1, -30.0]])
@@ -353,9 +354,9 @@ def _vehicle_theta(N, seed):
     G = np.array([[-(1 + k) / (m * v), (k * lH - lV) / (m * v ** 2)], [(k * lH - lV) / Iz, -(lV ** 2 + k * lH ** 2) / (Iz * v)]])
     H = np.array([[1 / (m * v)], [lV / Iz]])
     C, L = np.array([[0.0, 1.0]]), np.array([[10.4472], [31.7269]])
-    R1 = randomized.hinf_batch((A - L @ C)[None], np.eye(2), C, np.zeros((1, 2)))[0]
+    R1 = hinf_norms((A - L @ C)[None], np.eye(2), C, np.zeros((1, 2)))[0]
     dC = np.random.default_rng(seed).uniform(-10000, 0, N)[:, None, None]
-    g1 = randomized.hinf_batch(A + dC * G, B + dC * H, dC * G, dC * H, npoints=150, refine=16)
+    g1 = hinf_norms(A + dC * G, B + dC * H, dC * G, dC * H)
     return R1, R1 * g1 * 0.2536
 
 

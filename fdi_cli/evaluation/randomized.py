@@ -7,11 +7,11 @@ Algs 11.5–11.6, eqs. 11.63–11.84).
 * :func:`far_estimate` — Alg 11.5: FAR_e = 1 − (1/N) #{θ^i ≤ θ} with its (ε, δ) claim.
 * :func:`threshold_from_samples` — Alg 11.6: the ⌈N(1 − FAR_a + ε)⌉-th order statistic (``eps_margin`` on, default;
   off reproduces the book's Table 11.2).
-* :func:`hinf_batch` — vectorised H∞ norms of many sampled systems (frequency sweep + local refinement).
 
 Pipeline method ``randomized``: Δ sampled uniformly from the declared uncertainty (norm-bounded: scalar
 uniform on [−b, b] or uniform in the spectral-norm ball by rejection; polytopic: uniform on the simplex),
-per sample the exact gains γ_u(Δ) = ‖R_u(Δ)‖∞ and γ_g(Δ) = ‖R_g(Δ)‖∞ (or peak gains) of the perturbed internal
+per sample the exact gains γ_u(Δ) = ‖R_u(Δ)‖∞ and γ_g(Δ) = ‖R_g(Δ)‖∞ (all samples at once by the vectorised
+Hamiltonian iteration of :func:`fdi_cli.numerics.hinf_batch.hinf_norms`; or peak gains) of the perturbed internal
 form; the threshold generator is J_th(t) = q_u ‖u‖(t) + Σ_g q_g δ_g with the (1 − FAR/k) sample quantiles
 (union bound over the k gains), scaled for the evaluation function like the norm thresholds. The claim is
 P_Δ(J_fault-free ≤ J_th for all t) ≥ 1 − FAR − k ε, with confidence 1 − δ.
@@ -25,6 +25,7 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.evaluation.registry import ThresholdMethod
+from fdi_cli.numerics.hinf_batch import hinf_norms
 from fdi_cli.spec.schema import F, Map, Num, Str
 
 
@@ -57,47 +58,6 @@ def threshold_from_samples(theta: np.ndarray, far: float, eps: float, eps_margin
     if j > N:
         raise NumericsError(f"randomized threshold: 1 − FAR + ε = {target:.4g} > 1; raise the FAR or lower ε")
     return {"theta": float(x[max(j, 1) - 1]), "order_statistic": j, "samples": N}
-
-
-def hinf_batch(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, discrete: bool = False,
-               npoints: int = 300, refine: int = 20) -> np.ndarray:
-    """‖C(pI − A)⁻¹B + D‖∞ for a batch (S, n, n) of systems; inf for unstable samples.
-
-    Log grid around the poles' magnitudes (continuous) or on [0, π] (discrete), then golden-section
-    refinement around each sample's grid maximum (lower bound converging to the norm)."""
-    A = np.asarray(A, float)
-    S, n = A.shape[0], A.shape[1]
-    B, C, D = (np.broadcast_to(np.asarray(M, float), (S, *np.asarray(M).shape[-2:])) for M in (B, C, D))
-    ev = np.linalg.eigvals(A)
-    unstable = (np.abs(ev).max(axis=1) >= 1) if discrete else (ev.real.max(axis=1) >= 0)
-    if discrete:
-        w = np.linspace(0, np.pi, npoints)
-    else:
-        mags = np.abs(ev[np.isfinite(ev)])
-        lo, hi = max(mags.min(initial=1.0), 1e-6) / 100, max(mags.max(initial=1.0), 1e-6) * 100
-        w = np.geomspace(lo / 10, hi, npoints)  # no exact ω = 0 (cancelled integrators in a realisation)
-
-    def sig(wv):  # wv (S,) → σ_max (S,)
-        p = np.exp(1j * wv) if discrete else 1j * wv
-        M = p[:, None, None] * np.eye(n)[None] - A
-        G = C @ np.linalg.solve(M, B.astype(complex)) + D
-        return np.linalg.svd(G, compute_uv=False)[:, 0]
-
-    vals = np.stack([sig(np.full(S, wi)) for wi in w], axis=1)
-    k = vals.argmax(axis=1)
-    best = vals[np.arange(S), k]
-    a = w[np.maximum(k - 1, 0)]
-    b = w[np.minimum(k + 1, w.size - 1)]
-    gr = (math.sqrt(5) - 1) / 2
-    for _ in range(refine):
-        x1, x2 = b - gr * (b - a), a + gr * (b - a)
-        f1, f2 = sig(x1), sig(x2)
-        left = f1 > f2
-        b = np.where(left, x2, b)
-        a = np.where(left, a, x1)
-        best = np.maximum(best, np.maximum(f1, f2))
-    best[unstable] = np.inf
-    return best
 
 
 # ---- sampling the declared uncertainty ----------------------------------------------------------------------
@@ -183,7 +143,7 @@ def _randomized(ctx) -> dict:
             qs.append(0.0)
             continue
         if ctx.function in ("rms", "average") and (i == 0 or groups[i - 1].bound_kind == "l2"):
-            gam = hinf_batch(A, np.stack([s.B[:, cols] for s in systems]), np.stack([s.C for s in systems]),
+            gam = hinf_norms(A, np.stack([s.B[:, cols] for s in systems]), np.stack([s.C for s in systems]),
                              np.stack([s.D[:, cols] for s in systems]), discrete=systems[0].discrete)
             kind = "l2"
         else:
