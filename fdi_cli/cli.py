@@ -329,6 +329,40 @@ def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, s
 
 
 @main.command()
+@click.argument("spec")
+@click.option("--scenario", help="fault scenario of simulation.scenarios to inject (default: fault-free)")
+@click.option("--out", "out_file", type=click.Path(dir_okay=False),
+              help="output CSV (default reports/<spec>_<scenario or fault-free>.csv)")
+@click.option("--seed", type=click.IntRange(min=0), help="random seed (default: the spec's)")
+@click.option("--offsets", type=click.Choice(["auto", "operating-point", "none"]), default="auto",
+              help="write absolute values (operating point added) or deviations; auto: as fdi monitor reads them")
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def simulate(spec, scenario, out_file, seed, offsets, as_json):
+    """Record one run (the first of the design's Monte Carlo) as a CSV that `fdi monitor --data` reads."""
+
+    def go():
+        from fdi_cli.simulate.record import check_recording_path, record_run, write_recording
+        from fdi_cli.spec import load_spec
+
+        s = load_spec(spec)
+        p = s.plant
+        out = Path(out_file) if out_file else Path("reports") / f"{s.name}_{scenario or 'fault-free'}.csv"
+        check_recording_path(out, p.inputs, p.outputs)
+        rec = record_run(s, scenario, seed, offsets)
+        write_recording(out, rec, p.inputs, p.outputs)
+        summary = {"spec": s.name, "output": str(out), "samples": int(rec["t"].size), "ts": p.ts,
+                   "scenario": scenario, "seed": rec["seed"], "coordinates": rec["coordinates"]}
+        if as_json:
+            click.echo(json.dumps(summary, indent=2))
+        else:
+            click.echo(f"{s.name}: {summary['samples']} samples ({scenario or 'fault-free'}, seed {rec['seed']}, "
+                       f"{rec['coordinates']} coordinates) → {out}")
+        return EXIT_OK
+
+    _run(go, as_json)
+
+
+@main.command()
 @click.option("--json", "as_json", is_flag=True, help="accepted for uniformity: the output is JSON anyway")
 def schema(as_json):
     """Print the JSON Schema of the spec format."""

@@ -16,7 +16,9 @@ of u, since the u-decoupling is exact only in continuous time).
 
 Coordinates. The generator works in the deviations of the linear model: u_dev = u − u₀, y_dev = y − y₀.
 With ``offsets="auto"`` the measured data are taken as absolute values when the spec has a
-``plant.nonlinear.operating_point`` (u₀ from it, y₀ = h(x₀, u₀)), and as deviations otherwise.
+``plant.nonlinear.operating_point`` (u₀ from it, y₀ = h(x₀, u₀)), and as deviations otherwise; data
+whose first samples plainly contradict the choice are refused (:func:`check_coordinates`).
+``fdi simulate`` writes recordings in the same convention (:mod:`fdi_cli.simulate.record`).
 
 :func:`run_monitor` reads measured u, y from a CSV (header: ``time``, then the spec's input and output
 names, any order, extra columns ignored) and writes ``time``, one column per residual, ``J``,
@@ -34,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fdi_cli.atomic import atomic_text_file
 from fdi_cli.errors import SpecError
 from fdi_cli.numerics.statespace import SS
 
@@ -182,6 +185,40 @@ def operating_offsets(spec, offsets: str = "auto"):
     return model.u0, model.y0
 
 
+#: Samples at the start of a recording compared with the operating point (:func:`check_coordinates`).
+COORDINATE_SAMPLES = 10
+#: The start of a recording "is near" a point when within this fraction of its distance to the other one.
+COORDINATE_RATIO = 0.1
+
+
+def check_coordinates(spec, Y: np.ndarray, offsets: str, path) -> None:
+    """Refuse (exit 2) data whose first samples plainly contradict ``offsets``: near 0 and far from the
+    operating point y₀ while y₀ is to be subtracted (deviation data read as absolute), or near y₀ while
+    nothing is subtracted (absolute data read as deviations). Needs a spec operating point; silent
+    without one, or when the start is near neither."""
+    nl = spec.nonlinear
+    if nl is None or nl.get("operating_point") is None or Y.shape[0] == 0:
+        return
+    _, y0 = operating_offsets(spec, "operating-point")
+    y0 = np.asarray(y0, float)
+    scale = float(np.linalg.norm(y0))
+    if scale == 0:
+        return
+    ybar = Y[:COORDINATE_SAMPLES].mean(axis=0)
+    to_op, to_zero = float(np.linalg.norm(ybar - y0)), float(np.linalg.norm(ybar))
+    subtract = operating_offsets(spec, offsets)[1] is not None
+    first = np.array2string(ybar, precision=4, separator=", ")
+    op = np.array2string(y0, precision=4, separator=", ")
+    if subtract and to_zero < COORDINATE_RATIO * to_op:
+        raise SpecError("--offsets", f"the first {COORDINATE_SAMPLES} samples of y average {first}, near 0 and far from "
+                        f"the operating point y₀ = {op}: the data look like deviations from it; use --offsets none",
+                        file=str(path))
+    if not subtract and to_op < COORDINATE_RATIO * to_zero:
+        raise SpecError("--offsets", f"the first {COORDINATE_SAMPLES} samples of y average {first}, near the operating "
+                        f"point y₀ = {op}: the data look absolute; use --offsets operating-point (or auto)",
+                        file=str(path))
+
+
 # ---- CSV ------------------------------------------------------------------------------------------
 
 def read_measurements(path, inputs, outputs, ts: float):
@@ -276,6 +313,7 @@ def run_monitor(spec, csv_in, csv_out, *, offsets: str = "auto", threshold: floa
         spec = load_spec(spec)
     plant = spec.plant
     t, U, Y = read_measurements(csv_in, plant.inputs, plant.outputs, plant.ts)
+    check_coordinates(spec, Y, offsets, csv_in)
     outcome = design_for(spec, method, options)
     th_info = None
     if threshold is None:
@@ -284,23 +322,16 @@ def run_monitor(spec, csv_in, csv_out, *, offsets: str = "auto", threshold: floa
     det = OnlineDetector.from_spec(spec, outcome, threshold, offsets)
     names = list(det.residual_names) or [f"r{i + 1}" for i in range(det.system.n_outputs)]
     csv_out = check_out_file(csv_out, csv_in)
-    csv_out.parent.mkdir(parents=True, exist_ok=True)
     n_alarm = 0
-    tmp = csv_out.with_name(f".{csv_out.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(["time", *names, "J", "threshold", "alarm"])
-            for k in range(t.size):
-                s = det.step(U[k], Y[k])
-                a = bool(s.alarm[0])
-                n_alarm += a
-                w.writerow([repr(float(t[k])), *(repr(float(v)) for v in s.r[0]), repr(float(s.J[0])),
-                            repr(float(s.threshold)), int(a)])
-        os.replace(tmp, csv_out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_text_file(csv_out) as fh:
+        w = csv.writer(fh)
+        w.writerow(["time", *names, "J", "threshold", "alarm"])
+        for k in range(t.size):
+            s = det.step(U[k], Y[k])
+            a = bool(s.alarm[0])
+            n_alarm += a
+            w.writerow([repr(float(t[k])), *(repr(float(v)) for v in s.r[0]), repr(float(s.J[0])),
+                        repr(float(s.threshold)), int(a)])
     first = int(det.first_alarm[0])
     return {"samples": int(t.size), "alarm_samples": int(n_alarm),
             "first_alarm_time": float(t[first]) if first >= 0 else None, "threshold": th_info or
