@@ -15,9 +15,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from conftest import random_plant  # noqa: E402
 
-from fdi_cli.design.options import validate_options  # noqa: E402
 from fdi_cli.design.registry import get_method  # noqa: E402
 from fdi_cli.errors import FdiError  # noqa: E402
+from fdi_cli.model.options import validate_options  # noqa: E402
 
 
 def run(method, plant, repeat):

@@ -52,7 +52,7 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
     nominal unified gain (Lemma 8.2 on the 3n-state error system: the step the refinement repeats), each with every
     solver."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
-    from fdi_cli.design.robust_uncertain import _reference, _synth_blockdiag, refmodel_context
+    from fdi_cli.design.robust.refmodel import _reference, _synth_blockdiag, refmodel_context
 
     print("Part 1: size and time of the Alg. 8.2 SDP (block-diagonal P) and of the full-P analysis LMI (Lemma 8.2, "
           "3n states, at the unified gain)")
@@ -86,7 +86,7 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
 def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.registry import get_method
-    from fdi_cli.design.robust_uncertain import RefModelData
+    from fdi_cli.design.robust.refmodel import RefModelData
     from fdi_cli.errors import NumericsError
 
     plant, U = random_polytopic(500 + seed, n, nv)

@@ -16,9 +16,9 @@ METHODS = ["norm", "norm-lmi", "generator", "chi2", "randomized", "simulation"]
 
 def threshold_times():
     from fdi_cli import pipeline
-    from fdi_cli.design.options import validate_options
     from fdi_cli.evaluation.functions import prepare_options
     from fdi_cli.evaluation.registry import ThresholdContext, get_threshold
+    from fdi_cli.model.options import validate_options
     from fdi_cli.simulate.montecarlo import SimulationSetup, fault_free_runs, window_samples
     from fdi_cli.spec import load_spec
 

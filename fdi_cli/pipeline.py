@@ -45,9 +45,9 @@ class Outcome:
 # ---- design ------------------------------------------------------------------------------------
 
 def design_one(spec, choice, method_override=None, option_overrides=None) -> DesignOutcome:
-    from fdi_cli.design.internal import internal_form, plant_in_domain
-    from fdi_cli.design.options import validate_options
     from fdi_cli.design.registry import check_applies, choose_method, get_method
+    from fdi_cli.model.internal import internal_form, plant_in_domain
+    from fdi_cli.model.options import validate_options
 
     plant = spec.plant
     name = method_override or choice.method
@@ -108,7 +108,7 @@ def ignored_sections(spec, method) -> list[str]:
 def design_indices(plant, gen, form) -> dict:
     """Achieved indices of a generator, computed from its implementation form composed with the
     plant (never from the design's own matrices)."""
-    from fdi_cli.design.internal import relative_transfer
+    from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.norms import h2_norm, hinf_norm, stable_part
 
     sysg = gen.system
@@ -155,9 +155,9 @@ def dc_gain(sys) -> float | None:
 
 def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, dict, dict]:
     """Threshold, Monte Carlo FAR/FDR/delays, and the signals for plotting."""
-    from fdi_cli.design.options import validate_options
     from fdi_cli.evaluation.functions import evaluate, prepare_options
     from fdi_cli.evaluation.registry import ThresholdContext, get_threshold
+    from fdi_cli.model.options import validate_options
     from fdi_cli.simulate.montecarlo import (
         SimulationSetup,
         alarms,
@@ -383,7 +383,7 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
     out.requirements = check_requirements(spec, out.assessment, designs[0])
     integrated = next((d for d in designs if d.result.generator.method == "integrated"), None)
     if integrated is not None:  # Ding 2008, Sec. 12.2.4: the same FAR for every method, who detects what
-        from fdi_cli.design.integrated import compare_at_far
+        from fdi_cli.design.integrated.far_fdr import compare_at_far
 
         far = integrated.result.generator.options.get("far") or 0.0
         out.comparison = compare_at_far(spec.plant, float(far))

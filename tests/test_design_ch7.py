@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from fdi_cli.design.internal import internal_form, relative_transfer
 from fdi_cli.design.registry import check_applies, choose_method, get_method
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.internal import internal_form, relative_transfer
 from fdi_cli.model.plant import Plant, plant_from_matrices
 from fdi_cli.numerics.norms import h2_norm, hinf_norm, hminus_index
 

@@ -14,9 +14,9 @@ import sys
 import numpy as np
 import pytest
 
-from fdi_cli.design.internal import internal_form, relative_transfer
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.internal import internal_form, relative_transfer
 from fdi_cli.numerics.norms import h2_norm, hinf_norm, hminus_index, stable_part
 from fdi_cli.numerics.statespace import SS
 
@@ -45,7 +45,7 @@ def test_registered_with_sections_and_low_priority():
 
 
 def test_no_scipy_or_cvxpy_at_import():
-    code = ("import sys; import fdi_cli.design.lmi_tradeoff, fdi_cli.design.ud_approx, fdi_cli.design.hinf_fi; "
+    code = ("import sys; import fdi_cli.design.optimal.lmi_tradeoff, fdi_cli.design.optimal.ud_approx, fdi_cli.design.optimal.hinf_fi; "
             "print(int('cvxpy' in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
@@ -137,7 +137,7 @@ def test_h2_to_hminus_claims_and_bound():
     rng = np.random.default_rng(757)
     for _i in range(3):
         p = random_plant(rng, 3, 2, 3, 2)
-        from fdi_cli.design.lmi_tradeoff import evaluate, h2_dynamic
+        from fdi_cli.design.optimal.lmi_tradeoff import evaluate, h2_dynamic
 
         L2 = get_method("h2_observer").design(p, {}).generator.matrices["L"]  # Thm 7.9 gain (V = I cost too)
         h0 = h2_dynamic(p, L2)

@@ -1,4 +1,4 @@
-"""Robust residual generators of Ding 2008, Ch. 8 (fdi_cli.design.robust_uncertain, fdi_cli.design.stochastic).
+"""Robust residual generators of Ding 2008, Ch. 8 (fdi_cli.design.robust.refmodel, fdi_cli.design.robust.stochastic).
 
 Every robust design is checked against its promise *independently of the LMI that produced it*: the d → r
 gain of the exported generator composed with sampled plants (``internal_form(sampled_plant, gen.system)``)
@@ -77,8 +77,8 @@ def _lip(closed_loop: bool):
 def test_reference_falls_back_to_unified_general(monkeypatch):
     """reference: auto uses unified_general when the unified solution fails (e.g. no stabilising Riccati
     solution of (7.294)); an explicit reference: unified reports that failure instead."""
-    import fdi_cli.design.unified as U
-    from fdi_cli.design.robust_uncertain import _reference
+    import fdi_cli.design.optimal.unified as U
+    from fdi_cli.design.robust.refmodel import _reference
 
     plant, _ = random_polytopic_plant(1)
     assert _reference(plant, {})[2] == "unified"
@@ -98,7 +98,7 @@ def test_uncertified_design_names_the_failed_condition(monkeypatch, lyapunov):
     """When no candidate (L, V) gets a verified certificate (every LMI solve fails), refmodel-polytopic raises
     NumericsError (exit 3) naming the analysis LMI, its size, and in vertex mode the piecewise certificates."""
     import fdi_cli.analysis.robust as robust
-    import fdi_cli.design.robust_uncertain as R
+    import fdi_cli.design.robust.refmodel as R
 
     def fail(*a, **k):
         raise NumericsError("solver failed")
@@ -113,7 +113,7 @@ def test_uncertified_design_names_the_failed_condition(monkeypatch, lyapunov):
 
 
 def test_reference_gain_examples_7_6_and_8_1():
-    from fdi_cli.design.robust_uncertain import _reference
+    from fdi_cli.design.robust.refmodel import _reference
 
     L76, V76, _ = _reference(_lip(False), {})
     book76 = np.array([[0.0006, 0.0711, -0.0013], [0.0711, 8.8767, -0.1619], [-6.1356, -0.1619, 0.0030],
@@ -131,7 +131,7 @@ def test_reference_gain_examples_7_6_and_8_1():
 def test_example_8_3_printed_solution():
     """L = P1⁻¹Y and (8.90), (8.91), (8.93) at the printed P1, P2, P3, Y, V (E_d, F_d, σ are not printed: the
     d/f columns are empty; the variance is the 5000 of Ex. 11.2)."""
-    from fdi_cli.design.stochastic import Alg83Data
+    from fdi_cli.design.robust.stochastic import Alg83Data
 
     Ad = np.array([[0.6333, -0.0672], [2.0570, 0.6082]])
     Bd = np.array([[-0.0653], [3.4462]])
@@ -162,7 +162,7 @@ def test_example_8_3_printed_solution():
 # ---- refmodel-polytopic ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("seed, domain, nv", [(1, "continuous", 2), (4, "continuous", 3), (2, "discrete", 2)])
 def test_refmodel_polytopic_promise(seed, domain, nv):
-    from fdi_cli.design.robust_uncertain import RefModelData
+    from fdi_cli.design.robust.refmodel import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
     plant, U = random_polytopic_plant(seed, nv=nv, domain=domain)
@@ -185,7 +185,7 @@ def test_refmodel_polytopic_with_ramos_peres_pieces(monkeypatch):
     pairs and (L, V) is re-designed at their fixed P_i: γ_ref stays below the common-P rounds, and the tracking
     error of the exported generator at the vertices and 30 sampled plants stays below γ_ref."""
     import fdi_cli.analysis.robust as robust
-    from fdi_cli.design.robust_uncertain import RefModelData
+    from fdi_cli.design.robust.refmodel import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
     monkeypatch.setattr(robust, "PD_MAX_UNKNOWNS", 0)
@@ -210,7 +210,7 @@ def test_refmodel_polytopic_time_limit():
     error at the vertices stays below γ_ref; the d → r certificate, whose splitting the budget also ends, holds on
     the vertices and 40 sampled plants), the report says why it stopped, and the full refinement is no worse."""
     from fdi_cli.analysis.robust import sampled_gains
-    from fdi_cli.design.robust_uncertain import RefModelData
+    from fdi_cli.design.robust.refmodel import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
     plant, U = random_polytopic_plant(1, n=3, nv=2)
@@ -237,7 +237,7 @@ def test_refmodel_polytopic_not_worse_than_unified():
     order, IPM first; 0.853, 0.901, 0.971 with Clarabel; common P: 0.89, 1.72, 0.98); bench/lmi_uncertain.py
     reports the distribution on larger plants. FDI_SLOW_BUDGET < 1 skips the slowest plant."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
-    from fdi_cli.design.robust_uncertain import RefModelData
+    from fdi_cli.design.robust.refmodel import RefModelData
 
     ratios = []
     # the n = 3 plant (seed 1: ~10 s; ~80 s with Clarabel) only with the full budget
@@ -323,7 +323,7 @@ def test_uncertainty_as_disturbance_promise():
 
 # ---- hminus-hinf-polytopic --------------------------------------------------------------------------------------
 def test_hminus_hinf_polytopic_promise():
-    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.internal import internal_form
     from fdi_cli.numerics.norms import hinf_norm
 
     plant, U = random_polytopic_plant(1)
@@ -445,7 +445,7 @@ def test_uncertainty_plots(tmp_path):
     assert all((tmp_path / n).stat().st_size > 1000 for n in ("band.png", "gains.png")) and p1 and p2
     # the before/after table of the report: same sampled plants as sampled_gains (seed 0)
     from fdi_cli.analysis.robust import robustness_table
-    from fdi_cli.design.unified import fdf_generator
+    from fdi_cli.design.optimal.unified import fdf_generator
 
     c = res.checks
     ref, des = robustness_table(plant, U, {"reference": fdf_generator(plant, c["L_opt"], c["V_opt"]),
@@ -454,7 +454,7 @@ def test_uncertainty_plots(tmp_path):
     # the nominal plant of random_polytopic_plant need not lie in the polytope, so only the sampled worst case is
     # bounded by the certificate (seen with 5 common-P rounds: the nominal gain 1.917 above the sampled worst 1.556)
     assert des["worst_Rd"] <= c["certified_gamma_dr"] * (1 + 1e-6) and des["nominal_Rd"] > 0
-    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.internal import internal_form
     from fdi_cli.numerics.norms import hminus_index
 
     worst_h = min(hminus_index(internal_form(pv, res.generator.system).block("f"))

@@ -17,10 +17,10 @@ import pytest
 from conftest import random_plant
 from scipy.linalg import solve_discrete_are
 
-from fdi_cli.design.kalman import kalman_filter_run
-from fdi_cli.design.options import validate_options
+from fdi_cli.design.optimal.kalman import kalman_filter_run
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.options import validate_options
 from fdi_cli.model.plant import Fault, Plant
 
 A71 = np.array([[0.6333, -0.0672], [2.0570, 0.6082]])

@@ -21,8 +21,7 @@ import pytest
 from conftest import random_plant
 from scipy.linalg import expm
 
-from fdi_cli.design.internal import relative_transfer
-from fdi_cli.design.observer_forms import (
+from fdi_cli.design.observer_parity.observer_forms import (
     companion,
     companion_last_column,
     do_from_parity_vector,
@@ -30,10 +29,11 @@ from fdi_cli.design.observer_forms import (
     parity_window_residual,
     shift_parity_vector,
 )
-from fdi_cli.design.observers import do_to_fdf, fdf_to_do
-from fdi_cli.design.options import validate_options
+from fdi_cli.design.observer_parity.observers import do_to_fdf, fdf_to_do
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.internal import relative_transfer
+from fdi_cli.model.options import validate_options
 from fdi_cli.model.plant import Fault, plant_from_matrices
 
 N_PLANTS = 50
@@ -254,7 +254,7 @@ def test_do_to_fdf_and_back_same_residual(order):
     A, B, C, D = pl.A, pl.B, pl.C, pl.D
     res = design("do", pl, order=order, poles=list(-1.0 - np.arange(order)))
     M = res.generator.matrices
-    from fdi_cli.design.observer_forms import DiagnosticObserver
+    from fdi_cli.design.observer_parity.observer_forms import DiagnosticObserver
 
     obs = DiagnosticObserver(**{k: M[k] for k in ("G", "H", "L", "T", "v", "w", "q")})
     eq = do_to_fdf(A, B, C, D, obs)

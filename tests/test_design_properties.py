@@ -19,9 +19,9 @@ import pytest
 from conftest import dump_spec, plant_spec_dict, random_plant
 from scipy.linalg import expm
 
-from fdi_cli.design.options import validate_options
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.options import validate_options
 
 N_PLANTS = 50
 RTOL_U = 1e-9  # the brief / pipeline.U_DECOUPLING_RTOL

@@ -21,9 +21,9 @@ from conftest import random_plant
 from test_design_observers import _ZOH_CACHE, composed, design, ehsa, lip100, make_plant, sample_points, tf_at
 
 from fdi_cli.analysis.decoupling import puidp
-from fdi_cli.design.internal import relative_transfer
 from fdi_cli.design.registry import choose_method, get_method
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.internal import relative_transfer
 
 N_PLANTS = 50
 SLOW = float(os.environ.get("FDI_SLOW_BUDGET", "1"))

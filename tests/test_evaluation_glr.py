@@ -18,8 +18,8 @@ from scipy.linalg import expm
 from scipy.stats import binom
 
 from fdi_cli import pipeline
-from fdi_cli.evaluation import glr
 from fdi_cli.evaluation.functions import evaluate
+from fdi_cli.evaluation.statistical import glr_algorithms as glr
 from fdi_cli.spec import load_spec
 
 AD = expm(np.array([[-0.0085, 0, 0.0085], [0, -0.0195, 0.0084], [0.0085, 0.0084, -0.0169]]))

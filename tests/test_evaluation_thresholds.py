@@ -20,9 +20,11 @@ from scipy.linalg import expm
 from scipy.stats import binom, chi2
 
 from fdi_cli.errors import NumericsError
-from fdi_cli.evaluation import glr, randomized, statistical
 from fdi_cli.evaluation.functions import OnlineEvaluator, evaluate
-from fdi_cli.evaluation.uncertain import LFT, l2_gain_lmi, peak2_gains_lmi, peak_gain_lmi
+from fdi_cli.evaluation.norm.lmi_gains import LFT, l2_gain_lmi, peak2_gains_lmi, peak_gain_lmi
+from fdi_cli.evaluation.statistical import chi2 as statistical
+from fdi_cli.evaluation.statistical import glr_algorithms as glr
+from fdi_cli.evaluation.statistical import randomized
 
 # ---- Ex. 9.1 data (Ch. 8–9 digest §2) --------------------------------------------------------------------
 G91 = np.array([[0, 0, -1000], [1, 0, -300], [0, 1, -30.0]])
@@ -65,7 +67,7 @@ def test_ex91_rms2_and_ex96_generator():
 
 
 def test_nominal_peak_lmis_against_exact_norms():
-    from fdi_cli.evaluation.threshold import peak_gain_bound
+    from fdi_cli.evaluation.norm.nominal import peak_gain_bound
     from fdi_cli.numerics.statespace import SS
 
     nom = LFT(G91, E91[:, 1:], np.zeros((3, 0)), C91, np.array([[0.01]]), np.zeros((1, 0)), np.zeros((0, 3)),

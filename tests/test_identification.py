@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from test_isolation_helpers import simulate_faults
 
-from fdi_cli.design.identification import (
+from fdi_cli.design.identification.perfect import (
     LCF_OPTIONS,
     PFI_OPTIONS,
     TWO_STEP_OPTIONS,
@@ -14,8 +14,8 @@ from fdi_cli.design.identification import (
     design_pfi,
     design_two_step,
 )
-from fdi_cli.design.options import validate_options as vo
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.options import validate_options as vo
 from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant
 from fdi_cli.numerics.statespace import SS
 
@@ -173,7 +173,7 @@ def test_two_step_estimates_filtered_fault_and_says_so():
     pl = _plant(A, rng.standard_normal((n, 1)), C, np.zeros((m, 1)), Ef, np.zeros((m, 2)))
     with pytest.raises(MethodNotApplicable, match="zeros at infinity"):
         design_pfi(pl, vo(PFI_OPTIONS, {}, "d", None))
-    from fdi_cli.design.isolation_filter import prechecks
+    from fdi_cli.design.isolation.filter import prechecks
 
     if not prechecks(pl, list(pl.faults))["thm_13_8"]["holds"]:
         with pytest.raises(MethodNotApplicable):
@@ -197,7 +197,7 @@ def _dt_two_step_plants():
     from conftest import random_plant
     from scipy.linalg import null_space
 
-    from fdi_cli.design.isolation_filter import prechecks
+    from fdi_cli.design.isolation.filter import prechecks
 
     out = []
     rng = np.random.default_rng(1405)

@@ -10,15 +10,15 @@ from scipy.signal import tf2ss
 from test_identification_optimal import Z, _siso_plant
 from test_isolation_helpers import simulate_faults
 
-from fdi_cli.design import identification_h2 as ih
-from fdi_cli.design import identification_more as im
-from fdi_cli.design import identification_optimal as io
-from fdi_cli.design.identification import identity_error
-from fdi_cli.design.internal import internal_form, relative_transfer
-from fdi_cli.design.options import validate_options as vo
+from fdi_cli.design.identification import derivative as im
+from fdi_cli.design.identification import h2 as ih
+from fdi_cli.design.identification import optimal as io
+from fdi_cli.design.identification.perfect import identity_error
+from fdi_cli.design.optimal.unified import fdf_generator
 from fdi_cli.design.registry import get_method
-from fdi_cli.design.unified import fdf_generator
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.internal import internal_form, relative_transfer
+from fdi_cli.model.options import validate_options as vo
 from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant
 from fdi_cli.numerics.norms import hinf_norm
 from fdi_cli.numerics.statespace import SS, series

@@ -8,12 +8,12 @@ import pytest
 from scipy.signal import tf2ss
 from test_identification import _plant
 
-from fdi_cli.design import identification_optimal as io
-from fdi_cli.design.identification import identity_error
-from fdi_cli.design.internal import relative_transfer
-from fdi_cli.design.options import validate_options as vo
+from fdi_cli.design.identification import optimal as io
+from fdi_cli.design.identification.perfect import identity_error
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.internal import relative_transfer
+from fdi_cli.model.options import validate_options as vo
 
 Z = 4.3163
 

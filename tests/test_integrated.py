@@ -22,17 +22,17 @@ import math
 import numpy as np
 import pytest
 
-from fdi_cli.design.integrated import (
+from fdi_cli.design.integrated.far_fdr import (
     OPTIONS,
     chi2_far_bound,
     compare_at_far,
     design_integrated,
     monte_carlo_rates,
 )
-from fdi_cli.design.internal import internal_form, relative_transfer
-from fdi_cli.design.options import validate_options
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.internal import internal_form, relative_transfer
+from fdi_cli.model.options import validate_options
 from fdi_cli.model.plant import Plant, plant_from_matrices
 from fdi_cli.numerics.norms import hinf_norm, hminus_details, stable_part
 from fdi_cli.numerics.statespace import SS
@@ -175,7 +175,7 @@ def test_ex123_monte_carlo_random_bounded(ex123_designs):
 
 def test_ex123_fig129_energies(ex123_designs):
     """Fig. 12.9: ‖r₁‖₂ = 25.45 (L1,V1) > ‖f‖₂ = 24.71 > ‖r₂‖₂ = 21.46 (L2,V2); ±2 % (digest §2.3)."""
-    from fdi_cli.design.integrated import discretised, l2_energy
+    from fdi_cli.design.integrated.far_fdr import discretised, l2_energy
     from fdi_cli.simulate.lti import simulate
 
     p, mx, mn = ex123_designs
@@ -296,7 +296,7 @@ def test_ex121_general_form_promises(ex121_designs):
 
 def test_ex121_f2_residual_matches_book_r1(ex121_designs):
     """‖R(Ḡ_d d + Ḡ_f2 f₂)‖₂ = ‖(s−1)/(s+1) d + (s+0.5)/(s+1)² f₂‖₂ for any d, f₂ (book's r₁, (12.46))."""
-    from fdi_cli.design.integrated import discretised, l2_energy
+    from fdi_cli.design.integrated.far_fdr import discretised, l2_energy
     from fdi_cli.numerics.statespace import stack_outputs
     from fdi_cli.simulate.lti import simulate
 

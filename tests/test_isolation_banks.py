@@ -10,18 +10,18 @@ import pytest
 from test_isolation_decision import TABLE_13_1
 from test_isolation_helpers import random_fault_signals, simulate_faults
 
-from fdi_cli.design.isolation_banks import (
+from fdi_cli.design.isolation.banks import (
     BANK_OPTIONS,
     SUBSET_OPTIONS,
     design_dos,
     design_fault_subsets,
     design_gos,
 )
-from fdi_cli.design.options import validate_options
 from fdi_cli.errors import MethodNotApplicable
 from fdi_cli.evaluation.functions import evaluate
 from fdi_cli.isolation.assessment import bank_table, confusion, group_alarms
 from fdi_cli.isolation.decision import indistinguishable, isolable_faults
+from fdi_cli.model.options import validate_options
 from fdi_cli.model.plant import Fault, Plant
 from fdi_cli.spec import load_spec
 

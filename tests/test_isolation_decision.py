@@ -119,7 +119,7 @@ def test_group_alarms_per_group_threshold():
 
 
 def test_plots_write_files(tmp_path):
-    from fdi_cli.isolation.plots import estimate_plot, residual_grid, signature_heatmap, weighting_plot
+    from fdi_cli.report.isolation_plots import estimate_plot, residual_grid, signature_heatmap, weighting_plot
 
     t = np.linspace(0, 1, 50)
     tab = table131()
@@ -137,11 +137,11 @@ def test_assess_bank_pipeline_hook():
     scenarios isolated (the spec's noise makes it stochastic; only structure and sanity are asserted)."""
     from pathlib import Path
 
-    from fdi_cli.design.internal import internal_form
-    from fdi_cli.design.isolation_banks import BANK_OPTIONS, design_dos
-    from fdi_cli.design.options import validate_options
+    from fdi_cli.design.isolation.banks import BANK_OPTIONS, design_dos
     from fdi_cli.evaluation.functions import evaluate
     from fdi_cli.isolation.assessment import assess_bank, quantile_group_thresholds
+    from fdi_cli.model.internal import internal_form
+    from fdi_cli.model.options import validate_options
     from fdi_cli.pipeline import DesignOutcome
     from fdi_cli.simulate.montecarlo import SimulationSetup, fault_free_runs, window_samples
     from fdi_cli.spec import load_spec

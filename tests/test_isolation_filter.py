@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fdi_cli.design.isolation_filter import OPTIONS, design_isolation_filter, prechecks
-from fdi_cli.design.options import validate_options
+from fdi_cli.design.isolation.filter import OPTIONS, design_isolation_filter, prechecks
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.options import validate_options
 from fdi_cli.model.plant import Fault, Plant
 
 
@@ -52,7 +52,7 @@ def test_example_13_2_lip100():
     assert res.checks["diagonal_test"]["criterion"]["value"] <= 1e-6
     assert any("s = 0" in w for w in res.warnings)
     # r = R(s) diag(1, 1, 1/(s+2)) f with R = s(s − 4.3165)/((s+1)(s+3)) (Example 13.4; no (s − 4.4924) factor)
-    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.internal import internal_form
 
     s = np.array([0.7j, 2.0 + 1j])
     G = internal_form(pl, res.generator.system).block("f").freqresp(s)
@@ -159,7 +159,7 @@ def _random_dt_plant(rng, i, extra):
 
 
 def _dt_fault_response(pl, gen, z):
-    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.internal import internal_form
 
     return internal_form(pl, gen).block("f").freqresp(np.asarray(z, complex))
 

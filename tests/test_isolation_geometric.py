@@ -11,9 +11,9 @@ import pytest
 from conftest import random_plant
 from test_isolation_helpers import simulate_faults
 
-from fdi_cli.design.isolation_geometric import OPTIONS, design_isolation_geometric
-from fdi_cli.design.options import validate_options as vo
+from fdi_cli.design.isolation.geometric import OPTIONS, design_isolation_geometric
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.options import validate_options as vo
 from fdi_cli.model.plant import Fault
 from fdi_cli.numerics.linalg import null_space
 from fdi_cli.numerics.statespace import SS
@@ -45,7 +45,7 @@ def _plant(s):
 
 def _alg_13_3(pl, rho):
     """Alg. 13.3 (13.23)–(13.26) for F_f = 0, k_f = m, p_i = (p + 2)^ρ_i (e^{-2 ts} in discrete time), μ = 1."""
-    from fdi_cli.design.isolation_filter import detectability_indices, isolation_gains
+    from fdi_cli.design.isolation.filter import detectability_indices, isolation_gains
 
     pole = np.exp(-2 * pl.ts) if pl.discrete else -2.0
     r, Fiso = detectability_indices(pl.A, pl.C, pl.Ef, pl.Ff)
@@ -84,7 +84,7 @@ def test_random_plants_diagonal_stable_and_equal_to_alg_13_3():
 def test_decomposition_and_full_order_is_minimal():
     """Step 1 gives dim S_f = Σρ_i and eig(Ā₂) = the transmission zeros; the generator has McMillan degree n
     (why the printed order-Σρ_i filter cannot exist when there are zeros, module docstring)."""
-    from fdi_cli.design.isolation_filter import prechecks
+    from fdi_cli.design.isolation.filter import prechecks
 
     seen = 0
     for s in range(40):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fdi_cli.design.internal import internal_form
+from fdi_cli.model.internal import internal_form
 from fdi_cli.simulate.assembly import discretise
 from fdi_cli.simulate.lti import simulate
 

@@ -10,18 +10,23 @@ import pytest
 from conftest import random_plant
 from test_isolation_helpers import random_fault_signals, simulate_faults
 
-from fdi_cli.design.identification_more import DERIV_OPTIONS, UIO_OPTIONS, design_derivative, design_uio_fif
-from fdi_cli.design.isolation_more import (
+from fdi_cli.design.identification.derivative import (
+    DERIV_OPTIONS,
+    UIO_OPTIONS,
+    design_derivative,
+    design_uio_fif,
+)
+from fdi_cli.design.isolation.parity_frequency import (
     FREQ_OPTIONS,
     PARITY_OPTIONS,
     design_isolation_freq,
     design_isolation_parity,
 )
-from fdi_cli.design.options import validate_options as vo
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.evaluation.functions import evaluate
 from fdi_cli.isolation.assessment import bank_table, confusion, group_alarms
 from fdi_cli.isolation.decision import isolable_faults
+from fdi_cli.model.options import validate_options as vo
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.simulate.assembly import discretise
 from fdi_cli.simulate.lti import simulate
@@ -136,8 +141,8 @@ def _division_free_rows(S):
 def test_freq_rows_are_the_books_rows_up_to_a_scalar_factor():
     """R_i = φ_i adj(S)_i Π is the division-free elimination's row i times a scalar (Ding 2008, Alg. 13.1):
     at random points the two rows are parallel."""
-    from fdi_cli.design.fdf import placed_or_riccati_gain
-    from fdi_cli.design.isolation_more import freq_postfilter
+    from fdi_cli.design.isolation.parity_frequency import freq_postfilter
+    from fdi_cli.design.observer_parity.fdf import placed_or_riccati_gain
 
     for s in (2, 8, 14, 26):  # k_f = 3
         pl = _freq_plant(s)
@@ -287,7 +292,7 @@ def test_fid_conditions_are_named():
 # ---- modified DOS (Remark 13.8) ------------------------------------------------------------------------
 
 def _dos_mod(plant, opts):
-    from fdi_cli.design.isolation_banks import MODIFIED_DOS_OPTIONS, design_dos_modified
+    from fdi_cli.design.isolation.banks import MODIFIED_DOS_OPTIONS, design_dos_modified
 
     return design_dos_modified(plant, vo(MODIFIED_DOS_OPTIONS, opts, "d", None))
 

@@ -125,7 +125,7 @@ def test_ciof_coinner_ct_and_dt():
 
 def test_example_7_1_kalman_filter_gain_and_fdf_predictor_gain():
     """Ding 2008 Ex. 7.1 with the corrected B_d = [−0.0653; 3.4462] (digest Ex. 7.1)."""
-    from fdi_cli.design.fdf import riccati_gain
+    from fdi_cli.design.observer_parity.fdf import riccati_gain
 
     A = np.array([[0.6333, -0.0672], [2.0570, 0.6082]])
     C = np.array([[-152.7568, 1.2493], [0, 1.0000]])

@@ -1,4 +1,4 @@
-"""``hminus-hinf-polytopic`` (Ding 2008, Sec. 8.4.2), CT and DT (fdi_cli.design.robust_hminus).
+"""``hminus-hinf-polytopic`` (Ding 2008, Sec. 8.4.2), CT and DT (fdi_cli.design.robust.hminus_polytopic).
 
 * The H− vertex LMIs are checked against their derivation: with x = (pI − Â)⁻¹Ê_f w the quadratic
   form of the (Schur-reduced) matrix equals |G_rf(p) w|² − γ1²|w|², G_rf taken from the FDF composed
@@ -17,9 +17,9 @@ import pytest
 from conftest import random_polytopic_plant
 from test_design_ch8 import _assert_promise
 
-from fdi_cli.design.internal import internal_form
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.model.internal import internal_form
 from fdi_cli.numerics.norms import hinf_norm
 
 METHOD = "hminus-hinf-polytopic"
@@ -60,8 +60,8 @@ def _check_design(plant, U, res, gamma):
 @pytest.mark.parametrize("domain", ["continuous", "discrete"])
 def test_hminus_lmi_matches_its_derivation(domain):
     """The LMI's quadratic form on the frequency response is exactly |G_rf w|² − γ1²|w|² (random data)."""
-    from fdi_cli.design.robust_hminus import _error_system_rows, _hminus_lmi
-    from fdi_cli.design.unified import fdf_generator
+    from fdi_cli.design.optimal.unified import fdf_generator
+    from fdi_cli.design.robust.hminus_polytopic import _error_system_rows, _hminus_lmi
 
     plant, U = _plant(1, domain)
     d = U.deltas(plant)[0]

@@ -1,4 +1,4 @@
-"""Ding 2008, Sec. 8.5, Alg. 8.4 (``stochastic-refmodel-alt``, fdi_cli.design.stochastic_alt).
+"""Ding 2008, Sec. 8.5, Alg. 8.4 (``stochastic-refmodel-alt``, fdi_cli.design.robust.stochastic_mean_variance).
 
 The promise of the design — Σ_{j≤k}‖r̄ − r_ref‖² ≤ α² Σ‖[d; f]‖² and Σ_{j≤k} E‖r − r̄‖² ≤ γ² Σ‖[u; d; f]‖²
 (digest ch08-09 §1.14, (8.96)–(8.97)) — is checked independently of the LMIs: by a Monte Carlo that samples the
@@ -173,7 +173,7 @@ def test_example_8_3_printed_solution_is_feasible_for_alg84():
     """Ex. 8.3 (digest §2): L = P1⁻¹Y to 1e−2, and the printed P1, P2, P3, Y, V (scaled by s, which keeps L) satisfy
     (8.98) for some α and the corrected (8.101) for some γ, with A_ref = A_d − L_opt C and σ² = 5000 (Ex. 11.2);
     E_d, F_d are not printed, so the d/f columns are empty."""
-    from fdi_cli.design.stochastic_alt import Alg84Data
+    from fdi_cli.design.robust.stochastic_mean_variance import Alg84Data
 
     P1 = np.array([[31.2660, 0.6697], [0.6697, 0.0419]])
     P2 = np.array([[0.9343, -0.1390], [-0.1390, 0.0483]])

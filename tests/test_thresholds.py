@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from conftest import random_plant
 
-from fdi_cli.design.fdf import design_fdf
-from fdi_cli.design.internal import internal_form
+from fdi_cli.design.observer_parity.fdf import design_fdf
 from fdi_cli.evaluation.functions import evaluate
-from fdi_cli.evaluation.threshold import norm_threshold, peak_gain_bound, quantile_threshold
+from fdi_cli.evaluation.norm.nominal import norm_threshold, peak_gain_bound, quantile_threshold
+from fdi_cli.model.internal import internal_form
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.simulate.assembly import assemble
 from fdi_cli.simulate.lti import simulate
@@ -204,7 +204,7 @@ def test_norm_threshold_holds_for_the_worst_sampled_disturbance():
     and comes within 5 % of it (the threshold is tight). DC motor, measurement-noise channel d_meas
     (l2 bound 1.8, Example 9.1), fdf design of the spec; the continuous H∞ norm alone is 3 % too low here."""
     from fdi_cli.evaluation.functions import evaluate
-    from fdi_cli.evaluation.threshold import norm_threshold
+    from fdi_cli.evaluation.norm.nominal import norm_threshold
     from fdi_cli.model.plant import zoh
     from fdi_cli.numerics.norms import sigma_over_frequency, stable_part
     from fdi_cli.numerics.statespace import SS

@@ -238,7 +238,7 @@ def test_lmi_coordinates_keep_the_optimum_and_fix_non_normal_plants():
     from conftest import random_polytopic_plant
 
     from fdi_cli.analysis.robust import robust_hinf_polytopic
-    from fdi_cli.design.robust_uncertain import RefModelData, _analysis, _reference, refmodel_context
+    from fdi_cli.design.robust.refmodel import RefModelData, _analysis, _reference, refmodel_context
     from fdi_cli.numerics.norms import hinf_norm
 
     for seed in range(4):
@@ -337,7 +337,7 @@ def test_piece_certificate_skips_large_vertex_dependent_lmis(monkeypatch):
 @pytest.mark.parametrize("discrete", [False, True])
 def test_robust_hinf_normbounded_vs_sampling_and_ch9(discrete):
     from fdi_cli.analysis.robust import robust_hinf_normbounded
-    from fdi_cli.evaluation.uncertain import LFT, l2_gain_lmi
+    from fdi_cli.evaluation.norm.lmi_gains import LFT, l2_gain_lmi
     from fdi_cli.numerics.norms import hinf_norm
 
     s = _sys(5, discrete)

@@ -752,14 +752,14 @@ def _error_coordinates(sys: SS, n: int) -> SS:
 
 def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers=DEFAULT_SOLVERS, stop=None) -> dict:
     """Certified sup over the declared uncertainty of ‖``channel`` → r‖ (channel u, d or f) of
-    the generator composed with the plant (the internal form, :func:`fdi_cli.design.internal.internal_form`).
+    the generator composed with the plant (the internal form, :func:`fdi_cli.model.internal.internal_form`).
 
     Polytopic / parametric: Lemma 8.2 on the vertex internal forms; when that common-P bound exceeds the vertex
     gains, the piecewise parameter-dependent bound (:func:`robust_hinf_polytopic_split`, ended by ``stop()``) if
     smaller. Norm-bounded: Lemma 8.1 + BRL on the LFT with Bp = [E; B_gy F], Dp = D_gy F, Cz = bound·[G 0],
     Dzw = bound·(H | J | 0).
     """
-    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.internal import internal_form
     from fdi_cli.model.uncertainty import NormBounded, as_polytope
 
     poly = as_polytope(unc, plant)
@@ -811,7 +811,7 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
 def sampled_gains(plant, unc, gen_system: SS, count: int = 200, seed: int = 0, channel: str = "d") -> dict:
     """H∞ norm of ``channel`` → r of the generator composed with ``count`` sampled plants (all polytope
     vertices first), computed independently of any LMI; also the stability of each composition."""
-    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.internal import internal_form
     from fdi_cli.numerics.norms import hinf_norm
 
     rng = np.random.default_rng(seed)
@@ -831,7 +831,7 @@ def robustness_table(plant, unc, generators: dict, count: int = 50, seed: int = 
     §3.2 report (reference model vs robust design). Pure function; ``generators``: name → SS [u; y] → r.
     Each row: generator, nominal_Rd, worst_Rd, nominal_Hminus, worst_Hminus, unstable (sampled compositions
     that are unstable; their gains are ∞ and they are left out of the H− minimum), Rd_gains (all samples)."""
-    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.internal import internal_form
     from fdi_cli.numerics.norms import hinf_norm, hminus_index
 
     def indices(pv, gen):

@@ -3,7 +3,7 @@
 A :class:`ResidualGenerator` is the *implementation form*: one state-space system from ``[u; y]`` to
 ``r``, in the plant's time domain (or discrete with ``ts`` for sample-based methods such as parity
 space). The internal form (d, f → r) is obtained by composing it with the plant
-(:func:`fdi_cli.design.internal.internal_form`).
+(:func:`fdi_cli.model.internal.internal_form`).
 """
 
 from __future__ import annotations

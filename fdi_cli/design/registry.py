@@ -1,7 +1,7 @@
 """The registry of design methods (``fdi methods``).
 
-Each method module of :mod:`fdi_cli.design` that defines a module-level list ``METHODS`` of
-:class:`Method` objects is discovered automatically (one module per method family).
+Each method module listed in ``_METHOD_MODULES`` defines a module-level list ``METHODS`` of
+:class:`Method` objects (one module per method family).
 A method declares its book section, its options as a schema :class:`~fdi_cli.spec.schema.Map`
 (so they are validated with YAML paths like everything else) and its applicability conditions.
 """
@@ -14,16 +14,43 @@ from dataclasses import dataclass
 
 from fdi_cli.errors import MethodNotApplicable
 
-_NOT_METHODS = {"base", "registry", "options", "internal", "observer_forms"}
+_METHOD_MODULES = (
+    "fdi_cli.design.observer_parity.fdf",
+    "fdi_cli.design.optimal.h2",
+    "fdi_cli.design.optimal.hinf_fi",
+    "fdi_cli.design.optimal.hinf_hminus",
+    "fdi_cli.design.identification.perfect",
+    "fdi_cli.design.identification.constrained",
+    "fdi_cli.design.identification.h2",
+    "fdi_cli.design.identification.derivative",
+    "fdi_cli.design.identification.optimal",
+    "fdi_cli.design.integrated.far_fdr",
+    "fdi_cli.design.isolation.banks",
+    "fdi_cli.design.isolation.filter",
+    "fdi_cli.design.isolation.geometric",
+    "fdi_cli.design.isolation.parity_frequency",
+    "fdi_cli.design.optimal.kalman",
+    "fdi_cli.design.optimal.lmi_tradeoff",
+    "fdi_cli.design.observer_parity.observers",
+    "fdi_cli.design.observer_parity.parity",
+    "fdi_cli.design.robust.hminus_polytopic",
+    "fdi_cli.design.optimal.robust_parity",
+    "fdi_cli.design.robust.refmodel",
+    "fdi_cli.design.robust.stochastic",
+    "fdi_cli.design.robust.stochastic_mean_variance",
+    "fdi_cli.design.optimal.ud_approx",
+    "fdi_cli.design.decoupling.ui_freq",
+    "fdi_cli.design.decoupling.ui_parity",
+    "fdi_cli.design.decoupling.uido_gefang",
+    "fdi_cli.design.decoupling.uifdf_geometric",
+    "fdi_cli.design.decoupling.uifdf_eigen",
+    "fdi_cli.design.decoupling.uio",
+    "fdi_cli.design.optimal.unified",
+)
 
 
-def _method_modules() -> list[str]:
-    import pkgutil
-
-    import fdi_cli.design as pkg
-
-    return sorted(f"fdi_cli.design.{m.name}" for m in pkgutil.iter_modules(pkg.__path__)
-                  if not m.name.startswith("_") and m.name not in _NOT_METHODS)
+def _method_modules() -> tuple[str, ...]:
+    return _METHOD_MODULES
 
 
 @dataclass(frozen=True)

@@ -163,7 +163,7 @@ def prepare_options(function: str, options: dict | None, form, plant) -> dict:
     opts = dict(options or {})
     w = opts.get("weight")
     if function == "chi2" and (w is None or (isinstance(w, str) and w == "auto")):
-        from fdi_cli.evaluation.statistical import residual_covariance
+        from fdi_cli.evaluation.statistical.chi2 import residual_covariance
 
         R0 = residual_covariance(form, plant)["R0"]
         opts["weight"] = np.linalg.pinv(R0, hermitian=True)

@@ -1,7 +1,7 @@
 """Registry of threshold methods (``evaluation.threshold.method``).
 
-A module of :mod:`fdi_cli.evaluation` with a module-level ``THRESHOLDS = [ThresholdMethod(...)]``
-is discovered automatically. A method receives a :class:`ThresholdContext` (everything the theory
+Each module listed in ``_THRESHOLD_MODULES`` has a module-level ``THRESHOLDS = [ThresholdMethod(...)]``.
+A method receives a :class:`ThresholdContext` (everything the theory
 may need: the internal form, the evaluation function, a way to draw independent fault-free runs)
 and returns a dict with ``value`` — a number, or an array over the time grid for adaptive
 thresholds (threshold generators, Ding 2008, Sec. 9.8) — and a ``basis`` sentence that the report
@@ -15,8 +15,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-
-_NOT_METHODS = {"registry", "functions"}
 
 
 @dataclass
@@ -50,13 +48,18 @@ class ThresholdMethod:
     needs_simulation: bool = False
 
 
-def _modules() -> list[str]:
-    import pkgutil
+_THRESHOLD_MODULES = (
+    "fdi_cli.evaluation.norm.threshold_generator",
+    "fdi_cli.evaluation.statistical.glr_thresholds",
+    "fdi_cli.evaluation.statistical.randomized",
+    "fdi_cli.evaluation.statistical.chi2",
+    "fdi_cli.evaluation.statistical.stochastic_adaptive",
+    "fdi_cli.evaluation.norm.nominal",
+)
 
-    import fdi_cli.evaluation as pkg
 
-    return sorted(f"fdi_cli.evaluation.{m.name}" for m in pkgutil.iter_modules(pkg.__path__)
-                  if not m.name.startswith("_") and m.name not in _NOT_METHODS)
+def _modules() -> tuple[str, ...]:
+    return _THRESHOLD_MODULES
 
 
 def all_thresholds() -> list[ThresholdMethod]:

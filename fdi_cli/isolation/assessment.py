@@ -139,14 +139,14 @@ def confusion_matrix(results: list[dict], faults) -> dict:
 
 def group_form(form, idx):
     """The internal form restricted to residual rows ``idx`` (for per-group norm thresholds)."""
-    from fdi_cli.design.internal import InternalForm
+    from fdi_cli.model.internal import InternalForm
 
     return InternalForm(form.system.rows(list(idx)), form.slices)
 
 
 def norm_group_thresholds(form, plant, groups, function: str, window_measure: float) -> list[float]:
     """Norm-based threshold (Ding 2008, Sec. 9.4–9.6) of every group's d → r_g transfer."""
-    from fdi_cli.evaluation.threshold import norm_threshold
+    from fdi_cli.evaluation.norm.nominal import norm_threshold
 
     return [float(norm_threshold(group_form(form, g), plant, function, window_measure)["value"]) for g in groups]
 
@@ -154,7 +154,7 @@ def norm_group_thresholds(form, plant, groups, function: str, window_measure: fl
 def quantile_group_thresholds(r_fault_free: np.ndarray, groups, evaluate_fn, far: float) -> list[dict]:
     """Empirical thresholds from fault-free runs, the FAR split over the groups (Bonferroni: α/G each,
     so the bank's run FAR is ≤ α)."""
-    from fdi_cli.evaluation.threshold import quantile_threshold
+    from fdi_cli.evaluation.norm.nominal import quantile_threshold
 
     G = max(len(groups), 1)
     out = []

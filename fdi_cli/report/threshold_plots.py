@@ -42,7 +42,7 @@ def _density(x, dist: dict):
     from scipy.stats import chi2, ncx2
 
     if dist.get("lambdas") is not None:  # weighted sum of χ²(1): density by numerical differentiation of Imhof
-        from fdi_cli.evaluation.statistical import gchi2_sf
+        from fdi_cli.evaluation.statistical.chi2 import gchi2_sf
 
         lam = np.asarray(dist["lambdas"], float)
         sf = np.array([gchi2_sf(v, lam) for v in x])

@@ -23,7 +23,7 @@ def uncertain_residual_runs(plant, unc, gen_system, u, d, f, ts: float, count: i
 
     u (N×k_u), d (N×k_d), f (N×k_f) are sampled inputs held over each step ``ts`` (continuous
     compositions are ZOH-discretised)."""
-    from fdi_cli.design.internal import internal_form
+    from fdi_cli.model.internal import internal_form
     from fdi_cli.model.plant import zoh
     from fdi_cli.numerics.statespace import SS
     from fdi_cli.simulate.lti import simulate

@@ -98,7 +98,7 @@ def _bank_figures(out, tmp: Path) -> dict:
 
     from fdi_cli.evaluation.functions import evaluate
     from fdi_cli.isolation.assessment import bank_table
-    from fdi_cli.isolation.plots import estimate_plot, residual_grid, signature_heatmap
+    from fdi_cli.report.isolation_plots import estimate_plot, residual_grid, signature_heatmap
     from fdi_cli.simulate.signals import fault_signal
 
     figs = {}
@@ -193,7 +193,7 @@ def _uncertainty_figures(out, tmp: Path) -> dict:
     gens = {"design": gen}
     checks = d.result.checks
     if checks.get("L_opt") is not None and checks.get("V_opt") is not None:
-        from fdi_cli.design.unified import fdf_generator
+        from fdi_cli.design.optimal.unified import fdf_generator
 
         gens = {"reference model (nominal unified FDF)": fdf_generator(plant, np.asarray(checks["L_opt"]),
                                                                       np.asarray(checks["V_opt"])), **gens}

@@ -1,0 +1,250 @@
+"""Perfect unknown-input decoupling by observers (Ding 2008, Ch. 6, Sec. 6.5 and 6.8).
+
+Methods
+-------
+* ``uido`` — numerical unknown-input diagnostic observer (Ding 2008, Alg. 6.12; the recommended
+  general route of the Ch. 6 digest 6.K): solve v_s [H_o,s H_d,s] = 0, v_s H_f,s ≠ 0 on the scaled
+  problem, realise v_s by Thm 5.7. It exists exactly when the PUIDP is solvable (Thm 6.2 = Thm 6.4),
+  so it is the default method for specs with decouplable disturbances (priority 20).
+* ``uido-minorder`` — the minimum-order decoupled DO: Alg. 6.12 in a loop over s = σ_min …
+  σ_min + σ_max (Thm 6.3 bound; the practical alternative to Alg. 6.14/6.15 recommended by the digest
+  6.N), with the order table reported.
+* ``uio`` — the full-order unknown input observer (Ding 2008, Thm 6.11 / Alg. 6.10, Cor. 6.6 with
+  E_d as repaired in the Ch. 6 digest §0 item 8; D ≠ 0 handled by ỹ = y − Du as in Ex 6.6):
+
+      z' = (TA − LC) z + TB u + ((TA − LC) E_d M_ce + L) ỹ,   r = V((I − C E_d M_ce) ỹ − C z),
+      T = I − E_d M_ce C,  M_ce C E_d = I.
+
+  Conditions I (rank CE_d = rank E_d = k_d) and II ((C, TA) detectable) are checked and reported
+  (reusing :func:`fdi_cli.analysis.decoupling.uio_conditions`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.observer_parity.observers import (
+    EXCLUSIVE,
+    NUMERIC_FIELDS,
+    POLE_FIELDS,
+    SELECTION_FIELDS,
+    order_field,
+    parity_observer_design,
+)
+from fdi_cli.design.registry import Method
+from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.spec.schema import Bool, F, List, Map, Matrix, Poles, Str
+
+DECOUPLE_FIELD = {"decouple": F(List(Str(pattern=r"[A-Za-z_][A-Za-z0-9_.\-]*(\[[0-9]+\])?"),
+                                    doc="disturbances to decouple exactly: group names or channels 'group[i]' "
+                                        "(all declared by default)"))}
+
+UIDO_OPTIONS = Map({
+    "order": order_field("observer order s: a number, 'min' (smallest s with the parity test (6.12), Alg. 6.2) or "
+                         "'auto' (smallest s at which every fault decouplable by Thm 6.2 is seen)"),
+    **DECOUPLE_FIELD, **POLE_FIELDS, **SELECTION_FIELDS, **NUMERIC_FIELDS,
+    "equivalent_fdf": F(Bool("also report the equivalent FDF gain and post-filter (Thms 5.14/5.15)"), default=False),
+}, exclusive=EXCLUSIVE)
+
+MINORDER_OPTIONS = Map({
+    **DECOUPLE_FIELD, **POLE_FIELDS, **SELECTION_FIELDS, **NUMERIC_FIELDS,
+}, exclusive=EXCLUSIVE)
+
+
+def _decoupling_exists(plant) -> str | None:
+    """None iff k_d > 0 and the PUIDP is solvable (Ding 2008, Thm 6.2, per the analysis module)."""
+    from fdi_cli.analysis.decoupling import puidp
+
+    if plant.m == 0:
+        return "the plant has no outputs"
+    if plant.kd == 0:
+        return "no unknown input to decouple (k_d = 0)"
+    if not plant.faults:
+        return "no faults declared"
+    try:
+        pu = puidp(plant)
+    except Exception as exc:  # pragma: no cover - numerics failure
+        return f"the decoupling test failed numerically ({exc})"
+    if not pu.get("solvable"):
+        return (f"perfect decoupling does not exist: rank[A−pI, E_f, E_d; C, F_f, F_d] = {pu.get('rosenbrock_fd')} is "
+                f"not > rank[A−pI, E_d; C, F_d] = {pu.get('rosenbrock_d')} (Thm 6.2)")
+    return None
+
+
+def design_uido(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Alg. 6.12 (numerical UIDO), with the scaling of the Ch. 5–6 digest 5.G / 6.K."""
+    return parity_observer_design(plant, opts, "uido", decouple=True)
+
+
+def design_uido_minorder(plant, opts: dict) -> DesignResult:
+    """Minimum-order decoupled DO: Alg. 6.12 for s = σ_min, σ_min+1, … up to σ_min+σ_max (Thm 6.3)."""
+    res = parity_observer_design(plant, dict(opts, order="min"), "uido-minorder", decouple=True)
+    res.notes.append(f"minimum decoupling order s = {res.checks['order_s']} (loop over s of Alg. 6.12, "
+                     f"bound σ_min + σ_max = {res.checks['bound_theorem_6_3']})")
+    return res
+
+
+# ---- uio -------------------------------------------------------------------------------------
+
+UIO_OPTIONS = Map({
+    "poles": F(Poles("poles of TA − LC (n values; the invariant zeros of (A, E_d, C) are fixed and must be "
+                     "among them); default: Riccati gain")),
+    "L": F(Matrix("the free gain L (n x m) of G = TA − LC, used as given")),
+    "V": F(Matrix("post-filter V (q x m) of r = V((I − C E_d M_ce) ỹ − C z); identity if omitted")),
+    **DECOUPLE_FIELD,
+}, exclusive=[("poles", "L")])
+
+
+def _uio_applies(plant) -> str | None:
+    from fdi_cli.analysis.decoupling import uio_conditions
+
+    if plant.m == 0:
+        return "the plant has no outputs"
+    if plant.kd == 0:
+        return "no unknown input to decouple (k_d = 0)"
+    c = uio_conditions(plant)
+    return _uio_failure(c, plant)
+
+
+def _uio_failure(c, plant) -> str | None:
+    if np.any(plant.Fd):
+        return "F_d ≠ 0: the UIO (Thm 6.11) needs y = Cx + Du (d must not enter the outputs directly)"
+    if plant.m <= plant.kd:
+        return f"m = {plant.m} ≤ k_d = {plant.kd}: C T = 0, the UIO residual cannot see faults (digest 6.I)"
+    ci = c.get("condition_I", {})
+    if not ci.get("holds"):
+        return (f"Condition I fails: rank C E_d = {ci.get('rank_CEd')}, rank E_d = {ci.get('rank_Ed')}, k_d = "
+                f"{plant.kd} (Ding 2008, eq. 6.63)")
+    cii = c.get("condition_II", {})
+    if not cii.get("holds"):
+        return ("Condition II fails: (C, TA) is not detectable (unstable invariant zeros of (A, E_d, C): "
+                f"{cii.get('unobservable_unstable_modes_of_(C,TA)')}) (Ding 2008, Thm 6.11 / Cor. 6.6)")
+    return None
+
+
+def design_uio(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Alg. 6.10 (Thm 6.11): UIO with M_ce = (C E_d)⁺, T = I − E_d M_ce C."""
+    from dataclasses import replace
+
+    from fdi_cli.analysis.decoupling import uio_conditions
+    from fdi_cli.design.observer_parity.fdf import riccati_gain
+    from fdi_cli.design.observer_parity.observers import _plant_with_ed, _selected_disturbances
+    from fdi_cli.model.internal import relative_transfer
+    from fdi_cli.numerics.statespace import SS
+
+    _, cols = _selected_disturbances(plant, opts.get("decouple"), "uio")
+    pd = _plant_with_ed(plant, cols)
+    pd = replace(pd, disturbances=())
+    cond = uio_conditions(pd)
+    fail = _uio_failure(cond, pd)
+    if fail:
+        raise MethodNotApplicable("uio", fail, ["uido", "uido-minorder", "fdf"])
+    A, B, C, D, Ed = plant.A, plant.B, plant.C, plant.D, pd.Ed
+    n, m = plant.n, plant.m
+    CE = C @ Ed
+    Mce = np.linalg.pinv(CE)
+    T = np.eye(n) - Ed @ Mce @ C
+    TA = T @ A
+    discrete = plant.discrete
+    if opts.get("L") is not None:
+        L = opts["L"]
+        if L.shape != (n, m):
+            raise MethodNotApplicable("uio", f"option L must be {n}x{m}")
+        how = "given"
+    elif opts.get("poles") is not None:
+        from scipy.signal import place_poles
+
+        if opts["poles"].size != n:
+            raise MethodNotApplicable("uio", f"option poles needs n = {n} values, got {opts['poles'].size}")
+        try:
+            L = place_poles(TA.T, C.T, opts["poles"]).gain_matrix.T
+        except ValueError as exc:
+            raise MethodNotApplicable("uio", f"pole placement on (TA, C) failed ({exc}); the invariant zeros of "
+                                      "(A, E_d, C) are unobservable modes of (C, TA) and cannot be moved; omit "
+                                      "poles for a Riccati gain") from None
+        how = "placed"
+        from fdi_cli.design.observer_parity.observers import _pole_error
+
+        perr = _pole_error(opts["poles"], np.linalg.eigvals(TA - L @ C))
+        if perr > 1e-6:
+            raise MethodNotApplicable("uio", f"pole placement on (TA, C) is inaccurate (relative error {perr:.1e}); "
+                                      "(C, TA) may be nearly unobservable; omit poles for a Riccati gain")
+    else:
+        L = riccati_gain(TA, C, np.eye(n), np.eye(m), discrete)
+        how = "riccati"
+    G = TA - L @ C
+    K = G @ Ed @ Mce + L  # y-gain
+    V = opts.get("V") if opts.get("V") is not None else np.eye(m)
+    if V.shape[1] != m:
+        raise MethodNotApplicable("uio", f"option V must have m = {m} columns")
+    P = np.eye(m) - C @ Ed @ Mce
+    H = T @ B
+    # implementation form from [u; y], with ỹ = y − D u
+    Bg = np.hstack([H - K @ D, K])
+    Cg = -V @ C
+    Dg = np.hstack([-V @ P @ D, V @ P])
+    ts = plant.ts if discrete else None
+    gen = SS(G, Bg, Cg, Dg, ts)
+    if not gen.is_stable():
+        raise NumericsError(f"uio: TA − LC is not stable (poles {np.round(gen.poles(), 6).tolist()})")
+    sc = max(np.linalg.norm(TA), np.linalg.norm(G @ T), np.linalg.norm(K @ C), np.linalg.norm(A),
+             np.linalg.norm(L) * np.linalg.norm(C), 1e-300)  # T = 0 when rank E_d = n
+    lres = float(np.linalg.norm(TA - G @ T - K @ C) / sc)
+    ted = float(np.linalg.norm(T @ Ed) / max(np.linalg.norm(Ed), 1e-300))
+    mce = float(np.linalg.norm(Mce @ CE - np.eye(len(cols))))
+    checks = {"conditions": {k: v for k, v in cond.items() if k != "alternatives"}, "gain": how,
+              "Mce_CEd_minus_I": mce, "TEd_relative": ted, "luenberger_TA_GT_KC": lres,
+              "generator_eigenvalues": [[float(z.real), float(z.imag)] for z in gen.poles()],
+              "known_input_decoupling": relative_transfer(plant, gen, "u"),
+              "Rd_relative": relative_transfer(plant, gen, "d", cols),
+              "fault_relative_transfer": {f.name: relative_transfer(plant, gen, "f", [f.column])
+                                          for f in plant.additive_faults}}
+    if how == "placed":
+        from fdi_cli.design.observer_parity.observers import _pole_error
+
+        checks["pole_relative_error"] = _pole_error(opts["poles"], gen.poles())
+    if max(lres, ted, mce) > 1e-8 or checks["Rd_relative"] > 1e-7:
+        raise NumericsError(f"uio: the design does not verify (‖TA − GT − KC‖ {lres:.2e}, ‖T E_d‖ {ted:.2e}, "
+                            f"‖M_ce C E_d − I‖ {mce:.2e}, R_d {checks['Rd_relative']:.2e})")
+    names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
+    mats = {"G": G, "T": T, "M_ce": Mce, "L": L, "K": K, "H": H, "V": V, "P": P}
+    return DesignResult(ResidualGenerator(gen, "uio", opts, names, mats), checks=checks,
+                        warnings=list(cond.get("warnings", [])))
+
+
+METHODS = [
+    Method(
+        name="uido",
+        section="Ding 2008, Sec. 6.5.4, Alg. 6.12 (with Thm 5.7 realisation)",
+        summary="unknown-input diagnostic observer from a decoupled parity vector v_s[H_o H_d] = 0, v_s H_f != 0 "
+                "(recommended general PUIDP solution)",
+        options=UIDO_OPTIONS,
+        conditions="k_d > 0 and the PUIDP is solvable: rank[A-pI, E_f, E_d; C, F_f, F_d] > rank[A-pI, E_d; C, F_d] "
+                   "(Thm 6.2 = Thm 6.4; parity test 6.12 searched for s <= max(sigma_min + sigma_max, n))",
+        applies=_decoupling_exists,
+        design=design_uido,
+        priority=20,
+    ),
+    Method(
+        name="uido-minorder",
+        section="Ding 2008, Sec. 6.8 (minimum order by Alg. 6.12 looped over s; Alg. 6.14 not implemented)",
+        summary="minimum-order decoupled diagnostic observer (smallest s with (6.12))",
+        options=MINORDER_OPTIONS,
+        conditions="as uido",
+        applies=_decoupling_exists,
+        design=design_uido_minorder,
+        priority=3,
+    ),
+    Method(
+        name="uio",
+        section="Ding 2008, Sec. 6.5.2, Thm 6.11 / Alg. 6.10 (Cor. 6.6 with E_d)",
+        summary="full-order unknown input observer, T = I - E_d (CE_d)^+ C, G = TA - LC",
+        options=UIO_OPTIONS,
+        conditions="F_d = 0; m > k_d; Condition I rank CE_d = rank E_d = k_d; Condition II (C, TA) detectable "
+                   "(no unstable invariant zeros of (A, E_d, C))",
+        applies=_uio_applies,
+        design=design_uio,
+        priority=2,
+    ),
+]

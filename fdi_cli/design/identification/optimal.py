@@ -1,0 +1,708 @@
+"""Optimal / weighted fault identification and fault-size estimation (Ding 2008, Secs. 14.3–14.5,
+(14.19)–(14.50), Lemma 7.7, Algorithms 14.4–14.7; Ch. 12–14 digest C14.7–C14.13, Example 14.2 §2.11).
+
+Design form (14.3)–(14.4): r = y − ŷ is the residual of an FDF (gain L: L = 0 when A is stable, so that
+Ḡ_f = G_yf as in Example 14.2; otherwise the ``fdf`` Riccati gain), Ḡ_f = N̂_f, Ḡ_d = N̂_d, and f̂ = R r.
+
+Methods
+-------
+* ``fid-optimal`` — the general (G)OFIP (14.19)/(14.26) with the disturbance included, in the
+  reference-model form [not the book's wording; the book leaves the constrained problems (14.40)–(14.47)
+  to "known H∞ techniques"]::
+
+      min_{R ∈ RH∞}  ‖[ W(s) − R Ḡ_f ,  ρ R Ḡ_d ]‖∞,        W(s) = w(s) I_kf  (default w = 1)
+
+  solved *exactly over full-order filters* as an H∞ filter LMI (bounded-real lemma, Lemma 7.8, with the
+  Lyapunov matrix P = [[Y, Q], [Q, Q]]) on the plant augmented by the states of W, via
+  :mod:`fdi_cli.numerics.lmi` (Clarabel, re-verified). ρ (option ``rho``) weighs the disturbance/noise.
+  Norm: H∞ (induced L2). Reported: the LMI optimum γ* and the index of the exported generator.
+  Thm 14.5 warning: with w = 1 and Ḡ_f non-minimum phase (incl. zeros at ∞) the optimum is ≥ 1 (R = 0
+  is optimal without disturbance), so a frequency weighting is needed.
+* ``fid-weighted`` — GOFIP per channel (14.27)–(14.29) with a user weighting w̄(s) (Alg. 14.6 with the
+  unconstrained step 3 solved by Alg. 14.4, Francis's Nehari procedure; the value is cross-checked with
+  Lemma 7.7 (14.30)): g_i = g_o ḡ_i g_jω, min_q̄ ‖w̄ − q̄ ḡ_i‖∞ = λ, q_i = q̄ g_o⁻¹, so
+  f̂_i = q_i g_i f_i ≈ w̄ g_jω f_i with an all-pass error of magnitude λ (‖w̄ g_jω − q_i g_i‖∞ = λ‖g_jω‖∞).
+* ``fid-size`` — Alg. 14.5 / 14.7 (w_i = g̃_i = ḡ_i g_jω, q̄ = 1, q_i = g_o⁻¹): f̂_i = g̃_i f_i exactly;
+  ‖f̂_i‖₂ ≈ ‖f_i‖₂ (14.49)–(14.50) where |g_jω(jω)| ≈ 1 (band reported).
+
+The per-channel methods need fault channels that are already isolated (Ḡ_f a permuted diagonal, e.g. the
+residuals of Example 13.4, or a plant whose faults act on separate outputs); otherwise use fid-optimal or
+isolate first (Ch. 13). No disturbance constraint in the per-channel methods (the disturbance is assumed
+weak, as in Example 14.2) unless option ``gamma`` is given: then the constrained problems (14.43) (fid-size,
+which is also the convex restriction of (14.46)–(14.47)) and (14.45) (fid-weighted) are solved by
+:mod:`fdi_cli.design.identification.constrained`; the disturbance gain ‖q_i g_d,i‖∞ recomputed from the
+exported filter is reported (and checked < γ).
+
+Discrete time (not in the book: Secs. 14.3–14.5 are stated in s): every construction is carried out on the
+bilinear image z = (1 + s)/(1 − s), which preserves RH∞ and every H∞ norm — the factorisation g = g_o ḡ g_jω
+(zeros outside the unit disc → ḡ; a delay z⁻¹ is inner), Alg. 14.4, Lemma 7.7 (|w̄(z_0)|), the constrained
+LMIs and the filter LMI of fid-optimal (there equivalent to the discrete BRL) — and the filter is mapped back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.identification.perfect import _faults
+from fdi_cli.design.registry import Method
+from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.statespace import SS, series
+from fdi_cli.spec.schema import F, List, Map, Matrix, Num, Str, Vector
+
+OPT, WTD, SIZE = "fid-optimal", "fid-weighted", "fid-size"
+MARGIN = 1e-8
+YMAX = (1e8, 1e4)  # bounds on Y tried in turn (the bilinear image of a DT plant may need the tighter one)
+
+
+# ---- polynomial / SISO helpers -----------------------------------------------------------------------
+
+def _trim(p, rtol=1e-11):
+    p = np.atleast_1d(np.real_if_close(np.asarray(p, complex), tol=1e6)).astype(complex)
+    sc = max(float(np.max(np.abs(p))), 1e-300) if p.size else 1.0
+    i = 0
+    while i < p.size - 1 and abs(p[i]) <= rtol * sc:
+        i += 1
+    p = p[i:]
+    return np.real(p) if np.all(np.abs(np.imag(p)) <= 1e-9 * sc) else p
+
+
+def _cancel(num, den, rtol=1e-5):
+    """Cancel common roots of num/den (within rtol·max(1,|r|)); returns real (num, den), den monic."""
+    num, den = _trim(num), _trim(den)
+    if np.all(num == 0):
+        return np.array([0.0]), np.array([1.0])
+    k = num[0] / den[0]
+    zn, zd = list(np.roots(num)), list(np.roots(den))
+    keep = []
+    for z in zn:
+        d = [abs(z - p) for p in zd]
+        j = int(np.argmin(d)) if d else -1
+        if j >= 0 and d[j] <= rtol * max(1.0, abs(z)):
+            zd.pop(j)
+        else:
+            keep.append(z)
+    n_ = np.real(k * np.poly(keep)) if keep else np.array([np.real(k)])
+    d_ = np.real(np.poly(zd)) if zd else np.array([1.0])
+    return np.atleast_1d(n_), np.atleast_1d(d_)
+
+
+def _mul(*ps):
+    out = np.array([1.0])
+    for p in ps:
+        out = np.polymul(out, p)
+    return out
+
+
+def _ev(tf, s):
+    return np.polyval(tf[0], s) / np.polyval(tf[1], s)
+
+
+def _ss_tf(sys: SS):
+    from scipy.signal import ss2tf
+
+    if sys.n == 0:
+        return np.array([float(sys.D[0, 0])]), np.array([1.0])
+    num, den = ss2tf(sys.A, sys.B, sys.C, sys.D)
+    return _cancel(num[0], den)
+
+
+def _tf_ss(tf, ts=None) -> SS:
+    from scipy.signal import tf2ss
+
+    num, den = tf
+    if len(num) > len(den):
+        raise NumericsError(f"improper transfer function {num}/{den}")
+    if len(den) == 1:
+        return SS(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[num[0] / den[0]]]), ts)
+    A, B, C, D = tf2ss(num, den)
+    return SS(np.atleast_2d(A), np.atleast_2d(B).reshape(-1, 1), np.atleast_2d(C).reshape(1, -1),
+              np.atleast_2d(D), ts)
+
+
+# ---- discrete time: the bilinear image z = (1 + s)/(1 − s) -------------------------------------------
+# The map preserves RH∞, products, sums and every H∞ norm, so the continuous-time constructions of
+# Secs. 14.3–14.5 (factorisations, Alg. 14.4, the filter LMI) solve the discrete-time problems exactly on
+# the image and are mapped back [standard; the book states these sections in s only].
+
+def _moebius(tf, a, b, c, d):
+    """tf(x) with x = (a y + b)/(c y + d), as a rational function of y."""
+    num, den = tf
+    N = max(len(num), len(den)) - 1
+
+    def sub(p):
+        k = len(p) - 1
+        out = np.zeros(1)
+        for i, coef in enumerate(p):
+            e = k - i
+            out = np.polyadd(out, coef * _mul(*([np.array([a, b])] * e), *([np.array([c, d])] * (N - e))))
+        return out
+
+    return _cancel(sub(num), sub(den))
+
+
+def to_design_domain(tf, discrete: bool):
+    """g(z) → g((1 + s)/(1 − s)) for discrete plants (identity for continuous ones)."""
+    return _moebius(tf, 1.0, 1.0, -1.0, 1.0) if discrete else tf
+
+
+def from_design_domain(tf, discrete: bool):
+    """The inverse map: q(s) → q((z − 1)/(z + 1))."""
+    return _moebius(tf, 1.0, -1.0, 1.0, 1.0) if discrete else tf
+
+
+def ss_to_design_domain(sys: SS) -> SS:
+    """State-space image of a discrete system (same H∞ norm; needs no pole at z = −1)."""
+    from fdi_cli.numerics.norms import bilinear_to_continuous
+
+    return bilinear_to_continuous(sys) if sys.discrete and sys.n else SS(sys.A, sys.B, sys.C, sys.D)
+
+
+def ss_from_design_domain(sys: SS, ts) -> SS:
+    """Inverse of :func:`ss_to_design_domain`: A = (I + A_c)(I − A_c)⁻¹, B = √2 (I − A_c)⁻¹ B_c,
+    C = √2 C_c (I − A_c)⁻¹, D = D_c + C_c (I − A_c)⁻¹ B_c (identity for ts = None)."""
+    if ts is None:
+        return sys
+    if not sys.n:
+        return SS(sys.A, sys.B, sys.C, sys.D, ts)
+    M = np.linalg.inv(np.eye(sys.n) - sys.A)
+    return SS((np.eye(sys.n) + sys.A) @ M, np.sqrt(2.0) * M @ sys.B, np.sqrt(2.0) * sys.C @ M,
+              sys.D + sys.C @ M @ sys.B, ts)
+
+
+def _points(omega, ts):
+    """s = jω or z = e^{jωt_s}."""
+    return np.exp(1j * omega * ts) if ts is not None else 1j * omega
+
+
+def _grid(ts, npts):
+    return np.linspace(1e-3, 0.999 * np.pi / ts, npts) if ts is not None else np.logspace(-3, 3, npts)
+
+
+def weighting_tf(opt, method, discrete: bool = False):
+    """w(s) (w(z) for discrete plants) from option {num, den} or {A, B, C, D} (SISO)."""
+    if opt is None:
+        return None
+    if opt.get("num") is not None:
+        num, den = opt["num"], opt.get("den") if opt.get("den") is not None else np.array([1.0])
+        tf = _cancel(num, den)
+    elif opt.get("A") is not None:
+        D = opt.get("D") if opt.get("D") is not None else np.zeros((1, 1))
+        sys = SS(opt["A"], opt["B"], opt["C"], D)
+        if sys.n_inputs != 1 or sys.n_outputs != 1:
+            raise MethodNotApplicable(method, "the weighting must be SISO (it is applied to every fault channel)")
+        tf = _ss_tf(sys)
+    else:
+        raise MethodNotApplicable(method, "weighting: give num/den or A, B, C, D")
+    if len(tf[0]) > len(tf[1]):
+        raise MethodNotApplicable(method, "the weighting w(s) must be proper")
+    poles = np.roots(tf[1]) if len(tf[1]) > 1 else np.zeros(0)
+    if np.any(np.abs(poles) >= 1) if discrete else np.any(poles.real >= 0):
+        raise MethodNotApplicable(method, "the weighting w must be stable (w ∈ RH∞: poles "
+                                  + ("inside the unit disc)" if discrete else "in the open left half plane)"))
+    return tf
+
+
+def channel_factors(g, tau=0.1):
+    """g = g_o ḡ g_jω (Ding 2008, Alg. 14.6 step 1 / Alg. 14.5 step 1, SISO): ḡ inner with the open-RHP
+    zeros, g_jω the jω zeros (poles taken from g's real poles, slowest first — Example 14.2 — else −1/τ)
+    and the zeros at ∞ (1/(τs+1)^r), g_o biproper and invertible in RH∞."""
+    num, den = g
+    z = np.roots(num) if len(num) > 1 else np.zeros(0)
+    allr = np.concatenate([z, np.roots(den) if len(den) > 1 else np.zeros(0)])
+    sc = max(1.0, float(np.max(np.abs(allr)))) if allr.size else 1.0
+    tol = 1e-7 * sc
+    rhp = [x for x in z if x.real > tol]
+    jw = [x for x in z if abs(x.real) <= tol]
+    r = len(den) - len(num)
+    gi = (np.real(np.poly(rhp)) if rhp else np.array([1.0]), np.real(np.poly([-np.conj(x) for x in rhp])) if rhp else np.array([1.0]))
+    real_poles = sorted([p.real for p in (np.roots(den) if len(den) > 1 else []) if abs(p.imag) <= tol and p.real < 0],
+                        key=abs)
+    apoles = [real_poles[k] if k < len(real_poles) else -1.0 / tau for k in range(len(jw))]
+    gjw_num = np.real(np.poly(jw)) if jw else np.array([1.0])
+    gjw_den = _mul(np.real(np.poly(apoles)) if apoles else np.array([1.0]), *([np.array([tau, 1.0])] * r))
+    go = _cancel(_mul(num, gi[1], gjw_den), _mul(den, gi[0], gjw_num))
+    return {"g_o": go, "g_inner": gi, "g_jw": (gjw_num, gjw_den), "rhp_zeros": rhp, "jw_zeros": jw,
+            "relative_degree": r}
+
+
+def _split_antistable(tf):
+    """(A_i, b_i, c_i) of the strictly proper anti-stable part of tf (ordered Schur + Sylvester)."""
+    from scipy.linalg import schur, solve_sylvester
+
+    sys = _tf_ss(tf)
+    T, Z, k = schur(sys.A, output="real", sort="rhp")
+    if k == 0:
+        return None
+    B, C = Z.T @ sys.B, sys.C @ Z
+    A11, A12, A22 = T[:k, :k], T[:k, k:], T[k:, k:]
+    X = solve_sylvester(A11, -A22, -A12) if A22.size else np.zeros((k, 0))
+    return A11, B[:k] - X @ B[k:], C[:, :k]
+
+
+def nehari_scalar(w, gi):
+    """Ding 2008, Alg. 14.4 (Francis): min_q ‖w − q ḡ‖∞ over q ∈ RH∞ for inner ḡ. Returns (λ, q, info)."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    p = _cancel(np.polymul(w[0], gi[1]), np.polymul(w[1], gi[0]))  # p = ḡ⁻¹ w
+    part = _split_antistable(p)
+    if part is None:
+        return 0.0, p, {}
+    Ai, b, c = part
+    Lc = solve_continuous_lyapunov(Ai, b @ b.T)
+    Lo = solve_continuous_lyapunov(Ai.T, c.T @ c)
+    ev, V = np.linalg.eig(Lc @ Lo)
+    j = int(np.argmax(ev.real))
+    lam = float(np.sqrt(max(ev[j].real, 0.0)))
+    info = {"L_c": Lc, "L_o": Lo, "lambda_sq": lam ** 2}
+    if lam <= 1e-14:
+        return 0.0, p, info
+    th = np.real(V[:, j]).reshape(-1, 1)
+    th = th / np.linalg.norm(th)
+    nth, dth = _ss_tf(SS(Ai, th, c, np.zeros((1, 1))))
+    nph, dph = _ss_tf(SS(-Ai.T, Lo @ th / lam, b.T, np.zeros((1, 1))))
+    # χ = p − λ θ/φ = p − λ nθ dφ / (dθ nφ)
+    num = np.polysub(_mul(p[0], dth, nph), lam * _mul(nth, dph, p[1]))
+    q = _cancel(num, _mul(p[1], dth, nph))
+    return lam, q, info
+
+
+def lemma_7_7_value(w, zeros):
+    """Ding 2008, Lemma 7.7 / (14.30): min_q ‖w − q ḡ‖∞ from the Pick matrices (distinct RHP zeros)."""
+    if not zeros:
+        return 0.0
+    s = np.asarray(zeros, complex)
+    P1 = 1.0 / (s[:, None] + np.conj(s)[None, :])
+    ws = _ev(w, s)
+    P2 = (ws[:, None] * np.conj(ws)[None, :]) * P1
+    e, U = np.linalg.eigh((P1 + P1.conj().T) / 2)
+    Ph = U @ np.diag(e ** -0.5) @ U.conj().T
+    return float(np.sqrt(max(np.linalg.eigvalsh(Ph @ P2 @ Ph).max(), 0.0)))
+
+
+# ---- plant → isolated channels ---------------------------------------------------------------------
+
+def _ts(plant):
+    return plant.ts if plant.discrete else None
+
+
+def _fdf_gain(plant, opts, method):
+    from fdi_cli.design.observer_parity.fdf import observer_gain
+
+    if opts.get("L") is not None:
+        return observer_gain(plant, {"L": opts["L"]})[0], "given"
+    if SS(plant.A, np.zeros((plant.n, 0)), np.zeros((0, plant.n)), np.zeros((0, 0)), _ts(plant)).is_stable():
+        return np.zeros((plant.n, plant.m)), "L = 0 (A stable: Ḡ_f = G_yf)"
+    return observer_gain(plant, {})[0], "riccati"
+
+
+def _channels(plant, faults, L, method):
+    """Ḡ_f = N̂_f must be a permuted diagonal: fault j → output row[j]."""
+    A0 = plant.A - L @ plant.C
+    cols = [f.column for f in faults]
+    Nf = SS(A0, plant.Ef[:, cols] - L @ plant.Ff[:, cols], plant.C, plant.Ff[:, cols], _ts(plant))
+    pts = np.array([0.3 + 0.7j, 1.1 + 2.3j, 0.05 + 5j, 4 + 0.5j]) * max(1.0, float(np.median(np.abs(np.linalg.eigvals(A0)))) if plant.n else 1.0)
+    G = np.abs(Nf.freqresp(pts))  # (npts, m, kf)
+    Gm = G.max(axis=0)
+    rows = [int(np.argmax(Gm[:, j])) for j in range(len(faults))]
+    ok = len(set(rows)) == len(rows)
+    for j, i in enumerate(rows):
+        off = np.delete(Gm[:, j], i)
+        if Gm[i, j] <= 1e-12 or (off.size and off.max() > 1e-8 * Gm[i, j]):
+            ok = False
+        other = np.delete(Gm[i, :], j)
+        if other.size and other.max() > 1e-8 * Gm[i, j]:
+            ok = False
+    if not ok:
+        raise MethodNotApplicable(method, "the fault channels are not isolated (Ḡ_f is not a permuted diagonal): "
+                                  "isolate first (Ch. 13, e.g. the isolation filter or fid-two-step) or use "
+                                  "fid-optimal (Ding 2008, (14.27)–(14.29))")
+    Nd = SS(A0, plant.Ed - L @ plant.Fd, plant.C, plant.Fd, _ts(plant))
+    return rows, Nf, Nd
+
+
+def _band(omega, mag, level):
+    ok = mag >= level
+    if not np.any(ok):
+        return None
+    return [float(omega[ok].min()), float(omega[ok].max())]
+
+
+def _design_channels(plant, opts, method):
+    """Alg. 14.5–14.7 per isolated channel; discrete plants on the bilinear image (see ``to_design_domain``);
+    with option ``gamma`` the constrained problems (14.43)/(14.45)/(14.46)–(14.47) (module
+    :mod:`fdi_cli.design.identification.constrained`)."""
+    from fdi_cli.design.optimal.unified import fdf_generator
+    from fdi_cli.model.internal import internal_form
+    from fdi_cli.numerics.norms import hinf_norm
+
+    faults = _faults(plant, opts.get("faults"), method)
+    tau = float(opts.get("tau", 0.1))
+    dt, ts = plant.discrete, _ts(plant)
+    L, how = _fdf_gain(plant, opts, method)
+    rows, Nf, Nd = _channels(plant, faults, L, method)
+    wbar_p = weighting_tf(opts.get("weighting"), method, dt) if method == WTD else None
+    if method == WTD and wbar_p is None:
+        raise MethodNotApplicable(method, "option weighting (w̄ as num/den or A, B, C, D) is required "
+                                  "(Ding 2008, Alg. 14.6 step 2); use fid-size for w = g̃")
+    wbar = to_design_domain(wbar_p, dt) if wbar_p is not None else None
+    gamma = opts.get("gamma")
+    one = (np.array([1.0]), np.array([1.0]))
+    qs, chk, notes, mats = [], {}, [], {}
+    om = _grid(ts, 300)
+    pts = _points(om, ts)
+    sd = 1j * np.logspace(-3, 3, 300)  # design-domain grid (the all-pass check)
+    for j, (f, i) in enumerate(zip(faults, rows)):
+        g_p = _ss_tf(Nf.rows([i]).columns([j]))
+        g = to_design_domain(g_p, dt)
+        fac = channel_factors(g, tau)
+        go, gi, gjw = fac["g_o"], fac["g_inner"], fac["g_jw"]
+        if dt and np.real(_ev(gi, 0.0)) < 0:  # DT: ḡ(z = 1) = +1 (a delay becomes z⁻¹, not −z⁻¹)
+            gi, go = (-gi[0], gi[1]), (-go[0], go[1])
+        if len(go[0]) != len(go[1]) or (len(go[0]) > 1 and np.any(np.roots(go[0]).real >= 0)):
+            raise NumericsError(f"{method}: g_o of {f.name} is not invertible in RH∞ (factorisation failed)")
+        # the matching problem min ‖W − q̄ Ḡ‖∞ in q̄ (Alg. 14.5/14.7: W = Ḡ = 1; Alg. 14.6: W = w̄, Ḡ = ḡ)
+        # and target − q g = (W − q̄ Ḡ) X with X = ḡ g_jω (Alg. 14.5/14.7) or g_jω (Alg. 14.6)
+        W, Gb = (one, one) if method == SIZE else (wbar, gi)
+        X = _cancel(_mul(gi[0], gjw[0]), _mul(gi[1], gjw[1])) if method == SIZE else gjw
+        target = _cancel(_mul(W[0], X[0]), _mul(W[1], X[1]))  # g̃ = ḡ g_jω or w̄ g_jω
+        lam, qbar, info = nehari_scalar(W, Gb) if method == WTD else (0.0, one, {})
+        lem = (lemma_7_7_value(W, fac["rhp_zeros"]) if method == WTD and len(set(np.round(fac["rhp_zeros"], 8)))
+               == len(fac["rhp_zeros"]) else (0.0 if method == SIZE else None))
+        gjw_inf = hinf_norm(_tf_ss(gjw))
+        claim = lam * gjw_inf
+        cons = None
+        if gamma is not None:
+            from fdi_cli.design.identification.constrained import constrained_matching
+
+            h = series(ss_to_design_domain(Nd.rows([i])), _tf_ss(_cancel(go[1], go[0])))  # g_o⁻¹ g_d,i
+            qbar, cons = constrained_matching(W, Gb, h, float(gamma), opts, method, f.name, lower=lam)
+            err_tf = _cancel(np.polysub(_mul(W[0], qbar[1], Gb[1]), _mul(qbar[0], Gb[0], W[1])),
+                             _mul(W[1], qbar[1], Gb[1]))
+            claim = hinf_norm(_tf_ss(_cancel(_mul(err_tf[0], X[0]), _mul(err_tf[1], X[1]))))
+        q = _cancel(np.polymul(qbar[0], go[1]), np.polymul(qbar[1], go[0]))
+        if len(q[1]) > 1 and np.max(np.roots(q[1]).real) >= 0:
+            raise NumericsError(f"{method}: q_{f.name} is unstable (pole–zero cancellation of the Nehari step failed)")
+        if len(q[0]) > len(q[1]):
+            raise NumericsError(f"{method}: q_{f.name} is improper")
+        q_p, target_p = from_design_domain(q, dt), from_design_domain(target, dt)
+        qs.append(q_p)
+        wv, qg, gj = _ev(target_p, pts), _ev(q_p, pts) * _ev(g_p, pts), _ev(from_design_domain(gjw, dt), pts)
+        err_allpass = (float(np.max(np.abs(np.abs(_ev(W, sd) - _ev(qbar, sd) * _ev(Gb, sd)) - lam)))
+                       if method == WTD and cons is None else 0.0)
+        chk[f.name] = {"output_row": i, "g": [g_p[0].tolist(), g_p[1].tolist()],
+                       "g_o": [go[0].tolist(), go[1].tolist()],
+                       "g_inner": [gi[0].tolist(), gi[1].tolist()], "g_jw": [gjw[0].tolist(), gjw[1].tolist()],
+                       "q": [q_p[0].tolist(), q_p[1].tolist()], "qbar": [qbar[0].tolist(), qbar[1].tolist()],
+                       "rhp_zeros": [[float(x.real), float(x.imag)] for x in fac["rhp_zeros"]],
+                       "jw_zeros": [[float(x.real), float(x.imag)] for x in fac["jw_zeros"]],
+                       "zeros_at_infinity": fac["relative_degree"], "nehari_lambda": lam, "lemma_7_7": lem,
+                       "claimed_index": claim, "allpass_deviation": err_allpass,
+                       "target": [target_p[0].tolist(), target_p[1].tolist()],
+                       "weighting_plot": {"omega": om.tolist(), "abs_w": np.abs(wv).tolist(),
+                                          "abs_qg": np.abs(qg).tolist(), "abs_error": np.abs(wv - qg).tolist()}}
+        if cons is not None:
+            chk[f.name]["constrained"] = cons
+        chk[f.name].update({k: v for k, v in info.items() if k == "lambda_sq"})
+        mats[f"weighting_data_{f.name}"] = np.vstack([om, wv.real, wv.imag, qg.real, qg.imag])
+        mag = np.abs(wv)
+        band = _band(om, mag, np.max(mag) / np.sqrt(2))
+        what = "g̃ f = ḡ g_jω f" if method == SIZE else "w̄ g_jω f"
+        note = (f"f̂_{f.name} estimates {what} (transfer {np.round(target_p[0], 4).tolist()}/"
+                f"{np.round(target_p[1], 4).tolist()} in {'z' if dt else 's'}), pass band ≈ {band} rad/s within "
+                f"the grid [{om[0]:g}, {om[-1]:g}]")
+        if cons is not None:
+            note += (f"; disturbance-constrained ({cons['problem']}): ‖q̄ g_o⁻¹ g_d‖∞ = {cons['disturbance_gain']:.6g}"
+                     f" < γ = {float(gamma):g}, ‖target − q g‖∞ = {claim:.6g}")
+        elif method == WTD:
+            note += f"; error w̄ − q̄ḡ all-pass with |·| = λ = {lam:.6g} (Alg. 14.4), ‖w̄g_jω − q g‖∞ = {claim:.6g}"
+        else:
+            bj = _band(om, np.abs(gj), 0.9)
+            note += (f"; exact (error 0, Alg. 14.5); ‖f̂‖₂ ≈ ‖f‖₂ and RMS ratio ≈ 1 (14.49)–(14.50) only for faults "
+                     f"with spectrum where |g_jω| ≥ 0.9, i.e. ω ∈ {bj} rad/s (|ḡ| = 1)")
+        if not fac["rhp_zeros"] and not fac["jw_zeros"] and fac["relative_degree"] == 0:
+            note += "; g has no closed-RHP zeros: perfect identification possible (Thm 14.1)"
+        notes.append(note)
+    # generator: f̂_j = q_j r_{row j}
+    fdf = fdf_generator(plant, L, np.eye(plant.m))
+    gen = None
+    for q, i in zip(qs, rows):
+        qj = series(fdf.rows([i]), _tf_ss(q, ts))
+        gen = qj if gen is None else _stack(gen, qj)
+    # independent check through the plant: ‖target − R_f,jj‖∞ per channel, and the disturbance gain
+    form = internal_form(plant, gen)
+    fs = form.slices["f"].start
+    for j, f in enumerate(faults):
+        Rf = form.system.rows([j]).columns([fs + f.column])
+        err = hinf_norm(_sub(_tf_ss(_cancel(*[np.array(x) for x in chk[f.name]["target"]]), ts), Rf))
+        chk[f.name]["achieved_index"] = err
+        if abs(err - chk[f.name]["claimed_index"]) > 1e-6 * max(1.0, err):
+            raise NumericsError(f"{method}: achieved ‖target − q g‖∞ = {err:.6g} ≠ claimed {chk[f.name]['claimed_index']:.6g}")
+        dg = hinf_norm(form.block("d").rows([j])) if plant.kd else 0.0
+        chk[f.name]["disturbance_gain"] = dg
+        if gamma is not None and dg >= float(gamma):
+            raise NumericsError(f"{method}: the exported filter violates ‖q g_d,{f.name}‖∞ < γ: {dg:.6g} ≥ {float(gamma):g}")
+    chk["fdf_gain"] = how
+    chk["estimated"] = {f.name: chk[f.name]["target"] for f in faults}
+    if dt:
+        chk["design_domain"] = ("bilinear image s = (z − 1)/(z + 1): g_o, g_inner, g_jw, qbar, rhp_zeros are in s; "
+                                "g, q, target in z")
+    names = tuple(f"fhat_{f.name}" for f in faults)
+    rg = ResidualGenerator(gen, method, opts, names, {"L": L, **mats}, estimates={f.name: k for k, f in enumerate(faults)})
+    tail = (f"the disturbance is constrained: ‖q_i g_d,i‖∞ < γ = {float(gamma):g} (Ding 2008, (14.40)/(14.45)/(14.47))"
+            if gamma is not None else "the disturbance is not constrained (assumed weak, Example 14.2); see "
+            "checks.<fault>.disturbance_gain or give option gamma")
+    return DesignResult(rg, checks=chk, notes=notes + [tail])
+
+
+def _stack(a: SS, b: SS) -> SS:
+    """[a; b] sharing the input."""
+    from scipy.linalg import block_diag
+
+    return SS(block_diag(a.A, b.A), np.vstack([a.B, b.B]), block_diag(a.C, b.C), np.vstack([a.D, b.D]), a.ts)
+
+
+def _sub(a: SS, b: SS) -> SS:
+    from scipy.linalg import block_diag
+
+    return SS(block_diag(a.A, b.A), np.vstack([a.B, b.B]), np.hstack([a.C, -b.C]), a.D - b.D, a.ts)
+
+
+def design_weighted(plant, opts):
+    """Ding 2008, Alg. 14.6 with step 3 by Alg. 14.4 (Nehari), value checked by Lemma 7.7 (14.30)."""
+    return _design_channels(plant, opts, WTD)
+
+
+def design_size(plant, opts):
+    """Ding 2008, Alg. 14.5 / 14.7: q_i = g_o⁻¹, f̂_i = ḡ_i g_jω f_i, ‖f̂_i‖₂ ≈ ‖f_i‖₂ (14.49)."""
+    return _design_channels(plant, opts, SIZE)
+
+
+# ---- fid-optimal: H∞ filter LMI with a dynamic weighting ---------------------------------------------
+
+def optimal_setup(plant, opts, method):
+    """The common data of the optimal FIF problems: faults, FDF gain L0, ρ, w and the generalised plant
+    [z; y] = [[ρ·0, W], [ρḠ_d, Ḡ_f]] [d; f] of the error z − f̂ = [W − RḠ_f, ρRḠ_d] [f; d] (ordering d, f):
+    x_a = [x_FDF; x_W], (A_a, B_a, C_y, D_y, C_z, D_z) in the plant's time domain."""
+    from scipy.linalg import block_diag
+
+    faults = _faults(plant, opts.get("faults"), method)
+    L0, how = _fdf_gain(plant, opts, method)
+    rho = float(opts.get("rho", 1.0) if opts.get("rho") is not None else 1.0)
+    cols = [f.column for f in faults]
+    n, m, kd, kf = plant.n, plant.m, plant.kd, len(cols)
+    w = weighting_tf(opts.get("weighting"), method, plant.discrete) or (np.array([1.0]), np.array([1.0]))
+    ws = _tf_ss(w)
+    nw = ws.n
+    Aw = block_diag(*([ws.A] * kf)) if nw else np.zeros((0, 0))
+    Bw_ = block_diag(*([ws.B] * kf)) if nw else np.zeros((0, kf))
+    Cw = block_diag(*([ws.C] * kf)) if nw else np.zeros((kf, 0))
+    Dw = float(ws.D[0, 0]) * np.eye(kf)
+    Bd, Dd = rho * (plant.Ed - L0 @ plant.Fd), rho * plant.Fd
+    Bf, Df = plant.Ef[:, cols] - L0 @ plant.Ff[:, cols], plant.Ff[:, cols]
+    aug = {"A": block_diag(plant.A - L0 @ plant.C, Aw),
+           "B": np.vstack([np.hstack([Bd, Bf]), np.hstack([np.zeros((kf * nw, kd)), Bw_])]),
+           "Cy": np.hstack([plant.C, np.zeros((m, kf * nw))]), "Dy": np.hstack([Dd, Df]),
+           "Cz": np.hstack([np.zeros((kf, n)), Cw]), "Dz": np.hstack([np.zeros((kf, kd)), Dw])}
+    return faults, L0, how, rho, w, nw, aug
+
+
+def optimal_notes(plant, gen, faults, w, nw, method):
+    """Zeros of Ḡ_f (Thm 14.5 warning), the weighting plot data and the pass band of w."""
+    from fdi_cli.model.internal import internal_form
+    from fdi_cli.numerics.zeros import invariant_zeros as transmission_zeros
+
+    cols = [f.column for f in faults]
+    kf, ts = len(cols), _ts(plant)
+    z = transmission_zeros(plant.A, plant.Ef[:, cols], plant.C, plant.Ff[:, cols]) if plant.n else np.zeros(0)
+    rhp = [v for v in z if (abs(v) >= 1 - 1e-9 if plant.discrete else v.real >= -1e-9)]
+    zinf = (np.linalg.matrix_rank(plant.Ff[:, cols]) if plant.Ff.size else 0) < kf
+    checks = {"rhp_zeros_Gf": [[float(v.real), float(v.imag)] for v in rhp], "zeros_at_infinity": bool(zinf)}
+    warnings = []
+    if (rhp or zinf) and nw == 0:
+        warnings.append(f"{method}: Ḡ_f has {'unstable' if plant.discrete else 'closed-RHP'} zeros "
+                        f"{np.round(rhp, 4).tolist()}" + (" and zeros at ∞" if zinf else "")
+                        + ": with a constant weighting min ‖W − RḠ_f‖ ≥ |w| (Ding 2008, Thm 14.5: R = 0 optimal "
+                        "without disturbance); give a frequency weighting")
+    om = _grid(ts, 200)
+    form = internal_form(plant, gen)
+    fs = form.slices["f"].start
+    Rf = form.system.columns([fs + c for c in cols]).at_frequencies(om)
+    wv = _ev(w, _points(om, ts))
+    mats = {f"weighting_data_{f.name}": np.vstack([om, wv.real, wv.imag, Rf[:, j, j].real, Rf[:, j, j].imag])
+            for j, f in enumerate(faults)}
+    band = _band(om, np.abs(wv), np.max(np.abs(wv)) / np.sqrt(2))
+    what = "f itself" if nw == 0 else f"f filtered by w, pass band ≈ {band} rad/s"
+    return checks, warnings, mats, what
+
+
+def design_optimal(plant, opts):
+    """Ding 2008, (14.19)/(14.26) with the disturbance: min ‖[W − RḠ_f, ρRḠ_d]‖∞, full-order H∞ filter LMI
+    (BRL, Lemma 7.8) on the plant augmented by W(s) = w(s) I [formulation not in the book]. Discrete plants:
+    the same LMI on the bilinear image of the generalised plant (= the discrete BRL), R mapped back."""
+    import cvxpy as cp
+
+    from fdi_cli.design.optimal.unified import fdf_generator
+    from fdi_cli.numerics.lmi import solve, sym, verify_definite
+
+    method = OPT
+    faults, L0, how, rho, w, nw, aug = optimal_setup(plant, opts, method)
+    m, kd, kf = plant.m, plant.kd, len(faults)
+    ts = _ts(plant)
+    Gc = ss_to_design_domain(SS(aug["A"], aug["B"], np.vstack([aug["Cz"], aug["Cy"]]),
+                                np.vstack([aug["Dz"], aug["Dy"]]), ts))
+    Aa, Ba, Cz, Ca, Dz, Da = Gc.A, Gc.B, Gc.C[:kf], Gc.C[kf:], Gc.D[:kf], Gc.D[kf:]
+    N = Aa.shape[0]
+    Y = cp.Variable((N, N), symmetric=True)
+    Qv = cp.Variable((N, N), symmetric=True)
+    Ah, Bh = cp.Variable((N, N)), cp.Variable((N, m))
+    Cr, Dr = cp.Variable((kf, N)), cp.Variable((kf, m))
+    g = cp.Variable()
+    k = kd + kf
+
+    def brl(Yv, Qx, Ahv, Bhv, Crv, Drv, gv, numeric):
+        bm = np.block if numeric else cp.bmat
+        PA = bm([[Yv @ Aa + Bhv @ Ca, Ahv], [Qx @ Aa + Bhv @ Ca, Ahv]])
+        PB = bm([[Yv @ Ba + Bhv @ Da], [Qx @ Ba + Bhv @ Da]])
+        Cc = (np.hstack if numeric else cp.hstack)([Cz - Drv @ Ca, -Crv])
+        Dc = Dz - Drv @ Da
+        return bm([[PA + PA.T, PB, Cc.T], [PB.T, -gv * np.eye(k), Dc.T], [Cc, Dc, -gv * np.eye(kf)]])
+
+    def cons_of(t, extra):
+        M = brl(Y, Qv, Ah, Bh, Cr, Dr, g, False)
+        return [Qv >> t * np.eye(N), sym(Y - Qv) >> t * np.eye(N), sym(M) << -t * np.eye(M.shape[0])] + extra
+
+    def verify():
+        vals = [np.asarray(v.value, float) for v in (Y, Qv, Ah, Bh, Cr, Dr)]
+        vals[0], vals[1] = (vals[0] + vals[0].T) / 2, (vals[1] + vals[1].T) / 2
+        Mv = brl(*vals, float(g.value), True)
+        return {"Q": verify_definite(vals[1], "fid-optimal LMI: Q ≻ 0"),
+                "Y_minus_Q": verify_definite(vals[0] - vals[1], "fid-optimal LMI: Y − Q ≻ 0"),
+                "brl": verify_definite(Mv, "fid-optimal BRL", -1, scale=max(1.0, float(np.linalg.norm(Mv, 2))))}
+
+    what = "fid-optimal H∞ filter LMI (Ding 2008, (14.26); BRL Lemma 7.8)"
+
+    def stage_one():
+        for i, ymax in enumerate(YMAX):
+            try:
+                return solve(cp.Minimize(g), cons_of(MARGIN, [Y << ymax * np.eye(N), g >= 0]), what=what,
+                             verify=verify)
+            except NumericsError:
+                if i == len(YMAX) - 1:
+                    raise
+
+    stage_one()
+    gstar = float(g.value)
+    relax = float(opts.get("relax") or 1e-3)
+    t = cp.Variable()
+    try:
+        solve(cp.Maximize(t), cons_of(t, [Y << 1e4 * np.eye(N), t <= 1.0, g <= gstar * (1 + relax) + 1e-7]),
+              what=what + " (conditioning stage)", verify=verify)
+        if float(t.value) <= 0:
+            raise NumericsError("no slack")
+    except NumericsError:
+        stage_one()
+    Qn = (np.asarray(Qv.value) + np.asarray(Qv.value).T) / 2
+    Af, Bfl = np.linalg.solve(Qn, np.asarray(Ah.value)), np.linalg.solve(Qn, np.asarray(Bh.value))
+    R = SS(Af, Bfl, np.asarray(Cr.value, float), np.asarray(Dr.value, float))
+    if not R.is_stable():
+        raise NumericsError(f"{method}: the filter R is not stable")
+    R = ss_from_design_domain(R, ts)
+    gen = series(fdf_generator(plant, L0, np.eye(m)), R)
+    # independent index: compose the exported generator with the plant
+    index = optimal_index(plant, gen, faults, w, rho)
+    bound = float(g.value)
+    if index > bound * (1 + 1e-5) + 1e-7:
+        raise NumericsError(f"{method}: achieved index {index:.6g} exceeds the LMI bound {bound:.6g}")
+    zchecks, warnings, mats, what = optimal_notes(plant, gen, faults, w, nw, method)
+    checks = {"formulation": "min_R ‖[w I − R Ḡ_f, ρ R Ḡ_d]‖∞ (H∞, full-order filter LMI"
+              + (" on the bilinear image z = (1 + s)/(1 − s))" if ts else ")"), "rho": rho,
+              "weighting": [w[0].tolist(), w[1].tolist()], "lmi_optimum": gstar, "lmi_bound": bound,
+              "claimed_index": index, "relax": relax, "fdf_gain": how, **zchecks}
+    mats.update({"L0": L0, "R_A": R.A, "R_B": R.B, "R_C": R.C, "R_D": R.D})
+    notes = [f"f̂ estimates W f = w f ({what}) with worst-case error ‖[W − RḠ_f, ρRḠ_d]‖∞ = {index:.6g} "
+             f"(LMI optimum {gstar:.6g})",
+             "full-order H∞ filter LMI with P = [[Y, Q], [Q, Q]] on the plant augmented by W [not in book; "
+             "the book leaves (14.40)–(14.47) to known H∞ techniques]"]
+    names = tuple(f"fhat_{f.name}" for f in faults)
+    rg = ResidualGenerator(gen, method, opts, names, mats, estimates={f.name: j for j, f in enumerate(faults)})
+    return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
+
+
+def optimal_error_system(plant, gen: SS, faults, w, rho: float = 1.0) -> SS:
+    """[w I − R_f, −ρ R_d] of a generator composed with the plant (internal_form): inputs [f; d]."""
+    from scipy.linalg import block_diag
+
+    from fdi_cli.model.internal import internal_form
+
+    form = internal_form(plant, gen)
+    fs = form.slices["f"].start
+    kf = len(faults)
+    Rf = form.system.columns([fs + f.column for f in faults])
+    ws = _tf_ss(w)
+    Wd = SS(block_diag(*([ws.A] * kf)) if ws.n else np.zeros((0, 0)),
+            block_diag(*([ws.B] * kf)) if ws.n else np.zeros((0, kf)),
+            block_diag(*([ws.C] * kf)) if ws.n else np.zeros((kf, 0)), float(ws.D[0, 0]) * np.eye(kf), gen.ts)
+    E = _sub(Wd, Rf)
+    if plant.kd:
+        Rd = form.block("d")
+        Ed = SS(Rd.A, Rd.B * rho, -Rd.C, -Rd.D * rho, gen.ts)
+        E = SS(block_diag(E.A, Ed.A), block_diag(E.B, Ed.B), np.hstack([E.C, Ed.C]), np.hstack([E.D, Ed.D]), gen.ts)
+    return E
+
+
+def optimal_index(plant, gen: SS, faults, w, rho: float = 1.0) -> float:
+    """‖[w I − R_f, ρ R_d]‖∞ of a generator composed with the plant (internal_form)."""
+    from fdi_cli.numerics.norms import hinf_norm
+
+    return hinf_norm(optimal_error_system(plant, gen, faults, w, rho))
+
+
+# ---- registry ---------------------------------------------------------------------------------------------
+
+WEIGHTING = F(Map({
+    "num": F(Vector("numerator coefficients of w(s), highest power first")),
+    "den": F(Vector("denominator coefficients of w(s), highest power first")),
+    "A": F(Matrix("state-space weighting A_w")), "B": F(Matrix("B_w")), "C": F(Matrix("C_w")), "D": F(Matrix("D_w")),
+}, doc="SISO frequency weighting w(s) (tf num/den or state space), applied to every fault channel"))
+_FAULTS = F(List(Str(), doc="faults to identify (default: all additive faults)"))
+_L = F(Matrix("FDF gain L (n x m) of the residual r = y − ŷ (default: 0 if A is stable, else the fdf gain)"))
+OPTIMAL_OPTIONS = Map({"faults": _FAULTS, "weighting": WEIGHTING, "L": _L,
+                       "rho": F(Num("weight ρ of the disturbance/noise channel", exclusive_minimum=0), default=1.0),
+                       "relax": F(Num("relative relaxation of γ* in the conditioning stage", exclusive_minimum=0,
+                                      maximum=0.1), default=1e-3)})
+_TAU = F(Num("time constant τ of the factors 1/(τs+1) for zeros at ∞ (and of jω-zero poles if g has too few "
+             "real poles)", exclusive_minimum=0), default=0.1)
+_CONSTRAINT = {
+    "gamma": F(Num("disturbance bound γ: solve the constrained problem with ‖q_i g_d,i‖∞ < γ ((14.43)/(14.45)/"
+                   "(14.46)–(14.47), exact BRL LMIs over a Laguerre basis of q̄); default: unconstrained",
+                   exclusive_minimum=0)),
+    "basis_order": F(Num("order N of the Laguerre basis of q̄ (with gamma)", minimum=1, maximum=40, integer=True),
+                     default=6),
+    "basis_pole": F(Num("pole a of the Laguerre basis (s-domain, or its bilinear image for discrete plants; "
+                        "default: geometric mean of the data's pole magnitudes)", exclusive_minimum=0)),
+}
+WEIGHTED_OPTIONS = Map({"faults": _FAULTS, "weighting": WEIGHTING, "L": _L, "tau": _TAU, **_CONSTRAINT})
+SIZE_OPTIONS = Map({"faults": _FAULTS, "L": _L, "tau": _TAU, **_CONSTRAINT})
+
+
+def _applies(plant):
+    if not [f for f in plant.faults if f.additive]:
+        return "no additive faults declared"
+    return None
+
+
+METHODS = [
+    Method(OPT, "Ding 2008, Secs. 14.3–14.4 ((14.19), (14.26), Thm 14.5)",
+           "optimal fault identification min ‖[W(s) − RḠ_f, ρRḠ_d]‖∞ by an H∞ filter LMI (W = w(s) I)",
+           OPTIMAL_OPTIONS, "additive faults, (C, A) detectable", _applies, design_optimal,
+           priority=0),
+    Method(WTD, "Ding 2008, Secs. 14.4–14.5 (Alg. 14.4, Alg. 14.6, Lemma 7.7)",
+           "weighted fault identification per isolated channel: Nehari min ‖w̄ − q̄ḡ‖∞, q = q̄ g_o⁻¹",
+           WEIGHTED_OPTIONS, "isolated fault channels (Ḡ_f permuted diagonal), weighting given",
+           _applies, design_weighted, priority=0),
+    Method(SIZE, "Ding 2008, Sec. 14.5 (Alg. 14.5, Alg. 14.7)",
+           "fault-size estimation per isolated channel: q = g_o⁻¹, f̂ = ḡ g_jω f, ‖f̂‖₂ ≈ ‖f‖₂",
+           SIZE_OPTIONS, "isolated fault channels (Ḡ_f permuted diagonal)", _applies,
+           design_size, priority=0),
+]

@@ -1,0 +1,775 @@
+"""Integrated FAR/FDR design of fault detection systems (Ding 2008, Ch. 12, with the corrections of
+the Ch. 12 digest, shared/reference/ch12-14.md §1 and §5).
+
+Residual generator, L2 evaluation J = ‖r‖₂, threshold and decision logic (12.1)–(12.2) are designed
+together. Two dual problems (option ``objective``):
+
+* ``max_fdr`` — PMax-SDF (12.20): the largest set of detectable faults for a given norm-based FAR.
+  *Essential form* (Thm 12.2 / Cor. 12.1): R_opt,DE = G_do⁻¹ = M̂_d, i.e. the unified solution
+  (FDF with L = (E_dF_dᵀ + Y_dCᵀ)(F_dF_dᵀ)⁻¹, V = (F_dF_dᵀ)^{−1/2}, Thm 7.16; DT Thm 7.18), threshold
+  J_th = (1 − FAR) δ_d (12.27) since ‖V N̂_d‖∞ = 1. *General form* (Alg. 12.1 / Thm 12.3, S1–S2
+  dropped: rank Ḡ_d < m, zeros on the jω axis or at ∞) by the regularisation the digest recommends
+  (C12.5, "implementation recommendation", not in the book): F_d → [F_d, δI], E_d → [E_d, 0], the
+  directions d cannot reach get gain ≈ 1/δ — the 1/δ channel of (12.29), which contains the PUIDP
+  solution. The achieved γ = ‖V N̂_d‖∞ (true N̂_d) is reported and J_th = (1 − FAR) γ δ_d.
+* ``min_far`` — PMin-SDFA (12.51): the smallest set of disturbances causing false alarms for a given
+  norm-based FDR. *Essential form* (Thm 12.7 / Thm 12.8): R_opt,FA = G_fo⁻¹, the same Riccati routine
+  on (E_f, F_f) (12.65) CT, (12.66) DT in the canonical filter-DARE form of the digest C12.8;
+  V N̂_f is co-inner, ξ = ‖V N̂_f‖_− = 1 and J_th = δ_f,min / FDR (12.59). *General form* (Alg. 12.2,
+  ‖Ḡ_f‖_− = 0: F_f lacks full row rank, jω zeros, k_f > m) by the same regularisation on the fault
+  model, F_f → [F_f, δI]; V is rescaled so that ‖V N̂_f‖∞ = 1 (the normalisation Ḡ_fo = G_fo‖G_∞G_jω‖∞
+  of (12.75)); the FDR then refers to the detectable part f* = V N̂_f f of (12.72)–(12.74), ‖f*‖ ≤ ‖f‖.
+
+Norm-based FAR and FDR (Defs. 12.5, 12.7 with the induced-gain reading of the digest C12.1):
+γ = ‖R Ḡ_d‖∞, ξ = ‖R Ḡ_f‖_−, FAR = 1 − J_th/(γ δ_d), FDR = ξ δ_f,min / J_th, both clamped to [0, 1].
+They are reported in ``DesignResult.checks`` (``norm_far``, ``norm_fdr``, ``threshold_l2``).
+Probabilistic reading used by :func:`monte_carlo_rates` (mine, not in the book): the norm-based FAR
+is P(J > J_th) for a disturbance of the worst direction whose size ‖d‖₂ is uniform on [0, δ_d] (an
+upper bound for any other direction); the norm-based FDR is P(J > J_th) for d = 0 and a fault of the
+least detectable direction whose size satisfies δ_f,min/‖f‖₂ uniform on (0, 1].
+
+Evaluation convention: J = ‖r‖₂ = (Σ_k ‖r_k‖² ts)^{1/2} over the whole run (ts → 1 for discrete
+plants). The RMS evaluation of :mod:`fdi_cli.evaluation.functions` over a window W [s] (samples for
+DT) is J_rms = J/√W, so its threshold is ``threshold_l2``/√W, the convention of :func:`fdi_cli.evaluation.norm.nominal.group_gain`.
+
+Stochastic variant (Sec. 12.4): :func:`chi2_far_bound` gives the χ² bounds (12.85)/(12.88) of the FAR
+of the GLR-type statistic for a residual of dimension m_r over s+1 samples.
+
+Comparison (Sec. 12.2.4, Thms 12.4–12.6, digest C12.6 "tool use"): :func:`compare_at_far` designs
+several methods at the same norm-based FAR and reports, per test fault, which of them detect it.
+
+No LMIs are used (digest §1); every Riccati solution is verified by
+:func:`fdi_cli.numerics.factorization.filter_riccati` and the co-inner property of the normalised
+factor is checked on a frequency grid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.registry import Method
+from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.statespace import SS
+from fdi_cli.spec.schema import F, Map, Num, Str
+
+NAME = "integrated"
+
+#: accepted deviation of ‖·‖ from 1 for the co-inner factors (on the 200-point grid)
+COINNER_TOL = 1e-6
+
+OPTIONS = Map({
+    "objective": F(Str("max_fdr: maximise the detectable faults for a given FAR (PMax-SDF, Sec. 12.2); "
+                       "min_far: minimise the false-alarm disturbances for a given FDR (PMin-SDFA, Sec. 12.3)",
+                       enum=["max_fdr", "min_far"]), default="max_fdr"),
+    "form": F(Str("essential (Thm 12.2 / Thm 12.8), general (Alg. 12.1 / Alg. 12.2, regularised) or auto "
+                  "(essential when its conditions hold)", enum=["auto", "essential", "general"]), default="auto"),
+    "far": F(Num("norm-based FAR (Def. 12.5) for objective max_fdr: J_th = (1 − FAR) γ δ_d (12.19)",
+                 minimum=0, maximum=1), default=0.0),
+    "fdr": F(Num("norm-based FDR (Def. 12.7) for objective min_far: J_th = ξ δ_f,min / FDR (12.14)",
+                 exclusive_minimum=0, maximum=1), default=1.0),
+    "delta_d": F(Num("L2 bound δ_d of the whole disturbance vector, ‖d‖₂ ≤ δ_d (default: (Σ_g δ_g²)^½ over "
+                     "the declared l2-bounded groups, else 1)", exclusive_minimum=0)),
+    "delta_f_min": F(Num("smallest fault size to be detected, ‖f‖₂ > δ_f,min (Def. 12.7)",
+                         exclusive_minimum=0), default=1.0),
+    "delta": F(Num("regularisation δ of the general forms: fictitious sensor noise [F, δ I] (Alg. 12.1: the 1/δ "
+                   "channel of (12.29); Alg. 12.2: approximate inverses of the zeros at ∞ / on the axis)",
+                   exclusive_minimum=0), default=0.01),
+    "epsilon": F(Num("fictitious process noise ε I_n in the general forms for modes on the stability boundary "
+                     "not excited by the modelled input (0: none)", minimum=0), default=0.0),
+})
+
+
+# ---------------------------------------------------------------------------------------------
+# conditions
+# ---------------------------------------------------------------------------------------------
+def _fault_model(plant):
+    """The plant with (E_d, F_d) := (E_f, F_f): Thm 12.8 is the unified-solution routine on the fault
+    model (digest C12.8)."""
+    from fdi_cli.model.plant import DisturbanceGroup
+
+    groups = tuple(DisturbanceGroup(f"f{j}", (j,)) for j in range(plant.kf))
+    return replace(plant, Ed=plant.Ef, Fd=plant.Ff, disturbances=groups)
+
+
+def _basic_defect(plant) -> str | None:
+    from fdi_cli.design.observer_parity.fdf import detectability_defect
+
+    if plant.m == 0:
+        return "the plant has no outputs"
+    if plant.kf == 0:
+        return "the plant has no additive faults (the FDR of Def. 12.7 is undefined)"
+    return detectability_defect(plant.A, plant.C, plant.discrete)
+
+
+def max_fdr_essential_defect(plant) -> str | None:
+    """S1–S2 of Thm 12.1 in state space (Cor. 12.1 = Thms 7.16/7.18): k_d > 0, rank Ḡ_d = m,
+    detectable, rank [A − pI, E_d; C, F_d] = n + m on the stability boundary (F_d full row rank, CT)."""
+    from fdi_cli.design.optimal.unified import unified_defect
+
+    return _basic_defect(plant) or unified_defect(plant)
+
+
+def min_far_essential_defect(plant) -> str | None:
+    """Conditions of Thm 12.8 ((12.52)–(12.54)): k_f ≥ m with rank Ḡ_f = m, detectable,
+    rank [A − pI, E_f; C, F_f] = n + m on the stability boundary (F_f full row rank in CT)."""
+    from fdi_cli.design.optimal.unified import boundary_rank_defect, disturbance_rank
+
+    base = _basic_defect(plant)
+    if base:
+        return base
+    if plant.kf < plant.m:
+        return (f"k_f = {plant.kf} < m = {plant.m}: the extended form of Thm 12.9 (stable left inverse G_fo⁻) is "
+                "needed, which this module does not implement — use objective max_fdr")
+    rk = disturbance_rank(_fault_model(plant))
+    if rk < plant.m:
+        return (f"normal rank of G_yf is {rk} < m = {plant.m}: Ḡ_f is not surjective (Thm 12.9 extended form, "
+                "not implemented) — use objective max_fdr")
+    return boundary_rank_defect(plant.A, plant.Ef, plant.C, plant.Ff, plant.discrete, "f")
+
+
+def min_far_general_defect(plant) -> str | None:
+    from fdi_cli.design.optimal.unified import disturbance_rank
+
+    base = _basic_defect(plant)
+    if base:
+        return base
+    rk = disturbance_rank(_fault_model(plant))
+    if rk < plant.m:
+        return (f"normal rank of G_yf is {rk} < m = {plant.m} (e.g. k_f < m): the regularised Alg. 12.2 would give "
+                "the directions no fault reaches a gain ≈ 1/δ on d; the extended form (Thm 12.9) is not "
+                "implemented — use objective max_fdr")
+    return None
+
+
+def _applies(plant) -> str | None:
+    """Applicable when the weakest form (max_fdr, Alg. 12.1 regularised) applies: outputs, faults,
+    (C, A) detectable, and unknown inputs d (the FAR of Def. 12.5 needs γ δ_d > 0)."""
+    base = _basic_defect(plant)
+    if base:
+        return base
+    if plant.kd == 0:
+        return "the plant has no unknown inputs d: the norm-based FAR of Def. 12.5 is undefined (γ δ_d = 0)"
+    return None
+
+
+# ---------------------------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------------------------
+def default_delta_d(plant) -> float:
+    """‖d‖₂ ≤ (Σ_g δ_g²)^½ for l2-bounded groups (each ‖d_g‖₂ ≤ δ_g); 1 when none is declared."""
+    b = [g.bound for g in plant.disturbances if g.bound_kind == "l2" and g.bound is not None]
+    return float(math.sqrt(sum(x * x for x in b))) if b else 1.0
+
+
+def clamp01(x: float) -> float:
+    return float(min(1.0, max(0.0, x)))
+
+
+def norm_far(jth: float, gamma: float, delta_d: float) -> float:
+    """FAR = 1 − J_th/(γ δ_d) (Def. 12.5, (12.8)), clamped to [0, 1]; 0 when γ δ_d = 0."""
+    if gamma * delta_d <= 0:
+        return 0.0
+    return clamp01(1.0 - jth / (gamma * delta_d))
+
+
+def norm_fdr(jth: float, xi: float, delta_f_min: float) -> float:
+    """FDR = ξ δ_f,min / J_th (Def. 12.7, (12.13)), clamped to [0, 1] (J_th = 0: 1 if ξ > 0)."""
+    if jth <= 0:
+        return 1.0 if xi > 0 else 0.0
+    return clamp01(xi * delta_f_min / jth)
+
+
+def _index_curves(Nd: SS, Nf: SS, gamma: float, npts: int = 200):
+    """ω grid and the curves J_{i,ω} = σ_i(V N̂_f(jω)) / ‖V N̂_d‖∞ (Fig. 12.8)."""
+    from fdi_cli.numerics.norms import frequency_grid, sigma_over_frequency
+
+    w = np.concatenate([[0.0], frequency_grid([Nd, Nf] if Nd.n_inputs else [Nf], npts)])
+    sig = sigma_over_frequency(Nf, w)
+    return w, (sig / gamma if gamma > 0 else sig)
+
+
+def _reraise(exc: MethodNotApplicable, form: str) -> MethodNotApplicable:
+    return MethodNotApplicable(NAME, f"{form}: {exc.condition}")
+
+
+# ---------------------------------------------------------------------------------------------
+# the two problems
+# ---------------------------------------------------------------------------------------------
+def _max_fdr(plant, opts, form):
+    """PMax-SDF: Cor. 12.1 (essential) or Alg. 12.1 by regularisation (general)."""
+    from fdi_cli.design.optimal.unified import design_unified, design_unified_general
+    from fdi_cli.numerics.factorization import coinner_error
+
+    ess = max_fdr_essential_defect(plant)
+    if form == "essential" and ess:
+        raise MethodNotApplicable(NAME, f"Thm 12.2 / Cor. 12.1 (essential PMax-SDF, S1–S2 of Thm 12.1): {ess}; "
+                                  "use form: general (Alg. 12.1)")
+    if form == "auto":
+        form = "general" if ess else "essential"
+    notes, warnings = [], []
+    if form == "essential":
+        try:
+            res = design_unified(plant, {})
+        except MethodNotApplicable as exc:
+            raise _reraise(exc, "Cor. 12.1 (unified solution)") from None
+        section = "Ding 2008, Thm 12.2 / Cor. 12.1 (unified solution, Thm 7.16 CT / 7.18 DT)"
+        notes.append("R_opt,DE = G_do⁻¹ = M̂_d (12.25)–(12.26): V N̂_d is co-inner, ‖V N̂_d‖∞ = 1, and every "
+                     "J_{i,ω} is maximal at once; J_th = (1 − FAR) δ_d (12.27)")
+    else:
+        if plant.discrete:
+            warnings.append("Alg. 12.1 is stated for continuous time; the regularised form is applied to the "
+                            "discrete plant as well (unit circle in place of the jω axis)")
+        try:
+            res = design_unified_general(plant, {"delta": opts.get("delta", 0.01),
+                                                 "epsilon": opts.get("epsilon", 0.0)})
+        except MethodNotApplicable as exc:
+            raise _reraise(exc, "Alg. 12.1 (regularised)") from None
+        section = "Ding 2008, Alg. 12.1 / Thm 12.3 (regularised as in the Ch. 12 digest C12.5)"
+        if ess:
+            notes.append(f"essential form not applicable ({ess}); general form used")
+        notes.append(f"Alg. 12.1 regularised: F_d → [F_d, δ I], E_d → [E_d, 0] with δ = {opts.get('delta', 0.01):g}; "
+                     "directions and frequencies d does not reach get gain ≈ 1/δ (the 1/δ channel of (12.29), "
+                     "containing the PUIDP solution, Thm 12.4); J_th = (1 − FAR) γ δ_d with the achieved γ")
+        warnings.append(f"Alg. 12.1 (regularised): the fault gain in the directions decoupled from d is ≈ 1/δ = "
+                        f"{1 / opts.get('delta', 0.01):.4g}, set by the option delta; very small δ gives huge gains")
+    L, V = res.generator.matrices["L"], res.generator.matrices["V"]
+    ric = {k: v for k, v in res.checks.items() if k.startswith("riccati")}
+    checks = {"form": form, **ric}
+    if form == "essential":
+        from fdi_cli.design.optimal.unified import residual_models
+
+        checks["coinner_error_VNd"] = coinner_error(residual_models(plant, L, V)[0])
+    return L, V, form, section, checks, notes, warnings, res.generator.matrices.get("riccati_solution")
+
+
+def _min_far(plant, opts, form):
+    """PMin-SDFA: Thm 12.8 (essential) or Alg. 12.2 by regularisation (general)."""
+    from fdi_cli.design.optimal.unified import design_unified, design_unified_general, residual_models
+    from fdi_cli.numerics.factorization import coinner_error
+    from fdi_cli.numerics.norms import hinf_norm
+
+    ess = min_far_essential_defect(plant)
+    if form == "essential" and ess:
+        raise MethodNotApplicable(NAME, f"Thm 12.8 (essential PMin-SDFA, (12.52)–(12.54)): {ess}; "
+                                  "use form: general (Alg. 12.2)")
+    if form == "auto":
+        form = "general" if ess else "essential"
+    fm = _fault_model(plant)
+    notes, warnings = [], []
+    if form == "essential":
+        try:
+            res = design_unified(fm, {})
+        except MethodNotApplicable as exc:
+            raise _reraise(exc, "Thm 12.8") from None
+        L, V = res.generator.matrices["L"], res.generator.matrices["V"]
+        checks = {"form": form, **{k: v for k, v in res.checks.items() if k.startswith("riccati")}}
+        checks["coinner_error_VNf"] = coinner_error(residual_models(plant, L, V)[1])
+        if checks["coinner_error_VNf"] > COINNER_TOL:
+            raise NumericsError(f"{NAME}: V N̂_f is not co-inner (error {checks['coinner_error_VNf']:.2e})")
+        section = "Ding 2008, Thm 12.7 / Thm 12.8 ((12.65) CT, (12.66) DT in filter-DARE form)"
+        notes.append("R_opt,FA = G_fo⁻¹ (12.55): V N̂_f is co-inner, every σ_i(V N̂_f(jω)) = 1 (flat index curve, "
+                     "(12.58)), ‖r‖₂ ≈ ‖f‖₂ for weak disturbances (12.60); J_th = δ_f,min / FDR (12.59)")
+        kappa = 1.0
+    else:
+        gd = min_far_general_defect(plant)
+        if gd:
+            raise MethodNotApplicable(NAME, f"Alg. 12.2 (regularised): {gd}")
+        if plant.discrete:
+            warnings.append("Alg. 12.2 is stated for continuous time; the regularised form is applied to the "
+                            "discrete plant as well")
+        try:
+            res = design_unified_general(fm, {"delta": opts.get("delta", 0.01), "epsilon": opts.get("epsilon", 0.0)})
+        except MethodNotApplicable as exc:
+            raise _reraise(exc, "Alg. 12.2 (regularised)") from None
+        L, V = res.generator.matrices["L"], res.generator.matrices["V"]
+        kappa = hinf_norm(residual_models(plant, L, V)[1])
+        if not kappa > 0:
+            raise NumericsError(f"{NAME}: the regularised fault model gives V N̂_f = 0")
+        V = V / kappa
+        checks = {"form": form, **{k: v for k, v in res.checks.items() if k.startswith("riccati")},
+                  "normalisation_kappa": kappa}
+        section = "Ding 2008, Alg. 12.2 (regularised as in the Ch. 12 digest C12.5/C12.10)"
+        if ess:
+            notes.append(f"essential form not applicable ({ess}); general form used")
+        notes.append(f"Alg. 12.2 regularised: F_f → [F_f, δ I], E_f → [E_f, 0] with δ = {opts.get('delta', 0.01):g}, "
+                     f"V rescaled by 1/κ, κ = {kappa:.6g}, so that ‖V N̂_f‖∞ = 1 ((12.75)); the FDR refers to the "
+                     "detectable part f* = V N̂_f f, ‖f*‖₂ ≤ ‖f‖₂ (12.72)–(12.74), with ξ* = 1")
+    return L, V, form, section, checks, notes, warnings, res.generator.matrices.get("riccati_solution")
+
+
+def design_integrated(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Ch. 12: Cor. 12.1 / Alg. 12.1 (objective max_fdr) and Thm 12.8 / Alg. 12.2 (objective
+    min_far), with the corrections of the Ch. 12 digest (induced-gain γ, ξ; ξ as inf over ω; 0.1679)."""
+    from fdi_cli.design.optimal.unified import fdf_generator, residual_models
+    from fdi_cli.numerics.norms import hinf_norm, hminus_details
+
+    reason = _applies(plant)
+    if reason:
+        raise MethodNotApplicable(NAME, reason)
+    objective = opts.get("objective") or "max_fdr"
+    form = opts.get("form") or "auto"
+    far = float(opts.get("far") if opts.get("far") is not None else 0.0)
+    fdr = float(opts.get("fdr") if opts.get("fdr") is not None else 1.0)
+    delta_d = float(opts["delta_d"]) if opts.get("delta_d") is not None else default_delta_d(plant)
+    dfmin = float(opts.get("delta_f_min") or 1.0)
+    solve = _max_fdr if objective == "max_fdr" else _min_far
+    L, V, form, section, checks, notes, warnings, P = solve(plant, opts, form)
+    Nd, Nf = residual_models(plant, L, V)
+    gamma = hinf_norm(Nd) if plant.kd else 0.0
+    hm = hminus_details(Nf)
+    xi = float(hm["value"])
+    if objective == "max_fdr":
+        jth = (1.0 - far) * gamma * delta_d  # (12.19); = (1 − FAR) δ_d for the essential form (12.27)
+        xi_fdr = xi
+        far_out, fdr_out = norm_far(jth, gamma, delta_d), norm_fdr(jth, xi, dfmin)
+        if form == "essential" and abs(gamma - 1.0) > 1e-6:
+            raise NumericsError(f"{NAME}: ‖V N̂_d‖∞ = {gamma:.8g} ≠ 1 for the unified solution (co-inner check failed)")
+    else:
+        xi_fdr = 1.0 if form == "general" else xi  # w.r.t. f* in the general form (12.74)
+        jth = xi_fdr * dfmin / fdr  # (12.14) / (12.59)
+        far_out, fdr_out = norm_far(jth, gamma, delta_d), norm_fdr(jth, xi_fdr, dfmin)
+        if form == "essential" and abs(xi - 1.0) > 1e-5:
+            raise NumericsError(f"{NAME}: ‖V N̂_f‖_− = {xi:.8g} ≠ 1 for the PMin-SDFA filter")
+    if xi <= 1e-10 * max(1.0, float(hinf_norm(Nf))):
+        warnings.append("ξ = ‖R Ḡ_f‖_− = 0 (strictly proper fault channel, zeros on the axis or k_f > m): the "
+                        "norm-based FDR of Def. 12.7 is 0 for the least detectable fault; use objective min_far with "
+                        "form general (Alg. 12.2, detectable part f*) or a test-fault comparison (compare_at_far)")
+    if plant.kf > plant.m:
+        warnings.append(f"k_f = {plant.kf} > m = {plant.m}: ξ is the H− index over the m singular values; faults "
+                        "in the right null space of Ḡ_f are not detectable")
+    from fdi_cli.numerics.zeros import invariant_zeros
+
+    if plant.n and plant.kf == plant.m:
+        z = invariant_zeros(plant.A, plant.Ef, plant.C, plant.Ff)
+        bad = z[np.abs(z) >= 1 - 1e-9] if plant.discrete else z[z.real >= -1e-9 * max(1.0, float(np.max(np.abs(z), initial=1.0)))]
+        if np.isfinite(bad).any():
+            warnings.append(f"non-minimum-phase fault channel (invariant zeros {np.array2string(bad[np.isfinite(bad)], precision=4)}"
+                            "): G_fo⁻¹ replaces them by their mirror images; the fault estimate ‖r‖₂ ≈ ‖f‖₂ holds in "
+                            "energy, not in shape")
+    w, curves = _index_curves(Nd, Nf, gamma)
+    checks.update({
+        "objective": objective, "far": far if objective == "max_fdr" else None,
+        "fdr": fdr if objective == "min_far" else None, "delta_d": delta_d, "delta_f_min": dfmin,
+        "gamma_Rd_hinf": gamma, "xi_Rf_hminus": xi, "xi_omega": hm["omega"],
+        "xi_used_for_fdr": xi_fdr, "Rf_hinf": float(hinf_norm(Nf)),
+        "threshold_l2": jth,
+        "norm_far": far_out, "norm_fdr": fdr_out,
+        "J_0": xi / gamma if gamma > 0 else math.inf,
+        "J_inf": float(np.max(curves[:, 0])) if curves.size and gamma > 0 else math.inf,
+        "evaluation": "J = ‖r‖₂ over the run (Σ ‖r_k‖² ts)^½; RMS over W: threshold J_th/√W",
+    })
+    if objective == "min_far" and delta_d > 0 and gamma > 0 and jth > gamma * delta_d:
+        notes.append(f"J_th = {jth:.6g} ≥ γ δ_d = {gamma * delta_d:.6g}: no disturbance within the bound causes a false "
+                     "alarm (norm-based FAR = 0)")
+    gen = fdf_generator(plant, L, V)
+    names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
+    mats = {"L": L, "V": V, "riccati_solution": P, "J_omega": w, "J_sigma": curves}
+    rg = ResidualGenerator(gen, NAME, opts, names, mats)
+    notes.insert(0, f"{section}; threshold J_th = {jth:.6g} for J = ‖r‖₂")
+    return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
+
+
+# ---------------------------------------------------------------------------------------------
+# stochastic variant (Sec. 12.4)
+# ---------------------------------------------------------------------------------------------
+def chi2_far_bound(m_r: int, s: int, noncentrality: float, threshold: float | None = None,
+                   normalised: bool = False) -> float:
+    """FAR bound of the statistic r_{k−s,k}ᵀ Σ̃⁻¹ r_{k−s,k} (Ding 2008, Sec. 12.4):
+
+    (12.85) α ≤ 1 − P(χ²(m_r(s+1), δ²_{r_d}) ≤ δ²_{r_d}) (``threshold`` None: J_th = δ²_{r_d});
+    (12.88) α ≤ 1 − P(χ²(m_r(s+1), δ²_{r_d}) ≤ J_th) for a given threshold (e.g. from (12.59));
+    (12.86) ``normalised``: the book's statement for the statistic divided by δ²_{r_d},
+    α ≤ 1 − P(χ²(m_r(s+1), 1) ≤ 1) (the digest notes that normalising also scales the non-centrality).
+    """
+    from scipy.stats import ncx2
+
+    df = int(m_r) * (int(s) + 1)
+    if normalised:
+        return float(ncx2.sf(1.0, df, 1.0))
+    nc = float(noncentrality)
+    jt = nc if threshold is None else float(threshold)
+    if nc <= 0:
+        from scipy.stats import chi2
+
+        return float(chi2.sf(jt, df))
+    return float(ncx2.sf(jt, df, nc))
+
+
+def chi2_fdr(m_r: int, s: int, fault_noncentrality: float, threshold: float) -> float:
+    """FDR of the χ² statistic for a fault adding non-centrality δ²_f (12.87): P(χ²(m_r(s+1), δ²_f) > J_th)."""
+    from scipy.stats import ncx2
+
+    return float(ncx2.sf(float(threshold), int(m_r) * (int(s) + 1), float(fault_noncentrality)))
+
+
+# ---------------------------------------------------------------------------------------------
+# simulation helpers (Monte Carlo check and comparison)
+# ---------------------------------------------------------------------------------------------
+def _stable(sys: SS) -> SS:
+    from fdi_cli.numerics.norms import stable_part
+
+    return stable_part(sys, "residual energy")
+
+
+def _decay_and_speed(systems) -> tuple[float, float]:
+    slow, fast = math.inf, 0.0
+    for s in systems:
+        p = s.poles()
+        if s.discrete and p.size:
+            p = np.log(np.where(np.abs(p) > 1e-300, p, 1e-300).astype(complex)) / s.ts
+        if p.size:
+            slow = min(slow, float(np.min(-p.real)))
+            fast = max(fast, float(np.max(np.abs(p))))
+    if not math.isfinite(slow) or slow <= 0:
+        slow = 1.0
+    return slow, max(fast, slow)
+
+
+def sim_grid(systems, duration: float | None = None, ts: float | None = None, settle: float | None = None):
+    """(ts, N_signal, N_total): sample time, samples of the test signal, and of the run with a settling
+    tail (signals are zero after N_signal, so ‖r‖₂ over the run is the infinite-horizon L2 norm up to
+    e^{−8}). Discrete systems keep their own ts."""
+    disc = [s for s in systems if s.discrete]
+    slow, fast = _decay_and_speed(systems)
+    settle = settle if settle is not None else min(12.0 / slow, 1e4)
+    duration = duration if duration is not None else max(4.0 * settle, 10.0)
+    if disc:
+        ts = disc[0].ts
+    elif ts is None:
+        ts = min(0.05 / fast, (duration + settle) / 2000.0)
+        ts = max(ts, (duration + settle) / 4e5)
+    n_sig = int(round(duration / ts))
+    n_tot = n_sig + int(math.ceil(settle / ts))
+    return float(ts), n_sig, n_tot
+
+
+def discretised(sys: SS, ts: float) -> SS:
+    """ZOH discretisation of a stable continuous system (identity for a discrete one)."""
+    if sys.discrete:
+        return sys
+    from fdi_cli.model.plant import zoh
+
+    if sys.n == 0:
+        return SS(np.zeros((0, 0)), np.zeros((0, sys.n_inputs)), np.zeros((sys.n_outputs, 0)), sys.D, ts)
+    Ad, Bd = zoh(sys.A, sys.B, ts)
+    return SS(Ad, Bd, sys.C, sys.D, ts)
+
+
+def l2_energy(Y: np.ndarray, dt: float) -> np.ndarray:
+    """‖y‖₂ per run, (Σ_k ‖y_k‖² dt)^½; Y of shape (runs, N, q)."""
+    return np.sqrt(np.maximum((np.asarray(Y) ** 2).sum(axis=(1, 2)) * dt, 0.0))
+
+
+def _peak_direction(sys: SS, smallest: bool) -> tuple[float, np.ndarray, float]:
+    """(ω, v, σ): frequency and right singular vector of the largest (or, ``smallest``, the smallest
+    of the min(ny, nu)) singular value, by grid + bounded refinement."""
+    from scipy.optimize import minimize_scalar
+
+    from fdi_cli.numerics.norms import frequency_grid
+
+    w = np.concatenate([[0.0], frequency_grid(sys, 800)])
+    if sys.discrete:
+        w = w[w <= math.pi / sys.ts]
+    G = sys.at_frequencies(w)
+    k = min(sys.n_outputs, sys.n_inputs) - 1
+    sv = np.linalg.svd(G, compute_uv=False)[:, k if smallest else 0]
+    i = int(np.argmin(sv) if smallest else np.argmax(sv))
+
+    def f(x):
+        s = np.linalg.svd(sys.at_frequencies(np.array([x]))[0], compute_uv=False)
+        return s[k] if smallest else -s[0]
+
+    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+    wbest = float(w[i])
+    if hi > lo:
+        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(hi, 1e-12)})
+        if r.success and f(r.x) < f(wbest):
+            wbest = float(r.x)
+    g = sys.at_frequencies(np.array([wbest]))[0]
+    _, s, Vh = np.linalg.svd(g)
+    j = k if smallest else 0
+    return wbest, Vh[j].conj(), float(s[j])
+
+
+def worst_case_signal(sys: SS, ts: float, n_sig: int, smallest: bool = False) -> np.ndarray:
+    """A unit-energy input (N, nu) in the direction of the largest (``smallest``: least) gain of
+    ``sys``: a sinusoid at the extremal frequency in the singular direction, tapered (Hann) edges."""
+    w, v, _ = _peak_direction(sys, smallest)
+    t = np.arange(n_sig) * ts
+    if w * ts < 1e-12 or not np.any(np.abs(v.imag) > 1e-12) and w == 0.0:
+        sig = np.outer(np.ones(n_sig), v.real if np.linalg.norm(v.real) > 0 else np.abs(v))
+    else:
+        sig = np.real(np.exp(1j * w * t)[:, None] * v[None, :])
+    taper = np.ones(n_sig)
+    nt = max(1, n_sig // 20)
+    ramp = 0.5 * (1 - np.cos(np.pi * np.arange(nt) / nt))
+    taper[:nt], taper[-nt:] = ramp, ramp[::-1]
+    sig = sig * taper[:, None]
+    return sig / max(math.sqrt(float((sig ** 2).sum()) * (ts if not sys.discrete else 1.0)), 1e-300)
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.99) -> tuple[float, float]:
+    from scipy.stats import beta
+
+    a = 1 - level
+    lo = 0.0 if k == 0 else float(beta.ppf(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(1 - a / 2, k + 1, n - k))
+    return lo, hi
+
+
+def monte_carlo_rates(plant, result: DesignResult, runs: int = 400, seed: int = 0, direction: str = "worst",
+                      duration: float | None = None, ts: float | None = None) -> dict:
+    """Empirical FAR and FDR of an integrated design against its norm-based values (checks).
+
+    FAR: f = 0, d of unit energy scaled by ρ δ_d with ρ ~ U(0, 1) — ``direction`` ``worst`` (tapered
+    sinusoid in the direction of ‖R Ḡ_d‖∞; by linearity one simulation serves every run, J = ρ δ_d J₁)
+    or ``random`` (independent piecewise-constant random levels of
+    :func:`fdi_cli.simulate.signals.disturbance_signals`, the bounded disturbances of the assessment);
+    FDR: d = 0, f of the least detectable direction (``worst``) or random, with ‖f‖₂ = δ_f,min/U,
+    U ~ U(0, 1] (the probabilistic reading of Def. 12.7, module docstring). Residuals are simulated on
+    the composition generator ∘ plant (cancelled unstable plant modes removed, ZOH) with
+    :func:`fdi_cli.simulate.lti.simulate`, the signals being followed by a settling tail so that
+    J = ‖r‖₂ is the L2 norm on [0, ∞); J is compared with ``threshold_l2``. Returns the empirical
+    rates with 99 % Clopper–Pearson intervals next to the norm-based ones.
+    """
+    from fdi_cli.model.internal import internal_form
+    from fdi_cli.model.plant import DisturbanceGroup
+    from fdi_cli.simulate.lti import simulate
+    from fdi_cli.simulate.signals import disturbance_signals
+
+    if direction not in ("worst", "random"):
+        raise ValueError(f"direction must be worst or random, got {direction!r}")
+    ch = result.checks
+    form = internal_form(plant, result.generator.system)
+    Rd, Rf = _stable(form.block("d")), _stable(form.block("f"))
+    slow, fast = _decay_and_speed([Rd, Rf])
+    settle = min(12.0 / slow, 1e4)
+    if direction == "worst":
+        duration = duration if duration is not None else 4.0 * settle
+    else:
+        duration = duration if duration is not None else 2.0 * settle
+        ts = ts if ts is not None else max(0.005 / fast, (duration + settle) / 20000.0)
+    tsg, n_sig, n_tot = sim_grid([Rd, Rf], duration, ts, settle)
+    edt = 1.0 if (plant.discrete or Rd.discrete) else tsg
+    Rd_d, Rf_d = discretised(Rd, tsg), discretised(Rf, tsg)
+    rng = np.random.default_rng(seed)
+    jth = float(ch["threshold_l2"])
+    out = {"runs": runs, "direction": direction, "ts": tsg, "samples": n_tot, "threshold_l2": jth}
+
+    def energies(sys_d, sys_c, k, smallest, scale):
+        """J per run for inputs of unit energy times ``scale`` (runs,), and the gains ‖r‖/‖input‖."""
+        if direction == "worst":
+            U = np.zeros((1, n_tot, k))
+            U[0, :n_sig] = worst_case_signal(sys_c, tsg, n_sig, smallest)
+            j1 = float(l2_energy(simulate(sys_d, U), edt)[0]) / float(l2_energy(U, edt)[0])
+            return j1 * scale, np.array([j1])
+        grp = (DisturbanceGroup("all", tuple(range(k)), "l2", 1.0),)
+        U = np.zeros((runs, n_tot, k))
+        U[:, :n_sig] = disturbance_signals(grp, np.arange(n_sig) * tsg, runs, rng, edt)
+        g = l2_energy(simulate(sys_d, U, chunk=min(runs, 256)), edt) / np.maximum(l2_energy(U, edt), 1e-300)
+        return g * scale, g
+
+    if plant.kd:
+        rho = rng.uniform(0.0, 1.0, runs) * float(ch["delta_d"])
+        J, g = energies(Rd_d, Rd, plant.kd, False, rho)
+        k = int(np.sum(J > jth))
+        out.update({"far_empirical": k / runs, "far_interval_99": clopper_pearson(k, runs),
+                    "far_norm": ch["norm_far"], "disturbance_gain_max": float(np.max(g)),
+                    "gamma": ch["gamma_Rd_hinf"]})
+    size = float(ch["delta_f_min"]) / (1.0 - rng.uniform(0.0, 1.0, runs))  # δ_f,min / U, U ∈ (0, 1]
+    Jf, g = energies(Rf_d, Rf, plant.kf, True, size)
+    k = int(np.sum(Jf > jth))
+    out.update({"fdr_empirical": k / runs, "fdr_interval_99": clopper_pearson(k, runs), "fdr_norm": ch["norm_fdr"],
+                "fault_gain_min": float(np.min(g)), "xi": ch["xi_used_for_fdr"]})
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# comparison at the same FAR (Sec. 12.2.4)
+# ---------------------------------------------------------------------------------------------
+#: relative size of R_d (fdi_cli.model.internal.relative_transfer) below which d is decoupled
+DECOUPLED_RTOL = 1e-8
+
+DEFAULT_COMPARE = ("integrated", "unified", "h2h2", "hinf_to_hminus", "uido")
+
+
+def _design_entry(plant, entry):
+    """(label, SS generator | None, reason | None, section) for a method entry: a registered name,
+    (label, name, options), or (label, SS) / (label, DesignResult) for a generator built elsewhere."""
+    from fdi_cli.design.registry import get_method
+    from fdi_cli.errors import FdiError
+    from fdi_cli.model.options import validate_options
+
+    if isinstance(entry, str):
+        label, name, options = entry, entry, {}
+    elif len(entry) == 2 and isinstance(entry[1], (SS, DesignResult)):
+        obj = entry[1]
+        sys = obj if isinstance(obj, SS) else obj.generator.system
+        return entry[0], sys, None, "given"
+    elif len(entry) == 3:
+        label, name, options = entry
+    else:
+        raise ValueError(f"compare_at_far: method entry {entry!r} is not a name, (label, name, options) or (label, SS)")
+    try:
+        m = get_method(name)
+    except KeyError:
+        return label, None, f"unknown method {name!r}", ""
+    reason = m.applies(plant)
+    if reason:
+        return label, None, reason, m.section
+    try:
+        opts = validate_options(m.options, dict(options or {}), f"compare.{label}", None)
+        res = m.design(plant, opts)
+    except FdiError as exc:
+        return label, None, str(exc), m.section
+    return label, res.generator.system, None, m.section
+
+
+def _fault_profiles(plant, test_faults, t: np.ndarray, edt: float) -> dict:
+    """label -> (N, k_f) fault signal on the grid t (zero after the signal window)."""
+    from fdi_cli.simulate.signals import fault_signal
+
+    kf, N = plant.kf, t.size
+    T = t[-1] + (t[1] - t[0] if N > 1 else 1.0)
+
+    def pulse(vec):
+        vec = np.asarray(vec, float).reshape(kf)
+        sig = np.outer(np.ones(N), vec)
+        nrm = math.sqrt(float((sig ** 2).sum()) * edt)
+        return sig / max(nrm, 1e-300)
+
+    out = {}
+    if test_faults is None:
+        for f in plant.additive_faults:
+            v = np.zeros(kf)
+            v[f.column] = 1.0
+            out[f.name] = pulse(v)
+        return out
+    for label, spec in dict(test_faults).items():
+        if isinstance(spec, str):
+            f = plant.fault(spec)
+            v = np.zeros(kf)
+            v[f.column] = 1.0
+            out[label] = pulse(v)
+        elif isinstance(spec, dict):
+            if "fault" in spec:
+                v = np.zeros(kf)
+                v[plant.fault(spec["fault"]).column] = 1.0
+            else:
+                v = np.asarray(spec["vector"], float).reshape(kf)
+            scen = {"start": spec.get("start", 0.0), "shape": spec.get("shape", "step"),
+                    "magnitude": spec.get("magnitude", 1.0), "frequency": spec.get("frequency"),
+                    "duration": spec.get("duration"), "slope": spec.get("slope")}
+            prof = fault_signal(scen, t)
+            if spec.get("duration") is not None and scen["shape"] != "pulse":
+                prof = np.where(t < scen["start"] + spec["duration"], prof, 0.0)
+            out[label] = prof[:, None] * v[None, :]
+        else:
+            arr = np.asarray(spec, float)
+            if arr.ndim == 1:
+                out[label] = pulse(arr)
+            else:
+                if arr.shape[1] != kf or arr.shape[0] > N:
+                    raise ValueError(f"test fault {label!r}: expected (≤ {N}, {kf}) samples, got {arr.shape}")
+                sig = np.zeros((N, kf))
+                sig[:arr.shape[0]] = arr
+                out[label] = sig
+    del T
+    return out
+
+
+def compare_at_far(plant, far: float, methods=DEFAULT_COMPARE, test_faults=None, delta_d: float | None = None,
+                   duration: float | None = None, ts: float | None = None, settle: float | None = None) -> dict:
+    """Design each applicable method and set its threshold at the same norm-based FAR, then report
+    for every test fault whether it is detected (Ding 2008, Sec. 12.2.4, Thms 12.4–12.6; digest C12.6).
+
+    For each generator: γ = ‖R_d‖∞ of the composition generator ∘ plant, J_th = (1 − FAR) γ δ_d
+    (12.19), and per test fault f (d = 0) the residual energy ‖r_f‖₂ (simulated until it has decayed,
+    so it is the L2 norm on [0, ∞)). A fault is ``detected`` if ‖r_f‖₂ > J_th (detected in the absence
+    of d — the membership test of the SDF (12.17) with d = 0) and ``detected_for_all_d`` if
+    ‖r_f‖₂ − γ δ_d > J_th (the conservative test of the digest C12.6: detected whatever the admissible
+    d). ``margin`` = ‖r_f‖₂ / J_th. Both tests are monotone in ‖r_f‖₂/γ, which the unified solution
+    maximises for every fault signal (‖Q Ḡ_f f‖₂ ≤ ‖Q Ḡ_d‖∞ ‖G_do⁻¹ Ḡ_f f‖₂), so its SDF contains the
+    others' (Thm 12.6).
+
+    ``methods``: registered names (default options), (label, name, options) or (label, SS | DesignResult)
+    for generators built elsewhere ([u; y] → r). ``test_faults``: None (one unit-energy pulse per
+    declared additive fault), or a dict label → fault name | k_f vector (unit-energy pulse in that
+    direction) | dict(fault or vector, shape, magnitude, start, duration, frequency [Hz], as
+    :func:`fdi_cli.simulate.signals.fault_signal`) | (N, k_f) samples on the grid. Returns a
+    JSON-serialisable dict.
+    """
+    from fdi_cli.model.internal import internal_form, relative_transfer
+    from fdi_cli.numerics.norms import hinf_norm
+    from fdi_cli.simulate.lti import simulate
+
+    if not 0.0 <= far <= 1.0:
+        raise ValueError(f"far must be in [0, 1], got {far}")
+    delta_d = float(delta_d) if delta_d is not None else default_delta_d(plant)
+    designs, info = [], {}
+    for entry in methods:
+        label, sysg, reason, section = _design_entry(plant, entry)
+        if sysg is None:
+            info[label] = {"applies": False, "reason": reason, "section": section}
+            continue
+        form = internal_form(plant, sysg)
+        try:
+            Rd = _stable(form.block("d")) if plant.kd else None
+            Rf = _stable(form.block("f"))
+        except NumericsError as exc:
+            info[label] = {"applies": False, "reason": f"unstable residual: {exc}", "section": section}
+            continue
+        decoupled = Rd is None or relative_transfer(plant, sysg, "d") <= DECOUPLED_RTOL
+        gamma = 0.0 if decoupled else hinf_norm(Rd)  # exact decoupling: γ is rounding noise, take 0
+        jth = (1.0 - far) * gamma * delta_d
+        info[label] = {"applies": True, "reason": None, "section": section, "gamma": float(gamma),
+                       "threshold_l2": float(jth), "order": int(sysg.n), "decoupled_from_d": bool(decoupled),
+                       "known_input_decoupling": float(relative_transfer(plant, sysg, "u")) if plant.ku else 0.0}
+        floor = 1e-7 * float(hinf_norm(Rf)) if Rf.n_inputs else 0.0
+        designs.append((label, Rf, gamma, jth, floor))
+    out = {"far": float(far), "delta_d": delta_d, "methods": info, "faults": {}, "detected_by": {},
+           "basis": "J = ‖r‖₂; J_th = (1 − FAR) ‖R_d‖∞ δ_d (Ding 2008, (12.19)); detected: ‖r_f‖₂ > J_th (d = 0); "
+                    "detected_for_all_d: ‖r_f‖₂ − γ δ_d > J_th"}
+    if not designs:
+        return out
+    tsg, n_sig, n_tot = sim_grid([d[1] for d in designs], duration, ts, settle)
+    edt = 1.0 if plant.discrete else tsg
+    t = np.arange(n_sig) * tsg
+    profiles = _fault_profiles(plant, test_faults, t, edt)
+    out.update({"ts": tsg, "signal_duration": n_sig * tsg, "run_duration": n_tot * tsg})
+    sims = {label: discretised(Rf, tsg if not Rf.discrete else Rf.ts) for label, Rf, _, _, _ in designs}
+    for flabel, sig in profiles.items():
+        U = np.zeros((1, n_tot, plant.kf))
+        U[0, :n_sig] = sig
+        fen = float(l2_energy(U, edt)[0])
+        res = {}
+        for label, _, gamma, jth, floor in designs:
+            rf = float(l2_energy(simulate(sims[label], U), edt)[0])
+            seen = rf > floor * fen  # not a numerical cancellation (decoupled fault)
+            res[label] = {"residual_l2": rf, "gain": rf / fen if fen > 0 else None,
+                          "margin": rf / jth if jth > 0 else None,
+                          "detected": bool(seen and rf > jth),
+                          "detected_for_all_d": bool(seen and rf - gamma * delta_d > jth),
+                          "normalised_residual": rf / gamma if gamma > 0 else None}
+        out["faults"][flabel] = {"fault_l2": fen, "results": res}
+        out["detected_by"][flabel] = [lab for lab, v in res.items() if v["detected"]]
+    return out
+
+
+METHODS = [Method(
+    name=NAME,
+    section="Ding 2008, Ch. 12 (Sec. 12.1–12.4: Thm 12.2 / Alg. 12.1, Thm 12.8 / Alg. 12.2)",
+    summary="integrated FAR/FDR design: max FDR for a given norm-based FAR (unified solution / Alg. 12.1) or "
+            "min FAR for a given FDR (Thm 12.8 / Alg. 12.2); threshold and norm-based FAR/FDR reported",
+    options=OPTIONS,
+    conditions="faults declared, (C, A) detectable; max_fdr: k_d > 0 (essential: rank Ḡ_d = m, no zeros of the "
+               "d-model on the jω axis or at ∞; else regularised Alg. 12.1); min_far: rank Ḡ_f = m (essential: "
+               "rank [A − pI, E_f; C, F_f] = n + m on the boundary; else regularised Alg. 12.2)",
+    applies=_applies,
+    design=design_integrated,
+    priority=3,
+)]

@@ -1,0 +1,274 @@
+"""FDF design for stochastically uncertain discrete-time plants (Ding 2008, Sec. 8.5, Alg. 8.3).
+
+Plant (8.52)–(8.54): x(k+1) = (A + Σ p_i A_i) x + (B + Σ p_i B_i) u + (E_d + Σ p_i E_i) d + E_f f,
+y = (C + Σ p_i C_i) x + (D + Σ p_i D_i) u + (F_d + Σ p_i F_i) d + F_f f, p_i zero-mean white with
+variance σ_i² (digest §0). FDF x̂(k+1) = A x̂ + B u + L(y − ŷ), r = V(y − ŷ).
+
+``stochastic-refmodel`` (Alg. 8.3, LMIs (8.90)–(8.95) with the [FIX]es of the Ch. 8 digest §1.13:
+α2² in (8.92), and P1 A_i − Y C_i in the **x**-column of P̄N_i in (8.93)): one SDP
+min w1 α1² + w2 α2² for a given γ1 (auto: the smallest feasible γ1 by bisection, times 1 + slack),
+with γ2² a variable, P = blkdiag(P1, P2) for ξ = [ē; x_ref], P̄ = blkdiag(P3, P1) for x_r = [x; e] and
+L = P1⁻¹Y. The certified bounds (Thms 8.2, 8.3), stated rigorously (the book drops cross terms, digest
+§1.11/§1.12; a factor 2 restores them, 1 for the variance when V D_i = V F_i = 0):
+
+* mean:      ‖r̄(k) − r_ref(k)‖² ≤ 2 (α1² Σ_{j<k} ‖[d; f](j)‖² + α2² ‖[d; f](k)‖²)
+* variance:  σ_r²(k) ≤ c (γ1² Σ_{j<k} ‖[u; d; f](j)‖² + γ2² ‖[u; d; f](k)‖²),  c ∈ {1, 2}
+
+for x(0) = x̂(0) = 0. ``stochastic-refmodel-alt`` (Alg. 8.4) is not delivered (see the issue report).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.registry import Method
+from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.spec.schema import F, Map, Num, Str
+
+OPTIONS = Map({
+    "gamma1": F(Num("γ1 of (8.86)/(8.94) (the variance bound); auto: smallest feasible × (1 + gamma1_slack)",
+                    exclusive_minimum=0)),
+    "gamma1_slack": F(Num("relative slack on the smallest feasible γ1 when gamma1 is auto", minimum=0), default=0.2),
+    "w1": F(Num("weight of α1² (state part of the mean tracking error)", minimum=0), default=1.0),
+    "w2": F(Num("weight of α2² (feedthrough part)", minimum=0), default=1.0),
+    "w3": F(Num("weight of γ2² (variance feedthrough part)", minimum=0), default=1e-3),
+    "V": F(Str("post-filter V: opt (V_opt of the reference model, as in Ex. 8.3), identity or free (free V with "
+               "an automatic γ1 drives V → 0, the degenerate r ≡ 0)", enum=["free", "opt", "identity"]), default="opt"),
+    "solver": F(Str("SDP solver (auto: Clarabel, then SCS)", enum=["auto", "CLARABEL", "SCS"]), default="auto"),
+    "lmi_tol": F(Num("strictness margin of the LMIs, relative to the data scale", exclusive_minimum=0), default=1e-9),
+})
+
+
+def _solvers(opts):
+    s = opts.get("solver", "auto")
+    return ("CLARABEL", "SCS") if s in (None, "auto") else (s,)
+
+
+def _defect(plant) -> str | None:
+    from fdi_cli.analysis.robust import ms_stability
+    from fdi_cli.design.observer_parity.fdf import detectability_defect
+    from fdi_cli.model.uncertainty import get_uncertainty
+
+    try:
+        unc = get_uncertainty(plant)
+    except Exception as exc:  # noqa: BLE001
+        return f"the declared uncertainty is invalid: {exc}"
+    if unc is None:
+        return "no model uncertainty is declared (spec key uncertainty: stochastic)"
+    if unc.kind != "stochastic":
+        return f"the declared uncertainty is {unc.kind}; this method needs stochastic"
+    if not plant.discrete:
+        return "Alg. 8.3 is for discrete-time plants (discretise the plant, plant.domain: discrete)"
+    if plant.m == 0:
+        return "the plant has no outputs"
+    det = detectability_defect(plant.A, plant.C, True)
+    if det:
+        return det
+    ms = ms_stability(plant.A, [t["A"] for t in unc.terms], unc.variances, lmi=False)
+    if not ms["stable"]:
+        return (f"the plant is not mean-square stable (Lemma 8.4: ρ(A⊗A + Σσ_i²A_i⊗A_i) = {ms['rho']:.4g} ≥ 1); "
+                "Alg. 8.3 assumes MS stability")
+    return None
+
+
+class Alg83Data:
+    """Data of (8.90)–(8.95) for a plant, its stochastic terms and the reference model (L_opt, V_opt)."""
+
+    def __init__(self, plant, unc, Lopt, Vopt):
+        self.p, self.unc = plant, unc
+        A, C, Ed, Fd, Ef, Ff = plant.A, plant.C, plant.Ed, plant.Fd, plant.Ef, plant.Ff
+        self.Aref, self.Edr, self.Efr = A - Lopt @ C, Ed - Lopt @ Fd, Ef - Lopt @ Ff
+        self.Cref, self.Fdr, self.Ffr = Vopt @ C, Vopt @ Fd, Vopt @ Ff
+        self.terms = [(t, v) for t, v in zip(unc.terms, unc.variances) if v > 0]
+        self.kr = Vopt.shape[0]
+
+    def feedthrough_uncertain(self, V) -> bool:
+        return any(np.any(V @ t["D"]) or np.any(V @ t["Fd"]) for t, _ in self.terms)
+
+    def blocks(self, P1, P2, P3, Y, V, a1, a2, g1sq, g2):
+        """name -> (matrix, sign, strict) of (8.90)–(8.95); sign +1: ≻/⪰ 0, −1: ≺/⪯ 0."""
+        from fdi_cli.analysis.robust import I, Z, bmat
+
+        p = self.p
+        n, ku, kd, kf = p.n, p.ku, p.kd, p.kf
+        A, B, C, Ed, Fd, Ef, Ff = p.A, p.B, p.C, p.Ed, p.Fd, p.Ef, p.Ff
+        kr = self.kr
+        X13 = P1 @ A - Y @ C
+        X15, X16 = P1 @ Ed - Y @ Fd, P1 @ Ef - Y @ Ff
+        R = [[P1, Z(n, n), X13, Z(n, n), X15, X16],
+             [Z(n, n), P2, Z(n, n), P2 @ self.Aref, P2 @ self.Edr, P2 @ self.Efr],
+             [X13.T, Z(n, n), P1, Z(n, n), Z(n, kd), Z(n, kf)],
+             [Z(n, n), (P2 @ self.Aref).T, Z(n, n), P2, Z(n, kd), Z(n, kf)],
+             [X15.T, (P2 @ self.Edr).T, Z(kd, n), Z(kd, n), I(kd), Z(kd, kf)],
+             [X16.T, (P2 @ self.Efr).T, Z(kf, n), Z(kf, n), Z(kf, kd), I(kf)]]
+        out = {"(8.90)": (bmat(R), 1, True)}
+        out["(8.91)"] = (bmat([[P1, Z(n, n), (V @ C).T], [Z(n, n), P2, -self.Cref.T],
+                               [V @ C, -self.Cref, a1 * I(kr)]]), 1, False)
+        N2d, N2f = V @ Fd - self.Fdr, V @ Ff - self.Ffr
+        out["(8.92) [FIX] α2²"] = (bmat([[I(kd), Z(kd, kf), N2d.T], [Z(kf, kd), I(kf), N2f.T],
+                                          [N2d, N2f, a2 * I(kr)]]), 1, False)
+        # (8.93): columns of N: (x, e, u, d, f); P̄ = blkdiag(P3, P1)
+        Pbar = bmat([[P3, Z(n, n)], [Z(n, n), P1]])
+        PN0 = bmat([[P3 @ A, Z(n, n), P3 @ B, P3 @ Ed, P3 @ Ef],
+                    [Z(n, n), X13, Z(n, ku), X15, X16]])
+        PNs = []
+        for t, _ in self.terms:
+            PNs.append(bmat([[P3 @ t["A"], Z(n, n), P3 @ t["B"], P3 @ t["Ed"], Z(n, kf)],
+                             [P1 @ t["A"] - Y @ t["C"], Z(n, n), P1 @ t["B"] - Y @ t["D"], P1 @ t["Ed"] - Y @ t["Fd"],
+                              Z(n, kf)]]))
+        k = ku + kd + kf
+        l = len(PNs)
+        Ptil = bmat([[Pbar, Z(2 * n, k)], [Z(k, 2 * n), I(k)]])
+        rows = [[-Ptil, PN0.T] + [PN.T for PN in PNs]]
+        rows.append([PN0, -Pbar] + [Z(2 * n, 2 * n)] * l)
+        for i, (PN, (_, v)) in enumerate(zip(PNs, self.terms)):
+            rows.append([PN, Z(2 * n, 2 * n)] + [(-Pbar / v if j == i else Z(2 * n, 2 * n)) for j in range(l)])
+        out["(8.93) [FIX] x-column"] = (bmat(rows), -1, True)
+        # (8.94)
+        Cr0 = bmat([[Z(kr, n), V @ C]])
+        Crs = [bmat([[V @ t["C"], Z(kr, n)]]) for t, _ in self.terms]
+        rows = [[-g1sq * Pbar, Cr0.T] + [Cr.T for Cr in Crs]]
+        rows.append([Cr0, -I(kr)] + [Z(kr, kr)] * l)
+        for i, (Cr, (_, v)) in enumerate(zip(Crs, self.terms)):
+            rows.append([Cr, Z(kr, kr)] + [(-I(kr) / v if j == i else Z(kr, kr)) for j in range(l)])
+        out["(8.94)"] = (bmat(rows), -1, False)
+        # (8.95)
+        if l:
+            Trs = [bmat([[V @ t["D"], V @ t["Fd"], Z(kr, kf)]]) for t, _ in self.terms]
+            rows = [[-g2 * I(k)] + [T.T for T in Trs]]
+            for i, (T, (_, v)) in enumerate(zip(Trs, self.terms)):
+                rows.append([T] + [(-I(kr) / v if j == i else Z(kr, kr)) for j in range(l)])
+            out["(8.95)"] = (bmat(rows), -1, False)
+        return out
+
+
+def _solve83(data, g1sq, opts, Vfix, objective=True):
+    import cvxpy as cp
+
+    from fdi_cli.analysis.robust import symm
+    from fdi_cli.numerics.lmi import solve, verify_definite
+
+    p = data.p
+    n, m = p.n, p.m
+    P1, P2, P3 = (cp.Variable((n, n), symmetric=True) for _ in range(3))
+    Y = cp.Variable((n, m))
+    V = cp.Variable((data.kr, m)) if Vfix is None else Vfix
+    a1, a2, g2 = cp.Variable(), cp.Variable(), cp.Variable()
+    sc = max(float(np.max(np.abs(M))) for M in (p.A, p.B, p.C, p.Ed, p.Ef, data.Aref) if M.size)
+    mg = float(opts.get("lmi_tol", 1e-9)) * sc
+    blocks = data.blocks(P1, P2, P3, Y, V, a1, a2, g1sq, g2)
+    cons = [P1 >> mg * np.eye(n), P2 >> mg * np.eye(n), P3 >> mg * np.eye(n), g2 >= 0]
+    for M, sign, strict in blocks.values():
+        k = M.shape[0]
+        cons.append(sign * symm(M) >> (mg if strict else 0.0) * np.eye(k))
+    w1, w2, w3 = float(opts.get("w1", 1.0)), float(opts.get("w2", 1.0)), float(opts.get("w3", 1e-3))
+    obj = cp.Minimize(w1 * a1 + w2 * a2 + w3 * g2) if objective else cp.Minimize(0)
+
+    def val(x):
+        return x if isinstance(x, np.ndarray) else np.asarray(x.value, float)
+
+    def verify():
+        vals = data.blocks(val(P1), val(P2), val(P3), val(Y), val(V), float(a1.value), float(a2.value), g1sq,
+                           float(g2.value))
+        out = {nm: verify_definite(M, nm, s, rtol=1e-7) for nm, (M, s, _) in vals.items()}
+        for nm, X in (("P1", P1), ("P2", P2), ("P3", P3)):
+            out[nm] = verify_definite(val(X), nm, 1, rtol=1e-7)
+        return out
+
+    res = solve(obj, cons, solvers=_solvers(opts), what=f"Alg. 8.3 LMIs (8.90)–(8.95), γ1 = {math.sqrt(g1sq):.4g}",
+                verify=verify)
+    return {"P1": val(P1), "P2": val(P2), "P3": val(P3), "Y": val(Y), "V": val(V), "a1": float(a1.value),
+            "a2": float(a2.value), "g2": float(g2.value), "solver": res.solver, "status": res.status,
+            "margins": res.checks}
+
+
+def _min_gamma1(data, opts, Vfix) -> float:
+    """Smallest feasible γ1 by bisection on log γ1 (γ1² multiplies the variable P̄ in (8.94))."""
+    lo, hi = 1e-3, 1e3
+
+    def feasible(g):
+        try:
+            _solve83(data, g * g, opts, Vfix, objective=False)
+            return True
+        except NumericsError:
+            return False
+
+    if not feasible(hi):
+        raise NumericsError(f"Alg. 8.3: (8.90)–(8.95) infeasible even for γ1 = {hi:g} (is the plant MS stable and the "
+                            "reference model stable?)")
+    for _ in range(16):
+        mid = math.sqrt(lo * hi)
+        if feasible(mid):
+            hi = mid
+        else:
+            lo = mid
+        if hi / lo < 1.05:
+            break
+    return hi
+
+
+def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Alg. 8.3 ((8.90)–(8.95)) with the [FIX]es of the Ch. 8 digest §1.13; L = P1⁻¹Y."""
+    from fdi_cli.analysis.robust import ms_stability
+    from fdi_cli.design.optimal.unified import fdf_generator
+    from fdi_cli.design.robust.refmodel import _reference
+    from fdi_cli.model.uncertainty import get_uncertainty
+
+    reason = _defect(plant)
+    if reason:
+        raise MethodNotApplicable("stochastic-refmodel", reason)
+    unc = get_uncertainty(plant)
+    Lopt, Vopt, ref = _reference(plant, {"reference": "auto"})
+    data = Alg83Data(plant, unc, Lopt, Vopt)
+    choice = opts.get("V", "opt")
+    Vfix = Vopt if choice == "opt" else (np.eye(plant.m) if choice == "identity" else None)
+    g1 = opts.get("gamma1")
+    g1min = None
+    if g1 is None:
+        g1min = _min_gamma1(data, opts, Vfix)
+        g1 = g1min * (1 + float(opts.get("gamma1_slack", 0.2)))
+    g1 = float(g1)
+    sol = _solve83(data, g1 * g1, opts, Vfix)
+    L = np.linalg.solve(sol["P1"], sol["Y"])
+    V = sol["V"]
+    gen = fdf_generator(plant, L, V)
+    ms = ms_stability(plant.A, [t["A"] for t in unc.terms], unc.variances)
+    c_var = 2.0 if data.feedthrough_uncertain(V) else 1.0
+    checks = {"alpha1": math.sqrt(max(sol["a1"], 0)), "alpha2": math.sqrt(max(sol["a2"], 0)), "gamma1": g1,
+              "gamma1_min": g1min, "gamma2": math.sqrt(max(sol["g2"], 0)), "P1": sol["P1"], "P2": sol["P2"],
+              "P3": sol["P3"], "Y": sol["Y"], "solver": sol["solver"], "status": sol["status"],
+              "lmi_margins": sol["margins"], "L_opt": Lopt, "V_opt": Vopt, "reference": ref,
+              "ms_rho_plant": ms["rho"], "ms_lmi_consistent": ms.get("consistent"),
+              "mean_bound_factor": 2.0, "variance_bound_factor": c_var,
+              "eig_A_minus_LC": [complex(z) for z in np.round(np.linalg.eigvals(plant.A - L @ plant.C), 10)],
+              "L_norm": float(np.linalg.norm(L, 2))}
+    notes = ["Thm 8.2/8.3 bounds stated rigorously: ‖r̄ − r_ref‖² ≤ 2(α1² Σ‖[d; f]‖² + α2² ‖[d; f](k)‖²), "
+             f"σ_r² ≤ {c_var:g}(γ1² Σ‖[u; d; f]‖² + γ2² ‖[u; d; f](k)‖²) (the book's proofs drop the cross terms)",
+             "fixes: α2² in (8.92); P1A_i − YC_i in the x-column of (8.93) (digest §1.13)"]
+    warnings = []
+    if np.linalg.norm(V, 2) < 1e-3 * np.linalg.norm(Vopt, 2):
+        warnings.append(f"degenerate optimum: ‖V‖₂ = {np.linalg.norm(V, 2):.2e} ≈ 0 (r ≈ 0); fix V (option V: opt) "
+                        "or give gamma1")
+    names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
+    rg = ResidualGenerator(gen, "stochastic-refmodel", opts, names, {"L": L, "V": V, "L_opt": Lopt, "V_opt": Vopt})
+    return DesignResult(rg, checks=checks, notes=notes, warnings=warnings)
+
+
+METHODS = [
+    Method(
+        name="stochastic-refmodel",
+        section="Ding 2008, Sec. 8.5, Thms 8.2–8.3, Alg. 8.3 ((8.90)–(8.95), corrected)",
+        summary="FDF for stochastically uncertain DT plants: min mean tracking error to the unified reference, "
+                "variance bounded (γ1, γ2)",
+        options=OPTIONS,
+        conditions="stochastic uncertainty declared; discrete time; plant mean-square stable (Lemma 8.4); "
+                   "(C, A) detectable",
+        applies=_defect,
+        design=design_stochastic_refmodel,
+        priority=1,
+        uses_uncertainty=True,
+    ),
+]

@@ -1,0 +1,767 @@
+"""Norm-based threshold gains by LMIs: nominal, norm-bounded and polytopic uncertainty (Ding 2008, Ch. 9).
+
+Every gain is computed for an uncertain linear system written as a linear fractional transformation
+(LFT) of the residual dynamics with the uncertainty (the form of eqs. 9.21–9.22 and 9.35)::
+
+    x' = A x + Bw w + Bp φ          (x(k+1) = ... if discrete)
+    r  = C x + Dw w + Dp φ
+    z  = Cz x + Dzw w,              φ = Δ z,   Δᵀ Δ ≤ I   (Δ may vary in time)
+
+with w the bounded inputs (u and/or d). For the residual generator composed with the plant
+(internal form, state x_r = [x; z_g]) and ``[ΔA ΔB ΔE_d; ΔC ΔD ΔF_d] = [E; F] Δ [G H J]``,
+``σ̄(Δ) ≤ b`` this is Bp = [E; B_gy F], Dp = D_gy F, Cz = b [G 0], Dzw = b [H J] — the book's
+Ē, D_p F, Ḡ, H̄ of (9.35), normalised by **multiplying** Ḡ, H̄ by the bound (Ch. 8–9 digest §0: the
+"divide by √δ_Δ" of Algs 9.1/9.3/9.5 Step 0 is a typo; Ex. 9.1 reproduces only with multiplication).
+
+Gains (each returns the smallest certified γ and re-verifies the LMI numerically, NumericsError if
+infeasible or not verified):
+
+* :func:`l2_gain` — ‖r‖₂ < γ ‖w‖₂: Theorem 9.1 (9.34, continuous), Theorem 9.2 (9.37, discrete),
+  polytopic Theorems 9.3/9.4 (9.40/9.42, common P). Used by J_th,RMS,2 (Algs 9.1/9.2).
+* :func:`peak_gain` — ‖r‖_peak < γ ‖w‖_peak: Theorem 9.5 (9.43–9.44) / 9.6 (9.45–9.46) with the
+  digest's correction (D_p F instead of γ^{1/2} D_p F in (9.44)), polytopic 9.7/9.8 (9.53–9.56); λ by a
+  line search (grid + golden section). Used by J_th,peak,peak (Algs 9.3/9.4).
+* :func:`peak2_gains` — (γ1, γ2) with ‖r‖_peak < γ1 ‖w‖₂ + γ2 ‖w‖_peak: Theorem 9.9/9.10 (9.58–9.61) for
+  the strictly proper part and (9.57) for the feedthrough; polytopic 9.11/9.12 (9.67–9.70, with the
+  digest's fix γ1² in (9.68)) and (9.66). γ2 is reported in the rigorous unit (a gain, √ of the book's
+  squared bound); ``book_gamma2=True`` reproduces the book's linear use of the squared bound.
+  Used by J_th,peak,2 (Algs 9.5/9.6).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.statespace import SS
+
+
+@dataclass(frozen=True)
+class LFT:
+    """Uncertain system in LFT form (see module docstring); ``ts`` None for continuous time."""
+
+    A: np.ndarray
+    Bw: np.ndarray
+    Bp: np.ndarray
+    C: np.ndarray
+    Dw: np.ndarray
+    Dp: np.ndarray
+    Cz: np.ndarray
+    Dzw: np.ndarray
+    ts: float | None = None
+
+    @property
+    def n(self):
+        return self.A.shape[0]
+
+    @property
+    def nw(self):
+        return self.Bw.shape[1]
+
+    @property
+    def q(self):
+        return self.Bp.shape[1]
+
+    @property
+    def p(self):
+        return self.Cz.shape[0]
+
+    @property
+    def nr(self):
+        return self.C.shape[0]
+
+    @property
+    def discrete(self):
+        return self.ts is not None
+
+    def nominal(self) -> SS:
+        return SS(self.A, self.Bw, self.C, self.Dw, self.ts)
+
+    def with_delta(self, Delta: np.ndarray) -> SS:
+        """The system w → r for a constant Δ (q×p), by closing φ = Δ z."""
+        A = self.A + self.Bp @ Delta @ self.Cz
+        B = self.Bw + self.Bp @ Delta @ self.Dzw
+        C = self.C + self.Dp @ Delta @ self.Cz
+        D = self.Dw + self.Dp @ Delta @ self.Dzw
+        return SS(A, B, C, D, self.ts)
+
+    def columns(self, idx) -> LFT:
+        return replace(self, Bw=self.Bw[:, idx], Dw=self.Dw[:, idx], Dzw=self.Dzw[:, idx])
+
+
+def sampled_lft(lft: LFT, ts: float) -> LFT | None:
+    """The LFT seen by a sampled evaluation of a continuous system: ZOH of the inputs, residual sampled.
+
+    The simulation (and an on-line implementation) holds w over each sample and evaluates r(t_k) only,
+    so the energy of the evaluation is Σ_k ‖r(t_k)‖² ts, **not** ∫‖r‖² dt: the continuous L2 gain does not
+    bound it (sampling folds high-frequency energy; on the DC motor the d_meas channel has a sampled gain
+    0.01351 against the continuous 0.01309). For held w and Δ constant over each sample, the map
+    w_k → r(t_k) is exactly the discrete LFT (e^{A ts}, Γ Bw, Γ Bp, C, Dw, Dp, Cz = 0, Dzw),
+    Γ = ∫_0^ts e^{A s} ds, **provided Cz = 0** (no uncertainty in A or C: then φ = Δ Dzw w is held too).
+    With Cz ≠ 0, φ(t) = Δ Cz x(t) is not held and there is no exact discrete LFT: returns None.
+    """
+    from fdi_cli.model.plant import zoh
+
+    if lft.discrete:
+        return lft
+    if lft.p and np.abs(lft.Cz).max(initial=0.0) > 0.0:
+        return None
+    nw = lft.nw
+    Ad, Bd = zoh(lft.A, np.hstack([lft.Bw, lft.Bp]), float(ts))
+    return LFT(Ad, Bd[:, :nw], Bd[:, nw:], lft.C, lft.Dw, lft.Dp, lft.Cz, lft.Dzw, float(ts))
+
+
+def nominal_lft(sys: SS) -> LFT:
+    n, nw, nr = sys.n, sys.n_inputs, sys.n_outputs
+    return LFT(sys.A, sys.B, np.zeros((n, 0)), sys.C, sys.D, np.zeros((nr, 0)), np.zeros((0, n)),
+               np.zeros((0, nw)), sys.ts)
+
+
+def _reduce(lft: LFT) -> LFT:
+    """Remove unstable modes that appear in no channel (e.g. cancelled plant integrators), balance."""
+    from scipy.linalg import matrix_balance
+
+    from fdi_cli.numerics.norms import stable_part
+
+    nw, q = lft.nw, lft.q
+    big = SS(lft.A, np.hstack([lft.Bw, lft.Bp]), np.vstack([lft.C, lft.Cz]),
+             np.block([[lft.Dw, lft.Dp], [lft.Dzw, np.zeros((lft.p, q))]]), lft.ts)
+    st = stable_part(big, "norm-based threshold (the residual dynamics with the uncertainty channels)")
+    A, B, C, D = st.A, st.B, st.C, st.D
+    if A.size:
+        _, T = matrix_balance(A, permute=False, separate=False)
+        Ti = np.diag(1.0 / np.diag(T))
+        A, B, C = Ti @ A @ T, Ti @ B, C @ T
+    if A.shape[0] == 0:  # static: one dummy decoupled stable state keeps every LMI well formed
+        A = np.array([[0.5 if lft.discrete else -1.0]])
+        B = np.zeros((1, B.shape[1]))
+        C = np.zeros((C.shape[0], 1))
+    nr = lft.nr
+    out = LFT(A, B[:, :nw], B[:, nw:], C[:nr], D[:nr, :nw], D[:nr, nw:], C[nr:], D[nr:, :nw], lft.ts)
+    # scale the φ channel (Δ is invariant under φ → sφ, z → z/s for scalar s)
+    if q and lft.p:
+        a = np.linalg.norm(np.vstack([out.Bp, out.Dp]))
+        b = np.linalg.norm(np.hstack([out.Cz, out.Dzw]))
+        if a > 0 and b > 0:
+            s = math.sqrt(b / a)
+            out = replace(out, Bp=out.Bp * s, Dp=out.Dp * s, Cz=out.Cz / s, Dzw=out.Dzw / s)
+    return out
+
+
+def _minimal(L: LFT) -> LFT:
+    """Minimal realisation of [w φ] → [r z] (after :func:`_reduce`: every removed mode is stable, and a mode
+    that is uncontrollable from [w φ] or unobservable from [r z] stays so when φ = Δ z is closed, so every
+    closed-loop w → r is unchanged). Removes the non-minimal part that carries the generator's exact
+    cancellation of u (R_u = 0 at Δ = 0), which otherwise makes the LMI ill conditioned. Kept as is when
+    the reduction fails or removes nothing."""
+    from fdi_cli.numerics.zeros import minimal_realisation
+
+    if L.n <= 1:
+        return L
+    nw, q, nr = L.nw, L.q, L.nr
+    B = np.hstack([L.Bw, L.Bp])
+    C = np.vstack([L.C, L.Cz])
+    D = np.block([[L.Dw, L.Dp], [L.Dzw, np.zeros((L.p, q))]])
+    try:
+        A, Bm, Cm, _ = minimal_realisation(L.A, B, C, D)
+    except Exception:  # noqa: BLE001 — slycot/control missing or failed: keep the realisation
+        return L
+    A, Bm, Cm = np.asarray(A, float), np.asarray(Bm, float), np.asarray(Cm, float)
+    if A.shape[0] == 0 or A.shape[0] >= L.n:
+        return L
+    ev = np.linalg.eigvals(A)
+    if (np.abs(ev) >= 1).any() if L.discrete else (ev.real >= 0).any():
+        return L
+    A, Bm, Cm = _balanced(A, Bm, Cm, L.discrete)
+    return LFT(A, Bm[:, :nw], Bm[:, nw:], Cm[:nr], L.Dw, L.Dp, Cm[nr:], L.Dzw, L.ts)
+
+
+def _balanced(A, B, C, discrete):
+    """Square-root balanced coordinates of a stable minimal (A, B, C) (equal, diagonal Gramians): the
+    Lyapunov matrices of the LMIs are then well scaled. Unchanged if the Gramians are not definite."""
+    from scipy.linalg import cholesky, solve_continuous_lyapunov, solve_discrete_lyapunov, svd
+
+    try:
+        if discrete:
+            Wc = solve_discrete_lyapunov(A, B @ B.T)
+            Wo = solve_discrete_lyapunov(A.T, C.T @ C)
+        else:
+            Wc = solve_continuous_lyapunov(A, -B @ B.T)
+            Wo = solve_continuous_lyapunov(A.T, -C.T @ C)
+        Lc = cholesky((Wc + Wc.T) / 2, lower=True)
+        Lo = cholesky((Wo + Wo.T) / 2, lower=True)
+        U_, hsv, Vt = svd(Lo.T @ Lc)
+        if hsv.min() <= 1e-14 * hsv.max():
+            return A, B, C
+        S = np.diag(hsv ** -0.5)
+        T = Lc @ Vt.T @ S
+        Ti = S @ U_.T @ Lo.T
+    except (np.linalg.LinAlgError, ValueError):
+        return A, B, C
+    if not np.all(np.isfinite(T)) or not np.allclose(Ti @ T, np.eye(A.shape[0]), atol=1e-6):
+        return A, B, C
+    return Ti @ A @ T, Ti @ B, C @ T
+
+
+# ---- building the LFT from the generator's internal form ------------------------------------------
+
+def uncertainty_lft(plant, generator: SS, uncertainty: dict, cols: str = "ud") -> LFT:
+    """LFT of the residual dynamics (internal form, eqs. 9.21–9.22) with norm-bounded Δ (9.35).
+
+    ``cols`` selects w: "u", "d" or "ud" (u then d). ``uncertainty`` is the spec's norm_bounded
+    section (E, F, G, H, J, bound = σ̄(Δ) bound).
+    """
+    from fdi_cli.model.internal import internal_form, plant_in_domain
+
+    if generator.discrete and not plant.discrete:
+        raise NumericsError("norm-bounded uncertainty of a continuous plant with a sampled residual generator: "
+                            "the uncertainty would have to be discretised (not supported); design a "
+                            "continuous generator or give the plant in discrete time")
+    form = internal_form(plant, generator)
+    p = plant_in_domain(plant, generator)
+    n, m, ku, kd = p.n, p.m, p.ku, p.kd
+    E = np.asarray(uncertainty["E"], float).reshape(n, -1)
+    q = E.shape[1]
+    F = np.asarray(uncertainty.get("F") if uncertainty.get("F") is not None else np.zeros((m, q)), float).reshape(m, q)
+    ref = next(uncertainty[k] for k in ("G", "H", "J") if uncertainty.get(k) is not None)
+    j = np.asarray(ref).shape[0]
+    G = _mat(uncertainty.get("G"), j, n)
+    H = _mat(uncertainty.get("H"), j, ku)
+    J = _mat(uncertainty.get("J"), j, kd)
+    b = float(uncertainty["bound"])
+    if uncertainty.get("bound_on") == "DtD":  # Δᵀ Δ ≤ δ I  ⇔  σ̄(Δ) ≤ √δ
+        b = math.sqrt(b)
+    ng = generator.n
+    Bgy, Dgy = generator.B[:, ku:], generator.D[:, ku:]
+    sys = form.system
+    sl = {"u": form.slices["u"], "d": form.slices["d"]}
+    idx = [c for key in cols for c in range(sl[key].start, sl[key].stop)]
+    Bp = np.vstack([E, Bgy @ F])
+    Dp = Dgy @ F
+    Cz = b * np.hstack([G, np.zeros((j, ng))])
+    Hfull = {"u": H, "d": J}
+    Dzw = b * np.hstack([Hfull[key] for key in cols]) if cols else np.zeros((j, 0))
+    return LFT(sys.A, sys.B[:, idx], Bp, sys.C, sys.D[:, idx], Dp, Cz, Dzw, sys.ts)
+
+
+def polytopic_vertices(plant, generator: SS, uncertainty: dict, cols: str = "ud") -> list[SS]:
+    """Residual dynamics w → r at every polytope vertex (each vertex plant composed with the generator)."""
+    from dataclasses import replace as dc_replace
+
+    from fdi_cli.model.internal import internal_form
+
+    out = []
+    for vert in uncertainty["vertices"]:
+        kw = {}
+        for key, attr in (("A", "A"), ("B", "B"), ("C", "C"), ("D", "D"), ("Ed", "Ed"), ("Fd", "Fd")):
+            if vert.get(key) is not None:
+                ref = getattr(plant, attr)
+                kw[attr] = np.asarray(vert[key], float).reshape(ref.shape)
+        pv = dc_replace(plant, **kw)
+        form = internal_form(pv, generator)
+        idx = [c for key in cols for c in range(form.slices[key].start, form.slices[key].stop)]
+        out.append(form.system.columns(idx))
+    return out
+
+
+def _mat(M, r, c):
+    if M is None:
+        return np.zeros((r, c))
+    return np.asarray(M, float).reshape(r, c)
+
+
+# ---- LMI helpers ------------------------------------------------------------------------------------
+
+def _Z(r, c):
+    return np.zeros((r, c))
+
+
+def _I(k):
+    return np.eye(k)
+
+
+def _scale(*mats) -> float:
+    s = max([float(np.abs(M).max()) for M in mats if np.size(M)] + [1.0])
+    return s
+
+
+def _solve_min(obj, cons, mats, what, solvers=("CLARABEL", "SCS")):
+    """Solve; re-verify every LMI matrix (name, cvxpy expr, sign) numerically; return the objective."""
+    from fdi_cli.numerics.lmi import solve, verify_definite
+
+    def verify():
+        out = {}
+        for name, expr, sign, _strict in mats:
+            M = np.asarray(expr.value, float)
+            out[name] = verify_definite(M, name, sign, rtol=1e-6)
+        return out
+
+    res = solve(obj, cons, solvers=solvers, what=what, verify=verify)
+    return res
+
+
+# ---- L2 gain (Thms 9.1–9.4) ---------------------------------------------------------------------------
+
+def l2_gain_lmi(lft: LFT, margin: float = 1e-9) -> dict:
+    """min γ with ‖r‖₂ < γ‖w‖₂ for all Δᵀ Δ ≤ I (Theorem 9.1 eq. 9.34 / Theorem 9.2 eq. 9.37).
+
+    The S-procedure multiplier ε > 0 enters linearly, γ² is the objective: one SDP.
+    """
+    import cvxpy as cp
+
+    L = _minimal(_reduce(lft))
+    # output scaling: r → r/g0 with g0 the largest exact gain at sampled admissible Δ, so that the SDP
+    # solves for γ/g0 = O(1). Without it a small gain (γ² ~ 1e-6, the DC motor's u channel) sits at the
+    # level of the strictness margin and the solver tolerances: γ_u came out 0.00278 ("optimal_inaccurate")
+    # against the exact robust gain 0.00159 (conservative, never unsafe: the certificate is re-verified).
+    g0 = _sampled_exact_max(L, "l2")
+    so = 1.0 / g0 if g0 > 0 and math.isfinite(g0) else 1.0
+    L = replace(L, C=L.C * so, Dw=L.Dw * so, Dp=L.Dp * so)
+    n, nw, q, nr, p = L.n, L.nw, L.q, L.nr, L.p
+    P = cp.Variable((n, n), symmetric=True)
+    g = cp.Variable(nonneg=True)
+    eps = cp.Variable(nonneg=True) if q else None
+    cons = []
+    Bt = np.hstack([L.Bw, L.Bp])  # inputs [w, φ]
+    Dt = np.hstack([L.Dw, L.Dp])
+    Nz = np.hstack([L.Cz, L.Dzw, _Z(p, q)])  # z in terms of [x, w, φ]
+    Wd = cp.bmat([[g * _I(nw), _Z(nw, q)], [_Z(q, nw), eps * _I(q)]]) if q else g * _I(nw)
+    cons.append(P >> margin * _I(n))
+    if not L.discrete:
+        M = cp.bmat([[L.A.T @ P + P @ L.A, P @ Bt], [(P @ Bt).T, -Wd]])
+        if q:
+            M = M + eps * (Nz.T @ Nz)
+        CD = np.hstack([L.C, Dt])
+        big = cp.bmat([[M, CD.T], [CD, -_I(nr)]])
+    else:
+        PA = P @ np.hstack([L.A, Bt])
+        inner = -Wd
+        if q:
+            inner = inner + eps * (Nz[:, n:].T @ Nz[:, n:])
+        inner = cp.bmat([[-P + (eps * (L.Cz.T @ L.Cz) if q else 0), (eps * (L.Cz.T @ Nz[:, n:]) if q else _Z(n, nw + q))],
+                         [(eps * (Nz[:, n:].T @ L.Cz) if q else _Z(nw + q, n)), inner]])
+        CD = np.hstack([L.C, Dt])
+        big = cp.bmat([[-P, PA, _Z(n, nr)], [PA.T, inner, CD.T], [_Z(nr, n), CD, -_I(nr)]])
+    big = (big + big.T) / 2
+    cons.append(-big >> margin * _I(big.shape[0]))
+    if q:
+        cons.append(eps >= margin)
+    what = ("Theorem 9.2 (9.37)" if L.discrete else "Theorem 9.1 (9.34)") if q else "bounded real lemma (Lemma 7.8/7.9)"
+    res = _solve_min(cp.Minimize(g), cons, [("(9.34)/(9.37)", big, -1, True)], f"L2 gain: {what}")
+    gamma = math.sqrt(max(float(g.value), 0.0)) / so
+    _check_sampled(lft, gamma, "l2")
+    return {"gamma": gamma, "lmi": what, "solver": res.solver, "status": res.status,
+            "margin": min(res.checks.values()) if res.checks else None,
+            "eps": float(eps.value) if q else None, "output_scaling": so}
+
+
+def l2_gain_polytopic(vertices: list[SS], margin: float = 1e-9) -> dict:
+    """min γ over a common P for every vertex (Theorem 9.3 eq. 9.40 / Theorem 9.4 eq. 9.42, γ-form)."""
+    import cvxpy as cp
+
+    vs = _reduce_vertices(vertices)
+    n = vs[0].n
+    P = cp.Variable((n, n), symmetric=True)
+    g = cp.Variable(nonneg=True)
+    cons = [P >> margin * _I(n)]
+    mats = []
+    for i, v in enumerate(vs):
+        nw, nr = v.n_inputs, v.n_outputs
+        if not v.discrete:
+            M = cp.bmat([[v.A.T @ P + P @ v.A, P @ v.B, v.C.T], [(P @ v.B).T, -g * _I(nw), v.D.T],
+                         [v.C, v.D, -g * _I(nr)]])
+        else:
+            M = cp.bmat([[-P, P @ v.A, P @ v.B, _Z(n, nr)], [(P @ v.A).T, -P, _Z(n, nw), v.C.T],
+                         [(P @ v.B).T, _Z(nw, n), -g * _I(nw), v.D.T], [_Z(nr, n), v.C, v.D, -g * _I(nr)]])
+        M = (M + M.T) / 2
+        cons.append(-M >> margin * _I(M.shape[0]))
+        mats.append((f"vertex {i + 1}", M, -1, True))
+    what = "Theorem 9.4 (9.42)" if vs[0].discrete else "Theorem 9.3 (9.40)"
+    res = _solve_min(cp.Minimize(g), cons, mats, f"polytopic L2 gain: {what}")
+    gamma = float(g.value)
+    _check_vertices(vertices, gamma, "l2")
+    return {"gamma": gamma, "lmi": what, "solver": res.solver, "status": res.status, "vertices": len(vs)}
+
+
+def _reduce_vertices(vertices):
+    """Common balancing of all vertices (the vertex plants must be stable: x is in the state)."""
+    from scipy.linalg import matrix_balance
+
+    for i, v in enumerate(vertices):
+        if not v.is_stable():
+            raise NumericsError(f"polytopic threshold: vertex {i + 1} residual dynamics are not stable "
+                                f"(poles {np.array2string(v.poles(), precision=4)}); the LMIs of Thms 9.3–9.12 "
+                                "need a plant that is stable at every vertex (use the closed loop)")
+    Am = sum(np.abs(v.A) for v in vertices)
+    _, T = matrix_balance(Am + 1e-300, permute=False, separate=False)
+    Ti = np.diag(1.0 / np.diag(T))
+    return [SS(Ti @ v.A @ T, Ti @ v.B, v.C @ T, v.D, v.ts) for v in vertices]
+
+
+# ---- peak-to-peak (Thms 9.5–9.8) --------------------------------------------------------------------------
+
+def _peak_fixed_lambda(L: LFT, lam: float, margin: float):
+    import cvxpy as cp
+
+    n, nw, q, nr, p = L.n, L.nw, L.q, L.nr, L.p
+    P = cp.Variable((n, n), symmetric=True)
+    mu = cp.Variable(nonneg=True)
+    gam = cp.Variable(nonneg=True)
+    cons = [P >> margin * _I(n)]
+    Nz = np.hstack([L.Cz, L.Dzw])
+    e1 = cp.Variable(nonneg=True) if q else None
+    e2 = cp.Variable(nonneg=True) if q else None
+    if not L.discrete:
+        M1 = cp.bmat([[L.A.T @ P + P @ L.A + lam * P, P @ L.Bw] + ([P @ L.Bp] if q else []),
+                      [(P @ L.Bw).T, -mu * _I(nw)] + ([_Z(nw, q)] if q else [])]
+                     + ([[(P @ L.Bp).T, _Z(q, nw), -e1 * _I(q)]] if q else []))
+        if q:
+            NN = np.hstack([Nz, _Z(p, q)])
+            M1 = M1 + e1 * (NN.T @ NN)
+        M1 = (M1 + M1.T) / 2
+        c1 = -M1 >> margin * _I(M1.shape[0])
+        s1 = ("(9.43)", M1, -1)
+    else:
+        M1 = cp.bmat([[P, P @ L.A, P @ L.Bw] + ([P @ L.Bp] if q else []),
+                      [(P @ L.A).T, (1 - lam) * P, _Z(n, nw)] + ([_Z(n, q)] if q else []),
+                      [(P @ L.Bw).T, _Z(nw, n), mu * _I(nw)] + ([_Z(nw, q)] if q else [])]
+                     + ([[(P @ L.Bp).T, _Z(q, n), _Z(q, nw), e1 * _I(q)]] if q else []))
+        if q:
+            NN = np.hstack([_Z(p, n), Nz, _Z(p, q)])
+            M1 = M1 - e1 * (NN.T @ NN)
+        M1 = (M1 + M1.T) / 2
+        c1 = M1 >> margin * _I(M1.shape[0])
+        s1 = ("(9.45)", M1, 1)
+    R = cp.bmat([[lam * P, _Z(n, nw)], [_Z(nw, n), (gam - mu) * _I(nw)]])
+    CD = np.hstack([L.C, L.Dw])
+    if q:
+        R = R - e2 * (Nz.T @ Nz)
+        M2 = cp.bmat([[gam * _I(nr), CD, L.Dp], [CD.T, R, _Z(n + nw, q)], [L.Dp.T, _Z(q, n + nw), e2 * _I(q)]])
+    else:
+        M2 = cp.bmat([[gam * _I(nr), CD], [CD.T, R]])
+    M2 = (M2 + M2.T) / 2
+    cons += [c1, M2 >> 0]
+    if q:
+        cons += [e1 >= margin, e2 >= margin]
+    return cp.Minimize(gam), cons, [(s1[0], s1[1], s1[2], True), ("(9.44)/(9.46)", M2, 1, False)], gam
+
+
+def _peak_fixed_lambda_poly(vs, lam, margin):
+    import cvxpy as cp
+
+    n = vs[0].n
+    P = cp.Variable((n, n), symmetric=True)
+    mu = cp.Variable(nonneg=True)
+    gam = cp.Variable(nonneg=True)
+    cons = [P >> margin * _I(n)]
+    mats = []
+    for i, v in enumerate(vs):
+        nw, nr = v.n_inputs, v.n_outputs
+        if not v.discrete:
+            M1 = cp.bmat([[v.A.T @ P + P @ v.A + lam * P, P @ v.B], [(P @ v.B).T, -mu * _I(nw)]])
+            M1 = (M1 + M1.T) / 2
+            cons.append(-M1 >> margin * _I(M1.shape[0]))
+            mats.append((f"(9.53) vertex {i + 1}", M1, -1, True))
+        else:
+            M1 = cp.bmat([[P, P @ v.A, P @ v.B], [(P @ v.A).T, (1 - lam) * P, _Z(n, nw)],
+                          [(P @ v.B).T, _Z(nw, n), mu * _I(nw)]])
+            M1 = (M1 + M1.T) / 2
+            cons.append(M1 >> margin * _I(M1.shape[0]))
+            mats.append((f"(9.55) vertex {i + 1}", M1, 1, True))
+        M2 = cp.bmat([[lam * P, _Z(n, nw), v.C.T], [_Z(nw, n), (gam - mu) * _I(nw), v.D.T], [v.C, v.D, gam * _I(nr)]])
+        M2 = (M2 + M2.T) / 2
+        cons.append(M2 >> 0)
+        mats.append((f"(9.54) vertex {i + 1}", M2, 1, False))
+    return cp.Minimize(gam), cons, mats, gam
+
+
+def _lambda_range(A_list, discrete):
+    if discrete:
+        rho = max(float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0 for A in A_list)
+        return 1e-4, max(1.0 - rho ** 2, 2e-4) * 0.999
+    a = min(float(np.min(-np.linalg.eigvals(A).real)) if A.size else 1.0 for A in A_list)
+    return 1e-4 * a, 2 * a * 0.999
+
+
+def _line_search(f, lo, hi, grid: int = 12, golden: int = 14):
+    """min over λ of f(λ) (inf when infeasible): log grid, then golden section around the best point."""
+    lams = np.geomspace(lo, hi, grid)
+    vals = np.array([f(x) for x in lams])
+    if not np.isfinite(vals).any():
+        raise NumericsError(f"peak-to-peak LMI infeasible for every λ in [{lo:.3g}, {hi:.3g}] (Lemma 9.2/Thm 9.5 "
+                            "line search): the residual dynamics are not (robustly) stable")
+    k = int(np.nanargmin(vals))
+    a = lams[max(k - 1, 0)]
+    b = lams[min(k + 1, grid - 1)]
+    best = (vals[k], lams[k])
+    gr = (math.sqrt(5) - 1) / 2
+    x1, x2 = b - gr * (b - a), a + gr * (b - a)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(golden):
+        if f1 < f2:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - gr * (b - a)
+            f1 = f(x1)
+        else:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + gr * (b - a)
+            f2 = f(x2)
+        for fv, xv in ((f1, x1), (f2, x2)):
+            if fv < best[0]:
+                best = (fv, xv)
+    return best
+
+
+def peak_gain_lmi(lft: LFT, margin: float = 1e-9, grid: int = 12, golden: int = 12) -> dict:
+    """min γ with ‖r‖_peak < γ‖w‖_peak for all Δ (Lemma 9.2, Theorems 9.5/9.6 with the D_p F correction).
+
+    λ (bilinear with P) is fixed per SDP and found by a line search over its feasible range
+    (0, 2 min|Re λ(A)|) continuous or (0, 1 − ρ(A)²) discrete. Solver errors count as infeasible.
+    """
+    from fdi_cli.numerics.lmi import solve, verify_definite
+
+    L = _reduce(lft)
+    lo, hi = _lambda_range([L.A], L.discrete)
+
+    def f(lam):
+        obj, cons, mats, gam = _peak_fixed_lambda(L, lam, margin)
+        try:
+            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], 1e-6)
+                                                              for m in mats})
+        except NumericsError:
+            return math.inf
+        return float(gam.value)
+
+    gamma, lam = _line_search(f, lo, hi, grid, golden)
+    _check_sampled(lft, gamma, "peak")
+    what = "Theorem 9.6 (9.45)-(9.46)" if L.discrete else "Theorem 9.5 (9.43)-(9.44), D_p F correction"
+    if not L.q:
+        what = "Lemma 9.2 (peak-to-peak LMI)" + (" , discrete form" if L.discrete else "")
+    return {"gamma": float(gamma), "lambda": float(lam), "lmi": what, "lambda_range": [lo, hi]}
+
+
+def peak_gain_polytopic(vertices: list[SS], margin: float = 1e-9, grid: int = 12, golden: int = 12) -> dict:
+    """Polytopic peak-to-peak bound: Theorems 9.7/9.8 (9.53–9.56), common P, λ, μ; λ by line search."""
+    from fdi_cli.numerics.lmi import solve, verify_definite
+
+    vs = _reduce_vertices(vertices)
+    lo, hi = _lambda_range([v.A for v in vs], vs[0].discrete)
+
+    def f(lam):
+        obj, cons, mats, gam = _peak_fixed_lambda_poly(vs, lam, margin)
+        try:
+            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], 1e-6)
+                                                              for m in mats})
+        except NumericsError:
+            return math.inf
+        return float(gam.value)
+
+    gamma, lam = _line_search(f, lo, hi, grid, golden)
+    _check_vertices(vertices, gamma, "peak")
+    return {"gamma": float(gamma), "lambda": float(lam), "lmi": "Theorem 9.8 (9.55)-(9.56)" if vs[0].discrete
+            else "Theorem 9.7 (9.53)-(9.54)", "vertices": len(vs)}
+
+
+# ---- generalised H2 + feedthrough (Thms 9.9–9.12, eq. 9.57, 9.66) -----------------------------------------
+
+def peak2_gains_lmi(lft: LFT, margin: float = 1e-9, book_gamma2: bool = False) -> dict:
+    """(γ1, γ2): ‖r‖_peak < γ1‖w‖₂ + γ2‖w‖_peak for all Δ (Algorithm 9.5).
+
+    γ1: Theorem 9.9 (9.58–9.59) continuous / 9.10 (9.60–9.61) discrete, γ1² linear;
+    γ2: (9.57), the bound on (D_w + D_p Δ D_zw)ᵀ(·) ≤ γ2' I; γ2 = √γ2' (rigorous) or γ2' (book).
+    """
+    import cvxpy as cp
+
+    L = _reduce(lft)
+    n, nw, q, nr, p = L.n, L.nw, L.q, L.nr, L.p
+    # γ2 from (9.57)
+    g2 = cp.Variable(nonneg=True)
+    cons2 = []
+    if q:
+        e3 = cp.Variable(nonneg=True)
+        M = cp.bmat([[_I(nr), L.Dw, L.Dp], [L.Dw.T, g2 * _I(nw) - e3 * (L.Dzw.T @ L.Dzw), _Z(nw, q)],
+                     [L.Dp.T, _Z(q, nw), e3 * _I(q)]])
+        cons2 += [e3 >= margin]
+    else:
+        M = cp.bmat([[_I(nr), L.Dw], [L.Dw.T, g2 * _I(nw)]])
+    M = (M + M.T) / 2
+    cons2.append(M >> 0)
+    if np.abs(L.Dw).max(initial=0) < 1e-14 and (not q or np.abs(L.Dp).max(initial=0) < 1e-14 or
+                                                  np.abs(L.Dzw).max(initial=0) < 1e-14):
+        gamma2_sq = 0.0
+    else:
+        _solve_min(cp.Minimize(g2), cons2, [("(9.57)", M, 1, False)], "feedthrough bound (9.57)")
+        gamma2_sq = max(float(g2.value), 0.0)
+    if not L.discrete and gamma2_sq > 1e-14:
+        feed = True
+    else:
+        feed = gamma2_sq > 1e-14
+    # γ1
+    P = cp.Variable((n, n), symmetric=True)
+    g1 = cp.Variable(nonneg=True)
+    cons = [P >> margin * _I(n)]
+    e1 = cp.Variable(nonneg=True) if q else None
+    e2 = cp.Variable(nonneg=True) if q else None
+    if not L.discrete:
+        M1 = cp.bmat([[L.A.T @ P + P @ L.A, P @ L.Bw] + ([P @ L.Bp] if q else []),
+                      [(P @ L.Bw).T, -g1 * _I(nw)] + ([_Z(nw, q)] if q else [])]
+                     + ([[(P @ L.Bp).T, _Z(q, nw), -e1 * _I(q)]] if q else []))
+        if q:
+            NN = np.hstack([L.Cz, L.Dzw, _Z(p, q)])
+            M1 = M1 + e1 * (NN.T @ NN)
+        M1 = (M1 + M1.T) / 2
+        cons.append(-M1 >> margin * _I(M1.shape[0]))
+        lbl = "(9.58)"
+    else:
+        M1 = cp.bmat([[-P, P @ L.A, P @ L.Bw] + ([P @ L.Bp] if q else []),
+                      [(P @ L.A).T, -P, _Z(n, nw)] + ([_Z(n, q)] if q else []),
+                      [(P @ L.Bw).T, _Z(nw, n), -g1 * _I(nw)] + ([_Z(nw, q)] if q else [])]
+                     + ([[(P @ L.Bp).T, _Z(q, n), _Z(q, nw), -e1 * _I(q)]] if q else []))
+        if q:
+            NN = np.hstack([_Z(p, n), L.Cz, L.Dzw, _Z(p, q)])
+            M1 = M1 + e1 * (NN.T @ NN)
+        M1 = (M1 + M1.T) / 2
+        cons.append(-M1 >> margin * _I(M1.shape[0]))
+        lbl = "(9.60)"
+    if q:
+        M2 = cp.bmat([[P - e2 * (L.Cz.T @ L.Cz), L.C.T, _Z(n, q)], [L.C, _I(nr), L.Dp], [_Z(q, n), L.Dp.T, e2 * _I(q)]])
+        cons += [e1 >= margin, e2 >= margin]
+    else:
+        M2 = cp.bmat([[P, L.C.T], [L.C, _I(nr)]])
+    M2 = (M2 + M2.T) / 2
+    cons.append(M2 >> 0)
+    res = _solve_min(cp.Minimize(g1), cons, [(lbl, M1, -1, True), ("(9.59)/(9.61)", M2, 1, False)],
+                     "generalised H2 bound (Thm 9.9/9.10)")
+    gamma1 = math.sqrt(max(float(g1.value), 0.0))
+    gamma2 = gamma2_sq if book_gamma2 else math.sqrt(gamma2_sq)
+    _check_sampled(lft, gamma1, "genh2")
+    return {"gamma1": gamma1, "gamma2": gamma2, "gamma2_squared_bound": gamma2_sq,
+            "gamma2_convention": "book (squared bound used linearly)" if book_gamma2 else "rigorous (sqrt of (9.57))",
+            "feedthrough": bool(feed), "lmi": ("Thm 9.10 (9.60)-(9.61)" if L.discrete else "Thm 9.9 (9.58)-(9.59)")
+            + " and (9.57)", "solver": res.solver}
+
+
+def peak2_gains_polytopic(vertices: list[SS], margin: float = 1e-9, book_gamma2: bool = False) -> dict:
+    """Polytopic (γ1, γ2): Theorems 9.11/9.12 (9.67–9.70, γ1² in 9.68) and γ2 from (9.66)."""
+    import cvxpy as cp
+
+    vs = _reduce_vertices(vertices)
+    n = vs[0].n
+    g2sq = max(float(np.linalg.norm(v.D, 2)) ** 2 for v in vs)
+    P = cp.Variable((n, n), symmetric=True)
+    g1 = cp.Variable(nonneg=True)
+    cons = [P >> margin * _I(n)]
+    mats = []
+    for i, v in enumerate(vs):
+        nw, nr = v.n_inputs, v.n_outputs
+        if not v.discrete:
+            M1 = cp.bmat([[v.A.T @ P + P @ v.A, P @ v.B], [(P @ v.B).T, -_I(nw)]])
+        else:
+            M1 = cp.bmat([[-P, P @ v.A, P @ v.B], [(P @ v.A).T, -P, _Z(n, nw)], [(P @ v.B).T, _Z(nw, n), -_I(nw)]])
+        M1 = (M1 + M1.T) / 2
+        M2 = cp.bmat([[P, v.C.T], [v.C, g1 * _I(nr)]])
+        M2 = (M2 + M2.T) / 2
+        cons += [-M1 >> margin * _I(M1.shape[0]), M2 >> 0]
+        mats += [(f"(9.67)/(9.69) vertex {i + 1}", M1, -1, True), (f"(9.68)/(9.70) vertex {i + 1}", M2, 1, False)]
+    _solve_min(cp.Minimize(g1), cons, mats, "polytopic generalised H2 bound (Thm 9.11/9.12)")
+    gamma1 = math.sqrt(max(float(g1.value), 0.0))
+    gamma2 = g2sq if book_gamma2 else math.sqrt(g2sq)
+    return {"gamma1": gamma1, "gamma2": gamma2, "gamma2_squared_bound": g2sq, "vertices": len(vs),
+            "lmi": "Thm 9.12 (9.69)-(9.70)" if vs[0].discrete else "Thm 9.11 (9.67)-(9.68)"}
+
+
+# ---- a-posteriori checks -----------------------------------------------------------------------------------
+
+def _exact_gain(sys: SS, kind: str) -> float:
+    from fdi_cli.evaluation.norm.nominal import peak_gain_bound
+    from fdi_cli.numerics.norms import generalised_h2_norm, hinf_norm, peak_to_peak_details
+
+    if kind == "l2":
+        return hinf_norm(sys)
+    if kind == "genh2":
+        st = SS(sys.A, sys.B, sys.C, np.zeros_like(sys.D), sys.ts) if not sys.discrete else \
+            SS(sys.A, sys.B, sys.C, np.zeros_like(sys.D), sys.ts)
+        return generalised_h2_norm(st) if not sys.discrete else _genh2_dt_strict(sys)
+    # Euclidean peak gain ≥ max row ℓ1 gain / sqrt(#inputs)... use the component-wise lower bound
+    d = peak_to_peak_details(sys)
+    return d["value"] / math.sqrt(max(sys.n_inputs, 1))
+    del peak_gain_bound
+
+
+def _genh2_dt_strict(sys):
+    """Discrete peak-of-(C x) over energy of w: sqrt(λmax(C W Cᵀ)), W the gramian of (A, B)."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    W = solve_discrete_lyapunov(sys.A, sys.B @ sys.B.T)
+    M = sys.C @ W @ sys.C.T
+    return math.sqrt(max(float(np.linalg.eigvalsh((M + M.T) / 2).max()), 0.0))
+
+
+def _sample_deltas(lft: LFT, samples: int = 6, seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    deltas = [np.zeros((lft.q, lft.p))]
+    if lft.q and lft.p:
+        if lft.q == 1 and lft.p == 1:
+            return [np.zeros((1, 1)), np.ones((1, 1)), -np.ones((1, 1))]
+        for _ in range(samples):
+            D = rng.standard_normal((lft.q, lft.p))
+            deltas.append(D / np.linalg.norm(D, 2))
+    return deltas
+
+
+def _sampled_exact_max(lft: LFT, kind: str) -> float:
+    """max of the exact gains at sampled admissible constant Δ (stable ones only): a lower bound of γ,
+    used to scale the SDP. 0 when none can be computed."""
+    from fdi_cli.numerics.norms import stable_part
+
+    best = 0.0
+    for D in _sample_deltas(lft):
+        try:
+            sys = lft.with_delta(D)
+            if not sys.is_stable():
+                sys = stable_part(sys)
+            best = max(best, float(_exact_gain(sys, kind)))
+        except (NumericsError, np.linalg.LinAlgError, ValueError):
+            continue
+    return best
+
+
+def _check_sampled(lft: LFT, gamma: float, kind: str, samples: int = 6, seed: int = 0):
+    """Re-verify an LMI gain: it must be ≥ the exact gain of the nominal system and of sampled constant Δ
+    (‖Δ‖ = 1, random and sign directions). A violation means the solver returned a wrong certificate."""
+    rng = np.random.default_rng(seed)
+    deltas = [np.zeros((lft.q, lft.p))]
+    if lft.q and lft.p:
+        for _ in range(samples):
+            D = rng.standard_normal((lft.q, lft.p))
+            deltas.append(D / np.linalg.norm(D, 2))
+        if lft.q == 1 and lft.p == 1:
+            deltas = [np.zeros((1, 1)), np.ones((1, 1)), -np.ones((1, 1))]
+    for D in deltas:
+        sys = lft.with_delta(D)
+        if not sys.is_stable():
+            from fdi_cli.numerics.norms import stable_part
+
+            try:
+                sys = stable_part(sys)
+            except NumericsError:
+                raise NumericsError(f"LMI {kind} gain certificate contradicted: the system is unstable at a sampled "
+                                    "admissible Δ") from None
+        try:
+            ex = _exact_gain(sys, kind)
+        except NumericsError:
+            continue
+        if ex > gamma * (1 + 1e-5) + 1e-12:
+            raise NumericsError(f"LMI {kind} gain γ = {gamma:.6g} is below the exact gain {ex:.6g} at a sampled "
+                                "admissible Δ: the solver's certificate did not verify")
+
+
+def _check_vertices(vertices, gamma, kind):
+    for i, v in enumerate(vertices):
+        ex = _exact_gain(v, kind)
+        if ex > gamma * (1 + 1e-5) + 1e-12:
+            raise NumericsError(f"polytopic LMI {kind} gain γ = {gamma:.6g} is below the exact gain {ex:.6g} at "
+                                f"vertex {i + 1}: the certificate did not verify")
