@@ -52,7 +52,8 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
     nominal unified gain (Lemma 8.2 on the 3n-state error system: the step the refinement repeats), each with every
     solver."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
-    from fdi_cli.design.robust.refmodel import _reference, _synth_blockdiag, refmodel_context
+    from fdi_cli.design.common import reference_model
+    from fdi_cli.design.robust.refmodel import _synth_blockdiag, refmodel_context
 
     print("Part 1: size and time of the Alg. 8.2 SDP (block-diagonal P) and of the full-P analysis LMI (Lemma 8.2, "
           "3n states, at the unified gain)")
@@ -60,7 +61,7 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
     for n in ns:
         for nv in nvs:
             plant, U = random_polytopic(100 + n + nv, n, nv)
-            Lopt, Vopt, _ = _reference(plant, {})
+            Lopt, Vopt, _ = reference_model(plant, {})
             m, k = plant.m, plant.ku + plant.kd + plant.kf
             sizes = {"Alg. 8.2": (nv * (3 * n + k + m), (2 * n) * (2 * n + 1) // 2 + n * (n + 1) // 2 + n * m + m * m + 1),
                      "analysis": (3 * n + nv * (3 * n + k + m), 3 * n * (3 * n + 1) // 2 + 1)}

@@ -78,19 +78,19 @@ def test_reference_falls_back_to_unified_general(monkeypatch):
     """reference: auto uses unified_general when the unified solution fails (e.g. no stabilising Riccati
     solution of (7.294)); an explicit reference: unified reports that failure instead."""
     import fdi_cli.design.optimal.unified as U
-    from fdi_cli.design.robust.refmodel import _reference
+    from fdi_cli.design.common import reference_model
 
     plant, _ = random_polytopic_plant(1)
-    assert _reference(plant, {})[2] == "unified"
+    assert reference_model(plant, {})[2] == "unified"
 
     def fail(*a, **k):
         raise NumericsError("unified solution Riccati (7.294): no stabilising solution")
 
     monkeypatch.setattr(U, "design_unified", fail)
-    L, V, ref = _reference(plant, {})
+    L, V, ref = reference_model(plant, {})
     assert ref == "unified_general" and np.all(np.linalg.eigvals(plant.A - L @ plant.C).real < 0)
     with pytest.raises(NumericsError, match="7.294"):
-        _reference(plant, {"reference": "unified"})
+        reference_model(plant, {"reference": "unified"})
 
 
 @pytest.mark.parametrize("lyapunov", ["common", "vertex"])
@@ -113,13 +113,13 @@ def test_uncertified_design_names_the_failed_condition(monkeypatch, lyapunov):
 
 
 def test_reference_gain_examples_7_6_and_8_1():
-    from fdi_cli.design.robust.refmodel import _reference
+    from fdi_cli.design.common import reference_model
 
-    L76, V76, _ = _reference(_lip(False), {})
+    L76, V76, _ = reference_model(_lip(False), {})
     book76 = np.array([[0.0006, 0.0711, -0.0013], [0.0711, 8.8767, -0.1619], [-6.1356, -0.1619, 0.0030],
                        [84.6187, 39.4135, -0.7189]])
     assert np.allclose(L76, book76, atol=6e-4) and np.allclose(V76, np.eye(3))
-    L81, V81, _ = _reference(_lip(True), {})
+    L81, V81, _ = reference_model(_lip(True), {})
     book81 = np.array([[1.1338, -0.1718, -0.3728], [-0.1718, 0.0260, 0.0565], [-6.5071, 0.0565, 0.1226],
                        [84.1928, 0.0167, 0.0362]])
     assert np.allclose(L81, book81, atol=2e-4) and np.allclose(V81, np.eye(3))

@@ -238,7 +238,8 @@ def test_lmi_coordinates_keep_the_optimum_and_fix_non_normal_plants():
     from conftest import random_polytopic_plant
 
     from fdi_cli.analysis.robust import robust_hinf_polytopic
-    from fdi_cli.design.robust.refmodel import RefModelData, _analysis, _reference, refmodel_context
+    from fdi_cli.design.common import reference_model
+    from fdi_cli.design.robust.refmodel import RefModelData, _analysis, refmodel_context
     from fdi_cli.numerics.norms import hinf_norm
 
     for seed in range(4):
@@ -249,7 +250,7 @@ def test_lmi_coordinates_keep_the_optimum_and_fix_non_normal_plants():
         b = robust_hinf_polytopic(verts, scale_states=False)["gamma_lmi"]
         assert a == pytest.approx(b, rel=1e-5)
     plant, U = random_polytopic_plant(513, n=6, nv=5)
-    Lopt, Vopt, _ = _reference(plant, {})
+    Lopt, Vopt, _ = reference_model(plant, {})
     ctx, T = refmodel_context(plant, Lopt, Vopt, {}, vertex_deltas=U.deltas(plant))
     g, P = _analysis(ctx, ctx["ref"][0], Vopt)
     assert np.linalg.eigvalsh(P).min() > 0

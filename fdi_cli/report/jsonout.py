@@ -1,4 +1,5 @@
-"""JSON helpers: numpy → plain Python, and the versions that make a run reproducible."""
+"""JSON helpers: numpy → plain Python, the versions that make a run reproducible, and result.json of a
+pipeline outcome."""
 
 from __future__ import annotations
 
@@ -41,3 +42,45 @@ def versions() -> dict:
         except PackageNotFoundError:
             out[pkg] = None
     return out
+
+
+#: design matrices (L, V, …) up to this many entries go into result.json (the full generator: ``fdi export``)
+MATRIX_JSON_MAX = 400
+
+
+def design_json(d) -> dict:
+    """One design of a pipeline outcome (a ``DesignOutcome``) as JSON."""
+    import numpy as np
+
+    g = d.result.generator
+    poles = g.system.poles()
+    return jsonable({
+        "label": d.label, "method": g.method, "options": g.options, "order": g.order,
+        "domain": g.domain, "ts": g.system.ts,
+        "poles": [[float(p.real), float(p.imag)] for p in poles], "stable": g.system.is_stable(),
+        "residuals": list(g.residuals), "groups": g.groups, "signatures": g.signatures, "estimates": g.estimates,
+        "indices": d.result.indices, "checks": d.result.checks,
+        "matrices": {k: v for k, v in g.matrices.items() if np.size(v) <= MATRIX_JSON_MAX},
+        "warnings": d.result.warnings, "notes": d.result.notes,
+    })
+
+
+def result_json(out, report_paths: dict | None = None) -> dict:
+    """result.json of a pipeline ``Outcome``."""
+    spec = out.spec
+    res = {
+        "spec": spec.name,
+        "spec_file": spec.file,
+        "design": design_json(out.primary),
+        "designs": [design_json(d) for d in out.designs],
+        "check": out.check,
+        "threshold": out.threshold,
+        "assessment": out.assessment,
+        "requirements": out.requirements["items"] if out.requirements else [],
+        "requirements_met": bool(out.requirements["met"]) if out.requirements else True,
+        "warnings": out.warnings,
+        "integrated_comparison": out.comparison,
+        "report": report_paths or {},
+        "versions": versions(),
+    }
+    return jsonable(res)

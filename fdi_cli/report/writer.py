@@ -21,7 +21,7 @@ from fdi_cli.report.plots import (
 
 def write_report(out, folder: Path) -> dict:
     """Write plots, report.md, report.html, result.json for the pipeline outcome ``out``."""
-    from fdi_cli.pipeline import result_json
+    from fdi_cli.report.jsonout import result_json
 
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)

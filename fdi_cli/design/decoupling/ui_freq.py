@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.decoupling.uio import DECOUPLE_FIELD, _decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
@@ -138,15 +138,15 @@ def annihilator_filter(plant, cols, L, opts, discrete, ts, rtol):
 
 def design_ui_freq(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.3 (Sec. 6.3): r = R(p)(M̂_u y − N̂_u u) with R M̂_u G_yd = 0."""
+    from fdi_cli.design.common import pole_error, selected_disturbances
     from fdi_cli.design.decoupling.uifdf_geometric import SUBSPACE_RTOL
-    from fdi_cli.design.observer_parity.observers import _pole_error, _selected_disturbances
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS, series
 
-    fail = _decoupling_exists(plant)
+    fail = decoupling_exists(plant)
     if fail:
         raise MethodNotApplicable(METHOD, fail, ["fdf", "do"])
-    _, cols = _selected_disturbances(plant, opts.get("decouple"), METHOD)
+    _, cols = selected_disturbances(plant, opts.get("decouple"), METHOD)
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, m, discrete = plant.n, plant.m, plant.discrete
     ts = plant.ts if discrete else None
@@ -187,7 +187,7 @@ def design_ui_freq(plant, opts: dict) -> DesignResult:
                    "fault_relative_transfer": {f.name: relative_transfer(plant, gen, "f", [f.column])
                                                for f in plant.additive_faults}})
     if opts.get("poles") is not None:
-        checks["pole_relative_error"] = _pole_error(opts["poles"], np.linalg.eigvals(AL))
+        checks["pole_relative_error"] = pole_error(opts["poles"], np.linalg.eigvals(AL))
     if not gen.is_stable():
         raise NumericsError(f"{METHOD}: the generator is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     if checks["R_Gd_relative"] > 1e-8 or checks["Rd_relative"] > 1e-7 or checks["known_input_decoupling"] > 1e-8:
@@ -209,7 +209,7 @@ METHODS = [
         options=OPTIONS,
         conditions="k_d > 0 and the PUIDP is solvable (rank[G_yf G_yd] > rank G_yd, Thm 6.1 / 6.2); elimination "
                    "needs k_d = 1",
-        applies=_decoupling_exists,
+        applies=decoupling_exists,
         design=design_ui_freq,
         priority=1,
     ),

@@ -11,7 +11,7 @@ The parity vectors and v_s H_u,s are reported in ``matrices``.
 from __future__ import annotations
 
 from fdi_cli.design.base import DesignResult
-from fdi_cli.design.decoupling.uio import DECOUPLE_FIELD
+from fdi_cli.design.common import DECOUPLE_FIELD
 from fdi_cli.design.observer_parity.observers import (
     EXCLUSIVE,
     NUMERIC_FIELDS,
@@ -48,11 +48,11 @@ def design_ui_parity(plant, opts: dict) -> DesignResult:
 
 
 def _applies(plant):
-    from fdi_cli.design.decoupling.uio import _decoupling_exists
+    from fdi_cli.design.common import decoupling_exists
 
     if not plant.discrete and plant.ts is None:
         return "a continuous plant needs plant.ts (sampling time) for the parity relation"
-    return _decoupling_exists(plant)
+    return decoupling_exists(plant)
 
 
 METHODS = [Method(

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.decoupling.uio import DECOUPLE_FIELD, _decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.observer_parity.observers import order_field
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
@@ -86,16 +86,16 @@ def gefang_uido_rows(Ah, Ch, Edh, Fdh, qh: float, s: int, rtol: float = RTOL):
 def design_uido_gefang(plant, opts: dict) -> DesignResult:
     """Ding 2008, Thm 6.10 / Alg. 6.9 (joint solve in [T, L, v]; see the module docstring)."""
     from fdi_cli.analysis.decoupling import puidp
-    from fdi_cli.design.observer_parity.observers import _selected_disturbances
+    from fdi_cli.design.common import selected_disturbances
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.parity import time_scale
     from fdi_cli.numerics.statespace import SS
 
     method = "uido-gefang"
-    fail = _decoupling_exists(plant)
+    fail = decoupling_exists(plant)
     if fail:
         raise MethodNotApplicable(method, fail, ["do-gefang", "fdf"])
-    _, cols = _selected_disturbances(plant, opts.get("decouple"), method)
+    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
     n = plant.n
@@ -193,7 +193,7 @@ METHODS = [
         options=OPTIONS,
         conditions="k_d > 0 and the PUIDP is solvable (Thm 6.2); q stable and not an eigenvalue of A; practical "
                    "for moderate n (a dense null space of size s(n + m) + m)",
-        applies=_decoupling_exists,
+        applies=decoupling_exists,
         design=design_uido_gefang,
         priority=1,
     ),

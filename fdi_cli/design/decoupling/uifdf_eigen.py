@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.decoupling.uio import DECOUPLE_FIELD, _decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles
@@ -166,21 +166,21 @@ def eigenstructure_gain(A, C, geo, poles_res, poles_cmp, seed: int = 0):
 
 
 def _applies(plant) -> str | None:
-    return _decoupling_exists(plant)
+    return decoupling_exists(plant)
 
 
 def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.5 (Sec. 6.4.1), with Steps 1–3 on the S* of Alg. 6.6 (see module docstring)."""
+    from fdi_cli.design.common import pole_error, selected_disturbances
     from fdi_cli.design.decoupling.uifdf_geometric import SUBSPACE_RTOL, geometric_decomposition
-    from fdi_cli.design.observer_parity.observers import _pole_error, _selected_disturbances
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.parity import time_scale
     from fdi_cli.numerics.statespace import SS
 
-    fail = _decoupling_exists(plant)
+    fail = decoupling_exists(plant)
     if fail:
         raise MethodNotApplicable(METHOD, fail, ["fdf", "do"])
-    _, cols = _selected_disturbances(plant, opts.get("decouple"), METHOD)
+    _, cols = selected_disturbances(plant, opts.get("decouple"), METHOD)
     geo = geometric_decomposition(plant, cols, opts.get("rank_tol") or SUBSPACE_RTOL)
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, discrete = plant.n, plant.discrete
@@ -235,7 +235,7 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
               "cond_alpha": float(np.linalg.cond(Al)) if n else 1.0,
               "alphaL_minus_p_relative": eig_res, "invariance_residual": inv_res, "TEd_LFd_relative": ed_res,
               "vC_in_span_relative": vc_res,
-              "pole_relative_error": _pole_error(allp, np.linalg.eigvals(AL)),
+              "pole_relative_error": pole_error(allp, np.linalg.eigvals(AL)),
               "generator_eigenvalues": [[float(z.real), float(z.imag)] for z in gen.poles()],
               "known_input_decoupling": relative_transfer(plant, gen, "u"),
               "Rd_relative": relative_transfer(plant, gen, "d", cols),

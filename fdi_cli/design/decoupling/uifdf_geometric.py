@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.decoupling.uio import DECOUPLE_FIELD, _decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
@@ -203,7 +203,7 @@ def output_injection(A, C, poles, discrete: bool, method: str, what: str):
     """Gain L with eig(A − LC) = poles (``scipy.signal.place_poles`` on the transposes), or, when
     poles is None, the filter-Riccati gain (identity weights; fdi_cli.design.observer_parity.fdf.riccati_gain).
     Returns (L, how, pole error or None)."""
-    from fdi_cli.design.observer_parity.observers import _pole_error
+    from fdi_cli.design.common import pole_error
 
     k = A.shape[0]
     if k == 0:
@@ -238,7 +238,7 @@ def output_injection(A, C, poles, discrete: bool, method: str, what: str):
         raise MethodNotApplicable(method, f"pole placement of the {what} failed ({exc}); fixed modes "
                                   "(invariant zeros) cannot be moved — omit the poles for a Riccati gain",
                                   ALTERNATIVES) from None
-    return L, "placed", _pole_error(poles, np.linalg.eigvals(A - L @ C))
+    return L, "placed", pole_error(poles, np.linalg.eigvals(A - L @ C))
 
 
 def geometric_decomposition(plant, cols, rtol: float = SUBSPACE_RTOL) -> dict:
@@ -273,7 +273,7 @@ GEOMETRIC_OPTIONS = Map({
 
 
 def _applies_geometric(plant) -> str | None:
-    return _decoupling_exists(plant)
+    return decoupling_exists(plant)
 
 
 def _fault_checks(plant, gen) -> dict:
@@ -284,15 +284,15 @@ def _fault_checks(plant, gen) -> dict:
 
 def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.6 + 6.7 (full order) / 6.8 (reduced order, eq. 6.42), Sec. 6.4.2."""
-    from fdi_cli.design.observer_parity.observers import _selected_disturbances
+    from fdi_cli.design.common import selected_disturbances
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS
 
     method = "uifdf-geometric"
-    fail = _decoupling_exists(plant)
+    fail = decoupling_exists(plant)
     if fail:
         raise MethodNotApplicable(method, fail, ["fdf", "do"])
-    _, cols = _selected_disturbances(plant, opts.get("decouple"), method)
+    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
     rtol = opts.get("rank_tol") or SUBSPACE_RTOL
     geo = geometric_decomposition(plant, cols, rtol)
     A, B, C, D = plant.A, plant.B, plant.C, plant.D

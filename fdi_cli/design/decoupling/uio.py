@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.observer_parity.observers import (
     EXCLUSIVE,
     NUMERIC_FIELDS,
@@ -34,11 +35,7 @@ from fdi_cli.design.observer_parity.observers import (
 )
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
-from fdi_cli.spec.schema import Bool, F, List, Map, Matrix, Poles, Str
-
-DECOUPLE_FIELD = {"decouple": F(List(Str(pattern=r"[A-Za-z_][A-Za-z0-9_.\-]*(\[[0-9]+\])?"),
-                                    doc="disturbances to decouple exactly: group names or channels 'group[i]' "
-                                        "(all declared by default)"))}
+from fdi_cli.spec.schema import Bool, F, Map, Matrix, Poles
 
 UIDO_OPTIONS = Map({
     "order": order_field("observer order s: a number, 'min' (smallest s with the parity test (6.12), Alg. 6.2) or "
@@ -51,25 +48,6 @@ MINORDER_OPTIONS = Map({
     **DECOUPLE_FIELD, **POLE_FIELDS, **SELECTION_FIELDS, **NUMERIC_FIELDS,
 }, exclusive=EXCLUSIVE)
 
-
-def _decoupling_exists(plant) -> str | None:
-    """None iff k_d > 0 and the PUIDP is solvable (Ding 2008, Thm 6.2, per the analysis module)."""
-    from fdi_cli.analysis.decoupling import puidp
-
-    if plant.m == 0:
-        return "the plant has no outputs"
-    if plant.kd == 0:
-        return "no unknown input to decouple (k_d = 0)"
-    if not plant.faults:
-        return "no faults declared"
-    try:
-        pu = puidp(plant)
-    except Exception as exc:  # pragma: no cover - numerics failure
-        return f"the decoupling test failed numerically ({exc})"
-    if not pu.get("solvable"):
-        return (f"perfect decoupling does not exist: rank[A−pI, E_f, E_d; C, F_f, F_d] = {pu.get('rosenbrock_fd')} is "
-                f"not > rank[A−pI, E_d; C, F_d] = {pu.get('rosenbrock_d')} (Thm 6.2)")
-    return None
 
 
 def design_uido(plant, opts: dict) -> DesignResult:
@@ -128,13 +106,13 @@ def design_uio(plant, opts: dict) -> DesignResult:
     from dataclasses import replace
 
     from fdi_cli.analysis.decoupling import uio_conditions
+    from fdi_cli.design.common import plant_with_ed, selected_disturbances
     from fdi_cli.design.observer_parity.fdf import riccati_gain
-    from fdi_cli.design.observer_parity.observers import _plant_with_ed, _selected_disturbances
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS
 
-    _, cols = _selected_disturbances(plant, opts.get("decouple"), "uio")
-    pd = _plant_with_ed(plant, cols)
+    _, cols = selected_disturbances(plant, opts.get("decouple"), "uio")
+    pd = plant_with_ed(plant, cols)
     pd = replace(pd, disturbances=())
     cond = uio_conditions(pd)
     fail = _uio_failure(cond, pd)
@@ -164,9 +142,9 @@ def design_uio(plant, opts: dict) -> DesignResult:
                                       "(A, E_d, C) are unobservable modes of (C, TA) and cannot be moved; omit "
                                       "poles for a Riccati gain") from None
         how = "placed"
-        from fdi_cli.design.observer_parity.observers import _pole_error
+        from fdi_cli.design.common import pole_error
 
-        perr = _pole_error(opts["poles"], np.linalg.eigvals(TA - L @ C))
+        perr = pole_error(opts["poles"], np.linalg.eigvals(TA - L @ C))
         if perr > 1e-6:
             raise MethodNotApplicable("uio", f"pole placement on (TA, C) is inaccurate (relative error {perr:.1e}); "
                                       "(C, TA) may be nearly unobservable; omit poles for a Riccati gain")
@@ -201,9 +179,9 @@ def design_uio(plant, opts: dict) -> DesignResult:
               "fault_relative_transfer": {f.name: relative_transfer(plant, gen, "f", [f.column])
                                           for f in plant.additive_faults}}
     if how == "placed":
-        from fdi_cli.design.observer_parity.observers import _pole_error
+        from fdi_cli.design.common import pole_error
 
-        checks["pole_relative_error"] = _pole_error(opts["poles"], gen.poles())
+        checks["pole_relative_error"] = pole_error(opts["poles"], gen.poles())
     if max(lres, ted, mce) > 1e-8 or checks["Rd_relative"] > 1e-7:
         raise NumericsError(f"uio: the design does not verify (‖TA − GT − KC‖ {lres:.2e}, ‖T E_d‖ {ted:.2e}, "
                             f"‖M_ce C E_d − I‖ {mce:.2e}, R_d {checks['Rd_relative']:.2e})")
@@ -222,7 +200,7 @@ METHODS = [
         options=UIDO_OPTIONS,
         conditions="k_d > 0 and the PUIDP is solvable: rank[A-pI, E_f, E_d; C, F_f, F_d] > rank[A-pI, E_d; C, F_d] "
                    "(Thm 6.2 = Thm 6.4; parity test 6.12 searched for s <= max(sigma_min + sigma_max, n))",
-        applies=_decoupling_exists,
+        applies=decoupling_exists,
         design=design_uido,
         priority=20,
     ),
@@ -232,7 +210,7 @@ METHODS = [
         summary="minimum-order decoupled diagnostic observer (smallest s with (6.12))",
         options=MINORDER_OPTIONS,
         conditions="as uido",
-        applies=_decoupling_exists,
+        applies=decoupling_exists,
         design=design_uido_minorder,
         priority=3,
     ),

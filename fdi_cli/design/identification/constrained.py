@@ -64,11 +64,11 @@ def constrained_matching(W, G, h: SS, gamma: float, opts: dict, method: str, nam
     """
     import cvxpy as cp
 
-    from fdi_cli.design.identification.optimal import _ss_tf, _sub, _tf_ss
+    from fdi_cli.design.identification.scalar_tf import ss_difference, ss_to_tf, tf_to_ss
     from fdi_cli.numerics.lmi import solve, sym, verify_definite
     from fdi_cli.numerics.norms import hinf_norm
 
-    Ws, Gs = _tf_ss(W), _tf_ss(G)
+    Ws, Gs = tf_to_ss(W), tf_to_ss(G)
     N = int(opts.get("basis_order") or 6)
     a = float(opts.get("basis_pole") or _default_pole(Ws, Gs, h))
     AL, bL = laguerre(N, a)
@@ -115,8 +115,8 @@ def constrained_matching(W, G, h: SS, gamma: float, opts: dict, method: str, nam
     what = f"{method}: disturbance-constrained matching for {name} (Ding 2008, (14.40)–(14.47); BRL Lemma 7.8)"
     res = solve(cp.Minimize(t), cons, what=what, verify=verify)
     qs = SS(AL, bL, np.asarray(c.value, float), np.asarray(d.value, float))
-    qbar = _ss_tf(qs)
-    index = hinf_norm(_sub(Ws, series(Gs, qs)))
+    qbar = ss_to_tf(qs)
+    index = hinf_norm(ss_difference(Ws, series(Gs, qs)))
     dist = hinf_norm(series(h, qs))
     w_inf = hinf_norm(Ws)
     if dist >= gamma:

@@ -45,6 +45,21 @@ import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.identification.perfect import _faults
+from fdi_cli.design.identification.scalar_tf import (
+    cancel_tf,
+    eval_points,
+    freq_grid,
+    from_design_domain,
+    poly_mul,
+    ss_difference,
+    ss_from_design_domain,
+    ss_stack,
+    ss_to_design_domain,
+    ss_to_tf,
+    tf_to_ss,
+    tf_value,
+    to_design_domain,
+)
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS, series
@@ -55,143 +70,19 @@ MARGIN = 1e-8
 YMAX = (1e8, 1e4)  # bounds on Y tried in turn (the bilinear image of a DT plant may need the tighter one)
 
 
-# ---- polynomial / SISO helpers -----------------------------------------------------------------------
-
-def _trim(p, rtol=1e-11):
-    p = np.atleast_1d(np.real_if_close(np.asarray(p, complex), tol=1e6)).astype(complex)
-    sc = max(float(np.max(np.abs(p))), 1e-300) if p.size else 1.0
-    i = 0
-    while i < p.size - 1 and abs(p[i]) <= rtol * sc:
-        i += 1
-    p = p[i:]
-    return np.real(p) if np.all(np.abs(np.imag(p)) <= 1e-9 * sc) else p
-
-
-def _cancel(num, den, rtol=1e-5):
-    """Cancel common roots of num/den (within rtol·max(1,|r|)); returns real (num, den), den monic."""
-    num, den = _trim(num), _trim(den)
-    if np.all(num == 0):
-        return np.array([0.0]), np.array([1.0])
-    k = num[0] / den[0]
-    zn, zd = list(np.roots(num)), list(np.roots(den))
-    keep = []
-    for z in zn:
-        d = [abs(z - p) for p in zd]
-        j = int(np.argmin(d)) if d else -1
-        if j >= 0 and d[j] <= rtol * max(1.0, abs(z)):
-            zd.pop(j)
-        else:
-            keep.append(z)
-    n_ = np.real(k * np.poly(keep)) if keep else np.array([np.real(k)])
-    d_ = np.real(np.poly(zd)) if zd else np.array([1.0])
-    return np.atleast_1d(n_), np.atleast_1d(d_)
-
-
-def _mul(*ps):
-    out = np.array([1.0])
-    for p in ps:
-        out = np.polymul(out, p)
-    return out
-
-
-def _ev(tf, s):
-    return np.polyval(tf[0], s) / np.polyval(tf[1], s)
-
-
-def _ss_tf(sys: SS):
-    from scipy.signal import ss2tf
-
-    if sys.n == 0:
-        return np.array([float(sys.D[0, 0])]), np.array([1.0])
-    num, den = ss2tf(sys.A, sys.B, sys.C, sys.D)
-    return _cancel(num[0], den)
-
-
-def _tf_ss(tf, ts=None) -> SS:
-    from scipy.signal import tf2ss
-
-    num, den = tf
-    if len(num) > len(den):
-        raise NumericsError(f"improper transfer function {num}/{den}")
-    if len(den) == 1:
-        return SS(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[num[0] / den[0]]]), ts)
-    A, B, C, D = tf2ss(num, den)
-    return SS(np.atleast_2d(A), np.atleast_2d(B).reshape(-1, 1), np.atleast_2d(C).reshape(1, -1),
-              np.atleast_2d(D), ts)
-
-
-# ---- discrete time: the bilinear image z = (1 + s)/(1 − s) -------------------------------------------
-# The map preserves RH∞, products, sums and every H∞ norm, so the continuous-time constructions of
-# Secs. 14.3–14.5 (factorisations, Alg. 14.4, the filter LMI) solve the discrete-time problems exactly on
-# the image and are mapped back [standard; the book states these sections in s only].
-
-def _moebius(tf, a, b, c, d):
-    """tf(x) with x = (a y + b)/(c y + d), as a rational function of y."""
-    num, den = tf
-    N = max(len(num), len(den)) - 1
-
-    def sub(p):
-        k = len(p) - 1
-        out = np.zeros(1)
-        for i, coef in enumerate(p):
-            e = k - i
-            out = np.polyadd(out, coef * _mul(*([np.array([a, b])] * e), *([np.array([c, d])] * (N - e))))
-        return out
-
-    return _cancel(sub(num), sub(den))
-
-
-def to_design_domain(tf, discrete: bool):
-    """g(z) → g((1 + s)/(1 − s)) for discrete plants (identity for continuous ones)."""
-    return _moebius(tf, 1.0, 1.0, -1.0, 1.0) if discrete else tf
-
-
-def from_design_domain(tf, discrete: bool):
-    """The inverse map: q(s) → q((z − 1)/(z + 1))."""
-    return _moebius(tf, 1.0, -1.0, 1.0, 1.0) if discrete else tf
-
-
-def ss_to_design_domain(sys: SS) -> SS:
-    """State-space image of a discrete system (same H∞ norm; needs no pole at z = −1)."""
-    from fdi_cli.numerics.norms import bilinear_to_continuous
-
-    return bilinear_to_continuous(sys) if sys.discrete and sys.n else SS(sys.A, sys.B, sys.C, sys.D)
-
-
-def ss_from_design_domain(sys: SS, ts) -> SS:
-    """Inverse of :func:`ss_to_design_domain`: A = (I + A_c)(I − A_c)⁻¹, B = √2 (I − A_c)⁻¹ B_c,
-    C = √2 C_c (I − A_c)⁻¹, D = D_c + C_c (I − A_c)⁻¹ B_c (identity for ts = None)."""
-    if ts is None:
-        return sys
-    if not sys.n:
-        return SS(sys.A, sys.B, sys.C, sys.D, ts)
-    M = np.linalg.inv(np.eye(sys.n) - sys.A)
-    return SS((np.eye(sys.n) + sys.A) @ M, np.sqrt(2.0) * M @ sys.B, np.sqrt(2.0) * sys.C @ M,
-              sys.D + sys.C @ M @ sys.B, ts)
-
-
-def _points(omega, ts):
-    """s = jω or z = e^{jωt_s}."""
-    return np.exp(1j * omega * ts) if ts is not None else 1j * omega
-
-
-def _grid(ts, npts):
-    return np.linspace(1e-3, 0.999 * np.pi / ts, npts) if ts is not None else np.logspace(-3, 3, npts)
-
-
 def weighting_tf(opt, method, discrete: bool = False):
     """w(s) (w(z) for discrete plants) from option {num, den} or {A, B, C, D} (SISO)."""
     if opt is None:
         return None
     if opt.get("num") is not None:
         num, den = opt["num"], opt.get("den") if opt.get("den") is not None else np.array([1.0])
-        tf = _cancel(num, den)
+        tf = cancel_tf(num, den)
     elif opt.get("A") is not None:
         D = opt.get("D") if opt.get("D") is not None else np.zeros((1, 1))
         sys = SS(opt["A"], opt["B"], opt["C"], D)
         if sys.n_inputs != 1 or sys.n_outputs != 1:
             raise MethodNotApplicable(method, "the weighting must be SISO (it is applied to every fault channel)")
-        tf = _ss_tf(sys)
+        tf = ss_to_tf(sys)
     else:
         raise MethodNotApplicable(method, "weighting: give num/den or A, B, C, D")
     if len(tf[0]) > len(tf[1]):
@@ -220,8 +111,8 @@ def channel_factors(g, tau=0.1):
                         key=abs)
     apoles = [real_poles[k] if k < len(real_poles) else -1.0 / tau for k in range(len(jw))]
     gjw_num = np.real(np.poly(jw)) if jw else np.array([1.0])
-    gjw_den = _mul(np.real(np.poly(apoles)) if apoles else np.array([1.0]), *([np.array([tau, 1.0])] * r))
-    go = _cancel(_mul(num, gi[1], gjw_den), _mul(den, gi[0], gjw_num))
+    gjw_den = poly_mul(np.real(np.poly(apoles)) if apoles else np.array([1.0]), *([np.array([tau, 1.0])] * r))
+    go = cancel_tf(poly_mul(num, gi[1], gjw_den), poly_mul(den, gi[0], gjw_num))
     return {"g_o": go, "g_inner": gi, "g_jw": (gjw_num, gjw_den), "rhp_zeros": rhp, "jw_zeros": jw,
             "relative_degree": r}
 
@@ -230,7 +121,7 @@ def _split_antistable(tf):
     """(A_i, b_i, c_i) of the strictly proper anti-stable part of tf (ordered Schur + Sylvester)."""
     from scipy.linalg import schur, solve_sylvester
 
-    sys = _tf_ss(tf)
+    sys = tf_to_ss(tf)
     T, Z, k = schur(sys.A, output="real", sort="rhp")
     if k == 0:
         return None
@@ -244,7 +135,7 @@ def nehari_scalar(w, gi):
     """Ding 2008, Alg. 14.4 (Francis): min_q ‖w − q ḡ‖∞ over q ∈ RH∞ for inner ḡ. Returns (λ, q, info)."""
     from scipy.linalg import solve_continuous_lyapunov
 
-    p = _cancel(np.polymul(w[0], gi[1]), np.polymul(w[1], gi[0]))  # p = ḡ⁻¹ w
+    p = cancel_tf(np.polymul(w[0], gi[1]), np.polymul(w[1], gi[0]))  # p = ḡ⁻¹ w
     part = _split_antistable(p)
     if part is None:
         return 0.0, p, {}
@@ -259,11 +150,11 @@ def nehari_scalar(w, gi):
         return 0.0, p, info
     th = np.real(V[:, j]).reshape(-1, 1)
     th = th / np.linalg.norm(th)
-    nth, dth = _ss_tf(SS(Ai, th, c, np.zeros((1, 1))))
-    nph, dph = _ss_tf(SS(-Ai.T, Lo @ th / lam, b.T, np.zeros((1, 1))))
+    nth, dth = ss_to_tf(SS(Ai, th, c, np.zeros((1, 1))))
+    nph, dph = ss_to_tf(SS(-Ai.T, Lo @ th / lam, b.T, np.zeros((1, 1))))
     # χ = p − λ θ/φ = p − λ nθ dφ / (dθ nφ)
-    num = np.polysub(_mul(p[0], dth, nph), lam * _mul(nth, dph, p[1]))
-    q = _cancel(num, _mul(p[1], dth, nph))
+    num = np.polysub(poly_mul(p[0], dth, nph), lam * poly_mul(nth, dph, p[1]))
+    q = cancel_tf(num, poly_mul(p[1], dth, nph))
     return lam, q, info
 
 
@@ -273,7 +164,7 @@ def lemma_7_7_value(w, zeros):
         return 0.0
     s = np.asarray(zeros, complex)
     P1 = 1.0 / (s[:, None] + np.conj(s)[None, :])
-    ws = _ev(w, s)
+    ws = tf_value(w, s)
     P2 = (ws[:, None] * np.conj(ws)[None, :]) * P1
     e, U = np.linalg.eigh((P1 + P1.conj().T) / 2)
     Ph = U @ np.diag(e ** -0.5) @ U.conj().T
@@ -349,46 +240,46 @@ def _design_channels(plant, opts, method):
     gamma = opts.get("gamma")
     one = (np.array([1.0]), np.array([1.0]))
     qs, chk, notes, mats = [], {}, [], {}
-    om = _grid(ts, 300)
-    pts = _points(om, ts)
+    om = freq_grid(ts, 300)
+    pts = eval_points(om, ts)
     sd = 1j * np.logspace(-3, 3, 300)  # design-domain grid (the all-pass check)
     for j, (f, i) in enumerate(zip(faults, rows)):
-        g_p = _ss_tf(Nf.rows([i]).columns([j]))
+        g_p = ss_to_tf(Nf.rows([i]).columns([j]))
         g = to_design_domain(g_p, dt)
         fac = channel_factors(g, tau)
         go, gi, gjw = fac["g_o"], fac["g_inner"], fac["g_jw"]
-        if dt and np.real(_ev(gi, 0.0)) < 0:  # DT: ḡ(z = 1) = +1 (a delay becomes z⁻¹, not −z⁻¹)
+        if dt and np.real(tf_value(gi, 0.0)) < 0:  # DT: ḡ(z = 1) = +1 (a delay becomes z⁻¹, not −z⁻¹)
             gi, go = (-gi[0], gi[1]), (-go[0], go[1])
         if len(go[0]) != len(go[1]) or (len(go[0]) > 1 and np.any(np.roots(go[0]).real >= 0)):
             raise NumericsError(f"{method}: g_o of {f.name} is not invertible in RH∞ (factorisation failed)")
         # the matching problem min ‖W − q̄ Ḡ‖∞ in q̄ (Alg. 14.5/14.7: W = Ḡ = 1; Alg. 14.6: W = w̄, Ḡ = ḡ)
         # and target − q g = (W − q̄ Ḡ) X with X = ḡ g_jω (Alg. 14.5/14.7) or g_jω (Alg. 14.6)
         W, Gb = (one, one) if method == SIZE else (wbar, gi)
-        X = _cancel(_mul(gi[0], gjw[0]), _mul(gi[1], gjw[1])) if method == SIZE else gjw
-        target = _cancel(_mul(W[0], X[0]), _mul(W[1], X[1]))  # g̃ = ḡ g_jω or w̄ g_jω
+        X = cancel_tf(poly_mul(gi[0], gjw[0]), poly_mul(gi[1], gjw[1])) if method == SIZE else gjw
+        target = cancel_tf(poly_mul(W[0], X[0]), poly_mul(W[1], X[1]))  # g̃ = ḡ g_jω or w̄ g_jω
         lam, qbar, info = nehari_scalar(W, Gb) if method == WTD else (0.0, one, {})
         lem = (lemma_7_7_value(W, fac["rhp_zeros"]) if method == WTD and len(set(np.round(fac["rhp_zeros"], 8)))
                == len(fac["rhp_zeros"]) else (0.0 if method == SIZE else None))
-        gjw_inf = hinf_norm(_tf_ss(gjw))
+        gjw_inf = hinf_norm(tf_to_ss(gjw))
         claim = lam * gjw_inf
         cons = None
         if gamma is not None:
             from fdi_cli.design.identification.constrained import constrained_matching
 
-            h = series(ss_to_design_domain(Nd.rows([i])), _tf_ss(_cancel(go[1], go[0])))  # g_o⁻¹ g_d,i
+            h = series(ss_to_design_domain(Nd.rows([i])), tf_to_ss(cancel_tf(go[1], go[0])))  # g_o⁻¹ g_d,i
             qbar, cons = constrained_matching(W, Gb, h, float(gamma), opts, method, f.name, lower=lam)
-            err_tf = _cancel(np.polysub(_mul(W[0], qbar[1], Gb[1]), _mul(qbar[0], Gb[0], W[1])),
-                             _mul(W[1], qbar[1], Gb[1]))
-            claim = hinf_norm(_tf_ss(_cancel(_mul(err_tf[0], X[0]), _mul(err_tf[1], X[1]))))
-        q = _cancel(np.polymul(qbar[0], go[1]), np.polymul(qbar[1], go[0]))
+            err_tf = cancel_tf(np.polysub(poly_mul(W[0], qbar[1], Gb[1]), poly_mul(qbar[0], Gb[0], W[1])),
+                             poly_mul(W[1], qbar[1], Gb[1]))
+            claim = hinf_norm(tf_to_ss(cancel_tf(poly_mul(err_tf[0], X[0]), poly_mul(err_tf[1], X[1]))))
+        q = cancel_tf(np.polymul(qbar[0], go[1]), np.polymul(qbar[1], go[0]))
         if len(q[1]) > 1 and np.max(np.roots(q[1]).real) >= 0:
             raise NumericsError(f"{method}: q_{f.name} is unstable (pole–zero cancellation of the Nehari step failed)")
         if len(q[0]) > len(q[1]):
             raise NumericsError(f"{method}: q_{f.name} is improper")
         q_p, target_p = from_design_domain(q, dt), from_design_domain(target, dt)
         qs.append(q_p)
-        wv, qg, gj = _ev(target_p, pts), _ev(q_p, pts) * _ev(g_p, pts), _ev(from_design_domain(gjw, dt), pts)
-        err_allpass = (float(np.max(np.abs(np.abs(_ev(W, sd) - _ev(qbar, sd) * _ev(Gb, sd)) - lam)))
+        wv, qg, gj = tf_value(target_p, pts), tf_value(q_p, pts) * tf_value(g_p, pts), tf_value(from_design_domain(gjw, dt), pts)
+        err_allpass = (float(np.max(np.abs(np.abs(tf_value(W, sd) - tf_value(qbar, sd) * tf_value(Gb, sd)) - lam)))
                        if method == WTD and cons is None else 0.0)
         chk[f.name] = {"output_row": i, "g": [g_p[0].tolist(), g_p[1].tolist()],
                        "g_o": [go[0].tolist(), go[1].tolist()],
@@ -427,14 +318,14 @@ def _design_channels(plant, opts, method):
     fdf = fdf_generator(plant, L, np.eye(plant.m))
     gen = None
     for q, i in zip(qs, rows):
-        qj = series(fdf.rows([i]), _tf_ss(q, ts))
-        gen = qj if gen is None else _stack(gen, qj)
+        qj = series(fdf.rows([i]), tf_to_ss(q, ts))
+        gen = qj if gen is None else ss_stack(gen, qj)
     # independent check through the plant: ‖target − R_f,jj‖∞ per channel, and the disturbance gain
     form = internal_form(plant, gen)
     fs = form.slices["f"].start
     for j, f in enumerate(faults):
         Rf = form.system.rows([j]).columns([fs + f.column])
-        err = hinf_norm(_sub(_tf_ss(_cancel(*[np.array(x) for x in chk[f.name]["target"]]), ts), Rf))
+        err = hinf_norm(ss_difference(tf_to_ss(cancel_tf(*[np.array(x) for x in chk[f.name]["target"]]), ts), Rf))
         chk[f.name]["achieved_index"] = err
         if abs(err - chk[f.name]["claimed_index"]) > 1e-6 * max(1.0, err):
             raise NumericsError(f"{method}: achieved ‖target − q g‖∞ = {err:.6g} ≠ claimed {chk[f.name]['claimed_index']:.6g}")
@@ -453,19 +344,6 @@ def _design_channels(plant, opts, method):
             if gamma is not None else "the disturbance is not constrained (assumed weak, Example 14.2); see "
             "checks.<fault>.disturbance_gain or give option gamma")
     return DesignResult(rg, checks=chk, notes=notes + [tail])
-
-
-def _stack(a: SS, b: SS) -> SS:
-    """[a; b] sharing the input."""
-    from scipy.linalg import block_diag
-
-    return SS(block_diag(a.A, b.A), np.vstack([a.B, b.B]), block_diag(a.C, b.C), np.vstack([a.D, b.D]), a.ts)
-
-
-def _sub(a: SS, b: SS) -> SS:
-    from scipy.linalg import block_diag
-
-    return SS(block_diag(a.A, b.A), np.vstack([a.B, b.B]), np.hstack([a.C, -b.C]), a.D - b.D, a.ts)
 
 
 def design_weighted(plant, opts):
@@ -492,7 +370,7 @@ def optimal_setup(plant, opts, method):
     cols = [f.column for f in faults]
     n, m, kd, kf = plant.n, plant.m, plant.kd, len(cols)
     w = weighting_tf(opts.get("weighting"), method, plant.discrete) or (np.array([1.0]), np.array([1.0]))
-    ws = _tf_ss(w)
+    ws = tf_to_ss(w)
     nw = ws.n
     Aw = block_diag(*([ws.A] * kf)) if nw else np.zeros((0, 0))
     Bw_ = block_diag(*([ws.B] * kf)) if nw else np.zeros((0, kf))
@@ -524,11 +402,11 @@ def optimal_notes(plant, gen, faults, w, nw, method):
                         f"{np.round(rhp, 4).tolist()}" + (" and zeros at ∞" if zinf else "")
                         + ": with a constant weighting min ‖W − RḠ_f‖ ≥ |w| (Ding 2008, Thm 14.5: R = 0 optimal "
                         "without disturbance); give a frequency weighting")
-    om = _grid(ts, 200)
+    om = freq_grid(ts, 200)
     form = internal_form(plant, gen)
     fs = form.slices["f"].start
     Rf = form.system.columns([fs + c for c in cols]).at_frequencies(om)
-    wv = _ev(w, _points(om, ts))
+    wv = tf_value(w, eval_points(om, ts))
     mats = {f"weighting_data_{f.name}": np.vstack([om, wv.real, wv.imag, Rf[:, j, j].real, Rf[:, j, j].imag])
             for j, f in enumerate(faults)}
     band = _band(om, np.abs(wv), np.max(np.abs(wv)) / np.sqrt(2))
@@ -639,11 +517,11 @@ def optimal_error_system(plant, gen: SS, faults, w, rho: float = 1.0) -> SS:
     fs = form.slices["f"].start
     kf = len(faults)
     Rf = form.system.columns([fs + f.column for f in faults])
-    ws = _tf_ss(w)
+    ws = tf_to_ss(w)
     Wd = SS(block_diag(*([ws.A] * kf)) if ws.n else np.zeros((0, 0)),
             block_diag(*([ws.B] * kf)) if ws.n else np.zeros((0, kf)),
             block_diag(*([ws.C] * kf)) if ws.n else np.zeros((kf, 0)), float(ws.D[0, 0]) * np.eye(kf), gen.ts)
-    E = _sub(Wd, Rf)
+    E = ss_difference(Wd, Rf)
     if plant.kd:
         Rd = form.block("d")
         Ed = SS(Rd.A, Rd.B * rho, -Rd.C, -Rd.D * rho, gen.ts)

@@ -23,11 +23,10 @@ sampled first.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.common import plant_with_ed, pole_error, selected_disturbances
 from fdi_cli.design.observer_parity.observer_forms import (
     DiagnosticObserver,
     companion_last_column,
@@ -88,28 +87,6 @@ POLE_FIELDS = {
 EXCLUSIVE = [("poles", "deadbeat"), ("index", "weights")]
 
 
-def _selected_disturbances(plant, names, method):
-    """Columns of E_d/F_d to decouple: the declared disturbance groups or single channels
-    (``group[i]``) named in ``decouple`` (all by default)."""
-    if names is None:
-        return plant, list(range(plant.kd))
-    cols = []
-    known = {}
-    for g in plant.disturbances:
-        known[g.name] = list(g.cols)
-        for ch, c in zip(g.channels, g.cols):
-            known[ch] = [c]
-    for nm in names:
-        if nm not in known:
-            raise MethodNotApplicable(method, f"option decouple names {nm!r}, which is not a declared "
-                                      f"disturbance or channel ({', '.join(known) or 'none declared'})")
-        cols.extend(known[nm])
-    return plant, sorted(set(cols))
-
-
-def _plant_with_ed(plant, cols):
-    return replace(plant, Ed=plant.Ed[:, cols], Fd=plant.Fd[:, cols], disturbances=())
-
 
 def default_poles(s: int, alpha: float, discrete: bool) -> np.ndarray:
     if discrete:
@@ -131,18 +108,6 @@ def _g_from_options(opts, s, alpha, discrete, method):
         raise MethodNotApplicable(method, f"option poles needs s = {s} values (the observer order), got {poles.size}")
     return companion_last_column(poles), poles
 
-
-def _pole_error(want, got):
-    want, got = np.sort_complex(np.asarray(want, complex)), np.sort_complex(np.asarray(got, complex))
-    if want.size != got.size or want.size == 0:
-        return 0.0
-    # match greedily (repeated poles are sensitive: error ~ eps^(1/multiplicity))
-    rest = list(got)
-    err = 0.0
-    for w in want:
-        k = int(np.argmin([abs(w - z) for z in rest]))
-        err = max(err, abs(w - rest.pop(k)))
-    return float(err / max(np.max(np.abs(want)), 1.0))
 
 
 def _scaled_ted(prob, obs, Ed, Fd, floor=0.0) -> float:
@@ -189,10 +154,10 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
         p = plant.c2d(plant.ts)
     cols = list(range(p.kd))
     if decouple:
-        _, cols = _selected_disturbances(p, opts.get("decouple"), method)
+        _, cols = selected_disturbances(p, opts.get("decouple"), method)
         if not cols:
             raise MethodNotApplicable(method, "no unknown input to decouple (k_d = 0)")
-    pd = _plant_with_ed(p, cols) if decouple else _plant_with_ed(p, [])
+    pd = plant_with_ed(p, cols) if decouple else plant_with_ed(p, [])
     A, B, C, D = p.A, p.B, p.C, p.D
     Ed, Fd = pd.Ed, pd.Fd
     faults = list(p.faults)
@@ -344,7 +309,7 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
               "rank_Ho_Hd": prob.rank, "order_search": table, "existence": existence, **sel, **worst}
     checks["generator_eigenvalues"] = [[float(z.real), float(z.imag)] for z in gen.poles()]
     checks["requested_poles"] = [[float(np.real(z)), float(np.imag(z))] for z in np.atleast_1d(poles)]
-    checks["pole_relative_error"] = _pole_error(np.tile(poles, len(systems)), gen.poles())
+    checks["pole_relative_error"] = pole_error(np.tile(poles, len(systems)), gen.poles())
     fg = np.max(np.array(gains), axis=0) if gains and gains[0] else []
     checks["fault_gain_scaled"] = {f.name: float(x) for f, x in zip(faults, fg)}
     ru = relative_transfer(p, gen, "u")

@@ -48,12 +48,12 @@ import math
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
 from fdi_cli.design.robust.refmodel import (
     COMMON_OPTIONS,
     _common_checks,
     _kind_defect,
-    _reference,
     _require_quadratic_stability,
     _scaled,
     _scaled_delta,
@@ -225,7 +225,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     gamma = float(opts["gamma"])
     discrete = plant.discrete
     use_opt = opts.get("V", "opt") == "opt" and unified_defect(plant) is None
-    V = _reference(plant, {"reference": "unified"})[1] if use_opt else np.eye(m)
+    V = reference_model(plant, {"reference": "unified"})[1] if use_opt else np.eye(m)
     deltas = poly.deltas(plant)
     T, Ti = lmi_state_coordinates(plant, opts, deltas)
     ps = _scaled(plant, T, Ti)

@@ -34,6 +34,7 @@ from dataclasses import replace
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.lmi import IPM, interior_point
@@ -56,7 +57,7 @@ COMMON_OPTIONS = {
     "V": F(Str("post-filter V: free (an LMI variable), opt (V_opt of the reference model) or identity",
                enum=["free", "opt", "identity"]), default="free"),
     "L_bound": F(Num("norm cap κ: ‖L‖₂ ≤ κ (P33 ⪰ μI, [[P33, Y], [Yᵀ, κ²μI]] ⪰ 0); robust designs tend to "
-                     "large ‖L‖ (digest §1.7)", exclusive_minimum=0)),
+                     "large ‖L‖", exclusive_minimum=0)),
     "scale_states": F(Bool("state coordinates of the LMIs: diagonal balancing, then the Lyapunov coordinates of the "
                            "(centre) plant, numerics.lmi.lmi_coordinates; undone on L"), default=True),
     "solver": F(Str("SDP solver: IPM (the Schur-complement interior-point method of fdi_cli.numerics.sdp), CLARABEL or "
@@ -133,28 +134,6 @@ def _stability_defect(plant, unc) -> str | None:
                         f"{'spectral radius' if plant.discrete else 'spectral abscissa'} {v:.4g}")
     return None
 
-
-def _reference(plant, opts) -> tuple[np.ndarray, np.ndarray, str]:
-    """(L_opt, V_opt) of the nominal unified solution (reference model (8.21)/(8.23)); with ``reference: auto``
-    the regularised unified_general (Sec. 7.11) when the unified solution does not apply or its Riccati
-    equation has no stabilising solution."""
-    from fdi_cli.design.optimal.unified import design_unified, design_unified_general, unified_defect
-
-    ref = opts.get("reference", "auto")
-    auto = ref == "auto"
-    if auto:
-        ref = "unified" if unified_defect(plant) is None else "unified_general"
-    res = None
-    if ref == "unified":
-        try:
-            res = design_unified(plant, {})
-        except (MethodNotApplicable, NumericsError):
-            if not auto:
-                raise
-            ref = "unified_general"  # e.g. no stabilising solution of the Riccati equation (7.294)
-    if res is None:
-        res = design_unified_general(plant, {"delta": opts.get("delta", 0.01)})
-    return res.generator.matrices["L"], res.generator.matrices["V"], ref
 
 
 def _reference_defect(plant) -> str | None:
@@ -734,7 +713,7 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     vertex_mode = opts.get("lyapunov", "vertex") == "vertex"
     if not vertex_mode:
         _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic")
-    Lopt, Vopt, ref = _reference(plant, opts)
+    Lopt, Vopt, ref = reference_model(plant, opts)
     deadline = _deadline(opts)
     try:
         L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas, deadline=deadline)
@@ -803,7 +782,7 @@ def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:
     if reason:
         raise MethodNotApplicable("refmodel-normbounded", reason)
     unc = plant_uncertainty(plant)
-    Lopt, Vopt, ref = _reference(plant, opts)
+    Lopt, Vopt, ref = reference_model(plant, opts)
     L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, nb=unc)
     gen = fdf_generator(plant, L, V)
     ts = plant.ts if plant.discrete else None

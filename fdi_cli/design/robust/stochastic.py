@@ -213,15 +213,15 @@ def _min_gamma1(data, opts, Vfix) -> float:
 def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 8.3 ((8.90)–(8.95)) with the [FIX]es of the Ch. 8 digest §1.13; L = P1⁻¹Y."""
     from fdi_cli.analysis.robust import ms_stability
+    from fdi_cli.design.common import reference_model
     from fdi_cli.design.optimal.unified import fdf_generator
-    from fdi_cli.design.robust.refmodel import _reference
     from fdi_cli.model.uncertainty import get_uncertainty
 
     reason = _defect(plant)
     if reason:
         raise MethodNotApplicable("stochastic-refmodel", reason)
     unc = get_uncertainty(plant)
-    Lopt, Vopt, ref = _reference(plant, {"reference": "auto"})
+    Lopt, Vopt, ref = reference_model(plant, {"reference": "auto"})
     data = Alg83Data(plant, unc, Lopt, Vopt)
     choice = opts.get("V", "opt")
     Vfix = Vopt if choice == "opt" else (np.eye(plant.m) if choice == "identity" else None)

@@ -40,7 +40,7 @@ OPTIONS = Map({
     "gamma_slack": F(Num("relative slack on the smallest feasible γ when gamma is auto", minimum=0), default=0.2),
     "V": F(Str("post-filter V: opt (V_opt of the reference model), identity or free (free V needs a given gamma)",
                enum=["free", "opt", "identity"]), default="opt"),
-    "variance_lmi": F(Str("corrected: (8.101) plus the C_r0 row (rigorous, digest §1.14 [FIX]); book: the printed "
+    "variance_lmi": F(Str("corrected: (8.101) plus the C_r0 row (rigorous correction of Sec. 8.5, Alg. 8.4); book: the printed "
                           "(8.101) (γ not certified)", enum=["corrected", "book"]), default="corrected"),
     "solver": F(Str("SDP solver (auto: Clarabel, then SCS)", enum=["auto", "CLARABEL", "SCS"]), default="auto"),
     "lmi_tol": F(Num("strictness margin of the LMIs, relative to the data scale", exclusive_minimum=0), default=1e-9),
@@ -132,15 +132,15 @@ def _solve84(data, opts, Vfix, gsq=None, corrected=True):
 def design_stochastic_refmodel_alt(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 8.4 ((8.98), (8.101)) with the [FIX]es of the Ch. 8 digest §1.14; L = P1⁻¹Y."""
     from fdi_cli.analysis.robust import ms_stability
+    from fdi_cli.design.common import reference_model
     from fdi_cli.design.optimal.unified import fdf_generator
-    from fdi_cli.design.robust.refmodel import _reference
     from fdi_cli.model.uncertainty import get_uncertainty
 
     reason = _defect(plant)
     if reason:
         raise MethodNotApplicable(NAME, reason)
     unc = get_uncertainty(plant)
-    Lopt, Vopt, ref = _reference(plant, {"reference": "auto"})
+    Lopt, Vopt, ref = reference_model(plant, {"reference": "auto"})
     data = Alg84Data(plant, unc, Lopt, Vopt)
     choice = opts.get("V", "opt")
     Vfix = Vopt if choice == "opt" else (np.eye(plant.m) if choice == "identity" else None)

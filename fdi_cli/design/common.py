@@ -1,0 +1,96 @@
+"""Helpers shared by the design families: the disturbances a decoupling design selects, the pole-placement
+error, the existence test of perfect unknown-input decoupling (Ding 2008, Thm 6.2) and the nominal reference
+model of the robust designs (Ding 2008, Sec. 8.3, (8.21)/(8.23))."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.spec.schema import F, List, Str
+
+
+def reference_model(plant, opts) -> tuple[np.ndarray, np.ndarray, str]:
+    """(L_opt, V_opt) of the nominal unified solution (reference model (8.21)/(8.23)); with ``reference: auto``
+    the regularised unified_general (Sec. 7.11) when the unified solution does not apply or its Riccati
+    equation has no stabilising solution."""
+    from fdi_cli.design.optimal.unified import design_unified, design_unified_general, unified_defect
+
+    ref = opts.get("reference", "auto")
+    auto = ref == "auto"
+    if auto:
+        ref = "unified" if unified_defect(plant) is None else "unified_general"
+    res = None
+    if ref == "unified":
+        try:
+            res = design_unified(plant, {})
+        except (MethodNotApplicable, NumericsError):
+            if not auto:
+                raise
+            ref = "unified_general"  # e.g. no stabilising solution of the Riccati equation (7.294)
+    if res is None:
+        res = design_unified_general(plant, {"delta": opts.get("delta", 0.01)})
+    return res.generator.matrices["L"], res.generator.matrices["V"], ref
+
+
+def selected_disturbances(plant, names, method):
+    """Columns of E_d/F_d to decouple: the declared disturbance groups or single channels
+    (``group[i]``) named in ``decouple`` (all by default)."""
+    if names is None:
+        return plant, list(range(plant.kd))
+    cols = []
+    known = {}
+    for g in plant.disturbances:
+        known[g.name] = list(g.cols)
+        for ch, c in zip(g.channels, g.cols):
+            known[ch] = [c]
+    for nm in names:
+        if nm not in known:
+            raise MethodNotApplicable(method, f"option decouple names {nm!r}, which is not a declared "
+                                      f"disturbance or channel ({', '.join(known) or 'none declared'})")
+        cols.extend(known[nm])
+    return plant, sorted(set(cols))
+
+
+def plant_with_ed(plant, cols):
+    return replace(plant, Ed=plant.Ed[:, cols], Fd=plant.Fd[:, cols], disturbances=())
+
+
+def pole_error(want, got):
+    want, got = np.sort_complex(np.asarray(want, complex)), np.sort_complex(np.asarray(got, complex))
+    if want.size != got.size or want.size == 0:
+        return 0.0
+    # match greedily (repeated poles are sensitive: error ~ eps^(1/multiplicity))
+    rest = list(got)
+    err = 0.0
+    for w in want:
+        k = int(np.argmin([abs(w - z) for z in rest]))
+        err = max(err, abs(w - rest.pop(k)))
+    return float(err / max(np.max(np.abs(want)), 1.0))
+
+
+DECOUPLE_FIELD = {"decouple": F(List(Str(pattern=r"[A-Za-z_][A-Za-z0-9_.\-]*(\[[0-9]+\])?"),
+                                    doc="disturbances to decouple exactly: group names or channels 'group[i]' "
+                                        "(all declared by default)"))}
+
+
+def decoupling_exists(plant) -> str | None:
+    """None iff k_d > 0 and the PUIDP is solvable (Ding 2008, Thm 6.2, per the analysis module)."""
+    from fdi_cli.analysis.decoupling import puidp
+
+    if plant.m == 0:
+        return "the plant has no outputs"
+    if plant.kd == 0:
+        return "no unknown input to decouple (k_d = 0)"
+    if not plant.faults:
+        return "no faults declared"
+    try:
+        pu = puidp(plant)
+    except Exception as exc:  # pragma: no cover - numerics failure
+        return f"the decoupling test failed numerically ({exc})"
+    if not pu.get("solvable"):
+        return (f"perfect decoupling does not exist: rank[A−pI, E_f, E_d; C, F_f, F_d] = {pu.get('rosenbrock_fd')} is "
+                f"not > rank[A−pI, E_d; C, F_d] = {pu.get('rosenbrock_d')} (Thm 6.2)")
+    return None
