@@ -233,28 +233,69 @@ def export(spec, method, overrides, as_json):
 
 
 @main.command()
+@click.argument("name", required=False)
 @click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
-def methods(as_json):
-    """Every design method with its book section, options and applicability conditions."""
+def methods(name, as_json):
+    """The design methods by chapter of the book, one line each; NAME: the full entry of one method."""
 
     def go():
-        from fdi_cli.design.registry import all_methods
+        from fdi_cli.design.registry import FAMILIES, all_methods, get_method, unknown_method_message
 
-        rows = []
-        for m in all_methods():
-            opts = {k: f.node.doc or "" for k, f in m.options.fields.items()}
-            rows.append({"name": m.name, "section": m.section, "summary": m.summary, "conditions": m.conditions,
-                         "options": opts})
+        if name is not None:
+            try:
+                m = get_method(name)
+            except KeyError:
+                raise SpecError("methods NAME", unknown_method_message(name)) from None
+            row = _method_row(m)
+            if as_json:
+                click.echo(json.dumps(row, indent=2))
+            else:
+                click.echo(_method_entry(row))
+            return EXIT_OK
+        rows = [_method_row(m) for m in all_methods()]
         if as_json:
             click.echo(json.dumps(rows, indent=2))
-        else:
-            for r in rows:
-                click.echo(f"{r['name']}  ({r['section']})\n    {r['summary']}\n    applies when: {r['conditions']}")
-                for k, doc in r["options"].items():
-                    click.echo(f"    option {k}: {doc}")
+            return EXIT_OK
+        titles = {f.chapter: f.title for f in FAMILIES}
+        width = max(len(r["name"]) for r in rows)
+        chapter = None
+        for r in rows:
+            if r["chapter"] != chapter:
+                chapter = r["chapter"]
+                click.echo(("" if r is rows[0] else "\n") + f"Ch. {chapter}  {titles.get(chapter, '')}")
+            sec = ".".join(str(x) for x in r["section_number"])
+            head = f"  {r['name']:<{width}}  {sec:<7} "
+            click.echo(head + _truncate(r["summary"], max(110 - len(head), 30)))
+        click.echo("\n`fdi methods NAME` prints a method's full entry: conditions, options, former names.")
         return EXIT_OK
 
     _run(go, as_json)
+
+
+def _method_row(m) -> dict:
+    return {"name": m.name, "chapter": m.chapter, "family": m.family, "section": m.section,
+            "section_number": list(m.section_number), "summary": m.summary, "conditions": m.conditions,
+            "options": {k: f.node.doc or "" for k, f in m.options.fields.items()}, "aliases": list(m.aliases)}
+
+
+def _method_entry(r: dict) -> str:
+    lines = [r["name"] + (f"  (also: {', '.join(r['aliases'])})" if r["aliases"] else ""),
+             f"    {r['section']}  [Ch. {r['chapter']}, family {r['family']}]",
+             f"    {r['summary']}", f"    applies when: {r['conditions']}"]
+    lines += [f"    option {k}: {doc}" for k, doc in r["options"].items()] or ["    no options"]
+    return "\n".join(lines)
+
+
+def _truncate(text: str, width: int) -> str:
+    """One line of at most ``width`` characters, cut at a word boundary with an ellipsis."""
+    text = " ".join(text.split())
+    if len(text) <= width:
+        return text
+    cut = text[: width - 1]
+    space = cut.rfind(" ")
+    if space > width // 2:
+        cut = cut[:space]
+    return cut.rstrip(" ,;:(") + "…"
 
 
 @main.command()

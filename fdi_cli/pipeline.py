@@ -60,10 +60,10 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
         try:
             method = get_method(name)
         except KeyError:
-            from fdi_cli.design.registry import method_names
+            from fdi_cli.design.registry import unknown_method_message
             from fdi_cli.errors import SpecError
 
-            raise SpecError("--method", f"unknown method {name!r}; available: {', '.join(method_names())}") from None
+            raise SpecError("--method", unknown_method_message(name)) from None
     options = dict(choice.options)
     if method_override and method_override != choice.method:
         options = {}

@@ -319,4 +319,4 @@ def test_unified_rejects_rank_deficient_fd_in_ct():
     p = random_plant(rng, 4, 2, 2, 2)
     p = Plant(**{**p.__dict__, "Fd": np.zeros((2, 2))})
     reason = get_method("unified").applies(p)
-    assert reason is not None and "F_d lacks full row rank" in reason and "unified_general" in reason
+    assert reason is not None and "F_d lacks full row rank" in reason and "unified-general" in reason

@@ -1,56 +1,88 @@
-"""The registry of design methods (``fdi methods``).
+"""The registry of design methods (``fdi methods``), in the order of the book.
 
-Each method module listed in ``_METHOD_MODULES`` defines a module-level list ``METHODS`` of
-:class:`Method` objects (one module per method family).
-A method declares its book section, its options as a schema :class:`~fdi_cli.spec.schema.Map`
-(so they are validated with YAML paths like everything else) and its applicability conditions.
+The design methods are grouped in families, one subpackage of :mod:`fdi_cli.design` per chapter of
+Ding 2008 (:data:`FAMILIES`); each listed module defines a module-level list ``METHODS`` of :class:`Method`
+objects. A method declares its book section, its options as a schema :class:`~fdi_cli.spec.schema.Map`
+(so they are validated with YAML paths like everything else) and its applicability conditions; the
+registry adds its chapter and family and lists every method in book order (chapter, then section number).
+Method names are kebab-case; a renamed method keeps its old names as ``aliases``, which
+:func:`get_method` resolves.
 """
 
 from __future__ import annotations
 
 import importlib
+import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import lru_cache
 
 from fdi_cli.errors import MethodNotApplicable
 
-_METHOD_MODULES = (
-    "fdi_cli.design.observer_parity.fdf",
-    "fdi_cli.design.optimal.h2",
-    "fdi_cli.design.optimal.hinf_fi",
-    "fdi_cli.design.optimal.hinf_hminus",
-    "fdi_cli.design.identification.perfect",
-    "fdi_cli.design.identification.constrained",
-    "fdi_cli.design.identification.h2",
-    "fdi_cli.design.identification.derivative",
-    "fdi_cli.design.identification.optimal",
-    "fdi_cli.design.integrated.far_fdr",
-    "fdi_cli.design.isolation.banks",
-    "fdi_cli.design.isolation.filter",
-    "fdi_cli.design.isolation.geometric",
-    "fdi_cli.design.isolation.parity_frequency",
-    "fdi_cli.design.optimal.kalman",
-    "fdi_cli.design.optimal.lmi_tradeoff",
-    "fdi_cli.design.observer_parity.observers",
-    "fdi_cli.design.observer_parity.parity",
-    "fdi_cli.design.robust.hminus_polytopic",
-    "fdi_cli.design.optimal.robust_parity",
-    "fdi_cli.design.robust.refmodel",
-    "fdi_cli.design.robust.stochastic",
-    "fdi_cli.design.robust.stochastic_mean_variance",
-    "fdi_cli.design.optimal.ud_approx",
-    "fdi_cli.design.decoupling.ui_freq",
-    "fdi_cli.design.decoupling.ui_parity",
-    "fdi_cli.design.decoupling.uido_gefang",
-    "fdi_cli.design.decoupling.uifdf_geometric",
-    "fdi_cli.design.decoupling.uifdf_eigen",
-    "fdi_cli.design.decoupling.uio",
-    "fdi_cli.design.optimal.unified",
+
+@dataclass(frozen=True)
+class Family:
+    name: str  # the subpackage of fdi_cli.design
+    chapter: int  # chapter of Ding 2008
+    title: str  # the chapter's subject
+    modules: tuple[str, ...]  # method modules, each with a list METHODS
+
+
+FAMILIES: tuple[Family, ...] = (
+    Family("observer_parity", 5, "Basic residual generation: fault detection filter, diagnostic observers, parity space", (
+        "fdi_cli.design.observer_parity.fdf",
+        "fdi_cli.design.observer_parity.observers",
+        "fdi_cli.design.observer_parity.parity",
+    )),
+    Family("decoupling", 6, "Perfect unknown-input decoupling", (
+        "fdi_cli.design.decoupling.ui_freq",
+        "fdi_cli.design.decoupling.uifdf_eigen",
+        "fdi_cli.design.decoupling.uifdf_geometric",
+        "fdi_cli.design.decoupling.uido_gefang",
+        "fdi_cli.design.decoupling.uio",
+        "fdi_cli.design.decoupling.ui_parity",
+    )),
+    Family("optimal", 7, "Enhanced robustness against unknown inputs: optimal and approximate decoupling", (
+        "fdi_cli.design.optimal.kalman",
+        "fdi_cli.design.optimal.ud_approx",
+        "fdi_cli.design.optimal.robust_parity",
+        "fdi_cli.design.optimal.hinf_fi",
+        "fdi_cli.design.optimal.h2",
+        "fdi_cli.design.optimal.lmi_tradeoff",
+        "fdi_cli.design.optimal.hinf_hminus",
+        "fdi_cli.design.optimal.unified",
+    )),
+    Family("robust", 8, "Enhanced robustness against model uncertainty", (
+        "fdi_cli.design.robust.refmodel",
+        "fdi_cli.design.robust.hminus_polytopic",
+        "fdi_cli.design.robust.stochastic",
+        "fdi_cli.design.robust.stochastic_mean_variance",
+    )),
+    Family("integrated", 12, "Integrated design of fault detection systems (FAR/FDR)", (
+        "fdi_cli.design.integrated.far_fdr",
+    )),
+    Family("isolation", 13, "Fault isolation", (
+        "fdi_cli.design.isolation.banks",
+        "fdi_cli.design.isolation.parity_frequency",
+        "fdi_cli.design.isolation.geometric",
+        "fdi_cli.design.isolation.filter",
+    )),
+    Family("identification", 14, "Fault identification", (
+        "fdi_cli.design.identification.perfect",
+        "fdi_cli.design.identification.derivative",
+        "fdi_cli.design.identification.optimal",
+        "fdi_cli.design.identification.h2",
+    )),
 )
 
 
-def _method_modules() -> tuple[str, ...]:
-    return _METHOD_MODULES
+def section_number(section: str) -> tuple[int, ...]:
+    """The first section cited ("Ding 2008, Sec. 7.9.1, …" → (7, 9, 1)), compared numerically;
+    a whole chapter ("Ch. 12") is its chapter number."""
+    m = re.search(r"\bSecs?\.\s*(\d+(?:\.\d+)*)", section) or re.search(r"\bCh\.\s*(\d+)", section)
+    if m is None:
+        raise ValueError(f"no book section in {section!r}")
+    return tuple(int(x) for x in m.group(1).split("."))
 
 
 @dataclass(frozen=True)
@@ -64,17 +96,33 @@ class Method:
     design: Callable  # (plant, options: dict) -> DesignResult
     priority: int = 0  # larger is preferred when the spec names no method
     uses_uncertainty: bool = False  # designs for the declared model uncertainty (Ch. 8)
+    aliases: tuple[str, ...] = ()  # former names, still accepted in specs and on the command line
+    chapter: int = 0  # set by the registry from the method's family
+    family: str = ""  # set by the registry: the subpackage of fdi_cli.design
+
+    @property
+    def section_number(self) -> tuple[int, ...]:
+        return section_number(self.section)
+
+
+@lru_cache(maxsize=1)
+def _registered() -> tuple[Method, ...]:
+    out = []
+    for fam in FAMILIES:
+        for mod in fam.modules:
+            for m in importlib.import_module(mod).METHODS:
+                out.append(replace(m, chapter=fam.chapter, family=fam.name))
+    out.sort(key=lambda m: (m.chapter, m.section_number))
+    names = [n for m in out for n in (m.name, *m.aliases)]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise RuntimeError(f"design method names registered twice: {sorted(dup)}")
+    return tuple(out)
 
 
 def all_methods() -> list[Method]:
-    out = []
-    for mod in _method_modules():
-        out.extend(getattr(importlib.import_module(mod), "METHODS", []))
-    names = [m.name for m in out]
-    dup = {n for n in names if names.count(n) > 1}
-    if dup:
-        raise RuntimeError(f"design methods registered twice: {sorted(dup)}")
-    return out
+    """Every design method, in book order (chapter, then section number)."""
+    return list(_registered())
 
 
 def method_names() -> list[str]:
@@ -82,10 +130,33 @@ def method_names() -> list[str]:
 
 
 def get_method(name: str) -> Method:
-    for m in all_methods():
-        if m.name == name:
+    """The method of that name or former name (alias); KeyError if there is none."""
+    for m in _registered():
+        if name == m.name or name in m.aliases:
             return m
     raise KeyError(name)
+
+
+def is_method_name(name: str) -> bool:
+    return any(name == m.name or name in m.aliases for m in _registered())
+
+
+def nearest_names(name: str, n: int = 3) -> list[str]:
+    """The registered names (or aliases, as their method's name) closest to ``name``."""
+    import difflib
+
+    by_name = {k: m.name for m in _registered() for k in (m.name, *m.aliases)}
+    out = []
+    for k in difflib.get_close_matches(str(name), list(by_name), n=2 * n, cutoff=0.6):
+        if by_name[k] not in out:
+            out.append(by_name[k])
+    return out[:n]
+
+
+def unknown_method_message(name: str) -> str:
+    close = nearest_names(name)
+    hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
+    return f"unknown method {name!r}{hint}; available: {', '.join(method_names())}"
 
 
 def applicable_methods(plant) -> list[Method]:
@@ -93,7 +164,8 @@ def applicable_methods(plant) -> list[Method]:
 
 
 def choose_method(plant) -> Method:
-    """The best applicable method (highest priority) for a spec that names none."""
+    """The best applicable method (highest priority; among equals the first in book order) for a spec
+    that names none."""
     ok = sorted(applicable_methods(plant), key=lambda m: -m.priority)
     if not ok:
         reasons = "; ".join(f"{m.name}: {m.applies(plant)}" for m in all_methods())

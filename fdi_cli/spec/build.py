@@ -493,7 +493,7 @@ def _check_nonlinear(nl, plant: Plant, ctx):
 
 
 def _build_designs(data, ctx) -> list[DesignChoice]:
-    from fdi_cli.design.registry import method_names
+    from fdi_cli.design.registry import is_method_name, unknown_method_message
 
     entries = [(("design",), data["design"])] if data.get("design") is not None else []
     if data.get("designs") is not None:
@@ -501,11 +501,10 @@ def _build_designs(data, ctx) -> list[DesignChoice]:
     if not entries:
         entries = [(("design",), {"method": None, "options": None, "name": None})]
     out = []
-    names = method_names()
     for path, d in entries:
         method = d.get("method")
-        if method is not None and method not in names:
-            raise ctx.error(path + ("method",), f"unknown method {method!r}; available: {', '.join(names)}")
+        if method is not None and not is_method_name(method):
+            raise ctx.error(path + ("method",), unknown_method_message(method))
         out.append(DesignChoice(method, dict(d.get("options") or {}), ".".join(str(p) for p in path),
                                 d.get("name")))
     return out

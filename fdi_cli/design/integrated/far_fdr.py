@@ -594,7 +594,7 @@ def monte_carlo_rates(plant, result: DesignResult, runs: int = 400, seed: int = 
 #: relative size of R_d (fdi_cli.model.internal.relative_transfer) below which d is decoupled
 DECOUPLED_RTOL = 1e-8
 
-DEFAULT_COMPARE = ("integrated", "unified", "h2h2", "hinf_to_hminus", "uido")
+DEFAULT_COMPARE = ("integrated", "unified", "h2h2", "hinf-to-hminus", "uido")
 
 
 def _design_entry(plant, entry):

@@ -34,7 +34,7 @@ OPTIONS = Map({
                        doc="how many basis vectors of the parity space to use ('all' by default)"), default="all"),
     "poles": F(Poles("poles of each observer realisation (s values); dead-beat (all 0) if omitted")),
     "selection": F(Str(enum=["auto", "max_vss", "first", "all"],
-                       doc="parity-vector choice (Ch. 5–6 digest §3.2): auto (one vector seeing every fault), "
+                       doc="parity-vector choice: auto (one vector seeing every fault), "
                            "max_vss, first, all; given (or index/weights/normalize) → the scaled selection route")),
     "index": F(Num(integer=True, minimum=0, doc="use basis vector k of the parity space (0-based)")),
     "weights": F(Vector("combination weights of the parity-space basis (dim P_s numbers)")),

@@ -6,7 +6,7 @@
   (second-order resonator, or first-order low-pass at ω_opt = 0) matching v_max at ω_opt — the
   realisation is **not in the book** (digest [H1]). J_opt is reported as the *squared* ratio λ_max
   (as printed in Ex. 7.3) and as the ratio λ_max^{1/2}.
-* ``h2_observer`` — H2-optimal observer gain, Thm 7.9 ((7.194)–(7.198), with the typo (7.198)
+* ``h2-observer`` — H2-optimal observer gain, Thm 7.9 ((7.194)–(7.198), with the typo (7.198)
   E_f, F_f → E_d, F_d corrected, digest App. A); F_dF_dᵀ ≠ I is handled by the normalisation
   V = (F_dF_dᵀ)^{−1/2} of Remark 7.8.
 """
@@ -162,7 +162,7 @@ def _h2h2_defect(plant) -> str | None:
 
 
 # ---------------------------------------------------------------------------------------------
-# h2_observer
+# h2-observer
 # ---------------------------------------------------------------------------------------------
 def _h2obs_defect(plant) -> str | None:
     base = unified_defect(plant)
@@ -183,13 +183,13 @@ def design_h2_observer(plant, opts: dict) -> DesignResult:
 
     reason = _h2obs_defect(plant)
     if reason:
-        raise MethodNotApplicable("h2_observer", reason)
+        raise MethodNotApplicable("h2-observer", reason)
     V = inv_sqrt_psd(plant.Fd @ plant.Fd.T, "F_d F_dᵀ")
     Ct, Fdt = V @ plant.C, V @ plant.Fd
     try:
         ric = filter_riccati(plant.A, Ct, plant.Ed, Fdt, plant.discrete, "H2 observer Riccati (7.196)/(7.198)")
     except NumericsError as exc:
-        raise MethodNotApplicable("h2_observer", str(exc)) from None
+        raise MethodNotApplicable("h2-observer", str(exc)) from None
     L = ric.L @ V  # gain on y: L̃ (ỹ − C̃x̂) = L̃ V (y − C x̂)
     gen = fdf_generator(plant, L, V)
     claimed = math.sqrt(max(float(np.trace(Ct @ ric.P @ Ct.T)), 0.0))
@@ -200,12 +200,12 @@ def design_h2_observer(plant, opts: dict) -> DesignResult:
     ref = float(np.linalg.norm(Ct, 2) * np.linalg.norm(plant.Ed, 2)) / np.sqrt(max(float(np.linalg.norm(plant.A, 2)), 1e-12))
     rel = abs(got ** 2 - claimed ** 2) / max(claimed ** 2, got ** 2, 1e-10 * ref ** 2, 1e-300)
     if rel > 1e-6:
-        raise NumericsError(f"h2_observer: H2 norm of the dynamic part {got:.6g} differs from tr(C̃XC̃ᵀ)^½ = "
+        raise NumericsError(f"h2-observer: H2 norm of the dynamic part {got:.6g} differs from tr(C̃XC̃ᵀ)^½ = "
                             f"{claimed:.6g} (relative {rel:.2e})")
     checks = {**ric.checks(), "claimed_h2_dynamic": claimed, "h2_dynamic_from_lyapunov": got,
               "h2_dynamic_relative_difference": rel}
     names = tuple(f"r{i + 1}" for i in range(plant.m))
-    rg = ResidualGenerator(gen, "h2_observer", opts, names, {"L": L, "V": V, "riccati_solution": ric.P})
+    rg = ResidualGenerator(gen, "h2-observer", opts, names, {"L": L, "V": V, "riccati_solution": ric.P})
     notes = ["the H2 cost is that of the dynamic part C(pI − A + LC)⁻¹(E_d − LF_d) (Remark 7.7); the feedthrough "
              "F_d adds a constant"]
     if plant.discrete:
@@ -218,9 +218,9 @@ METHODS = [
            "H2/H2 design: frequency of the largest generalised eigenvalue of (ḠfḠf*, ḠdḠd*), narrow band-pass",
            H2H2_OPTIONS, "k_d ≥ m with Ḡ_dḠ_d* ≻ 0 on the grid, (C, A) detectable, faults declared",
            _h2h2_defect, design_h2h2, priority=3),
-    Method("h2_observer", "Ding 2008, Sec. 7.9.1, Thm 7.9",
+    Method("h2-observer", "Ding 2008, Sec. 7.9.1, Thm 7.9",
            "H2-optimal observer gain for the disturbance (normalised by (F_dF_dᵀ)^{-1/2}, Remark 7.8)",
            Map({}), "as unified (A1–A3 of Thm 7.9): F_d full row rank, no boundary zeros, detectable",
-           _h2obs_defect, design_h2_observer, priority=4),
+           _h2obs_defect, design_h2_observer, priority=4, aliases=("h2_observer",)),
 ]
 

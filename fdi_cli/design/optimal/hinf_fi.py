@@ -28,7 +28,7 @@ from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import F, Map, Matrix, Num
 
-METHOD = "hinf_fi"
+METHOD = "hinf-fi"
 MARGIN = 1e-8
 
 OPTIONS = Map({
@@ -48,7 +48,7 @@ def _defect(plant) -> str | None:
     if plant.kf == 0:
         return "the plant has no additive faults to identify"
     if plant.discrete:
-        return "hinf_fi is implemented for continuous-time plants only"
+        return "hinf-fi is implemented for continuous-time plants only"
     return detectability_defect(plant.A, plant.C, False)
 
 
@@ -204,4 +204,5 @@ METHODS = [Method(
     applies=_defect,
     design=design_hinf_fi,
     priority=1,
+    aliases=("hinf_fi",),
 )]

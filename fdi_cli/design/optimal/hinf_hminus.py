@@ -7,7 +7,7 @@ the whole axis: ‖V₀N̂_f‖_− = ‖V₀N̂_f‖∞ = α. Robustness enters
 0 < α < γ/‖V̄N̂_{d,0}‖∞ gives ‖V₀N̂_d‖∞ < γ, and the ratio ‖V₀N̂_f‖_−/‖V₀N̂_d‖∞ = 1/‖V̄N̂_{d,0}‖∞ is
 independent of α (Remark 7.13, with VF_f in place of the printed VF_d).
 
-The iterated LMI designs (7.257)/(7.266) of Sec. 7.9.3–7.9.4 (``h2_to_hminus``, ``hinf_to_hminus_lmi``)
+The iterated LMI designs (7.257)/(7.266) of Sec. 7.9.3–7.9.4 (``h2-to-hminus``, ``hinf-to-hminus-lmi``)
 are not delivered in this module (see the issue report).
 """
 
@@ -50,41 +50,41 @@ def design_hinf_to_hminus(plant, opts: dict) -> DesignResult:
 
     reason = _defect(plant)
     if reason:
-        raise MethodNotApplicable("hinf_to_hminus", reason)
+        raise MethodNotApplicable("hinf-to-hminus", reason)
     try:
         ric = filter_riccati(plant.A, plant.C, plant.Ef, plant.Ff, plant.discrete, "Alg. 7.8 Riccati (7.268)/(7.269)")
     except NumericsError as exc:
-        raise MethodNotApplicable("hinf_to_hminus", str(exc)) from None
+        raise MethodNotApplicable("hinf-to-hminus", str(exc)) from None
     L0, Vbar = ric.L, ric.V
     Nd0, Nf0 = residual_models(plant, L0, Vbar)
     rd0 = hinf_norm(Nd0) if plant.kd else 0.0
     gamma, alpha = opts.get("gamma"), opts.get("alpha", 1.0)
     if alpha == "max":
         if gamma is None:
-            raise MethodNotApplicable("hinf_to_hminus", "alpha: max needs the option gamma")
+            raise MethodNotApplicable("hinf-to-hminus", "alpha: max needs the option gamma")
         alpha = 0.99 * gamma / rd0 if rd0 > 0 else 1.0
     alpha = float(alpha)
     if gamma is not None and rd0 > 0 and alpha >= gamma / rd0:
-        raise MethodNotApplicable("hinf_to_hminus", f"alpha = {alpha:.6g} violates (7.279): α < γ/‖V̄N̂_d,0‖∞ = "
+        raise MethodNotApplicable("hinf-to-hminus", f"alpha = {alpha:.6g} violates (7.279): α < γ/‖V̄N̂_d,0‖∞ = "
                                   f"{gamma / rd0:.6g}")
     V0 = alpha * Vbar
     gen = fdf_generator(plant, L0, V0)
     ce = coinner_error(Nf0)
     if ce > 1e-6:
-        raise NumericsError(f"hinf_to_hminus: V̄ N̂_f is not co-inner (max ‖V̄N̂_f V̄N̂_f* − I‖ = {ce:.2e})")
+        raise NumericsError(f"hinf-to-hminus: V̄ N̂_f is not co-inner (max ‖V̄N̂_f V̄N̂_f* − I‖ = {ce:.2e})")
     checks = {**ric.checks(), "coinner_error_VNf": ce, "alpha": alpha, "gamma": gamma,
               "Rd_hinf_normalised": rd0, "alpha_bound": (gamma / rd0) if (gamma and rd0 > 0) else None,
               "claimed_Sf_hminus": alpha, "claimed_Sf_hinf": alpha, "claimed_Rd_hinf": alpha * rd0,
               "claimed_J_0": (1.0 / rd0) if rd0 > 0 else np.inf}
     names = tuple(f"r{i + 1}" for i in range(plant.m))
-    rg = ResidualGenerator(gen, "hinf_to_hminus", opts, names, {"L": L0, "V": V0, "riccati_solution": ric.P})
+    rg = ResidualGenerator(gen, "hinf-to-hminus", opts, names, {"L": L0, "V": V0, "riccati_solution": ric.P})
     notes = ["all singular values of V₀N̂_f equal α on the whole axis (V̄N̂_f co-inner); the H−/H∞ ratio "
              "1/‖V̄N̂_d,0‖∞ does not depend on α (Ding 2008, Remark 7.13)"]
     return DesignResult(rg, checks=checks, notes=notes)
 
 
 METHODS = [Method(
-    name="hinf_to_hminus",
+    name="hinf-to-hminus",
     section="Ding 2008, Sec. 7.9.5, Thm 7.14, Alg. 7.8",
     summary="analytic H∞/H− design: CIOF of the fault model, all fault singular values equal α",
     options=OPTIONS,
@@ -93,4 +93,5 @@ METHODS = [Method(
     applies=_defect,
     design=design_hinf_to_hminus,
     priority=4,
+    aliases=("hinf_to_hminus",),
 )]

@@ -2,8 +2,8 @@
 
 FDF r = y − ŷ (V = I, (7.190)–(7.192)): N̂_d = F_d + C(pI − A + LC)⁻¹(E_d − LF_d), N̂_f likewise.
 
-* ``hinf_to_hminus_lmi`` — (7.259)–(7.261), NMI (7.264)/(7.266): maximise ‖N̂_f‖_− s.t. ‖N̂_d‖∞ < γ.
-* ``h2_to_hminus`` — (7.244)–(7.246), NMI (7.257): maximise ‖N̂_f‖_− s.t.
+* ``hinf-to-hminus-lmi`` — (7.259)–(7.261), NMI (7.264)/(7.266): maximise ‖N̂_f‖_− s.t. ‖N̂_d‖∞ < γ.
+* ``h2-to-hminus`` — (7.244)–(7.246), NMI (7.257): maximise ‖N̂_f‖_− s.t.
   ‖C(pI − A + LC)⁻¹(E_d − LF_d)‖₂ < γ (the dynamic part, Remark 7.7).
 
 Both NMIs are bilinear in (L, multipliers). They are solved by the alternating LMI scheme the digest
@@ -25,7 +25,7 @@ worse than it; the digest also allows the unified solution or Alg. 7.8 as start 
 Local optima only (the book: "requires advanced nonlinear optimisation"). Continuous time only: the DT
 forms (7.258)/(7.265)/(7.267) are not delivered.
 
-* ``h2_to_h2`` — Thm 7.10 / Algs 7.6–7.7 (CT and DT) in the digest's workable formulation (b): the printed
+* ``h2-to-h2`` — Thm 7.10 / Algs 7.6–7.7 (CT and DT) in the digest's workable formulation (b): the printed
   LMI problem is unbounded, so ΔL = L − L₂ is optimised directly with exact Lyapunov H2 costs.
 """
 
@@ -67,7 +67,7 @@ def hminus_defect(plant, method: str) -> str | None:
         return "the plant has no unknown inputs d: nothing to trade off (use fdf)"
     if plant.discrete:
         return (f"{method} is implemented for continuous-time plants only (the DT NMIs (7.258)/(7.267) are not "
-                "delivered) — use unified or hinf_to_hminus")
+                "delivered) — use unified or hinf-to-hminus")
     det = detectability_defect(plant.A, plant.C, False)
     if det:
         return det
@@ -323,7 +323,7 @@ def alternate(plant, L0, kind: str, gamma, iterations: int, tol: float, growth: 
 
 
 def design_tradeoff(plant, opts: dict, method: str, kind: str) -> DesignResult:
-    """Shared driver of hinf_to_hminus_lmi and h2_to_hminus (see the module docstring)."""
+    """Shared driver of hinf-to-hminus-lmi and h2-to-hminus (see the module docstring)."""
     from fdi_cli.numerics.hminus import hinf_lmi, hminus_lmi
 
     reason = hminus_defect(plant, method)
@@ -392,13 +392,13 @@ def design_tradeoff(plant, opts: dict, method: str, kind: str) -> DesignResult:
 
 def design_hinf_to_hminus_lmi(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 7.9.4, (7.259)–(7.261) with the NMI (7.264)/(7.266), alternating LMIs (digest [L5])."""
-    return design_tradeoff(plant, opts, "hinf_to_hminus_lmi", "hinf")
+    return design_tradeoff(plant, opts, "hinf-to-hminus-lmi", "hinf")
 
 
 def design_h2_to_hminus(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 7.9.3, (7.244)–(7.246) with the NMI (7.257) (corrected (1,1) block F_fᵀF_f − γ₂²I,
     digest App. A), alternating LMIs (Remark 7.12, digest [L4])."""
-    return design_tradeoff(plant, opts, "h2_to_hminus", "h2")
+    return design_tradeoff(plant, opts, "h2-to-hminus", "h2")
 
 
 def _options(kind: str) -> Map:
@@ -420,19 +420,19 @@ def _options(kind: str) -> Map:
 COND = ("continuous time; k_d > 0, k_f > 0; (C, A) detectable; F_f full column (k_f ≤ m) / row (k_f > m) rank; "
         "no invariant zeros of (A, E_f, C, F_f) on the jω axis")
 METHODS = [
-    Method(name="hinf_to_hminus_lmi", section="Ding 2008, Sec. 7.9.4, (7.259)–(7.267)",
+    Method(name="hinf-to-hminus-lmi", section="Ding 2008, Sec. 7.9.4, (7.259)–(7.267)",
            summary="H∞/H− trade-off FDF gain by alternating LMIs (NMI (7.266)), V = I",
            options=_options("hinf"), conditions=COND,
-           applies=lambda p: hminus_defect(p, "hinf_to_hminus_lmi"), design=design_hinf_to_hminus_lmi, priority=2),
-    Method(name="h2_to_hminus", section="Ding 2008, Sec. 7.9.3, (7.244)–(7.258)",
+           applies=lambda p: hminus_defect(p, "hinf-to-hminus-lmi"), design=design_hinf_to_hminus_lmi, priority=2, aliases=("hinf_to_hminus_lmi",)),
+    Method(name="h2-to-hminus", section="Ding 2008, Sec. 7.9.3, (7.244)–(7.258)",
            summary="H2/H− trade-off FDF gain by alternating LMIs (NMI (7.257)), V = I",
            options=_options("h2"), conditions=COND,
-           applies=lambda p: hminus_defect(p, "h2_to_hminus"), design=design_h2_to_hminus, priority=2),
+           applies=lambda p: hminus_defect(p, "h2-to-hminus"), design=design_h2_to_hminus, priority=2, aliases=("h2_to_hminus",)),
 ]
 
 
 # ---------------------------------------------------------------------------------------------
-# h2_to_h2 (Thm 7.10 in the digest's workable formulation (b))
+# h2-to-h2 (Thm 7.10 in the digest's workable formulation (b))
 # ---------------------------------------------------------------------------------------------
 def _h2_dyn_sq(A, B, C, discrete: bool) -> float:
     """‖C(pI − A)⁻¹B‖₂² = tr(BᵀW_oB), W_o the observability Gramian (∞ if A is not stable)."""
@@ -465,7 +465,7 @@ def design_h2_to_h2(plant, opts: dict) -> DesignResult:
     from fdi_cli.design.optimal.h2 import design_h2_observer
     from fdi_cli.numerics.norms import h2_norm
 
-    method = "h2_to_h2"
+    method = "h2-to-h2"
     reason = _h2h2_defect(plant)
     if reason:
         raise MethodNotApplicable(method, reason)
@@ -531,14 +531,14 @@ def design_h2_to_h2(plant, opts: dict) -> DesignResult:
 
 
 METHODS.append(Method(
-    name="h2_to_h2", section="Ding 2008, Sec. 7.9.1, Thm 7.10, Algs 7.6/7.7",
-    summary="H2/H2 trade-off FDF gain L = L₂ + ΔL: max fault H2 s.t. disturbance H2 ≤ γ (exact costs, digest (b))",
+    name="h2-to-h2", section="Ding 2008, Sec. 7.9.1, Thm 7.10, Algs 7.6/7.7",
+    summary="H2/H2 trade-off FDF gain L = L₂ + ΔL: max fault H2 s.t. disturbance H2 ≤ γ (exact costs)",
     options=Map({
         "gamma": F(Num("bound γ on ‖C(pI − A + LC)⁻¹(E_d − LF_d)‖₂ (> tr(CXCᵀ)^½)", exclusive_minimum=0)),
         "gamma_factor": F(Num("γ = factor·tr(CXCᵀ)^½ when gamma is omitted", exclusive_minimum=1), default=1.2),
         "iterations": F(Num("SLSQP iterations", integer=True, minimum=1), default=200),
         "restarts": F(Num("SLSQP restarts from the last point", integer=True, minimum=1), default=1),
     }),
-    conditions="as h2_observer (Thm 7.9 A1–A3); additive faults declared",
+    conditions="as h2-observer (Thm 7.9 A1–A3); additive faults declared",
     applies=lambda p: _h2h2_defect(p),
-    design=design_h2_to_h2, priority=2))
+    design=design_h2_to_h2, priority=2, aliases=("h2_to_h2",)))

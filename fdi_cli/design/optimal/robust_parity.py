@@ -3,7 +3,7 @@ choice of the parity order, and approximate decoupling by truncating H_{d,s}.
 
 Common core (digest [PS1]–[PS7]): Q_base,s an orthonormal row basis of the parity space
 (Q H_{o,s} = 0), H̄_{d,s} = Q H_{d,s}, H̄_{f,s} = Q H_{f,s}, SVD H̄_{d,s} = U [S 0] Vᵀ (assumption
-rank H̄_{d,s} = α: perfect decoupling unsolvable). ``parity_opt`` returns V̄_s = S⁻¹Uᵀ (Thms 7.1,
+rank H̄_{d,s} = α: perfect decoupling unsolvable). ``parity-opt`` returns V̄_s = S⁻¹Uᵀ (Thms 7.1,
 7.3, 7.4: optimal for every σ_i(V̄H̄_f)/‖V̄H̄_d‖₂ at once), normalised by ‖S⁻¹Uᵀ‖ for the difference
 index (Thm 7.5, Def. 7.1), or the optimal parity *vectors* of §7.5.5 in the corrected reading of the
 Ch. 7 digest [PS6] ((7.149)–(7.151) are garbled; (7.150) uses MMᵀ, not MᵀM; (7.123) has H̄_f).
@@ -127,7 +127,7 @@ def _decomp(data):
 
 
 # ---------------------------------------------------------------------------------------------
-# parity_opt
+# parity-opt
 # ---------------------------------------------------------------------------------------------
 OPT_OPTIONS = Map({
     "order": ORDER,
@@ -147,12 +147,12 @@ OPT_OPTIONS = Map({
 def design_parity_opt(plant, opts: dict) -> DesignResult:
     """Ding 2008, Thms 7.1–7.5, Alg. 7.4 and §7.5.5 (vector forms in the corrected reading of the Ch. 7
     digest [PS6]); realised by Thm 5.12."""
-    pd = discrete_plant(plant, "parity_opt")
-    s = choose_order(pd, opts.get("order", "auto"), "parity_opt")
-    data = parity_data(pd, s, "parity_opt")
+    pd = discrete_plant(plant, "parity-opt")
+    s = choose_order(pd, opts.get("order", "auto"), "parity-opt")
+    data = parity_data(pd, s, "parity-opt")
     bad = decoupling_defect(data)
     if bad:
-        raise MethodNotApplicable("parity_opt", bad)
+        raise MethodNotApplicable("parity-opt", bad)
     U, S, Vbar, M = _decomp(data)
     norm, index, form = opts.get("norm", "2"), opts.get("index", "ratio_plus"), opts.get("form", "matrix")
     af, ad = float(opts.get("alpha_f", 1.0)), float(opts.get("alpha_d", 1.0))
@@ -198,15 +198,15 @@ def design_parity_opt(plant, opts: dict) -> DesignResult:
         Vb = Vb / mnorm(Vb, norm)
         notes.append("nominal solution: V̄_s normalised to unit norm (Ding 2008, Def. 7.1)")
     Vs = Vb @ data["Q"]
-    gen, worst = realise_rows(pd, Vs, s, opts.get("poles"), "parity_opt")
+    gen, worst = realise_rows(pd, Vs, s, opts.get("poles"), "parity-opt")
     checks.update(worst)
     names = tuple(f"r{i + 1}" for i in range(Vs.shape[0]))
     mats = {"parity_vectors": Vs, "Vbar": Vb, "Q_base": data["Q"], "U": U, "S": S}
-    return DesignResult(ResidualGenerator(gen, "parity_opt", opts, names, mats), checks=checks, notes=notes)
+    return DesignResult(ResidualGenerator(gen, "parity-opt", opts, names, mats), checks=checks, notes=notes)
 
 
 # ---------------------------------------------------------------------------------------------
-# parity_order_select
+# parity-order-select
 # ---------------------------------------------------------------------------------------------
 def optimal_parity_vector(data) -> tuple[float, np.ndarray]:
     """J_s,opt = λ_max of the pencil (H̄_f H̄_fᵀ, H̄_d H̄_dᵀ) (Thm 7.2, (7.130)) and its vector v_s."""
@@ -231,7 +231,7 @@ def design_parity_order_select(plant, opts: dict) -> DesignResult:
     Thm 7.2 stops improving; design the optimal parity vector at that s (realised by Thm 5.12)."""
     from fdi_cli.numerics.parity import observability_indices
 
-    pd = discrete_plant(plant, "parity_order_select")
+    pd = discrete_plant(plant, "parity-order-select")
     smin, _, _ = observability_indices(pd.A, pd.C)
     s = int(opts.get("s_start") or max(smin, 1))
     smax = int(opts.get("s_max", 50))
@@ -239,13 +239,13 @@ def design_parity_order_select(plant, opts: dict) -> DesignResult:
     table, prev, chosen, warnings = {}, None, None, []
     while s <= smax:
         try:
-            data = parity_data(pd, s, "parity_order_select")
+            data = parity_data(pd, s, "parity-order-select")
         except MethodNotApplicable:
             s += 1
             continue
         bad = decoupling_defect(data)
         if bad:
-            raise MethodNotApplicable("parity_order_select", bad)
+            raise MethodNotApplicable("parity-order-select", bad)
         J, v = optimal_parity_vector(data)
         table[s] = J
         if prev is not None:
@@ -259,22 +259,22 @@ def design_parity_order_select(plant, opts: dict) -> DesignResult:
         s += 1
     if chosen is None:
         if prev is None:
-            raise MethodNotApplicable("parity_order_select", f"no parity space of order <= s_max = {smax}")
+            raise MethodNotApplicable("parity-order-select", f"no parity space of order <= s_max = {smax}")
         sl = max(table)
         chosen = (sl, table[sl], prev[1], prev[2])
-        warnings.append(f"parity_order_select: no convergence to tol = {tol:g} up to s_max = {smax}; using s = {sl}")
+        warnings.append(f"parity-order-select: no convergence to tol = {tol:g} up to s_max = {smax}; using s = {sl}")
     s, J, v, data = chosen
-    gen, worst = realise_rows(pd, v[None, :], s, opts.get("poles"), "parity_order_select")
+    gen, worst = realise_rows(pd, v[None, :], s, opts.get("poles"), "parity-order-select")
     checks = {"order_s": s, "J_table": {int(k): float(x) for k, x in table.items()}, "claimed_J_squared": J,
               "claimed_J_ratio_2": float(np.sqrt(J)), **worst}
-    rg = ResidualGenerator(gen, "parity_order_select", opts, ("r1",), {"parity_vectors": v[None, :]})
+    rg = ResidualGenerator(gen, "parity-order-select", opts, ("r1",), {"parity_vectors": v[None, :]})
     return DesignResult(rg, checks=checks, warnings=warnings,
                         notes=["J_s,opt is the squared ratio ‖v H_f‖²/‖v H_d‖² (Thm 7.2); its s → ∞ limit is the "
                                "H2/H2 optimum (Thm 7.8, method h2h2)"])
 
 
 # ---------------------------------------------------------------------------------------------
-# ud_approx_parity (Alg 7.3)
+# ud-approx-parity (Alg 7.3)
 # ---------------------------------------------------------------------------------------------
 APPROX_OPTIONS = Map({
     "order": ORDER,
@@ -286,16 +286,16 @@ APPROX_OPTIONS = Map({
 def design_ud_approx_parity(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 7.3: truncate the SVD of H_{d,s} to rank α − 1, decouple the approximation
     (w Q Ĥ_{d,s} = 0) and use v_s = w Q. Errors use the corrected Frobenius formula (digest App. A)."""
-    pd = discrete_plant(plant, "ud_approx_parity")
-    s = choose_order(pd, opts.get("order", "auto"), "ud_approx_parity")
-    data = parity_data(pd, s, "ud_approx_parity")
+    pd = discrete_plant(plant, "ud-approx-parity")
+    s = choose_order(pd, opts.get("order", "auto"), "ud-approx-parity")
+    data = parity_data(pd, s, "ud-approx-parity")
     bad = decoupling_defect(data)
     if bad:
-        raise MethodNotApplicable("ud_approx_parity", bad)
+        raise MethodNotApplicable("ud-approx-parity", bad)
     alpha = data["alpha"]
     k = int(opts["rank"]) if opts.get("rank") is not None else alpha - 1
     if k >= alpha:
-        raise MethodNotApplicable("ud_approx_parity", f"rank {k} must be below α = {alpha} for a decoupling vector")
+        raise MethodNotApplicable("ud-approx-parity", f"rank {k} must be below α = {alpha} for a decoupling vector")
     U, sv, Vt = np.linalg.svd(data["Hd"], full_matrices=False)
     Hhat = (U[:, :k] * sv[:k]) @ Vt[:k]
     Ub, sb, _ = np.linalg.svd(data["Q"] @ Hhat)
@@ -303,16 +303,16 @@ def design_ud_approx_parity(plant, opts: dict) -> DesignResult:
     v = w @ data["Q"]
     dec = float(np.linalg.norm(w @ data["Q"] @ Hhat) / max(np.linalg.norm(Hhat), 1e-300))
     if dec > 1e-9:
-        raise NumericsError(f"ud_approx_parity: w Q Ĥ_d,s ≠ 0 (relative {dec:.2e})")
+        raise NumericsError(f"ud-approx-parity: w Q Ĥ_d,s ≠ 0 (relative {dec:.2e})")
     err2 = float(sv[k]) if sv.size > k else 0.0
     errF = float(np.sqrt(np.sum(sv[k:] ** 2)))
-    gen, worst = realise_rows(pd, v, s, opts.get("poles"), "ud_approx_parity")
+    gen, worst = realise_rows(pd, v, s, opts.get("poles"), "ud-approx-parity")
     checks = {"order_s": s, "parity_space_dim": alpha, "approx_rank": k, "approx_error_2": err2,
               "approx_error_fro": errF, "decoupling_of_approximation": dec,
               "claimed_bound_vHd_2": err2, "vHd_2": float(np.linalg.norm(v @ data["Hd"], 2)), **worst}
-    rg = ResidualGenerator(gen, "ud_approx_parity", opts, ("r1",), {"parity_vectors": v, "Hd_hat": Hhat})
+    rg = ResidualGenerator(gen, "ud-approx-parity", opts, ("r1",), {"parity_vectors": v, "Hd_hat": Hhat})
     return DesignResult(rg, checks=checks, notes=["approximate decoupling is a baseline: the optimisation methods "
-                                                  "(parity_opt) are never worse (Ding 2008, Sec. 7.3.3, Claim)"])
+                                                  "(parity-opt) are never worse (Ding 2008, Sec. 7.3.3, Claim)"])
 
 
 def _applies(plant) -> str | None:
@@ -325,22 +325,22 @@ def _applies(plant) -> str | None:
     if not plant.discrete and plant.ts is None:
         return "a continuous plant needs plant.ts (sampling time) for the parity relation"
     try:
-        pd = discrete_plant(plant, "parity_opt")
-        s = choose_order(pd, "auto", "parity_opt")
-        return decoupling_defect(parity_data(pd, s, "parity_opt"))
+        pd = discrete_plant(plant, "parity-opt")
+        s = choose_order(pd, "auto", "parity-opt")
+        return decoupling_defect(parity_data(pd, s, "parity-opt"))
     except (MethodNotApplicable, NumericsError) as exc:
         return getattr(exc, "condition", str(exc))
 
 
 COND = "plant.ts for continuous plants; k_d > 0; rank H̄_d,s = α (perfect decoupling unsolvable)"
 METHODS = [
-    Method("parity_opt", "Ding 2008, Sec. 7.5, Thms 7.1–7.5, Alg. 7.4",
+    Method("parity-opt", "Ding 2008, Sec. 7.5, Thms 7.1–7.5, Alg. 7.4",
            "optimal parity matrix/vector S⁻¹Uᵀ for the S/R, S−/R, σ_i/R and difference indices",
-           OPT_OPTIONS, COND, _applies, design_parity_opt, priority=6),
-    Method("parity_order_select", "Ding 2008, Thm 7.6, Alg. 7.5",
+           OPT_OPTIONS, COND, _applies, design_parity_opt, priority=6, aliases=("parity_opt",)),
+    Method("parity-order-select", "Ding 2008, Sec. 7.5, Thm 7.6, Alg. 7.5",
            "optimal parity vector with the parity order s increased until J_s,opt converges",
-           SELECT_OPTIONS, COND, _applies, design_parity_order_select, priority=5),
-    Method("ud_approx_parity", "Ding 2008, Sec. 7.3.2, Alg. 7.3",
+           SELECT_OPTIONS, COND, _applies, design_parity_order_select, priority=5, aliases=("parity_order_select",)),
+    Method("ud-approx-parity", "Ding 2008, Sec. 7.3.2, Alg. 7.3",
            "approximate decoupling: parity vector decoupling the rank-(α−1) SVD truncation of H_d,s",
-           APPROX_OPTIONS, COND, _applies, design_ud_approx_parity, priority=2),
+           APPROX_OPTIONS, COND, _applies, design_ud_approx_parity, priority=2, aliases=("ud_approx_parity",)),
 ]

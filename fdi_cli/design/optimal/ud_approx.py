@@ -1,7 +1,7 @@
 """Approximate unknown-input decoupling by a low-rank approximation of the distribution matrices
 (Ding 2008, Sec. 7.3.1, Alg. 7.2; Ch. 7 digest [AP1], [AP3]).
 
-``ud_approx_matrix``: when the PUIDP is unsolvable (rank [E_d; F_d] ≥ m), replace [E_d; F_d] by its
+``ud-approx-matrix``: when the PUIDP is unsolvable (rank [E_d; F_d] ≥ m), replace [E_d; F_d] by its
 Eckart–Young truncation (7.80)–(7.83)
 
     [E_d; F_d] = U Σ Vᵀ,   [Ê_d; F̂_d] = U diag(σ₁, …, σ_r, 0, …, 0) Vᵀ,   r = m − 1 by default
@@ -15,7 +15,7 @@ norms, so the ``norm`` option only selects the error that is reported.
 With the approximation decoupled, the true disturbance acts through the error model only (7.89)–(7.91):
 r_d = R(ΔF_d + C(pI − A + LC)⁻¹(ΔE_d − LΔF_d)) d — the claimed ‖R_d‖∞ is computed from the generator
 composed with the *error* model (A, ΔE_d, C, ΔF_d), the achieved one (pipeline) from the true plant.
-This is a baseline: direct optimisation (``unified``, ``parity_opt``) is never worse (Sec. 7.3.3, Claim).
+This is a baseline: direct optimisation (``unified``, ``parity-opt``) is never worse (Sec. 7.3.3, Claim).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.spec.schema import F, Map, Num, Str
 
-METHOD = "ud_approx_matrix"
+METHOD = "ud-approx-matrix"
 
 
 def _options() -> Map:
@@ -121,7 +121,7 @@ def design_ud_approx_matrix(plant, opts: dict) -> DesignResult:
     rg = ResidualGenerator(gen, METHOD, opts, inner.generator.residuals, mats)
     notes = [f"[Ê_d; F̂_d] = rank-{r} SVD truncation of [E_d; F_d] (Ding 2008, Alg. 7.2), decoupled exactly by "
              "uido (Alg. 6.12); the disturbance acts through ΔE_d, ΔF_d only (7.89)–(7.91)",
-             "approximate decoupling is a baseline: unified / parity_opt are never worse (Sec. 7.3.3, Claim)"]
+             "approximate decoupling is a baseline: unified / parity-opt are never worse (Sec. 7.3.3, Claim)"]
     return DesignResult(rg, checks=checks, warnings=list(inner.warnings), notes=notes + list(inner.notes))
 
 
@@ -134,4 +134,5 @@ METHODS = [Method(
     applies=_applies,
     design=design_ud_approx_matrix,
     priority=1,
+    aliases=("ud_approx_matrix",),
 )]

@@ -7,7 +7,7 @@ J_{i,ω} = σ_i(R Ḡ_f(jω))/‖R Ḡ_d‖∞ (7.282) attains its supremum σ_i
 (Thm 7.15, (7.295)). CT: Thm 7.16 (7.293)–(7.294); DT: Thm 7.18 in the explicit form of digest [U3]
 (the printed optimality statement has ‖VN̂_f‖∞ in the denominator — it is ‖VN̂_d‖∞, digest App. A).
 
-``unified_general``: when (7.292) fails (rank F_d < m: zeros at ∞; zeros on the jω axis; k_d < m or
+``unified-general``: when (7.292) fails (rank F_d < m: zeros at ∞; zeros on the jω axis; k_d < m or
 rank G_d < m), the disturbance is augmented by δ-weighted fictitious sensor noise,
 E_d,e = [E_d, 0], F_d,e = [F_d, δ I_m] (digest [U5], "practical regularized implementation", not in
 the book), and the standard solution applied; directions/frequencies where d is blind get gain
@@ -99,13 +99,13 @@ def unified_defect(plant) -> str | None:
     rk = disturbance_rank(plant)
     if rk < plant.m:
         return (f"normal rank of G_yd is {rk} < m = {plant.m}: perfect unknown-input decoupling is solvable — "
-                "use an exact-decoupling method of Ch. 6 (e.g. uido) or unified_general (Sec. 7.11)")
+                "use an exact-decoupling method of Ch. 6 (e.g. uido) or unified-general (Sec. 7.11)")
     det = detectability_defect(plant.A, plant.C, plant.discrete)
     if det:
         return det
     bad = boundary_rank_defect(plant.A, plant.Ed, plant.C, plant.Fd, plant.discrete, "d")
     if bad:
-        return bad + " — use unified_general (Sec. 7.11, regularised)"
+        return bad + " — use unified-general (Sec. 7.11, regularised)"
     return None
 
 
@@ -177,7 +177,7 @@ def design_unified(plant, opts: dict) -> DesignResult:
 
 
 # ---------------------------------------------------------------------------------------------
-# unified_general
+# unified-general
 # ---------------------------------------------------------------------------------------------
 GENERAL_OPTIONS = Map({
     "delta": F(Num("weight δ of the fictitious sensor noise F_d,e = [F_d, δ I]; J_∞ ≈ 1/δ where d is blind",
@@ -205,7 +205,7 @@ def design_unified_general(plant, opts: dict) -> DesignResult:
 
     reason = _general_defect(plant)
     if reason:
-        raise MethodNotApplicable("unified_general", reason)
+        raise MethodNotApplicable("unified-general", reason)
     delta, eps = float(opts.get("delta", 0.01)), float(opts.get("epsilon", 0.0))
     n, m = plant.n, plant.m
     Ede = np.hstack([plant.Ed, np.zeros((n, m))])
@@ -220,20 +220,20 @@ def design_unified_general(plant, opts: dict) -> DesignResult:
             M = np.hstack([plant.A - z * np.eye(n), Ede])
             sv = np.linalg.svd(M, compute_uv=False)
             if sv[-1] <= 1e-9 * max(sv[0], 1e-300):
-                raise MethodNotApplicable("unified_general", f"the mode λ = {z:.4g} on the stability boundary is not "
+                raise MethodNotApplicable("unified-general", f"the mode λ = {z:.4g} on the stability boundary is not "
                                           "excited by d: no stabilising Riccati solution — set option epsilon > 0")
     try:
         ric = filter_riccati(plant.A, plant.C, Ede, Fde, plant.discrete, "regularised unified Riccati")
     except NumericsError as exc:
-        raise MethodNotApplicable("unified_general", f"{exc} — try a larger epsilon") from None
+        raise MethodNotApplicable("unified-general", f"{exc} — try a larger epsilon") from None
     L, V = ric.L, ric.V
     gen = fdf_generator(plant, L, V)
     checks = {**ric.checks(), "delta": delta, "epsilon": eps, **claimed_indices(plant, L, V)}
-    warnings = [f"unified_general: J_∞ ≈ 1/δ = {1 / delta:.4g} is set by the chosen δ (fictitious sensor noise "
+    warnings = [f"unified-general: J_∞ ≈ 1/δ = {1 / delta:.4g} is set by the chosen δ (fictitious sensor noise "
                 "weight), not by the plant; directions and frequencies where d is blind are amplified by ≈ 1/δ"]
     names = tuple(f"r{i + 1}" for i in range(m))
     w, sig = j_curves(plant, L, V)
-    rg = ResidualGenerator(gen, "unified_general", opts, names,
+    rg = ResidualGenerator(gen, "unified-general", opts, names,
                            {"L": L, "V": V, "riccati_solution": ric.P, "J_omega": w, "J_sigma": sig})
     return DesignResult(rg, checks=checks, warnings=warnings,
                         notes=["regularised general unified solution (Ch. 7 digest [U5]); indices use the true N̂_d"])
@@ -252,13 +252,14 @@ METHODS = [
         priority=15,
     ),
     Method(
-        name="unified_general",
-        section="Ding 2008, Sec. 7.11 (regularised, Ch. 7 digest [U5])",
+        name="unified-general",
+        section="Ding 2008, Sec. 7.11 (regularised)",
         summary="general unified solution by δ-regularisation: usable with zeros at ∞/on the axis or k_d < m",
         options=GENERAL_OPTIONS,
         conditions="(C, A) detectable, additive faults declared; J_∞ ≈ 1/δ is set by the user",
         applies=_general_defect,
         design=design_unified_general,
         priority=3,
+        aliases=("unified_general",),
     ),
 ]
