@@ -38,6 +38,7 @@ import numpy as np
 
 from fdi_cli.atomic import atomic_text_file
 from fdi_cli.errors import SpecError
+from fdi_cli.model.linearise import operating_offsets
 from fdi_cli.numerics.statespace import SS
 
 TIME_RTOL = 1e-6
@@ -167,22 +168,6 @@ def spec_threshold(spec, outcome, runs=None, seed=None) -> dict:
     sim["scenarios"] = []
     info, _, signals = assess(replace(spec, simulation=sim), outcome, runs, seed)
     return {"info": info, "series": np.asarray(signals["threshold"], float)}
-
-
-def operating_offsets(spec, offsets: str = "auto"):
-    """(u₀, y₀) subtracted from the measured data."""
-    if offsets not in ("auto", "operating-point", "none"):
-        raise SpecError("--offsets", f"expected auto, operating-point or none, got {offsets!r}")
-    nl = spec.nonlinear
-    if offsets == "none" or (offsets == "auto" and (nl is None or nl.get("operating_point") is None)):
-        return None, None
-    if nl is None:
-        raise SpecError("plant.nonlinear", "--offsets operating-point needs plant.nonlinear.operating_point",
-                        file=spec.file)
-    from fdi_cli.model.linearise import NonlinearPlant
-
-    model = NonlinearPlant(nl, spec.plant)
-    return model.u0, model.y0
 
 
 #: Samples at the start of a recording compared with the operating point (:func:`check_coordinates`).

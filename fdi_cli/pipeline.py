@@ -45,9 +45,9 @@ class Outcome:
 # ---- design ------------------------------------------------------------------------------------
 
 def design_one(spec, choice, method_override=None, option_overrides=None) -> DesignOutcome:
-    from fdi_cli.design.internal import internal_form, plant_in_domain
-    from fdi_cli.design.options import validate_options
     from fdi_cli.design.registry import check_applies, choose_method, get_method
+    from fdi_cli.model.internal import internal_form, plant_in_domain
+    from fdi_cli.model.options import validate_options
 
     plant = spec.plant
     name = method_override or choice.method
@@ -60,10 +60,10 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
         try:
             method = get_method(name)
         except KeyError:
-            from fdi_cli.design.registry import method_names
+            from fdi_cli.design.registry import unknown_method_message
             from fdi_cli.errors import SpecError
 
-            raise SpecError("--method", f"unknown method {name!r}; available: {', '.join(method_names())}") from None
+            raise SpecError("--method", unknown_method_message(name)) from None
     options = dict(choice.options)
     if method_override and method_override != choice.method:
         options = {}
@@ -108,7 +108,7 @@ def ignored_sections(spec, method) -> list[str]:
 def design_indices(plant, gen, form) -> dict:
     """Achieved indices of a generator, computed from its implementation form composed with the
     plant (never from the design's own matrices)."""
-    from fdi_cli.design.internal import relative_transfer
+    from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.norms import h2_norm, hinf_norm, stable_part
 
     sysg = gen.system
@@ -155,9 +155,9 @@ def dc_gain(sys) -> float | None:
 
 def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, dict, dict]:
     """Threshold, Monte Carlo FAR/FDR/delays, and the signals for plotting."""
-    from fdi_cli.design.options import validate_options
     from fdi_cli.evaluation.functions import evaluate, prepare_options
     from fdi_cli.evaluation.registry import ThresholdContext, get_threshold
+    from fdi_cli.model.options import validate_options
     from fdi_cli.simulate.montecarlo import (
         SimulationSetup,
         alarms,
@@ -383,50 +383,8 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
     out.requirements = check_requirements(spec, out.assessment, designs[0])
     integrated = next((d for d in designs if d.result.generator.method == "integrated"), None)
     if integrated is not None:  # Ding 2008, Sec. 12.2.4: the same FAR for every method, who detects what
-        from fdi_cli.design.integrated import compare_at_far
+        from fdi_cli.design.integrated.far_fdr import compare_at_far
 
         far = integrated.result.generator.options.get("far") or 0.0
         out.comparison = compare_at_far(spec.plant, float(far))
     return out
-
-
-#: design matrices (L, V, …) up to this many entries go into result.json (the full generator: ``fdi export``)
-MATRIX_JSON_MAX = 400
-
-
-def design_json(d: DesignOutcome) -> dict:
-    from fdi_cli.report.jsonout import jsonable
-
-    g = d.result.generator
-    poles = g.system.poles()
-    return jsonable({
-        "label": d.label, "method": g.method, "options": g.options, "order": g.order,
-        "domain": g.domain, "ts": g.system.ts,
-        "poles": [[float(p.real), float(p.imag)] for p in poles], "stable": g.system.is_stable(),
-        "residuals": list(g.residuals), "groups": g.groups, "signatures": g.signatures, "estimates": g.estimates,
-        "indices": d.result.indices, "checks": d.result.checks,
-        "matrices": {k: v for k, v in g.matrices.items() if np.size(v) <= MATRIX_JSON_MAX},
-        "warnings": d.result.warnings, "notes": d.result.notes,
-    })
-
-
-def result_json(out: Outcome, report_paths: dict | None = None) -> dict:
-    from fdi_cli.report.jsonout import jsonable, versions
-
-    spec = out.spec
-    res = {
-        "spec": spec.name,
-        "spec_file": spec.file,
-        "design": design_json(out.primary),
-        "designs": [design_json(d) for d in out.designs],
-        "check": out.check,
-        "threshold": out.threshold,
-        "assessment": out.assessment,
-        "requirements": out.requirements["items"] if out.requirements else [],
-        "requirements_met": bool(out.requirements["met"]) if out.requirements else True,
-        "warnings": out.warnings,
-        "integrated_comparison": out.comparison,
-        "report": report_paths or {},
-        "versions": versions(),
-    }
-    return jsonable(res)

@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from fdi_cli.design.internal import internal_form, relative_transfer
 from fdi_cli.design.registry import check_applies, choose_method, get_method
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.internal import internal_form, relative_transfer
 from fdi_cli.model.plant import Plant, plant_from_matrices
 from fdi_cli.numerics.norms import h2_norm, hinf_norm, hminus_index
 
@@ -319,4 +319,4 @@ def test_unified_rejects_rank_deficient_fd_in_ct():
     p = random_plant(rng, 4, 2, 2, 2)
     p = Plant(**{**p.__dict__, "Fd": np.zeros((2, 2))})
     reason = get_method("unified").applies(p)
-    assert reason is not None and "F_d lacks full row rank" in reason and "unified_general" in reason
+    assert reason is not None and "F_d lacks full row rank" in reason and "unified-general" in reason

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fdi_cli.errors import SpecError
 from fdi_cli.model.expressions import ExpressionSystem
 
 EPS13 = float(np.finfo(float).eps ** (1.0 / 3.0))
@@ -269,3 +270,19 @@ def compare_linearisation(model: NonlinearPlant, x0=None, u0=None) -> dict:
     return {"matrices": rows, "multiplicative": mult, "linearised": lin,
             "equilibrium_residual": eq, "equilibrium_residual_norm": float(np.linalg.norm(eq)),
             "worst_relative": max((r["relative"] for r in rows.values()), default=0.0)}
+
+
+def operating_offsets(spec, offsets: str = "auto"):
+    """(u₀, y₀) of ``spec``'s operating point for data in absolute coordinates, or (None, None) for
+    deviation data: ``offsets`` is ``auto`` (absolute when the spec has a
+    ``plant.nonlinear.operating_point``), ``operating-point`` or ``none`` (``fdi monitor/simulate --offsets``)."""
+    if offsets not in ("auto", "operating-point", "none"):
+        raise SpecError("--offsets", f"expected auto, operating-point or none, got {offsets!r}")
+    nl = spec.nonlinear
+    if offsets == "none" or (offsets == "auto" and (nl is None or nl.get("operating_point") is None)):
+        return None, None
+    if nl is None:
+        raise SpecError("plant.nonlinear", "--offsets operating-point needs plant.nonlinear.operating_point",
+                        file=spec.file)
+    model = NonlinearPlant(nl, spec.plant)
+    return model.u0, model.y0

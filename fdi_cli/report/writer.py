@@ -26,7 +26,7 @@ def write_report(out, folder: Path) -> dict:
 
     Raises :class:`~fdi_cli.errors.UsageError` (exit 2) when ``folder`` holds files fdi did not write.
     """
-    from fdi_cli.pipeline import result_json
+    from fdi_cli.report.jsonout import result_json
 
     folder = check_out_folder(folder)
     tmp = temporary_folder(folder)
@@ -94,7 +94,7 @@ def _bank_figures(out, tmp: Path) -> dict:
 
     from fdi_cli.evaluation.functions import evaluate
     from fdi_cli.isolation.assessment import bank_table
-    from fdi_cli.isolation.plots import estimate_plot, residual_grid, signature_heatmap
+    from fdi_cli.report.isolation_plots import estimate_plot, residual_grid, signature_heatmap
     from fdi_cli.simulate.signals import fault_signal
 
     figs = {}
@@ -189,7 +189,7 @@ def _uncertainty_figures(out, tmp: Path) -> dict:
     gens = {"design": gen}
     checks = d.result.checks
     if checks.get("L_opt") is not None and checks.get("V_opt") is not None:
-        from fdi_cli.design.unified import fdf_generator
+        from fdi_cli.design.optimal.unified import fdf_generator
 
         gens = {"reference model (nominal unified FDF)": fdf_generator(plant, np.asarray(checks["L_opt"]),
                                                                       np.asarray(checks["V_opt"])), **gens}

@@ -10,7 +10,7 @@ Coordinates. The simulators work in the deviations of the linear model from its 
 The recording is written in the coordinates ``fdi monitor --offsets`` expects: ``auto`` (default)
 writes absolute values u = u₀ + u_dev, y = y₀ + y_dev when the spec has a
 ``plant.nonlinear.operating_point`` and deviations otherwise (the rule of
-:func:`fdi_cli.monitor.operating_offsets`), ``operating-point`` always absolute, ``none`` always
+:func:`fdi_cli.model.linearise.operating_offsets`), ``operating-point`` always absolute, ``none`` always
 deviations.
 """
 
@@ -28,7 +28,7 @@ from fdi_cli.numerics.statespace import SS
 
 def record_run(spec, scenario: str | None = None, seed: int | None = None, offsets: str = "auto") -> dict:
     """``{"t", "u", "y", "coordinates", "scenario", "seed"}`` of one run (module docstring)."""
-    from fdi_cli.monitor import operating_offsets
+    from fdi_cli.model.linearise import operating_offsets
     from fdi_cli.simulate.montecarlo import SimulationSetup, fault_free_runs, scenario_runs
 
     if spec.simulation is None:
