@@ -27,11 +27,13 @@ def run_one(path: str, out_root: str, runs: int | None) -> dict:
     """Design one spec and write its report; never raises (errors become a row)."""
     from fdi_cli.pipeline import run_design
     from fdi_cli.report.writer import write_report
+    from fdi_cli.simulate.montecarlo import DETECTED
     from fdi_cli.spec import load_spec
 
     t0 = time.perf_counter()
     row = {"file": path, "spec": Path(path).stem, "method": None, "threshold": None, "far": None,
-           "fdr_min": None, "requirements_met": None, "exit_code": EXIT_OK, "error": None}
+           "fdr_min": None, "requirements_met": None, "requirements_declared": None, "detected": None,
+           "exit_code": EXIT_OK, "error": None}
     try:
         s = load_spec(path)
         row["spec"] = s.name
@@ -43,7 +45,10 @@ def run_one(path: str, out_root: str, runs: int | None) -> dict:
         if res["assessment"]:
             row["far"] = res["assessment"]["far"]
             row["fdr_min"] = min(res["assessment"]["fdr"].values(), default=None)
+            verdicts = res["assessment"]["verdict"].values()
+            row["detected"] = f"{sum(v['verdict'] == DETECTED for v in verdicts)}/{len(verdicts)}"
         row["requirements_met"] = res["requirements_met"]
+        row["requirements_declared"] = res["requirements_declared"]
         row["failed"] = [i["what"] for i in res["requirements"] if not i["met"]]
         row["exit_code"] = EXIT_OK if res["requirements_met"] else EXIT_REQUIREMENT
         row["report"] = res["report"].get("html")
@@ -76,12 +81,13 @@ def summary_table(rows) -> str:
     def f(x, d=4):
         return "–" if x is None else (f"{x:.{d}g}" if isinstance(x, float) else str(x))
 
-    head = f"{'spec':<20} {'method':<8} {'threshold':>11} {'FAR':>7} {'min FDR':>8} {'req.':>5} {'exit':>4} {'time':>7}"
+    head = (f"{'spec':<20} {'method':<8} {'threshold':>11} {'FAR':>7} {'min FDR':>8} {'detected':>8} {'req.':>5} "
+            f"{'exit':>4} {'time':>7}")
     lines = [head, "-" * len(head)]
     for r in rows:
-        req = "–" if r["requirements_met"] is None else ("ok" if r["requirements_met"] else "FAIL")
         lines.append(f"{r['spec']:<20} {f(r['method']):<8} {f(r['threshold']):>11} {f(r['far']):>7} "
-                     f"{f(r['fdr_min']):>8} {req:>5} {r['exit_code']:>4} {r['seconds']:>6.1f}s")
+                     f"{f(r['fdr_min']):>8} {f(r.get('detected')):>8} {_requirement_cell(r):>5} {r['exit_code']:>4} "
+                     f"{r['seconds']:>6.1f}s")
         if r["error"]:
             lines.append(f"    error: {r['error']}")
         for w in r.get("failed") or []:
@@ -89,6 +95,16 @@ def summary_table(rows) -> str:
     ok = sum(1 for r in rows if r["exit_code"] == 0)
     lines.append(f"{ok} passed, {len(rows) - ok} failed")
     return "\n".join(lines)
+
+
+def _requirement_cell(row) -> str:
+    """"ok" only for declared requirements that are all met; "none" when the spec declares none (and nothing
+    implicit failed); "FAIL" when any failed; "–" when the spec did not run."""
+    if row["requirements_met"] is None:
+        return "–"
+    if not row["requirements_met"]:
+        return "FAIL"
+    return "ok" if row.get("requirements_declared") else "none"
 
 
 def write_junit(rows, path: Path) -> None:

@@ -116,9 +116,12 @@ def _progress(as_json: bool):
 
 
 def _print_summary(result: dict) -> None:
+    from fdi_cli.pipeline import requirement_status
+
     d = result["design"]
     click.echo(f"{result['spec']}: method {d['method']} (order {d['order']}, {d['domain']}, "
                f"{'stable' if d['stable'] else 'UNSTABLE'})")
+    click.echo(f"  requirements: {requirement_status(result['requirements_declared'], result['requirements'])}")
     for w in result["warnings"]:
         click.echo(f"  warning: {w}")
     th = result.get("threshold")
@@ -126,13 +129,12 @@ def _print_summary(result: dict) -> None:
         click.echo(f"  threshold ({th['method']}, {th['function']}, window {th['window']:g} s): {th['value']:.6g}")
     a = result.get("assessment")
     if a:
-        click.echo(f"  FAR {a['far']:.4g} over {a['runs']} runs (seed {a['seed']})")
-        for name, sc in a["scenarios"].items():
-            delay = "–" if sc["delay_mean"] is None else f"{sc['delay_mean']:.4g} s"
-            click.echo(f"  {name:<28} FDR {sc['fdr']:.4g}  mean delay {delay}")
-    for item in result.get("requirements", []):
-        if not item["met"]:
-            click.echo(f"  requirement not met: {item['what']} {item['required']} (achieved {item['achieved']})")
+        click.echo(f"  FAR {a['far']:.4g} over {a['runs']} runs (seed {a['seed']}); verdicts at level "
+                   f"{a['verdict_level']:g}")
+        for name, v in a["verdict"].items():
+            delay = "–" if v["median_delay"] is None else f"{v['median_delay']:.4g} s"
+            onset = f", {v['runs_in_alarm_at_onset']} in alarm at onset" if v["runs_in_alarm_at_onset"] else ""
+            click.echo(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}")
 
 
 @main.command()

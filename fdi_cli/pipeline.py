@@ -14,7 +14,12 @@ import numpy as np
 from fdi_cli.errors import MethodNotApplicable
 
 U_DECOUPLING_RTOL = 1e-9
+#: a fault is seen by a design when its scale-free relative transfer to r (design.internal.relative_transfer:
+#: ‖R_f‖ over the size of the uncancelled terms |R_y||G_yf|) exceeds this; below it the transfer is a numerical
+#: cancellation and the fault's verdict is "not detectable by this design"
 SENSITIVITY_RTOL = 1e-8
+#: FAR at or above which the console and result.json warn that the threshold does not separate fault-free runs
+FAR_WARNING_LEVEL = 0.5
 
 
 @dataclass
@@ -64,9 +69,8 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
             from fdi_cli.errors import SpecError
 
             raise SpecError("--method", f"unknown method {name!r}; available: {', '.join(method_names())}") from None
-    options = dict(choice.options)
-    if method_override and method_override != choice.method:
-        options = {}
+    overridden = bool(method_override) and method_override != choice.method
+    options = {} if overridden else dict(choice.options)  # the spec's options are for its own method
     options.update(option_overrides or {})
     opts = validate_options(method.options, options, choice.path, spec.context)
     check_applies(method, plant)
@@ -84,17 +88,23 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
                             f"{U_DECOUPLING_RTOL:g})")
     ignored = ignored_sections(spec, method)
     result.warnings.extend(ignored)
-    return DesignOutcome(choice.label or method.name, result, form, pdom)
+    return DesignOutcome(method.name if overridden else (choice.label or method.name), result, form, pdom)
 
 
 def ignored_sections(spec, method) -> list[str]:
     out = []
-    if spec.uncertainty is not None and not method.uses_uncertainty:
-        out.append(f"uncertainty ({spec.uncertainty['kind']}) is declared but method '{method.name}' designs "
-                   "for the nominal plant; it is not used in the design or the simulation")
-    elif spec.uncertainty is not None:
-        out.append("the simulation uses the nominal plant; the design's certificate over the uncertainty is "
-                   "in its checks (certified_gamma_dr)")
+    if spec.uncertainty is not None:
+        # the assessment samples plants from a norm-bounded, polytopic or parametric uncertainty (_under_uncertainty)
+        sampled = (spec.uncertainty["kind"] != "stochastic" and spec.simulation is not None
+                   and spec.simulation.get("plant") != "nonlinear")
+        simulated = ("the assessment runs on the nominal plant and on plants sampled from it" if sampled
+                     else "the simulation uses the nominal plant")
+        if not method.uses_uncertainty:
+            out.append(f"uncertainty ({spec.uncertainty['kind']}) is declared but method '{method.name}' designs "
+                       f"for the nominal plant; it is not used in the design; {simulated}")
+        else:
+            out.append(f"{simulated}; the design's certificate over the uncertainty is in its checks "
+                       "(certified_gamma_dr)")
     if spec.nonlinear is not None and (spec.simulation or {}).get("plant") != "nonlinear":
         out.append("plant.nonlinear is declared but the simulation uses the linear model "
                    "(simulation.plant: nonlinear assesses the design on it)")
@@ -128,7 +138,6 @@ def design_indices(plant, gen, form) -> dict:
         faults[f.name] = {"hinf": hinf_norm(Rf) if stable else None, "dc_gain": dc_gain(Rf),
                           "relative_transfer": rel}
     idx["faults"] = faults
-    # a fault is seen when its transfer is not a numerical cancellation (relative size > 1e-8)
     idx["sensitive_to"] = {name: bool(v["relative_transfer"] > SENSITIVITY_RTOL) for name, v in faults.items()}
     if stable and plant.kf:
         from fdi_cli.numerics.norms import hminus_details
@@ -153,15 +162,27 @@ def dc_gain(sys) -> float | None:
 
 # ---- threshold and assessment -----------------------------------------------------------------
 
+def verdict_rule(level: float) -> str:
+    """The detection verdict's rule in words (simulate.montecarlo.detection_verdict), for the JSON and the report."""
+    return (f"detected: among the runs whose alarm was off at the onset, the share alarming at or after the onset "
+            f"(FDR) is above the FAR of the fault-free runs by a one-sided Fisher exact test at level {level:g}; "
+            f"not detectable by this design: the fault's relative transfer to the residual (‖R_f‖ over its "
+            f"uncancelled terms |R_y||G_yf|, scale-free) is ≤ {SENSITIVITY_RTOL:g}, a numerical cancellation; "
+            "not detected: otherwise")
+
+
 def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, dict, dict]:
     """Threshold, Monte Carlo FAR/FDR/delays, and the signals for plotting."""
     from fdi_cli.design.options import validate_options
     from fdi_cli.evaluation.functions import evaluate, prepare_options
     from fdi_cli.evaluation.registry import ThresholdContext, get_threshold
+    from fdi_cli.evaluation.threshold import ROUNDING_LEVEL_FACTOR, rounding_level
     from fdi_cli.simulate.montecarlo import (
+        VERDICT_LEVEL,
         SimulationSetup,
         alarms,
         detection_statistics,
+        detection_verdict,
         far_statistics,
         fault_free_runs,
         scenario_runs,
@@ -212,6 +233,15 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     if np.any(series < floor):
         threshold["numerical_floor"] = floor
         series = np.maximum(series, floor)
+    declared = th_spec.get("floor")
+    if declared is not None:  # the user's lower limit: J_th = max(computed, floor)
+        threshold["floor"] = {"declared": float(declared), "applied": bool(np.any(series < declared))}
+        series = np.maximum(series, float(declared))
+        floor = max(floor, float(declared))
+    rounding = rounding_level(gen, np.concatenate([base.u0, base.y0], axis=1), ts, J_of,
+                              float(Jk.max()) if Jk.size else 0.0)
+    threshold["rounding_level"] = rounding
+    threshold["at_rounding_level"] = bool(np.min(series) <= ROUNDING_LEVEL_FACTOR * rounding)
     if series.ndim == 0:
         threshold["value"] = float(series)
     else:
@@ -230,12 +260,15 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         cmp = compare_linearisation(asm.model)
     J0 = J_of(base.r)
     a0 = alarms(J0, series)
-    assessment = {"runs": n_runs, "seed": seed, **far_statistics(a0), "fdr": {}, "delay": {}, "scenarios": {},
+    far0 = far_statistics(a0)
+    assessment = {"runs": n_runs, "seed": seed, **far0, "fdr": {}, "delay": {}, "scenarios": {}, "verdict": {},
+                  "verdict_level": VERDICT_LEVEL, "verdict_rule": verdict_rule(VERDICT_LEVEL),
                   "plant": "nonlinear" if nonlinear else "linear"}
+    sensitive = outcome.result.indices.get("sensitive_to", {})
     if nonlinear:
         assessment["linearisation"] = {k: cmp[k] for k in ("worst_relative", "equilibrium_residual_norm")}
     else:
-        under = _under_uncertainty(plant, setup, n_runs, J_of, series, sim.get("scenarios") or [])
+        under = _under_uncertainty(plant, setup, n_runs, J_of, series, sim.get("scenarios") or [], sensitive)
         if under is not None:
             assessment["far_uncertain"], assessment["uncertainty"] = under
     signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
@@ -251,6 +284,7 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         assessment["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
         assessment["fdr"][sc["name"]] = st["fdr"]
         assessment["delay"][sc["name"]] = st["delay_mean"]
+        assessment["verdict"][sc["name"]] = detection_verdict(st, far0, sensitive.get(sc["fault"], True))
         lo, mid, hi = np.percentile(J, [5, 50, 95], axis=0)
         signals["scenarios"][sc["name"]] = {"J_band": (lo, mid, hi), "J0": J[0], "start": sc["start"],
                                             "fault": sc["fault"], "r0": runs_sc.r[0]}
@@ -264,16 +298,17 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     return threshold, assessment, signals
 
 
-def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios) -> tuple[dict, dict] | None:
+def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensitive: dict) -> tuple[dict, dict] | None:
     """FAR of fault-free runs, and FDR / detection delays of every fault scenario on the same runs, spread over
     plants sampled from the declared norm-bounded, polytopic or parametric uncertainty (vertices first), with the
     nominal design, evaluation and threshold (Ding 2008, Ch. 8: the installation runs on an uncertain plant).
 
     Returns (``far_uncertain``: the fault-free statistics, ``uncertainty``: {far, fdr, delay, scenarios, ...}
-    keyed like the nominal assessment) or None without such an uncertainty. Diverging runs (an unstable sampled
-    plant) get J = ∞: they raise alarms, counted in ``diverged_runs``."""
+    keyed like the nominal assessment, with a ``verdict`` per scenario against the FAR of these runs) or None
+    without such an uncertainty. Diverging runs (an unstable sampled plant) get J = ∞: they raise alarms,
+    counted in ``diverged_runs``."""
     from fdi_cli.model.uncertainty import get_uncertainty
-    from fdi_cli.simulate.montecarlo import alarms, detection_statistics, far_statistics
+    from fdi_cli.simulate.montecarlo import alarms, detection_statistics, detection_verdict, far_statistics
     from fdi_cli.simulate.uncertain import sampled_plant_runs
 
     unc = get_uncertainty(plant)
@@ -292,13 +327,14 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios) -> tu
     J, diverged = evaluated(runs.r)
     far_u = {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind, "diverged_runs": diverged}
     out = {"plants": count, "uncertainty": unc.kind, "runs": far_u["runs"], "far": far_u["far"], "fdr": {},
-           "delay": {}, "scenarios": {}}
+           "delay": {}, "scenarios": {}, "verdict": {}}
     for sc in scenarios:
         Jf, div_f = evaluated(runs.extra["scenario_r"][sc["name"]])
         st = detection_statistics(alarms(Jf, series), runs.t, sc["start"])
         out["scenarios"][sc["name"]] = {"fault": sc["fault"], **st, "diverged_runs": div_f}
         out["fdr"][sc["name"]] = st["fdr"]
         out["delay"][sc["name"]] = st["delay_mean"]
+        out["verdict"][sc["name"]] = detection_verdict(st, far_u, sensitive.get(sc["fault"], True))
     return far_u, out
 
 
@@ -326,6 +362,10 @@ def _per_scenario(req, scenario: str, fault: str):
 
 
 def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> dict:
+    """The spec's requirements against the assessment: {"declared", "met", "items"}.
+
+    ``declared`` says whether the spec states any requirement. A simulated fault the design cannot see adds a
+    failed ``detectable[f]`` item whether or not requirements are declared."""
     req = spec.requirements or {}
     items = []
     if assessment is not None:
@@ -349,7 +389,40 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
             undetectable.append(sc["fault"])
     for f in sorted(set(undetectable)):
         items.append({"what": f"detectable[{f}]", "required": "R_f != 0", "achieved": "R_f = 0", "met": False})
-    return {"met": all(i["met"] for i in items), "items": items}
+    declared = any(v is not None for v in req.values())
+    return {"declared": declared, "met": all(i["met"] for i in items), "items": items}
+
+
+def requirement_status(declared: bool, items: list[dict]) -> str:
+    """The requirement status in words, as the console, the report and ``fdi batch`` show it: "met" only when
+    requirements are declared and all are met."""
+    failed = [i for i in items if not i["met"]]
+    if failed:
+        what = "; ".join(f"{i['what']} {i['required']} (achieved {_short(i['achieved'])})" for i in failed)
+        return f"not met: {what}" + ("" if declared else " (no requirements declared)")
+    return "met" if declared else "no requirements declared"
+
+
+def _short(x) -> str:
+    return f"{x:.4g}" if isinstance(x, float) else str(x)
+
+
+def assessment_warnings(threshold: dict, assessment: dict) -> list[str]:
+    """Warnings that qualify every verdict of the assessment: a threshold at rounding level, a FAR so high that
+    the threshold does not separate the fault-free runs."""
+    from fdi_cli.evaluation.threshold import ROUNDING_LEVEL_FACTOR
+
+    out = []
+    if threshold.get("at_rounding_level"):
+        out.append(f"the threshold {threshold['value']:.3g} is at rounding level (≤ {ROUNDING_LEVEL_FACTOR:g} × "
+                   f"{threshold['rounding_level']:.3g}, the residual that floating-point rounding alone produces): "
+                   "the fault-free simulation reproduces the model exactly, so FAR and detections rest on exact "
+                   "decoupling and any model mismatch would alarm; declare evaluation.threshold.floor (or noise, "
+                   "disturbance bounds or uncertainty) for a threshold with a margin")
+    if assessment["far"] >= FAR_WARNING_LEVEL:
+        out.append(f"FAR {assessment['far']:.3g}: the threshold does not separate the fault-free runs (alarms in "
+                   f"{assessment['false_alarm_runs']} of {assessment['runs']}); no scenario can be called detected")
+    return out
 
 
 # ---- one spec ------------------------------------------------------------------------------------
@@ -380,6 +453,7 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
         say(f"threshold and Monte Carlo assessment ({runs or spec.simulation['runs']} runs, "
             f"{len(spec.simulation.get('scenarios') or [])} scenarios)")
         out.threshold, out.assessment, out.signals = assess(spec, designs[0], runs, seed)
+        out.warnings.extend(assessment_warnings(out.threshold, out.assessment))
     out.requirements = check_requirements(spec, out.assessment, designs[0])
     integrated = next((d for d in designs if d.result.generator.method == "integrated"), None)
     if integrated is not None:  # Ding 2008, Sec. 12.2.4: the same FAR for every method, who detects what
@@ -424,6 +498,7 @@ def result_json(out: Outcome, report_paths: dict | None = None) -> dict:
         "assessment": out.assessment,
         "requirements": out.requirements["items"] if out.requirements else [],
         "requirements_met": bool(out.requirements["met"]) if out.requirements else True,
+        "requirements_declared": bool(out.requirements["declared"]) if out.requirements else False,
         "warnings": out.warnings,
         "integrated_comparison": out.comparison,
         "report": report_paths or {},

@@ -71,10 +71,14 @@ def test_big_fault_is_detected_under_the_declared_uncertainty(vehicle):
                         {"name": "none", "fault": "f1", "shape": "step", "start": 8.0, "magnitude": 0.0}]
     _, a, _ = assess(replace(spec, simulation=sim), d, runs=100)
     un = a["uncertainty"]
-    assert un["fdr"]["huge"] == 1.0 and un["scenarios"]["huge"]["detected_runs"] == 100
+    huge = un["scenarios"]["huge"]
+    # every run whose alarm was off at the onset detects; runs already in alarm are counted apart
+    assert un["fdr"]["huge"] == 1.0 and huge["detected_runs"] == huge["runs_counted"]
+    assert huge["runs_counted"] + huge["runs_in_alarm_at_onset"] == 100 and huge["runs_counted"] >= 90
     assert un["delay"]["huge"] <= 2 * spec.plant.ts
-    # a zero fault is "detected" exactly by the false alarms after the onset: never more often than the FAR
+    # a zero fault "alarms" exactly by the false alarms after the onset: never more often than the FAR
     assert un["fdr"]["none"] <= un["far"]
+    assert un["verdict"]["huge"]["verdict"] == "detected" and un["verdict"]["none"]["verdict"] == "not detected"
 
 
 def _direct(setup, pv, size, g, stream, scenario):

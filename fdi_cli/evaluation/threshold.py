@@ -134,6 +134,33 @@ def quantile_threshold(run_max: np.ndarray, far: float) -> dict:
             "far_interval_99": [float(1 - hi_cov), float(1 - lo_cov)]}
 
 
+#: a threshold at most this many times the rounding level of the residual (:func:`rounding_level`) is "at
+#: rounding level": it separates the fault-free simulation only because that reproduces the model exactly
+ROUNDING_LEVEL_FACTOR = 1e3
+
+
+def rounding_level(generator: SS, w: np.ndarray, ts: float, evaluate_fn, measured: float = 0.0) -> float:
+    """The evaluation J that rounding alone can give the residual of ``generator`` ([u; y] → r) on the
+    input signals ``w`` (N, ku + m) of one fault-free run: the larger of
+
+    * ε_mach · max_k J(Σ_j |r_j|)(k), r_j the generator's response to input channel j alone: the residual is the
+      sum of these terms, and where they cancel exactly (decoupling) rounding of this size is left; the
+      per-channel sum makes the scale independent of the channels' units;
+    * ``measured``: J of a response that is zero in exact arithmetic, as simulated (the pipeline passes the
+      known-input response of r), which shows the rounding of the whole simulation chain.
+
+    Standard floating-point reasoning, not from Ding 2008.
+    """
+    from fdi_cli.simulate.assembly import discretise
+    from fdi_cli.simulate.lti import simulate
+
+    g = discretise(generator, ts)
+    w = np.asarray(w, dtype=float)
+    terms = sum(np.abs(simulate(g.columns([j]), w[None, :, [j]])[0]) for j in range(w.shape[1]))
+    scale = float(np.max(evaluate_fn(np.asarray(terms)[None]))) if w.shape[1] else 0.0
+    return max(np.finfo(float).eps * scale, float(measured))
+
+
 def _norm(ctx) -> dict:
     if ctx.function not in ("rms", "average", "peak"):
         raise NumericsError(f"norm-based threshold for evaluation function {ctx.function!r} is not defined; "

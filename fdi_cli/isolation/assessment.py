@@ -190,11 +190,19 @@ def assess_bank(spec, outcome, setup, base, asm, exo, threshold_for_group, max_f
 
     Returns None when the generator is not a bank; else a dict with the signature table, the logic
     in words, per-group thresholds, the fault-free false-isolation statistics, per-scenario
-    isolation statistics and the confusion matrix.
+    isolation statistics with the bank's detection verdict (any group alarming;
+    :func:`fdi_cli.simulate.montecarlo.detection_verdict` against the bank's fault-free alarms) and the
+    confusion matrix.
     """
     from fdi_cli.evaluation.functions import evaluate
     from fdi_cli.isolation.decision import indistinguishable, isolable_faults, logic_in_words
-    from fdi_cli.simulate.montecarlo import scenario_runs, window_samples
+    from fdi_cli.simulate.montecarlo import (
+        detection_statistics,
+        detection_verdict,
+        far_statistics,
+        scenario_runs,
+        window_samples,
+    )
 
     gen = outcome.result.generator
     table = bank_table(gen)
@@ -217,6 +225,8 @@ def assess_bank(spec, outcome, setup, base, asm, exo, threshold_for_group, max_f
            "thresholds": [float(np.max(th)) for th in ths],
            "fault_free": false_isolation(a0, table, max_faults), "scenarios": {}}
     results = []
+    far_bank = far_statistics(a0.any(axis=2))
+    sensitive = outcome.result.indices.get("sensitive_to", {})
     for sc in (spec.simulation or {}).get("scenarios") or []:
         if sc["fault"] not in table.faults:
             res["scenarios"][sc["name"]] = {"fault": sc["fault"], "skipped": "fault not in the signature table"}
@@ -224,7 +234,9 @@ def assess_bank(spec, outcome, setup, base, asm, exo, threshold_for_group, max_f
         runs_sc = (runs_by_scenario or {}).get(sc["name"]) or scenario_runs(setup, sc, base, asm, exo)
         a = group_alarms(runs_sc.r, groups, ths, J_of)
         st = confusion(a, table, sc["fault"], base.t, sc["start"], max_faults)
-        res["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
+        det = detection_statistics(a.any(axis=2), base.t, sc["start"])
+        res["scenarios"][sc["name"]] = {"fault": sc["fault"], **st,
+                                        "detection": detection_verdict(det, far_bank, sensitive.get(sc["fault"], True))}
         results.append(st)
     res["confusion_matrix"] = confusion_matrix(results, table.faults)
     return res

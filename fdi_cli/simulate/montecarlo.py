@@ -155,13 +155,22 @@ def far_statistics(alarm: np.ndarray) -> dict:
 
 
 def detection_statistics(alarm: np.ndarray, t: np.ndarray, start: float) -> dict:
-    """FDR (runs with an alarm at or after the onset) and the delay distribution [s]."""
+    """FDR and the delay distribution [s] of one fault scenario, over the runs whose alarm was off at the onset.
+
+    A run whose alarm is already on at the last sample before the onset cannot detect the fault: it is left out
+    of the FDR and the delays and counted in ``runs_in_alarm_at_onset``. FDR = counted runs with an alarm at or
+    after the onset / ``runs_counted`` (0 when no run is counted); ``alarm_before_onset`` is the share of all
+    runs with any alarm before the onset.
+    """
     k0 = int(np.searchsorted(t, start - 1e-12))
-    after = alarm[:, k0:]
+    in_alarm = alarm[:, k0 - 1] if k0 else np.zeros(alarm.shape[0], bool)
+    after = alarm[~in_alarm, k0:]
     detected = after.any(axis=1)
     first = np.argmax(after, axis=1)
     delays = (t[k0 + first] - start)[detected]
-    stats = {"fdr": float(detected.mean()), "detected_runs": int(detected.sum()), "runs": int(alarm.shape[0]),
+    counted = int(after.shape[0])
+    stats = {"fdr": float(detected.mean()) if counted else 0.0, "detected_runs": int(detected.sum()),
+             "runs": int(alarm.shape[0]), "runs_counted": counted, "runs_in_alarm_at_onset": int(in_alarm.sum()),
              "alarm_before_onset": float(alarm[:, :k0].any(axis=1).mean()) if k0 else 0.0}
     if delays.size:
         stats.update({"delay_mean": float(delays.mean()), "delay_median": float(np.median(delays)),
@@ -169,6 +178,44 @@ def detection_statistics(alarm: np.ndarray, t: np.ndarray, start: float) -> dict
     else:
         stats.update({"delay_mean": None, "delay_median": None, "delay_p90": None, "delay_max": None})
     return stats
+
+
+#: significance level of the detection verdict's one-sided test (reported with every verdict)
+VERDICT_LEVEL = 0.01
+DETECTED = "detected"
+NOT_DETECTED = "not detected"
+NOT_DETECTABLE = "not detectable by this design"
+
+
+def detection_verdict(det: dict, far: dict, sensitive: bool = True, level: float = VERDICT_LEVEL) -> dict:
+    """Verdict on one fault scenario from its :func:`detection_statistics` and the :func:`far_statistics` of
+    the fault-free runs (standard statistics, not from Ding 2008).
+
+    * ``not detectable by this design`` when ``sensitive`` is False: the generator's transfer from the fault to
+      the residual is a numerical cancellation (the pipeline's rule: scale-free relative transfer
+      ≤ ``pipeline.SENSITIVITY_RTOL``), whatever the simulation shows;
+    * ``detected`` when, among the runs whose alarm was off at the onset, those alarming at or after the onset
+      are significantly more than the fault-free runs with a false alarm: one-sided Fisher exact test of
+      H0 "P(detection) ≤ P(false alarm)" on the 2×2 table (detected, not detected | false alarm, none),
+      p-value < ``level``. Both rates are estimates from finitely many runs, so the FAR is not taken as
+      exact: a one-sample binomial test against a measured FAR of 0 would call one alarmed run in 200
+      a detection. The counted alarms start at or after the onset by construction;
+    * ``not detected`` otherwise, in particular when no run was off at the onset (FAR 1).
+    """
+    from scipy.stats import fisher_exact
+
+    n1, k1 = det["runs_counted"], det["detected_runs"]
+    n0, k0 = far["runs"], far["false_alarm_runs"]
+    p = float(fisher_exact([[k1, n1 - k1], [k0, n0 - k0]], alternative="greater")[1]) if n1 and n0 else None
+    if not sensitive:
+        verdict = NOT_DETECTABLE
+    elif p is not None and p < level:
+        verdict = DETECTED
+    else:
+        verdict = NOT_DETECTED
+    return {"verdict": verdict, "fdr": det["fdr"], "far": far["far"], "p_value": p, "level": level,
+            "runs_counted": n1, "runs_in_alarm_at_onset": det["runs_in_alarm_at_onset"],
+            "median_delay": det["delay_median"]}
 
 
 def window_samples(window: float | None, ts: float) -> int:

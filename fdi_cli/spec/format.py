@@ -153,6 +153,7 @@ THRESHOLD = Map({
                  maximum=0.5)),
     "runs": F(Num("fault-free runs used to set a simulation threshold", integer=True, minimum=10)),
     "margin": F(Num("multiply the computed threshold by this factor", **_pos), default=1.0),
+    "floor": F(Num("lower limit of the threshold, in units of J: the threshold is max(computed, floor)", minimum=0.0)),
 })
 
 def _evaluation_functions() -> list[str]:
