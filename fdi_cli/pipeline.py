@@ -364,14 +364,20 @@ def _per_scenario(req, scenario: str, fault: str):
 def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> dict:
     """The spec's requirements against the assessment: {"declared", "met", "items"}.
 
-    ``declared`` says whether the spec states any requirement. A simulated fault the design cannot see adds a
-    failed ``detectable[f]`` item whether or not requirements are declared."""
+    ``declared`` says whether the spec states any requirement. A FAR requirement is checked on the nominal plant
+    (item ``far``) and, when the assessment also ran on plants sampled from a declared uncertainty
+    (``_under_uncertainty``), on those (item ``far[sampled plants]``). A simulated fault the design cannot see
+    adds a failed ``detectable[f]`` item whether or not requirements are declared."""
     req = spec.requirements or {}
     items = []
     if assessment is not None:
         if req.get("far") is not None:
             items.append({"what": "far", "required": f"<= {req['far']}", "achieved": assessment["far"],
                           "met": assessment["far"] <= req["far"]})
+            fu = assessment.get("far_uncertain")
+            if fu is not None:
+                items.append({"what": "far[sampled plants]", "required": f"<= {req['far']}", "achieved": fu["far"],
+                              "met": fu["far"] <= req["far"]})
         for name, sc in assessment["scenarios"].items():
             need = _per_scenario(req.get("fdr"), name, sc["fault"])
             if need is not None:

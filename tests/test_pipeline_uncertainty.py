@@ -129,8 +129,13 @@ def test_report_and_result_json_carry_the_fdr_under_uncertainty(tmp_path):
     from fdi_cli.cli import main
 
     res = CliRunner().invoke(main, ["design", "vehicle_lateral", "--runs", "20", "--out", str(tmp_path / "r")])
-    assert res.exit_code == 0, res.output
-    a = json.loads((tmp_path / "r" / "result.json").read_text())["assessment"]
+    result = json.loads((tmp_path / "r" / "result.json").read_text())
+    assert res.exit_code == (0 if result["requirements_met"] else 1), res.output
+    a = result["assessment"]
+    # the FAR requirement is checked on the nominal plant and on the sampled plants, as two items
+    items = {i["what"]: i for i in result["requirements"]}
+    assert items["far"]["achieved"] == a["far"] and items["far[sampled plants]"]["achieved"] == a["far_uncertain"]["far"]
+    assert items["far[sampled plants]"]["met"] == (a["far_uncertain"]["far"] <= 0.04)
     un = a["uncertainty"]
     assert set(un["fdr"]) == set(a["fdr"]) and set(un["delay"]) == set(a["delay"])
     assert un["fdr"]["lat_acc_offset_2"] == 1.0 and a["far_uncertain"]["plants"] == 20
