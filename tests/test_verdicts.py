@@ -1,0 +1,285 @@
+"""Detection verdicts (issue #19): per fault scenario "detected" / "not detected" / "not detectable by this design".
+
+* the verdict in result.json of every bundled benchmark equals the verdict recomputed here from the raw alarm
+  arrays (simulated again with the simulation functions; counted, tested and decided without
+  ``detection_statistics`` / ``detection_verdict``);
+* no "met" without declared requirements;
+* the verdict function on planted alarm arrays;
+* a design whose threshold is forced to ~0 (FAR 1) detects nothing; a fault the design decouples is
+  "not detectable by this design".
+
+The benchmark check is @slow: FDI_SLOW_BUDGET scales its Monte Carlo runs (60 at budget 1).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+from conftest import plant_spec_dict, random_plant
+
+from fdi_cli.cli import main
+from fdi_cli.simulate.montecarlo import (
+    DETECTED,
+    NOT_DETECTABLE,
+    NOT_DETECTED,
+    VERDICT_LEVEL,
+    detection_statistics,
+    detection_verdict,
+    far_statistics,
+)
+
+BUDGET = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
+BENCHMARKS = ["dc_motor", "ehsa", "inverted_pendulum", "three_tank", "vehicle_lateral"]
+
+
+# ---- the verdict function on planted alarms ------------------------------------------------------
+
+def _alarms(runs: int, N: int, rows_on: dict) -> np.ndarray:
+    """(runs, N) alarms, row i on from sample rows_on[i] to the end."""
+    a = np.zeros((runs, N), bool)
+    for i, k in rows_on.items():
+        a[i, k:] = True
+    return a
+
+
+T = np.arange(100) * 0.1  # onset at t = 5 s: sample 50
+
+
+def test_fdr_equal_to_far_is_not_detected():
+    # the same 5 of 100 runs alarm in the fault-free and the faulty runs, after the onset: FDR = FAR = 0.05
+    a = _alarms(100, 100, {i: 70 for i in range(5)})
+    v = detection_verdict(detection_statistics(a, T, 5.0), far_statistics(a))
+    assert v["fdr"] == v["far"] == 0.05 and v["verdict"] == NOT_DETECTED and v["p_value"] > VERDICT_LEVEL
+
+
+def test_fdr_one_with_far_zero_is_detected():
+    a = _alarms(100, 100, {i: 52 for i in range(100)})
+    v = detection_verdict(detection_statistics(a, T, 5.0), far_statistics(np.zeros((100, 100), bool)))
+    assert v["verdict"] == DETECTED and v["fdr"] == 1.0 and v["far"] == 0.0 and v["p_value"] < 1e-50
+    assert v["median_delay"] == pytest.approx(0.2) and v["level"] == VERDICT_LEVEL
+    # a structural zero overrides the statistics
+    v = detection_verdict(detection_statistics(a, T, 5.0), far_statistics(np.zeros((100, 100), bool)),
+                          sensitive=False)
+    assert v["verdict"] == NOT_DETECTABLE
+
+
+def test_runs_in_alarm_at_the_onset_are_not_counted():
+    # 10 runs alarm from sample 20 (before the onset, still on at it): neither detections nor delays of 0;
+    # 90 runs detect with delay 1 s; one run alarmed before the onset but recovered: counted, and it detects
+    on = {i: 20 for i in range(10)} | {i: 60 for i in range(10, 100)}
+    a = _alarms(100, 100, on)
+    a[10, 30:35] = True
+    st = detection_statistics(a, T, 5.0)
+    assert st["runs_in_alarm_at_onset"] == 10 and st["runs_counted"] == 90 and st["detected_runs"] == 90
+    assert st["fdr"] == 1.0 and st["delay_median"] == pytest.approx(1.0) and st["delay_mean"] == pytest.approx(1.0)
+    assert st["alarm_before_onset"] == pytest.approx(0.11)
+    v = detection_verdict(st, far_statistics(np.zeros((100, 100), bool)))
+    assert v["runs_counted"] == 90 and v["runs_in_alarm_at_onset"] == 10 and v["verdict"] == DETECTED
+
+
+def test_every_run_in_alarm_at_the_onset_detects_nothing():
+    a = np.ones((50, 100), bool)
+    st = detection_statistics(a, T, 5.0)
+    assert st["runs_counted"] == 0 and st["fdr"] == 0.0 and st["delay_median"] is None
+    v = detection_verdict(st, far_statistics(a))
+    assert v["verdict"] == NOT_DETECTED and v["p_value"] is None and v["far"] == 1.0
+
+
+# ---- the benchmarks: result.json against an independent recomputation ------------------------------
+
+def _fisher_greater(k1: int, n1: int, k0: int, n0: int) -> float:
+    """P(X ≥ k1), X hypergeometric: k1 + k0 alarms among n1 + n0 runs, n1 of them faulty (Fisher's exact test,
+    one-sided), summed from binomial coefficients."""
+    from math import comb
+
+    total, alarms = n1 + n0, k1 + k0
+    den = comb(total, n1)
+    return sum(comb(alarms, x) * comb(total - alarms, n1 - x) for x in range(k1, min(alarms, n1) + 1)) / den
+
+
+def _recompute(spec, out, runs: int) -> dict:
+    """Scenario → verdict from alarm arrays simulated again here (the pipeline's streams and seeds)."""
+    from fdi_cli.evaluation.functions import evaluate, prepare_options
+    from fdi_cli.simulate.montecarlo import SimulationSetup, fault_free_runs, scenario_runs, window_samples
+
+    plant, ev, sim = spec.plant, spec.evaluation, spec.simulation
+    d = out.primary
+    setup = SimulationSetup(plant, spec.controller, d.result.generator.system, sim, runs, int(sim["seed"]), plant.ts)
+    nw = window_samples(ev.get("window"), plant.ts)
+    opts = prepare_options(ev["function"], ev.get("options") or {}, d.form, plant)
+    th = np.asarray(out.signals["threshold"])
+    base, asm, exo = fault_free_runs(setup, stream=1)
+    a0 = evaluate(base.r, ev["function"], nw, opts) > th
+    k_fa, n_fa = int(a0.any(axis=1).sum()), a0.shape[0]
+    rel = {f: v["relative_transfer"] for f, v in d.result.indices["faults"].items()}
+    verdicts = {}
+    for sc in sim["scenarios"]:
+        a = evaluate(scenario_runs(setup, sc, base, asm, exo).r, ev["function"], nw, opts) > th
+        k0 = int(np.searchsorted(base.t, sc["start"] - 1e-12))
+        keep = ~a[:, k0 - 1] if k0 else np.ones(a.shape[0], bool)
+        det = a[keep, k0:].any(axis=1)
+        n1, k1 = int(keep.sum()), int(det.sum())
+        p = _fisher_greater(k1, n1, k_fa, n_fa) if n1 else None
+        if sc["fault"] in rel and rel[sc["fault"]] <= 1e-8:
+            v = NOT_DETECTABLE
+        else:
+            v = DETECTED if p is not None and p < VERDICT_LEVEL else NOT_DETECTED
+        verdicts[sc["name"]] = {"verdict": v, "fdr": k1 / n1 if n1 else 0.0, "far": k_fa / n_fa, "p_value": p,
+                                "runs_counted": n1, "runs_in_alarm_at_onset": int((~keep).sum())}
+    return verdicts
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", BENCHMARKS)
+def test_benchmark_verdicts_match_an_independent_recomputation(name, tmp_path):
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.report.writer import write_report
+    from fdi_cli.spec import load_spec
+
+    runs = max(20, int(60 * BUDGET))
+    spec = load_spec(name)
+    out = run_design(spec, runs=runs)
+    result = json.loads(json.dumps(write_report(out, tmp_path / name)))
+    got = result["assessment"]["verdict"]
+    want = _recompute(spec, out, runs)
+    assert set(got) == set(want) == {sc["name"] for sc in spec.simulation["scenarios"]}
+    for sc, w in want.items():
+        g = got[sc]
+        assert g["verdict"] == w["verdict"], (name, sc, g, w)
+        assert (g["runs_counted"], g["runs_in_alarm_at_onset"]) == (w["runs_counted"], w["runs_in_alarm_at_onset"])
+        assert g["fdr"] == pytest.approx(w["fdr"]) and g["far"] == pytest.approx(w["far"]), (name, sc)
+        assert (g["p_value"] is None) == (w["p_value"] is None)
+        if w["p_value"] is not None:
+            assert g["p_value"] == pytest.approx(w["p_value"], rel=1e-6, abs=1e-300), (name, sc)
+    # the report opens with the verdict table
+    md = (tmp_path / name / "report.md").read_text().splitlines()
+    assert md[2].startswith("**Requirements: ")
+    assert md[4].startswith("| scenario | fault | verdict | FDR | FAR | median delay [s] |")
+
+
+# ---- requirement status -------------------------------------------------------------------------------
+
+def _small_spec(**sections) -> dict:
+    rng = np.random.default_rng(42)
+    plant = random_plant(rng, 2, 1, 1, kd=1, kf=1, domain="continuous", ts=0.05, bound_kind="l2", bound=1.0,
+                         fault_kinds=["sensor"])
+    sim = {"duration": 10.0, "runs": 30, "seed": 3,
+           "scenarios": [{"name": "s1", "fault": "f1", "shape": "step", "start": 5.0, "magnitude": 100.0}]}
+    spec = plant_spec_dict(plant, "small", "fdf", evaluation={"function": "rms", "window": 0.5}, simulation=sim)
+    spec.update(sections)
+    return spec
+
+
+def test_no_requirements_declared_is_never_met(write_spec, tmp_path):
+    from fdi_cli.batch import run_one, summary_table
+
+    path = write_spec(_small_spec())
+    res = CliRunner().invoke(main, ["design", path, "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output  # nothing failed
+    assert "requirements: no requirements declared" in res.output
+    result = json.loads((tmp_path / "r" / "result.json").read_text())
+    assert result["requirements_declared"] is False and result["requirements_met"] is True
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert "**Requirements: no requirements declared.**" in md and "Requirements: met" not in md
+    assert "Requirements: no requirements declared" in (tmp_path / "r" / "report.html").read_text()
+    assert result["assessment"]["verdict"]["s1"]["verdict"] == DETECTED
+    row = run_one(path, str(tmp_path / "batch"), None)
+    line = next(ln for ln in summary_table([row]).splitlines() if ln.startswith("small"))
+    assert " none " in line and " ok " not in line
+
+
+def test_declared_and_met_says_met(write_spec, tmp_path):
+    res = CliRunner().invoke(main, ["design", write_spec(_small_spec(requirements={"fdr": 0.9})), "--out",
+                                    str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    assert "requirements: met" in res.output
+    assert "**Requirements: met.**" in (tmp_path / "r" / "report.md").read_text()
+
+
+def test_a_benchmark_without_its_requirements_says_so(tmp_path):
+    from fdi_cli.spec import load_spec
+
+    src = load_spec("dc_motor").file
+    with open(src, encoding="utf-8") as fh:
+        data = yaml.safe_load(fh)
+    data.pop("requirements")
+    data["simulation"]["runs"] = 20
+    p = tmp_path / "dc_motor.yaml"
+    p.write_text(yaml.safe_dump(data))
+    res = CliRunner().invoke(main, ["design", str(p), "--out", str(tmp_path / "r"), "--json"])
+    result = json.loads(res.stdout)
+    assert result["requirements_declared"] is False and result["requirements"] == []
+    assert res.exit_code == 0
+
+
+# ---- FAR 1 and structural zeros ---------------------------------------------------------------------------
+
+def test_a_threshold_forced_to_zero_detects_nothing(write_spec, tmp_path):
+    """Norm threshold × 1e-12: every fault-free run alarms (FAR 1), so no fault is "detected", although every
+    faulty run alarms too."""
+    spec = _small_spec(evaluation={"function": "rms", "window": 0.5, "threshold": {"method": "norm", "margin": 1e-12}})
+    res = CliRunner().invoke(main, ["design", write_spec(spec), "--out", str(tmp_path / "r"), "--json"])
+    result = json.loads(res.stdout)
+    a = result["assessment"]
+    assert a["far"] == 1.0
+    assert all(v["verdict"] == NOT_DETECTED for v in a["verdict"].values()), a["verdict"]
+    assert any("does not separate the fault-free runs" in w for w in result["warnings"])
+
+
+def test_a_decoupled_fault_is_not_detectable_by_this_design(write_spec, tmp_path):
+    """A process fault entering like the disturbance, with a UIO that decouples the disturbance: the fault is
+    decoupled as well, whatever a simulation shows."""
+    rng = np.random.default_rng(7)
+    plant = random_plant(rng, 3, 2, 1, kd=1, kf=1, domain="continuous", ts=0.05, bound_kind="l2", bound=1.0,
+                         fault_kinds=["process"])
+    spec = plant_spec_dict(plant, "decoupled", "uio", evaluation={"function": "rms", "window": 0.5},
+                           simulation={"duration": 10.0, "runs": 20, "seed": 3, "scenarios": [
+                               {"name": "s1", "fault": "f1", "shape": "step", "start": 5.0, "magnitude": 10.0}]})
+    spec["faults"][0]["B"] = spec["disturbances"][0]["B"]
+    spec["faults"][0]["D"] = spec["disturbances"][0]["D"]
+    res = CliRunner().invoke(main, ["design", write_spec(spec), "--out", str(tmp_path / "r"), "--json"])
+    result = json.loads(res.stdout)
+    assert result["design"]["indices"]["sensitive_to"]["f1"] is False, res.output
+    assert result["assessment"]["verdict"]["s1"]["verdict"] == NOT_DETECTABLE
+    assert res.exit_code == 1  # the implicit detectable[f1] item fails
+
+
+# ---- threshold floor and --method label ----------------------------------------------------------------------
+
+def test_declared_floor_and_rounding_level(write_spec, tmp_path):
+    """An exactly decoupled noise-free design: the threshold is at rounding level (warned); a declared floor
+    lifts it (the report says the floor applies) and the warning goes."""
+    rng = np.random.default_rng(7)
+    plant = random_plant(rng, 3, 2, 1, kd=1, kf=1, domain="continuous", ts=0.05, bound_kind="l2", bound=1.0,
+                         fault_kinds=["sensor"])
+    sim = {"duration": 10.0, "runs": 20, "seed": 3, "input": {"kind": "step", "value": [1.0]},
+           "scenarios": [{"name": "s1", "fault": "f1", "shape": "step", "start": 5.0, "magnitude": 1.0}]}
+    spec = plant_spec_dict(plant, "exact", "uio", evaluation={"function": "rms", "window": 0.5}, simulation=sim)
+    res = CliRunner().invoke(main, ["design", write_spec(spec), "--out", str(tmp_path / "r"), "--json"])
+    result = json.loads(res.stdout)
+    th = result["threshold"]
+    assert th["at_rounding_level"] is True and th["value"] < 1e-9, th
+    assert any("at rounding level" in w for w in result["warnings"])
+    spec["evaluation"]["threshold"] = {"method": "norm", "floor": 1e-3}
+    res = CliRunner().invoke(main, ["design", write_spec(spec, "floored"), "--out", str(tmp_path / "f"), "--json"])
+    result = json.loads(res.stdout)
+    th = result["threshold"]
+    assert th["value"] == 1e-3 and th["floor"] == {"declared": 1e-3, "applied": True}
+    assert th["at_rounding_level"] is False and not any("at rounding level" in w for w in result["warnings"])
+    assert "the floor applies" in (tmp_path / "f" / "report.md").read_text()
+
+
+def test_method_override_relabels_the_design(write_spec, tmp_path):
+    spec = _small_spec()
+    spec["design"] = {"method": "fdf", "name": "my_fdf"}
+    path = write_spec(spec)
+    res = CliRunner().invoke(main, ["design", path, "--method", "parity", "--out", str(tmp_path / "r"), "--json"])
+    d = json.loads(res.stdout)["design"]
+    assert d["label"] == d["method"] == "parity", d
+    res = CliRunner().invoke(main, ["design", path, "--out", str(tmp_path / "s"), "--json"])
+    assert json.loads(res.stdout)["design"]["label"] == "my_fdf"
