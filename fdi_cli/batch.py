@@ -42,6 +42,7 @@ def run_one(path: str, out_root: str, runs: int | None) -> dict:
         row["method"] = res["design"]["method"]
         if res["threshold"]:
             row["threshold"] = res["threshold"]["value"]
+            row["at_rounding_level"] = res["threshold"]["at_rounding_level"]
         if res["assessment"]:
             row["far"] = res["assessment"]["far"]
             row["fdr_min"] = min(res["assessment"]["fdr"].values(), default=None)
@@ -92,6 +93,8 @@ def summary_table(rows) -> str:
             lines.append(f"    error: {r['error']}")
         for w in r.get("failed") or []:
             lines.append(f"    requirement not met: {w}")
+        if r.get("at_rounding_level"):
+            lines.append("    threshold at rounding level: FAR and detections rest on an exact simulation of the model")
     ok = sum(1 for r in rows if r["exit_code"] == 0)
     lines.append(f"{ok} passed, {len(rows) - ok} failed")
     return "\n".join(lines)

@@ -121,7 +121,7 @@ def _print_summary(result: dict) -> None:
     d = result["design"]
     click.echo(f"{result['spec']}: method {d['method']} (order {d['order']}, {d['domain']}, "
                f"{'stable' if d['stable'] else 'UNSTABLE'})")
-    click.echo(f"  requirements: {requirement_status(result['requirements_declared'], result['requirements'])}")
+    click.echo(f"  requirements: {requirement_status(result['requirements_declared'], result['requirements'], result['threshold'])}")
     for w in result["warnings"]:
         click.echo(f"  warning: {w}")
     th = result.get("threshold")

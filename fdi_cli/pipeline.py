@@ -399,14 +399,18 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
     return {"declared": declared, "met": all(i["met"] for i in items), "items": items}
 
 
-def requirement_status(declared: bool, items: list[dict]) -> str:
-    """The requirement status in words, as the console, the report and ``fdi batch`` show it: "met" only when
-    requirements are declared and all are met."""
+def requirement_status(declared: bool, items: list[dict], threshold: dict | None = None) -> str:
+    """The requirement status in words, as the console and the report show it: "met" only when requirements are
+    declared and all are met, and then qualified when the ``threshold`` is at rounding level."""
     failed = [i for i in items if not i["met"]]
     if failed:
         what = "; ".join(f"{i['what']} {i['required']} (achieved {_short(i['achieved'])})" for i in failed)
         return f"not met: {what}" + ("" if declared else " (no requirements declared)")
-    return "met" if declared else "no requirements declared"
+    if not declared:
+        return "no requirements declared"
+    if (threshold or {}).get("at_rounding_level"):
+        return "met, but only in a simulation that reproduces the model exactly (the threshold is at rounding level)"
+    return "met"
 
 
 def _short(x) -> str:

@@ -93,20 +93,27 @@ def frequency_plot(path: Path, form, plant, title: str):
     return True
 
 
+#: bar colour of each detection verdict in the rates plot
+VERDICT_COLORS = {"detected": "tab:green", "not detected": "tab:gray", "not detectable by this design": "black"}
+
+
 def rates_plot(path: Path, assessment: dict, title: str):
+    """FAR and, per scenario, the FDR coloured by its verdict, with the FAR as a reference line."""
     plt = agg_pyplot()
-    names = ["fault-free (FAR)"] + list(assessment["scenarios"])
-    vals = [assessment["far"]] + [s["fdr"] for s in assessment["scenarios"].values()]
-    colors = ["tab:red"] + ["tab:green"] * (len(names) - 1)
+    verdicts = assessment["verdict"]
+    names = ["fault-free (FAR)"] + [f"{n} ({v['verdict']})" for n, v in verdicts.items()]
+    vals = [assessment["far"]] + [v["fdr"] for v in verdicts.values()]
+    colors = ["tab:red"] + [VERDICT_COLORS[v["verdict"]] for v in verdicts.values()]
     fig, ax = plt.subplots(figsize=(8, 0.5 * len(names) + 1.4), dpi=100)
     y = np.arange(len(names))
     ax.barh(y, vals, color=colors)
+    ax.axvline(assessment["far"], color="tab:red", lw=0.8, ls="--")
     for yi, v in zip(y, vals):
         ax.text(min(v + 0.01, 0.92), yi, f"{v:.3f}", va="center", fontsize=8)
     ax.set_yticks(y, names, fontsize=8)
     ax.set_xlim(0, 1)
     ax.invert_yaxis()
-    ax.set_xlabel("rate of runs with an alarm [-] (FAR for fault-free runs, FDR for fault scenarios)")
+    ax.set_xlabel("rate of runs with an alarm [-] (FDR over the runs whose alarm was off at the onset)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, axis="x")
     save_figure(fig, path)

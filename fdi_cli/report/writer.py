@@ -81,7 +81,7 @@ def _figures(out, tmp: Path) -> dict:
             fname = f"evaluation_{i + 1:02d}_{name}.png"
             evaluation_plot(tmp / fname, sig["t"], sc, sig["threshold"], out.threshold["function"],
                             sig["J_fault_free"], f"{out.spec.name} / {name}: fault {sc['fault']}, "
-                            f"{out.assessment['runs']} runs")
+                            f"{out.assessment['runs']} runs: {out.assessment['verdict'][name]['verdict']}")
             figs["scenarios"][name] = fname
         rates_plot(tmp / "rates.png", out.assessment, f"{out.spec.name}: false alarm and detection rates")
         figs["rates"] = "rates.png"
