@@ -71,10 +71,14 @@ def test_big_fault_is_detected_under_the_declared_uncertainty(vehicle):
                         {"name": "none", "fault": "f1", "shape": "step", "start": 8.0, "magnitude": 0.0}]
     _, a, _ = assess(replace(spec, simulation=sim), d, runs=100)
     un = a["uncertainty"]
-    assert un["fdr"]["huge"] == 1.0 and un["scenarios"]["huge"]["detected_runs"] == 100
+    huge = un["scenarios"]["huge"]
+    # every run whose alarm was off at the onset detects; runs already in alarm are counted apart
+    assert un["fdr"]["huge"] == 1.0 and huge["detected_runs"] == huge["runs_counted"]
+    assert huge["runs_counted"] + huge["runs_in_alarm_at_onset"] == 100 and huge["runs_counted"] >= 90
     assert un["delay"]["huge"] <= 2 * spec.plant.ts
-    # a zero fault is "detected" exactly by the false alarms after the onset: never more often than the FAR
+    # a zero fault "alarms" exactly by the false alarms after the onset: never more often than the FAR
     assert un["fdr"]["none"] <= un["far"]
+    assert un["verdict"]["huge"]["verdict"] == "detected" and un["verdict"]["none"]["verdict"] == "not detected"
 
 
 def _direct(setup, pv, size, g, stream, scenario):
@@ -125,8 +129,13 @@ def test_report_and_result_json_carry_the_fdr_under_uncertainty(tmp_path):
     from fdi_cli.cli import main
 
     res = CliRunner().invoke(main, ["design", "vehicle_lateral", "--runs", "20", "--out", str(tmp_path / "r")])
-    assert res.exit_code == 0, res.output
-    a = json.loads((tmp_path / "r" / "result.json").read_text())["assessment"]
+    result = json.loads((tmp_path / "r" / "result.json").read_text())
+    assert res.exit_code == (0 if result["requirements_met"] else 1), res.output
+    a = result["assessment"]
+    # the FAR requirement is checked on the nominal plant and on the sampled plants, as two items
+    items = {i["what"]: i for i in result["requirements"]}
+    assert items["far"]["achieved"] == a["far"] and items["far[sampled plants]"]["achieved"] == a["far_uncertain"]["far"]
+    assert items["far[sampled plants]"]["met"] == (a["far_uncertain"]["far"] <= 0.04)
     un = a["uncertainty"]
     assert set(un["fdr"]) == set(a["fdr"]) and set(un["delay"]) == set(a["delay"])
     assert un["fdr"]["lat_acc_offset_2"] == 1.0 and a["far_uncertain"]["plants"] == 20

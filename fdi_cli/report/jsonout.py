@@ -78,6 +78,7 @@ def result_json(out, report_paths: dict | None = None) -> dict:
         "assessment": out.assessment,
         "requirements": out.requirements["items"] if out.requirements else [],
         "requirements_met": bool(out.requirements["met"]) if out.requirements else True,
+        "requirements_declared": bool(out.requirements["declared"]) if out.requirements else False,
         "warnings": out.warnings,
         "integrated_comparison": out.comparison,
         "report": report_paths or {},

@@ -1,0 +1,43 @@
+"""The status lines every output opens with: the requirement status in words and the warnings that
+qualify all verdicts of an assessment (console, report, result.json)."""
+
+from __future__ import annotations
+
+#: FAR at or above which the console and result.json warn that the threshold does not separate fault-free runs
+FAR_WARNING_LEVEL = 0.5
+
+
+def requirement_status(declared: bool, items: list[dict], threshold: dict | None = None) -> str:
+    """The requirement status in words, as the console and the report show it: "met" only when requirements are
+    declared and all are met, and then qualified when the ``threshold`` is at rounding level."""
+    failed = [i for i in items if not i["met"]]
+    if failed:
+        what = "; ".join(f"{i['what']} {i['required']} (achieved {_short(i['achieved'])})" for i in failed)
+        return f"not met: {what}" + ("" if declared else " (no requirements declared)")
+    if not declared:
+        return "no requirements declared"
+    if (threshold or {}).get("at_rounding_level"):
+        return "met, but only in a simulation that reproduces the model exactly (the threshold is at rounding level)"
+    return "met"
+
+
+def _short(x) -> str:
+    return f"{x:.4g}" if isinstance(x, float) else str(x)
+
+
+def assessment_warnings(threshold: dict, assessment: dict) -> list[str]:
+    """Warnings that qualify every verdict of the assessment: a threshold at rounding level, a FAR so high that
+    the threshold does not separate the fault-free runs."""
+    from fdi_cli.evaluation.norm.nominal import ROUNDING_LEVEL_FACTOR
+
+    out = []
+    if threshold.get("at_rounding_level"):
+        out.append(f"the threshold {threshold['value']:.3g} is at rounding level (≤ {ROUNDING_LEVEL_FACTOR:g} × "
+                   f"{threshold['rounding_level']:.3g}, the residual that floating-point rounding alone produces): "
+                   "the fault-free simulation reproduces the model exactly, so FAR and detections rest on exact "
+                   "decoupling and any model mismatch would alarm; declare evaluation.threshold.floor (or noise, "
+                   "disturbance bounds or uncertainty) for a threshold with a margin")
+    if assessment["far"] >= FAR_WARNING_LEVEL:
+        out.append(f"FAR {assessment['far']:.3g}: the threshold does not separate the fault-free runs (alarms in "
+                   f"{assessment['false_alarm_runs']} of {assessment['runs']}); no scenario can be called detected")
+    return out
