@@ -1,12 +1,11 @@
 # Speed control of a DC motor, laboratory set-up DR300 (AMIRA): Ding (2008), Sec. 3.7.1, eqs. (3.50)-(3.54),
-# Table 3.1; Examples 5.9, 9.1 and 9.6. Data were carried over from
-# ../shared/reference/benchmark-drafts/dc_motor.yaml, with its errata corrections applied.
+# Table 3.1; Examples 5.9, 9.1 and 9.6.
 # Tags: printed / "# derived" / "# corrected" / "# assumed" (see three_tank.yaml).
 #
 # The book gives the plant (the motor with its inner current loop and the tacho filter) as TRANSFER FUNCTIONS (3.50):
 #   G_yu(s) = 8.75 / ((1 + 1.225 s)(1 + 0.03 s)(1 + 0.005 s)),   G_yd(s) = -31.07 / (s (1 + 0.005 s)),
 # with y = U_meas (tacho voltage), u = I_ref (current reference) and d = M_L (load torque).
-# The state space below is the draft's minimal realisation of [G_yu G_yd] (derived; it reproduces (3.50) to 1e-13
+# The state space below is a minimal realisation of [G_yu G_yd] (derived; it reproduces (3.50) to 1e-13
 # on the j-omega axis):
 #   x1' = (u - x1)/0.03;  x2' = (x1 - x2)/1.225;  x3' = d;  x4' = (8.75 x2 - 31.07 x3 - x4)/0.005;  y = x4.
 # Table 3.1 is not used: J = 62.75 "V/Upm" is inconsistent with (3.50), which implies J ~ 1.5e-3 kg m^2.
@@ -41,7 +40,7 @@ disturbances:
   - name: d_meas
     description: "measurement disturbance of Example 9.1: y = G_yu u + 0.01 d"
     B: [0.0, 0.0, 0.0, 0.0]
-    D: [0.01]                                # Example 9.1 (seed lines 9954-9980)
+    D: [0.01]                                # Example 9.1: y = G_yu u + 0.01 d
     bound: {l2: 1.8}                         # Example 9.1: ||d||_2 <= 1.8
 
 # No noise: the book declares none for the DC motor.

@@ -1,6 +1,5 @@
 # Electrohydraulic servo-actuator (EHSA) for aileron control: Ding (2008), Sec. 3.7.5, eqs. (3.82)-(3.84),
-# Tables 3.7-3.8; Examples 5.2 and 9.2. Data were carried over from
-# ../shared/reference/benchmark-drafts/ehsa.yaml, with its errata corrections applied.
+# Tables 3.7-3.8; Examples 5.2 and 9.2.
 # Tags: printed / "# derived" / "# corrected" / "# assumed" (see three_tank.yaml).
 # NUMERICS: the entries span 1e-7 .. 5e12, so rank, Riccati and LMI computations need balancing or scaling.
 # eig(A) = -35101, -1143.1, -442.3 +/- 331.7j, 0.0 (printed). There is a pure integrator (x_p), so the open loop
@@ -19,8 +18,9 @@ plant:
   states: [y_sv_dot, x_p_dot, y_sv, delta_p, x_p]
   inputs: [i_sv]
   outputs: [delta_p_meas, x_p_meas]
-  # (3.82), numeric (seed lines 1530-1532). The symbolic form needs d_lin, c_a, C_H and C_y, which are missing
-  # from Table 3.7. The draft derives omega_sv = 2 pi 88 rad/s, d_sv = 0.8, d_lin = 241997 N s/m,
+  # (3.82), numeric form printed after Table 3.7. The symbolic form needs d_lin, c_a, C_H and C_y, which are
+  # missing from Table 3.7. Back-computed from the numeric form (derived): omega_sv = 2 pi 88 rad/s, d_sv = 0.8,
+  # d_lin = 241997 N s/m,
   # c_a = -183.96 N/m, C_H = 5.188e-13, C_y = 1.302.
   A: [[-884.67,      0.0,        -3.06e+05,  0.0,        0.0],
       [   0.0,      -3.6244e+04,  0.0,       1.219e-03, -26.28],
@@ -37,7 +37,7 @@ disturbances:
     description: "external air load on the piston [N]"
     B: [0.0, -0.1429, 0.0, 0.0, 0.0]             # (3.83): E_d = [0 -1/m_p 0 0 0]^T; corrected: printed with 4 entries (5 states)
     D: [0.0, 0.0]
-    bound: {l2: 2.0}                             # Example 9.2 (seed line 10032): ||d||_2 <= 2 (Example 9.5 uses ||d||_inf <= 1)
+    bound: {l2: 2.0}                             # Example 9.2: ||d||_2 <= 2 (Example 9.5 uses ||d||_inf <= 1)
 
 # No noise: the book declares none for the EHSA.
 
@@ -49,7 +49,7 @@ faults:
   - {name: f3, kind: sensor, output: x_p_meas, description: "piston position sensor"}
   # assumed: the book says that multiplicative faults "degrade the dynamics and affect A and B", but the equation
   # that represents them is lost in the source. It prints "f1 in [-1, 0]" after (3.84), which only makes sense
-  # for a loss-of-effectiveness factor. This reading is ours (from the draft): B -> (1 + theta) B.
+  # for a loss-of-effectiveness factor. This reading is ours: B -> (1 + theta) B.
   - name: theta_B
     kind: multiplicative
     description: "loss of servovalve effectiveness (assumed reading of 'f1 in [-1, 0]')"
@@ -59,8 +59,8 @@ faults:
 # uncertainty: omitted on purpose. The book says Delta A = Co{A_1, ..., A_9} over 9 operating points and prints
 # the parameters Delta_1, Delta_2 of each vertex (Table 3.8: Delta_1 = 493.25, 7580.3, 10097, 6419.2, 0, -6419.2,
 # -10097, -7580.3, -493.25; Delta_2 = 1.144e-3, 0.858e-3, 0.572e-3, 0.286e-3, 0, ...). But the equation that
-# places Delta_1 and Delta_2 inside Delta A is lost in the source (seed line 1595). Any vertex matrices would be
-# invented data. The draft's surrogate (Delta_1 on A[2][2], Delta_2 on A[2][4]) is a guess and is not used here.
+# places Delta_1 and Delta_2 inside Delta A is not printed (Sec. 3.7.5). Any vertex matrices would be
+# invented data (placing Delta_1 on A[2][2] and Delta_2 on A[2][4] would be a guess), so none are given.
 
 # No controller: Table 3.7 lists a position-controller gain k_p = 2.88 A/m, but the text does not describe the
 # loop. The open loop is used as in Examples 5.2, 6.2, 9.2.

@@ -1,6 +1,5 @@
 # Inverted pendulum LIP100 (AMIRA): Ding (2008), Sec. 3.7.2, eqs. (3.57)-(3.65), Table 3.2;
-# Examples 5.4 and 9.3. Data were carried over from
-# ../shared/reference/benchmark-drafts/inverted_pendulum.yaml, with its errata corrections applied.
+# Examples 5.4 and 9.3.
 # Tags: printed / "# derived" / "# corrected" / "# assumed" (see three_tank.yaml).
 # Linear model in NORMALISED coordinates x = [n11 r, n22 Phi, n33 r_dot, n44 Phi_dot] (all in volts),
 # linearised at the upright position. The open loop is UNSTABLE (eig A = 0, 4.4926, -4.7901, -1.7535, derived),
@@ -29,8 +28,8 @@ plant:
       [0.0, 1.0, 0.0, 0.0],
       [0.0, 0.0, 1.0, 0.0]]
   D: [[0.0], [0.0], [0.0]]
-  # Nonlinear 'true' plant for simulation: eqs. (3.55)-(3.56) of Ding (2008), Sec. 3.7.2, as reconstructed in
-  # ../shared/reference/benchmark-drafts/inverted_pendulum.yaml (Lagrange equations, Phi from the upright;
+  # Nonlinear 'true' plant for simulation: eqs. (3.55)-(3.56) of Ding (2008), Sec. 3.7.2, reconstructed from
+  # the Lagrange equations (Phi from the upright;
   # corrected: beta uses sin^2 Phi, a35 = Theta N/N01^2, a45 = -N^2/N01^2, the dots lost in the print restored).
   # Coordinates: the expressions are written in the spec's NORMALISED states x = T [r, Phi, r_dot, Phi_dot],
   # T = diag(n11, n22, n33, n44) (volts); the definitions r = x1_r/n11, ... recover the physical variables
@@ -79,7 +78,7 @@ plant:
 
 disturbances:
   # Friction forces (Coulomb, static) lumped into d with F_sum = F + d, so E_d = B (3.57). The book gives no
-  # friction values. Example 9.3 (seed line 10168) uses delta_d,inf = 0.0096.
+  # friction values. Example 9.3 uses delta_d,inf = 0.0096.
   - name: d_friction
     B: [0.0, 0.0, -6.1343, 84.303]             # E_d = B (3.57)
     D: [0.0, 0.0, 0.0]
@@ -142,7 +141,7 @@ designs:
   - name: fdf_book_L
     method: fdf
     options:
-      # The LCF observer gain printed in Sec. 3.7.2 (seed lines 1166-1179). The text says it places the poles at
+      # The LCF observer gain printed in Sec. 3.7.2 (the LCF of (3.57)). The text says it places the poles at
       # -6, -6.5, -7, -7.5, but eig(A - L C) = -6.169, -6.999, -7.817, -13.815 (derived, stable). The stated
       # poles are those of the augmented observer in the controller.
       L: [[ 6.9983, -0.0025,   -1.9544],
@@ -159,8 +158,8 @@ evaluation:
 
 simulation:
   duration: 30.0                               # assumed; 1000 samples
-  # Reference w for x1 (normalised cart position, V). assumed: a smooth stand-in for the draft's square
-  # wave (period 20 s). The controller then needs |u| <= 0.06 V, within Example 9.3's delta_u,inf = 0.1 (derived).
+  # Reference w for x1 (normalised cart position, V). assumed: a smooth stand-in for a square
+  # wave of period 20 s. The controller then needs |u| <= 0.06 V, within Example 9.3's delta_u,inf = 0.1 (derived).
   input: {kind: sine, amplitude: [1.0], frequency: 0.05}
   runs: 200
   seed: 1

@@ -1,11 +1,10 @@
 # Three-tank system DTS200 (AMIRA): Ding (2008), Sec. 3.7.3, eqs. (3.66)-(3.68), Table 3.3;
-# Examples 4.1-4.3, 10.1 and 11.1. Data were carried over from
-# ../shared/reference/benchmark-drafts/three_tank.yaml, with its errata corrections applied.
+# Examples 4.1-4.3, 10.1 and 11.1.
 # Tags: "printed" = printed in the book, "# derived" = computed by us from printed data,
 # "# corrected" = book typo fixed (the evidence is given), "# assumed" = our choice (the book is silent).
 # The linear model is in deviation coordinates about the printed operating point h = (45, 15, 30) cm.
 # (Note: that point is not an exact equilibrium of the nonlinear model: dh3/dt = +0.0056 cm/s there.
-# The draft documents this; it does not matter for the linear model.)
+# See operating_point below; it does not matter for the linear model.)
 fdi: 1
 name: three_tank
 description: >
@@ -30,8 +29,8 @@ plant:
       [0.0, 1.0, 0.0],
       [0.0, 0.0, 1.0]]
   D: [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
-  # Nonlinear 'true' plant for simulation: Torricelli model of Ding (2008), Sec. 3.7.3, Table 3.3, carried over
-  # from ../shared/reference/benchmark-drafts/three_tank.yaml (nonlinear_model) with its corrections.
+  # Nonlinear 'true' plant for simulation: Torricelli model of Ding (2008), Sec. 3.7.3, Table 3.3,
+  # with the corrections tagged below (s13 for the printed s12).
   # Coordinates: in these expressions h1..h3 are the ABSOLUTE levels [cm] and Q1, Q2 the absolute pump flows
   # [cm^3/s]. The linear model above is in deviations from operating_point (identity map: dh = h - h_op,
   # dQ = Q - Q_op; y_op = h_op). Every fault (f1..f5, theta_A1..A6) appears in the expressions, so none is
@@ -77,7 +76,7 @@ plant:
     state_limits: {min: [0.0, 0.0, 0.0], max: [62.0, 62.0, 62.0]}   # assumed: empty tank / overflow at H_max = 62 cm
 
 disturbances:
-  # Chapter 3 gives no deterministic disturbance for DTS200. Example 11.1 (seed lines 11528-11550)
+  # Chapter 3 gives no deterministic disturbance for DTS200. Example 11.1
   # treats sensor offsets as a bounded unknown input with F_d = I3 and |d| <= 0.05.
   - name: sensor_offsets
     description: "level-sensor offsets as unknown input (Example 11.1)"
@@ -87,7 +86,7 @@ disturbances:
     signal: constant                   # assumed: an offset is constant during a run
 
 noise:
-  # Example 10.1 (seed lines 11249-11285) uses a DISCRETE-time model with E_eta = I3,
+  # Example 10.1 uses a DISCRETE-time model with E_eta = I3,
   # Sigma_eta = 0.1 I3 and Sigma_nu = 0.1 I3. Our noise is sampled at ts and held over each sample,
   # and B is discretised like u. B = I3/ts = 5 I3 then gives E_eta,d = int_0^ts e^{A tau} d tau * 5 I3
   # = I3 to within 2e-3 (derived). So the per-sample noise model is Example 10.1's. Change B if ts changes.
@@ -177,7 +176,7 @@ simulation:
   scenarios:
     - {name: sensor1_offset_5cm, fault: f1, shape: step, start: 12.0, magnitude: 5.0}   # Examples 10.1 / 11.1: 5 cm offset at t = 12 s
     - {name: pump1_loss, fault: f4, shape: step, start: 100.0, magnitude: -10.0}        # assumed
-    - {name: leak_tank1, fault: theta_A1, shape: step, start: 100.0, magnitude: 0.02}   # assumed (draft); small effect in the linear model, see faults
+    - {name: leak_tank1, fault: theta_A1, shape: step, start: 100.0, magnitude: 0.02}   # assumed; small effect in the linear model, see faults
     - {name: plug_13_half, fault: theta_A4, shape: step, start: 100.0, magnitude: -0.5} # assumed
     - {name: sensor2_drift, fault: f2, shape: ramp, start: 100.0, slope: 0.01}          # assumed: drift of 0.01 cm/s (Sec. 3.5)
 

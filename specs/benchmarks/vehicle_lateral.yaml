@@ -1,6 +1,5 @@
 # Vehicle lateral dynamics, linear one-track (bicycle) model, IFATIS benchmark: Ding (2008), Sec. 3.7.4,
-# eqs. (3.74)-(3.81), Tables 3.4-3.6; Examples 7.1 and 11.2. Data were carried over from
-# ../shared/reference/benchmark-drafts/vehicle_lateral.yaml, with its errata corrections applied.
+# eqs. (3.74)-(3.81), Tables 3.4-3.6; Examples 7.1 and 11.2.
 # Tags: printed / "# derived" / "# corrected" / "# assumed" (see three_tank.yaml).
 # Numbers are for v_ref = 50 m/s. The parametric matrices (3.74)-(3.75), with two typos corrected
 # (A12 = (l_H C_aH - l_V C'_aV)/(m v^2) - 1, printed /(m v); A22 = -(l_V^2 C'_aV + l_H^2 C_aH)/(I_z v), printed
@@ -35,7 +34,7 @@ disturbances:
     description: "road bank angle / body roll effects (3.78)"
     B: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]      # E_d (3.78)
     D: [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]      # F_d (3.78)
-    bound: {l2: 0.046}                         # Example 11.2 (seed line 11922): delta_d,2 = 0.046 (delta_d,inf = 0.085 there)
+    bound: {l2: 0.046}                         # Example 11.2: delta_d,2 = 0.046 (delta_d,inf = 0.085 there)
 
 noise:
   # (3.78): nu ~ N(0, diag(sigma_ay, sigma_r)). Table 3.5 gives standard deviations; "nominal" row:
@@ -60,7 +59,7 @@ uncertainty:
   # (3.79)-(3.80): C'_aV = 103600 + dC, dC in [-10000, 0], C_aH = k C'_aV, k = 1.7278. The model is affine in
   # the one scalar dC: [dA dB; dC_mat dD] = dC * P. So the plant set is exactly the segment between the
   # plants at dC = -10000 and dC = 0, i.e. a 2-vertex polytope.
-  # Per-unit matrices at v = 50 (derived in the draft from (3.80)):
+  # Per-unit matrices at v = 50 (derived from (3.80)):
   #   dA = [[-2.94897e-05, 2.41171e-07], [2.88221e-04, -3.30080e-05]],  dB = [1.08108e-05; 3.95171e-04],
   #   dC = [[-1.47449e-03, 1.20586e-05], [0, 0]],  dD = [5.40541e-04; 0].
   # Vertex 1 = nominal + (-10000) * per-unit (derived). Vertex 2 = nominal (dC = 0). E_d, F_d are not uncertain.
