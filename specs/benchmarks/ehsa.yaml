@@ -20,8 +20,7 @@ plant:
   outputs: [delta_p_meas, x_p_meas]
   # (3.82), numeric form printed after Table 3.7. The symbolic form needs d_lin, c_a, C_H and C_y, which are
   # missing from Table 3.7. Back-computed from the numeric form (derived): omega_sv = 2 pi 88 rad/s, d_sv = 0.8,
-  # d_lin = 241997 N s/m,
-  # c_a = -183.96 N/m, C_H = 5.188e-13, C_y = 1.302.
+  # d_lin = 241997 N s/m, c_a = -183.96 N/m, C_H = 5.188e-13, C_y = 1.302.
   A: [[-884.67,      0.0,        -3.06e+05,  0.0,        0.0],
       [   0.0,      -3.6244e+04,  0.0,       1.219e-03, -26.28],
       [   1.0,       0.0,         0.0,       0.0,        0.0],
