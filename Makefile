@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 SPEC   ?= three_tank
 
-.PHONY: demo test reports bench lint setup clean
+.PHONY: demo test reports bench lint docs setup clean
 
 setup: $(STAMP)
 
@@ -28,8 +28,12 @@ reports: $(STAMP)  ## batch over all bundled benchmarks
 bench: $(STAMP)  ## performance benchmarks (print ratios against baselines measured in the same run)
 	@for f in bench/*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
 
+docs: $(STAMP)  ## the documentation, warnings as errors: docs/_build/html/index.html
+	$(BIN)/sphinx-build -q -W -b html docs docs/_build/html
+	@echo "documentation written to docs/_build/html/index.html"
+
 lint: $(STAMP)
 	$(BIN)/ruff check fdi_cli tests bench
 
 clean:
-	rm -rf $(VENV) reports/*/ build *.egg-info
+	rm -rf $(VENV) reports/*/ build docs/_build *.egg-info
