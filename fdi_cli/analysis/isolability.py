@@ -156,7 +156,8 @@ def markov_diagnostics(plant, rtol=1e-9) -> dict:
         "necessary_4_34": {"rank": int(nec), "l": l, "holds": nec == l,
                            "label": "necessary condition (4.28)/(4.34): rank [F; CE; ...; CA^{n-1}E] = l"},
         "theorem_4_3_quantities": {"m_ge_l": plant.m >= l, "full_rank_markov_indices": [j + 1 for j, r in enumerate(ranks) if r == l],
-                                   "label": "Thm 4.3 is false as stated (digest P4.7): heuristic, not a proof"},
+                                   "label": "Thm 4.3 is false as stated (its conditions can hold with G_yf rank deficient): "
+                                            "heuristic, not a proof"},
     }
 
 
