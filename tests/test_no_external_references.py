@@ -1,0 +1,78 @@
+"""What fdi ships to users refers to the book (Ding 2008, by section) and to files in this repository only:
+no pointers to working notes outside it (design notes, chapter digests, the book's source text, draft
+benchmark files). Checked: README.md, the docs/ sources, every bundled spec, ``fdi methods`` and a
+generated report (report.md, result.json).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from fdi_cli.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+EXTERNAL = re.compile(r"(?i:\.\./shared|shared/reference|\bdigests?\b|\bseed lines?\b|\bseed/0|benchmark-drafts"
+                      r"|\bthe draft\b)|DESIGN\.md|DESIGN §|\[FIX\]|\[U\d+\]")
+
+
+def external_references(text: str) -> list[str]:
+    """Each line of ``text`` that points outside the repository."""
+    return [line.strip() for line in text.splitlines() if EXTERNAL.search(line)]
+
+
+def _files() -> list[Path]:
+    files = [ROOT / "README.md"]
+    files += sorted(p for p in (ROOT / "docs").rglob("*") if p.suffix in (".rst", ".py")
+                    and "_build" not in p.parts)
+    files += sorted((ROOT / "specs").rglob("*.yaml")) + sorted((ROOT / "fdi_cli" / "benchmarks").glob("*.yaml"))
+    return list(dict.fromkeys(p.resolve() for p in files))  # fdi_cli/benchmarks links to specs/benchmarks
+
+
+def test_the_pattern_finds_what_it_must_and_nothing_else():
+    for bad in ("See `../shared/DESIGN.md` §4", "robust designs tend to large ‖L‖ (digest §1.7)",
+                "Example 11.1 (seed lines 11528-11550)", "from ../shared/reference/benchmark-drafts/ehsa.yaml",
+                "(regularised, Ch. 7 digest [U5])", "(8.101) [FIX] corrected", "the draft's surrogate"):
+        assert external_references(bad), bad
+    for good in ("option seed: seed of the parity-vector combinations", "design: {method: fdf}", "seed: 1",
+                 "Ding 2008, Sec. 3.7.3", "Measured with seeds 1 and 2", "drafting"):
+        assert not external_references(good), good
+
+
+@pytest.mark.parametrize("path", _files(), ids=lambda p: str(p.relative_to(ROOT.resolve())))
+def test_shipped_text_has_no_external_reference(path):
+    assert external_references(path.read_text(encoding="utf-8")) == []
+
+
+def test_files_checked_include_docs_and_specs():
+    names = {p.name for p in _files()}
+    assert {"README.md", "index.rst", "three_tank.yaml", "dc_motor.yaml"} <= names
+
+
+def test_generated_report_has_no_external_reference(tmp_path):
+    out = tmp_path / "report"
+    res = CliRunner().invoke(main, ["design", "dc_motor", "--runs", "10", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    for name in ("report.md", "result.json"):
+        assert external_references((out / name).read_text(encoding="utf-8")) == [], name
+
+
+_METHOD_TEXTS = (
+    "the texts of `fdi methods` (fdi_cli/design/*) cite working notes: h2_to_h2 summary 'digest (b)', "
+    "parity option selection 'Ch. 5–6 digest §3.2', option L_bound of hminus-hinf-polytopic, "
+    "refmodel-polytopic and refmodel-normbounded 'digest §1.7', stochastic-refmodel-alt option variance_lmi "
+    "'digest §1.14 [FIX]', unified_general section 'Ch. 7 digest [U5]'; fixed after the design/ move")
+
+
+@pytest.mark.xfail(strict=True, reason=_METHOD_TEXTS)
+def test_method_texts_have_no_external_reference():
+    res = CliRunner().invoke(main, ["methods", "--json"])
+    assert res.exit_code == 0, res.output
+    found = [f"{m['name']}: {line}" for m in json.loads(res.output)
+             for line in external_references(json.dumps(m, ensure_ascii=False))]
+    assert found == []
