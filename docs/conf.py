@@ -17,6 +17,5 @@ extensions = ["fdi_docs"]
 exclude_patterns = ["_build"]
 html_theme = "alabaster"
 html_theme_options = {"description": "A design workbench for model-based fault diagnosis", "page_width": "1100px"}
-html_static_path = []
 highlight_language = "none"
 nitpicky = True

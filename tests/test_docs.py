@@ -91,6 +91,7 @@ def test_chapter_from_the_attribute_or_else_the_section():
     assert fdi_docs.chapter_of(SimpleNamespace(name="c", section="Ding 2008, Ch. 12 (Sec. 12.1–12.4)")) == 12
     assert fdi_docs.chapter_of(SimpleNamespace(name="d", section="Ding 2008, Secs. 14.3–14.4")) == 14
     assert fdi_docs.chapter_of(SimpleNamespace(name="e", section="Ding 2008, Sec. 5.4", chapter=6)) == 6
+    assert fdi_docs.chapter_of(SimpleNamespace(name="f", section="Ding 2008, Sec. 5.4", chapter="Ch. 6")) == 6
 
 
 def test_method_role_accepts_names_and_aliases_only():

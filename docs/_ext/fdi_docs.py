@@ -206,11 +206,10 @@ def spec_reference_rst() -> str:
 def chapter_of(method) -> int:
     """The book chapter of a method: its ``chapter`` attribute, else the first number of its section."""
     ch = getattr(method, "chapter", None)
-    if ch is not None:
-        return int(ch)
-    m = re.search(r"\b(\d{1,2})(?:\.\d+)*\b", method.section.replace("Ding 2008", ""))
+    where = str(ch) if ch is not None else method.section.replace("Ding 2008", "")
+    m = re.search(r"\b(\d{1,2})(?:\.\d+)*\b", where)
     if m is None:
-        raise ValueError(f"method {method.name}: no chapter in section {method.section!r}")
+        raise ValueError(f"method {method.name}: no chapter in {where!r}")
     return int(m.group(1))
 
 
