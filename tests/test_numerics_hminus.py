@@ -153,7 +153,9 @@ def test_example_7_4_h2_gain_and_failed_stabilising_condition():
     A3 of Thm 7.9 fails at ω = 0, so the strict routine must refuse the non-stabilising solution."""
     Ed = np.hstack([EHSA_Ed, np.zeros((5, 2))])
     Fd = np.hstack([np.zeros((2, 1)), np.eye(2)])
-    with pytest.raises(NumericsError, match="not stabilising"):
+    # scipy ≥ 1.15 refuses in its own solver ("no stabilising solution"), older ones return the
+    # solution and fdi's own check refuses it ("not stabilising"): either way it is refused
+    with pytest.raises(NumericsError, match="no stabilising solution|not stabilising"):
         filter_riccati(EHSA_A, EHSA_C, Ed, Fd, False)
     r = filter_riccati(EHSA_A, EHSA_C, Ed, Fd, False, require_stabilising=False)
     assert abs(r.L[1, 0] / -0.067998 - 1) < 1e-3

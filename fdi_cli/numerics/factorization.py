@@ -59,6 +59,26 @@ def inv_sqrt_psd(H: np.ndarray, what: str = "matrix") -> np.ndarray:
     return (U / np.sqrt(w)[None, :]) @ U.T
 
 
+def _maximal_care(A, B, Q, R, S, what: str) -> np.ndarray:
+    """The solution of AᵀP + PA − (PB + S)R⁻¹(BᵀP + Sᵀ) + Q = 0 from the n eigenvalues of the Hamiltonian
+    with the smallest real parts (ordered real Schur form): the maximal solution when some eigenvalues lie on
+    the imaginary axis, where scipy's solver (≥ 1.15) refuses. Verified by the caller like any solution."""
+    from scipy.linalg import schur
+
+    n = A.shape[0]
+    Ri = np.linalg.inv(R)
+    Ah = A - B @ Ri @ S.T
+    H = np.block([[Ah, -B @ Ri @ B.T], [-(Q - S @ Ri @ S.T), -Ah.T]])
+    cut = np.sort(np.linalg.eigvals(H).real)[n - 1]
+    T, Z, sdim = schur(H, output="real", sort=lambda re, im: re <= cut)
+    if sdim != n:
+        raise NumericsError(f"{what}: no maximal solution (the Hamiltonian's spectrum does not split {n} + {n})")
+    U1, U2 = Z[:n, :n], Z[n:, :n]
+    if np.linalg.cond(U1) > 1e12:
+        raise NumericsError(f"{what}: no maximal solution (the stable invariant subspace is not a graph)")
+    return np.linalg.solve(U1.T, U2.T).T
+
+
 def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equation",
                    require_stabilising: bool = True) -> FilterRiccati:
     """Stabilising solution of the filter Riccati equation with cross term (see module docstring).
@@ -93,8 +113,10 @@ def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equat
         else:
             P = solve_continuous_are(Ab.T, Cb.T, Q, R, s=S)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise NumericsError(f"{what}: no stabilising solution ({exc}); the rank condition "
-                            "rank [A − pI, E; C, F] = n + m on the stability boundary probably fails") from None
+        if require_stabilising or discrete:
+            raise NumericsError(f"{what}: no stabilising solution ({exc}); the rank condition "
+                                "rank [A − pI, E; C, F] = n + m on the stability boundary probably fails") from None
+        P = _maximal_care(Ab.T, Cb.T, Q, R, S, what)
     P = (P + P.T) / 2
     if discrete:
         H = Cb @ P @ Cb.T + R

@@ -113,7 +113,9 @@ def constrained_matching(W, G, h: SS, gamma: float, opts: dict, method: str, nam
         return out
 
     what = f"{method}: disturbance-constrained matching for {name} (Ding 2008, (14.40)–(14.47); BRL Lemma 7.8)"
-    res = solve(cp.Minimize(t), cons, what=what, verify=verify)
+    # IPM before SCS: at small γ (1e-5, Ex. 14.2 with a disturbance) Clarabel 0.11 stops with a SolverError and
+    # SCS's point fails the verification, while fdi's interior-point method solves it
+    res = solve(cp.Minimize(t), cons, solvers=("CLARABEL", "IPM", "SCS"), what=what, verify=verify)
     qs = SS(AL, bL, np.asarray(c.value, float), np.asarray(d.value, float))
     qbar = ss_to_tf(qs)
     index = hinf_norm(ss_difference(Ws, series(Gs, qs)))
