@@ -136,7 +136,9 @@ def test_ehsa_full_check_json():
     assert res["signatures"]["weak"] == ["111"]
     assert res["decoupling"]["uio"]["condition_I"]["holds"] is False  # C E_d = 0
     assert "deciding_fd" in res["decoupling"]["puidp"]
-    assert "signatures (faults f1 f2 f3)" in format_check_table(res)
+    table = format_check_table(res)
+    assert "achievable signatures: 1 (0 also strong" in table  # the EHSA residual has a zero at DC
+    assert "  f1 f2 f3\n   1  1  1   weak only" in table
 
 
 def test_example_13_1_fault_subset_scheme():

@@ -152,6 +152,10 @@ def format_check_table(result: dict) -> str:
     p = result.get("plant", {})
     lines.append(f"plant: n={p.get('n')} m={p.get('m')} ku={p.get('ku')} kd={p.get('kd')} "
                  f"{p.get('domain')}  stable={p.get('stable')}  observable={p.get('observable')}")
+    red = result.get("structural_realisation") or {}
+    if red.get("reduced"):
+        lines.append(f"structural tests on the minimal realisation of the d and f channels: {red['n_structural']} of "
+                     f"{red['n']} states (see the warnings)")
     w = max([len(n) for n in names] + [5])
     det = result.get("detectability", {})
     dd = result.get("detectable_decoupled", {})
@@ -165,8 +169,12 @@ def format_check_table(result: dict) -> str:
                      f"{_yn(dd.get(nm)):>8} {_yn(single.get(nm)):>5}  {exc}")
     iso = result.get("isolability", {})
     lines.append("")
-    lines.append(f"isolable (all faults): {_yn(result['isolable'])}   rank {iso.get('rank_all')} vs Σ ranks "
-                 f"{iso.get('sum_of_ranks')}   (claim l ≤ m: {_yn(iso.get('claim_l_le_m', {}).get('holds'))})")
+    lines.append(f"isolable (all faults): {_yn(result['isolable'])}   rank [G_f1 … G_fl] = {iso.get('rank_all')} vs "
+                 f"Σ rank G_fi = {iso.get('sum_of_ranks')} (Thm 4.2: isolable iff equal)")
+    claim = iso.get("claim_l_le_m", {})
+    if claim.get("holds") is False:
+        lines.append(f"  {claim['l']} faults > {claim['m']} outputs: not all can be isolated if they are additive "
+                     "(l ≤ m is necessary for additive faults)")
     if iso.get("non_isolable_pairs"):
         lines.append("  not isolable pairs: " + ", ".join("(" + ",".join(pr) + ")" for pr in iso["non_isolable_pairs"]))
     for g, v in iso.get("groups", {}).items():
@@ -182,14 +190,34 @@ def format_check_table(result: dict) -> str:
                      f"σ_max={par.get('sigma_max')}, bound {par.get('bound_theorem_6_3')})")
     uio = dec.get("uio", {})
     lines.append(f"  UIO (Thm 6.11): {_yn(uio.get('exists'))}")
-    sig = result.get("signatures", {})
     lines.append("")
-    lines.append(f"signatures (faults {' '.join(names)}):")
-    lines.append(f"  weak   ({len(sig.get('weak', []))}): " + " ".join(sig.get("weak", [])[:40]) + (" ..." if len(sig.get("weak", [])) > 40 else ""))
-    lines.append(f"  strong ({len(sig.get('strong', []))}): " + " ".join(sig.get("strong", [])[:40]) + (" ..." if len(sig.get("strong", [])) > 40 else ""))
+    lines.extend(_signature_table(names, result.get("signatures", {}), result.get("strong_at", "dc"),
+                                  pud.get("solvable")))
     for wmsg in result.get("warnings", []):
         lines.append("warning: " + wmsg)
     return "\n".join(lines)
+
+
+#: signatures listed row by row in the terminal table (the JSON has them all)
+SIGNATURE_ROWS_SHOWN = 40
+
+
+def _signature_table(names, sig: dict, strong_at, decouplable) -> list[str]:
+    """Achievable fault signatures as a 0/1 table: one row per signature, one column per fault."""
+    weak, strong = sig.get("weak", []), set(sig.get("strong", []))
+    at = "DC" if strong_at == "dc" else "ω = " + ", ".join(f"{w:g}" for w in strong_at)
+    if not weak:
+        why = "no residual is decoupled from d" if decouplable is False else "no residual decoupled from d sees a fault"
+        return [f"achievable signatures: none ({why})"]
+    lines = [f"achievable signatures: {len(weak)} ({len(strong)} also strong, i.e. nonzero at {at}); 1 = the "
+             "residual sees the fault, 0 = decoupled from it"]
+    w = [max(len(n), 1) for n in names]
+    lines.append("  " + " ".join(f"{n:>{k}}" for n, k in zip(names, w)))
+    for s in weak[:SIGNATURE_ROWS_SHOWN]:
+        lines.append("  " + " ".join(f"{b:>{k}}" for b, k in zip(s, w)) + ("   strong" if s in strong else "   weak only"))
+    if len(weak) > SIGNATURE_ROWS_SHOWN:
+        lines.append(f"  … {len(weak) - SIGNATURE_ROWS_SHOWN} more (fdi check --json lists all)")
+    return lines
 
 
 def _yn(v):
