@@ -461,11 +461,11 @@ def _typed_uncertainty(uncertainty: dict, plant: Plant, ctx):
 
 
 def _check_nonlinear(nl, plant: Plant, ctx):
-    from fdi_cli.model.expressions import ExpressionError, check_expression
+    """Names, whitelist, arity, limits and constant parts of every expression, compiled exactly as the
+    simulator compiles them (:class:`~fdi_cli.model.expressions.ExpressionSystem`)."""
+    from fdi_cli.model.expressions import ExpressionError, ExpressionSystem
 
     path = ("plant", "nonlinear")
-    params = set(nl.get("parameters") or {})
-    defs = list((nl.get("definitions") or {}).keys())
     for key, names in (("dynamics", plant.states), ("outputs", plant.outputs)):
         given = set(nl[key])
         missing = [s for s in names if s not in given]
@@ -475,15 +475,14 @@ def _check_nonlinear(nl, plant: Plant, ctx):
         if extra:
             raise ctx.error(path + (key, extra[0]), f"not a plant {'state' if key == 'dynamics' else 'output'} "
                             f"(expected {', '.join(names)})")
-    known = params | set(plant.states) | set(plant.inputs) | set(plant.fault_names) | set(plant.disturbance_channels)
+    known = set(plant.states) | set(plant.inputs) | set(plant.fault_names) | set(plant.disturbance_channels)
     known |= {"t"}
-    for key in ("definitions", "dynamics", "outputs"):
-        for name, expr in (nl.get(key) or {}).items():
-            avail = known | set(defs[: defs.index(name)] if key == "definitions" else defs)
-            try:
-                check_expression(expr, avail)
-            except ExpressionError as exc:
-                raise ctx.error(path + (key, name), str(exc)) from None
+    targets = {(key, name): expr for key in ("dynamics", "outputs") for name, expr in nl[key].items()}
+    try:
+        ExpressionSystem(nl.get("definitions") or {}, targets, known, nl.get("parameters") or {})
+    except ExpressionError as exc:
+        where = ("definitions", exc.source[1]) if exc.source[0] == "definitions" else exc.source[1]
+        raise ctx.error(path + where, str(exc)) from None
     op = nl.get("operating_point")
     if op is not None:
         if op["x"].size != plant.n:

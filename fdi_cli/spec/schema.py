@@ -3,6 +3,10 @@
 Each node type checks a value parsed from YAML, returns the normalised Python value (numpy arrays for
 matrices, floats for numbers given as numeric strings) and raises :class:`SpecError` with the YAML path
 and line. ``json_schema()`` gives the equivalent JSON Schema fragment (``fdi schema``).
+
+Limit: every number in a spec is finite and at most :data:`MAX_MAGNITUDE` in magnitude, so that
+products of a few entries (A², symmetrised covariances, Gramians) cannot overflow; rescale the units
+of a model whose entries are larger.
 """
 
 from __future__ import annotations
@@ -13,6 +17,8 @@ from dataclasses import dataclass, field
 
 from fdi_cli.errors import SpecError
 from fdi_cli.spec.yamlio import PathKey, format_path
+
+MAX_MAGNITUDE = 1e150  #: largest |number| accepted anywhere in a spec (and in its expressions)
 
 
 @dataclass
@@ -44,21 +50,30 @@ def _describe(value) -> str:
 
 
 def to_float(value, path: PathKey, ctx: Context) -> float:
-    """A finite real number; numeric strings such as ``"1e-3"`` (how PyYAML reads them) are accepted."""
+    """A finite real number of magnitude at most :data:`MAX_MAGNITUDE`; numeric strings such as
+    ``"1e-3"`` (how PyYAML reads them) are accepted."""
     if isinstance(value, bool) or value is None:
         raise ctx.error(path, f"expected a number, got {_describe(value)}")
     if isinstance(value, int | float):
-        x = float(value)
+        x = float(value) if isinstance(value, float) or abs(value) <= MAX_MAGNITUDE else math.inf
     elif isinstance(value, str):
         try:
             x = float(value.strip())
         except ValueError:
-            raise ctx.error(path, f"expected a number, got the text {value!r}") from None
+            raise ctx.error(path, f"expected a number, got the text {_short(value)}") from None
     else:
         raise ctx.error(path, f"expected a number, got {_describe(value)}")
     if not math.isfinite(x):
-        raise ctx.error(path, f"expected a finite number, got {value!r}")
+        raise ctx.error(path, f"expected a finite number, got {_short(value)}")
+    if abs(x) > MAX_MAGNITUDE:
+        raise ctx.error(path, f"expected a number of magnitude at most {MAX_MAGNITUDE:g}, got {_short(value)} "
+                        "(rescale the units of the model)")
     return x
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:36] + " ..."
 
 
 class Node:
