@@ -50,7 +50,7 @@ def _run(fn, as_json: bool):
 
 
 def _parse_overrides(pairs: tuple[str, ...]) -> dict:
-    import yaml
+    from fdi_cli.spec.yamlio import parse_yaml
 
     out = {}
     for p in pairs:
@@ -58,10 +58,20 @@ def _parse_overrides(pairs: tuple[str, ...]) -> dict:
             raise SpecError("-o", f"expected key=value, got {p!r}")
         k, v = p.split("=", 1)
         try:
-            out[k.strip()] = yaml.safe_load(v)
-        except yaml.YAMLError:
-            raise SpecError(f"-o {k}", f"cannot read value {v!r}") from None
+            out[k.strip()] = parse_yaml(v, f"-o {k}")[0]
+        except SpecError as exc:
+            raise SpecError(f"-o {k.strip()}", f"cannot read value {v!r}: {exc.message}") from None
     return out
+
+
+def _bounded_runs(ctx, param, value):
+    """--runs: at most the spec format's MAX_RUNS (imported here, so ``fdi --help`` stays fast)."""
+    from fdi_cli.spec.format import MAX_RUNS
+
+    if value is not None and value > MAX_RUNS:
+        raise click.BadParameter(f"at most {MAX_RUNS} Monte Carlo runs; for more, run several seeds and pool "
+                                 "the results")
+    return value
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -79,7 +89,7 @@ def main():
 @click.option("--method", "-m", help="design method (overrides the spec); see `fdi methods`")
 @click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override (repeatable)")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), help="report folder (default reports/<spec>)")
-@click.option("--runs", type=click.IntRange(min=1), help="Monte Carlo runs (overrides the spec)")
+@click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs, help="Monte Carlo runs (overrides the spec)")
 @click.option("--seed", type=click.IntRange(min=0), help="random seed (overrides the spec)")
 @click.option("--json", "as_json", is_flag=True, help="write only result JSON to stdout")
 def design(spec, method, overrides, out_dir, runs, seed, as_json):
@@ -268,7 +278,7 @@ def methods(as_json):
 @click.option("--offsets", type=click.Choice(["auto", "operating-point", "none"]), default="auto",
               help="subtract the operating point (absolute data) or not (deviation data); auto: by the spec")
 @click.option("--threshold", type=float, help="use this threshold instead of the spec's threshold method")
-@click.option("--runs", type=click.IntRange(min=1), help="Monte Carlo runs for a simulation threshold")
+@click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs, help="Monte Carlo runs for a simulation threshold")
 @click.option("--seed", type=click.IntRange(min=0), help="random seed for a simulation threshold")
 @click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
 def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, seed, as_json):
@@ -309,7 +319,7 @@ def schema(as_json):
 @click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, help="parallel processes")
 @click.option("--junit", type=click.Path(dir_okay=False), help="write a JUnit XML report")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="reports", help="reports root")
-@click.option("--runs", type=click.IntRange(min=1), help="Monte Carlo runs (overrides every spec)")
+@click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs, help="Monte Carlo runs (overrides every spec)")
 @click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
 def batch(paths, jobs, junit, out_dir, runs, as_json):
     """Run `design` on many specs; summary table; exit code from the specs' requirements."""

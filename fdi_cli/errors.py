@@ -20,7 +20,11 @@ class FdiError(Exception):
 
 
 class SpecError(FdiError):
-    """An invalid specification: ``path`` is the YAML path (``plant.A[1][2]``), ``line`` 1-based."""
+    """An invalid specification: ``path`` is the YAML path (``plant.A[1][2]``), ``line`` 1-based.
+
+    A usage error on the command line has the option as its path (``-o poles``, ``--method``) and no
+    file: its message is ``-o poles: <what was expected>``.
+    """
 
     exit_code = EXIT_SPEC
 
@@ -32,6 +36,8 @@ class SpecError(FdiError):
         super().__init__(str(self))
 
     def __str__(self) -> str:
+        if self.file is None and self.path.startswith("-"):
+            return f"{self.path}: {self.message}"
         where = self.file or "spec"
         if self.line is not None:
             where += f":{self.line}"

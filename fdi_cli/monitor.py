@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import csv
 import math
+from array import array
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -36,6 +37,7 @@ from fdi_cli.errors import SpecError
 from fdi_cli.numerics.statespace import SS
 
 TIME_RTOL = 1e-6
+MAX_CSV_LINE = 1_000_000  #: bytes per line of a measurement CSV
 
 
 @dataclass
@@ -182,19 +184,7 @@ def operating_offsets(spec, offsets: str = "auto"):
 
 # ---- CSV ------------------------------------------------------------------------------------------
 
-def read_measurements(path, inputs, outputs, ts: float):
-    """(t (N,), u (N, k_u), y (N, m)) from a CSV; every defect raises :class:`SpecError` naming the file,
-    the row (1-based line of the file) and the column."""
-    path = str(path)
-    try:
-        fh = open(path, newline="", encoding="utf-8")
-    except OSError as exc:
-        raise SpecError("", f"cannot read the data file: {exc.strerror}", file=path) from None
-    with fh:
-        rows = [(i + 1, row) for i, row in enumerate(csv.reader(fh)) if any(c.strip() for c in row)]
-    if not rows:
-        raise SpecError("header", "empty file: expected a header row 'time,<inputs>,<outputs>'", file=path)
-    line0, header = rows[0]
+def _csv_header(header, line0, inputs, outputs, path):
     header = [h.strip() for h in header]
     if not header or header[0].lower() != "time":
         raise SpecError("header, column 1", f"the first column must be 'time', got {header[0]!r}", line0, path)
@@ -209,31 +199,92 @@ def read_measurements(path, inputs, outputs, ts: float):
         raise SpecError(f"header, column {missing[0]}",
                         f"missing column(s) {', '.join(missing)}; expected time, then the spec's inputs "
                         f"({', '.join(inputs) or 'none'}) and outputs ({', '.join(outputs)})", line0, path)
-    idx = [0] + [header.index(c) for c in need]
-    data = []
-    for line, row in rows[1:]:
-        if len(row) != len(header):
-            raise SpecError(f"row {line}", f"{len(row)} cells, the header has {len(header)}", line, path)
-        vals = []
-        for j in idx:
-            cell = row[j].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                v = math.nan
-            if not math.isfinite(v):
-                raise SpecError(f"row {line}, column {header[j]}", f"not a finite number: {cell!r}", line, path)
-            vals.append(v)
-        data.append(vals)
-    if not data:
+    return header, [0] + [header.index(c) for c in need]
+
+
+def _csv_values(row, line, header, idx, path):
+    if len(row) != len(header):
+        raise SpecError(f"row {line}", f"{len(row)} cells, the header has {len(header)}", line, path)
+    vals = []
+    for j in idx:
+        cell = row[j].strip()
+        try:
+            v = float(cell)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v):
+            shown = repr(cell) if len(cell) <= 40 else repr(cell[:36] + " ...")
+            raise SpecError(f"row {line}, column {header[j]}", f"not a finite number: {shown}", line, path)
+        vals.append(v)
+    return vals
+
+
+def _csv_lines(fh, path):
+    """The decoded lines of a CSV opened in binary, each at most :data:`MAX_CSV_LINE` bytes (so a file
+    without line breaks, or a device such as /dev/zero, cannot fill the memory). UTF-8, with an optional
+    byte-order mark; anything else (other encodings, binary data) is refused naming the line."""
+    k = 0
+    while True:
+        k += 1
+        raw = fh.readline(MAX_CSV_LINE + 1)
+        if not raw:
+            return
+        if len(raw) > MAX_CSV_LINE:
+            raise SpecError(f"row {k}", f"a line longer than {MAX_CSV_LINE} bytes; expected a text CSV with one "
+                            "sample per line", k, path)
+        try:
+            line = raw.decode("utf-8-sig" if k == 1 else "utf-8")
+        except UnicodeDecodeError as exc:
+            raise SpecError(f"row {k}", f"not a UTF-8 text CSV (byte 0x{raw[exc.start]:02x} cannot be decoded)",
+                            k, path) from None
+        if "\x00" in line:
+            raise SpecError(f"row {k}", "not a UTF-8 text CSV (it contains NUL bytes)", k, path)
+        yield line
+
+
+def read_measurements(path, inputs, outputs, ts: float):
+    """(t (N,), u (N, k_u), y (N, m)) from a CSV; every defect raises :class:`SpecError` naming the file,
+    the row (1-based line of the file) and the column. The CSV is UTF-8 (a byte-order mark is
+    accepted), read line by line: at most :data:`MAX_CSV_LINE` bytes per line and
+    :data:`~fdi_cli.spec.format.MAX_SAMPLES` data rows."""
+    from fdi_cli.spec.format import MAX_SAMPLES
+
+    path = str(path)
+    try:
+        fh = open(path, "rb")
+    except OSError as exc:
+        raise SpecError("", f"cannot read the data file: {exc.strerror}", file=path) from None
+    header = None
+    lines, data = array("q"), array("d")  # file line of every data row; the values, row after row
+    with fh:
+        reader = csv.reader(_csv_lines(fh, path))
+        try:
+            for row in reader:
+                line = reader.line_num
+                if not any(c.strip() for c in row):
+                    continue
+                if header is None:
+                    header, idx = _csv_header(row, line, inputs, outputs, path)
+                    line0 = line
+                    continue
+                if len(lines) >= MAX_SAMPLES:
+                    raise SpecError(f"row {line}", f"more than {MAX_SAMPLES} data rows; at most {MAX_SAMPLES} "
+                                    "samples are read", line, path)
+                data.extend(_csv_values(row, line, header, idx, path))
+                lines.append(line)
+        except csv.Error as exc:
+            raise SpecError(f"row {reader.line_num}", f"cannot read: {exc}", reader.line_num, path) from None
+    if header is None:
+        raise SpecError("header", "empty file: expected a header row 'time,<inputs>,<outputs>'", file=path)
+    if not lines:
         raise SpecError("row 2", "no data rows after the header", line0, path)
-    arr = np.array(data)
+    arr = np.array(data, dtype=float).reshape(len(lines), len(idx))
     t = arr[:, 0]
     dt = np.diff(t)
     bad = np.flatnonzero(np.abs(dt - ts) > TIME_RTOL * ts)
     if bad.size:
         i = int(bad[0]) + 1
-        line = rows[1 + i][0]
+        line = lines[i]
         raise SpecError(f"row {line}, column time",
                         f"time step {dt[i - 1]:.9g} differs from the plant's ts = {ts:g} (relative tolerance "
                         f"{TIME_RTOL:g}); resample the data", line, path)

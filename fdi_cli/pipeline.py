@@ -68,7 +68,7 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     if method_override and method_override != choice.method:
         options = {}
     options.update(option_overrides or {})
-    opts = validate_options(method.options, options, choice.path, spec.context)
+    opts = validate_options(method.options, options, choice.path, spec.context, option_overrides)
     check_applies(method, plant)
     result = method.design(plant, opts)
     result.notes[:0] = notes

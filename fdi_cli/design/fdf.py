@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.options import option_error
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS
@@ -92,14 +93,14 @@ def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
     if opts.get("L") is not None:
         L = opts["L"]
         if L.shape != (n, m):
-            raise MethodNotApplicable("fdf", f"option L must be {n}x{m} (n x m), got {L.shape[0]}x{L.shape[1]}")
+            raise option_error(opts, "L", f"expected an {n}x{m} (n x m) matrix, got {L.shape[0]}x{L.shape[1]}")
         return L, "given"
     if opts.get("poles") is not None:
         from scipy.signal import place_poles
 
         poles = opts["poles"]
         if poles.size != n:
-            raise MethodNotApplicable("fdf", f"option poles needs n = {n} values, got {poles.size}")
+            raise option_error(opts, "poles", f"expected n = {n} values, got {poles.size}")
         try:
             res = place_poles(A.T, C.T, poles)
         except ValueError as exc:
@@ -119,7 +120,7 @@ def design_fdf(plant, opts: dict) -> DesignResult:
     L, how = observer_gain(plant, opts)
     V = opts.get("V") if opts.get("V") is not None else np.eye(plant.m)
     if V.shape[1] != plant.m:
-        raise MethodNotApplicable("fdf", f"option V must have m = {plant.m} columns, got {V.shape[1]}")
+        raise option_error(opts, "V", f"expected m = {plant.m} columns, got {V.shape[1]}")
     Ao = A - L @ C
     ts = plant.ts if plant.discrete else None
     gen = SS(Ao, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)

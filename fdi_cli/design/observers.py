@@ -43,6 +43,7 @@ from fdi_cli.design.observer_forms import (
     select_parity_vectors,
     visible_faults,
 )
+from fdi_cli.design.options import option_error
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.spec.schema import AnyOf, Bool, F, Map, Matrix, Num, Poles, Str, Vector
@@ -128,7 +129,7 @@ def _g_from_options(opts, s, alpha, discrete, method):
         poles = default_poles(s, alpha, discrete)
     poles = np.asarray(poles)
     if poles.size != s:
-        raise MethodNotApplicable(method, f"option poles needs s = {s} values (the observer order), got {poles.size}")
+        raise option_error(opts, "poles", f"expected s = {s} values (the observer order), got {poles.size}")
     return companion_last_column(poles), poles
 
 

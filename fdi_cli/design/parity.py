@@ -19,6 +19,7 @@ from fdi_cli.design.observer_forms import (
     do_from_parity_vector,
     luenberger_residuals,
 )
+from fdi_cli.design.options import option_error
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS, stack_outputs
@@ -66,7 +67,7 @@ def _companion_g(opts, s: int) -> np.ndarray:
     if opts.get("poles") is None:
         return np.zeros(s)
     if opts["poles"].size != s:
-        raise MethodNotApplicable("parity", f"option poles needs s = {s} values, got {opts['poles'].size}")
+        raise option_error(opts, "poles", f"expected s = {s} values (the parity order), got {opts['poles'].size}")
     return companion_last_column(opts["poles"])
 
 

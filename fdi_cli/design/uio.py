@@ -32,6 +32,7 @@ from fdi_cli.design.observers import (
     order_field,
     parity_observer_design,
 )
+from fdi_cli.design.options import option_error
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.spec.schema import Bool, F, List, Map, Matrix, Poles, Str
@@ -150,13 +151,13 @@ def design_uio(plant, opts: dict) -> DesignResult:
     if opts.get("L") is not None:
         L = opts["L"]
         if L.shape != (n, m):
-            raise MethodNotApplicable("uio", f"option L must be {n}x{m}")
+            raise option_error(opts, "L", f"expected an {n}x{m} (n x m) matrix, got {L.shape[0]}x{L.shape[1]}")
         how = "given"
     elif opts.get("poles") is not None:
         from scipy.signal import place_poles
 
         if opts["poles"].size != n:
-            raise MethodNotApplicable("uio", f"option poles needs n = {n} values, got {opts['poles'].size}")
+            raise option_error(opts, "poles", f"expected n = {n} values, got {opts['poles'].size}")
         try:
             L = place_poles(TA.T, C.T, opts["poles"]).gain_matrix.T
         except ValueError as exc:
@@ -177,7 +178,7 @@ def design_uio(plant, opts: dict) -> DesignResult:
     K = G @ Ed @ Mce + L  # y-gain
     V = opts.get("V") if opts.get("V") is not None else np.eye(m)
     if V.shape[1] != m:
-        raise MethodNotApplicable("uio", f"option V must have m = {m} columns")
+        raise option_error(opts, "V", f"expected m = {m} columns, got {V.shape[1]}")
     P = np.eye(m) - C @ Ed @ Mce
     H = T @ B
     # implementation form from [u; y], with ỹ = y − D u

@@ -13,6 +13,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant
+from fdi_cli.spec.format import (
+    _STATES_NOTE,
+    MAX_CHANNELS,
+    MAX_SAMPLES,
+    MAX_SIMULATION_BYTES,
+    MAX_STATES,
+)
 from fdi_cli.spec.schema import Context
 
 
@@ -91,7 +98,7 @@ def build_spec(data: dict, ctx: Context) -> Spec:
     evaluation = _build_evaluation(data.get("evaluation"), plant, ctx)
     simulation = data.get("simulation")
     if simulation is not None:
-        _check_simulation(simulation, plant, controller, ctx)
+        _check_simulation(simulation, plant, controller, ctx, evaluation)
     requirements = data.get("requirements")
     if requirements is not None:
         _check_requirements(requirements, plant, simulation, ctx)
@@ -152,6 +159,11 @@ def _build_plant(data: dict, ctx: Context) -> Plant:
         D = p["D"] if p.get("D") is not None else np.zeros((m, ku))
         _shape(D, m, ku, ("plant", "D"), ctx, f"m = {m} outputs, k_u = {ku} inputs")
     n, m, ku = A.shape[0], C.shape[0], B.shape[1]
+    if n > MAX_STATES:
+        raise ctx.error(("plant", "tf" if tf_blocks or p.get("tf") is not None else "A"),
+                        f"the model has {n} states; {_STATES_NOTE}")
+    for key, count, what in (("outputs", m, "outputs"), ("inputs", ku, "inputs")):
+        _channels(count, ("plant", "C" if key == "outputs" else "B"), ctx, what)
     states = _names(p.get("states"), n, "x", ("plant", "states"), ctx, "state")
     inputs = _names(p.get("inputs"), ku, "u", ("plant", "inputs"), ctx, "input")
     outputs = _names(p.get("outputs"), m, "y", ("plant", "outputs"), ctx, "output")
@@ -183,6 +195,7 @@ def _build_plant(data: dict, ctx: Context) -> Plant:
         col += k
         Ed_cols.append(Bd)
         Fd_cols.append(Dd)
+    _channels(col, ("disturbances",), ctx, "disturbance channels")
     Ed = np.hstack(Ed_cols) if Ed_cols else np.zeros((n, 0))
     Fd = np.hstack(Fd_cols) if Fd_cols else np.zeros((m, 0))
 
@@ -257,6 +270,7 @@ def _build_plant(data: dict, ctx: Context) -> Plant:
         Bw = pn["B"] if pn.get("B") is not None else np.eye(n)
         if Bw.shape[0] != n:
             raise ctx.error(("noise", "process", "B"), f"expected {n} rows (n states), got {Bw.shape[0]}")
+        _channels(Bw.shape[1], ("noise", "process", "B"), ctx, "process-noise channels")
         _shape(Qw, Bw.shape[1], Bw.shape[1], ("noise", "process", "covariance"), ctx,
                f"{Bw.shape[1]} noise channels")
         _check_covariance(Qw, ("noise", "process", "covariance"), ctx)
@@ -271,6 +285,11 @@ def _build_plant(data: dict, ctx: Context) -> Plant:
     return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, domain=domain, ts=ts,
                  states=states, inputs=inputs, outputs=outputs, disturbances=tuple(groups),
                  faults=tuple(faults), Bw=Bw, Qw=Qw, Rv=Rv, x0=x0)
+
+
+def _channels(count, path, ctx, what):
+    if count > MAX_CHANNELS:
+        raise ctx.error(path, f"{count} {what}; at most {MAX_CHANNELS} are accepted")
 
 
 def _unique_channels(states, inputs, outputs, ctx):
@@ -328,6 +347,8 @@ def _realise_tf(data, ctx):
                     raise ctx.error(path + ("tf", "den"), "a denominator is zero")
                 nn = np.trim_zeros(num[i][j], "f")
                 dn = np.trim_zeros(dd, "f")
+                if dn.size - 1 > MAX_STATES:
+                    raise ctx.error(path + ("tf", "den"), f"a denominator of degree {dn.size - 1}; {_STATES_NOTE}")
                 if nn.size > dn.size:
                     raise ctx.error(path + ("tf", "num", i, j), "improper transfer function (numerator degree > denominator degree)")
         nums.append(num)
@@ -526,7 +547,16 @@ def _build_evaluation(ev, plant: Plant, ctx) -> dict:
     return ev
 
 
-def _check_simulation(sim, plant: Plant, controller, ctx):
+def simulation_bytes(plant: Plant, runs: int, samples: float) -> float:
+    """Estimated memory [bytes] of the Monte Carlo arrays of :mod:`fdi_cli.simulate.montecarlo`: per run
+    and sample the random inputs (disturbance, process and measurement noise channels), the outputs y
+    and the residuals (about one per output) and u (nonlinear simulation), 8 bytes each."""
+    q = plant.Bw.shape[1] if plant.Bw is not None else 0
+    channels = plant.kd + q + (plant.m if plant.Rv is not None else 0) + 2 * plant.m + plant.ku + plant.n
+    return 8.0 * runs * (samples + 1) * max(channels, 1)
+
+
+def _check_simulation(sim, plant: Plant, controller, ctx, evaluation=None):
     path = ("simulation",)
     if plant.ts is None:
         raise ctx.error(("plant", "ts"), "missing: simulation needs a sampling time ts > 0 for the continuous plant")
@@ -535,8 +565,17 @@ def _check_simulation(sim, plant: Plant, controller, ctx):
     duration = sim["duration"]
     if duration / plant.ts < 2:
         raise ctx.error(path + ("duration",), f"shorter than two samples (ts = {plant.ts})")
-    if duration / plant.ts > 5e6:
-        raise ctx.error(path + ("duration",), f"{duration / plant.ts:.3g} samples at ts = {plant.ts}; at most 5e6")
+    samples = duration / plant.ts
+    if samples > MAX_SAMPLES:
+        raise ctx.error(path + ("duration",), f"{samples:.3g} samples at ts = {plant.ts}; at most {MAX_SAMPLES} "
+                        "per run (shorten the duration or lengthen ts)")
+    th_runs = ((evaluation or {}).get("threshold") or {}).get("runs")
+    for where, runs in ((path + ("runs",), sim["runs"]), (("evaluation", "threshold", "runs"), th_runs)):
+        if runs is not None and simulation_bytes(plant, runs, samples) > MAX_SIMULATION_BYTES:
+            raise ctx.error(where, f"{runs} runs of {int(samples) + 1} samples need about "
+                            f"{simulation_bytes(plant, runs, samples) / 1024 ** 3:.3g} GiB for the Monte "
+                            f"Carlo signals; at most {MAX_SIMULATION_BYTES / 1024 ** 3:g} GiB (lower runs, or "
+                            "shorten the duration or lengthen ts)")
     nu = controller.nw if controller is not None else plant.ku
     what = "references w" if controller is not None else "inputs"
     inp = sim.get("input") or {"kind": "zero"}

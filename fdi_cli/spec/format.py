@@ -3,6 +3,21 @@
 This tree is the single source of truth: :func:`fdi_cli.spec.load_spec` validates against it and
 ``fdi schema`` prints it as JSON Schema. Semantic checks that need the model (dimensions, channel
 names) live in :mod:`fdi_cli.spec.build`.
+
+Limits on sizes that come from the spec (each refused with a message naming the YAML path and the
+limit; the reading limits are in :mod:`fdi_cli.spec.yamlio`, the number and expression limits in
+:mod:`fdi_cli.spec.schema` and :mod:`fdi_cli.model.expressions`):
+
+* :data:`MAX_STATES` states (n, also after realising transfer functions);
+* :data:`MAX_CHANNELS` inputs, outputs, disturbance channels, noise channels or faults (each);
+* :data:`MAX_UNCERTAIN_PARAMETERS` parameters of a parametric box (it has 2^p corner plants) and
+  :data:`MAX_VERTICES` polytope vertices;
+* :data:`MAX_SCENARIOS` simulation scenarios;
+* :data:`MAX_RUNS` Monte Carlo runs (simulation and simulation threshold), :data:`MAX_SUBSTEPS` RK4
+  substeps per sample, :data:`MAX_SAMPLES` samples per run;
+* :data:`MAX_SIMULATION_BYTES`: the estimated memory of the Monte Carlo arrays (runs x samples x
+  signal channels x 8 bytes, :func:`fdi_cli.spec.build.simulation_bytes`), checked when the spec is
+  built.
 """
 
 from __future__ import annotations
@@ -10,6 +25,19 @@ from __future__ import annotations
 from fdi_cli.spec.schema import AnyOf, AnyValue, Dict, F, List, Map, Matrix, Name, Num, Str, Vector
 
 SPEC_VERSION = 1
+
+MAX_STATES = 500  #: states n: the design numerics cost O(n^3) and more (the LMI methods O(n^6))
+MAX_CHANNELS = 200  #: inputs, outputs, disturbance or noise channels, faults (each)
+MAX_UNCERTAIN_PARAMETERS = 12  #: parameters of a parametric box: 2^12 = 4096 corner plants
+MAX_VERTICES = 2 ** MAX_UNCERTAIN_PARAMETERS  #: vertices of a polytope
+MAX_SCENARIOS = 100  #: simulation scenarios
+MAX_RUNS = 100_000  #: Monte Carlo runs
+MAX_SUBSTEPS = 10_000  #: RK4 substeps per sample of the nonlinear simulation
+MAX_SAMPLES = 5_000_000  #: samples per simulated run (duration / ts)
+MAX_SIMULATION_BYTES = 4 * 1024 ** 3  #: estimated memory of the Monte Carlo arrays (4 GiB)
+
+_STATES_NOTE = f"fdi designs for at most {MAX_STATES} states; reduce the model (e.g. balanced truncation)"
+_RUNS_NOTE = f"at most {MAX_RUNS} Monte Carlo runs; for more, run several seeds and pool the results"
 
 _pos = dict(exclusive_minimum=0.0)
 
@@ -74,9 +102,9 @@ NONLINEAR = Map({
 PLANT = Map({
     "domain": F(Str("time domain", enum=["continuous", "discrete"]), required=True),
     "ts": F(Num("sampling time [s]: required if discrete; used to discretise otherwise", **_pos)),
-    "states": F(List(Name(), unique_names=True)),
-    "inputs": F(List(Name(), min_len=0, unique_names=True)),
-    "outputs": F(List(Name(), unique_names=True)),
+    "states": F(List(Name(), unique_names=True, max_len=MAX_STATES, limit_note=_STATES_NOTE)),
+    "inputs": F(List(Name(), min_len=0, unique_names=True, max_len=MAX_CHANNELS)),
+    "outputs": F(List(Name(), unique_names=True, max_len=MAX_CHANNELS)),
     "A": F(Matrix("state matrix (n x n)", square=True)),
     "B": F(Matrix("input matrix (n x k_u)")),
     "C": F(Matrix("output matrix (m x n)")),
@@ -101,7 +129,7 @@ UNCERTAINTY = Map({
         "vertices": F(List(Map({
             "A": F(Matrix(square=True)), "B": F(Matrix()), "C": F(Matrix()), "D": F(Matrix()),
             "Ed": F(Matrix()), "Fd": F(Matrix()),
-        }), min_len=2), required=True),
+        }), min_len=2, max_len=MAX_VERTICES), required=True),
     }, doc="the plant lies in the convex hull of the vertices (omitted matrices are nominal)")),
     "stochastic": F(Map({
         "terms": F(List(Map({
@@ -116,7 +144,10 @@ UNCERTAINTY = Map({
             "name": F(Name()), "lower": F(Num(), required=True), "upper": F(Num(), required=True),
             "A": F(Matrix(square=True)), "B": F(Matrix()), "C": F(Matrix()), "D": F(Matrix()),
             "Ed": F(Matrix()), "Fd": F(Matrix()),
-        }, doc="per-unit matrices: the plant is nominal + theta * M for theta in [lower, upper]")), required=True),
+        }, doc="per-unit matrices: the plant is nominal + theta * M for theta in [lower, upper]"),
+            max_len=MAX_UNCERTAIN_PARAMETERS,
+            limit_note=f"the box has 2^p corner plants, at most 2^{MAX_UNCERTAIN_PARAMETERS} = {MAX_VERTICES}; "
+                       "bound the remaining parameters as norm-bounded uncertainty"), required=True),
     }, doc="affine parameters with box bounds; expands to the 2^p box corners (a polytope)")),
 }, doc="model uncertainty: at most one of norm_bounded, polytopic, stochastic, parametric",
     exclusive=[("norm_bounded", "polytopic", "stochastic", "parametric")])
@@ -151,7 +182,8 @@ THRESHOLD = Map({
     "options": F(Dict(AnyValue("threshold-method option"))),
     "far": F(Num("target false alarm rate per run (simulation threshold)", exclusive_minimum=0.0,
                  maximum=0.5)),
-    "runs": F(Num("fault-free runs used to set a simulation threshold", integer=True, minimum=10)),
+    "runs": F(Num("fault-free runs used to set a simulation threshold", integer=True, minimum=10,
+                  maximum=MAX_RUNS, limit_note=_RUNS_NOTE)),
     "margin": F(Num("multiply the computed threshold by this factor", **_pos), default=1.0),
 })
 
@@ -211,12 +243,15 @@ SIMULATION = Map({
         "controller": F(Str("controller: integrated with the plant, or ZOH-discretised at ts (digital)",
                             enum=["continuous", "zoh"]), default="continuous"),
         "substeps": F(Num("RK4 substeps per sample (default from the linearised loop's spectral radius)",
-                          integer=True, minimum=1)),
+                          integer=True, minimum=1, maximum=MAX_SUBSTEPS,
+                          limit_note="for a stiffer model lower ts instead")),
     })),
     "input": F(INPUT),
-    "runs": F(Num("Monte Carlo runs per scenario", integer=True, minimum=1), default=200),
+    "runs": F(Num("Monte Carlo runs per scenario", integer=True, minimum=1, maximum=MAX_RUNS, limit_note=_RUNS_NOTE),
+              default=200),
     "seed": F(Num(integer=True, minimum=0), default=1),
-    "scenarios": F(List(SCENARIO, min_len=0, unique_names=True), default=[]),
+    "scenarios": F(List(SCENARIO, min_len=0, unique_names=True, max_len=MAX_SCENARIOS,
+                        limit_note="split the scenarios over several specs"), default=[]),
 })
 
 REPORT = Map({
@@ -229,9 +264,9 @@ SPEC = Map({
     "description": F(Str()),
     "source": F(Str("where the data comes from")),
     "plant": F(PLANT, required=True),
-    "disturbances": F(List(DISTURBANCE, min_len=0, unique_names=True), default=[]),
+    "disturbances": F(List(DISTURBANCE, min_len=0, unique_names=True, max_len=MAX_CHANNELS), default=[]),
     "noise": F(NOISE),
-    "faults": F(List(FAULT, unique_names=True), required=True),
+    "faults": F(List(FAULT, unique_names=True, max_len=MAX_CHANNELS), required=True),
     "uncertainty": F(UNCERTAINTY),
     "controller": F(CONTROLLER),
     "design": F(DESIGN_ENTRY),

@@ -92,9 +92,11 @@ class Node:
 
 
 class Num(Node):
-    def __init__(self, doc="", minimum=None, exclusive_minimum=None, maximum=None, integer=False):
+    """A number; ``limit_note`` (why the maximum, how to go past it) is added to its message."""
+
+    def __init__(self, doc="", minimum=None, exclusive_minimum=None, maximum=None, integer=False, limit_note=""):
         self.doc, self.minimum, self.exclusive_minimum = doc, minimum, exclusive_minimum
-        self.maximum, self.integer = maximum, integer
+        self.maximum, self.integer, self.limit_note = maximum, integer, limit_note
 
     def validate(self, value, path, ctx):
         x = to_float(value, path, ctx)
@@ -105,7 +107,8 @@ class Num(Node):
         if self.exclusive_minimum is not None and x <= self.exclusive_minimum:
             raise ctx.error(path, f"expected a number > {self.exclusive_minimum}, got {value!r}")
         if self.maximum is not None and x > self.maximum:
-            raise ctx.error(path, f"expected a number <= {self.maximum}, got {value!r}")
+            note = f" ({self.limit_note})" if self.limit_note else ""
+            raise ctx.error(path, f"expected a number <= {self.maximum}, got {_short(value)}{note}")
         return int(x) if self.integer else x
 
     def json_schema(self):
@@ -221,14 +224,20 @@ class Vector(Node):
 
 
 class List(Node):
-    def __init__(self, item: Node, doc="", min_len=1, unique_names=False):
+    """A list of items; ``max_len`` (with ``limit_note``: why, and how to go past it) bounds its length."""
+
+    def __init__(self, item: Node, doc="", min_len=1, unique_names=False, max_len=None, limit_note=""):
         self.item, self.doc, self.min_len, self.unique_names = item, doc, min_len, unique_names
+        self.max_len, self.limit_note = max_len, limit_note
 
     def validate(self, value, path, ctx):
         if not isinstance(value, list):
             raise ctx.error(path, f"expected a list, got {_describe(value)}")
         if len(value) < self.min_len:
             raise ctx.error(path, f"expected a list of at least {self.min_len} entries, got an empty list")
+        if self.max_len is not None and len(value) > self.max_len:
+            note = f" ({self.limit_note})" if self.limit_note else ""
+            raise ctx.error(path, f"expected at most {self.max_len} entries, got {len(value)}{note}")
         out = [self.item.validate(v, path + (i,), ctx) for i, v in enumerate(value)]
         if self.unique_names:
             seen = {}
@@ -240,7 +249,10 @@ class List(Node):
         return out
 
     def json_schema(self):
-        return self._with_doc({"type": "array", "minItems": self.min_len, "items": self.item.json_schema()})
+        d = {"type": "array", "minItems": self.min_len, "items": self.item.json_schema()}
+        if self.max_len is not None:
+            d["maxItems"] = self.max_len
+        return self._with_doc(d)
 
 
 @dataclass

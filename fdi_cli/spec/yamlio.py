@@ -101,10 +101,15 @@ def read_spec_file(path: str | Path) -> tuple[object, dict[PathKey, int]]:
         line = raw[: exc.start].count(b"\n") + 1
         raise SpecError("", f"not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset {exc.start})",
                         line=line, file=fname) from None
-    data, lines = _Builder(fname).run(text)
+    data, lines = parse_yaml(text, fname)
     if data is None:
         raise SpecError("", "the file is empty, expected a mapping with 'fdi', 'name' and 'plant'", file=fname)
     return data, lines
+
+
+def parse_yaml(text: str, source: str) -> tuple[object, dict[PathKey, int]]:
+    """``(data, lines)`` of one YAML document given as text, under the limits above; errors name ``source``."""
+    return _Builder(source).run(text)
 
 
 class _Frame:
