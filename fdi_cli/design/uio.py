@@ -151,7 +151,7 @@ def design_uio(plant, opts: dict) -> DesignResult:
     if opts.get("L") is not None:
         L = opts["L"]
         if L.shape != (n, m):
-            raise option_error(opts, "L", f"expected an {n}x{m} (n x m) matrix, got {L.shape[0]}x{L.shape[1]}")
+            raise option_error(opts, "L", f"expected a {n}x{m} (n x m) matrix, got {L.shape[0]}x{L.shape[1]}")
         how = "given"
     elif opts.get("poles") is not None:
         from scipy.signal import place_poles

@@ -70,29 +70,27 @@ _REFUSED_CHAR = {".": "attribute access", "[": "subscripts", "'": "text constant
 def _tokens(text: str) -> list[tuple[str, str, int]]:
     """(kind, text, column) for every token, then ("end", "", len)."""
     out = []
-    pos, n = 0, len(text)
-    while pos < n:
-        m = _TOKEN.match(text, pos)
-        if m is None:  # only whitespace is left
-            break
+    n = len(text)
+    for m in _TOKEN.finditer(text):
         kind = m.lastgroup
         tok = m.group(kind)
         col = m.start(kind)
-        if kind == "other":
+        if kind == "num":
+            end = m.end()
+            if end < n and (text[end].isalnum() or text[end] == "_"):
+                what = "complex numbers" if text[end] in "jJ" else f"a number followed by {text[end]!r}"
+                raise ExpressionError(f"not allowed in expressions: {what} (column {col + 1} of {_quote(text)})")
+        elif kind == "other":
             what = _REFUSED_CHAR.get(tok, f"the character {tok!r}")
             raise ExpressionError(f"not allowed in expressions: {what} (column {col + 1} of {_quote(text)}); "
                                   f"use numbers, names, + - * / ** and {', '.join(FUNCTIONS)}")
-        if kind == "op" and tok == "//":
+        elif kind == "op" and tok == "//":
             raise ExpressionError(f"the operator // is not allowed in expressions ({_quote(text)}); use /")
-        if kind == "name" and tok in _KEYWORDS:
+        elif kind == "name" and tok in _KEYWORDS:
             if tok in ("True", "False", "None"):
                 raise ExpressionError(f"only numeric constants are allowed, got {tok} in {_quote(text)}")
             raise ExpressionError(f"the keyword {tok!r} is not allowed in expressions ({_quote(text)})")
-        if kind == "num" and m.end() < n and (text[m.end()].isalnum() or text[m.end()] == "_"):
-            what = "complex numbers" if text[m.end()] in "jJ" else f"a number followed by {text[m.end()]!r}"
-            raise ExpressionError(f"not allowed in expressions: {what} (column {col + 1} of {_quote(text)})")
         out.append((kind, tok, col))
-        pos = m.end()
     out.append(("end", "", n))
     return out
 

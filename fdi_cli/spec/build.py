@@ -311,8 +311,6 @@ def _check_covariance(M, path, ctx):
 
 def _realise_tf(data, ctx):
     """Joint minimal realisation of [G_yu, G_yd (tf disturbances), G_yf (tf process faults)]."""
-    import control
-
     p = data["plant"]
     blocks = [(("plant",), p["tf"])]
     for i, d in enumerate(data.get("disturbances") or []):
@@ -357,6 +355,8 @@ def _realise_tf(data, ctx):
     full_num = [[list(blk[i][j]) for blk, w in zip(nums, widths) for j in range(w)] for i in range(m)]
     full_den = [[list(blk[i][j]) for blk, w in zip(dens, widths) for j in range(w)] for i in range(m)]
     ts = p.get("ts") if p["domain"] == "discrete" else 0
+    import control
+
     try:
         G = control.tf(full_num, full_den, ts if ts else 0)
         sys = control.minreal(control.ss(G), verbose=False)

@@ -55,7 +55,7 @@ def to_float(value, path: PathKey, ctx: Context) -> float:
     if isinstance(value, bool) or value is None:
         raise ctx.error(path, f"expected a number, got {_describe(value)}")
     if isinstance(value, int | float):
-        x = float(value) if isinstance(value, float) or abs(value) <= MAX_MAGNITUDE else math.inf
+        x = float(value) if isinstance(value, float) or abs(value) <= MAX_MAGNITUDE else MAX_MAGNITUDE * 10
     elif isinstance(value, str):
         try:
             x = float(value.strip())
@@ -388,7 +388,9 @@ class Poles(Node):
             else:
                 z = complex(to_float(v, path + (i,), ctx))
             if not (math.isfinite(z.real) and math.isfinite(z.imag)):
-                raise ctx.error(path + (i,), f"expected a finite pole, got {v!r}")
+                raise ctx.error(path + (i,), f"expected a finite pole, got {_short(v)}")
+            if abs(z) > MAX_MAGNITUDE:
+                raise ctx.error(path + (i,), f"expected a pole of magnitude at most {MAX_MAGNITUDE:g}, got {_short(v)}")
             out.append(z)
         arr = np.array(out)
         cplx = arr[np.abs(arr.imag) > 0]

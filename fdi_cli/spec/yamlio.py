@@ -149,6 +149,10 @@ class _Builder:
         try:
             for ev in yaml.parse(text, Loader=loader):
                 self.event(ev)
+        except yaml.reader.ReaderError as exc:
+            line = text.count("\n", 0, exc.position) + 1
+            raise SpecError("", f"not a YAML text: the character #x{exc.character:04x} is not allowed "
+                            "(control characters)", line=line, file=self.fname) from None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             line = mark.line + 1 if mark is not None else None
@@ -286,7 +290,7 @@ class _Builder:
         node = yaml.ScalarNode(tag, ev.value)
         try:
             return self.constructor.yaml_constructors[tag](self.constructor, node)
-        except (ValueError, KeyError, TypeError, OverflowError, yaml.YAMLError):
+        except (ValueError, KeyError, IndexError, TypeError, OverflowError, yaml.YAMLError):
             shown = ev.value if len(ev.value) <= 40 else ev.value[:40] + "..."
             kind = {"int": "an integer", "float": "a number", "bool": "true or false"}[tag[len(_CORE):]]
             if ev.tag in (None, "!"):
