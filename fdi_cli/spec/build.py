@@ -14,11 +14,11 @@ import numpy as np
 
 from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant
 from fdi_cli.spec.format import (
-    _STATES_NOTE,
     MAX_CHANNELS,
     MAX_SAMPLES,
     MAX_SIMULATION_BYTES,
     MAX_STATES,
+    STATES_LIMIT_NOTE,
 )
 from fdi_cli.spec.schema import Context
 
@@ -161,7 +161,7 @@ def _build_plant(data: dict, ctx: Context) -> Plant:
     n, m, ku = A.shape[0], C.shape[0], B.shape[1]
     if n > MAX_STATES:
         raise ctx.error(("plant", "tf" if tf_blocks or p.get("tf") is not None else "A"),
-                        f"the model has {n} states; {_STATES_NOTE}")
+                        f"the model has {n} states; {STATES_LIMIT_NOTE}")
     for key, count, what in (("outputs", m, "outputs"), ("inputs", ku, "inputs")):
         _channels(count, ("plant", "C" if key == "outputs" else "B"), ctx, what)
     states = _names(p.get("states"), n, "x", ("plant", "states"), ctx, "state")
@@ -346,7 +346,7 @@ def _realise_tf(data, ctx):
                 nn = np.trim_zeros(num[i][j], "f")
                 dn = np.trim_zeros(dd, "f")
                 if dn.size - 1 > MAX_STATES:
-                    raise ctx.error(path + ("tf", "den"), f"a denominator of degree {dn.size - 1}; {_STATES_NOTE}")
+                    raise ctx.error(path + ("tf", "den"), f"a denominator of degree {dn.size - 1}; {STATES_LIMIT_NOTE}")
                 if nn.size > dn.size:
                     raise ctx.error(path + ("tf", "num", i, j), "improper transfer function (numerator degree > denominator degree)")
         nums.append(num)

@@ -36,7 +36,7 @@ MAX_SUBSTEPS = 10_000  #: RK4 substeps per sample of the nonlinear simulation
 MAX_SAMPLES = 5_000_000  #: samples per simulated run (duration / ts)
 MAX_SIMULATION_BYTES = 4 * 1024 ** 3  #: estimated memory of the Monte Carlo arrays (4 GiB)
 
-_STATES_NOTE = f"fdi designs for at most {MAX_STATES} states; reduce the model (e.g. balanced truncation)"
+STATES_LIMIT_NOTE = f"fdi designs for at most {MAX_STATES} states; reduce the model (e.g. balanced truncation)"
 _RUNS_NOTE = f"at most {MAX_RUNS} Monte Carlo runs; for more, run several seeds and pool the results"
 
 _pos = dict(exclusive_minimum=0.0)
@@ -102,7 +102,7 @@ NONLINEAR = Map({
 PLANT = Map({
     "domain": F(Str("time domain", enum=["continuous", "discrete"]), required=True),
     "ts": F(Num("sampling time [s]: required if discrete; used to discretise otherwise", **_pos)),
-    "states": F(List(Name(), unique_names=True, max_len=MAX_STATES, limit_note=_STATES_NOTE)),
+    "states": F(List(Name(), unique_names=True, max_len=MAX_STATES, limit_note=STATES_LIMIT_NOTE)),
     "inputs": F(List(Name(), min_len=0, unique_names=True, max_len=MAX_CHANNELS)),
     "outputs": F(List(Name(), unique_names=True, max_len=MAX_CHANNELS)),
     "A": F(Matrix("state matrix (n x n)", square=True)),
