@@ -70,7 +70,7 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     overridden = bool(method_override) and method_override != choice.method
     options = {} if overridden else dict(choice.options)  # the spec's options are for its own method
     options.update(option_overrides or {})
-    opts = validate_options(method.options, options, choice.path, spec.context)
+    opts = validate_options(method.options, options, choice.path, spec.context, option_overrides)
     check_applies(method, plant)
     result = method.design(plant, opts)
     result.notes[:0] = notes

@@ -35,7 +35,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("evaluation, simulation", ("fdi_cli.evaluation", "fdi_cli.simulate")),
     ("analysis", ("fdi_cli.analysis",)),
     ("model", ("fdi_cli.model",)),  # plant, uncertainty, internal form, option validation
-    ("schema", ("fdi_cli.spec.schema", "fdi_cli.spec.yamlio")),
+    ("schema", ("fdi_cli.spec.schema", "fdi_cli.spec.yamlio", "fdi_cli.spec.limits")),
     ("numerics", ("fdi_cli.numerics",)),
     ("base", ("fdi_cli.errors", "fdi_cli.atomic", "fdi_cli")),
 ]

@@ -3,6 +3,10 @@
 Each node type checks a value parsed from YAML, returns the normalised Python value (numpy arrays for
 matrices, floats for numbers given as numeric strings) and raises :class:`SpecError` with the YAML path
 and line. ``json_schema()`` gives the equivalent JSON Schema fragment (``fdi schema``).
+
+Limit: every number in a spec is finite and at most :data:`MAX_MAGNITUDE` in magnitude, so that
+products of a few entries (A², symmetrised covariances, Gramians) cannot overflow; rescale the units
+of a model whose entries are larger.
 """
 
 from __future__ import annotations
@@ -13,6 +17,8 @@ from dataclasses import dataclass, field
 
 from fdi_cli.errors import SpecError
 from fdi_cli.spec.yamlio import PathKey, format_path
+
+MAX_MAGNITUDE = 1e150  #: largest |number| accepted anywhere in a spec (and in its expressions)
 
 
 @dataclass
@@ -44,21 +50,30 @@ def _describe(value) -> str:
 
 
 def to_float(value, path: PathKey, ctx: Context) -> float:
-    """A finite real number; numeric strings such as ``"1e-3"`` (how PyYAML reads them) are accepted."""
+    """A finite real number of magnitude at most :data:`MAX_MAGNITUDE`; numeric strings such as
+    ``"1e-3"`` (how PyYAML reads them) are accepted."""
     if isinstance(value, bool) or value is None:
         raise ctx.error(path, f"expected a number, got {_describe(value)}")
     if isinstance(value, int | float):
-        x = float(value)
+        x = float(value) if isinstance(value, float) or abs(value) <= MAX_MAGNITUDE else MAX_MAGNITUDE * 10
     elif isinstance(value, str):
         try:
             x = float(value.strip())
         except ValueError:
-            raise ctx.error(path, f"expected a number, got the text {value!r}") from None
+            raise ctx.error(path, f"expected a number, got the text {_short(value)}") from None
     else:
         raise ctx.error(path, f"expected a number, got {_describe(value)}")
     if not math.isfinite(x):
-        raise ctx.error(path, f"expected a finite number, got {value!r}")
+        raise ctx.error(path, f"expected a finite number, got {_short(value)}")
+    if abs(x) > MAX_MAGNITUDE:
+        raise ctx.error(path, f"expected a number of magnitude at most {MAX_MAGNITUDE:g}, got {_short(value)} "
+                        "(rescale the units of the model)")
     return x
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:36] + " ..."
 
 
 class Node:
@@ -77,9 +92,11 @@ class Node:
 
 
 class Num(Node):
-    def __init__(self, doc="", minimum=None, exclusive_minimum=None, maximum=None, integer=False):
+    """A number; ``limit_note`` (why the maximum, how to go past it) is added to its message."""
+
+    def __init__(self, doc="", minimum=None, exclusive_minimum=None, maximum=None, integer=False, limit_note=""):
         self.doc, self.minimum, self.exclusive_minimum = doc, minimum, exclusive_minimum
-        self.maximum, self.integer = maximum, integer
+        self.maximum, self.integer, self.limit_note = maximum, integer, limit_note
 
     def validate(self, value, path, ctx):
         x = to_float(value, path, ctx)
@@ -90,7 +107,8 @@ class Num(Node):
         if self.exclusive_minimum is not None and x <= self.exclusive_minimum:
             raise ctx.error(path, f"expected a number > {self.exclusive_minimum}, got {value!r}")
         if self.maximum is not None and x > self.maximum:
-            raise ctx.error(path, f"expected a number <= {self.maximum}, got {value!r}")
+            note = f" ({self.limit_note})" if self.limit_note else ""
+            raise ctx.error(path, f"expected a number <= {self.maximum}, got {_short(value)}{note}")
         return int(x) if self.integer else x
 
     def json_schema(self):
@@ -206,14 +224,20 @@ class Vector(Node):
 
 
 class List(Node):
-    def __init__(self, item: Node, doc="", min_len=1, unique_names=False):
+    """A list of items; ``max_len`` (with ``limit_note``: why, and how to go past it) bounds its length."""
+
+    def __init__(self, item: Node, doc="", min_len=1, unique_names=False, max_len=None, limit_note=""):
         self.item, self.doc, self.min_len, self.unique_names = item, doc, min_len, unique_names
+        self.max_len, self.limit_note = max_len, limit_note
 
     def validate(self, value, path, ctx):
         if not isinstance(value, list):
             raise ctx.error(path, f"expected a list, got {_describe(value)}")
         if len(value) < self.min_len:
             raise ctx.error(path, f"expected a list of at least {self.min_len} entries, got an empty list")
+        if self.max_len is not None and len(value) > self.max_len:
+            note = f" ({self.limit_note})" if self.limit_note else ""
+            raise ctx.error(path, f"expected at most {self.max_len} entries, got {len(value)}{note}")
         out = [self.item.validate(v, path + (i,), ctx) for i, v in enumerate(value)]
         if self.unique_names:
             seen = {}
@@ -225,7 +249,10 @@ class List(Node):
         return out
 
     def json_schema(self):
-        return self._with_doc({"type": "array", "minItems": self.min_len, "items": self.item.json_schema()})
+        d = {"type": "array", "minItems": self.min_len, "items": self.item.json_schema()}
+        if self.max_len is not None:
+            d["maxItems"] = self.max_len
+        return self._with_doc(d)
 
 
 @dataclass
@@ -361,7 +388,9 @@ class Poles(Node):
             else:
                 z = complex(to_float(v, path + (i,), ctx))
             if not (math.isfinite(z.real) and math.isfinite(z.imag)):
-                raise ctx.error(path + (i,), f"expected a finite pole, got {v!r}")
+                raise ctx.error(path + (i,), f"expected a finite pole, got {_short(v)}")
+            if abs(z) > MAX_MAGNITUDE:
+                raise ctx.error(path + (i,), f"expected a pole of magnitude at most {MAX_MAGNITUDE:g}, got {_short(v)}")
             out.append(z)
         arr = np.array(out)
         cplx = arr[np.abs(arr.imag) > 0]

@@ -21,6 +21,7 @@ from fdi_cli.design.observer_parity.observer_forms import (
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.internal import relative_transfer
+from fdi_cli.model.options import option_error
 from fdi_cli.numerics.statespace import SS, stack_outputs
 from fdi_cli.spec.schema import AnyOf, F, Map, Num, Poles, Str, Vector
 
@@ -66,7 +67,7 @@ def _companion_g(opts, s: int) -> np.ndarray:
     if opts.get("poles") is None:
         return np.zeros(s)
     if opts["poles"].size != s:
-        raise MethodNotApplicable("parity", f"option poles needs s = {s} values, got {opts['poles'].size}")
+        raise option_error(opts, "poles", f"expected s = {s} values (the parity order), got {opts['poles'].size}")
     return companion_last_column(opts["poles"])
 
 
