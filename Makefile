@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 SPEC   ?= three_tank
 
-.PHONY: demo test reports bench lint docs setup clean
+.PHONY: demo test test-all reports bench lint docs setup clean
 
 setup: $(STAMP)
 
@@ -19,8 +19,14 @@ demo: $(STAMP)  ## design the bundled three-tank benchmark and write its report
 	$(BIN)/fdi design $(SPEC) --out reports/$(SPEC)
 	@echo "report written to reports/$(SPEC)/report.html (and report.md, result.json)"
 
-test: $(STAMP)  ## the test suite (long checks run with FDI_SLOW_BUDGET, default 1.0)
+FDI_SLOW_BUDGET ?= 0.5
+export FDI_SLOW_BUDGET
+
+test: $(STAMP)  ## the test suite; long checks (marked slow) run on a reduced budget, FDI_SLOW_BUDGET (0.5)
 	$(BIN)/python -m pytest -q
+
+test-all: $(STAMP)  ## the test suite with the long checks at full budget and 1500 fuzz cases
+	FDI_SLOW_BUDGET=1 FDI_FUZZ_CASES=1500 $(BIN)/python -m pytest -q
 
 reports: $(STAMP)  ## batch over all bundled benchmarks
 	$(BIN)/fdi batch specs/benchmarks --jobs 2 --out reports --junit reports/junit.xml
