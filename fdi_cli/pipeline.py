@@ -18,6 +18,8 @@ U_DECOUPLING_RTOL = 1e-9
 #: ‖R_f‖ over the size of the uncancelled terms |R_y||G_yf|) exceeds this; below it the transfer is a numerical
 #: cancellation and the fault's verdict is "not detectable by this design"
 SENSITIVITY_RTOL = 1e-8
+#: requirements.far_on when the spec does not set it: the FAR requirement holds on the nominal and the sampled plants
+FAR_ON_DEFAULT = "both"
 
 
 @dataclass
@@ -364,18 +366,22 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
 
     ``declared`` says whether the spec states any requirement. A FAR requirement is checked on the nominal plant
     (item ``far``) and, when the assessment also ran on plants sampled from a declared uncertainty
-    (``_under_uncertainty``), on those (item ``far[sampled plants]``). A simulated fault the design cannot see
-    adds a failed ``detectable[f]`` item whether or not requirements are declared."""
+    (``_under_uncertainty``), on those (item ``far[sampled plants]``); ``requirements.far_on`` (nominal, sampled,
+    both; default both) keeps one of the two. With ``far_on: sampled`` and no sampled plants (no norm-bounded,
+    polytopic or parametric uncertainty) the FAR requirement is checked on the nominal plant, the only one
+    assessed. A simulated fault the design cannot see adds a failed ``detectable[f]`` item whether or not
+    requirements are declared."""
     req = spec.requirements or {}
     items = []
     if assessment is not None:
-        if req.get("far") is not None:
+        far_on = req.get("far_on") or FAR_ON_DEFAULT
+        fu = assessment.get("far_uncertain")
+        if req.get("far") is not None and (far_on != "sampled" or fu is None):
             items.append({"what": "far", "required": f"<= {req['far']}", "achieved": assessment["far"],
                           "met": assessment["far"] <= req["far"]})
-            fu = assessment.get("far_uncertain")
-            if fu is not None:
-                items.append({"what": "far[sampled plants]", "required": f"<= {req['far']}", "achieved": fu["far"],
-                              "met": fu["far"] <= req["far"]})
+        if req.get("far") is not None and far_on != "nominal" and fu is not None:
+            items.append({"what": "far[sampled plants]", "required": f"<= {req['far']}", "achieved": fu["far"],
+                          "met": fu["far"] <= req["far"]})
         for name, sc in assessment["scenarios"].items():
             need = _per_scenario(req.get("fdr"), name, sc["fault"])
             if need is not None:
@@ -393,7 +399,7 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
             undetectable.append(sc["fault"])
     for f in sorted(set(undetectable)):
         items.append({"what": f"detectable[{f}]", "required": "R_f != 0", "achieved": "R_f = 0", "met": False})
-    declared = any(v is not None for v in req.values())
+    declared = any(v is not None for k, v in req.items() if k != "far_on")
     return {"declared": declared, "met": all(i["met"] for i in items), "items": items}
 
 

@@ -171,6 +171,7 @@ EVALUATION = Map({
 
 REQUIREMENTS = Map({
     "far": F(Num("maximum false alarm rate per run", minimum=0.0, maximum=1.0)),
+    "far_on": F(Str("plants the FAR requirement is checked on: the nominal one, those sampled from the declared uncertainty, or both", enum=["nominal", "sampled", "both"]), default="both"),
     "fdr": F(AnyOf(Num(minimum=0.0, maximum=1.0), Dict(Num(minimum=0.0, maximum=1.0)),
                    expected="a rate for every scenario, or a mapping scenario-or-fault: rate")),
     "max_delay": F(AnyOf(Num(minimum=0.0), Dict(Num(minimum=0.0)),
