@@ -161,12 +161,19 @@ def _print_summary(result: dict) -> None:
         click.echo(f"  threshold ({th['method']}, {th['function']}, window {th['window']:g} s): {th['value']:.6g}")
     a = result.get("assessment")
     if a:
-        click.echo(f"  FAR {a['far']:.4g} over {a['runs']} runs (seed {a['seed']}); verdicts at level "
-                   f"{a['verdict_level']:g}")
+        fu = a.get("far_uncertain")
+        click.echo(f"  FAR {a['far']:.4g} over {a['runs']} runs (seed {a['seed']})"
+                   + (f", {fu['far']:.4g} on {fu['plants']} sampled plants" if fu else "")
+                   + f"; verdicts at level {a['verdict_level']:g}")
+        sizes = d.get("smallest_detectable") or {}
         for name, v in a["verdict"].items():
             delay = "–" if v["median_delay"] is None else f"{v['median_delay']:.4g} s"
             onset = f", {v['runs_in_alarm_at_onset']} in alarm at onset" if v["runs_in_alarm_at_onset"] else ""
-            click.echo(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}")
+            size = sizes.get(a["scenarios"][name]["fault"]) or {}
+            smallest = "".join(f"  smallest detectable {what} {x:.3g}" for what, x in
+                               (("step", (size.get("step") or {}).get("magnitude")), ("constant", size.get("constant")))
+                               if x is not None)
+            click.echo(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}{smallest}")
 
 
 @main.command()

@@ -28,6 +28,7 @@ class DesignOutcome:
     result: object  # DesignResult
     form: object  # InternalForm
     plant_used: object  # plant in the generator's domain
+    smallest_detectable: dict | None = None  # fault -> sizes the threshold guarantees to detect (detectable.py)
 
 
 @dataclass
@@ -354,6 +355,37 @@ def _group_thresholds(outcome, plant, method: str, th_spec, ctx, independent_run
     return [max(float(t) * margin, floor) for t in ths]
 
 
+def smallest_detectable_sizes(spec, outcome: DesignOutcome, threshold: dict | None) -> dict:
+    """Per additive fault, the smallest constant and sinusoidal sizes the threshold guarantees to detect
+    (:mod:`fdi_cli.evaluation.detectable`). ``threshold`` is the assessed design's; a design shown beside it
+    (``threshold`` None) gets its own nominal norm threshold Σ_g γ_g δ_g when every disturbance is bounded and
+    no noise is declared, else no sizes."""
+    from fdi_cli.evaluation.detectable import CONSTANT_FUNCTIONS, fault_free_bound, smallest_detectable
+
+    from fdi_cli.evaluation.functions import evaluate
+    from fdi_cli.simulate.montecarlo import window_samples
+
+    plant, function = spec.plant, spec.evaluation["function"]
+    nw = window_samples(spec.evaluation.get("window"), plant.ts)
+    ev_opts = spec.evaluation.get("options") or {}
+    sim = spec.simulation or {}
+    duration = float(sim["duration"]) * (plant.ts if plant.discrete else 1.0) if sim else None
+    if threshold is not None:
+        J_th, bound = float(threshold["value"]), fault_free_bound(threshold)
+    elif (function in CONSTANT_FUNCTIONS and plant.Qw is None and plant.Rv is None
+          and all(g.bound is not None for g in plant.disturbances) and outcome.result.generator.system.is_stable()):
+        from fdi_cli.evaluation.norm.nominal import norm_threshold
+
+        J_th = float(norm_threshold(outcome.form, plant, function, nw if plant.discrete else nw * plant.ts)["value"])
+        bound = (J_th, "every disturbance within its bound (nominal plant; this design's own norm threshold, "
+                       "not the assessed one)")
+    else:
+        J_th, bound = 0.0, None
+    return smallest_detectable(plant, outcome.form, function, J_th, bound, duration,
+                               outcome.result.indices.get("sensitive_to", {}),
+                               lambda r: evaluate(r, function, nw, ev_opts))
+
+
 def _per_scenario(req, scenario: str, fault: str):
     """A requirement given for all scenarios (a number) or by scenario or fault name (a mapping)."""
     if isinstance(req, dict):
@@ -434,6 +466,8 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
         from fdi_cli.report.status import assessment_warnings
 
         out.warnings.extend(assessment_warnings(out.threshold, out.assessment))
+        for i, d in enumerate(designs):
+            d.smallest_detectable = smallest_detectable_sizes(spec, d, out.threshold if i == 0 else None)
     out.requirements = check_requirements(spec, out.assessment, designs[0])
     integrated = next((d for d in designs if d.result.generator.method == "integrated"), None)
     if integrated is not None:  # Ding 2008, Sec. 12.2.4: the same FAR for every method, who detects what

@@ -37,12 +37,24 @@ def _verdict_section(result: dict) -> list[str]:
     a = result.get("assessment")
     if not a:
         return L + ["No simulation section: no detection verdicts.", ""]
-    L += _table(["scenario", "fault", "verdict", "FDR", "FAR", "median delay [s]", "runs counted",
-                 "in alarm at onset"],
-                [[n, a["scenarios"][n]["fault"], v["verdict"], v["fdr"], v["far"], v["median_delay"],
-                  v["runs_counted"], v["runs_in_alarm_at_onset"]] for n, v in a["verdict"].items()])
+    sizes = result["design"].get("smallest_detectable") or {}
+    un = a.get("uncertainty") or {}
+    sampled = bool(un.get("verdict"))
+    L += _table(["scenario", "fault", "verdict", "FDR", "FAR"] + (["verdict sampled", "FDR sampled", "FAR sampled"]
+                                                                  if sampled else [])
+                + ["median delay [s]", "runs counted", "in alarm at onset", "smallest detectable step", "smallest detectable constant"],
+                [[n, a["scenarios"][n]["fault"], v["verdict"], v["fdr"], v["far"]]
+                 + ([un["verdict"][n]["verdict"], un["fdr"][n], un["far"]] if sampled else [])
+                 + [v["median_delay"], v["runs_counted"], v["runs_in_alarm_at_onset"],
+                    ((sizes.get(a["scenarios"][n]["fault"]) or {}).get("step") or {}).get("magnitude"),
+                    _constant_size(sizes.get(a["scenarios"][n]["fault"]))]
+                 for n, v in a["verdict"].items()])
     L += [f"Verdict rule ({a['runs']} runs, seed {a['seed']}): {a['verdict_rule']}. FDR and delays count only the "
-          "runs whose alarm was off at the onset.", ""]
+          "runs whose alarm was off at the onset."
+          + (f" Sampled: the same scenarios on {un['runs']} runs over {un['plants']} plants sampled from the declared "
+             f"{un['uncertainty']} uncertainty, against their own FAR." if sampled else "")
+          + " Smallest detectable: the size of a step fault the threshold guarantees to detect at the step response's "
+          "best instant, and of a constant fault in steady state (–: a multiplicative fault; the formula and its assumptions are in the design section).", ""]
     warnings = [f"- Warning: {w}" for w in assessment_warnings(result["threshold"], a)]
     return L + (warnings + [""] if warnings else [])
 
@@ -116,6 +128,7 @@ def render(out, result: dict, figures: dict) -> str:
         ])
         L += _table(["fault", "‖R_f‖∞", "DC gain", "sensitive"],
                     [[f, v["hinf"], v["dc_gain"], idx["sensitive_to"][f]] for f, v in idx["faults"].items()])
+        L += _sizes_section(d.get("smallest_detectable"))
         small = {k: v for k, v in (d.get("matrices") or {}).items() if _entries(v) <= 36}
         if small:
             L += ["Design matrices: " + "; ".join(f"{k} = {_matrix(v)}" for k, v in small.items()), ""]
@@ -247,6 +260,31 @@ def render(out, result: dict, figures: dict) -> str:
     L += ["## Reproduce", "", f"`fdi design {spec.file} --seed {a['seed'] if a else 1}` with "
           + ", ".join(f"{k} {val}" for k, val in v.items()) + ".", ""]
     return "\n".join(L)
+
+
+def _constant_size(entry: dict | None):
+    """The opening table's entry: the smallest detectable constant size, or why there is none."""
+    if entry is None:
+        return "–"
+    if entry.get("constant") is not None:
+        return entry["constant"]
+    return "none: R_f(0) = 0" if "R_f(0) = 0" in (entry.get("reason") or "") else "not available"
+
+
+def _sizes_section(sizes: dict | None) -> list[str]:
+    """Smallest detectable fault sizes of one design (fdi_cli.evaluation.detectable)."""
+    if not sizes:
+        return []
+    rows = []
+    for f, v in sizes.items():
+        sine = v.get("sinusoidal") or {}
+        step = v.get("step") or {}
+        rows.append([f, v.get("constant"), step.get("magnitude"), step.get("after"), sine.get("magnitude"),
+                     sine.get("frequency"), v.get("reason") or ""])
+    rule = next(iter(sizes.values()))["rule"]
+    return (["Smallest fault sizes the threshold guarantees to detect — " + rule + ".", ""]
+            + _table(["fault", "constant (steady state)", "step", "step detected after [s]", "sinusoidal amplitude",
+                      "at [Hz]", "no constant size because"], rows))
 
 
 def _isolation_section(iso: dict, figures: dict) -> list[str]:
