@@ -361,7 +361,6 @@ def smallest_detectable_sizes(spec, outcome: DesignOutcome, threshold: dict | No
     (``threshold`` None) gets its own nominal norm threshold Σ_g γ_g δ_g when every disturbance is bounded and
     no noise is declared, else no sizes."""
     from fdi_cli.evaluation.detectable import CONSTANT_FUNCTIONS, fault_free_bound, smallest_detectable
-
     from fdi_cli.evaluation.functions import evaluate
     from fdi_cli.simulate.montecarlo import window_samples
 

@@ -81,7 +81,7 @@ def rule_text(function: str, J_th: float, bound: tuple[float, str] | None) -> st
     if bound is None:
         return "not available: the threshold bounds no fault-free evaluation"
     J_d, what = bound
-    sine = (f"; sinusoidal: √2 (J_th + J_d,max) / ‖R_f(e^(jω ts))‖₂ at the worst frequency"
+    sine = ("; sinusoidal: √2 (J_th + J_d,max) / ‖R_f(e^(jω ts))‖₂ at the worst frequency"
             if function in SINE_FUNCTIONS else "")
     return (f"triangle inequality on the {function} evaluation (Ding 2008, Sec. 12.1, (12.17)): constant, in steady "
             f"state: (J_th + J_d,max) / ‖R_f(0)‖₂; step, at its best instant: (J_th + J_d,max) / max_k J(unit step "
