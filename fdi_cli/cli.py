@@ -113,7 +113,9 @@ def main():
 @click.option("--runs", type=click.IntRange(min=1), help="Monte Carlo runs (overrides the spec)")
 @click.option("--seed", type=click.IntRange(min=0), help="random seed (overrides the spec)")
 @click.option("--json", "as_json", is_flag=True, help="write only result JSON to stdout")
-def design(spec, method, overrides, out_dir, runs, seed, as_json):
+@click.option("--all-methods", "all_methods", is_flag=True,
+              help="a spec without a method: assess expensive candidate methods (LMI-based, Ch. 8) too")
+def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods):
     """Check, design, threshold, simulate and write the report for SPEC."""
 
     def go():
@@ -126,7 +128,8 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json):
         folder = check_out_folder(Path(out_dir) if out_dir else Path("reports") / s.name)
         opts = _parse_overrides(overrides)
         progress = _progress(as_json)
-        out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress)
+        out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress,
+                         include_expensive=all_methods)
         if progress:
             progress(f"report → {folder}")
         result = write_report(out, folder)
@@ -153,6 +156,10 @@ def _print_summary(result: dict) -> None:
     d = result["design"]
     click.echo(f"{result['spec']}: method {d['method']} (order {d['order']}, {d['domain']}, "
                f"{'stable' if d['stable'] else 'UNSTABLE'})")
+    sel = result.get("design_selection")
+    if sel:
+        click.echo(f"  design selection: '{sel['winner']}' of {len(sel['candidates'])} candidates "
+                   f"({sel['runs']} runs each): {sel['reason']}")
     click.echo(f"  requirements: {requirement_status(result['requirements_declared'], result['requirements'], result['threshold'])}")
     for w in result["warnings"]:
         click.echo(f"  warning: {w}")

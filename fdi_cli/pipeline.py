@@ -20,6 +20,8 @@ U_DECOUPLING_RTOL = 1e-9
 SENSITIVITY_RTOL = 1e-8
 #: requirements.far_on when the spec does not set it: the FAR requirement holds on the nominal and the sampled plants
 FAR_ON_DEFAULT = "both"
+#: plants sampled for a ``plants: sampled`` simulation threshold (each gets runs / plants fault-free runs)
+THRESHOLD_SAMPLED_PLANTS = 100
 
 
 @dataclass
@@ -42,6 +44,7 @@ class Outcome:
     signals: dict = field(default_factory=dict)  # arrays for the plots
     warnings: list[str] = field(default_factory=list)
     comparison: dict | None = None  # integrated design: detection per fault at the same FAR (Ch. 12)
+    selection: dict | None = None  # objective-driven default design: the candidates' table (select_method)
 
     @property
     def primary(self) -> DesignOutcome:
@@ -60,8 +63,8 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     notes = []
     if name is None:
         method = choose_method(plant)
-        notes.append(f"no method named in the spec: chose '{method.name}' ({method.section}), the best "
-                     "applicable method in the registry")
+        notes.append(f"no method named in the spec and no simulation to assess candidates on: chose "
+                     f"'{method.name}' ({method.section}), the applicable method of highest registry priority")
     else:
         try:
             method = get_method(name)
@@ -212,6 +215,14 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     def independent_runs(count: int, stream: int):
         return fault_free_runs(SimulationSetup(plant, spec.controller, gen, sim, int(count), seed, ts), stream)[0]
 
+    def sampled_runs(count: int, stream: int):
+        from fdi_cli.model.uncertainty import get_uncertainty
+        from fdi_cli.simulate.uncertain import sampled_plant_runs
+
+        sub = SimulationSetup(plant, spec.controller, gen, sim, int(count), seed, ts)
+        with np.errstate(all="ignore"):
+            return sampled_plant_runs(sub, get_uncertainty(plant), min(int(count), THRESHOLD_SAMPLED_PLANTS), stream)
+
     base, asm, exo = fault_free_runs(setup, stream=1)
     method = get_threshold(th_spec["method"])
     opts = validate_options(method.options, th_spec.get("options") or {}, "evaluation.threshold", spec.context)
@@ -221,7 +232,8 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
                            window_measure=nw if plant.discrete else window_s, options=opts, far=th_spec.get("far"),
                            evaluate=J_of, fault_free=independent_runs, known_input=exo.common, t=base.t,
                            default_runs=n_runs, seed=seed, uncertainty=spec.uncertainty,
-                           plant_input=base.u0 if spec.controller is not None else exo.common)
+                           plant_input=base.u0 if spec.controller is not None else exo.common,
+                           fault_free_sampled=sampled_runs if _samples_plants(spec) else None)
     threshold = {"function": function, "window": window_s, "window_samples": nw, "method": method.name,
                  "section": method.section}
     computed = method.compute(ctx)
@@ -297,6 +309,14 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
                                               runs_by_scenario=sc_runs)
         signals["isolation_thresholds"] = ths
     return threshold, assessment, signals
+
+
+def _samples_plants(spec) -> bool:
+    """Whether the assessment samples plants from the declared uncertainty (:func:`_under_uncertainty`)."""
+    from fdi_cli.model.uncertainty import get_uncertainty
+
+    unc = get_uncertainty(spec.plant)
+    return unc is not None and unc.kind != "stochastic" and (spec.simulation or {}).get("plant") != "nonlinear"
 
 
 def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensitive: dict) -> tuple[dict, dict] | None:
@@ -444,16 +464,95 @@ def run_check(spec) -> dict | None:
     return check_plant(spec.plant)
 
 
-def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True, progress=None) -> Outcome:
+#: Monte Carlo runs per candidate of the design selection (at most the spec's runs); the winner is re-assessed
+#: with the full runs
+SELECTION_RUNS = 50
+#: the selection's ranking, in words (select_method)
+SELECTION_RULE = ("requirements met first, then fewer failed requirements, then more scenarios detected, then the "
+                  "higher mean FDR, then the shorter median detection delay, then book order")
+
+
+def _selection_key(row: dict) -> tuple:
+    delay = row["median_delay"]
+    return (not row["requirements_met"], row["failed_requirements"], -row["detected"], -row["mean_fdr"],
+            math.inf if delay is None else delay)
+
+
+_KEY_WORDS = ("it meets the requirements", "fewer requirements fail", "more scenarios are detected",
+              "its mean FDR is higher", "its median detection delay is shorter")
+
+
+def select_method(spec, seed=None, include_expensive: bool = False, say=None) -> tuple[str, dict]:
+    """Objective-driven default design (a spec without a method): every candidate method
+    (:func:`~fdi_cli.design.registry.candidate_methods`) is designed with its default options and assessed on the
+    spec's scenarios with the same seed and threshold rule and min(SELECTION_RUNS, runs) runs; the winner ranks
+    first by SELECTION_RULE. Returns (the winner's name, ``design_selection``: candidates table, winner, reason)."""
+    from fdi_cli.design.registry import candidate_methods
+    from fdi_cli.errors import FdiError
+
+    say = say or (lambda msg: None)
+    runs = min(SELECTION_RUNS, int(spec.simulation["runs"]))
+    rows = []
+    for m in candidate_methods(spec.plant, include_expensive):
+        say(f"design selection: {m.name} ({runs} runs)")
+        row = {"method": m.name, "section": m.section, "cost": m.cost}
+        try:
+            d = design_one(spec, spec.designs[0], m.name)
+            if not d.result.generator.system.is_stable():
+                raise MethodNotApplicable(m.name, "the residual generator is unstable")
+            with np.errstate(all="ignore"):
+                _, a, _ = assess(spec, d, runs, seed)
+        except FdiError as exc:
+            rows.append({**row, "status": f"failed: {exc}"})
+            continue
+        req = check_requirements(spec, a, d)
+        verdicts = list(a["verdict"].values())
+        delays = [v["median_delay"] for v in verdicts if v["verdict"] == "detected" and v["median_delay"] is not None]
+        rows.append({**row, "status": "assessed", "requirements_met": bool(req["met"]),
+                     "failed_requirements": sum(not i["met"] for i in req["items"]),
+                     "detected": sum(v["verdict"] == "detected" for v in verdicts),
+                     "mean_fdr": float(np.mean([v["fdr"] for v in verdicts])) if verdicts else 0.0,
+                     "median_delay": float(np.median(delays)) if delays else None,
+                     "far": a["far"], "far_sampled": (a.get("far_uncertain") or {}).get("far")})
+    ranked = sorted((r for r in rows if r["status"] == "assessed"), key=_selection_key)  # stable: book order
+    if not ranked:
+        raise MethodNotApplicable("auto", "no candidate method could be designed and assessed ("
+                                  + "; ".join(f"{r['method']}: {r['status']}" for r in rows) + ")")
+    win = ranked[0]
+    if len(ranked) == 1:
+        reason = "the only candidate that could be designed and assessed"
+    else:
+        second = ranked[1]
+        kw, kr = _selection_key(win), _selection_key(second)
+        i = next((j for j in range(len(kw)) if kw[j] != kr[j]), None)
+        reason = (f"ranked above '{second['method']}' because " + _KEY_WORDS[i] if i is not None else
+                  f"tied with '{second['method']}' on every criterion, first in book order")
+    for i, r in enumerate(ranked):
+        r["rank"] = i + 1
+    return win["method"], {"candidates": rows, "winner": win["method"], "reason": reason, "runs": runs,
+                           "rule": SELECTION_RULE, "include_expensive": include_expensive}
+
+
+def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True, progress=None,
+               include_expensive: bool = False) -> Outcome:
     """Steps 1–5 of DESIGN §1 for one spec; ``progress(message)`` is called at each stage (the CLI
-    passes one that writes to a terminal's stderr)."""
+    passes one that writes to a terminal's stderr). A spec that names no method (and no ``method``) gets the
+    winner of :func:`select_method` (``include_expensive``: expensive candidates too), assessed with the full runs."""
     say = progress or (lambda msg: None)
     say("structural check")
     check = run_check(spec)
     choices = spec.designs[:1] if method else spec.designs
+    selection = None
+    if (not method and len(choices) == 1 and choices[0].method is None and simulate
+            and spec.simulation is not None):
+        method, selection = select_method(spec, seed, include_expensive, say)
     say(f"design ({', '.join(method or c.method or 'auto' for c in choices)})")
     designs = [design_one(spec, c, method, options) for c in choices]
-    out = Outcome(spec, check, designs, warnings=list(spec.warnings))
+    if selection is not None:
+        designs[0].result.notes[:0] = [f"no method named in the spec: chose '{method}' by assessing "
+                                       f"{len(selection['candidates'])} candidate methods (design selection); "
+                                       + selection["reason"]]
+    out = Outcome(spec, check, designs, warnings=list(spec.warnings), selection=selection)
     for d in designs:
         out.warnings.extend(f"[{d.label}] {w}" for w in d.result.warnings)
     if simulate and spec.simulation is not None:

@@ -94,15 +94,31 @@ class Method:
     conditions: str  # human-readable applicability conditions
     applies: Callable  # (plant) -> None if applicable, else the failed condition (str)
     design: Callable  # (plant, options: dict) -> DesignResult
-    priority: int = 0  # larger is preferred when the spec names no method
+    priority: int = 0  # larger is preferred when the spec names no method and has no simulation to assess
     uses_uncertainty: bool = False  # designs for the declared model uncertainty (Ch. 8)
     aliases: tuple[str, ...] = ()  # former names, still accepted in specs and on the command line
     chapter: int = 0  # set by the registry from the method's family
     family: str = ""  # set by the registry: the subpackage of fdi_cli.design
+    cost: str = ""  # set by the registry (method_cost): cheap | moderate | expensive
 
     @property
     def section_number(self) -> tuple[int, ...]:
         return section_number(self.section)
+
+
+#: the cost of designing a method, by family: Ch. 5 closed formulas and pole placement are cheap; Ch. 8 robust designs
+#: (LMIs, Riccati iterations over the uncertainty) are expensive; everything else is moderate unless listed in
+#: EXPENSIVE_METHODS (LMI-based designs of other chapters)
+FAMILY_COST = {"observer_parity": "cheap", "robust": "expensive"}
+EXPENSIVE_METHODS = ("hinf-to-hminus-lmi", "h2-to-hminus", "h2-to-h2")
+COSTS = ("cheap", "moderate", "expensive")
+#: chapters whose methods design a residual generator for detection: the candidates of an objective-driven default
+#: design (Ch. 13 isolation banks and Ch. 14 identification filters serve other objectives and are named explicitly)
+DETECTION_CHAPTERS = (5, 6, 7, 8, 12)
+
+
+def method_cost(name: str, family: str) -> str:
+    return "expensive" if name in EXPENSIVE_METHODS else FAMILY_COST.get(family, "moderate")
 
 
 @lru_cache(maxsize=1)
@@ -111,7 +127,7 @@ def _registered() -> tuple[Method, ...]:
     for fam in FAMILIES:
         for mod in fam.modules:
             for m in importlib.import_module(mod).METHODS:
-                out.append(replace(m, chapter=fam.chapter, family=fam.name))
+                out.append(replace(m, chapter=fam.chapter, family=fam.name, cost=method_cost(m.name, fam.name)))
     out.sort(key=lambda m: (m.chapter, m.section_number))
     names = [n for m in out for n in (m.name, *m.aliases)]
     dup = {n for n in names if names.count(n) > 1}
@@ -163,9 +179,17 @@ def applicable_methods(plant) -> list[Method]:
     return [m for m in all_methods() if m.applies(plant) is None]
 
 
+def candidate_methods(plant, include_expensive: bool = False) -> list[Method]:
+    """The applicable detection methods (chapters DETECTION_CHAPTERS) of an objective-driven default design, in book
+    order: cheap and moderate ones, or all with ``include_expensive``."""
+    return [m for m in applicable_methods(plant) if m.chapter in DETECTION_CHAPTERS
+            and (include_expensive or m.cost != "expensive")]
+
+
 def choose_method(plant) -> Method:
     """The best applicable method (highest priority; among equals the first in book order) for a spec
-    that names none."""
+    that names none and has no simulation section to assess candidates on (the pipeline's objective-driven
+    selection decides otherwise)."""
     ok = sorted(applicable_methods(plant), key=lambda m: -m.priority)
     if not ok:
         reasons = "; ".join(f"{m.name}: {m.applies(plant)}" for m in all_methods())

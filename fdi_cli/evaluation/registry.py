@@ -36,6 +36,8 @@ class ThresholdContext:
     uncertainty: dict | None = None  # the spec's uncertainty section (kind + matrices)
     plant_input: np.ndarray | None = None  # (N, k_u) plant input u of a fault-free run (differs from
     #                                        known_input in closed loop, where that is the reference)
+    fault_free_sampled: Callable | None = None  # (runs, stream) -> Runs on plants sampled from the declared
+    #                                             norm-bounded/polytopic/parametric uncertainty; None without one
 
 
 @dataclass(frozen=True)

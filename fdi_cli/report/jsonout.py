@@ -81,6 +81,7 @@ def result_json(out, report_paths: dict | None = None) -> dict:
         "requirements_declared": bool(out.requirements["declared"]) if out.requirements else False,
         "warnings": out.warnings,
         "integrated_comparison": out.comparison,
+        "design_selection": out.selection,
         "report": report_paths or {},
         "versions": versions(),
     }

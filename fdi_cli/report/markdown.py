@@ -103,6 +103,7 @@ def render(out, result: dict, figures: dict) -> str:
         L += [f"![fault transfer matrices]({figures['fault_transfer']})", ""]
 
     L += ["## Design", ""]
+    L += _selection_section(result.get("design_selection"))
     if len(result["designs"]) > 1:
         L += ["Designs side by side (indices from each generator composed with the plant; H− by frequency "
               "sweep). The first design is the one assessed below.", ""]
@@ -260,6 +261,22 @@ def render(out, result: dict, figures: dict) -> str:
     L += ["## Reproduce", "", f"`fdi design {spec.file} --seed {a['seed'] if a else 1}` with "
           + ", ".join(f"{k} {val}" for k, val in v.items()) + ".", ""]
     return "\n".join(L)
+
+
+def _selection_section(sel: dict | None) -> list[str]:
+    """The objective-driven default design: every candidate's assessment and why the winner won."""
+    if not sel:
+        return []
+    L = [f"No method named in the spec: {len(sel['candidates'])} candidate methods (cheap and moderate cost"
+         + (", expensive too" if sel["include_expensive"] else "") + f") designed with default options and "
+         f"assessed on the spec's scenarios with {sel['runs']} runs each (same seed and threshold rule); ranking: "
+         f"{sel['rule']}. The winner, **{sel['winner']}**, {sel['reason']}; it is re-assessed below with the full "
+         "runs.", ""]
+    rows = [[r.get("rank", "–"), r["method"], r["cost"], r.get("requirements_met"), r.get("failed_requirements"),
+             r.get("detected"), r.get("mean_fdr"), r.get("median_delay"), r.get("far"), r.get("far_sampled"),
+             "" if r["status"] == "assessed" else r["status"]] for r in sel["candidates"]]
+    return L + _table(["rank", "method", "cost", "requirements met", "failed", "detected", "mean FDR",
+                       "median delay [s]", "FAR", "FAR sampled", "not assessed"], rows)
 
 
 def _constant_size(entry: dict | None):

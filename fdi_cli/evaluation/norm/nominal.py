@@ -21,7 +21,7 @@ import numpy as np
 from fdi_cli.errors import NumericsError
 from fdi_cli.evaluation.registry import ThresholdMethod
 from fdi_cli.numerics.statespace import SS
-from fdi_cli.spec.schema import Map
+from fdi_cli.spec.schema import F, Map, Str
 
 
 def peak_gain_bound(sys: SS, rtol: float = 1e-4) -> float:
@@ -179,12 +179,27 @@ def _norm(ctx) -> dict:
 def _simulation(ctx) -> dict:
     # enough independent runs that the (1 − α) order statistic is well inside the sample
     runs = int(ctx.options.get("runs") or max(ctx.default_runs, math.ceil(5 / ctx.far)))
-    base = ctx.fault_free(runs, 2)
-    qt = quantile_threshold(ctx.evaluate(base.r).max(axis=1), ctx.far)
-    return {**qt, "far_target": ctx.far,
+    sampled = ctx.options.get("plants") == "sampled"
+    if sampled and ctx.fault_free_sampled is None:
+        raise NumericsError("threshold option plants: sampled needs a norm-bounded, polytopic or parametric "
+                            "uncertainty section and the linear model simulated")
+    if sampled:
+        with np.errstate(all="ignore"):  # a sampled plant may be unstable: its runs diverge and count as alarms
+            J = ctx.evaluate(ctx.fault_free_sampled(runs, SAMPLED_THRESHOLD_STREAM).r)
+        run_max = np.where(np.isfinite(J).all(axis=1), J.max(axis=1), np.inf)
+    else:
+        run_max = ctx.evaluate(ctx.fault_free(runs, 2).r).max(axis=1)
+    qt = quantile_threshold(run_max, ctx.far)
+    where = ("on plants sampled from the declared uncertainty (vertices first; Ding 2008, Sec. 11.3: the FAR over "
+             "the uncertainty as a probability)" if sampled else "on the nominal plant")
+    return {**qt, "far_target": ctx.far, "plants": "sampled" if sampled else "nominal",
             "basis": "empirical (1 − FAR) quantile of the per-run maximum of J over fault-free runs independent "
-                     "of the assessment runs"}
+                     f"of the assessment runs, {where}"}
 
+
+#: random stream of the fault-free runs on sampled plants that set a ``plants: sampled`` simulation threshold
+#: (the assessment's sampled runs use another)
+SAMPLED_THRESHOLD_STREAM = 12
 
 THRESHOLDS = [
     ThresholdMethod("norm", "Ding 2008, Sec. 9.4–9.6 (nominal plant)",
@@ -192,5 +207,8 @@ THRESHOLDS = [
                     Map({}), _norm),
     ThresholdMethod("simulation", "empirical (Monte Carlo) threshold",
                     "(1 − FAR) order statistic of fault-free per-run maxima of J, with its 99 % FAR interval",
-                    Map({}), _simulation, needs_simulation=True),
+                    Map({"plants": F(Str("fault-free runs on the nominal plant, or on plants sampled from the declared "
+                                         "uncertainty (the FAR then holds over the uncertainty)",
+                                         enum=["nominal", "sampled"]), default="nominal")}),
+                    _simulation, needs_simulation=True),
 ]
