@@ -323,12 +323,13 @@ def methods(name, as_json):
 def _method_row(m) -> dict:
     return {"name": m.name, "chapter": m.chapter, "family": m.family, "section": m.section,
             "section_number": list(m.section_number), "summary": m.summary, "conditions": m.conditions,
-            "options": {k: f.node.doc or "" for k, f in m.options.fields.items()}, "aliases": list(m.aliases)}
+            "options": {k: f.node.doc or "" for k, f in m.options.fields.items()}, "aliases": list(m.aliases),
+            "cost": m.cost}
 
 
 def _method_entry(r: dict) -> str:
     lines = [r["name"] + (f"  (also: {', '.join(r['aliases'])})" if r["aliases"] else ""),
-             f"    {r['section']}  [Ch. {r['chapter']}, family {r['family']}]",
+             f"    {r['section']}  [Ch. {r['chapter']}, family {r['family']}, cost {r['cost']}]",
              f"    {r['summary']}", f"    applies when: {r['conditions']}"]
     lines += [f"    option {k}: {doc}" for k, doc in r["options"].items()] or ["    no options"]
     return "\n".join(lines)

@@ -169,10 +169,17 @@ simulation:
     - {name: actuator_offset, fault: f_A, shape: step, start: 10.0, magnitude: 0.2}           # Example 6.4: "faults after the 10th second"; magnitude assumed
     - {name: position_sensor_drift, fault: f_S1, shape: ramp, start: 15.0, slope: 0.05}       # assumed
 
-# Regression gate for `fdi batch` (CI). Measured with seeds 1 and 2: FAR 0 (norm threshold), every scenario
-# detected in every run, mean delays <= 0.111 s (the drift needs a few samples to exceed the threshold).
+# Requirements from the user's side (Examples 5.4, 9.3): every sensor and actuator fault of the scenarios detected in
+# every run within half a second (the pendulum falls within about a second of a wrong feedback), and no false alarm
+# for any friction within Example 9.3's bound (J_th,peak,peak: FAR 0 by construction on the nominal plant).
+# far_on: nominal. The norm-bounded uncertainty (3.59), sigma_max(Delta) <= 1.7221, has no threshold in fdi that bounds
+# the residual: norm-lmi, generator and randomized need the open-loop plant to be stable (LIP100 is not; the book
+# uses the closed loop, Sec. 9.4), and a simulation threshold over sampled plants fails because more than 5 % of the
+# sampled closed loops are unstable (derived). The FAR and the verdicts on the sampled plants are in the report
+# (every run alarms there: the model error through the loop is far above the friction-only threshold).
 requirements:
   far: 0.0
+  far_on: nominal
   fdr: 0.99
   max_delay: 0.5
 

@@ -180,12 +180,20 @@ simulation:
     - {name: plug_13_half, fault: theta_A4, shape: step, start: 100.0, magnitude: -0.5} # assumed
     - {name: sensor2_drift, fault: f2, shape: ramp, start: 100.0, slope: 0.01}          # assumed: drift of 0.01 cm/s (Sec. 3.5)
 
-# Regression gate for `fdi batch` (CI). The threshold is set for FAR 0.01; with 200 assessment runs the 99 %
-# binomial upper limit around 0.01 is about 0.035, hence 0.04. Measured with seeds 1 and 2: the 5 cm sensor
-# offset is detected in every run at once. The pump, leak, plugging and drift scenarios stay at FDR ~ FAR in this
-# noise (Example 10.1's covariances): no claim is made for them.
+# Requirements from the user's side (Examples 10.1 / 11.1): the 5 cm offset of level sensor 1 detected at once,
+# with about one false alarm per hundred runs (threshold for FAR 0.01; with 200 assessment runs the 99 % binomial
+# upper limit around 0.01 is about 0.035, hence 0.04).
+# far_on: nominal. The uncertainty (3.67) as printed, sigma_max(Delta) <= 1.362 with Delta A = Delta A, admits
+# plants with (I + Delta) A unstable: 29 % of the plants sampled from it have a rising level mode (derived), on
+# which every residual runs away. A FAR on those plants measures their instability, not the threshold; the report
+# still shows the FAR and the verdicts on the sampled plants.
+# Not required, because Example 10.1's process noise (Sigma_eta = 0.1 I3 per sample) hides them (the report gives
+# the smallest detectable sizes): the pump loss (-10 cm^3/s; smallest detectable step ~1.7e3 cm^3/s, above the pump's
+# range), the leak and the plugging (multiplicative, small in the linear model), and the sensor-2 drift (0.01 cm/s
+# reaches the smallest detectable step of ~8 cm only ~830 s after its onset, 500 s are simulated).
 requirements:
   far: 0.04
+  far_on: nominal
   fdr: {sensor1_offset_5cm: 0.95}
   max_delay: {sensor1_offset_5cm: 1.0}
 

@@ -1,0 +1,26 @@
+"""Each bundled benchmark's default design meets its declared requirements (issue #19, item 6), with the spec's own
+runs scaled by FDI_SLOW_BUDGET (all of them at budget 1), and reports a smallest detectable size per additive fault."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from fdi_cli.pipeline import run_design
+from fdi_cli.spec import load_spec
+
+BUDGET = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
+BENCHMARKS = ["dc_motor", "ehsa", "inverted_pendulum", "three_tank", "vehicle_lateral"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", BENCHMARKS)
+def test_default_design_meets_the_requirements(name):
+    spec = load_spec(name)
+    out = run_design(spec, runs=max(50, int(spec.simulation["runs"] * min(BUDGET, 1.0))))
+    assert out.requirements["declared"]
+    failed = [i for i in out.requirements["items"] if not i["met"]]
+    assert not failed, failed
+    sizes = out.primary.smallest_detectable
+    assert set(sizes) == {f.name for f in spec.plant.additive_faults}
