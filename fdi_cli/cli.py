@@ -124,7 +124,9 @@ def main():
 @click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs, help="Monte Carlo runs (overrides the spec)")
 @click.option("--seed", type=click.IntRange(min=0), help="random seed (overrides the spec)")
 @click.option("--json", "as_json", is_flag=True, help="write only result JSON to stdout")
-def design(spec, method, overrides, out_dir, runs, seed, as_json):
+@click.option("--all-methods", "all_methods", is_flag=True,
+              help="a spec without a method: assess expensive candidate methods (LMI-based, Ch. 8) too")
+def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods):
     """Check, design, threshold, simulate and write the report for SPEC."""
 
     def go():
@@ -137,7 +139,8 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json):
         folder = check_out_folder(Path(out_dir) if out_dir else Path("reports") / s.name)
         opts = _parse_overrides(overrides)
         progress = _progress(as_json)
-        out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress)
+        out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress,
+                         include_expensive=all_methods)
         if progress:
             progress(f"report → {folder}")
         result = write_report(out, folder)
@@ -164,6 +167,10 @@ def _print_summary(result: dict) -> None:
     d = result["design"]
     click.echo(f"{result['spec']}: method {d['method']} (order {d['order']}, {d['domain']}, "
                f"{'stable' if d['stable'] else 'UNSTABLE'})")
+    sel = result.get("design_selection")
+    if sel:
+        click.echo(f"  design selection: '{sel['winner']}' of {len(sel['candidates'])} candidates "
+                   f"({sel['runs']} runs each): {sel['reason']}")
     click.echo(f"  requirements: {requirement_status(result['requirements_declared'], result['requirements'], result['threshold'])}")
     for w in result["warnings"]:
         click.echo(f"  warning: {w}")
@@ -172,12 +179,19 @@ def _print_summary(result: dict) -> None:
         click.echo(f"  threshold ({th['method']}, {th['function']}, window {th['window']:g} s): {th['value']:.6g}")
     a = result.get("assessment")
     if a:
-        click.echo(f"  FAR {a['far']:.4g} over {a['runs']} runs (seed {a['seed']}); verdicts at level "
-                   f"{a['verdict_level']:g}")
+        fu = a.get("far_uncertain")
+        click.echo(f"  FAR {a['far']:.4g} over {a['runs']} runs (seed {a['seed']})"
+                   + (f", {fu['far']:.4g} on {fu['plants']} sampled plants" if fu else "")
+                   + f"; verdicts at level {a['verdict_level']:g}")
+        sizes = d.get("smallest_detectable") or {}
         for name, v in a["verdict"].items():
             delay = "–" if v["median_delay"] is None else f"{v['median_delay']:.4g} s"
             onset = f", {v['runs_in_alarm_at_onset']} in alarm at onset" if v["runs_in_alarm_at_onset"] else ""
-            click.echo(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}")
+            size = sizes.get(a["scenarios"][name]["fault"]) or {}
+            smallest = "".join(f"  smallest detectable {what} {x:.3g}" for what, x in
+                               (("step", (size.get("step") or {}).get("magnitude")), ("constant", size.get("constant")))
+                               if x is not None)
+            click.echo(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}{smallest}")
 
 
 @main.command()
@@ -320,12 +334,13 @@ def methods(name, as_json):
 def _method_row(m) -> dict:
     return {"name": m.name, "chapter": m.chapter, "family": m.family, "section": m.section,
             "section_number": list(m.section_number), "summary": m.summary, "conditions": m.conditions,
-            "options": {k: f.node.doc or "" for k, f in m.options.fields.items()}, "aliases": list(m.aliases)}
+            "options": {k: f.node.doc or "" for k, f in m.options.fields.items()}, "aliases": list(m.aliases),
+            "cost": m.cost}
 
 
 def _method_entry(r: dict) -> str:
     lines = [r["name"] + (f"  (also: {', '.join(r['aliases'])})" if r["aliases"] else ""),
-             f"    {r['section']}  [Ch. {r['chapter']}, family {r['family']}]",
+             f"    {r['section']}  [Ch. {r['chapter']}, family {r['family']}, cost {r['cost']}]",
              f"    {r['summary']}", f"    applies when: {r['conditions']}"]
     lines += [f"    option {k}: {doc}" for k, doc in r["options"].items()] or ["    no options"]
     return "\n".join(lines)

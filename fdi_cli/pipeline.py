@@ -18,6 +18,10 @@ U_DECOUPLING_RTOL = 1e-9
 #: ‖R_f‖ over the size of the uncancelled terms |R_y||G_yf|) exceeds this; below it the transfer is a numerical
 #: cancellation and the fault's verdict is "not detectable by this design"
 SENSITIVITY_RTOL = 1e-8
+#: requirements.far_on when the spec does not set it: the FAR requirement holds on the nominal and the sampled plants
+FAR_ON_DEFAULT = "both"
+#: plants sampled for a ``plants: sampled`` simulation threshold (each gets runs / plants fault-free runs)
+THRESHOLD_SAMPLED_PLANTS = 100
 
 
 @dataclass
@@ -26,6 +30,7 @@ class DesignOutcome:
     result: object  # DesignResult
     form: object  # InternalForm
     plant_used: object  # plant in the generator's domain
+    smallest_detectable: dict | None = None  # fault -> sizes the threshold guarantees to detect (detectable.py)
 
 
 @dataclass
@@ -39,6 +44,7 @@ class Outcome:
     signals: dict = field(default_factory=dict)  # arrays for the plots
     warnings: list[str] = field(default_factory=list)
     comparison: dict | None = None  # integrated design: detection per fault at the same FAR (Ch. 12)
+    selection: dict | None = None  # objective-driven default design: the candidates' table (select_method)
 
     @property
     def primary(self) -> DesignOutcome:
@@ -57,8 +63,8 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     notes = []
     if name is None:
         method = choose_method(plant)
-        notes.append(f"no method named in the spec: chose '{method.name}' ({method.section}), the best "
-                     "applicable method in the registry")
+        notes.append(f"no method named in the spec and no simulation to assess candidates on: chose "
+                     f"'{method.name}' ({method.section}), the applicable method of highest registry priority")
     else:
         try:
             method = get_method(name)
@@ -209,6 +215,14 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     def independent_runs(count: int, stream: int):
         return fault_free_runs(SimulationSetup(plant, spec.controller, gen, sim, int(count), seed, ts), stream)[0]
 
+    def sampled_runs(count: int, stream: int):
+        from fdi_cli.model.uncertainty import get_uncertainty
+        from fdi_cli.simulate.uncertain import sampled_plant_runs
+
+        sub = SimulationSetup(plant, spec.controller, gen, sim, int(count), seed, ts)
+        with np.errstate(all="ignore"):
+            return sampled_plant_runs(sub, get_uncertainty(plant), min(int(count), THRESHOLD_SAMPLED_PLANTS), stream)
+
     base, asm, exo = fault_free_runs(setup, stream=1)
     method = get_threshold(th_spec["method"])
     opts = validate_options(method.options, th_spec.get("options") or {}, "evaluation.threshold", spec.context)
@@ -218,7 +232,8 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
                            window_measure=nw if plant.discrete else window_s, options=opts, far=th_spec.get("far"),
                            evaluate=J_of, fault_free=independent_runs, known_input=exo.common, t=base.t,
                            default_runs=n_runs, seed=seed, uncertainty=spec.uncertainty,
-                           plant_input=base.u0 if spec.controller is not None else exo.common)
+                           plant_input=base.u0 if spec.controller is not None else exo.common,
+                           fault_free_sampled=sampled_runs if _samples_plants(spec) else None)
     threshold = {"function": function, "window": window_s, "window_samples": nw, "method": method.name,
                  "section": method.section}
     computed = method.compute(ctx)
@@ -296,6 +311,14 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     return threshold, assessment, signals
 
 
+def _samples_plants(spec) -> bool:
+    """Whether the assessment samples plants from the declared uncertainty (:func:`_under_uncertainty`)."""
+    from fdi_cli.model.uncertainty import get_uncertainty
+
+    unc = get_uncertainty(spec.plant)
+    return unc is not None and unc.kind != "stochastic" and (spec.simulation or {}).get("plant") != "nonlinear"
+
+
 def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensitive: dict) -> tuple[dict, dict] | None:
     """FAR of fault-free runs, and FDR / detection delays of every fault scenario on the same runs, spread over
     plants sampled from the declared norm-bounded, polytopic or parametric uncertainty (vertices first), with the
@@ -352,6 +375,36 @@ def _group_thresholds(outcome, plant, method: str, th_spec, ctx, independent_run
     return [max(float(t) * margin, floor) for t in ths]
 
 
+def smallest_detectable_sizes(spec, outcome: DesignOutcome, threshold: dict | None) -> dict:
+    """Per additive fault, the smallest constant and sinusoidal sizes the threshold guarantees to detect
+    (:mod:`fdi_cli.evaluation.detectable`). ``threshold`` is the assessed design's; a design shown beside it
+    (``threshold`` None) gets its own nominal norm threshold Σ_g γ_g δ_g when every disturbance is bounded and
+    no noise is declared, else no sizes."""
+    from fdi_cli.evaluation.detectable import CONSTANT_FUNCTIONS, fault_free_bound, smallest_detectable
+    from fdi_cli.evaluation.functions import evaluate
+    from fdi_cli.simulate.montecarlo import window_samples
+
+    plant, function = spec.plant, spec.evaluation["function"]
+    nw = window_samples(spec.evaluation.get("window"), plant.ts)
+    ev_opts = spec.evaluation.get("options") or {}
+    sim = spec.simulation or {}
+    duration = float(sim["duration"]) * (plant.ts if plant.discrete else 1.0) if sim else None
+    if threshold is not None:
+        J_th, bound = float(threshold["value"]), fault_free_bound(threshold)
+    elif (function in CONSTANT_FUNCTIONS and plant.Qw is None and plant.Rv is None
+          and all(g.bound is not None for g in plant.disturbances) and outcome.result.generator.system.is_stable()):
+        from fdi_cli.evaluation.norm.nominal import norm_threshold
+
+        J_th = float(norm_threshold(outcome.form, plant, function, nw if plant.discrete else nw * plant.ts)["value"])
+        bound = (J_th, "every disturbance within its bound (nominal plant; this design's own norm threshold, "
+                       "not the assessed one)")
+    else:
+        J_th, bound = 0.0, None
+    return smallest_detectable(plant, outcome.form, function, J_th, bound, duration,
+                               outcome.result.indices.get("sensitive_to", {}),
+                               lambda r: evaluate(r, function, nw, ev_opts))
+
+
 def _per_scenario(req, scenario: str, fault: str):
     """A requirement given for all scenarios (a number) or by scenario or fault name (a mapping)."""
     if isinstance(req, dict):
@@ -364,18 +417,22 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
 
     ``declared`` says whether the spec states any requirement. A FAR requirement is checked on the nominal plant
     (item ``far``) and, when the assessment also ran on plants sampled from a declared uncertainty
-    (``_under_uncertainty``), on those (item ``far[sampled plants]``). A simulated fault the design cannot see
-    adds a failed ``detectable[f]`` item whether or not requirements are declared."""
+    (``_under_uncertainty``), on those (item ``far[sampled plants]``); ``requirements.far_on`` (nominal, sampled,
+    both; default both) keeps one of the two. With ``far_on: sampled`` and no sampled plants (no norm-bounded,
+    polytopic or parametric uncertainty) the FAR requirement is checked on the nominal plant, the only one
+    assessed. A simulated fault the design cannot see adds a failed ``detectable[f]`` item whether or not
+    requirements are declared."""
     req = spec.requirements or {}
     items = []
     if assessment is not None:
-        if req.get("far") is not None:
+        far_on = req.get("far_on") or FAR_ON_DEFAULT
+        fu = assessment.get("far_uncertain")
+        if req.get("far") is not None and (far_on != "sampled" or fu is None):
             items.append({"what": "far", "required": f"<= {req['far']}", "achieved": assessment["far"],
                           "met": assessment["far"] <= req["far"]})
-            fu = assessment.get("far_uncertain")
-            if fu is not None:
-                items.append({"what": "far[sampled plants]", "required": f"<= {req['far']}", "achieved": fu["far"],
-                              "met": fu["far"] <= req["far"]})
+        if req.get("far") is not None and far_on != "nominal" and fu is not None:
+            items.append({"what": "far[sampled plants]", "required": f"<= {req['far']}", "achieved": fu["far"],
+                          "met": fu["far"] <= req["far"]})
         for name, sc in assessment["scenarios"].items():
             need = _per_scenario(req.get("fdr"), name, sc["fault"])
             if need is not None:
@@ -393,7 +450,7 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
             undetectable.append(sc["fault"])
     for f in sorted(set(undetectable)):
         items.append({"what": f"detectable[{f}]", "required": "R_f != 0", "achieved": "R_f = 0", "met": False})
-    declared = any(v is not None for v in req.values())
+    declared = any(v is not None for k, v in req.items() if k != "far_on")
     return {"declared": declared, "met": all(i["met"] for i in items), "items": items}
 
 
@@ -407,16 +464,95 @@ def run_check(spec) -> dict | None:
     return check_plant(spec.plant)
 
 
-def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True, progress=None) -> Outcome:
+#: Monte Carlo runs per candidate of the design selection (at most the spec's runs); the winner is re-assessed
+#: with the full runs
+SELECTION_RUNS = 50
+#: the selection's ranking, in words (select_method)
+SELECTION_RULE = ("requirements met first, then fewer failed requirements, then more scenarios detected, then the "
+                  "higher mean FDR, then the shorter median detection delay, then book order")
+
+
+def _selection_key(row: dict) -> tuple:
+    delay = row["median_delay"]
+    return (not row["requirements_met"], row["failed_requirements"], -row["detected"], -row["mean_fdr"],
+            math.inf if delay is None else delay)
+
+
+_KEY_WORDS = ("it meets the requirements", "fewer requirements fail", "more scenarios are detected",
+              "its mean FDR is higher", "its median detection delay is shorter")
+
+
+def select_method(spec, seed=None, include_expensive: bool = False, say=None) -> tuple[str, dict]:
+    """Objective-driven default design (a spec without a method): every candidate method
+    (:func:`~fdi_cli.design.registry.candidate_methods`) is designed with its default options and assessed on the
+    spec's scenarios with the same seed and threshold rule and min(SELECTION_RUNS, runs) runs; the winner ranks
+    first by SELECTION_RULE. Returns (the winner's name, ``design_selection``: candidates table, winner, reason)."""
+    from fdi_cli.design.registry import candidate_methods
+    from fdi_cli.errors import FdiError
+
+    say = say or (lambda msg: None)
+    runs = min(SELECTION_RUNS, int(spec.simulation["runs"]))
+    rows = []
+    for m in candidate_methods(spec.plant, include_expensive):
+        say(f"design selection: {m.name} ({runs} runs)")
+        row = {"method": m.name, "section": m.section, "cost": m.cost}
+        try:
+            d = design_one(spec, spec.designs[0], m.name)
+            if not d.result.generator.system.is_stable():
+                raise MethodNotApplicable(m.name, "the residual generator is unstable")
+            with np.errstate(all="ignore"):
+                _, a, _ = assess(spec, d, runs, seed)
+        except FdiError as exc:
+            rows.append({**row, "status": f"failed: {exc}"})
+            continue
+        req = check_requirements(spec, a, d)
+        verdicts = list(a["verdict"].values())
+        delays = [v["median_delay"] for v in verdicts if v["verdict"] == "detected" and v["median_delay"] is not None]
+        rows.append({**row, "status": "assessed", "requirements_met": bool(req["met"]),
+                     "failed_requirements": sum(not i["met"] for i in req["items"]),
+                     "detected": sum(v["verdict"] == "detected" for v in verdicts),
+                     "mean_fdr": float(np.mean([v["fdr"] for v in verdicts])) if verdicts else 0.0,
+                     "median_delay": float(np.median(delays)) if delays else None,
+                     "far": a["far"], "far_sampled": (a.get("far_uncertain") or {}).get("far")})
+    ranked = sorted((r for r in rows if r["status"] == "assessed"), key=_selection_key)  # stable: book order
+    if not ranked:
+        raise MethodNotApplicable("auto", "no candidate method could be designed and assessed ("
+                                  + "; ".join(f"{r['method']}: {r['status']}" for r in rows) + ")")
+    win = ranked[0]
+    if len(ranked) == 1:
+        reason = "the only candidate that could be designed and assessed"
+    else:
+        second = ranked[1]
+        kw, kr = _selection_key(win), _selection_key(second)
+        i = next((j for j in range(len(kw)) if kw[j] != kr[j]), None)
+        reason = (f"ranked above '{second['method']}' because " + _KEY_WORDS[i] if i is not None else
+                  f"tied with '{second['method']}' on every criterion, first in book order")
+    for i, r in enumerate(ranked):
+        r["rank"] = i + 1
+    return win["method"], {"candidates": rows, "winner": win["method"], "reason": reason, "runs": runs,
+                           "rule": SELECTION_RULE, "include_expensive": include_expensive}
+
+
+def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True, progress=None,
+               include_expensive: bool = False) -> Outcome:
     """Steps 1–5 of DESIGN §1 for one spec; ``progress(message)`` is called at each stage (the CLI
-    passes one that writes to a terminal's stderr)."""
+    passes one that writes to a terminal's stderr). A spec that names no method (and no ``method``) gets the
+    winner of :func:`select_method` (``include_expensive``: expensive candidates too), assessed with the full runs."""
     say = progress or (lambda msg: None)
     say("structural check")
     check = run_check(spec)
     choices = spec.designs[:1] if method else spec.designs
+    selection = None
+    if (not method and len(choices) == 1 and choices[0].method is None and simulate
+            and spec.simulation is not None):
+        method, selection = select_method(spec, seed, include_expensive, say)
     say(f"design ({', '.join(method or c.method or 'auto' for c in choices)})")
     designs = [design_one(spec, c, method, options) for c in choices]
-    out = Outcome(spec, check, designs, warnings=list(spec.warnings))
+    if selection is not None:
+        designs[0].result.notes[:0] = [f"no method named in the spec: chose '{method}' by assessing "
+                                       f"{len(selection['candidates'])} candidate methods (design selection); "
+                                       + selection["reason"]]
+    out = Outcome(spec, check, designs, warnings=list(spec.warnings), selection=selection)
     for d in designs:
         out.warnings.extend(f"[{d.label}] {w}" for w in d.result.warnings)
     if simulate and spec.simulation is not None:
@@ -428,6 +564,8 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
         from fdi_cli.report.status import assessment_warnings
 
         out.warnings.extend(assessment_warnings(out.threshold, out.assessment))
+        for i, d in enumerate(designs):
+            d.smallest_detectable = smallest_detectable_sizes(spec, d, out.threshold if i == 0 else None)
     out.requirements = check_requirements(spec, out.assessment, designs[0])
     integrated = next((d for d in designs if d.result.generator.method == "integrated"), None)
     if integrated is not None:  # Ding 2008, Sec. 12.2.4: the same FAR for every method, who detects what

@@ -61,7 +61,7 @@ def design_json(d) -> dict:
         "residuals": list(g.residuals), "groups": g.groups, "signatures": g.signatures, "estimates": g.estimates,
         "indices": d.result.indices, "checks": d.result.checks,
         "matrices": {k: v for k, v in g.matrices.items() if np.size(v) <= MATRIX_JSON_MAX},
-        "warnings": d.result.warnings, "notes": d.result.notes,
+        "warnings": d.result.warnings, "notes": d.result.notes, "smallest_detectable": d.smallest_detectable,
     })
 
 
@@ -81,6 +81,7 @@ def result_json(out, report_paths: dict | None = None) -> dict:
         "requirements_declared": bool(out.requirements["declared"]) if out.requirements else False,
         "warnings": out.warnings,
         "integrated_comparison": out.comparison,
+        "design_selection": out.selection,
         "report": report_paths or {},
         "versions": versions(),
     }
