@@ -67,6 +67,7 @@ def run_one(path: str, folder: str, runs: int | None, note: str | None = None) -
         out = run_design(s, runs=runs)
         res = write_report(out, Path(folder))
         row["method"] = res["design"]["method"]
+        row["qualified"] = res.get("requirements_qualified") or []
         if res["threshold"]:
             row["threshold"] = res["threshold"]["value"]
             row["at_rounding_level"] = res["threshold"]["at_rounding_level"]
@@ -186,19 +187,24 @@ def summary_table(rows) -> str:
             lines.append(f"    requirement not met: {w}")
         if r.get("at_rounding_level"):
             lines.append("    threshold at rounding level: FAR and detections rest on an exact simulation of the model")
+        for q in r.get("qualified") or []:
+            lines.append(f"    met, but {q}")
     ok = sum(1 for r in rows if r["exit_code"] == 0)
     lines.append(f"{ok} passed, {len(rows) - ok} failed")
     return "\n".join(lines)
 
 
 def _requirement_cell(row) -> str:
-    """"ok" only for declared requirements that are all met; "none" when the spec declares none (and nothing
-    implicit failed); "FAIL" when any failed; "–" when the spec did not run."""
+    """"ok" only for declared requirements that are all met ("ok*" when that is qualified: a threshold at
+    rounding level, a FAR checked on the nominal plant only; the lines below the row say how); "none" when the
+    spec declares none (and nothing implicit failed); "FAIL" when any failed; "–" when the spec did not run."""
     if row["requirements_met"] is None:
         return "–"
     if not row["requirements_met"]:
         return "FAIL"
-    return "ok" if row.get("requirements_declared") else "none"
+    if not row.get("requirements_declared"):
+        return "none"
+    return "ok*" if row.get("qualified") or row.get("at_rounding_level") else "ok"
 
 
 def write_junit(rows, path: Path) -> None:

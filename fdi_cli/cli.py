@@ -171,7 +171,7 @@ def _print_summary(result: dict) -> None:
     if sel:
         click.echo(f"  design selection: '{sel['winner']}' of {len(sel['candidates'])} candidates "
                    f"({sel['runs']} runs each): {sel['reason']}")
-    click.echo(f"  requirements: {requirement_status(result['requirements_declared'], result['requirements'], result['threshold'])}")
+    click.echo(f"  requirements: {requirement_status(result)}")
     for w in result["warnings"]:
         click.echo(f"  warning: {w}")
     th = result.get("threshold")

@@ -420,10 +420,11 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
     (``_under_uncertainty``), on those (item ``far[sampled plants]``); ``requirements.far_on`` (nominal, sampled,
     both; default both) keeps one of the two. With ``far_on: sampled`` and no sampled plants (no norm-bounded,
     polytopic or parametric uncertainty) the FAR requirement is checked on the nominal plant, the only one
-    assessed. A simulated fault the design cannot see adds a failed ``detectable[f]`` item whether or not
-    requirements are declared."""
+    assessed; with ``far_on: nominal`` a sampled-plant FAR above the requirement is kept in ``qualified`` (the
+    status says "met, but …"). A simulated fault the design cannot see adds a failed ``detectable[f]`` item whether
+    or not requirements are declared."""
     req = spec.requirements or {}
-    items = []
+    items, qualified = [], []
     if assessment is not None:
         far_on = req.get("far_on") or FAR_ON_DEFAULT
         fu = assessment.get("far_uncertain")
@@ -433,6 +434,10 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
         if req.get("far") is not None and far_on != "nominal" and fu is not None:
             items.append({"what": "far[sampled plants]", "required": f"<= {req['far']}", "achieved": fu["far"],
                           "met": fu["far"] <= req["far"]})
+        elif req.get("far") is not None and fu is not None and fu["far"] > req["far"]:
+            qualified.append(f"the FAR requirement is checked on the nominal plant only (requirements.far_on: "
+                             f"nominal): on {fu['plants']} plants sampled from the declared uncertainty the FAR is "
+                             f"{fu['far']:.3g} > {req['far']:g}")
         for name, sc in assessment["scenarios"].items():
             need = _per_scenario(req.get("fdr"), name, sc["fault"])
             if need is not None:
@@ -451,7 +456,7 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
     for f in sorted(set(undetectable)):
         items.append({"what": f"detectable[{f}]", "required": "R_f != 0", "achieved": "R_f = 0", "met": False})
     declared = any(v is not None for k, v in req.items() if k != "far_on")
-    return {"declared": declared, "met": all(i["met"] for i in items), "items": items}
+    return {"declared": declared, "met": all(i["met"] for i in items), "items": items, "qualified": qualified}
 
 
 # ---- one spec ------------------------------------------------------------------------------------

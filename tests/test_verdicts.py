@@ -283,3 +283,23 @@ def test_method_override_relabels_the_design(write_spec, tmp_path):
     assert d["label"] == d["method"] == "parity", d
     res = CliRunner().invoke(main, ["design", path, "--out", str(tmp_path / "s"), "--json"])
     assert json.loads(res.stdout)["design"]["label"] == "my_fdf"
+
+
+def test_a_nominal_only_far_requirement_is_qualified_when_the_sampled_plants_exceed_it(tmp_path):
+    """inverted_pendulum declares far_on: nominal; its sampled plants alarm: the status must say so."""
+    from click.testing import CliRunner
+
+    from fdi_cli.cli import main
+    from fdi_cli.report.status import requirement_status
+
+    res = CliRunner().invoke(main, ["design", "inverted_pendulum", "--runs", "20", "--out", str(tmp_path / "r"),
+                                    "--json"])
+    data = json.loads(res.stdout)
+    assert data["assessment"]["far_uncertain"]["far"] > 0
+    assert not any(i["what"] == "far[sampled plants]" for i in data["requirements"])
+    assert data["requirements_qualified"] and "nominal plant only" in data["requirements_qualified"][0]
+    status = requirement_status(data)
+    assert status.startswith("met, but the FAR requirement is checked on the nominal plant only")
+    assert status in (tmp_path / "r" / "report.md").read_text()
+    plain = {**data, "requirements_qualified": []}
+    assert requirement_status(plain) == "met"

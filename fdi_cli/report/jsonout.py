@@ -79,6 +79,7 @@ def result_json(out, report_paths: dict | None = None) -> dict:
         "requirements": out.requirements["items"] if out.requirements else [],
         "requirements_met": bool(out.requirements["met"]) if out.requirements else True,
         "requirements_declared": bool(out.requirements["declared"]) if out.requirements else False,
+        "requirements_qualified": list(out.requirements.get("qualified", [])) if out.requirements else [],
         "warnings": out.warnings,
         "integrated_comparison": out.comparison,
         "design_selection": out.selection,

@@ -33,7 +33,7 @@ def _verdict_section(result: dict) -> list[str]:
     """The report's opening: the requirement status in words and the detection verdict per fault scenario."""
     from fdi_cli.report.status import assessment_warnings, requirement_status
 
-    L = [f"**Requirements: {requirement_status(result['requirements_declared'], result['requirements'], result['threshold'])}.**", ""]
+    L = [f"**Requirements: {requirement_status(result)}.**", ""]
     a = result.get("assessment")
     if not a:
         return L + ["No simulation section: no detection verdicts.", ""]

@@ -7,9 +7,11 @@ from __future__ import annotations
 FAR_WARNING_LEVEL = 0.5
 
 
-def requirement_status(declared: bool, items: list[dict], threshold: dict | None = None) -> str:
-    """The requirement status in words, as the console and the report show it: "met" only when requirements are
-    declared and all are met, and then qualified when the ``threshold`` is at rounding level."""
+def requirement_status(result: dict) -> str:
+    """The requirement status of a ``result.json`` in words, as the console and the report show it: "met" only
+    when requirements are declared and all are met; qualified when the threshold is at rounding level and
+    when the FAR requirement was checked on the nominal plant only while the sampled plants exceed it."""
+    items, declared, threshold = result["requirements"], result["requirements_declared"], result["threshold"]
     failed = [i for i in items if not i["met"]]
     if failed:
         what = "; ".join(f"{i['what']} {i['required']} (achieved {_short(i['achieved'])})" for i in failed)
@@ -18,7 +20,8 @@ def requirement_status(declared: bool, items: list[dict], threshold: dict | None
         return "no requirements declared"
     if (threshold or {}).get("at_rounding_level"):
         return "met, but only in a simulation that reproduces the model exactly (the threshold is at rounding level)"
-    return "met"
+    qualified = result.get("requirements_qualified") or []
+    return "met" + (f", but {'; '.join(qualified)}" if qualified else "")
 
 
 def _short(x) -> str:
