@@ -187,6 +187,7 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         alarms,
         detection_statistics,
         detection_verdict,
+        divergence,
         far_statistics,
         fault_free_runs,
         scenario_runs,
@@ -277,6 +278,9 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     assessment = {"runs": n_runs, "seed": seed, **far0, "fdr": {}, "delay": {}, "scenarios": {}, "verdict": {},
                   "verdict_level": VERDICT_LEVEL, "verdict_rule": verdict_rule(VERDICT_LEVEL),
                   "plant": "nonlinear" if nonlinear else "linear"}
+    diverged = divergence(base, None if nonlinear else asm.system)
+    if diverged is not None:
+        assessment["divergence"] = diverged
     sensitive = outcome.result.indices.get("sensitive_to", {})
     if nonlinear:
         assessment["linearisation"] = {k: cmp[k] for k in ("worst_relative", "equilibrium_residual_norm")}
@@ -448,6 +452,9 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
                 d = sc["delay_mean"]
                 items.append({"what": f"delay[{name}]", "required": f"<= {limit}", "achieved": d,
                               "met": d is not None and d <= limit})
+    if assessment is not None and assessment.get("divergence"):
+        items.append({"what": "simulation", "required": "finite, bounded signals",
+                      "achieved": assessment["divergence"]["reason"], "met": False})
     undetectable = []
     sens = design.result.indices.get("sensitive_to", {})
     for sc in (spec.simulation or {}).get("scenarios") or []:

@@ -206,3 +206,16 @@ def test_json_schema_accepts_benchmarks_if_validator_available():
         data = yaml.safe_load(resolve_spec_path(b).read_text())
         errors = list(validator.iter_errors(data))
         assert not errors, (b, errors[0].message)
+
+
+def test_an_evaluation_window_longer_than_the_run_is_refused(write_spec):
+    from fdi_cli.errors import SpecError
+    from fdi_cli.spec import load_spec
+
+    text = ("fdi: 1\nname: w\nplant: {domain: continuous, ts: 0.1, A: [[-1.0]], B: [[1.0]], C: [[1.0]]}\n"
+            "faults: [{name: s, kind: sensor, output: y1}]\n"
+            "evaluation: {function: rms, window: 50.0, threshold: {method: norm}}\n"
+            "simulation: {duration: 20.0, runs: 10}\n")
+    with pytest.raises(SpecError, match="50 s is longer than the simulated run") as exc:
+        load_spec(write_spec(text))
+    assert exc.value.path == "evaluation.window" and exc.value.line == 5

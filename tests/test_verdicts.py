@@ -303,3 +303,50 @@ def test_a_nominal_only_far_requirement_is_qualified_when_the_sampled_plants_exc
     assert status in (tmp_path / "r" / "report.md").read_text()
     plain = {**data, "requirements_qualified": []}
     assert requirement_status(plain) == "met"
+
+
+def _scalar_spec(a: float) -> dict:
+    return {"fdi": 1, "name": "scalar", "plant": {"domain": "continuous", "ts": 0.1, "A": [[a]], "B": [[1.0]],
+                                                   "C": [[1.0]]},
+            "disturbances": [{"name": "d", "B": [0.1], "D": [0.0], "bound": {"l2": 1.0}}],
+            "faults": [{"name": "s", "kind": "sensor", "output": "y1"}],
+            "design": {"method": "fdf", "options": {"poles": [-60.0]}},
+            "evaluation": {"function": "rms", "window": 2.0, "threshold": {"method": "norm"}},
+            "simulation": {"duration": 20.0, "input": {"kind": "step", "value": [1.0]}, "runs": 10,
+                           "scenarios": [{"name": "offset", "fault": "s", "shape": "step", "start": 10.0,
+                                          "magnitude": 0.5}]}}
+
+
+def test_a_diverging_simulation_is_reported_as_such(write_spec, tmp_path):
+    """An open-loop unstable plant simulated open loop (A = 50): the states overflow. The result must say that
+    the simulation diverged and fail (exit 1), not present FAR 1 as a property of the design."""
+    from click.testing import CliRunner
+
+    from fdi_cli.cli import main
+
+    res = CliRunner().invoke(main, ["design", write_spec(_scalar_spec(50.0)), "--out", str(tmp_path / "r"), "--json"])
+    assert res.exit_code == 1, res.output
+    data = json.loads(res.stdout)
+    assert "non-finite" in data["assessment"]["divergence"]["reason"]
+    assert any(i["what"] == "simulation" and not i["met"] for i in data["requirements"])
+    assert any("the simulation diverges" in w for w in data["warnings"])
+    assert "the simulation diverges" in (tmp_path / "r" / "report.md").read_text()
+    # mildly unstable (A = 0.3): the observer-based residual stays bounded, nothing diverges
+    res = CliRunner().invoke(main, ["design", write_spec(_scalar_spec(0.3), "mild"), "--out", str(tmp_path / "m"),
+                                    "--json"])
+    assert res.exit_code == 0, res.output
+    assert "divergence" not in json.loads(res.stdout)["assessment"]
+
+
+def test_divergence_by_growth_on_an_unstable_installation():
+    from fdi_cli.numerics.statespace import SS
+    from fdi_cli.simulate.montecarlo import Runs, divergence
+
+    t = np.arange(100) * 0.1
+    grow = np.exp(1.0 * t)[:, None]  # e^{9.9} ≈ 2e4 over the run
+    unstable, stable = SS([[1.1]], [[1.0]], [[1.0]], [[0.0]], 0.1), SS([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.1)
+    runs = Runs(t, grow[None], grow, np.zeros((100, 1)))
+    assert "grow by" in divergence(runs, unstable)["reason"]
+    assert divergence(runs, stable) is None  # growth alone, of a stable installation, is a transient
+    flat = Runs(t, np.ones((1, 100, 1)), np.ones((100, 1)), np.zeros((100, 1)))
+    assert divergence(flat, unstable) is None

@@ -172,7 +172,9 @@ def render(out, result: dict, figures: dict) -> str:
             L += [f"Declared floor (evaluation.threshold.floor) {fl['declared']:.4g}: "
                   + ("the floor applies, the computed threshold is below it." if fl["applied"]
                      else "the computed threshold applies, it is above the floor."), ""]
-        if "rounding_level" in th:
+        if "rounding_level" in th and th["rounding_level"] is None:
+            L += ["Rounding level of the residual: not available (the simulated signals are not finite).", ""]
+        elif "rounding_level" in th:
             L += [f"Rounding level of the residual (what floating-point rounding alone gives J): "
                   f"{th['rounding_level']:.3g}; the threshold is "
                   + ("AT rounding level." if th["at_rounding_level"] else

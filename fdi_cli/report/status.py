@@ -29,11 +29,15 @@ def _short(x) -> str:
 
 
 def assessment_warnings(threshold: dict, assessment: dict) -> list[str]:
-    """Warnings that qualify every verdict of the assessment: a threshold at rounding level, a FAR so high that
-    the threshold does not separate the fault-free runs."""
+    """Warnings that qualify every verdict of the assessment: a diverging simulation, a threshold at rounding
+    level, a FAR so high that the threshold does not separate the fault-free runs."""
     from fdi_cli.evaluation.norm.nominal import ROUNDING_LEVEL_FACTOR
 
     out = []
+    if assessment.get("divergence"):
+        out.append(f"the simulation diverges ({assessment['divergence']['reason']}): FAR, FDR and the verdicts "
+                   "describe the divergence, not the detection system; declare the controller that stabilises the "
+                   "plant (spec key controller), or assess a stable model")
     if threshold.get("at_rounding_level"):
         out.append(f"the threshold {threshold['value']:.3g} is at rounding level (≤ {ROUNDING_LEVEL_FACTOR:g} × "
                    f"{threshold['rounding_level']:.3g}, the residual that floating-point rounding alone produces): "

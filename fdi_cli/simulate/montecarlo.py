@@ -224,3 +224,32 @@ def window_samples(window: float | None, ts: float) -> int:
 
 def evaluate_runs(runs: Runs, function: str, nw: int) -> np.ndarray:
     return evaluate(runs.r, function, nw)
+
+
+#: a simulated signal "explodes" when its largest magnitude over the last tenth of the run exceeds this
+#: many times its largest magnitude over the first tenth (and the installation is unstable)
+DIVERGENCE_GROWTH = 1e3
+
+
+def divergence(runs: Runs, system=None) -> dict | None:
+    """Why the fault-free simulation ``runs`` diverged, or None: non-finite outputs or residuals, or (with the
+    simulated installation ``system``, a discrete :class:`~fdi_cli.numerics.statespace.SS`, unstable) outputs
+    or residuals of the first run growing by more than :data:`DIVERGENCE_GROWTH` over the run. FAR and FDR of
+    such a simulation describe the divergence, not the detection system."""
+    signals = {"outputs y": runs.y0, "residuals r": runs.r[0]}
+    for what, x in signals.items():
+        if not np.all(np.isfinite(x)):
+            return {"reason": f"non-finite simulated {what}", "growth": None}
+    if system is None or system.is_stable():
+        return None
+    poles = system.poles()
+    worst = complex(poles[np.argmax(np.abs(poles))])
+    k = max(2, x.shape[0] // 10)
+    for what, x in signals.items():
+        a = np.abs(np.asarray(x, float)).reshape(x.shape[0], -1)
+        early, late = float(a[:k].max()), float(a[-k:].max())
+        scale = max(early, np.finfo(float).tiny)
+        if late > DIVERGENCE_GROWTH * scale:
+            return {"reason": f"the simulated installation is unstable (a pole at z = {worst:.4g} per sample) and "
+                              f"the {what} grow by {late / scale:.3g} over the run", "growth": late / scale}
+    return None

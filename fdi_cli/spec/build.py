@@ -559,6 +559,10 @@ def _check_simulation(sim, plant: Plant, controller, ctx, evaluation=None):
     duration = sim["duration"]
     if duration / plant.ts < 2:
         raise ctx.error(path + ("duration",), f"shorter than two samples (ts = {plant.ts})")
+    window = (evaluation or {}).get("window")
+    if window is not None and window > duration:
+        raise ctx.error(("evaluation", "window"), f"{window:g} s is longer than the simulated run "
+                        f"(simulation.duration = {duration:g} s): the evaluation would never see a full window")
     samples = duration / plant.ts
     if samples > MAX_SAMPLES:
         raise ctx.error(path + ("duration",), f"{samples:.3g} samples at ts = {plant.ts}; at most {MAX_SAMPLES} "
