@@ -249,6 +249,7 @@ def export(spec, method, overrides, as_json):
     """The designed residual generator: state space from [u; y] to r (implementation form)."""
 
     def go():
+        from fdi_cli.design.robust.refmodel import certificate
         from fdi_cli.pipeline import design_one
         from fdi_cli.report.jsonout import jsonable
         from fdi_cli.spec import load_spec
@@ -260,7 +261,8 @@ def export(spec, method, overrides, as_json):
         res = jsonable({"spec": s.name, "method": g.method, "domain": g.domain, "ts": sysg.ts,
                         "inputs": list(s.plant.inputs) + list(s.plant.outputs), "outputs": list(g.residuals),
                         "A": sysg.A, "B": sysg.B, "C": sysg.C, "D": sysg.D,
-                        "matrices": {k: v for k, v in g.matrices.items()}})
+                        "matrices": {k: v for k, v in g.matrices.items()},
+                        "certificate": certificate(d.result.checks, s.plant)})
         if as_json:
             click.echo(json.dumps(res, indent=2))
         else:

@@ -190,3 +190,60 @@ def write_spec(tmp_path):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20080101)
+
+
+def static_feedback(K: np.ndarray):
+    """The spec's controller object (positive feedback form) of the static output feedback u = K y + w."""
+    from fdi_cli.spec.build import Controller
+
+    ku, m = K.shape
+    return Controller(np.zeros((0, 0)), np.zeros((0, m)), np.zeros((ku, 0)), np.asarray(K, float),
+                      np.zeros((0, ku)), np.eye(ku), tuple(range(m)))
+
+
+def random_closed_loop_plant(seed: int, n: int = 6, nv: int = 5, m: int = 3, domain: str = "continuous",
+                             size: float = 0.3, ts: float = 0.1):
+    """An open-loop unstable plant with a stabilising static output feedback u = K y + w (plant.meta["controller"])
+    and ``nv`` polytope vertices A + δ_i, C + κ_i (affine in the closed loop: B is not uncertain), with
+    ‖δ_i‖ ≤ size/(2‖P‖) for the closed-loop Lyapunov matrix P (a common Lyapunov matrix of the vertex loops).
+    Returns (plant, polytope, K)."""
+    from scipy.linalg import expm, solve_continuous_lyapunov, solve_discrete_lyapunov
+
+    from fdi_cli.model.uncertainty import Polytopic
+
+    rng = np.random.default_rng(seed)
+    for _ in range(100):
+        p = random_plant(rng, n=n, m=m, ku=2, kd=m, kf=2, feedthrough=True, domain="continuous", ts=ts)
+        p = replace(p, D=np.zeros((m, 2)), Ff=np.where(np.abs(p.Ff) > 0, p.Ff, 0.0))
+        K = rng.standard_normal((2, m))
+        K *= 2.0 / np.linalg.norm(p.B @ K @ p.C, 2)
+        Acl_target = p.A  # stable by construction: the open loop is A_cl − B K C
+        A = Acl_target - p.B @ K @ p.C
+        if np.max(np.linalg.eigvals(A).real) > 0.05:
+            break
+    p = replace(p, A=A)
+    if domain == "discrete":
+        Ad = expm(np.block([[A, p.B, p.Ed, p.Ef], [np.zeros((p.ku + p.kd + p.kf, n + p.ku + p.kd + p.kf))]]) * ts)
+        cols = np.cumsum([n, p.ku, p.kd, p.kf])
+        p = replace(p, A=Ad[:n, :n], B=Ad[:n, cols[0]:cols[1]], Ed=Ad[:n, cols[1]:cols[2]], Ef=Ad[:n, cols[2]:cols[3]],
+                    domain="discrete")
+        K = K * 0.5  # the sampled loop: re-checked below
+        Acl = p.A + p.B @ K @ p.C
+        if np.max(np.abs(np.linalg.eigvals(Acl))) >= 1:
+            raise RuntimeError("the sampled static feedback does not stabilise")
+        P = solve_discrete_lyapunov(Acl.T, np.eye(n))
+        r = size / (2 * np.linalg.norm(P, 2) * (np.linalg.norm(Acl, 2) + 1))
+    else:
+        Acl = p.A + p.B @ K @ p.C
+        P = solve_continuous_lyapunov(Acl.T, -np.eye(n))
+        r = size / (2 * np.linalg.norm(P, 2))
+    verts = []
+    for _ in range(nv):
+        dA = rng.standard_normal((n, n))
+        v = {k: np.array(getattr(p, k)) for k in ("A", "B", "C", "D", "Ed", "Fd")}
+        v["A"] = p.A + r * dA / (2 * np.linalg.norm(dA, 2))
+        dC = rng.standard_normal(p.C.shape)
+        v["C"] = p.C + r * dC / (2 * np.linalg.norm(dC, 2) * max(1.0, np.linalg.norm(p.B @ K, 2)))
+        verts.append(v)
+    U = Polytopic(tuple(verts))
+    return replace(p, meta={"uncertainty": U, "controller": static_feedback(K)}), U, K

@@ -26,6 +26,7 @@ cvxpy/scipy are imported inside the functions only.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -687,6 +688,48 @@ def quadratic_stability(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> bool:
         return False
 
 
+#: bisection steps of :func:`common_lyapunov_margin` (the deciding number to about 3 significant digits)
+MARGIN_BISECTIONS = 10
+
+
+def common_lyapunov_margin(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> dict:
+    """Whether the vertex matrices have a common quadratic Lyapunov matrix (:func:`quadratic_stability`, one small
+    LMI), and if not the deciding number: CT the smallest shift α* with a common P for every A_i − α I (the
+    vertices lack the stability margin α* ≥ 0), DT the smallest ρ* with a common P for every A_i/ρ (ρ* ≥ 1), by
+    bisection between the largest vertex spectral abscissa (radius), a lower bound, and the value at which P = I
+    works. Necessary for every common-P LMI of Ch. 8 (Lemma 8.2, Alg. 8.2, Sec. 8.4.2). Returns {exists,
+    margin, deciding}."""
+    As = [np.asarray(A, float) for A in As]
+    if quadratic_stability(As, discrete, solvers):
+        return {"exists": True, "margin": None, "deciding": "a common Lyapunov matrix exists"}
+    n = As[0].shape[0]
+    if discrete:
+        lo = max(float(np.max(np.abs(np.linalg.eigvals(A)))) for A in As)
+        hi = max(float(np.linalg.norm(A, 2)) for A in As) * (1 + 1e-6)
+        lo = max(lo, 1.0)
+
+        def ok(x):
+            return quadratic_stability([A / x for A in As], True, solvers)
+    else:
+        lo = max(max(float(np.max(np.linalg.eigvals(A).real)) for A in As), 0.0)
+        hi = max(float(np.max(np.linalg.eigvalsh(A + A.T))) / 2 for A in As) + 1e-6 * max(
+            1.0, max(float(np.linalg.norm(A, 2)) for A in As))
+
+        def ok(x):
+            return quadratic_stability([A - x * np.eye(n) for A in As], False, solvers)
+    for _ in range(MARGIN_BISECTIONS):
+        mid = (lo + hi) / 2
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    what = (f"common P only for A_i/ρ with ρ ≥ {hi:.4g} > 1: the vertices would need spectral radius below "
+            f"1/{hi:.4g} of their own" if discrete else
+            f"common P only for A_i − αI with α ≥ {hi:.4g} > 0: the vertices lack a common stability margin of "
+            f"{hi:.4g}")
+    return {"exists": False, "margin": hi, "deciding": what}
+
+
 # ------------------------------------------------------------------------------------------------
 # Lemma 8.4: mean-square stability
 # ------------------------------------------------------------------------------------------------
@@ -741,13 +784,37 @@ def _channel_cols(form, channel: str):
     return list(range(form.slices[channel].start, form.slices[channel].stop))
 
 
-def _error_coordinates(sys: SS, n: int) -> SS:
-    """Similarity [x; z] → [x; x − z] when the generator has the plant's order (observer-based generators:
-    z ≈ x, so the difference is the well-conditioned estimation error). Exact for any generator."""
-    if sys.n != 2 * n:
+def _error_transform(n: int, nl: int) -> np.ndarray:
+    """T with T⁻¹ = T: [x_l; z] → [x_l; x − z], x = the first n of the nl loop states."""
+    X = np.eye(n, nl)
+    return np.block([[np.eye(nl), np.zeros((nl, n))], [X, -np.eye(n)]])
+
+
+def _error_coordinates(sys: SS, n: int, nl: int | None = None) -> SS:
+    """Similarity [x_l; z] → [x_l; x − z] when the generator has the plant's order (observer-based generators:
+    z ≈ x, so the difference is the well-conditioned estimation error); x_l is the plant state (open loop, nl = n)
+    or [x; x_c] (closed loop). Exact for any generator."""
+    nl = n if nl is None else nl
+    if sys.n != nl + n:
         return sys
-    T = np.block([[np.eye(n), np.zeros((n, n))], [np.eye(n), -np.eye(n)]])  # new = T old, T⁻¹ = T
+    T = _error_transform(n, nl)
     return SS(T @ sys.A @ T, T @ sys.B, sys.C @ T, sys.D, sys.ts)
+
+
+def composed_channel(pv, gen_system: SS, channel: str = "d") -> SS:
+    """``channel`` → r of the generator composed with the plant ``pv`` in the loop the spec declares: the internal
+    form (open loop) or plant + controller + generator (:func:`fdi_cli.model.loop.compose_generator`, Ding 2008,
+    Sec. 3.6; channel u is then the reference w), in error coordinates."""
+    from fdi_cli.model.internal import internal_form
+    from fdi_cli.model.loop import compose_generator, controller_of
+
+    K = controller_of(pv)
+    if K is None:
+        form = internal_form(pv, gen_system)
+        return _error_coordinates(form.system.columns(_channel_cols(form, channel)), pv.n)
+    sys, sl = compose_generator(pv, K, gen_system)
+    c = sl["ref" if channel == "u" else channel]
+    return _error_coordinates(sys.columns(list(range(c.start, c.stop))), pv.n, sys.n - gen_system.n)
 
 
 def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers=DEFAULT_SOLVERS, stop=None) -> dict:
@@ -760,14 +827,12 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
     Dzw = bound·(H | J | 0).
     """
     from fdi_cli.model.internal import internal_form
+    from fdi_cli.model.loop import compose_generator, controller_of, normbounded_loop
     from fdi_cli.model.uncertainty import NormBounded, as_polytope
 
     poly = as_polytope(unc, plant)
     if poly is not None:
-        systems = []
-        for pv in poly.vertex_plants(plant):
-            form = internal_form(pv, gen_system)
-            systems.append(_error_coordinates(form.system.columns(_channel_cols(form, channel)), plant.n))
+        systems = [composed_channel(pv, gen_system, channel) for pv in poly.vertex_plants(plant)]
         try:
             out = robust_hinf_polytopic(systems, solvers=solvers)
             out["lemma"] = "Lemma 8.2 (common P over the vertices)"
@@ -788,19 +853,36 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
     if isinstance(unc, NormBounded):
         if gen_system.discrete != plant.discrete:
             raise NumericsError("norm-bounded uncertainty: the generator and the plant must share the time domain")
-        form = internal_form(plant, gen_system)
-        sys = form.system.columns(_channel_cols(form, channel))
-        ku = plant.ku
-        Bgy, Dgy = gen_system.B[:, ku:], gen_system.D[:, ku:]
-        Bp = np.vstack([unc.E, Bgy @ unc.F])
-        Cz = np.hstack([unc.Gs, np.zeros((unc.p, gen_system.n))])
+        K = controller_of(plant)
+        if K is None:
+            form = internal_form(plant, gen_system)
+            sys = form.system.columns(_channel_cols(form, channel))
+            ku = plant.ku
+            Bgy, Dgy = gen_system.B[:, ku:], gen_system.D[:, ku:]
+            Bp = np.vstack([unc.E, Bgy @ unc.F])
+            Cz = np.hstack([unc.Gs, np.zeros((unc.p, gen_system.n))])
+            Dp = Dgy @ unc.F
+            Dzw = {"u": unc.Hs, "d": unc.Js, "f": np.zeros((unc.p, plant.kf))}[channel]
+            nl = plant.n
+        else:  # the loop with φ = Δ z as an extra input (E, F appended to E_d, F_d): its columns are Bp, Dp
+            nbl = normbounded_loop(plant, unc.E, unc.F, unc.Gs, unc.Hs, unc.Js, K)
+            if np.max(np.abs(nbl["Dzphi"]), initial=0.0) > 0:
+                raise NumericsError("norm-bounded uncertainty in closed loop with a direct path z → φ "
+                                    "(H · controller feedthrough · F ≠ 0): Lemma 8.1 does not apply")
+            pe = replace(plant, Ed=np.hstack([unc.E, plant.Ed]), Fd=np.hstack([unc.F, plant.Fd]))
+            full, sl = compose_generator(pe, K, gen_system)
+            phi = list(range(sl["d"].start, sl["d"].start + unc.q))
+            c = sl["ref" if channel == "u" else channel]
+            sys = full.columns(list(range(c.start + (unc.q if channel == "d" else 0), c.stop)))
+            Bp, Dp = full.B[:, phi], full.D[:, phi]
+            nl = full.n - gen_system.n
+            Cz = np.hstack([nbl["Gz"], np.zeros((unc.p, gen_system.n))])
+            kr = sl["ref"].stop
+            Dzw = {"u": nbl["Hz"][:, :kr], "d": nbl["Hz"][:, kr:kr + plant.kd], "f": nbl["Hz"][:, kr + plant.kd:]}[channel]
         if gen_system.n == plant.n:
-            n = plant.n
-            T = np.block([[np.eye(n), np.zeros((n, n))], [np.eye(n), -np.eye(n)]])
-            sys = _error_coordinates(sys, n)
+            T = _error_transform(plant.n, nl)
+            sys = _error_coordinates(sys, plant.n, nl)
             Bp, Cz = T @ Bp, Cz @ T
-        Dp = Dgy @ unc.F
-        Dzw = {"u": unc.Hs, "d": unc.Js, "f": np.zeros((unc.p, plant.kf))}[channel]
         out = robust_hinf_normbounded(sys, Bp, Dp, Cz, Dzw, solvers=solvers)
         out["lemma"] = "Lemma 8.1 + BRL"
         return out
@@ -811,14 +893,12 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
 def sampled_gains(plant, unc, gen_system: SS, count: int = 200, seed: int = 0, channel: str = "d") -> dict:
     """H∞ norm of ``channel`` → r of the generator composed with ``count`` sampled plants (all polytope
     vertices first), computed independently of any LMI; also the stability of each composition."""
-    from fdi_cli.model.internal import internal_form
     from fdi_cli.numerics.norms import hinf_norm
 
     rng = np.random.default_rng(seed)
     gains, stable = [], []
     for pv in unc.sample(plant, count, rng):
-        form = internal_form(pv, gen_system)
-        s = form.system.columns(_channel_cols(form, channel))
+        s = composed_channel(pv, gen_system, channel)
         ok = s.is_stable()
         stable.append(ok)
         gains.append(hinf_norm(s) if ok else np.inf)

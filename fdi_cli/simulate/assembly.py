@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fdi_cli.errors import NumericsError
+from fdi_cli.model.loop import close_loop
 from fdi_cli.model.plant import zoh
 from fdi_cli.numerics.statespace import SS
 
@@ -26,48 +26,8 @@ class Assembly:
 
 
 def loop_system(plant, controller) -> tuple[SS, dict]:
-    """Plant (+ controller) from E to [y; u], in the plant's domain."""
-    n, m, ku, kd, kf = plant.n, plant.m, plant.ku, plant.kd, plant.kf
-    Bw = plant.Bw if plant.Bw is not None else np.zeros((n, 0))
-    q = Bw.shape[1]
-    ts = plant.ts if plant.discrete else None
-    if controller is None:
-        nr = ku
-        sizes = {"ref": nr, "d": kd, "f": kf, "w": q, "v": m}
-        A = plant.A
-        B = np.hstack([plant.B, plant.Ed, plant.Ef, Bw, np.zeros((n, m))])
-        Cy = plant.C
-        Dy = np.hstack([plant.D, plant.Fd, plant.Ff, np.zeros((m, q)), np.eye(m)])
-        Cu = np.zeros((ku, n))
-        Du = np.hstack([np.eye(ku), np.zeros((ku, kd + kf + q + m))])
-    else:
-        K = controller
-        nc, nw = K.A.shape[0], K.nw
-        S = np.eye(m)[list(K.measured)]
-        sizes = {"ref": nw, "d": kd, "f": kf, "w": q, "v": m}
-        ne = nw + kd + kf + q + m
-        # y = C x + D u + Ye_open E ; u = Cc xc + Dc S y + Dw wref
-        Ye_open = np.hstack([np.zeros((m, nw)), plant.Fd, plant.Ff, np.zeros((m, q)), np.eye(m)])
-        Mloop = np.eye(ku) - K.D @ S @ plant.D
-        if np.linalg.cond(Mloop) > 1e12:
-            raise NumericsError("closed loop is ill-posed: I − D_c D is singular (algebraic loop)")
-        Mi = np.linalg.inv(Mloop)
-        Ux = Mi @ np.hstack([K.D @ S @ plant.C, K.C])  # u = Ux X + Ue E
-        Ue = Mi @ (K.D @ S @ Ye_open + np.hstack([K.Dw, np.zeros((ku, ne - nw))]))
-        Cy = np.hstack([plant.C, np.zeros((m, nc))]) + plant.D @ Ux
-        Dy = Ye_open + plant.D @ Ue
-        Bopen = np.hstack([np.zeros((n, nw)), plant.Ed, plant.Ef, Bw, np.zeros((n, m))])
-        A = np.block([[plant.A, np.zeros((n, nc))], [np.zeros((nc, n)), K.A]])
-        A = A + np.vstack([plant.B @ Ux, K.B @ S @ Cy])
-        B = np.vstack([Bopen + plant.B @ Ue, K.B @ S @ Dy + np.hstack([K.Bw, np.zeros((nc, ne - nw))])])
-        Cu, Du = Ux, Ue
-    C = np.vstack([Cy, Cu])
-    D = np.vstack([Dy, Du])
-    slices, col = {}, 0
-    for key, k in sizes.items():
-        slices[key] = slice(col, col + k)
-        col += k
-    return SS(A, B, C, D, ts), slices
+    """Plant (+ controller) from E to [y; u], in the plant's domain (:func:`fdi_cli.model.loop.close_loop`)."""
+    return close_loop(plant, controller)
 
 
 def discretise(sys: SS, ts: float) -> SS:

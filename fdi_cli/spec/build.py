@@ -75,6 +75,8 @@ def build_spec(data: dict, ctx: Context) -> Spec:
     plant = _build_plant(data, ctx)
     warnings: list[str] = []
     controller = _build_controller(data.get("controller"), plant, ctx)
+    if controller is not None:  # the loop the designs work in (fdi_cli.model.loop.controller_of)
+        plant = replace(plant, meta={**plant.meta, "controller": controller})
     uncertainty = data.get("uncertainty")
     if uncertainty is not None:
         _check_uncertainty(uncertainty, plant, ctx)

@@ -61,6 +61,7 @@ from fdi_cli.design.robust.refmodel import (
     _stability_defect,
     lmi_state_coordinates,
     plant_uncertainty,
+    postfilter_collapse,
 )
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.spec.schema import F, Map, Num, Str
@@ -84,6 +85,9 @@ def _hh_defect(plant) -> str | None:
     r = _kind_defect(plant, ("polytopic",))
     if r:
         return r
+    if plant.meta.get("controller") is not None:
+        return ("a controller is declared: the (8.47)–(8.51) LMIs here are formed on the open-loop error system "
+                "x_r = [x; e] only; refmodel-polytopic designs on the closed loop (Sec. 3.6)")
     if plant.kf == 0:
         return "the plant has no additive faults"
     if plant.discrete:
@@ -278,6 +282,9 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
               "status": res.status, "lmi_margins": res.checks, "V_choice": "opt" if use_opt else "identity"}
     more, warnings = _common_checks(plant, unc, gen, L, V, opts)
     checks.update(more)
+    coll, why = postfilter_collapse(plant, gen, V, V)
+    checks.update(coll)
+    warnings += [why] if why else []
     if min(actual) < gamma1 * (1 - 1e-6):
         warnings.append(f"the certified vertex H− bound γ1 = {gamma1:.6g} exceeds the swept H− index "
                         f"{min(actual):.6g} of f → r at a vertex (numerical trouble in the SDP)")

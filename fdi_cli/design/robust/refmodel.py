@@ -43,7 +43,9 @@ from fdi_cli.spec.schema import AnyValue, Bool, Dict, F, Map, Num, Str
 SOLVER_CHOICES = ["auto", "IPM", "CLARABEL", "SCS"]
 
 #: default wall-clock budget [s] of the reference-model refinement (option ``time_limit``)
-TIME_LIMIT = 300.0
+TIME_LIMIT = 60.0
+#: relative size of Δ's direct loop H·D_c·F (closed loop) above which Lemma 8.1 does not apply
+DIRECT_LFT_RTOL = 1e-12
 #: default ``refine`` (common-P rounds) and ``vertex_rounds`` (rounds at the piecewise certificates): at most this many
 #: analysis/synthesis rounds; a round that lowers the certified γ by less than REFINE_RTOL (relative) ends them.
 #: Measured on six seeded random polytopic plants (n = 2–8; ratio γ_ref / unified worst-vertex gain): 2 + 5 rounds
@@ -109,31 +111,55 @@ def _kind_defect(plant, kinds: tuple[str, ...]) -> str | None:
     return None
 
 
-def _stability_defect(plant, unc) -> str | None:
-    """Vertices (or sampled boundary Δ) must be stable: the plant state is part of every LMI (digest pitfall 5)."""
-    from fdi_cli.model.uncertainty import NormBounded, as_polytope, unstable_vertices
+def loop_matrix(pv) -> np.ndarray:
+    """The state matrix of the loop the spec declares at the plant ``pv``: A (open loop) or the closed loop of
+    plant and controller (Ding 2008, Sec. 3.6), per vertex."""
+    from fdi_cli.model.loop import close_loop, controller_of
 
-    ev = np.linalg.eigvals(plant.A)
-    if (plant.discrete and np.max(np.abs(ev)) >= 1) or (not plant.discrete and np.max(ev.real) >= 0):
-        return ("the nominal plant is not asymptotically stable (the plant state enters the robust LMIs; use the "
-                "closed-loop model, spec key controller)")
-    if as_polytope(unc, plant) is not None:
-        bad = unstable_vertices(plant, unc)
-        if bad:
-            i, v = bad[0]
-            return (f"vertex {i} of the polytope is unstable ({'spectral radius' if plant.discrete else 'spectral abscissa'} "
-                    f"{v:.4g}); Alg. 8.2 needs every vertex stable")
+    K = controller_of(pv)
+    return pv.A if K is None else close_loop(pv, K)[0].A
+
+
+def _abscissa(A, discrete: bool) -> float:
+    e = np.linalg.eigvals(A)
+    return float(np.max(np.abs(e), initial=0.0)) if discrete else float(np.max(e.real, initial=-np.inf))
+
+
+def _stability_defect(plant, unc) -> str | None:
+    """The loop must be stable at the nominal plant and at every vertex (or sampled boundary Δ): the plant state
+    is part of every robust LMI of Ch. 8. In closed loop the loop is closed per vertex (Sec. 3.6)."""
+    from fdi_cli.model.loop import controller_of
+    from fdi_cli.model.uncertainty import NormBounded, as_polytope
+
+    closed = controller_of(plant) is not None
+    what = "spectral radius" if plant.discrete else "spectral abscissa"
+
+    def unstable(v):
+        return v >= 1.0 if plant.discrete else v >= 0.0
+
+    v0 = _abscissa(loop_matrix(plant), plant.discrete)
+    if unstable(v0):
+        if closed:
+            return (f"the declared closed loop (plant + controller) is not asymptotically stable at the nominal plant "
+                    f"({what} {v0:.4g}): the controller does not stabilise it")
+        return (f"the nominal plant is not asymptotically stable ({what} {v0:.4g}; the plant state enters the robust "
+                "LMIs): declare the stabilising controller (spec key controller) and the design works on the loop")
+    loop = "closed loop" if closed else "plant"
+    poly = as_polytope(unc, plant)
+    if poly is not None:
+        for i, pv in enumerate(poly.vertex_plants(plant)):
+            v = _abscissa(loop_matrix(pv), plant.discrete)
+            if unstable(v):
+                return (f"the {loop} at vertex {i} of the polytope is unstable ({what} {v:.4g}); Alg. 8.2 needs every "
+                        f"vertex {loop} stable: shrink the polytope{'' if closed else ' or close the loop (controller)'}")
     if isinstance(unc, NormBounded):
         rng = np.random.default_rng(12345)
         for D in unc.sample_deltas(16, rng, boundary_fraction=1.0):
-            A = unc.perturbed(plant, D).A
-            e = np.linalg.eigvals(A)
-            v = float(np.max(np.abs(e))) if plant.discrete else float(np.max(e.real))
-            if (plant.discrete and v >= 1) or (not plant.discrete and v >= 0):
-                return (f"the plant is not robustly stable: a Δ with σ_max(Δ) = {unc.bound:g} gives "
-                        f"{'spectral radius' if plant.discrete else 'spectral abscissa'} {v:.4g}")
+            v = _abscissa(loop_matrix(unc.perturbed(plant, D)), plant.discrete)
+            if unstable(v):
+                return (f"the {loop} is not robustly stable: a Δ with σ_max(Δ) = {unc.bound:g} gives {what} {v:.4g}; "
+                        "reduce bound")
     return None
-
 
 
 def _reference_defect(plant) -> str | None:
@@ -147,41 +173,91 @@ def _reference_defect(plant) -> str | None:
 # ---------------------------------------------------------------------------------------------
 # the augmented reference-model error system (8.26)–(8.27), affine in (L, V)
 # ---------------------------------------------------------------------------------------------
-class RefModelData:
-    """Data of x_o = [x_ref; x; e], d̄ = [u; d; f], output r_ref − r, for one vertex delta.
+def open_loop_blocks(pl, dlt=None) -> dict:
+    """:func:`fdi_cli.model.loop.loop_vertex` of the open loop at the vertex nominal + ``dlt`` (the book's deltas
+    of (8.5); None: the nominal plant), without forming the vertex plant."""
+    n, m, ku, kd, kf = pl.n, pl.m, pl.ku, pl.kd, pl.kf
+    d = dlt or {"A": np.zeros((n, n)), "B": np.zeros((n, ku)), "C": np.zeros((m, n)), "D": np.zeros((m, ku)),
+                "Ed": np.zeros((n, kd)), "Fd": np.zeros((m, kd))}
+    return {"A": pl.A + d["A"], "B": np.hstack([pl.B + d["B"], pl.Ed + d["Ed"], pl.Ef]), "X": np.eye(n),
+            "Ux": np.zeros((ku, n)), "Ue": np.eye(ku, ku + kd + kf),
+            "Ax": d["A"], "Be": np.hstack([d["B"], pl.Ed + d["Ed"], pl.Ef]),
+            "Cx": d["C"], "De": np.hstack([d["D"], pl.Fd + d["Fd"], pl.Ff])}
 
-    State rows of A_o, B_o: ``[Axx; Ae0 − L Ae1]``, ``[Bxx; Be0 − L Be1]``; output
-    ``C_o = Cc0 − V Cc1``, ``D_o = Dc0 − V Dc1`` (digest §1.7/§1.8 blocks, with the vertex deltas of
-    Alg. 8.2 and the [FIX] sign of N38).
+
+def loop_blocks(pl, dlt=None, controller=None) -> dict:
+    """The loop blocks (:func:`fdi_cli.model.loop.loop_vertex`) of the vertex nominal + ``dlt`` in the loop the
+    spec declares: the plant alone, or closed by ``controller`` (Ding 2008, Sec. 3.6, per vertex)."""
+    if controller is None:
+        return open_loop_blocks(pl, dlt)
+    from fdi_cli.model.loop import loop_vertex
+
+    pv = pl if dlt is None else replace(pl, **{k: getattr(pl, k) + dlt[k] for k in dlt})
+    return loop_vertex(pv, pl, controller)
+
+
+class RefModelData:
+    """Data of x_o = [x_ref; x_l; e], d̄ = [u; d; f] (closed loop: [w; d; f]), output r_ref − r, at one vertex.
+
+    x_l is the loop state (:func:`fdi_cli.model.loop.loop_vertex`: the plant state in open loop, plant and
+    controller states in closed loop, Sec. 3.6). State rows of A_o, B_o: ``[Axx; Ae0 − L Ae1]``,
+    ``[Bxx; Be0 − L Be1]``; output ``C_o = Cc0 − V Cc1``, ``D_o = Dc0 − V Dc1`` ((8.26)–(8.27) with the vertex
+    deltas of Alg. 8.2; the sign of the V·C_i block of N38 corrected to −C_iᵀVᵀ, as r = V(y − ŷ) requires).
+    ``dlt`` (open loop) or ``loop`` (the blocks of :func:`loop_blocks`) give the vertex.
+
+    ``tracking``: :meth:`system` and the blocks ``A0, B0, Le, A1, B1, C0, C1`` (A_o = A0 − Le L A1, …) are in the
+    coordinates [x_ref − e; x_l; e]. Near the reference model (L ≈ L_opt, V ≈ V_opt, a small uncertainty) x_ref
+    and e nearly cancel in r_ref − r, so a Lyapunov matrix of the book's coordinates is nearly singular
+    (P ≈ [[p, −p], [−p, p]]) and the solvers stop inaccurate; in the tracking coordinates the same certificate is
+    well conditioned (a similarity: γ is unchanged). :meth:`products` (the book's block-diagonal P, Y = P33 L)
+    stays in the book's coordinates.
     """
 
-    def __init__(self, pl, Lopt, Vopt, dlt=None):
-        n, m, ku, kd, kf = pl.n, pl.m, pl.ku, pl.kd, pl.kf
-        z = {"A": np.zeros((n, n)), "B": np.zeros((n, ku)), "C": np.zeros((m, n)), "D": np.zeros((m, ku)),
-             "Ed": np.zeros((n, kd)), "Fd": np.zeros((m, kd))}
-        d = z if dlt is None else dlt
-        A, B, C, Ed, Fd, Ef, Ff = pl.A, pl.B, pl.C, pl.Ed, pl.Fd, pl.Ef, pl.Ff
+    def __init__(self, pl, Lopt, Vopt, dlt=None, loop=None, tracking=False):
+        n, m, kd, kf = pl.n, pl.m, pl.kd, pl.kf
+        lv = open_loop_blocks(pl, dlt) if loop is None else loop
+        A, C, Ed, Fd, Ef, Ff = pl.A, pl.C, pl.Ed, pl.Fd, pl.Ef, pl.Ff
         Aref = A - Lopt @ C
         Edr, Efr = Ed - Lopt @ Fd, Ef - Lopt @ Ff
         O = np.zeros
-        self.n, self.k = n, ku + kd + kf
-        self.Axx = np.block([[Aref, O((n, n)), O((n, n))], [O((n, n)), A + d["A"], O((n, n))]])
-        self.Bxx = np.block([[O((n, ku)), Edr, Efr], [B + d["B"], Ed + d["Ed"], Ef]])
-        self.Ae0 = np.hstack([O((n, n)), d["A"], A])
-        self.Ae1 = np.hstack([O((m, n)), d["C"], C])
-        self.Be0 = np.hstack([d["B"], Ed + d["Ed"], Ef])
-        self.Be1 = np.hstack([d["D"], Fd + d["Fd"], Ff])
-        self.Cc0 = np.hstack([Vopt @ C, O((Vopt.shape[0], 2 * n))])
-        self.Cc1 = np.hstack([O((m, n)), d["C"], C])
-        self.Dc0 = np.hstack([O((Vopt.shape[0], ku)), Vopt @ Fd, Vopt @ Ff])
-        self.Dc1 = np.hstack([d["D"], Fd + d["Fd"], Ff])
+        nl, k = lv["A"].shape[0], lv["B"].shape[1]
+        kr = k - kd - kf
+        self.n, self.nl, self.k, self.loop = n, nl, k, lv
+        self.Axx = np.block([[Aref, O((n, nl)), O((n, n))], [O((nl, n)), lv["A"], O((nl, n))]])
+        self.Bxx = np.vstack([np.hstack([O((n, kr)), Edr, Efr]), lv["B"]])
+        self.Ae0 = np.hstack([O((n, n)), lv["Ax"], A])
+        self.Ae1 = np.hstack([O((m, n)), lv["Cx"], C])
+        self.Be0 = lv["Be"]
+        self.Be1 = lv["De"]
+        self.Cc0 = np.hstack([Vopt @ C, O((Vopt.shape[0], nl + n))])
+        self.Cc1 = self.Ae1
+        self.Dc0 = np.hstack([O((Vopt.shape[0], kr)), Vopt @ Fd, Vopt @ Ff])
+        self.Dc1 = self.Be1
+        no = 2 * n + nl
+        S, Si = np.eye(no), np.eye(no)
+        if tracking:
+            S[:n, n + nl:], Si[:n, n + nl:] = -np.eye(n), np.eye(n)
+        self.tracking = tracking
+        self.S = S
+        self.A0 = S @ np.vstack([self.Axx, self.Ae0]) @ Si
+        self.Le = S @ np.vstack([O((n + nl, n)), np.eye(n)])
+        self.A1 = self.Ae1 @ Si
+        self.B0 = S @ np.vstack([self.Bxx, self.Be0])
+        self.B1 = self.Be1
+        self.C0 = self.Cc0 @ Si
+        self.C1 = self.Cc1 @ Si
+
+    @property
+    def order(self) -> int:
+        """States of the error system x_o = [x_ref; x_l; e]."""
+        return 2 * self.n + self.nl
 
     def system(self, L, V, ts=None):
         from fdi_cli.numerics.statespace import SS
 
-        A = np.vstack([self.Axx, self.Ae0 - L @ self.Ae1])
-        B = np.vstack([self.Bxx, self.Be0 - L @ self.Be1])
-        return SS(A, B, self.Cc0 - V @ self.Cc1, self.Dc0 - V @ self.Dc1, ts)
+        A = self.A0 - self.Le @ L @ self.A1
+        B = self.B0 - self.Le @ L @ self.B1
+        return SS(A, B, self.C0 - V @ self.C1, self.Dc0 - V @ self.Dc1, ts)
 
     def products(self, Pxx, P33, Y, V):
         """(P A_o, P B_o, C_o, D_o) with P = blkdiag(P_xx, P33) and Y = P33 L (linear in the variables)."""
@@ -227,26 +303,48 @@ def _fixed_V(opts, Vopt, m):
 def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline=None):
     """Scaled data of the reference-model LMIs (used by the designs and by bench/lmi_uncertain.py); ``deadline``
     (time.monotonic) ends the refinement, by default ``time_limit`` seconds from now."""
-    n = plant.n
+    from fdi_cli.model.loop import controller_of
+
     mag = None if nb is None else np.abs(nb.E) @ np.ones((nb.q, nb.p)) @ np.abs(nb.Gs)
+
     T, Ti = lmi_state_coordinates(plant, opts, vertex_deltas, mag)
     ps = _scaled(plant, T, Ti)
+    K = controller_of(plant)
     Lo = Ti @ Lopt
     deltas = [None] if vertex_deltas is None else [_scaled_delta(d, T, Ti) for d in vertex_deltas]
-    data = [RefModelData(ps, Lo, Vopt, d) for d in deltas]
+    tracking = nb is None
+    data = [RefModelData(ps, Lo, Vopt, loop=loop_blocks(ps, d, K), tracking=tracking) for d in deltas]
     nbs = None
     if nb is not None:
         nbs = {"E": Ti @ nb.E, "F": nb.F, "q": nb.q, "p": nb.p,
-               "Gn": np.hstack([np.zeros((nb.p, n)), nb.Gs @ T, np.zeros((nb.p, n))]),
-               "Hn": np.hstack([nb.Hs, nb.Js, np.zeros((nb.p, plant.kf))])}
+               **_nb_blocks(ps, Ti @ nb.E, nb.F, nb.Gs @ T, nb.Hs, nb.Js, K)}
     sc = max(float(np.max(np.abs(M))) for dd in data for M in (dd.Axx, dd.Bxx, dd.Ae0, dd.Be0, dd.Cc0, dd.Dc1)
              if M.size)
     ctx = {"plant": ps, "data": data, "nb": nbs, "mg": float(opts.get("lmi_tol", 1e-8)) * sc, "scale": sc,
            "Vfix": _fixed_V(opts, Vopt, plant.m),
            "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]), "T": T, "solvers": _solvers(opts),
-           "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt),
+           "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt), "closed_loop": K, "tracking": tracking,
            "deadline": _deadline(opts) if deadline is None else deadline, "expired": False}
     return ctx, T
+
+
+def _nb_blocks(pl, E, F, G, H, J, controller) -> dict:
+    """The Δ channel of the norm-bounded designs in the error system x_o = [x_ref; x_l; e]: ``Ex`` (x_l rows of
+    φ), ``Gn`` = [0, G_z, 0] and ``Hn`` = H_z (:func:`fdi_cli.model.loop.normbounded_loop`; open loop
+    Ex = E, Gn = [0, G, 0], Hn = [H, J, 0], the [RECON] factorisation Ē = [0; E; E − LF] of Alg. 8.1)."""
+    from fdi_cli.model.loop import normbounded_loop
+
+    n, p = pl.n, G.shape[0]
+    if controller is None:
+        nl = {"Ex": E, "Gz": G, "Hz": np.hstack([H, J, np.zeros((p, pl.kf))])}
+    else:
+        nl = normbounded_loop(pl, E, F, G, H, J, controller)
+        if np.max(np.abs(nl["Dzphi"]), initial=0.0) > DIRECT_LFT_RTOL * max(1.0, float(np.max(np.abs(H)))):
+            raise MethodNotApplicable("refmodel-normbounded", "in the declared closed loop Δ's output z = G x + H u "
+                                      "+ J d depends directly on φ = Δ z (H · controller feedthrough · F ≠ 0): the "
+                                      "uncertainty loop is algebraic and Lemma 8.1 does not apply; declare the "
+                                      "uncertainty without the H·D_c·F path")
+    return {"Ex": nl["Ex"], "Gn": np.hstack([np.zeros((p, n)), nl["Gz"], np.zeros((p, n))]), "Hn": nl["Hz"]}
 
 
 def _deadline(opts) -> float:
@@ -265,21 +363,33 @@ def _expired(ctx) -> bool:
     return ctx["expired"]
 
 
-def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline=None):
+def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline=None, common=True):
     """Alg. 8.2 (``vertex_deltas``, CT/DT) or Alg. 8.1 / Remark 8.4 (``nb``: NormBounded), solved in
     scaled coordinates, followed by ``refine`` rounds of analysis/synthesis (full P at fixed (L, V),
     then (L, V) at fixed P — each step keeps the previous point feasible, so the certified γ never
     increases; the nominal unified gain is a second starting point), and, for polytopes with
     ``lyapunov: vertex``, the parameter-dependent rounds of :func:`_refine_vertex`. Returns (L, V, γ, info)
     in the original coordinates; γ is the (common or piecewise vertex-dependent) certificate of the
-    returned (L, V)."""
+    returned (L, V). ``common=False`` (the vertex loops have no common Lyapunov matrix, so every common-P LMI is
+    infeasible): straight to the parameter-dependent rounds from the nominal unified gain."""
     ctx, T = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb, deadline)
     Lo = ctx["ref"][0]
     rounds = int(opts.get("refine", REFINE_ROUNDS))
+    if not common:
+        g0, info = None, {"blockdiag_error": "skipped: no common Lyapunov matrix of the vertex loops", "solver": None,
+                          "status": None, "lmi_margins": {}}
+        history, starts = [], []
+        ranked = [(Lo, Vopt, math.inf, "unified")]
+        best = ranked[0]
     try:
+        if not common:
+            raise _SkipCommon
         L0, V0, g0, info = _synth_blockdiag(ctx)
         history = [("Alg. 8.x block-diagonal P", g0)]
+        _progress(ctx, "block-diagonal LMI", g0)
         starts = [(L0, V0, "LMI")]
+    except _SkipCommon:
+        pass
     except NumericsError as exc:
         # typically the infimum is approached with P33 → 0 (‖L‖ → ∞) and the solver stops inaccurate;
         # the refinement from the nominal unified gain still yields a certified design
@@ -288,7 +398,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
         g0, info = None, {"blockdiag_error": str(exc), "solver": None, "status": None, "lmi_margins": {}}
         history, starts = [("Alg. 8.x block-diagonal P: failed", float("nan"))], []
     finals = []
-    if ctx["Vfix"] is None or np.allclose(ctx["Vfix"], Vopt):
+    if common and (ctx["Vfix"] is None or np.allclose(ctx["Vfix"], Vopt)):
         if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
             starts.append((Lo, Vopt, "unified"))
     for L, V, label in starts:
@@ -309,14 +419,16 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             except NumericsError:
                 break
             history.append((f"{label}: (L, V) at fixed P, re-analysed", ga1))
+            _progress(ctx, f"{label}: common-P round", ga1)
             stalled = _stalled(ga1, ga)
             if ga1 <= ga:
                 L, V, ga, P = L1, V1, ga1, P1
             if stalled:
                 break
         finals.append((L, V, ga, label))
-    ranked = sorted(finals, key=lambda c: c[2])
-    best = ranked[0] if ranked else None
+    if common:
+        ranked = sorted(finals, key=lambda c: c[2])
+        best = ranked[0] if ranked else None
     if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
         for cand in ranked:  # the best common-P design; the other starts only while none is certified
             if math.isfinite(best[2]) and _expired(ctx):
@@ -328,7 +440,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             if math.isfinite(best[2]):
                 break
     if best is None or not math.isfinite(best[2]):
-        n_o, verts = 3 * plant.n, len(ctx["data"])
+        n_o, verts = ctx["data"][0].order, len(ctx["data"])
         pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', 8))} pieces"
                   if nb is None and opts.get("lyapunov", "vertex") == "vertex" else "")
         raise NumericsError(f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
@@ -347,6 +459,22 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
 VERTEX_TAG = " + vertex P_i"
 
 
+class _SkipCommon(Exception):
+    """The common-P stages are skipped (no common Lyapunov matrix of the vertex loops)."""
+
+
+def _progress(ctx, what: str, gamma) -> None:
+    """One line per refinement round on stderr when it is a terminal (the time budget in view)."""
+    import sys
+
+    if not sys.stderr.isatty():
+        return
+    left = ctx["deadline"] - time.monotonic()
+    g = f"{gamma:.6g}" if gamma is not None and math.isfinite(gamma) else "none"
+    print(f"  refinement: {what}: γ = {g} ({max(left, 0.0):.0f} s of the time budget left)", file=sys.stderr,
+          flush=True)
+
+
 def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     """Parameter-dependent rounds after the common-P ones, from the best common-P design.
 
@@ -363,8 +491,8 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     lower = max(hinf_norm(dd.system(L, V, ps.ts if ps.discrete else None)) for dd in ctx["data"])
     if ga <= lower * (1 + 1e-6):
         return None
-    ds = ctx["vertex_deltas"]
-    X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in ds])
+    vx = ctx["vertex_deltas"] if ctx["closed_loop"] is None else [dd.loop for dd in ctx["data"]]
+    X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in vx])
 
     def tighten(p):  # at the current (L, V): also in the re-analysis rounds below
         return _analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]), tighten=True)
@@ -388,6 +516,7 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
         except NumericsError:
             break
         history.append((f"{label}: (L, V) at the fixed certificates of the pieces", g1))
+        _progress(ctx, f"{label}: parameter-dependent round", g1)
         if g1 >= gp:
             break
         stalled = _stalled(g1, gp)
@@ -423,7 +552,7 @@ def _rows(ctx, dd, PA, PB, C, D, P, g, eps, Lx, Fy):
 
 def _Ebar(ctx, L):
     nb, n = ctx["nb"], ctx["plant"].n
-    return np.vstack([np.zeros((n, nb["q"])), nb["E"], nb["E"] - L @ nb["F"]])
+    return np.vstack([np.zeros((n, nb["q"])), nb["Ex"], nb["E"] - L @ nb["F"]])
 
 
 def _synth_blockdiag(ctx):
@@ -435,7 +564,8 @@ def _synth_blockdiag(ctx):
 
     ps, data, nb, mg = ctx["plant"], ctx["data"], ctx["nb"], ctx["mg"]
     n, m = ps.n, ps.m
-    Pxx = cp.Variable((2 * n, 2 * n), symmetric=True)
+    nx = data[0].order - n  # [x_ref; x_l]
+    Pxx = cp.Variable((nx, nx), symmetric=True)
     P33 = cp.Variable((n, n), symmetric=True)
     Y = cp.Variable((n, m))
     V = cp.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
@@ -444,14 +574,14 @@ def _synth_blockdiag(ctx):
 
     def rows_for(dd, Pxx_, P33_, Y_, V_, g_, eps_):
         PA, PB, C, D = dd.products(Pxx_, P33_, Y_, V_)
-        P = bmat([[Pxx_, Z(2 * n, n)], [Z(n, 2 * n), P33_]])
+        P = bmat([[Pxx_, Z(nx, n)], [Z(n, nx), P33_]])
         Lx = Fy = None
         if nb is not None:
-            Lx = bmat([[Pxx_ @ np.vstack([np.zeros((n, nb["q"])), nb["E"]])], [P33_ @ nb["E"] - Y_ @ nb["F"]]])
+            Lx = bmat([[Pxx_ @ np.vstack([np.zeros((n, nb["q"])), nb["Ex"]])], [P33_ @ nb["E"] - Y_ @ nb["F"]]])
             Fy = -(V_ @ nb["F"])
         return _rows(ctx, dd, PA, PB, C, D, P, g_, eps_, Lx, Fy)
 
-    cons = [Pxx >> mg * I(2 * n), P33 >> mg * I(n)]
+    cons = [Pxx >> mg * I(nx), P33 >> mg * I(n)]
     sizes = []
     for dd in data:
         M = bmat(rows_for(dd, Pxx, P33, Y, V, g, eps))
@@ -521,6 +651,7 @@ def _synth_fixed(ctx, cert: dict):
 
     ps, nb, mg = ctx["plant"], ctx["nb"], ctx["mg"]
     n, m = ps.n, ps.m
+    no = ctx["data"][0].order
     L = cp.Variable((n, m))
     V = cp.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
     g = cp.Variable()
@@ -532,7 +663,7 @@ def _synth_fixed(ctx, cert: dict):
         data = p["data"]
         if "G" in p:
             for dd in data:
-                Pi = cp.Variable((3 * n, 3 * n), symmetric=True)
+                Pi = cp.Variable((no, no), symmetric=True)
                 blocks.append(([(dd, p["G"], Pi)], p["eps"], Pi))
         elif "P_vertices" in p:  # Ramos–Peres pairs: M(P_i, S_j) + M(P_j, S_i) ≺ 0
             Pv = p["P_vertices"]
@@ -544,15 +675,15 @@ def _synth_fixed(ctx, cert: dict):
 
     def rows_for(term, P_, L_, V_, g_, eps_, ew, extended):
         dd, W, _ = term
-        We = W[:, 2 * n:]
-        WA = W @ np.vstack([dd.Axx, dd.Ae0]) - We @ L_ @ dd.Ae1
-        WB = W @ np.vstack([dd.Bxx, dd.Be0]) - We @ L_ @ dd.Be1
-        C, D = dd.Cc0 - V_ @ dd.Cc1, dd.Dc0 - V_ @ dd.Dc1
+        We = W @ dd.Le
+        WA = W @ dd.A0 - We @ L_ @ dd.A1
+        WB = W @ dd.B0 - We @ L_ @ dd.B1
+        C, D = dd.C0 - V_ @ dd.C1, dd.Dc0 - V_ @ dd.Dc1
         if extended:
             return extended_brl_blocks(P_, W, WA, WB, C, D, g_, ps.discrete, ew)
         Lx = Fy = None
         if nb is not None:
-            Lx = W @ np.vstack([np.zeros((n, nb["q"])), nb["E"], nb["E"]]) - We @ L_ @ nb["F"]
+            Lx = W @ dd.S @ np.vstack([np.zeros((n, nb["q"])), nb["Ex"], nb["E"]]) - We @ L_ @ nb["F"]
             Fy = -(V_ @ nb["F"])
         return _rows(ctx, dd, WA, WB, C, D, P_, g_, eps_, Lx, Fy)
 
@@ -566,7 +697,7 @@ def _synth_fixed(ctx, cert: dict):
     for b in blocks:
         M = block_matrix(b, L, V, g, eps)
         cons.append(symm(M) << -mu * I(M.shape[0]))
-    cons += [b[2] >> mu * I(3 * n) for b in blocks if b[2] is not None]
+    cons += [b[2] >> mu * I(no) for b in blocks if b[2] is not None]
     if eps is not None:
         cons.append(eps >= mg)
     if ctx["kappa"] is not None:  # ‖T L̃‖₂ ≤ κ: the cap on L in the original coordinates
@@ -607,10 +738,12 @@ def _analysis_piece(ctx, L, V, data, eps=None, tighten=False) -> dict:
 
 
 def _piece_data(ctx, W) -> list:
-    """RefModelData at the vertices of a sub-simplex (rows of W: barycentric weights; the data are affine)."""
-    ds, (Lo, Vo) = ctx["vertex_deltas"], ctx["ref"]
-    return [RefModelData(ctx["plant"], Lo, Vo, {k: sum(wj * d[k] for wj, d in zip(w, ds)) for k in ds[0]})
-            for w in W]
+    """RefModelData at the vertices of a sub-simplex (rows of W: barycentric weights; the loop blocks are affine
+    in the weights, in closed loop as the hull of the vertex loops)."""
+    from fdi_cli.model.loop import combine_vertices
+
+    loops, (Lo, Vo) = [dd.loop for dd in ctx["data"]], ctx["ref"]
+    return [RefModelData(ctx["plant"], Lo, Vo, loop=combine_vertices(loops, w), tracking=ctx["tracking"]) for w in W]
 
 
 def _common_checks(plant, unc, gen, L, V, opts, stop=None) -> tuple[dict, list]:
@@ -640,6 +773,57 @@ def _common_checks(plant, unc, gen, L, V, opts, stop=None) -> tuple[dict, list]:
     return checks, warnings
 
 
+#: a post-filter (‖V‖₂) or a nominal fault response (‖f → r‖∞) below this fraction of the reference model's has
+#: collapsed: r ≈ 0 tracks r_ref only trivially and the residual is useless
+COLLAPSE_RTOL = 1e-3
+
+
+def postfilter_collapse(plant, gen, V, Vref) -> tuple[dict, str | None]:
+    """Whether the design's post-filter collapsed (Sec. 8.3: min ‖r_ref − r‖ is attained trivially by r → 0 when the
+    uncertainty is too large to track r_ref): ‖V‖₂ or the nominal ‖f → r‖∞ of the exported generator below
+    COLLAPSE_RTOL of the reference's. Returns (checks, warning or None); every Ch. 8 design reports it."""
+    from fdi_cli.model.internal import internal_form
+    from fdi_cli.numerics.norms import hinf_norm
+
+    nv, nr = float(np.linalg.norm(V, 2)), float(np.linalg.norm(Vref, 2))
+    checks = {"V_norm": nv, "V_ref_norm": nr}
+    why = None
+    if nv < COLLAPSE_RTOL * nr:
+        why = f"‖V‖₂ = {nv:.2e} against ‖V_ref‖₂ = {nr:.3g}"
+    elif plant.kf:
+        try:
+            rf = hinf_norm(internal_form(plant, gen).block("f"))
+            checks["nominal_fr_hinf"] = rf
+            if rf < COLLAPSE_RTOL * nr * max(float(np.linalg.norm(plant.Ff, 2)), 1e-300) and not np.any(plant.Ef):
+                why = f"nominal ‖f → r‖∞ = {rf:.2e}"
+        except NumericsError:
+            pass
+    checks["postfilter_collapse"] = why is not None
+    if why is None:
+        return checks, None
+    return checks, (f"the post-filter collapsed ({why}): r ≈ 0, so the residual is useless although the certificate "
+                    "holds; fix V (option V: opt or identity), give a smaller uncertainty or the norm cap L_bound")
+
+
+def certificate(checks: dict, plant) -> dict | None:
+    """The robust certificate of a Ch. 8 design for ``fdi export --json``: the certified d → r gain γ of the exported
+    generator, the lemma, the uncertainty it covers (constant or time-varying parameters) and the loop (open, or
+    closed by the declared controller); None when the design has none."""
+    from fdi_cli.model.loop import controller_of
+    from fdi_cli.model.uncertainty import get_uncertainty
+
+    if "certified_gamma_dr" not in checks and "gamma_ref" not in checks:
+        return None
+    unc = get_uncertainty(plant)
+    lemma = str(checks.get("certified_gamma_dr_lemma") or "")
+    covers = ("constant uncertain parameters" if "constant" in lemma else
+              "time-varying uncertain parameters (common Lyapunov matrix)" if lemma else None)
+    return {"gamma_dr": checks.get("certified_gamma_dr"), "lemma": lemma or None, "covers": covers,
+            "gamma_ref": checks.get("gamma_ref"), "uncertainty": getattr(unc, "kind", None),
+            "loop": "closed (declared controller)" if controller_of(plant) is not None else "open",
+            "postfilter_collapse": checks.get("postfilter_collapse")}
+
+
 def _budget_warnings(info: dict, opts) -> list[str]:
     if not info.get("time_limit_reached"):
         return []
@@ -647,20 +831,49 @@ def _budget_warnings(info: dict, opts) -> list[str]:
             "is certified for the design returned, a larger time_limit may lower it"]
 
 
-def _require_quadratic_stability(plant, poly, opts, method):
-    from fdi_cli.analysis.robust import quadratic_stability
-
-    if not quadratic_stability([v["A"] for v in poly.vertices], plant.discrete, _solvers(opts)):
-        raise NumericsError(f"{method}: the vertex plants are stable but have no common quadratic Lyapunov matrix "
-                            "(quadratic stability fails), so the common-P LMIs of Lemma 8.2 / Alg. 8.2 are infeasible; "
-                            "shrink the polytope or split it")
+#: plants sampled from the polytope (Dirichlet(1) weights) whose loops must be stable before any LMI is set up
+HULL_SAMPLES = 200
 
 
-def _vertex_error_gains(plant, Lopt, Vopt, L, V, deltas) -> list[float]:
+def _require_hull_stability(plant, poly) -> None:
+    """Every certificate over the polytope needs every plant of it stable in its loop (necessary, milliseconds):
+    the vertex loops are checked by :func:`_stability_defect`, here HULL_SAMPLES seeded points of the hull."""
+    rng = np.random.default_rng(0)
+    what = "spectral radius" if plant.discrete else "spectral abscissa"
+    for i, pv in enumerate(poly.sample(plant, HULL_SAMPLES, rng, include_vertices=False)):
+        v = _abscissa(loop_matrix(pv), plant.discrete)
+        if (v >= 1.0) if plant.discrete else (v >= 0.0):
+            raise MethodNotApplicable("refmodel-polytopic", f"the loop at a plant inside the polytope (sample {i}) is "
+                                      f"unstable ({what} {v:.4g}) although every vertex is stable: no design can be "
+                                      "certified over the polytope; shrink or split it")
+
+
+def _require_quadratic_stability(plant, poly, opts, method, refuse: bool = True) -> str | None:
+    """Whether the vertex loops have a common quadratic Lyapunov matrix (necessary for the common-P LMIs of
+    Lemma 8.2 / Alg. 8.2 and for their block-diagonal start; one small LMI, seconds). Without one: with ``refuse``
+    a NumericsError naming the deciding number (the stability margin the vertices lack,
+    :func:`fdi_cli.analysis.robust.common_lyapunov_margin`), else that reason (None: a common matrix exists)."""
+    from fdi_cli.analysis.robust import common_lyapunov_margin
+
+    As = [loop_matrix(pv) for pv in poly.vertex_plants(plant)]
+    r = common_lyapunov_margin(As, plant.discrete, _solvers(opts))
+    if r["exists"]:
+        return None
+    loop = "closed-loop" if plant.meta.get("controller") is not None else "vertex"
+    why = (f"the {loop} vertex matrices are stable but have no common quadratic Lyapunov matrix (quadratic stability "
+           f"fails: {r['deciding']}), so the common-P LMIs of Lemma 8.2 / Alg. 8.2 are infeasible; would help: a "
+           "smaller polytope, splitting it into sub-polytopes designed separately, or a controller with more "
+           "stability margin")
+    if refuse:
+        raise NumericsError(f"{method}: {why}")
+    return why
+
+
+def _vertex_error_gains(plant, Lopt, Vopt, L, V, loops) -> list[float]:
     from fdi_cli.numerics.norms import hinf_norm
 
     ts = plant.ts if plant.discrete else None
-    return [hinf_norm(RefModelData(plant, Lopt, Vopt, d).system(L, V, ts)) for d in deltas]
+    return [hinf_norm(RefModelData(plant, Lopt, Vopt, loop=lv).system(L, V, ts)) for lv in loops]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -709,22 +922,29 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
         raise MethodNotApplicable("refmodel-polytopic", reason)
     unc = plant_uncertainty(plant)
     poly = as_polytope(unc, plant)
+    from fdi_cli.model.loop import controller_of
+
     deltas = poly.deltas(plant)
+    K = controller_of(plant)
     vertex_mode = opts.get("lyapunov", "vertex") == "vertex"
-    if not vertex_mode:
-        _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic")
+    _require_hull_stability(plant, poly)
+    # seconds: the common-P LMIs need a common Lyapunov matrix; without one only the vertex-dependent rounds remain
+    common = _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic", refuse=not vertex_mode)
     Lopt, Vopt, ref = reference_model(plant, opts)
     deadline = _deadline(opts)
     try:
-        L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas, deadline=deadline)
+        L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas, deadline=deadline,
+                                          common=common is None)
     except NumericsError as exc:
-        if vertex_mode:  # name the likelier cause first
-            _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic (common P and vertex-dependent P_i)")
+        if common is not None:
+            raise NumericsError(f"refmodel-polytopic: the vertex-dependent certificates found no design either, and "
+                                f"{common}") from None
         raise exc from None
     gen = fdf_generator(plant, L, V)
     ts = plant.ts if plant.discrete else None
     # independent re-certification of γ_ref with a full (unstructured) common P at the designed (L, V)
-    err_sys = [RefModelData(plant, Lopt, Vopt, d).system(L, V, ts) for d in deltas]
+    loops = [loop_blocks(plant, d, K) for d in deltas]
+    err_sys = [RefModelData(plant, Lopt, Vopt, loop=lv).system(L, V, ts) for lv in loops]
     checks = {"gamma_ref_lmi": gamma}
     try:
         cert = robust_hinf_polytopic(err_sys, solvers=_solvers(opts))
@@ -733,8 +953,8 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
         gamma_ref = min(gamma, cert["gamma"])
     except NumericsError:
         gamma_ref = gamma
-    vg = _vertex_error_gains(plant, Lopt, Vopt, L, V, deltas)
-    base = _vertex_error_gains(plant, Lopt, Vopt, Lopt, Vopt, deltas)
+    vg = _vertex_error_gains(plant, Lopt, Vopt, L, V, loops)
+    base = _vertex_error_gains(plant, Lopt, Vopt, Lopt, Vopt, loops)
     checks.update({"gamma_ref": gamma_ref, "vertex_gains_ref": vg, "worst_vertex": int(np.argmax(vg)),
                    "reference": ref, "L_opt": Lopt, "V_opt": Vopt, "vertices": poly.count,
                    "unified_worst_vertex_gain_ref": max(base), **info})
@@ -751,9 +971,9 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
              "(sufficient only); r_ref is the nominal unified-solution FDF (reference model (8.21))",
              "certified_gamma_dr: robust ‖d → r‖∞ of the exported generator, re-certified independently "
              f"({checks.get('certified_gamma_dr_lemma', 'no certificate')})"]
-    if np.linalg.norm(V, 2) < 1e-3 * np.linalg.norm(Vopt, 2):
-        warnings.append(f"degenerate optimum: ‖V‖₂ = {np.linalg.norm(V, 2):.2e} ≈ 0, so r ≈ 0 and γ_ref = ‖r_ref‖ "
-                        "(the uncertainty is too large for the reference model to be tracked); the residual is useless")
+    coll, why = postfilter_collapse(plant, gen, V, Vopt)
+    checks.update(coll)
+    warnings += [why] if why else []
     if gamma_ref > max(base) * (1 + 1e-9):
         warnings.append(f"the certified γ_ref = {gamma_ref:.4g} exceeds the worst vertex gain {max(base):.4g} of the "
                         "nominal unified design (a lower bound of its worst case): the polytope is not exploited better")
@@ -786,13 +1006,16 @@ def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:
     L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, nb=unc)
     gen = fdf_generator(plant, L, V)
     ts = plant.ts if plant.discrete else None
-    dd = RefModelData(plant, Lopt, Vopt)
+    from fdi_cli.model.loop import controller_of
+
+    K = controller_of(plant)
+    dd = RefModelData(plant, Lopt, Vopt, loop=loop_blocks(plant, None, K))
     err = dd.system(L, V, ts)
     n = plant.n
     checks = {"gamma_ref_lmi": gamma}
-    Ebar = np.vstack([np.zeros((n, unc.q)), unc.E, unc.E - L @ unc.F])
-    Gn = np.hstack([np.zeros((unc.p, n)), unc.Gs, np.zeros((unc.p, n))])
-    Hn = np.hstack([unc.Hs, unc.Js, np.zeros((unc.p, plant.kf))])
+    nbl = _nb_blocks(plant, unc.E, unc.F, unc.Gs, unc.Hs, unc.Js, K)
+    Ebar = np.vstack([np.zeros((n, unc.q)), nbl["Ex"], unc.E - L @ unc.F])
+    Gn, Hn = nbl["Gn"], nbl["Hn"]
     try:
         cert = robust_hinf_normbounded(err, Ebar, -V @ unc.F, Gn, Hn, solvers=_solvers(opts))
         checks["gamma_ref_full_P"] = cert["gamma"]
@@ -805,6 +1028,9 @@ def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:
     more, warnings = _common_checks(plant, unc, gen, L, V, opts)
     checks.update(more)
     warnings += _budget_warnings(info, opts)
+    coll, why = postfilter_collapse(plant, gen, V, Vopt)
+    checks.update(coll)
+    warnings += [why] if why else []
     if checks["L_norm"] > 1e3 * max(1.0, float(np.linalg.norm(Lopt, 2))):
         warnings.append(f"‖L‖₂ = {checks['L_norm']:.3g} is very large (typical of Alg. 8.1, digest §1.7); "
                         "consider the option L_bound")

@@ -64,6 +64,10 @@ def _defect(plant) -> str | None:
         return "Alg. 8.3 is for discrete-time plants (discretise the plant, plant.domain: discrete)"
     if plant.m == 0:
         return "the plant has no outputs"
+    if plant.meta.get("controller") is not None:
+        return ("a controller is declared: Alg. 8.3's LMIs (8.90)–(8.95) are formed on the open-loop plant (the "
+                "mean-square closed loop with white parameters is not implemented); refmodel-polytopic and "
+                "refmodel-normbounded design on the closed loop")
     det = detectability_defect(plant.A, plant.C, True)
     if det:
         return det
@@ -249,9 +253,11 @@ def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
              f"σ_r² ≤ {c_var:g}(γ1² Σ‖[u; d; f]‖² + γ2² ‖[u; d; f](k)‖²) (the book's proofs drop the cross terms)",
              "fixes: α2² in (8.92); P1A_i − YC_i in the x-column of (8.93) (digest §1.13)"]
     warnings = []
-    if np.linalg.norm(V, 2) < 1e-3 * np.linalg.norm(Vopt, 2):
-        warnings.append(f"degenerate optimum: ‖V‖₂ = {np.linalg.norm(V, 2):.2e} ≈ 0 (r ≈ 0); fix V (option V: opt) "
-                        "or give gamma1")
+    from fdi_cli.design.robust.refmodel import postfilter_collapse
+
+    coll, why = postfilter_collapse(plant, gen, V, Vopt)
+    checks.update(coll)
+    warnings += [why] if why else []
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
     rg = ResidualGenerator(gen, "stochastic-refmodel", opts, names, {"L": L, "V": V, "L_opt": Lopt, "V_opt": Vopt})
     return DesignResult(rg, checks=checks, notes=notes, warnings=warnings)

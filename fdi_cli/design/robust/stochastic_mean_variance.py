@@ -174,8 +174,11 @@ def design_stochastic_refmodel_alt(plant, opts: dict) -> DesignResult:
              "(8.101)" + ("; extra C_r0 row for the state-covariance term" if corrected else "")]
     warnings = [] if corrected else ["variance_lmi: book — the printed (8.101) omits trace(C_r0ᵀC_r0 E x_r x_rᵀ); "
                                      "γ is not a certified bound"]
-    if np.linalg.norm(V, 2) < 1e-3 * np.linalg.norm(Vopt, 2):
-        warnings.append(f"degenerate optimum: ‖V‖₂ = {np.linalg.norm(V, 2):.2e} ≈ 0 (r ≈ 0); fix V (option V: opt)")
+    from fdi_cli.design.robust.refmodel import postfilter_collapse
+
+    coll, why = postfilter_collapse(plant, gen, V, Vopt)
+    checks.update(coll)
+    warnings += [why] if why else []
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
     rg = ResidualGenerator(gen, NAME, opts, names, {"L": L, "V": V, "L_opt": Lopt, "V_opt": Vopt})
     return DesignResult(rg, checks=checks, notes=notes, warnings=warnings)

@@ -1,0 +1,121 @@
+"""Ch. 8 designs on the declared loop (Ding 2008, Sec. 3.6 with Sec. 8.3): the reference-model error system of a
+closed loop, fast refusals, the export certificate."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import random_closed_loop_plant, static_feedback
+
+from fdi_cli.design.registry import get_method
+from fdi_cli.errors import MethodNotApplicable, NumericsError
+
+
+def _fr(s, z):
+    return s.C @ np.linalg.solve(z * np.eye(s.n) - s.A, s.B) + s.D
+
+
+def test_closed_loop_error_system_is_reference_minus_composed_residual():
+    """RefModelData on loop_vertex blocks equals r_ref − r of the generator composed with the vertex loop."""
+    from fdi_cli.design.common import reference_model
+    from fdi_cli.design.optimal.unified import fdf_generator
+    from fdi_cli.design.robust.refmodel import RefModelData, loop_blocks
+    from fdi_cli.model.loop import compose_generator
+    from fdi_cli.numerics.statespace import SS
+
+    p, U, _ = random_closed_loop_plant(0, n=6, nv=5)
+    K = p.meta["controller"]
+    assert np.max(np.linalg.eigvals(p.A).real) > 0  # open loop unstable
+    Lopt, Vopt, _ = reference_model(p, {})
+    L = Lopt + 0.1 * np.random.default_rng(1).standard_normal(Lopt.shape)
+    gen = fdf_generator(p, L, Vopt)
+    n, kr = p.n, p.ku
+    ref = SS(p.A - Lopt @ p.C, np.hstack([np.zeros((n, kr)), p.Ed - Lopt @ p.Fd, p.Ef - Lopt @ p.Ff]), Vopt @ p.C,
+             np.hstack([np.zeros((Vopt.shape[0], kr)), Vopt @ p.Fd, Vopt @ p.Ff]), None)
+    for pv, d in zip(U.vertex_plants(p), U.deltas(p)):
+        for tracking in (False, True):
+            err = RefModelData(p, Lopt, Vopt, loop=loop_blocks(p, d, K), tracking=tracking).system(L, Vopt)
+            full, sl = compose_generator(pv, K, gen)
+            r = full.columns(list(range(sl["ref"].start, sl["f"].stop)))
+            for z in (0.3j, 2.0j, 0.1 + 5j):
+                assert np.allclose(_fr(err, z), _fr(ref, z) - _fr(r, z), atol=1e-9)
+
+
+def test_open_loop_unstable_plant_names_the_controller_key():
+    p, U, _ = random_closed_loop_plant(0, n=6, nv=5)
+    open_loop = replace(p, meta={"uncertainty": U})
+    why = get_method("refmodel-polytopic").applies(open_loop)
+    assert "spec key controller" in why
+    assert get_method("refmodel-polytopic").applies(p) is None  # the closed loop is stable at every vertex
+
+
+def test_closed_loop_unstable_vertex_refused_in_seconds():
+    """10 states, 11 vertices, one vertex loop unstable: refused by name before any LMI."""
+    from fdi_cli.model.uncertainty import Polytopic
+
+    p, U, _ = random_closed_loop_plant(3, n=10, nv=11)
+    v = [dict(x) for x in U.vertices]
+    v[4]["A"] = v[4]["A"] + 50 * np.eye(p.n)
+    bad = replace(p, meta={**p.meta, "uncertainty": Polytopic(tuple(v))})
+    t = time.monotonic()
+    with pytest.raises(MethodNotApplicable, match="closed loop at vertex 4 of the polytope is unstable"):
+        get_method("refmodel-polytopic").design(bad, {})
+    assert time.monotonic() - t < 10
+
+
+def test_no_common_lyapunov_matrix_refused_in_seconds_with_the_margin():
+    """10 states, 11 vertex loops that are stable but (rotated copies of a strongly non-normal loop) share no
+    Lyapunov matrix: lyapunov: common is refused with the missing margin; an unstable point inside the hull is
+    refused in either mode."""
+    from fdi_cli.model.uncertainty import Polytopic
+
+    p, U, Kgain = random_closed_loop_plant(4, n=10, nv=11)
+    BKC = p.B @ Kgain @ p.C
+    rng = np.random.default_rng(0)
+    verts = []
+    J = np.diag(-np.linspace(0.5, 1.5, p.n)) + np.diag(30.0 * np.ones(p.n - 1), 1)
+    for _ in range(11):
+        Q, _r = np.linalg.qr(rng.standard_normal((p.n, p.n)))
+        v = {k: np.array(getattr(p, k)) for k in ("A", "B", "C", "D", "Ed", "Fd")}
+        v["A"] = Q @ J @ Q.T - BKC  # closed loop Q J Qᵀ: stable, badly non-normal, differently oriented
+        verts.append(v)
+    bad = replace(p, A=verts[0]["A"], meta={**p.meta, "uncertainty": Polytopic(tuple(verts))})
+    for lyap in ("common", "vertex"):
+        t = time.monotonic()
+        with pytest.raises((NumericsError, MethodNotApplicable), match="common stability margin|inside the polytope"):
+            get_method("refmodel-polytopic").design(bad, {"lyapunov": lyap})
+        assert time.monotonic() - t < 10 * max(1.0, 2.0)
+
+
+def test_methods_without_closed_loop_lmis_refuse_by_name():
+    p, _, _ = random_closed_loop_plant(0, n=4, nv=3)
+    assert "refmodel-polytopic designs on the closed loop" in get_method("hminus-hinf-polytopic").applies(p)
+
+
+def test_certificate_for_export_names_gamma_lemma_and_loop():
+    from fdi_cli.design.robust.refmodel import certificate
+
+    p, _, K = random_closed_loop_plant(0, n=4, nv=3)
+    c = certificate({"certified_gamma_dr": 1.5, "certified_gamma_dr_lemma": "extended BRL, parameter-dependent P "
+                     "on 2 piece(s) of the polytope (constant uncertain parameters)", "gamma_ref": 0.3}, p)
+    assert c["gamma_dr"] == 1.5 and c["covers"] == "constant uncertain parameters"
+    assert c["loop"].startswith("closed") and c["uncertainty"] == "polytopic"
+    assert certificate({}, p) is None
+    assert static_feedback(K).D.shape == K.shape
+
+
+@pytest.mark.slow
+def test_closed_loop_design_certificate_bounds_sampled_plants():
+    """refmodel-polytopic on the closed loop of an open-loop unstable plant: the certified d → r gain of the exported
+    generator bounds the gain composed with every vertex loop and 200 sampled closed loops, all stable."""
+    from fdi_cli.analysis.robust import sampled_gains
+
+    p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
+    res = get_method("refmodel-polytopic").design(p, {})
+    g = res.checks["certified_gamma_dr"]
+    s = sampled_gains(p, U, res.generator.system, 200)
+    assert s["stable"].all()
+    assert s["max"] <= g * (1 + 1e-6)
