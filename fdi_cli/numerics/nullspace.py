@@ -1,0 +1,484 @@
+"""Left nullspace bases of [G_u G_d; I 0] by orthogonal reductions, and their stable, least-order rows.
+
+Source: the nullspace method of A. Varga, *Solving Fault Diagnosis Problems* (Springer 2017, Ch. 5 and
+Sec. 7.4–7.5 / 10.3): every residual generator is Q(λ) = M(λ) N(λ) with N(λ) a minimal proper basis of
+the left nullspace of [G_u G_d; I 0], whose row degrees are the left Kronecker indices of the system
+pencil [A − λI, E_d; C, F_d]; a least-order scalar residual combines the basis rows of smallest degree.
+The computation here is the observer ("dual") form of that reduction, written for fdi:
+
+1. **d-free subsystem** (:func:`nullspace_basis`). On the balanced, time-scaled data the recursion
+   alternates two orthogonal compressions. (a) An SVD of the current feedthrough F of the unknown input
+   splits the current outputs into d-free rows and rows that determine part of the unknown input; that
+   part is eliminated by an output injection. (b) An SVD of the remaining unknown-input matrix E splits
+   the state into a part the unknown input drives with full rank (it becomes the next unknown input,
+   its C-block the next feedthrough) and its orthogonal complement (the next state). The recursion
+   stops when E = 0. What is left is a state T x (T with orthonormal rows) and outputs Y_a y
+   (orthonormal rows) whose evolution does not depend on d: T[A E_d] = Ā T[I 0] + K[C F_d],
+   Y_a[C F_d] = [C̄ T 0] (Ding 2008, Alg. 6.6 computes the same supremal subspace by a dual Wonham
+   recursion). The unobservable part of (Ā, C̄) — the invariant zeros of (A, E_d, C, F_d) — is split off
+   by the observability staircase (SLICOT AB01ND on the dual pair); the block sizes of that staircase
+   give the observability indices of (Ā, C̄), i.e. the row degrees ν_i of a minimal basis (rows of
+   degree 0 are the d-free output combinations with Y_a C = 0).
+   The basis is N(λ) = Y_a[−D, I] − C̄(λI − Ā)⁻¹[TB − KD, K] acting on [u; y]; the estimation error
+   ε = T x − z obeys ε' = Ā ε + (T E_f − K F_f) f and ρ = C̄ ε + Y_a F_f f.
+2. **stable realisation** (:func:`stable_basis`): output injection z' = (Ā − L C̄) z + … (the residual
+   space is unchanged, Q = M_L N), L by pole placement or, by default, a filter-Riccati gain.
+3. **least-order rows** (:func:`least_order_row`): polynomial rows (v(λ), w(λ)) of degree k with
+   w(λ)(Ā − λI) + v(λ) C̄ = 0 are the left null vectors of the block-Toeplitz matrix of that pencil
+   (entries Ā, I and C̄ only, no powers of Ā). Then v(λ) N(λ) = v(λ) Y_a[−D, I] − w(λ)[TB − KD, K] is a
+   polynomial row P(λ) of degree ≤ k, and r = P(λ)/d(λ) with deg d = k is realised from its partial
+   fractions at the chosen poles (default: a Butterworth set on the circle of the time scale, where
+   the partial-fraction realisation is well conditioned). The least k for a row is the smallest basis
+   degree at which every required fault is seen (and, when asked, at λ₀): any polynomial row is
+   Σ a_i(λ) N_i(λ) with deg = max(deg a_i + ν_i), so a row of degree < ν_i cannot use N_i.
+
+Every result is checked by composing the exported generator with the plant at test points
+(:func:`decoupling_error`), independently of the identities used to build it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fdi_cli.numerics.statespace import SS
+
+#: relative rank tolerance of the compressions (each step, relative to the current data's 2-norm)
+NULLSPACE_RTOL = 1e-9
+#: post-check: decoupled transfers ‖Q(p)[G(p); I]‖ / (‖Q(p)‖‖[G(p); I]‖) must stay below this
+VERIFY_RTOL = 1e-9
+#: a fault counts as seen when its relative gain (same measure) exceeds this
+SENSITIVITY_FLOOR = 1e-6
+#: number of random combinations of a null space tried before a degree is declared insufficient
+COMBINATION_TRIALS = 5
+
+
+@dataclass
+class NullspaceBasis:
+    """Left nullspace basis N(λ) of [G_u G_d; I 0] as a system [u; y] → ρ (real time, original units).
+
+    z' = Ā z + B_z [u; y],  ρ = −C̄ z + D_ρ [u; y];  ε = T x − z obeys ε' = Ā ε + (T E_f − K F_f) f.
+    ``degrees`` are the row degrees of a minimal basis (left Kronecker indices), ascending.
+    """
+
+    Abar: np.ndarray
+    K: np.ndarray  # y-gain of z
+    T: np.ndarray  # (n_r × n), original state coordinates
+    Ya: np.ndarray  # (q × m), original outputs
+    Cbar: np.ndarray  # (q × n_r)
+    Bz: np.ndarray  # [TB − KD, K]
+    Drho: np.ndarray  # [−Y_a D, Y_a]
+    degrees: tuple[int, ...]
+    alpha: float  # time scale (1 for discrete plants)
+    ts: float | None
+    zeros: np.ndarray  # invariant zeros of (A, E_d, C, F_d) removed with the unobservable part
+    checks: dict = field(default_factory=dict)
+
+    @property
+    def q(self) -> int:
+        return self.Ya.shape[0]
+
+    @property
+    def order(self) -> int:
+        return self.Abar.shape[0]
+
+    def system(self) -> SS:
+        """The (not necessarily stable) basis realisation [u; y] → ρ."""
+        return SS(self.Abar, self.Bz, -self.Cbar, self.Drho, self.ts)
+
+    def fault_input(self, Ef: np.ndarray, Ff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(T E_f − K F_f, Y_a F_f): how faults enter ε and ρ."""
+        return self.T @ Ef - self.K @ Ff, self.Ya @ Ff
+
+
+# ---- step 1: the d-free subsystem ------------------------------------------------------------------
+
+def _svd(M):
+    if M.size == 0:
+        return np.eye(M.shape[0]), np.zeros(0), np.eye(M.shape[1])
+    return np.linalg.svd(M, full_matrices=True)
+
+
+def _norm2(*Ms) -> float:
+    return max([float(np.linalg.norm(M, 2)) for M in Ms if M.size] + [0.0])
+
+
+def _dfree_recursion(A, E, C, F, rtol):
+    """The alternating F-row / E-column compressions (module docstring, step 1). Returns
+    (A_c, C_c, T, Y, dims): T x evolves d-free with outputs Y y = C_c T x (plus injected terms)."""
+    n, m = A.shape[0], C.shape[0]
+    T, Y = np.eye(n), np.eye(m)
+    Ac, Ec, Cc, Fc = A, E, C, F
+    dims = [n]
+    while True:
+        if Fc.shape[1] and Cc.shape[0]:
+            U, s, Vt = _svd(Fc)
+            r = int(np.sum(s > rtol * max(_norm2(Cc, Fc), 1e-300)))
+            if r:
+                V1, V2 = Vt[:r].T, Vt[r:].T
+                # the part V1ᵀd = S1⁻¹ U1ᵀ(y − C_c x) of the unknown input is known: inject it
+                Ac = Ac - (Ec @ V1) @ ((U[:, :r].T @ Cc) / s[:r, None])
+                Ec = Ec @ V2
+            Cc, Y = U[:, r:].T @ Cc, U[:, r:].T @ Y
+        if Ec.shape[1] == 0 or Ac.shape[0] == 0:
+            break
+        X, se, _ = _svd(Ec)
+        rho = int(np.sum(se > rtol * max(_norm2(Ac, Ec), 1e-300)))
+        if rho == 0:
+            break
+        X1, X2 = X[:, :rho], X[:, rho:]
+        Ac, Ec, Cc, Fc = X2.T @ Ac @ X2, X2.T @ Ac @ X1, Cc @ X2, Cc @ X1
+        T = X2.T @ T
+        dims.append(Ac.shape[0])
+    return Ac, Cc, T, Y, dims
+
+
+def _observable_split(Ac, Cc, rtol):
+    """Observability staircase of (A_c, C_c) (SLICOT AB01ND on the dual pair): (Z1 observable basis,
+    Z2 its complement, block sizes)."""
+    nc = Ac.shape[0]
+    if nc == 0:
+        return np.zeros((0, 0)), np.zeros((0, 0)), []
+    rn = np.linalg.norm(Cc, axis=1)
+    Cu = Cc[rn > rtol * max(rn.max(initial=0.0), 1e-300)]
+    if Cu.shape[0] == 0:
+        return np.zeros((nc, 0)), np.eye(nc), []
+    Cu = Cu / np.linalg.norm(Cu, axis=1)[:, None]
+    from slycot import ab01nd
+
+    tol = rtol * float(np.linalg.norm(np.vstack([Ac, Cu])))
+    _, _, no, indcon, nblk, Z, _ = ab01nd(nc, Cu.shape[0], Ac.T.copy(), Cu.T.copy(), jobz="I", tol=tol)
+    Z = np.asarray(Z)
+    return Z[:, :no], Z[:, no:], [int(b) for b in np.asarray(nblk)[:indcon]]
+
+
+def _degrees(blocks, q) -> tuple[int, ...]:
+    """Observability indices from the staircase block sizes p_1 ≥ p_2 ≥ …: #{ν_i ≥ j} = p_j; the
+    q − p_1 remaining rows have degree 0."""
+    p1 = blocks[0] if blocks else 0
+    dyn = [sum(1 for b in blocks if b > i) for i in range(p1)]
+    return tuple(sorted([0] * (q - p1) + dyn))
+
+
+def _scaling(A, B, C, E, F, discrete):
+    """Balanced, time-scaled, row/column-normalised data for the rank decisions."""
+    from fdi_cli.numerics.zeros import system_balance
+
+    n = A.shape[0]
+    Ab, _, Cb, t = system_balance(A, np.hstack([B, E]) if n else B, C)
+    if discrete or n == 0:
+        alpha = 1.0
+    else:
+        rho = float(np.max(np.abs(np.linalg.eigvals(Ab))))
+        alpha = rho if np.isfinite(rho) and rho > 0 else max(float(np.linalg.norm(Ab, 2)), 1.0)
+    Eb = E / t[:, None] if n else E
+    cn = np.linalg.norm(np.vstack([Eb, F]), axis=0)
+    c = np.where(cn > 0, 1.0 / np.where(cn > 0, cn, 1.0), 1.0)
+    rn = np.linalg.norm(np.hstack([Cb, F * c[None, :]]), axis=1)
+    s = np.where(rn > 0, 1.0 / np.where(rn > 0, rn, 1.0), 1.0)
+    return {"t": t, "alpha": alpha, "A": Ab / alpha, "E": Eb * c[None, :] / alpha,
+            "C": Cb * s[:, None], "F": F * c[None, :] * s[:, None], "s": s}
+
+
+def nullspace_basis(A, B, C, D, E, F, ts=None, rtol: float = NULLSPACE_RTOL) -> NullspaceBasis:
+    """Minimal left nullspace basis of [G_u G_d; I 0] for x' = Ax + Bu + E d, y = Cx + Du + F d
+    (Varga 2017, nullspace method; observer form, module docstring step 1)."""
+    A = np.atleast_2d(np.asarray(A, float))
+    n = A.shape[0]
+    B = np.asarray(B, float).reshape(n, -1)
+    C = np.asarray(C, float).reshape(-1, n)
+    m = C.shape[0]
+    D = np.asarray(D, float).reshape(m, B.shape[1])
+    E = np.asarray(E, float).reshape(n, -1)
+    F = np.asarray(F, float).reshape(m, E.shape[1])
+    sc = _scaling(A, B, C, E, F, ts is not None)
+    Ah, Eh, Ch, Fh = sc["A"], sc["E"], sc["C"], sc["F"]
+    Ac, Cc, Tb, Y, dims = _dfree_recursion(Ah, Eh, Ch, Fh, rtol)
+    Z1, Z2, blocks = _observable_split(Ac, Cc, rtol)
+    zeros = np.linalg.eigvals(Z2.T @ Ac @ Z2) if Z2.size else np.zeros(0, complex)
+    Tb = Z1.T @ Tb if Z1.size else np.zeros((0, n))
+    Cbar = Cc @ Z1 if Z1.size else np.zeros((Y.shape[0], 0))
+    nr, k = Tb.shape[0], E.shape[1]
+    # [Â_bar K̂] from T[Â Ê] = Â_bar T[I 0] + K̂[Ĉ F̂] (minimum norm); verified below
+    M = np.vstack([np.hstack([Tb, np.zeros((nr, k))]), np.hstack([Ch, Fh])])
+    rhs = Tb @ np.hstack([Ah, Eh])
+    X = np.linalg.lstsq(M.T, rhs.T, rcond=None)[0].T if nr else np.zeros((0, nr + m))
+    Ahat, Khat = X[:, :nr], X[:, nr:]
+    den = max(_norm2(Ah, Eh), _norm2(Khat) * _norm2(Ch, Fh), 1e-300)
+    inv_res = float(np.linalg.norm(rhs - Ahat @ M[:nr] - Khat @ M[nr:], 2) / den) if nr else 0.0
+    out_res = float(np.linalg.norm(np.hstack([Y @ Ch - Cbar @ Tb, Y @ Fh]), 2)) if Y.size else 0.0
+    a = sc["alpha"]
+    T = Tb / sc["t"][None, :]
+    Ya = Y * sc["s"][None, :]
+    K = a * Khat * sc["s"][None, :]
+    Abar = a * Ahat
+    Bz = np.hstack([T @ B - K @ D, K])
+    Drho = np.hstack([-Ya @ D, Ya])
+    checks = {"dims": dims, "staircase_blocks": blocks, "invariance_residual": inv_res,
+              "output_residual": out_res}
+    return NullspaceBasis(Abar, K, T, Ya, Cbar, Bz, Drho, _degrees(blocks, Y.shape[0]), a, ts, zeros * a,
+                          checks)
+
+
+# ---- the independent post-check ----------------------------------------------------------------------
+
+def check_points(A, gen: SS, npoints: int = 6, seed: int = 0) -> np.ndarray:
+    """Random complex points at the time scale of plant and generator (discrete: near the unit circle)."""
+    rng = np.random.default_rng(seed)
+    if gen.discrete:
+        return np.exp(1j * rng.uniform(0.05, np.pi - 0.05, npoints)) * rng.uniform(0.8, 1.2, npoints)
+    mags = np.abs(np.concatenate([np.linalg.eigvals(A) if A.size else [], gen.poles(), [1.0]]))
+    scale = float(np.median(mags[mags > 0]))
+    return scale * rng.uniform(0.1, 10, npoints) * np.exp(1j * rng.uniform(0.1, np.pi / 2, npoints))
+
+
+def _resp(A, B, C, D, pts):
+    out = np.empty((pts.size, C.shape[0], B.shape[1]), complex)
+    out[:] = D
+    if A.shape[0]:
+        I = np.eye(A.shape[0])
+        for i, p in enumerate(pts):
+            out[i] += C @ np.linalg.solve(p * I - A, B)
+    return out
+
+
+def decoupling_error(gen: SS, A, B, C, D, Ech, Fch, with_u: bool, ku: int, points) -> float:
+    """max over ``points`` of ‖Q(p)[G_·(p); δ]‖_F / (‖Q(p)‖_F ‖[G_·(p); δ]‖_F) for the channel
+    (E_ch, F_ch) (δ = I for the known input, 0 otherwise): the generator composed with the plant, scaled
+    by the sizes of both factors (0 for an exact annihilator, O(1) for none)."""
+    if Ech.shape[1] == 0:
+        return 0.0
+    G = _resp(A, Ech, C, Fch, points)
+    Q = gen.freqresp(points)
+    worst = 0.0
+    for i in range(points.size):
+        low = np.zeros((ku, Ech.shape[1])) if not with_u else np.eye(ku)
+        M = np.vstack([low, G[i]])  # generator input order [u; y]
+        worst = max(worst, float(np.linalg.norm(Q[i] @ M) / max(np.linalg.norm(Q[i]) * np.linalg.norm(M),
+                                                                1e-300)))
+    return worst
+
+
+# ---- step 2: stable realisation of the whole basis ------------------------------------------------------
+
+def _stable(ev, discrete):
+    ev = np.asarray(ev)
+    return ev.size == 0 or (bool(np.all(np.abs(ev) < 1)) if discrete else bool(np.all(ev.real < 0)))
+
+
+def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
+    """L with eig(Ā − L C̄) = poles (``scipy.signal.place_poles``) or, without poles, the filter-Riccati
+    gain with identity weights on the time-scaled pair (always stabilising: (Ā, C̄) is observable)."""
+    nr, q = ns.order, ns.q
+    if nr == 0:
+        return np.zeros((0, q)), "none"
+    a, discrete = ns.alpha, ns.ts is not None
+    Ah = ns.Abar / a
+    if poles is not None:
+        import warnings
+
+        from scipy.signal import place_poles
+
+        poles = np.asarray(poles, complex)
+        if poles.size != nr:
+            raise ValueError(f"the basis has order {nr}: give {nr} poles, got {poles.size}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            L = place_poles(Ah.T, ns.Cbar.T, poles / a).gain_matrix.T
+        return a * L, "placed"
+    from scipy.linalg import solve_continuous_are, solve_discrete_are
+
+    if discrete:
+        P = solve_discrete_are(Ah.T, ns.Cbar.T, np.eye(nr), np.eye(q))
+        L = Ah @ P @ ns.Cbar.T @ np.linalg.inv(ns.Cbar @ P @ ns.Cbar.T + np.eye(q))
+    else:
+        P = solve_continuous_are(Ah.T, ns.Cbar.T, np.eye(nr), np.eye(q))
+        L = a * P @ ns.Cbar.T
+    return L, "riccati"
+
+
+def stable_basis(ns: NullspaceBasis, poles=None, rows=None) -> tuple[SS, np.ndarray, str]:
+    """The basis with output injection, [u; y] → ρ (rows ``rows`` of ρ, default all); returns
+    (system, L, how)."""
+    L, how = injection_gain(ns, poles)
+    sysm = SS(ns.Abar - L @ ns.Cbar, ns.Bz + L @ ns.Drho, -ns.Cbar, ns.Drho, ns.ts)
+    if rows is not None:
+        sysm = sysm.rows(list(rows))
+    if not _stable(sysm.poles(), ns.ts is not None):
+        raise ValueError("the injected basis is not stable")
+    return sysm, L, how
+
+
+def basis_fault_gains(ns: NullspaceBasis, L, Ef, Ff, points) -> np.ndarray:
+    """‖ρ_L(λ) f-column‖ at ``points`` (complex, real time), one row per fault column, relative to
+    ‖[E_f; F_f]‖ of that column (scaled state): the fault transfer of the stabilised basis."""
+    G, H = ns.fault_input(Ef, Ff)
+    Acl = ns.Abar - L @ ns.Cbar
+    R = _resp(Acl, G - L @ H, ns.Cbar, H, np.asarray(points, complex))
+    return np.array([[np.linalg.norm(R[i][:, j]) for i in range(len(points))] for j in range(Ef.shape[1])])
+
+
+# ---- step 3: least-order rows --------------------------------------------------------------------------
+
+def _toeplitz_null(Ah, Cb, k, dim):
+    """Rows x = [v_0 … v_k, w_0 … w_{k−1}] with w(λ)(Â − λI) + v(λ)C̄ = 0 (block-Toeplitz matrix of
+    the pencil; the ``dim`` smallest left singular vectors, dim known from the degrees). Returns (V
+    (dim, k+1, q), W (dim, k, n_r), gap = σ_kept/σ_dropped)."""
+    nr, q = Ah.shape[0], Cb.shape[0]
+    M = np.zeros(((k + 1) * q + k * nr, (k + 1) * nr))
+    for j in range(k + 1):
+        M[j * q:(j + 1) * q, j * nr:(j + 1) * nr] = Cb
+    o = (k + 1) * q
+    for j in range(k):
+        M[o + j * nr:o + (j + 1) * nr, j * nr:(j + 1) * nr] = Ah
+        M[o + j * nr:o + (j + 1) * nr, (j + 1) * nr:(j + 2) * nr] = -np.eye(nr)
+    if M.shape[1] == 0:
+        N = np.eye(M.shape[0])[:dim]
+        gap = np.inf
+    else:
+        U, s, _ = np.linalg.svd(M, full_matrices=True)
+        N = U[:, M.shape[0] - dim:].T
+        sv = np.concatenate([s, np.zeros(M.shape[0] - s.size)])
+        kept, dropped = sv[M.shape[0] - dim - 1] if M.shape[0] > dim else np.inf, sv[M.shape[0] - dim]
+        gap = float(kept / dropped) if dropped > 0 else np.inf
+    V = N[:, :o].reshape(dim, k + 1, q)
+    W = N[:, o:].reshape(dim, k, nr)
+    return V, W, gap
+
+
+def _polyval_rows(Cf, lam):
+    """Σ_j Cf[j] λ^j for coefficient rows Cf (deg+1, …)."""
+    out = np.zeros(Cf.shape[1:], complex)
+    for c in Cf[::-1]:
+        out = out * lam + c
+    return out
+
+
+def default_poles(k: int, alpha: float, discrete: bool) -> np.ndarray:
+    """k distinct stable poles: a Butterworth set of radius α (continuous) or 0.5 (discrete)."""
+    if k == 0:
+        return np.zeros(0, complex)
+    ang = np.pi / 2 + np.pi * (2 * np.arange(k) + 1) / (2 * k)
+    z = np.exp(1j * ang)
+    z = np.where(np.abs(z.imag) < 1e-12, z.real, z)
+    if discrete:
+        z = np.exp(1j * np.pi * (2 * np.arange(k) + 1) / k)
+        return 0.5 * np.where(np.abs(z.imag) < 1e-12, z.real, z)
+    return alpha * z
+
+
+def partial_fraction_ss(P, poles, scale: float, ts) -> SS:
+    """Realisation of P(λ̂)/d(λ̂), d = Π(λ̂ − p̂_i) (distinct p̂), P coefficient rows (k+1, p), λ̂ = λ/scale:
+    D = P_k, one real (1 state) or conjugate-pair (2 states) block per pole; in real time."""
+    k = P.shape[0] - 1
+    D = P[k][None, :].real
+    if k == 0:
+        return SS(np.zeros((0, 0)), np.zeros((0, P.shape[1])), np.zeros((1, 0)), D, ts)
+    p = np.asarray(poles, complex)
+    if np.min(np.abs(p[:, None] - p[None, :]) + np.eye(k) * 1e300) < 1e-8 * max(np.abs(p).max(), 1e-300):
+        raise ValueError("the poles of a row must be distinct")
+    blocks_A, blocks_B, blocks_C = [], [], []
+    done = np.zeros(k, bool)
+    for i in range(k):
+        if done[i]:
+            continue
+        dprime = np.prod([p[i] - p[j] for j in range(k) if j != i])
+        R = _polyval_rows(P, p[i]) / dprime
+        if abs(p[i].imag) <= 1e-12 * max(abs(p[i]), 1.0):
+            blocks_A.append(np.array([[p[i].real]]))
+            blocks_B.append(R.real[None, :])
+            blocks_C.append(np.array([[1.0]]))
+            done[i] = True
+        else:
+            j = [jj for jj in range(k) if not done[jj] and jj != i and abs(p[jj] - p[i].conj()) < 1e-9 * max(abs(p[i]), 1)]
+            if not j:
+                raise ValueError("complex poles must come in conjugate pairs")
+            done[i] = done[j[0]] = True
+            a_, b_ = p[i].real, p[i].imag
+            blocks_A.append(np.array([[a_, b_], [-b_, a_]]))
+            blocks_B.append(np.vstack([2 * R.real, -2 * R.imag]))
+            blocks_C.append(np.array([[1.0, 0.0]]))
+    from scipy.linalg import block_diag
+
+    Ag = block_diag(*blocks_A)
+    Bg = np.vstack(blocks_B)
+    Cg = np.hstack(blocks_C)
+    return SS(scale * Ag, scale * Bg, Cg, D, ts)
+
+
+@dataclass
+class Row:
+    system: SS  # [u; y] → r (one output)
+    order: int
+    fault_gain: np.ndarray  # relative fault numerator size per required fault
+    strong_gain: np.ndarray  # relative |Φ_j(λ0)| per required fault and point (empty if not asked)
+    toeplitz_gap: float
+    degree_table: list
+
+
+def least_order_row(ns: NullspaceBasis, Ef, Ff, strong_points=(), poles=None, seed: int = 0) -> Row | None:
+    """The least-order scalar residual of the basis that sees every fault column of (E_f, F_f) (and,
+    for each point λ₀ of ``strong_points``, has Φ_j(λ₀) ≠ 0). The order is searched over the basis
+    degrees (module docstring, step 3). None if no degree works. ``poles`` (real time) must have as
+    many values as the order found; default :func:`default_poles`."""
+    a, q, nr = ns.alpha, ns.q, ns.order
+    if q == 0:
+        return None
+    cn = np.linalg.norm(np.vstack([Ef, Ff]), axis=0)
+    c = np.where(cn > 0, 1.0 / np.where(cn > 0, cn, 1.0), 1.0)
+    Gf, Hf = ns.fault_input(Ef * c[None, :], Ff * c[None, :])
+    Gf = Gf / a
+    Ah = ns.Abar / a
+    cs = max(float(np.linalg.norm(ns.Cbar, 2)), 1e-300) if nr else 1.0
+    Cs = ns.Cbar / cs
+    lam0 = np.asarray(strong_points, complex) / a
+    rng = np.random.default_rng(seed)
+    table = []
+    for k in sorted(set(ns.degrees)):
+        dim = sum(k - nu + 1 for nu in ns.degrees if nu <= k)
+        V, W, gap = _toeplitz_null(Ah, Cs, k, dim)
+        V = V / cs  # v for the unscaled C̄
+        best = None
+        for trial in range(COMBINATION_TRIALS):
+            h = rng.standard_normal(dim) if trial else np.ones(dim) / np.sqrt(dim)
+            v, w = np.tensordot(h, V, 1), np.tensordot(h, W, 1)  # (k+1, q), (k, nr)
+            # fault numerators Φ_j(λ) = v(λ) Y_a F_f + w(λ)(T E_f − K F_f)/α, coefficient rows
+            Phi = np.tensordot(v, Hf, ([1], [0]))
+            if k:
+                Phi[:k] += w @ Gf
+            scale = max(float(np.linalg.norm(v)) * max(float(np.linalg.norm(Hf)), 1.0)
+                        + float(np.linalg.norm(w)) * max(float(np.linalg.norm(Gf)), 1.0), 1e-300)
+            seen = np.linalg.norm(Phi, axis=0) / scale
+            strong = np.zeros((Phi.shape[1], lam0.size))
+            for i, z in enumerate(lam0):  # |Φ_j(λ₀)| relative to the size of its two terms at λ₀
+                vz, wz = _polyval_rows(v, z), _polyval_rows(w, z) if k else np.zeros(nr)
+                terms = np.abs(vz) @ np.abs(Hf) + np.abs(wz) @ np.abs(Gf)
+                strong[:, i] = np.abs(_polyval_rows(Phi, z)) / np.maximum(terms, 1e-300)
+            ok = bool(np.all(seen > SENSITIVITY_FLOOR)) and bool(np.all(strong > SENSITIVITY_FLOOR))
+            if best is None or min(seen.min(initial=np.inf), strong.min(initial=np.inf)) > \
+                    min(best[2].min(initial=np.inf), best[3].min(initial=np.inf)):
+                best = (v, w, seen, strong)
+            if ok:
+                break
+        table.append({"degree": k, "null_dim": dim, "toeplitz_gap": gap,
+                      "min_fault_gain": float(min(best[2].min(initial=np.inf), best[3].min(initial=np.inf)))})
+        if not ok:
+            continue
+        v, w, seen, strong = best
+        # P(λ̂) = v(λ̂) D_ρ − w(λ̂) B_z / α   ([u; y] channels)
+        P = np.tensordot(v, ns.Drho, ([1], [0]))
+        if k:
+            P[:k] -= w @ (ns.Bz / a)
+        P = P / max(float(np.linalg.norm(P)), 1e-300)
+        pol = default_poles(k, 1.0, ns.ts is not None) if poles is None else np.asarray(poles, complex) / a
+        if pol.size != k:
+            raise ValueError(f"the least-order residual has order {k}: give {k} poles, got {pol.size}")
+        sysr = partial_fraction_ss(P, pol, a, ns.ts)
+        return Row(sysr, k, seen, strong, gap, table)
+    return None
+
+
+__all__ = ["COMBINATION_TRIALS", "NULLSPACE_RTOL", "SENSITIVITY_FLOOR", "VERIFY_RTOL", "NullspaceBasis", "Row",
+           "basis_fault_gains", "decoupling_error", "default_poles", "injection_gain", "least_order_row",
+           "nullspace_basis", "partial_fraction_ss", "stable_basis", "check_points"]
