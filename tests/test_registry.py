@@ -20,9 +20,9 @@ OLD_NAMES = {"h2_observer": "h2-observer", "hinf_fi": "hinf-fi", "hinf_to_hminus
              "unified_general": "unified-general"}
 
 
-def test_fifty_methods_in_book_order_with_chapter_and_family():
+def test_fifty_one_methods_in_book_order_with_chapter_and_family():
     ms = all_methods()
-    assert len(ms) == 50
+    assert len(ms) == 51
     keys = [(m.chapter, m.section_number) for m in ms]
     assert keys == sorted(keys)
     chapters = {f.name: f.chapter for f in FAMILIES}
@@ -95,6 +95,6 @@ def test_fdi_methods_unknown_name_exits_2_with_a_suggestion():
 def test_fdi_methods_json_keeps_the_full_list():
     out = CliRunner().invoke(main, ["methods", "--json"])
     rows = json.loads(out.output)
-    assert len(rows) == 50
+    assert len(rows) == 51
     assert {"name", "chapter", "family", "section", "summary", "conditions", "options", "aliases"} <= set(rows[0])
     assert next(r for r in rows if r["name"] == "parity-opt")["aliases"] == ["parity_opt"]

@@ -63,6 +63,7 @@ FAMILIES: tuple[Family, ...] = (
     )),
     Family("isolation", 13, "Fault isolation", (
         "fdi_cli.design.isolation.banks",
+        "fdi_cli.design.isolation.structure_bank",
         "fdi_cli.design.isolation.parity_frequency",
         "fdi_cli.design.isolation.geometric",
         "fdi_cli.design.isolation.filter",

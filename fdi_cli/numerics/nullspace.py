@@ -91,6 +91,11 @@ class NullspaceBasis:
         """(T E_f − K F_f, Y_a F_f): how faults enter ε and ρ."""
         return self.T @ Ef - self.K @ Ff, self.Ya @ Ff
 
+    def fault_input_size(self, Ef: np.ndarray, Ff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(|T||E_f| + |K||F_f|, |Y_a||F_f|): the same terms without cancellation, the scale against
+        which a fault's entry is judged (a fault in the decoupled span cancels to rounding level)."""
+        return np.abs(self.T) @ np.abs(Ef) + np.abs(self.K) @ np.abs(Ff), np.abs(self.Ya) @ np.abs(Ff)
+
 
 # ---- step 1: the d-free subsystem ------------------------------------------------------------------
 
@@ -420,15 +425,19 @@ class Row:
 def least_order_row(ns: NullspaceBasis, Ef, Ff, strong_points=(), poles=None, seed: int = 0) -> Row | None:
     """The least-order scalar residual of the basis that sees every fault column of (E_f, F_f) (and,
     for each point λ₀ of ``strong_points``, has Φ_j(λ₀) ≠ 0). The order is searched over the basis
-    degrees (module docstring, step 3). None if no degree works. ``poles`` (real time) must have as
-    many values as the order found; default :func:`default_poles`."""
-    a, q, nr = ns.alpha, ns.q, ns.order
+    degrees (module docstring, step 3). None if no degree works. ``poles`` (real time): the first k
+    values are used for order k (at least k needed); default :func:`default_poles`."""
+    q, nr = ns.q, ns.order
     if q == 0:
         return None
+    if q == 1 and nr:  # one basis row: it is the least-order residual; stabilise it by injection
+        return _single_row(ns, Ef, Ff, strong_points, poles)
+    a = ns.alpha  # λ̂ = λ/α: the default poles lie on the unit circle of λ̂
     cn = np.linalg.norm(np.vstack([Ef, Ff]), axis=0)
     c = np.where(cn > 0, 1.0 / np.where(cn > 0, cn, 1.0), 1.0)
     Gf, Hf = ns.fault_input(Ef * c[None, :], Ff * c[None, :])
-    Gf = Gf / a
+    Ga, Ha = ns.fault_input_size(Ef * c[None, :], Ff * c[None, :])
+    Gf, Ga = Gf / a, Ga / a
     Ah = ns.Abar / a
     cs = max(float(np.linalg.norm(ns.Cbar, 2)), 1e-300) if nr else 1.0
     Cs = ns.Cbar / cs
@@ -447,13 +456,14 @@ def least_order_row(ns: NullspaceBasis, Ef, Ff, strong_points=(), poles=None, se
             Phi = np.tensordot(v, Hf, ([1], [0]))
             if k:
                 Phi[:k] += w @ Gf
-            scale = max(float(np.linalg.norm(v)) * max(float(np.linalg.norm(Hf)), 1.0)
-                        + float(np.linalg.norm(w)) * max(float(np.linalg.norm(Gf)), 1.0), 1e-300)
-            seen = np.linalg.norm(Phi, axis=0) / scale
+            # each fault's numerator relative to the size of its terms before cancellation
+            scale = float(np.linalg.norm(v)) * np.linalg.norm(Ha, axis=0) + float(np.linalg.norm(w)) * \
+                np.linalg.norm(Ga, axis=0)
+            seen = np.linalg.norm(Phi, axis=0) / np.maximum(scale, 1e-300)
             strong = np.zeros((Phi.shape[1], lam0.size))
-            for i, z in enumerate(lam0):  # |Φ_j(λ₀)| relative to the size of its two terms at λ₀
+            for i, z in enumerate(lam0):
                 vz, wz = _polyval_rows(v, z), _polyval_rows(w, z) if k else np.zeros(nr)
-                terms = np.abs(vz) @ np.abs(Hf) + np.abs(wz) @ np.abs(Gf)
+                terms = np.abs(vz) @ Ha + np.abs(wz) @ Ga
                 strong[:, i] = np.abs(_polyval_rows(Phi, z)) / np.maximum(terms, 1e-300)
             ok = bool(np.all(seen > SENSITIVITY_FLOOR)) and bool(np.all(strong > SENSITIVITY_FLOOR))
             if best is None or min(seen.min(initial=np.inf), strong.min(initial=np.inf)) > \
@@ -472,11 +482,42 @@ def least_order_row(ns: NullspaceBasis, Ef, Ff, strong_points=(), poles=None, se
             P[:k] -= w @ (ns.Bz / a)
         P = P / max(float(np.linalg.norm(P)), 1e-300)
         pol = default_poles(k, 1.0, ns.ts is not None) if poles is None else np.asarray(poles, complex) / a
-        if pol.size != k:
-            raise ValueError(f"the least-order residual has order {k}: give {k} poles, got {pol.size}")
+        if pol.size < k:
+            raise ValueError(f"the least-order residual has order {k}: give at least {k} poles, got {pol.size}")
+        pol = pol[:k]
         sysr = partial_fraction_ss(P, pol, a, ns.ts)
         return Row(sysr, k, seen, strong, gap, table)
     return None
+
+
+def _single_row(ns: NullspaceBasis, Ef, Ff, strong_points, poles) -> Row | None:
+    """The whole (one-row) basis stabilised by injection (:func:`stable_basis`; the first n_r of
+    ``poles``, else the Riccati gain), if it sees every fault (and at every strong point)."""
+    nr = ns.order
+    if poles is not None:
+        poles = np.asarray(poles, complex)
+        if poles.size < nr:
+            raise ValueError(f"the least-order residual has order {nr}: give at least {nr} poles, got {poles.size}")
+        poles = poles[:nr]
+    sysr, L, _ = stable_basis(ns, poles)
+    G, H = ns.fault_input(Ef, Ff)
+    Ga, Ha = ns.fault_input_size(Ef, Ff)
+    Acl = ns.Abar - L @ ns.Cbar
+    rng = np.random.default_rng(0)
+    probe = ns.alpha * rng.uniform(0.5, 2.0, 4) * np.exp(1j * rng.uniform(0.2, 1.4, 4))
+    gains = []
+    for pts in (probe, np.asarray(strong_points, complex)):
+        out = np.zeros((Ef.shape[1], len(pts)))
+        for i, p in enumerate(pts):
+            CR = ns.Cbar @ np.linalg.inv(p * np.eye(nr) - Acl)
+            den = np.linalg.norm(CR, 2) * (np.linalg.norm(Ga, axis=0) + np.linalg.norm(L, 2) * np.linalg.norm(Ha, axis=0)) \
+                + np.linalg.norm(Ha, axis=0)
+            out[:, i] = np.abs(CR @ (G - L @ H) + H)[0] / np.maximum(den, 1e-300)
+        gains.append(out)
+    seen, strong = gains[0].max(axis=1), gains[1]
+    if np.any(seen <= SENSITIVITY_FLOOR) or np.any(strong <= SENSITIVITY_FLOOR):
+        return None
+    return Row(sysr, nr, seen, strong, np.inf, [{"degree": nr, "null_dim": 1, "route": "injection"}])
 
 
 __all__ = ["COMBINATION_TRIALS", "NULLSPACE_RTOL", "SENSITIVITY_FLOOR", "VERIFY_RTOL", "NullspaceBasis", "Row",

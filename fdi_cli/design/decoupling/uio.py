@@ -35,13 +35,17 @@ from fdi_cli.design.observer_parity.observers import (
 )
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
-from fdi_cli.spec.schema import Bool, F, Map, Matrix, Poles
+from fdi_cli.spec.schema import Bool, F, Map, Matrix, Poles, Str
 
 UIDO_OPTIONS = Map({
     "order": order_field("observer order s: a number, 'min' (smallest s with the parity test (6.12), Alg. 6.2) or "
                          "'auto' (smallest s at which every fault decouplable by Thm 6.2 is seen)"),
     **DECOUPLE_FIELD, **POLE_FIELDS, **SELECTION_FIELDS, **NUMERIC_FIELDS,
     "equivalent_fdf": F(Bool("also report the equivalent FDF gain and post-filter (Thms 5.14/5.15)"), default=False),
+    "route": F(Str(enum=["auto", "parity", "nullspace"],
+                   doc="parity: the book's Alg. 6.12; nullspace: the orthogonal nullspace core (whole residual "
+                       "basis, fdi_cli.numerics.nullspace); auto: parity, and the nullspace core where the parity "
+                       "route does not verify"), default="auto"),
 }, exclusive=EXCLUSIVE)
 
 MINORDER_OPTIONS = Map({
@@ -50,9 +54,61 @@ MINORDER_OPTIONS = Map({
 
 
 
+
 def design_uido(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 6.12 (numerical UIDO), with the scaling of the Ch. 5–6 digest 5.G / 6.K."""
-    return parity_observer_design(plant, opts, "uido", decouple=True)
+    """Ding 2008, Alg. 6.12 (numerical UIDO), with the scaling of the Ch. 5–6 digest 5.G / 6.K; with
+    ``route`` nullspace (or auto when the parity route does not verify) the nullspace core."""
+    route = opts.get("route", "auto")
+    if route == "nullspace":
+        return design_uido_nullspace(plant, opts)
+    try:
+        return parity_observer_design(plant, opts, "uido", decouple=True)
+    except NumericsError as exc:
+        if route == "parity":
+            raise
+        res = design_uido_nullspace(plant, opts)
+        res.warnings.append(f"the parity route (Alg. 6.12) does not verify ({exc}); the nullspace core was used")
+        return res
+
+
+def design_uido_nullspace(plant, opts: dict) -> DesignResult:
+    """The whole residual basis of the PUIDP by the nullspace core (Varga 2017, nullspace method;
+    :mod:`fdi_cli.numerics.nullspace`): r = M_L(λ) N(λ) [u; y], N a minimal basis of the left nullspace of
+    [G_u G_d; I 0], stabilised by output injection (``poles``: as many as the basis order; default a
+    filter-Riccati gain). Same existence condition as Alg. 6.12 (Thm 6.2)."""
+    from fdi_cli.design.common import selected_disturbances
+    from fdi_cli.model.internal import relative_transfer
+    from fdi_cli.numerics.nullspace import VERIFY_RTOL, nullspace_basis, stable_basis
+
+    method = "uido"
+    fail = decoupling_exists(plant)
+    if fail:
+        raise MethodNotApplicable(method, fail, ["fdf", "kalman"])
+    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
+    ts = plant.ts if plant.discrete else None
+    ns = nullspace_basis(plant.A, plant.B, plant.C, plant.D, plant.Ed[:, cols], plant.Fd[:, cols], ts)
+    if ns.q == 0:
+        raise MethodNotApplicable(method, f"rank G_d = m = {plant.m}: no residual is decoupled from d (Thm 6.2)")
+    try:
+        gen, L, how = stable_basis(ns, opts.get("poles"))
+    except ValueError as exc:
+        raise MethodNotApplicable(method, f"nullspace route: {exc}") from None
+    checks = {"route": "nullspace", "basis_order": ns.order, "basis_degrees": list(ns.degrees),
+              "residual_dim": ns.q, "gain": how, "invariant_zeros": [[float(z.real), float(z.imag)] for z in ns.zeros],
+              **ns.checks,
+              "generator_eigenvalues": [[float(z.real), float(z.imag)] for z in gen.poles()],
+              "known_input_decoupling": relative_transfer(plant, gen, "u"),
+              "Rd_relative": relative_transfer(plant, gen, "d", cols),
+              "fault_relative_transfer": {f.name: relative_transfer(plant, gen, "f", [f.column])
+                                          for f in plant.additive_faults}}
+    if max(checks["known_input_decoupling"], checks["Rd_relative"]) > VERIFY_RTOL:
+        raise NumericsError(f"{method}: the nullspace design does not verify (R_u {checks['known_input_decoupling']:.1e}, "
+                            f"R_d {checks['Rd_relative']:.1e})")
+    names = tuple(f"r{i + 1}" for i in range(ns.q))
+    mats = {"Abar": ns.Abar, "K": ns.K, "T": ns.T, "Ya": ns.Ya, "Cbar": ns.Cbar, "L": L}
+    notes = [f"nullspace route: residual basis of dimension {ns.q}, order {ns.order} (row degrees "
+             f"{list(ns.degrees)})"]
+    return DesignResult(ResidualGenerator(gen, method, opts, names, mats), checks=checks, notes=notes)
 
 
 def design_uido_minorder(plant, opts: dict) -> DesignResult:

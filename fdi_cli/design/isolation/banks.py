@@ -409,11 +409,23 @@ def design_dos_modified(plant, opts: dict) -> DesignResult:
 
 # ---- fault-subset scheme ---------------------------------------------------------------------------
 
+def default_subset_size(sig, names_f, q: int) -> int:
+    """The largest subset size that leaves a residual sensitive to the other faults: with
+    r_f = rank[G_d G_f] − rank G_d (the fault directions beyond d; the residual dimension of S = all
+    faults is m − rank[G_d G_f]), a residual decoupled from r_f − 1 generic faults still sees the rest,
+    one decoupled from r_f sees none. So min(r_f − 1, k_f − 1), at least 0; q − 1 (q = m − rank G_d)
+    when the full set was not enumerated."""
+    k = len(names_f)
+    full = next((s for s in sig.subsets if len(s["decoupled"]) == k), None)
+    r_f = q - full["residual_dim"] if full is not None else q
+    return max(min(r_f - 1, k - 1), 0)
+
+
 def design_fault_subsets(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 13.1.2 and Example 13.1: one residual per fault subset decoupled together.
 
-    The subsets are those of size ``size`` (default: the largest decoupling, q − 1 with q = m − rank G_d,
-    i.e. m − 1 without disturbances, giving C(k_f, m − 1) residuals) for which the achievable-signature
+    The subsets are those of size ``size`` (default :func:`default_subset_size`: r_f − 1 with
+    r_f = rank[G_d G_f] − rank G_d, capped at k_f − 1) for which the achievable-signature
     analysis (:func:`fdi_cli.analysis.signatures.fault_signatures`) says a residual exists and is
     sensitive to some fault; ordered as in Table 13.1. Each residual's measured signature must equal
     the predicted one.
@@ -444,7 +456,7 @@ def design_fault_subsets(plant, opts: dict) -> DesignResult:
     names_f = [f.name for f in work.faults]
     k = len(names_f)
     size = opts.get("size")
-    size = int(size) if size is not None else min(q - 1, k - 1)
+    size = int(size) if size is not None else default_subset_size(sig, names_f, q)
     by_set = {tuple(s["decoupled"]): s for s in sig.subsets}
     # Table 13.1 order: the sensitive sets (complements) in colexicographic order
     subsets = sorted(itertools.combinations(range(k), size),
@@ -528,8 +540,8 @@ MODIFIED_DOS_OPTIONS = Map({
 })
 
 SUBSET_OPTIONS = Map({
-    "size": F(Num(integer=True, minimum=0, doc="number of faults decoupled by each residual (default q − 1, "
-                                               "q = m − rank G_yd; Ding 2008, Sec. 13.1.2: m − 1)")),
+    "size": F(Num(integer=True, minimum=0, doc="number of faults decoupled by each residual (default r_f − 1, "
+                                               "r_f = rank[G_yd G_yf] − rank G_yd, at most k_f − 1)")),
     "decouple_disturbances": F(Str(enum=["auto", "yes", "no"],
                                    doc="decouple d as well (auto: when rank G_yd < m)"), default="auto"),
     "unique": F(Bool("drop residuals whose signature repeats an earlier one"), default=True),
