@@ -439,8 +439,9 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
             items.append({"what": "far[sampled plants]", "required": f"<= {req['far']}", "achieved": fu["far"],
                           "met": fu["far"] <= req["far"]})
         elif req.get("far") is not None and fu is not None and fu["far"] > req["far"]:
+            count = f"{fu['plants']} " if fu.get("plants") else ""
             qualified.append(f"the FAR requirement is checked on the nominal plant only (requirements.far_on: "
-                             f"nominal): on {fu['plants']} plants sampled from the declared uncertainty the FAR is "
+                             f"nominal): on the {count}plants sampled from the declared uncertainty the FAR is "
                              f"{fu['far']:.3g} > {req['far']:g}")
         for name, sc in assessment["scenarios"].items():
             need = _per_scenario(req.get("fdr"), name, sc["fault"])
