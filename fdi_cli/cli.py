@@ -258,9 +258,21 @@ def validate(specs, as_json):
 @click.argument("spec")
 @click.option("--method", "-m", help="design method (overrides the spec)")
 @click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override")
+@click.option("--format", "fmt", type=click.Choice(["text", "json", "mat"]), default=None,
+              help="text (default), json (as --json) or mat: a MATLAB file (needs --out) with A, B, C, D, ts "
+                   "(0: continuous), inputs, outputs")
+@click.option("--out", "out_file", type=click.Path(dir_okay=False), help="the file --format mat writes (.mat)")
 @click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
-def export(spec, method, overrides, as_json):
+def export(spec, method, overrides, fmt, out_file, as_json):
     """The designed residual generator: state space from [u; y] to r (implementation form)."""
+    if as_json and fmt not in (None, "json"):
+        raise click.UsageError(f"--json and --format {fmt} contradict each other; give one of them")
+    fmt = "json" if as_json else (fmt or "text")
+    if fmt == "mat" and not out_file:
+        raise click.UsageError("--format mat writes a binary file: name it with --out FILE.mat")
+    if out_file and fmt != "mat":
+        raise click.UsageError("--out is the file of --format mat; the text and json formats go to stdout")
+    as_json = fmt == "json"
 
     def go():
         from fdi_cli.design.robust.refmodel import certificate
@@ -269,6 +281,10 @@ def export(spec, method, overrides, as_json):
         from fdi_cli.spec import load_spec
 
         s = load_spec(spec)
+        if fmt == "mat":
+            from fdi_cli.api import check_mat_path
+
+            check_mat_path(Path(out_file))
         d = design_one(s, s.designs[0], method, _parse_overrides(overrides))
         g = d.result.generator
         sysg = g.system
@@ -277,7 +293,12 @@ def export(spec, method, overrides, as_json):
                         "A": sysg.A, "B": sysg.B, "C": sysg.C, "D": sysg.D,
                         "matrices": {k: v for k, v in g.matrices.items()},
                         "certificate": certificate(d.result.checks, s.plant)})
-        if as_json:
+        if fmt == "mat":
+            from fdi_cli.api import write_mat
+
+            write_mat(Path(out_file), res)
+            click.echo(f"{s.name}: generator ({g.method}, order {sysg.n}) → {out_file}")
+        elif as_json:
             click.echo(json.dumps(res, indent=2))
         else:
             import numpy as np
@@ -428,6 +449,49 @@ def simulate(spec, scenario, out_file, seed, offsets, as_json):
         else:
             click.echo(f"{s.name}: {summary['samples']} samples ({scenario or 'fault-free'}, seed {rec['seed']}, "
                        f"{rec['coordinates']} coordinates) → {out}")
+        return EXIT_OK
+
+    _run(go, as_json)
+
+
+@main.command()
+@click.argument("spec")
+@click.option("--lang", type=click.Choice(["c", "python"]), required=True,
+              help="c: a C99 header and source (no allocation); python: a numpy module")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="folder for the generated files (created; files of the same name are replaced)")
+@click.option("--name", help="identifier in file and symbol names (default: the spec name)")
+@click.option("--method", "-m", help="design method (overrides the spec)")
+@click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override")
+@click.option("--offsets", type=click.Choice(["auto", "operating-point", "none"]), default="auto",
+              help="remove the operating point inside the code (absolute data) or not; auto: as fdi monitor")
+@click.option("--threshold", type=float, help="use this threshold instead of the spec's threshold method")
+@click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs, help="Monte Carlo runs for a simulation threshold")
+@click.option("--seed", type=click.IntRange(min=0), help="random seed for a simulation threshold")
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def codegen(spec, lang, out_dir, name, method, overrides, offsets, threshold, runs, seed, as_json):
+    """Deployable detector: the generator, evaluation and threshold of `fdi monitor` as C99 or Python code
+    with init/step functions per sample (the same results as `fdi monitor`, sample for sample)."""
+
+    def go():
+        from fdi_cli.codegen import check_name, check_out_dir, deployable, sources, write_sources
+        from fdi_cli.spec import load_spec
+
+        if name:
+            check_name(name)
+        out = check_out_dir(Path(out_dir))
+        s = load_spec(spec)
+        dep = deployable(s, name=name, method=method, options=_parse_overrides(overrides), offsets=offsets,
+                         threshold=threshold, runs=runs, seed=seed)
+        paths = write_sources(sources(dep, lang), out)
+        summary = {"spec": s.name, "lang": lang, "name": dep.name, "files": [str(p) for p in paths],
+                   "order": dep.n, "ts": dep.ts, "function": dep.function, "discretised": dep.discretised,
+                   "threshold": "table" if dep.table else float(dep.threshold)}
+        if as_json:
+            click.echo(json.dumps(summary, indent=2))
+        else:
+            click.echo(f"{s.name}: {lang} detector '{dep.name}' (order {dep.n}, ts {dep.ts:g} s, {dep.function}) → "
+                       + ", ".join(summary["files"]))
         return EXIT_OK
 
     _run(go, as_json)
