@@ -275,9 +275,8 @@ def export(spec, method, overrides, fmt, out_file, as_json):
     as_json = fmt == "json"
 
     def go():
-        from fdi_cli.design.robust.refmodel import certificate
-        from fdi_cli.pipeline import design_one
-        from fdi_cli.report.jsonout import jsonable
+        from fdi_cli.api import export as export_generator
+        from fdi_cli.api import generator_from_export
         from fdi_cli.spec import load_spec
 
         s = load_spec(spec)
@@ -285,30 +284,24 @@ def export(spec, method, overrides, fmt, out_file, as_json):
             from fdi_cli.api import check_mat_path
 
             check_mat_path(Path(out_file))
-        d = design_one(s, s.designs[0], method, _parse_overrides(overrides))
-        g = d.result.generator
-        sysg = g.system
-        res = jsonable({"spec": s.name, "method": g.method, "domain": g.domain, "ts": sysg.ts,
-                        "inputs": list(s.plant.inputs) + list(s.plant.outputs), "outputs": list(g.residuals),
-                        "A": sysg.A, "B": sysg.B, "C": sysg.C, "D": sysg.D,
-                        "matrices": {k: v for k, v in g.matrices.items()},
-                        "certificate": certificate(d.result.checks, s.plant)})
+        res = export_generator(s, method, _parse_overrides(overrides))
         if fmt == "mat":
             from fdi_cli.api import write_mat
 
             write_mat(Path(out_file), res)
-            click.echo(f"{s.name}: generator ({g.method}, order {sysg.n}) → {out_file}")
+            click.echo(f"{s.name}: generator ({res['method']}, order {len(res['A'])}) → {out_file}")
         elif as_json:
             click.echo(json.dumps(res, indent=2))
         else:
             import numpy as np
 
             with np.printoptions(precision=6, suppress=False, linewidth=120):
-                click.echo(f"{s.name}: method {g.method}, {g.domain}" + (f" ts={sysg.ts:g}" if sysg.ts else "")
-                           + f", order {sysg.n}")
+                click.echo(f"{s.name}: method {res['method']}, {res['domain']}"
+                           + (f" ts={res['ts']:g}" if res["ts"] else "") + f", order {len(res['A'])}")
                 click.echo(f"inputs  [{', '.join(res['inputs'])}]\noutputs [{', '.join(res['outputs'])}]")
+                g = generator_from_export(res)
                 for k in "ABCD":
-                    click.echo(f"{k} =\n{getattr(sysg, k)}")
+                    click.echo(f"{k} =\n{getattr(g, k)}")
         return EXIT_OK
 
     _run(go, as_json)
