@@ -91,6 +91,7 @@ def _rel_err(got, ref):
 
 def _check(got_r, got_J, got_alarm, ref, nr, label):
     r, J, th, alarm = ref[:, 1:1 + nr], ref[:, 1 + nr], ref[:, 2 + nr], ref[:, 3 + nr]
+    assert np.abs(r).max() > 0 and J.max() > 0, f"{label}: a zero residual compares nothing"
     er, eJ = _rel_err(got_r, r), _rel_err(got_J[:, None], J[:, None])
     differ = (got_alarm != alarm) & (np.abs(J - th) > RTOL * np.abs(th))  # not a tie within round-off
     print(f"{label}: max relative error r {er:.2e}, J {eJ:.2e}, alarms differ at {int(differ.sum())} samples")
