@@ -517,7 +517,15 @@ try:
     print("ACCEPTED")
 except SpecError as exc:
     print("REFUSED", exc)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, time.perf_counter() - t0)
+def peak_mb():
+    # VmHWM: this process image's peak RSS. ru_maxrss would carry over the peak of the forking parent (Linux
+    # keeps it across fork + exec), which is the size of the pytest process late in a full run
+    try:
+        with open("/proc/self/status") as fh:
+            return next(int(l.split()[1]) for l in fh if l.startswith("VmHWM:")) / 1024
+    except (OSError, StopIteration):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(peak_mb(), time.perf_counter() - t0)
 """
 
 

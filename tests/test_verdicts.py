@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -300,7 +301,7 @@ def test_a_nominal_only_far_requirement_is_qualified_when_the_sampled_plants_exc
     assert data["requirements_qualified"] and "nominal plant only" in data["requirements_qualified"][0]
     status = requirement_status(data)
     assert status.startswith("met, but the FAR requirement is checked on the nominal plant only")
-    assert "on the 50 plants sampled" in status
+    assert re.search(r"on the \d+ plants sampled from the declared uncertainty the FAR is", status)
     assert status in (tmp_path / "r" / "report.md").read_text()
     plain = {**data, "requirements_qualified": []}
     assert requirement_status(plain) == "met"
