@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import (
     DEFAULT_SOLVERS,
     interior_point,
@@ -39,11 +40,6 @@ from fdi_cli.numerics.lmi import (
     verify_definite,
 )
 from fdi_cli.numerics.statespace import SS
-
-#: strictness margin of the LMIs, relative to the data scale
-LMI_RMARGIN = 1e-8
-#: verification tolerance (λ_max(M)/‖M‖ allowed above 0) for returned solutions
-VERIFY_TOL = 1e-7
 
 
 # ------------------------------------------------------------------------------------------------
@@ -154,7 +150,7 @@ def _scale(*mats) -> float:
     return max(vals + [1e-300]) if vals else 1.0
 
 
-def _verify_all(mats: dict, tol: float = VERIFY_TOL) -> dict:
+def _verify_all(mats: dict, tol: float | None = None) -> dict:
     """Verify every (name -> (numeric matrix, sign)) and return name -> relative margin."""
     out = {}
     for name, (M, sign) in mats.items():
@@ -187,7 +183,7 @@ def _vertex_setup(systems: list[SS], scale_states: bool, what: str):
                                 f"{ev[np.argmax(np.abs(ev) if discrete else ev.real)]:.4g})")
     T, sysd = _coordinates(systems, scale_states)
     sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
-    return T, sysd, sc, LMI_RMARGIN * sc
+    return T, sysd, sc, defaults["lmi_margin"] * sc
 
 
 def _back(T: np.ndarray, M: np.ndarray) -> np.ndarray:
@@ -565,7 +561,7 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
     else:
         Dp_, Dzw_ = Dp, Dzw
     sc = _scale(A, B, C, sys.D, Bp_, Dp_, Cz_, Dzw_)
-    mg = LMI_RMARGIN * sc
+    mg = defaults["lmi_margin"] * sc
     P = cp.Variable((n, n), symmetric=True)
     g = cp.Variable()
     eps = cp.Variable()
@@ -623,7 +619,7 @@ def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior
                 raise NumericsError(f"robust H− (Lemma 8.3): vertex {i}: F lacks full column rank, the H− index "
                                     "over the whole axis is 0 (ill posed)")
     sc = _scale(*[M for s in systems for M in (s.A, s.B, s.C, s.D)])
-    mg = LMI_RMARGIN * sc
+    mg = defaults["lmi_margin"] * sc
     X = cp.Variable((n, n), symmetric=True)
     g = cp.Variable()
 
@@ -721,7 +717,7 @@ def ms_stability(A: np.ndarray, As, variances, lmi: bool = True, solvers=DEFAULT
         def verify():
             Pv = P.value
             Mv = A @ Pv @ A.T - Pv + sum(v * (Ai @ Pv @ Ai.T) for Ai, v in zip(As, variances))
-            return _verify_all({"P": (Pv, 1), "Lemma 8.4 LMI": (Mv, -1)}, tol=1e-6)
+            return _verify_all({"P": (Pv, 1), "Lemma 8.4 LMI": (Mv, -1)}, tol=defaults["lmi_verify_rtol_coarse"])
 
         try:
             solve(cp.Minimize(cp.trace(P)), cons, solvers=solvers, what="Lemma 8.4 MS-stability LMI", verify=verify)

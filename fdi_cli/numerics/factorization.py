@@ -25,12 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
-
-#: accepted relative Riccati residual
-RICCATI_RTOL = 1e-8
-#: relative stability margin required of A − LC (CT: Re λ < −tol·max(1, |λ|max); DT: |λ| < 1 − tol)
-STAB_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -131,22 +127,23 @@ def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equat
     if not np.all(np.isfinite(P)):
         raise NumericsError(f"{what}: non-finite solution")
     rel = float(np.linalg.norm(res) / max(scale, np.finfo(float).tiny))
-    if rel > RICCATI_RTOL:
-        raise NumericsError(f"{what}: the solution does not verify (relative residual {rel:.2e} > {RICCATI_RTOL:g})")
+    if rel > defaults["riccati_rtol"]:
+        raise NumericsError(f"{what}: the solution does not verify (relative residual {rel:.2e} > "
+                            f"{defaults['riccati_rtol']:g})")
     ev = np.linalg.eigvalsh(P) if n else np.zeros(0)
     psd_scale = max(abs(ev[-1]) if ev.size else 0.0, float(np.linalg.norm(Q)) / max(float(np.linalg.norm(Ab)), 1e-300))
-    if ev.size and ev[0] < -1e-8 * max(psd_scale, 1e-300):
+    if ev.size and ev[0] < -defaults["psd_rtol"] * max(psd_scale, 1e-300):
         raise NumericsError(f"{what}: solution not positive semidefinite (λ_min = {ev[0]:.3e})")
     L = t[:, None] * K  # back to the original coordinates (Ab = T⁻¹AT, so L = T K̂)
     Pm = (t[:, None] * P) * t[None, :]
     cl = np.linalg.eigvals(A - L @ C) if n else np.zeros(0, complex)
     if discrete:
         margin = float(1.0 - np.max(np.abs(cl))) if n else 1.0
-        ok = margin > STAB_TOL
+        ok = margin > defaults["stability"]
     else:
         sc = max(1.0, float(np.max(np.abs(cl)))) if n else 1.0
         margin = float(-np.max(cl.real) / sc) if n else 1.0
-        ok = margin > STAB_TOL
+        ok = margin > defaults["stability"]
     if require_stabilising and not ok:
         raise NumericsError(f"{what}: the solution is not stabilising (A − LC has eigenvalues "
                             f"{np.array2string(cl[np.argsort(-cl.real)][:3], precision=4)}, relative margin "

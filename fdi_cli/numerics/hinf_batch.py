@@ -22,11 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.errors import NumericsError
-
-#: Relative accuracy of the batched H∞ norms (the result is within 2·rtol above the norm).
-HINF_BATCH_RTOL = 1e-9
-#: An eigenvalue of H(γ) is on the imaginary axis when |Re λ| ≤ this × max(1, max|λ|).
-IMAG_AXIS_RTOL = 1e-6
+from fdi_cli.numerics.defaults import defaults, resolve
 
 
 def _bilinear(A, B, C, D):
@@ -72,7 +68,7 @@ def _lower_bound(A, B, C, D, ev, grid_points: int):
     return np.maximum(_sigma_max(A, B, C, D, w).max(axis=1), np.linalg.norm(D, 2, axis=(1, 2)))
 
 
-def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL, maxit: int = 60,
+def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float | None = None, maxit: int = 60,
                grid_points: int = 40) -> np.ndarray:
     """H∞ norms of a stack of systems.
 
@@ -83,7 +79,7 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL
     discrete : bool
         Discrete-time systems (norm over the unit circle).
     rtol : float
-        Relative accuracy.
+        Relative accuracy (default: the ``hinf_rtol`` tolerance).
 
     Returns
     -------
@@ -91,6 +87,7 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL
         The norms; ``inf`` for systems with a pole in the closed right half plane (outside the open
         unit disk). Raises :class:`~fdi_cli.errors.NumericsError` if the iteration does not converge.
     """
+    rtol = resolve("hinf_rtol", rtol)
     A = np.asarray(A, float)
     S, n = A.shape[0], A.shape[1]
     B, C, D = (np.array(np.broadcast_to(np.asarray(M, float), (S, *np.asarray(M).shape[-2:]))) for M in (B, C, D))
@@ -126,7 +123,7 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL
                       [-np.swapaxes(c, 1, 2) @ (g2 * Si) @ c, -np.swapaxes(Ah, 1, 2)]])
         lam = np.linalg.eigvals(H)
         scale = np.maximum(1.0, np.abs(lam).max(axis=1))
-        on_axis = np.abs(lam.real) < IMAG_AXIS_RTOL * scale[:, None]
+        on_axis = np.abs(lam.real) < defaults["imag_axis_rtol"] * scale[:, None]
         none = ~on_axis.any(axis=1)
         w = np.sort(np.where(on_axis, np.abs(lam.imag), np.nan), axis=1)  # NaN last
         w = np.concatenate([np.zeros((active.size, 1)), w], axis=1)
@@ -143,4 +140,4 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL
     return out
 
 
-__all__ = ["HINF_BATCH_RTOL", "IMAG_AXIS_RTOL", "hinf_norms"]
+__all__ = ["hinf_norms"]

@@ -28,13 +28,9 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, solve, sym, verify_definite
 from fdi_cli.numerics.statespace import SS
-
-#: relative strictness margin of the LMIs (on the normalised data)
-LMI_MARGIN = 1e-9
-#: relative rank tolerance for the feedthrough rank conditions
-RANK_RTOL = 1e-9
 
 
 def _normalised(sys: SS):
@@ -103,7 +99,7 @@ def feedthrough_rank_condition(D: np.ndarray, case: str) -> tuple[bool, float]:
     if sv.size < need:
         return False, 0.0
     ratio = float(sv[need - 1] / sv[0]) if sv[0] > 0 else 0.0
-    return ratio > RANK_RTOL, ratio
+    return ratio > defaults["rank_rtol"], ratio
 
 
 def hminus_case(sys: SS) -> str:
@@ -111,7 +107,7 @@ def hminus_case(sys: SS) -> str:
     return "injective" if sys.n_inputs <= sys.n_outputs else "surjective"
 
 
-def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: float = LMI_MARGIN,
+def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: float | None = None,
                cross_check: bool = False) -> dict:
     """H− index by the LMI of Thm 7.13 (CT) / Cor. 7.6 (DT), Ding 2008 Sec. 7.9.2, in the corrected
     Schur-complement form of the Ch. 7 digest [L3].
@@ -171,6 +167,7 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
     else:
         M = cp.bmat([[X @ A + A.T @ X + C.T @ C, X @ B + C.T @ D],
                      [B.T @ X + D.T @ C, D.T @ D - g * np.eye(k)]])
+    margin = resolve("lmi_margin", margin)
     cons = [sym(M) >> margin * np.eye(n + k)]
     # keep X bounded (the optimum is approached with finite X when the conditions hold)
     bound = 1e8
@@ -214,7 +211,7 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
     return out
 
 
-def hinf_lmi(sys: SS, solvers=DEFAULT_SOLVERS, margin: float = LMI_MARGIN) -> dict:
+def hinf_lmi(sys: SS, solvers=DEFAULT_SOLVERS, margin: float | None = None) -> dict:
     """H∞ norm by the Bounded Real Lemma, Ding 2008 Lemma 7.8 (7.52) (CT) / Lemma 7.9 (7.53) (DT):
     minimise γ s.t. Y ≻ 0 and the BRL matrix ≺ 0 (γ enters linearly).
 
@@ -249,6 +246,7 @@ def hinf_lmi(sys: SS, solvers=DEFAULT_SOLVERS, margin: float = LMI_MARGIN) -> di
 
     N = brl(Y, gam, cp)
     size = N.shape[0]
+    margin = resolve("lmi_margin", margin)
     cons = [sym(N) << -margin * np.eye(size), Y >> margin * np.eye(n)]  # (an upper bound on Y hurts Clarabel)
     def verify():
         Yv = (np.asarray(Y.value) + np.asarray(Y.value).T) / 2
@@ -292,4 +290,4 @@ def hminus_band(sys: SS, band: tuple[float, float], points: int = 800) -> dict:
             "label": "finite-band H− index (extension, not in Ding 2008 Ch. 7)", "points": int(w.size)}
 
 
-__all__ = ["LMI_MARGIN", "feedthrough_rank_condition", "hinf_lmi", "hminus_band", "hminus_case", "hminus_lmi"]
+__all__ = ["feedthrough_rank_condition", "hinf_lmi", "hminus_band", "hminus_case", "hminus_lmi"]

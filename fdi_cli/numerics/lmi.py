@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import resolve
 
 #: the Schur-complement interior-point method of :mod:`fdi_cli.numerics.sdp` (not a cvxpy solver)
 IPM = "IPM"
@@ -29,8 +30,6 @@ IPM = "IPM"
 DEFAULT_SOLVERS = ("CLARABEL", "SCS")
 #: first-order solvers: slow to reach the accuracy that the re-verification needs
 FIRST_ORDER = ("SCS",)
-#: accepted relative eigenvalue violation when a returned matrix is re-verified
-VERIFY_RTOL = 1e-7
 
 
 @dataclass
@@ -144,7 +143,7 @@ def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what:
     return LMIResult(res.status, float(g.value), res.solver, first.attempts + res.attempts, res.checks)
 
 
-def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float = VERIFY_RTOL,
+def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float | None = None,
                     scale: float | None = None) -> float:
     """Check ``sign·M ⪰ −rtol·scale·I`` for a numeric symmetric matrix; return the relative margin.
 
@@ -153,6 +152,7 @@ def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float = VERIF
 
     Raises NumericsError naming ``name`` and the violation when the check fails.
     """
+    rtol = resolve("lmi_verify_rtol", rtol)
     M = np.asarray(M, dtype=float)
     S = sign * (M + M.T) / 2
     ev = np.linalg.eigvalsh(S)
@@ -212,5 +212,5 @@ def value(expr) -> np.ndarray:
     return v
 
 
-__all__ = ["DEFAULT_SOLVERS", "LMIResult", "VERIFY_RTOL", "lmi_coordinates", "solve", "solve_backoff", "sym", "value",
+__all__ = ["DEFAULT_SOLVERS", "LMIResult", "lmi_coordinates", "solve", "solve_backoff", "sym", "value",
            "verify_definite"]

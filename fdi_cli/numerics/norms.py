@@ -20,10 +20,8 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
-
-#: relative tolerance for the Lyapunov residual checks
-LYAP_RTOL = 1e-8
 
 
 # ---------------------------------------------------------------------------------------------
@@ -249,7 +247,7 @@ def _hinf_bbbs(st: SS, lower: float, rtol: float = 1e-9, maxit: int = 60) -> flo
         H = np.block([[Ah, B @ Ri @ B.T], [-C.T @ (g * g * np.linalg.inv(S)) @ C, -Ah.T]])
         ev = np.linalg.eigvals(H)
         scale = max(1.0, float(np.max(np.abs(ev))))
-        w = np.abs(ev[np.abs(ev.real) < 1e-6 * scale].imag)  # candidates; midpoints verify them
+        w = np.abs(ev[np.abs(ev.real) < defaults["imag_axis_rtol"] * scale].imag)  # candidates; midpoints verify them
         if w.size == 0:
             return float(g)
         w = np.unique(np.concatenate([[0.0], w]))  # σ_max may exceed γ on [0, ω_1]
@@ -281,10 +279,10 @@ def _gramian(st: SS) -> np.ndarray:
     if not np.all(np.isfinite(P)):
         raise NumericsError("Lyapunov equation: non-finite solution")
     r = float(np.linalg.norm(res, 2))
-    if r > LYAP_RTOL * max(scale, np.finfo(float).tiny):
-        raise NumericsError(f"Lyapunov equation: relative residual {r / scale:.2e} exceeds {LYAP_RTOL:g}")
+    if r > defaults["lyapunov_rtol"] * max(scale, np.finfo(float).tiny):
+        raise NumericsError(f"Lyapunov equation: relative residual {r / scale:.2e} exceeds {defaults['lyapunov_rtol']:g}")
     ev = np.linalg.eigvalsh(P) if P.size else np.zeros(0)
-    if ev.size and ev.min() < -1e-8 * max(ev.max(), 1e-300):
+    if ev.size and ev.min() < -defaults["psd_rtol"] * max(ev.max(), 1e-300):
         raise NumericsError(f"Lyapunov equation: gramian not positive semidefinite (λmin = {ev.min():.3e})")
     return P
 

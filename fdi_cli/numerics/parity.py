@@ -18,12 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdi_cli.numerics.defaults import resolve
 from fdi_cli.numerics.linalg import RankInfo, left_null_space, rank_info
-
-#: Relative tolerance used for structural rank decisions on *scaled* parity/pencil matrices. The
-#: EHSA tables of Ding 2008 Ex 6.3 are reproduced with 1e-8 (digest); eps-level tolerances are too
-#: tight once powers of A are formed.
-STRUCT_RTOL = 1e-9
 
 
 def _as2d(M, rows: int | None = None, cols: int | None = None) -> np.ndarray:
@@ -224,7 +220,7 @@ def observability_indices(A, C, rtol: float | None = None):
     ----------
     A : (n, n), C : (m, n) arrays
     rtol : float, optional
-        Relative rank tolerance on the scaled matrices (default :data:`STRUCT_RTOL`).
+        Relative rank tolerance on the scaled matrices (default: the ``rank_rtol`` tolerance of :mod:`fdi_cli.numerics.defaults`; eps-level tolerances are too tight once powers of A are formed).
 
     Returns
     -------
@@ -238,7 +234,7 @@ def observability_indices(A, C, rtol: float | None = None):
     --------
     LIP100 (C = [I_3 0]) gives (1, 2, [3, 1, 0]); EHSA gives (2, 3, [2, 2, 1, 0]).
     """
-    rt = STRUCT_RTOL if rtol is None else rtol
+    rt = resolve("rank_rtol", rtol)
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
     C = np.asarray(C, dtype=float).reshape(-1, n) if n else np.asarray(C, dtype=float).reshape(-1, 0)
@@ -287,7 +283,7 @@ def parity_space(A, C, s: int, Ed=None, Fd=None, rtol: float | None = None):
     v_{s,i} = α^{-i} v̂_{s,i} S; rows are a basis (not orthonormal after the mapping), each row
     normalised to unit 2-norm. Returns (V, RankInfo of the scaled [H_o H_d]).
     """
-    rt = STRUCT_RTOL if rtol is None else rtol
+    rt = resolve("rank_rtol", rtol)
     blocks = [] if Ed is None or np.asarray(Ed).size == 0 else [(Ed, Fd)]
     Ho, Hs, scaling = scaled_parity_matrices(A, C, s, blocks)
     M = _normalise_columns(np.hstack([Ho] + Hs))
@@ -309,7 +305,7 @@ def parity_rank_test(A, C, Ed, Fd, Ef, Ff, s: int, rtol: float | None = None) ->
     dict with ``s``, ``rank_fod`` (rank[H_f H_o H_d]), ``rank_od`` (rank[H_o H_d]), ``solvable``,
     and the deciding numbers ``od`` / ``fod`` (RankInfo dicts: smallest kept, largest dropped).
     """
-    rt = STRUCT_RTOL if rtol is None else rtol
+    rt = resolve("rank_rtol", rtol)
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
     blocks = []
@@ -326,7 +322,7 @@ def parity_rank_test(A, C, Ed, Fd, Ef, Ff, s: int, rtol: float | None = None) ->
 
 
 __all__ = [
-    "RankInfo", "STRUCT_RTOL", "Scaling", "markov_toeplitz", "observability_indices",
+    "RankInfo", "Scaling", "markov_toeplitz", "observability_indices",
     "observability_matrix", "parity_rank_test", "parity_space", "scaled_parity_matrices",
     "time_scale", "unscale_parity_vectors",
 ]

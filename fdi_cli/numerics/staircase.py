@@ -15,8 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Relative rank tolerance of the staircase reductions (balanced data, unit-norm columns/rows).
-STAIRCASE_RTOL = 1e-9
+from fdi_cli.numerics.defaults import resolve
 
 
 @dataclass(frozen=True)
@@ -43,9 +42,10 @@ def _unit_columns(M: np.ndarray) -> np.ndarray:
     return M[:, keep] / nc[keep]
 
 
-def reachable_staircase(A: np.ndarray, B: np.ndarray, rtol: float = STAIRCASE_RTOL):
+def reachable_staircase(A: np.ndarray, B: np.ndarray, rtol: float | None = None):
     """(Z, n_c, eigenvalues of the unreachable part) of (A, B): Z orthogonal, Z[:, :n_c] spans the
     reachable subspace (SLICOT AB01ND)."""
+    rtol = resolve("rank_rtol", rtol)
     n = A.shape[0]
     Bu = _unit_columns(np.asarray(B, float).reshape(n, -1)) if n else np.zeros((0, 0))
     if n == 0 or Bu.shape[1] == 0:
@@ -57,7 +57,7 @@ def reachable_staircase(A: np.ndarray, B: np.ndarray, rtol: float = STAIRCASE_RT
     return np.asarray(Z), int(nc), np.linalg.eigvals(np.asarray(Ac)[nc:, nc:]) if nc < n else np.zeros(0, complex)
 
 
-def minimal_reduction(A, B, C, rtol: float = STAIRCASE_RTOL) -> Reduction:
+def minimal_reduction(A, B, C, rtol: float | None = None) -> Reduction:
     """The minimal realisation of (A, B, C) by the Kalman decomposition, with the transformation.
 
     Ding 2008 uses minimal realisations throughout Ch. 4 (structural properties are those of the
@@ -65,6 +65,7 @@ def minimal_reduction(A, B, C, rtol: float = STAIRCASE_RTOL) -> Reduction:
     """
     from fdi_cli.numerics.zeros import system_balance
 
+    rtol = resolve("rank_rtol", rtol)
     A = np.atleast_2d(np.asarray(A, float))
     n = A.shape[0]
     B = np.asarray(B, float).reshape(n, -1)
@@ -80,4 +81,4 @@ def minimal_reduction(A, B, C, rtol: float = STAIRCASE_RTOL) -> Reduction:
     return Reduction(T, L, L @ A @ T, L @ B, C @ T, unreach, unobs, rtol)
 
 
-__all__ = ["STAIRCASE_RTOL", "Reduction", "minimal_reduction", "reachable_staircase"]
+__all__ = ["Reduction", "minimal_reduction", "reachable_staircase"]

@@ -14,11 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import resolve
 from fdi_cli.numerics.linalg import rank_info
 from fdi_cli.numerics.statespace import SS
-
-#: default relative tolerance of normal-rank decisions on scaled data (digest P4.0: "about 1e-9")
-NORMAL_RANK_RTOL = 1e-9
 
 
 def balance(A, B=None, C=None):
@@ -183,7 +181,7 @@ def normal_rank(sys, rtol: float | None = None, points: int = 5, seed: int = 0) 
         rank = max_k rank G(p_k); cross-checked against max_k rank R(p_k) − n with the Rosenbrock
         matrix R(p) = [Â − p̂I, B̂; Ĉ, D̂] (columns normalised). Disagreement raises NumericsError.
     """
-    rt = NORMAL_RANK_RTOL if rtol is None else float(rtol)
+    rt = float(resolve("rank_rtol", rtol))
     A, B, C, D = _as_abcd(sys)
     n = A.shape[0]
     sr = scale_realisation(A, B, C, D)
@@ -293,5 +291,5 @@ def transmission_zeros(A, B, C, D) -> np.ndarray:
     return invariant_zeros(Am, Bm, Cm, Dm)
 
 
-__all__ = ["NORMAL_RANK_RTOL", "NormalRank", "balance", "invariant_zeros", "minimal_realisation",
+__all__ = ["NormalRank", "balance", "invariant_zeros", "minimal_realisation",
            "normal_rank", "random_points", "scale_realisation", "system_balance", "transmission_zeros"]

@@ -35,6 +35,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import resolve
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
 
 METHOD = "ui-freq"
@@ -49,7 +50,7 @@ OPTIONS = Map({
     "poles_filter": F(Poles("post_filter annihilator: poles of R(p) (as many as its order, reported as "
                             "filter_order); default: filter-Riccati gain")),
     "V": F(Matrix("post_filter annihilator: output combination V (rows x d-free outputs); identity if omitted")),
-    "rank_tol": F(Num(exclusive_minimum=0, maximum=1e-2, doc="relative rank tolerance (default 1e-9)")),
+    "rank_tol": F(Num(exclusive_minimum=0, maximum=1e-2, doc="relative rank tolerance (default: the rank_rtol tolerance, 1e-9)")),
     **DECOUPLE_FIELD,
 }, exclusive=[("poles", "L")])
 
@@ -139,7 +140,6 @@ def annihilator_filter(plant, cols, L, opts, discrete, ts, rtol):
 def design_ui_freq(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.3 (Sec. 6.3): r = R(p)(M̂_u y − N̂_u u) with R M̂_u G_yd = 0."""
     from fdi_cli.design.common import pole_error, selected_disturbances
-    from fdi_cli.design.decoupling.uifdf_geometric import SUBSPACE_RTOL
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS, series
 
@@ -167,7 +167,7 @@ def design_ui_freq(plant, opts: dict) -> DesignResult:
         R, i0, elim = elimination_filter(AL, Eb, C, Fd, _sample_points(plant, AL), ts)
         checks.update({"pivot_row": int(i0), "eliminated_rows": [int(j) for j in elim]})
     else:
-        R, info, extra = annihilator_filter(plant, cols, L, opts, discrete, ts, opts.get("rank_tol") or SUBSPACE_RTOL)
+        R, info, extra = annihilator_filter(plant, cols, L, opts, discrete, ts, resolve("rank_rtol", opts.get("rank_tol")))
         checks.update(info)
         mats.update(extra)
     if R.n_outputs == 0:

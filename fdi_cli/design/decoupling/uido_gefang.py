@@ -24,6 +24,7 @@ from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.observer_parity.observers import order_field
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import resolve
 from fdi_cli.spec.schema import F, Map, Num
 
 OPTIONS = Map({
@@ -35,14 +36,12 @@ OPTIONS = Map({
     **DECOUPLE_FIELD,
 })
 
-RTOL = 1e-9
-
 
 def _jordan(q: float, s: int) -> np.ndarray:
     return q * np.eye(s) + np.diag(np.ones(s - 1), -1)
 
 
-def gefang_uido_rows(Ah, Ch, Edh, Fdh, qh: float, s: int, rtol: float = RTOL):
+def gefang_uido_rows(Ah, Ch, Edh, Fdh, qh: float, s: int, rtol: float | None = None):
     """Basis of the solutions x = [T (row-major), L_1 … L_s, v] of the joint linear problem (scaled
     data), and the map x ↦ (T, L, v). Returns (list of (T, L, v) per basis vector, the map).
 
@@ -73,7 +72,7 @@ def gefang_uido_rows(Ah, Ch, Edh, Fdh, qh: float, s: int, rtol: float = RTOL):
 
     sc = np.linalg.norm(Mx, axis=0)
     sc = np.where(sc > 0, sc, 1.0)
-    Nb = null_space(Mx / sc[None, :], rtol) / sc[:, None]
+    Nb = null_space(Mx / sc[None, :], resolve("rank_rtol", rtol)) / sc[:, None]
     # drop the trivial directions T = 0 (L, v in the left null space of C when m > rank C): they carry
     # no observer and, mixed in, make T pure rounding noise; keep the part of the basis that moves T
     if Nb.shape[1]:

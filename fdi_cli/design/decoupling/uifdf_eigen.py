@@ -172,7 +172,7 @@ def _applies(plant) -> str | None:
 def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.5 (Sec. 6.4.1), with Steps 1–3 on the S* of Alg. 6.6 (see module docstring)."""
     from fdi_cli.design.common import pole_error, selected_disturbances
-    from fdi_cli.design.decoupling.uifdf_geometric import SUBSPACE_RTOL, geometric_decomposition
+    from fdi_cli.design.decoupling.uifdf_geometric import geometric_decomposition
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.parity import time_scale
     from fdi_cli.numerics.statespace import SS
@@ -181,7 +181,7 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     if fail:
         raise MethodNotApplicable(METHOD, fail, ["fdf", "do"])
     _, cols = selected_disturbances(plant, opts.get("decouple"), METHOD)
-    geo = geometric_decomposition(plant, cols, opts.get("rank_tol") or SUBSPACE_RTOL)
+    geo = geometric_decomposition(plant, cols, opts.get("rank_tol"))
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, discrete = plant.n, plant.discrete
     Ya, zeros = geo["Ya"], geo["zeros"]

@@ -40,12 +40,8 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
-
-#: relative rank tolerance of the subspace recursions (on column-normalised data)
-SUBSPACE_RTOL = 1e-9
-#: verification limit of the structural identities (relative)
-VERIFY_RTOL = 1e-8
 
 ALTERNATIVES = ["uido", "uido-minorder", "uido-gefang", "uio"]
 
@@ -66,13 +62,14 @@ def _orth_rows(M: np.ndarray, tol: float) -> np.ndarray:
     return Vh[: int(np.sum(sv > tol))].copy()
 
 
-def supremal_decoupled_rows(A, C, Ed, Fd, rtol: float = SUBSPACE_RTOL):
+def supremal_decoupled_rows(A, C, Ed, Fd, rtol: float | None = None):
     """Ding 2008, Alg. 6.6 (dual Wonham recursion, Ch. 5–6 digest 6.G), in row form and with F_d
     (Cor. 6.5): S₀ = R^{1×n}, S_{i+1} = {t : t[A E_d] = [σ 0] + k[C F_d], σ ∈ S_i}, until the dimension
     stops falling. Returns (T₂ with orthonormal rows spanning S*, the list of dimensions).
 
     Column scaling of the stacked matrix and row scaling of [C F_d] leave the t-projection of the left
     null space unchanged, so both are normalised before every rank decision."""
+    rtol = resolve("rank_rtol", rtol)
     from fdi_cli.numerics.linalg import left_null_space
 
     n = A.shape[0]
@@ -101,10 +98,11 @@ def supremal_decoupled_rows(A, C, Ed, Fd, rtol: float = SUBSPACE_RTOL):
     return S, dims
 
 
-def decoupled_subsystem(A, C, Ed, Fd, T2, rtol: float = SUBSPACE_RTOL):
+def decoupled_subsystem(A, C, Ed, Fd, T2, rtol: float | None = None):
     """The d-free subsystem on S* (Ding 2008, Lemma 6.3 / eq. 6.32, digest 6.G recipe):
     minimum-norm [A₂₂ K] with T₂[A E_d] = A₂₂T₂[I 0] + K[C F_d] (Alg. 6.6 last two solves), and the
     d-free output rows [Y_a, C̄₂] with Y_a C = C̄₂ T₂, Y_a F_d = 0 (orthonormal stacked rows)."""
+    rtol = resolve("rank_rtol", rtol)
     from fdi_cli.numerics.linalg import left_null_space
 
     m = C.shape[0]
@@ -124,11 +122,12 @@ def decoupled_subsystem(A, C, Ed, Fd, T2, rtol: float = SUBSPACE_RTOL):
     return A22, K, Ya[keep], Cb[keep]
 
 
-def unobservable_split(A22, Cb, rtol: float = SUBSPACE_RTOL):
+def unobservable_split(A22, Cb, rtol: float | None = None):
     """Orthogonal staircase for the unobservable subspace N of (A₂₂, C̄₂) (Ding 2008, Alg. 6.8 Step 3,
     eq. 6.40): N₀ = ker C̄₂, N_{i+1} = {x ∈ N_i : A₂₂x ∈ N_i}. Returns (O, N): O orthonormal rows with
     O N = 0, so O A₂₂ = A₂₂₁ O and C̄₂ = C̄₂₁ O; the eigenvalues of Nᵀ A₂₂ N are the invariant zeros of
     (A, E_d, C, F_d) (Thm 6.9)."""
+    rtol = resolve("rank_rtol", rtol)
     from fdi_cli.numerics.linalg import null_space
 
     n2 = A22.shape[0]
@@ -241,7 +240,7 @@ def output_injection(A, C, poles, discrete: bool, method: str, what: str):
     return L, "placed", pole_error(poles, np.linalg.eigvals(A - L @ C))
 
 
-def geometric_decomposition(plant, cols, rtol: float = SUBSPACE_RTOL) -> dict:
+def geometric_decomposition(plant, cols, rtol: float | None = None) -> dict:
     """Alg. 6.6 + Lemma 6.3 + Alg. 6.8 Step 3 on the plant's E_d/F_d columns ``cols``."""
     A, C = plant.A, plant.C
     Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
@@ -293,7 +292,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     if fail:
         raise MethodNotApplicable(method, fail, ["fdf", "do"])
     _, cols = selected_disturbances(plant, opts.get("decouple"), method)
-    rtol = opts.get("rank_tol") or SUBSPACE_RTOL
+    rtol = opts.get("rank_tol")
     geo = geometric_decomposition(plant, cols, rtol)
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, m = plant.n, plant.m
@@ -369,7 +368,8 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     if not gen.is_stable():
         raise NumericsError(f"{method}: the generator is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     bad = max(checks["invariance_residual"], checks["output_residual"], checks["YaFd"])
-    if bad > VERIFY_RTOL or checks["Rd_relative"] > 1e-7 or checks["known_input_decoupling"] > 1e-8:
+    if (bad > defaults["equation_rtol"] or checks["Rd_relative"] > defaults["decoupling_rtol"]
+            or checks["known_input_decoupling"] > defaults["known_input_rtol"]):
         raise NumericsError(f"{method}: the design does not verify (structure {bad:.2e}, R_d "
                             f"{checks['Rd_relative']:.2e}, R_u {checks['known_input_decoupling']:.2e})")
     names = tuple(f"r{i + 1}" for i in range(V2.shape[0]))

@@ -27,9 +27,9 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, series
 
-MARGIN = 1e-9  # relative strictness margin of the LMIs
 TRIVIAL = 1e-3  # an optimum within this fraction of ‖W‖∞ means q̄ = 0 (no identification)
 BACKOFF = 1e-4  # the LMI is solved for (1 − BACKOFF)γ so that the exact norm of the result stays < γ
 SANITY = 1e-3  # accepted relative excess of the recomputed index over the LMI value (solver accuracy)
@@ -94,8 +94,8 @@ def constrained_matching(W, G, h: SS, gamma: float, opts: dict, method: str, nam
     sc = max(1.0, float(np.linalg.norm(A1, 2)), float(np.linalg.norm(A2, 2)))
     g_lmi = gamma * (1 - BACKOFF)
     M1, M2 = _brl(A1, B1, C1, D1, P1, t, cp), _brl(A2, B2, C2, D2, P2, g_lmi, cp)
-    cons = [P1 >> MARGIN * np.eye(A1.shape[0]), P2 >> MARGIN * np.eye(A2.shape[0]),
-            sym(M1) << -MARGIN * sc * np.eye(M1.shape[0]), sym(M2) << -MARGIN * sc * np.eye(M2.shape[0]),
+    cons = [P1 >> defaults["lmi_margin"] * np.eye(A1.shape[0]), P2 >> defaults["lmi_margin"] * np.eye(A2.shape[0]),
+            sym(M1) << -defaults["lmi_margin"] * sc * np.eye(M1.shape[0]), sym(M2) << -defaults["lmi_margin"] * sc * np.eye(M2.shape[0]),
             P1 << PMAX * np.eye(A1.shape[0]), P2 << PMAX * np.eye(A2.shape[0])]
 
     def verify():

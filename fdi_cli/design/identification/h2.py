@@ -33,11 +33,11 @@ from fdi_cli.design.identification.optimal import (
 )
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import Map
 
 H2 = "fid-optimal-h2"
-RTOL = 1e-6  # claimed vs recomputed H2 norm
 
 
 def h2_filter(aug: dict, discrete: bool, method: str = H2):
@@ -110,9 +110,9 @@ def design_optimal_h2(plant, opts: dict) -> DesignResult:
     gen = series(fdf_generator(plant, L0, np.eye(plant.m)), R)
     index, dres = composed_h2(plant, gen, faults, w, rho)
     rel = abs(index - J) / max(J, 1e-12)
-    if rel > RTOL and abs(index - J) > 1e-12:
+    if rel > defaults["claim_rtol"] and abs(index - J) > 1e-12:
         raise NumericsError(f"{method}: H2 norm of the exported composition {index:.9g} ≠ Riccati optimum {J:.9g} "
-                            f"(relative {rel:.2e} > {RTOL:g})")
+                            f"(relative {rel:.2e} > {defaults['claim_rtol']:g})")
     zchecks, warnings, mats, what = optimal_notes(plant, gen, faults, w, nw, method)
     checks = {"formulation": "min_R ‖[w I − R Ḡ_f, ρ R Ḡ_d]‖₂ (H2, Kalman filter of W f: "
               + ("DARE" if ts else "CARE") + ")", "rho": rho, "weighting": [w[0].tolist(), w[1].tolist()],

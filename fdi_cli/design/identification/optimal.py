@@ -62,11 +62,11 @@ from fdi_cli.design.identification.scalar_tf import (
 )
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import F, List, Map, Matrix, Num, Str, Vector
 
 OPT, WTD, SIZE = "fid-optimal", "fid-weighted", "fid-size"
-MARGIN = 1e-8
 YMAX = (1e8, 1e4)  # bounds on Y tried in turn (the bilinear image of a DT plant may need the tighter one)
 
 
@@ -463,7 +463,7 @@ def design_optimal(plant, opts):
     def stage_one():
         for i, ymax in enumerate(YMAX):
             try:
-                return solve(cp.Minimize(g), cons_of(MARGIN, [Y << ymax * np.eye(N), g >= 0]), what=what,
+                return solve(cp.Minimize(g), cons_of(defaults["lmi_margin"], [Y << ymax * np.eye(N), g >= 0]), what=what,
                              verify=verify)
             except NumericsError:
                 if i == len(YMAX) - 1:

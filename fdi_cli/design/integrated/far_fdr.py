@@ -53,13 +53,11 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, Map, Num, Str
 
 NAME = "integrated"
-
-#: accepted deviation of ‖·‖ from 1 for the co-inner factors (on the 200-point grid)
-COINNER_TOL = 1e-6
 
 OPTIONS = Map({
     "objective": F(Str("max_fdr: maximise the detectable faults for a given FAR (PMax-SDF, Sec. 12.2); "
@@ -268,7 +266,7 @@ def _min_far(plant, opts, form):
         L, V = res.generator.matrices["L"], res.generator.matrices["V"]
         checks = {"form": form, **{k: v for k, v in res.checks.items() if k.startswith("riccati")}}
         checks["coinner_error_VNf"] = coinner_error(residual_models(plant, L, V)[1])
-        if checks["coinner_error_VNf"] > COINNER_TOL:
+        if checks["coinner_error_VNf"] > defaults["claim_rtol"]:
             raise NumericsError(f"{NAME}: V N̂_f is not co-inner (error {checks['coinner_error_VNf']:.2e})")
         section = "Ding 2008, Thm 12.7 / Thm 12.8 ((12.65) CT, (12.66) DT in filter-DARE form)"
         notes.append("R_opt,FA = G_fo⁻¹ (12.55): V N̂_f is co-inner, every σ_i(V N̂_f(jω)) = 1 (flat index curve, "
@@ -591,9 +589,6 @@ def monte_carlo_rates(plant, result: DesignResult, runs: int = 400, seed: int = 
 # ---------------------------------------------------------------------------------------------
 # comparison at the same FAR (Sec. 12.2.4)
 # ---------------------------------------------------------------------------------------------
-#: relative size of R_d (fdi_cli.model.internal.relative_transfer) below which d is decoupled
-DECOUPLED_RTOL = 1e-8
-
 DEFAULT_COMPARE = ("integrated", "unified", "h2h2", "hinf-to-hminus", "uido")
 
 
@@ -723,7 +718,7 @@ def compare_at_far(plant, far: float, methods=DEFAULT_COMPARE, test_faults=None,
         except NumericsError as exc:
             info[label] = {"applies": False, "reason": f"unstable residual: {exc}", "section": section}
             continue
-        decoupled = Rd is None or relative_transfer(plant, sysg, "d") <= DECOUPLED_RTOL
+        decoupled = Rd is None or relative_transfer(plant, sysg, "d") <= defaults["decoupling_rtol"]
         gamma = 0.0 if decoupled else hinf_norm(Rd)  # exact decoupling: γ is rounding noise, take 0
         jth = (1.0 - far) * gamma * delta_d
         info[label] = {"applies": True, "reason": None, "section": section, "gamma": float(gamma),

@@ -39,14 +39,9 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.internal import relative_transfer
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, stack_outputs
 from fdi_cli.spec.schema import Bool, F, List, Map, Num, Poles, Str
-
-#: a fault is "seen" by a residual when its relative transfer exceeds this (pipeline convention)
-SENSITIVITY_RTOL = 1e-8
-#: decoupled transfers must be below this (relative, scale-free)
-DECOUPLING_RTOL = 1e-8
-
 
 # ---- shared pieces -----------------------------------------------------------------------------
 
@@ -66,7 +61,7 @@ def measured_signatures(plant, systems) -> tuple[dict, dict]:
     for f in plant.additive_faults:
         vals = [relative_transfer(plant, g, "f", [f.column]) for g in systems]
         rel[f.name] = [float(v) for v in vals]
-        sig[f.name] = tuple(int(v > SENSITIVITY_RTOL) for v in vals)
+        sig[f.name] = tuple(int(v > defaults["sensitivity_rtol"]) for v in vals)
     return sig, rel
 
 
@@ -201,7 +196,7 @@ def decoupled_residual(plant, Edec, Fdec, targets, method: str, poles_scaled=Non
                 continue
             gen = _realise(plant, sc, vh, s, poles_scaled, method)
             dec = relative_transfer(check_plant, gen, "f") if check_plant is not None else 0.0
-            if dec <= DECOUPLING_RTOL:
+            if dec <= defaults["decoupling_rtol"]:
                 done = True
                 break
             worst = dec if worst is None else min(worst, dec)
@@ -257,9 +252,9 @@ def _finish(plant_full, plant_a, systems, groups, names, method, opts, matrices,
             if dcols:
                 worst = max(worst, relative_transfer(plant_a, sub, "d", dcols))
         checks["decoupling_relative_max"] = worst
-        if worst > DECOUPLING_RTOL:
+        if worst > defaults["decoupling_rtol"]:
             raise NumericsError(f"{method}: a residual does not decouple what it should (relative transfer "
-                                f"{worst:.2e} > {DECOUPLING_RTOL:g})")
+                                f"{worst:.2e} > {defaults['decoupling_rtol']:g})")
     from fdi_cli.isolation.decision import SignatureTable, indistinguishable, isolable_faults, logic_in_words
 
     gnames = tuple("r[" + ",".join(str(i + 1) for i in g) + "]" if len(g) > 1 else names[g[0]] for g in groups)

@@ -38,14 +38,11 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
 METHOD = "isolation-filter"
-#: largest off-diagonal gain allowed relative to the smallest diagonal gain (frequency grid)
-DIAGONAL_RTOL = 1e-8
-#: with a post-filter the zeros cancel unstable modes numerically: per-frequency ratio allowed
-POSTFILTER_DIAGONAL_RTOL = 1e-6
 
 
 def selected_faults(plant, names, method=METHOD):
@@ -436,8 +433,8 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
         raise NumericsError(f"{METHOD}: the filter is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     dt = diagonal_test(plant, gen, faults)
     checks["diagonal_test"] = dt
-    crit, tol = ((dt["ratio_per_frequency"], POSTFILTER_DIAGONAL_RTOL) if "postfilter" in checks
-                 else (dt["ratio"], DIAGONAL_RTOL))
+    crit, tol = ((dt["ratio_per_frequency"], defaults["postfilter_diagonal_rtol"]) if "postfilter" in checks
+                 else (dt["ratio"], defaults["diagonal_rtol"]))
     dt["criterion"] = {"value": crit, "tol": tol}
     if crit > tol:
         raise NumericsError(f"{METHOD}: f → r is not diagonal (largest off-diagonal gain {dt['max_off_diagonal']:.2e} "

@@ -34,12 +34,11 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
 METHOD = "isolation-geometric"
-#: the block structure of Step 1 (lower-left block of T_o(A − L_oC)T_o^{-1}, T_o E_f, C W₂) must vanish to this
-STRUCTURE_RTOL = 1e-8
 
 
 def geometric_decomposition(A, C, Ef, method: str = METHOD) -> dict:
@@ -72,7 +71,7 @@ def geometric_decomposition(A, C, Ef, method: str = METHOD) -> dict:
     defect = max(np.linalg.norm(Ab[n1:, :n1]) / (an * np.linalg.cond(Ti)) if n2 else 0.0,
                  np.linalg.norm(Eb[n1:]) / max(np.linalg.norm(Eb), 1e-300) if n2 else 0.0,
                  np.linalg.norm(C @ W2) / max(np.linalg.norm(C), 1e-300) if n2 else 0.0)
-    if defect > STRUCTURE_RTOL:
+    if defect > defaults["equation_rtol"]:  # the block structure of Step 1 (lower-left block of T_o(A − L_oC)T_o^{-1}, T_o E_f, C W₂)
         raise NumericsError(f"{method}: Alg. 6.6 subspace does not verify (relative defect {defect:.1e})")
     return {"Lo": Lo, "W1": W1, "W2": W2, "A1": Ab[:n1, :n1], "A2": Ab[n1:, n1:], "E1": Eb[:n1], "C1": C @ W1,
             "dims": dims}
@@ -87,7 +86,6 @@ def design_isolation_geometric(plant, opts: dict) -> DesignResult:
     digest C13.7, full-order equivalent (see the module docstring)."""
     from fdi_cli.design.isolation.banks import additive_plant, measured_signatures
     from fdi_cli.design.isolation.filter import (
-        DIAGONAL_RTOL,
         _poly_from_poles,
         detectability_indices,
         diagonal_test,
@@ -136,9 +134,9 @@ def design_isolation_geometric(plant, opts: dict) -> DesignResult:
     if not gen.is_stable():
         raise NumericsError(f"{METHOD}: A − LC is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     dt = diagonal_test(pa, gen, faults)
-    dt["criterion"] = {"value": dt["ratio_per_frequency"], "tol": DIAGONAL_RTOL}
-    if dt["ratio_per_frequency"] > DIAGONAL_RTOL:
-        raise NumericsError(f"{METHOD}: f → r is not diagonal to {DIAGONAL_RTOL:g} (largest off-diagonal / smallest "
+    dt["criterion"] = {"value": dt["ratio_per_frequency"], "tol": defaults["diagonal_rtol"]}
+    if dt["ratio_per_frequency"] > defaults["diagonal_rtol"]:
+        raise NumericsError(f"{METHOD}: f → r is not diagonal to {defaults['diagonal_rtol']:g} (largest off-diagonal / smallest "
                             f"diagonal gain at one frequency {dt['ratio_per_frequency']:.1e})")
     rows = [gen.rows([i]) for i in range(kf)]
     sig, rel = measured_signatures(pa, rows)

@@ -43,6 +43,7 @@ from fdi_cli.design.isolation.banks import (
 )
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
@@ -234,10 +235,6 @@ def _fir_row(h, discrete, beta, ts):
     return SS(beta * Ji @ (N - np.eye(d)), rt * Ji @ Bd, rt * Cd @ Ji, Dd - Cd @ Ji @ Bd, None)
 
 
-#: a Cayley-domain FIR of degree δ is accepted when its DFT tail beyond δ is below this (relative)
-FIR_TAIL_RTOL = 1e-10
-
-
 def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
     """Alg. 13.1 (Ding 2008, Sec. 13.2, with Alg. 6.3) for N̂_f = M̂_u G_yf = F_f + C (pI − Ao)^{-1} B_f
     (m × k_f): R(p) with R N̂_f = diag(t_i).
@@ -250,7 +247,7 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
     cofactors (:func:`_rosenbrock_cofactors`, degree δ_i ≤ n in row i); the free scalar unit
     φ_i = a/d_i ∈ RH∞ with d_i = (p + β)^δ_i (continuous) or z^δ_i (discrete) makes R_i = Q_i/d_i an FIR
     filter of degree δ_i in the Cayley variable z, whose coefficients are the exact DFT of Q_i/d_i on the
-    unit circle. δ_i is the smallest degree whose DFT tail vanishes (≤ FIR_TAIL_RTOL for every entry): a
+    unit circle. δ_i is the smallest degree whose DFT tail vanishes (≤ the fir_tail_rtol tolerance for every entry): a
     smaller one leaves R_i improper, i.e. with a pole at z = −1. No transfer-function products are formed
     and no minreal is needed. N̂_f is equilibrated first (balanced state, outputs and faults scaled to unit
     RMS: R = D_c adj(D_r S D_c) D_r is a valid R as well); t_i is scaled to unit peak gain on the points.
@@ -282,11 +279,11 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
             h = np.einsum("qj,qk->kj", vals, zk) / z.size  # R(z) = Σ h_k z^{-k}  ⇒  h_k = mean_q R(z_q) z_q^k
             sc = np.maximum(np.max(np.abs(h), axis=0), 1e-300)
             tail = float(np.max(np.maximum(np.max(np.abs(h[deg + 1:]), axis=0), np.max(np.abs(h.imag), axis=0)) / sc))
-            if tail <= FIR_TAIL_RTOL:
+            if tail <= defaults["fir_tail_rtol"]:
                 break
         else:
             raise NumericsError(f"{FREQ}: φ adj(S) is no degree-≤{n} FIR in the Cayley variable (relative DFT tail "
-                                f"{tail:.1e} > {FIR_TAIL_RTOL:g}): A − LC or N̂_f too badly conditioned")
+                                f"{tail:.1e} > {defaults['fir_tail_rtol']:g}): A − LC or N̂_f too badly conditioned")
         t_peak = float(np.max(np.abs(np.einsum("qj,qj->q", vals, Sv[:, rows, i]))))
         hm = np.zeros((deg + 1, m))
         hm[:, rows] = h.real[:deg + 1] / t_peak
@@ -299,7 +296,7 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 13.2, Alg. 13.1 (with Alg. 6.3): R(p) with R M̂_u G_yf = diag(t_i), computed as the
     division-free Gauss–Jordan result on the pivot rows with its scalar row factors removed (R = φ adj(S) Π,
     see :func:`freq_postfilter`; digest C13.4)."""
-    from fdi_cli.design.isolation.filter import DIAGONAL_RTOL, diagonal_test
+    from fdi_cli.design.isolation.filter import diagonal_test
     from fdi_cli.design.observer_parity.fdf import placed_or_riccati_gain
     from fdi_cli.numerics.statespace import series
 
@@ -349,9 +346,9 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     _check_identity(res, fs, method)
     dt = diagonal_test(pa, res.generator.system, fs)
     res.checks["diagonal_test"] = dt
-    dt["criterion"] = {"value": dt["ratio_per_frequency"], "tol": DIAGONAL_RTOL}
-    if dt["ratio_per_frequency"] > DIAGONAL_RTOL:
-        raise NumericsError(f"{method}: R M̂_u G_yf is not diagonal to {DIAGONAL_RTOL:g}: largest off-diagonal gain / "
+    dt["criterion"] = {"value": dt["ratio_per_frequency"], "tol": defaults["diagonal_rtol"]}
+    if dt["ratio_per_frequency"] > defaults["diagonal_rtol"]:
+        raise NumericsError(f"{method}: R M̂_u G_yf is not diagonal to {defaults['diagonal_rtol']:g}: largest off-diagonal gain / "
                             f"smallest diagonal gain at one frequency {dt['ratio_per_frequency']:.1e} on the grid "
                             f"{dt['omega_range']} (conditioning of the FDF and of the isolation"
                             + (f"; t_i vanishes at {'z = 1' if pa.discrete else 's = 0'} for {blind}" if blind else "")

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdi_cli.numerics.defaults import defaults, resolve
+
 
 @dataclass(frozen=True)
 class DiagnosticObserver:
@@ -183,14 +185,13 @@ def scaled_parity_problem(A, B, C, s: int, Ed=None, Fd=None, faults=(), rtol: fl
     """
     from fdi_cli.numerics.linalg import left_null_space, rank_info
     from fdi_cli.numerics.parity import (
-        STRUCT_RTOL,
         markov_toeplitz,
         observability_matrix,
         time_scale,
         unscale_parity_vectors,
     )
 
-    rt = STRUCT_RTOL if rtol is None else rtol
+    rt = resolve("rank_rtol", rtol)
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
     C = np.asarray(C, dtype=float).reshape(-1, n)
@@ -241,12 +242,9 @@ def scaled_parity_problem(A, B, C, s: int, Ed=None, Fd=None, faults=(), rtol: fl
                                shifted=shifted)
 
 
-#: a fault counts as seen by a parity vector when ‖v̂ Ĥ_f,i‖/‖v̂‖ exceeds this (scaled, unit columns)
-FAULT_GAIN_TOL = 1e-7
-
-
-def visible_faults(prob: ScaledParityProblem, tol: float = FAULT_GAIN_TOL) -> list[bool]:
+def visible_faults(prob: ScaledParityProblem, tol: float | None = None) -> list[bool]:
     """Whether some vector of the (decoupled) parity space sees fault i (Ding 2008, (6.12) per fault)."""
+    tol = resolve("fault_gain_rtol", tol)
     out = []
     for H in prob.Hf:
         if prob.dim == 0 or H.size == 0:
@@ -304,7 +302,7 @@ def select_parity_vectors(prob: ScaledParityProblem, selection: str = "auto", in
     for H in prob.Hf:
         K = N @ H if H.size else np.zeros((dim, 0))
         nk = np.linalg.norm(K)
-        if nk > FAULT_GAIN_TOL:
+        if nk > defaults["fault_gain_rtol"]:
             blocks.append(K / nk)
     nl = np.linalg.norm(last)
     if nl > 0:

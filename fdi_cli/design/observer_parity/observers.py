@@ -44,10 +44,8 @@ from fdi_cli.design.observer_parity.observer_forms import (
 )
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.spec.schema import AnyOf, Bool, F, Map, Matrix, Num, Poles, Str, Vector
-
-#: verification limits (relative, scale-free); a design that misses them is rejected
-VERIFY_RTOL = 1e-8
 
 parity_to_do = do_from_parity_vector  # Thm 5.12 (= Thm 5.7)
 
@@ -298,7 +296,7 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
         observers.append(obs)
         vectors.append(v)
         systems.append(observer_system(obs, ts))
-    bad = {k: v for k, v in worst.items() if v > VERIFY_RTOL}
+    bad = {k: v for k, v in worst.items() if v > defaults["equation_rtol"]}
     if bad:
         raise NumericsError(f"{method}: the design does not verify (relative residuals {bad}); try rank_tol or alpha")
     gen = stack_outputs(*systems)

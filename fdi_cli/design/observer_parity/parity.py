@@ -21,6 +21,7 @@ from fdi_cli.design.observer_parity.observer_forms import (
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.internal import relative_transfer
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, stack_outputs
 from fdi_cli.spec.schema import AnyOf, F, Map, Num, Poles, Str, Vector
 
@@ -57,9 +58,6 @@ def parity_order(plant_d, order) -> tuple[int, dict]:
             raise MethodNotApplicable("parity", f"order s = {s} is below the minimum parity order "
                                       f"sigma_min = {smin}: the parity space is empty")
     return s, info
-
-
-DECOUPLING_RTOL = 1e-9  # as the pipeline demands of every generator (pipeline.U_DECOUPLING_RTOL)
 
 
 def _companion_g(opts, s: int) -> np.ndarray:
@@ -102,7 +100,7 @@ def design_parity(plant, opts: dict) -> DesignResult:
     s, info = parity_order(plant_d, order)
     # A numerically rank-deficient but ill-conditioned H_o,s (poles clustered near z = 1) yields
     # near-null vectors that are not parity vectors. Every vector is therefore kept only if its
-    # realisation decouples u to DECOUPLING_RTOL; 'auto'/'min' raise s until one survives.
+    # realisation decouples u to the known_input_rtol tolerance; 'auto'/'min' raise s until one survives.
     s_max = s if isinstance(order, int) else max(s, plant_d.n) + 2
     dropped = 0
     while True:
@@ -112,7 +110,7 @@ def design_parity(plant, opts: dict) -> DesignResult:
         for v in Vs:
             obs = do_from_parity_vector(A, B, C, D, v, g)
             sys_v = SS(obs.G, np.hstack([obs.H, obs.L]), -obs.w, np.hstack([-obs.q, obs.v]), plant_d.ts)
-            if relative_transfer(plant_d, sys_v, "u") > DECOUPLING_RTOL:
+            if relative_transfer(plant_d, sys_v, "u") > defaults["known_input_rtol"]:
                 dropped += 1
                 continue
             for key, val in luenberger_residuals(A, C, obs).items():
@@ -124,7 +122,7 @@ def design_parity(plant, opts: dict) -> DesignResult:
         s += 1
     if not kept:
         raise MethodNotApplicable("parity", f"no parity vector of order {s} decouples the known input to "
-                                  f"{DECOUPLING_RTOL:g} (H_o,s is numerically rank deficient: "
+                                  f"{defaults['known_input_rtol']:g} (H_o,s is numerically rank deficient: "
                                   f"smallest kept singular value {rinfo.kept_min:.2e}); try a larger order "
                                   "or a smaller plant.ts")
     Vs = np.array(kept)

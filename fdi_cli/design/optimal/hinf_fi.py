@@ -25,11 +25,11 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.optimal.unified import fdf_generator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import F, Map, Matrix, Num
 
 METHOD = "hinf-fi"
-MARGIN = 1e-8
 
 OPTIONS = Map({
     "W": F(Matrix("constant weight W (k_f x k_f) of the reference model W f (default I)")),
@@ -106,15 +106,15 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
             PAm, PBm, Cclm = cp.bmat(PA), cp.bmat(PB), cp.hstack(Ccl)
         return blk([[PAm + PAm.T, PBm, Cclm.T], [PBm.T, -gv * np.eye(k), Dcl.T], [Cclm, Dcl, -gv * np.eye(kf)]])
 
-    cons = [Q >> MARGIN * np.eye(n), sym(Y - Q) >> MARGIN * np.eye(n)]
+    cons = [Q >> defaults["lmi_margin"] * np.eye(n), sym(Y - Q) >> defaults["lmi_margin"] * np.eye(n)]
     if gamma is None:
         N1 = brl(Y, Q, Ah, Bh, Cr, Dr, g, Bw, Dw, Wz, False)
-        cons.append(sym(N1) << -MARGIN * np.eye(N1.shape[0]))
+        cons.append(sym(N1) << -defaults["lmi_margin"] * np.eye(N1.shape[0]))
         blocks = [("joint", Bw, Dw, Wz, None)]
     else:
         Nf = brl(Y, Q, Ah, Bh, Cr, Dr, g, Bf, Df_, W, False)
         Nd = brl(Y, Q, Ah, Bh, Cr, Dr, float(gamma), Bd, Dd, np.zeros((kf, kd)), False)
-        cons += [sym(Nf) << -MARGIN * np.eye(Nf.shape[0]), sym(Nd) << -MARGIN * np.eye(Nd.shape[0])]
+        cons += [sym(Nf) << -defaults["lmi_margin"] * np.eye(Nf.shape[0]), sym(Nd) << -defaults["lmi_margin"] * np.eye(Nd.shape[0])]
         blocks = [("fault", Bf, Df_, W, None), ("disturbance", Bd, Dd, np.zeros((kf, kd)), float(gamma))]
     cons += [Y << 1e8 * np.eye(n)]
 

@@ -39,11 +39,10 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.optimal.unified import claimed_indices, fdf_generator, on_boundary, residual_models
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, Map, Num, Str
 
-#: strictness margin of the LMIs (relative to the data scale)
-MARGIN = 1e-7
 #: bound on the multipliers (keeps the SDPs bounded)
 MULT_BOUND = 1e6
 
@@ -151,7 +150,7 @@ def hminus_multiplier(plant, L, what: str) -> tuple[float, np.ndarray]:
     X = cp.Variable((n, n), symmetric=True)
     g = cp.Variable()
     M = _hminus_block(plant, L, X, g, False)
-    cons = [sym(M) >> MARGIN * np.eye(M.shape[0]), X << MULT_BOUND * np.eye(n), X >> -MULT_BOUND * np.eye(n)]
+    cons = [sym(M) >> defaults["lmi_margin"] * np.eye(M.shape[0]), X << MULT_BOUND * np.eye(n), X >> -MULT_BOUND * np.eye(n)]
 
     def verify():
         Mv = _hminus_block(plant, L, _symv(X.value), float(g.value), True)
@@ -213,16 +212,16 @@ def gain_step(plant, Lk, Y, X, bound: float, kind: str, what: str) -> tuple[np.n
     L = cp.Variable((n, m))
     g = cp.Variable()
     H = _hminus_block(plant, L, X, g, False, Lref=Lk)
-    cons = [sym(H) >> MARGIN * np.eye(H.shape[0]),
+    cons = [sym(H) >> defaults["lmi_margin"] * np.eye(H.shape[0]),
             cp.norm(L - Lk, "fro") <= 10.0 * (1.0 + float(np.linalg.norm(Lk)))]  # trust region
     Q = None
     if kind == "hinf":
         N = _brl(plant, L, Y, bound, False)
-        cons.append(sym(N) << -MARGIN * _scale(Y) * np.eye(N.shape[0]))
+        cons.append(sym(N) << -defaults["lmi_margin"] * _scale(Y) * np.eye(N.shape[0]))
     else:
         Q = cp.Variable((plant.kd, plant.kd), symmetric=True)
         G, S = _h2blocks(plant, L, Y, Q, False)
-        cons += [sym(G) << -MARGIN * _scale(Y) * np.eye(n), sym(S) >> MARGIN * np.eye(S.shape[0]),
+        cons += [sym(G) << -defaults["lmi_margin"] * _scale(Y) * np.eye(n), sym(S) >> defaults["lmi_margin"] * np.eye(S.shape[0]),
                  cp.trace(Q) <= bound ** 2 * (1 - 1e-6)]
 
     def verify():

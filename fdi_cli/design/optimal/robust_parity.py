@@ -19,6 +19,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, stack_outputs
 from fdi_cli.spec.schema import AnyOf, Bool, F, Map, Num, Poles, Str
 
@@ -26,7 +27,6 @@ ORDER = F(AnyOf(Num(integer=True, minimum=1), Str(enum=["auto", "min"]),
                 expected="a whole number s >= 1, 'auto' or 'min'",
                 doc="parity order s: a number, 'auto' (= sigma_max) or 'min' (sigma_min)"), default="auto")
 POLES = F(Poles("poles of each observer realisation (s values); dead-beat (all 0) if omitted"))
-DECOUPLING_RTOL = 1e-9
 
 
 # ---------------------------------------------------------------------------------------------
@@ -83,7 +83,7 @@ def decoupling_defect(data: dict) -> str | None:
         return "the plant has no unknown inputs d (use parity)"
     sc = np.linalg.norm(Hb, axis=0)
     Hn = Hb[:, sc > 0] / sc[sc > 0] if np.any(sc > 0) else Hb[:, :0]
-    r = rank_info(Hn, DECOUPLING_RTOL).rank if Hn.size else 0
+    r = rank_info(Hn, defaults["rank_rtol"]).rank if Hn.size else 0
     if r < data["alpha"]:
         return (f"rank H̄_d,s = {r} < α = dim P_s = {data['alpha']} at s = {data['s']}: perfect unknown-input "
                 "decoupling is solvable — use an exact-decoupling method of Ch. 6 (e.g. uido, ui-parity)")

@@ -21,11 +21,9 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, Map, Num
-
-#: relative tolerance for "a zero lies on the stability boundary"
-BOUNDARY_RTOL = 1e-7
 
 
 # ---------------------------------------------------------------------------------------------
@@ -52,8 +50,8 @@ def on_boundary(z: np.ndarray, discrete: bool, scale: float = 1.0) -> np.ndarray
     """Mask of points on the jω axis (CT) or the unit circle (DT), relative tolerance."""
     z = np.asarray(z, complex)
     if discrete:
-        return np.abs(np.abs(z) - 1.0) <= BOUNDARY_RTOL
-    return np.abs(z.real) <= BOUNDARY_RTOL * np.maximum(np.abs(z), 1e-6 * max(scale, 1e-300))
+        return np.abs(np.abs(z) - 1.0) <= defaults["boundary_rtol"]
+    return np.abs(z.real) <= defaults["boundary_rtol"] * np.maximum(np.abs(z), 1e-6 * max(scale, 1e-300))
 
 
 def boundary_rank_defect(A, E, C, F, discrete: bool, name: str = "d") -> str | None:

@@ -37,6 +37,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import IPM, interior_point
 from fdi_cli.spec.schema import AnyValue, Bool, Dict, F, Map, Num, Str
 
@@ -45,13 +46,12 @@ SOLVER_CHOICES = ["auto", "IPM", "CLARABEL", "SCS"]
 #: default wall-clock budget [s] of the reference-model refinement (option ``time_limit``)
 TIME_LIMIT = 300.0
 #: default ``refine`` (common-P rounds) and ``vertex_rounds`` (rounds at the piecewise certificates): at most this many
-#: analysis/synthesis rounds; a round that lowers the certified γ by less than REFINE_RTOL (relative) ends them.
+#: analysis/synthesis rounds; a round that lowers the certified γ by less than the refine_rtol tolerance (relative) ends them.
 #: Measured on six seeded random polytopic plants (n = 2–8; ratio γ_ref / unified worst-vertex gain): 2 + 5 rounds
 #: sum to 4.283, 2 + 2 to 4.372, 5 + 5 to 4.320 (5 common rounds can lead the vertex rounds to a worse local optimum:
 #: 0.647 against 0.565 on one plant); 10 rounds gained < 0.5 % more
 REFINE_ROUNDS = 2
 VERTEX_ROUNDS = 5
-REFINE_RTOL = 1e-3
 
 COMMON_OPTIONS = {
     "V": F(Str("post-filter V: free (an LMI variable), opt (V_opt of the reference model) or identity",
@@ -69,7 +69,7 @@ COMMON_OPTIONS = {
                        "auto: unified when it applies", enum=["auto", "unified", "unified_general"]), default="auto"),
     "delta": F(Num("δ of unified_general when it is the reference", exclusive_minimum=0), default=0.01),
     "refine": F(Num("at most this many rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal "
-                    f"LMI (0: off); a round that lowers γ by less than {REFINE_RTOL:.1%} ends them", minimum=0, integer=True),
+                    f"LMI (0: off); a round that lowers γ by less than {defaults['refine_rtol']:.1%} ends them", minimum=0, integer=True),
                 default=REFINE_ROUNDS),
     "time_limit": F(Num("wall-clock budget in seconds of the refinement and of the d → r re-certification after it: "
                         "once it is spent, no further round, start or piece is begun (an SDP under way is finished), "
@@ -255,8 +255,8 @@ def _deadline(opts) -> float:
 
 
 def _stalled(new: float, old: float) -> bool:
-    """Whether a refinement round lowered the certified γ by less than REFINE_RTOL (relative): the rounds end."""
-    return new > old * (1 - REFINE_RTOL)
+    """Whether a refinement round lowered the certified γ by less than the refine_rtol tolerance (relative): the rounds end."""
+    return new > old * (1 - defaults["refine_rtol"])
 
 
 def _expired(ctx) -> bool:
@@ -675,7 +675,7 @@ POLY_OPTIONS = Map({
                     "certificate of the worst exceeds its vertex gains), each with its own slack G",
                     minimum=1, integer=True), default=8),
     "vertex_rounds": F(Num("lyapunov: vertex — at most this many rounds of (L, V) at the fixed piecewise certificates "
-                           f"and re-analysis; a round that lowers γ by less than {REFINE_RTOL:.1%} ends them",
+                           f"and re-analysis; a round that lowers γ by less than {defaults['refine_rtol']:.1%} ends them",
                            minimum=0, integer=True), default=VERTEX_ROUNDS),
 })
 

@@ -173,9 +173,9 @@ def _solve83(data, g1sq, opts, Vfix, objective=True):
     def verify():
         vals = data.blocks(val(P1), val(P2), val(P3), val(Y), val(V), float(a1.value), float(a2.value), g1sq,
                            float(g2.value))
-        out = {nm: verify_definite(M, nm, s, rtol=1e-7) for nm, (M, s, _) in vals.items()}
+        out = {nm: verify_definite(M, nm, s) for nm, (M, s, _) in vals.items()}
         for nm, X in (("P1", P1), ("P2", P2), ("P3", P3)):
-            out[nm] = verify_definite(val(X), nm, 1, rtol=1e-7)
+            out[nm] = verify_definite(val(X), nm, 1)
         return out
 
     res = solve(obj, cons, solvers=_solvers(opts), what=f"Alg. 8.3 LMIs (8.90)–(8.95), γ1 = {math.sqrt(g1sq):.4g}",

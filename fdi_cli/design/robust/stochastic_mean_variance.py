@@ -118,9 +118,9 @@ def _solve84(data, opts, Vfix, gsq=None, corrected=True):
 
     def verify():
         vals = data.blocks(val(P1), val(P2), val(P3), val(Y), val(V), float(a.value), float(val(g)), corrected)
-        out = {nm: verify_definite(M, nm, s, rtol=1e-7) for nm, (M, s, _) in vals.items()}
+        out = {nm: verify_definite(M, nm, s) for nm, (M, s, _) in vals.items()}
         for nm, X in (("P1", P1), ("P2", P2), ("P3", P3)):
-            out[nm] = verify_definite(val(X), nm, 1, rtol=1e-7)
+            out[nm] = verify_definite(val(X), nm, 1)
         return out
 
     what = "Alg. 8.4 LMIs (8.98), (8.101)" + (f", γ = {math.sqrt(gsq):.4g}" if gsq is not None else ", min γ")

@@ -36,6 +36,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
 
 
@@ -296,7 +297,7 @@ def _solve_min(obj, cons, mats, what, solvers=("CLARABEL", "SCS")):
         out = {}
         for name, expr, sign, _strict in mats:
             M = np.asarray(expr.value, float)
-            out[name] = verify_definite(M, name, sign, rtol=1e-6)
+            out[name] = verify_definite(M, name, sign, rtol=defaults["lmi_verify_rtol_coarse"])
         return out
 
     res = solve(obj, cons, solvers=solvers, what=what, verify=verify)
@@ -529,7 +530,7 @@ def peak_gain_lmi(lft: LFT, margin: float = 1e-9, grid: int = 12, golden: int = 
     def f(lam):
         obj, cons, mats, gam = _peak_fixed_lambda(L, lam, margin)
         try:
-            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], 1e-6)
+            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], defaults["lmi_verify_rtol_coarse"])
                                                               for m in mats})
         except NumericsError:
             return math.inf
@@ -553,7 +554,7 @@ def peak_gain_polytopic(vertices: list[SS], margin: float = 1e-9, grid: int = 12
     def f(lam):
         obj, cons, mats, gam = _peak_fixed_lambda_poly(vs, lam, margin)
         try:
-            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], 1e-6)
+            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], defaults["lmi_verify_rtol_coarse"])
                                                               for m in mats})
         except NumericsError:
             return math.inf

@@ -1,0 +1,198 @@
+"""The one home of fdi's numerical tolerances (in the style of python-control's ``config.defaults``).
+
+Every tolerance that *decides* something — a rank, stability, exact decoupling, whether a computed
+solution verifies — is a named entry here with its value and what it decides relative to what.
+Library code reads the value at call time (``defaults["rank_rtol"]``), so an override applies to
+everything computed while it is in force:
+
+>>> from fdi_cli.numerics import defaults as nd
+>>> nd.set(rank_rtol=1e-8)                    # for the rest of the process
+>>> with nd.override(stability=1e-7): ...     # for a block
+>>> nd.reset()                                # back to the values below
+
+The spec layer calls :func:`apply_overrides` with a spec's ``numerics:`` mapping; unknown names and
+values that are not numbers in (0, 1) raise :class:`~fdi_cli.errors.SpecError` naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from fdi_cli.errors import SpecError
+
+
+@dataclass(frozen=True)
+class Default:
+    """A named tolerance: its built-in value and what it decides (relative to what)."""
+
+    name: str
+    value: float
+    doc: str
+
+
+_BUILTIN: tuple[Default, ...] = (
+    Default("rank_rtol", 1e-9,
+            "rank decisions on scaled data (normal rank, parity and Toeplitz matrices, staircase forms, "
+            "supremal subspaces, feedthrough rank): a singular value ≤ rank_rtol·σ_max counts as zero"),
+    Default("stability", 1e-9,
+            "asymptotic stability of a pole λ: continuous time Re λ < −stability·max(1, max|λ|), discrete "
+            "time |λ| < 1 − stability (numerics.stability)"),
+    Default("boundary_rtol", 1e-7,
+            "an invariant zero lies on the stability boundary (the rank conditions of the Riccati-based "
+            "designs fail there): |Re z| ≤ boundary_rtol·|z| (CT), ||z| − 1| ≤ boundary_rtol (DT)"),
+    Default("riccati_rtol", 1e-8,
+            "accepted residual of a Riccati solution, relative to the norms of its terms"),
+    Default("lyapunov_rtol", 1e-8,
+            "accepted residual of a Lyapunov (gramian) solution, relative to the norms of its terms"),
+    Default("psd_rtol", 1e-8,
+            "a gramian or Riccati solution is positive semidefinite when λ_min ≥ −psd_rtol·scale "
+            "(scale: its largest eigenvalue)"),
+    Default("equation_rtol", 1e-8,
+            "a design verifies when the residuals of its defining equations (Luenberger / invariance / "
+            "output equations, block structures) are below this, each relative to its terms"),
+    Default("decoupling_rtol", 1e-8,
+            "a residual is decoupled from the unknown inputs d (or from the faults a bank decouples) when "
+            "their relative transfer to it (uncancelled terms |R||G|, scale-free) is ≤ this"),
+    Default("known_input_rtol", 1e-9,
+            "a residual is decoupled from the known inputs u when their relative transfer to it is ≤ this "
+            "(u is cancelled by construction, so this is tighter than decoupling_rtol)"),
+    Default("sensitivity_rtol", 1e-8,
+            "a fault is seen by a residual when its relative transfer exceeds this"),
+    Default("fault_gain_rtol", 1e-7,
+            "a fault is seen by a parity vector when ‖v̂ Ĥ_f,i‖/‖v̂‖ exceeds this (scaled, unit columns)"),
+    Default("diagonal_rtol", 1e-8,
+            "f → r is diagonal (isolation) when the largest off-diagonal gain is ≤ this times the "
+            "smallest diagonal one"),
+    Default("postfilter_diagonal_rtol", 1e-6,
+            "as diagonal_rtol for a design that closes with a frequency-domain post-filter (its "
+            "realisation carries the post-filter's rounding)"),
+    Default("lmi_margin", 1e-8,
+            "strictness margin of the LMIs (X ≻ 0 is posed as X ⪰ lmi_margin·scale·I)"),
+    Default("lmi_verify_rtol", 1e-7,
+            "an LMI solution verifies when λ_min(±M) ≥ −lmi_verify_rtol·‖M‖ for every constraint"),
+    Default("lmi_verify_rtol_coarse", 1e-6,
+            "as lmi_verify_rtol for the LMIs that are solved to a lower accuracy: the norm-based threshold "
+            "LMIs of Ch. 9 (their blocks mix the residual dynamics with the uncertainty channels) and the "
+            "mean-square stability cross-check of Lemma 8.4"),
+    Default("claim_rtol", 1e-6,
+            "a claimed optimum (an H2 or co-inner check of a design) must agree with its recomputation to "
+            "this relative accuracy"),
+    Default("imag_axis_rtol", 1e-6,
+            "a Hamiltonian eigenvalue λ counts as on the imaginary axis when |Re λ| < imag_axis_rtol·"
+            "max(1, max|λ|) (H∞ norm iterations)"),
+    Default("hinf_rtol", 1e-9,
+            "relative accuracy to which the H∞ norm iterations bracket the norm"),
+    Default("fir_tail_rtol", 1e-10,
+            "an FIR approximation's degree suffices when its DFT tail is below this (relative)"),
+    Default("refine_rtol", 1e-3,
+            "analysis/synthesis refinement rounds end when a round lowers the certified γ by less than "
+            "this (relative)"),
+)
+
+_BY_NAME: dict[str, Default] = {d.name: d for d in _BUILTIN}
+
+
+class Defaults(Mapping):
+    """The current values, read as ``defaults[name]`` (a read-only mapping; change with :func:`set`)."""
+
+    def __init__(self) -> None:
+        self._values = {d.name: d.value for d in _BUILTIN}
+
+    def __getitem__(self, name: str) -> float:
+        try:
+            return self._values[name]
+        except KeyError:
+            raise KeyError(_unknown(name)) from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def __repr__(self) -> str:
+        return f"Defaults({self._values!r})"
+
+
+defaults = Defaults()
+
+
+def _unknown(name: str) -> str:
+    return f"unknown numerical tolerance '{name}' (known: {', '.join(sorted(_BY_NAME))})"
+
+
+def _checked(name: str, value) -> float:
+    if name not in _BY_NAME:
+        raise KeyError(_unknown(name))
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not 0 < value < 1:
+        raise ValueError(f"tolerance '{name}' must be a number in (0, 1), got {value!r}")
+    return float(value)
+
+
+def resolve(name: str, value: float | None) -> float:
+    """``value`` if given, else the current value of the tolerance ``name`` (for ``rtol=None`` arguments)."""
+    return defaults[name] if value is None else value
+
+
+def describe(name: str) -> Default:
+    """The built-in entry (value and documentation) of ``name``."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise KeyError(_unknown(name)) from None
+
+
+def table() -> list[dict]:
+    """Every tolerance: name, current value, built-in value, meaning."""
+    return [{"name": d.name, "value": defaults[d.name], "default": d.value, "meaning": d.doc} for d in _BUILTIN]
+
+
+def set(**values: float) -> None:  # noqa: A001 - the python-control style name of the API
+    """Override tolerances for the rest of the process (``set(rank_rtol=1e-8)``); KeyError names an unknown
+    one, ValueError a value outside (0, 1)."""
+    checked = {k: _checked(k, v) for k, v in values.items()}
+    defaults._values.update(checked)
+
+
+def reset(*names: str) -> None:
+    """Restore the built-in values of ``names`` (all when none is given)."""
+    for name in names or tuple(_BY_NAME):
+        defaults._values[name] = describe(name).value
+
+
+@contextmanager
+def override(values: Mapping[str, float] | None = None, **kw: float):
+    """Context manager: the tolerances given hold inside the block, the previous values after it."""
+    new = {**(values or {}), **kw}
+    old = {k: defaults[k] for k in new if k in _BY_NAME}
+    set(**new)
+    try:
+        yield defaults
+    finally:
+        defaults._values.update(old)
+
+
+def apply_overrides(values: Mapping, path: str = "numerics") -> dict[str, float]:
+    """Apply a spec's ``numerics:`` mapping; returns the previous values (pass them to :func:`set` to
+    restore). A name that is not a tolerance, or a value that is not a number in (0, 1), raises
+    :class:`~fdi_cli.errors.SpecError` at ``path.name``; nothing is changed then."""
+    if not isinstance(values, Mapping):
+        raise SpecError(path, f"must be a mapping of tolerance names to numbers (known: {', '.join(sorted(_BY_NAME))})")
+    checked = {}
+    for name, value in values.items():
+        try:
+            checked[name] = _checked(str(name), value)
+        except KeyError:
+            raise SpecError(f"{path}.{name}", _unknown(str(name))) from None
+        except ValueError as exc:
+            raise SpecError(f"{path}.{name}", str(exc)) from None
+    old = {k: defaults[k] for k in checked}
+    defaults._values.update(checked)
+    return old
+
+
+__all__ = ["Default", "Defaults", "apply_overrides", "defaults", "describe", "override", "resolve", "reset", "set", "table"]
