@@ -16,6 +16,7 @@ from fdi_cli.analysis.isolability import isolability
 from fdi_cli.analysis.realisation import reduction_warning, structural_realisation
 from fdi_cli.analysis.signatures import DecouplingEngine, fault_signatures
 from fdi_cli.numerics.linalg import rank_info
+from fdi_cli.numerics.stability import is_stable
 
 
 def _plant_summary(plant, sp: ScaledPlant) -> dict:
@@ -23,7 +24,7 @@ def _plant_summary(plant, sp: ScaledPlant) -> dict:
     from fdi_cli.numerics.parity import observability_indices
 
     ev = np.linalg.eigvals(plant.A) if plant.n else np.zeros(0, complex)
-    stable = bool(np.all(np.abs(ev) < 1)) if plant.discrete else bool(np.all(ev.real < 0))
+    stable = is_stable(ev, plant.discrete)
     smin, smax, rho = observability_indices(plant.A, plant.C)
     obs_rank = int(sum(rho))
     return {"n": plant.n, "m": plant.m, "ku": plant.ku, "kd": plant.kd, "kf": plant.kf,

@@ -21,6 +21,7 @@ from fdi_cli.numerics.parity import (
     parity_rank_test,
     parity_space,
 )
+from fdi_cli.numerics.stability import is_stable, unstable_mask
 from fdi_cli.numerics.zeros import invariant_zeros, normal_rank, scale_realisation
 
 #: largest parity matrix (rows) the parity test is run for
@@ -187,7 +188,7 @@ def uio_conditions(plant, rtol=None) -> dict:
     if np.any(Fd):
         out["warnings"].append("F_d ≠ 0: the UIO of Thm 6.11 assumes y = Cx (d not in the output)")
     z = invariant_zeros(A, Ed, C, Fd)
-    zstable = bool(np.all(np.abs(z) < 1.0)) if plant.discrete else bool(np.all(z.real < 0))
+    zstable = is_stable(z, plant.discrete)
     out["invariant_zeros"] = [[float(x.real), float(x.imag)] for x in z]
     out["zeros_stable"] = zstable
     cond2 = None
@@ -197,7 +198,7 @@ def uio_conditions(plant, rtol=None) -> dict:
         ev = np.linalg.eigvals(TA)
         bad = []
         for lam in ev:
-            unstable = abs(lam * sr.alpha) >= 1.0 - 1e-9 if plant.discrete else (lam.real * sr.alpha) >= -1e-9 * max(1.0, abs(lam * sr.alpha))
+            unstable = bool(unstable_mask(lam * sr.alpha, plant.discrete))
             if unstable and rank_info(np.vstack([TA - lam * np.eye(n), sr.C]), 1e-7).rank < n:
                 bad.append(complex(lam * sr.alpha))
         cond2 = not bad

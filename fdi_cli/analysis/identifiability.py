@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.numerics.linalg import rank_info
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.numerics.zeros import normal_rank, transmission_zeros
 
 
@@ -70,10 +71,7 @@ def identifiability(plant, faults=None, rtol=None, points=5, seed=0) -> dict:
                          else "no causal inverse: rank F < number of faults (strictly proper channel)")
         return out
     z = transmission_zeros(plant.A, E, plant.C, F)
-    if plant.discrete:
-        stable = bool(np.all(np.abs(z) < 1.0))
-    else:
-        stable = bool(np.all(z.real < 0.0))
+    stable = is_stable(z, plant.discrete)
     out["zeros_minimal"] = [[float(x.real), float(x.imag)] for x in z]
     out["stable_inverse"] = stable
     out["identifiable"] = stable

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from fdi_cli.errors import SpecError
+from fdi_cli.numerics.stability import is_stable
 
 #: plant attribute of each perturbable matrix (spec key -> Plant field)
 _KEYS = ("A", "B", "C", "D", "Ed", "Fd")
@@ -485,7 +486,7 @@ def unstable_vertices(plant, unc) -> list[tuple[int, float]]:
     for i, pv in enumerate(poly.vertex_plants(plant)):
         ev = np.linalg.eigvals(pv.A)
         v = float(np.max(np.abs(ev))) if plant.discrete else float(np.max(ev.real))
-        if (plant.discrete and v >= 1.0) or (not plant.discrete and v >= 0.0):
+        if not is_stable(ev, plant.discrete):
             bad.append((i, v))
     return bad
 

@@ -14,8 +14,7 @@ Then V(F + C(pI − A + LC)⁻¹(E − LF)) is co-inner and M̂ = V(I − C(pI �
 the co-outer factor: G = (A, E, C, F) = M̂⁻¹ N̂.
 
 Every solution is verified: relative Riccati residual, symmetry/positive semidefiniteness and the
-*stabilising* property (eigenvalues of A − LC strictly inside the stability region by a relative
-margin). A failure raises :class:`~fdi_cli.errors.NumericsError` naming the failed condition.
+*stabilising* property (eigenvalues of A − LC stable by :func:`fdi_cli.numerics.stability.is_stable`). A failure raises :class:`~fdi_cli.errors.NumericsError` naming the failed condition.
 """
 
 from __future__ import annotations
@@ -26,6 +25,7 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable, stability_margin
 from fdi_cli.numerics.statespace import SS
 
 
@@ -137,14 +137,8 @@ def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equat
     L = t[:, None] * K  # back to the original coordinates (Ab = T⁻¹AT, so L = T K̂)
     Pm = (t[:, None] * P) * t[None, :]
     cl = np.linalg.eigvals(A - L @ C) if n else np.zeros(0, complex)
-    if discrete:
-        margin = float(1.0 - np.max(np.abs(cl))) if n else 1.0
-        ok = margin > defaults["stability"]
-    else:
-        sc = max(1.0, float(np.max(np.abs(cl)))) if n else 1.0
-        margin = float(-np.max(cl.real) / sc) if n else 1.0
-        ok = margin > defaults["stability"]
-    if require_stabilising and not ok:
+    margin = stability_margin(cl, discrete)
+    if require_stabilising and not is_stable(cl, discrete):
         raise NumericsError(f"{what}: the solution is not stabilising (A − LC has eigenvalues "
                             f"{np.array2string(cl[np.argsort(-cl.real)][:3], precision=4)}, relative margin "
                             f"{margin:.2e}); the rank condition on the stability boundary fails")

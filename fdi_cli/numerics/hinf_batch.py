@@ -23,6 +23,7 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.defaults import defaults, resolve
+from fdi_cli.numerics.stability import is_stable
 
 
 def _bilinear(A, B, C, D):
@@ -93,7 +94,7 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float | None = None, ma
     B, C, D = (np.array(np.broadcast_to(np.asarray(M, float), (S, *np.asarray(M).shape[-2:]))) for M in (B, C, D))
     out = np.full(S, np.inf)
     ev = np.linalg.eigvals(A) if n else np.zeros((S, 0), complex)
-    stable = (np.abs(ev) < 1).all(axis=1) if discrete else (ev.real < 0).all(axis=1)
+    stable = is_stable(ev, discrete)
     if n == 0 or not B.shape[2] or not C.shape[1]:
         return np.where(stable, np.linalg.norm(D, 2, axis=(1, 2)) if D.size else 0.0, np.inf)
     idx = np.nonzero(stable)[0]

@@ -23,6 +23,7 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.defaults import resolve
+from fdi_cli.numerics.stability import is_stable
 
 #: the Schur-complement interior-point method of :mod:`fdi_cli.numerics.sdp` (not a cvxpy solver)
 IPM = "IPM"
@@ -194,7 +195,7 @@ def lmi_coordinates(As, discrete: bool, magnitude=None) -> np.ndarray:
     Ac = sum(As) / len(As) * t[None, :] / t[:, None]
     T = np.diag(t)
     ev = np.linalg.eigvals(Ac)
-    if (np.max(np.abs(ev)) < 1) if discrete else (np.max(ev.real) < 0):
+    if is_stable(ev, discrete):
         X = solve_discrete_lyapunov(Ac.T, np.eye(n)) if discrete else solve_continuous_lyapunov(Ac.T, -np.eye(n))
         X = (X + X.T) / 2
         w = np.linalg.eigvalsh(X)

@@ -21,6 +21,7 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import pole_scale, unstable_mask
 from fdi_cli.numerics.statespace import SS
 
 
@@ -62,15 +63,6 @@ def _is_zero_system(sys: SS, rtol: float = 1e-12, ref: tuple[float, float] | Non
     return True
 
 
-def _unstable_mask(p: np.ndarray, discrete: bool) -> np.ndarray:
-    if p.size == 0:
-        return np.zeros(0, bool)
-    scale = max(1.0, float(np.max(np.abs(p))))
-    if discrete:
-        return np.abs(p) >= 1.0 - 1e-12
-    return p.real >= -1e-10 * scale
-
-
 def stable_part(sys: SS, what: str = "norm") -> SS:
     """The system with unstable modes removed if they do not appear in the transfer matrix.
 
@@ -81,18 +73,14 @@ def stable_part(sys: SS, what: str = "norm") -> SS:
     if sys.n == 0:
         return sys
     p = sys.poles()
-    bad = _unstable_mask(p, sys.discrete)
+    bad = unstable_mask(p, sys.discrete)
     if not bad.any():
         return sys
     from scipy.linalg import schur, solve_sylvester
 
     b = _balanced(sys)
-    if sys.discrete:
-        sort = lambda x: abs(x) < 1.0 - 1e-12  # noqa: E731
-    else:
-        scale = max(1.0, float(np.max(np.abs(p))))
-        sort = lambda x: x.real < -1e-10 * scale  # noqa: E731
-    T, Z, k = schur(b.A, output="real", sort=sort)
+    scale = pole_scale(p)
+    T, Z, k = schur(b.A, output="real", sort=lambda x: not unstable_mask(x, sys.discrete, scale=scale))
     n = sys.n
     Bz, Cz = Z.T @ b.B, b.C @ Z
     if k == 0:

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdi_cli.numerics.stability import is_stable
+
 
 @dataclass(frozen=True)
 class SS:
@@ -54,14 +56,9 @@ class SS:
     def poles(self) -> np.ndarray:
         return np.linalg.eigvals(self.A) if self.n else np.zeros(0, dtype=complex)
 
-    def is_stable(self, margin: float = 0.0) -> bool:
-        """Asymptotic stability: Re λ < -margin (continuous) or |λ| < 1 - margin (discrete)."""
-        p = self.poles()
-        if p.size == 0:
-            return True
-        if self.discrete:
-            return bool(np.max(np.abs(p)) < 1.0 - margin)
-        return bool(np.max(p.real) < -margin)
+    def is_stable(self) -> bool:
+        """Asymptotic stability of the realisation (:func:`fdi_cli.numerics.stability.is_stable`)."""
+        return is_stable(self.poles(), self.discrete)
 
     def columns(self, idx) -> SS:
         """The subsystem from a subset of the inputs."""

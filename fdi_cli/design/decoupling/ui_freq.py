@@ -36,6 +36,7 @@ from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import resolve
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
 
 METHOD = "ui-freq"
@@ -152,7 +153,7 @@ def design_ui_freq(plant, opts: dict) -> DesignResult:
     ts = plant.ts if discrete else None
     L, how = _lcf_gain(plant, opts)
     AL = A - L @ C
-    if not np.all(np.abs(np.linalg.eigvals(AL)) < 1) if discrete else not np.all(np.linalg.eigvals(AL).real < 0):
+    if not is_stable(np.linalg.eigvals(AL), discrete):
         raise MethodNotApplicable(METHOD, "A - LC is not stable: M_u, N_u are not in RH-infinity (Lemma 3.1)",
                                   ALTERNATIVES)
     Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]

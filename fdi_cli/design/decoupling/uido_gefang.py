@@ -25,6 +25,7 @@ from fdi_cli.design.observer_parity.observers import order_field
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import resolve
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Num
 
 OPTIONS = Map({
@@ -106,7 +107,7 @@ def design_uido_gefang(plant, opts: dict) -> DesignResult:
     if q is None:
         q = 0.5 if discrete else -alpha
     q = float(q)
-    if (discrete and abs(q) >= 1) or (not discrete and q >= 0):
+    if not is_stable([q], discrete):
         raise MethodNotApplicable(method, f"option pole q = {q} is not stable")
     if np.min(np.abs(np.linalg.eigvals(A) - q)) < 1e-9 * max(1.0, abs(q)):
         raise MethodNotApplicable(method, f"q = {q} is an eigenvalue of A: (qI − A) is singular (choose another pole)")

@@ -36,6 +36,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles
 
 METHOD = "uifdf-eigen"
@@ -53,12 +54,6 @@ OPTIONS = Map({
     **DECOUPLE_FIELD,
 }, exclusive=[])
 
-
-def _stable(ev, discrete):
-    ev = np.asarray(ev)
-    if ev.size == 0:
-        return True
-    return bool(np.all(np.abs(ev) < 1.0)) if discrete else bool(np.all(ev.real < 0))
 
 
 def _pairs(poles, what):
@@ -189,7 +184,7 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     if q == 0:
         raise MethodNotApplicable(METHOD, "no d-free output combination (v C ∈ span S*, v F_d = 0) exists: "
                                   "rank C <= rank E_d (Thm 6.9)", ALTERNATIVES)
-    if not _stable(zeros, discrete):
+    if not is_stable(zeros, discrete):
         raise MethodNotApplicable(METHOD, f"(A, E_d, C, F_d) has unstable invariant zeros "
                                   f"{np.round(zeros, 6).tolist()}: they are eigenvalues of A - LC (Alg. 6.5 step 1, "
                                   "Cor. 6.2); use uifdf-geometric form reduced (Alg. 6.8) or uido", ALTERNATIVES)

@@ -41,6 +41,7 @@ from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults, resolve
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
 
 ALTERNATIVES = ["uido", "uido-minorder", "uido-gefang", "uio"]
@@ -156,12 +157,6 @@ def unobservable_split(A22, Cb, rtol: float | None = None):
     return O, Nb
 
 
-def _stable(ev, discrete: bool) -> bool:
-    ev = np.asarray(ev)
-    if ev.size == 0:
-        return True
-    return bool(np.all(np.abs(ev) < 1.0)) if discrete else bool(np.all(ev.real < 0))
-
 
 def default_block_poles(k: int, alpha: float, discrete: bool, offset: float = 0.0) -> np.ndarray:
     """Distinct real default poles: −α[1 … 2] (continuous) or [0.1 … 0.5] (discrete)."""
@@ -193,7 +188,7 @@ def _stabilising_riccati_gain(A, C, discrete: bool):
     except (np.linalg.LinAlgError, ValueError):
         return None
     L = L * sa / sc
-    if not np.all(np.isfinite(L)) or not _stable(np.linalg.eigvals(A - L @ C), discrete):
+    if not np.all(np.isfinite(L)) or not is_stable(np.linalg.eigvals(A - L @ C), discrete):
         return None
     return L
 
@@ -209,7 +204,7 @@ def output_injection(A, C, poles, discrete: bool, method: str, what: str):
         return np.zeros((0, C.shape[0])), "none", None
     if poles is None:
         if C.shape[0] == 0:
-            if not _stable(np.linalg.eigvals(A), discrete):
+            if not is_stable(np.linalg.eigvals(A), discrete):
                 raise MethodNotApplicable(method, f"the {what} has no output to inject and is unstable "
                                           f"(eigenvalues {np.round(np.linalg.eigvals(A), 6).tolist()})",
                                           ALTERNATIVES)
@@ -317,7 +312,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     checks = {"form": form, "subspace_dims_alg_6_6": geo["dims"], "dim_S": int(geo["T2"].shape[0]),
               "residual_order": int(nr), "dfree_outputs": int(q),
               "invariant_zeros": [[float(z.real), float(z.imag)] for z in geo["zeros"]],
-              "invariant_zeros_stable": _stable(geo["zeros"], discrete), "gain_residual_block": how_r}
+              "invariant_zeros_stable": is_stable(geo["zeros"], discrete), "gain_residual_block": how_r}
     mats = {"T2": geo["T2"], "T21": T21, "A22": geo["A22"], "K": geo["K"], "Ya": Ya, "C2": geo["Cb"],
             "A221": A221, "C21": C21, "L221": L221, "V2": V2}
     if not np.any(geo["Fd"]):
@@ -333,7 +328,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
         A11 = N.T @ (A - Lp @ C) @ N
         Z, how_c, perr_c = output_injection(A11, C @ N, opts.get("poles_complement"), discrete, method,
                                             "complementary block")
-        if not _stable(np.linalg.eigvals(A11 - Z @ C @ N), discrete):
+        if not is_stable(np.linalg.eigvals(A11 - Z @ C @ N), discrete):
             raise MethodNotApplicable(method, "the complementary block of the full-order UIFDF cannot be "
                                       "stabilised (unstable invariant zeros of (A, E_d, C, F_d), Cor. 6.2); "
                                       "use form: reduced (Alg. 6.8, Cor. 6.4)", ALTERNATIVES)

@@ -39,6 +39,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Matrix, Num, Poles, Str
 
@@ -57,10 +58,7 @@ def _zeros_report(plant, Ef, Ff):
 
     z = transmission_zeros(plant.A, Ef, plant.C, Ff)
     sc = max(1.0, float(np.max(np.abs(np.linalg.eigvals(plant.A))))) if plant.n else 1.0
-    if plant.discrete:
-        bad = [x for x in z if abs(x) >= 1 - 1e-9]
-    else:
-        bad = [x for x in z if x.real >= -1e-9 * sc]
+    bad = list(np.asarray(z, complex)[unstable_mask(z, plant.discrete, scale=sc)])
     return z, bad
 
 

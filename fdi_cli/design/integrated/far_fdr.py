@@ -54,6 +54,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, Map, Num, Str
 
@@ -343,7 +344,7 @@ def design_integrated(plant, opts: dict) -> DesignResult:
 
     if plant.n and plant.kf == plant.m:
         z = invariant_zeros(plant.A, plant.Ef, plant.C, plant.Ff)
-        bad = z[np.abs(z) >= 1 - 1e-9] if plant.discrete else z[z.real >= -1e-9 * max(1.0, float(np.max(np.abs(z), initial=1.0)))]
+        bad = z[unstable_mask(z, plant.discrete)]
         if np.isfinite(bad).any():
             warnings.append(f"non-minimum-phase fault channel (invariant zeros {np.array2string(bad[np.isfinite(bad)], precision=4)}"
                             "): G_fo⁻¹ replaces them by their mirror images; the fault estimate ‖r‖₂ ≈ ‖f‖₂ holds in "

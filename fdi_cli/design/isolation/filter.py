@@ -39,6 +39,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable, on_boundary, unstable_mask
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
@@ -156,12 +157,10 @@ def prechecks(plant, faults) -> dict:
     except Exception as exc:  # pragma: no cover
         z = np.zeros(0, complex)
         out["zeros_error"] = str(exc)
-    tol = 1e-8 * _scale(A)
-    if plant.discrete:
-        loc = ["inside" if abs(x) < 1 - 1e-9 else ("on the unit circle" if abs(abs(x) - 1) <= 1e-9 else "outside")
-               for x in z]
-    else:
-        loc = ["LHP" if x.real < -tol else ("jω-axis" if abs(x.real) <= tol else "RHP") for x in z]
+    z = np.asarray(z, complex)
+    names = ("inside", "on the unit circle", "outside") if plant.discrete else ("LHP", "jω-axis", "RHP")
+    unstable, boundary = unstable_mask(z, plant.discrete, scale=_scale(A)), on_boundary(z, plant.discrete, _scale(A))
+    loc = [names[0] if not u else names[1] if b else names[2] for u, b in zip(unstable, boundary)]
     out["transmission_zeros"] = [{"value": [float(x.real), float(x.imag)], "location": lc} for x, lc in zip(z, loc)]
     stable_z = all(lc in ("LHP", "inside") for lc in loc)
     out["zeros_stable"] = stable_z
@@ -239,17 +238,9 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
     return L0 + Q2 @ K @ Pb, how
 
 
-def _unstable_mask(lam, discrete, scale):
-    """Closed RHP (continuous, relative to ``scale``) or outside the open unit disc (discrete)."""
-    lam = np.asarray(lam, complex)
-    if discrete:
-        return np.abs(lam) >= 1 - 1e-9
-    return lam.real >= -1e-9 * scale
-
-
 def _require_stable(poles, name, discrete):
     """Requested poles must lie in the stability region: Re s < 0, or |z| < 1 for a discrete plant."""
-    if poles is not None and np.any(_unstable_mask(poles, discrete, max(1.0, float(np.max(np.abs(poles)))))):
+    if poles is not None and not is_stable(poles, discrete):
         where = "|z| < 1 (discrete plant)" if discrete else "Re s < 0"
         raise MethodNotApplicable(METHOD, f"option {name} must be stable, {where}: got "
                                   f"{np.round(np.asarray(poles, complex), 6).tolist()}")
@@ -270,7 +261,7 @@ def stabilising_postfilter(gen: SS, zeros, poles) -> SS:
     scale = _scale(A)
 
     def sel(x, y):
-        return bool(_unstable_mask(complex(x, y), gen.discrete, scale))
+        return bool(unstable_mask(complex(x, y), gen.discrete, scale=scale))
 
     Tm, Z, sdim = schur(A, output="real", sort=sel)
     if sdim != k:
@@ -403,7 +394,7 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     L, free_how = free_gain(A, C, L0, T, Fiso, Fp, opts.get("free_poles"), disc)
     gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)
     lam = np.linalg.eigvals(A - L @ C)
-    unstable = lam[_unstable_mask(lam, disc, _scale(A))]
+    unstable = lam[unstable_mask(lam, disc, scale=_scale(A))]
     p = "z" if disc else "s"
     warnings, notes = [], []
     checks = {"prechecks": pre, "free_gain": free_how, "eig_A_minus_LC": [[float(z.real), float(z.imag)] for z in lam],

@@ -35,6 +35,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
@@ -78,7 +79,8 @@ def geometric_decomposition(A, C, Ef, method: str = METHOD) -> dict:
 
 
 def _unstable(z, discrete, scale):
-    return [x for x in z if (abs(x) >= 1 - 1e-9 if discrete else x.real >= -1e-9 * scale)]
+    z = np.asarray(z, complex)
+    return list(z[unstable_mask(z, discrete, scale=scale)])
 
 
 def design_isolation_geometric(plant, opts: dict) -> DesignResult:

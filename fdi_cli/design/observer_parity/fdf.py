@@ -14,6 +14,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, Map, Matrix, Poles
 
@@ -30,7 +31,7 @@ def detectability_defect(A: np.ndarray, C: np.ndarray, discrete: bool) -> str | 
 
     n = A.shape[0]
     lam = np.linalg.eigvals(A)
-    unstable = lam[np.abs(lam) >= 1 - 1e-12] if discrete else lam[lam.real >= -1e-12 * max(1.0, np.abs(lam).max())]
+    unstable = lam[unstable_mask(lam, discrete)]
     if unstable.size == 0:
         return None
     # balanced, time-scaled and row-normalised copy (stiff plants such as EHSA need it)

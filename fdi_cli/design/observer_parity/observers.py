@@ -45,6 +45,7 @@ from fdi_cli.design.observer_parity.observer_forms import (
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import AnyOf, Bool, F, Map, Matrix, Num, Poles, Str, Vector
 
 parity_to_do = do_from_parity_vector  # Thm 5.12 (= Thm 5.7)
@@ -527,8 +528,7 @@ def do_to_fdf(A, B, C, D, obs: DiagnosticObserver, discrete: bool = False, Lf=No
         res = 0.0
         theorem = "Thm 5.15 / Thm 5.3 (dynamic post-filter of order s)"
     ev = np.linalg.eigvals(A - Lf @ C)
-    stable = bool(np.max(np.abs(ev)) < 1) if discrete else bool(np.max(ev.real) < 0)
-    if not stable:
+    if not is_stable(ev, discrete):
         raise NumericsError("do_to_fdf: A − L_f C is not stable")
     return {"Lf": Lf, "R": R, "theorem": theorem, "residual": res}
 

@@ -26,6 +26,7 @@ from fdi_cli.design.optimal.unified import fdf_generator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import F, Map, Matrix, Num
 
@@ -170,7 +171,7 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
         raise NumericsError(f"{METHOD}: the swept error norm {checks[key]:.6g} exceeds the LMI bound {float(g.value):.6g}")
     # limitation (7.154): closed-RHP zeros of Ḡ_f (the fault model's invariant zeros; ∞ if F_f = 0)
     z = invariant_zeros(plant.A, plant.Ef, plant.C, plant.Ff) if n else np.zeros(0)
-    rhp = z[z.real >= -1e-9 * max(1.0, float(np.max(np.abs(z))) if z.size else 1.0)] if z.size else z
+    rhp = z[unstable_mask(z, False)]
     checks["rhp_zeros_Gf"] = [[float(v.real), float(v.imag)] for v in rhp]
     warnings = []
     ffr = np.linalg.matrix_rank(plant.Ff) if plant.Ff.size else 0

@@ -36,10 +36,11 @@ import math
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.optimal.unified import claimed_indices, fdf_generator, on_boundary, residual_models
+from fdi_cli.design.optimal.unified import claimed_indices, fdf_generator, residual_models
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable, on_boundary
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, Map, Num, Str
 
@@ -254,7 +255,7 @@ def evaluate(plant, L, kind: str) -> dict:
     """Swept indices of the FDF (L, V = I): robustness (‖N̂_d‖∞ or H2 of the dynamic part) and H−."""
     from fdi_cli.numerics.norms import hinf_norm, hminus_index
 
-    if not np.all(np.linalg.eigvals(plant.A - L @ plant.C).real < 0):
+    if not is_stable(np.linalg.eigvals(plant.A - L @ plant.C), False):
         return {"stable": False}
     Nd, Nf = residual_models(plant, L, np.eye(plant.m))
     hm = hminus_index(Nf)
@@ -438,7 +439,7 @@ def _h2_dyn_sq(A, B, C, discrete: bool) -> float:
     from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
 
     lam = np.linalg.eigvals(A)
-    if (discrete and np.max(np.abs(lam)) >= 1 - 1e-9) or (not discrete and np.max(lam.real) >= -1e-9):
+    if not is_stable(lam, discrete):
         return math.inf
     Wo = solve_discrete_lyapunov(A.T, C.T @ C) if discrete else solve_continuous_lyapunov(A.T, -C.T @ C)
     return float(np.trace(B.T @ Wo @ B))

@@ -21,7 +21,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
-from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import on_boundary
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, Map, Num
 
@@ -44,14 +44,6 @@ def residual_models(plant, L: np.ndarray, V: np.ndarray) -> tuple[SS, SS]:
     Nd = SS(Ao, plant.Ed - L @ plant.Fd, V @ C, V @ plant.Fd, ts)
     Nf = SS(Ao, plant.Ef - L @ plant.Ff, V @ C, V @ plant.Ff, ts)
     return Nd, Nf
-
-
-def on_boundary(z: np.ndarray, discrete: bool, scale: float = 1.0) -> np.ndarray:
-    """Mask of points on the jω axis (CT) or the unit circle (DT), relative tolerance."""
-    z = np.asarray(z, complex)
-    if discrete:
-        return np.abs(np.abs(z) - 1.0) <= defaults["boundary_rtol"]
-    return np.abs(z.real) <= defaults["boundary_rtol"] * np.maximum(np.abs(z), 1e-6 * max(scale, 1e-300))
 
 
 def boundary_rank_defect(A, E, C, F, discrete: bool, name: str = "d") -> str | None:

@@ -39,6 +39,7 @@ from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import IPM, interior_point
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import AnyValue, Bool, Dict, F, Map, Num, Str
 
 SOLVER_CHOICES = ["auto", "IPM", "CLARABEL", "SCS"]
@@ -114,7 +115,7 @@ def _stability_defect(plant, unc) -> str | None:
     from fdi_cli.model.uncertainty import NormBounded, as_polytope, unstable_vertices
 
     ev = np.linalg.eigvals(plant.A)
-    if (plant.discrete and np.max(np.abs(ev)) >= 1) or (not plant.discrete and np.max(ev.real) >= 0):
+    if not is_stable(ev, plant.discrete):
         return ("the nominal plant is not asymptotically stable (the plant state enters the robust LMIs; use the "
                 "closed-loop model, spec key controller)")
     if as_polytope(unc, plant) is not None:

@@ -37,6 +37,7 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.numerics.statespace import SS
 
 
@@ -174,7 +175,7 @@ def _minimal(L: LFT) -> LFT:
     if A.shape[0] == 0 or A.shape[0] >= L.n:
         return L
     ev = np.linalg.eigvals(A)
-    if (np.abs(ev) >= 1).any() if L.discrete else (ev.real >= 0).any():
+    if not is_stable(ev, L.discrete):
         return L
     A, Bm, Cm = _balanced(A, Bm, Cm, L.discrete)
     return LFT(A, Bm[:, :nw], Bm[:, nw:], Cm[:nr], L.Dw, L.Dp, Cm[nr:], L.Dzw, L.ts)
