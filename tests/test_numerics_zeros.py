@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
+from fdi_cli.numerics.balancing import balance
 from fdi_cli.numerics.statespace import SS
-from fdi_cli.numerics.zeros import balance, invariant_zeros, normal_rank, transmission_zeros
+from fdi_cli.numerics.zeros import invariant_zeros, normal_rank, transmission_zeros
 
 EHSA_A = np.array([[-884.67, 0, -3.06e5, 0, 0], [0, -3.6244e4, 0, 12.19e-4, -26.28], [1, 0, 0, 0, 0],
                    [0, -3.29e10, 5.02e12, 0, 0], [0, 1, 0, 0, 0]])

@@ -66,7 +66,7 @@ class ScaledPlant:
             if not np.all(np.isfinite(M)):
                 raise NumericsError(f"plant matrix {nm} has non-finite entries")
         # --- system balancing (TB01ID on [A, (B E_d E_f); C, 0]) and time scaling
-        from fdi_cli.numerics.zeros import system_balance
+        from fdi_cli.numerics.balancing import system_balance
 
         Ab, _, _, t = system_balance(A, np.hstack([B, Ed, Ef]), C)
         rho = float(np.max(np.abs(np.linalg.eigvals(Ab)))) if n else 0.0

@@ -85,6 +85,9 @@ _BUILTIN: tuple[Default, ...] = (
             "max(1, max|λ|) (H∞ norm iterations)"),
     Default("hinf_rtol", 1e-9,
             "relative accuracy to which the H∞ norm iterations bracket the norm"),
+    Default("gramian_balance_rtol", 1e-8,
+            "gramian (internal) balancing is skipped for a system whose Hankel singular values satisfy "
+            "σ_min ≤ this·σ_max (close to non-minimal: the transformation would be ill-conditioned)"),
     Default("fir_tail_rtol", 1e-10,
             "an FIR approximation's degree suffices when its DFT tail is below this (relative)"),
     Default("refine_rtol", 1e-3,
@@ -129,6 +132,7 @@ def _checked(name: str, value) -> float:
         raise KeyError(_unknown(name))
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or not 0 < value < 1:
+        # a Python API argument error (apply_overrides turns it into a SpecError for a spec)
         raise ValueError(f"tolerance '{name}' must be a number in (0, 1), got {value!r}")
     return float(value)
 

@@ -77,32 +77,52 @@ def _maximal_care(A, B, Q, R, S, what: str) -> np.ndarray:
 
 def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equation",
                    require_stabilising: bool = True) -> FilterRiccati:
-    """Stabilising solution of the filter Riccati equation with cross term (see module docstring).
-
-    scipy mapping (digest §0): CT ``solve_continuous_are(A.T, C.T, E Eᵀ, F Fᵀ, s=E Fᵀ)``, DT
-    ``solve_discrete_are(A.T, C.T, E Eᵀ, F Fᵀ, s=E Fᵀ)``. The state is balanced first (diagonal
-    similarity, exact in floating point) and the result mapped back.
+    """Stabilising solution of the filter Riccati equation with cross term (see module docstring) of the
+    model (A, E, C, F): :func:`solve_filter_riccati` with Q = E Eᵀ, R = F Fᵀ, S = E Fᵀ.
 
     ``require_stabilising=False`` returns a maximal, non-stabilising solution (e.g. Ding's Ex. 7.4,
     where Thm 7.9's A3 fails) instead of raising — the margin is then reported, not enforced.
     """
-    from scipy.linalg import solve_continuous_are, solve_discrete_are
-
-    from fdi_cli.numerics.zeros import balance
-
     A = np.atleast_2d(np.asarray(A, float))
     n = A.shape[0]
     C = np.asarray(C, float).reshape(-1, n)
     E = np.asarray(E, float).reshape(n, -1)
+    F = np.asarray(F, float).reshape(C.shape[0], -1)
+    return solve_filter_riccati(A, C, E @ E.T, F @ F.T, E @ F.T, discrete, what, require_stabilising)
+
+
+def solve_filter_riccati(A, C, Q, R, S=None, discrete: bool = False, what: str = "filter Riccati equation",
+                         require_stabilising: bool = True) -> FilterRiccati:
+    """The one Riccati solver of fdi: the stabilising solution P of the filter Riccati equation with
+    weights Q = Qᵀ ⪰ 0 (state), R = Rᵀ ≻ 0 (measurement) and cross term S,
+
+    * CT: AP + PAᵀ + Q − (PCᵀ + S)R⁻¹(CP + Sᵀ) = 0, gain L = (PCᵀ + S)R⁻¹, H = R;
+    * DT: P = APAᵀ + Q − (APCᵀ + S)H⁻¹(CPAᵀ + Sᵀ), H = CPCᵀ + R, predictor gain L = (APCᵀ + S)H⁻¹,
+
+    verified (relative residual, P ⪰ 0, A − LC stable; see the module docstring). scipy mapping: CT
+    ``solve_continuous_are(Aᵀ, Cᵀ, Q, R, s=S)``, DT ``solve_discrete_are(Aᵀ, Cᵀ, Q, R, s=S)``. The state
+    is balanced first (diagonal similarity by powers of 2, exact in floating point) and the result mapped
+    back. The control Riccati equation of (A, B) is this equation for (Aᵀ, Bᵀ) (P and Lᵀ its solution and
+    gain).
+    """
+    from scipy.linalg import solve_continuous_are, solve_discrete_are
+
+    from fdi_cli.numerics.balancing import balance
+
+    A = np.atleast_2d(np.asarray(A, float))
+    n = A.shape[0]
+    C = np.asarray(C, float).reshape(-1, n)
     m = C.shape[0]
-    F = np.asarray(F, float).reshape(m, -1)
-    Ab, Eb, Cb, t = balance(A, E, C)
-    R, S, Q = F @ F.T, Eb @ F.T, Eb @ Eb.T
+    Q = np.asarray(Q, float).reshape(n, n)
+    R = np.asarray(R, float).reshape(m, m)
+    S = np.zeros((n, m)) if S is None else np.asarray(S, float).reshape(n, m)
+    Ab, _, Cb, t = balance(A, None, C)
+    Q, S = Q / np.outer(t, t), S / t[:, None]
     if not discrete:
         w = np.linalg.eigvalsh((R + R.T) / 2) if m else np.zeros(0)
         if m and w[0] <= 1e-12 * max(w[-1], 1e-300):
-            raise NumericsError(f"{what}: F Fᵀ is singular (F lacks full row rank: zeros at infinity); the "
-                                "continuous-time filter Riccati equation needs F Fᵀ ≻ 0")
+            raise NumericsError(f"{what}: the measurement weight R = F Fᵀ is singular (F lacks full row rank: zeros "
+                                "at infinity); the continuous-time filter Riccati equation needs R ≻ 0")
     try:
         if discrete:
             P = solve_discrete_are(Ab.T, Cb.T, Q, R, s=S)
@@ -171,4 +191,4 @@ def coinner_error(sys: SS, omega=None) -> float:
     return float(max(np.linalg.norm(g @ g.conj().T - I, 2) for g in G))
 
 
-__all__ = ["FilterRiccati", "ciof", "coinner_error", "filter_riccati", "inv_sqrt_psd"]
+__all__ = ["FilterRiccati", "ciof", "coinner_error", "filter_riccati", "inv_sqrt_psd", "solve_filter_riccati"]

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.balancing import balance_stack
 from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.numerics.stability import is_stable
 
@@ -49,14 +50,6 @@ def _sigma_max(A, B, C, D, w):
         G = C[sl, None] @ np.linalg.solve(M, Bs) + D[sl, None]
         out[sl] = np.linalg.svd(G, compute_uv=False)[..., 0]
     return out
-
-
-def _balance(A, B, C):
-    """Diagonal balancing of every A_s (scipy's matrix_balance), transfer unchanged."""
-    from scipy.linalg import matrix_balance
-
-    t = np.stack([matrix_balance(a, permute=False, separate=True)[1][0] for a in A])
-    return A * t[:, None, :] / t[:, :, None], B / t[:, :, None], C * t[:, None, :]
 
 
 def _lower_bound(A, B, C, D, ev, grid_points: int):
@@ -103,7 +96,7 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float | None = None, ma
     A, B, C, D = A[idx], B[idx], C[idx], D[idx]
     if discrete:
         A, B, C, D = _bilinear(A, B, C, D)
-    A, B, C = _balance(A, B, C)
+    A, B, C = balance_stack(A, B, C)
     ev = np.linalg.eigvals(A)
     gamma = _lower_bound(A, B, C, D, ev, grid_points)
     zero = ~(np.abs(B).max(axis=(1, 2)) > 0) | ~(np.abs(C).max(axis=(1, 2)) > 0) | (gamma <= 0)

@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.balancing import balance_ss, gramian_balance
 from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, solve, sym, verify_definite
 from fdi_cli.numerics.statespace import SS
@@ -40,12 +41,10 @@ def _normalised(sys: SS):
     re-parametrised in frequency). Output gain c: the data are divided by c = max(‖D‖, ‖C B̂-part‖)
     so that the optimal γ is O(1); values are multiplied back by c.
     """
-    from fdi_cli.numerics.norms import _balanced
-
-    b = _balanced(sys) if sys.n else sys
+    b = balance_ss(sys)
     A, B, C, D = b.A, b.B, b.C, b.D
     if sys.n and sys.is_stable():
-        A, B, C = _gramian_balanced(A, B, C, sys.discrete)
+        A, B, C = gramian_balance(A, B, C, sys.discrete)
     alpha = 1.0
     if sys.n and not sys.discrete:
         rho = float(np.max(np.abs(np.linalg.eigvals(A))))
@@ -56,37 +55,6 @@ def _normalised(sys: SS):
     if c <= 0 or not np.isfinite(c):
         c = 1.0
     return A, B / math.sqrt(c), C / math.sqrt(c), D / c, c, alpha
-
-
-def _gramian_balanced(A, B, C, discrete: bool):
-    """Internally balanced coordinates (equal diagonal gramians) of a stable system, which makes the
-    BRL/KYP multipliers well conditioned; falls back to the given coordinates when the system is
-    close to non-minimal (condition number of the transformation > 1e8) or a gramian fails."""
-    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
-
-    try:
-        if discrete:
-            P = solve_discrete_lyapunov(A, B @ B.T)
-            Q = solve_discrete_lyapunov(A.T, C.T @ C)
-        else:
-            P = solve_continuous_lyapunov(A, -B @ B.T)
-            Q = solve_continuous_lyapunov(A.T, -C.T @ C)
-
-        def sqrtm_psd(M):
-            w, V = np.linalg.eigh((M + M.T) / 2)
-            return V * np.sqrt(np.clip(w, 0, None))[None, :]
-
-        R, L = sqrtm_psd(P), sqrtm_psd(Q)
-        U, sv, Vt = np.linalg.svd(L.T @ R)
-        if sv[-1] <= 1e-8 * sv[0]:
-            return A, B, C
-        T = R @ Vt.T / np.sqrt(sv)[None, :]
-        Ti = (U / np.sqrt(sv)[None, :]).T @ L.T
-        if not np.all(np.isfinite(T)) or np.linalg.norm(Ti @ T - np.eye(A.shape[0])) > 1e-6:
-            return A, B, C
-        return Ti @ A @ T, Ti @ B, C @ T
-    except (np.linalg.LinAlgError, ValueError):
-        return A, B, C
 
 
 def feedthrough_rank_condition(D: np.ndarray, case: str) -> tuple[bool, float]:
@@ -140,7 +108,7 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
     if case == "auto":
         case = hminus_case(sys)
     if case not in ("injective", "surjective"):
-        raise ValueError(f"case must be 'injective', 'surjective' or 'auto', got {case!r}")
+        raise ValueError(f"case must be 'injective', 'surjective' or 'auto', got {case!r}")  # programming error (caller)
     ok, ratio = feedthrough_rank_condition(sys.D, case)
     if not ok and not sys.discrete:
         cond = "full column rank (injective)" if case == "injective" else "full row rank (surjective)"
@@ -270,14 +238,14 @@ def hminus_band(sys: SS, band: tuple[float, float], points: int = 800) -> dict:
     ω1 = 0) with a bounded local refinement around the grid minimum; it is a grid value (an upper
     bound of the true band infimum), not LMI-certified (that would need the generalised KYP lemma).
     """
-    from fdi_cli.numerics.norms import _balanced, _sigma, refine_sigma_min
+    from fdi_cli.numerics.norms import _sigma, refine_sigma_min
 
     w1, w2 = float(band[0]), float(band[1])
     if not (0 <= w1 < w2):
-        raise ValueError(f"band must satisfy 0 <= ω1 < ω2, got {band}")
+        raise ValueError(f"band must satisfy 0 <= ω1 < ω2, got {band}")  # programming error (caller)
     if sys.discrete and w2 > math.pi / sys.ts * (1 + 1e-12):
-        raise ValueError(f"band upper edge {w2} exceeds the Nyquist frequency {math.pi / sys.ts:.6g}")
-    b = _balanced(sys)
+        raise ValueError(f"band upper edge {w2} exceeds the Nyquist frequency {math.pi / sys.ts:.6g}")  # programming error (caller)
+    b = balance_ss(sys)
     w = np.linspace(w1, w2, points) if w1 == 0 else np.logspace(math.log10(w1), math.log10(w2), points)
     w = np.unique(np.concatenate([w, [w1, w2]]))
     with np.errstate(all="ignore"):

@@ -101,7 +101,7 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
                     solve_problem(prob)
                 else:
                     prob.solve(solver=name, verbose=verbose, **kw)
-        except Exception as exc:  # noqa: BLE001 — solver failure: try the next one
+        except Exception as exc:  # noqa: BLE001 — boundary: a solver may fail with any exception; try the next one
             attempts.append((name, f"error: {type(exc).__name__}: {exc}"[:200]))
             continue
         attempts.append((name, prob.status))
@@ -184,7 +184,7 @@ def lmi_coordinates(As, discrete: bool, magnitude=None) -> np.ndarray:
     """
     from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
 
-    from fdi_cli.numerics.zeros import balance
+    from fdi_cli.numerics.balancing import balance
 
     As = [np.asarray(A, dtype=float) for A in As]
     n = As[0].shape[0]

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.balancing import balance_ss
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.stability import pole_scale, unstable_mask
 from fdi_cli.numerics.statespace import SS
@@ -28,17 +29,6 @@ from fdi_cli.numerics.statespace import SS
 # ---------------------------------------------------------------------------------------------
 # helpers
 # ---------------------------------------------------------------------------------------------
-def _balanced(sys: SS) -> SS:
-    """Diagonal similarity balancing of A (transfer unchanged)."""
-    if sys.n == 0 or not np.any(sys.A):
-        return sys
-    from scipy.linalg import matrix_balance
-
-    _, (t, _) = matrix_balance(sys.A, permute=False, separate=True)
-    A = sys.A * t[None, :] / t[:, None]
-    return SS(A, sys.B / t[:, None], sys.C * t[None, :], sys.D, sys.ts)
-
-
 def _is_zero_system(sys: SS, rtol: float = 1e-12, ref: tuple[float, float] | None = None) -> bool:
     """Transfer identically zero: D = 0 and all Markov parameters C A^k B = 0 (k < n), scaled.
 
@@ -51,7 +41,7 @@ def _is_zero_system(sys: SS, rtol: float = 1e-12, ref: tuple[float, float] | Non
         return False
     if sys.n == 0 or not np.any(sys.B) or not np.any(sys.C):
         return True
-    b = _balanced(sys)
+    b = balance_ss(sys)
     rho = float(np.max(np.abs(np.linalg.eigvals(b.A)))) or float(np.linalg.norm(b.A, 2)) or 1.0
     nb, nc = ref if ref is not None else (np.linalg.norm(b.B), np.linalg.norm(b.C))
     A, B, C = b.A / rho, b.B / max(nb, np.linalg.norm(b.B)), b.C / max(nc, np.linalg.norm(b.C))
@@ -78,7 +68,7 @@ def stable_part(sys: SS, what: str = "norm") -> SS:
         return sys
     from scipy.linalg import schur, solve_sylvester
 
-    b = _balanced(sys)
+    b = balance_ss(sys)
     scale = pole_scale(p)
     T, Z, k = schur(b.A, output="real", sort=lambda x: not unstable_mask(x, sys.discrete, scale=scale))
     n = sys.n
@@ -157,7 +147,7 @@ def frequency_grid(sys_list, n: int = 400) -> np.ndarray:
 def sigma_over_frequency(sys: SS, omega) -> np.ndarray:
     """Singular values of G(jω) (or G(e^{jω ts})), shape (len(ω), min(ny, nu)), descending."""
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    return _sigma(_balanced(sys).at_frequencies(omega))
+    return _sigma(balance_ss(sys).at_frequencies(omega))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -175,13 +165,13 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
     st = stable_part(sys, "H-infinity norm")
     if st.n == 0:
         return float(np.linalg.norm(st.D, 2)) if st.D.size else 0.0
-    st = _balanced(st)
+    st = balance_ss(st)
     import control
 
     try:
         csys = control.ss(st.A, st.B, st.C, st.D, 0 if st.ts is None else st.ts)
         gpeak, fpeak = control.linfnorm(csys)
-    except Exception as exc:  # slycot failure
+    except (ImportError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:  # slycot failure
         raise NumericsError(f"H-infinity norm: slycot ab13dd failed ({exc})") from exc
     gpeak = float(gpeak)
     if not np.isfinite(gpeak):
@@ -286,7 +276,7 @@ def h2_norm(sys: SS) -> float:
         return 0.0
     if not sys.discrete and np.any(sys.D):
         return math.inf
-    st = _balanced(stable_part(sys, "H2 norm"))
+    st = balance_ss(stable_part(sys, "H2 norm"))
     val = 0.0
     if st.n:
         P = _gramian(st)
@@ -307,7 +297,7 @@ def generalised_h2_norm(sys: SS) -> float:
         return 0.0
     if not sys.discrete and np.any(sys.D):
         return math.inf
-    st = _balanced(stable_part(sys, "generalised H2 norm"))
+    st = balance_ss(stable_part(sys, "generalised H2 norm"))
     M = np.zeros((st.n_outputs, st.n_outputs))
     if st.n:
         P = _gramian(st)
@@ -334,7 +324,7 @@ def peak_to_peak_details(sys: SS, rtol: float = 1e-6, max_samples: int = 2_000_0
     """
     if _is_zero_system(sys):
         return {"value": 0.0, "error_estimate": 0.0, "rtol": rtol, "horizon": 0.0, "samples": 0}
-    st = _balanced(stable_part(sys, "peak-to-peak gain"))
+    st = balance_ss(stable_part(sys, "peak-to-peak gain"))
     absD = np.abs(st.D)
     if st.n == 0:
         return {"value": float(absD.sum(axis=1).max()) if absD.size else 0.0, "error_estimate": 0.0,
@@ -419,7 +409,7 @@ def hminus_details(sys: SS, omega=None, refine: bool = True) -> dict:
     if _is_zero_system(sys):
         return {"value": 0.0, "omega": 0.0, "band": "given" if given else "full",
                 "method": "frequency sweep", "points": 0}
-    b = _balanced(sys)
+    b = balance_ss(sys)
     if given:
         w = np.atleast_1d(np.asarray(omega, dtype=float))
     else:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdi_cli.numerics.balancing import diagonal_scaling
 from fdi_cli.numerics.defaults import resolve
 from fdi_cli.numerics.linalg import RankInfo, left_null_space, rank_info
 
@@ -46,7 +47,7 @@ def observability_matrix(A, C, s: int) -> np.ndarray:
     A = np.atleast_2d(np.asarray(A, dtype=float))
     C = np.atleast_2d(np.asarray(C, dtype=float))
     if s < 0:
-        raise ValueError(f"parity order s must be >= 0, got {s}")
+        raise ValueError(f"parity order s must be >= 0, got {s}")  # programming error (caller)
     n = A.shape[0]
     C = C.reshape(-1, n) if n else C
     blocks = [C]
@@ -72,7 +73,7 @@ def markov_toeplitz(A, B, C, D, s: int) -> np.ndarray:
     k = B.shape[1] if B.ndim == 2 else 0
     D = np.asarray(D, dtype=float).reshape(m, k)
     if s < 0:
-        raise ValueError(f"parity order s must be >= 0, got {s}")
+        raise ValueError(f"parity order s must be >= 0, got {s}")  # programming error (caller)
     markov = [D]
     X = B
     for _ in range(s):
@@ -122,7 +123,7 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
     alpha : float, optional
         Time scale; default: spectral radius of A, or ‖A‖ if that is 0 (nilpotent A), or 1.
     balance : bool
-        Apply diagonal similarity balancing (``scipy.linalg.matrix_balance``, no permutation).
+        Apply diagonal similarity balancing (:func:`fdi_cli.numerics.balancing.diagonal_scaling`).
     output_scaling : bool
         Also normalise the rows of C T to unit 2-norm (diagonal S).
 
@@ -137,13 +138,7 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
-    if n and balance and np.any(A):
-        from scipy.linalg import matrix_balance
-
-        _, (t, _) = matrix_balance(A, permute=False, separate=True)
-        t = np.asarray(t, dtype=float)
-    else:
-        t = np.ones(n)
+    t = diagonal_scaling(A) if balance else np.ones(n)
     Ab = (A * t[None, :]) / t[:, None] if n else A
     if alpha is None:
         rho = float(np.max(np.abs(np.linalg.eigvals(Ab)))) if n else 0.0
@@ -152,7 +147,7 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
         alpha = rho if rho > 0.0 else 1.0
     alpha = float(alpha)
     if alpha <= 0 or not np.isfinite(alpha):
-        raise ValueError(f"time scale alpha must be positive and finite, got {alpha}")
+        raise ValueError(f"time scale alpha must be positive and finite, got {alpha}")  # programming error (caller)
     scaled = [Ab / alpha]
     for E in inputs:
         E = np.asarray(E, dtype=float).reshape(n, -1) if n else np.zeros((0, np.asarray(E).reshape(0, -1).shape[1]))

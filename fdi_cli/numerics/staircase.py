@@ -63,7 +63,7 @@ def minimal_reduction(A, B, C, rtol: float | None = None) -> Reduction:
     Ding 2008 uses minimal realisations throughout Ch. 4 (structural properties are those of the
     transfer matrices); the reduction itself is the standard orthogonal staircase (SLICOT AB01ND).
     """
-    from fdi_cli.numerics.zeros import system_balance
+    from fdi_cli.numerics.balancing import system_balance
 
     rtol = resolve("rank_rtol", rtol)
     A = np.atleast_2d(np.asarray(A, float))

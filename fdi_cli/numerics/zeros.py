@@ -1,4 +1,4 @@
-"""Normal rank of transfer matrices, invariant zeros, and diagonal state balancing.
+"""Normal rank of transfer matrices and invariant zeros.
 
 Normal rank (Ding 2008, Sec. 4.1; Ch. 4 digest P4.0): the rank of G(p) at almost every p. It is
 computed on a scaled copy of the realisation (balancing, time scaling p = α p̂, row/column
@@ -14,58 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.balancing import system_balance
 from fdi_cli.numerics.defaults import resolve
 from fdi_cli.numerics.linalg import rank_info
 from fdi_cli.numerics.statespace import SS
-
-
-def balance(A, B=None, C=None):
-    """Diagonal similarity scaling of A by ``scipy.linalg.matrix_balance`` (no permutation).
-
-    Returns
-    -------
-    Ab, Bb, Cb : arrays
-        T^{-1} A T, T^{-1} B, C T (B, C may be None).
-    t : ndarray
-        The diagonal of T (powers of 2, so the scaling is exact in floating point).
-    """
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    n = A.shape[0]
-    if n and np.any(A):
-        from scipy.linalg import matrix_balance
-
-        _, (t, _) = matrix_balance(A, permute=False, separate=True)
-        t = np.asarray(t, dtype=float)
-    else:
-        t = np.ones(n)
-    Ab = A * t[None, :] / t[:, None] if n else A
-    Bb = None if B is None else np.asarray(B, dtype=float).reshape(n, -1) / t[:, None]
-    Cb = None if C is None else np.asarray(C, dtype=float).reshape(-1, n) * t[None, :]
-    return Ab, Bb, Cb, t
-
-
-def system_balance(A, B, C):
-    """Diagonal state scaling T balancing the compound matrix [A B; C 0] (SLICOT TB01ID via slycot,
-    falling back to ``scipy.linalg.matrix_balance`` of A). Returns (T⁻¹AT, T⁻¹B, CT, t)."""
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    n = A.shape[0]
-    B = np.asarray(B, dtype=float).reshape(n, -1)
-    C = np.asarray(C, dtype=float).reshape(-1, n)
-    if n == 0 or not (np.any(A) or np.any(B) or np.any(C)):
-        return A, B, C, np.ones(n)
-    try:
-        from slycot import tb01id
-
-        m, p = max(B.shape[1], 1), max(C.shape[0], 1)
-        Bp = B if B.shape[1] else np.zeros((n, 1))
-        Cp = C if C.shape[0] else np.zeros((1, n))
-        out = tb01id(n, m, p, 0.0, A.copy(), Bp.copy(), Cp.copy(), job="A")
-        t = np.asarray(out[-1], dtype=float)
-        if t.shape != (n,) or not np.all(np.isfinite(t)) or np.any(t <= 0):
-            raise ValueError("bad scale")
-    except Exception:
-        return balance(A, B, C)
-    return A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :], t
 
 
 def _as_abcd(sys):
@@ -291,5 +243,5 @@ def transmission_zeros(A, B, C, D) -> np.ndarray:
     return invariant_zeros(Am, Bm, Cm, Dm)
 
 
-__all__ = ["NormalRank", "balance", "invariant_zeros", "minimal_realisation",
-           "normal_rank", "random_points", "scale_realisation", "system_balance", "transmission_zeros"]
+__all__ = ["NormalRank", "invariant_zeros", "minimal_realisation",
+           "normal_rank", "random_points", "scale_realisation", "transmission_zeros"]

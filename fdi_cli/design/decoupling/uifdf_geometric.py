@@ -172,25 +172,17 @@ def _stabilising_riccati_gain(A, C, discrete: bool):
     """Filter-Riccati gain with identity weights on the norm-scaled pair (A/‖A‖, C/‖C‖) (continuous;
     discrete: C/‖C‖ only). Only stability of A − LC matters here (the decoupling is structural), so the
     gain is accepted when the closed loop is stable; None if no stabilising solution is found."""
-    from scipy.linalg import solve_continuous_are, solve_discrete_are
+    from fdi_cli.numerics.factorization import solve_filter_riccati
 
     k, q = A.shape[0], C.shape[0]
     sa = max(np.linalg.norm(A, 2), 1e-12) if not discrete else 1.0
     sc = max(np.linalg.norm(C, 2), 1e-300)
     Ah, Ch = A / sa, C / sc
     try:
-        if discrete:
-            P = solve_discrete_are(Ah.T, Ch.T, np.eye(k), np.eye(q))
-            L = Ah @ P @ Ch.T @ np.linalg.inv(Ch @ P @ Ch.T + np.eye(q))
-        else:
-            P = solve_continuous_are(Ah.T, Ch.T, np.eye(k), np.eye(q))
-            L = P @ Ch.T
-    except (np.linalg.LinAlgError, ValueError):
+        L = solve_filter_riccati(Ah, Ch, np.eye(k), np.eye(q), None, discrete).L
+    except NumericsError:  # no stabilising gain: the caller reports the failed condition
         return None
-    L = L * sa / sc
-    if not np.all(np.isfinite(L)) or not is_stable(np.linalg.eigvals(A - L @ C), discrete):
-        return None
-    return L
+    return L * sa / sc  # A − LC = sa (Â − L̂ Ĉ): stable with Â − L̂ Ĉ (verified by the solver)
 
 
 def output_injection(A, C, poles, discrete: bool, method: str, what: str):

@@ -42,17 +42,17 @@ H2 = "fid-optimal-h2"
 
 def h2_filter(aug: dict, discrete: bool, method: str = H2):
     """The H2-optimal estimator of z from y (module docstring): returns (R as SS without ts, J, info)."""
-    from scipy.linalg import solve_continuous_are, solve_discrete_are
+    from fdi_cli.numerics.factorization import solve_filter_riccati
 
     A, B, Cy, Dy, Cz, Dz = (aug[k] for k in ("A", "B", "Cy", "Dy", "Cz", "Dz"))
     Rn = Dy @ Dy.T
     m = Cy.shape[0]
     sc = max(1.0, float(np.linalg.norm(Dz)), float(np.linalg.norm(Dy)))
+    riccati = "the H2 filter Riccati equation"
     try:
         if discrete:
-            X = solve_discrete_are(A.T, Cy.T, B @ B.T, Rn, s=B @ Dy.T)
-            Sg = Cy @ X @ Cy.T + Rn
-            L = np.linalg.solve(Sg.T, (A @ X @ Cy.T + B @ Dy.T).T).T
+            ric = solve_filter_riccati(A, Cy, B @ B.T, Rn, B @ Dy.T, True, riccati)
+            X, Sg, L = ric.P, ric.H, ric.L
             DR = np.linalg.solve(Sg.T, (Cz @ X @ Cy.T + Dz @ Dy.T).T).T
             J2 = float(np.trace(Cz @ X @ Cz.T + Dz @ Dz.T - DR @ Sg @ DR.T))
         else:
@@ -68,13 +68,12 @@ def h2_filter(aug: dict, discrete: bool, method: str = H2):
                 raise MethodNotApplicable(method, f"w(∞)I − R(∞)F_f and R(∞)ρF_d cannot both vanish (residual "
                                           f"{res:.2e}): the continuous-time H2 norm is infinite for every R; use a "
                                           "strictly proper weighting w")
-            X = solve_continuous_are(A.T, Cy.T, B @ B.T, Rn, s=B @ Dy.T)
-            L = np.linalg.solve(Rn, (X @ Cy.T + B @ Dy.T).T).T
+            ric = solve_filter_riccati(A, Cy, B @ B.T, Rn, B @ Dy.T, False, riccati)
+            X, L = ric.P, ric.L
             Ct = Cz - DR @ Cy
             J2 = float(np.trace(Ct @ X @ Ct.T))
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise MethodNotApplicable(method, f"the H2 filter Riccati equation has no stabilising solution ({exc}): "
-                                  "(C, A) detectable and [A − λI, B; C_y, D_y] of full row rank on the "
+    except NumericsError as exc:
+        raise MethodNotApplicable(method, f"{exc}: (C, A) detectable and [A − λI, B; C_y, D_y] of full row rank on the "
                                   + ("unit circle" if discrete else "imaginary axis") + " are needed") from None
     R = SS(A - L @ Cy, L, Cz - DR @ Cy, DR)
     return R, float(np.sqrt(max(J2, 0.0))), {"riccati_solution": X, "L_R": L, "D_R": DR}

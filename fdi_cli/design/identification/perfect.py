@@ -200,25 +200,14 @@ def _result(gen, method, opts, faults, matrices, checks, notes, warnings):
 
 def filter_riccati_gain(A, C, E, Fm, discrete: bool):
     """Lemma 7.4/7.5 with (E_f, F_f): L, V = (·)^{-1/2} (Ding 2008, Thm 14.2; digest C12.8 canonical form)."""
-    from scipy.linalg import solve_continuous_are, solve_discrete_are
+    from fdi_cli.numerics.factorization import filter_riccati
 
-    R = Fm @ Fm.T
     try:
-        if discrete:
-            X = solve_discrete_are(A.T, C.T, E @ E.T, R, s=E @ Fm.T)
-            H = C @ X @ C.T + R
-            L = (A @ X @ C.T + E @ Fm.T) @ np.linalg.inv(H)
-        else:
-            X = solve_continuous_are(A.T, C.T, E @ E.T, R, s=E @ Fm.T)
-            H = R
-            L = (X @ C.T + E @ Fm.T) @ np.linalg.inv(R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise MethodNotApplicable("fid-lcf", f"the Riccati equation has no stabilising solution ({exc}): "
-                                  "(A, C) detectable and rank[A − jωI, E_f; C, F_f] = n + m on the boundary "
-                                  "are needed (Thm 14.2)") from None
-    w, U = np.linalg.eigh(H)
-    V = U @ np.diag(w ** -0.5) @ U.T
-    return L, V, X
+        r = filter_riccati(A, C, E, Fm, discrete, "the Riccati equation of Thm 14.2")
+    except NumericsError as exc:
+        raise MethodNotApplicable("fid-lcf", f"{exc}: (A, C) detectable and rank[A − jωI, E_f; C, F_f] = n + m on "
+                                  "the boundary are needed (Thm 14.2)") from None
+    return r.L, r.V, r.P
 
 
 def design_lcf(plant, opts: dict) -> DesignResult:

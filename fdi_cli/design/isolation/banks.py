@@ -102,7 +102,7 @@ class _Scaled:
     """Balanced, time-scaled copy (Â = T⁻¹AT/α, B̂ = T⁻¹B/α, Ĉ = SCT, D̂ = SD) for parity vectors."""
 
     def __init__(self, plant, extra):
-        from fdi_cli.numerics.zeros import system_balance
+        from fdi_cli.numerics.balancing import system_balance
 
         A, B, C, D = plant.A, plant.B, plant.C, plant.D
         n, m = plant.n, plant.m

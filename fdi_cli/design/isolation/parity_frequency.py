@@ -253,7 +253,7 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
     RMS: R = D_c adj(D_r S D_c) D_r is a valid R as well); t_i is scaled to unit peak gain on the points.
 
     Returns (rows: list of SS [r0 → r_i], pivot rows, β, DFT tails)."""
-    from fdi_cli.numerics.zeros import system_balance
+    from fdi_cli.numerics.balancing import system_balance
 
     n = Ao.shape[0]
     m, k = Ff.shape

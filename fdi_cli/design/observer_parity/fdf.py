@@ -45,26 +45,11 @@ def detectability_defect(A: np.ndarray, C: np.ndarray, discrete: bool) -> str | 
 
 
 def riccati_gain(A, C, Q, R, discrete: bool) -> np.ndarray:
-    """Steady-state Kalman gain (filter Riccati equation), verified after solving."""
-    from scipy.linalg import solve_continuous_are, solve_discrete_are
+    """Steady-state Kalman (predictor) gain of the filter Riccati equation with weights Q, R, verified
+    (:func:`fdi_cli.numerics.factorization.solve_filter_riccati`)."""
+    from fdi_cli.numerics.factorization import solve_filter_riccati
 
-    try:
-        if discrete:
-            P = solve_discrete_are(A.T, C.T, Q, R)
-            S = C @ P @ C.T + R
-            L = A @ P @ C.T @ np.linalg.inv(S)
-            res = A @ P @ A.T - P - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) + Q
-        else:
-            P = solve_continuous_are(A.T, C.T, Q, R)
-            L = P @ C.T @ np.linalg.inv(R)
-            res = A @ P + P @ A.T - P @ C.T @ np.linalg.solve(R, C @ P) + Q
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise NumericsError(f"filter Riccati equation has no stabilising solution ({exc}); give poles or L") from None
-    scale = max(np.linalg.norm(A @ P), np.linalg.norm(Q), 1e-300)
-    if not np.isfinite(P).all() or np.linalg.norm(res) > 1e-6 * scale:
-        raise NumericsError(f"filter Riccati solution does not verify (relative residual "
-                            f"{np.linalg.norm(res) / scale:.2e}); give poles or L")
-    return L
+    return solve_filter_riccati(A, C, Q, R, None, discrete, "filter Riccati equation (give poles or L instead)").L
 
 
 def placed_or_riccati_gain(A, C, poles, discrete: bool, method: str, why: str = "") -> tuple[np.ndarray, str]:

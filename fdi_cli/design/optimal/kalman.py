@@ -45,34 +45,26 @@ OPTIONS = Map({
 def steady_state_kalman(A, C, Q, R) -> dict:
     """Solve the filter DARE (7.73) and return X, Y, the filter gain L, the predictor gain A L and Σ_r.
 
-    ``Q`` = E_η Σ_η E_ηᵀ (n × n), ``R`` = Σ_ν. Verified: the DARE residual relative to its terms
-    and the stability of A − A L C are returned in ``checks``."""
-    from scipy.linalg import solve_discrete_are
+    ``Q`` = E_η Σ_η E_ηᵀ (n × n), ``R`` = Σ_ν. Verified by the Riccati solver (residual, X ⪰ 0, A − A L C
+    stable); the residual and the estimator eigenvalues are returned in ``checks``."""
+    from fdi_cli.numerics.factorization import solve_filter_riccati
 
     n = A.shape[0]
     try:
-        X = solve_discrete_are(A.T, C.T, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise MethodNotApplicable("kalman", f"the filter Riccati equation (7.73) has no stabilising solution ({exc}); "
-                                  "needs (C, A) detectable and (A, E_η Σ_η^½) without uncontrollable modes on the unit "
-                                  "circle", ["fdf"]) from None
-    X = (X + X.T) / 2
-    Sr = C @ X @ C.T + R
+        ric = solve_filter_riccati(A, C, Q, R, None, True, "the filter Riccati equation (7.73)")
+    except NumericsError as exc:
+        raise MethodNotApplicable("kalman", f"{exc}; needs (C, A) detectable and (A, E_η Σ_η^½) without uncontrollable "
+                                  "modes on the unit circle", ["fdf"]) from None
+    X, Sr = ric.P, ric.H
     L = np.linalg.solve(Sr, C @ X).T  # X Cᵀ Σ_r⁻¹
     Y = (np.eye(n) - L @ C) @ X
-    Lp = A @ L
-    res = A @ X @ A.T - X - A @ X @ C.T @ np.linalg.solve(Sr, C @ X @ A.T) + Q
+    Lp = ric.L  # the predictor gain A X Cᵀ Σ_r⁻¹ = A L
     scale = max(np.linalg.norm(A @ X @ A.T), np.linalg.norm(X), np.linalg.norm(Q), 1e-300)
-    ev = np.linalg.eigvals(A - Lp @ C)
-    checks = {"dare_relative_residual": float(np.linalg.norm(res) / scale),
+    ev = ric.closed_loop
+    checks = {"dare_relative_residual": ric.residual,
               "Y_relation_relative": float(np.linalg.norm(A @ Y @ A.T + Q - X) / scale),
               "estimator_eigenvalues": [[float(z.real), float(z.imag)] for z in ev],
               "spectral_radius": float(np.max(np.abs(ev))) if n else 0.0}
-    if checks["dare_relative_residual"] > 1e-8 or not np.all(np.isfinite(X)):
-        raise NumericsError(f"kalman: the DARE solution does not verify (relative residual "
-                            f"{checks['dare_relative_residual']:.2e})")
-    if n and checks["spectral_radius"] >= 1.0:
-        raise NumericsError("kalman: A − A L C is not stable (the DARE solution is not stabilising)")
     return {"X": X, "Y": Y, "L": L, "Lp": Lp, "Sigma_r": Sr, "checks": checks}
 
 

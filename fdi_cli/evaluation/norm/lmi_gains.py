@@ -36,6 +36,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.balancing import balance, diagonal_scaling, gramian_balance
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.stability import is_stable
 from fdi_cli.numerics.statespace import SS
@@ -124,8 +125,6 @@ def nominal_lft(sys: SS) -> LFT:
 
 def _reduce(lft: LFT) -> LFT:
     """Remove unstable modes that appear in no channel (e.g. cancelled plant integrators), balance."""
-    from scipy.linalg import matrix_balance
-
     from fdi_cli.numerics.norms import stable_part
 
     nw, q = lft.nw, lft.q
@@ -134,9 +133,7 @@ def _reduce(lft: LFT) -> LFT:
     st = stable_part(big, "norm-based threshold (the residual dynamics with the uncertainty channels)")
     A, B, C, D = st.A, st.B, st.C, st.D
     if A.size:
-        _, T = matrix_balance(A, permute=False, separate=False)
-        Ti = np.diag(1.0 / np.diag(T))
-        A, B, C = Ti @ A @ T, Ti @ B, C @ T
+        A, B, C, _ = balance(A, B, C)
     if A.shape[0] == 0:  # static: one dummy decoupled stable state keeps every LMI well formed
         A = np.array([[0.5 if lft.discrete else -1.0]])
         B = np.zeros((1, B.shape[1]))
@@ -169,7 +166,7 @@ def _minimal(L: LFT) -> LFT:
     D = np.block([[L.Dw, L.Dp], [L.Dzw, np.zeros((L.p, q))]])
     try:
         A, Bm, Cm, _ = minimal_realisation(L.A, B, C, D)
-    except Exception:  # noqa: BLE001 — slycot/control missing or failed: keep the realisation
+    except (ImportError, RuntimeError, ValueError, np.linalg.LinAlgError, NumericsError):  # slycot failed: keep it
         return L
     A, Bm, Cm = np.asarray(A, float), np.asarray(Bm, float), np.asarray(Cm, float)
     if A.shape[0] == 0 or A.shape[0] >= L.n:
@@ -177,35 +174,8 @@ def _minimal(L: LFT) -> LFT:
     ev = np.linalg.eigvals(A)
     if not is_stable(ev, L.discrete):
         return L
-    A, Bm, Cm = _balanced(A, Bm, Cm, L.discrete)
+    A, Bm, Cm = gramian_balance(A, Bm, Cm, L.discrete)
     return LFT(A, Bm[:, :nw], Bm[:, nw:], Cm[:nr], L.Dw, L.Dp, Cm[nr:], L.Dzw, L.ts)
-
-
-def _balanced(A, B, C, discrete):
-    """Square-root balanced coordinates of a stable minimal (A, B, C) (equal, diagonal Gramians): the
-    Lyapunov matrices of the LMIs are then well scaled. Unchanged if the Gramians are not definite."""
-    from scipy.linalg import cholesky, solve_continuous_lyapunov, solve_discrete_lyapunov, svd
-
-    try:
-        if discrete:
-            Wc = solve_discrete_lyapunov(A, B @ B.T)
-            Wo = solve_discrete_lyapunov(A.T, C.T @ C)
-        else:
-            Wc = solve_continuous_lyapunov(A, -B @ B.T)
-            Wo = solve_continuous_lyapunov(A.T, -C.T @ C)
-        Lc = cholesky((Wc + Wc.T) / 2, lower=True)
-        Lo = cholesky((Wo + Wo.T) / 2, lower=True)
-        U_, hsv, Vt = svd(Lo.T @ Lc)
-        if hsv.min() <= 1e-14 * hsv.max():
-            return A, B, C
-        S = np.diag(hsv ** -0.5)
-        T = Lc @ Vt.T @ S
-        Ti = S @ U_.T @ Lo.T
-    except (np.linalg.LinAlgError, ValueError):
-        return A, B, C
-    if not np.all(np.isfinite(T)) or not np.allclose(Ti @ T, np.eye(A.shape[0]), atol=1e-6):
-        return A, B, C
-    return Ti @ A @ T, Ti @ B, C @ T
 
 
 # ---- building the LFT from the generator's internal form ------------------------------------------
@@ -390,17 +360,13 @@ def l2_gain_polytopic(vertices: list[SS], margin: float = 1e-9) -> dict:
 
 def _reduce_vertices(vertices):
     """Common balancing of all vertices (the vertex plants must be stable: x is in the state)."""
-    from scipy.linalg import matrix_balance
-
     for i, v in enumerate(vertices):
         if not v.is_stable():
             raise NumericsError(f"polytopic threshold: vertex {i + 1} residual dynamics are not stable "
                                 f"(poles {np.array2string(v.poles(), precision=4)}); the LMIs of Thms 9.3–9.12 "
                                 "need a plant that is stable at every vertex (use the closed loop)")
-    Am = sum(np.abs(v.A) for v in vertices)
-    _, T = matrix_balance(Am + 1e-300, permute=False, separate=False)
-    Ti = np.diag(1.0 / np.diag(T))
-    return [SS(Ti @ v.A @ T, Ti @ v.B, v.C @ T, v.D, v.ts) for v in vertices]
+    t = diagonal_scaling(sum(np.abs(v.A) for v in vertices))
+    return [SS(v.A * t[None, :] / t[:, None], v.B / t[:, None], v.C * t[None, :], v.D, v.ts) for v in vertices]
 
 
 # ---- peak-to-peak (Thms 9.5–9.8) --------------------------------------------------------------------------

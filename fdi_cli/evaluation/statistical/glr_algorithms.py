@@ -17,9 +17,9 @@ import numpy as np
 
 
 def kalman_gain(Ad, C, Q, R, convention: str = "consistent") -> dict:
-    from scipy.linalg import solve_discrete_are
+    from fdi_cli.numerics.factorization import solve_filter_riccati
 
-    X = solve_discrete_are(Ad.T, C.T, Q, R)
+    X = solve_filter_riccati(Ad, C, Q, R, None, True, "the Kalman filter Riccati equation (7.73)").P
     S = C @ X @ C.T + R
     if convention == "book":
         Y = X - X @ C.T @ np.linalg.solve(S, C @ X)
