@@ -1,9 +1,12 @@
-"""Error types of fdi and the exit codes they map to (DESIGN §5).
+"""Error types of fdi and the exit codes they map to (docs/contract.rst).
 
 * :class:`SpecError`  — invalid spec or usage: exit 2, message names the YAML path.
 * :class:`MethodNotApplicable` — the design method does not apply to this plant: exit 3.
 * :class:`NumericsError` — a solver failed or a result did not verify: exit 3.
 * :class:`UsageError` — a command-line problem outside the spec (e.g. an output path): exit 2.
+* :class:`ExpressionError` — an expression of a nonlinear plant model that is not allowed: exit 2.
+
+Library code raises these (a ``ValueError`` left in the library marks a programming error, and says so).
 """
 
 from __future__ import annotations
@@ -62,5 +65,12 @@ class NumericsError(FdiError):
 
 class UsageError(FdiError):
     """A command-line usage problem that is not in a spec (an output path fdi may not write): exit 2."""
+
+    exit_code = EXIT_SPEC
+
+
+class ExpressionError(FdiError, ValueError):
+    """An expression of the nonlinear plant model that does not parse or uses what is not allowed (a name,
+    a call outside the whitelist): exit 2. Also a ``ValueError``, as before it joined the hierarchy."""
 
     exit_code = EXIT_SPEC

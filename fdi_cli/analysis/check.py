@@ -15,6 +15,7 @@ from fdi_cli.analysis.identifiability import identifiability_report
 from fdi_cli.analysis.isolability import isolability
 from fdi_cli.analysis.realisation import reduction_warning, structural_realisation
 from fdi_cli.analysis.signatures import DecouplingEngine, fault_signatures
+from fdi_cli.errors import FdiError
 from fdi_cli.numerics.linalg import rank_info
 from fdi_cli.numerics.stability import is_stable
 
@@ -76,7 +77,7 @@ def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | Non
     pu = puidp(work, rt, points, seed)
     try:
         par = parity_existence(work, rt)
-    except Exception as exc:  # report, never crash the check
+    except (FdiError, np.linalg.LinAlgError) as exc:  # report, never crash the check
         par = {"error": str(exc), "solvable": None}
     uio = uio_conditions(plant, rt)  # a full-order observer of the spec's realisation (Sec. 6.3)
     warnings.extend(uio.get("warnings", []))

@@ -88,7 +88,7 @@ def decoupling_exists(plant) -> str | None:
         return "no faults declared"
     try:
         pu = puidp(plant)
-    except Exception as exc:  # pragma: no cover - numerics failure
+    except (NumericsError, np.linalg.LinAlgError) as exc:  # pragma: no cover - numerics failure
         return f"the decoupling test failed numerically ({exc})"
     if not pu.get("solvable"):
         return (f"perfect decoupling does not exist: rank[A−pI, E_f, E_d; C, F_f, F_d] = {pu.get('rosenbrock_fd')} is "

@@ -81,7 +81,7 @@ def section_number(section: str) -> tuple[int, ...]:
     a whole chapter ("Ch. 12") is its chapter number."""
     m = re.search(r"\bSecs?\.\s*(\d+(?:\.\d+)*)", section) or re.search(r"\bCh\.\s*(\d+)", section)
     if m is None:
-        raise ValueError(f"no book section in {section!r}")
+        raise ValueError(f"no book section in {section!r}")  # programming error: every method names its section
     return tuple(int(x) for x in m.group(1).split("."))
 
 

@@ -54,6 +54,7 @@ def weight_matrix(options: dict | None, nr: int) -> np.ndarray:
     if W is None:
         return np.eye(nr)
     if isinstance(W, str):
+        # programming error: the pipeline resolves weight: auto before evaluating
         raise ValueError("evaluation.options.weight: auto must be resolved to Σ_r⁻¹ by prepare_options() "
                          "before evaluating (pipeline hook)")
     W = np.asarray(W, dtype=float).reshape(nr, nr)
@@ -97,7 +98,7 @@ def evaluate(r: np.ndarray, function: str, nw: int, options: dict | None = None)
         if lam is not None:
             return _forget(q, float(lam), norm)
         return _trailing_sum(q, nw)
-    raise ValueError(f"unknown evaluation function {function!r}")
+    raise ValueError(f"unknown evaluation function {function!r}")  # programming error: the spec schema enumerates them
 
 
 class OnlineEvaluator:

@@ -41,7 +41,7 @@ class SignatureTable:
     def __post_init__(self):
         M = np.asarray(self.matrix, dtype=int).reshape(len(self.faults), len(self.residuals))
         if np.any((M != 0) & (M != 1)):
-            raise ValueError("a signature table holds 0/1 entries only")
+            raise ValueError("a signature table holds 0/1 entries only")  # programming error: tables are built by fdi
         object.__setattr__(self, "matrix", M)
 
     @classmethod
@@ -119,7 +119,7 @@ def match(fired, table: SignatureTable, max_faults: int = 1, hypotheses: Hypothe
     """Match one fired vector b (length G) against the table (Ding 2008, Sec. 13.1.2 decision logic)."""
     b = np.asarray(fired, dtype=bool).reshape(-1)
     if b.size != len(table.residuals):
-        raise ValueError(f"fired vector has {b.size} entries, the table has {len(table.residuals)} residual groups")
+        raise ValueError(f"fired vector has {b.size} entries, the table has {len(table.residuals)} residual groups")  # programming error (caller)
     fired_t = tuple(int(x) for x in b)
     if not b.any():
         return Decision(NO_FAULT, (), fired_t)

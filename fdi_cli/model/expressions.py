@@ -9,15 +9,13 @@ from __future__ import annotations
 
 import ast
 
+from fdi_cli.errors import ExpressionError
+
 FUNCTIONS = ("sqrt", "abs", "sign", "sin", "cos", "tan", "exp", "log", "tanh", "arctan", "arctan2",
              "minimum", "maximum")
 
 _ALLOWED = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Name, ast.Load, ast.Constant, ast.Call,
             ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.USub, ast.UAdd)
-
-
-class ExpressionError(ValueError):
-    pass
 
 
 def check_expression(text: str, names: set[str]) -> ast.Expression:

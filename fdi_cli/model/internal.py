@@ -35,7 +35,7 @@ def plant_in_domain(plant, generator_system: SS):
     if generator_system.discrete and not plant.discrete:
         return plant.c2d(generator_system.ts)
     if not generator_system.discrete and plant.discrete:
-        raise ValueError("a continuous-time generator cannot be composed with a discrete plant")
+        raise ValueError("a continuous-time generator cannot be composed with a discrete plant")  # programming error: designs for a discrete plant are discrete
     return plant
 
 

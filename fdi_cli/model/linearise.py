@@ -109,7 +109,7 @@ class NonlinearPlant:
             msg = f"expected {n} entries (one per state), got {v.size}"
             if ctx is not None:
                 raise ctx.error(("plant", "nonlinear", "state_limits", key), msg)
-            raise ValueError(msg)
+            raise SpecError(f"plant.nonlinear.state_limits.{key}", msg)
         return v
 
     # ---- evaluation ----------------------------------------------------------------------------

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from fdi_cli.errors import SpecError
+
 
 @dataclass(frozen=True)
 class DisturbanceGroup:
@@ -146,7 +148,7 @@ class Plant:
         """
         if self.discrete:
             if self.ts is not None and not np.isclose(self.ts, ts):
-                raise ValueError(f"plant is discrete with ts={self.ts}; cannot resample to {ts}")
+                raise SpecError("plant.ts", f"the plant is discrete with ts = {self.ts}; it cannot be resampled to {ts}")
             return self
         n = self.n
         Bw = self.Bw if self.Bw is not None else np.zeros((n, 0))

@@ -29,6 +29,8 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg as la
 
+from fdi_cli.errors import NumericsError
+
 #: relative primal/dual residual and duality gap of a solved problem
 TOL = 1e-8
 #: the same for "AlmostSolved": the best iterate, kept when the Schur complement becomes too ill-conditioned to go on
@@ -288,8 +290,9 @@ def solve_problem(prob) -> None:
     dims = data["dims"]
     if dims.soc or dims.exp or dims.p3d or getattr(dims, "pnd", None) or (data.get("P") is not None
                                                                           and data["P"].nnz):
+        # programming error: fdi poses only LMIs
         raise ValueError("not an LMI problem (second-order, exponential or power cones, or a quadratic objective)")
     sol = solve_conic(data["c"], data["A"], data["b"], dims.zero, dims.nonneg, dims.psd)
     if sol.x is None:
-        raise ValueError(f"interior-point method: {sol.status} after {sol.iterations} iterations")
+        raise NumericsError(f"interior-point method: {sol.status} after {sol.iterations} iterations")
     prob.unpack_results(sol, chain, inverse)

@@ -126,4 +126,4 @@ def stack_outputs(*systems: SS) -> SS:
 
 def _same_domain(a: SS, b: SS) -> None:
     if (a.ts is None) != (b.ts is None) or (a.ts is not None and not np.isclose(a.ts, b.ts)):
-        raise ValueError(f"time domains differ: ts={a.ts} vs ts={b.ts}")
+        raise ValueError(f"time domains differ: ts={a.ts} vs ts={b.ts}")  # programming error (caller)

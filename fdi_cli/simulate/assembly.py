@@ -85,7 +85,7 @@ def assemble(plant, controller, generator: SS) -> Assembly:
     if generator.discrete and not loop.discrete:
         loop = discretise(loop, generator.ts)
     if loop.discrete != generator.discrete:
-        raise ValueError("generator and plant are in different time domains")
+        raise ValueError("generator and plant are in different time domains")  # programming error: the generator is designed for this plant
     # generator input is [u; y] = rows (m:m+ku) then (0:m) of the loop output
     sel = np.vstack([np.eye(m + ku)[m:], np.eye(m + ku)[:m]])
     g = generator

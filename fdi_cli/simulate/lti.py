@@ -19,7 +19,7 @@ def simulate(sys: SS, U: np.ndarray, x0: np.ndarray | None = None, chunk: int | 
     work arrays below ``max_bytes``).
     """
     if not sys.discrete:
-        raise ValueError("simulate() needs a discrete-time system; discretise first")
+        raise ValueError("simulate() needs a discrete-time system; discretise first")  # programming error (caller)
     U = np.asarray(U, dtype=float)
     if U.ndim == 2:
         U = U[None]

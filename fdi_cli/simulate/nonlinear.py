@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fdi_cli.errors import NumericsError
+from fdi_cli.errors import NumericsError, SpecError
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.simulate.montecarlo import Exogenous, Runs, SimulationSetup, _exogenous
 from fdi_cli.simulate.signals import fault_signal
@@ -63,7 +63,7 @@ def _model(nonlinear, plant):
     if isinstance(nonlinear, NonlinearPlant):
         return nonlinear
     if nonlinear is None:
-        raise ValueError("the spec has no plant.nonlinear block")
+        raise SpecError("plant.nonlinear", "missing: a nonlinear simulation needs the plant.nonlinear block")
     return NonlinearPlant(nonlinear, plant)
 
 
@@ -92,20 +92,20 @@ def prepare(setup: SimulationSetup, nonlinear=None, generator_mode: str = "auto"
     asm = assemble(plant, setup.controller, gen)  # for the exogenous channel slices only
     if plant.discrete:
         if not gen.discrete:
-            raise ValueError("a discrete plant needs a discrete generator")
+            raise ValueError("a discrete plant needs a discrete generator")  # programming error: designs for a discrete plant are discrete
         gmode = "discrete"
     elif gen.discrete:
         gmode = "discrete"
     else:
         gmode = "continuous" if generator_mode in ("auto", "continuous") else "sampled"
         if generator_mode not in ("auto", "continuous", "sampled"):
-            raise ValueError(f"unknown generator_mode {generator_mode!r}")
+            raise ValueError(f"unknown generator_mode {generator_mode!r}")  # programming error (caller)
         if gmode == "sampled":
             Ad, Bd = zoh(gen.A, gen.B, setup.ts)
             gen = SS(Ad, Bd, gen.C, gen.D, setup.ts)
     cmode = "none" if setup.controller is None else ("discrete" if plant.discrete else controller_mode)
     if cmode not in ("none", "discrete", "continuous", "zoh"):
-        raise ValueError(f"unknown controller_mode {controller_mode!r}")
+        raise ValueError(f"unknown controller_mode {controller_mode!r}")  # programming error (caller)
     sub = int(substeps) if substeps else default_substeps(plant, setup.controller, gen, setup.ts,
                                                          gmode == "continuous")
     x_init = model.x0 + (plant.x0 if plant.x0 is not None else 0.0)

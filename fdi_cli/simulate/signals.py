@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fdi_cli.errors import SpecError
+
 
 def time_grid(duration: float, ts: float) -> np.ndarray:
     n = int(np.floor(duration / ts + 1e-9)) + 1
@@ -44,7 +46,7 @@ def known_input(spec_input: dict | None, t: np.ndarray, nu: int, rng: np.random.
     if kind == "table":
         tt, vals = inp["time"], inp["values"]
         return np.column_stack([np.interp(t, tt, vals[:, j]) for j in range(nu)])
-    raise ValueError(f"unknown input kind {kind}")
+    raise ValueError(f"unknown input kind {kind}")  # programming error: the spec schema enumerates them
 
 
 def fault_signal(scenario: dict, t: np.ndarray) -> np.ndarray:
@@ -68,7 +70,7 @@ def fault_signal(scenario: dict, t: np.ndarray) -> np.ndarray:
     elif shape == "pulse":
         f = np.where(tau < scenario["duration"], mag, 0.0)
     else:
-        raise ValueError(f"unknown fault shape {shape}")
+        raise ValueError(f"unknown fault shape {shape}")  # programming error: the spec schema enumerates them
     return np.where(on, f, 0.0)
 
 
@@ -102,7 +104,7 @@ def disturbance_signals(groups, t: np.ndarray, runs: int, rng: np.random.Generat
             energy = np.sqrt((sig ** 2).sum(axis=(1, 2)) * energy_dt)
             sig = sig * (g.bound / np.maximum(energy, 1e-300))[:, None, None]
         else:
-            raise ValueError(f"disturbance {g.name} has no bound; it cannot be simulated")
+            raise SpecError(f"plant.disturbances.{g.name}", "has no bound; it cannot be simulated")
         out[:, :, list(g.cols)] = sig
     return out
 

@@ -541,7 +541,7 @@ def monte_carlo_rates(plant, result: DesignResult, runs: int = 400, seed: int = 
     from fdi_cli.simulate.signals import disturbance_signals
 
     if direction not in ("worst", "random"):
-        raise ValueError(f"direction must be worst or random, got {direction!r}")
+        raise ValueError(f"direction must be worst or random, got {direction!r}")  # programming error: Python API argument (the spec schema checks it)
     ch = result.checks
     form = internal_form(plant, result.generator.system)
     Rd, Rf = _stable(form.block("d")), _stable(form.block("f"))
@@ -609,7 +609,7 @@ def _design_entry(plant, entry):
     elif len(entry) == 3:
         label, name, options = entry
     else:
-        raise ValueError(f"compare_at_far: method entry {entry!r} is not a name, (label, name, options) or (label, SS)")
+        raise ValueError(f"compare_at_far: method entry {entry!r} is not a name, (label, name, options) or (label, SS)")  # programming error: Python API argument (the spec schema checks it)
     try:
         m = get_method(name)
     except KeyError:
@@ -670,7 +670,7 @@ def _fault_profiles(plant, test_faults, t: np.ndarray, edt: float) -> dict:
                 out[label] = pulse(arr)
             else:
                 if arr.shape[1] != kf or arr.shape[0] > N:
-                    raise ValueError(f"test fault {label!r}: expected (≤ {N}, {kf}) samples, got {arr.shape}")
+                    raise ValueError(f"test fault {label!r}: expected (≤ {N}, {kf}) samples, got {arr.shape}")  # programming error: Python API argument (the spec schema checks it)
                 sig = np.zeros((N, kf))
                 sig[:arr.shape[0]] = arr
                 out[label] = sig
@@ -704,7 +704,7 @@ def compare_at_far(plant, far: float, methods=DEFAULT_COMPARE, test_faults=None,
     from fdi_cli.simulate.lti import simulate
 
     if not 0.0 <= far <= 1.0:
-        raise ValueError(f"far must be in [0, 1], got {far}")
+        raise ValueError(f"far must be in [0, 1], got {far}")  # programming error: Python API argument (the spec schema checks it)
     delta_d = float(delta_d) if delta_d is not None else default_delta_d(plant)
     designs, info = [], {}
     for entry in methods:

@@ -154,7 +154,7 @@ def prechecks(plant, faults) -> dict:
     out["F_iso_invertible"] = bool(out["F_iso_left_invertible"] and kf == m)
     try:
         z = transmission_zeros(A, Ef, C, Ff)
-    except Exception as exc:  # pragma: no cover
+    except (NumericsError, np.linalg.LinAlgError, ValueError) as exc:  # pragma: no cover
         z = np.zeros(0, complex)
         out["zeros_error"] = str(exc)
     z = np.asarray(z, complex)

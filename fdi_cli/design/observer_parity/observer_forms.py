@@ -52,7 +52,7 @@ def do_from_parity_vector(A, B, C, D, v_s: np.ndarray, g: np.ndarray) -> Diagnos
     m = C.shape[0]
     s = v_s.size // m - 1
     if s < 1:
-        raise ValueError("a parity vector of order s >= 1 is needed")
+        raise ValueError("a parity vector of order s >= 1 is needed")  # programming error: callers choose s ≥ 1
     blocks = v_s.reshape(s + 1, m)  # blocks[i] = v_{s,i}
     n = A.shape[0]
     CA = [C]

@@ -36,7 +36,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
-from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.errors import MethodNotApplicable, NumericsError, SpecError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import IPM, interior_point
 from fdi_cli.numerics.stability import is_stable
@@ -97,7 +97,7 @@ def plant_uncertainty(plant):
 def _kind_defect(plant, kinds: tuple[str, ...]) -> str | None:
     try:
         unc = plant_uncertainty(plant)
-    except Exception as exc:  # noqa: BLE001 — an invalid declaration is a reason, not a crash
+    except SpecError as exc:  # an invalid declaration is a reason, not a crash
         return f"the declared uncertainty is invalid: {exc}"
     if unc is None:
         return ("no model uncertainty is declared (plant.meta['uncertainty'] / spec key uncertainty: "

@@ -25,7 +25,7 @@ import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
-from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.errors import MethodNotApplicable, NumericsError, SpecError
 from fdi_cli.spec.schema import F, Map, Num, Str
 
 OPTIONS = Map({
@@ -54,7 +54,7 @@ def _defect(plant) -> str | None:
 
     try:
         unc = get_uncertainty(plant)
-    except Exception as exc:  # noqa: BLE001
+    except SpecError as exc:
         return f"the declared uncertainty is invalid: {exc}"
     if unc is None:
         return "no model uncertainty is declared (spec key uncertainty: stochastic)"

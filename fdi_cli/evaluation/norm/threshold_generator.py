@@ -80,7 +80,7 @@ def u_measures(u: np.ndarray, nw: int, dt: float, how: str = "growing", forgetti
         l2 = np.sqrt(out * dt)
         peak = inst
     else:
-        raise ValueError(f"unknown u_measure {how!r}")
+        raise ValueError(f"unknown u_measure {how!r}")  # programming error: the option schema enumerates them
     return {"l2": l2, "peak": peak, "inst": inst}
 
 
