@@ -1,4 +1,4 @@
-"""The ``fdi`` command line (DESIGN §5). Click commands only: parse, call the pipeline, print,
+"""The ``fdi`` command line. Click commands only: parse, call the pipeline, print,
 return the exit code. Heavy libraries are imported inside the commands so ``fdi --help`` is fast.
 
 Exit codes: 0 success; 1 a requirement is not met or a fault is not detectable; 2 invalid spec or

@@ -18,7 +18,20 @@ from fdi_cli.cli import main
 ROOT = Path(__file__).resolve().parents[1]
 
 EXTERNAL = re.compile(r"(?i:\.\./shared|shared/reference|\bdigests?\b|\bseed lines?\b|\bseed/0|benchmark-drafts"
-                      r"|\bthe draft\b)|DESIGN\.md|DESIGN §|\[FIX\]|\[U\d+\]")
+                      r"|\bthe draft\b)|DESIGN\.md|DESIGN §|\[FIX\]|\[RECON\]|\[not in book\]"
+                      r"|\[(?:U|L|K|PS|AP|H|F|P)\d+\]")
+PACKAGE = ROOT / "fdi_cli"
+# lines in modules that other branches own (pipeline, spec loading, report): they are cleaned there. The list
+# may only shrink; any other line of the package that points outside the repository fails the test below.
+OWNED_ELSEWHERE = {
+    ("pipeline.py", '"""One spec end to end: check → design → threshold → assess → report (DESIGN §1); and batch.'),
+    ("pipeline.py", "JSON-serialisable dict following the contract of DESIGN §6, plus the arrays the report plots."),
+    ("pipeline.py", '"""Steps 1–5 of DESIGN §1 for one spec; ``progress(message)`` is called at each stage (the CLI'),
+    ("report/isolation_plots.py",
+     '"""Plots of fault isolation and identification (Ding 2008, Ch. 13–14; Ch. 12–14 digest §3.2–3.3).'),
+    ("spec/__init__.py", '"""YAML specs → validated :class:`Spec` objects (DESIGN §4); JSON Schema export."""'),
+    ("spec/format.py", '"""The spec format, version 1 (DESIGN §4), as one schema tree.'),
+}
 
 
 def external_references(text: str) -> list[str]:
@@ -37,10 +50,12 @@ def _files() -> list[Path]:
 def test_the_pattern_finds_what_it_must_and_nothing_else():
     for bad in ("See `../shared/DESIGN.md` §4", "robust designs tend to large ‖L‖ (digest §1.7)",
                 "Example 11.1 (seed lines 11528-11550)", "from ../shared/reference/benchmark-drafts/ehsa.yaml",
-                "(regularised, Ch. 7 digest [U5])", "(8.101) [FIX] corrected", "the draft's surrogate"):
+                "(regularised, Ch. 7 digest [U5])", "(8.101) [FIX] corrected", "the draft's surrogate",
+                "ΔA_o factorisation [RECON]", "formulation (b), [not in book]", "Ch. 7 digest [L3]", "[PS6]"):
         assert external_references(bad), bad
     for good in ("option seed: seed of the parity-vector combinations", "design: {method: fdf}", "seed: 1",
-                 "Ding 2008, Sec. 3.7.3", "Measured with seeds 1 and 2", "drafting"):
+                 "Ding 2008, Sec. 3.7.3", "Measured with seeds 1 and 2", "drafting", "A[F1, F2]", "x[k + 1]",
+                 "corrected: Q = D_r D (the book prints Q = −D_r D)"):
         assert not external_references(good), good
 
 
@@ -67,4 +82,16 @@ def test_method_texts_have_no_external_reference():
     assert res.exit_code == 0, res.output
     found = [f"{m['name']}: {line}" for m in json.loads(res.output)
              for line in external_references(json.dumps(m, ensure_ascii=False))]
+    assert found == []
+
+
+def test_package_sources_have_no_external_reference():
+    """Every .py file of the package — messages, notes, option docs, docstrings and comments alike — cites the
+    book (section, equation, algorithm) and states corrections in words, never working notes."""
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if EXTERNAL.search(line) and (rel, line.strip()) not in OWNED_ELSEWHERE:
+                found.append(f"{rel}:{i}: {line.strip()}")
     assert found == []

@@ -4,7 +4,7 @@ Every structural test of Ding 2008, Ch. 4 and Ch. 6 reduces to ranks of the Rose
 
     P(p) = [A − pI, E; C, F]        (rank P(p) = n + rank G(p) where p is not a pole)
 
-with different column sets (Thm 6.2; Ch. 4 digest P4.0). A fault ξ enters the Rosenbrock equations
+with different column sets (Thm 6.2). A fault ξ enters the Rosenbrock equations
 P(p)[x; d] + Φ_ξ(p) ξ = [0; y − G_u u] through
 
 * additive f_i:               Φ = [E_f,i; F_f,i]                           (n+m) × 1
@@ -12,7 +12,7 @@ P(p)[x; d] + Φ_ξ(p) ξ = [0; y − G_u u] through
   (first-order effect, Ding 2008 eqs. 4.6–4.10: the fault signal is θ·u; G_θ = [C(pI−A)⁻¹, I] Φ(p)).
 
 For *decoupling* a multiplicative fault exactly (for any magnitude of θ) the additive rewrite of
-Sec. 3.5 is used (digest P3.4): f_M = θ [x; u] enters through the columns of Ψ, compressed to its
+Sec. 3.5 is used: f_M = θ [x; u] enters through the columns of Ψ, compressed to its
 range (``decouple``). For additive faults both coincide.
 
 All matrices are kept in scaled coordinates: T (diagonal balancing), α (time scale, p = α p̂) and S
@@ -44,7 +44,7 @@ class FaultChannel:
 
 
 class ScaledPlant:
-    """A :class:`~fdi_cli.model.plant.Plant` scaled once for all rank tests (digest P4.0, 5.G)."""
+    """A :class:`~fdi_cli.model.plant.Plant` scaled once for all rank tests."""
 
     def __init__(self, plant, rtol: float = 1e-9):
         A = np.atleast_2d(np.asarray(plant.A, dtype=float))

@@ -1,4 +1,4 @@
-"""`fdi check`: structural analysis of a plant in one JSON-serialisable dict (DESIGN §6, issue 3).
+"""`fdi check`: structural analysis of a plant in one JSON-serialisable dict.
 
 Keys of the contract: ``faults``, ``detectable``, ``isolable``, ``identifiable``, ``signatures``
 ({"weak", "strong"}); extra keys carry the deciding numbers of every verdict.
@@ -87,7 +87,7 @@ def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | Non
     if par.get("solvable") is not None and pu.get("solvable") is not None and par["solvable"] != pu["solvable"]:
         warnings.append("parity rank test (6.12) and Rosenbrock test (Thm 6.2) disagree (Thm 6.4 says they "
                         "must agree): ill-conditioned parity matrices; the Rosenbrock verdict is used")
-    # per-fault detectability after decoupling d (digest 6.B) from the signature engine
+    # per-fault detectability after decoupling d from the signature engine
     free = sig.free_signature
     det_dec = {nm: bool(free is not None and free[i] == "1") for i, nm in enumerate(names)}
     dup = _duplicate_columns(work, rt)

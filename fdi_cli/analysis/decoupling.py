@@ -1,8 +1,8 @@
-"""Existence of perfect unknown-input decoupling (Ding 2008, Ch. 6, with the Ch. 6 digest fixes).
+"""Existence of perfect unknown-input decoupling (Ding 2008, Ch. 6, with the corrections noted below).
 
 * PUIDP (Thm 6.1/6.2): rank[A − pI, E_d; C, F_d] < rank[A − pI, E_f, E_d; C, F_f, F_d] (normal ranks);
   per fault: rank[G_fi G_d] > rank G_d. Multiplicative faults use the additive rewrite (Sec. 3.5).
-* Parity test (6.12) for s = σ_min … σ_min + σ_max (Thm 6.3 bound, digest 6.D) and the minimum
+* Parity test (6.12) for s = σ_min … σ_min + σ_max (Thm 6.3 bound) and the minimum
   order; a "solvable" verdict is confirmed by an actual parity vector v_s with v_s[H_o H_d] ≈ 0 and
   v_s H_f ≠ 0 (residuals reported); Thm 6.4: both verdicts must agree (else a warning).
 * UIO (Thm 6.11, Cor. 6.6 with E_d): rank C E_d = rank E_d (= k_d), invariant zeros of
@@ -30,7 +30,7 @@ MAX_PARITY_ROWS = 600
 
 def fault_input_matrices(plant, faults=None):
     """(E, F) of all faults: additive columns and, for multiplicative ones, the rewrite
-    E = [dA dB], F = [dC dD] (f_M = θ [x; u], digest P3.4)."""
+    E = [dA dB], F = [dC dD] (f_M = θ [x; u])."""
     n, m, ku = plant.n, plant.m, plant.ku
     Es, Fs = [], []
     for f in plant.faults if faults is None else faults:
@@ -63,7 +63,7 @@ def _relres(v, M):
 
 
 def _scaled_check(plant, v, s, E, F):
-    """Residuals of v mapped to the scaled problem: v̂_i = v_i α^i / S (digest 5.G), relative."""
+    """Residuals of v mapped to the scaled problem: v̂_i = v_i α^i / S, relative."""
     from fdi_cli.numerics.parity import _normalise_columns, scaled_parity_matrices
 
     blocks = [(plant.Ed, plant.Fd), (E, F)]
@@ -117,7 +117,7 @@ def parity_existence(plant, rtol=None) -> dict:
     E, F = fault_input_matrices(plant)
     smin, smax, rho = observability_indices(A, C, rtol)
     bound = smin + smax
-    # Thm 6.3's bound σ_min + σ_max (digest reading) fails when F_d has full rank (e.g. n = m = 3,
+    # Thm 6.3's bound σ_min + σ_max fails when F_d has full rank (e.g. n = m = 3,
     # k_d = 2, F_d ≠ 0 needs s = 3 > 2 by counting rows and columns). The left minimal indices of the
     # pencil [A − pI, E_d; C, F_d] are at most n, so s ≤ max(σ_min + σ_max, n) is exhaustive.
     search = max(bound, plant.n)
@@ -171,7 +171,7 @@ def parity_existence(plant, rtol=None) -> dict:
 
 
 def uio_conditions(plant, rtol=None) -> dict:
-    """Conditions of Thm 6.11 / Cor. 6.6 (E_d, digest fix 8) and the m = k_d warning."""
+    """Conditions of Thm 6.11 / Cor. 6.6 (E_d) and the m = k_d warning."""
     rt = 1e-9 if rtol is None else rtol
     A, C, Ed, Fd = (np.asarray(x, float) for x in (plant.A, plant.C, plant.Ed, plant.Fd))
     n, m, kd = plant.n, plant.m, Ed.shape[1]

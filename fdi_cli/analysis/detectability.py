@@ -1,7 +1,7 @@
 """Structural fault detectability (Ding 2008, Def. 4.1, Thm 4.1) and excitation (Defs 4.3–4.5).
 
 A fault ξ is detectable iff its transfer matrix G_ξ(p) ≢ 0 (normal rank ≥ 1). Realisations
-(Ch. 4 digest P4.1): additive f_i: (A, E_f,i, C, F_f,i); multiplicative θ with (dA, dB, dC, dD):
+: additive f_i: (A, E_f,i, C, F_f,i); multiplicative θ with (dA, dB, dC, dD):
 ([[A, dA], [0, A]], [dB; B], [C, dC], dD) — the fault signal is θ·u, so these need excitation
 (u ≠ 0), and constant input directions in the null space of all Markov parameters never excite θ.
 """
@@ -15,7 +15,7 @@ from fdi_cli.numerics.zeros import normal_rank, scale_realisation
 
 
 def fault_realisation(plant, fault):
-    """(A_G, E_G, C_G, F_G) of G_ξ (Ding 2008, eqs. 4.6–4.10; digest P4.1)."""
+    """(A_G, E_G, C_G, F_G) of G_ξ (Ding 2008, eqs. 4.6–4.10)."""
     n, m, ku = plant.n, plant.m, plant.ku
     A = np.asarray(plant.A, float)
     if fault.additive:
@@ -44,7 +44,7 @@ def fault_kind(fault) -> str:
 def non_exciting_directions(AG, EG, CG, FG, rtol=1e-9) -> np.ndarray:
     """Constant input directions u0 with G_ξ(p) u0 ≡ 0: null space of [F; CE; CAE; ...; CA^{n-1}E]
     (all Markov parameters; computed on the scaled realisation). Columns, orthonormal (Ding 2008,
-    Sec. 4.2, Def. 4.3; digest P4.4(b))."""
+    Sec. 4.2, Def. 4.3)."""
     sr = scale_realisation(AG, EG, CG, FG)
     blocks = [sr.D]
     X = sr.B

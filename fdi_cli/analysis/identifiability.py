@@ -1,4 +1,4 @@
-"""Structural identifiability (Ding 2008, Def. 4.9; eqs. 4.38–4.43; Ch. 4 digest P4.10).
+"""Structural identifiability (Ding 2008, Def. 4.9; eqs. 4.38–4.43).
 
 G_ξ = (A, E, C, F) with l columns is identifiable iff it has a stable and causal left inverse:
 1. left-invertible: normal rank = l;

@@ -3,10 +3,10 @@
 * Group test (4.23): rank[G_ξ1 … G_ξl] = Σ rank G_ξi (normal ranks, block realisation).
 * Additive faults (Cor. 4.2/4.3): isolable ⇔ normal rank of [A − pI, E; C, F] = n + l; the cheap
   necessary Claim l ≤ m is reported first.
-* Pairwise matrix (4.22) and user groups (Example 4.2 strategy, digest P4.9).
+* Pairwise matrix (4.22) and user groups (Example 4.2 strategy).
 * Weak isolability for a constant input u0 (Thm 4.5): rank[G_θ1(p)u0 … G_θl(p)u0] = l; sampled u0
-  cannot certify "for all constant u" (digest P4.8).
-* Theorems 4.3/4.4 are FALSE as stated (digest P4.7 counterexample): their Markov quantities are
+  cannot certify "for all constant u".
+* Theorems 4.3/4.4 are FALSE as stated (a counterexample is in the tests): their Markov quantities are
   reported as labelled diagnostics only, never as a verdict.
 """
 
@@ -137,7 +137,7 @@ def weak_isolability(plant, sp, u0=None, rtol=1e-9, points=5, seed=0) -> dict:
 def markov_diagnostics(plant, rtol=1e-9) -> dict:
     """(4.28)/(4.34) necessary condition and the Thm 4.3/4.4 quantities for the additive faults.
 
-    Labelled: Theorems 4.3/4.4 are false as stated (digest P4.7), so these are NOT verdicts.
+    Labelled: Theorems 4.3/4.4 are false as stated, so these are NOT verdicts.
     """
     add = [f for f in plant.faults if f.additive]
     l = len(add)

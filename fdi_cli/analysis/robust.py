@@ -4,12 +4,12 @@
   from the products ``P A``, ``P B`` (so that structured P and the observer change of variables
   ``Y = P L`` can be used by the designs), and Lemma 8.1's bounding step
   ``M0 + Lm Δ Nm + (·)ᵀ < 0  ⇐  [[M0 + ε Nmᵀ Nm, Lm], [Lmᵀ, −ε I]] < 0`` for ΔᵀΔ ≤ I
-  (Ch. 8 digest §1.1, "standard use pattern").
+  (the standard use of Lemma 8.1).
 * :func:`robust_hinf_polytopic` — Lemma 8.2: ‖y‖₂ < γ‖d‖₂ over a polytope with a common P (only
-  sufficient: quadratic stability, digest §1.2); CT (8.6) and the DT analogue of Lemma 7.9.
+  sufficient: quadratic stability); CT (8.6) and the DT analogue of Lemma 7.9.
 * :func:`robust_hinf_normbounded` — Lemma 8.1 + BRL (the form of Theorem 8.1 (8.29) / Theorem 9.1–9.2)
   for ``ΔA = Ē Δ Ḡ``, ``ΔB = Ē Δ H̄``, ``ΔC = F Δ Ḡ``, ``ΔD = F Δ H̄``.
-* :func:`robust_hminus_polytopic` — Lemma 8.3 with the [FIX] of digest §1.3 (the printed (8.7) is
+* :func:`robust_hminus_polytopic` — Lemma 8.3 corrected (the printed (8.7) is
   infeasible; the corrected vertex condition is the 2×2 Riccati form of Thm 7.13 case I). Vertex
   positivity does not imply positivity inside the polytope (C_βᵀC_β is convex in β): reported as a
   *vertex heuristic*, validated by sampling interior points.
@@ -117,7 +117,7 @@ def extended_brl_blocks(P, G, GA, GB, C, D, g, discrete: bool, eps=None) -> list
 
 
 def robustify(rows: list[list], Lm_rows: list, Nm_cols: list, eps) -> list[list]:
-    """Lemma 8.1 (a): append the ``[Lm; −εI]`` row/column and add ``ε Nmᵀ Nm`` (Ch. 8 digest §1.1).
+    """Lemma 8.1 (a): append the ``[Lm; −εI]`` row/column and add ``ε Nmᵀ Nm``.
 
     ``Lm_rows[i]`` is the block of Lm in block row i (None = zero), ``Nm_cols[j]`` the block of Nm in
     block column j (None = zero). The result ≺ 0 implies ``M0 + Lm Δ Nm + (·)ᵀ ≺ 0`` for all ΔᵀΔ ≤ I.
@@ -597,7 +597,7 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
 # ------------------------------------------------------------------------------------------------
 def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior_samples: int = 0,
                             seed: int = 0) -> dict:
-    """Lemma 8.3 with the [FIX] of the Ch. 8 digest §1.3: max γ² with X = Xᵀ (sign-indefinite) and
+    """Lemma 8.3 corrected: max γ² with X = Xᵀ (sign-indefinite) and
 
     CT: ``[[A_iᵀX + XA_i + C_iᵀC_i, XE_i + C_iᵀF_i], [·, F_iᵀF_i − γ²I]] ≻ 0``,
     DT: ``[[A_iᵀXA_i − X + C_iᵀC_i, A_iᵀXE_i + C_iᵀF_i], [·, F_iᵀF_i + E_iᵀXE_i − γ²I]] ≻ 0``
@@ -640,7 +640,7 @@ def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior
     res = solve(cp.Maximize(g), cons, solvers=solvers, what="robust H− bound, Lemma 8.3 (corrected, vertex check)",
                 verify=verify)
     out = {"gamma": math.sqrt(max(float(g.value), 0.0)), "solver": res.solver, "status": res.status,
-           "margins": res.checks, "heuristic": "vertex condition; interior points not certified (digest §1.3)",
+           "margins": res.checks, "heuristic": "vertex condition; interior points not certified (Lemma 8.3)",
            "vertex_hminus": [hminus_index(s) for s in systems]}
     if interior_samples:
         rng = np.random.default_rng(seed)
@@ -823,8 +823,8 @@ def sampled_gains(plant, unc, gen_system: SS, count: int = 200, seed: int = 0, c
 
 def robustness_table(plant, unc, generators: dict, count: int = 50, seed: int = 1) -> list[dict]:
     """Nominal and sampled worst-case ‖R_d‖∞ and H−(R_f) of each generator composed with the plant and with
-    ``count`` plants sampled from ``unc`` (vertices first) — the before/after comparison of the Ch. 8 digest
-    §3.2 report (reference model vs robust design). Pure function; ``generators``: name → SS [u; y] → r.
+    ``count`` plants sampled from ``unc`` (vertices first) — the before/after comparison
+    (reference model vs robust design). Pure function; ``generators``: name → SS [u; y] → r.
     Each row: generator, nominal_Rd, worst_Rd, nominal_Hminus, worst_Hminus, unstable (sampled compositions
     that are unstable; their gains are ∞ and they are left out of the H− minimum), Rd_gains (all samples)."""
     from fdi_cli.model.internal import internal_form

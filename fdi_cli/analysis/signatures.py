@@ -4,7 +4,7 @@ For every subset S of faults decoupled together with d (the other faults' column
 unknown inputs, Sec. 13.1.2), a residual exists iff the normal rank of [G_yd G_yS] is < m (Thm 6.1),
 and the generic residual of that family is sensitive to fault j ∉ S iff rank[G_yd G_yS G_yj] >
 rank[G_yd G_yS]. The signature string has '0' for the faults whose transfer to that residual is
-identically zero (S and every fault in the span) and '1' for the others (DESIGN §6).
+identically zero (S and every fault in the span) and '1' for the others.
 
 *Weak*: the 1-faults have a nonzero transfer at a generic frequency. *Strong* at p0 (s = 0, z = 1 by
 default): in addition every 1-fault has a nonzero gain at p0, i.e. w(p0) Φ_j(p0) ≠ 0 for the
@@ -243,7 +243,7 @@ def _p0_list(sp: ScaledPlant, frequencies):
 
 def fault_signatures(sp: ScaledPlant, frequencies=None, points: int = 5, seed: int = 0,
                      engine: DecouplingEngine | None = None) -> SignatureResult:
-    """Achievable weak and strong fault signatures (Ding 2008, Sec. 13.1.2; DESIGN §6).
+    """Achievable weak and strong fault signatures (Ding 2008, Sec. 13.1.2).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""What every design method returns (DESIGN §3).
+"""What every design method returns.
 
 A :class:`ResidualGenerator` is the *implementation form*: one state-space system from ``[u; y]`` to
 ``r``, in the plant's time domain (or discrete with ``ts`` for sample-based methods such as parity

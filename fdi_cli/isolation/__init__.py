@@ -1,5 +1,5 @@
 """Fault isolation: decision logic on fault signature tables, Monte Carlo isolation assessment,
-and plots (Ding 2008, Ch. 13; Ch. 12–14 digest §3.2).
+and plots (Ding 2008, Ch. 13).
 
 * :mod:`fdi_cli.isolation.decision` — signature tables, hypothesis matching, isolation time;
 * :mod:`fdi_cli.isolation.assessment` — confusion matrices and delays from alarm arrays, the

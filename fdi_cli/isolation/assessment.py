@@ -1,4 +1,4 @@
-"""Monte Carlo assessment of fault isolation (Ding 2008, Ch. 13 decision logic; Ch. 12–14 digest §3.2).
+"""Monte Carlo assessment of fault isolation (Ding 2008, Ch. 13 decision logic).
 
 Pure functions on alarm arrays:
 

@@ -1,5 +1,5 @@
 """Decision logic of fault isolation: signature tables and hypothesis matching (Ding 2008,
-Sec. 13.1.2 (Table 13.1), eqs. 13.57–13.59 (DOS/GOS logic); Ch. 12–14 digest C13.2, C13.10–C13.11).
+Sec. 13.1.2 (Table 13.1), eqs. 13.57–13.59 (DOS/GOS logic)).
 
 A *signature table* S has one row per fault and one column per residual (group): S[j, i] = 1 if
 residual group i reacts to fault j. Each group is evaluated against its own threshold, which gives
@@ -157,7 +157,7 @@ def isolable_faults(table: SignatureTable) -> dict[str, bool]:
 
 def minimal_distinguishing_columns(table: SignatureTable, max_size: int | None = None) -> list[int] | None:
     """Smallest set of residual groups whose restricted rows are still non-zero and pairwise distinct
-    for all faults that are distinguishable with the whole table (single-fault assumption; digest C13.2,
+    for all faults that are distinguishable with the whole table (single-fault assumption;
     Example 13.1: r_1 … r_5 suffice). Exhaustive for up to 16 groups, greedy otherwise."""
     M = table.matrix
     G = M.shape[1]

@@ -1,4 +1,4 @@
-"""The internal form of a residual generator: its composition with the plant (DESIGN §3).
+"""The internal form of a residual generator: its composition with the plant.
 
 For the plant  x' = A x + B u + E_d d + E_f f + B_w w,  y = C x + D u + F_d d + F_f f + v  and the
 generator  z' = A_g z + B_gu u + B_gy y,  r = C_g z + D_gu u + D_gy y, the composed system maps

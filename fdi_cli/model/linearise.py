@@ -247,7 +247,7 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 def compare_linearisation(model: NonlinearPlant, x0=None, u0=None) -> dict:
     """Linearisation vs the spec's linear model: relative Frobenius mismatch ‖M_lin − M‖/‖M‖ and the
     largest entrywise difference for A, B, C, D, E_d, F_d, E_f, F_f; plus the equilibrium residual
-    (the three-tank's printed point is not an equilibrium, Ding 2008, Sec. 3.7.3; see the digest)."""
+    (the three-tank's printed point is not an equilibrium, Ding 2008, Sec. 3.7.3)."""
     plant = model.plant
     lin = linearise(model, x0, u0)
     spec = {"A": plant.A, "B": plant.B, "C": plant.C, "D": plant.D, "Ed": plant.Ed, "Fd": plant.Fd,

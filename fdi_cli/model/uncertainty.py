@@ -4,8 +4,7 @@ Three kinds, built from the validated spec dict by :func:`from_spec` (``Spec.unc
 ``{"kind": ..., ...matrices}``, see ``fdi_cli/spec/format.py`` UNCERTAINTY):
 
 * :class:`NormBounded` — ``[ΔA ΔB ΔE_d; ΔC ΔD ΔF_d] = [E; F] Δ(t) [G H J]`` with
-  **σ_max(Δ) ≤ bound** (spec key ``bound``; the book is inconsistent, (8.13) vs Remark 8.2, see the
-  Ch. 8 digest §0). Every LMI uses the normalised form ``Δ̄ᵀΔ̄ ≤ I`` obtained by **multiplying**
+  **σ_max(Δ) ≤ bound** (spec key ``bound``; the book is inconsistent, (8.13) vs Remark 8.2). Every LMI uses the normalised form ``Δ̄ᵀΔ̄ ≤ I`` obtained by **multiplying**
   G, H, J by the σ_max bound (:attr:`NormBounded.Gs` …); a bound given on ΔᵀΔ (``bound_on="DtD"``)
   is converted with a square root.
 * :class:`Polytopic` — the plant lies in the convex hull of the vertex plants. **The spec gives
@@ -13,7 +12,7 @@ Three kinds, built from the validated spec dict by :func:`from_spec` (``Spec.unc
   ``A_i = A_vertex − A`` (:meth:`Polytopic.deltas`).
 * :class:`Stochastic` — ``A + Σ_i p_i(k) A_i`` (and B, C, D, E_d, F_d) with zero-mean, white,
   mutually independent scalar p_i of **variance** σ_i² (the book's diag(σ_1..σ_l) in (8.54) is a
-  garble: it uses σ_i² as the variance everywhere, digest §0).
+  garble: it uses σ_i² as the variance everywhere).
 * :class:`ParametricBox` — ``ΔM = Σ_j θ_j M_j`` with box bounds θ_j ∈ [lo_j, hi_j] (one-parameter
   affine models are its special case, e.g. vehicle C'_αV, Ex. 8.3 / (3.79)); it expands to the 2^p
   box corners (:meth:`ParametricBox.to_polytopic`) or, for p_j uniform on its interval, to a
@@ -107,7 +106,7 @@ class NormBounded(_MappingMixin):
     def p(self) -> int:
         return self.G.shape[0]
 
-    # normalised factors (Δ̄ᵀΔ̄ ≤ I): multiply G, H, J by the σ_max bound (digest §0, Remark 8.2)
+    # normalised factors (Δ̄ᵀΔ̄ ≤ I): multiply G, H, J by the σ_max bound (Remark 8.2)
     @property
     def Gs(self) -> np.ndarray:
         return self.bound * self.G
@@ -232,7 +231,7 @@ class Polytopic(_MappingMixin):
 @dataclass(frozen=True, eq=False)
 class Stochastic(_MappingMixin):
     """``M + Σ_i p_i(k) M_i`` for M ∈ {A, B, C, D, E_d, F_d}, E p_i = 0, E p_i² = ``variances[i]``,
-    p_i white and mutually independent (Ding 2008 (8.52)–(8.54), variance convention of digest §0)."""
+    p_i white and mutually independent (Ding 2008 (8.52)–(8.54), E p_i² = σ_i²)."""
 
     terms: tuple  # of dicts with all six matrices (zeros when omitted)
     variances: tuple

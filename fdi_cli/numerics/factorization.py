@@ -1,13 +1,11 @@
 """The filter Riccati equation and the co-inner–outer factorisation (CIOF) built on it.
 
 One routine serves the unified solution (Ding 2008, Thms 7.16/7.18), the H2-optimal observer
-(Thm 7.9), the analytic H∞/H− design (Thm 7.14, Alg. 7.8) and the CIOF of Lemmas 7.4/7.5 — the
-"shared machinery (1)" of the Ch. 7 digest §4, with the corrections of its Appendix A:
+(Thm 7.9), the analytic H∞/H− design (Thm 7.14, Alg. 7.8) and the CIOF of Lemmas 7.4/7.5 — with these corrections:
 
 * CT (Lemma 7.4, (7.294)):  AY + YAᵀ + EEᵀ − (YCᵀ + EFᵀ)(FFᵀ)⁻¹(CY + FEᵀ) = 0,
   L = (YCᵀ + EFᵀ)(FFᵀ)⁻¹, V = (FFᵀ)^{−1/2};
-* DT (Lemma 7.5, (7.299) in the explicit form of digest [U3]; the book's L = (AᵀXCᵀ + …) is a typo,
-  digest A.3):  X = AXAᵀ + EEᵀ − (AXCᵀ + EFᵀ)(CXCᵀ + FFᵀ)⁻¹(CXAᵀ + FEᵀ),
+* DT (Lemma 7.5, (7.299) in explicit form; corrected: L = (AXCᵀ + …), the book prints (AᵀXCᵀ + …)):  X = AXAᵀ + EEᵀ − (AXCᵀ + EFᵀ)(CXCᵀ + FFᵀ)⁻¹(CXAᵀ + FEᵀ),
   L = (AXCᵀ + EFᵀ)(CXCᵀ + FFᵀ)⁻¹, V = (CXCᵀ + FFᵀ)^{−1/2}.
 
 Then V(F + C(pI − A + LC)⁻¹(E − LF)) is co-inner and M̂ = V(I − C(pI − A + LC)⁻¹L) is the inverse of

@@ -2,8 +2,8 @@
 
 * H− index (Ding 2008, Def. 7.4, (7.220)–(7.221)): ‖G‖_− = inf over the *whole* axis (ω ∈ [0, ∞],
   DT θ ∈ [0, 2π]) of σ_k(G) (injective, k = #inputs) or σ_m(G) (surjective, m = #outputs).
-  LMIs of Thm 7.13 (CT) and Cor. 7.6 (DT) in the Schur-complement form of the Ch. 7 digest [L3]
-  (the printed (7.240)–(7.243) contain typos, digest App. A): maximise g = γ² subject to
+  LMIs of Thm 7.13 (CT) and Cor. 7.6 (DT) in Schur-complement form
+  (the printed (7.240)–(7.243) contain typos): maximise g = γ² subject to
 
   - CT, case I (injective):   [[XA + AᵀX + CᵀC, XB + CᵀD], [BᵀX + DᵀC, DᵀD − gI]] ≻ 0
   - CT, case II (surjective): [[YAᵀ + AY + BBᵀ, YCᵀ + BDᵀ], [CY + DBᵀ, DDᵀ − gI]] ≻ 0
@@ -14,8 +14,7 @@
   (I) / full row rank (II) in CT (the index includes ω = ∞), and no zeros on the jω axis / unit
   circle (else the index is 0 and the strict LMI is infeasible for every γ > 0).
 * H∞ norm by the Bounded Real Lemma (Lemma 7.8 (7.52), Lemma 7.9 (7.53)): minimise γ.
-* Finite-band H− index min over ω ∈ [ω1, ω2] of σ_min(G(jω)) — **not in Ding 2008 Ch. 7** (digest
-  [L3] "[not in book]"); evaluated by a frequency grid with local refinement, no LMI certificate.
+* Finite-band H− index min over ω ∈ [ω1, ω2] of σ_min(G(jω)) — **not in Ding 2008 Ch. 7**; evaluated by a frequency grid with local refinement, no LMI certificate.
 
 Every LMI result is re-verified with numpy (eigenvalues of the constraint matrices at the returned
 variables, relative margin) and the solver status is checked (:mod:`fdi_cli.numerics.lmi`).
@@ -78,7 +77,7 @@ def hminus_case(sys: SS) -> str:
 def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: float | None = None,
                cross_check: bool = False) -> dict:
     """H− index by the LMI of Thm 7.13 (CT) / Cor. 7.6 (DT), Ding 2008 Sec. 7.9.2, in the corrected
-    Schur-complement form of the Ch. 7 digest [L3].
+    Schur-complement form.
 
     Parameters
     ----------
@@ -233,7 +232,7 @@ def hinf_lmi(sys: SS, solvers=DEFAULT_SOLVERS, margin: float | None = None) -> d
 def hminus_band(sys: SS, band: tuple[float, float], points: int = 800) -> dict:
     """**Finite-band** H− index min over ω ∈ [ω1, ω2] of σ_min(G(jω)) (DT: G(e^{jωts})).
 
-    Not in Ding 2008 Ch. 7 (digest [L3], "[not in book]"): offered where the whole-axis index is 0
+    Not in Ding 2008 Ch. 7 ("(not in the book)"): offered where the whole-axis index is 0
     (F_f rank deficient, strictly proper N̂_f). Evaluated on a log grid over the band (linear if
     ω1 = 0) with a bounded local refinement around the grid minimum; it is a grid value (an upper
     bound of the true band infimum), not LMI-certified (that would need the generalised KYP lemma).

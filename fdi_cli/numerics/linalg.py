@@ -2,8 +2,7 @@
 
 Every rank decision in fdi goes through :func:`rank_info`, so the deciding numbers (the smallest
 singular value kept, the largest dropped, and the tolerance between them) can be reported next to
-any structural verdict (DESIGN §7; Ding 2008, Sec. 4.1 and the Ch. 4 digest P4.0 on scaling before
-rank tests).
+any structural verdict.
 """
 
 from __future__ import annotations
@@ -106,8 +105,7 @@ def rank_info(M: np.ndarray, rtol: float | None = None) -> RankInfo:
 
     Notes
     -----
-    Rank decisions are only meaningful on well-scaled data; callers scale first (Ding 2008,
-    Ch. 4 digest P4.0; DESIGN §7). A zero matrix has rank 0.
+    Rank decisions are only meaningful on well-scaled data; callers scale first (Ding 2008, Ding 2008, Sec. 4.1). A zero matrix has rank 0.
     """
     M = np.atleast_2d(np.asarray(M))
     if M.size == 0:

@@ -1,9 +1,9 @@
 """Small LMI layer on cvxpy: solve with Clarabel (SCS fallback) and re-verify every result.
 
 Ding 2008, Sec. 7.1.7 (Lemmas 7.8–7.9, Bounded Real Lemma; Schur complement (7.54)–(7.55)), used by
-the H− LMIs (Thm 7.13, Cor. 7.6) and the trade-off designs of Sec. 7.9 (Ch. 7 digest [P8], [L3]–[L5]).
+the H− LMIs (Thm 7.13, Cor. 7.6) and the trade-off designs of Sec. 7.9.
 
-Conventions (digest [P8] recipe):
+Conventions:
 
 * a strict inequality ``M ≻ 0`` is imposed as ``M ⪰ margin·I``; the margin is *relative* to the
   scale of the data (``margin = rmargin · scale``);

@@ -2,7 +2,7 @@
 
 Continuous time if ``sys.ts is None``, discrete otherwise. Every value is verified before it is
 returned (Lyapunov residuals, a frequency-sweep lower bound for H∞, a Richardson error estimate for
-the ℓ1/L1 integral); a failed verification raises :class:`~fdi_cli.errors.NumericsError` (DESIGN §7).
+the ℓ1/L1 integral); a failed verification raises :class:`~fdi_cli.errors.NumericsError`.
 
 Definitions follow Ding 2008, Sec. 2/7 (H2, H∞), Sec. 7.2 (H− index: inf over ω of σ_min(G(jω))),
 and the peak-to-peak (L∞/ℓ∞-induced) gain used for norm-based thresholds (Sec. 9.2, 11.1).

@@ -1,13 +1,13 @@
 """Parity-space matrices, observability indices and the scaling that makes them reliable.
 
-Conventions follow the Ch. 5–6 digest §0 (Ding 2008, Sec. 5.6.1, eqs. 5.84–5.91):
+Conventions (Ding 2008, Sec. 5.6.1, eqs. 5.84–5.91):
 
     y_s(k) = H_{o,s} x(k-s) + H_{u,s} u_s(k) + H_{d,s} d_s(k) + H_{f,s} f_s(k),
     H_{o,s} = [C; CA; ...; CA^s],
     H_{u,s}: block lower-triangular Toeplitz, block (i, j) = D (i = j), C A^{i-j-1} B (i > j), 0 (i < j).
 
 Stiff plants (EHSA, |A| ~ 5e12, eigenvalues ~ 3.5e4) give wrong ranks unless the problem is scaled
-first (digest 5.G pitfalls, Ex 6.2/6.3): diagonal state balancing T (right-multiplying H_{o,s} by a
+first (Ex 6.2/6.3): diagonal state balancing T (right-multiplying H_{o,s} by a
 regular matrix does not change its left null space), time scaling Â = A/α, Ê = E/α, and column
 normalisation. Left null vectors of the scaled problem map back by v_{s,i} = α^{-i} v̂_{s,i}.
 """
@@ -35,7 +35,7 @@ def _as2d(M, rows: int | None = None, cols: int | None = None) -> np.ndarray:
 def observability_matrix(A, C, s: int) -> np.ndarray:
     """H_{o,s} = [C; CA; CA^2; ...; CA^s], shape ((s+1)m, n).
 
-    Ding 2008, eq. (5.86); Ch. 5–6 digest §0.
+    Ding 2008, eq. (5.86).
 
     Parameters
     ----------
@@ -60,7 +60,7 @@ def markov_toeplitz(A, B, C, D, s: int) -> np.ndarray:
     """H_{u,s}: the block lower-triangular Toeplitz matrix of Markov parameters.
 
     Shape ((s+1)m, (s+1)k); block (i, j), i, j = 0..s, is D if i == j, C A^{i-j-1} B if i > j,
-    and 0 if i < j (Ding 2008, eq. 5.87; Ch. 5–6 digest §0). Use (E_d, F_d) or (E_f, F_f) in
+    and 0 if i < j (Ding 2008, eq. 5.87). Use (E_d, F_d) or (E_f, F_f) in
     place of (B, D) for H_{d,s}, H_{f,s}.
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
@@ -110,7 +110,7 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
                output_scaling: bool = False):
     """Time-scale (and optionally balance) a state-space model for rank and null-space work.
 
-    Ding 2008 Sec. 5.5.3 / 6.2.3 with the scaling pitfall of the Ch. 5–6 digest (5.G, Ex 6.3):
+    Ding 2008 Sec. 5.5.3 / 6.2.3 with the scaling that stiff plants need (Ex 6.3):
     for EHSA α ≈ 1e4 (the spectral radius) gives the printed ranks, unscaled data do not.
 
     Parameters
@@ -190,7 +190,7 @@ def scaled_parity_matrices(A, C, s: int, blocks=(), alpha: float | None = None):
 
     Returns (Ho_hat, [H_hat...], scaling). The scaled matrices equal
     diag(α^{-i} S) · H · (regular right factor), so ranks and (mapped) left null spaces agree with
-    the unscaled ones (Ch. 5–6 digest 5.G).
+    the unscaled ones.
     """
     Es = [np.asarray(E, dtype=float).reshape(np.atleast_2d(A).shape[0], -1) for E, _ in blocks]
     alpha, sc, scaling = time_scale(A, *Es, C=C, alpha=alpha, output_scaling=True)
@@ -205,7 +205,7 @@ def scaled_parity_matrices(A, C, s: int, blocks=(), alpha: float | None = None):
 
 
 def observability_indices(A, C, rtol: float | None = None):
-    """Observability indices via the basis-free rank increments (Ch. 5–6 digest §0).
+    """Observability indices via the basis-free rank increments.
 
     ρ_j = rank H_{o,j} − rank H_{o,j−1} (ρ_0 = rank C) is the number of indices σ_i > j;
     σ_min = smallest j with ρ_j < m (the minimum parity order), σ_max = smallest j with ρ_j = 0.
@@ -293,7 +293,7 @@ def parity_space(A, C, s: int, Ed=None, Fd=None, rtol: float | None = None):
 def parity_rank_test(A, C, Ed, Fd, Ef, Ff, s: int, rtol: float | None = None) -> dict:
     """The parity decoupling test (6.12): rank[H_f H_o H_d] > rank[H_o H_d] at order s.
 
-    Ding 2008, Sec. 6.2.3, eq. (6.12) / Algorithm 6.2, on the scaled problem (digest Ex 6.3).
+    Ding 2008, Sec. 6.2.3, eq. (6.12) / Algorithm 6.2, on the scaled problem.
 
     Returns
     -------

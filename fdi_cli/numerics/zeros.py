@@ -1,10 +1,10 @@
 """Normal rank of transfer matrices and invariant zeros.
 
-Normal rank (Ding 2008, Sec. 4.1; Ch. 4 digest P4.0): the rank of G(p) at almost every p. It is
+Normal rank (Ding 2008, Sec. 4.1): the rank of G(p) at almost every p. It is
 computed on a scaled copy of the realisation (balancing, time scaling p = α p̂, row/column
 normalisation) at several random complex points, and cross-checked with the Rosenbrock identity
 rank [A − pI, B; C, D] = n + rank G(p) (p not a pole). EHSA gives rank 3 instead of 7 without the
-scaling (digest Ex 6.2).
+scaling.
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ class ScaledRealisation:
 
 
 def scale_realisation(A, B, C, D) -> ScaledRealisation:
-    """Balance, time-scale by the spectral radius and normalise output rows (digest P4.0)."""
+    """Balance, time-scale by the spectral radius and normalise output rows."""
     A, B, C, D = _as_abcd((A, B, C, D))
     n = A.shape[0]
     Ab, Bb, Cb, t = system_balance(A, B, C)
@@ -115,7 +115,7 @@ class NormalRank:
 def normal_rank(sys, rtol: float | None = None, points: int = 5, seed: int = 0) -> NormalRank:
     """Normal rank of G(p) = C(pI − A)⁻¹B + D (continuous or discrete alike).
 
-    Ding 2008, Sec. 4.1 and Thm 6.2 (Rosenbrock system matrix); Ch. 4 digest P4.0.
+    Ding 2008, Sec. 4.1 and Thm 6.2 (Rosenbrock system matrix).
 
     Parameters
     ----------
@@ -236,7 +236,7 @@ def minimal_realisation(A, B, C, D, tol: float | None = None):
 
 
 def transmission_zeros(A, B, C, D) -> np.ndarray:
-    """Invariant zeros of the minimal realisation (digest P4.10 pitfall: minreal before zero tests)."""
+    """Invariant zeros of the minimal realisation (minimal realisation before the zero tests)."""
     Am, Bm, Cm, Dm = minimal_realisation(A, B, C, D)
     if Am.shape[0] == 0:
         return np.zeros(0, dtype=complex)

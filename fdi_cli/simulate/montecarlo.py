@@ -1,4 +1,4 @@
-"""Monte Carlo assessment: FAR, FDR per scenario and detection delays (DESIGN §3 Assessment).
+"""Monte Carlo assessment: FAR, FDR per scenario and detection delays.
 
 Everything is linear in the exogenous inputs, so one vectorised simulation of the fault-free runs
 serves all additive-fault scenarios: r_faulty = r_fault_free + r_fault, the latter a single

@@ -1,5 +1,4 @@
-"""Perfect unknown-input decoupling by the frequency-domain approach (Ding 2008, Sec. 6.3, Alg. 6.3;
-Ch. 5–6 digest 6.E).
+"""Perfect unknown-input decoupling by the frequency-domain approach (Ding 2008, Sec. 6.3, Alg. 6.3).
 
 Method ``ui-freq``
 ------------------
@@ -7,7 +6,7 @@ Residual r = R(p) (M̂_u(p) y − N̂_u(p) u) = R(p) M̂_u (y − G_yu u) (Thm 5
 post-filter R ∈ RH∞ such that R Ḡ_d = 0, Ḡ_d = M̂_u G_yd = N̂_d = (A − LC, E_d − LF_d, C, F_d). The LCF
 part is the FDF x̂' = (A − LC)x̂ + (B − LD)u + Ly, r₀ = y − Cx̂ − Du (= M̂_u y − N̂_u u, Lemma 3.1), with L
 from ``poles`` (place_poles), ``L``, or the filter-Riccati gain. What is realised for R(p), in state space
-(the digest recommends a state-space realisation of R·[M̂_u, −N̂_u] over TF arithmetic):
+(a state-space realisation of R·[M̂_u, −N̂_u] rather than transfer-function arithmetic):
 
 * ``post_filter: elimination`` — Alg. 6.3 literally, for k_d = 1 (fraction-free elimination over RH∞):
   pivot row i₀ = the entry ḡ_{i₀} of Ḡ_d of largest size on test points (the row swap T_{k_i}), then for every
@@ -21,7 +20,7 @@ from ``poles`` (place_poles), ``L``, or the filter-Riccati gain. What is realise
   invariant zeros dropped as in Alg. 6.8):
   z' = (A₂₂₁ − L₂₂₁C̄₂₁) z + K_t r₀, r = V (Y_a r₀ − C̄₂₁ z). Its poles are ``poles_filter`` (or a
   filter-Riccati gain). This replaces the polynomial/rational elimination of Alg. 6.3 (whose degree grows
-  quickly with k_d, digest 6.E pitfalls) by the same object (a left annihilator in RH∞) of minimal
+  quickly with k_d) by the same object (a left annihilator in RH∞) of minimal
   dimension.
 
 The generator has order n + order(R). scipy is imported inside functions only.

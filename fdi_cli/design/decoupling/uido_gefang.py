@@ -1,16 +1,15 @@
 """Ge & Fang unknown-input diagnostic observer (Ding 2008, Sec. 6.5.1, Thm 6.10 / Alg. 6.9).
 
 G is one Jordan block, G = q I_s + N (ones on the sub-diagonal, eq. 6.52). Thm 6.10 writes the rows
-as T_i = Σ_{k<i} X_{i−k} M_k with M_k = (1/k!) C Q^{(k)}(q), Q(q) = c(q)(qI − A)⁻¹ (Ch. 5–6 digest
-6.H), and L = −c(G) X. Here the same family is solved as one linear problem in [T, L, v]
+as T_i = Σ_{k<i} X_{i−k} M_k with M_k = (1/k!) C Q^{(k)}(q), Q(q) = c(q)(qI − A)⁻¹, and L = −c(G) X. Here the same family is solved as one linear problem in [T, L, v]
 (avoiding the powers of A and c(G) of (6.54) and the resolvent powers (qI − A)⁻ᵏ; see gefang_uido_rows). The
-decoupling conditions T E_d = L F_d (6.50–6.51 as repaired in the digest §0 item 6) and the output
+decoupling conditions T E_d = L F_d (corrected: (6.50)–(6.51) print wC(pI − G)⁻¹(E_d − LF_d) + vF_d for w(pI − G)⁻¹(T E_d − L F_d) + v F_d) and the output
 condition w T = v C, v F_d = 0 with w = e_sᵀ (no loss of generality: a polynomial in N commuting
-with G maps any w with w_s ≠ 0 to e_sᵀ) are solved **jointly** for [T, L_1 … L_s, v] (the digest's
-advice against the greedy recursion of Alg. 6.9 Steps 6–10), for s = 1, 2, … (Alg. 6.9 Steps 3, 9):
+with G maps any w with w_s ≠ 0 to e_sᵀ) are solved **jointly** for [T, L_1 … L_s, v] (rather than
+the greedy recursion of Alg. 6.9 Steps 6–10), for s = 1, 2, … (Alg. 6.9 Steps 3, 9):
 the first s with a solution that sees every decouplable fault is used (Remark 6.5: minimal order).
 The book's X follows as X = −c(G)⁻¹ L (reported for small n). Everything is computed on the balanced,
-time-scaled data (digest 5.G) and mapped back.
+time-scaled data and mapped back.
 
     z' = G z + H u + L y,  r = v y − w z − (v D) u,  H = T B − L D.
 """

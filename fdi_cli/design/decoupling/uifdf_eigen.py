@@ -1,5 +1,5 @@
 """Unknown-input fault detection filter by eigenstructure assignment (Ding 2008, Sec. 6.4.1:
-Lemmas 6.1–6.2, Thms 6.5–6.8, Cor. 6.1, Alg. 6.5; Ch. 5–6 digest 6.F).
+Lemmas 6.1–6.2, Thms 6.5–6.8, Cor. 6.1, Alg. 6.5).
 
 Method ``uifdf-eigen``
 ----------------------
@@ -9,8 +9,7 @@ builds L from n left eigenvectors α_i and parameter rows p_i with α_i L = p_i,
 α_i (A − LC) = λ_i α_i:
 
 * Steps 1–3 (decoupled rows): left null vectors [γ_i θ_i] of the Rosenbrock pencil
-  [A − λ_i I, E_d; C, F_d] give α_i = γ_i, p_i = −θ_i with α_i (E_d − L F_d) = 0. As the digest notes
-  (6.F, implementation notes) for m > rank G_yd such vectors exist at freely chosen λ_i; they all lie in
+  [A − λ_i I, E_d; C, F_d] give α_i = γ_i, p_i = −θ_i with α_i (E_d − L F_d) = 0. For m > rank G_yd such vectors exist at freely chosen λ_i; they all lie in
   the supremal d-decoupled row space S* of Alg. 6.6 (reused from :mod:`fdi_cli.design.decoupling.uifdf_geometric`). They are
   computed in the S* coordinates T₂[A E_d] = A₂₂T₂[I 0] + K[C F_d], Y_a C = C̄₂T₂, Y_a F_d = 0:
   [ξ η][A₂₂ − λI; C̄₂] = 0 gives γ = ξT₂, θ = −ξK + ηY_a (an exact left null vector of the pencil).

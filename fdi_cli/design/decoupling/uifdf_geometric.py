@@ -3,7 +3,7 @@
 Methods
 -------
 * ``uifdf-geometric`` — the geometric approach (Ding 2008, Sec. 6.4.2: Alg. 6.6, Lemma 6.3, Alg. 6.7,
-  Thm 6.9, Cor. 6.2–6.5, Alg. 6.8; Ch. 5–6 digest 6.G). Alg. 6.6 (dual Wonham recursion) gives the
+  Thm 6.9, Cor. 6.2–6.5, Alg. 6.8). Alg. 6.6 (dual Wonham recursion) gives the
   supremal subspace S of rows t with
 
       t [A  E_d] ∈ S·[I 0] + R^{1×m}·[C  F_d],
@@ -64,7 +64,7 @@ def _orth_rows(M: np.ndarray, tol: float) -> np.ndarray:
 
 
 def supremal_decoupled_rows(A, C, Ed, Fd, rtol: float | None = None):
-    """Ding 2008, Alg. 6.6 (dual Wonham recursion, Ch. 5–6 digest 6.G), in row form and with F_d
+    """Ding 2008, Alg. 6.6 (dual Wonham recursion), in row form and with F_d
     (Cor. 6.5): S₀ = R^{1×n}, S_{i+1} = {t : t[A E_d] = [σ 0] + k[C F_d], σ ∈ S_i}, until the dimension
     stops falling. Returns (T₂ with orthonormal rows spanning S*, the list of dimensions).
 
@@ -100,7 +100,7 @@ def supremal_decoupled_rows(A, C, Ed, Fd, rtol: float | None = None):
 
 
 def decoupled_subsystem(A, C, Ed, Fd, T2, rtol: float | None = None):
-    """The d-free subsystem on S* (Ding 2008, Lemma 6.3 / eq. 6.32, digest 6.G recipe):
+    """The d-free subsystem on S* (Ding 2008, Lemma 6.3 / eq. 6.32):
     minimum-norm [A₂₂ K] with T₂[A E_d] = A₂₂T₂[I 0] + K[C F_d] (Alg. 6.6 last two solves), and the
     d-free output rows [Y_a, C̄₂] with Y_a C = C̄₂ T₂, Y_a F_d = 0 (orthonormal stacked rows)."""
     rtol = resolve("rank_rtol", rtol)

@@ -2,15 +2,14 @@
 
 Methods
 -------
-* ``uido`` — numerical unknown-input diagnostic observer (Ding 2008, Alg. 6.12; the recommended
-  general route of the Ch. 6 digest 6.K): solve v_s [H_o,s H_d,s] = 0, v_s H_f,s ≠ 0 on the scaled
+* ``uido`` — numerical unknown-input diagnostic observer (Ding 2008, Alg. 6.12; the general
+  route): solve v_s [H_o,s H_d,s] = 0, v_s H_f,s ≠ 0 on the scaled
   problem, realise v_s by Thm 5.7. It exists exactly when the PUIDP is solvable (Thm 6.2 = Thm 6.4),
   so it is the default method for specs with decouplable disturbances (priority 20).
 * ``uido-minorder`` — the minimum-order decoupled DO: Alg. 6.12 in a loop over s = σ_min …
-  σ_min + σ_max (Thm 6.3 bound; the practical alternative to Alg. 6.14/6.15 recommended by the digest
-  6.N), with the order table reported.
+  σ_min + σ_max (Thm 6.3 bound; the practical alternative to Alg. 6.14/6.15), with the order table reported.
 * ``uio`` — the full-order unknown input observer (Ding 2008, Thm 6.11 / Alg. 6.10, Cor. 6.6 with
-  E_d as repaired in the Ch. 6 digest §0 item 8; D ≠ 0 handled by ỹ = y − Du as in Ex 6.6):
+  E_d (corrected: Cor. 6.6 prints E_f); D ≠ 0 handled by ỹ = y − Du as in Ex 6.6):
 
       z' = (TA − LC) z + TB u + ((TA − LC) E_d M_ce + L) ỹ,   r = V((I − C E_d M_ce) ỹ − C z),
       T = I − E_d M_ce C,  M_ce C E_d = I.
@@ -51,7 +50,7 @@ MINORDER_OPTIONS = Map({
 
 
 def design_uido(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 6.12 (numerical UIDO), with the scaling of the Ch. 5–6 digest 5.G / 6.K."""
+    """Ding 2008, Alg. 6.12 (numerical UIDO), on the balanced, time-scaled data."""
     return parity_observer_design(plant, opts, "uido", decouple=True)
 
 
@@ -89,7 +88,7 @@ def _uio_failure(c, plant) -> str | None:
     if np.any(plant.Fd):
         return "F_d ≠ 0: the UIO (Thm 6.11) needs y = Cx + Du (d must not enter the outputs directly)"
     if plant.m <= plant.kd:
-        return f"m = {plant.m} ≤ k_d = {plant.kd}: C T = 0, the UIO residual cannot see faults (digest 6.I)"
+        return f"m = {plant.m} ≤ k_d = {plant.kd}: C T = 0, the UIO residual cannot see faults; use parity space / UIDO (Alg. 6.12) instead"
     ci = c.get("condition_I", {})
     if not ci.get("holds"):
         return (f"Condition I fails: rank C E_d = {ci.get('rank_CEd')}, rank E_d = {ci.get('rank_Ed')}, k_d = "

@@ -1,5 +1,5 @@
 """Disturbance-constrained scalar model matching of Ding 2008, Sec. 14.5: (14.40)/(14.43), (14.45) and
-(14.46)–(14.47), with the formulation suggested by the Ch. 12–14 digest (C14.11: "known H∞ techniques" =
+(14.46)–(14.47), in a formulation of the book's "known H∞ techniques" (
 an LMI over a finite basis of q̄).
 
 Problem (in the variable q̄ of the per-channel methods, q = q̄ g_o⁻¹, h = g_o⁻¹ g_d,i)::

@@ -1,4 +1,4 @@
-"""Fault identification filters that use ẏ (Ding 2008, Sec. 14.2; Ch. 12–14 digest C14.4–C14.5).
+"""Fault identification filters that use ẏ (Ding 2008, Sec. 14.2).
 
 Continuous time: ẏ (and u̇) are realised by the proper low-pass differentiator s/(τs + 1), always
 together with the matching low-pass 1/(τs + 1) of the other signals of the same channel, so that the
@@ -24,7 +24,7 @@ Methods
   F_f,e = [F_f; P C E_f] is fed to Alg. 14.1 (the order-n left inverse of ``fid-pfi``). Conditions
   C1 rank [F_f; P C E_f] = k_f (14.13) and C2: no finite zero of (A, E_f, C, F_f) with Re ≥ 0 (14.14).
   All of f̂ is low-passed: f̂ = f/(τs + 1).
-* ``fid-uio`` — Alg. 14.3 (UIO-based FIF), in the reconstruction of the digest (C14.5; the printed
+* ``fid-uio`` — Alg. 14.3 (UIO-based FIF), reconstructed (the printed
   algorithm uses E_d for E_f and a dimensionally wrong (I − E_d,2 C) y), written coordinate-free:
   W = [W_1 W_2] a left inverse of F_f,e = [F_f; P C E_f]; H = E_f W_2 P (so H F_f = 0), T = I − H C,
   L̃ = E_f W_1 + L_0 P (L F_f = 0 keeps f out of the state error), N = T A − L̃ C stable,
@@ -159,7 +159,7 @@ def _target_error(plant, gen, faults, tau, filtered, npts=80):
 
 def design_derivative(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 14.2, Thm 14.3 and Alg. 14.2: PFI with ẏ via the extended model (14.12) and
-    Alg. 14.1; ẏ, u̇ by s/(τs+1) with y, u by 1/(τs+1): f̂ = f/(τs+1) (digest C14.4 pitfall). Discrete
+    Alg. 14.1; ẏ, u̇ by s/(τs+1) with y, u by 1/(τs+1): f̂ = f/(τs+1). Discrete
     time: y(k+1) for ẏ, one sample of delay, f̂(k) = f(k − 1) (module docstring)."""
     method = DERIV
     faults = _faults(plant, opts.get("faults"), method)
@@ -235,8 +235,7 @@ def _structured_left_inverse(Ff, PCE):
 
 
 def design_uio_fif(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 14.2, Alg. 14.3 (FIF via the UIO scheme), reconstructed coordinate-free (digest
-    C14.5): f-independent state estimate, f̂ from y − ŷ (exact part) and P(ẏ − …) (low-passed part).
+    """Ding 2008, Sec. 14.2, Alg. 14.3 (FIF via the UIO scheme), reconstructed coordinate-free (read with E_f for the printed E_d and M_22 F_f = 0 added): f-independent state estimate, f̂ from y − ŷ (exact part) and P(ẏ − …) (low-passed part).
     Discrete time: the same algebra with P(y(k+1) − …) delayed by one sample (that part gives f(k − 1))."""
     method = UIO
     faults = _faults(plant, opts.get("faults"), method)
@@ -316,7 +315,7 @@ def design_uio_fif(plant, opts: dict) -> DesignResult:
     if structured and err > 1e-6:
         raise NumericsError(f"{method}: f → f̂ differs from the stated target (deviation {err:.2e})")
     notes.append("UIO: x̂ = z + H(y − Du) with H = E_f W_2 P, T = I − HC; the state error obeys ė = (TA − L̃C)e "
-                 "(e(k+1) = (TA − L̃C)e(k) in discrete time) whatever f (Ding 2008, Alg. 14.3, digest C14.5 reconstruction)")
+                 "(e(k+1) = (TA − L̃C)e(k) in discrete time) whatever f (Ding 2008, Alg. 14.3, read with E_f for the printed E_d and M_22 F_f = 0 added so that ḟ does not enter)")
     matrices = {"P": P, "W_1": W1, "W_2": W2, "H": H, "T": T, "L_tilde": Lt, "N": N, "K": K, "G": G}
     return _result(gen, method, opts, faults, matrices, checks, notes, [])
 

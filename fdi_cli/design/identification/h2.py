@@ -1,5 +1,5 @@
 """H2-optimal fault identification filter (the H2 counterpart of Ding 2008, (14.19)/(14.26), Secs. 14.3–14.4;
-not in the book, which treats the H∞ OFIP only — Ch. 12–14 digest C14.7–C14.8)::
+not in the book, which treats the H∞ OFIP only)::
 
     min_{R ∈ RH∞}  ‖[ w I − R Ḡ_f ,  ρ R Ḡ_d ]‖₂           (f̂ = R r, r = y − ŷ of the FDF, as fid-optimal)
 

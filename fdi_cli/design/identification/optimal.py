@@ -1,5 +1,5 @@
 """Optimal / weighted fault identification and fault-size estimation (Ding 2008, Secs. 14.3–14.5,
-(14.19)–(14.50), Lemma 7.7, Algorithms 14.4–14.7; Ch. 12–14 digest C14.7–C14.13, Example 14.2 §2.11).
+(14.19)–(14.50), Lemma 7.7, Algorithms 14.4–14.7, Example 14.2).
 
 Design form (14.3)–(14.4): r = y − ŷ is the residual of an FDF (gain L: L = 0 when A is stable, so that
 Ḡ_f = G_yf as in Example 14.2; otherwise the ``fdf`` Riccati gain), Ḡ_f = N̂_f, Ḡ_d = N̂_d, and f̂ = R r.

@@ -1,4 +1,4 @@
-"""Fault identification filters: f̂ = R(p)(M̂_u y − N̂_u u) (Ding 2008, Ch. 14; Ch. 12–14 digest C14.1–C14.11).
+"""Fault identification filters: f̂ = R(p)(M̂_u y − N̂_u u) (Ding 2008, Ch. 14).
 
 Methods
 -------
@@ -13,7 +13,7 @@ Methods
   any FDF gain L; with option ``L`` the post-filter R(p) = (A_R, B_R, C_R, D_R) of (14.8) is reported
   (Example 14.1). Needs rank F_f = k_f (no zeros at ∞) and stable zeros (Cor. 14.1).
 * ``fid-lcf`` — Thm 14.2: FIF by the LCF = CIOF Riccati filter with (E_f, F_f) (the same routine as
-  PMin-SDFA, Thm 12.8), f̂ = (V F_f)ᵀ V (y − ŷ) (digest C14.3, so that f̂ is f and not a rotated
+  PMin-SDFA, Thm 12.8), f̂ = (V F_f)ᵀ V (y − ŷ) (so that f̂ is f and not a rotated
   copy). With m = k_f and no closed-RHP zeros, f̂ → f; otherwise V N̂_f is co-inner and f̂ is an
   all-pass-filtered f with ‖f̂‖₂ = ‖f‖₂ (reported in the notes).
 * ``fid-two-step`` — the general two-step scheme (Sec. 14.4–14.5, Alg. 14.5 with w_i = g̃_i): isolate
@@ -25,7 +25,7 @@ Methods
   (the first-order ZOH pair (1 − a)/(z − a) ↔ 1/(τs + 1); a zero at ∞ of order ρ_i is a ρ_i-sample delay).
 
 All three work in continuous and discrete time (Thm 14.1/Cor. 14.1 with the unit disc; the DT Riccati of
-Thm 14.2 as reconstructed in the digest; Alg. 13.3 in z). Further FIFs: the derivative-aided and UIO-based FIFs (Alg. 14.2,
+Thm 14.2 as reconstructed; Alg. 13.3 in z). Further FIFs: the derivative-aided and UIO-based FIFs (Alg. 14.2,
 14.3) in :mod:`fdi_cli.design.identification.derivative`; the weighted, fault-size and optimal H∞ problems
 (Alg. 14.4–14.7, (14.26)) in :mod:`fdi_cli.design.identification.optimal`, their disturbance-constrained
 versions (14.40)–(14.47) in :mod:`fdi_cli.design.identification.constrained`; the H2 OFIP in
@@ -170,7 +170,7 @@ def design_pfi(plant, opts: dict) -> DesignResult:
         z = pre["unstable_finite_zeros"]
         raise MethodNotApplicable(method, f"the left inverse is unstable: eigenvalues {np.round(gen.poles(), 6).tolist()} "
                                   + (f"(zeros of (A, E_f, C, F_f) in the closed RHP: {z}) " if z else
-                                     "(for E_f = 0 they are the eigenvalues of A: the plant must be stable, digest C14.2) ")
+                                     "(for E_f = 0 they are the eigenvalues of A: the plant must be stable) ")
                                   + "(Ding 2008, Cor. 14.1)")
     checks = {"prechecks": pre, "free_gain": how,
               "eigenvalues": [[float(z.real), float(z.imag)] for z in gen.poles()]}
@@ -199,7 +199,7 @@ def _result(gen, method, opts, faults, matrices, checks, notes, warnings):
 
 
 def filter_riccati_gain(A, C, E, Fm, discrete: bool):
-    """Lemma 7.4/7.5 with (E_f, F_f): L, V = (·)^{-1/2} (Ding 2008, Thm 14.2; digest C12.8 canonical form)."""
+    """Lemma 7.4/7.5 with (E_f, F_f): L, V = (·)^{-1/2} (Ding 2008, Thm 14.2)."""
     from fdi_cli.numerics.factorization import filter_riccati
 
     try:
@@ -211,7 +211,7 @@ def filter_riccati_gain(A, C, E, Fm, discrete: bool):
 
 
 def design_lcf(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thm 14.2 (FIF via LCF = CIOF), with f̂ = (V F_f)ᵀ V (y − ŷ) (digest C14.3)."""
+    """Ding 2008, Thm 14.2 (FIF via LCF = CIOF), with f̂ = (V F_f)ᵀ V (y − ŷ)."""
     method = "fid-lcf"
     faults = _faults(plant, opts.get("faults"), method)
     cols = [f.column for f in faults]

@@ -1,5 +1,4 @@
-"""Integrated FAR/FDR design of fault detection systems (Ding 2008, Ch. 12, with the corrections of
-the Ch. 12 digest, shared/reference/ch12-14.md §1 and §5).
+"""Integrated FAR/FDR design of fault detection systems (Ding 2008, Ch. 12, with the corrections stated below).
 
 Residual generator, L2 evaluation J = ‖r‖₂, threshold and decision logic (12.1)–(12.2) are designed
 together. Two dual problems (option ``objective``):
@@ -8,19 +7,18 @@ together. Two dual problems (option ``objective``):
   *Essential form* (Thm 12.2 / Cor. 12.1): R_opt,DE = G_do⁻¹ = M̂_d, i.e. the unified solution
   (FDF with L = (E_dF_dᵀ + Y_dCᵀ)(F_dF_dᵀ)⁻¹, V = (F_dF_dᵀ)^{−1/2}, Thm 7.16; DT Thm 7.18), threshold
   J_th = (1 − FAR) δ_d (12.27) since ‖V N̂_d‖∞ = 1. *General form* (Alg. 12.1 / Thm 12.3, S1–S2
-  dropped: rank Ḡ_d < m, zeros on the jω axis or at ∞) by the regularisation the digest recommends
-  (C12.5, "implementation recommendation", not in the book): F_d → [F_d, δI], E_d → [E_d, 0], the
+  dropped: rank Ḡ_d < m, zeros on the jω axis or at ∞) by a regularisation (not in the book): F_d → [F_d, δI], E_d → [E_d, 0], the
   directions d cannot reach get gain ≈ 1/δ — the 1/δ channel of (12.29), which contains the PUIDP
   solution. The achieved γ = ‖V N̂_d‖∞ (true N̂_d) is reported and J_th = (1 − FAR) γ δ_d.
 * ``min_far`` — PMin-SDFA (12.51): the smallest set of disturbances causing false alarms for a given
   norm-based FDR. *Essential form* (Thm 12.7 / Thm 12.8): R_opt,FA = G_fo⁻¹, the same Riccati routine
-  on (E_f, F_f) (12.65) CT, (12.66) DT in the canonical filter-DARE form of the digest C12.8;
+  on (E_f, F_f) (12.65) CT, (12.66) DT in the canonical filter-DARE form;
   V N̂_f is co-inner, ξ = ‖V N̂_f‖_− = 1 and J_th = δ_f,min / FDR (12.59). *General form* (Alg. 12.2,
   ‖Ḡ_f‖_− = 0: F_f lacks full row rank, jω zeros, k_f > m) by the same regularisation on the fault
   model, F_f → [F_f, δI]; V is rescaled so that ‖V N̂_f‖∞ = 1 (the normalisation Ḡ_fo = G_fo‖G_∞G_jω‖∞
   of (12.75)); the FDR then refers to the detectable part f* = V N̂_f f of (12.72)–(12.74), ‖f*‖ ≤ ‖f‖.
 
-Norm-based FAR and FDR (Defs. 12.5, 12.7 with the induced-gain reading of the digest C12.1):
+Norm-based FAR and FDR (Defs. 12.5, 12.7 read as induced gains):
 γ = ‖R Ḡ_d‖∞, ξ = ‖R Ḡ_f‖_−, FAR = 1 − J_th/(γ δ_d), FDR = ξ δ_f,min / J_th, both clamped to [0, 1].
 They are reported in ``DesignResult.checks`` (``norm_far``, ``norm_fdr``, ``threshold_l2``).
 Probabilistic reading used by :func:`monte_carlo_rates` (mine, not in the book): the norm-based FAR
@@ -35,10 +33,10 @@ DT) is J_rms = J/√W, so its threshold is ``threshold_l2``/√W, the convention
 Stochastic variant (Sec. 12.4): :func:`chi2_far_bound` gives the χ² bounds (12.85)/(12.88) of the FAR
 of the GLR-type statistic for a residual of dimension m_r over s+1 samples.
 
-Comparison (Sec. 12.2.4, Thms 12.4–12.6, digest C12.6 "tool use"): :func:`compare_at_far` designs
+Comparison (Sec. 12.2.4, Thms 12.4–12.6): :func:`compare_at_far` designs
 several methods at the same norm-based FAR and reports, per test fault, which of them detect it.
 
-No LMIs are used (digest §1); every Riccati solution is verified by
+No LMIs are used; every Riccati solution is verified by
 :func:`fdi_cli.numerics.factorization.filter_riccati` and the co-inner property of the normalised
 factor is checked on a frequency grid.
 """
@@ -87,7 +85,7 @@ OPTIONS = Map({
 # ---------------------------------------------------------------------------------------------
 def _fault_model(plant):
     """The plant with (E_d, F_d) := (E_f, F_f): Thm 12.8 is the unified-solution routine on the fault
-    model (digest C12.8)."""
+    model."""
     from fdi_cli.model.plant import DisturbanceGroup
 
     groups = tuple(DisturbanceGroup(f"f{j}", (j,)) for j in range(plant.kf))
@@ -227,7 +225,7 @@ def _max_fdr(plant, opts, form):
                                                  "epsilon": opts.get("epsilon", 0.0)})
         except MethodNotApplicable as exc:
             raise _reraise(exc, "Alg. 12.1 (regularised)") from None
-        section = "Ding 2008, Alg. 12.1 / Thm 12.3 (regularised as in the Ch. 12 digest C12.5)"
+        section = "Ding 2008, Alg. 12.1 / Thm 12.3 (regularised: F_d → [F_d, δI], E_d → [E_d, 0])"
         if ess:
             notes.append(f"essential form not applicable ({ess}); general form used")
         notes.append(f"Alg. 12.1 regularised: F_d → [F_d, δ I], E_d → [E_d, 0] with δ = {opts.get('delta', 0.01):g}; "
@@ -291,7 +289,7 @@ def _min_far(plant, opts, form):
         V = V / kappa
         checks = {"form": form, **{k: v for k, v in res.checks.items() if k.startswith("riccati")},
                   "normalisation_kappa": kappa}
-        section = "Ding 2008, Alg. 12.2 (regularised as in the Ch. 12 digest C12.5/C12.10)"
+        section = "Ding 2008, Alg. 12.2 (regularised: F_f → [F_f, δI], E_f → [E_f, 0])"
         if ess:
             notes.append(f"essential form not applicable ({ess}); general form used")
         notes.append(f"Alg. 12.2 regularised: F_f → [F_f, δ I], E_f → [E_f, 0] with δ = {opts.get('delta', 0.01):g}, "
@@ -302,7 +300,7 @@ def _min_far(plant, opts, form):
 
 def design_integrated(plant, opts: dict) -> DesignResult:
     """Ding 2008, Ch. 12: Cor. 12.1 / Alg. 12.1 (objective max_fdr) and Thm 12.8 / Alg. 12.2 (objective
-    min_far), with the corrections of the Ch. 12 digest (induced-gain γ, ξ; ξ as inf over ω; 0.1679)."""
+    min_far), corrected (γ, ξ as induced gains; ξ as the inf over ω; 0.1679)."""
     from fdi_cli.design.optimal.unified import fdf_generator, residual_models
     from fdi_cli.numerics.norms import hinf_norm, hminus_details
 
@@ -382,7 +380,7 @@ def chi2_far_bound(m_r: int, s: int, noncentrality: float, threshold: float | No
     (12.85) α ≤ 1 − P(χ²(m_r(s+1), δ²_{r_d}) ≤ δ²_{r_d}) (``threshold`` None: J_th = δ²_{r_d});
     (12.88) α ≤ 1 − P(χ²(m_r(s+1), δ²_{r_d}) ≤ J_th) for a given threshold (e.g. from (12.59));
     (12.86) ``normalised``: the book's statement for the statistic divided by δ²_{r_d},
-    α ≤ 1 − P(χ²(m_r(s+1), 1) ≤ 1) (the digest notes that normalising also scales the non-centrality).
+    α ≤ 1 − P(χ²(m_r(s+1), 1) ≤ 1) (normalising also scales the non-centrality).
     """
     from scipy.stats import ncx2
 
@@ -681,13 +679,13 @@ def _fault_profiles(plant, test_faults, t: np.ndarray, edt: float) -> dict:
 def compare_at_far(plant, far: float, methods=DEFAULT_COMPARE, test_faults=None, delta_d: float | None = None,
                    duration: float | None = None, ts: float | None = None, settle: float | None = None) -> dict:
     """Design each applicable method and set its threshold at the same norm-based FAR, then report
-    for every test fault whether it is detected (Ding 2008, Sec. 12.2.4, Thms 12.4–12.6; digest C12.6).
+    for every test fault whether it is detected (Ding 2008, Sec. 12.2.4, Thms 12.4–12.6).
 
     For each generator: γ = ‖R_d‖∞ of the composition generator ∘ plant, J_th = (1 − FAR) γ δ_d
     (12.19), and per test fault f (d = 0) the residual energy ‖r_f‖₂ (simulated until it has decayed,
     so it is the L2 norm on [0, ∞)). A fault is ``detected`` if ‖r_f‖₂ > J_th (detected in the absence
     of d — the membership test of the SDF (12.17) with d = 0) and ``detected_for_all_d`` if
-    ‖r_f‖₂ − γ δ_d > J_th (the conservative test of the digest C12.6: detected whatever the admissible
+    ‖r_f‖₂ − γ δ_d > J_th (the conservative test: detected whatever the admissible
     d). ``margin`` = ‖r_f‖₂ / J_th. Both tests are monotone in ‖r_f‖₂/γ, which the unified solution
     maximises for every fault signal (‖Q Ḡ_f f‖₂ ≤ ‖Q Ḡ_d‖∞ ‖G_do⁻¹ Ḡ_f f‖₂), so its SDF contains the
     others' (Thm 12.6).

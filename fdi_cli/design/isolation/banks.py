@@ -2,16 +2,16 @@
 
 Methods
 -------
-* ``dos`` — dedicated observer scheme (Sec. 13.5.1, Remark 13.7; Ch. 12–14 digest C13.10).
+* ``dos`` — dedicated observer scheme (Sec. 13.5.1, Remark 13.7).
   Sensor faults: observer i uses only y_i and u, x̂_i' = A x̂_i + B u + L_i(y_i − C_i x̂_i − D_i u),
   r_i = y_i − C_i x̂_i − D_i u, so r_i sees only the sensor fault f_i among the sensor faults
   (signature I). Actuator faults: residual i is decoupled from the other inputs u_j, j ≠ i (treated
   as unknown inputs), so it reacts to f_i only.
-* ``dos-modified`` — the modified DOS of Remark 13.8 (digest C13.10): when only some sensors can fail,
+* ``dos-modified`` — the modified DOS of Remark 13.8: when only some sensors can fail,
   observer i is driven by y_i, the fault-free outputs (option ``fault_free``; default: outputs without a
   declared sensor fault) and u, r_i = F_i(u, y_i, y_{k_f+1}, …, y_m); signature I on the sensors that may
   fail, with the fault-free outputs as extra design freedom (e.g. detectability that a single y_i lacks).
-* ``gos`` — generalised observer scheme (Sec. 13.5.2, eqs. 13.56–13.61; digest C13.11): residual
+* ``gos`` — generalised observer scheme (Sec. 13.5.2, eqs. 13.56–13.61): residual
   group i uses every output except y_i (sensor faults), or is decoupled from u_i only (actuator
   faults); signature 1·1ᵀ − I, single-fault assumption.
 * ``fault-subsets`` — the fault-subset scheme (Sec. 13.1.2, Example 13.1 / Table 13.1): one
@@ -379,7 +379,7 @@ def design_gos(plant, opts: dict) -> DesignResult:
 
 
 def design_dos_modified(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 13.5.1, Remark 13.8 (modified DOS, digest C13.10): when only some sensors can fail,
+    """Ding 2008, Sec. 13.5.1, Remark 13.8 (modified DOS): when only some sensors can fail,
     observer i is driven by y_i, the fault-free outputs and u, r_i = F_i(u, y_i, y_{k_f+1}, …, y_m); the
     fault-free outputs are option ``fault_free`` (default: the outputs without a declared sensor fault)."""
     method = "dos-modified"

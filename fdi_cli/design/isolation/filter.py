@@ -1,13 +1,12 @@
 """Fault isolation filter: perfect fault isolation with a diagonal fault transfer (Ding 2008,
-Sec. 13.3.3, Alg. 13.3 / Thm 13.8, with the sign convention and corrections of the Ch. 12–14 digest
-C13.8; Liu & Si, Thm 13.4–13.5, is the special case F_f = 0; the geometric route Alg. 13.2 is used in
-its full-order equivalent form, digest C13.7).
+Sec. 13.3.3, Alg. 13.3 / Thm 13.8, with the companion-column sign corrected; Liu & Si, Thm 13.4–13.5, is the special case F_f = 0; the geometric route Alg. 13.2 is used in
+its full-order equivalent form).
 
 For the selected faults f_1 … f_kf (k_f ≤ m):
 
 * ρ_i = 0 if F_i ≠ 0, else ρ_i = min{j : C A^{j−1} e_fi ≠ 0}; F_iso = [F_i | C A^{ρ_i−1} e_fi] (13.21),
   which must have full column rank (Lemma 13.1; square and invertible for k_f = m);
-* p_i(s) = Π (s − λ) over ρ_i copies of the requested pole, α_ik = −c_ik (digest: the book's
+* p_i(s) = Π (s − λ) over ρ_i copies of the requested pole, α_ik = −c_ik (corrected: the book's
   companion column sign is wrong; with α = −c, det(sI − G_i) = p_i); option ``gain: dc`` sets
   μ_i = p_i(0), i.e. unit DC gain of r_i/f_i;
 * L = ([e_fi (static) | A^{ρ_i} e_fi − Σ_k α_ik A^k e_fi (dynamic)] − …) F_iso⁺ (13.23–13.24),
@@ -127,7 +126,7 @@ def detectability_indices(A, C, Ef, Ff, rtol: float = 1e-10):
 
 
 def prechecks(plant, faults) -> dict:
-    """Isolation pre-checks, always reported (digest §3.2): rank G_yf = k_f and m ≥ k_f (Thm 13.1/13.2,
+    """Isolation pre-checks, always reported: rank G_yf = k_f and m ≥ k_f (Thm 13.1/13.2,
     Cor. 13.1), PFIUID (Thm 13.3), ρ_i and F_iso (Lemma 13.1), transmission zeros of (A, E_f, C, F_f)
     with their location, and the route conditions (Cor. 13.2 Liu–Si, Thm 13.8 generalised)."""
     from fdi_cli.numerics.linalg import rank_info
@@ -346,8 +345,7 @@ def diagonal_test(plant, gen: SS, faults, npts: int = 200) -> dict:
 
 
 def design_isolation_filter(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 13.3 / Thm 13.8 (generalised fault isolation filter), with the correction in the
-    Ch. 13 digest (C13.8: α_k = −c_k, +α companion column, F_iso⁺ with the inverse), Thm 13.4's free part
+    """Ding 2008, Alg. 13.3 / Thm 13.8 (generalised fault isolation filter), corrected (α_k = −c_k, +α companion column, F_iso⁺ for the printed inverse), Thm 13.4's free part
     for m > k_f, and the stabilising post-filter of eq. (13.43) / Example 13.4; continuous or discrete
     time (the domain-specific pieces as in the module docstring)."""
     faults = selected_faults(plant, opts.get("faults"))

@@ -1,6 +1,5 @@
 """Geometric approach to perfect fault isolation: Ding 2008, Sec. 13.3.2, Theorem 13.7 and Algorithm 13.2,
-with the corrections in the Ch. 12–14 digest C13.7 (index ē_i in Step 2, T_o^{-1} in Step 4, the sign
-convention of C13.8) — implemented in its **full-order equivalent** form.
+corrected (index ē_i in Step 2, T_o^{-1} in Step 4, the companion-column sign of Alg. 13.3) — implemented in its **full-order equivalent** form.
 
 Model (13.9): ẋ = A x + B u + E_f f, y = C x + D u (F_f = 0), k_f = m faults.
 
@@ -11,9 +10,9 @@ Model (13.9): ẋ = A x + B u + E_f f, y = C x + D u (F_f = 0), k_f = m faults.
   T_o (A − L_o C) T_o^{-1} = [Ā₁ Ā₃; 0 Ā₂], T_o E_f = [Ē_f; 0], C T_o^{-1} = [C̄ 0] (V_o = I). eig(Ā₂)
   are the transmission zeros of (A, E_f, C).
 * Steps 2–3 on (Ā₁, Ē_f, C̄): ρ_i, F̄_iso = [C̄ Ā₁^{ρ_i−1} ē_i], L₁ = ([Ā₁^{ρ_i} ē_i] − M) F̄_iso^{-1},
-  V₁ = diag(μ_i) F̄_iso^{-1}, M = [Σ_k α_ki Ā₁^k ē_i], α_k = −c_k of p_i(s) = Π(s − λ) (digest C13.8;
+  V₁ = diag(μ_i) F̄_iso^{-1}, M = [Σ_k α_ki Ā₁^k ē_i], α_k = −c_k of p_i(s) = Π(s − λ) (corrected sign;
   :func:`fdi_cli.design.isolation.filter.isolation_gains` on the subsystem).
-* Step 4, full order (digest C13.7): x̂' = A x̂ + B u + L (y − C x̂ − D u), r = V₁ (y − C x̂ − D u) with
+* Step 4, full order: x̂' = A x̂ + B u + L (y − C x̂ − D u), r = V₁ (y − C x̂ − D u) with
   L = L_o + T_o^{-1} [L₁; 0] V_o = L_o + W₁ L₁. In T_o-coordinates the error is ē₁' = (Ā₁ − L₁C̄) ē₁ + Ā₃ ē₂
   + Ē_f f, ē₂' = Ā₂ ē₂, so r_i = μ_i / p_i(p) f_i once the ē₂ transient (the zeros' modes) has died out.
 
@@ -84,8 +83,8 @@ def _unstable(z, discrete, scale):
 
 
 def design_isolation_geometric(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 13.2 / Thm 13.7 (geometric approach, Sec. 13.3.2), with the correction in the Ch. 12–14
-    digest C13.7, full-order equivalent (see the module docstring)."""
+    """Ding 2008, Alg. 13.2 / Thm 13.7 (geometric approach, Sec. 13.3.2), corrected, in
+    its full-order equivalent (see the module docstring)."""
     from fdi_cli.design.isolation.banks import additive_plant, measured_signatures
     from fdi_cli.design.isolation.filter import (
         _poly_from_poles,
@@ -156,7 +155,7 @@ def design_isolation_geometric(plant, opts: dict) -> DesignResult:
                   f"{c:+.6g}" for c in _poly_from_poles(ps)) for f, u, ps in zip(faults, mu, pole_sets)]}
     notes = [f"full-order FDF with L = L_o + T_o^-1 [L_1; 0] (order n = {n}); dim S_f = {geo['A1'].shape[0]} = Σρ_i, "
              f"the {zeros.size} transmission zeros of (A, E_f, C) are the remaining eigenvalues of A − LC "
-             "(Ding 2008, Thm 13.7; digest C13.7: the printed reduced-order filter does not decouple u)"]
+             "(Ding 2008, Thm 13.7; full order because the reduced-order filter of Alg. 13.2 as printed does not decouple u)"]
     warnings = []
     others = [f.name for f in pa.faults if f.name not in want]
     if others:

@@ -1,11 +1,11 @@
-"""More fault isolation schemes of Ding 2008, Ch. 13 (Ch. 12–14 digest C13.4 and C13.9).
+"""More fault isolation schemes of Ding 2008, Ch. 13.
 
 Methods
 -------
 * ``isolation-parity`` — the algebraic (parity-space) approach of Sec. 13.4 (Thm 13.9, Alg. 13.4):
   a bank of k_f minimum-order residual generators, generator i built from a parity vector v^i with
   v^i [H_o,s_i  H^i_f,s_i] = 0 and v^i H̄^i_f,s_i ≠ 0 (the parity condition v H_o,s = 0 that the
-  printed algorithm omits is imposed, digest C13.9 / §5 lines 14191, 14205), i.e. r^i is decoupled
+  printed algorithm omits is imposed), i.e. r^i is decoupled
   from every selected fault except f_i (and from d, when possible) and sensitive to f_i. The
   smallest order s_i is taken (Alg. 6.15 in spirit: on a balanced, time-scaled copy of the plant),
   and each vector is realised recursively as a diagnostic observer (Step 2b/3, Thm 5.12 mapping
@@ -13,7 +13,7 @@ Methods
   Signature table: I (plus whatever unselected faults do, measured).
 * ``isolation-freq`` — the frequency-domain approach of Sec. 13.2 (Alg. 13.1, with Alg. 6.3): R(p)
   with R M̂_u G_yf = diag(t_i) on the FDF residual (gain L), r = R(p)(y − ŷ). Alg. 6.3's row interchanges
-  give k_f pivot rows Π; the division-free Gauss–Jordan elimination on S = Π N̂_f (digest C13.4) ends at
+  give k_f pivot rows Π; the division-free Gauss–Jordan elimination on S = Π N̂_f ends at
   the adjugate of S times one scalar factor per row, which is removed: R = φ adj(S) Π, computed exactly
   from values on the unit circle (see :func:`freq_postfilter`). The book's transfer-function arithmetic
   with a minreal after every step (Remark 13.2) is not used: its realisations grow to hundreds of states
@@ -242,7 +242,7 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
     Alg. 6.3's row interchanges pick k_f pivot rows Π (S = Π N̂_f square, det S ≢ 0). The division-free
     Gauss–Jordan elimination of S ends at W S = diag(t_i) with W = diag(t_i / det S) adj(S): every row is the
     adjugate row times a scalar factor (the product of the earlier pivots, which the book's division-free
-    back substitution — digest C13.4 — accumulates and which makes the order grow, Remark 13.2). Removing
+    back substitution accumulates and which makes the order grow, Remark 13.2). Removing
     it, R_i = φ_i adj(S)_i Π, t_i = φ_i det S. adj(S) = Q(p)/a(p), a = det(pI − Ao), Q the Rosenbrock
     cofactors (:func:`_rosenbrock_cofactors`, degree δ_i ≤ n in row i); the free scalar unit
     φ_i = a/d_i ∈ RH∞ with d_i = (p + β)^δ_i (continuous) or z^δ_i (discrete) makes R_i = Q_i/d_i an FIR
@@ -295,7 +295,7 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
 def design_isolation_freq(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 13.2, Alg. 13.1 (with Alg. 6.3): R(p) with R M̂_u G_yf = diag(t_i), computed as the
     division-free Gauss–Jordan result on the pivot rows with its scalar row factors removed (R = φ adj(S) Π,
-    see :func:`freq_postfilter`; digest C13.4)."""
+    see :func:`freq_postfilter`)."""
     from fdi_cli.design.isolation.filter import diagonal_test
     from fdi_cli.design.observer_parity.fdf import placed_or_riccati_gain
     from fdi_cli.numerics.statespace import series

@@ -8,7 +8,7 @@ companion matrix G = [G_o g], the diagnostic observer
 with T (rows t_i = Σ_{j=i}^{s} v_{s,j} C A^{j−i}), L (row i = −v_{s,i−1} − g_i v_{s,s}),
 H = T B − L D, w = [0 … 0 1], v = v_{s,s}, q = v_{s,s} D solves the Luenberger equations
 T A − G T = L C, v C − w T = 0. With g = 0 it is the s-step dead-beat observer whose residual equals
-the parity residual v_s (y_s − H_{u,s} u_s) exactly (Ding 2008, eq. 5.104–5.105, Ch. 5 digest §5.L).
+the parity residual v_s (y_s − H_{u,s} u_s) exactly (Ding 2008, eq. 5.104–5.105).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ class DiagnosticObserver:
 
 
 def companion_last_column(poles: np.ndarray) -> np.ndarray:
-    """g with det(pI − [G_o g]) = Π (p − λ_i): g_i = −c_{i−1} (Ch. 5 digest §0)."""
+    """g with det(pI − [G_o g]) = Π (p − λ_i): g_i = −c_{i−1}."""
     c = np.real_if_close(np.poly(poles))  # [1, c_{s-1}, ..., c_0]
     c = np.real(c)
     return -c[::-1][:-1].astype(float)
@@ -71,7 +71,7 @@ def do_from_parity_vector(A, B, C, D, v_s: np.ndarray, g: np.ndarray) -> Diagnos
 
 
 def luenberger_residuals(A, C, obs: DiagnosticObserver) -> dict[str, float]:
-    """Relative residuals ‖TA − GT − LC‖ and ‖vC − wT‖ (verification, Ch. 5 digest §5.G)."""
+    """Relative residuals ‖TA − GT − LC‖ and ‖vC − wT‖ (verification)."""
     scale = max(np.linalg.norm(obs.T @ A), np.linalg.norm(obs.L @ C), np.linalg.norm(obs.T), 1e-300)
     r1 = np.linalg.norm(obs.T @ A - obs.G @ obs.T - obs.L @ C) / scale
     scale2 = max(np.linalg.norm(obs.v @ C), np.linalg.norm(obs.T), 1e-300)
@@ -84,7 +84,7 @@ def luenberger_residuals(A, C, obs: DiagnosticObserver) -> dict[str, float]:
 # `parity` (Ding 2008, Alg. 5.1 / Thm 5.7 = Thm 5.12, Alg. 6.12, Alg. 6.13).
 #
 # All rank and null-space work is done on the balanced, time-scaled, output-normalised problem
-# Â = T_b⁻¹ A T_b / α, Ê = T_b⁻¹ E / α, Ĉ = S C T_b (Ch. 5–6 digest 5.G pitfalls: EHSA needs it).
+# Â = T_b⁻¹ A T_b / α, Ê = T_b⁻¹ E / α, Ĉ = S C T_b (stiff plants such as EHSA need it).
 # A scaled parity vector v̂ maps back by v_{s,i} = α^{−i} v̂_{s,i} S, and the observer matrix T by
 # t_i = α^{−i} t̂_i T_b⁻¹ with t̂_i = Σ_{j≥i} v̂_{s,j} Ĉ Â^{j−i}: the powers of A are only ever
 # formed for the scaled matrix, so T is accurate entry by entry even when A spans 1e-7 .. 5e12.
@@ -115,7 +115,7 @@ class ScaledParityProblem:
         return int(self.basis.shape[0])
 
     def unscale(self, vhat: np.ndarray) -> np.ndarray:
-        """v_{s,i} = α^{−i} v̂_{s,i} S (Ch. 5–6 digest 5.G)."""
+        """v_{s,i} = α^{−i} v̂_{s,i} S."""
         v = np.array(vhat, dtype=float).reshape(self.s + 1, self.m)
         for i in range(self.s + 1):
             v[i] = v[i] * self.alpha ** (-i) * self.out
@@ -180,7 +180,7 @@ def scaled_parity_problem(A, B, C, s: int, Ed=None, Fd=None, faults=(), rtol: fl
     """Build the scaled parity problem of order s and the basis of {v̂ : v̂ [Ĥ_o Ĥ_d] = 0}.
 
     Ding 2008, eq. (5.70) (no E_d) and eq. (6.83) / Alg. 6.12 Step 1 (with E_d); scaling as in the
-    Ch. 5–6 digest 5.G. ``faults`` is a sequence of (E_i, F_i) pairs whose parity matrices H_f,s
+    balanced and time-scaled. ``faults`` is a sequence of (E_i, F_i) pairs whose parity matrices H_f,s
     are kept for the sensitivity checks.
     """
     from fdi_cli.numerics.linalg import left_null_space, rank_info
@@ -258,11 +258,11 @@ def select_parity_vectors(prob: ScaledParityProblem, selection: str = "auto", in
                           weights=None, want=None, seed: int = 0) -> tuple[np.ndarray, dict]:
     """Rows of combination weights W (k × dim) choosing parity vectors v̂ = W N̂ from the basis.
 
-    Ding 2008 leaves the choice of v_s free in Ch. 5–6 (Ch. 5–6 digest 5.I and §3.2):
+    Ding 2008 leaves the choice of v_s free in Ch. 5–6:
 
     * ``auto`` — one vector, the combination that maximises the (equally weighted, normalised)
       sensitivity to every fault and the weight of the last block v_{s,s} (needed for a full-order
-      observer, digest 5.G pitfall), perturbed until every fault in ``want`` is seen;
+      observer), perturbed until every fault in ``want`` is seen;
     * ``max_vss`` — maximise ‖v̂_{s,s}‖; ``first`` — the first basis vector; ``all`` — every basis
       vector (a residual vector); ``index`` — basis vector k; ``weights`` — a given combination.
     """
@@ -384,7 +384,7 @@ def do_from_scaled_vector(prob: ScaledParityProblem, A, B, C, D, vhat: np.ndarra
 def scaled_luenberger_residual(prob: ScaledParityProblem, A, C, obs: DiagnosticObserver,
                                floor: float = 0.0) -> float:
     """‖TA − GT − LC‖ mapped to the scaled coordinates (row i · α^i, columns · T_b, / α) and taken
-    relative to the largest of the three mapped terms (Ch. 5–6 digest 5.G: verify relative to the
+    relative to the largest of the three mapped terms (verified relative to the
     data scale), or to ``floor`` (the norm of the scaled parity vector: T and L may both vanish for
     static relations when m > n). Equals the plain relative residual for well-scaled plants."""
     s = obs.T.shape[0]

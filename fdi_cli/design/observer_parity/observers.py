@@ -3,18 +3,18 @@
 Methods
 -------
 * ``do`` — diagnostic observer of any order s ≥ σ_min from a parity vector (Ding 2008, Alg. 5.1 /
-  Thm 5.7 = Thm 5.12; Ch. 5–6 digest 5.G, 5.L), continuous or discrete, poles assigned through the
-  companion column g (g_i = −c_{i−1}, digest §0). Stiff plants are handled by the time-scaled
-  parity problem (digest 5.G pitfalls).
+  Thm 5.7 = Thm 5.12), continuous or discrete, poles assigned through the
+  companion column g (g_i = −c_{i−1}). Stiff plants are handled by the time-scaled
+  parity problem.
 * ``do-gefang`` — Ge & Fang's algebraic solution with user G and X (Ding 2008, Thm 5.8 / Alg. 5.2,
-  with the truncated (5.75) restored as in the Ch. 5 digest §0 item 11).
+  with the truncated (5.75) restored: V = W T Cᵀ(CCᵀ)⁻¹, W T C_Nᵀ = 0).
 
 Conversion functions (Ding 2008, Sec. 5.7)
 ------------------------------------------
 * :func:`parity_to_do` (Thm 5.12) and :func:`do_to_parity` (Thm 5.13);
 * :func:`do_to_fdf` (Thm 5.14 for s ≤ n: FDF + constant post-filter; Thm 5.15 / general form for
   s > n: FDF + dynamic post-filter R(p) = v + w (pI − G)⁻¹ (T L_f − L));
-* :func:`fdf_to_do` (eqs. 5.131–5.134, with the sign of Q repaired as in the digest §0 item 5).
+* :func:`fdf_to_do` (eqs. 5.131–5.134; corrected: Q = D_r D (the book prints Q = −D_r D)).
 
 The shared driver :func:`parity_observer_design` also serves ``uido``, ``uido-minorder`` and
 ``ui-parity`` (Alg. 6.12 / 6.13): it differs only in whether E_d is decoupled and whether the plant is
@@ -130,7 +130,7 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     """Diagnostic observer(s) from (decoupled) parity vectors.
 
     Ding 2008, Alg. 5.1 (``decouple=False``) and Alg. 6.12 (``decouple=True``): solve
-    v_s [H_o,s H_d,s] = 0 with v_s H_f,s ≠ 0 on the scaled problem (Ch. 5–6 digest 5.G, 6.K), pick
+    v_s [H_o,s H_d,s] = 0 with v_s H_f,s ≠ 0 on the scaled problem, pick
     v_s, and realise it by Thm 5.7 (T, L, H, v, w, q); g from the requested poles. ``sampled`` (Alg.
     6.13 / Sec. 5.6) discretises a continuous plant with ``plant.ts`` first.
 
@@ -205,8 +205,8 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
             raise MethodNotApplicable(method, f"no parity vector of order {s} with v_s[H_o,s H_d,s] = 0 "
                                       "(Ding 2008, eq. 6.83); increase the order or use order: min")
     else:
-        # the predicate is monotone in s ([0, v_s] works at s+1, Ch. 6 digest 6.D), so search by
-        # doubling and bisection; the bound is max(σ_min + σ_max, n): the Thm 6.3 bound of the digest
+        # the predicate is monotone in s ([0, v_s] works at s+1), so search by
+        # doubling and bisection; the bound is max(σ_min + σ_max, n): the bound σ_min + σ_max read from Thm 6.3
         # is too small when m − k_d is small (a generic left annihilator of G_yd has degree up to n)
         if order == "min" and not decouple:
             top = max(smin, 1)
@@ -332,7 +332,7 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     vss = [float(np.linalg.norm(v[-p.m:]) / np.linalg.norm(v)) for v in vectors]
     if min(vss) < 1e-8:
         warnings.append("v_s,s ≈ 0 for a chosen parity vector: its observer is of lower effective order "
-                        "(Ch. 5–6 digest 5.G pitfall)")
+                        "(Thm 5.7 needs v_s,s ≠ 0; option selection: max_vss)")
     if order == "auto" and not isinstance(order, int):
         notes.append(f"order auto: s = {s}")
     names = tuple(f"r{i + 1}" for i in range(len(systems)))
@@ -419,7 +419,7 @@ def gefang_solution(A, C, G, X):
 
 
 def design_do_gefang(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thm 5.8 / Alg. 5.2 (Ge & Fang), with (5.75) as restored in the Ch. 5 digest §0 item 11:
+    """Ding 2008, Thm 5.8 / Alg. 5.2 (Ge & Fang), with the truncated (5.75) restored:
     V = W T Cᵀ (CCᵀ)⁻¹, W T C_Nᵀ = 0; H = TB − LD, Q = VD; r = V y − W z − Q u."""
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.linalg import left_null_space, null_space, rank_info
@@ -535,7 +535,7 @@ def do_to_fdf(A, B, C, D, obs: DiagnosticObserver, discrete: bool = False, Lf=No
 
 def fdf_to_do(A, B, C, D, Lf, Ar, Br, Cr, Dr) -> dict:
     """FDF (gain L_f) + post-filter R = D_r + C_r (pI − A_r)⁻¹ B_r as one DO (Ding 2008, eqs.
-    5.131–5.134, Q = D_r D with the sign repaired, Ch. 5 digest §0 item 5):
+    5.131–5.134, Q = D_r D with the sign repaired):
 
         G = [A − L_f C, 0; B_r C, A_r],  L = [L_f; −B_r],  H = [B − L_f D; B_r D],
         W = [D_r C, C_r],  V = D_r,  Q = D_r D,  T = [I; 0];   r = V y − W z − Q u.

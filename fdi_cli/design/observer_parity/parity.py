@@ -72,7 +72,7 @@ def design_parity(plant, opts: dict) -> DesignResult:
     from fdi_cli.numerics.parity import markov_toeplitz, observability_matrix, parity_space
 
     if any(opts.get(k) is not None for k in ("selection", "index", "weights", "normalize")):
-        # parity-vector selection (Ch. 5–6 digest §3.2) through the scaled parity/DO driver of
+        # parity-vector selection through the scaled parity/DO driver of
         # observers.py (Alg. 5.1 / Thm 5.12 realisation, dead-beat unless poles are given)
         from fdi_cli.design.observer_parity.observers import parity_observer_design
 

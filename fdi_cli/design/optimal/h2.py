@@ -4,10 +4,10 @@
   λ_max(ω) the largest generalised eigenvalue of (Ḡ_fḠ_f*, Ḡ_dḠ_d*)(jω) (7.159); R_opt = q_b v_max with
   an (ideal) band-pass q_b at ω_opt (7.160). The optimum is approached by a realisable narrow band-pass
   (second-order resonator, or first-order low-pass at ω_opt = 0) matching v_max at ω_opt — the
-  realisation is **not in the book** (digest [H1]). J_opt is reported as the *squared* ratio λ_max
+  realisation is **not in the book**. J_opt is reported as the *squared* ratio λ_max
   (as printed in Ex. 7.3) and as the ratio λ_max^{1/2}.
 * ``h2-observer`` — H2-optimal observer gain, Thm 7.9 ((7.194)–(7.198), with the typo (7.198)
-  E_f, F_f → E_d, F_d corrected, digest App. A); F_dF_dᵀ ≠ I is handled by the normalisation
+  E_f, F_f → E_d, F_d corrected); F_dF_dᵀ ≠ I is handled by the normalisation
   V = (F_dF_dᵀ)^{−1/2} of Remark 7.8.
 """
 
@@ -91,7 +91,7 @@ def bandpass(v: np.ndarray, w0: float, plant, bandwidth: float, wref: float) -> 
 
 
 def design_h2h2(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thm 7.7 / Cor. 7.4 (H2/H2), frequency sweep with local refinement (digest [H1])."""
+    """Ding 2008, Thm 7.7 / Cor. 7.4 (H2/H2), frequency sweep with local refinement."""
     from scipy.optimize import minimize_scalar
 
     from fdi_cli.numerics.norms import frequency_grid

@@ -1,4 +1,4 @@
-"""H∞ optimal fault identification (Ding 2008, Sec. 7.6, OFIP (7.152)–(7.155); Ch. 7 digest [F1]).
+"""H∞ optimal fault identification (Ding 2008, Sec. 7.6, OFIP (7.152)–(7.155)).
 
 Design form (7.156): r = R(p)(M̂_u y − N̂_u u) = R(Ḡ_d d + Ḡ_f f) with the LCF of an FDF with the plain
 ``fdf`` gain L₀ (Ḡ_d = N̂_d, Ḡ_f = N̂_f), R ∈ RH∞ of full order n. The reference-model form of the OFIP,
@@ -192,7 +192,7 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
                            estimates=est)
     notes = ["r estimates W f: R minimises ‖[W − RḠ_f, RḠ_d]‖∞ (Ding 2008, Sec. 7.6, reference-model form)"
              if gamma is None else "R minimises ‖W − RḠ_f‖∞ s.t. ‖RḠ_d‖∞ < γ (7.152), common Lyapunov matrix "
-             "(conservative)", "full-order H∞ filter LMI with P = [[Y, Q], [Q, Q]] [not in book]"]
+             "(conservative)", "full-order H∞ filter LMI with P = [[Y, Q], [Q, Q]] (not in the book)"]
     return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
 
 

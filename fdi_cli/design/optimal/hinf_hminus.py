@@ -2,7 +2,7 @@
 
 The observer is the CIOF of the *fault* model: with the stabilising solution of the filter Riccati
 equation of (E_f, F_f) (CT (7.268), DT (7.269) with the corrected gain L₀ = (AXCᵀ + E_fF_fᵀ)(F_fF_fᵀ +
-CXCᵀ)⁻¹, digest App. A), V̄ N̂_f is co-inner, so every singular value of V₀N̂_f = αV̄N̂_f equals α on
+CXCᵀ)⁻¹), V̄ N̂_f is co-inner, so every singular value of V₀N̂_f = αV̄N̂_f equals α on
 the whole axis: ‖V₀N̂_f‖_− = ‖V₀N̂_f‖∞ = α. Robustness enters only through α (7.279)/(7.280):
 0 < α < γ/‖V̄N̂_{d,0}‖∞ gives ‖V₀N̂_d‖∞ < γ, and the ratio ‖V₀N̂_f‖_−/‖V₀N̂_d‖∞ = 1/‖V̄N̂_{d,0}‖∞ is
 independent of α (Remark 7.13, with VF_f in place of the printed VF_d).

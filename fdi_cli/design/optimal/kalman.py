@@ -1,5 +1,5 @@
 """Kalman-filter residual generator (Ding 2008, Sec. 7.2, Alg. 7.1 and eqs. 7.70–7.75, with the
-roles of X and Y corrected as in the Ch. 7 digest [K1]).
+roles of X and Y corrected: (7.70) uses Y, not X).
 
 Discrete model x(k+1) = A x + B u + E_η η,  y = C x + D u + ν,  E[ηηᵀ] = Σ_η, E[ννᵀ] = Σ_ν > 0
 (continuous plants are sampled with ``plant.ts``; the plant's process noise (B_w, Q_w) is held over
@@ -69,8 +69,7 @@ def steady_state_kalman(A, C, Q, R) -> dict:
 
 
 def time_varying_gains(A, C, Q, R, P0, horizon: int | None = None, tol: float = 1e-12) -> dict:
-    """Alg. 7.1 covariance recursion from P(0|0) = P_o: P(k|k−1), L(k), Σ_r(k) (Joseph-form update,
-    Ch. 7 digest [K1] implementation note). Stops after ``horizon`` steps or when P(k|k−1) settles."""
+    """Alg. 7.1 covariance recursion from P(0|0) = P_o: P(k|k−1), L(k), Σ_r(k) (Joseph-form update). Stops after ``horizon`` steps or when P(k|k−1) settles."""
     n = A.shape[0]
     P = np.asarray(P0, float)
     Ls, Srs, Ps = [], [], []

@@ -1,4 +1,4 @@
-"""LMI trade-off designs of the FDF gain L (Ding 2008, Sec. 7.9.3–7.9.4; Ch. 7 digest [L4], [L5]).
+"""LMI trade-off designs of the FDF gain L (Ding 2008, Sec. 7.9.3–7.9.4).
 
 FDF r = y − ŷ (V = I, (7.190)–(7.192)): N̂_d = F_d + C(pI − A + LC)⁻¹(E_d − LF_d), N̂_f likewise.
 
@@ -6,13 +6,13 @@ FDF r = y − ŷ (V = I, (7.190)–(7.192)): N̂_d = F_d + C(pI − A + LC)⁻¹
 * ``h2-to-hminus`` — (7.244)–(7.246), NMI (7.257): maximise ‖N̂_f‖_− s.t.
   ‖C(pI − A + LC)⁻¹(E_d − LF_d)‖₂ < γ (the dynamic part, Remark 7.7).
 
-Both NMIs are bilinear in (L, multipliers). They are solved by the alternating LMI scheme the digest
-recommends ([L5] (iii), [L4] Remark 7.12 "solve iteratively"):
+Both NMIs are bilinear in (L, multipliers). They are solved by alternating LMIs
+(Remark 7.12, "solve iteratively"):
 
 1. L fixed → LMIs in the multipliers: the robustness multiplier (BRL (7.264) resp. the H2 Gramian bound
    A_LᵀP + PA_L + CᵀC ≺ 0, [[Q, B_LᵀP], [PB_L, P]] ≻ 0, tr Q < γ² of (7.257), written for the full L
    instead of L₂ + ΔL — the same set) at maximal slack, and the H− multiplier X (sign-indefinite) of
-   Thm 7.13 maximising g = γ₁², in the corrected Schur form (F_fᵀF_f − g I, digest App. A);
+   Thm 7.13 maximising g = γ₁², in the corrected Schur form (F_fᵀF_f − g I);
 2. multipliers fixed → an LMI in (L, g): every block is affine in L for fixed multipliers (CT). For a
    surjective N̂_f (k_f > m, Thm 7.13 case II) the term (E_f − LF_f)(E_f − LF_f)ᵀ is replaced by its
    linearisation at the current L, a lower bound (convex–concave step), so the step stays certified.
@@ -21,11 +21,11 @@ Step 2 keeps the current L feasible, so the certified g never decreases. The ret
 (including the start) with the best *swept* H−/robustness trade-off; its indices are re-certified by the
 LMIs of :mod:`fdi_cli.numerics.hminus` (H− by Thm 7.13, H∞ by the BRL Lemma 7.8) and by frequency sweeps.
 The default start is the plain ``fdf`` gain (Riccati with identity weights), so the result is never
-worse than it; the digest also allows the unified solution or Alg. 7.8 as start (``start``).
+worse than it; the unified solution or Alg. 7.8 as start (``start``).
 Local optima only (the book: "requires advanced nonlinear optimisation"). Continuous time only: the DT
 forms (7.258)/(7.265)/(7.267) are not delivered.
 
-* ``h2-to-h2`` — Thm 7.10 / Algs 7.6–7.7 (CT and DT) in the digest's workable formulation (b): the printed
+* ``h2-to-h2`` — Thm 7.10 / Algs 7.6–7.7 (CT and DT) in a workable formulation (not in the book): the printed
   LMI problem is unbounded, so ΔL = L − L₂ is optimised directly with exact Lyapunov H2 costs.
 """
 
@@ -54,7 +54,7 @@ MULT_BOUND = 1e6
 def hminus_defect(plant, method: str) -> str | None:
     """CT only; faults and disturbances declared; (C, A) detectable; F_f of full column (k_f ≤ m,
     Thm 7.13 I) / row (k_f > m, II) rank and no invariant zero of (A, E_f, C, F_f) on the jω axis
-    (else ‖N̂_f‖_− = 0 for every L and the strict LMIs are infeasible, digest [L3])."""
+    (else ‖N̂_f‖_− = 0 for every L and the strict LMIs are infeasible)."""
     from fdi_cli.design.observer_parity.fdf import detectability_defect
     from fdi_cli.numerics.hminus import feedthrough_rank_condition
     from fdi_cli.numerics.zeros import invariant_zeros
@@ -380,7 +380,7 @@ def design_tradeoff(plant, opts: dict, method: str, kind: str) -> DesignResult:
     names = tuple(f"r{i + 1}" for i in range(plant.m))
     rg = ResidualGenerator(gen, method, opts, names, {"L": L, "V": V})
     sec = "(7.264)/(7.266)" if kind == "hinf" else "(7.257)"
-    notes = [f"alternating LMIs for the NMI {sec} (Ding 2008, Sec. 7.9; digest {'[L5]' if kind == 'hinf' else '[L4]'}): "
+    notes = [f"alternating LMIs for the NMI {sec} (Ding 2008, Sec. {'7.9.4' if kind == 'hinf' else '7.9.3'}): "
              "local optimum; the best iterate over the starts " + ", ".join(n for n, _ in starts) + " is returned",
              "indices are re-certified by the H− LMI (Thm 7.13)" + (" and the BRL (Lemma 7.8)" if kind == "hinf" else "")
              + " and by frequency sweeps"]
@@ -391,13 +391,13 @@ def design_tradeoff(plant, opts: dict, method: str, kind: str) -> DesignResult:
 
 
 def design_hinf_to_hminus_lmi(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 7.9.4, (7.259)–(7.261) with the NMI (7.264)/(7.266), alternating LMIs (digest [L5])."""
+    """Ding 2008, Sec. 7.9.4, (7.259)–(7.261) with the NMI (7.264)/(7.266), alternating LMIs."""
     return design_tradeoff(plant, opts, "hinf-to-hminus-lmi", "hinf")
 
 
 def design_h2_to_hminus(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 7.9.3, (7.244)–(7.246) with the NMI (7.257) (corrected (1,1) block F_fᵀF_f − γ₂²I,
-    digest App. A), alternating LMIs (Remark 7.12, digest [L4])."""
+    corrected), alternating LMIs (Remark 7.12)."""
     return design_tradeoff(plant, opts, "h2-to-hminus", "h2")
 
 
@@ -432,7 +432,7 @@ METHODS = [
 
 
 # ---------------------------------------------------------------------------------------------
-# h2-to-h2 (Thm 7.10 in the digest's workable formulation (b))
+# h2-to-h2 (Thm 7.10 with ΔL optimised directly, not in the book)
 # ---------------------------------------------------------------------------------------------
 def _h2_dyn_sq(A, B, C, discrete: bool) -> float:
     """‖C(pI − A)⁻¹B‖₂² = tr(BᵀW_oB), W_o the observability Gramian (∞ if A is not stable)."""
@@ -456,7 +456,7 @@ def _h2h2_defect(plant) -> str | None:
 
 def design_h2_to_h2(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 7.9.1, Thm 7.10 / Alg. 7.6 (CT), 7.7 (DT), in the workable formulation (b) of the
-    Ch. 7 digest [L2]: the printed LMI problem (7.213)–(7.218) is unbounded (W only bounds the Gramian), so
+    The printed LMI problem (7.213)–(7.218) is unbounded (W only bounds the Gramian), so
     ΔL = L − L₂ is optimised directly (scipy SLSQP from ΔL = 0) with the *exact* H2 costs from Lyapunov
     equations: maximise ‖C(pI − A_L)⁻¹(E_f − LF_f)‖₂ s.t. ‖C(pI − A_L)⁻¹(E_d − LF_d)‖₂ ≤ γ, A_L = A − LC
     stable (the split (7.199) with γ₁ = γ² − tr(CXCᵀ) is this constraint when F_dF_dᵀ = I)."""
@@ -524,8 +524,8 @@ def design_h2_to_h2(plant, opts: dict) -> DesignResult:
               "split_7_199_residual": (hd ** 2 - h2min ** 2 - _h2_dyn_sq(AL, x.reshape(n, m), C, dt))
               if np.allclose(plant.Fd @ plant.Fd.T, np.eye(m)) else None}
     rg = ResidualGenerator(gen, method, opts, tuple(f"r{i + 1}" for i in range(m)), {"L": L, "V": V, "dL": x.reshape(n, m)})
-    notes = ["the printed LMIs of Thm 7.10 are unbounded (digest [L2]); ΔL is optimised with the exact H2 costs "
-             "(digest formulation (b), [not in book]); local optimum from ΔL = 0 (L = L₂ of Thm 7.9)",
+    notes = ["the LMIs of Thm 7.10 as printed are unbounded (W only bounds the Gramian and can be inflated); ΔL is "
+             "optimised directly with the exact H2 costs from Lyapunov equations (not in the book); local optimum from ΔL = 0 (L = L₂ of Thm 7.9)",
              "H2 costs are those of the dynamic parts C(pI − A + LC)⁻¹(· − L·) (Remark 7.7)"]
     return DesignResult(rg, checks=checks, notes=notes)
 

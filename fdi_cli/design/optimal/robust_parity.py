@@ -1,12 +1,12 @@
 """Robust parity relations (Ding 2008, Sec. 7.3.2 and 7.5): optimal parity matrices/vectors,
 choice of the parity order, and approximate decoupling by truncating H_{d,s}.
 
-Common core (digest [PS1]–[PS7]): Q_base,s an orthonormal row basis of the parity space
+Common core: Q_base,s an orthonormal row basis of the parity space
 (Q H_{o,s} = 0), H̄_{d,s} = Q H_{d,s}, H̄_{f,s} = Q H_{f,s}, SVD H̄_{d,s} = U [S 0] Vᵀ (assumption
 rank H̄_{d,s} = α: perfect decoupling unsolvable). ``parity-opt`` returns V̄_s = S⁻¹Uᵀ (Thms 7.1,
 7.3, 7.4: optimal for every σ_i(V̄H̄_f)/‖V̄H̄_d‖₂ at once), normalised by ‖S⁻¹Uᵀ‖ for the difference
-index (Thm 7.5, Def. 7.1), or the optimal parity *vectors* of §7.5.5 in the corrected reading of the
-Ch. 7 digest [PS6] ((7.149)–(7.151) are garbled; (7.150) uses MMᵀ, not MᵀM; (7.123) has H̄_f).
+index (Thm 7.5, Def. 7.1), or the optimal parity *vectors* of §7.5.5 in a corrected reading
+((7.149)–(7.151) are garbled; (7.150) uses MMᵀ, not MᵀM; (7.123) has H̄_f).
 
 Parity relations are realised as dead-beat (or given-pole) diagnostic observers (Thm 5.12), one per
 row, so the generator is one discrete state space; continuous plants are ZOH-discretised with ts.
@@ -75,7 +75,7 @@ def choose_order(plant_d, order, method: str) -> int:
 
 
 def decoupling_defect(data: dict) -> str | None:
-    """PUIDP test (digest §3.2): rank H̄_{d,s} < α means a perfectly decoupled residual exists."""
+    """PUIDP test: rank H̄_{d,s} < α means a perfectly decoupled residual exists."""
     from fdi_cli.numerics.linalg import rank_info
 
     Hb = data["Hd_bar"]
@@ -145,8 +145,8 @@ OPT_OPTIONS = Map({
 
 
 def design_parity_opt(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thms 7.1–7.5, Alg. 7.4 and §7.5.5 (vector forms in the corrected reading of the Ch. 7
-    digest [PS6]); realised by Thm 5.12."""
+    """Ding 2008, Thms 7.1–7.5, Alg. 7.4 and §7.5.5 (vector forms in the corrected reading of
+    (7.149)–(7.151)); realised by Thm 5.12."""
     pd = discrete_plant(plant, "parity-opt")
     s = choose_order(pd, opts.get("order", "auto"), "parity-opt")
     data = parity_data(pd, s, "parity-opt")
@@ -285,7 +285,7 @@ APPROX_OPTIONS = Map({
 
 def design_ud_approx_parity(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 7.3: truncate the SVD of H_{d,s} to rank α − 1, decouple the approximation
-    (w Q Ĥ_{d,s} = 0) and use v_s = w Q. Errors use the corrected Frobenius formula (digest App. A)."""
+    (w Q Ĥ_{d,s} = 0) and use v_s = w Q. Errors use the corrected Frobenius formula."""
     pd = discrete_plant(plant, "ud-approx-parity")
     s = choose_order(pd, opts.get("order", "auto"), "ud-approx-parity")
     data = parity_data(pd, s, "ud-approx-parity")

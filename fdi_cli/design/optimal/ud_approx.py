@@ -1,15 +1,15 @@
 """Approximate unknown-input decoupling by a low-rank approximation of the distribution matrices
-(Ding 2008, Sec. 7.3.1, Alg. 7.2; Ch. 7 digest [AP1], [AP3]).
+(Ding 2008, Sec. 7.3.1, Alg. 7.2).
 
 ``ud-approx-matrix``: when the PUIDP is unsolvable (rank [E_d; F_d] ≥ m), replace [E_d; F_d] by its
 Eckart–Young truncation (7.80)–(7.83)
 
     [E_d; F_d] = U Σ Vᵀ,   [Ê_d; F̂_d] = U diag(σ₁, …, σ_r, 0, …, 0) Vᵀ,   r = m − 1 by default
 
-(the printed condition (7.78) "rank = k_d < m" means rank ≤ m − 1, digest App. A), and design an exact
+(the printed condition (7.78) "rank = k_d < m" means rank ≤ m − 1), and design an exact
 decoupling residual generator for the approximated model with the numerical UIDO of Ch. 6
 (:func:`fdi_cli.design.decoupling.uio.design_uido`, Alg. 6.12). The approximation errors are ‖Δ‖₂ = σ_{r+1} and
-‖Δ‖_F = (Σ_{i>r} σ_i²)^{1/2} (the book prints Σσ_i, digest App. A); the SVD truncation is optimal in both
+‖Δ‖_F = (Σ_{i>r} σ_i²)^{1/2} (the book prints Σσ_i); the SVD truncation is optimal in both
 norms, so the ``norm`` option only selects the error that is reported.
 
 With the approximation decoupled, the true disturbance acts through the error model only (7.89)–(7.91):

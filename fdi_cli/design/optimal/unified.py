@@ -1,15 +1,15 @@
 """The unified solution (Ding 2008, Sec. 7.10, Thms 7.15–7.18) and its regularised general form
-(Sec. 7.11, with the regularisation of the Ch. 7 digest [U5]).
+(Sec. 7.11, regularised by F_d → [F_d, δI], E_d → [E_d, 0]).
 
 ``unified``: FDF with L_opt, V_opt from the filter Riccati equation of the disturbance model
 (E_d, F_d); V_opt N̂_d is co-inner, so ‖V N̂_d‖∞ = 1 and every H_i/H∞ index
 J_{i,ω} = σ_i(R Ḡ_f(jω))/‖R Ḡ_d‖∞ (7.282) attains its supremum σ_i(V_opt N̂_f(jω)) simultaneously
-(Thm 7.15, (7.295)). CT: Thm 7.16 (7.293)–(7.294); DT: Thm 7.18 in the explicit form of digest [U3]
-(the printed optimality statement has ‖VN̂_f‖∞ in the denominator — it is ‖VN̂_d‖∞, digest App. A).
+(Thm 7.15, (7.295)). CT: Thm 7.16 (7.293)–(7.294); DT: Thm 7.18 in explicit form
+(the printed optimality statement has ‖VN̂_f‖∞ in the denominator — it is ‖VN̂_d‖∞).
 
 ``unified-general``: when (7.292) fails (rank F_d < m: zeros at ∞; zeros on the jω axis; k_d < m or
 rank G_d < m), the disturbance is augmented by δ-weighted fictitious sensor noise,
-E_d,e = [E_d, 0], F_d,e = [F_d, δ I_m] (digest [U5], "practical regularized implementation", not in
+E_d,e = [E_d, 0], F_d,e = [F_d, δ I_m] ("practical regularized implementation", not in
 the book), and the standard solution applied; directions/frequencies where d is blind get gain
 ≈ 1/δ, the effect of (7.306) with one parameter. **J_∞ ≈ 1/δ is then set by the user's δ.**
 """
@@ -79,7 +79,7 @@ def disturbance_rank(plant) -> int:
 
 
 def unified_defect(plant) -> str | None:
-    """Conditions of Thms 7.16/7.18 and the routing of the Ch. 7 digest §3.2."""
+    """Conditions of Thms 7.16/7.18 and the routing between them."""
     from fdi_cli.design.observer_parity.fdf import detectability_defect
 
     if plant.m == 0:
@@ -136,7 +136,7 @@ def j_curves(plant, L, V, npts: int = 200) -> tuple[np.ndarray, np.ndarray]:
 # unified
 # ---------------------------------------------------------------------------------------------
 def design_unified(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thm 7.16 (CT) / Thm 7.18 (DT), with the correction of the Ch. 7 digest App. A
+    """Ding 2008, Thm 7.16 (CT) / Thm 7.18 (DT), corrected
     (denominator ‖VN̂_d‖∞ in Thm 7.18; DT gain L = (AXCᵀ + E_dF_dᵀ)(CXCᵀ + F_dF_dᵀ)⁻¹)."""
     from fdi_cli.numerics.factorization import coinner_error, filter_riccati
 
@@ -188,7 +188,7 @@ def _general_defect(plant) -> str | None:
 
 
 def design_unified_general(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 7.11 ((7.303)–(7.309)) by the regularised route of the Ch. 7 digest [U5]:
+    """Ding 2008, Sec. 7.11 ((7.303)–(7.309)) by the regularised route:
     E_d,e = [E_d, 0, ε I], F_d,e = [F_d, δ I, 0], then Thm 7.16/7.18. Indices are evaluated with the
     *true* N̂_d."""
     from fdi_cli.numerics.factorization import filter_riccati
@@ -226,7 +226,7 @@ def design_unified_general(plant, opts: dict) -> DesignResult:
     rg = ResidualGenerator(gen, "unified-general", opts, names,
                            {"L": L, "V": V, "riccati_solution": ric.P, "J_omega": w, "J_sigma": sig})
     return DesignResult(rg, checks=checks, warnings=warnings,
-                        notes=["regularised general unified solution (Ch. 7 digest [U5]); indices use the true N̂_d"])
+                        notes=["general unified solution, regularised by F_d → [F_d, δI], E_d → [E_d, 0] (Sec. 7.11); indices use the true N̂_d"])
 
 
 METHODS = [

@@ -1,7 +1,7 @@
 """H−/H∞ residual generator robust over a polytope (Ding 2008, Sec. 8.4.2, (8.44)–(8.51)).
 
 ``hminus-hinf-polytopic``: the FDF x̂' = A x̂ + B u + L(y − ŷ), r = V(y − ŷ) with the error system
-x_r = [x; e] of the Ch. 8 digest §1.9 at vertex i,
+x_r = [x; e] at vertex i,
 
     Â_i = [[A + A_i, 0], [A_i − L C_i, A − L C]],  Ê_f = [E_f; E_f − L F_f],  Ĉ_i = [V C_i, V C],  F̂_f = V F_f,
 
@@ -12,7 +12,7 @@ D̂_i = V [D_i, F_d + F_i]. Maximise γ1 subject to
   stability, hence over the whole polytope): CT the BRL (8.47)/(8.50) (Lemma 7.8), DT the BRL of
   Lemma 7.9 (7.53) per vertex (the form of the DT refmodel design, :func:`~fdi_cli.analysis.robust.brl_blocks`);
 * sensitivity ‖f → r‖− > γ1 at every vertex with a common X = blkdiag(Q1, Q2), Q1 = Q1ᵀ sign-indefinite:
-  CT the corrected vertex form of digest §1.9 [FIX] (Thm 7.13 case I, the printed (8.48)/(8.51) are
+  CT the corrected vertex form (Thm 7.13 case I; the printed (8.48)/(8.51) are
   infeasible); DT its analogue from Corollary 7.6 case I, (7.241) in block form,
 
       [Â_i Ê_f]ᵀ X [Â_i Ê_f] − blkdiag(X, γ1² I) + [Ĉ_i F̂_f]ᵀ[Ĉ_i F̂_f] ≻ 0.              (DT-H−)
@@ -37,7 +37,7 @@ X = blkdiag(Q1, −P2) to be a Lyapunov-type certificate of the vertex zero dyna
 for a non-minimum-phase f → y or strong vertex coupling; the design then reports that cause.
 
 The H− bound is a vertex certificate (exact KYP sufficiency at each vertex; interior plants are not
-certified since C_βᵀC_β is convex in β, digest §1.3); the design re-computes the H− index of f → r of
+certified since C_βᵀC_β is convex in β); the design re-computes the H− index of f → r of
 the exported generator at every vertex by frequency sweep (``checks["vertex_hminus_fr"]``).
 """
 
@@ -99,7 +99,7 @@ def _hh_defect(plant) -> str | None:
 
 
 def _error_system_rows(ps, d, P1, P2, Y, V) -> dict:
-    """Products of the error system x_r = [x; e] at one vertex (digest §1.9) with P = blkdiag(P1, P2),
+    """Products of the error system x_r = [x; e] at one vertex with P = blkdiag(P1, P2),
     Y = P2 L, linear in (P1, P2, Y) at fixed V; shared by the CT and DT conditions.
 
     ``PA`` = P Â_i, ``PB`` = P B̂_i (inputs [u; d]), ``C``/``D`` = Ĉ_i/D̂_i, and for f → r:
@@ -133,8 +133,8 @@ def _hinf_lmi(rows: dict, P1, P2, gamma: float, discrete: bool):
 
 
 def _hminus_lmi(rows: dict, Q1, P2, g1, discrete: bool):
-    """‖f → r‖− > γ1 (g1 = γ1²) at one vertex with X = blkdiag(Q1, −P2); ≻ 0. CT: digest §1.9 [FIX]
-    (Thm 7.13 case I); DT: (DT-H−) of the module docstring, Schur complement on P2 (Cor. 7.6 (7.241))."""
+    """‖f → r‖− > γ1 (g1 = γ1²) at one vertex with X = blkdiag(Q1, −P2); ≻ 0. CT: the corrected vertex
+    form (Thm 7.13 case I); DT: (DT-H−) of the module docstring, Schur complement on P2 (Cor. 7.6 (7.241))."""
     from fdi_cli.analysis.robust import I, Z, bmat
 
     R1, S2, Cf = rows["R1"], rows["S2"], rows["Cf"]
@@ -205,9 +205,9 @@ def _zero_dynamics_cause(ps, ds, opts) -> str:
 
 def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 8.4.2, (8.44)–(8.51): per vertex the robustness BRL ((8.50) CT, Lemma 7.9 DT) and
-    the sensitivity condition (the corrected vertex form of the Ch. 8 digest §1.9 [FIX] in CT; its DT
+    the sensitivity condition (the corrected vertex form of (8.48)/(8.51) in CT; its DT
     analogue (DT-H−) from Cor. 7.6, derived in the module docstring), convexified with Q2 = −P2,
-    L = P2⁻¹Y and a fixed V; maximise γ1² (a vertex certificate, digest §1.3)."""
+    L = P2⁻¹Y and a fixed V; maximise γ1² (a vertex certificate)."""
     import cvxpy as cp
 
     from fdi_cli.analysis.robust import I, bmat, neg_def, symm
@@ -238,7 +238,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     sc = max(float(np.max(np.abs(M))) for M in (ps.A, ps.B, ps.C, ps.Ed, ps.Ef, ps.Ff) if M.size)
     mg = float(opts.get("lmi_tol", 1e-8)) * sc
     hinf_name = "Lemma 7.9 BRL (DT)" if discrete else "(8.50)"
-    hminus_name = "(DT-H−), Cor. 7.6" if discrete else "H− (digest §1.9)"
+    hminus_name = "(DT-H−), Cor. 7.6" if discrete else "H− (corrected vertex form of (8.48)/(8.51))"
 
     cons = [P1 >> mg * I(n), P2 >> mg * I(n), g1 >= 0]
     for d in ds:
@@ -282,7 +282,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
         warnings.append(f"the certified vertex H− bound γ1 = {gamma1:.6g} exceeds the swept H− index "
                         f"{min(actual):.6g} of f → r at a vertex (numerical trouble in the SDP)")
     notes = [f"Sec. 8.4.2 with Q2 = −P2 and a fixed V (conservative); the H− bound γ1 is certified at the vertices "
-             f"(digest §1.3); ‖(u, d) → r‖∞ < γ is certified over the polytope by {hinf_name}"]
+             f"(vertex condition of Lemma 8.3; interior points not certified); ‖(u, d) → r‖∞ < γ is certified over the polytope by {hinf_name}"]
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
     rg = ResidualGenerator(gen, "hminus-hinf-polytopic", opts, names, {"L": L, "V": V})
     return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)

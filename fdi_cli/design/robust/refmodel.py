@@ -1,13 +1,12 @@
 """Residual generators robust against model uncertainty (Ding 2008, Ch. 8, Secs. 8.2–8.4).
 
-Methods (names of the Ch. 8 digest §3.2):
+Methods:
 
-* ``refmodel-polytopic`` — Alg. 8.2 (CT, (8.37)–(8.39)) and its DT version (8.40)–(8.43) with the
-  [FIX] of digest §1.8 (N38 = [C_refᵀ; −C_iᵀVᵀ]): the FDF (L, V) minimising the L2 gain from
+* ``refmodel-polytopic`` — Alg. 8.2 (CT, (8.37)–(8.39)) and its DT version (8.40)–(8.43) corrected
+  (N38 = [C_refᵀ; −C_iᵀVᵀ]; the book prints the opposite sign of the second block): the FDF (L, V) minimising the L2 gain from
   d̄ = [u; d; f] to r_ref − r over every plant of the polytope, where r_ref is the unified-solution
   FDF of the nominal plant (reference model (8.21), Zhong et al.). P = blkdiag(P_xx, P33), Y = P33 L.
-* ``refmodel-normbounded`` — Thm 8.1 / Alg. 8.1 (CT (8.29), linearised to the 7×7 block LMI of
-  digest §1.7) and the DT analogue of Remark 8.4 (BRL of Lemma 7.9 + Lemma 8.1, as Thm 9.2).
+* ``refmodel-normbounded`` — Thm 8.1 / Alg. 8.1 (CT (8.29), linearised to a 7×7 block LMI) and the DT analogue of Remark 8.4 (BRL of Lemma 7.9 + Lemma 8.1, as Thm 9.2).
 * ``uncertainty-as-disturbance`` — Sec. 8.2, (8.17)–(8.18): φ = Δ[G H J][x; u; d] treated as an
   extra unknown input, E_d̃ = [E, E_d], F_d̃ = [F, F_d], and any Ch. 7 method (default ``unified``)
   applied to the extended plant.
@@ -111,7 +110,7 @@ def _kind_defect(plant, kinds: tuple[str, ...]) -> str | None:
 
 
 def _stability_defect(plant, unc) -> str | None:
-    """Vertices (or sampled boundary Δ) must be stable: the plant state is part of every LMI (digest pitfall 5)."""
+    """Vertices (or sampled boundary Δ) must be stable: the plant state is part of every LMI ."""
     from fdi_cli.model.uncertainty import NormBounded, as_polytope, unstable_vertices
 
     ev = np.linalg.eigvals(plant.A)
@@ -152,8 +151,8 @@ class RefModelData:
     """Data of x_o = [x_ref; x; e], d̄ = [u; d; f], output r_ref − r, for one vertex delta.
 
     State rows of A_o, B_o: ``[Axx; Ae0 − L Ae1]``, ``[Bxx; Be0 − L Be1]``; output
-    ``C_o = Cc0 − V Cc1``, ``D_o = Dc0 − V Dc1`` (digest §1.7/§1.8 blocks, with the vertex deltas of
-    Alg. 8.2 and the [FIX] sign of N38).
+    ``C_o = Cc0 − V Cc1``, ``D_o = Dc0 − V Dc1`` (the blocks of (8.29)/(8.37), with the vertex deltas of
+    Alg. 8.2 and the corrected sign of N38).
     """
 
     def __init__(self, pl, Lopt, Vopt, dlt=None):
@@ -694,8 +693,8 @@ _poly_defect = _refmodel_defect(("polytopic",))
 
 
 def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 8.2 ((8.37)–(8.39), CT) and its DT version ((8.40)–(8.43)) with the [FIX] of the
-    Ch. 8 digest §1.8 (N38 sign); one SDP min γ; L = P33⁻¹Y; γ certifies
+    """Ding 2008, Alg. 8.2 ((8.37)–(8.39), CT) and its DT version ((8.40)–(8.43)) with the sign of N38
+    corrected; one SDP min γ; L = P33⁻¹Y; γ certifies
     ‖r_ref − r‖₂ < γ‖[u; d; f]‖₂ for every plant of the polytope (common P: also time-varying β). With
     ``lyapunov: vertex`` (default) the design is refined with a piecewise parameter-dependent Lyapunov function:
     per piece of the polytope a common P or vertex matrices with one slack (extended BRL,
@@ -773,9 +772,9 @@ _nb_defect = _refmodel_defect(("norm_bounded",))
 
 
 def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thm 8.1 / Alg. 8.1 ((8.29) linearised to the 7×7 block LMI of the Ch. 8 digest §1.7,
-    ΔA_o factorisation [RECON] Ē = [0; E; E − LF], Ḡ = [0, G, 0], H̄ = [H, J, 0]); DT: Remark 8.4
-    (Lemma 7.9 + Lemma 8.1, the form of Thm 9.2). G, H, J are multiplied by the σ_max bound (digest §0)."""
+    """Ding 2008, Thm 8.1 / Alg. 8.1 ((8.29) linearised to a 7×7 block LMI,
+    ΔA_o factorisation reconstructed: Ē = [0; E; E − LF], Ḡ = [0, G, 0], H̄ = [H, J, 0]); DT: Remark 8.4
+    (Lemma 7.9 + Lemma 8.1, the form of Thm 9.2). G, H, J are multiplied by the σ_max bound."""
     from fdi_cli.analysis.robust import robust_hinf_normbounded
     from fdi_cli.design.optimal.unified import fdf_generator
 
@@ -807,7 +806,7 @@ def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:
     checks.update(more)
     warnings += _budget_warnings(info, opts)
     if checks["L_norm"] > 1e3 * max(1.0, float(np.linalg.norm(Lopt, 2))):
-        warnings.append(f"‖L‖₂ = {checks['L_norm']:.3g} is very large (typical of Alg. 8.1, digest §1.7); "
+        warnings.append(f"‖L‖₂ = {checks['L_norm']:.3g} is very large (typical of Alg. 8.1); "
                         "consider the option L_bound")
     notes = ["γ_ref bounds ‖r_ref − r‖₂/‖[u; d; f]‖₂ for every Δ with σ_max(Δ) ≤ bound (Thm 8.1, also time varying)"]
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))

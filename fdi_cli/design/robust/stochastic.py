@@ -2,14 +2,13 @@
 
 Plant (8.52)–(8.54): x(k+1) = (A + Σ p_i A_i) x + (B + Σ p_i B_i) u + (E_d + Σ p_i E_i) d + E_f f,
 y = (C + Σ p_i C_i) x + (D + Σ p_i D_i) u + (F_d + Σ p_i F_i) d + F_f f, p_i zero-mean white with
-variance σ_i² (digest §0). FDF x̂(k+1) = A x̂ + B u + L(y − ŷ), r = V(y − ŷ).
+variance σ_i². FDF x̂(k+1) = A x̂ + B u + L(y − ŷ), r = V(y − ŷ).
 
-``stochastic-refmodel`` (Alg. 8.3, LMIs (8.90)–(8.95) with the [FIX]es of the Ch. 8 digest §1.13:
+``stochastic-refmodel`` (Alg. 8.3, LMIs (8.90)–(8.95) corrected (the printed LMIs have α2 for
 α2² in (8.92), and P1 A_i − Y C_i in the **x**-column of P̄N_i in (8.93)): one SDP
 min w1 α1² + w2 α2² for a given γ1 (auto: the smallest feasible γ1 by bisection, times 1 + slack),
 with γ2² a variable, P = blkdiag(P1, P2) for ξ = [ē; x_ref], P̄ = blkdiag(P3, P1) for x_r = [x; e] and
-L = P1⁻¹Y. The certified bounds (Thms 8.2, 8.3), stated rigorously (the book drops cross terms, digest
-§1.11/§1.12; a factor 2 restores them, 1 for the variance when V D_i = V F_i = 0):
+L = P1⁻¹Y. The certified bounds (Thms 8.2, 8.3), stated rigorously (the book drops cross terms; a factor 2 restores them, 1 for the variance when V D_i = V F_i = 0):
 
 * mean:      ‖r̄(k) − r_ref(k)‖² ≤ 2 (α1² Σ_{j<k} ‖[d; f](j)‖² + α2² ‖[d; f](k)‖²)
 * variance:  σ_r²(k) ≤ c (γ1² Σ_{j<k} ‖[u; d; f](j)‖² + γ2² ‖[u; d; f](k)‖²),  c ∈ {1, 2}
@@ -108,7 +107,7 @@ class Alg83Data:
         out["(8.91)"] = (bmat([[P1, Z(n, n), (V @ C).T], [Z(n, n), P2, -self.Cref.T],
                                [V @ C, -self.Cref, a1 * I(kr)]]), 1, False)
         N2d, N2f = V @ Fd - self.Fdr, V @ Ff - self.Ffr
-        out["(8.92) [FIX] α2²"] = (bmat([[I(kd), Z(kd, kf), N2d.T], [Z(kf, kd), I(kf), N2f.T],
+        out["(8.92) corrected α2²"] = (bmat([[I(kd), Z(kd, kf), N2d.T], [Z(kf, kd), I(kf), N2f.T],
                                           [N2d, N2f, a2 * I(kr)]]), 1, False)
         # (8.93): columns of N: (x, e, u, d, f); P̄ = blkdiag(P3, P1)
         Pbar = bmat([[P3, Z(n, n)], [Z(n, n), P1]])
@@ -126,7 +125,7 @@ class Alg83Data:
         rows.append([PN0, -Pbar] + [Z(2 * n, 2 * n)] * l)
         for i, (PN, (_, v)) in enumerate(zip(PNs, self.terms)):
             rows.append([PN, Z(2 * n, 2 * n)] + [(-Pbar / v if j == i else Z(2 * n, 2 * n)) for j in range(l)])
-        out["(8.93) [FIX] x-column"] = (bmat(rows), -1, True)
+        out["(8.93) corrected x-column"] = (bmat(rows), -1, True)
         # (8.94)
         Cr0 = bmat([[Z(kr, n), V @ C]])
         Crs = [bmat([[V @ t["C"], Z(kr, n)]]) for t, _ in self.terms]
@@ -211,7 +210,7 @@ def _min_gamma1(data, opts, Vfix) -> float:
 
 
 def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 8.3 ((8.90)–(8.95)) with the [FIX]es of the Ch. 8 digest §1.13; L = P1⁻¹Y."""
+    """Ding 2008, Alg. 8.3 ((8.90)–(8.95)) corrected (α2² in (8.92); P1A_i − YC_i in the x-column of (8.93)); L = P1⁻¹Y."""
     from fdi_cli.analysis.robust import ms_stability
     from fdi_cli.design.common import reference_model
     from fdi_cli.design.optimal.unified import fdf_generator
@@ -247,7 +246,7 @@ def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
               "L_norm": float(np.linalg.norm(L, 2))}
     notes = ["Thm 8.2/8.3 bounds stated rigorously: ‖r̄ − r_ref‖² ≤ 2(α1² Σ‖[d; f]‖² + α2² ‖[d; f](k)‖²), "
              f"σ_r² ≤ {c_var:g}(γ1² Σ‖[u; d; f]‖² + γ2² ‖[u; d; f](k)‖²) (the book's proofs drop the cross terms)",
-             "fixes: α2² in (8.92); P1A_i − YC_i in the x-column of (8.93) (digest §1.13)"]
+             "corrections of the printed LMIs: α2² in (8.92); P1A_i − YC_i in the x-column of (8.93)"]
     warnings = []
     if np.linalg.norm(V, 2) < 1e-3 * np.linalg.norm(Vopt, 2):
         warnings.append(f"degenerate optimum: ‖V‖₂ = {np.linalg.norm(V, 2):.2e} ≈ 0 (r ≈ 0); fix V (option V: opt) "

@@ -1,6 +1,6 @@
 """Alternative FDF design for stochastically uncertain discrete-time plants (Ding 2008, Sec. 8.5, Alg. 8.4).
 
-Plant (8.52)–(8.54) with zero-mean white parameters p_i(k) of variance σ_i² (digest §0), FDF (8.55)–(8.56)
+Plant (8.52)–(8.54) with zero-mean white parameters p_i(k) of variance σ_i², FDF (8.55)–(8.56)
 ``x̂(k+1) = A x̂ + B u + L(y − ŷ)``, ``r = V(y − ŷ)``; reference model: the discrete unified solution
 (L_opt, V_opt) of Thm 7.18. Objectives (8.96)–(8.97), zero initial conditions:
 
@@ -8,15 +8,15 @@ Plant (8.52)–(8.54) with zero-mean white parameters p_i(k) of variance σ_i² 
 * variance:  Σ_{j≤k} σ_r²(j)          ≤ γ² Σ_{j≤k} ‖[u; d; f](j)‖²,   σ_r² = E‖r − r̄‖²
 
 ``stochastic-refmodel-alt``: (8.98) (discrete BRL in α-form for ξ = [ē; x_ref], P = blkdiag(P1, P2), Y = P1 L,
-with the digest's P2 A_ref in block (2,4)) and (8.101) with the [FIX]es of the Ch. 8 digest §1.14
-(P̂ = blkdiag(P̄, I_kr) in the diagonal blocks, P1 A_i − Y C_i in the x-column of P̂Ñ_i) and, by default, the
-[FIX] for rigour: the extra block row ``[0, V C, 0, 0, 0]`` that accounts for trace(C_r0ᵀC_r0 E x_r x_rᵀ), which
+with P2 A_ref in block (2,4), corrected) and (8.101) corrected
+(P̂ = blkdiag(P̄, I_kr) in the diagonal blocks, P1 A_i − Y C_i in the x-column of P̂Ñ_i) and, by default, a
+correction for rigour: the extra block row ``[0, V C, 0, 0, 0]`` that accounts for trace(C_r0ᵀC_r0 E x_r x_rᵀ), which
 the printed condition drops. With it both bounds above are rigorous (the mean bound is an H∞ bound, cross terms
 included; the variance bound follows from W(k) = E x_rᵀ P̄ x_r, P̄ = blkdiag(P3, P1), and
 E‖C_r0 x̃_r‖² ≤ E‖C_r0 x_r‖²). ``variance_lmi: book`` uses the printed (8.101); its γ is then *not* certified.
 
 Algorithm: γ auto = (1 + gamma_slack) × the smallest γ for which (8.98) ∧ (8.101) is feasible (one SDP,
-γ² enters linearly), then one SDP min α for that γ (α enters linearly, digest §1.14); L = P1⁻¹Y.
+γ² enters linearly), then one SDP min α for that γ (α enters linearly); L = P1⁻¹Y.
 The data (A_ref, E_d,ref, …) and the applicability check are those of Alg. 8.3 (:mod:`fdi_cli.design.robust.stochastic`).
 """
 
@@ -48,7 +48,7 @@ OPTIONS = Map({
 
 
 class Alg84Data(Alg83Data):
-    """Data of (8.98) and (8.101) (digest §1.14); the reference model and the stochastic terms as in Alg. 8.3."""
+    """Data of (8.98) and (8.101); the reference model and the stochastic terms as in Alg. 8.3."""
 
     def blocks(self, P1, P2, P3, Y, V, alpha, gsq, corrected: bool = True):  # noqa: D102 - see class docstring
         """name -> (matrix, sign, strict); sign −1: ≺ 0, +1: ≻ 0. Works for numpy and cvxpy operands."""
@@ -88,7 +88,7 @@ class Alg84Data(Alg83Data):
         rows = [[Ptg] + [c.T for c in cols]]
         for i, c in enumerate(cols):
             rows.append([c] + [(diag[i] if j == i else Z(sizes[i], sizes[j])) for j in range(len(cols))])
-        out["(8.101) [FIX] corrected" if corrected else "(8.101) book"] = (bmat(rows), 1, True)
+        out["(8.101) corrected" if corrected else "(8.101) book"] = (bmat(rows), 1, True)
         return out
 
 
@@ -130,7 +130,7 @@ def _solve84(data, opts, Vfix, gsq=None, corrected=True):
 
 
 def design_stochastic_refmodel_alt(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 8.4 ((8.98), (8.101)) with the [FIX]es of the Ch. 8 digest §1.14; L = P1⁻¹Y."""
+    """Ding 2008, Alg. 8.4 ((8.98), (8.101)) corrected (P2 A_ref in (8.98); P̂ = blkdiag(P̄, I) and P1A_i − YC_i in the x-column of (8.101)); L = P1⁻¹Y."""
     from fdi_cli.analysis.robust import ms_stability
     from fdi_cli.design.common import reference_model
     from fdi_cli.design.optimal.unified import fdf_generator
@@ -170,7 +170,7 @@ def design_stochastic_refmodel_alt(plant, opts: dict) -> DesignResult:
               "L_norm": float(np.linalg.norm(L, 2))}
     notes = ["Alg. 8.4 bounds (zero initial state): Σ_{j≤k}‖r̄ − r_ref‖² ≤ α² Σ_{j≤k}‖[d; f]‖² (H∞, rigorous) and "
              "Σ_{j≤k} E‖r − r̄‖² ≤ γ² Σ_{j≤k}‖[u; d; f]‖²" + ("" if corrected else " (NOT certified: printed (8.101))"),
-             "fixes (digest §1.14): P2 A_ref in (8.98); P̂ = blkdiag(P̄, I) and P1A_i − YC_i in the x-column of "
+             "corrections of the printed LMIs: P2 A_ref in (8.98); P̂ = blkdiag(P̄, I) and P1A_i − YC_i in the x-column of "
              "(8.101)" + ("; extra C_r0 row for the state-covariance term" if corrected else "")]
     warnings = [] if corrected else ["variance_lmi: book — the printed (8.101) omits trace(C_r0ᵀC_r0 E x_r x_rᵀ); "
                                      "γ is not a certified bound"]

@@ -10,7 +10,7 @@ Every gain is computed for an uncertain linear system written as a linear fracti
 with w the bounded inputs (u and/or d). For the residual generator composed with the plant
 (internal form, state x_r = [x; z_g]) and ``[ΔA ΔB ΔE_d; ΔC ΔD ΔF_d] = [E; F] Δ [G H J]``,
 ``σ̄(Δ) ≤ b`` this is Bp = [E; B_gy F], Dp = D_gy F, Cz = b [G 0], Dzw = b [H J] — the book's
-Ē, D_p F, Ḡ, H̄ of (9.35), normalised by **multiplying** Ḡ, H̄ by the bound (Ch. 8–9 digest §0: the
+Ē, D_p F, Ḡ, H̄ of (9.35), normalised by **multiplying** Ḡ, H̄ by the bound (corrected: the
 "divide by √δ_Δ" of Algs 9.1/9.3/9.5 Step 0 is a typo; Ex. 9.1 reproduces only with multiplication).
 
 Gains (each returns the smallest certified γ and re-verifies the LMI numerically, NumericsError if
@@ -19,11 +19,11 @@ infeasible or not verified):
 * :func:`l2_gain` — ‖r‖₂ < γ ‖w‖₂: Theorem 9.1 (9.34, continuous), Theorem 9.2 (9.37, discrete),
   polytopic Theorems 9.3/9.4 (9.40/9.42, common P). Used by J_th,RMS,2 (Algs 9.1/9.2).
 * :func:`peak_gain` — ‖r‖_peak < γ ‖w‖_peak: Theorem 9.5 (9.43–9.44) / 9.6 (9.45–9.46) with the
-  digest's correction (D_p F instead of γ^{1/2} D_p F in (9.44)), polytopic 9.7/9.8 (9.53–9.56); λ by a
+  correction D_p F for the printed γ^{1/2} D_p F in (9.44), polytopic 9.7/9.8 (9.53–9.56); λ by a
   line search (grid + golden section). Used by J_th,peak,peak (Algs 9.3/9.4).
 * :func:`peak2_gains` — (γ1, γ2) with ‖r‖_peak < γ1 ‖w‖₂ + γ2 ‖w‖_peak: Theorem 9.9/9.10 (9.58–9.61) for
   the strictly proper part and (9.57) for the feedthrough; polytopic 9.11/9.12 (9.67–9.70, with the
-  digest's fix γ1² in (9.68)) and (9.66). γ2 is reported in the rigorous unit (a gain, √ of the book's
+  corrected γ1² in (9.68)) and (9.66). γ2 is reported in the rigorous unit (a gain, √ of the book's
   squared bound); ``book_gamma2=True`` reproduces the book's linear use of the squared bound.
   Used by J_th,peak,2 (Algs 9.5/9.6).
 """

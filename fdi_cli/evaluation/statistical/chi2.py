@@ -8,7 +8,7 @@ Scalar and vector tests (Secs. 10.2–10.3), each returning the threshold for th
 * :func:`variance_chi2`, :func:`variance_glr` — Sec. 10.2.4 (χ²(N−1) test; GLR with the Wilks threshold);
 * :func:`neyman_pearson`, :func:`map_threshold`, :func:`bayes_threshold`, :func:`minimax_threshold` — Sec. 10.3
   for the Gaussian mean-shift problem (MAP/Bayes thresholds on ȳ with N samples; minimax by equalising the
-  conditional risks, the digest's reading of the garbled Sec. 10.3.4).
+  conditional risks, reading the garbled Sec. 10.3.4 as conditional risks).
 
 The pipeline method ``chi2`` (registered below) sets the threshold for the ``chi2`` (or ``rms``)
 evaluation of the actual residual generator under the declared Gaussian noise: the steady-state

@@ -5,7 +5,7 @@
 * :func:`kf_glr_threshold` — Alg 10.6 (threshold, eq. 10.47), Alg 10.7 (FAR bound of Γ > L̄_f²),
   Alg 10.8 (online Γ). ``convention="book"`` reproduces Ex. 10.1 (dof = s, book gain);
   ``"consistent"`` (default) uses the true innovation, dof = m(s+1), whitened statistic rᵀΣ̃⁻¹r, for
-  which FAR ≤ α is guaranteed (the Ch. 10–11 digest §2.1 shows the book's design misses its FAR).
+  which FAR ≤ α is guaranteed (the book's design misses its FAR).
 * :func:`parity_glr_threshold` — Algs 10.11/10.12 (exact window covariance, no e(k−s) ≈ 0).
 * :func:`bounded_disturbance_threshold` — Algs 11.1 (FAR of rᵀΣ̃⁻¹r > δ²_rd/λ_min), 11.3 (eq. 11.18) with
   Σ̃ from (11.15) or block diagonal; reproduces Ex. 11.1 (68.0159 three sensors, 26.335 one sensor).

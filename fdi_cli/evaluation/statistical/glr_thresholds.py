@@ -3,8 +3,7 @@
 Both methods set the threshold of the existing ``chi2`` evaluation J(k) = Σ_window r(j)ᵀ W r(j) (``rms``
 is its square root), with W = Σ_r⁻¹ (``weight: auto``): for a white residual this *is* the whitened GLR
 statistic r̃ᵀr̃ = rᵀ Σ̃_r⁻¹ r of (10.44)–(10.47), Σ̃_r = I ⊗ Σ_r — the statistic for which the
-threshold (10.47) guarantees FAR ≤ α (the digest, Ch. 10–11 §1.7 "Inconsistency", shows that the
-book's Γ = rᵀ(MMᵀ)⁻¹r of Alg 10.8 does not). No new evaluation function is therefore needed.
+threshold (10.47) guarantees FAR ≤ α (the book's Γ = rᵀ(MMᵀ)⁻¹r of Alg 10.8 does not). No new evaluation function is therefore needed.
 
 H0 is the book's bounded fault (10.34)/(10.58): ‖f‖_s = ((1/(s+1)) Σ fᵀf)^{1/2} ≤ L_f over the fault
 window, i.e. fᵀf ≤ L̄_f² = (s+1) L_f² (10.40). The stacked window of the residual is r_w = r_0 + M f_w,

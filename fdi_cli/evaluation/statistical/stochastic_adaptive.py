@@ -1,13 +1,13 @@
 """Adaptive threshold for stochastically uncertain systems (Ding 2008, Sec. 11.2, Alg. 11.4, Thms 11.1–11.5).
 
 Plant (11.19)–(11.21): x(k+1) = (A + Σ p_i(k) A_i) x + (B + Σ p_i B_i) u + …, y = (C + Σ p_i C_i) x + …,
-p(k) zero-mean, white, E p_i² = σ_i² (the variance reading of digest §1.10). The residual's distribution is
-unknown, so the threshold is distribution-free: Markov's inequality on J² (the digest's repair of the
-book's Tchebycheff chain, §1.10 "β(N) via Tchebycheff"),
+p(k) zero-mean, white, E p_i² = σ_i² (σ_i² read as the variance). The residual's distribution is
+unknown, so the threshold is distribution-free: Markov's inequality on J² (corrected: the book's
+Tchebycheff chain for β(N) does not bound the probability as printed),
 
     prob(J(k) > J_th(k)) ≤ E J(k)² / J_th(k)² = α   ⇒   J_th(k) = ( (δ²_r̄max + E‖e_J(k)‖²) / α )^{1/2},
 
-which is (11.36) with the minimal β(N) of (11.38) (σ_r,max cancels, digest "Simplification"). The book
+which is (11.36) with the minimal β(N) of (11.38) (σ_r,max cancels). The book
 bounds E‖(1/N) Σ e_r‖² by η/N (Thm 11.1, η from the LMIs of Thms 11.3–11.5 and ε_Φ, ε_Π); here the same
 quantity is computed **exactly** from the second-moment recursion of the augmented system (11.24)–(11.25)
 driven by the known plant input u(k) on the simulation grid (and the declared Gaussian noise w, v, whose
