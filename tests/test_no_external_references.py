@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from package_scan import package_lines
 
 from fdi_cli.cli import main
 
@@ -20,7 +21,6 @@ ROOT = Path(__file__).resolve().parents[1]
 EXTERNAL = re.compile(r"(?i:\.\./shared|shared/reference|\bdigests?\b|\bseed lines?\b|\bseed/0|benchmark-drafts"
                       r"|\bthe draft\b)|DESIGN\.md|DESIGN §|\[FIX\]|\[RECON\]|\[not in book\]"
                       r"|\[(?:U|L|K|PS|AP|H|F|P)\d+\]")
-PACKAGE = ROOT / "fdi_cli"
 # lines in modules that other branches own (pipeline, spec loading, report): they are cleaned there. The list
 # may only shrink; any other line of the package that points outside the repository fails the test below.
 OWNED_ELSEWHERE = {
@@ -88,10 +88,6 @@ def test_method_texts_have_no_external_reference():
 def test_package_sources_have_no_external_reference():
     """Every .py file of the package — messages, notes, option docs, docstrings and comments alike — cites the
     book (section, equation, algorithm) and states corrections in words, never working notes."""
-    found = []
-    for path in sorted(PACKAGE.rglob("*.py")):
-        rel = path.relative_to(PACKAGE).as_posix()
-        for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-            if EXTERNAL.search(line) and (rel, line.strip()) not in OWNED_ELSEWHERE:
-                found.append(f"{rel}:{i}: {line.strip()}")
+    found = [f"{rel}:{i}: {line.strip()}" for rel, i, line in package_lines()
+             if EXTERNAL.search(line) and (rel, line.strip()) not in OWNED_ELSEWHERE]
     assert found == []

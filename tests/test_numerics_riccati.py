@@ -4,28 +4,21 @@ every Riccati solve going through it."""
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
+from package_scan import package_lines
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.factorization import filter_riccati, solve_filter_riccati
 
-PACKAGE = Path(__file__).resolve().parents[1] / "fdi_cli"
 DIRECT = re.compile(r"\b(solve_continuous_are|solve_discrete_are|care|dare)\s*\(|import\s.*\b(solve_continuous_are|"
                     r"solve_discrete_are)\b|control\.(care|dare)\b")
 
 
 def test_no_riccati_solve_outside_the_verified_wrapper():
-    found = []
-    for path in PACKAGE.rglob("*.py"):
-        rel = path.relative_to(PACKAGE).as_posix()
-        if rel == "numerics/factorization.py":
-            continue
-        for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-            if DIRECT.search(line.split("#")[0]):
-                found.append(f"{rel}:{i}: {line.strip()}")
+    found = [f"{rel}:{i}: {line.strip()}" for rel, i, line in package_lines(skip=("numerics/factorization.py",))
+             if DIRECT.search(line.split("#")[0])]
     assert found == [], "solve Riccati equations with fdi_cli.numerics.factorization.solve_filter_riccati"
 
 

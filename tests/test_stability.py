@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
+from package_scan import package_lines
 
 from fdi_cli.numerics import defaults as nd
 from fdi_cli.numerics.stability import is_stable, on_boundary, stability_margin, unstable_mask
 from fdi_cli.numerics.statespace import SS
-
-PACKAGE = Path(__file__).resolve().parents[1] / "fdi_cli"
 
 # an ad-hoc pole-location test: a real part compared with 0 or a negative margin, or a modulus with 1
 AD_HOC = re.compile(r"\.real\)?\s*(<|<=|>|>=)\s*(0(\.0*)?\b|-)"
@@ -27,16 +25,8 @@ ALLOWED = {
 
 
 def _ad_hoc() -> list[str]:
-    found = []
-    for path in PACKAGE.rglob("*.py"):
-        rel = path.relative_to(PACKAGE).as_posix()
-        if rel == "numerics/stability.py":
-            continue
-        for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-            code = line.split("#")[0]
-            if AD_HOC.search(code) and (rel, line.strip()) not in ALLOWED:
-                found.append(f"{rel}:{i}: {line.strip()}")
-    return found
+    return [f"{rel}:{i}: {line.strip()}" for rel, i, line in package_lines(skip=("numerics/stability.py",))
+            if AD_HOC.search(line.split("#")[0]) and (rel, line.strip()) not in ALLOWED]
 
 
 def test_no_ad_hoc_stability_checks_outside_numerics_stability():
