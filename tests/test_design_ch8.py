@@ -150,7 +150,7 @@ def test_example_8_3_printed_solution():
     U = Stochastic(({"A": A1, "B": B1, "C": z((1, 2)), "D": z((1, 1)), "Ed": z((2, 0)), "Fd": z((1, 0))},), (5000.0,))
     data = Alg83Data(plant, U, np.array([[0.2000], [1.4495]]), np.array([[5.7014]]))
     blocks = data.blocks(P1, P2, P3, Y, np.array([[5.7014]]), 50.0 ** 2, 0.0, 1.0, 0.0)
-    for name in ("(8.90)", "(8.91)", "(8.93) [FIX] x-column"):
+    for name in ("(8.90)", "(8.91)", "(8.93) corrected x-column"):
         M, sign, _ = blocks[name]
         assert np.linalg.eigvalsh(sign * (M + M.T) / 2)[0] > 0, name
     # the book's α1 = 50 is a preset just above the smallest α1 that (8.91) admits at these values

@@ -68,11 +68,11 @@ def test_polytopic_lmis_with_equality_and_inequality_rows_agree_with_clarabel():
 def test_infeasible_lmi_is_reported_and_the_next_solver_is_tried():
     P = cp.Variable((2, 2), symmetric=True)
     cons = [P >> np.eye(2), cp.trace(P) <= 1]  # trace ≥ 2 is forced
-    with pytest.raises(ValueError, match="interior-point method"):
+    with pytest.raises(NumericsError, match="interior-point method"):
         sdp.solve_problem(cp.Problem(cp.Minimize(P[0, 1]), cons))
     with pytest.raises(NumericsError) as err:
         solve(cp.Minimize(P[0, 1]), cons, solvers=(IPM, "CLARABEL"), what="test LMI")
-    assert "IPM: error: ValueError: interior-point method" in str(err.value) and "CLARABEL: infeasible" in str(err.value)
+    assert "IPM: error: NumericsError: interior-point method" in str(err.value) and "CLARABEL: infeasible" in str(err.value)
 
 
 def test_off_diagonal_layout_matches_cvxpy():
@@ -89,5 +89,5 @@ def test_declines_problems_it_does_not_handle(monkeypatch):
         sdp.solve_problem(cp.Problem(cp.Minimize(cp.norm(x, 2)), [x[0] == 1]))
     P = cp.Variable((4, 4), symmetric=True)
     monkeypatch.setattr(sdp, "MAX_TENSOR_ENTRIES", 10)
-    with pytest.raises(ValueError, match="TooLarge"):
+    with pytest.raises(NumericsError, match="TooLarge"):
         sdp.solve_problem(cp.Problem(cp.Minimize(cp.trace(P)), [P >> np.eye(4)]))

@@ -46,11 +46,13 @@ def test_the_lint_pattern_finds_the_usual_forms():
 def test_the_predicate_and_its_tolerance():
     assert is_stable([-1.0, -2 + 3j], False) and not is_stable([-1.0, 0.0], False)
     assert is_stable(np.zeros(0), True) and is_stable([0.5, -0.9j], True) and not is_stable([1.0], True)
-    # relative in CT: −1e-10 is rounding next to a pole at −100, but a stable pole in isolation… within tol
-    assert not is_stable([-1e-10, -100.0], False)
-    assert not is_stable([1 - 1e-12], True)
-    with nd.override(stability=1e-13):
-        assert is_stable([1 - 1e-12], True)
+    # relative in CT: −1e-11 is rounding next to a pole at −100; −1e-3 next to −1e6 is a slow stable pole
+    assert not is_stable([-1e-11, -100.0], False) and is_stable([-1e-3, -1e6], False)
+    assert not is_stable([1 - 1e-13], True)
+    with nd.override(stability=1e-14):
+        assert is_stable([1 - 1e-13], True)
+    # zeros are decided with the looser zero_stability tolerance
+    assert is_stable([-1e-8], False) and not is_stable([-1e-10], False, zeros=True)
     assert list(unstable_mask([-1.0, 1e-3, 2j], False)) == [False, True, True]
     stack = np.array([[-1.0, -2.0], [-1.0, 0.5]])
     assert list(is_stable(stack, False)) == [True, False]

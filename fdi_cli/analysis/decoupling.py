@@ -188,7 +188,7 @@ def uio_conditions(plant, rtol=None) -> dict:
     if np.any(Fd):
         out["warnings"].append("F_d ≠ 0: the UIO of Thm 6.11 assumes y = Cx (d not in the output)")
     z = invariant_zeros(A, Ed, C, Fd)
-    zstable = is_stable(z, plant.discrete)
+    zstable = is_stable(z, plant.discrete, zeros=True)
     out["invariant_zeros"] = [[float(x.real), float(x.imag)] for x in z]
     out["zeros_stable"] = zstable
     cond2 = None

@@ -71,7 +71,7 @@ def identifiability(plant, faults=None, rtol=None, points=5, seed=0) -> dict:
                          else "no causal inverse: rank F < number of faults (strictly proper channel)")
         return out
     z = transmission_zeros(plant.A, E, plant.C, F)
-    stable = is_stable(z, plant.discrete)
+    stable = is_stable(z, plant.discrete, zeros=True)
     out["zeros_minimal"] = [[float(x.real), float(x.imag)] for x in z]
     out["stable_inverse"] = stable
     out["identifiable"] = stable

@@ -37,9 +37,13 @@ _BUILTIN: tuple[Default, ...] = (
     Default("rank_rtol", 1e-9,
             "rank decisions on scaled data (normal rank, parity and Toeplitz matrices, staircase forms, "
             "supremal subspaces, feedthrough rank): a singular value ≤ rank_rtol·σ_max counts as zero"),
-    Default("stability", 1e-9,
-            "asymptotic stability of a pole λ: continuous time Re λ < −stability·max(1, max|λ|), discrete "
-            "time |λ| < 1 − stability (numerics.stability)"),
+    Default("stability", 1e-12,
+            "asymptotic stability of a pole λ (an eigenvalue, accurate to about eps·‖A‖): continuous time "
+            "Re λ < −stability·max(1, max|λ|), discrete time |λ| < 1 − stability (numerics.stability)"),
+    Default("zero_stability", 1e-9,
+            "as stability for invariant/transmission zeros and polynomial roots (generalised eigenvalues of "
+            "a system pencil, less accurate than poles): stable when Re z < −zero_stability·max(1, max|z|) "
+            "(CT), |z| < 1 − zero_stability (DT)"),
     Default("boundary_rtol", 1e-7,
             "an invariant zero lies on the stability boundary (the rank conditions of the Riccati-based "
             "designs fail there): |Re z| ≤ boundary_rtol·|z| (CT), ||z| − 1| ≤ boundary_rtol (DT)"),
@@ -69,8 +73,9 @@ _BUILTIN: tuple[Default, ...] = (
     Default("postfilter_diagonal_rtol", 1e-6,
             "as diagonal_rtol for a design that closes with a frequency-domain post-filter (its "
             "realisation carries the post-filter's rounding)"),
-    Default("lmi_margin", 1e-8,
-            "strictness margin of the LMIs (X ≻ 0 is posed as X ⪰ lmi_margin·scale·I)"),
+    Default("lmi_margin", 1e-9,
+            "strictness margin of the LMIs (X ≻ 0 is posed as X ⪰ lmi_margin·scale·I; on normalised data, "
+            "small against optima of order 1e-5 such as a small squared H− index)"),
     Default("lmi_verify_rtol", 1e-7,
             "an LMI solution verifies when λ_min(±M) ≥ −lmi_verify_rtol·‖M‖ for every constraint"),
     Default("lmi_verify_rtol_coarse", 1e-6,

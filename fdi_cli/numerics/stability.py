@@ -5,6 +5,9 @@ boundary, with the ``stability`` tolerance of :mod:`fdi_cli.numerics.defaults`.
   (a relative margin: rounding of the eigenvalues of a fast system must not count as stable);
 * discrete time: λ is stable when |λ| < 1 − tol.
 
+Zeros (generalised eigenvalues of a system pencil) and polynomial roots are less accurate than the
+eigenvalues of a matrix; they are decided with the looser ``zero_stability`` tolerance (``zeros=True``).
+
 Every module decides stability through these functions (``SS.is_stable`` delegates here);
 ``tests/test_stability.py`` rejects ad-hoc ``.real < 0`` / ``abs(λ) < 1`` tests elsewhere.
 """
@@ -24,22 +27,24 @@ def pole_scale(poles) -> float | np.ndarray:
     return np.maximum(1.0, np.abs(p).max(axis=-1))
 
 
-def unstable_mask(poles, discrete: bool, tol: float | None = None, scale=None) -> np.ndarray:
+def unstable_mask(poles, discrete: bool, tol: float | None = None, scale=None, zeros: bool = False) -> np.ndarray:
     """Elementwise: the poles that are not stable (on or beyond the boundary, within the tolerance).
 
     ``scale`` overrides the continuous-time reference max(1, max|λ|) (e.g. the spectral radius of the
-    A the eigenvalues belong to, when only some of them are passed)."""
+    A the eigenvalues belong to, when only some of them are passed). ``zeros=True``: the points are zeros
+    or polynomial roots, decided with the ``zero_stability`` tolerance."""
     p = np.asarray(poles, complex)
-    t = resolve("stability", tol)
+    t = resolve("zero_stability" if zeros else "stability", tol)
     if discrete:
         return np.abs(p) >= 1.0 - t
     sc = pole_scale(p) if scale is None else scale
     return p.real >= -t * (sc[..., None] if np.ndim(sc) else sc)
 
 
-def is_stable(poles, discrete: bool, tol: float | None = None):
-    """All poles stable (a bool; for a 2-D stack of pole sets, one bool per row). No poles: stable."""
-    mask = unstable_mask(poles, discrete, tol)
+def is_stable(poles, discrete: bool, tol: float | None = None, zeros: bool = False):
+    """All poles stable (a bool; for a 2-D stack of pole sets, one bool per row). No poles: stable.
+    ``zeros=True``: zeros or polynomial roots (the ``zero_stability`` tolerance)."""
+    mask = unstable_mask(poles, discrete, tol, zeros=zeros)
     return bool(not mask.any()) if mask.ndim <= 1 else ~mask.any(axis=-1)
 
 

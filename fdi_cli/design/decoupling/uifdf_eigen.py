@@ -183,7 +183,7 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     if q == 0:
         raise MethodNotApplicable(METHOD, "no d-free output combination (v C ∈ span S*, v F_d = 0) exists: "
                                   "rank C <= rank E_d (Thm 6.9)", ALTERNATIVES)
-    if not is_stable(zeros, discrete):
+    if not is_stable(zeros, discrete, zeros=True):
         raise MethodNotApplicable(METHOD, f"(A, E_d, C, F_d) has unstable invariant zeros "
                                   f"{np.round(zeros, 6).tolist()}: they are eigenvalues of A - LC (Alg. 6.5 step 1, "
                                   "Cor. 6.2); use uifdf-geometric form reduced (Alg. 6.8) or uido", ALTERNATIVES)

@@ -304,7 +304,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     checks = {"form": form, "subspace_dims_alg_6_6": geo["dims"], "dim_S": int(geo["T2"].shape[0]),
               "residual_order": int(nr), "dfree_outputs": int(q),
               "invariant_zeros": [[float(z.real), float(z.imag)] for z in geo["zeros"]],
-              "invariant_zeros_stable": is_stable(geo["zeros"], discrete), "gain_residual_block": how_r}
+              "invariant_zeros_stable": is_stable(geo["zeros"], discrete, zeros=True), "gain_residual_block": how_r}
     mats = {"T2": geo["T2"], "T21": T21, "A22": geo["A22"], "K": geo["K"], "Ya": Ya, "C2": geo["Cb"],
             "A221": A221, "C21": C21, "L221": L221, "V2": V2}
     if not np.any(geo["Fd"]):

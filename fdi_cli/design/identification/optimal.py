@@ -89,7 +89,7 @@ def weighting_tf(opt, method, discrete: bool = False):
     if len(tf[0]) > len(tf[1]):
         raise MethodNotApplicable(method, "the weighting w(s) must be proper")
     poles = np.roots(tf[1]) if len(tf[1]) > 1 else np.zeros(0)
-    if not is_stable(poles, discrete):
+    if not is_stable(poles, discrete, zeros=True):  # polynomial roots
         raise MethodNotApplicable(method, "the weighting w must be stable (w ∈ RH∞: poles "
                                   + ("inside the unit disc)" if discrete else "in the open left half plane)"))
     return tf
@@ -108,7 +108,7 @@ def channel_factors(g, tau=0.1):
     jw = [x for x in z if abs(x.real) <= tol]
     r = len(den) - len(num)
     gi = (np.real(np.poly(rhp)) if rhp else np.array([1.0]), np.real(np.poly([-np.conj(x) for x in rhp])) if rhp else np.array([1.0]))
-    real_poles = sorted([p.real for p in (np.roots(den) if len(den) > 1 else []) if abs(p.imag) <= tol and not unstable_mask(p, False)],
+    real_poles = sorted([p.real for p in (np.roots(den) if len(den) > 1 else []) if abs(p.imag) <= tol and not unstable_mask(p, False, zeros=True)],
                         key=abs)
     apoles = [real_poles[k] if k < len(real_poles) else -1.0 / tau for k in range(len(jw))]
     gjw_num = np.real(np.poly(jw)) if jw else np.array([1.0])
@@ -251,7 +251,7 @@ def _design_channels(plant, opts, method):
         go, gi, gjw = fac["g_o"], fac["g_inner"], fac["g_jw"]
         if dt and np.real(tf_value(gi, 0.0)) < 0:  # DT: ḡ(z = 1) = +1 (a delay becomes z⁻¹, not −z⁻¹)
             gi, go = (-gi[0], gi[1]), (-go[0], go[1])
-        if len(go[0]) != len(go[1]) or (len(go[0]) > 1 and not is_stable(np.roots(go[0]), False)):
+        if len(go[0]) != len(go[1]) or (len(go[0]) > 1 and not is_stable(np.roots(go[0]), False, zeros=True)):
             raise NumericsError(f"{method}: g_o of {f.name} is not invertible in RH∞ (factorisation failed)")
         # the matching problem min ‖W − q̄ Ḡ‖∞ in q̄ (Alg. 14.5/14.7: W = Ḡ = 1; Alg. 14.6: W = w̄, Ḡ = ḡ)
         # and target − q g = (W − q̄ Ḡ) X with X = ḡ g_jω (Alg. 14.5/14.7) or g_jω (Alg. 14.6)
@@ -273,7 +273,7 @@ def _design_channels(plant, opts, method):
                              poly_mul(W[1], qbar[1], Gb[1]))
             claim = hinf_norm(tf_to_ss(cancel_tf(poly_mul(err_tf[0], X[0]), poly_mul(err_tf[1], X[1]))))
         q = cancel_tf(np.polymul(qbar[0], go[1]), np.polymul(qbar[1], go[0]))
-        if len(q[1]) > 1 and not is_stable(np.roots(q[1]), False):
+        if len(q[1]) > 1 and not is_stable(np.roots(q[1]), False, zeros=True):
             raise NumericsError(f"{method}: q_{f.name} is unstable (pole–zero cancellation of the Nehari step failed)")
         if len(q[0]) > len(q[1]):
             raise NumericsError(f"{method}: q_{f.name} is improper")
@@ -394,7 +394,7 @@ def optimal_notes(plant, gen, faults, w, nw, method):
     cols = [f.column for f in faults]
     kf, ts = len(cols), _ts(plant)
     z = transmission_zeros(plant.A, plant.Ef[:, cols], plant.C, plant.Ff[:, cols]) if plant.n else np.zeros(0)
-    rhp = list(z[unstable_mask(z, plant.discrete, scale=1.0)])
+    rhp = list(z[unstable_mask(z, plant.discrete, scale=1.0, zeros=True)])
     zinf = (np.linalg.matrix_rank(plant.Ff[:, cols]) if plant.Ff.size else 0) < kf
     checks = {"rhp_zeros_Gf": [[float(v.real), float(v.imag)] for v in rhp], "zeros_at_infinity": bool(zinf)}
     warnings = []

@@ -58,7 +58,7 @@ def _zeros_report(plant, Ef, Ff):
 
     z = transmission_zeros(plant.A, Ef, plant.C, Ff)
     sc = max(1.0, float(np.max(np.abs(np.linalg.eigvals(plant.A))))) if plant.n else 1.0
-    bad = list(np.asarray(z, complex)[unstable_mask(z, plant.discrete, scale=sc)])
+    bad = list(np.asarray(z, complex)[unstable_mask(z, plant.discrete, scale=sc, zeros=True)])
     return z, bad
 
 

@@ -342,7 +342,7 @@ def design_integrated(plant, opts: dict) -> DesignResult:
 
     if plant.n and plant.kf == plant.m:
         z = invariant_zeros(plant.A, plant.Ef, plant.C, plant.Ff)
-        bad = z[unstable_mask(z, plant.discrete)]
+        bad = z[unstable_mask(z, plant.discrete, zeros=True)]
         if np.isfinite(bad).any():
             warnings.append(f"non-minimum-phase fault channel (invariant zeros {np.array2string(bad[np.isfinite(bad)], precision=4)}"
                             "): G_fo⁻¹ replaces them by their mirror images; the fault estimate ‖r‖₂ ≈ ‖f‖₂ holds in "

@@ -158,7 +158,8 @@ def prechecks(plant, faults) -> dict:
         out["zeros_error"] = str(exc)
     z = np.asarray(z, complex)
     names = ("inside", "on the unit circle", "outside") if plant.discrete else ("LHP", "jω-axis", "RHP")
-    unstable, boundary = unstable_mask(z, plant.discrete, scale=_scale(A)), on_boundary(z, plant.discrete, _scale(A))
+    unstable = unstable_mask(z, plant.discrete, scale=_scale(A), zeros=True)
+    boundary = on_boundary(z, plant.discrete, _scale(A))
     loc = [names[0] if not u else names[1] if b else names[2] for u, b in zip(unstable, boundary)]
     out["transmission_zeros"] = [{"value": [float(x.real), float(x.imag)], "location": lc} for x, lc in zip(z, loc)]
     stable_z = all(lc in ("LHP", "inside") for lc in loc)

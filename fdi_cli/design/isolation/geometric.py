@@ -79,7 +79,7 @@ def geometric_decomposition(A, C, Ef, method: str = METHOD) -> dict:
 
 def _unstable(z, discrete, scale):
     z = np.asarray(z, complex)
-    return list(z[unstable_mask(z, discrete, scale=scale)])
+    return list(z[unstable_mask(z, discrete, scale=scale, zeros=True)])
 
 
 def design_isolation_geometric(plant, opts: dict) -> DesignResult:

@@ -171,7 +171,7 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
         raise NumericsError(f"{METHOD}: the swept error norm {checks[key]:.6g} exceeds the LMI bound {float(g.value):.6g}")
     # limitation (7.154): closed-RHP zeros of Ḡ_f (the fault model's invariant zeros; ∞ if F_f = 0)
     z = invariant_zeros(plant.A, plant.Ef, plant.C, plant.Ff) if n else np.zeros(0)
-    rhp = z[unstable_mask(z, False)]
+    rhp = z[unstable_mask(z, False, zeros=True)]
     checks["rhp_zeros_Gf"] = [[float(v.real), float(v.imag)] for v in rhp]
     warnings = []
     ffr = np.linalg.matrix_rank(plant.Ff) if plant.Ff.size else 0
