@@ -1,7 +1,7 @@
-"""One spec end to end: check → design → threshold → assess → report (DESIGN §1); and batch.
+"""One spec end to end: check → design → threshold → assess → report; and batch.
 
 Pure orchestration: every mathematical step lives in a stage module. The result is a plain
-JSON-serialisable dict following the contract of DESIGN §6, plus the arrays the report plots.
+JSON-serialisable dict following the result.json contract (docs/contract.rst), plus the arrays the report plots.
 """
 
 from __future__ import annotations
@@ -12,12 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.numerics.defaults import defaults
 
-U_DECOUPLING_RTOL = 1e-9
-#: a fault is seen by a design when its scale-free relative transfer to r (design.internal.relative_transfer:
-#: ‖R_f‖ over the size of the uncancelled terms |R_y||G_yf|) exceeds this; below it the transfer is a numerical
-#: cancellation and the fault's verdict is "not detectable by this design"
-SENSITIVITY_RTOL = 1e-8
 #: requirements.far_on when the spec does not set it: the FAR requirement holds on the nominal and the sampled plants
 FAR_ON_DEFAULT = "both"
 #: plants sampled for a ``plants: sampled`` simulation threshold (each gets runs / plants fault-free runs)
@@ -84,12 +80,12 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     form = internal_form(plant, gen.system)
     pdom = plant_in_domain(plant, gen.system)
     result.indices = design_indices(plant, gen, form)
-    if result.indices["known_input_decoupling"] > U_DECOUPLING_RTOL:
+    if result.indices["known_input_decoupling"] > defaults["known_input_rtol"]:
         from fdi_cli.errors import NumericsError
 
         raise NumericsError(f"{method.name}: the generator does not decouple the known input "
                             f"(relative ‖R_u‖ = {result.indices['known_input_decoupling']:.2e} > "
-                            f"{U_DECOUPLING_RTOL:g})")
+                            f"{defaults['known_input_rtol']:g})")
     ignored = ignored_sections(spec, method)
     result.warnings.extend(ignored)
     return DesignOutcome(method.name if overridden else (choice.label or method.name), result, form, pdom)
@@ -142,7 +138,7 @@ def design_indices(plant, gen, form) -> dict:
         faults[f.name] = {"hinf": hinf_norm(Rf) if stable else None, "dc_gain": dc_gain(Rf),
                           "relative_transfer": rel}
     idx["faults"] = faults
-    idx["sensitive_to"] = {name: bool(v["relative_transfer"] > SENSITIVITY_RTOL) for name, v in faults.items()}
+    idx["sensitive_to"] = {name: bool(v["relative_transfer"] > defaults["sensitivity_rtol"]) for name, v in faults.items()}
     if stable and plant.kf:
         from fdi_cli.numerics.norms import hminus_details
 
@@ -171,7 +167,7 @@ def verdict_rule(level: float) -> str:
     return (f"detected: among the runs whose alarm was off at the onset, the share alarming at or after the onset "
             f"(FDR) is above the FAR of the fault-free runs by a one-sided Fisher exact test at level {level:g}; "
             f"not detectable by this design: the fault's relative transfer to the residual (‖R_f‖ over its "
-            f"uncancelled terms |R_y||G_yf|, scale-free) is ≤ {SENSITIVITY_RTOL:g}, a numerical cancellation; "
+            f"uncancelled terms |R_y||G_yf|, scale-free) is ≤ {defaults['sensitivity_rtol']:g}, a numerical cancellation; "
             "not detected: otherwise")
 
 
@@ -548,7 +544,7 @@ def select_method(spec, seed=None, include_expensive: bool = False, say=None) ->
 
 def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True, progress=None,
                include_expensive: bool = False) -> Outcome:
-    """Steps 1–5 of DESIGN §1 for one spec; ``progress(message)`` is called at each stage (the CLI
+    """Check, design, threshold, assessment and requirements for one spec; ``progress(message)`` is called at each stage (the CLI
     passes one that writes to a terminal's stderr). A spec that names no method (and no ``method``) gets the
     winner of :func:`select_method` (``include_expensive``: expensive candidates too), assessed with the full runs."""
     say = progress or (lambda msg: None)

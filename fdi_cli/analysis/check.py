@@ -1,4 +1,4 @@
-"""`fdi check`: structural analysis of a plant in one JSON-serialisable dict (DESIGN §6, issue 3).
+"""`fdi check`: structural analysis of a plant in one JSON-serialisable dict.
 
 Keys of the contract: ``faults``, ``detectable``, ``isolable``, ``identifiable``, ``signatures``
 ({"weak", "strong"}); extra keys carry the deciding numbers of every verdict.
@@ -15,7 +15,9 @@ from fdi_cli.analysis.identifiability import identifiability_report
 from fdi_cli.analysis.isolability import isolability
 from fdi_cli.analysis.realisation import reduction_warning, structural_realisation
 from fdi_cli.analysis.signatures import DecouplingEngine, fault_signatures
+from fdi_cli.errors import FdiError
 from fdi_cli.numerics.linalg import rank_info
+from fdi_cli.numerics.stability import is_stable
 
 
 def _plant_summary(plant, sp: ScaledPlant) -> dict:
@@ -23,7 +25,7 @@ def _plant_summary(plant, sp: ScaledPlant) -> dict:
     from fdi_cli.numerics.parity import observability_indices
 
     ev = np.linalg.eigvals(plant.A) if plant.n else np.zeros(0, complex)
-    stable = bool(np.all(np.abs(ev) < 1)) if plant.discrete else bool(np.all(ev.real < 0))
+    stable = is_stable(ev, plant.discrete)
     smin, smax, rho = observability_indices(plant.A, plant.C)
     obs_rank = int(sum(rho))
     return {"n": plant.n, "m": plant.m, "ku": plant.ku, "kd": plant.kd, "kf": plant.kf,
@@ -75,7 +77,7 @@ def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | Non
     pu = puidp(work, rt, points, seed)
     try:
         par = parity_existence(work, rt)
-    except Exception as exc:  # report, never crash the check
+    except (FdiError, np.linalg.LinAlgError) as exc:  # report, never crash the check
         par = {"error": str(exc), "solvable": None}
     uio = uio_conditions(plant, rt)  # a full-order observer of the spec's realisation (Sec. 6.3)
     warnings.extend(uio.get("warnings", []))
@@ -85,7 +87,7 @@ def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | Non
     if par.get("solvable") is not None and pu.get("solvable") is not None and par["solvable"] != pu["solvable"]:
         warnings.append("parity rank test (6.12) and Rosenbrock test (Thm 6.2) disagree (Thm 6.4 says they "
                         "must agree): ill-conditioned parity matrices; the Rosenbrock verdict is used")
-    # per-fault detectability after decoupling d (digest 6.B) from the signature engine
+    # per-fault detectability after decoupling d from the signature engine
     free = sig.free_signature
     det_dec = {nm: bool(free is not None and free[i] == "1") for i, nm in enumerate(names)}
     dup = _duplicate_columns(work, rt)

@@ -4,12 +4,12 @@
   from the products ``P A``, ``P B`` (so that structured P and the observer change of variables
   ``Y = P L`` can be used by the designs), and Lemma 8.1's bounding step
   ``M0 + Lm Δ Nm + (·)ᵀ < 0  ⇐  [[M0 + ε Nmᵀ Nm, Lm], [Lmᵀ, −ε I]] < 0`` for ΔᵀΔ ≤ I
-  (Ch. 8 digest §1.1, "standard use pattern").
+  (the standard use of Lemma 8.1).
 * :func:`robust_hinf_polytopic` — Lemma 8.2: ‖y‖₂ < γ‖d‖₂ over a polytope with a common P (only
-  sufficient: quadratic stability, digest §1.2); CT (8.6) and the DT analogue of Lemma 7.9.
+  sufficient: quadratic stability); CT (8.6) and the DT analogue of Lemma 7.9.
 * :func:`robust_hinf_normbounded` — Lemma 8.1 + BRL (the form of Theorem 8.1 (8.29) / Theorem 9.1–9.2)
   for ``ΔA = Ē Δ Ḡ``, ``ΔB = Ē Δ H̄``, ``ΔC = F Δ Ḡ``, ``ΔD = F Δ H̄``.
-* :func:`robust_hminus_polytopic` — Lemma 8.3 with the [FIX] of digest §1.3 (the printed (8.7) is
+* :func:`robust_hminus_polytopic` — Lemma 8.3 corrected (the printed (8.7) is
   infeasible; the corrected vertex condition is the 2×2 Riccati form of Thm 7.13 case I). Vertex
   positivity does not imply positivity inside the polytope (C_βᵀC_β is convex in β): reported as a
   *vertex heuristic*, validated by sampling interior points.
@@ -31,6 +31,7 @@ from dataclasses import replace
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import (
     DEFAULT_SOLVERS,
     interior_point,
@@ -40,11 +41,6 @@ from fdi_cli.numerics.lmi import (
     verify_definite,
 )
 from fdi_cli.numerics.statespace import SS
-
-#: strictness margin of the LMIs, relative to the data scale
-LMI_RMARGIN = 1e-8
-#: verification tolerance (λ_max(M)/‖M‖ allowed above 0) for returned solutions
-VERIFY_TOL = 1e-7
 
 
 # ------------------------------------------------------------------------------------------------
@@ -122,7 +118,7 @@ def extended_brl_blocks(P, G, GA, GB, C, D, g, discrete: bool, eps=None) -> list
 
 
 def robustify(rows: list[list], Lm_rows: list, Nm_cols: list, eps) -> list[list]:
-    """Lemma 8.1 (a): append the ``[Lm; −εI]`` row/column and add ``ε Nmᵀ Nm`` (Ch. 8 digest §1.1).
+    """Lemma 8.1 (a): append the ``[Lm; −εI]`` row/column and add ``ε Nmᵀ Nm``.
 
     ``Lm_rows[i]`` is the block of Lm in block row i (None = zero), ``Nm_cols[j]`` the block of Nm in
     block column j (None = zero). The result ≺ 0 implies ``M0 + Lm Δ Nm + (·)ᵀ ≺ 0`` for all ΔᵀΔ ≤ I.
@@ -155,7 +151,7 @@ def _scale(*mats) -> float:
     return max(vals + [1e-300]) if vals else 1.0
 
 
-def _verify_all(mats: dict, tol: float = VERIFY_TOL) -> dict:
+def _verify_all(mats: dict, tol: float | None = None) -> dict:
     """Verify every (name -> (numeric matrix, sign)) and return name -> relative margin."""
     out = {}
     for name, (M, sign) in mats.items():
@@ -188,7 +184,7 @@ def _vertex_setup(systems: list[SS], scale_states: bool, what: str):
                                 f"{ev[np.argmax(np.abs(ev) if discrete else ev.real)]:.4g})")
     T, sysd = _coordinates(systems, scale_states)
     sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
-    return T, sysd, sc, LMI_RMARGIN * sc
+    return T, sysd, sc, defaults["lmi_margin"] * sc
 
 
 def _back(T: np.ndarray, M: np.ndarray) -> np.ndarray:
@@ -566,7 +562,7 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
     else:
         Dp_, Dzw_ = Dp, Dzw
     sc = _scale(A, B, C, sys.D, Bp_, Dp_, Cz_, Dzw_)
-    mg = LMI_RMARGIN * sc
+    mg = defaults["lmi_margin"] * sc
     P = cp.Variable((n, n), symmetric=True)
     g = cp.Variable()
     eps = cp.Variable()
@@ -602,7 +598,7 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
 # ------------------------------------------------------------------------------------------------
 def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior_samples: int = 0,
                             seed: int = 0) -> dict:
-    """Lemma 8.3 with the [FIX] of the Ch. 8 digest §1.3: max γ² with X = Xᵀ (sign-indefinite) and
+    """Lemma 8.3 corrected: max γ² with X = Xᵀ (sign-indefinite) and
 
     CT: ``[[A_iᵀX + XA_i + C_iᵀC_i, XE_i + C_iᵀF_i], [·, F_iᵀF_i − γ²I]] ≻ 0``,
     DT: ``[[A_iᵀXA_i − X + C_iᵀC_i, A_iᵀXE_i + C_iᵀF_i], [·, F_iᵀF_i + E_iᵀXE_i − γ²I]] ≻ 0``
@@ -624,7 +620,7 @@ def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior
                 raise NumericsError(f"robust H− (Lemma 8.3): vertex {i}: F lacks full column rank, the H− index "
                                     "over the whole axis is 0 (ill posed)")
     sc = _scale(*[M for s in systems for M in (s.A, s.B, s.C, s.D)])
-    mg = LMI_RMARGIN * sc
+    mg = defaults["lmi_margin"] * sc
     X = cp.Variable((n, n), symmetric=True)
     g = cp.Variable()
 
@@ -645,7 +641,7 @@ def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior
     res = solve(cp.Maximize(g), cons, solvers=solvers, what="robust H− bound, Lemma 8.3 (corrected, vertex check)",
                 verify=verify)
     out = {"gamma": math.sqrt(max(float(g.value), 0.0)), "solver": res.solver, "status": res.status,
-           "margins": res.checks, "heuristic": "vertex condition; interior points not certified (digest §1.3)",
+           "margins": res.checks, "heuristic": "vertex condition; interior points not certified (Lemma 8.3)",
            "vertex_hminus": [hminus_index(s) for s in systems]}
     if interior_samples:
         rng = np.random.default_rng(seed)
@@ -689,7 +685,7 @@ def quadratic_stability(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> bool:
 
 
 #: bisection steps of :func:`common_lyapunov_margin` (the deciding number to about 3 significant digits)
-MARGIN_BISECTIONS = 10
+COMMON_P_BISECTIONS = 10
 
 
 def common_lyapunov_margin(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> dict:
@@ -717,7 +713,7 @@ def common_lyapunov_margin(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> dict:
 
         def ok(x):
             return quadratic_stability([A - x * np.eye(n) for A in As], False, solvers)
-    for _ in range(MARGIN_BISECTIONS):
+    for _ in range(COMMON_P_BISECTIONS):
         mid = (lo + hi) / 2
         if ok(mid):
             hi = mid
@@ -764,7 +760,7 @@ def ms_stability(A: np.ndarray, As, variances, lmi: bool = True, solvers=DEFAULT
         def verify():
             Pv = P.value
             Mv = A @ Pv @ A.T - Pv + sum(v * (Ai @ Pv @ Ai.T) for Ai, v in zip(As, variances))
-            return _verify_all({"P": (Pv, 1), "Lemma 8.4 LMI": (Mv, -1)}, tol=1e-6)
+            return _verify_all({"P": (Pv, 1), "Lemma 8.4 LMI": (Mv, -1)}, tol=defaults["lmi_verify_rtol_coarse"])
 
         try:
             solve(cp.Minimize(cp.trace(P)), cons, solvers=solvers, what="Lemma 8.4 MS-stability LMI", verify=verify)
@@ -907,8 +903,8 @@ def sampled_gains(plant, unc, gen_system: SS, count: int = 200, seed: int = 0, c
 
 def robustness_table(plant, unc, generators: dict, count: int = 50, seed: int = 1) -> list[dict]:
     """Nominal and sampled worst-case ‖R_d‖∞ and H−(R_f) of each generator composed with the plant and with
-    ``count`` plants sampled from ``unc`` (vertices first) — the before/after comparison of the Ch. 8 digest
-    §3.2 report (reference model vs robust design). Pure function; ``generators``: name → SS [u; y] → r.
+    ``count`` plants sampled from ``unc`` (vertices first) — the before/after comparison
+    (reference model vs robust design). Pure function; ``generators``: name → SS [u; y] → r.
     Each row: generator, nominal_Rd, worst_Rd, nominal_Hminus, worst_Hminus, unstable (sampled compositions
     that are unstable; their gains are ∞ and they are left out of the H− minimum), Rd_gains (all samples)."""
     from fdi_cli.model.internal import internal_form

@@ -52,6 +52,8 @@ import math
 
 import numpy as np
 
+from fdi_cli.numerics.defaults import defaults
+
 #: thresholds whose computed value bounds the fault-free J for every admissible disturbance (and uncertainty)
 NORM_BOUND_THRESHOLDS = ("norm", "norm-lmi", "generator")
 #: evaluation functions that are norms of the windowed residual and equal ‖r‖ for a constant r
@@ -64,8 +66,6 @@ SINE_GRID_POINTS = 400
 NYQUIST_FRACTION = 0.99
 #: samples of the unit step response without a simulation section (with one: the run length)
 STEP_HORIZON_SAMPLES = 1000
-#: a steady-state fault gain ‖R_f(0)‖ at most this times the fault's largest gain on the grid counts as zero
-ZERO_GAIN_RTOL = 1e-9
 
 
 def fault_free_bound(threshold: dict) -> tuple[float, str] | None:
@@ -122,7 +122,7 @@ def smallest_detectable(plant, form, function: str, J_th: float, bound: tuple[fl
         omega = np.geomspace(min(low, NYQUIST_FRACTION * nyquist), NYQUIST_FRACTION * nyquist, SINE_GRID_POINTS)
         gains = np.linalg.norm(Rf.at_frequencies(omega)[:, :, 0], axis=1)
         dc = float(np.linalg.norm(Rf.freqresp(np.array([1.0 + 0j]))[0]))
-        if not np.isfinite(dc) or dc <= ZERO_GAIN_RTOL * float(gains.max(initial=0.0)):
+        if not np.isfinite(dc) or dc <= defaults["zero_gain_rtol"] * float(gains.max(initial=0.0)):
             entry["reason"] = "R_f(0) = 0: a constant fault vanishes from the residual in steady state"
         else:
             entry["constant"] = total / dc
@@ -133,7 +133,7 @@ def smallest_detectable(plant, form, function: str, J_th: float, bound: tuple[fl
             entry["step"] = {"magnitude": total / float(J_step[k]), "after": k * ts}
         if function in SINE_FUNCTIONS:
             i = int(np.argmin(gains))
-            if gains[i] > ZERO_GAIN_RTOL * float(gains.max(initial=0.0)):
+            if gains[i] > defaults["zero_gain_rtol"] * float(gains.max(initial=0.0)):
                 entry["sinusoidal"] = {"magnitude": math.sqrt(2.0) * total / float(gains[i]),
                                        "frequency": float(omega[i] / (2 * math.pi))}
     return out

@@ -26,6 +26,7 @@ import re
 
 import numpy as np
 
+from fdi_cli.errors import ExpressionError
 from fdi_cli.spec.schema import MAX_MAGNITUDE
 
 MAX_EXPRESSION_LENGTH = 200_000  #: characters in one expression
@@ -38,13 +39,6 @@ _NP_FUNCTIONS = {
     "minimum": (np.minimum, 2), "maximum": (np.maximum, 2),
 }
 FUNCTIONS = tuple(_NP_FUNCTIONS)
-
-
-class ExpressionError(ValueError):
-    """An expression outside the whitelist or its limits. ``source`` is set by
-    :class:`ExpressionSystem`: ``("definitions", name)`` or ``("targets", key)``."""
-
-    source: tuple | None = None
 
 
 def _quote(text: str) -> str:

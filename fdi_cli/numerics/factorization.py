@@ -1,21 +1,18 @@
 """The filter Riccati equation and the co-inner–outer factorisation (CIOF) built on it.
 
 One routine serves the unified solution (Ding 2008, Thms 7.16/7.18), the H2-optimal observer
-(Thm 7.9), the analytic H∞/H− design (Thm 7.14, Alg. 7.8) and the CIOF of Lemmas 7.4/7.5 — the
-"shared machinery (1)" of the Ch. 7 digest §4, with the corrections of its Appendix A:
+(Thm 7.9), the analytic H∞/H− design (Thm 7.14, Alg. 7.8) and the CIOF of Lemmas 7.4/7.5 — with these corrections:
 
 * CT (Lemma 7.4, (7.294)):  AY + YAᵀ + EEᵀ − (YCᵀ + EFᵀ)(FFᵀ)⁻¹(CY + FEᵀ) = 0,
   L = (YCᵀ + EFᵀ)(FFᵀ)⁻¹, V = (FFᵀ)^{−1/2};
-* DT (Lemma 7.5, (7.299) in the explicit form of digest [U3]; the book's L = (AᵀXCᵀ + …) is a typo,
-  digest A.3):  X = AXAᵀ + EEᵀ − (AXCᵀ + EFᵀ)(CXCᵀ + FFᵀ)⁻¹(CXAᵀ + FEᵀ),
+* DT (Lemma 7.5, (7.299) in explicit form; corrected: L = (AXCᵀ + …), the book prints (AᵀXCᵀ + …)):  X = AXAᵀ + EEᵀ − (AXCᵀ + EFᵀ)(CXCᵀ + FFᵀ)⁻¹(CXAᵀ + FEᵀ),
   L = (AXCᵀ + EFᵀ)(CXCᵀ + FFᵀ)⁻¹, V = (CXCᵀ + FFᵀ)^{−1/2}.
 
 Then V(F + C(pI − A + LC)⁻¹(E − LF)) is co-inner and M̂ = V(I − C(pI − A + LC)⁻¹L) is the inverse of
 the co-outer factor: G = (A, E, C, F) = M̂⁻¹ N̂.
 
 Every solution is verified: relative Riccati residual, symmetry/positive semidefiniteness and the
-*stabilising* property (eigenvalues of A − LC strictly inside the stability region by a relative
-margin). A failure raises :class:`~fdi_cli.errors.NumericsError` naming the failed condition.
+*stabilising* property (eigenvalues of A − LC stable by :func:`fdi_cli.numerics.stability.is_stable`). A failure raises :class:`~fdi_cli.errors.NumericsError` naming the failed condition.
 """
 
 from __future__ import annotations
@@ -25,12 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable, stability_margin
 from fdi_cli.numerics.statespace import SS
-
-#: accepted relative Riccati residual
-RICCATI_RTOL = 1e-8
-#: relative stability margin required of A − LC (CT: Re λ < −tol·max(1, |λ|max); DT: |λ| < 1 − tol)
-STAB_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -81,32 +75,52 @@ def _maximal_care(A, B, Q, R, S, what: str) -> np.ndarray:
 
 def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equation",
                    require_stabilising: bool = True) -> FilterRiccati:
-    """Stabilising solution of the filter Riccati equation with cross term (see module docstring).
-
-    scipy mapping (digest §0): CT ``solve_continuous_are(A.T, C.T, E Eᵀ, F Fᵀ, s=E Fᵀ)``, DT
-    ``solve_discrete_are(A.T, C.T, E Eᵀ, F Fᵀ, s=E Fᵀ)``. The state is balanced first (diagonal
-    similarity, exact in floating point) and the result mapped back.
+    """Stabilising solution of the filter Riccati equation with cross term (see module docstring) of the
+    model (A, E, C, F): :func:`solve_filter_riccati` with Q = E Eᵀ, R = F Fᵀ, S = E Fᵀ.
 
     ``require_stabilising=False`` returns a maximal, non-stabilising solution (e.g. Ding's Ex. 7.4,
     where Thm 7.9's A3 fails) instead of raising — the margin is then reported, not enforced.
     """
-    from scipy.linalg import solve_continuous_are, solve_discrete_are
-
-    from fdi_cli.numerics.zeros import balance
-
     A = np.atleast_2d(np.asarray(A, float))
     n = A.shape[0]
     C = np.asarray(C, float).reshape(-1, n)
     E = np.asarray(E, float).reshape(n, -1)
+    F = np.asarray(F, float).reshape(C.shape[0], -1)
+    return solve_filter_riccati(A, C, E @ E.T, F @ F.T, E @ F.T, discrete, what, require_stabilising)
+
+
+def solve_filter_riccati(A, C, Q, R, S=None, discrete: bool = False, what: str = "filter Riccati equation",
+                         require_stabilising: bool = True) -> FilterRiccati:
+    """The one Riccati solver of fdi: the stabilising solution P of the filter Riccati equation with
+    weights Q = Qᵀ ⪰ 0 (state), R = Rᵀ ≻ 0 (measurement) and cross term S,
+
+    * CT: AP + PAᵀ + Q − (PCᵀ + S)R⁻¹(CP + Sᵀ) = 0, gain L = (PCᵀ + S)R⁻¹, H = R;
+    * DT: P = APAᵀ + Q − (APCᵀ + S)H⁻¹(CPAᵀ + Sᵀ), H = CPCᵀ + R, predictor gain L = (APCᵀ + S)H⁻¹,
+
+    verified (relative residual, P ⪰ 0, A − LC stable; see the module docstring). scipy mapping: CT
+    ``solve_continuous_are(Aᵀ, Cᵀ, Q, R, s=S)``, DT ``solve_discrete_are(Aᵀ, Cᵀ, Q, R, s=S)``. The state
+    is balanced first (diagonal similarity by powers of 2, exact in floating point) and the result mapped
+    back. The control Riccati equation of (A, B) is this equation for (Aᵀ, Bᵀ) (P and Lᵀ its solution and
+    gain).
+    """
+    from scipy.linalg import solve_continuous_are, solve_discrete_are
+
+    from fdi_cli.numerics.balancing import balance
+
+    A = np.atleast_2d(np.asarray(A, float))
+    n = A.shape[0]
+    C = np.asarray(C, float).reshape(-1, n)
     m = C.shape[0]
-    F = np.asarray(F, float).reshape(m, -1)
-    Ab, Eb, Cb, t = balance(A, E, C)
-    R, S, Q = F @ F.T, Eb @ F.T, Eb @ Eb.T
+    Q = np.asarray(Q, float).reshape(n, n)
+    R = np.asarray(R, float).reshape(m, m)
+    S = np.zeros((n, m)) if S is None else np.asarray(S, float).reshape(n, m)
+    Ab, _, Cb, t = balance(A, None, C)
+    Q, S = Q / np.outer(t, t), S / t[:, None]
     if not discrete:
         w = np.linalg.eigvalsh((R + R.T) / 2) if m else np.zeros(0)
         if m and w[0] <= 1e-12 * max(w[-1], 1e-300):
-            raise NumericsError(f"{what}: F Fᵀ is singular (F lacks full row rank: zeros at infinity); the "
-                                "continuous-time filter Riccati equation needs F Fᵀ ≻ 0")
+            raise NumericsError(f"{what}: the measurement weight R = F Fᵀ is singular (F lacks full row rank: zeros "
+                                "at infinity); the continuous-time filter Riccati equation needs R ≻ 0")
     try:
         if discrete:
             P = solve_discrete_are(Ab.T, Cb.T, Q, R, s=S)
@@ -131,23 +145,18 @@ def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equat
     if not np.all(np.isfinite(P)):
         raise NumericsError(f"{what}: non-finite solution")
     rel = float(np.linalg.norm(res) / max(scale, np.finfo(float).tiny))
-    if rel > RICCATI_RTOL:
-        raise NumericsError(f"{what}: the solution does not verify (relative residual {rel:.2e} > {RICCATI_RTOL:g})")
+    if rel > defaults["riccati_rtol"]:
+        raise NumericsError(f"{what}: the solution does not verify (relative residual {rel:.2e} > "
+                            f"{defaults['riccati_rtol']:g})")
     ev = np.linalg.eigvalsh(P) if n else np.zeros(0)
     psd_scale = max(abs(ev[-1]) if ev.size else 0.0, float(np.linalg.norm(Q)) / max(float(np.linalg.norm(Ab)), 1e-300))
-    if ev.size and ev[0] < -1e-8 * max(psd_scale, 1e-300):
+    if ev.size and ev[0] < -defaults["psd_rtol"] * max(psd_scale, 1e-300):
         raise NumericsError(f"{what}: solution not positive semidefinite (λ_min = {ev[0]:.3e})")
     L = t[:, None] * K  # back to the original coordinates (Ab = T⁻¹AT, so L = T K̂)
     Pm = (t[:, None] * P) * t[None, :]
     cl = np.linalg.eigvals(A - L @ C) if n else np.zeros(0, complex)
-    if discrete:
-        margin = float(1.0 - np.max(np.abs(cl))) if n else 1.0
-        ok = margin > STAB_TOL
-    else:
-        sc = max(1.0, float(np.max(np.abs(cl)))) if n else 1.0
-        margin = float(-np.max(cl.real) / sc) if n else 1.0
-        ok = margin > STAB_TOL
-    if require_stabilising and not ok:
+    margin = stability_margin(cl, discrete)
+    if require_stabilising and not is_stable(cl, discrete):
         raise NumericsError(f"{what}: the solution is not stabilising (A − LC has eigenvalues "
                             f"{np.array2string(cl[np.argsort(-cl.real)][:3], precision=4)}, relative margin "
                             f"{margin:.2e}); the rank condition on the stability boundary fails")
@@ -180,4 +189,4 @@ def coinner_error(sys: SS, omega=None) -> float:
     return float(max(np.linalg.norm(g @ g.conj().T - I, 2) for g in G))
 
 
-__all__ = ["FilterRiccati", "ciof", "coinner_error", "filter_riccati", "inv_sqrt_psd"]
+__all__ = ["FilterRiccati", "ciof", "coinner_error", "filter_riccati", "inv_sqrt_psd", "solve_filter_riccati"]

@@ -22,11 +22,9 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.errors import NumericsError
-
-#: Relative accuracy of the batched H∞ norms (the result is within 2·rtol above the norm).
-HINF_BATCH_RTOL = 1e-9
-#: An eigenvalue of H(γ) is on the imaginary axis when |Re λ| ≤ this × max(1, max|λ|).
-IMAG_AXIS_RTOL = 1e-6
+from fdi_cli.numerics.balancing import balance_stack
+from fdi_cli.numerics.defaults import defaults, resolve
+from fdi_cli.numerics.stability import is_stable
 
 
 def _bilinear(A, B, C, D):
@@ -54,14 +52,6 @@ def _sigma_max(A, B, C, D, w):
     return out
 
 
-def _balance(A, B, C):
-    """Diagonal balancing of every A_s (scipy's matrix_balance), transfer unchanged."""
-    from scipy.linalg import matrix_balance
-
-    t = np.stack([matrix_balance(a, permute=False, separate=True)[1][0] for a in A])
-    return A * t[:, None, :] / t[:, :, None], B / t[:, :, None], C * t[:, None, :]
-
-
 def _lower_bound(A, B, C, D, ev, grid_points: int):
     mags = np.abs(ev)
     finite = mags[mags > 0]
@@ -72,7 +62,7 @@ def _lower_bound(A, B, C, D, ev, grid_points: int):
     return np.maximum(_sigma_max(A, B, C, D, w).max(axis=1), np.linalg.norm(D, 2, axis=(1, 2)))
 
 
-def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL, maxit: int = 60,
+def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float | None = None, maxit: int = 60,
                grid_points: int = 40) -> np.ndarray:
     """H∞ norms of a stack of systems.
 
@@ -83,7 +73,7 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL
     discrete : bool
         Discrete-time systems (norm over the unit circle).
     rtol : float
-        Relative accuracy.
+        Relative accuracy (default: the ``hinf_rtol`` tolerance).
 
     Returns
     -------
@@ -91,12 +81,13 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL
         The norms; ``inf`` for systems with a pole in the closed right half plane (outside the open
         unit disk). Raises :class:`~fdi_cli.errors.NumericsError` if the iteration does not converge.
     """
+    rtol = resolve("hinf_rtol", rtol)
     A = np.asarray(A, float)
     S, n = A.shape[0], A.shape[1]
     B, C, D = (np.array(np.broadcast_to(np.asarray(M, float), (S, *np.asarray(M).shape[-2:]))) for M in (B, C, D))
     out = np.full(S, np.inf)
     ev = np.linalg.eigvals(A) if n else np.zeros((S, 0), complex)
-    stable = (np.abs(ev) < 1).all(axis=1) if discrete else (ev.real < 0).all(axis=1)
+    stable = is_stable(ev, discrete)
     if n == 0 or not B.shape[2] or not C.shape[1]:
         return np.where(stable, np.linalg.norm(D, 2, axis=(1, 2)) if D.size else 0.0, np.inf)
     idx = np.nonzero(stable)[0]
@@ -105,7 +96,7 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL
     A, B, C, D = A[idx], B[idx], C[idx], D[idx]
     if discrete:
         A, B, C, D = _bilinear(A, B, C, D)
-    A, B, C = _balance(A, B, C)
+    A, B, C = balance_stack(A, B, C)
     ev = np.linalg.eigvals(A)
     gamma = _lower_bound(A, B, C, D, ev, grid_points)
     zero = ~(np.abs(B).max(axis=(1, 2)) > 0) | ~(np.abs(C).max(axis=(1, 2)) > 0) | (gamma <= 0)
@@ -126,7 +117,7 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL
                       [-np.swapaxes(c, 1, 2) @ (g2 * Si) @ c, -np.swapaxes(Ah, 1, 2)]])
         lam = np.linalg.eigvals(H)
         scale = np.maximum(1.0, np.abs(lam).max(axis=1))
-        on_axis = np.abs(lam.real) < IMAG_AXIS_RTOL * scale[:, None]
+        on_axis = np.abs(lam.real) < defaults["imag_axis_rtol"] * scale[:, None]
         none = ~on_axis.any(axis=1)
         w = np.sort(np.where(on_axis, np.abs(lam.imag), np.nan), axis=1)  # NaN last
         w = np.concatenate([np.zeros((active.size, 1)), w], axis=1)
@@ -143,4 +134,4 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float = HINF_BATCH_RTOL
     return out
 
 
-__all__ = ["HINF_BATCH_RTOL", "IMAG_AXIS_RTOL", "hinf_norms"]
+__all__ = ["hinf_norms"]

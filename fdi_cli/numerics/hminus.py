@@ -2,8 +2,8 @@
 
 * H− index (Ding 2008, Def. 7.4, (7.220)–(7.221)): ‖G‖_− = inf over the *whole* axis (ω ∈ [0, ∞],
   DT θ ∈ [0, 2π]) of σ_k(G) (injective, k = #inputs) or σ_m(G) (surjective, m = #outputs).
-  LMIs of Thm 7.13 (CT) and Cor. 7.6 (DT) in the Schur-complement form of the Ch. 7 digest [L3]
-  (the printed (7.240)–(7.243) contain typos, digest App. A): maximise g = γ² subject to
+  LMIs of Thm 7.13 (CT) and Cor. 7.6 (DT) in Schur-complement form
+  (the printed (7.240)–(7.243) contain typos): maximise g = γ² subject to
 
   - CT, case I (injective):   [[XA + AᵀX + CᵀC, XB + CᵀD], [BᵀX + DᵀC, DᵀD − gI]] ≻ 0
   - CT, case II (surjective): [[YAᵀ + AY + BBᵀ, YCᵀ + BDᵀ], [CY + DBᵀ, DDᵀ − gI]] ≻ 0
@@ -14,8 +14,7 @@
   (I) / full row rank (II) in CT (the index includes ω = ∞), and no zeros on the jω axis / unit
   circle (else the index is 0 and the strict LMI is infeasible for every γ > 0).
 * H∞ norm by the Bounded Real Lemma (Lemma 7.8 (7.52), Lemma 7.9 (7.53)): minimise γ.
-* Finite-band H− index min over ω ∈ [ω1, ω2] of σ_min(G(jω)) — **not in Ding 2008 Ch. 7** (digest
-  [L3] "[not in book]"); evaluated by a frequency grid with local refinement, no LMI certificate.
+* Finite-band H− index min over ω ∈ [ω1, ω2] of σ_min(G(jω)) — **not in Ding 2008 Ch. 7**; evaluated by a frequency grid with local refinement, no LMI certificate.
 
 Every LMI result is re-verified with numpy (eigenvalues of the constraint matrices at the returned
 variables, relative margin) and the solver status is checked (:mod:`fdi_cli.numerics.lmi`).
@@ -28,13 +27,10 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.balancing import balance_ss, gramian_balance
+from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.numerics.lmi import DEFAULT_SOLVERS, solve, sym, verify_definite
 from fdi_cli.numerics.statespace import SS
-
-#: relative strictness margin of the LMIs (on the normalised data)
-LMI_MARGIN = 1e-9
-#: relative rank tolerance for the feedthrough rank conditions
-RANK_RTOL = 1e-9
 
 
 def _normalised(sys: SS):
@@ -44,12 +40,10 @@ def _normalised(sys: SS):
     re-parametrised in frequency). Output gain c: the data are divided by c = max(‖D‖, ‖C B̂-part‖)
     so that the optimal γ is O(1); values are multiplied back by c.
     """
-    from fdi_cli.numerics.norms import _balanced
-
-    b = _balanced(sys) if sys.n else sys
+    b = balance_ss(sys)
     A, B, C, D = b.A, b.B, b.C, b.D
     if sys.n and sys.is_stable():
-        A, B, C = _gramian_balanced(A, B, C, sys.discrete)
+        A, B, C = gramian_balance(A, B, C, sys.discrete)
     alpha = 1.0
     if sys.n and not sys.discrete:
         rho = float(np.max(np.abs(np.linalg.eigvals(A))))
@@ -62,37 +56,6 @@ def _normalised(sys: SS):
     return A, B / math.sqrt(c), C / math.sqrt(c), D / c, c, alpha
 
 
-def _gramian_balanced(A, B, C, discrete: bool):
-    """Internally balanced coordinates (equal diagonal gramians) of a stable system, which makes the
-    BRL/KYP multipliers well conditioned; falls back to the given coordinates when the system is
-    close to non-minimal (condition number of the transformation > 1e8) or a gramian fails."""
-    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
-
-    try:
-        if discrete:
-            P = solve_discrete_lyapunov(A, B @ B.T)
-            Q = solve_discrete_lyapunov(A.T, C.T @ C)
-        else:
-            P = solve_continuous_lyapunov(A, -B @ B.T)
-            Q = solve_continuous_lyapunov(A.T, -C.T @ C)
-
-        def sqrtm_psd(M):
-            w, V = np.linalg.eigh((M + M.T) / 2)
-            return V * np.sqrt(np.clip(w, 0, None))[None, :]
-
-        R, L = sqrtm_psd(P), sqrtm_psd(Q)
-        U, sv, Vt = np.linalg.svd(L.T @ R)
-        if sv[-1] <= 1e-8 * sv[0]:
-            return A, B, C
-        T = R @ Vt.T / np.sqrt(sv)[None, :]
-        Ti = (U / np.sqrt(sv)[None, :]).T @ L.T
-        if not np.all(np.isfinite(T)) or np.linalg.norm(Ti @ T - np.eye(A.shape[0])) > 1e-6:
-            return A, B, C
-        return Ti @ A @ T, Ti @ B, C @ T
-    except (np.linalg.LinAlgError, ValueError):
-        return A, B, C
-
-
 def feedthrough_rank_condition(D: np.ndarray, case: str) -> tuple[bool, float]:
     """(holds, σ_min/σ_max of D) for the full column (I) / row (II) rank requirement."""
     D = np.atleast_2d(D)
@@ -103,7 +66,7 @@ def feedthrough_rank_condition(D: np.ndarray, case: str) -> tuple[bool, float]:
     if sv.size < need:
         return False, 0.0
     ratio = float(sv[need - 1] / sv[0]) if sv[0] > 0 else 0.0
-    return ratio > RANK_RTOL, ratio
+    return ratio > defaults["rank_rtol"], ratio
 
 
 def hminus_case(sys: SS) -> str:
@@ -111,10 +74,10 @@ def hminus_case(sys: SS) -> str:
     return "injective" if sys.n_inputs <= sys.n_outputs else "surjective"
 
 
-def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: float = LMI_MARGIN,
+def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: float | None = None,
                cross_check: bool = False) -> dict:
     """H− index by the LMI of Thm 7.13 (CT) / Cor. 7.6 (DT), Ding 2008 Sec. 7.9.2, in the corrected
-    Schur-complement form of the Ch. 7 digest [L3].
+    Schur-complement form.
 
     Parameters
     ----------
@@ -144,7 +107,7 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
     if case == "auto":
         case = hminus_case(sys)
     if case not in ("injective", "surjective"):
-        raise ValueError(f"case must be 'injective', 'surjective' or 'auto', got {case!r}")
+        raise ValueError(f"case must be 'injective', 'surjective' or 'auto', got {case!r}")  # programming error (caller)
     ok, ratio = feedthrough_rank_condition(sys.D, case)
     if not ok and not sys.discrete:
         cond = "full column rank (injective)" if case == "injective" else "full row rank (surjective)"
@@ -171,6 +134,7 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
     else:
         M = cp.bmat([[X @ A + A.T @ X + C.T @ C, X @ B + C.T @ D],
                      [B.T @ X + D.T @ C, D.T @ D - g * np.eye(k)]])
+    margin = resolve("lmi_margin", margin)
     cons = [sym(M) >> margin * np.eye(n + k)]
     # keep X bounded (the optimum is approached with finite X when the conditions hold)
     bound = 1e8
@@ -214,7 +178,7 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
     return out
 
 
-def hinf_lmi(sys: SS, solvers=DEFAULT_SOLVERS, margin: float = LMI_MARGIN) -> dict:
+def hinf_lmi(sys: SS, solvers=DEFAULT_SOLVERS, margin: float | None = None) -> dict:
     """H∞ norm by the Bounded Real Lemma, Ding 2008 Lemma 7.8 (7.52) (CT) / Lemma 7.9 (7.53) (DT):
     minimise γ s.t. Y ≻ 0 and the BRL matrix ≺ 0 (γ enters linearly).
 
@@ -249,6 +213,7 @@ def hinf_lmi(sys: SS, solvers=DEFAULT_SOLVERS, margin: float = LMI_MARGIN) -> di
 
     N = brl(Y, gam, cp)
     size = N.shape[0]
+    margin = resolve("lmi_margin", margin)
     cons = [sym(N) << -margin * np.eye(size), Y >> margin * np.eye(n)]  # (an upper bound on Y hurts Clarabel)
     def verify():
         Yv = (np.asarray(Y.value) + np.asarray(Y.value).T) / 2
@@ -267,19 +232,19 @@ def hinf_lmi(sys: SS, solvers=DEFAULT_SOLVERS, margin: float = LMI_MARGIN) -> di
 def hminus_band(sys: SS, band: tuple[float, float], points: int = 800) -> dict:
     """**Finite-band** H− index min over ω ∈ [ω1, ω2] of σ_min(G(jω)) (DT: G(e^{jωts})).
 
-    Not in Ding 2008 Ch. 7 (digest [L3], "[not in book]"): offered where the whole-axis index is 0
+    Not in Ding 2008 Ch. 7 ("(not in the book)"): offered where the whole-axis index is 0
     (F_f rank deficient, strictly proper N̂_f). Evaluated on a log grid over the band (linear if
     ω1 = 0) with a bounded local refinement around the grid minimum; it is a grid value (an upper
     bound of the true band infimum), not LMI-certified (that would need the generalised KYP lemma).
     """
-    from fdi_cli.numerics.norms import _balanced, _sigma, refine_sigma_min
+    from fdi_cli.numerics.norms import _sigma, refine_sigma_min
 
     w1, w2 = float(band[0]), float(band[1])
     if not (0 <= w1 < w2):
-        raise ValueError(f"band must satisfy 0 <= ω1 < ω2, got {band}")
+        raise ValueError(f"band must satisfy 0 <= ω1 < ω2, got {band}")  # programming error (caller)
     if sys.discrete and w2 > math.pi / sys.ts * (1 + 1e-12):
-        raise ValueError(f"band upper edge {w2} exceeds the Nyquist frequency {math.pi / sys.ts:.6g}")
-    b = _balanced(sys)
+        raise ValueError(f"band upper edge {w2} exceeds the Nyquist frequency {math.pi / sys.ts:.6g}")  # programming error (caller)
+    b = balance_ss(sys)
     w = np.linspace(w1, w2, points) if w1 == 0 else np.logspace(math.log10(w1), math.log10(w2), points)
     w = np.unique(np.concatenate([w, [w1, w2]]))
     with np.errstate(all="ignore"):
@@ -292,4 +257,4 @@ def hminus_band(sys: SS, band: tuple[float, float], points: int = 800) -> dict:
             "label": "finite-band H− index (extension, not in Ding 2008 Ch. 7)", "points": int(w.size)}
 
 
-__all__ = ["LMI_MARGIN", "feedthrough_rank_condition", "hinf_lmi", "hminus_band", "hminus_case", "hminus_lmi"]
+__all__ = ["feedthrough_rank_condition", "hinf_lmi", "hminus_band", "hminus_case", "hminus_lmi"]

@@ -1,9 +1,9 @@
 """Small LMI layer on cvxpy: solve with Clarabel (SCS fallback) and re-verify every result.
 
 Ding 2008, Sec. 7.1.7 (Lemmas 7.8–7.9, Bounded Real Lemma; Schur complement (7.54)–(7.55)), used by
-the H− LMIs (Thm 7.13, Cor. 7.6) and the trade-off designs of Sec. 7.9 (Ch. 7 digest [P8], [L3]–[L5]).
+the H− LMIs (Thm 7.13, Cor. 7.6) and the trade-off designs of Sec. 7.9.
 
-Conventions (digest [P8] recipe):
+Conventions:
 
 * a strict inequality ``M ≻ 0`` is imposed as ``M ⪰ margin·I``; the margin is *relative* to the
   scale of the data (``margin = rmargin · scale``);
@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import resolve
+from fdi_cli.numerics.stability import is_stable
 
 #: the Schur-complement interior-point method of :mod:`fdi_cli.numerics.sdp` (not a cvxpy solver)
 IPM = "IPM"
@@ -29,8 +31,6 @@ IPM = "IPM"
 DEFAULT_SOLVERS = ("CLARABEL", "SCS")
 #: first-order solvers: slow to reach the accuracy that the re-verification needs
 FIRST_ORDER = ("SCS",)
-#: accepted relative eigenvalue violation when a returned matrix is re-verified
-VERIFY_RTOL = 1e-7
 
 
 @dataclass
@@ -101,7 +101,7 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
                     solve_problem(prob)
                 else:
                     prob.solve(solver=name, verbose=verbose, **kw)
-        except Exception as exc:  # noqa: BLE001 — solver failure: try the next one
+        except Exception as exc:  # noqa: BLE001 — boundary: a solver may fail with any exception; try the next one
             attempts.append((name, f"error: {type(exc).__name__}: {exc}"[:200]))
             continue
         attempts.append((name, prob.status))
@@ -144,7 +144,7 @@ def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what:
     return LMIResult(res.status, float(g.value), res.solver, first.attempts + res.attempts, res.checks)
 
 
-def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float = VERIFY_RTOL,
+def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float | None = None,
                     scale: float | None = None) -> float:
     """Check ``sign·M ⪰ −rtol·scale·I`` for a numeric symmetric matrix; return the relative margin.
 
@@ -153,6 +153,7 @@ def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float = VERIF
 
     Raises NumericsError naming ``name`` and the violation when the check fails.
     """
+    rtol = resolve("lmi_verify_rtol", rtol)
     M = np.asarray(M, dtype=float)
     S = sign * (M + M.T) / 2
     ev = np.linalg.eigvalsh(S)
@@ -183,7 +184,7 @@ def lmi_coordinates(As, discrete: bool, magnitude=None) -> np.ndarray:
     """
     from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
 
-    from fdi_cli.numerics.zeros import balance
+    from fdi_cli.numerics.balancing import balance
 
     As = [np.asarray(A, dtype=float) for A in As]
     n = As[0].shape[0]
@@ -194,7 +195,7 @@ def lmi_coordinates(As, discrete: bool, magnitude=None) -> np.ndarray:
     Ac = sum(As) / len(As) * t[None, :] / t[:, None]
     T = np.diag(t)
     ev = np.linalg.eigvals(Ac)
-    if (np.max(np.abs(ev)) < 1) if discrete else (np.max(ev.real) < 0):
+    if is_stable(ev, discrete):
         X = solve_discrete_lyapunov(Ac.T, np.eye(n)) if discrete else solve_continuous_lyapunov(Ac.T, -np.eye(n))
         X = (X + X.T) / 2
         w = np.linalg.eigvalsh(X)
@@ -212,5 +213,5 @@ def value(expr) -> np.ndarray:
     return v
 
 
-__all__ = ["DEFAULT_SOLVERS", "LMIResult", "VERIFY_RTOL", "lmi_coordinates", "solve", "solve_backoff", "sym", "value",
+__all__ = ["DEFAULT_SOLVERS", "LMIResult", "lmi_coordinates", "solve", "solve_backoff", "sym", "value",
            "verify_definite"]

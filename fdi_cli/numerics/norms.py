@@ -2,7 +2,7 @@
 
 Continuous time if ``sys.ts is None``, discrete otherwise. Every value is verified before it is
 returned (Lyapunov residuals, a frequency-sweep lower bound for H∞, a Richardson error estimate for
-the ℓ1/L1 integral); a failed verification raises :class:`~fdi_cli.errors.NumericsError` (DESIGN §7).
+the ℓ1/L1 integral); a failed verification raises :class:`~fdi_cli.errors.NumericsError`.
 
 Definitions follow Ding 2008, Sec. 2/7 (H2, H∞), Sec. 7.2 (H− index: inf over ω of σ_min(G(jω))),
 and the peak-to-peak (L∞/ℓ∞-induced) gain used for norm-based thresholds (Sec. 9.2, 11.1).
@@ -20,26 +20,15 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.balancing import balance_ss
+from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import pole_scale, unstable_mask
 from fdi_cli.numerics.statespace import SS
-
-#: relative tolerance for the Lyapunov residual checks
-LYAP_RTOL = 1e-8
 
 
 # ---------------------------------------------------------------------------------------------
 # helpers
 # ---------------------------------------------------------------------------------------------
-def _balanced(sys: SS) -> SS:
-    """Diagonal similarity balancing of A (transfer unchanged)."""
-    if sys.n == 0 or not np.any(sys.A):
-        return sys
-    from scipy.linalg import matrix_balance
-
-    _, (t, _) = matrix_balance(sys.A, permute=False, separate=True)
-    A = sys.A * t[None, :] / t[:, None]
-    return SS(A, sys.B / t[:, None], sys.C * t[None, :], sys.D, sys.ts)
-
-
 def _is_zero_system(sys: SS, rtol: float = 1e-12, ref: tuple[float, float] | None = None) -> bool:
     """Transfer identically zero: D = 0 and all Markov parameters C A^k B = 0 (k < n), scaled.
 
@@ -52,7 +41,7 @@ def _is_zero_system(sys: SS, rtol: float = 1e-12, ref: tuple[float, float] | Non
         return False
     if sys.n == 0 or not np.any(sys.B) or not np.any(sys.C):
         return True
-    b = _balanced(sys)
+    b = balance_ss(sys)
     rho = float(np.max(np.abs(np.linalg.eigvals(b.A)))) or float(np.linalg.norm(b.A, 2)) or 1.0
     nb, nc = ref if ref is not None else (np.linalg.norm(b.B), np.linalg.norm(b.C))
     A, B, C = b.A / rho, b.B / max(nb, np.linalg.norm(b.B)), b.C / max(nc, np.linalg.norm(b.C))
@@ -62,15 +51,6 @@ def _is_zero_system(sys: SS, rtol: float = 1e-12, ref: tuple[float, float] | Non
             return False
         X = A @ X
     return True
-
-
-def _unstable_mask(p: np.ndarray, discrete: bool) -> np.ndarray:
-    if p.size == 0:
-        return np.zeros(0, bool)
-    scale = max(1.0, float(np.max(np.abs(p))))
-    if discrete:
-        return np.abs(p) >= 1.0 - 1e-12
-    return p.real >= -1e-10 * scale
 
 
 def stable_part(sys: SS, what: str = "norm") -> SS:
@@ -83,18 +63,14 @@ def stable_part(sys: SS, what: str = "norm") -> SS:
     if sys.n == 0:
         return sys
     p = sys.poles()
-    bad = _unstable_mask(p, sys.discrete)
+    bad = unstable_mask(p, sys.discrete)
     if not bad.any():
         return sys
     from scipy.linalg import schur, solve_sylvester
 
-    b = _balanced(sys)
-    if sys.discrete:
-        sort = lambda x: abs(x) < 1.0 - 1e-12  # noqa: E731
-    else:
-        scale = max(1.0, float(np.max(np.abs(p))))
-        sort = lambda x: x.real < -1e-10 * scale  # noqa: E731
-    T, Z, k = schur(b.A, output="real", sort=sort)
+    b = balance_ss(sys)
+    scale = pole_scale(p)
+    T, Z, k = schur(b.A, output="real", sort=lambda x: not unstable_mask(x, sys.discrete, scale=scale))
     n = sys.n
     Bz, Cz = Z.T @ b.B, b.C @ Z
     if k == 0:
@@ -171,7 +147,7 @@ def frequency_grid(sys_list, n: int = 400) -> np.ndarray:
 def sigma_over_frequency(sys: SS, omega) -> np.ndarray:
     """Singular values of G(jω) (or G(e^{jω ts})), shape (len(ω), min(ny, nu)), descending."""
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    return _sigma(_balanced(sys).at_frequencies(omega))
+    return _sigma(balance_ss(sys).at_frequencies(omega))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -189,13 +165,13 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
     st = stable_part(sys, "H-infinity norm")
     if st.n == 0:
         return float(np.linalg.norm(st.D, 2)) if st.D.size else 0.0
-    st = _balanced(st)
+    st = balance_ss(st)
     import control
 
     try:
         csys = control.ss(st.A, st.B, st.C, st.D, 0 if st.ts is None else st.ts)
         gpeak, fpeak = control.linfnorm(csys)
-    except Exception as exc:  # slycot failure
+    except (ImportError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:  # slycot failure
         raise NumericsError(f"H-infinity norm: slycot ab13dd failed ({exc})") from exc
     gpeak = float(gpeak)
     if not np.isfinite(gpeak):
@@ -249,7 +225,7 @@ def _hinf_bbbs(st: SS, lower: float, rtol: float = 1e-9, maxit: int = 60) -> flo
         H = np.block([[Ah, B @ Ri @ B.T], [-C.T @ (g * g * np.linalg.inv(S)) @ C, -Ah.T]])
         ev = np.linalg.eigvals(H)
         scale = max(1.0, float(np.max(np.abs(ev))))
-        w = np.abs(ev[np.abs(ev.real) < 1e-6 * scale].imag)  # candidates; midpoints verify them
+        w = np.abs(ev[np.abs(ev.real) < defaults["imag_axis_rtol"] * scale].imag)  # candidates; midpoints verify them
         if w.size == 0:
             return float(g)
         w = np.unique(np.concatenate([[0.0], w]))  # σ_max may exceed γ on [0, ω_1]
@@ -281,10 +257,10 @@ def _gramian(st: SS) -> np.ndarray:
     if not np.all(np.isfinite(P)):
         raise NumericsError("Lyapunov equation: non-finite solution")
     r = float(np.linalg.norm(res, 2))
-    if r > LYAP_RTOL * max(scale, np.finfo(float).tiny):
-        raise NumericsError(f"Lyapunov equation: relative residual {r / scale:.2e} exceeds {LYAP_RTOL:g}")
+    if r > defaults["lyapunov_rtol"] * max(scale, np.finfo(float).tiny):
+        raise NumericsError(f"Lyapunov equation: relative residual {r / scale:.2e} exceeds {defaults['lyapunov_rtol']:g}")
     ev = np.linalg.eigvalsh(P) if P.size else np.zeros(0)
-    if ev.size and ev.min() < -1e-8 * max(ev.max(), 1e-300):
+    if ev.size and ev.min() < -defaults["psd_rtol"] * max(ev.max(), 1e-300):
         raise NumericsError(f"Lyapunov equation: gramian not positive semidefinite (λmin = {ev.min():.3e})")
     return P
 
@@ -300,7 +276,7 @@ def h2_norm(sys: SS) -> float:
         return 0.0
     if not sys.discrete and np.any(sys.D):
         return math.inf
-    st = _balanced(stable_part(sys, "H2 norm"))
+    st = balance_ss(stable_part(sys, "H2 norm"))
     val = 0.0
     if st.n:
         P = _gramian(st)
@@ -321,7 +297,7 @@ def generalised_h2_norm(sys: SS) -> float:
         return 0.0
     if not sys.discrete and np.any(sys.D):
         return math.inf
-    st = _balanced(stable_part(sys, "generalised H2 norm"))
+    st = balance_ss(stable_part(sys, "generalised H2 norm"))
     M = np.zeros((st.n_outputs, st.n_outputs))
     if st.n:
         P = _gramian(st)
@@ -348,7 +324,7 @@ def peak_to_peak_details(sys: SS, rtol: float = 1e-6, max_samples: int = 2_000_0
     """
     if _is_zero_system(sys):
         return {"value": 0.0, "error_estimate": 0.0, "rtol": rtol, "horizon": 0.0, "samples": 0}
-    st = _balanced(stable_part(sys, "peak-to-peak gain"))
+    st = balance_ss(stable_part(sys, "peak-to-peak gain"))
     absD = np.abs(st.D)
     if st.n == 0:
         return {"value": float(absD.sum(axis=1).max()) if absD.size else 0.0, "error_estimate": 0.0,
@@ -433,7 +409,7 @@ def hminus_details(sys: SS, omega=None, refine: bool = True) -> dict:
     if _is_zero_system(sys):
         return {"value": 0.0, "omega": 0.0, "band": "given" if given else "full",
                 "method": "frequency sweep", "points": 0}
-    b = _balanced(sys)
+    b = balance_ss(sys)
     if given:
         w = np.atleast_1d(np.asarray(omega, dtype=float))
     else:

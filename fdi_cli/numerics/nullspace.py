@@ -42,12 +42,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.numerics.statespace import SS
 
-#: relative rank tolerance of the compressions (each step, relative to the current data's 2-norm)
-NULLSPACE_RTOL = 1e-9
-#: post-check: decoupled transfers ‖Q(p)[G(p); I]‖ / (‖Q(p)‖‖[G(p); I]‖) must stay below this
-VERIFY_RTOL = 1e-9
 #: a fault counts as seen when its relative gain (same measure) exceeds this
 SENSITIVITY_FLOOR = 1e-6
 #: number of random combinations of a null space tried before a degree is declared insufficient
@@ -186,9 +184,11 @@ def _scaling(A, B, C, E, F, discrete):
             "C": Cb * s[:, None], "F": F * c[None, :] * s[:, None], "s": s}
 
 
-def nullspace_basis(A, B, C, D, E, F, ts=None, rtol: float = NULLSPACE_RTOL) -> NullspaceBasis:
+def nullspace_basis(A, B, C, D, E, F, ts=None, rtol: float | None = None) -> NullspaceBasis:
     """Minimal left nullspace basis of [G_u G_d; I 0] for x' = Ax + Bu + E d, y = Cx + Du + F d
-    (Varga 2017, nullspace method; observer form, module docstring step 1)."""
+    (Varga 2017, nullspace method; observer form, module docstring step 1). ``rtol``: the relative rank
+    tolerance of the compressions (default ``defaults["rank_rtol"]``)."""
+    rtol = defaults["rank_rtol"] if rtol is None else float(rtol)
     A = np.atleast_2d(np.asarray(A, float))
     n = A.shape[0]
     B = np.asarray(B, float).reshape(n, -1)
@@ -267,11 +267,6 @@ def decoupling_error(gen: SS, A, B, C, D, Ech, Fch, with_u: bool, ku: int, point
 
 # ---- step 2: stable realisation of the whole basis ------------------------------------------------------
 
-def _stable(ev, discrete):
-    ev = np.asarray(ev)
-    return ev.size == 0 or (bool(np.all(np.abs(ev) < 1)) if discrete else bool(np.all(ev.real < 0)))
-
-
 def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
     """L with eig(Ā − L C̄) = poles (``scipy.signal.place_poles``) or, without poles, the filter-Riccati
     gain with identity weights on the time-scaled pair (always stabilising: (Ā, C̄) is observable)."""
@@ -292,15 +287,12 @@ def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
             warnings.simplefilter("ignore", UserWarning)
             L = place_poles(Ah.T, ns.Cbar.T, poles / a).gain_matrix.T
         return a * L, "placed"
-    from scipy.linalg import solve_continuous_are, solve_discrete_are
+    from fdi_cli.numerics.factorization import solve_filter_riccati
 
-    if discrete:
-        P = solve_discrete_are(Ah.T, ns.Cbar.T, np.eye(nr), np.eye(q))
-        L = Ah @ P @ ns.Cbar.T @ np.linalg.inv(ns.Cbar @ P @ ns.Cbar.T + np.eye(q))
-    else:
-        P = solve_continuous_are(Ah.T, ns.Cbar.T, np.eye(nr), np.eye(q))
-        L = a * P @ ns.Cbar.T
-    return L, "riccati"
+    # unit weights on the time-scaled basis; the CT gain scales back with α, the DT predictor gain does not
+    ric = solve_filter_riccati(Ah, ns.Cbar, np.eye(nr), np.eye(q), discrete=discrete,
+                               what="nullspace basis: stabilising injection (filter Riccati equation)")
+    return (ric.L if discrete else a * ric.L), "riccati"
 
 
 def stable_basis(ns: NullspaceBasis, poles=None, rows=None) -> tuple[SS, np.ndarray, str]:
@@ -310,7 +302,7 @@ def stable_basis(ns: NullspaceBasis, poles=None, rows=None) -> tuple[SS, np.ndar
     sysm = SS(ns.Abar - L @ ns.Cbar, ns.Bz + L @ ns.Drho, -ns.Cbar, ns.Drho, ns.ts)
     if rows is not None:
         sysm = sysm.rows(list(rows))
-    if not _stable(sysm.poles(), ns.ts is not None):
+    if not is_stable(sysm.poles(), ns.ts is not None):
         raise ValueError("the injected basis is not stable")
     return sysm, L, how
 
@@ -520,6 +512,6 @@ def _single_row(ns: NullspaceBasis, Ef, Ff, strong_points, poles) -> Row | None:
     return Row(sysr, nr, seen, strong, np.inf, [{"degree": nr, "null_dim": 1, "route": "injection"}])
 
 
-__all__ = ["COMBINATION_TRIALS", "NULLSPACE_RTOL", "SENSITIVITY_FLOOR", "VERIFY_RTOL", "NullspaceBasis", "Row",
+__all__ = ["COMBINATION_TRIALS", "SENSITIVITY_FLOOR", "NullspaceBasis", "Row",
            "basis_fault_gains", "decoupling_error", "default_poles", "injection_gain", "least_order_row",
            "nullspace_basis", "partial_fraction_ss", "stable_basis", "check_points"]

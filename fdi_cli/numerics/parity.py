@@ -1,13 +1,13 @@
 """Parity-space matrices, observability indices and the scaling that makes them reliable.
 
-Conventions follow the Ch. 5–6 digest §0 (Ding 2008, Sec. 5.6.1, eqs. 5.84–5.91):
+Conventions (Ding 2008, Sec. 5.6.1, eqs. 5.84–5.91):
 
     y_s(k) = H_{o,s} x(k-s) + H_{u,s} u_s(k) + H_{d,s} d_s(k) + H_{f,s} f_s(k),
     H_{o,s} = [C; CA; ...; CA^s],
     H_{u,s}: block lower-triangular Toeplitz, block (i, j) = D (i = j), C A^{i-j-1} B (i > j), 0 (i < j).
 
 Stiff plants (EHSA, |A| ~ 5e12, eigenvalues ~ 3.5e4) give wrong ranks unless the problem is scaled
-first (digest 5.G pitfalls, Ex 6.2/6.3): diagonal state balancing T (right-multiplying H_{o,s} by a
+first (Ex 6.2/6.3): diagonal state balancing T (right-multiplying H_{o,s} by a
 regular matrix does not change its left null space), time scaling Â = A/α, Ê = E/α, and column
 normalisation. Left null vectors of the scaled problem map back by v_{s,i} = α^{-i} v̂_{s,i}.
 """
@@ -18,12 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdi_cli.numerics.balancing import diagonal_scaling
+from fdi_cli.numerics.defaults import resolve
 from fdi_cli.numerics.linalg import RankInfo, left_null_space, rank_info
-
-#: Relative tolerance used for structural rank decisions on *scaled* parity/pencil matrices. The
-#: EHSA tables of Ding 2008 Ex 6.3 are reproduced with 1e-8 (digest); eps-level tolerances are too
-#: tight once powers of A are formed.
-STRUCT_RTOL = 1e-9
 
 
 def _as2d(M, rows: int | None = None, cols: int | None = None) -> np.ndarray:
@@ -38,7 +35,7 @@ def _as2d(M, rows: int | None = None, cols: int | None = None) -> np.ndarray:
 def observability_matrix(A, C, s: int) -> np.ndarray:
     """H_{o,s} = [C; CA; CA^2; ...; CA^s], shape ((s+1)m, n).
 
-    Ding 2008, eq. (5.86); Ch. 5–6 digest §0.
+    Ding 2008, eq. (5.86).
 
     Parameters
     ----------
@@ -50,7 +47,7 @@ def observability_matrix(A, C, s: int) -> np.ndarray:
     A = np.atleast_2d(np.asarray(A, dtype=float))
     C = np.atleast_2d(np.asarray(C, dtype=float))
     if s < 0:
-        raise ValueError(f"parity order s must be >= 0, got {s}")
+        raise ValueError(f"parity order s must be >= 0, got {s}")  # programming error (caller)
     n = A.shape[0]
     C = C.reshape(-1, n) if n else C
     blocks = [C]
@@ -63,7 +60,7 @@ def markov_toeplitz(A, B, C, D, s: int) -> np.ndarray:
     """H_{u,s}: the block lower-triangular Toeplitz matrix of Markov parameters.
 
     Shape ((s+1)m, (s+1)k); block (i, j), i, j = 0..s, is D if i == j, C A^{i-j-1} B if i > j,
-    and 0 if i < j (Ding 2008, eq. 5.87; Ch. 5–6 digest §0). Use (E_d, F_d) or (E_f, F_f) in
+    and 0 if i < j (Ding 2008, eq. 5.87). Use (E_d, F_d) or (E_f, F_f) in
     place of (B, D) for H_{d,s}, H_{f,s}.
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
@@ -76,7 +73,7 @@ def markov_toeplitz(A, B, C, D, s: int) -> np.ndarray:
     k = B.shape[1] if B.ndim == 2 else 0
     D = np.asarray(D, dtype=float).reshape(m, k)
     if s < 0:
-        raise ValueError(f"parity order s must be >= 0, got {s}")
+        raise ValueError(f"parity order s must be >= 0, got {s}")  # programming error (caller)
     markov = [D]
     X = B
     for _ in range(s):
@@ -113,7 +110,7 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
                output_scaling: bool = False):
     """Time-scale (and optionally balance) a state-space model for rank and null-space work.
 
-    Ding 2008 Sec. 5.5.3 / 6.2.3 with the scaling pitfall of the Ch. 5–6 digest (5.G, Ex 6.3):
+    Ding 2008 Sec. 5.5.3 / 6.2.3 with the scaling that stiff plants need (Ex 6.3):
     for EHSA α ≈ 1e4 (the spectral radius) gives the printed ranks, unscaled data do not.
 
     Parameters
@@ -126,7 +123,7 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
     alpha : float, optional
         Time scale; default: spectral radius of A, or ‖A‖ if that is 0 (nilpotent A), or 1.
     balance : bool
-        Apply diagonal similarity balancing (``scipy.linalg.matrix_balance``, no permutation).
+        Apply diagonal similarity balancing (:func:`fdi_cli.numerics.balancing.diagonal_scaling`).
     output_scaling : bool
         Also normalise the rows of C T to unit 2-norm (diagonal S).
 
@@ -141,13 +138,7 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
-    if n and balance and np.any(A):
-        from scipy.linalg import matrix_balance
-
-        _, (t, _) = matrix_balance(A, permute=False, separate=True)
-        t = np.asarray(t, dtype=float)
-    else:
-        t = np.ones(n)
+    t = diagonal_scaling(A) if balance else np.ones(n)
     Ab = (A * t[None, :]) / t[:, None] if n else A
     if alpha is None:
         rho = float(np.max(np.abs(np.linalg.eigvals(Ab)))) if n else 0.0
@@ -156,7 +147,7 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
         alpha = rho if rho > 0.0 else 1.0
     alpha = float(alpha)
     if alpha <= 0 or not np.isfinite(alpha):
-        raise ValueError(f"time scale alpha must be positive and finite, got {alpha}")
+        raise ValueError(f"time scale alpha must be positive and finite, got {alpha}")  # programming error (caller)
     scaled = [Ab / alpha]
     for E in inputs:
         E = np.asarray(E, dtype=float).reshape(n, -1) if n else np.zeros((0, np.asarray(E).reshape(0, -1).shape[1]))
@@ -199,7 +190,7 @@ def scaled_parity_matrices(A, C, s: int, blocks=(), alpha: float | None = None):
 
     Returns (Ho_hat, [H_hat...], scaling). The scaled matrices equal
     diag(α^{-i} S) · H · (regular right factor), so ranks and (mapped) left null spaces agree with
-    the unscaled ones (Ch. 5–6 digest 5.G).
+    the unscaled ones.
     """
     Es = [np.asarray(E, dtype=float).reshape(np.atleast_2d(A).shape[0], -1) for E, _ in blocks]
     alpha, sc, scaling = time_scale(A, *Es, C=C, alpha=alpha, output_scaling=True)
@@ -214,7 +205,7 @@ def scaled_parity_matrices(A, C, s: int, blocks=(), alpha: float | None = None):
 
 
 def observability_indices(A, C, rtol: float | None = None):
-    """Observability indices via the basis-free rank increments (Ch. 5–6 digest §0).
+    """Observability indices via the basis-free rank increments.
 
     ρ_j = rank H_{o,j} − rank H_{o,j−1} (ρ_0 = rank C) is the number of indices σ_i > j;
     σ_min = smallest j with ρ_j < m (the minimum parity order), σ_max = smallest j with ρ_j = 0.
@@ -224,7 +215,7 @@ def observability_indices(A, C, rtol: float | None = None):
     ----------
     A : (n, n), C : (m, n) arrays
     rtol : float, optional
-        Relative rank tolerance on the scaled matrices (default :data:`STRUCT_RTOL`).
+        Relative rank tolerance on the scaled matrices (default: the ``rank_rtol`` tolerance of :mod:`fdi_cli.numerics.defaults`; eps-level tolerances are too tight once powers of A are formed).
 
     Returns
     -------
@@ -238,7 +229,7 @@ def observability_indices(A, C, rtol: float | None = None):
     --------
     LIP100 (C = [I_3 0]) gives (1, 2, [3, 1, 0]); EHSA gives (2, 3, [2, 2, 1, 0]).
     """
-    rt = STRUCT_RTOL if rtol is None else rtol
+    rt = resolve("rank_rtol", rtol)
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
     C = np.asarray(C, dtype=float).reshape(-1, n) if n else np.asarray(C, dtype=float).reshape(-1, 0)
@@ -287,7 +278,7 @@ def parity_space(A, C, s: int, Ed=None, Fd=None, rtol: float | None = None):
     v_{s,i} = α^{-i} v̂_{s,i} S; rows are a basis (not orthonormal after the mapping), each row
     normalised to unit 2-norm. Returns (V, RankInfo of the scaled [H_o H_d]).
     """
-    rt = STRUCT_RTOL if rtol is None else rtol
+    rt = resolve("rank_rtol", rtol)
     blocks = [] if Ed is None or np.asarray(Ed).size == 0 else [(Ed, Fd)]
     Ho, Hs, scaling = scaled_parity_matrices(A, C, s, blocks)
     M = _normalise_columns(np.hstack([Ho] + Hs))
@@ -302,14 +293,14 @@ def parity_space(A, C, s: int, Ed=None, Fd=None, rtol: float | None = None):
 def parity_rank_test(A, C, Ed, Fd, Ef, Ff, s: int, rtol: float | None = None) -> dict:
     """The parity decoupling test (6.12): rank[H_f H_o H_d] > rank[H_o H_d] at order s.
 
-    Ding 2008, Sec. 6.2.3, eq. (6.12) / Algorithm 6.2, on the scaled problem (digest Ex 6.3).
+    Ding 2008, Sec. 6.2.3, eq. (6.12) / Algorithm 6.2, on the scaled problem.
 
     Returns
     -------
     dict with ``s``, ``rank_fod`` (rank[H_f H_o H_d]), ``rank_od`` (rank[H_o H_d]), ``solvable``,
     and the deciding numbers ``od`` / ``fod`` (RankInfo dicts: smallest kept, largest dropped).
     """
-    rt = STRUCT_RTOL if rtol is None else rtol
+    rt = resolve("rank_rtol", rtol)
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
     blocks = []
@@ -326,7 +317,7 @@ def parity_rank_test(A, C, Ed, Fd, Ef, Ff, s: int, rtol: float | None = None) ->
 
 
 __all__ = [
-    "RankInfo", "STRUCT_RTOL", "Scaling", "markov_toeplitz", "observability_indices",
+    "RankInfo", "Scaling", "markov_toeplitz", "observability_indices",
     "observability_matrix", "parity_rank_test", "parity_space", "scaled_parity_matrices",
     "time_scale", "unscale_parity_vectors",
 ]

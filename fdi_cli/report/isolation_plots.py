@@ -1,4 +1,4 @@
-"""Plots of fault isolation and identification (Ding 2008, Ch. 13–14; Ch. 12–14 digest §3.2–3.3).
+"""Plots of fault isolation and identification (Ding 2008, Ch. 13–14).
 
 All functions write one PNG with the Agg backend (matplotlib imported lazily) and return its path:
 

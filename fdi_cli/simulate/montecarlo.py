@@ -1,4 +1,4 @@
-"""Monte Carlo assessment: FAR, FDR per scenario and detection delays (DESIGN §3 Assessment).
+"""Monte Carlo assessment: FAR, FDR per scenario and detection delays.
 
 Everything is linear in the exogenous inputs, so one vectorised simulation of the fault-free runs
 serves all additive-fault scenarios: r_faulty = r_fault_free + r_fault, the latter a single
@@ -193,7 +193,7 @@ def detection_verdict(det: dict, far: dict, sensitive: bool = True, level: float
 
     * ``not detectable by this design`` when ``sensitive`` is False: the generator's transfer from the fault to
       the residual is a numerical cancellation (the pipeline's rule: scale-free relative transfer
-      ≤ ``pipeline.SENSITIVITY_RTOL``), whatever the simulation shows;
+      ≤ ``defaults['sensitivity_rtol']``), whatever the simulation shows;
     * ``detected`` when, among the runs whose alarm was off at the onset, those alarming at or after the onset
       are significantly more than the fault-free runs with a false alarm: one-sided Fisher exact test of
       H0 "P(detection) ≤ P(false alarm)" on the 2×2 table (detected, not detected | false alarm, none),

@@ -1,4 +1,4 @@
-"""YAML specs → validated :class:`Spec` objects (DESIGN §4); JSON Schema export."""
+"""YAML specs → validated :class:`Spec` objects (the format: docs/spec.rst); JSON Schema export."""
 
 from __future__ import annotations
 

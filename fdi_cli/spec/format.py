@@ -1,4 +1,4 @@
-"""The spec format, version 1 (DESIGN §4), as one schema tree.
+"""The spec format, version 1, as one schema tree.
 
 This tree is the single source of truth: :func:`fdi_cli.spec.load_spec` validates against it and
 ``fdi schema`` prints it as JSON Schema. Semantic checks that need the model (dimensions, channel

@@ -1,5 +1,4 @@
-"""Perfect unknown-input decoupling by the frequency-domain approach (Ding 2008, Sec. 6.3, Alg. 6.3;
-Ch. 5–6 digest 6.E).
+"""Perfect unknown-input decoupling by the frequency-domain approach (Ding 2008, Sec. 6.3, Alg. 6.3).
 
 Method ``ui-freq``
 ------------------
@@ -7,7 +6,7 @@ Residual r = R(p) (M̂_u(p) y − N̂_u(p) u) = R(p) M̂_u (y − G_yu u) (Thm 5
 post-filter R ∈ RH∞ such that R Ḡ_d = 0, Ḡ_d = M̂_u G_yd = N̂_d = (A − LC, E_d − LF_d, C, F_d). The LCF
 part is the FDF x̂' = (A − LC)x̂ + (B − LD)u + Ly, r₀ = y − Cx̂ − Du (= M̂_u y − N̂_u u, Lemma 3.1), with L
 from ``poles`` (place_poles), ``L``, or the filter-Riccati gain. What is realised for R(p), in state space
-(the digest recommends a state-space realisation of R·[M̂_u, −N̂_u] over TF arithmetic):
+(a state-space realisation of R·[M̂_u, −N̂_u] rather than transfer-function arithmetic):
 
 * ``post_filter: elimination`` — Alg. 6.3 literally, for k_d = 1 (fraction-free elimination over RH∞):
   pivot row i₀ = the entry ḡ_{i₀} of Ḡ_d of largest size on test points (the row swap T_{k_i}), then for every
@@ -21,7 +20,7 @@ from ``poles`` (place_poles), ``L``, or the filter-Riccati gain. What is realise
   invariant zeros dropped as in Alg. 6.8):
   z' = (A₂₂₁ − L₂₂₁C̄₂₁) z + K_t r₀, r = V (Y_a r₀ − C̄₂₁ z). Its poles are ``poles_filter`` (or a
   filter-Riccati gain). This replaces the polynomial/rational elimination of Alg. 6.3 (whose degree grows
-  quickly with k_d, digest 6.E pitfalls) by the same object (a left annihilator in RH∞) of minimal
+  quickly with k_d) by the same object (a left annihilator in RH∞) of minimal
   dimension.
 
 The generator has order n + order(R). scipy is imported inside functions only.
@@ -35,6 +34,8 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import resolve
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
 
 METHOD = "ui-freq"
@@ -49,7 +50,7 @@ OPTIONS = Map({
     "poles_filter": F(Poles("post_filter annihilator: poles of R(p) (as many as its order, reported as "
                             "filter_order); default: filter-Riccati gain")),
     "V": F(Matrix("post_filter annihilator: output combination V (rows x d-free outputs); identity if omitted")),
-    "rank_tol": F(Num(exclusive_minimum=0, maximum=1e-2, doc="relative rank tolerance (default 1e-9)")),
+    "rank_tol": F(Num(exclusive_minimum=0, maximum=1e-2, doc="relative rank tolerance (default: the rank_rtol tolerance, 1e-9)")),
     **DECOUPLE_FIELD,
 }, exclusive=[("poles", "L")])
 
@@ -139,7 +140,6 @@ def annihilator_filter(plant, cols, L, opts, discrete, ts, rtol):
 def design_ui_freq(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.3 (Sec. 6.3): r = R(p)(M̂_u y − N̂_u u) with R M̂_u G_yd = 0."""
     from fdi_cli.design.common import pole_error, selected_disturbances
-    from fdi_cli.design.decoupling.uifdf_geometric import SUBSPACE_RTOL
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS, series
 
@@ -152,7 +152,7 @@ def design_ui_freq(plant, opts: dict) -> DesignResult:
     ts = plant.ts if discrete else None
     L, how = _lcf_gain(plant, opts)
     AL = A - L @ C
-    if not np.all(np.abs(np.linalg.eigvals(AL)) < 1) if discrete else not np.all(np.linalg.eigvals(AL).real < 0):
+    if not is_stable(np.linalg.eigvals(AL), discrete):
         raise MethodNotApplicable(METHOD, "A - LC is not stable: M_u, N_u are not in RH-infinity (Lemma 3.1)",
                                   ALTERNATIVES)
     Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
@@ -167,7 +167,7 @@ def design_ui_freq(plant, opts: dict) -> DesignResult:
         R, i0, elim = elimination_filter(AL, Eb, C, Fd, _sample_points(plant, AL), ts)
         checks.update({"pivot_row": int(i0), "eliminated_rows": [int(j) for j in elim]})
     else:
-        R, info, extra = annihilator_filter(plant, cols, L, opts, discrete, ts, opts.get("rank_tol") or SUBSPACE_RTOL)
+        R, info, extra = annihilator_filter(plant, cols, L, opts, discrete, ts, resolve("rank_rtol", opts.get("rank_tol")))
         checks.update(info)
         mats.update(extra)
     if R.n_outputs == 0:

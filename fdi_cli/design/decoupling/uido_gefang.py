@@ -1,16 +1,15 @@
 """Ge & Fang unknown-input diagnostic observer (Ding 2008, Sec. 6.5.1, Thm 6.10 / Alg. 6.9).
 
 G is one Jordan block, G = q I_s + N (ones on the sub-diagonal, eq. 6.52). Thm 6.10 writes the rows
-as T_i = Σ_{k<i} X_{i−k} M_k with M_k = (1/k!) C Q^{(k)}(q), Q(q) = c(q)(qI − A)⁻¹ (Ch. 5–6 digest
-6.H), and L = −c(G) X. Here the same family is solved as one linear problem in [T, L, v]
+as T_i = Σ_{k<i} X_{i−k} M_k with M_k = (1/k!) C Q^{(k)}(q), Q(q) = c(q)(qI − A)⁻¹, and L = −c(G) X. Here the same family is solved as one linear problem in [T, L, v]
 (avoiding the powers of A and c(G) of (6.54) and the resolvent powers (qI − A)⁻ᵏ; see gefang_uido_rows). The
-decoupling conditions T E_d = L F_d (6.50–6.51 as repaired in the digest §0 item 6) and the output
+decoupling conditions T E_d = L F_d (corrected: (6.50)–(6.51) print wC(pI − G)⁻¹(E_d − LF_d) + vF_d for w(pI − G)⁻¹(T E_d − L F_d) + v F_d) and the output
 condition w T = v C, v F_d = 0 with w = e_sᵀ (no loss of generality: a polynomial in N commuting
-with G maps any w with w_s ≠ 0 to e_sᵀ) are solved **jointly** for [T, L_1 … L_s, v] (the digest's
-advice against the greedy recursion of Alg. 6.9 Steps 6–10), for s = 1, 2, … (Alg. 6.9 Steps 3, 9):
+with G maps any w with w_s ≠ 0 to e_sᵀ) are solved **jointly** for [T, L_1 … L_s, v] (rather than
+the greedy recursion of Alg. 6.9 Steps 6–10), for s = 1, 2, … (Alg. 6.9 Steps 3, 9):
 the first s with a solution that sees every decouplable fault is used (Remark 6.5: minimal order).
 The book's X follows as X = −c(G)⁻¹ L (reported for small n). Everything is computed on the balanced,
-time-scaled data (digest 5.G) and mapped back.
+time-scaled data and mapped back.
 
     z' = G z + H u + L y,  r = v y − w z − (v D) u,  H = T B − L D.
 """
@@ -24,6 +23,8 @@ from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.observer_parity.observers import order_field
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import resolve
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Num
 
 OPTIONS = Map({
@@ -35,14 +36,12 @@ OPTIONS = Map({
     **DECOUPLE_FIELD,
 })
 
-RTOL = 1e-9
-
 
 def _jordan(q: float, s: int) -> np.ndarray:
     return q * np.eye(s) + np.diag(np.ones(s - 1), -1)
 
 
-def gefang_uido_rows(Ah, Ch, Edh, Fdh, qh: float, s: int, rtol: float = RTOL):
+def gefang_uido_rows(Ah, Ch, Edh, Fdh, qh: float, s: int, rtol: float | None = None):
     """Basis of the solutions x = [T (row-major), L_1 … L_s, v] of the joint linear problem (scaled
     data), and the map x ↦ (T, L, v). Returns (list of (T, L, v) per basis vector, the map).
 
@@ -73,7 +72,7 @@ def gefang_uido_rows(Ah, Ch, Edh, Fdh, qh: float, s: int, rtol: float = RTOL):
 
     sc = np.linalg.norm(Mx, axis=0)
     sc = np.where(sc > 0, sc, 1.0)
-    Nb = null_space(Mx / sc[None, :], rtol) / sc[:, None]
+    Nb = null_space(Mx / sc[None, :], resolve("rank_rtol", rtol)) / sc[:, None]
     # drop the trivial directions T = 0 (L, v in the left null space of C when m > rank C): they carry
     # no observer and, mixed in, make T pure rounding noise; keep the part of the basis that moves T
     if Nb.shape[1]:
@@ -107,7 +106,7 @@ def design_uido_gefang(plant, opts: dict) -> DesignResult:
     if q is None:
         q = 0.5 if discrete else -alpha
     q = float(q)
-    if (discrete and abs(q) >= 1) or (not discrete and q >= 0):
+    if not is_stable([q], discrete):
         raise MethodNotApplicable(method, f"option pole q = {q} is not stable")
     if np.min(np.abs(np.linalg.eigvals(A) - q)) < 1e-9 * max(1.0, abs(q)):
         raise MethodNotApplicable(method, f"q = {q} is an eigenvalue of A: (qI − A) is singular (choose another pole)")

@@ -1,5 +1,5 @@
 """Unknown-input fault detection filter by eigenstructure assignment (Ding 2008, Sec. 6.4.1:
-Lemmas 6.1–6.2, Thms 6.5–6.8, Cor. 6.1, Alg. 6.5; Ch. 5–6 digest 6.F).
+Lemmas 6.1–6.2, Thms 6.5–6.8, Cor. 6.1, Alg. 6.5).
 
 Method ``uifdf-eigen``
 ----------------------
@@ -9,8 +9,7 @@ builds L from n left eigenvectors α_i and parameter rows p_i with α_i L = p_i,
 α_i (A − LC) = λ_i α_i:
 
 * Steps 1–3 (decoupled rows): left null vectors [γ_i θ_i] of the Rosenbrock pencil
-  [A − λ_i I, E_d; C, F_d] give α_i = γ_i, p_i = −θ_i with α_i (E_d − L F_d) = 0. As the digest notes
-  (6.F, implementation notes) for m > rank G_yd such vectors exist at freely chosen λ_i; they all lie in
+  [A − λ_i I, E_d; C, F_d] give α_i = γ_i, p_i = −θ_i with α_i (E_d − L F_d) = 0. For m > rank G_yd such vectors exist at freely chosen λ_i; they all lie in
   the supremal d-decoupled row space S* of Alg. 6.6 (reused from :mod:`fdi_cli.design.decoupling.uifdf_geometric`). They are
   computed in the S* coordinates T₂[A E_d] = A₂₂T₂[I 0] + K[C F_d], Y_a C = C̄₂T₂, Y_a F_d = 0:
   [ξ η][A₂₂ − λI; C̄₂] = 0 gives γ = ξT₂, θ = −ξK + ηY_a (an exact left null vector of the pencil).
@@ -36,6 +35,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles
 
 METHOD = "uifdf-eigen"
@@ -53,12 +53,6 @@ OPTIONS = Map({
     **DECOUPLE_FIELD,
 }, exclusive=[])
 
-
-def _stable(ev, discrete):
-    ev = np.asarray(ev)
-    if ev.size == 0:
-        return True
-    return bool(np.all(np.abs(ev) < 1.0)) if discrete else bool(np.all(ev.real < 0))
 
 
 def _pairs(poles, what):
@@ -172,7 +166,7 @@ def _applies(plant) -> str | None:
 def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.5 (Sec. 6.4.1), with Steps 1–3 on the S* of Alg. 6.6 (see module docstring)."""
     from fdi_cli.design.common import pole_error, selected_disturbances
-    from fdi_cli.design.decoupling.uifdf_geometric import SUBSPACE_RTOL, geometric_decomposition
+    from fdi_cli.design.decoupling.uifdf_geometric import geometric_decomposition
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.parity import time_scale
     from fdi_cli.numerics.statespace import SS
@@ -181,7 +175,7 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     if fail:
         raise MethodNotApplicable(METHOD, fail, ["fdf", "do"])
     _, cols = selected_disturbances(plant, opts.get("decouple"), METHOD)
-    geo = geometric_decomposition(plant, cols, opts.get("rank_tol") or SUBSPACE_RTOL)
+    geo = geometric_decomposition(plant, cols, opts.get("rank_tol"))
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, discrete = plant.n, plant.discrete
     Ya, zeros = geo["Ya"], geo["zeros"]
@@ -189,7 +183,7 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     if q == 0:
         raise MethodNotApplicable(METHOD, "no d-free output combination (v C ∈ span S*, v F_d = 0) exists: "
                                   "rank C <= rank E_d (Thm 6.9)", ALTERNATIVES)
-    if not _stable(zeros, discrete):
+    if not is_stable(zeros, discrete, zeros=True):
         raise MethodNotApplicable(METHOD, f"(A, E_d, C, F_d) has unstable invariant zeros "
                                   f"{np.round(zeros, 6).tolist()}: they are eigenvalues of A - LC (Alg. 6.5 step 1, "
                                   "Cor. 6.2); use uifdf-geometric form reduced (Alg. 6.8) or uido", ALTERNATIVES)

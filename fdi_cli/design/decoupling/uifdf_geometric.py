@@ -3,7 +3,7 @@
 Methods
 -------
 * ``uifdf-geometric`` — the geometric approach (Ding 2008, Sec. 6.4.2: Alg. 6.6, Lemma 6.3, Alg. 6.7,
-  Thm 6.9, Cor. 6.2–6.5, Alg. 6.8; Ch. 5–6 digest 6.G). Alg. 6.6 (dual Wonham recursion) gives the
+  Thm 6.9, Cor. 6.2–6.5, Alg. 6.8). Alg. 6.6 (dual Wonham recursion) gives the
   supremal subspace S of rows t with
 
       t [A  E_d] ∈ S·[I 0] + R^{1×m}·[C  F_d],
@@ -40,12 +40,9 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults, resolve
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
-
-#: relative rank tolerance of the subspace recursions (on column-normalised data)
-SUBSPACE_RTOL = 1e-9
-#: verification limit of the structural identities (relative)
-VERIFY_RTOL = 1e-8
 
 ALTERNATIVES = ["uido", "uido-minorder", "uido-gefang", "uio"]
 
@@ -66,13 +63,14 @@ def _orth_rows(M: np.ndarray, tol: float) -> np.ndarray:
     return Vh[: int(np.sum(sv > tol))].copy()
 
 
-def supremal_decoupled_rows(A, C, Ed, Fd, rtol: float = SUBSPACE_RTOL):
-    """Ding 2008, Alg. 6.6 (dual Wonham recursion, Ch. 5–6 digest 6.G), in row form and with F_d
+def supremal_decoupled_rows(A, C, Ed, Fd, rtol: float | None = None):
+    """Ding 2008, Alg. 6.6 (dual Wonham recursion), in row form and with F_d
     (Cor. 6.5): S₀ = R^{1×n}, S_{i+1} = {t : t[A E_d] = [σ 0] + k[C F_d], σ ∈ S_i}, until the dimension
     stops falling. Returns (T₂ with orthonormal rows spanning S*, the list of dimensions).
 
     Column scaling of the stacked matrix and row scaling of [C F_d] leave the t-projection of the left
     null space unchanged, so both are normalised before every rank decision."""
+    rtol = resolve("rank_rtol", rtol)
     from fdi_cli.numerics.linalg import left_null_space
 
     n = A.shape[0]
@@ -101,10 +99,11 @@ def supremal_decoupled_rows(A, C, Ed, Fd, rtol: float = SUBSPACE_RTOL):
     return S, dims
 
 
-def decoupled_subsystem(A, C, Ed, Fd, T2, rtol: float = SUBSPACE_RTOL):
-    """The d-free subsystem on S* (Ding 2008, Lemma 6.3 / eq. 6.32, digest 6.G recipe):
+def decoupled_subsystem(A, C, Ed, Fd, T2, rtol: float | None = None):
+    """The d-free subsystem on S* (Ding 2008, Lemma 6.3 / eq. 6.32):
     minimum-norm [A₂₂ K] with T₂[A E_d] = A₂₂T₂[I 0] + K[C F_d] (Alg. 6.6 last two solves), and the
     d-free output rows [Y_a, C̄₂] with Y_a C = C̄₂ T₂, Y_a F_d = 0 (orthonormal stacked rows)."""
+    rtol = resolve("rank_rtol", rtol)
     from fdi_cli.numerics.linalg import left_null_space
 
     m = C.shape[0]
@@ -124,11 +123,12 @@ def decoupled_subsystem(A, C, Ed, Fd, T2, rtol: float = SUBSPACE_RTOL):
     return A22, K, Ya[keep], Cb[keep]
 
 
-def unobservable_split(A22, Cb, rtol: float = SUBSPACE_RTOL):
+def unobservable_split(A22, Cb, rtol: float | None = None):
     """Orthogonal staircase for the unobservable subspace N of (A₂₂, C̄₂) (Ding 2008, Alg. 6.8 Step 3,
     eq. 6.40): N₀ = ker C̄₂, N_{i+1} = {x ∈ N_i : A₂₂x ∈ N_i}. Returns (O, N): O orthonormal rows with
     O N = 0, so O A₂₂ = A₂₂₁ O and C̄₂ = C̄₂₁ O; the eigenvalues of Nᵀ A₂₂ N are the invariant zeros of
     (A, E_d, C, F_d) (Thm 6.9)."""
+    rtol = resolve("rank_rtol", rtol)
     from fdi_cli.numerics.linalg import null_space
 
     n2 = A22.shape[0]
@@ -157,12 +157,6 @@ def unobservable_split(A22, Cb, rtol: float = SUBSPACE_RTOL):
     return O, Nb
 
 
-def _stable(ev, discrete: bool) -> bool:
-    ev = np.asarray(ev)
-    if ev.size == 0:
-        return True
-    return bool(np.all(np.abs(ev) < 1.0)) if discrete else bool(np.all(ev.real < 0))
-
 
 def default_block_poles(k: int, alpha: float, discrete: bool, offset: float = 0.0) -> np.ndarray:
     """Distinct real default poles: −α[1 … 2] (continuous) or [0.1 … 0.5] (discrete)."""
@@ -178,25 +172,17 @@ def _stabilising_riccati_gain(A, C, discrete: bool):
     """Filter-Riccati gain with identity weights on the norm-scaled pair (A/‖A‖, C/‖C‖) (continuous;
     discrete: C/‖C‖ only). Only stability of A − LC matters here (the decoupling is structural), so the
     gain is accepted when the closed loop is stable; None if no stabilising solution is found."""
-    from scipy.linalg import solve_continuous_are, solve_discrete_are
+    from fdi_cli.numerics.factorization import solve_filter_riccati
 
     k, q = A.shape[0], C.shape[0]
     sa = max(np.linalg.norm(A, 2), 1e-12) if not discrete else 1.0
     sc = max(np.linalg.norm(C, 2), 1e-300)
     Ah, Ch = A / sa, C / sc
     try:
-        if discrete:
-            P = solve_discrete_are(Ah.T, Ch.T, np.eye(k), np.eye(q))
-            L = Ah @ P @ Ch.T @ np.linalg.inv(Ch @ P @ Ch.T + np.eye(q))
-        else:
-            P = solve_continuous_are(Ah.T, Ch.T, np.eye(k), np.eye(q))
-            L = P @ Ch.T
-    except (np.linalg.LinAlgError, ValueError):
+        L = solve_filter_riccati(Ah, Ch, np.eye(k), np.eye(q), None, discrete).L
+    except NumericsError:  # no stabilising gain: the caller reports the failed condition
         return None
-    L = L * sa / sc
-    if not np.all(np.isfinite(L)) or not _stable(np.linalg.eigvals(A - L @ C), discrete):
-        return None
-    return L
+    return L * sa / sc  # A − LC = sa (Â − L̂ Ĉ): stable with Â − L̂ Ĉ (verified by the solver)
 
 
 def output_injection(A, C, poles, discrete: bool, method: str, what: str):
@@ -210,7 +196,7 @@ def output_injection(A, C, poles, discrete: bool, method: str, what: str):
         return np.zeros((0, C.shape[0])), "none", None
     if poles is None:
         if C.shape[0] == 0:
-            if not _stable(np.linalg.eigvals(A), discrete):
+            if not is_stable(np.linalg.eigvals(A), discrete):
                 raise MethodNotApplicable(method, f"the {what} has no output to inject and is unstable "
                                           f"(eigenvalues {np.round(np.linalg.eigvals(A), 6).tolist()})",
                                           ALTERNATIVES)
@@ -241,7 +227,7 @@ def output_injection(A, C, poles, discrete: bool, method: str, what: str):
     return L, "placed", pole_error(poles, np.linalg.eigvals(A - L @ C))
 
 
-def geometric_decomposition(plant, cols, rtol: float = SUBSPACE_RTOL) -> dict:
+def geometric_decomposition(plant, cols, rtol: float | None = None) -> dict:
     """Alg. 6.6 + Lemma 6.3 + Alg. 6.8 Step 3 on the plant's E_d/F_d columns ``cols``."""
     A, C = plant.A, plant.C
     Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
@@ -293,7 +279,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     if fail:
         raise MethodNotApplicable(method, fail, ["fdf", "do"])
     _, cols = selected_disturbances(plant, opts.get("decouple"), method)
-    rtol = opts.get("rank_tol") or SUBSPACE_RTOL
+    rtol = opts.get("rank_tol")
     geo = geometric_decomposition(plant, cols, rtol)
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, m = plant.n, plant.m
@@ -318,7 +304,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     checks = {"form": form, "subspace_dims_alg_6_6": geo["dims"], "dim_S": int(geo["T2"].shape[0]),
               "residual_order": int(nr), "dfree_outputs": int(q),
               "invariant_zeros": [[float(z.real), float(z.imag)] for z in geo["zeros"]],
-              "invariant_zeros_stable": _stable(geo["zeros"], discrete), "gain_residual_block": how_r}
+              "invariant_zeros_stable": is_stable(geo["zeros"], discrete, zeros=True), "gain_residual_block": how_r}
     mats = {"T2": geo["T2"], "T21": T21, "A22": geo["A22"], "K": geo["K"], "Ya": Ya, "C2": geo["Cb"],
             "A221": A221, "C21": C21, "L221": L221, "V2": V2}
     if not np.any(geo["Fd"]):
@@ -334,7 +320,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
         A11 = N.T @ (A - Lp @ C) @ N
         Z, how_c, perr_c = output_injection(A11, C @ N, opts.get("poles_complement"), discrete, method,
                                             "complementary block")
-        if not _stable(np.linalg.eigvals(A11 - Z @ C @ N), discrete):
+        if not is_stable(np.linalg.eigvals(A11 - Z @ C @ N), discrete):
             raise MethodNotApplicable(method, "the complementary block of the full-order UIFDF cannot be "
                                       "stabilised (unstable invariant zeros of (A, E_d, C, F_d), Cor. 6.2); "
                                       "use form: reduced (Alg. 6.8, Cor. 6.4)", ALTERNATIVES)
@@ -369,7 +355,8 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     if not gen.is_stable():
         raise NumericsError(f"{method}: the generator is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     bad = max(checks["invariance_residual"], checks["output_residual"], checks["YaFd"])
-    if bad > VERIFY_RTOL or checks["Rd_relative"] > 1e-7 or checks["known_input_decoupling"] > 1e-8:
+    if (bad > defaults["equation_rtol"] or checks["Rd_relative"] > defaults["decoupling_rtol"]
+            or checks["known_input_decoupling"] > defaults["known_input_rtol"]):
         raise NumericsError(f"{method}: the design does not verify (structure {bad:.2e}, R_d "
                             f"{checks['Rd_relative']:.2e}, R_u {checks['known_input_decoupling']:.2e})")
     names = tuple(f"r{i + 1}" for i in range(V2.shape[0]))

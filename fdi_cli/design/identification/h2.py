@@ -1,5 +1,5 @@
 """H2-optimal fault identification filter (the H2 counterpart of Ding 2008, (14.19)/(14.26), Secs. 14.3–14.4;
-not in the book, which treats the H∞ OFIP only — Ch. 12–14 digest C14.7–C14.8)::
+not in the book, which treats the H∞ OFIP only)::
 
     min_{R ∈ RH∞}  ‖[ w I − R Ḡ_f ,  ρ R Ḡ_d ]‖₂           (f̂ = R r, r = y − ŷ of the FDF, as fid-optimal)
 
@@ -33,26 +33,26 @@ from fdi_cli.design.identification.optimal import (
 )
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import Map
 
 H2 = "fid-optimal-h2"
-RTOL = 1e-6  # claimed vs recomputed H2 norm
 
 
 def h2_filter(aug: dict, discrete: bool, method: str = H2):
     """The H2-optimal estimator of z from y (module docstring): returns (R as SS without ts, J, info)."""
-    from scipy.linalg import solve_continuous_are, solve_discrete_are
+    from fdi_cli.numerics.factorization import solve_filter_riccati
 
     A, B, Cy, Dy, Cz, Dz = (aug[k] for k in ("A", "B", "Cy", "Dy", "Cz", "Dz"))
     Rn = Dy @ Dy.T
     m = Cy.shape[0]
     sc = max(1.0, float(np.linalg.norm(Dz)), float(np.linalg.norm(Dy)))
+    riccati = "the H2 filter Riccati equation"
     try:
         if discrete:
-            X = solve_discrete_are(A.T, Cy.T, B @ B.T, Rn, s=B @ Dy.T)
-            Sg = Cy @ X @ Cy.T + Rn
-            L = np.linalg.solve(Sg.T, (A @ X @ Cy.T + B @ Dy.T).T).T
+            ric = solve_filter_riccati(A, Cy, B @ B.T, Rn, B @ Dy.T, True, riccati)
+            X, Sg, L = ric.P, ric.H, ric.L
             DR = np.linalg.solve(Sg.T, (Cz @ X @ Cy.T + Dz @ Dy.T).T).T
             J2 = float(np.trace(Cz @ X @ Cz.T + Dz @ Dz.T - DR @ Sg @ DR.T))
         else:
@@ -68,13 +68,12 @@ def h2_filter(aug: dict, discrete: bool, method: str = H2):
                 raise MethodNotApplicable(method, f"w(∞)I − R(∞)F_f and R(∞)ρF_d cannot both vanish (residual "
                                           f"{res:.2e}): the continuous-time H2 norm is infinite for every R; use a "
                                           "strictly proper weighting w")
-            X = solve_continuous_are(A.T, Cy.T, B @ B.T, Rn, s=B @ Dy.T)
-            L = np.linalg.solve(Rn, (X @ Cy.T + B @ Dy.T).T).T
+            ric = solve_filter_riccati(A, Cy, B @ B.T, Rn, B @ Dy.T, False, riccati)
+            X, L = ric.P, ric.L
             Ct = Cz - DR @ Cy
             J2 = float(np.trace(Ct @ X @ Ct.T))
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise MethodNotApplicable(method, f"the H2 filter Riccati equation has no stabilising solution ({exc}): "
-                                  "(C, A) detectable and [A − λI, B; C_y, D_y] of full row rank on the "
+    except NumericsError as exc:
+        raise MethodNotApplicable(method, f"{exc}: (C, A) detectable and [A − λI, B; C_y, D_y] of full row rank on the "
                                   + ("unit circle" if discrete else "imaginary axis") + " are needed") from None
     R = SS(A - L @ Cy, L, Cz - DR @ Cy, DR)
     return R, float(np.sqrt(max(J2, 0.0))), {"riccati_solution": X, "L_R": L, "D_R": DR}
@@ -110,9 +109,9 @@ def design_optimal_h2(plant, opts: dict) -> DesignResult:
     gen = series(fdf_generator(plant, L0, np.eye(plant.m)), R)
     index, dres = composed_h2(plant, gen, faults, w, rho)
     rel = abs(index - J) / max(J, 1e-12)
-    if rel > RTOL and abs(index - J) > 1e-12:
+    if rel > defaults["claim_rtol"] and abs(index - J) > 1e-12:
         raise NumericsError(f"{method}: H2 norm of the exported composition {index:.9g} ≠ Riccati optimum {J:.9g} "
-                            f"(relative {rel:.2e} > {RTOL:g})")
+                            f"(relative {rel:.2e} > {defaults['claim_rtol']:g})")
     zchecks, warnings, mats, what = optimal_notes(plant, gen, faults, w, nw, method)
     checks = {"formulation": "min_R ‖[w I − R Ḡ_f, ρ R Ḡ_d]‖₂ (H2, Kalman filter of W f: "
               + ("DARE" if ts else "CARE") + ")", "rho": rho, "weighting": [w[0].tolist(), w[1].tolist()],

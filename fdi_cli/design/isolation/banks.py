@@ -2,16 +2,16 @@
 
 Methods
 -------
-* ``dos`` — dedicated observer scheme (Sec. 13.5.1, Remark 13.7; Ch. 12–14 digest C13.10).
+* ``dos`` — dedicated observer scheme (Sec. 13.5.1, Remark 13.7).
   Sensor faults: observer i uses only y_i and u, x̂_i' = A x̂_i + B u + L_i(y_i − C_i x̂_i − D_i u),
   r_i = y_i − C_i x̂_i − D_i u, so r_i sees only the sensor fault f_i among the sensor faults
   (signature I). Actuator faults: residual i is decoupled from the other inputs u_j, j ≠ i (treated
   as unknown inputs), so it reacts to f_i only.
-* ``dos-modified`` — the modified DOS of Remark 13.8 (digest C13.10): when only some sensors can fail,
+* ``dos-modified`` — the modified DOS of Remark 13.8: when only some sensors can fail,
   observer i is driven by y_i, the fault-free outputs (option ``fault_free``; default: outputs without a
   declared sensor fault) and u, r_i = F_i(u, y_i, y_{k_f+1}, …, y_m); signature I on the sensors that may
   fail, with the fault-free outputs as extra design freedom (e.g. detectability that a single y_i lacks).
-* ``gos`` — generalised observer scheme (Sec. 13.5.2, eqs. 13.56–13.61; digest C13.11): residual
+* ``gos`` — generalised observer scheme (Sec. 13.5.2, eqs. 13.56–13.61): residual
   group i uses every output except y_i (sensor faults), or is decoupled from u_i only (actuator
   faults); signature 1·1ᵀ − I, single-fault assumption.
 * ``fault-subsets`` — the fault-subset scheme (Sec. 13.1.2, Example 13.1 / Table 13.1): one
@@ -39,14 +39,9 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.internal import relative_transfer
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, stack_outputs
 from fdi_cli.spec.schema import Bool, F, List, Map, Num, Poles, Str
-
-#: a fault is "seen" by a residual when its relative transfer exceeds this (pipeline convention)
-SENSITIVITY_RTOL = 1e-8
-#: decoupled transfers must be below this (relative, scale-free)
-DECOUPLING_RTOL = 1e-8
-
 
 # ---- shared pieces -----------------------------------------------------------------------------
 
@@ -66,7 +61,7 @@ def measured_signatures(plant, systems) -> tuple[dict, dict]:
     for f in plant.additive_faults:
         vals = [relative_transfer(plant, g, "f", [f.column]) for g in systems]
         rel[f.name] = [float(v) for v in vals]
-        sig[f.name] = tuple(int(v > SENSITIVITY_RTOL) for v in vals)
+        sig[f.name] = tuple(int(v > defaults["sensitivity_rtol"]) for v in vals)
     return sig, rel
 
 
@@ -107,7 +102,7 @@ class _Scaled:
     """Balanced, time-scaled copy (Â = T⁻¹AT/α, B̂ = T⁻¹B/α, Ĉ = SCT, D̂ = SD) for parity vectors."""
 
     def __init__(self, plant, extra):
-        from fdi_cli.numerics.zeros import system_balance
+        from fdi_cli.numerics.balancing import system_balance
 
         A, B, C, D = plant.A, plant.B, plant.C, plant.D
         n, m = plant.n, plant.m
@@ -201,7 +196,7 @@ def decoupled_residual(plant, Edec, Fdec, targets, method: str, poles_scaled=Non
                 continue
             gen = _realise(plant, sc, vh, s, poles_scaled, method)
             dec = relative_transfer(check_plant, gen, "f") if check_plant is not None else 0.0
-            if dec <= DECOUPLING_RTOL:
+            if dec <= defaults["decoupling_rtol"]:
                 done = True
                 break
             worst = dec if worst is None else min(worst, dec)
@@ -257,9 +252,9 @@ def _finish(plant_full, plant_a, systems, groups, names, method, opts, matrices,
             if dcols:
                 worst = max(worst, relative_transfer(plant_a, sub, "d", dcols))
         checks["decoupling_relative_max"] = worst
-        if worst > DECOUPLING_RTOL:
+        if worst > defaults["decoupling_rtol"]:
             raise NumericsError(f"{method}: a residual does not decouple what it should (relative transfer "
-                                f"{worst:.2e} > {DECOUPLING_RTOL:g})")
+                                f"{worst:.2e} > {defaults['decoupling_rtol']:g})")
     from fdi_cli.isolation.decision import SignatureTable, indistinguishable, isolable_faults, logic_in_words
 
     gnames = tuple("r[" + ",".join(str(i + 1) for i in g) + "]" if len(g) > 1 else names[g[0]] for g in groups)
@@ -384,7 +379,7 @@ def design_gos(plant, opts: dict) -> DesignResult:
 
 
 def design_dos_modified(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 13.5.1, Remark 13.8 (modified DOS, digest C13.10): when only some sensors can fail,
+    """Ding 2008, Sec. 13.5.1, Remark 13.8 (modified DOS): when only some sensors can fail,
     observer i is driven by y_i, the fault-free outputs and u, r_i = F_i(u, y_i, y_{k_f+1}, …, y_m); the
     fault-free outputs are option ``fault_free`` (default: the outputs without a declared sensor fault)."""
     method = "dos-modified"

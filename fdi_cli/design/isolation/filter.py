@@ -1,13 +1,12 @@
 """Fault isolation filter: perfect fault isolation with a diagonal fault transfer (Ding 2008,
-Sec. 13.3.3, Alg. 13.3 / Thm 13.8, with the sign convention and corrections of the Ch. 12–14 digest
-C13.8; Liu & Si, Thm 13.4–13.5, is the special case F_f = 0; the geometric route Alg. 13.2 is used in
-its full-order equivalent form, digest C13.7).
+Sec. 13.3.3, Alg. 13.3 / Thm 13.8, with the companion-column sign corrected; Liu & Si, Thm 13.4–13.5, is the special case F_f = 0; the geometric route Alg. 13.2 is used in
+its full-order equivalent form).
 
 For the selected faults f_1 … f_kf (k_f ≤ m):
 
 * ρ_i = 0 if F_i ≠ 0, else ρ_i = min{j : C A^{j−1} e_fi ≠ 0}; F_iso = [F_i | C A^{ρ_i−1} e_fi] (13.21),
   which must have full column rank (Lemma 13.1; square and invertible for k_f = m);
-* p_i(s) = Π (s − λ) over ρ_i copies of the requested pole, α_ik = −c_ik (digest: the book's
+* p_i(s) = Π (s − λ) over ρ_i copies of the requested pole, α_ik = −c_ik (corrected: the book's
   companion column sign is wrong; with α = −c, det(sI − G_i) = p_i); option ``gain: dc`` sets
   μ_i = p_i(0), i.e. unit DC gain of r_i/f_i;
 * L = ([e_fi (static) | A^{ρ_i} e_fi − Σ_k α_ik A^k e_fi (dynamic)] − …) F_iso⁺ (13.23–13.24),
@@ -38,14 +37,12 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable, on_boundary, unstable_mask
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
 METHOD = "isolation-filter"
-#: largest off-diagonal gain allowed relative to the smallest diagonal gain (frequency grid)
-DIAGONAL_RTOL = 1e-8
-#: with a post-filter the zeros cancel unstable modes numerically: per-frequency ratio allowed
-POSTFILTER_DIAGONAL_RTOL = 1e-6
 
 
 def selected_faults(plant, names, method=METHOD):
@@ -129,7 +126,7 @@ def detectability_indices(A, C, Ef, Ff, rtol: float = 1e-10):
 
 
 def prechecks(plant, faults) -> dict:
-    """Isolation pre-checks, always reported (digest §3.2): rank G_yf = k_f and m ≥ k_f (Thm 13.1/13.2,
+    """Isolation pre-checks, always reported: rank G_yf = k_f and m ≥ k_f (Thm 13.1/13.2,
     Cor. 13.1), PFIUID (Thm 13.3), ρ_i and F_iso (Lemma 13.1), transmission zeros of (A, E_f, C, F_f)
     with their location, and the route conditions (Cor. 13.2 Liu–Si, Thm 13.8 generalised)."""
     from fdi_cli.numerics.linalg import rank_info
@@ -156,15 +153,14 @@ def prechecks(plant, faults) -> dict:
     out["F_iso_invertible"] = bool(out["F_iso_left_invertible"] and kf == m)
     try:
         z = transmission_zeros(A, Ef, C, Ff)
-    except Exception as exc:  # pragma: no cover
+    except (NumericsError, np.linalg.LinAlgError, ValueError) as exc:  # pragma: no cover
         z = np.zeros(0, complex)
         out["zeros_error"] = str(exc)
-    tol = 1e-8 * _scale(A)
-    if plant.discrete:
-        loc = ["inside" if abs(x) < 1 - 1e-9 else ("on the unit circle" if abs(abs(x) - 1) <= 1e-9 else "outside")
-               for x in z]
-    else:
-        loc = ["LHP" if x.real < -tol else ("jω-axis" if abs(x.real) <= tol else "RHP") for x in z]
+    z = np.asarray(z, complex)
+    names = ("inside", "on the unit circle", "outside") if plant.discrete else ("LHP", "jω-axis", "RHP")
+    unstable = unstable_mask(z, plant.discrete, scale=_scale(A), zeros=True)
+    boundary = on_boundary(z, plant.discrete, _scale(A))
+    loc = [names[0] if not u else names[1] if b else names[2] for u, b in zip(unstable, boundary)]
     out["transmission_zeros"] = [{"value": [float(x.real), float(x.imag)], "location": lc} for x, lc in zip(z, loc)]
     stable_z = all(lc in ("LHP", "inside") for lc in loc)
     out["zeros_stable"] = stable_z
@@ -242,17 +238,9 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
     return L0 + Q2 @ K @ Pb, how
 
 
-def _unstable_mask(lam, discrete, scale):
-    """Closed RHP (continuous, relative to ``scale``) or outside the open unit disc (discrete)."""
-    lam = np.asarray(lam, complex)
-    if discrete:
-        return np.abs(lam) >= 1 - 1e-9
-    return lam.real >= -1e-9 * scale
-
-
 def _require_stable(poles, name, discrete):
     """Requested poles must lie in the stability region: Re s < 0, or |z| < 1 for a discrete plant."""
-    if poles is not None and np.any(_unstable_mask(poles, discrete, max(1.0, float(np.max(np.abs(poles)))))):
+    if poles is not None and not is_stable(poles, discrete):
         where = "|z| < 1 (discrete plant)" if discrete else "Re s < 0"
         raise MethodNotApplicable(METHOD, f"option {name} must be stable, {where}: got "
                                   f"{np.round(np.asarray(poles, complex), 6).tolist()}")
@@ -273,7 +261,7 @@ def stabilising_postfilter(gen: SS, zeros, poles) -> SS:
     scale = _scale(A)
 
     def sel(x, y):
-        return bool(_unstable_mask(complex(x, y), gen.discrete, scale))
+        return bool(unstable_mask(complex(x, y), gen.discrete, scale=scale))
 
     Tm, Z, sdim = schur(A, output="real", sort=sel)
     if sdim != k:
@@ -358,8 +346,7 @@ def diagonal_test(plant, gen: SS, faults, npts: int = 200) -> dict:
 
 
 def design_isolation_filter(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 13.3 / Thm 13.8 (generalised fault isolation filter), with the correction in the
-    Ch. 13 digest (C13.8: α_k = −c_k, +α companion column, F_iso⁺ with the inverse), Thm 13.4's free part
+    """Ding 2008, Alg. 13.3 / Thm 13.8 (generalised fault isolation filter), corrected (α_k = −c_k, +α companion column, F_iso⁺ for the printed inverse), Thm 13.4's free part
     for m > k_f, and the stabilising post-filter of eq. (13.43) / Example 13.4; continuous or discrete
     time (the domain-specific pieces as in the module docstring)."""
     faults = selected_faults(plant, opts.get("faults"))
@@ -406,7 +393,7 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     L, free_how = free_gain(A, C, L0, T, Fiso, Fp, opts.get("free_poles"), disc)
     gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)
     lam = np.linalg.eigvals(A - L @ C)
-    unstable = lam[_unstable_mask(lam, disc, _scale(A))]
+    unstable = lam[unstable_mask(lam, disc, scale=_scale(A))]
     p = "z" if disc else "s"
     warnings, notes = [], []
     checks = {"prechecks": pre, "free_gain": free_how, "eig_A_minus_LC": [[float(z.real), float(z.imag)] for z in lam],
@@ -436,8 +423,8 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
         raise NumericsError(f"{METHOD}: the filter is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     dt = diagonal_test(plant, gen, faults)
     checks["diagonal_test"] = dt
-    crit, tol = ((dt["ratio_per_frequency"], POSTFILTER_DIAGONAL_RTOL) if "postfilter" in checks
-                 else (dt["ratio"], DIAGONAL_RTOL))
+    crit, tol = ((dt["ratio_per_frequency"], defaults["postfilter_diagonal_rtol"]) if "postfilter" in checks
+                 else (dt["ratio"], defaults["diagonal_rtol"]))
     dt["criterion"] = {"value": crit, "tol": tol}
     if crit > tol:
         raise NumericsError(f"{METHOD}: f → r is not diagonal (largest off-diagonal gain {dt['max_off_diagonal']:.2e} "

@@ -1,6 +1,5 @@
 """Geometric approach to perfect fault isolation: Ding 2008, Sec. 13.3.2, Theorem 13.7 and Algorithm 13.2,
-with the corrections in the Ch. 12–14 digest C13.7 (index ē_i in Step 2, T_o^{-1} in Step 4, the sign
-convention of C13.8) — implemented in its **full-order equivalent** form.
+corrected (index ē_i in Step 2, T_o^{-1} in Step 4, the companion-column sign of Alg. 13.3) — implemented in its **full-order equivalent** form.
 
 Model (13.9): ẋ = A x + B u + E_f f, y = C x + D u (F_f = 0), k_f = m faults.
 
@@ -11,9 +10,9 @@ Model (13.9): ẋ = A x + B u + E_f f, y = C x + D u (F_f = 0), k_f = m faults.
   T_o (A − L_o C) T_o^{-1} = [Ā₁ Ā₃; 0 Ā₂], T_o E_f = [Ē_f; 0], C T_o^{-1} = [C̄ 0] (V_o = I). eig(Ā₂)
   are the transmission zeros of (A, E_f, C).
 * Steps 2–3 on (Ā₁, Ē_f, C̄): ρ_i, F̄_iso = [C̄ Ā₁^{ρ_i−1} ē_i], L₁ = ([Ā₁^{ρ_i} ē_i] − M) F̄_iso^{-1},
-  V₁ = diag(μ_i) F̄_iso^{-1}, M = [Σ_k α_ki Ā₁^k ē_i], α_k = −c_k of p_i(s) = Π(s − λ) (digest C13.8;
+  V₁ = diag(μ_i) F̄_iso^{-1}, M = [Σ_k α_ki Ā₁^k ē_i], α_k = −c_k of p_i(s) = Π(s − λ) (corrected sign;
   :func:`fdi_cli.design.isolation.filter.isolation_gains` on the subsystem).
-* Step 4, full order (digest C13.7): x̂' = A x̂ + B u + L (y − C x̂ − D u), r = V₁ (y − C x̂ − D u) with
+* Step 4, full order: x̂' = A x̂ + B u + L (y − C x̂ − D u), r = V₁ (y − C x̂ − D u) with
   L = L_o + T_o^{-1} [L₁; 0] V_o = L_o + W₁ L₁. In T_o-coordinates the error is ē₁' = (Ā₁ − L₁C̄) ē₁ + Ā₃ ē₂
   + Ē_f f, ē₂' = Ā₂ ē₂, so r_i = μ_i / p_i(p) f_i once the ē₂ transient (the zeros' modes) has died out.
 
@@ -34,12 +33,12 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
 METHOD = "isolation-geometric"
-#: the block structure of Step 1 (lower-left block of T_o(A − L_oC)T_o^{-1}, T_o E_f, C W₂) must vanish to this
-STRUCTURE_RTOL = 1e-8
 
 
 def geometric_decomposition(A, C, Ef, method: str = METHOD) -> dict:
@@ -72,22 +71,22 @@ def geometric_decomposition(A, C, Ef, method: str = METHOD) -> dict:
     defect = max(np.linalg.norm(Ab[n1:, :n1]) / (an * np.linalg.cond(Ti)) if n2 else 0.0,
                  np.linalg.norm(Eb[n1:]) / max(np.linalg.norm(Eb), 1e-300) if n2 else 0.0,
                  np.linalg.norm(C @ W2) / max(np.linalg.norm(C), 1e-300) if n2 else 0.0)
-    if defect > STRUCTURE_RTOL:
+    if defect > defaults["equation_rtol"]:  # the block structure of Step 1 (lower-left block of T_o(A − L_oC)T_o^{-1}, T_o E_f, C W₂)
         raise NumericsError(f"{method}: Alg. 6.6 subspace does not verify (relative defect {defect:.1e})")
     return {"Lo": Lo, "W1": W1, "W2": W2, "A1": Ab[:n1, :n1], "A2": Ab[n1:, n1:], "E1": Eb[:n1], "C1": C @ W1,
             "dims": dims}
 
 
 def _unstable(z, discrete, scale):
-    return [x for x in z if (abs(x) >= 1 - 1e-9 if discrete else x.real >= -1e-9 * scale)]
+    z = np.asarray(z, complex)
+    return list(z[unstable_mask(z, discrete, scale=scale, zeros=True)])
 
 
 def design_isolation_geometric(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 13.2 / Thm 13.7 (geometric approach, Sec. 13.3.2), with the correction in the Ch. 12–14
-    digest C13.7, full-order equivalent (see the module docstring)."""
+    """Ding 2008, Alg. 13.2 / Thm 13.7 (geometric approach, Sec. 13.3.2), corrected, in
+    its full-order equivalent (see the module docstring)."""
     from fdi_cli.design.isolation.banks import additive_plant, measured_signatures
     from fdi_cli.design.isolation.filter import (
-        DIAGONAL_RTOL,
         _poly_from_poles,
         detectability_indices,
         diagonal_test,
@@ -136,9 +135,9 @@ def design_isolation_geometric(plant, opts: dict) -> DesignResult:
     if not gen.is_stable():
         raise NumericsError(f"{METHOD}: A − LC is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     dt = diagonal_test(pa, gen, faults)
-    dt["criterion"] = {"value": dt["ratio_per_frequency"], "tol": DIAGONAL_RTOL}
-    if dt["ratio_per_frequency"] > DIAGONAL_RTOL:
-        raise NumericsError(f"{METHOD}: f → r is not diagonal to {DIAGONAL_RTOL:g} (largest off-diagonal / smallest "
+    dt["criterion"] = {"value": dt["ratio_per_frequency"], "tol": defaults["diagonal_rtol"]}
+    if dt["ratio_per_frequency"] > defaults["diagonal_rtol"]:
+        raise NumericsError(f"{METHOD}: f → r is not diagonal to {defaults['diagonal_rtol']:g} (largest off-diagonal / smallest "
                             f"diagonal gain at one frequency {dt['ratio_per_frequency']:.1e})")
     rows = [gen.rows([i]) for i in range(kf)]
     sig, rel = measured_signatures(pa, rows)
@@ -156,7 +155,7 @@ def design_isolation_geometric(plant, opts: dict) -> DesignResult:
                   f"{c:+.6g}" for c in _poly_from_poles(ps)) for f, u, ps in zip(faults, mu, pole_sets)]}
     notes = [f"full-order FDF with L = L_o + T_o^-1 [L_1; 0] (order n = {n}); dim S_f = {geo['A1'].shape[0]} = Σρ_i, "
              f"the {zeros.size} transmission zeros of (A, E_f, C) are the remaining eigenvalues of A − LC "
-             "(Ding 2008, Thm 13.7; digest C13.7: the printed reduced-order filter does not decouple u)"]
+             "(Ding 2008, Thm 13.7; full order because the reduced-order filter of Alg. 13.2 as printed does not decouple u)"]
     warnings = []
     others = [f.name for f in pa.faults if f.name not in want]
     if others:

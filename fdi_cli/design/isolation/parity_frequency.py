@@ -1,11 +1,11 @@
-"""More fault isolation schemes of Ding 2008, Ch. 13 (Ch. 12–14 digest C13.4 and C13.9).
+"""More fault isolation schemes of Ding 2008, Ch. 13.
 
 Methods
 -------
 * ``isolation-parity`` — the algebraic (parity-space) approach of Sec. 13.4 (Thm 13.9, Alg. 13.4):
   a bank of k_f minimum-order residual generators, generator i built from a parity vector v^i with
   v^i [H_o,s_i  H^i_f,s_i] = 0 and v^i H̄^i_f,s_i ≠ 0 (the parity condition v H_o,s = 0 that the
-  printed algorithm omits is imposed, digest C13.9 / §5 lines 14191, 14205), i.e. r^i is decoupled
+  printed algorithm omits is imposed), i.e. r^i is decoupled
   from every selected fault except f_i (and from d, when possible) and sensitive to f_i. The
   smallest order s_i is taken (Alg. 6.15 in spirit: on a balanced, time-scaled copy of the plant),
   and each vector is realised recursively as a diagnostic observer (Step 2b/3, Thm 5.12 mapping
@@ -13,7 +13,7 @@ Methods
   Signature table: I (plus whatever unselected faults do, measured).
 * ``isolation-freq`` — the frequency-domain approach of Sec. 13.2 (Alg. 13.1, with Alg. 6.3): R(p)
   with R M̂_u G_yf = diag(t_i) on the FDF residual (gain L), r = R(p)(y − ŷ). Alg. 6.3's row interchanges
-  give k_f pivot rows Π; the division-free Gauss–Jordan elimination on S = Π N̂_f (digest C13.4) ends at
+  give k_f pivot rows Π; the division-free Gauss–Jordan elimination on S = Π N̂_f ends at
   the adjugate of S times one scalar factor per row, which is removed: R = φ adj(S) Π, computed exactly
   from values on the unit circle (see :func:`freq_postfilter`). The book's transfer-function arithmetic
   with a minreal after every step (Remark 13.2) is not used: its realisations grow to hundreds of states
@@ -43,6 +43,7 @@ from fdi_cli.design.isolation.banks import (
 )
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
@@ -234,10 +235,6 @@ def _fir_row(h, discrete, beta, ts):
     return SS(beta * Ji @ (N - np.eye(d)), rt * Ji @ Bd, rt * Cd @ Ji, Dd - Cd @ Ji @ Bd, None)
 
 
-#: a Cayley-domain FIR of degree δ is accepted when its DFT tail beyond δ is below this (relative)
-FIR_TAIL_RTOL = 1e-10
-
-
 def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
     """Alg. 13.1 (Ding 2008, Sec. 13.2, with Alg. 6.3) for N̂_f = M̂_u G_yf = F_f + C (pI − Ao)^{-1} B_f
     (m × k_f): R(p) with R N̂_f = diag(t_i).
@@ -245,18 +242,18 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
     Alg. 6.3's row interchanges pick k_f pivot rows Π (S = Π N̂_f square, det S ≢ 0). The division-free
     Gauss–Jordan elimination of S ends at W S = diag(t_i) with W = diag(t_i / det S) adj(S): every row is the
     adjugate row times a scalar factor (the product of the earlier pivots, which the book's division-free
-    back substitution — digest C13.4 — accumulates and which makes the order grow, Remark 13.2). Removing
+    back substitution accumulates and which makes the order grow, Remark 13.2). Removing
     it, R_i = φ_i adj(S)_i Π, t_i = φ_i det S. adj(S) = Q(p)/a(p), a = det(pI − Ao), Q the Rosenbrock
     cofactors (:func:`_rosenbrock_cofactors`, degree δ_i ≤ n in row i); the free scalar unit
     φ_i = a/d_i ∈ RH∞ with d_i = (p + β)^δ_i (continuous) or z^δ_i (discrete) makes R_i = Q_i/d_i an FIR
     filter of degree δ_i in the Cayley variable z, whose coefficients are the exact DFT of Q_i/d_i on the
-    unit circle. δ_i is the smallest degree whose DFT tail vanishes (≤ FIR_TAIL_RTOL for every entry): a
+    unit circle. δ_i is the smallest degree whose DFT tail vanishes (≤ the fir_tail_rtol tolerance for every entry): a
     smaller one leaves R_i improper, i.e. with a pole at z = −1. No transfer-function products are formed
     and no minreal is needed. N̂_f is equilibrated first (balanced state, outputs and faults scaled to unit
     RMS: R = D_c adj(D_r S D_c) D_r is a valid R as well); t_i is scaled to unit peak gain on the points.
 
     Returns (rows: list of SS [r0 → r_i], pivot rows, β, DFT tails)."""
-    from fdi_cli.numerics.zeros import system_balance
+    from fdi_cli.numerics.balancing import system_balance
 
     n = Ao.shape[0]
     m, k = Ff.shape
@@ -282,11 +279,11 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
             h = np.einsum("qj,qk->kj", vals, zk) / z.size  # R(z) = Σ h_k z^{-k}  ⇒  h_k = mean_q R(z_q) z_q^k
             sc = np.maximum(np.max(np.abs(h), axis=0), 1e-300)
             tail = float(np.max(np.maximum(np.max(np.abs(h[deg + 1:]), axis=0), np.max(np.abs(h.imag), axis=0)) / sc))
-            if tail <= FIR_TAIL_RTOL:
+            if tail <= defaults["fir_tail_rtol"]:
                 break
         else:
             raise NumericsError(f"{FREQ}: φ adj(S) is no degree-≤{n} FIR in the Cayley variable (relative DFT tail "
-                                f"{tail:.1e} > {FIR_TAIL_RTOL:g}): A − LC or N̂_f too badly conditioned")
+                                f"{tail:.1e} > {defaults['fir_tail_rtol']:g}): A − LC or N̂_f too badly conditioned")
         t_peak = float(np.max(np.abs(np.einsum("qj,qj->q", vals, Sv[:, rows, i]))))
         hm = np.zeros((deg + 1, m))
         hm[:, rows] = h.real[:deg + 1] / t_peak
@@ -298,8 +295,8 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
 def design_isolation_freq(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 13.2, Alg. 13.1 (with Alg. 6.3): R(p) with R M̂_u G_yf = diag(t_i), computed as the
     division-free Gauss–Jordan result on the pivot rows with its scalar row factors removed (R = φ adj(S) Π,
-    see :func:`freq_postfilter`; digest C13.4)."""
-    from fdi_cli.design.isolation.filter import DIAGONAL_RTOL, diagonal_test
+    see :func:`freq_postfilter`)."""
+    from fdi_cli.design.isolation.filter import diagonal_test
     from fdi_cli.design.observer_parity.fdf import placed_or_riccati_gain
     from fdi_cli.numerics.statespace import series
 
@@ -349,9 +346,9 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     _check_identity(res, fs, method)
     dt = diagonal_test(pa, res.generator.system, fs)
     res.checks["diagonal_test"] = dt
-    dt["criterion"] = {"value": dt["ratio_per_frequency"], "tol": DIAGONAL_RTOL}
-    if dt["ratio_per_frequency"] > DIAGONAL_RTOL:
-        raise NumericsError(f"{method}: R M̂_u G_yf is not diagonal to {DIAGONAL_RTOL:g}: largest off-diagonal gain / "
+    dt["criterion"] = {"value": dt["ratio_per_frequency"], "tol": defaults["diagonal_rtol"]}
+    if dt["ratio_per_frequency"] > defaults["diagonal_rtol"]:
+        raise NumericsError(f"{method}: R M̂_u G_yf is not diagonal to {defaults['diagonal_rtol']:g}: largest off-diagonal gain / "
                             f"smallest diagonal gain at one frequency {dt['ratio_per_frequency']:.1e} on the grid "
                             f"{dt['omega_range']} (conditioning of the FDF and of the isolation"
                             + (f"; t_i vanishes at {'z = 1' if pa.discrete else 's = 0'} for {blind}" if blind else "")

@@ -30,10 +30,9 @@ from fdi_cli.design.isolation.banks import _finish, additive_plant
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable
 from fdi_cli.model.internal import relative_transfer
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.spec.schema import AnyOf, F, List, Map, Num, Poles, Str
 
-#: decoupled channels of every designed row, composed with the plant (relative_transfer)
-DECOUPLING_RTOL = 1e-9
 #: the 1-faults' relative transfer must exceed this (and strong gains the same, at λ₀)
 SENSITIVITY_FLOOR = 1e-6
 #: random test points for the visibility rank test of the basis
@@ -174,19 +173,19 @@ def design_structure_bank(plant, opts: dict) -> DesignResult:
         r1 = min(relative_transfer(pa, g, "f", [c]) for c in one)
         entry.update({"order": out["order"], "least_order": out["order"], "least_order_reached": True,
                       "order_search": out["degree_table"]})
-        if max(ru, rd, r0) > DECOUPLING_RTOL:  # the least-order polynomial row lost digits: whole basis
+        if max(ru, rd, r0) > defaults["exact_decoupling_rtol"]:  # the least-order polynomial row lost digits: whole basis
             entry["least_order_row_residuals"] = [ru, rd, r0]
             g = out["fallback"]()
             ru, rd, r0 = _decoupling(pa, g, zero)
             r1 = min(relative_transfer(pa, g, "f", [c]) for c in one)
             entry.update({"order": g.n, "least_order_reached": False})
             infeasible_note = (f"structure row {''.join(map(str, r))}: the least-order residual (order "
-                               f"{out['order']}) does not verify to {DECOUPLING_RTOL:g}; a combination of the "
+                               f"{out['order']}) does not verify to {defaults['exact_decoupling_rtol']:g}; a combination of the "
                                f"whole basis (order {g.n}) is used")
             fallbacks.append(infeasible_note)
         entry.update({"Ru_relative": ru, "Rd_relative": rd, "R0_relative_max": r0, "R1_relative_min": r1})
         table.append(entry)
-        if max(ru, rd, r0) > DECOUPLING_RTOL or r1 <= SENSITIVITY_FLOOR:
+        if max(ru, rd, r0) > defaults["exact_decoupling_rtol"] or r1 <= SENSITIVITY_FLOOR:
             infeasible[label] = (f"the designed residual does not verify (R_u {ru:.1e}, R_d {rd:.1e}, 0-faults "
                                  f"{r0:.1e}, 1-faults {r1:.1e})")
             continue
@@ -200,7 +199,7 @@ def design_structure_bank(plant, opts: dict) -> DesignResult:
                                   + "; ".join(f"{k}: {v}" for k, v in infeasible.items()), ["fault-subsets"])
     warnings = [f"structure row {k} not realised: {v}" for k, v in infeasible.items()] + fallbacks
     checks = {"scheme": "structure matrix", "rows": table, "realised_rows": rows_done, "orders": orders,
-              "strong_frequencies": freqs, "decoupling_rtol": DECOUPLING_RTOL}
+              "strong_frequencies": freqs, "decoupling_rtol": defaults["exact_decoupling_rtol"]}
     notes = [f"{len(systems)} of {len(S)} structure rows realised, orders {orders} (least order per row: the "
              "smallest basis degree at which every 1-fault is seen, unless a warning says otherwise)"]
     # the decoupling was verified above (in the ‖Q‖‖G‖ measure); _finish measures the signatures

@@ -8,7 +8,7 @@ companion matrix G = [G_o g], the diagnostic observer
 with T (rows t_i = Σ_{j=i}^{s} v_{s,j} C A^{j−i}), L (row i = −v_{s,i−1} − g_i v_{s,s}),
 H = T B − L D, w = [0 … 0 1], v = v_{s,s}, q = v_{s,s} D solves the Luenberger equations
 T A − G T = L C, v C − w T = 0. With g = 0 it is the s-step dead-beat observer whose residual equals
-the parity residual v_s (y_s − H_{u,s} u_s) exactly (Ding 2008, eq. 5.104–5.105, Ch. 5 digest §5.L).
+the parity residual v_s (y_s − H_{u,s} u_s) exactly (Ding 2008, eq. 5.104–5.105).
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from fdi_cli.numerics.defaults import defaults, resolve
 
 
 @dataclass(frozen=True)
@@ -30,7 +32,7 @@ class DiagnosticObserver:
 
 
 def companion_last_column(poles: np.ndarray) -> np.ndarray:
-    """g with det(pI − [G_o g]) = Π (p − λ_i): g_i = −c_{i−1} (Ch. 5 digest §0)."""
+    """g with det(pI − [G_o g]) = Π (p − λ_i): g_i = −c_{i−1}."""
     c = np.real_if_close(np.poly(poles))  # [1, c_{s-1}, ..., c_0]
     c = np.real(c)
     return -c[::-1][:-1].astype(float)
@@ -50,7 +52,7 @@ def do_from_parity_vector(A, B, C, D, v_s: np.ndarray, g: np.ndarray) -> Diagnos
     m = C.shape[0]
     s = v_s.size // m - 1
     if s < 1:
-        raise ValueError("a parity vector of order s >= 1 is needed")
+        raise ValueError("a parity vector of order s >= 1 is needed")  # programming error: callers choose s ≥ 1
     blocks = v_s.reshape(s + 1, m)  # blocks[i] = v_{s,i}
     n = A.shape[0]
     CA = [C]
@@ -69,7 +71,7 @@ def do_from_parity_vector(A, B, C, D, v_s: np.ndarray, g: np.ndarray) -> Diagnos
 
 
 def luenberger_residuals(A, C, obs: DiagnosticObserver) -> dict[str, float]:
-    """Relative residuals ‖TA − GT − LC‖ and ‖vC − wT‖ (verification, Ch. 5 digest §5.G)."""
+    """Relative residuals ‖TA − GT − LC‖ and ‖vC − wT‖ (verification)."""
     scale = max(np.linalg.norm(obs.T @ A), np.linalg.norm(obs.L @ C), np.linalg.norm(obs.T), 1e-300)
     r1 = np.linalg.norm(obs.T @ A - obs.G @ obs.T - obs.L @ C) / scale
     scale2 = max(np.linalg.norm(obs.v @ C), np.linalg.norm(obs.T), 1e-300)
@@ -82,7 +84,7 @@ def luenberger_residuals(A, C, obs: DiagnosticObserver) -> dict[str, float]:
 # `parity` (Ding 2008, Alg. 5.1 / Thm 5.7 = Thm 5.12, Alg. 6.12, Alg. 6.13).
 #
 # All rank and null-space work is done on the balanced, time-scaled, output-normalised problem
-# Â = T_b⁻¹ A T_b / α, Ê = T_b⁻¹ E / α, Ĉ = S C T_b (Ch. 5–6 digest 5.G pitfalls: EHSA needs it).
+# Â = T_b⁻¹ A T_b / α, Ê = T_b⁻¹ E / α, Ĉ = S C T_b (stiff plants such as EHSA need it).
 # A scaled parity vector v̂ maps back by v_{s,i} = α^{−i} v̂_{s,i} S, and the observer matrix T by
 # t_i = α^{−i} t̂_i T_b⁻¹ with t̂_i = Σ_{j≥i} v̂_{s,j} Ĉ Â^{j−i}: the powers of A are only ever
 # formed for the scaled matrix, so T is accurate entry by entry even when A spans 1e-7 .. 5e12.
@@ -113,7 +115,7 @@ class ScaledParityProblem:
         return int(self.basis.shape[0])
 
     def unscale(self, vhat: np.ndarray) -> np.ndarray:
-        """v_{s,i} = α^{−i} v̂_{s,i} S (Ch. 5–6 digest 5.G)."""
+        """v_{s,i} = α^{−i} v̂_{s,i} S."""
         v = np.array(vhat, dtype=float).reshape(self.s + 1, self.m)
         for i in range(self.s + 1):
             v[i] = v[i] * self.alpha ** (-i) * self.out
@@ -178,19 +180,18 @@ def scaled_parity_problem(A, B, C, s: int, Ed=None, Fd=None, faults=(), rtol: fl
     """Build the scaled parity problem of order s and the basis of {v̂ : v̂ [Ĥ_o Ĥ_d] = 0}.
 
     Ding 2008, eq. (5.70) (no E_d) and eq. (6.83) / Alg. 6.12 Step 1 (with E_d); scaling as in the
-    Ch. 5–6 digest 5.G. ``faults`` is a sequence of (E_i, F_i) pairs whose parity matrices H_f,s
+    balanced and time-scaled. ``faults`` is a sequence of (E_i, F_i) pairs whose parity matrices H_f,s
     are kept for the sensitivity checks.
     """
     from fdi_cli.numerics.linalg import left_null_space, rank_info
     from fdi_cli.numerics.parity import (
-        STRUCT_RTOL,
         markov_toeplitz,
         observability_matrix,
         time_scale,
         unscale_parity_vectors,
     )
 
-    rt = STRUCT_RTOL if rtol is None else rtol
+    rt = resolve("rank_rtol", rtol)
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
     C = np.asarray(C, dtype=float).reshape(-1, n)
@@ -241,12 +242,9 @@ def scaled_parity_problem(A, B, C, s: int, Ed=None, Fd=None, faults=(), rtol: fl
                                shifted=shifted)
 
 
-#: a fault counts as seen by a parity vector when ‖v̂ Ĥ_f,i‖/‖v̂‖ exceeds this (scaled, unit columns)
-FAULT_GAIN_TOL = 1e-7
-
-
-def visible_faults(prob: ScaledParityProblem, tol: float = FAULT_GAIN_TOL) -> list[bool]:
+def visible_faults(prob: ScaledParityProblem, tol: float | None = None) -> list[bool]:
     """Whether some vector of the (decoupled) parity space sees fault i (Ding 2008, (6.12) per fault)."""
+    tol = resolve("fault_gain_rtol", tol)
     out = []
     for H in prob.Hf:
         if prob.dim == 0 or H.size == 0:
@@ -260,11 +258,11 @@ def select_parity_vectors(prob: ScaledParityProblem, selection: str = "auto", in
                           weights=None, want=None, seed: int = 0) -> tuple[np.ndarray, dict]:
     """Rows of combination weights W (k × dim) choosing parity vectors v̂ = W N̂ from the basis.
 
-    Ding 2008 leaves the choice of v_s free in Ch. 5–6 (Ch. 5–6 digest 5.I and §3.2):
+    Ding 2008 leaves the choice of v_s free in Ch. 5–6:
 
     * ``auto`` — one vector, the combination that maximises the (equally weighted, normalised)
       sensitivity to every fault and the weight of the last block v_{s,s} (needed for a full-order
-      observer, digest 5.G pitfall), perturbed until every fault in ``want`` is seen;
+      observer), perturbed until every fault in ``want`` is seen;
     * ``max_vss`` — maximise ‖v̂_{s,s}‖; ``first`` — the first basis vector; ``all`` — every basis
       vector (a residual vector); ``index`` — basis vector k; ``weights`` — a given combination.
     """
@@ -304,7 +302,7 @@ def select_parity_vectors(prob: ScaledParityProblem, selection: str = "auto", in
     for H in prob.Hf:
         K = N @ H if H.size else np.zeros((dim, 0))
         nk = np.linalg.norm(K)
-        if nk > FAULT_GAIN_TOL:
+        if nk > defaults["fault_gain_rtol"]:
             blocks.append(K / nk)
     nl = np.linalg.norm(last)
     if nl > 0:
@@ -386,7 +384,7 @@ def do_from_scaled_vector(prob: ScaledParityProblem, A, B, C, D, vhat: np.ndarra
 def scaled_luenberger_residual(prob: ScaledParityProblem, A, C, obs: DiagnosticObserver,
                                floor: float = 0.0) -> float:
     """‖TA − GT − LC‖ mapped to the scaled coordinates (row i · α^i, columns · T_b, / α) and taken
-    relative to the largest of the three mapped terms (Ch. 5–6 digest 5.G: verify relative to the
+    relative to the largest of the three mapped terms (verified relative to the
     data scale), or to ``floor`` (the norm of the scaled parity vector: T and L may both vanish for
     static relations when m > n). Equals the plain relative residual for well-scaled plants."""
     s = obs.T.shape[0]

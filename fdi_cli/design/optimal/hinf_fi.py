@@ -1,4 +1,4 @@
-"""H∞ optimal fault identification (Ding 2008, Sec. 7.6, OFIP (7.152)–(7.155); Ch. 7 digest [F1]).
+"""H∞ optimal fault identification (Ding 2008, Sec. 7.6, OFIP (7.152)–(7.155)).
 
 Design form (7.156): r = R(p)(M̂_u y − N̂_u u) = R(Ḡ_d d + Ḡ_f f) with the LCF of an FDF with the plain
 ``fdf`` gain L₀ (Ḡ_d = N̂_d, Ḡ_f = N̂_f), R ∈ RH∞ of full order n. The reference-model form of the OFIP,
@@ -25,11 +25,12 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.optimal.unified import fdf_generator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import F, Map, Matrix, Num
 
 METHOD = "hinf-fi"
-MARGIN = 1e-8
 
 OPTIONS = Map({
     "W": F(Matrix("constant weight W (k_f x k_f) of the reference model W f (default I)")),
@@ -106,15 +107,15 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
             PAm, PBm, Cclm = cp.bmat(PA), cp.bmat(PB), cp.hstack(Ccl)
         return blk([[PAm + PAm.T, PBm, Cclm.T], [PBm.T, -gv * np.eye(k), Dcl.T], [Cclm, Dcl, -gv * np.eye(kf)]])
 
-    cons = [Q >> MARGIN * np.eye(n), sym(Y - Q) >> MARGIN * np.eye(n)]
+    cons = [Q >> defaults["lmi_margin"] * np.eye(n), sym(Y - Q) >> defaults["lmi_margin"] * np.eye(n)]
     if gamma is None:
         N1 = brl(Y, Q, Ah, Bh, Cr, Dr, g, Bw, Dw, Wz, False)
-        cons.append(sym(N1) << -MARGIN * np.eye(N1.shape[0]))
+        cons.append(sym(N1) << -defaults["lmi_margin"] * np.eye(N1.shape[0]))
         blocks = [("joint", Bw, Dw, Wz, None)]
     else:
         Nf = brl(Y, Q, Ah, Bh, Cr, Dr, g, Bf, Df_, W, False)
         Nd = brl(Y, Q, Ah, Bh, Cr, Dr, float(gamma), Bd, Dd, np.zeros((kf, kd)), False)
-        cons += [sym(Nf) << -MARGIN * np.eye(Nf.shape[0]), sym(Nd) << -MARGIN * np.eye(Nd.shape[0])]
+        cons += [sym(Nf) << -defaults["lmi_margin"] * np.eye(Nf.shape[0]), sym(Nd) << -defaults["lmi_margin"] * np.eye(Nd.shape[0])]
         blocks = [("fault", Bf, Df_, W, None), ("disturbance", Bd, Dd, np.zeros((kf, kd)), float(gamma))]
     cons += [Y << 1e8 * np.eye(n)]
 
@@ -170,7 +171,7 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
         raise NumericsError(f"{METHOD}: the swept error norm {checks[key]:.6g} exceeds the LMI bound {float(g.value):.6g}")
     # limitation (7.154): closed-RHP zeros of Ḡ_f (the fault model's invariant zeros; ∞ if F_f = 0)
     z = invariant_zeros(plant.A, plant.Ef, plant.C, plant.Ff) if n else np.zeros(0)
-    rhp = z[z.real >= -1e-9 * max(1.0, float(np.max(np.abs(z))) if z.size else 1.0)] if z.size else z
+    rhp = z[unstable_mask(z, False, zeros=True)]
     checks["rhp_zeros_Gf"] = [[float(v.real), float(v.imag)] for v in rhp]
     warnings = []
     ffr = np.linalg.matrix_rank(plant.Ff) if plant.Ff.size else 0
@@ -191,7 +192,7 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
                            estimates=est)
     notes = ["r estimates W f: R minimises ‖[W − RḠ_f, RḠ_d]‖∞ (Ding 2008, Sec. 7.6, reference-model form)"
              if gamma is None else "R minimises ‖W − RḠ_f‖∞ s.t. ‖RḠ_d‖∞ < γ (7.152), common Lyapunov matrix "
-             "(conservative)", "full-order H∞ filter LMI with P = [[Y, Q], [Q, Q]] [not in book]"]
+             "(conservative)", "full-order H∞ filter LMI with P = [[Y, Q], [Q, Q]] (not in the book)"]
     return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
 
 

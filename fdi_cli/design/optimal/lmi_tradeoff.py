@@ -1,4 +1,4 @@
-"""LMI trade-off designs of the FDF gain L (Ding 2008, Sec. 7.9.3–7.9.4; Ch. 7 digest [L4], [L5]).
+"""LMI trade-off designs of the FDF gain L (Ding 2008, Sec. 7.9.3–7.9.4).
 
 FDF r = y − ŷ (V = I, (7.190)–(7.192)): N̂_d = F_d + C(pI − A + LC)⁻¹(E_d − LF_d), N̂_f likewise.
 
@@ -6,13 +6,13 @@ FDF r = y − ŷ (V = I, (7.190)–(7.192)): N̂_d = F_d + C(pI − A + LC)⁻¹
 * ``h2-to-hminus`` — (7.244)–(7.246), NMI (7.257): maximise ‖N̂_f‖_− s.t.
   ‖C(pI − A + LC)⁻¹(E_d − LF_d)‖₂ < γ (the dynamic part, Remark 7.7).
 
-Both NMIs are bilinear in (L, multipliers). They are solved by the alternating LMI scheme the digest
-recommends ([L5] (iii), [L4] Remark 7.12 "solve iteratively"):
+Both NMIs are bilinear in (L, multipliers). They are solved by alternating LMIs
+(Remark 7.12, "solve iteratively"):
 
 1. L fixed → LMIs in the multipliers: the robustness multiplier (BRL (7.264) resp. the H2 Gramian bound
    A_LᵀP + PA_L + CᵀC ≺ 0, [[Q, B_LᵀP], [PB_L, P]] ≻ 0, tr Q < γ² of (7.257), written for the full L
    instead of L₂ + ΔL — the same set) at maximal slack, and the H− multiplier X (sign-indefinite) of
-   Thm 7.13 maximising g = γ₁², in the corrected Schur form (F_fᵀF_f − g I, digest App. A);
+   Thm 7.13 maximising g = γ₁², in the corrected Schur form (F_fᵀF_f − g I);
 2. multipliers fixed → an LMI in (L, g): every block is affine in L for fixed multipliers (CT). For a
    surjective N̂_f (k_f > m, Thm 7.13 case II) the term (E_f − LF_f)(E_f − LF_f)ᵀ is replaced by its
    linearisation at the current L, a lower bound (convex–concave step), so the step stays certified.
@@ -21,11 +21,11 @@ Step 2 keeps the current L feasible, so the certified g never decreases. The ret
 (including the start) with the best *swept* H−/robustness trade-off; its indices are re-certified by the
 LMIs of :mod:`fdi_cli.numerics.hminus` (H− by Thm 7.13, H∞ by the BRL Lemma 7.8) and by frequency sweeps.
 The default start is the plain ``fdf`` gain (Riccati with identity weights), so the result is never
-worse than it; the digest also allows the unified solution or Alg. 7.8 as start (``start``).
+worse than it; the unified solution or Alg. 7.8 as start (``start``).
 Local optima only (the book: "requires advanced nonlinear optimisation"). Continuous time only: the DT
 forms (7.258)/(7.265)/(7.267) are not delivered.
 
-* ``h2-to-h2`` — Thm 7.10 / Algs 7.6–7.7 (CT and DT) in the digest's workable formulation (b): the printed
+* ``h2-to-h2`` — Thm 7.10 / Algs 7.6–7.7 (CT and DT) in a workable formulation (not in the book): the printed
   LMI problem is unbounded, so ΔL = L − L₂ is optimised directly with exact Lyapunov H2 costs.
 """
 
@@ -36,14 +36,14 @@ import math
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.optimal.unified import claimed_indices, fdf_generator, on_boundary, residual_models
+from fdi_cli.design.optimal.unified import claimed_indices, fdf_generator, residual_models
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable, on_boundary
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, Map, Num, Str
 
-#: strictness margin of the LMIs (relative to the data scale)
-MARGIN = 1e-7
 #: bound on the multipliers (keeps the SDPs bounded)
 MULT_BOUND = 1e6
 
@@ -54,7 +54,7 @@ MULT_BOUND = 1e6
 def hminus_defect(plant, method: str) -> str | None:
     """CT only; faults and disturbances declared; (C, A) detectable; F_f of full column (k_f ≤ m,
     Thm 7.13 I) / row (k_f > m, II) rank and no invariant zero of (A, E_f, C, F_f) on the jω axis
-    (else ‖N̂_f‖_− = 0 for every L and the strict LMIs are infeasible, digest [L3])."""
+    (else ‖N̂_f‖_− = 0 for every L and the strict LMIs are infeasible)."""
     from fdi_cli.design.observer_parity.fdf import detectability_defect
     from fdi_cli.numerics.hminus import feedthrough_rank_condition
     from fdi_cli.numerics.zeros import invariant_zeros
@@ -151,7 +151,7 @@ def hminus_multiplier(plant, L, what: str) -> tuple[float, np.ndarray]:
     X = cp.Variable((n, n), symmetric=True)
     g = cp.Variable()
     M = _hminus_block(plant, L, X, g, False)
-    cons = [sym(M) >> MARGIN * np.eye(M.shape[0]), X << MULT_BOUND * np.eye(n), X >> -MULT_BOUND * np.eye(n)]
+    cons = [sym(M) >> defaults["lmi_margin"] * np.eye(M.shape[0]), X << MULT_BOUND * np.eye(n), X >> -MULT_BOUND * np.eye(n)]
 
     def verify():
         Mv = _hminus_block(plant, L, _symv(X.value), float(g.value), True)
@@ -213,16 +213,16 @@ def gain_step(plant, Lk, Y, X, bound: float, kind: str, what: str) -> tuple[np.n
     L = cp.Variable((n, m))
     g = cp.Variable()
     H = _hminus_block(plant, L, X, g, False, Lref=Lk)
-    cons = [sym(H) >> MARGIN * np.eye(H.shape[0]),
+    cons = [sym(H) >> defaults["lmi_margin"] * np.eye(H.shape[0]),
             cp.norm(L - Lk, "fro") <= 10.0 * (1.0 + float(np.linalg.norm(Lk)))]  # trust region
     Q = None
     if kind == "hinf":
         N = _brl(plant, L, Y, bound, False)
-        cons.append(sym(N) << -MARGIN * _scale(Y) * np.eye(N.shape[0]))
+        cons.append(sym(N) << -defaults["lmi_margin"] * _scale(Y) * np.eye(N.shape[0]))
     else:
         Q = cp.Variable((plant.kd, plant.kd), symmetric=True)
         G, S = _h2blocks(plant, L, Y, Q, False)
-        cons += [sym(G) << -MARGIN * _scale(Y) * np.eye(n), sym(S) >> MARGIN * np.eye(S.shape[0]),
+        cons += [sym(G) << -defaults["lmi_margin"] * _scale(Y) * np.eye(n), sym(S) >> defaults["lmi_margin"] * np.eye(S.shape[0]),
                  cp.trace(Q) <= bound ** 2 * (1 - 1e-6)]
 
     def verify():
@@ -255,7 +255,7 @@ def evaluate(plant, L, kind: str) -> dict:
     """Swept indices of the FDF (L, V = I): robustness (‖N̂_d‖∞ or H2 of the dynamic part) and H−."""
     from fdi_cli.numerics.norms import hinf_norm, hminus_index
 
-    if not np.all(np.linalg.eigvals(plant.A - L @ plant.C).real < 0):
+    if not is_stable(np.linalg.eigvals(plant.A - L @ plant.C), False):
         return {"stable": False}
     Nd, Nf = residual_models(plant, L, np.eye(plant.m))
     hm = hminus_index(Nf)
@@ -380,7 +380,7 @@ def design_tradeoff(plant, opts: dict, method: str, kind: str) -> DesignResult:
     names = tuple(f"r{i + 1}" for i in range(plant.m))
     rg = ResidualGenerator(gen, method, opts, names, {"L": L, "V": V})
     sec = "(7.264)/(7.266)" if kind == "hinf" else "(7.257)"
-    notes = [f"alternating LMIs for the NMI {sec} (Ding 2008, Sec. 7.9; digest {'[L5]' if kind == 'hinf' else '[L4]'}): "
+    notes = [f"alternating LMIs for the NMI {sec} (Ding 2008, Sec. {'7.9.4' if kind == 'hinf' else '7.9.3'}): "
              "local optimum; the best iterate over the starts " + ", ".join(n for n, _ in starts) + " is returned",
              "indices are re-certified by the H− LMI (Thm 7.13)" + (" and the BRL (Lemma 7.8)" if kind == "hinf" else "")
              + " and by frequency sweeps"]
@@ -391,13 +391,13 @@ def design_tradeoff(plant, opts: dict, method: str, kind: str) -> DesignResult:
 
 
 def design_hinf_to_hminus_lmi(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 7.9.4, (7.259)–(7.261) with the NMI (7.264)/(7.266), alternating LMIs (digest [L5])."""
+    """Ding 2008, Sec. 7.9.4, (7.259)–(7.261) with the NMI (7.264)/(7.266), alternating LMIs."""
     return design_tradeoff(plant, opts, "hinf-to-hminus-lmi", "hinf")
 
 
 def design_h2_to_hminus(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 7.9.3, (7.244)–(7.246) with the NMI (7.257) (corrected (1,1) block F_fᵀF_f − γ₂²I,
-    digest App. A), alternating LMIs (Remark 7.12, digest [L4])."""
+    corrected), alternating LMIs (Remark 7.12)."""
     return design_tradeoff(plant, opts, "h2-to-hminus", "h2")
 
 
@@ -432,14 +432,14 @@ METHODS = [
 
 
 # ---------------------------------------------------------------------------------------------
-# h2-to-h2 (Thm 7.10 in the digest's workable formulation (b))
+# h2-to-h2 (Thm 7.10 with ΔL optimised directly, not in the book)
 # ---------------------------------------------------------------------------------------------
 def _h2_dyn_sq(A, B, C, discrete: bool) -> float:
     """‖C(pI − A)⁻¹B‖₂² = tr(BᵀW_oB), W_o the observability Gramian (∞ if A is not stable)."""
     from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
 
     lam = np.linalg.eigvals(A)
-    if (discrete and np.max(np.abs(lam)) >= 1 - 1e-9) or (not discrete and np.max(lam.real) >= -1e-9):
+    if not is_stable(lam, discrete):
         return math.inf
     Wo = solve_discrete_lyapunov(A.T, C.T @ C) if discrete else solve_continuous_lyapunov(A.T, -C.T @ C)
     return float(np.trace(B.T @ Wo @ B))
@@ -456,7 +456,7 @@ def _h2h2_defect(plant) -> str | None:
 
 def design_h2_to_h2(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 7.9.1, Thm 7.10 / Alg. 7.6 (CT), 7.7 (DT), in the workable formulation (b) of the
-    Ch. 7 digest [L2]: the printed LMI problem (7.213)–(7.218) is unbounded (W only bounds the Gramian), so
+    The printed LMI problem (7.213)–(7.218) is unbounded (W only bounds the Gramian), so
     ΔL = L − L₂ is optimised directly (scipy SLSQP from ΔL = 0) with the *exact* H2 costs from Lyapunov
     equations: maximise ‖C(pI − A_L)⁻¹(E_f − LF_f)‖₂ s.t. ‖C(pI − A_L)⁻¹(E_d − LF_d)‖₂ ≤ γ, A_L = A − LC
     stable (the split (7.199) with γ₁ = γ² − tr(CXCᵀ) is this constraint when F_dF_dᵀ = I)."""
@@ -524,8 +524,8 @@ def design_h2_to_h2(plant, opts: dict) -> DesignResult:
               "split_7_199_residual": (hd ** 2 - h2min ** 2 - _h2_dyn_sq(AL, x.reshape(n, m), C, dt))
               if np.allclose(plant.Fd @ plant.Fd.T, np.eye(m)) else None}
     rg = ResidualGenerator(gen, method, opts, tuple(f"r{i + 1}" for i in range(m)), {"L": L, "V": V, "dL": x.reshape(n, m)})
-    notes = ["the printed LMIs of Thm 7.10 are unbounded (digest [L2]); ΔL is optimised with the exact H2 costs "
-             "(digest formulation (b), [not in book]); local optimum from ΔL = 0 (L = L₂ of Thm 7.9)",
+    notes = ["the LMIs of Thm 7.10 as printed are unbounded (W only bounds the Gramian and can be inflated); ΔL is "
+             "optimised directly with the exact H2 costs from Lyapunov equations (not in the book); local optimum from ΔL = 0 (L = L₂ of Thm 7.9)",
              "H2 costs are those of the dynamic parts C(pI − A + LC)⁻¹(· − L·) (Remark 7.7)"]
     return DesignResult(rg, checks=checks, notes=notes)
 

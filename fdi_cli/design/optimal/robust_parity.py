@@ -1,12 +1,12 @@
 """Robust parity relations (Ding 2008, Sec. 7.3.2 and 7.5): optimal parity matrices/vectors,
 choice of the parity order, and approximate decoupling by truncating H_{d,s}.
 
-Common core (digest [PS1]–[PS7]): Q_base,s an orthonormal row basis of the parity space
+Common core: Q_base,s an orthonormal row basis of the parity space
 (Q H_{o,s} = 0), H̄_{d,s} = Q H_{d,s}, H̄_{f,s} = Q H_{f,s}, SVD H̄_{d,s} = U [S 0] Vᵀ (assumption
 rank H̄_{d,s} = α: perfect decoupling unsolvable). ``parity-opt`` returns V̄_s = S⁻¹Uᵀ (Thms 7.1,
 7.3, 7.4: optimal for every σ_i(V̄H̄_f)/‖V̄H̄_d‖₂ at once), normalised by ‖S⁻¹Uᵀ‖ for the difference
-index (Thm 7.5, Def. 7.1), or the optimal parity *vectors* of §7.5.5 in the corrected reading of the
-Ch. 7 digest [PS6] ((7.149)–(7.151) are garbled; (7.150) uses MMᵀ, not MᵀM; (7.123) has H̄_f).
+index (Thm 7.5, Def. 7.1), or the optimal parity *vectors* of §7.5.5 in a corrected reading
+((7.149)–(7.151) are garbled; (7.150) uses MMᵀ, not MᵀM; (7.123) has H̄_f).
 
 Parity relations are realised as dead-beat (or given-pole) diagnostic observers (Thm 5.12), one per
 row, so the generator is one discrete state space; continuous plants are ZOH-discretised with ts.
@@ -19,6 +19,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, stack_outputs
 from fdi_cli.spec.schema import AnyOf, Bool, F, Map, Num, Poles, Str
 
@@ -26,7 +27,6 @@ ORDER = F(AnyOf(Num(integer=True, minimum=1), Str(enum=["auto", "min"]),
                 expected="a whole number s >= 1, 'auto' or 'min'",
                 doc="parity order s: a number, 'auto' (= sigma_max) or 'min' (sigma_min)"), default="auto")
 POLES = F(Poles("poles of each observer realisation (s values); dead-beat (all 0) if omitted"))
-DECOUPLING_RTOL = 1e-9
 
 
 # ---------------------------------------------------------------------------------------------
@@ -75,7 +75,7 @@ def choose_order(plant_d, order, method: str) -> int:
 
 
 def decoupling_defect(data: dict) -> str | None:
-    """PUIDP test (digest §3.2): rank H̄_{d,s} < α means a perfectly decoupled residual exists."""
+    """PUIDP test: rank H̄_{d,s} < α means a perfectly decoupled residual exists."""
     from fdi_cli.numerics.linalg import rank_info
 
     Hb = data["Hd_bar"]
@@ -83,7 +83,7 @@ def decoupling_defect(data: dict) -> str | None:
         return "the plant has no unknown inputs d (use parity)"
     sc = np.linalg.norm(Hb, axis=0)
     Hn = Hb[:, sc > 0] / sc[sc > 0] if np.any(sc > 0) else Hb[:, :0]
-    r = rank_info(Hn, DECOUPLING_RTOL).rank if Hn.size else 0
+    r = rank_info(Hn, defaults["rank_rtol"]).rank if Hn.size else 0
     if r < data["alpha"]:
         return (f"rank H̄_d,s = {r} < α = dim P_s = {data['alpha']} at s = {data['s']}: perfect unknown-input "
                 "decoupling is solvable — use an exact-decoupling method of Ch. 6 (e.g. uido, ui-parity)")
@@ -145,8 +145,8 @@ OPT_OPTIONS = Map({
 
 
 def design_parity_opt(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thms 7.1–7.5, Alg. 7.4 and §7.5.5 (vector forms in the corrected reading of the Ch. 7
-    digest [PS6]); realised by Thm 5.12."""
+    """Ding 2008, Thms 7.1–7.5, Alg. 7.4 and §7.5.5 (vector forms in the corrected reading of
+    (7.149)–(7.151)); realised by Thm 5.12."""
     pd = discrete_plant(plant, "parity-opt")
     s = choose_order(pd, opts.get("order", "auto"), "parity-opt")
     data = parity_data(pd, s, "parity-opt")
@@ -285,7 +285,7 @@ APPROX_OPTIONS = Map({
 
 def design_ud_approx_parity(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 7.3: truncate the SVD of H_{d,s} to rank α − 1, decouple the approximation
-    (w Q Ĥ_{d,s} = 0) and use v_s = w Q. Errors use the corrected Frobenius formula (digest App. A)."""
+    (w Q Ĥ_{d,s} = 0) and use v_s = w Q. Errors use the corrected Frobenius formula."""
     pd = discrete_plant(plant, "ud-approx-parity")
     s = choose_order(pd, opts.get("order", "auto"), "ud-approx-parity")
     data = parity_data(pd, s, "ud-approx-parity")

@@ -1,13 +1,12 @@
 """Residual generators robust against model uncertainty (Ding 2008, Ch. 8, Secs. 8.2–8.4).
 
-Methods (names of the Ch. 8 digest §3.2):
+Methods:
 
-* ``refmodel-polytopic`` — Alg. 8.2 (CT, (8.37)–(8.39)) and its DT version (8.40)–(8.43) with the
-  [FIX] of digest §1.8 (N38 = [C_refᵀ; −C_iᵀVᵀ]): the FDF (L, V) minimising the L2 gain from
+* ``refmodel-polytopic`` — Alg. 8.2 (CT, (8.37)–(8.39)) and its DT version (8.40)–(8.43) corrected
+  (N38 = [C_refᵀ; −C_iᵀVᵀ]; the book prints the opposite sign of the second block): the FDF (L, V) minimising the L2 gain from
   d̄ = [u; d; f] to r_ref − r over every plant of the polytope, where r_ref is the unified-solution
   FDF of the nominal plant (reference model (8.21), Zhong et al.). P = blkdiag(P_xx, P33), Y = P33 L.
-* ``refmodel-normbounded`` — Thm 8.1 / Alg. 8.1 (CT (8.29), linearised to the 7×7 block LMI of
-  digest §1.7) and the DT analogue of Remark 8.4 (BRL of Lemma 7.9 + Lemma 8.1, as Thm 9.2).
+* ``refmodel-normbounded`` — Thm 8.1 / Alg. 8.1 (CT (8.29), linearised to a 7×7 block LMI) and the DT analogue of Remark 8.4 (BRL of Lemma 7.9 + Lemma 8.1, as Thm 9.2).
 * ``uncertainty-as-disturbance`` — Sec. 8.2, (8.17)–(8.18): φ = Δ[G H J][x; u; d] treated as an
   extra unknown input, E_d̃ = [E, E_d], F_d̃ = [F, F_d], and any Ch. 7 method (default ``unified``)
   applied to the extended plant.
@@ -36,24 +35,23 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
-from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.errors import MethodNotApplicable, NumericsError, SpecError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import IPM, interior_point
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import AnyValue, Bool, Dict, F, Map, Num, Str
 
 SOLVER_CHOICES = ["auto", "IPM", "CLARABEL", "SCS"]
 
 #: default wall-clock budget [s] of the reference-model refinement (option ``time_limit``)
 TIME_LIMIT = 60.0
-#: relative size of Δ's direct loop H·D_c·F (closed loop) above which Lemma 8.1 does not apply
-DIRECT_LFT_RTOL = 1e-12
 #: default ``refine`` (common-P rounds) and ``vertex_rounds`` (rounds at the piecewise certificates): at most this many
-#: analysis/synthesis rounds; a round that lowers the certified γ by less than REFINE_RTOL (relative) ends them.
+#: analysis/synthesis rounds; a round that lowers the certified γ by less than the refine_rtol tolerance (relative) ends them.
 #: Measured on six seeded random polytopic plants (n = 2–8; ratio γ_ref / unified worst-vertex gain): 2 + 5 rounds
 #: sum to 4.283, 2 + 2 to 4.372, 5 + 5 to 4.320 (5 common rounds can lead the vertex rounds to a worse local optimum:
 #: 0.647 against 0.565 on one plant); 10 rounds gained < 0.5 % more
 REFINE_ROUNDS = 2
 VERTEX_ROUNDS = 5
-REFINE_RTOL = 1e-3
 
 COMMON_OPTIONS = {
     "V": F(Str("post-filter V: free (an LMI variable), opt (V_opt of the reference model) or identity",
@@ -71,7 +69,7 @@ COMMON_OPTIONS = {
                        "auto: unified when it applies", enum=["auto", "unified", "unified_general"]), default="auto"),
     "delta": F(Num("δ of unified_general when it is the reference", exclusive_minimum=0), default=0.01),
     "refine": F(Num("at most this many rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal "
-                    f"LMI (0: off); a round that lowers γ by less than {REFINE_RTOL:.1%} ends them", minimum=0, integer=True),
+                    f"LMI (0: off); a round that lowers γ by less than {defaults['refine_rtol']:.1%} ends them", minimum=0, integer=True),
                 default=REFINE_ROUNDS),
     "time_limit": F(Num("wall-clock budget in seconds of the refinement and of the d → r re-certification after it: "
                         "once it is spent, no further round, start or piece is begun (an SDP under way is finished), "
@@ -98,7 +96,7 @@ def plant_uncertainty(plant):
 def _kind_defect(plant, kinds: tuple[str, ...]) -> str | None:
     try:
         unc = plant_uncertainty(plant)
-    except Exception as exc:  # noqa: BLE001 — an invalid declaration is a reason, not a crash
+    except SpecError as exc:  # an invalid declaration is a reason, not a crash
         return f"the declared uncertainty is invalid: {exc}"
     if unc is None:
         return ("no model uncertainty is declared (plant.meta['uncertainty'] / spec key uncertainty: "
@@ -120,9 +118,11 @@ def loop_matrix(pv) -> np.ndarray:
     return pv.A if K is None else close_loop(pv, K)[0].A
 
 
-def _abscissa(A, discrete: bool) -> float:
+def _abscissa(A, discrete: bool) -> tuple[float, bool]:
+    """(spectral radius or abscissa of A, whether A is unstable by the one stability predicate)."""
     e = np.linalg.eigvals(A)
-    return float(np.max(np.abs(e), initial=0.0)) if discrete else float(np.max(e.real, initial=-np.inf))
+    v = float(np.max(np.abs(e), initial=0.0)) if discrete else float(np.max(e.real, initial=-np.inf))
+    return v, not is_stable(e, discrete)
 
 
 def _stability_defect(plant, unc) -> str | None:
@@ -134,11 +134,8 @@ def _stability_defect(plant, unc) -> str | None:
     closed = controller_of(plant) is not None
     what = "spectral radius" if plant.discrete else "spectral abscissa"
 
-    def unstable(v):
-        return v >= 1.0 if plant.discrete else v >= 0.0
-
-    v0 = _abscissa(loop_matrix(plant), plant.discrete)
-    if unstable(v0):
+    v0, bad = _abscissa(loop_matrix(plant), plant.discrete)
+    if bad:
         if closed:
             return (f"the declared closed loop (plant + controller) is not asymptotically stable at the nominal plant "
                     f"({what} {v0:.4g}): the controller does not stabilise it")
@@ -148,15 +145,15 @@ def _stability_defect(plant, unc) -> str | None:
     poly = as_polytope(unc, plant)
     if poly is not None:
         for i, pv in enumerate(poly.vertex_plants(plant)):
-            v = _abscissa(loop_matrix(pv), plant.discrete)
-            if unstable(v):
+            v, bad = _abscissa(loop_matrix(pv), plant.discrete)
+            if bad:
                 return (f"the {loop} at vertex {i} of the polytope is unstable ({what} {v:.4g}); Alg. 8.2 needs every "
                         f"vertex {loop} stable: shrink the polytope{'' if closed else ' or close the loop (controller)'}")
     if isinstance(unc, NormBounded):
         rng = np.random.default_rng(12345)
         for D in unc.sample_deltas(16, rng, boundary_fraction=1.0):
-            v = _abscissa(loop_matrix(unc.perturbed(plant, D)), plant.discrete)
-            if unstable(v):
+            v, bad = _abscissa(loop_matrix(unc.perturbed(plant, D)), plant.discrete)
+            if bad:
                 return (f"the {loop} is not robustly stable: a Δ with σ_max(Δ) = {unc.bound:g} gives {what} {v:.4g}; "
                         "reduce bound")
     return None
@@ -331,7 +328,7 @@ def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadl
 def _nb_blocks(pl, E, F, G, H, J, controller) -> dict:
     """The Δ channel of the norm-bounded designs in the error system x_o = [x_ref; x_l; e]: ``Ex`` (x_l rows of
     φ), ``Gn`` = [0, G_z, 0] and ``Hn`` = H_z (:func:`fdi_cli.model.loop.normbounded_loop`; open loop
-    Ex = E, Gn = [0, G, 0], Hn = [H, J, 0], the [RECON] factorisation Ē = [0; E; E − LF] of Alg. 8.1)."""
+    Ex = E, Gn = [0, G, 0], Hn = [H, J, 0], the factorisation Ē = [0; E; E − LF] that Alg. 8.1 implies but does not print)."""
     from fdi_cli.model.loop import normbounded_loop
 
     n, p = pl.n, G.shape[0]
@@ -339,7 +336,7 @@ def _nb_blocks(pl, E, F, G, H, J, controller) -> dict:
         nl = {"Ex": E, "Gz": G, "Hz": np.hstack([H, J, np.zeros((p, pl.kf))])}
     else:
         nl = normbounded_loop(pl, E, F, G, H, J, controller)
-        if np.max(np.abs(nl["Dzphi"]), initial=0.0) > DIRECT_LFT_RTOL * max(1.0, float(np.max(np.abs(H)))):
+        if np.max(np.abs(nl["Dzphi"]), initial=0.0) > defaults["direct_lft_rtol"] * max(1.0, float(np.max(np.abs(H)))):
             raise MethodNotApplicable("refmodel-normbounded", "in the declared closed loop Δ's output z = G x + H u "
                                       "+ J d depends directly on φ = Δ z (H · controller feedthrough · F ≠ 0): the "
                                       "uncertainty loop is algebraic and Lemma 8.1 does not apply; declare the "
@@ -353,8 +350,8 @@ def _deadline(opts) -> float:
 
 
 def _stalled(new: float, old: float) -> bool:
-    """Whether a refinement round lowered the certified γ by less than REFINE_RTOL (relative): the rounds end."""
-    return new > old * (1 - REFINE_RTOL)
+    """Whether a refinement round lowered the certified γ by less than the refine_rtol tolerance (relative): the rounds end."""
+    return new > old * (1 - defaults["refine_rtol"])
 
 
 def _expired(ctx) -> bool:
@@ -773,28 +770,25 @@ def _common_checks(plant, unc, gen, L, V, opts, stop=None) -> tuple[dict, list]:
     return checks, warnings
 
 
-#: a post-filter (‖V‖₂) or a nominal fault response (‖f → r‖∞) below this fraction of the reference model's has
-#: collapsed: r ≈ 0 tracks r_ref only trivially and the residual is useless
-COLLAPSE_RTOL = 1e-3
 
 
 def postfilter_collapse(plant, gen, V, Vref) -> tuple[dict, str | None]:
     """Whether the design's post-filter collapsed (Sec. 8.3: min ‖r_ref − r‖ is attained trivially by r → 0 when the
     uncertainty is too large to track r_ref): ‖V‖₂ or the nominal ‖f → r‖∞ of the exported generator below
-    COLLAPSE_RTOL of the reference's. Returns (checks, warning or None); every Ch. 8 design reports it."""
+    defaults["collapse_rtol"] of the reference's. Returns (checks, warning or None); every Ch. 8 design reports it."""
     from fdi_cli.model.internal import internal_form
     from fdi_cli.numerics.norms import hinf_norm
 
     nv, nr = float(np.linalg.norm(V, 2)), float(np.linalg.norm(Vref, 2))
     checks = {"V_norm": nv, "V_ref_norm": nr}
     why = None
-    if nv < COLLAPSE_RTOL * nr:
+    if nv < defaults["collapse_rtol"] * nr:
         why = f"‖V‖₂ = {nv:.2e} against ‖V_ref‖₂ = {nr:.3g}"
     elif plant.kf:
         try:
             rf = hinf_norm(internal_form(plant, gen).block("f"))
             checks["nominal_fr_hinf"] = rf
-            if rf < COLLAPSE_RTOL * nr * max(float(np.linalg.norm(plant.Ff, 2)), 1e-300) and not np.any(plant.Ef):
+            if rf < defaults["collapse_rtol"] * nr * max(float(np.linalg.norm(plant.Ff, 2)), 1e-300) and not np.any(plant.Ef):
                 why = f"nominal ‖f → r‖∞ = {rf:.2e}"
         except NumericsError:
             pass
@@ -841,8 +835,8 @@ def _require_hull_stability(plant, poly) -> None:
     rng = np.random.default_rng(0)
     what = "spectral radius" if plant.discrete else "spectral abscissa"
     for i, pv in enumerate(poly.sample(plant, HULL_SAMPLES, rng, include_vertices=False)):
-        v = _abscissa(loop_matrix(pv), plant.discrete)
-        if (v >= 1.0) if plant.discrete else (v >= 0.0):
+        v, bad = _abscissa(loop_matrix(pv), plant.discrete)
+        if bad:
             raise MethodNotApplicable("refmodel-polytopic", f"the loop at a plant inside the polytope (sample {i}) is "
                                       f"unstable ({what} {v:.4g}) although every vertex is stable: no design can be "
                                       "certified over the polytope; shrink or split it")
@@ -888,7 +882,7 @@ POLY_OPTIONS = Map({
                     "certificate of the worst exceeds its vertex gains), each with its own slack G",
                     minimum=1, integer=True), default=8),
     "vertex_rounds": F(Num("lyapunov: vertex — at most this many rounds of (L, V) at the fixed piecewise certificates "
-                           f"and re-analysis; a round that lowers γ by less than {REFINE_RTOL:.1%} ends them",
+                           f"and re-analysis; a round that lowers γ by less than {defaults['refine_rtol']:.1%} ends them",
                            minimum=0, integer=True), default=VERTEX_ROUNDS),
 })
 
@@ -906,8 +900,8 @@ _poly_defect = _refmodel_defect(("polytopic",))
 
 
 def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 8.2 ((8.37)–(8.39), CT) and its DT version ((8.40)–(8.43)) with the [FIX] of the
-    Ch. 8 digest §1.8 (N38 sign); one SDP min γ; L = P33⁻¹Y; γ certifies
+    """Ding 2008, Alg. 8.2 ((8.37)–(8.39), CT) and its DT version ((8.40)–(8.43)) with the sign of N38
+    corrected; one SDP min γ; L = P33⁻¹Y; γ certifies
     ‖r_ref − r‖₂ < γ‖[u; d; f]‖₂ for every plant of the polytope (common P: also time-varying β). With
     ``lyapunov: vertex`` (default) the design is refined with a piecewise parameter-dependent Lyapunov function:
     per piece of the polytope a common P or vertex matrices with one slack (extended BRL,
@@ -992,9 +986,9 @@ _nb_defect = _refmodel_defect(("norm_bounded",))
 
 
 def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thm 8.1 / Alg. 8.1 ((8.29) linearised to the 7×7 block LMI of the Ch. 8 digest §1.7,
-    ΔA_o factorisation [RECON] Ē = [0; E; E − LF], Ḡ = [0, G, 0], H̄ = [H, J, 0]); DT: Remark 8.4
-    (Lemma 7.9 + Lemma 8.1, the form of Thm 9.2). G, H, J are multiplied by the σ_max bound (digest §0)."""
+    """Ding 2008, Thm 8.1 / Alg. 8.1 ((8.29) linearised to a 7×7 block LMI,
+    ΔA_o factorisation reconstructed: Ē = [0; E; E − LF], Ḡ = [0, G, 0], H̄ = [H, J, 0]); DT: Remark 8.4
+    (Lemma 7.9 + Lemma 8.1, the form of Thm 9.2). G, H, J are multiplied by the σ_max bound."""
     from fdi_cli.analysis.robust import robust_hinf_normbounded
     from fdi_cli.design.optimal.unified import fdf_generator
 
@@ -1032,7 +1026,7 @@ def design_refmodel_normbounded(plant, opts: dict) -> DesignResult:
     checks.update(coll)
     warnings += [why] if why else []
     if checks["L_norm"] > 1e3 * max(1.0, float(np.linalg.norm(Lopt, 2))):
-        warnings.append(f"‖L‖₂ = {checks['L_norm']:.3g} is very large (typical of Alg. 8.1, digest §1.7); "
+        warnings.append(f"‖L‖₂ = {checks['L_norm']:.3g} is very large (typical of Alg. 8.1); "
                         "consider the option L_bound")
     notes = ["γ_ref bounds ‖r_ref − r‖₂/‖[u; d; f]‖₂ for every Δ with σ_max(Δ) ≤ bound (Thm 8.1, also time varying)"]
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))

@@ -10,7 +10,7 @@ Every gain is computed for an uncertain linear system written as a linear fracti
 with w the bounded inputs (u and/or d). For the residual generator composed with the plant
 (internal form, state x_r = [x; z_g]) and ``[ΔA ΔB ΔE_d; ΔC ΔD ΔF_d] = [E; F] Δ [G H J]``,
 ``σ̄(Δ) ≤ b`` this is Bp = [E; B_gy F], Dp = D_gy F, Cz = b [G 0], Dzw = b [H J] — the book's
-Ē, D_p F, Ḡ, H̄ of (9.35), normalised by **multiplying** Ḡ, H̄ by the bound (Ch. 8–9 digest §0: the
+Ē, D_p F, Ḡ, H̄ of (9.35), normalised by **multiplying** Ḡ, H̄ by the bound (corrected: the
 "divide by √δ_Δ" of Algs 9.1/9.3/9.5 Step 0 is a typo; Ex. 9.1 reproduces only with multiplication).
 
 Gains (each returns the smallest certified γ and re-verifies the LMI numerically, NumericsError if
@@ -19,11 +19,11 @@ infeasible or not verified):
 * :func:`l2_gain` — ‖r‖₂ < γ ‖w‖₂: Theorem 9.1 (9.34, continuous), Theorem 9.2 (9.37, discrete),
   polytopic Theorems 9.3/9.4 (9.40/9.42, common P). Used by J_th,RMS,2 (Algs 9.1/9.2).
 * :func:`peak_gain` — ‖r‖_peak < γ ‖w‖_peak: Theorem 9.5 (9.43–9.44) / 9.6 (9.45–9.46) with the
-  digest's correction (D_p F instead of γ^{1/2} D_p F in (9.44)), polytopic 9.7/9.8 (9.53–9.56); λ by a
+  correction D_p F for the printed γ^{1/2} D_p F in (9.44), polytopic 9.7/9.8 (9.53–9.56); λ by a
   line search (grid + golden section). Used by J_th,peak,peak (Algs 9.3/9.4).
 * :func:`peak2_gains` — (γ1, γ2) with ‖r‖_peak < γ1 ‖w‖₂ + γ2 ‖w‖_peak: Theorem 9.9/9.10 (9.58–9.61) for
   the strictly proper part and (9.57) for the feedthrough; polytopic 9.11/9.12 (9.67–9.70, with the
-  digest's fix γ1² in (9.68)) and (9.66). γ2 is reported in the rigorous unit (a gain, √ of the book's
+  corrected γ1² in (9.68)) and (9.66). γ2 is reported in the rigorous unit (a gain, √ of the book's
   squared bound); ``book_gamma2=True`` reproduces the book's linear use of the squared bound.
   Used by J_th,peak,2 (Algs 9.5/9.6).
 """
@@ -36,6 +36,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.balancing import balance, diagonal_scaling, gramian_balance
+from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.stability import is_stable
 from fdi_cli.numerics.statespace import SS
 
 
@@ -122,8 +125,6 @@ def nominal_lft(sys: SS) -> LFT:
 
 def _reduce(lft: LFT) -> LFT:
     """Remove unstable modes that appear in no channel (e.g. cancelled plant integrators), balance."""
-    from scipy.linalg import matrix_balance
-
     from fdi_cli.numerics.norms import stable_part
 
     nw, q = lft.nw, lft.q
@@ -132,9 +133,7 @@ def _reduce(lft: LFT) -> LFT:
     st = stable_part(big, "norm-based threshold (the residual dynamics with the uncertainty channels)")
     A, B, C, D = st.A, st.B, st.C, st.D
     if A.size:
-        _, T = matrix_balance(A, permute=False, separate=False)
-        Ti = np.diag(1.0 / np.diag(T))
-        A, B, C = Ti @ A @ T, Ti @ B, C @ T
+        A, B, C, _ = balance(A, B, C)
     if A.shape[0] == 0:  # static: one dummy decoupled stable state keeps every LMI well formed
         A = np.array([[0.5 if lft.discrete else -1.0]])
         B = np.zeros((1, B.shape[1]))
@@ -167,43 +166,16 @@ def _minimal(L: LFT) -> LFT:
     D = np.block([[L.Dw, L.Dp], [L.Dzw, np.zeros((L.p, q))]])
     try:
         A, Bm, Cm, _ = minimal_realisation(L.A, B, C, D)
-    except Exception:  # noqa: BLE001 — slycot/control missing or failed: keep the realisation
+    except (ImportError, RuntimeError, ValueError, np.linalg.LinAlgError, NumericsError):  # slycot failed: keep it
         return L
     A, Bm, Cm = np.asarray(A, float), np.asarray(Bm, float), np.asarray(Cm, float)
     if A.shape[0] == 0 or A.shape[0] >= L.n:
         return L
     ev = np.linalg.eigvals(A)
-    if (np.abs(ev) >= 1).any() if L.discrete else (ev.real >= 0).any():
+    if not is_stable(ev, L.discrete):
         return L
-    A, Bm, Cm = _balanced(A, Bm, Cm, L.discrete)
+    A, Bm, Cm = gramian_balance(A, Bm, Cm, L.discrete)
     return LFT(A, Bm[:, :nw], Bm[:, nw:], Cm[:nr], L.Dw, L.Dp, Cm[nr:], L.Dzw, L.ts)
-
-
-def _balanced(A, B, C, discrete):
-    """Square-root balanced coordinates of a stable minimal (A, B, C) (equal, diagonal Gramians): the
-    Lyapunov matrices of the LMIs are then well scaled. Unchanged if the Gramians are not definite."""
-    from scipy.linalg import cholesky, solve_continuous_lyapunov, solve_discrete_lyapunov, svd
-
-    try:
-        if discrete:
-            Wc = solve_discrete_lyapunov(A, B @ B.T)
-            Wo = solve_discrete_lyapunov(A.T, C.T @ C)
-        else:
-            Wc = solve_continuous_lyapunov(A, -B @ B.T)
-            Wo = solve_continuous_lyapunov(A.T, -C.T @ C)
-        Lc = cholesky((Wc + Wc.T) / 2, lower=True)
-        Lo = cholesky((Wo + Wo.T) / 2, lower=True)
-        U_, hsv, Vt = svd(Lo.T @ Lc)
-        if hsv.min() <= 1e-14 * hsv.max():
-            return A, B, C
-        S = np.diag(hsv ** -0.5)
-        T = Lc @ Vt.T @ S
-        Ti = S @ U_.T @ Lo.T
-    except (np.linalg.LinAlgError, ValueError):
-        return A, B, C
-    if not np.all(np.isfinite(T)) or not np.allclose(Ti @ T, np.eye(A.shape[0]), atol=1e-6):
-        return A, B, C
-    return Ti @ A @ T, Ti @ B, C @ T
 
 
 # ---- building the LFT from the generator's internal form ------------------------------------------
@@ -296,7 +268,7 @@ def _solve_min(obj, cons, mats, what, solvers=("CLARABEL", "SCS")):
         out = {}
         for name, expr, sign, _strict in mats:
             M = np.asarray(expr.value, float)
-            out[name] = verify_definite(M, name, sign, rtol=1e-6)
+            out[name] = verify_definite(M, name, sign, rtol=defaults["lmi_verify_rtol_coarse"])
         return out
 
     res = solve(obj, cons, solvers=solvers, what=what, verify=verify)
@@ -388,17 +360,13 @@ def l2_gain_polytopic(vertices: list[SS], margin: float = 1e-9) -> dict:
 
 def _reduce_vertices(vertices):
     """Common balancing of all vertices (the vertex plants must be stable: x is in the state)."""
-    from scipy.linalg import matrix_balance
-
     for i, v in enumerate(vertices):
         if not v.is_stable():
             raise NumericsError(f"polytopic threshold: vertex {i + 1} residual dynamics are not stable "
                                 f"(poles {np.array2string(v.poles(), precision=4)}); the LMIs of Thms 9.3–9.12 "
                                 "need a plant that is stable at every vertex (use the closed loop)")
-    Am = sum(np.abs(v.A) for v in vertices)
-    _, T = matrix_balance(Am + 1e-300, permute=False, separate=False)
-    Ti = np.diag(1.0 / np.diag(T))
-    return [SS(Ti @ v.A @ T, Ti @ v.B, v.C @ T, v.D, v.ts) for v in vertices]
+    t = diagonal_scaling(sum(np.abs(v.A) for v in vertices))
+    return [SS(v.A * t[None, :] / t[:, None], v.B / t[:, None], v.C * t[None, :], v.D, v.ts) for v in vertices]
 
 
 # ---- peak-to-peak (Thms 9.5–9.8) --------------------------------------------------------------------------
@@ -529,7 +497,7 @@ def peak_gain_lmi(lft: LFT, margin: float = 1e-9, grid: int = 12, golden: int = 
     def f(lam):
         obj, cons, mats, gam = _peak_fixed_lambda(L, lam, margin)
         try:
-            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], 1e-6)
+            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], defaults["lmi_verify_rtol_coarse"])
                                                               for m in mats})
         except NumericsError:
             return math.inf
@@ -553,7 +521,7 @@ def peak_gain_polytopic(vertices: list[SS], margin: float = 1e-9, grid: int = 12
     def f(lam):
         obj, cons, mats, gam = _peak_fixed_lambda_poly(vs, lam, margin)
         try:
-            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], 1e-6)
+            solve(obj, cons, what="peak LMI", verify=lambda: {m[0]: verify_definite(np.asarray(m[1].value), m[0], m[2], defaults["lmi_verify_rtol_coarse"])
                                                               for m in mats})
         except NumericsError:
             return math.inf
