@@ -37,7 +37,8 @@ OPTIONS = Map({
     "w3": F(Num("weight of γ2² (variance feedthrough part)", minimum=0), default=1e-3),
     "V": F(Str("post-filter V: opt (V_opt of the reference model, as in Ex. 8.3), identity or free (free V with "
                "an automatic γ1 drives V → 0, the degenerate r ≡ 0)", enum=["free", "opt", "identity"]), default="opt"),
-    "solver": F(Str("SDP solver (auto: Clarabel, then SCS)", enum=["auto", "CLARABEL", "SCS"]), default="auto"),
+    "solver": F(Str("SDP solver (auto: Clarabel, then fdi's interior-point method IPM, then SCS)",
+                    enum=["auto", "CLARABEL", "IPM", "SCS"]), default="auto"),
     "lmi_tol": F(Num("strictness margin of the LMIs, relative to the data scale", exclusive_minimum=0), default=1e-9),
 })
 
@@ -149,11 +150,49 @@ class Alg83Data:
         return out
 
 
-def _solve83(data, g1sq, opts, Vfix, objective=True):
+#: the bisection on log γ1 stops when the bracket [lo, hi] has hi/lo below this ratio
+GAMMA1_RATIO = 1.05
+#: bracket of the smallest-γ1 bisection
+GAMMA1_BRACKET = (1e-3, 1e3)
+#: step down from the top of the bracket when no verified point exists there
+GAMMA1_STEP_DOWN = 10.0 ** 0.5
+#: bisection steps on the weight θ of the minimising (unverified) point in θ·x_opt + (1 − θ)·x_feas
+BLEND_STEPS = 10
+#: the variables of (8.90)–(8.95) (γ1 is a datum: the LMIs are affine in these for a fixed γ1)
+_VARS = ("P1", "P2", "P3", "Y", "V", "a1", "a2", "g2")
+
+
+def _cascade(opts, refine: bool = False) -> tuple:
+    """Solver order: auto is Clarabel, then fdi's interior-point method (:mod:`fdi_cli.numerics.sdp`), then SCS; a
+    bisection step (``refine``) leaves out the first-order SCS, whose points rarely pass the re-verification."""
+    from fdi_cli.numerics.lmi import IPM, interior_point
+
+    s = opts.get("solver", "auto")
+    order = ("CLARABEL", IPM, "SCS") if s in (None, "auto") else (s,)
+    return interior_point(order) if refine else order
+
+
+def _verify_point(data, g1sq, x) -> dict:
+    """Re-evaluate (8.90)–(8.95) and P1, P2, P3 ≻ 0 with numpy at the point ``x``; NumericsError names a failure."""
+    from fdi_cli.numerics.lmi import VERIFY_RTOL, verify_definite
+
+    vals = data.blocks(x["P1"], x["P2"], x["P3"], x["Y"], x["V"], x["a1"], x["a2"], g1sq, x["g2"])
+    out = {nm: verify_definite(M, nm, s, rtol=VERIFY_RTOL) for nm, (M, s, _) in vals.items()}
+    for nm in ("P1", "P2", "P3"):
+        out[nm] = verify_definite(x[nm], nm, 1, rtol=VERIFY_RTOL)
+    return out
+
+
+def _solve83(data, g1sq, opts, Vfix, objective=True, solvers=None):
+    """One SDP of Alg. 8.3 at a fixed γ1: (point, checks, solver) on success, else NumericsError.
+
+    Every point a solver returns (optimal or inaccurate) is kept in ``candidates`` (the NumericsError carries them as
+    ``exc.candidates``), so that a minimising point that misses the re-verification can still be blended with a
+    verified one (:func:`_solve_at`)."""
     import cvxpy as cp
 
     from fdi_cli.analysis.robust import symm
-    from fdi_cli.numerics.lmi import solve, verify_definite
+    from fdi_cli.numerics.lmi import solve
 
     p = data.p
     n, m = p.n, p.m
@@ -170,48 +209,150 @@ def _solve83(data, g1sq, opts, Vfix, objective=True):
         cons.append(sign * symm(M) >> (mg if strict else 0.0) * np.eye(k))
     w1, w2, w3 = float(opts.get("w1", 1.0)), float(opts.get("w2", 1.0)), float(opts.get("w3", 1e-3))
     obj = cp.Minimize(w1 * a1 + w2 * a2 + w3 * g2) if objective else cp.Minimize(0)
+    candidates = []
 
-    def val(x):
-        return x if isinstance(x, np.ndarray) else np.asarray(x.value, float)
+    def snapshot():
+        return {nm: (X if isinstance(X, np.ndarray) else (np.asarray(X.value, float) if X.value is not None else None))
+                for nm, X in zip(_VARS, (P1, P2, P3, Y, V, a1, a2, g2))}
 
     def verify():
-        vals = data.blocks(val(P1), val(P2), val(P3), val(Y), val(V), float(a1.value), float(a2.value), g1sq,
-                           float(g2.value))
-        out = {nm: verify_definite(M, nm, s, rtol=1e-7) for nm, (M, s, _) in vals.items()}
-        for nm, X in (("P1", P1), ("P2", P2), ("P3", P3)):
-            out[nm] = verify_definite(val(X), nm, 1, rtol=1e-7)
-        return out
+        x = snapshot()
+        if any(v is None for v in x.values()):
+            raise NumericsError("the solver returned no values")
+        candidates.append(x)
+        return _verify_point(data, g1sq, x)
 
-    res = solve(obj, cons, solvers=_solvers(opts), what=f"Alg. 8.3 LMIs (8.90)–(8.95), γ1 = {math.sqrt(g1sq):.4g}",
-                verify=verify)
-    return {"P1": val(P1), "P2": val(P2), "P3": val(P3), "Y": val(Y), "V": val(V), "a1": float(a1.value),
-            "a2": float(a2.value), "g2": float(g2.value), "solver": res.solver, "status": res.status,
-            "margins": res.checks}
+    try:
+        res = solve(obj, cons, solvers=solvers or _cascade(opts), verify=verify,
+                    what=f"Alg. 8.3 LMIs (8.90)–(8.95), γ1 = {math.sqrt(g1sq):.4g}")
+    except NumericsError as exc:
+        exc.candidates = candidates
+        raise
+    return candidates[-1], res.checks, res.solver
 
 
-def _min_gamma1(data, opts, Vfix) -> float:
-    """Smallest feasible γ1 by bisection on log γ1 (γ1² multiplies the variable P̄ in (8.94))."""
-    lo, hi = 1e-3, 1e3
+def _blend(data, g1sq, x_opt, x_feas):
+    """Largest θ ∈ [0, 1] (bisection) with θ·x_opt + (1 − θ)·x_feas verified: for a fixed γ1 the LMIs are affine in
+    the variables, so the verified point x_feas (θ = 0) stays feasible and θ moves it towards the minimiser."""
+    def point(t):
+        return {k: t * x_opt[k] + (1 - t) * x_feas[k] for k in _VARS}
 
-    def feasible(g):
+    try:
+        return point(1.0), _verify_point(data, g1sq, point(1.0)), 1.0
+    except NumericsError:
+        pass
+    lo, hi, best = 0.0, 1.0, None
+    for _ in range(BLEND_STEPS):
+        t = (lo + hi) / 2
         try:
-            _solve83(data, g * g, opts, Vfix, objective=False)
+            best = (point(t), _verify_point(data, g1sq, point(t)), t)
+            lo = t
+        except NumericsError:
+            hi = t
+    return best
+
+
+def _solve_at(data, g1, opts, Vfix, feasible=None):
+    """A verified solution of (8.90)–(8.95) at γ1, or NumericsError when no verified point exists there.
+
+    Order: the minimisation of w1 α1² + w2 α2² + w3 γ2² (solver cascade); if no solver's point passes the
+    re-verification, the best verified blend of its point with a verified feasibility point (``feasible``, or one
+    solved here); else that feasibility point itself. Returns (point, checks, solver, how)."""
+    g1sq = g1 * g1
+    try:
+        x, checks, solver = _solve83(data, g1sq, opts, Vfix)
+        return x, checks, solver, "minimised"
+    except NumericsError as exc:
+        cands, why = exc.candidates, str(exc)
+    if feasible is None:
+        x_feas, c_feas, s_feas = _solve83(data, g1sq, opts, Vfix, objective=False)
+    else:
+        x_feas, c_feas, s_feas = feasible
+    for x_opt in cands:
+        got = _blend(data, g1sq, x_opt, x_feas)
+        if got is not None and got[2] > 0:
+            x, checks, t = got
+            return x, checks, s_feas, (f"blend θ = {t:.3g} of the minimising point (not verified itself: {why}) with "
+                                       "a verified feasibility point")
+    return x_feas, c_feas, s_feas, f"feasibility point (α1, α2, γ2 not minimised; the minimisation failed: {why})"
+
+
+def _min_gamma1(data, opts, Vfix):
+    """Smallest feasible γ1 by bisection on log γ1 (γ1² multiplies the variable P̄ in (8.94)); returns
+    (γ1_min, its verified feasibility solution)."""
+    lo, top = GAMMA1_BRACKET
+    sols = {}
+
+    def feasible(g, refine=True):
+        try:
+            sols[g] = _solve83(data, g * g, opts, Vfix, objective=False, solvers=_cascade(opts, refine=refine))
             return True
         except NumericsError:
             return False
 
-    if not feasible(hi):
-        raise NumericsError(f"Alg. 8.3: (8.90)–(8.95) infeasible even for γ1 = {hi:g} (is the plant MS stable and the "
-                            "reference model stable?)")
-    for _ in range(16):
+    # the top of the bracket first, then steps of √10 downwards: a numerical failure at a large γ1 does not end the search
+    hi = top
+    while not feasible(hi, refine=hi < top):
+        hi /= GAMMA1_STEP_DOWN
+        if hi <= lo:
+            raise NumericsError(f"Alg. 8.3: (8.90)–(8.95) infeasible for every γ1 in [{lo:g}, {top:g}] (is the plant "
+                                "MS stable and the reference model stable?)")
+    for _ in range(32):
         mid = math.sqrt(lo * hi)
         if feasible(mid):
             hi = mid
         else:
             lo = mid
-        if hi / lo < 1.05:
+        if hi / lo < GAMMA1_RATIO:
             break
-    return hi
+    return hi, sols[hi]
+
+
+def _gamma1_search(data, opts, Vfix):
+    """γ1 used and a verified solution, monotone in γ1 (feasibility of (8.90)–(8.95) can only grow with γ1).
+
+    The target is the given ``gamma1`` or γ1_min·(1 + gamma1_slack). When no verified point is found at the target
+    (a numerical failure: the set is feasible there whenever it is at a smaller γ1), the search keeps the last
+    verified γ1 and bisects between it and the failing value, so the design ends with the largest verified γ1 found
+    below the target (a variance bound certified with a smaller γ1 also holds with the target). Returns (γ1, point,
+    checks, solver, how, record)."""
+    given = opts.get("gamma1")
+    record = {"gamma1_requested": None if given is None else float(given), "gamma1_min": None}
+    g1min, feas = None, None
+    if given is None:
+        g1min, feas = _min_gamma1(data, opts, Vfix)
+        record["gamma1_min"] = g1min
+        target = g1min * (1 + float(opts.get("gamma1_slack", 0.2)))
+    else:
+        target = float(given)
+    record["gamma1_target"] = target
+    try:
+        x, checks, solver, how = _solve_at(data, target, opts, Vfix)
+        record["gamma1_reason"] = "the target γ1"
+        return target, x, checks, solver, how, record
+    except NumericsError as exc:
+        failed = str(exc)
+    if g1min is None:
+        g1min, feas = _min_gamma1(data, opts, Vfix)
+        record["gamma1_min"] = g1min
+    if g1min >= target:
+        raise NumericsError(f"Alg. 8.3: (8.90)–(8.95) infeasible at the requested γ1 = {target:.4g} (the smallest "
+                            f"feasible γ1 is {g1min:.4g}): {failed}")
+    lo, hi, best = g1min, target, None
+    while hi / lo >= GAMMA1_RATIO:
+        mid = math.sqrt(lo * hi)
+        try:
+            best = (mid, *_solve_at(data, mid, opts, Vfix))
+            lo = mid
+        except NumericsError:
+            hi = mid
+    if best is None:
+        best = (g1min, *_solve_at(data, g1min, opts, Vfix, feasible=feas))
+    g1, x, checks, solver, how = best
+    record["gamma1_reason"] = (f"no verified solution at the target γ1 = {target:.4g} ({failed}); γ1 = {g1:.4g} is "
+                               f"the largest verified value found by bisection between the verified γ1_min = "
+                               f"{g1min:.4g} and the target")
+    return g1, x, checks, solver, how, record
 
 
 def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
@@ -229,22 +370,16 @@ def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
     data = Alg83Data(plant, unc, Lopt, Vopt)
     choice = opts.get("V", "opt")
     Vfix = Vopt if choice == "opt" else (np.eye(plant.m) if choice == "identity" else None)
-    g1 = opts.get("gamma1")
-    g1min = None
-    if g1 is None:
-        g1min = _min_gamma1(data, opts, Vfix)
-        g1 = g1min * (1 + float(opts.get("gamma1_slack", 0.2)))
-    g1 = float(g1)
-    sol = _solve83(data, g1 * g1, opts, Vfix)
+    g1, sol, margins, solver, how, record = _gamma1_search(data, opts, Vfix)
     L = np.linalg.solve(sol["P1"], sol["Y"])
     V = sol["V"]
     gen = fdf_generator(plant, L, V)
     ms = ms_stability(plant.A, [t["A"] for t in unc.terms], unc.variances)
     c_var = 2.0 if data.feedthrough_uncertain(V) else 1.0
-    checks = {"alpha1": math.sqrt(max(sol["a1"], 0)), "alpha2": math.sqrt(max(sol["a2"], 0)), "gamma1": g1,
-              "gamma1_min": g1min, "gamma2": math.sqrt(max(sol["g2"], 0)), "P1": sol["P1"], "P2": sol["P2"],
-              "P3": sol["P3"], "Y": sol["Y"], "solver": sol["solver"], "status": sol["status"],
-              "lmi_margins": sol["margins"], "L_opt": Lopt, "V_opt": Vopt, "reference": ref,
+    checks = {"alpha1": math.sqrt(max(float(sol["a1"]), 0)), "alpha2": math.sqrt(max(float(sol["a2"]), 0)),
+              "gamma1": g1, **record, "gamma2": math.sqrt(max(float(sol["g2"]), 0)), "P1": sol["P1"],
+              "P2": sol["P2"], "P3": sol["P3"], "Y": sol["Y"], "solver": solver, "status": how,
+              "lmi_margins": margins, "L_opt": Lopt, "V_opt": Vopt, "reference": ref,
               "ms_rho_plant": ms["rho"], "ms_lmi_consistent": ms.get("consistent"),
               "mean_bound_factor": 2.0, "variance_bound_factor": c_var,
               "eig_A_minus_LC": [complex(z) for z in np.round(np.linalg.eigvals(plant.A - L @ plant.C), 10)],
@@ -252,7 +387,9 @@ def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
     notes = ["Thm 8.2/8.3 bounds stated rigorously: ‖r̄ − r_ref‖² ≤ 2(α1² Σ‖[d; f]‖² + α2² ‖[d; f](k)‖²), "
              f"σ_r² ≤ {c_var:g}(γ1² Σ‖[u; d; f]‖² + γ2² ‖[u; d; f](k)‖²) (the book's proofs drop the cross terms)",
              "fixes: α2² in (8.92); P1A_i − YC_i in the x-column of (8.93) (digest §1.13)"]
-    warnings = []
+    notes.append(f"γ1 = {g1:.4g}: {record['gamma1_reason']}; α1, α2, γ2: {how}")
+    warnings = [] if g1 >= record["gamma1_target"] else [
+        f"γ1 = {g1:.4g} used instead of the target {record['gamma1_target']:.4g}: {record['gamma1_reason']}"]
     from fdi_cli.design.robust.refmodel import postfilter_collapse
 
     coll, why = postfilter_collapse(plant, gen, V, Vopt)
