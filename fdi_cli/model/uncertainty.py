@@ -327,12 +327,67 @@ class ParametricBox(_MappingMixin):
         return self.to_polytopic(plant).sample(plant, count, rng)
 
 
-Uncertainty = NormBounded | Polytopic | Stochastic | ParametricBox
 
 
 # ------------------------------------------------------------------------------------------------
 # building from the spec
 # ------------------------------------------------------------------------------------------------
+
+
+# ------------------------------------------------------------------------------------------------
+# multimodel
+# ------------------------------------------------------------------------------------------------
+#: the matrices of one model of a :class:`Multimodel` (the plant's channel matrices, fault channels included)
+_MODEL_KEYS = _KEYS + ("Ef", "Ff")
+#: why the Ch. 8 LMI designs refuse a model set (they need one state vector shared by all models)
+MULTIMODEL_REFUSAL = ("multimodel uncertainty: the models have no common state coordinates; use a nominal design "
+                      "with a threshold over the models (threshold option plants: sampled enumerates them)")
+
+
+@dataclass(frozen=True, eq=False)
+class Multimodel(_MappingMixin):
+    """A finite set of LTI models of the plant (Ding 2008, Sec. 8.1, the model set behind (8.5); thresholds over a
+    model set, Sec. 9.2 and Sec. 11.3): each model has its own state dimension and coordinates, and the plant's
+    inputs, outputs, disturbance and fault channels. ``models`` holds dicts with the eight matrices
+    A, B, C, D, E_d, F_d, E_f, F_f; ``weights`` (Σ = 1) weight the models in a FAR over the set; ``nominal`` is
+    the index of the model that is the nominal plant, or None."""
+
+    models: tuple
+    weights: tuple | None = None
+    nominal: int | None = None
+    kind: str = field(default="multimodel", init=False)
+
+    @property
+    def count(self) -> int:
+        return len(self.models)
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "models": [dict(mo) for mo in self.models], "weights": self.weights,
+                "nominal": self.nominal}
+
+    def describe(self) -> str:
+        dims = sorted({mo["A"].shape[0] for mo in self.models})
+        return (f"multimodel: {self.count} LTI models (state dimensions {', '.join(map(str, dims))})"
+                + (", weighted" if self.weights else ""))
+
+    def model_plants(self, plant) -> list:
+        """Every model as a :class:`~fdi_cli.model.plant.Plant` with the plant's channels (states renamed)."""
+        out = []
+        for mo in self.models:
+            n = mo["A"].shape[0]
+            out.append(replace(plant, **{k: np.array(mo[k]) for k in _MODEL_KEYS},
+                               states=tuple(f"x{i + 1}" for i in range(n)), x0=None, Bw=None, Qw=None,
+                               meta={**plant.meta, "uncertainty": None}))
+        return out
+
+    def sample(self, plant, count: int, rng: np.random.Generator) -> list:
+        """All models, enumerated (not sampled), whatever ``count``: a FAR over the set needs each of them."""
+        return self.model_plants(plant)
+
+
+Uncertainty = NormBounded | Polytopic | Stochastic | ParametricBox | Multimodel
+
+
 def _num(value, path: str, positive: bool = True, allow_zero: bool = False) -> float:
     try:
         x = float(value)
@@ -353,12 +408,13 @@ def from_spec(spec_uncertainty: dict | None, plant, path: str = "uncertainty") -
     """
     if spec_uncertainty is None:
         return None
-    if isinstance(spec_uncertainty, (NormBounded, Polytopic, Stochastic, ParametricBox)):
+    if isinstance(spec_uncertainty, (NormBounded, Polytopic, Stochastic, ParametricBox, Multimodel)):
         return spec_uncertainty
     u = dict(spec_uncertainty)
     kind = u.pop("kind", None)
     if kind is None:
-        present = [k for k in ("norm_bounded", "polytopic", "stochastic", "parametric") if u.get(k) is not None]
+        present = [k for k in ("norm_bounded", "polytopic", "stochastic", "parametric", "multimodel")
+                   if u.get(k) is not None]
         if len(present) != 1:
             raise SpecError(path, "expected exactly one of norm_bounded, polytopic, stochastic"
                             + (f" (got {', '.join(present)})" if present else ""))
@@ -451,7 +507,59 @@ def from_spec(spec_uncertainty: dict | None, plant, path: str = "uncertainty") -
             per.append({k: (_arr(prm[k], dims[k], f"{pp}.{k}") if prm.get(k) is not None else np.zeros(dims[k]))
                         for k in _KEYS})
         return ParametricBox(tuple(names), tuple(lo), tuple(hi), tuple(per))
-    raise SpecError(path, f"unknown uncertainty kind {kind!r} (expected norm_bounded, polytopic, stochastic)")
+    if kind == "multimodel":
+        return _multimodel(u, plant, path)
+    raise SpecError(path, f"unknown uncertainty kind {kind!r} (expected norm_bounded, polytopic, stochastic, "
+                          "parametric, multimodel)")
+
+
+def _multimodel(u: dict, plant, path: str) -> Multimodel:
+    """The validated :class:`Multimodel`: every model's shapes against its own state dimension (taken from its A)
+    and the plant's channels; E_f, F_f default to the plant's when the model has the plant's state dimension
+    (else E_f is required unless the plant has no state-entering fault)."""
+    ms = u.get("models")
+    if not ms or len(ms) < 2:
+        raise SpecError(f"{path}.models", "expected a list of at least 2 models")
+    m, ku, kd, kf = plant.m, plant.ku, plant.kd, plant.kf
+    models = []
+    for i, mo in enumerate(ms):
+        pp = f"{path}.models[{i}]"
+        for k in ("A", "C"):
+            if mo.get(k) is None:
+                raise SpecError(f"{pp}.{k}", f"missing required key '{k}'")
+        A = np.asarray(mo["A"], float)
+        A = A.reshape(1, 1) if A.size == 1 else A
+        if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+            raise SpecError(f"{pp}.A", f"expected a square matrix, got shape {A.shape}")
+        n = A.shape[0]
+        dims = {"A": (n, n), "B": (n, ku), "C": (m, n), "D": (m, ku), "Ed": (n, kd), "Fd": (m, kd),
+                "Ef": (n, kf), "Ff": (m, kf)}
+        model = {}
+        for k, shape in dims.items():
+            if mo.get(k) is not None:
+                model[k] = _arr(mo[k], shape, f"{pp}.{k}")
+            elif k in ("Ef", "Ff") and (k == "Ff" or n == plant.n):
+                model[k] = np.array(getattr(plant, k), float)
+            elif k == "Ef" and np.any(plant.Ef):
+                raise SpecError(f"{pp}.Ef", f"missing: the model has {n} states (the plant {plant.n}), so the "
+                                            "fault entry matrix E_f in its coordinates is needed")
+            else:
+                model[k] = np.zeros(shape)
+            if not np.all(np.isfinite(model[k])):
+                raise SpecError(f"{pp}.{k}", "non-finite entries")
+        models.append(model)
+    weights = None
+    if u.get("weights") is not None:
+        w = [_num(x, f"{path}.weights[{j}]", allow_zero=True) for j, x in enumerate(u["weights"])]
+        if len(w) != len(models):
+            raise SpecError(f"{path}.weights", f"expected {len(models)} weights (one per model), got {len(w)}")
+        if sum(w) <= 0:
+            raise SpecError(f"{path}.weights", "the weights sum to zero")
+        weights = tuple(x / sum(w) for x in w)
+    nominal = u.get("nominal")
+    if nominal is not None and not (isinstance(nominal, int) and 0 <= nominal < len(models)):
+        raise SpecError(f"{path}.nominal", f"expected a model index 0..{len(models) - 1}, got {nominal!r}")
+    return Multimodel(tuple(models), weights, nominal)
 
 
 def get_uncertainty(plant) -> Uncertainty | None:
@@ -490,5 +598,5 @@ def unstable_vertices(plant, unc) -> list[tuple[int, float]]:
     return bad
 
 
-__all__ = ["NormBounded", "ParametricBox", "Polytopic", "Stochastic", "Uncertainty", "as_polytope", "from_spec",
+__all__ = ["MULTIMODEL_REFUSAL", "Multimodel", "NormBounded", "ParametricBox", "Polytopic", "Stochastic", "Uncertainty", "as_polytope", "from_spec",
            "get_uncertainty", "sample_plants", "unstable_vertices"]

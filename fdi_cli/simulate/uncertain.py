@@ -29,7 +29,7 @@ from fdi_cli.simulate.lti import simulate
 from fdi_cli.simulate.montecarlo import Runs, SimulationSetup, _exogenous, _x0
 from fdi_cli.simulate.signals import fault_signal
 
-_KINDS = ("norm_bounded", "polytopic", "parametric")
+_KINDS = ("norm_bounded", "polytopic", "parametric", "multimodel")
 
 
 def _group_sizes(runs: int, count: int) -> list[int]:

@@ -83,7 +83,7 @@ def build_spec(data: dict, ctx: Context) -> Spec:
         kind = next(k for k, v in uncertainty.items() if v is not None) if any(
             v is not None for v in uncertainty.values()) else None
         if kind is None:
-            raise ctx.error(("uncertainty",), "expected one of norm_bounded, polytopic, stochastic, parametric")
+            raise ctx.error(("uncertainty",), "expected one of norm_bounded, polytopic, stochastic, parametric, multimodel")
         uncertainty = {"kind": kind, **uncertainty[kind]}
         plant = replace(plant, meta={**plant.meta, "uncertainty": _typed_uncertainty(uncertainty, plant, ctx)})
     nonlinear = data["plant"].get("nonlinear")

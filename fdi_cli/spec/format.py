@@ -136,8 +136,22 @@ UNCERTAINTY = Map({
             limit_note=f"the box has 2^p corner plants, at most 2^{MAX_UNCERTAIN_PARAMETERS} = {MAX_VERTICES}; "
                        "bound the remaining parameters as norm-bounded uncertainty"), required=True),
     }, doc="affine parameters with box bounds; expands to the 2^p box corners (a polytope)")),
-}, doc="model uncertainty: at most one of norm_bounded, polytopic, stochastic, parametric",
-    exclusive=[("norm_bounded", "polytopic", "stochastic", "parametric")])
+    "multimodel": F(Map({
+        "models": F(List(Map({
+            "A": F(Matrix("the model's own state matrix (n_i x n_i; n_i may differ from the plant's n)", square=True),
+                   required=True),
+            "B": F(Matrix()), "C": F(Matrix(), required=True), "D": F(Matrix()), "Ed": F(Matrix()),
+            "Fd": F(Matrix()),
+            "Ef": F(Matrix("fault entry in the model's coordinates (default: the plant's when n_i = n)")),
+            "Ff": F(Matrix("fault feedthrough (default: the plant's)")),
+        }), doc="one LTI model with the plant's inputs, outputs, disturbances and faults", min_len=2,
+            max_len=MAX_VERTICES), required=True),
+        "weights": F(List(Num(minimum=0.0), doc="weight of each model in the FAR over the set (normalised)")),
+        "nominal": F(Num("index of the model that is the nominal plant", minimum=0, integer=True)),
+    }, doc="a finite set of LTI models, each in its own state coordinates (designs with common coordinates "
+           "refuse it)")),
+}, doc="model uncertainty: at most one of norm_bounded, polytopic, stochastic, parametric, multimodel",
+    exclusive=[("norm_bounded", "polytopic", "stochastic", "parametric", "multimodel")])
 
 CONTROLLER = Map({
     "A": F(Matrix(square=True)), "B": F(Matrix()), "C": F(Matrix()), "D": F(Matrix()),

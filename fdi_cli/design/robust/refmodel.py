@@ -104,6 +104,10 @@ def _kind_defect(plant, kinds: tuple[str, ...]) -> str | None:
         return ("no model uncertainty is declared (plant.meta['uncertainty'] / spec key uncertainty: "
                 f"{' or '.join(kinds)})")
     kind = "polytopic" if unc.kind == "parametric" else unc.kind
+    if kind == "multimodel":
+        from fdi_cli.model.uncertainty import MULTIMODEL_REFUSAL
+
+        return MULTIMODEL_REFUSAL
     if kind not in kinds:
         return f"the declared uncertainty is {unc.kind}; this method needs {' or '.join(kinds)}"
     if plant.m == 0:

@@ -59,6 +59,10 @@ def _defect(plant) -> str | None:
         return f"the declared uncertainty is invalid: {exc}"
     if unc is None:
         return "no model uncertainty is declared (spec key uncertainty: stochastic)"
+    if unc.kind == "multimodel":
+        from fdi_cli.model.uncertainty import MULTIMODEL_REFUSAL
+
+        return MULTIMODEL_REFUSAL
     if unc.kind != "stochastic":
         return f"the declared uncertainty is {unc.kind}; this method needs stochastic"
     if not plant.discrete:
