@@ -16,7 +16,7 @@ from test_design_observers import design, lip100
 from test_design_uio import check_decoupled
 
 from fdi_cli.analysis.decoupling import puidp
-from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.errors import MethodNotApplicable, SpecError
 
 
 def _case(rng):
@@ -119,5 +119,6 @@ def test_not_applicable():
     pl = random_plant(rng, n=3, m=3, kd=2, kf=2)
     with pytest.raises(MethodNotApplicable, match="k_d = 1"):
         design("ui-freq", pl, post_filter="elimination")
-    with pytest.raises(MethodNotApplicable, match="poles_complement needs"):
-        design("uifdf-eigen", lip100(), poles_complement=[-1, -2])
+    with pytest.raises(SpecError, match=r"options\.poles_complement: expected n - dim S\* = \d+ values") as exc:
+        design("uifdf-eigen", lip100(), poles_complement=[-1, -2])  # a wrong option shape is bad input: exit 2
+    assert exc.value.exit_code == 2

@@ -34,6 +34,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import resolve
 from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
@@ -128,7 +129,7 @@ def annihilator_filter(plant, cols, L, opts, discrete, ts, rtol):
     Kt = K21 + L221 @ Ya
     V = opts.get("V") if opts.get("V") is not None else np.eye(q)
     if V.shape[1] != q:
-        raise MethodNotApplicable(METHOD, f"option V must have {q} columns (the number of d-free outputs)")
+        raise option_error(opts, "V", f"expected {q} columns (the number of d-free outputs)")
     info = {"subspace_dims_alg_6_6": dims, "dfree_outputs": int(q), "filter_gain": how,
             "invariant_zeros": [[float(z.real), float(z.imag)] for z in zeros]}
     if perr is not None:

@@ -35,6 +35,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.model.options import option_error
 from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles
 
@@ -195,9 +196,9 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     pr = d_res if pr is None else np.asarray(pr)
     pc = d_cmp if pc is None else np.asarray(pc)
     if pr.size != nr:
-        raise MethodNotApplicable(METHOD, f"option poles needs {nr} values (order of the observable d-free block)")
+        raise option_error(opts, "poles", f"expected {nr} values (the order of the observable d-free block)")
     if pc.size != n - n2:
-        raise MethodNotApplicable(METHOD, f"option poles_complement needs n - dim S* = {n - n2} values")
+        raise option_error(opts, "poles_complement", f"expected n - dim S* = {n - n2} values")
     allp = np.concatenate([pr, pc, zeros]).astype(complex)
     if allp.size > 1:
         dd = np.abs(allp[:, None] - allp[None, :]) + np.eye(allp.size)
@@ -208,7 +209,7 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     L, Al, P, n_dec = eigenstructure_gain(A, C, geo, pr, pc)
     V2 = opts.get("V2") if opts.get("V2") is not None else np.eye(q)
     if V2.shape[1] != q:
-        raise MethodNotApplicable(METHOD, f"option V2 must have {q} columns (the number of d-free outputs)")
+        raise option_error(opts, "V2", f"expected {q} columns (the number of d-free outputs)")
     v = V2 @ Ya
     ts = plant.ts if discrete else None
     gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -v @ C, np.hstack([-v @ D, v]), ts)

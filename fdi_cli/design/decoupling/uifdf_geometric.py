@@ -40,6 +40,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
@@ -298,7 +299,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     Ar = A221 - L221 @ C21
     V2 = opts.get("V2") if opts.get("V2") is not None else np.eye(q)
     if V2.shape[1] != q:
-        raise MethodNotApplicable(method, f"option V2 must have {q} columns (the number of d-free outputs)")
+        raise option_error(opts, "V2", f"expected {q} columns (the number of d-free outputs)")
     ts = plant.ts if discrete else None
     form = opts.get("form", "full")
     checks = {"form": form, "subspace_dims_alg_6_6": geo["dims"], "dim_S": int(geo["T2"].shape[0]),

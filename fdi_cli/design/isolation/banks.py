@@ -39,6 +39,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.internal import relative_transfer
+from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, stack_outputs
 from fdi_cli.spec.schema import Bool, F, List, Map, Num, Poles, Str
@@ -393,7 +394,7 @@ def design_dos_modified(plant, opts: dict) -> DesignResult:
         free = [o for o in outs if o not in {f.target for f in sens}]
     unknown = [o for o in free if o not in outs]
     if unknown:
-        raise MethodNotApplicable(method, f"option fault_free names unknown outputs {unknown}; outputs: {outs}")
+        raise option_error(opts, "fault_free", f"names unknown outputs {unknown}; outputs: {outs}")
     if not free:
         raise MethodNotApplicable(method, "every output may fail: no fault-free output to add, the modified DOS is "
                                   "the DOS (Ding 2008, Remark 13.8)")

@@ -37,6 +37,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.stability import is_stable, on_boundary, unstable_mask
 from fdi_cli.numerics.statespace import SS
@@ -408,8 +409,8 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
         pp = opts.get("postfilter_poles")
         pp = _default_postfilter_poles(unstable, ts) if pp is None else np.asarray(pp, complex)
         if pp.size != unstable.size:
-            raise MethodNotApplicable(METHOD, f"postfilter_poles needs {unstable.size} values (one per unstable "
-                                      "transmission zero)")
+            raise option_error(opts, "postfilter_poles", f"expected {unstable.size} values (one per unstable "
+                               "transmission zero)")
         gen = stabilising_postfilter(gen, unstable, pp)
         checks["postfilter"] = {"zeros": [[float(z.real), float(z.imag)] for z in unstable],
                                 "poles": [[float(z.real), float(z.imag)] for z in pp]}

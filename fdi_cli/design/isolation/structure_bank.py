@@ -30,6 +30,7 @@ from fdi_cli.design.isolation.banks import _finish, additive_plant
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable
 from fdi_cli.model.internal import relative_transfer
+from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.spec.schema import AnyOf, F, List, Map, Num, Poles, Str
 
@@ -149,7 +150,7 @@ def design_structure_bank(plant, opts: dict) -> DesignResult:
     pts, freqs = _strong_points(plant, opts.get("strong", "dc"))
     row_poles = opts.get("row_poles")
     if row_poles is not None and len(row_poles) != len(S):
-        raise MethodNotApplicable(method, f"row_poles needs one pole list per structure row ({len(S)})")
+        raise option_error(opts, "row_poles", f"expected one pole list per structure row ({len(S)})")
     systems, names, groups, rows_done, infeasible, orders = [], [], [], [], {}, []
     table, fallbacks = [], []
     for i, r in enumerate(S):

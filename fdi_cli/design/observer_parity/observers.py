@@ -431,11 +431,11 @@ def design_do_gefang(plant, opts: dict) -> DesignResult:
     G, X = opts["G"], opts["X"]
     s = G.shape[0]
     if X.shape != (s, m):
-        raise MethodNotApplicable("do-gefang", f"option X must be {s}x{m} (s x m), got {X.shape[0]}x{X.shape[1]}")
+        raise option_error(opts, "X", f"expected an {s}x{m} (s x m) matrix, got {X.shape[0]}x{X.shape[1]}")
     from fdi_cli.numerics.statespace import SS as _SS
 
     if not _SS(G, np.zeros((s, 0)), np.zeros((0, s)), np.zeros((0, 0)), plant.ts if plant.discrete else None).is_stable():
-        raise MethodNotApplicable("do-gefang", f"option G is not stable (eigenvalues {np.round(np.linalg.eigvals(G), 6).tolist()})")
+        raise option_error(opts, "G", f"expected a stable matrix, got eigenvalues {np.round(np.linalg.eigvals(G), 6).tolist()}")
     if rank_info(C, 1e-12).rank < m:
         raise MethodNotApplicable("do-gefang", "rank C < m: C Cᵀ is singular (Thm 5.8 needs full row rank C)")
     T, L, a, alpha = gefang_solution(A, C, G, X)
