@@ -22,7 +22,7 @@ from fdi_cli.design.isolation.parity_frequency import (
     design_isolation_freq,
     design_isolation_parity,
 )
-from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.errors import MethodNotApplicable, NumericsError, SpecError
 from fdi_cli.evaluation.functions import evaluate
 from fdi_cli.isolation.assessment import bank_table, confusion, group_alarms
 from fdi_cli.isolation.decision import isolable_faults
@@ -341,5 +341,5 @@ def test_modified_dos_conditions():
         _dos_mod(veh, {})
     res = _dos_mod(veh, {"fault_free": [veh.outputs[1]]})
     assert len(res.generator.groups) == 1
-    with pytest.raises(MethodNotApplicable, match="unknown outputs"):
+    with pytest.raises(SpecError, match=r"options\.fault_free: names unknown outputs"):  # bad input: exit 2
         _dos_mod(veh, {"fault_free": ["nope"]})

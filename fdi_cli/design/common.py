@@ -76,6 +76,15 @@ DECOUPLE_FIELD = {"decouple": F(List(Str(pattern=r"[A-Za-z_][A-Za-z0-9_.\-]*(\[[
                                         "(all declared by default)"))}
 
 
+def outputs_and_additive_faults(plant) -> str | None:
+    """Applicability of the residual banks built on the additive fault columns: None, or what is missing."""
+    if plant.m == 0:
+        return "the plant has no outputs"
+    if not any(f.additive for f in plant.faults):
+        return "no additive faults declared"
+    return None
+
+
 def decoupling_exists(plant) -> str | None:
     """None iff k_d > 0 and the PUIDP is solvable (Ding 2008, Thm 6.2, per the analysis module)."""
     from fdi_cli.analysis.decoupling import puidp

@@ -36,6 +36,7 @@ from dataclasses import replace
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.common import outputs_and_additive_faults
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.internal import relative_transfer
@@ -573,14 +574,6 @@ def _dos_modified_applies(plant) -> str | None:
     return None
 
 
-def _subsets_applies(plant) -> str | None:
-    if plant.m == 0:
-        return "the plant has no outputs"
-    if not any(f.additive for f in plant.faults):
-        return "no additive faults declared"
-    return None
-
-
 METHODS = [
     Method("dos", "Ding 2008, Sec. 13.5.1", "dedicated observer scheme: one observer per sensor (or one input-"
            "decoupled residual per actuator); signature table I", BANK_OPTIONS,
@@ -597,5 +590,5 @@ METHODS = [
     Method("fault-subsets", "Ding 2008, Sec. 13.1.2 (Example 13.1)", "bank of residuals each decoupled from a "
            "fault subset (and d), built on the achievable signatures", SUBSET_OPTIONS,
            "a residual decoupled from the subset (and d) exists: rank[G_yd G_yS] < m (Thm 6.2)",
-           _subsets_applies, design_fault_subsets, priority=1),
+           outputs_and_additive_faults, design_fault_subsets, priority=1),
 ]

@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult
+from fdi_cli.design.common import outputs_and_additive_faults
 from fdi_cli.design.isolation.banks import (
     _finish,
     _Scaled,
@@ -379,16 +380,8 @@ FREQ_OPTIONS = Map({
 })
 
 
-def _applies(plant) -> str | None:
-    if plant.m == 0:
-        return "the plant has no outputs"
-    if not any(f.additive for f in plant.faults):
-        return "no additive faults declared"
-    return None
-
-
 def _freq_applies(plant) -> str | None:
-    return _applies(plant)
+    return outputs_and_additive_faults(plant)
 
 
 METHODS = [
@@ -396,7 +389,7 @@ METHODS = [
            "bank of minimum-order parity residual generators, r_i decoupled from the other selected faults "
            "(and d) and sensitive to f_i; signature table I", PARITY_OPTIONS,
            "k_f ≤ m selected faults with rank G_yf = k_f (Cor. 13.1, Thm 13.1); per fault a parity vector "
-           "v [H_o,s H^i_f,s] = 0 with v H̄^i_f,s ≠ 0", _applies, design_isolation_parity, priority=1),
+           "v [H_o,s H^i_f,s] = 0 with v H̄^i_f,s ≠ 0", outputs_and_additive_faults, design_isolation_parity, priority=1),
     Method(FREQ, "Ding 2008, Sec. 13.2 (Alg. 13.1, Alg. 6.3)",
            "frequency-domain PFIs: Gaussian elimination of M̂_u G_yf with transfer-function arithmetic, "
            "R M̂_u G_yf = diag(t_i)", FREQ_OPTIONS,

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult
+from fdi_cli.design.common import outputs_and_additive_faults
 from fdi_cli.design.isolation.banks import _finish, additive_plant
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable
@@ -222,18 +223,10 @@ STRUCTURE_OPTIONS = Map({
 }, exclusive=[("poles", "row_poles")])
 
 
-def _applies(plant) -> str | None:
-    if plant.m == 0:
-        return "the plant has no outputs"
-    if not any(f.additive for f in plant.faults):
-        return "no additive faults declared"
-    return None
-
-
 METHODS = [
     Method("structure-bank", "Ding 2008, Sec. 13.1.2 (structure matrix / signature table)",
            "bank of least-order residuals for a given structure matrix (one per row: decoupled from d and the "
            "0-faults, sensitive to the 1-faults), by the nullspace method", STRUCTURE_OPTIONS,
            "per row: rank[G_d G_0] < m and rank[G_d G_0 G_f] > rank[G_d G_0] for every 1-fault f (pointwise at "
-           "λ₀ for strong detection)", _applies, design_structure_bank),
+           "λ₀ for strong detection)", outputs_and_additive_faults, design_structure_bank),
 ]
