@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
-from conftest import plant_spec_dict, random_plant
+from conftest import plant_spec_dict, random_plant, small_spec
 
 from fdi_cli.cli import main
 from fdi_cli.simulate.montecarlo import (
@@ -160,20 +160,14 @@ def test_benchmark_verdicts_match_an_independent_recomputation(name, tmp_path):
     # the report opens with the verdict table
     md = (tmp_path / name / "report.md").read_text().splitlines()
     assert md[2].startswith("**Requirements: ")
-    assert md[4].startswith("| scenario | fault | verdict | FDR | FAR | median delay [s] |")
+    header = [c.strip() for c in md[4].strip("|").split("|")]
+    assert header[:5] == ["scenario", "fault", "verdict", "FDR", "FAR"] and "median delay [s]" in header
 
 
 # ---- requirement status -------------------------------------------------------------------------------
 
 def _small_spec(**sections) -> dict:
-    rng = np.random.default_rng(42)
-    plant = random_plant(rng, 2, 1, 1, kd=1, kf=1, domain="continuous", ts=0.05, bound_kind="l2", bound=1.0,
-                         fault_kinds=["sensor"])
-    sim = {"duration": 10.0, "runs": 30, "seed": 3,
-           "scenarios": [{"name": "s1", "fault": "f1", "shape": "step", "start": 5.0, "magnitude": 100.0}]}
-    spec = plant_spec_dict(plant, "small", "fdf", evaluation={"function": "rms", "window": 0.5}, simulation=sim)
-    spec.update(sections)
-    return spec
+    return small_spec("small", **sections)
 
 
 def test_no_requirements_declared_is_never_met(write_spec, tmp_path):
