@@ -104,6 +104,29 @@ class _FdiGroup(click.Group):
             sys.exit(1)
 
 
+def _detector_options(offsets_help: str):
+    """The options of the commands that build the on-line detector (monitor, codegen): method and its option
+    overrides, the operating-point offsets, the threshold (given, or computed with runs/seed), --json."""
+    options = [
+        click.option("--method", "-m", help="design method (overrides the spec)"),
+        click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override"),
+        click.option("--offsets", type=click.Choice(["auto", "operating-point", "none"]), default="auto",
+                     help=offsets_help),
+        click.option("--threshold", type=float, help="use this threshold instead of the spec's threshold method"),
+        click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs,
+                     help="Monte Carlo runs for a simulation threshold"),
+        click.option("--seed", type=click.IntRange(min=0), help="random seed for a simulation threshold"),
+        click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout"),
+    ]
+
+    def apply(f):
+        for opt in reversed(options):
+            f = opt(f)
+        return f
+
+    return apply
+
+
 @click.group(cls=_FdiGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="fdi")
 def main():
@@ -380,14 +403,7 @@ def _truncate(text: str, width: int) -> str:
               help="CSV of measurements: a time column, then the spec's input and output names")
 @click.option("--out", "out_file", type=click.Path(dir_okay=False),
               help="output CSV (default <data stem>_monitor.csv beside the data)")
-@click.option("--method", "-m", help="design method (overrides the spec)")
-@click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override")
-@click.option("--offsets", type=click.Choice(["auto", "operating-point", "none"]), default="auto",
-              help="subtract the operating point (absolute data) or not (deviation data); auto: by the spec")
-@click.option("--threshold", type=float, help="use this threshold instead of the spec's threshold method")
-@click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs, help="Monte Carlo runs for a simulation threshold")
-@click.option("--seed", type=click.IntRange(min=0), help="random seed for a simulation threshold")
-@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+@_detector_options("subtract the operating point (absolute data) or not (deviation data); auto: by the spec")
 def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, seed, as_json):
     """On-line detection on recorded data: residual, evaluation, threshold and alarm columns."""
 
@@ -454,14 +470,7 @@ def simulate(spec, scenario, out_file, seed, offsets, as_json):
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="folder for the generated files (created; files of the same name are replaced)")
 @click.option("--name", help="identifier in file and symbol names (default: the spec name)")
-@click.option("--method", "-m", help="design method (overrides the spec)")
-@click.option("-o", "overrides", multiple=True, metavar="KEY=VALUE", help="method option override")
-@click.option("--offsets", type=click.Choice(["auto", "operating-point", "none"]), default="auto",
-              help="remove the operating point inside the code (absolute data) or not; auto: as fdi monitor")
-@click.option("--threshold", type=float, help="use this threshold instead of the spec's threshold method")
-@click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs, help="Monte Carlo runs for a simulation threshold")
-@click.option("--seed", type=click.IntRange(min=0), help="random seed for a simulation threshold")
-@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+@_detector_options("remove the operating point inside the code (absolute data) or not; auto: as fdi monitor")
 def codegen(spec, lang, out_dir, name, method, overrides, offsets, threshold, runs, seed, as_json):
     """Deployable detector: the generator, evaluation and threshold of `fdi monitor` as C99 or Python code
     with init/step functions per sample (the same results as `fdi monitor`, sample for sample)."""
