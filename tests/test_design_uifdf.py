@@ -19,7 +19,7 @@ from test_design_observers import design, lip100
 from test_design_uio import check_decoupled
 
 from fdi_cli.analysis.decoupling import puidp
-from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.errors import MethodNotApplicable, SpecError
 
 
 def _poles_arg(poles):
@@ -48,6 +48,11 @@ def test_ex_6_4_lip100_geometric_full_order():
     check_decoupled(pl, res.generator.system, np.random.default_rng(65))
     red = design("uifdf-geometric", pl, form="reduced", poles=[-1, -2, -3])
     assert red.generator.order == 3
+    # the wrong number of poles is bad input (exit 2 at the option), not an inapplicable method
+    for bad in ({"poles": [-1, -2]}, {"poles": [-5, -6, -7], "poles_complement": [-8, -9]}):
+        with pytest.raises(SpecError, match=r"options\.poles(_complement)?: expected \d+ values") as exc:
+            design("uifdf-geometric", pl, **bad)
+        assert exc.value.exit_code == 2
     check_decoupled(pl, red.generator.system, np.random.default_rng(66))
 
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
+
 from fdi_cli.errors import SpecError
 from fdi_cli.spec.limits import MAX_RUNS
 from fdi_cli.spec.schema import Context, Map
@@ -62,6 +64,14 @@ def validate_options(schema: Map, options: dict, path: str, ctx: Context | None,
         raise
     out.key, out.ctx, out.overrides = key, ctx, given
     return out
+
+
+def expect_count(opts: dict, name: str, expected: int, what: str) -> None:
+    """Refuse (exit 2, at the option's spec line or ``-o``) an option ``name`` given with other than ``expected``
+    values, e.g. poles for a block of known order, before the numerics see it."""
+    value = opts.get(name)
+    if value is not None and np.size(value) != expected:
+        raise option_error(opts, name, f"expected {expected} values ({what}), got {np.size(value)}")
 
 
 def option_error(opts: dict, name: str, message: str) -> SpecError:

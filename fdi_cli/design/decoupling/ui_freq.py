@@ -34,7 +34,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
-from fdi_cli.model.options import option_error
+from fdi_cli.model.options import expect_count, option_error
 from fdi_cli.numerics.defaults import resolve
 from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
@@ -125,6 +125,7 @@ def annihilator_filter(plant, cols, L, opts, discrete, ts, rtol):
         raise MethodNotApplicable(METHOD, "M_u G_yd has no left annihilator: no d-free output combination "
                                   "(rank C <= rank E_d, Thm 6.9 / Thm 6.1)", ALTERNATIVES)
     A221, C21, K21 = geo["A221"], geo["C21"], O @ K
+    expect_count(opts, "poles_filter", A221.shape[0], "the order of the post-filter block")
     L221, how, perr = output_injection(A221, C21, opts.get("poles_filter"), discrete, METHOD, "post-filter block")
     Kt = K21 + L221 @ Ya
     V = opts.get("V") if opts.get("V") is not None else np.eye(q)

@@ -40,7 +40,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
-from fdi_cli.model.options import option_error
+from fdi_cli.model.options import expect_count, option_error
 from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.numerics.stability import is_stable
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
@@ -294,6 +294,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     from fdi_cli.numerics.parity import time_scale
 
     alpha = time_scale(A)[0] if n else 1.0
+    expect_count(opts, "poles", A221.shape[0], "the order of the residual block")
     L221, how_r, perr_r = output_injection(A221, C21, opts.get("poles"), discrete, method, "residual block")
     Kt = K21 + L221 @ Ya
     Ar = A221 - L221 @ C21
@@ -319,6 +320,7 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
         N = null_space(T21) if nr else np.eye(n)
         Lp = T21.T @ Kt
         A11 = N.T @ (A - Lp @ C) @ N
+        expect_count(opts, "poles_complement", A11.shape[0], "the order of the complementary block")
         Z, how_c, perr_c = output_injection(A11, C @ N, opts.get("poles_complement"), discrete, method,
                                             "complementary block")
         if not is_stable(np.linalg.eigvals(A11 - Z @ C @ N), discrete):

@@ -44,6 +44,7 @@ from fdi_cli.design.isolation.banks import (
 )
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.model.options import expect_count
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
@@ -309,6 +310,7 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     cols = [f.column for f in fs]
     Ef, Ff = pa.Ef[:, cols], pa.Ff[:, cols]
     ts = pa.ts if pa.discrete else None
+    expect_count(opts, "poles", n, "the observer order n")
     L, how = placed_or_riccati_gain(A, C, opts.get("poles"), pa.discrete, method,
                                     "the LCF M̂_u needs (C, A) detectable (Ding 2008, Sec. 13.2)")
     Ao = A - L @ C
