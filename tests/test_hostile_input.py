@@ -544,3 +544,13 @@ def test_hostile_document_is_cheap(source, tmp_path):
     assert out and out[0].startswith("REFUSED"), proc.stdout + proc.stderr
     rss_mb, seconds = map(float, out[-1].split())
     assert rss_mb < 500 and seconds < 15, (rss_mb, seconds)
+
+
+@pytest.mark.parametrize("args,where", [
+    (["vehicle_lateral", "-m", "dos", "-o", "poles=[-1]"], "-o poles: expected 2 values"),
+    (["vehicle_lateral", "-m", "gos", "-o", "poles=[-1, -2, -3]"], "-o poles: expected 2 values"),
+])
+def test_option_counts_from_the_command_line_are_usage_errors(args, where, tmp_path):
+    res = CliRunner().invoke(main, ["design", *args, "--out", str(tmp_path / "r"), "--runs", "5"])
+    assert res.exit_code == 2, res.output
+    assert where in res.output and "Traceback" not in res.output and not (tmp_path / "r").exists()

@@ -40,7 +40,7 @@ from fdi_cli.design.common import outputs_and_additive_faults
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.internal import relative_transfer
-from fdi_cli.model.options import option_error
+from fdi_cli.model.options import expect_count, option_error
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, stack_outputs
 from fdi_cli.spec.schema import Bool, F, List, Map, Num, Poles, Str
@@ -334,6 +334,7 @@ def _sensor_bank(plant, opts, method, dedicated: bool, healthy=()):
     used_rows = {i: sorted([i, *healthy]) if dedicated else [j for j in range(m) if j != i] for i in observed}
     systems, groups, names, Ls, hows = [], [], [], {}, []
     row = 0
+    expect_count(opts, "poles", plant.n, "the order n of every output observer")
     for k, i in enumerate(observed):
         rows = used_rows[i]
         gen_i, L, how = output_observer(plant, rows, opts.get("poles"), method)
