@@ -83,7 +83,7 @@ def main(argv):
           f"{'hinf':>6s}  ratios check/design/export to the blocks")
     with tempfile.TemporaryDirectory() as tmp:
         for w in which:
-            pl = aircraft_plant("series")[0] if w == "aircraft" else _random(int(w))
+            pl = aircraft_plant("series") if w == "aircraft" else _random(int(w))
             spec = dump_spec(plant_spec_dict(pl, f"realsize_{w}", None), Path(tmp) / f"{w}.yaml")
             b = _blocks(pl)
             tc, rc1 = _cli("check", spec, "--json")

@@ -48,6 +48,13 @@ def report_folders(files, out_root: Path) -> list[tuple[Path, str | None]]:
     return out
 
 
+def _row(path: str, note: str | None = None) -> dict:
+    """A summary row before the spec has run: nothing known yet, exit code 0."""
+    return {"file": path, "spec": Path(path).stem, "method": None, "threshold": None, "far": None,
+            "fdr_min": None, "requirements_met": None, "requirements_declared": None, "detected": None,
+            "exit_code": EXIT_OK, "error": None, "note": note}
+
+
 def run_one(path: str, folder: str, runs: int | None, note: str | None = None) -> dict:
     """Design one spec and write its report into ``folder``; never raises (errors become a row)."""
     from fdi_cli.pipeline import run_design
@@ -57,9 +64,7 @@ def run_one(path: str, folder: str, runs: int | None, note: str | None = None) -
     from fdi_cli.spec import load_spec
 
     t0 = time.perf_counter()
-    row = {"file": path, "spec": Path(path).stem, "method": None, "threshold": None, "far": None,
-           "fdr_min": None, "requirements_met": None, "requirements_declared": None, "detected": None,
-           "exit_code": EXIT_OK, "error": None, "note": note}
+    row = _row(path, note)
     try:
         s = load_spec(path)
         row["spec"] = s.name
@@ -90,10 +95,7 @@ def run_one(path: str, folder: str, runs: int | None, note: str | None = None) -
 
 
 def _failed_row(path: str, why: str, seconds: float) -> dict:
-    return {"file": path, "spec": Path(path).stem, "method": None, "threshold": None, "far": None,
-            "fdr_min": None, "requirements_met": None, "requirements_declared": None, "detected": None,
-            "exit_code": EXIT_NUMERICS, "error": why, "note": None,
-            "seconds": round(seconds, 3)}
+    return {**_row(path), "exit_code": EXIT_NUMERICS, "error": why, "seconds": round(seconds, 3)}
 
 
 def _child(conn, path: str, folder: str, runs: int | None, note: str | None) -> None:

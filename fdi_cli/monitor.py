@@ -193,7 +193,7 @@ def check_coordinates(spec, Y: np.ndarray, offsets: str, path) -> None:
         return
     ybar = Y[:COORDINATE_SAMPLES].mean(axis=0)
     to_op, to_zero = float(np.linalg.norm(ybar - y0)), float(np.linalg.norm(ybar))
-    subtract = operating_offsets(spec, offsets)[1] is not None
+    subtract = offsets != "none"  # auto subtracts whenever the spec has an operating point, as here
     first = np.array2string(ybar, precision=4, separator=", ")
     op = np.array2string(y0, precision=4, separator=", ")
     if subtract and to_zero < COORDINATE_RATIO * to_op:

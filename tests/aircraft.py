@@ -9,7 +9,6 @@ control case studies (redundant control surfaces in pairs, wind disturbances, a 
   the same airframe input, so the difference of each pair is an unobservable mode;
 * ``kd`` wind disturbances into the airframe; ``m`` outputs y = C x_air;
 * actuator faults on ``faults`` of the actuators (additive on the commands, E_f = B columns);
-* a static output feedback K (``controller``) that the spec may declare.
 
 Realisations (:func:`aircraft_plant`): ``"series"`` (n = n_air + 2·pairs, not minimal), ``"similar"`` (the
 series form in random coordinates x = T x̃) and ``"minimal"`` (the minimal realisation of [u, d] → y,
@@ -42,8 +41,7 @@ def _series(seed: int, n_air: int, pairs: int, kd: int, m: int, nf: int):
     Ed = np.vstack([E_w, np.zeros((nu, kd))])
     C = np.hstack([C_air, np.zeros((m, nu))])
     faulty = np.sort(rng.choice(nu, size=nf, replace=False))
-    K = 0.1 * rng.standard_normal((nu, m))
-    return A, B, C, Ed, faulty, K
+    return A, B, C, Ed, faulty
 
 
 def _reachable_basis(A, B, rtol=1e-9):
@@ -74,10 +72,9 @@ def _minimal(A, B, C, Ed):
 
 
 def aircraft_plant(realisation: str = "series", seed: int = 0, n_air: int = 10, pairs: int = 8, kd: int = 3,
-                   m: int = 6, faults: int = 8) -> tuple[Plant, np.ndarray]:
-    """(plant, K): the test plant in ``realisation`` ∈ {series, similar, minimal} and the static output
-    feedback gain K (u = K y) of the series form's actuator commands (the same for all three)."""
-    A, B, C, Ed, faulty, K = _series(seed, n_air, pairs, kd, m, faults)
+                   m: int = 6, faults: int = 8) -> Plant:
+    """The test plant in ``realisation`` ∈ {series, similar, minimal}."""
+    A, B, C, Ed, faulty = _series(seed, n_air, pairs, kd, m, faults)
     if realisation == "similar":
         rng = np.random.default_rng(seed + 1000)
         T = rng.standard_normal(A.shape) + 3 * np.eye(A.shape[0])
@@ -96,4 +93,4 @@ def aircraft_plant(realisation: str = "series", seed: int = 0, n_air: int = 10, 
                   outputs=tuple(f"y{i + 1}" for i in range(mm)),
                   disturbances=tuple(DisturbanceGroup(f"wind{i + 1}", (i,), "l2", 1.0) for i in range(kd)),
                   faults=tuple(fl))
-    return plant, K
+    return plant

@@ -37,7 +37,7 @@ def _transfer(p, s):
 
 
 def test_the_three_realisations_have_one_transfer_matrix():
-    plants = {r: aircraft_plant(r)[0] for r in REALISATIONS}
+    plants = {r: aircraft_plant(r) for r in REALISATIONS}
     assert [plants[r].n for r in REALISATIONS] == [17, 26, 26]
     for s in (0.3j, 2.0 + 1j, 15j):
         G = _transfer(plants["minimal"], s)
@@ -48,7 +48,7 @@ def test_the_three_realisations_have_one_transfer_matrix():
 def test_fdi_check_gives_identical_verdicts_for_every_realisation(tmp_path):
     out = {}
     for r in REALISATIONS:
-        plant, _ = aircraft_plant(r)
+        plant = aircraft_plant(r)
         path = dump_spec(plant_spec_dict(plant, f"aircraft_{r}", None), tmp_path / f"{r}.yaml")
         res = CliRunner().invoke(main, ["check", path, "--json"])
         assert res.exit_code in (0, 1), res.output

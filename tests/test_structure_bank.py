@@ -141,7 +141,7 @@ def test_aircraft_three_realisations(strong):
     drops it, so strongly at DC it may realise more rows, never fewer."""
     done = {}
     for real in ("series", "similar", "minimal"):
-        pl, _ = aircraft_plant(real)
+        pl = aircraft_plant(real)
         res = get_method("structure-bank").design(pl, {"structure": _pair_rows(pl), "strong": strong})
         done[real] = set(res.checks["realised_rows"])
         assert res.generator.system.is_stable()
@@ -153,7 +153,7 @@ def test_aircraft_three_realisations(strong):
 
 
 def test_infeasible_rows_are_named():
-    pl, _ = aircraft_plant("minimal")
+    pl = aircraft_plant("minimal")
     kf = len(pl.faults)
     rows = [[1] * kf, [0] * (kf - 1) + [1]]  # the second decouples 7 faults + 3 winds from 6 outputs
     res = get_method("structure-bank").design(pl, {"structure": rows, "strong": "none"})

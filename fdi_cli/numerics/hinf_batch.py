@@ -27,8 +27,9 @@ from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.numerics.stability import is_stable
 
 
-def _bilinear(A, B, C, D):
-    """z = (1 + s)/(1 − s) for a stack: the continuous systems with the same H∞ norms and stability."""
+def bilinear_matrices(A, B, C, D):
+    """Bilinear map z = (1 + s)/(1 − s) of (A, B, C, D), one system or a stack (…, n, n): the continuous-time
+    matrices with the same H∞ norm and stability (needs no pole at z = −1)."""
     n = A.shape[-1]
     M = np.linalg.inv(np.eye(n) + A)
     return (A - np.eye(n)) @ M, np.sqrt(2.0) * M @ B, np.sqrt(2.0) * C @ M, D - C @ M @ B
@@ -95,7 +96,7 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float | None = None, ma
         return out
     A, B, C, D = A[idx], B[idx], C[idx], D[idx]
     if discrete:
-        A, B, C, D = _bilinear(A, B, C, D)
+        A, B, C, D = bilinear_matrices(A, B, C, D)
     A, B, C = balance_stack(A, B, C)
     ev = np.linalg.eigvals(A)
     gamma = _lower_bound(A, B, C, D, ev, grid_points)
@@ -134,4 +135,4 @@ def hinf_norms(A, B, C, D, discrete: bool = False, rtol: float | None = None, ma
     return out
 
 
-__all__ = ["hinf_norms"]
+__all__ = ["bilinear_matrices", "hinf_norms"]

@@ -194,14 +194,9 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
 def bilinear_to_continuous(st: SS) -> SS:
     """Bilinear map z = (1 + s)/(1 − s): the continuous-time system with the same H∞ norm and stability
     (needs no pole at z = −1)."""
-    n = st.n
-    I = np.eye(n)
-    M = np.linalg.inv(I + st.A)
-    A = (st.A - I) @ M
-    B = np.sqrt(2.0) * M @ st.B
-    C = np.sqrt(2.0) * st.C @ M
-    D = st.D - st.C @ M @ st.B
-    return SS(A, B, C, D)
+    from fdi_cli.numerics.hinf_batch import bilinear_matrices
+
+    return SS(*bilinear_matrices(st.A, st.B, st.C, st.D))
 
 
 def _hinf_bbbs(st: SS, lower: float, rtol: float = 1e-9, maxit: int = 60) -> float:

@@ -244,7 +244,7 @@ def divergence(runs: Runs, system=None) -> dict | None:
         return None
     poles = system.poles()
     worst = complex(poles[np.argmax(np.abs(poles))])
-    k = max(2, x.shape[0] // 10)
+    k = max(2, runs.t.size // 10)
     for what, x in signals.items():
         a = np.abs(np.asarray(x, float)).reshape(x.shape[0], -1)
         early, late = float(a[:k].max()), float(a[-k:].max())
