@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 
 #: requirements.far_on when the spec does not set it: the FAR requirement holds on the nominal and the sampled plants
@@ -81,8 +81,6 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     pdom = plant_in_domain(plant, gen.system)
     result.indices = design_indices(plant, gen, form)
     if result.indices["known_input_decoupling"] > defaults["known_input_rtol"]:
-        from fdi_cli.errors import NumericsError
-
         raise NumericsError(f"{method.name}: the generator does not decouple the known input "
                             f"(relative ‖R_u‖ = {result.indices['known_input_decoupling']:.2e} > "
                             f"{defaults['known_input_rtol']:g})")
@@ -128,9 +126,9 @@ def design_indices(plant, gen, form) -> dict:
     if stable and Rd.n_inputs:
         idx["Rd_hinf"] = hinf_norm(Rd)
         try:
-            idx["Rd_h2"] = h2_norm(Rd)
-        except Exception:  # continuous feedthrough: H2 infinite
-            idx["Rd_h2"] = math.inf
+            idx["Rd_h2"] = h2_norm(Rd)  # inf for a continuous-time feedthrough (h2_norm says so itself)
+        except NumericsError as exc:  # a Lyapunov solution that does not verify: no number, and why
+            idx["Rd_h2"], idx["Rd_h2_error"] = None, str(exc)
     faults = {}
     for f in plant.additive_faults:
         Rf = stable_part(form.fault(plant, f.name)) if stable else form.fault(plant, f.name)
