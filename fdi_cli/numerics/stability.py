@@ -9,7 +9,7 @@ Zeros (generalised eigenvalues of a system pencil) and polynomial roots are less
 eigenvalues of a matrix; they are decided with the looser ``zero_stability`` tolerance (``zeros=True``).
 
 Every module decides stability through these functions (``SS.is_stable`` delegates here);
-``tests/test_stability.py`` rejects ad-hoc ``.real < 0`` / ``abs(λ) < 1`` tests elsewhere.
+``tests/numerics/test_stability.py`` rejects ad-hoc ``.real < 0`` / ``abs(λ) < 1`` tests elsewhere.
 """
 
 from __future__ import annotations

@@ -71,7 +71,7 @@ uncertainty:
 # controller: not included. The PI speed controller of (3.51) is u = K(s)(w - y), K(s) = 1.6 (1 + 1.225 s)/s
 # (state space: A = 0, B = 1, C = 1.6, D = 1.96, negative feedback). With it, the closed loop of (3.52) is
 # G_yw = 14/(s(1 + 0.03 s)(1 + 0.005 s) + 14). The plant u -> y is stable, and the book's FDI examples (5.9, 9.1, 9.6)
-# use the open-loop model, so the benchmark stays open loop. tests/test_benchmark_data.py checks (3.52)
+# use the open-loop model, so the benchmark stays open loop. tests/pipeline/test_benchmark_data.py checks (3.52)
 # against this realisation.
 
 design:

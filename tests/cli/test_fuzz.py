@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[1]
 BUDGET = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
 CASES = int(os.environ.get("FDI_FUZZ_CASES", max(40, int(120 * BUDGET))))
 

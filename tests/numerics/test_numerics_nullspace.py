@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import random_plant
 
 from fdi_cli.model.internal import relative_transfer
 from fdi_cli.numerics import nullspace as nsm
-from tests.conftest import random_plant
 
 LIMIT = 1e-9
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import random_plant
-from test_isolation_helpers import random_fault_signals, simulate_faults
+from fault_simulation import random_fault_signals, simulate_faults
 
 from fdi_cli.design.identification.derivative import (
     DERIV_OPTIONS,
@@ -32,7 +32,7 @@ from fdi_cli.simulate.assembly import discretise
 from fdi_cli.simulate.lti import simulate
 from fdi_cli.spec import load_spec
 
-BENCH = Path(__file__).resolve().parents[1] / "specs" / "benchmarks"
+BENCH = Path(__file__).resolve().parents[3] / "specs" / "benchmarks"
 
 
 def _spec(name):

@@ -20,7 +20,7 @@ import pytest
 import scipy.linalg as sl
 import yaml
 
-SPECS = Path(__file__).resolve().parent.parent / "specs" / "benchmarks"
+SPECS = Path(__file__).resolve().parents[2] / "specs" / "benchmarks"
 BENCHMARKS = ["dc_motor", "inverted_pendulum", "three_tank", "vehicle_lateral", "ehsa"]
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import random_plant
-from test_isolation_helpers import simulate_faults
+from fault_simulation import simulate_faults
 
 from fdi_cli.design.isolation.geometric import OPTIONS, design_isolation_geometric
 from fdi_cli.errors import MethodNotApplicable
@@ -20,7 +20,7 @@ from fdi_cli.numerics.statespace import SS
 from fdi_cli.numerics.zeros import minimal_realisation
 from fdi_cli.spec import load_spec
 
-BENCH = Path(__file__).resolve().parents[1] / "specs" / "benchmarks"
+BENCH = Path(__file__).resolve().parents[3] / "specs" / "benchmarks"
 
 
 def _geo(plant, opts=None):

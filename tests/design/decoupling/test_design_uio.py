@@ -18,7 +18,7 @@ import os
 import numpy as np
 import pytest
 from conftest import random_plant
-from test_design_observers import _ZOH_CACHE, composed, design, ehsa, lip100, make_plant, sample_points, tf_at
+from observer_plants import _ZOH_CACHE, composed, design, ehsa, lip100, make_plant, sample_points, tf_at
 
 from fdi_cli.analysis.decoupling import puidp
 from fdi_cli.design.registry import choose_method, get_method

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_isolation_helpers import simulate_faults
+from fault_simulation import simulate_faults
 
 from fdi_cli.design.identification.perfect import (
     LCF_OPTIONS,

@@ -13,15 +13,13 @@ import sys
 
 import numpy as np
 import pytest
+from test_design_ch7 import achieved, assert_dominated, mk, random_plant, vehicle_ex75  # noqa: E402
 
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
 from fdi_cli.model.internal import internal_form, relative_transfer
 from fdi_cli.numerics.norms import h2_norm, hinf_norm, hminus_index, stable_part
 from fdi_cli.numerics.statespace import SS
-
-sys.path.insert(0, __file__.rsplit("/", 1)[0])
-from test_design_ch7 import achieved, assert_dominated, mk, random_plant, vehicle_ex75  # noqa: E402
 
 RTOL = 1e-4
 

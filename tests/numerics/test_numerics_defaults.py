@@ -11,7 +11,7 @@ import pytest
 from fdi_cli.errors import SpecError
 from fdi_cli.numerics import defaults as nd
 
-PACKAGE = Path(__file__).resolve().parents[1] / "fdi_cli"
+PACKAGE = Path(__file__).resolve().parents[2] / "fdi_cli"
 
 # module-level tolerance constants that are not numerical decisions of the library (or not in its area):
 ALLOWED_CONSTANTS = {

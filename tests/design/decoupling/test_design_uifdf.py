@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import random_plant
-from test_design_observers import design, lip100
+from observer_plants import design, lip100
 from test_design_uio import check_decoupled
 
 from fdi_cli.analysis.decoupling import puidp

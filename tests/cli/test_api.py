@@ -17,7 +17,7 @@ import fdi_cli as fdi
 from fdi_cli.cli import main
 from fdi_cli.errors import SpecError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 control = pytest.importorskip("control")
 
 

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import click
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "docs" / "_ext"))
 
 import fdi_docs  # noqa: E402

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-CORPUS = Path(__file__).resolve().parent / "malformed"
+ROOT = Path(__file__).resolve().parents[2]
+CORPUS = ROOT / "tests" / "malformed"
 FILES = sorted(CORPUS.glob("*.yaml"))
 TIMEOUT = 120
 

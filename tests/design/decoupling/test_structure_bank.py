@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from aircraft import aircraft_plant
+from conftest import random_plant
 
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
 from fdi_cli.model.internal import relative_transfer
 from fdi_cli.numerics.nullspace import check_points, decoupling_error
-from tests.aircraft import aircraft_plant
-from tests.conftest import random_plant
 
 LIMIT, FLOOR = 1e-9, 1e-6
 

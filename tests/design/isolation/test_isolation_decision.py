@@ -146,7 +146,7 @@ def test_assess_bank_pipeline_hook():
     from fdi_cli.simulate.montecarlo import SimulationSetup, fault_free_runs, window_samples
     from fdi_cli.spec import load_spec
 
-    spec = load_spec(Path(__file__).resolve().parents[1] / "specs" / "benchmarks" / "vehicle_lateral.yaml")
+    spec = load_spec(Path(__file__).resolve().parents[3] / "specs" / "benchmarks" / "vehicle_lateral.yaml")
     plant = spec.plant
     res = design_dos(plant, validate_options(BANK_OPTIONS, {"poles": [-6.0, -8.0]}, "design", None))
     outcome = DesignOutcome("dos", res, internal_form(plant, res.generator.system), plant)

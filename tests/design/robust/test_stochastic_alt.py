@@ -29,7 +29,7 @@ z = np.zeros
 
 def _vehicle():
     """Ex. 8.3 vehicle (Ts = 0.1 s) with assumed E_d, F_d (not printed) and the ΔC_αV term scaled by 50
-    (variance 5000²/3/2500, i.e. ΔC_αV uniform on ±5000), as in tests/test_design_ch8.py; plus a V-visible F_d term."""
+    (variance 5000²/3/2500, i.e. ΔC_αV uniform on ±5000), as in tests/design/robust/test_design_ch8.py; plus a V-visible F_d term."""
     Ed, Fd = np.hstack([0.1 * B_D, z((2, 1))]), np.array([[0.0, 0.05]])
     U = Stochastic(({"A": A_1 * 50, "B": B_1 * 50, "C": z((1, 2)), "D": z((1, 1)), "Ed": z((2, 2)),
                      "Fd": np.array([[0.0, 1e-3]])},), (5000.0 ** 2 / 3 / 2500,))

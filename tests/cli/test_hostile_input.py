@@ -26,7 +26,7 @@ from fdi_cli.errors import SpecError
 from fdi_cli.spec import load_spec
 from fdi_cli.spec.yamlio import MAX_ALIASES, MAX_FILE_BYTES
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MARK = "# <-"
 
 BASE = """\

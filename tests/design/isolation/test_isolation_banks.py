@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fault_simulation import random_fault_signals, simulate_faults
 from test_isolation_decision import TABLE_13_1
-from test_isolation_helpers import random_fault_signals, simulate_faults
 
 from fdi_cli.design.isolation.banks import (
     BANK_OPTIONS,
@@ -25,7 +25,7 @@ from fdi_cli.model.options import validate_options
 from fdi_cli.model.plant import Fault, Plant
 from fdi_cli.spec import load_spec
 
-BENCH = Path(__file__).resolve().parents[1] / "specs" / "benchmarks"
+BENCH = Path(__file__).resolve().parents[3] / "specs" / "benchmarks"
 DESIGNS = {"dos": (design_dos, BANK_OPTIONS), "gos": (design_gos, BANK_OPTIONS),
            "fault-subsets": (design_fault_subsets, SUBSET_OPTIONS)}
 DURATION_SAMPLES = 600

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import random_plant
+from fault_simulation import simulate_faults
 from scipy.signal import tf2ss
 from test_identification_optimal import Z, _siso_plant
-from test_isolation_helpers import simulate_faults
 
 from fdi_cli.design.identification import derivative as im
 from fdi_cli.design.identification import h2 as ih
