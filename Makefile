@@ -21,12 +21,15 @@ demo: $(STAMP)  ## design the bundled three-tank benchmark and write its report
 
 FDI_SLOW_BUDGET ?= 0.5
 export FDI_SLOW_BUDGET
+# the suite runs on every core (pytest-xdist); one BLAS thread per worker keeps the cores from being oversubscribed
+TEST_WORKERS ?= auto
+PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 
-test: $(STAMP)  ## the test suite; long checks (marked slow) run on a reduced budget, FDI_SLOW_BUDGET (0.5)
-	$(BIN)/python -m pytest -q
+test: $(STAMP)  ## the test suite on every core; long checks (marked slow) run on a reduced budget, FDI_SLOW_BUDGET (0.5)
+	$(PYTEST)
 
 test-all: $(STAMP)  ## the test suite with the long checks at full budget and 1500 fuzz cases
-	FDI_SLOW_BUDGET=1 FDI_FUZZ_CASES=1500 $(BIN)/python -m pytest -q
+	FDI_SLOW_BUDGET=1 FDI_FUZZ_CASES=1500 $(PYTEST)
 
 reports: $(STAMP)  ## batch over all bundled benchmarks
 	$(BIN)/fdi batch specs/benchmarks --jobs 2 --out reports --junit reports/junit.xml

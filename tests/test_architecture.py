@@ -154,10 +154,11 @@ def test_the_cycle_finder_finds_a_cycle():
 
 
 def test_fdi_help_starts_fast():
-    """``fdi --help`` imports no heavy library: under 0.3 s wall (the best of 3 runs)."""
+    """``fdi --help`` imports no heavy library: under 0.3 s wall (the best of 5 runs, so that a busy neighbour
+    on a shared machine does not decide it)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     best = float("inf")
-    for _ in range(3):
+    for _ in range(5):
         t0 = time.perf_counter()
         done = subprocess.run([sys.executable, "-m", "fdi_cli", "--help"], env=env, cwd=ROOT,
                               capture_output=True, text=True, timeout=60)
