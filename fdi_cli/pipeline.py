@@ -228,7 +228,8 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
                            evaluate=J_of, fault_free=independent_runs, known_input=exo.common, t=base.t,
                            default_runs=n_runs, seed=seed, uncertainty=spec.uncertainty,
                            plant_input=base.u0 if spec.controller is not None else exo.common,
-                           fault_free_sampled=sampled_runs if _samples_plants(spec) else None)
+                           fault_free_sampled=sampled_runs if _samples_plants(spec) else None,
+                           far_per=th_spec.get("far_per") or "run")
     threshold = {"function": function, "window": window_s, "window_samples": nw, "method": method.name,
                  "section": method.section}
     computed = method.compute(ctx)

@@ -38,6 +38,7 @@ class ThresholdContext:
     #                                        known_input in closed loop, where that is the reference)
     fault_free_sampled: Callable | None = None  # (runs, stream) -> Runs on plants sampled from the declared
     #                                             norm-bounded/polytopic/parametric uncertainty; None without one
+    far_per: str = "run"  # convention of ``far`` (fdi_cli.evaluation.far): per run of the duration, or per sample
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,7 @@ class ThresholdMethod:
     options: object  # fdi_cli.spec.schema.Map
     compute: Callable  # (ThresholdContext) -> dict
     needs_simulation: bool = False
+    far_per: tuple[str, ...] = ("run", "sample")  # the FAR conventions it accepts (() = it takes no FAR)
 
 
 _THRESHOLD_MODULES = (

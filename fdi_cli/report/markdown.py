@@ -159,6 +159,10 @@ def render(out, result: dict, figures: dict) -> str:
             L += _table(["disturbance", "bound", "gain γ", "γ·δ"],
                         [[p["disturbance"], f"{p['bound_kind']} ≤ {p['bound']:g}", p["gain"], p["contribution"]]
                          for p in th["parts"]])
+        if th.get("far_per_run_target") is not None:
+            L += [f"FAR target {th['far_target']:g} per {th['far_per']}: {th['far_per_run_target']:.4g} per run of "
+                  f"the simulated duration, {th['far_per_sample_target']:.4g} per evaluated sample "
+                  f"({th['far_relation']}).", ""]
         if th.get("far_interval_99"):
             lo, hi = th["far_interval_99"]
             L += [f"FAR target {th['far_target']:g}: 99 % interval of the FAR at this threshold "
@@ -186,8 +190,8 @@ def render(out, result: dict, figures: dict) -> str:
     a = result.get("assessment")
     if a:
         L += ["## Assessment (Monte Carlo)", ""]
-        L += [f"{a['runs']} runs, seed {a['seed']}. FAR (fault-free runs with an alarm) = {a['far']:.4g}; "
-              f"per-sample alarm rate {a['sample_alarm_rate']:.3g}.", ""]
+        L += [f"{a['runs']} runs, seed {a['seed']}. FAR per run (fault-free runs with an alarm) = {a['far']:.4g}; "
+              f"FAR per sample (alarm samples / evaluated fault-free samples) = {a['sample_alarm_rate']:.3g}.", ""]
         fu = a.get("far_uncertain")
         if fu:
             L += [f"Under the declared {fu['uncertainty']} uncertainty: FAR = {fu['far']:.4g} over {fu['runs']} "

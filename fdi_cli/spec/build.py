@@ -539,8 +539,20 @@ def _build_evaluation(ev, plant: Plant, ctx) -> dict:
         raise ctx.error(("evaluation", "threshold", "far"),
                         "a norm-based threshold has no FAR parameter (it bounds the fault-free residual); "
                         "use method: simulation for a FAR target")
+    th["far_per"] = th.get("far_per") or "run"
+    _check_far_per(th, ctx)
     ev["threshold"] = th
     return ev
+
+
+def _check_far_per(th: dict, ctx) -> None:
+    """``far_per: sample`` only for a threshold method that sets a per-sample level (exit 2 at the key)."""
+    from fdi_cli.evaluation.registry import get_threshold
+
+    accepted = get_threshold(th["method"]).far_per
+    if th.get("far_per") == "sample" and "sample" not in accepted and th.get("far") is not None:
+        raise ctx.error(("evaluation", "threshold", "far_per"),
+                        f"threshold method {th['method']} sets its FAR per run only (far_per: run)")
 
 
 def simulation_bytes(plant: Plant, runs: int, samples: float) -> float:

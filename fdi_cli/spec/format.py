@@ -181,8 +181,15 @@ THRESHOLD = Map({
     "method": F(Str("threshold method (see `fdi methods`): norm = worst-case gain x bound, simulation = "
                     "empirical quantile of fault-free runs", enum=_threshold_methods()), default="norm"),
     "options": F(Dict(AnyValue("threshold-method option"))),
-    "far": F(Num("target false alarm rate per run (simulation threshold)", exclusive_minimum=0.0,
+    "far": F(Num("target false alarm rate: by default the probability that a fault-free run of the simulation "
+                 "duration raises any alarm (far_per: run), for every threshold method that takes a FAR (simulation, "
+                 "chi2, kf-glr, parity-glr, markov-adaptive, randomized); for the chi2 family the per-sample level is "
+                 "alpha = 1 - (1 - far)^(1/N) over the N evaluated samples, exact for independent samples and "
+                 "conservative (measured per-run FAR <= far) for the correlated window statistic", exclusive_minimum=0.0,
                  maximum=0.5)),
+    "far_per": F(Str("convention of far: run (default; any alarm in a fault-free run of the simulation duration) or "
+                     "sample (the share of evaluated fault-free samples in alarm, the book's test level)",
+                     enum=["run", "sample"]), default="run"),
     "runs": F(Num("fault-free runs used to set a simulation threshold", integer=True, minimum=10,
                   maximum=MAX_RUNS, limit_note=_RUNS_NOTE)),
     "margin": F(Num("multiply the computed threshold by this factor", **_pos), default=1.0),

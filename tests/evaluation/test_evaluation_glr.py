@@ -29,7 +29,7 @@ def _mat(M):
     return "[" + ", ".join("[" + ", ".join(f"{x:.15g}" for x in row) + "]" for row in np.atleast_2d(M)) + "]"
 
 
-def _ex101_spec(tmp_path, m, method="kalman", thr="kf-glr", window=16, opts="{}", far=0.05):
+def _ex101_spec(tmp_path, m, method="kalman", thr="kf-glr", window=16, opts="{}", far=0.05, far_per="sample"):
     """Ex. 10.1 as a discrete spec: x(k+1) = A_d x + η, y = C x + ν, Σ_η = Σ_ν = 0.1 I, sensor faults."""
     outs = ", ".join(f"y{i + 1}" for i in range(m))
     faults = "\n".join(f"  - {{name: f{i + 1}, kind: sensor, output: y{i + 1}}}" for i in range(m))
@@ -55,7 +55,7 @@ design: {{method: {method}}}
 evaluation:
   function: chi2
   window: {window}
-  threshold: {{method: {thr}, far: {far}, options: {opts}}}
+  threshold: {{method: {thr}, far: {far}, far_per: {far_per}, options: {opts}}}
 simulation:
   duration: 60.0
   input: {{kind: step, value: [5.0, 5.0], start: 0.0}}
@@ -115,7 +115,7 @@ def test_kf_glr_three_tank_far(tmp_path):
     spec.evaluation["function"] = "chi2"
     spec.evaluation["options"] = {}
     far, runs = 0.02, 3000
-    spec.evaluation["threshold"] = {"method": "kf-glr", "far": far,
+    spec.evaluation["threshold"] = {"method": "kf-glr", "far": far, "far_per": "sample",
                                     "options": {"disturbances": "ignore", "fault_bound": 0.0}}
     th0, _, _ = pipeline.assess(spec, d, runs=4)
     spec.evaluation["threshold"]["options"] = {"disturbances": "ignore", "fault_bound": 0.1,
@@ -161,7 +161,7 @@ design: {method: fdf, options: {poles: [0.3, 0.4]}}
 evaluation:
   function: FUNC
   window: 1.0
-  threshold: {method: markov-adaptive, far: 0.05}
+  threshold: {method: markov-adaptive, far: 0.05, far_per: sample}
 simulation:
   duration: 15.0
   input: {kind: sine, amplitude: [1.0], frequency: 0.3}
@@ -215,7 +215,7 @@ def test_markov_adaptive_moments_and_far(tmp_path, func):
     r = _stochastic_mc(spec, d.result.generator.system, u, runs, np.random.default_rng(11))
     J = evaluate(r, func, th["window_samples"], {})
     EJ2_mc = (J ** 2).mean(axis=0)
-    EJ2 = th["far_target"] * series ** 2  # J_th² α = E J²
+    EJ2 = th["far_per_sample_target"] * series ** 2  # J_th² α = E J²
     k = slice(20, None)
     rel = np.abs(EJ2_mc[k] / EJ2[k] - 1)
     assert float(np.median(rel)) < 0.03 and float(rel.max()) < 0.12, (float(np.median(rel)), float(rel.max()))

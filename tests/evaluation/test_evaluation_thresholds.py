@@ -316,7 +316,8 @@ def test_pipeline_chi2_threshold_far_in_binomial_interval():
     d = pipeline.design_one(spec, spec.designs[0])
     spec.evaluation["function"] = "chi2"
     spec.evaluation["options"] = prepare_options("chi2", {}, d.form, spec.plant)
-    spec.evaluation["threshold"] = {"method": "chi2", "far": 0.02, "margin": 1.0, "options": {"disturbances": "ignore"}}
+    spec.evaluation["threshold"] = {"method": "chi2", "far": 0.02, "far_per": "sample", "margin": 1.0,
+                                    "options": {"disturbances": "ignore"}}
     runs = 3000
     th, asm, sig = pipeline.assess(spec, d, runs=runs)
     from fdi_cli.simulate.montecarlo import SimulationSetup, fault_free_runs

@@ -177,6 +177,11 @@ def _norm(ctx) -> dict:
 
 
 def _simulation(ctx) -> dict:
+    """Empirical threshold: the (1 − FAR) order statistic of the per-run maxima of J (``far_per: run``), or of
+    every evaluated sample of J pooled over the runs (``far_per: sample``; samples of one run are correlated, so
+    no FAR interval is given for that convention)."""
+    from fdi_cli.evaluation.far import far_convention
+
     # enough independent runs that the (1 − α) order statistic is well inside the sample
     runs = int(ctx.options.get("runs") or max(ctx.default_runs, math.ceil(5 / ctx.far)))
     sampled = ctx.options.get("plants") == "sampled"
@@ -186,14 +191,19 @@ def _simulation(ctx) -> dict:
     if sampled:
         with np.errstate(all="ignore"):  # a sampled plant may be unstable: its runs diverge and count as alarms
             J = ctx.evaluate(ctx.fault_free_sampled(runs, SAMPLED_THRESHOLD_STREAM).r)
-        run_max = np.where(np.isfinite(J).all(axis=1), J.max(axis=1), np.inf)
+        J = np.where(np.isfinite(J).all(axis=1, keepdims=True), J, np.inf)
     else:
-        run_max = ctx.evaluate(ctx.fault_free(runs, 2).r).max(axis=1)
-    qt = quantile_threshold(run_max, ctx.far)
+        J = ctx.evaluate(ctx.fault_free(runs, 2).r)
+    per_sample = ctx.far_per == "sample"
+    qt = quantile_threshold(J.ravel() if per_sample else J.max(axis=1), ctx.far)
+    if per_sample:
+        qt = {"value": qt["value"], "runs": runs, "samples_pooled": qt["runs"], "order_statistic": qt["order_statistic"]}
     where = ("on plants sampled from the declared uncertainty (vertices first; Ding 2008, Sec. 11.3: the FAR over "
              "the uncertainty as a probability)" if sampled else "on the nominal plant")
-    return {**qt, "far_target": ctx.far, "plants": "sampled" if sampled else "nominal",
-            "basis": "empirical (1 − FAR) quantile of the per-run maximum of J over fault-free runs independent "
+    what = "every evaluated sample of J pooled" if per_sample else "the per-run maximum of J"
+    return {**qt, "far_target": ctx.far, **far_convention(ctx.far, ctx.far_per, J.shape[1]),
+            "plants": "sampled" if sampled else "nominal",
+            "basis": f"empirical (1 − FAR) quantile of {what} over fault-free runs independent "
                      f"of the assessment runs, {where}"}
 
 
@@ -204,7 +214,7 @@ SAMPLED_THRESHOLD_STREAM = 12
 THRESHOLDS = [
     ThresholdMethod("norm", "Ding 2008, Sec. 9.4–9.6 (nominal plant)",
                     "J_th = Σ_g γ_g δ_g: worst-case gain of each disturbance group times its bound",
-                    Map({}), _norm),
+                    Map({}), _norm, far_per=()),
     ThresholdMethod("simulation", "empirical (Monte Carlo) threshold",
                     "(1 − FAR) order statistic of fault-free per-run maxima of J, with its 99 % FAR interval",
                     Map({"plants": F(Str("fault-free runs on the nominal plant, or on plants sampled from the declared "

@@ -330,8 +330,8 @@ THRESHOLDS = [
     ThresholdMethod("norm-lmi", "Ding 2008, Secs. 9.4–9.7, Algs 9.1–9.6",
                     "constant J_th,RMS,2 / J_th,peak,peak / J_th,peak,2 for the nominal plant or norm-bounded / "
                     "polytopic uncertainty (LMIs re-verified), u treated as bounded",
-                    OPTIONS, lambda ctx: compute(ctx, adaptive=False)),
+                    OPTIONS, lambda ctx: compute(ctx, adaptive=False), far_per=()),
     ThresholdMethod("generator", "Ding 2008, Sec. 9.8, eqs. 9.71–9.73",
                     "threshold generator J_th(t) = J_th,d + γ_u·‖u‖(t) from the online measure of the known input",
-                    OPTIONS, lambda ctx: compute(ctx, adaptive=True)),
+                    OPTIONS, lambda ctx: compute(ctx, adaptive=True), far_per=()),
 ]

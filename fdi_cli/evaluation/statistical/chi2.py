@@ -17,7 +17,10 @@ covariance of r under w, v comes from a discrete Lyapunov equation on the ZOH-di
 evaluation function itself, and the threshold is the quantile of the exact distribution of the windowed
 quadratic form (a weighted sum of χ²(1); exactly χ²(n_r N_w) for a white residual with W = Σ_r⁻¹).
 Deterministic bounded disturbances shift the mean: Alg 11.3's noncentral χ² (white, whitened case) or the
-triangle-inequality bound otherwise (both keep FAR ≤ α for every admissible disturbance).
+triangle-inequality bound otherwise (both keep FAR ≤ α for every admissible disturbance). ``far`` is per run
+of the simulated duration unless ``evaluation.threshold.far_per: sample``: the per-sample level is then
+α = 1 − (1 − far)^{1/N} over the N evaluated samples (:mod:`fdi_cli.evaluation.far`: exact for independent
+samples, conservative for the correlated window statistic by the Gaussian correlation inequality).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.evaluation.far import far_convention
 from fdi_cli.evaluation.registry import ThresholdMethod
 from fdi_cli.spec.schema import F, Map, Str
 
@@ -317,8 +321,8 @@ def chi2_threshold(ctx) -> dict:
     opts = ctx.options
     conv = opts.get("convention") or "consistent"
     far = ctx.far if ctx.far is not None else 0.01
-    per = opts.get("far_per") or "sample"
     N = ctx.t.size if ctx.t is not None else max(4 * ctx.nw, 8)
+    conv_far = far_convention(far, ctx.far_per, N)
     nr = ctx.form.system.n_outputs
     if ctx.function not in ("chi2", "rms"):
         raise NumericsError(f"the chi2 threshold needs evaluation.function chi2 (or rms), not {ctx.function!r}")
@@ -327,7 +331,7 @@ def chi2_threshold(ctx) -> dict:
     probe = probe_quadratic(ev, nr, N)
     h, W, K = probe["h"], probe["W"], probe["K"]
     cov = residual_covariance(ctx.form, ctx.plant, lags=K - 1)
-    alpha = far if per == "sample" else far / N  # Bonferroni over the run's samples: run FAR ≤ far
+    alpha = conv_far["far_per_sample_target"]  # per run: 1 − (1 − far)^{1/N}, conservative (evaluation.far)
     if K * nr > 4000:
         raise NumericsError(f"chi2 threshold: window × residuals = {K * nr} > 4000; shorten the window")
     S = window_covariance(cov["R"], K)
@@ -368,7 +372,7 @@ def chi2_threshold(ctx) -> dict:
         dist = (f"(√q_α(Σλ_iχ²(1)) + ‖K^½ r_d‖)², λ ∈ [{lam.min():.4g}, {lam.max():.4g}] (triangle bound for the "
                 "disturbance-shifted mean)")
     value = math.sqrt(q) if square else q
-    out = {"value": float(value), "far_target": far, "far_per": per, "alpha_per_sample": alpha,
+    out = {"value": float(value), "far_target": far, **conv_far, "alpha_per_sample": alpha,
            "convention": conv, "distribution": dist, "dof": dof, "window_kernel_samples": K,
            "residual_covariance": cov["R0"].tolist(), "residual_whiteness": cov["whiteness"],
            "disturbance_window_norm": rho, "statistic": "Σ_window rᵀ W r" + (" (reported as its square root, "
@@ -377,8 +381,9 @@ def chi2_threshold(ctx) -> dict:
            "bound": dist,
            "basis": f"upper {alpha:.3g} quantile of the fault-free windowed quadratic form under the steady-state "
                     f"noise covariance (discrete Lyapunov on the internal form; {dist}); Ding 2008, Secs. 10.2.3, "
-                    "10.4.1, 11.1 (Alg 11.3)" + ("" if per == "sample" else f"; Bonferroni over {N} samples: "
-                                                                           "per-run FAR ≤ target")}
+                    "10.4.1, 11.1 (Alg 11.3)" + ("" if ctx.far_per == "sample" else
+                                                  f"; per-run FAR {far:g}: α = 1 − (1 − FAR)^(1/{N}), "
+                                                  "conservative for the correlated window statistic")}
     if conv == "book" and not cov["white"]:
         out["warning"] = (f"convention book assumes a white residual; the residual's lag autocovariance is "
                           f"{cov['whiteness']:.2g} of its variance, so the FAR is not guaranteed")
@@ -388,8 +393,6 @@ def chi2_threshold(ctx) -> dict:
 CHI2_OPTIONS = Map({
     "convention": F(Str("consistent (exact distribution of the statistic, default) or book (white residual, "
                         "N_w − 1 dof as in Ex. 10.1)", enum=["consistent", "book"]), default="consistent"),
-    "far_per": F(Str("the FAR is per sample (the book's test level, default) or per run (Bonferroni bound)",
-                     enum=["sample", "run"]), default="sample"),
     "disturbances": F(Str("bound: bounded d shifts the mean (Alg 11.3); ignore: noise only",
                           enum=["bound", "ignore"]), default="bound"),
 })

@@ -23,6 +23,8 @@ generator — Σ = V(I⊗Σ_ν + H_η(I⊗Σ_η)H_ηᵀ)Vᵀ of Alg 10.11). When
 conservative (√q_α(Σ λ_i χ²(1)) + √(L̄_f² λ_max(Mᵀ K M)))² (triangle inequality on the quadratic form's
 square root; FAR ≤ α). Bounded deterministic disturbances add their window norm to the mean in the same way
 (Sec. 11.1, as the ``chi2`` method). Option ``dof: book`` reproduces Ex. 10.1's dof = s (no FAR guarantee).
+``far`` is per run unless ``evaluation.threshold.far_per: sample``, with α = 1 − (1 − far)^{1/N} as for ``chi2``
+(:mod:`fdi_cli.evaluation.far`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.evaluation.far import far_convention
 from fdi_cli.evaluation.registry import ThresholdMethod
 from fdi_cli.spec.schema import F, List, Map, Num, Str
 
@@ -98,7 +101,6 @@ def glr_threshold(ctx, scheme: str) -> dict:
         raise NumericsError(f"the {scheme}-glr threshold needs evaluation.function chi2 (or rms), "
                             f"not {ctx.function!r}")
     far = ctx.far if ctx.far is not None else 0.05
-    per = opts.get("far_per") or "sample"
     Lf = float(opts.get("fault_bound") or 0.0)
     faults = opts.get("faults")
     N = ctx.t.size if ctx.t is not None else max(4 * ctx.nw, 8)
@@ -109,7 +111,8 @@ def glr_threshold(ctx, scheme: str) -> dict:
     h, W, K = probe["h"], probe["W"], probe["K"]
     if K * nr > 3000:
         raise NumericsError(f"GLR threshold: window × residuals = {K * nr} > 3000; shorten the window")
-    alpha = far if per == "sample" else far / N
+    conv_far = far_convention(far, ctx.far_per, N)  # per run: α = 1 − (1 − far)^{1/N} (evaluation.far)
+    alpha = conv_far["far_per_sample_target"]
     cov = residual_covariance(ctx.form, ctx.plant, lags=K - 1)
     S = window_covariance(cov["R"], K)
     Kmat = np.kron(np.diag(h[::-1]), W)  # stacked oldest first
@@ -177,7 +180,7 @@ def glr_threshold(ctx, scheme: str) -> dict:
                 f"{lam_pos.max():.4g}] (coloured residual or W ≠ Σ_r⁻¹: triangle bound)")
     value = math.sqrt(q) if square else q
     alg = "Algs 10.6, 10.7 (Sec. 10.4.1)" if scheme == "kf" else "Algs 10.11, 10.12 (Sec. 10.4.2)"
-    out = {"value": float(value), "far_target": far, "far_per": per, "alpha_per_sample": alpha,
+    out = {"value": float(value), "far_target": far, **conv_far, "alpha_per_sample": alpha,
            "fault_bound": Lf, "faults": names, "fault_window_samples": Lw, "Lbar_f2": Lbar2,
            "delta2": d2, "lambda_max": float(lamMM.max()), "noncentrality": nc, "dof": dof, "dof_mode": dof_mode,
            "whitened_statistic": whitened, "window_kernel_samples": K, "residual_whiteness": cov["whiteness"],
@@ -193,8 +196,6 @@ _COMMON = {
     "fault_bound": F(Num("L_f: tolerated windowed RMS fault ‖f‖_s under H0 (10.34); 0 = no fault", minimum=0.0),
                      default=0.0),
     "faults": F(List(Str("fault name"), doc="additive faults entering M_{f,s} (default: all additive faults)")),
-    "far_per": F(Str("the FAR is per sample (default) or per run (Bonferroni bound)", enum=["sample", "run"]),
-                 default="sample"),
     "disturbances": F(Str("bound: bounded d shifts the mean (Sec. 11.1); ignore: noise only",
                           enum=["bound", "ignore"]), default="bound"),
     "dof": F(Str("theory: dim r̃ (default); book: s, as Ex. 10.1 prints (no FAR guarantee)",

@@ -184,5 +184,5 @@ THRESHOLDS = [
                          "log_base": F(Str("e (correct) or 10 (the book's Sec. 11.3.5 evaluation)", enum=["e", "10"]),
                                        default="e"),
                          "eps_margin": F(Str("add ε to the quantile level (11.84)", enum=["on", "off"]), default="on")}),
-                    _randomized),
+                    _randomized, far_per=("run",)),
 ]

@@ -22,7 +22,9 @@ so the window mean (11.31), the instantaneous norm (11.28) and the rms/chi2 wind
 Bounded disturbances (Thm 11.2) add the bound δ_r̄max on the mean r̄_d of the nominal d → r (energy-to-peak
 or peak-to-peak gain times the bound); the extra second moment that d causes through the uncertain
 parameters (A_i x_d, E_i d) is not bounded here (reported as a caveat; ``disturbances: ignore`` drops d).
-The FAR claim is per sample (FAR ≤ α at every k), a bound, not an equality (Markov is conservative).
+The FAR claim is per sample (FAR ≤ α at every k), a bound, not an equality (Markov is conservative). ``far`` is
+per run unless ``evaluation.threshold.far_per: sample``: a per-run target p gives α = p/N over the N samples (union
+bound, :mod:`fdi_cli.evaluation.far`; the claim stays a bound under any dependence of the samples).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import math
 import numpy as np
 
 from fdi_cli.errors import NumericsError
+from fdi_cli.evaluation.far import far_convention
 from fdi_cli.evaluation.registry import ThresholdMethod
 from fdi_cli.spec.schema import Bool, F, Map, Str
 
@@ -193,7 +196,7 @@ def markov_adaptive(ctx) -> dict:
         raise NumericsError("markov-adaptive: the stochastic model (11.19) is a discrete-time one; declare a "
                             "discrete plant (plant.domain: discrete)")
     U = stochastic_model(ctx)
-    alpha = ctx.far if ctx.far is not None else 0.05
+    far = ctx.far if ctx.far is not None else 0.05
     opts = ctx.options
     form, terms = augmented_terms(plant, gen, U)
     S0 = form.system
@@ -210,6 +213,8 @@ def markov_adaptive(ctx) -> dict:
         mats.append(np.asarray(plant.Rv, float) if plant.Rv is not None else np.zeros((sl["v"].stop - sl["v"].start,) * 2))
     Q = block_diag(*mats) if mats else np.zeros((0, 0))
     N = ctx.t.size if ctx.t is not None else max(4 * ctx.nw, 8)
+    conv_far = far_convention(far, ctx.far_per, N, "union")
+    alpha = conv_far["far_per_sample_target"]
     ku = su.stop - su.start
     u = ctx.plant_input if ctx.plant_input is not None else ctx.known_input
     u = np.zeros((N, ku)) if u is None else np.asarray(u, float).reshape(N, -1)[:, :ku]
@@ -239,7 +244,7 @@ def markov_adaptive(ctx) -> dict:
         raise NumericsError(f"markov-adaptive: evaluation.function {f!r} is not supported (average, peak, rms, chi2)")
     adaptive = opts.get("adaptive", True)
     value = series if adaptive else float(series.max())
-    out = {"value": value, "far_target": alpha, "far_bound": "per sample, FAR ≤ α (Markov)",
+    out = {"value": value, "far_target": far, **conv_far, "far_bound": "per sample, FAR ≤ α (Markov)",
            "mean_square_radius": rho, "delta_rbar_max": dbar, "E_statistic_final": float(EJ2[-1]),
            "E_statistic_max": float(EJ2.max()), "parameters": U.count,
            "variances": list(map(float, U.variances)), "statistic_moment": f"E {stat}",
