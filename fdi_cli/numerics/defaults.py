@@ -95,6 +95,10 @@ _BUILTIN: tuple[Default, ...] = (
             "σ_min ≤ this·σ_max (close to non-minimal: the transformation would be ill-conditioned)"),
     Default("fir_tail_rtol", 1e-10,
             "an FIR approximation's degree suffices when its DFT tail is below this (relative)"),
+    Default("linearisation_rtol", 0.05,
+            "a nonlinear plant's linearisation at the operating point matches the spec's linear model when every "
+            "matrix agrees to this relative (Frobenius) mismatch; beyond it the linear design assessed on the "
+            "nonlinear plant is warned about (console and result.json warnings)"),
     Default("exact_decoupling_rtol", 1e-9,
             "a residual of an exact-decoupling synthesis (the nullspace core, the structure bank) verifies when "
             "u, d and the decoupled faults reach it with a relative transfer ≤ this (the composed generator "

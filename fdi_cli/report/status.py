@@ -30,8 +30,10 @@ def _short(x) -> str:
 
 def assessment_warnings(threshold: dict, assessment: dict) -> list[str]:
     """Warnings that qualify every verdict of the assessment: a diverging simulation, a threshold at rounding
-    level, a FAR so high that the threshold does not separate the fault-free runs."""
+    level, a linearisation of the simulated nonlinear plant beyond ``linearisation_rtol`` of the spec's linear
+    model, a FAR so high that the threshold does not separate the fault-free runs."""
     from fdi_cli.evaluation.norm.nominal import ROUNDING_LEVEL_FACTOR
+    from fdi_cli.numerics.defaults import defaults
 
     out = []
     if assessment.get("divergence"):
@@ -44,6 +46,13 @@ def assessment_warnings(threshold: dict, assessment: dict) -> list[str]:
                    "the fault-free simulation reproduces the model exactly, so FAR and detections rest on exact "
                    "decoupling and any model mismatch would alarm; declare evaluation.threshold.floor (or noise, "
                    "disturbance bounds or uncertainty) for a threshold with a margin")
+    lin = assessment.get("linearisation") or {}
+    if (lin.get("worst_relative") or 0.0) > defaults["linearisation_rtol"]:
+        out.append(f"the nonlinear plant's linearisation differs from the spec's linear model by "
+                   f"{lin['worst_relative']:.3g} (relative, worst matrix; tolerance linearisation_rtol = "
+                   f"{defaults['linearisation_rtol']:g}): the design and its threshold are for another plant than "
+                   "the one simulated, so FAR and verdicts measure the model mismatch too; correct the linear model "
+                   "or the operating point")
     if assessment["far"] >= FAR_WARNING_LEVEL:
         out.append(f"FAR {assessment['far']:.3g}: the threshold does not separate the fault-free runs (alarms in "
                    f"{assessment['false_alarm_runs']} of {assessment['runs']}); no scenario can be called detected")

@@ -144,3 +144,20 @@ def test_optimal_constant_weight_nmp_warns():
     res = io.design_optimal(pl, vo(io.OPTIMAL_OPTIONS, {}, "d", None))
     assert res.checks["lmi_optimum"] == pytest.approx(1.0, abs=1e-3)
     assert any("Thm 14.5" in w for w in res.warnings)
+
+
+def test_constant_faults_through_a_zero_at_dc_are_warned_about():
+    """Issue #19: g = s(s − 4.3163)/((s+1)(s+3)) has a zero at s = 0; identifying constant faults (w = 1/(s+1),
+    w(0) = 1) cannot work, the warning names the zero and the fault; a weighting with w(0) = 0 raises none, and
+    the estimate of a constant fault through the exported filter indeed fades (its DC gain is ~0)."""
+    pl = example_14_2_channel()
+    res = io.design_optimal(pl, vo(io.OPTIMAL_OPTIONS, {"weighting": {"num": [1], "den": [1, 1]}}, "d", None))
+    dc = [w for w in res.warnings if "transmission zero at DC" in w]
+    assert len(dc) == 1 and "s = 0" in dc[0] and "f1" in dc[0], res.warnings
+    from fdi_cli.model.internal import internal_form
+
+    form = internal_form(pl, res.generator.system)
+    Rf = form.system.columns([form.slices["f"].start])
+    assert abs(Rf.at_frequencies(np.array([1e-6]))[0, 0, 0]) < 1e-3  # f̂ of a constant f is ~0
+    band = io.design_optimal(pl, vo(io.OPTIMAL_OPTIONS, {"weighting": {"num": [1, 0], "den": [1, 2, 1]}}, "d", None))
+    assert not [w for w in band.warnings if "transmission zero at DC" in w]
