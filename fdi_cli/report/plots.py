@@ -35,6 +35,31 @@ def sigma_lines(ax, omega, sv, color, label: str, lw: float = 1.2, ls: str = "-"
         ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=color, lw=0.8, ls=":", label=f"σ_min {label}")
 
 
+#: a σ plot spans at most this many decades below its largest curve; curves entirely below it are named in a note
+SIGMA_DECADES = 12
+
+
+def sigma_limits(ax, curves: dict) -> None:
+    """Data-driven y-limits of a log σ plot (``curves``: label → values): from the largest finite positive value
+    down SIGMA_DECADES decades (or to the smallest value). Curves entirely below that range (a decoupled
+    transfer at rounding level, or exactly 0) are named in a note on the plot instead of leaving it blank; when
+    every curve is below 1e-12 the plot says so ("decoupled")."""
+    vals = {k: np.asarray(v, float)[np.isfinite(v)] for k, v in curves.items()}
+    pos = np.concatenate([v[v > 0] for v in vals.values()] or [np.zeros(0)])
+    top = float(pos.max()) if pos.size else 0.0
+    if top <= 1e-12:
+        ax.set_ylim(1e-16, 1e-11)
+        ax.text(0.5, 0.5, f"all curves below 1e-12 (max {top:.2g}): decoupled", transform=ax.transAxes,
+                ha="center", va="center", fontsize=10, color="tab:red")
+        return
+    bottom = max(top * 10.0 ** -SIGMA_DECADES, float(pos.min()))
+    ax.set_ylim(bottom / 2, top * 2)
+    below = [k for k, v in vals.items() if not v.size or v.max() < bottom]
+    if below:
+        ax.text(0.01, 0.02, f"below the axis (< {bottom:.2g}, decoupled): " + ", ".join(below),
+                transform=ax.transAxes, fontsize=7, color="tab:red")
+
+
 def _frequency_axes(ax, ylabel: str, title: str, ncol: int) -> None:
     ax.set_xlabel("frequency ω [rad/s]")
     ax.set_ylabel(ylabel)
@@ -83,12 +108,13 @@ def frequency_plot(path: Path, form, plant, title: str):
     omega = frequency_grid([s for _, s in systems])
     fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    curves = {}
     for i, (name, sys) in enumerate(systems):
-        sigma_lines(ax, omega, sigma_over_frequency(sys, omega), colors[i % len(colors)], name,
+        curves[name] = sigma_over_frequency(sys, omega)
+        sigma_lines(ax, omega, curves[name], colors[i % len(colors)], name,
                     lw=1.5 if name == "R_d" else 1.1, ls="-." if name == "R_d" else "-")
     _frequency_axes(ax, "singular value [residual units / input unit]", title, 2)
-    ymax = ax.get_ylim()[1]
-    ax.set_ylim(max(ymax * 1e-12, ax.get_ylim()[0]), ymax)
+    sigma_limits(ax, curves)
     save_figure(fig, path)
     return True
 
@@ -127,12 +153,15 @@ def comparison_plot(path: Path, designs: list, plant, title: str):
     fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     omega = frequency_grid([d.form.block("f") for d in designs])
+    curves = {}
     for i, d in enumerate(designs):
         rd = d.result.indices.get("Rd_hinf")
         scale = rd if rd and rd > 0 else 1.0
         sv = sigma_over_frequency(d.form.block("f"), omega) / scale
+        curves[d.label] = sv
         sigma_lines(ax, omega, sv, colors[i % len(colors)], d.label, lw=1.3)
     _frequency_axes(ax, "σ(R_f(jω)) / ‖R_d‖∞ [-]", title, 2)
+    sigma_limits(ax, curves)
     save_figure(fig, path)
 
 

@@ -186,7 +186,11 @@ simulation:
 # far_on: nominal. The uncertainty (3.67) as printed, sigma_max(Delta) <= 1.362 with Delta A = Delta A, admits
 # plants with (I + Delta) A unstable: 29 % of the plants sampled from it have a rising level mode (derived), on
 # which every residual runs away. A FAR on those plants measures their instability, not the threshold; the report
-# still shows the FAR and the verdicts on the sampled plants.
+# still shows the FAR and the verdicts on the sampled plants. far_on: both is not reachable at the stated fault size
+# (measured, seed 1, 200 runs): a simulation threshold set over the sampled plants (options: {plants: sampled}) meets
+# FAR 0.01 there but is 15.9 instead of 1.12, the 5 cm offset is then detected in no run, and its smallest detectable
+# step grows from 8.3 cm to 118 cm (deeper than the tank). The uncertainty as printed is too wide for this FAR
+# target with a 5 cm offset; the nominal-plant requirement is the one a user of the rig can meet.
 # Not required, because Example 10.1's process noise (Sigma_eta = 0.1 I3 per sample) hides them (the report gives
 # the smallest detectable sizes): the pump loss (-10 cm^3/s; smallest detectable step ~1.7e3 cm^3/s, above the pump's
 # range), the leak and the plugging (multiplicative, small in the linear model), and the sensor-2 drift (0.01 cm/s

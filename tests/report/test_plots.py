@@ -1,0 +1,30 @@
+"""σ plots are never blank (issue #19, item 7): data-driven limits, decoupled curves named, all-zero plots noted."""
+
+import numpy as np
+
+from fdi_cli.report.plots import SIGMA_DECADES, agg_pyplot, sigma_limits
+
+
+def _axes():
+    plt = agg_pyplot()
+    fig, ax = plt.subplots()
+    ax.set_yscale("log")
+    return plt, fig, ax
+
+
+def test_limits_follow_the_data_and_name_curves_below_the_range():
+    plt, fig, ax = _axes()
+    sigma_limits(ax, {"R_d": np.array([0.0, 1e-30]), "R_f f1": np.array([1e-13, 2e-13]),
+                      "R_f f3": np.array([1e-9, 3e-6])})
+    lo, hi = ax.get_ylim()
+    assert 3e-6 < hi <= 6e-6 and lo >= 3e-6 * 10.0 ** -SIGMA_DECADES / 2 and lo < 1e-13
+    notes = [t.get_text() for t in ax.texts]
+    assert len(notes) == 1 and "R_d" in notes[0] and "f1" not in notes[0]
+    plt.close(fig)
+
+
+def test_all_curves_below_1e_12_say_decoupled():
+    plt, fig, ax = _axes()
+    sigma_limits(ax, {"R_d": np.zeros(4), "R_f": np.full(4, 1e-17)})
+    assert any("all curves below 1e-12" in t.get_text() and "decoupled" in t.get_text() for t in ax.texts)
+    plt.close(fig)
