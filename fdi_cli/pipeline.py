@@ -236,9 +236,13 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     series = np.asarray(computed.pop("value"), dtype=float) * th_spec.get("margin", 1.0)
     threshold.update(computed)
     threshold["computed"] = float(series.max()) if series.ndim else float(series)
-    # numerical floor: the known-input response of r is zero in exact arithmetic
+    # numerical floor: 10 × the known-input response of r (zero in exact arithmetic) and ROUNDING_LEVEL_FACTOR ×
+    # the rounding level at the simulated signal magnitudes (an exactly decoupled d still leaves rounding in r)
     Jk = J_of(base.extra["r_known_input"][None])
-    floor = float(10 * Jk.max()) if Jk.size else 0.0
+    rounding = rounding_level(gen, np.concatenate([base.u0, base.y0], axis=1), ts, J_of,
+                              float(Jk.max()) if Jk.size else 0.0)
+    floor = max(float(10 * Jk.max()) if Jk.size else 0.0,
+                ROUNDING_LEVEL_FACTOR * rounding if np.isfinite(rounding) else 0.0)
     if np.any(series < floor):
         threshold["numerical_floor"] = floor
         series = np.maximum(series, floor)
@@ -247,8 +251,6 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         threshold["floor"] = {"declared": float(declared), "applied": bool(np.any(series < declared))}
         series = np.maximum(series, float(declared))
         floor = max(floor, float(declared))
-    rounding = rounding_level(gen, np.concatenate([base.u0, base.y0], axis=1), ts, J_of,
-                              float(Jk.max()) if Jk.size else 0.0)
     threshold["rounding_level"] = rounding
     threshold["at_rounding_level"] = bool(np.min(series) <= ROUNDING_LEVEL_FACTOR * rounding)
     if series.ndim == 0:
