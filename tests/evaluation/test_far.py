@@ -4,7 +4,6 @@ runs (not the assessment's), with binomial 99.9 % intervals."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 from scipy.stats import binom
 from test_evaluation_glr import _ex101_spec
