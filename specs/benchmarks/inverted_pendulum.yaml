@@ -177,6 +177,9 @@ simulation:
 # uses the closed loop, Sec. 9.4), and a simulation threshold over sampled plants fails because more than 5 % of the
 # sampled closed loops are unstable (derived). The FAR and the verdicts on the sampled plants are in the report
 # (every run alarms there: the model error through the loop is far above the friction-only threshold).
+# Measured (seed 1, 100 runs): a simulation threshold set over the sampled closed loops (options: {plants: sampled})
+# is 1.9e78 (the unstable ones grow without bound), so every fault scenario goes undetected; far_on: both is not
+# reachable with the uncertainty as declared, whatever the fault size.
 requirements:
   far: 0.0
   far_on: nominal

@@ -323,7 +323,63 @@ def select_parity_vectors(prob: ScaledParityProblem, selection: str = "auto", in
         w = w + 0.3 * rng.standard_normal(dim) / np.sqrt(dim)
         w = w / np.linalg.norm(w)
     info["attempts"] = attempt + 1
+    refined = maximin_parity_vector(prob, want)
+    if refined is not None:
+        vh = refined["w"] @ N
+        vss = float(np.linalg.norm(vh[-m:])) / max(float(np.linalg.norm(vh)), 1e-300)
+        current = min((g for g, wnt in zip(prob.fault_gains(w @ N), want) if wnt), default=0.0)
+        if refined["min_gain"] > current and (vss > 1e-6 or nl <= 1e-12):
+            w = refined["w"]
+        info["maximin"] = {"min_gain": max(refined["min_gain"], current), "dual_bound": refined["dual_bound"],
+                           "criterion": "max over unit v̂ of min over the seen faults of ‖v̂ Ĥ_f,i‖ / ‖v̂‖"}
     return w[None, :], info
+
+
+def maximin_parity_vector(prob: ScaledParityProblem, want, iterations: int = 200) -> dict | None:
+    """The parity vector of the (decoupled) parity space that maximises the smallest fault's gain.
+
+    Criterion: max over v̂ = w N̂ of min_i ‖v̂ Ĥ_f,i‖ / ‖v̂‖ over the faults in ``want`` (scale-free gains of
+    :meth:`ScaledParityProblem.fault_gains`; every vector of the space is exactly decoupled, so this picks the most
+    fault-sensitive decoupled residual; Ding 2008 leaves v_s free in Secs. 5.6, 6.6). With M_i = N̂ Ĥ_i Ĥ_iᵀ N̂ᵀ
+    and G = N̂ N̂ᵀ the problem is max_w min_i wᵀM_i w / wᵀG w; its dual min over the simplex of λ_max(Σ λ_i M_i, G)
+    is convex and is minimised by multiplicative weights (the subgradient in λ_i is the gain wᵀM_i w of the top
+    generalised eigenvector); the best primal vector met on the way is returned with the dual value, an upper
+    bound on the optimum (for two faults the two coincide: the joint numerical range is convex).
+
+    Parameters
+    ----------
+    prob : ScaledParityProblem
+    want : list of bool
+        The faults whose smallest gain is maximised.
+    iterations : int
+        Multiplicative-weights steps.
+
+    Returns
+    -------
+    dict or None
+        ``w`` (combination weights), ``min_gain``, ``dual_bound``; None for fewer than one wanted fault or a
+        one-dimensional space.
+    """
+    from scipy.linalg import eigh
+
+    N = prob.basis
+    Hs = [H for H, wnt in zip(prob.Hf, want) if wnt and H.size]
+    if prob.dim < 2 or not Hs:
+        return None
+    Ms = [(N @ H) @ (N @ H).T for H in Hs]
+    G = N @ N.T
+    lam = np.full(len(Ms), 1.0 / len(Ms))
+    best, dual = None, np.inf
+    for _ in range(iterations):
+        vals, vecs = eigh(sum(li * M for li, M in zip(lam, Ms)), G)
+        dual = min(dual, float(vals[-1]))
+        w = vecs[:, -1]
+        g = np.array([float(w @ M @ w) for M in Ms]) / float(w @ G @ w)
+        if best is None or g.min() > best[0]:
+            best = (float(g.min()), w / np.linalg.norm(w))
+        lam = lam * np.exp(-4.0 * (g - g.min()) / max(float(g.max()), 1e-300))
+        lam = lam / lam.sum()
+    return {"w": best[1], "min_gain": float(np.sqrt(max(best[0], 0.0))), "dual_bound": float(np.sqrt(max(dual, 0.0)))}
 
 
 def normalise_parity_vector(v: np.ndarray, how: str = "unit") -> float:
