@@ -236,13 +236,13 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     series = np.asarray(computed.pop("value"), dtype=float) * th_spec.get("margin", 1.0)
     threshold.update(computed)
     threshold["computed"] = float(series.max()) if series.ndim else float(series)
-    # numerical floor: 10 × the known-input response of r (zero in exact arithmetic) and ROUNDING_LEVEL_FACTOR ×
-    # the rounding level at the simulated signal magnitudes (an exactly decoupled d still leaves rounding in r)
+    # numerical floor: 10 × the larger of the known-input response of r (zero in exact arithmetic) and the rounding
+    # level at the simulated signal magnitudes (an exactly decoupled d still leaves rounding in r: measured up to
+    # 2.3 × that level on 30 random decoupled plants, tests/pipeline/test_decoupled_random_plants.py)
     Jk = J_of(base.extra["r_known_input"][None])
     rounding = rounding_level(gen, np.concatenate([base.u0, base.y0], axis=1), ts, J_of,
                               float(Jk.max()) if Jk.size else 0.0)
-    floor = max(float(10 * Jk.max()) if Jk.size else 0.0,
-                ROUNDING_LEVEL_FACTOR * rounding if np.isfinite(rounding) else 0.0)
+    floor = 10 * max(float(Jk.max()) if Jk.size else 0.0, rounding if np.isfinite(rounding) else 0.0)
     if np.any(series < floor):
         threshold["numerical_floor"] = floor
         series = np.maximum(series, floor)

@@ -90,6 +90,11 @@ def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | Non
     # per-fault detectability after decoupling d from the signature engine
     free = sig.free_signature
     det_dec = {nm: bool(free is not None and free[i] == "1") for i, nm in enumerate(names)}
+    removed = [nm for nm in names if det[nm]["detectable"] and work.kd and not det_dec[nm]]
+    if removed and free is not None:
+        warnings.append(f"decoupling d removes fault(s) {', '.join(removed)}: every residual decoupled from d is "
+                        "blind to them (they reach the outputs only through the directions of d; Ding 2008, Thm 6.2 "
+                        "per fault); an exactly decoupling design cannot detect them, a robust (approximate) one can")
     dup = _duplicate_columns(work, rt)
     if dup:
         warnings.append("faults with identical channels (cannot be isolated): " + "; ".join("/".join(d) for d in dup))

@@ -168,11 +168,9 @@ def render(out, result: dict, figures: dict) -> str:
             L += [f"FAR target {th['far_target']:g}: 99 % interval of the FAR at this threshold "
                   f"[{lo:.4g}, {hi:.4g}] from {th['runs']} independent runs.", ""]
         if th.get("numerical_floor"):
-            from fdi_cli.evaluation.norm.nominal import ROUNDING_LEVEL_FACTOR
-
             L += [f"The computed threshold {th['computed']:.3g} is below the numerical floor "
-                  f"{th['numerical_floor']:.3g} (the larger of 10 × the residual of the known input, zero in exact "
-                  f"arithmetic, and {ROUNDING_LEVEL_FACTOR:g} × the rounding level); the floor is used.", ""]
+                  f"{th['numerical_floor']:.3g} (10 × the larger of the residual of the known input, zero in exact "
+                  "arithmetic, and the rounding level below); the floor is used.", ""]
         fl = th.get("floor")
         if fl:
             L += [f"Declared floor (evaluation.threshold.floor) {fl['declared']:.4g}: "

@@ -65,7 +65,7 @@ def order_field(auto_doc: str):
 SELECTION_FIELDS = {
     "selection": F(Str(enum=["auto", "max_vss", "first", "all"],
                        doc="parity-vector choice in a multi-dimensional parity space: auto (sensitive to every "
-                           "fault, v_s,s != 0), max_vss (largest |v_s,s|), first, all (one residual per basis "
+                           "fault, the smallest fault gain maximised, v_s,s != 0), max_vss (largest |v_s,s|), first, all (one residual per basis "
                            "vector)"), default="auto"),
     "index": F(Num(integer=True, minimum=0, doc="use basis vector k of the parity space (0-based)")),
     "weights": F(Vector("combination weights of the parity-space basis (dim P_s numbers)")),
@@ -171,6 +171,11 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
                                       f"= {pu.get('rosenbrock_fd')} is not > rank[A−pI, E_d; C, F_d] = "
                                       f"{pu.get('rosenbrock_d')} (Ding 2008, Thm 6.2)", ["fdf", "kalman"])
         want = [bool(pu["per_fault"][f.name]["solvable"]) for f in faults]
+        seen = detectability(p)
+        removed = [f.name for f, w in zip(faults, want) if not w and seen[f.name]["detectable"]]
+        if removed:
+            warnings.append(f"decoupling d removes fault(s) {', '.join(removed)} (Ding 2008, Thm 6.2 per fault): no "
+                            "decoupled residual sees them; this design cannot detect them")
         existence = {"theorem_6_2": {k: pu[k] for k in ("rank_Gd", "rank_Gfd", "rosenbrock_d", "rosenbrock_fd",
                                                          "solvable") if k in pu},
                      "per_fault_decouplable": {f.name: w for f, w in zip(faults, want)}}
