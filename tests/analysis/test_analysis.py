@@ -264,3 +264,28 @@ def test_planted_full_check_budgeted():
         assert res["detectable"] == {"f1": True, "f2": True, "f3": False, "f4": True}
         assert res["isolability"]["pairwise"][0][3] is False
         assert res["detectable_decoupled"] == {"f1": True, "f2": False, "f3": False, "f4": True}
+
+
+def test_decoupling_that_removes_a_fault_is_said_so_in_check_and_design():
+    """A process fault entering like the disturbance: detectable, but every residual decoupled from d is blind to
+    it; `fdi check` and a decoupling parity design say so, naming the fault; a fault that survives is not named."""
+    from conftest import random_plant
+
+    from fdi_cli.design.registry import get_method
+    from fdi_cli.model.options import validate_options
+
+    rng = np.random.default_rng(7)
+    p = random_plant(rng, 3, 3, 1, kd=1, kf=2, domain="discrete", fault_kinds=["sensor", "process"])
+    Ef = p.Ef.copy()
+    Ef[:, 1] = p.Ed[:, 0]
+    from dataclasses import replace
+
+    p = replace(p, Ef=Ef)
+    res = check_plant(p)
+    assert res["detectable"]["f2"] and not res["detectable_decoupled"]["f2"] and res["detectable_decoupled"]["f1"]
+    msg = [w for w in res["warnings"] if w.startswith("decoupling d removes")]
+    assert len(msg) == 1 and "f2" in msg[0] and "f1" not in msg[0]
+    meth = get_method("ui-parity")
+    d = meth.design(p, validate_options(meth.options, {}, "design.options", None))
+    msg = [w for w in d.warnings if "decoupling d removes" in w]
+    assert len(msg) == 1 and "f2" in msg[0] and "f1" not in msg[0]
