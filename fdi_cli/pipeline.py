@@ -371,7 +371,8 @@ def _group_thresholds(outcome, plant, method: str, th_spec, ctx, independent_run
     else:
         far = th_spec.get("far") or 0.01
         runs = max(ctx.default_runs, math.ceil(5 * len(groups) / far))
-        ths = [d["value"] for d in quantile_group_thresholds(independent_runs(runs, 3).r, groups, J_of, far)]
+        ths = [d["value"] for d in quantile_group_thresholds(independent_runs(runs, 3).r, groups, J_of, far,
+                                                             ctx.far_per)]
     margin = th_spec.get("margin", 1.0)
     return [max(float(t) * margin, floor) for t in ths]
 

@@ -151,16 +151,18 @@ def norm_group_thresholds(form, plant, groups, function: str, window_measure: fl
     return [float(norm_threshold(group_form(form, g), plant, function, window_measure)["value"]) for g in groups]
 
 
-def quantile_group_thresholds(r_fault_free: np.ndarray, groups, evaluate_fn, far: float) -> list[dict]:
+def quantile_group_thresholds(r_fault_free: np.ndarray, groups, evaluate_fn, far: float,
+                              far_per: str = "run") -> list[dict]:
     """Empirical thresholds from fault-free runs, the FAR split over the groups (Bonferroni: α/G each,
-    so the bank's run FAR is ≤ α)."""
+    so the bank's FAR is ≤ α); per run (quantile of each run's maximum) or, ``far_per`` sample, per sample
+    (quantile of every evaluated sample pooled)."""
     from fdi_cli.evaluation.norm.nominal import quantile_threshold
 
     G = max(len(groups), 1)
     out = []
     for g in groups:
         J = evaluate_fn(np.asarray(r_fault_free)[:, :, list(g)])
-        out.append(quantile_threshold(J.max(axis=1), far / G))
+        out.append(quantile_threshold(J.ravel() if far_per == "sample" else J.max(axis=1), far / G))
     return out
 
 
