@@ -550,9 +550,10 @@ def _check_far_per(th: dict, ctx) -> None:
     from fdi_cli.evaluation.registry import get_threshold
 
     accepted = get_threshold(th["method"]).far_per
-    if th.get("far_per") == "sample" and "sample" not in accepted and th.get("far") is not None:
+    if th.get("far_per") == "sample" and "sample" not in accepted:
         raise ctx.error(("evaluation", "threshold", "far_per"),
-                        f"threshold method {th['method']} sets its FAR per run only (far_per: run)")
+                        f"threshold method {th['method']} " + ("sets its FAR per run only (far_per: run)" if accepted
+                                                               else "takes no FAR target"))
 
 
 def simulation_bytes(plant: Plant, runs: int, samples: float) -> float:
