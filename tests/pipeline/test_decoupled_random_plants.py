@@ -1,5 +1,6 @@
 """Issue #19, "what must hold": on seeded random plants with exact decoupling and no noise, no design reports a FAR
-above its target and none reports a fault "detected" whose gain cannot lift J over the threshold.
+above its target (norm thresholds: none; every fourth plant a simulation threshold with a per-run FAR 0.05) and none
+reports a fault "detected" whose gain cannot lift J over the threshold.
 
 Independent check of the second promise: the exported generator is composed with the plant here
 (:func:`fdi_cli.model.internal.internal_form`), the fault's peak-to-peak gain bound ‖R_f‖_peak (ℓ1 norm of the
@@ -14,6 +15,7 @@ import numpy as np
 import pytest
 from conftest import plant_spec_dict, random_plant
 from observer_plants import SLOW
+from scipy.stats import binom
 
 from fdi_cli import pipeline
 from fdi_cli.errors import FdiError
@@ -23,6 +25,7 @@ from fdi_cli.simulate.montecarlo import DETECTED
 from fdi_cli.spec import load_spec
 
 PLANTS = max(4, int(round(30 * SLOW)))
+FAR_TARGET = 0.05
 METHODS = ("uio", "ui-parity", "uido")
 
 
@@ -34,9 +37,10 @@ def _spec(seed: int, tmp_path):
     sim = {"duration": 6.0, "runs": 20, "seed": seed, "input": {"kind": "step", "value": [1.0]},
            "scenarios": [{"name": f"s{j}", "fault": f"f{j + 1}", "shape": "step", "start": 3.0,
                           "magnitude": float(mags[j])} for j in range(2)]}
-    spec = plant_spec_dict(plant, f"p{seed}", METHODS[seed % len(METHODS)],
-                           evaluation={"function": "rms", "window": 0.5}, simulation=sim,
-                           requirements={"far": 0.0})
+    ev = {"function": "rms", "window": 0.5}
+    if seed % 4 == 3:  # an empirical threshold with a per-run FAR target
+        ev["threshold"] = {"method": "simulation", "far": FAR_TARGET}
+    spec = plant_spec_dict(plant, f"p{seed}", METHODS[seed % len(METHODS)], evaluation=ev, simulation=sim)
     if seed % 2:  # the process fault enters like the disturbance: decoupled with it
         spec["faults"][1]["B"] = spec["disturbances"][0]["B"]
         spec["faults"][1]["D"] = spec["disturbances"][0]["D"]
@@ -58,7 +62,10 @@ def test_decoupled_noise_free_designs_keep_their_far_and_detect_only_what_they_c
             continue
         th, a, sig = pipeline.assess(spec, d)
         checked += 1
-        assert a["far"] <= 0.0, (seed, th, a["far"])  # the norm threshold's target: no fault-free alarm
+        if th["method"] == "norm":  # the norm threshold's target: no fault-free alarm
+            assert a["far"] == 0.0, (seed, th, a["far"])
+        else:  # the per-run target, within the binomial 99.9 % upper limit of the assessment's runs
+            assert a["far"] <= binom.ppf(0.999, a["runs"], FAR_TARGET) / a["runs"], (seed, th, a["far"])
         form = internal_form(spec.plant, d.result.generator.system)
         J0 = float(np.max(sig["J_fault_free_max"]))
         for name, v in a["verdict"].items():
