@@ -228,16 +228,21 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
                            evaluate=J_of, fault_free=independent_runs, known_input=exo.common, t=base.t,
                            default_runs=n_runs, seed=seed, uncertainty=spec.uncertainty,
                            plant_input=base.u0 if spec.controller is not None else exo.common,
-                           fault_free_sampled=sampled_runs if _samples_plants(spec) else None)
+                           fault_free_sampled=sampled_runs if _samples_plants(spec) else None,
+                           far_per=th_spec.get("far_per") or "run")
     threshold = {"function": function, "window": window_s, "window_samples": nw, "method": method.name,
                  "section": method.section}
     computed = method.compute(ctx)
     series = np.asarray(computed.pop("value"), dtype=float) * th_spec.get("margin", 1.0)
     threshold.update(computed)
     threshold["computed"] = float(series.max()) if series.ndim else float(series)
-    # numerical floor: the known-input response of r is zero in exact arithmetic
+    # numerical floor: 10 × the larger of the known-input response of r (zero in exact arithmetic) and the rounding
+    # level at the simulated signal magnitudes (an exactly decoupled d still leaves rounding in r: measured up to
+    # 2.3 × that level on 30 random decoupled plants, tests/pipeline/test_decoupled_random_plants.py)
     Jk = J_of(base.extra["r_known_input"][None])
-    floor = float(10 * Jk.max()) if Jk.size else 0.0
+    rounding = rounding_level(gen, np.concatenate([base.u0, base.y0], axis=1), ts, J_of,
+                              float(Jk.max()) if Jk.size else 0.0)
+    floor = 10 * max(float(Jk.max()) if Jk.size else 0.0, rounding if np.isfinite(rounding) else 0.0)
     if np.any(series < floor):
         threshold["numerical_floor"] = floor
         series = np.maximum(series, floor)
@@ -246,8 +251,6 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         threshold["floor"] = {"declared": float(declared), "applied": bool(np.any(series < declared))}
         series = np.maximum(series, float(declared))
         floor = max(floor, float(declared))
-    rounding = rounding_level(gen, np.concatenate([base.u0, base.y0], axis=1), ts, J_of,
-                              float(Jk.max()) if Jk.size else 0.0)
     threshold["rounding_level"] = rounding
     threshold["at_rounding_level"] = bool(np.min(series) <= ROUNDING_LEVEL_FACTOR * rounding)
     if series.ndim == 0:
@@ -368,7 +371,8 @@ def _group_thresholds(outcome, plant, method: str, th_spec, ctx, independent_run
     else:
         far = th_spec.get("far") or 0.01
         runs = max(ctx.default_runs, math.ceil(5 * len(groups) / far))
-        ths = [d["value"] for d in quantile_group_thresholds(independent_runs(runs, 3).r, groups, J_of, far)]
+        ths = [d["value"] for d in quantile_group_thresholds(independent_runs(runs, 3).r, groups, J_of, far,
+                                                             ctx.far_per)]
     margin = th_spec.get("margin", 1.0)
     return [max(float(t) * margin, floor) for t in ths]
 
