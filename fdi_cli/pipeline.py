@@ -27,6 +27,7 @@ class DesignOutcome:
     form: object  # InternalForm
     plant_used: object  # plant in the generator's domain
     smallest_detectable: dict | None = None  # fault -> sizes the threshold guarantees to detect (detectable.py)
+    scaling: dict | None = None  # the residual scaling applied after the design (design/scaling.py)
 
 
 @dataclass
@@ -51,6 +52,7 @@ class Outcome:
 
 def design_one(spec, choice, method_override=None, option_overrides=None) -> DesignOutcome:
     from fdi_cli.design.registry import check_applies, choose_method, get_method
+    from fdi_cli.design.scaling import residual_scaling
     from fdi_cli.model.internal import internal_form, plant_in_domain
     from fdi_cli.model.options import validate_options
 
@@ -71,11 +73,14 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
             raise SpecError("--method", unknown_method_message(name)) from None
     overridden = bool(method_override) and method_override != choice.method
     options = {} if overridden else dict(choice.options)  # the spec's options are for its own method
-    options.update(option_overrides or {})
+    option_overrides = dict(option_overrides or {})
+    scaling_mode = _scaling_mode(choice, option_overrides.pop("scaling", None))
+    options.update(option_overrides)
     opts = validate_options(method.options, options, choice.path, spec.context, option_overrides)
     check_applies(method, plant)
     result = method.design(plant, opts)
     result.notes[:0] = notes
+    result.generator, scaling = residual_scaling(plant, result.generator, scaling_mode)  # before any threshold
     gen = result.generator
     form = internal_form(plant, gen.system)
     pdom = plant_in_domain(plant, gen.system)
@@ -86,7 +91,21 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
                             f"{defaults['known_input_rtol']:g})")
     ignored = ignored_sections(spec, method)
     result.warnings.extend(ignored)
-    return DesignOutcome(method.name if overridden else (choice.label or method.name), result, form, pdom)
+    return DesignOutcome(method.name if overridden else (choice.label or method.name), result, form, pdom,
+                         scaling=scaling)
+
+
+def _scaling_mode(choice, override) -> str:
+    """``design.scaling`` of the spec entry, or ``-o scaling=…`` (exit 2 for an unknown value)."""
+    from fdi_cli.design.scaling import SCALINGS
+
+    if override is None:
+        return choice.scaling
+    if override not in SCALINGS:
+        from fdi_cli.errors import SpecError
+
+        raise SpecError("-o scaling", f"expected one of {', '.join(SCALINGS)}, got {override!r}")
+    return override
 
 
 def ignored_sections(spec, method) -> list[str]:
@@ -116,6 +135,7 @@ def ignored_sections(spec, method) -> list[str]:
 def design_indices(plant, gen, form) -> dict:
     """Achieved indices of a generator, computed from its implementation form composed with the
     plant (never from the design's own matrices)."""
+    from fdi_cli.design.scaling import dc_gain
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.norms import h2_norm, hinf_norm, stable_part
 
@@ -133,7 +153,8 @@ def design_indices(plant, gen, form) -> dict:
     for f in plant.additive_faults:
         Rf = stable_part(form.fault(plant, f.name)) if stable else form.fault(plant, f.name)
         rel = relative_transfer(plant, sysg, "f", [f.column])
-        faults[f.name] = {"hinf": hinf_norm(Rf) if stable else None, "dc_gain": dc_gain(Rf),
+        # no zero shortcut: the fault's size is decided by its relative transfer, so that ‖R_f‖∞ ≥ its DC gain
+        faults[f.name] = {"hinf": hinf_norm(Rf, zero_test=False) if stable else None, "dc_gain": dc_gain(Rf),
                           "relative_transfer": rel}
     idx["faults"] = faults
     idx["sensitive_to"] = {name: bool(v["relative_transfer"] > defaults["sensitivity_rtol"]) for name, v in faults.items()}
@@ -148,14 +169,6 @@ def design_indices(plant, gen, form) -> dict:
         idx["sensitivity_robustness_ratio"] = {
             name: (v["hinf"] / idx["Rd_hinf"] if idx["Rd_hinf"] > 0 else math.inf) for name, v in faults.items()}
     return idx
-
-
-def dc_gain(sys) -> float | None:
-    try:
-        pt = np.array([1.0 + 0j]) if sys.discrete else np.array([0j])
-        return float(np.linalg.norm(sys.freqresp(pt)[0], 2))
-    except np.linalg.LinAlgError:
-        return None  # pole at DC
 
 
 # ---- threshold and assessment -----------------------------------------------------------------

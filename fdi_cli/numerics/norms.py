@@ -153,14 +153,17 @@ def sigma_over_frequency(sys: SS, omega) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # H-infinity
 # ---------------------------------------------------------------------------------------------
-def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
+def hinf_norm(sys: SS, sweep_points: int = 400, zero_test: bool = True) -> float:
     """H∞ norm sup_ω σ_max(G(jω)) (Ding 2008, Sec. 2.1/7.1), by slycot ab13dd via ``control.linfnorm``.
 
     Raises NumericsError if the transfer matrix is unstable (the condition is named), or if the
     slycot value is below a frequency-sweep lower bound by more than 1e-6 relative. Returns 0.0 for
-    an identically zero system.
+    an identically zero system (Markov parameters at rounding level relative to the realisation's ‖B‖, ‖C‖);
+    ``zero_test=False`` skips that test, for a caller that has decided by a scale-free test that the transfer
+    is not zero: on a stiff realisation a low-frequency transfer can have negligible Markov parameters and a
+    large DC gain, and its norm is never below its own frequency response.
     """
-    if _is_zero_system(sys):
+    if zero_test and _is_zero_system(sys):
         return 0.0
     st = stable_part(sys, "H-infinity norm")
     if st.n == 0:

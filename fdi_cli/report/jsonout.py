@@ -62,6 +62,7 @@ def design_json(d) -> dict:
         "indices": d.result.indices, "checks": d.result.checks,
         "matrices": {k: v for k, v in g.matrices.items() if np.size(v) <= MATRIX_JSON_MAX},
         "warnings": d.result.warnings, "notes": d.result.notes, "smallest_detectable": d.smallest_detectable,
+        "scaling": d.scaling,
     })
 
 

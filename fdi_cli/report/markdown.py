@@ -124,11 +124,10 @@ def render(out, result: dict, figures: dict) -> str:
             ["stable", d["stable"]], ["residuals", ", ".join(d["residuals"])],
             ["‖R_u‖ relative (must be ≈ 0)", idx["known_input_decoupling"]],
             ["‖R_d‖∞", idx.get("Rd_hinf")], ["‖R_d‖₂", idx.get("Rd_h2")],
-            ["H−(R_f), frequency sweep", (idx.get("Rf_hminus") or {}).get("value")],
+            ["H−(R_f) of the fault block, frequency sweep", (idx.get("Rf_hminus") or {}).get("value")],
             ["H−(R_f) / ‖R_d‖∞", idx.get("hminus_hinf_ratio")],
         ])
-        L += _table(["fault", "‖R_f‖∞", "DC gain", "sensitive"],
-                    [[f, v["hinf"], v["dc_gain"], idx["sensitive_to"][f]] for f, v in idx["faults"].items()])
+        L += _gains_section(d)
         L += _sizes_section(d.get("smallest_detectable"))
         small = {k: v for k, v in (d.get("matrices") or {}).items() if _entries(v) <= 36}
         if small:
@@ -263,6 +262,27 @@ def render(out, result: dict, figures: dict) -> str:
     L += ["## Reproduce", "", f"`fdi design {spec.file} --seed {a['seed'] if a else 1}` with "
           + ", ".join(f"{k} {val}" for k, val in v.items()) + ".", ""]
     return "\n".join(L)
+
+
+def _gains_section(d: dict) -> list[str]:
+    """The per-fault gains of a design: in the plant's units (of the residual as exported) and scale-free."""
+    from fdi_cli.design.scaling import describe
+    from fdi_cli.numerics.defaults import defaults
+
+    idx = d["indices"]
+    L = _table(["fault", "‖R_f‖∞", "DC gain", "relative transfer (scale-free)", "sensitive"],
+               [[f, v["hinf"], v["dc_gain"], v.get("relative_transfer"), idx["sensitive_to"][f]]
+                for f, v in idx["faults"].items()])
+    L += ["Gains in the plant's units: r (as exported) per unit of the fault, ‖R_f‖∞ the peak over frequency "
+          "(≥ the DC gain), DC gain at s = 0 (z = 1). Scale-free: the relative transfer ‖R_f(p)‖ / "
+          "‖|R_y(p)| |G_yf(p)|‖, the largest over test points p, the fault's transfer to r relative to its "
+          "uncancelled terms (the plant's own fault transfer G_yf times the generator's |R_y|): independent of "
+          "the units of f and r and of the scaling, ≈ 1 without cancellation, ≤ "
+          f"{defaults['sensitivity_rtol']:g} a numerical cancellation (not sensitive). H−(R_f) of the fault "
+          "block is inf over ω of the smallest of min(n_r, k_f) singular values of [R_f1 … R_fk]; with more faults "
+          "than residuals it is not a bound on a single fault's gain.", ""]
+    line = describe(d.get("scaling"))
+    return L + ([line, ""] if line else [])
 
 
 def _selection_section(sel: dict | None) -> list[str]:

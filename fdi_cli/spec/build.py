@@ -26,6 +26,7 @@ class DesignChoice:
     options: dict
     path: str
     label: str | None = None
+    scaling: str = "fault-gain"  # design.scaling (fdi_cli.design.scaling)
 
 
 @dataclass
@@ -523,7 +524,7 @@ def _build_designs(data, ctx) -> list[DesignChoice]:
         if method is not None and not is_method_name(method):
             raise ctx.error(path + ("method",), unknown_method_message(method))
         out.append(DesignChoice(method, dict(d.get("options") or {}), ".".join(str(p) for p in path),
-                                d.get("name")))
+                                d.get("name"), d.get("scaling") or "fault-gain"))
     return out
 
 

@@ -165,10 +165,21 @@ CONTROLLER = Map({
        "u = C x_c + D (w - y_m); positive: x_c' = A x_c + B y_m + Bw w, u = C x_c + D y_m + Dw w; "
        "w is the reference (the simulation input)", exclusive=[("A", "tf")])
 
+def _scalings() -> list[str]:
+    from fdi_cli.design.scaling import SCALINGS
+
+    return list(SCALINGS)
+
+
 DESIGN_ENTRY = Map({
     "method": F(Str("design method (see `fdi methods`); best applicable if omitted")),
     "name": F(Name("label for this design in comparisons")),
     "options": F(Dict(AnyValue("method option; see `fdi methods`"))),
+    "scaling": F(Str("residual scaling after the design: fault-gain multiplies r by one power of two so that its "
+                     "smallest fault gain (DC gain where nonzero, else the peak gain) is about 1; the exported "
+                     "generator, the gains and the threshold are those of the scaled residual, and FAR, FDR and "
+                     "verdicts are unchanged (exact scaling); none keeps the design's own normalisation "
+                     "(also -o scaling=none)", enum=_scalings()), default="fault-gain"),
 })
 
 def _threshold_methods() -> list[str]:
@@ -186,7 +197,8 @@ THRESHOLD = Map({
     "runs": F(Num("fault-free runs used to set a simulation threshold", integer=True, minimum=10,
                   maximum=MAX_RUNS, limit_note=_RUNS_NOTE)),
     "margin": F(Num("multiply the computed threshold by this factor", **_pos), default=1.0),
-    "floor": F(Num("lower limit of the threshold, in units of J: the threshold is max(computed, floor)", minimum=0.0)),
+    "floor": F(Num("lower limit of the threshold, in units of J of the residual as exported (after "
+                   "design.scaling): the threshold is max(computed, floor)", minimum=0.0)),
 })
 
 def _evaluation_functions() -> list[str]:
