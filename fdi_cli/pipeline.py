@@ -80,7 +80,7 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     check_applies(method, plant)
     result = method.design(plant, opts)
     result.notes[:0] = notes
-    result.generator, scaling = residual_scaling(plant, result.generator, scaling_mode)  # before any threshold
+    result.generator, scaling = residual_scaling(plant, result.generator, scaling_mode, result.checks)  # before thresholds
     gen = result.generator
     form = internal_form(plant, gen.system)
     pdom = plant_in_domain(plant, gen.system)

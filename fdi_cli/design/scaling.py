@@ -109,7 +109,15 @@ def _not_scaled(mode: str, reason: str) -> dict:
             "factors": [1.0], "reference": None, "reason": reason}
 
 
-def residual_scaling(plant, generator, mode: str = SCALING_DEFAULT) -> tuple[object, dict]:
+#: design checks that certify an absolute gain or threshold of the design's own residual: such a design keeps its
+#: normalisation, so that the certificate (``fdi export`` ``certificate``, the report) stays true of the export
+CERTIFIED = {"certified_gamma_dr": "the design certifies the d → r gain γ of its own residual over the uncertainty "
+                                   "(Ding 2008, Ch. 8)",
+             "gamma_ref": "the design certifies its distance γ_ref to the reference residual (Ding 2008, Ch. 8)",
+             "threshold_l2": "the integrated design fixes its own threshold for this residual (Ding 2008, Ch. 12)"}
+
+
+def residual_scaling(plant, generator, mode: str = SCALING_DEFAULT, checks: dict | None = None) -> tuple[object, dict]:
     """Scale a designed residual generator by the rule of :data:`RULE` (``mode`` ``fault-gain``) or not at all.
 
     Parameters
@@ -119,6 +127,8 @@ def residual_scaling(plant, generator, mode: str = SCALING_DEFAULT) -> tuple[obj
     generator : ResidualGenerator
         The design's generator [u; y] → r.
     mode : {"fault-gain", "none"}
+    checks : dict, optional
+        The design's verification numbers: a design with a :data:`CERTIFIED` entry is not scaled.
 
     Returns
     -------
@@ -140,9 +150,9 @@ def residual_scaling(plant, generator, mode: str = SCALING_DEFAULT) -> tuple[obj
     if generator.estimates:
         return generator, _not_scaled(mode, "the residuals estimate the faults in the faults' own units "
                                             "(Ding 2008, Ch. 14)")
-    if generator.method == "integrated":
-        return generator, _not_scaled(mode, "the integrated design fixes its own threshold for this residual "
-                                            "(Ding 2008, Ch. 12)")
+    certified = [why for key, why in CERTIFIED.items() if key in (checks or {})]
+    if certified:
+        return generator, _not_scaled(mode, certified[0])
     if not generator.system.is_stable():
         return generator, _not_scaled(mode, "the generator is unstable: its gains are undefined")
     try:
@@ -175,5 +185,5 @@ def describe(scaling: dict | None) -> str | None:
             "generator_hinf": "largest gain from the measured signals (sensitive to no additive fault)"}[ref["kind"]]
     return (f"Residual scaled by 2^{scaling['exponent']} = {scaling['factor']:.3g} so that its smallest fault gain "
             f"({what}) is {ref['gain_after']:.3g} (before scaling {ref['gain_before']:.3g}); every gain, matrix and "
-            "threshold shown is of the scaled residual (the design matrices listed are the method's own, before "
-            f"scaling). Rule: {scaling['rule']}.")
+            "threshold shown is of the scaled residual (the design matrices and verification numbers listed are the "
+            f"method's own, before scaling). Rule: {scaling['rule']}.")

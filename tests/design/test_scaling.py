@@ -188,3 +188,12 @@ def test_fault_estimators_are_not_scaled():
     spec = _random_spec(7, "fid-pfi", n=3, m=3, kf=2, kd=0, fault_kinds=["sensor"])
     d = design_one(spec, spec.designs[0])
     assert d.scaling["factor"] == 1.0 and "estimate" in d.scaling["reason"]
+
+
+@pytest.mark.parametrize("name,method,key", [("vehicle_lateral", "integrated", "threshold"),
+                                             pytest.param("vehicle_lateral", "refmodel-polytopic", "d → r gain",
+                                                          marks=pytest.mark.slow)])
+def test_designs_that_certify_their_own_gains_are_not_scaled(name, method, key):
+    spec = load_spec(name)
+    d = design_one(spec, spec.designs[0], method, {"L_bound": 200} if method.startswith("refmodel") else None)
+    assert d.scaling["factor"] == 1.0 and key in d.scaling["reason"]
