@@ -106,7 +106,8 @@ def render(out, result: dict, figures: dict) -> str:
     L += _selection_section(result.get("design_selection"))
     if len(result["designs"]) > 1:
         L += ["Designs side by side (indices from each generator composed with the plant; H− by frequency "
-              "sweep). The first design is the one assessed below.", ""]
+              "sweep). The first design is the one assessed below. Each residual carries its own scaling (see each "
+              "design): the ratio H−/‖R_d‖∞ is scale-free, the norms are of the scaled residuals.", ""]
         L += _table(["design", "method", "order", "‖R_d‖∞", "‖R_d‖₂", "H−(R_f)", "H−/‖R_d‖∞"],
                     [[d["label"], d["method"], d["order"], d["indices"].get("Rd_hinf"), d["indices"].get("Rd_h2"),
                       (d["indices"].get("Rf_hminus") or {}).get("value"), d["indices"].get("hminus_hinf_ratio")]
