@@ -322,6 +322,10 @@ def export(spec, method, overrides, fmt, out_file, as_json):
                 click.echo(f"{s.name}: method {res['method']}, {res['domain']}"
                            + (f" ts={res['ts']:g}" if res["ts"] else "") + f", order {len(res['A'])}")
                 click.echo(f"inputs  [{', '.join(res['inputs'])}]\noutputs [{', '.join(res['outputs'])}]")
+                sc = res.get("scaling") or {}
+                if sc.get("reference"):
+                    click.echo(f"r scaled by 2^{sc['exponent']} (design.scaling: {sc['mode']}; -o scaling=none "
+                               "for the design's own normalisation)")
                 g = generator_from_export(res)
                 for k in "ABCD":
                     click.echo(f"{k} =\n{getattr(g, k)}")
