@@ -50,7 +50,11 @@ def _check_invariance(spec, method=None, degree=1, runs=20):
     assert th1["value"] == pytest.approx(k * th0["value"], rel=RTOL)
     assert th1["rounding_level"] == pytest.approx(k * th0["rounding_level"], rel=RTOL)
     assert np.array_equal(s1["J_fault_free_max"] > t1, s0["J_fault_free_max"] > t0)
-    # (a) FAR, FDR, delays, verdicts, isolation: identical
+    # (a) FAR, FDR, delays, verdicts, isolation: identical; a bank's group thresholds scale with r
+    if "isolation" in a1:
+        iso1, iso0 = a1["isolation"].pop("thresholds"), a0["isolation"].pop("thresholds")
+        np.testing.assert_allclose(iso1, k * np.asarray(iso0), rtol=RTOL)
+        np.testing.assert_allclose(s1["isolation_thresholds"], k * np.asarray(s0["isolation_thresholds"]), rtol=RTOL)
     assert a1 == a0
     assert th1.get("at_rounding_level") == th0.get("at_rounding_level")
     # the reference gain is O(1) after scaling
