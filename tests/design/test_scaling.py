@@ -153,7 +153,8 @@ def _random_spec(seed, method, function="rms", threshold=None, **kw):
 
 RANDOM = [(1, "fdf", "rms", None, {}), (2, "uido", "rms", None, {"n": 4, "m": 3, "kd": 1}),
           (3, "fdf", "peak", {"method": "simulation", "far": 0.05}, {"n": 3, "m": 2}),
-          (4, "uido", "average", None, {"n": 5, "m": 3, "kd": 2, "kf": 3})]
+          (4, "uido", "average", None, {"n": 5, "m": 3, "kd": 2, "kf": 3}),
+          (6, "parity", "rms", None, {"n": 3, "m": 2})]  # a discrete generator on a continuous plant
 
 
 @pytest.mark.parametrize("seed,method,function,threshold,kw", RANDOM)
