@@ -154,7 +154,7 @@ def sigma_over_frequency(sys: SS, omega) -> np.ndarray:
 # H-infinity
 # ---------------------------------------------------------------------------------------------
 def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
-    """H∞ norm sup_ω σ_max(G(jω)) (Ding 2008, Sec. 2.1/7.1), by slycot ab13dd via ``control.linfnorm``.
+    """H∞ norm sup_ω σ_max(G(jω)) (Ding 2008, Sec. 2.1/7.1), by slycot ab13dd.
 
     Raises NumericsError if the transfer matrix is unstable (the condition is named), or if the
     slycot value is below a frequency-sweep lower bound by more than 1e-6 relative. Returns 0.0 for
@@ -166,11 +166,12 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
     if st.n == 0:
         return float(np.linalg.norm(st.D, 2)) if st.D.size else 0.0
     st = balance_ss(st)
-    import control
+    from slycot import ab13dd  # directly, as ``control.linfnorm`` calls it: importing control costs seconds
 
+    A, B, C, D = (np.array(x, dtype=float) for x in (st.A, st.B, st.C, st.D))
     try:
-        csys = control.ss(st.A, st.B, st.C, st.D, 0 if st.ts is None else st.ts)
-        gpeak, fpeak = control.linfnorm(csys)
+        gpeak, _ = ab13dd("D" if st.discrete else "C", "I", "S", "D" if np.any(D) else "Z",
+                          st.n, B.shape[1], C.shape[0], A, np.eye(st.n), B, C, D, 1e-10)
     except (ImportError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:  # slycot failure
         raise NumericsError(f"H-infinity norm: slycot ab13dd failed ({exc})") from exc
     gpeak = float(gpeak)

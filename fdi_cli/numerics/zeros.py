@@ -213,7 +213,7 @@ def invariant_zeros(A, B, C, D, rtol: float | None = None) -> np.ndarray:
 
 
 def minimal_realisation(A, B, C, D, tol: float | None = None):
-    """A minimal realisation (slycot tb01pd via ``control.minreal``) of the scaled system, mapped back.
+    """A minimal realisation (slycot tb01pd, as ``control.minreal`` calls it) of the scaled system, mapped back.
 
     Returns (A, B, C, D) in the *scaled* coordinates re-expanded by α (state basis changed).
     """
@@ -222,15 +222,19 @@ def minimal_realisation(A, B, C, D, tol: float | None = None):
     if n == 0:
         return A, B, C, D
     sr = scale_realisation(A, B, C, D)
-    import control
+    from slycot import tb01pd  # directly: importing python-control costs seconds
 
     Bn = np.linalg.norm(sr.B) or 1.0
     Cn = np.linalg.norm(sr.C) or 1.0
     if not np.any(sr.B) or not np.any(sr.C):
         return np.zeros((0, 0)), np.zeros((0, B.shape[1])), np.zeros((C.shape[0], 0)), D
-    sysc = control.ss(sr.A, sr.B / Bn, sr.C / Cn, sr.D)
-    mr = control.minreal(sysc, tol=1e-9 if tol is None else tol, verbose=False)
-    Am, Bm, Cm = np.asarray(mr.A), np.asarray(mr.B), np.asarray(mr.C)
+    m, p = sr.B.shape[1], sr.C.shape[0]
+    Bw = np.zeros((n, max(m, p)))
+    Bw[:, :m] = sr.B / Bn
+    Cw = np.zeros((max(m, p), n))
+    Cw[:p, :] = sr.C / Cn
+    Ar, Br, Cr, nr = tb01pd(n, m, p, np.array(sr.A, dtype=float), Bw, Cw, tol=1e-9 if tol is None else tol)
+    Am, Bm, Cm = Ar[:nr, :nr], Br[:nr, :m], Cr[:p, :nr]
     # map back: A = α Â, B = α B̂ (state basis: anything), C with output unscaling
     return Am * sr.alpha, Bm * Bn * sr.alpha, (Cm * Cn) / sr.out[:, None], D
 
