@@ -236,12 +236,12 @@ def design(spec, method: str | None = None, options: dict | None = None, runs: i
     ('fdf', 4)
     """
     from fdi_cli.pipeline import run_design
-    from fdi_cli.report.jsonout import result_json
+    from fdi_cli.report.jsonout import finite_json, result_json
 
     s = load_spec(spec)
     out = run_design(s, method=method, options=options, runs=runs, seed=seed, simulate=simulate,
                      include_expensive=all_methods)
-    return DesignResult(out, result_json(out))
+    return DesignResult(out, finite_json(result_json(out)))
 
 
 def check(spec) -> dict:
@@ -254,13 +254,13 @@ def check(spec) -> dict:
     True
     """
     from fdi_cli.pipeline import run_check
-    from fdi_cli.report.jsonout import jsonable
+    from fdi_cli.report.jsonout import finite_json, jsonable
 
     s = load_spec(spec)
     res = run_check(s)
     if res is None:
         raise UsageError("structural analysis is not available in this build")
-    return jsonable({"spec": s.name, **res})
+    return finite_json(jsonable({"spec": s.name, **res}))
 
 
 def export(spec, method: str | None = None, options: dict | None = None) -> dict:
@@ -275,17 +275,17 @@ def export(spec, method: str | None = None, options: dict | None = None) -> dict
     """
     from fdi_cli.design.robust.refmodel import certificate
     from fdi_cli.pipeline import design_one
-    from fdi_cli.report.jsonout import jsonable
+    from fdi_cli.report.jsonout import finite_json, jsonable
 
     s = load_spec(spec)
     d = design_one(s, s.designs[0], method, options)
     g = d.result.generator
     sysg = g.system
-    return jsonable({"spec": s.name, "method": g.method, "domain": g.domain, "ts": sysg.ts,
+    return finite_json(jsonable({"spec": s.name, "method": g.method, "domain": g.domain, "ts": sysg.ts,
                      "inputs": list(s.plant.inputs) + list(s.plant.outputs), "outputs": list(g.residuals),
                      "A": sysg.A, "B": sysg.B, "C": sysg.C, "D": sysg.D,
                      "matrices": {k: v for k, v in g.matrices.items()},
-                     "certificate": certificate(d.result.checks, s.plant)})
+                     "certificate": certificate(d.result.checks, s.plant)}))
 
 
 def check_mat_path(path: Path) -> Path:

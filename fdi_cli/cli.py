@@ -168,7 +168,9 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods):
             progress(f"report → {folder}")
         result = write_report(out, folder)
         if as_json:
-            click.echo(json.dumps(result, indent=2))
+            from fdi_cli.report.jsonout import finite_json
+
+            click.echo(json.dumps(finite_json(result), indent=2))
         else:
             _print_summary(result)
             click.echo(f"report: {folder / 'report.html'}")
@@ -178,10 +180,13 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods):
 
 
 def _progress(as_json: bool):
-    """Stage messages on stderr when it is a terminal (long Monte Carlo runs), else None."""
+    """Stage messages and progress bars (:mod:`fdi_cli.progress`) on stderr when it is a terminal, else None."""
     if as_json or not sys.stderr.isatty():
         return None
-    return lambda msg: click.echo(f"fdi: {msg} ...", err=True)
+    from fdi_cli import progress
+
+    progress.enable()
+    return lambda msg: progress.message(f"fdi: {msg} ...")
 
 
 def _print_summary(result: dict) -> None:
@@ -225,7 +230,7 @@ def check(spec, as_json):
 
     def go():
         from fdi_cli.pipeline import run_check
-        from fdi_cli.report.jsonout import jsonable
+        from fdi_cli.report.jsonout import finite_json, jsonable
         from fdi_cli.spec import load_spec
 
         s = load_spec(spec)
@@ -234,7 +239,7 @@ def check(spec, as_json):
             raise FdiError("structural analysis is not available in this build")
         res = jsonable({"spec": s.name, **res})
         if as_json:
-            click.echo(json.dumps(res, indent=2))
+            click.echo(json.dumps(finite_json(res), indent=2))
         else:
             from fdi_cli.analysis import format_check_table
 
@@ -409,7 +414,7 @@ def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, s
 
     def go():
         from fdi_cli.monitor import check_out_file, run_monitor
-        from fdi_cli.report.jsonout import jsonable
+        from fdi_cli.report.jsonout import finite_json, jsonable
         from fdi_cli.spec import load_spec
 
         s = load_spec(spec)
@@ -417,7 +422,7 @@ def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, s
                              Path(data))
         summary = run_monitor(s, data, out, offsets=offsets, threshold=threshold, method=method,
                               options=_parse_overrides(overrides), runs=runs, seed=seed)
-        summary = jsonable({"spec": s.name, "data": str(data), "output": str(out), **summary})
+        summary = finite_json(jsonable({"spec": s.name, "data": str(data), "output": str(out), **summary}))
         if as_json:
             click.echo(json.dumps(summary, indent=2))
         else:
@@ -521,12 +526,18 @@ def batch(paths, jobs, junit, out_dir, runs, timeout, as_json):
     """Run `design` on many specs; summary table; exit code from the specs' requirements."""
 
     def go():
+        from fdi_cli import progress
         from fdi_cli.batch import collect_specs, run_batch, summary_table, write_junit
 
         files = collect_specs(paths)
-        rows = run_batch(files, jobs=jobs, out_root=Path(out_dir), runs=runs, timeout=timeout,
-                         progress=None if as_json or not sys.stderr.isatty() else
-                         (lambda r: click.echo(f"  {r['spec']}: exit {r['exit_code']}", err=True)))
+        say = _progress(as_json)
+        with progress.bar("batch: specs done", total=len(files)) as done:
+            def row_done(r):
+                say(f"{r['spec']}: exit {r['exit_code']}")
+                done.advance(note=r["spec"])
+
+            rows = run_batch(files, jobs=jobs, out_root=Path(out_dir), runs=runs, timeout=timeout,
+                             progress=row_done if say else None)
         if junit:
             write_junit(rows, Path(junit))
         if as_json:

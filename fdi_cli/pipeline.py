@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fdi_cli import progress
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 
@@ -286,7 +287,7 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
                "J_fault_free_max": J0.max(axis=1), "threshold": series}
     bank = bool(outcome.result.generator.groups)
     sc_runs = {}  # kept for the isolation assessment of a bank (not simulated twice)
-    for sc in sim.get("scenarios") or []:
+    for sc in progress.track(sim.get("scenarios") or [], f"Monte Carlo ({n_runs} runs): fault scenarios", lambda sc: sc["name"]):
         runs_sc = (nonlinear_scenario_runs if nonlinear else scenario_runs)(setup, sc, base, asm, exo)
         if bank:
             sc_runs[sc["name"]] = runs_sc
@@ -500,7 +501,7 @@ def select_method(spec, seed=None, include_expensive: bool = False, say=None) ->
     say = say or (lambda msg: None)
     runs = min(SELECTION_RUNS, int(spec.simulation["runs"]))
     rows = []
-    for m in candidate_methods(spec.plant, include_expensive):
+    for m in progress.track(candidate_methods(spec.plant, include_expensive), "design selection: candidates", lambda m: m.name):
         say(f"design selection: {m.name} ({runs} runs)")
         row = {"method": m.name, "section": m.section, "cost": m.cost}
         try:

@@ -37,7 +37,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("model", ("fdi_cli.model",)),  # plant, uncertainty, internal form, option validation
     ("schema", ("fdi_cli.spec.schema", "fdi_cli.spec.yamlio", "fdi_cli.spec.limits")),
     ("numerics", ("fdi_cli.numerics",)),
-    ("base", ("fdi_cli.errors", "fdi_cli.atomic", "fdi_cli")),
+    # progress bars and number formatting: used by every layer, import nothing of fdi
+    ("base", ("fdi_cli.errors", "fdi_cli.atomic", "fdi_cli.progress", "fdi_cli.numfmt", "fdi_cli")),
 ]
 
 

@@ -141,7 +141,7 @@ def _jsonable(x):
         return int(x)
     if isinstance(x, (np.floating, float)):
         v = float(x)
-        return v if np.isfinite(v) else (None if np.isnan(v) else ("inf" if v > 0 else "-inf"))
+        return None if np.isnan(v) else v  # ±inf: null in the JSON text (report.jsonout.finite_json)
     if isinstance(x, complex):
         return [x.real, x.imag]
     return x

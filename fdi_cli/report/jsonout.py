@@ -7,6 +7,7 @@ import math
 
 
 def jsonable(x):
+    """numpy → plain Python (NaN → None; ±∞ stay floats for the report: :func:`finite_json` writes them)."""
     import numpy as np
 
     if isinstance(x, dict):
@@ -22,12 +23,32 @@ def jsonable(x):
     if isinstance(x, complex):
         return [x.real, x.imag]
     if isinstance(x, float):
-        if math.isnan(x):
-            return None
-        if math.isinf(x):
-            return "inf" if x > 0 else "-inf"
-        return x
+        return None if math.isnan(x) else x  # ±inf stays a float until finite_json
     return x
+
+
+def finite_json(x):
+    """The JSON text's form of a :func:`jsonable` object: every ±∞ becomes ``null`` and, in a top-level object,
+    ``infinite`` (``negative_infinite``) lists the JSON Pointers (RFC 6901) of those values, e.g.
+    ``"/design/indices/Rd_h2"``; a field never mixes numbers and strings. Other values are unchanged."""
+    found = {1: [], -1: []}
+
+    def walk(v, path):
+        if isinstance(v, dict):
+            return {k: walk(w, f"{path}/{str(k).replace('~', '~0').replace('/', '~1')}") for k, w in v.items()}
+        if isinstance(v, list):
+            return [walk(w, f"{path}/{i}") for i, w in enumerate(v)]
+        if isinstance(v, float) and math.isinf(v):
+            found[1 if v > 0 else -1].append(path)
+            return None
+        return v
+
+    out = walk(x, "")
+    if isinstance(out, dict):
+        for key, sign in (("infinite", 1), ("negative_infinite", -1)):
+            if found[sign]:
+                out[key] = found[sign]
+    return out
 
 
 def versions() -> dict:

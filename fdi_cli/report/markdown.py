@@ -4,13 +4,9 @@ from __future__ import annotations
 
 
 def _fmt(x, digits=4) -> str:
-    if x is None:
-        return "–"
-    if isinstance(x, bool):
-        return "yes" if x else "no"
-    if isinstance(x, float | int):
-        return f"{x:.{digits}g}"
-    return str(x)
+    from fdi_cli.numfmt import sig
+
+    return sig(x, digits)
 
 
 def _entries(v) -> int:

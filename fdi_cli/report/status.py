@@ -25,7 +25,9 @@ def requirement_status(result: dict) -> str:
 
 
 def _short(x) -> str:
-    return f"{x:.4g}" if isinstance(x, float) else str(x)
+    from fdi_cli.numfmt import sig
+
+    return sig(x)
 
 
 def assessment_warnings(threshold: dict, assessment: dict) -> list[str]:

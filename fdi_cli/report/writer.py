@@ -26,7 +26,7 @@ def write_report(out, folder: Path) -> dict:
 
     Raises :class:`~fdi_cli.errors.UsageError` (exit 2) when ``folder`` holds files fdi did not write.
     """
-    from fdi_cli.report.jsonout import result_json
+    from fdi_cli.report.jsonout import finite_json, result_json
 
     folder = check_out_folder(folder)
     tmp = temporary_folder(folder)
@@ -40,7 +40,7 @@ def write_report(out, folder: Path) -> dict:
             paths["html"] = str(folder / "report.html")
         paths["json"] = str(folder / "result.json")
         result = result_json(out, paths)
-        (tmp / "result.json").write_text(json.dumps(result, indent=2, allow_nan=False))
+        (tmp / "result.json").write_text(json.dumps(finite_json(result), indent=2, allow_nan=False))
         md = markdown.render(out, result, figures)
         if "md" in formats:
             (tmp / "report.md").write_text(md)
