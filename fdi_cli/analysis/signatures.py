@@ -27,6 +27,7 @@ import numpy as np
 
 from fdi_cli.analysis.channels import ScaledPlant, colnorm, limit_left_null
 from fdi_cli.errors import NumericsError
+from fdi_cli.numfmt import sig
 from fdi_cli.numerics.linalg import left_null_space, rank_info
 from fdi_cli.numerics.zeros import random_points
 
@@ -145,7 +146,8 @@ class DecouplingEngine:
         nsub = masks.shape[0]
         q = pd.q
         if q == 0:
-            return (np.zeros(nsub, int), np.zeros((nsub, self.k)), np.zeros(nsub), np.zeros(nsub))
+            # no residual space: nothing kept (inf, as below without decoupled columns), nothing dropped
+            return (np.zeros(nsub, int), np.zeros((nsub, self.k)), np.full(nsub, np.inf), np.zeros(nsub))
         colmask = masks[:, self.dec_owner] if self.R else np.zeros((nsub, 0), bool)
         if self.R:
             Zs = pd.Z[None, :, :] * colmask[:, None, :]
@@ -318,13 +320,13 @@ def fault_signatures(sp: ScaledPlant, frequencies=None, points: int = 5, seed: i
         "sensitivity": {"nonzero_min": float(nz.min()) if nz.size else None,
                         "zero_max": float(zz.max()) if zz.size else None},
     }
-    gap_ok = True
-    if margins["sensitivity"]["nonzero_min"] is not None and margins["sensitivity"]["nonzero_min"] < 1e3 * eng.tol:
-        gap_ok = False
-    if margins["subset_rank"]["kept_min"] is not None and margins["subset_rank"]["kept_min"] < 1e3 * eng.tol:
-        gap_ok = False
-    if not gap_ok:
-        notes.append("small decision margin (a deciding value within 3 decades of the tolerance): verdicts near the rank threshold")
+    close = [f"{what} {sig(v)}" for what, v in (
+        ("the smallest nonzero fault sensitivity of a decoupled residual", margins["sensitivity"]["nonzero_min"]),
+        ("the smallest singular value kept by a subset rank test", margins["subset_rank"]["kept_min"]))
+        if v is not None and v < 1e3 * eng.tol]
+    if close:
+        notes.append(f"small decision margin: {' and '.join(close)} within 3 decades of the tolerance {sig(eng.tol)}: "
+                     "the achievable signatures are near the rank threshold")
     free = sigstr(bits[0]) if exists[0] else None
     return SignatureResult(names, sorted(weak), sorted(strong), {lab: sorted(v) for lab, v in by_freq.items()},
                            subsets, margins, eng.rank_d, eng.q, int(masks.shape[0]), truncated, notes, free)

@@ -1,7 +1,7 @@
 """Self-contained HTML from the Markdown report: images embedded as base64 data URIs.
 
 A deliberately small Markdown subset is rendered (headings, paragraphs, pipe tables, bullet
-lists, images, inline code) — exactly what :mod:`fdi_cli.report.markdown` emits.
+lists, images, inline code, links to the report's own sections, the summary box of '> ' lines) — exactly what :mod:`fdi_cli.report.markdown` emits.
 """
 
 from __future__ import annotations
@@ -11,16 +11,20 @@ import html
 import re
 from pathlib import Path
 
+from fdi_cli.report.markdown import anchor
+
 _CSS = """body{font-family:system-ui,sans-serif;max-width:980px;margin:2em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em}th,td{border:1px solid #bbb;padding:.25em .6em;
 text-align:left}th{background:#eee}code{background:#f3f3f3;padding:0 .2em}img{max-width:100%}
-.fail{color:#b00;font-weight:bold}.ok{color:#070;font-weight:bold}"""
+.fail{color:#b00;font-weight:bold}.ok{color:#070;font-weight:bold}
+.summary{border:1px solid #888;background:#f6f8fa;padding:.2em 1em;margin:1em 0}"""
 
 
 def _inline(text: str) -> str:
     text = html.escape(text)
     text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
     text = re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", text)
+    text = re.sub(r"\[([^\]]+)\]\((#[^)\s]*)\)", r"<a href='\2'>\1</a>", text)  # links within the report
     return text
 
 
@@ -33,7 +37,15 @@ def render_html(md: str, folder: Path, title: str) -> str:
         line = lines[i]
         if line.startswith("#"):
             level = len(line) - len(line.lstrip("#"))
-            out.append(f"<h{level}>{_inline(line[level:].strip())}</h{level}>")
+            title = line[level:].strip()
+            out.append(f"<h{level} id='{html.escape(anchor(title))}'>{_inline(title)}</h{level}>")
+        elif line.startswith("> "):
+            out.append("<div class='summary'>")
+            while i < len(lines) and lines[i].startswith("> "):
+                out.append(f"<p>{_inline(lines[i][2:])}</p>")
+                i += 1
+            out.append("</div>")
+            continue
         elif line.startswith("!["):
             m = re.match(r"!\[(.*?)\]\((.*?)\)", line)
             data = base64.b64encode((folder / m.group(2)).read_bytes()).decode()

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import re
+
+from fdi_cli.report.checknames import describe_check
+
 
 def _fmt(x, digits=4) -> str:
     from fdi_cli.numfmt import sig
@@ -13,10 +17,14 @@ def _entries(v) -> int:
     return sum(_entries(x) for x in v) if isinstance(v, list) else 1
 
 
-def _matrix(v) -> str:
-    """A small matrix (nested lists) inline, rows separated by ';'."""
-    rows = v if v and isinstance(v[0], list) else [v]
-    return "[" + "; ".join(", ".join(_fmt(x) for x in r) for r in rows) + "]"
+def _matrix_table(name: str, v) -> list[str]:
+    """A small matrix (nested lists; a flat list is one row) as a table: row and column numbers, one entry a cell."""
+    rows = v if isinstance(v, list) and v and isinstance(v[0], list) else [v if isinstance(v, list) else [v]]
+    width = max((len(r) for r in rows), default=0)
+    if width == 0:
+        return [f"{name}: empty ({len(rows)} × 0)", ""]
+    return _table([f"{name} ({len(rows)} × {width})"] + [str(j + 1) for j in range(width)],
+                  [[str(i + 1)] + list(r) for i, r in enumerate(rows)])
 
 
 def _table(header: list[str], rows: list[list]) -> list[str]:
@@ -27,9 +35,9 @@ def _table(header: list[str], rows: list[list]) -> list[str]:
 
 def _verdict_section(result: dict) -> list[str]:
     """The report's opening: the requirement status in words and the detection verdict per fault scenario."""
-    from fdi_cli.report.status import assessment_warnings, requirement_status
+    from fdi_cli.report.status import assessment_warnings
 
-    L = [f"**Requirements: {requirement_status(result)}.**", ""]
+    L = []  # the requirement status opens the summary box (_summary_box)
     a = result.get("assessment")
     if not a:
         return L + ["No simulation section: no detection verdicts.", ""]
@@ -58,6 +66,8 @@ def _verdict_section(result: dict) -> list[str]:
 def render(out, result: dict, figures: dict) -> str:
     spec, plant = out.spec, out.spec.plant
     L = [f"# fdi report: {spec.name}", ""]
+    L += _summary_box(result)
+    contents_at = len(L)
     L += _verdict_section(result)
     if spec.description:
         L += [spec.description.strip(), ""]
@@ -71,7 +81,7 @@ def render(out, result: dict, figures: dict) -> str:
         ["disturbances", ", ".join(f"{g.name} ({g.bound_kind} ≤ {g.bound:g})" if g.bound else g.name
                                    for g in plant.disturbances) or "–"],
         ["faults", ", ".join(f"{f.name} ({f.kind})" for f in plant.faults)],
-        ["noise", ("process " if plant.Qw is not None else "") + ("measurement" if plant.Rv is not None else "")
+        ["noise", ", ".join(n for n, cov in (("process", plant.Qw), ("measurement", plant.Rv)) if cov is not None)
          or "–"],
         ["controller", "closed loop (Sec. 3.6)" if spec.controller is not None else "open loop"],
     ])
@@ -128,10 +138,12 @@ def render(out, result: dict, figures: dict) -> str:
         L += _sizes_section(d.get("smallest_detectable"))
         small = {k: v for k, v in (d.get("matrices") or {}).items() if _entries(v) <= 36}
         if small:
-            L += ["Design matrices: " + "; ".join(f"{k} = {_matrix(v)}" for k, v in small.items()), ""]
-        checks = [[k, v] for k, v in d["checks"].items() if not isinstance(v, dict | list)]
+            L += ["Design matrices:", ""]
+            for k, v in small.items():
+                L += _matrix_table(k, v)
+        checks = [[k, v, describe_check(k)] for k, v in d["checks"].items() if not isinstance(v, dict | list)]
         if checks:
-            L += ["Verification and existence numbers:", ""] + _table(["check", "value"], checks)
+            L += ["Verification and existence numbers:", ""] + _table(["check", "value", "what it is"], checks)
         margins = [[k, len(v), min(v.values())] for k, v in d["checks"].items()
                    if k.endswith("margins") and isinstance(v, dict) and v
                    and all(isinstance(x, float | int) for x in v.values())]
@@ -258,7 +270,40 @@ def render(out, result: dict, figures: dict) -> str:
     v = result["versions"]
     L += ["## Reproduce", "", f"`fdi design {spec.file} --seed {a['seed'] if a else 1}` with "
           + ", ".join(f"{k} {val}" for k, val in v.items()) + ".", ""]
-    return "\n".join(L)
+    return "\n".join(L[:contents_at] + _contents(L) + L[contents_at:])
+
+
+def anchor(title: str) -> str:
+    """The link target of a heading, as GitHub and report.html make it: lower case, punctuation dropped, spaces → -."""
+    return re.sub(r"[^\w\- ]", "", title.strip().lower()).replace(" ", "-")
+
+
+def _contents(lines: list[str]) -> list[str]:
+    """The table of contents: a link to every section (## heading) of the report."""
+    titles = [line[3:].strip() for line in lines if line.startswith("## ")]
+    return ["**Contents**", ""] + [f"- [{t}](#{anchor(t)})" for t in titles] + [""] if titles else []
+
+
+def _summary_box(result: dict) -> list[str]:
+    """The box that opens the report: requirement status, design, threshold, FAR and the scenarios detected."""
+    from fdi_cli.report.status import requirement_status
+
+    d, th, a = result["design"], result.get("threshold"), result.get("assessment")
+    box = [f"**Requirements: {requirement_status(result)}.**",
+           f"Design `{d['method']}`: order {d['order']}, {d['domain']}, {'stable' if d['stable'] else 'UNSTABLE'}"
+           + (f"; threshold ({th['method']}, {th['function']} over {_fmt(th['window'])} s) J_th = {_fmt(th['value'])}"
+              if th else "") + "."]
+    if a:
+        fu = a.get("far_uncertain")
+        detected = [n for n, v in a["verdict"].items() if v["verdict"] == "detected"]
+        box.append(f"Assessment: {a['runs']} runs, FAR {_fmt(a['far'])}"
+                   + (f" ({_fmt(fu['far'])} on {fu['plants']} sampled plants)" if fu else "")
+                   + f"; {len(detected)} of {len(a['verdict'])} fault scenarios detected"
+                   + (f" ({', '.join(detected)})" if detected else "") + ".")
+    if result["warnings"]:
+        box.append(f"{len(result['warnings'])} warning{'s' if len(result['warnings']) > 1 else ''}: "
+                   "see [Warnings](#warnings).")
+    return [f"> {line}  " for line in box[:-1]] + [f"> {box[-1]}", ""]  # two spaces: a line break in Markdown
 
 
 def _selection_section(sel: dict | None) -> list[str]:

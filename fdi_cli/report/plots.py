@@ -35,17 +35,23 @@ def sigma_lines(ax, omega, sv, color, label: str, lw: float = 1.2, ls: str = "-"
         ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=color, lw=0.8, ls=":", label=f"σ_min {label}")
 
 
-def _frequency_axes(ax, ylabel: str, title: str, ncol: int) -> None:
+def _frequency_axes(ax, ylabel: str, title: str) -> None:
     ax.set_xlabel("frequency ω [rad/s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=ncol)
+    outside_legend(ax)
+
+
+def outside_legend(ax) -> None:
+    """The legend to the right of the axes, where it cannot cover the data (more columns for many entries)."""
+    entries = len(ax.get_legend_handles_labels()[0])
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, ncol=1 + entries // 16)
 
 
 def evaluation_plot(path: Path, t, scen: dict, threshold: float, function: str, fault_free_J, title: str):
     plt = agg_pyplot()
-    fig, ax = plt.subplots(figsize=(8, 3.6), dpi=100)
+    fig, ax = plt.subplots(figsize=(9.5, 3.6), dpi=100)
     lo, mid, hi = scen["J_band"]
     ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.25, label="faulty runs, 5–95 %")
     ax.plot(t, mid, color="tab:blue", lw=1.2, label="faulty runs, median")
@@ -64,7 +70,7 @@ def evaluation_plot(path: Path, t, scen: dict, threshold: float, function: str, 
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"J ({function}) [residual units]")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7, loc="upper left")
+    outside_legend(ax)
     ax.grid(alpha=0.3)
     save_figure(fig, path)
 
@@ -81,12 +87,12 @@ def frequency_plot(path: Path, form, plant, title: str):
     if not systems:
         return False
     omega = frequency_grid([s for _, s in systems])
-    fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
+    fig, ax = plt.subplots(figsize=(9.5, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (name, sys) in enumerate(systems):
         sigma_lines(ax, omega, sigma_over_frequency(sys, omega), colors[i % len(colors)], name,
                     lw=1.5 if name == "R_d" else 1.1, ls="-." if name == "R_d" else "-")
-    _frequency_axes(ax, "singular value [residual units / input unit]", title, 2)
+    _frequency_axes(ax, "singular value [residual units / input unit]", title)
     ymax = ax.get_ylim()[1]
     ax.set_ylim(max(ymax * 1e-12, ax.get_ylim()[0]), ymax)
     save_figure(fig, path)
@@ -124,7 +130,7 @@ def comparison_plot(path: Path, designs: list, plant, title: str):
     from fdi_cli.numerics.norms import frequency_grid, sigma_over_frequency
 
     plt = agg_pyplot()
-    fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
+    fig, ax = plt.subplots(figsize=(9.5, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     omega = frequency_grid([d.form.block("f") for d in designs])
     for i, d in enumerate(designs):
@@ -132,7 +138,7 @@ def comparison_plot(path: Path, designs: list, plant, title: str):
         scale = rd if rd and rd > 0 else 1.0
         sv = sigma_over_frequency(d.form.block("f"), omega) / scale
         sigma_lines(ax, omega, sv, colors[i % len(colors)], d.label, lw=1.3)
-    _frequency_axes(ax, "σ(R_f(jω)) / ‖R_d‖∞ [-]", title, 2)
+    _frequency_axes(ax, "σ(R_f(jω)) / ‖R_d‖∞ [-]", title)
     save_figure(fig, path)
 
 
@@ -171,12 +177,12 @@ def fault_transfer_plot(path: Path, plant, title: str):
     if not systems:
         return False
     omega = frequency_grid([s for _, s in systems])
-    fig, ax = plt.subplots(figsize=(8, 3.8), dpi=100)
+    fig, ax = plt.subplots(figsize=(9.5, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (name, sys) in enumerate(systems):
         with np.errstate(all="ignore"):
             sv = sigma_over_frequency(sys, omega)
         sigma_lines(ax, omega, sv, colors[i % len(colors)], name, ls="-." if name == "G_yd" else "-")
-    _frequency_axes(ax, "singular value [output unit / input unit]", title, 3)
+    _frequency_axes(ax, "singular value [output unit / input unit]", title)
     save_figure(fig, path)
     return True

@@ -96,7 +96,13 @@ def far_threshold_tables(samples=None, thresholds=None, fars=(0.1, 0.05, 0.02, 0
 def plot_far_curve(path, thresholds, far, chosen=None, target=None) -> str:
     plt = agg_pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.2))
-    ax.semilogy(thresholds, np.maximum(far, 1e-6), lw=1.2, label="FAR(J_th)")
+    th, far = np.asarray(thresholds, float), np.asarray(far, float)
+    seen = far > 0  # FAR = 0 has no place on a log axis: shaded, not drawn as a floor
+    ax.semilogy(th[seen], far[seen], lw=1.2, label="FAR(J_th)")
+    if not seen.all():
+        ax.axvspan(th[~seen].min(), th.max(), color="0.88", label="FAR = 0 (no fault-free run above J_th)")
+    if not seen.any():
+        ax.set_ylim(1e-3, 1.0)
     if chosen is not None:
         ax.axvline(chosen, color="r", ls="--", label="chosen threshold")
     if target is not None:

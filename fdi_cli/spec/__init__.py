@@ -23,9 +23,17 @@ def resolve_spec_path(arg: str) -> Path:
         return p
     bundled = BENCHMARK_DIR / f"{arg}.yaml"
     if bundled.exists():
-        return bundled
+        return _shown(bundled.resolve())  # the real file, not the package's link to it
     raise SpecError("", f"no such file, and not a bundled benchmark (benchmarks: {', '.join(benchmark_names())})",
                     file=arg)
+
+
+def _shown(path: Path) -> Path:
+    """``path`` relative to the working folder when it is inside it (as a user would type it), else absolute."""
+    try:
+        return path.relative_to(Path.cwd())
+    except ValueError:
+        return path
 
 
 def load_spec(arg: str | Path) -> Spec:

@@ -159,8 +159,9 @@ def test_benchmark_verdicts_match_an_independent_recomputation(name, tmp_path):
             assert g["p_value"] == pytest.approx(w["p_value"], rel=1e-6, abs=1e-300), (name, sc)
     # the report opens with the verdict table
     md = (tmp_path / name / "report.md").read_text().splitlines()
-    assert md[2].startswith("**Requirements: ")
-    header = [c.strip() for c in md[4].strip("|").split("|")]
+    assert md[2].startswith("> **Requirements: ")  # the summary box
+    first_table = next(line for line in md if line.startswith("|"))
+    header = [c.strip() for c in first_table.strip("|").split("|")]
     assert header[:5] == ["scenario", "fault", "verdict", "FDR", "FAR"] and "median delay [s]" in header
 
 
