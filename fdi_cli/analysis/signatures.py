@@ -27,9 +27,9 @@ import numpy as np
 
 from fdi_cli.analysis.channels import ScaledPlant, colnorm, limit_left_null
 from fdi_cli.errors import NumericsError
-from fdi_cli.numfmt import sig
 from fdi_cli.numerics.linalg import left_null_space, rank_info
 from fdi_cli.numerics.zeros import random_points
+from fdi_cli.numfmt import sig
 
 #: maximum number of faults for full subset enumeration (2^k subsets)
 MAX_ENUM_FAULTS = 16

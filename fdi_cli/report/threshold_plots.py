@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fdi_cli.report.plots import agg_pyplot, save_figure
+from fdi_cli.report.plots import agg_pyplot, outside_legend, save_figure
 
 
 def plot_evaluation(path, t, J, threshold=None, adaptive=None, onset=None, unit="s", j_label="J",
@@ -95,7 +95,7 @@ def far_threshold_tables(samples=None, thresholds=None, fars=(0.1, 0.05, 0.02, 0
 
 def plot_far_curve(path, thresholds, far, chosen=None, target=None) -> str:
     plt = agg_pyplot()
-    fig, ax = plt.subplots(figsize=(6, 3.2))
+    fig, ax = plt.subplots(figsize=(8, 3.2))
     th, far = np.asarray(thresholds, float), np.asarray(far, float)
     seen = far > 0  # FAR = 0 has no place on a log axis: shaded, not drawn as a floor
     ax.semilogy(th[seen], far[seen], lw=1.2, label="FAR(J_th)")
@@ -109,7 +109,7 @@ def plot_far_curve(path, thresholds, far, chosen=None, target=None) -> str:
         ax.axhline(target, color="g", ls=":", label="target FAR")
     ax.set_xlabel("threshold J_th [residual units]")
     ax.set_ylabel("false alarm rate [-]")
-    ax.legend(fontsize=8)
+    outside_legend(ax)
     return save_figure(fig, path, dpi=110)
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fdi_cli.report.plots import agg_pyplot, save_figure
+from fdi_cli.report.plots import agg_pyplot, outside_legend, save_figure
 
 
 def uncertain_residual_runs(plant, unc, gen_system, u, d, f, ts: float, count: int = 50, seed: int = 0) -> dict:
@@ -50,7 +50,7 @@ def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, 
     min–max band (grey), nominal (blue), threshold (red), onset (dotted)."""
     plt = agg_pyplot()
     norms = np.linalg.norm(np.asarray(runs), axis=2)
-    fig, ax = plt.subplots(figsize=(7, 3.2))
+    fig, ax = plt.subplots(figsize=(9, 3.2))
     ax.fill_between(t, norms.min(axis=0), norms.max(axis=0), color="0.75",
                     label=f"{quantity} over {count_label or norms.shape[0]} sampled plants (min–max)")
     if nominal is not None:
@@ -61,7 +61,7 @@ def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, 
         ax.axvline(onset, color="k", ls=":", lw=1, label="fault onset")
     ax.set_xlabel(f"time [{unit}]")
     ax.set_ylabel(f"{quantity} [{r_unit}]")
-    ax.legend(loc="upper left", fontsize=8)
+    outside_legend(ax)
     if title:
         ax.set_title(title)
     return save_figure(fig, path, dpi=110)

@@ -52,6 +52,6 @@ def test_design_matrices_and_uncertainty_table_in_report(tmp_path):
     L = np.array(d["matrices"]["L"])
     assert np.allclose(p.A - L @ p.C, A_gen, rtol=1e-9, atol=1e-9 * np.abs(A_gen).max())
     md = (tmp_path / "r" / "report.md").read_text()
-    assert "Design matrices: L = [" in md
+    assert "Design matrices:" in md and "| L (3 × 3) | 1 | 2 | 3 |" in md  # a table, one entry a cell
     row = next(r for r in md.splitlines() if r.startswith("| design |"))
     assert float(row.split("|")[2]) == float(f"{d['indices']['Rd_hinf']:.4g}")
