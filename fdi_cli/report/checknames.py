@@ -4,7 +4,8 @@ from __future__ import annotations
 
 #: check name → what it measures (Ding 2008 section where the condition comes from)
 CHECK_DESCRIPTIONS = {
-    "gain": "how the observer gain L was computed (riccati: Kalman/Riccati gain; place: pole placement)",
+    "gain": "how the observer gain L was obtained (riccati: Kalman/Riccati gain; place: pole placement; "
+            "given: the spec's L)",
     "known_input_decoupling": "relative ‖R_u‖ of the generator with the plant (≈ 0: r does not depend on u)",
     "Rd_relative": "relative ‖R_d‖ of the generator with the plant (≈ 0: r is decoupled from d)",
     "luenberger_TA_GT_LC": "relative residual of the Luenberger condition T A − G T = L C (Sec. 5.2)",
