@@ -1,9 +1,9 @@
-"""Progress bars on stderr for the long loops (Monte Carlo scenarios, design selection, LMI refinement rounds,
-batch specs), drawn only when the command line has switched them on (stderr a terminal, no ``--json``).
+"""Progress bars on stderr for the long loops (Monte Carlo scenarios and chunks, design selection, LMI refinement
+rounds, batch specs), drawn only when the command line has switched them on (stderr a terminal, no ``--json``).
 
 Any layer may use it (it imports nothing of fdi)::
 
-    from fdi_cli.progress import bar
+    from fdi_cli.progress import bar, track
 
     with bar("LMI refinement", total=rounds) as b:
         for k in range(rounds):
@@ -13,94 +13,101 @@ Any layer may use it (it imports nothing of fdi)::
     for sc in track(scenarios, "Monte Carlo: scenarios", lambda sc: sc["name"]):
         ...
 
-Bars nest: only the outermost open bar is drawn (a batch shows its specs, not each spec's scenarios), inner
-ones count silently. Switched off (the default: library use, tests, pipes, ``--json``), a bar does nothing.
+Bars nest: the open bars share one line, outermost first (``batch 2/5 three_tank › Monte Carlo 3/5 s3``).
+Switched off (the default: library use, tests, pipes, ``--json``) or in a process forked from the one that
+switched them on (batch workers), a bar only counts.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
 import sys
 import time
 from contextlib import contextmanager
 
-_state = {"stream": None, "depth": 0, "line": False}
-#: seconds between two redraws of a bar
+_state = {"stream": None, "pid": None, "stack": [], "line": False, "last": 0.0}
+#: seconds between two redraws of the progress line
 _REDRAW_S = 0.1
-_WIDTH = 24
+_WIDTH = 20
 
 
 def enable(stream=None) -> None:
-    """Draw bars on ``stream`` (default: sys.stderr)."""
-    _state["stream"] = stream or sys.stderr
+    """Draw bars on ``stream`` (default: sys.stderr), from this process only."""
+    _state.update(stream=stream or sys.stderr, pid=os.getpid())
 
 
 def disable() -> None:
-    _state["stream"] = None
+    _state.update(stream=None, pid=None)
 
 
-def enabled() -> bool:
-    return _state["stream"] is not None
+def _out():
+    return _state["stream"] if _state["pid"] == os.getpid() else None
 
 
 def message(text: str) -> None:
-    """One line on the progress stream (a stage message), above the bar being drawn; nothing when switched off."""
-    out = _state["stream"]
+    """One line on the progress stream (a stage message), above the bars; nothing when switched off."""
+    out = _out()
     if out is None:
         return
-    if _state["line"]:
-        out.write("\r\x1b[K")
-        _state["line"] = False
-    out.write(text + "\n")
+    out.write(("\r\x1b[K" if _state["line"] else "") + text + "\n")
     out.flush()
+    _state["line"] = False
+    _render(force=True)
 
 
 class Bar:
-    """A counter ``done`` of ``total`` steps (total None: a count only), drawn when it is the outermost bar."""
+    """A counter ``done`` of ``total`` steps (total None: a count only) with a ``note`` on the item in progress."""
 
-    def __init__(self, label: str, total: int | None, drawn: bool):
+    def __init__(self, label: str, total: int | None):
         self.label, self.total, self.done, self.note = label, total, 0, ""
-        self._drawn, self._t0, self._last = drawn, time.monotonic(), 0.0
-        self._draw(force=True)
+        self.t0 = time.monotonic()
 
     def advance(self, n: int = 1, note: str = "") -> None:
         self.done += n
         self.note = note or self.note
-        self._draw(force=self.total is not None and self.done >= self.total)
+        _render(force=self.total is not None and self.done >= self.total)
 
-    def _draw(self, force: bool = False) -> None:
-        out = _state["stream"]
-        now = time.monotonic()
-        if not self._drawn or out is None or (not force and now - self._last < _REDRAW_S):
-            return
-        self._last = now
+    def text(self) -> str:
         if self.total:
             k = min(_WIDTH, round(_WIDTH * self.done / self.total))
             count = f"[{'#' * k}{'.' * (_WIDTH - k)}] {self.done}/{self.total}"
         else:
-            count = f"{self.done}"
-        note = f"  {self.note}" if self.note else ""
-        out.write(f"\r\x1b[K  {self.label} {count}  {now - self._t0:.0f} s{note}")
-        out.flush()
-        _state["line"] = True
+            count = str(self.done)
+        return f"{self.label} {count}" + (f" {self.note}" if self.note else "")
 
-    def close(self) -> None:
-        out = _state["stream"]
-        if self._drawn and out is not None and _state["line"]:
-            out.write("\r\x1b[K")  # a finished bar leaves no line behind
-            out.flush()
-            _state["line"] = False
+
+def _render(force: bool = False) -> None:
+    """Redraw the progress line: every open bar, outermost first, cut to the terminal's width."""
+    out, stack = _out(), _state["stack"]
+    now = time.monotonic()
+    if out is None or not stack or (not force and now - _state["last"] < _REDRAW_S):
+        return
+    _state["last"] = now
+    line = f"  {' › '.join(b.text() for b in stack)}  {now - stack[0].t0:.0f} s"
+    width = shutil.get_terminal_size((100, 20)).columns - 1
+    out.write("\r\x1b[K" + (line if len(line) <= width else line[: width - 1] + "…"))
+    out.flush()
+    _state["line"] = True
 
 
 @contextmanager
 def bar(label: str, total: int | None = None):
     """A progress bar over ``total`` steps for the ``with`` block; yields the :class:`Bar` (call ``advance``)."""
-    b = Bar(label, total, drawn=_state["depth"] == 0)
-    _state["depth"] += 1
+    b = Bar(label, total)
+    _state["stack"].append(b)
+    _render(force=True)
     try:
         yield b
     finally:
-        _state["depth"] -= 1
-        b.close()
+        _state["stack"].remove(b)
+        out = _out()
+        if _state["stack"]:
+            _render(force=True)
+        elif out is not None and _state["line"]:
+            out.write("\r\x1b[K")  # the last finished bar leaves no line behind
+            out.flush()
+            _state["line"] = False
 
 
 def track(items, label: str, name=None):
@@ -109,6 +116,6 @@ def track(items, label: str, name=None):
         for item in items:
             if name is not None:
                 b.note = str(name(item))
-                b._draw()
+                _render()
             yield item
             b.advance()

@@ -1,4 +1,4 @@
-"""Progress bars (fdi_cli.progress): drawn only when switched on, only the outermost one, cleared when done."""
+"""Progress bars (fdi_cli.progress): drawn only when switched on, nested ones on one line, cleared when done."""
 
 import io
 
@@ -33,12 +33,32 @@ def test_bar_counts_and_clears_its_line(stream):
     assert text.endswith("\r\x1b[K")  # a finished bar leaves no line behind
 
 
-def test_only_the_outermost_bar_is_drawn(stream):
+def test_nested_bars_share_one_line(stream):
     for _ in progress.track(["a.yaml", "b.yaml"], "batch", str):
         for _ in progress.track([1, 2, 3], "Monte Carlo"):
             pass
     text = stream.getvalue()
-    assert "batch [" in text and "2/2" in text and "Monte Carlo" not in text
+    assert "batch [" in text and "2/2" in text and "a.yaml › Monte Carlo [" in text and "3/3" in text
+    assert "\n" not in text  # redrawn in place
+
+
+def test_a_forked_process_draws_nothing(tmp_path):
+    """Batch workers (forked) share the terminal: only the process that switched bars on draws them."""
+    import os
+
+    with open(tmp_path / "err", "w") as out:
+        progress.enable(out)
+        try:
+            pid = os.fork()
+            if pid == 0:  # the child
+                with progress.bar("child", total=1) as b:
+                    b.advance()
+                out.flush()
+                os._exit(0)
+            os.waitpid(pid, 0)
+        finally:
+            progress.disable()
+    assert (tmp_path / "err").read_text() == ""
 
 
 def test_a_message_goes_above_the_bar(stream):

@@ -69,4 +69,4 @@ def test_batch_on_a_terminal_counts_specs(spec_file, tmp_path):
     code, out, err = _run(["batch", str(spec_file), "--out", str(tmp_path / "b")], True, tmp_path)
     assert code == 0, err
     assert "batch: specs done [" in err and "1/1" in err and "small: exit 0" in err
-    assert "Monte Carlo" not in err  # only the outermost bar is drawn
+    assert " › Monte Carlo (30 runs): fault scenarios [" in err  # the spec's bars on the batch's line
