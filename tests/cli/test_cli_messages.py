@@ -40,3 +40,13 @@ def test_warning_hook_is_installed_by_the_command_line():
             "warnings.warn('w1', RuntimeWarning)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert "fdi: warning: RuntimeWarning: w1" in out.stderr and ".py" not in out.stderr
+
+
+@pytest.mark.parametrize("value, says", [("-4,-5", "-o poles[0]: expected a pole"),
+                                         ("[-4,-5]", "-o poles: expected n = 4 values, got 2")])
+def test_option_errors_name_the_command_line(tmp_path, value, says):
+    """An -o value is the user's command line, not a spec line: the message names -o, exit 2, nothing written."""
+    res = CliRunner().invoke(main, ["design", "dc_motor", "-o", f"poles={value}", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2, res.output
+    assert f"fdi: error: {says}" in res.stderr and ".yaml" not in res.stderr
+    assert not (tmp_path / "r").exists()
