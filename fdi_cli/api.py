@@ -273,12 +273,33 @@ def export(spec, method: str | None = None, options: dict | None = None) -> dict
     >>> g["inputs"], g["outputs"]
     (['u_Iref', 'y_Umeas'], ['r1'])
     """
-    from fdi_cli.design.robust.refmodel import certificate
     from fdi_cli.pipeline import design_one
-    from fdi_cli.report.jsonout import jsonable
 
     s = load_spec(spec)
-    d = design_one(s, s.designs[0], method, options)
+    return exported(s, design_one(s, s.designs[0], method, options))
+
+
+def exported(spec, outcome) -> dict:
+    """The dict of :func:`export` (``fdi export --json``) for a design already made.
+
+    Parameters
+    ----------
+    spec : fdi_cli.spec.Spec
+        The loaded spec (:func:`load_spec`).
+    outcome : fdi_cli.pipeline.DesignOutcome
+        Its design (:func:`fdi_cli.pipeline.design_one`).
+
+    Returns
+    -------
+    dict
+        ``spec``, ``method``, ``domain``, ``ts``, ``inputs`` (the plant's inputs, then its outputs),
+        ``outputs`` (the residuals), ``A`` (n_g × n_g), ``B`` (n_g × (k_u + m)), ``C`` (n_r × n_g),
+        ``D`` (n_r × (k_u + m)), the design's ``matrices`` and its robustness ``certificate``.
+    """
+    from fdi_cli.design.robust.refmodel import certificate
+    from fdi_cli.report.jsonout import jsonable
+
+    s, d = spec, outcome
     g = d.result.generator
     sysg = g.system
     return jsonable({"spec": s.name, "method": g.method, "domain": g.domain, "ts": sysg.ts,

@@ -425,9 +425,23 @@ def hminus_details(sys: SS, omega=None, refine: bool = True) -> dict:
         if dmin < val:
             val, wmin = dmin, math.inf
     if refine and not given and math.isfinite(wmin) and w.size > 2:
-        val, wmin = refine_sigma_min(b, w, i, val, wmin)
+        for j in lowest_local_minima(sv, REFINED_MINIMA):  # a notch between grid points may hold the infimum
+            val, wmin = refine_sigma_min(b, w, j, val, wmin)
     return {"value": val, "omega": wmin, "band": "given" if given else "full",
             "method": "frequency sweep", "points": int(w.size)}
+
+
+#: hminus_details refines the sweep around this many of the lowest local minima of the grid
+REFINED_MINIMA = 5
+
+
+def lowest_local_minima(values: np.ndarray, k: int) -> list[int]:
+    """Indices of the (at most) ``k`` smallest local minima of a sampled curve, smallest first."""
+    v = np.asarray(values, dtype=float)
+    left = np.concatenate([[np.inf], v[:-1]])
+    right = np.concatenate([v[1:], [np.inf]])
+    idx = np.flatnonzero((v <= left) & (v <= right) & np.isfinite(v))
+    return [int(j) for j in idx[np.argsort(v[idx], kind="stable")][:k]]
 
 
 def refine_sigma_min(b: SS, w: np.ndarray, i: int, val: float, wmin: float) -> tuple[float, float]:
@@ -456,6 +470,6 @@ def hminus_index(sys: SS, omega=None) -> float:
 
 __all__ = [
     "bilinear_to_continuous", "frequency_grid", "generalised_h2_norm", "h2_norm", "hinf_norm", "hminus_details", "hminus_index",
-    "refine_sigma_min",
+    "lowest_local_minima", "refine_sigma_min",
     "peak_to_peak_bound", "peak_to_peak_details", "sigma_over_frequency", "stable_part",
 ]

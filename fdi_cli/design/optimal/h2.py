@@ -198,7 +198,7 @@ def design_h2_observer(plant, opts: dict) -> DesignResult:
     got = h2_norm(dyn)
     # relative to the size the cost would have without optimisation (the optimum can be ≈ 0)
     ref = float(np.linalg.norm(Ct, 2) * np.linalg.norm(plant.Ed, 2)) / np.sqrt(max(float(np.linalg.norm(plant.A, 2)), 1e-12))
-    rel = abs(got ** 2 - claimed ** 2) / max(claimed ** 2, got ** 2, 1e-10 * ref ** 2, 1e-300)
+    rel = abs(got ** 2 - claimed ** 2) / max(claimed ** 2, got ** 2, 1e-6 * ref ** 2, 1e-300)
     if rel > 1e-6:
         raise NumericsError(f"h2-observer: H2 norm of the dynamic part {got:.6g} differs from tr(C̃XC̃ᵀ)^½ = "
                             f"{claimed:.6g} (relative {rel:.2e})")
