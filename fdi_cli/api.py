@@ -119,7 +119,18 @@ def to_control(generator):
 
 
 def generator_from_export(exported: dict) -> Generator:
-    """The :class:`Generator` of an :func:`export` dict (``fdi export --json``)."""
+    """The :class:`Generator` of an :func:`export` dict (``fdi export --json``).
+
+    Parameters
+    ----------
+    exported : dict
+        ``A`` (n_g × n_g), ``B`` (n_g × (k_u + m)), ``C``, ``D``, ``domain``, ``ts``, ``inputs``,
+        ``outputs``, ``method`` as :func:`export` writes them.
+
+    Returns
+    -------
+    Generator
+    """
     def mat(k):
         return np.asarray(exported[k], float)
 
@@ -245,7 +256,26 @@ def design(spec, method: str | None = None, options: dict | None = None, runs: i
 
 
 def check(spec) -> dict:
-    """Structural detectability, isolability, identifiability and decoupling (``fdi check --json``).
+    """Structural detectability, isolability, identifiability and decoupling (``fdi check --json``;
+    Ding 2008, Ch. 4 and Sec. 6.2).
+
+    Parameters
+    ----------
+    spec : str, pathlib.Path, dict or Spec
+        Anything :func:`load_spec` accepts.
+
+    Returns
+    -------
+    dict
+        The ``fdi check --json`` document: ``spec``, ``detectable`` (fault → bool), isolability,
+        identifiability and decoupling tables.
+
+    Raises
+    ------
+    SpecError
+        An invalid spec (exit 2).
+    UsageError
+        Structural analysis unavailable in this build.
 
     Examples
     --------
@@ -264,7 +294,32 @@ def check(spec) -> dict:
 
 
 def export(spec, method: str | None = None, options: dict | None = None) -> dict:
-    """The designed generator [u; y] → r as state space (``fdi export --json``).
+    """The designed generator [u; y] → r as state space (``fdi export --json``), the implementation form of
+    the spec's design (Ding 2008, Sec. 5.1).
+
+    Parameters
+    ----------
+    spec : str, pathlib.Path, dict or Spec
+        Anything :func:`load_spec` accepts.
+    method : str, optional
+        The design method (``fdi methods``); default the spec's.
+    options : dict, optional
+        Method option overrides (``-o key=value``).
+
+    Returns
+    -------
+    dict
+        As :func:`exported`: ``A`` (n_g × n_g), ``B`` (n_g × (k_u + m)), ``C`` (n_r × n_g),
+        ``D`` (n_r × (k_u + m)), ``domain``, ``ts``, ``inputs``, ``outputs``, ``matrices``, ``certificate``.
+
+    Raises
+    ------
+    SpecError
+        An invalid spec or option (exit 2).
+    MethodNotApplicable
+        The method does not apply to the plant (exit 3, the failed condition named).
+    NumericsError
+        A solver failed or the design did not verify (exit 3).
 
     Examples
     --------
@@ -310,7 +365,23 @@ def exported(spec, outcome) -> dict:
 
 
 def check_mat_path(path: Path) -> Path:
-    """Refuse (exit 2) a ``--format mat`` output that is a folder, lacks ``.mat`` or cannot be written."""
+    """Refuse (exit 2) a ``--format mat`` output that is a folder, lacks ``.mat`` or cannot be written.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The requested output file.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``, checked.
+
+    Raises
+    ------
+    UsageError
+        Naming the problem with ``--out``.
+    """
     import os
 
     path = Path(path)
@@ -324,9 +395,19 @@ def check_mat_path(path: Path) -> Path:
 
 
 def write_mat(path: Path, exported: dict) -> None:
-    """The exported generator as a MATLAB file (scipy.io.savemat, format 5): A, B, C, D, ts (0 for a
-    continuous generator, as MATLAB's ``ss``), inputs, outputs (cell arrays of names), method, domain,
-    spec. In MATLAB: ``g = load(f); sys = ss(g.A, g.B, g.C, g.D, g.ts, 'InputName', g.inputs, ...)``."""
+    """The exported generator as a MATLAB file (scipy.io.savemat, format 5).
+
+    Variables A, B, C, D, ts (0 for a continuous generator, as MATLAB's ``ss``), inputs, outputs (cell
+    arrays of names), method, domain, spec. In MATLAB: ``g = load(f); sys = ss(g.A, g.B, g.C, g.D, g.ts,
+    'InputName', g.inputs, ...)``. Written whole (a temporary file renamed).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The ``.mat`` file (:func:`check_mat_path`).
+    exported : dict
+        The :func:`export` dict.
+    """
     from scipy.io import savemat
 
     g = generator_from_export(exported)

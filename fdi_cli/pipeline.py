@@ -576,7 +576,7 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
     out.requirements = check_requirements(spec, out.assessment, designs[0])
     integrated = next((d for d in designs if d.result.generator.method == "integrated"), None)
     if integrated is not None:  # Ding 2008, Sec. 12.2.4: the same FAR for every method, who detects what
-        from fdi_cli.design.integrated.far_fdr import compare_at_far
+        from fdi_cli.design.integrated.comparison import compare_at_far
 
         far = integrated.result.generator.options.get("far") or 0.0
         out.comparison = compare_at_far(spec.plant, float(far))

@@ -78,8 +78,23 @@ FAMILIES: tuple[Family, ...] = (
 
 
 def section_number(section: str) -> tuple[int, ...]:
-    """The first section cited ("Ding 2008, Sec. 7.9.1, …" → (7, 9, 1)), compared numerically;
-    a whole chapter ("Ch. 12") is its chapter number."""
+    """The first book section a method cites, compared numerically (the registry's book order).
+
+    Parameters
+    ----------
+    section : str
+        E.g. "Ding 2008, Sec. 7.9.1, Thm 7.9"; a whole chapter "Ch. 12" is its chapter number.
+
+    Returns
+    -------
+    tuple of int
+        (7, 9, 1), or (12,).
+
+    Raises
+    ------
+    ValueError
+        If no section is cited (a programming error: every method names its section).
+    """
     m = re.search(r"\bSecs?\.\s*(\d+(?:\.\d+)*)", section) or re.search(r"\bCh\.\s*(\d+)", section)
     if m is None:
         raise ValueError(f"no book section in {section!r}")  # programming error: every method names its section
@@ -119,6 +134,20 @@ DETECTION_CHAPTERS = (5, 6, 7, 8, 12)
 
 
 def method_cost(name: str, family: str) -> str:
+    """The cost of designing a method: cheap (Ch. 5), expensive (Ch. 8 and :data:`EXPENSIVE_METHODS`), else moderate.
+
+    Parameters
+    ----------
+    name : str
+        The method's name.
+    family : str
+        Its family (subpackage of :mod:`fdi_cli.design`).
+
+    Returns
+    -------
+    str
+        One of :data:`COSTS`.
+    """
     return "expensive" if name in EXPENSIVE_METHODS else FAMILY_COST.get(family, "moderate")
 
 
@@ -138,16 +167,49 @@ def _registered() -> tuple[Method, ...]:
 
 
 def all_methods() -> list[Method]:
-    """Every design method, in book order (chapter, then section number)."""
+    """Every design method, in book order (chapter, then section number; Ding 2008, Ch. 5–14).
+
+    Returns
+    -------
+    list of Method
+        With ``chapter``, ``family`` and ``cost`` set.
+
+    Examples
+    --------
+    >>> from fdi_cli.design.registry import all_methods
+    >>> [m.name for m in all_methods()][:3]
+    ['fdf', 'do', 'do-gefang']
+    """
     return list(_registered())
 
 
 def method_names() -> list[str]:
+    """The registered method names (without aliases), in book order.
+
+    Returns
+    -------
+    list of str
+    """
     return [m.name for m in all_methods()]
 
 
 def get_method(name: str) -> Method:
-    """The method of that name or former name (alias); KeyError if there is none."""
+    """The method of that name or former name (alias).
+
+    Parameters
+    ----------
+    name : str
+        A method name or alias.
+
+    Returns
+    -------
+    Method
+
+    Raises
+    ------
+    KeyError
+        If no method has that name.
+    """
     for m in _registered():
         if name == m.name or name in m.aliases:
             return m
@@ -155,11 +217,34 @@ def get_method(name: str) -> Method:
 
 
 def is_method_name(name: str) -> bool:
+    """Whether ``name`` is a registered method name or alias.
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    bool
+    """
     return any(name == m.name or name in m.aliases for m in _registered())
 
 
 def nearest_names(name: str, n: int = 3) -> list[str]:
-    """The registered names (or aliases, as their method's name) closest to ``name``."""
+    """The registered names (or aliases, as their method's name) closest to ``name`` ("did you mean").
+
+    Parameters
+    ----------
+    name : str
+        The unknown name.
+    n : int
+        The most suggestions.
+
+    Returns
+    -------
+    list of str
+        Method names, closest first.
+    """
     import difflib
 
     by_name = {k: m.name for m in _registered() for k in (m.name, *m.aliases)}
@@ -171,26 +256,73 @@ def nearest_names(name: str, n: int = 3) -> list[str]:
 
 
 def unknown_method_message(name: str) -> str:
+    """The message for an unknown method name: the closest names and the available ones.
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    str
+    """
     close = nearest_names(name)
     hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
     return f"unknown method {name!r}{hint}; available: {', '.join(method_names())}"
 
 
 def applicable_methods(plant) -> list[Method]:
+    """The methods whose applicability conditions hold for ``plant``, in book order.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (:class:`fdi_cli.model.plant.Plant`).
+
+    Returns
+    -------
+    list of Method
+    """
     return [m for m in all_methods() if m.applies(plant) is None]
 
 
 def candidate_methods(plant, include_expensive: bool = False) -> list[Method]:
-    """The applicable detection methods (chapters DETECTION_CHAPTERS) of an objective-driven default design, in book
-    order: cheap and moderate ones, or all with ``include_expensive``."""
+    """The applicable detection methods (chapters :data:`DETECTION_CHAPTERS`) of an objective-driven default
+    design, in book order.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    include_expensive : bool
+        Also the expensive ones (``--all-methods``).
+
+    Returns
+    -------
+    list of Method
+    """
     return [m for m in applicable_methods(plant) if m.chapter in DETECTION_CHAPTERS
             and (include_expensive or m.cost != "expensive")]
 
 
 def choose_method(plant) -> Method:
-    """The best applicable method (highest priority; among equals the first in book order) for a spec
-    that names none and has no simulation section to assess candidates on (the pipeline's objective-driven
-    selection decides otherwise)."""
+    """The best applicable method for a spec that names none and has no simulation section to assess
+    candidates on: highest priority, among equals the first in book order.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+
+    Returns
+    -------
+    Method
+
+    Raises
+    ------
+    MethodNotApplicable
+        If no registered method applies (every method's failed condition is listed).
+    """
     ok = sorted(applicable_methods(plant), key=lambda m: -m.priority)
     if not ok:
         reasons = "; ".join(f"{m.name}: {m.applies(plant)}" for m in all_methods())
@@ -199,6 +331,20 @@ def choose_method(plant) -> Method:
 
 
 def check_applies(method: Method, plant) -> None:
+    """Refuse a method whose applicability condition fails for ``plant``.
+
+    Parameters
+    ----------
+    method : Method
+        A registered method.
+    plant : Plant
+        The plant.
+
+    Raises
+    ------
+    MethodNotApplicable
+        Naming the failed condition and the methods that apply (exit code 3).
+    """
     reason = method.applies(plant)
     if reason is not None:
         others = [m.name for m in applicable_methods(plant) if m.name != method.name]

@@ -183,12 +183,54 @@ class Plant:
 def plant_from_matrices(A, B=None, C=None, D=None, Ed=None, Fd=None, Ef=None, Ff=None, *,
                         domain: str = "continuous", ts: float | None = None, faults=None, extra_faults=(),
                         bound_kind: str | None = None, bound: float | None = None, names: bool = False) -> Plant:
-    """A :class:`Plant` from bare matrices, for the Python API and tests.
+    """A :class:`Plant` from bare matrices, for the Python API and tests (model of Ding 2008, Sec. 3.1–3.5).
 
     Omitted matrices are zero with the implied sizes (a flat B, E_d, E_f is reshaped to n rows).
-    Each E_f/F_f column becomes a process fault ``f1, f2, ...`` unless ``faults`` are given;
-    ``extra_faults`` (multiplicative ones) are appended. Each E_d column becomes a disturbance group
-    ``d1, d2, ...`` with the given bound. ``names`` gives states/inputs/outputs the names x_i, u_i, y_i.
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix, n × n.
+    B : array_like, optional
+        Known-input matrix, n × k_u.
+    C : array_like
+        Output matrix, m × n (required).
+    D : array_like, optional
+        Known-input feedthrough, m × k_u.
+    Ed : array_like, optional
+        Unknown-input matrix, n × k_d.
+    Fd : array_like, optional
+        Unknown-input feedthrough, m × k_d.
+    Ef : array_like, optional
+        Fault input matrix, n × k_f.
+    Ff : array_like, optional
+        Fault feedthrough, m × k_f.
+    domain : {"continuous", "discrete"}
+        Time domain.
+    ts : float, optional
+        Sampling time (discrete plants; continuous plants use it to discretise).
+    faults : sequence of Fault, optional
+        The additive faults; default one process fault ``f1, f2, ...`` per E_f/F_f column.
+    extra_faults : sequence of Fault
+        Further (multiplicative) faults, appended.
+    bound_kind : {"l2", "peak"}, optional
+        Bound of every disturbance group ``d1, d2, ...`` (one per E_d column).
+    bound : float, optional
+        Its value.
+    names : bool
+        Name states, inputs and outputs x_i, u_i, y_i.
+
+    Returns
+    -------
+    Plant
+        The plant.
+
+    Examples
+    --------
+    >>> from fdi_cli.model.plant import plant_from_matrices
+    >>> p = plant_from_matrices([[-1.0]], B=[1.0], C=[[1.0]], Ef=[1.0])
+    >>> p.n, p.m, p.ku, p.kf, p.fault_names
+    (1, 1, 1, 1, ('f1',))
     """
     A = np.atleast_2d(np.asarray(A, float))
     n = A.shape[0]
@@ -212,7 +254,23 @@ def plant_from_matrices(A, B=None, C=None, D=None, Ed=None, Fd=None, Ef=None, Ff
 
 
 def zoh(A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact ZOH discretisation: (e^{A ts}, ∫_0^ts e^{A τ} dτ B), by one block exponential."""
+    """Exact zero-order-hold discretisation (e^{A ts}, ∫₀^ts e^{A τ} dτ B), by one block exponential
+    (Ding 2008, Sec. 3.1, sampled-data model).
+
+    Parameters
+    ----------
+    A : ndarray
+        State matrix, n × n.
+    B : ndarray
+        Input matrix, n × k.
+    ts : float
+        Sampling time [s].
+
+    Returns
+    -------
+    tuple of ndarray
+        (A_d, n × n; B_d, n × k).
+    """
     from scipy.linalg import expm
 
     n, k = A.shape[0], B.shape[1]

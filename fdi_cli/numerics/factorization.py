@@ -45,7 +45,26 @@ class FilterRiccati:
 
 
 def inv_sqrt_psd(H: np.ndarray, what: str = "matrix") -> np.ndarray:
-    """Symmetric H^{-1/2} of a positive definite H (eigendecomposition); NumericsError if not PD."""
+    """Symmetric H^{-1/2} of a positive definite H (eigendecomposition), e.g. the post-filter
+    V = (F Fᵀ)^{−1/2} of Ding 2008, Lemma 7.4.
+
+    Parameters
+    ----------
+    H : ndarray
+        Symmetric, shape (m, m).
+    what : str
+        The matrix, named in the error message.
+
+    Returns
+    -------
+    ndarray
+        Shape (m, m), symmetric.
+
+    Raises
+    ------
+    NumericsError
+        If H is not positive definite.
+    """
     H = (H + H.T) / 2
     w, U = np.linalg.eigh(H)
     if w.size and w[0] <= 1e-13 * max(w[-1], np.finfo(float).tiny):
@@ -75,11 +94,38 @@ def _maximal_care(A, B, Q, R, S, what: str) -> np.ndarray:
 
 def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equation",
                    require_stabilising: bool = True) -> FilterRiccati:
-    """Stabilising solution of the filter Riccati equation with cross term (see module docstring) of the
-    model (A, E, C, F): :func:`solve_filter_riccati` with Q = E Eᵀ, R = F Fᵀ, S = E Fᵀ.
+    """Stabilising solution of the filter Riccati equation with cross term of the model (A, E, C, F)
+    (Ding 2008, Lemma 7.4 (7.294) CT / Lemma 7.5 (7.299) DT, corrected as in the module docstring):
+    :func:`solve_filter_riccati` with Q = E Eᵀ, R = F Fᵀ, S = E Fᵀ.
 
-    ``require_stabilising=False`` returns a maximal, non-stabilising solution (e.g. Ding's Ex. 7.4,
-    where Thm 7.9's A3 fails) instead of raising — the margin is then reported, not enforced.
+    Parameters
+    ----------
+    A : array_like
+        State matrix, n × n.
+    C : array_like
+        Output matrix, m × n.
+    E : array_like
+        Input matrix of the model, n × k.
+    F : array_like
+        Feedthrough of the model, m × k (CT: full row rank).
+    discrete : bool
+        Discrete-time (DTARS) or continuous-time equation.
+    what : str
+        The equation, named in error messages.
+    require_stabilising : bool
+        False returns a maximal, non-stabilising solution (e.g. Ding's Ex. 7.4, where Thm 7.9's A3
+        fails) instead of raising; the margin is then reported, not enforced.
+
+    Returns
+    -------
+    FilterRiccati
+        Gain L (n × m), post-filter V (m × m), solution P (n × n), H, residual, closed-loop
+        eigenvalues of A − LC and their stability margin.
+
+    Raises
+    ------
+    NumericsError
+        If there is no (stabilising) solution or it does not verify (the failed condition is named).
     """
     A = np.atleast_2d(np.asarray(A, float))
     n = A.shape[0]
@@ -91,17 +137,45 @@ def filter_riccati(A, C, E, F, discrete: bool, what: str = "filter Riccati equat
 
 def solve_filter_riccati(A, C, Q, R, S=None, discrete: bool = False, what: str = "filter Riccati equation",
                          require_stabilising: bool = True) -> FilterRiccati:
-    """The one Riccati solver of fdi: the stabilising solution P of the filter Riccati equation with
-    weights Q = Qᵀ ⪰ 0 (state), R = Rᵀ ≻ 0 (measurement) and cross term S,
+    """The one Riccati solver of fdi: the stabilising solution P of the filter Riccati equation with weights
+    Q = Qᵀ ⪰ 0 (state), R = Rᵀ ≻ 0 (measurement) and cross term S (Ding 2008, Lemmas 7.4/7.5).
 
     * CT: AP + PAᵀ + Q − (PCᵀ + S)R⁻¹(CP + Sᵀ) = 0, gain L = (PCᵀ + S)R⁻¹, H = R;
-    * DT: P = APAᵀ + Q − (APCᵀ + S)H⁻¹(CPAᵀ + Sᵀ), H = CPCᵀ + R, predictor gain L = (APCᵀ + S)H⁻¹,
+    * DT: P = APAᵀ + Q − (APCᵀ + S)H⁻¹(CPAᵀ + Sᵀ), H = CPCᵀ + R, predictor gain L = (APCᵀ + S)H⁻¹.
 
-    verified (relative residual, P ⪰ 0, A − LC stable; see the module docstring). scipy mapping: CT
-    ``solve_continuous_are(Aᵀ, Cᵀ, Q, R, s=S)``, DT ``solve_discrete_are(Aᵀ, Cᵀ, Q, R, s=S)``. The state
-    is balanced first (diagonal similarity by powers of 2, exact in floating point) and the result mapped
-    back. The control Riccati equation of (A, B) is this equation for (Aᵀ, Bᵀ) (P and Lᵀ its solution and
-    gain).
+    Verified: relative residual, P ⪰ 0, A − LC stable. scipy mapping: CT ``solve_continuous_are(Aᵀ, Cᵀ,
+    Q, R, s=S)``, DT ``solve_discrete_are(Aᵀ, Cᵀ, Q, R, s=S)``, on the balanced state (diagonal similarity
+    by powers of 2) and mapped back. The control Riccati equation of (A, B) is this equation for (Aᵀ, Bᵀ).
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix, n × n.
+    C : array_like
+        Output matrix, m × n.
+    Q : array_like
+        State weight, n × n.
+    R : array_like
+        Measurement weight, m × m (CT: positive definite).
+    S : array_like, optional
+        Cross term, n × m (zero if omitted).
+    discrete : bool
+        Discrete-time or continuous-time equation.
+    what : str
+        The equation, named in error messages.
+    require_stabilising : bool
+        False (continuous time only) accepts a maximal, non-stabilising solution.
+
+    Returns
+    -------
+    FilterRiccati
+        L (n × m), V = H^{−1/2} (m × m), P (n × n), H, residual, eigenvalues of A − LC, margin.
+
+    Raises
+    ------
+    NumericsError
+        R singular (CT), no stabilising solution, residual above ``riccati_rtol``, P not positive
+        semidefinite, or A − LC not stable.
     """
     from scipy.linalg import solve_continuous_are, solve_discrete_are
 
@@ -166,10 +240,29 @@ def solve_filter_riccati(A, C, Q, R, S=None, discrete: bool = False, what: str =
 
 
 def ciof(sys: SS, what: str = "co-inner–outer factorisation") -> tuple[SS, SS, FilterRiccati]:
-    """CIOF of a surjective G = (A, B, C, D) (Ding 2008, Lemma 7.4 CT / Lemma 7.5 DT): returns
-    (M̂, N̂, riccati) with G = M̂⁻¹ N̂, N̂ co-inner and M̂ = V(I − C(pI − A + LC)⁻¹L) ∈ RH∞ the inverse
-    of the co-outer factor (when G is stable). Conditions: (C, A) detectable and
-    rank [A − pI, B; C, D] = n + m on the stability boundary (incl. ∞ in CT)."""
+    """Co-inner–outer factorisation of a surjective G = (A, B, C, D) (Ding 2008, Lemma 7.4 CT / Lemma 7.5 DT).
+
+    G = M̂⁻¹ N̂ with N̂ co-inner and M̂ = V(I − C(pI − A + LC)⁻¹L) ∈ RH∞ the inverse of the co-outer factor
+    (when G is stable). Conditions: (C, A) detectable and rank [A − pI, B; C, D] = n + m on the stability
+    boundary (incl. ∞ in CT).
+
+    Parameters
+    ----------
+    sys : SS
+        G, m × k with rank m on the boundary, order n.
+    what : str
+        The factorisation, named in error messages.
+
+    Returns
+    -------
+    tuple
+        (M̂ : SS, m × m; N̂ : SS, m × k; the :class:`FilterRiccati` solution).
+
+    Raises
+    ------
+    NumericsError
+        As :func:`filter_riccati`.
+    """
     r = filter_riccati(sys.A, sys.C, sys.B, sys.D, sys.discrete, what)
     Ao = sys.A - r.L @ sys.C
     Mh = SS(Ao, r.L, -r.V @ sys.C, r.V, sys.ts)
@@ -178,8 +271,21 @@ def ciof(sys: SS, what: str = "co-inner–outer factorisation") -> tuple[SS, SS,
 
 
 def coinner_error(sys: SS, omega=None) -> float:
-    """max over a frequency grid of ‖G(jω)G*(jω) − I‖₂ (0 for a co-inner G); 200 log-spaced points
-    (40 for n > 60: each point costs a dense n×n solve)."""
+    """max over a frequency grid of ‖G(jω)G*(jω) − I‖₂ (0 for a co-inner G, Ding 2008, Def. 7.2).
+
+    Parameters
+    ----------
+    sys : SS
+        G, m × k.
+    omega : array_like, optional
+        Frequencies [rad/s]; default 200 log-spaced points and ω = 0 (40 for n > 60: each point costs
+        a dense n × n solve).
+
+    Returns
+    -------
+    float
+        The largest deviation from co-inner.
+    """
     from fdi_cli.numerics.norms import frequency_grid
 
     if omega is None:

@@ -57,8 +57,24 @@ def stable_part(sys: SS, what: str = "norm") -> SS:
     """The system with unstable modes removed if they do not appear in the transfer matrix.
 
     Ordered real Schur form (stable block first), block diagonalisation by a Sylvester equation,
-    then the unstable block's transfer must be identically zero (its Markov parameters vanish);
-    otherwise NumericsError("… unstable …") names the poles.
+    then the unstable block's transfer must be identically zero (its Markov parameters vanish).
+
+    Parameters
+    ----------
+    sys : SS
+        The system, ny × nu, order n (e.g. an internal form generator∘plant of an unstable plant).
+    what : str
+        The quantity being computed, named in the error message.
+
+    Returns
+    -------
+    SS
+        The same transfer matrix with the stable modes only (order ≤ n); ``sys`` itself if it is stable.
+
+    Raises
+    ------
+    NumericsError
+        If unstable poles appear in the transfer matrix (the poles are named).
     """
     if sys.n == 0:
         return sys
@@ -145,7 +161,20 @@ def frequency_grid(sys_list, n: int = 400) -> np.ndarray:
 
 
 def sigma_over_frequency(sys: SS, omega) -> np.ndarray:
-    """Singular values of G(jω) (or G(e^{jω ts})), shape (len(ω), min(ny, nu)), descending."""
+    """Singular values of G(jω) (or G(e^{jω ts})), descending (Ding 2008, Sec. 7.2).
+
+    Parameters
+    ----------
+    sys : SS
+        The system, ny × nu.
+    omega : array_like
+        Frequencies [rad/s], shape (k,).
+
+    Returns
+    -------
+    ndarray
+        Shape (k, min(ny, nu)), each row descending.
+    """
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     return _sigma(balance_ss(sys).at_frequencies(omega))
 
@@ -156,9 +185,26 @@ def sigma_over_frequency(sys: SS, omega) -> np.ndarray:
 def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
     """H∞ norm sup_ω σ_max(G(jω)) (Ding 2008, Sec. 2.1/7.1), by slycot ab13dd via ``control.linfnorm``.
 
-    Raises NumericsError if the transfer matrix is unstable (the condition is named), or if the
-    slycot value is below a frequency-sweep lower bound by more than 1e-6 relative. Returns 0.0 for
-    an identically zero system.
+    The value is checked against a frequency-sweep lower bound; when ab13dd misses a peak (seen on
+    non-minimal realisations) the Hamiltonian iteration (Boyd–Balakrishnan / Bruinsma–Steinbuch)
+    starting from that bound gives the norm.
+
+    Parameters
+    ----------
+    sys : SS
+        The system, ny × nu; unstable modes must cancel in the transfer matrix (:func:`stable_part`).
+    sweep_points : int
+        Points of the verifying frequency sweep.
+
+    Returns
+    -------
+    float
+        The norm; 0.0 for an identically zero system.
+
+    Raises
+    ------
+    NumericsError
+        If the transfer matrix is unstable (the poles are named) or slycot fails.
     """
     if _is_zero_system(sys):
         return 0.0
@@ -192,8 +238,18 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
 
 
 def bilinear_to_continuous(st: SS) -> SS:
-    """Bilinear map z = (1 + s)/(1 − s): the continuous-time system with the same H∞ norm and stability
-    (needs no pole at z = −1)."""
+    """Bilinear map z = (1 + s)/(1 − s): the continuous-time system with the same H∞ norm and stability.
+
+    Parameters
+    ----------
+    st : SS
+        A discrete-time system with no pole at z = −1, ny × nu, order n.
+
+    Returns
+    -------
+    SS
+        The continuous-time system, same sizes.
+    """
     from fdi_cli.numerics.hinf_batch import bilinear_matrices
 
     return SS(*bilinear_matrices(st.A, st.B, st.C, st.D))
@@ -263,9 +319,23 @@ def _gramian(st: SS) -> np.ndarray:
 def h2_norm(sys: SS) -> float:
     """H2 norm from the controllability gramian (Ding 2008, Sec. 2.1, (7.4)).
 
-    Continuous: ‖G‖₂² = tr(C P Cᵀ), A P + P Aᵀ + B Bᵀ = 0; it is **infinite** when D ≠ 0, and
-    ``math.inf`` is returned in that case (a continuous-time H2 norm with feedthrough does not exist).
-    Discrete: ‖G‖₂² = tr(C P Cᵀ + D Dᵀ), A P Aᵀ − P + B Bᵀ = 0. Unstable: NumericsError.
+    Continuous: ‖G‖₂² = tr(C P Cᵀ), A P + P Aᵀ + B Bᵀ = 0; it is infinite when D ≠ 0.
+    Discrete: ‖G‖₂² = tr(C P Cᵀ + D Dᵀ), A P Aᵀ − P + B Bᵀ = 0. The Lyapunov solution is verified.
+
+    Parameters
+    ----------
+    sys : SS
+        The system, ny × nu; unstable modes must cancel in the transfer matrix.
+
+    Returns
+    -------
+    float
+        The norm; ``math.inf`` for a continuous-time system with feedthrough.
+
+    Raises
+    ------
+    NumericsError
+        If the transfer matrix is unstable or the Lyapunov solution does not verify.
     """
     if _is_zero_system(sys):
         return 0.0
@@ -282,11 +352,25 @@ def h2_norm(sys: SS) -> float:
 
 
 def generalised_h2_norm(sys: SS) -> float:
-    """Generalised H2 norm (L2 → L∞ peak gain): sqrt(λmax(C P Cᵀ)) continuous (D = 0),
-    sqrt(λmax(C P Cᵀ + D Dᵀ)) discrete, P the controllability gramian.
+    """Generalised H2 norm (L2 → L∞ peak gain), used for peak thresholds under energy-bounded
+    disturbances (Ding 2008, Sec. 9.2).
 
-    Continuous with D ≠ 0 returns ``math.inf`` (the gain is unbounded). Unstable: NumericsError.
-    Used for peak thresholds under energy-bounded disturbances (Ding 2008, Sec. 9.2).
+    sqrt(λmax(C P Cᵀ)) continuous (D = 0), sqrt(λmax(C P Cᵀ + D Dᵀ)) discrete, P the controllability gramian.
+
+    Parameters
+    ----------
+    sys : SS
+        The system, ny × nu; unstable modes must cancel in the transfer matrix.
+
+    Returns
+    -------
+    float
+        The gain; ``math.inf`` for a continuous-time system with feedthrough (unbounded).
+
+    Raises
+    ------
+    NumericsError
+        If the transfer matrix is unstable or the Lyapunov solution does not verify.
     """
     if _is_zero_system(sys):
         return 0.0
@@ -307,15 +391,32 @@ def generalised_h2_norm(sys: SS) -> float:
 # peak-to-peak
 # ---------------------------------------------------------------------------------------------
 def peak_to_peak_details(sys: SS, rtol: float = 1e-6, max_samples: int = 2_000_000) -> dict:
-    """The ℓ∞/L∞-induced gain max_i Σ_j ‖h_ij‖₁ with its numerical error estimate.
+    """The ℓ∞/L∞-induced gain max_i Σ_j ‖h_ij‖₁ with its numerical error estimate (Ding 2008, Sec. 9.2, 11.1).
 
-    Continuous: h(t) = C e^{At} B integrated (trapezoid on a uniform grid fine enough for the
-    fastest mode, Richardson estimate from the grid and its half) until ‖h(t)‖ has decayed to
-    ``rtol`` of its peak and the exponential tail bound is below ``rtol`` of the integral; the
-    feedthrough adds |D_ij|. Discrete: Σ_k |h_ij(k)|, h(0) = D, h(k) = C A^{k-1} B, summed until the
-    tail bound is below ``rtol``.
+    Continuous: h(t) = C e^{At} B integrated (trapezoid on a uniform grid fine enough for the fastest
+    mode, Richardson estimate from the grid and its half) until the exponential tail bound is below
+    ``rtol`` of the integral; the feedthrough adds |D_ij|. Discrete: Σ_k |h_ij(k)|, h(0) = D,
+    h(k) = C A^{k-1} B, summed until the tail bound is below ``rtol``.
 
-    Returns dict(value, error_estimate, rtol, horizon, samples).
+    Parameters
+    ----------
+    sys : SS
+        The system, ny × nu; unstable modes must cancel in the transfer matrix.
+    rtol : float
+        Relative accuracy of the tail bound.
+    max_samples : int
+        The most impulse-response samples.
+
+    Returns
+    -------
+    dict
+        ``value``, ``error_estimate``, ``rtol``, ``horizon`` (s, or samples if discrete), ``samples``.
+
+    Raises
+    ------
+    NumericsError
+        If the transfer matrix is unstable, the response does not decay within ``max_samples`` or the
+        integration error estimate is too large.
     """
     if _is_zero_system(sys):
         return {"value": 0.0, "error_estimate": 0.0, "rtol": rtol, "horizon": 0.0, "samples": 0}
@@ -378,11 +479,27 @@ def peak_to_peak_details(sys: SS, rtol: float = 1e-6, max_samples: int = 2_000_0
 
 
 def peak_to_peak_bound(sys: SS, rtol: float = 1e-6) -> float:
-    """ℓ∞/L∞-induced norm max_i Σ_j ‖h_ij‖₁ (+|D_ij|), a numerical value (see
-    :func:`peak_to_peak_details` for the error estimate; relative accuracy about ``rtol`` to 1e-4).
+    """ℓ∞/L∞-induced norm max_i Σ_j ‖h_ij‖₁ (+|D_ij|) (Ding 2008, Sec. 9.2).
 
-    This is the exact peak-to-peak gain of an LTI system (not a bound) up to the integration error;
-    the name reflects its use as the bound in peak-threshold computations (Ding 2008, Sec. 9.2).
+    The exact peak-to-peak gain of an LTI system (not a bound) up to the integration error of
+    :func:`peak_to_peak_details`; the name reflects its use as the bound in peak thresholds.
+
+    Parameters
+    ----------
+    sys : SS
+        The system, ny × nu.
+    rtol : float
+        Relative accuracy (about ``rtol`` to 1e-4).
+
+    Returns
+    -------
+    float
+        The gain.
+
+    Raises
+    ------
+    NumericsError
+        As :func:`peak_to_peak_details`.
     """
     return float(peak_to_peak_details(sys, rtol)["value"])
 
@@ -393,12 +510,27 @@ def peak_to_peak_bound(sys: SS, rtol: float = 1e-6) -> float:
 def hminus_details(sys: SS, omega=None, refine: bool = True) -> dict:
     """H− index by frequency sweep, with the frequency where the minimum occurs.
 
-    Ding 2008, Sec. 7.2 (Def. of the H− index): inf over ω of σ_min(G(jω)), σ_min the smallest of
-    the min(ny, nu) singular values. Without ``omega``: a dense log grid from :func:`frequency_grid`
-    (3× denser), plus ω = 0 and, continuous, ω → ∞ (σ_min(D)); discrete up to π/ts. With ``omega``:
-    the finite-band variant over exactly those frequencies (labelled ``band: "given"``).
-    A grid infimum is an upper bound of the true infimum; a local bounded refinement around the grid
-    minimum tightens it. Poles on the axis make σ_min unbounded there, which does not lower the inf.
+    Ding 2008, Sec. 7.2 (Def. of the H− index): inf over ω of σ_min(G(jω)), σ_min the smallest of the
+    min(ny, nu) singular values. Without ``omega``: a dense log grid from :func:`frequency_grid`,
+    plus ω = 0 and, continuous, ω → ∞ (σ_min(D)); discrete up to π/ts. A grid infimum is an upper
+    bound of the true infimum; a bounded refinement around each of the lowest local grid minima
+    (:data:`REFINED_MINIMA`) tightens it. Poles on the axis make σ_min unbounded there, which does not
+    lower the infimum.
+
+    Parameters
+    ----------
+    sys : SS
+        The system, ny × nu.
+    omega : array_like, optional
+        The finite-band variant over exactly these frequencies [rad/s] (``band: "given"``).
+    refine : bool
+        Refine the grid minima (full band only).
+
+    Returns
+    -------
+    dict
+        ``value``, ``omega`` (where the minimum occurs; ``inf`` for ω → ∞), ``band`` ("full" or
+        "given"), ``method``, ``points``.
     """
     given = omega is not None
     if _is_zero_system(sys):
@@ -436,7 +568,20 @@ REFINED_MINIMA = 5
 
 
 def lowest_local_minima(values: np.ndarray, k: int) -> list[int]:
-    """Indices of the (at most) ``k`` smallest local minima of a sampled curve, smallest first."""
+    """Indices of the (at most) ``k`` smallest local minima of a sampled curve, smallest first.
+
+    Parameters
+    ----------
+    values : array_like
+        The samples, shape (N,); non-finite samples are never minima.
+    k : int
+        How many minima.
+
+    Returns
+    -------
+    list of int
+        Indices into ``values``.
+    """
     v = np.asarray(values, dtype=float)
     left = np.concatenate([[np.inf], v[:-1]])
     right = np.concatenate([v[1:], [np.inf]])
@@ -445,8 +590,25 @@ def lowest_local_minima(values: np.ndarray, k: int) -> list[int]:
 
 
 def refine_sigma_min(b: SS, w: np.ndarray, i: int, val: float, wmin: float) -> tuple[float, float]:
-    """Bounded 1-D minimisation of σ_min(G(jω)) between the grid neighbours of the grid minimum
-    w[i]; returns the better of (val, wmin) and the refined point."""
+    """Bounded 1-D minimisation of σ_min(G(jω)) between the grid neighbours of the grid point w[i]
+    (Ding 2008, Sec. 7.2, H− index).
+
+    Parameters
+    ----------
+    b : SS
+        The (balanced) system, ny × nu.
+    w : ndarray
+        The frequency grid [rad/s], shape (N,), increasing.
+    i : int
+        Index of the grid point to refine around.
+    val, wmin : float
+        The best value so far and its frequency.
+
+    Returns
+    -------
+    tuple of float
+        (value, frequency): the refined minimum if it is below ``val``, else (``val``, ``wmin``).
+    """
     from scipy.optimize import minimize_scalar
 
     lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
@@ -461,9 +623,20 @@ def refine_sigma_min(b: SS, w: np.ndarray, i: int, val: float, wmin: float) -> t
 
 
 def hminus_index(sys: SS, omega=None) -> float:
-    """Ding's H− index inf_ω σ_min(G(jω)) as a **frequency-sweep value** (see :func:`hminus_details`).
+    """Ding's H− index inf_ω σ_min(G(jω)) as a frequency-sweep value (Ding 2008, Sec. 7.2; see
+    :func:`hminus_details`).
 
-    With ``omega`` given it is the finite-band variant over those frequencies.
+    Parameters
+    ----------
+    sys : SS
+        The system, ny × nu.
+    omega : array_like, optional
+        Finite-band variant over these frequencies [rad/s].
+
+    Returns
+    -------
+    float
+        The index (an upper bound of the infimum, refined around the grid minima).
     """
     return float(hminus_details(sys, omega)["value"])
 

@@ -185,9 +185,35 @@ def _scaling(A, B, C, E, F, discrete):
 
 
 def nullspace_basis(A, B, C, D, E, F, ts=None, rtol: float | None = None) -> NullspaceBasis:
-    """Minimal left nullspace basis of [G_u G_d; I 0] for x' = Ax + Bu + E d, y = Cx + Du + F d
-    (Varga 2017, nullspace method; observer form, module docstring step 1). ``rtol``: the relative rank
-    tolerance of the compressions (default ``defaults["rank_rtol"]``)."""
+    """Minimal left nullspace basis of [G_u G_d; I 0] for x' = Ax + Bu + E d, y = Cx + Du + F d.
+
+    Varga 2017, nullspace method, in the observer form of the module docstring (step 1); Ding 2008,
+    Alg. 6.6 computes the same supremal subspace by a dual recursion.
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix, n × n.
+    B : array_like
+        Known-input matrix, n × k_u.
+    C : array_like
+        Output matrix, m × n.
+    D : array_like
+        Known-input feedthrough, m × k_u.
+    E : array_like
+        Unknown-input matrix, n × k_d.
+    F : array_like
+        Unknown-input feedthrough, m × k_d.
+    ts : float, optional
+        Sampling time of a discrete plant (None: continuous).
+    rtol : float, optional
+        Relative rank tolerance of the compressions (default ``defaults["rank_rtol"]``).
+
+    Returns
+    -------
+    NullspaceBasis
+        The basis [u; y] → ρ (q rows, order n_r ≤ n), its row degrees and the removed invariant zeros.
+    """
     rtol = defaults["rank_rtol"] if rtol is None else float(rtol)
     A = np.atleast_2d(np.asarray(A, float))
     n = A.shape[0]
@@ -229,7 +255,25 @@ def nullspace_basis(A, B, C, D, E, F, ts=None, rtol: float | None = None) -> Nul
 # ---- the independent post-check ----------------------------------------------------------------------
 
 def check_points(A, gen: SS, npoints: int = 6, seed: int = 0) -> np.ndarray:
-    """Random complex points at the time scale of plant and generator (discrete: near the unit circle)."""
+    """Random complex test points at the time scale of plant and generator (discrete: near the unit circle),
+    for the independent post-check :func:`decoupling_error`.
+
+    Parameters
+    ----------
+    A : ndarray
+        The plant's state matrix, n × n.
+    gen : SS
+        The generator [u; y] → r.
+    npoints : int
+        Number of points.
+    seed : int
+        Random seed.
+
+    Returns
+    -------
+    ndarray
+        Complex points, shape (npoints,).
+    """
     rng = np.random.default_rng(seed)
     if gen.discrete:
         return np.exp(1j * rng.uniform(0.05, np.pi - 0.05, npoints)) * rng.uniform(0.8, 1.2, npoints)
@@ -249,9 +293,39 @@ def _resp(A, B, C, D, pts):
 
 
 def decoupling_error(gen: SS, A, B, C, D, Ech, Fch, with_u: bool, ku: int, points) -> float:
-    """max over ``points`` of ‖Q(p)[G_·(p); δ]‖_F / (‖Q(p)‖_F ‖[G_·(p); δ]‖_F) for the channel
-    (E_ch, F_ch) (δ = I for the known input, 0 otherwise): the generator composed with the plant, scaled
-    by the sizes of both factors (0 for an exact annihilator, O(1) for none)."""
+    """max over ``points`` of ‖Q(p)[G_·(p); δ]‖_F / (‖Q(p)‖_F ‖[G_·(p); δ]‖_F) for the channel (E_ch, F_ch).
+
+    The generator composed with the plant, scaled by the sizes of both factors: 0 for an exact
+    annihilator, O(1) for none (δ = I for the known input, 0 otherwise).
+
+    Parameters
+    ----------
+    gen : SS
+        The generator Q = [Q_u Q_y], r × (k_u + m).
+    A : ndarray
+        Plant state matrix, n × n.
+    B : ndarray
+        Plant known-input matrix, n × k_u (not used by the channel test itself).
+    C : ndarray
+        Plant output matrix, m × n.
+    D : ndarray
+        Plant known-input feedthrough, m × k_u (not used by the channel test itself).
+    Ech : ndarray
+        The channel's input matrix, n × k.
+    Fch : ndarray
+        The channel's feedthrough, m × k.
+    with_u : bool
+        The channel is the known input (δ = I).
+    ku : int
+        Number of known inputs k_u.
+    points : ndarray
+        Complex test points, shape (N,).
+
+    Returns
+    -------
+    float
+        The largest relative transfer.
+    """
     if Ech.shape[1] == 0:
         return 0.0
     G = _resp(A, Ech, C, Fch, points)
@@ -268,8 +342,28 @@ def decoupling_error(gen: SS, A, B, C, D, Ech, Fch, with_u: bool, ku: int, point
 # ---- step 2: stable realisation of the whole basis ------------------------------------------------------
 
 def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
-    """L with eig(Ā − L C̄) = poles (``scipy.signal.place_poles``) or, without poles, the filter-Riccati
-    gain with identity weights on the time-scaled pair (always stabilising: (Ā, C̄) is observable)."""
+    """The output injection L of the basis realisation (module docstring, step 2).
+
+    eig(Ā − L C̄) = ``poles`` (``scipy.signal.place_poles``) or, without poles, the filter-Riccati gain
+    with identity weights on the time-scaled pair (always stabilising: (Ā, C̄) is observable).
+
+    Parameters
+    ----------
+    ns : NullspaceBasis
+        The basis (order n_r, q rows).
+    poles : array_like, optional
+        n_r poles in real time.
+
+    Returns
+    -------
+    tuple
+        (L : ndarray, n_r × q; how : str, "placed", "riccati" or "none").
+
+    Raises
+    ------
+    NumericsError
+        If the Riccati solution does not verify.
+    """
     nr, q = ns.order, ns.q
     if nr == 0:
         return np.zeros((0, q)), "none"
@@ -296,8 +390,22 @@ def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
 
 
 def stable_basis(ns: NullspaceBasis, poles=None, rows=None) -> tuple[SS, np.ndarray, str]:
-    """The basis with output injection, [u; y] → ρ (rows ``rows`` of ρ, default all); returns
-    (system, L, how)."""
+    """The basis with output injection, [u; y] → ρ (module docstring, step 2).
+
+    Parameters
+    ----------
+    ns : NullspaceBasis
+        The basis.
+    poles : array_like, optional
+        Poles of the injection (:func:`injection_gain`).
+    rows : sequence of int, optional
+        Rows of ρ to keep (default all).
+
+    Returns
+    -------
+    tuple
+        (system : SS, L : ndarray, how : str).
+    """
     L, how = injection_gain(ns, poles)
     sysm = SS(ns.Abar - L @ ns.Cbar, ns.Bz + L @ ns.Drho, -ns.Cbar, ns.Drho, ns.ts)
     if rows is not None:
@@ -308,8 +416,27 @@ def stable_basis(ns: NullspaceBasis, poles=None, rows=None) -> tuple[SS, np.ndar
 
 
 def basis_fault_gains(ns: NullspaceBasis, L, Ef, Ff, points) -> np.ndarray:
-    """‖ρ_L(λ) f-column‖ at ``points`` (complex, real time), one row per fault column, relative to
-    ‖[E_f; F_f]‖ of that column (scaled state): the fault transfer of the stabilised basis."""
+    """‖ρ_L(λ) f-column‖ at ``points``, relative to ‖[E_f; F_f]‖ of that column (scaled state): the fault
+    transfer of the stabilised basis.
+
+    Parameters
+    ----------
+    ns : NullspaceBasis
+        The basis.
+    L : ndarray
+        Its output injection, n_r × q.
+    Ef : ndarray
+        Fault input matrix, n × k_f.
+    Ff : ndarray
+        Fault feedthrough, m × k_f.
+    points : array_like
+        Complex points in real time, shape (N,).
+
+    Returns
+    -------
+    ndarray
+        Shape (k_f, N).
+    """
     G, H = ns.fault_input(Ef, Ff)
     Acl = ns.Abar - L @ ns.Cbar
     R = _resp(Acl, G - L @ H, ns.Cbar, H, np.asarray(points, complex))
@@ -353,7 +480,22 @@ def _polyval_rows(Cf, lam):
 
 
 def default_poles(k: int, alpha: float, discrete: bool) -> np.ndarray:
-    """k distinct stable poles: a Butterworth set of radius α (continuous) or 0.5 (discrete)."""
+    """k distinct stable poles: a Butterworth set of radius α (continuous) or 0.5 (discrete).
+
+    Parameters
+    ----------
+    k : int
+        Number of poles.
+    alpha : float
+        Radius in continuous time (the time scale).
+    discrete : bool
+        Discrete time.
+
+    Returns
+    -------
+    ndarray
+        Complex poles, shape (k,), in conjugate pairs.
+    """
     if k == 0:
         return np.zeros(0, complex)
     ang = np.pi / 2 + np.pi * (2 * np.arange(k) + 1) / (2 * k)
@@ -366,8 +508,25 @@ def default_poles(k: int, alpha: float, discrete: bool) -> np.ndarray:
 
 
 def partial_fraction_ss(P, poles, scale: float, ts) -> SS:
-    """Realisation of P(λ̂)/d(λ̂), d = Π(λ̂ − p̂_i) (distinct p̂), P coefficient rows (k+1, p), λ̂ = λ/scale:
-    D = P_k, one real (1 state) or conjugate-pair (2 states) block per pole; in real time."""
+    """Realisation of P(λ̂)/d(λ̂), d = Π(λ̂ − p̂_i) with distinct p̂, from its partial fractions (module
+    docstring, step 3): D = P_k, one real (1 state) or conjugate-pair (2 states) block per pole.
+
+    Parameters
+    ----------
+    P : ndarray
+        Coefficient rows of the polynomial row, shape (k + 1, p), λ̂ = λ/scale.
+    poles : array_like
+        The k distinct poles p̂ (conjugate pairs), scaled.
+    scale : float
+        Time scale: λ = scale · λ̂.
+    ts : float or None
+        Sampling time (None: continuous).
+
+    Returns
+    -------
+    SS
+        One output, p inputs, order k, in real time.
+    """
     k = P.shape[0] - 1
     D = P[k][None, :].real
     if k == 0:
@@ -415,10 +574,32 @@ class Row:
 
 
 def least_order_row(ns: NullspaceBasis, Ef, Ff, strong_points=(), poles=None, seed: int = 0) -> Row | None:
-    """The least-order scalar residual of the basis that sees every fault column of (E_f, F_f) (and,
-    for each point λ₀ of ``strong_points``, has Φ_j(λ₀) ≠ 0). The order is searched over the basis
-    degrees (module docstring, step 3). None if no degree works. ``poles`` (real time): the first k
-    values are used for order k (at least k needed); default :func:`default_poles`."""
+    """The least-order scalar residual of the basis that sees every fault column of (E_f, F_f) (module
+    docstring, step 3; Varga 2017, Sec. 5.2).
+
+    The order is searched over the basis degrees; for each point λ₀ of ``strong_points`` the row must
+    also have Φ_j(λ₀) ≠ 0 (strong detectability).
+
+    Parameters
+    ----------
+    ns : NullspaceBasis
+        The basis.
+    Ef : ndarray
+        Fault input matrix, n × k_f.
+    Ff : ndarray
+        Fault feedthrough, m × k_f.
+    strong_points : sequence of complex
+        Points λ₀ (real time) where every fault must be seen.
+    poles : array_like, optional
+        Real-time poles; the first k are used for order k (default :func:`default_poles`).
+    seed : int
+        Seed of the random combinations of the null space.
+
+    Returns
+    -------
+    Row or None
+        The residual row, or None if no degree works.
+    """
     q, nr = ns.q, ns.order
     if q == 0:
         return None

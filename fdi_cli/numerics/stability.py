@@ -20,7 +20,18 @@ from fdi_cli.numerics.defaults import resolve
 
 
 def pole_scale(poles) -> float | np.ndarray:
-    """max(1, max|λ|): the reference of the relative continuous-time margin (per row of a 2-D stack)."""
+    """max(1, max|λ|): the reference of the relative continuous-time margin.
+
+    Parameters
+    ----------
+    poles : array_like
+        Complex poles, shape (n,), or a stack of pole sets, shape (S, n).
+
+    Returns
+    -------
+    float or ndarray
+        One scale, or one per row of a stack (shape (S,)).
+    """
     p = np.asarray(poles, complex)
     if p.size == 0:
         return 1.0 if p.ndim <= 1 else np.ones(p.shape[:-1])
@@ -30,9 +41,25 @@ def pole_scale(poles) -> float | np.ndarray:
 def unstable_mask(poles, discrete: bool, tol: float | None = None, scale=None, zeros: bool = False) -> np.ndarray:
     """Elementwise: the poles that are not stable (on or beyond the boundary, within the tolerance).
 
-    ``scale`` overrides the continuous-time reference max(1, max|λ|) (e.g. the spectral radius of the
-    A the eigenvalues belong to, when only some of them are passed). ``zeros=True``: the points are zeros
-    or polynomial roots, decided with the ``zero_stability`` tolerance."""
+    Parameters
+    ----------
+    poles : array_like
+        Complex poles (eigenvalues of A), any shape; a 2-D stack is one pole set per row.
+    discrete : bool
+        Discrete time (unit circle) or continuous time (jω axis).
+    tol : float, optional
+        Overrides the ``stability`` (or ``zero_stability``) tolerance of :mod:`fdi_cli.numerics.defaults`.
+    scale : float or ndarray, optional
+        Overrides the continuous-time reference max(1, max|λ|) (e.g. the spectral radius of the A the
+        eigenvalues belong to, when only some of them are passed).
+    zeros : bool
+        The points are zeros or polynomial roots, decided with the ``zero_stability`` tolerance.
+
+    Returns
+    -------
+    ndarray of bool
+        Same shape as ``poles``: True where a pole is not stable.
+    """
     p = np.asarray(poles, complex)
     t = resolve("zero_stability" if zeros else "stability", tol)
     if discrete:
@@ -42,15 +69,50 @@ def unstable_mask(poles, discrete: bool, tol: float | None = None, scale=None, z
 
 
 def is_stable(poles, discrete: bool, tol: float | None = None, zeros: bool = False):
-    """All poles stable (a bool; for a 2-D stack of pole sets, one bool per row). No poles: stable.
-    ``zeros=True``: zeros or polynomial roots (the ``zero_stability`` tolerance)."""
+    """All poles stable: the one stability predicate of fdi (Ding 2008, Sec. 3.1; CT Re λ < 0, DT |λ| < 1,
+    with a relative margin).
+
+    Parameters
+    ----------
+    poles : array_like
+        Complex poles, shape (n,), or a stack of pole sets, shape (S, n).
+    discrete : bool
+        Discrete time (unit circle) or continuous time (jω axis).
+    tol : float, optional
+        Overrides the ``stability`` (or ``zero_stability``) tolerance.
+    zeros : bool
+        The points are zeros or polynomial roots (``zero_stability`` tolerance).
+
+    Returns
+    -------
+    bool or ndarray of bool
+        One bool, or one per row of a stack; no poles: stable.
+
+    Examples
+    --------
+    >>> from fdi_cli.numerics.stability import is_stable
+    >>> is_stable([-1.0, -2.0 + 1j], discrete=False), is_stable([0.5, 1.0], discrete=True)
+    (True, False)
+    """
     mask = unstable_mask(poles, discrete, tol, zeros=zeros)
     return bool(not mask.any()) if mask.ndim <= 1 else ~mask.any(axis=-1)
 
 
 def stability_margin(poles, discrete: bool) -> float:
-    """The relative distance to the boundary: CT −max Re λ / max(1, max|λ|), DT 1 − max|λ| (positive =
-    stable; compare with the ``stability`` tolerance). 1.0 when there are no poles."""
+    """The relative distance to the stability boundary: CT −max Re λ / max(1, max|λ|), DT 1 − max|λ|.
+
+    Parameters
+    ----------
+    poles : array_like
+        Complex poles, shape (n,).
+    discrete : bool
+        Discrete or continuous time.
+
+    Returns
+    -------
+    float
+        Positive means stable (compare with the ``stability`` tolerance); 1.0 when there are no poles.
+    """
     p = np.asarray(poles, complex)
     if p.size == 0:
         return 1.0
@@ -60,9 +122,27 @@ def stability_margin(poles, discrete: bool) -> float:
 
 
 def on_boundary(z, discrete: bool, scale: float = 1.0, tol: float | None = None) -> np.ndarray:
-    """Elementwise: the points on the jω axis (CT: |Re z| ≤ tol·max(|z|, 1e-6·scale)) or the unit circle
-    (DT: ||z| − 1| ≤ tol), ``tol`` the ``boundary_rtol`` tolerance (rank conditions of the
-    Riccati-based designs on the stability boundary, Ding 2008 (7.292))."""
+    """Elementwise: the points on the stability boundary, for the rank conditions of the Riccati-based
+    designs (Ding 2008, (7.292)).
+
+    CT: |Re z| ≤ tol·max(|z|, 1e-6·scale) (the jω axis); DT: ||z| − 1| ≤ tol (the unit circle).
+
+    Parameters
+    ----------
+    z : array_like
+        Complex points (zeros, poles), any shape.
+    discrete : bool
+        Discrete or continuous time.
+    scale : float
+        Size of the problem, the floor of the continuous-time relative test near z = 0.
+    tol : float, optional
+        Overrides the ``boundary_rtol`` tolerance.
+
+    Returns
+    -------
+    ndarray of bool
+        Same shape as ``z``.
+    """
     z = np.asarray(z, complex)
     t = resolve("boundary_rtol", tol)
     if discrete:

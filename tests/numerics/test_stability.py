@@ -20,7 +20,7 @@ ALLOWED = {
     ("report/writer.py", "stable = np.all(np.abs(np.linalg.eigvals(plant.A)) < 1) if plant.discrete else np.all("),
     ("report/writer.py", "np.linalg.eigvals(plant.A).real < 0)"),
     # the direction of a real signature vector, not a pole
-    ("design/integrated/far_fdr.py", "sig = np.outer(np.ones(n_sig), v.real if np.linalg.norm(v.real) > 0 else np.abs(v))"),
+    ("design/integrated/monte_carlo.py", "sig = np.outer(np.ones(n_sig), v.real if np.linalg.norm(v.real) > 0 else np.abs(v))"),
 }
 
 

@@ -21,6 +21,7 @@ from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.optimal.unified import fdf_generator, unified_defect
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import F, Map, Num
 
@@ -198,8 +199,10 @@ def design_h2_observer(plant, opts: dict) -> DesignResult:
     got = h2_norm(dyn)
     # relative to the size the cost would have without optimisation (the optimum can be ≈ 0)
     ref = float(np.linalg.norm(Ct, 2) * np.linalg.norm(plant.Ed, 2)) / np.sqrt(max(float(np.linalg.norm(plant.A, 2)), 1e-12))
-    rel = abs(got ** 2 - claimed ** 2) / max(claimed ** 2, got ** 2, 1e-6 * ref ** 2, 1e-300)
-    if rel > 1e-6:
+    diff = abs(got ** 2 - claimed ** 2)
+    rel = diff / max(claimed ** 2, got ** 2, 1e-300)
+    # relative 1e-6, or absolute: the trace is known to the Riccati solution's accuracy of the unoptimised cost
+    if diff > 1e-6 * max(claimed ** 2, got ** 2) + defaults["riccati_rtol"] * ref ** 2:
         raise NumericsError(f"h2-observer: H2 norm of the dynamic part {got:.6g} differs from tr(C̃XC̃ᵀ)^½ = "
                             f"{claimed:.6g} (relative {rel:.2e})")
     checks = {**ric.checks(), "claimed_h2_dynamic": claimed, "h2_dynamic_from_lyapunov": got,

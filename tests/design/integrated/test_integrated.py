@@ -22,13 +22,10 @@ import math
 import numpy as np
 import pytest
 
-from fdi_cli.design.integrated.far_fdr import (
-    OPTIONS,
-    chi2_far_bound,
-    compare_at_far,
-    design_integrated,
-    monte_carlo_rates,
-)
+from fdi_cli.design.integrated.chi2_bounds import chi2_far_bound
+from fdi_cli.design.integrated.comparison import compare_at_far
+from fdi_cli.design.integrated.far_fdr import OPTIONS, design_integrated
+from fdi_cli.design.integrated.monte_carlo import monte_carlo_rates
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable
 from fdi_cli.model.internal import internal_form, relative_transfer
@@ -175,7 +172,7 @@ def test_ex123_monte_carlo_random_bounded(ex123_designs):
 
 def test_ex123_fig129_energies(ex123_designs):
     """Fig. 12.9: ‖r₁‖₂ = 25.45 (L1,V1) > ‖f‖₂ = 24.71 > ‖r₂‖₂ = 21.46 (L2,V2); ±2 % (digest §2.3)."""
-    from fdi_cli.design.integrated.far_fdr import discretised, l2_energy
+    from fdi_cli.design.integrated.monte_carlo import discretised, l2_energy
     from fdi_cli.simulate.lti import simulate
 
     p, mx, mn = ex123_designs
@@ -296,7 +293,7 @@ def test_ex121_general_form_promises(ex121_designs):
 
 def test_ex121_f2_residual_matches_book_r1(ex121_designs):
     """‖R(Ḡ_d d + Ḡ_f2 f₂)‖₂ = ‖(s−1)/(s+1) d + (s+0.5)/(s+1)² f₂‖₂ for any d, f₂ (book's r₁, (12.46))."""
-    from fdi_cli.design.integrated.far_fdr import discretised, l2_energy
+    from fdi_cli.design.integrated.monte_carlo import discretised, l2_energy
     from fdi_cli.numerics.statespace import stack_outputs
     from fdi_cli.simulate.lti import simulate
 
