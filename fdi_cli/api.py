@@ -1,7 +1,7 @@
-"""The Python API: ``import fdi_cli as fdi`` — specs, designs, checks, exports and code generation from
+"""The Python API: ``import fdi_cli.api as fdi`` — specs, designs, checks, exports and code generation from
 Python and Jupyter, on the same pipeline as the command line (``fdi design/check/export/codegen``).
 
->>> import fdi_cli as fdi
+>>> import fdi_cli.api as fdi
 >>> res = fdi.design("dc_motor", runs=20)          # doctest: +SKIP
 >>> res.generator.to_control()                      # doctest: +SKIP
 
@@ -40,7 +40,7 @@ def load_spec(source):
 
     Examples
     --------
-    >>> import fdi_cli as fdi
+    >>> import fdi_cli.api as fdi
     >>> fdi.load_spec("dc_motor").plant.outputs
     ('y_Umeas',)
     """
@@ -105,7 +105,7 @@ def to_control(generator):
 
     Examples
     --------
-    >>> import fdi_cli as fdi
+    >>> import fdi_cli.api as fdi
     >>> g = fdi.to_control(fdi.export("dc_motor"))
     >>> g.ninputs, g.noutputs
     (2, 1)
@@ -241,7 +241,7 @@ def design(spec, method: str | None = None, options: dict | None = None, runs: i
 
     Examples
     --------
-    >>> import fdi_cli as fdi
+    >>> import fdi_cli.api as fdi
     >>> res = fdi.design("dc_motor", runs=20)
     >>> res.method, res.generator.order
     ('fdf', 4)
@@ -279,7 +279,7 @@ def check(spec) -> dict:
 
     Examples
     --------
-    >>> import fdi_cli as fdi
+    >>> import fdi_cli.api as fdi
     >>> fdi.check("dc_motor")["detectable"]["f_S1"]
     True
     """
@@ -323,7 +323,7 @@ def export(spec, method: str | None = None, options: dict | None = None) -> dict
 
     Examples
     --------
-    >>> import fdi_cli as fdi
+    >>> import fdi_cli.api as fdi
     >>> g = fdi.export("dc_motor")
     >>> g["inputs"], g["outputs"]
     (['u_Iref', 'y_Umeas'], ['r1'])
@@ -449,7 +449,7 @@ def generate_code(spec, lang: str, out, name: str | None = None, **kwargs) -> li
 
     Examples
     --------
-    >>> import tempfile, fdi_cli as fdi
+    >>> import tempfile, fdi_cli.api as fdi
     >>> [p.name for p in fdi.generate_code("dc_motor", "c", tempfile.mkdtemp())]
     ['fdi_dc_motor.h', 'fdi_dc_motor.c']
     """
@@ -499,7 +499,7 @@ def plant_from_control(sys, *, faults=(), disturbances=(), ts: float | None = No
 
     Examples
     --------
-    >>> import control, fdi_cli as fdi
+    >>> import control, fdi_cli.api as fdi
     >>> spec = fdi.plant_from_control(control.tf([1.0], [1.0, 1.0]), faults=["y0"], ts=0.1)
     >>> spec["faults"]
     [{'name': 'f_y0', 'kind': 'sensor', 'output': 'y0'}]

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-import fdi_cli as fdi
+import fdi_cli.api as fdi
 from fdi_cli.cli import main
 from fdi_cli.errors import SpecError
 
@@ -120,9 +120,12 @@ def test_export_mat_round_trips(tmp_path):
     assert invoke("export", "dc_motor", "--format", "json").exit_code == 0
 
 
-def test_import_is_lazy_and_the_design_package_still_resolves():
-    code = ("import sys, fdi_cli; assert 'numpy' not in sys.modules; assert callable(fdi_cli.load_spec)\n"
-            "import fdi_cli.design.registry as r; assert fdi_cli.design.registry is r; assert callable(fdi_cli.design)")
+def test_import_is_lazy_and_the_design_package_resolves():
+    """``fdi_cli.<name>`` loads the API lazily; ``fdi_cli.design`` is the package of the methods (the API function
+    is ``fdi_cli.api.design``)."""
+    code = ("import sys, types, fdi_cli; assert 'numpy' not in sys.modules; assert callable(fdi_cli.load_spec)\n"
+            "import fdi_cli.design.registry as r; assert fdi_cli.design.registry is r\n"
+            "assert isinstance(fdi_cli.design, types.ModuleType) and callable(fdi_cli.api.design)")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
