@@ -42,7 +42,6 @@ ALLOWED = {
     "fdi_cli/pipeline.py:assess": 137,
     "fdi_cli/report/markdown.py:render": 204,
     "fdi_cli/simulate/nonlinear.py:simulate_loop": 124,
-    "fdi_cli/spec/plant_section.py:build_plant": 159,
 }
 
 

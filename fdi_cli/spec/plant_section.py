@@ -30,12 +30,38 @@ def _names(given, count, prefix, path, ctx, what):
 
 
 def build_plant(data: dict, ctx: Context) -> Plant:
+    """The plant of a validated spec: state space (or a realised ``tf``), channel names, the disturbance groups,
+    faults and noise (Ding 2008, Sec. 3.1–3.5); every defect raises the context's SpecError at its YAML path."""
     p = data["plant"]
     domain = p["domain"]
     if domain == "discrete" and p.get("ts") is None:
         raise ctx.error(("plant", "ts"), "missing: a discrete plant needs its sampling time ts > 0")
     ts = p.get("ts")
+    A, B, C, D, tf_blocks = _state_space(data, ctx)
+    n, m, ku = A.shape[0], C.shape[0], B.shape[1]
+    if n > MAX_STATES:
+        raise ctx.error(("plant", "tf" if tf_blocks or p.get("tf") is not None else "A"),
+                        f"the model has {n} states; {STATES_LIMIT_NOTE}")
+    for key, count, what in (("outputs", m, "outputs"), ("inputs", ku, "inputs")):
+        _channels(count, ("plant", "C" if key == "outputs" else "B"), ctx, what)
+    states = _names(p.get("states"), n, "x", ("plant", "states"), ctx, "state")
+    inputs = _names(p.get("inputs"), ku, "u", ("plant", "inputs"), ctx, "input")
+    outputs = _names(p.get("outputs"), m, "y", ("plant", "outputs"), ctx, "output")
+    _unique_channels(states, inputs, outputs, ctx)
+    Ed, Fd, groups = _disturbances(data, n, m, tf_blocks, ctx)
+    Ef, Ff, faults = _faults(data, B, D, inputs, outputs, tf_blocks, ctx)
+    Bw, Qw, Rv = _noise(data, n, m, ctx)
+    x0 = p.get("x0")
+    if x0 is not None and x0.size != n:
+        raise ctx.error(("plant", "x0"), f"expected {n} entries (n states), got {x0.size}")
+    return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, domain=domain, ts=ts,
+                 states=states, inputs=inputs, outputs=outputs, disturbances=tuple(groups),
+                 faults=tuple(faults), Bw=Bw, Qw=Qw, Rv=Rv, x0=x0)
 
+
+def _state_space(data: dict, ctx: Context):
+    """(A, B, C, D, tf_blocks) of the plant section: its matrices, or the realisation of its ``tf``."""
+    p = data["plant"]
     tf_blocks = {}
     if p.get("tf") is not None:
         A, B, C, D, tf_blocks = _realise_tf(data, ctx)
@@ -61,18 +87,11 @@ def build_plant(data: dict, ctx: Context) -> Plant:
         ku = B.shape[1]
         D = p["D"] if p.get("D") is not None else np.zeros((m, ku))
         check_shape(D, m, ku, ("plant", "D"), ctx, f"m = {m} outputs, k_u = {ku} inputs")
-    n, m, ku = A.shape[0], C.shape[0], B.shape[1]
-    if n > MAX_STATES:
-        raise ctx.error(("plant", "tf" if tf_blocks or p.get("tf") is not None else "A"),
-                        f"the model has {n} states; {STATES_LIMIT_NOTE}")
-    for key, count, what in (("outputs", m, "outputs"), ("inputs", ku, "inputs")):
-        _channels(count, ("plant", "C" if key == "outputs" else "B"), ctx, what)
-    states = _names(p.get("states"), n, "x", ("plant", "states"), ctx, "state")
-    inputs = _names(p.get("inputs"), ku, "u", ("plant", "inputs"), ctx, "input")
-    outputs = _names(p.get("outputs"), m, "y", ("plant", "outputs"), ctx, "output")
-    _unique_channels(states, inputs, outputs, ctx)
+    return A, B, C, D, tf_blocks
 
-    # disturbances
+
+def _disturbances(data: dict, n: int, m: int, tf_blocks: dict, ctx: Context):
+    """(E_d, F_d, groups) of the ``disturbances`` section, one group per entry."""
     Ed_cols, Fd_cols, groups, col = [], [], [], 0
     for i, d in enumerate(data.get("disturbances") or []):
         path = ("disturbances", i)
@@ -101,8 +120,13 @@ def build_plant(data: dict, ctx: Context) -> Plant:
     _channels(col, ("disturbances",), ctx, "disturbance channels")
     Ed = np.hstack(Ed_cols) if Ed_cols else np.zeros((n, 0))
     Fd = np.hstack(Fd_cols) if Fd_cols else np.zeros((m, 0))
+    return Ed, Fd, groups
 
-    # faults
+
+def _faults(data: dict, B, D, inputs, outputs, tf_blocks: dict, ctx: Context):
+    """(E_f, F_f, faults) of the ``faults`` section: additive faults are columns of E_f, F_f (in spec order),
+    multiplicative faults carry their per-unit matrices."""
+    n, m, ku = B.shape[0], D.shape[0], B.shape[1]
     Ef_cols, Ff_cols, faults = [], [], []
     for i, f in enumerate(data["faults"]):
         path = ("faults", i)
@@ -113,58 +137,75 @@ def build_plant(data: dict, ctx: Context) -> Plant:
             if f.get(key) is not None and key not in allowed:
                 raise ctx.error(path + (key,), f"not used by a {kind} fault (allowed: {', '.join(sorted(allowed))})")
         if kind == "multiplicative":
-            mats = {}
-            dims = {"A": (n, n), "B": (n, ku), "C": (m, n), "D": (m, ku)}
-            for key, (r, c) in dims.items():
-                if f.get(key) is not None:
-                    mats["d" + key] = check_shape(f[key], r, c, path + (key,), ctx, f"d{key} of the {key} matrix")
-            if not mats:
-                raise ctx.error(path, "a multiplicative fault needs at least one of A, B, C, D (the change per unit theta)")
-            rng = f.get("range")
-            if rng is not None and (rng.size != 2 or rng[0] > rng[1]):
-                raise ctx.error(path + ("range",), "expected [min, max] with min <= max")
-            faults.append(Fault(f["name"], kind, None, range=tuple(rng) if rng is not None else None, **mats))
+            faults.append(_multiplicative_fault(f, path, n, m, ku, ctx))
             continue
-        if kind == "actuator":
-            if f.get("input") is None:
-                raise ctx.error(path + ("input",), f"missing: an actuator fault names the input it adds to "
-                                f"(one of {', '.join(inputs) or 'no inputs declared'})")
-            if f["input"] not in inputs:
-                raise ctx.error(path + ("input",), f"unknown input {f['input']!r}; plant inputs are "
-                                f"{', '.join(inputs) or '(none)'}")
-            j = inputs.index(f["input"])
-            e, fcol, target = B[:, [j]], D[:, [j]], f["input"]
-        elif kind == "sensor":
-            if f.get("output") is None:
-                raise ctx.error(path + ("output",), f"missing: a sensor fault names the output it adds to "
-                                f"(one of {', '.join(outputs)})")
-            if f["output"] not in outputs:
-                raise ctx.error(path + ("output",), f"unknown output {f['output']!r}; plant outputs are "
-                                f"{', '.join(outputs)}")
-            j = outputs.index(f["output"])
-            e, fcol, target = np.zeros((n, 1)), np.eye(m)[:, [j]], f["output"]
-        else:  # process
-            if f.get("tf") is not None:
-                if not tf_blocks:
-                    raise ctx.error(path + ("tf",), "a fault transfer function needs the plant given as 'tf' too")
-                e, fcol = tf_blocks[("faults", i)]
-            else:
-                if f.get("B") is None and f.get("D") is None:
-                    raise ctx.error(path, "a process fault needs B (state column) and/or D (output column)")
-                if tf_blocks:
-                    raise ctx.error(path, "the plant is given as a transfer function: give this fault as 'tf'")
-                e = f["B"] if f.get("B") is not None else np.zeros((n, 1))
-                fcol = f["D"] if f.get("D") is not None else np.zeros((m, 1))
-                check_shape(e, n, 1, path + ("B",), ctx, f"one column of n = {n} states")
-                check_shape(fcol, m, 1, path + ("D",), ctx, f"one column of m = {m} outputs")
-            target = None
+        e, fcol, target = _additive_columns(f, i, B, D, inputs, outputs, tf_blocks, ctx)
         faults.append(Fault(f["name"], kind, len(Ef_cols), target=target))
         Ef_cols.append(e)
         Ff_cols.append(fcol)
     Ef = np.hstack(Ef_cols) if Ef_cols else np.zeros((n, 0))
     Ff = np.hstack(Ff_cols) if Ff_cols else np.zeros((m, 0))
+    return Ef, Ff, faults
 
-    # noise
+
+def _multiplicative_fault(f: dict, path: tuple, n: int, m: int, ku: int, ctx: Context) -> Fault:
+    """A multiplicative fault: the plant is A + θ dA, … (Ding 2008, eq. 3.36)."""
+    kind = f["kind"]
+    mats = {}
+    dims = {"A": (n, n), "B": (n, ku), "C": (m, n), "D": (m, ku)}
+    for key, (r, c) in dims.items():
+        if f.get(key) is not None:
+            mats["d" + key] = check_shape(f[key], r, c, path + (key,), ctx, f"d{key} of the {key} matrix")
+    if not mats:
+        raise ctx.error(path, "a multiplicative fault needs at least one of A, B, C, D (the change per unit theta)")
+    rng = f.get("range")
+    if rng is not None and (rng.size != 2 or rng[0] > rng[1]):
+        raise ctx.error(path + ("range",), "expected [min, max] with min <= max")
+    return Fault(f["name"], kind, None, range=tuple(rng) if rng is not None else None, **mats)
+
+
+def _additive_columns(f: dict, i: int, B, D, inputs, outputs, tf_blocks: dict, ctx: Context):
+    """(E_f column n × 1, F_f column m × 1, target) of an actuator, sensor or process fault."""
+    path, kind = ("faults", i), f["kind"]
+    n, m = B.shape[0], D.shape[0]
+    if kind == "actuator":
+        if f.get("input") is None:
+            raise ctx.error(path + ("input",), f"missing: an actuator fault names the input it adds to "
+                            f"(one of {', '.join(inputs) or 'no inputs declared'})")
+        if f["input"] not in inputs:
+            raise ctx.error(path + ("input",), f"unknown input {f['input']!r}; plant inputs are "
+                            f"{', '.join(inputs) or '(none)'}")
+        j = inputs.index(f["input"])
+        e, fcol, target = B[:, [j]], D[:, [j]], f["input"]
+    elif kind == "sensor":
+        if f.get("output") is None:
+            raise ctx.error(path + ("output",), f"missing: a sensor fault names the output it adds to "
+                            f"(one of {', '.join(outputs)})")
+        if f["output"] not in outputs:
+            raise ctx.error(path + ("output",), f"unknown output {f['output']!r}; plant outputs are "
+                            f"{', '.join(outputs)}")
+        j = outputs.index(f["output"])
+        e, fcol, target = np.zeros((n, 1)), np.eye(m)[:, [j]], f["output"]
+    else:  # process
+        if f.get("tf") is not None:
+            if not tf_blocks:
+                raise ctx.error(path + ("tf",), "a fault transfer function needs the plant given as 'tf' too")
+            e, fcol = tf_blocks[("faults", i)]
+        else:
+            if f.get("B") is None and f.get("D") is None:
+                raise ctx.error(path, "a process fault needs B (state column) and/or D (output column)")
+            if tf_blocks:
+                raise ctx.error(path, "the plant is given as a transfer function: give this fault as 'tf'")
+            e = f["B"] if f.get("B") is not None else np.zeros((n, 1))
+            fcol = f["D"] if f.get("D") is not None else np.zeros((m, 1))
+            check_shape(e, n, 1, path + ("B",), ctx, f"one column of n = {n} states")
+            check_shape(fcol, m, 1, path + ("D",), ctx, f"one column of m = {m} outputs")
+        target = None
+    return e, fcol, target
+
+
+def _noise(data: dict, n: int, m: int, ctx: Context):
+    """(B_w, Q_w, R_v) of the ``noise`` section (None where not declared)."""
     Bw = Qw = Rv = None
     noise = data.get("noise") or {}
     if noise.get("process") is not None:
@@ -175,19 +216,13 @@ def build_plant(data: dict, ctx: Context) -> Plant:
             raise ctx.error(("noise", "process", "B"), f"expected {n} rows (n states), got {Bw.shape[0]}")
         _channels(Bw.shape[1], ("noise", "process", "B"), ctx, "process-noise channels")
         check_shape(Qw, Bw.shape[1], Bw.shape[1], ("noise", "process", "covariance"), ctx,
-               f"{Bw.shape[1]} noise channels")
+                    f"{Bw.shape[1]} noise channels")
         _check_covariance(Qw, ("noise", "process", "covariance"), ctx)
     if noise.get("measurement") is not None:
         Rv = noise["measurement"]["covariance"]
         check_shape(Rv, m, m, ("noise", "measurement", "covariance"), ctx, f"m = {m} outputs")
         _check_covariance(Rv, ("noise", "measurement", "covariance"), ctx)
-
-    x0 = p.get("x0")
-    if x0 is not None and x0.size != n:
-        raise ctx.error(("plant", "x0"), f"expected {n} entries (n states), got {x0.size}")
-    return Plant(A=A, B=B, C=C, D=D, Ed=Ed, Fd=Fd, Ef=Ef, Ff=Ff, domain=domain, ts=ts,
-                 states=states, inputs=inputs, outputs=outputs, disturbances=tuple(groups),
-                 faults=tuple(faults), Bw=Bw, Qw=Qw, Rv=Rv, x0=x0)
+    return Bw, Qw, Rv
 
 
 def _channels(count, path, ctx, what):
