@@ -139,12 +139,70 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     σ_min + σ_max) or ``auto`` (``order_auto='faults'``: the smallest s at which every fault that is
     structurally detectable — after decoupling, Thm 6.2 per fault — is seen; ``'sigma_max'``).
     """
-    from fdi_cli.analysis.decoupling import fault_input_matrices, puidp
-    from fdi_cli.analysis.detectability import detectability
-    from fdi_cli.model.internal import relative_transfer
+    from fdi_cli.analysis.decoupling import fault_input_matrices
     from fdi_cli.numerics.parity import observability_indices
     from fdi_cli.numerics.statespace import stack_outputs
 
+    p, pd, cols = _parity_plant(plant, opts, method, decouple, sampled)
+    A, B, C = p.A, p.B, p.C
+    Ed, Fd = pd.Ed, pd.Fd
+    faults = list(p.faults)
+    fmats = [fault_input_matrices(p, [f]) for f in faults]
+    notes, warnings = [], []
+    want, existence = _visible_in_principle(p, pd, faults, decouple, method)
+    rtol = opts.get("rank_tol")
+    shift = parity_shift(A, p.discrete)
+    smin, smax, rho = observability_indices(A - shift * np.eye(p.n), C, rtol)  # shift-invariant ranks
+    bound = smin + smax
+    order = opts.get("order", "auto")
+
+    def build(s):
+        return scaled_parity_problem(A, B, C, s, Ed, Fd, fmats, rtol=rtol, alpha=opts.get("alpha"), shift=shift)
+
+    prob, vis, table = _parity_order(build, faults, want, order, order_auto, decouple, (smin, smax, p.n),
+                                     method, warnings)
+    s = prob.s
+    missing = [f.name for f, v, w in zip(faults, vis, want) if w and not v]
+    if missing:
+        warnings.append(f"at order s = {s} the parity space does not see the faults {missing}; a higher order "
+                        "(or order: auto) would")
+    W, sel = select_parity_vectors(prob, opts.get("selection", "auto"), opts.get("index"), opts.get("weights"),
+                                   want=[v and w for v, w in zip(vis, want)])
+    g, poles = _g_from_options(opts, s, prob.alpha, p.discrete, method)
+    if prob.shift:  # realise for A − cI: poles − c (do_from_scaled_vector adds cI back to G)
+        g = companion_last_column(np.asarray(poles, complex) - prob.shift)
+    observers, systems, vectors, gains, worst = _realise_parity_vectors(prob, p, W, g, Ed, Fd, decouple, opts,
+                                                                        method)
+    gen = stack_outputs(*systems)
+    if not gen.is_stable():
+        raise NumericsError(f"{method}: the generator is not stable (poles {np.round(gen.poles(), 6).tolist()})")
+    checks = {"order_s": s, "sigma_min": smin, "sigma_max": smax, "rank_increments": rho,
+              "bound_theorem_6_3": bound, "parity_shift": shift, "search_bound": max(bound, p.n), "time_scale_alpha": prob.alpha, "parity_space_dim": prob.dim,
+              "rank_Ho_Hd": prob.rank, "order_search": table, "existence": existence, **sel, **worst}
+    checks["generator_eigenvalues"] = [[float(z.real), float(z.imag)] for z in gen.poles()]
+    checks["requested_poles"] = [[float(np.real(z)), float(np.imag(z))] for z in np.atleast_1d(poles)]
+    checks["pole_relative_error"] = pole_error(np.tile(poles, len(systems)), gen.poles())
+    fg = np.max(np.array(gains), axis=0) if gains and gains[0] else []
+    checks["fault_gain_scaled"] = {f.name: float(x) for f, x in zip(faults, fg)}
+    _verify_parity_generator(p, gen, s, cols if decouple else None, method, checks)
+    for f, w in zip(faults, want):
+        if w and f.additive and checks["fault_relative_transfer"].get(f.name, 1.0) <= 1e-8 and f.name not in missing:
+            warnings.append(f"fault {f.name} is structurally visible but the chosen parity vector does not see it")
+    vss = [float(np.linalg.norm(v[-p.m:]) / np.linalg.norm(v)) for v in vectors]
+    if min(vss) < 1e-8:
+        warnings.append("v_s,s ≈ 0 for a chosen parity vector: its observer is of lower effective order "
+                        "(Thm 5.7 needs v_s,s ≠ 0; option selection: max_vss)")
+    if order == "auto" and not isinstance(order, int):
+        notes.append(f"order auto: s = {s}")
+    names = tuple(f"r{i + 1}" for i in range(len(systems)))
+    matrices = _observer_matrices(p, observers, vectors, g, prob.shift, opts, checks, warnings)
+    return DesignResult(ResidualGenerator(gen, method, opts, names, matrices), checks=checks, warnings=warnings,
+                        notes=notes)
+
+
+def _parity_plant(plant, opts: dict, method: str, decouple: bool, sampled: bool):
+    """(p, pd, cols): the plant in the parity relation's domain (sampled with plant.ts if asked), the plant whose
+    E_d, F_d are the disturbances to decouple (none without decoupling), and their columns."""
     if plant.m == 0:
         raise MethodNotApplicable(method, "the plant has no outputs")
     p = plant
@@ -158,12 +216,15 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
         if not cols:
             raise MethodNotApplicable(method, "no unknown input to decouple (k_d = 0)")
     pd = plant_with_ed(p, cols) if decouple else plant_with_ed(p, [])
-    A, B, C, D = p.A, p.B, p.C, p.D
-    Ed, Fd = pd.Ed, pd.Fd
-    faults = list(p.faults)
-    fmats = [fault_input_matrices(p, [f]) for f in faults]
-    notes, warnings = [], []
-    # structural verdicts: which faults can be seen at all (after decoupling)
+    return p, pd, cols
+
+
+def _visible_in_principle(p, pd, faults, decouple: bool, method: str):
+    """(want, existence): per fault whether it can be seen at all — structurally detectable, or after decoupling
+    decouplable (Ding 2008, Thm 6.2 per fault) — and the existence record of the checks."""
+    from fdi_cli.analysis.decoupling import puidp
+    from fdi_cli.analysis.detectability import detectability
+
     if decouple:
         pu = puidp(pd)
         if not pu.get("solvable"):
@@ -178,15 +239,14 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
         det = detectability(p)
         want = [bool(det[f.name]["detectable"]) for f in faults]
         existence = {"detectable": {f.name: w for f, w in zip(faults, want)}}
-    rtol = opts.get("rank_tol")
-    shift = parity_shift(A, p.discrete)
-    smin, smax, rho = observability_indices(A - shift * np.eye(p.n), C, rtol)  # shift-invariant ranks
+    return want, existence
+
+
+def _parity_order(build, faults, want, order, order_auto: str, decouple: bool, sizes, method: str, warnings: list):
+    """(problem, faults seen, order table) at the order asked for: a number, or the least s found by doubling and
+    bisection (the predicate is monotone in s) up to max(σ_min + σ_max, n)."""
+    smin, smax, n = sizes
     bound = smin + smax
-    order = opts.get("order", "auto")
-
-    def build(s):
-        return scaled_parity_problem(A, B, C, s, Ed, Fd, fmats, rtol=rtol, alpha=opts.get("alpha"), shift=shift)
-
     table = []
 
     def row(prob):
@@ -214,7 +274,7 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
         elif order == "auto" and order_auto == "sigma_max" and not decouple:
             top = max(smax, smin, 1)
         else:
-            top = max(bound, p.n, smin, 1)
+            top = max(bound, n, smin, 1)
         cache = {}
 
         def ok(s):
@@ -262,16 +322,13 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
             warnings.append(f"faults {missing} are structurally detectable but not seen at any order up to "
                             f"s = {prob.s}")
         table.sort(key=lambda r: r["s"])
-    s = prob.s
-    missing = [f.name for f, v, w in zip(faults, vis, want) if w and not v]
-    if missing:
-        warnings.append(f"at order s = {s} the parity space does not see the faults {missing}; a higher order "
-                        "(or order: auto) would")
-    W, sel = select_parity_vectors(prob, opts.get("selection", "auto"), opts.get("index"), opts.get("weights"),
-                                   want=[v and w for v, w in zip(vis, want)])
-    g, poles = _g_from_options(opts, s, prob.alpha, p.discrete, method)
-    if prob.shift:  # realise for A − cI: poles − c (do_from_scaled_vector adds cI back to G)
-        g = companion_last_column(np.asarray(poles, complex) - prob.shift)
+    return prob, vis, table
+
+
+def _realise_parity_vectors(prob, p, W, g, Ed, Fd, decouple: bool, opts: dict, method: str):
+    """Each selected parity vector realised as an observer (Thm 5.7), with the worst relative residuals of its
+    equations; NumericsError if one does not verify."""
+    A, B, C, D = p.A, p.B, p.C, p.D
     ts = p.ts if p.discrete else None
     observers, systems, vectors = [], [], []
     worst = {"luenberger_TA_GT_LC": 0.0, "output_vC_wT": 0.0, "vs_Hos_relative": 0.0}
@@ -301,24 +358,21 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     bad = {k: v for k, v in worst.items() if v > defaults["equation_rtol"]}
     if bad:
         raise NumericsError(f"{method}: the design does not verify (relative residuals {bad}); try rank_tol or alpha")
-    gen = stack_outputs(*systems)
-    if not gen.is_stable():
-        raise NumericsError(f"{method}: the generator is not stable (poles {np.round(gen.poles(), 6).tolist()})")
-    checks = {"order_s": s, "sigma_min": smin, "sigma_max": smax, "rank_increments": rho,
-              "bound_theorem_6_3": bound, "parity_shift": shift, "search_bound": max(bound, p.n), "time_scale_alpha": prob.alpha, "parity_space_dim": prob.dim,
-              "rank_Ho_Hd": prob.rank, "order_search": table, "existence": existence, **sel, **worst}
-    checks["generator_eigenvalues"] = [[float(z.real), float(z.imag)] for z in gen.poles()]
-    checks["requested_poles"] = [[float(np.real(z)), float(np.imag(z))] for z in np.atleast_1d(poles)]
-    checks["pole_relative_error"] = pole_error(np.tile(poles, len(systems)), gen.poles())
-    fg = np.max(np.array(gains), axis=0) if gains and gains[0] else []
-    checks["fault_gain_scaled"] = {f.name: float(x) for f, x in zip(faults, fg)}
+    return observers, systems, vectors, gains, worst
+
+
+def _verify_parity_generator(p, gen, s: int, cols, method: str, checks: dict) -> None:
+    """The generator composed with the plant: u decoupled, d decoupled (``cols``, with decoupling), the relative
+    transfer of every additive fault; recorded in ``checks``, NumericsError if a decoupling fails."""
+    from fdi_cli.model.internal import relative_transfer
+
     ru = relative_transfer(p, gen, "u")
     checks["known_input_decoupling"] = ru
     if ru > 1e-9:
         raise NumericsError(f"{method}: the order-{s} observer does not decouple u to working accuracy (relative "
                             f"‖R_u‖ = {ru:.1e}): parity vectors of high order are ill-conditioned (powers of A, "
                             "Ding 2008 Sec. 6.8); use fdf (Thm 5.14: same residual space) or a lower order")
-    if decouple and p.kd:
+    if cols is not None and p.kd:
         checks["Rd_relative"] = relative_transfer(p, gen, "d", cols)
         if checks["Rd_relative"] > 1e-7:
             raise NumericsError(f"{method}: the generator does not decouple d (relative ‖R_d‖ = "
@@ -327,19 +381,14 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     for f in p.additive_faults:
         sens[f.name] = relative_transfer(p, gen, "f", [f.column])
     checks["fault_relative_transfer"] = sens
-    for f, w in zip(faults, want):
-        if w and f.additive and sens.get(f.name, 1.0) <= 1e-8 and f.name not in missing:
-            warnings.append(f"fault {f.name} is structurally visible but the chosen parity vector does not see it")
-    vss = [float(np.linalg.norm(v[-p.m:]) / np.linalg.norm(v)) for v in vectors]
-    if min(vss) < 1e-8:
-        warnings.append("v_s,s ≈ 0 for a chosen parity vector: its observer is of lower effective order "
-                        "(Thm 5.7 needs v_s,s ≠ 0; option selection: max_vss)")
-    if order == "auto" and not isinstance(order, int):
-        notes.append(f"order auto: s = {s}")
-    names = tuple(f"r{i + 1}" for i in range(len(systems)))
+
+
+def _observer_matrices(p, observers, vectors, g, shift, opts: dict, checks: dict, warnings: list) -> dict:
+    """The exported matrices of the observer(s) (Thm 5.7) and, with ``equivalent_fdf``, the FDF form (Thms 5.14/5.15)."""
+    A, B, C, D = p.A, p.B, p.C, p.D
     o = observers[0]
     matrices = {"G": o.G, "H": o.H, "L": o.L, "T": o.T, "v": o.v, "w": o.w, "q": o.q, "g": g,
-                "shift": np.array([prob.shift]), "parity_vectors": np.array(vectors)}
+                "shift": np.array([shift]), "parity_vectors": np.array(vectors)}
     if len(observers) > 1:
         for k, ob in enumerate(observers):
             for key in ("H", "L", "T", "v", "q"):
@@ -352,8 +401,7 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
             checks["fdf_equivalence"] = {"theorem": eq["theorem"], "residual": eq["residual"]}
         except (NumericsError, MethodNotApplicable, np.linalg.LinAlgError) as exc:
             warnings.append(f"equivalent FDF form not computed: {exc}")
-    return DesignResult(ResidualGenerator(gen, method, opts, names, matrices), checks=checks, warnings=warnings,
-                        notes=notes)
+    return matrices
 
 
 # ---- do --------------------------------------------------------------------------------------
