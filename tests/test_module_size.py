@@ -32,7 +32,6 @@ ALLOWED = {
     "fdi_cli/design/identification/optimal.py:design_optimal": 88,
     "fdi_cli/design/isolation/banks.py:design_fault_subsets": 90,
     "fdi_cli/design/isolation/filter.py:design_isolation_filter": 94,
-    "fdi_cli/design/optimal/hinf_fi.py:design_hinf_fi": 131,
     "fdi_cli/design/robust/hminus_polytopic.py:design_hminus_hinf_polytopic": 82,
     "fdi_cli/design/robust/refmodel.py:_refmodel_sdp": 83,
     "fdi_cli/evaluation/norm/threshold_generator.py:compute": 88,

@@ -64,17 +64,13 @@ def _error_system(A0, Bw, C, Dw, Wz, Af, Bf, Cf, Df) -> SS:
 
 def design_hinf_fi(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 7.6 (7.152)/(7.153) in the reference-model form, solved as a full-order H∞ filter LMI."""
-    import cvxpy as cp
-
     from fdi_cli.design.observer_parity.fdf import observer_gain
-    from fdi_cli.numerics.lmi import solve, sym, verify_definite
     from fdi_cli.numerics.norms import hinf_norm
-    from fdi_cli.numerics.zeros import invariant_zeros
 
     reason = _defect(plant)
     if reason:
         raise MethodNotApplicable(METHOD, reason)
-    n, m, kd, kf = plant.n, plant.m, plant.kd, plant.kf
+    m, kd, kf = plant.m, plant.kd, plant.kf
     W = np.eye(kf) if opts.get("W") is None else np.asarray(opts["W"], float)
     if W.shape != (kf, kf):
         raise MethodNotApplicable(METHOD, f"option W must be {kf}x{kf}")
@@ -86,6 +82,66 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
     Bf, Df_ = plant.Ef - L0 @ plant.Ff, plant.Ff
     Bw, Dw = np.hstack([Bd, Bf]), np.hstack([Dd, Df_])
     Wz = np.hstack([np.zeros((kf, kd)), W])
+    sol = _filter_lmi(A0, C, (Bd, Dd), (Bf, Df_), W, gamma, opts)
+    Qv, Af, Bfl, Cf, Dfl = sol["Q"], sol["A"], sol["B"], sol["C"], sol["D"]
+    R = SS(Af, Bfl, Cf, Dfl)
+    if not R.is_stable():
+        raise NumericsError(f"{METHOD}: the filter R is not stable (Q ill-conditioned?)")
+    err_full = _error_system(A0, Bw, C, Dw, Wz, Af, Bfl, Cf, Dfl)
+    err_f = _error_system(A0, Bf, C, Df_, W, Af, Bfl, Cf, Dfl)
+    err_d = _error_system(A0, Bd, C, Dd, np.zeros((kf, kd)), Af, Bfl, Cf, Dfl) if kd else None
+    checks = {"lmi_bound": sol["bound"], "lmi_optimal_bound": sol["optimum"], "relax": sol["relax"],
+              "lmi_solver": sol["result"].solver, "lmi_verification": sol["result"].checks,
+              "claimed_fi_error_hinf": hinf_norm(err_full), "claimed_fi_fault_error_hinf": hinf_norm(err_f),
+              "claimed_Rd_hinf": hinf_norm(err_d) if err_d is not None else 0.0, "gamma": gamma,
+              "filter_cond_Q": float(np.linalg.cond(Qv))}
+    key = "claimed_fi_error_hinf" if gamma is None else "claimed_fi_fault_error_hinf"
+    if checks[key] > sol["bound"] * (1 + 1e-5) + 1e-9:
+        raise NumericsError(f"{METHOD}: the swept error norm {checks[key]:.6g} exceeds the LMI bound {sol['bound']:.6g}")
+    warnings = _identification_limits(plant, W, checks)
+    gen = series(fdf_generator(plant, L0, np.eye(m)), R)
+    names = tuple(f"fhat_{f.name}" for f in plant.additive_faults)
+    if len(names) != kf:
+        names = tuple(f"r{i + 1}" for i in range(kf))
+    est = {f.name: i for i, f in enumerate(plant.additive_faults)} if len(plant.additive_faults) == kf else None
+    rg = ResidualGenerator(gen, METHOD, opts, names, {"L0": L0, "W": W, "R_A": Af, "R_B": Bfl, "R_C": Cf, "R_D": Dfl},
+                           estimates=est)
+    notes = ["r estimates W f: R minimises ‖[W − RḠ_f, RḠ_d]‖∞ (Ding 2008, Sec. 7.6, reference-model form)"
+             if gamma is None else "R minimises ‖W − RḠ_f‖∞ s.t. ‖RḠ_d‖∞ < γ (7.152), common Lyapunov matrix "
+             "(conservative)", "full-order H∞ filter LMI with P = [[Y, Q], [Q, Q]] (not in the book)"]
+    return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
+
+
+def _brl(A0, C, variables, gv, Bin, Din, Zin, numeric: bool):
+    """The bounded-real-lemma matrix (Ding 2008, Lemma 7.8) of the filter error system for the input (Bin, Din)
+    with reference Zin, in the variables (Y, Q, Â, B̂, C_r, D_r) of P = [[Y, Q], [Q, Q]]; numbers or cvxpy."""
+    import cvxpy as cp
+
+    Yv, Qv, Ahv, Bhv, Crv, Drv = variables
+    blk = np.block if numeric else cp.bmat
+    k, kf = Bin.shape[1], Zin.shape[0]
+    PA = [[Yv @ A0 + Bhv @ C, Ahv], [Qv @ A0 + Bhv @ C, Ahv]]
+    PB = [[Yv @ Bin + Bhv @ Din], [Qv @ Bin + Bhv @ Din]]
+    Ccl = [-Drv @ C, -Crv]
+    Dcl = Zin - Drv @ Din
+    if numeric:
+        PAm, PBm, Cclm = np.block(PA), np.block(PB), np.hstack(Ccl)
+    else:
+        PAm, PBm, Cclm = cp.bmat(PA), cp.bmat(PB), cp.hstack(Ccl)
+    return blk([[PAm + PAm.T, PBm, Cclm.T], [PBm.T, -gv * np.eye(k), Dcl.T], [Cclm, Dcl, -gv * np.eye(kf)]])
+
+
+def _filter_lmi(A0, C, dist, fault, W, gamma, opts: dict) -> dict:
+    """The full-order H∞ filter R of (7.152)/(7.153) by the LMI (stage 1: least bound; stage 2: the best
+    conditioned filter within ``relax`` of it). Returns the filter (A, B, C, D), Q, the bounds and the solve."""
+    import cvxpy as cp
+
+    from fdi_cli.numerics.lmi import solve, sym, verify_definite
+
+    (Bd, Dd), (Bf, Df_) = dist, fault
+    n, m, kd, kf = A0.shape[0], C.shape[0], Bd.shape[1], W.shape[0]
+    Bw, Dw = np.hstack([Bd, Bf]), np.hstack([Dd, Df_])
+    Wz = np.hstack([np.zeros((kf, kd)), W])
     Y = cp.Variable((n, n), symmetric=True)
     Q = cp.Variable((n, n), symmetric=True)
     Ah = cp.Variable((n, n))
@@ -95,17 +151,7 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
     g = cp.Variable()
 
     def brl(Yv, Qv, Ahv, Bhv, Crv, Drv, gv, Bin, Din, Zin, numeric):
-        blk = np.block if numeric else cp.bmat
-        k = Bin.shape[1]
-        PA = [[Yv @ A0 + Bhv @ C, Ahv], [Qv @ A0 + Bhv @ C, Ahv]]
-        PB = [[Yv @ Bin + Bhv @ Din], [Qv @ Bin + Bhv @ Din]]
-        Ccl = [-Drv @ C, -Crv]
-        Dcl = Zin - Drv @ Din
-        if numeric:
-            PAm, PBm, Cclm = np.block(PA), np.block(PB), np.hstack(Ccl)
-        else:
-            PAm, PBm, Cclm = cp.bmat(PA), cp.bmat(PB), cp.hstack(Ccl)
-        return blk([[PAm + PAm.T, PBm, Cclm.T], [PBm.T, -gv * np.eye(k), Dcl.T], [Cclm, Dcl, -gv * np.eye(kf)]])
+        return _brl(A0, C, (Yv, Qv, Ahv, Bhv, Crv, Drv), gv, Bin, Din, Zin, numeric)
 
     cons = [Q >> defaults["lmi_margin"] * np.eye(n), sym(Y - Q) >> defaults["lmi_margin"] * np.eye(n)]
     if gamma is None:
@@ -153,23 +199,17 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
     except NumericsError:
         res = solve(cp.Minimize(g), cons, what=what, verify=verify)
     Qv = (np.asarray(Q.value) + np.asarray(Q.value).T) / 2
-    Af = np.linalg.solve(Qv, np.asarray(Ah.value))
-    Bfl = np.linalg.solve(Qv, np.asarray(Bh.value))
-    Cf, Dfl = np.asarray(Cr.value, float), np.asarray(Dr.value, float)
-    R = SS(Af, Bfl, Cf, Dfl)
-    if not R.is_stable():
-        raise NumericsError(f"{METHOD}: the filter R is not stable (Q ill-conditioned?)")
-    err_full = _error_system(A0, Bw, C, Dw, Wz, Af, Bfl, Cf, Dfl)
-    err_f = _error_system(A0, Bf, C, Df_, W, Af, Bfl, Cf, Dfl)
-    err_d = _error_system(A0, Bd, C, Dd, np.zeros((kf, kd)), Af, Bfl, Cf, Dfl) if kd else None
-    checks = {"lmi_bound": float(g.value), "lmi_optimal_bound": gstar, "relax": relax, "lmi_solver": res.solver, "lmi_verification": res.checks,
-              "claimed_fi_error_hinf": hinf_norm(err_full), "claimed_fi_fault_error_hinf": hinf_norm(err_f),
-              "claimed_Rd_hinf": hinf_norm(err_d) if err_d is not None else 0.0, "gamma": gamma,
-              "filter_cond_Q": float(np.linalg.cond(Qv))}
-    key = "claimed_fi_error_hinf" if gamma is None else "claimed_fi_fault_error_hinf"
-    if checks[key] > float(g.value) * (1 + 1e-5) + 1e-9:
-        raise NumericsError(f"{METHOD}: the swept error norm {checks[key]:.6g} exceeds the LMI bound {float(g.value):.6g}")
-    # limitation (7.154): closed-RHP zeros of Ḡ_f (the fault model's invariant zeros; ∞ if F_f = 0)
+    return {"Q": Qv, "A": np.linalg.solve(Qv, np.asarray(Ah.value)), "B": np.linalg.solve(Qv, np.asarray(Bh.value)),
+            "C": np.asarray(Cr.value, float), "D": np.asarray(Dr.value, float), "bound": float(g.value),
+            "optimum": gstar, "relax": relax, "result": res}
+
+
+def _identification_limits(plant, W, checks: dict) -> list[str]:
+    """The limitation (7.154)–(7.155): closed-RHP zeros of Ḡ_f (the fault model's invariant zeros; ∞ if F_f lacks
+    full column rank) bound ‖W − RḠ_f‖∞ from below; recorded in ``checks``, returned as warnings."""
+    from fdi_cli.numerics.zeros import invariant_zeros
+
+    n, kf = plant.n, plant.kf
     z = invariant_zeros(plant.A, plant.Ef, plant.C, plant.Ff) if n else np.zeros(0)
     rhp = z[unstable_mask(z, False, zeros=True)]
     checks["rhp_zeros_Gf"] = [[float(v.real), float(v.imag)] for v in rhp]
@@ -183,17 +223,7 @@ def design_hinf_fi(plant, opts: dict) -> DesignResult:
         checks["lower_bound_7_154"] = bound
         warnings.append(f"{METHOD}: Ḡ_f has RHP zeros {np.round(rhp, 4).tolist()}: min ‖W − RḠ_f‖∞ ≥ |W(s₀)| = "
                         f"{bound:.4g} (7.154); with W = I, R = 0 is optimal (7.155)")
-    gen = series(fdf_generator(plant, L0, np.eye(m)), R)
-    names = tuple(f"fhat_{f.name}" for f in plant.additive_faults)
-    if len(names) != kf:
-        names = tuple(f"r{i + 1}" for i in range(kf))
-    est = {f.name: i for i, f in enumerate(plant.additive_faults)} if len(plant.additive_faults) == kf else None
-    rg = ResidualGenerator(gen, METHOD, opts, names, {"L0": L0, "W": W, "R_A": Af, "R_B": Bfl, "R_C": Cf, "R_D": Dfl},
-                           estimates=est)
-    notes = ["r estimates W f: R minimises ‖[W − RḠ_f, RḠ_d]‖∞ (Ding 2008, Sec. 7.6, reference-model form)"
-             if gamma is None else "R minimises ‖W − RḠ_f‖∞ s.t. ‖RḠ_d‖∞ < γ (7.152), common Lyapunov matrix "
-             "(conservative)", "full-order H∞ filter LMI with P = [[Y, Q], [Q, Q]] (not in the book)"]
-    return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
+    return warnings
 
 
 METHODS = [Method(
