@@ -271,10 +271,6 @@ def zoh(A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray
     tuple of ndarray
         (A_d, n × n; B_d, n × k).
     """
-    from scipy.linalg import expm
+    from fdi_cli.numerics.timedomain import TimeDomain
 
-    n, k = A.shape[0], B.shape[1]
-    M = np.zeros((n + k, n + k))
-    M[:n, :n], M[:n, n:] = A, B
-    E = expm(M * ts)
-    return E[:n, :n], E[:n, n:]
+    return TimeDomain(None).c2d(A, B, ts)

@@ -141,11 +141,9 @@ def frequency_grid(sys_list, n: int = 400) -> np.ndarray:
     mags = []
     nyq = None
     for s in sys_list:
-        p = s.poles()
+        p = s.domain.continuous_poles(s.poles())
         if s.discrete:
-            nyq = math.pi / s.ts if nyq is None else min(nyq, math.pi / s.ts)
-            p = p[np.abs(p) > 0]
-            p = np.log(p.astype(complex)) / s.ts
+            nyq = s.domain.nyquist if nyq is None else min(nyq, s.domain.nyquist)
         m = np.abs(p)
         mags.extend(m[m > 1e-12 * max(1.0, m.max(initial=0.0))].tolist())
     if mags:
@@ -292,22 +290,10 @@ def _hinf_bbbs(st: SS, lower: float, rtol: float = 1e-9, maxit: int = 60) -> flo
 # H2 and generalised H2
 # ---------------------------------------------------------------------------------------------
 def _gramian(st: SS) -> np.ndarray:
-    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
-
-    A, B = st.A, st.B
-    Q = B @ B.T
-    if st.discrete:
-        P = solve_discrete_lyapunov(A, Q)
-        res = A @ P @ A.T - P + Q
-        scale = np.linalg.norm(A, 2) ** 2 * np.linalg.norm(P, 2) + np.linalg.norm(P, 2) + np.linalg.norm(Q, 2)
-    else:
-        P = solve_continuous_lyapunov(A, -Q)
-        res = A @ P + P @ A.T + Q
-        scale = 2 * np.linalg.norm(A, 2) * np.linalg.norm(P, 2) + np.linalg.norm(Q, 2)
+    P, r, scale = st.domain.lyapunov(st.A, st.B @ st.B.T)
     P = (P + P.T) / 2
     if not np.all(np.isfinite(P)):
         raise NumericsError("Lyapunov equation: non-finite solution")
-    r = float(np.linalg.norm(res, 2))
     if r > defaults["lyapunov_rtol"] * max(scale, np.finfo(float).tiny):
         raise NumericsError(f"Lyapunov equation: relative residual {r / scale:.2e} exceeds {defaults['lyapunov_rtol']:g}")
     ev = np.linalg.eigvalsh(P) if P.size else np.zeros(0)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fdi_cli.numerics.stability import is_stable
+from fdi_cli.numerics.timedomain import TimeDomain
 
 
 @dataclass(frozen=True)
@@ -53,12 +53,17 @@ class SS:
     def discrete(self) -> bool:
         return self.ts is not None
 
+    @property
+    def domain(self) -> TimeDomain:
+        """The time domain (stability, boundary, frequency points, Lyapunov equation, sampling)."""
+        return TimeDomain(self.ts)
+
     def poles(self) -> np.ndarray:
         return np.linalg.eigvals(self.A) if self.n else np.zeros(0, dtype=complex)
 
     def is_stable(self) -> bool:
         """Asymptotic stability of the realisation (:func:`fdi_cli.numerics.stability.is_stable`)."""
-        return is_stable(self.poles(), self.discrete)
+        return self.domain.is_stable(self.poles())
 
     def columns(self, idx) -> SS:
         """The subsystem from a subset of the inputs."""
@@ -95,9 +100,7 @@ class SS:
 
     def at_frequencies(self, omega: np.ndarray) -> np.ndarray:
         """Frequency response at real ω [rad/s]: s = jω, or z = e^{jω ts}."""
-        omega = np.asarray(omega, dtype=float)
-        pts = np.exp(1j * omega * self.ts) if self.discrete else 1j * omega
-        return self.freqresp(pts)
+        return self.freqresp(self.domain.boundary_points(omega))
 
 
 def series(first: SS, second: SS) -> SS:

@@ -1,0 +1,127 @@
+"""The time domain of a system — continuous (s, the jω axis) or discrete with sampling time ts (z, the unit
+circle) — as one object that owns the decisions that differ between the two: stability, the stability
+boundary, its frequency points, the Lyapunov equation and the ZOH discretisation (Ding 2008, Sec. 3.1:
+the continuous and the sampled model; Sec. 2.1: the norms they define). Code that holds a
+:class:`TimeDomain` calls these methods instead of branching on ``discrete``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fdi_cli.numerics import stability
+
+
+@dataclass(frozen=True)
+class TimeDomain:
+    """Continuous time (``ts`` None) or discrete time with sampling time ``ts`` [s]."""
+
+    ts: float | None = None
+
+    @classmethod
+    def of(cls, discrete: bool, ts: float | None) -> TimeDomain:
+        """The domain of a system given as (discrete, ts).
+
+        Parameters
+        ----------
+        discrete : bool
+            Discrete time.
+        ts : float or None
+            Its sampling time (ignored for continuous time).
+
+        Returns
+        -------
+        TimeDomain
+        """
+        return cls(float(ts) if discrete else None)
+
+    @property
+    def discrete(self) -> bool:
+        return self.ts is not None
+
+    @property
+    def nyquist(self) -> float:
+        """The highest frequency of the boundary [rad/s]: π/ts, or ∞ in continuous time."""
+        return math.pi / self.ts if self.discrete else math.inf
+
+    def is_stable(self, poles, tol: float | None = None, zeros: bool = False):
+        """:func:`fdi_cli.numerics.stability.is_stable` in this domain."""
+        return stability.is_stable(poles, self.discrete, tol, zeros=zeros)
+
+    def on_boundary(self, z, scale: float = 1.0, tol: float | None = None) -> np.ndarray:
+        """:func:`fdi_cli.numerics.stability.on_boundary` in this domain."""
+        return stability.on_boundary(z, self.discrete, scale, tol)
+
+    def boundary_points(self, omega) -> np.ndarray:
+        """The points of the stability boundary at the frequencies ω [rad/s]: s = jω, or z = e^{jω ts}."""
+        omega = np.asarray(omega, dtype=float)
+        return np.exp(1j * omega * self.ts) if self.discrete else 1j * omega
+
+    def continuous_poles(self, poles) -> np.ndarray:
+        """The poles as continuous-time rates [1/s]: themselves, or s = ln(z)/ts (poles at z = 0 dropped)."""
+        p = np.asarray(poles)
+        if not self.discrete:
+            return p
+        p = p[np.abs(p) > 0]
+        return np.log(p.astype(complex)) / self.ts
+
+    def lyapunov(self, A: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """The controllability-type Lyapunov equation A P + P Aᵀ + Q = 0, or A P Aᵀ − P + Q = 0 (Ding 2008, (7.4)).
+
+        Parameters
+        ----------
+        A : ndarray
+            n × n, stable in this domain.
+        Q : ndarray
+            n × n, symmetric.
+
+        Returns
+        -------
+        tuple
+            (P, ‖residual‖₂, the size of the equation's terms against which the residual is judged).
+        """
+        from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
+
+        if self.discrete:
+            P = solve_discrete_lyapunov(A, Q)
+            res = A @ P @ A.T - P + Q
+            scale = np.linalg.norm(A, 2) ** 2 * np.linalg.norm(P, 2) + np.linalg.norm(P, 2) + np.linalg.norm(Q, 2)
+        else:
+            P = solve_continuous_lyapunov(A, -Q)
+            res = A @ P + P @ A.T + Q
+            scale = 2 * np.linalg.norm(A, 2) * np.linalg.norm(P, 2) + np.linalg.norm(Q, 2)
+        return P, float(np.linalg.norm(res, 2)), float(scale)
+
+    def c2d(self, A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) sampled with zero-order hold at ``ts``: e^{A ts} and ∫₀^ts e^{Aτ} dτ B from continuous time;
+        a discrete system is returned as it is.
+
+        Parameters
+        ----------
+        A : ndarray
+            n × n.
+        B : ndarray
+            n × k.
+        ts : float
+            Sampling time [s].
+
+        Returns
+        -------
+        tuple of ndarray
+            (A_d, B_d).
+        """
+        if self.discrete:
+            return A, B
+        from scipy.linalg import expm
+
+        n, k = A.shape[0], B.shape[1]
+        M = np.zeros((n + k, n + k))
+        M[:n, :n], M[:n, n:] = A, B
+        E = expm(M * ts)
+        return E[:n, :n], E[:n, n:]
+
+
+__all__ = ["TimeDomain"]
