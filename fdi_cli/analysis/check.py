@@ -22,11 +22,11 @@ from fdi_cli.numerics.stability import is_stable
 
 def _plant_summary(plant, sp: ScaledPlant) -> dict:
     """The spec's plant (eigenvalues, stability, observability) and the scaling of the structural tests."""
-    from fdi_cli.numerics.parity import observability_indices
+    from fdi_cli.numerics.staircase import observability_staircase
 
     ev = np.linalg.eigvals(plant.A) if plant.n else np.zeros(0, complex)
     stable = is_stable(ev, plant.discrete)
-    smin, smax, rho = observability_indices(plant.A, plant.C)
+    _, _, rho = observability_staircase(plant.A, plant.C)
     obs_rank = int(sum(rho))
     return {"n": plant.n, "m": plant.m, "ku": plant.ku, "kd": plant.kd, "kf": plant.kf,
             "domain": plant.domain, "ts": plant.ts, "stable": stable,

@@ -57,6 +57,58 @@ def reachable_staircase(A: np.ndarray, B: np.ndarray, rtol: float | None = None)
     return np.asarray(Z), int(nc), np.linalg.eigvals(np.asarray(Ac)[nc:, nc:]) if nc < n else np.zeros(0, complex)
 
 
+def observability_staircase(A, C, rtol: float | None = None) -> tuple[int, int, list[int]]:
+    """Observability indices of (C, A) from the observability staircase form (SLICOT AB01ND on the dual
+    pair (Aᵀ, Cᵀ) after TB01ID balancing, unit-norm output rows): orthogonal transformations only, no
+    power of A.
+
+    The staircase block sizes are the rank increments ρ_j = rank H_{o,j} − rank H_{o,j−1} of the
+    observability matrices (ρ_0 = rank C), non-increasing by construction, and Σρ_j is the dimension
+    of the observable subspace; they are the dual Kronecker (row) indices of the pair (Ding 2008,
+    Sec. 5.6 uses the same ρ_j for the parity orders). Same outputs as
+    :func:`fdi_cli.numerics.parity.observability_indices`, which forms H_{o,j} and loses the rank
+    profile for large n.
+
+    Parameters
+    ----------
+    A : (n, n) array
+    C : (m, n) array
+    rtol : float, optional
+        Relative rank tolerance (default the ``rank_rtol`` tolerance).
+
+    Returns
+    -------
+    sigma_min : int
+        Smallest j with ρ_j < m (the minimum parity order).
+    sigma_max : int
+        Smallest j with ρ_j = 0 (the observability index).
+    rho : list of int
+        ρ_0, …, ρ_{σ_max} (the last one is 0).
+    """
+    from fdi_cli.numerics.balancing import system_balance
+
+    rtol = resolve("rank_rtol", rtol)
+    A = np.atleast_2d(np.asarray(A, float))
+    n = A.shape[0]
+    C = np.asarray(C, float).reshape(-1, n)
+    m = C.shape[0]
+    if n == 0 or m == 0:
+        return 0, 0, [0]
+    Ab, _, Cb, _ = system_balance(A, np.zeros((n, 0)), C)
+    Ct = _unit_columns(Cb.T)
+    if Ct.shape[1] == 0:
+        rho = [0]
+    else:
+        from slycot import ab01nd
+
+        tol = rtol * float(np.linalg.norm(np.hstack([Ab.T, Ct])))
+        _, _, _, indcon, nblk, _, _ = ab01nd(n, Ct.shape[1], Ab.T.copy(), Ct.copy(), jobz="N", tol=tol)
+        rho = [int(b) for b in np.asarray(nblk)[:int(indcon)]] + [0]
+    sigma_min = next(j for j, r in enumerate(rho) if r < m)
+    sigma_max = next(j for j, r in enumerate(rho) if r == 0)
+    return int(sigma_min), int(sigma_max), rho
+
+
 def minimal_reduction(A, B, C, rtol: float | None = None) -> Reduction:
     """The minimal realisation of (A, B, C) by the Kalman decomposition, with the transformation.
 
@@ -81,4 +133,4 @@ def minimal_reduction(A, B, C, rtol: float | None = None) -> Reduction:
     return Reduction(T, L, L @ A @ T, L @ B, C @ T, unreach, unobs, rtol)
 
 
-__all__ = ["Reduction", "minimal_reduction", "reachable_staircase"]
+__all__ = ["Reduction", "minimal_reduction", "observability_staircase", "reachable_staircase"]
