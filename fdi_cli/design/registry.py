@@ -191,11 +191,11 @@ def choose_method(plant) -> Method:
     """The best applicable method (highest priority; among equals the first in book order) for a spec
     that names none and has no simulation section to assess candidates on (the pipeline's objective-driven
     selection decides otherwise)."""
-    ok = sorted(applicable_methods(plant), key=lambda m: -m.priority)
-    if not ok:
-        reasons = "; ".join(f"{m.name}: {m.applies(plant)}" for m in all_methods())
-        raise MethodNotApplicable("auto", f"no registered method applies ({reasons})")
-    return ok[0]
+    for m in sorted(all_methods(), key=lambda m: -m.priority):  # stable: book order among equals
+        if m.applies(plant) is None:
+            return m  # the later ones need not be tested
+    reasons = "; ".join(f"{m.name}: {m.applies(plant)}" for m in all_methods())
+    raise MethodNotApplicable("auto", f"no registered method applies ({reasons})")
 
 
 def check_applies(method: Method, plant) -> None:

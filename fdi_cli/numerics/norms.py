@@ -154,7 +154,7 @@ def sigma_over_frequency(sys: SS, omega) -> np.ndarray:
 # H-infinity
 # ---------------------------------------------------------------------------------------------
 def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
-    """H∞ norm sup_ω σ_max(G(jω)) (Ding 2008, Sec. 2.1/7.1), by slycot ab13dd via ``control.linfnorm``.
+    """H∞ norm sup_ω σ_max(G(jω)) (Ding 2008, Sec. 2.1/7.1), by slycot ab13dd (the call of ``control.linfnorm``).
 
     Raises NumericsError if the transfer matrix is unstable (the condition is named), or if the
     slycot value is below a frequency-sweep lower bound by more than 1e-6 relative. Returns 0.0 for
@@ -166,12 +166,13 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
     if st.n == 0:
         return float(np.linalg.norm(st.D, 2)) if st.D.size else 0.0
     st = balance_ss(st)
-    import control
+    from slycot import ab13dd  # directly, as control.linfnorm calls it (python-control's import costs seconds)
+    from slycot.exceptions import SlycotError
 
     try:
-        csys = control.ss(st.A, st.B, st.C, st.D, 0 if st.ts is None else st.ts)
-        gpeak, fpeak = control.linfnorm(csys)
-    except (ImportError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:  # slycot failure
+        gpeak, _ = ab13dd("D" if st.discrete else "C", "I", "S", "D" if np.any(st.D) else "Z", st.n, st.n_inputs,
+                          st.n_outputs, st.A, np.eye(st.n), st.B, st.C, st.D, 1e-10)
+    except (SlycotError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:  # slycot failure
         raise NumericsError(f"H-infinity norm: slycot ab13dd failed ({exc})") from exc
     gpeak = float(gpeak)
     if not np.isfinite(gpeak):
