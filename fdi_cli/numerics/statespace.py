@@ -14,6 +14,43 @@ import numpy as np
 from fdi_cli.numerics.stability import is_stable
 
 
+#: order from which :meth:`SS.freqresp` evaluates the resolvent on the Schur form (O(n²) per point
+#: instead of a dense O(n³) solve; both are backward stable, the values agree to rounding)
+SCHUR_RESOLVENT_ORDER = 40
+
+
+def schur_resolvent(A, B, C, points) -> np.ndarray:
+    """C (pI − A)⁻¹ B at the complex ``points`` from the complex Schur form A = Z T Zᴴ: one O(n³)
+    reduction, then a triangular back substitution vectorised over the points (O(n²·k) each).
+
+    Parameters
+    ----------
+    A : (n, n) array
+    B : (n, k) array
+    C : (m, n) array
+    points : (P,) complex array
+
+    Returns
+    -------
+    ndarray (P, m, k)
+        inf where a point is an eigenvalue of T (a pole of the realisation).
+    """
+    from scipy.linalg import schur
+
+    T, Z = schur(np.asarray(A, float), output="complex")
+    n = T.shape[0]
+    Y = Z.conj().T @ np.asarray(B, float)
+    k, P = Y.shape[1], points.size
+    X = np.empty((n, k, P), dtype=complex)  # x_i for every input column and point, contiguous per i
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(n - 1, -1, -1):  # (pI − T) x = y: x_i = (y_i + Σ_{j>i} t_ij x_j) / (p − t_ii)
+            acc = Y[i][:, None] + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, k * P)).reshape(k, P)
+            X[i] = acc / (points - T[i, i])[None, :]
+    G = np.einsum("mn,nkp->pmk", np.asarray(C, float) @ Z, X)
+    G[~np.all(np.isfinite(G.reshape(points.size, -1)), axis=1)] = np.inf
+    return G
+
+
 @dataclass(frozen=True)
 class SS:
     A: np.ndarray
@@ -77,7 +114,9 @@ class SS:
         ny, nu = self.D.shape
         out = np.empty((points.size, ny, nu), dtype=complex)
         out[:] = self.D
-        if self.n:
+        if self.n >= SCHUR_RESOLVENT_ORDER and points.size > 1:
+            out += schur_resolvent(self.A, self.B, self.C, points)
+        elif self.n:
             eye = np.eye(self.n)
             M = points[:, None, None] * eye[None] - self.A[None]
             rhs = np.broadcast_to(self.B, (points.size, *self.B.shape))
