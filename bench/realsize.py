@@ -14,7 +14,12 @@ command time / (sum of the three blocks).
 Targets (2 cores): check ≤ 3 s and design ≤ 5 s at the aircraft size; within 3× the building blocks at
 n = 200.
 
-Run:  PYTHONPATH=. .venv/bin/python bench/realsize.py [n ...]   (default: aircraft 20 50 100 200)
+The commands run with byte-compiled modules (PYTHONPYCACHEPREFIX in the temporary directory, filled by
+compileall before the first timing), as an installed package does; a PYTHONDONTWRITEBYTECODE environment
+would otherwise recompile some hundred modules per command. ``--root DIR`` times the commands of another
+checkout (e.g. the main branch, for a before/after table); the building blocks are always this checkout's.
+
+Run:  PYTHONPATH=. .venv/bin/python bench/realsize.py [--root DIR] [n ...]   (default: aircraft 20 50 100 200)
 """
 
 from __future__ import annotations
@@ -39,8 +44,14 @@ from tests.conftest import dump_spec, plant_spec_dict, random_plant  # noqa: E40
 TIMEOUT = 900  # s per command
 
 
-def _cli(*args) -> tuple[float, int]:
-    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+def _env(root: Path, pycache: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(root), OPENBLAS_NUM_THREADS="1", PYTHONPYCACHEPREFIX=str(pycache))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(root / "fdi_cli")], env=env, capture_output=True)
+    return env
+
+
+def _cli(env: dict, *args) -> tuple[float, int]:
     t0 = time.perf_counter()
     try:
         p = subprocess.run([sys.executable, "-m", "fdi_cli", *args], capture_output=True, env=env, timeout=TIMEOUT)
@@ -76,9 +87,15 @@ def _random(n):
 
 
 def main(argv):
+    root = ROOT
+    if argv[:1] == ["--root"]:
+        root, argv = Path(argv[1]).resolve(), argv[2:]
     which = argv or ["aircraft", "20", "50", "100", "200"]
-    start, _ = _cli("--help")
-    print(f"interpreter + import (fdi --help): {start:.2f} s")
+    tmp_cache = tempfile.TemporaryDirectory()
+    env = _env(root, Path(tmp_cache.name))
+    _blocks(_random(20))  # warm-up: the first call of each block pays its library imports
+    start, _ = _cli(env, "--help")
+    print(f"commands of {root}; interpreter + import (fdi --help): {start:.2f} s")
     print(f"{'model':>9s} {'n':>4s} {'check':>7s} {'design':>7s} {'export':>7s} {'minreal':>8s} {'pencil':>7s} "
           f"{'hinf':>6s}  ratios check/design/export to the blocks")
     with tempfile.TemporaryDirectory() as tmp:
@@ -86,9 +103,9 @@ def main(argv):
             pl = aircraft_plant("series") if w == "aircraft" else _random(int(w))
             spec = dump_spec(plant_spec_dict(pl, f"realsize_{w}", None), Path(tmp) / f"{w}.yaml")
             b = _blocks(pl)
-            tc, rc1 = _cli("check", spec, "--json")
-            td, rc2 = _cli("design", spec, "--runs", "10", "--out", str(Path(tmp) / f"rep_{w}"), "--json")
-            te, rc3 = _cli("export", spec, "--json")
+            tc, rc1 = _cli(env, "check", spec, "--json")
+            td, rc2 = _cli(env, "design", spec, "--runs", "10", "--out", str(Path(tmp) / f"rep_{w}"), "--json")
+            te, rc3 = _cli(env, "export", spec, "--json")
             s = sum(b.values())
             flags = "" if (rc1, rc2, rc3) == (0, 0, 0) else f"  exit codes {rc1}/{rc2}/{rc3}"
             print(f"{w:>9s} {pl.n:4d} {tc:7.2f} {td:7.2f} {te:7.2f} {b['minreal']:8.3f} {b['pencil']:7.3f} "

@@ -14,9 +14,11 @@ import numpy as np
 from fdi_cli.numerics.stability import is_stable
 
 
-#: order from which :meth:`SS.freqresp` evaluates the resolvent on the Schur form (O(n²) per point
-#: instead of a dense O(n³) solve; both are backward stable, the values agree to rounding)
+#: order and number of points from which :meth:`SS.freqresp` evaluates the resolvent on the Schur form
+#: (one O(n³) reduction, then O(n²) per point instead of a dense O(n³) solve per point; both are
+#: backward stable, the values agree to rounding)
 SCHUR_RESOLVENT_ORDER = 40
+SCHUR_RESOLVENT_POINTS = 16
 
 
 def schur_resolvent(A, B, C, points) -> np.ndarray:
@@ -108,13 +110,14 @@ class SS:
     def freqresp(self, points: np.ndarray) -> np.ndarray:
         """G(p) at complex points p (s for continuous, z for discrete); shape (len(p), ny, nu).
 
-        One batched linear solve (pI − A)⁻¹ B; a point that is a pole of the realisation gives inf.
+        One batched linear solve (pI − A)⁻¹ B, or :func:`schur_resolvent` for many points on a large
+        realisation; a point that is a pole of the realisation gives inf.
         """
         points = np.atleast_1d(np.asarray(points, dtype=complex))
         ny, nu = self.D.shape
         out = np.empty((points.size, ny, nu), dtype=complex)
         out[:] = self.D
-        if self.n >= SCHUR_RESOLVENT_ORDER and points.size > 1:
+        if self.n >= SCHUR_RESOLVENT_ORDER and points.size >= SCHUR_RESOLVENT_POINTS:
             out += schur_resolvent(self.A, self.B, self.C, points)
         elif self.n:
             eye = np.eye(self.n)
