@@ -166,7 +166,8 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
     if st.n == 0:
         return float(np.linalg.norm(st.D, 2)) if st.D.size else 0.0
     st = balance_ss(st)
-    from slycot import ab13dd  # directly, as control.linfnorm calls it (python-control's import costs seconds)
+    # slycot directly, as control.linfnorm calls it (python-control's import costs seconds)
+    from slycot import ab13dd
     from slycot.exceptions import SlycotError
 
     try:

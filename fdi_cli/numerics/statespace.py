@@ -13,7 +13,6 @@ import numpy as np
 
 from fdi_cli.numerics.stability import is_stable
 
-
 #: order and number of points from which :meth:`SS.freqresp` evaluates the resolvent on the Schur form
 #: (one O(n³) reduction, then O(n²) per point instead of a dense O(n³) solve per point; both are
 #: backward stable, the values agree to rounding)
