@@ -285,7 +285,7 @@ def export(spec, method: str | None = None, options: dict | None = None) -> dict
                      "inputs": list(s.plant.inputs) + list(s.plant.outputs), "outputs": list(g.residuals),
                      "A": sysg.A, "B": sysg.B, "C": sysg.C, "D": sysg.D,
                      "matrices": {k: v for k, v in g.matrices.items()},
-                     "certificate": certificate(d.result.checks, s.plant)})
+                     "certificate": certificate(d.result.checks, s.plant), "groups": g.bank_layout()})
 
 
 def check_mat_path(path: Path) -> Path:

@@ -123,6 +123,8 @@ def design_indices(plant, gen, form) -> dict:
     idx = {"known_input_decoupling": relative_transfer(plant, sysg, "u")}
     stable = sysg.is_stable()
     Rd = form.block("d")
+    if Rd.n_inputs:  # scale-free: ≤ decoupling_rtol means R_d ≡ 0 up to rounding (the report prints 0, decoupled)
+        idx["Rd_relative"] = relative_transfer(plant, sysg, "d")
     if stable and Rd.n_inputs:
         idx["Rd_hinf"] = hinf_norm(Rd)
         try:

@@ -42,6 +42,24 @@ class ResidualGenerator:
     def domain(self) -> str:
         return "discrete" if self.system.discrete else "continuous"
 
+    def bank_layout(self) -> list[dict] | None:
+        """A bank's groups (Ding 2008, Sec. 13.1.2): for each residual group, the rows of the stacked
+        generator that form it, their names, and the faults the group is sensitive / insensitive to
+        (from ``signatures``, measured on the composition with the plant). None for a single residual
+        generator without groups.
+
+        Returns
+        -------
+        list of dict or None
+            ``{"group", "rows", "residuals", "sensitive", "insensitive"}`` per group, rows 0-based.
+        """
+        if not self.groups:
+            return None
+        sig = self.signatures or {}
+        return [{"group": k + 1, "rows": list(rows), "residuals": [self.residuals[i] for i in rows],
+                 "sensitive": [f for f, s in sig.items() if s[k]],
+                 "insensitive": [f for f, s in sig.items() if not s[k]]} for k, rows in enumerate(self.groups)]
+
 
 @dataclass
 class DesignResult:

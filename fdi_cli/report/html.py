@@ -11,10 +11,21 @@ import html
 import re
 from pathlib import Path
 
+from fdi_cli.report.markdown import SIGNATURE_MARKS
+
 _CSS = """body{font-family:system-ui,sans-serif;max-width:980px;margin:2em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em}th,td{border:1px solid #bbb;padding:.25em .6em;
 text-align:left}th{background:#eee}code{background:#f3f3f3;padding:0 .2em}img{max-width:100%}
-.fail{color:#b00;font-weight:bold}.ok{color:#070;font-weight:bold}"""
+.fail{color:#b00;font-weight:bold}.ok{color:#070;font-weight:bold}
+td.sig1{background:#2a7f3f;color:#fff;text-align:center}td.sig0{background:#f2f2f2;color:#999;text-align:center}"""
+
+#: the marks of the signature table and the heat-map class of their cells
+_SIGNATURE_CELLS = {SIGNATURE_MARKS["1"]: "sig1", SIGNATURE_MARKS["0"]: "sig0"}
+
+
+def _cell(c: str) -> str:
+    cls = _SIGNATURE_CELLS.get(c)
+    return f"<td class='{cls}'>{_inline(c)}</td>" if cls else f"<td>{_inline(c)}</td>"
 
 
 def _inline(text: str) -> str:
@@ -45,7 +56,7 @@ def render_html(md: str, folder: Path, title: str) -> str:
                 i += 1
             out.append("<table><tr>" + "".join(f"<th>{_inline(c)}</th>" for c in rows[0]) + "</tr>")
             for r in rows[2:]:
-                out.append("<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>")
+                out.append("<tr>" + "".join(_cell(c) for c in r) + "</tr>")
             out.append("</table>")
             continue
         elif line.startswith("- "):

@@ -13,6 +13,30 @@ def _fmt(x, digits=4) -> str:
     return str(x)
 
 
+def _decoupled(value, relative, floor):
+    """A transfer's norm, or "0 (decoupled, …)" when its scale-free size ``relative`` is ≤ ``floor`` (the
+    computed norm is then rounding: a tiny number, or ∞ for an H2 norm with a rounding-level feedthrough)."""
+    if isinstance(relative, float | int) and not isinstance(relative, bool) and relative <= floor:
+        return f"0 (decoupled, relative {relative:.1e} ≤ {floor:g})"
+    return value
+
+
+def _rd(idx: dict, key: str):
+    """‖R_d‖∞ / ‖R_d‖₂ / the ratios over ‖R_d‖∞ of a design's indices, decoupling shown as such."""
+    from fdi_cli.numerics.defaults import defaults
+
+    rel, floor = idx.get("Rd_relative"), defaults["decoupling_rtol"]
+    if key == "hminus_hinf_ratio":
+        return "∞ (R_d decoupled)" if _decoupled(None, rel, floor) is not None else idx.get(key)
+    return _decoupled(idx.get(key), rel, floor)
+
+
+def _fault_gain(v: dict, key: str):
+    from fdi_cli.numerics.defaults import defaults
+
+    return _decoupled(v[key], v.get("relative_transfer"), defaults["sensitivity_rtol"])
+
+
 def _entries(v) -> int:
     return sum(_entries(x) for x in v) if isinstance(v, list) else 1
 
@@ -59,6 +83,30 @@ def _verdict_section(result: dict) -> list[str]:
     return L + (warnings + [""] if warnings else [])
 
 
+#: cell marks of the signature table (report/html.py colours them as a heat map)
+SIGNATURE_MARKS = {"1": "●", "0": "·"}
+
+
+def _signature_section(chk: dict) -> list[str]:
+    """The achievable fault signatures (analysis/signatures.py) as a table: one row per signature, one column per
+    fault (● the residual sees the fault, · decoupled from it), and whether it is also strong."""
+    from fdi_cli.analysis.check import SIGNATURE_ROWS_SHOWN
+
+    sig = chk.get("signatures") or {}
+    weak, strong = sig.get("weak") or [], set(sig.get("strong") or [])
+    if not weak:
+        return []
+    at = "DC" if chk.get("strong_at", "dc") == "dc" else "ω = " + ", ".join(f"{w:g}" for w in chk["strong_at"])
+    L = [f"Achievable fault signatures: {len(weak)}, {len(strong)} of them also strong (nonzero at {at}). One row per "
+         "residual that can be designed (decoupled from d): ● = it sees the fault, · = decoupled from it.", ""]
+    rows = [[f"s{i + 1}"] + [SIGNATURE_MARKS[b] for b in s] + ["strong" if s in strong else "weak only"]
+            for i, s in enumerate(weak[:SIGNATURE_ROWS_SHOWN])]
+    L += _table(["signature"] + list(chk["faults"]) + [f"at {at}"], rows)
+    if len(weak) > SIGNATURE_ROWS_SHOWN:
+        L += [f"… {len(weak) - SIGNATURE_ROWS_SHOWN} more signatures (`fdi check --json` lists all).", ""]
+    return L
+
+
 def render(out, result: dict, figures: dict) -> str:
     spec, plant = out.spec, out.spec.plant
     L = [f"# fdi report: {spec.name}", ""]
@@ -90,10 +138,7 @@ def render(out, result: dict, figures: dict) -> str:
         dec = (chk.get("decoupling") or {}).get("puidp") or {}
         L += [f"Isolable (all faults): {_fmt(chk.get('isolable'))}; identifiable: {_fmt(chk.get('identifiable'))}"
               + (f"; perfect unknown-input decoupling (PUIDP) solvable: {_fmt(dec.get('solvable'))}" if "solvable" in dec else "") + ".", ""]
-        sig = chk.get("signatures") or {}
-        if sig.get("weak"):
-            L += [f"Achievable fault signatures (faults {' '.join(chk['faults'])}): weak "
-                  f"{', '.join(sig['weak'])}; strong {', '.join(sig.get('strong') or []) or '–'}.", ""]
+        L += _signature_section(chk)
         for w in chk.get("warnings") or []:
             L += [f"- {w}"]
         L += [""] if chk.get("warnings") else []
@@ -108,8 +153,8 @@ def render(out, result: dict, figures: dict) -> str:
         L += ["Designs side by side (indices from each generator composed with the plant; H− by frequency "
               "sweep). The first design is the one assessed below.", ""]
         L += _table(["design", "method", "order", "‖R_d‖∞", "‖R_d‖₂", "H−(R_f)", "H−/‖R_d‖∞"],
-                    [[d["label"], d["method"], d["order"], d["indices"].get("Rd_hinf"), d["indices"].get("Rd_h2"),
-                      (d["indices"].get("Rf_hminus") or {}).get("value"), d["indices"].get("hminus_hinf_ratio")]
+                    [[d["label"], d["method"], d["order"], _rd(d["indices"], "Rd_hinf"), _rd(d["indices"], "Rd_h2"),
+                      (d["indices"].get("Rf_hminus") or {}).get("value"), _rd(d["indices"], "hminus_hinf_ratio")]
                      for d in result["designs"]])
         if "comparison" in figures:
             L += [f"![fault sensitivity per design]({figures['comparison']})", ""]
@@ -123,12 +168,13 @@ def render(out, result: dict, figures: dict) -> str:
             ["order", d["order"]], ["domain", d["domain"] + (f", ts = {d['ts']:g} s" if d["ts"] else "")],
             ["stable", d["stable"]], ["residuals", ", ".join(d["residuals"])],
             ["‖R_u‖ relative (must be ≈ 0)", idx["known_input_decoupling"]],
-            ["‖R_d‖∞", idx.get("Rd_hinf")], ["‖R_d‖₂", idx.get("Rd_h2")],
+            ["‖R_d‖∞", _rd(idx, "Rd_hinf")], ["‖R_d‖₂", _rd(idx, "Rd_h2")],
             ["H−(R_f), frequency sweep", (idx.get("Rf_hminus") or {}).get("value")],
-            ["H−(R_f) / ‖R_d‖∞", idx.get("hminus_hinf_ratio")],
+            ["H−(R_f) / ‖R_d‖∞", _rd(idx, "hminus_hinf_ratio")],
         ])
         L += _table(["fault", "‖R_f‖∞", "DC gain", "sensitive"],
-                    [[f, v["hinf"], v["dc_gain"], idx["sensitive_to"][f]] for f, v in idx["faults"].items()])
+                    [[f, _fault_gain(v, "hinf"), _fault_gain(v, "dc_gain"), idx["sensitive_to"][f]]
+                     for f, v in idx["faults"].items()])
         L += _sizes_section(d.get("smallest_detectable"))
         small = {k: v for k, v in (d.get("matrices") or {}).items() if _entries(v) <= 36}
         if small:
