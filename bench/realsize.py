@@ -8,8 +8,10 @@ times include the interpreter start, measured separately as `--help`); `design` 
 Building blocks, in this process on the same plant: one minimal realisation (orthogonal staircase,
 SLICOT AB01ND: fdi_cli.numerics.staircase.minimal_reduction of [u, d, f] → y), one pencil reduction
 (SLICOT AB08ND on the system pencil of (A, E_d, C, F_d): zeros and Kronecker structure) and one H∞ norm
-(fdi_cli.numerics.norms.hinf_norm of the d → y channel, A shifted to be stable). The ratio printed is
-command time / (sum of the three blocks).
+(fdi_cli.numerics.norms.hinf_norm of the d → y channel, A shifted to be stable). Commands are timed in
+wall-clock and CPU seconds (user + system of the subprocess), the blocks in CPU seconds of this process;
+the ratio printed is command CPU / (sum of the three blocks), which a shared, loaded machine distorts
+less than wall-clock time.
 
 Targets (2 cores): check ≤ 3 s and design ≤ 5 s at the aircraft size; within 3× the building blocks at
 n = 200.
@@ -25,6 +27,7 @@ Run:  PYTHONPATH=. .venv/bin/python bench/realsize.py [--root DIR] [n ...]   (de
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -51,30 +54,36 @@ def _env(root: Path, pycache: Path) -> dict:
     return env
 
 
-def _cli(env: dict, *args) -> tuple[float, int]:
-    t0 = time.perf_counter()
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _cli(env: dict, *args) -> tuple[float, float, int]:
+    """(wall, CPU = user + system of the command, exit code)."""
+    t0, c0 = time.perf_counter(), _children_cpu()
     try:
         p = subprocess.run([sys.executable, "-m", "fdi_cli", *args], capture_output=True, env=env, timeout=TIMEOUT)
         rc = p.returncode
     except subprocess.TimeoutExpired:
         rc = -1
-    return time.perf_counter() - t0, rc
+    return time.perf_counter() - t0, _children_cpu() - c0, rc
 
 
 def _blocks(pl) -> dict:
     from slycot import ab08nd
 
     out = {}
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     minimal_reduction(pl.A, np.hstack([pl.B, pl.Ed, pl.Ef]), pl.C)
-    out["minreal"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    out["minreal"] = time.process_time() - t0
+    t0 = time.process_time()
     ab08nd(pl.n, pl.kd, pl.m, pl.A.copy(), pl.Ed.copy(), pl.C.copy(), pl.Fd.copy(), equil="S")
-    out["pencil"] = time.perf_counter() - t0
+    out["pencil"] = time.process_time() - t0
     shift = max(float(np.max(np.linalg.eigvals(pl.A).real)) + 1.0, 0.0)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     hinf_norm(SS(pl.A - shift * np.eye(pl.n), pl.Ed, pl.C, pl.Fd))
-    out["hinf"] = time.perf_counter() - t0
+    out["hinf"] = time.process_time() - t0
     return out
 
 
@@ -94,22 +103,26 @@ def main(argv):
     tmp_cache = tempfile.TemporaryDirectory()
     env = _env(root, Path(tmp_cache.name))
     _blocks(_random(20))  # warm-up: the first call of each block pays its library imports
-    start, _ = _cli(env, "--help")
-    print(f"commands of {root}; interpreter + import (fdi --help): {start:.2f} s")
-    print(f"{'model':>9s} {'n':>4s} {'check':>7s} {'design':>7s} {'export':>7s} {'minreal':>8s} {'pencil':>7s} "
-          f"{'hinf':>6s}  ratios check/design/export to the blocks")
+    start, start_cpu, _ = _cli(env, "--help")
+    print(f"commands of {root}; interpreter + import (fdi --help): {start:.2f} s wall, {start_cpu:.2f} s CPU")
+    print("commands: wall s (CPU s); blocks: CPU s; ratios: command CPU / sum of the blocks")
+    print(f"{'model':>9s} {'n':>4s} {'check':>13s} {'design':>13s} {'export':>13s} {'minreal':>8s} {'pencil':>7s} "
+          f"{'hinf':>6s}  ratios check/design/export")
     with tempfile.TemporaryDirectory() as tmp:
         for w in which:
             pl = aircraft_plant("series") if w == "aircraft" else _random(int(w))
             spec = dump_spec(plant_spec_dict(pl, f"realsize_{w}", None), Path(tmp) / f"{w}.yaml")
             b = _blocks(pl)
-            tc, rc1 = _cli(env, "check", spec, "--json")
-            td, rc2 = _cli(env, "design", spec, "--runs", "10", "--out", str(Path(tmp) / f"rep_{w}"), "--json")
-            te, rc3 = _cli(env, "export", spec, "--json")
+            runs = [_cli(env, "check", spec, "--json"),
+                    _cli(env, "design", spec, "--runs", "10", "--out", str(Path(tmp) / f"rep_{w}"), "--json"),
+                    _cli(env, "export", spec, "--json")]
             s = sum(b.values())
-            flags = "" if (rc1, rc2, rc3) == (0, 0, 0) else f"  exit codes {rc1}/{rc2}/{rc3}"
-            print(f"{w:>9s} {pl.n:4d} {tc:7.2f} {td:7.2f} {te:7.2f} {b['minreal']:8.3f} {b['pencil']:7.3f} "
-                  f"{b['hinf']:6.3f}  {tc / s:7.1f} {td / s:7.1f} {te / s:7.1f}{flags}", flush=True)
+            codes = tuple(r[2] for r in runs)
+            flags = "" if codes == (0, 0, 0) else "  exit codes " + "/".join(map(str, codes))
+            cols = " ".join(f"{wall:6.2f} ({cpu:5.2f})" for wall, cpu, _ in runs)
+            ratios = " ".join(f"{cpu / s:7.1f}" for _, cpu, _ in runs)
+            print(f"{w:>9s} {pl.n:4d} {cols} {b['minreal']:8.3f} {b['pencil']:7.3f} {b['hinf']:6.3f}  {ratios}{flags}",
+                  flush=True)
 
 
 if __name__ == "__main__":

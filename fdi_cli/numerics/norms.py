@@ -166,31 +166,47 @@ def hinf_norm(sys: SS, sweep_points: int = 400) -> float:
     if st.n == 0:
         return float(np.linalg.norm(st.D, 2)) if st.D.size else 0.0
     st = balance_ss(st)
+    core = _minimal_core(st) if st.n >= HINF_MINIMAL_ORDER else st
+    if core.n == 0:
+        return max(float(np.linalg.norm(st.D, 2)) if st.D.size else 0.0, _sweep_lower_bound(st, sweep_points))
     # slycot directly, as control.linfnorm calls it (python-control's import costs seconds)
     from slycot import ab13dd
     from slycot.exceptions import SlycotError
 
     try:
-        gpeak, _ = ab13dd("D" if st.discrete else "C", "I", "S", "D" if np.any(st.D) else "Z", st.n, st.n_inputs,
-                          st.n_outputs, st.A, np.eye(st.n), st.B, st.C, st.D, 1e-10)
+        gpeak, _ = ab13dd("D" if core.discrete else "C", "I", "S", "D" if np.any(core.D) else "Z", core.n,
+                          core.n_inputs, core.n_outputs, core.A, np.eye(core.n), core.B, core.C, core.D, 1e-10)
     except (SlycotError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:  # slycot failure
         raise NumericsError(f"H-infinity norm: slycot ab13dd failed ({exc})") from exc
     gpeak = float(gpeak)
     if not np.isfinite(gpeak):
         raise NumericsError("H-infinity norm: slycot returned a non-finite value for a stable system")
-    w = frequency_grid(st, sweep_points)
-    if st.discrete:
-        w = np.concatenate([[0.0], w])
-    else:
-        w = np.concatenate([[0.0], w])
-    lb = float(np.max(sigma_over_frequency(st, w)[:, 0])) if min(st.D.shape) else 0.0
-    if not st.discrete:
-        lb = max(lb, float(np.linalg.norm(st.D, 2)))
+    lb = _sweep_lower_bound(st, sweep_points)  # on the full realisation: checks the reduction too
     if gpeak < lb * (1.0 - 1e-6):
         # ab13dd can miss a peak on non-minimal realisations (seen on fdf ∘ three-tank): fall back
         # to the Hamiltonian two-step iteration from the sweep's lower bound, which is exact.
         return _hinf_bbbs(st, lb)
     return gpeak
+
+
+#: order from which :func:`hinf_norm` runs ab13dd on the minimal realisation (orthogonal staircase) of the
+#: stable part: a generator composed with a plant has about twice the order of its transfer matrices, and
+#: ab13dd's cost grows like n³ per Hamiltonian (smaller systems keep their given realisation)
+HINF_MINIMAL_ORDER = 60
+
+
+def _minimal_core(st: SS) -> SS:
+    from fdi_cli.numerics.staircase import minimal_reduction
+
+    r = minimal_reduction(st.A, st.B, st.C)
+    return SS(r.A, r.B, r.C, st.D, st.ts)
+
+
+def _sweep_lower_bound(st: SS, points: int) -> float:
+    """max σ_max over ω = 0 and a log grid of ``points`` frequencies (and ‖D‖ at ω → ∞, continuous)."""
+    w = np.concatenate([[0.0], frequency_grid(st, points)])
+    lb = float(np.max(sigma_over_frequency(st, w)[:, 0])) if min(st.D.shape) else 0.0
+    return lb if st.discrete else max(lb, float(np.linalg.norm(st.D, 2)))
 
 
 def bilinear_to_continuous(st: SS) -> SS:

@@ -8,6 +8,7 @@ Heavy libraries are not imported here so that the whole package stays cheap to i
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -18,6 +19,17 @@ from fdi_cli.numerics.stability import is_stable
 #: backward stable, the values agree to rounding)
 SCHUR_RESOLVENT_ORDER = 40
 SCHUR_RESOLVENT_POINTS = 16
+
+
+@lru_cache(maxsize=8)
+def _complex_schur(key: bytes, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(T, Z) of the complex Schur form of the n × n matrix whose bytes are ``key``: the channels of one
+    composed system (R_d, each R_f, the report's curves) share A, reduced once."""
+    from scipy.linalg import schur
+
+    T, Z = schur(np.frombuffer(key, dtype=float).reshape(n, n), output="complex")
+    T.flags.writeable = Z.flags.writeable = False  # shared by the cache
+    return T, Z
 
 
 def schur_resolvent(A, B, C, points) -> np.ndarray:
@@ -36,10 +48,9 @@ def schur_resolvent(A, B, C, points) -> np.ndarray:
     ndarray (P, m, k)
         inf where a point is an eigenvalue of T (a pole of the realisation).
     """
-    from scipy.linalg import schur
-
-    T, Z = schur(np.asarray(A, float), output="complex")
-    n = T.shape[0]
+    A = np.ascontiguousarray(A, dtype=float)
+    n = A.shape[0]
+    T, Z = _complex_schur(A.tobytes(), n)
     Y = Z.conj().T @ np.asarray(B, float)
     k, P = Y.shape[1], points.size
     X = np.empty((n, k, P), dtype=complex)  # x_i for every input column and point, contiguous per i
