@@ -48,6 +48,8 @@ TIMEOUT = 900  # s per command
 
 
 def _env(root: Path, pycache: Path) -> dict:
+    """The commands' environment: ``root`` first on the path (the subprocess also runs in ``root``, since
+    ``python -m`` puts the working directory first), byte-compiled modules in ``pycache``."""
     env = dict(os.environ, PYTHONPATH=str(root), OPENBLAS_NUM_THREADS="1", PYTHONPYCACHEPREFIX=str(pycache))
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     subprocess.run([sys.executable, "-m", "compileall", "-q", str(root / "fdi_cli")], env=env, capture_output=True)
@@ -63,7 +65,8 @@ def _cli(env: dict, *args) -> tuple[float, float, int]:
     """(wall, CPU = user + system of the command, exit code)."""
     t0, c0 = time.perf_counter(), _children_cpu()
     try:
-        p = subprocess.run([sys.executable, "-m", "fdi_cli", *args], capture_output=True, env=env, timeout=TIMEOUT)
+        p = subprocess.run([sys.executable, "-m", "fdi_cli", *args], capture_output=True, env=env, timeout=TIMEOUT,
+                           cwd=env["PYTHONPATH"])
         rc = p.returncode
     except subprocess.TimeoutExpired:
         rc = -1
