@@ -78,8 +78,31 @@ def _scaled_check(plant, v, s, E, F):
     return float(np.abs(vh @ M).max(initial=0.0)), float(np.abs(vh @ Mf).max(initial=0.0))
 
 
+#: puidp per plant object and arguments (id → (weak reference, {arguments: result})): the check, the
+#: applicability tests of the decoupling family and their designs ask it of one plant in one run
+_PUIDP_ANSWERS: dict = {}
+
+
 def puidp(plant, rtol=None, points=5, seed=0) -> dict:
-    """Thm 6.1/6.2 (Rosenbrock) verdict for the whole fault set and per fault."""
+    """Thm 6.1/6.2 (Rosenbrock) verdict for the whole fault set and per fault.
+
+    Remembered for the plant object (plants are immutable) while it lives; each call gets its own copy.
+    """
+    import copy
+    import weakref
+
+    hit = _PUIDP_ANSWERS.get(id(plant))
+    if hit is None or hit[0]() is not plant:
+        hit = (weakref.ref(plant), {})
+        _PUIDP_ANSWERS[id(plant)] = hit
+        weakref.finalize(plant, _PUIDP_ANSWERS.pop, id(plant), None)
+    key = (rtol, points, seed)
+    if key not in hit[1]:
+        hit[1][key] = _puidp(plant, rtol, points, seed)
+    return copy.deepcopy(hit[1][key])
+
+
+def _puidp(plant, rtol, points, seed) -> dict:
     A, C = plant.A, plant.C
     Ed, Fd = plant.Ed, plant.Fd
     E, F = fault_input_matrices(plant)

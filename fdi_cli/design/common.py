@@ -85,28 +85,8 @@ def outputs_and_additive_faults(plant) -> str | None:
     return None
 
 
-#: decoupling_exists per plant object (id → (weak reference, answer)): the applicability tests of the
-#: decoupling family and their designs ask it of one plant several times in one run
-_DECOUPLING_ANSWERS: dict = {}
-
-
 def decoupling_exists(plant) -> str | None:
-    """None iff k_d > 0 and the PUIDP is solvable (Ding 2008, Thm 6.2, per the analysis module).
-
-    The answer is remembered for the plant object (plants are immutable) while the object lives.
-    """
-    import weakref
-
-    hit = _DECOUPLING_ANSWERS.get(id(plant))
-    if hit is not None and hit[0]() is plant:
-        return hit[1]
-    answer = _decoupling_defect(plant)
-    _DECOUPLING_ANSWERS[id(plant)] = (weakref.ref(plant), answer)
-    weakref.finalize(plant, _DECOUPLING_ANSWERS.pop, id(plant), None)
-    return answer
-
-
-def _decoupling_defect(plant) -> str | None:
+    """None iff k_d > 0 and the PUIDP is solvable (Ding 2008, Thm 6.2, per the analysis module)."""
     from fdi_cli.analysis.decoupling import puidp
 
     if plant.m == 0:

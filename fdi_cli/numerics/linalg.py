@@ -65,13 +65,18 @@ def default_rtol(shape: tuple[int, ...]) -> float:
     return max(max(shape) if len(shape) else 1, 1) * np.finfo(float).eps
 
 
-def _svd(M: np.ndarray, full: bool):
+#: smallest dimension from which :func:`rank_info` computes the singular values without the vectors (a third
+#: of the cost at the size of a large plant's system matrix; smaller matrices keep the with-vectors route)
+VALUES_ONLY_MIN_DIM = 64
+
+
+def _svd(M: np.ndarray, full: bool, vectors: bool = True):
     M = np.asarray(M)
     if not np.all(np.isfinite(M)):
         from fdi_cli.errors import NumericsError
 
         raise NumericsError("rank decision on a matrix with non-finite entries (nan/inf)")
-    return np.linalg.svd(M, full_matrices=full)
+    return np.linalg.svd(M, full_matrices=full) if vectors else np.linalg.svd(M, compute_uv=False)
 
 
 def _decide(sv: np.ndarray, shape, rtol: float | None) -> RankInfo:
@@ -110,7 +115,7 @@ def rank_info(M: np.ndarray, rtol: float | None = None) -> RankInfo:
     M = np.atleast_2d(np.asarray(M))
     if M.size == 0:
         return RankInfo(0, 0.0, np.zeros(0), None, None, float(default_rtol(M.shape) if rtol is None else rtol))
-    sv = _svd(M, False)[1]
+    sv = _svd(M, False)[1] if min(M.shape) < VALUES_ONLY_MIN_DIM else _svd(M, False, vectors=False)
     return _decide(sv, M.shape, rtol)
 
 
