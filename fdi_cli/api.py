@@ -362,7 +362,8 @@ def exported(spec, outcome) -> dict:
                      "inputs": list(s.plant.inputs) + list(s.plant.outputs), "outputs": list(g.residuals),
                      "A": sysg.A, "B": sysg.B, "C": sysg.C, "D": sysg.D,
                      "matrices": {k: v for k, v in g.matrices.items()},
-                     "certificate": certificate(d.result.checks, s.plant), "scaling": d.scaling}))
+                     "certificate": certificate(d.result.checks, s.plant), "scaling": d.scaling,
+                     "groups": g.bank_layout()}))
 
 
 def check_mat_path(path: Path) -> Path:

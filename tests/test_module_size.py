@@ -38,7 +38,7 @@ ALLOWED = {
     "fdi_cli/evaluation/statistical/glr_thresholds.py:glr_threshold": 105,
     "fdi_cli/model/uncertainty.py:from_spec": 106,
     "fdi_cli/pipeline.py:assess": 140,
-    "fdi_cli/report/markdown.py:render": 212,
+    "fdi_cli/report/markdown.py:render": 209,
     "fdi_cli/simulate/nonlinear.py:simulate_loop": 124,
 }
 

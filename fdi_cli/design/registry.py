@@ -323,11 +323,11 @@ def choose_method(plant) -> Method:
     MethodNotApplicable
         If no registered method applies (every method's failed condition is listed).
     """
-    ok = sorted(applicable_methods(plant), key=lambda m: -m.priority)
-    if not ok:
-        reasons = "; ".join(f"{m.name}: {m.applies(plant)}" for m in all_methods())
-        raise MethodNotApplicable("auto", f"no registered method applies ({reasons})")
-    return ok[0]
+    for m in sorted(all_methods(), key=lambda m: -m.priority):  # stable: book order among equals
+        if m.applies(plant) is None:
+            return m  # the later ones need not be tested
+    reasons = "; ".join(f"{m.name}: {m.applies(plant)}" for m in all_methods())
+    raise MethodNotApplicable("auto", f"no registered method applies ({reasons})")
 
 
 def check_applies(method: Method, plant) -> None:

@@ -8,10 +8,59 @@ Heavy libraries are not imported here so that the whole package stays cheap to i
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from fdi_cli.numerics.timedomain import TimeDomain
+
+#: order and number of points from which :meth:`SS.freqresp` evaluates the resolvent on the Schur form
+#: (one O(n³) reduction, then O(n²) per point instead of a dense O(n³) solve per point; both are
+#: backward stable, the values agree to rounding)
+SCHUR_RESOLVENT_ORDER = 40
+SCHUR_RESOLVENT_POINTS = 16
+
+
+@lru_cache(maxsize=8)
+def _complex_schur(key: bytes, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(T, Z) of the complex Schur form of the n × n matrix whose bytes are ``key``: the channels of one
+    composed system (R_d, each R_f, the report's curves) share A, reduced once."""
+    from scipy.linalg import schur
+
+    T, Z = schur(np.frombuffer(key, dtype=float).reshape(n, n), output="complex")
+    T.flags.writeable = Z.flags.writeable = False  # shared by the cache
+    return T, Z
+
+
+def schur_resolvent(A, B, C, points) -> np.ndarray:
+    """C (pI − A)⁻¹ B at the complex ``points`` from the complex Schur form A = Z T Zᴴ: one O(n³)
+    reduction, then a triangular back substitution vectorised over the points (O(n²·k) each).
+
+    Parameters
+    ----------
+    A : (n, n) array
+    B : (n, k) array
+    C : (m, n) array
+    points : (P,) complex array
+
+    Returns
+    -------
+    ndarray (P, m, k)
+        inf where a point is an eigenvalue of T (a pole of the realisation).
+    """
+    A = np.ascontiguousarray(A, dtype=float)
+    n = A.shape[0]
+    T, Z = _complex_schur(A.tobytes(), n)
+    Y = Z.conj().T @ np.asarray(B, float)
+    k, P = Y.shape[1], points.size
+    X = np.empty((n, k, P), dtype=complex)  # x_i for every input column and point, contiguous per i
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(n - 1, -1, -1):  # (pI − T) x = y: x_i = (y_i + Σ_{j>i} t_ij x_j) / (p − t_ii)
+            acc = Y[i][:, None] + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, k * P)).reshape(k, P)
+            X[i] = acc / (points - T[i, i])[None, :]
+    G = np.einsum("mn,nkp->pmk", np.asarray(C, float) @ Z, X)
+    G[~np.all(np.isfinite(G.reshape(points.size, -1)), axis=1)] = np.inf
+    return G
 
 
 @dataclass(frozen=True)
@@ -76,13 +125,16 @@ class SS:
     def freqresp(self, points: np.ndarray) -> np.ndarray:
         """G(p) at complex points p (s for continuous, z for discrete); shape (len(p), ny, nu).
 
-        One batched linear solve (pI − A)⁻¹ B; a point that is a pole of the realisation gives inf.
+        One batched linear solve (pI − A)⁻¹ B, or :func:`schur_resolvent` for many points on a large
+        realisation; a point that is a pole of the realisation gives inf.
         """
         points = np.atleast_1d(np.asarray(points, dtype=complex))
         ny, nu = self.D.shape
         out = np.empty((points.size, ny, nu), dtype=complex)
         out[:] = self.D
-        if self.n:
+        if self.n >= SCHUR_RESOLVENT_ORDER and points.size >= SCHUR_RESOLVENT_POINTS:
+            out += schur_resolvent(self.A, self.B, self.C, points)
+        elif self.n:
             eye = np.eye(self.n)
             M = points[:, None, None] * eye[None] - self.A[None]
             rhs = np.broadcast_to(self.B, (points.size, *self.B.shape))
