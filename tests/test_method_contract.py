@@ -194,7 +194,7 @@ def _cases() -> list[Case]:
     for m in ("fault-subsets", "isolation-filter", "dos", "gos"):
         both(m, tall)
     for m in ("isolation-freq", "isolation-parity"):
-        both(m, tall, seeds=(11,))  # seed 42 fails for isolation-freq (KNOWN)
+        both(m, tall, seeds=(11,))
     out += [Case("isolation-parity", "designs", basic, DT, seeds=(11,)),
             Case("isolation-freq", "designs", tall, CT, seeds=(42,))]
     both("dos-modified", basic)
@@ -207,7 +207,7 @@ def _cases() -> list[Case]:
     # Ch. 14: identification
     for m in ("fid-derivative", "fid-uio", "fid-two-step"):
         both(m, tall)
-    both("fid-optimal", tall, seeds=(11,))  # seed 42 fails in discrete time (KNOWN)
+    both("fid-optimal", tall, seeds=(11,))
     out.append(Case("fid-optimal", "designs", tall, DT, seeds=(42,)))
     both("fid-pfi", sensors)
     refuses("fid-pfi", basic, r"rank F_f = 1 < k_f = 2")
@@ -225,16 +225,7 @@ def _cases() -> list[Case]:
 
 CASES = _cases()
 #: contract violations found by this test (case id → the measured violation); xfail(strict=True)
-KNOWN = {
-    "isolation-freq-designs-tall-dt-s11": "discrete plants: NumericsError, a residual's decoupling verifies only to "
-                                      "relative transfer 2.7e-08 > decoupling_rtol 1e-08",
-    "isolation-freq-designs-tall-ct-s42": "NumericsError, a residual's decoupling verifies only to relative "
-                                          "transfer 1.26e-08 > decoupling_rtol 1e-08",
-    "isolation-parity-designs-basic-dt-s11": "discrete plants: NumericsError, no parity vector of order ≤ 4 "
-                                             "verifies the decoupling (best relative transfer 1.1e-08 > 1e-08)",
-    "fid-optimal-designs-tall-dt-s42": "NumericsError: the H∞ filter LMI (14.26) has no verified solution "
-                                       "(CLARABEL fails, SCS optimal_inaccurate)",
-}
+KNOWN: dict[str, str] = {}
 
 
 def _seeds(case: Case) -> list[int]:

@@ -386,16 +386,67 @@ def optimal_setup(plant, opts, method):
     return faults, L0, how, rho, w, nw, aug
 
 
+def fault_zeros(plant, faults):
+    """The invariant zeros of Ḡ_f = (A, E_f, C, F_f) on the selected faults, those in the closed unstable region
+    (closed RHP, or on/outside the unit circle) and whether there are zeros at ∞ (rank F_f < k_f).
+
+    Parameters
+    ----------
+    plant : Plant
+    faults : list
+        The identified additive faults.
+
+    Returns
+    -------
+    tuple
+        (zeros: ndarray, unstable: list of complex, at_infinity: bool).
+    """
+    from fdi_cli.numerics.zeros import invariant_zeros
+
+    cols = [f.column for f in faults]
+    z = invariant_zeros(plant.A, plant.Ef[:, cols], plant.C, plant.Ff[:, cols]) if plant.n else np.zeros(0)
+    rhp = list(z[unstable_mask(z, plant.discrete, scale=1.0, zeros=True)])
+    zinf = (np.linalg.matrix_rank(plant.Ff[:, cols]) if plant.Ff.size else 0) < len(cols)
+    return z, rhp, zinf
+
+
+def constant_weight_optimum(plant, faults, w, nw) -> float | None:
+    """The optimum of the OFIP in closed form when Thm 14.5 decides it, else None.
+
+    With a constant weighting W = w I (no weighting states) and Ḡ_f having a zero z₀ in the closed unstable
+    region (direction v: Ḡ_f(z₀) v = 0) or at ∞ (rank F_f < k_f), every R ∈ RH∞ gives (W − RḠ_f)(z₀) v = w v,
+    so ‖[W − RḠ_f, ρRḠ_d]‖∞ ≥ |w| (maximum modulus; Ding 2008, Thm 14.5), and R = 0 attains |w|: the optimum is
+    γ* = |w|. The filter LMI's infimum then lies on the boundary of its strict feasible set (the solvers fail or
+    return inaccurate points near it), so the design does not minimise γ but takes γ ≤ |w| (1 + relax) directly.
+
+    Parameters
+    ----------
+    plant : Plant
+    faults : list
+        The identified additive faults.
+    w : tuple
+        The weighting (num, den).
+    nw : int
+        Its number of states.
+
+    Returns
+    -------
+    float or None
+        |w|, or None when the zeros do not decide the optimum.
+    """
+    _, rhp, zinf = fault_zeros(plant, faults)
+    if nw or not (rhp or zinf):
+        return None
+    return float(abs(tf_value(w, np.array([1.0]))[0]))
+
+
 def optimal_notes(plant, gen, faults, w, nw, method):
     """Zeros of Ḡ_f (Thm 14.5 warning), the weighting plot data and the pass band of w."""
     from fdi_cli.model.internal import internal_form
-    from fdi_cli.numerics.zeros import invariant_zeros as transmission_zeros
 
     cols = [f.column for f in faults]
-    kf, ts = len(cols), _ts(plant)
-    z = transmission_zeros(plant.A, plant.Ef[:, cols], plant.C, plant.Ff[:, cols]) if plant.n else np.zeros(0)
-    rhp = list(z[unstable_mask(z, plant.discrete, scale=1.0, zeros=True)])
-    zinf = (np.linalg.matrix_rank(plant.Ff[:, cols]) if plant.Ff.size else 0) < kf
+    ts = _ts(plant)
+    z, rhp, zinf = fault_zeros(plant, faults)
     checks = {"rhp_zeros_Gf": [[float(v.real), float(v.imag)] for v in rhp], "zeros_at_infinity": bool(zinf)}
     warnings = []
     if (rhp or zinf) and nw == 0:
@@ -460,29 +511,70 @@ def dc_zero_warnings(plant, faults, zeros, w, method: str) -> list[str]:
             "to 0; identify a band that excludes DC (a weighting with w(DC) = 0) or measure that fault otherwise"]
 
 
-def design_optimal(plant, opts):
-    """Ding 2008, (14.19)/(14.26) with the disturbance: min ‖[W − RḠ_f, ρRḠ_d]‖∞, full-order H∞ filter LMI
-    (BRL, Lemma 7.8) on the plant augmented by W(s) = w(s) I [formulation not in the book]. Discrete plants:
-    the same LMI on the bilinear image of the generalised plant (= the discrete BRL), R mapped back."""
+def conditioned_coordinates(A, B, C):
+    """Internally balanced (or else diagonally balanced), time-scaled coordinates of a stable generalised plant:
+    (Â, B̂, Ĉ) = (T⁻¹AT/α, T⁻¹B/√α, CT/√α), α the geometric mean of |λ(A)|, so that p = α p̂ keeps every H∞ norm.
+
+    The filter LMI's data depend on the state coordinates and the time scale, its solution set does not: a
+    non-normal realisation (‖A‖ ≫ |λ(A)|, as the bilinear image of a lightly damped discrete plant) or slow poles
+    make Y, Q span many decades and the solvers fail or return filters that miss the bound.
+
+    Parameters
+    ----------
+    A, B, C : ndarray
+        A stable continuous-time realisation (the design domain).
+
+    Returns
+    -------
+    tuple
+        (Â, B̂, Ĉ, α); a filter (A_R, B_R, C_R, D_R) found for them is (α A_R, √α B_R, √α C_R, D_R) for (A, B, C).
+    """
+    from fdi_cli.numerics.balancing import gramian_balance, system_balance
+
+    Ab, Bb, Cb = gramian_balance(A, B, C, False)
+    if Ab is A:
+        Ab, Bb, Cb, _ = system_balance(A, B, C)
+    lam = np.abs(np.linalg.eigvals(Ab)) if Ab.size else np.ones(1)
+    alpha = float(np.exp(np.mean(np.log(lam)))) if np.all(lam > 0) else 1.0
+    return Ab / alpha, Bb / np.sqrt(alpha), Cb / np.sqrt(alpha), alpha
+
+
+def hinf_filter_lmi(Gc: SS, kf: int, gstar, relax: float):
+    """The full-order H∞ filter LMI (bounded-real lemma, Lemma 7.8, P = [[Y, Q], [Q, Q]]) of the generalised plant
+    Gc = [z; y] (continuous time, first kf outputs z): min γ (skipped when the optimum ``gstar`` is known), then
+    the most interior point with γ ≤ γ*(1 + relax).
+
+    Parameters
+    ----------
+    Gc : SS
+        Inputs [d; f], outputs [z; y].
+    kf : int
+        Number of z outputs.
+    gstar : float or None
+        The optimum when known in closed form (:func:`constant_weight_optimum`).
+    relax : float
+        Relative slack of the conditioning stage.
+
+    Returns
+    -------
+    tuple
+        (R: SS y → f̂, γ*, the certified bound γ).
+
+    Raises
+    ------
+    NumericsError
+        If no solver returns a verified solution or the filter is not stable.
+    """
     import cvxpy as cp
 
-    from fdi_cli.design.optimal.unified import fdf_generator
     from fdi_cli.numerics.lmi import solve, sym, verify_definite
 
-    method = OPT
-    faults, L0, how, rho, w, nw, aug = optimal_setup(plant, opts, method)
-    m, kd, kf = plant.m, plant.kd, len(faults)
-    ts = _ts(plant)
-    Gc = ss_to_design_domain(SS(aug["A"], aug["B"], np.vstack([aug["Cz"], aug["Cy"]]),
-                                np.vstack([aug["Dz"], aug["Dy"]]), ts))
     Aa, Ba, Cz, Ca, Dz, Da = Gc.A, Gc.B, Gc.C[:kf], Gc.C[kf:], Gc.D[:kf], Gc.D[kf:]
-    N = Aa.shape[0]
-    Y = cp.Variable((N, N), symmetric=True)
-    Qv = cp.Variable((N, N), symmetric=True)
+    N, m, k = Aa.shape[0], Ca.shape[0], Ba.shape[1]
+    Y, Qv = cp.Variable((N, N), symmetric=True), cp.Variable((N, N), symmetric=True)
     Ah, Bh = cp.Variable((N, N)), cp.Variable((N, m))
     Cr, Dr = cp.Variable((kf, N)), cp.Variable((kf, m))
     g = cp.Variable()
-    k = kd + kf
 
     def brl(Yv, Qx, Ahv, Bhv, Crv, Drv, gv, numeric):
         bm = np.block if numeric else cp.bmat
@@ -515,9 +607,9 @@ def design_optimal(plant, opts):
                 if i == len(YMAX) - 1:
                     raise
 
-    stage_one()
-    gstar = float(g.value)
-    relax = float(opts.get("relax") or 1e-3)
+    if gstar is None:
+        stage_one()
+        gstar = float(g.value)
     t = cp.Variable()
     try:
         solve(cp.Maximize(t), cons_of(t, [Y << 1e4 * np.eye(N), t <= 1.0, g <= gstar * (1 + relax) + 1e-7]),
@@ -530,18 +622,47 @@ def design_optimal(plant, opts):
     Af, Bfl = np.linalg.solve(Qn, np.asarray(Ah.value)), np.linalg.solve(Qn, np.asarray(Bh.value))
     R = SS(Af, Bfl, np.asarray(Cr.value, float), np.asarray(Dr.value, float))
     if not R.is_stable():
-        raise NumericsError(f"{method}: the filter R is not stable")
-    R = ss_from_design_domain(R, ts)
-    gen = series(fdf_generator(plant, L0, np.eye(m)), R)
-    # independent index: compose the exported generator with the plant
-    index = optimal_index(plant, gen, faults, w, rho)
-    bound = float(g.value)
-    if index > bound * (1 + 1e-5) + 1e-7:
-        raise NumericsError(f"{method}: achieved index {index:.6g} exceeds the LMI bound {bound:.6g}")
+        raise NumericsError(f"{OPT}: the filter R is not stable")
+    return R, gstar, float(g.value)
+
+
+def design_optimal(plant, opts):
+    """Ding 2008, (14.19)/(14.26) with the disturbance: min ‖[W − RḠ_f, ρRḠ_d]‖∞, full-order H∞ filter LMI
+    (BRL, Lemma 7.8) on the plant augmented by W(s) = w(s) I [formulation not in the book]. Discrete plants:
+    the same LMI on the bilinear image of the generalised plant (= the discrete BRL), R mapped back. The LMI is
+    solved in the plant's coordinates and, if that fails, again in conditioned coordinates
+    (:func:`conditioned_coordinates`)."""
+    from fdi_cli.design.optimal.unified import fdf_generator
+
+    method = OPT
+    faults, L0, how, rho, w, nw, aug = optimal_setup(plant, opts, method)
+    m, kf = plant.m, len(faults)
+    ts = _ts(plant)
+    Gc = ss_to_design_domain(SS(aug["A"], aug["B"], np.vstack([aug["Cz"], aug["Cy"]]),
+                                np.vstack([aug["Dz"], aug["Dy"]]), ts))
+    known = constant_weight_optimum(plant, faults, w, nw)
+    relax = float(opts.get("relax") or 1e-3)
+    failed = None
+    for coords in ("plant", "conditioned"):
+        A, B, C, a = (Gc.A, Gc.B, Gc.C, 1.0) if coords == "plant" else conditioned_coordinates(Gc.A, Gc.B, Gc.C)
+        try:
+            Rh, gstar, bound = hinf_filter_lmi(SS(A, B, C, Gc.D), kf, known, relax)
+            R = ss_from_design_domain(SS(a * Rh.A, np.sqrt(a) * Rh.B, np.sqrt(a) * Rh.C, Rh.D), ts)
+            gen = series(fdf_generator(plant, L0, np.eye(m)), R)
+            # independent index: compose the exported generator with the plant
+            index = optimal_index(plant, gen, faults, w, rho)
+            if index > bound * (1 + 1e-5) + 1e-7:
+                raise NumericsError(f"{method}: achieved index {index:.6g} exceeds the LMI bound {bound:.6g}")
+            break
+        except NumericsError as exc:
+            if failed is not None:
+                raise NumericsError(f"{failed}; in conditioned coordinates: {exc}") from None
+            failed = exc
     zchecks, warnings, mats, what = optimal_notes(plant, gen, faults, w, nw, method)
     checks = {"formulation": "min_R ‖[w I − R Ḡ_f, ρ R Ḡ_d]‖∞ (H∞, full-order filter LMI"
               + (" on the bilinear image z = (1 + s)/(1 − s))" if ts else ")"), "rho": rho,
               "weighting": [w[0].tolist(), w[1].tolist()], "lmi_optimum": gstar, "lmi_bound": bound,
+              "optimum_closed_form": known is not None, "lmi_coordinates": coords,
               "claimed_index": index, "relax": relax, "fdf_gain": how, **zchecks}
     mats.update({"L0": L0, "R_A": R.A, "R_B": R.B, "R_C": R.C, "R_D": R.D})
     notes = [f"f̂ estimates W f = w f ({what}) with worst-case error ‖[W − RḠ_f, ρRḠ_d]‖∞ = {index:.6g} "

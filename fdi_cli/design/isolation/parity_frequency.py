@@ -5,7 +5,9 @@ Methods
 * ``isolation-parity`` — the algebraic (parity-space) approach of Sec. 13.4 (Thm 13.9, Alg. 13.4):
   a bank of k_f minimum-order residual generators, generator i built from a parity vector v^i with
   v^i [H_o,s_i  H^i_f,s_i] = 0 and v^i H̄^i_f,s_i ≠ 0 (the parity condition v H_o,s = 0 that the
-  printed algorithm omits is imposed), i.e. r^i is decoupled
+  printed algorithm omits is imposed; a pure sensor fault f_j among the decoupled ones forces the
+  weights of y_j to zero, so y_j is left out of the parity space and the vector has exact zeros
+  there rather than rounding noise, :func:`sensor_outputs`), i.e. r^i is decoupled
   from every selected fault except f_i (and from d, when possible) and sensitive to f_i. The
   smallest order s_i is taken (Alg. 6.15 in spirit: on a balanced, time-scaled copy of the plant),
   and each vector is realised recursively as a diagnostic observer (Step 2b/3, Thm 5.12 mapping
@@ -18,9 +20,10 @@ Methods
   from values on the unit circle (see :func:`freq_postfilter`). The book's transfer-function arithmetic
   with a minreal after every step (Remark 13.2) is not used: its realisations grow to hundreds of states
   for n ≤ 6, k_f = 3, and the minreal then removes modes that are not exactly cancelled.
-  Known limit: pure sensor faults are decoupled by cancellation (R_i M̂_u e_j ≈ 0, not structurally), and in
-  discrete time the relative-transfer check of ``_finish`` can read that rounding as a transfer at test
-  points next to plant poles (measured 6e-8 … 2e-5 on 6 of 20 random discrete plants with sensor faults).
+  A pure sensor fault f_j (F_f e = e_j) is decoupled by the cancellation R_i M̂_u e_j = 0 inside the
+  generator; it is verified on the factors, relative to |R_i| |M̂_u e_j| (:func:`sensor_cancellation`:
+  the composed check sees only R_y e_j and reads its rounding against a 1e-6 floor), and then y_j is
+  disconnected from residual i (zero B and D columns: that transfer is exactly zero, the others unchanged).
 
 Both return a bank (``groups``: one residual per fault, ``signatures`` measured from the composition
 with the plant and checked against the declared identity structure, decoupled faults ≤ 1e-8
@@ -30,6 +33,8 @@ with option ``faults`` — the others stay in the signature table as measured.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -92,17 +97,21 @@ def design_isolation_parity(plant, opts: dict) -> DesignResult:
         systems, orders, dims, dec = [], [], [], {}
         for i, f in enumerate(fs):
             others = [g.column for g in fs if g.name != f.name]
-            E = np.hstack([work.Ed, work.Ef[:, others]]) if use_d else work.Ef[:, others]
-            Fm = np.hstack([work.Fd, work.Ff[:, others]]) if use_d else work.Ff[:, others]
-            targets = [(f.name, work.Ef[:, [f.column]], work.Ff[:, [f.column]])]
+            drop = sensor_outputs(work, others)
+            sub = without_outputs(work, drop)
+            rest = [c for c in others if c not in drop.values()]
+            E = np.hstack([sub.Ed, sub.Ef[:, rest]]) if use_d else sub.Ef[:, rest]
+            Fm = np.hstack([sub.Fd, sub.Ff[:, rest]]) if use_d else sub.Ff[:, rest]
+            targets = [(f.name, sub.Ef[:, [f.column]], sub.Ff[:, [f.column]])]
             ps = None
             if poles is not None:
-                sc = _Scaled(work, [(E, Fm)] + [(e, ff) for _, e, ff in targets])
+                sc = _Scaled(sub, [(E, Fm)] + [(e, ff) for _, e, ff in targets])
                 ps = np.asarray(poles, complex) / (1.0 if work.discrete else sc.alpha)
             try:
-                out = _decoupled(work, E, Fm, targets, method, ps, int(opts.get("seed", 0)) + i, max_order)
+                out = _decoupled(sub, E, Fm, targets, method, ps, int(opts.get("seed", 0)) + i, max_order)
             except MethodNotApplicable as exc:
                 raise MethodNotApplicable(method, f"residual for {f.name}: {exc.condition}") from None
+            out["system"] = with_unused_outputs(out["system"], sorted(drop), work.m, work.ku)
             if not out["visible"].get(f.name):
                 raise MethodNotApplicable(method, f"no parity vector decoupled from {[g.name for g in fs if g is not f]}"
                                           + (" and d" if use_d else "") + f" sees {f.name} up to order "
@@ -142,6 +151,34 @@ def design_isolation_parity(plant, opts: dict) -> DesignResult:
     res = _finish(plant, pa, systems, groups, names, method, opts, matrices, checks, notes, warnings, dec)
     _check_identity(res, fs, method)
     return res
+
+
+def sensor_outputs(plant, cols) -> dict:
+    """The outputs of the pure sensor faults among the fault columns ``cols``: {output index j: column}
+    for every column with E_f e = 0 and F_f e = e_j (Ding 2008, Sec. 13.5.1: a sensor fault f_j enters
+    through y_j alone)."""
+    from fdi_cli.design.isolation.banks import _pure_sensor_rows
+
+    rows = {c: _pure_sensor_rows(plant, [c]) for c in cols}
+    return {r[0]: c for c, r in rows.items() if r is not None}
+
+
+def without_outputs(plant, rows):
+    """The plant without the outputs ``rows`` (C, D, F_d, F_f rows, names and R_v)."""
+    keep = [i for i in range(plant.m) if i not in set(rows)]
+    rv = None if plant.Rv is None else np.asarray(plant.Rv)[np.ix_(keep, keep)]
+    return replace(plant, C=plant.C[keep], D=plant.D[keep], Fd=plant.Fd[keep], Ff=plant.Ff[keep], Rv=rv,
+                   outputs=tuple(plant.outputs[i] for i in keep) if plant.outputs else plant.outputs)
+
+
+def with_unused_outputs(system: SS, rows, m: int, ku: int) -> SS:
+    """A generator [u; y_kept] → r extended to [u; y] → r with exactly zero columns for the outputs ``rows``
+    (sorted) that it does not read."""
+    keep = [i for i in range(m) if i not in set(rows)]
+    idx = list(range(ku)) + [ku + i for i in keep]
+    B, D = np.zeros((system.n, ku + m)), np.zeros((system.n_outputs, ku + m))
+    B[:, idx], D[:, idx] = system.B, system.D
+    return SS(system.A, B, system.C, D, system.ts)
 
 
 def _decoupled(work, E, Fm, targets, method, poles_scaled, seed, max_order):
@@ -294,6 +331,66 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
     return out, rows, beta, tails
 
 
+def sensor_cancellation(plant, Ao, L, row: SS, outputs: dict, method: str) -> dict:
+    """Verify R_i M̂_u e_j = 0 for the pure sensor faults f_j (on outputs y_j) that residual i decouples.
+
+    Such a fault enters the generator directly (G_yf e = e_j), so the cancellation that decouples it is not a
+    product with the plant but the product of the post-filter R_i with the FDF's transfer M̂_u e_j inside the
+    generator. :func:`~fdi_cli.model.internal.relative_transfer` of the composed generator sees only the
+    product R_y e_j and falls back to its floor 10⁻⁶ ‖R_y‖‖G‖, i.e. it reads rounding noise of 10⁻¹⁴ relative
+    as 10⁻⁸. Here the same measure is applied to the factors: R_i composed with the plant seen through the FDF
+    (error coordinates e = x − x̂: ė = (A − LC) e + (E_f − L F_f) f, r₀ = C e + F_f f), i.e. relative to the
+    uncancelled terms |R_i| |M̂_u e_j|.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant with its additive faults.
+    Ao, L : ndarray
+        A − LC and the FDF gain L.
+    row : SS
+        The post-filter R_i, r₀ (m) → r_i.
+    outputs : dict
+        {output index j: fault column} of the sensor faults to check (:func:`sensor_outputs`).
+    method : str
+        The method name for the error.
+
+    Returns
+    -------
+    dict
+        {fault name: relative transfer}.
+
+    Raises
+    ------
+    NumericsError
+        If a relative transfer exceeds the decoupling_rtol default.
+    """
+    from fdi_cli.model.internal import relative_transfer
+
+    if not outputs:
+        return {}
+    n, ku = plant.n, plant.ku
+    seen = replace(plant, A=Ao, B=np.zeros((n, ku)), D=np.zeros((plant.m, ku)), Ed=plant.Ed - L @ plant.Fd,
+                   Ef=plant.Ef - L @ plant.Ff)
+    filt = SS(row.A, np.hstack([np.zeros((row.n, ku)), row.B]), row.C, np.hstack([np.zeros((1, ku)), row.D]),
+              row.ts)
+    names = {f.column: f.name for f in plant.additive_faults}
+    out = {names[c]: relative_transfer(seen, filt, "f", [c]) for c in outputs.values()}
+    worst = max(out.values())
+    if worst > defaults["decoupling_rtol"]:
+        raise NumericsError(f"{method}: a sensor fault is not cancelled by R_i M̂_u (relative transfer {worst:.2e} > "
+                            f"{defaults['decoupling_rtol']:g})")
+    return out
+
+
+def without_inputs(system: SS, cols) -> SS:
+    """The system with the input columns ``cols`` disconnected (zero B and D columns): their transfer becomes
+    exactly zero, the other columns' transfers are unchanged."""
+    B, D = system.B.copy(), system.D.copy()
+    B[:, list(cols)], D[:, list(cols)] = 0.0, 0.0
+    return SS(system.A, B, system.C, D, system.ts)
+
+
 def design_isolation_freq(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 13.2, Alg. 13.1 (with Alg. 6.3): R(p) with R M̂_u G_yf = diag(t_i), computed as the
     division-free Gauss–Jordan result on the pivot rows with its scalar row factors removed (R = φ adj(S) Π,
@@ -320,14 +417,19 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     # N̂_f = M̂_u G_yf = F_f + C (pI − A + LC)^{-1} (E_f − L F_f)
     Nf = SS(Ao, Ef - L @ Ff, C, Ff, ts)
     rows, piv, beta, tails = freq_postfilter(Ao, Ef - L @ Ff, C, Ff, pa.discrete, ts)
-    systems = [series(fdf, r) for r in rows]
+    systems, sensor_dec = [], {}
+    for i, r in enumerate(rows):
+        drop = sensor_outputs(pa, [g.column for g in fs if g.name != fs[i].name])
+        sensor_dec[f"r_{fs[i].name}"] = sensor_cancellation(pa, Ao, L, r, drop, method)
+        systems.append(without_inputs(series(fdf, r), [pa.ku + j for j in drop]))
     names = [f"r_{f.name}" for f in fs]
     groups = [(i,) for i in range(len(fs))]
     dec = {i: ([g.column for g in fs if g.name != f.name], []) for i, f in enumerate(fs)}
     orders = [r.n for r in rows]
     piv_names = [pa.outputs[i] for i in piv] if pa.outputs else piv
     checks = {"scheme": "frequency-domain PFIs (Alg. 13.1)", "fdf_gain": how, "rank_Gyf": rk,
-              "pivot_outputs": piv_names, "postfilter_orders": orders, "dft_tail_relative": tails}
+              "pivot_outputs": piv_names, "postfilter_orders": orders, "dft_tail_relative": tails,
+              "sensor_fault_cancellation_relative": sensor_dec}
     if len(fs) > 1:
         den = "z^δ_i" if pa.discrete else f"(p + β)^δ_i, β = {beta:.6g}"
         checks["postfilter_denominator"] = den
@@ -346,6 +448,8 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
         warnings.append(f"t_i has a zero at {'z = 1' if pa.discrete else 's = 0'} for {blind}: constant faults are "
                         "not seen in steady state")
     res = _finish(plant, pa, systems, groups, names, method, opts, {"L": L}, checks, notes, warnings, dec)
+    res.checks["decoupling_relative_max"] = max([res.checks["decoupling_relative_max"]]
+                                                + [v for d in sensor_dec.values() for v in d.values()])
     _check_identity(res, fs, method)
     dt = diagonal_test(pa, res.generator.system, fs)
     res.checks["diagonal_test"] = dt
