@@ -236,3 +236,21 @@ def test_constrained_discrete_time():
         c = res.checks["f1"]
         assert _exported_disturbance_gain(pl, res.generator.system) < 0.2
         assert c["achieved_index"] == pytest.approx(c["claimed_index"], rel=1e-4)
+
+
+def test_dt_optimal_constant_weight_uses_the_thm_14_5_optimum():
+    """m = 3, a sensor and an actuator fault (F_f rank 1 < k_f = 2: a delay, a zero at ∞), w = 1: the optimum is
+    γ* = |w| = 1 (Ding 2008, Thm 14.5; R = 0 attains it). Minimising γ to that boundary made the solvers fail on
+    seed 42 (CLARABEL error, SCS inaccurate); now γ* is taken in closed form, the most interior filter with
+    γ ≤ 1.001 is found (conditioned coordinates when the plant's fail) and its index, recomputed from the
+    exported generator composed with the plant, lies in [γ*, 1.001 γ*]."""
+    for seed in (42, 11, 73):
+        pl = random_plant(np.random.default_rng(seed), n=3, m=3, ku=1, kd=0, kf=2, domain="discrete")
+        res = io.design_optimal(pl, vo(io.OPTIMAL_OPTIONS, {}, "d", None))
+        c = res.checks
+        assert c["optimum_closed_form"] and c["lmi_optimum"] == 1.0 and c["zeros_at_infinity"]
+        idx = io.optimal_index(pl, res.generator.system, pl.additive_faults, (np.array([1.0]), np.array([1.0])))
+        assert idx == pytest.approx(c["claimed_index"], rel=1e-6)
+        assert 1.0 - 1e-9 <= idx <= 1.001 * (1 + 1e-5) + 1e-7, (seed, idx)
+        assert res.generator.system.is_stable() and relative_transfer(pl, res.generator.system, "u") <= 1e-9
+        assert any("Thm 14.5" in w for w in res.warnings)
