@@ -17,7 +17,10 @@ Methods
   :mod:`fdi_cli.numerics.lmi` (Clarabel, re-verified). ρ (option ``rho``) weighs the disturbance/noise.
   Norm: H∞ (induced L2). Reported: the LMI optimum γ* and the index of the exported generator.
   Thm 14.5 warning: with w = 1 and Ḡ_f non-minimum phase (incl. zeros at ∞) the optimum is ≥ 1 (R = 0
-  is optimal without disturbance), so a frequency weighting is needed.
+  is optimal without disturbance), so a frequency weighting is needed. In that case γ* = |w| is taken in
+  closed form (:func:`constant_weight_optimum`) instead of minimising γ onto the boundary of the LMI's strict
+  feasible set, and the LMI is retried in balanced, time-scaled coordinates when it fails in the plant's
+  (:mod:`fdi_cli.design.identification.filter_lmi`).
 * ``fid-weighted`` — GOFIP per channel (14.27)–(14.29) with a user weighting w̄(s) (Alg. 14.6 with the
   unconstrained step 3 solved by Alg. 14.4, Francis's Nehari procedure; the value is cross-checked with
   Lemma 7.7 (14.30)): g_i = g_o ḡ_i g_jω, min_q̄ ‖w̄ − q̄ ḡ_i‖∞ = λ, q_i = q̄ g_o⁻¹, so
@@ -68,7 +71,6 @@ from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import F, List, Map, Matrix, Num, Str, Vector
 
 OPT, WTD, SIZE = "fid-optimal", "fid-weighted", "fid-size"
-YMAX = (1e8, 1e4)  # bounds on Y tried in turn (the bilinear image of a DT plant may need the tighter one)
 
 
 def weighting_tf(opt, method, discrete: bool = False):
@@ -511,127 +513,13 @@ def dc_zero_warnings(plant, faults, zeros, w, method: str) -> list[str]:
             "to 0; identify a band that excludes DC (a weighting with w(DC) = 0) or measure that fault otherwise"]
 
 
-def conditioned_coordinates(A, B, C):
-    """Internally balanced (or else diagonally balanced), time-scaled coordinates of a stable generalised plant:
-    (Â, B̂, Ĉ) = (T⁻¹AT/α, T⁻¹B/√α, CT/√α), α the geometric mean of |λ(A)|, so that p = α p̂ keeps every H∞ norm.
-
-    The filter LMI's data depend on the state coordinates and the time scale, its solution set does not: a
-    non-normal realisation (‖A‖ ≫ |λ(A)|, as the bilinear image of a lightly damped discrete plant) or slow poles
-    make Y, Q span many decades and the solvers fail or return filters that miss the bound.
-
-    Parameters
-    ----------
-    A, B, C : ndarray
-        A stable continuous-time realisation (the design domain).
-
-    Returns
-    -------
-    tuple
-        (Â, B̂, Ĉ, α); a filter (A_R, B_R, C_R, D_R) found for them is (α A_R, √α B_R, √α C_R, D_R) for (A, B, C).
-    """
-    from fdi_cli.numerics.balancing import gramian_balance, system_balance
-
-    Ab, Bb, Cb = gramian_balance(A, B, C, False)
-    if Ab is A:
-        Ab, Bb, Cb, _ = system_balance(A, B, C)
-    lam = np.abs(np.linalg.eigvals(Ab)) if Ab.size else np.ones(1)
-    alpha = float(np.exp(np.mean(np.log(lam)))) if np.all(lam > 0) else 1.0
-    return Ab / alpha, Bb / np.sqrt(alpha), Cb / np.sqrt(alpha), alpha
-
-
-def hinf_filter_lmi(Gc: SS, kf: int, gstar, relax: float):
-    """The full-order H∞ filter LMI (bounded-real lemma, Lemma 7.8, P = [[Y, Q], [Q, Q]]) of the generalised plant
-    Gc = [z; y] (continuous time, first kf outputs z): min γ (skipped when the optimum ``gstar`` is known), then
-    the most interior point with γ ≤ γ*(1 + relax).
-
-    Parameters
-    ----------
-    Gc : SS
-        Inputs [d; f], outputs [z; y].
-    kf : int
-        Number of z outputs.
-    gstar : float or None
-        The optimum when known in closed form (:func:`constant_weight_optimum`).
-    relax : float
-        Relative slack of the conditioning stage.
-
-    Returns
-    -------
-    tuple
-        (R: SS y → f̂, γ*, the certified bound γ).
-
-    Raises
-    ------
-    NumericsError
-        If no solver returns a verified solution or the filter is not stable.
-    """
-    import cvxpy as cp
-
-    from fdi_cli.numerics.lmi import solve, sym, verify_definite
-
-    Aa, Ba, Cz, Ca, Dz, Da = Gc.A, Gc.B, Gc.C[:kf], Gc.C[kf:], Gc.D[:kf], Gc.D[kf:]
-    N, m, k = Aa.shape[0], Ca.shape[0], Ba.shape[1]
-    Y, Qv = cp.Variable((N, N), symmetric=True), cp.Variable((N, N), symmetric=True)
-    Ah, Bh = cp.Variable((N, N)), cp.Variable((N, m))
-    Cr, Dr = cp.Variable((kf, N)), cp.Variable((kf, m))
-    g = cp.Variable()
-
-    def brl(Yv, Qx, Ahv, Bhv, Crv, Drv, gv, numeric):
-        bm = np.block if numeric else cp.bmat
-        PA = bm([[Yv @ Aa + Bhv @ Ca, Ahv], [Qx @ Aa + Bhv @ Ca, Ahv]])
-        PB = bm([[Yv @ Ba + Bhv @ Da], [Qx @ Ba + Bhv @ Da]])
-        Cc = (np.hstack if numeric else cp.hstack)([Cz - Drv @ Ca, -Crv])
-        Dc = Dz - Drv @ Da
-        return bm([[PA + PA.T, PB, Cc.T], [PB.T, -gv * np.eye(k), Dc.T], [Cc, Dc, -gv * np.eye(kf)]])
-
-    def cons_of(t, extra):
-        M = brl(Y, Qv, Ah, Bh, Cr, Dr, g, False)
-        return [Qv >> t * np.eye(N), sym(Y - Qv) >> t * np.eye(N), sym(M) << -t * np.eye(M.shape[0])] + extra
-
-    def verify():
-        vals = [np.asarray(v.value, float) for v in (Y, Qv, Ah, Bh, Cr, Dr)]
-        vals[0], vals[1] = (vals[0] + vals[0].T) / 2, (vals[1] + vals[1].T) / 2
-        Mv = brl(*vals, float(g.value), True)
-        return {"Q": verify_definite(vals[1], "fid-optimal LMI: Q ≻ 0"),
-                "Y_minus_Q": verify_definite(vals[0] - vals[1], "fid-optimal LMI: Y − Q ≻ 0"),
-                "brl": verify_definite(Mv, "fid-optimal BRL", -1, scale=max(1.0, float(np.linalg.norm(Mv, 2))))}
-
-    what = "fid-optimal H∞ filter LMI (Ding 2008, (14.26); BRL Lemma 7.8)"
-
-    def stage_one():
-        for i, ymax in enumerate(YMAX):
-            try:
-                return solve(cp.Minimize(g), cons_of(defaults["lmi_margin"], [Y << ymax * np.eye(N), g >= 0]), what=what,
-                             verify=verify)
-            except NumericsError:
-                if i == len(YMAX) - 1:
-                    raise
-
-    if gstar is None:
-        stage_one()
-        gstar = float(g.value)
-    t = cp.Variable()
-    try:
-        solve(cp.Maximize(t), cons_of(t, [Y << 1e4 * np.eye(N), t <= 1.0, g <= gstar * (1 + relax) + 1e-7]),
-              what=what + " (conditioning stage)", verify=verify)
-        if float(t.value) <= 0:
-            raise NumericsError("no slack")
-    except NumericsError:
-        stage_one()
-    Qn = (np.asarray(Qv.value) + np.asarray(Qv.value).T) / 2
-    Af, Bfl = np.linalg.solve(Qn, np.asarray(Ah.value)), np.linalg.solve(Qn, np.asarray(Bh.value))
-    R = SS(Af, Bfl, np.asarray(Cr.value, float), np.asarray(Dr.value, float))
-    if not R.is_stable():
-        raise NumericsError(f"{OPT}: the filter R is not stable")
-    return R, gstar, float(g.value)
-
-
 def design_optimal(plant, opts):
     """Ding 2008, (14.19)/(14.26) with the disturbance: min ‖[W − RḠ_f, ρRḠ_d]‖∞, full-order H∞ filter LMI
     (BRL, Lemma 7.8) on the plant augmented by W(s) = w(s) I [formulation not in the book]. Discrete plants:
     the same LMI on the bilinear image of the generalised plant (= the discrete BRL), R mapped back. The LMI is
     solved in the plant's coordinates and, if that fails, again in conditioned coordinates
-    (:func:`conditioned_coordinates`)."""
+    (:func:`~fdi_cli.design.identification.filter_lmi.conditioned_coordinates`)."""
+    from fdi_cli.design.identification.filter_lmi import conditioned_coordinates, hinf_filter_lmi
     from fdi_cli.design.optimal.unified import fdf_generator
 
     method = OPT
