@@ -29,7 +29,6 @@ ALLOWED = {
     "fdi_cli/design/decoupling/uio.py:design_uio": 87,
     "fdi_cli/design/identification/derivative.py:design_uio_fif": 82,
     "fdi_cli/design/identification/optimal.py:_design_channels": 122,
-    "fdi_cli/design/identification/optimal.py:design_optimal": 88,
     "fdi_cli/design/isolation/banks.py:design_fault_subsets": 90,
     "fdi_cli/design/isolation/filter.py:design_isolation_filter": 94,
     "fdi_cli/design/robust/hminus_polytopic.py:design_hminus_hinf_polytopic": 82,
