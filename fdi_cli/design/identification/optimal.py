@@ -17,7 +17,10 @@ Methods
   :mod:`fdi_cli.numerics.lmi` (Clarabel, re-verified). ρ (option ``rho``) weighs the disturbance/noise.
   Norm: H∞ (induced L2). Reported: the LMI optimum γ* and the index of the exported generator.
   Thm 14.5 warning: with w = 1 and Ḡ_f non-minimum phase (incl. zeros at ∞) the optimum is ≥ 1 (R = 0
-  is optimal without disturbance), so a frequency weighting is needed.
+  is optimal without disturbance), so a frequency weighting is needed. In that case γ* = |w| is taken in
+  closed form (:func:`constant_weight_optimum`) instead of minimising γ onto the boundary of the LMI's strict
+  feasible set, and the LMI is retried in balanced, time-scaled coordinates when it fails in the plant's
+  (:mod:`fdi_cli.design.identification.filter_lmi`).
 * ``fid-weighted`` — GOFIP per channel (14.27)–(14.29) with a user weighting w̄(s) (Alg. 14.6 with the
   unconstrained step 3 solved by Alg. 14.4, Francis's Nehari procedure; the value is cross-checked with
   Lemma 7.7 (14.30)): g_i = g_o ḡ_i g_jω, min_q̄ ‖w̄ − q̄ ḡ_i‖∞ = λ, q_i = q̄ g_o⁻¹, so
@@ -68,7 +71,6 @@ from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.spec.schema import F, List, Map, Matrix, Num, Str, Vector
 
 OPT, WTD, SIZE = "fid-optimal", "fid-weighted", "fid-size"
-YMAX = (1e8, 1e4)  # bounds on Y tried in turn (the bilinear image of a DT plant may need the tighter one)
 
 
 def weighting_tf(opt, method, discrete: bool = False):
@@ -386,16 +388,67 @@ def optimal_setup(plant, opts, method):
     return faults, L0, how, rho, w, nw, aug
 
 
+def fault_zeros(plant, faults):
+    """The invariant zeros of Ḡ_f = (A, E_f, C, F_f) on the selected faults, those in the closed unstable region
+    (closed RHP, or on/outside the unit circle) and whether there are zeros at ∞ (rank F_f < k_f).
+
+    Parameters
+    ----------
+    plant : Plant
+    faults : list
+        The identified additive faults.
+
+    Returns
+    -------
+    tuple
+        (zeros: ndarray, unstable: list of complex, at_infinity: bool).
+    """
+    from fdi_cli.numerics.zeros import invariant_zeros
+
+    cols = [f.column for f in faults]
+    z = invariant_zeros(plant.A, plant.Ef[:, cols], plant.C, plant.Ff[:, cols]) if plant.n else np.zeros(0)
+    rhp = list(z[unstable_mask(z, plant.discrete, scale=1.0, zeros=True)])
+    zinf = (np.linalg.matrix_rank(plant.Ff[:, cols]) if plant.Ff.size else 0) < len(cols)
+    return z, rhp, zinf
+
+
+def constant_weight_optimum(plant, faults, w, nw) -> float | None:
+    """The optimum of the OFIP in closed form when Thm 14.5 decides it, else None.
+
+    With a constant weighting W = w I (no weighting states) and Ḡ_f having a zero z₀ in the closed unstable
+    region (direction v: Ḡ_f(z₀) v = 0) or at ∞ (rank F_f < k_f), every R ∈ RH∞ gives (W − RḠ_f)(z₀) v = w v,
+    so ‖[W − RḠ_f, ρRḠ_d]‖∞ ≥ |w| (maximum modulus; Ding 2008, Thm 14.5), and R = 0 attains |w|: the optimum is
+    γ* = |w|. The filter LMI's infimum then lies on the boundary of its strict feasible set (the solvers fail or
+    return inaccurate points near it), so the design does not minimise γ but takes γ ≤ |w| (1 + relax) directly.
+
+    Parameters
+    ----------
+    plant : Plant
+    faults : list
+        The identified additive faults.
+    w : tuple
+        The weighting (num, den).
+    nw : int
+        Its number of states.
+
+    Returns
+    -------
+    float or None
+        |w|, or None when the zeros do not decide the optimum.
+    """
+    _, rhp, zinf = fault_zeros(plant, faults)
+    if nw or not (rhp or zinf):
+        return None
+    return float(abs(tf_value(w, np.array([1.0]))[0]))
+
+
 def optimal_notes(plant, gen, faults, w, nw, method):
     """Zeros of Ḡ_f (Thm 14.5 warning), the weighting plot data and the pass band of w."""
     from fdi_cli.model.internal import internal_form
-    from fdi_cli.numerics.zeros import invariant_zeros as transmission_zeros
 
     cols = [f.column for f in faults]
-    kf, ts = len(cols), _ts(plant)
-    z = transmission_zeros(plant.A, plant.Ef[:, cols], plant.C, plant.Ff[:, cols]) if plant.n else np.zeros(0)
-    rhp = list(z[unstable_mask(z, plant.discrete, scale=1.0, zeros=True)])
-    zinf = (np.linalg.matrix_rank(plant.Ff[:, cols]) if plant.Ff.size else 0) < kf
+    ts = _ts(plant)
+    z, rhp, zinf = fault_zeros(plant, faults)
     checks = {"rhp_zeros_Gf": [[float(v.real), float(v.imag)] for v in rhp], "zeros_at_infinity": bool(zinf)}
     warnings = []
     if (rhp or zinf) and nw == 0:
@@ -463,85 +516,41 @@ def dc_zero_warnings(plant, faults, zeros, w, method: str) -> list[str]:
 def design_optimal(plant, opts):
     """Ding 2008, (14.19)/(14.26) with the disturbance: min ‖[W − RḠ_f, ρRḠ_d]‖∞, full-order H∞ filter LMI
     (BRL, Lemma 7.8) on the plant augmented by W(s) = w(s) I [formulation not in the book]. Discrete plants:
-    the same LMI on the bilinear image of the generalised plant (= the discrete BRL), R mapped back."""
-    import cvxpy as cp
-
+    the same LMI on the bilinear image of the generalised plant (= the discrete BRL), R mapped back. The LMI is
+    solved in the plant's coordinates and, if that fails, again in conditioned coordinates
+    (:func:`~fdi_cli.design.identification.filter_lmi.conditioned_coordinates`)."""
+    from fdi_cli.design.identification.filter_lmi import conditioned_coordinates, hinf_filter_lmi
     from fdi_cli.design.optimal.unified import fdf_generator
-    from fdi_cli.numerics.lmi import solve, sym, verify_definite
 
     method = OPT
     faults, L0, how, rho, w, nw, aug = optimal_setup(plant, opts, method)
-    m, kd, kf = plant.m, plant.kd, len(faults)
+    m, kf = plant.m, len(faults)
     ts = _ts(plant)
     Gc = ss_to_design_domain(SS(aug["A"], aug["B"], np.vstack([aug["Cz"], aug["Cy"]]),
                                 np.vstack([aug["Dz"], aug["Dy"]]), ts))
-    Aa, Ba, Cz, Ca, Dz, Da = Gc.A, Gc.B, Gc.C[:kf], Gc.C[kf:], Gc.D[:kf], Gc.D[kf:]
-    N = Aa.shape[0]
-    Y = cp.Variable((N, N), symmetric=True)
-    Qv = cp.Variable((N, N), symmetric=True)
-    Ah, Bh = cp.Variable((N, N)), cp.Variable((N, m))
-    Cr, Dr = cp.Variable((kf, N)), cp.Variable((kf, m))
-    g = cp.Variable()
-    k = kd + kf
-
-    def brl(Yv, Qx, Ahv, Bhv, Crv, Drv, gv, numeric):
-        bm = np.block if numeric else cp.bmat
-        PA = bm([[Yv @ Aa + Bhv @ Ca, Ahv], [Qx @ Aa + Bhv @ Ca, Ahv]])
-        PB = bm([[Yv @ Ba + Bhv @ Da], [Qx @ Ba + Bhv @ Da]])
-        Cc = (np.hstack if numeric else cp.hstack)([Cz - Drv @ Ca, -Crv])
-        Dc = Dz - Drv @ Da
-        return bm([[PA + PA.T, PB, Cc.T], [PB.T, -gv * np.eye(k), Dc.T], [Cc, Dc, -gv * np.eye(kf)]])
-
-    def cons_of(t, extra):
-        M = brl(Y, Qv, Ah, Bh, Cr, Dr, g, False)
-        return [Qv >> t * np.eye(N), sym(Y - Qv) >> t * np.eye(N), sym(M) << -t * np.eye(M.shape[0])] + extra
-
-    def verify():
-        vals = [np.asarray(v.value, float) for v in (Y, Qv, Ah, Bh, Cr, Dr)]
-        vals[0], vals[1] = (vals[0] + vals[0].T) / 2, (vals[1] + vals[1].T) / 2
-        Mv = brl(*vals, float(g.value), True)
-        return {"Q": verify_definite(vals[1], "fid-optimal LMI: Q ≻ 0"),
-                "Y_minus_Q": verify_definite(vals[0] - vals[1], "fid-optimal LMI: Y − Q ≻ 0"),
-                "brl": verify_definite(Mv, "fid-optimal BRL", -1, scale=max(1.0, float(np.linalg.norm(Mv, 2))))}
-
-    what = "fid-optimal H∞ filter LMI (Ding 2008, (14.26); BRL Lemma 7.8)"
-
-    def stage_one():
-        for i, ymax in enumerate(YMAX):
-            try:
-                return solve(cp.Minimize(g), cons_of(defaults["lmi_margin"], [Y << ymax * np.eye(N), g >= 0]), what=what,
-                             verify=verify)
-            except NumericsError:
-                if i == len(YMAX) - 1:
-                    raise
-
-    stage_one()
-    gstar = float(g.value)
+    known = constant_weight_optimum(plant, faults, w, nw)
     relax = float(opts.get("relax") or 1e-3)
-    t = cp.Variable()
-    try:
-        solve(cp.Maximize(t), cons_of(t, [Y << 1e4 * np.eye(N), t <= 1.0, g <= gstar * (1 + relax) + 1e-7]),
-              what=what + " (conditioning stage)", verify=verify)
-        if float(t.value) <= 0:
-            raise NumericsError("no slack")
-    except NumericsError:
-        stage_one()
-    Qn = (np.asarray(Qv.value) + np.asarray(Qv.value).T) / 2
-    Af, Bfl = np.linalg.solve(Qn, np.asarray(Ah.value)), np.linalg.solve(Qn, np.asarray(Bh.value))
-    R = SS(Af, Bfl, np.asarray(Cr.value, float), np.asarray(Dr.value, float))
-    if not R.is_stable():
-        raise NumericsError(f"{method}: the filter R is not stable")
-    R = ss_from_design_domain(R, ts)
-    gen = series(fdf_generator(plant, L0, np.eye(m)), R)
-    # independent index: compose the exported generator with the plant
-    index = optimal_index(plant, gen, faults, w, rho)
-    bound = float(g.value)
-    if index > bound * (1 + 1e-5) + 1e-7:
-        raise NumericsError(f"{method}: achieved index {index:.6g} exceeds the LMI bound {bound:.6g}")
+    failed = None
+    for coords in ("plant", "conditioned"):
+        A, B, C, a = (Gc.A, Gc.B, Gc.C, 1.0) if coords == "plant" else conditioned_coordinates(Gc.A, Gc.B, Gc.C)
+        try:
+            Rh, gstar, bound = hinf_filter_lmi(SS(A, B, C, Gc.D), kf, known, relax)
+            R = ss_from_design_domain(SS(a * Rh.A, np.sqrt(a) * Rh.B, np.sqrt(a) * Rh.C, Rh.D), ts)
+            gen = series(fdf_generator(plant, L0, np.eye(m)), R)
+            # independent index: compose the exported generator with the plant
+            index = optimal_index(plant, gen, faults, w, rho)
+            if index > bound * (1 + 1e-5) + 1e-7:
+                raise NumericsError(f"{method}: achieved index {index:.6g} exceeds the LMI bound {bound:.6g}")
+            break
+        except NumericsError as exc:
+            if failed is not None:
+                raise NumericsError(f"{failed}; in conditioned coordinates: {exc}") from None
+            failed = exc
     zchecks, warnings, mats, what = optimal_notes(plant, gen, faults, w, nw, method)
     checks = {"formulation": "min_R ‖[w I − R Ḡ_f, ρ R Ḡ_d]‖∞ (H∞, full-order filter LMI"
               + (" on the bilinear image z = (1 + s)/(1 − s))" if ts else ")"), "rho": rho,
               "weighting": [w[0].tolist(), w[1].tolist()], "lmi_optimum": gstar, "lmi_bound": bound,
+              "optimum_closed_form": known is not None, "lmi_coordinates": coords,
               "claimed_index": index, "relax": relax, "fdf_gain": how, **zchecks}
     mats.update({"L0": L0, "R_A": R.A, "R_B": R.B, "R_C": R.C, "R_D": R.D})
     notes = [f"f̂ estimates W f = w f ({what}) with worst-case error ‖[W − RḠ_f, ρRḠ_d]‖∞ = {index:.6g} "
