@@ -53,7 +53,8 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
     solver."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.common import reference_model
-    from fdi_cli.design.robust.refmodel import _synth_blockdiag, refmodel_context
+    from fdi_cli.design.robust.error_system import refmodel_context
+    from fdi_cli.design.robust.refmodel_lmis import _synth_blockdiag
 
     print("Part 1: size and time of the Alg. 8.2 SDP (block-diagonal P) and of the full-P analysis LMI (Lemma 8.2, "
           "3n states, at the unified gain)")
@@ -87,7 +88,7 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
 def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.registry import get_method
-    from fdi_cli.design.robust.refmodel import RefModelData
+    from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.errors import NumericsError
 
     plant, U = random_polytopic(500 + seed, n, nv)

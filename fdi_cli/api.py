@@ -273,7 +273,7 @@ def export(spec, method: str | None = None, options: dict | None = None) -> dict
     >>> g["inputs"], g["outputs"]
     (['u_Iref', 'y_Umeas'], ['r1'])
     """
-    from fdi_cli.design.robust.refmodel import certificate
+    from fdi_cli.design.robust.certificates import certificate
     from fdi_cli.pipeline import design_one
     from fdi_cli.report.jsonout import jsonable
 

@@ -54,6 +54,7 @@ FAMILIES: tuple[Family, ...] = (
     )),
     Family("robust", 8, "Enhanced robustness against model uncertainty", (
         "fdi_cli.design.robust.refmodel",
+        "fdi_cli.design.robust.uncertainty_as_disturbance",
         "fdi_cli.design.robust.hminus_polytopic",
         "fdi_cli.design.robust.stochastic",
         "fdi_cli.design.robust.stochastic_mean_variance",

@@ -239,7 +239,8 @@ def test_lmi_coordinates_keep_the_optimum_and_fix_non_normal_plants():
 
     from fdi_cli.analysis.robust import robust_hinf_polytopic
     from fdi_cli.design.common import reference_model
-    from fdi_cli.design.robust.refmodel import RefModelData, _analysis, refmodel_context
+    from fdi_cli.design.robust.error_system import RefModelData, refmodel_context
+    from fdi_cli.design.robust.refmodel_lmis import _analysis
     from fdi_cli.numerics.norms import hinf_norm
 
     for seed in range(4):

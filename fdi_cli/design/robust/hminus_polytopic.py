@@ -50,19 +50,16 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
-from fdi_cli.design.robust.refmodel import (
-    COMMON_OPTIONS,
-    _common_checks,
+from fdi_cli.design.robust.certificates import _common_checks, postfilter_collapse
+from fdi_cli.design.robust.conditions import (
     _kind_defect,
     _require_quadratic_stability,
-    _scaled,
-    _scaled_delta,
     _solvers,
     _stability_defect,
-    lmi_state_coordinates,
     plant_uncertainty,
-    postfilter_collapse,
 )
+from fdi_cli.design.robust.error_system import _scaled, _scaled_delta, lmi_state_coordinates
+from fdi_cli.design.robust.refmodel import COMMON_OPTIONS
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.spec.schema import F, Map, Num, Str
 

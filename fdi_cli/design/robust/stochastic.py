@@ -393,7 +393,7 @@ def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
     notes.append(f"γ1 = {g1:.4g}: {record['gamma1_reason']}; α1, α2, γ2: {how}")
     warnings = [] if g1 >= record["gamma1_target"] else [
         f"γ1 = {g1:.4g} used instead of the target {record['gamma1_target']:.4g}: {record['gamma1_reason']}"]
-    from fdi_cli.design.robust.refmodel import postfilter_collapse
+    from fdi_cli.design.robust.certificates import postfilter_collapse
 
     coll, why = postfilter_collapse(plant, gen, V, Vopt)
     checks.update(coll)

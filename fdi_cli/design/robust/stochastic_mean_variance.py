@@ -174,7 +174,7 @@ def design_stochastic_refmodel_alt(plant, opts: dict) -> DesignResult:
              "(8.101)" + ("; extra C_r0 row for the state-covariance term" if corrected else "")]
     warnings = [] if corrected else ["variance_lmi: book — the printed (8.101) omits trace(C_r0ᵀC_r0 E x_r x_rᵀ); "
                                      "γ is not a certified bound"]
-    from fdi_cli.design.robust.refmodel import postfilter_collapse
+    from fdi_cli.design.robust.certificates import postfilter_collapse
 
     coll, why = postfilter_collapse(plant, gen, V, Vopt)
     checks.update(coll)

@@ -98,7 +98,7 @@ def test_uncertified_design_names_the_failed_condition(monkeypatch, lyapunov):
     """When no candidate (L, V) gets a verified certificate (every LMI solve fails), refmodel-polytopic raises
     NumericsError (exit 3) naming the analysis LMI, its size, and in vertex mode the piecewise certificates."""
     import fdi_cli.analysis.robust as robust
-    import fdi_cli.design.robust.refmodel as R
+    import fdi_cli.design.robust.refinement as R
 
     def fail(*a, **k):
         raise NumericsError("solver failed")
@@ -162,7 +162,7 @@ def test_example_8_3_printed_solution():
 # ---- refmodel-polytopic ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("seed, domain, nv", [(1, "continuous", 2), (4, "continuous", 3), (2, "discrete", 2)])
 def test_refmodel_polytopic_promise(seed, domain, nv):
-    from fdi_cli.design.robust.refmodel import RefModelData
+    from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
     plant, U = random_polytopic_plant(seed, nv=nv, domain=domain)
@@ -185,7 +185,7 @@ def test_refmodel_polytopic_with_ramos_peres_pieces(monkeypatch):
     pairs and (L, V) is re-designed at their fixed P_i: γ_ref stays below the common-P rounds, and the tracking
     error of the exported generator at the vertices and 30 sampled plants stays below γ_ref."""
     import fdi_cli.analysis.robust as robust
-    from fdi_cli.design.robust.refmodel import RefModelData
+    from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
     monkeypatch.setattr(robust, "PD_MAX_UNKNOWNS", 0)
@@ -210,7 +210,7 @@ def test_refmodel_polytopic_time_limit():
     error at the vertices stays below γ_ref; the d → r certificate, whose splitting the budget also ends, holds on
     the vertices and 40 sampled plants), the report says why it stopped, and the full refinement is no worse."""
     from fdi_cli.analysis.robust import sampled_gains
-    from fdi_cli.design.robust.refmodel import RefModelData
+    from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
     plant, U = random_polytopic_plant(1, n=3, nv=2)
@@ -237,7 +237,7 @@ def test_refmodel_polytopic_not_worse_than_unified():
     order, IPM first; 0.853, 0.901, 0.971 with Clarabel; common P: 0.89, 1.72, 0.98); bench/lmi_uncertain.py
     reports the distribution on larger plants. FDI_SLOW_BUDGET < 1 skips the slowest plant."""
     from fdi_cli.analysis.robust import robust_hinf_polytopic
-    from fdi_cli.design.robust.refmodel import RefModelData
+    from fdi_cli.design.robust.error_system import RefModelData
 
     ratios = []
     # the n = 3 plant (seed 1: ~10 s; ~80 s with Clarabel) only with the full budget

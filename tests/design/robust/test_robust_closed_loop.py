@@ -22,7 +22,7 @@ def test_closed_loop_error_system_is_reference_minus_composed_residual():
     """RefModelData on loop_vertex blocks equals r_ref − r of the generator composed with the vertex loop."""
     from fdi_cli.design.common import reference_model
     from fdi_cli.design.optimal.unified import fdf_generator
-    from fdi_cli.design.robust.refmodel import RefModelData, loop_blocks
+    from fdi_cli.design.robust.error_system import RefModelData, loop_blocks
     from fdi_cli.model.loop import compose_generator
     from fdi_cli.numerics.statespace import SS
 
@@ -96,7 +96,7 @@ def test_methods_without_closed_loop_lmis_refuse_by_name():
 
 
 def test_certificate_for_export_names_gamma_lemma_and_loop():
-    from fdi_cli.design.robust.refmodel import certificate
+    from fdi_cli.design.robust.certificates import certificate
 
     p, _, K = random_closed_loop_plant(0, n=4, nv=3)
     c = certificate({"certified_gamma_dr": 1.5, "certified_gamma_dr_lemma": "extended BRL, parameter-dependent P "

@@ -1,0 +1,185 @@
+"""The analysis/synthesis refinement of the reference-model designs (Ding 2008, Alg. 8.1 / Alg. 8.2 followed by
+rounds at fixed Lyapunov certificates, common P then piecewise parameter-dependent)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fdi_cli.design.robust.budget import expired, progress, round_stalled
+from fdi_cli.design.robust.error_system import refmodel_context
+from fdi_cli.design.robust.refmodel_lmis import (
+    _analysis,
+    _analysis_piece,
+    _piece_data,
+    _synth_blockdiag,
+    _synth_fixed,
+)
+from fdi_cli.errors import NumericsError
+
+#: default ``refine`` (common-P rounds) and ``vertex_rounds`` (rounds at the piecewise certificates): at most this many
+#: analysis/synthesis rounds; a round that lowers the certified γ by less than the refine_rtol tolerance (relative) ends them.
+#: Measured on six seeded random polytopic plants (n = 2–8; ratio γ_ref / unified worst-vertex gain): 2 + 5 rounds
+#: sum to 4.283, 2 + 2 to 4.372, 5 + 5 to 4.320 (5 common rounds can lead the vertex rounds to a worse local optimum:
+#: 0.647 against 0.565 on one plant); 10 rounds gained < 0.5 % more
+REFINE_ROUNDS = 2
+VERTEX_ROUNDS = 5
+
+
+def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline=None, common=True):
+    """Alg. 8.2 (``vertex_deltas``, CT/DT) or Alg. 8.1 / Remark 8.4 (``nb``: NormBounded), solved in
+    scaled coordinates, followed by ``refine`` rounds of analysis/synthesis (full P at fixed (L, V),
+    then (L, V) at fixed P — each step keeps the previous point feasible, so the certified γ never
+    increases; the nominal unified gain is a second starting point), and, for polytopes with
+    ``lyapunov: vertex``, the parameter-dependent rounds of :func:`_refine_vertex`. Returns (L, V, γ, info)
+    in the original coordinates; γ is the (common or piecewise vertex-dependent) certificate of the
+    returned (L, V). ``common=False`` (the vertex loops have no common Lyapunov matrix, so every common-P LMI is
+    infeasible): straight to the parameter-dependent rounds from the nominal unified gain."""
+    ctx, T = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb, deadline)
+    Lo = ctx["ref"][0]
+    rounds = int(opts.get("refine", REFINE_ROUNDS))
+    if not common:
+        g0, info = None, {"blockdiag_error": "skipped: no common Lyapunov matrix of the vertex loops", "solver": None,
+                          "status": None, "lmi_margins": {}}
+        history, starts = [], []
+        ranked = [(Lo, Vopt, math.inf, "unified")]
+        best = ranked[0]
+    try:
+        if not common:
+            raise _SkipCommon
+        L0, V0, g0, info = _synth_blockdiag(ctx)
+        history = [("Alg. 8.x block-diagonal P", g0)]
+        progress(ctx, "block-diagonal LMI", g0)
+        starts = [(L0, V0, "LMI")]
+    except _SkipCommon:
+        pass
+    except NumericsError as exc:
+        # typically the infimum is approached with P33 → 0 (‖L‖ → ∞) and the solver stops inaccurate;
+        # the refinement from the nominal unified gain still yields a certified design
+        if rounds == 0:
+            raise
+        g0, info = None, {"blockdiag_error": str(exc), "solver": None, "status": None, "lmi_margins": {}}
+        history, starts = [("Alg. 8.x block-diagonal P: failed", float("nan"))], []
+    finals = []
+    if common and (ctx["Vfix"] is None or np.allclose(ctx["Vfix"], Vopt)):
+        if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
+            starts.append((Lo, Vopt, "unified"))
+    for L, V, label in starts:
+        if finals and math.isfinite(min(f[2] for f in finals)) and expired(ctx):
+            break
+        try:
+            ga, P = _analysis(ctx, L, V)
+        except NumericsError:  # no common-P certificate: the vertex-dependent refinement may still find one
+            finals.append((L, V, math.inf, label))
+            continue
+        history.append((f"{label}: full-P analysis", ga))
+        for _ in range(rounds):
+            if expired(ctx):
+                break
+            try:
+                L1, V1, _g = _synth_fixed(ctx, {"P": P})
+                ga1, P1 = _analysis(ctx, L1, V1)
+            except NumericsError:
+                break
+            history.append((f"{label}: (L, V) at fixed P, re-analysed", ga1))
+            progress(ctx, f"{label}: common-P round", ga1)
+            stalled = round_stalled(ga1, ga)
+            if ga1 <= ga:
+                L, V, ga, P = L1, V1, ga1, P1
+            if stalled:
+                break
+        finals.append((L, V, ga, label))
+    if common:
+        ranked = sorted(finals, key=lambda c: c[2])
+        best = ranked[0] if ranked else None
+    if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
+        for cand in ranked:  # the best common-P design; the other starts only while none is certified
+            if math.isfinite(best[2]) and expired(ctx):
+                break
+            r = _refine_vertex(ctx, *cand, int(opts.get("vertex_rounds", VERTEX_ROUNDS)), history,
+                               int(opts.get("pieces", 8)))
+            if r is not None and r[2] < best[2]:
+                best = r
+            if math.isfinite(best[2]):
+                break
+    if best is None or not math.isfinite(best[2]):
+        n_o, verts = ctx["data"][0].order, len(ctx["data"])
+        pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', 8))} pieces"
+                  if nb is None and opts.get("lyapunov", "vertex") == "vertex" else "")
+        raise NumericsError(f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
+                            f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}) could be certified by the full-P analysis LMI "
+                            f"({n_o} states, {verts} vertex system(s)){pieces}: the solver stopped with a numerical "
+                            "error or reported infeasibility. Try solver: SCS, a smaller uncertainty, or a "
+                            "better-conditioned model")
+    L, V, gamma, label = best
+    info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
+                 "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
+                 "time_limit_reached": ctx["expired"],
+                 "lyapunov": "parameter-dependent (piecewise)" if label.endswith(VERTEX_TAG) else "common P"})
+    return T @ L, V, gamma, info
+
+
+VERTEX_TAG = " + vertex P_i"
+
+
+class _SkipCommon(Exception):
+    """The common-P stages are skipped (no common Lyapunov matrix of the vertex loops)."""
+
+
+def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
+    """Parameter-dependent rounds after the common-P ones, from the best common-P design.
+
+    Analysis at fixed (L, V) per piece (:func:`fdi_cli.analysis.robust.piece_certificate`: a common P, or the
+    extended BRL with slack G and vertex P_i when that is tighter and small enough); while the worst piece's bound
+    exceeds the gains at its own vertices (by 1e-3) and fewer than ``max_pieces`` exist, it is bisected along its
+    longest edge (a piecewise parameter-dependent Lyapunov function); then (L, V) at the fixed certificates of all
+    pieces, and re-analysis. γ never increases. Skipped when the common-P γ already equals the worst vertex gain
+    (a lower bound). Returns (L, V, γ, label) or None."""
+    from fdi_cli.analysis.robust import bisect_pieces, tighten_worst
+    from fdi_cli.numerics.norms import hinf_norm
+
+    ps = ctx["plant"]
+    lower = max(hinf_norm(dd.system(L, V, ps.ts if ps.discrete else None)) for dd in ctx["data"])
+    if ga <= lower * (1 + 1e-6):
+        return None
+    vx = ctx["vertex_deltas"] if ctx["closed_loop"] is None else [dd.loop for dd in ctx["data"]]
+    X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in vx])
+
+    def tighten(p):  # at the current (L, V): also in the re-analysis rounds below
+        return _analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]), tighten=True)
+
+    def stop():
+        return expired(ctx)
+
+    pieces = bisect_pieces(lambda W, parent: _analysis_piece(ctx, L, V, _piece_data(ctx, W),
+                                                             eps=None if parent is None else parent.get("eps")),
+                           X, max_pieces, tighten=tighten, stop=stop)
+    gp = max(p["gamma"] for p in pieces)
+    if not math.isfinite(gp):
+        return None
+    history.append((f"{label}: parameter-dependent analysis, {len(pieces)} piece(s), "
+                    f"{sum('G' in p or 'P_vertices' in p for p in pieces)} with vertex P_i", gp))
+    for _ in range(rounds):
+        if expired(ctx):
+            break
+        try:
+            L1, V1, g1 = _synth_fixed(ctx, {"pieces": pieces})
+        except NumericsError:
+            break
+        history.append((f"{label}: (L, V) at the fixed certificates of the pieces", g1))
+        progress(ctx, f"{label}: parameter-dependent round", g1)
+        if g1 >= gp:
+            break
+        stalled = round_stalled(g1, gp)
+        L, V, gp = L1, V1, g1
+        if stalled:
+            break
+        try:
+            pieces = tighten_worst([{"W": p["W"], **_analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]),
+                                                                    eps=p.get("eps"))} for p in pieces], tighten,
+                                   stop)
+        except NumericsError:
+            break
+        gp = min(gp, max(p["gamma"] for p in pieces))  # both certify (L, V); the pieces seed the next round
+    return L, V, gp, label + VERTEX_TAG
