@@ -399,6 +399,19 @@ def pd_unknowns(n: int, vertices: int) -> int:
     return vertices * n * (n + 1) // 2 + n * n
 
 
+def _pq_affordable(systems: list[SS], solvers) -> bool:
+    """Whether the Ramos–Peres LMI of ``systems`` is within the interior-point method's size when that is the first
+    solver: else only a sparse solver could take it, at minutes per solve (n = 18, 5 vertices: ~60 s with
+    Clarabel), which a refinement step cannot afford."""
+    from fdi_cli.numerics.lmi import IPM
+    from fdi_cli.numerics.sdp import too_large
+
+    s, k = systems[0], len(systems)
+    brl = s.n * (2 if s.discrete else 1) + s.B.shape[1] + s.C.shape[0]
+    return tuple(solvers)[:1] != (IPM,) or not too_large(k * s.n * (s.n + 1) // 2 + 2,
+                                                          [s.n] * k + [brl] * (k * (k + 1) // 2))
+
+
 def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 1e-3, eps_values=None,
                       defer: bool = False) -> dict:
     """The best certificate of one (sub-)polytope: Lemma 8.2's common P (cheap, and tight on small pieces) or,
@@ -419,7 +432,7 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
     refine, kw = None, {}
     if loose and k > 1 and pd_unknowns(n, k) <= PD_MAX_UNKNOWNS:
         refine, kw = robust_hinf_polytopic_pd, {"eps_values": eps_values}
-    elif loose and k > 1 and k * n * (n + 1) // 2 <= PQ_MAX_UNKNOWNS:
+    elif loose and k > 1 and k * n * (n + 1) // 2 <= PQ_MAX_UNKNOWNS and _pq_affordable(systems, solvers):
         if defer and best is not None:
             return {**best, "deferred": True}
         refine = robust_hinf_polytopic_pq
@@ -818,8 +831,8 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
     the generator composed with the plant (the internal form, :func:`fdi_cli.model.internal.internal_form`).
 
     Polytopic / parametric: Lemma 8.2 on the vertex internal forms; when that common-P bound exceeds the vertex
-    gains, the piecewise parameter-dependent bound (:func:`robust_hinf_polytopic_split`, ended by ``stop()``) if
-    smaller. Norm-bounded: Lemma 8.1 + BRL on the LFT with Bp = [E; B_gy F], Dp = D_gy F, Cz = bound·[G 0],
+    gains, the piecewise parameter-dependent bound (:func:`robust_hinf_polytopic_split`, ended by ``stop()``, and not
+    begun when ``stop()`` is already true and the common-P bound exists) if smaller. Norm-bounded: Lemma 8.1 + BRL on the LFT with Bp = [E; B_gy F], Dp = D_gy F, Cz = bound·[G 0],
     Dzw = bound·(H | J | 0).
     """
     from fdi_cli.model.internal import internal_form
@@ -834,7 +847,8 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
             out["lemma"] = "Lemma 8.2 (common P over the vertices)"
         except NumericsError:
             out = None
-        if out is None or out["gamma_lmi"] > out["vertex_gamma_lower"] * (1 + 1e-6):
+        spent = out is not None and stop is not None and stop()  # a valid common-P bound, the budget spent
+        if (out is None or out["gamma_lmi"] > out["vertex_gamma_lower"] * (1 + 1e-6)) and not spent:
             try:
                 pd = robust_hinf_polytopic_split(systems, solvers=solvers, stop=stop)
             except NumericsError:

@@ -93,6 +93,12 @@ def _step_to_boundary(lam: np.ndarray, D: np.ndarray) -> float:
     return -1 / e if e < 0 else np.inf
 
 
+def too_large(unknowns: int, psd) -> bool:
+    """Whether :func:`solve_conic` declines a problem with ``unknowns`` unknowns and PSD blocks of the sizes ``psd``
+    (status ``TooLarge``: its dense coefficient tensors would exceed MAX_TENSOR_ENTRIES)."""
+    return 2 * unknowns * sum(int(n) ** 2 for n in psd) > MAX_TENSOR_ENTRIES
+
+
 @np.errstate(over="ignore", invalid="ignore")  # a diverging (infeasible) run ends by the checks below
 def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter: int = MAX_ITER) -> ConicSolution:
     """min cᵀx s.t. A x + s = b, s in the cone described by (zero, nonneg, psd = [n_1, …]); see the module docstring.
@@ -113,7 +119,7 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
 
     if m == 0 or not (psd or nonneg):
         return fail("Unsupported")
-    if 2 * m * sum(n * n for n in psd) > MAX_TENSOR_ENTRIES:
+    if too_large(m, psd):
         return fail("TooLarge")
 
     def dense(rows):

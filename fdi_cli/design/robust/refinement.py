@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from fdi_cli.design.robust.budget import expired, progress, round_stalled
+from fdi_cli.design.robust.budget import TIME_LIMIT, expired, progress, round_stalled
 from fdi_cli.design.robust.error_system import refmodel_context
 from fdi_cli.design.robust.refmodel_lmis import (
     _analysis,
@@ -35,67 +35,44 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     ``lyapunov: vertex``, the parameter-dependent rounds of :func:`_refine_vertex`. Returns (L, V, γ, info)
     in the original coordinates; γ is the (common or piecewise vertex-dependent) certificate of the
     returned (L, V). ``common=False`` (the vertex loops have no common Lyapunov matrix, so every common-P LMI is
-    infeasible): straight to the parameter-dependent rounds from the nominal unified gain."""
+    infeasible): straight to the parameter-dependent rounds from the nominal unified gain.
+
+    The time budget (``time_limit``) is checked before every solve: once it is spent and a certified design
+    exists, no further LMI is begun; when it is spent before any certificate, the design is refused by name."""
     ctx, T = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas, nb, deadline)
     Lo = ctx["ref"][0]
     rounds = int(opts.get("refine", REFINE_ROUNDS))
-    if not common:
-        g0, info = None, {"blockdiag_error": "skipped: no common Lyapunov matrix of the vertex loops", "solver": None,
-                          "status": None, "lmi_margins": {}}
-        history, starts = [], []
-        ranked = [(Lo, Vopt, math.inf, "unified")]
-        best = ranked[0]
-    try:
-        if not common:
-            raise _SkipCommon
-        L0, V0, g0, info = _synth_blockdiag(ctx)
-        history = [("Alg. 8.x block-diagonal P", g0)]
-        progress(ctx, "block-diagonal LMI", g0)
-        starts = [(L0, V0, "LMI")]
-    except _SkipCommon:
-        pass
-    except NumericsError as exc:
-        # typically the infimum is approached with P33 → 0 (‖L‖ → ∞) and the solver stops inaccurate;
-        # the refinement from the nominal unified gain still yields a certified design
-        if rounds == 0:
-            raise
-        g0, info = None, {"blockdiag_error": str(exc), "solver": None, "status": None, "lmi_margins": {}}
-        history, starts = [("Alg. 8.x block-diagonal P: failed", float("nan"))], []
-    finals = []
-    if common and (ctx["Vfix"] is None or np.allclose(ctx["Vfix"], Vopt)):
-        if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
-            starts.append((Lo, Vopt, "unified"))
-    for L, V, label in starts:
-        if finals and math.isfinite(min(f[2] for f in finals)) and expired(ctx):
-            break
-        try:
-            ga, P = _analysis(ctx, L, V)
-        except NumericsError:  # no common-P certificate: the vertex-dependent refinement may still find one
-            finals.append((L, V, math.inf, label))
-            continue
-        history.append((f"{label}: full-P analysis", ga))
-        for _ in range(rounds):
-            if expired(ctx):
-                break
-            try:
-                L1, V1, _g = _synth_fixed(ctx, {"P": P})
-                ga1, P1 = _analysis(ctx, L1, V1)
-            except NumericsError:
-                break
-            history.append((f"{label}: (L, V) at fixed P, re-analysed", ga1))
-            progress(ctx, f"{label}: common-P round", ga1)
-            stalled = round_stalled(ga1, ga)
-            if ga1 <= ga:
-                L, V, ga, P = L1, V1, ga1, P1
-            if stalled:
-                break
-        finals.append((L, V, ga, label))
+    history, starts = [], []
+    g0, info = None, {"blockdiag_error": "skipped: no common Lyapunov matrix of the vertex loops", "solver": None,
+                      "status": None, "lmi_margins": {}}
     if common:
+        try:
+            L0, V0, g0, info, P0 = _synth_blockdiag(ctx)
+            history.append(("Alg. 8.x block-diagonal P", g0))
+            progress(ctx, "block-diagonal LMI", g0)
+            starts.append((L0, V0, "LMI", (g0, P0)))
+        except NumericsError as exc:
+            # typically the infimum is approached with P33 → 0 (‖L‖ → ∞) and the solver stops inaccurate;
+            # the refinement from the nominal unified gain still yields a certified design
+            if rounds == 0:
+                raise
+            info = {"blockdiag_error": str(exc), "solver": None, "status": None, "lmi_margins": {}}
+            history.append(("Alg. 8.x block-diagonal P: failed", float("nan")))
+        if ctx["Vfix"] is None or np.allclose(ctx["Vfix"], Vopt):
+            if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
+                starts.append((Lo, Vopt, "unified", None))
+        finals = []
+        for L, V, label, cert in starts:
+            if _certified(finals) and expired(ctx):
+                break
+            finals.append(_common_rounds(ctx, L, V, label, cert, rounds, history, _certified(finals)))
         ranked = sorted(finals, key=lambda c: c[2])
-        best = ranked[0] if ranked else None
+    else:
+        ranked = [(Lo, Vopt, math.inf, "unified")]
+    best = ranked[0] if ranked else None
     if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
         for cand in ranked:  # the best common-P design; the other starts only while none is certified
-            if math.isfinite(best[2]) and expired(ctx):
+            if expired(ctx):
                 break
             r = _refine_vertex(ctx, *cand, int(opts.get("vertex_rounds", VERTEX_ROUNDS)), history,
                                int(opts.get("pieces", 8)))
@@ -104,14 +81,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             if math.isfinite(best[2]):
                 break
     if best is None or not math.isfinite(best[2]):
-        n_o, verts = ctx["data"][0].order, len(ctx["data"])
-        pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', 8))} pieces"
-                  if nb is None and opts.get("lyapunov", "vertex") == "vertex" else "")
-        raise NumericsError(f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
-                            f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}) could be certified by the full-P analysis LMI "
-                            f"({n_o} states, {verts} vertex system(s)){pieces}: the solver stopped with a numerical "
-                            "error or reported infeasibility. Try solver: SCS, a smaller uncertainty, or a "
-                            "better-conditioned model")
+        raise NumericsError(_uncertified(ctx, opts, Lopt, nb))
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
                  "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
@@ -120,11 +90,63 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     return T @ L, V, gamma, info
 
 
+def _certified(finals) -> bool:
+    return any(math.isfinite(f[2]) for f in finals)
+
+
+def _uncertified(ctx, opts, Lopt, nb) -> str:
+    """The refusal when no candidate (L, V) was certified: the LMI sizes, and the time budget when it ended the search."""
+    n_o, verts = ctx["data"][0].order, len(ctx["data"])
+    pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', 8))} pieces"
+              if nb is None and opts.get("lyapunov", "vertex") == "vertex" else "")
+    budget = (f" The time budget (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was spent before "
+              "any certificate: a larger time_limit may find one." if ctx["expired"] else "")
+    return (f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
+            f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}) could be certified by the full-P analysis LMI "
+            f"({n_o} states, {verts} vertex system(s)){pieces}: the solver stopped with a numerical "
+            "error or reported infeasibility. Try solver: SCS, a smaller uncertainty, or a "
+            f"better-conditioned model.{budget}")
+
+
+def _common_rounds(ctx, L, V, label, cert, rounds, history, have_certificate) -> tuple:
+    """The common-P rounds from one start (L, V): the full-P analysis, then ``rounds`` times (L, V) at the fixed P
+    and re-analysis. ``cert`` = (γ, P): a verified certificate of the start (the block-diagonal LMI's, in the
+    coordinates of the data), used when the analysis fails; the γ of (L, V) at a fixed P is itself verified, so a
+    failed re-analysis keeps it. The budget is checked before every solve. Returns (L, V, γ, label); γ = ∞ when
+    the start could not be certified."""
+    ga, P = cert if cert is not None else (math.inf, None)
+    if not (have_certificate and expired(ctx)):
+        try:
+            ga1, P1 = _analysis(ctx, L, V)
+            history.append((f"{label}: full-P analysis", ga1))
+            if ga1 < ga:
+                ga, P = ga1, P1
+        except NumericsError:  # no common-P certificate: the vertex-dependent refinement may still find one
+            pass
+    for _ in range(rounds if P is not None else 0):
+        if expired(ctx):
+            break
+        try:
+            L1, V1, g1 = _synth_fixed(ctx, {"P": P})
+        except NumericsError:
+            break
+        P1 = P
+        if not expired(ctx):
+            try:
+                g1, P1 = _analysis(ctx, L1, V1)
+            except NumericsError:
+                pass
+        history.append((f"{label}: (L, V) at fixed P, re-analysed", g1))
+        progress(ctx, f"{label}: common-P round", g1)
+        stalled = round_stalled(g1, ga)
+        if g1 <= ga:
+            L, V, ga, P = L1, V1, g1, P1
+        if stalled:
+            break
+    return L, V, ga, label
+
+
 VERTEX_TAG = " + vertex P_i"
-
-
-class _SkipCommon(Exception):
-    """The common-P stages are skipped (no common Lyapunov matrix of the vertex loops)."""
 
 
 def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):

@@ -146,13 +146,15 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     loops = [loop_blocks(plant, d, K) for d in deltas]
     err_sys = [RefModelData(plant, Lopt, Vopt, loop=lv).system(L, V, ts) for lv in loops]
     checks = {"gamma_ref_lmi": gamma}
-    try:
-        cert = robust_hinf_polytopic(err_sys, solvers=_solvers(opts))
-        checks["gamma_ref_full_P"] = cert["gamma"]
-        checks["gamma_ref_margins"] = cert["margins"]
-        gamma_ref = min(gamma, cert["gamma"])
-    except NumericsError:
-        gamma_ref = gamma
+    gamma_ref = gamma
+    if time.monotonic() <= deadline:  # a spent budget keeps the design's own verified certificate
+        try:
+            cert = robust_hinf_polytopic(err_sys, solvers=_solvers(opts))
+            checks["gamma_ref_full_P"] = cert["gamma"]
+            checks["gamma_ref_margins"] = cert["margins"]
+            gamma_ref = min(gamma, cert["gamma"])
+        except NumericsError:
+            pass
     vg = _vertex_error_gains(plant, Lopt, Vopt, L, V, loops)
     base = _vertex_error_gains(plant, Lopt, Vopt, Lopt, Vopt, loops)
     checks.update({"gamma_ref": gamma_ref, "vertex_gains_ref": vg, "worst_vertex": int(np.argmax(vg)),
