@@ -71,7 +71,7 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
                 systems = [dd.system(*ctx["ref"]) for dd in ctx["data"]]
 
                 def blockdiag():
-                    _, _, g, info, _P = _synth_blockdiag(ctx)
+                    _, _, g, info = _synth_blockdiag(ctx)
                     return g, info["status"]
 
                 def analysis():

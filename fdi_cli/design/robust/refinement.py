@@ -47,10 +47,10 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
                       "status": None, "lmi_margins": {}}
     if common:
         try:
-            L0, V0, g0, info, P0 = _synth_blockdiag(ctx)
+            L0, V0, g0, info = _synth_blockdiag(ctx)
             history.append(("Alg. 8.x block-diagonal P", g0))
             progress(ctx, "block-diagonal LMI", g0)
-            starts.append((L0, V0, "LMI", (g0, P0)))
+            starts.append((L0, V0, "LMI", g0))
         except NumericsError as exc:
             # typically the infimum is approached with P33 → 0 (‖L‖ → ∞) and the solver stops inaccurate;
             # the refinement from the nominal unified gain still yields a certified design
@@ -65,7 +65,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
         for L, V, label, cert in starts:
             if _certified(finals) and expired(ctx):
                 break
-            finals.append(_common_rounds(ctx, L, V, label, cert, rounds, history, _certified(finals)))
+            finals.append(_common_rounds(ctx, L, V, label, cert, rounds, history, _certified(finals) or cert is not None))
         ranked = sorted(finals, key=lambda c: c[2])
     else:
         ranked = [(Lo, Vopt, math.inf, "unified")]
@@ -110,16 +110,17 @@ def _uncertified(ctx, opts, Lopt, nb) -> str:
 
 def _common_rounds(ctx, L, V, label, cert, rounds, history, have_certificate) -> tuple:
     """The common-P rounds from one start (L, V): the full-P analysis, then ``rounds`` times (L, V) at the fixed P
-    and re-analysis. ``cert`` = (γ, P): a verified certificate of the start (the block-diagonal LMI's, in the
-    coordinates of the data), used when the analysis fails; the γ of (L, V) at a fixed P is itself verified, so a
+    and re-analysis. ``cert`` = γ: the verified certificate of the start (the block-diagonal LMI's), kept when the
+    analysis fails (then no round follows: a fixed-P synthesis at the block-diagonal P, whose P33 tends to 0, stops
+    with a numerical error on the closed-loop test plants); the γ of (L, V) at a fixed P is itself verified, so a
     failed re-analysis keeps it. The budget is checked before every solve. Returns (L, V, γ, label); γ = ∞ when
     the start could not be certified."""
-    ga, P = cert if cert is not None else (math.inf, None)
+    ga, P = (math.inf if cert is None else cert), None
     if not (have_certificate and expired(ctx)):
         try:
             ga1, P1 = _analysis(ctx, L, V)
             history.append((f"{label}: full-P analysis", ga1))
-            if ga1 < ga:
+            if ga1 <= ga:
                 ga, P = ga1, P1
         except NumericsError:  # no common-P certificate: the vertex-dependent refinement may still find one
             pass

@@ -35,8 +35,7 @@ def _Ebar(ctx, L):
 
 
 def _synth_blockdiag(ctx):
-    """The design LMI of the book: P = blkdiag(P_xx, P33), Y = P33 L ((8.38)/(8.29) linearised). Returns
-    (L, V, γ, info, P) with P the verified certificate in the coordinates of ``ctx["data"]`` (:attr:`RefModelData.S`)."""
+    """The design LMI of the book: P = blkdiag(P_xx, P33), Y = P33 L ((8.38)/(8.29) linearised)."""
     import cvxpy as cp
 
     from fdi_cli.analysis.robust import I, Z, bmat, neg_def, symm
@@ -91,13 +90,11 @@ def _synth_blockdiag(ctx):
         raise NumericsError(f"{exc}. Possible causes: no common quadratic Lyapunov function of the plant over the "
                             "uncertainty (quadratic stability fails), or the norm cap L_bound is too tight") from None
     L = np.linalg.solve(_val(P33), _val(Y))
-    Si = np.linalg.inv(data[0].S)  # the certificate in the coordinates of the data (tracking: x_t = S x)
-    P = Si.T @ np.block([[_val(Pxx), np.zeros((nx, n))], [np.zeros((n, nx)), _val(P33)]]) @ Si
     gv = float(g.value)
     gamma = math.sqrt(max(gv, 0.0)) if nb is not None else gv
     info = {"solver": res.solver, "status": res.status, "lmi_margins": res.checks, "lmi_sizes": sizes,
             "eps": float(eps.value) if eps is not None else None}
-    return L, _val(V), gamma, info, (P + P.T) / 2
+    return L, _val(V), gamma, info
 
 
 def _analysis(ctx, L, V):
