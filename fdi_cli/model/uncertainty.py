@@ -371,12 +371,16 @@ class Multimodel(_MappingMixin):
                 + (", weighted" if self.weights else ""))
 
     def model_plants(self, plant) -> list:
-        """Every model as a :class:`~fdi_cli.model.plant.Plant` with the plant's channels (states renamed)."""
+        """Every model as a :class:`~fdi_cli.model.plant.Plant` with the plant's channels (states renamed). The
+        process noise keeps the plant's covariance Q_w, so that every model is driven by the same exogenous signals;
+        it enters through the plant's B_w in a model of the plant's state dimension (as E_f defaults) and not at all
+        in a model of another dimension (no B_w in its coordinates is declared)."""
         out = []
         for mo in self.models:
             n = mo["A"].shape[0]
+            Bw = plant.Bw if plant.Bw is None or n == plant.n else np.zeros((n, plant.Bw.shape[1]))
             out.append(replace(plant, **{k: np.array(mo[k]) for k in _MODEL_KEYS},
-                               states=tuple(f"x{i + 1}" for i in range(n)), x0=None, Bw=None, Qw=None,
+                               states=tuple(f"x{i + 1}" for i in range(n)), x0=None, Bw=Bw,
                                meta={**plant.meta, "uncertainty": None}))
         return out
 

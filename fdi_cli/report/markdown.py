@@ -212,11 +212,16 @@ def render(out, result: dict, figures: dict) -> str:
             L += [f"Under the declared {un['uncertainty']} uncertainty, every fault scenario on the same {un['runs']} "
                   f"runs and {un['plants']} sampled plants (nominal threshold and evaluation), against the nominal "
                   "plant:", ""]
-            L += _table(["scenario", "fault", "FDR nominal", "FDR uncertain", "verdict uncertain",
-                         "mean delay nominal [s]", "mean delay uncertain [s]", "p90 uncertain [s]"],
-                        [[n, s["fault"], a["scenarios"].get(n, {}).get("fdr"), s["fdr"], un["verdict"][n]["verdict"],
-                          a["scenarios"].get(n, {}).get("delay_mean"), s["delay_mean"], s["delay_p90"]]
+            L += _table(["scenario", "fault", "FDR nominal", "FDR uncertain", "FDR worst plant", "FDR median plant",
+                         "verdict uncertain", "mean delay nominal [s]", "mean delay uncertain [s]", "p90 uncertain [s]"],
+                        [[n, s["fault"], a["scenarios"].get(n, {}).get("fdr"), s["fdr"], s.get("fdr_min"),
+                          s.get("fdr_median"), un["verdict"][n]["verdict"], a["scenarios"].get(n, {}).get("delay_mean"),
+                          s["delay_mean"], s["delay_p90"]]
                          for n, s in un["scenarios"].items()])
+            L += ["FDR uncertain: over all sampled runs; worst / median plant: the FDR of each sampled plant over its "
+                  "own runs, their minimum and median over the plants"
+                  + (f"; FAR over the model set weighted by the declared probabilities: {_fmt(un['far_weighted'])}"
+                     if "far_weighted" in un else "") + ".", ""]
         if "rates" in figures:
             L += [f"![FAR and FDR]({figures['rates']})", ""]
         if "far_table" in figures:

@@ -47,7 +47,7 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
     unc : a NormBounded, Polytopic or ParametricBox uncertainty of ``setup.plant`` (``plant.meta["uncertainty"]``,
         ``spec.uncertainty``; a raw spec dict is converted with :func:`~fdi_cli.model.uncertainty.from_spec`).
     count : number of sampled plants (run groups), 1 ≤ count ≤ setup.runs; group g gets ``runs // count``
-        runs (the first ``runs % count`` groups one more).
+        runs (the first ``runs % count`` groups one more). A multimodel uncertainty gives at most its models.
     stream : random stream (independent of :func:`~fdi_cli.simulate.montecarlo.fault_free_runs`'s stream when
         different); the plants come from ``default_rng([seed, stream, 0])``, the signals of group g from
         ``default_rng([seed, stream, 1, g])``.
@@ -76,14 +76,15 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
     if not 1 <= count <= runs:
         raise NumericsError(f"sampled_plant_runs: count = {count} plants needs 1 ≤ count ≤ runs = {runs}")
     plants = list(unc.sample(setup.plant, count, np.random.default_rng([setup.seed, stream, 0])))[:count]
+    count = len(plants)  # a model set (multimodel) enumerates its models: fewer groups when it has fewer
     t = setup.t
     sizes = _group_sizes(runs, count)
     asms = [assemble(pv, setup.controller, setup.generator) for pv in plants]
     asm = asms[0]  # every plant shares the structure (input/output slices) of the installation
     exos = [_exogenous(setup, a, size, np.random.default_rng([setup.seed, stream, 1, g]))
             for g, (a, size) in enumerate(zip(asms, sizes))]
-    x0 = _x0(setup, asm)
-    systems = [a.system for a in asms]
+    systems = _common_order([a.system for a in asms])
+    x0 = np.r_[_x0(setup, asm), np.zeros(systems[0].n - asm.system.n)]
     r, known = _batch_run([(0, systems)], exos, x0, asm)
     ro, yo, uo = asm.outputs["r"], asm.outputs["y"], asm.outputs["u"]
     # y, u of the first run of group 0 (plots), as montecarlo._run
@@ -105,13 +106,29 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
             for k in change:
                 th = float(values[k])
                 if th not in cache:
-                    cache[th] = [assemble(pv.with_faults({fault.name: th}), setup.controller, setup.generator).system
-                                 for pv in plants]
+                    cache[th] = _common_order([assemble(pv.with_faults({fault.name: th}), setup.controller,
+                                                        setup.generator).system for pv in plants])
             faulty[sc["name"]] = _ungroup(_batch_run([(int(k), cache[float(values[k])]) for k in change], exos, x0,
                                                      asm)[0], sizes)
     return Runs(t, _ungroup(r, sizes), out_c[:, yo] + first[:, yo], out_c[:, uo] + first[:, uo],
                 {"group": np.repeat(np.arange(count), sizes), "plants": plants, "r_known_input": known,
                  "uncertainty": kind, "scenario_r": faulty})
+
+
+def _common_order(systems: list) -> list:
+    """The discrete installations of models of different state dimensions (multimodel uncertainty) padded to one
+    order with states that nothing drives and nothing reads (A = 0, B = 0, C = 0: exact), so that one batched
+    recursion advances them all."""
+    from fdi_cli.numerics.statespace import SS
+
+    n = max(s.n for s in systems)
+    out = []
+    for s in systems:
+        k = n - s.n
+        out.append(s if k == 0 else SS(np.block([[s.A, np.zeros((s.n, k))], [np.zeros((k, n))]]),
+                                       np.vstack([s.B, np.zeros((k, s.B.shape[1]))]),
+                                       np.hstack([s.C, np.zeros((s.C.shape[0], k))]), s.D, s.ts))
+    return out
 
 
 def _ungroup(R: np.ndarray, sizes) -> np.ndarray:
@@ -164,4 +181,39 @@ def _batch_simulate(segments, U: np.ndarray, x0=None) -> np.ndarray:
     return Y
 
 
-__all__ = ["sampled_plant_runs"]
+
+def per_plant_rates(alarm: np.ndarray, group: np.ndarray, count: int, t=None, start=None) -> np.ndarray:
+    """The alarm rate of each sampled plant, over the runs of its group (``group``: the plant index of each run, as
+    ``Runs.extra["group"]`` of :func:`sampled_plant_runs`), counted by one bincount over the runs.
+
+    ``start`` None: the FAR of fault-free runs (share of the plant's runs with any alarm). ``start`` (the onset [s],
+    ``t`` the time grid): the FDR of one fault scenario by the rule of
+    :func:`~fdi_cli.simulate.montecarlo.detection_statistics` (share of the plant's runs whose alarm was off at the
+    onset that alarm at or after it). Returns (count,) rates, NaN for a plant with no counted run."""
+    alarm = np.asarray(alarm, bool)
+    if start is None:
+        counted, hit = np.ones(alarm.shape[0], bool), alarm.any(axis=1)
+    else:
+        k0 = int(np.searchsorted(t, start - 1e-12))
+        counted = ~alarm[:, k0 - 1] if k0 else np.ones(alarm.shape[0], bool)
+        hit = counted & alarm[:, k0:].any(axis=1)
+    n = np.bincount(group[counted], minlength=count)
+    h = np.bincount(group[hit], minlength=count)
+    return np.where(n > 0, h / np.maximum(n, 1), np.nan)
+
+
+def rate_spread(rates: np.ndarray, worst: str = "min") -> dict:
+    """min, median and max of per-plant rates (:func:`per_plant_rates`) over the plants that have counted runs,
+    the index of the worst plant (``worst``: "min" for an FDR, "max" for a FAR) and the rates per plant (None where
+    a plant has no counted run)."""
+    ok = np.isfinite(rates)
+    per = [float(x) if np.isfinite(x) else None for x in rates]
+    if not ok.any():
+        return {"min": None, "median": None, "max": None, "worst_plant": None, "per_plant": per}
+    idx = np.flatnonzero(ok)
+    w = idx[np.argmin(rates[ok])] if worst == "min" else idx[np.argmax(rates[ok])]
+    return {"min": float(np.min(rates[ok])), "median": float(np.median(rates[ok])), "max": float(np.max(rates[ok])),
+            "worst_plant": int(w), "per_plant": per}
+
+
+__all__ = ["per_plant_rates", "rate_spread", "sampled_plant_runs"]
