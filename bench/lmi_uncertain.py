@@ -10,7 +10,10 @@ vertex gain (an uncertified lower bound of its worst case) and its full-P certif
 Part 2 runs every plant twice, with ``lyapunov: common`` (one P, the book's Alg. 8.2) and ``vertex`` (the default
 refinement with vertex-dependent Lyapunov matrices), each design in a child process with a time limit.
 
-Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--part1 | --part2] [--timeout=SECONDS] [--seeds=A-B | --seeds=I,J,…]
+``--design``: the wall time of whole refmodel-polytopic designs for n = 4, 8, 16 and 2, 8, 32 vertices beside one
+plain BRL LMI of the same size (the building block), measured in the same run.
+
+Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--design | --part1 | --part2] [--timeout=SECONDS] [--seeds=A-B | --seeds=I,J,…]
       [--modes=common,vertex]
 """
 
@@ -83,6 +86,44 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
                     rows, nvar = sizes[name]
                     print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {dt:>9.3f} {gs:>10}  {st}")
                 sys.stdout.flush()
+
+
+def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
+    """Per (n, vertices): the wall time of a whole refmodel-polytopic design (default options: the block-diagonal LMI,
+    the refinement rounds within the 60 s time_limit and the d → r re-certification) beside one plain BRL LMI of the
+    same size (Lemma 7.8 on the 3n-state error system at one vertex, interior-point method: the building block the
+    design repeats), measured in the same run; ratio = design / BRL."""
+    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.design.common import reference_model
+    from fdi_cli.design.registry import get_method
+    from fdi_cli.design.robust.error_system import refmodel_context
+
+    print("Design times: refmodel-polytopic (default options) against one plain BRL LMI of the same size")
+    print(f"{'n':>3} {'verts':>5} | {'design [s]':>10} {'BRL [s]':>8} {'ratio':>7} | {'gamma_ref':>10}  outcome")
+    for n in ns:
+        for nv in nvs:
+            plant, U = random_polytopic(100 + n + nv, n, nv)
+            Lopt, Vopt, _ = reference_model(plant, {})
+            ctx, _ = refmodel_context(plant, Lopt, Vopt, {}, vertex_deltas=U.deltas(plant))
+            one = [ctx["data"][0].system(*ctx["ref"])]
+            t0 = time.perf_counter()
+            try:
+                robust_hinf_polytopic(one, solvers=("IPM",), scale_states=False)
+                brl = "ok"
+            except Exception as exc:  # noqa: BLE001
+                brl = f"BRL failed: {str(exc)[:40]}"
+            tb = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            try:
+                res = get_method("refmodel-polytopic").design(plant, {})
+                g, out = f"{res.checks['gamma_ref']:.6g}", ("budget reached" if res.checks.get("time_limit_reached")
+                                                            else "certified")
+            except Exception as exc:  # noqa: BLE001
+                g, out = "-", f"refused: {str(exc)[:60]}"
+            td = time.perf_counter() - t0
+            print(f"{n:>3} {nv:>5} | {td:>10.2f} {tb:>8.3f} {td / tb:>7.0f} | {g:>10}  {out}"
+                  + ("" if brl == "ok" else f" ({brl})"))
+            sys.stdout.flush()
 
 
 def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
@@ -166,6 +207,9 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
 
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
+    if "--design" in sys.argv:
+        design_times(ns=(4, 8) if quick else (4, 8, 16), nvs=(2, 8) if quick else (2, 8, 32))
+        sys.exit(0)
     if "--part2" not in sys.argv:
         part1(ns=(4, 8) if quick else (4, 8, 16), nvs=(2, 8) if quick else (2, 8, 32))
     if "--part1" not in sys.argv:

@@ -58,9 +58,10 @@ from fdi_cli.design.robust.conditions import (
     _stability_defect,
     plant_uncertainty,
 )
-from fdi_cli.design.robust.error_system import _scaled, _scaled_delta, lmi_state_coordinates
+from fdi_cli.design.robust.error_system import _scaled, _scaled_delta, lmi_state_coordinates, loop_blocks
 from fdi_cli.design.robust.refmodel import COMMON_OPTIONS
 from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.model.loop import controller_of as plant_controller
 from fdi_cli.spec.schema import F, Map, Num, Str
 
 # ---------------------------------------------------------------------------------------------
@@ -82,9 +83,6 @@ def _hh_defect(plant) -> str | None:
     r = _kind_defect(plant, ("polytopic",))
     if r:
         return r
-    if plant.meta.get("controller") is not None:
-        return ("a controller is declared: the (8.47)–(8.51) LMIs here are formed on the open-loop error system "
-                "x_r = [x; e] only; refmodel-polytopic designs on the closed loop (Sec. 3.6)")
     if plant.kf == 0:
         return "the plant has no additive faults"
     if plant.discrete:
@@ -99,28 +97,31 @@ def _hh_defect(plant) -> str | None:
     return _stability_defect(plant, plant_uncertainty(plant))
 
 
-def _error_system_rows(ps, d, P1, P2, Y, V) -> dict:
-    """Products of the error system x_r = [x; e] at one vertex with P = blkdiag(P1, P2),
-    Y = P2 L, linear in (P1, P2, Y) at fixed V; shared by the CT and DT conditions.
+def _error_system_rows(ps, lv, P1, P2, Y, V) -> dict:
+    """Products of the error system x_r = [x_l; e] at one vertex with P = blkdiag(P1, P2), Y = P2 L, linear in
+    (P1, P2, Y) at fixed V; shared by the CT and DT conditions. ``lv``: the vertex's loop blocks
+    (:func:`fdi_cli.design.robust.error_system.loop_blocks`; x_l the plant state in open loop, plant and controller
+    states in the declared closed loop, Sec. 3.6), inputs ē = [ref; d; f] with ref = u in open loop, w in closed loop.
 
-    ``PA`` = P Â_i, ``PB`` = P B̂_i (inputs [u; d]), ``C``/``D`` = Ĉ_i/D̂_i, and for f → r:
-    ``R1`` = [A + A_i, 0, E_f] (x rows of [Â_i Ê_f], data), ``S2`` = P2·(e rows of [Â_i Ê_f]),
-    ``Cf`` = [Ĉ_i, F̂_f]."""
+    ``PA`` = P Â_i, ``PB`` = P B̂_i (inputs [ref; d]), ``C``/``D`` = Ĉ_i/D̂_i, and for f → r:
+    ``R1`` = [A_l,i, 0, B_l,f] (x_l rows of [Â_i Ê_f], data), ``S2`` = P2·(e rows of [Â_i Ê_f]),
+    ``Cf`` = [Ĉ_i, F̂_f]. In open loop A_l,i = A + A_i, B_l,f = E_f: the book's (8.44)–(8.51)."""
     from fdi_cli.analysis.robust import Z, bmat
 
-    A, B, C, Ed, Fd, Ef, Ff = ps.A, ps.B, ps.C, ps.Ed, ps.Fd, ps.Ef, ps.Ff
-    Ai, Bi, Ci, Di, Ei, Fi = d["A"], d["B"], d["C"], d["D"], d["Ed"], d["Fd"]
-    n = ps.n
-    X21 = P2 @ Ai - Y @ Ci
-    X22 = P2 @ A - Y @ C
+    n, nl, kf = ps.n, lv["A"].shape[0], ps.kf
+    k = lv["B"].shape[1]
+    ud, fc = slice(0, k - kf), slice(k - kf, k)
+    X21 = P2 @ lv["Ax"] - Y @ lv["Cx"]
+    X22 = P2 @ ps.A - Y @ ps.C
+    Be = P2 @ lv["Be"] - Y @ lv["De"]
     return {
-        "PA": bmat([[P1 @ (A + Ai), Z(n, n)], [X21, X22]]),
-        "PB": bmat([[P1 @ (B + Bi), P1 @ (Ed + Ei)], [P2 @ Bi - Y @ Di, P2 @ (Ed + Ei) - Y @ (Fd + Fi)]]),
-        "C": np.hstack([V @ Ci, V @ C]),
-        "D": np.hstack([V @ Di, V @ (Fd + Fi)]),
-        "R1": np.hstack([A + Ai, np.zeros((n, n)), Ef]),
-        "S2": bmat([[X21, X22, P2 @ Ef - Y @ Ff]]),
-        "Cf": np.hstack([V @ Ci, V @ C, V @ Ff]),
+        "PA": bmat([[P1 @ lv["A"], Z(nl, n)], [X21, X22]]),
+        "PB": bmat([[P1 @ lv["B"][:, ud]], [Be[:, ud]]]),
+        "C": np.hstack([V @ lv["Cx"], V @ ps.C]),
+        "D": V @ lv["De"][:, ud],
+        "R1": np.hstack([lv["A"], np.zeros((nl, n)), lv["B"][:, fc]]),
+        "S2": bmat([[X21, X22, Be[:, fc]]]),
+        "Cf": np.hstack([V @ lv["Cx"], V @ ps.C, V @ lv["De"][:, fc]]),
     }
 
 
@@ -128,8 +129,8 @@ def _hinf_lmi(rows: dict, P1, P2, gamma: float, discrete: bool):
     """‖(u, d) → r‖∞ < γ at one vertex: (8.50) (CT, Lemma 7.8) or Lemma 7.9 (7.53) (DT); ≺ 0."""
     from fdi_cli.analysis.robust import Z, bmat, brl_blocks
 
-    n = rows["R1"].shape[0]
-    P = bmat([[P1, Z(n, n)], [Z(n, n), P2]])
+    nl, n = P1.shape[0], P2.shape[0]
+    P = bmat([[P1, Z(nl, n)], [Z(n, nl), P2]])
     return bmat(brl_blocks(P, rows["PA"], rows["PB"], rows["C"], rows["D"], gamma, discrete, squared=False))
 
 
@@ -139,23 +140,24 @@ def _hminus_lmi(rows: dict, Q1, P2, g1, discrete: bool):
     from fdi_cli.analysis.robust import I, Z, bmat
 
     R1, S2, Cf = rows["R1"], rows["S2"], rows["Cf"]
-    n, k = R1.shape[0], R1.shape[1]
-    kf = k - 2 * n
-    G = Cf.T @ Cf - bmat([[Z(2 * n, 2 * n), Z(2 * n, kf)], [Z(kf, 2 * n), g1 * I(kf)]])
+    nl, n, k = R1.shape[0], S2.shape[0], R1.shape[1]
+    kf = k - nl - n
+    G = Cf.T @ Cf - bmat([[Z(nl + n, nl + n), Z(nl + n, kf)], [Z(kf, nl + n), g1 * I(kf)]])
     if not discrete:
         XAE = bmat([[Q1 @ R1], [-S2], [Z(kf, k)]])  # rows of X [Â_i Ê_f], padded to the f rows
         return XAE + XAE.T + G
-    M0 = R1.T @ Q1 @ R1 + bmat([[-Q1, Z(n, n + kf)], [Z(n, n), P2, Z(n, kf)], [Z(kf, k)]]) + G
+    M0 = R1.T @ Q1 @ R1 + bmat([[-Q1, Z(nl, n + kf)], [Z(n, nl), P2, Z(n, kf)], [Z(kf, k)]]) + G
     return bmat([[M0, S2.T], [S2, P2]])
 
 
 def _vertex_hminus(plant, gen, poly) -> list[float]:
     """H− index of f → r of the exported generator composed with every vertex plant (frequency sweep,
-    Ding 2008, Sec. 7.2), the independent check of the design's γ1."""
-    from fdi_cli.model.internal import internal_form
+    Ding 2008, Sec. 7.2; in the declared loop, :func:`fdi_cli.analysis.robust.composed_channel`), the independent
+    check of the design's γ1."""
+    from fdi_cli.analysis.robust import composed_channel
     from fdi_cli.numerics.norms import hminus_details
 
-    return [hminus_details(internal_form(pv, gen).block("f"))["value"] for pv in poly.vertex_plants(plant)]
+    return [hminus_details(composed_channel(pv, gen, "f"))["value"] for pv in poly.vertex_plants(plant)]
 
 
 def _zero_dynamics_cause(ps, ds, opts) -> str:
@@ -175,7 +177,7 @@ def _zero_dynamics_cause(ps, ds, opts) -> str:
     from fdi_cli.numerics.lmi import solve, verify_definite
 
     n, kf, m = ps.n, ps.kf, ps.m
-    if kf != m or np.linalg.matrix_rank(ps.Ff) < m:
+    if kf != m or np.linalg.matrix_rank(ps.Ff) < m or plant_controller(ps) is not None:  # the open-loop diagnosis
         return ""
     K = ps.Ef @ np.linalg.inv(ps.Ff)
     Q1 = cp.Variable((n, n), symmetric=True)
@@ -231,9 +233,11 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     T, Ti = lmi_state_coordinates(plant, opts, deltas)
     ps = _scaled(plant, T, Ti)
     ds = [_scaled_delta(d, T, Ti) for d in deltas]
-    P1 = cp.Variable((n, n), symmetric=True)
+    lvs = [loop_blocks(ps, d, plant_controller(plant)) for d in ds]  # per vertex, in the declared loop
+    nl = lvs[0]["A"].shape[0]
+    P1 = cp.Variable((nl, nl), symmetric=True)
     P2 = cp.Variable((n, n), symmetric=True)
-    Q1 = cp.Variable((n, n), symmetric=True)
+    Q1 = cp.Variable((nl, nl), symmetric=True)
     Y = cp.Variable((n, m))
     g1 = cp.Variable()
     sc = max(float(np.max(np.abs(M))) for M in (ps.A, ps.B, ps.C, ps.Ed, ps.Ef, ps.Ff) if M.size)
@@ -241,9 +245,9 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     hinf_name = "Lemma 7.9 BRL (DT)" if discrete else "(8.50)"
     hminus_name = "(DT-H−), Cor. 7.6" if discrete else "H− (corrected vertex form of (8.48)/(8.51))"
 
-    cons = [P1 >> mg * I(n), P2 >> mg * I(n), g1 >= 0]
-    for d in ds:
-        rows = _error_system_rows(ps, d, P1, P2, Y, V)
+    cons = [P1 >> mg * I(nl), P2 >> mg * I(n), g1 >= 0]
+    for lv in lvs:
+        rows = _error_system_rows(ps, lv, P1, P2, Y, V)
         cons.append(neg_def(_hinf_lmi(rows, P1, P2, gamma, discrete), mg))
         M = _hminus_lmi(rows, Q1, P2, g1, discrete)
         cons.append(symm(M) >> mg * I(M.shape[0]))
@@ -256,8 +260,8 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     def verify():
         P1v, P2v, Q1v, Yv, gv = P1.value, P2.value, Q1.value, Y.value, float(g1.value)
         out = {"P1 ≻ 0": verify_definite(P1v, "P1 ≻ 0", 1), "P2 ≻ 0": verify_definite(P2v, "P2 ≻ 0", 1)}
-        for i, d in enumerate(ds):
-            rows = _error_system_rows(ps, d, P1v, P2v, Yv, V)
+        for i, lv in enumerate(lvs):
+            rows = _error_system_rows(ps, lv, P1v, P2v, Yv, V)
             out[f"{hinf_name} vertex {i}"] = verify_definite(_hinf_lmi(rows, P1v, P2v, gamma, discrete),
                                                              f"{hinf_name} vertex {i}", -1)
             out[f"{hminus_name} vertex {i}"] = verify_definite(_hminus_lmi(rows, Q1v, P2v, gv, discrete),
@@ -286,7 +290,9 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
         warnings.append(f"the certified vertex H− bound γ1 = {gamma1:.6g} exceeds the swept H− index "
                         f"{min(actual):.6g} of f → r at a vertex (numerical trouble in the SDP)")
     notes = [f"Sec. 8.4.2 with Q2 = −P2 and a fixed V (conservative); the H− bound γ1 is certified at the vertices "
-             f"(vertex condition of Lemma 8.3; interior points not certified); ‖(u, d) → r‖∞ < γ is certified over the polytope by {hinf_name}"]
+             f"(vertex condition of Lemma 8.3; interior points not certified); ‖(u, d) → r‖∞ < γ is certified over the polytope by {hinf_name}"
+             + ("; in the declared closed loop (Sec. 3.6) u is the controller's reference w and the error system is "
+                "[x_l; e] with the loop state x_l per vertex" if plant_controller(plant) is not None else "")]
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
     rg = ResidualGenerator(gen, "hminus-hinf-polytopic", opts, names, {"L": L, "V": V})
     return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
