@@ -90,9 +90,35 @@ def test_no_common_lyapunov_matrix_refused_in_seconds_with_the_margin():
         assert time.monotonic() - t < 10 * max(1.0, 2.0)
 
 
-def test_methods_without_closed_loop_lmis_refuse_by_name():
+def test_hminus_hinf_polytopic_applies_to_the_closed_loop():
     p, _, _ = random_closed_loop_plant(0, n=4, nv=3)
-    assert "refmodel-polytopic designs on the closed loop" in get_method("hminus-hinf-polytopic").applies(p)
+    assert get_method("hminus-hinf-polytopic").applies(p) is None
+
+
+@pytest.mark.slow
+def test_hminus_hinf_polytopic_on_the_closed_loop_keeps_its_promises():
+    """Sec. 8.4.2 on the declared loop: the (w, d) → r gain of the exported generator composed independently
+    (model.loop.compose_generator) with every vertex loop and 200 sampled closed loops is ≤ γ (1 + 1e-6), all
+    stable; the certified vertex H− bound γ1 is ≤ the swept H− index of f → r at every vertex loop."""
+    from fdi_cli.model.loop import compose_generator
+    from fdi_cli.numerics.norms import hinf_norm, hminus_details
+    from fdi_cli.numerics.stability import is_stable
+
+    p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
+    gamma = 30.0
+    res = get_method("hminus-hinf-polytopic").design(p, {"gamma": gamma})
+    gen = res.generator.system
+    K = p.meta["controller"]
+    rng = np.random.default_rng(2)
+    plants = list(U.vertex_plants(p)) + list(U.sample(p, 200, rng, include_vertices=False))
+    for i, pv in enumerate(plants):
+        full, sl = compose_generator(pv, K, gen)
+        assert is_stable(np.linalg.eigvals(full.A), p.discrete), i
+        wd = full.columns(list(range(sl["ref"].start, sl["d"].stop)))
+        assert hinf_norm(wd) <= gamma * (1 + 1e-6), i
+        if i < U.count:
+            fr = full.columns(list(range(sl["f"].start, sl["f"].stop)))
+            assert hminus_details(fr)["value"] >= res.checks["gamma1_hminus_vertex"] * (1 - 1e-6), i
 
 
 def test_certificate_for_export_names_gamma_lemma_and_loop():

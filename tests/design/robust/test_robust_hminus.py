@@ -61,6 +61,7 @@ def _check_design(plant, U, res, gamma):
 def test_hminus_lmi_matches_its_derivation(domain):
     """The LMI's quadratic form on the frequency response is exactly |G_rf w|² − γ1²|w|² (random data)."""
     from fdi_cli.design.optimal.unified import fdf_generator
+    from fdi_cli.design.robust.error_system import open_loop_blocks
     from fdi_cli.design.robust.hminus_polytopic import _error_system_rows, _hminus_lmi
 
     plant, U = _plant(1, domain)
@@ -75,7 +76,8 @@ def test_hminus_lmi_matches_its_derivation(domain):
     Y = rng.standard_normal((n, m))
     V = rng.standard_normal((m, m))
     g1 = 0.37
-    M = _hminus_lmi(_error_system_rows(plant, d, np.eye(n), P2, Y, V), Q1, P2, g1, plant.discrete)
+    M = _hminus_lmi(_error_system_rows(plant, open_loop_blocks(plant, d), np.eye(n), P2, Y, V), Q1, P2, g1,
+                    plant.discrete)
     k = 2 * n + kf
     if plant.discrete:  # Schur complement on the P2 block
         M = M[:k, :k] - M[:k, k:] @ np.linalg.solve(M[k:, k:], M[k:, :k])
