@@ -328,7 +328,7 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensi
     counted in ``diverged_runs``."""
     from fdi_cli.model.uncertainty import get_uncertainty
     from fdi_cli.simulate.montecarlo import alarms, detection_statistics, detection_verdict, far_statistics
-    from fdi_cli.simulate.uncertain import per_plant_rates, rate_spread, sampled_plant_runs
+    from fdi_cli.simulate.uncertain import model_set_far, per_plant_rates, rate_spread, sampled_plant_runs
 
     unc = get_uncertainty(plant)
     if unc is None or unc.kind == "stochastic":
@@ -351,7 +351,7 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensi
     far_u["far_per_plant"] = spread
     out = {"plants": count, "uncertainty": unc.kind, "runs": far_u["runs"], "far": far_u["far"], "fdr": {},
            "delay": {}, "scenarios": {}, "verdict": {}, "far_max_plant": spread["max"], "fdr_min": {}, "fdr_median": {}}
-    out.update(_model_set_far(unc, spread["per_plant"], count))
+    out.update(model_set_far(unc, spread["per_plant"], count))
     for sc in scenarios:
         Jf, div_f = evaluated(runs.extra["scenario_r"][sc["name"]])
         af = alarms(Jf, series)
@@ -365,20 +365,6 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensi
         out["delay"][sc["name"]] = st["delay_mean"]
         out["verdict"][sc["name"]] = detection_verdict(st, far_u, sensitive.get(sc["fault"], True))
     return far_u, out
-
-
-def _model_set_far(unc, far_per_plant: list, count: int) -> dict:
-    """A model set (multimodel uncertainty): the index of its nominal model and, with declared weights (the
-    probability of each model), the FAR over the set Σ w_i FAR_i; None when a model has no runs or fewer models
-    than declared were simulated (the runs are fewer than the models)."""
-    if unc.kind != "multimodel":
-        return {}
-    out = {"nominal_model": unc.nominal, "models_simulated": count}
-    if unc.weights is not None:
-        ok = count == unc.count and all(f is not None for f in far_per_plant)
-        out["far_weighted"] = float(np.dot(unc.weights, far_per_plant)) if ok else None
-        out["far_weighted_rule"] = "Σ w_i FAR_i over the models, the declared weights as their probabilities"
-    return out
 
 
 def _group_thresholds(outcome, plant, method: str, th_spec, ctx, independent_runs, J_of, floor) -> list:

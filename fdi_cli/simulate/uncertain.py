@@ -216,4 +216,19 @@ def rate_spread(rates: np.ndarray, worst: str = "min") -> dict:
             "worst_plant": int(w), "per_plant": per}
 
 
-__all__ = ["per_plant_rates", "rate_spread", "sampled_plant_runs"]
+def model_set_far(unc, far_per_plant: list, count: int) -> dict:
+    """A model set (multimodel uncertainty): the index of its nominal model and, with declared weights (the
+    probability of each model), the FAR over the set Σ w_i FAR_i; None when a model has no runs or fewer models
+    than declared were simulated (the runs are fewer than the models). ``far_per_plant``: the ``per_plant`` list of
+    :func:`rate_spread` of the fault-free runs."""
+    if unc.kind != "multimodel":
+        return {}
+    out = {"nominal_model": unc.nominal, "models_simulated": count}
+    if unc.weights is not None:
+        ok = count == unc.count and all(f is not None for f in far_per_plant)
+        out["far_weighted"] = float(np.dot(unc.weights, far_per_plant)) if ok else None
+        out["far_weighted_rule"] = "Σ w_i FAR_i over the models, the declared weights as their probabilities"
+    return out
+
+
+__all__ = ["model_set_far", "per_plant_rates", "rate_spread", "sampled_plant_runs"]

@@ -206,6 +206,20 @@ def _zero_dynamics_cause(ps, ds, opts) -> str:
     return ""
 
 
+def _norm_cap(kappa, P2, Y, T, mg) -> list:
+    """‖L‖₂ ≤ κ (option L_bound) with L = T P2⁻¹ Y: ‖L̃‖ ≤ κ/‖T‖₂ implies ‖L‖ = ‖T L̃‖ ≤ κ."""
+    import cvxpy as cp
+
+    from fdi_cli.analysis.robust import I, bmat, symm
+
+    if kappa is None:
+        return []
+    n, m = Y.shape
+    mu = cp.Variable()
+    k = float(kappa) / float(np.linalg.norm(T, 2))
+    return [P2 >> mu * I(n), mu >= mg, symm(bmat([[P2, Y], [Y.T, k ** 2 * mu * I(m)]])) >> 0]
+
+
 def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 8.4.2, (8.44)–(8.51): per vertex the robustness BRL ((8.50) CT, Lemma 7.9 DT) and
     the sensitivity condition (the corrected vertex form of (8.48)/(8.51) in CT; its DT
@@ -213,7 +227,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     L = P2⁻¹Y and a fixed V; maximise γ1² (a vertex certificate)."""
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import I, bmat, neg_def, symm
+    from fdi_cli.analysis.robust import I, neg_def, symm
     from fdi_cli.design.optimal.unified import fdf_generator, unified_defect
     from fdi_cli.model.uncertainty import as_polytope
     from fdi_cli.numerics.lmi import solve, verify_definite
@@ -251,11 +265,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
         cons.append(neg_def(_hinf_lmi(rows, P1, P2, gamma, discrete), mg))
         M = _hminus_lmi(rows, Q1, P2, g1, discrete)
         cons.append(symm(M) >> mg * I(M.shape[0]))
-    kappa = opts.get("L_bound")
-    if kappa is not None:
-        mu = cp.Variable()
-        k = float(kappa) / float(np.linalg.norm(T, 2))  # ‖L̃‖ ≤ κ/‖T‖₂ implies ‖L‖ = ‖T L̃‖ ≤ κ
-        cons += [P2 >> mu * I(n), mu >= mg, symm(bmat([[P2, Y], [Y.T, k ** 2 * mu * I(m)]])) >> 0]
+    cons += _norm_cap(opts.get("L_bound"), P2, Y, T, mg)
 
     def verify():
         P1v, P2v, Q1v, Yv, gv = P1.value, P2.value, Q1.value, Y.value, float(g1.value)
@@ -289,13 +299,16 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     if min(actual) < gamma1 * (1 - 1e-6):
         warnings.append(f"the certified vertex H− bound γ1 = {gamma1:.6g} exceeds the swept H− index "
                         f"{min(actual):.6g} of f → r at a vertex (numerical trouble in the SDP)")
-    notes = [f"Sec. 8.4.2 with Q2 = −P2 and a fixed V (conservative); the H− bound γ1 is certified at the vertices "
-             f"(vertex condition of Lemma 8.3; interior points not certified); ‖(u, d) → r‖∞ < γ is certified over the polytope by {hinf_name}"
-             + ("; in the declared closed loop (Sec. 3.6) u is the controller's reference w and the error system is "
-                "[x_l; e] with the loop state x_l per vertex" if plant_controller(plant) is not None else "")]
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
     rg = ResidualGenerator(gen, "hminus-hinf-polytopic", opts, names, {"L": L, "V": V})
-    return DesignResult(rg, checks=checks, warnings=warnings, notes=notes)
+    return DesignResult(rg, checks=checks, warnings=warnings, notes=_notes(plant, hinf_name))
+
+
+def _notes(plant, hinf_name: str) -> list[str]:
+    return [f"Sec. 8.4.2 with Q2 = −P2 and a fixed V (conservative); the H− bound γ1 is certified at the vertices "
+            f"(vertex condition of Lemma 8.3; interior points not certified); ‖(u, d) → r‖∞ < γ is certified over the polytope by {hinf_name}"
+            + ("; in the declared closed loop (Sec. 3.6) u is the controller's reference w and the error system is "
+               "[x_l; e] with the loop state x_l per vertex" if plant_controller(plant) is not None else "")]
 
 
 METHODS = [
