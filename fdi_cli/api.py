@@ -352,7 +352,7 @@ def exported(spec, outcome) -> dict:
         ``D`` (n_r × (k_u + m)), the design's ``matrices``, its robustness ``certificate`` and the residual
         ``scaling`` applied after the design; infinities are null, listed under ``infinite``.
     """
-    from fdi_cli.design.robust.refmodel import certificate
+    from fdi_cli.design.robust.certificates import certificate
     from fdi_cli.report.jsonout import finite_json, jsonable
 
     s, d = spec, outcome

@@ -388,8 +388,12 @@ def _close(claimed, value, what: str, scale: float):
         f"{RTOL_INDEX:g}, absolute floor {scale:.1e})")
 
 
-def _check_indices(comp: Composition, plant, checks: dict, indices: dict, method: str) -> list[str]:
-    """Every reported and claimed index against the sweep / Lyapunov recomputation; returns the names checked."""
+def _check_indices(comp: Composition, plant, checks: dict, indices: dict, method: str, factor: float = 1.0) -> list[str]:
+    """Every reported and claimed index against the sweep / Lyapunov recomputation; returns the names checked.
+
+    ``indices`` are of the exported (scaled) generator; the method's own claims in ``checks`` are of the
+    generator as designed, before the residual scaling by ``factor`` (``outcome.scaling["factor"]``): a claimed
+    norm times ``factor`` must equal the recomputation, a claimed ratio (J_) is scale-free."""
     d, f = list(range(plant.kd)), [plant.kd + f.column for f in plant.additive_faults]
     rd, rf = comp.sweep(d, "max"), comp.sweep(f, "max")
     hm = comp.sweep(f, "min") if f else 0.0
@@ -416,11 +420,12 @@ def _check_indices(comp: Composition, plant, checks: dict, indices: dict, method
               "claimed_h2_dynamic_f": lambda: comp.h2(f, dynamic=True)}
     for key, value in claims.items():
         if isinstance(checks.get(key), float | int) and not isinstance(checks[key], bool) and math.isfinite(checks[key]):
-            _close(checks[key], value(), f"{method}: checks.{key}", scale if "J_" not in key else 1e-9)
+            scaled = checks[key] * (1.0 if "J_" in key else factor)
+            _close(scaled, value(), f"{method}: checks.{key} × scaling {factor:g}", scale if "J_" not in key else 1e-9)
             done.append(key)
     gamma = checks.get("certified_gamma_dr")
     if gamma is not None:  # a bound over the uncertainty holds for the nominal plant
-        assert rd <= float(gamma) * (1 + 1e-6), f"certified_gamma_dr = {gamma:.6g} < nominal ‖R_d‖∞ = {rd:.6g}"
+        assert rd <= float(gamma) * factor * (1 + 1e-6), f"certified_gamma_dr = {gamma:.6g} < nominal ‖R_d‖∞ = {rd:.6g}"
         done.append("certified_gamma_dr")
     return done
 
@@ -450,7 +455,8 @@ def test_designs_keep_the_contract(case):
             ref = np.linalg.norm(Gry, 2) * np.linalg.norm(G[:, :plant.ku], 2)
             worst = max(worst, np.linalg.norm(Ru, 2) / max(ref, 1e-300))
         assert worst <= RTOL_U, f"seed {seed}: known input not decoupled, relative ‖R_u‖ = {worst:.2e} > {RTOL_U:g}"
-        _check_indices(comp, plant, outcome.result.checks, outcome.result.indices, case.method)
+        _check_indices(comp, plant, outcome.result.checks, outcome.result.indices, case.method,
+                       float((outcome.scaling or {}).get("factor", 1.0)))
 
 
 @pytest.mark.parametrize("case", _params("refuses"))

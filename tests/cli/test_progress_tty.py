@@ -16,7 +16,7 @@ BAR = "Monte Carlo (30 runs): fault scenarios ["
 
 def _run(args, tty: bool, cwd) -> tuple[int, str, str]:
     """Run ``fdi ARGS`` with stderr on a pseudo-terminal (``tty``) or a pipe; (exit code, stdout, stderr)."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env = dict(os.environ, PYTHONPATH=str(ROOT), COLUMNS="200")  # the bars are cut to the terminal width
     if not tty:
         p = subprocess.run([sys.executable, "-m", "fdi_cli", *args], cwd=cwd, env=env, capture_output=True,
                            text=True, timeout=600)
