@@ -364,7 +364,8 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensi
         runs = sampled_plant_runs(setup, unc, count, stream=9, scenarios=scenarios)
     count = len(runs.extra["plants"])
     J, diverged = evaluated(runs.r)
-    far_u = {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind, "diverged_runs": diverged}
+    far_u = {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind, "diverged_runs": diverged,
+             "unstable_plants": len(runs.extra["unstable"]["plants"]), "growth": runs.extra["unstable"]["growth"]}
     group = runs.extra["group"]
     spread = rate_spread(per_plant_rates(alarms(J, series), group, count), worst="max")
     far_u["far_per_plant"] = spread

@@ -99,6 +99,10 @@ _BUILTIN: tuple[Default, ...] = (
             "a nonlinear plant's linearisation at the operating point matches the spec's linear model when every "
             "matrix agrees to this relative (Frobenius) mismatch; beyond it the linear design assessed on the "
             "nonlinear plant is warned about (console and result.json warnings)"),
+    Default("growth_limit", 2.0,
+            "a sampled installation (plant, controller, generator) whose fastest mode grows by more than this "
+            "factor over one simulated run is unstable for the assessment: the FAR and FDR over the sampled "
+            "plants are then warned about (they measure the instability, not the residual generator)"),
     Default("exact_decoupling_rtol", 1e-9,
             "a residual of an exact-decoupling synthesis (the nullspace core, the structure bank) verifies when "
             "u, d and the decoupled faults reach it with a relative transfer ≤ this (the composed generator "

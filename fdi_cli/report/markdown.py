@@ -249,8 +249,9 @@ def render(out, result: dict, figures: dict) -> str:
         if fu:
             L += [f"Under the declared {fu['uncertainty']} uncertainty: FAR = {fu['far']:.4g} over {fu['runs']} "
                   f"fault-free runs spread over {fu['plants']} sampled plants (vertices first), nominal design and "
-                  "threshold" + (f"; {fu['diverged_runs']} runs diverge (the sampled plant is unstable)"
-                                 if fu.get("diverged_runs") else "") + ".", ""]
+                  "threshold" + (f"; {fu['unstable_plants']} of the sampled installations are unstable"
+                                 if fu.get("unstable_plants") else "")
+                  + (f"; {fu['diverged_runs']} runs overflow" if fu.get("diverged_runs") else "") + ".", ""]
         if a.get("plant") == "nonlinear":
             lin = a.get("linearisation") or {}
             L += ["Simulated plant: the nonlinear model (plant.nonlinear), with the linear design and its "

@@ -42,6 +42,14 @@ def assessment_warnings(threshold: dict, assessment: dict) -> list[str]:
         out.append(f"the simulation diverges ({assessment['divergence']['reason']}): FAR, FDR and the verdicts "
                    "describe the divergence, not the detection system; declare the controller that stabilises the "
                    "plant (spec key controller), or assess a stable model")
+    fu = assessment.get("far_uncertain") or {}
+    if fu.get("unstable_plants"):
+        out.append(f"{fu['unstable_plants']} of the {fu['plants']} plants sampled from the declared {fu['uncertainty']} "
+                   f"uncertainty give an unstable installation (its fastest mode grows by up to {fu['growth']:.3g}× "
+                   "over one run): their runs grow without bound, so the FAR and FDR over the sampled plants measure "
+                   "that instability, "
+                   "not the residual generator; the controller does not stabilise the declared uncertainty (declare a "
+                   "smaller uncertainty, or a controller that is robust to it)")
     if threshold.get("at_rounding_level"):
         out.append(f"the threshold {threshold['value']:.3g} is at rounding level (≤ {ROUNDING_LEVEL_FACTOR:g} × "
                    f"{threshold['rounding_level']:.3g}, the residual that floating-point rounding alone produces): "

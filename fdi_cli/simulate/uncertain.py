@@ -112,7 +112,22 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
                                                      asm)[0], sizes)
     return Runs(t, _ungroup(r, sizes), out_c[:, yo] + first[:, yo], out_c[:, uo] + first[:, uo],
                 {"group": np.repeat(np.arange(count), sizes), "plants": plants, "r_known_input": known,
-                 "uncertainty": kind, "scenario_r": faulty})
+                 "uncertainty": kind, "scenario_r": faulty, "unstable": unstable_installations(asms, t.size)})
+
+
+def unstable_installations(asms, samples: int) -> dict:
+    """Which sampled installations (plant, controller and generator) grow without bound over the run: ``plants``
+    the indices of those whose fastest mode grows by more than ``growth_limit`` (numerics defaults) over the
+    ``samples`` of a run, ``growth`` the largest such factor (max over the plants of ρ^(samples−1), ρ the
+    spectral radius of the sampled installation, a discrete system; 1 for a marginal or stable one). Their
+    alarms measure the instability, not the residual generator."""
+    from fdi_cli.numerics.defaults import defaults
+
+    rho = [float(np.max(np.abs(np.linalg.eigvals(a.system.A)), initial=0.0)) for a in asms]
+    with np.errstate(over="ignore"):
+        growth = [r ** max(samples - 1, 0) if r > 1.0 else 1.0 for r in rho]
+    return {"plants": [g for g, k in enumerate(growth) if k > defaults["growth_limit"]],
+            "growth": max(growth, default=1.0)}
 
 
 def _common_order(systems: list) -> list:

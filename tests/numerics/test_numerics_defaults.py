@@ -26,7 +26,9 @@ def test_every_entry_is_documented_and_in_range():
     rows = nd.table()
     assert len(rows) == len(nd.defaults) >= 15
     for row in rows:
-        assert 0 < row["value"] < 1 and len(row["meaning"]) > 30, row
+        # relative tolerances lie in (0, 1); a ``*_limit`` is a factor (> 0)
+        assert 0 < row["value"] and (row["value"] < 1 or row["name"].endswith("_limit")), row
+        assert len(row["meaning"]) > 30, row
 
 
 def test_set_override_reset():
