@@ -15,6 +15,13 @@ import numpy as np
 from fdi_cli.evaluation.functions import evaluate
 from fdi_cli.simulate.assembly import assemble
 from fdi_cli.simulate.lti import simulate, simulate_segments
+from fdi_cli.simulate.reduction import (
+    detection_counts,
+    detection_from_counts,
+    far_counts,
+    far_from_counts,
+    onset_index,
+)
 from fdi_cli.simulate.signals import disturbance_signals, fault_signal, gaussian_noise, known_input, time_grid
 
 
@@ -61,16 +68,28 @@ def _cols(sl: slice) -> list:
     return list(range(sl.start, sl.stop))
 
 
-def _exogenous(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator) -> Exogenous:
-    t = setup.t
-    N = t.size
-    ref = asm.inputs["ref"]
-    common = known_input(setup.sim.get("input"), t, ref.stop - ref.start, rng)
+#: runs per block of random numbers: the random inputs of runs [RUN_BLOCK·b, RUN_BLOCK·(b + 1)) of a stream come from
+#: :func:`run_block_rng` (stream, b) alone, so any split of the runs into chunks of whole blocks, on any number of
+#: workers, simulates the same runs (a multiple of :data:`fdi_cli.simulate.lti.ROW_ALIGN`, see there)
+RUN_BLOCK = 64
+
+
+def run_block_rng(seed: int, stream: int, block: int) -> np.random.Generator:
+    """The generator of run block ``block`` of random stream ``stream``: child ``block`` of
+    ``numpy.random.SeedSequence([seed, stream]).spawn(...)`` (built directly from its spawn key, without spawning
+    the children before it). The known input (common to all runs) draws from ``default_rng([seed, stream])``."""
+    return np.random.default_rng(np.random.SeedSequence([seed, stream], spawn_key=(block,)))
+
+
+def _random_inputs(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator) -> tuple[list, np.ndarray]:
+    """The random exogenous columns of E and their signals (runs, N, kr): disturbances, process and measurement
+    noise, drawn in this order from ``rng``."""
     plant = setup.plant
+    N = setup.t.size
     energy_dt = 1.0 if plant.discrete else setup.ts
     parts, cols = [], []
     if plant.kd:
-        parts.append(disturbance_signals(plant.disturbances, t, runs, rng, energy_dt))
+        parts.append(disturbance_signals(plant.disturbances, setup.t, runs, rng, energy_dt))
         cols += _cols(asm.inputs["d"])
     if plant.Qw is not None:
         parts.append(gaussian_noise(plant.Qw, runs, N, rng))
@@ -78,8 +97,42 @@ def _exogenous(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator)
     if plant.Rv is not None:
         parts.append(gaussian_noise(plant.Rv, runs, N, rng))
         cols += _cols(asm.inputs["v"])
-    rand = np.concatenate(parts, axis=2) if parts else np.zeros((runs, N, 0))
-    return Exogenous(_cols(ref), common, cols, rand)
+    return cols, (np.concatenate(parts, axis=2) if parts else np.zeros((runs, N, 0)))
+
+
+def _known(setup: SimulationSetup, asm, rng: np.random.Generator) -> np.ndarray:
+    ref = asm.inputs["ref"]
+    return known_input(setup.sim.get("input"), setup.t, ref.stop - ref.start, rng)
+
+
+def _exogenous(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator) -> Exogenous:
+    """The known input and ``runs`` runs of random inputs, all from one generator (a group of runs on one sampled
+    plant, :mod:`fdi_cli.simulate.uncertain`)."""
+    common = _known(setup, asm, rng)
+    cols, rand = _random_inputs(setup, asm, runs, rng)
+    return Exogenous(_cols(asm.inputs["ref"]), common, cols, rand)
+
+
+def exogenous_runs(setup: SimulationSetup, asm, stream: int, lo: int = 0, hi: int | None = None) -> Exogenous:
+    """The exogenous inputs of runs ``lo`` … ``hi`` − 1 of the ``setup.runs`` runs of random stream ``stream``.
+
+    The known input draws from ``default_rng([seed, stream])``; the random inputs of run block b (runs
+    RUN_BLOCK·b … of ``setup.runs``; the last block may be shorter) from :func:`run_block_rng`. ``lo`` is a
+    multiple of :data:`RUN_BLOCK` and ``hi`` one or ``setup.runs``: the runs of a chunk are then those of the
+    same indices in one pass over all runs, bit for bit.
+    """
+    total = int(setup.runs)
+    hi = total if hi is None else int(hi)
+    if lo % RUN_BLOCK or (hi % RUN_BLOCK and hi != total) or not 0 <= lo < hi <= total:
+        raise ValueError(f"exogenous_runs: runs [{lo}, {hi}) of {total} are not whole blocks of {RUN_BLOCK}")  # programming error
+    common = _known(setup, asm, np.random.default_rng([setup.seed, stream]))
+    cols, blocks = [], []
+    for b in range(lo // RUN_BLOCK, -(-hi // RUN_BLOCK)):
+        size = min(RUN_BLOCK, total - b * RUN_BLOCK)
+        cols, rand = _random_inputs(setup, asm, size, run_block_rng(setup.seed, stream, b))
+        blocks.append(rand)
+    return Exogenous(_cols(asm.inputs["ref"]), common, cols,
+                     blocks[0] if len(blocks) == 1 else np.concatenate(blocks, axis=0))
 
 
 def _x0(setup, asm):
@@ -111,11 +164,12 @@ def _run(system_or_segments, exo: Exogenous, x0, asm, t: np.ndarray) -> Runs:
                 {"r_known_input": out_c[:, ro]})
 
 
-def fault_free_runs(setup: SimulationSetup, stream: int) -> tuple[Runs, object, Exogenous]:
-    """Simulate the fault-free installation for ``setup.runs`` runs (random stream ``stream``)."""
+def fault_free_runs(setup: SimulationSetup, stream: int, span: tuple[int, int] | None = None
+                    ) -> tuple[Runs, object, Exogenous]:
+    """Simulate the fault-free installation for ``setup.runs`` runs (random stream ``stream``), or for the runs
+    ``span`` = (lo, hi) of them (whole run blocks, :func:`exogenous_runs`)."""
     asm = assemble(setup.plant, setup.controller, setup.generator)
-    rng = np.random.default_rng([setup.seed, stream])
-    exo = _exogenous(setup, asm, setup.runs, rng)
+    exo = exogenous_runs(setup, asm, stream, *(span or (0, None)))
     return _run(asm.system, exo, _x0(setup, asm), asm, setup.t), asm, exo
 
 
@@ -148,10 +202,9 @@ def alarms(J: np.ndarray, threshold) -> np.ndarray:
 
 
 def far_statistics(alarm: np.ndarray) -> dict:
-    runs = alarm.shape[0]
-    any_alarm = alarm.any(axis=1)
-    return {"far": float(any_alarm.mean()), "false_alarm_runs": int(any_alarm.sum()), "runs": int(runs),
-            "sample_alarm_rate": float(alarm.mean())}
+    """FAR (share of runs with any alarm) and the per-sample alarm rate of the fault-free alarm matrix (runs, N),
+    from its counts (:mod:`fdi_cli.simulate.reduction`: the same numbers as from chunks of the runs)."""
+    return far_from_counts(far_counts(alarm))
 
 
 def detection_statistics(alarm: np.ndarray, t: np.ndarray, start: float) -> dict:
@@ -160,24 +213,11 @@ def detection_statistics(alarm: np.ndarray, t: np.ndarray, start: float) -> dict
     A run whose alarm is already on at the last sample before the onset cannot detect the fault: it is left out
     of the FDR and the delays and counted in ``runs_in_alarm_at_onset``. FDR = counted runs with an alarm at or
     after the onset / ``runs_counted`` (0 when no run is counted); ``alarm_before_onset`` is the share of all
-    runs with any alarm before the onset.
+    runs with any alarm before the onset. Computed from counts and the histogram of first-alarm samples
+    (:func:`~fdi_cli.simulate.reduction.detection_counts`), so chunks of the runs give the same numbers.
     """
-    k0 = int(np.searchsorted(t, start - 1e-12))
-    in_alarm = alarm[:, k0 - 1] if k0 else np.zeros(alarm.shape[0], bool)
-    after = alarm[~in_alarm, k0:]
-    detected = after.any(axis=1)
-    first = np.argmax(after, axis=1)
-    delays = (t[k0 + first] - start)[detected]
-    counted = int(after.shape[0])
-    stats = {"fdr": float(detected.mean()) if counted else 0.0, "detected_runs": int(detected.sum()),
-             "runs": int(alarm.shape[0]), "runs_counted": counted, "runs_in_alarm_at_onset": int(in_alarm.sum()),
-             "alarm_before_onset": float(alarm[:, :k0].any(axis=1).mean()) if k0 else 0.0}
-    if delays.size:
-        stats.update({"delay_mean": float(delays.mean()), "delay_median": float(np.median(delays)),
-                      "delay_p90": float(np.percentile(delays, 90)), "delay_max": float(delays.max())})
-    else:
-        stats.update({"delay_mean": None, "delay_median": None, "delay_p90": None, "delay_max": None})
-    return stats
+    k0 = onset_index(t, start)
+    return detection_from_counts(detection_counts(alarm, k0), t, k0, start)
 
 
 #: significance level of the detection verdict's one-sided test (reported with every verdict)

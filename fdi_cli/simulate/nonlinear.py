@@ -40,7 +40,8 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError, SpecError
 from fdi_cli.numerics.statespace import SS
-from fdi_cli.simulate.montecarlo import Exogenous, Runs, SimulationSetup, _exogenous
+from fdi_cli.simulate.lti import ROW_ALIGN
+from fdi_cli.simulate.montecarlo import Exogenous, Runs, SimulationSetup, exogenous_runs
 from fdi_cli.simulate.signals import fault_signal
 
 
@@ -259,17 +260,21 @@ def _axpy(s, a, d):
 
 
 def _simulate_all(setup, nasm, exo: Exogenous, fault=None) -> dict:
-    """All runs plus one extra deterministic run (known input only) appended last."""
+    """All runs of ``exo`` plus one extra deterministic run (known input only) appended after them, and zero-input
+    runs up to a multiple of :data:`~fdi_cli.simulate.lti.ROW_ALIGN` rows (a run's result then does not depend on
+    how many runs share the vectorised steps)."""
     parts = _split_random(exo, nasm.linear)
-    runs = setup.runs
+    runs = exo.random.shape[0]
+    rows = runs + 1 + (-(runs + 1) % ROW_ALIGN)
 
     def padded(a):
         if a is None:
             return None
-        return np.concatenate([a, np.zeros((1,) + a.shape[1:])], axis=0)
+        return np.concatenate([a, np.zeros((rows - runs,) + a.shape[1:])], axis=0)
 
-    return simulate_loop(nasm, setup, exo.common, padded(parts["d"]), padded(parts["w"]), padded(parts["v"]),
-                         fault, runs=runs + 1)
+    out = simulate_loop(nasm, setup, exo.common, padded(parts["d"]), padded(parts["w"]), padded(parts["v"]),
+                        fault, runs=rows)
+    return {k: v[:runs + 1] for k, v in out.items()}
 
 
 def _runs(setup, out) -> Runs:
@@ -279,7 +284,7 @@ def _runs(setup, out) -> Runs:
 
 
 def nonlinear_fault_free_runs(setup: SimulationSetup, stream: int, nonlinear=None, *, generator_mode="auto",
-                              controller_mode="continuous", substeps=None):
+                              controller_mode="continuous", substeps=None, span=None):
     """Fault-free runs of the nonlinear plant: (Runs, NonlinearAssembly, Exogenous), as
     :func:`fdi_cli.simulate.montecarlo.fault_free_runs`.
 
@@ -287,11 +292,11 @@ def nonlinear_fault_free_runs(setup: SimulationSetup, stream: int, nonlinear=Non
     ``setup.nonlinear`` if the setup carries one). ``Runs.extra["r_known_input"]`` is zero: the pipeline's
     numerical floor must come from the *linear* known-input response (in the nonlinear plant the known
     input leaves a genuine model-mismatch residual, reported as ``extra["r_nominal"]``: the deterministic
-    run with the known input only).
+    run with the known input only). ``span`` = (lo, hi): only those runs (whole run blocks,
+    :func:`~fdi_cli.simulate.montecarlo.exogenous_runs`).
     """
     nasm = prepare(setup, nonlinear, generator_mode, controller_mode, substeps)
-    rng = np.random.default_rng([setup.seed, stream])
-    exo = _exogenous(setup, nasm.linear, setup.runs, rng)
+    exo = exogenous_runs(setup, nasm.linear, stream, *(span or (0, None)))
     return _runs(setup, _simulate_all(setup, nasm, exo)), nasm, exo
 
 

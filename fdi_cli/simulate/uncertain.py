@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.errors import NumericsError
-from fdi_cli.simulate.lti import simulate
+from fdi_cli.simulate.lti import ROW_ALIGN, simulate
 from fdi_cli.simulate.montecarlo import Runs, SimulationSetup, _exogenous, _x0
 from fdi_cli.simulate.signals import fault_signal
 
@@ -127,6 +127,7 @@ def _batch_run(segments, exos, x0, asm) -> tuple[np.ndarray, np.ndarray]:
     r_idx = list(range(ro.start, ro.stop))
     e0 = exos[0]
     Rmax = max(e.random.shape[0] for e in exos)
+    Rmax += -Rmax % ROW_ALIGN  # a run's bits do not depend on the group sizes (lti.ROW_ALIGN)
     Ur = np.zeros((len(exos), Rmax) + e0.random.shape[1:])
     for g, e in enumerate(exos):
         Ur[g, :e.random.shape[0]] = e.random

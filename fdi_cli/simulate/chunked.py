@@ -1,0 +1,124 @@
+"""Chunked Monte Carlo: FAR, FDR and delays of many runs in bounded memory, on any executor.
+
+The runs are split into chunks of whole run blocks (:data:`~fdi_cli.simulate.montecarlo.RUN_BLOCK`); a chunk is
+simulated fault-free and under every fault scenario (linear model, or the nonlinear plant), vectorised over its
+runs, evaluated against the threshold, and reduced to counts (:mod:`fdi_cli.simulate.reduction`). Chunks are
+independent work units (:func:`run_chunk`, picklable arguments) for :mod:`fdi_cli.executor`; their counts add.
+
+Why the statistics do not depend on the number of workers or the chunk size: the random inputs of a run come
+from its run block's own stream (:func:`~fdi_cli.simulate.montecarlo.run_block_rng`), every run's recursion
+gives the same bits whatever runs share its matmul (:data:`~fdi_cli.simulate.lti.ROW_ALIGN`), and integer
+counts add exactly. Memory per chunk: the chunk's signals; the reduction keeps one histogram per scenario
+(one integer per sample) and the ``top`` largest run maxima of J.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fdi_cli.evaluation.functions import evaluate
+from fdi_cli.simulate.montecarlo import RUN_BLOCK, SimulationSetup, alarms, fault_free_runs, scenario_runs
+from fdi_cli.simulate.reduction import (
+    detection_counts,
+    detection_from_counts,
+    far_counts,
+    far_from_counts,
+    merge_counts,
+    merge_top,
+    onset_index,
+)
+
+#: runs per chunk when the caller names none (whole run blocks)
+DEFAULT_CHUNK = 4096
+
+
+@dataclass
+class MonteCarloTask:
+    """Everything a chunk needs (picklable: it is sent to the workers)."""
+
+    setup: SimulationSetup  # setup.runs = all runs of the Monte Carlo
+    function: str  # evaluation function
+    nw: int  # window samples
+    ev_options: dict  # prepared evaluation options (prepare_options)
+    threshold: np.ndarray  # J_th, a scalar or (N,)
+    scenarios: list = field(default_factory=list)  # validated spec fault scenarios
+    stream: int = 1  # random stream (the pipeline's assessment runs use 1)
+    nonlinear: dict | None = None  # {"model": plant.nonlinear, "generator_mode", "controller_mode", "substeps"}
+    top: int = 0  # keep this many of the largest fault-free run maxima of J
+
+
+def chunk_spans(runs: int, chunk_size: int | None) -> list[tuple[int, int]]:
+    """(lo, hi) of each chunk: ``chunk_size`` rounded up to whole run blocks, the last chunk ends at ``runs``."""
+    size = max(RUN_BLOCK, -(-int(chunk_size or DEFAULT_CHUNK) // RUN_BLOCK) * RUN_BLOCK)
+    return [(lo, min(runs, lo + size)) for lo in range(0, runs, size)]
+
+
+def _simulate(task: MonteCarloTask, lo: int, hi: int):
+    """(fault-free runs, {scenario name: runs}) of runs lo … hi − 1."""
+    setup = task.setup
+    if task.nonlinear is None:
+        base, asm, exo = fault_free_runs(setup, task.stream, (lo, hi))
+        return base, {sc["name"]: scenario_runs(setup, sc, base, asm, exo) for sc in task.scenarios}
+    from fdi_cli.simulate.nonlinear import nonlinear_fault_free_runs, nonlinear_scenario_runs
+
+    no = task.nonlinear
+    base, nasm, exo = nonlinear_fault_free_runs(setup, task.stream, no["model"], generator_mode=no["generator_mode"],
+                                                controller_mode=no["controller_mode"], substeps=no["substeps"],
+                                                span=(lo, hi))
+    return base, {sc["name"]: nonlinear_scenario_runs(setup, sc, base, nasm, exo) for sc in task.scenarios}
+
+
+def run_chunk(task: MonteCarloTask, lo: int, hi: int) -> dict:
+    """The counts of runs lo … hi − 1: ``far`` (:func:`~fdi_cli.simulate.reduction.far_counts`), ``scenarios``
+    {name: :func:`~fdi_cli.simulate.reduction.detection_counts`}, ``top`` (the largest fault-free run maxima)."""
+    t = task.setup.t
+    base, faulty = _simulate(task, lo, hi)
+    J0 = evaluate(base.r, task.function, task.nw, task.ev_options)
+    out = {"far": far_counts(alarms(J0, task.threshold)), "scenarios": {},
+           "top": merge_top(J0.max(axis=1), np.empty(0), task.top) if task.top else np.empty(0)}
+    del base
+    for sc in task.scenarios:
+        J = evaluate(faulty.pop(sc["name"]).r, task.function, task.nw, task.ev_options)
+        out["scenarios"][sc["name"]] = detection_counts(alarms(J, task.threshold), onset_index(t, sc["start"]))
+    return out
+
+
+def merge_chunks(a: dict, b: dict, top: int) -> dict:
+    """The counts of two disjoint chunks."""
+    return {"far": merge_counts(a["far"], b["far"]),
+            "scenarios": {k: merge_counts(v, b["scenarios"][k]) for k, v in a["scenarios"].items()},
+            "top": merge_top(a["top"], b["top"], top) if top else a["top"]}
+
+
+def monte_carlo(task: MonteCarloTask, chunk_size: int | None = None, executor=None) -> dict:
+    """FAR, FDR and delay statistics of ``task.setup.runs`` runs, chunk by chunk on ``executor``.
+
+    Parameters
+    ----------
+    task : what to simulate and how to evaluate it.
+    chunk_size : runs per chunk (rounded up to whole run blocks; default :data:`DEFAULT_CHUNK`). The statistics
+        do not depend on it, nor on the executor.
+    executor : :mod:`fdi_cli.executor` executor (default: :func:`fdi_cli.executor.current`).
+
+    Returns
+    -------
+    dict with ``far`` (the keys of :func:`~fdi_cli.simulate.montecarlo.far_statistics`), ``scenarios`` {name: the
+    keys of :func:`~fdi_cli.simulate.montecarlo.detection_statistics`}, ``top`` (the ``task.top`` largest fault-free
+    run maxima of J, decreasing), ``chunks`` (how many).
+    """
+    from fdi_cli.executor import current
+
+    executor = executor or current()
+    spans = chunk_spans(int(task.setup.runs), chunk_size)
+    parts = executor.map(run_chunk, [task] * len(spans), [lo for lo, _ in spans], [hi for _, hi in spans])
+    total = parts[0]
+    for p in parts[1:]:
+        total = merge_chunks(total, p, task.top)
+    t = task.setup.t
+    scen = {}
+    for sc in task.scenarios:
+        k0 = onset_index(t, sc["start"])
+        scen[sc["name"]] = detection_from_counts(total["scenarios"][sc["name"]], t, k0, sc["start"])
+    return {"far": far_from_counts(total["far"]), "scenarios": scen, "top": total["top"], "chunks": len(spans)}
