@@ -155,11 +155,46 @@ def _isolated(tasks, jobs: int, timeout: float | None, progress) -> list[dict]:
     return rows
 
 
-def run_batch(files, jobs=1, out_root=Path("reports"), runs=None, progress=None, timeout=None) -> list[dict]:
-    """Design every spec of ``files``; rows in file order. With ``jobs`` > 1 or a ``timeout`` (seconds
+def _dask_spec(task, timeout: float | None) -> dict:
+    """One spec as a Dask task: in the worker, or with a ``timeout`` in a child process of the worker (the
+    time limit and a crash then fail that spec only, as :func:`_isolated`)."""
+    return run_one(*task) if timeout is None else _isolated([task], 1, timeout, None)[0]
+
+
+def _on_dask(tasks, executor, timeout: float | None, progress) -> list[dict]:
+    """Each spec a task on the Dask cluster of ``executor``; a spec whose worker is lost (killed, out of memory;
+    Dask does not retry it on a LocalCluster, :class:`~fdi_cli.executor.DaskExecutor`) becomes its failed row
+    (exit 3), the other specs' results are kept."""
+    from concurrent.futures import CancelledError
+
+    from dask.distributed import KilledWorker, as_completed
+
+    t0 = time.perf_counter()
+    futures = [executor.submit(_dask_spec, task, timeout) for task in tasks]
+    index = {f.key: i for i, f in enumerate(futures)}
+    rows: list[dict | None] = [None] * len(tasks)
+    for fut in as_completed(futures):
+        i = index[fut.key]
+        try:
+            row = fut.result()
+        except (KilledWorker, CancelledError, OSError) as exc:
+            row = _failed_row(tasks[i][0], f"the Dask worker running this spec was lost ({exc.__class__.__name__}); "
+                                           "the other specs are unaffected", time.perf_counter() - t0)
+        rows[i] = row
+        if progress:
+            progress(row)
+    return rows
+
+
+def run_batch(files, jobs=1, out_root=Path("reports"), runs=None, progress=None, timeout=None,
+              executor=None) -> list[dict]:
+    """Design every spec of ``files``; rows in file order. With a Dask ``executor``
+    (:mod:`fdi_cli.executor`) each spec is a task on its cluster; with ``jobs`` > 1 or a ``timeout`` (seconds
     per spec), each spec runs in its own process (a crash or time-out fails that spec only); otherwise
     in this process, one after the other. Never raises for a spec's failure."""
     tasks = [(f, str(folder), runs, note) for f, (folder, note) in zip(files, report_folders(files, Path(out_root)))]
+    if executor is not None and executor.distributed:
+        return _on_dask(tasks, executor, timeout, progress)
     if jobs == 1 and timeout is None:
         rows = []
         for task in tasks:

@@ -75,6 +75,10 @@ def _bounded_runs(ctx, param, value):
 
 
 
+_SCHEDULER_HELP = ("where the Monte Carlo chunks run: local (default), local:N (a Dask LocalCluster of N workers) or "
+                   "a Dask scheduler address tcp://host:8786; default $FDI_SCHEDULER")
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None):
     """Python warnings (numpy's RuntimeWarning, …) as one line without fdi's source paths."""
     click.echo(f"fdi: warning: {category.__name__}: {message}", err=True)
@@ -149,10 +153,12 @@ def main():
 @click.option("--json", "as_json", is_flag=True, help="write only result JSON to stdout")
 @click.option("--all-methods", "all_methods", is_flag=True,
               help="a spec without a method: assess expensive candidate methods (LMI-based, Ch. 8) too")
-def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods):
+@click.option("--scheduler", metavar="ADDRESS", help=_SCHEDULER_HELP)
+def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods, scheduler):
     """Check, design, threshold, simulate and write the report for SPEC."""
 
     def go():
+        from fdi_cli.executor import from_scheduler, use
         from fdi_cli.pipeline import run_design
         from fdi_cli.report.folder import check_out_folder
         from fdi_cli.report.writer import write_report
@@ -162,8 +168,9 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods):
         folder = check_out_folder(Path(out_dir) if out_dir else Path("reports") / s.name)
         opts = _parse_overrides(overrides)
         progress = _progress(as_json)
-        out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress,
-                         include_expensive=all_methods)
+        with use(from_scheduler(scheduler)):
+            out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress,
+                             include_expensive=all_methods)
         if progress:
             progress(f"report → {folder}")
         result = write_report(out, folder)
@@ -517,16 +524,19 @@ def schema(as_json):
 @click.option("--timeout", type=click.FloatRange(min=0, min_open=True), metavar="SECONDS",
               help="per-spec time limit: a spec still running then is stopped and reported as failed")
 @click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
-def batch(paths, jobs, junit, out_dir, runs, timeout, as_json):
+@click.option("--scheduler", metavar="ADDRESS", help=_SCHEDULER_HELP + "; on Dask each spec is a task (--jobs unused)")
+def batch(paths, jobs, junit, out_dir, runs, timeout, as_json, scheduler):
     """Run `design` on many specs; summary table; exit code from the specs' requirements."""
 
     def go():
         from fdi_cli.batch import collect_specs, run_batch, summary_table, write_junit
+        from fdi_cli.executor import from_scheduler, use
 
         files = collect_specs(paths)
-        rows = run_batch(files, jobs=jobs, out_root=Path(out_dir), runs=runs, timeout=timeout,
-                         progress=None if as_json or not sys.stderr.isatty() else
-                         (lambda r: click.echo(f"  {r['spec']}: exit {r['exit_code']}", err=True)))
+        with use(from_scheduler(scheduler)) as ex:
+            rows = run_batch(files, jobs=jobs, out_root=Path(out_dir), runs=runs, timeout=timeout, executor=ex,
+                             progress=None if as_json or not sys.stderr.isatty() else
+                             (lambda r: click.echo(f"  {r['spec']}: exit {r['exit_code']}", err=True)))
         if junit:
             write_junit(rows, Path(junit))
         if as_json:

@@ -57,7 +57,9 @@ class DaskExecutor:
         if workers is not None:
             # a spec that kills its worker is that spec's failure (as fdi batch's process pool), not retried
             # on the next worker; workers may fork (fdi batch --timeout runs each spec in a child process)
+            # (one task per worker thread at a time: a lost worker loses only the task it was running)
             with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                                  "distributed.scheduler.worker-saturation": 1.0,
                                   "distributed.worker.daemon": False}):
                 self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                             dashboard_address=None, silence_logs=40)

@@ -218,7 +218,9 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         with np.errstate(all="ignore"):
             return sampled_plant_runs(sub, get_uncertainty(plant), min(int(count), THRESHOLD_SAMPLED_PLANTS), stream)
 
-    base, asm, exo = fault_free_runs(setup, stream=1)
+    chunked = _distributed(outcome)  # statistics from chunks on the cluster, the plots from the first runs
+    span = (0, min(n_runs, PLOT_RUNS)) if chunked else None
+    base, asm, exo = fault_free_runs(setup, stream=1, span=span)
     method = get_threshold(th_spec["method"])
     opts = validate_options(method.options, th_spec.get("options") or {}, "evaluation.threshold", spec.context)
     if th_spec.get("runs"):
@@ -264,11 +266,14 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         no = sim.get("nonlinear") or {}
         base, asm, exo = nonlinear_fault_free_runs(
             setup, 1, spec.nonlinear, generator_mode=no.get("generator") or "auto",
-            controller_mode=no.get("controller") or "continuous", substeps=no.get("substeps"))
+            controller_mode=no.get("controller") or "continuous", substeps=no.get("substeps"), span=span)
         cmp = compare_linearisation(asm.model)
     J0 = J_of(base.r)
     a0 = alarms(J0, series)
     far0 = far_statistics(a0)
+    if chunked:
+        mc = _chunked_statistics(spec, setup, ev_opts, nw, series)
+        far0 = mc["far"]
     assessment = {"runs": n_runs, "seed": seed, **far0, "fdr": {}, "delay": {}, "scenarios": {}, "verdict": {},
                   "verdict_level": VERDICT_LEVEL, "verdict_rule": verdict_rule(VERDICT_LEVEL),
                   "plant": "nonlinear" if nonlinear else "linear"}
@@ -291,7 +296,7 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         if bank:
             sc_runs[sc["name"]] = runs_sc
         J = J_of(runs_sc.r)
-        st = detection_statistics(alarms(J, series), base.t, sc["start"])
+        st = mc["scenarios"][sc["name"]] if chunked else detection_statistics(alarms(J, series), base.t, sc["start"])
         assessment["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
         assessment["fdr"][sc["name"]] = st["fdr"]
         assessment["delay"][sc["name"]] = st["delay_mean"]
@@ -307,6 +312,34 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
                                               runs_by_scenario=sc_runs)
         signals["isolation_thresholds"] = ths
     return threshold, assessment, signals
+
+
+#: runs simulated in this process for the plots when the statistics come from chunks on a cluster
+PLOT_RUNS = 256
+
+
+def _distributed(outcome) -> bool:
+    """Whether the assessment's FAR, FDR and delays come from chunks on a Dask cluster (the command's
+    ``--scheduler``): not for a bank of residual groups, whose isolation assessment needs every run here."""
+    from fdi_cli.executor import current
+
+    return current().distributed and not outcome.result.generator.groups
+
+
+def _chunked_statistics(spec, setup, ev_opts, nw: int, series) -> dict:
+    """FAR and the scenarios' detection statistics of all ``setup.runs`` runs by :func:`fdi_cli.simulate.chunked.monte_carlo`
+    on the current executor (the same numbers as in this process)."""
+    from fdi_cli.simulate.chunked import MonteCarloTask, monte_carlo
+
+    sim = spec.simulation
+    nonlinear = None
+    if sim.get("plant") == "nonlinear":
+        no = sim.get("nonlinear") or {}
+        nonlinear = {"model": spec.nonlinear, "generator_mode": no.get("generator") or "auto",
+                     "controller_mode": no.get("controller") or "continuous", "substeps": no.get("substeps")}
+    task = MonteCarloTask(setup, spec.evaluation["function"], nw, ev_opts, series, list(sim.get("scenarios") or []),
+                          nonlinear=nonlinear)
+    return monte_carlo(task)
 
 
 def _samples_plants(spec) -> bool:

@@ -1,0 +1,108 @@
+"""Chunked Monte Carlo (fdi_cli/simulate/chunked.py): FAR, FDR and delays bit-identical to one in-process pass over
+all runs, for any chunk size and on a Dask LocalCluster of 1 and 2 workers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fdi_cli.evaluation.functions import evaluate, prepare_options
+from fdi_cli.pipeline import design_one
+from fdi_cli.simulate.chunked import MonteCarloTask, chunk_spans, monte_carlo
+from fdi_cli.simulate.montecarlo import (
+    RUN_BLOCK,
+    SimulationSetup,
+    alarms,
+    detection_statistics,
+    far_statistics,
+    fault_free_runs,
+    run_block_rng,
+    scenario_runs,
+    window_samples,
+)
+from fdi_cli.simulate.reduction import merge_top, threshold_order_statistic, top_needed
+from fdi_cli.spec import load_spec
+
+RUNS = 2 * RUN_BLOCK + 5  # two whole blocks and a short last one
+SEED = 11
+
+
+def _task(name: str) -> MonteCarloTask:
+    spec = load_spec(name)
+    d = design_one(spec, spec.designs[0])
+    p, ev = spec.plant, spec.evaluation
+    setup = SimulationSetup(p, spec.controller, d.result.generator.system, spec.simulation, RUNS, SEED, p.ts)
+    opts = prepare_options(ev["function"], ev.get("options") or {}, d.form, p)
+    nw = window_samples(ev.get("window"), p.ts)
+    base = fault_free_runs(setup, 1)[0]
+    # a threshold with some false alarms: the 0.9 quantile of the run maxima (any fixed number would do)
+    th = float(np.quantile(evaluate(base.r, ev["function"], nw, opts).max(axis=1), 0.9))
+    return MonteCarloTask(setup, ev["function"], nw, opts, np.asarray(th), list(spec.simulation["scenarios"]),
+                          top=top_needed(RUNS, 0.05))
+
+
+def _reference(task: MonteCarloTask) -> dict:
+    """One pass over all runs in this process, the pipeline's way (fault_free_runs, scenario_runs, full arrays)."""
+    setup = task.setup
+    base, asm, exo = fault_free_runs(setup, 1)
+    J0 = evaluate(base.r, task.function, task.nw, task.ev_options)
+    out = {"far": far_statistics(alarms(J0, task.threshold)), "scenarios": {}, "run_max": J0.max(axis=1)}
+    for sc in task.scenarios:
+        J = evaluate(scenario_runs(setup, sc, base, asm, exo).r, task.function, task.nw, task.ev_options)
+        out["scenarios"][sc["name"]] = detection_statistics(alarms(J, task.threshold), setup.t, sc["start"])
+    return out
+
+
+@pytest.fixture(scope="module", params=["three_tank", "dc_motor"])
+def case(request):
+    task = _task(request.param)
+    return task, _reference(task)
+
+
+def _same(got: dict, ref: dict, task) -> None:
+    from fdi_cli.evaluation.norm.nominal import quantile_threshold
+
+    assert got["far"] == ref["far"]  # exact equality of every number (==, no tolerance)
+    assert got["scenarios"] == ref["scenarios"]
+    assert threshold_order_statistic(got["top"], RUNS, 0.05) == quantile_threshold(ref["run_max"], 0.05)["value"]
+
+
+@pytest.mark.parametrize("chunk", [RUN_BLOCK, 2 * RUN_BLOCK, None])
+def test_chunk_size_does_not_change_the_statistics(case, chunk):
+    task, ref = case
+    got = monte_carlo(task, chunk)
+    assert got["chunks"] == len(chunk_spans(RUNS, chunk))
+    _same(got, ref, task)
+    assert 0 < got["far"]["far"] < 1  # the comparison covers false alarms and detections, not only zeros
+
+
+@pytest.mark.slow  # starts two LocalClusters (about 10 s each on a busy machine)
+def test_statistics_are_bit_identical_on_a_local_dask_cluster(case):
+    pytest.importorskip("dask.distributed")
+    from fdi_cli.executor import DaskExecutor
+
+    task, ref = case
+    for workers in (1, 2):
+        ex = DaskExecutor(workers=workers)
+        try:
+            _same(monte_carlo(task, RUN_BLOCK, ex), ref, task)
+        finally:
+            ex.close()
+
+
+def test_run_block_streams_are_seed_sequence_children():
+    child = np.random.SeedSequence([SEED, 1]).spawn(3)[2]
+    assert run_block_rng(SEED, 1, 2).random() == np.random.default_rng(child).random()
+
+
+def test_streaming_order_statistic_equals_the_full_sort():
+    load_spec("dc_motor")  # the threshold registry is complete once a spec has loaded
+    from fdi_cli.evaluation.norm.nominal import quantile_threshold
+
+    x = np.random.default_rng(0).standard_normal(1000)
+    for far in (0.001, 0.01, 0.2):
+        k = top_needed(x.size, far)
+        top = np.empty(0)
+        for part in np.array_split(x, 7):
+            top = merge_top(top, part, k)
+        assert threshold_order_statistic(top, x.size, far) == quantile_threshold(x, far)["value"]
