@@ -548,5 +548,39 @@ def batch(paths, jobs, junit, out_dir, runs, timeout, as_json, scheduler):
     _run(go, as_json)
 
 
+@main.command()
+@click.argument("spec")
+@click.option("--param", "params", multiple=True, required=True, metavar="KEY=V1,V2,...",
+              help="a dotted spec key and its values (repeatable; the grid is their product), e.g. "
+                   "evaluation.threshold.far=0.01,0.05 or simulation.scenarios.NAME.magnitude=0.1,0.5")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="folder for sweep.csv, sweep.json and the plots (replaced only if fdi wrote it)")
+@click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs, help="Monte Carlo runs per point")
+@click.option("--seed", type=click.IntRange(min=0), help="random seed (overrides the spec)")
+@click.option("--scheduler", metavar="ADDRESS", help=_SCHEDULER_HELP + "; each grid point is a task")
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def sweep(spec, params, out_dir, runs, seed, scheduler, as_json):
+    """Design and assess SPEC over a grid of spec values; a table (CSV, JSON) and FDR/delay-vs-FAR plots."""
+
+    def go():
+        from fdi_cli.executor import from_scheduler, use
+        from fdi_cli.sweep import sweep as run_sweep
+        from fdi_cli.sweep import table
+
+        with use(from_scheduler(scheduler)) as ex:
+            rows = run_sweep(spec, params, out_dir, runs=runs, seed=seed, executor=ex)
+        if as_json:
+            click.echo(json.dumps(rows, indent=2))
+        else:
+            head, lines = table(rows)
+            click.echo("\t".join(head))
+            for ln in lines:
+                click.echo("\t".join("" if x is None else str(x) for x in ln))
+            click.echo(f"sweep: {Path(out_dir) / 'sweep.csv'}")
+        return max((r.get("exit_code", EXIT_OK) for r in rows), default=EXIT_OK)
+
+    _run(go, as_json)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

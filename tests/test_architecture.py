@@ -25,7 +25,7 @@ PACKAGE = ROOT / "fdi_cli"
 # the longest entry that matches a module decides its layer.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("entry", ("fdi_cli.__main__", "fdi_cli.cli")),
-    ("commands", ("fdi_cli.batch", "fdi_cli.monitor", "fdi_cli.codegen", "fdi_cli.api")),
+    ("commands", ("fdi_cli.batch", "fdi_cli.sweep", "fdi_cli.monitor", "fdi_cli.codegen", "fdi_cli.api")),
     ("pipeline", ("fdi_cli.pipeline",)),
     ("report", ("fdi_cli.report",)),
     ("spec loading", ("fdi_cli.spec",)),  # spec/__init__, build, format: names methods and thresholds
@@ -37,7 +37,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("model", ("fdi_cli.model",)),  # plant, uncertainty, internal form, option validation
     ("schema", ("fdi_cli.spec.schema", "fdi_cli.spec.yamlio", "fdi_cli.spec.limits")),
     ("numerics", ("fdi_cli.numerics",)),
-    ("base", ("fdi_cli.errors", "fdi_cli.atomic", "fdi_cli")),
+    ("base", ("fdi_cli.errors", "fdi_cli.atomic", "fdi_cli.executor", "fdi_cli")),
 ]
 
 

@@ -30,16 +30,21 @@ def resolve_spec_path(arg: str) -> Path:
 
 def load_spec(arg: str | Path) -> Spec:
     """Read, validate and build a spec; raise :class:`SpecError` (exit 2) on any defect."""
-    from fdi_cli.spec.format import SPEC
     from fdi_cli.spec.schema import Context
     from fdi_cli.spec.yamlio import read_spec_file
 
     path = resolve_spec_path(str(arg))
     data, lines = read_spec_file(path)
-    ctx = Context(file=str(arg), lines=lines)
-    if not isinstance(data, dict):
-        raise ctx.error((), "expected a mapping at the top level with keys fdi, name, plant, faults, ...")
-    validated = SPEC.validate(data, (), ctx)
-    spec = build_spec(validated, ctx)
+    spec = spec_from_data(data, Context(file=str(arg), lines=lines))
     spec.file = str(path)
     return spec
+
+
+def spec_from_data(data, ctx) -> Spec:
+    """Validate and build a spec from its parsed YAML ``data`` (``ctx``: a :class:`~fdi_cli.spec.schema.Context`
+    naming the source); raise :class:`SpecError` (exit 2) on any defect."""
+    from fdi_cli.spec.format import SPEC
+
+    if not isinstance(data, dict):
+        raise ctx.error((), "expected a mapping at the top level with keys fdi, name, plant, faults, ...")
+    return build_spec(SPEC.validate(data, (), ctx), ctx)
