@@ -170,7 +170,7 @@ def _on_dask(tasks, executor, timeout: float | None, progress) -> list[dict]:
     from dask.distributed import KilledWorker, as_completed
 
     t0 = time.perf_counter()
-    futures = [executor.submit(_dask_spec, task, timeout) for task in tasks]
+    futures = [executor.submit(_dask_spec, task, timeout, exclusive=True) for task in tasks]
     index = {f.key: i for i, f in enumerate(futures)}
     rows: list[dict | None] = [None] * len(tasks)
     for fut in as_completed(futures):

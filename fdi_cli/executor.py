@@ -26,6 +26,7 @@ from fdi_cli.errors import UsageError
 #: environment variable naming the scheduler when ``--scheduler`` is not given
 ENV = "FDI_SCHEDULER"
 _LOCAL_N = re.compile(r"local:(\d+)\Z")
+_UNIT = "fdi-unit"  # the worker resource of a LocalCluster: one exclusive task per worker
 
 
 class LocalExecutor:
@@ -57,12 +58,10 @@ class DaskExecutor:
         if workers is not None:
             # a spec that kills its worker is that spec's failure (as fdi batch's process pool), not retried
             # on the next worker; workers may fork (fdi batch --timeout runs each spec in a child process)
-            # (one task per worker thread at a time: a lost worker loses only the task it was running)
             with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                                  "distributed.scheduler.worker-saturation": 1.0,
                                   "distributed.worker.daemon": False}):
                 self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=40)
+                                            dashboard_address=None, silence_logs=40, resources={_UNIT: 1})
             self.client = Client(self.cluster)
             self.name = f"local:{workers}"
         else:
@@ -86,8 +85,11 @@ class DaskExecutor:
         futures = self.client.map(fn, *columns, pure=False)
         return self.client.gather(futures)
 
-    def submit(self, fn, *args):
-        return self.client.submit(fn, *args, pure=False)
+    def submit(self, fn, *args, exclusive: bool = False):
+        """One task; ``exclusive``: on a LocalCluster, a worker holds no other exclusive task meanwhile (not even
+        queued), so that a worker lost while running it loses that task only."""
+        resources = {_UNIT: 1} if exclusive and self.cluster is not None else None
+        return self.client.submit(fn, *args, pure=False, resources=resources)
 
     def close(self) -> None:
         self.client.close()

@@ -1,0 +1,108 @@
+"""Scale-out of the chunked Monte Carlo (fdi_cli/simulate/chunked.py): local vs a Dask LocalCluster.
+
+On the three-tank benchmark design (specs/benchmarks/three_tank.yaml, its threshold), measured in the same run:
+
+* throughput in run-samples/s (runs × samples per run / wall time) of the fault-free and scenario Monte Carlo,
+  in this process and on a LocalCluster of 1 and 2 single-threaded workers, for several chunk sizes, with the
+  ratio to the local run of the same chunk size;
+* the overhead per Dask task (a trivial task mapped many times), and the chunk size from which a 1-worker
+  cluster costs at most 10 % more than the local run (the chunk size where Dask stops costing more than it gains
+  with 2 workers is where the 2-worker ratio exceeds 1);
+* a large fault-free Monte Carlo (default 10⁶ runs, no scenarios) chunk by chunk: its peak RSS
+  (resource.getrusage, this process and the workers) and its FAR, local and on the cluster (they must agree
+  exactly).
+
+    .venv/bin/python bench/scaleout.py [RUNS_LARGE] [RUNS_THROUGHPUT]
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import sys
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np
+
+
+def _task(runs: int, scenarios: bool):
+    from fdi_cli.evaluation.functions import prepare_options
+    from fdi_cli.pipeline import assess, design_one
+    from fdi_cli.simulate.chunked import MonteCarloTask
+    from fdi_cli.simulate.montecarlo import SimulationSetup, window_samples
+    from fdi_cli.spec import load_spec
+
+    spec = load_spec("three_tank")
+    d = design_one(spec, spec.designs[0])
+    series = assess(spec, d, runs=64)[2]["threshold"]
+    p, ev = spec.plant, spec.evaluation
+    setup = SimulationSetup(p, spec.controller, d.result.generator.system, spec.simulation, runs,
+                            int(spec.simulation["seed"]), p.ts)
+    return MonteCarloTask(setup, ev["function"], window_samples(ev.get("window"), p.ts),
+                          prepare_options(ev["function"], ev.get("options") or {}, d.form, p), np.asarray(series),
+                          list(spec.simulation["scenarios"]) if scenarios else [])
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def _noop(i):
+    return i
+
+
+def main(runs_large: int = 1_000_000, runs: int = 4096) -> int:
+    from fdi_cli.executor import DaskExecutor, LocalExecutor
+    from fdi_cli.simulate.chunked import monte_carlo
+
+    task = _task(runs, scenarios=True)
+    N = task.setup.t.size
+    print(f"three_tank: {runs} runs x {N} samples, {len(task.scenarios)} scenarios (fault-free + each scenario)")
+    local = LocalExecutor()
+    clusters = {w: DaskExecutor(workers=w) for w in (1, 2)}
+    try:
+        for ex in clusters.values():
+            monte_carlo(task, 64 * 8, ex)  # warm-up: imports and the task on every worker
+        ntasks = 200
+        _, t_noop = _timed(lambda: clusters[2].map(_noop, range(ntasks)))
+        print(f"Dask overhead per task (trivial task x {ntasks}, 2 workers): {1e3 * t_noop / ntasks:.2f} ms")
+        print(f"{'chunk':>6} {'tasks':>5} {'local run-samples/s':>20} {'1 worker':>10} {'ratio':>6} "
+              f"{'2 workers':>10} {'ratio':>6}")
+        ref = None
+        for chunk in (64, 256, 1024, 4096):
+            res_l, t_l = _timed(lambda: monte_carlo(task, chunk, local))
+            rates = []
+            for w, ex in clusters.items():
+                res_d, t_d = _timed(lambda: monte_carlo(task, chunk, ex))
+                assert res_d["far"] == res_l["far"] and res_d["scenarios"] == res_l["scenarios"]
+                rates.append((runs * N / t_d, t_l / t_d))
+            ref = ref or res_l
+            assert res_l["far"] == ref["far"] and res_l["scenarios"] == ref["scenarios"]  # any chunk size
+            print(f"{chunk:>6} {res_l['chunks']:>5} {runs * N / t_l:>20.3g} {rates[0][0]:>10.3g} {rates[0][1]:>6.2f} "
+                  f"{rates[1][0]:>10.3g} {rates[1][1]:>6.2f}")
+        print("statistics identical for every chunk size and executor: yes")
+
+        big = _task(runs_large, scenarios=False)
+        chunk = 16384
+        res_l, t_l = _timed(lambda: monte_carlo(big, chunk, local))
+        rss_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(f"{runs_large} fault-free runs, local, chunks of {chunk}: {t_l:.1f} s, FAR {res_l['far']['far']:.6g} "
+              f"({res_l['far']['false_alarm_runs']} runs), peak RSS of this process {rss_self:.0f} MB "
+              f"(all runs' residuals at once would be {runs_large * N * 8 / 2**20:.0f} MB per residual)")
+        res_d, t_d = _timed(lambda: monte_carlo(big, chunk, clusters[2]))
+        rss_workers = max(clusters[2].client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss).values())
+        print(f"{runs_large} fault-free runs, 2 workers: {t_d:.1f} s (ratio {t_l / t_d:.2f}), FAR "
+              f"{res_d['far']['far']:.6g}, peak RSS per worker {rss_workers / 1024:.0f} MB; "
+              f"identical to local: {res_d['far'] == res_l['far']}")
+    finally:
+        for ex in clusters.values():
+            ex.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(*(int(a) for a in sys.argv[1:])))
