@@ -76,7 +76,7 @@ def main(runs_large: int = 1_000_000, runs: int = 4096) -> int:
         for chunk in (64, 256, 1024, 4096):
             res_l, t_l = _timed(lambda: monte_carlo(task, chunk, local))
             rates = []
-            for w, ex in clusters.items():
+            for ex in clusters.values():
                 res_d, t_d = _timed(lambda: monte_carlo(task, chunk, ex))
                 assert res_d["far"] == res_l["far"] and res_d["scenarios"] == res_l["scenarios"]
                 rates.append((runs * N / t_d, t_l / t_d))

@@ -10,16 +10,11 @@ import numpy as np
 
 from fdi_cli.numerics.statespace import SS
 
-#: the recursion runs on a multiple of this many rows (runs), zero rows appended: the BLAS kernels treat a
-#: remainder of rows differently, so a run's result would otherwise depend on how many runs share its matmul
-#: (measured with OpenBLAS: 8-row multiples give every run the same bits in any split of the runs)
+#: every matmul of the recursion has a multiple of this many rows (runs; the last runs % ROW_ALIGN go through a
+#: zero-padded buffer): the BLAS kernels treat a remainder of rows differently, so a run's result would otherwise
+#: depend on how many runs share its matmul (measured with OpenBLAS: 8-row multiples give every run the same
+#: bits in any split of the runs; tests/simulate/test_chunked.py)
 ROW_ALIGN = 8
-
-
-def pad_rows(a: np.ndarray) -> np.ndarray:
-    """``a`` with zero rows appended along axis 0 up to a multiple of :data:`ROW_ALIGN` (``a`` itself if it is one)."""
-    extra = -a.shape[0] % ROW_ALIGN
-    return a if not extra else np.concatenate([a, np.zeros((extra,) + a.shape[1:])], axis=0)
 
 
 def simulate(sys: SS, U: np.ndarray, x0: np.ndarray | None = None, chunk: int | None = None,
@@ -54,31 +49,35 @@ def _simulate_block(A, B, C, D, U, X0):
 
     One step for all runs is two small matmuls, [x_{k+1}, y_k] = x_k [A; C]ᵀ + u_k [B; D]ᵀ, into
     preallocated buffers: no array of the size of the whole horizon is formed besides U and Y, so
-    the cost is the recursion itself (measured in bench/montecarlo.py). The rows are padded to a multiple of
-    :data:`ROW_ALIGN` (a run's outputs do not depend on the other runs of the block).
+    the cost is the recursion itself (measured in bench/montecarlo.py). Every matmul has a multiple of
+    :data:`ROW_ALIGN` rows (a run's outputs do not depend on the other runs of the block).
     """
-    runs = U.shape[0]
-    U = pad_rows(U)
-    X0 = None if X0 is None else pad_rows(np.asarray(X0, dtype=float))
-    rows, N, nu = U.shape
+    runs, N, nu = U.shape
     n, ny = A.shape[0], C.shape[0]
+    main = runs - runs % ROW_ALIGN  # rows in whole groups; the rest go through a ROW_ALIGN-row buffer
+    rows = main + (ROW_ALIGN if main < runs else 0)
     # z_k = [x_k, y_{k-1}]; z_{k+1} = z_k Wᵀ + u_k Vᵀ with W = [[A, 0], [C, 0]] acting on the x part
     W = np.zeros((n + ny, n + ny))
     W[:n] = np.vstack([A, C]).T
     V = np.ascontiguousarray(np.vstack([B, D]).T)  # nu × (n + ny)
-    Y = np.empty((rows, N, ny))
+    Y = np.empty((runs, N, ny))
     z = np.zeros((rows, n + ny))
     if X0 is not None:
-        z[:, :n] = X0
+        z[:runs, :n] = X0
     znew = np.empty_like(z)
     tmp = np.empty_like(z)
+    rest = np.zeros((ROW_ALIGN, nu)) if main < runs else None
     for k in range(N):
         np.matmul(z, W, out=znew)
-        np.matmul(U[:, k], V, out=tmp)
+        if main:
+            np.matmul(U[:main, k], V, out=tmp[:main])
+        if rest is not None:
+            rest[:runs - main] = U[main:, k]
+            np.matmul(rest, V, out=tmp[main:])
         znew += tmp
-        Y[:, k] = znew[:, n:]
+        Y[:, k] = znew[:runs, n:]
         z, znew = znew, z
-    return Y[:runs], z[:runs, :n].copy()
+    return Y, z[:runs, :n].copy()
 
 
 def simulate_segments(segments: list[tuple[int, SS]], U: np.ndarray, x0=None) -> np.ndarray:

@@ -81,23 +81,34 @@ def run_block_rng(seed: int, stream: int, block: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, stream], spawn_key=(block,)))
 
 
-def _random_inputs(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator) -> tuple[list, np.ndarray]:
-    """The random exogenous columns of E and their signals (runs, N, kr): disturbances, process and measurement
-    noise, drawn in this order from ``rng``."""
+def _sources(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator) -> list:
+    """The random exogenous inputs as [(columns of E, draw)], in the order they draw from ``rng``: disturbances,
+    process noise, measurement noise; ``draw()`` returns (runs, N, len(columns))."""
     plant = setup.plant
     N = setup.t.size
     energy_dt = 1.0 if plant.discrete else setup.ts
-    parts, cols = [], []
+    out = []
     if plant.kd:
-        parts.append(disturbance_signals(plant.disturbances, setup.t, runs, rng, energy_dt))
-        cols += _cols(asm.inputs["d"])
+        out.append((_cols(asm.inputs["d"]),
+                    lambda: disturbance_signals(plant.disturbances, setup.t, runs, rng, energy_dt)))
     if plant.Qw is not None:
-        parts.append(gaussian_noise(plant.Qw, runs, N, rng))
-        cols += _cols(asm.inputs["w"])
+        out.append((_cols(asm.inputs["w"]), lambda: gaussian_noise(plant.Qw, runs, N, rng)))
     if plant.Rv is not None:
-        parts.append(gaussian_noise(plant.Rv, runs, N, rng))
-        cols += _cols(asm.inputs["v"])
-    return cols, (np.concatenate(parts, axis=2) if parts else np.zeros((runs, N, 0)))
+        out.append((_cols(asm.inputs["v"]), lambda: gaussian_noise(plant.Rv, runs, N, rng)))
+    return out
+
+
+def _random_inputs(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator,
+                   out: np.ndarray | None = None) -> tuple[list, np.ndarray]:
+    """The random exogenous columns of E and their signals (runs, N, kr), drawn from ``rng`` (into ``out``)."""
+    sources = _sources(setup, asm, runs, rng)
+    cols = [c for cs, _ in sources for c in cs]
+    out = np.empty((runs, setup.t.size, len(cols))) if out is None else out
+    j = 0
+    for cs, draw in sources:
+        out[:, :, j:j + len(cs)] = draw()
+        j += len(cs)
+    return cols, out
 
 
 def _known(setup: SimulationSetup, asm, rng: np.random.Generator) -> np.ndarray:
@@ -126,13 +137,13 @@ def exogenous_runs(setup: SimulationSetup, asm, stream: int, lo: int = 0, hi: in
     if lo % RUN_BLOCK or (hi % RUN_BLOCK and hi != total) or not 0 <= lo < hi <= total:
         raise ValueError(f"exogenous_runs: runs [{lo}, {hi}) of {total} are not whole blocks of {RUN_BLOCK}")  # programming error
     common = _known(setup, asm, np.random.default_rng([setup.seed, stream]))
-    cols, blocks = [], []
+    cols = [c for cs, _ in _sources(setup, asm, 0, None) for c in cs]
+    rand = np.empty((hi - lo, setup.t.size, len(cols)))
     for b in range(lo // RUN_BLOCK, -(-hi // RUN_BLOCK)):
-        size = min(RUN_BLOCK, total - b * RUN_BLOCK)
-        cols, rand = _random_inputs(setup, asm, size, run_block_rng(setup.seed, stream, b))
-        blocks.append(rand)
-    return Exogenous(_cols(asm.inputs["ref"]), common, cols,
-                     blocks[0] if len(blocks) == 1 else np.concatenate(blocks, axis=0))
+        first = b * RUN_BLOCK
+        size = min(RUN_BLOCK, total - first)
+        _random_inputs(setup, asm, size, run_block_rng(setup.seed, stream, b), rand[first - lo:first - lo + size])
+    return Exogenous(_cols(asm.inputs["ref"]), common, cols, rand)
 
 
 def _x0(setup, asm):
