@@ -339,7 +339,10 @@ def _chunked_statistics(spec, setup, ev_opts, nw: int, series) -> dict:
                      "controller_mode": no.get("controller") or "continuous", "substeps": no.get("substeps")}
     task = MonteCarloTask(setup, spec.evaluation["function"], nw, ev_opts, series, list(sim.get("scenarios") or []),
                           nonlinear=nonlinear)
-    return monte_carlo(task)
+    mc = monte_carlo(task)
+    for stats in (mc["far"], *mc["scenarios"].values()):
+        stats.pop("diverged_runs")  # the nominal assessment reports divergence from its first run (divergence())
+    return mc
 
 
 def _samples_plants(spec) -> bool:

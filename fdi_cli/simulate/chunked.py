@@ -47,6 +47,9 @@ class MonteCarloTask:
     stream: int = 1  # random stream (the pipeline's assessment runs use 1)
     nonlinear: dict | None = None  # {"model": plant.nonlinear, "generator_mode", "controller_mode", "substeps"}
     top: int = 0  # keep this many of the largest fault-free run maxima of J
+    #: runs on plants sampled from an uncertainty: {"uncertainty": the typed uncertainty, "plants": count, "stream"};
+    #: the chunks are then whole run groups (one plant each, :func:`fdi_cli.simulate.uncertain.sampled_plant_runs`)
+    uncertain: dict | None = None
 
 
 def chunk_spans(runs: int, chunk_size: int | None) -> list[tuple[int, int]]:
@@ -55,9 +58,23 @@ def chunk_spans(runs: int, chunk_size: int | None) -> list[tuple[int, int]]:
     return [(lo, min(runs, lo + size)) for lo in range(0, runs, size)]
 
 
+def group_spans(runs: int, plants: int, chunk_size: int | None) -> list[tuple[int, int]]:
+    """(g0, g1) of each chunk of run groups (one sampled plant each): about ``chunk_size`` runs per chunk."""
+    per = max(1, round(int(chunk_size or DEFAULT_CHUNK) * plants / runs))
+    return [(g, min(plants, g + per)) for g in range(0, plants, per)]
+
+
 def _simulate(task: MonteCarloTask, lo: int, hi: int):
-    """(fault-free runs, {scenario name: runs}) of runs lo … hi − 1."""
+    """(fault-free runs, {scenario name: runs}) of runs lo … hi − 1 (of run groups lo … hi − 1 on sampled plants)."""
     setup = task.setup
+    if task.uncertain is not None:
+        from fdi_cli.simulate.uncertain import sampled_plant_runs
+
+        u = task.uncertain
+        with np.errstate(all="ignore"):
+            runs = sampled_plant_runs(setup, u["uncertainty"], u["plants"], u["stream"], task.scenarios, (lo, hi))
+        return runs, {name: runs.__class__(runs.t, r, runs.y0, runs.u0)
+                      for name, r in runs.extra.pop("scenario_r").items()}
     if task.nonlinear is None:
         base, asm, exo = fault_free_runs(setup, task.stream, (lo, hi))
         return base, {sc["name"]: scenario_runs(setup, sc, base, asm, exo) for sc in task.scenarios}
@@ -75,14 +92,26 @@ def run_chunk(task: MonteCarloTask, lo: int, hi: int) -> dict:
     {name: :func:`~fdi_cli.simulate.reduction.detection_counts`}, ``top`` (the largest fault-free run maxima)."""
     t = task.setup.t
     base, faulty = _simulate(task, lo, hi)
-    J0 = evaluate(base.r, task.function, task.nw, task.ev_options)
-    out = {"far": far_counts(alarms(J0, task.threshold)), "scenarios": {},
+    J0, diverged = _evaluated(task, base.r)
+    out = {"far": {**far_counts(alarms(J0, task.threshold)), "diverged_runs": diverged}, "scenarios": {},
            "top": merge_top(J0.max(axis=1), np.empty(0), task.top) if task.top else np.empty(0)}
     del base
     for sc in task.scenarios:
-        J = evaluate(faulty.pop(sc["name"]).r, task.function, task.nw, task.ev_options)
-        out["scenarios"][sc["name"]] = detection_counts(alarms(J, task.threshold), onset_index(t, sc["start"]))
+        J, diverged = _evaluated(task, faulty.pop(sc["name"]).r)
+        out["scenarios"][sc["name"]] = {**detection_counts(alarms(J, task.threshold), onset_index(t, sc["start"])),
+                                        "diverged_runs": diverged}
     return out
+
+
+def _evaluated(task: MonteCarloTask, r: np.ndarray) -> tuple[np.ndarray, int]:
+    """J of the runs ``r`` and how many runs have a non-finite J; on sampled plants (which may be unstable) such a
+    run's J is ∞ (it alarms), as in the pipeline's assessment under uncertainty."""
+    with np.errstate(all="ignore"):
+        J = evaluate(r, task.function, task.nw, task.ev_options)
+    finite = np.isfinite(J)
+    if task.uncertain is not None:
+        J = np.where(finite, J, np.inf)
+    return J, int((~finite.all(axis=1)).sum())
 
 
 def merge_chunks(a: dict, b: dict, top: int) -> dict:
@@ -104,14 +133,17 @@ def monte_carlo(task: MonteCarloTask, chunk_size: int | None = None, executor=No
 
     Returns
     -------
-    dict with ``far`` (the keys of :func:`~fdi_cli.simulate.montecarlo.far_statistics`), ``scenarios`` {name: the
-    keys of :func:`~fdi_cli.simulate.montecarlo.detection_statistics`}, ``top`` (the ``task.top`` largest fault-free
+    dict with ``far`` (the keys of :func:`~fdi_cli.simulate.montecarlo.far_statistics` and ``diverged_runs``: runs
+    with a non-finite J, counted as alarms), ``scenarios`` {name: the keys of
+    :func:`~fdi_cli.simulate.montecarlo.detection_statistics` and ``diverged_runs``}, ``top`` (the ``task.top`` largest fault-free
     run maxima of J, decreasing), ``chunks`` (how many).
     """
     from fdi_cli.executor import current
 
     executor = executor or current()
-    spans = chunk_spans(int(task.setup.runs), chunk_size)
+    runs = int(task.setup.runs)
+    spans = (chunk_spans(runs, chunk_size) if task.uncertain is None else
+             group_spans(runs, task.uncertain["plants"], chunk_size))
     parts = executor.map(run_chunk, [task] * len(spans), [lo for lo, _ in spans], [hi for _, hi in spans])
     total = parts[0]
     for p in parts[1:]:
@@ -120,5 +152,7 @@ def monte_carlo(task: MonteCarloTask, chunk_size: int | None = None, executor=No
     scen = {}
     for sc in task.scenarios:
         k0 = onset_index(t, sc["start"])
-        scen[sc["name"]] = detection_from_counts(total["scenarios"][sc["name"]], t, k0, sc["start"])
-    return {"far": far_from_counts(total["far"]), "scenarios": scen, "top": total["top"], "chunks": len(spans)}
+        counts = total["scenarios"][sc["name"]]
+        scen[sc["name"]] = {**detection_from_counts(counts, t, k0, sc["start"]), "diverged_runs": counts["diverged_runs"]}
+    far = {**far_from_counts(total["far"]), "diverged_runs": total["far"]["diverged_runs"]}
+    return {"far": far, "scenarios": scen, "top": total["top"], "chunks": len(spans)}

@@ -37,7 +37,8 @@ def _group_sizes(runs: int, count: int) -> list[int]:
     return [base + (1 if g < extra else 0) for g in range(count)]
 
 
-def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, scenarios=()) -> Runs:
+def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, scenarios=(),
+                       groups: tuple[int, int] | None = None) -> Runs:
     """Fault-free (and, with ``scenarios``, faulty) runs of the installation on ``count`` plants sampled from ``unc``.
 
     Parameters
@@ -53,6 +54,8 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
         ``default_rng([seed, stream, 1, g])``.
     scenarios : validated spec fault scenarios (``simulation.scenarios``); each is simulated on every sampled plant
         with the same exogenous signals as the fault-free runs of its group.
+    groups : (g0, g1): simulate only the run groups g0 … g1 − 1 (all ``count`` plants are sampled, so a group's
+        plant and signals are those of the whole call: a chunk of :mod:`fdi_cli.simulate.chunked`).
 
     Returns
     -------
@@ -76,11 +79,14 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
     if not 1 <= count <= runs:
         raise NumericsError(f"sampled_plant_runs: count = {count} plants needs 1 ≤ count ≤ runs = {runs}")
     plants = list(unc.sample(setup.plant, count, np.random.default_rng([setup.seed, stream, 0])))[:count]
+    g0, g1 = groups or (0, count)
     t = setup.t
-    sizes = _group_sizes(runs, count)
+    sizes = _group_sizes(runs, count)[g0:g1]
+    plants = plants[g0:g1]
+    count = g1 - g0
     asms = [assemble(pv, setup.controller, setup.generator) for pv in plants]
     asm = asms[0]  # every plant shares the structure (input/output slices) of the installation
-    exos = [_exogenous(setup, a, size, np.random.default_rng([setup.seed, stream, 1, g]))
+    exos = [_exogenous(setup, a, size, np.random.default_rng([setup.seed, stream, 1, g0 + g]))
             for g, (a, size) in enumerate(zip(asms, sizes))]
     x0 = _x0(setup, asm)
     systems = [a.system for a in asms]
@@ -110,7 +116,7 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
             faulty[sc["name"]] = _ungroup(_batch_run([(int(k), cache[float(values[k])]) for k in change], exos, x0,
                                                      asm)[0], sizes)
     return Runs(t, _ungroup(r, sizes), out_c[:, yo] + first[:, yo], out_c[:, uo] + first[:, uo],
-                {"group": np.repeat(np.arange(count), sizes), "plants": plants, "r_known_input": known,
+                {"group": np.repeat(np.arange(g0, g1), sizes), "plants": plants, "r_known_input": known,
                  "uncertainty": kind, "scenario_r": faulty})
 
 

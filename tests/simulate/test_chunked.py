@@ -62,8 +62,9 @@ def case(request):
 def _same(got: dict, ref: dict, task) -> None:
     from fdi_cli.evaluation.norm.nominal import quantile_threshold
 
-    assert got["far"] == ref["far"]  # exact equality of every number (==, no tolerance)
-    assert got["scenarios"] == ref["scenarios"]
+    # exact equality of every number (==, no tolerance); the chunks also count diverged runs (none here)
+    assert got["far"] == {**ref["far"], "diverged_runs": 0}
+    assert got["scenarios"] == {k: {**v, "diverged_runs": 0} for k, v in ref["scenarios"].items()}
     assert threshold_order_statistic(got["top"], RUNS, 0.05) == quantile_threshold(ref["run_max"], 0.05)["value"]
 
 
@@ -88,6 +89,33 @@ def test_statistics_are_bit_identical_on_a_local_dask_cluster(case):
             _same(monte_carlo(task, RUN_BLOCK, ex), ref, task)
         finally:
             ex.close()
+
+
+@pytest.mark.parametrize("chunk", [1, 40, None])
+def test_chunks_of_sampled_plants_give_the_statistics_of_one_call(chunk):
+    """Runs on plants sampled from the three-tank uncertainty, chunked by run groups (one plant each), against one
+    sampled_plant_runs call over all plants evaluated as the pipeline's assessment under uncertainty does."""
+    from fdi_cli.model.uncertainty import get_uncertainty
+    from fdi_cli.simulate.uncertain import sampled_plant_runs
+
+    task = _task("three_tank")
+    plants = 5
+    unc = get_uncertainty(task.setup.plant)
+    task.uncertain = {"uncertainty": unc, "plants": plants, "stream": 9}
+    with np.errstate(all="ignore"):
+        runs = sampled_plant_runs(task.setup, unc, plants, 9, task.scenarios)
+        J = evaluate(runs.r, task.function, task.nw, task.ev_options)
+    J = np.where(np.isfinite(J), J, np.inf)
+    got = monte_carlo(task, chunk)
+    assert got["chunks"] == {1: plants, 40: 3, None: 1}[chunk]  # 40 runs ≈ 1.5 groups of 26.6 → 2 groups a chunk
+    ref_far = far_statistics(alarms(J, task.threshold))
+    assert {k: got["far"][k] for k in ref_far} == ref_far
+    for sc in task.scenarios:
+        with np.errstate(all="ignore"):
+            Jf = evaluate(runs.extra["scenario_r"][sc["name"]], task.function, task.nw, task.ev_options)
+        ref = detection_statistics(alarms(np.where(np.isfinite(Jf), Jf, np.inf), task.threshold), task.setup.t,
+                                   sc["start"])
+        assert {k: got["scenarios"][sc["name"]][k] for k in ref} == ref
 
 
 def test_run_block_streams_are_seed_sequence_children():
