@@ -284,7 +284,8 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     if nonlinear:
         assessment["linearisation"] = {k: cmp[k] for k in ("worst_relative", "equilibrium_residual_norm")}
     else:
-        under = _under_uncertainty(plant, setup, n_runs, J_of, series, sim.get("scenarios") or [], sensitive)
+        under = _under_uncertainty(plant, setup, n_runs, J_of, series, sim.get("scenarios") or [], sensitive,
+                                   mc["task"] if chunked else None)
         if under is not None:
             assessment["far_uncertain"], assessment["uncertainty"] = under
     signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
@@ -342,7 +343,7 @@ def _chunked_statistics(spec, setup, ev_opts, nw: int, series) -> dict:
     mc = monte_carlo(task)
     for stats in (mc["far"], *mc["scenarios"].values()):
         stats.pop("diverged_runs")  # the nominal assessment reports divergence from its first run (divergence())
-    return mc
+    return {**mc, "task": task}
 
 
 def _samples_plants(spec) -> bool:
@@ -353,14 +354,16 @@ def _samples_plants(spec) -> bool:
     return unc is not None and unc.kind != "stochastic" and (spec.simulation or {}).get("plant") != "nonlinear"
 
 
-def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensitive: dict) -> tuple[dict, dict] | None:
+def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensitive: dict,
+                       chunk_task=None) -> tuple[dict, dict] | None:
     """FAR of fault-free runs, and FDR / detection delays of every fault scenario on the same runs, spread over
     plants sampled from the declared norm-bounded, polytopic or parametric uncertainty (vertices first), with the
     nominal design, evaluation and threshold (Ding 2008, Ch. 8: the installation runs on an uncertain plant).
 
     Returns (``far_uncertain``: the fault-free statistics, ``uncertainty``: {far, fdr, delay, scenarios, ...}
     keyed like the nominal assessment, with a ``verdict`` per scenario against the FAR of these runs) or None
-    without such an uncertainty. Diverging runs (an unstable sampled plant) get J = ∞: they raise alarms,
+    without such an uncertainty. With ``chunk_task`` (a :class:`~fdi_cli.simulate.chunked.MonteCarloTask`) the runs
+    are simulated in chunks of run groups on the current executor. Diverging runs (an unstable sampled plant) get J = ∞: they raise alarms,
     counted in ``diverged_runs``."""
     from fdi_cli.model.uncertainty import get_uncertainty
     from fdi_cli.simulate.montecarlo import alarms, detection_statistics, detection_verdict, far_statistics
@@ -377,16 +380,29 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensi
         finite = np.isfinite(J).all(axis=1)
         return np.where(np.isfinite(J), J, np.inf), int((~finite).sum())
 
-    with np.errstate(all="ignore"):
-        runs = sampled_plant_runs(setup, unc, count, stream=9, scenarios=scenarios)
-    J, diverged = evaluated(runs.r)
-    far_u = {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind, "diverged_runs": diverged}
+    if chunk_task is not None:  # chunks of run groups on the cluster (fdi_cli.simulate.chunked): the same numbers
+        from dataclasses import replace
+
+        from fdi_cli.simulate.chunked import monte_carlo
+
+        mc = monte_carlo(replace(chunk_task, uncertain={"uncertainty": unc, "plants": count, "stream": 9}))
+        far_u, stats = {**mc["far"], "plants": count, "uncertainty": unc.kind}, mc["scenarios"]
+    else:
+        with np.errstate(all="ignore"):
+            runs = sampled_plant_runs(setup, unc, count, stream=9, scenarios=scenarios)
+        J, diverged = evaluated(runs.r)
+        far_u = {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind,
+                 "diverged_runs": diverged}
+        stats = {}
+        for sc in scenarios:
+            Jf, div_f = evaluated(runs.extra["scenario_r"][sc["name"]])
+            stats[sc["name"]] = {**detection_statistics(alarms(Jf, series), runs.t, sc["start"]),
+                                 "diverged_runs": div_f}
     out = {"plants": count, "uncertainty": unc.kind, "runs": far_u["runs"], "far": far_u["far"], "fdr": {},
            "delay": {}, "scenarios": {}, "verdict": {}}
     for sc in scenarios:
-        Jf, div_f = evaluated(runs.extra["scenario_r"][sc["name"]])
-        st = detection_statistics(alarms(Jf, series), runs.t, sc["start"])
-        out["scenarios"][sc["name"]] = {"fault": sc["fault"], **st, "diverged_runs": div_f}
+        st = stats[sc["name"]]
+        out["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
         out["fdr"][sc["name"]] = st["fdr"]
         out["delay"][sc["name"]] = st["delay_mean"]
         out["verdict"][sc["name"]] = detection_verdict(st, far_u, sensitive.get(sc["fault"], True))
