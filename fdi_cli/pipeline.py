@@ -218,7 +218,12 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         with np.errstate(all="ignore"):
             return sampled_plant_runs(sub, get_uncertainty(plant), min(int(count), THRESHOLD_SAMPLED_PLANTS), stream)
 
-    chunked = _distributed(outcome)  # statistics from chunks on the cluster, the plots from the first runs
+    from fdi_cli.executor import current
+    from fdi_cli.simulate.chunked import PLOT_RUNS
+
+    # on a Dask cluster (--scheduler) the statistics come from chunks there (a bank's isolation assessment needs
+    # every run here), the plots from the first runs
+    chunked = current().distributed and not outcome.result.generator.groups
     span = (0, min(n_runs, PLOT_RUNS)) if chunked else None
     base, asm, exo = fault_free_runs(setup, stream=1, span=span)
     method = get_threshold(th_spec["method"])
@@ -272,7 +277,9 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     a0 = alarms(J0, series)
     far0 = far_statistics(a0)
     if chunked:
-        mc = _chunked_statistics(spec, setup, ev_opts, nw, series)
+        from fdi_cli.simulate.chunked import assessment_statistics
+
+        mc = assessment_statistics(spec, setup, ev_opts, nw, series)
         far0 = mc["far"]
     assessment = {"runs": n_runs, "seed": seed, **far0, "fdr": {}, "delay": {}, "scenarios": {}, "verdict": {},
                   "verdict_level": VERDICT_LEVEL, "verdict_rule": verdict_rule(VERDICT_LEVEL),
@@ -313,37 +320,6 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
                                               runs_by_scenario=sc_runs)
         signals["isolation_thresholds"] = ths
     return threshold, assessment, signals
-
-
-#: runs simulated in this process for the plots when the statistics come from chunks on a cluster
-PLOT_RUNS = 256
-
-
-def _distributed(outcome) -> bool:
-    """Whether the assessment's FAR, FDR and delays come from chunks on a Dask cluster (the command's
-    ``--scheduler``): not for a bank of residual groups, whose isolation assessment needs every run here."""
-    from fdi_cli.executor import current
-
-    return current().distributed and not outcome.result.generator.groups
-
-
-def _chunked_statistics(spec, setup, ev_opts, nw: int, series) -> dict:
-    """FAR and the scenarios' detection statistics of all ``setup.runs`` runs by :func:`fdi_cli.simulate.chunked.monte_carlo`
-    on the current executor (the same numbers as in this process)."""
-    from fdi_cli.simulate.chunked import MonteCarloTask, monte_carlo
-
-    sim = spec.simulation
-    nonlinear = None
-    if sim.get("plant") == "nonlinear":
-        no = sim.get("nonlinear") or {}
-        nonlinear = {"model": spec.nonlinear, "generator_mode": no.get("generator") or "auto",
-                     "controller_mode": no.get("controller") or "continuous", "substeps": no.get("substeps")}
-    task = MonteCarloTask(setup, spec.evaluation["function"], nw, ev_opts, series, list(sim.get("scenarios") or []),
-                          nonlinear=nonlinear)
-    mc = monte_carlo(task)
-    for stats in (mc["far"], *mc["scenarios"].values()):
-        stats.pop("diverged_runs")  # the nominal assessment reports divergence from its first run (divergence())
-    return {**mc, "task": task}
 
 
 def _samples_plants(spec) -> bool:

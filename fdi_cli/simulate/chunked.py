@@ -32,6 +32,8 @@ from fdi_cli.simulate.reduction import (
 
 #: runs per chunk when the caller names none (whole run blocks)
 DEFAULT_CHUNK = 4096
+#: runs the pipeline simulates in its own process for the plots when the statistics come from chunks on a cluster
+PLOT_RUNS = 256
 
 
 @dataclass
@@ -156,3 +158,32 @@ def monte_carlo(task: MonteCarloTask, chunk_size: int | None = None, executor=No
         scen[sc["name"]] = {**detection_from_counts(counts, t, k0, sc["start"]), "diverged_runs": counts["diverged_runs"]}
     far = {**far_from_counts(total["far"]), "diverged_runs": total["far"]["diverged_runs"]}
     return {"far": far, "scenarios": scen, "top": total["top"], "chunks": len(spans)}
+
+
+def assessment_statistics(spec, setup: SimulationSetup, ev_options: dict, nw: int, threshold) -> dict:
+    """The pipeline's assessment statistics of all ``setup.runs`` runs (linear model or ``simulation.plant:
+    nonlinear``) by :func:`monte_carlo` on the current executor: the numbers of the in-process assessment.
+
+    Parameters
+    ----------
+    spec : the built spec (its ``evaluation``, ``simulation`` and ``nonlinear`` sections are read).
+    setup, ev_options, nw, threshold : the assessment's simulation setup, prepared evaluation options, window
+        samples and threshold J_th.
+
+    Returns
+    -------
+    :func:`monte_carlo`'s dict without ``diverged_runs`` (the nominal assessment reports divergence from its first
+    run), and ``task``: the :class:`MonteCarloTask` (for the runs on sampled plants).
+    """
+    sim = spec.simulation
+    nonlinear = None
+    if sim.get("plant") == "nonlinear":
+        no = sim.get("nonlinear") or {}
+        nonlinear = {"model": spec.nonlinear, "generator_mode": no.get("generator") or "auto",
+                     "controller_mode": no.get("controller") or "continuous", "substeps": no.get("substeps")}
+    task = MonteCarloTask(setup, spec.evaluation["function"], nw, ev_options, threshold,
+                          list(sim.get("scenarios") or []), nonlinear=nonlinear)
+    mc = monte_carlo(task)
+    for stats in (mc["far"], *mc["scenarios"].values()):
+        stats.pop("diverged_runs")
+    return {**mc, "task": task}
