@@ -55,7 +55,7 @@ def _noop(i):
     return i
 
 
-def main(runs_large: int = 1_000_000, runs: int = 4096) -> int:
+def main(runs_large: int = 1_000_000, runs: int = 2048) -> int:
     from fdi_cli.executor import DaskExecutor, LocalExecutor
     from fdi_cli.simulate.chunked import monte_carlo
 
@@ -73,7 +73,7 @@ def main(runs_large: int = 1_000_000, runs: int = 4096) -> int:
         print(f"{'chunk':>6} {'tasks':>5} {'local run-samples/s':>20} {'1 worker':>10} {'ratio':>6} "
               f"{'2 workers':>10} {'ratio':>6}")
         ref = None
-        for chunk in (64, 256, 1024, 4096):
+        for chunk in (128, 512, runs):
             res_l, t_l = _timed(lambda: monte_carlo(task, chunk, local))
             rates = []
             for ex in clusters.values():
