@@ -338,9 +338,9 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensi
 
     Returns (``far_uncertain``: the fault-free statistics, ``uncertainty``: {far, fdr, delay, scenarios, ...}
     keyed like the nominal assessment, with a ``verdict`` per scenario against the FAR of these runs) or None
-    without such an uncertainty. With ``chunk_task`` (a :class:`~fdi_cli.simulate.chunked.MonteCarloTask`) the runs
-    are simulated in chunks of run groups on the current executor. Diverging runs (an unstable sampled plant) get J = ∞: they raise alarms,
-    counted in ``diverged_runs``."""
+    without such an uncertainty. With ``chunk_task`` (a :class:`~fdi_cli.simulate.chunked.MonteCarloTask`) the
+    runs are simulated in chunks of run groups on the current executor. Diverging runs (an unstable sampled plant)
+    get J = ∞: they raise alarms, counted in ``diverged_runs``."""
     from fdi_cli.model.uncertainty import get_uncertainty
     from fdi_cli.simulate.montecarlo import alarms, detection_statistics, detection_verdict, far_statistics
     from fdi_cli.simulate.uncertain import sampled_plant_runs
