@@ -19,7 +19,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fdi_cli.evaluation.functions import evaluate
-from fdi_cli.simulate.montecarlo import RUN_BLOCK, SimulationSetup, alarms, fault_free_runs, scenario_runs
+from fdi_cli.simulate.montecarlo import (
+    RUN_BLOCK,
+    Runs,
+    SimulationSetup,
+    alarms,
+    fault_free_runs,
+    scenario_runs,
+)
 from fdi_cli.simulate.reduction import (
     detection_counts,
     detection_from_counts,
@@ -75,7 +82,7 @@ def _simulate(task: MonteCarloTask, lo: int, hi: int):
         u = task.uncertain
         with np.errstate(all="ignore"):
             runs = sampled_plant_runs(setup, u["uncertainty"], u["plants"], u["stream"], task.scenarios, (lo, hi))
-        return runs, {name: runs.__class__(runs.t, r, runs.y0, runs.u0)
+        return runs, {name: Runs(runs.t, r, runs.y0, runs.u0)
                       for name, r in runs.extra.pop("scenario_r").items()}
     if task.nonlinear is None:
         base, asm, exo = fault_free_runs(setup, task.stream, (lo, hi))
