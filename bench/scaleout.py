@@ -86,11 +86,11 @@ def _throughput(runs: int, local, clusters) -> None:
 
 def _large(runs: int, local, cluster) -> None:
     """A fault-free Monte Carlo of ``runs`` runs in chunks: time, FAR and peak RSS, local and on ``cluster``."""
-    from fdi_cli.simulate.chunked import monte_carlo
+    from fdi_cli.simulate.chunked import default_chunk, monte_carlo
 
     big = _task(runs, scenarios=False)
     N = big.setup.t.size
-    chunk = 16384
+    chunk = default_chunk(big.setup)
     res_l, t_l = _timed(lambda: monte_carlo(big, chunk, local))
     rss_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"{runs} fault-free runs, local, chunks of {chunk}: {t_l:.1f} s ({runs * N / t_l:.3g} run-samples/s), "

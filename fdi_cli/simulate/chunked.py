@@ -37,8 +37,9 @@ from fdi_cli.simulate.reduction import (
     onset_index,
 )
 
-#: runs per chunk when the caller names none (whole run blocks)
-DEFAULT_CHUNK = 4096
+#: the signals of one chunk (random inputs, residuals, evaluation) take about this many bytes when the caller names
+#: no chunk size (:func:`default_chunk`): the memory of a worker is then bounded by it, whatever the number of runs
+CHUNK_BYTES = 2.5e8
 #: runs the pipeline simulates in its own process for the plots when the statistics come from chunks on a cluster
 PLOT_RUNS = 256
 
@@ -61,15 +62,23 @@ class MonteCarloTask:
     uncertain: dict | None = None
 
 
-def chunk_spans(runs: int, chunk_size: int | None) -> list[tuple[int, int]]:
+def default_chunk(setup: SimulationSetup) -> int:
+    """Runs per chunk whose signals take about :data:`CHUNK_BYTES`: per run and sample, the random inputs
+    (disturbances, process and measurement noise, at most kd + n + m columns), the residuals and their evaluation."""
+    p = setup.plant
+    width = p.kd + p.n + p.m + 2 * setup.generator.n_outputs + 1
+    return max(RUN_BLOCK, int(CHUNK_BYTES / (8 * setup.t.size * width)) // RUN_BLOCK * RUN_BLOCK)
+
+
+def chunk_spans(runs: int, chunk_size: int) -> list[tuple[int, int]]:
     """(lo, hi) of each chunk: ``chunk_size`` rounded up to whole run blocks, the last chunk ends at ``runs``."""
-    size = max(RUN_BLOCK, -(-int(chunk_size or DEFAULT_CHUNK) // RUN_BLOCK) * RUN_BLOCK)
+    size = max(RUN_BLOCK, -(-int(chunk_size) // RUN_BLOCK) * RUN_BLOCK)
     return [(lo, min(runs, lo + size)) for lo in range(0, runs, size)]
 
 
-def group_spans(runs: int, plants: int, chunk_size: int | None) -> list[tuple[int, int]]:
+def group_spans(runs: int, plants: int, chunk_size: int) -> list[tuple[int, int]]:
     """(g0, g1) of each chunk of run groups (one sampled plant each): about ``chunk_size`` runs per chunk."""
-    per = max(1, round(int(chunk_size or DEFAULT_CHUNK) * plants / runs))
+    per = max(1, round(int(chunk_size) * plants / runs))
     return [(g, min(plants, g + per)) for g in range(0, plants, per)]
 
 
@@ -136,7 +145,7 @@ def monte_carlo(task: MonteCarloTask, chunk_size: int | None = None, executor=No
     Parameters
     ----------
     task : what to simulate and how to evaluate it.
-    chunk_size : runs per chunk (rounded up to whole run blocks; default :data:`DEFAULT_CHUNK`). The statistics
+    chunk_size : runs per chunk (rounded up to whole run blocks; default :func:`default_chunk`). The statistics
         do not depend on it, nor on the executor.
     executor : :mod:`fdi_cli.executor` executor (default: :func:`fdi_cli.executor.current`).
 
@@ -151,6 +160,7 @@ def monte_carlo(task: MonteCarloTask, chunk_size: int | None = None, executor=No
 
     executor = executor or current()
     runs = int(task.setup.runs)
+    chunk_size = chunk_size or default_chunk(task.setup)
     spans = (chunk_spans(runs, chunk_size) if task.uncertain is None else
              group_spans(runs, task.uncertain["plants"], chunk_size))
     parts = executor.map(run_chunk, [task] * len(spans), [lo for lo, _ in spans], [hi for _, hi in spans])

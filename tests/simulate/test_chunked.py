@@ -8,7 +8,7 @@ import pytest
 
 from fdi_cli.evaluation.functions import evaluate, prepare_options
 from fdi_cli.pipeline import design_one
-from fdi_cli.simulate.chunked import MonteCarloTask, chunk_spans, monte_carlo
+from fdi_cli.simulate.chunked import MonteCarloTask, chunk_spans, default_chunk, monte_carlo
 from fdi_cli.simulate.montecarlo import (
     RUN_BLOCK,
     SimulationSetup,
@@ -72,7 +72,7 @@ def _same(got: dict, ref: dict, task) -> None:
 def test_chunk_size_does_not_change_the_statistics(case, chunk):
     task, ref = case
     got = monte_carlo(task, chunk)
-    assert got["chunks"] == len(chunk_spans(RUNS, chunk))
+    assert got["chunks"] == len(chunk_spans(RUNS, chunk or default_chunk(task.setup)))
     _same(got, ref, task)
     assert 0 < got["far"]["far"] < 1  # the comparison covers false alarms and detections, not only zeros
 
