@@ -75,6 +75,10 @@ def _bounded_runs(ctx, param, value):
 
 
 
+_SCHEDULER_HELP = ("where the Monte Carlo chunks run: local (default), local:N (a Dask LocalCluster of N workers) or "
+                   "a Dask scheduler address tcp://host:8786; default $FDI_SCHEDULER")
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None):
     """Python warnings (numpy's RuntimeWarning, …) as one line without fdi's source paths."""
     click.echo(f"fdi: warning: {category.__name__}: {message}", err=True)
@@ -149,10 +153,12 @@ def main():
 @click.option("--json", "as_json", is_flag=True, help="write only result JSON to stdout")
 @click.option("--all-methods", "all_methods", is_flag=True,
               help="a spec without a method: assess expensive candidate methods (LMI-based, Ch. 8) too")
-def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods):
+@click.option("--scheduler", metavar="ADDRESS", help=_SCHEDULER_HELP)
+def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods, scheduler):
     """Check, design, threshold, simulate and write the report for SPEC."""
 
     def go():
+        from fdi_cli.executor import from_scheduler, use
         from fdi_cli.pipeline import run_design
         from fdi_cli.report.folder import check_out_folder
         from fdi_cli.report.writer import write_report
@@ -162,8 +168,9 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods):
         folder = check_out_folder(Path(out_dir) if out_dir else Path("reports") / s.name)
         opts = _parse_overrides(overrides)
         progress = _progress(as_json)
-        out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress,
-                         include_expensive=all_methods)
+        with use(from_scheduler(scheduler)):
+            out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress,
+                             include_expensive=all_methods)
         if progress:
             progress(f"report → {folder}")
         result = write_report(out, folder)
@@ -526,21 +533,23 @@ def schema(as_json):
 @click.option("--timeout", type=click.FloatRange(min=0, min_open=True), metavar="SECONDS",
               help="per-spec time limit: a spec still running then is stopped and reported as failed")
 @click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
-def batch(paths, jobs, junit, out_dir, runs, timeout, as_json):
+@click.option("--scheduler", metavar="ADDRESS", help=_SCHEDULER_HELP + "; on Dask each spec is a task (--jobs unused)")
+def batch(paths, jobs, junit, out_dir, runs, timeout, as_json, scheduler):
     """Run `design` on many specs; summary table; exit code from the specs' requirements."""
 
     def go():
         from fdi_cli import progress
         from fdi_cli.batch import collect_specs, run_batch, summary_table, write_junit
+        from fdi_cli.executor import from_scheduler, use
 
         files = collect_specs(paths)
         say = _progress(as_json)
-        with progress.bar("batch: specs done", total=len(files)) as done:
+        with use(from_scheduler(scheduler)) as ex, progress.bar("batch: specs done", total=len(files)) as done:
             def row_done(r):
                 say(f"{r['spec']}: exit {r['exit_code']}")
                 done.advance(note=r["spec"])
 
-            rows = run_batch(files, jobs=jobs, out_root=Path(out_dir), runs=runs, timeout=timeout,
+            rows = run_batch(files, jobs=jobs, out_root=Path(out_dir), runs=runs, timeout=timeout, executor=ex,
                              progress=row_done if say else None)
         if junit:
             write_junit(rows, Path(junit))
@@ -549,6 +558,40 @@ def batch(paths, jobs, junit, out_dir, runs, timeout, as_json):
         else:
             click.echo(summary_table(rows))
         return max((r["exit_code"] for r in rows), default=EXIT_OK)
+
+    _run(go, as_json)
+
+
+@main.command()
+@click.argument("spec")
+@click.option("--param", "params", multiple=True, required=True, metavar="KEY=V1,V2,...",
+              help="a dotted spec key and its values (repeatable; the grid is their product), e.g. "
+                   "evaluation.threshold.far=0.01,0.05 or simulation.scenarios.NAME.magnitude=0.1,0.5")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="folder for sweep.csv, sweep.json and the plots (replaced only if fdi wrote it)")
+@click.option("--runs", type=click.IntRange(min=1), callback=_bounded_runs, help="Monte Carlo runs per point")
+@click.option("--seed", type=click.IntRange(min=0), help="random seed (overrides the spec)")
+@click.option("--scheduler", metavar="ADDRESS", help=_SCHEDULER_HELP + "; each grid point is a task")
+@click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
+def sweep(spec, params, out_dir, runs, seed, scheduler, as_json):
+    """Design and assess SPEC over a grid of spec values; a table (CSV, JSON) and FDR/delay-vs-FAR plots."""
+
+    def go():
+        from fdi_cli.executor import from_scheduler, use
+        from fdi_cli.sweep import sweep as run_sweep
+        from fdi_cli.sweep import table
+
+        with use(from_scheduler(scheduler)) as ex:
+            rows = run_sweep(spec, params, out_dir, runs=runs, seed=seed, executor=ex)
+        if as_json:
+            click.echo(json.dumps(rows, indent=2))
+        else:
+            head, lines = table(rows)
+            click.echo("\t".join(head))
+            for ln in lines:
+                click.echo("\t".join("" if x is None else str(x) for x in ln))
+            click.echo(f"sweep: {Path(out_dir) / 'sweep.csv'}")
+        return max((r.get("exit_code", EXIT_OK) for r in rows), default=EXIT_OK)
 
     _run(go, as_json)
 

@@ -234,7 +234,14 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         with np.errstate(all="ignore"):
             return sampled_plant_runs(sub, get_uncertainty(plant), min(int(count), THRESHOLD_SAMPLED_PLANTS), stream)
 
-    base, asm, exo = fault_free_runs(setup, stream=1)
+    from fdi_cli.executor import current
+    from fdi_cli.simulate.chunked import PLOT_RUNS
+
+    # on a Dask cluster (--scheduler) the statistics come from chunks there (a bank's isolation assessment needs
+    # every run here), the plots from the first runs
+    chunked = current().distributed and not outcome.result.generator.groups
+    span = (0, min(n_runs, PLOT_RUNS)) if chunked else None
+    base, asm, exo = fault_free_runs(setup, stream=1, span=span)
     method = get_threshold(th_spec["method"])
     opts = validate_options(method.options, th_spec.get("options") or {}, "evaluation.threshold", spec.context)
     if th_spec.get("runs"):
@@ -283,11 +290,16 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         no = sim.get("nonlinear") or {}
         base, asm, exo = nonlinear_fault_free_runs(
             setup, 1, spec.nonlinear, generator_mode=no.get("generator") or "auto",
-            controller_mode=no.get("controller") or "continuous", substeps=no.get("substeps"))
+            controller_mode=no.get("controller") or "continuous", substeps=no.get("substeps"), span=span)
         cmp = compare_linearisation(asm.model)
     J0 = J_of(base.r)
     a0 = alarms(J0, series)
     far0 = far_statistics(a0)
+    if chunked:
+        from fdi_cli.simulate.chunked import assessment_statistics
+
+        mc = assessment_statistics(spec, setup, ev_opts, nw, series)
+        far0 = mc["far"]
     assessment = {"runs": n_runs, "seed": seed, **far0, "fdr": {}, "delay": {}, "scenarios": {}, "verdict": {},
                   "verdict_level": VERDICT_LEVEL, "verdict_rule": verdict_rule(VERDICT_LEVEL),
                   "plant": "nonlinear" if nonlinear else "linear"}
@@ -298,7 +310,8 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     if nonlinear:
         assessment["linearisation"] = {k: cmp[k] for k in ("worst_relative", "equilibrium_residual_norm")}
     else:
-        under = _under_uncertainty(plant, setup, n_runs, J_of, series, sim.get("scenarios") or [], sensitive)
+        under = _under_uncertainty(plant, setup, n_runs, J_of, series, sim.get("scenarios") or [], sensitive,
+                                   mc["task"] if chunked else None)
         if under is not None:
             assessment["far_uncertain"], assessment["uncertainty"] = under
     signals = {"t": base.t, "J_fault_free": J0[0], "y0": base.y0, "u0": base.u0, "scenarios": {},
@@ -310,7 +323,7 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
         if bank:
             sc_runs[sc["name"]] = runs_sc
         J = J_of(runs_sc.r)
-        st = detection_statistics(alarms(J, series), base.t, sc["start"])
+        st = mc["scenarios"][sc["name"]] if chunked else detection_statistics(alarms(J, series), base.t, sc["start"])
         assessment["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
         assessment["fdr"][sc["name"]] = st["fdr"]
         assessment["delay"][sc["name"]] = st["delay_mean"]
@@ -336,15 +349,17 @@ def _samples_plants(spec) -> bool:
     return unc is not None and unc.kind != "stochastic" and (spec.simulation or {}).get("plant") != "nonlinear"
 
 
-def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensitive: dict) -> tuple[dict, dict] | None:
+def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensitive: dict,
+                       chunk_task=None) -> tuple[dict, dict] | None:
     """FAR of fault-free runs, and FDR / detection delays of every fault scenario on the same runs, spread over
     plants sampled from the declared norm-bounded, polytopic or parametric uncertainty (vertices first), with the
     nominal design, evaluation and threshold (Ding 2008, Ch. 8: the installation runs on an uncertain plant).
 
     Returns (``far_uncertain``: the fault-free statistics, ``uncertainty``: {far, fdr, delay, scenarios, ...}
     keyed like the nominal assessment, with a ``verdict`` per scenario against the FAR of these runs) or None
-    without such an uncertainty. Diverging runs (an unstable sampled plant) get J = ∞: they raise alarms,
-    counted in ``diverged_runs``."""
+    without such an uncertainty. With ``chunk_task`` (a :class:`~fdi_cli.simulate.chunked.MonteCarloTask`) the
+    runs are simulated in chunks of run groups on the current executor. Diverging runs (an unstable sampled plant)
+    get J = ∞: they raise alarms, counted in ``diverged_runs``."""
     from fdi_cli.model.uncertainty import get_uncertainty
     from fdi_cli.simulate.montecarlo import alarms, detection_statistics, detection_verdict, far_statistics
     from fdi_cli.simulate.uncertain import model_set_far, per_plant_rates, rate_spread, sampled_plant_runs
@@ -360,27 +375,42 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensi
         finite = np.isfinite(J).all(axis=1)
         return np.where(np.isfinite(J), J, np.inf), int((~finite).sum())
 
-    with np.errstate(all="ignore"):
-        runs = sampled_plant_runs(setup, unc, count, stream=9, scenarios=scenarios)
-    count = len(runs.extra["plants"])
-    J, diverged = evaluated(runs.r)
-    far_u = {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind, "diverged_runs": diverged,
-             "unstable_plants": len(runs.extra["unstable"]["plants"]), "growth": runs.extra["unstable"]["growth"]}
-    group = runs.extra["group"]
-    spread = rate_spread(per_plant_rates(alarms(J, series), group, count), worst="max")
-    far_u["far_per_plant"] = spread
+    if chunk_task is not None:  # chunks of run groups on the cluster (fdi_cli.simulate.chunked): the same numbers
+        from dataclasses import replace
+
+        from fdi_cli.simulate.chunked import monte_carlo
+
+        mc = monte_carlo(replace(chunk_task, uncertain={"uncertainty": unc, "plants": count, "stream": 9}))
+        far_u, stats = {**mc["far"], "plants": count, "uncertainty": unc.kind}, mc["scenarios"]
+        spread, fdr_spread = None, {}  # per-plant rates: in process only
+    else:
+        with np.errstate(all="ignore"):
+            runs = sampled_plant_runs(setup, unc, count, stream=9, scenarios=scenarios)
+        count = len(runs.extra["plants"])
+        J, diverged = evaluated(runs.r)
+        far_u = {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind,
+                 "diverged_runs": diverged, "unstable_plants": len(runs.extra["unstable"]["plants"]),
+                 "growth": runs.extra["unstable"]["growth"]}
+        group = runs.extra["group"]
+        far_u["far_per_plant"] = spread = rate_spread(per_plant_rates(alarms(J, series), group, count), worst="max")
+        stats, fdr_spread = {}, {}
+        for sc in scenarios:
+            Jf, div_f = evaluated(runs.extra["scenario_r"][sc["name"]])
+            af = alarms(Jf, series)
+            stats[sc["name"]] = {**detection_statistics(af, runs.t, sc["start"]), "diverged_runs": div_f}
+            fdr_spread[sc["name"]] = rate_spread(per_plant_rates(af, group, count, runs.t, sc["start"]))
     out = {"plants": count, "uncertainty": unc.kind, "runs": far_u["runs"], "far": far_u["far"], "fdr": {},
-           "delay": {}, "scenarios": {}, "verdict": {}, "far_max_plant": spread["max"], "fdr_min": {}, "fdr_median": {}}
-    out.update(model_set_far(unc, spread["per_plant"], count))
+           "delay": {}, "scenarios": {}, "verdict": {}, "far_max_plant": spread["max"] if spread else None,
+           "fdr_min": {}, "fdr_median": {}}
+    if spread is not None:
+        out.update(model_set_far(unc, spread["per_plant"], count))
     for sc in scenarios:
-        Jf, div_f = evaluated(runs.extra["scenario_r"][sc["name"]])
-        af = alarms(Jf, series)
-        st = detection_statistics(af, runs.t, sc["start"])
-        fs = rate_spread(per_plant_rates(af, group, count, runs.t, sc["start"]))
-        out["scenarios"][sc["name"]] = {"fault": sc["fault"], **st, "diverged_runs": div_f, "fdr_min": fs["min"],
-                                        "fdr_median": fs["median"], "fdr_worst_plant": fs["worst_plant"],
-                                        "fdr_per_plant": fs["per_plant"]}
-        out["fdr_min"][sc["name"]], out["fdr_median"][sc["name"]] = fs["min"], fs["median"]
+        st, fs = stats[sc["name"]], fdr_spread.get(sc["name"])
+        out["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
+        if fs is not None:
+            out["scenarios"][sc["name"]].update(fdr_min=fs["min"], fdr_median=fs["median"],
+                                                fdr_worst_plant=fs["worst_plant"], fdr_per_plant=fs["per_plant"])
+            out["fdr_min"][sc["name"]], out["fdr_median"][sc["name"]] = fs["min"], fs["median"]
         out["fdr"][sc["name"]] = st["fdr"]
         out["delay"][sc["name"]] = st["delay_mean"]
         out["verdict"][sc["name"]] = detection_verdict(st, far_u, sensitive.get(sc["fault"], True))

@@ -25,7 +25,7 @@ PACKAGE = ROOT / "fdi_cli"
 # the longest entry that matches a module decides its layer.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("entry", ("fdi_cli.__main__", "fdi_cli.cli")),
-    ("commands", ("fdi_cli.batch", "fdi_cli.monitor", "fdi_cli.codegen", "fdi_cli.api")),
+    ("commands", ("fdi_cli.batch", "fdi_cli.sweep", "fdi_cli.monitor", "fdi_cli.codegen", "fdi_cli.api")),
     ("pipeline", ("fdi_cli.pipeline",)),
     ("report", ("fdi_cli.report",)),
     ("spec loading", ("fdi_cli.spec",)),  # spec/__init__, build, format: names methods and thresholds
@@ -37,8 +37,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("model", ("fdi_cli.model",)),  # plant, uncertainty, internal form, option validation
     ("schema", ("fdi_cli.spec.schema", "fdi_cli.spec.yamlio", "fdi_cli.spec.limits")),
     ("numerics", ("fdi_cli.numerics",)),
-    # progress bars and number formatting: used by every layer, import nothing of fdi
-    ("base", ("fdi_cli.errors", "fdi_cli.atomic", "fdi_cli.progress", "fdi_cli.numfmt", "fdi_cli")),
+    # progress bars, number formatting, the executor: used by every layer, import nothing of fdi
+    ("base", ("fdi_cli.errors", "fdi_cli.atomic", "fdi_cli.progress", "fdi_cli.numfmt", "fdi_cli.executor", "fdi_cli")),
 ]
 
 
