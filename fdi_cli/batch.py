@@ -155,34 +155,50 @@ def _isolated(tasks, jobs: int, timeout: float | None, progress) -> list[dict]:
     return rows
 
 
-def _dask_spec(task, timeout: float | None) -> dict:
+def _dask_spec(task, timeout: float | None, started: str) -> dict:
     """One spec as a Dask task: in the worker, or with a ``timeout`` in a child process of the worker (the
-    time limit and a crash then fail that spec only, as :func:`_isolated`)."""
+    time limit and a crash then fail that spec only, as :func:`_isolated`). It first creates the file ``started``,
+    so that a lost worker's queued tasks can be told from the one it was running."""
+    Path(started).touch()
     return run_one(*task) if timeout is None else _isolated([task], 1, timeout, None)[0]
 
 
 def _on_dask(tasks, executor, timeout: float | None, progress) -> list[dict]:
-    """Each spec a task on the Dask cluster of ``executor``; a spec whose worker is lost (killed, out of memory;
-    Dask does not retry it on a LocalCluster, :class:`~fdi_cli.executor.DaskExecutor`) becomes its failed row
-    (exit 3), the other specs' results are kept."""
+    """Each spec a task on the Dask cluster of ``executor``; a spec whose worker is lost while running it (killed,
+    out of memory; Dask does not retry it on a LocalCluster, :class:`~fdi_cli.executor.DaskExecutor`) becomes its
+    failed row (exit 3); a spec the lost worker had not started yet is submitted again, and the other specs'
+    results are kept."""
+    import tempfile
     from concurrent.futures import CancelledError
 
     from dask.distributed import KilledWorker, as_completed
 
     t0 = time.perf_counter()
-    futures = [executor.submit(_dask_spec, task, timeout, exclusive=True) for task in tasks]
-    index = {f.key: i for i, f in enumerate(futures)}
     rows: list[dict | None] = [None] * len(tasks)
-    for fut in as_completed(futures):
-        i = index[fut.key]
-        try:
-            row = fut.result()
-        except (KilledWorker, CancelledError, OSError) as exc:
-            row = _failed_row(tasks[i][0], f"the Dask worker running this spec was lost ({exc.__class__.__name__}); "
-                                           "the other specs are unaffected", time.perf_counter() - t0)
-        rows[i] = row
-        if progress:
-            progress(row)
+    with tempfile.TemporaryDirectory(prefix="fdi-batch-") as marks:
+        def submit(i):
+            return executor.submit(_dask_spec, tasks[i], timeout, str(Path(marks) / str(i)), exclusive=True)
+
+        futures = {submit(i): i for i in range(len(tasks))}
+        retried = set()  # a spec is submitted again once at most (a remote worker's marker is not seen here)
+        pending = as_completed(list(futures))
+        for fut in pending:
+            i = futures[fut]
+            try:
+                row = fut.result()
+            except (KilledWorker, CancelledError, OSError) as exc:
+                if not (Path(marks) / str(i)).exists() and i not in retried:  # queued on the lost worker
+                    retried.add(i)
+                    again = submit(i)
+                    futures[again] = i
+                    pending.add(again)
+                    continue
+                row = _failed_row(tasks[i][0], f"the Dask worker running this spec was lost "
+                                               f"({exc.__class__.__name__}); the other specs are unaffected",
+                                  time.perf_counter() - t0)
+            rows[i] = row
+            if progress:
+                progress(row)
     return rows
 
 

@@ -33,7 +33,8 @@ def test_bar_counts_and_clears_its_line(stream):
     assert text.endswith("\r\x1b[K")  # a finished bar leaves no line behind
 
 
-def test_nested_bars_share_one_line(stream):
+def test_nested_bars_share_one_line(stream, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")  # the line is cut to the terminal width
     for _ in progress.track(["a.yaml", "b.yaml"], "batch", str):
         for _ in progress.track([1, 2, 3], "Monte Carlo"):
             pass

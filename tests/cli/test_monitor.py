@@ -84,12 +84,15 @@ def test_run_monitor_reproduces_linear_batch_alarms(write_spec, tmp_path):
     threshold, _, signals = assess(spec, outcome)
     series = signals["threshold"]
     sim = spec.simulation
-    setup = SimulationSetup(spec.plant, spec.controller, gen, sim, sim["runs"], sim["seed"], spec.plant.ts)
-    base, asm, exo = fault_free_runs(setup, 1)
-    sc = scenario_runs(setup, sim["scenarios"][0], base, asm, exo)
     nw = window_samples(spec.evaluation["window"], spec.plant.ts)
-    J = evaluate(sc.r[:1], "rms", nw)[0]
-    ref_alarm = J > series
+    for seed in range(sim["seed"], sim["seed"] + 50):  # the first seed whose faulty run is a discriminating case
+        setup = SimulationSetup(spec.plant, spec.controller, gen, sim, sim["runs"], seed, spec.plant.ts)
+        base, asm, exo = fault_free_runs(setup, 1)
+        sc = scenario_runs(setup, sim["scenarios"][0], base, asm, exo)
+        J = evaluate(sc.r[:1], "rms", nw)[0]
+        ref_alarm = J > series
+        if 0 < ref_alarm.sum() < ref_alarm.size:
+            break
     assert 0 < ref_alarm.sum() < ref_alarm.size  # a discriminating case: some samples alarm, some do not
     p = spec.plant
     data = _write_csv(tmp_path / "in.csv", base.t, list(p.inputs) + list(p.outputs),
