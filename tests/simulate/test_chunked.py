@@ -1,5 +1,5 @@
 """Chunked Monte Carlo (fdi_cli/simulate/chunked.py): FAR, FDR and delays bit-identical to one in-process pass over
-all runs, for any chunk size and on a Dask LocalCluster of 1 and 2 workers."""
+all runs, for any chunk size and on a Dask LocalCluster of 1, 2 and 4 workers, on every bundled benchmark."""
 
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ def _reference(task: MonteCarloTask) -> dict:
     return out
 
 
-@pytest.fixture(scope="module", params=["three_tank", "dc_motor"])
+@pytest.fixture(scope="module", params=["three_tank", "dc_motor", "ehsa", "inverted_pendulum", "vehicle_lateral"])
 def case(request):
     task = _task(request.param)
     return task, _reference(task)
@@ -77,13 +77,13 @@ def test_chunk_size_does_not_change_the_statistics(case, chunk):
     assert 0 < got["far"]["far"] < 1  # the comparison covers false alarms and detections, not only zeros
 
 
-@pytest.mark.slow  # starts two LocalClusters (about 10 s each on a busy machine)
+@pytest.mark.slow  # starts three LocalClusters (a few seconds each)
 def test_statistics_are_bit_identical_on_a_local_dask_cluster(case):
     pytest.importorskip("dask.distributed")
     from fdi_cli.executor import DaskExecutor
 
     task, ref = case
-    for workers in (1, 2):
+    for workers in (1, 2, 4):
         ex = DaskExecutor(workers=workers)
         try:
             _same(monte_carlo(task, RUN_BLOCK, ex), ref, task)
