@@ -123,10 +123,24 @@ def run_point(values: dict, data: dict, source: str, runs: int | None, seed: int
     a = out.assessment or {}
     row.update({"method": out.primary.result.generator.method, "exit_code": 0 if out.requirements["met"] else 1,
                 "threshold": (out.threshold or {}).get("value"), "far": a.get("far")})
+    sizes = smallest_steps(out.primary.smallest_detectable)
     for name, sc in (a.get("scenarios") or {}).items():
-        row["scenarios"][name] = {"fdr": sc["fdr"], "delay_mean": sc["delay_mean"],
-                                  "verdict": a["verdict"][name]["verdict"]}
+        row["scenarios"][name] = {"fault": sc.get("fault"), "fdr": sc["fdr"], "delay_mean": sc["delay_mean"],
+                                  "verdict": a["verdict"][name]["verdict"],
+                                  "smallest_detectable_step": sizes.get(sc.get("fault"))}
     return row
+
+
+def smallest_steps(sizes: dict | None) -> dict:
+    """Fault name → the smallest step size the threshold guarantees to detect (``DesignOutcome.smallest_detectable``,
+    Ding 2008, Sec. 12.1); faults without a finite size (multiplicative, R_f(0) = 0 for a step) are left out."""
+    out = {}
+    for fault, v in (sizes or {}).items():
+        step = (v.get("step") or {}) if isinstance(v, dict) else {}
+        size = step.get("magnitude") if isinstance(step, dict) else None
+        if isinstance(size, int | float) and not isinstance(size, bool) and size == size and size != float("inf"):
+            out[fault] = float(size)
+    return out
 
 
 def sweep(spec_arg: str, params, out_dir, runs=None, seed=None, executor=None) -> list[dict]:
@@ -152,18 +166,21 @@ def sweep(spec_arg: str, params, out_dir, runs=None, seed=None, executor=None) -
 def table(rows) -> tuple[list[str], list[list]]:
     """The CSV header and rows: one line per grid point and scenario."""
     keys = list(rows[0]["params"]) if rows else []
-    head = keys + ["method", "threshold", "far", "scenario", "fdr", "delay_mean_s", "verdict", "error"]
+    head = keys + ["method", "threshold", "far", "scenario", "fdr", "delay_mean_s", "verdict", "smallest_detectable_step",
+                   "error"]
     lines = []
     for r in rows:
         first = [r["params"][k] for k in keys] + [r["method"], r["threshold"], r["far"]]
         for name, sc in (r["scenarios"] or {"": None}).items():
-            tail = [name, sc["fdr"], sc["delay_mean"], sc["verdict"]] if sc else ["", None, None, None]
+            tail = ([name, sc["fdr"], sc["delay_mean"], sc["verdict"], sc.get("smallest_detectable_step")] if sc
+                    else ["", None, None, None, None])
             lines.append(first + tail + [r["error"]])
     return head, lines
 
 
 def write_sweep(rows, folder: Path) -> None:
-    """``sweep.csv``, ``sweep.json``, ``roc.png`` and ``delay_far.png`` into ``folder`` (atomic replace)."""
+    """``sweep.csv``, ``sweep.json``, ``roc.png``, ``delay_far.png`` and ``detectable_far.png`` into ``folder``
+    (atomic replace)."""
     import csv
     import json
 
@@ -189,8 +206,13 @@ def _plots(rows, folder: Path) -> None:
     import matplotlib.pyplot as plt
 
     scenarios = sorted({s for r in rows for s in r["scenarios"]})
+    titles = {"fdr": "FDR against FAR over the sweep (ROC per scenario)",
+              "delay_mean": "detection delay against FAR over the sweep",
+              "smallest_detectable_step": "smallest step the threshold guarantees to detect, against FAR"}
     for name, what, label in (("roc.png", "fdr", "fault detection rate FDR [–]"),
-                              ("delay_far.png", "delay_mean", "mean detection delay [s]")):
+                              ("delay_far.png", "delay_mean", "mean detection delay [s]"),
+                              ("detectable_far.png", "smallest_detectable_step",
+                               "smallest detectable step [fault units]")):
         fig, ax = plt.subplots(figsize=(6, 4))
         for sc in scenarios:
             pts = sorted((r["far"], r["scenarios"][sc][what]) for r in rows
@@ -199,8 +221,9 @@ def _plots(rows, folder: Path) -> None:
                 ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=sc)
         ax.set_xlabel("false alarm rate FAR [–] (share of fault-free runs with an alarm)")
         ax.set_ylabel(label)
-        ax.set_title(("FDR against FAR over the sweep (ROC per scenario)" if what == "fdr" else
-                      "detection delay against FAR over the sweep"), fontsize=10)
+        ax.set_title(titles[what], fontsize=10)
+        if what == "smallest_detectable_step" and ax.lines:
+            ax.set_yscale("log")
         if scenarios:
             ax.legend(fontsize=7)
         fig.tight_layout()

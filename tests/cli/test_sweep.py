@@ -47,8 +47,14 @@ def test_sweep_writes_one_row_per_point_and_scenario(tmp_path):
     assert table[0][:2] == ["design.options.poles", "simulation.scenarios.small.magnitude"]
     assert len(table) == 1 + 6 * 2  # header + (points × scenarios)
     assert {r[table[0].index("scenario")] for r in table[1:]} == {"small", "large"}
-    assert sorted(p.name for p in out.iterdir()) == [".fdi-report", "delay_far.png", "roc.png", "sweep.csv",
-                                                       "sweep.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".fdi-report", "delay_far.png", "detectable_far.png", "roc.png",
+                                                       "sweep.csv", "sweep.json"]
+    # the smallest detectable step of the scenario's fault: fixed by the design, not by the fault size swept
+    sizes = {(r["params"]["design.options.poles"][0], r["params"]["simulation.scenarios.small.magnitude"]):
+             r["scenarios"]["small"]["smallest_detectable_step"] for r in rows}
+    assert all(isinstance(v, float) and v > 0 for v in sizes.values())
+    assert sizes[(-5.0, 0.02)] == sizes[(-5.0, 0.1)]
+    assert "smallest_detectable_step" in table[0]
     # a larger fault is detected at least as often at the same design (the sweep really changed the spec)
     for r in rows:
         assert r["scenarios"]["large"]["fdr"] >= r["scenarios"]["small"]["fdr"]
