@@ -86,7 +86,8 @@ def test_statistics_are_bit_identical_on_a_local_dask_cluster(case):
     for workers in (1, 2, 4):
         ex = DaskExecutor(workers=workers)
         try:
-            _same(monte_carlo(task, RUN_BLOCK, ex), ref, task)
+            for chunk in (RUN_BLOCK, 2 * RUN_BLOCK, None):
+                _same(monte_carlo(task, chunk, ex), ref, task)
         finally:
             ex.close()
 
