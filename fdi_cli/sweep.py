@@ -134,13 +134,11 @@ def run_point(values: dict, data: dict, source: str, runs: int | None, seed: int
 def smallest_steps(sizes: dict | None) -> dict:
     """Fault name → the smallest step size the threshold guarantees to detect (``DesignOutcome.smallest_detectable``,
     Ding 2008, Sec. 12.1); faults without a finite size (multiplicative, R_f(0) = 0 for a step) are left out."""
-    out = {}
-    for fault, v in (sizes or {}).items():
-        step = (v.get("step") or {}) if isinstance(v, dict) else {}
-        size = step.get("magnitude") if isinstance(step, dict) else None
-        if isinstance(size, int | float) and not isinstance(size, bool) and size == size and size != float("inf"):
-            out[fault] = float(size)
-    return out
+    import math
+
+    steps = {f: v["step"].get("magnitude") for f, v in (sizes or {}).items()
+             if isinstance(v, dict) and isinstance(v.get("step"), dict)}
+    return {f: float(x) for f, x in steps.items() if isinstance(x, int | float) and math.isfinite(x)}
 
 
 def sweep(spec_arg: str, params, out_dir, runs=None, seed=None, executor=None) -> list[dict]:
