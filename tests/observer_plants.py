@@ -3,8 +3,6 @@ design by name, and an independent composition of an exported generator with its
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 from scipy.linalg import expm
 
@@ -13,7 +11,6 @@ from fdi_cli.model.options import validate_options
 from fdi_cli.model.plant import Fault, plant_from_matrices
 
 N_PLANTS = 50
-SLOW = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
 
 # ---- benchmark data (Ch. 5–6 digest §2.0, repaired C / E_d) -----------------------------------
 EHSA_A = np.array([[-884.67, 0, -3.06e5, 0, 0], [0, -3.6244e4, 0, 12.19e-4, -26.28], [1, 0, 0, 0, 0],

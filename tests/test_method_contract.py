@@ -27,12 +27,12 @@ trade-off designs are ``slow``. A case that violates the contract is a bug: it i
 from __future__ import annotations
 
 import math
-import os
 import re
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
+from budget import SLOW as BUDGET
 from conftest import plant_spec_dict, random_plant, random_polytopic_plant
 from scipy.linalg import expm, solve_continuous_lyapunov, solve_discrete_lyapunov
 from scipy.optimize import minimize_scalar
@@ -42,7 +42,6 @@ from fdi_cli.design.registry import all_methods
 from fdi_cli.errors import EXIT_NUMERICS, MethodNotApplicable
 from fdi_cli.pipeline import design_one
 
-BUDGET = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
 RTOL_U = 1e-8  #: ‖R_u‖ relative to ‖G_r,y‖‖G_yu‖ (10× the package's known_input_rtol: test points differ)
 RTOL_INDEX = 2e-3  #: claimed or reported index against the independent recomputation
 GRID = 1000  #: sweep points (log and, discrete, also linear; plus 0, ∞ and refinements of the best extrema)

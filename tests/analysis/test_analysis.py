@@ -1,10 +1,10 @@
 """Structural analysis (issue 3): Ding 2008 Examples 4.1–4.3, 6.1–6.3, Sec. 13.1; planted random plants."""
 import itertools
 import json
-import os
 
 import numpy as np
 import pytest
+from budget import SLOW as BUDGET
 
 from fdi_cli.analysis import check_plant, format_check_table
 from fdi_cli.analysis.channels import ScaledPlant
@@ -60,7 +60,6 @@ def lip100():
     return plant(LIP_A, LIP_B, LIP_C, Ed=LIP_B, Ef=Ef, Ff=Ff, faults=faults)
 
 
-BUDGET = float(os.environ.get("FDI_SLOW_BUDGET", "1.0"))
 
 
 @pytest.fixture(scope="module")

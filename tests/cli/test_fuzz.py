@@ -14,9 +14,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from budget import SLOW as BUDGET
 
 HERE = Path(__file__).resolve().parents[1]
-BUDGET = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
+
 CASES = int(os.environ.get("FDI_FUZZ_CASES", max(40, int(120 * BUDGET))))
 
 

@@ -14,12 +14,12 @@ The benchmark check is @slow: FDI_SLOW_BUDGET scales its Monte Carlo runs (60 at
 from __future__ import annotations
 
 import json
-import os
 import re
 
 import numpy as np
 import pytest
 import yaml
+from budget import SLOW as BUDGET
 from click.testing import CliRunner
 from conftest import plant_spec_dict, random_plant, small_spec
 
@@ -34,7 +34,6 @@ from fdi_cli.simulate.montecarlo import (
     far_statistics,
 )
 
-BUDGET = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
 BENCHMARKS = ["dc_motor", "ehsa", "inverted_pendulum", "three_tank", "vehicle_lateral"]
 
 

@@ -8,10 +8,9 @@ slycot (hinf_norm). 25 random systems per case by default; the full 100 per case
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
+from budget import scaled
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.factorization import ciof, coinner_error, filter_riccati
@@ -73,7 +72,7 @@ def test_hminus_lmi_vs_sweep_and_brl_vs_slycot_25_per_case():
 
 @pytest.mark.slow
 def test_hminus_lmi_vs_sweep_100_per_case():
-    count = max(1, int(100 * float(os.environ.get("FDI_SLOW_BUDGET", "1"))))
+    count = scaled(100)
     _run_cases(count, 5000, count)
 
 

@@ -3,14 +3,12 @@ runs scaled by FDI_SLOW_BUDGET (all of them at budget 1), and reports a smallest
 
 from __future__ import annotations
 
-import os
-
 import pytest
+from budget import SLOW as BUDGET
 
 from fdi_cli.pipeline import run_design
 from fdi_cli.spec import load_spec
 
-BUDGET = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
 BENCHMARKS = ["dc_motor", "ehsa", "inverted_pendulum", "three_tank", "vehicle_lateral"]
 
 

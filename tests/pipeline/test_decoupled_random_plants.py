@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from budget import SLOW
 from conftest import plant_spec_dict, random_plant
-from observer_plants import SLOW
 from scipy.stats import binom
 
 from fdi_cli import pipeline

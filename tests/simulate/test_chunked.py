@@ -1,10 +1,12 @@
 """Chunked Monte Carlo (fdi_cli/simulate/chunked.py): FAR, FDR and delays bit-identical to one in-process pass over
-all runs, for any chunk size and on a Dask LocalCluster of 1, 2 and 4 workers, on every bundled benchmark."""
+all runs, for any chunk size and on a Dask LocalCluster of 1, 2 and 4 workers (one cluster of 2 on the reduced budget of
+``make test``, see tests/budget.py), on every bundled benchmark."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from budget import SLOW
 
 from fdi_cli.evaluation.functions import evaluate, prepare_options
 from fdi_cli.pipeline import design_one
@@ -77,16 +79,17 @@ def test_chunk_size_does_not_change_the_statistics(case, chunk):
     assert 0 < got["far"]["far"] < 1  # the comparison covers false alarms and detections, not only zeros
 
 
-@pytest.mark.slow  # starts three LocalClusters (a few seconds each)
+@pytest.mark.slow  # starts LocalClusters (a few seconds each): 1, 2 and 4 workers × 3 chunk sizes at budget 1
 def test_statistics_are_bit_identical_on_a_local_dask_cluster(case):
     pytest.importorskip("dask.distributed")
     from fdi_cli.executor import DaskExecutor
 
     task, ref = case
-    for workers in (1, 2, 4):
+    full = SLOW >= 1  # on the reduced budget: one cluster of 2 workers, the smallest and the default chunk
+    for workers in (1, 2, 4) if full else (2,):
         ex = DaskExecutor(workers=workers)
         try:
-            for chunk in (RUN_BLOCK, 2 * RUN_BLOCK, None):
+            for chunk in (RUN_BLOCK, 2 * RUN_BLOCK, None) if full else (RUN_BLOCK, None):
                 _same(monte_carlo(task, chunk, ex), ref, task)
         finally:
             ex.close()

@@ -13,10 +13,9 @@ looped over s), `ui-parity` (Alg. 6.13), `uio` (Alg. 6.10, Conditions I/II).
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
+from budget import SLOW
 from conftest import random_plant
 from observer_plants import _ZOH_CACHE, composed, design, ehsa, lip100, make_plant, sample_points, tf_at
 
@@ -26,7 +25,6 @@ from fdi_cli.errors import MethodNotApplicable
 from fdi_cli.model.internal import relative_transfer
 
 N_PLANTS = 50
-SLOW = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
 
 VEH_A = np.array([[-3.0551, -0.9750], [29.8597, -3.4196]])
 VEH_B = np.array([[1.12], [40.9397]])

@@ -7,11 +7,11 @@ a Monte Carlo."""
 
 from __future__ import annotations
 
-import os
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from budget import SLOW
 from conftest import random_plant, random_polytopic_plant
 
 from fdi_cli.analysis.robust import sampled_gains
@@ -20,7 +20,6 @@ from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.plant import Fault, Plant
 from fdi_cli.model.uncertainty import NormBounded, Polytopic, Stochastic
 
-SLOW = float(os.environ.get("FDI_SLOW_BUDGET", "1"))
 KEYS = ("A", "B", "C", "D", "Ed", "Fd")
 
 
