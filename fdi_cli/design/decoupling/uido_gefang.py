@@ -24,7 +24,7 @@ from fdi_cli.design.observer_parity.observers import order_field
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import resolve
-from fdi_cli.numerics.stability import is_stable
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, Map, Num
 
 OPTIONS = Map({
@@ -82,39 +82,67 @@ def gefang_uido_rows(Ah, Ch, Edh, Fdh, qh: float, s: int, rtol: float | None = N
     return [rows_of(Nb[:, k]) for k in range(Nb.shape[1])], rows_of
 
 
-def design_uido_gefang(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Thm 6.10 / Alg. 6.9 (joint solve in [T, L, v]; see the module docstring)."""
-    from fdi_cli.analysis.decoupling import puidp
-    from fdi_cli.design.common import selected_disturbances
-    from fdi_cli.model.internal import relative_transfer
+def _scaled_data(plant, cols, opts: dict, method: str):
+    """The balanced, time-scaled data (α, Â, Ĉ, Ê_d, F̂_d, scaling) and the Jordan eigenvalue q (Alg. 6.9 Step 4)."""
     from fdi_cli.numerics.parity import time_scale
-    from fdi_cli.numerics.statespace import SS
 
-    method = "uido-gefang"
-    fail = decoupling_exists(plant)
-    if fail:
-        raise MethodNotApplicable(method, fail, ["do-gefang", "fdf"])
-    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
-    A, B, C, D = plant.A, plant.B, plant.C, plant.D
+    dom = TimeDomain.of(plant.discrete, plant.ts)
     Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
-    n = plant.n
-    discrete = plant.discrete
-    alpha, (Ah, Edh, Ch), sc = time_scale(A, Ed, C=C, output_scaling=True,
-                                          alpha=1.0 if discrete else None)
+    # per-domain defaults: s may be time-scaled by α (the jω axis is kept), z may not (the unit circle is not)
+    alpha, (Ah, Edh, Ch), sc = time_scale(plant.A, Ed, C=plant.C, output_scaling=True,
+                                          alpha=1.0 if dom.discrete else None)
     Fdh = sc.out[:, None] * Fd
     q = opts.get("pole")
     if q is None:
-        q = 0.5 if discrete else -alpha
+        q = 0.5 if dom.discrete else -alpha  # the documented default pole of each domain
     q = float(q)
-    if not is_stable([q], discrete):
+    if not dom.is_stable([q]):
         raise MethodNotApplicable(method, f"option pole q = {q} is not stable")
-    if np.min(np.abs(np.linalg.eigvals(A) - q)) < 1e-9 * max(1.0, abs(q)):
+    if np.min(np.abs(np.linalg.eigvals(plant.A) - q)) < 1e-9 * max(1.0, abs(q)):
         raise MethodNotApplicable(method, f"q = {q} is an eigenvalue of A: (qI − A) is singular (choose another pole)")
+    return alpha, (Ah, Ch, Edh, Fdh), sc, q
+
+
+def _unscaled_observer(plant, cols, x, rows_of, alpha: float, sc, q: float, s: int):
+    """(T, L, v, G, w, H, generator) of one null vector x of the scaled problem, mapped back, or the reason it is
+    rejected (a str): T E_d − L F_d and e_sᵀT − v C must hold on the original data."""
+    from fdi_cli.numerics.statespace import SS
+
+    Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
+    Th, Lsh, vh = rows_of(x)
+    # map back: T = T̂ D⁻¹, L = α L̂ S, v = v̂ S
+    # (the scaled Jordan block q/α I + N is α⁻¹(qI + αN); the row scaling diag(α^{s−i}) maps
+    # qI + αN to qI + N and keeps w = e_sᵀ)
+    rs = (alpha ** (s - 1 - np.arange(s)))[:, None]
+    T = rs * Th / sc.T[None, :]
+    L = rs * alpha * Lsh * sc.out[None, :]
+    v = (vh * sc.out)[None, :]
+    nrm = max(np.abs(T).max(), 1e-300)
+    T, L, v = T / nrm, L / nrm, v / nrm
+    tres = np.linalg.norm(T @ Ed - L @ Fd) / max(np.linalg.norm(T) * np.linalg.norm(Ed),
+                                                  np.linalg.norm(L) * np.linalg.norm(Fd), 1e-300)
+    if tres > 1e-8 or np.linalg.norm(T[-1] - v[0] @ plant.C) > 1e-8 * max(np.linalg.norm(T), 1e-300):
+        return f"numerically inconsistent null vector ({tres:.1e})"
+    G = _jordan(q, s)
+    w = np.zeros((1, s))
+    w[0, -1] = 1.0
+    H = T @ plant.B - L @ plant.D
+    gen = SS(G, np.hstack([H, L]), -w, np.hstack([-v @ plant.D, v]), TimeDomain.of(plant.discrete, plant.ts).ts)
+    return T, L, v, G, w, H, gen
+
+
+def _search_order(plant, cols, opts: dict, method: str):
+    """Alg. 6.9 Steps 3, 9 / Remark 6.5: the first order s whose decoupled solution sees the faults the option
+    ``order`` asks for (every decouplable one for 'auto', some for 'min'). Returns (s, (T, L, v, G, w, H, gen),
+    fault transfers, q, table of the orders tried)."""
+    from fdi_cli.analysis.decoupling import puidp
+    from fdi_cli.model.internal import relative_transfer
+
+    alpha, (Ah, Ch, Edh, Fdh), sc, q = _scaled_data(plant, cols, opts, method)
     per = puidp(plant)["per_fault"]
     want = [f for f in plant.additive_faults if per[f.name]["solvable"]]
     mode = opts.get("order", "auto")
-    orders = list(range(1, n + 2)) if mode in ("auto", "min") else [int(mode)]
-    chosen = None
+    orders = list(range(1, plant.n + 2)) if mode in ("auto", "min") else [int(mode)]
     table = []
     rng = np.random.default_rng(0)
     for s in orders:
@@ -125,36 +153,50 @@ def design_uido_gefang(plant, opts: dict) -> DesignResult:
         # a generic combination sees every fault seen by some basis vector
         w8 = rng.standard_normal(len(sols))
         x = sum(c * np.concatenate([T.ravel(), Ls.ravel(), v]) for c, (T, Ls, v) in zip(w8, sols))
-        Th, Lsh, vh = rows_of(x)
-        # map back: T = T̂ D⁻¹, L = α L̂ S, v = v̂ S
-        # (the scaled Jordan block q/α I + N is α⁻¹(qI + αN); the row scaling diag(α^{s−i}) maps
-        # qI + αN to qI + N and keeps w = e_sᵀ)
-        rs = (alpha ** (s - 1 - np.arange(s)))[:, None]
-        T = rs * Th / sc.T[None, :]
-        L = rs * alpha * Lsh * sc.out[None, :]
-        v = (vh * sc.out)[None, :]
-        nrm = max(np.abs(T).max(), 1e-300)
-        T, L, v = T / nrm, L / nrm, v / nrm
-        G = _jordan(q, s)
-        tres = np.linalg.norm(T @ Ed - L @ Fd) / max(np.linalg.norm(T) * np.linalg.norm(Ed),
-                                                      np.linalg.norm(L) * np.linalg.norm(Fd), 1e-300)
-        if tres > 1e-8 or np.linalg.norm(T[-1] - v[0] @ C) > 1e-8 * max(np.linalg.norm(T), 1e-300):
-            table[-1]["rejected"] = f"numerically inconsistent null vector ({tres:.1e})"
+        obs = _unscaled_observer(plant, cols, x, rows_of, alpha, sc, q, s)
+        if isinstance(obs, str):
+            table[-1]["rejected"] = obs
             continue
-        w = np.zeros((1, s))
-        w[0, -1] = 1.0
-        H = T @ B - L @ D
-        gen = SS(G, np.hstack([H, L]), -w, np.hstack([-v @ D, v]), plant.ts if discrete else None)
+        gen = obs[-1]
         seen = {f.name: relative_transfer(plant, gen, "f", [f.column]) for f in plant.additive_faults}
         ok = (all(seen[f.name] > 1e-8 for f in want) if mode == "auto" else
               any(seen[f.name] > 1e-8 for f in want) if mode == "min" else True)
         if ok:
-            chosen = (s, T, L, v, G, w, H, gen, seen)
-            break
-    if chosen is None:
-        raise MethodNotApplicable(method, f"no Jordan-form UIDO of order s <= {orders[-1]} sees every decouplable "
-                                  f"fault (orders tried: {table})", ["uido", "uifdf-geometric"])
-    s, T, L, v, G, w, H, gen, seen = chosen
+            return s, obs, seen, q, table
+    raise MethodNotApplicable(method, f"no Jordan-form UIDO of order s <= {orders[-1]} sees every decouplable "
+                              f"fault (orders tried: {table})", ["uido", "uifdf-geometric"])
+
+
+def _book_parameter_X(A, G, L, q: float, checks: dict) -> np.ndarray | None:
+    """The book's parameter X = −c(G)⁻¹ L (Thm 6.10) for small n (c(G) grows like |q|^n); records c(q)."""
+    if A.shape[0] > 12:
+        return None
+    a = np.real(np.poly(A))  # highest power first
+    s = G.shape[0]
+    cG = np.zeros((s, s))
+    for coef in a:
+        cG = cG @ G + coef * np.eye(s)
+    try:
+        X = -np.linalg.solve(cG, L)
+    except np.linalg.LinAlgError:
+        return None
+    checks["c_of_q"] = float(np.polyval(a, q))
+    return X
+
+
+def design_uido_gefang(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Thm 6.10 / Alg. 6.9 (joint solve in [T, L, v]; see the module docstring)."""
+    from fdi_cli.design.common import selected_disturbances
+    from fdi_cli.model.internal import relative_transfer
+
+    method = "uido-gefang"
+    fail = decoupling_exists(plant)
+    if fail:
+        raise MethodNotApplicable(method, fail, ["do-gefang", "fdf"])
+    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
+    A, C, D = plant.A, plant.C, plant.D
+    Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
+    s, (T, L, v, G, w, H, gen), seen, q, table = _search_order(plant, cols, opts, method)
     luen = float(np.linalg.norm(T @ A - G @ T - L @ C) /
                  max(np.linalg.norm(T) * np.linalg.norm(A), np.linalg.norm(L) * np.linalg.norm(C), 1e-300))
     ted = float(np.linalg.norm(T @ Ed - L @ Fd) /
@@ -165,16 +207,9 @@ def design_uido_gefang(plant, opts: dict) -> DesignResult:
               "known_input_decoupling": relative_transfer(plant, gen, "u"),
               "Rd_relative": relative_transfer(plant, gen, "d", cols), "fault_relative_transfer": seen}
     mats = {"G": G, "T": T, "L": L, "H": H, "v": v, "w": w, "q": v @ D}
-    if n <= 12:  # the book's parameter X = −c(G)⁻¹ L (Thm 6.10); c(G) grows like |q|^n
-        a = np.real(np.poly(A))  # highest power first
-        cG = np.zeros((s, s))
-        for coef in a:
-            cG = cG @ G + coef * np.eye(s)
-        try:
-            mats["X"] = -np.linalg.solve(cG, L)
-            checks["c_of_q"] = float(np.polyval(a, q))
-        except np.linalg.LinAlgError:
-            pass
+    X = _book_parameter_X(A, G, L, q, checks)
+    if X is not None:
+        mats["X"] = X
     if max(luen, ted, outres) > 1e-8 or checks["Rd_relative"] > 1e-7 or checks["known_input_decoupling"] > 1e-8:
         raise NumericsError(f"{method}: the design does not verify (Luenberger {luen:.2e}, T E_d − L F_d {ted:.2e}, "
                             f"wT − vC {outres:.2e}, R_d {checks['Rd_relative']:.2e}); try another pole q or "
