@@ -22,7 +22,6 @@ ALLOWED = {
     "fdi_cli/analysis/robust.py": 806,
     "fdi_cli/evaluation/norm/lmi_gains.py": 657,
     "fdi_cli/codegen/c.py:emit_c": 96,
-    "fdi_cli/design/decoupling/uifdf_eigen.py:design_uifdf_eigen": 86,
     "fdi_cli/design/decoupling/uifdf_geometric.py:design_uifdf_geometric": 102,
     "fdi_cli/design/decoupling/uio.py:design_uio": 87,
     "fdi_cli/design/identification/derivative.py:design_uio_fif": 82,

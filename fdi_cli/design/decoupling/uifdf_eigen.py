@@ -36,7 +36,7 @@ from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
-from fdi_cli.numerics.stability import is_stable
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles
 
 METHOD = "uifdf-eigen"
@@ -92,6 +92,7 @@ def default_poles(k_res, k_cmp, alpha, discrete, avoid):
     k = k_res + k_cmp
     if k == 0:
         return np.zeros(0), np.zeros(0)
+    # the documented default grid of each domain (not a stability decision: the values are stable by construction)
     grid = np.linspace(0.05, 0.7, k) if discrete else -alpha * np.linspace(1.0, 3.0, k)
     step = (0.65 if discrete else 2 * alpha) / max(k, 1) / 3
     for i, g in enumerate(grid):
@@ -164,33 +165,17 @@ def _applies(plant) -> str | None:
     return decoupling_exists(plant)
 
 
-def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 6.5 (Sec. 6.4.1), with Steps 1–3 on the S* of Alg. 6.6 (see module docstring)."""
-    from fdi_cli.design.common import pole_error, selected_disturbances
-    from fdi_cli.design.decoupling.uifdf_geometric import geometric_decomposition
-    from fdi_cli.model.internal import relative_transfer
+def _assigned_poles(plant, geo, opts: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The eigenvalues of A − LC (Alg. 6.5 Steps 1 and 4): the ``poles`` of the observable d-free block, the
+    ``poles_complement`` of the free rows (defaults: distinct real poles) and the fixed invariant zeros; all
+    distinct (Lemma 6.2). Returns (residual poles, complement poles, all of them)."""
     from fdi_cli.numerics.parity import time_scale
-    from fdi_cli.numerics.statespace import SS
 
-    fail = decoupling_exists(plant)
-    if fail:
-        raise MethodNotApplicable(METHOD, fail, ["fdf", "do"])
-    _, cols = selected_disturbances(plant, opts.get("decouple"), METHOD)
-    geo = geometric_decomposition(plant, cols, opts.get("rank_tol"))
-    A, B, C, D = plant.A, plant.B, plant.C, plant.D
-    n, discrete = plant.n, plant.discrete
-    Ya, zeros = geo["Ya"], geo["zeros"]
-    q, nr, n2 = Ya.shape[0], geo["A221"].shape[0], geo["T2"].shape[0]
-    if q == 0:
-        raise MethodNotApplicable(METHOD, "no d-free output combination (v C ∈ span S*, v F_d = 0) exists: "
-                                  "rank C <= rank E_d (Thm 6.9)", ALTERNATIVES)
-    if not is_stable(zeros, discrete, zeros=True):
-        raise MethodNotApplicable(METHOD, f"(A, E_d, C, F_d) has unstable invariant zeros "
-                                  f"{np.round(zeros, 6).tolist()}: they are eigenvalues of A - LC (Alg. 6.5 step 1, "
-                                  "Cor. 6.2); use uifdf-geometric form reduced (Alg. 6.8) or uido", ALTERNATIVES)
+    A, n = plant.A, plant.n
+    zeros, nr, n2 = geo["zeros"], geo["A221"].shape[0], geo["T2"].shape[0]
     alpha = time_scale(A)[0] if n else 1.0
     avoid = np.concatenate([zeros, np.linalg.eigvals(A) if n else [], np.linalg.eigvals(geo["A221"]) if nr else []])
-    d_res, d_cmp = default_poles(nr, n - n2, alpha, discrete, avoid)
+    d_res, d_cmp = default_poles(nr, n - n2, alpha, plant.discrete, avoid)
     pr = opts.get("poles")
     pc = opts.get("poles_complement")
     pr = d_res if pr is None else np.asarray(pr)
@@ -206,14 +191,17 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
             raise MethodNotApplicable(METHOD, "Alg. 6.5 assumes distinct eigenvalues (diagonalisable A - LC, Lemma "
                                       "6.2): requested poles repeat or coincide with invariant zeros "
                                       f"{np.round(zeros, 6).tolist()}", ALTERNATIVES)
-    L, Al, P, n_dec = eigenstructure_gain(A, C, geo, pr, pc)
-    V2 = opts.get("V2") if opts.get("V2") is not None else np.eye(q)
-    if V2.shape[1] != q:
-        raise option_error(opts, "V2", f"expected {q} columns (the number of d-free outputs)")
-    v = V2 @ Ya
-    ts = plant.ts if discrete else None
-    gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -v @ C, np.hstack([-v @ D, v]), ts)
-    Ed, Fd = geo["Ed"], geo["Fd"]
+    return pr, pc, allp
+
+
+def _eigen_checks(plant, cols, geo, gen, L, v, Al, P, n_dec: int, allp) -> dict:
+    """The verification of Thms 6.8 / 6.9: the decoupled rows are left-invariant under A − LC and annihilate
+    E_d − L F_d, v C lies in their span, [α] L = [p]; and the composition with the plant."""
+    from fdi_cli.design.common import pole_error
+    from fdi_cli.model.internal import relative_transfer
+
+    A, C, n = plant.A, plant.C, plant.n
+    Ed, Fd, zeros = geo["Ed"], geo["Fd"], geo["zeros"]
     Ad = Al[:n_dec]
     AL = A - L @ C
     sc = max(np.linalg.norm(A), np.linalg.norm(L) * np.linalg.norm(C), 1e-300)
@@ -224,18 +212,52 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
                                                               np.linalg.norm(Fd), 1e-300)) if n_dec else 0.0
     vc_res = float(np.linalg.norm(v @ C - (v @ C @ Qd.T) @ Qd) / max(np.linalg.norm(v) * np.linalg.norm(C), 1e-300))
     eig_res = float(np.linalg.norm(Al @ L - P) / max(np.linalg.norm(Al) * np.linalg.norm(L), 1e-300))
-    checks = {"dim_S": int(n2), "residual_order": int(nr), "dfree_outputs": int(q),
-              "decoupled_rows": int(n_dec), "subspace_dims_alg_6_6": geo["dims"],
-              "invariant_zeros": [[float(z.real), float(z.imag)] for z in zeros],
-              "cond_alpha": float(np.linalg.cond(Al)) if n else 1.0,
-              "alphaL_minus_p_relative": eig_res, "invariance_residual": inv_res, "TEd_LFd_relative": ed_res,
-              "vC_in_span_relative": vc_res,
-              "pole_relative_error": pole_error(allp, np.linalg.eigvals(AL)),
-              "generator_eigenvalues": [[float(z.real), float(z.imag)] for z in gen.poles()],
-              "known_input_decoupling": relative_transfer(plant, gen, "u"),
-              "Rd_relative": relative_transfer(plant, gen, "d", cols),
-              "fault_relative_transfer": {f.name: relative_transfer(plant, gen, "f", [f.column])
-                                          for f in plant.additive_faults}}
+    return {"dim_S": int(geo["T2"].shape[0]), "residual_order": int(geo["A221"].shape[0]),
+            "dfree_outputs": int(geo["Ya"].shape[0]),
+            "decoupled_rows": int(n_dec), "subspace_dims_alg_6_6": geo["dims"],
+            "invariant_zeros": [[float(z.real), float(z.imag)] for z in zeros],
+            "cond_alpha": float(np.linalg.cond(Al)) if n else 1.0,
+            "alphaL_minus_p_relative": eig_res, "invariance_residual": inv_res, "TEd_LFd_relative": ed_res,
+            "vC_in_span_relative": vc_res,
+            "pole_relative_error": pole_error(allp, np.linalg.eigvals(AL)),
+            "generator_eigenvalues": [[float(z.real), float(z.imag)] for z in gen.poles()],
+            "known_input_decoupling": relative_transfer(plant, gen, "u"),
+            "Rd_relative": relative_transfer(plant, gen, "d", cols),
+            "fault_relative_transfer": {f.name: relative_transfer(plant, gen, "f", [f.column])
+                                        for f in plant.additive_faults}}
+
+
+def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Alg. 6.5 (Sec. 6.4.1), with Steps 1–3 on the S* of Alg. 6.6 (see module docstring)."""
+    from fdi_cli.design.common import selected_disturbances
+    from fdi_cli.design.decoupling.uifdf_geometric import geometric_decomposition
+    from fdi_cli.numerics.statespace import SS
+
+    fail = decoupling_exists(plant)
+    if fail:
+        raise MethodNotApplicable(METHOD, fail, ["fdf", "do"])
+    _, cols = selected_disturbances(plant, opts.get("decouple"), METHOD)
+    geo = geometric_decomposition(plant, cols, opts.get("rank_tol"))
+    A, B, C, D = plant.A, plant.B, plant.C, plant.D
+    n, dom = plant.n, TimeDomain.of(plant.discrete, plant.ts)
+    Ya, zeros = geo["Ya"], geo["zeros"]
+    q, nr, n2 = Ya.shape[0], geo["A221"].shape[0], geo["T2"].shape[0]
+    if q == 0:
+        raise MethodNotApplicable(METHOD, "no d-free output combination (v C ∈ span S*, v F_d = 0) exists: "
+                                  "rank C <= rank E_d (Thm 6.9)", ALTERNATIVES)
+    if not dom.is_stable(zeros, zeros=True):
+        raise MethodNotApplicable(METHOD, f"(A, E_d, C, F_d) has unstable invariant zeros "
+                                  f"{np.round(zeros, 6).tolist()}: they are eigenvalues of A - LC (Alg. 6.5 step 1, "
+                                  "Cor. 6.2); use uifdf-geometric form reduced (Alg. 6.8) or uido", ALTERNATIVES)
+    pr, pc, allp = _assigned_poles(plant, geo, opts)
+    L, Al, P, n_dec = eigenstructure_gain(A, C, geo, pr, pc)
+    V2 = opts.get("V2") if opts.get("V2") is not None else np.eye(q)
+    if V2.shape[1] != q:
+        raise option_error(opts, "V2", f"expected {q} columns (the number of d-free outputs)")
+    v = V2 @ Ya
+    gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -v @ C, np.hstack([-v @ D, v]), dom.ts)
+    checks = _eigen_checks(plant, cols, geo, gen, L, v, Al, P, n_dec, allp)
+    inv_res, ed_res, vc_res = checks["invariance_residual"], checks["TEd_LFd_relative"], checks["vC_in_span_relative"]
     if not gen.is_stable():
         raise NumericsError(f"{METHOD}: A - LC is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     if max(inv_res, vc_res) > 1e-8 or ed_res > 1e-6 or checks["Rd_relative"] > 1e-7 or checks["known_input_decoupling"] > 1e-8:
