@@ -68,6 +68,45 @@ class TimeDomain:
         p = p[np.abs(p) > 0]
         return np.log(p.astype(complex)) / self.ts
 
+    @property
+    def dc(self) -> float:
+        """The point of the stability boundary at ω = 0, where constant signals live.
+
+        Returns
+        -------
+        float
+            s = 0 in continuous time, z = 1 in discrete time (Ding 2008, Sec. 3.1).
+        """
+        return 1.0 if self.discrete else 0.0
+
+    @property
+    def dc_label(self) -> str:
+        """:attr:`dc` as it is written in messages.
+
+        Returns
+        -------
+        str
+            ``"s = 0"`` or ``"z = 1"``.
+        """
+        return "z = 1" if self.discrete else "s = 0"
+
+    def from_continuous_poles(self, rates) -> np.ndarray:
+        """Continuous-time poles (rates s [1/s]) as poles of this domain: s itself, or e^{s ts}, the pole of the
+        zero-order-hold equivalent of 1/(p − s) (Ding 2008, Sec. 3.1); the inverse of :meth:`continuous_poles`.
+
+        Parameters
+        ----------
+        rates : array_like
+            Continuous-time poles s.
+
+        Returns
+        -------
+        ndarray
+            Complex poles in this domain, same shape.
+        """
+        s = np.asarray(rates, complex)
+        return np.exp(s * self.ts) if self.discrete else s
+
     def lyapunov(self, A: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, float, float]:
         """The controllability-type Lyapunov equation A P + P Aᵀ + Q = 0, or A P Aᵀ − P + Q = 0 (Ding 2008, (7.4)).
 

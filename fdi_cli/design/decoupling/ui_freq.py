@@ -36,7 +36,7 @@ from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import expect_count, option_error
 from fdi_cli.numerics.defaults import resolve
-from fdi_cli.numerics.stability import is_stable
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
 
 METHOD = "ui-freq"
@@ -67,6 +67,8 @@ def _lcf_gain(plant, opts):
 
 def _sample_points(plant, AL, k=6):
     rng = np.random.default_rng(1)
+    # generic test points of each domain's variable (z near the unit circle, s in a sector) for the identity
+    # R Ḡ_d = 0: a choice per domain, not a frequency grid
     if plant.discrete:
         return np.exp(1j * rng.uniform(0.05, np.pi - 0.05, k)) * rng.uniform(0.8, 1.2, k)
     mags = np.abs(np.concatenate([np.linalg.eigvals(AL), [1.0]]))
@@ -107,7 +109,7 @@ def elimination_filter(AL, Eb, C, Fd, pts, ts):
     return SS(Ar, Br, Cr, Dr, ts), i0, elim
 
 
-def annihilator_filter(plant, cols, L, opts, discrete, ts, rtol):
+def annihilator_filter(plant, cols, L, opts, dom: TimeDomain, rtol):
     """Minimal stable left annihilator of N̂_d = (A − LC, E_d − LF_d, C, F_d) (see module docstring).
 
     S* of Alg. 6.6 is invariant under output injection: from T₂[A E_d] = A₂₂T₂[I 0] + K[C F_d] follows
@@ -126,7 +128,7 @@ def annihilator_filter(plant, cols, L, opts, discrete, ts, rtol):
                                   "(rank C <= rank E_d, Thm 6.9 / Thm 6.1)", ALTERNATIVES)
     A221, C21, K21 = geo["A221"], geo["C21"], O @ K
     expect_count(opts, "poles_filter", A221.shape[0], "the order of the post-filter block")
-    L221, how, perr = output_injection(A221, C21, opts.get("poles_filter"), discrete, METHOD, "post-filter block")
+    L221, how, perr = output_injection(A221, C21, opts.get("poles_filter"), dom, METHOD, "post-filter block")
     Kt = K21 + L221 @ Ya
     V = opts.get("V") if opts.get("V") is not None else np.eye(q)
     if V.shape[1] != q:
@@ -135,7 +137,7 @@ def annihilator_filter(plant, cols, L, opts, discrete, ts, rtol):
             "invariant_zeros": [[float(z.real), float(z.imag)] for z in zeros]}
     if perr is not None:
         info["pole_relative_error_filter"] = perr
-    R = SS(A221 - L221 @ C21, Kt, -V @ C21, V @ Ya, ts)
+    R = SS(A221 - L221 @ C21, Kt, -V @ C21, V @ Ya, dom.ts)
     return R, info, {"T2": T2, "Ya": Ya, "A221": A221, "C21": C21, "L221": L221, "V": V}
 
 
@@ -150,11 +152,12 @@ def design_ui_freq(plant, opts: dict) -> DesignResult:
         raise MethodNotApplicable(METHOD, fail, ["fdf", "do"])
     _, cols = selected_disturbances(plant, opts.get("decouple"), METHOD)
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
-    n, m, discrete = plant.n, plant.m, plant.discrete
-    ts = plant.ts if discrete else None
+    n, m = plant.n, plant.m
+    dom = TimeDomain.of(plant.discrete, plant.ts)
+    ts = dom.ts
     L, how = _lcf_gain(plant, opts)
     AL = A - L @ C
-    if not is_stable(np.linalg.eigvals(AL), discrete):
+    if not dom.is_stable(np.linalg.eigvals(AL)):
         raise MethodNotApplicable(METHOD, "A - LC is not stable: M_u, N_u are not in RH-infinity (Lemma 3.1)",
                                   ALTERNATIVES)
     Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
@@ -169,7 +172,7 @@ def design_ui_freq(plant, opts: dict) -> DesignResult:
         R, i0, elim = elimination_filter(AL, Eb, C, Fd, _sample_points(plant, AL), ts)
         checks.update({"pivot_row": int(i0), "eliminated_rows": [int(j) for j in elim]})
     else:
-        R, info, extra = annihilator_filter(plant, cols, L, opts, discrete, ts, resolve("rank_rtol", opts.get("rank_tol")))
+        R, info, extra = annihilator_filter(plant, cols, L, opts, dom, resolve("rank_rtol", opts.get("rank_tol")))
         checks.update(info)
         mats.update(extra)
     if R.n_outputs == 0:

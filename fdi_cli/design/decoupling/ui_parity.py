@@ -38,7 +38,7 @@ def design_ui_parity(plant, opts: dict) -> DesignResult:
     if opts.get("poles") is None:
         opts["deadbeat"] = True
     res = parity_observer_design(plant, opts, "ui-parity", decouple=True, sampled=True)
-    pd = plant.c2d(plant.ts) if not plant.discrete else plant
+    pd = plant.c2d(plant.ts)  # ZOH-sampled; a discrete plant is returned as it is
     s = res.checks["order_s"]
     Hu = markov_toeplitz(pd.A, pd.B, pd.C, pd.D, s)
     V = res.generator.matrices["parity_vectors"]

@@ -42,7 +42,7 @@ from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import expect_count, option_error
 from fdi_cli.numerics.defaults import defaults, resolve
-from fdi_cli.numerics.stability import is_stable
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, Map, Matrix, Num, Poles, Str
 
 ALTERNATIVES = ["uido", "uido-minorder", "uido-gefang", "uio"]
@@ -159,34 +159,25 @@ def unobservable_split(A22, Cb, rtol: float | None = None):
 
 
 
-def default_block_poles(k: int, alpha: float, discrete: bool, offset: float = 0.0) -> np.ndarray:
-    """Distinct real default poles: −α[1 … 2] (continuous) or [0.1 … 0.5] (discrete)."""
-    if k == 0:
-        return np.zeros(0)
-    t = np.arange(k) / max(k - 1, 1)
-    if discrete:
-        return 0.1 + 0.4 * t * (1 - offset) + 0.0
-    return -alpha * (1.0 + offset + t)
-
-
-def _stabilising_riccati_gain(A, C, discrete: bool):
+def _stabilising_riccati_gain(A, C, dom: TimeDomain):
     """Filter-Riccati gain with identity weights on the norm-scaled pair (A/‖A‖, C/‖C‖) (continuous;
     discrete: C/‖C‖ only). Only stability of A − LC matters here (the decoupling is structural), so the
     gain is accepted when the closed loop is stable; None if no stabilising solution is found."""
     from fdi_cli.numerics.factorization import solve_filter_riccati
 
     k, q = A.shape[0], C.shape[0]
-    sa = max(np.linalg.norm(A, 2), 1e-12) if not discrete else 1.0
+    # s may be scaled by ‖A‖ (the jω axis is kept), z may not (the unit circle is not): per-domain scaling
+    sa = max(np.linalg.norm(A, 2), 1e-12) if not dom.discrete else 1.0
     sc = max(np.linalg.norm(C, 2), 1e-300)
     Ah, Ch = A / sa, C / sc
     try:
-        L = solve_filter_riccati(Ah, Ch, np.eye(k), np.eye(q), None, discrete).L
+        L = solve_filter_riccati(Ah, Ch, np.eye(k), np.eye(q), None, dom.discrete).L
     except NumericsError:  # no stabilising gain: the caller reports the failed condition
         return None
     return L * sa / sc  # A − LC = sa (Â − L̂ Ĉ): stable with Â − L̂ Ĉ (verified by the solver)
 
 
-def output_injection(A, C, poles, discrete: bool, method: str, what: str):
+def output_injection(A, C, poles, dom: TimeDomain, method: str, what: str):
     """Gain L with eig(A − LC) = poles (``scipy.signal.place_poles`` on the transposes), or, when
     poles is None, the filter-Riccati gain (identity weights; fdi_cli.design.observer_parity.fdf.riccati_gain).
     Returns (L, how, pole error or None)."""
@@ -197,12 +188,12 @@ def output_injection(A, C, poles, discrete: bool, method: str, what: str):
         return np.zeros((0, C.shape[0])), "none", None
     if poles is None:
         if C.shape[0] == 0:
-            if not is_stable(np.linalg.eigvals(A), discrete):
+            if not dom.is_stable(np.linalg.eigvals(A)):
                 raise MethodNotApplicable(method, f"the {what} has no output to inject and is unstable "
                                           f"(eigenvalues {np.round(np.linalg.eigvals(A), 6).tolist()})",
                                           ALTERNATIVES)
             return np.zeros((k, 0)), "none", None
-        L = _stabilising_riccati_gain(A, C, discrete)
+        L = _stabilising_riccati_gain(A, C, dom)
         if L is None:
             raise MethodNotApplicable(method, f"the {what} cannot be stabilised by output injection: it has "
                                       "unstable fixed modes (invariant zeros of (A, E_d, C, F_d))", ALTERNATIVES)
@@ -269,79 +260,39 @@ def _fault_checks(plant, gen) -> dict:
     return {f.name: relative_transfer(plant, gen, "f", [f.column]) for f in plant.additive_faults}
 
 
-def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 6.6 + 6.7 (full order) / 6.8 (reduced order, eq. 6.42), Sec. 6.4.2."""
-    from fdi_cli.design.common import selected_disturbances
-    from fdi_cli.model.internal import relative_transfer
+def _full_order_filter(plant, geo, Kt, V2, opts: dict, dom: TimeDomain, method: str):
+    """Alg. 6.7 (eqs. 6.33–6.37): the full-order FDF with L = T₂₁ᵀ K_t + N Z, Z stabilising the complementary
+    block N ⟂ T₂₁. Returns (generator, its matrices L, v, how Z was found, Z's pole error or None)."""
+    from fdi_cli.numerics.linalg import null_space
     from fdi_cli.numerics.statespace import SS
 
-    method = "uifdf-geometric"
-    fail = decoupling_exists(plant)
-    if fail:
-        raise MethodNotApplicable(method, fail, ["fdf", "do"])
-    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
-    rtol = opts.get("rank_tol")
-    geo = geometric_decomposition(plant, cols, rtol)
-    A, B, C, D = plant.A, plant.B, plant.C, plant.D
-    n, m = plant.n, plant.m
-    discrete = plant.discrete
-    Ya, T21, A221, K21, C21 = geo["Ya"], geo["T21"], geo["A221"], geo["K21"], geo["C21"]
-    q = Ya.shape[0]
-    if q == 0:
-        raise MethodNotApplicable(method, "no d-free output combination (Y_a C = C_2 T_2, Y_a F_d = 0) exists: "
-                                  "rank C <= rank E_d (Thm 6.9)", ALTERNATIVES)
-    nr = T21.shape[0]
-    from fdi_cli.numerics.parity import time_scale
+    A, B, C, D, n = plant.A, plant.B, plant.C, plant.D, plant.n
+    T21 = geo["T21"]
+    N = null_space(T21) if T21.shape[0] else np.eye(n)
+    Lp = T21.T @ Kt
+    A11 = N.T @ (A - Lp @ C) @ N
+    expect_count(opts, "poles_complement", A11.shape[0], "the order of the complementary block")
+    Z, how_c, perr_c = output_injection(A11, C @ N, opts.get("poles_complement"), dom, method,
+                                        "complementary block")
+    if not dom.is_stable(np.linalg.eigvals(A11 - Z @ C @ N)):
+        raise MethodNotApplicable(method, "the complementary block of the full-order UIFDF cannot be "
+                                  "stabilised (unstable invariant zeros of (A, E_d, C, F_d), Cor. 6.2); "
+                                  "use form: reduced (Alg. 6.8, Cor. 6.4)", ALTERNATIVES)
+    L = Lp + N @ Z
+    v = V2 @ geo["Ya"]
+    gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -v @ C, np.hstack([-v @ D, v]), dom.ts)
+    return gen, L, v, how_c, perr_c
 
-    alpha = time_scale(A)[0] if n else 1.0
-    expect_count(opts, "poles", A221.shape[0], "the order of the residual block")
-    L221, how_r, perr_r = output_injection(A221, C21, opts.get("poles"), discrete, method, "residual block")
-    Kt = K21 + L221 @ Ya
-    Ar = A221 - L221 @ C21
-    V2 = opts.get("V2") if opts.get("V2") is not None else np.eye(q)
-    if V2.shape[1] != q:
-        raise option_error(opts, "V2", f"expected {q} columns (the number of d-free outputs)")
-    ts = plant.ts if discrete else None
-    form = opts.get("form", "full")
-    checks = {"form": form, "subspace_dims_alg_6_6": geo["dims"], "dim_S": int(geo["T2"].shape[0]),
-              "residual_order": int(nr), "dfree_outputs": int(q),
-              "invariant_zeros": [[float(z.real), float(z.imag)] for z in geo["zeros"]],
-              "invariant_zeros_stable": is_stable(geo["zeros"], discrete, zeros=True), "gain_residual_block": how_r}
-    mats = {"T2": geo["T2"], "T21": T21, "A22": geo["A22"], "K": geo["K"], "Ya": Ya, "C2": geo["Cb"],
-            "A221": A221, "C21": C21, "L221": L221, "V2": V2}
-    if not np.any(geo["Fd"]):
-        mats["L_max"] = geo["T2"].T @ geo["K"]  # Alg. 6.6 min-norm L_max (Ex 6.4)
-    if form == "reduced":
-        gen = SS(Ar, np.hstack([T21 @ B - Kt @ D, Kt]), -V2 @ C21, np.hstack([-V2 @ Ya @ D, V2 @ Ya]), ts)
-        perr = perr_r
-    else:
-        from fdi_cli.numerics.linalg import null_space
 
-        N = null_space(T21) if nr else np.eye(n)
-        Lp = T21.T @ Kt
-        A11 = N.T @ (A - Lp @ C) @ N
-        expect_count(opts, "poles_complement", A11.shape[0], "the order of the complementary block")
-        Z, how_c, perr_c = output_injection(A11, C @ N, opts.get("poles_complement"), discrete, method,
-                                            "complementary block")
-        if not is_stable(np.linalg.eigvals(A11 - Z @ C @ N), discrete):
-            raise MethodNotApplicable(method, "the complementary block of the full-order UIFDF cannot be "
-                                      "stabilised (unstable invariant zeros of (A, E_d, C, F_d), Cor. 6.2); "
-                                      "use form: reduced (Alg. 6.8, Cor. 6.4)", ALTERNATIVES)
-        L = Lp + N @ Z
-        v = V2 @ Ya
-        gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -v @ C, np.hstack([-v @ D, v]), ts)
-        mats.update({"L": L, "v": v, "L0": L - mats.get("L_max", np.zeros((n, m)))})
-        checks["gain_complement"] = how_c
-        perr = None if perr_r is None and perr_c is None else max(perr_r or 0.0, perr_c or 0.0)
-        if perr_c is not None:
-            checks["pole_relative_error_complement"] = perr_c
-    if perr_r is not None:
-        checks["pole_relative_error_residual_block"] = perr_r
-    if perr is not None:
-        checks["pole_relative_error"] = perr
-    # structural identities (relative)
-    T2, A22, K, Cb = geo["T2"], geo["A22"], geo["K"], geo["Cb"]
+def _structural_checks(plant, geo, gen, cols) -> dict:
+    """The identities of Alg. 6.6 / Lemma 6.3 (relative): T₂[A E_d] = A₂₂T₂[I 0] + K[C F_d], Y_a C = C̄₂T₂,
+    Y_a F_d = 0; and the composition of the generator with the plant."""
+    from fdi_cli.model.internal import relative_transfer
+
+    A, C = plant.A, plant.C
+    T2, A22, K, Cb, Ya = geo["T2"], geo["A22"], geo["K"], geo["Cb"], geo["Ya"]
     Ed, Fd = geo["Ed"], geo["Fd"]
+    checks = {}
     lhs = T2 @ np.hstack([A, Ed])
     rhs = A22 @ np.hstack([T2, np.zeros((T2.shape[0], Ed.shape[1]))]) + K @ np.hstack([C, Fd])
     den = max(np.linalg.norm(A) + np.linalg.norm(Ed), np.linalg.norm(K) * (np.linalg.norm(C) + np.linalg.norm(Fd)),
@@ -355,6 +306,59 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     checks["known_input_decoupling"] = relative_transfer(plant, gen, "u")
     checks["Rd_relative"] = relative_transfer(plant, gen, "d", cols)
     checks["fault_relative_transfer"] = _fault_checks(plant, gen)
+    return checks
+
+
+def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Alg. 6.6 + 6.7 (full order) / 6.8 (reduced order, eq. 6.42), Sec. 6.4.2."""
+    from fdi_cli.design.common import selected_disturbances
+    from fdi_cli.numerics.statespace import SS
+
+    method = "uifdf-geometric"
+    fail = decoupling_exists(plant)
+    if fail:
+        raise MethodNotApplicable(method, fail, ["fdf", "do"])
+    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
+    geo = geometric_decomposition(plant, cols, opts.get("rank_tol"))
+    B, D, n, m = plant.B, plant.D, plant.n, plant.m
+    dom = TimeDomain.of(plant.discrete, plant.ts)
+    Ya, T21, A221, K21, C21 = geo["Ya"], geo["T21"], geo["A221"], geo["K21"], geo["C21"]
+    q = Ya.shape[0]
+    if q == 0:
+        raise MethodNotApplicable(method, "no d-free output combination (Y_a C = C_2 T_2, Y_a F_d = 0) exists: "
+                                  "rank C <= rank E_d (Thm 6.9)", ALTERNATIVES)
+    nr = T21.shape[0]
+    expect_count(opts, "poles", A221.shape[0], "the order of the residual block")
+    L221, how_r, perr_r = output_injection(A221, C21, opts.get("poles"), dom, method, "residual block")
+    Kt = K21 + L221 @ Ya
+    Ar = A221 - L221 @ C21
+    V2 = opts.get("V2") if opts.get("V2") is not None else np.eye(q)
+    if V2.shape[1] != q:
+        raise option_error(opts, "V2", f"expected {q} columns (the number of d-free outputs)")
+    form = opts.get("form", "full")
+    checks = {"form": form, "subspace_dims_alg_6_6": geo["dims"], "dim_S": int(geo["T2"].shape[0]),
+              "residual_order": int(nr), "dfree_outputs": int(q),
+              "invariant_zeros": [[float(z.real), float(z.imag)] for z in geo["zeros"]],
+              "invariant_zeros_stable": dom.is_stable(geo["zeros"], zeros=True), "gain_residual_block": how_r}
+    mats = {"T2": geo["T2"], "T21": T21, "A22": geo["A22"], "K": geo["K"], "Ya": Ya, "C2": geo["Cb"],
+            "A221": A221, "C21": C21, "L221": L221, "V2": V2}
+    if not np.any(geo["Fd"]):
+        mats["L_max"] = geo["T2"].T @ geo["K"]  # Alg. 6.6 min-norm L_max (Ex 6.4)
+    if form == "reduced":
+        gen = SS(Ar, np.hstack([T21 @ B - Kt @ D, Kt]), -V2 @ C21, np.hstack([-V2 @ Ya @ D, V2 @ Ya]), dom.ts)
+        perr = perr_r
+    else:
+        gen, L, v, how_c, perr_c = _full_order_filter(plant, geo, Kt, V2, opts, dom, method)
+        mats.update({"L": L, "v": v, "L0": L - mats.get("L_max", np.zeros((n, m)))})
+        checks["gain_complement"] = how_c
+        perr = None if perr_r is None and perr_c is None else max(perr_r or 0.0, perr_c or 0.0)
+        if perr_c is not None:
+            checks["pole_relative_error_complement"] = perr_c
+    if perr_r is not None:
+        checks["pole_relative_error_residual_block"] = perr_r
+    if perr is not None:
+        checks["pole_relative_error"] = perr
+    checks.update(_structural_checks(plant, geo, gen, cols))
     if not gen.is_stable():
         raise NumericsError(f"{method}: the generator is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     bad = max(checks["invariance_residual"], checks["output_residual"], checks["YaFd"])
@@ -369,7 +373,6 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     if geo["zeros"].size:
         warns.append(f"(A, E_d, C, F_d) has invariant zeros {np.round(geo['zeros'], 6).tolist()}: fixed "
                      "unobservable modes of (A_22, C_2) (Thm 6.9), dropped from the residual block")
-    del alpha
     return DesignResult(ResidualGenerator(gen, method, opts, names, mats), checks=checks, notes=notes,
                         warnings=warns)
 

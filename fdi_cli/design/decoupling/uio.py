@@ -36,6 +36,7 @@ from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import Bool, F, Map, Matrix, Poles, Str
 
 UIDO_OPTIONS = Map({
@@ -86,7 +87,7 @@ def design_uido_nullspace(plant, opts: dict) -> DesignResult:
     if fail:
         raise MethodNotApplicable(method, fail, ["fdf", "kalman"])
     _, cols = selected_disturbances(plant, opts.get("decouple"), method)
-    ts = plant.ts if plant.discrete else None
+    ts = TimeDomain.of(plant.discrete, plant.ts).ts
     ns = nullspace_basis(plant.A, plant.B, plant.C, plant.D, plant.Ed[:, cols], plant.Fd[:, cols], ts)
     if ns.q == 0:
         raise MethodNotApplicable(method, f"rank G_d = m = {plant.m}: no residual is decoupled from d (Thm 6.2)")
@@ -158,19 +159,46 @@ def _uio_failure(c, plant) -> str | None:
     return None
 
 
+def _uio_gain(TA, C, opts: dict, discrete: bool) -> tuple[np.ndarray, str]:
+    """The observer gain L of G = TA − LC (Alg. 6.10 Step 3): given, placed at ``poles`` (checked), or the
+    filter-Riccati gain. Returns (L, how)."""
+    from fdi_cli.design.common import pole_error
+    from fdi_cli.design.observer_parity.fdf import riccati_gain
+
+    n, m = TA.shape[0], C.shape[0]
+    if opts.get("L") is not None:
+        L = opts["L"]
+        if L.shape != (n, m):
+            raise option_error(opts, "L", f"expected a {n}x{m} (n x m) matrix, got {L.shape[0]}x{L.shape[1]}")
+        return L, "given"
+    if opts.get("poles") is None:
+        return riccati_gain(TA, C, np.eye(n), np.eye(m), discrete), "riccati"
+    from scipy.signal import place_poles
+
+    if opts["poles"].size != n:
+        raise option_error(opts, "poles", f"expected n = {n} values, got {opts['poles'].size}")
+    try:
+        L = place_poles(TA.T, C.T, opts["poles"]).gain_matrix.T
+    except ValueError as exc:
+        raise MethodNotApplicable("uio", f"pole placement on (TA, C) failed ({exc}); the invariant zeros of "
+                                  "(A, E_d, C) are unobservable modes of (C, TA) and cannot be moved; omit "
+                                  "poles for a Riccati gain") from None
+    perr = pole_error(opts["poles"], np.linalg.eigvals(TA - L @ C))
+    if perr > 1e-6:
+        raise MethodNotApplicable("uio", f"pole placement on (TA, C) is inaccurate (relative error {perr:.1e}); "
+                                  "(C, TA) may be nearly unobservable; omit poles for a Riccati gain")
+    return L, "placed"
+
+
 def design_uio(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.10 (Thm 6.11): UIO with M_ce = (C E_d)⁺, T = I − E_d M_ce C."""
-    from dataclasses import replace
-
     from fdi_cli.analysis.decoupling import uio_conditions
-    from fdi_cli.design.common import plant_with_ed, selected_disturbances
-    from fdi_cli.design.observer_parity.fdf import riccati_gain
+    from fdi_cli.design.common import plant_with_ed, pole_error, selected_disturbances
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS
 
     _, cols = selected_disturbances(plant, opts.get("decouple"), "uio")
     pd = plant_with_ed(plant, cols)
-    pd = replace(pd, disturbances=())
     cond = uio_conditions(pd)
     fail = _uio_failure(cond, pd)
     if fail:
@@ -181,33 +209,7 @@ def design_uio(plant, opts: dict) -> DesignResult:
     Mce = np.linalg.pinv(CE)
     T = np.eye(n) - Ed @ Mce @ C
     TA = T @ A
-    discrete = plant.discrete
-    if opts.get("L") is not None:
-        L = opts["L"]
-        if L.shape != (n, m):
-            raise option_error(opts, "L", f"expected a {n}x{m} (n x m) matrix, got {L.shape[0]}x{L.shape[1]}")
-        how = "given"
-    elif opts.get("poles") is not None:
-        from scipy.signal import place_poles
-
-        if opts["poles"].size != n:
-            raise option_error(opts, "poles", f"expected n = {n} values, got {opts['poles'].size}")
-        try:
-            L = place_poles(TA.T, C.T, opts["poles"]).gain_matrix.T
-        except ValueError as exc:
-            raise MethodNotApplicable("uio", f"pole placement on (TA, C) failed ({exc}); the invariant zeros of "
-                                      "(A, E_d, C) are unobservable modes of (C, TA) and cannot be moved; omit "
-                                      "poles for a Riccati gain") from None
-        how = "placed"
-        from fdi_cli.design.common import pole_error
-
-        perr = pole_error(opts["poles"], np.linalg.eigvals(TA - L @ C))
-        if perr > 1e-6:
-            raise MethodNotApplicable("uio", f"pole placement on (TA, C) is inaccurate (relative error {perr:.1e}); "
-                                      "(C, TA) may be nearly unobservable; omit poles for a Riccati gain")
-    else:
-        L = riccati_gain(TA, C, np.eye(n), np.eye(m), discrete)
-        how = "riccati"
+    L, how = _uio_gain(TA, C, opts, plant.discrete)
     G = TA - L @ C
     K = G @ Ed @ Mce + L  # y-gain
     V = opts.get("V") if opts.get("V") is not None else np.eye(m)
@@ -219,8 +221,7 @@ def design_uio(plant, opts: dict) -> DesignResult:
     Bg = np.hstack([H - K @ D, K])
     Cg = -V @ C
     Dg = np.hstack([-V @ P @ D, V @ P])
-    ts = plant.ts if discrete else None
-    gen = SS(G, Bg, Cg, Dg, ts)
+    gen = SS(G, Bg, Cg, Dg, TimeDomain.of(plant.discrete, plant.ts).ts)
     if not gen.is_stable():
         raise NumericsError(f"uio: TA − LC is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     sc = max(np.linalg.norm(TA), np.linalg.norm(G @ T), np.linalg.norm(K @ C), np.linalg.norm(A),
@@ -236,8 +237,6 @@ def design_uio(plant, opts: dict) -> DesignResult:
               "fault_relative_transfer": {f.name: relative_transfer(plant, gen, "f", [f.column])
                                           for f in plant.additive_faults}}
     if how == "placed":
-        from fdi_cli.design.common import pole_error
-
         checks["pole_relative_error"] = pole_error(opts["poles"], gen.poles())
     if max(lres, ted, mce) > 1e-8 or checks["Rd_relative"] > 1e-7:
         raise NumericsError(f"uio: the design does not verify (‖TA − GT − KC‖ {lres:.2e}, ‖T E_d‖ {ted:.2e}, "

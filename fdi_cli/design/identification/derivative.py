@@ -56,6 +56,7 @@ from fdi_cli.design.identification.perfect import (
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS, series
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
 DERIV = "fid-derivative"
@@ -108,7 +109,7 @@ def _derivative_pair(k, tau, ts):
 
 
 def _lag(plant, tau):
-    """The transfer of the filtered channels at points p: 1/(τs + 1) (CT) or z⁻¹ (DT)."""
+    """The transfer of the filtered channels at points p: 1/(τs + 1) (CT) or z⁻¹ (DT): different filters."""
     if plant.discrete:
         return lambda p: 1 / p
     return lambda p: 1 / (tau * p + 1)
@@ -144,6 +145,7 @@ def _target_error(plant, gen, faults, tau, filtered, npts=80):
     form = internal_form(plant, gen)
     fs = form.slices["f"].start
     Rf = form.system.columns([fs + f.column for f in faults])
+    # the grid of each domain's boundary (z on the upper unit circle, s = jω over five decades)
     if plant.discrete:
         pts = np.exp(1j * np.linspace(1e-3, np.pi * 0.999, npts))
     else:
@@ -170,7 +172,7 @@ def design_derivative(plant, opts: dict) -> DesignResult:
     Ce = np.vstack([C, P @ C @ A])
     De = np.block([[D, np.zeros((m, ku))], [P @ C @ B, P @ D]])
     Be = np.hstack([B, np.zeros((n, ku))])
-    ts = plant.ts if plant.discrete else None
+    ts = TimeDomain.of(plant.discrete, plant.ts).ts
     ext = SimpleNamespace(A=A, B=Be, C=Ce, D=De, n=n, m=m + p, discrete=plant.discrete, ts=ts)
     try:
         inv, Fm, K, how = _left_inverse_system(ext, Ef, Ffe, opts.get("poles"))
@@ -234,57 +236,42 @@ def _structured_left_inverse(Ff, PCE):
     return W[:, :m], W[:, m:], None, False
 
 
-def design_uio_fif(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 14.2, Alg. 14.3 (FIF via the UIO scheme), reconstructed coordinate-free (read with E_f for the printed E_d and M_22 F_f = 0 added): f-independent state estimate, f̂ from y − ŷ (exact part) and P(ẏ − …) (low-passed part).
-    Discrete time: the same algebra with P(y(k+1) − …) delayed by one sample (that part gives f(k − 1))."""
-    method = UIO
-    faults = _faults(plant, opts.get("faults"), method)
-    pre, Ef, Ff, P, Ffe = _common_checks(plant, faults, method)
-    tau = float(opts.get("tau", 0.01))
+def _uio_free_gain(A1, PC, opts: dict, discrete: bool, method: str) -> tuple[np.ndarray, str]:
+    """Alg. 14.3 Step 3: the free gain L_0 of N = T A − E_f W_1 C − L_0 P C, placed at ``poles`` or the
+    filter-Riccati gain (after the detectability test of (P C, T A − E_f W_1 C)). Returns (L_0, how)."""
+    n = A1.shape[0]
+    if not PC.shape[0]:
+        return np.zeros((n, 0)), "none (P C empty)"
+    poles = opts.get("poles")
+    if poles is not None:
+        from scipy.signal import place_poles
+
+        try:
+            return place_poles(A1.T, PC.T, np.asarray(poles, complex)).gain_matrix.T, "placed"
+        except ValueError as exc:
+            raise MethodNotApplicable(method, f"pole placement of N = TA − L̃C failed: {exc}") from None
+    from fdi_cli.design.observer_parity.fdf import detectability_defect, riccati_gain
+
+    defect = detectability_defect(A1, PC, discrete)
+    if defect:
+        raise MethodNotApplicable(method, f"(P C, T A − E_f W_1 C): {defect}: the UIO does not exist "
+                                  "(Ding 2008, Alg. 14.3 Step 3; Cor. 6.6)")
+    try:
+        return riccati_gain(A1, PC, np.eye(n), np.eye(PC.shape[0]), discrete), "riccati"
+    except NumericsError as exc:
+        raise MethodNotApplicable(method, f"the Riccati gain for (P C, T A − E_f W_1 C) failed ({exc}); "
+                                  "give option poles") from None
+
+
+def _uio_fif_realisation(plant, N, G, K, H, W1, W2, P, tau: float) -> SS:
+    """The filter [u; y] → f̂ of Alg. 14.3: the UIO state z, and the derivative part realised per domain.
+
+    x̂ = z + H y − H D u;  the derivative part P(ẏ − D u̇ − C A x̂ − C B u) is realised as
+      CT: states ζ = P(y − Du)/(τs+1), η = −W_2 P(C A x̂ + C B u)/(τs+1), part = W_2(P(y − Du) − ζ)/τ + η;
+      DT: state η(k) = −W_2 P(C A x̂ + C B u)(k−1) (one-sample delay), part = W_2 P(y − Du)(k) + η(k).
+    The two realisations are different filters (module docstring), hence the branches on the domain."""
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
-    n, m, kf = plant.n, plant.m, len(faults)
-    PCE = P @ C @ Ef
-    W1, W2, delta, structured = _structured_left_inverse(Ff, PCE)
-    H = Ef @ W2 @ P
-    T = np.eye(n) - H @ C
-    A1 = T @ A - Ef @ W1 @ C
-    PC = P @ C
-    L0 = np.zeros((n, P.shape[0]))
-    how = "none (P C empty)"
-    if P.shape[0]:
-        poles = opts.get("poles")
-        if poles is not None:
-            from scipy.signal import place_poles
-
-            try:
-                L0 = place_poles(A1.T, PC.T, np.asarray(poles, complex)).gain_matrix.T
-            except ValueError as exc:
-                raise MethodNotApplicable(method, f"pole placement of N = TA − L̃C failed: {exc}") from None
-            how = "placed"
-        else:
-            from fdi_cli.design.observer_parity.fdf import detectability_defect, riccati_gain
-
-            defect = detectability_defect(A1, PC, plant.discrete)
-            if defect:
-                raise MethodNotApplicable(method, f"(P C, T A − E_f W_1 C): {defect}: the UIO does not exist "
-                                          "(Ding 2008, Alg. 14.3 Step 3; Cor. 6.6)")
-            try:
-                L0 = riccati_gain(A1, PC, np.eye(n), np.eye(PC.shape[0]), plant.discrete)
-            except NumericsError as exc:
-                raise MethodNotApplicable(method, f"the Riccati gain for (P C, T A − E_f W_1 C) failed ({exc}); "
-                                          "give option poles") from None
-            how = "riccati"
-    Lt = Ef @ W1 + L0 @ P
-    N = T @ A - Lt @ C
-    ts = plant.ts if plant.discrete else None
-    if n and not SS(N, np.zeros((n, 0)), np.zeros((0, n)), np.zeros((0, 0)), ts).is_stable():
-        raise MethodNotApplicable(method, f"N = TA − L̃C is not stable (eigenvalues {np.round(np.linalg.eigvals(N), 6).tolist()}): "
-                                  "the UIO conditions (Cor. 6.6 / Thm 14.3 C2) fail")
-    K = Lt + N @ H
-    G = T @ B - K @ D
-    # x̂ = z + H y − H D u;  the derivative part P(ẏ − D u̇ − C A x̂ − C B u) is realised as
-    #   CT: states ζ = P(y − Du)/(τs+1), η = −W_2 P(C A x̂ + C B u)/(τs+1), part = W_2(P(y − Du) − ζ)/τ + η;
-    #   DT: state η(k) = −W_2 P(C A x̂ + C B u)(k−1) (one-sample delay), part = W_2 P(y − Du)(k) + η(k).
+    n, m, kf = plant.n, plant.m, W1.shape[0]
     p = P.shape[0] if not plant.discrete else 0
     a = 1.0 if plant.discrete else 1.0 / tau  # input gain of the filter states
     Xz, Xu, Xy = np.eye(n), -H @ D, H
@@ -298,7 +285,31 @@ def design_uio_fif(plant, opts: dict) -> DesignResult:
     # f̂ = W_1 (y − Du − C x̂) + a W_2 (P(y − Du) − ζ) + η
     Cg = np.hstack([-W1 @ C @ Xz, -a * W2[:, :p] if p else np.zeros((kf, 0)), np.eye(kf)])
     Dg = np.hstack([W1 @ (ya_u - C @ Xu) + a * W2 @ P @ ya_u, W1 @ (ya_y - C @ Xy) + a * W2 @ P @ ya_y])
-    gen = SS(Ag, Bg, Cg, Dg, ts)
+    return SS(Ag, Bg, Cg, Dg, TimeDomain.of(plant.discrete, plant.ts).ts)
+
+
+def design_uio_fif(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Sec. 14.2, Alg. 14.3 (FIF via the UIO scheme), reconstructed coordinate-free (read with E_f for the printed E_d and M_22 F_f = 0 added): f-independent state estimate, f̂ from y − ŷ (exact part) and P(ẏ − …) (low-passed part).
+    Discrete time: the same algebra with P(y(k+1) − …) delayed by one sample (that part gives f(k − 1))."""
+    method = UIO
+    faults = _faults(plant, opts.get("faults"), method)
+    pre, Ef, Ff, P, Ffe = _common_checks(plant, faults, method)
+    tau = float(opts.get("tau", 0.01))
+    A, B, C, D = plant.A, plant.B, plant.C, plant.D
+    n, kf = plant.n, len(faults)
+    dom = TimeDomain.of(plant.discrete, plant.ts)
+    W1, W2, delta, structured = _structured_left_inverse(Ff, P @ C @ Ef)
+    H = Ef @ W2 @ P
+    T = np.eye(n) - H @ C
+    L0, how = _uio_free_gain(T @ A - Ef @ W1 @ C, P @ C, opts, plant.discrete, method)
+    Lt = Ef @ W1 + L0 @ P
+    N = T @ A - Lt @ C
+    if n and not dom.is_stable(np.linalg.eigvals(N)):
+        raise MethodNotApplicable(method, f"N = TA − L̃C is not stable (eigenvalues {np.round(np.linalg.eigvals(N), 6).tolist()}): "
+                                  "the UIO conditions (Cor. 6.6 / Thm 14.3 C2) fail")
+    K = Lt + N @ H
+    G = T @ B - K @ D
+    gen = _uio_fif_realisation(plant, N, G, K, H, W1, W2, P, tau)
     if not gen.is_stable():
         raise NumericsError(f"{method}: the filter is not stable")
     if structured:

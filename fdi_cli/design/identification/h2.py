@@ -35,6 +35,7 @@ from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, series
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import Map
 
 H2 = "fid-optimal-h2"
@@ -50,7 +51,7 @@ def h2_filter(aug: dict, discrete: bool, method: str = H2):
     sc = max(1.0, float(np.linalg.norm(Dz)), float(np.linalg.norm(Dy)))
     riccati = "the H2 filter Riccati equation"
     try:
-        if discrete:
+        if discrete:  # the discrete H2 filter has its own formula (feedthrough D_R from the DARE)
             ric = solve_filter_riccati(A, Cy, B @ B.T, Rn, B @ Dy.T, True, riccati)
             X, Sg, L = ric.P, ric.H, ric.L
             DR = np.linalg.solve(Sg.T, (Cz @ X @ Cy.T + Dz @ Dy.T).T).T
@@ -86,7 +87,7 @@ def composed_h2(plant, gen: SS, faults, w, rho: float) -> tuple[float, float]:
 
     E = optimal_error_system(plant, gen, faults, w, rho)
     dres = 0.0
-    if not E.discrete:
+    if not E.discrete:  # only the continuous-time H2 norm needs a vanishing feedthrough
         dres = float(np.linalg.norm(E.D)) / max(1.0, float(np.linalg.norm(gen.D)))
         if dres > 1e-9:
             raise NumericsError(f"{H2}: the composed error system has feedthrough {dres:.2e}: infinite H2 norm")
@@ -101,7 +102,7 @@ def design_optimal_h2(plant, opts: dict) -> DesignResult:
 
     method = H2
     faults, L0, how, rho, w, nw, aug = optimal_setup(plant, opts, method)
-    ts = plant.ts if plant.discrete else None
+    ts = TimeDomain.of(plant.discrete, plant.ts).ts
     R, J, info = h2_filter(aug, plant.discrete, method)
     R = SS(R.A, R.B, R.C, R.D, ts)
     if not R.is_stable():

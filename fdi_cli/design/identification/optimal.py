@@ -68,6 +68,7 @@ from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.stability import is_stable, unstable_mask
 from fdi_cli.numerics.statespace import SS, series
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, List, Map, Matrix, Num, Str, Vector
 
 OPT, WTD, SIZE = "fid-optimal", "fid-weighted", "fid-size"
@@ -177,7 +178,7 @@ def lemma_7_7_value(w, zeros):
 # ---- plant → isolated channels ---------------------------------------------------------------------
 
 def _ts(plant):
-    return plant.ts if plant.discrete else None
+    return TimeDomain.of(plant.discrete, plant.ts).ts
 
 
 def _fdf_gain(plant, opts, method):
@@ -222,108 +223,104 @@ def _band(omega, mag, level):
     return [float(omega[ok].min()), float(omega[ok].max())]
 
 
-def _design_channels(plant, opts, method):
-    """Alg. 14.5–14.7 per isolated channel; discrete plants on the bilinear image (see ``to_design_domain``);
-    with option ``gamma`` the constrained problems (14.43)/(14.45)/(14.46)–(14.47) (module
-    :mod:`fdi_cli.design.identification.constrained`)."""
+def _match_channel(g, nd_row, wbar, opts, method, name, tau, dt):
+    """Alg. 14.5–14.7 on one isolated channel g (design domain): the factorisation g = g_o ḡ g_jω, the
+    matching problem min ‖W − q̄ Ḡ‖∞ in q̄ (Alg. 14.5/14.7: W = Ḡ = 1; Alg. 14.6: W = w̄, Ḡ = ḡ, by Nehari,
+    Alg. 14.4; with option ``gamma`` the constrained problem with the disturbance row ``nd_row``) and
+    q = q̄ g_o⁻¹. Returns a dict of the factors, q̄, q, the target (W X) and the claimed index."""
+    from fdi_cli.numerics.norms import hinf_norm
+
+    one = (np.array([1.0]), np.array([1.0]))
+    fac = channel_factors(g, tau)
+    go, gi, gjw = fac["g_o"], fac["g_inner"], fac["g_jw"]
+    if dt and np.real(tf_value(gi, 0.0)) < 0:  # DT: ḡ(z = 1) = +1 (a delay becomes z⁻¹, not −z⁻¹)
+        gi, go = (-gi[0], gi[1]), (-go[0], go[1])
+    if len(go[0]) != len(go[1]) or (len(go[0]) > 1 and not is_stable(np.roots(go[0]), False, zeros=True)):
+        raise NumericsError(f"{method}: g_o of {name} is not invertible in RH∞ (factorisation failed)")
+    # the matching problem min ‖W − q̄ Ḡ‖∞ in q̄ (Alg. 14.5/14.7: W = Ḡ = 1; Alg. 14.6: W = w̄, Ḡ = ḡ)
+    # and target − q g = (W − q̄ Ḡ) X with X = ḡ g_jω (Alg. 14.5/14.7) or g_jω (Alg. 14.6)
+    W, Gb = (one, one) if method == SIZE else (wbar, gi)
+    X = cancel_tf(poly_mul(gi[0], gjw[0]), poly_mul(gi[1], gjw[1])) if method == SIZE else gjw
+    target = cancel_tf(poly_mul(W[0], X[0]), poly_mul(W[1], X[1]))  # g̃ = ḡ g_jω or w̄ g_jω
+    lam, qbar, info = nehari_scalar(W, Gb) if method == WTD else (0.0, one, {})
+    lem = (lemma_7_7_value(W, fac["rhp_zeros"]) if method == WTD and len(set(np.round(fac["rhp_zeros"], 8)))
+           == len(fac["rhp_zeros"]) else (0.0 if method == SIZE else None))
+    gjw_inf = hinf_norm(tf_to_ss(gjw))
+    claim = lam * gjw_inf
+    cons = None
+    gamma = opts.get("gamma")
+    if gamma is not None:
+        from fdi_cli.design.identification.constrained import constrained_matching
+
+        h = series(ss_to_design_domain(nd_row), tf_to_ss(cancel_tf(go[1], go[0])))  # g_o⁻¹ g_d,i
+        qbar, cons = constrained_matching(W, Gb, h, float(gamma), opts, method, name, lower=lam)
+        err_tf = cancel_tf(np.polysub(poly_mul(W[0], qbar[1], Gb[1]), poly_mul(qbar[0], Gb[0], W[1])),
+                           poly_mul(W[1], qbar[1], Gb[1]))
+        claim = hinf_norm(tf_to_ss(cancel_tf(poly_mul(err_tf[0], X[0]), poly_mul(err_tf[1], X[1]))))
+    q = cancel_tf(np.polymul(qbar[0], go[1]), np.polymul(qbar[1], go[0]))
+    if len(q[1]) > 1 and not is_stable(np.roots(q[1]), False, zeros=True):
+        raise NumericsError(f"{method}: q_{name} is unstable (pole–zero cancellation of the Nehari step failed)")
+    if len(q[0]) > len(q[1]):
+        raise NumericsError(f"{method}: q_{name} is improper")
+    return {"fac": fac, "go": go, "gi": gi, "gjw": gjw, "W": W, "Gb": Gb, "target": target, "lam": lam,
+            "qbar": qbar, "info": info, "lem": lem, "claim": claim, "cons": cons, "q": q}
+
+
+def _channel_report(mt, name, g_p, q_p, target_p, row, om, pts, method, dt, gamma):
+    """The checks entry, the weighting-plot data and the note of one channel (``mt`` from :func:`_match_channel`)."""
+    fac, go, gi, gjw, qbar, lam, cons = mt["fac"], mt["go"], mt["gi"], mt["gjw"], mt["qbar"], mt["lam"], mt["cons"]
+    sd = 1j * np.logspace(-3, 3, 300)  # design-domain grid (the all-pass check)
+    wv, qg, gj = tf_value(target_p, pts), tf_value(q_p, pts) * tf_value(g_p, pts), tf_value(from_design_domain(gjw, dt), pts)
+    err_allpass = (float(np.max(np.abs(np.abs(tf_value(mt["W"], sd) - tf_value(qbar, sd) * tf_value(mt["Gb"], sd))
+                                       - lam)))
+                   if method == WTD and cons is None else 0.0)
+    chk = {"output_row": row, "g": [g_p[0].tolist(), g_p[1].tolist()],
+           "g_o": [go[0].tolist(), go[1].tolist()],
+           "g_inner": [gi[0].tolist(), gi[1].tolist()], "g_jw": [gjw[0].tolist(), gjw[1].tolist()],
+           "q": [q_p[0].tolist(), q_p[1].tolist()], "qbar": [qbar[0].tolist(), qbar[1].tolist()],
+           "rhp_zeros": [[float(x.real), float(x.imag)] for x in fac["rhp_zeros"]],
+           "jw_zeros": [[float(x.real), float(x.imag)] for x in fac["jw_zeros"]],
+           "zeros_at_infinity": fac["relative_degree"], "nehari_lambda": lam, "lemma_7_7": mt["lem"],
+           "claimed_index": mt["claim"], "allpass_deviation": err_allpass,
+           "target": [target_p[0].tolist(), target_p[1].tolist()],
+           "weighting_plot": {"omega": om.tolist(), "abs_w": np.abs(wv).tolist(),
+                              "abs_qg": np.abs(qg).tolist(), "abs_error": np.abs(wv - qg).tolist()}}
+    if cons is not None:
+        chk["constrained"] = cons
+    chk.update({k: v for k, v in mt["info"].items() if k == "lambda_sq"})
+    data = np.vstack([om, wv.real, wv.imag, qg.real, qg.imag])
+    mag = np.abs(wv)
+    band = _band(om, mag, np.max(mag) / np.sqrt(2))
+    what = "g̃ f = ḡ g_jω f" if method == SIZE else "w̄ g_jω f"
+    note = (f"f̂_{name} estimates {what} (transfer {np.round(target_p[0], 4).tolist()}/"
+            f"{np.round(target_p[1], 4).tolist()} in {'z' if dt else 's'}), pass band ≈ {band} rad/s within "
+            f"the grid [{om[0]:g}, {om[-1]:g}]")
+    if cons is not None:
+        note += (f"; disturbance-constrained ({cons['problem']}): ‖q̄ g_o⁻¹ g_d‖∞ = {cons['disturbance_gain']:.6g}"
+                 f" < γ = {float(gamma):g}, ‖target − q g‖∞ = {mt['claim']:.6g}")
+    elif method == WTD:
+        note += f"; error w̄ − q̄ḡ all-pass with |·| = λ = {lam:.6g} (Alg. 14.4), ‖w̄g_jω − q g‖∞ = {mt['claim']:.6g}"
+    else:
+        bj = _band(om, np.abs(gj), 0.9)
+        note += (f"; exact (error 0, Alg. 14.5); ‖f̂‖₂ ≈ ‖f‖₂ and RMS ratio ≈ 1 (14.49)–(14.50) only for faults "
+                 f"with spectrum where |g_jω| ≥ 0.9, i.e. ω ∈ {bj} rad/s (|ḡ| = 1)")
+    if not fac["rhp_zeros"] and not fac["jw_zeros"] and fac["relative_degree"] == 0:
+        note += "; g has no closed-RHP zeros: perfect identification possible (Thm 14.1)"
+    return chk, data, note
+
+
+def _channel_bank(plant, L, qs, rows, faults, chk, gamma, method, ts):
+    """The generator f̂_j = q_j r_{row j} on the FDF residual, checked independently through the plant:
+    ‖target − R_f,jj‖∞ against the claimed index per channel, and the disturbance gain (< γ if given)."""
     from fdi_cli.design.optimal.unified import fdf_generator
     from fdi_cli.model.internal import internal_form
     from fdi_cli.numerics.norms import hinf_norm
 
-    faults = _faults(plant, opts.get("faults"), method)
-    tau = float(opts.get("tau", 0.1))
-    dt, ts = plant.discrete, _ts(plant)
-    L, how = _fdf_gain(plant, opts, method)
-    rows, Nf, Nd = _channels(plant, faults, L, method)
-    wbar_p = weighting_tf(opts.get("weighting"), method, dt) if method == WTD else None
-    if method == WTD and wbar_p is None:
-        raise MethodNotApplicable(method, "option weighting (w̄ as num/den or A, B, C, D) is required "
-                                  "(Ding 2008, Alg. 14.6 step 2); use fid-size for w = g̃")
-    wbar = to_design_domain(wbar_p, dt) if wbar_p is not None else None
-    gamma = opts.get("gamma")
-    one = (np.array([1.0]), np.array([1.0]))
-    qs, chk, notes, mats = [], {}, [], {}
-    om = freq_grid(ts, 300)
-    pts = eval_points(om, ts)
-    sd = 1j * np.logspace(-3, 3, 300)  # design-domain grid (the all-pass check)
-    for j, (f, i) in enumerate(zip(faults, rows)):
-        g_p = ss_to_tf(Nf.rows([i]).columns([j]))
-        g = to_design_domain(g_p, dt)
-        fac = channel_factors(g, tau)
-        go, gi, gjw = fac["g_o"], fac["g_inner"], fac["g_jw"]
-        if dt and np.real(tf_value(gi, 0.0)) < 0:  # DT: ḡ(z = 1) = +1 (a delay becomes z⁻¹, not −z⁻¹)
-            gi, go = (-gi[0], gi[1]), (-go[0], go[1])
-        if len(go[0]) != len(go[1]) or (len(go[0]) > 1 and not is_stable(np.roots(go[0]), False, zeros=True)):
-            raise NumericsError(f"{method}: g_o of {f.name} is not invertible in RH∞ (factorisation failed)")
-        # the matching problem min ‖W − q̄ Ḡ‖∞ in q̄ (Alg. 14.5/14.7: W = Ḡ = 1; Alg. 14.6: W = w̄, Ḡ = ḡ)
-        # and target − q g = (W − q̄ Ḡ) X with X = ḡ g_jω (Alg. 14.5/14.7) or g_jω (Alg. 14.6)
-        W, Gb = (one, one) if method == SIZE else (wbar, gi)
-        X = cancel_tf(poly_mul(gi[0], gjw[0]), poly_mul(gi[1], gjw[1])) if method == SIZE else gjw
-        target = cancel_tf(poly_mul(W[0], X[0]), poly_mul(W[1], X[1]))  # g̃ = ḡ g_jω or w̄ g_jω
-        lam, qbar, info = nehari_scalar(W, Gb) if method == WTD else (0.0, one, {})
-        lem = (lemma_7_7_value(W, fac["rhp_zeros"]) if method == WTD and len(set(np.round(fac["rhp_zeros"], 8)))
-               == len(fac["rhp_zeros"]) else (0.0 if method == SIZE else None))
-        gjw_inf = hinf_norm(tf_to_ss(gjw))
-        claim = lam * gjw_inf
-        cons = None
-        if gamma is not None:
-            from fdi_cli.design.identification.constrained import constrained_matching
-
-            h = series(ss_to_design_domain(Nd.rows([i])), tf_to_ss(cancel_tf(go[1], go[0])))  # g_o⁻¹ g_d,i
-            qbar, cons = constrained_matching(W, Gb, h, float(gamma), opts, method, f.name, lower=lam)
-            err_tf = cancel_tf(np.polysub(poly_mul(W[0], qbar[1], Gb[1]), poly_mul(qbar[0], Gb[0], W[1])),
-                             poly_mul(W[1], qbar[1], Gb[1]))
-            claim = hinf_norm(tf_to_ss(cancel_tf(poly_mul(err_tf[0], X[0]), poly_mul(err_tf[1], X[1]))))
-        q = cancel_tf(np.polymul(qbar[0], go[1]), np.polymul(qbar[1], go[0]))
-        if len(q[1]) > 1 and not is_stable(np.roots(q[1]), False, zeros=True):
-            raise NumericsError(f"{method}: q_{f.name} is unstable (pole–zero cancellation of the Nehari step failed)")
-        if len(q[0]) > len(q[1]):
-            raise NumericsError(f"{method}: q_{f.name} is improper")
-        q_p, target_p = from_design_domain(q, dt), from_design_domain(target, dt)
-        qs.append(q_p)
-        wv, qg, gj = tf_value(target_p, pts), tf_value(q_p, pts) * tf_value(g_p, pts), tf_value(from_design_domain(gjw, dt), pts)
-        err_allpass = (float(np.max(np.abs(np.abs(tf_value(W, sd) - tf_value(qbar, sd) * tf_value(Gb, sd)) - lam)))
-                       if method == WTD and cons is None else 0.0)
-        chk[f.name] = {"output_row": i, "g": [g_p[0].tolist(), g_p[1].tolist()],
-                       "g_o": [go[0].tolist(), go[1].tolist()],
-                       "g_inner": [gi[0].tolist(), gi[1].tolist()], "g_jw": [gjw[0].tolist(), gjw[1].tolist()],
-                       "q": [q_p[0].tolist(), q_p[1].tolist()], "qbar": [qbar[0].tolist(), qbar[1].tolist()],
-                       "rhp_zeros": [[float(x.real), float(x.imag)] for x in fac["rhp_zeros"]],
-                       "jw_zeros": [[float(x.real), float(x.imag)] for x in fac["jw_zeros"]],
-                       "zeros_at_infinity": fac["relative_degree"], "nehari_lambda": lam, "lemma_7_7": lem,
-                       "claimed_index": claim, "allpass_deviation": err_allpass,
-                       "target": [target_p[0].tolist(), target_p[1].tolist()],
-                       "weighting_plot": {"omega": om.tolist(), "abs_w": np.abs(wv).tolist(),
-                                          "abs_qg": np.abs(qg).tolist(), "abs_error": np.abs(wv - qg).tolist()}}
-        if cons is not None:
-            chk[f.name]["constrained"] = cons
-        chk[f.name].update({k: v for k, v in info.items() if k == "lambda_sq"})
-        mats[f"weighting_data_{f.name}"] = np.vstack([om, wv.real, wv.imag, qg.real, qg.imag])
-        mag = np.abs(wv)
-        band = _band(om, mag, np.max(mag) / np.sqrt(2))
-        what = "g̃ f = ḡ g_jω f" if method == SIZE else "w̄ g_jω f"
-        note = (f"f̂_{f.name} estimates {what} (transfer {np.round(target_p[0], 4).tolist()}/"
-                f"{np.round(target_p[1], 4).tolist()} in {'z' if dt else 's'}), pass band ≈ {band} rad/s within "
-                f"the grid [{om[0]:g}, {om[-1]:g}]")
-        if cons is not None:
-            note += (f"; disturbance-constrained ({cons['problem']}): ‖q̄ g_o⁻¹ g_d‖∞ = {cons['disturbance_gain']:.6g}"
-                     f" < γ = {float(gamma):g}, ‖target − q g‖∞ = {claim:.6g}")
-        elif method == WTD:
-            note += f"; error w̄ − q̄ḡ all-pass with |·| = λ = {lam:.6g} (Alg. 14.4), ‖w̄g_jω − q g‖∞ = {claim:.6g}"
-        else:
-            bj = _band(om, np.abs(gj), 0.9)
-            note += (f"; exact (error 0, Alg. 14.5); ‖f̂‖₂ ≈ ‖f‖₂ and RMS ratio ≈ 1 (14.49)–(14.50) only for faults "
-                     f"with spectrum where |g_jω| ≥ 0.9, i.e. ω ∈ {bj} rad/s (|ḡ| = 1)")
-        if not fac["rhp_zeros"] and not fac["jw_zeros"] and fac["relative_degree"] == 0:
-            note += "; g has no closed-RHP zeros: perfect identification possible (Thm 14.1)"
-        notes.append(note)
-    # generator: f̂_j = q_j r_{row j}
     fdf = fdf_generator(plant, L, np.eye(plant.m))
     gen = None
     for q, i in zip(qs, rows):
         qj = series(fdf.rows([i]), tf_to_ss(q, ts))
         gen = qj if gen is None else ss_stack(gen, qj)
-    # independent check through the plant: ‖target − R_f,jj‖∞ per channel, and the disturbance gain
     form = internal_form(plant, gen)
     fs = form.slices["f"].start
     for j, f in enumerate(faults):
@@ -336,9 +333,39 @@ def _design_channels(plant, opts, method):
         chk[f.name]["disturbance_gain"] = dg
         if gamma is not None and dg >= float(gamma):
             raise NumericsError(f"{method}: the exported filter violates ‖q g_d,{f.name}‖∞ < γ: {dg:.6g} ≥ {float(gamma):g}")
+    return gen
+
+
+def _design_channels(plant, opts, method):
+    """Alg. 14.5–14.7 per isolated channel; discrete plants on the bilinear image (see ``to_design_domain``);
+    with option ``gamma`` the constrained problems (14.43)/(14.45)/(14.46)–(14.47) (module
+    :mod:`fdi_cli.design.identification.constrained`)."""
+    faults = _faults(plant, opts.get("faults"), method)
+    tau = float(opts.get("tau", 0.1))
+    dt, ts = plant.discrete, _ts(plant)
+    L, how = _fdf_gain(plant, opts, method)
+    rows, Nf, Nd = _channels(plant, faults, L, method)
+    wbar_p = weighting_tf(opts.get("weighting"), method, dt) if method == WTD else None
+    if method == WTD and wbar_p is None:
+        raise MethodNotApplicable(method, "option weighting (w̄ as num/den or A, B, C, D) is required "
+                                  "(Ding 2008, Alg. 14.6 step 2); use fid-size for w = g̃")
+    wbar = to_design_domain(wbar_p, dt) if wbar_p is not None else None
+    gamma = opts.get("gamma")
+    qs, chk, notes, mats = [], {}, [], {}
+    om = freq_grid(ts, 300)
+    pts = eval_points(om, ts)
+    for j, (f, i) in enumerate(zip(faults, rows)):
+        g_p = ss_to_tf(Nf.rows([i]).columns([j]))
+        mt = _match_channel(to_design_domain(g_p, dt), Nd.rows([i]), wbar, opts, method, f.name, tau, dt)
+        q_p, target_p = from_design_domain(mt["q"], dt), from_design_domain(mt["target"], dt)
+        qs.append(q_p)
+        chk[f.name], mats[f"weighting_data_{f.name}"], note = _channel_report(mt, f.name, g_p, q_p, target_p, i,
+                                                                               om, pts, method, dt, gamma)
+        notes.append(note)
+    gen = _channel_bank(plant, L, qs, rows, faults, chk, gamma, method, ts)
     chk["fdf_gain"] = how
     chk["estimated"] = {f.name: chk[f.name]["target"] for f in faults}
-    if dt:
+    if dt:  # reports which quantities are in s and which in z (the bilinear design domain of discrete plants)
         chk["design_domain"] = ("bilinear image s = (z − 1)/(z + 1): g_o, g_inner, g_jw, qbar, rhp_zeros are in s; "
                                 "g, q, target in z")
     names = tuple(f"fhat_{f.name}" for f in faults)
@@ -492,13 +519,13 @@ def dc_zero_warnings(plant, faults, zeros, w, method: str) -> list[str]:
     list of str
         One warning, or none.
     """
-    dc = 1.0 if plant.discrete else 0.0
+    dom = TimeDomain.of(plant.discrete, plant.ts)
+    dc = dom.dc
     z = np.asarray(zeros, complex)
     sc = max(1.0, float(np.max(np.abs(np.linalg.eigvals(plant.A))))) if plant.n else 1.0
     near = z[np.abs(z - dc) <= defaults["zero_stability"] * sc]
     w_dc = complex(tf_value(w, np.array([dc]))[0])
-    w_peak = max(abs(complex(tf_value(w, np.array([p]))[0])) for p in eval_points(freq_grid(_ts(plant), 50),
-                                                                                       _ts(plant)))
+    w_peak = max(abs(complex(tf_value(w, np.array([p]))[0])) for p in eval_points(freq_grid(dom.ts, 50), dom.ts))
     if not near.size or abs(w_dc) <= defaults["fault_gain_rtol"] * max(w_peak, abs(w_dc)):
         return []
     cols = [f.column for f in faults]
@@ -506,8 +533,7 @@ def dc_zero_warnings(plant, faults, zeros, w, method: str) -> list[str]:
     P = np.block([[plant.A - dc * np.eye(n), -plant.Ef[:, cols]], [plant.C, plant.Ff[:, cols]]])
     fpart = np.abs(np.linalg.svd(P)[2][-1, n:])  # the zero's input direction: P(DC) [x; f] = 0
     hit = [f.name for f, v in zip(faults, fpart) if v >= defaults["fault_gain_rtol"] * max(fpart.max(), 1e-300)]
-    where = "z = 1" if plant.discrete else "s = 0"
-    return [f"{method}: Ḡ_f has a transmission zero at DC ({where}: {complex(near[0]).real:.3g}) in the direction of "
+    return [f"{method}: Ḡ_f has a transmission zero at DC ({dom.dc_label}: {complex(near[0]).real:.3g}) in the direction of "
             f"fault(s) {', '.join(hit) or '(not resolved)'} while the weighting asks for constant faults "
             f"(|w(DC)| = {abs(w_dc):.3g}): no stable filter identifies a constant fault there, its estimate fades "
             "to 0; identify a band that excludes DC (a weighting with w(DC) = 0) or measure that fault otherwise"]

@@ -41,6 +41,7 @@ from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, List, Map, Matrix, Num, Poles, Str
 
 
@@ -129,7 +130,7 @@ def _left_inverse_system(plant, Ef, Ff, poles=None):
     Bi = np.hstack([B - Ef @ Fm @ D - KP @ D, Ef @ Fm + KP])
     Ci = -Fm @ C
     Di = np.hstack([-Fm @ D, Fm])
-    ts = plant.ts if plant.discrete else None
+    ts = TimeDomain.of(plant.discrete, plant.ts).ts
     return SS(Ai, Bi, Ci, Di, ts), Fm, K, how
 
 
@@ -141,6 +142,7 @@ def identity_error(plant, gen: SS, faults, npts: int = 100) -> float:
     fs = form.slices["f"].start
     Rf = form.system.columns([fs + f.column for f in faults])
     sc = max(1.0, float(np.max(np.abs(np.concatenate([np.linalg.eigvals(plant.A), gen.poles()])))))
+    # each domain's own grid (log on the jω axis, linear up to 0.99 × Nyquist on the unit circle)
     om = np.logspace(-3, 2, npts) * sc if not gen.discrete else np.linspace(1e-3, np.pi / gen.ts * 0.99, npts)
     G = Rf.at_frequencies(om)
     return float(np.max(np.linalg.norm(G - np.eye(len(faults))[None], ord=2, axis=(1, 2))))
@@ -225,7 +227,7 @@ def design_lcf(plant, opts: dict) -> DesignResult:
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     L, V, X = filter_riccati_gain(A, C, Ef, Ff, plant.discrete)
     W = (V @ Ff).T @ V
-    ts = plant.ts if plant.discrete else None
+    ts = TimeDomain.of(plant.discrete, plant.ts).ts
     gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -W @ C, np.hstack([-W @ D, W]), ts)
     if not gen.is_stable():
         raise NumericsError(f"{method}: A − LC is not stable (poles {np.round(gen.poles(), 6).tolist()})")
@@ -247,9 +249,7 @@ def _two_step_lowpass(tau: float, ts):
     """The estimate's first-order factor with unit DC gain and its ramp lag [s]: 1/(τs + 1), lag τ; in
     discrete time its ZOH equivalent (1 − a)/(z − a), a = e^{−t_s/τ}, lag t_s/(1 − a) (the DC group delay:
     (z − a)·c(k − D) = (1 − a)·c k for a ramp c k gives D = 1/(1 − a) samples)."""
-    from fdi_cli.design.isolation.filter import domain_pole
-
-    a = float(np.real(domain_pole([-1.0 / tau], ts)[0]))
+    a = float(np.real(TimeDomain(ts).from_continuous_poles([-1.0 / tau])[0]))
     if ts is None:
         return a, f"1/({tau:g} s + 1)", tau
     return a, f"({1 - a:.6g}/(z − {a:.6g}))", ts / (1 - a)
@@ -263,7 +263,7 @@ def design_two_step(plant, opts: dict) -> DesignResult:
 
     method = "fid-two-step"
     tau = float(opts.get("tau", 0.1))
-    pole, lp, lag = _two_step_lowpass(tau, plant.ts if plant.discrete else None)
+    pole, lp, lag = _two_step_lowpass(tau, TimeDomain.of(plant.discrete, plant.ts).ts)
     iso_opts = {"faults": opts.get("faults"), "poles": [pole], "gain": "dc", "mu": 1.0,
                 "free_poles": opts.get("free_poles"), "postfilter": "off", "postfilter_poles": None}
     try:

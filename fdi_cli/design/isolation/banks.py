@@ -43,6 +43,7 @@ from fdi_cli.model.internal import relative_transfer
 from fdi_cli.model.options import expect_count, option_error
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, stack_outputs
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import Bool, F, List, Map, Num, Poles, Str
 
 # ---- shared pieces -----------------------------------------------------------------------------
@@ -91,10 +92,10 @@ def output_observer(plant, rows, poles=None, method: str = "dos") -> tuple[SS, n
     CS, DS = C[rows], D[rows]
     S = np.eye(m)[rows]
     names = [plant.outputs[i] for i in rows] if plant.outputs else rows
-    L, how = placed_or_riccati_gain(A, CS, poles, plant.discrete, method,
+    dom = TimeDomain.of(plant.discrete, plant.ts)
+    L, how = placed_or_riccati_gain(A, CS, poles, dom.discrete, method,
                                     f"observer on outputs {names}; Ding 2008, Remark 13.7 needs (C_i, A) detectable")
-    ts = plant.ts if plant.discrete else None
-    gen = SS(A - L @ CS, np.hstack([B - L @ DS, L @ S]), -CS, np.hstack([-DS, S]), ts)
+    gen = SS(A - L @ CS, np.hstack([B - L @ DS, L @ S]), -CS, np.hstack([-DS, S]), dom.ts)
     if not gen.is_stable():
         raise NumericsError(f"observer on outputs {rows} is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     return gen, L, how
@@ -110,6 +111,7 @@ class _Scaled:
         n, m = plant.n, plant.m
         Ab, _, _, t = system_balance(A, np.hstack([B] + [e for e, _ in extra]), C)
         rho = float(np.max(np.abs(np.linalg.eigvals(Ab)))) if n else 1.0
+        # s may be time-scaled (the jω axis is kept), z may not (the unit circle is not): per-domain scaling
         self.alpha = 1.0 if plant.discrete else (rho if np.isfinite(rho) and rho > 0 else 1.0)
         nr = np.linalg.norm(C * t[None, :], axis=1)
         self.out = np.where(nr > 0, 1.0 / np.where(nr > 0, nr, 1.0), 1.0)
@@ -218,19 +220,18 @@ def _realise(plant, sc, vh, s, poles_scaled, method):
 
     m, ku = plant.m, plant.ku
     Sout = np.diag(sc.out)
-    ts = plant.ts if plant.discrete else None
-    a = sc.alpha
+    ts = TimeDomain.of(plant.discrete, plant.ts).ts
+    a = sc.alpha  # 1 in discrete time (no time scaling): the mapping back below is then the identity
     if s == 0:
         return SS(np.zeros((0, 0)), np.zeros((0, ku + m)), np.zeros((1, 0)),
                   np.hstack([-(vh @ sc.D)[None], (vh @ Sout)[None]]), ts)
     if poles_scaled is None:
+        # the default poles of each domain (deadbeat in discrete time), not a stability decision
         poles_scaled = (np.zeros(s) if plant.discrete else -(1.0 + 0.5 * np.arange(s) / max(s - 1, 1)))
     p = np.asarray(poles_scaled, complex)[:s]
     if p.size < s:
         raise MethodNotApplicable(method, f"the order-{s} observer needs {s} poles, got {p.size}")
     obs = do_from_parity_vector(sc.A, sc.B, sc.C, sc.D, vh, companion_last_column(p))
-    if plant.discrete:
-        return SS(obs.G, np.hstack([obs.H, obs.L @ Sout]), -obs.w, np.hstack([-obs.q, obs.v @ Sout]), ts)
     return SS(a * obs.G, np.hstack([a * obs.H, a * obs.L @ Sout]), -obs.w, np.hstack([-obs.q, obs.v @ Sout]), ts)
 
 
@@ -419,24 +420,13 @@ def default_subset_size(sig, names_f, q: int) -> int:
     return max(min(r_f - 1, k - 1), 0)
 
 
-def design_fault_subsets(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 13.1.2 and Example 13.1: one residual per fault subset decoupled together.
-
-    The subsets are those of size ``size`` (default :func:`default_subset_size`: r_f − 1 with
-    r_f = rank[G_d G_f] − rank G_d, capped at k_f − 1) for which the achievable-signature
-    analysis (:func:`fdi_cli.analysis.signatures.fault_signatures`) says a residual exists and is
-    sensitive to some fault; ordered as in Table 13.1. Each residual's measured signature must equal
-    the predicted one.
-    """
+def _subset_working_plant(pa, opts: dict, method: str, notes: list):
+    """The plant the subsets are decoupled on (option ``decouple_disturbances``: with d, or without when asked
+    or when G_yd has rank m) and its achievable signatures. Returns (working plant, signatures)."""
     from fdi_cli.analysis.channels import ScaledPlant
     from fdi_cli.analysis.signatures import fault_signatures
 
-    method = "fault-subsets"
-    pa = additive_plant(plant)
-    if not pa.faults:
-        raise MethodNotApplicable(method, "no additive faults declared")
     dd = opts.get("decouple_disturbances", "auto")
-    notes, warnings = [], []
     work = pa
     if dd in ("no", False) or pa.kd == 0:
         work = without_disturbances(pa)
@@ -448,27 +438,27 @@ def design_fault_subsets(plant, opts: dict) -> DesignResult:
         sig = fault_signatures(ScaledPlant(work))
     elif dd in ("yes", True) and pa.kd and sig.residual_space_dim <= 0:
         raise MethodNotApplicable(method, f"d cannot be decoupled: rank G_yd = {sig.rank_Gd} = m (Ding 2008, Thm 6.2)")
-    q = sig.residual_space_dim
-    if q <= 0:
+    if sig.residual_space_dim <= 0:
         raise MethodNotApplicable(method, "no residual exists (m − rank G_yd = 0)")
-    names_f = [f.name for f in work.faults]
+    return work, sig
+
+
+def _chosen_subsets(sig, names_f, size: int, unique: bool, method: str, notes: list) -> list:
+    """The fault subsets of ``size`` with a sensitive residual, in the order of Table 13.1 (the sensitive sets in
+    colexicographic order), one per signature if ``unique``. Returns [(subset indices, signature)]."""
     k = len(names_f)
-    size = opts.get("size")
-    size = int(size) if size is not None else default_subset_size(sig, names_f, q)
     by_set = {tuple(s["decoupled"]): s for s in sig.subsets}
-    # Table 13.1 order: the sensitive sets (complements) in colexicographic order
     subsets = sorted(itertools.combinations(range(k), size),
                      key=lambda c: tuple(sorted((j for j in range(k) if j not in c), reverse=True)))
     chosen = []
     for c in subsets:
-        key = tuple(names_f[j] for j in c)
-        info = by_set.get(key)
+        info = by_set.get(tuple(names_f[j] for j in c))
         if info and info["residual_exists"] and info["signature"] and "1" in info["signature"]:
             chosen.append((c, info["signature"]))
     if not chosen:
         raise MethodNotApplicable(method, f"no fault subset of size {size} leaves a sensitive residual "
                                   "(achievable signatures, Ding 2008, Sec. 13.1.2)")
-    if opts.get("unique", True):
+    if unique:
         seen, uniq = set(), []
         for c, s in chosen:
             if s not in seen:
@@ -477,30 +467,58 @@ def design_fault_subsets(plant, opts: dict) -> DesignResult:
         if len(uniq) < len(chosen):
             notes.append(f"{len(chosen) - len(uniq)} subset(s) give a signature already present and were dropped")
         chosen = uniq
+    return chosen
+
+
+def _subset_residual(work, c, use_d: bool, method: str, seed: int) -> dict:
+    """One residual decoupled from the faults ``c`` (and d if ``use_d``), sensitive to the others: an observer on
+    the other outputs when the subset is pure sensor faults, otherwise a decoupled parity residual."""
+    cols = [work.faults[j].column for j in c]
+    E = np.hstack([work.Ed, work.Ef[:, cols]]) if use_d else work.Ef[:, cols]
+    Fm = np.hstack([work.Fd, work.Ff[:, cols]]) if use_d else work.Ff[:, cols]
+    targets = [(f.name, work.Ef[:, [f.column]], work.Ff[:, [f.column]]) for j, f in enumerate(work.faults)
+               if j not in c]
+    sens_rows = _pure_sensor_rows(work, cols)
+    if not use_d and sens_rows is not None and len(sens_rows) < work.m:
+        # decoupling pure sensor faults = not using those outputs (exact, well conditioned)
+        keep = [j for j in range(work.m) if j not in sens_rows]
+        g_i = output_observer(work, keep, None, method)[0]
+        return {"system": g_i, "order": g_i.n}
+    return decoupled_residual(work, E, Fm, targets, method, seed=seed)
+
+
+def design_fault_subsets(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Sec. 13.1.2 and Example 13.1: one residual per fault subset decoupled together.
+
+    The subsets are those of size ``size`` (default :func:`default_subset_size`: r_f − 1 with
+    r_f = rank[G_d G_f] − rank G_d, capped at k_f − 1) for which the achievable-signature
+    analysis (:func:`fdi_cli.analysis.signatures.fault_signatures`) says a residual exists and is
+    sensitive to some fault; ordered as in Table 13.1. Each residual's measured signature must equal
+    the predicted one.
+    """
+    method = "fault-subsets"
+    pa = additive_plant(plant)
+    if not pa.faults:
+        raise MethodNotApplicable(method, "no additive faults declared")
+    notes, warnings = [], []
+    work, sig = _subset_working_plant(pa, opts, method, notes)
+    q = sig.residual_space_dim
+    names_f = [f.name for f in work.faults]
+    size = opts.get("size")
+    size = int(size) if size is not None else default_subset_size(sig, names_f, q)
+    chosen = _chosen_subsets(sig, names_f, size, opts.get("unique", True), method, notes)
     use_d = work.kd > 0
     systems, groups, names, dec, orders, predicted = [], [], [], {}, [], {}
     row0 = 0
     for i, (c, s) in enumerate(chosen):
-        cols = [work.faults[j].column for j in c]
-        E = np.hstack([work.Ed, work.Ef[:, cols]]) if use_d else work.Ef[:, cols]
-        Fm = np.hstack([work.Fd, work.Ff[:, cols]]) if use_d else work.Ff[:, cols]
-        targets = [(f.name, work.Ef[:, [f.column]], work.Ff[:, [f.column]]) for j, f in enumerate(work.faults)
-                   if j not in c]
-        sens_rows = _pure_sensor_rows(work, cols)
-        if not use_d and sens_rows is not None and len(sens_rows) < work.m:
-            # decoupling pure sensor faults = not using those outputs (exact, well conditioned)
-            keep = [j for j in range(work.m) if j not in sens_rows]
-            g_i = output_observer(work, keep, None, method)[0]
-            out = {"system": g_i, "order": g_i.n}
-        else:
-            out = decoupled_residual(work, E, Fm, targets, method, seed=int(opts.get("seed", 0)) + i)
+        out = _subset_residual(work, c, use_d, method, int(opts.get("seed", 0)) + i)
         systems.append(out["system"])
         nr = out["system"].n_outputs
         groups.append(tuple(range(row0, row0 + nr)))
         names.extend([f"r{i + 1}"] if nr == 1 else [f"r{i + 1}_{j + 1}" for j in range(nr)])
         row0 += nr
         orders.append(out["order"])
-        dec[i] = (cols, list(range(work.kd)) if use_d else [])
+        dec[i] = ([work.faults[j].column for j in c], list(range(work.kd)) if use_d else [])
         predicted[f"r{i + 1}"] = {"decoupled": [names_f[j] for j in c], "signature": s}
     checks = {"scheme": "fault subsets", "subset_size": size, "residual_space_dim": q, "rank_Gd": sig.rank_Gd,
               "disturbances_decoupled": use_d, "orders": orders, "predicted": predicted,
@@ -517,6 +535,7 @@ def design_fault_subsets(plant, opts: dict) -> DesignResult:
     if not use_d and pa.kd:
         res.warnings.append("the disturbances are not decoupled: they reach every residual (thresholds must cover them)")
     return res
+
 
 
 # ---- registry -------------------------------------------------------------------------------------

@@ -39,8 +39,9 @@ from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
-from fdi_cli.numerics.stability import is_stable, on_boundary, unstable_mask
+from fdi_cli.numerics.stability import on_boundary, unstable_mask
 from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
 METHOD = "isolation-filter"
@@ -69,27 +70,13 @@ def _range_rows(P):
     return U[:, w > 0.5].T
 
 
-def _dc_point(discrete: bool) -> float:
-    """Where DC is: s = 0 (continuous) or z = 1 (discrete)."""
-    return 1.0 if discrete else 0.0
-
-
-def _dc_label(discrete: bool) -> str:
-    return "z = 1" if discrete else "s = 0"
-
-
-def domain_pole(s_poles, ts):
-    """Continuous-time poles s in the plant's domain: s itself (ts None), or e^{s t_s}, the pole of the
-    ZOH equivalent of 1/(s − λ) (a CT pole −a maps to e^{−a t_s})."""
-    s_poles = np.asarray(s_poles, complex)
-    return s_poles if ts is None else np.exp(s_poles * ts)
-
-
 def _default_postfilter_poles(zeros, ts):
     """One pole per unstable zero z_k (Example 13.4 style): −max(|Re z_k|, 1) for a real zero, −|z_k| for a
-    complex one; in discrete time the same rule on s_k = ln(z_k)/t_s, mapped by :func:`domain_pole`."""
+    complex one; in discrete time the same rule on s_k = ln(z_k)/t_s, mapped by
+    :meth:`~fdi_cli.numerics.timedomain.TimeDomain.from_continuous_poles`."""
     s = np.asarray(zeros, complex) if ts is None else np.log(np.asarray(zeros, complex)) / ts
-    return domain_pole([-max(abs(x.real), 1.0) if abs(x.imag) < 1e-12 else -abs(x) for x in s], ts)
+    return TimeDomain(ts).from_continuous_poles([-max(abs(x.real), 1.0) if abs(x.imag) < 1e-12 else -abs(x)
+                                                 for x in s])
 
 
 def _scale(A):
@@ -239,10 +226,10 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
     return L0 + Q2 @ K @ Pb, how
 
 
-def _require_stable(poles, name, discrete):
+def _require_stable(poles, name, dom: TimeDomain):
     """Requested poles must lie in the stability region: Re s < 0, or |z| < 1 for a discrete plant."""
-    if poles is not None and not is_stable(poles, discrete):
-        where = "|z| < 1 (discrete plant)" if discrete else "Re s < 0"
+    if poles is not None and not dom.is_stable(poles):
+        where = "|z| < 1 (discrete plant)" if dom.discrete else "Re s < 0"
         raise MethodNotApplicable(METHOD, f"option {name} must be stable, {where}: got "
                                   f"{np.round(np.asarray(poles, complex), 6).tolist()}")
 
@@ -317,7 +304,7 @@ def _frequency_grid(plant, gen: SS, npts: int) -> np.ndarray:
     in normalised frequency, since next to z = 1 the shift-operator realisation of modes near z = 1 loses
     ~ eps/θ² relative accuracy), or on the jω axis from 1e-3 × the slowest to 10 × the fastest plant and
     filter pole (continuous)."""
-    if gen.discrete:
+    if gen.discrete:  # each domain's own grid (see above)
         return np.logspace(-3, np.log10(0.999 * np.pi), npts) / gen.ts
     poles = np.abs(np.concatenate([plant.A.diagonal(), gen.poles(), np.linalg.eigvals(plant.A)]))
     hi = max(10.0, 10 * float(np.max(poles))) if poles.size else 10.0
@@ -346,13 +333,9 @@ def diagonal_test(plant, gen: SS, faults, npts: int = 200) -> dict:
             "ratio_per_frequency": perw, "omega_range": [float(om[0]), float(om[-1])], "points": npts}
 
 
-def design_isolation_filter(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 13.3 / Thm 13.8 (generalised fault isolation filter), corrected (α_k = −c_k, +α companion column, F_iso⁺ for the printed inverse), Thm 13.4's free part
-    for m > k_f, and the stabilising post-filter of eq. (13.43) / Example 13.4; continuous or discrete
-    time (the domain-specific pieces as in the module docstring)."""
-    faults = selected_faults(plant, opts.get("faults"))
-    if not faults:
-        raise MethodNotApplicable(METHOD, "no additive faults to isolate")
+def _alg_13_3_prechecks(plant, faults) -> dict:
+    """The existence conditions of Alg. 13.3 (m ≥ k_f, rank G_yf = k_f, F_iso left invertible), refused with the
+    failed one; returns :func:`prechecks`."""
     pre = prechecks(plant, faults)
     kf, m = pre["k_f"], pre["m"]
     if not pre["m_ge_kf"]:
@@ -364,16 +347,14 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     if not pre["F_iso_left_invertible"]:
         raise MethodNotApplicable(METHOD, f"F_iso is not left invertible (rank {pre['F_iso_rank']} < k_f = {kf}, "
                                   f"ρ = {pre['rho']}): Alg. 13.3 does not apply (Ding 2008, Lemma 13.1 / Thm 13.8)")
-    A, B, C, D = plant.A, plant.B, plant.C, plant.D
-    cols = [f.column for f in faults]
-    Ef, Ff = plant.Ef[:, cols], plant.Ff[:, cols]
-    rho, Fiso = pre["rho"], pre["F_iso"]
-    disc = plant.discrete
-    ts = plant.ts if disc else None
-    for name in ("poles", "free_poles", "postfilter_poles"):
-        _require_stable(opts.get(name), name, disc)
+    return pre
+
+
+def _pole_sets_and_gains(rho, opts: dict, dom: TimeDomain) -> tuple[list, np.ndarray]:
+    """The roots of each p_i (ρ_i of option ``poles``, or one repeated; default the image of s = −2) and the
+    μ_i (1, or p_i at DC for ``gain: dc``), times option ``mu`` (Alg. 13.3 Step 1)."""
     pole = opts.get("poles")
-    base = np.asarray(pole if pole is not None else domain_pole([-2.0], ts), complex)
+    base = np.asarray(pole if pole is not None else dom.from_continuous_poles([-2.0]), complex)
     pole_sets = []
     for r in rho:
         if r == 0:
@@ -386,42 +367,41 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     mu = []
     for r, ps in zip(rho, pole_sets):
         if gain == "dc" and r > 0:
-            mu.append(float(np.real(np.polyval(_poly_from_poles(ps), _dc_point(disc)))))
+            mu.append(float(np.real(np.polyval(_poly_from_poles(ps), dom.dc))))
         else:
             mu.append(1.0)
-    mu = np.asarray(mu) * float(opts.get("mu", 1.0))
-    L0, V, T, Fp = isolation_gains(A, C, Ef, Ff, rho, Fiso, pole_sets, mu)
-    L, free_how = free_gain(A, C, L0, T, Fiso, Fp, opts.get("free_poles"), disc)
-    gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)
-    lam = np.linalg.eigvals(A - L @ C)
-    unstable = lam[unstable_mask(lam, disc, scale=_scale(A))]
-    p = "z" if disc else "s"
-    warnings, notes = [], []
-    checks = {"prechecks": pre, "free_gain": free_how, "eig_A_minus_LC": [[float(z.real), float(z.imag)] for z in lam],
-              "mu": mu.tolist(), "p_i": [np.real(_poly_from_poles(ps)).tolist() for ps in pole_sets]}
-    matrices = {"L": L, "V": V, "F_iso": Fiso, "T": T}
-    post = opts.get("postfilter", "auto")
-    if unstable.size:
-        if post == "off":
-            raise MethodNotApplicable(METHOD, "the isolation filter is unstable: transmission zeros "
-                                      f"{np.round(unstable, 6).tolist()} of (A, E_f, C, F_f) are eigenvalues of "
-                                      "A − LC (Ding 2008, Thm 13.8); use postfilter: auto")
-        pp = opts.get("postfilter_poles")
-        pp = _default_postfilter_poles(unstable, ts) if pp is None else np.asarray(pp, complex)
-        if pp.size != unstable.size:
-            raise option_error(opts, "postfilter_poles", f"expected {unstable.size} values (one per unstable "
-                               "transmission zero)")
-        gen = stabilising_postfilter(gen, unstable, pp)
-        checks["postfilter"] = {"zeros": [[float(z.real), float(z.imag)] for z in unstable],
-                                "poles": [[float(z.real), float(z.imag)] for z in pp]}
-        zk, ak = (np.round(np.real_if_close(x), 4).tolist() for x in (unstable, pp))
-        notes.append(f"stabilising post-filter R({p}) = Π({p} − z_k)/Π({p} − a_k) · I with z_k = {zk}, a_k = {ak} "
-                     f"(Ding 2008, eq. 13.43, Example 13.4): r_i = R({p}) t_i({p}) f_i")
-        if np.any(np.abs(unstable - _dc_point(disc)) < 1e-9 * _scale(A)):
-            warnings.append(f"the post-filter has a zero at {_dc_label(disc)}: the residuals do not respond to "
-                            "constant faults in steady state (only to their changes)")
-    if not gen.is_stable():
-        raise NumericsError(f"{METHOD}: the filter is not stable (poles {np.round(gen.poles(), 6).tolist()})")
+    return pole_sets, np.asarray(mu) * float(opts.get("mu", 1.0))
+
+
+def _with_postfilter(gen: SS, unstable, opts: dict, dom: TimeDomain, scale: float, checks: dict, notes: list,
+                     warnings: list, p: str) -> SS:
+    """The stabilising post-filter R(p) of eq. (13.43) / Example 13.4 for the unstable transmission zeros that are
+    eigenvalues of A − LC (option ``postfilter_poles``, default one pole per zero), or the refusal with
+    ``postfilter: off``; ``p`` is the domain's variable (s or z) for the note."""
+    if opts.get("postfilter", "auto") == "off":
+        raise MethodNotApplicable(METHOD, "the isolation filter is unstable: transmission zeros "
+                                  f"{np.round(unstable, 6).tolist()} of (A, E_f, C, F_f) are eigenvalues of "
+                                  "A − LC (Ding 2008, Thm 13.8); use postfilter: auto")
+    pp = opts.get("postfilter_poles")
+    pp = _default_postfilter_poles(unstable, dom.ts) if pp is None else np.asarray(pp, complex)
+    if pp.size != unstable.size:
+        raise option_error(opts, "postfilter_poles", f"expected {unstable.size} values (one per unstable "
+                           "transmission zero)")
+    gen = stabilising_postfilter(gen, unstable, pp)
+    checks["postfilter"] = {"zeros": [[float(z.real), float(z.imag)] for z in unstable],
+                            "poles": [[float(z.real), float(z.imag)] for z in pp]}
+    zk, ak = (np.round(np.real_if_close(x), 4).tolist() for x in (unstable, pp))
+    notes.append(f"stabilising post-filter R({p}) = Π({p} − z_k)/Π({p} − a_k) · I with z_k = {zk}, a_k = {ak} "
+                 f"(Ding 2008, eq. 13.43, Example 13.4): r_i = R({p}) t_i({p}) f_i")
+    if np.any(np.abs(unstable - dom.dc) < 1e-9 * scale):
+        warnings.append(f"the post-filter has a zero at {dom.dc_label}: the residuals do not respond to "
+                        "constant faults in steady state (only to their changes)")
+    return gen
+
+
+def _check_diagonal(plant, gen: SS, faults, checks: dict) -> None:
+    """Thm 13.8's promise measured on the composition with the plant: f → r diagonal over the frequency grid
+    (per frequency when a post-filter is used)."""
     dt = diagonal_test(plant, gen, faults)
     checks["diagonal_test"] = dt
     crit, tol = ((dt["ratio_per_frequency"], defaults["postfilter_diagonal_rtol"]) if "postfilter" in checks
@@ -430,6 +410,40 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     if crit > tol:
         raise NumericsError(f"{METHOD}: f → r is not diagonal (largest off-diagonal gain {dt['max_off_diagonal']:.2e} "
                             f"vs smallest diagonal gain {dt['min_diagonal']:.2e})")
+
+
+def design_isolation_filter(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Alg. 13.3 / Thm 13.8 (generalised fault isolation filter), corrected (α_k = −c_k, +α companion column, F_iso⁺ for the printed inverse), Thm 13.4's free part
+    for m > k_f, and the stabilising post-filter of eq. (13.43) / Example 13.4; continuous or discrete
+    time (the domain-specific pieces as in the module docstring)."""
+    faults = selected_faults(plant, opts.get("faults"))
+    if not faults:
+        raise MethodNotApplicable(METHOD, "no additive faults to isolate")
+    pre = _alg_13_3_prechecks(plant, faults)
+    kf = pre["k_f"]
+    A, B, C, D = plant.A, plant.B, plant.C, plant.D
+    cols = [f.column for f in faults]
+    Ef, Ff = plant.Ef[:, cols], plant.Ff[:, cols]
+    rho, Fiso = pre["rho"], pre["F_iso"]
+    dom = TimeDomain.of(plant.discrete, plant.ts)
+    for name in ("poles", "free_poles", "postfilter_poles"):
+        _require_stable(opts.get(name), name, dom)
+    pole_sets, mu = _pole_sets_and_gains(rho, opts, dom)
+    L0, V, T, Fp = isolation_gains(A, C, Ef, Ff, rho, Fiso, pole_sets, mu)
+    L, free_how = free_gain(A, C, L0, T, Fiso, Fp, opts.get("free_poles"), dom.discrete)
+    gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), dom.ts)
+    lam = np.linalg.eigvals(A - L @ C)
+    unstable = lam[unstable_mask(lam, dom.discrete, scale=_scale(A))]
+    p = "z" if dom.discrete else "s"
+    warnings, notes = [], []
+    checks = {"prechecks": pre, "free_gain": free_how, "eig_A_minus_LC": [[float(z.real), float(z.imag)] for z in lam],
+              "mu": mu.tolist(), "p_i": [np.real(_poly_from_poles(ps)).tolist() for ps in pole_sets]}
+    matrices = {"L": L, "V": V, "F_iso": Fiso, "T": T}
+    if unstable.size:
+        gen = _with_postfilter(gen, unstable, opts, dom, _scale(A), checks, notes, warnings, p)
+    if not gen.is_stable():
+        raise NumericsError(f"{METHOD}: the filter is not stable (poles {np.round(gen.poles(), 6).tolist()})")
+    _check_diagonal(plant, gen, faults, checks)
     tr = []
     for f, r, ps, u in zip(faults, rho, pole_sets, mu):
         tr.append(f"r_{f.name} = {u:g} f_{f.name}" if r == 0 else

@@ -36,6 +36,7 @@ from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
 METHOD = "isolation-geometric"
@@ -125,13 +126,13 @@ def design_isolation_geometric(plant, opts: dict) -> DesignResult:
     if rho1 != rho:
         raise NumericsError(f"{METHOD}: the indices on (Ā₁, Ē_f, C̄) {rho1} differ from those of the plant {rho}")
     pole = opts.get("poles")
-    base = np.asarray(pole if pole is not None else [np.exp(-2.0 * pa.ts) if pa.discrete else -2.0], complex)
+    dom = TimeDomain.of(pa.discrete, pa.ts)
+    base = np.asarray(pole if pole is not None else dom.from_continuous_poles([-2.0]), complex)
     pole_sets = [base[:r] if base.size >= r else np.full(r, base[0]) for r in rho]
     mu = np.full(kf, float(opts.get("mu", 1.0)))
     L1, V, _, _ = isolation_gains(geo["A1"], geo["C1"], geo["E1"], np.zeros((m, kf)), rho1, Fiso1, pole_sets, mu)
     L = geo["Lo"] + geo["W1"] @ L1
-    ts = pa.ts if pa.discrete else None
-    gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)
+    gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), dom.ts)
     if not gen.is_stable():
         raise NumericsError(f"{METHOD}: A − LC is not stable (poles {np.round(gen.poles(), 6).tolist()})")
     dt = diagonal_test(pa, gen, faults)

@@ -52,6 +52,7 @@ from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import expect_count
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, List, Map, Num, Poles, Str
 
 PARITY = "isolation-parity"
@@ -106,7 +107,7 @@ def design_isolation_parity(plant, opts: dict) -> DesignResult:
             ps = None
             if poles is not None:
                 sc = _Scaled(sub, [(E, Fm)] + [(e, ff) for _, e, ff in targets])
-                ps = np.asarray(poles, complex) / (1.0 if work.discrete else sc.alpha)
+                ps = np.asarray(poles, complex) / sc.alpha  # α = 1 in discrete time (no time scaling)
             try:
                 out = _decoupled(sub, E, Fm, targets, method, ps, int(opts.get("seed", 0)) + i, max_order)
             except MethodNotApplicable as exc:
@@ -258,6 +259,7 @@ def _cayley_points(n, discrete, beta):
     p_q of the plant's domain: p = z (discrete) or the Cayley image p = β(z − 1)/(z + 1) on the jω-axis."""
     K = max(32, 4 * (n + 1))
     z = np.exp(2j * np.pi * (np.arange(K) + 0.5) / K)
+    # the FIR variable is z itself in discrete time, the Cayley image of s in continuous time (a different map)
     return z, (z if discrete else beta * (z - 1) / (z + 1))
 
 
@@ -267,7 +269,7 @@ def _fir_row(h, discrete, beta, ts):
     d = h.shape[0] - 1
     N = np.eye(d, k=1)
     Bd, Cd, Dd = h[1:], np.eye(1, d), h[:1]
-    if discrete or d == 0:
+    if discrete or d == 0:  # the shift form is the filter; in continuous time it is mapped back (inverse Cayley)
         return SS(N, Bd, Cd, Dd, ts)
     Ji = np.linalg.inv(np.eye(d) + N)  # (I + A_d)^{-1}: unit upper triangular, entries ±1
     rt = np.sqrt(2.0 * beta)
@@ -299,6 +301,7 @@ def freq_postfilter(Ao, Bf, C, Ff, discrete: bool, ts):
     Ao, Bf, C, _ = system_balance(Ao, Bf, C)
     # β: the geometric mean of |λ(Ao)|, so that the Cayley points resolve the FDF's time scale
     lam = np.abs(np.linalg.eigvals(Ao))
+    # β, the Cayley map and d_i = (p + β)^δ_i are the continuous-time construction; discrete time uses z itself
     beta = 1.0 if discrete or n == 0 else float(np.exp(np.mean(np.log(np.maximum(lam, 1e-300)))))
     z, p = _cayley_points(n, discrete, beta)
     Sv = SS(Ao, Bf, C, Ff, ts).freqresp(p)  # (K, m, k)
@@ -406,7 +409,8 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     n, m = pa.n, pa.m
     cols = [f.column for f in fs]
     Ef, Ff = pa.Ef[:, cols], pa.Ff[:, cols]
-    ts = pa.ts if pa.discrete else None
+    dom = TimeDomain.of(pa.discrete, pa.ts)
+    ts = dom.ts
     expect_count(opts, "poles", n, "the observer order n")
     L, how = placed_or_riccati_gain(A, C, opts.get("poles"), pa.discrete, method,
                                     "the LCF M̂_u needs (C, A) detectable (Ding 2008, Sec. 13.2)")
@@ -430,7 +434,7 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     checks = {"scheme": "frequency-domain PFIs (Alg. 13.1)", "fdf_gain": how, "rank_Gyf": rk,
               "pivot_outputs": piv_names, "postfilter_orders": orders, "dft_tail_relative": tails,
               "sensor_fault_cancellation_relative": sensor_dec}
-    if len(fs) > 1:
+    if len(fs) > 1:  # φ_i's denominator differs per domain (freq_postfilter)
         den = "z^δ_i" if pa.discrete else f"(p + β)^δ_i, β = {beta:.6g}"
         checks["postfilter_denominator"] = den
         notes = [f"R_i = φ_i adj(S)_i Π on the pivot outputs {piv_names} (S = Π M̂_u G_yf, φ_i = det(pI − A + LC)/"
@@ -441,11 +445,11 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     else:
         notes = [f"one fault: R selects the output {piv_names[0]} of the FDF residual (t = its entry of M̂_u G_yf)"]
     warnings = []
-    p0 = np.array([1.0 if pa.discrete else 0.0])
+    p0 = np.array([dom.dc])
     t0 = [abs((r.freqresp(p0)[0] @ Nf.freqresp(p0)[0])[0, i]) for i, r in enumerate(rows)]
     blind = [f.name for f, v in zip(fs, t0) if v <= 1e-9]
     if blind:
-        warnings.append(f"t_i has a zero at {'z = 1' if pa.discrete else 's = 0'} for {blind}: constant faults are "
+        warnings.append(f"t_i has a zero at {dom.dc_label} for {blind}: constant faults are "
                         "not seen in steady state")
     res = _finish(plant, pa, systems, groups, names, method, opts, {"L": L}, checks, notes, warnings, dec)
     res.checks["decoupling_relative_max"] = max([res.checks["decoupling_relative_max"]]
@@ -458,7 +462,7 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
         raise NumericsError(f"{method}: R M̂_u G_yf is not diagonal to {defaults['diagonal_rtol']:g}: largest off-diagonal gain / "
                             f"smallest diagonal gain at one frequency {dt['ratio_per_frequency']:.1e} on the grid "
                             f"{dt['omega_range']} (conditioning of the FDF and of the isolation"
-                            + (f"; t_i vanishes at {'z = 1' if pa.discrete else 's = 0'} for {blind}" if blind else "")
+                            + (f"; t_i vanishes at {dom.dc_label} for {blind}" if blind else "")
                             + "); try other FDF poles (option poles)")
     return res
 
