@@ -158,7 +158,6 @@ def unobservable_split(A22, Cb, rtol: float | None = None):
     return O, Nb
 
 
-
 def _stabilising_riccati_gain(A, C, dom: TimeDomain):
     """Filter-Riccati gain with identity weights on the norm-scaled pair (A/‖A‖, C/‖C‖) (continuous;
     discrete: C/‖C‖ only). Only stability of A − LC matters here (the decoupling is structural), so the
