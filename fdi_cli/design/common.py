@@ -54,6 +54,36 @@ def selected_disturbances(plant, names, method):
     return plant, sorted(set(cols))
 
 
+def decoupled_columns(plant, opts: dict, method: str, alternatives: list[str]) -> list[int]:
+    """The E_d/F_d columns a perfect-decoupling design decouples (option ``decouple``, all by default), after the
+    existence test of the PUIDP (Ding 2008, Thm 6.2).
+
+    Parameters
+    ----------
+    plant : Plant
+    opts : dict
+        The method's options (``decouple``: disturbance groups or channels).
+    method : str
+        Method name for the refusal.
+    alternatives : list of str
+        Methods suggested when the test fails.
+
+    Returns
+    -------
+    list of int
+        Column indices into E_d / F_d.
+
+    Raises
+    ------
+    MethodNotApplicable
+        When :func:`decoupling_exists` names a failed condition, or ``decouple`` names an unknown disturbance.
+    """
+    fail = decoupling_exists(plant)
+    if fail:
+        raise MethodNotApplicable(method, fail, alternatives)
+    return selected_disturbances(plant, opts.get("decouple"), method)[1]
+
+
 def plant_with_ed(plant, cols):
     return replace(plant, Ed=plant.Ed[:, cols], Fd=plant.Fd[:, cols], disturbances=())
 

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupled_columns, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import expect_count, option_error
@@ -143,14 +143,11 @@ def annihilator_filter(plant, cols, L, opts, dom: TimeDomain, rtol):
 
 def design_ui_freq(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.3 (Sec. 6.3): r = R(p)(M̂_u y − N̂_u u) with R M̂_u G_yd = 0."""
-    from fdi_cli.design.common import pole_error, selected_disturbances
+    from fdi_cli.design.common import pole_error
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS, series
 
-    fail = decoupling_exists(plant)
-    if fail:
-        raise MethodNotApplicable(METHOD, fail, ["fdf", "do"])
-    _, cols = selected_disturbances(plant, opts.get("decouple"), METHOD)
+    cols = decoupled_columns(plant, opts, METHOD, ["fdf", "do"])
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, m = plant.n, plant.m
     dom = TimeDomain.of(plant.discrete, plant.ts)

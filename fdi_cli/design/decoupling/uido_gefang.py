@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupled_columns, decoupling_exists
 from fdi_cli.design.observer_parity.observers import order_field
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
@@ -186,14 +186,10 @@ def _book_parameter_X(A, G, L, q: float, checks: dict) -> np.ndarray | None:
 
 def design_uido_gefang(plant, opts: dict) -> DesignResult:
     """Ding 2008, Thm 6.10 / Alg. 6.9 (joint solve in [T, L, v]; see the module docstring)."""
-    from fdi_cli.design.common import selected_disturbances
     from fdi_cli.model.internal import relative_transfer
 
     method = "uido-gefang"
-    fail = decoupling_exists(plant)
-    if fail:
-        raise MethodNotApplicable(method, fail, ["do-gefang", "fdf"])
-    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
+    cols = decoupled_columns(plant, opts, method, ["do-gefang", "fdf"])
     A, C, D = plant.A, plant.C, plant.D
     Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
     s, (T, L, v, G, w, H, gen), seen, q, table = _search_order(plant, cols, opts, method)

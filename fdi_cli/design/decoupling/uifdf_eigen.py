@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupled_columns, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
@@ -229,14 +229,10 @@ def _eigen_checks(plant, cols, geo, gen, L, v, Al, P, n_dec: int, allp) -> dict:
 
 def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.5 (Sec. 6.4.1), with Steps 1–3 on the S* of Alg. 6.6 (see module docstring)."""
-    from fdi_cli.design.common import selected_disturbances
     from fdi_cli.design.decoupling.uifdf_geometric import geometric_decomposition
     from fdi_cli.numerics.statespace import SS
 
-    fail = decoupling_exists(plant)
-    if fail:
-        raise MethodNotApplicable(METHOD, fail, ["fdf", "do"])
-    _, cols = selected_disturbances(plant, opts.get("decouple"), METHOD)
+    cols = decoupled_columns(plant, opts, METHOD, ["fdf", "do"])
     geo = geometric_decomposition(plant, cols, opts.get("rank_tol"))
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, dom = plant.n, TimeDomain.of(plant.discrete, plant.ts)

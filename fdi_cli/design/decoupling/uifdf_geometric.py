@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupled_columns, decoupling_exists
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import expect_count, option_error
@@ -310,14 +310,10 @@ def _structural_checks(plant, geo, gen, cols) -> dict:
 
 def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 6.6 + 6.7 (full order) / 6.8 (reduced order, eq. 6.42), Sec. 6.4.2."""
-    from fdi_cli.design.common import selected_disturbances
     from fdi_cli.numerics.statespace import SS
 
     method = "uifdf-geometric"
-    fail = decoupling_exists(plant)
-    if fail:
-        raise MethodNotApplicable(method, fail, ["fdf", "do"])
-    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
+    cols = decoupled_columns(plant, opts, method, ["fdf", "do"])
     geo = geometric_decomposition(plant, cols, opts.get("rank_tol"))
     B, D, n, m = plant.B, plant.D, plant.n, plant.m
     dom = TimeDomain.of(plant.discrete, plant.ts)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.common import DECOUPLE_FIELD, decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupled_columns, decoupling_exists
 from fdi_cli.design.observer_parity.observers import (
     EXCLUSIVE,
     NUMERIC_FIELDS,
@@ -78,15 +78,11 @@ def design_uido_nullspace(plant, opts: dict) -> DesignResult:
     :mod:`fdi_cli.numerics.nullspace`): r = M_L(λ) N(λ) [u; y], N a minimal basis of the left nullspace of
     [G_u G_d; I 0], stabilised by output injection (``poles``: as many as the basis order; default a
     filter-Riccati gain). Same existence condition as Alg. 6.12 (Thm 6.2)."""
-    from fdi_cli.design.common import selected_disturbances
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.nullspace import nullspace_basis, stable_basis
 
     method = "uido"
-    fail = decoupling_exists(plant)
-    if fail:
-        raise MethodNotApplicable(method, fail, ["fdf", "kalman"])
-    _, cols = selected_disturbances(plant, opts.get("decouple"), method)
+    cols = decoupled_columns(plant, opts, method, ["fdf", "kalman"])
     ts = TimeDomain.of(plant.discrete, plant.ts).ts
     ns = nullspace_basis(plant.A, plant.B, plant.C, plant.D, plant.Ed[:, cols], plant.Fd[:, cols], ts)
     if ns.q == 0:
