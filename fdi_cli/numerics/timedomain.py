@@ -90,6 +90,23 @@ class TimeDomain:
         """
         return "z = 1" if self.discrete else "s = 0"
 
+    def time_scale(self, alpha):
+        """The factor by which the time axis of a design may be scaled (Ding 2008, Sec. 6.2.3, Example 6.3: the
+        rank decisions of stiff plants need it): ``alpha`` in continuous time (s → s/α keeps the jω axis and
+        maps stability to stability), 1 in discrete time (z has no such scaling: the unit circle would move).
+
+        Parameters
+        ----------
+        alpha : float or None
+            The scale a continuous-time design would use (None: the caller's default).
+
+        Returns
+        -------
+        float or None
+            ``alpha``, or 1.0 in discrete time.
+        """
+        return 1.0 if self.discrete else alpha
+
     def from_continuous_poles(self, rates) -> np.ndarray:
         """Continuous-time poles (rates s [1/s]) as poles of this domain: s itself, or e^{s ts}, the pole of the
         zero-order-hold equivalent of 1/(p − s) (Ding 2008, Sec. 3.1); the inverse of :meth:`continuous_poles`.

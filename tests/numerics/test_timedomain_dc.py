@@ -1,4 +1,5 @@
-"""TimeDomain.dc, dc_label and from_continuous_poles: the DC point of each boundary and the ZOH pole map."""
+"""TimeDomain.dc, dc_label, time_scale and from_continuous_poles: the DC point of each boundary, time scaling
+and the ZOH pole map."""
 
 import numpy as np
 import pytest
@@ -31,3 +32,13 @@ def test_from_continuous_poles_is_the_zoh_pole_map(ts):
     np.testing.assert_allclose(np.sort_complex(got), np.sort_complex(np.linalg.eigvals(Ad)), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(dom.continuous_poles(got), rates, rtol=1e-12)
     assert dom.is_stable(got) and TimeDomain(None).is_stable(rates)
+
+
+def test_time_scale_only_in_continuous_time():
+    ct, dt = TimeDomain(None), TimeDomain(0.1)
+    assert ct.time_scale(7.5) == 7.5 and ct.time_scale(None) is None
+    assert dt.time_scale(7.5) == 1.0 and dt.time_scale(None) == 1.0
+    # why: s/α keeps every pole's stability; z/α would not (a pole at z = 1.2 would look stable)
+    s = np.array([-0.5, -3.0 + 2j, 0.2])
+    assert [ct.is_stable([p / 7.5]) for p in s] == [ct.is_stable([p]) for p in s]
+    assert dt.is_stable([1.2 / 7.5]) and not dt.is_stable([1.2])

@@ -88,9 +88,7 @@ def _scaled_data(plant, cols, opts: dict, method: str):
 
     dom = TimeDomain.of(plant.discrete, plant.ts)
     Ed, Fd = plant.Ed[:, cols], plant.Fd[:, cols]
-    # per-domain defaults: s may be time-scaled by α (the jω axis is kept), z may not (the unit circle is not)
-    alpha, (Ah, Edh, Ch), sc = time_scale(plant.A, Ed, C=plant.C, output_scaling=True,
-                                          alpha=1.0 if dom.discrete else None)
+    alpha, (Ah, Edh, Ch), sc = time_scale(plant.A, Ed, C=plant.C, output_scaling=True, alpha=dom.time_scale(None))
     Fdh = sc.out[:, None] * Fd
     q = opts.get("pole")
     if q is None:

@@ -165,8 +165,7 @@ def _stabilising_riccati_gain(A, C, dom: TimeDomain):
     from fdi_cli.numerics.factorization import solve_filter_riccati
 
     k, q = A.shape[0], C.shape[0]
-    # s may be scaled by ‖A‖ (the jω axis is kept), z may not (the unit circle is not): per-domain scaling
-    sa = max(np.linalg.norm(A, 2), 1e-12) if not dom.discrete else 1.0
+    sa = dom.time_scale(max(np.linalg.norm(A, 2), 1e-12))
     sc = max(np.linalg.norm(C, 2), 1e-300)
     Ah, Ch = A / sa, C / sc
     try:

@@ -111,8 +111,7 @@ class _Scaled:
         n, m = plant.n, plant.m
         Ab, _, _, t = system_balance(A, np.hstack([B] + [e for e, _ in extra]), C)
         rho = float(np.max(np.abs(np.linalg.eigvals(Ab)))) if n else 1.0
-        # s may be time-scaled (the jω axis is kept), z may not (the unit circle is not): per-domain scaling
-        self.alpha = 1.0 if plant.discrete else (rho if np.isfinite(rho) and rho > 0 else 1.0)
+        self.alpha = TimeDomain.of(plant.discrete, plant.ts).time_scale(rho if np.isfinite(rho) and rho > 0 else 1.0)
         nr = np.linalg.norm(C * t[None, :], axis=1)
         self.out = np.where(nr > 0, 1.0 / np.where(nr > 0, nr, 1.0), 1.0)
         self.t = t
