@@ -54,7 +54,7 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
     """Per (n, vertices): the book's block-diagonal SDP (one solve of Alg. 8.2) and the full-P analysis LMI at the
     nominal unified gain (Lemma 8.2 on the 3n-state error system: the step the refinement repeats), each with every
     solver."""
-    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.common import reference_model
     from fdi_cli.design.robust.error_system import refmodel_context
     from fdi_cli.design.robust.refmodel_lmis import _synth_blockdiag
@@ -93,7 +93,7 @@ def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
     the refinement rounds within the 60 s time_limit and the d → r re-certification) beside one plain BRL LMI of the
     same size (Lemma 7.8 on the 3n-state error system at one vertex, interior-point method: the building block the
     design repeats), measured in the same run; ratio = design / BRL."""
-    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.common import reference_model
     from fdi_cli.design.registry import get_method
     from fdi_cli.design.robust.error_system import refmodel_context
@@ -127,7 +127,7 @@ def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
 
 
 def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
-    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.registry import get_method
     from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.errors import NumericsError

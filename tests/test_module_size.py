@@ -19,7 +19,6 @@ MAX_FUNCTION_LINES = 80
 
 #: the exceptions of today, "module" or "module:function" → lines; to be split, never to grow
 ALLOWED = {
-    "fdi_cli/analysis/robust.py": 806,
     "fdi_cli/evaluation/norm/lmi_gains.py": 657,
     "fdi_cli/codegen/c.py:emit_c": 96,
     "fdi_cli/design/decoupling/uido_gefang.py:design_uido_gefang": 98,

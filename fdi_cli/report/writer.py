@@ -150,7 +150,7 @@ def _uncertainty_figures(out, tmp: Path) -> dict:
     the open-loop composition of a perturbed unstable plant has no meaning."""
     import numpy as np
 
-    from fdi_cli.analysis.robust import robustness_table
+    from fdi_cli.analysis.robust_generators import robustness_table
     from fdi_cli.report.uncertainty_plots import (
         plot_gain_histogram,
         plot_residual_band,

@@ -16,7 +16,7 @@ nominal generator and controller). With ``scenarios`` the fault scenarios are si
 runs (common random numbers, as :func:`~fdi_cli.simulate.montecarlo.scenario_runs`: one deterministic fault
 response per plant for additive faults, switched systems for multiplicative ones). Every plant and run advances
 in one time recursion (:func:`_batch_simulate`, batched matmul over the plants). Stochastic uncertainty
-(time-varying p_i(k), Sec. 8.5) is not a constant plant: use :func:`fdi_cli.analysis.robust.stochastic_monte_carlo`
+(time-varying p_i(k), Sec. 8.5) is not a constant plant: use :func:`fdi_cli.analysis.robust_generators.stochastic_monte_carlo`
 instead.
 """
 
@@ -73,7 +73,7 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
     kind = getattr(unc, "kind", None)
     if kind not in _KINDS:
         raise NumericsError(f"sampled_plant_runs: uncertainty kind {kind!r} is not a set of constant plants "
-                            f"(expected one of {', '.join(_KINDS)}; stochastic: analysis.robust.stochastic_monte_carlo)")
+                            f"(expected one of {', '.join(_KINDS)}; stochastic: analysis.robust_generators.stochastic_monte_carlo)")
     runs = int(setup.runs)
     count = int(count)
     if not 1 <= count <= runs:

@@ -39,7 +39,7 @@ def model_set(seed: int = 0):
 
 
 def test_models_enumerated_and_gains_bounded():
-    from fdi_cli.analysis.robust import sampled_gains
+    from fdi_cli.analysis.robust_generators import sampled_gains
     from fdi_cli.model.internal import internal_form
     from fdi_cli.numerics.norms import hinf_norm
 

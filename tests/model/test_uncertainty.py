@@ -1,4 +1,4 @@
-"""Model uncertainty objects (fdi_cli.model.uncertainty) and robust analysis (fdi_cli.analysis.robust):
+"""Model uncertainty objects (fdi_cli.model.uncertainty) and robust analysis (fdi_cli.analysis.robust*):
 Ding 2008, Sec. 8.1, Lemmas 8.1–8.4, with the conventions of the Ch. 8 digest §0."""
 
 from __future__ import annotations
@@ -149,7 +149,7 @@ def _sys(seed, discrete=False):
 
 @pytest.mark.parametrize("discrete", [False, True])
 def test_robust_hinf_polytopic(discrete):
-    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.numerics.norms import hinf_norm
 
     s = _sys(3, discrete)
@@ -172,7 +172,7 @@ def test_parameter_dependent_bounds_are_valid_and_tighter(discrete):
     """Extended BRL with vertex P_i (and its piecewise version) and the Ramos–Peres pairs: exact for one vertex, an
     upper bound of every sampled interior point, never below the vertex gains, and no worse than the common-P bound
     of Lemma 8.2 (the extended BRL up to the ε line search) on a polytope where the common P is conservative."""
-    from fdi_cli.analysis.robust import (
+    from fdi_cli.analysis.robust_polytopic import (
         combine_systems,
         robust_hinf_polytopic,
         robust_hinf_polytopic_pd,
@@ -237,7 +237,7 @@ def test_lmi_coordinates_keep_the_optimum_and_fix_non_normal_plants():
     coordinates, is solved and verified, and its γ bounds the exact H∞ norms of the error system at every vertex."""
     from conftest import random_polytopic_plant
 
-    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.common import reference_model
     from fdi_cli.design.robust.error_system import RefModelData, refmodel_context
     from fdi_cli.design.robust.refmodel_lmis import _analysis
@@ -263,7 +263,7 @@ def test_lmi_coordinates_keep_the_optimum_and_fix_non_normal_plants():
 def test_bisect_pieces_inherit_the_parent_certificate():
     """A half whose certification fails keeps its parent's bound (valid on every subset), so splitting never makes
     the bound worse; an uncertified whole polytope is split like a loose piece."""
-    from fdi_cli.analysis.robust import bisect_pieces
+    from fdi_cli.analysis.robust_polytopic import bisect_pieces
 
     X = np.eye(3)
     calls = []
@@ -292,7 +292,7 @@ def test_tighten_worst_solves_costly_certificates_only_where_they_decide_the_bou
     """Deferred pieces are tightened worst first, until the worst is final; a tightening that fails or does not
     help keeps the piece's bound (unmarked); pieces below the final worst stay deferred (never solved), and so do all
     pieces left when the time budget (``stop``) is spent."""
-    from fdi_cli.analysis.robust import tighten_worst
+    from fdi_cli.analysis.robust_polytopic import tighten_worst
 
     def run(tight, stop_after=None):
         calls = []
@@ -321,7 +321,7 @@ def test_tighten_worst_solves_costly_certificates_only_where_they_decide_the_bou
 def test_piece_certificate_skips_large_vertex_dependent_lmis(monkeypatch):
     """Above PD_MAX_UNKNOWNS the extended BRL is not solved (no slack G in the result): the Ramos–Peres pairs are
     tried instead up to PQ_MAX_UNKNOWNS (never worse than the common P), and above both only the common P is."""
-    import fdi_cli.analysis.robust as robust
+    import fdi_cli.analysis.robust_polytopic as robust
 
     s = _sys(3, False)
     rng = np.random.default_rng(7)

@@ -13,7 +13,7 @@ from fdi_cli.numerics.defaults import defaults
 def _common_checks(plant, unc, gen, L, V, opts, stop=None) -> tuple[dict, list]:
     """Independent certificate of the d → r gain of the exported generator over the uncertainty (``stop()``: the
     time budget, which ends the splitting of the polytope)."""
-    from fdi_cli.analysis.robust import generator_hinf_bound
+    from fdi_cli.analysis.robust_generators import generator_hinf_bound
 
     checks, warnings = {}, []
     cl = np.linalg.eigvals(plant.A - L @ plant.C)

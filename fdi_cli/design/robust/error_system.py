@@ -101,7 +101,7 @@ class RefModelData:
 
     def products(self, Pxx, P33, Y, V):
         """(P A_o, P B_o, C_o, D_o) with P = blkdiag(P_xx, P33) and Y = P33 L (linear in the variables)."""
-        from fdi_cli.analysis.robust import bmat
+        from fdi_cli.analysis.brl import bmat
 
         PA = bmat([[Pxx @ self.Axx], [P33 @ self.Ae0 - Y @ self.Ae1]])
         PB = bmat([[Pxx @ self.Bxx], [P33 @ self.Be0 - Y @ self.Be1]])

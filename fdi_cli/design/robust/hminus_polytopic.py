@@ -10,7 +10,7 @@ D̂_i = V [D_i, F_d + F_i]. Maximise γ1 subject to
 
 * robustness ‖(u, d) → r‖∞ < γ at every vertex with a common P = blkdiag(P1, P2) ≻ 0 (quadratic
   stability, hence over the whole polytope): CT the BRL (8.47)/(8.50) (Lemma 7.8), DT the BRL of
-  Lemma 7.9 (7.53) per vertex (the form of the DT refmodel design, :func:`~fdi_cli.analysis.robust.brl_blocks`);
+  Lemma 7.9 (7.53) per vertex (the form of the DT refmodel design, :func:`~fdi_cli.analysis.brl.brl_blocks`);
 * sensitivity ‖f → r‖− > γ1 at every vertex with a common X = blkdiag(Q1, Q2), Q1 = Q1ᵀ sign-indefinite:
   CT the corrected vertex form (Thm 7.13 case I; the printed (8.48)/(8.51) are
   infeasible); DT its analogue from Corollary 7.6 case I, (7.241) in block form,
@@ -106,7 +106,7 @@ def _error_system_rows(ps, lv, P1, P2, Y, V) -> dict:
     ``PA`` = P Â_i, ``PB`` = P B̂_i (inputs [ref; d]), ``C``/``D`` = Ĉ_i/D̂_i, and for f → r:
     ``R1`` = [A_l,i, 0, B_l,f] (x_l rows of [Â_i Ê_f], data), ``S2`` = P2·(e rows of [Â_i Ê_f]),
     ``Cf`` = [Ĉ_i, F̂_f]. In open loop A_l,i = A + A_i, B_l,f = E_f: the book's (8.44)–(8.51)."""
-    from fdi_cli.analysis.robust import Z, bmat
+    from fdi_cli.analysis.brl import Z, bmat
 
     n, nl, kf = ps.n, lv["A"].shape[0], ps.kf
     k = lv["B"].shape[1]
@@ -127,7 +127,7 @@ def _error_system_rows(ps, lv, P1, P2, Y, V) -> dict:
 
 def _hinf_lmi(rows: dict, P1, P2, gamma: float, discrete: bool):
     """‖(u, d) → r‖∞ < γ at one vertex: (8.50) (CT, Lemma 7.8) or Lemma 7.9 (7.53) (DT); ≺ 0."""
-    from fdi_cli.analysis.robust import Z, bmat, brl_blocks
+    from fdi_cli.analysis.brl import Z, bmat, brl_blocks
 
     nl, n = P1.shape[0], P2.shape[0]
     P = bmat([[P1, Z(nl, n)], [Z(n, nl), P2]])
@@ -137,7 +137,7 @@ def _hinf_lmi(rows: dict, P1, P2, gamma: float, discrete: bool):
 def _hminus_lmi(rows: dict, Q1, P2, g1, discrete: bool):
     """‖f → r‖− > γ1 (g1 = γ1²) at one vertex with X = blkdiag(Q1, −P2); ≻ 0. CT: the corrected vertex
     form (Thm 7.13 case I); DT: (DT-H−) of the module docstring, Schur complement on P2 (Cor. 7.6 (7.241))."""
-    from fdi_cli.analysis.robust import I, Z, bmat
+    from fdi_cli.analysis.brl import I, Z, bmat
 
     R1, S2, Cf = rows["R1"], rows["S2"], rows["Cf"]
     nl, n, k = R1.shape[0], S2.shape[0], R1.shape[1]
@@ -152,9 +152,9 @@ def _hminus_lmi(rows: dict, Q1, P2, g1, discrete: bool):
 
 def _vertex_hminus(plant, gen, poly) -> list[float]:
     """H− index of f → r of the exported generator composed with every vertex plant (frequency sweep,
-    Ding 2008, Sec. 7.2; in the declared loop, :func:`fdi_cli.analysis.robust.composed_channel`), the independent
+    Ding 2008, Sec. 7.2; in the declared loop, :func:`fdi_cli.analysis.robust_generators.composed_channel`), the independent
     check of the design's γ1."""
-    from fdi_cli.analysis.robust import composed_channel
+    from fdi_cli.analysis.robust_generators import composed_channel
     from fdi_cli.numerics.norms import hminus_details
 
     return [hminus_details(composed_channel(pv, gen, "f"))["value"] for pv in poly.vertex_plants(plant)]
@@ -173,7 +173,7 @@ def _zero_dynamics_cause(ps, ds, opts) -> str:
     or zero dynamics without a block-diagonal Lyapunov matrix). Returns the reason or ""."""
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import I, Z, bmat, symm
+    from fdi_cli.analysis.brl import I, Z, bmat, symm
     from fdi_cli.numerics.lmi import solve, verify_definite
 
     n, kf, m = ps.n, ps.kf, ps.m
@@ -210,7 +210,7 @@ def _norm_cap(kappa, P2, Y, T, mg) -> list:
     """‖L‖₂ ≤ κ (option L_bound) with L = T P2⁻¹ Y: ‖L̃‖ ≤ κ/‖T‖₂ implies ‖L‖ = ‖T L̃‖ ≤ κ."""
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import I, bmat, symm
+    from fdi_cli.analysis.brl import I, bmat, symm
 
     if kappa is None:
         return []
@@ -227,7 +227,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     L = P2⁻¹Y and a fixed V; maximise γ1² (a vertex certificate)."""
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import I, neg_def, symm
+    from fdi_cli.analysis.brl import I, neg_def, symm
     from fdi_cli.design.optimal.unified import fdf_generator, unified_defect
     from fdi_cli.model.uncertainty import as_polytope
     from fdi_cli.numerics.lmi import solve, verify_definite

@@ -153,13 +153,13 @@ VERTEX_TAG = " + vertex P_i"
 def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     """Parameter-dependent rounds after the common-P ones, from the best common-P design.
 
-    Analysis at fixed (L, V) per piece (:func:`fdi_cli.analysis.robust.piece_certificate`: a common P, or the
+    Analysis at fixed (L, V) per piece (:func:`fdi_cli.analysis.robust_polytopic.piece_certificate`: a common P, or the
     extended BRL with slack G and vertex P_i when that is tighter and small enough); while the worst piece's bound
     exceeds the gains at its own vertices (by 1e-3) and fewer than ``max_pieces`` exist, it is bisected along its
     longest edge (a piecewise parameter-dependent Lyapunov function); then (L, V) at the fixed certificates of all
     pieces, and re-analysis. γ never increases. Skipped when the common-P γ already equals the worst vertex gain
     (a lower bound). Returns (L, V, γ, label) or None."""
-    from fdi_cli.analysis.robust import bisect_pieces, tighten_worst
+    from fdi_cli.analysis.robust_polytopic import bisect_pieces, tighten_worst
     from fdi_cli.numerics.norms import hinf_norm
 
     ps = ctx["plant"]

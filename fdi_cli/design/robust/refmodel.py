@@ -16,7 +16,7 @@ All SDPs are solved once for the optimal γ (no bisection, γ enters linearly), 
 scaling (on by default), and re-verified numerically (:mod:`fdi_cli.numerics.lmi`). Every design
 then certifies, **independently of the design LMI**, the robust d → r gain of the exported
 generator over the declared uncertainty (``checks["certified_gamma_dr"]``, Lemma 8.2 / Lemma 8.1
-with a full P, :func:`fdi_cli.analysis.robust.generator_hinf_bound`).
+with a full P, :func:`fdi_cli.analysis.robust_generators.generator_hinf_bound`).
 
 The uncertainty is read from ``plant.meta["uncertainty"]`` (a :mod:`fdi_cli.model.uncertainty`
 object, or the spec dict). ``uncertainty-as-disturbance`` (Sec. 8.2) lives in
@@ -111,9 +111,9 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     ‖r_ref − r‖₂ < γ‖[u; d; f]‖₂ for every plant of the polytope (common P: also time-varying β). With
     ``lyapunov: vertex`` (default) the design is refined with a piecewise parameter-dependent Lyapunov function:
     per piece of the polytope a common P or vertex matrices with one slack (extended BRL,
-    :func:`fdi_cli.analysis.robust.extended_brl_blocks`), which certifies constant β only and is far less
+    :func:`fdi_cli.analysis.brl.extended_brl_blocks`), which certifies constant β only and is far less
     conservative. The LMIs are solved in the coordinates of :func:`lmi_state_coordinates`."""
-    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.optimal.unified import fdf_generator
     from fdi_cli.model.uncertainty import as_polytope
 

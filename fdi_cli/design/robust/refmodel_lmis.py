@@ -17,7 +17,7 @@ def _val(x):
 
 
 def _rows(ctx, dd, PA, PB, C, D, P, g, eps, Lx, Fy):
-    from fdi_cli.analysis.robust import brl_blocks, robustify
+    from fdi_cli.analysis.brl import brl_blocks, robustify
 
     nb = ctx["nb"]
     rows = brl_blocks(P, PA, PB, C, D, g, ctx["plant"].discrete, squared=nb is not None)
@@ -38,7 +38,7 @@ def _synth_blockdiag(ctx):
     """The design LMI of the book: P = blkdiag(P_xx, P33), Y = P33 L ((8.38)/(8.29) linearised)."""
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import I, Z, bmat, neg_def, symm
+    from fdi_cli.analysis.brl import I, Z, bmat, neg_def, symm
     from fdi_cli.numerics.lmi import solve, verify_definite
 
     ps, data, nb, mg = ctx["plant"], ctx["data"], ctx["nb"], ctx["mg"]
@@ -100,7 +100,8 @@ def _synth_blockdiag(ctx):
 def _analysis(ctx, L, V):
     """Full-P certificate of ‖r_ref − r‖ at fixed (L, V): (γ, P) (Lemma 8.2 / Lemma 8.1 + BRL). Polytopes: the first
     solver only, as in :func:`_synth_fixed` (these are refinement steps; a failure ends the refinement)."""
-    from fdi_cli.analysis.robust import robust_hinf_normbounded, robust_hinf_polytopic
+    from fdi_cli.analysis.robust import robust_hinf_normbounded
+    from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
 
     ps, nb = ctx["plant"], ctx["nb"]
     ts = ps.ts if ps.discrete else None
@@ -119,13 +120,14 @@ def _synth_fixed(ctx, cert: dict):
     * ``{"P": P}`` — a common full P (Lemma 8.2 / Lemma 8.1 + BRL);
     * ``{"pieces": [{"data", "G", "eps"} or {"data", "P_vertices"} or {"data", "P"}, …]}`` — per piece of the
       polytope, a common P of the piece; or the slack G of the extended BRL
-      (:func:`fdi_cli.analysis.robust.extended_brl_blocks`) with free matrices P_i at the piece's vertices
+      (:func:`fdi_cli.analysis.brl.extended_brl_blocks`) with free matrices P_i at the piece's vertices
       (polytopes only): G A_o = G [A_xx; A_e0] − G_e L A_e1 stays linear in L; or fixed vertex matrices P_i of
-      the Ramos–Peres pairs (:func:`fdi_cli.analysis.robust.robust_hinf_polytopic_pq`).
+      the Ramos–Peres pairs (:func:`fdi_cli.analysis.robust_polytopic.robust_hinf_polytopic_pq`).
     """
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import I, bmat, extended_brl_blocks, symm, vertex_pairs
+    from fdi_cli.analysis.brl import I, bmat, extended_brl_blocks, symm
+    from fdi_cli.analysis.robust_polytopic import vertex_pairs
     from fdi_cli.numerics.lmi import solve_backoff, verify_definite
 
     ps, nb, mg = ctx["plant"], ctx["nb"], ctx["mg"]
@@ -202,9 +204,9 @@ def _synth_fixed(ctx, cert: dict):
 
 def _analysis_piece(ctx, L, V, data, eps=None, tighten=False) -> dict:
     """Certificate of ‖r_ref − r‖ at fixed (L, V) on the piece of the polytope spanned by the vertex ``data``
-    (:func:`fdi_cli.analysis.robust.piece_certificate`, the Ramos–Peres pairs deferred; ``tighten``: those pairs
+    (:func:`fdi_cli.analysis.robust_polytopic.piece_certificate`, the Ramos–Peres pairs deferred; ``tighten``: those pairs
     alone): {gamma, lower (max vertex gain), data, P | G, eps | P_vertices, deferred}."""
-    from fdi_cli.analysis.robust import piece_certificate, robust_hinf_polytopic_pq
+    from fdi_cli.analysis.robust_polytopic import piece_certificate, robust_hinf_polytopic_pq
 
     ps = ctx["plant"]
     systems = [dd.system(L, V, ps.ts if ps.discrete else None) for dd in data]

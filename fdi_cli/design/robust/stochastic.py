@@ -98,7 +98,7 @@ class Alg83Data:
 
     def blocks(self, P1, P2, P3, Y, V, a1, a2, g1sq, g2):
         """name -> (matrix, sign, strict) of (8.90)–(8.95); sign +1: ≻/⪰ 0, −1: ≺/⪯ 0."""
-        from fdi_cli.analysis.robust import I, Z, bmat
+        from fdi_cli.analysis.brl import I, Z, bmat
 
         p = self.p
         n, ku, kd, kf = p.n, p.ku, p.kd, p.kf
@@ -194,7 +194,7 @@ def _solve83(data, g1sq, opts, Vfix, objective=True, solvers=None):
     verified one (:func:`_solve_at`)."""
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import symm
+    from fdi_cli.analysis.brl import symm
     from fdi_cli.numerics.lmi import solve
 
     p = data.p

@@ -52,7 +52,7 @@ class Alg84Data(Alg83Data):
 
     def blocks(self, P1, P2, P3, Y, V, alpha, gsq, corrected: bool = True):  # noqa: D102 - see class docstring
         """name -> (matrix, sign, strict); sign −1: ≺ 0, +1: ≻ 0. Works for numpy and cvxpy operands."""
-        from fdi_cli.analysis.robust import I, Z, bmat
+        from fdi_cli.analysis.brl import I, Z, bmat
 
         p = self.p
         n, ku, kd, kf = p.n, p.ku, p.kd, p.kf
@@ -96,7 +96,7 @@ def _solve84(data, opts, Vfix, gsq=None, corrected=True):
     """One SDP: min α for γ² = gsq, or (gsq None) min γ² with α free."""
     import cvxpy as cp
 
-    from fdi_cli.analysis.robust import symm
+    from fdi_cli.analysis.brl import symm
     from fdi_cli.numerics.lmi import solve, verify_definite
 
     p = data.p

@@ -68,7 +68,7 @@ def design_uncertainty_as_disturbance(plant, opts: dict) -> DesignResult:
     checks = {f"base_{k}": v for k, v in res.checks.items() if np.isscalar(v)}
     checks["base_method"] = base_name
     warnings = list(res.warnings)
-    from fdi_cli.analysis.robust import generator_hinf_bound
+    from fdi_cli.analysis.robust_generators import generator_hinf_bound
 
     if plant.kd:
         try:

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import random_plant, random_polytopic_plant
 
-from fdi_cli.analysis.robust import sampled_gains
+from fdi_cli.analysis.robust_generators import sampled_gains
 from fdi_cli.design.registry import get_method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.plant import Fault, Plant
@@ -97,7 +97,7 @@ def test_reference_falls_back_to_unified_general(monkeypatch):
 def test_uncertified_design_names_the_failed_condition(monkeypatch, lyapunov):
     """When no candidate (L, V) gets a verified certificate (every LMI solve fails), refmodel-polytopic raises
     NumericsError (exit 3) naming the analysis LMI, its size, and in vertex mode the piecewise certificates."""
-    import fdi_cli.analysis.robust as robust
+    import fdi_cli.analysis.robust_polytopic as robust
     import fdi_cli.design.robust.refinement as R
 
     def fail(*a, **k):
@@ -184,7 +184,7 @@ def test_refmodel_polytopic_with_ramos_peres_pieces(monkeypatch):
     """With the extended BRL over its size limit (forced here), the pieces are certified by the Ramos–Peres vertex
     pairs and (L, V) is re-designed at their fixed P_i: γ_ref stays below the common-P rounds, and the tracking
     error of the exported generator at the vertices and 30 sampled plants stays below γ_ref."""
-    import fdi_cli.analysis.robust as robust
+    import fdi_cli.analysis.robust_polytopic as robust
     from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
@@ -209,7 +209,7 @@ def test_refmodel_polytopic_time_limit():
     """A spent time budget ends the refinement after the first certified design: it is still certified (the tracking
     error at the vertices stays below γ_ref; the d → r certificate, whose splitting the budget also ends, holds on
     the vertices and 40 sampled plants), the report says why it stopped, and the full refinement is no worse."""
-    from fdi_cli.analysis.robust import sampled_gains
+    from fdi_cli.analysis.robust_generators import sampled_gains
     from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
@@ -236,7 +236,7 @@ def test_refmodel_polytopic_not_worse_than_unified():
     (an uncertified lower bound of its worst case) on all three plants (0.853, 0.940, 0.971 with the default solver
     order, IPM first; 0.853, 0.901, 0.971 with Clarabel; common P: 0.89, 1.72, 0.98); bench/lmi_uncertain.py
     reports the distribution on larger plants. FDI_SLOW_BUDGET < 1 skips the slowest plant."""
-    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.robust.error_system import RefModelData
 
     ratios = []
@@ -356,7 +356,7 @@ def _vehicle_stochastic():
 
 
 def test_stochastic_refmodel_monte_carlo():
-    from fdi_cli.analysis.robust import reference_residual, stochastic_monte_carlo
+    from fdi_cli.analysis.robust_generators import reference_residual, stochastic_monte_carlo
 
     plant, U = _vehicle_stochastic()
     res = get_method("stochastic-refmodel").design(plant, {})
@@ -444,7 +444,7 @@ def test_uncertainty_plots(tmp_path):
     p2 = plot_gain_histogram(tmp_path / "gains.png", sg["gains"], res.checks["certified_gamma_dr"])
     assert all((tmp_path / n).stat().st_size > 1000 for n in ("band.png", "gains.png")) and p1 and p2
     # the before/after table of the report: same sampled plants as sampled_gains (seed 0)
-    from fdi_cli.analysis.robust import robustness_table
+    from fdi_cli.analysis.robust_generators import robustness_table
     from fdi_cli.design.optimal.unified import fdf_generator
 
     c = res.checks

@@ -28,7 +28,7 @@ def _counting(monkeypatch, names):
 def _independent_check(p, U, res):
     """The certified d → r gain bounds the gain of the exported generator composed (model.loop) with every vertex
     loop and 200 sampled closed loops, all stable."""
-    from fdi_cli.analysis.robust import sampled_gains
+    from fdi_cli.analysis.robust_generators import sampled_gains
 
     g = res.checks["certified_gamma_dr"]
     assert g is not None and np.isfinite(g)
@@ -77,7 +77,7 @@ def test_budget_spent_before_any_certificate_is_refused_by_name(monkeypatch):
 
 
 def test_ramos_peres_pairs_skipped_when_the_ipm_declines_them():
-    from fdi_cli.analysis.robust import _pq_affordable
+    from fdi_cli.analysis.robust_polytopic import _pq_affordable
     from fdi_cli.numerics.statespace import SS
 
     big = [SS(-np.eye(18), np.ones((18, 7)), np.ones((2, 18)), np.zeros((2, 7)))] * 5

@@ -137,7 +137,7 @@ def test_certificate_for_export_names_gamma_lemma_and_loop():
 def test_closed_loop_design_certificate_bounds_sampled_plants():
     """refmodel-polytopic on the closed loop of an open-loop unstable plant: the certified d → r gain of the exported
     generator bounds the gain composed with every vertex loop and 200 sampled closed loops, all stable."""
-    from fdi_cli.analysis.robust import sampled_gains
+    from fdi_cli.analysis.robust_generators import sampled_gains
 
     p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
     res = get_method("refmodel-polytopic").design(p, {})

@@ -110,7 +110,7 @@ def _inputs(plant, N, seed):
 @pytest.mark.parametrize("case, dist", [("vehicle", "normal"), ("two_term", "uniform")])
 def test_alg84_promise_monte_carlo(case, dist):
     """The certified α, γ hold: Monte Carlo (2500 runs, sampled p_i(k)), exact moments, H∞ of the mean error."""
-    from fdi_cli.analysis.robust import reference_residual, stochastic_monte_carlo
+    from fdi_cli.analysis.robust_generators import reference_residual, stochastic_monte_carlo
 
     plant, U = _vehicle() if case == "vehicle" else _two_term()
     res = get_method("stochastic-refmodel-alt").design(plant, {})

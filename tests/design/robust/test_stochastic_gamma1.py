@@ -33,7 +33,7 @@ def white_plant(seed: int, n: int = 3):
 
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
 def test_every_seed_ends_verified_and_bound_holds(seed):
-    from fdi_cli.analysis.robust import stochastic_monte_carlo
+    from fdi_cli.analysis.robust_generators import stochastic_monte_carlo
 
     plant, U = white_plant(seed)
     res = get_method("stochastic-refmodel").design(plant, {})

@@ -1,0 +1,146 @@
+"""Bounded-real-lemma block matrices for the LMIs of Ch. 7–8 (Ding 2008, Sec. 7.2, Lemma 7.8 CT and Lemma 7.9 DT;
+Sec. 8.1, Lemma 8.1).
+
+* :func:`brl_blocks` — the bounded real lemma built from the products ``P A``, ``P B`` (so that structured P
+  and the observer change of variables ``Y = P L`` can be used by the designs).
+* :func:`extended_brl_blocks` — the dilated BRL with a slack G decoupled from P (parameter-dependent
+  Lyapunov matrices over a polytope).
+* :func:`robustify` — Lemma 8.1's bounding step
+  ``M0 + Lm Δ Nm + (·)ᵀ < 0  ⇐  [[M0 + ε Nmᵀ Nm, Lm], [Lmᵀ, −ε I]] < 0`` for ΔᵀΔ ≤ I
+  (the standard use of Lemma 8.1).
+* :func:`bmat`, :func:`symm`, :func:`neg_def`, :func:`Z`, :func:`I` — library-agnostic block algebra (numpy for
+  verification, cvxpy for solving); :func:`data_scale`, :func:`verify_all`, :func:`to_original_coordinates` —
+  the scale, a-posteriori verification and change of coordinates shared by the robust LMIs.
+
+cvxpy is imported inside the functions only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fdi_cli.numerics.lmi import verify_definite
+
+
+def _is_expr(x) -> bool:
+    return hasattr(x, "is_constant") and hasattr(x, "value") and not isinstance(x, np.ndarray)
+
+
+def bmat(rows):
+    """``np.block`` for arrays, ``cp.bmat`` as soon as one block is a cvxpy expression."""
+    if any(_is_expr(b) for r in rows for b in r):
+        import cvxpy as cp
+
+        return cp.bmat(rows)
+    return np.block([[np.asarray(b, float) for b in r] for r in rows])
+
+
+def symm(M):
+    return (M + M.T) / 2
+
+
+def Z(r, c):
+    return np.zeros((r, c))
+
+
+def I(k):  # noqa: E743 - block algebra reads better with I
+    return np.eye(k)
+
+
+def brl_blocks(P, PA, PB, C, D, g, discrete: bool, squared: bool) -> list[list]:
+    """Block rows of the BRL matrix that must be ≺ 0.
+
+    CT (Lemma 7.8): ``[[He(PA), PB, Cᵀ], [·, −gI, Dᵀ], [·, ·, −hI]]``;
+    DT (Lemma 7.9): ``[[−P, PA, PB, 0], [·, −P, 0, Cᵀ], [·, ·, −gI, Dᵀ], [·, ·, ·, −hI]]``.
+    ``squared``: g = γ², h = 1 (the form of (8.29)); else the "γ-form" g = h = γ of (8.6).
+    """
+    n, nw, nr = PA.shape[0], PB.shape[1], C.shape[0]
+    h = 1.0 if squared else g
+    if not discrete:
+        return [[PA + PA.T, PB, C.T],
+                [PB.T, -g * I(nw), D.T],
+                [C, D, -h * I(nr)]]
+    return [[-P, PA, PB, Z(n, nr)],
+            [PA.T, -P, Z(n, nw), C.T],
+            [PB.T, Z(nw, n), -g * I(nw), D.T],
+            [Z(nr, n), C, D, -h * I(nr)]]
+
+
+def extended_brl_blocks(P, G, GA, GB, C, D, g, discrete: bool, eps=None) -> list[list]:
+    """Block rows of the *extended* (dilated) BRL that must be ≺ 0, with a slack G decoupled from P.
+
+    DT (de Oliveira, Geromel & Bernussou 2002): ``[[P − G − Gᵀ, GA, GB, 0], [·, −P, 0, Cᵀ],
+    [·, ·, −γI, Dᵀ], [·, ·, ·, −γI]] ≺ 0``; since G + Gᵀ − P ⪯ G P⁻¹ Gᵀ, a congruence with
+    diag(G⁻¹, I, I, I) and a Schur complement give the BRL of Lemma 7.9.
+    CT (Finsler's lemma on ẋ = Ax + Bw with the multiplier [G; εG; 0], Pipeleers et al. 2009):
+    ``[[He(GA), P − G + ε(GA)ᵀ, GB, Cᵀ], [·, −ε He(G), εGB, 0], [·, ·, −γI, Dᵀ], [·, ·, ·, −γI]] ≺ 0``
+    implies the BRL of Lemma 7.8 with the same P, for any fixed ε > 0.
+
+    Both are affine in (P, A, B, C, D) for a fixed G, so vertex matrices P_i with one G certify
+    ‖·‖∞ < γ on the whole polytope with the parameter-dependent P(β) = Σ βᵢ P_i (constant β).
+    ``GA``, ``GB`` are passed as products so that the designs can use Y = G L.
+    """
+    n, nw, nr = GA.shape[0], GB.shape[1], C.shape[0]
+    if discrete:
+        return [[P - G - G.T, GA, GB, Z(n, nr)],
+                [GA.T, -P, Z(n, nw), C.T],
+                [GB.T, Z(nw, n), -g * I(nw), D.T],
+                [Z(nr, n), C, D, -g * I(nr)]]
+    X12 = P - G + eps * GA.T
+    return [[GA + GA.T, X12, GB, C.T],
+            [X12.T, -eps * (G + G.T), eps * GB, Z(n, nr)],
+            [GB.T, eps * GB.T, -g * I(nw), D.T],
+            [C, Z(nr, n), D, -g * I(nr)]]
+
+
+def robustify(rows: list[list], Lm_rows: list, Nm_cols: list, eps) -> list[list]:
+    """Lemma 8.1 (a): append the ``[Lm; −εI]`` row/column and add ``ε Nmᵀ Nm``.
+
+    ``Lm_rows[i]`` is the block of Lm in block row i (None = zero), ``Nm_cols[j]`` the block of Nm in
+    block column j (None = zero). The result ≺ 0 implies ``M0 + Lm Δ Nm + (·)ᵀ ≺ 0`` for all ΔᵀΔ ≤ I.
+    """
+    sizes = [r[i].shape[0] for i, r in enumerate(rows)]
+    q = next(L.shape[1] for L in Lm_rows if L is not None)
+    p = next(N.shape[0] for N in Nm_cols if N is not None)
+    Nf = [N if N is not None else Z(p, s) for N, s in zip(Nm_cols, sizes)]
+    out = []
+    for i, r in enumerate(rows):
+        new = []
+        for j, b in enumerate(r):
+            if np.any(Nf[i]) and np.any(Nf[j]):
+                b = b + eps * (Nf[i].T @ Nf[j])
+            new.append(b)
+        new.append(Lm_rows[i] if Lm_rows[i] is not None else Z(sizes[i], q))
+        out.append(new)
+    out.append([(L.T if L is not None else Z(q, s)) for L, s in zip(Lm_rows, sizes)] + [-eps * I(q)])
+    return out
+
+
+def neg_def(M, margin: float):
+    """cvxpy constraint sym(M) ⪯ −margin I."""
+    k = M.shape[0]
+    return symm(M) << -margin * np.eye(k)
+
+
+def data_scale(*mats) -> float:
+    """The largest absolute entry of the matrices (None and empty ones skipped): the scale of the LMI data."""
+    vals = [float(np.max(np.abs(M))) for M in mats if M is not None and np.size(M)]
+    return max(vals + [1e-300]) if vals else 1.0
+
+
+def verify_all(mats: dict, tol: float | None = None) -> dict:
+    """Verify every (name -> (numeric matrix, sign)) and return name -> relative margin."""
+    out = {}
+    for name, (M, sign) in mats.items():
+        out[name] = verify_definite(M, name, sign, rtol=tol)
+    return out
+
+
+def to_original_coordinates(T: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """A Lyapunov-type matrix found in the coordinates x̃ = T⁻¹x, in the original ones: T⁻ᵀ M T⁻¹."""
+    Ti = np.linalg.inv(T)
+    return Ti.T @ M @ Ti
+
+
+__all__ = ["I", "Z", "bmat", "brl_blocks", "data_scale", "extended_brl_blocks", "neg_def", "robustify", "symm",
+           "to_original_coordinates", "verify_all"]
