@@ -19,7 +19,6 @@ MAX_FUNCTION_LINES = 80
 
 #: the exceptions of today, "module" or "module:function" → lines; to be split, never to grow
 ALLOWED = {
-    "fdi_cli/evaluation/norm/lmi_gains.py": 657,
     "fdi_cli/codegen/c.py:emit_c": 96,
     "fdi_cli/design/decoupling/uido_gefang.py:design_uido_gefang": 98,
     "fdi_cli/design/decoupling/uifdf_eigen.py:design_uifdf_eigen": 86,
@@ -29,7 +28,6 @@ ALLOWED = {
     "fdi_cli/design/identification/optimal.py:_design_channels": 122,
     "fdi_cli/design/isolation/banks.py:design_fault_subsets": 90,
     "fdi_cli/design/isolation/filter.py:design_isolation_filter": 94,
-    "fdi_cli/evaluation/norm/threshold_generator.py:compute": 88,
     "fdi_cli/evaluation/statistical/glr_thresholds.py:glr_threshold": 105,
     "fdi_cli/model/uncertainty.py:from_spec": 106,
     "fdi_cli/pipeline.py:assess": 153,

@@ -21,7 +21,8 @@ from scipy.stats import binom, chi2
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.evaluation.functions import OnlineEvaluator, evaluate
-from fdi_cli.evaluation.norm.lmi_gains import LFT, l2_gain_lmi, peak2_gains_lmi, peak_gain_lmi
+from fdi_cli.evaluation.norm.lft import LFT
+from fdi_cli.evaluation.norm.lmi_gains import l2_gain_lmi, peak2_gains_lmi, peak_gain_lmi
 from fdi_cli.evaluation.statistical import chi2 as statistical
 from fdi_cli.evaluation.statistical import glr_algorithms as glr
 from fdi_cli.evaluation.statistical import randomized

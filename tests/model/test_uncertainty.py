@@ -339,7 +339,8 @@ def test_piece_certificate_skips_large_vertex_dependent_lmis(monkeypatch):
 @pytest.mark.parametrize("discrete", [False, True])
 def test_robust_hinf_normbounded_vs_sampling_and_ch9(discrete):
     from fdi_cli.analysis.robust import robust_hinf_normbounded
-    from fdi_cli.evaluation.norm.lmi_gains import LFT, l2_gain_lmi
+    from fdi_cli.evaluation.norm.lft import LFT
+    from fdi_cli.evaluation.norm.lmi_gains import l2_gain_lmi
     from fdi_cli.numerics.norms import hinf_norm
 
     s = _sys(5, discrete)

@@ -1,249 +1,34 @@
 """Norm-based threshold gains by LMIs: nominal, norm-bounded and polytopic uncertainty (Ding 2008, Ch. 9).
 
-Every gain is computed for an uncertain linear system written as a linear fractional transformation
-(LFT) of the residual dynamics with the uncertainty (the form of eqs. 9.21–9.22 and 9.35)::
+Every gain is computed for the uncertain residual dynamics written as a linear fractional transformation
+(:class:`fdi_cli.evaluation.norm.lft.LFT`, eqs. 9.21–9.22 and 9.35) or for the vertex systems of a polytope.
+Each returns the smallest certified γ and re-verifies the LMI numerically and against the exact gains at
+sampled Δ (:mod:`fdi_cli.evaluation.norm.gain_checks`); NumericsError if infeasible or not verified:
 
-    x' = A x + Bw w + Bp φ          (x(k+1) = ... if discrete)
-    r  = C x + Dw w + Dp φ
-    z  = Cz x + Dzw w,              φ = Δ z,   Δᵀ Δ ≤ I   (Δ may vary in time)
-
-with w the bounded inputs (u and/or d). For the residual generator composed with the plant
-(internal form, state x_r = [x; z_g]) and ``[ΔA ΔB ΔE_d; ΔC ΔD ΔF_d] = [E; F] Δ [G H J]``,
-``σ̄(Δ) ≤ b`` this is Bp = [E; B_gy F], Dp = D_gy F, Cz = b [G 0], Dzw = b [H J] — the book's
-Ē, D_p F, Ḡ, H̄ of (9.35), normalised by **multiplying** Ḡ, H̄ by the bound (corrected: the
-"divide by √δ_Δ" of Algs 9.1/9.3/9.5 Step 0 is a typo; Ex. 9.1 reproduces only with multiplication).
-
-Gains (each returns the smallest certified γ and re-verifies the LMI numerically, NumericsError if
-infeasible or not verified):
-
-* :func:`l2_gain` — ‖r‖₂ < γ ‖w‖₂: Theorem 9.1 (9.34, continuous), Theorem 9.2 (9.37, discrete),
-  polytopic Theorems 9.3/9.4 (9.40/9.42, common P). Used by J_th,RMS,2 (Algs 9.1/9.2).
-* :func:`peak_gain` — ‖r‖_peak < γ ‖w‖_peak: Theorem 9.5 (9.43–9.44) / 9.6 (9.45–9.46) with the
-  correction D_p F for the printed γ^{1/2} D_p F in (9.44), polytopic 9.7/9.8 (9.53–9.56); λ by a
-  line search (grid + golden section). Used by J_th,peak,peak (Algs 9.3/9.4).
-* :func:`peak2_gains` — (γ1, γ2) with ‖r‖_peak < γ1 ‖w‖₂ + γ2 ‖w‖_peak: Theorem 9.9/9.10 (9.58–9.61) for
-  the strictly proper part and (9.57) for the feedthrough; polytopic 9.11/9.12 (9.67–9.70, with the
-  corrected γ1² in (9.68)) and (9.66). γ2 is reported in the rigorous unit (a gain, √ of the book's
-  squared bound); ``book_gamma2=True`` reproduces the book's linear use of the squared bound.
+* :func:`l2_gain_lmi` / :func:`l2_gain_polytopic` — ‖r‖₂ < γ ‖w‖₂: Theorem 9.1 (9.34, continuous), Theorem 9.2
+  (9.37, discrete), polytopic Theorems 9.3/9.4 (9.40/9.42, common P). Used by J_th,RMS,2 (Algs 9.1/9.2).
+* :func:`peak_gain_lmi` / :func:`peak_gain_polytopic` — ‖r‖_peak < γ ‖w‖_peak: Theorem 9.5 (9.43–9.44) / 9.6
+  (9.45–9.46) with the correction D_p F for the printed γ^{1/2} D_p F in (9.44), polytopic 9.7/9.8 (9.53–9.56);
+  λ by a line search (grid + golden section). Used by J_th,peak,peak (Algs 9.3/9.4).
+* :func:`peak2_gains_lmi` / :func:`peak2_gains_polytopic` — (γ1, γ2) with ‖r‖_peak < γ1 ‖w‖₂ + γ2 ‖w‖_peak:
+  Theorem 9.9/9.10 (9.58–9.61) for the strictly proper part and (9.57) for the feedthrough; polytopic 9.11/9.12
+  (9.67–9.70, with the corrected γ1² in (9.68)) and (9.66). γ2 is reported in the rigorous unit (a gain, √ of
+  the book's squared bound); ``book_gamma2=True`` reproduces the book's linear use of the squared bound.
   Used by J_th,peak,2 (Algs 9.5/9.6).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 from fdi_cli.errors import NumericsError
-from fdi_cli.numerics.balancing import balance, diagonal_scaling, gramian_balance
+from fdi_cli.evaluation.norm.gain_checks import check_sampled, check_vertices, sampled_exact_max
+from fdi_cli.evaluation.norm.lft import LFT, minimal_lft, reduce_lft, reduce_vertices
 from fdi_cli.numerics.defaults import defaults
-from fdi_cli.numerics.stability import is_stable
 from fdi_cli.numerics.statespace import SS
-
-
-@dataclass(frozen=True)
-class LFT:
-    """Uncertain system in LFT form (see module docstring); ``ts`` None for continuous time."""
-
-    A: np.ndarray
-    Bw: np.ndarray
-    Bp: np.ndarray
-    C: np.ndarray
-    Dw: np.ndarray
-    Dp: np.ndarray
-    Cz: np.ndarray
-    Dzw: np.ndarray
-    ts: float | None = None
-
-    @property
-    def n(self):
-        return self.A.shape[0]
-
-    @property
-    def nw(self):
-        return self.Bw.shape[1]
-
-    @property
-    def q(self):
-        return self.Bp.shape[1]
-
-    @property
-    def p(self):
-        return self.Cz.shape[0]
-
-    @property
-    def nr(self):
-        return self.C.shape[0]
-
-    @property
-    def discrete(self):
-        return self.ts is not None
-
-    def nominal(self) -> SS:
-        return SS(self.A, self.Bw, self.C, self.Dw, self.ts)
-
-    def with_delta(self, Delta: np.ndarray) -> SS:
-        """The system w → r for a constant Δ (q×p), by closing φ = Δ z."""
-        A = self.A + self.Bp @ Delta @ self.Cz
-        B = self.Bw + self.Bp @ Delta @ self.Dzw
-        C = self.C + self.Dp @ Delta @ self.Cz
-        D = self.Dw + self.Dp @ Delta @ self.Dzw
-        return SS(A, B, C, D, self.ts)
-
-    def columns(self, idx) -> LFT:
-        return replace(self, Bw=self.Bw[:, idx], Dw=self.Dw[:, idx], Dzw=self.Dzw[:, idx])
-
-
-def sampled_lft(lft: LFT, ts: float) -> LFT | None:
-    """The LFT seen by a sampled evaluation of a continuous system: ZOH of the inputs, residual sampled.
-
-    The simulation (and an on-line implementation) holds w over each sample and evaluates r(t_k) only,
-    so the energy of the evaluation is Σ_k ‖r(t_k)‖² ts, **not** ∫‖r‖² dt: the continuous L2 gain does not
-    bound it (sampling folds high-frequency energy; on the DC motor the d_meas channel has a sampled gain
-    0.01351 against the continuous 0.01309). For held w and Δ constant over each sample, the map
-    w_k → r(t_k) is exactly the discrete LFT (e^{A ts}, Γ Bw, Γ Bp, C, Dw, Dp, Cz = 0, Dzw),
-    Γ = ∫_0^ts e^{A s} ds, **provided Cz = 0** (no uncertainty in A or C: then φ = Δ Dzw w is held too).
-    With Cz ≠ 0, φ(t) = Δ Cz x(t) is not held and there is no exact discrete LFT: returns None.
-    """
-    from fdi_cli.model.plant import zoh
-
-    if lft.discrete:
-        return lft
-    if lft.p and np.abs(lft.Cz).max(initial=0.0) > 0.0:
-        return None
-    nw = lft.nw
-    Ad, Bd = zoh(lft.A, np.hstack([lft.Bw, lft.Bp]), float(ts))
-    return LFT(Ad, Bd[:, :nw], Bd[:, nw:], lft.C, lft.Dw, lft.Dp, lft.Cz, lft.Dzw, float(ts))
-
-
-def nominal_lft(sys: SS) -> LFT:
-    n, nw, nr = sys.n, sys.n_inputs, sys.n_outputs
-    return LFT(sys.A, sys.B, np.zeros((n, 0)), sys.C, sys.D, np.zeros((nr, 0)), np.zeros((0, n)),
-               np.zeros((0, nw)), sys.ts)
-
-
-def _reduce(lft: LFT) -> LFT:
-    """Remove unstable modes that appear in no channel (e.g. cancelled plant integrators), balance."""
-    from fdi_cli.numerics.norms import stable_part
-
-    nw, q = lft.nw, lft.q
-    big = SS(lft.A, np.hstack([lft.Bw, lft.Bp]), np.vstack([lft.C, lft.Cz]),
-             np.block([[lft.Dw, lft.Dp], [lft.Dzw, np.zeros((lft.p, q))]]), lft.ts)
-    st = stable_part(big, "norm-based threshold (the residual dynamics with the uncertainty channels)")
-    A, B, C, D = st.A, st.B, st.C, st.D
-    if A.size:
-        A, B, C, _ = balance(A, B, C)
-    if A.shape[0] == 0:  # static: one dummy decoupled stable state keeps every LMI well formed
-        A = np.array([[0.5 if lft.discrete else -1.0]])
-        B = np.zeros((1, B.shape[1]))
-        C = np.zeros((C.shape[0], 1))
-    nr = lft.nr
-    out = LFT(A, B[:, :nw], B[:, nw:], C[:nr], D[:nr, :nw], D[:nr, nw:], C[nr:], D[nr:, :nw], lft.ts)
-    # scale the φ channel (Δ is invariant under φ → sφ, z → z/s for scalar s)
-    if q and lft.p:
-        a = np.linalg.norm(np.vstack([out.Bp, out.Dp]))
-        b = np.linalg.norm(np.hstack([out.Cz, out.Dzw]))
-        if a > 0 and b > 0:
-            s = math.sqrt(b / a)
-            out = replace(out, Bp=out.Bp * s, Dp=out.Dp * s, Cz=out.Cz / s, Dzw=out.Dzw / s)
-    return out
-
-
-def _minimal(L: LFT) -> LFT:
-    """Minimal realisation of [w φ] → [r z] (after :func:`_reduce`: every removed mode is stable, and a mode
-    that is uncontrollable from [w φ] or unobservable from [r z] stays so when φ = Δ z is closed, so every
-    closed-loop w → r is unchanged). Removes the non-minimal part that carries the generator's exact
-    cancellation of u (R_u = 0 at Δ = 0), which otherwise makes the LMI ill conditioned. Kept as is when
-    the reduction fails or removes nothing."""
-    from fdi_cli.numerics.zeros import minimal_realisation
-
-    if L.n <= 1:
-        return L
-    nw, q, nr = L.nw, L.q, L.nr
-    B = np.hstack([L.Bw, L.Bp])
-    C = np.vstack([L.C, L.Cz])
-    D = np.block([[L.Dw, L.Dp], [L.Dzw, np.zeros((L.p, q))]])
-    try:
-        A, Bm, Cm, _ = minimal_realisation(L.A, B, C, D)
-    except (ImportError, RuntimeError, ValueError, np.linalg.LinAlgError, NumericsError):  # slycot failed: keep it
-        return L
-    A, Bm, Cm = np.asarray(A, float), np.asarray(Bm, float), np.asarray(Cm, float)
-    if A.shape[0] == 0 or A.shape[0] >= L.n:
-        return L
-    ev = np.linalg.eigvals(A)
-    if not is_stable(ev, L.discrete):
-        return L
-    A, Bm, Cm = gramian_balance(A, Bm, Cm, L.discrete)
-    return LFT(A, Bm[:, :nw], Bm[:, nw:], Cm[:nr], L.Dw, L.Dp, Cm[nr:], L.Dzw, L.ts)
-
-
-# ---- building the LFT from the generator's internal form ------------------------------------------
-
-def uncertainty_lft(plant, generator: SS, uncertainty: dict, cols: str = "ud") -> LFT:
-    """LFT of the residual dynamics (internal form, eqs. 9.21–9.22) with norm-bounded Δ (9.35).
-
-    ``cols`` selects w: "u", "d" or "ud" (u then d). ``uncertainty`` is the spec's norm_bounded
-    section (E, F, G, H, J, bound = σ̄(Δ) bound).
-    """
-    from fdi_cli.model.internal import internal_form, plant_in_domain
-
-    if generator.discrete and not plant.discrete:
-        raise NumericsError("norm-bounded uncertainty of a continuous plant with a sampled residual generator: "
-                            "the uncertainty would have to be discretised (not supported); design a "
-                            "continuous generator or give the plant in discrete time")
-    form = internal_form(plant, generator)
-    p = plant_in_domain(plant, generator)
-    n, m, ku, kd = p.n, p.m, p.ku, p.kd
-    E = np.asarray(uncertainty["E"], float).reshape(n, -1)
-    q = E.shape[1]
-    F = np.asarray(uncertainty.get("F") if uncertainty.get("F") is not None else np.zeros((m, q)), float).reshape(m, q)
-    ref = next(uncertainty[k] for k in ("G", "H", "J") if uncertainty.get(k) is not None)
-    j = np.asarray(ref).shape[0]
-    G = _mat(uncertainty.get("G"), j, n)
-    H = _mat(uncertainty.get("H"), j, ku)
-    J = _mat(uncertainty.get("J"), j, kd)
-    b = float(uncertainty["bound"])
-    if uncertainty.get("bound_on") == "DtD":  # Δᵀ Δ ≤ δ I  ⇔  σ̄(Δ) ≤ √δ
-        b = math.sqrt(b)
-    ng = generator.n
-    Bgy, Dgy = generator.B[:, ku:], generator.D[:, ku:]
-    sys = form.system
-    sl = {"u": form.slices["u"], "d": form.slices["d"]}
-    idx = [c for key in cols for c in range(sl[key].start, sl[key].stop)]
-    Bp = np.vstack([E, Bgy @ F])
-    Dp = Dgy @ F
-    Cz = b * np.hstack([G, np.zeros((j, ng))])
-    Hfull = {"u": H, "d": J}
-    Dzw = b * np.hstack([Hfull[key] for key in cols]) if cols else np.zeros((j, 0))
-    return LFT(sys.A, sys.B[:, idx], Bp, sys.C, sys.D[:, idx], Dp, Cz, Dzw, sys.ts)
-
-
-def polytopic_vertices(plant, generator: SS, uncertainty: dict, cols: str = "ud") -> list[SS]:
-    """Residual dynamics w → r at every polytope vertex (each vertex plant composed with the generator)."""
-    from dataclasses import replace as dc_replace
-
-    from fdi_cli.model.internal import internal_form
-
-    out = []
-    for vert in uncertainty["vertices"]:
-        kw = {}
-        for key, attr in (("A", "A"), ("B", "B"), ("C", "C"), ("D", "D"), ("Ed", "Ed"), ("Fd", "Fd")):
-            if vert.get(key) is not None:
-                ref = getattr(plant, attr)
-                kw[attr] = np.asarray(vert[key], float).reshape(ref.shape)
-        pv = dc_replace(plant, **kw)
-        form = internal_form(pv, generator)
-        idx = [c for key in cols for c in range(form.slices[key].start, form.slices[key].stop)]
-        out.append(form.system.columns(idx))
-    return out
-
-
-def _mat(M, r, c):
-    if M is None:
-        return np.zeros((r, c))
-    return np.asarray(M, float).reshape(r, c)
-
 
 # ---- LMI helpers ------------------------------------------------------------------------------------
 
@@ -253,11 +38,6 @@ def _Z(r, c):
 
 def _I(k):
     return np.eye(k)
-
-
-def _scale(*mats) -> float:
-    s = max([float(np.abs(M).max()) for M in mats if np.size(M)] + [1.0])
-    return s
 
 
 def _solve_min(obj, cons, mats, what, solvers=("CLARABEL", "SCS")):
@@ -284,12 +64,12 @@ def l2_gain_lmi(lft: LFT, margin: float = 1e-9) -> dict:
     """
     import cvxpy as cp
 
-    L = _minimal(_reduce(lft))
+    L = minimal_lft(reduce_lft(lft))
     # output scaling: r → r/g0 with g0 the largest exact gain at sampled admissible Δ, so that the SDP
     # solves for γ/g0 = O(1). Without it a small gain (γ² ~ 1e-6, the DC motor's u channel) sits at the
     # level of the strictness margin and the solver tolerances: γ_u came out 0.00278 ("optimal_inaccurate")
     # against the exact robust gain 0.00159 (conservative, never unsafe: the certificate is re-verified).
-    g0 = _sampled_exact_max(L, "l2")
+    g0 = sampled_exact_max(L, "l2")
     so = 1.0 / g0 if g0 > 0 and math.isfinite(g0) else 1.0
     L = replace(L, C=L.C * so, Dw=L.Dw * so, Dp=L.Dp * so)
     n, nw, q, nr, p = L.n, L.nw, L.q, L.nr, L.p
@@ -324,7 +104,7 @@ def l2_gain_lmi(lft: LFT, margin: float = 1e-9) -> dict:
     what = ("Theorem 9.2 (9.37)" if L.discrete else "Theorem 9.1 (9.34)") if q else "bounded real lemma (Lemma 7.8/7.9)"
     res = _solve_min(cp.Minimize(g), cons, [("(9.34)/(9.37)", big, -1, True)], f"L2 gain: {what}")
     gamma = math.sqrt(max(float(g.value), 0.0)) / so
-    _check_sampled(lft, gamma, "l2")
+    check_sampled(lft, gamma, "l2")
     return {"gamma": gamma, "lmi": what, "solver": res.solver, "status": res.status,
             "margin": min(res.checks.values()) if res.checks else None,
             "eps": float(eps.value) if q else None, "output_scaling": so}
@@ -334,7 +114,7 @@ def l2_gain_polytopic(vertices: list[SS], margin: float = 1e-9) -> dict:
     """min γ over a common P for every vertex (Theorem 9.3 eq. 9.40 / Theorem 9.4 eq. 9.42, γ-form)."""
     import cvxpy as cp
 
-    vs = _reduce_vertices(vertices)
+    vs = reduce_vertices(vertices)
     n = vs[0].n
     P = cp.Variable((n, n), symmetric=True)
     g = cp.Variable(nonneg=True)
@@ -354,19 +134,9 @@ def l2_gain_polytopic(vertices: list[SS], margin: float = 1e-9) -> dict:
     what = "Theorem 9.4 (9.42)" if vs[0].discrete else "Theorem 9.3 (9.40)"
     res = _solve_min(cp.Minimize(g), cons, mats, f"polytopic L2 gain: {what}")
     gamma = float(g.value)
-    _check_vertices(vertices, gamma, "l2")
+    check_vertices(vertices, gamma, "l2")
     return {"gamma": gamma, "lmi": what, "solver": res.solver, "status": res.status, "vertices": len(vs)}
 
-
-def _reduce_vertices(vertices):
-    """Common balancing of all vertices (the vertex plants must be stable: x is in the state)."""
-    for i, v in enumerate(vertices):
-        if not v.is_stable():
-            raise NumericsError(f"polytopic threshold: vertex {i + 1} residual dynamics are not stable "
-                                f"(poles {np.array2string(v.poles(), precision=4)}); the LMIs of Thms 9.3–9.12 "
-                                "need a plant that is stable at every vertex (use the closed loop)")
-    t = diagonal_scaling(sum(np.abs(v.A) for v in vertices))
-    return [SS(v.A * t[None, :] / t[:, None], v.B / t[:, None], v.C * t[None, :], v.D, v.ts) for v in vertices]
 
 
 # ---- peak-to-peak (Thms 9.5–9.8) --------------------------------------------------------------------------
@@ -491,7 +261,7 @@ def peak_gain_lmi(lft: LFT, margin: float = 1e-9, grid: int = 12, golden: int = 
     """
     from fdi_cli.numerics.lmi import solve, verify_definite
 
-    L = _reduce(lft)
+    L = reduce_lft(lft)
     lo, hi = _lambda_range([L.A], L.discrete)
 
     def f(lam):
@@ -504,7 +274,7 @@ def peak_gain_lmi(lft: LFT, margin: float = 1e-9, grid: int = 12, golden: int = 
         return float(gam.value)
 
     gamma, lam = _line_search(f, lo, hi, grid, golden)
-    _check_sampled(lft, gamma, "peak")
+    check_sampled(lft, gamma, "peak")
     what = "Theorem 9.6 (9.45)-(9.46)" if L.discrete else "Theorem 9.5 (9.43)-(9.44), D_p F correction"
     if not L.q:
         what = "Lemma 9.2 (peak-to-peak LMI)" + (" , discrete form" if L.discrete else "")
@@ -515,7 +285,7 @@ def peak_gain_polytopic(vertices: list[SS], margin: float = 1e-9, grid: int = 12
     """Polytopic peak-to-peak bound: Theorems 9.7/9.8 (9.53–9.56), common P, λ, μ; λ by line search."""
     from fdi_cli.numerics.lmi import solve, verify_definite
 
-    vs = _reduce_vertices(vertices)
+    vs = reduce_vertices(vertices)
     lo, hi = _lambda_range([v.A for v in vs], vs[0].discrete)
 
     def f(lam):
@@ -528,7 +298,7 @@ def peak_gain_polytopic(vertices: list[SS], margin: float = 1e-9, grid: int = 12
         return float(gam.value)
 
     gamma, lam = _line_search(f, lo, hi, grid, golden)
-    _check_vertices(vertices, gamma, "peak")
+    check_vertices(vertices, gamma, "peak")
     return {"gamma": float(gamma), "lambda": float(lam), "lmi": "Theorem 9.8 (9.55)-(9.56)" if vs[0].discrete
             else "Theorem 9.7 (9.53)-(9.54)", "vertices": len(vs)}
 
@@ -543,7 +313,7 @@ def peak2_gains_lmi(lft: LFT, margin: float = 1e-9, book_gamma2: bool = False) -
     """
     import cvxpy as cp
 
-    L = _reduce(lft)
+    L = reduce_lft(lft)
     n, nw, q, nr, p = L.n, L.nw, L.q, L.nr, L.p
     # γ2 from (9.57)
     g2 = cp.Variable(nonneg=True)
@@ -605,7 +375,7 @@ def peak2_gains_lmi(lft: LFT, margin: float = 1e-9, book_gamma2: bool = False) -
                      "generalised H2 bound (Thm 9.9/9.10)")
     gamma1 = math.sqrt(max(float(g1.value), 0.0))
     gamma2 = gamma2_sq if book_gamma2 else math.sqrt(gamma2_sq)
-    _check_sampled(lft, gamma1, "genh2")
+    check_sampled(lft, gamma1, "genh2")
     return {"gamma1": gamma1, "gamma2": gamma2, "gamma2_squared_bound": gamma2_sq,
             "gamma2_convention": "book (squared bound used linearly)" if book_gamma2 else "rigorous (sqrt of (9.57))",
             "feedthrough": bool(feed), "lmi": ("Thm 9.10 (9.60)-(9.61)" if L.discrete else "Thm 9.9 (9.58)-(9.59)")
@@ -616,7 +386,7 @@ def peak2_gains_polytopic(vertices: list[SS], margin: float = 1e-9, book_gamma2:
     """Polytopic (γ1, γ2): Theorems 9.11/9.12 (9.67–9.70, γ1² in 9.68) and γ2 from (9.66)."""
     import cvxpy as cp
 
-    vs = _reduce_vertices(vertices)
+    vs = reduce_vertices(vertices)
     n = vs[0].n
     g2sq = max(float(np.linalg.norm(v.D, 2)) ** 2 for v in vs)
     P = cp.Variable((n, n), symmetric=True)
@@ -643,93 +413,6 @@ def peak2_gains_polytopic(vertices: list[SS], margin: float = 1e-9, book_gamma2:
 
 # ---- a-posteriori checks -----------------------------------------------------------------------------------
 
-def _exact_gain(sys: SS, kind: str) -> float:
-    from fdi_cli.evaluation.norm.nominal import peak_gain_bound
-    from fdi_cli.numerics.norms import generalised_h2_norm, hinf_norm, peak_to_peak_details
 
-    if kind == "l2":
-        return hinf_norm(sys)
-    if kind == "genh2":
-        st = SS(sys.A, sys.B, sys.C, np.zeros_like(sys.D), sys.ts) if not sys.discrete else \
-            SS(sys.A, sys.B, sys.C, np.zeros_like(sys.D), sys.ts)
-        return generalised_h2_norm(st) if not sys.discrete else _genh2_dt_strict(sys)
-    # Euclidean peak gain ≥ max row ℓ1 gain / sqrt(#inputs)... use the component-wise lower bound
-    d = peak_to_peak_details(sys)
-    return d["value"] / math.sqrt(max(sys.n_inputs, 1))
-    del peak_gain_bound
-
-
-def _genh2_dt_strict(sys):
-    """Discrete peak-of-(C x) over energy of w: sqrt(λmax(C W Cᵀ)), W the gramian of (A, B)."""
-    from scipy.linalg import solve_discrete_lyapunov
-
-    W = solve_discrete_lyapunov(sys.A, sys.B @ sys.B.T)
-    M = sys.C @ W @ sys.C.T
-    return math.sqrt(max(float(np.linalg.eigvalsh((M + M.T) / 2).max()), 0.0))
-
-
-def _sample_deltas(lft: LFT, samples: int = 6, seed: int = 0) -> list[np.ndarray]:
-    rng = np.random.default_rng(seed)
-    deltas = [np.zeros((lft.q, lft.p))]
-    if lft.q and lft.p:
-        if lft.q == 1 and lft.p == 1:
-            return [np.zeros((1, 1)), np.ones((1, 1)), -np.ones((1, 1))]
-        for _ in range(samples):
-            D = rng.standard_normal((lft.q, lft.p))
-            deltas.append(D / np.linalg.norm(D, 2))
-    return deltas
-
-
-def _sampled_exact_max(lft: LFT, kind: str) -> float:
-    """max of the exact gains at sampled admissible constant Δ (stable ones only): a lower bound of γ,
-    used to scale the SDP. 0 when none can be computed."""
-    from fdi_cli.numerics.norms import stable_part
-
-    best = 0.0
-    for D in _sample_deltas(lft):
-        try:
-            sys = lft.with_delta(D)
-            if not sys.is_stable():
-                sys = stable_part(sys)
-            best = max(best, float(_exact_gain(sys, kind)))
-        except (NumericsError, np.linalg.LinAlgError, ValueError):
-            continue
-    return best
-
-
-def _check_sampled(lft: LFT, gamma: float, kind: str, samples: int = 6, seed: int = 0):
-    """Re-verify an LMI gain: it must be ≥ the exact gain of the nominal system and of sampled constant Δ
-    (‖Δ‖ = 1, random and sign directions). A violation means the solver returned a wrong certificate."""
-    rng = np.random.default_rng(seed)
-    deltas = [np.zeros((lft.q, lft.p))]
-    if lft.q and lft.p:
-        for _ in range(samples):
-            D = rng.standard_normal((lft.q, lft.p))
-            deltas.append(D / np.linalg.norm(D, 2))
-        if lft.q == 1 and lft.p == 1:
-            deltas = [np.zeros((1, 1)), np.ones((1, 1)), -np.ones((1, 1))]
-    for D in deltas:
-        sys = lft.with_delta(D)
-        if not sys.is_stable():
-            from fdi_cli.numerics.norms import stable_part
-
-            try:
-                sys = stable_part(sys)
-            except NumericsError:
-                raise NumericsError(f"LMI {kind} gain certificate contradicted: the system is unstable at a sampled "
-                                    "admissible Δ") from None
-        try:
-            ex = _exact_gain(sys, kind)
-        except NumericsError:
-            continue
-        if ex > gamma * (1 + 1e-5) + 1e-12:
-            raise NumericsError(f"LMI {kind} gain γ = {gamma:.6g} is below the exact gain {ex:.6g} at a sampled "
-                                "admissible Δ: the solver's certificate did not verify")
-
-
-def _check_vertices(vertices, gamma, kind):
-    for i, v in enumerate(vertices):
-        ex = _exact_gain(v, kind)
-        if ex > gamma * (1 + 1e-5) + 1e-12:
-            raise NumericsError(f"polytopic LMI {kind} gain γ = {gamma:.6g} is below the exact gain {ex:.6g} at "
-                                f"vertex {i + 1}: the certificate did not verify")
+__all__ = ["l2_gain_lmi", "l2_gain_polytopic", "peak2_gains_lmi", "peak2_gains_polytopic", "peak_gain_lmi",
+           "peak_gain_polytopic"]

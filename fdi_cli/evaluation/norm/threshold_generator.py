@@ -100,6 +100,7 @@ def _kind_for(function: str, typ: str, bound_kind: str) -> str:
 def channel_gain(ctx, cols: list[int], kind: str, unc: dict | None, opts: dict) -> dict:
     """Gain of the input columns ``cols`` (of the internal form) for ``kind`` ∈ {l2, peak, peak2}."""
     from fdi_cli.evaluation.norm import lmi_gains as U
+    from fdi_cli.evaluation.norm.lft import nominal_lft, polytopic_vertices, sampled_lft, uncertainty_lft
 
     form, plant, gen = ctx.form, ctx.plant, ctx.generator
     book2 = bool(opts.get("book_gamma2"))
@@ -111,21 +112,21 @@ def channel_gain(ctx, cols: list[int], kind: str, unc: dict | None, opts: dict) 
     if unc is None or unc.get("kind") not in ("norm_bounded", "polytopic"):
         sys = form.system.columns(cols)
         if opts.get("lmi"):
-            lft = U.nominal_lft(sys)
+            lft = nominal_lft(sys)
             out = _lft_gain(lft, kind, book2)
-            return _with_sampled(out, U.sampled_lft(lft, ts), book2) if sampled else out
+            return _with_sampled(out, sampled_lft(lft, ts), book2) if sampled else out
         out = _nominal_gain(sys, kind)
-        return _with_sampled(out, U.sampled_lft(U.nominal_lft(sys), ts), book2, exact=True) if sampled else out
+        return _with_sampled(out, sampled_lft(nominal_lft(sys), ts), book2, exact=True) if sampled else out
     s_u, s_d = form.slices["u"], form.slices["d"]
     if unc["kind"] == "norm_bounded":
-        lft = U.uncertainty_lft(plant, gen, unc, "ud")
+        lft = uncertainty_lft(plant, gen, unc, "ud")
         # columns of the lft: u then d, same order as the internal form's u, d blocks
         loc = [c - s_u.start if s_u.start <= c < s_u.stop else (s_u.stop - s_u.start) + c - s_d.start for c in cols]
         out = _lft_gain(lft.columns(loc), kind, book2)
         if sampled:
-            out = _with_sampled(out, U.sampled_lft(lft.columns(loc), ts), book2)
+            out = _with_sampled(out, sampled_lft(lft.columns(loc), ts), book2)
         return out
-    verts = U.polytopic_vertices(plant, gen, unc, "ud")
+    verts = polytopic_vertices(plant, gen, unc, "ud")
     loc = [c - s_u.start if s_u.start <= c < s_u.stop else (s_u.stop - s_u.start) + c - s_d.start for c in cols]
     vs = [v.columns(loc) for v in verts]
     if kind == "l2":
@@ -184,7 +185,7 @@ def _lft_gain(lft, kind, book2):
 
 
 def _nominal_gain(sys, kind) -> dict:
-    from fdi_cli.evaluation.norm.lmi_gains import _genh2_dt_strict
+    from fdi_cli.evaluation.norm.gain_checks import generalised_h2_dt_strict
     from fdi_cli.evaluation.norm.nominal import peak_gain_bound
     from fdi_cli.numerics.norms import _is_zero_system, generalised_h2_norm, hinf_norm, stable_part
     from fdi_cli.numerics.statespace import SS
@@ -198,26 +199,57 @@ def _nominal_gain(sys, kind) -> dict:
     st = stable_part(sys, "generalised H2 norm")
     D = st.D
     strict = SS(st.A, st.B, st.C, np.zeros_like(D), st.ts)
-    g1 = generalised_h2_norm(strict) if not st.discrete else (_genh2_dt_strict(strict) if st.n else 0.0)
+    g1 = generalised_h2_norm(strict) if not st.discrete else (generalised_h2_dt_strict(strict) if st.n else 0.0)
     return {"gamma1": g1, "gamma2": float(np.linalg.norm(D, 2)) if D.size else 0.0, "lmi": None,
             "note": "generalised H2 norm of the strictly proper part (Gramian) and ‖D‖₂"}
 
 
 # ---- the threshold ------------------------------------------------------------------------------------
 
+#: the keys of a gain result that are reported with each part of the threshold
+_GAIN_KEYS = ("gamma", "gamma1", "gamma2", "lambda", "lmi", "note", "gamma_continuous", "gamma_sampled", "warning")
+_THRESHOLD_NAMES = {"l2": "J_th,RMS,2", "peak": "J_th,peak,peak", "peak2": "J_th,peak,2"}
+
+
 def compute(ctx, adaptive: bool) -> dict:
+    """The norm-based threshold (``adaptive`` False, Secs. 9.4–9.7) or threshold generator (True, Sec. 9.8).
+
+    Parameters
+    ----------
+    ctx : ThresholdContext
+        The plant, generator, internal form, evaluation function and window, options and known input.
+    adaptive : bool
+        Threshold generator J_th(t) = J_th,d + γ_u·‖u‖(t) instead of a constant threshold.
+
+    Returns
+    -------
+    dict
+        ``value`` (float, or the (N,) series of the generator), ``parts`` (one per disturbance group),
+        ``known_input``, ``constant_part``, ``uncertainty``, ``threshold_kind``, ``formula``, ``bound``, ``basis``.
+
+    Raises
+    ------
+    NumericsError
+        When the evaluation function has no norm bound, a disturbance has no bound, or an LMI fails.
+    """
     opts = ctx.options
-    unc = _uncertainty(ctx)
-    if opts.get("uncertainty") == "nominal":
-        unc = None
+    unc = None if opts.get("uncertainty") == "nominal" else _uncertainty(ctx)
     typ = opts.get("type") or "auto"
-    plant = ctx.plant
     fn = ctx.function
     if fn not in ("rms", "average", "peak"):
         raise NumericsError(f"norm-based threshold: evaluation function {fn!r} has no norm bound (use rms, average, peak)")
     if typ == "rms2" and fn == "peak":
         raise NumericsError("type rms2 bounds the RMS evaluation; the evaluation function is peak")
-    T = ctx.window_measure
+    parts, const = _disturbance_parts(ctx, fn, typ, unc)
+    N = ctx.t.size if ctx.t is not None else 1
+    var, u_part = _known_input_part(ctx, fn, typ, unc, N, adaptive)
+    series = np.full(N, const) + var
+    return _summary(ctx, parts, u_part, const, series, unc, adaptive)
+
+
+def _disturbance_parts(ctx, fn: str, typ: str, unc: dict | None) -> tuple[list[dict], float]:
+    """One part per disturbance group (its gain × its bound, eqs. 9.31–9.33, 9.52, 9.65) and their sum."""
+    plant, opts, T = ctx.plant, ctx.options, ctx.window_measure
     d0 = ctx.form.slices["d"].start
     parts, const = [], 0.0
     for g in plant.disturbances:
@@ -236,49 +268,54 @@ def compute(ctx, adaptive: bool) -> dict:
             c = gg["gamma1"] * g.bound + gg["gamma2"] * dinf
             formula = f"{gg['gamma1']:.6g}·{g.bound:g} + {gg['gamma2']:.6g}·{dinf:g}"
         parts.append({"disturbance": g.name, "bound_kind": g.bound_kind, "bound": g.bound, "kind": kind,
-                      **{k: v for k, v in gg.items() if k in ("gamma", "gamma1", "gamma2", "lambda", "lmi", "note",
-                                                 "gamma_continuous", "gamma_sampled", "warning")},
+                      **{k: v for k, v in gg.items() if k in _GAIN_KEYS},
                       "contribution": c, "formula": formula})
         const += c
-    # the known input
-    N = ctx.t.size if ctx.t is not None else 1
-    series = np.full(N, const)
-    u_part = None
+    return parts, const
+
+
+def _known_input_part(ctx, fn: str, typ: str, unc: dict | None, N: int, adaptive: bool):
+    """The term of the known input u (Sec. 9.8): (its (N,) series or 0.0, its report entry or None). Only an
+    uncertain plant has one: the generator decouples u from the nominal plant (R_u = 0)."""
+    plant, opts, T = ctx.plant, ctx.options, ctx.window_measure
     ku = plant.ku
-    if ku and unc is not None:
-        s_u = ctx.form.slices["u"]
-        ukind = "l2" if fn in ("rms", "average") else ("peak" if typ == "peakpeak" else "peak2")
-        gu = channel_gain(ctx, list(range(s_u.start, s_u.stop)), ukind, unc, opts)
-        u = ctx.plant_input if ctx.plant_input is not None else np.zeros((N, ku))
-        if u.shape[1] != ku:
-            raise NumericsError("threshold generator: the known input has "
-                                f"{u.shape[1]} channels but the plant {ku} inputs (closed loop: the plant input u "
-                                "is needed, not the reference)")
-        how = opts.get("u_measure") or "growing"
-        dt = 1.0 if plant.discrete else float(plant.ts or 1.0)
-        um = u_measures(u, ctx.nw, dt, how, opts.get("forgetting"))
-        if not adaptive:  # constant threshold: the bounds δ_u are the run's maxima (or given)
-            for key, opt in (("l2", "delta_u_2"), ("peak", "delta_u_inf"), ("inst", "delta_u_inf")):
-                um[key] = np.full(N, float(opts[opt]) if opts.get(opt) is not None else float(um[key].max(initial=0)))
-        if ukind == "l2":
-            var = gu["gamma"] * um["l2"] / math.sqrt(T)
-            uformula = f"{gu['gamma']:.6g}·‖u‖₂/√{T:g}"
-        elif ukind == "peak":
-            var = gu["gamma"] * um["peak"]
-            uformula = f"{gu['gamma']:.6g}·‖u‖_peak"
-        else:
-            var = gu["gamma1"] * um["l2"] + gu["gamma2"] * um["inst"]
-            uformula = f"{gu['gamma1']:.6g}·‖u‖₂ + {gu['gamma2']:.6g}·‖u(t)‖"
-        series = series + var
-        u_part = {"kind": ukind, **{k: v for k, v in gu.items() if k in ("gamma", "gamma1", "gamma2", "lambda", "lmi",
-                                                                          "gamma_continuous", "gamma_sampled",
-                                                                          "warning")},
-                  "u_measure": how, "formula": uformula}
-    elif ku:
-        u_part = {"note": "nominal plant: the generator decouples u (R_u = 0), no u term"}
-    name = {"l2": "J_th,RMS,2", "peak": "J_th,peak,peak", "peak2": "J_th,peak,2"}
+    if not ku:
+        return 0.0, None
+    if unc is None:
+        return 0.0, {"note": "nominal plant: the generator decouples u (R_u = 0), no u term"}
+    s_u = ctx.form.slices["u"]
+    ukind = "l2" if fn in ("rms", "average") else ("peak" if typ == "peakpeak" else "peak2")
+    gu = channel_gain(ctx, list(range(s_u.start, s_u.stop)), ukind, unc, opts)
+    u = ctx.plant_input if ctx.plant_input is not None else np.zeros((N, ku))
+    if u.shape[1] != ku:
+        raise NumericsError("threshold generator: the known input has "
+                            f"{u.shape[1]} channels but the plant {ku} inputs (closed loop: the plant input u "
+                            "is needed, not the reference)")
+    how = opts.get("u_measure") or "growing"
+    dt = 1.0 if plant.discrete else float(plant.ts or 1.0)
+    um = u_measures(u, ctx.nw, dt, how, opts.get("forgetting"))
+    if not adaptive:  # constant threshold: the bounds δ_u are the run's maxima (or given)
+        for key, opt in (("l2", "delta_u_2"), ("peak", "delta_u_inf"), ("inst", "delta_u_inf")):
+            um[key] = np.full(N, float(opts[opt]) if opts.get(opt) is not None else float(um[key].max(initial=0)))
+    if ukind == "l2":
+        var = gu["gamma"] * um["l2"] / math.sqrt(T)
+        uformula = f"{gu['gamma']:.6g}·‖u‖₂/√{T:g}"
+    elif ukind == "peak":
+        var = gu["gamma"] * um["peak"]
+        uformula = f"{gu['gamma']:.6g}·‖u‖_peak"
+    else:
+        var = gu["gamma1"] * um["l2"] + gu["gamma2"] * um["inst"]
+        uformula = f"{gu['gamma1']:.6g}·‖u‖₂ + {gu['gamma2']:.6g}·‖u(t)‖"
+    u_part = {"kind": ukind, **{k: v for k, v in gu.items() if k in _GAIN_KEYS and k != "note"},
+              "u_measure": how, "formula": uformula}
+    return var, u_part
+
+
+def _summary(ctx, parts: list[dict], u_part: dict | None, const: float, series: np.ndarray, unc: dict | None,
+             adaptive: bool) -> dict:
+    """The threshold's result: its value, parts, the formula, what it bounds and its basis in the book."""
     kinds = sorted({p["kind"] for p in parts} | ({u_part["kind"]} if u_part and "kind" in u_part else set()))
-    label = " + ".join(name[k] for k in kinds) or "0"
+    label = " + ".join(_THRESHOLD_NAMES[k] for k in kinds) or "0"
     unc_txt = "nominal plant" if unc is None else f"{unc['kind'].replace('_', '-')} uncertainty"
     formula = " + ".join([p["formula"] for p in parts] + ([u_part["formula"]] if u_part and "formula" in u_part else []))
     out = {"value": series if (adaptive and u_part and "formula" in u_part) else float(series.max()),

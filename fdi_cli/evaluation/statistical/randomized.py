@@ -94,9 +94,9 @@ def _perturbed_forms(ctx, unc, samples):
     plant, gen = ctx.plant, ctx.generator
     out = []
     if unc["kind"] == "norm_bounded":
-        from fdi_cli.evaluation.norm.lmi_gains import _reduce, uncertainty_lft
+        from fdi_cli.evaluation.norm.lft import reduce_lft, uncertainty_lft
 
-        lft = _reduce(uncertainty_lft(plant, gen, unc, "ud"))  # drop modes cancelled in every channel
+        lft = reduce_lft(uncertainty_lft(plant, gen, unc, "ud"))  # drop modes cancelled in every channel
         b = float(unc["bound"])
         for D in samples:
             out.append(lft.with_delta(np.asarray(D) / b))
