@@ -19,7 +19,6 @@ MAX_FUNCTION_LINES = 80
 
 #: the exceptions of today, "module" or "module:function" → lines; to be split, never to grow
 ALLOWED = {
-    "fdi_cli/codegen/c.py:emit_c": 96,
     "fdi_cli/design/decoupling/uido_gefang.py:design_uido_gefang": 98,
     "fdi_cli/design/decoupling/uifdf_eigen.py:design_uifdf_eigen": 86,
     "fdi_cli/design/decoupling/uifdf_geometric.py:design_uifdf_geometric": 102,
