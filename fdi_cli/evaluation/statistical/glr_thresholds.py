@@ -86,11 +86,8 @@ def _fir_length(ctx, faults, given: int | None) -> tuple[int, float]:
 
 def glr_threshold(ctx, scheme: str) -> dict:
     """Threshold of the chi2 (rms) evaluation for H0 ‖f‖_s ≤ L_f; ``scheme`` kf (Alg 10.6) or parity (10.11)."""
-    from scipy.stats import chi2, ncx2
-
     from fdi_cli.evaluation.statistical.chi2 import (
         _disturbance_window_norm,
-        gchi2_isf,
         probe_quadratic,
         residual_covariance,
         window_covariance,
@@ -102,7 +99,6 @@ def glr_threshold(ctx, scheme: str) -> dict:
                             f"not {ctx.function!r}")
     far = ctx.far if ctx.far is not None else 0.05
     Lf = float(opts.get("fault_bound") or 0.0)
-    faults = opts.get("faults")
     N = ctx.t.size if ctx.t is not None else max(4 * ctx.nw, 8)
     nr = ctx.form.system.n_outputs
     square = ctx.function == "rms"
@@ -116,6 +112,37 @@ def glr_threshold(ctx, scheme: str) -> dict:
     cov = residual_covariance(ctx.form, ctx.plant, lags=K - 1)
     S = window_covariance(cov["R"], K)
     Kmat = np.kron(np.diag(h[::-1]), W)  # stacked oldest first
+    M, Lw, names, info = _fault_window_matrix(ctx, scheme, opts.get("faults"), K, nr)
+    Lbar2 = Lw * Lf ** 2
+    w, V = np.linalg.eigh(S)
+    if w.min() <= 1e-12 * max(w.max(), 1e-300):
+        raise NumericsError("GLR threshold: the window covariance of the residual is singular (a residual "
+                            "component carries no noise)")
+    rho_d = 0.0
+    if ctx.plant.disturbances and (opts.get("disturbances") or "bound") == "bound":
+        rho_d = _disturbance_window_norm(ctx, K)
+    dof_mode = opts.get("dof") or "theory"
+    st = _quantile(w, V, M, Kmat, Lbar2, rho_d, alpha, dof_mode, K)
+    value = math.sqrt(st["q"]) if square else st["q"]
+    alg = "Algs 10.6, 10.7 (Sec. 10.4.1)" if scheme == "kf" else "Algs 10.11, 10.12 (Sec. 10.4.2)"
+    d2, dist = st["delta2"], st["distribution"]
+    out = {"value": float(value), "far_target": far, **conv_far, "alpha_per_sample": alpha,
+           "fault_bound": Lf, "faults": names, "fault_window_samples": Lw, "Lbar_f2": Lbar2,
+           "delta2": d2, "lambda_max": st["lambda_max"], "noncentrality": st["noncentrality"], "dof": st["dof"],
+           "dof_mode": dof_mode, "whitened_statistic": st["whitened_statistic"], "window_kernel_samples": K,
+           "residual_whiteness": cov["whiteness"], "disturbance_window_norm": rho_d, "distribution": dist,
+           "bound": dist, **info, **st["gamma_rule"],
+           "basis": f"upper {alpha:.3g} quantile of the fault-free windowed rᵀWr with the fault bounded by "
+                    f"‖f‖_s ≤ {Lf:g} over {Lw} samples (δ̄² = {d2:.5g}; {dist}); Ding 2008, {alg}"}
+    if dof_mode == "book":
+        out["warning"] = "dof: book (= s, Ex. 10.1) is not the statistic's dof; the FAR is not guaranteed"
+    return out
+
+
+def _fault_window_matrix(ctx, scheme: str, faults, K: int, nr: int):
+    """M_{f,s}: the stacked window of K residual samples as a map of the fault samples of the window (kf: the
+    evaluation window, e(k−s) ≈ 0 (10.39); parity: the K + p − 1 samples of the FIR response of length p).
+    Returns (M, the fault window Lw, the fault names, info for the report)."""
     info: dict = {}
     if scheme == "kf":
         G, names = fault_markov(ctx, faults, K)
@@ -126,47 +153,51 @@ def glr_threshold(ctx, scheme: str) -> dict:
             for j in range(i + 1):
                 M[i * nr:(i + 1) * nr, j * kf:(j + 1) * kf] = G[i - j]
         info["assumption"] = "e(k−s) ≈ 0 (10.39): faults before the window are ignored"
-    else:
-        p, tail = _fir_length(ctx, faults, opts.get("order"))
-        if tail > 1e-6:
-            raise NumericsError(f"parity-glr: the f → r response is not FIR of length {p} (relative tail "
-                                f"{tail:.2e}); the scheme applies to parity-space (dead-beat) generators — "
-                                "use kf-glr otherwise")
-        G, names = fault_markov(ctx, faults, p)
-        kf = G[0].shape[1]
-        Lw = K + p - 1
-        M = np.zeros((K * nr, Lw * kf))
-        for i in range(K):  # residual sample k−K+1+i, fault sample k−Lw+1+j: lag = i + p − 1 − j
-            for j in range(Lw):
-                lag = i + p - 1 - j
-                if 0 <= lag < p:
-                    M[i * nr:(i + 1) * nr, j * kf:(j + 1) * kf] = G[lag]
-        info.update({"parity_order_s": p - 1, "fir_tail_relative": tail})
-    Lbar2 = Lw * Lf ** 2
-    w, V = np.linalg.eigh(S)
-    if w.min() <= 1e-12 * max(w.max(), 1e-300):
-        raise NumericsError("GLR threshold: the window covariance of the residual is singular (a residual "
-                            "component carries no noise)")
+        return M, Lw, names, info
+    p, tail = _fir_length(ctx, faults, ctx.options.get("order"))
+    if tail > 1e-6:
+        raise NumericsError(f"parity-glr: the f → r response is not FIR of length {p} (relative tail "
+                            f"{tail:.2e}); the scheme applies to parity-space (dead-beat) generators — "
+                            "use kf-glr otherwise")
+    G, names = fault_markov(ctx, faults, p)
+    kf = G[0].shape[1]
+    Lw = K + p - 1
+    M = np.zeros((K * nr, Lw * kf))
+    for i in range(K):  # residual sample k−K+1+i, fault sample k−Lw+1+j: lag = i + p − 1 − j
+        for j in range(Lw):
+            lag = i + p - 1 - j
+            if 0 <= lag < p:
+                M[i * nr:(i + 1) * nr, j * kf:(j + 1) * kf] = G[lag]
+    info.update({"parity_order_s": p - 1, "fir_tail_relative": tail})
+    return M, Lw, names, info
+
+
+def _quantile(w, V, M, Kmat, Lbar2: float, rho_d: float, alpha: float, dof_mode: str, K: int) -> dict:
+    """The upper α quantile ``q`` of the windowed statistic rᵀ K r under H0 (window covariance S = V diag(w) Vᵀ,
+    fault map M with ‖f‖² ≤ L̄²_f, disturbance window norm ρ_d): the noncentral χ² (10.47) of the whitened
+    statistic, else the triangle bound on a generalised χ². Also delta2, lambda_max, noncentrality, dof,
+    whitened_statistic, distribution and ``gamma_rule`` (whitened: far_bound_gamma_rule, gamma; Algs 10.7/10.12)."""
+    from scipy.stats import chi2, ncx2
+
+    from fdi_cli.evaluation.statistical.chi2 import gchi2_isf
+
     Sih = (V * w ** -0.5) @ V.T
     Sh = (V * np.sqrt(w)) @ V.T
     lamMM = np.linalg.eigvalsh(Sih @ M @ M.T @ Sih)
     lam = np.linalg.eigvalsh(Sh @ Kmat @ Sh)
     lam_pos = lam[lam > 1e-12 * max(lam.max(), 1e-300)]
     whitened = bool(np.allclose(lam, 1.0, rtol=1e-6, atol=1e-6))
-    rho_d = 0.0
-    if ctx.plant.disturbances and (opts.get("disturbances") or "bound") == "bound":
-        rho_d = _disturbance_window_norm(ctx, K)
-    dof_mode = opts.get("dof") or "theory"
     dof = int(lam_pos.size) if dof_mode == "theory" else max(K - 1, 1)
     d2 = Lbar2 * float(lamMM.max())
+    rule: dict = {}
     if whitened:
         nc = (math.sqrt(d2) + rho_d / math.sqrt(float(w.min()))) ** 2
         q = float(ncx2.isf(alpha, dof, nc)) if nc > 0 else float(chi2.isf(alpha, dof))
         dist = f"χ²({dof}{f', nc ≤ {nc:.5g}' if nc > 0 else ''}) (10.47)"
         gam = float(lamMM.min())
-        info["far_bound_gamma_rule"] = (float(ncx2.sf(gam * Lbar2, dof, nc)) if nc > 0
+        rule["far_bound_gamma_rule"] = (float(ncx2.sf(gam * Lbar2, dof, nc)) if nc > 0
                                         else float(chi2.sf(gam * Lbar2, dof)))  # Alg 10.7 / 10.12
-        info["gamma"] = gam
+        rule["gamma"] = gam
     else:
         if dof_mode == "book":
             raise NumericsError("dof: book needs the whitened statistic (white residual, weight auto)")
@@ -178,18 +209,8 @@ def glr_threshold(ctx, scheme: str) -> dict:
         nc = d2
         dist = (f"(√q_α(Σλ_iχ²(1)) + {rK:.4g})², {lam_pos.size} terms, λ ∈ [{lam_pos.min():.4g}, "
                 f"{lam_pos.max():.4g}] (coloured residual or W ≠ Σ_r⁻¹: triangle bound)")
-    value = math.sqrt(q) if square else q
-    alg = "Algs 10.6, 10.7 (Sec. 10.4.1)" if scheme == "kf" else "Algs 10.11, 10.12 (Sec. 10.4.2)"
-    out = {"value": float(value), "far_target": far, **conv_far, "alpha_per_sample": alpha,
-           "fault_bound": Lf, "faults": names, "fault_window_samples": Lw, "Lbar_f2": Lbar2,
-           "delta2": d2, "lambda_max": float(lamMM.max()), "noncentrality": nc, "dof": dof, "dof_mode": dof_mode,
-           "whitened_statistic": whitened, "window_kernel_samples": K, "residual_whiteness": cov["whiteness"],
-           "disturbance_window_norm": rho_d, "distribution": dist, "bound": dist, **info,
-           "basis": f"upper {alpha:.3g} quantile of the fault-free windowed rᵀWr with the fault bounded by "
-                    f"‖f‖_s ≤ {Lf:g} over {Lw} samples (δ̄² = {d2:.5g}; {dist}); Ding 2008, {alg}"}
-    if dof_mode == "book":
-        out["warning"] = "dof: book (= s, Ex. 10.1) is not the statistic's dof; the FAR is not guaranteed"
-    return out
+    return {"q": q, "delta2": d2, "lambda_max": float(lamMM.max()), "noncentrality": nc, "dof": dof,
+            "whitened_statistic": whitened, "distribution": dist, "gamma_rule": rule}
 
 
 _COMMON = {
