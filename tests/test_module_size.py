@@ -27,7 +27,6 @@ ALLOWED = {
     "fdi_cli/design/identification/optimal.py:_design_channels": 122,
     "fdi_cli/design/isolation/banks.py:design_fault_subsets": 90,
     "fdi_cli/design/isolation/filter.py:design_isolation_filter": 94,
-    "fdi_cli/model/uncertainty.py:from_spec": 106,
     "fdi_cli/pipeline.py:assess": 153,
     "fdi_cli/report/markdown.py:render": 215,
     "fdi_cli/simulate/nonlinear.py:simulate_loop": 124,

@@ -425,96 +425,112 @@ def from_spec(spec_uncertainty: dict | None, plant, path: str = "uncertainty") -
         kind = present[0]
         u = dict(u[kind])
     path = f"{path}.{kind}"
-    dims = _dims(plant)
+    parse = {"norm_bounded": _norm_bounded, "polytopic": _polytopic, "stochastic": _stochastic,
+             "parametric": _parametric, "multimodel": _multimodel}.get(kind)
+    if parse is None:
+        raise SpecError(path, f"unknown uncertainty kind {kind!r} (expected norm_bounded, polytopic, stochastic, "
+                              "parametric, multimodel)")
+    return parse(u, plant, path)
+
+
+def _norm_bounded(u: dict, plant, path: str) -> NormBounded:
+    """The validated :class:`NormBounded`: E (n × q), F (m × q), G, H, J (p × n, ku, kd) and the bound on Δ."""
     n, m, ku, kd = plant.n, plant.m, plant.ku, plant.kd
-    if kind == "norm_bounded":
-        if u.get("E") is None:
-            raise SpecError(f"{path}.E", "missing required key 'E' (state channel of Δ, n x q)")
-        E = np.asarray(u["E"], float)
-        E = E.reshape(n, -1) if E.size % max(n, 1) == 0 and E.ndim < 2 else E
-        if E.ndim != 2 or E.shape[0] != n:
-            raise SpecError(f"{path}.E", f"expected {n} rows (n states), got shape {E.shape}")
-        q = E.shape[1]
-        F = _arr(u["F"], (m, q), f"{path}.F") if u.get("F") is not None else np.zeros((m, q))
-        ref = [k for k in ("G", "H", "J") if u.get(k) is not None]
-        if not ref:
-            raise SpecError(path, "expected at least one of G, H, J (the factor Δ multiplies)")
-        cols = {"G": n, "H": ku, "J": kd}
-        first = np.asarray(u[ref[0]], float)
-        p = first.shape[0] if first.ndim == 2 else (1 if first.size == cols[ref[0]] else first.size)
-        mats = {}
-        for k in ("G", "H", "J"):
-            mats[k] = _arr(u[k], (p, cols[k]), f"{path}.{k}") if u.get(k) is not None else np.zeros((p, cols[k]))
-        if u.get("bound") is None:
-            raise SpecError(f"{path}.bound", "missing required key 'bound' (σ_max(Δ) ≤ bound)")
-        b = _num(u["bound"], f"{path}.bound")
-        if u.get("bound_on") == "DtD":  # ΔᵀΔ ≤ δ I  ⇔  σ_max(Δ) ≤ √δ
-            b = math.sqrt(b)
-        elif u.get("bound_on") not in (None, "sigma_max"):
-            raise SpecError(f"{path}.bound_on", f"expected sigma_max or DtD, got {u['bound_on']!r}")
-        if not np.any(E) and not np.any(F):
-            raise SpecError(f"{path}.E", "E and F are both zero: the declared uncertainty has no effect")
-        if not any(np.any(mats[k]) for k in mats):
-            raise SpecError(path, "G, H and J are all zero: the declared uncertainty has no effect")
-        return NormBounded(E, F, mats["G"], mats["H"], mats["J"], b)
-    if kind == "polytopic":
-        vs = u.get("vertices")
-        if not vs or len(vs) < 2:
-            raise SpecError(f"{path}.vertices", "expected a list of at least 2 vertices")
-        verts = []
-        for i, v in enumerate(vs):
-            if all(v.get(k) is None for k in _KEYS):
-                raise SpecError(f"{path}.vertices[{i}]", "a vertex needs at least one matrix")
-            vert = {}
-            for k in _KEYS:
-                vert[k] = (_arr(v[k], dims[k], f"{path}.vertices[{i}].{k}") if v.get(k) is not None
-                           else np.array(getattr(plant, k), float))
-                if not np.all(np.isfinite(vert[k])):
-                    raise SpecError(f"{path}.vertices[{i}].{k}", "non-finite entries")
-            verts.append(vert)
-        return Polytopic(tuple(verts))
-    if kind == "stochastic":
-        ts = u.get("terms")
-        if not ts:
-            raise SpecError(f"{path}.terms", "expected a non-empty list of terms")
-        terms, var = [], []
-        for i, t in enumerate(ts):
-            if all(t.get(k) is None for k in _KEYS):
-                raise SpecError(f"{path}.terms[{i}]", "a term needs at least one matrix")
-            terms.append({k: (_arr(t[k], dims[k], f"{path}.terms[{i}].{k}") if t.get(k) is not None
-                              else np.zeros(dims[k])) for k in _KEYS})
-            if t.get("variance") is not None and t.get("std") is not None:
-                raise SpecError(f"{path}.terms[{i}]", "give either variance or std, not both")
-            if t.get("variance") is not None:
-                var.append(_num(t["variance"], f"{path}.terms[{i}].variance", allow_zero=True))
-            elif t.get("std") is not None:
-                var.append(_num(t["std"], f"{path}.terms[{i}].std", allow_zero=True) ** 2)
-            else:
-                raise SpecError(f"{path}.terms[{i}].variance", "missing required key 'variance' (of p_i; or give std)")
-        return Stochastic(tuple(terms), tuple(var))
-    if kind == "parametric":
-        ps = u.get("parameters")
-        if not ps:
-            raise SpecError(f"{path}.parameters", "expected a non-empty list of parameters")
-        names, lo, hi, per = [], [], [], []
-        for i, prm in enumerate(ps):
-            pp = f"{path}.parameters[{i}]"
-            a, b = _num(prm.get("lower"), f"{pp}.lower", positive=False), _num(prm.get("upper"), f"{pp}.upper",
-                                                                               positive=False)
-            if a > b:
-                raise SpecError(f"{pp}.lower", f"lower = {a:g} exceeds upper = {b:g}")
-            if all(prm.get(k) is None for k in _KEYS):
-                raise SpecError(pp, "a parameter needs at least one per-unit matrix")
-            names.append(prm.get("name") or f"theta{i + 1}")
-            lo.append(a)
-            hi.append(b)
-            per.append({k: (_arr(prm[k], dims[k], f"{pp}.{k}") if prm.get(k) is not None else np.zeros(dims[k]))
-                        for k in _KEYS})
-        return ParametricBox(tuple(names), tuple(lo), tuple(hi), tuple(per))
-    if kind == "multimodel":
-        return _multimodel(u, plant, path)
-    raise SpecError(path, f"unknown uncertainty kind {kind!r} (expected norm_bounded, polytopic, stochastic, "
-                          "parametric, multimodel)")
+    if u.get("E") is None:
+        raise SpecError(f"{path}.E", "missing required key 'E' (state channel of Δ, n x q)")
+    E = np.asarray(u["E"], float)
+    E = E.reshape(n, -1) if E.size % max(n, 1) == 0 and E.ndim < 2 else E
+    if E.ndim != 2 or E.shape[0] != n:
+        raise SpecError(f"{path}.E", f"expected {n} rows (n states), got shape {E.shape}")
+    q = E.shape[1]
+    F = _arr(u["F"], (m, q), f"{path}.F") if u.get("F") is not None else np.zeros((m, q))
+    ref = [k for k in ("G", "H", "J") if u.get(k) is not None]
+    if not ref:
+        raise SpecError(path, "expected at least one of G, H, J (the factor Δ multiplies)")
+    cols = {"G": n, "H": ku, "J": kd}
+    first = np.asarray(u[ref[0]], float)
+    p = first.shape[0] if first.ndim == 2 else (1 if first.size == cols[ref[0]] else first.size)
+    mats = {}
+    for k in ("G", "H", "J"):
+        mats[k] = _arr(u[k], (p, cols[k]), f"{path}.{k}") if u.get(k) is not None else np.zeros((p, cols[k]))
+    if u.get("bound") is None:
+        raise SpecError(f"{path}.bound", "missing required key 'bound' (σ_max(Δ) ≤ bound)")
+    b = _num(u["bound"], f"{path}.bound")
+    if u.get("bound_on") == "DtD":  # ΔᵀΔ ≤ δ I  ⇔  σ_max(Δ) ≤ √δ
+        b = math.sqrt(b)
+    elif u.get("bound_on") not in (None, "sigma_max"):
+        raise SpecError(f"{path}.bound_on", f"expected sigma_max or DtD, got {u['bound_on']!r}")
+    if not np.any(E) and not np.any(F):
+        raise SpecError(f"{path}.E", "E and F are both zero: the declared uncertainty has no effect")
+    if not any(np.any(mats[k]) for k in mats):
+        raise SpecError(path, "G, H and J are all zero: the declared uncertainty has no effect")
+    return NormBounded(E, F, mats["G"], mats["H"], mats["J"], b)
+
+
+def _polytopic(u: dict, plant, path: str) -> Polytopic:
+    """The validated :class:`Polytopic`: at least two vertices, each matrix given or the plant's."""
+    dims = _dims(plant)
+    vs = u.get("vertices")
+    if not vs or len(vs) < 2:
+        raise SpecError(f"{path}.vertices", "expected a list of at least 2 vertices")
+    verts = []
+    for i, v in enumerate(vs):
+        if all(v.get(k) is None for k in _KEYS):
+            raise SpecError(f"{path}.vertices[{i}]", "a vertex needs at least one matrix")
+        vert = {}
+        for k in _KEYS:
+            vert[k] = (_arr(v[k], dims[k], f"{path}.vertices[{i}].{k}") if v.get(k) is not None
+                       else np.array(getattr(plant, k), float))
+            if not np.all(np.isfinite(vert[k])):
+                raise SpecError(f"{path}.vertices[{i}].{k}", "non-finite entries")
+        verts.append(vert)
+    return Polytopic(tuple(verts))
+
+
+def _stochastic(u: dict, plant, path: str) -> Stochastic:
+    """The validated :class:`Stochastic`: terms of matrices (zero when not given) with a variance or std each."""
+    dims = _dims(plant)
+    ts = u.get("terms")
+    if not ts:
+        raise SpecError(f"{path}.terms", "expected a non-empty list of terms")
+    terms, var = [], []
+    for i, t in enumerate(ts):
+        if all(t.get(k) is None for k in _KEYS):
+            raise SpecError(f"{path}.terms[{i}]", "a term needs at least one matrix")
+        terms.append({k: (_arr(t[k], dims[k], f"{path}.terms[{i}].{k}") if t.get(k) is not None
+                          else np.zeros(dims[k])) for k in _KEYS})
+        if t.get("variance") is not None and t.get("std") is not None:
+            raise SpecError(f"{path}.terms[{i}]", "give either variance or std, not both")
+        if t.get("variance") is not None:
+            var.append(_num(t["variance"], f"{path}.terms[{i}].variance", allow_zero=True))
+        elif t.get("std") is not None:
+            var.append(_num(t["std"], f"{path}.terms[{i}].std", allow_zero=True) ** 2)
+        else:
+            raise SpecError(f"{path}.terms[{i}].variance", "missing required key 'variance' (of p_i; or give std)")
+    return Stochastic(tuple(terms), tuple(var))
+
+
+def _parametric(u: dict, plant, path: str) -> ParametricBox:
+    """The validated :class:`ParametricBox`: named parameters with lower ≤ upper and their per-unit matrices."""
+    dims = _dims(plant)
+    ps = u.get("parameters")
+    if not ps:
+        raise SpecError(f"{path}.parameters", "expected a non-empty list of parameters")
+    names, lo, hi, per = [], [], [], []
+    for i, prm in enumerate(ps):
+        pp = f"{path}.parameters[{i}]"
+        a, b = _num(prm.get("lower"), f"{pp}.lower", positive=False), _num(prm.get("upper"), f"{pp}.upper",
+                                                                           positive=False)
+        if a > b:
+            raise SpecError(f"{pp}.lower", f"lower = {a:g} exceeds upper = {b:g}")
+        if all(prm.get(k) is None for k in _KEYS):
+            raise SpecError(pp, "a parameter needs at least one per-unit matrix")
+        names.append(prm.get("name") or f"theta{i + 1}")
+        lo.append(a)
+        hi.append(b)
+        per.append({k: (_arr(prm[k], dims[k], f"{pp}.{k}") if prm.get(k) is not None else np.zeros(dims[k]))
+                    for k in _KEYS})
+    return ParametricBox(tuple(names), tuple(lo), tuple(hi), tuple(per))
 
 
 def _multimodel(u: dict, plant, path: str) -> Multimodel:
