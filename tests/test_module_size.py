@@ -29,7 +29,6 @@ ALLOWED = {
     "fdi_cli/design/isolation/filter.py:design_isolation_filter": 94,
     "fdi_cli/pipeline.py:assess": 153,
     "fdi_cli/report/markdown.py:render": 215,
-    "fdi_cli/simulate/nonlinear.py:simulate_loop": 124,
 }
 
 

@@ -123,6 +123,120 @@ def _split_random(exo: Exogenous, asm) -> dict:
     return out
 
 
+@dataclass
+class _Loop:
+    """The fixed data of one vectorised simulation of all runs: the model, the controller K (None: open loop) in
+    its mode, the generator when it is integrated with the plant, and the right-hand sides evaluated on them."""
+
+    model: object  # NonlinearPlant
+    plant: object
+    K: object  # Controller or None
+    gen: SS
+    runs: int
+    controller_mode: str
+    joint_gen: bool  # the continuous generator is integrated with the plant
+    S: np.ndarray | None  # selects the measured outputs the controller sees
+    Kd: tuple | None  # the ZOH-discretised controller (A_d, B_d, B_w,d) in mode "zoh"
+
+    @classmethod
+    def of(cls, nasm: NonlinearAssembly, setup: SimulationSetup, runs: int) -> _Loop:
+        """The loop of ``nasm``; NumericsError for a closed loop with an algebraic loop (D_c ≠ 0 and plant
+        feedthrough)."""
+        plant, K = setup.plant, setup.controller
+        if K is not None and np.any(K.D) and np.any(plant.D):
+            raise NumericsError("nonlinear closed loop with D_c != 0 and plant feedthrough (algebraic loop) "
+                                "is not supported")
+        Kd = None
+        if K is not None and nasm.controller_mode == "zoh":
+            from fdi_cli.model.plant import zoh
+
+            Ad, Bd = zoh(K.A, np.hstack([K.B, K.Bw]), setup.ts)
+            Kd = (Ad, Bd[:, :K.B.shape[1]], Bd[:, K.B.shape[1]:])
+        S = np.eye(plant.m)[list(K.measured)] if K is not None else None
+        return cls(nasm.model, plant, K, nasm.generator, runs, nasm.controller_mode,
+                   nasm.generator_mode == "continuous", S, Kd)
+
+    @property
+    def cont_ctrl(self) -> bool:
+        return self.K is not None and self.controller_mode == "continuous"
+
+    def held(self, k: int, ref, D, W, V, fname, fsig) -> tuple:
+        """The exogenous inputs of sample k, held over the sample: (faults, d_k, v_k, ref_k, B_w w_k)."""
+        refk = ref[k] if ref.ndim == 2 else ref[:, k]
+        dk = D[:, k] if D is not None else None
+        vk = V[:, k] if V is not None else None
+        wk = W[:, k] @ self.plant.Bw.T if (W is not None and self.plant.Bw is not None) else None
+        faults = {fname: float(fsig[k])} if fname is not None else {}
+        return faults, dk, vk, refk, wk
+
+    def outputs(self, xk, xck, tt, held, u_hold):
+        """(u_dev, y_dev, xdot) at one instant, for all runs (``u_hold``: the digital controller's output)."""
+        model, K = self.model, self.K
+        faults, dk, vk, refk, _ = held
+        if K is None:
+            u_dev = np.broadcast_to(refk, (self.runs, self.plant.ku))
+        else:
+            u_dev = xck @ K.C.T + refk @ K.Dw.T if self.controller_mode != "zoh" else u_hold
+        u_abs = model.u0 + u_dev
+        xd, y = model.evaluate(xk, u_abs, tt, faults, dk, None, vk)
+        y_dev = y - model.y0
+        if K is not None and self.controller_mode != "zoh" and np.any(K.D):
+            u_dev = u_dev + (y_dev @ self.S.T) @ K.D.T  # plant has no feedthrough here (checked in of())
+            xd, _ = model.evaluate(xk, model.u0 + u_dev, tt, faults, dk, None, vk)
+        return u_dev, y_dev, xd
+
+    def derivatives(self, xx, cc, gg, tt, held, u_hold, first=None):
+        """Time derivatives of (plant, controller, generator) states with the inputs ``held``."""
+        K, gen = self.K, self.gen
+        refk, wk = held[3], held[4]
+        if first is not None:
+            ud, yd, xdd = first
+        else:
+            ud, yd, xdd = self.outputs(xx, cc, tt, held, u_hold)
+        if wk is not None:
+            xdd = xdd + wk
+        cd = (cc @ K.A.T + (yd @ self.S.T) @ K.B.T + refk @ K.Bw.T) if self.cont_ctrl else None
+        gd = (gg @ gen.A.T + np.hstack([ud, yd]) @ gen.B.T) if self.joint_gen else None
+        return xdd, cd, gd
+
+    def digital_control(self, x, xc, tk, held, u_hold):
+        """u_k of the digital (ZOH) controller from the sample y_k (no feedthrough: y_k does not depend on u_k)."""
+        K, model = self.K, self.model
+        faults, dk, vk, refk, _ = held
+        _, y_s = model.evaluate(x, model.u0 + u_hold, tk, faults, dk, None, vk)
+        yd = (y_s - model.y0) @ self.S.T
+        return xc @ K.C.T + yd @ K.D.T + refk @ K.Dw.T
+
+    def rk4(self, x, xc, xg, tk, h, substeps, held, u_hold, first):
+        """The states after one sample: RK4 over [t_k, t_k + ts) in ``substeps`` steps, the exogenous inputs held
+        (``first``: the outputs already evaluated at t_k)."""
+        f = self.derivatives
+        for j in range(substeps):
+            tt = tk + j * h
+            k1 = f(x, xc, xg, tt, held, u_hold, first if j == 0 else None)
+            a = [_axpy(s, 0.5 * h, d) for s, d in zip((x, xc, xg), k1)]
+            k2 = f(*a, tt + 0.5 * h, held, u_hold)
+            a = [_axpy(s, 0.5 * h, d) for s, d in zip((x, xc, xg), k2)]
+            k3 = f(*a, tt + 0.5 * h, held, u_hold)
+            a = [_axpy(s, h, d) for s, d in zip((x, xc, xg), k3)]
+            k4 = f(*a, tt + h, held, u_hold)
+            x = self.model.clip(x + (h / 6.0) * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]))
+            if self.cont_ctrl:
+                xc = xc + (h / 6.0) * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            if self.joint_gen:
+                xg = xg + (h / 6.0) * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        return x, xc, xg
+
+    def discrete_step(self, xd, xc, y_dev, held):
+        """The plant and controller states at k + 1 of a discrete plant (``xd``: the model's next state)."""
+        K, refk, wk = self.K, held[3], held[4]
+        if wk is not None:
+            xd = xd + wk
+        if K is not None and self.controller_mode == "discrete":
+            xc = xc @ K.A.T + (y_dev @ self.S.T) @ K.B.T + refk @ K.Bw.T
+        return self.model.clip(xd), xc
+
+
 def simulate_loop(nasm: NonlinearAssembly, setup: SimulationSetup, ref: np.ndarray, D=None, W=None, V=None,
                   fault: tuple[str, np.ndarray] | None = None, runs: int | None = None) -> dict:
     """One vectorised simulation of all runs: returns y, u (deviations), r, x (absolute), each (runs, N, ·).
@@ -131,124 +245,43 @@ def simulate_loop(nasm: NonlinearAssembly, setup: SimulationSetup, ref: np.ndarr
     (closed loop); D, W, V
     (runs, N, ·) or None; ``fault`` = (name, f(t_k) (N,)), held over each sample.
     """
-    model, plant, K = nasm.model, setup.plant, setup.controller
-    t = setup.t
-    ts = setup.ts
+    plant, gen, t = setup.plant, nasm.generator, setup.t
     N = t.size
     if runs is None:
         runs = next((a.shape[0] for a in (D, W, V) if a is not None), 1)
-    n, m, ku = plant.n, plant.m, plant.ku
-    u0, y0 = model.u0, model.y0
-    Bw = plant.Bw
-    gen = nasm.generator
-    joint_gen = nasm.generator_mode == "continuous"
-    ng = gen.n if joint_gen else 0
-    cont_ctrl = K is not None and nasm.controller_mode == "continuous"
-    nc = K.A.shape[0] if K is not None else 0
-    S = np.eye(m)[list(K.measured)] if K is not None else None
-    if K is not None and np.any(K.D) and np.any(plant.D):
-        raise NumericsError("nonlinear closed loop with D_c != 0 and plant feedthrough (algebraic loop) "
-                            "is not supported")
-    Kd = None
-    if K is not None and nasm.controller_mode == "zoh":
-        from fdi_cli.model.plant import zoh
-
-        Ad, Bd = zoh(K.A, np.hstack([K.B, K.Bw]), ts)
-        Kd = (Ad, Bd[:, :K.B.shape[1]], Bd[:, K.B.shape[1]:])
+    lp = _Loop.of(nasm, setup, runs)
     fname, fsig = (fault if fault is not None else (None, None))
-
-    Y = np.empty((runs, N, m))
-    U = np.empty((runs, N, ku))
-    X = np.empty((runs, N, n))
-    R = np.empty((runs, N, gen.n_outputs)) if joint_gen else None
-
-    x = np.broadcast_to(nasm.x_init, (runs, n)).astype(float).copy()
-    xc = np.zeros((runs, nc))
-    xg = np.zeros((runs, ng))
-    if Bw is not None and W is not None:
-        BwT = Bw.T
-    Ag_T = gen.A.T if joint_gen else None
-    Bg_T = gen.B.T if joint_gen else None
-
-    def outputs_u(xk, xck, tt, faults, dk, vk, refk):
-        """(u_dev, y_dev, xdot) at one instant, for all runs."""
-        if K is None:
-            u_dev = np.broadcast_to(refk, (runs, ku))
-        else:
-            u_dev = xck @ K.C.T + refk @ K.Dw.T if nasm.controller_mode != "zoh" else u_hold
-        u_abs = u0 + u_dev
-        xd, y = model.evaluate(xk, u_abs, tt, faults, dk, None, vk)
-        y_dev = y - y0
-        if K is not None and nasm.controller_mode != "zoh" and np.any(K.D):
-            u_dev = u_dev + (y_dev @ S.T) @ K.D.T  # plant has no feedthrough here (checked above)
-            xd, _ = model.evaluate(xk, u0 + u_dev, tt, faults, dk, None, vk)
-        return u_dev, y_dev, xd
-
-    def f(xx, cc, gg, tt, held, first=None):
-        """Time derivatives of (plant, controller, generator) states with the inputs ``held``."""
-        faults, dk, vk, refk, wk = held
-        if first is not None:
-            ud, yd, xdd = first
-        else:
-            ud, yd, xdd = outputs_u(xx, cc, tt, faults, dk, vk, refk)
-        if wk is not None:
-            xdd = xdd + wk
-        cd = (cc @ K.A.T + (yd @ S.T) @ K.B.T + refk @ K.Bw.T) if cont_ctrl else None
-        gd = (gg @ Ag_T + np.hstack([ud, yd]) @ Bg_T) if joint_gen else None
-        return xdd, cd, gd
-
-    u_hold = np.zeros((runs, ku))
-    substeps = nasm.substeps
-    h = ts / substeps
+    Y = np.empty((runs, N, plant.m))
+    U = np.empty((runs, N, plant.ku))
+    X = np.empty((runs, N, plant.n))
+    R = np.empty((runs, N, gen.n_outputs)) if lp.joint_gen else None
+    x = np.broadcast_to(nasm.x_init, (runs, plant.n)).astype(float).copy()
+    xc = np.zeros((runs, lp.K.A.shape[0] if lp.K is not None else 0))
+    xg = np.zeros((runs, gen.n if lp.joint_gen else 0))
+    u_hold = np.zeros((runs, plant.ku))
+    h = setup.ts / nasm.substeps
     with np.errstate(all="ignore"):
         for k in range(N):
-            tk = t[k]
-            refk = ref[k] if ref.ndim == 2 else ref[:, k]
-            dk = D[:, k] if D is not None else None
-            vk = V[:, k] if V is not None else None
-            wk = W[:, k] @ BwT if (W is not None and Bw is not None) else None
-            faults = {fname: float(fsig[k])} if fname is not None else {}
+            held = lp.held(k, ref, D, W, V, fname, fsig)
             if nasm.controller_mode == "zoh":
-                # digital controller: u_k from the sample y_k (no feedthrough: y_k does not depend on u_k)
-                _, y_s = model.evaluate(x, u0 + u_hold, tk, faults, dk, None, vk)
-                yd = (y_s - y0) @ S.T
-                u_hold = xc @ K.C.T + yd @ K.D.T + refk @ K.Dw.T
-            u_dev, y_dev, xd = outputs_u(x, xc, tk, faults, dk, vk, refk)
+                u_hold = lp.digital_control(x, xc, t[k], held, u_hold)
+            u_dev, y_dev, xd = lp.outputs(x, xc, t[k], held, u_hold)
             Y[:, k], U[:, k], X[:, k] = y_dev, u_dev, x
-            if joint_gen:
+            if lp.joint_gen:
                 R[:, k] = xg @ gen.C.T + np.hstack([u_dev, y_dev]) @ gen.D.T
             if nasm.controller_mode == "zoh":
-                Ad, Bd, Bwd = Kd
-                xc = xc @ Ad.T + (y_dev @ S.T) @ Bd.T + refk @ Bwd.T
+                Ad, Bd, Bwd = lp.Kd
+                xc = xc @ Ad.T + (y_dev @ lp.S.T) @ Bd.T + held[3] @ Bwd.T
             if plant.discrete:
-                if wk is not None:
-                    xd = xd + wk
-                if K is not None and nasm.controller_mode == "discrete":
-                    xc = xc @ K.A.T + (y_dev @ S.T) @ K.B.T + refk @ K.Bw.T
-                x = model.clip(xd)
+                x, xc = lp.discrete_step(xd, xc, y_dev, held)
                 continue
             if k == N - 1:
                 break
-            # RK4 over [t_k, t_k + ts) with the exogenous inputs held
-            held = (faults, dk, vk, refk, wk)
-            for j in range(substeps):
-                tt = tk + j * h
-                k1 = f(x, xc, xg, tt, held, (u_dev, y_dev, xd) if j == 0 else None)
-                a = [_axpy(s, 0.5 * h, d) for s, d in zip((x, xc, xg), k1)]
-                k2 = f(*a, tt + 0.5 * h, held)
-                a = [_axpy(s, 0.5 * h, d) for s, d in zip((x, xc, xg), k2)]
-                k3 = f(*a, tt + 0.5 * h, held)
-                a = [_axpy(s, h, d) for s, d in zip((x, xc, xg), k3)]
-                k4 = f(*a, tt + h, held)
-                x = model.clip(x + (h / 6.0) * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]))
-                if cont_ctrl:
-                    xc = xc + (h / 6.0) * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-                if joint_gen:
-                    xg = xg + (h / 6.0) * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+            x, xc, xg = lp.rk4(x, xc, xg, t[k], h, nasm.substeps, held, u_hold, (u_dev, y_dev, xd))
     if not np.all(np.isfinite(Y)):
         raise NumericsError("nonlinear simulation diverged (non-finite outputs); check the model, the "
                             "operating point and the input amplitudes")
-    if not joint_gen:
+    if not lp.joint_gen:
         from fdi_cli.simulate.lti import simulate
 
         R = simulate(gen, np.concatenate([U, Y], axis=2))
