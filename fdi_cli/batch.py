@@ -88,7 +88,7 @@ def run_one(path: str, folder: str, runs: int | None, note: str | None = None) -
         row["report"] = res["report"].get("html")
     except FdiError as exc:
         row["exit_code"], row["error"] = exc.exit_code, str(exc)
-    except Exception as exc:  # a bug must not take the whole batch down
+    except Exception as exc:  # boundary: a bug must not take the whole batch down (reported as exit 3)
         row["exit_code"], row["error"] = EXIT_NUMERICS, f"internal error: {exc.__class__.__name__}: {exc}"
     row["seconds"] = round(time.perf_counter() - t0, 3)
     return row

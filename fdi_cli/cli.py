@@ -44,7 +44,7 @@ def _run(fn, as_json: bool):
     except BrokenPipeError:  # output piped into `head` and closed: not an error of ours
         sys.stderr.close()
         sys.exit(EXIT_OK)
-    except (FdiError, Exception) as exc:  # noqa: B014 - FdiError first for clarity
+    except (FdiError, Exception) as exc:  # noqa: B014 - FdiError first for clarity; boundary: the entry point
         code = _fail(exc, as_json)
     sys.exit(code or 0)
 

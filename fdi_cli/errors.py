@@ -5,8 +5,12 @@
 * :class:`NumericsError` — a solver failed or a result did not verify: exit 3.
 * :class:`UsageError` — a command-line problem outside the spec (e.g. an output path): exit 2.
 * :class:`ExpressionError` — an expression of a nonlinear plant model that is not allowed: exit 2.
+* :class:`PoleError` — poles given for an injection or a realisation that cannot be used: exit 3.
 
-Library code raises these (a ``ValueError`` left in the library marks a programming error, and says so).
+Library code raises these. A ``ValueError`` left in the library marks a programming error (an argument of the
+Python API that the spec schema or the caller rules out) and says so in a comment; ``except Exception`` only at a
+stated boundary (a third-party library that raises any type, a batch worker). ``tests/test_errors_lint.py``
+checks both.
 """
 
 from __future__ import annotations
@@ -83,3 +87,10 @@ class ExpressionError(FdiError, ValueError):
 
     exit_code = EXIT_SPEC
     source: tuple | None = None
+
+
+class PoleError(NumericsError, ValueError):
+    """Poles that cannot be used for an output injection or a realisation (Ding 2008, Secs. 5.2, 6.3): the wrong
+    number for the order, repeated, complex without their conjugate, or giving an unstable generator: exit 3.
+    Also a ``ValueError``, the type scipy's pole placement raises for the same conditions, so that the design
+    method that passed the poles reports both as not applicable in one handler."""

@@ -72,6 +72,7 @@ class OnlineDetector:
 
         if generator.discrete:
             if not math.isclose(generator.ts, ts, rel_tol=TIME_RTOL):
+                # programming error: Python API argument (from_spec passes the plant's ts, the generator's own)
                 raise ValueError(f"the generator is discrete with ts = {generator.ts}, the data have ts = {ts}")
             g = generator
             self.discretised = False

@@ -158,6 +158,7 @@ def compose_generator(vertex, controller, gen: SS) -> tuple[SS, dict]:
         Ad, Bd = zoh(loop.A, loop.B, gen.ts)
         loop = SS(Ad, Bd, loop.C, loop.D, gen.ts)
     if loop.discrete != gen.discrete:
+        # programming error: designs for a discrete plant are discrete
         raise ValueError("a continuous-time generator cannot be composed with a discrete plant")
     m, ku = vertex.m, vertex.ku
     sel = np.vstack([np.eye(m + ku)[m:], np.eye(m + ku)[:m]])  # [u; y]

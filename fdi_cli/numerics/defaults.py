@@ -158,7 +158,7 @@ def _checked(name: str, value) -> float:
         raise KeyError(_unknown(name))
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or not 0 < value < 1:
-        # a Python API argument error (apply_overrides turns it into a SpecError for a spec)
+        # programming error: a Python API argument (apply_overrides turns it into a SpecError for a spec)
         raise ValueError(f"tolerance '{name}' must be a number in (0, 1), got {value!r}")
     return float(value)
 

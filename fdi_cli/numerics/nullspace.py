@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fdi_cli.errors import PoleError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.stability import is_stable
 from fdi_cli.numerics.statespace import SS
@@ -361,6 +362,8 @@ def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
 
     Raises
     ------
+    PoleError
+        If ``poles`` does not hold n_r poles.
     NumericsError
         If the Riccati solution does not verify.
     """
@@ -376,7 +379,7 @@ def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
 
         poles = np.asarray(poles, complex)
         if poles.size != nr:
-            raise ValueError(f"the basis has order {nr}: give {nr} poles, got {poles.size}")
+            raise PoleError(f"the basis has order {nr}: give {nr} poles, got {poles.size}")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             L = place_poles(Ah.T, ns.Cbar.T, poles / a).gain_matrix.T
@@ -405,13 +408,18 @@ def stable_basis(ns: NullspaceBasis, poles=None, rows=None) -> tuple[SS, np.ndar
     -------
     tuple
         (system : SS, L : ndarray, how : str).
+
+    Raises
+    ------
+    PoleError
+        If ``poles`` does not hold n_r poles, or the injected basis is not stable.
     """
     L, how = injection_gain(ns, poles)
     sysm = SS(ns.Abar - L @ ns.Cbar, ns.Bz + L @ ns.Drho, -ns.Cbar, ns.Drho, ns.ts)
     if rows is not None:
         sysm = sysm.rows(list(rows))
     if not is_stable(sysm.poles(), ns.ts is not None):
-        raise ValueError("the injected basis is not stable")
+        raise PoleError("the injected basis is not stable")
     return sysm, L, how
 
 
@@ -526,6 +534,11 @@ def partial_fraction_ss(P, poles, scale: float, ts) -> SS:
     -------
     SS
         One output, p inputs, order k, in real time.
+
+    Raises
+    ------
+    PoleError
+        If the poles are not distinct, or a complex pole comes without its conjugate.
     """
     k = P.shape[0] - 1
     D = P[k][None, :].real
@@ -533,7 +546,7 @@ def partial_fraction_ss(P, poles, scale: float, ts) -> SS:
         return SS(np.zeros((0, 0)), np.zeros((0, P.shape[1])), np.zeros((1, 0)), D, ts)
     p = np.asarray(poles, complex)
     if np.min(np.abs(p[:, None] - p[None, :]) + np.eye(k) * 1e300) < 1e-8 * max(np.abs(p).max(), 1e-300):
-        raise ValueError("the poles of a row must be distinct")
+        raise PoleError("the poles of a row must be distinct")
     blocks_A, blocks_B, blocks_C = [], [], []
     done = np.zeros(k, bool)
     for i in range(k):
@@ -549,7 +562,7 @@ def partial_fraction_ss(P, poles, scale: float, ts) -> SS:
         else:
             j = [jj for jj in range(k) if not done[jj] and jj != i and abs(p[jj] - p[i].conj()) < 1e-9 * max(abs(p[i]), 1)]
             if not j:
-                raise ValueError("complex poles must come in conjugate pairs")
+                raise PoleError("complex poles must come in conjugate pairs")
             done[i] = done[j[0]] = True
             a_, b_ = p[i].real, p[i].imag
             blocks_A.append(np.array([[a_, b_], [-b_, a_]]))
@@ -599,6 +612,11 @@ def least_order_row(ns: NullspaceBasis, Ef, Ff, strong_points=(), poles=None, se
     -------
     Row or None
         The residual row, or None if no degree works.
+
+    Raises
+    ------
+    PoleError
+        If ``poles`` holds fewer poles than the order of the row, or they cannot realise it.
     """
     q, nr = ns.q, ns.order
     if q == 0:
@@ -656,7 +674,7 @@ def least_order_row(ns: NullspaceBasis, Ef, Ff, strong_points=(), poles=None, se
         P = P / max(float(np.linalg.norm(P)), 1e-300)
         pol = default_poles(k, 1.0, ns.ts is not None) if poles is None else np.asarray(poles, complex) / a
         if pol.size < k:
-            raise ValueError(f"the least-order residual has order {k}: give at least {k} poles, got {pol.size}")
+            raise PoleError(f"the least-order residual has order {k}: give at least {k} poles, got {pol.size}")
         pol = pol[:k]
         sysr = partial_fraction_ss(P, pol, a, ns.ts)
         return Row(sysr, k, seen, strong, gap, table)
@@ -670,7 +688,7 @@ def _single_row(ns: NullspaceBasis, Ef, Ff, strong_points, poles) -> Row | None:
     if poles is not None:
         poles = np.asarray(poles, complex)
         if poles.size < nr:
-            raise ValueError(f"the least-order residual has order {nr}: give at least {nr} poles, got {poles.size}")
+            raise PoleError(f"the least-order residual has order {nr}: give at least {nr} poles, got {poles.size}")
         poles = poles[:nr]
     sysr, L, _ = stable_basis(ns, poles)
     G, H = ns.fault_input(Ef, Ff)

@@ -110,5 +110,6 @@ def threshold_order_statistic(top: np.ndarray, runs: int, far: float) -> float:
     """
     k = int(np.ceil((1 - far) * (runs + 1)))
     if k > runs or top.size < runs - k + 1:
+        # programming error: the caller sizes both (see Raises)
         raise ValueError(f"threshold_order_statistic: {top.size} of {runs} run maxima kept, order statistic {k}")
     return float(top[runs - k])

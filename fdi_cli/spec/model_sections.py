@@ -57,7 +57,7 @@ def build_controller(c, plant: Plant, ctx) -> Controller | None:
         try:
             K = control.ss(control.tf([[list(x) for x in r] for r in tf["num"]],
                                       [[list(x) for x in r] for r in den_rows], plant.ts if plant.discrete else 0))
-        except Exception as exc:
+        except Exception as exc:  # boundary: python-control raises a zoo of types; reported as a SpecError
             raise ctx.error(path + ("tf",), f"cannot realise the controller: {exc}") from None
         Ac, Bc, Cc, Dc = (np.asarray(x, dtype=float) for x in (K.A, K.B, K.C, K.D))
     else:

@@ -298,7 +298,7 @@ def _realise_tf(data, ctx):
     try:
         G = control.tf(full_num, full_den, ts if ts else 0)
         sys = control.minreal(control.ss(G), verbose=False)
-    except Exception as exc:  # control raises a zoo of types
+    except Exception as exc:  # boundary: python-control raises a zoo of types; reported as a SpecError
         raise ctx.error(("plant", "tf"), f"cannot realise the transfer matrix: {exc}") from None
     A, Ball, C, Dall = (np.asarray(x, dtype=float) for x in (sys.A, sys.B, sys.C, sys.D))
     out, col = {}, 0
