@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.numerics.lmi import verify_definite
+from fdi_cli.numerics.timedomain import TimeDomain
 
 
 def _is_expr(x) -> bool:
@@ -47,50 +48,29 @@ def I(k):  # noqa: E743 - block algebra reads better with I
     return np.eye(k)
 
 
-def brl_blocks(P, PA, PB, C, D, g, discrete: bool, squared: bool) -> list[list]:
-    """Block rows of the BRL matrix that must be ≺ 0.
+def domain(discrete: bool) -> TimeDomain:
+    """The time domain of a block structure (the LMIs here do not depend on the sampling time)."""
+    return TimeDomain.of(discrete, 1.0)
 
-    CT (Lemma 7.8): ``[[He(PA), PB, Cᵀ], [·, −gI, Dᵀ], [·, ·, −hI]]``;
-    DT (Lemma 7.9): ``[[−P, PA, PB, 0], [·, −P, 0, Cᵀ], [·, ·, −gI, Dᵀ], [·, ·, ·, −hI]]``.
-    ``squared``: g = γ², h = 1 (the form of (8.29)); else the "γ-form" g = h = γ of (8.6).
+
+def brl_blocks(P, PA, PB, C, D, g, discrete: bool, squared: bool) -> list[list]:
+    """Block rows of the BRL matrix that must be ≺ 0 (:meth:`~fdi_cli.numerics.timedomain.TimeDomain.bounded_real_blocks`:
+    Lemma 7.8 CT, Lemma 7.9 DT). ``squared``: g = γ², h = 1 (the form of (8.29)); else the "γ-form" g = h = γ of (8.6).
     """
-    n, nw, nr = PA.shape[0], PB.shape[1], C.shape[0]
-    h = 1.0 if squared else g
-    if not discrete:
-        return [[PA + PA.T, PB, C.T],
-                [PB.T, -g * I(nw), D.T],
-                [C, D, -h * I(nr)]]
-    return [[-P, PA, PB, Z(n, nr)],
-            [PA.T, -P, Z(n, nw), C.T],
-            [PB.T, Z(nw, n), -g * I(nw), D.T],
-            [Z(nr, n), C, D, -h * I(nr)]]
+    return domain(discrete).bounded_real_blocks(P, PA, PB, C, D, g, 1.0 if squared else g)
 
 
 def extended_brl_blocks(P, G, GA, GB, C, D, g, discrete: bool, eps=None) -> list[list]:
-    """Block rows of the *extended* (dilated) BRL that must be ≺ 0, with a slack G decoupled from P.
+    """Block rows of the *extended* (dilated) BRL that must be ≺ 0, with a slack G decoupled from P
+    (:meth:`~fdi_cli.numerics.timedomain.TimeDomain.extended_bounded_real_blocks`).
 
-    DT (de Oliveira, Geromel & Bernussou 2002): ``[[P − G − Gᵀ, GA, GB, 0], [·, −P, 0, Cᵀ],
-    [·, ·, −γI, Dᵀ], [·, ·, ·, −γI]] ≺ 0``; since G + Gᵀ − P ⪯ G P⁻¹ Gᵀ, a congruence with
-    diag(G⁻¹, I, I, I) and a Schur complement give the BRL of Lemma 7.9.
-    CT (Finsler's lemma on ẋ = Ax + Bw with the multiplier [G; εG; 0], Pipeleers et al. 2009):
-    ``[[He(GA), P − G + ε(GA)ᵀ, GB, Cᵀ], [·, −ε He(G), εGB, 0], [·, ·, −γI, Dᵀ], [·, ·, ·, −γI]] ≺ 0``
-    implies the BRL of Lemma 7.8 with the same P, for any fixed ε > 0.
-
-    Both are affine in (P, A, B, C, D) for a fixed G, so vertex matrices P_i with one G certify
-    ‖·‖∞ < γ on the whole polytope with the parameter-dependent P(β) = Σ βᵢ P_i (constant β).
-    ``GA``, ``GB`` are passed as products so that the designs can use Y = G L.
+    DT: since G + Gᵀ − P ⪯ G P⁻¹ Gᵀ, a congruence with diag(G⁻¹, I, I, I) and a Schur complement give the BRL of
+    Lemma 7.9; CT: it implies the BRL of Lemma 7.8 with the same P, for any fixed ε > 0. Both are affine in
+    (P, A, B, C, D) for a fixed G, so vertex matrices P_i with one G certify ‖·‖∞ < γ on the whole polytope with the
+    parameter-dependent P(β) = Σ βᵢ P_i (constant β). ``GA``, ``GB`` are passed as products so that the designs can
+    use Y = G L.
     """
-    n, nw, nr = GA.shape[0], GB.shape[1], C.shape[0]
-    if discrete:
-        return [[P - G - G.T, GA, GB, Z(n, nr)],
-                [GA.T, -P, Z(n, nw), C.T],
-                [GB.T, Z(nw, n), -g * I(nw), D.T],
-                [Z(nr, n), C, D, -g * I(nr)]]
-    X12 = P - G + eps * GA.T
-    return [[GA + GA.T, X12, GB, C.T],
-            [X12.T, -eps * (G + G.T), eps * GB, Z(n, nr)],
-            [GB.T, eps * GB.T, -g * I(nw), D.T],
-            [C, Z(nr, n), D, -g * I(nr)]]
+    return domain(discrete).extended_bounded_real_blocks(P, G, GA, GB, C, D, g, eps)
 
 
 def robustify(rows: list[list], Lm_rows: list, Nm_cols: list, eps) -> list[list]:
@@ -142,5 +122,5 @@ def to_original_coordinates(T: np.ndarray, M: np.ndarray) -> np.ndarray:
     return Ti.T @ M @ Ti
 
 
-__all__ = ["I", "Z", "bmat", "brl_blocks", "data_scale", "extended_brl_blocks", "neg_def", "robustify", "symm",
+__all__ = ["I", "Z", "bmat", "brl_blocks", "data_scale", "domain", "extended_brl_blocks", "neg_def", "robustify", "symm",
            "to_original_coordinates", "verify_all"]

@@ -28,6 +28,7 @@ from fdi_cli.analysis.brl import (
     bmat,
     brl_blocks,
     data_scale,
+    domain,
     neg_def,
     robustify,
     symm,
@@ -75,12 +76,11 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
         rows = brl_blocks(Pv, Pv @ A, Pv @ B, C, sys.D, gv, discrete, squared=True)
         if not (np.any(Bp_) or np.any(Dp_)) or not (np.any(Cz_) or np.any(Dzw_)):
             return rows
-        if discrete:
-            Lm = [Pv @ Bp_, None, None, Dp_]
-            Nm = [None, Cz_, Dzw_, None]
-        else:
-            Lm = [Pv @ Bp_, None, Dp_]
-            Nm = [Cz_, Dzw_, None]
+        # φ enters with the input w (block row of P B, output row of D), z = Cz x + Dzw w (block columns of x, w):
+        # the first and last block rows, the last-but-two and last-but-one columns, in either domain
+        k = len(rows)
+        Lm = [Pv @ Bp_] + [None] * (k - 2) + [Dp_]
+        Nm = [None] * (k - 3) + [Cz_, Dzw_, None]
         return robustify(rows, Lm, Nm, ev)
 
     M = bmat(rows_of(P, g, eps))
@@ -163,21 +163,21 @@ def quadratic_stability(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> bool:
     A_iᵀP + PA_i ⪯ −I (CT) / A_iᵀPA_i − P ⪯ −I (DT). Necessary for every common-P robust LMI here."""
     import cvxpy as cp
 
-    n = As[0].shape[0]
+    n, td = As[0].shape[0], domain(discrete)
     T = lmi_coordinates(As, discrete)
     Ti = np.linalg.inv(T)
     As = [Ti @ A @ T for A in As]
     P = cp.Variable((n, n), symmetric=True)
     cons = [P >> I(n)]
     for A in As:
-        M = A.T @ P @ A - P if discrete else A.T @ P + P @ A
+        M = td.lyapunov_operator(A, P)
         cons.append(symm(M) << -I(n))
 
     def verify():
         out = {}
         for i, A in enumerate(As):
             Pv = P.value
-            M = A.T @ Pv @ A - Pv if discrete else A.T @ Pv + Pv @ A
+            M = td.lyapunov_operator(A, Pv)
             out[f"vertex {i}"] = verify_definite(M, f"Lyapunov vertex {i}", -1, rtol=1e-9)
         return out
 

@@ -51,12 +51,10 @@ def _vertex_setup(systems: list[SS], scale_states: bool, what: str):
     strictness margin. Returns (T, systems in the new coordinates, scale, margin)."""
     if not systems:
         raise NumericsError(f"robust H∞ ({what}): no vertex systems")
-    discrete = systems[0].discrete
     for i, s in enumerate(systems):
         if not s.is_stable():
-            ev = s.poles()
             raise NumericsError(f"robust H∞ ({what}): vertex {i} is unstable (eigenvalue "
-                                f"{ev[np.argmax(np.abs(ev) if discrete else ev.real)]:.4g})")
+                                f"{s.domain.least_stable(s.poles()):.4g})")
     T, sysd = _coordinates(systems, scale_states)
     sc = data_scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
     return T, sysd, sc, defaults["lmi_margin"] * sc

@@ -95,6 +95,106 @@ class TimeDomain:
             scale = 2 * np.linalg.norm(A, 2) * np.linalg.norm(P, 2) + np.linalg.norm(Q, 2)
         return P, float(np.linalg.norm(res, 2)), float(scale)
 
+    def least_stable(self, poles) -> complex:
+        """The pole nearest to (or farthest beyond) the stability boundary: largest Re s, or largest |z|.
+
+        Parameters
+        ----------
+        poles : array_like
+            Complex poles, shape (n,), n ≥ 1.
+
+        Returns
+        -------
+        complex
+            The pole that decides stability, for messages.
+        """
+        p = np.asarray(poles)
+        return p[np.argmax(np.abs(p) if self.discrete else p.real)]
+
+    def lyapunov_operator(self, A, P):
+        """Aᵀ P + P A, or Aᵀ P A − P: the derivative (difference) of V = xᵀ P x along x' = A x, which is ≺ 0 for
+        a Lyapunov matrix P ≻ 0 (Ding 2008, Sec. 7.2). ``P`` may be a cvxpy expression.
+
+        Parameters
+        ----------
+        A : ndarray
+            n × n.
+        P : ndarray or cvxpy expression
+            n × n, symmetric.
+
+        Returns
+        -------
+        ndarray or cvxpy expression
+            n × n.
+        """
+        return A.T @ P @ A - P if self.discrete else A.T @ P + P @ A
+
+    def bounded_real_blocks(self, P, PA, PB, C, D, g, h) -> list[list]:
+        """Block rows of the bounded real lemma matrix that must be ≺ 0 for ‖(A, B, C, D)‖∞ < γ (Ding 2008,
+        Lemma 7.8 CT, Lemma 7.9 DT), from the products P A, P B (so that structured P and the change of
+        variables Y = P L can be used):
+        CT ``[[He(PA), PB, Cᵀ], [·, −gI, Dᵀ], [·, ·, −hI]]``,
+        DT ``[[−P, PA, PB, 0], [·, −P, 0, Cᵀ], [·, ·, −gI, Dᵀ], [·, ·, ·, −hI]]``.
+
+        Parameters
+        ----------
+        P, PA, PB : ndarray or cvxpy expression
+            n × n, n × n, n × k_w.
+        C, D : ndarray
+            k_r × n, k_r × k_w.
+        g, h : float or cvxpy expression
+            The weights of the input and output blocks: (γ², 1) or (γ, γ).
+
+        Returns
+        -------
+        list of list
+            The block rows (for ``np.block`` / ``cvxpy.bmat``).
+        """
+        n, nw, nr = PA.shape[0], PB.shape[1], C.shape[0]
+        if not self.discrete:
+            return [[PA + PA.T, PB, C.T],
+                    [PB.T, -g * np.eye(nw), D.T],
+                    [C, D, -h * np.eye(nr)]]
+        return [[-P, PA, PB, np.zeros((n, nr))],
+                [PA.T, -P, np.zeros((n, nw)), C.T],
+                [PB.T, np.zeros((nw, n)), -g * np.eye(nw), D.T],
+                [np.zeros((nr, n)), C, D, -h * np.eye(nr)]]
+
+    def extended_bounded_real_blocks(self, P, G, GA, GB, C, D, g, eps=None) -> list[list]:
+        """Block rows of the extended (dilated) bounded real lemma with a slack G decoupled from P, ≺ 0 for
+        ‖·‖∞ < γ; affine in (P, A, B, C, D) for fixed G (and ε), so vertex matrices P_i with one G certify a polytope.
+        DT (de Oliveira, Geromel & Bernussou 2002): ``[[P − G − Gᵀ, GA, GB, 0], [·, −P, 0, Cᵀ], [·, ·, −γI, Dᵀ],
+        [·, ·, ·, −γI]]``; CT (Finsler's lemma with the multiplier [G; εG; 0], Pipeleers et al. 2009):
+        ``[[He(GA), P − G + ε(GA)ᵀ, GB, Cᵀ], [·, −ε He(G), εGB, 0], [·, ·, −γI, Dᵀ], [·, ·, ·, −γI]]``.
+
+        Parameters
+        ----------
+        P, G, GA, GB : ndarray or cvxpy expression
+            n × n, n × n, n × n, n × k_w.
+        C, D : ndarray
+            k_r × n, k_r × k_w.
+        g : float or cvxpy expression
+            γ.
+        eps : float or cvxpy parameter, optional
+            ε > 0 of the CT form (unused in discrete time).
+
+        Returns
+        -------
+        list of list
+            The block rows.
+        """
+        n, nw, nr = GA.shape[0], GB.shape[1], C.shape[0]
+        if self.discrete:
+            return [[P - G - G.T, GA, GB, np.zeros((n, nr))],
+                    [GA.T, -P, np.zeros((n, nw)), C.T],
+                    [GB.T, np.zeros((nw, n)), -g * np.eye(nw), D.T],
+                    [np.zeros((nr, n)), C, D, -g * np.eye(nr)]]
+        X12 = P - G + eps * GA.T
+        return [[GA + GA.T, X12, GB, C.T],
+                [X12.T, -eps * (G + G.T), eps * GB, np.zeros((n, nr))],
+                [GB.T, eps * GB.T, -g * np.eye(nw), D.T],
+                [C, np.zeros((nr, n)), D, -g * np.eye(nr)]]
+
     def c2d(self, A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
         """(A, B) sampled with zero-order hold at ``ts``: e^{A ts} and ∫₀^ts e^{Aτ} dτ B from continuous time;
         a discrete system is returned as it is.

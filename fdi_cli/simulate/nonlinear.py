@@ -83,7 +83,6 @@ def default_substeps(plant, controller, generator: SS, ts: float, joint_generato
 
 def prepare(setup: SimulationSetup, nonlinear=None, generator_mode: str = "auto",
             controller_mode: str = "continuous", substeps: int | None = None) -> NonlinearAssembly:
-    from fdi_cli.model.plant import zoh
     from fdi_cli.simulate.assembly import assemble
 
     plant = setup.plant
@@ -102,7 +101,7 @@ def prepare(setup: SimulationSetup, nonlinear=None, generator_mode: str = "auto"
         if generator_mode not in ("auto", "continuous", "sampled"):
             raise ValueError(f"unknown generator_mode {generator_mode!r}")  # programming error (caller)
         if gmode == "sampled":
-            Ad, Bd = zoh(gen.A, gen.B, setup.ts)
+            Ad, Bd = gen.domain.c2d(gen.A, gen.B, setup.ts)
             gen = SS(Ad, Bd, gen.C, gen.D, setup.ts)
     cmode = "none" if setup.controller is None else ("discrete" if plant.discrete else controller_mode)
     if cmode not in ("none", "discrete", "continuous", "zoh"):

@@ -33,9 +33,7 @@ def exact_gain(sys: SS, kind: str) -> float:
 
 def generalised_h2_dt_strict(sys):
     """Discrete peak-of-(C x) over energy of w: sqrt(λmax(C W Cᵀ)), W the gramian of (A, B)."""
-    from scipy.linalg import solve_discrete_lyapunov
-
-    W = solve_discrete_lyapunov(sys.A, sys.B @ sys.B.T)
+    W = sys.domain.lyapunov(sys.A, sys.B @ sys.B.T)[0]
     M = sys.C @ W @ sys.C.T
     return math.sqrt(max(float(np.linalg.eigvalsh((M + M.T) / 2).max()), 0.0))
 

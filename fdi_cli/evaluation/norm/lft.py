@@ -26,8 +26,8 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.balancing import balance, diagonal_scaling, gramian_balance
-from fdi_cli.numerics.stability import is_stable
 from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.timedomain import TimeDomain
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,11 @@ class LFT:
     @property
     def discrete(self):
         return self.ts is not None
+
+    @property
+    def domain(self) -> TimeDomain:
+        """The time domain (stability, Lyapunov equation, sampling)."""
+        return TimeDomain(self.ts)
 
     def nominal(self) -> SS:
         return SS(self.A, self.Bw, self.C, self.Dw, self.ts)
@@ -160,7 +165,7 @@ def minimal_lft(L: LFT) -> LFT:
     if A.shape[0] == 0 or A.shape[0] >= L.n:
         return L
     ev = np.linalg.eigvals(A)
-    if not is_stable(ev, L.discrete):
+    if not L.domain.is_stable(ev):
         return L
     A, Bm, Cm = gramian_balance(A, Bm, Cm, L.discrete)
     return LFT(A, Bm[:, :nw], Bm[:, nw:], Cm[:nr], L.Dw, L.Dp, Cm[nr:], L.Dzw, L.ts)
