@@ -19,15 +19,8 @@ MAX_FUNCTION_LINES = 80
 
 #: the exceptions of today, "module" or "module:function" → lines; to be split, never to grow
 ALLOWED = {
-    "fdi_cli/analysis/robust.py": 806,
-    "fdi_cli/evaluation/norm/lmi_gains.py": 657,
-    "fdi_cli/codegen/c.py:emit_c": 96,
-    "fdi_cli/evaluation/norm/threshold_generator.py:compute": 88,
-    "fdi_cli/evaluation/statistical/glr_thresholds.py:glr_threshold": 105,
-    "fdi_cli/model/uncertainty.py:from_spec": 106,
     "fdi_cli/pipeline.py:assess": 153,
     "fdi_cli/report/markdown.py:render": 215,
-    "fdi_cli/simulate/nonlinear.py:simulate_loop": 124,
 }
 
 
