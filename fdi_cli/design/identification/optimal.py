@@ -47,6 +47,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.identification.dc_zero import dc_zero_warnings
 from fdi_cli.design.identification.perfect import _faults
 from fdi_cli.design.identification.scalar_tf import (
     cancel_tf,
@@ -351,12 +352,17 @@ def _design_channels(plant, opts, method):
 
 def design_weighted(plant, opts):
     """Ding 2008, Alg. 14.6 with step 3 by Alg. 14.4 (Nehari), value checked by Lemma 7.7 (14.30)."""
-    return _design_channels(plant, opts, WTD)
+    res = _design_channels(plant, opts, WTD)
+    res.warnings += dc_zero_warnings(plant, _faults(plant, opts.get("faults"), WTD), WTD,
+                                     weighting_tf(opts.get("weighting"), WTD, plant.discrete))
+    return res
 
 
 def design_size(plant, opts):
     """Ding 2008, Alg. 14.5 / 14.7: q_i = g_o⁻¹, f̂_i = ḡ_i g_jω f_i, ‖f̂_i‖₂ ≈ ‖f_i‖₂ (14.49)."""
-    return _design_channels(plant, opts, SIZE)
+    res = _design_channels(plant, opts, SIZE)
+    res.warnings += dc_zero_warnings(plant, _faults(plant, opts.get("faults"), SIZE), SIZE)
+    return res
 
 
 # ---- fid-optimal: H∞ filter LMI with a dynamic weighting ---------------------------------------------
@@ -456,7 +462,7 @@ def optimal_notes(plant, gen, faults, w, nw, method):
                         f"{np.round(rhp, 4).tolist()}" + (" and zeros at ∞" if zinf else "")
                         + ": with a constant weighting min ‖W − RḠ_f‖ ≥ |w| (Ding 2008, Thm 14.5: R = 0 optimal "
                         "without disturbance); give a frequency weighting")
-    warnings += dc_zero_warnings(plant, faults, z, w, method)
+    warnings += dc_zero_warnings(plant, faults, method, w, z)
     om = freq_grid(ts, 200)
     form = internal_form(plant, gen)
     fs = form.slices["f"].start
@@ -467,50 +473,6 @@ def optimal_notes(plant, gen, faults, w, nw, method):
     band = _band(om, np.abs(wv), np.max(np.abs(wv)) / np.sqrt(2))
     what = "f itself" if nw == 0 else f"f filtered by w, pass band ≈ {band} rad/s"
     return checks, warnings, mats, what
-
-
-def dc_zero_warnings(plant, faults, zeros, w, method: str) -> list[str]:
-    """A transmission zero of Ḡ_f = (A, E_f, C, F_f) at DC (s = 0; z = 1 for discrete plants) while the weighting
-    asks for constant faults (w(DC) ≠ 0): no stable R identifies a constant fault along the zero's input direction,
-    its estimate fades to 0 (Ding 2008, Sec. 14.2: the zeros of Ḡ_f limit identification). Names the zero and the
-    faults in that direction (entries ≥ ``fault_gain_rtol`` of the largest).
-
-    Parameters
-    ----------
-    plant : Plant
-    faults : list
-        The identified additive faults (columns of E_f, F_f).
-    zeros : ndarray
-        Invariant zeros of (A, E_f, C, F_f) for those columns.
-    w : tuple
-        Weighting w as (num, den).
-    method : str
-        Method name for the message.
-
-    Returns
-    -------
-    list of str
-        One warning, or none.
-    """
-    dc = 1.0 if plant.discrete else 0.0
-    z = np.asarray(zeros, complex)
-    sc = max(1.0, float(np.max(np.abs(np.linalg.eigvals(plant.A))))) if plant.n else 1.0
-    near = z[np.abs(z - dc) <= defaults["zero_stability"] * sc]
-    w_dc = complex(tf_value(w, np.array([dc]))[0])
-    w_peak = max(abs(complex(tf_value(w, np.array([p]))[0])) for p in eval_points(freq_grid(_ts(plant), 50),
-                                                                                       _ts(plant)))
-    if not near.size or abs(w_dc) <= defaults["fault_gain_rtol"] * max(w_peak, abs(w_dc)):
-        return []
-    cols = [f.column for f in faults]
-    n = plant.n
-    P = np.block([[plant.A - dc * np.eye(n), -plant.Ef[:, cols]], [plant.C, plant.Ff[:, cols]]])
-    fpart = np.abs(np.linalg.svd(P)[2][-1, n:])  # the zero's input direction: P(DC) [x; f] = 0
-    hit = [f.name for f, v in zip(faults, fpart) if v >= defaults["fault_gain_rtol"] * max(fpart.max(), 1e-300)]
-    where = "z = 1" if plant.discrete else "s = 0"
-    return [f"{method}: Ḡ_f has a transmission zero at DC ({where}: {complex(near[0]).real:.3g}) in the direction of "
-            f"fault(s) {', '.join(hit) or '(not resolved)'} while the weighting asks for constant faults "
-            f"(|w(DC)| = {abs(w_dc):.3g}): no stable filter identifies a constant fault there, its estimate fades "
-            "to 0; identify a band that excludes DC (a weighting with w(DC) = 0) or measure that fault otherwise"]
 
 
 def design_optimal(plant, opts):

@@ -212,6 +212,8 @@ def filter_riccati_gain(A, C, E, Fm, discrete: bool):
 
 def design_lcf(plant, opts: dict) -> DesignResult:
     """Ding 2008, Thm 14.2 (FIF via LCF = CIOF), with f̂ = (V F_f)ᵀ V (y − ŷ)."""
+    from fdi_cli.design.identification.dc_zero import dc_zero_warnings
+
     method = "fid-lcf"
     faults = _faults(plant, opts.get("faults"), method)
     cols = [f.column for f in faults]
@@ -240,7 +242,8 @@ def design_lcf(plant, opts: dict) -> DesignResult:
         notes.append("G_yf has zeros in the closed RHP "
                      f"{pre['unstable_finite_zeros']}: V N̂_f is co-inner but not constant, so f̂ is an all-pass-"
                      "filtered f (‖f̂‖₂ = ‖f‖₂, Ding 2008, eq. 12.60), not f itself")
-    return _result(gen, method, opts, faults, {"L": L, "V": V, "W": W}, checks, notes, [])
+    warnings = dc_zero_warnings(plant, faults, method)
+    return _result(gen, method, opts, faults, {"L": L, "V": V, "W": W}, checks, notes, warnings)
 
 
 def _two_step_lowpass(tau: float, ts):
