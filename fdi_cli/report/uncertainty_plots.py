@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.report.plots import agg_pyplot, outside_legend, save_figure
 
 
@@ -73,7 +74,10 @@ def plot_gain_histogram(path, gains, certified=None, title=None) -> str:
     g = np.asarray(gains, float)
     g = g[np.isfinite(g)]
     fig, ax = plt.subplots(figsize=(6, 3.0))
-    ax.hist(g, bins=min(30, max(5, g.size // 5)), color="C0", alpha=0.7, label=f"{g.size} sampled plants")
+    # gains equal to rounding (d does not pass through the uncertain part): one bin, as numpy cannot split the range
+    same = g.size and np.ptp(g) <= defaults["fault_gain_rtol"] * max(float(np.max(np.abs(g))), 1e-300)
+    ax.hist(g, bins=1 if same else min(30, max(5, g.size // 5)), color="C0", alpha=0.7,
+            label=f"{g.size} sampled plants" + (" (all equal to rounding)" if same else ""))
     if certified is not None:
         ax.axvline(float(certified), color="r", ls="--", lw=1, label=f"certified γ = {float(certified):.4g}")
     ax.set_xlabel("‖d → r‖∞ [residual units per disturbance unit]")

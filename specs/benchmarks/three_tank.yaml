@@ -140,18 +140,23 @@ faults:
     range: [-1.0, 0.0]
 
 uncertainty:
-  # (3.67): Delta A = Delta(t) H, Delta = diag(D1, D2, D3), sigma_max(Delta) <= 1.3620, H = A (printed with
-  # the same -0.00195 typo as A; corrected). Generic form [dA dB dE] = E Delta [G H J] with E = I3, G = A.
-  # The book's Delta is diagonal. The format has a full Delta, which is a conservative superset.
-  norm_bounded:
-    E: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-    F: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-    G: [[-0.0085,  0.0,     0.0085],
-        [ 0.0,    -0.0195,  0.0084],   # corrected: printed -0.00195 (as A)
-        [ 0.0085,  0.0084, -0.0169]]
-    H: [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]                      # no input-matrix uncertainty
-    J: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]       # no disturbance-matrix uncertainty
-    bound: 1.3620                      # (3.67)
+  # (3.67) as printed: Delta A = Delta(t) H, Delta = diag(D1, D2, D3), sigma(Delta) <= 1.3620, H = A. Read as a
+  # norm bound it admits D_i < -1: a row of A with its sign flipped, i.e. negative flow coefficients, and 29 % of
+  # the plants sampled from it have a rising level mode (derived). No tank rig does that. Declared here instead
+  # (derived) is the uncertainty of the same linearisation in the physical parameters: each linearised flow
+  # coefficient k = d Q / d(dh) / A_t = a s sqrt(2g) / (2 A_t sqrt(dh)) of the three flows Q13, Q32, Q20
+  # (k13 = 0.0085, k32 = 0.0084, k20 = 0.0111, the nominal level differences dh = 45-30, 30-15, 15-0 = 15 cm)
+  # varies with the level differences the rig passes through, as (1 + theta) k with
+  #   upper: theta = 1.362, the book's bound: k up to 2.362 k, i.e. dh down to 15/2.362^2 = 2.69 cm;
+  #   lower: theta = sqrt(15/62) - 1 = -0.508: k at the largest difference, the tank height H_max = 62 cm.
+  # A(theta) = A + sum theta_j M_j with M_j the k_j part of A (M13 = A_4, M32 = A_6, M20 = A_5 of the faults).
+  # Every plant in this box is compartmental, A = -sum k_j e_j e_j^T with k_j > 0: symmetric negative definite,
+  # so stable (derived), and the box's 8 corners are its extreme plants.
+  parametric:
+    parameters:
+      - {name: k13, lower: -0.508, upper: 1.362, A: [[-0.0085, 0.0, 0.0085], [0.0, 0.0, 0.0], [0.0085, 0.0, -0.0085]]}
+      - {name: k32, lower: -0.508, upper: 1.362, A: [[0.0, 0.0, 0.0], [0.0, -0.0084, 0.0084], [0.0, 0.0084, -0.0084]]}
+      - {name: k20, lower: -0.508, upper: 1.362, A: [[0.0, 0.0, 0.0], [0.0, -0.0111, 0.0], [0.0, 0.0, 0.0]]}
 
 # No controller. The book's decoupling controller (3.69)-(3.72) is nonlinear and has no printed gains,
 # so the benchmark is used open loop (as in Examples 4.1-4.3, 10.1, 11.1).
@@ -175,30 +180,30 @@ simulation:
   seed: 1
   scenarios:
     - {name: sensor1_offset_5cm, fault: f1, shape: step, start: 12.0, magnitude: 5.0}   # Examples 10.1 / 11.1: 5 cm offset at t = 12 s
-    - {name: pump1_loss, fault: f4, shape: step, start: 100.0, magnitude: -10.0}        # assumed
+    - {name: sensor2_offset_10cm, fault: f2, shape: step, start: 100.0, magnitude: 10.0}  # assumed: a displaced level sensor, above the smallest detectable step (8.3 cm)
+    - {name: pump1_failure, fault: f4, shape: step, start: 100.0, magnitude: -39.0}     # assumed: pump 1 stops (Q1 = 39.0 cm^3/s at the operating point)
     - {name: leak_tank1, fault: theta_A1, shape: step, start: 100.0, magnitude: 0.02}   # assumed; small effect in the linear model, see faults
     - {name: plug_13_half, fault: theta_A4, shape: step, start: 100.0, magnitude: -0.5} # assumed
-    - {name: sensor2_drift, fault: f2, shape: ramp, start: 100.0, slope: 0.01}          # assumed: drift of 0.01 cm/s (Sec. 3.5)
 
 # Requirements from the user's side (Examples 10.1 / 11.1): the 5 cm offset of level sensor 1 detected at once,
 # with about one false alarm per hundred runs (threshold for FAR 0.01; with 200 assessment runs the 99 % binomial
-# upper limit around 0.01 is about 0.035, hence 0.04).
-# far_on: nominal. The uncertainty (3.67) as printed, sigma_max(Delta) <= 1.362 with Delta A = Delta A, admits
-# plants with (I + Delta) A unstable: 29 % of the plants sampled from it have a rising level mode (derived), on
-# which every residual runs away. A FAR on those plants measures their instability, not the threshold; the report
-# still shows the FAR and the verdicts on the sampled plants. far_on: both is not reachable at the stated fault size
-# (measured, seed 1, 200 runs): a simulation threshold set over the sampled plants (options: {plants: sampled}) meets
-# FAR 0.01 there but is 15.9 instead of 1.12, the 5 cm offset is then detected in no run, and its smallest detectable
-# step grows from 8.3 cm to 118 cm (deeper than the tank). The uncertainty as printed is too wide for this FAR
-# target with a 5 cm offset; the nominal-plant requirement is the one a user of the rig can meet.
-# Not required, because Example 10.1's process noise (Sigma_eta = 0.1 I3 per sample) hides them (the report gives
-# the smallest detectable sizes): the pump loss (-10 cm^3/s; smallest detectable step ~1.7e3 cm^3/s, above the pump's
-# range), the leak and the plugging (multiplicative, small in the linear model), and the sensor-2 drift (0.01 cm/s
-# reaches the smallest detectable step of ~8 cm only ~830 s after its onset, 500 s are simulated).
+# upper limit around 0.01 is about 0.035, hence 0.04), on the nominal plant and on the plants sampled from the
+# uncertainty above (far_on: both). The book's only fault scenario is that offset (Examples 10.1, 11.1: 5 cm at
+# t = 12 s); the other scenarios are ours. The noise is Example 10.1's per sample (Sigma_eta = Sigma_nu = 0.1 I3);
+# the book gives no sampling time, but with ts = 0.2 s this noise model reproduces Example 10.1's Kalman gains
+# (L = Y C^T (C Y C^T + R)^-1, Y = P(k|k)) to 1.5e-3 (derived), with the printed A22 = -0.00195 it would not.
+# Per second the noise is then strong: 0.1 cm^2 per 0.2 s sample is a random inflow of ~240 cm^3/s rms.
+# Smallest detectable sizes with this design (report table): a sensor step of 8.3 cm at its best instant (the
+# 5 cm offset is detected in every run although below that guarantee), hence the 10 cm sensor-2 offset, required
+# too. Not detectable here, so not required: a slow sensor drift (the Kalman filter takes a constant sensor fault
+# into its state estimate; smallest detectable constant ~530 cm), the pump failure (smallest detectable step
+# ~1.7e3 cm^3/s, 17 times the pump's range, against that random inflow; even an integrating test would need
+# ~70 s to see the pump stop, derived as an order of magnitude), and the leak
+# and the plugging (multiplicative, small in the linear model). The report shows their verdicts: not detected.
 requirements:
   far: 0.04
-  far_on: nominal
-  fdr: {sensor1_offset_5cm: 0.95}
-  max_delay: {sensor1_offset_5cm: 1.0}
+  far_on: both
+  fdr: {sensor1_offset_5cm: 0.95, sensor2_offset_10cm: 0.95}
+  max_delay: {sensor1_offset_5cm: 1.0, sensor2_offset_10cm: 1.0}
 
 report: {formats: [html, md, json]}

@@ -31,9 +31,8 @@ def benchmarks():
 # ---- building from the spec ---------------------------------------------------------------------------------------
 def test_benchmarks_convert(benchmarks):
     kinds = {n: from_spec(s.uncertainty, s.plant) for n, s in benchmarks.items()}
-    assert isinstance(kinds["three_tank"], NormBounded) and kinds["three_tank"].bound == pytest.approx(1.362)
-    assert isinstance(kinds["inverted_pendulum"], NormBounded) and kinds["inverted_pendulum"].q == 2
-    assert kinds["inverted_pendulum"].p == 3
+    assert isinstance(kinds["three_tank"], ParametricBox) and kinds["three_tank"].to_polytopic(benchmarks["three_tank"].plant).count == 8
+    assert isinstance(kinds["inverted_pendulum"], Polytopic) and kinds["inverted_pendulum"].count == 2
     assert "σ_max(Δ) ≤ 100" in kinds["dc_motor"].describe()
     veh = kinds["vehicle_lateral"]
     assert isinstance(veh, Polytopic) and veh.count == 2

@@ -13,6 +13,7 @@ tolerance is stated at the assertion.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -141,7 +142,7 @@ def test_spec_structure(name):
         assert 0 <= float(sc["start"]) < duration
     unc = s.get("uncertainty")
     if unc is not None:
-        assert len(unc) == 1 and set(unc) <= {"norm_bounded", "polytopic", "stochastic"}
+        assert len(unc) == 1 and set(unc) <= {"norm_bounded", "polytopic", "stochastic", "parametric"}
     assert s["report"]["formats"] == ["html", "md", "json"]
 
 
@@ -213,14 +214,22 @@ def test_three_tank_component_fault_matrices():
 
 
 def test_three_tank_uncertainty():
+    """The physical reading of (3.67): the three linearised flow coefficients k13, k32, k20 scaled by (1 + θ),
+    θ from sqrt(15/62) − 1 (the largest level difference, H_max = 62 cm) to the book's 1.362; every corner plant
+    is compartmental (symmetric negative definite A) and so stable, unlike 29 % of the norm-bounded reading."""
     s = load("three_tank")
     A = plant_mats(s)[0]
-    nb = s["uncertainty"]["norm_bounded"]
-    # (3.67): Delta A = Delta(t) H, H = A (same typo corrected), sigma_max(Delta) <= 1.3620
-    assert np.array_equal(mat(nb["E"]), np.eye(3))
-    assert np.array_equal(mat(nb["G"]), A)
-    assert not mat(nb["H"]).any() and not mat(nb["F"]).any()
-    assert float(nb["bound"]) == 1.3620
+    pars = {p["name"]: p for p in s["uncertainty"]["parametric"]["parameters"]}
+    faults = {f["name"]: mat(f["A"]) for f in s["faults"] if "A" in f}
+    for name, fault in (("k13", "theta_A4"), ("k32", "theta_A6"), ("k20", "theta_A5")):
+        assert np.array_equal(mat(pars[name]["A"]), faults[fault])   # the k_j part of A
+        assert float(pars[name]["upper"]) == 1.362                   # (3.67)
+        assert float(pars[name]["lower"]) == pytest.approx(np.sqrt(15 / 62) - 1, abs=5e-4)
+    Ms = [mat(pars[n]["A"]) for n in ("k13", "k32", "k20")]
+    assert np.allclose(sum(Ms), A)  # A is the sum of its three coefficient parts
+    for corner in itertools.product(*[(float(pars[n]["lower"]), float(pars[n]["upper"])) for n in pars]):
+        Ac = A + sum(t * M for t, M in zip(corner, Ms))
+        assert np.allclose(Ac, Ac.T) and np.max(np.linalg.eigvalsh(Ac)) < 0, corner
 
 
 def _book_kalman_gain(Ad, C, Q, R):
@@ -269,10 +278,38 @@ def test_lip100_model_and_eigenvalues():
     assert np.allclose(np.sort(np.linalg.eigvals(A).real), [-4.790053, -1.75351, 0.0, 4.492563], atol=1e-5)
     # E_d = B (3.57); dE uses the same H as dB (3.59)
     assert np.array_equal(mat(s["disturbances"][0]["B"]), B)
-    nb = s["uncertainty"]["norm_bounded"]
-    assert np.array_equal(mat(nb["J"]), mat(nb["H"])) and float(nb["bound"]) == 1.7221
-    assert_printed(mat(nb["H"]), [["0"], ["3.2"], ["0"]], "H (3.59)")
+    _lip100_linearisation_polytope(s, A, B)
     assert float(s["disturbances"][0]["bound"]["peak"]) == 0.0096           # Example 9.3
+
+
+def _lip100_linearisation_polytope(s, A, B):
+    """The uncertainty of the linearisation over |Φ| ≤ 10° (Sec. 3.7.2): vertex 1 is (3.57), vertex 2 (3.57) plus
+    the difference of the Jacobians of (3.55)-(3.56) at Φ = 10° and 0, recomputed here from Table 3.2 by central
+    differences (relative 1e-3 of each matrix)."""
+    p = s["plant"]["nonlinear"]["parameters"]
+    T = np.diag([p["n11"], p["n22"], p["n33"], p["n44"]])
+
+    def f(x, u):
+        _, phi, rd, pd = np.linalg.solve(T, x)
+        F, den = p["K_r"] * u, p["N01_sq"] + p["N"] ** 2 * np.sin(phi) ** 2
+        N, M, Th, g = p["N"], p["M"], p["Theta"], p["g"]
+        rdd = (-N ** 2 * g * np.sin(phi) * np.cos(phi) - Th * p["F_r"] * rd + N * p["C"] * pd * np.cos(phi)
+               + Th * N * pd ** 2 * np.sin(phi) + Th * F) / den
+        pdd = (M * N * g * np.sin(phi) - M * p["C"] * pd + N * p["F_r"] * rd * np.cos(phi)
+               - N ** 2 * pd ** 2 * np.sin(phi) * np.cos(phi) - N * F * np.cos(phi)) / den
+        return T @ np.array([rd, pd, rdd, pdd])
+
+    def jac(phi, h=1e-6):
+        x0 = T @ np.array([0.0, phi, 0.0, 0.0])
+        return (np.column_stack([(f(x0 + h * e, 0.0) - f(x0 - h * e, 0.0)) / (2 * h) for e in np.eye(4)]),
+                (f(x0, h) - f(x0, -h)) / (2 * h))
+
+    (J0, b0), (J1, b1) = jac(0.0), jac(np.deg2rad(10.0))
+    v0, v1 = s["uncertainty"]["polytopic"]["vertices"]
+    assert np.array_equal(mat(v0["A"]), A) and set(v0) == {"A"}
+    assert np.allclose(mat(v1["A"]), A + J1 - J0, rtol=0, atol=1e-3 * np.abs(A).max())
+    assert np.allclose(mat(v1["B"]).ravel(), B.ravel() + b1 - b0, rtol=0, atol=1e-3 * np.abs(B).max())
+    assert np.array_equal(mat(v1["Ed"]), mat(v1["B"]))  # E_d = B
 
 
 def test_lip100_zoh_reproduces_discrete_model_3_58():
