@@ -282,14 +282,22 @@ def test_method_override_relabels_the_design(write_spec, tmp_path):
 
 
 def test_a_nominal_only_far_requirement_is_qualified_when_the_sampled_plants_exceed_it(tmp_path):
-    """inverted_pendulum declares far_on: nominal; its sampled plants alarm: the status must say so."""
+    """inverted_pendulum with the printed (3.59) read as a norm bound (σ_max(Δ) ≤ 1.7221, most sampled loops
+    unstable) and far_on: nominal: its sampled plants alarm, the status must say so."""
     from click.testing import CliRunner
 
     from fdi_cli.cli import main
     from fdi_cli.report.status import requirement_status
+    from fdi_cli.spec import BENCHMARK_DIR
 
-    res = CliRunner().invoke(main, ["design", "inverted_pendulum", "--runs", "20", "--out", str(tmp_path / "r"),
-                                    "--json"])
+    data = yaml.safe_load((BENCHMARK_DIR / "inverted_pendulum.yaml").read_text())
+    data["uncertainty"] = {"norm_bounded": {"E": [[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]],
+                                            "G": [[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]],
+                                            "H": [[0.0], [3.2], [0.0]], "J": [[0.0], [3.2], [0.0]], "bound": 1.7221}}
+    data["requirements"]["far_on"] = "nominal"
+    path = tmp_path / "inverted_pendulum.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))  # the definitions are read in order
+    res = CliRunner().invoke(main, ["design", str(path), "--runs", "20", "--out", str(tmp_path / "r"), "--json"])
     data = json.loads(res.stdout)
     assert data["assessment"]["far_uncertain"]["far"] > 0
     assert not any(i["what"] == "far[sampled plants]" for i in data["requirements"])
