@@ -69,19 +69,11 @@ def relative_transfer(plant, generator_system: SS, block: str = "u", cols=None, 
     """Scale-free size of the transfer from inputs ``block`` (``u``, ``d`` or ``f``; ``cols``
     selects columns) to r: max over random test points p of
 
-        ‖R(p)‖_F / max(‖ ⌈R_y(p)⌉ ⌈G_y·(p)⌉ + ⌈R_·,direct(p)⌉ ‖_F, ε ‖⌈R_y(p)⌉‖_F ‖⌈G_y·(p)⌉‖_F),
-        ⌈(A, B, C, D)(p)⌉ = |C| |(pI − A)⁻¹B| + |D|,   ε = ``transfer_floor_rtol``
+        ‖R(p)‖_F / max(‖ |R_y(p)| |G_y·(p)| + |R_·,direct(p)| ‖_F, ε ‖R_y(p)‖_F ‖G_y·(p)‖_F),  ε = transfer_floor_rtol
 
-    R = R_y G_y· + R_direct is a sum of products, and so is each factor's own realisation,
-    C (pI − A)⁻¹ B + D. The denominator is the size those terms would have without any cancellation:
-    both the cancellation between plant and generator (decoupling by R_y G_y· + R_direct = 0) and the one
-    inside a factor (a generator whose R_y e_j vanishes within its own realisation, e.g. a post-filter
-    cancelling a sensor fault, Ding 2008, Sec. 13.2) are measured against the terms that cancel, i.e. at
-    the rounding level of the computation itself. The floor covers a channel whose own terms are (nearly)
-    zero (an output the residual ignores): R is then rounding at the scale of the whole generator and
-    channel, ε = 1e-6 reads rounding of 1e-14 of that scale as 1e-8. The value is ≈ 1e-15 when the
-    transfer vanishes by exact cancellation (decoupling) and O(1) when it does not, whatever the units
-    of the channels.
+    R = R_y G_y· + R_direct is a sum of products; the denominator is the size those terms would
+    have without any cancellation. The value is ≈ 1e-15 when the transfer vanishes by exact
+    cancellation (decoupling) and O(1) when it does not, whatever the units of the channels.
     """
     p = plant_in_domain(plant, generator_system)
     form = internal_form(plant, generator_system)
@@ -98,36 +90,14 @@ def relative_transfer(plant, generator_system: SS, block: str = "u", cols=None, 
         pts = scale * rng.uniform(0.1, 10, npoints) * np.exp(1j * rng.uniform(0.1, np.pi / 2, npoints))
     R = form.system.columns([blk.start + c for c in local]).freqresp(pts)
     E, F = {"u": (p.B, p.D), "d": (p.Ed, p.Fd), "f": (p.Ef, p.Ff)}[block]
-    G = term_sizes(SS(p.A, E[:, local], p.C, F[:, local], generator_system.ts), pts)
-    Ry = term_sizes(generator_system.columns(slice(p.ku, p.ku + p.m)), pts)
-    den = Ry @ G
+    G = SS(p.A, E[:, local], p.C, F[:, local], generator_system.ts).freqresp(pts)
+    Ry = generator_system.columns(slice(p.ku, p.ku + p.m)).freqresp(pts)
+    den = np.abs(Ry) @ np.abs(G)
     if block == "u":
-        den = den + term_sizes(generator_system.columns(local), pts)
-    # a channel whose own terms are (nearly) zero, e.g. an output the residual ignores, is still evaluated on
-    # the composed realisation, whose rounding is at the scale of the generator and the channel
+        den = den + np.abs(generator_system.columns(local).freqresp(pts))
+    # a channel that reaches only outputs the residual ignores has den ≈ 0 too: floor it at the scale
+    # of the generator and the channel (transfer_floor_rtol ‖R_y‖ ‖G‖) so that rounding noise over rounding
+    # noise does not read as a transfer
     floor = [defaults["transfer_floor_rtol"] * np.linalg.norm(Ry[i]) * np.linalg.norm(G[i]) for i in range(len(pts))]
     rel = [np.linalg.norm(R[i]) / max(np.linalg.norm(den[i]), floor[i], 1e-300) for i in range(len(pts))]
     return float(max(rel))
-
-
-def term_sizes(system: SS, points) -> np.ndarray:
-    """|C| |(pI − A)⁻¹B| + |D| at each point p: the size of the terms of C (pI − A)⁻¹ B + D before they cancel
-    (an upper bound of |G(p)| entrywise). Shape (len(points), ny, nu).
-
-    Parameters
-    ----------
-    system : SS
-    points : ndarray
-        Complex points (s or z).
-
-    Returns
-    -------
-    ndarray
-        The entrywise term sizes.
-    """
-    pts = np.atleast_1d(np.asarray(points, complex))
-    out = np.broadcast_to(np.abs(system.D), (pts.size, *system.D.shape)).copy()
-    if system.n:
-        X = SS(system.A, system.B, np.eye(system.n), np.zeros((system.n, system.B.shape[1])), system.ts)
-        out += np.abs(system.C)[None] @ np.abs(X.freqresp(pts))
-    return out

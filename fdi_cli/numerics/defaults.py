@@ -66,8 +66,8 @@ _BUILTIN: tuple[Default, ...] = (
     Default("sensitivity_rtol", 1e-8,
             "a fault is seen by a residual when its relative transfer exceeds this"),
     Default("transfer_floor_rtol", 1e-6,
-            "model.internal.relative_transfer: floor of the denominator, relative to the uncancelled sizes of "
-            "R_y and of the channel (rounding of ~1e-14 of that scale reads as decoupling_rtol)"),
+            "model.internal.relative_transfer: floor of the denominator, relative to ‖R_y‖‖G‖ (a channel the "
+            "residual ignores; rounding of ~1e-14 of that scale reads as decoupling_rtol)"),
     Default("fault_gain_rtol", 1e-7,
             "a fault is seen by a parity vector when ‖v̂ Ĥ_f,i‖/‖v̂‖ exceeds this (scaled, unit columns)"),
     Default("diagonal_rtol", 1e-8,

@@ -21,9 +21,9 @@ Methods
   with a minreal after every step (Remark 13.2) is not used: its realisations grow to hundreds of states
   for n ≤ 6, k_f = 3, and the minreal then removes modes that are not exactly cancelled.
   A pure sensor fault f_j (F_f e = e_j) is decoupled by the cancellation R_i M̂_u e_j = 0 inside the
-  generator; it is verified on the factors, relative to |R_i| |M̂_u e_j| (:func:`sensor_cancellation`), and
-  by the composed check, which measures R_y e_j against the uncancelled terms of the generator's own
-  realisation (:func:`~fdi_cli.model.internal.relative_transfer`).
+  generator; it is verified on the factors, relative to |R_i| |M̂_u e_j| (:func:`sensor_cancellation`:
+  the composed check sees only R_y e_j and reads its rounding against a 1e-6 floor), and then y_j is
+  disconnected from residual i (zero B and D columns: that transfer is exactly zero, the others unchanged).
 
 Both return a bank (``groups``: one residual per fault, ``signatures`` measured from the composition
 with the plant and checked against the declared identity structure, decoupled faults ≤ 1e-8
@@ -336,9 +336,9 @@ def sensor_cancellation(plant, Ao, L, row: SS, outputs: dict, method: str) -> di
 
     Such a fault enters the generator directly (G_yf e = e_j), so the cancellation that decouples it is not a
     product with the plant but the product of the post-filter R_i with the FDF's transfer M̂_u e_j inside the
-    generator. :func:`~fdi_cli.model.internal.relative_transfer` of the composed generator measures R_y e_j
-    against the generator's uncancelled terms; here the same measure is applied to the two factors apart, an
-    independent check: R_i composed with the plant seen through the FDF
+    generator. :func:`~fdi_cli.model.internal.relative_transfer` of the composed generator sees only the
+    product R_y e_j and falls back to its floor 10⁻⁶ ‖R_y‖‖G‖, i.e. it reads rounding noise of 10⁻¹⁴ relative
+    as 10⁻⁸. Here the same measure is applied to the factors: R_i composed with the plant seen through the FDF
     (error coordinates e = x − x̂: ė = (A − LC) e + (E_f − L F_f) f, r₀ = C e + F_f f), i.e. relative to the
     uncancelled terms |R_i| |M̂_u e_j|.
 
@@ -383,6 +383,14 @@ def sensor_cancellation(plant, Ao, L, row: SS, outputs: dict, method: str) -> di
     return out
 
 
+def without_inputs(system: SS, cols) -> SS:
+    """The system with the input columns ``cols`` disconnected (zero B and D columns): their transfer becomes
+    exactly zero, the other columns' transfers are unchanged."""
+    B, D = system.B.copy(), system.D.copy()
+    B[:, list(cols)], D[:, list(cols)] = 0.0, 0.0
+    return SS(system.A, B, system.C, D, system.ts)
+
+
 def design_isolation_freq(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 13.2, Alg. 13.1 (with Alg. 6.3): R(p) with R M̂_u G_yf = diag(t_i), computed as the
     division-free Gauss–Jordan result on the pivot rows with its scalar row factors removed (R = φ adj(S) Π,
@@ -413,7 +421,7 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     for i, r in enumerate(rows):
         drop = sensor_outputs(pa, [g.column for g in fs if g.name != fs[i].name])
         sensor_dec[f"r_{fs[i].name}"] = sensor_cancellation(pa, Ao, L, r, drop, method)
-        systems.append(series(fdf, r))
+        systems.append(without_inputs(series(fdf, r), [pa.ku + j for j in drop]))
     names = [f"r_{f.name}" for f in fs]
     groups = [(i,) for i in range(len(fs))]
     dec = {i: ([g.column for g in fs if g.name != f.name], []) for i, f in enumerate(fs)}

@@ -1,10 +1,9 @@
 """Pure sensor faults in the Ch. 13 isolation banks of :mod:`fdi_cli.design.isolation.parity_frequency`
 (Ding 2008, Sec. 13.2 Alg. 13.1 and Sec. 13.4 Alg. 13.4): a residual decoupled from a sensor fault f_j
-(F_f e = e_j) is decoupled from it at rounding level.
+(F_f e = e_j) does not read y_j, exactly.
 
 Before: the decoupling was rounding noise of ≈1e-14 relative to ‖R_y‖, which the composed relative-transfer
-check (floor 1e-6 ‖R_y‖‖G‖) read as 1e-8 … 7e-8, so small random plants were refused with NumericsError. The
-composed check now measures against the generator's uncancelled terms (model.internal.relative_transfer).
+check (floor 1e-6 ‖R_y‖‖G‖) read as 1e-8 … 7e-8, so small random plants were refused with NumericsError.
 """
 
 from __future__ import annotations
@@ -53,12 +52,10 @@ def test_parity_bank_decouples_a_sensor_fault_exactly():
 
 
 @pytest.mark.parametrize("seed,domain", [(11, "discrete"), (42, "continuous"), (11, "continuous")])
-def test_freq_bank_cancels_sensor_faults_to_rounding(seed, domain):
+def test_freq_bank_cancels_sensor_faults_to_rounding_and_disconnects_them(seed, domain):
     """Alg. 13.1 on m = 3, a sensor and an actuator fault (before: relative transfer 2.7e-8 (discrete, seed 11) and
-    1.26e-8 (continuous, seed 42) > 1e-8, NumericsError, then a workaround disconnected y1 from r_f2). The
-    exported r_f2 reads y1 with weights that cancel f1: the composed relative transfer, which measures R_y e_1
-    against the generator's own uncancelled terms, reads it at rounding level; recomputed independently from the
-    post-filter and the FDF: |R_y e_1| ≤ 1e-12 ‖R_y‖ at every point, and the exported rows are those pieces."""
+    1.26e-8 (continuous, seed 42) > 1e-8, NumericsError). The transfer R_i M̂_u e_j that the design disconnects is
+    recomputed here from the post-filter and the FDF without the disconnection: ≤ 1e-12 ‖R_y‖ at every point."""
     from fdi_cli.design.observer_parity.fdf import placed_or_riccati_gain
 
     pl = _tall(seed, domain)
@@ -67,9 +64,9 @@ def test_freq_bank_cancels_sensor_faults_to_rounding(seed, domain):
     assert res.checks["sensor_fault_cancellation_relative"]["r_f2"]["f1"] <= 1e-12
     assert res.generator.signatures == {"f1": (1, 0), "f2": (0, 1)}
     gen = res.generator.system
-    assert relative_transfer(pl, gen.rows([1]), "f", [0]) <= 1e-12
+    assert np.max(np.abs(_ry(gen, pl.ku, pl.m, _points(pl.discrete))[:, 1, 0])) == 0.0  # r_f2 does not read y1
     assert relative_transfer(pl, gen, "u") <= 1e-12
-    # the composition rebuilt from the package's pieces
+    # the undisconnected composition: the same rows rebuilt from the package's pieces
     L, _ = placed_or_riccati_gain(pl.A, pl.C, None, pl.discrete, "t")
     ts = pl.ts if pl.discrete else None
     Ao = pl.A - L @ pl.C
@@ -79,18 +76,3 @@ def test_freq_bank_cancels_sensor_faults_to_rounding(seed, domain):
     Ry = _ry(full, pl.ku, pl.m, _points(pl.discrete))
     rel = np.abs(Ry[:, 0, 0]) / np.linalg.norm(Ry[:, 0, :], axis=1)
     assert np.max(rel) <= 1e-12, rel
-    exported = _ry(gen.rows([1]), pl.ku, pl.m, _points(pl.discrete))
-    assert np.allclose(exported, Ry, rtol=1e-9, atol=1e-12 * np.abs(Ry).max())
-
-
-def test_relative_transfer_reads_a_cancellation_inside_the_generator_at_rounding_level():
-    """120 random tall plants (seeds 0–59, both domains), r_f2 ← f1 of the undisconnected freq bank: with the
-    denominator from the generator's uncancelled terms the worst reading is ≈ 7e-14 (measured); with the old
-    1e-6 ‖R_y‖‖G‖ floor it was 2.5e-8 and 23 of the 120 designs were refused. Bound here: 1e-11."""
-    worst = 0.0
-    for seed in range(0, 60, 6):
-        for domain in ("continuous", "discrete"):
-            pl = _tall(seed, domain)
-            gen = design_isolation_freq(pl, vo(FREQ_OPTIONS, {}, "d", None)).generator.system
-            worst = max(worst, relative_transfer(pl, gen.rows([1]), "f", [0]))
-    assert worst <= 1e-11, worst
