@@ -188,18 +188,21 @@ simulation:
 # Requirements from the user's side (Examples 10.1 / 11.1): the 5 cm offset of level sensor 1 detected at once,
 # with about one false alarm per hundred runs (threshold for FAR 0.01; with 200 assessment runs the 99 % binomial
 # upper limit around 0.01 is about 0.035, hence 0.04), on the nominal plant and on the plants sampled from the
-# uncertainty above (far_on: both). The book's only fault scenario is that offset (Examples 10.1, 11.1: 5 cm at
-# t = 12 s); the other scenarios are ours. The noise is Example 10.1's per sample (Sigma_eta = Sigma_nu = 0.1 I3);
-# the book gives no sampling time, but with ts = 0.2 s this noise model reproduces Example 10.1's Kalman gains
-# (L = Y C^T (C Y C^T + R)^-1, Y = P(k|k)) to 1.5e-3 (derived), with the printed A22 = -0.00195 it would not.
-# Per second the noise is then strong: 0.1 cm^2 per 0.2 s sample is a random inflow of ~240 cm^3/s rms.
+# uncertainty above (far_on: both; measured, seed 1: FAR 0.01 nominal, 0.02 on 50 sampled plants, none unstable;
+# under the printed (3.67) read as a norm bound it was 0.12, with 14 of 50 sampled plants unstable).
+# The book's only fault scenario is that offset (Examples 10.1, 11.1: 5 cm at t = 12 s); the other scenarios are
+# ours. The noise is Example 10.1's per sample (Sigma_eta = Sigma_nu = 0.1 I3). The book gives no sampling time,
+# but with ts = 0.2 s this noise model reproduces Example 10.1's Kalman gains (L = Y C^T (C Y C^T + R)^-1,
+# Y = P(k|k)) to 1.5e-3 (derived: one-sensor gain 0.3818, 0.0460, 0.1113 vs printed 0.3816, 0.0452, 0.1107; with
+# the printed A22 = -0.00195 it would be 0.3819, 0.5695, 0.3146). Per second this noise is strong: 0.1 cm^2 per
+# 0.2 s sample is a random inflow of ~240 cm^3/s rms (derived).
 # Smallest detectable sizes with this design (report table): a sensor step of 8.3 cm at its best instant (the
 # 5 cm offset is detected in every run although below that guarantee), hence the 10 cm sensor-2 offset, required
 # too. Not detectable here, so not required: a slow sensor drift (the Kalman filter takes a constant sensor fault
-# into its state estimate; smallest detectable constant ~530 cm), the pump failure (smallest detectable step
+# into its state estimate; smallest detectable constant 530-930 cm), the pump failure (smallest detectable step
 # ~1.7e3 cm^3/s, 17 times the pump's range, against that random inflow; even an integrating test would need
-# ~70 s to see the pump stop, derived as an order of magnitude), and the leak
-# and the plugging (multiplicative, small in the linear model). The report shows their verdicts: not detected.
+# ~70 s to see the pump stop, derived as an order of magnitude), and the leak and the plugging (multiplicative,
+# small in the linear model). The report shows their verdicts: not detected.
 requirements:
   far: 0.04
   far_on: both

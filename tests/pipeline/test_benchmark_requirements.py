@@ -24,3 +24,9 @@ def test_default_design_meets_the_requirements(name):
     assert not failed, failed
     sizes = out.primary.smallest_detectable
     assert set(sizes) == {f.name for f in spec.plant.additive_faults}
+    if spec.uncertainty is not None and "far" in spec.requirements:
+        # far_on: both on every benchmark with a declared uncertainty: its sampled installations are physical
+        # (none grows without bound) and the FAR requirement holds on them too
+        fu = out.assessment["far_uncertain"]
+        assert spec.requirements["far_on"] == "both" and fu["unstable_plants"] == 0, fu
+        assert any(i["what"] == "far[sampled plants]" for i in out.requirements["items"])
