@@ -210,7 +210,8 @@ def render(out, result: dict, figures: dict) -> str:
         L += [f"Basis: {th['basis']}.", ""]
         if th.get("parts"):
             L += _table(["disturbance", "bound", "gain γ", "γ·δ"],
-                        [[p["disturbance"], f"{p['bound_kind']} ≤ {p['bound']:g}", p["gain"], p["contribution"]]
+                        [[p["disturbance"], f"{p['bound_kind']} ≤ {p['bound']:g}",
+                          p["gain"] if "gain" in p else p.get("gamma", p.get("formula")), p["contribution"]]
                          for p in th["parts"]])
         if th.get("far_per_run_target") is not None:
             L += [f"FAR target {th['far_target']:g} per {th['far_per']}: {th['far_per_run_target']:.4g} per run of "

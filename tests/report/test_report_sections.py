@@ -55,3 +55,21 @@ def test_design_matrices_and_uncertainty_table_in_report(tmp_path):
     assert "Design matrices:" in md and "| L (3 × 3) | 1 | 2 | 3 |" in md  # a table, one entry a cell
     row = next(r for r in md.splitlines() if r.startswith("| design |"))
     assert float(row.split("|")[2]) == float(f"{d['indices']['Rd_hinf']:.4g}")
+
+
+def test_threshold_generator_parts_table(tmp_path):
+    """A `generator` threshold reports its parts with γ (no "gain" key): the report's parts table shows them
+    (before: KeyError 'gain', exit 1 as an internal error)."""
+    import json
+
+    data = yaml.safe_load((BENCHMARK_DIR / "dc_motor.yaml").read_text())
+    data["evaluation"]["threshold"] = {"method": "generator"}
+    data["simulation"].update(runs=20)
+    p = tmp_path / "dc.yaml"
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
+    res = CliRunner().invoke(main, ["design", str(p), "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    parts = json.loads((tmp_path / "r" / "result.json").read_text())["threshold"]["parts"]
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert parts and all("gamma" in q and "gain" not in q for q in parts)
+    assert all(f"| {q['disturbance']} |" in md for q in parts)
