@@ -13,6 +13,11 @@ def _fmt(x, digits=4) -> str:
     return sig(x, digits)
 
 
+def _part_gain(part):
+    """γ of one threshold part: ``gain`` (norm thresholds), ``gamma`` (threshold generator), else its formula."""
+    return part["gain"] if "gain" in part else part.get("gamma", part.get("formula"))
+
+
 def _decoupled(value, relative, floor):
     """A transfer's norm, or "0 (decoupled, …)" when its scale-free size ``relative`` is ≤ ``floor`` (the
     computed norm is then rounding: a tiny number, or ∞ for an H2 norm with a rounding-level feedthrough)."""
@@ -210,8 +215,7 @@ def render(out, result: dict, figures: dict) -> str:
         L += [f"Basis: {th['basis']}.", ""]
         if th.get("parts"):
             L += _table(["disturbance", "bound", "gain γ", "γ·δ"],
-                        [[p["disturbance"], f"{p['bound_kind']} ≤ {p['bound']:g}",
-                          p["gain"] if "gain" in p else p.get("gamma", p.get("formula")), p["contribution"]]
+                        [[p["disturbance"], f"{p['bound_kind']} ≤ {p['bound']:g}", _part_gain(p), p["contribution"]]
                          for p in th["parts"]])
         if th.get("far_per_run_target") is not None:
             L += [f"FAR target {th['far_target']:g} per {th['far_per']}: {th['far_per_run_target']:.4g} per run of "
