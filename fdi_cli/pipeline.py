@@ -247,7 +247,7 @@ def assess(spec, outcome: DesignOutcome, runs=None, seed=None) -> tuple[dict, di
     if th_spec.get("runs"):
         opts["runs"] = th_spec["runs"]
     ctx = ThresholdContext(plant=plant, form=outcome.form, generator=gen, function=function, nw=nw,
-                           window_measure=nw if plant.discrete else window_s, options=opts, far=th_spec.get("far"),
+                           window_measure=nw * plant.time_domain.sample_duration(ts), options=opts, far=th_spec.get("far"),
                            evaluate=J_of, fault_free=independent_runs, known_input=exo.common, t=base.t,
                            default_runs=n_runs, seed=seed, uncertainty=spec.uncertainty,
                            plant_input=base.u0 if spec.controller is not None else exo.common,
@@ -447,14 +447,14 @@ def smallest_detectable_sizes(spec, outcome: DesignOutcome, threshold: dict | No
     nw = window_samples(spec.evaluation.get("window"), plant.ts)
     ev_opts = spec.evaluation.get("options") or {}
     sim = spec.simulation or {}
-    duration = float(sim["duration"]) * (plant.ts if plant.discrete else 1.0) if sim else None
+    duration = float(sim["duration"]) * plant.time_domain.time_unit if sim else None
     if threshold is not None:
         J_th, bound = float(threshold["value"]), fault_free_bound(threshold)
     elif (function in CONSTANT_FUNCTIONS and plant.Qw is None and plant.Rv is None
           and all(g.bound is not None for g in plant.disturbances) and outcome.result.generator.system.is_stable()):
         from fdi_cli.evaluation.norm.nominal import norm_threshold
 
-        J_th = float(norm_threshold(outcome.form, plant, function, nw if plant.discrete else nw * plant.ts)["value"])
+        J_th = float(norm_threshold(outcome.form, plant, function, nw * plant.time_domain.sample_duration(plant.ts))["value"])
         bound = (J_th, "every disturbance within its bound (nominal plant; this design's own norm threshold, "
                        "not the assessed one)")
     else:

@@ -233,14 +233,10 @@ class DecouplingEngine:
 
 def _p0_list(sp: ScaledPlant, frequencies):
     """Scaled evaluation points for the strong signatures: DC (s = 0 / z = 1) or the given ω."""
+    domain = sp.plant.time_domain
     if frequencies is None:
-        return [("dc", 1.0 + 0j if sp.discrete else 0j)]
-    out = []
-    for w in frequencies:
-        w = float(w)
-        p = np.exp(1j * w * sp.plant.ts) if sp.discrete else 1j * w
-        out.append((f"{w:g}", complex(p)))
-    return out
+        return [("dc", complex(domain.boundary_points(0.0)))]
+    return [(f"{float(w):g}", complex(domain.boundary_points(float(w)))) for w in frequencies]
 
 
 def fault_signatures(sp: ScaledPlant, frequencies=None, points: int = 5, seed: int = 0,

@@ -32,11 +32,7 @@ class InternalForm:
 
 def plant_in_domain(plant, generator_system: SS):
     """The plant in the generator's time domain (ZOH-discretised for sampled generators)."""
-    if generator_system.discrete and not plant.discrete:
-        return plant.c2d(generator_system.ts)
-    if not generator_system.discrete and plant.discrete:
-        raise ValueError("a continuous-time generator cannot be composed with a discrete plant")  # programming error: designs for a discrete plant are discrete
-    return plant
+    return plant.in_domain(generator_system.domain)
 
 
 def internal_form(plant, generator_system: SS) -> InternalForm:

@@ -34,7 +34,7 @@ def close_loop(plant, controller) -> tuple[SS, dict]:
     n, m, ku, kd, kf = plant.n, plant.m, plant.ku, plant.kd, plant.kf
     Bw = plant.Bw if plant.Bw is not None else np.zeros((n, 0))
     q = Bw.shape[1]
-    ts = plant.ts if plant.discrete else None
+    ts = plant.time_domain.ts
     if controller is None:
         nr = ku
         sizes = {"ref": nr, "d": kd, "f": kf, "w": q, "v": m}
@@ -151,14 +151,8 @@ def normbounded_loop(plant, E, F, G, H, J, controller) -> dict:
 def compose_generator(vertex, controller, gen: SS) -> tuple[SS, dict]:
     """The loop of ``vertex`` with the generator [u; y] → r: from E = [ref; d; f; w; v] to r, in the
     generator's domain (the loop is ZOH-sampled for a sampled generator). Returns (system, slices of E)."""
-    from fdi_cli.model.plant import zoh
-
     loop, sl = close_loop(vertex, controller)
-    if gen.discrete and not loop.discrete:
-        Ad, Bd = zoh(loop.A, loop.B, gen.ts)
-        loop = SS(Ad, Bd, loop.C, loop.D, gen.ts)
-    if loop.discrete != gen.discrete:
-        raise ValueError("a continuous-time generator cannot be composed with a discrete plant")
+    loop = loop.in_domain(gen.domain)
     m, ku = vertex.m, vertex.ku
     sel = np.vstack([np.eye(m + ku)[m:], np.eye(m + ku)[:m]])  # [u; y]
     Cin, Din = sel @ loop.C, sel @ loop.D

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from fdi_cli.errors import SpecError
+from fdi_cli.errors import MethodNotApplicable, SpecError
+from fdi_cli.numerics.timedomain import TimeDomain
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,12 @@ class Plant:
         return self.domain == "discrete"
 
     @property
+    def time_domain(self) -> TimeDomain:
+        """The plant's :class:`~fdi_cli.numerics.timedomain.TimeDomain` (``ts`` None for a continuous plant,
+        whatever sampling time it declares for simulation)."""
+        return TimeDomain.of(self.discrete, self.ts)
+
+    @property
     def fault_names(self) -> tuple[str, ...]:
         return tuple(f.name for f in self.faults)
 
@@ -160,6 +167,59 @@ class Plant:
         faults = tuple(self._c2d_fault(f, ts) if not f.additive else f for f in self.faults)
         return replace(self, A=Ad, B=Bu, Ed=Ed, Ef=Ef, Bw=Bwd if self.Bw is not None else None,
                        domain="discrete", ts=float(ts), faults=faults)
+
+    @property
+    def can_be_sampled(self) -> bool:
+        """Discrete, or continuous with a sampling time ``ts``: :meth:`sampled` applies."""
+        return self.discrete or self.ts is not None
+
+    def sampled(self, method: str, purpose: str = "to be discretised") -> Plant:
+        """The plant in discrete time, for a method whose relation is discrete (parity space, Kalman filter):
+        itself, or ZOH-sampled at its ``ts`` (:meth:`c2d`; Ding 2008, Sec. 3.1).
+
+        Parameters
+        ----------
+        method : str
+            The method that needs it, named in the refusal.
+        purpose : str
+            The end of the refusal "a continuous plant needs plant.ts ...".
+
+        Returns
+        -------
+        Plant
+            Discrete.
+
+        Raises
+        ------
+        MethodNotApplicable
+            A continuous plant without ``ts``.
+        """
+        if not self.can_be_sampled:
+            raise MethodNotApplicable(method, f"a continuous plant needs plant.ts {purpose}")
+        return self.c2d(self.ts)
+
+    def in_domain(self, target: TimeDomain) -> Plant:
+        """The plant in the domain ``target`` (e.g. a sampled generator's): ZOH-sampled at target.ts when it is
+        continuous and ``target`` discrete, itself otherwise
+        (:meth:`~fdi_cli.numerics.timedomain.TimeDomain.sampling_to`).
+
+        Parameters
+        ----------
+        target : TimeDomain
+            The domain wanted.
+
+        Returns
+        -------
+        Plant
+
+        Raises
+        ------
+        ValueError
+            A discrete plant and a continuous target (programming error: designs for a discrete plant are
+            discrete).
+        """
+        ts = self.time_domain.sampling_to(target)
+        return self if ts is None else self.c2d(ts)
 
     def _c2d_fault(self, f: Fault, ts: float) -> Fault:
         from scipy.linalg import expm
@@ -271,6 +331,4 @@ def zoh(A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray
     tuple of ndarray
         (A_d, n × n; B_d, n × k).
     """
-    from fdi_cli.numerics.timedomain import TimeDomain
-
     return TimeDomain(None).c2d(A, B, ts)

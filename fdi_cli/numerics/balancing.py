@@ -86,17 +86,15 @@ def gramian_balance(A, B, C, discrete: bool):
     """Internally balanced (A, B, C) of a stable system (module docstring); the given coordinates when
     the system is close to non-minimal (Hankel singular values below ``gramian_balance_rtol`` relative) or a
     gramian cannot be computed."""
-    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
+    from fdi_cli.numerics.timedomain import TimeDomain
 
     def sqrt_psd(M):
         w, V = np.linalg.eigh((M + M.T) / 2)
         return V * np.sqrt(np.clip(w, 0, None))[None, :]
 
     try:
-        if discrete:
-            P, Q = solve_discrete_lyapunov(A, B @ B.T), solve_discrete_lyapunov(A.T, C.T @ C)
-        else:
-            P, Q = solve_continuous_lyapunov(A, -B @ B.T), solve_continuous_lyapunov(A.T, -C.T @ C)
+        domain = TimeDomain.of(discrete)
+        P, Q = domain.lyapunov(A, B @ B.T)[0], domain.lyapunov(A.T, C.T @ C)[0]
         R, L = sqrt_psd(P), sqrt_psd(Q)
         U, sv, Vt = np.linalg.svd(L.T @ R)
     except (np.linalg.LinAlgError, ValueError):

@@ -109,7 +109,7 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
     if case not in ("injective", "surjective"):
         raise ValueError(f"case must be 'injective', 'surjective' or 'auto', got {case!r}")  # programming error (caller)
     ok, ratio = feedthrough_rank_condition(sys.D, case)
-    if not ok and not sys.discrete:
+    if not ok and sys.domain.boundary_at_infinity:
         cond = "full column rank (injective)" if case == "injective" else "full row rank (surjective)"
         raise NumericsError(f"H− index LMI (Thm 7.13, case {'I' if case == 'injective' else 'II'}): D lacks {cond} "
                             f"(σ_min/σ_max = {ratio:.2e}); the whole-axis H− index is 0 and the strict LMI is "
@@ -125,15 +125,18 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
     if n == 0:
         sv = np.linalg.svd(D, compute_uv=False)
         val = float(sv[k - 1]) if sv.size >= k else 0.0
-        return {"value": val * c, "g": (val * c) ** 2, "case": case, "domain": "discrete" if sys.discrete else "continuous",
+        return {"value": val * c, "g": (val * c) ** 2, "case": case, "domain": sys.domain.name,
                 "solver": "none (static)", "status": "optimal", "verification": 0.0, "rank_ratio": ratio}
     X = cp.Variable((n, n), symmetric=True)
-    if sys.discrete:
-        M = cp.bmat([[A.T @ X @ A - X + C.T @ C, A.T @ X @ B + C.T @ D],
-                     [B.T @ X @ A + D.T @ C, D.T @ D + B.T @ X @ B - g * np.eye(k)]])
-    else:
-        M = cp.bmat([[X @ A + A.T @ X + C.T @ C, X @ B + C.T @ D],
-                     [B.T @ X + D.T @ C, D.T @ D - g * np.eye(k)]])
+
+    def lmi_matrix(Xv, gv, blk):  # the LMI's matrix, of the cvxpy variables (cp.bmat) or of their values (np.block)
+        if sys.discrete:
+            return blk([[A.T @ Xv @ A - Xv + C.T @ C, A.T @ Xv @ B + C.T @ D],
+                        [B.T @ Xv @ A + D.T @ C, D.T @ D + B.T @ Xv @ B - gv * np.eye(k)]])
+        return blk([[Xv @ A + A.T @ Xv + C.T @ C, Xv @ B + C.T @ D],
+                    [B.T @ Xv + D.T @ C, D.T @ D - gv * np.eye(k)]])
+
+    M = lmi_matrix(X, g, cp.bmat)
     margin = resolve("lmi_margin", margin)
     cons = [sym(M) >> margin * np.eye(n + k)]
     # keep X bounded (the optimum is approached with finite X when the conditions hold)
@@ -144,13 +147,7 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
     def matrices():
         gv = float(g.value)
         Xv = (np.asarray(X.value) + np.asarray(X.value).T) / 2
-        if sys.discrete:
-            Mv = np.block([[A.T @ Xv @ A - Xv + C.T @ C, A.T @ Xv @ B + C.T @ D],
-                           [B.T @ Xv @ A + D.T @ C, D.T @ D + B.T @ Xv @ B - gv * np.eye(k)]])
-        else:
-            Mv = np.block([[Xv @ A + A.T @ Xv + C.T @ C, Xv @ B + C.T @ D],
-                           [B.T @ Xv + D.T @ C, D.T @ D - gv * np.eye(k)]])
-        return gv, Xv, Mv
+        return gv, Xv, lmi_matrix(Xv, gv, np.block)
 
     def verify():
         gv, Xv, Mv = matrices()
@@ -167,7 +164,7 @@ def hminus_lmi(sys: SS, case: str = "auto", solvers=DEFAULT_SOLVERS, margin: flo
                             "(no zeros on the jω axis / unit circle) is probably violated")
     gv = max(gv, 0.0)
     out = {"value": math.sqrt(gv) * c, "g": gv * c * c, "case": case,
-           "domain": "discrete" if sys.discrete else "continuous", "solver": res.solver, "status": res.status,
+           "domain": sys.domain.name, "solver": res.solver, "status": res.status,
            "verification": ver, "rank_ratio": ratio, "attempts": res.attempts}
     if cross_check:
         from fdi_cli.numerics.norms import hminus_index
@@ -242,8 +239,8 @@ def hminus_band(sys: SS, band: tuple[float, float], points: int = 800) -> dict:
     w1, w2 = float(band[0]), float(band[1])
     if not (0 <= w1 < w2):
         raise ValueError(f"band must satisfy 0 <= ω1 < ω2, got {band}")  # programming error (caller)
-    if sys.discrete and w2 > math.pi / sys.ts * (1 + 1e-12):
-        raise ValueError(f"band upper edge {w2} exceeds the Nyquist frequency {math.pi / sys.ts:.6g}")  # programming error (caller)
+    if w2 > sys.domain.nyquist * (1 + 1e-12):
+        raise ValueError(f"band upper edge {w2} exceeds the Nyquist frequency {sys.domain.nyquist:.6g}")  # programming error (caller)
     b = balance_ss(sys)
     w = np.linspace(w1, w2, points) if w1 == 0 else np.logspace(math.log10(w1), math.log10(w2), points)
     w = np.unique(np.concatenate([w, [w1, w2]]))

@@ -23,7 +23,7 @@ import numpy as np
 
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.defaults import resolve
-from fdi_cli.numerics.stability import is_stable
+from fdi_cli.numerics.timedomain import TimeDomain
 
 #: the Schur-complement interior-point method of :mod:`fdi_cli.numerics.sdp` (not a cvxpy solver)
 IPM = "IPM"
@@ -182,8 +182,6 @@ def lmi_coordinates(As, discrete: bool, magnitude=None) -> np.ndarray:
     scaled to |det T| = 1. When Ā is not stable (a polytope whose centre is unstable), or X is too ill-conditioned
     to be factorised (κ(X) > 1e12), step 2 is skipped. Returns T (n × n).
     """
-    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
-
     from fdi_cli.numerics.balancing import balance
 
     As = [np.asarray(A, dtype=float) for A in As]
@@ -195,8 +193,9 @@ def lmi_coordinates(As, discrete: bool, magnitude=None) -> np.ndarray:
     Ac = sum(As) / len(As) * t[None, :] / t[:, None]
     T = np.diag(t)
     ev = np.linalg.eigvals(Ac)
-    if is_stable(ev, discrete):
-        X = solve_discrete_lyapunov(Ac.T, np.eye(n)) if discrete else solve_continuous_lyapunov(Ac.T, -np.eye(n))
+    domain = TimeDomain.of(discrete)
+    if domain.is_stable(ev):
+        X = domain.lyapunov(Ac.T, np.eye(n))[0]
         X = (X + X.T) / 2
         w = np.linalg.eigvalsh(X)
         if w[0] > 0 and w[-1] <= 1e12 * w[0]:

@@ -106,7 +106,7 @@ def stable_part(sys: SS, what: str = "norm") -> SS:
         poles = np.linalg.eigvals(A22)
         raise NumericsError(
             f"{what} undefined: the system is unstable (poles {np.array2string(poles, precision=4)} "
-            f"{'on or outside the unit circle' if sys.discrete else 'with Re >= 0'} appear in the transfer matrix)"
+            f"{sys.domain.unstable_region} appear in the transfer matrix)"
         )
     del n
     return SS(As, Bs, Cs, sys.D, sys.ts)
@@ -139,18 +139,17 @@ def frequency_grid(sys_list, n: int = 400) -> np.ndarray:
     if isinstance(sys_list, SS):
         sys_list = [sys_list]
     mags = []
-    nyq = None
+    nyq = math.inf
     for s in sys_list:
         p = s.domain.continuous_poles(s.poles())
-        if s.discrete:
-            nyq = s.domain.nyquist if nyq is None else min(nyq, s.domain.nyquist)
+        nyq = min(nyq, s.domain.nyquist)
         m = np.abs(p)
         mags.extend(m[m > 1e-12 * max(1.0, m.max(initial=0.0))].tolist())
     if mags:
         lo, hi = min(mags) / 100.0, max(mags) * 100.0
     else:
         lo, hi = 1e-2, 1e2
-    if nyq is not None:
+    if math.isfinite(nyq):
         hi = nyq
         lo = min(lo, hi / 1e4)
     if lo >= hi:
@@ -255,7 +254,7 @@ def _sweep_lower_bound(st: SS, points: int) -> float:
     """max σ_max over ω = 0 and a log grid of ``points`` frequencies (and ‖D‖ at ω → ∞, continuous)."""
     w = np.concatenate([[0.0], frequency_grid(st, points)])
     lb = float(np.max(sigma_over_frequency(st, w)[:, 0])) if min(st.D.shape) else 0.0
-    return lb if st.discrete else max(lb, float(np.linalg.norm(st.D, 2)))
+    return max(lb, float(np.linalg.norm(st.D, 2))) if st.domain.boundary_at_infinity else lb
 
 
 def bilinear_to_continuous(st: SS) -> SS:
@@ -561,7 +560,7 @@ def hminus_details(sys: SS, omega=None, refine: bool = True) -> dict:
         sv[finite] = _sigma(G[finite])[:, -1]
     i = int(np.argmin(sv))
     val, wmin = float(sv[i]), float(w[i])
-    if not given and not b.discrete:
+    if not given and b.domain.boundary_at_infinity:
         dmin = float(np.linalg.svd(b.D, compute_uv=False)[-1])
         if dmin < val:
             val, wmin = dmin, math.inf

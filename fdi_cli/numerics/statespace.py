@@ -107,6 +107,42 @@ class SS:
         """The time domain (stability, boundary, frequency points, Lyapunov equation, sampling)."""
         return TimeDomain(self.ts)
 
+    def c2d(self, ts: float) -> SS:
+        """Zero-order-hold discretisation of all inputs at ``ts`` (exact for inputs held over each sample);
+        a discrete system is returned as it is (:meth:`TimeDomain.c2d`).
+
+        Parameters
+        ----------
+        ts : float
+            Sampling time [s].
+
+        Returns
+        -------
+        SS
+            The same sizes, discrete with sampling time ``ts`` (or its own).
+        """
+        if self.discrete:
+            return self
+        Ad, Bd = self.domain.c2d(self.A, self.B, ts)
+        return SS(Ad, Bd, self.C, self.D, ts)
+
+    def in_domain(self, target: TimeDomain) -> SS:
+        """The system in the domain ``target``: ZOH-sampled at target.ts when it is continuous and ``target``
+        discrete, itself otherwise (:meth:`TimeDomain.sampling_to`, which raises ValueError for a discrete
+        system and a continuous target).
+
+        Parameters
+        ----------
+        target : TimeDomain
+            E.g. the domain of the generator the system is composed with.
+
+        Returns
+        -------
+        SS
+        """
+        ts = self.domain.sampling_to(target)
+        return self if ts is None else self.c2d(ts)
+
     def poles(self) -> np.ndarray:
         return np.linalg.eigvals(self.A) if self.n else np.zeros(0, dtype=complex)
 

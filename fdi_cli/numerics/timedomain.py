@@ -1,8 +1,12 @@
 """The time domain of a system — continuous (s, the jω axis) or discrete with sampling time ts (z, the unit
 circle) — as one object that owns the decisions that differ between the two: stability, the stability
-boundary, its frequency points, the Lyapunov equation and the ZOH discretisation (Ding 2008, Sec. 3.1:
-the continuous and the sampled model; Sec. 2.1: the norms they define). Code that holds a
-:class:`TimeDomain` calls these methods instead of branching on ``discrete``.
+boundary, its frequency points, the Lyapunov equation, the time axis (samples or seconds) and the ZOH
+discretisation (Ding 2008, Sec. 3.1: the continuous and the sampled model; Sec. 2.1: the norms they define).
+Code that holds a :class:`TimeDomain` calls these methods instead of branching on ``discrete``.
+
+The stability predicate itself is :func:`fdi_cli.numerics.stability.is_stable` and the filter Riccati equation
+:func:`fdi_cli.numerics.factorization.filter_riccati` (each with its own per-domain formula); this class
+delegates to the former and does not solve Riccati equations.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ class TimeDomain:
     ts: float | None = None
 
     @classmethod
-    def of(cls, discrete: bool, ts: float | None) -> TimeDomain:
+    def of(cls, discrete: bool, ts: float | None = None) -> TimeDomain:
         """The domain of a system given as (discrete, ts).
 
         Parameters
@@ -30,17 +34,70 @@ class TimeDomain:
         discrete : bool
             Discrete time.
         ts : float or None
-            Its sampling time (ignored for continuous time).
+            Its sampling time (ignored for continuous time). None in discrete time: one sample is the time
+            unit (ts = 1), for the decisions that do not depend on ts (stability, Lyapunov equation).
 
         Returns
         -------
         TimeDomain
+
+        Examples
+        --------
+        >>> TimeDomain.of(True, 0.1).ts, TimeDomain.of(False, 0.1).ts, TimeDomain.of(True).ts
+        (0.1, None, 1.0)
         """
-        return cls(float(ts) if discrete else None)
+        if not discrete:
+            return cls(None)
+        return cls(1.0 if ts is None else float(ts))
 
     @property
     def discrete(self) -> bool:
         return self.ts is not None
+
+    @property
+    def name(self) -> str:
+        """``"discrete"`` or ``"continuous"`` (the values of the spec's ``plant.domain``)."""
+        return "discrete" if self.discrete else "continuous"
+
+    @property
+    def boundary_name(self) -> str:
+        """The stability boundary in words: "the unit circle" or "the jω axis" (for messages)."""
+        return "the unit circle" if self.discrete else "the jω axis"
+
+    @property
+    def unstable_region(self) -> str:
+        """Where the unstable poles lie, in words: "on or outside the unit circle" or "with Re >= 0"."""
+        return "on or outside the unit circle" if self.discrete else "with Re >= 0"
+
+    @property
+    def boundary_at_infinity(self) -> bool:
+        """The stability boundary reaches p = ∞, where G(∞) = D: True for the jω axis (ω → ∞), False for
+        the unit circle, whose frequencies end at π/ts (Ding 2008, (7.292): rank conditions "incl. ∞ in CT";
+        Sec. 7.2: the H− index over the whole axis includes σ_min(D) at ω = ∞)."""
+        return not self.discrete
+
+    @property
+    def time_unit(self) -> float:
+        """The unit in which the domain counts time, in seconds: one sample ts (discrete), 1 s (continuous).
+        A duration given in the domain's unit (spec ``simulation.duration``) times this is in seconds."""
+        return self.ts if self.discrete else 1.0
+
+    def sample_duration(self, ts: float) -> float:
+        """The length of one sample of a signal sampled at ``ts``, in the domain's time unit: 1 (discrete:
+        sums over samples, the ℓ2 norm of Ding 2008, Sec. 2.1) or ts seconds (continuous: the Riemann sum of
+        the L2 integral). Windows of n samples measure n times this.
+
+        Parameters
+        ----------
+        ts : float
+            Sampling time of the signal [s] (unused in discrete time).
+
+        Returns
+        -------
+        float
+            1 (an int, so that sample counts stay exact) or ``ts``.
+        """
+        return 1 if self.discrete else ts
 
     @property
     def nyquist(self) -> float:
@@ -59,6 +116,29 @@ class TimeDomain:
         """The points of the stability boundary at the frequencies ω [rad/s]: s = jω, or z = e^{jω ts}."""
         omega = np.asarray(omega, dtype=float)
         return np.exp(1j * omega * self.ts) if self.discrete else 1j * omega
+
+    def sampling_to(self, target: TimeDomain) -> float | None:
+        """The sampling time at which a system of this domain is brought into ``target``: target.ts for a
+        continuous system and a discrete target (ZOH, :meth:`c2d`), None when both are of the same kind.
+
+        Parameters
+        ----------
+        target : TimeDomain
+            The domain wanted (e.g. a generator's, for the plant it is composed with).
+
+        Returns
+        -------
+        float or None
+
+        Raises
+        ------
+        ValueError
+            A discrete system cannot be brought into continuous time (a programming error: designs for a
+            discrete plant are discrete).
+        """
+        if self.discrete and not target.discrete:
+            raise ValueError("a continuous-time generator cannot be composed with a discrete plant")  # programming error (caller)
+        return target.ts if target.discrete and not self.discrete else None
 
     def continuous_poles(self, poles) -> np.ndarray:
         """The poles as continuous-time rates [1/s]: themselves, or s = ln(z)/ts (poles at z = 0 dropped)."""

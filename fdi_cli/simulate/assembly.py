@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdi_cli.model.loop import close_loop
-from fdi_cli.model.plant import zoh
 from fdi_cli.numerics.statespace import SS
 
 
@@ -32,20 +31,14 @@ def loop_system(plant, controller) -> tuple[SS, dict]:
 
 def discretise(sys: SS, ts: float) -> SS:
     """ZOH of all inputs (exact for piecewise-constant exogenous signals)."""
-    if sys.discrete:
-        return sys
-    Ad, Bd = zoh(sys.A, sys.B, ts)
-    return SS(Ad, Bd, sys.C, sys.D, ts)
+    return sys.c2d(ts)
 
 
 def assemble(plant, controller, generator: SS) -> Assembly:
     """E → [y; u; r] in discrete time at the plant's (or the sampled generator's) ts."""
     loop, slices = loop_system(plant, controller)
     m, ku = plant.m, plant.ku
-    if generator.discrete and not loop.discrete:
-        loop = discretise(loop, generator.ts)
-    if loop.discrete != generator.discrete:
-        raise ValueError("generator and plant are in different time domains")  # programming error: the generator is designed for this plant
+    loop = loop.in_domain(generator.domain)
     # generator input is [u; y] = rows (m:m+ku) then (0:m) of the loop output
     sel = np.vstack([np.eye(m + ku)[m:], np.eye(m + ku)[:m]])
     g = generator
@@ -55,9 +48,7 @@ def assemble(plant, controller, generator: SS) -> Assembly:
     B = np.vstack([loop.B, g.B @ Gin.D])
     C = np.block([[loop.C, np.zeros((m + ku, ng))], [g.D @ Gin.C, g.C]])
     D = np.vstack([loop.D, g.D @ Gin.D])
-    full = SS(A, B, C, D, loop.ts)
-    if not full.discrete:
-        full = discretise(full, plant.ts)
+    full = SS(A, B, C, D, loop.ts).c2d(plant.ts)
     nr = g.n_outputs
     outputs = {"y": slice(0, m), "u": slice(m, m + ku), "r": slice(m + ku, m + ku + nr)}
     return Assembly(full, slices, outputs)

@@ -9,7 +9,7 @@ import numpy as np
 
 from fdi_cli.design.base import DesignResult
 from fdi_cli.design.integrated.far_fdr import default_delta_d
-from fdi_cli.design.integrated.monte_carlo import discretised, l2_energy, sim_grid, stable_residual
+from fdi_cli.design.integrated.monte_carlo import l2_energy, sim_grid, stable_residual
 from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS
@@ -157,11 +157,11 @@ def compare_at_far(plant, far: float, methods=DEFAULT_COMPARE, test_faults=None,
     if not designs:
         return out
     tsg, n_sig, n_tot = sim_grid([d[1] for d in designs], duration, ts, settle)
-    edt = 1.0 if plant.discrete else tsg
+    edt = plant.time_domain.sample_duration(tsg)
     t = np.arange(n_sig) * tsg
     profiles = _fault_profiles(plant, test_faults, t, edt)
     out.update({"ts": tsg, "signal_duration": n_sig * tsg, "run_duration": n_tot * tsg})
-    sims = {label: discretised(Rf, tsg if not Rf.discrete else Rf.ts) for label, Rf, _, _, _ in designs}
+    sims = {label: Rf.c2d(tsg) for label, Rf, _, _, _ in designs}
     for flabel, sig in profiles.items():
         U = np.zeros((1, n_tot, plant.kf))
         U[0, :n_sig] = sig

@@ -24,6 +24,7 @@ def _decay_and_speed(systems) -> tuple[float, float]:
     slow, fast = math.inf, 0.0
     for s in systems:
         p = s.poles()
+        # not TimeDomain.continuous_poles: a deadbeat pole z = 0 counts here as a very fast mode (ln 1e-300 / ts)
         if s.discrete and p.size:
             p = np.log(np.where(np.abs(p) > 1e-300, p, 1e-300).astype(complex)) / s.ts
         if p.size:
@@ -52,18 +53,6 @@ def sim_grid(systems, duration: float | None = None, ts: float | None = None, se
     return float(ts), n_sig, n_tot
 
 
-def discretised(sys: SS, ts: float) -> SS:
-    """ZOH discretisation of a stable continuous system (identity for a discrete one)."""
-    if sys.discrete:
-        return sys
-    from fdi_cli.model.plant import zoh
-
-    if sys.n == 0:
-        return SS(np.zeros((0, 0)), np.zeros((0, sys.n_inputs)), np.zeros((sys.n_outputs, 0)), sys.D, ts)
-    Ad, Bd = zoh(sys.A, sys.B, ts)
-    return SS(Ad, Bd, sys.C, sys.D, ts)
-
-
 def l2_energy(Y: np.ndarray, dt: float) -> np.ndarray:
     """‖y‖₂ per run, (Σ_k ‖y_k‖² dt)^½; Y of shape (runs, N, q)."""
     return np.sqrt(np.maximum((np.asarray(Y) ** 2).sum(axis=(1, 2)) * dt, 0.0))
@@ -77,8 +66,7 @@ def _peak_direction(sys: SS, smallest: bool) -> tuple[float, np.ndarray, float]:
     from fdi_cli.numerics.norms import frequency_grid
 
     w = np.concatenate([[0.0], frequency_grid(sys, 800)])
-    if sys.discrete:
-        w = w[w <= math.pi / sys.ts]
+    w = w[w <= sys.domain.nyquist]
     G = sys.at_frequencies(w)
     k = min(sys.n_outputs, sys.n_inputs) - 1
     sv = np.linalg.svd(G, compute_uv=False)[:, k if smallest else 0]
@@ -114,7 +102,7 @@ def worst_case_signal(sys: SS, ts: float, n_sig: int, smallest: bool = False) ->
     ramp = 0.5 * (1 - np.cos(np.pi * np.arange(nt) / nt))
     taper[:nt], taper[-nt:] = ramp, ramp[::-1]
     sig = sig * taper[:, None]
-    return sig / max(math.sqrt(float((sig ** 2).sum()) * (ts if not sys.discrete else 1.0)), 1e-300)
+    return sig / max(math.sqrt(float((sig ** 2).sum()) * sys.domain.sample_duration(ts)), 1e-300)
 
 
 def clopper_pearson(k: int, n: int, level: float = 0.99) -> tuple[float, float]:
@@ -159,8 +147,8 @@ def monte_carlo_rates(plant, result: DesignResult, runs: int = 400, seed: int = 
         duration = duration if duration is not None else 2.0 * settle
         ts = ts if ts is not None else max(0.005 / fast, (duration + settle) / 20000.0)
     tsg, n_sig, n_tot = sim_grid([Rd, Rf], duration, ts, settle)
-    edt = 1.0 if (plant.discrete or Rd.discrete) else tsg
-    Rd_d, Rf_d = discretised(Rd, tsg), discretised(Rf, tsg)
+    edt = Rd.domain.sample_duration(tsg)  # Rd is discrete for a discrete plant
+    Rd_d, Rf_d = Rd.c2d(tsg), Rf.c2d(tsg)
     rng = np.random.default_rng(seed)
     jth = float(ch["threshold_l2"])
     out = {"runs": runs, "direction": direction, "ts": tsg, "samples": n_tot, "threshold_l2": jth}

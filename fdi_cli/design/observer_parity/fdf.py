@@ -108,7 +108,7 @@ def design_fdf(plant, opts: dict) -> DesignResult:
     if V.shape[1] != plant.m:
         raise option_error(opts, "V", f"expected m = {plant.m} columns, got {V.shape[1]}")
     Ao = A - L @ C
-    ts = plant.ts if plant.discrete else None
+    ts = plant.time_domain.ts
     gen = SS(Ao, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)
     poles = gen.poles()
     if not gen.is_stable():

@@ -96,7 +96,7 @@ def default_poles(s: int, alpha: float, discrete: bool) -> np.ndarray:
 
 def _g_from_options(opts, s, alpha, discrete, method):
     if opts.get("deadbeat"):
-        if not discrete:
+        if not is_stable(np.zeros(1), discrete):
             raise MethodNotApplicable(method, "deadbeat (g = 0) puts every pole at p = 0, which is not stable "
                                       "in continuous time; give poles")
         return np.zeros(s), np.zeros(s)
@@ -206,10 +206,8 @@ def _parity_plant(plant, opts: dict, method: str, decouple: bool, sampled: bool)
     if plant.m == 0:
         raise MethodNotApplicable(method, "the plant has no outputs")
     p = plant
-    if sampled and not plant.discrete:
-        if plant.ts is None:
-            raise MethodNotApplicable(method, "a continuous plant needs plant.ts to be sampled for the parity relation")
-        p = plant.c2d(plant.ts)
+    if sampled:
+        p = plant.sampled(method, "to be sampled for the parity relation")
     cols = list(range(p.kd))
     if decouple:
         _, cols = selected_disturbances(p, opts.get("decouple"), method)
@@ -335,7 +333,7 @@ def _realise_parity_vectors(prob, p, W, g, Ed, Fd, decouple: bool, opts: dict, m
     """Each selected parity vector realised as an observer (Thm 5.7), with the worst relative residuals of its
     equations; NumericsError if one does not verify."""
     A, B, C, D = p.A, p.B, p.C, p.D
-    ts = p.ts if p.discrete else None
+    ts = p.time_domain.ts
     observers, systems, vectors = [], [], []
     worst = {"luenberger_TA_GT_LC": 0.0, "output_vC_wT": 0.0, "vs_Hos_relative": 0.0}
     if decouple:
@@ -488,7 +486,7 @@ def design_do_gefang(plant, opts: dict) -> DesignResult:
         raise option_error(opts, "X", f"expected an {s}x{m} (s x m) matrix, got {X.shape[0]}x{X.shape[1]}")
     from fdi_cli.numerics.statespace import SS as _SS
 
-    if not _SS(G, np.zeros((s, 0)), np.zeros((0, s)), np.zeros((0, 0)), plant.ts if plant.discrete else None).is_stable():
+    if not _SS(G, np.zeros((s, 0)), np.zeros((0, s)), np.zeros((0, 0)), plant.time_domain.ts).is_stable():
         raise option_error(opts, "G", f"expected a stable matrix, got eigenvalues {np.round(np.linalg.eigvals(G), 6).tolist()}")
     if rank_info(C, 1e-12).rank < m:
         raise MethodNotApplicable("do-gefang", "rank C < m: C Cᵀ is singular (Thm 5.8 needs full row rank C)")
@@ -510,7 +508,7 @@ def design_do_gefang(plant, opts: dict) -> DesignResult:
     V = W @ T @ C.T @ np.linalg.inv(C @ C.T)
     H = T @ B - L @ D
     Q = V @ D
-    ts = plant.ts if plant.discrete else None
+    ts = plant.time_domain.ts
     gen = SS(G, np.hstack([H, L]), -W, np.hstack([-Q, V]), ts)
     obs = DiagnosticObserver(G=G, H=H, L=L, T=T, v=V, w=W, q=Q)
     lr = luenberger_residuals(A, C, obs)

@@ -84,18 +84,13 @@ def design_parity(plant, opts: dict) -> DesignResult:
         if o.get("poles") is None:
             o["deadbeat"] = True
         res = parity_observer_design(plant, o, "parity", decouple=False, sampled=True, order_auto="sigma_max")
-        pd = plant.c2d(plant.ts) if not plant.discrete else plant
+        pd = plant.sampled("parity")
         Hu = markov_toeplitz(pd.A, pd.B, pd.C, pd.D, res.checks["order_s"])
         res.generator.matrices["H_us"] = Hu
         res.generator.matrices["vs_Hus"] = res.generator.matrices["parity_vectors"] @ Hu
         return res
 
-    if not plant.discrete:
-        if plant.ts is None:
-            raise MethodNotApplicable("parity", "a continuous plant needs plant.ts to be discretised")
-        plant_d = plant.c2d(plant.ts)
-    else:
-        plant_d = plant
+    plant_d = plant.sampled("parity")
     A, B, C, D = plant_d.A, plant_d.B, plant_d.C, plant_d.D
     order = opts.get("order", "auto")
     s, info = parity_order(plant_d, order)
@@ -150,7 +145,7 @@ def design_parity(plant, opts: dict) -> DesignResult:
 def _applies(plant) -> str | None:
     if plant.m == 0:
         return "the plant has no outputs"
-    if not plant.discrete and plant.ts is None:
+    if not plant.can_be_sampled:
         return "a continuous plant needs plant.ts (sampling time) for the parity relation"
     return None
 

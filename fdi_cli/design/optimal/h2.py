@@ -44,7 +44,7 @@ def lambda_max_curve(plant, L, omega) -> tuple[np.ndarray, np.ndarray]:
     """λ_max(ω) of v(Ḡ_fḠ_f* − λḠ_dḠ_d*) = 0 and the row eigenvectors v_max(ω) (Thm 7.7 (7.159))."""
     from scipy.linalg import eigh
 
-    ts = plant.ts if plant.discrete else None
+    ts = plant.time_domain.ts
     Ao = plant.A - L @ plant.C
     Gd = SS(Ao, plant.Ed - L @ plant.Fd, plant.C, plant.Fd, ts).at_frequencies(omega)
     Gf = SS(Ao, plant.Ef - L @ plant.Ff, plant.C, plant.Ff, ts).at_frequencies(omega)
@@ -101,7 +101,7 @@ def design_h2h2(plant, opts: dict) -> DesignResult:
     if reason:
         raise MethodNotApplicable("h2h2", reason)
     L = _stabilising_gain(plant)
-    ts = plant.ts if plant.discrete else None
+    ts = plant.time_domain.ts
     ref = SS(plant.A - L @ plant.C, np.hstack([plant.Ed, plant.Ef]), plant.C, np.hstack([plant.Fd, plant.Ff]), ts)
     npts = int(opts.get("points", 2000))
     if plant.discrete:
@@ -194,7 +194,7 @@ def design_h2_observer(plant, opts: dict) -> DesignResult:
     L = ric.L @ V  # gain on y: L̃ (ỹ − C̃x̂) = L̃ V (y − C x̂)
     gen = fdf_generator(plant, L, V)
     claimed = math.sqrt(max(float(np.trace(Ct @ ric.P @ Ct.T)), 0.0))
-    ts = plant.ts if plant.discrete else None
+    ts = plant.time_domain.ts
     dyn = SS(plant.A - L @ plant.C, plant.Ed - L @ plant.Fd, Ct, np.zeros((plant.m, plant.kd)), ts)
     got = h2_norm(dyn)
     # relative to the size the cost would have without optimisation (the optimum can be ≈ 0)

@@ -127,11 +127,7 @@ def design_kalman(plant, opts: dict) -> DesignResult:
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS
 
-    p = plant
-    if not plant.discrete:
-        if plant.ts is None:
-            raise MethodNotApplicable("kalman", "a continuous plant needs plant.ts to be sampled (Alg. 7.1 is discrete)")
-        p = plant.c2d(plant.ts)
+    p = plant.sampled("kalman", "to be sampled (Alg. 7.1 is discrete)")
     A, B, C, D = p.A, p.B, p.C, p.D
     n, m, ku = p.n, p.m, p.ku
     E = opts.get("E_eta") if opts.get("E_eta") is not None else p.Bw
@@ -196,7 +192,7 @@ def design_kalman(plant, opts: dict) -> DesignResult:
 def _applies(plant):
     if plant.m == 0:
         return "the plant has no outputs"
-    if not plant.discrete and plant.ts is None:
+    if not plant.can_be_sampled:
         return "a continuous plant needs plant.ts (Alg. 7.1 is a discrete-time filter)"
     return None
 

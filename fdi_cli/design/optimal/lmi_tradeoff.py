@@ -42,6 +42,7 @@ from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.stability import is_stable, on_boundary
 from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, Map, Num, Str
 
 #: bound on the multipliers (keeps the SDPs bounded)
@@ -436,12 +437,10 @@ METHODS = [
 # ---------------------------------------------------------------------------------------------
 def _h2_dyn_sq(A, B, C, discrete: bool) -> float:
     """‖C(pI − A)⁻¹B‖₂² = tr(BᵀW_oB), W_o the observability Gramian (∞ if A is not stable)."""
-    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
-
-    lam = np.linalg.eigvals(A)
-    if not is_stable(lam, discrete):
+    domain = TimeDomain.of(discrete)
+    if not domain.is_stable(np.linalg.eigvals(A)):
         return math.inf
-    Wo = solve_discrete_lyapunov(A.T, C.T @ C) if discrete else solve_continuous_lyapunov(A.T, -C.T @ C)
+    Wo = domain.lyapunov(A.T, C.T @ C)[0]
     return float(np.trace(B.T @ Wo @ B))
 
 

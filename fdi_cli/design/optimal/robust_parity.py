@@ -32,12 +32,6 @@ POLES = F(Poles("poles of each observer realisation (s values); dead-beat (all 0
 # ---------------------------------------------------------------------------------------------
 # shared parity machinery
 # ---------------------------------------------------------------------------------------------
-def discrete_plant(plant, method: str):
-    if plant.discrete:
-        return plant
-    if plant.ts is None:
-        raise MethodNotApplicable(method, "a continuous plant needs plant.ts to be discretised")
-    return plant.c2d(plant.ts)
 
 
 def parity_data(plant_d, s: int, method: str) -> dict:
@@ -147,7 +141,7 @@ OPT_OPTIONS = Map({
 def design_parity_opt(plant, opts: dict) -> DesignResult:
     """Ding 2008, Thms 7.1–7.5, Alg. 7.4 and §7.5.5 (vector forms in the corrected reading of
     (7.149)–(7.151)); realised by Thm 5.12."""
-    pd = discrete_plant(plant, "parity-opt")
+    pd = plant.sampled("parity-opt")
     s = choose_order(pd, opts.get("order", "auto"), "parity-opt")
     data = parity_data(pd, s, "parity-opt")
     bad = decoupling_defect(data)
@@ -231,7 +225,7 @@ def design_parity_order_select(plant, opts: dict) -> DesignResult:
     Thm 7.2 stops improving; design the optimal parity vector at that s (realised by Thm 5.12)."""
     from fdi_cli.numerics.parity import observability_indices
 
-    pd = discrete_plant(plant, "parity-order-select")
+    pd = plant.sampled("parity-order-select")
     smin, _, _ = observability_indices(pd.A, pd.C)
     s = int(opts.get("s_start") or max(smin, 1))
     smax = int(opts.get("s_max", 50))
@@ -286,7 +280,7 @@ APPROX_OPTIONS = Map({
 def design_ud_approx_parity(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 7.3: truncate the SVD of H_{d,s} to rank α − 1, decouple the approximation
     (w Q Ĥ_{d,s} = 0) and use v_s = w Q. Errors use the corrected Frobenius formula."""
-    pd = discrete_plant(plant, "ud-approx-parity")
+    pd = plant.sampled("ud-approx-parity")
     s = choose_order(pd, opts.get("order", "auto"), "ud-approx-parity")
     data = parity_data(pd, s, "ud-approx-parity")
     bad = decoupling_defect(data)
@@ -322,10 +316,10 @@ def _applies(plant) -> str | None:
         return "the plant has no unknown inputs d (use parity)"
     if plant.kf == 0:
         return "the plant has no additive faults"
-    if not plant.discrete and plant.ts is None:
+    if not plant.can_be_sampled:
         return "a continuous plant needs plant.ts (sampling time) for the parity relation"
     try:
-        pd = discrete_plant(plant, "parity-opt")
+        pd = plant.sampled("parity-opt")
         s = choose_order(pd, "auto", "parity-opt")
         return decoupling_defect(parity_data(pd, s, "parity-opt"))
     except (MethodNotApplicable, NumericsError) as exc:

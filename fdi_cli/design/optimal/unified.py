@@ -21,8 +21,8 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
-from fdi_cli.numerics.stability import on_boundary
 from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.timedomain import TimeDomain
 from fdi_cli.spec.schema import F, Map, Num
 
 
@@ -32,14 +32,14 @@ from fdi_cli.spec.schema import F, Map, Num
 def fdf_generator(plant, L: np.ndarray, V: np.ndarray) -> SS:
     """FDF (7.290) in implementation form [u; y] → r: (A − LC, [B − LD, L], −VC, [−VD, V])."""
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
-    ts = plant.ts if plant.discrete else None
+    ts = plant.time_domain.ts
     return SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)
 
 
 def residual_models(plant, L: np.ndarray, V: np.ndarray) -> tuple[SS, SS]:
     """(V N̂_d, V N̂_f) of the FDF (7.291), from the design's own matrices (for the claimed values)."""
     A, C = plant.A, plant.C
-    ts = plant.ts if plant.discrete else None
+    ts = plant.time_domain.ts
     Ao = A - L @ C
     Nd = SS(Ao, plant.Ed - L @ plant.Fd, V @ C, V @ plant.Fd, ts)
     Nf = SS(Ao, plant.Ef - L @ plant.Ff, V @ C, V @ plant.Ff, ts)
@@ -53,7 +53,8 @@ def boundary_rank_defect(A, E, C, F, discrete: bool, name: str = "d") -> str | N
     from fdi_cli.numerics.zeros import invariant_zeros
 
     n, m = A.shape[0], C.shape[0]
-    if not discrete:
+    domain = TimeDomain.of(discrete)
+    if domain.boundary_at_infinity:
         sv = np.linalg.svd(F, compute_uv=False) if F.size else np.zeros(0)
         if sv.size < m or sv[m - 1] <= 1e-10 * max(sv[0], 1e-300):
             return (f"F_{name} lacks full row rank (rank < m = {m}): the {name}-model has zeros at infinity, "
@@ -62,10 +63,9 @@ def boundary_rank_defect(A, E, C, F, discrete: bool, name: str = "d") -> str | N
         return None
     z = invariant_zeros(A, E, C, F)
     rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 1.0
-    bad = z[on_boundary(z, discrete, rho)] if z.size else z
+    bad = z[domain.on_boundary(z, rho)] if z.size else z
     if bad.size:
-        where = "on the unit circle" if discrete else "on the jω axis"
-        return (f"rank [A − pI, E_{name}; C, F_{name}] < n + m {where}: invariant zeros "
+        return (f"rank [A − pI, E_{name}; C, F_{name}] < n + m on {domain.boundary_name}: invariant zeros "
                 f"{np.array2string(bad, precision=4)} (e.g. a mode not excited by {name})")
     return None
 
@@ -206,7 +206,7 @@ def design_unified_general(plant, opts: dict) -> DesignResult:
     else:
         lam = np.linalg.eigvals(plant.A) if n else np.zeros(0)
         rho = float(np.max(np.abs(lam))) if n else 1.0
-        for z in lam[on_boundary(lam, plant.discrete, rho)]:
+        for z in lam[plant.time_domain.on_boundary(lam, rho)]:
             M = np.hstack([plant.A - z * np.eye(n), Ede])
             sv = np.linalg.svd(M, compute_uv=False)
             if sv[-1] <= 1e-9 * max(sv[0], 1e-300):

@@ -79,13 +79,10 @@ def group_gain(sys_d: SS, function: str, bound_kind: str, window_measure: float,
         return peak_gain_bound(sys_d)
     if function in ("rms", "average"):
         gamma = hinf_norm(sys_d)
-        if not sys_d.discrete and ts:
-            from fdi_cli.model.plant import zoh
+        if not sys_d.discrete and ts:  # a continuous transfer evaluated on samples (docstring)
             from fdi_cli.numerics.norms import stable_part
 
-            st = stable_part(sys_d, "sampled H∞ norm")
-            Ad, Bd = zoh(st.A, st.B, ts)
-            gamma = max(gamma, hinf_norm(SS(Ad, Bd, st.C, st.D, ts)))
+            gamma = max(gamma, hinf_norm(stable_part(sys_d, "sampled H∞ norm").c2d(ts)))
         return gamma / math.sqrt(window_measure)
     if not sys_d.discrete and np.linalg.norm(sys_d.D) > 1e-12 * max(1.0, np.linalg.norm(sys_d.C)):
         raise NumericsError("peak evaluation with an L2-bounded disturbance that reaches r through a "
