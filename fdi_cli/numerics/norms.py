@@ -347,16 +347,11 @@ def h2_norm(sys: SS) -> float:
     """
     if _is_zero_system(sys):
         return 0.0
-    if not sys.discrete and np.any(sys.D):
+    if sys.domain.boundary_at_infinity and np.any(sys.D):  # ‖G(jω)‖ → ‖D‖ ≠ 0 as ω → ∞
         return math.inf
     st = balance_ss(stable_part(sys, "H2 norm"))
-    val = 0.0
-    if st.n:
-        P = _gramian(st)
-        val += float(np.trace(st.C @ P @ st.C.T))
-    if st.discrete:
-        val += float(np.sum(st.D ** 2))
-    return math.sqrt(max(val, 0.0))
+    M = st.domain.h2_output_gramian(st.C, _gramian(st) if st.n else np.zeros((0, 0)), st.D)
+    return math.sqrt(max(float(np.trace(M)), 0.0))
 
 
 def generalised_h2_norm(sys: SS) -> float:
@@ -382,15 +377,10 @@ def generalised_h2_norm(sys: SS) -> float:
     """
     if _is_zero_system(sys):
         return 0.0
-    if not sys.discrete and np.any(sys.D):
+    if sys.domain.boundary_at_infinity and np.any(sys.D):  # CT: an L2 input through D ≠ 0 has no bounded peak
         return math.inf
     st = balance_ss(stable_part(sys, "generalised H2 norm"))
-    M = np.zeros((st.n_outputs, st.n_outputs))
-    if st.n:
-        P = _gramian(st)
-        M = M + st.C @ P @ st.C.T
-    if st.discrete:
-        M = M + st.D @ st.D.T
+    M = st.domain.h2_output_gramian(st.C, _gramian(st) if st.n else np.zeros((0, 0)), st.D)
     ev = np.linalg.eigvalsh((M + M.T) / 2) if M.size else np.zeros(1)
     return math.sqrt(max(float(ev.max()), 0.0))
 

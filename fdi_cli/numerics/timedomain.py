@@ -175,6 +175,29 @@ class TimeDomain:
             scale = 2 * np.linalg.norm(A, 2) * np.linalg.norm(P, 2) + np.linalg.norm(Q, 2)
         return P, float(np.linalg.norm(res, 2)), float(scale)
 
+    def h2_output_gramian(self, C: np.ndarray, P: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """Σ_k h(k) h(k)ᵀ of the impulse response h of (A, B, C, D): C P Cᵀ + D Dᵀ in discrete time
+        (h(0) = D), C P Cᵀ in continuous time (where D must be 0 for a finite H2 norm), P the controllability
+        gramian of :meth:`lyapunov` (Ding 2008, Sec. 2.1, (7.4)): ‖G‖₂² is its trace, the generalised H2
+        norm the root of its largest eigenvalue.
+
+        Parameters
+        ----------
+        C : ndarray
+            m × n.
+        P : ndarray
+            n × n, A P Aᵀ − P + B Bᵀ = 0 or A P + P Aᵀ + B Bᵀ = 0.
+        D : ndarray
+            m × k.
+
+        Returns
+        -------
+        ndarray
+            m × m, symmetric positive semidefinite.
+        """
+        M = C @ P @ C.T
+        return M + D @ D.T if self.discrete else M
+
     def c2d(self, A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
         """(A, B) sampled with zero-order hold at ``ts``: e^{A ts} and ∫₀^ts e^{Aτ} dτ B from continuous time;
         a discrete system is returned as it is.

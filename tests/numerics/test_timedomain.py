@@ -130,3 +130,34 @@ def test_continuous_poles_invert_sampling():
     np.testing.assert_allclose(DT.continuous_poles(z), s, rtol=1e-12)
     np.testing.assert_array_equal(CT.continuous_poles(s), s)
     assert DT.continuous_poles(np.array([0.0, 0.5])).size == 1  # deadbeat poles dropped
+
+
+@pytest.mark.parametrize("discrete", [False, True], ids=["ct", "dt"])
+def test_h2_output_gramian_is_the_impulse_response_energy(discrete):
+    from scipy.integrate import quad
+
+    domain = TimeDomain.of(discrete, 0.1)
+    A = _stable(3, discrete)
+    B, C = RNG.standard_normal((3, 2)), RNG.standard_normal((2, 3))
+    D = RNG.standard_normal((2, 2)) if discrete else np.zeros((2, 2))
+    M = domain.h2_output_gramian(C, domain.lyapunov(A, B @ B.T)[0], D)
+    if discrete:  # Σ_k h(k) h(k)ᵀ, h(0) = D, h(k) = C A^{k−1} B
+        ref, X = D @ D.T, B.copy()
+        for _ in range(2000):
+            ref, X = ref + (C @ X) @ (C @ X).T, A @ X
+    else:  # ∫₀^∞ C e^{At} B Bᵀ e^{Aᵀt} Cᵀ dt, entry by entry
+        def h(t):
+            return C @ expm(A * t) @ B
+
+        ref = np.array([[quad(lambda t, i=i, j=j: (h(t) @ h(t).T)[i, j], 0, np.inf, epsabs=1e-13)[0]
+                         for j in range(2)] for i in range(2)])
+    np.testing.assert_allclose(M, ref, rtol=1e-7, atol=1e-10 * np.abs(ref).max())
+
+
+def test_examples_run():
+    import doctest
+
+    import fdi_cli.numerics.timedomain as mod
+
+    result = doctest.testmod(mod)
+    assert result.attempted >= 1 and result.failed == 0

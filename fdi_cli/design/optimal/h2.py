@@ -124,7 +124,7 @@ def design_h2h2(plant, opts: dict) -> DesignResult:
             w_opt, J = float(r.x), float(-r.fun)
     v = lambda_max_curve(plant, L, np.array([w_opt]))[1][0]
     warnings = []
-    if not plant.discrete and i == w.size - 1:
+    if plant.time_domain.boundary_at_infinity and i == w.size - 1:  # DT: the grid ends at π/ts
         warnings.append("h2h2: λ_max(ω) is largest at the upper end of the grid; the H2/H2 optimum lies at high "
                         "frequency (raise omega_max)")
     p = np.abs(np.linalg.eigvals(plant.A - L @ plant.C))

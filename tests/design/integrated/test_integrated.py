@@ -172,7 +172,7 @@ def test_ex123_monte_carlo_random_bounded(ex123_designs):
 
 def test_ex123_fig129_energies(ex123_designs):
     """Fig. 12.9: ‖r₁‖₂ = 25.45 (L1,V1) > ‖f‖₂ = 24.71 > ‖r₂‖₂ = 21.46 (L2,V2); ±2 % (digest §2.3)."""
-    from fdi_cli.design.integrated.monte_carlo import discretised, l2_energy
+    from fdi_cli.design.integrated.monte_carlo import l2_energy
     from fdi_cli.simulate.lti import simulate
 
     p, mx, mn = ex123_designs
@@ -192,7 +192,7 @@ def test_ex123_fig129_energies(ex123_designs):
     for r in (mn, mx):
         form = internal_form(p, r.generator.system)
         sl = list(range(form.slices["d"].start, form.slices["f"].stop))
-        sysdf = discretised(stable_part(form.system.columns(sl)), ts)
+        sysdf = stable_part(form.system.columns(sl)).c2d(ts)
         out.append(float(l2_energy(simulate(sysdf, U), ts)[0]))
     r1, r2 = out
     assert r1 == pytest.approx(25.45, rel=2e-2) and r2 == pytest.approx(21.46, rel=2e-2)
@@ -293,7 +293,7 @@ def test_ex121_general_form_promises(ex121_designs):
 
 def test_ex121_f2_residual_matches_book_r1(ex121_designs):
     """‖R(Ḡ_d d + Ḡ_f2 f₂)‖₂ = ‖(s−1)/(s+1) d + (s+0.5)/(s+1)² f₂‖₂ for any d, f₂ (book's r₁, (12.46))."""
-    from fdi_cli.design.integrated.monte_carlo import discretised, l2_energy
+    from fdi_cli.design.integrated.monte_carlo import l2_energy
     from fdi_cli.numerics.statespace import stack_outputs
     from fdi_cli.simulate.lti import simulate
 
@@ -306,12 +306,12 @@ def test_ex121_f2_residual_matches_book_r1(ex121_designs):
     a, b = tf_ss([1, -1], [1, 1]), tf_ss([1, 0.5], [1, 2, 1])
     book = SS(np.block([[a.A, np.zeros((1, 2))], [np.zeros((2, 1)), b.A]]), np.block([[a.B, np.zeros((1, 1))],
               [np.zeros((2, 1)), b.B]]), np.hstack([a.C, b.C]), np.hstack([a.D, b.D]))
-    ref = float(l2_energy(simulate(discretised(book, ts), U), ts)[0])
+    ref = float(l2_energy(simulate(book.c2d(ts), U), ts)[0])
     del stack_outputs
     r = res[1e-3]
     f = internal_form(p, r.generator.system)
     cols = [f.slices["d"].start, f.slices["f"].start + 1]
-    got = float(l2_energy(simulate(discretised(stable_part(f.system.columns(cols)), ts), U), ts)[0])
+    got = float(l2_energy(simulate(stable_part(f.system.columns(cols)).c2d(ts), U), ts)[0])
     assert got == pytest.approx(ref, rel=1e-3)
 
 
