@@ -105,7 +105,8 @@ def design_h2h2(plant, opts: dict) -> DesignResult:
     ref = SS(plant.A - L @ plant.C, np.hstack([plant.Ed, plant.Ef]), plant.C, np.hstack([plant.Fd, plant.Ff]), ts)
     npts = int(opts.get("points", 2000))
     if plant.discrete:
-        hi = min(float(opts.get("omega_max") or math.pi / plant.ts), math.pi / plant.ts)
+        nyq = plant.time_domain.nyquist
+        hi = min(float(opts.get("omega_max") or nyq), nyq)
         w = np.concatenate([np.linspace(0.0, hi, npts // 2), frequency_grid(ref, npts // 2)])
         w = np.unique(w[(w >= 0) & (w <= hi)])
     else:
