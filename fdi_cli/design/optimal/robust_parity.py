@@ -30,10 +30,8 @@ POLES = F(Poles("poles of each observer realisation (s values); dead-beat (all 0
 
 
 # ---------------------------------------------------------------------------------------------
-# shared parity machinery
+# shared parity machinery (on plant.sampled(method): the discrete, or ZOH-sampled, plant)
 # ---------------------------------------------------------------------------------------------
-
-
 def parity_data(plant_d, s: int, method: str) -> dict:
     """Q_base,s (orthonormal rows), H_{o,s}, H_{d,s}, H_{f,s}, H̄_{d,s}, H̄_{f,s} and α."""
     from fdi_cli.numerics.parity import markov_toeplitz, observability_matrix, parity_space
