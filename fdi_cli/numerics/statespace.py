@@ -128,8 +128,7 @@ class SS:
 
     def in_domain(self, target: TimeDomain) -> SS:
         """The system in the domain ``target``: ZOH-sampled at target.ts when it is continuous and ``target``
-        discrete, itself otherwise (:meth:`TimeDomain.sampling_to`, which raises ValueError for a discrete
-        system and a continuous target).
+        discrete, itself otherwise (:meth:`TimeDomain.sampling_to`).
 
         Parameters
         ----------
@@ -139,6 +138,11 @@ class SS:
         Returns
         -------
         SS
+
+        Raises
+        ------
+        ValueError
+            A discrete system and a continuous target (programming error).
         """
         ts = self.domain.sampling_to(target)
         return self if ts is None else self.c2d(ts)
