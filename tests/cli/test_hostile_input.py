@@ -376,14 +376,23 @@ def test_core_schema_and_plain_yaml_still_read(tmp_path):
 
 
 def test_long_expression_is_linear(tmp_path):
-    """A 20000-term expression validates in well under 2 s (the old check was quadratic)."""
+    """The check of an expression is linear in its length (the old one was quadratic): 10× the terms cost
+    less than 30× the time (a quadratic check costs 100×). A ratio of two timings in the same process, so
+    machine load does not decide it; the better of three timings each."""
     load_spec(_write(tmp_path, expr(), "warm.yaml"))  # imports and first-use costs are not the check's
-    terms = " + ".join(f"{k % 7 + 1}*x1" for k in range(20_000))
-    path = _write(tmp_path, expr(terms))
-    t0 = time.perf_counter()
-    spec = load_spec(path)
-    assert time.perf_counter() - t0 < 2.0
-    assert spec.nonlinear is not None
+
+    def cost(n: int) -> float:
+        path = _write(tmp_path, expr(" + ".join(f"{k % 7 + 1}*x1" for k in range(n))), f"terms{n}.yaml")
+        best = float("inf")
+        for _ in range(3):
+            t0 = time.perf_counter()
+            spec = load_spec(path)
+            best = min(best, time.perf_counter() - t0)
+        assert spec.nonlinear is not None
+        return best
+
+    small, large = cost(2_000), cost(20_000)
+    assert large < 30 * small, f"20000 terms {large:.3f} s, 2000 terms {small:.3f} s"
 
 
 # ---- the command line ---------------------------------------------------------------------------------
