@@ -11,8 +11,10 @@ exit code 2, a short message on stderr (a line or so, no traceback) of the form
 ``<file>:<line>: <yaml.path>: <what was expected>`` that names the expected path, and no report folder.
 A directory instead of a file is a usage error with exit code 2 as well.
 
-The subprocesses run concurrently (a thread pool) once per session, and the results are checked per
-file. ``test_loader_names_the_path`` checks the same corpus in-process through ``load_spec``.
+Every corpus file goes through the command line in-process (click's test runner, a fresh working directory
+each); a sample of files and the directory case also run as subprocesses of ``python -m fdi_cli`` (concurrently, in
+a thread pool), where the exit code, stderr and the working directory are the real ones. Both are checked by the
+same contract. ``test_loader_names_the_path`` checks the corpus through ``load_spec``.
 """
 
 from __future__ import annotations
@@ -60,28 +62,55 @@ def _run(args, cwd):
                                            stderr=f"timed out after {TIMEOUT} s")
 
 
+#: corpus files that also run as subprocesses: every quarter of the sorted corpus (the in-process run covers every
+#: file through the same code; the subprocesses check the real exit code, stderr and working directory)
+SUBPROCESS_SAMPLE = [f.stem for f in FILES[:: max(1, len(FILES) // 4)]]
+
+
+def _run_in_process(args, cwd):
+    """``fdi ARGS`` through click's test runner in ``cwd``, as a CompletedProcess (an escaped exception is a
+    traceback on stderr)."""
+    import traceback
+
+    from click.testing import CliRunner
+
+    from fdi_cli.cli import main
+
+    old = os.getcwd()
+    os.chdir(cwd)
+    try:
+        res = CliRunner().invoke(main, args, env={"NO_COLOR": "1"})
+    finally:
+        os.chdir(old)
+    err = res.stderr
+    if res.exception is not None and not isinstance(res.exception, SystemExit):
+        err += "Traceback (most recent call last):\n" + "".join(traceback.format_exception(res.exception))
+    return subprocess.CompletedProcess(args, res.exit_code, res.stdout, err)
+
+
 @pytest.fixture(scope="module")
 def cli_results(tmp_path_factory):
-    """{(stem, command): (CompletedProcess, out_dir, cwd)} for validate and design on every corpus file,
-    plus the directory case."""
+    """{(stem, command, how): (CompletedProcess, out_dir, cwd)} for validate and design on every corpus file
+    in-process, on :data:`SUBPROCESS_SAMPLE` as subprocesses, plus the directory case (both ways)."""
     base = tmp_path_factory.mktemp("malformed_cli")
     jobs = []
-    for f in FILES:
+    cases = [(f.stem, str(f)) for f in FILES] + [("<directory>", str(CORPUS))]
+    for stem, target in cases:
         for cmd in ("validate", "design"):
-            cwd = base / f"{f.stem}-{cmd}"
-            cwd.mkdir()
-            out = cwd / "out"
-            args = ["validate", str(f)] if cmd == "validate" else ["design", str(f), "--out", str(out)]
-            jobs.append(((f.stem, cmd), args, cwd, out))
-    for cmd in ("validate", "design"):
-        cwd = base / f"directory-{cmd}"
-        cwd.mkdir()
-        out = cwd / "out"
-        args = ["validate", str(CORPUS)] if cmd == "validate" else ["design", str(CORPUS), "--out", str(out)]
-        jobs.append((("<directory>", cmd), args, cwd, out))
+            for how in ("in-process", "subprocess"):
+                if how == "subprocess" and stem not in (*SUBPROCESS_SAMPLE, "<directory>"):
+                    continue
+                cwd = base / f"{stem.strip('<>')}-{cmd}-{how}"
+                cwd.mkdir()
+                out = cwd / "out"
+                args = ["validate", target] if cmd == "validate" else ["design", target, "--out", str(out)]
+                jobs.append(((stem, cmd, how), args, cwd, out))
+    results = {key: (_run_in_process(args, cwd), out, cwd) for key, args, cwd, out in jobs if key[2] == "in-process"}
     with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
-        futures = {key: (pool.submit(_run, args, cwd), out, cwd) for key, args, cwd, out in jobs}
-        return {key: (fut.result(), out, cwd) for key, (fut, out, cwd) in futures.items()}
+        futures = {key: (pool.submit(_run, args, cwd), out, cwd) for key, args, cwd, out in jobs
+                   if key[2] == "subprocess"}
+        results.update({key: (fut.result(), out, cwd) for key, (fut, out, cwd) in futures.items()})
+    return results
 
 
 def names_path(message: str, expected: str, file: str) -> bool:
@@ -105,8 +134,14 @@ def test_corpus_is_large_and_annotated():
 @pytest.mark.parametrize("command", ["validate", "design"])
 @pytest.mark.parametrize("spec_file", FILES, ids=[f.stem for f in FILES])
 def test_cli_rejects_malformed_spec(cli_results, spec_file, command):
+    for how in ("in-process", "subprocess"):
+        if (spec_file.stem, command, how) in cli_results:
+            _check_rejection(cli_results[(spec_file.stem, command, how)], spec_file, f"{command} ({how})")
+
+
+def _check_rejection(result, spec_file, command):
     h = header(spec_file)
-    proc, out, cwd = cli_results[(spec_file.stem, command)]
+    proc, out, cwd = result
     where = f"{command} {spec_file.name} ({h['defect']})"
     assert proc.returncode == 2, f"{where}: exit code {proc.returncode}\nstderr: {proc.stderr}\nstdout: {proc.stdout}"
     err = proc.stderr.strip()
@@ -121,9 +156,10 @@ def test_cli_rejects_malformed_spec(cli_results, spec_file, command):
 
 
 @pytest.mark.parametrize("command", ["validate", "design"])
-def test_cli_rejects_a_directory(cli_results, command):
-    proc, out, cwd = cli_results[("<directory>", command)]
-    assert proc.returncode == 2, f"{command} <directory>: exit code {proc.returncode}\n{proc.stderr}"
+@pytest.mark.parametrize("how", ["in-process", "subprocess"])
+def test_cli_rejects_a_directory(cli_results, command, how):
+    proc, out, cwd = cli_results[("<directory>", command, how)]
+    assert proc.returncode == 2, f"{command} <directory> ({how}): exit code {proc.returncode}\n{proc.stderr}"
     assert proc.stderr.strip() and "Traceback" not in proc.stderr
     assert not out.exists() and not any(cwd.iterdir())
 
