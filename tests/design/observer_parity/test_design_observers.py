@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from budget import SLOW
 from conftest import random_plant
 from observer_plants import (
     EHSA_L,
@@ -23,7 +24,6 @@ from observer_plants import (
     LIP_B,
     LIP_C,
     N_PLANTS,
-    SLOW,
     design,
     ehsa,
     independent_u_decoupling,
