@@ -86,7 +86,7 @@ def check_plant(plant, frequencies=None, groups=None, u0=None, rtol: float | Non
     warnings.extend(sig.notes)
     if par.get("solvable") is not None and pu.get("solvable") is not None and par["solvable"] != pu["solvable"]:
         warnings.append("parity rank test (6.12) and Rosenbrock test (Thm 6.2) disagree (Thm 6.4 says they "
-                        "must agree): ill-conditioned parity matrices; the Rosenbrock verdict is used")
+                        "must agree): the rank decisions differ (ill-conditioned pencil); the Rosenbrock verdict is used")
     # per-fault detectability after decoupling d from the signature engine
     free = sig.free_signature
     det_dec = {nm: bool(free is not None and free[i] == "1") for i, nm in enumerate(names)}

@@ -2,9 +2,10 @@
 
 * PUIDP (Thm 6.1/6.2): rank[A − pI, E_d; C, F_d] < rank[A − pI, E_f, E_d; C, F_f, F_d] (normal ranks);
   per fault: rank[G_fi G_d] > rank G_d. Multiplicative faults use the additive rewrite (Sec. 3.5).
-* Parity test (6.12) for s = σ_min … σ_min + σ_max (Thm 6.3 bound) and the minimum
-  order; a "solvable" verdict is confirmed by an actual parity vector v_s with v_s[H_o H_d] ≈ 0 and
-  v_s H_f ≠ 0 (residuals reported); Thm 6.4: both verdicts must agree (else a warning).
+* Parity test (6.12) for s = σ_min, σ_min + 1, … and the minimum order, answered from the left Kronecker
+  indices of the system pencils (the parity-space dimensions); on small plants a "solvable" verdict is
+  confirmed by an actual parity vector v_s with v_s[H_o H_d] ≈ 0 and v_s H_f ≠ 0 (residuals reported);
+  Thm 6.4: both verdicts must agree (else a warning).
 * UIO (Thm 6.11, Cor. 6.6 with E_d): rank C E_d = rank E_d (= k_d), invariant zeros of
   (A, E_d, C, F_d) and their stability, (C, TA) detectable; warning when m = k_d (CT = 0: useless).
 """
@@ -14,13 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.numerics.linalg import rank_info
-from fdi_cli.numerics.parity import (
-    markov_toeplitz,
-    observability_indices,
-    observability_matrix,
-    parity_rank_test,
-    parity_space,
-)
+from fdi_cli.numerics.parity import markov_toeplitz, observability_matrix, parity_space
 from fdi_cli.numerics.stability import is_stable, unstable_mask
 from fdi_cli.numerics.zeros import invariant_zeros, normal_rank, scale_realisation
 
@@ -133,64 +128,91 @@ def _puidp(plant, rtol, points, seed) -> dict:
     return out
 
 
+def _row_count(degrees, s: int) -> int:
+    """D_s = Σ_{ν_i ≤ s} (s − ν_i + 1): the number of independent polynomial rows of degree ≤ s of a minimal
+    basis with row degrees ν_i, i.e. the dimension of the parity space of order s."""
+    return sum(s - nu + 1 for nu in degrees if nu <= s)
+
+
 def parity_existence(plant, rtol=None) -> dict:
-    """Algorithm 6.2: the parity rank test (6.12) for s = σ_min .. σ_min+σ_max, with verification."""
-    A, C = plant.A, plant.C
+    """Algorithm 6.2 (the parity rank test (6.12), s = σ_min … ) answered from the system pencil.
+
+    Ding 2008, Secs. 6.2/6.4: the parity vectors of order s decoupling d are the polynomial rows of degree
+    ≤ s of the left nullspace of [A − λI, E_d; C, F_d] (Thm 6.4: the parity and the Rosenbrock test agree),
+    so dim of the parity space = D_s(ν) for the left Kronecker indices ν of that pencil, and
+    rank[H_o,s H_d,s] = (s+1)m − D_s(ν_d), rank[H_o,s H_d,s H_f,s] = (s+1)m − D_s(ν_df). (6.12) holds at
+    order s iff D_s(ν_d) > D_s(ν_df). The indices come from the orthogonal staircase reductions of the
+    nullspace core (:func:`fdi_cli.numerics.nullspace.nullspace_basis`), σ_min/σ_max/ρ from the
+    observability staircase (:func:`fdi_cli.numerics.staircase.observability_staircase`): no parity
+    matrix, no power of A. On plants small enough ((s+1)m ≤ ``MAX_PARITY_ROWS``, n ≤ 60) a parity vector
+    of the minimum order is also built and verified (``verification``).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (additive and multiplicative faults, Sec. 3.5 rewrite).
+    rtol : float, optional
+        Relative rank tolerance (default ``defaults["rank_rtol"]``).
+
+    Returns
+    -------
+    dict
+        ``sigma_min``, ``sigma_max``, ``rho``, ``bound_theorem_6_3``, ``search_bound``, ``orders`` (per s: the
+        ranks and parity-space dimensions), ``min_order``, ``solvable``, ``route`` ("pencil"),
+        ``left_indices_d``/``left_indices_fd``; ``verification`` on small plants.
+    """
+    from fdi_cli.numerics.nullspace import nullspace_basis
+    from fdi_cli.numerics.staircase import observability_staircase
+
+    A, B, C, D = plant.A, plant.B, plant.C, plant.D
     Ed, Fd = plant.Ed, plant.Fd
     E, F = fault_input_matrices(plant)
-    smin, smax, rho = observability_indices(A, C, rtol)
+    m = plant.m
+    smin, smax, rho = observability_staircase(A, C, rtol)
     bound = smin + smax
-    # Thm 6.3's bound σ_min + σ_max fails when F_d has full rank (e.g. n = m = 3,
-    # k_d = 2, F_d ≠ 0 needs s = 3 > 2 by counting rows and columns). The left minimal indices of the
-    # pencil [A − pI, E_d; C, F_d] are at most n, so s ≤ max(σ_min + σ_max, n) is exhaustive.
-    search = max(bound, plant.n)
+    search = max(bound, plant.n)  # the left minimal indices of the pencil are at most n
     res = {"sigma_min": smin, "sigma_max": smax, "rho": rho, "bound_theorem_6_3": bound, "search_bound": search,
-           "orders": [], "min_order": None}
+           "orders": [], "min_order": None, "route": "pencil"}
     if E.shape[1] == 0:
         res["solvable"] = False
         return res
-    if (smin + 1) * plant.m > MAX_PARITY_ROWS:
-        res["skipped"] = f"parity matrices too large ((s+1)m > {MAX_PARITY_ROWS}); Rosenbrock verdict used"
-        res["solvable"] = None
-        return res
-    for s in range(smin, search + 1):
-        if (s + 1) * plant.m > MAX_PARITY_ROWS:
-            res["truncated_at"] = s - 1
-            break
-        t = parity_rank_test(A, C, Ed, Fd, E, F, s, rtol)
-        res["orders"].append({"s": s, "rank_fod": t["rank_fod"], "rank_od": t["rank_od"], "solvable": t["solvable"],
-                              "od_kept_min": t["od"]["kept_min"], "od_dropped_max": t["od"]["dropped_max"],
-                              "fod_kept_min": t["fod"]["kept_min"], "fod_dropped_max": t["fod"]["dropped_max"]})
-        if t["solvable"] and res["min_order"] is None:
+    nu_d = nullspace_basis(A, B, C, D, Ed, Fd, rtol=rtol).degrees
+    nu_df = nullspace_basis(A, B, C, D, np.hstack([Ed, E]), np.hstack([Fd, F]), rtol=rtol).degrees
+    res.update({"left_indices_d": list(nu_d), "left_indices_fd": list(nu_df)})
+    for s in range(smin, max(nu_d, default=0) + 1):
+        dd, dfd = _row_count(nu_d, s), _row_count(nu_df, s)
+        res["orders"].append({"s": s, "rank_fod": (s + 1) * m - dfd, "rank_od": (s + 1) * m - dd,
+                              "parity_dim_d": dd, "parity_dim_fd": dfd, "solvable": dd > dfd})
+        if dd > dfd:
             res["min_order"] = s
             break
     res["solvable"] = res["min_order"] is not None
     if res["solvable"] and res["min_order"] > bound:
         res["note"] = (f"minimum order {res['min_order']} exceeds the Thm 6.3 bound σ_min+σ_max = {bound} "
                        "(the bound assumes F_d = 0; with F_d ≠ 0 it can fail)")
-    if not res["solvable"] and "truncated_at" in res:
-        res["solvable"] = None
-    if res["solvable"]:
-        s = res["min_order"]
-        V, _ = parity_space(A, C, s, Ed if Ed.shape[1] else None, Fd if Ed.shape[1] else None, rtol)
-        Ho = observability_matrix(A, C, s)
-        Hd = markov_toeplitz(A, Ed, C, Fd, s) if Ed.shape[1] else np.zeros((Ho.shape[0], 0))
-        Hf = markov_toeplitz(A, E, C, F, s)
-        if V.shape[0] == 0:
-            res["verification"] = {"ok": False, "note": "no parity vector found"}
-        else:
-            # the combination of the basis with the largest fault response
-            U, sv, _ = np.linalg.svd(V @ Hf / np.maximum(np.abs(Hf).max(axis=0, keepdims=True), 1e-300))
-            v = U[:, 0].conj() @ V
-            v = np.real_if_close(v)
-            v = np.real(v)
-            dres = max(_relres(v, Ho), _relres(v, Hd))
-            fgain = _relres(v, Hf)
-            sres, sgain = _scaled_check(plant, v, s, E, F)
-            res["verification"] = {"parity_vector": [float(x) for x in v], "decoupling_residual": dres,
-                                   "fault_gain": fgain, "scaled_decoupling_residual": sres, "scaled_fault_gain": sgain,
-                                   "ok": bool(dres < 1e-6 and fgain > 1e-6 and sres < 1e-8 and sgain > 1e-6)}
+    if res["solvable"] and (res["min_order"] + 1) * m <= MAX_PARITY_ROWS and plant.n <= 60:
+        res["verification"] = _parity_verification(plant, res["min_order"], E, F, rtol)
     return res
+
+
+def _parity_verification(plant, s, E, F, rtol) -> dict:
+    """A parity vector of order s (Alg. 6.2) with v_s[H_o H_d] ≈ 0 and v_s H_f ≠ 0, residuals reported."""
+    A, C, Ed, Fd = plant.A, plant.C, plant.Ed, plant.Fd
+    V, _ = parity_space(A, C, s, Ed if Ed.shape[1] else None, Fd if Ed.shape[1] else None, rtol)
+    if V.shape[0] == 0:
+        return {"ok": False, "note": "no parity vector found"}
+    Ho = observability_matrix(A, C, s)
+    Hd = markov_toeplitz(A, Ed, C, Fd, s) if Ed.shape[1] else np.zeros((Ho.shape[0], 0))
+    Hf = markov_toeplitz(A, E, C, F, s)
+    # the combination of the basis with the largest fault response
+    U, _, _ = np.linalg.svd(V @ Hf / np.maximum(np.abs(Hf).max(axis=0, keepdims=True), 1e-300))
+    v = np.real(np.real_if_close(U[:, 0].conj() @ V))
+    dres = max(_relres(v, Ho), _relres(v, Hd))
+    fgain = _relres(v, Hf)
+    sres, sgain = _scaled_check(plant, v, s, E, F)
+    return {"parity_vector": [float(x) for x in v], "decoupling_residual": dres, "fault_gain": fgain,
+            "scaled_decoupling_residual": sres, "scaled_fault_gain": sgain,
+            "ok": bool(dres < 1e-6 and fgain > 1e-6 and sres < 1e-8 and sgain > 1e-6)}
 
 
 def uio_conditions(plant, rtol=None) -> dict:

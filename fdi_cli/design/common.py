@@ -133,3 +133,40 @@ def decoupling_exists(plant) -> str | None:
         return (f"perfect decoupling does not exist: rank[A−pI, E_f, E_d; C, F_f, F_d] = {pu.get('rosenbrock_fd')} is "
                 f"not > rank[A−pI, E_d; C, F_d] = {pu.get('rosenbrock_d')} (Thm 6.2)")
     return None
+
+
+def maximin_post_filter(plant, gen_vector) -> tuple[np.ndarray, dict]:
+    """The scalar combination v (1 × p) of the p decoupled residuals of ``gen_vector`` maximising the smallest
+    additive fault's gain ‖v R_f,j‖ over probe points, relative to the generator's size there (fault columns of
+    unit norm; :func:`fdi_cli.numerics.maximin.maximin_combination`). Ding 2008 leaves the post-filter free
+    once d is decoupled (Sec. 6.5); the smallest fault gain chooses it.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (its additive faults).
+    gen_vector : SS
+        The decoupled residual generator [u; y] → r (p outputs).
+
+    Returns
+    -------
+    tuple
+        (v : ndarray, 1 × p; info : dict with ``min_gain``, ``unoptimised_min_gain``, ``dual_bound``,
+        ``criterion`` and the ``probe_points`` as [re, im]).
+    """
+    from fdi_cli.numerics.maximin import maximin_combination
+    from fdi_cli.numerics.nullspace import check_points
+    from fdi_cli.numerics.statespace import SS
+
+    pts = check_points(plant.A, gen_vector)
+    Q = np.moveaxis(gen_vector.freqresp(pts), 1, 0)  # (p, N, k_u + m): one candidate residual per row
+    fa = plant.additive_faults
+    g = np.zeros((Q.shape[0], len(fa), pts.size), complex)
+    for j, f in enumerate(fa):
+        e, fc = plant.Ef[:, [f.column]], plant.Ff[:, [f.column]]
+        sc = max(float(np.linalg.norm(np.vstack([e, fc]))), 1e-300)
+        Gf = SS(plant.A, e / sc, plant.C, fc / sc, gen_vector.ts).freqresp(pts)
+        g[:, j, :] = np.einsum("ipk,pk->ip", Q[:, :, plant.ku:], Gf[:, :, 0])
+    h, info = maximin_combination(g, Q, "‖v R_f‖ at the probe points")
+    info["probe_points"] = [[float(z.real), float(z.imag)] for z in pts]
+    return h[None, :], info

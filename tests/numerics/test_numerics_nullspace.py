@@ -15,6 +15,7 @@ from conftest import random_plant
 
 from fdi_cli.model.internal import relative_transfer
 from fdi_cli.numerics import nullspace as nsm
+from fdi_cli.numerics import nullspace_rows as nsr
 
 LIMIT = 1e-9
 
@@ -33,6 +34,12 @@ def test_core_decouples_high_order_plants(n, m, kd):
     assert relative_transfer(p, gen, "u") <= LIMIT and relative_transfer(p, gen, "d") <= LIMIT
     for f in p.additive_faults:  # generic faults stay visible
         assert relative_transfer(p, gen, "f", [f.column]) > nsm.SENSITIVITY_FLOOR
+    # the least-order row (degree ≈ n / (m − k_d), 17–29 here) to the same accuracy
+    row = nsr.least_order_row(ns, p.Ef, p.Ff, strong_points=[0.0])
+    assert row.order == min(ns.degrees) and row.system.is_stable()
+    assert relative_transfer(p, row.system, "u") <= LIMIT and relative_transfer(p, row.system, "d") <= LIMIT
+    for f in p.additive_faults:
+        assert relative_transfer(p, row.system, "f", [f.column]) > nsm.SENSITIVITY_FLOOR
 
 
 def test_core_with_feedthrough_and_discrete():
@@ -43,14 +50,29 @@ def test_core_with_feedthrough_and_discrete():
         gen, _, _ = nsm.stable_basis(ns)
         assert gen.is_stable() and ns.q == 3
         assert relative_transfer(p, gen, "u") <= LIMIT and relative_transfer(p, gen, "d") <= LIMIT
+        row = nsr.least_order_row(ns, p.Ef, p.Ff, strong_points=[1.0 if p.discrete else 0.0])
+        assert row.system.is_stable() and row.order == min(ns.degrees)
+        assert relative_transfer(p, row.system, "u") <= LIMIT and relative_transfer(p, row.system, "d") <= LIMIT
+
+
+def test_discrete_least_order_rows_of_high_degree():
+    """Discrete plants, rows of degree 13 and 19: poles mirrored inside the unit circle keep 1e-9."""
+    for n, m, kd in [(28, 4, 2), (40, 3, 1)]:
+        p = random_plant(np.random.default_rng(n), n=n, m=m, ku=2, kd=kd, kf=3, domain="discrete")
+        ns = nsm.nullspace_basis(p.A, p.B, p.C, p.D, p.Ed, p.Fd, ts=p.ts)
+        row = nsr.least_order_row(ns, p.Ef, p.Ff, strong_points=[1.0])
+        assert row.order == min(ns.degrees) >= 13 and row.system.is_stable()
+        assert relative_transfer(p, row.system, "u") <= LIMIT and relative_transfer(p, row.system, "d") <= LIMIT
+        for f in p.additive_faults:
+            assert relative_transfer(p, row.system, "f", [f.column]) > nsm.SENSITIVITY_FLOOR
 
 
 def test_least_order_row_is_stable_and_decoupled():
     rng = np.random.default_rng(1602)
     p = random_plant(rng, n=20, m=5, ku=2, kd=2, kf=3)
     ns = nsm.nullspace_basis(p.A, p.B, p.C, p.D, p.Ed, p.Fd)
-    row = nsm.least_order_row(ns, p.Ef, p.Ff, strong_points=[0.0])
+    row = nsr.least_order_row(ns, p.Ef, p.Ff, strong_points=[0.0])
     assert row.order == min(ns.degrees) and row.system.n == row.order and row.system.is_stable()
     assert relative_transfer(p, row.system, "u") <= LIMIT and relative_transfer(p, row.system, "d") <= LIMIT
     with pytest.raises(ValueError, match="poles"):
-        nsm.least_order_row(ns, p.Ef, p.Ff, poles=[-1.0])
+        nsr.least_order_row(ns, p.Ef, p.Ff, poles=[-1.0])

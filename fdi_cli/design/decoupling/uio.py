@@ -15,7 +15,10 @@ Methods
       T = I − E_d M_ce C,  M_ce C E_d = I.
 
   Conditions I (rank CE_d = rank E_d = k_d) and II ((C, TA) detectable) are checked and reported
-  (reusing :func:`fdi_cli.analysis.decoupling.uio_conditions`).
+  (reusing :func:`fdi_cli.analysis.decoupling.uio_conditions`). ``V: maximin`` takes the scalar
+  combination of the decoupled residuals whose smallest fault gain is largest
+  (:func:`fdi_cli.design.common.maximin_post_filter`); V = I (default) keeps the whole residual vector,
+  whose gains ‖R_f,j‖ no unit row exceeds.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.common import DECOUPLE_FIELD, decoupled_columns, decoupling_exists
+from fdi_cli.design.common import DECOUPLE_FIELD, decoupled_columns, decoupling_exists, maximin_post_filter
 from fdi_cli.design.observer_parity.observers import (
     EXCLUSIVE,
     NUMERIC_FIELDS,
@@ -37,7 +40,7 @@ from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.timedomain import TimeDomain
-from fdi_cli.spec.schema import Bool, F, Map, Matrix, Poles, Str
+from fdi_cli.spec.schema import AnyOf, Bool, F, Map, Matrix, Poles, Str
 
 UIDO_OPTIONS = Map({
     "order": order_field("observer order s: a number, 'min' (smallest s with the parity test (6.12), Alg. 6.2) or "
@@ -123,7 +126,9 @@ UIO_OPTIONS = Map({
     "poles": F(Poles("poles of TA − LC (n values; the invariant zeros of (A, E_d, C) are fixed and must be "
                      "among them); default: Riccati gain")),
     "L": F(Matrix("the free gain L (n x m) of G = TA − LC, used as given")),
-    "V": F(Matrix("post-filter V (q x m) of r = V((I − C E_d M_ce) ỹ − C z); identity if omitted")),
+    "V": F(AnyOf(Str(enum=["maximin"]), Matrix(), expected="'maximin' or a q x m matrix",
+                 doc="post-filter V (q x m) of r = V((I − C E_d M_ce) ỹ − C z); identity if omitted; 'maximin': "
+                     "the scalar residual v (1 x m) whose smallest fault gain is largest")),
     **DECOUPLE_FIELD,
 }, exclusive=[("poles", "L")])
 
@@ -208,10 +213,14 @@ def design_uio(plant, opts: dict) -> DesignResult:
     L, how = _uio_gain(TA, C, opts, plant.discrete)
     G = TA - L @ C
     K = G @ Ed @ Mce + L  # y-gain
+    P = np.eye(m) - C @ Ed @ Mce
     V = opts.get("V") if opts.get("V") is not None else np.eye(m)
+    maximin = None
+    if isinstance(V, str):  # 'maximin': the most fault-sensitive scalar combination of the decoupled residuals
+        V, maximin = maximin_post_filter(plant, SS(G, np.hstack([T @ B - K @ D, K]), -C, np.hstack([-P @ D, P]),
+                                                   TimeDomain.of(plant.discrete, plant.ts).ts))
     if V.shape[1] != m:
         raise option_error(opts, "V", f"expected m = {m} columns, got {V.shape[1]}")
-    P = np.eye(m) - C @ Ed @ Mce
     H = T @ B
     # implementation form from [u; y], with ỹ = y − D u
     Bg = np.hstack([H - K @ D, K])
@@ -232,6 +241,8 @@ def design_uio(plant, opts: dict) -> DesignResult:
               "Rd_relative": relative_transfer(plant, gen, "d", cols),
               "fault_relative_transfer": {f.name: relative_transfer(plant, gen, "f", [f.column])
                                           for f in plant.additive_faults}}
+    if maximin is not None:
+        checks["maximin"] = maximin
     if how == "placed":
         checks["pole_relative_error"] = pole_error(opts["poles"], gen.poles())
     if max(lres, ted, mce) > 1e-8 or checks["Rd_relative"] > 1e-7:

@@ -8,8 +8,12 @@ Method
   those marked 1 (strongly at DC, or at the frequencies of ``strong``, when asked). For each row the
   nullspace core (:mod:`fdi_cli.numerics.nullspace`) builds a minimal basis of the left nullspace of
   [G_u G_d G_0; I 0 0] (G_0: the 0-fault columns) by orthogonal compressions, and its least-order
-  scalar row that sees every 1-fault; the row is realised with stable poles (option ``poles`` for
-  every row, ``row_poles`` per row; default a Butterworth set on the plant's time scale).
+  scalar row that sees every 1-fault, realised directly in state space from the Luenberger conditions of
+  the d-free subsystem (:mod:`fdi_cli.numerics.nullspace_rows`) with stable poles (option ``poles`` for
+  every row, ``row_poles`` per row; default: the stable mirror of basis modes spread over their
+  magnitudes). Among the rows of that order the one maximising the smallest 1-fault gain is chosen
+  (strongly at λ₀ when asked; the criterion, its value, the unoptimised value and the dual bound are in
+  ``checks.rows[i].maximin``).
 
 Feasibility of a row is decided by ranks (reported for the rows that fail): the residual space has
 dimension q = m − rank[G_d G_0] (normal ranks), and a 1-fault f is visible iff
@@ -73,7 +77,8 @@ def _row_gains(ns, L, E, F, pts):
 def design_row(plant, zero, one, pts, poles=None, seed: int = 0) -> dict:
     """One structure row: {"system", "order", "degrees", "q", "rank_dec"} or {"infeasible": reason}.
     ``zero``/``one``: fault column indices; ``pts``: strong points λ₀ (real time)."""
-    from fdi_cli.numerics.nullspace import check_points, least_order_row, nullspace_basis, stable_basis
+    from fdi_cli.numerics.nullspace import check_points, nullspace_basis, stable_basis
+    from fdi_cli.numerics.nullspace_rows import least_order_row
 
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     E = np.hstack([plant.Ed, plant.Ef[:, zero]])
@@ -104,7 +109,7 @@ def design_row(plant, zero, one, pts, poles=None, seed: int = 0) -> dict:
     row = least_order_row(ns, Ef1, Ff1, pts, poles, seed)
     if row is None:
         return {**info, "infeasible": "no basis row combination sees every 1-fault (numerical rank decision)"}
-    return {**info, "system": row.system, "order": row.order, "degree_table": row.degree_table,
+    return {**info, "system": row.system, "order": row.order, "degree_table": row.degree_table, "maximin": row.maximin,
             "fallback": lambda: _basis_combination(ns, seed)}
 
 
@@ -118,6 +123,11 @@ def _basis_combination(ns, seed):
     h = np.random.default_rng(seed).standard_normal(ns.q)
     h = h / np.linalg.norm(h)
     return SS(sysb.A, sysb.B, h @ sysb.C, (h @ sysb.D)[None, :], sysb.ts)
+
+
+def _json_maximin(info: dict) -> dict:
+    """The row's maximin record with the probe points as [re, im] pairs (JSON numbers only)."""
+    return {k: ([[float(z.real), float(z.imag)] for z in v] if k == "probe_points" else v) for k, v in info.items()}
 
 
 def _decoupling(plant, g, zero) -> tuple[float, float, float]:
@@ -174,7 +184,7 @@ def design_structure_bank(plant, opts: dict) -> DesignResult:
         ru, rd, r0 = _decoupling(pa, g, zero)
         r1 = min(relative_transfer(pa, g, "f", [c]) for c in one)
         entry.update({"order": out["order"], "least_order": out["order"], "least_order_reached": True,
-                      "order_search": out["degree_table"]})
+                      "order_search": out["degree_table"], "maximin": _json_maximin(out["maximin"])})
         if max(ru, rd, r0) > defaults["exact_decoupling_rtol"]:  # the least-order polynomial row lost digits: whole basis
             entry["least_order_row_residuals"] = [ru, rd, r0]
             g = out["fallback"]()
@@ -217,9 +227,9 @@ STRUCTURE_OPTIONS = Map({
                       doc="where the 1-faults must be seen strongly (nonzero gain): dc, none, or frequencies"),
                 default="dc"),
     "poles": F(Poles("poles for every row (at least as many as a row's order, distinct; a row of order k uses "
-                     "the first k); default: Butterworth set of radius α (plant time scale)")),
+                     "the first k); default: the stable mirror of the basis modes, spread over their magnitudes")),
     "row_poles": F(List(Poles(), doc="one pole list per structure row (overrides poles)")),
-    "seed": F(Num(integer=True, minimum=0, doc="seed of the basis-row combinations"), default=0),
+    "seed": F(Num(integer=True, minimum=0, doc="seed of the probe points of the row choice (visibility, maximin)"), default=0),
 }, exclusive=[("poles", "row_poles")])
 
 

@@ -341,12 +341,8 @@ def maximin_parity_vector(prob: ScaledParityProblem, want, iterations: int = 200
 
     Criterion: max over v̂ = w N̂ of min_i ‖v̂ Ĥ_f,i‖ / ‖v̂‖ over the faults in ``want`` (scale-free gains of
     :meth:`ScaledParityProblem.fault_gains`; every vector of the space is exactly decoupled, so this picks the most
-    fault-sensitive decoupled residual; Ding 2008 leaves v_s free in Secs. 5.6, 6.6). With M_i = N̂ Ĥ_i Ĥ_iᵀ N̂ᵀ
-    and G = N̂ N̂ᵀ the problem is max_w min_i wᵀM_i w / wᵀG w; its dual min over the simplex of λ_max(Σ λ_i M_i, G)
-    is convex and is minimised by multiplicative weights (the subgradient in λ_i is the gain wᵀM_i w of the top
-    generalised eigenvector); the best primal vector met on the way, refined locally (SLSQP on max t s.t.
-    wᵀM_i w ≥ t), is returned with the dual value, an upper bound on the optimum (for two faults the bound is the
-    optimum: the joint numerical range of two quadratic forms is convex), so the remaining gap is visible.
+    fault-sensitive decoupled residual; Ding 2008 leaves v_s free in Secs. 5.6, 6.6):
+    :func:`fdi_cli.numerics.maximin.maximin_quadratic` with M_i = N̂ Ĥ_i Ĥ_iᵀ N̂ᵀ and G = N̂ N̂ᵀ (dual bound included).
 
     Parameters
     ----------
@@ -362,44 +358,13 @@ def maximin_parity_vector(prob: ScaledParityProblem, want, iterations: int = 200
         ``w`` (combination weights), ``min_gain``, ``dual_bound``; None for fewer than one wanted fault or a
         one-dimensional space.
     """
-    from scipy.linalg import eigh
+    from fdi_cli.numerics.maximin import maximin_quadratic
 
     N = prob.basis
     Hs = [H for H, wnt in zip(prob.Hf, want) if wnt and H.size]
     if prob.dim < 2 or not Hs:
         return None
-    Ms = [(N @ H) @ (N @ H).T for H in Hs]
-    G = N @ N.T
-    lam = np.full(len(Ms), 1.0 / len(Ms))
-    best, dual = None, np.inf
-    for _ in range(iterations):
-        vals, vecs = eigh(sum(li * M for li, M in zip(lam, Ms)), G)
-        dual = min(dual, float(vals[-1]))
-        w = vecs[:, -1]
-        g = np.array([float(w @ M @ w) for M in Ms]) / float(w @ G @ w)
-        if best is None or g.min() > best[0]:
-            best = (float(g.min()), w / np.linalg.norm(w))
-        lam = lam * np.exp(-4.0 * (g - g.min()) / max(float(g.max()), 1e-300))
-        lam = lam / lam.sum()
-    best = _polish_maximin(Ms, G, best)
-    return {"w": best[1], "min_gain": float(np.sqrt(max(best[0], 0.0))), "dual_bound": float(np.sqrt(max(dual, 0.0)))}
-
-
-def _polish_maximin(Ms, G, best):
-    """Local refinement of max t s.t. wᵀM_i w ≥ t, wᵀG w = 1 from the best eigenvector (SLSQP): the optimum may
-    combine several top eigenvectors, which the dual iteration alone does not reach. Kept only if better."""
-    from scipy.optimize import minimize
-
-    w0 = best[1] / np.sqrt(float(best[1] @ G @ best[1]))
-    cons = [{"type": "ineq", "fun": (lambda x, M=M: float(x[:-1] @ M @ x[:-1]) - x[-1]),
-             "jac": (lambda x, M=M: np.append(2 * M @ x[:-1], -1.0))} for M in Ms]
-    cons.append({"type": "eq", "fun": lambda x: float(x[:-1] @ G @ x[:-1]) - 1.0,
-                 "jac": lambda x: np.append(2 * G @ x[:-1], 0.0)})
-    res = minimize(lambda x: -x[-1], np.append(w0, best[0]), jac=lambda x: np.append(np.zeros(x.size - 1), -1.0),
-                   constraints=cons, method="SLSQP", options={"maxiter": 200, "ftol": 1e-12})
-    w = res.x[:-1]
-    g = min(float(w @ M @ w) for M in Ms) / max(float(w @ G @ w), 1e-300)
-    return (g, w / np.linalg.norm(w)) if np.all(np.isfinite(w)) and g > best[0] else best
+    return maximin_quadratic([(N @ H) @ (N @ H).T for H in Hs], N @ N.T, iterations)
 
 
 def normalise_parity_vector(v: np.ndarray, how: str = "unit") -> float:

@@ -290,3 +290,37 @@ def test_uido_random_plants_slow():
         _run_uido(rng)
 
 
+
+
+def test_uio_maximin_post_filter():
+    """#19 item 2 for the UIO: V = 'maximin' picks the scalar combination v of the m decoupled residuals whose
+    smallest fault gain is largest. Recomputed from the export at the reported probe points p:
+    gain_j = (Σ_p |Q_y(p) G_fj(p)|²)^1/2 / ‖[E_f; F_f]_j‖ over (Σ_p ‖Q(p)‖²_F)^1/2; its minimum equals the
+    reported one (1e-6 relative), is ≥ the equal-weight combination's and ≤ the dual bound; the residual stays
+    decoupled. (With V = I the m-vector residual's gains ‖R_fj‖ dominate every unit row, so the default stays I.)"""
+    from fdi_cli.numerics.statespace import SS
+
+    rng = np.random.default_rng(1919)
+    done = 0
+    while done < 6:
+        pl = random_decouplable(rng, "uio")
+        if get_method("uio").applies(pl) is not None or pl.m - pl.kd < 2:
+            continue
+        res = design("uio", pl, V="maximin")
+        gen = res.generator.system
+        assert gen.C.shape[0] == 1
+        check_decoupled(pl, gen, rng)
+        mm = res.checks["maximin"]
+        pts = np.array([complex(*z) for z in mm["probe_points"]])
+        Q = gen.freqresp(pts)
+        size = float(np.sqrt(sum(np.linalg.norm(q) ** 2 for q in Q)))
+        gains = []
+        for f in pl.additive_faults:
+            e, fc = pl.Ef[:, [f.column]], pl.Ff[:, [f.column]]
+            Gf = SS(pl.A, e, pl.C, fc, gen.ts).freqresp(pts)
+            num = np.sqrt(sum(abs((Q[i][:, pl.ku:] @ Gf[i]).item()) ** 2 for i in range(pts.size)))
+            gains.append(num / float(np.linalg.norm(np.vstack([e, fc]))) / size)
+        g = min(gains)
+        assert abs(g - mm["min_gain"]) <= 1e-6 * mm["min_gain"], (g, mm)
+        assert mm["unoptimised_min_gain"] * (1 - 1e-9) <= g <= mm["dual_bound"] * (1 + 1e-9), (g, mm)
+        done += 1

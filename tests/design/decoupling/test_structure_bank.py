@@ -66,15 +66,22 @@ def least_order(pl, zero, one, strong_dc):
     return True, order
 
 
-def _random_case(rng):
-    n = int(rng.integers(4, 41))
-    m = int(rng.integers(3, 11))
-    kd = int(rng.integers(1, min(3, m - 1) + 1))
+def _random_case(rng, case):
+    """Every third plant is tall and thin (n ∈ [30, 40], m ∈ [3, 4], k_d = 1, at most m − 3 0-faults per row):
+    residual spaces of dimension 2–3 over a basis of order ≈ n, i.e. least-order rows of degree 10–20 built
+    from several basis rows (a one-row space is the whole basis, stabilised by injection); the others
+    n ∈ [4, 40], m ∈ [3, 10]."""
+    if case % 3 == 2:
+        n, m, kd = int(rng.integers(30, 41)), int(rng.integers(3, 5)), 1
+    else:
+        n = int(rng.integers(4, 41))
+        m = int(rng.integers(3, 11))
+        kd = int(rng.integers(1, min(3, m - 1) + 1))
     kf = int(rng.integers(4, 9))
     pl = random_plant(rng, n=n, m=m, ku=2, kd=kd, kf=kf, fault_kinds=["process", "actuator", "sensor"])
     rows = []
     for _ in range(3):
-        nz = int(rng.integers(0, min(m - kd, kf - 1) + 1))
+        nz = int(rng.integers(0, (min(m - kd, kf - 1) if case % 3 != 2 else m - 3) + 1))
         zero = set(rng.choice(kf, size=nz, replace=False).tolist())
         rows.append([0 if j in zero else 1 for j in range(kf)])
     return pl, rows
@@ -83,8 +90,9 @@ def _random_case(rng):
 def test_structure_bank_random_plants():
     rng = np.random.default_rng(1613)
     realised = least = unverified = total = 0
+    worst = {}  # least order -> worst relative decoupling (u, d, 0-faults) of the exported rows
     for case in range(30):
-        pl, rows = _random_case(rng)
+        pl, rows = _random_case(rng, case)
         expect = [least_order(pl, [j for j, b in enumerate(r) if b == 0], [j for j, b in enumerate(r) if b == 1],
                               True) for r in rows]
         try:
@@ -112,20 +120,25 @@ def test_structure_bank_random_plants():
                 least += 1
             else:  # the whole basis: exact, higher order, and said so
                 assert part["order"] > part["least_order"] and any("whole basis" in w for w in res.warnings)
-            assert relative_transfer(pl, sysr, "u") <= LIMIT and relative_transfer(pl, sysr, "d") <= LIMIT
+            rels = [relative_transfer(pl, sysr, "u"), relative_transfer(pl, sysr, "d")]
+            assert max(rels) <= LIMIT, (case, lab, rels)
             pts = check_points(pl.A, sysr)
             for j, f in enumerate(pl.faults):
                 if j in zero:
                     rel = decoupling_error(sysr, pl.A, pl.B, pl.C, pl.D, pl.Ef[:, [j]], pl.Ff[:, [j]], False, pl.ku, pts)
                     assert rel <= LIMIT, (case, lab, f.name, rel)
+                    rels.append(rel)
                 else:
                     assert relative_transfer(pl, sysr, "f", [f.column]) >= FLOOR, (case, lab, f.name)
             realised += 1
+            worst[part["least_order"]] = max(worst.get(part["least_order"], 0.0), max(rels))
         assert gen.system.is_stable() and gen.order == sum(res.checks["orders"])
         assert gen.groups == tuple((i,) for i in range(len(done)))
         assert set(gen.signatures) == {f.name for f in pl.faults}
     print(f"feasible rows {total}, realised {realised} (least order {least}), not verified {unverified}")
-    assert realised >= 30 and least >= 0.8 * realised and unverified <= 0.1 * total, (realised, least, unverified)
+    print("worst relative decoupling by least order:", {k: f"{v:.1e}" for k, v in sorted(worst.items())})
+    assert sum(1 for k in worst if k >= 14) >= 3, worst  # high-degree rows occur, and met the limit above
+    assert realised >= 30 and least == realised and unverified == 0, (realised, least, unverified)
 
 
 def _pair_rows(pl):
@@ -161,3 +174,36 @@ def test_infeasible_rows_are_named():
     assert any("rank [G_d G_0] = 6 = m" in w for w in res.warnings)
     with pytest.raises(MethodNotApplicable, match="no row"):
         get_method("structure-bank").design(pl, {"structure": rows[1:], "strong": "none"})
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_rows_maximise_the_smallest_fault_gain(seed):
+    """#19 item 2: each row is the maximin combination of the rows of its least order. Recomputed from the
+    export: gain of 1-fault j = |Q(0) [0; G_fj(0)]| / ‖[E_f; F_f]_j‖ (strong at DC) over the generator size
+    (Σ_p ‖Q(p)‖²_F)^1/2 at the reported probe points; its minimum equals the reported one (1e-6 relative),
+    is ≥ the unoptimised combination's (equal weights) and ≤ the dual bound (1e-9 relative)."""
+    rng = np.random.default_rng(1900 + seed)
+    pl = random_plant(rng, n=int(rng.integers(8, 16)), m=6, ku=2, kd=1, kf=4, fault_kinds=["process", "actuator"])
+    res = get_method("structure-bank").design(pl, {"structure": [[1, 1, 1, 1], [1, 1, 0, 1]], "strong": "dc"})
+    gen = res.generator
+    checked = 0
+    for gi, lab in enumerate(res.checks["realised_rows"]):
+        part = [s for s in res.checks["rows"] if s["structure"] == lab][0]
+        mm = part["maximin"]
+        if "min_gain" not in mm:
+            continue
+        sysr = gen.system.rows([gi])
+        probe = np.array([complex(*z) for z in mm["probe_points"]])
+        size = float(np.sqrt(sum(np.linalg.norm(Q) ** 2 for Q in sysr.freqresp(probe))))
+        Q0 = sysr.freqresp(np.array([0.0]))[0]
+        gains = []
+        for j, b in enumerate(lab):
+            if b == "1":
+                e, f = pl.Ef[:, [j]], pl.Ff[:, [j]]
+                G0 = f - pl.C @ np.linalg.solve(pl.A, e)
+                gains.append(abs((Q0[:, pl.ku:] @ G0).item()) / float(np.linalg.norm(np.vstack([e, f]))) / size)
+        g = min(gains)
+        assert abs(g - mm["min_gain"]) <= 1e-6 * mm["min_gain"], (lab, g, mm)
+        assert g >= mm["unoptimised_min_gain"] * (1 - 1e-9) and g <= mm["dual_bound"] * (1 + 1e-9), (lab, g, mm)
+        checked += 1
+    assert checked >= 1
