@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.statespace import SS, eigenvalues
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ def relative_transfer(plant, generator_system: SS, block: str = "u", cols=None, 
     if generator_system.discrete:
         pts = np.exp(1j * rng.uniform(0.05, np.pi - 0.05, npoints)) * rng.uniform(0.8, 1.2, npoints)
     else:
-        mags = np.abs(np.concatenate([np.linalg.eigvals(p.A), generator_system.poles(), [1.0]]))
+        mags = np.abs(np.concatenate([eigenvalues(p.A), generator_system.poles(), [1.0]]))
         scale = np.median(mags[mags > 0]) if np.any(mags > 0) else 1.0
         pts = scale * rng.uniform(0.1, 10, npoints) * np.exp(1j * rng.uniform(0.1, np.pi / 2, npoints))
     R = form.system.columns([blk.start + c for c in local]).freqresp(pts)

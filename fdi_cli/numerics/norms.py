@@ -23,7 +23,7 @@ from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.balancing import balance_ss
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.stability import pole_scale, unstable_mask
-from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.statespace import SS, eigenvalues
 
 
 # ---------------------------------------------------------------------------------------------
@@ -42,7 +42,7 @@ def _is_zero_system(sys: SS, rtol: float = 1e-12, ref: tuple[float, float] | Non
     if sys.n == 0 or not np.any(sys.B) or not np.any(sys.C):
         return True
     b = balance_ss(sys)
-    rho = float(np.max(np.abs(np.linalg.eigvals(b.A)))) or float(np.linalg.norm(b.A, 2)) or 1.0
+    rho = float(np.max(np.abs(eigenvalues(b.A)))) or float(np.linalg.norm(b.A, 2)) or 1.0
     nb, nc = ref if ref is not None else (np.linalg.norm(b.B), np.linalg.norm(b.C))
     A, B, C = b.A / rho, b.B / max(nb, np.linalg.norm(b.B)), b.C / max(nc, np.linalg.norm(b.C))
     X = B

@@ -32,6 +32,36 @@ def _complex_schur(key: bytes, n: int) -> tuple[np.ndarray, np.ndarray]:
     return T, Z
 
 
+@lru_cache(maxsize=32)
+def _eigenvalues(key: bytes, n: int) -> np.ndarray:
+    """The eigenvalues of the n × n matrix whose bytes are ``key`` (LAPACK geev, as ``numpy.linalg.eigvals``)."""
+    ev = np.linalg.eigvals(np.frombuffer(key, dtype=float).reshape(n, n))
+    ev.flags.writeable = False  # shared by the cache
+    return ev
+
+
+def eigenvalues(A) -> np.ndarray:
+    """``numpy.linalg.eigvals(A)`` of a real square matrix, computed once per matrix content: the poles of one
+    composed system are asked for by every channel cut from it (R_d, each R_f, stability, the frequency grid),
+    and identical bytes give the identical LAPACK result, so the cache changes no value.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        Real.
+
+    Returns
+    -------
+    ndarray (n,)
+        Complex eigenvalues, a fresh (writeable) array.
+    """
+    A = np.ascontiguousarray(A, dtype=float)
+    n = A.shape[0] if A.size else 0
+    if n == 0:
+        return np.zeros(0, dtype=complex)
+    return _eigenvalues(A.tobytes(), n).copy()
+
+
 def schur_resolvent(A, B, C, points) -> np.ndarray:
     """C (pI − A)⁻¹ B at the complex ``points`` from the complex Schur form A = Z T Zᴴ: one O(n³)
     reduction, then a triangular back substitution vectorised over the points (O(n²·k) each).
@@ -108,7 +138,7 @@ class SS:
         return TimeDomain(self.ts)
 
     def poles(self) -> np.ndarray:
-        return np.linalg.eigvals(self.A) if self.n else np.zeros(0, dtype=complex)
+        return eigenvalues(self.A)
 
     def is_stable(self) -> bool:
         """Asymptotic stability of the realisation (:func:`fdi_cli.numerics.stability.is_stable`)."""

@@ -17,7 +17,7 @@ from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.balancing import system_balance
 from fdi_cli.numerics.defaults import resolve
 from fdi_cli.numerics.linalg import rank_info
-from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.statespace import SS, eigenvalues
 
 
 def _as_abcd(sys):
@@ -52,7 +52,7 @@ def scale_realisation(A, B, C, D) -> ScaledRealisation:
     A, B, C, D = _as_abcd((A, B, C, D))
     n = A.shape[0]
     Ab, Bb, Cb, t = system_balance(A, B, C)
-    rho = float(np.max(np.abs(np.linalg.eigvals(Ab)))) if n else 0.0
+    rho = float(np.max(np.abs(eigenvalues(Ab)))) if n else 0.0
     if not np.isfinite(rho) or rho <= 0:
         rho = float(np.linalg.norm(Ab, 2)) if n else 0.0
     alpha = rho if rho > 0 else 1.0

@@ -17,6 +17,8 @@ def jsonable(x):
     if isinstance(x, np.ndarray):
         if np.iscomplexobj(x):
             return [[float(z.real), float(z.imag)] for z in x.ravel()] if x.ndim == 1 else jsonable(x.tolist())
+        if x.dtype.kind in "biu" or (x.dtype.kind == "f" and not np.isnan(x).any()):
+            return x.tolist()  # plain Python numbers already, nothing to replace (a generator's matrices at size)
         return jsonable(x.tolist())
     if isinstance(x, np.generic):
         return jsonable(x.item())
@@ -36,8 +38,9 @@ def finite_json(x):
     def walk(v, path):
         if isinstance(v, dict):
             return {k: walk(w, f"{path}/{str(k).replace('~', '~0').replace('/', '~1')}") for k, w in v.items()}
-        if isinstance(v, list):
-            return [walk(w, f"{path}/{i}") for i, w in enumerate(v)]
+        if isinstance(v, list):  # finite numbers as they are: a pointer is formed only for what needs one
+            return [w if type(w) is int or (type(w) is float and not math.isinf(w)) else walk(w, f"{path}/{i}")
+                    for i, w in enumerate(v)]
         if isinstance(v, float) and math.isinf(v):
             found[1 if v > 0 else -1].append(path)
             return None
