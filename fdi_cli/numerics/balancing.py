@@ -16,6 +16,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from fdi_cli.numerics.defaults import defaults
@@ -23,13 +25,22 @@ from fdi_cli.numerics.statespace import SS
 
 
 def diagonal_scaling(A) -> np.ndarray:
-    """The diagonal t of the similarity T = diag(t) balancing A (powers of 2; ones for an empty or zero A)."""
-    A = np.atleast_2d(np.asarray(A, dtype=float))
+    """The diagonal t of the similarity T = diag(t) balancing A (powers of 2; ones for an empty or zero A).
+
+    Computed once per matrix content (the channels of one composed system and the norm's verifying sweep
+    balance the same A): identical bytes give the identical LAPACK result.
+    """
+    A = np.ascontiguousarray(np.atleast_2d(np.asarray(A, dtype=float)))
     if A.shape[0] == 0 or not np.any(A):
         return np.ones(A.shape[0])
+    return _balancing_diagonal(A.tobytes(), A.shape[0]).copy()
+
+
+@lru_cache(maxsize=32)
+def _balancing_diagonal(key: bytes, n: int) -> np.ndarray:
     from scipy.linalg import matrix_balance
 
-    _, (t, _) = matrix_balance(A, permute=False, separate=True)
+    _, (t, _) = matrix_balance(np.frombuffer(key, dtype=float).reshape(n, n), permute=False, separate=True)
     return np.asarray(t, dtype=float)
 
 
