@@ -140,7 +140,7 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     structurally detectable — after decoupling, Thm 6.2 per fault — is seen; ``'sigma_max'``).
     """
     from fdi_cli.analysis.decoupling import fault_input_matrices
-    from fdi_cli.numerics.staircase import observability_staircase
+    from fdi_cli.numerics.parity import observability_indices
     from fdi_cli.numerics.statespace import stack_outputs
 
     p, pd, cols = _parity_plant(plant, opts, method, decouple, sampled)
@@ -152,9 +152,7 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     want, existence = _visible_in_principle(p, pd, faults, decouple, method, warnings)
     rtol = opts.get("rank_tol")
     shift = parity_shift(A, p.discrete)
-    # the observability staircase (orthogonal, no powers of A) gives the rank increments of H_o,j, which are
-    # shift-invariant; the parity matrices H_o,s of the chosen order are formed below only
-    smin, smax, rho = observability_staircase(A, C, rtol)
+    smin, smax, rho = observability_indices(A - shift * np.eye(p.n), C, rtol)  # shift-invariant ranks
     bound = smin + smax
     order = opts.get("order", "auto")
 
