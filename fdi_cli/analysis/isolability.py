@@ -149,7 +149,10 @@ def markov_diagnostics(plant, rtol=1e-9) -> dict:
     F = np.hstack([plant.fault_columns(f)[1] for f in add])
     sr = scale_realisation(plant.A, E, plant.C, F)
     n = plant.n
-    mk = [sr.C @ np.linalg.matrix_power(sr.A, k) @ sr.B for k in range(n)]
+    mk, X = [], sr.B  # C A^k B, k < n: A^k B by one product per step (not a matrix power per k)
+    for _ in range(n):
+        mk.append(sr.C @ X)
+        X = sr.A @ X
     nec = rank_info(colnorm(np.vstack([sr.D] + mk)), rtol).rank if l else 0
     ranks = [rank_info(colnorm(M), rtol).rank if np.any(M) else 0 for M in mk]
     return {
