@@ -44,3 +44,43 @@ def test_rank_info_without_vectors_at_size():
     M = rng.standard_normal((n, 5)) @ rng.standard_normal((5, n + 3))  # rank 5
     info = rank_info(M, 1e-9)
     assert info.rank == 5 and np.allclose(info.singular_values, np.linalg.svd(M, compute_uv=False))
+
+
+def test_cached_eigenvalues_and_balancing_are_the_uncached_results():
+    """eigenvalues / diagonal_scaling are computed once per matrix content: bit for bit numpy's eigvals and
+    scipy's matrix_balance, real when numpy's are real, and a fresh array each call (the cache's copy stays
+    intact when a caller writes to the result)."""
+    from scipy.linalg import matrix_balance
+
+    from fdi_cli.numerics.balancing import diagonal_scaling
+    from fdi_cli.numerics.statespace import eigenvalues
+
+    rng = np.random.default_rng(16)
+    A = rng.standard_normal((70, 70)) * np.logspace(-3, 3, 70)[:, None]
+    for M in (A, np.asfortranarray(A), np.triu(A)):  # the triangular one has real eigenvalues
+        ref = np.linalg.eigvals(M)
+        first, again = eigenvalues(M), eigenvalues(M.copy())
+        assert first.dtype == ref.dtype and np.array_equal(first, ref) and np.array_equal(again, ref)
+        first[:] = 0
+        assert np.array_equal(eigenvalues(M), ref)
+        t = matrix_balance(M, permute=False, separate=True)[1][0]
+        d = diagonal_scaling(M)
+        assert np.array_equal(d, t)
+        d[:] = 0
+        assert np.array_equal(diagonal_scaling(M), t)
+    assert eigenvalues(np.zeros((0, 0))).shape == (0,)
+    assert np.array_equal(SS(A, np.ones((70, 1)), np.ones((1, 70)), np.zeros((1, 1))).poles(), np.linalg.eigvals(A))
+
+
+def test_json_of_arrays_equals_the_element_walk():
+    """jsonable's whole-array path and finite_json's list path give what the element-wise walk gives: NaN →
+    None, ±∞ → null listed under (negative_)infinite by JSON Pointer, ints and bools as they are."""
+    from fdi_cli.report.jsonout import finite_json, jsonable
+
+    M = np.arange(6.0).reshape(2, 3)
+    assert jsonable(M) == [[0.0, 1.0, 2.0], [3.0, 4.0, 5.0]] and type(jsonable(M)[0][0]) is float
+    assert jsonable(np.array([1, 2])) == [1, 2] and jsonable(np.array([True, False])) == [True, False]
+    assert jsonable(np.array([1.0, np.nan])) == [1.0, None]
+    out = finite_json(jsonable({"A": np.array([[1.0, np.inf], [-np.inf, 2.0]]), "n": [1, True, None, "x"]}))
+    assert out == {"A": [[1.0, None], [None, 2.0]], "n": [1, True, None, "x"], "infinite": ["/A/0/1"],
+                   "negative_infinite": ["/A/1/0"]}
