@@ -81,11 +81,11 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     check_applies(method, plant)
     result = method.design(plant, opts)
     result.notes[:0] = notes
-    result.generator, scaling = residual_scaling(plant, result.generator, scaling_mode, result.checks)  # before thresholds
+    result.generator, scaling, peaks = residual_scaling(plant, result.generator, scaling_mode, result.checks)  # before thresholds
     gen = result.generator
     form = internal_form(plant, gen.system)
     pdom = plant_in_domain(plant, gen.system)
-    result.indices = design_indices(plant, gen, form)
+    result.indices = design_indices(plant, gen, form, peaks)
     if result.indices["known_input_decoupling"] > defaults["known_input_rtol"]:
         raise NumericsError(f"{method.name}: the generator does not decouple the known input "
                             f"(relative ‖R_u‖ = {result.indices['known_input_decoupling']:.2e} > "
@@ -133,12 +133,18 @@ def ignored_sections(spec, method) -> list[str]:
     return out
 
 
-def design_indices(plant, gen, form) -> dict:
+def design_indices(plant, gen, form, peaks: dict | None = None) -> dict:
     """Achieved indices of a generator, computed from its implementation form composed with the
-    plant (never from the design's own matrices)."""
+    plant (never from the design's own matrices).
+
+    ``peaks``: ‖R_f‖∞ per fault already computed and verified for this residual (the residual scaling's, times its
+    power-of-two factor, :func:`fdi_cli.design.scaling.residual_scaling`); reused from HINF_MINIMAL_ORDER states of
+    the composed system on, where each norm is a Hamiltonian iteration of seconds (below, where it costs
+    milliseconds, every norm is computed here as before).
+    """
     from fdi_cli.design.scaling import dc_gain
     from fdi_cli.model.internal import relative_transfer
-    from fdi_cli.numerics.norms import h2_norm, hinf_norm, stable_part
+    from fdi_cli.numerics.norms import HINF_MINIMAL_ORDER, h2_norm, hinf_norm, stable_part
 
     sysg = gen.system
     idx = {"known_input_decoupling": relative_transfer(plant, sysg, "u")}
@@ -152,13 +158,14 @@ def design_indices(plant, gen, form) -> dict:
             idx["Rd_h2"] = h2_norm(Rd)  # inf for a continuous-time feedthrough (h2_norm says so itself)
         except NumericsError as exc:  # a Lyapunov solution that does not verify: no number, and why
             idx["Rd_h2"], idx["Rd_h2_error"] = None, str(exc)
+    known = dict(peaks or {}) if stable and form.system.n >= HINF_MINIMAL_ORDER else {}
     faults = {}
     for f in plant.additive_faults:
         Rf = stable_part(form.fault(plant, f.name)) if stable else form.fault(plant, f.name)
         rel = relative_transfer(plant, sysg, "f", [f.column])
         # no zero shortcut: the fault's size is decided by its relative transfer, so that ‖R_f‖∞ ≥ its DC gain
-        faults[f.name] = {"hinf": hinf_norm(Rf, zero_test=False) if stable else None, "dc_gain": dc_gain(Rf),
-                          "relative_transfer": rel}
+        peak = (known[f.name] if f.name in known else hinf_norm(Rf, zero_test=False)) if stable else None
+        faults[f.name] = {"hinf": peak, "dc_gain": dc_gain(Rf), "relative_transfer": rel}
     idx["faults"] = faults
     idx["sensitive_to"] = {name: bool(v["relative_transfer"] > defaults["sensitivity_rtol"]) for name, v in faults.items()}
     if stable and plant.kf:

@@ -76,20 +76,20 @@ def scale_generator(generator, factor: float):
     return replace(generator, system=SS(s.A, s.B, factor * s.C, factor * s.D, s.ts))
 
 
-def _fault_gain(Rf: SS) -> tuple[float, str]:
-    """(gain, "dc_gain" | "hinf") of one stable fault column by the rule of :data:`RULE`."""
+def _fault_gain(Rf: SS) -> tuple[float, str, float]:
+    """(gain, "dc_gain" | "hinf", ‖R_f‖∞) of one stable fault column by the rule of :data:`RULE`."""
     from fdi_cli.numerics.norms import hinf_norm
 
     peak = hinf_norm(Rf, zero_test=False)  # sensitive by the relative transfer: no zero shortcut
     dc = dc_gain(Rf)
     if dc is not None and dc > defaults["sensitivity_rtol"] * peak:
-        return dc, "dc_gain"
-    return peak, "hinf"
+        return dc, "dc_gain", peak
+    return peak, "hinf", peak
 
 
-def _reference(plant, generator) -> dict | None:
+def _reference(plant, generator, peaks: dict) -> dict | None:
     """The smallest sensitive fault gain of a stable generator: {fault, kind, gain}; None without additive faults
-    the residual is sensitive to."""
+    the residual is sensitive to. ``peaks`` receives ‖R_f‖∞ of every sensitive fault (computed for the rule)."""
     from fdi_cli.model.internal import internal_form, relative_transfer
     from fdi_cli.numerics.norms import stable_part
 
@@ -98,7 +98,7 @@ def _reference(plant, generator) -> dict | None:
     for f in plant.additive_faults:
         if relative_transfer(plant, generator.system, "f", [f.column]) <= defaults["sensitivity_rtol"]:
             continue
-        gain, kind = _fault_gain(stable_part(form.fault(plant, f.name)))
+        gain, kind, peaks[f.name] = _fault_gain(stable_part(form.fault(plant, f.name)))
         if gain > 0 and math.isfinite(gain) and (best is None or gain < best["gain"]):
             best = {"fault": f.name, "kind": kind, "gain": gain}
     return best
@@ -117,7 +117,8 @@ CERTIFIED = {"certified_gamma_dr": "the design certifies the d → r gain γ of 
              "threshold_l2": "the integrated design fixes its own threshold for this residual (Ding 2008, Ch. 12)"}
 
 
-def residual_scaling(plant, generator, mode: str = SCALING_DEFAULT, checks: dict | None = None) -> tuple[object, dict]:
+def residual_scaling(plant, generator, mode: str = SCALING_DEFAULT,
+                     checks: dict | None = None) -> tuple[object, dict, dict]:
     """Scale a designed residual generator by the rule of :data:`RULE` (``mode`` ``fault-gain``) or not at all.
 
     Parameters
@@ -132,11 +133,13 @@ def residual_scaling(plant, generator, mode: str = SCALING_DEFAULT, checks: dict
 
     Returns
     -------
-    (ResidualGenerator, dict)
-        The scaled generator and the record for result.json: ``mode``, ``rule``, ``factor`` (s), ``exponent``
+    (ResidualGenerator, dict, dict)
+        The scaled generator; the record for result.json: ``mode``, ``rule``, ``factor`` (s), ``exponent``
         (k, s = 2^k), ``factors`` (one per independently evaluated residual: a single entry), ``reference``
         ({fault (null for the measured-signal gain), kind: dc_gain | hinf | generator_hinf, gain_before,
-        gain_after} or null) and ``reason`` (why not scaled, else null).
+        gain_after} or null) and ``reason`` (why not scaled, else null); and ‖R_f‖∞ of the scaled residual
+        for each fault whose norm the rule computed (s times the verified norm before scaling: exact, s being a
+        power of two), for the design indices to reuse.
 
     Raises
     ------
@@ -146,32 +149,33 @@ def residual_scaling(plant, generator, mode: str = SCALING_DEFAULT, checks: dict
     if mode not in SCALINGS:
         raise ValueError(f"unknown residual scaling {mode!r}")  # programming error: the schema enumerates them
     if mode == "none":
-        return generator, _not_scaled(mode, "design.scaling: none (the design's own normalisation)")
+        return generator, _not_scaled(mode, "design.scaling: none (the design's own normalisation)"), {}
     if generator.estimates:
         return generator, _not_scaled(mode, "the residuals estimate the faults in the faults' own units "
-                                            "(Ding 2008, Ch. 14)")
+                                            "(Ding 2008, Ch. 14)"), {}
     certified = [why for key, why in CERTIFIED.items() if key in (checks or {})]
     if certified:
-        return generator, _not_scaled(mode, certified[0])
+        return generator, _not_scaled(mode, certified[0]), {}
     if not generator.system.is_stable():
-        return generator, _not_scaled(mode, "the generator is unstable: its gains are undefined")
+        return generator, _not_scaled(mode, "the generator is unstable: its gains are undefined"), {}
+    peaks = {}
     try:
-        ref = _reference(plant, generator)
+        ref = _reference(plant, generator, peaks)
         if ref is None:
             from fdi_cli.numerics.norms import hinf_norm
 
             ref = {"fault": None, "kind": "generator_hinf", "gain": hinf_norm(generator.system)}
     except NumericsError as exc:
-        return generator, _not_scaled(mode, f"the gains could not be computed ({exc})")
+        return generator, _not_scaled(mode, f"the gains could not be computed ({exc})"), {}
     g = float(ref.pop("gain"))
     if not (g > 0 and math.isfinite(g)):
-        return generator, _not_scaled(mode, "the residual has no nonzero gain")
+        return generator, _not_scaled(mode, "the residual has no nonzero gain"), {}
     k = int(round(-math.log2(g)))
     factor = math.ldexp(1.0, k)
     record = {"mode": mode, "rule": RULE.format(sens=defaults["sensitivity_rtol"]), "factor": factor,
               "exponent": k, "factors": [factor], "reference": {**ref, "gain_before": g, "gain_after": factor * g},
               "reason": None}
-    return scale_generator(generator, factor), record
+    return scale_generator(generator, factor), record, {name: factor * peak for name, peak in peaks.items()}
 
 
 def describe(scaling: dict | None) -> str | None:

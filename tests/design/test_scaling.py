@@ -202,3 +202,23 @@ def test_designs_that_certify_their_own_gains_are_not_scaled(name, method, key):
     spec = load_spec(name)
     d = design_one(spec, spec.designs[0], method, {"L_bound": 200} if method.startswith("refmodel") else None)
     assert d.scaling["factor"] == 1.0 and key in d.scaling["reason"]
+
+
+def test_fault_norms_at_size_are_the_scalings_times_its_factor():
+    """From HINF_MINIMAL_ORDER states of the composed system on, the design indices reuse the scaling's verified
+    ‖R_f‖∞ times its power-of-two factor: each equals a fresh hinf_norm of the scaled residual's fault column and
+    the peak of a dense frequency sweep of the exported generator composed with the plant here (1e-9 / 1e-6)."""
+    from fdi_cli.model.internal import internal_form
+    from fdi_cli.numerics.norms import HINF_MINIMAL_ORDER, hinf_norm, stable_part
+
+    spec = _random_spec(16, "fdf", n=40, m=3, kd=1, kf=3)
+    d = design_one(spec, spec.designs[0])
+    plant, gen = spec.plant, d.result.generator.system
+    form = internal_form(plant, gen)
+    assert form.system.n >= HINF_MINIMAL_ORDER and d.scaling["reason"] is None and d.scaling["factor"] != 1.0
+    exp = export(spec)
+    for f in plant.additive_faults:
+        got = d.result.indices["faults"][f.name]["hinf"]
+        assert got == pytest.approx(hinf_norm(stable_part(form.fault(plant, f.name)), zero_test=False), rel=RTOL)
+        peak, _ = _independent_gain(plant, exp, f.column, math.inf)  # the dense sweep's peak, refined
+        assert got == pytest.approx(peak, rel=1e-6)
