@@ -137,10 +137,8 @@ def design_indices(plant, gen, form, peaks: dict | None = None) -> dict:
     """Achieved indices of a generator, computed from its implementation form composed with the
     plant (never from the design's own matrices).
 
-    ``peaks``: ‖R_f‖∞ per fault already computed and verified for this residual (the residual scaling's, times its
-    power-of-two factor, :func:`fdi_cli.design.scaling.residual_scaling`); reused from HINF_MINIMAL_ORDER states of
-    the composed system on, where each norm is a Hamiltonian iteration of seconds (below, where it costs
-    milliseconds, every norm is computed here as before).
+    ``peaks``: ‖R_f‖∞ per fault verified by :func:`fdi_cli.design.scaling.residual_scaling` (times its power-of-two
+    factor); reused from HINF_MINIMAL_ORDER states of the composed system on (a norm costs seconds there).
     """
     from fdi_cli.design.scaling import dc_gain
     from fdi_cli.model.internal import relative_transfer
