@@ -83,8 +83,10 @@ def isolability(plant, sp: ScaledPlant | None = None, groups=None, u0=None, rtol
     res["single_ranks"] = dict(zip(names, map(int, single)))
     res["deciding"] = nr.to_dict()
     if all(f.additive for f in plant.faults):
-        res["corollary_4_3"] = {"rosenbrock_rank": int(nr.rosenbrock_rank), "n_plus_l": int(plant.n + l),
-                                "holds": nr.rosenbrock_rank == plant.n + l and nr.n == plant.n}
+        # Cor. 4.3 is stated on the plant's system matrix [A − pI, E_f; C, F_f], whose normal rank is n + rank G_f
+        # (A − pI is invertible at generic p); the block realisation above has l·n states and is not that matrix
+        res["corollary_4_3"] = {"rosenbrock_rank": int(plant.n + total), "n_plus_l": int(plant.n + l),
+                                "holds": bool(total == l)}
     pair = [[True] * l for _ in range(l)]
     for i in range(l):
         for j in range(i + 1, l):

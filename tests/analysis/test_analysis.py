@@ -100,6 +100,26 @@ def test_example_4_2_isolability(tank_result):
     assert "false as stated" in iso["markov_diagnostics"]["theorem_4_3_quantities"]["label"]
 
 
+def test_corollary_4_3_on_the_system_matrix_of_the_plant():
+    """Cor. 4.3 (additive faults): isolable iff rank [A − pI, E_f; C, F_f] = n + l; the rank is read on the
+    plant's own system matrix (an independent SVD at a random point), not on the l·n-state block realisation."""
+    from fdi_cli.analysis.isolability import isolability
+
+    rng = np.random.default_rng(4)
+    n, m = 4, 3
+    A = rng.standard_normal((n, n)) - 3 * np.eye(n)
+    B, C = rng.standard_normal((n, 1)), rng.standard_normal((m, n))
+    for l in (2, 3, 4):  # l ≤ m: isolable (generic E_f); l = 4 > m: not
+        Ef = rng.standard_normal((n, l))
+        res = isolability(plant(A, B, C, Ef=Ef, Ff=np.zeros((m, l))))
+        p0 = 0.3 + 0.7j
+        R = np.block([[A - p0 * np.eye(n), Ef], [C, np.zeros((m, l))]])
+        want = int(np.linalg.matrix_rank(R))
+        c43 = res["corollary_4_3"]
+        assert c43["rosenbrock_rank"] == want and c43["n_plus_l"] == n + l
+        assert c43["holds"] is (want == n + l) is (l <= m) is res["isolable"]
+
+
 def test_example_4_3_identifiability(tank_result):
     idn = tank_result["identifiability"]
     assert idn["groups"]["f1,f2,f3"]["identifiable"] is True
