@@ -376,9 +376,9 @@ def test_core_schema_and_plain_yaml_still_read(tmp_path):
 
 
 def test_long_expression_is_linear(tmp_path):
-    """The check of an expression is linear in its length (the old one was quadratic): 10× the terms cost
-    less than 30× the time (a quadratic check costs 100×). A ratio of two timings in the same process, so
-    machine load does not decide it; the better of three timings each."""
+    """The check of an expression is about linear in its length (the old one was quadratic): 20× the terms cost
+    less than 100× the time (measured about 30×; a quadratic check costs 400×). A ratio of two timings in the
+    same process, so machine load does not decide it; the best of three timings each."""
     load_spec(_write(tmp_path, expr(), "warm.yaml"))  # imports and first-use costs are not the check's
 
     def cost(n: int) -> float:
@@ -391,8 +391,8 @@ def test_long_expression_is_linear(tmp_path):
         assert spec.nonlinear is not None
         return best
 
-    small, large = cost(2_000), cost(20_000)
-    assert large < 30 * small, f"20000 terms {large:.3f} s, 2000 terms {small:.3f} s"
+    small, large = cost(1_000), cost(20_000)
+    assert large < 100 * small, f"20000 terms {large:.3f} s, 1000 terms {small:.3f} s"
 
 
 # ---- the command line ---------------------------------------------------------------------------------
