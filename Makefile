@@ -13,6 +13,8 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	@# byte-compile the package once: with PYTHONDONTWRITEBYTECODE set, every fdi call would recompile ~100 modules
+	$(BIN)/python -m compileall -q fdi_cli
 	touch $(STAMP)
 
 demo: $(STAMP)  ## design the bundled three-tank benchmark and write its report
