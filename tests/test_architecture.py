@@ -26,7 +26,7 @@ PACKAGE = ROOT / "fdi_cli"
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("entry", ("fdi_cli.__main__", "fdi_cli.cli")),
     ("commands", ("fdi_cli.batch", "fdi_cli.sweep", "fdi_cli.monitor", "fdi_cli.codegen", "fdi_cli.api")),
-    ("pipeline", ("fdi_cli.pipeline",)),
+    ("pipeline", ("fdi_cli.pipeline", "fdi_cli.assessment")),
     ("report", ("fdi_cli.report",)),
     ("spec loading", ("fdi_cli.spec",)),  # spec/__init__, build, format: names methods and thresholds
     ("design", ("fdi_cli.design",)),

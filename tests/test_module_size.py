@@ -33,8 +33,6 @@ ALLOWED = {
     "fdi_cli/evaluation/norm/threshold_generator.py:compute": 88,
     "fdi_cli/evaluation/statistical/glr_thresholds.py:glr_threshold": 105,
     "fdi_cli/model/uncertainty.py:from_spec": 106,
-    "fdi_cli/pipeline.py:assess": 153,
-    "fdi_cli/report/markdown.py:render": 215,
     "fdi_cli/simulate/nonlinear.py:simulate_loop": 124,
 }
 

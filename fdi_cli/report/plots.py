@@ -3,6 +3,7 @@ singular values of R_d and R_f over frequency, FAR/FDR chart."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -64,8 +65,40 @@ def _frequency_axes(ax, ylabel: str, title: str) -> None:
     ax.set_xlabel("frequency ω [rad/s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3, which="both")
+    ax.grid(alpha=0.3)
     outside_legend(ax)
+
+
+def minor_log_grid(ax, alpha: float = 0.3) -> None:
+    """Minor grid lines at 2…9 × 10ᵏ of both log axes as one line collection, in place of matplotlib's minor ticks.
+
+    Call it once the limits are final. The picture is the one of ``ax.grid(which="both")`` without the minor tick
+    marks (an axis spanning under two decades keeps its labelled minor ticks), at half the drawing cost of a
+    frequency plot: every minor tick is an artist of its own (two marks, a grid line and two labels) that
+    ``tight_layout`` and ``savefig`` lay out and draw again.
+    """
+    import matplotlib
+    from matplotlib.collections import LineCollection
+    from matplotlib.ticker import NullLocator
+
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    segments = []
+    for axis, lo, hi in ((ax.xaxis, x0, x1), (ax.yaxis, y0, y1)):
+        if axis.get_scale() != "log" or not 0 < lo < hi:
+            continue
+        if hi < 100 * lo:  # under two decades the minor ticks carry the labels: keep them
+            axis.grid(True, which="minor", alpha=alpha)
+            continue
+        for e in range(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1):
+            for v in (m * 10.0 ** e for m in range(2, 10)):
+                if lo < v < hi:
+                    segments.append([(v, y0), (v, y1)] if axis is ax.xaxis else [(x0, v), (x1, v)])
+        axis.set_minor_locator(NullLocator())
+    rc = matplotlib.rcParams
+    ax.add_collection(LineCollection(segments, colors=rc["grid.color"], linewidths=rc["grid.linewidth"],
+                                     linestyles=rc["grid.linestyle"], alpha=alpha, zorder=0.5), autolim=False)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
 
 
 def outside_legend(ax) -> None:
@@ -121,6 +154,7 @@ def frequency_plot(path: Path, form, plant, title: str):
                     lw=1.5 if name == "R_d" else 1.1, ls="-." if name == "R_d" else "-")
     _frequency_axes(ax, "singular value [residual units / input unit]", title)
     sigma_limits(ax, curves)
+    minor_log_grid(ax)
     save_figure(fig, path)
     return True
 
@@ -168,6 +202,7 @@ def comparison_plot(path: Path, designs: list, plant, title: str):
         sigma_lines(ax, omega, sv, colors[i % len(colors)], d.label, lw=1.3)
     _frequency_axes(ax, "σ(R_f(jω)) / ‖R_d‖∞ [-]", title)
     sigma_limits(ax, curves)
+    minor_log_grid(ax)
     save_figure(fig, path)
 
 
@@ -213,5 +248,6 @@ def fault_transfer_plot(path: Path, plant, title: str):
             sv = sigma_over_frequency(sys, omega)
         sigma_lines(ax, omega, sv, colors[i % len(colors)], name, ls="-." if name == "G_yd" else "-")
     _frequency_axes(ax, "singular value [output unit / input unit]", title)
+    minor_log_grid(ax)
     save_figure(fig, path)
     return True

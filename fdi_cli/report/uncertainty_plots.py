@@ -26,22 +26,24 @@ def uncertain_residual_runs(plant, unc, gen_system, u, d, f, ts: float, count: i
     from fdi_cli.model.internal import internal_form
     from fdi_cli.model.plant import zoh
     from fdi_cli.numerics.statespace import SS
-    from fdi_cli.simulate.lti import simulate
+    from fdi_cli.simulate.uncertain import simulate_systems
 
     rng = np.random.default_rng(seed)
     W = np.hstack([u, d, f])
 
-    def run(pv):
+    def installation(pv):
         form = internal_form(pv, gen_system)
         idx = list(range(form.slices["u"].start, form.slices["f"].stop))
         s = form.system.columns(idx)
         if not s.discrete:
             Ad, Bd = zoh(s.A, s.B, ts)
             s = SS(Ad, Bd, s.C, s.D, ts)
-        return simulate(s, W)[0]
+        return s
 
-    runs = np.array([run(pv) for pv in unc.sample(plant, count, rng)])
-    return {"runs": runs, "nominal": run(plant), "t": np.arange(W.shape[0]) * ts}
+    # every sampled plant and the nominal one in one batched recursion
+    out = simulate_systems([installation(pv) for pv in unc.sample(plant, count, rng)] + [installation(plant)], W)
+    runs = out[:-1]
+    return {"runs": runs, "nominal": out[-1], "t": np.arange(W.shape[0]) * ts}
 
 
 def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, unit="s", r_unit="residual units",

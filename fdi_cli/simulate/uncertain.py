@@ -136,6 +136,28 @@ def unstable_installations(asms, samples: int) -> dict:
             "growth": max(growth, default=1.0)}
 
 
+def simulate_systems(systems: list, U: np.ndarray) -> np.ndarray:
+    """Outputs (G, N, ny) of G discrete systems with equal input and output counts (e.g. one installation per
+    sampled plant, of any state orders) for one common input sequence.
+
+    Parameters
+    ----------
+    systems : list of SS
+        Discrete systems; orders may differ (padded by :func:`_common_order`, exact).
+    U : ndarray (N, nu)
+        The input held over each sample, the same for every system.
+
+    Returns
+    -------
+    ndarray (G, N, ny)
+        The outputs, from one batched time recursion over all systems (:func:`_batch_simulate`), equal to
+        :func:`~fdi_cli.simulate.lti.simulate` of each system to rounding.
+    """
+    U = np.asarray(U, dtype=float)
+    padded = _common_order(list(systems))
+    return _batch_simulate([(0, padded)], np.broadcast_to(U, (len(padded), 1) + U.shape))[:, 0]
+
+
 def _common_order(systems: list) -> list:
     """The discrete installations of models of different state dimensions (multimodel uncertainty) padded to one
     order with states that nothing drives and nothing reads (A = 0, B = 0, C = 0: exact), so that one batched
