@@ -1,0 +1,68 @@
+"""The first hour of a new user: CPU and wall seconds of ``fdi check`` and ``fdi design`` on every bundled benchmark.
+
+Each command runs as its own process, as a user types it (interpreter start, imports, spec loading included).
+CPU seconds are user + system of the child (``resource.getrusage(RUSAGE_CHILDREN)``): on a shared machine they
+move much less than wall seconds. Baselines measured in the same run:
+
+* ``fdi --help`` — the interpreter start and the CLI module, the floor of every command;
+* the same design through the Python API without a report (``fdi_cli.design(SPEC)``: check, design, threshold and
+  Monte Carlo, no figures, no Markdown/HTML) — the report's share is design / no-report.
+
+Targets (issue #21, 2 idle cores): ``check`` ≤ 2 s wall on a benchmark, ``design`` ≤ 5 s wall with the default
+runs. Each command runs REPEAT times; the smallest CPU and wall are printed.
+
+    .venv/bin/python bench/first_hour.py [REPEAT] [BENCHMARK ...]
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCHMARKS = ("dc_motor", "ehsa", "inverted_pendulum", "three_tank", "vehicle_lateral")
+
+
+def measure(argv: list[str], repeat: int) -> tuple[float, float]:
+    """(CPU seconds, wall seconds) of one command, the smallest of ``repeat`` runs each."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")  # what the CLI sets for itself (fdi_cli/cli.py), for the API too
+    cpu, wall = float("inf"), float("inf")
+    for _ in range(repeat):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        done = subprocess.run(argv, env=env, cwd=ROOT, capture_output=True, text=True)
+        w = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if done.returncode not in (0, 1):  # 1: a requirement not met is still a finished design
+            raise SystemExit(f"{' '.join(argv)} exited {done.returncode}:\n{done.stderr}")
+        c = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        cpu, wall = min(cpu, c), min(wall, w)
+    return cpu, wall
+
+
+def main(repeat: int = 2, names=BENCHMARKS) -> int:
+    fdi = [sys.executable, "-m", "fdi_cli"]
+    help_cpu, help_wall = measure(fdi + ["--help"], repeat)
+    print(f"baseline `fdi --help`: {help_cpu:.2f} s CPU, {help_wall:.2f} s wall (best of {repeat})")
+    print(f"{'benchmark':18s} {'command':28s} {'CPU s':>6s} {'wall s':>6s} {'CPU/help':>8s} {'CPU/no-report':>13s}")
+    with tempfile.TemporaryDirectory(prefix="fdi-first-hour-") as tmp:
+        for name in names:
+            check = measure(fdi + ["check", name], repeat)
+            design = measure(fdi + ["design", name, "--out", str(Path(tmp) / name)], repeat)
+            bare = measure([sys.executable, "-c", f"import fdi_cli; fdi_cli.design({name!r})"], repeat)
+            for label, (c, w) in (("fdi check", check), ("fdi design", design), ("API design, no report", bare)):
+                extra = f"{c / bare[0]:13.2f}" if label == "fdi design" else f"{'':13s}"
+                print(f"{name:18s} {label:28s} {c:6.2f} {w:6.2f} {c / help_cpu:8.1f} {extra}")
+    return 0
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    rep = int(args.pop(0)) if args and args[0].isdigit() else 2
+    sys.exit(main(rep, tuple(args) or BENCHMARKS))
