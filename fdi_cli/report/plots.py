@@ -20,14 +20,80 @@ def agg_pyplot():
 
 
 def save_figure(fig, path, dpi: int | None = None) -> str:
-    """tight_layout, write, close: the tail of every report figure. PNG at zlib level 3: 40 % less encoding time
-    than the default 6 for 1 % larger files (measured on the evaluation plots)."""
+    """Lay out, write, close: the tail of every report figure. One plain axes gets :func:`fit_axes` (its margins
+    from the measured labels and legend), anything else matplotlib's ``tight_layout``. PNG at zlib level 3: 40 %
+    less encoding time than the default 6 for 1 % larger files (measured on the evaluation plots)."""
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    if not fit_axes(fig):
+        fig.tight_layout()
     fig.savefig(path, pil_kwargs={"compress_level": 3}, **({"dpi": dpi} if dpi else {}))
     plt.close(fig)
     return str(path)
+
+
+#: space [in] kept around the labels by :func:`fit_axes`
+FIT_PAD_INCHES = 0.15
+
+
+def fit_axes(fig) -> bool:
+    """Margins of a figure with one axes from the sizes of its texts: the widest y tick label and the x tick label
+    height (formatted from the tick locations, not laid out as tick artists), the axis labels, the title, the
+    offset texts and a legend placed outside to the right. Returns False, touching nothing, for what it does not
+    cover (several axes, rotated tick labels, a log axis under two decades with labelled minor ticks, an axis label
+    or title wider than the axes): those keep ``tight_layout``, which lays every tick out once more before the
+    drawing does (0.05 s a figure measured).
+    """
+    import matplotlib
+
+    if len(fig.axes) != 1:
+        return False
+    ax = fig.axes[0]
+    rc, renderer, dpi = matplotlib.rcParams, fig.canvas.get_renderer(), fig.dpi
+    labels = {}
+    for name, axis, (lo, hi) in (("x", ax.xaxis, sorted(ax.get_xlim())), ("y", ax.yaxis, sorted(ax.get_ylim()))):
+        if axis.get_scale() == "log" and not (0 < lo and hi >= 100 * lo):
+            return False
+        if axis.majorTicks and axis.majorTicks[0].label1.get_rotation() != 0:
+            return False
+        locs = [v for v in axis.get_majorticklocs() if lo <= v <= hi]
+        formatter = axis.get_major_formatter()
+        labels[name] = (formatter.format_ticks(locs) if locs else [], formatter.get_offset())
+
+    def size(text, fontprops) -> tuple[float, float]:
+        """(width, height) [in] of one line of text ('' → 0)."""
+        if not text:
+            return 0.0, 0.0
+        w, h, _ = renderer.get_text_width_height_descent(text, fontprops, ismath="$" in text)
+        return w / dpi, h / dpi
+
+    from matplotlib.font_manager import FontProperties
+
+    tick = {k: FontProperties(size=rc[f"{k}tick.labelsize"]) for k in "xy"}
+    tick_y = max((size(t, tick["y"])[0] for t in labels["y"][0]), default=0.0)
+    tick_x = max((size(t, tick["x"])[1] for t in labels["x"][0]), default=0.0)
+    overhang = max((size(t, tick["x"])[0] for t in labels["x"][0]), default=0.0) / 2  # a label at the right end
+    gap = {k: (rc[f"{k}tick.major.size"] + rc[f"{k}tick.major.pad"]) / 72 for k in "xy"}
+    ylabel = size(ax.yaxis.label.get_text(), ax.yaxis.label.get_fontproperties())[1]
+    xlabel_w, xlabel = size(ax.xaxis.label.get_text(), ax.xaxis.label.get_fontproperties())
+    title_w, title = size(ax.title.get_text(), ax.title.get_fontproperties())
+    offset_y = size(labels["y"][1], tick["y"])[1]  # "1e−5" above the y axis
+    offset_x = size(labels["x"][1], tick["x"])[1]  # and below the right end of the x axis
+    pad = FIT_PAD_INCHES
+    left = pad + tick_y + gap["y"] + (ylabel + rc["axes.labelpad"] / 72 if ylabel else 0.0)
+    bottom = pad + tick_x + gap["x"] + (xlabel + rc["axes.labelpad"] / 72 if xlabel else 0.0) + offset_x
+    top = pad + max(title + rc["axes.titlepad"] / 72 if title else 0.0, offset_y)
+    right = pad + overhang
+    legend = ax.get_legend()
+    if legend is not None:
+        box, frame = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
+        if box.x1 > frame.x1:  # outside to the right (outside_legend): its width and its gap to the axes
+            right += box.width / dpi + max(box.x0 - frame.x1, 0.0) / dpi
+    width, height = fig.get_size_inches()
+    if max(xlabel_w, title_w) > width - left - right:  # centred on the axes, wider than them: tight_layout
+        return False
+    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height)
+    return True
 
 
 def sigma_lines(ax, omega, sv, color, label: str, lw: float = 1.2, ls: str = "-") -> None:
