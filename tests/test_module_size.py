@@ -19,8 +19,6 @@ MAX_FUNCTION_LINES = 80
 
 #: the exceptions of today, "module" or "module:function" → lines; to be split, never to grow
 ALLOWED = {
-    "fdi_cli/pipeline.py:assess": 153,
-    "fdi_cli/report/markdown.py:render": 215,
 }
 
 
