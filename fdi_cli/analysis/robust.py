@@ -34,6 +34,7 @@ from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import (
     DEFAULT_SOLVERS,
+    brl_coordinates,
     interior_point,
     lmi_coordinates,
     solve,
@@ -159,21 +160,26 @@ def _verify_all(mats: dict, tol: float | None = None) -> dict:
     return out
 
 
-def _coordinates(systems: list[SS], scale_states: bool) -> tuple[np.ndarray, list[SS]]:
-    """(T, systems in the coordinates x = T x̃ of :func:`fdi_cli.numerics.lmi.lmi_coordinates`); T = I when
+def _coordinates(systems: list[SS], scale_states: bool, gamma: float | None = None) -> tuple[np.ndarray, list[SS]]:
+    """(T, systems in the coordinates x = T x̃ of :func:`fdi_cli.numerics.lmi.brl_coordinates` at the gain level
+    ``gamma`` (given, and the centre stable), else of :func:`fdi_cli.numerics.lmi.lmi_coordinates`); T = I when
     ``scale_states`` is off."""
     n = systems[0].n
     if not scale_states or n == 0:
         return np.eye(n), list(systems)
-    T = lmi_coordinates([s.A for s in systems], systems[0].discrete)
+    T = None if gamma is None else brl_coordinates([s.A for s in systems], [s.C for s in systems],
+                                                   systems[0].discrete, gamma)
+    if T is None:
+        T = lmi_coordinates([s.A for s in systems], systems[0].discrete)
     Ti = np.linalg.inv(T)
     return T, [SS(Ti @ s.A @ T, Ti @ s.B, s.C @ T, s.D, s.ts) for s in systems]
 
 
-def _vertex_setup(systems: list[SS], scale_states: bool, what: str):
+def _vertex_setup(systems: list[SS], scale_states: bool, what: str, gamma: float | None = None):
     """Checks and data shared by the polytopic bounds: every vertex stable (else NumericsError naming ``what`` and
-    the eigenvalue), the vertex systems in the LMI coordinates of :func:`_coordinates`, the data scale and the
-    strictness margin. Returns (T, systems in the new coordinates, scale, margin)."""
+    the eigenvalue), the vertex systems in the LMI coordinates of :func:`_coordinates` (``gamma``: the gain level
+    of the output-aware ones), the data scale and the strictness margin. Returns (T, systems in the new
+    coordinates, scale, margin)."""
     if not systems:
         raise NumericsError(f"robust H∞ ({what}): no vertex systems")
     discrete = systems[0].discrete
@@ -182,7 +188,7 @@ def _vertex_setup(systems: list[SS], scale_states: bool, what: str):
             ev = s.poles()
             raise NumericsError(f"robust H∞ ({what}): vertex {i} is unstable (eigenvalue "
                                 f"{ev[np.argmax(np.abs(ev) if discrete else ev.real)]:.4g})")
-    T, sysd = _coordinates(systems, scale_states)
+    T, sysd = _coordinates(systems, scale_states, gamma)
     sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
     return T, sysd, sc, defaults["lmi_margin"] * sc
 
@@ -199,24 +205,40 @@ def _back(T: np.ndarray, M: np.ndarray) -> np.ndarray:
 def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True) -> dict:
     """Lemma 8.2 (CT (8.6)) / its DT analogue (Lemma 7.9 per vertex): min γ with a common P ≻ 0.
 
+    With ``scale_states`` the LMI is solved in the output-aware coordinates of
+    :func:`fdi_cli.numerics.lmi.brl_coordinates` at the largest vertex gain, and, when that fails, once more in
+    those of :func:`fdi_cli.numerics.lmi.lmi_coordinates` (a similarity: the optimum is the same).
     Returns ``{"gamma", "P", "solver", "status", "margins", "vertex_gamma_lower"}``; raises
     NumericsError (naming the failed condition) when a vertex is unstable or the LMI is infeasible.
     Only *sufficient* (quadratic stability); ``vertex_gamma_lower`` = max exact vertex H∞ norm is
     a lower bound of the true worst case.
     """
+    from fdi_cli.numerics.norms import hinf_norm
+
+    _vertex_setup(systems, False, "Lemma 8.2")  # every vertex stable before the norms
+    gains = [hinf_norm(s) for s in systems]
+    try:
+        out = _common_p_lmi(*_vertex_setup(systems, scale_states, "Lemma 8.2", max(gains)), solvers)
+    except NumericsError:
+        if not scale_states or brl_coordinates([s.A for s in systems], [s.C for s in systems], systems[0].discrete,
+                                               max(gains)) is None:
+            raise  # the Lyapunov coordinates were the ones tried
+        out = _common_p_lmi(*_vertex_setup(systems, scale_states, "Lemma 8.2"), solvers)
+    lower = max(gains)
+    return {**out, "gamma": max(out["gamma_lmi"], lower), "vertex_gamma_lower": lower, "vertex_gains": gains}
+
+
+def _common_p_lmi(T, sysd, sc, mg, solvers) -> dict:
+    """min γ of Lemma 8.2 on the vertex systems ``sysd`` in the coordinates x = T x̃ (P returned in the original
+    ones)."""
     import cvxpy as cp
 
-    T, sysd, sc, mg = _vertex_setup(systems, scale_states, "Lemma 8.2")
-    discrete, n = systems[0].discrete, sysd[0].n
+    discrete, n = sysd[0].discrete, sysd[0].n
     P = cp.Variable((n, n), symmetric=True)
     g = cp.Variable()
     cons = [P >> mg * I(n)]
-    exprs = []
     for s in sysd:
-        rows = brl_blocks(P, P @ s.A, P @ s.B, s.C, s.D, g, discrete, squared=False)
-        M = bmat(rows)
-        exprs.append(M)
-        cons.append(neg_def(M, mg))
+        cons.append(neg_def(bmat(brl_blocks(P, P @ s.A, P @ s.B, s.C, s.D, g, discrete, squared=False)), mg))
 
     def verify():
         Pv, gv = P.value, float(g.value)
@@ -227,12 +249,8 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
 
     res = solve(cp.Minimize(g), cons, solvers=solvers, what="robust H∞ bound, Lemma 8.2 (common P over the vertices)",
                 verify=verify)
-    from fdi_cli.numerics.norms import hinf_norm
-
-    lower = max(hinf_norm(s) for s in systems)
-    gamma = float(g.value)
-    return {"gamma": max(gamma, lower), "gamma_lmi": gamma, "P": _back(T, P.value), "solver": res.solver, "status": res.status,
-            "margins": res.checks, "vertex_gamma_lower": lower, "vertex_gains": [hinf_norm(s) for s in systems]}
+    return {"gamma_lmi": float(g.value), "P": _back(T, P.value), "solver": res.solver, "status": res.status,
+            "margins": res.checks}
 
 
 #: ε of the CT extended BRL, in units of 1/max‖A_i‖ (line search: the LMI is convex for fixed ε only), in the

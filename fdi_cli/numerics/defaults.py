@@ -116,6 +116,11 @@ _BUILTIN: tuple[Default, ...] = (
     Default("direct_lft_rtol", 1e-12,
             "relative size of a norm-bounded Δ's direct loop H·D_c·F (closed loop) above which Lemma 8.1 "
             "does not apply"),
+    Default("brl_coordinates_reg", 1e-4,
+            "regularisation of the output-aware LMI coordinates (numerics.lmi.brl_coordinates): the weight, "
+            "relative to the observability gramian over γ, of the Lyapunov matrix that covers the unobservable "
+            "directions; 1e-4 certified the closed-loop reference-model error systems (κ(T) ≤ 100) where 1e-2 "
+            "was looser"),
     Default("refine_rtol", 1e-3,
             "analysis/synthesis refinement rounds end when a round lowers the certified γ by less than "
             "this (relative)"),

@@ -205,6 +205,64 @@ def lmi_coordinates(As, discrete: bool, magnitude=None) -> np.ndarray:
     return T * np.exp(-np.linalg.slogdet(T)[1] / n)
 
 
+def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
+    """State coordinates x = T x̃ in which a bounded-real-lemma Lyapunov matrix at γ of a family of stable systems
+    (A_i, ·, C_i) is close to the identity.
+
+    Every P of the BRL at γ (Lemma 7.8 CT, Lemma 7.9 DT) satisfies P ⪰ W_o/γ for the observability gramian W_o
+    of the system (the (1,1) block minus the Schur complement of the C row); :func:`lmi_coordinates` ignores C
+    and the scale γ. When the outputs see only a few directions (an error system whose states are nearly
+    unobservable, e.g. the reference-model error system near the reference, Ding 2008, Sec. 8.3) the optimal P
+    then spans a dozen decades and every solver stops inaccurate. Here T = R⁻¹ with
+    X = RᵀR = W_o/γ + δ·(λ_max(W_o)/γ)·X_l/λ_max(X_l) for the balanced centre (mean of A_i, C_i), X_l its
+    Lyapunov matrix of I (the unobservable directions, regularised by δ = ``brl_coordinates_reg``), after the
+    diagonal balancing of Σ|A_i|, scaled to |det T| = 1. Returns None when the centre is not stable, γ ≤ 0 or
+    the outputs are zero.
+
+    Parameters
+    ----------
+    As, Cs : sequences of arrays
+        State and output matrices of the systems (common state dimension).
+    discrete : bool
+        Time domain.
+    gamma : float
+        The gain level, typically the largest H∞ norm of the systems (a lower bound of the certificate).
+
+    Returns
+    -------
+    numpy.ndarray or None
+        T (n × n).
+    """
+    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
+
+    from fdi_cli.numerics.balancing import balance
+    from fdi_cli.numerics.defaults import defaults
+
+    As = [np.asarray(A, dtype=float) for A in As]
+    n = As[0].shape[0]
+    if n == 0 or not gamma > 0:
+        return None
+    t = balance(sum(np.abs(A) for A in As))[3]
+    Ac = sum(As) / len(As) * t[None, :] / t[:, None]
+    Cc = sum(np.asarray(C, dtype=float) for C in Cs) / len(Cs) * t[None, :]
+    if not is_stable(np.linalg.eigvals(Ac), discrete) or not np.any(Cc):
+        return None
+
+    def lyap(Q):
+        return solve_discrete_lyapunov(Ac.T, Q) if discrete else solve_continuous_lyapunov(Ac.T, -Q)
+
+    Wo, Xl = lyap(Cc.T @ Cc), lyap(np.eye(n))
+    Wo, Xl = (Wo + Wo.T) / (2 * gamma), (Xl + Xl.T) / 2
+    top = float(np.linalg.eigvalsh(Wo)[-1])
+    X = Wo + defaults["brl_coordinates_reg"] * top * Xl / float(np.linalg.eigvalsh(Xl)[-1])
+    try:
+        R = np.linalg.cholesky((X + X.T) / 2).T
+    except np.linalg.LinAlgError:
+        return None
+    T = np.diag(t) @ np.linalg.inv(R)
+    return T * np.exp(-np.linalg.slogdet(T)[1] / n)
+
+
 def value(expr) -> np.ndarray:
     """Numeric value of a cvxpy variable (as a float ndarray; symmetric variables symmetrised)."""
     v = np.asarray(expr.value, dtype=float)
@@ -213,5 +271,5 @@ def value(expr) -> np.ndarray:
     return v
 
 
-__all__ = ["DEFAULT_SOLVERS", "LMIResult", "lmi_coordinates", "solve", "solve_backoff", "sym", "value",
+__all__ = ["DEFAULT_SOLVERS", "LMIResult", "brl_coordinates", "lmi_coordinates", "solve", "solve_backoff", "sym", "value",
            "verify_definite"]

@@ -21,10 +21,34 @@ def round_stalled(new: float, old: float) -> bool:
     return new > old * (1 - defaults["refine_rtol"])
 
 
-def expired(ctx) -> bool:
-    """Whether the refinement's time budget (option ``time_limit``) is spent; remembered for the report."""
-    ctx["expired"] = ctx["expired"] or time.monotonic() > ctx["deadline"]
+def expired(ctx, kind: str | None = None) -> bool:
+    """Whether the refinement's time budget (option ``time_limit``) is spent, or (``kind``) a solve of that kind, at
+    its last measured duration (:func:`timed`), would not end before it less the duration of one full-P analysis
+    (kept for the d → r certification after the refinement, an LMI of at most that size); remembered for the
+    report."""
+    costs = ctx["costs"]
+    need = 0.0 if kind is None else costs.get(kind, 0.0) + costs.get("analysis", 0.0)
+    ctx["expired"] = ctx["expired"] or time.monotonic() + need > ctx["deadline"]
     return ctx["expired"]
+
+
+def timed(ctx, kind: str, solve, *args, **kwargs):
+    """``solve(*args, **kwargs)``, its wall time recorded as the cost estimate of ``kind`` (a failed solve too) and
+    in ``ctx["solve_times"]``."""
+    t0 = time.monotonic()
+    try:
+        return solve(*args, **kwargs)
+    finally:
+        dt = time.monotonic() - t0
+        ctx["costs"][kind] = dt
+        ctx["solve_times"].append((kind, dt))
+
+
+def fits(deadline: float, solve_times, kind: str) -> bool:
+    """Whether a solve of ``kind``, at its last duration in ``solve_times`` ([(kind, seconds)], the record of
+    :func:`timed`; 0 when none was measured), ends before ``deadline`` (time.monotonic)."""
+    last = [dt for k, dt in solve_times if k == kind]
+    return time.monotonic() + (last[-1] if last else 0.0) <= deadline
 
 
 def progress(ctx, what: str, gamma) -> None:

@@ -164,7 +164,8 @@ def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadl
            "Vfix": _fixed_V(opts, Vopt, plant.m),
            "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]), "T": T, "solvers": _solvers(opts),
            "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt), "closed_loop": K, "tracking": tracking,
-           "deadline": deadline_of(opts) if deadline is None else deadline, "expired": False}
+           "deadline": deadline_of(opts) if deadline is None else deadline, "expired": False,
+           "costs": {}, "solve_times": []}
     return ctx, T
 
 

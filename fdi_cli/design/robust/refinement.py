@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from fdi_cli.design.robust.budget import TIME_LIMIT, expired, progress, round_stalled
+from fdi_cli.design.robust.budget import TIME_LIMIT, expired, progress, round_stalled, timed
 from fdi_cli.design.robust.error_system import refmodel_context
 from fdi_cli.design.robust.refmodel_lmis import (
     _analysis,
@@ -47,7 +47,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
                       "status": None, "lmi_margins": {}}
     if common:
         try:
-            L0, V0, g0, info = _synth_blockdiag(ctx)
+            L0, V0, g0, info = timed(ctx, "block-diagonal LMI", _synth_blockdiag, ctx)
             history.append(("Alg. 8.x block-diagonal P", g0))
             progress(ctx, "block-diagonal LMI", g0)
             starts.append((L0, V0, "LMI", g0))
@@ -62,9 +62,16 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
                 starts.append((Lo, Vopt, "unified", None))
         finals = []
-        for L, V, label, cert in starts:
-            if _certified(finals) and expired(ctx):
-                break
+        # the start with the lowest worst vertex gain first (a lower bound of every certificate of it): a start
+        # whose lower bound is not below a certified γ cannot win and is not analysed (the book's block-diagonal
+        # LMI returns ‖L‖ ~ 1e7 on the closed-loop test plants, γ 6.0 against the unified gain's 0.0084)
+        for low, (L, V, label, cert) in sorted(((_vertex_lower(ctx, *s[:2]), s) for s in starts), key=lambda c: c[0]):
+            best = min((f[2] for f in finals), default=math.inf)
+            some = math.isfinite(best) or any(s[3] is not None for s in starts)  # a certificate exists
+            if (some and expired(ctx, "analysis")) or low >= best:
+                if cert is not None:  # its own verified certificate, not refined
+                    finals.append((L, V, cert, label))
+                continue
             finals.append(_common_rounds(ctx, L, V, label, cert, rounds, history, _certified(finals) or cert is not None))
         ranked = sorted(finals, key=lambda c: c[2])
     else:
@@ -72,7 +79,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     best = ranked[0] if ranked else None
     if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
         for cand in ranked:  # the best common-P design; the other starts only while none is certified
-            if expired(ctx):
+            if expired(ctx, "piece analysis"):
                 break
             r = _refine_vertex(ctx, *cand, int(opts.get("vertex_rounds", VERTEX_ROUNDS)), history,
                                int(opts.get("pieces", 8)))
@@ -85,9 +92,17 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
                  "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
-                 "time_limit_reached": ctx["expired"],
+                 "time_limit_reached": ctx["expired"], "solve_times": ctx["solve_times"],
                  "lyapunov": "parameter-dependent (piecewise)" if label.endswith(VERTEX_TAG) else "common P"})
     return T @ L, V, gamma, info
+
+
+def _vertex_lower(ctx, L, V) -> float:
+    """The worst vertex gain ‖r_ref − r‖∞ of (L, V): a lower bound of every certificate over the polytope."""
+    from fdi_cli.numerics.norms import hinf_norm
+
+    ps = ctx["plant"]
+    return max(hinf_norm(dd.system(L, V, ps.ts if ps.discrete else None)) for dd in ctx["data"])
 
 
 def _certified(finals) -> bool:
@@ -116,25 +131,25 @@ def _common_rounds(ctx, L, V, label, cert, rounds, history, have_certificate) ->
     failed re-analysis keeps it. The budget is checked before every solve. Returns (L, V, γ, label); γ = ∞ when
     the start could not be certified."""
     ga, P = (math.inf if cert is None else cert), None
-    if not (have_certificate and expired(ctx)):
+    if not (have_certificate and expired(ctx, "analysis")):
         try:
-            ga1, P1 = _analysis(ctx, L, V)
+            ga1, P1 = timed(ctx, "analysis", _analysis, ctx, L, V)
             history.append((f"{label}: full-P analysis", ga1))
             if ga1 <= ga:
                 ga, P = ga1, P1
         except NumericsError:  # no common-P certificate: the vertex-dependent refinement may still find one
             pass
     for _ in range(rounds if P is not None else 0):
-        if expired(ctx):
+        if expired(ctx, "fixed-P synthesis"):
             break
         try:
-            L1, V1, g1 = _synth_fixed(ctx, {"P": P})
+            L1, V1, g1 = timed(ctx, "fixed-P synthesis", _synth_fixed, ctx, {"P": P})
         except NumericsError:
             break
         P1 = P
-        if not expired(ctx):
+        if not expired(ctx, "analysis"):
             try:
-                g1, P1 = _analysis(ctx, L1, V1)
+                g1, P1 = timed(ctx, "analysis", _analysis, ctx, L1, V1)
             except NumericsError:
                 pass
         history.append((f"{label}: (L, V) at fixed P, re-analysed", g1))
@@ -160,23 +175,20 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     pieces, and re-analysis. γ never increases. Skipped when the common-P γ already equals the worst vertex gain
     (a lower bound). Returns (L, V, γ, label) or None."""
     from fdi_cli.analysis.robust import bisect_pieces, tighten_worst
-    from fdi_cli.numerics.norms import hinf_norm
 
-    ps = ctx["plant"]
-    lower = max(hinf_norm(dd.system(L, V, ps.ts if ps.discrete else None)) for dd in ctx["data"])
-    if ga <= lower * (1 + 1e-6):
+    if ga <= _vertex_lower(ctx, L, V) * (1 + 1e-6):
         return None
     vx = ctx["vertex_deltas"] if ctx["closed_loop"] is None else [dd.loop for dd in ctx["data"]]
     X = np.array([np.concatenate([np.ravel(d[k]) for k in sorted(d)]) for d in vx])
 
     def tighten(p):  # at the current (L, V): also in the re-analysis rounds below
-        return _analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]), tighten=True)
+        return timed(ctx, "piece analysis", _analysis_piece, ctx, L, V, _piece_data(ctx, p["W"]), tighten=True)
 
     def stop():
-        return expired(ctx)
+        return expired(ctx, "piece analysis")
 
-    pieces = bisect_pieces(lambda W, parent: _analysis_piece(ctx, L, V, _piece_data(ctx, W),
-                                                             eps=None if parent is None else parent.get("eps")),
+    pieces = bisect_pieces(lambda W, parent: timed(ctx, "piece analysis", _analysis_piece, ctx, L, V,
+                                                   _piece_data(ctx, W), eps=None if parent is None else parent.get("eps")),
                            X, max_pieces, tighten=tighten, stop=stop)
     gp = max(p["gamma"] for p in pieces)
     if not math.isfinite(gp):
@@ -184,10 +196,10 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
     history.append((f"{label}: parameter-dependent analysis, {len(pieces)} piece(s), "
                     f"{sum('G' in p or 'P_vertices' in p for p in pieces)} with vertex P_i", gp))
     for _ in range(rounds):
-        if expired(ctx):
+        if expired(ctx, "piecewise synthesis"):
             break
         try:
-            L1, V1, g1 = _synth_fixed(ctx, {"pieces": pieces})
+            L1, V1, g1 = timed(ctx, "piecewise synthesis", _synth_fixed, ctx, {"pieces": pieces})
         except NumericsError:
             break
         history.append((f"{label}: (L, V) at the fixed certificates of the pieces", g1))
@@ -199,9 +211,9 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
         if stalled:
             break
         try:
-            pieces = tighten_worst([{"W": p["W"], **_analysis_piece(ctx, L, V, _piece_data(ctx, p["W"]),
-                                                                    eps=p.get("eps"))} for p in pieces], tighten,
-                                   stop)
+            pieces = tighten_worst([{"W": p["W"], **timed(ctx, "piece analysis", _analysis_piece, ctx, L, V,
+                                                          _piece_data(ctx, p["W"]), eps=p.get("eps"))}
+                                    for p in pieces], tighten, stop)
         except NumericsError:
             break
         gp = min(gp, max(p["gamma"] for p in pieces))  # both certify (L, V); the pieces seed the next round

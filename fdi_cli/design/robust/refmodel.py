@@ -32,7 +32,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
-from fdi_cli.design.robust.budget import TIME_LIMIT, budget_warnings, deadline_of
+from fdi_cli.design.robust.budget import TIME_LIMIT, budget_warnings, deadline_of, fits
 from fdi_cli.design.robust.certificates import _common_checks, postfilter_collapse
 from fdi_cli.design.robust.conditions import (
     SOLVER_CHOICES,
@@ -117,6 +117,7 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     from fdi_cli.design.optimal.unified import fdf_generator
     from fdi_cli.model.uncertainty import as_polytope
 
+    deadline = deadline_of(opts)  # the whole design: conditions, reference model, refinement, certificates
     reason = _poly_defect(plant)
     if reason:
         raise MethodNotApplicable("refmodel-polytopic", reason)
@@ -131,7 +132,6 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     # seconds: the common-P LMIs need a common Lyapunov matrix; without one only the vertex-dependent rounds remain
     common = _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic", refuse=not vertex_mode)
     Lopt, Vopt, ref = reference_model(plant, opts)
-    deadline = deadline_of(opts)
     try:
         L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas, deadline=deadline,
                                           common=common is None)
@@ -147,7 +147,7 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     err_sys = [RefModelData(plant, Lopt, Vopt, loop=lv).system(L, V, ts) for lv in loops]
     checks = {"gamma_ref_lmi": gamma}
     gamma_ref = gamma
-    if time.monotonic() <= deadline:  # a spent budget keeps the design's own verified certificate
+    if fits(deadline, info["solve_times"], "analysis"):  # else the design's own verified certificate is kept
         try:
             cert = robust_hinf_polytopic(err_sys, solvers=_solvers(opts))
             checks["gamma_ref_full_P"] = cert["gamma"]

@@ -106,7 +106,7 @@ def _analysis(ctx, L, V):
     ts = ps.ts if ps.discrete else None
     systems = [dd.system(L, V, ts) for dd in ctx["data"]]
     if nb is None:
-        r = robust_hinf_polytopic(systems, solvers=interior_point(ctx["solvers"]), scale_states=False)
+        r = robust_hinf_polytopic(systems, solvers=interior_point(ctx["solvers"]))  # output-aware coordinates
         return r["gamma_lmi"], r["P"]
     r = robust_hinf_normbounded(systems[0], _Ebar(ctx, L), -V @ nb["F"], nb["Gn"], nb["Hn"], solvers=ctx["solvers"],
                                 scale_states=False)
