@@ -23,11 +23,11 @@ def round_stalled(new: float, old: float) -> bool:
 
 def expired(ctx, kind: str | None = None) -> bool:
     """Whether the refinement's time budget (option ``time_limit``) is spent, or (``kind``) a solve of that kind, at
-    its last measured duration (:func:`timed`), would not end before it less the duration of one full-P analysis
-    (kept for the d → r certification after the refinement, an LMI of at most that size); remembered for the
-    report."""
+    its last measured duration (:func:`timed`), would not end before it less the duration of two full-P analyses
+    (kept for the certification after the refinement: the full-P re-certification of γ_ref and the d → r
+    certificate, an LMI of at most that size); remembered for the report."""
     costs = ctx["costs"]
-    need = 0.0 if kind is None else costs.get(kind, 0.0) + costs.get("analysis", 0.0)
+    need = 0.0 if kind is None else costs.get(kind, 0.0) + 2 * costs.get("analysis", 0.0)
     ctx["expired"] = ctx["expired"] or time.monotonic() + need > ctx["deadline"]
     return ctx["expired"]
 

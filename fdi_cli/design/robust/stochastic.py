@@ -42,6 +42,19 @@ OPTIONS = Map({
 })
 
 
+#: why the stochastic designs refuse a declared controller (Ding 2008, Sec. 3.6 with Sec. 8.5)
+CLOSED_LOOP_REFUSAL = (
+    "a controller is declared: Alg. 8.3/8.4 (LMIs (8.90)–(8.101)) need the plant of (8.52)–(8.54), affine in the white "
+    "parameters p_i with u a known input uncorrelated with p_i(k). In the loop u = C_c x_c + D_c y carries "
+    "p_i(k) C_i x(k) whenever the controller has a feedthrough D_c: the loop then has products p_i p_j (B_i D_c C_j, "
+    "whose mean σ_i² B_i D_c C_i changes the mean dynamics) and is not of the form (8.52), so the book's LMIs do not "
+    "apply; with a strictly proper controller the loop is affine in p_i, but that substitution (x → [x; x_c]) is not "
+    "implemented. refmodel-polytopic, refmodel-normbounded and hminus-hinf-polytopic design on the closed loop")
+
+CONDITIONS = ("stochastic uncertainty declared; discrete time; plant mean-square stable (Lemma 8.4); (C, A) "
+              "detectable; no controller declared (the loop with a controller feedthrough is not of the form (8.52))")
+
+
 def _solvers(opts):
     s = opts.get("solver", "auto")
     return ("CLARABEL", "SCS") if s in (None, "auto") else (s,)
@@ -69,9 +82,7 @@ def _defect(plant) -> str | None:
     if plant.m == 0:
         return "the plant has no outputs"
     if plant.meta.get("controller") is not None:
-        return ("a controller is declared: Alg. 8.3's LMIs (8.90)–(8.95) are formed on the open-loop plant (the "
-                "mean-square closed loop with white parameters is not implemented); refmodel-polytopic and "
-                "refmodel-normbounded design on the closed loop")
+        return CLOSED_LOOP_REFUSAL
     det = detectability_defect(plant.A, plant.C, True)
     if det:
         return det
@@ -410,8 +421,7 @@ METHODS = [
         summary="FDF for stochastically uncertain DT plants: min mean tracking error to the unified reference, "
                 "variance bounded (γ1, γ2)",
         options=OPTIONS,
-        conditions="stochastic uncertainty declared; discrete time; plant mean-square stable (Lemma 8.4); "
-                   "(C, A) detectable",
+        conditions=CONDITIONS,
         applies=_defect,
         design=design_stochastic_refmodel,
         priority=1,

@@ -28,7 +28,7 @@ import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.registry import Method
-from fdi_cli.design.robust.stochastic import Alg83Data, _defect, _solvers
+from fdi_cli.design.robust.stochastic import CONDITIONS, Alg83Data, _defect, _solvers
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.spec.schema import F, Map, Num, Str
 
@@ -191,8 +191,7 @@ METHODS = [
         summary="FDF for stochastically uncertain DT plants: min α (accumulated mean tracking error to the unified "
                 "reference) for a bound γ on the accumulated residual variance",
         options=OPTIONS,
-        conditions="stochastic uncertainty declared; discrete time; plant mean-square stable (Lemma 8.4); "
-                   "(C, A) detectable",
+        conditions=CONDITIONS,
         applies=_defect,
         design=design_stochastic_refmodel_alt,
         priority=0,

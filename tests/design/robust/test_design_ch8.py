@@ -166,7 +166,8 @@ def test_refmodel_polytopic_promise(seed, domain, nv):
     from fdi_cli.numerics.norms import hinf_norm
 
     plant, U = random_polytopic_plant(seed, nv=nv, domain=domain)
-    res = get_method("refmodel-polytopic").design(plant, {})
+    # a budget that no load reaches (~5 s of CPU): the full-P re-certification of γ_ref is then always made
+    res = get_method("refmodel-polytopic").design(plant, {"time_limit": 3600})
     _assert_promise(plant, U, res)
     # γ_ref: the tracking error r_ref − r of sampled plants stays below the certificate
     c, g = res.checks, res.generator.matrices

@@ -85,3 +85,22 @@ def test_ramos_peres_pairs_skipped_when_the_ipm_declines_them():
     assert not _pq_affordable(big, ("IPM", "CLARABEL"))
     assert _pq_affordable(big, ("CLARABEL",))  # an explicit sparse solver is the user's choice
     assert _pq_affordable(small, ("IPM",))
+
+
+def test_design_ends_within_its_time_limit_plus_the_stated_slack():
+    """time_limit T covers the whole design; a solve whose last measured duration would not end before the deadline
+    (less one analysis, kept for the d → r certificate) is not begun. Stated slack: the solve under way at the
+    deadline and the d → r common-P certificate (an LMI no larger than an analysis), each at most the longest solve
+    recorded, plus 1 s of post-processing."""
+    import time
+
+    p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
+    T = 3.0
+    t0 = time.monotonic()
+    res = get_method("refmodel-polytopic").design(p, {"time_limit": T})
+    elapsed = time.monotonic() - t0
+    times = res.checks["solve_times"]
+    assert times and all(k in ("block-diagonal LMI", "analysis", "fixed-P synthesis", "piece analysis",
+                                "piecewise synthesis") for k, _ in times)
+    assert elapsed <= T + 2 * max(dt for _, dt in times) + 1.0
+    _independent_check(p, U, res)

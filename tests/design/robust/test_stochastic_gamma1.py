@@ -78,3 +78,19 @@ def test_failure_above_a_verified_gamma1_bisects_down(monkeypatch):
     assert c["gamma1"] * alg83.GAMMA1_RATIO > 4.0 * 0.999 or c["gamma1"] == c["gamma1_min"]
     assert "largest verified" in c["gamma1_reason"] and "simulated solver failure" in c["gamma1_reason"]
     assert any("instead of the target 10" in w for w in res.warnings)
+
+
+@pytest.mark.parametrize("name", ["stochastic-refmodel", "stochastic-refmodel-alt"])
+def test_declared_controller_refused_by_name_with_the_reason(name):
+    """With a controller the loop is not of the form (8.52) (products p_i p_j through the controller feedthrough):
+    both stochastic designs refuse by name, before any LMI, and say why."""
+    from conftest import static_feedback
+
+    from fdi_cli.errors import MethodNotApplicable
+
+    plant, U = white_plant(1)
+    looped = replace(plant, meta={**plant.meta, "controller": static_feedback(0.01 * np.ones((1, 2)))})
+    why = get_method(name).applies(looped)
+    assert "(8.52)" in why and "feedthrough" in why
+    with pytest.raises(MethodNotApplicable, match="controller is declared"):
+        get_method(name).design(looped, {})
