@@ -99,29 +99,31 @@ def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
     from fdi_cli.design.robust.error_system import refmodel_context
 
     print("Design times: refmodel-polytopic (default options) against one plain BRL LMI of the same size")
-    print(f"{'n':>3} {'verts':>5} | {'design [s]':>10} {'BRL [s]':>8} {'ratio':>7} | {'gamma_ref':>10}  outcome")
+    print("(wall and CPU seconds of this process: on a shared machine the CPU time is the comparable one; "
+          "ratio = design CPU / BRL CPU)")
+    print(f"{'n':>3} {'verts':>5} | {'design [s]':>10} {'cpu [s]':>8} {'BRL cpu':>8} {'ratio':>7} | {'gamma_ref':>10}  outcome")
     for n in ns:
         for nv in nvs:
             plant, U = random_polytopic(100 + n + nv, n, nv)
             Lopt, Vopt, _ = reference_model(plant, {})
             ctx, _ = refmodel_context(plant, Lopt, Vopt, {}, vertex_deltas=U.deltas(plant))
             one = [ctx["data"][0].system(*ctx["ref"])]
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             try:
                 robust_hinf_polytopic(one, solvers=("IPM",), scale_states=False)
                 brl = "ok"
             except Exception as exc:  # noqa: BLE001
                 brl = f"BRL failed: {str(exc)[:40]}"
-            tb = time.perf_counter() - t0
-            t0 = time.perf_counter()
+            tb = time.process_time() - t0
+            t0, c0 = time.perf_counter(), time.process_time()
             try:
                 res = get_method("refmodel-polytopic").design(plant, {})
                 g, out = f"{res.checks['gamma_ref']:.6g}", ("budget reached" if res.checks.get("time_limit_reached")
                                                             else "certified")
             except Exception as exc:  # noqa: BLE001
                 g, out = "-", f"refused: {str(exc)[:60]}"
-            td = time.perf_counter() - t0
-            print(f"{n:>3} {nv:>5} | {td:>10.2f} {tb:>8.3f} {td / tb:>7.0f} | {g:>10}  {out}"
+            td, tc = time.perf_counter() - t0, time.process_time() - c0
+            print(f"{n:>3} {nv:>5} | {td:>10.2f} {tc:>8.2f} {tb:>8.3f} {tc / tb:>7.0f} | {g:>10}  {out}"
                   + ("" if brl == "ok" else f" ({brl})"))
             sys.stdout.flush()
 
@@ -133,13 +135,13 @@ def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
     from fdi_cli.errors import NumericsError
 
     plant, U = random_polytopic(500 + seed, n, nv)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     try:
         c = get_method("refmodel-polytopic").design(plant, {"lyapunov": lyapunov, "time_limit": time_limit}).checks
     except Exception as exc:  # noqa: BLE001
-        queue.put(("failed", str(exc)[:80]))
+        queue.put(("failed", f"({time.process_time() - t0:.1f} s CPU) {str(exc)[:300]}"))
         return
-    dt = time.perf_counter() - t0
+    dt = time.process_time() - t0
     try:  # the unified design's own common-P certificate (for n = 10 it may fail numerically: nan)
         uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
                                      for d in U.deltas(plant)])["gamma"]
@@ -163,7 +165,7 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
           "vtx/vtx = the worst vertex gains of the two designs, like for like)")
     print(f"{'seed':>4} {'n':>3} {'verts':>5} {'lyapunov':>8} {'gamma_ref':>10} {'ref worst vtx':>13} "
           f"{'unif. worst vtx':>15} {'unif. cert.':>11} {'ratio_vtx':>9} {'vtx/vtx':>7} {'ratio_cert':>10} "
-          f"{'time [s]':>8}")
+          f"{'cpu [s]':>8}")
     ratios = {"common": [], "vertex": []}
     rng = np.random.default_rng(2024)
     ctx = mp.get_context("fork")

@@ -72,7 +72,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
                 if cert is not None:  # its own verified certificate, not refined
                     finals.append((L, V, cert, label))
                 continue
-            finals.append(_common_rounds(ctx, L, V, label, cert, rounds, history, _certified(finals) or cert is not None))
+            finals.append(_common_rounds(ctx, L, V, label, cert, rounds, history))
         ranked = sorted(finals, key=lambda c: c[2])
     else:
         ranked = [(Lo, Vopt, math.inf, "unified")]
@@ -110,20 +110,31 @@ def _certified(finals) -> bool:
 
 
 def _uncertified(ctx, opts, Lopt, nb) -> str:
-    """The refusal when no candidate (L, V) was certified: the LMI sizes, and the time budget when it ended the search."""
+    """The refusal when no candidate (L, V) was certified: the LMI sizes, the deciding numbers of the reference model
+    (‖L_opt‖, the decay rate of its observer against the loop's, the worst vertex tracking error of the unified
+    gain: a lower bound of every certificate at it) and the time budget when it ended the search."""
+    ps = ctx["plant"]
     n_o, verts = ctx["data"][0].order, len(ctx["data"])
     pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', 8))} pieces"
               if nb is None and opts.get("lyapunov", "vertex") == "vertex" else "")
     budget = (f" The time budget (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was spent before "
               "any certificate: a larger time_limit may find one." if ctx["expired"] else "")
+    low = "" if nb is not None else f", its worst vertex ‖r_ref − r‖∞ = {_vertex_lower(ctx, *ctx['ref']):.4g}"
     return (f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
-            f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}) could be certified by the full-P analysis LMI "
-            f"({n_o} states, {verts} vertex system(s)){pieces}: the solver stopped with a numerical "
+            f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}, whose observer decays at {_decay(ps.A - ctx['ref'][0] @ ps.C, ps):.3g} "
+            f"against the loop's {_decay(ctx['data'][0].loop['A'], ps):.3g} at vertex 1{low}) could be certified by the full-P analysis "
+            f"LMI ({n_o} states, {verts} vertex system(s)){pieces}: the solver stopped with a numerical "
             "error or reported infeasibility. Try solver: SCS, a smaller uncertainty, or a "
             f"better-conditioned model.{budget}")
 
 
-def _common_rounds(ctx, L, V, label, cert, rounds, history, have_certificate) -> tuple:
+def _decay(A, plant) -> float:
+    """Decay rate of A: minus the spectral abscissa (CT) or 1 − the spectral radius (DT)."""
+    e = np.linalg.eigvals(A)
+    return float(1 - np.max(np.abs(e)) if plant.discrete else -np.max(e.real))
+
+
+def _common_rounds(ctx, L, V, label, cert, rounds, history) -> tuple:
     """The common-P rounds from one start (L, V): the full-P analysis, then ``rounds`` times (L, V) at the fixed P
     and re-analysis. ``cert`` = γ: the verified certificate of the start (the block-diagonal LMI's), kept when the
     analysis fails (then no round follows: a fixed-P synthesis at the block-diagonal P, whose P33 tends to 0, stops
@@ -131,7 +142,7 @@ def _common_rounds(ctx, L, V, label, cert, rounds, history, have_certificate) ->
     failed re-analysis keeps it. The budget is checked before every solve. Returns (L, V, γ, label); γ = ∞ when
     the start could not be certified."""
     ga, P = (math.inf if cert is None else cert), None
-    if not (have_certificate and expired(ctx, "analysis")):
+    if not expired(ctx, "analysis"):  # with or without a certificate: the budget also bounds a refusal
         try:
             ga1, P1 = timed(ctx, "analysis", _analysis, ctx, L, V)
             history.append((f"{label}: full-P analysis", ga1))

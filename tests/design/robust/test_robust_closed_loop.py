@@ -145,3 +145,24 @@ def test_closed_loop_design_certificate_bounds_sampled_plants():
     s = sampled_gains(p, U, res.generator.system, 200)
     assert s["stable"].all()
     assert s["max"] <= g * (1 + 1e-6)
+
+
+@pytest.mark.slow
+def test_closed_loop_n6_certificate_is_useful():
+    """The closed-loop n = 6 case (18-state error system, 5 vertex loops): the full-P analysis, solved in the
+    output-aware coordinates (numerics.lmi.brl_coordinates), certifies the nominal unified gain, so γ_ref is within
+    a factor 2 of the unified design's worst vertex gain (measured 1.12; before: the block-diagonal LMI's 6.0, 714
+    times it) and the d → r certificate is within a factor 2 of the worst vertex d → r gain (measured 1.0037 against
+    2.4586; before: 52411). Checked independently on every vertex loop and 200 × FDI_SLOW_BUDGET sampled closed
+    loops (own composition of the exported generator), all stable."""
+    import os
+
+    from fdi_cli.analysis.robust import sampled_gains
+
+    p, U, _ = random_closed_loop_plant(0, n=6, nv=5)
+    res = get_method("refmodel-polytopic").design(p, {"time_limit": 3600})
+    c = res.checks
+    assert c["gamma_ref"] <= 2 * c["unified_worst_vertex_gain_ref"]
+    s = sampled_gains(p, U, res.generator.system, max(U.count, int(200 * float(os.environ.get("FDI_SLOW_BUDGET", "1")))))
+    assert s["stable"].all()
+    assert s["max"] <= c["certified_gamma_dr"] * (1 + 1e-6) <= 2 * max(c["dr_vertex_gains"]) * (1 + 1e-6)
