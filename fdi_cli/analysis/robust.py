@@ -39,6 +39,7 @@ from fdi_cli.numerics.lmi import (
     lmi_coordinates,
     solve,
     solve_backoff,
+    system_coordinates,
     verify_definite,
 )
 from fdi_cli.numerics.statespace import SS
@@ -160,24 +161,9 @@ def _verify_all(mats: dict, tol: float | None = None) -> dict:
     return out
 
 
-def _coordinates(systems: list[SS], scale_states: bool, gamma: float | None = None) -> tuple[np.ndarray, list[SS]]:
-    """(T, systems in the coordinates x = T x̃ of :func:`fdi_cli.numerics.lmi.brl_coordinates` at the gain level
-    ``gamma`` (given, and the centre stable), else of :func:`fdi_cli.numerics.lmi.lmi_coordinates`); T = I when
-    ``scale_states`` is off."""
-    n = systems[0].n
-    if not scale_states or n == 0:
-        return np.eye(n), list(systems)
-    T = None if gamma is None else brl_coordinates([s.A for s in systems], [s.C for s in systems],
-                                                   systems[0].discrete, gamma)
-    if T is None:
-        T = lmi_coordinates([s.A for s in systems], systems[0].discrete)
-    Ti = np.linalg.inv(T)
-    return T, [SS(Ti @ s.A @ T, Ti @ s.B, s.C @ T, s.D, s.ts) for s in systems]
-
-
 def _vertex_setup(systems: list[SS], scale_states: bool, what: str, gamma: float | None = None):
     """Checks and data shared by the polytopic bounds: every vertex stable (else NumericsError naming ``what`` and
-    the eigenvalue), the vertex systems in the LMI coordinates of :func:`_coordinates` (``gamma``: the gain level
+    the eigenvalue), the vertex systems in the LMI coordinates of :func:`~fdi_cli.numerics.lmi.system_coordinates` (``gamma``: the gain level
     of the output-aware ones), the data scale and the strictness margin. Returns (T, systems in the new
     coordinates, scale, margin)."""
     if not systems:
@@ -188,7 +174,7 @@ def _vertex_setup(systems: list[SS], scale_states: bool, what: str, gamma: float
             ev = s.poles()
             raise NumericsError(f"robust H∞ ({what}): vertex {i} is unstable (eigenvalue "
                                 f"{ev[np.argmax(np.abs(ev) if discrete else ev.real)]:.4g})")
-    T, sysd = _coordinates(systems, scale_states, gamma)
+    T, sysd = system_coordinates(systems, scale_states, gamma)
     sc = _scale(*[M for s in sysd for M in (s.A, s.B, s.C, s.D)])
     return T, sysd, sc, defaults["lmi_margin"] * sc
 
@@ -217,14 +203,14 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
 
     _vertex_setup(systems, False, "Lemma 8.2")  # every vertex stable before the norms
     gains = [hinf_norm(s) for s in systems]
+    lower = max(gains)
     try:
-        out = _common_p_lmi(*_vertex_setup(systems, scale_states, "Lemma 8.2", max(gains)), solvers)
+        out = _common_p_lmi(*_vertex_setup(systems, scale_states, "Lemma 8.2", lower), solvers)
     except NumericsError:
-        if not scale_states or brl_coordinates([s.A for s in systems], [s.C for s in systems], systems[0].discrete,
-                                               max(gains)) is None:
+        As, Cs = [s.A for s in systems], [s.C for s in systems]
+        if not scale_states or brl_coordinates(As, Cs, systems[0].discrete, lower) is None:
             raise  # the Lyapunov coordinates were the ones tried
         out = _common_p_lmi(*_vertex_setup(systems, scale_states, "Lemma 8.2"), solvers)
-    lower = max(gains)
     return {**out, "gamma": max(out["gamma_lmi"], lower), "vertex_gamma_lower": lower, "vertex_gains": gains}
 
 

@@ -263,6 +263,37 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
     return T * np.exp(-np.linalg.slogdet(T)[1] / n)
 
 
+def system_coordinates(systems, scale_states: bool, gamma: float | None = None) -> tuple[np.ndarray, list]:
+    """(T, the state-space systems in the coordinates x = T x̃ of :func:`brl_coordinates` at the gain level ``gamma``
+    (given, and the centre stable), else of :func:`lmi_coordinates`); T = I when ``scale_states`` is off.
+
+    Parameters
+    ----------
+    systems : list of SS
+        Systems with a common state dimension and time domain.
+    scale_states : bool
+        Whether to change the coordinates at all.
+    gamma : float, optional
+        Gain level of the output-aware coordinates.
+
+    Returns
+    -------
+    tuple
+        (T, list of SS).
+    """
+    from fdi_cli.numerics.statespace import SS
+
+    n = systems[0].n
+    if not scale_states or n == 0:
+        return np.eye(n), list(systems)
+    T = None if gamma is None else brl_coordinates([s.A for s in systems], [s.C for s in systems],
+                                                   systems[0].discrete, gamma)
+    if T is None:
+        T = lmi_coordinates([s.A for s in systems], systems[0].discrete)
+    Ti = np.linalg.inv(T)
+    return T, [SS(Ti @ s.A @ T, Ti @ s.B, s.C @ T, s.D, s.ts) for s in systems]
+
+
 def value(expr) -> np.ndarray:
     """Numeric value of a cvxpy variable (as a float ndarray; symmetric variables symmetrised)."""
     v = np.asarray(expr.value, dtype=float)
@@ -271,5 +302,5 @@ def value(expr) -> np.ndarray:
     return v
 
 
-__all__ = ["DEFAULT_SOLVERS", "LMIResult", "brl_coordinates", "lmi_coordinates", "solve", "solve_backoff", "sym", "value",
+__all__ = ["DEFAULT_SOLVERS", "LMIResult", "brl_coordinates", "lmi_coordinates", "solve", "solve_backoff", "sym", "system_coordinates", "value",
            "verify_definite"]
