@@ -21,13 +21,14 @@ def round_stalled(new: float, old: float) -> bool:
     return new > old * (1 - defaults["refine_rtol"])
 
 
-def expired(ctx, kind: str | None = None) -> bool:
+def expired(ctx, kind: str | None = None, reserve: bool = True) -> bool:
     """Whether the refinement's time budget (option ``time_limit``) is spent, or (``kind``) a solve of that kind, at
-    its last measured duration (:func:`timed`), would not end before it less the duration of two full-P analyses
-    (kept for the certification after the refinement: the full-P re-certification of γ_ref and the d → r
-    certificate, an LMI of at most that size); remembered for the report."""
+    its last measured duration (:func:`timed`; not yet measured: the costliest solve so far), would not end before
+    it, less (``reserve``: a certified design exists) the duration of one full-P analysis, kept for the d → r
+    certificate after the refinement (an LMI of at most that size); remembered for the report."""
     costs = ctx["costs"]
-    need = 0.0 if kind is None else costs.get(kind, 0.0) + 2 * costs.get("analysis", 0.0)
+    proxy = max(costs.values(), default=0.0)  # a kind not yet measured: the costliest solve so far
+    need = 0.0 if kind is None else costs.get(kind, proxy) + (costs.get("analysis", proxy) if reserve else 0.0)
     ctx["expired"] = ctx["expired"] or time.monotonic() + need > ctx["deadline"]
     return ctx["expired"]
 

@@ -79,7 +79,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     best = ranked[0] if ranked else None
     if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
         for cand in ranked:  # the best common-P design; the other starts only while none is certified
-            if expired(ctx, "piece analysis"):
+            if expired(ctx, "piece analysis", reserve=math.isfinite(cand[2])):
                 break
             r = _refine_vertex(ctx, *cand, int(opts.get("vertex_rounds", VERTEX_ROUNDS)), history,
                                int(opts.get("pieces", 8)))
@@ -142,7 +142,7 @@ def _common_rounds(ctx, L, V, label, cert, rounds, history) -> tuple:
     failed re-analysis keeps it. The budget is checked before every solve. Returns (L, V, γ, label); γ = ∞ when
     the start could not be certified."""
     ga, P = (math.inf if cert is None else cert), None
-    if not expired(ctx, "analysis"):  # with or without a certificate: the budget also bounds a refusal
+    if not expired(ctx, "analysis", reserve=math.isfinite(ga)):  # the budget also bounds a refusal
         try:
             ga1, P1 = timed(ctx, "analysis", _analysis, ctx, L, V)
             history.append((f"{label}: full-P analysis", ga1))
@@ -196,7 +196,7 @@ def _refine_vertex(ctx, L, V, ga, label, rounds, history, max_pieces):
         return timed(ctx, "piece analysis", _analysis_piece, ctx, L, V, _piece_data(ctx, p["W"]), tighten=True)
 
     def stop():
-        return expired(ctx, "piece analysis")
+        return expired(ctx, "piece analysis", reserve=math.isfinite(ga))
 
     pieces = bisect_pieces(lambda W, parent: timed(ctx, "piece analysis", _analysis_piece, ctx, L, V,
                                                    _piece_data(ctx, W), eps=None if parent is None else parent.get("eps")),
