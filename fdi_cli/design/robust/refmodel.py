@@ -160,8 +160,10 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     checks.update({"gamma_ref": gamma_ref, "vertex_gains_ref": vg, "worst_vertex": int(np.argmax(vg)),
                    "reference": ref, "L_opt": Lopt, "V_opt": Vopt, "vertices": poly.count,
                    "unified_worst_vertex_gain_ref": max(base), **info})
-    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=lambda: time.monotonic() > deadline)
-    checks.update(more)
+    longest = max((dt for _, dt in info["solve_times"]), default=0.0)  # no piece begun that would end past the budget
+    t0 = time.monotonic()
+    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=lambda: time.monotonic() + longest > deadline)
+    checks.update(more, certification_seconds=time.monotonic() - t0)
     warnings += budget_warnings(info, opts)
     if info.get("blockdiag_error"):
         warnings.append("the book's block-diagonal LMI did not return a verified solution (" + info["blockdiag_error"][:160]

@@ -88,10 +88,11 @@ def test_ramos_peres_pairs_skipped_when_the_ipm_declines_them():
 
 
 def test_design_ends_within_its_time_limit_plus_the_stated_slack():
-    """time_limit T covers the whole design; a solve whose last measured duration would not end before the deadline
-    (less one analysis, kept for the d → r certificate) is not begun. Stated slack: the solve under way at the
-    deadline and the d → r common-P certificate (an LMI no larger than an analysis), each at most the longest solve
-    recorded, plus 1 s of post-processing."""
+    """time_limit T covers the whole design; a solve whose last measured duration (a kind not yet measured: the
+    costliest so far) would not end before the deadline (less one analysis, kept for the d → r certificate) is not
+    begun, nor a piece of the d → r certificate's parameter-dependent split. Stated slack: the solve under way at
+    the deadline (at most the longest solve recorded), the d → r certification (its common-P LMI and the split
+    pieces begun in time: checks["certification_seconds"]) and 1 s of post-processing."""
     import time
 
     p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
@@ -99,8 +100,8 @@ def test_design_ends_within_its_time_limit_plus_the_stated_slack():
     t0 = time.monotonic()
     res = get_method("refmodel-polytopic").design(p, {"time_limit": T})
     elapsed = time.monotonic() - t0
-    times = res.checks["solve_times"]
+    times, cert = res.checks["solve_times"], res.checks["certification_seconds"]
     assert times and all(k in ("block-diagonal LMI", "analysis", "fixed-P synthesis", "piece analysis",
                                 "piecewise synthesis") for k, _ in times)
-    assert elapsed <= T + 2 * max(dt for _, dt in times) + 1.0
+    assert elapsed <= T + max(dt for _, dt in times) + cert + 1.0
     _independent_check(p, U, res)
