@@ -1,0 +1,43 @@
+"""The output-aware LMI coordinates (fdi_cli.numerics.lmi.brl_coordinates, system_coordinates)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fdi_cli.numerics.lmi import brl_coordinates, system_coordinates
+from fdi_cli.numerics.statespace import SS
+
+
+def _nearly_unobservable(rng):
+    """4 states; the output sees state 1 only, states 2–4 drive it at 1e-4 and are driven by the input at 10."""
+    A = np.diag([-1.0, -2.0, -0.5, -3.0]) + np.triu(0.3 * rng.standard_normal((4, 4)), 1)
+    A[0, 1:] = 1e-4
+    B = np.vstack([np.zeros((1, 2)), 10 * rng.standard_normal((3, 2))])
+    C = np.array([[1.0, 0.0, 0.0, 0.0]])
+    return SS(A, B, C, np.zeros((1, 2)))
+
+
+def test_lemma_8_2_in_the_output_aware_coordinates_is_tight_and_well_conditioned():
+    """Lemma 8.2 (one vertex: the BRL) solved in the coordinates of brl_coordinates at the exact H∞ norm returns γ
+    within 1e-4 (relative) of the norm computed independently (Hamiltonian bisection), and T stays well
+    conditioned (κ(T) ≤ 1/√brl_coordinates_reg · 10)."""
+    from fdi_cli.analysis.robust import robust_hinf_polytopic
+    from fdi_cli.numerics.norms import hinf_norm
+
+    s = _nearly_unobservable(np.random.default_rng(0))
+    g = hinf_norm(s)
+    T = brl_coordinates([s.A], [s.C], False, g)
+    assert T is not None and np.linalg.cond(T) <= 1e3
+    r = robust_hinf_polytopic([s], solvers=("IPM", "CLARABEL"))
+    assert abs(r["gamma_lmi"] - g) <= 1e-4 * g
+    assert np.min(np.linalg.eigvalsh((r["P"] + r["P"].T) / 2)) > 0
+
+
+def test_unstable_centre_or_zero_output_falls_back():
+    s = _nearly_unobservable(np.random.default_rng(1))
+    assert brl_coordinates([-s.A], [s.C], False, 1.0) is None
+    assert brl_coordinates([s.A], [0 * s.C], False, 1.0) is None
+    T, out = system_coordinates([s], True, None)  # no gain level: the Lyapunov coordinates
+    assert np.allclose(np.linalg.inv(T) @ s.A @ T, out[0].A)
+    T, out = system_coordinates([s], False, 1.0)
+    assert np.array_equal(T, np.eye(4))
