@@ -68,10 +68,11 @@ COMMON_OPTIONS = {
     "refine": F(Num("at most this many rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal "
                     f"LMI (0: off); a round that lowers γ by less than {defaults['refine_rtol']:.1%} ends them", minimum=0, integer=True),
                 default=REFINE_ROUNDS),
-    "time_limit": F(Num("wall-clock budget in seconds of the refinement and of the d → r re-certification after it: "
-                        "once it is spent, no further round, start or piece is begun (an SDP under way is finished), "
-                        "the best certified design is returned and the d → r certificate keeps its valid, looser "
-                        "piece bounds",
+    "time_limit": F(Num("wall-clock budget in seconds of the whole design (conditions, refinement, certificates): no "
+                        "round, start or piece is begun whose solve, at the last measured duration of its kind (the "
+                        "costliest so far for a new kind), would end past it less one analysis kept for the d → r "
+                        "certificate; the best certified design is returned (none: refused by name) and the d → r "
+                        "certificate keeps its valid, looser piece bounds; a solve under way is finished",
                         exclusive_minimum=0), default=TIME_LIMIT),
 }
 
