@@ -32,7 +32,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
-from fdi_cli.design.robust.budget import TIME_LIMIT, budget_warnings, deadline_of
+from fdi_cli.design.robust.budget import TIME_LIMIT, budget_warnings, deadline_of, fits
 from fdi_cli.design.robust.certificates import _common_checks, postfilter_collapse
 from fdi_cli.design.robust.conditions import (
     SOLVER_CHOICES,
@@ -68,10 +68,11 @@ COMMON_OPTIONS = {
     "refine": F(Num("at most this many rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal "
                     f"LMI (0: off); a round that lowers γ by less than {defaults['refine_rtol']:.1%} ends them", minimum=0, integer=True),
                 default=REFINE_ROUNDS),
-    "time_limit": F(Num("wall-clock budget in seconds of the refinement and of the d → r re-certification after it: "
-                        "once it is spent, no further round, start or piece is begun (an SDP under way is finished), "
-                        "the best certified design is returned and the d → r certificate keeps its valid, looser "
-                        "piece bounds",
+    "time_limit": F(Num("wall-clock budget in seconds of the whole design (conditions, refinement, certificates): no "
+                        "round, start or piece is begun whose solve, at the last measured duration of its kind (the "
+                        "costliest so far for a new kind), would end past it less one analysis kept for the d → r "
+                        "certificate; the best certified design is returned (none: refused by name) and the d → r "
+                        "certificate keeps its valid, looser piece bounds; a solve under way is finished",
                         exclusive_minimum=0), default=TIME_LIMIT),
 }
 
@@ -117,6 +118,7 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     from fdi_cli.design.optimal.unified import fdf_generator
     from fdi_cli.model.uncertainty import as_polytope
 
+    deadline = deadline_of(opts)  # the whole design: conditions, reference model, refinement, certificates
     reason = _poly_defect(plant)
     if reason:
         raise MethodNotApplicable("refmodel-polytopic", reason)
@@ -131,7 +133,6 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     # seconds: the common-P LMIs need a common Lyapunov matrix; without one only the vertex-dependent rounds remain
     common = _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic", refuse=not vertex_mode)
     Lopt, Vopt, ref = reference_model(plant, opts)
-    deadline = deadline_of(opts)
     try:
         L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas, deadline=deadline,
                                           common=common is None)
@@ -147,7 +148,7 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     err_sys = [RefModelData(plant, Lopt, Vopt, loop=lv).system(L, V, ts) for lv in loops]
     checks = {"gamma_ref_lmi": gamma}
     gamma_ref = gamma
-    if time.monotonic() <= deadline:  # a spent budget keeps the design's own verified certificate
+    if fits(deadline, info["solve_times"], "analysis"):  # else the design's own verified certificate is kept
         try:
             cert = robust_hinf_polytopic(err_sys, solvers=_solvers(opts))
             checks["gamma_ref_full_P"] = cert["gamma"]
@@ -160,8 +161,10 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     checks.update({"gamma_ref": gamma_ref, "vertex_gains_ref": vg, "worst_vertex": int(np.argmax(vg)),
                    "reference": ref, "L_opt": Lopt, "V_opt": Vopt, "vertices": poly.count,
                    "unified_worst_vertex_gain_ref": max(base), **info})
-    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=lambda: time.monotonic() > deadline)
-    checks.update(more)
+    longest = max((dt for _, dt in info["solve_times"]), default=0.0)  # no piece begun that would end past the budget
+    t0 = time.monotonic()
+    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=lambda: time.monotonic() + longest > deadline)
+    checks.update(more, certification_seconds=time.monotonic() - t0)
     warnings += budget_warnings(info, opts)
     if info.get("blockdiag_error"):
         warnings.append("the book's block-diagonal LMI did not return a verified solution (" + info["blockdiag_error"][:160]
