@@ -69,7 +69,7 @@ def _modules() -> tuple[str, ...]:
 def all_thresholds() -> list[ThresholdMethod]:
     out = []
     for mod in _modules():
-        out.extend(getattr(importlib.import_module(mod), "THRESHOLDS", []))
+        out.extend(importlib.import_module(mod).THRESHOLDS)  # every module declares its list
     return out
 
 

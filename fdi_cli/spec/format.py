@@ -190,7 +190,7 @@ def _threshold_methods() -> list[str]:
 
 THRESHOLD = Map({
     "method": F(Str("threshold method (see `fdi methods`): norm = worst-case gain x bound, simulation = "
-                    "empirical quantile of fault-free runs", enum=_threshold_methods()), default="norm"),
+                    "empirical quantile of fault-free runs", enum=_threshold_methods), default="norm"),
     "options": F(Dict(AnyValue("threshold-method option"))),
     "far": F(Num("target false alarm rate: by default the probability that a fault-free run of the simulation "
                  "duration raises any alarm (far_per: run), for every threshold method that takes a FAR (simulation, "

@@ -124,8 +124,15 @@ _NUM_PATTERN = r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*$"
 
 
 class Str(Node):
+    """Text, optionally one of ``enum``: a list, or a function returning it, called when the schema is used (so
+    that a registry can supply the names without being imported when the schema is built)."""
+
     def __init__(self, doc="", enum=None, pattern=None):
-        self.doc, self.enum, self.pattern = doc, enum, pattern
+        self.doc, self._enum, self.pattern = doc, enum, pattern
+
+    @property
+    def enum(self):
+        return list(self._enum()) if callable(self._enum) else self._enum
 
     def validate(self, value, path, ctx):
         if not isinstance(value, str):
