@@ -232,8 +232,6 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
     numpy.ndarray or None
         T (n × n).
     """
-    from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
-
     from fdi_cli.numerics.balancing import balance
     from fdi_cli.numerics.defaults import defaults
 
@@ -248,7 +246,7 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
         return None
 
     def lyap(Q):
-        return solve_discrete_lyapunov(Ac.T, Q) if discrete else solve_continuous_lyapunov(Ac.T, -Q)
+        return TimeDomain.of(discrete).lyapunov(Ac.T, Q)[0]
 
     Wo, Xl = lyap(Cc.T @ Cc), lyap(np.eye(n))
     Wo, Xl = (Wo + Wo.T) / (2 * gamma), (Xl + Xl.T) / 2

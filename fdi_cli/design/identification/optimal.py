@@ -138,15 +138,14 @@ def _split_antistable(tf):
 
 def nehari_scalar(w, gi):
     """Ding 2008, Alg. 14.4 (Francis): min_q ‖w − q ḡ‖∞ over q ∈ RH∞ for inner ḡ. Returns (λ, q, info)."""
-    from scipy.linalg import solve_continuous_lyapunov
-
     p = cancel_tf(np.polymul(w[0], gi[1]), np.polymul(w[1], gi[0]))  # p = ḡ⁻¹ w
     part = _split_antistable(p)
     if part is None:
         return 0.0, p, {}
     Ai, b, c = part
-    Lc = solve_continuous_lyapunov(Ai, b @ b.T)
-    Lo = solve_continuous_lyapunov(Ai.T, c.T @ c)
+    ct = TimeDomain()  # Alg. 14.4 is stated in continuous time (discrete plants are mapped to it)
+    Lc = ct.lyapunov(Ai, -b @ b.T)[0]  # Ai Lc + Lc Aiᵀ = b bᵀ (Ai antistable)
+    Lo = ct.lyapunov(Ai.T, -c.T @ c)[0]
     ev, V = np.linalg.eig(Lc @ Lo)
     j = int(np.argmax(ev.real))
     lam = float(np.sqrt(max(ev[j].real, 0.0)))

@@ -193,7 +193,7 @@ def residual_covariance(form, plant, lags: int = 0) -> dict:
     """Steady-state covariance of r under the declared noise (w with Q_w, v with R_v, white per sample,
     held over the sample): discrete Lyapunov equation X = A X Aᵀ + B Q Bᵀ on the ZOH-discretised internal
     form; R(τ) = cov(r(k+τ), r(k)) for τ = 0..lags. Returns dict(R0, R (lags+1, nr, nr), white)."""
-    from scipy.linalg import block_diag, solve_discrete_lyapunov
+    from scipy.linalg import block_diag
 
     from fdi_cli.numerics.norms import stable_part
     from fdi_cli.simulate.assembly import discretise
@@ -218,7 +218,7 @@ def residual_covariance(form, plant, lags: int = 0) -> dict:
         sys = discretise(sys, float(plant.ts))
     st = stable_part(sys, "residual covariance (the noise reaches r through an unstable mode)")
     if st.n:
-        X = solve_discrete_lyapunov(st.A, st.B @ Q @ st.B.T)
+        X = st.domain.lyapunov(st.A, st.B @ Q @ st.B.T)[0]
         X = (X + X.T) / 2
     else:
         X = np.zeros((0, 0))

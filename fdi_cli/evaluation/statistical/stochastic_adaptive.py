@@ -164,8 +164,6 @@ def mean_square_radius(A0, As, variances) -> float:
 def _disturbance_mean_bound(form, plant) -> float:
     """δ_r̄max ≥ sup_k ‖r̄_d(k)‖ of the nominal d → r (Thm 11.2): l2 groups by the energy-to-peak gain
     λ_max(C W Cᵀ)^{1/2} + σ_max(D) (W the controllability Gramian), peak groups by the peak-to-peak bound."""
-    from scipy.linalg import solve_discrete_lyapunov
-
     from fdi_cli.evaluation.norm.nominal import peak_gain_bound
 
     tot = 0.0
@@ -176,7 +174,7 @@ def _disturbance_mean_bound(form, plant) -> float:
                                 "ignore)")
         sys = form.system.columns([d0 + c for c in g.cols])
         if g.bound_kind == "l2":
-            W = solve_discrete_lyapunov(sys.A, sys.B @ sys.B.T) if sys.n else np.zeros((0, 0))
+            W = sys.domain.lyapunov(sys.A, sys.B @ sys.B.T)[0] if sys.n else np.zeros((0, 0))
             gain = math.sqrt(max(float(np.linalg.eigvalsh(sys.C @ W @ sys.C.T).max()), 0.0)) if sys.n else 0.0
             gain += float(np.linalg.norm(sys.D, 2)) if sys.D.size else 0.0
         else:
