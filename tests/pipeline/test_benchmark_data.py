@@ -540,43 +540,36 @@ def _dc_tfs(s):
 def test_dc_motor_realisation_reproduces_3_50():
     s = load("dc_motor")
     A, B, C, D = plant_mats(s)
-    Bd = mat(s["disturbances"][0]["B"])
-    assert s["disturbances"][0]["name"] == "M_L"
+    # Examples 9.1/9.6 use G_yu only, with the measurement disturbance 0.01 d; no load torque is declared
+    assert [g["name"] for g in s["disturbances"]] == ["d_meas"]
     for w in np.logspace(-2, 4, 25):
-        g = freq_resp(A, np.hstack([B, Bd]), C, np.zeros((1, 2)), 1j * w)[0]
-        gu, gd = _dc_tfs(1j * w)
-        assert abs(g[0] - gu) <= 1e-9 * abs(gu), f"G_yu at w = {w}"
-        assert abs(g[1] - gd) <= 1e-9 * abs(gd), f"G_yd at w = {w}"
+        g = freq_resp(A, B, C, D, 1j * w)[0, 0]
+        gu, _ = _dc_tfs(1j * w)
+        assert abs(g - gu) <= 1e-9 * abs(gu), f"G_yu at w = {w}"
     # monic form (derived; Example 5.9 prints b0 = 47619, a1 = 6857.1, a0 = 5442.2 and a2 = 234.0136, a typo for
-    # 234.1497): the u-part is states x1, x2, x4
-    idx = [0, 1, 3]
-    poly = np.poly(A[np.ix_(idx, idx)])
+    # 234.1497)
+    poly = np.poly(A)
     assert_printed([poly[2:]], [["6857.1", "5442.2"]], "a1, a0 (Example 5.9)")
     assert abs(poly[1] - 234.1497) < 1e-4
     b0 = 8.75 / (1.225 * 0.03 * 0.005)
     assert abs(b0 - 47619.05) < 0.01
-    # static gain 8.75 of G_yu (A itself is singular: the load-torque integrator x3)
-    dc = freq_resp(A[np.ix_(idx, idx)], B[idx], C[:, idx], D, 0.0)[0, 0]
+    dc = freq_resp(A, B, C, D, 0.0)[0, 0]   # static gain 8.75 of G_yu
     assert abs(dc - 8.75) < 1e-9
 
 
 def test_dc_motor_closed_loop_with_pi_reproduces_3_52():
     s = load("dc_motor")
     A, B, C, D = plant_mats(s)
-    Bd = mat(s["disturbances"][0]["B"])
     # PI (3.51): u = K(s)(w - y), K = 1.6 (1 + 1.225 s)/s = 1.96 + 1.6/s  ->  xk' = e, u = 1.6 xk + 1.96 e
     Ak, Bk, Ck, Dk = 0.0, 1.0, 1.6, 1.96
     Acl = np.block([[A - Dk * B @ C, Ck * B], [-Bk * C, np.array([[Ak]])]])
     Bw = np.vstack([Dk * B, [[Bk]]])
-    Bdcl = np.vstack([Bd, [[0.0]]])
     Ccl = np.hstack([C, [[0.0]]])
     for w in np.logspace(-2, 3, 16):
         z = 1j * w
         den = z * (1 + 0.03 * z) * (1 + 0.005 * z) + 14.0                       # (3.52)
         gw = freq_resp(Acl, Bw, Ccl, np.zeros((1, 1)), z)[0, 0]
-        gd = freq_resp(Acl, Bdcl, Ccl, np.zeros((1, 1)), z)[0, 0]
         assert abs(gw - 14.0 / den) <= 1e-9 * abs(14.0 / den), f"G_yw at w = {w}"
-        assert abs(gd - (-31.07 * (1 + 0.03 * z) / den)) <= 1e-9 * abs(31.07 * (1 + 0.03 * z) / den), f"G_yd,cl at w = {w}"
     # closed-loop denominator of (3.52) expanded: 1.5e-4 s^3 + 0.035 s^2 + s + 14
     assert np.allclose(np.polyadd(np.polymul([1, 0], np.polymul([0.03, 1], [0.005, 1])), [14.0]),
                        [1.5e-4, 0.035, 1.0, 14.0])
@@ -593,7 +586,7 @@ def test_dc_motor_faults_and_uncertainty():
     b0 = 8.75 / (1.225 * 0.03 * 0.005)
     assert np.allclose(mat(nb["E"]) * b0, B, rtol=1e-9)
     assert float(nb["bound"]) == 100.0 and np.array_equal(mat(nb["H"]), [[1.0]])
-    d_meas = s["disturbances"][1]
+    d_meas = s["disturbances"][0]
     assert np.array_equal(mat(d_meas["D"]), [[0.01]]) and float(d_meas["bound"]["l2"]) == 1.8   # Example 9.1
     assert float(s["evaluation"]["window"]) == 10.0                                          # Example 9.1
 
