@@ -120,15 +120,26 @@ def test_step_response_is_mu_over_p():
         assert np.abs(r[:, others]).max() <= 1e-9
 
 
+def _dc_motor_with_load_torque():
+    """The DC motor of (3.50) with its load-torque integrator x3 (x3' = M_L, x4' gains −31.07/0.005 x3): the
+    integrator is not excited by f_A, so (A, E_f, C) has an invariant zero at s = 0 (not in the open LHP)."""
+    dc = load_spec(BENCH / "dc_motor.yaml").plant
+    pad = lambda M: np.insert(M, 2, 0.0, axis=0)  # noqa: E731 - a zero row for x3 before x4
+    A = pad(np.insert(dc.A, 2, 0.0, axis=1))
+    A[3, 2] = -31.07 / 0.005
+    C = np.insert(dc.C, 2, 0.0, axis=1)
+    return replace(dc, A=A, B=pad(dc.B), C=C, Ed=pad(dc.Ed), Ef=pad(dc.Ef),
+                   faults=tuple(f for f in dc.faults if f.kind != "multiplicative"), states=())
+
+
 def test_violations_name_the_condition():
     veh = load_spec(BENCH / "vehicle_lateral.yaml").plant
     with pytest.raises(MethodNotApplicable, match="F_f ≠ 0"):
         _geo(veh, {"faults": ["f1", "f2"]})
     with pytest.raises(MethodNotApplicable, match="Thm 13.7"):
         _geo(_plant(2), {"faults": ["f1"]})
-    dc = load_spec(BENCH / "dc_motor.yaml").plant
     with pytest.raises(MethodNotApplicable, match="transmission zeros"):
-        _geo(dc, {"faults": ["f_A"]})
+        _geo(_dc_motor_with_load_torque(), {"faults": ["f_A"]})
     pl = _plant(1)  # m = 2: both faults in ker C A^0 and parallel C A e_i ⇒ F_iso singular
     Ef = pl.Ef.copy()
     Ef[:, 1] = 2.0 * Ef[:, 0]
