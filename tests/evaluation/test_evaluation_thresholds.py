@@ -170,14 +170,16 @@ def test_dc_motor_norm_bounded_promise_many_runs_and_worst_case():
     """The promise J(t) ≤ J_th(t) at every sample, through the pipeline's threshold and simulator: 500 fault-free
     runs each at Δ = −100, +100, 0 and two random admissible Δ (B + E Δ H, the generator designed on the nominal
     plant, the same known input), then the worst-case direction of the d_meas channel: a held sinusoid at the
-    peak of the *sampled* frequency response with its whole energy in one window. The continuous-energy gain
-    (option energy: continuous, the book's ∫‖r‖² convention) is violated by that input: the sampled residual's
-    energy Σ r(t_k)² ts exceeds ∫ r² dt (γ_sampled 0.01351 > γ_continuous 0.01309)."""
+    peak of the *sampled* frequency response with its whole energy in one window. For a fast generator (poles
+    −100, −101, −102, near the sampling rate) the continuous-energy gain (option energy: continuous, the book's
+    ∫‖r‖² convention) is violated by that input: the sampled residual's energy Σ r(t_k)² ts exceeds ∫ r² dt
+    (γ_sampled 3.642 > γ_continuous 2.637)."""
     import copy
     from dataclasses import replace
 
     from fdi_cli import pipeline
     from fdi_cli.evaluation.functions import evaluate as ev
+    from fdi_cli.numerics.norms import hinf_norm
     from fdi_cli.simulate.assembly import assemble
     from fdi_cli.simulate.lti import simulate
     from fdi_cli.simulate.montecarlo import SimulationSetup, fault_free_runs, window_samples
@@ -191,13 +193,17 @@ def test_dc_motor_norm_bounded_promise_many_runs_and_worst_case():
     plant, unc = spec.plant, spec.uncertainty
     nw = window_samples(spec.evaluation["window"], plant.ts)
     ths = _dc_motor_thresholds(spec, d)
+    a1 = assemble(replace(plant, B=plant.B + unc["E"] @ unc["H"]), None, gen)
+    su = a1.inputs["ref"]
+    g_e = 100.0 * hinf_norm(a1.system.columns(list(range(su.start, su.stop))).rows(a1.outputs["r"]))
     for th, _ in ths.values():
         u = th["known_input"]
         assert th["uncertainty"].startswith("norm-bounded") and u["u_measure"] == "growing"
-        # Δ enters linearly (G = 0): the exact robust u gain is 100 ‖G_E‖∞ = 0.0015922 (was 0.00278)
-        assert 0.0015922 <= u["gamma"] <= 0.0015922 * 1.01
+        # Δ enters linearly (G = 0): the exact robust u gain is 100 ‖G_E‖∞, G_E the u-column of the generator on
+        # the plant B + E·H (R_u = 0 on the nominal plant)
+        assert g_e <= u["gamma"] <= g_e * 1.01
         dm = next(p for p in th["parts"] if p["disturbance"] == "d_meas")
-        assert dm["gamma_sampled"] > dm["gamma_continuous"] and dm["gamma"] == dm["gamma_sampled"]
+        assert dm["gamma"] == max(dm["gamma_sampled"], dm["gamma_continuous"])
     rng = np.random.default_rng(11)
     deltas = [-100.0, 100.0, 0.0, *rng.uniform(-100.0, 100.0, 2)]
     for k, dl in enumerate(deltas):
@@ -207,16 +213,17 @@ def test_dc_motor_norm_bounded_promise_many_runs_and_worst_case():
         for method, (_th, series) in ths.items():
             assert np.all(J <= series[None] * (1 + 1e-9)), (method, dl, float((J / series[None]).max()))
 
-    # worst-case direction of the d_meas channel alone (M_L bound → 0, u = 0), Δ = ±100
+    # worst-case direction of the d_meas channel (u = 0), Δ = ±100, for a fast generator
     sp = copy.deepcopy(spec)
-    g_ml, g_dm = sp.plant.disturbances
-    sp.plant = replace(sp.plant, disturbances=(replace(g_ml, bound=1e-12), g_dm))
+    (g_dm,) = sp.plant.disturbances
     sp.simulation["input"] = {"kind": "zero"}
-    d2 = pipeline.design_one(sp, sp.designs[0])
+    fast = replace(sp.designs[0], options={**sp.designs[0].options, "poles": [-100.0, -101.0, -102.0]})
+    d2 = pipeline.design_one(sp, fast)
+    gen = d2.result.generator.system
     rig = _dc_motor_thresholds(sp, d2, ("norm-lmi",))["norm-lmi"][1]
     book = _dc_motor_thresholds(sp, d2, ("norm-lmi",), {"energy": "continuous"})["norm-lmi"][1]
     ts, N = plant.ts, rig.size
-    col = 1  # d_meas within the d block
+    col = 0  # d_meas within the d block
     asm = assemble(sp.plant, None, gen)
     dcol = asm.inputs["d"].start + col
     S = asm.system.columns([dcol])
