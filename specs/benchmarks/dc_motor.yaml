@@ -109,10 +109,10 @@ simulation:
     - {name: tacho_gain_loss, fault: f_S2, shape: step, start: 25.0, magnitude: -0.2}   # assumed
 
 # Requirements derived from what the book reports, not from what this design reaches:
-# * far 0: the threshold generator is a norm bound on the fault-free evaluation for every admissible
-#   disturbance and Delta (Sec. 9.8); Figs 9.2/9.3/9.8/9.9 (Delta = -100) show no false alarm.
-# * fdr 0.99 for the four faults of Figs 9.2, 9.3, 9.8 and 9.9: the book's threshold (generator) detects
-#   each of them. tacho_gain_loss (assumed scenario): a 20 % tacho gain loss at u = 0.5 shifts y by 0.875 V,
+# * far 0: the book's thresholds are sup-bounds of the fault-free evaluation over every admissible disturbance
+#   and Delta (Secs. 9.4, 9.8), so no fault-free run may alarm.
+# * fdr 0.99 for the four faults of Figs 9.2, 9.3, 9.8 and 9.9: the book presents each of them as detected
+#   (Sec. 9.8: the threshold generator "delivers higher fault detectability"). tacho_gain_loss (assumed scenario): a 20 % tacho gain loss at u = 0.5 shifts y by 0.875 V,
 #   larger than the -0.25 V offset of Fig. 9.3, so it must be detected as well.
 # * max_delay 10 s (one evaluation window T of Example 9.1) for every scenario: the book states no delays; the
 #   RMS over T = 10 s reaches its full value within one window after the onset.
@@ -121,10 +121,13 @@ simulation:
 # f_S1 0.096 (constant): the 0.006 actuator fault of Fig. 9.8 lies below the guaranteed size and is detected
 # through the known input's actual (not worst-case) contribution; a claim beyond the guarantee.
 # The FDR is measured on the nominal plant. On the plant of Fig. 9.8 (Delta = -100) the 0.006 fault does NOT
-# reproduce with this rigorous threshold (derived, book scale, d = 0): residual 47619 * 0.006/1000 - 100 * 0.5/1000
-# = 0.236 after the onset, threshold 0.150 + 0.100 * ||u||_2,[0,t]/sqrt(10) = 0.242 at t = 35 s (0.261 at 50 s).
-# The book's windowed ||u|| (Sec. 9.8, not a bound) would give 0.200 (detected); the book's own formula
-# 0.15 + 0.27 ||u||_RMS gives 0.285 at u = 0.5 (not detected): the book's input for Fig. 9.8 is not stated.
+# reproduce with this rigorous threshold. Measured, noise-free, the spec's input: peak J/J_th after the onset
+# 0.967 at Delta = -100 (no alarm), 1.17 at Delta = 0 (alarm after 7.4 s), 1.38 at Delta = +100 (5.2 s); in the
+# book's scale of r the residual is 47619 * 0.006/1000 - 100 * 0.5/1000 = 0.236 against a threshold of
+# 0.150 + 0.100 * ||u||_2,[0,t]/sqrt(10) = 0.242 at t = 35 s. The book's windowed ||u|| (Sec. 9.8, not a bound)
+# would give 0.200 (detected); the book's own formula 0.15 + 0.27 ||u||_RMS gives 0.285 at u = 0.5 (not
+# detected either): the input of Fig. 9.8 is not stated. f_A = 0.05 and f_S1 = -0.125, -0.25 alarm within
+# 0.5 s at Delta = 0 and +-100, never before the onset.
 requirements:
   far: 0.0
   fdr: {actuator_0p05: 0.99, tacho_m0p25: 0.99, actuator_0p006: 0.99, tacho_m0p125: 0.99, tacho_gain_loss: 0.99}
