@@ -23,9 +23,10 @@ demo: $(STAMP)  ## design the bundled three-tank benchmark and write its report
 
 FDI_SLOW_BUDGET ?= 0.5
 export FDI_SLOW_BUDGET
-# the suite runs on every core (pytest-xdist); one BLAS thread per worker keeps the cores from being oversubscribed
+# the suite runs on every core (pytest-xdist; loadgroup keeps tests sharing a cached design, marked xdist_group, on one
+# worker); one BLAS thread per worker keeps the cores from being oversubscribed
 TEST_WORKERS ?= auto
-PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest -q -n $(TEST_WORKERS)
+PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 test: $(STAMP)  ## the test suite on every core; long checks (marked slow) run on a reduced budget, FDI_SLOW_BUDGET (0.5)
 	$(PYTEST)

@@ -8,6 +8,7 @@ a Monte Carlo."""
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import cache
 
 import numpy as np
 import pytest
@@ -39,6 +40,23 @@ def random_normbounded_plant(seed: int, n: int = 3, domain: str = "continuous", 
     U = NormBounded(E * s, np.zeros((2, 1)), G, 0.3 * rng.standard_normal((1, 1)), 0.3 * rng.standard_normal((1, 2)),
                     bound)
     return replace(p, meta={"uncertainty": U}), U
+
+
+@cache
+def _polytopic_design(seed: int, nv: int, domain: str):
+    """``random_polytopic_plant(seed, nv=nv, domain=domain)`` (n = 3) and its refmodel-polytopic design with a budget that no load
+    reaches (~5 s of CPU: the full refinement and the full-P re-certification of γ_ref are always made), built once
+    and shared (read only) by the tests that check different things of it (positional arguments: one cache key)."""
+    plant, U = random_polytopic_plant(seed, nv=nv, domain=domain)
+    return plant, U, get_method("refmodel-polytopic").design(plant, {"time_limit": 3600})
+
+
+@cache
+def _normbounded_design(seed: int, domain: str):
+    """``random_normbounded_plant(seed, domain=domain)`` and its default refmodel-normbounded design, built once and
+    shared (read only)."""
+    plant, U = random_normbounded_plant(seed, domain=domain)
+    return plant, U, get_method("refmodel-normbounded").design(plant, {})
 
 
 def _assert_promise(plant, U, res, count=200):
@@ -159,14 +177,18 @@ def test_example_8_3_printed_solution():
 
 
 # ---- refmodel-polytopic ----------------------------------------------------------------------------------------
-@pytest.mark.parametrize("seed, domain, nv", [(1, "continuous", 2), (4, "continuous", 3), (2, "discrete", 2)])
+# the tests sharing a cached design run on one xdist worker (make test: --dist loadgroup)
+POLY1 = pytest.mark.xdist_group("ch8_polytopic_seed1")
+NB3 = pytest.mark.xdist_group("ch8_normbounded_seed3")
+
+
+@pytest.mark.parametrize("seed, domain, nv", [pytest.param(1, "continuous", 2, marks=POLY1), (4, "continuous", 3),
+                                              (2, "discrete", 2)])
 def test_refmodel_polytopic_promise(seed, domain, nv):
     from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
-    plant, U = random_polytopic_plant(seed, nv=nv, domain=domain)
-    # a budget that no load reaches (~5 s of CPU): the full-P re-certification of γ_ref is then always made
-    res = get_method("refmodel-polytopic").design(plant, {"time_limit": 3600})
+    plant, U, res = _polytopic_design(seed, nv, domain)
     _assert_promise(plant, U, res)
     # γ_ref: the tracking error r_ref − r of sampled plants stays below the certificate
     c, g = res.checks, res.generator.matrices
@@ -205,6 +227,7 @@ def test_refmodel_polytopic_with_ramos_peres_pieces(monkeypatch):
         assert hinf_norm(e) <= c["gamma_ref"] * (1 + 1e-6)
 
 
+@POLY1
 def test_refmodel_polytopic_time_limit():
     """A spent time budget ends the refinement after the first certified design: it is still certified (the tracking
     error at the vertices stays below γ_ref; the d → r certificate, whose splitting the budget also ends, holds on
@@ -223,7 +246,7 @@ def test_refmodel_polytopic_time_limit():
             1 + 1e-6)
     sampled = sampled_gains(plant, U, short.generator.system, count=40)
     assert sampled["stable"].all() and sampled["max"] <= c["certified_gamma_dr"] * (1 + 1e-6)
-    full = get_method("refmodel-polytopic").design(plant, {})
+    full = _polytopic_design(1, 2, "continuous")[2]  # the same plant, the full refinement (the promise test's)
     assert not full.checks["time_limit_reached"] and not any("time budget" in w for w in full.warnings)
     assert full.checks["gamma_ref"] <= c["gamma_ref"] * (1 + 1e-6)
 
@@ -268,17 +291,16 @@ def test_vehicle_lateral_benchmark():
 
 
 # ---- refmodel-normbounded ----------------------------------------------------------------------------------------
-@pytest.mark.parametrize("seed, domain", [(3, "continuous"), (5, "discrete")])
+@pytest.mark.parametrize("seed, domain", [pytest.param(3, "continuous", marks=NB3), (5, "discrete")])
 def test_refmodel_normbounded_promise(seed, domain):
-    plant, U = random_normbounded_plant(seed, domain=domain)
-    res = get_method("refmodel-normbounded").design(plant, {})
+    plant, U, res = _normbounded_design(seed, domain)
     _assert_promise(plant, U, res)
     assert res.checks["gamma_ref"] > 0 and res.checks["eps"] > 0
 
 
+@NB3
 def test_L_bound_is_respected():
-    plant, U = random_normbounded_plant(3)
-    free = get_method("refmodel-normbounded").design(plant, {})
+    plant, U, free = _normbounded_design(3, "continuous")  # shared with the promise test
     kappa = 0.5 * free.checks["L_norm"]
     capped = get_method("refmodel-normbounded").design(plant, {"L_bound": kappa})
     assert capped.checks["L_norm"] <= kappa * (1 + 1e-6)
@@ -423,6 +445,7 @@ def test_applies_reasons_and_errors():
 
 
 # ---- plots ---------------------------------------------------------------------------------------------------
+@POLY1
 def test_uncertainty_plots(tmp_path):
     from fdi_cli.report.uncertainty_plots import (
         plot_gain_histogram,
@@ -430,8 +453,7 @@ def test_uncertainty_plots(tmp_path):
         uncertain_residual_runs,
     )
 
-    plant, U = random_polytopic_plant(1)
-    res = get_method("refmodel-polytopic").design(plant, {})
+    plant, U, res = _polytopic_design(1, 2, "continuous")  # the promise test's design: its plots and table here
     rng = np.random.default_rng(0)
     N = 200
     u, d = rng.standard_normal((N, 1)), 0.1 * rng.standard_normal((N, plant.kd))
