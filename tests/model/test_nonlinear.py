@@ -68,15 +68,26 @@ def _three_tank_yaml() -> dict:
 @pytest.mark.parametrize("name", ["attribute", "import", "unlisted_call", "dunder", "lambda", "subscript",
                                   "comprehension"])
 def test_validate_rejects_outside_whitelist(name, tmp_path):
-    """`fdi validate` exits 2 and names the YAML path of the offending expression."""
+    """`fdi validate` exits 2 and names the YAML path of the offending expression. One case ("import") runs the real
+    command in a subprocess (the process exit code); the others run it in-process (click's CliRunner: same command,
+    same exit code, without the interpreter start-up)."""
+    from click.testing import CliRunner
+
+    from fdi_cli.cli import main
+
     spec = _three_tank_yaml()
     spec["plant"]["nonlinear"]["dynamics"]["h1"] = BAD[name]
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(spec, sort_keys=False))
-    proc = subprocess.run([sys.executable, "-m", "fdi_cli", "validate", str(path)], capture_output=True, text=True,
-                          timeout=60)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert "plant.nonlinear.dynamics.h1" in proc.stdout + proc.stderr
+    if name == "import":
+        proc = subprocess.run([sys.executable, "-m", "fdi_cli", "validate", str(path)], capture_output=True, text=True,
+                              timeout=60)
+        code, output = proc.returncode, proc.stdout + proc.stderr
+    else:
+        res = CliRunner().invoke(main, ["validate", str(path)])
+        code, output = res.exit_code, res.output
+    assert code == 2, output
+    assert "plant.nonlinear.dynamics.h1" in output
 
 
 # ---- linearisation of the benchmarks ---------------------------------------------------------------
