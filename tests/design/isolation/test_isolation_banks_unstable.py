@@ -23,15 +23,25 @@ def _design(plant, method, tmp_path):
                                      str(tmp_path / "rep"), "--json"])
 
 
+def _result_json(plant, method, tmp_path) -> dict:
+    """The result JSON of ``fdi design SPEC --method METHOD --runs 4`` built in-process as the command builds it
+    (run_design, result_json, finite_json) but without the report's figures, which these checks do not read (they are
+    ~85 % of the command's time here). The command itself, its exit codes and stderr, is run by the tests below."""
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.report.jsonout import finite_json, result_json
+    from fdi_cli.spec import load_spec
+
+    spec = load_spec(dump_spec(plant_spec_dict(plant, "unstable", None), tmp_path / "p.yaml"))
+    return json.loads(json.dumps(finite_json(result_json(run_design(spec, method=method, runs=4))), allow_nan=False))
+
+
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize("kind", ["sensor", "actuator"])
 @pytest.mark.parametrize("method", ["dos", "gos"])
 def test_unstable_random_plants_get_stable_observers(seed, kind, method, tmp_path):
     plant = random_plant(np.random.default_rng(seed), n=4, m=3, ku=3, kd=1, kf=3, stable=False, fault_kinds=[kind])
     assert not is_stable(np.linalg.eigvals(plant.A), False)
-    res = _design(plant, method, tmp_path)
-    assert res.exit_code in (0, 1), res.output
-    out = json.loads(res.stdout)["design"]
+    out = _result_json(plant, method, tmp_path)["design"]  # a design failure raises here and fails the test
     assert is_stable(np.array([complex(*p) for p in out["poles"]]), False)  # the bank
     if kind == "sensor":  # each observer's own error dynamics A − L_i C_{S_i}, recomputed from its eigenvalues
         for ev in out["checks"]["observer_eigenvalues"].values():
