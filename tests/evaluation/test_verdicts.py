@@ -212,14 +212,25 @@ def test_a_benchmark_without_its_requirements_says_so(tmp_path):
     assert res.exit_code == 0
 
 
+def _result_json(path, method=None) -> dict:
+    """The result JSON of ``fdi design PATH [--method METHOD] --json``, built in-process as the command builds it
+    (run_design, result_json, finite_json) but without the report's figures, for the checks that read only the JSON
+    (the figures are most of a small design's time); the command itself runs in the other tests of this file."""
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.report.jsonout import finite_json, result_json
+    from fdi_cli.spec import load_spec
+
+    return json.loads(json.dumps(finite_json(result_json(run_design(load_spec(path), method=method))),
+                                 allow_nan=False))
+
+
 # ---- FAR 1 and structural zeros ---------------------------------------------------------------------------
 
-def test_a_threshold_forced_to_zero_detects_nothing(write_spec, tmp_path):
+def test_a_threshold_forced_to_zero_detects_nothing(write_spec):
     """Norm threshold × 1e-12: every fault-free run alarms (FAR 1), so no fault is "detected", although every
     faulty run alarms too."""
     spec = _small_spec(evaluation={"function": "rms", "window": 0.5, "threshold": {"method": "norm", "margin": 1e-12}})
-    res = CliRunner().invoke(main, ["design", write_spec(spec), "--out", str(tmp_path / "r"), "--json"])
-    result = json.loads(res.stdout)
+    result = _result_json(write_spec(spec))
     a = result["assessment"]
     assert a["far"] == 1.0
     assert all(v["verdict"] == NOT_DETECTED for v in a["verdict"].values()), a["verdict"]
@@ -269,15 +280,13 @@ def test_declared_floor_and_rounding_level(write_spec, tmp_path):
     assert "the floor applies" in (tmp_path / "f" / "report.md").read_text()
 
 
-def test_method_override_relabels_the_design(write_spec, tmp_path):
+def test_method_override_relabels_the_design(write_spec):
     spec = _small_spec()
     spec["design"] = {"method": "fdf", "name": "my_fdf"}
     path = write_spec(spec)
-    res = CliRunner().invoke(main, ["design", path, "--method", "parity", "--out", str(tmp_path / "r"), "--json"])
-    d = json.loads(res.stdout)["design"]
+    d = _result_json(path, method="parity")["design"]  # what --method passes on to run_design
     assert d["label"] == d["method"] == "parity", d
-    res = CliRunner().invoke(main, ["design", path, "--out", str(tmp_path / "s"), "--json"])
-    assert json.loads(res.stdout)["design"]["label"] == "my_fdf"
+    assert _result_json(path)["design"]["label"] == "my_fdf"
 
 
 def test_a_nominal_only_far_requirement_is_qualified_when_the_sampled_plants_exceed_it(tmp_path):
