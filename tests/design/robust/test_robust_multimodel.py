@@ -1,0 +1,122 @@
+"""Ch. 8 designs on a closed-loop set of models (Ding 2008, Sec. 3.6 with Sec. 8.1): a seeded open-loop unstable
+plant, a stabilising static output feedback and perturbed models, some in their own state coordinates, declared as
+``multimodel`` uncertainty. Every Ch. 8 method refuses the set by name in seconds; the route the refusal names (a
+nominal design with a threshold over the models) and the common-coordinate polytope of the same models are checked
+on every model's closed loop, composed independently."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from budget import scaled
+from conftest import random_closed_loop_plant
+
+from fdi_cli.design.registry import all_methods, get_method
+from fdi_cli.errors import MethodNotApplicable
+from fdi_cli.model.uncertainty import MULTIMODEL_REFUSAL, Multimodel, Polytopic
+
+_KEYS = ("A", "B", "C", "D", "Ed", "Fd", "Ef", "Ff")
+
+
+def closed_loop_model_set(seed: int, n: int = 6, count: int = 7):
+    """(plant with the multimodel declared, the same models as a polytope in the plant's coordinates, the static
+    gain K). The models are the polytope's vertex plants; every second one is given in random coordinates x = T z
+    (a similarity per model, condition number ≤ ~10)."""
+    p, U, K = random_closed_loop_plant(seed, n=n, nv=count)
+    rng = np.random.default_rng(100 + seed)
+    common = [{k: np.array(getattr(pv, k)) for k in _KEYS} for pv in U.vertex_plants(p)]
+    models = []
+    for i, mo in enumerate(common):
+        if i % 2:
+            T = rng.standard_normal((n, n)) + 3 * np.eye(n)
+            Ti = np.linalg.inv(T)
+            mo = {**mo, "A": Ti @ mo["A"] @ T, "B": Ti @ mo["B"], "C": mo["C"] @ T, "Ed": Ti @ mo["Ed"],
+                  "Ef": Ti @ mo["Ef"]}
+        models.append(mo)
+    MM = Multimodel(tuple(models), nominal=None)
+    poly = Polytopic(tuple({k: v[k] for k in ("A", "B", "C", "D", "Ed", "Fd")} for v in common))
+    return replace(p, meta={**p.meta, "uncertainty": MM}), poly, K
+
+
+def _ch8():
+    return [m.name for m in all_methods() if m.chapter == 8]
+
+
+def _loop_gains(plant, gen):
+    """Stability and ‖d → r‖∞ of ``gen`` composed with every model's closed loop (model.loop.compose_generator),
+    in the model's own coordinates."""
+    from fdi_cli.model.loop import compose_generator
+    from fdi_cli.numerics.norms import hinf_norm
+    from fdi_cli.numerics.stability import is_stable
+
+    K = plant.meta["controller"]
+    out = []
+    for pv in plant.meta["uncertainty"].model_plants(plant):
+        full, sl = compose_generator(pv, K, gen)
+        ok = is_stable(np.linalg.eigvals(full.A), plant.discrete)
+        out.append((ok, hinf_norm(full.columns(list(range(sl["d"].start, sl["d"].stop)))) if ok else np.inf))
+    return out
+
+
+def test_model_set_is_an_unstable_plant_in_a_stable_loop():
+    from fdi_cli.design.robust.conditions import loop_matrix
+    from fdi_cli.numerics.stability import is_stable
+
+    plant, _, _ = closed_loop_model_set(0)
+    models = plant.meta["uncertainty"].model_plants(plant)
+    assert len(models) == 7 and not is_stable(np.linalg.eigvals(plant.A), False)
+    assert all(is_stable(np.linalg.eigvals(loop_matrix(pv)), False) for pv in models)
+    assert not np.allclose(models[1].A, models[0].A, atol=0.5)  # its own coordinates
+
+
+@pytest.mark.parametrize("seed,n,count", [(0, 6, 7), (2, 12, 11)])
+def test_every_ch8_method_refuses_the_closed_loop_model_set_by_name_in_seconds(seed, n, count):
+    plant, _, _ = closed_loop_model_set(seed, n=n, count=count)
+    names = _ch8()
+    assert len(names) >= 6
+    for name in names:
+        m = get_method(name)
+        t = time.process_time()
+        why = m.applies(plant)
+        assert why is not None and "multimodel uncertainty" in why, name
+        with pytest.raises(MethodNotApplicable, match="multimodel uncertainty"):
+            m.design(plant, {})
+        assert time.process_time() - t < 10, name
+    assert "nominal design" in MULTIMODEL_REFUSAL
+
+
+def test_the_named_route_nominal_design_over_every_model_closed_loop():
+    """The refusal's route: the nominal unified design; stable on every model's closed loop, and the gain over the
+    set the threshold uses (sampled_gains enumerates the models) is the independently composed maximum."""
+    from fdi_cli.analysis.robust_generators import sampled_gains
+
+    plant, _, _ = closed_loop_model_set(0)
+    gen = get_method("unified").design(plant, {}).generator.system
+    own = _loop_gains(plant, gen)
+    assert all(ok for ok, _ in own)
+    s = sampled_gains(plant, plant.meta["uncertainty"], gen, count=1)
+    assert len(s["gains"]) == 7 and s["stable"].all()
+    assert s["max"] == pytest.approx(max(g for _, g in own), rel=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["refmodel-polytopic", "hminus-hinf-polytopic"])
+def test_polytope_of_the_models_certifies_every_model_in_its_own_coordinates(name):
+    """The same models in common coordinates, declared as a polytope: the design's certified d → r gain γ bounds
+    the gain of the exported generator composed with every model in its own coordinates, γ (1 + 1e-6), all closed
+    loops stable with the generator. (The gain is invariant under the model's similarity, the certificate is not
+    computed from those realisations.)"""
+    from fdi_cli.analysis.robust_generators import sampled_gains
+
+    plant, poly, _ = closed_loop_model_set(0, count=scaled(7, minimum=5))
+    opts = {"gamma": 30.0} if name == "hminus-hinf-polytopic" else {}
+    res = get_method(name).design(replace(plant, meta={**plant.meta, "uncertainty": poly}), opts)
+    g = res.checks.get("certified_gamma_dr") or res.checks.get("gamma")
+    own = _loop_gains(plant, res.generator.system)
+    assert all(ok for ok, _ in own)
+    assert max(gain for _, gain in own) <= g * (1 + 1e-6)
+    s = sampled_gains(plant, poly, res.generator.system, count=poly.count)
+    assert s["max"] == pytest.approx(max(gain for _, gain in own), rel=1e-5)
