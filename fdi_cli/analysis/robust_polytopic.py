@@ -286,7 +286,7 @@ def _pq_affordable(systems: list[SS], solvers) -> bool:
 
 
 def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 1e-3, eps_values=None,
-                      defer: bool = False) -> dict:
+                      defer: bool = False, common: dict | None = None) -> dict:
     """The best certificate of one (sub-)polytope: Lemma 8.2's common P (cheap, and tight on small pieces) or,
     when that exceeds the vertex gains by more than ``rtol``, a parameter-dependent one: the extended BRL with
     vertex P_i (:func:`robust_hinf_polytopic_pd`, ε from ``eps_values``) while it has at most PD_MAX_UNKNOWNS
@@ -294,12 +294,14 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
     the winner: common P → key ``P``; extended BRL → keys ``G``, ``eps``, ``P_vertices``; Ramos–Peres →
     ``P_vertices`` only. With ``defer``, a certified common P is returned with ``deferred: True`` instead of solving
     the Ramos–Peres pairs (10–20 times its cost): :func:`tighten_worst` solves them only for the pieces that
-    determine the bound."""
-    best = None
-    try:
-        best = robust_hinf_polytopic(systems, solvers=interior_point(solvers))
-    except NumericsError:
-        pass
+    determine the bound. ``common``: the result of :func:`robust_hinf_polytopic` on these ``systems`` with the
+    interior-point solver, when already solved (it is not solved again)."""
+    best = common
+    if best is None:
+        try:
+            best = robust_hinf_polytopic(systems, solvers=interior_point(solvers))
+        except NumericsError:
+            pass
     n, k = systems[0].n, len(systems)
     loose = best is None or best["gamma_lmi"] > best["vertex_gamma_lower"] * (1 + rtol)
     refine, kw = None, {}

@@ -108,6 +108,7 @@ def _analysis(ctx, L, V):
     systems = [dd.system(L, V, ts) for dd in ctx["data"]]
     if nb is None:
         r = robust_hinf_polytopic(systems, solvers=interior_point(ctx["solvers"]))  # output-aware coordinates
+        ctx["last_common_p"] = (systems, r)
         return r["gamma_lmi"], r["P"]
     r = robust_hinf_normbounded(systems[0], _Ebar(ctx, L), -V @ nb["F"], nb["Gn"], nb["Hn"], solvers=ctx["solvers"],
                                 scale_states=False)
@@ -211,11 +212,22 @@ def _analysis_piece(ctx, L, V, data, eps=None, tighten=False) -> dict:
     ps = ctx["plant"]
     systems = [dd.system(L, V, ps.ts if ps.discrete else None) for dd in data]
     r = (robust_hinf_polytopic_pq(systems, solvers=ctx["solvers"]) if tighten
-         else piece_certificate(systems, solvers=ctx["solvers"], eps_values=eps, defer=True))
+         else piece_certificate(systems, solvers=ctx["solvers"], eps_values=eps, defer=True,
+                                common=_solved_common_p(ctx, systems)))
     cert = ({"G": r["G"], "eps": r["eps"]} if "G" in r else {"P_vertices": r["P_vertices"]} if "P_vertices" in r
             else {"P": r["P"]})
     return {"gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "data": data,
             "deferred": r.get("deferred", False), **cert}
+
+
+def _solved_common_p(ctx, systems) -> dict | None:
+    """The common-P result (Lemma 8.2) of the last full-P analysis when it was solved on the same vertex systems
+    (equal matrices: the whole polytope at the (L, V) the common-P rounds ended with), else None."""
+    last = ctx.get("last_common_p")
+    if last is None or len(last[0]) != len(systems):
+        return None
+    same = all(np.array_equal(getattr(a, k), getattr(b, k)) for a, b in zip(last[0], systems) for k in "ABCD")
+    return last[1] if same else None
 
 
 def _piece_data(ctx, W) -> list:
