@@ -105,3 +105,29 @@ def test_design_ends_within_its_time_limit_plus_the_stated_slack():
                                 "piecewise synthesis") for k, _ in times)
     assert elapsed <= T + max(dt for _, dt in times) + cert + 1.0
     _independent_check(p, U, res)
+
+
+def test_whole_polytope_piece_reuses_the_full_p_analysis_only_on_equal_systems(monkeypatch):
+    """The first piece of the parameter-dependent rounds (the whole polytope at the (L, V) of the common-P rounds) is
+    the full-P analysis already solved on those vertex systems: Lemma 8.2 is not solved again for it, and a
+    different system set is solved afresh."""
+    import fdi_cli.analysis.robust_polytopic as RP
+    from fdi_cli.design.common import reference_model
+    from fdi_cli.design.robust.error_system import refmodel_context
+    from fdi_cli.design.robust.refmodel_lmis import _analysis, _analysis_piece, _piece_data, _solved_common_p
+
+    p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
+    Lopt, Vopt, _ = reference_model(p, {})
+    ctx, _T = refmodel_context(p, Lopt, Vopt, {}, U.deltas(p), None, None)
+    L, V = ctx["ref"]
+    g, _P = _analysis(ctx, L, V)
+    calls = []
+    orig = RP.robust_hinf_polytopic
+    monkeypatch.setattr(RP, "robust_hinf_polytopic", lambda *a, **k: calls.append(1) or orig(*a, **k))
+    whole = _analysis_piece(ctx, L, V, _piece_data(ctx, np.eye(U.count)))
+    assert calls == [] and whole["gamma"] <= g * (1 + 1e-12)  # the same LMI not solved again (a refinement may lower γ)
+    half = _piece_data(ctx, np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0.5, 0.5]]))
+    ts = p.ts if p.discrete else None
+    assert _solved_common_p(ctx, [dd.system(L, V, ts) for dd in half]) is None
+    _analysis_piece(ctx, L, V, half)
+    assert calls == [1]
