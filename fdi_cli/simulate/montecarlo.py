@@ -253,11 +253,11 @@ def detection_verdict(det: dict, far: dict, sensitive: bool = True, level: float
       a detection. The counted alarms start at or after the onset by construction;
     * ``not detected`` otherwise, in particular when no run was off at the onset (FAR 1).
     """
-    from scipy.stats import fisher_exact
+    from fdi_cli.numerics.tail_probabilities import fisher_greater
 
     n1, k1 = det["runs_counted"], det["detected_runs"]
     n0, k0 = far["runs"], far["false_alarm_runs"]
-    p = float(fisher_exact([[k1, n1 - k1], [k0, n0 - k0]], alternative="greater")[1]) if n1 and n0 else None
+    p = fisher_greater([[k1, n1 - k1], [k0, n0 - k0]]) if n1 and n0 else None
     if not sensitive:
         verdict = NOT_DETECTABLE
     elif p is not None and p < level:

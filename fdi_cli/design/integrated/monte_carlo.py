@@ -106,11 +106,11 @@ def worst_case_signal(sys: SS, ts: float, n_sig: int, smallest: bool = False) ->
 
 
 def clopper_pearson(k: int, n: int, level: float = 0.99) -> tuple[float, float]:
-    from scipy.stats import beta
+    from fdi_cli.numerics.tail_probabilities import beta_quantiles
 
     a = 1 - level
-    lo = 0.0 if k == 0 else float(beta.ppf(a / 2, k, n - k + 1))
-    hi = 1.0 if k == n else float(beta.ppf(1 - a / 2, k + 1, n - k))
+    lo = 0.0 if k == 0 else float(beta_quantiles(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta_quantiles(1 - a / 2, k + 1, n - k))
     return lo, hi
 
 

@@ -116,7 +116,7 @@ def quantile_threshold(run_max: np.ndarray, far: float) -> dict:
     (conformal guarantee). The 99 % Clopper–Pearson-free interval for the run FAR at that threshold
     comes from the Beta distribution of the order statistic's coverage.
     """
-    from scipy.stats import beta
+    from fdi_cli.numerics.tail_probabilities import beta_quantiles
 
     x = np.sort(np.asarray(run_max, dtype=float))
     N = x.size
@@ -126,7 +126,7 @@ def quantile_threshold(run_max: np.ndarray, far: float) -> dict:
                             f"{int(math.ceil(1 / far)) - 1}; raise evaluation.threshold.runs")
     value = float(x[k - 1])
     # coverage of the k-th order statistic ~ Beta(k, N + 1 - k); FAR = 1 - coverage
-    lo_cov, hi_cov = beta.ppf([0.005, 0.995], k, N + 1 - k)
+    lo_cov, hi_cov = beta_quantiles([0.005, 0.995], k, N + 1 - k)
     return {"value": value, "runs": N, "order_statistic": k,
             "far_interval_99": [float(1 - hi_cov), float(1 - lo_cov)]}
 
