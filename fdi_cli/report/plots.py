@@ -285,9 +285,10 @@ def isolability_plot(path: Path, check: dict, title: str):
     ax.imshow(M, cmap=ListedColormap(["#d62728", "#2ca02c"]), vmin=0, vmax=1)
     ax.set_xticks(range(k), names, rotation=90, fontsize=7)
     ax.set_yticks(range(k), names, fontsize=7)
-    for i in range(k):
-        for j in range(k):
-            ax.text(j, i, "✓" if M[i, j] else "✗", ha="center", va="center", fontsize=7, color="white")
+    # one marker collection per symbol, not one text artist per cell (k² texts dominate the drawing time)
+    for mark, size, cells in (("$✓$", 24, M != 0), ("$✗$", 36, M == 0)):  # sizes: as the 7 pt glyphs
+        i, j = np.nonzero(cells)
+        ax.scatter(j, i, marker=mark, s=size, c="white", linewidths=0)
     ax.set_xlabel("fault j")
     ax.set_ylabel("fault i")
     ax.set_title(title, fontsize=9)
