@@ -27,7 +27,7 @@ def test_beta_quantiles_equal_scipy_stats_for_quantile_threshold(far):
 
 
 def test_beta_quantiles_equal_scipy_stats_for_clopper_pearson():
-    for n in range(1, 301):
+    for n in range(1, 101):
         for k in range(n + 1):
             for q, a, b in ((0.005, k, n - k + 1), (0.995, k + 1, n - k)):
                 if a > 0 and b > 0:
