@@ -51,7 +51,12 @@ def fisher_greater(table) -> float:
     float
         The p-value in [0, 1].
     """
-    from scipy.special._ufuncs import _hypergeom_cdf  # the routine of scipy.stats.hypergeom.cdf
+    try:  # the routine of scipy.stats.hypergeom.cdf; a private name, so a scipy without it falls back to scipy.stats
+        from scipy.special._ufuncs import _hypergeom_cdf
+    except ImportError:
+        from scipy.stats import fisher_exact
+
+        return float(fisher_exact(np.asarray(table, dtype=np.int64), alternative="greater")[1])
 
     (a, b), (c, d) = np.asarray(table, dtype=np.int64).tolist()
     n1, n2, draws = a + b, c + d, b + d

@@ -63,3 +63,20 @@ def test_assessment_tail_probabilities_do_not_import_scipy_stats():
             "print('scipy.stats' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def test_fisher_falls_back_to_scipy_stats_without_the_private_routine(monkeypatch):
+    """A scipy without the private ``_hypergeom_cdf`` gives the same p-values through scipy.stats."""
+    import sys
+    import types
+
+    from scipy.stats import fisher_exact
+
+    from fdi_cli.numerics.tail_probabilities import fisher_greater
+
+    tables = [[[3, 17], [12, 8]], [[0, 5], [0, 5]], [[10, 0], [2, 8]], [[40, 160], [2, 198]]]
+    direct = [fisher_greater(t) for t in tables]
+    monkeypatch.setitem(sys.modules, "scipy.special._ufuncs", types.ModuleType("scipy.special._ufuncs"))
+    for t, p in zip(tables, direct):
+        want = float(fisher_exact(t, alternative="greater")[1])
+        assert fisher_greater(t) == want == p
