@@ -161,8 +161,7 @@ def _uncertainty_figures(out, tmp: Path) -> dict:
     spec, d = out.spec, out.primary
     unc = spec.plant.meta.get("uncertainty")
     plant = spec.plant
-    stable = np.all(np.abs(np.linalg.eigvals(plant.A)) < 1) if plant.discrete else np.all(
-        np.linalg.eigvals(plant.A).real < 0)
+    stable = plant.time_domain.is_stable(np.linalg.eigvals(plant.A))
     if unc is None or not hasattr(unc, "sample") or spec.controller is not None or not stable:
         return {}
     scen = next((s for s in spec.simulation.get("scenarios") or [] if plant.fault(s["fault"]).additive), None)
