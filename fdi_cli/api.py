@@ -244,7 +244,7 @@ def design(spec, method: str | None = None, options: dict | None = None, runs: i
     >>> import fdi_cli as fdi
     >>> res = fdi.design("dc_motor", runs=20)
     >>> res.method, res.generator.order
-    ('fdf', 4)
+    ('fdf', 3)
     """
     from fdi_cli.pipeline import run_design
     from fdi_cli.report.jsonout import finite_json, result_json

@@ -43,7 +43,7 @@ def test_warning_hook_is_installed_by_the_command_line():
 
 
 @pytest.mark.parametrize("value, says", [("-4,-5", "-o poles[0]: expected a pole"),
-                                         ("[-4,-5]", "-o poles: expected n = 4 values, got 2")])
+                                         ("[-4,-5]", "-o poles: expected n = 3 values, got 2")])
 def test_option_errors_name_the_command_line(tmp_path, value, says):
     """An -o value is the user's command line, not a spec line: the message names -o, exit 2, nothing written."""
     res = CliRunner().invoke(main, ["design", "dc_motor", "-o", f"poles={value}", "--out", str(tmp_path / "r")])

@@ -16,6 +16,7 @@ from fdi_cli.errors import SpecError
 from fdi_cli.pipeline import assess, design_one
 
 RTOL = 1e-9  # relative agreement of a recomputed gain or threshold (norm computations are exact only to rounding)
+LMI_RTOL = 1e-6  # the same for a gain certified by an SDP solver (its accuracy, ~1e-7)
 LOW, HIGH = 2 ** -0.5, 2 ** 0.5
 
 
@@ -46,10 +47,14 @@ def _check_invariance(spec, method=None, degree=1, runs=20):
     for name, sc1 in s1["scenarios"].items():
         assert np.array_equal(sc1["J_band"][1], k * s0["scenarios"][name]["J_band"][1])
     t1, t0 = np.asarray(s1["threshold"], float), np.asarray(s0["threshold"], float)
-    np.testing.assert_allclose(t1, k * t0, rtol=RTOL)
-    assert th1["value"] == pytest.approx(k * th0["value"], rel=RTOL)
+    # gains from an SDP (the threshold generator's robust gains, Thms 9.x) are accurate to the solver's 1e-7, not
+    # to rounding: the scaled problem is a different SDP instance
+    th_rtol = LMI_RTOL if th1.get("method") in ("generator", "norm-lmi") else RTOL
+    np.testing.assert_allclose(t1, k * t0, rtol=th_rtol)
+    assert th1["value"] == pytest.approx(k * th0["value"], rel=th_rtol)
     assert th1["rounding_level"] == pytest.approx(k * th0["rounding_level"], rel=RTOL)
-    assert np.array_equal(s1["J_fault_free_max"] > t1, s0["J_fault_free_max"] > t0)
+    if t1.ndim == 0:  # a constant threshold: the runs above it are the same (a threshold generator's per-sample
+        assert np.array_equal(s1["J_fault_free_max"] > t1, s0["J_fault_free_max"] > t0)  # alarms: in a1 == a0 below
     # (a) FAR, FDR, delays, verdicts, isolation: identical; a bank's group thresholds scale with r
     if "isolation" in a1:
         iso1, iso0 = a1["isolation"].pop("thresholds"), a0["isolation"].pop("thresholds")
