@@ -82,7 +82,7 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     result.notes[:0] = notes
     result.generator, scaling, peaks = residual_scaling(plant, result.generator, scaling_mode, result.checks)  # before thresholds
     gen = result.generator
-    form, pdom = internal_form(plant, gen.system), plant_in_domain(plant, gen.system)
+    form, pdom = internal_form(plant, gen.system, gen.state_map), plant_in_domain(plant, gen.system)
     result.indices = design_indices(plant, gen, form, peaks)
     if result.indices["known_input_decoupling"] > defaults["known_input_rtol"]:
         raise NumericsError(f"{method.name}: the generator does not decouple the known input "

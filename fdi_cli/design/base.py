@@ -33,6 +33,9 @@ class ResidualGenerator:
     groups: tuple[tuple[int, ...], ...] | None = None
     signatures: dict[str, tuple[int, ...]] | None = None
     estimates: dict[str, int] | None = None
+    #: T (n_g × n) of an observer-form generator: z − T x does not depend on the plant state (Luenberger
+    #: conditions; :mod:`fdi_cli.model.internal` realises R_f of the order n_g with it); None when unknown
+    state_map: np.ndarray | None = None
 
     @property
     def order(self) -> int:

@@ -93,7 +93,7 @@ def _reference(plant, generator, peaks: dict) -> dict | None:
     from fdi_cli.model.internal import internal_form, relative_transfer
     from fdi_cli.numerics.norms import stable_part
 
-    form = internal_form(plant, generator.system)
+    form = internal_form(plant, generator.system, generator.state_map)
     best = None
     for f in plant.additive_faults:
         if relative_transfer(plant, generator.system, "f", [f.column]) <= defaults["sensitivity_rtol"]:

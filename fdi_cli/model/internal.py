@@ -4,6 +4,14 @@ For the plant  x' = A x + B u + E_d d + E_f f + B_w w,  y = C x + D u + F_d d + 
 generator  z' = A_g z + B_gu u + B_gy y,  r = C_g z + D_gu u + D_gy y, the composed system maps
 [u; d; f; w; v] to r. Its u-block R_u must vanish (the generator decouples the known input);
 R_d and R_f are what robustness and sensitivity indices are computed from.
+
+A generator in observer form (a state map T with z − T x free of the plant state: T A − A_g T = B_gy C and
+C_g T + D_gy C = 0, the Luenberger conditions of Ding 2008, Thm 5.7 / eq. (5.71)–(5.73)) has, in the
+coordinates (x, e = z − T x), a composition whose plant states are exactly unobservable from r: the fault
+channel is e' = A_g e + (B_gy F_f − T E_f) f, r = C_g e + D_gy F_f f, of the generator's order.
+:func:`internal_form` uses that realisation for R_f (norms, gains, sweeps) once its frequency response agrees
+with the full composition at random points (``defaults["reduction_rtol"]``); every relative transfer (the
+decoupling and sensitivity verdicts) is still read on the full composition.
 """
 
 from __future__ import annotations
@@ -20,13 +28,18 @@ from fdi_cli.numerics.statespace import SS, eigenvalues
 class InternalForm:
     system: SS  # [u, d, f, w, v] -> r
     slices: dict  # channel group -> slice of the inputs
+    faults: SS | None = None  # f -> r in error coordinates (observer-form generators), verified; else None
 
     def block(self, name: str) -> SS:
+        if name == "f" and self.faults is not None:
+            return self.faults
         return self.system.columns(self.slices[name])
 
     def fault(self, plant, name: str) -> SS:
         """r's transfer from one additive fault."""
         f = plant.fault(name)
+        if self.faults is not None:
+            return self.faults.columns(slice(f.column, f.column + 1))
         start = self.slices["f"].start
         return self.system.columns(slice(start + f.column, start + f.column + 1))
 
@@ -36,7 +49,22 @@ def plant_in_domain(plant, generator_system: SS):
     return plant.in_domain(generator_system.domain)
 
 
-def internal_form(plant, generator_system: SS) -> InternalForm:
+def internal_form(plant, generator_system: SS, state_map: np.ndarray | None = None) -> InternalForm:
+    """The generator composed with the plant, [u, d, f, w, v] → r.
+
+    Parameters
+    ----------
+    plant : Plant
+    generator_system : SS
+        The generator [u; y] → r.
+    state_map : ndarray, optional
+        T (n_g × n) of an observer-form generator (module docstring): R_f is then realised in error
+        coordinates, of the generator's order, when that realisation verifies (:func:`error_coordinates`).
+
+    Returns
+    -------
+    InternalForm
+    """
     p = plant_in_domain(plant, generator_system)
     g = generator_system
     ku, m = p.ku, p.m
@@ -57,7 +85,58 @@ def internal_form(plant, generator_system: SS) -> InternalForm:
     for key, k in sizes.items():
         slices[key] = slice(col, col + k)
         col += k
-    return InternalForm(SS(A, B, C, D, g.ts), slices)
+    faults = error_coordinates(p, g, state_map) if state_map is not None and p.kf else None
+    return InternalForm(SS(A, B, C, D, g.ts), slices, faults)
+
+
+def _test_points(plant, generator_system: SS, npoints: int, seed: int) -> np.ndarray:
+    """Random complex points at the time scale of plant and generator (discrete: near the unit circle)."""
+    rng = np.random.default_rng(seed)
+    if generator_system.discrete:
+        return np.exp(1j * rng.uniform(0.05, np.pi - 0.05, npoints)) * rng.uniform(0.8, 1.2, npoints)
+    mags = np.abs(np.concatenate([eigenvalues(plant.A), generator_system.poles(), [1.0]]))
+    scale = np.median(mags[mags > 0]) if np.any(mags > 0) else 1.0
+    return scale * rng.uniform(0.1, 10, npoints) * np.exp(1j * rng.uniform(0.1, np.pi / 2, npoints))
+
+
+def error_coordinates(p, g: SS, T: np.ndarray, npoints: int = 4, seed: int = 1) -> SS | None:
+    """The fault channel f → r of an observer-form generator in error coordinates e = z − T x (module
+    docstring): SS(A_g, B_gy F_f − T E_f, C_g, D_gy F_f), order n_g instead of n + n_g.
+
+    Accepted only when its frequency response agrees with the full composition R_y(p) G_f(p) at ``npoints``
+    random points to ``defaults["reduction_rtol"]``, relative to the uncancelled size ‖|R_y(p)| |G_f(p)|‖_F
+    (as :func:`relative_transfer`): the reduction is exact when T satisfies the Luenberger conditions, and the
+    check rejects a state map that does not (for instance one left behind by a later change of the
+    generator's realisation).
+
+    Parameters
+    ----------
+    p : Plant
+        The plant in the generator's time domain.
+    g : SS
+        The generator [u; y] → r.
+    T : ndarray
+        The state map, n_g × n.
+
+    Returns
+    -------
+    SS or None
+        The verified channel [f] → r, or None (the state map does not verify, or has the wrong shape).
+    """
+    T = np.asarray(T, float)
+    if T.shape != (g.n, p.n):
+        return None
+    Bgy, Dgy = g.B[:, p.ku:], g.D[:, p.ku:]
+    red = SS(g.A, Bgy @ p.Ff - T @ p.Ef, g.C, Dgy @ p.Ff, g.ts)
+    pts = _test_points(p, g, npoints, seed)
+    Ry = g.columns(slice(p.ku, p.ku + p.m)).freqresp(pts)
+    Gf = SS(p.A, p.Ef, p.C, p.Ff, g.ts).freqresp(pts)
+    R = red.freqresp(pts)
+    for i in range(len(pts)):
+        size = np.linalg.norm(np.abs(Ry[i]) @ np.abs(Gf[i]))
+        if not np.linalg.norm(R[i] - Ry[i] @ Gf[i]) <= defaults["reduction_rtol"] * size:
+            return None
+    return red
 
 
 def relative_transfer(plant, generator_system: SS, block: str = "u", cols=None, npoints: int = 8,
@@ -77,13 +156,7 @@ def relative_transfer(plant, generator_system: SS, block: str = "u", cols=None, 
     local = list(range(blk.stop - blk.start)) if cols is None else list(cols)
     if not local:
         return 0.0
-    rng = np.random.default_rng(seed)
-    if generator_system.discrete:
-        pts = np.exp(1j * rng.uniform(0.05, np.pi - 0.05, npoints)) * rng.uniform(0.8, 1.2, npoints)
-    else:
-        mags = np.abs(np.concatenate([eigenvalues(p.A), generator_system.poles(), [1.0]]))
-        scale = np.median(mags[mags > 0]) if np.any(mags > 0) else 1.0
-        pts = scale * rng.uniform(0.1, 10, npoints) * np.exp(1j * rng.uniform(0.1, np.pi / 2, npoints))
+    pts = _test_points(p, generator_system, npoints, seed)
     R = form.system.columns([blk.start + c for c in local]).freqresp(pts)
     E, F = {"u": (p.B, p.D), "d": (p.Ed, p.Fd), "f": (p.Ef, p.Ff)}[block]
     G = SS(p.A, E[:, local], p.C, F[:, local], generator_system.ts).freqresp(pts)

@@ -110,6 +110,10 @@ _BUILTIN: tuple[Default, ...] = (
             "a residual of an exact-decoupling synthesis (the nullspace core, the structure bank) verifies when "
             "u, d and the decoupled faults reach it with a relative transfer ≤ this (the composed generator "
             "and plant at random points, ‖Q(p)[G(p); I]‖ over ‖Q(p)‖‖[G(p); I]‖)"),
+    Default("reduction_rtol", 1e-10,
+            "a reduced realisation of a composed transfer (an observer-form generator's fault channel in error "
+            "coordinates, model.internal) replaces the full composition when their frequency responses agree to "
+            "this at random points, relative to the uncancelled size ‖|R_y| |G_f|‖"),
     Default("zero_gain_rtol", 1e-9,
             "a steady-state fault gain ‖R_f(0)‖ counts as zero when it is at most this times the fault's "
             "largest gain on the frequency grid (smallest detectable constant fault)"),

@@ -109,7 +109,9 @@ def design_uido_nullspace(plant, opts: dict) -> DesignResult:
     mats = {"Abar": ns.Abar, "K": ns.K, "T": ns.T, "Ya": ns.Ya, "Cbar": ns.Cbar, "L": L}
     notes = [f"nullspace route: residual basis of dimension {ns.q}, order {ns.order} (row degrees "
              f"{list(ns.degrees)})"]
-    return DesignResult(ResidualGenerator(gen, method, opts, names, mats), checks=checks, notes=notes)
+    # ε = T x − z is d-free (nullspace module docstring): the generator is in observer form with state map T
+    return DesignResult(ResidualGenerator(gen, method, opts, names, mats, state_map=ns.T), checks=checks,
+                        notes=notes)
 
 
 def design_uido_minorder(plant, opts: dict) -> DesignResult:

@@ -149,10 +149,12 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     faults = list(p.faults)
     fmats = [fault_input_matrices(p, [f]) for f in faults]
     notes, warnings = [], []
-    want, existence = _visible_in_principle(p, pd, faults, decouple, method, warnings)
     rtol = opts.get("rank_tol")
     shift = parity_shift(A, p.discrete)
+    # first: the parity matrices' rank profile, where the route fails on badly scaled (A, C) (the caller's
+    # applicability test has decided the PUIDP, so the existence tests below cannot refuse earlier)
     smin, smax, rho = observability_indices(A - shift * np.eye(p.n), C, rtol)  # shift-invariant ranks
+    want, existence = _visible_in_principle(p, pd, faults, decouple, method, warnings)
     bound = smin + smax
     order = opts.get("order", "auto")
 
