@@ -21,6 +21,7 @@ import click  # noqa: E402
 
 from fdi_cli import __version__
 from fdi_cli.errors import EXIT_NUMERICS, EXIT_OK, EXIT_REQUIREMENT, FdiError, SpecError
+from fdi_cli.jsontext import dumps as json_text  # json.dumps(…, indent=2): the same text, fast
 
 
 def _fail(exc: Exception, as_json: bool) -> int:
@@ -177,7 +178,7 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods, s
         if as_json:
             from fdi_cli.report.jsonout import finite_json
 
-            click.echo(json.dumps(finite_json(result), indent=2))
+            click.echo(json_text(finite_json(result)))
         else:
             _print_summary(result)
             click.echo(f"report: {folder / 'report.html'}")
@@ -246,7 +247,7 @@ def check(spec, as_json):
             raise FdiError("structural analysis is not available in this build")
         res = jsonable({"spec": s.name, **res})
         if as_json:
-            click.echo(json.dumps(finite_json(res), indent=2))
+            click.echo(json_text(finite_json(res)))
         else:
             from fdi_cli.analysis import format_check_table
 
@@ -275,7 +276,7 @@ def validate(specs, as_json):
                          "closed_loop": s.closed_loop, "uncertainty": (s.uncertainty or {}).get("kind"),
                          "designs": [c.method or "auto" for c in s.designs]})
         if as_json:
-            click.echo(json.dumps(rows if len(rows) > 1 else rows[0], indent=2))
+            click.echo(json_text(rows if len(rows) > 1 else rows[0]))
         else:
             for r in rows:
                 click.echo(f"{r['file']}: ok — {r['spec']}: {r['domain']}"
@@ -326,7 +327,7 @@ def export(spec, method, overrides, fmt, out_file, as_json):
             write_mat(Path(out_file), res)
             click.echo(f"{s.name}: generator ({res['method']}, order {len(res['A'])}) → {out_file}")
         elif as_json:
-            click.echo(json.dumps(res, indent=2))
+            click.echo(json_text(res))
         else:
             import numpy as np
 
@@ -362,13 +363,13 @@ def methods(name, as_json):
                 raise SpecError("methods NAME", unknown_method_message(name)) from None
             row = _method_row(m)
             if as_json:
-                click.echo(json.dumps(row, indent=2))
+                click.echo(json_text(row))
             else:
                 click.echo(_method_entry(row))
             return EXIT_OK
         rows = [_method_row(m) for m in all_methods()]
         if as_json:
-            click.echo(json.dumps(rows, indent=2))
+            click.echo(json_text(rows))
             return EXIT_OK
         titles = {f.chapter: f.title for f in FAMILIES}
         width = max(len(r["name"]) for r in rows)
@@ -435,7 +436,7 @@ def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, s
                               options=_parse_overrides(overrides), runs=runs, seed=seed)
         summary = finite_json(jsonable({"spec": s.name, "data": str(data), "output": str(out), **summary}))
         if as_json:
-            click.echo(json.dumps(summary, indent=2))
+            click.echo(json_text(summary))
         else:
             for k, v in summary.items():
                 if not isinstance(v, dict | list):
@@ -470,7 +471,7 @@ def simulate(spec, scenario, out_file, seed, offsets, as_json):
         summary = {"spec": s.name, "output": str(out), "samples": int(rec["t"].size), "ts": p.ts,
                    "scenario": scenario, "seed": rec["seed"], "coordinates": rec["coordinates"]}
         if as_json:
-            click.echo(json.dumps(summary, indent=2))
+            click.echo(json_text(summary))
         else:
             click.echo(f"{s.name}: {summary['samples']} samples ({scenario or 'fault-free'}, seed {rec['seed']}, "
                        f"{rec['coordinates']} coordinates) → {out}")
@@ -506,7 +507,7 @@ def codegen(spec, lang, out_dir, name, method, overrides, offsets, threshold, ru
                    "order": dep.n, "ts": dep.ts, "function": dep.function, "discretised": dep.discretised,
                    "threshold": "table" if dep.table else float(dep.threshold)}
         if as_json:
-            click.echo(json.dumps(summary, indent=2))
+            click.echo(json_text(summary))
         else:
             click.echo(f"{s.name}: {lang} detector '{dep.name}' (order {dep.n}, ts {dep.ts:g} s, {dep.function}) → "
                        + ", ".join(summary["files"]))
@@ -521,7 +522,7 @@ def schema(as_json):
     """Print the JSON Schema of the spec format."""
     from fdi_cli.spec.format import json_schema
 
-    click.echo(json.dumps(json_schema(), indent=2))
+    click.echo(json_text(json_schema()))
 
 
 @main.command()
@@ -554,7 +555,7 @@ def batch(paths, jobs, junit, out_dir, runs, timeout, as_json, scheduler):
         if junit:
             write_junit(rows, Path(junit))
         if as_json:
-            click.echo(json.dumps(rows, indent=2))
+            click.echo(json_text(rows))
         else:
             click.echo(summary_table(rows))
         return max((r["exit_code"] for r in rows), default=EXIT_OK)
@@ -584,7 +585,7 @@ def sweep(spec, params, out_dir, runs, seed, scheduler, as_json):
         with use(from_scheduler(scheduler)) as ex:
             rows = run_sweep(spec, params, out_dir, runs=runs, seed=seed, executor=ex)
         if as_json:
-            click.echo(json.dumps(rows, indent=2))
+            click.echo(json_text(rows))
         else:
             head, lines = table(rows)
             click.echo("\t".join(head))

@@ -38,7 +38,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("schema", ("fdi_cli.spec.schema", "fdi_cli.spec.yamlio", "fdi_cli.spec.limits")),
     ("numerics", ("fdi_cli.numerics",)),
     # progress bars, number formatting, the executor: used by every layer, import nothing of fdi
-    ("base", ("fdi_cli.errors", "fdi_cli.atomic", "fdi_cli.progress", "fdi_cli.numfmt", "fdi_cli.executor", "fdi_cli")),
+    ("base", ("fdi_cli.errors", "fdi_cli.atomic", "fdi_cli.progress", "fdi_cli.numfmt", "fdi_cli.jsontext", "fdi_cli.executor",
+              "fdi_cli")),
 ]
 
 
