@@ -4,11 +4,11 @@ only over a folder that holds nothing but an earlier fdi report (:mod:`fdi_cli.r
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 
 from fdi_cli import __version__
+from fdi_cli.jsontext import dumps as json_text  # json.dumps(…, indent=2): the same text, fast
 from fdi_cli.report import markdown
 from fdi_cli.report.folder import check_out_folder, replace_folder, temporary_folder
 from fdi_cli.report.plots import (
@@ -40,7 +40,7 @@ def write_report(out, folder: Path) -> dict:
             paths["html"] = str(folder / "report.html")
         paths["json"] = str(folder / "result.json")
         result = result_json(out, paths)
-        (tmp / "result.json").write_text(json.dumps(finite_json(result), indent=2, allow_nan=False))
+        (tmp / "result.json").write_text(json_text(finite_json(result), allow_nan=False))
         md = markdown.render(out, result, figures)
         if "md" in formats:
             (tmp / "report.md").write_text(md)
