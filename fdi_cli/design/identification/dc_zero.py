@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fdi_cli.design.identification.scalar_tf import freq_grid
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.timedomain import TimeDomain
 
@@ -23,8 +24,7 @@ def _target_dc(w, dom: TimeDomain):
     if w is None:
         return 1.0, 1.0
     num, den = (np.atleast_1d(np.asarray(p, float)) for p in w)
-    omega = np.linspace(1e-3, 0.999 * np.pi, 50) / dom.ts if dom.discrete else np.logspace(-3, 3, 50)
-    pts = dom.boundary_points(omega)
+    pts = dom.boundary_points(freq_grid(dom.ts, 50))
     w_dc = abs(complex(np.polyval(num, dom.dc) / np.polyval(den, dom.dc)))
     return w_dc, max(w_dc, float(np.max(np.abs(np.polyval(num, pts) / np.polyval(den, pts)))))
 

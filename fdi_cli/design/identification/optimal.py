@@ -51,7 +51,6 @@ from fdi_cli.design.identification.dc_zero import dc_zero_warnings
 from fdi_cli.design.identification.perfect import _faults
 from fdi_cli.design.identification.scalar_tf import (
     cancel_tf,
-    eval_points,
     freq_grid,
     from_design_domain,
     poly_mul,
@@ -353,7 +352,7 @@ def _design_channels(plant, opts, method):
     gamma = opts.get("gamma")
     qs, chk, notes, mats = [], {}, [], {}
     om = freq_grid(ts, 300)
-    pts = eval_points(om, ts)
+    pts = TimeDomain(ts).boundary_points(om)
     for j, (f, i) in enumerate(zip(faults, rows)):
         g_p = ss_to_tf(Nf.rows([i]).columns([j]))
         mt = _match_channel(to_design_domain(g_p, dt), Nd.rows([i]), wbar, opts, method, f.name, tau, dt)
@@ -493,7 +492,7 @@ def optimal_notes(plant, gen, faults, w, nw, method):
     form = internal_form(plant, gen)
     fs = form.slices["f"].start
     Rf = form.system.columns([fs + c for c in cols]).at_frequencies(om)
-    wv = tf_value(w, eval_points(om, ts))
+    wv = tf_value(w, TimeDomain(ts).boundary_points(om))
     mats = {f"weighting_data_{f.name}": np.vstack([om, wv.real, wv.imag, Rf[:, j, j].real, Rf[:, j, j].imag])
             for j, f in enumerate(faults)}
     band = _band(om, np.abs(wv), np.max(np.abs(wv)) / np.sqrt(2))

@@ -124,12 +124,9 @@ def ss_from_design_domain(sys: SS, ts) -> SS:
               sys.D + sys.C @ M @ sys.B, ts)
 
 
-def eval_points(omega, ts):
-    """s = jω or z = e^{jωt_s}."""
-    return np.exp(1j * omega * ts) if ts is not None else 1j * omega
-
-
 def freq_grid(ts, npts):
+    """``npts`` frequencies [rad/s] for a scan of a transfer: logarithmic over 1e-3 … 1e3 in continuous time, up
+    to just below the Nyquist frequency π/ts in discrete time."""
     return np.linspace(1e-3, 0.999 * np.pi / ts, npts) if ts is not None else np.logspace(-3, 3, npts)
 
 
