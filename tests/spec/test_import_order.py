@@ -22,7 +22,7 @@ def test_every_threshold_method_is_in_the_schema_whatever_is_imported_first(firs
             "import json\n"
             "text = json.dumps(json_schema())\n"
             "missing = [n for n in threshold_names() if json.dumps(n) not in text]\n"
-            "assert len(threshold_names()) >= 8 and not missing, missing\n")
+            "assert len(threshold_names()) >= 8 and not missing, missing\n")  # 8: the registry of this release
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
                           env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert done.returncode == 0, done.stderr
