@@ -21,13 +21,36 @@ from fdi_cli.numerics.zeros import normal_rank, random_points
 
 
 def stacked_realisation(plant, faults):
-    """Block realisation of [G_ξ1 … G_ξl]: block-diagonal A, block E, concatenated C and F."""
-    from scipy.linalg import block_diag
+    """A realisation of [G_ξ1 … G_ξl] (Ding 2008, Sec. 4.3, eq. 4.23).
 
+    Faults whose realisations (:func:`fault_realisation`) have the same A and C share one block of states (every
+    additive fault and every θ_B/θ_D fault shares the plant's n states), the others get a block of their own
+    (block-diagonal A); E places each fault's columns in its block's rows, C and F are concatenated. The transfer
+    matrix is that of the fully block-diagonal stack, on l·n fewer states where the faults share A.
+    """
     parts = [fault_realisation(plant, f) for f in faults]
-    A = block_diag(*[p[0] for p in parts])
-    E = block_diag(*[p[1] for p in parts])
-    C = np.hstack([p[2] for p in parts])
+    blocks: list[tuple[np.ndarray, np.ndarray, list[int]]] = []  # (A, C, indices of the faults in the block)
+    for i, (Ai, _, Ci, _) in enumerate(parts):
+        same = [b for b in blocks if b[0].shape == Ai.shape and b[1].shape == Ci.shape
+                and np.array_equal(b[0], Ai) and np.array_equal(b[1], Ci)]
+        if same:
+            same[0][2].append(i)
+        else:
+            blocks.append((Ai, Ci, [i]))
+    if len(blocks) == 1:
+        A = blocks[0][0]
+    else:
+        from scipy.linalg import block_diag
+
+        A = block_diag(*[b[0] for b in blocks])
+    cols = np.cumsum([0] + [p[1].shape[1] for p in parts])
+    E = np.zeros((A.shape[0], int(cols[-1])))
+    row = 0
+    for Ab, _, idx in blocks:
+        for i in idx:
+            E[row:row + Ab.shape[0], cols[i]:cols[i + 1]] = parts[i][1]
+        row += Ab.shape[0]
+    C = np.hstack([b[1] for b in blocks])
     F = np.hstack([p[3] for p in parts])
     return A, E, C, F
 
@@ -103,14 +126,17 @@ def isolability(plant, sp: ScaledPlant | None = None, groups=None, u0=None, rtol
         s = sum(single[j] for j in idx)
         gres[",".join(g)] = {"isolable": bool(r == s and all(single[j] >= 1 for j in idx)), "rank": int(r), "sum_of_ranks": int(s)}
     res["groups"] = gres
-    res["weak"] = weak_isolability(plant, sp, u0, rt, points, seed)
+    res["weak"] = weak_isolability(plant, sp, u0, rt, points, seed, evaluations=ev)
     res["markov_diagnostics"] = markov_diagnostics(plant, rt)
     return res
 
 
-def weak_isolability(plant, sp, u0=None, rtol=1e-9, points=5, seed=0) -> dict:
-    """Thm 4.5: rank[G_ξ1(p)u0 … G_ξl(p)u0] = l (additive columns enter as they are)."""
-    ev = _evaluations(sp, points, seed)
+def weak_isolability(plant, sp, u0=None, rtol=1e-9, points=5, seed=0, evaluations=None) -> dict:
+    """Thm 4.5: rank[G_ξ1(p)u0 … G_ξl(p)u0] = l (additive columns enter as they are).
+
+    ``evaluations``: the G_ξ(p̂_k) of :func:`isolability` at the same points and seed, if already computed.
+    """
+    ev = _evaluations(sp, points, seed) if evaluations is None else evaluations
     l = len(plant.faults)
     ku = plant.ku
 
