@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from fdi_cli.analysis.normal_ranks import shared_normal_rank
 from fdi_cli.numerics.linalg import rank_info
 from fdi_cli.numerics.parity import markov_toeplitz, observability_matrix, parity_space
 from fdi_cli.numerics.stability import is_stable, unstable_mask
-from fdi_cli.numerics.zeros import invariant_zeros, normal_rank, scale_realisation
+from fdi_cli.numerics.zeros import invariant_zeros, scale_realisation
 
 #: largest parity matrix (rows) the parity test is run for
 MAX_PARITY_ROWS = 600
@@ -102,13 +103,13 @@ def _puidp(plant, rtol, points, seed) -> dict:
     Ed, Fd = plant.Ed, plant.Fd
     E, F = fault_input_matrices(plant)
     kd = Ed.shape[1]
-    nr_d = normal_rank((A, Ed, C, Fd), rtol, points, seed) if kd else None
+    nr_d = shared_normal_rank(A, Ed, C, Fd, rtol, points, seed) if kd else None
     rd = nr_d.rank if nr_d else 0
     out = {"rank_Gd": int(rd), "rosenbrock_d": int(plant.n + rd), "deciding_d": nr_d.to_dict() if nr_d else None}
     if E.shape[1] == 0:
         out.update({"solvable": False, "reason": "no faults"})
         return out
-    nr_fd = normal_rank((A, np.hstack([E, Ed]), C, np.hstack([F, Fd])), rtol, points, seed)
+    nr_fd = shared_normal_rank(A, np.hstack([E, Ed]), C, np.hstack([F, Fd]), rtol, points, seed)
     out["rank_Gfd"] = int(nr_fd.rank)
     out["rosenbrock_fd"] = int(plant.n + nr_fd.rank)
     out["deciding_fd"] = nr_fd.to_dict()
@@ -119,7 +120,7 @@ def _puidp(plant, rtol, points, seed) -> dict:
         if not np.any(Ei) and not np.any(Fi):
             per[f.name] = {"solvable": False, "rank": int(rd), "note": "fault enters nowhere"}
             continue
-        r = normal_rank((A, np.hstack([Ei, Ed]), C, np.hstack([Fi, Fd])), rtol, points, seed)
+        r = shared_normal_rank(A, np.hstack([Ei, Ed]), C, np.hstack([Fi, Fd]), rtol, points, seed)
         per[f.name] = {"solvable": bool(r.rank > rd), "rank_Gfi_Gd": int(r.rank),
                        "kept_min": r.kept_min, "dropped_max": r.dropped_max}
     out["per_fault"] = per

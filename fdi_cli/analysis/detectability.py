@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from fdi_cli.analysis.normal_ranks import shared_normal_rank
 from fdi_cli.numerics.linalg import null_space, rank_info
-from fdi_cli.numerics.zeros import normal_rank, scale_realisation
+from fdi_cli.numerics.zeros import scale_realisation
 
 
 def fault_realisation(plant, fault):
@@ -65,7 +66,7 @@ def detectability(plant, rtol=None, points=5, seed=0) -> dict:
             nr = None
             rank = 0
         else:
-            nr = normal_rank((AG, EG, CG, FG), rtol=rtol, points=points, seed=seed)
+            nr = shared_normal_rank(AG, EG, CG, FG, rtol=rtol, points=points, seed=seed)
             rank = nr.rank
         d = {"kind": fault_kind(f), "detectable": rank >= 1, "normal_rank": int(rank),
              "deciding": nr.to_dict() if nr is not None else {"note": "fault enters nowhere (zero channel)"}}

@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from fdi_cli.analysis.normal_ranks import shared_normal_rank
 from fdi_cli.numerics.linalg import rank_info
 from fdi_cli.numerics.stability import is_stable
-from fdi_cli.numerics.zeros import normal_rank, transmission_zeros
+from fdi_cli.numerics.zeros import transmission_zeros
 
 
 def _channels(plant, faults):
@@ -59,7 +60,7 @@ def identifiability(plant, faults=None, rtol=None, points=5, seed=0) -> dict:
     if l == 0:
         out.update({"identifiable": False, "reason": "faults enter nowhere"})
         return out
-    nr = normal_rank((plant.A, E, plant.C, F), rtol=rt, points=points, seed=seed)
+    nr = shared_normal_rank(plant.A, E, plant.C, F, rtol=rt, points=points, seed=seed)
     rF = rank_info(F, rt) if F.size else None
     left_inv = nr.rank == l
     causal = bool(rF is not None and rF.rank == l)

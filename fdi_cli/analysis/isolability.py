@@ -16,8 +16,9 @@ import numpy as np
 
 from fdi_cli.analysis.channels import ScaledPlant, colnorm
 from fdi_cli.analysis.detectability import fault_realisation
+from fdi_cli.analysis.normal_ranks import shared_normal_rank
 from fdi_cli.numerics.linalg import rank_info
-from fdi_cli.numerics.zeros import normal_rank, random_points
+from fdi_cli.numerics.zeros import random_points
 
 
 def stacked_realisation(plant, faults):
@@ -94,7 +95,7 @@ def isolability(plant, sp: ScaledPlant | None = None, groups=None, u0=None, rtol
     total, info = _nrank(ev, rt)
     # Rosenbrock cross-check on the block realisation (raises NumericsError on disagreement)
     A, E, C, F = stacked_realisation(plant, plant.faults)
-    nr = normal_rank((A, E, C, F), rtol=rt, points=points, seed=seed)
+    nr = shared_normal_rank(A, E, C, F, rtol=rt, points=points, seed=seed)
     if nr.rank != total:
         from fdi_cli.errors import NumericsError
 
