@@ -163,6 +163,16 @@ def weak_isolability(plant, sp, u0=None, rtol=1e-9, points=5, seed=0, evaluation
     return out
 
 
+def _stack_ranks(Ms: np.ndarray, rtol: float) -> list[int]:
+    """``rank_info(colnorm(M), rtol).rank`` of every matrix of the stack ``Ms`` (K × p × q; 0 for a zero matrix)
+    from one batched SVD: nonzero columns scaled to unit norm, zero columns left zero (they add zero singular
+    values only, never counted above rtol·σ_max)."""
+    nc = np.linalg.norm(Ms, axis=1, keepdims=True)
+    sv = np.linalg.svd(Ms / np.where(nc > 0, nc, 1.0), compute_uv=False)
+    smax = sv[:, :1]
+    return [int(r) for r in np.where(smax[:, 0] > 0, np.sum(sv > rtol * smax, axis=1), 0)]
+
+
 def markov_diagnostics(plant, rtol=1e-9) -> dict:
     """(4.28)/(4.34) necessary condition and the Thm 4.3/4.4 quantities for the additive faults.
 
@@ -183,7 +193,7 @@ def markov_diagnostics(plant, rtol=1e-9) -> dict:
         mk.append(sr.C @ X)
         X = sr.A @ X
     nec = rank_info(colnorm(np.vstack([sr.D] + mk)), rtol).rank if l else 0
-    ranks = [rank_info(colnorm(M), rtol).rank if np.any(M) else 0 for M in mk]
+    ranks = _stack_ranks(np.stack(mk), rtol) if mk else []
     return {
         "necessary_4_34": {"rank": int(nec), "l": l, "holds": nec == l,
                            "label": "necessary condition (4.28)/(4.34): rank [F; CE; ...; CA^{n-1}E] = l"},
