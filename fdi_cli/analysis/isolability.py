@@ -63,7 +63,7 @@ def _evaluations(sp: ScaledPlant, points: int, seed: int):
         H = sp.output_map(p)
         if H is None:
             continue
-        X = sp.X(p)
+        X = sp.X(p) if any(ch.kind != "additive" for ch in sp.channels) else None  # additive Φ needs no X̂(p̂)
         ev.append([H @ sp.phi(ch, p, X) for ch in sp.channels])
     return ev
 

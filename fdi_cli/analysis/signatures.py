@@ -27,7 +27,7 @@ import numpy as np
 
 from fdi_cli.analysis.channels import ScaledPlant, colnorm, limit_left_null
 from fdi_cli.errors import NumericsError
-from fdi_cli.numerics.linalg import left_null_space, rank_info
+from fdi_cli.numerics.linalg import left_null_space
 from fdi_cli.numerics.zeros import random_points
 from fdi_cli.numfmt import sig
 
@@ -117,7 +117,7 @@ class DecouplingEngine:
     # ------------------------------------------------------------------------------------------
     def _phi_all(self, p: complex):
         sp = self.sp
-        X = sp.X(p)
+        X = sp.X(p) if any(ch.kind != "additive" for ch in sp.channels) else None  # additive Φ needs no X̂(p̂)
         cols, valid = [], []
         for ch in sp.channels:
             ph = sp.phi(ch, p, X)
@@ -134,9 +134,8 @@ class DecouplingEngine:
     def _point(self, p: complex) -> _PointData:
         sp = self.sp
         Pd = colnorm(sp.rosenbrock_d(p))
-        info = rank_info(Pd, sp.rtol) if Pd.size else None
-        r = info.rank if info is not None else 0
         N0 = left_null_space(Pd, sp.rtol) if Pd.size else np.eye(sp.n + sp.m, dtype=complex)
+        r = sp.n + sp.m - N0.shape[0]  # the rank decided by the same SVD as the left null space
         Phi, valid = self._phi_all(p)
         return _PointData(p, N0.shape[0], N0 @ self.Psi, N0 @ Phi, valid, N0, r - sp.n)
 
