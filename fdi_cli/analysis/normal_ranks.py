@@ -9,7 +9,6 @@ deciding numbers are those of :func:`fdi_cli.numerics.zeros.normal_rank` on that
 
 from __future__ import annotations
 
-import hashlib
 from collections import OrderedDict
 
 import numpy as np
@@ -22,13 +21,8 @@ MEMO_SIZE = 64
 _ANSWERS: OrderedDict = OrderedDict()
 
 
-def _key(A, B, C, D, rtol: float, points: int, seed: int) -> tuple:
-    h = hashlib.blake2b(digest_size=20)
-    for M in (A, B, C, D):
-        M = np.ascontiguousarray(M, dtype=float)
-        h.update(repr(M.shape).encode())
-        h.update(M.tobytes())
-    return h.digest(), rtol, points, seed
+def _key(arrays: tuple, rtol: float, points: int, seed: int) -> tuple:
+    return tuple((M.shape, hash(M.tobytes())) for M in arrays), rtol, points, seed
 
 
 def shared_normal_rank(A, B, C, D, rtol: float | None = None, points: int = 5, seed: int = 0) -> NormalRank:
@@ -54,16 +48,17 @@ def shared_normal_rank(A, B, C, D, rtol: float | None = None, points: int = 5, s
         As ``normal_rank`` (disagreeing Rosenbrock and direct ranks); a failure is not remembered.
     """
     rt = float(resolve("rank_rtol", rtol))
-    key = _key(A, B, C, D, rt, int(points), int(seed))
+    arrays = tuple(np.ascontiguousarray(M, dtype=float) for M in (A, B, C, D))
+    key = _key(arrays, rt, int(points), int(seed))
     hit = _ANSWERS.get(key)
-    if hit is None:
-        hit = normal_rank((A, B, C, D), rtol=rt, points=points, seed=seed)
-        _ANSWERS[key] = hit
-        if len(_ANSWERS) > MEMO_SIZE:
-            _ANSWERS.popitem(last=False)
-    else:
+    if hit is not None and all(np.array_equal(x, y) for x, y in zip(hit[0], arrays)):  # the same data, exactly
         _ANSWERS.move_to_end(key)
-    return hit
+        return hit[1]
+    answer = normal_rank(arrays, rtol=rt, points=points, seed=seed)
+    _ANSWERS[key] = (arrays, answer)
+    if len(_ANSWERS) > MEMO_SIZE:
+        _ANSWERS.popitem(last=False)
+    return answer
 
 
 __all__ = ["shared_normal_rank"]

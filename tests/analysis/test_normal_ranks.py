@@ -53,15 +53,15 @@ def test_check_asks_each_single_additive_fault_once(monkeypatch):
     asked = []
     key = normal_ranks._key
 
-    def recording(*args):
-        asked.append(key(*args))
+    def recording(arrays, *args):
+        asked.append(key(arrays, *args))
         return asked[-1]
 
     monkeypatch.setattr(normal_ranks, "_key", recording)
     pl = random_plant(np.random.default_rng(8), n=4, m=3, ku=2, kd=1, kf=3)
     res = check_plant(pl)
-    singles = [key(pl.A, pl.Ef[:, [j]], pl.C, pl.Ff[:, [j]], 1e-9, 5, 0) for j in range(3)]
+    singles = [key((pl.A, pl.Ef[:, [j]], pl.C, pl.Ff[:, [j]]), 1e-9, 5, 0) for j in range(3)]
     assert all(asked.count(k) == 2 for k in singles)
-    assert asked.count(key(pl.A, pl.Ef, pl.C, pl.Ff, 1e-9, 5, 0)) == 2
+    assert asked.count(key((pl.A, pl.Ef, pl.C, pl.Ff), 1e-9, 5, 0)) == 2
     assert len(calls) == len(set(asked)) == len(asked) - 4
     assert res["detectability"]["f1"]["deciding"]["rank"] == res["detectability"]["f1"]["normal_rank"]
