@@ -204,8 +204,12 @@ def test_fault_estimators_are_not_scaled():
                                              pytest.param("vehicle_lateral", "refmodel-polytopic", "d → r gain",
                                                           marks=pytest.mark.slow)])
 def test_designs_that_certify_their_own_gains_are_not_scaled(name, method, key):
+    """A design whose checks certify its own residual's gain keeps the factor 1 and says why. The reference-model
+    design runs with the common Lyapunov matrix and no refinement rounds (the book's block-diagonal LMI, about a third
+    of the default's CPU): the decision reads only whether the d → r certificate exists, not how tight it is."""
     spec = load_spec(name)
-    d = design_one(spec, spec.designs[0], method, {"L_bound": 200} if method.startswith("refmodel") else None)
+    opts = {"L_bound": 200, "lyapunov": "common", "refine": 0} if method.startswith("refmodel") else None
+    d = design_one(spec, spec.designs[0], method, opts)
     assert d.scaling["factor"] == 1.0 and key in d.scaling["reason"]
 
 

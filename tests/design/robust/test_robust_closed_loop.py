@@ -136,11 +136,16 @@ def test_certificate_for_export_names_gamma_lemma_and_loop():
 @pytest.mark.slow
 def test_closed_loop_design_certificate_bounds_sampled_plants():
     """refmodel-polytopic on the closed loop of an open-loop unstable plant: the certified d → r gain of the exported
-    generator bounds the gain composed with every vertex loop and 200 sampled closed loops, all stable."""
+    generator bounds the gain composed with every vertex loop and 200 sampled closed loops, all stable. One round of
+    (L, V) at the piecewise certificates (vertex_rounds: 1; the default 5 took 28 s of CPU, or stopped at the 60 s
+    time_limit under load, against 12 s): the certificate is re-derived for whatever (L, V) the rounds end at, so the
+    promise does not depend on how far they get; the time budget is set out of reach so that the same rounds run
+    under any load."""
     from fdi_cli.analysis.robust_generators import sampled_gains
 
     p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
-    res = get_method("refmodel-polytopic").design(p, {})
+    res = get_method("refmodel-polytopic").design(p, {"vertex_rounds": 1, "time_limit": 3600})
+    assert res.checks["lyapunov"] == "parameter-dependent (piecewise)"  # the piecewise round did run
     g = res.checks["certified_gamma_dr"]
     s = sampled_gains(p, U, res.generator.system, 200)
     assert s["stable"].all()
@@ -151,16 +156,20 @@ def test_closed_loop_design_certificate_bounds_sampled_plants():
 def test_closed_loop_n6_certificate_is_useful():
     """The closed-loop n = 6 case (18-state error system, 5 vertex loops): the full-P analysis, solved in the
     output-aware coordinates (numerics.lmi.brl_coordinates), certifies the nominal unified gain, so γ_ref is within
-    a factor 2 of the unified design's worst vertex gain (measured 1.12; before: the block-diagonal LMI's 6.0, 714
-    times it) and the d → r certificate is within a factor 2 of the worst vertex d → r gain (measured 1.0037 against
-    2.4586; before: 52411). Checked independently on every vertex loop and 200 × FDI_SLOW_BUDGET sampled closed
-    loops (own composition of the exported generator), all stable."""
+    a factor 2 of the unified design's worst vertex gain (measured 1.38 with the common P checked here, 1.12 after
+    the default's vertex-dependent rounds; before: the block-diagonal LMI's 6.0, 714 times it) and the d → r
+    certificate is within a factor 2 of the worst vertex d → r gain (measured 1.0037 against 2.4586, with the common P
+    1.0037 against 1.0028; before: 52411).
+    The design runs with lyapunov: common (the claim is the common-P analysis's; the vertex-dependent rounds, a third
+    of the CPU, are checked on the n = 3 loop below and on the open-loop plants of test_design_ch8). Checked
+    independently on every vertex loop and 200 × FDI_SLOW_BUDGET sampled closed loops (own composition of the
+    exported generator), all stable."""
     import os
 
     from fdi_cli.analysis.robust_generators import sampled_gains
 
     p, U, _ = random_closed_loop_plant(0, n=6, nv=5)
-    res = get_method("refmodel-polytopic").design(p, {"time_limit": 3600})
+    res = get_method("refmodel-polytopic").design(p, {"time_limit": 3600, "lyapunov": "common"})
     c = res.checks
     assert c["gamma_ref"] <= 2 * c["unified_worst_vertex_gain_ref"]
     s = sampled_gains(p, U, res.generator.system, max(U.count, int(200 * float(os.environ.get("FDI_SLOW_BUDGET", "1")))))

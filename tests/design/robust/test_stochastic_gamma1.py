@@ -12,6 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from budget import scaled
 from conftest import random_plant
 
 from fdi_cli.design.registry import get_method
@@ -31,7 +32,13 @@ def white_plant(seed: int, n: int = 3):
     return replace(p, meta={"uncertainty": U}), U
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+#: seed 3 first (the regression: the minimisation fails at every γ1 ≥ 6), then the family; FDI_SLOW_BUDGET < 1 runs
+#: the first two (the other seeds take the same code path: minimisation, target verified, Monte Carlo)
+SEEDS = [3, 1, 2, 4][:scaled(4, minimum=2)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", SEEDS)
 def test_every_seed_ends_verified_and_bound_holds(seed):
     from fdi_cli.analysis.robust_generators import stochastic_monte_carlo
 
