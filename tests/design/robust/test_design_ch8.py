@@ -279,13 +279,18 @@ def test_refmodel_polytopic_not_worse_than_unified():
 
 
 def test_vehicle_lateral_benchmark():
+    """The bundled benchmark's polytope with the norm cap: the certified d → r gain bounds 60 sampled plants and
+    ‖L‖₂ ≤ κ. The common-P rounds (lyapunov: common, each (L, V) synthesis under the cap) are checked here, with a
+    time budget out of reach so that they run to their end under any load; the vertex-dependent rounds (about
+    two thirds of the default's CPU) are checked on the random plants of test_refmodel_polytopic_promise."""
     from fdi_cli.model.uncertainty import from_spec
     from fdi_cli.spec import load_spec
 
     s = load_spec("vehicle_lateral")
     U = from_spec(s.uncertainty, s.plant)
     plant = replace(s.plant, meta={"uncertainty": U})
-    res = get_method("refmodel-polytopic").design(plant, {"L_bound": 200.0})
+    res = get_method("refmodel-polytopic").design(plant, {"L_bound": 200.0, "lyapunov": "common", "time_limit": 3600})
+    assert res.checks["lyapunov"] == "common P"
     _assert_promise(plant, U, res, count=60)
     assert res.checks["L_norm"] <= 200.0 * (1 + 1e-6)
 

@@ -111,11 +111,16 @@ def test_polytope_of_the_models_certifies_every_model_in_its_own_coordinates(nam
     computed from those realisations.)"""
     from fdi_cli.analysis.robust_generators import sampled_gains
 
-    # refmodel-polytopic (about 60 s on 7 models) scales its model count with the budget; the H−/H∞ design (9 s)
-    # always gets the 7 models it was set up for (on the first 5 no solver returns a verified solution at γ = 30)
+    # refmodel-polytopic (about 60 s on 7 models) scales its model count with the budget and runs the common-P rounds
+    # only (lyapunov: common, a 5 s design on 5 models; with the default's vertex-dependent rounds, which
+    # test_design_ch8 and test_robust_closed_loop check, the test took 16 s, or ended them at the 60 s time_limit under
+    # load): the certificate is re-derived for the (L, V)
+    # returned, whichever rounds ran, and the time budget is out of reach so that the same rounds run under any load;
+    # the H−/H∞ design (9 s) always gets the 7 models it was set up for (on the first 5 no solver returns a verified
+    # solution at γ = 30)
     hminus = name == "hminus-hinf-polytopic"
     plant, poly, _ = closed_loop_model_set(0, count=7 if hminus else scaled(7, minimum=5))
-    opts = {"gamma": 30.0} if hminus else {}
+    opts = {"gamma": 30.0} if hminus else {"lyapunov": "common", "time_limit": 3600}
     res = get_method(name).design(replace(plant, meta={**plant.meta, "uncertainty": poly}), opts)
     g = res.checks.get("certified_gamma_dr") or res.checks.get("gamma")
     own = _loop_gains(plant, res.generator.system)
