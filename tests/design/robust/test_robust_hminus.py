@@ -14,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from budget import scaled
 from conftest import random_polytopic_plant
 from test_design_ch8 import _assert_promise
 
@@ -109,7 +110,13 @@ def test_ct_regression():
     _check_design(plant, U, res, 20.0)
 
 
-@pytest.mark.parametrize("seed,nv", [(1, 3), (2, 2), (9, 3)])
+#: FDI_SLOW_BUDGET < 1 runs the first two, one plant of each vertex count (seed 9 is a second 3-vertex plant: the
+#: same LMIs and checks as seed 1)
+DT_PLANTS = [(1, 3), (2, 2), (9, 3)][:scaled(3, minimum=2)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed,nv", DT_PLANTS)
 def test_dt_design_keeps_its_promise(seed, nv):
     plant, U = _plant(seed, "discrete", nv)
     res = get_method(METHOD).design(plant, {"gamma": 20.0})
