@@ -281,8 +281,8 @@ def test_refmodel_polytopic_not_worse_than_unified():
 def test_vehicle_lateral_benchmark():
     """The bundled benchmark's polytope with the norm cap: the certified d → r gain bounds 60 sampled plants and
     ‖L‖₂ ≤ κ. The common-P rounds (lyapunov: common, each (L, V) synthesis under the cap) are checked here, with a
-    time budget out of reach so that they run to their end under any load; the vertex-dependent rounds (about
-    two thirds of the default's CPU) are checked on the random plants of test_refmodel_polytopic_promise."""
+    time budget out of reach so that they run to their end under any load (3.6 s of CPU; 9.0 s with the default's
+    vertex-dependent rounds, which are checked on the random plants of test_refmodel_polytopic_promise)."""
     from fdi_cli.model.uncertainty import from_spec
     from fdi_cli.spec import load_spec
 
