@@ -12,7 +12,7 @@ from functools import cache
 
 import numpy as np
 import pytest
-from budget import SLOW
+from budget import SLOW, scaled
 from conftest import random_plant, random_polytopic_plant
 
 from fdi_cli.analysis.robust_generators import sampled_gains
@@ -182,8 +182,13 @@ POLY1 = pytest.mark.xdist_group("ch8_polytopic_seed1")
 NB3 = pytest.mark.xdist_group("ch8_normbounded_seed3")
 
 
-@pytest.mark.parametrize("seed, domain, nv", [pytest.param(1, "continuous", 2, marks=POLY1), (4, "continuous", 3),
-                                              (2, "discrete", 2)])
+#: the CT plant whose design the time-limit and plot tests share, the DT plant, and (FDI_SLOW_BUDGET = 1 only) a CT
+#: plant with 3 vertices: the promise checked does not depend on the vertex count (8.6 s of the suite's time)
+POLY_PLANTS = [pytest.param(1, "continuous", 2, marks=POLY1), (2, "discrete", 2), (4, "continuous", 3)][:scaled(3, 2)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed, domain, nv", POLY_PLANTS)
 def test_refmodel_polytopic_promise(seed, domain, nv):
     from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
