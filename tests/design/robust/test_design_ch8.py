@@ -12,7 +12,7 @@ from functools import cache
 
 import numpy as np
 import pytest
-from budget import SLOW
+from budget import SLOW, scaled
 from conftest import random_plant, random_polytopic_plant
 
 from fdi_cli.analysis.robust_generators import sampled_gains
@@ -182,8 +182,13 @@ POLY1 = pytest.mark.xdist_group("ch8_polytopic_seed1")
 NB3 = pytest.mark.xdist_group("ch8_normbounded_seed3")
 
 
-@pytest.mark.parametrize("seed, domain, nv", [pytest.param(1, "continuous", 2, marks=POLY1), (4, "continuous", 3),
-                                              (2, "discrete", 2)])
+#: the CT plant whose design the time-limit and plot tests share, the DT plant, and (FDI_SLOW_BUDGET = 1 only) a CT
+#: plant with 3 vertices: the promise checked does not depend on the vertex count (8.6 s of the suite's time)
+POLY_PLANTS = [pytest.param(1, "continuous", 2, marks=POLY1), (2, "discrete", 2), (4, "continuous", 3)][:scaled(3, 2)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed, domain, nv", POLY_PLANTS)
 def test_refmodel_polytopic_promise(seed, domain, nv):
     from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
@@ -279,13 +284,18 @@ def test_refmodel_polytopic_not_worse_than_unified():
 
 
 def test_vehicle_lateral_benchmark():
+    """The bundled benchmark's polytope with the norm cap: the certified d → r gain bounds 60 sampled plants and
+    ‖L‖₂ ≤ κ. The common-P rounds (lyapunov: common, each (L, V) synthesis under the cap) are checked here, with a
+    time budget out of reach so that they run to their end under any load (3.6 s of CPU; 9.0 s with the default's
+    vertex-dependent rounds, which are checked on the random plants of test_refmodel_polytopic_promise)."""
     from fdi_cli.model.uncertainty import from_spec
     from fdi_cli.spec import load_spec
 
     s = load_spec("vehicle_lateral")
     U = from_spec(s.uncertainty, s.plant)
     plant = replace(s.plant, meta={"uncertainty": U})
-    res = get_method("refmodel-polytopic").design(plant, {"L_bound": 200.0})
+    res = get_method("refmodel-polytopic").design(plant, {"L_bound": 200.0, "lyapunov": "common", "time_limit": 3600})
+    assert res.checks["lyapunov"] == "common P"
     _assert_promise(plant, U, res, count=60)
     assert res.checks["L_norm"] <= 200.0 * (1 + 1e-6)
 
