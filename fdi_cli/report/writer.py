@@ -21,8 +21,11 @@ from fdi_cli.report.plots import (
 )
 
 
-def write_report(out, folder: Path) -> dict:
+def write_report(out, folder: Path, processes: int | None = None) -> dict:
     """Write plots, report.md, report.html, result.json for the pipeline outcome ``out``.
+
+    ``processes``: 1 draws the figures here, 2 on this and a forked helper process, None (default) on two
+    when the machine has two cores (:func:`fdi_cli.report.jobs.run_jobs`); the files are the same.
 
     Raises :class:`~fdi_cli.errors.UsageError` (exit 2) when ``folder`` holds files fdi did not write.
     """
@@ -31,7 +34,7 @@ def write_report(out, folder: Path) -> dict:
     folder = check_out_folder(folder)
     tmp = temporary_folder(folder)
     try:
-        figures = _figures(out, tmp)
+        figures = _figures(out, tmp, processes)
         formats = out.spec.report.get("formats") or ["html", "md", "json"]
         paths = {}
         if "md" in formats:
@@ -55,37 +58,64 @@ def write_report(out, folder: Path) -> dict:
         raise
 
 
-def _figures(out, tmp: Path) -> dict:
+def _figures(out, tmp: Path, processes: int | None = None) -> dict:
+    """Draw the report's figures (on two processes where possible, :mod:`fdi_cli.report.jobs`) and collect
+    their entries in report order."""
+    from fdi_cli.report.jobs import run_jobs
+    from fdi_cli.report.plots import agg_pyplot
+
+    agg_pyplot()  # imported before the fork: the helper inherits it (0.6 s CPU not spent twice)
     figs = {"scenarios": {}}
-    d = out.primary
-    if out.check is not None and len(out.check.get("faults", [])) > 1 and "isolability" in out.check:
-        isolability_plot(tmp / "isolability.png", out.check, f"{out.spec.name}: pairwise isolability")
-        figs["isolability"] = "isolability.png"
-    if fault_transfer_plot(tmp / "fault_transfer.png", out.spec.plant,
-                           f"{out.spec.name}: fault and disturbance transfer matrices G_yf, G_yd"):
-        figs["fault_transfer"] = "fault_transfer.png"
-    if frequency_plot(tmp / "frequency.png", d.form, d.plant_used,
-                      f"{out.spec.name}: singular values of R_d and R_f ({d.label})"):
-        figs["frequency"] = "frequency.png"
-    if len(out.designs) > 1 and out.spec.plant.kf:
-        comparison_plot(tmp / "comparison.png", out.designs, d.plant_used,
-                        f"{out.spec.name}: fault sensitivity relative to robustness, per design")
-        figs["comparison"] = "comparison.png"
-    if out.assessment is not None:
-        sig = out.signals
-        for i, (name, sc) in enumerate(sig["scenarios"].items()):
-            fname = f"evaluation_{i + 1:02d}_{name}.png"
-            evaluation_plot(tmp / fname, sig["t"], sc, sig["threshold"], out.threshold["function"],
-                            sig["J_fault_free"], f"{out.spec.name} / {name}: fault {sc['fault']}, "
-                            f"{out.assessment['runs']} runs: {out.assessment['verdict'][name]['verdict']}")
-            figs["scenarios"][name] = fname
-        rates_plot(tmp / "rates.png", out.assessment, f"{out.spec.name}: false alarm and detection rates")
-        figs["rates"] = "rates.png"
-        figs.update(_far_curve(out, tmp))
-        figs.update(_statistic_histogram(out, tmp))
-        figs.update(_uncertainty_figures(out, tmp))
-    figs.update(_bank_figures(out, tmp))
+    for entries in run_jobs(_figure_jobs(out, tmp), processes):
+        for key, value in entries.items():
+            if key in ("scenarios", "estimates"):
+                figs.setdefault(key, {}).update(value)
+            else:
+                figs[key] = value
     return figs
+
+
+def _drawn(key: str, fname: str, drawn) -> dict:
+    """The figure entry of a plot function's return value: nothing when it returned False (nothing to draw)."""
+    return {} if drawn is False else {key: fname}
+
+
+def _figure_jobs(out, tmp: Path) -> list:
+    """The figure jobs of ``out`` in report order (each a function without arguments returning figure entries)."""
+    name, d = out.spec.name, out.primary
+    jobs = []
+    if out.check is not None and len(out.check.get("faults", [])) > 1 and "isolability" in out.check:
+        jobs.append(lambda: _drawn("isolability", "isolability.png", isolability_plot(
+            tmp / "isolability.png", out.check, f"{name}: pairwise isolability")))
+    jobs.append(lambda: _drawn("fault_transfer", "fault_transfer.png", fault_transfer_plot(
+        tmp / "fault_transfer.png", out.spec.plant, f"{name}: fault and disturbance transfer matrices G_yf, G_yd")))
+    jobs.append(lambda: _drawn("frequency", "frequency.png", frequency_plot(
+        tmp / "frequency.png", d.form, d.plant_used, f"{name}: singular values of R_d and R_f ({d.label})")))
+    if len(out.designs) > 1 and out.spec.plant.kf:
+        jobs.append(lambda: _drawn("comparison", "comparison.png", comparison_plot(
+            tmp / "comparison.png", out.designs, d.plant_used,
+            f"{name}: fault sensitivity relative to robustness, per design")))
+    if out.assessment is not None:
+        for i, scenario in enumerate(out.signals["scenarios"]):
+            jobs.append(lambda i=i, scenario=scenario: _evaluation_figure(out, tmp, i, scenario))
+        jobs.append(lambda: _drawn("rates", "rates.png", rates_plot(
+            tmp / "rates.png", out.assessment, f"{name}: false alarm and detection rates")))
+        # the sampled-plant table last: the helper process, taking jobs from the back, starts it at once
+        jobs += [lambda: _far_curve(out, tmp), lambda: _statistic_histogram(out, tmp),
+                 lambda: _uncertainty_band(out, tmp), lambda: _uncertainty_table(out, tmp)]
+    jobs.append(lambda: _bank_figures(out, tmp))
+    return jobs
+
+
+def _evaluation_figure(out, tmp: Path, i: int, name: str) -> dict:
+    """J over time of scenario ``name`` (the ``i``-th) with its threshold and onset."""
+    sig = out.signals
+    sc = sig["scenarios"][name]
+    fname = f"evaluation_{i + 1:02d}_{name}.png"
+    evaluation_plot(tmp / fname, sig["t"], sc, sig["threshold"], out.threshold["function"],
+                    sig["J_fault_free"], f"{out.spec.name} / {name}: fault {sc['fault']}, "
+                    f"{out.assessment['runs']} runs: {out.assessment['verdict'][name]['verdict']}")
+    return {"scenarios": {name: fname}}
 
 
 def _bank_figures(out, tmp: Path) -> dict:
@@ -143,49 +173,67 @@ def _far_curve(out, tmp: Path) -> dict:
     return {"far_curve": "far_curve.png", "far_table": table}
 
 
-def _uncertainty_figures(out, tmp: Path) -> dict:
-    """Residual band over 50 plants sampled from the declared uncertainty (first fault scenario, no
-    disturbance) with the threshold, and the sampled d → r gains against a certified bound (Ding 2008,
-    Ch. 8; plots of fdi_cli.report.uncertainty_plots). Only for stable plants without a controller:
-    the open-loop composition of a perturbed unstable plant has no meaning."""
+def _sampled_uncertainty(out):
+    """The declared uncertainty the figures of Ding 2008, Ch. 8 sample from, or None: only for stable plants
+    without a controller (the open-loop composition of a perturbed unstable plant has no meaning)."""
     import numpy as np
 
-    from fdi_cli.analysis.robust_generators import robustness_table
-    from fdi_cli.report.uncertainty_plots import (
-        plot_gain_histogram,
-        plot_residual_band,
-        uncertain_residual_runs,
-    )
+    spec = out.spec
+    unc = spec.plant.meta.get("uncertainty")
+    stable = spec.plant.time_domain.is_stable(np.linalg.eigvals(spec.plant.A))
+    if unc is None or not hasattr(unc, "sample") or spec.controller is not None or not stable:
+        return None
+    return unc
+
+
+def _uncertainty_band(out, tmp: Path) -> dict:
+    """Residual band over 50 plants sampled from the declared uncertainty (first fault scenario, no
+    disturbance) with the threshold (plots of fdi_cli.report.uncertainty_plots)."""
+    import numpy as np
+
+    from fdi_cli.report.uncertainty_plots import plot_residual_band, uncertain_residual_runs
     from fdi_cli.simulate.signals import fault_signal
 
-    spec, d = out.spec, out.primary
-    unc = spec.plant.meta.get("uncertainty")
-    plant = spec.plant
-    stable = plant.time_domain.is_stable(np.linalg.eigvals(plant.A))
-    if unc is None or not hasattr(unc, "sample") or spec.controller is not None or not stable:
+    unc = _sampled_uncertainty(out)
+    if unc is None:
         return {}
+    spec, plant = out.spec, out.spec.plant
     scen = next((s for s in spec.simulation.get("scenarios") or [] if plant.fault(s["fault"]).additive), None)
     t = out.signals["t"]
     f = np.zeros((t.size, plant.kf))
     if scen is not None:
         f[:, plant.fault(scen["fault"]).column] = fault_signal(scen, t)
-    gen = d.result.generator.system
-    res = uncertain_residual_runs(plant, unc, gen, out.signals["u0"], np.zeros((t.size, plant.kd)), f, plant.ts,
-                                  count=50, seed=spec.simulation.get("seed") or 0)
-    figs = {}
-    if np.all(np.isfinite(res["runs"])):
-        from fdi_cli.evaluation.functions import evaluate
+    res = uncertain_residual_runs(plant, unc, out.primary.result.generator.system, out.signals["u0"],
+                                  np.zeros((t.size, plant.kd)), f, plant.ts, count=50,
+                                  seed=spec.simulation.get("seed") or 0)
+    if not np.all(np.isfinite(res["runs"])):
+        return {}
+    from fdi_cli.evaluation.functions import evaluate
 
-        nw = out.threshold["window_samples"]
-        J = evaluate(res["runs"], out.threshold["function"], nw)
-        Jn = evaluate(res["nominal"][None], out.threshold["function"], nw)[0]
-        # plot_residual_band draws ‖·‖ of its inputs: pass J as a one-channel residual
-        plot_residual_band(tmp / "uncertainty_band.png", t, J[:, :, None], Jn[:, None],
-                           threshold=float(np.max(out.threshold["value"])),
-                           onset=scen["start"] if scen else None, r_unit="residual units", quantity=f"J ({out.threshold['function']})",
-                           title=f"{spec.name}: J over 50 sampled plants ({unc.kind}), {scen['name'] if scen else ''}")
-        figs["uncertainty_band"] = "uncertainty_band.png"
-    gens = {"design": gen}
+    nw = out.threshold["window_samples"]
+    J = evaluate(res["runs"], out.threshold["function"], nw)
+    Jn = evaluate(res["nominal"][None], out.threshold["function"], nw)[0]
+    # plot_residual_band draws ‖·‖ of its inputs: pass J as a one-channel residual
+    plot_residual_band(tmp / "uncertainty_band.png", t, J[:, :, None], Jn[:, None],
+                       threshold=float(np.max(out.threshold["value"])),
+                       onset=scen["start"] if scen else None, r_unit="residual units", quantity=f"J ({out.threshold['function']})",
+                       title=f"{spec.name}: J over 50 sampled plants ({unc.kind}), {scen['name'] if scen else ''}")
+    return {"uncertainty_band": "uncertainty_band.png"}
+
+
+def _uncertainty_table(out, tmp: Path) -> dict:
+    """Nominal and sampled worst-case indices of the design (and of the nominal unified FDF as reference
+    model) over 50 sampled plants, and the histogram of the sampled d → r gains against a certified bound."""
+    import numpy as np
+
+    from fdi_cli.analysis.robust_generators import robustness_table
+    from fdi_cli.report.uncertainty_plots import plot_gain_histogram
+
+    unc = _sampled_uncertainty(out)
+    if unc is None:
+        return {}
+    spec, plant, d = out.spec, out.spec.plant, out.primary
+    gens = {"design": d.result.generator.system}
     checks = d.result.checks
     if checks.get("L_opt") is not None and checks.get("V_opt") is not None:
         from fdi_cli.design.optimal.unified import fdf_generator
@@ -193,10 +241,10 @@ def _uncertainty_figures(out, tmp: Path) -> dict:
         gens = {"reference model (nominal unified FDF)": fdf_generator(plant, np.asarray(checks["L_opt"]),
                                                                       np.asarray(checks["V_opt"])), **gens}
     table = robustness_table(plant, unc, gens, count=50, seed=1)
-    figs["uncertainty_table"] = [{k: v for k, v in row.items() if k != "Rd_gains"} for row in table]
+    figs = {"uncertainty_table": [{k: v for k, v in row.items() if k != "Rd_gains"} for row in table]}
     if plant.kd:
-        gains = table[-1]["Rd_gains"]
-        plot_gain_histogram(tmp / "uncertainty_gains.png", gains, certified=checks.get("certified_gamma_dr"),
+        plot_gain_histogram(tmp / "uncertainty_gains.png", table[-1]["Rd_gains"],
+                            certified=checks.get("certified_gamma_dr"),
                             title=f"{spec.name}: ‖R_d‖∞ over 50 sampled plants")
         figs["uncertainty_gains"] = "uncertainty_gains.png"
         figs["uncertainty_unstable"] = table[-1]["unstable"]

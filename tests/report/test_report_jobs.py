@@ -1,0 +1,109 @@
+"""The report's figures drawn on two processes (fdi_cli.report.jobs): the same files as drawn one after the other,
+results in job order, and a helper's failure raised in the caller."""
+
+import os
+
+import pytest
+from conftest import small_spec
+
+from fdi_cli.errors import NumericsError
+from fdi_cli.report.jobs import FigureProcessError, parallel_possible, run_jobs
+
+needs_fork = pytest.mark.skipif(not parallel_possible(), reason="needs two cores and the fork start method")
+
+
+def _pid_job(i):
+    return lambda: (i, os.getpid())
+
+
+@needs_fork
+def test_results_in_job_order_with_both_processes_working():
+    import time
+
+    def job(i):
+        def run():
+            time.sleep(0.05)  # long enough that the helper takes some jobs from the back
+            return i, os.getpid()
+        return run
+
+    got = run_jobs([job(i) for i in range(8)], processes=2)
+    assert [i for i, _ in got] == list(range(8))
+    pids = {pid for _, pid in got}
+    assert os.getpid() in pids and len(pids) == 2  # the caller from the front, the helper from the back
+    assert got[0][1] == os.getpid() and got[-1][1] != os.getpid()
+
+
+def test_one_process_runs_them_here():
+    assert run_jobs([_pid_job(i) for i in range(3)], processes=1) == [(i, os.getpid()) for i in range(3)]
+
+
+def _failing():
+    raise NumericsError("figure: a solver failed")
+
+
+def _slow():
+    import time
+
+    time.sleep(1.0)  # the caller is busy: the helper surely takes the last job
+    return "slow"
+
+
+@needs_fork
+def test_an_error_in_the_helper_is_raised_in_the_caller():
+    with pytest.raises(NumericsError, match="a solver failed") as info:
+        run_jobs([_slow, _failing], processes=2)
+    assert isinstance(info.value.__cause__, FigureProcessError)
+    assert "_failing" in str(info.value.__cause__)  # the helper's traceback
+
+
+@needs_fork
+def test_an_error_here_stops_the_helper_and_is_raised():
+    with pytest.raises(NumericsError, match="a solver failed"):
+        run_jobs([_failing, _pid_job(1)], processes=2)
+
+
+@needs_fork
+def test_a_helper_that_dies_is_reported():
+    def die():
+        os._exit(7)
+
+    with pytest.raises(FigureProcessError, match="exit code 7"):
+        run_jobs([_slow, die], processes=2)
+
+
+def _same_files(out, tmp_path) -> list[str]:
+    """Write the report of ``out`` on one and on two processes; assert every file is the same bytes; its names."""
+    from fdi_cli.report.writer import write_report
+
+    one = write_report(out, tmp_path / "one", processes=1)
+    two = write_report(out, tmp_path / "two", processes=2)
+    files = sorted(p.name for p in (tmp_path / "one").iterdir())
+    assert files == sorted(p.name for p in (tmp_path / "two").iterdir())
+    for name in files:
+        a, b = (tmp_path / "one" / name).read_bytes(), (tmp_path / "two" / name).read_bytes()
+        if name == "result.json":  # it names its folder
+            a = a.replace(str(tmp_path / "one").encode(), str(tmp_path / "two").encode())
+        assert a == b, name
+    assert one.keys() == two.keys()
+    return files
+
+
+@needs_fork
+def test_two_processes_write_the_same_report_files(tmp_path, write_spec):
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.spec import load_spec
+
+    out = run_design(load_spec(write_spec(small_spec("two_procs"))))
+    files = _same_files(out, tmp_path)
+    assert {"evaluation_01_s1.png", "frequency.png", "rates.png", "report.html"} <= set(files)
+
+
+@pytest.mark.slow
+@needs_fork
+def test_two_processes_write_the_same_benchmark_report(tmp_path):
+    """dc_motor at 20 runs: isolability, frequency, evaluation, rates, FAR curve and the sampled-plant figures."""
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.spec import load_spec
+
+    files = _same_files(run_design(load_spec("dc_motor"), runs=20), tmp_path)
+    assert {"uncertainty_band.png", "uncertainty_gains.png", "isolability.png", "far_curve.png"} <= set(files)
