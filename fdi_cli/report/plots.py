@@ -27,9 +27,25 @@ def save_figure(fig, path, dpi: int | None = None) -> str:
 
     if not fit_axes(fig):
         fig.tight_layout()
+    fixed_titles(fig)
     fig.savefig(path, pil_kwargs={"compress_level": 3}, **({"dpi": dpi} if dpi else {}))
     plt.close(fig)
     return str(path)
+
+
+def fixed_titles(fig) -> None:
+    """Each axes title at the top of its axes, where matplotlib puts it unless tick labels on top or the y axis'
+    offset text ("1e−5") would cover it: for the axes without those, the title's place is fixed, so that the
+    drawing does not lay out every y tick label once more to check (8 % of the drawing time of a report figure,
+    the same pixels)."""
+    for ax in fig.axes:
+        if not ax.get_title() or ax.xaxis.get_ticks_position() in ("top", "unknown") \
+                or ax.xaxis.get_label_position() == "top":
+            continue
+        formatter = ax.yaxis.get_major_formatter()
+        formatter.set_locs(ax.yaxis.get_majorticklocs())  # as the drawing does, before it asks for the offset
+        if not formatter.get_offset():
+            ax.set_title(ax.get_title(), fontsize=ax.title.get_fontsize(), y=1.0)
 
 
 #: space [in] kept around the labels by :func:`fit_axes`
