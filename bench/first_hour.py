@@ -6,7 +6,10 @@ move much less than wall seconds. Baselines measured in the same run:
 
 * ``fdi --help`` — the interpreter start and the CLI module, the floor of every command;
 * the same design through the Python API without a report (``fdi_cli.design(SPEC)``: check, design, threshold and
-  Monte Carlo, no figures, no Markdown/HTML) — the report's share is design / no-report.
+  Monte Carlo, no figures, no Markdown/HTML) — the report's share is design / no-report;
+* ``fdi design`` held to one core (``taskset -c 0``, where available): the report's figures are then drawn one
+  after the other instead of on two processes (fdi_cli/report/jobs.py) — the wall seconds the second core saves,
+  and the CPU seconds the second process costs.
 
 Targets (issue #21, 2 idle cores): ``check`` ≤ 2 s wall on a benchmark, ``design`` ≤ 5 s wall with the default
 runs. Each command runs REPEAT times; the smallest CPU and wall are printed.
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -48,6 +52,7 @@ def measure(argv: list[str], repeat: int) -> tuple[float, float]:
 
 def main(repeat: int = 2, names=BENCHMARKS) -> int:
     fdi = [sys.executable, "-m", "fdi_cli"]
+    one_core = shutil.which("taskset") is not None and len(os.sched_getaffinity(0)) >= 2
     help_cpu, help_wall = measure(fdi + ["--help"], repeat)
     print(f"baseline `fdi --help`: {help_cpu:.2f} s CPU, {help_wall:.2f} s wall (best of {repeat})")
     print(f"{'benchmark':18s} {'command':28s} {'CPU s':>6s} {'wall s':>6s} {'CPU/help':>8s} {'CPU/no-report':>13s}")
@@ -55,9 +60,13 @@ def main(repeat: int = 2, names=BENCHMARKS) -> int:
         for name in names:
             check = measure(fdi + ["check", name], repeat)
             design = measure(fdi + ["design", name, "--out", str(Path(tmp) / name)], repeat)
+            rows = [("fdi check", check), ("fdi design", design)]
+            if one_core:
+                rows.append(("fdi design, one core", measure(["taskset", "-c", "0"] + fdi + [
+                    "design", name, "--out", str(Path(tmp) / f"{name}-1")], repeat)))
             bare = measure([sys.executable, "-c", f"import fdi_cli; fdi_cli.design({name!r})"], repeat)
-            for label, (c, w) in (("fdi check", check), ("fdi design", design), ("API design, no report", bare)):
-                extra = f"{c / bare[0]:13.2f}" if label == "fdi design" else f"{'':13s}"
+            for label, (c, w) in rows + [("API design, no report", bare)]:
+                extra = f"{c / bare[0]:13.2f}" if label.startswith("fdi design") else f"{'':13s}"
                 print(f"{name:18s} {label:28s} {c:6.2f} {w:6.2f} {c / help_cpu:8.1f} {extra}")
     return 0
 
