@@ -75,16 +75,26 @@ def plot_gain_histogram(path, gains, certified=None, title=None) -> str:
     plt = agg_pyplot()
     g = np.asarray(gains, float)
     g = g[np.isfinite(g)]
-    fig, ax = plt.subplots(figsize=(6, 3.0))
+    fig, ax = plt.subplots(figsize=(8.5, 3.0))  # wide enough for the legend beside the axes
     # gains equal to rounding (d does not pass through the uncertain part): one bin, as numpy cannot split the range
     same = g.size and np.ptp(g) <= defaults["fault_gain_rtol"] * max(float(np.max(np.abs(g))), 1e-300)
+    # equal gains: one bar ±1 % wide on an axis ±5 % wide (numpy's own bin is their rounding spread, drawn
+    # invisibly thin, or ±0.5 around exactly equal values, a bar filling the axes whatever the gain)
+    centre = float(np.mean(g)) if g.size else 0.0
+    half = 0.01 * abs(centre) or 0.5
     ax.hist(g, bins=1 if same else min(30, max(5, g.size // 5)), color="C0", alpha=0.7,
-            label=f"{g.size} sampled plants" + (" (all equal to rounding)" if same else ""))
+            range=(centre - half, centre + half) if same else None,
+            label=f"{g.size} sampled plants" + (f" (all equal to rounding: {centre:.4g})" if same else ""))
     if certified is not None:
         ax.axvline(float(certified), color="r", ls="--", lw=1, label=f"certified γ = {float(certified):.4g}")
+    if same:
+        lo, hi = centre - 5 * half, centre + 5 * half
+        if certified is not None:
+            lo, hi = min(lo, float(certified) - half), max(hi, float(certified) + half)
+        ax.set_xlim(lo, hi)
     ax.set_xlabel("‖d → r‖∞ [residual units per disturbance unit]")
     ax.set_ylabel("number of plants [-]")
-    ax.legend(fontsize=8)
+    outside_legend(ax)
     if title:
         ax.set_title(title)
     return save_figure(fig, path, dpi=110)

@@ -1,6 +1,7 @@
 """σ plots are never blank (issue #19, item 7): data-driven limits, decoupled curves named, all-zero plots noted."""
 
 import numpy as np
+import pytest
 
 from fdi_cli.report.plots import SIGMA_DECADES, agg_pyplot, sigma_limits
 
@@ -28,3 +29,26 @@ def test_all_curves_below_1e_12_say_decoupled():
     sigma_limits(ax, {"R_d": np.zeros(4), "R_f": np.full(4, 1e-17)})
     assert any("all curves below 1e-12" in t.get_text() and "decoupled" in t.get_text() for t in ax.texts)
     plt.close(fig)
+
+
+@pytest.mark.parametrize("gains", [np.full(50, 0.06608), 1024.0 * (1 + 1e-13 * np.arange(50))],
+                         ids=["exactly equal", "equal to rounding"])
+def test_equal_sampled_gains_draw_one_visible_bar_beside_its_legend(tmp_path, monkeypatch, gains):
+    """numpy bins equal values ±0.5 (a bar filling the axes at any gain) and values equal to rounding over their
+    spread (a bar too thin to see): the histogram draws one bar ±1 % of the gain on an axis ±5 %."""
+    import fdi_cli.report.uncertainty_plots as up
+
+    seen = {}
+    monkeypatch.setattr(up, "save_figure", lambda fig, path, dpi=None: seen.setdefault("fig", fig))
+    up.plot_gain_histogram(tmp_path / "gains.png", gains)
+    fig = seen["fig"]
+    ax = fig.axes[0]
+    (bar,) = ax.patches
+    centre = float(np.mean(gains))
+    assert bar.get_height() == 50
+    assert bar.get_width() == pytest.approx(0.02 * centre, rel=1e-9)
+    lo, hi = ax.get_xlim()
+    assert hi - lo == pytest.approx(0.1 * centre, rel=1e-9) and lo < bar.get_x() < bar.get_x() + bar.get_width() < hi
+    renderer = fig.canvas.get_renderer()
+    assert ax.get_legend().get_window_extent(renderer).x0 > ax.get_window_extent(renderer).x1  # beside, not over
+    agg_pyplot().close(fig)
