@@ -17,9 +17,16 @@ from __future__ import annotations
 import os
 import pickle
 
+from fdi_cli.errors import EXIT_NUMERICS, FdiError
 
-class FigureProcessError(RuntimeError):
-    """The helper process failed in a way that cannot be re-raised as the job's own exception."""
+
+class FigureProcessError(FdiError):
+    """The helper process died, or failed with an exception that cannot be sent back as itself: the message says
+    which, and the exit code is the original exception's (exit 3 when it had none)."""
+
+    def __init__(self, message: str, exit_code: int = EXIT_NUMERICS):
+        self.exit_code = exit_code
+        super().__init__(message)
 
 
 def parallel_possible() -> bool:
@@ -82,10 +89,9 @@ def run_jobs(jobs: list, processes: int | None = None) -> list:
         recv.close()
     helper.join()
     if status == "error":
-        exc, text = payload
-        if exc is None:
-            raise FigureProcessError(f"the report's figure process failed:\n{text}")
-        raise exc from FigureProcessError(f"in the report's figure process:\n{text}")
+        exc, summary, text, code = payload
+        cause = FigureProcessError(f"in the report's figure process:\n{text}", code)
+        raise (exc or FigureProcessError(f"in the report's figure process: {summary}", code)) from cause
     results.update(payload)
     return [results[i] for i in range(len(jobs))]
 
@@ -107,21 +113,22 @@ def _take(jobs: list, bounds, front: bool) -> dict:
 
 
 def _helper(jobs: list, bounds, send) -> None:
-    """The forked process: jobs from the back; sends ("ok", results) or ("error", (exception or None, traceback))."""
+    """The forked process: jobs from the back; sends ("ok", results) or ("error", (exception or None, its class
+    and message, traceback, exit code))."""
     import traceback
 
     try:
         message = ("ok", _take(jobs, bounds, front=False))
     except BaseException as exc:  # noqa: BLE001 - sent to the caller, which raises it again
-        text = traceback.format_exc()
+        error = [exc, f"{exc.__class__.__name__}: {exc}", traceback.format_exc(), getattr(exc, "exit_code", EXIT_NUMERICS)]
         try:
             pickle.loads(pickle.dumps(exc))
-            message = ("error", (exc, text))
-        except (pickle.PicklingError, TypeError, AttributeError):
-            message = ("error", (None, text))
+        except (pickle.PicklingError, TypeError, AttributeError):  # e.g. an __init__ with other arguments
+            error[0] = None
+        message = ("error", tuple(error))
     try:
         send.send(message)
     except (pickle.PicklingError, TypeError, AttributeError):
-        send.send(("error", (None, "the figure results could not be sent back")))
+        send.send(("error", (None, "its figure entries could not be sent back", "", EXIT_NUMERICS)))
     finally:
         send.close()

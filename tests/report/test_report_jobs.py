@@ -107,3 +107,19 @@ def test_two_processes_write_the_same_benchmark_report(tmp_path):
 
     files = _same_files(run_design(load_spec("dc_motor"), runs=20), tmp_path)
     assert {"uncertainty_band.png", "uncertainty_gains.png", "isolability.png", "far_curve.png"} <= set(files)
+
+
+def _spec_error():
+    from fdi_cli.errors import SpecError
+
+    raise SpecError("report.formats", "not a format")  # its __init__ takes other arguments: not re-creatable
+
+
+@needs_fork
+def test_an_error_that_cannot_travel_keeps_its_message_and_exit_code():
+    from fdi_cli.errors import EXIT_SPEC
+
+    with pytest.raises(FigureProcessError, match="SpecError: spec: report.formats: not a format") as info:
+        run_jobs([_slow, _spec_error], processes=2)
+    assert info.value.exit_code == EXIT_SPEC
+    assert "_spec_error" in str(info.value.__cause__)
