@@ -7,9 +7,10 @@ meet, so a long job placed last starts at once. A figure is drawn by the same co
 it, so the files are the same bytes as when drawn one after the other (``tests/report/test_report_jobs.py``).
 
 An exception of a job in the helper is raised again in the caller (the helper's traceback chained as its
-cause); a helper that dies without answering is reported as such. Serial where a fork is not possible or
-not useful: one core, no ``fork`` start method, or inside a daemonic process (``fdi batch`` workers, which
-already run several specs side by side).
+cause); a helper that dies without answering is reported as such. Serial where a fork is not possible, not
+useful or not safe: one core, no ``fork`` start method, inside a daemonic process (``fdi batch`` workers, which
+already run several specs side by side), or a process with other threads running (a notebook kernel, a Dask
+worker: a fork copies locks those threads may hold).
 """
 
 from __future__ import annotations
@@ -30,11 +31,14 @@ class FigureProcessError(FdiError):
 
 
 def parallel_possible() -> bool:
-    """True when a second process can draw: two cores available, ``fork`` start method, not a daemon."""
+    """True when a second process can draw: two cores available, ``fork`` start method, not a daemon, no other
+    thread running."""
     import multiprocessing as mp
+    import threading
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return cores >= 2 and "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
+    return (cores >= 2 and "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
+            and threading.active_count() == 1)
 
 
 def run_jobs(jobs: list, processes: int | None = None) -> list:

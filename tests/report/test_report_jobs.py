@@ -123,3 +123,19 @@ def test_an_error_that_cannot_travel_keeps_its_message_and_exit_code():
         run_jobs([_slow, _spec_error], processes=2)
     assert info.value.exit_code == EXIT_SPEC
     assert "_spec_error" in str(info.value.__cause__)
+
+
+def test_no_fork_while_another_thread_runs():
+    """A process with another thread (a notebook kernel, a Dask worker) draws serially: a fork would copy locks the
+    other thread may hold."""
+    import threading
+
+    release = threading.Event()
+    t = threading.Thread(target=release.wait)
+    t.start()
+    try:
+        assert not parallel_possible()
+        assert run_jobs([lambda: os.getpid(), lambda: os.getpid()]) == [os.getpid()] * 2
+    finally:
+        release.set()
+        t.join()
