@@ -72,6 +72,17 @@ def inv_sqrt_psd(H: np.ndarray, what: str = "matrix") -> np.ndarray:
     return (U / np.sqrt(w)[None, :]) @ U.T
 
 
+def _normalised_lambda_min(H: np.ndarray) -> float:
+    """λ_min of the symmetric part of H scaled to unit diagonal, D^{−½} H D^{−½} (0 when a diagonal entry is
+    not positive): a definiteness test independent of the units of the outputs (y → S y, S diagonal)."""
+    H = (H + H.T) / 2
+    d = np.diag(H)
+    if np.any(d <= 0):
+        return 0.0
+    s = 1.0 / np.sqrt(d)
+    return float(np.linalg.eigvalsh(s[:, None] * H * s[None, :])[0])
+
+
 def _maximal_care(A, B, Q, R, S, what: str) -> np.ndarray:
     """The solution of AᵀP + PA − (PB + S)R⁻¹(BᵀP + Sᵀ) + Q = 0 from the n eigenvalues of the Hamiltonian
     with the smallest real parts (ordered real Schur form): the maximal solution when some eigenvalues lie on
@@ -174,7 +185,7 @@ def solve_filter_riccati(A, C, Q, R, S=None, discrete: bool = False, what: str =
     Raises
     ------
     NumericsError
-        R singular (CT), no stabilising solution, residual above ``riccati_rtol``, P not positive
+        R singular (CT), C P Cᵀ + R singular (DT), no stabilising solution, residual above ``riccati_rtol``, P not positive
         semidefinite, or A − LC not stable.
     """
     from scipy.linalg import solve_continuous_are, solve_discrete_are
@@ -191,8 +202,7 @@ def solve_filter_riccati(A, C, Q, R, S=None, discrete: bool = False, what: str =
     Ab, _, Cb, t = balance(A, None, C)
     Q, S = Q / np.outer(t, t), S / t[:, None]
     if not discrete:
-        w = np.linalg.eigvalsh((R + R.T) / 2) if m else np.zeros(0)
-        if m and w[0] <= 1e-12 * max(w[-1], 1e-300):
+        if m and _normalised_lambda_min(R) <= 1e-12:
             raise NumericsError(f"{what}: the measurement weight R = F Fᵀ is singular (F lacks full row rank: zeros "
                                 "at infinity); the continuous-time filter Riccati equation needs R ≻ 0")
     try:
@@ -208,6 +218,11 @@ def solve_filter_riccati(A, C, Q, R, S=None, discrete: bool = False, what: str =
     P = (P + P.T) / 2
     if discrete:
         H = Cb @ P @ Cb.T + R
+        lam = _normalised_lambda_min(H) if m else 1.0
+        if lam <= defaults["rank_rtol"]:
+            raise NumericsError(f"{what}: the innovation covariance C P Cᵀ + R is singular (λ_min = {lam:.2e} with "
+                                "unit diagonal): some output combination is neither noisy nor driven by the inputs of "
+                                "the equation, so no filter gain exists")
         K = (Ab @ P @ Cb.T + S) @ np.linalg.inv(H)
         res = Ab @ P @ Ab.T - P + Q - (Ab @ P @ Cb.T + S) @ np.linalg.solve(H, Cb @ P @ Ab.T + S.T)
         scale = np.linalg.norm(Ab @ P @ Ab.T) + np.linalg.norm(P) + np.linalg.norm(Q)

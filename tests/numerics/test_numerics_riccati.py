@@ -44,3 +44,26 @@ def test_undetectable_pair_is_refused():
     C = np.array([[0.0, 1.0]])
     with pytest.raises(NumericsError, match="stabilising"):
         solve_filter_riccati(A, C, np.eye(2), np.eye(1), None, False)
+
+
+def test_singular_innovation_covariance_is_a_numerics_error():
+    """Discrete time, no process noise (P = 0) and R of rank 1 < m: H = C P Cᵀ + R is singular; once a raw
+    LinAlgError from inverting H (found on a user plant by tests/test_user_invariance.py, fid-optimal-h2)."""
+    rng = np.random.default_rng(0)
+    A = 0.5 * np.linalg.qr(rng.standard_normal((4, 4)))[0]
+    with pytest.raises(NumericsError, match="innovation covariance"):
+        solve_filter_riccati(A, rng.standard_normal((3, 4)), np.zeros((4, 4)), np.diag([1.0, 0.0, 0.0]), None, True)
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_output_units_do_not_make_a_weight_singular(discrete):
+    """y → S y with S = diag(1e-3, 1e3, 1): R → S R S spans 1e12 but is as definite as before; the gain is
+    L S⁻¹ (the same filter). The first singularity test of C P Cᵀ + R (λ_min/λ_max) refused this."""
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(4, 4)) * (0.3 if discrete else 1.0)
+    C, E, F = rng.normal(size=(3, 4)), rng.normal(size=(4, 3)), 0.3 * rng.normal(size=(3, 3))
+    S = np.array([1e-3, 1e3, 1.0])
+    a = solve_filter_riccati(A, C, E @ E.T, F @ F.T, E @ F.T, discrete)
+    b = solve_filter_riccati(A, S[:, None] * C, E @ E.T, (S[:, None] * F) @ (S[:, None] * F).T,
+                             E @ (S[:, None] * F).T, discrete)
+    np.testing.assert_allclose(b.L * S[None, :], a.L, rtol=1e-6, atol=1e-9 * np.abs(a.L).max())
