@@ -99,16 +99,18 @@ def _output_scales(m: int, rng) -> np.ndarray:
     return rng.permutation(s)
 
 
-def transformed(spec: dict, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
+def transformed(spec: dict, seed: int, states: bool = True, outputs: bool = True) -> tuple[dict, np.ndarray, np.ndarray]:
     """The same plant with x = T z and y → S y: A' = T⁻¹AT, every state column T⁻¹(·), every output row S(·);
     a sensor fault's magnitude, the measurement noise covariance (S Σ S) and the controller's matrices from y
-    (B_c S⁻¹, D_c S⁻¹) follow, so the signals and the faults are those of the original plant."""
+    (B_c S⁻¹, D_c S⁻¹) follow, so the signals and the faults are those of the original plant. ``states`` /
+    ``outputs`` False: T = I / S = I (one of the two changes alone)."""
     rng = np.random.default_rng(10_000 + seed)
     out = copy.deepcopy(spec)
     p = out["plant"]
     A = np.asarray(p["A"], float)
     n, m = A.shape[0], len(p["C"])
     T, S = _similarity(n, rng), _output_scales(m, rng)
+    T, S = (T if states else np.eye(n)), (S if outputs else np.ones(m))
     Ti = np.linalg.inv(T)
 
     def col(M):
@@ -293,39 +295,77 @@ def _methods(spec_a, seed: int) -> list:
     return [None] + [str(x) for x in rng.choice(names, min(OTHER_METHODS, len(names)), replace=False)]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", PLANTS)
-def test_same_plant_written_another_way(seed):
-    """(a) x = T z, y → S y: same applicability, structural verdicts, per-scenario verdicts (up to the noise
-    rule of :func:`_near_margin`), FAR within noise; R_u, R_d of both exported generators ≈ 0."""
-    import fdi_cli as fdi
-    from fdi_cli.design.registry import applicable_methods
-    from fdi_cli.errors import NumericsError
-
+def _writings(seed: int):
+    """(spec dict, its other writing, a description with T and S)."""
     spec, info = user_spec(seed)
     other, T, S = transformed(spec, seed)
+    return spec, other, f"{info}, cond T = {np.linalg.cond(T):.1f}, S = {np.array2string(S, precision=2)}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", PLANTS)
+def test_same_plant_written_another_way_has_the_same_structure(seed):
+    """(a) x = T z, y → S y: the same applicable methods and the same ``fdi check --json`` verdicts."""
+    import fdi_cli as fdi
+    from fdi_cli.design.registry import applicable_methods
+
+    spec, other, where = _writings(seed)
     a, b = fdi.load_spec(spec), fdi.load_spec(other)
-    where = f"{info}, cond T = {np.linalg.cond(T):.1f}, S = {np.array2string(S, precision=2)}"
     assert [m.name for m in applicable_methods(a.plant)] == [m.name for m in applicable_methods(b.plant)], where
     ca, cb = structural_verdicts(fdi.check(a)), structural_verdicts(fdi.check(b))
     diff = {k: (ca.get(k), cb.get(k)) for k in set(ca) | set(cb) if ca.get(k) != cb.get(k)}
     assert not diff, f"{where}: fdi check differs: {diff}"
-    for method in _methods(a, seed):
-        what = f"{method or 'default design'} on {where}"
-        ra, rb = _outcome(spec, method), _outcome(other, method)
-        if isinstance(ra, Exception) or isinstance(rb, Exception):
-            # a solver that fails on one writing (NumericsError, exit 3) is honest; a refusal is structural
-            assert type(ra) is type(rb) or NumericsError in (type(ra), type(rb)), f"{what}: {ra!r} vs {rb!r}"
-            continue
-        for r in (ra, rb):
-            _own_promises(r, what)
-            _generator_promises(r, what)
-        assert _far_noise(ra.far, rb.far, RUNS), f"{what}: FAR {ra.far} vs {rb.far}"
-        for name, va in ra.verdicts.items():
-            vb = rb.verdicts[name]
-            assert va["verdict"] == vb["verdict"] or (_near_margin(va, RUNS) and _near_margin(vb, RUNS)), (
-                f"{what} ({ra.method} / {rb.method}): {name} {va['verdict']} (FDR {va['fdr']}, FAR {va['far']}) vs "
-                f"{vb['verdict']} (FDR {vb['fdr']}, FAR {vb['far']})")
+
+
+def same_verdicts(seed: int, method: str | None) -> None:
+    """(a) for one design of both writings, and (c) in each result: see the module docstring."""
+    from fdi_cli.errors import NumericsError
+
+    spec, other, where = _writings(seed)
+    what = f"{method or 'default design'} on {where}"
+    ra, rb = _outcome(spec, method), _outcome(other, method)
+    if isinstance(ra, Exception) or isinstance(rb, Exception):
+        # a solver that fails on one writing (NumericsError, exit 3) is honest; a refusal is structural
+        assert type(ra) is type(rb) or NumericsError in (type(ra), type(rb)), f"{what}: {ra!r} vs {rb!r}"
+        return
+    for r in (ra, rb):
+        _own_promises(r, what)
+        _generator_promises(r, what)
+    assert _far_noise(ra.far, rb.far, RUNS), f"{what}: FAR {ra.far} vs {rb.far}"
+    for name, va in ra.verdicts.items():
+        vb = rb.verdicts[name]
+        assert va["verdict"] == vb["verdict"] or (_near_margin(va, RUNS) and _near_margin(vb, RUNS)), (
+            f"{what} ({ra.method} / {rb.method}): {name} {va['verdict']} (FDR {va['fdr']}, FAR {va['far']}) vs "
+            f"{vb['verdict']} (FDR {vb['fdr']}, FAR {vb['far']})")
+
+
+#: realisation-dependent designs found by this test ("seed-slot" → the measured violation); xfail(strict=True)
+KNOWN: dict[str, str] = {}
+
+
+def _design_cases():
+    """(seed, slot): slot 0 the default design, slot k the k-th of :func:`_methods` (chosen when run, so that
+    collecting the file loads no spec)."""
+    out = []
+    for seed in PLANTS:
+        for slot in range(OTHER_METHODS + 1):
+            cid = f"{seed}-{slot}"
+            marks = [pytest.mark.xfail(strict=True, reason=KNOWN[cid])] if cid in KNOWN else []
+            out.append(pytest.param(seed, slot, id=cid, marks=marks))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("seed", "slot"), _design_cases())
+def test_same_plant_written_another_way_gets_the_same_verdicts(seed, slot):
+    """(a) per scenario the same verdict (up to the noise rule of :func:`_near_margin`), FAR within noise,
+    R_u (R_d where claimed) of both exported generators ≈ 0; (c) in both results."""
+    from fdi_cli.api import load_spec
+
+    methods = _methods(load_spec(user_spec(seed)[0]), seed)
+    if slot >= len(methods):
+        pytest.skip(f"only {len(methods) - 1} other candidate methods apply")
+    same_verdicts(seed, methods[slot])
 
 
 @pytest.mark.slow
