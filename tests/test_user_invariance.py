@@ -368,6 +368,32 @@ def test_same_plant_written_another_way_gets_the_same_verdicts(seed, slot):
     same_verdicts(seed, methods[slot])
 
 
+#: designs whose verdicts depend on how the plant is written, found by this test on other seeds (seed, method,
+#: the measured violation; None: the default design). A design decision, not a one-line fix: see each reason.
+FOUND = [
+    (300, "fdf", "fdf's residual r = y − ŷ (V = I) weighs the outputs in the units they are written in: with "
+                 "y → S y, S = diag(1e-3, 0.10, 1e3, 4.1e-3), process fault f2 goes from detected (FDR 0.975, FAR "
+                 "0.025) to not detected (FDR 0.025, FAR 0.05); x = T z alone changes no verdict (measured)"),
+    (312, "fdf", "as seed 300: S = diag(1e3, 0.31, 3.2e-3, 1e-3) turns process fault f1 from detected (FDR 0.975, "
+                 "FAR 0.1) to not detected (FDR 0.025, FAR 0.025)"),
+    (303, "ui-freq", "x = T z alone (cond T = 6.7, S = I) turns process fault f1 from detected (FDR 1.0, FAR "
+                     "0.05) to not detected (FDR 0.05, FAR 0.025): the design depends on the state coordinates "
+                     "(the same transfer matrices give another residual)"),
+    (308, None, "the default selection picks fdf on one writing and parity on the other; sensor fault f2: detected "
+                "(FDR 0.4, FAR 0) vs not detected (FDR 0.025, FAR 0.05)"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(SLOW < 1, reason="the known realisation-dependent designs run at the full budget")
+@pytest.mark.parametrize(("seed", "method"), [pytest.param(s, m, id=f"{s}-{m or 'default'}",
+                                                           marks=pytest.mark.xfail(strict=True, reason=r))
+                                              for s, m, r in FOUND])
+def test_known_realisation_dependent_designs(seed, method):
+    """The cases of :data:`FOUND`: still realisation-dependent (strict xfail: a fix makes them pass)."""
+    same_verdicts(seed, method)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", CLEAN)
 def test_every_method_ends_in_a_result_or_an_fdi_error(seed):
