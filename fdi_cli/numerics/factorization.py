@@ -45,8 +45,13 @@ class FilterRiccati:
 
 
 def inv_sqrt_psd(H: np.ndarray, what: str = "matrix") -> np.ndarray:
-    """Symmetric H^{-1/2} of a positive definite H (eigendecomposition), e.g. the post-filter
+    """A normalising factor V with V H Vᵀ = I of a positive definite H, e.g. the post-filter
     V = (F Fᵀ)^{−1/2} of Ding 2008, Lemma 7.4.
+
+    Computed on the unit-diagonal scaling H_n = D^{−½} H D^{−½} (D = diag H) as V = H_n^{−½} D^{−½}, so that
+    outputs in other units (y → S y, S diagonal) neither make H look singular nor cost accuracy; V is the
+    symmetric H^{−½} when the diagonal of H is constant, otherwise it differs from it by an orthogonal factor
+    (the same post-filter up to a rotation of the residual).
 
     Parameters
     ----------
@@ -58,18 +63,23 @@ def inv_sqrt_psd(H: np.ndarray, what: str = "matrix") -> np.ndarray:
     Returns
     -------
     ndarray
-        Shape (m, m), symmetric.
+        Shape (m, m), V H Vᵀ = I.
 
     Raises
     ------
     NumericsError
-        If H is not positive definite.
+        If H is not positive definite (λ_min(H_n) ≤ 1e-13).
     """
     H = (H + H.T) / 2
-    w, U = np.linalg.eigh(H)
+    d = np.diag(H)
+    if d.size and np.any(d <= 0):
+        raise NumericsError(f"{what} is not positive definite (diagonal entry {d.min():.2e})")
+    s = 1.0 / np.sqrt(d)
+    w, U = np.linalg.eigh(s[:, None] * H * s[None, :])
     if w.size and w[0] <= 1e-13 * max(w[-1], np.finfo(float).tiny):
-        raise NumericsError(f"{what} is not positive definite (λ_min/λ_max = {w[0] / max(w[-1], 1e-300):.2e})")
-    return (U / np.sqrt(w)[None, :]) @ U.T
+        raise NumericsError(f"{what} is not positive definite (λ_min/λ_max = {w[0] / max(w[-1], 1e-300):.2e} "
+                            "with unit diagonal)")
+    return ((U / np.sqrt(w)[None, :]) @ U.T) * s[None, :]
 
 
 def _normalised_lambda_min(H: np.ndarray) -> float:

@@ -67,3 +67,22 @@ def test_output_units_do_not_make_a_weight_singular(discrete):
     b = solve_filter_riccati(A, S[:, None] * C, E @ E.T, (S[:, None] * F) @ (S[:, None] * F).T,
                              E @ (S[:, None] * F).T, discrete)
     np.testing.assert_allclose(b.L * S[None, :], a.L, rtol=1e-6, atol=1e-9 * np.abs(a.L).max())
+
+
+def test_normalising_factor_of_a_weight_in_other_units():
+    """V H Vᵀ = I for H = S H₀ S with S = diag(1e-4, 1e4, 1) (λ_min/λ_max ≈ 1e-17: refused as singular before
+    the unit-diagonal scaling); the symmetric H^{−1/2} when the diagonal is constant."""
+    from fdi_cli.numerics.factorization import inv_sqrt_psd
+
+    rng = np.random.default_rng(2)
+    M = rng.normal(size=(3, 3))
+    H0 = M @ M.T + 0.5 * np.eye(3)
+    S = np.array([1e-4, 1e4, 1.0])
+    H = S[:, None] * H0 * S[None, :]
+    V = inv_sqrt_psd(H)
+    np.testing.assert_allclose(V @ H @ V.T, np.eye(3), atol=1e-10)
+    W = inv_sqrt_psd(2.0 * np.eye(3) + 0.1)
+    np.testing.assert_allclose(W, W.T, atol=1e-15)
+    np.testing.assert_allclose(W @ W @ (2.0 * np.eye(3) + 0.1), np.eye(3), atol=1e-12)
+    with pytest.raises(NumericsError, match="not positive definite"):
+        inv_sqrt_psd(np.diag([1.0, 0.0]))
