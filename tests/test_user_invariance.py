@@ -395,6 +395,17 @@ def test_known_realisation_dependent_designs(seed, method):
 
 
 @pytest.mark.slow
+def test_outputs_in_other_units_are_not_refused():
+    """Seed 20 (discrete, 2 outputs, S = diag(1e-3, 1e3)): unified refused the other writing because C X Cᵀ + F Fᵀ
+    looked singular in the new units (λ_min/λ_max = 3.8e-15); fixed in numerics.factorization.inv_sqrt_psd."""
+    import fdi_cli as fdi
+
+    spec, _ = user_spec(20)
+    a, b = fdi.export(spec, method="unified"), fdi.export(transformed(spec, 20)[0], method="unified")
+    assert len(a["A"]) == len(b["A"])
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", CLEAN)
 def test_every_method_ends_in_a_result_or_an_fdi_error(seed):
     """(b) every applicable method (below the full budget: not the expensive ones nor LMI_OR_LONG) through the
