@@ -406,6 +406,19 @@ def test_outputs_in_other_units_are_not_refused():
 
 
 @pytest.mark.slow
+def test_parity_order_select_on_outputs_in_other_units_ends_in_an_fdi_error():
+    """Seed 328 in other coordinates (n = 8, S = diag(1e-3, 1e3)): H̄_d H̄_dᵀ passes the rank test but is not
+    numerically positive definite; the pencil's Cholesky factor raised a raw LinAlgError through the default
+    design's candidates. Now a NumericsError (fixed in design.optimal.robust_parity.optimal_parity_vector)."""
+    import fdi_cli as fdi
+    from fdi_cli.errors import FdiError
+
+    spec, _ = user_spec(328)
+    with pytest.raises(FdiError):
+        fdi.export(transformed(spec, 328)[0], method="parity-order-select")
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", CLEAN)
 def test_every_method_ends_in_a_result_or_an_fdi_error(seed):
     """(b) every applicable method (below the full budget: not the expensive ones nor LMI_OR_LONG) through the

@@ -201,12 +201,19 @@ def design_parity_opt(plant, opts: dict) -> DesignResult:
 # parity-order-select
 # ---------------------------------------------------------------------------------------------
 def optimal_parity_vector(data) -> tuple[float, np.ndarray]:
-    """J_s,opt = λ_max of the pencil (H̄_f H̄_fᵀ, H̄_d H̄_dᵀ) (Thm 7.2, (7.130)) and its vector v_s."""
+    """J_s,opt = λ_max of the pencil (H̄_f H̄_fᵀ, H̄_d H̄_dᵀ) (Thm 7.2, (7.130)) and its vector v_s.
+
+    Raises NumericsError when H̄_d H̄_dᵀ is not numerically positive definite (its Cholesky factor fails)."""
     from scipy.linalg import eigh
 
     Hd, Hf = data["Hd_bar"], data["Hf_bar"]
     Md, Mf = Hd @ Hd.T, Hf @ Hf.T
-    w, Vec = eigh((Mf + Mf.T) / 2, (Md + Md.T) / 2)
+    try:
+        w, Vec = eigh((Mf + Mf.T) / 2, (Md + Md.T) / 2)
+    except np.linalg.LinAlgError as exc:
+        raise NumericsError(f"parity-order-select: H̄_d H̄_dᵀ is not numerically positive definite ({exc}); the "
+                            "pencil of Thm 7.2 has no finite λ_max — some parity direction sees no disturbance "
+                            "(an exact-decoupling method of Ch. 6 applies) or the data are badly scaled") from None
     return float(w[-1]), Vec[:, -1] @ data["Q"]
 
 
