@@ -10,7 +10,8 @@ declared on about half of them. For each:
     input matrices scaled with it, :func:`transformed`) gives the same applicable methods, the same structural
     verdicts (every boolean and signature of ``fdi check --json``) and, for the default design and a few other
     applicable methods, the same per-scenario verdict — a flip is allowed only when it is within Monte Carlo
-    noise of the decision (:func:`_near_margin`) — a FAR within noise, and an exported generator whose
+    noise of the decision (:func:`_near_margin`) — a FAR within noise (neither compared when a threshold is at
+    rounding level: the result warns that its FAR and verdicts rest on exact decoupling), and an exported generator whose
     R_u (and R_d, where the design claims exact decoupling) composed here with numpy is ≈ 0 relative;
 (b) every applicable method through the Python API (``fdi_cli.design``) ends with a result or an
     :class:`~fdi_cli.errors.FdiError`, and through the CLI with a documented exit code and no traceback;
@@ -331,6 +332,8 @@ def same_verdicts(seed: int, method: str | None) -> None:
     for r in (ra, rb):
         _own_promises(r, what)
         _generator_promises(r, what)
+    if any((r.json.get("threshold") or {}).get("at_rounding_level") for r in (ra, rb)):
+        return  # FAR and verdicts rest on floating-point rounding (warned in the result, README "Verdicts")
     assert _far_noise(ra.far, rb.far, RUNS), f"{what}: FAR {ra.far} vs {rb.far}"
     for name, va in ra.verdicts.items():
         vb = rb.verdicts[name]
@@ -416,6 +419,20 @@ def test_parity_order_select_on_outputs_in_other_units_ends_in_an_fdi_error():
     spec, _ = user_spec(328)
     with pytest.raises(FdiError):
         fdi.export(transformed(spec, 328)[0], method="parity-order-select")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(SLOW < 1, reason="a known contradiction, run at the full budget")
+@pytest.mark.xfail(strict=True, reason="seed 331 in other units, default design (uifdf-geometric, threshold at rounding "
+                   "level 5.3e-14): FAR 0.675 and the warning 'no scenario can be called detected', while the verdict "
+                   "of s_f1 is 'detected' (FDR 1.0 above the FAR by the Fisher test); the warning and the verdict rule "
+                   "disagree (report/status.py FAR_WARNING_LEVEL vs the verdict's test): a design decision")
+def test_a_far_warning_and_the_verdicts_agree():
+    """(c) a result that warns that no scenario can be called detected calls none detected."""
+    spec, _ = user_spec(331)
+    res = _outcome(transformed(spec, 331)[0], None)
+    if any("no scenario can be called detected" in w for w in res.json["warnings"]):
+        assert all(v["verdict"] != "detected" for v in res.verdicts.values()), res.verdicts
 
 
 @pytest.mark.slow
