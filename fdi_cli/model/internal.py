@@ -11,7 +11,9 @@ coordinates (x, e = z − T x), a composition whose plant states are exactly uno
 channel is e' = A_g e + (B_gy F_f − T E_f) f, r = C_g e + D_gy F_f f, of the generator's order.
 :func:`internal_form` uses that realisation for R_f (norms, gains, sweeps) once its frequency response agrees
 with the full composition at random points (``defaults["reduction_rtol"]``); every relative transfer (the
-decoupling and sensitivity verdicts) is still read on the full composition.
+decoupling and sensitivity verdicts) is still read on the full composition, or, from PRODUCT_FORM_ORDER composed
+states on, as the product of the plant's and the generator's responses that the block-triangular composition
+equals (:func:`relative_transfer`).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdi_cli.numerics.defaults import defaults
-from fdi_cli.numerics.statespace import SS, eigenvalues
+from fdi_cli.numerics.statespace import SS, eigenvalues, shared_freqresp
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,52 @@ def internal_form(plant, generator_system: SS, state_map: np.ndarray | None = No
     return InternalForm(SS(A, B, C, D, g.ts), slices, faults)
 
 
+#: composed order (n + n_g) from which :func:`relative_transfer` reads R(p) as a product of the plant's and the
+#: generator's responses instead of a solve on the composition (:func:`_product_form`)
+PRODUCT_FORM_ORDER = 60
+
+
+def _product_form(p, g: SS, block: str, cols: list, pts: np.ndarray) -> tuple:
+    """R(p), the cancellation-free size |R_y(p)| |G(p)| (+ |R_u(p)| for the u block), G(p) and R_y(p) of the
+    channel ``block``/``cols`` → r, from the generator's and the plant's own frequency responses.
+
+    The composition is block triangular (A = [A, 0; B_gy C, A_g], module docstring), so its transfer from the
+    channel is exactly R_y(p) G(p) + R_direct(p), with R_direct = R_u of the generator for the u block and 0
+    else; evaluated as that product, each point costs two solves of the orders n and n_g instead of one of
+    n + n_g, and the two responses (all channels of the plant, all inputs of the generator) are computed once
+    for every relative transfer of the generator (:func:`~fdi_cli.numerics.statespace.shared_freqresp`). The
+    rounding of the product is of the order of eps times the denominator, as that of the solve on the
+    composition: a decoupled channel still reads ≈ 1e-15.
+
+    Parameters
+    ----------
+    p : Plant
+        The plant in the generator's time domain.
+    g : SS
+        The generator [u; y] → r.
+    block : str
+        ``u``, ``d`` or ``f``.
+    cols : list of int
+        Columns of the block.
+    pts : ndarray
+        Complex test points.
+
+    Returns
+    -------
+    tuple of ndarray (P, ·, ·)
+        (R, denominator, G, R_y).
+    """
+    plant_all = SS(p.A, np.hstack([p.B, p.Ed, p.Ef]), p.C, np.hstack([p.D, p.Fd, p.Ff]), g.ts)
+    start = {"u": 0, "d": p.ku, "f": p.ku + p.kd}[block]
+    G = shared_freqresp(plant_all, pts)[:, :, [start + c for c in cols]]
+    Rg = shared_freqresp(g, pts)
+    Ry = Rg[:, :, p.ku:p.ku + p.m]
+    R, den = Ry @ G, np.abs(Ry) @ np.abs(G)
+    if block == "u":
+        R, den = R + Rg[:, :, cols], den + np.abs(Rg[:, :, cols])
+    return R, den, G, Ry
+
+
 def _test_points(plant, generator_system: SS, npoints: int, seed: int) -> np.ndarray:
     """Random complex points at the time scale of plant and generator (discrete: near the unit circle)."""
     rng = np.random.default_rng(seed)
@@ -149,21 +197,28 @@ def relative_transfer(plant, generator_system: SS, block: str = "u", cols=None, 
     R = R_y G_y· + R_direct is a sum of products; the denominator is the size those terms would
     have without any cancellation. The value is ≈ 1e-15 when the transfer vanishes by exact
     cancellation (decoupling) and O(1) when it does not, whatever the units of the channels.
+
+    R(p) is read on the full composition (:func:`internal_form`) below PRODUCT_FORM_ORDER composed states, and
+    from there on as the product R_y(p) G_y·(p) + R_direct(p) of the generator's and the plant's own responses
+    (:func:`_product_form`).
     """
     p = plant_in_domain(plant, generator_system)
-    form = internal_form(plant, generator_system)
-    blk = form.slices[block]
-    local = list(range(blk.stop - blk.start)) if cols is None else list(cols)
+    E, F = {"u": (p.B, p.D), "d": (p.Ed, p.Fd), "f": (p.Ef, p.Ff)}[block]
+    local = list(range(E.shape[1])) if cols is None else list(cols)
     if not local:
         return 0.0
     pts = _test_points(p, generator_system, npoints, seed)
-    R = form.system.columns([blk.start + c for c in local]).freqresp(pts)
-    E, F = {"u": (p.B, p.D), "d": (p.Ed, p.Fd), "f": (p.Ef, p.Ff)}[block]
-    G = SS(p.A, E[:, local], p.C, F[:, local], generator_system.ts).freqresp(pts)
-    Ry = generator_system.columns(slice(p.ku, p.ku + p.m)).freqresp(pts)
-    den = np.abs(Ry) @ np.abs(G)
-    if block == "u":
-        den = den + np.abs(generator_system.columns(local).freqresp(pts))
+    if p.n + generator_system.n >= PRODUCT_FORM_ORDER:
+        R, den, G, Ry = _product_form(p, generator_system, block, local, pts)
+    else:
+        form = internal_form(plant, generator_system)
+        blk = form.slices[block]
+        R = form.system.columns([blk.start + c for c in local]).freqresp(pts)
+        G = SS(p.A, E[:, local], p.C, F[:, local], generator_system.ts).freqresp(pts)
+        Ry = generator_system.columns(slice(p.ku, p.ku + p.m)).freqresp(pts)
+        den = np.abs(Ry) @ np.abs(G)
+        if block == "u":
+            den = den + np.abs(generator_system.columns(local).freqresp(pts))
     # a channel that reaches only outputs the residual ignores has den ≈ 0 too: floor it at the scale
     # of the generator and the channel (transfer_floor_rtol ‖R_y‖ ‖G‖) so that rounding noise over rounding
     # noise does not read as a transfer

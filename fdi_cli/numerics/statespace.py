@@ -62,6 +62,36 @@ def eigenvalues(A) -> np.ndarray:
     return _eigenvalues(A.tobytes(), n).copy()
 
 
+def shared_freqresp(system: SS, points) -> np.ndarray:
+    """:meth:`SS.freqresp` of ``system`` at ``points``, computed once per content of (A, B, C, D, ts, points):
+    the relative transfers of one generator (R_u, R_d, each R_f, before and after its scaling) read the same
+    plant and generator responses at the same test points. The cached value is the one :meth:`SS.freqresp`
+    returns, so the cache changes no value.
+
+    Parameters
+    ----------
+    system : SS
+    points : (P,) complex array_like
+
+    Returns
+    -------
+    ndarray (P, ny, nu)
+        Read-only (shared by the cache).
+    """
+    points = np.ascontiguousarray(np.atleast_1d(points), dtype=complex)
+    mats = [np.ascontiguousarray(m, dtype=float) for m in (system.A, system.B, system.C, system.D)]
+    return _shared_freqresp(tuple(m.shape for m in mats), tuple(m.tobytes() for m in mats), system.ts,
+                            points.tobytes())
+
+
+@lru_cache(maxsize=16)
+def _shared_freqresp(shapes: tuple, blobs: tuple, ts, points: bytes) -> np.ndarray:
+    A, B, C, D = (np.frombuffer(b, dtype=float).reshape(s) for s, b in zip(shapes, blobs))
+    G = SS(A, B, C, D, ts).freqresp(np.frombuffer(points, dtype=complex))
+    G.flags.writeable = False
+    return G
+
+
 def schur_resolvent(A, B, C, points) -> np.ndarray:
     """C (pI − A)⁻¹ B at the complex ``points`` from the complex Schur form A = Z T Zᴴ: one O(n³)
     reduction, then a triangular back substitution vectorised over the points (O(n²·k) each).

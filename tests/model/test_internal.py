@@ -2,7 +2,8 @@
 
 The reduced fault channel is checked against the generator composed with the plant by hand (R_y(p) G_f(p) from
 the raw matrices), its H∞ norm against the norm of the full composition, and a state map that does not satisfy
-the Luenberger conditions must be rejected (the full composition is kept).
+the Luenberger conditions must be rejected (the full composition is kept). The relative transfer at size (the
+product of the plant's and the generator's responses) is checked against the reading on the full composition.
 """
 
 from __future__ import annotations
@@ -11,8 +12,10 @@ import numpy as np
 import pytest
 
 from fdi_cli.design.decoupling.uio import design_uido_nullspace
-from fdi_cli.model.internal import internal_form
+from fdi_cli.model import internal
+from fdi_cli.model.internal import PRODUCT_FORM_ORDER, internal_form, relative_transfer
 from fdi_cli.numerics.norms import hinf_norm, stable_part
+from fdi_cli.numerics.statespace import SS
 from tests.conftest import random_plant
 
 
@@ -56,3 +59,32 @@ def test_wrong_state_map_is_rejected():
     assert form.faults is None
     assert form.block("f").n == plant.n + gen.order  # the full composition
     assert internal_form(plant, gen.system, gen.state_map[:, :-1]).faults is None  # wrong shape
+
+
+def _channels(plant):
+    return [("u", None), ("d", None)] + [("f", [f.column]) for f in plant.additive_faults]
+
+
+@pytest.mark.parametrize("seed,stable,domain", [(5, True, "continuous"), (6, False, "continuous"),
+                                                (7, True, "discrete")])
+def test_relative_transfer_at_size_reads_what_the_composition_reads(seed, stable, domain, monkeypatch):
+    """From PRODUCT_FORM_ORDER composed states on, relative_transfer reads R_y(p) G(p) (+ R_u) from the two
+    responses: on a decoupling generator R_u and R_d stay at rounding level (≤ 1e-12) as on the composition, the
+    fault channels agree with the composition's reading to 1e-9 relative; on a generator whose B is perturbed
+    (nothing decoupled any more) every channel agrees to 1e-9 relative."""
+    rng = np.random.default_rng(seed)
+    plant = random_plant(rng, n=40, m=6, ku=3, kd=2, kf=3, stable=stable, domain=domain,
+                         fault_kinds=["actuator", "sensor"])
+    gen = design_uido_nullspace(plant, {}).generator.system
+    assert plant.n + gen.n >= PRODUCT_FORM_ORDER
+    bad = SS(gen.A, gen.B + 1e-3 * np.abs(gen.B).max() * rng.standard_normal(gen.B.shape), gen.C, gen.D, gen.ts)
+    for g, decoupled in ((gen, ("u", "d")), (bad, ())):
+        product = {(b, str(c)): relative_transfer(plant, g, b, c) for b, c in _channels(plant)}
+        monkeypatch.setattr(internal, "PRODUCT_FORM_ORDER", 10 ** 9)  # the composition's reading
+        full = {(b, str(c)): relative_transfer(plant, g, b, c) for b, c in _channels(plant)}
+        monkeypatch.undo()
+        for key, want in full.items():
+            if key[0] in decoupled:
+                assert want <= 1e-12 and product[key] <= 1e-12
+            else:
+                assert want > 1e-6 and product[key] == pytest.approx(want, rel=1e-9)

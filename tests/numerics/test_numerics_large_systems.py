@@ -72,6 +72,28 @@ def test_cached_eigenvalues_and_balancing_are_the_uncached_results():
     assert np.array_equal(SS(A, np.ones((70, 1)), np.ones((1, 70)), np.zeros((1, 1))).poles(), np.linalg.eigvals(A))
 
 
+def test_shared_freqresp_is_the_uncached_response():
+    """shared_freqresp: bit for bit SS.freqresp, read-only, recomputed when any matrix, the time domain or the
+    points change (a cache keyed on content, not on the object)."""
+    from fdi_cli.numerics.statespace import shared_freqresp
+
+    rng = np.random.default_rng(5)
+    n = 50
+    sys = SS(rng.standard_normal((n, n)) / np.sqrt(n) - np.eye(n), rng.standard_normal((n, 3)),
+             rng.standard_normal((2, n)), rng.standard_normal((2, 3)))
+    p = rng.standard_normal(8) + 1j * rng.uniform(0.1, 3, 8)
+    ref = sys.freqresp(p)
+    got = shared_freqresp(sys, p)
+    assert np.array_equal(got, ref) and not got.flags.writeable
+    assert np.array_equal(shared_freqresp(SS(sys.A.copy(), sys.B, sys.C, sys.D), p.copy()), ref)
+    other = SS(sys.A, sys.B, 2 * sys.C, sys.D)
+    assert np.array_equal(shared_freqresp(other, p), other.freqresp(p))
+    assert np.array_equal(shared_freqresp(sys, p[:4]), sys.freqresp(p[:4]))
+    sampled = SS(sys.A, sys.B, sys.C, sys.D, 0.1)
+    z = np.exp(1j * np.linspace(0.1, 3, 5))
+    assert np.array_equal(shared_freqresp(sampled, z), sampled.freqresp(z))
+
+
 def test_json_of_arrays_equals_the_element_walk():
     """jsonable's whole-array path and finite_json's list path give what the element-wise walk gives: NaN →
     None, ±∞ → null listed under (negative_)infinite by JSON Pointer, ints and bools as they are."""
