@@ -21,8 +21,10 @@ Targets (2 cores): check ≤ 3 s and design ≤ 5 s at the aircraft size; within
 n = 200.
 
 The commands run with byte-compiled modules (PYTHONPYCACHEPREFIX in the temporary directory, filled by
-compileall before the first timing), as an installed package does; a PYTHONDONTWRITEBYTECODE environment
-would otherwise recompile some hundred modules per command. ``--root DIR`` times the commands of another
+compileall and by one untimed run of the three commands on the aircraft-size model before the first timing),
+as an installed package does; a PYTHONDONTWRITEBYTECODE environment would otherwise recompile some hundred
+modules per command. The prefix holds the third-party modules' byte code too (numpy, scipy, matplotlib, …):
+without the warm-up run, the first model's check and design compiled them (about 1–2 s of CPU each). ``--root DIR`` times the commands of another
 checkout (e.g. the main branch, for a before/after table); the building blocks are always this checkout's.
 
 Run:  PYTHONPATH=. .venv/bin/python bench/realsize.py [--root DIR] [n ...]   (default: aircraft 20 50 100 200)
@@ -79,6 +81,14 @@ def _cli(env: dict, *args) -> tuple[float, float, int]:
     except subprocess.TimeoutExpired:
         rc = -1
     return time.perf_counter() - t0, _children_cpu() - c0, rc
+
+
+def _warm_up(env: dict, tmp: Path) -> None:
+    """The three commands once, untimed, on the aircraft-size model: the byte code of every module they import
+    (fdi's and the third-party ones) lands in the prefix before the first timing."""
+    spec = dump_spec(plant_spec_dict(aircraft_plant("series"), "realsize_warm_up", None), tmp / "warm_up.yaml")
+    for args in (("check", spec), ("design", spec, "--runs", "10", "--out", str(tmp / "rep_warm_up")), ("export", spec)):
+        _cli(env, *args, "--json")
 
 
 def _clear_caches() -> None:
@@ -140,6 +150,7 @@ def main(argv):
     print(f"{'model':>9s} {'n':>4s} {'check':>13s} {'design':>13s} {'export':>13s} {'minreal':>8s} {'pencil':>7s} "
           f"{'hinf_fdi':>8s} {'ab13dd':>7s}  ratios check/design/export, check−start")
     with tempfile.TemporaryDirectory() as tmp:
+        _warm_up(env, Path(tmp))
         for w in which:
             pl = aircraft_plant("series") if w == "aircraft" else _random(int(w))
             spec = dump_spec(plant_spec_dict(pl, f"realsize_{w}", None), Path(tmp) / f"{w}.yaml")
