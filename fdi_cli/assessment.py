@@ -19,8 +19,12 @@ THRESHOLD_SAMPLED_PLANTS = 100
 
 def verdict_rule(level: float) -> str:
     """The detection verdict's rule in words (simulate.montecarlo.detection_verdict), for the JSON and the report."""
+    from fdi_cli.simulate.montecarlo import FAR_SEPARATION_LEVEL
+
     return (f"detected: among the runs whose alarm was off at the onset, the share alarming at or after the onset "
-            f"(FDR) is above the FAR of the fault-free runs by a one-sided Fisher exact test at level {level:g}; "
+            f"(FDR) is above the FAR of the fault-free runs by a one-sided Fisher exact test at level {level:g}, "
+            f"and the FAR is below {FAR_SEPARATION_LEVEL:g} (a threshold most fault-free runs cross separates "
+            "nothing); "
             f"not detectable by this design: the fault's relative transfer to the residual (‖R_f‖ over its "
             f"uncancelled terms |R_y||G_yf|, scale-free) is ≤ {defaults['sensitivity_rtol']:g}, a numerical cancellation; "
             "not detected: otherwise")

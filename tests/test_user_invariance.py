@@ -422,13 +422,11 @@ def test_parity_order_select_on_outputs_in_other_units_ends_in_an_fdi_error():
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(SLOW < 1, reason="a known contradiction, run at the full budget")
-@pytest.mark.xfail(strict=True, reason="seed 331 in other units, default design (uifdf-geometric, threshold at rounding "
-                   "level 5.3e-14): FAR 0.675 and the warning 'no scenario can be called detected', while the verdict "
-                   "of s_f1 is 'detected' (FDR 1.0 above the FAR by the Fisher test); the warning and the verdict rule "
-                   "disagree (report/status.py FAR_WARNING_LEVEL vs the verdict's test): a design decision")
+@pytest.mark.skipif(SLOW < 1, reason="one full default design, run at the full budget")
 def test_a_far_warning_and_the_verdicts_agree():
-    """(c) a result that warns that no scenario can be called detected calls none detected."""
+    """(c) a result that warns that no scenario can be called detected calls none detected. Seed 331 in other units,
+    default design: FAR 0.675 at a rounding-level threshold; s_f1 had FDR 1.0, "detected" by the Fisher test
+    alone, under the warning (fixed: the verdict needs FAR < FAR_SEPARATION_LEVEL too)."""
     spec, _ = user_spec(331)
     res = _outcome(transformed(spec, 331)[0], None)
     if any("no scenario can be called detected" in w for w in res.json["warnings"]):

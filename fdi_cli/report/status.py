@@ -3,9 +3,6 @@ qualify all verdicts of an assessment (console, report, result.json)."""
 
 from __future__ import annotations
 
-#: FAR at or above which the console and result.json warn that the threshold does not separate fault-free runs
-FAR_WARNING_LEVEL = 0.5
-
 
 def requirement_status(result: dict) -> str:
     """The requirement status of a ``result.json`` in words, as the console and the report show it: "met" only
@@ -36,6 +33,7 @@ def assessment_warnings(threshold: dict, assessment: dict) -> list[str]:
     model, a FAR so high that the threshold does not separate the fault-free runs."""
     from fdi_cli.evaluation.norm.nominal import ROUNDING_LEVEL_FACTOR
     from fdi_cli.numerics.defaults import defaults
+    from fdi_cli.simulate.montecarlo import FAR_SEPARATION_LEVEL
 
     out = []
     if assessment.get("divergence"):
@@ -63,7 +61,7 @@ def assessment_warnings(threshold: dict, assessment: dict) -> list[str]:
                    f"{defaults['linearisation_rtol']:g}): the design and its threshold are for another plant than "
                    "the one simulated, so FAR and verdicts measure the model mismatch too; correct the linear model "
                    "or the operating point")
-    if assessment["far"] >= FAR_WARNING_LEVEL:
+    if assessment["far"] >= FAR_SEPARATION_LEVEL:
         out.append(f"FAR {assessment['far']:.3g}: the threshold does not separate the fault-free runs (alarms in "
                    f"{assessment['false_alarm_runs']} of {assessment['runs']}); no scenario can be called detected")
     return out

@@ -233,6 +233,9 @@ def detection_statistics(alarm: np.ndarray, t: np.ndarray, start: float) -> dict
 
 #: significance level of the detection verdict's one-sided test (reported with every verdict)
 VERDICT_LEVEL = 0.01
+#: FAR at or above which the threshold does not separate the fault-free runs: no scenario is called detected, and
+#: the console and result.json warn
+FAR_SEPARATION_LEVEL = 0.5
 DETECTED = "detected"
 NOT_DETECTED = "not detected"
 NOT_DETECTABLE = "not detectable by this design"
@@ -250,7 +253,9 @@ def detection_verdict(det: dict, far: dict, sensitive: bool = True, level: float
       H0 "P(detection) ≤ P(false alarm)" on the 2×2 table (detected, not detected | false alarm, none),
       p-value < ``level``. Both rates are estimates from finitely many runs, so the FAR is not taken as
       exact: a one-sample binomial test against a measured FAR of 0 would call one alarmed run in 200
-      a detection. The counted alarms start at or after the onset by construction;
+      a detection. The counted alarms start at or after the onset by construction. And only when the FAR is
+      below ``FAR_SEPARATION_LEVEL`` (0.5): a threshold that most fault-free runs cross separates nothing an
+      operator could act on, however much more often the faulty runs cross it;
     * ``not detected`` otherwise, in particular when no run was off at the onset (FAR 1).
     """
     from fdi_cli.numerics.tail_probabilities import fisher_greater
@@ -260,7 +265,7 @@ def detection_verdict(det: dict, far: dict, sensitive: bool = True, level: float
     p = fisher_greater([[k1, n1 - k1], [k0, n0 - k0]]) if n1 and n0 else None
     if not sensitive:
         verdict = NOT_DETECTABLE
-    elif p is not None and p < level:
+    elif p is not None and p < level and far["far"] < FAR_SEPARATION_LEVEL:
         verdict = DETECTED
     else:
         verdict = NOT_DETECTED

@@ -68,6 +68,20 @@ def test_fdr_one_with_far_zero_is_detected():
     assert v["verdict"] == NOT_DETECTABLE
 
 
+def test_a_threshold_most_fault_free_runs_cross_detects_nothing():
+    """FAR 0.6 and FDR 1.0: the Fisher test alone is significant (p ≈ 1e-11), but a threshold that most fault-free
+    runs cross separates nothing (FAR_SEPARATION_LEVEL), as the result's warning says: not detected."""
+    from fdi_cli.simulate.montecarlo import FAR_SEPARATION_LEVEL
+
+    faulty = _alarms(100, 100, {i: 52 for i in range(100)})
+    free = _alarms(100, 100, {i: 70 for i in range(60)})
+    v = detection_verdict(detection_statistics(faulty, T, 5.0), far_statistics(free))
+    assert v["far"] == 0.6 >= FAR_SEPARATION_LEVEL and v["fdr"] == 1.0 and v["p_value"] < VERDICT_LEVEL
+    assert v["verdict"] == NOT_DETECTED
+    free = _alarms(100, 100, {i: 70 for i in range(40)})  # FAR 0.4: the same faulty runs are detected
+    assert detection_verdict(detection_statistics(faulty, T, 5.0), far_statistics(free))["verdict"] == DETECTED
+
+
 def test_runs_in_alarm_at_the_onset_are_not_counted():
     # 10 runs alarm from sample 20 (before the onset, still on at it): neither detections nor delays of 0;
     # 90 runs detect with delay 1 s; one run alarmed before the onset but recovered: counted, and it detects
