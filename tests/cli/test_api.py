@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from benchmark_runs import RUNS, cli_design, shared
 from click.testing import CliRunner
 
 import fdi_cli as fdi
@@ -38,11 +39,12 @@ def _differences(a, b, path="") -> list[str]:
     return [] if a == b else [f"{path}: {a!r} != {b!r}"]
 
 
-def test_design_reproduces_fdi_design_json_field_by_field(tmp_path):
-    res = invoke("design", "dc_motor", "--runs", 20, "--out", tmp_path / "rep", "--json")
+@shared("dc_motor")
+def test_design_reproduces_fdi_design_json_field_by_field():
+    res = cli_design("dc_motor")[0]  # fdi design dc_motor --json --runs RUNS, shared (tests/benchmark_runs.py)
     assert res.exit_code in (0, 1), res.output
     cli = json.loads(res.stdout)
-    api = fdi.design("dc_motor", runs=20)
+    api = fdi.design("dc_motor", runs=RUNS)
     for doc in (cli, api.json):
         doc.pop("report"), doc.pop("versions")
     assert json.loads(json.dumps(api.json)) == cli, _differences(json.loads(json.dumps(api.json)), cli)[:10]

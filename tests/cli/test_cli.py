@@ -9,6 +9,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from benchmark_runs import RUNS, cli_design, pipeline_design, shared
 from click.testing import CliRunner
 from conftest import small_spec
 
@@ -58,18 +59,18 @@ def _numbers(x, path=""):
         yield path, x
 
 
-@pytest.mark.parametrize("bench", ["dc_motor", "ehsa"])
-def test_design_json_contract_and_report(bench, tmp_path):
-    out = tmp_path / "rep"
-    res = invoke("design", bench, "--json", "--runs", 20, "--out", out)
-    assert res.exit_code in (0, 1), res.output  # 1 only if a requirement is not met at 20 runs
+@pytest.mark.parametrize("bench", [pytest.param(b, marks=shared(b)) for b in ("dc_motor", "ehsa")])
+def test_design_json_contract_and_report(bench):
+    # the design and its report are shared with the tests that read them (tests/benchmark_runs.py)
+    res, out = cli_design(bench)
+    assert res.exit_code in (0, 1), res.output  # 1 only if a requirement is not met at RUNS runs
     data = json.loads(res.stdout)
     assert RESULT_KEYS <= set(data)
     assert DESIGN_KEYS <= set(data["design"])
     assert THRESHOLD_KEYS <= set(data["threshold"])
     assert ASSESS_KEYS <= set(data["assessment"])
     assert {"html", "md"} <= set(data["report"])
-    assert data["spec"] == bench and data["assessment"]["runs"] == 20
+    assert data["spec"] == bench and data["assessment"]["runs"] == RUNS
     assert res.exit_code == (0 if data["requirements_met"] else 1)
     assert isinstance(data["assessment"]["fdr"], dict) and set(data["assessment"]["fdr"]) == set(data["assessment"]["delay"])
     html = (out / "report.html").read_text()
@@ -78,14 +79,12 @@ def test_design_json_contract_and_report(bench, tmp_path):
     assert (out / "report.md").exists() and (out / "result.json").exists()
     assert list(out.glob("*.png"))
     assert Path(data["report"]["html"]) == out / "report.html"
-    # same seed ⇒ identical numbers
-    out2 = tmp_path / "rep2"
-    res2 = invoke("design", bench, "--json", "--runs", 20, "--out", out2)
+    # same seed ⇒ identical numbers: a second, independent run of the pipeline (in process, with its own report)
     a = json.loads((out / "result.json").read_text())
-    b = json.loads((out2 / "result.json").read_text())
+    b = pipeline_design(bench)[2]
     na = dict(_numbers({k: v for k, v in a.items() if k not in ("report",)}))
     nb = dict(_numbers({k: v for k, v in b.items() if k not in ("report",)}))
-    assert res2.exit_code == res.exit_code
+    assert b["requirements_met"] == a["requirements_met"]
     assert na == nb
 
 

@@ -8,7 +8,8 @@
 * a design whose threshold is forced to ~0 (FAR 1) detects nothing; a fault the design decouples is
   "not detectable by this design".
 
-The benchmark check is @slow: FDI_SLOW_BUDGET scales its Monte Carlo runs (60 at budget 1).
+The benchmark check is @slow: FDI_SLOW_BUDGET scales its Monte Carlo runs (60 at budget 1); its designs and reports
+are shared with the tests that read them (tests/benchmark_runs.py).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import re
 import numpy as np
 import pytest
 import yaml
-from budget import SLOW as BUDGET
+from benchmark_runs import RUNS, pipeline_design, shared
 from click.testing import CliRunner
 from conftest import plant_spec_dict, random_plant, small_spec
 
@@ -135,16 +136,11 @@ def _recompute(spec, out, runs: int) -> dict:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", BENCHMARKS)
-def test_benchmark_verdicts_match_an_independent_recomputation(name, tmp_path):
-    from fdi_cli.pipeline import run_design
-    from fdi_cli.report.writer import write_report
-    from fdi_cli.spec import load_spec
-
-    runs = max(20, int(60 * BUDGET))
-    spec = load_spec(name)
-    out = run_design(spec, runs=runs)
-    result = json.loads(json.dumps(write_report(out, tmp_path / name)))
+@pytest.mark.parametrize("name", [pytest.param(b, marks=shared(b)) for b in BENCHMARKS])
+def test_benchmark_verdicts_match_an_independent_recomputation(name):
+    # run_design + write_report at RUNS runs, shared with the tests that read it (tests/benchmark_runs.py)
+    spec, out, result, folder = pipeline_design(name)
+    runs = RUNS
     got = result["assessment"]["verdict"]
     want = _recompute(spec, out, runs)
     assert set(got) == set(want) == {sc["name"] for sc in spec.simulation["scenarios"]}
@@ -157,7 +153,7 @@ def test_benchmark_verdicts_match_an_independent_recomputation(name, tmp_path):
         if w["p_value"] is not None:
             assert g["p_value"] == pytest.approx(w["p_value"], rel=1e-6, abs=1e-300), (name, sc)
     # the report opens with the verdict table
-    md = (tmp_path / name / "report.md").read_text().splitlines()
+    md = (folder / "report.md").read_text().splitlines()
     assert md[2].startswith("> **Requirements: ")  # the summary box
     first_table = next(line for line in md if line.startswith("|"))
     header = [c.strip() for c in first_table.strip("|").split("|")]

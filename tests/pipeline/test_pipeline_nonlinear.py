@@ -10,9 +10,13 @@ from fdi_cli.cli import main
 from fdi_cli.spec import BENCHMARK_DIR
 
 
-def _spec_with(tmp_path, name, **sim):
+def _spec_with(tmp_path, name, scenarios=None, **sim):
+    """The benchmark ``name`` without its requirements, ``sim`` updating its simulation section and, with
+    ``scenarios``, only the scenarios of these names."""
     data = yaml.safe_load((BENCHMARK_DIR / f"{name}.yaml").read_text())
     data["simulation"].update(sim)
+    if scenarios is not None:
+        data["simulation"]["scenarios"] = [s for s in data["simulation"]["scenarios"] if s["name"] in scenarios]
     data.pop("requirements", None)
     p = tmp_path / f"{name}.yaml"
     p.write_text(yaml.safe_dump(data))
@@ -20,16 +24,25 @@ def _spec_with(tmp_path, name, **sim):
 
 
 def test_three_tank_assessed_on_the_nonlinear_plant(tmp_path):
-    p = _spec_with(tmp_path, "three_tank", plant="nonlinear", runs=20, duration=200.0)
-    res = CliRunner().invoke(main, ["design", str(p), "--out", str(tmp_path / "r"), "--json"])
-    assert res.exit_code == 0, res.output
-    a = json.loads((tmp_path / "r" / "result.json").read_text())["assessment"]
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.report.jsonout import finite_json, result_json
+    from fdi_cli.report.markdown import render
+    from fdi_cli.spec import load_spec
+
+    # only the scenario checked here: each scenario is one more nonlinear simulation (~5 s); the figures of a
+    # report are not read, so the pipeline runs in process and the report text is rendered without them
+    # (`fdi design` on a nonlinear plant through the command line: tests/report/test_status.py)
+    p = _spec_with(tmp_path, "three_tank", ["sensor1_offset_5cm"], plant="nonlinear", runs=20, duration=200.0)
+    out = run_design(load_spec(str(p)))
+    result = json.loads(json.dumps(finite_json(result_json(out)), allow_nan=False))
+    assert result["requirements_met"] and not result["requirements_declared"]
+    a = result["assessment"]
     assert a["plant"] == "nonlinear"
     # the Torricelli model linearises to (3.66) within the printed rounding (1 % at the exact equilibrium)
     assert a["linearisation"]["worst_relative"] < 0.02
     # the 5 cm offset of sensor 1 (Examples 10.1/11.1) is seen on the true plant as on the linear one
     assert a["scenarios"]["sensor1_offset_5cm"]["fdr"] == 1.0
-    assert "Simulated plant: the nonlinear model" in (tmp_path / "r" / "report.md").read_text()
+    assert "Simulated plant: the nonlinear model" in render(out, result, {"scenarios": {}})
 
 
 def test_nonlinear_simulation_needs_a_nonlinear_model(tmp_path):

@@ -28,7 +28,10 @@ def test_mismatch_beyond_the_tolerance_is_warned():
 def test_a_linear_model_half_off_warns_on_the_console_and_in_result_json(tmp_path):
     data = yaml.safe_load((BENCHMARK_DIR / "three_tank.yaml").read_text())
     data["plant"]["A"][0][0] *= 1.5  # the spec's linear model 50 % off in one entry
-    data["simulation"].update(plant="nonlinear", runs=10, duration=150.0)
+    # the linearisation is compared at the operating point, independently of the runs: one scenario of a 40 s run
+    # (each scenario of a 150 s run is one more nonlinear simulation, ~4 s)
+    data["simulation"].update(plant="nonlinear", runs=10, duration=40.0,
+                              scenarios=[s for s in data["simulation"]["scenarios"] if s["name"] == "sensor1_offset_5cm"])
     data.pop("requirements")
     p = tmp_path / "tt.yaml"
     p.write_text(yaml.safe_dump(data))
