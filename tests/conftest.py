@@ -247,3 +247,37 @@ def random_closed_loop_plant(seed: int, n: int = 6, nv: int = 5, m: int = 3, dom
         verts.append(v)
     U = Polytopic(tuple(verts))
     return replace(p, meta={"uncertainty": U, "controller": static_feedback(K)}), U, K
+
+
+class _SharedExecutor:
+    """A Dask executor shared by several tests: ``close()`` (which ``executor.use`` calls) leaves it running;
+    the session closes it at the end."""
+
+    def __init__(self, executor):
+        self._executor = executor
+
+    def __getattr__(self, name):
+        return getattr(self._executor, name)
+
+    def close(self) -> None:
+        return None
+
+
+@pytest.fixture(scope="session")
+def local_cluster():
+    """``local_cluster(workers)`` → a :class:`fdi_cli.executor.DaskExecutor` on a LocalCluster of ``workers``
+    processes, started on first use (a few seconds) and shared by the session's tests; tests using it are marked
+    ``xdist_group("dask-local-cluster")`` so that ``make test`` starts each cluster on one worker only."""
+    pytest.importorskip("dask.distributed")
+    from fdi_cli.executor import DaskExecutor
+
+    started = {}
+
+    def get(workers: int):
+        if workers not in started:
+            started[workers] = DaskExecutor(workers=workers)
+        return _SharedExecutor(started[workers])
+
+    yield get
+    for ex in started.values():
+        ex.close()

@@ -33,17 +33,16 @@ def test_use_sets_the_current_executor_for_the_block():
     assert ex.map(lambda a, b: a + b, [1, 2], [3, 4]) == [4, 6]
 
 
-@pytest.mark.slow  # a LocalCluster and two designs of each benchmark (about 60 s on a busy machine)
+@pytest.mark.slow  # two designs of each benchmark, one on the session's LocalCluster of 2 workers (tests/conftest.py)
+@pytest.mark.xdist_group("dask-local-cluster")
 @pytest.mark.parametrize("name", ["three_tank", "dc_motor"])
-def test_design_on_a_local_cluster_assesses_as_in_process(name):
-    pytest.importorskip("dask.distributed")
-    from fdi_cli.executor import DaskExecutor
+def test_design_on_a_local_cluster_assesses_as_in_process(name, local_cluster):
     from fdi_cli.pipeline import run_design
     from fdi_cli.spec import load_spec
 
     spec = load_spec(name)
     here = run_design(spec, runs=130, seed=5).assessment
-    with use(DaskExecutor(workers=2)):
+    with use(local_cluster(2)):
         there = run_design(spec, runs=130, seed=5).assessment
     for key in ("far", "false_alarm_runs", "runs", "sample_alarm_rate", "fdr", "delay", "scenarios", "verdict"):
         assert there.get(key) == here.get(key), key

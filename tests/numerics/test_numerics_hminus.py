@@ -2,7 +2,7 @@
 equation / CIOF (Lemmas 7.4–7.5) and the finite-band H− index; reference values from the Ch. 7 digest.
 
 The LMI values are compared with the independent frequency sweep (fdi_cli.numerics.norms) and with
-slycot (hinf_norm). 25 random systems per case by default; the full 100 per case under
+slycot (hinf_norm). 25 random systems per case by default; 75 more per case (100 in all) under
 ``@pytest.mark.slow`` (scaled by FDI_SLOW_BUDGET).
 """
 
@@ -72,7 +72,8 @@ def test_hminus_lmi_vs_sweep_and_brl_vs_slycot_25_per_case():
 
 @pytest.mark.slow
 def test_hminus_lmi_vs_sweep_100_per_case():
-    count = scaled(100)
+    # 75 more systems per case (other seeds) at the full budget: with the 25 above, 100 per case
+    count = scaled(75)
     _run_cases(count, 5000, count)
 
 

@@ -1,6 +1,7 @@
 """Report sections that depend on the threshold method: the χ² statistic against its distribution."""
 
 import yaml
+from benchmark_runs import RUNS, cli_design, pipeline_design, shared
 from click.testing import CliRunner
 
 from fdi_cli.cli import main
@@ -20,30 +21,33 @@ def test_chi2_threshold_report_has_the_statistic_histogram(tmp_path):
     assert "χ² distribution its threshold rests on" in (tmp_path / "r" / "report.md").read_text()
 
 
-def test_far_under_the_declared_uncertainty(tmp_path):
+@shared("dc_motor")
+def test_far_under_the_declared_uncertainty():
     """DC motor (Example 9.1: |Δ| <= 100 on the input gain) with its norm threshold: runs over sampled
     plants report their FAR, and the rigorous threshold holds there too (FAR 0); the report says so."""
     import json
 
-    res = CliRunner().invoke(main, ["design", "dc_motor", "--runs", "20", "--out", str(tmp_path / "r")])
+    res, out = cli_design("dc_motor")  # fdi design dc_motor --runs RUNS, shared (tests/benchmark_runs.py)
     assert res.exit_code == 0, res.output
-    fu = json.loads((tmp_path / "r" / "result.json").read_text())["assessment"]["far_uncertain"]
-    assert fu["uncertainty"] == "norm_bounded" and fu["plants"] == 20 and fu["runs"] == 20
+    fu = json.loads((out / "result.json").read_text())["assessment"]["far_uncertain"]
+    # one run on each of min(runs, 50) sampled plants (fdi_cli.assessment)
+    assert fu["uncertainty"] == "norm_bounded" and fu["plants"] == fu["runs"] == min(RUNS, 50)
     assert fu["far"] == 0.0 and fu["diverged_runs"] == 0
-    assert "Under the declared norm_bounded uncertainty" in (tmp_path / "r" / "report.md").read_text()
+    assert "Under the declared norm_bounded uncertainty" in (out / "report.md").read_text()
 
 
-def test_design_matrices_and_uncertainty_table_in_report(tmp_path):
+@shared("three_tank")
+def test_design_matrices_and_uncertainty_table_in_report():
     """The three-tank design (fdf, polytopic Δ): L in result.json gives the exported generator's A − LC, inline
     in the report; the nominal/worst-sampled table is there with the design's nominal ‖R_d‖∞."""
     import json
 
     import numpy as np
 
-    res = CliRunner().invoke(main, ["design", "three_tank", "--runs", "20", "--out", str(tmp_path / "r")])
-    # not this test's subject: the spec's FAR requirement is also checked on the sampled plants (exit 1 if not met)
-    assert res.exit_code in (0, 1), res.output
-    d = json.loads((tmp_path / "r" / "result.json").read_text())["designs"][0]
+    # run_design + write_report at RUNS runs, shared (tests/benchmark_runs.py); not this test's subject: the
+    # spec's FAR requirement is also checked on the sampled plants (not met: exit 1)
+    _, _, result, folder = pipeline_design("three_tank")
+    d = result["designs"][0]
     exp = CliRunner().invoke(main, ["export", "three_tank", "--json"])
     A_gen = np.array(json.loads(exp.output)["A"])
     from fdi_cli.spec import load_spec
@@ -51,7 +55,7 @@ def test_design_matrices_and_uncertainty_table_in_report(tmp_path):
     p = load_spec("three_tank").plant
     L = np.array(d["matrices"]["L"])
     assert np.allclose(p.A - L @ p.C, A_gen, rtol=1e-9, atol=1e-9 * np.abs(A_gen).max())
-    md = (tmp_path / "r" / "report.md").read_text()
+    md = (folder / "report.md").read_text()
     assert "Design matrices:" in md and "| L (3 × 3) | 1 | 2 | 3 |" in md  # a table, one entry a cell
     row = next(r for r in md.splitlines() if r.startswith("| design |"))
     assert float(row.split("|")[2]) == float(f"{d['indices']['Rd_hinf']:.4g}")
@@ -62,14 +66,21 @@ def test_threshold_generator_parts_table(tmp_path):
     (before: KeyError 'gain', exit 1 as an internal error)."""
     import json
 
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.report.jsonout import finite_json, result_json
+    from fdi_cli.report.markdown import render
+    from fdi_cli.spec import load_spec
+
     data = yaml.safe_load((BENCHMARK_DIR / "dc_motor.yaml").read_text())
     data["evaluation"]["threshold"] = {"method": "generator"}
     data["simulation"].update(runs=20)
     p = tmp_path / "dc.yaml"
     p.write_text(yaml.safe_dump(data, sort_keys=False))
-    res = CliRunner().invoke(main, ["design", str(p), "--out", str(tmp_path / "r")])
-    assert res.exit_code == 0, res.output
-    parts = json.loads((tmp_path / "r" / "result.json").read_text())["threshold"]["parts"]
-    md = (tmp_path / "r" / "report.md").read_text()
+    # the report's figures are not read: the pipeline in process, the report text rendered without them
+    out = run_design(load_spec(str(p)))
+    result = json.loads(json.dumps(finite_json(result_json(out))))
+    assert result["requirements_met"]  # fdi design would exit 0
+    parts = result["threshold"]["parts"]
+    md = render(out, result, {"scenarios": {}})
     assert parts and all("gamma" in q and "gain" not in q for q in parts)
     assert all(f"| {q['disturbance']} |" in md for q in parts)

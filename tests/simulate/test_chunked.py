@@ -25,6 +25,9 @@ from fdi_cli.simulate.montecarlo import (
 from fdi_cli.simulate.reduction import merge_top, threshold_order_statistic, top_needed
 from fdi_cli.spec import load_spec
 
+# the whole module on one pytest-xdist worker: the benchmark cases (module fixture) and the shared Dask cluster
+pytestmark = pytest.mark.xdist_group("dask-local-cluster")
+
 RUNS = 2 * RUN_BLOCK + 5  # two whole blocks and a short last one
 SEED = 11
 
@@ -79,20 +82,14 @@ def test_chunk_size_does_not_change_the_statistics(case, chunk):
     assert 0 < got["far"]["far"] < 1  # the comparison covers false alarms and detections, not only zeros
 
 
-@pytest.mark.slow  # starts LocalClusters (a few seconds each): 1, 2 and 4 workers × 3 chunk sizes at budget 1
-def test_statistics_are_bit_identical_on_a_local_dask_cluster(case):
-    pytest.importorskip("dask.distributed")
-    from fdi_cli.executor import DaskExecutor
-
+@pytest.mark.slow  # LocalClusters of 1, 2 and 4 workers × 3 chunk sizes at budget 1, shared by the benchmarks
+def test_statistics_are_bit_identical_on_a_local_dask_cluster(case, local_cluster):
     task, ref = case
     full = SLOW >= 1  # on the reduced budget: one cluster of 2 workers, the smallest and the default chunk
     for workers in (1, 2, 4) if full else (2,):
-        ex = DaskExecutor(workers=workers)
-        try:
-            for chunk in (RUN_BLOCK, 2 * RUN_BLOCK, None) if full else (RUN_BLOCK, None):
-                _same(monte_carlo(task, chunk, ex), ref, task)
-        finally:
-            ex.close()
+        ex = local_cluster(workers)  # started once for the session (tests/conftest.py)
+        for chunk in (RUN_BLOCK, 2 * RUN_BLOCK, None) if full else (RUN_BLOCK, None):
+            _same(monte_carlo(task, chunk, ex), ref, task)
 
 
 @pytest.mark.parametrize("chunk", [1, 40, None])

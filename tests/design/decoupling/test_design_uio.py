@@ -4,7 +4,8 @@ looped over s), `ui-parity` (Alg. 6.13), `uio` (Alg. 6.10, Conditions I/II).
 * Ch. 5–6 digest examples: Ex 6.2 (Rosenbrock ranks 7 > 6), Ex 6.3 (parity rank table of EHSA, solvable
   from s = 3), Ex 6.5/6.8 (LIP100 minimum order s = 1, T ∝ e1ᵀ, L ∝ [1, 0, −1.95]), Ex 6.6 (UIO for
   the vehicle), Ex 6.7 (EHSA UIDO, s = 3);
-* ≥ 50 seeded random plants per method where decoupling exists (n = 2..20, m = 2..6, k_d < m):
+* 50 seeded random plants per method where decoupling exists (n = 2..20, m = 2..6, k_d < m; @slow, scaled by
+  FDI_SLOW_BUDGET, never below 25):
   ‖R_d‖∞ ≤ 1e-8 ‖R_f‖∞ and R_u = 0 (relative_transfer and an independent composition of the exported
   (A, B, C, D) with the plant), generator stable with the requested poles, every fault that Thm 6.2
   calls decouplable has R_f ≠ 0;
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from budget import SLOW
+from budget import SLOW, scaled
 from conftest import random_plant
 from observer_plants import _ZOH_CACHE, composed, design, ehsa, lip100, make_plant, sample_points, tf_at
 
@@ -24,7 +25,8 @@ from fdi_cli.design.registry import choose_method, get_method
 from fdi_cli.errors import MethodNotApplicable
 from fdi_cli.model.internal import relative_transfer
 
-N_PLANTS = 50
+#: random plants per method: 50 at the full budget, 25 for ``make test`` (FDI_SLOW_BUDGET = 0.5)
+N_PLANTS = scaled(50, minimum=25)
 
 VEH_A = np.array([[-3.0551, -0.9750], [29.8597, -3.4196]])
 VEH_B = np.array([[1.12], [40.9397]])
@@ -219,12 +221,14 @@ def _run_uido(rng, method="uido"):
     return pl, res
 
 
+@pytest.mark.slow
 def test_uido_random_plants():
     rng = np.random.default_rng(606)
     for _ in range(N_PLANTS):
         _run_uido(rng)
 
 
+@pytest.mark.slow
 def test_uido_minorder_random_plants_is_minimal():
     """Minimum order: no decoupled parity vector seeing a fault exists at s − 1 (checked with the
     analysis module's parity test (6.12))."""
@@ -241,6 +245,7 @@ def test_uido_minorder_random_plants_is_minimal():
             assert not parity_rank_test(pl.A, pl.C, pl.Ed, pl.Fd, E, F, s - 1)["solvable"]
 
 
+@pytest.mark.slow
 def test_ui_parity_random_plants():
     rng = np.random.default_rng(608)
     for _ in range(N_PLANTS):
@@ -252,6 +257,7 @@ def test_ui_parity_random_plants():
         check_decoupled(pl, gen, rng)
 
 
+@pytest.mark.slow
 def test_uio_random_plants():
     rng = np.random.default_rng(609)
     done = 0
