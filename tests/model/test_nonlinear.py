@@ -264,7 +264,8 @@ def test_sampled_generator_mode_and_state_limits():
 
     spec, model = _model("three_tank")
     gen = design_one(spec, spec.designs[0]).result.generator.system
-    setup = _setup(spec, gen, duration=400.0)
+    # 120 s: tank 1 is full after ~52 s (the clipping below), the generators' difference is largest at ~1 s
+    setup = _setup(spec, gen, duration=120.0)
     t = setup.t
     ref = np.column_stack([60.0 * np.ones_like(t), np.zeros_like(t)])  # pump 1 at ~99 cm^3/s: tank 1 overflows
     out_c = simulate_loop(prepare(setup, model, substeps=5), setup, ref)
@@ -279,7 +280,7 @@ def test_sampled_generator_mode_and_state_limits():
     assert 0 < diff.max() < 1.5 * np.max(np.abs(out_c["r"])) and diff[1] > 0.02
     # both pumps off from 2 cm: the tanks empty and the levels never go negative
     low = replace(spec, plant=replace(spec.plant, x0=np.full(3, 2.0) - model.x0))
-    setup = _setup(low, gen, duration=300.0)
+    setup = _setup(low, gen, duration=200.0)  # empty (below 1e-5 cm) after ~150 s
     t = setup.t
     x = simulate_loop(prepare(setup, model), setup, -np.ones((t.size, 1)) * model.u0)["x"][0]
     assert x.min() >= 0.0 and np.all(x[-1] < 1e-3)
