@@ -1,5 +1,8 @@
 """Model uncertainty objects (fdi_cli.model.uncertainty) and robust analysis (fdi_cli.analysis.robust*):
-Ding 2008, Sec. 8.1, Lemmas 8.1–8.4, with the conventions of the Ch. 8 digest §0."""
+Ding 2008, Sec. 8.1, Lemmas 8.1–8.4. Conventions: a norm bound on ΔᵀΔ ≤ δ_Δ I (Remark 8.2, Ch. 9) is
+normalised to Δ̄ᵀΔ̄ ≤ I by multiplying G, H, J by √δ_Δ, as in Remark 8.2 (correction: the Step 0 of Algs 9.1,
+9.3 and 9.5 prints a division; Example 9.1 reproduces only with the multiplication); the variances of stochastic
+uncertainty are σ_i² (Sec. 8.5, (8.54))."""
 
 from __future__ import annotations
 
@@ -78,7 +81,7 @@ def test_inconsistent_declarations_raise_spec_error(spec, key):
 def test_bound_on_DtD_is_converted():
     U = from_spec({"kind": "norm_bounded", "E": np.ones((3, 1)), "G": np.ones((1, 3)), "bound": 4.0, "bound_on": "DtD"},
                   _plant())
-    assert U.bound == pytest.approx(2.0) and np.allclose(U.Gs, 2.0 * U.G)  # multiply (digest §0), never divide
+    assert U.bound == pytest.approx(2.0) and np.allclose(U.Gs, 2.0 * U.G)  # multiply (Remark 8.2), never divide
 
 
 # ---- sampling -------------------------------------------------------------------------------------------------------
