@@ -6,11 +6,14 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
+from budget import scaled
+
 from fdi_cli.design.registry import get_method
 from fdi_cli.model.options import validate_options
 from fdi_cli.model.plant import Fault, plant_from_matrices
 
-N_PLANTS = 50
+#: random plants per check (tests marked slow): 50 at the full budget, 25 for ``make test`` (FDI_SLOW_BUDGET = 0.5)
+N_PLANTS = scaled(50, minimum=25)
 
 # ---- benchmark data (Ch. 5–6 digest §2.0, repaired C / E_d) -----------------------------------
 EHSA_A = np.array([[-884.67, 0, -3.06e5, 0, 0], [0, -3.6244e4, 0, 12.19e-4, -26.28], [1, 0, 0, 0, 0],

@@ -5,7 +5,8 @@ conversions.
 * book examples marked as reproducing in the Ch. 5–6 digest §2: Ex 5.2, 5.3, 5.4, 5.5, 5.9 (with the
   digest's corrected data; printed numbers asserted with the digest's tolerances, properties where the
   parity space has dimension > 1);
-* seeded random plants (n = 2..20, m = 1..6, continuous and discrete, with and without feedthrough):
+* seeded random plants (n = 2..20, m = 1..6, continuous and discrete, with and without feedthrough; N_PLANTS,
+  scaled by FDI_SLOW_BUDGET):
   R_u = 0 by `relative_transfer` and by an independent composition of the exported (A, B, C, D) with
   the plant, stable generator with the requested poles, every detectable fault seen when order auto;
 * parity ⇄ DO and DO ⇄ FDF conversions give the same residual to 1e-8; the dead-beat DO equals the
@@ -272,12 +273,14 @@ def _check_do(pl, rng):
             assert relative_transfer(pl, gen, "f", [f.column]) > 1e-8, f.name
 
 
+@pytest.mark.slow  # N_PLANTS scaled by FDI_SLOW_BUDGET
 def test_do_random_plants():
     rng = np.random.default_rng(20080501)
     for _ in range(N_PLANTS):
         _check_do(_random_case(rng), rng)
 
 
+@pytest.mark.slow  # N_PLANTS scaled by FDI_SLOW_BUDGET
 def test_parity_do_equivalence_random():
     """Thm 5.12/5.13 on random plants: DO → parity vector → DO gives the same matrices (1e-8)."""
     rng = np.random.default_rng(99)
