@@ -4,9 +4,8 @@ design by name, and an independent composition of an exported generator with its
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
-
 from budget import scaled
+from scipy.linalg import expm
 
 from fdi_cli.design.registry import get_method
 from fdi_cli.model.options import validate_options
