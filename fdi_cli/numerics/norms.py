@@ -607,16 +607,16 @@ def refine_sigma_min(b: SS, w: np.ndarray, i: int, val: float, wmin: float) -> t
     tuple of float
         (value, frequency): the refined minimum if it is below ``val``, else (``val``, ``wmin``).
     """
-    from scipy.optimize import minimize_scalar
+    from fdi_cli.numerics.bounded_minimum import bounded_minimum
 
     lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
     if hi > lo:
         def f(x):
             g = b.at_frequencies(np.array([x]))
             return float(_sigma(g)[0, -1]) if np.all(np.isfinite(g)) else np.inf
-        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(hi, 1e-300)})
-        if r.success and r.fun < val:
-            return float(r.fun), float(r.x)
+        x, fx, converged = bounded_minimum(f, lo, hi, xatol=1e-10 * max(hi, 1e-300))
+        if converged and fx < val:
+            return fx, x
     return val, wmin
 
 

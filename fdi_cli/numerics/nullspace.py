@@ -368,14 +368,14 @@ def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
     if poles is not None:
         import warnings
 
-        from scipy.signal import place_poles
+        from fdi_cli.numerics.placement import place_poles
 
         poles = np.asarray(poles, complex)
         if poles.size != nr:
             raise PoleError(f"the basis has order {nr}: give {nr} poles, got {poles.size}")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            L = place_poles(Ah.T, ns.Cbar.T, poles / a).gain_matrix.T
+            L = place_poles(Ah.T, ns.Cbar.T, poles / a).T
         return a * L, "placed"
     from fdi_cli.numerics.factorization import solve_filter_riccati
 

@@ -196,7 +196,7 @@ def output_injection(A, C, poles, dom: TimeDomain, method: str, what: str):
             raise MethodNotApplicable(method, f"the {what} cannot be stabilised by output injection: it has "
                                       "unstable fixed modes (invariant zeros of (A, E_d, C, F_d))", ALTERNATIVES)
         return L, "riccati", None
-    from scipy.signal import place_poles
+    from fdi_cli.numerics.placement import place_poles
 
     poles = np.asarray(poles)
     if poles.size != k:
@@ -209,7 +209,7 @@ def output_injection(A, C, poles, dom: TimeDomain, method: str, what: str):
     try:
         with warnings.catch_warnings():  # KNV convergence notes: the result is verified below
             warnings.simplefilter("ignore", UserWarning)
-            L = place_poles(A.T, C.T, poles).gain_matrix.T
+            L = place_poles(A.T, C.T, poles).T
     except ValueError as exc:
         raise MethodNotApplicable(method, f"pole placement of the {what} failed ({exc}); fixed modes "
                                   "(invariant zeros) cannot be moved — omit the poles for a Riccati gain",

@@ -176,12 +176,12 @@ def _uio_gain(TA, C, opts: dict, discrete: bool) -> tuple[np.ndarray, str]:
         return L, "given"
     if opts.get("poles") is None:
         return riccati_gain(TA, C, np.eye(n), np.eye(m), discrete), "riccati"
-    from scipy.signal import place_poles
+    from fdi_cli.numerics.placement import place_poles
 
     if opts["poles"].size != n:
         raise option_error(opts, "poles", f"expected n = {n} values, got {opts['poles'].size}")
     try:
-        L = place_poles(TA.T, C.T, opts["poles"]).gain_matrix.T
+        L = place_poles(TA.T, C.T, opts["poles"]).T
     except ValueError as exc:
         raise MethodNotApplicable("uio", f"pole placement on (TA, C) failed ({exc}); the invariant zeros of "
                                   "(A, E_d, C) are unobservable modes of (C, TA) and cannot be moved; omit "

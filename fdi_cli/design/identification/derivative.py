@@ -244,10 +244,10 @@ def _uio_free_gain(A1, PC, opts: dict, discrete: bool, method: str) -> tuple[np.
         return np.zeros((n, 0)), "none (P C empty)"
     poles = opts.get("poles")
     if poles is not None:
-        from scipy.signal import place_poles
+        from fdi_cli.numerics.placement import place_poles
 
         try:
-            return place_poles(A1.T, PC.T, np.asarray(poles, complex)).gain_matrix.T, "placed"
+            return place_poles(A1.T, PC.T, np.asarray(poles, complex)).T, "placed"
         except ValueError as exc:
             raise MethodNotApplicable(method, f"pole placement of N = TA − L̃C failed: {exc}") from None
     from fdi_cli.design.observer_parity.fdf import detectability_defect, riccati_gain

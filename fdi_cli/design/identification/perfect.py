@@ -112,10 +112,10 @@ def _left_inverse_system(plant, Ef, Ff, poles=None):
     if Pb.shape[0]:
         C0 = Pb @ C
         if poles is not None:
-            from scipy.signal import place_poles
+            from fdi_cli.numerics.placement import place_poles
 
             try:
-                K = place_poles(A0.T, C0.T, np.asarray(poles, complex)).gain_matrix.T
+                K = place_poles(A0.T, C0.T, np.asarray(poles, complex)).T
             except ValueError as exc:
                 raise MethodNotApplicable("fid-pfi", f"placing the free eigenvalues failed: {exc}") from None
             how = "placed"

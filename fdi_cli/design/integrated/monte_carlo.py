@@ -61,8 +61,7 @@ def l2_energy(Y: np.ndarray, dt: float) -> np.ndarray:
 def _peak_direction(sys: SS, smallest: bool) -> tuple[float, np.ndarray, float]:
     """(ω, v, σ): frequency and right singular vector of the largest (or, ``smallest``, the smallest
     of the min(ny, nu)) singular value, by grid + bounded refinement."""
-    from scipy.optimize import minimize_scalar
-
+    from fdi_cli.numerics.bounded_minimum import bounded_minimum
     from fdi_cli.numerics.norms import frequency_grid
 
     w = np.concatenate([[0.0], frequency_grid(sys, 800)])
@@ -79,9 +78,9 @@ def _peak_direction(sys: SS, smallest: bool) -> tuple[float, np.ndarray, float]:
     lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
     wbest = float(w[i])
     if hi > lo:
-        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(hi, 1e-12)})
-        if r.success and f(r.x) < f(wbest):
-            wbest = float(r.x)
+        x, _, converged = bounded_minimum(f, lo, hi, xatol=1e-10 * max(hi, 1e-12))
+        if converged and f(x) < f(wbest):
+            wbest = x
     g = sys.at_frequencies(np.array([wbest]))[0]
     _, s, Vh = np.linalg.svd(g)
     j = k if smallest else 0

@@ -206,13 +206,13 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
     if A2.shape[0] == 0:
         return L0, "none (n = Σρ_i: no free eigenvalues)"
     if poles is not None:
-        from scipy.signal import place_poles
+        from fdi_cli.numerics.placement import place_poles
 
         p = np.asarray(poles, complex)
         if p.size != A2.shape[0]:
             raise MethodNotApplicable(METHOD, f"option free_poles needs {A2.shape[0]} values (n − Σρ_i)")
         try:
-            K = place_poles(A2.T, C2.T, p).gain_matrix.T
+            K = place_poles(A2.T, C2.T, p).T
         except ValueError as exc:
             raise MethodNotApplicable(METHOD, f"placing the free eigenvalues failed ({exc}); the transmission zeros "
                                       "are fixed (Thm 13.8)") from None

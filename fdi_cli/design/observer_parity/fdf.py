@@ -59,13 +59,13 @@ def placed_or_riccati_gain(A, C, poles, discrete: bool, method: str, why: str = 
     the method and ``why`` (the condition the caller's construction rests on)."""
     n, m = A.shape[0], C.shape[0]
     if poles is not None:
-        from scipy.signal import place_poles
+        from fdi_cli.numerics.placement import place_poles
 
         p = np.asarray(poles, complex)
         if p.size != n:
             raise MethodNotApplicable(method, f"option poles needs n = {n} values, got {p.size}")
         try:
-            return place_poles(A.T, C.T, p).gain_matrix.T, "placed"
+            return place_poles(A.T, C.T, p).T, "placed"
         except ValueError as exc:
             raise MethodNotApplicable(method, f"pole placement failed{why and ' (' + why + ')'}: {exc}") from None
     defect = detectability_defect(A, C, discrete)
@@ -82,16 +82,16 @@ def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
             raise option_error(opts, "L", f"expected a {n}x{m} (n x m) matrix, got {L.shape[0]}x{L.shape[1]}")
         return L, "given"
     if opts.get("poles") is not None:
-        from scipy.signal import place_poles
+        from fdi_cli.numerics.placement import place_poles
 
         poles = opts["poles"]
         if poles.size != n:
             raise option_error(opts, "poles", f"expected n = {n} values, got {poles.size}")
         try:
-            res = place_poles(A.T, C.T, poles)
+            K = place_poles(A.T, C.T, poles)
         except ValueError as exc:
             raise MethodNotApplicable("fdf", f"pole placement failed: {exc}") from None
-        return res.gain_matrix.T, "placed"
+        return K.T, "placed"
     if plant.Bw is not None and plant.Qw is not None:
         Q = plant.Bw @ plant.Qw @ plant.Bw.T
         Q = Q + 1e-9 * max(np.trace(Q), 1e-300) / n * np.eye(n)

@@ -93,8 +93,7 @@ def bandpass(v: np.ndarray, w0: float, plant, bandwidth: float, wref: float) -> 
 
 def design_h2h2(plant, opts: dict) -> DesignResult:
     """Ding 2008, Thm 7.7 / Cor. 7.4 (H2/H2), frequency sweep with local refinement."""
-    from scipy.optimize import minimize_scalar
-
+    from fdi_cli.numerics.bounded_minimum import bounded_minimum
     from fdi_cli.numerics.norms import frequency_grid
 
     reason = _h2h2_defect(plant)
@@ -120,9 +119,9 @@ def design_h2h2(plant, opts: dict) -> DesignResult:
     lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
     if hi > lo:
         f = lambda x: -lambda_max_curve(plant, L, np.array([x]))[0][0]  # noqa: E731
-        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12 * max(hi, 1.0)})
-        if r.success and -r.fun > J:
-            w_opt, J = float(r.x), float(-r.fun)
+        x, fx, converged = bounded_minimum(f, lo, hi, xatol=1e-12 * max(hi, 1.0))
+        if converged and -fx > J:
+            w_opt, J = x, -fx
     v = lambda_max_curve(plant, L, np.array([w_opt]))[1][0]
     warnings = []
     if plant.time_domain.boundary_at_infinity and i == w.size - 1:  # DT: the grid ends at π/ts
