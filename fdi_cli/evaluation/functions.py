@@ -49,6 +49,22 @@ def _forget(x: np.ndarray, lam: float, normalise: bool = True) -> np.ndarray:
     return lfilter([g], [1.0, -lam], x, axis=1)
 
 
+def squared_norms(x: np.ndarray) -> np.ndarray:
+    """‖x(k)‖² over the last axis: ``(x ** 2).sum(axis=-1)`` with the same bits, about four times faster.
+
+    numpy adds a last axis shorter than 8 from left to right (its pairwise summation starts at 8 elements),
+    and so does this loop over the few residual components, without the reduction's per-element overhead
+    (``tests/evaluation/test_squared_norms.py`` compares them bit for bit); 8 or more components go to numpy.
+    """
+    k = x.shape[-1]
+    if not 0 < k < 8:
+        return (x ** 2).sum(axis=-1)
+    out = x[..., 0] ** 2
+    for j in range(1, k):
+        out += x[..., j] ** 2
+    return out
+
+
 def weight_matrix(options: dict | None, nr: int) -> np.ndarray:
     W = (options or {}).get("weight")
     if W is None:
@@ -70,28 +86,28 @@ def evaluate(r: np.ndarray, function: str, nw: int, options: dict | None = None)
     lam = opts.get("forgetting")
     norm = opts.get("normalise", True)
     if function == "peak":
-        return np.sqrt((r ** 2).sum(axis=2))
+        return np.sqrt(squared_norms(r))
     if function == "rms":
-        e = (r ** 2).sum(axis=2)
+        e = squared_norms(r)
         if lam is not None:
             return np.sqrt(np.maximum(_forget(e, float(lam), norm), 0.0))
         return np.sqrt(np.maximum(_trailing_sum(e, nw), 0.0) / nw)
     if function == "average":
         if lam is not None:
-            return np.sqrt((_forget(r, float(lam), norm) ** 2).sum(axis=2))
-        return np.sqrt((_trailing_sum(r, nw) ** 2).sum(axis=2)) / nw
+            return np.sqrt(squared_norms(_forget(r, float(lam), norm)))
+        return np.sqrt(squared_norms(_trailing_sum(r, nw))) / nw
     if function == "trend":
         alpha = opts.get("trend_filter")
         ts = float(opts.get("ts") or 1.0)
         if alpha is None:
             dr = np.diff(r, axis=1, prepend=0.0)
-            return np.sqrt((dr ** 2).sum(axis=2)) / ts
+            return np.sqrt(squared_norms(dr)) / ts
         from scipy.signal import lfilter
 
         # (p/(αp+1)) r = (1/α)(r − x), x' = (r − x)/α; exact ZOH: x(k+1) = a x(k) + (1−a) r(k), a = e^{−ts/α}
         a = float(np.exp(-ts / float(alpha)))
         x = lfilter([0.0, 1.0 - a], [1.0, -a], r, axis=1)
-        return np.sqrt(((r - x) ** 2).sum(axis=2)) / float(alpha)
+        return np.sqrt(squared_norms(r - x)) / float(alpha)
     if function == "chi2":
         W = weight_matrix(opts, r.shape[2])
         q = np.einsum("rni,ij,rnj->rn", r, W, r)

@@ -195,8 +195,9 @@ def scenario_runs(setup: SimulationSetup, scenario: dict, base: Runs, asm, exo: 
         col = asm.inputs["f"].start + fault.column
         out_f = simulate(asm.system.columns([col]), fsig[:, None])[0]
         return Runs(t, base.r + out_f[None, :, ro], base.y0 + out_f[:, yo], base.u0 + out_f[:, uo])
-    # multiplicative: switched system, one segment per distinct theta value (piecewise constant)
-    segments, cache = [], {}
+    # multiplicative: switched system, one segment per distinct theta value (piecewise constant); theta = 0 is the
+    # fault-free installation (A + 0·A_i = A: equal up to the sign of zero entries), not assembled again
+    segments, cache = [], {0.0: asm.system}
     values = np.round(fsig, 12)
     change = np.flatnonzero(np.r_[True, values[1:] != values[:-1]])
     for k in change:

@@ -108,7 +108,7 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
         else:  # parameter change: switched systems, same switch instants on every plant
             values = np.round(fsig, 12)
             change = np.flatnonzero(np.r_[True, values[1:] != values[:-1]])
-            cache = {}
+            cache = {0.0: systems}  # theta = 0: the fault-free installations (A + 0·A_i = A), not assembled again
             for k in change:
                 th = float(values[k])
                 if th not in cache:

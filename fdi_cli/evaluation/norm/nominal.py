@@ -153,7 +153,13 @@ def rounding_level(generator: SS, w: np.ndarray, ts: float, evaluate_fn, measure
 
     g = discretise(generator, ts)
     w = np.asarray(w, dtype=float)
-    terms = sum(np.abs(simulate(g.columns([j]), w[None, :, [j]])[0]) for j in range(w.shape[1]))
+    k = w.shape[1]
+    # the responses to each channel alone as k runs of one recursion, run j driven by channel j only: the same bits
+    # as k single-channel simulations (the other products are exact zeros; rows are independent, lti.ROW_ALIGN)
+    alone = np.zeros((k,) + w.shape)
+    alone[np.arange(k), :, np.arange(k)] = w.T
+    Y = simulate(g, alone)
+    terms = sum(np.abs(Y[j]) for j in range(k))
     scale = float(np.max(evaluate_fn(np.asarray(terms)[None]))) if w.shape[1] else 0.0
     return max(np.finfo(float).eps * scale, float(measured))
 
