@@ -18,7 +18,8 @@ import pytest
 from numpydoc.docscrape import FunctionDoc
 
 MODULES = ("fdi_cli.api", "fdi_cli.numerics.norms", "fdi_cli.numerics.stability", "fdi_cli.numerics.factorization",
-           "fdi_cli.numerics.nullspace", "fdi_cli.model.plant", "fdi_cli.design.registry")
+           "fdi_cli.numerics.nullspace", "fdi_cli.numerics.placement", "fdi_cli.numerics.bounded_minimum",
+           "fdi_cli.model.plant", "fdi_cli.design.registry")
 #: entry points of fdi_cli.api that carry a runnable example
 EXAMPLES = ("load_spec", "design", "check", "export", "generate_code", "plant_from_control", "to_control")
 

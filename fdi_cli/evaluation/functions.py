@@ -55,6 +55,16 @@ def squared_norms(x: np.ndarray) -> np.ndarray:
     numpy adds a last axis shorter than 8 from left to right (its pairwise summation starts at 8 elements),
     and so does this loop over the few residual components, without the reduction's per-element overhead
     (``tests/evaluation/test_squared_norms.py`` compares them bit for bit); 8 or more components go to numpy.
+
+    Parameters
+    ----------
+    x : ndarray
+        Residuals, e.g. (runs, N, n_r).
+
+    Returns
+    -------
+    ndarray
+        Σ_j x[..., j]², the shape of ``x`` without its last axis.
     """
     k = x.shape[-1]
     if not 0 < k < 8:

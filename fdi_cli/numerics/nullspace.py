@@ -338,7 +338,7 @@ def decoupling_error(gen: SS, A, B, C, D, Ech, Fch, with_u: bool, ku: int, point
 def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
     """The output injection L of the basis realisation (module docstring, step 2).
 
-    eig(Ā − L C̄) = ``poles`` (``scipy.signal.place_poles``) or, without poles, the filter-Riccati gain
+    eig(Ā − L C̄) = ``poles`` (:func:`~fdi_cli.numerics.placement.place_poles`) or, without poles, the filter-Riccati gain
     with identity weights on the time-scaled pair (always stabilising: (Ā, C̄) is observable).
 
     Parameters

@@ -176,7 +176,7 @@ def _stabilising_riccati_gain(A, C, dom: TimeDomain):
 
 
 def output_injection(A, C, poles, dom: TimeDomain, method: str, what: str):
-    """Gain L with eig(A − LC) = poles (``scipy.signal.place_poles`` on the transposes), or, when
+    """Gain L with eig(A − LC) = poles (:func:`~fdi_cli.numerics.placement.place_poles` on the transposes), or, when
     poles is None, the filter-Riccati gain (identity weights; fdi_cli.design.observer_parity.fdf.riccati_gain).
     Returns (L, how, pole error or None)."""
     from fdi_cli.design.common import pole_error
