@@ -338,7 +338,7 @@ def decoupling_error(gen: SS, A, B, C, D, Ech, Fch, with_u: bool, ku: int, point
 def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
     """The output injection L of the basis realisation (module docstring, step 2).
 
-    eig(Ā − L C̄) = ``poles`` (``scipy.signal.place_poles``) or, without poles, the filter-Riccati gain
+    eig(Ā − L C̄) = ``poles`` (:func:`~fdi_cli.numerics.placement.place_poles`) or, without poles, the filter-Riccati gain
     with identity weights on the time-scaled pair (always stabilising: (Ā, C̄) is observable).
 
     Parameters
@@ -368,14 +368,14 @@ def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
     if poles is not None:
         import warnings
 
-        from scipy.signal import place_poles
+        from fdi_cli.numerics.placement import place_poles
 
         poles = np.asarray(poles, complex)
         if poles.size != nr:
             raise PoleError(f"the basis has order {nr}: give {nr} poles, got {poles.size}")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            L = place_poles(Ah.T, ns.Cbar.T, poles / a).gain_matrix.T
+            L = place_poles(Ah.T, ns.Cbar.T, poles / a).T
         return a * L, "placed"
     from fdi_cli.numerics.factorization import solve_filter_riccati
 
