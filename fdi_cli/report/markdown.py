@@ -509,19 +509,30 @@ def _isolation_section(iso: dict, figures: dict) -> list[str]:
     return L
 
 
+def _comparison_entry(r: dict | None) -> str:
+    """One method's ‖r_f‖₂ / J_th in the comparison table; J_th = 0 (exact decoupling of d) has no ratio: ∞ when the
+    fault reaches the residual, – when it does not (or the method has no result)."""
+    if r is None:
+        return "–"
+    star = " *" if r["detected_for_all_d"] else ""
+    if r["margin"] is None:
+        return f"∞{star}" if r["detected"] else "–"
+    return f"{r['margin']:.3g}{star}"
+
+
 def _comparison_section(cmp: dict) -> list[str]:
     """Ding 2008, Sec. 12.2.4: every applicable method at the same norm-based FAR; per test fault,
     ‖r_f‖₂ / J_th (> 1: detected without disturbance; * detected for every admissible d)."""
     methods = [m for m, v in cmp["methods"].items() if v.get("applies")]
     L = ["## Methods at the same FAR (integrated design, Ch. 12)", "",
          f"Norm-based FAR {cmp['far']:g}, disturbance bound δ_d = {cmp['delta_d']:.4g}; entries are ‖r_f‖₂ / J_th "
-         "for a unit-energy test fault (> 1: detected; * also detected for every admissible d).", ""]
+         "for a unit-energy test fault (> 1: detected; * also detected for every admissible d; ∞: J_th = 0, the "
+         "design decouples d exactly, and the fault reaches the residual).", ""]
     rows = []
     for fault, fr in cmp["faults"].items():
         row = [fault]
         for m in methods:
-            r = fr["results"].get(m)
-            row.append("–" if r is None else f"{r['margin']:.3g}{' *' if r['detected_for_all_d'] else ''}")
+            row.append(_comparison_entry(fr["results"].get(m)))
         rows.append(row)
     L += _table(["fault"] + methods, rows)
     skipped = [f"{m} ({v['reason']})" for m, v in cmp["methods"].items() if not v.get("applies")]

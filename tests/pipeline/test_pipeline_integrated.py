@@ -38,3 +38,24 @@ def test_integrated_comparison_in_result_and_report(write_spec, tmp_path):
         r = fr["results"]["integrated"]
         assert r["margin"] > 1 and r["detected_for_all_d"], (fault, r)
     assert "## Methods at the same FAR" in (out / "report.md").read_text()
+
+
+def test_a_method_that_decouples_d_exactly_has_no_ratio_and_the_report_says_infinity(write_spec, tmp_path):
+    """Two outputs, one disturbance: a method of the comparison decouples d exactly, its J_th is 0 and its margin
+    null in result.json; the report writes ∞ (the fault reaches the residual) instead of failing on the null."""
+    plant = random_plant(np.random.default_rng(4), 2, 2, 1, kd=1, kf=1, domain="continuous", ts=0.05,
+                         bound_kind="l2", bound=1.0)
+    sim = {"duration": 10.0, "runs": 10, "seed": 3,
+           "scenarios": [{"name": "s1", "fault": "f1", "shape": "step", "start": 5.0, "magnitude": 100.0}]}
+    spec = plant_spec_dict(plant, "integrated", "integrated", evaluation={"function": "rms", "window": 0.5},
+                           simulation=sim)
+    out = tmp_path / "r"
+    res = CliRunner().invoke(main, ["design", write_spec(spec), "--out", str(out)])
+    assert res.exit_code in (0, 1), res.output
+    cmp = json.loads((out / "result.json").read_text())["integrated_comparison"]
+    decoupled = [(m, r) for fr in cmp["faults"].values() for m, r in fr["results"].items() if r["margin"] is None]
+    assert decoupled, cmp["faults"]
+    text = (out / "report.md").read_text()
+    assert "## Methods at the same FAR" in text
+    if any(r["detected"] for _, r in decoupled):
+        assert "∞" in text.split("## Methods at the same FAR")[1]
