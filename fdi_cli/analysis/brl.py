@@ -28,7 +28,13 @@ def _is_expr(x) -> bool:
 
 
 def bmat(rows):
-    """``np.block`` for arrays, ``cp.bmat`` as soon as one block is a cvxpy expression."""
+    """``np.block`` for arrays; :func:`fdi_cli.numerics.affine.bmat` as soon as one block is an affine expression
+    of :mod:`fdi_cli.numerics.affine`, ``cp.bmat`` when one is a cvxpy expression."""
+    from fdi_cli.numerics.affine import Affine
+    from fdi_cli.numerics.affine import bmat as affine_bmat
+
+    if any(isinstance(b, Affine) for r in rows for b in r):
+        return affine_bmat(rows)
     if any(_is_expr(b) for r in rows for b in r):
         import cvxpy as cp
 

@@ -50,7 +50,7 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
     (DT, the multiplier on the Ḡ, H̄ side). One SDP in (P, ε, γ²). ``Cz``, ``Dzw`` must already be
     normalised (multiplied by the σ_max bound).
     """
-    import cvxpy as cp
+    from fdi_cli.numerics import affine as af
 
     discrete = sys.discrete
     n = sys.n
@@ -68,9 +68,9 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
         Dp_, Dzw_ = Dp, Dzw
     sc = data_scale(A, B, C, sys.D, Bp_, Dp_, Cz_, Dzw_)
     mg = defaults["lmi_margin"] * sc
-    P = cp.Variable((n, n), symmetric=True)
-    g = cp.Variable()
-    eps = cp.Variable()
+    P = af.Variable((n, n), symmetric=True)
+    g = af.Variable()
+    eps = af.Variable()
 
     def rows_of(Pv, gv, ev):
         rows = brl_blocks(Pv, Pv @ A, Pv @ B, C, sys.D, gv, discrete, squared=True)
@@ -91,7 +91,7 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
         return verify_all({"P": (Pv, 1), "(8.29)/(9.37) robust BRL": (bmat(rows_of(Pv, gv, ev)), -1)})
 
     what = "robust H∞ bound, Lemma 8.1 + BRL (Thm 8.1 (8.29) / Thm 9.2 (9.37) form)"
-    res = solve(cp.Minimize(g), cons, solvers=solvers, what=what, verify=verify)
+    res = solve(af.Minimize(g), cons, solvers=solvers, what=what, verify=verify)
     gamma = math.sqrt(max(float(g.value), 0.0))
     return {"gamma": gamma, "eps": float(eps.value), "P": to_original_coordinates(T, P.value), "solver": res.solver, "status": res.status,
             "margins": res.checks}
@@ -111,8 +111,7 @@ def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior
     ``interior_samples`` > 0 the H− index of systems at random convex combinations of the vertex
     data is computed by frequency sweep and its minimum reported (``interior_min``).
     """
-    import cvxpy as cp
-
+    from fdi_cli.numerics import affine as af
     from fdi_cli.numerics.norms import hminus_index
 
     discrete = systems[0].discrete
@@ -125,8 +124,8 @@ def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior
                                     "over the whole axis is 0 (ill posed)")
     sc = data_scale(*[M for s in systems for M in (s.A, s.B, s.C, s.D)])
     mg = defaults["lmi_margin"] * sc
-    X = cp.Variable((n, n), symmetric=True)
-    g = cp.Variable()
+    X = af.Variable((n, n), symmetric=True)
+    g = af.Variable()
 
     def mat(Xv, gv, s):
         A, E, C, F = s.A, s.B, s.C, s.D
@@ -142,7 +141,7 @@ def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior
         return verify_all({f"Lemma 8.3 (corrected) vertex {i}": (mat(X.value, float(g.value), s), 1)
                             for i, s in enumerate(systems)})
 
-    res = solve(cp.Maximize(g), cons, solvers=solvers, what="robust H− bound, Lemma 8.3 (corrected, vertex check)",
+    res = solve(af.Maximize(g), cons, solvers=solvers, what="robust H− bound, Lemma 8.3 (corrected, vertex check)",
                 verify=verify)
     out = {"gamma": math.sqrt(max(float(g.value), 0.0)), "solver": res.solver, "status": res.status,
            "margins": res.checks, "heuristic": "vertex condition; interior points not certified (Lemma 8.3)",
@@ -161,13 +160,13 @@ def robust_hminus_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, interior
 def quadratic_stability(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> bool:
     """Whether the vertex matrices have a common quadratic Lyapunov matrix P ⪰ I:
     A_iᵀP + PA_i ⪯ −I (CT) / A_iᵀPA_i − P ⪯ −I (DT). Necessary for every common-P robust LMI here."""
-    import cvxpy as cp
+    from fdi_cli.numerics import affine as af
 
     n, td = As[0].shape[0], domain(discrete)
     T = lmi_coordinates(As, discrete)
     Ti = np.linalg.inv(T)
     As = [Ti @ A @ T for A in As]
-    P = cp.Variable((n, n), symmetric=True)
+    P = af.Variable((n, n), symmetric=True)
     cons = [P >> I(n)]
     for A in As:
         M = td.lyapunov_operator(A, P)
@@ -182,7 +181,7 @@ def quadratic_stability(As, discrete: bool, solvers=DEFAULT_SOLVERS) -> bool:
         return out
 
     try:
-        solve(cp.Minimize(cp.trace(P)), cons, solvers=solvers, what="quadratic stability", verify=verify)
+        solve(af.Minimize(af.trace(P)), cons, solvers=solvers, what="quadratic stability", verify=verify)
         return True
     except NumericsError:
         return False
@@ -253,9 +252,9 @@ def ms_stability(A: np.ndarray, As, variances, lmi: bool = True, solvers=DEFAULT
     rho = float(np.max(np.abs(np.linalg.eigvals(ms_operator(A, As, variances))))) if n else 0.0
     out = {"stable": rho < 1.0, "rho": rho}
     if lmi and n:
-        import cvxpy as cp
+        from fdi_cli.numerics import affine as af
 
-        P = cp.Variable((n, n), symmetric=True)
+        P = af.Variable((n, n), symmetric=True)
         M = A @ P @ A.T - P
         for Ai, v in zip(As, variances):
             M = M + v * (Ai @ P @ Ai.T)
@@ -267,7 +266,7 @@ def ms_stability(A: np.ndarray, As, variances, lmi: bool = True, solvers=DEFAULT
             return verify_all({"P": (Pv, 1), "Lemma 8.4 LMI": (Mv, -1)}, tol=defaults["lmi_verify_rtol_coarse"])
 
         try:
-            solve(cp.Minimize(cp.trace(P)), cons, solvers=solvers, what="Lemma 8.4 MS-stability LMI", verify=verify)
+            solve(af.Minimize(af.trace(P)), cons, solvers=solvers, what="Lemma 8.4 MS-stability LMI", verify=verify)
             feas = True
         except NumericsError:
             feas = False

@@ -86,11 +86,11 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
 def _common_p_lmi(T, sysd, sc, mg, solvers) -> dict:
     """min γ of Lemma 8.2 on the vertex systems ``sysd`` in the coordinates x = T x̃ (P returned in the original
     ones)."""
-    import cvxpy as cp
+    from fdi_cli.numerics import affine as af
 
     discrete, n = sysd[0].discrete, sysd[0].n
-    P = cp.Variable((n, n), symmetric=True)
-    g = cp.Variable()
+    P = af.Variable((n, n), symmetric=True)
+    g = af.Variable()
     cons = [P >> mg * I(n)]
     for s in sysd:
         cons.append(neg_def(bmat(brl_blocks(P, P @ s.A, P @ s.B, s.C, s.D, g, discrete, squared=False)), mg))
@@ -102,7 +102,7 @@ def _common_p_lmi(T, sysd, sc, mg, solvers) -> dict:
             mats[f"(8.6) vertex {i}"] = (bmat(brl_blocks(Pv, Pv @ s.A, Pv @ s.B, s.C, s.D, gv, discrete, False)), -1)
         return verify_all(mats)
 
-    res = solve(cp.Minimize(g), cons, solvers=solvers, what="robust H∞ bound, Lemma 8.2 (common P over the vertices)",
+    res = solve(af.Minimize(g), cons, solvers=solvers, what="robust H∞ bound, Lemma 8.2 (common P over the vertices)",
                 verify=verify)
     return {"gamma_lmi": float(g.value), "P": to_original_coordinates(T, P.value), "solver": res.solver,
             "status": res.status, "margins": res.checks}
@@ -127,24 +127,24 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
     ``{"gamma", "gamma_lmi", "P_vertices", "G", "eps", "solver", "status", "margins", "vertex_gains"}``;
     raises NumericsError when no ε gives a verified solution.
     """
-    import cvxpy as cp
-
+    from fdi_cli.numerics import affine as af
     from fdi_cli.numerics.norms import hinf_norm
 
     T, sysd, sc, mg = _vertex_setup(systems, scale_states, "parameter-dependent P")
     discrete, n = systems[0].discrete, sysd[0].n
-    Ps = [cp.Variable((n, n), symmetric=True) for _ in sysd]
-    G = cp.Variable((n, n))
-    g = cp.Variable()
-    eps = None if discrete else cp.Parameter(nonneg=True)
+    Ps = [af.Variable((n, n), symmetric=True) for _ in sysd]
+    G = af.Variable((n, n))
+    g = af.Variable()
 
     def rows(P, Gv, s, gv, ev):
         return extended_brl_blocks(P, Gv, Gv @ s.A, Gv @ s.B, s.C, s.D, gv, discrete, ev)
 
-    mu = cp.Variable()  # strictness margin (≥ mg), maximised when the optimum must be backed off
-    cons = ([P >> mu * I(n) for P in Ps] + [mu >= mg]
-            + [symm(bmat(rows(P, G, s, g, eps))) << -mu * np.eye(2 * n + s.n_inputs + s.n_outputs)
-               for P, s in zip(Ps, sysd)])
+    mu = af.Variable()  # strictness margin (≥ mg), maximised when the optimum must be backed off
+
+    def constraints(ev):  # the LMI is affine for a fixed ε
+        return ([P >> mu * I(n) for P in Ps] + [mu >= mg]
+                + [symm(bmat(rows(P, G, s, g, ev))) << -mu * np.eye(2 * n + s.n_inputs + s.n_outputs)
+                   for P, s in zip(Ps, sysd)])
     if discrete:
         grid = [None]
     elif eps_values is None:
@@ -157,9 +157,6 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
     for ev in grid:
         if best is not None and best["gamma_lmi"] <= max(gains) * (1 + 1e-4):
             break  # the vertex gains are a lower bound: no ε can do much better
-        if eps is not None:
-            eps.value = float(ev)
-
         def verify(ev=ev):
             mats = {f"P_{i}": (P.value, 1) for i, P in enumerate(Ps)}
             for i, (P, s) in enumerate(zip(Ps, sysd)):
@@ -167,7 +164,8 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
             return verify_all(mats)
 
         try:
-            res = solve_backoff(g, mu, cons, verify, solvers=interior_point(solvers), margin_cap=1e-3 * sc,
+            res = solve_backoff(g, mu, constraints(None if discrete else float(ev)), verify,
+                                solvers=interior_point(solvers), margin_cap=1e-3 * sc,
                                 what="robust H∞ bound, parameter-dependent P (extended BRL at the vertices)")
         except NumericsError as exc:
             errors.append(str(exc))
@@ -201,14 +199,13 @@ def robust_hinf_polytopic_pq(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
     it is never worse than the common P. Returns ``{"gamma", "gamma_lmi", "P_vertices", "solver", "status",
     "margins", "vertex_gains", "vertex_gamma_lower"}``.
     """
-    import cvxpy as cp
-
+    from fdi_cli.numerics import affine as af
     from fdi_cli.numerics.norms import hinf_norm
 
     T, sysd, sc, mg = _vertex_setup(systems, scale_states, "parameter-dependent P, Ramos–Peres")
     discrete, n = systems[0].discrete, sysd[0].n
-    Ps = [cp.Variable((n, n), symmetric=True) for _ in sysd]
-    g = cp.Variable()
+    Ps = [af.Variable((n, n), symmetric=True) for _ in sysd]
+    g = af.Variable()
 
     def pair(Pa, Pb, gv, i, j):
         Mi = bmat(brl_blocks(Pa[i], Pa[i] @ sysd[j].A, Pa[i] @ sysd[j].B, sysd[j].C, sysd[j].D, gv, discrete, False))
@@ -217,7 +214,7 @@ def robust_hinf_polytopic_pq(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
         return Mi + bmat(brl_blocks(Pb[j], Pb[j] @ sysd[i].A, Pb[j] @ sysd[i].B, sysd[i].C, sysd[i].D, gv, discrete,
                                     False))
 
-    mu = cp.Variable()
+    mu = af.Variable()
     cons = [P >> mu * I(n) for P in Ps] + [mu >= mg]
     for i, j in vertex_pairs(len(sysd)):
         M = pair(Ps, Ps, g, i, j)

@@ -80,6 +80,10 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
         If no solver reached an optimal status; the message lists every attempt (infeasible /
         unbounded / solver error), so the user sees which condition failed.
     """
+    from fdi_cli.numerics.affine import Maximize, Minimize
+
+    if isinstance(objective, (Minimize, Maximize)):
+        return _solve_affine(objective, constraints, solvers, what, accept_inaccurate, verify)
     import cvxpy as cp
 
     prob = cp.Problem(objective, constraints)
@@ -118,6 +122,91 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
     raise NumericsError(f"{what}: no solver returned an optimal, verified solution ({detail})")
 
 
+#: the statuses of the direct solver calls (fdi_cli.numerics.sdp, Clarabel, SCS) in cvxpy's names
+#: (the interior-point method's "Inaccurate" too: every point is re-verified, and the objective of a verified point is
+#: a valid, slightly looser bound)
+_OPTIMAL = {"Solved": "optimal", "solved": "optimal", "AlmostSolved": "optimal_inaccurate", "Inaccurate": "optimal_inaccurate",
+            "solved_inaccurate": "optimal_inaccurate", "solved (inaccurate - reached max_iters)": "optimal_inaccurate"}
+
+
+def _solve_affine(objective, constraints, solvers, what, accept_inaccurate, verify) -> LMIResult:
+    """:func:`solve` for a problem of :mod:`fdi_cli.numerics.affine` expressions: its conic data are assembled
+    once and handed to each solver directly (no modelling layer)."""
+    from fdi_cli.numerics.affine import conic_blocks
+
+    blocks = conic_blocks(objective, constraints)
+    ok = {"optimal"} | ({"optimal_inaccurate"} if accept_inaccurate else set())
+    attempts = []
+    for name in solvers:
+        try:
+            x, raw = _direct_solve(name, blocks)
+        except ImportError:
+            attempts.append((name, "not installed"))
+            continue
+        status = _OPTIMAL.get(raw, raw)
+        attempts.append((name, status))
+        if status not in ok or x is None or not np.all(np.isfinite(x)):
+            continue
+        blocks.load(x)
+        val = objective.expr.value if hasattr(objective.expr, "value") else float(objective.expr)
+        if verify is None:
+            return LMIResult(status, float(val), name, attempts)
+        try:
+            checks = verify() or {}
+        except NumericsError as exc:
+            attempts[-1] = (name, f"{status}, but {exc}")
+            continue
+        return LMIResult(status, float(val), name, attempts, checks)
+    blocks.load(None)
+    detail = "; ".join(f"{s}: {st}" for s, st in attempts)
+    raise NumericsError(f"{what}: no solver returned an optimal, verified solution ({detail})")
+
+
+def _direct_solve(name: str, blocks) -> tuple:
+    """(x or None, the solver's status) of the conic data ``blocks`` (:class:`fdi_cli.numerics.affine.ConicBlocks`)
+    with ``name``: IPM (:func:`fdi_cli.numerics.sdp.solve_blocks`), CLARABEL or SCS (their own interfaces, with
+    the PSD blocks in their triangle layouts). Raises ImportError when the solver is not installed."""
+    import scipy.sparse as sp
+
+    from fdi_cli.numerics.sdp import solve_blocks, svec_columns
+
+    m = blocks.c.size
+    if name == IPM:
+        sol = solve_blocks(blocks.c, np.zeros((0, m)), np.zeros(0), blocks.Al, blocks.bl, blocks.F, blocks.G)
+        return sol.x, sol.status
+    if name not in ("CLARABEL", "SCS"):
+        return None, "unknown solver"
+    order = "upper-columns" if name == "CLARABEL" else "upper-rows"  # Clarabel: triu by columns; SCS: tril by columns
+    cols, rhs = [sp.csr_matrix(blocks.Al)], [blocks.bl]
+    for (idx, Fk), Gk in zip(blocks.F, blocks.G):
+        rows = svec_columns(Fk, order)
+        full = np.zeros((rows.shape[0], m))
+        full[:, idx] = rows
+        cols.append(sp.csr_matrix(full))
+        rhs.append(svec_columns(Gk[None], order)[:, 0])
+    A, b = sp.vstack(cols).tocsc(), np.concatenate(rhs)
+    sizes = [Gk.shape[0] for Gk in blocks.G]
+    try:
+        with np.errstate(all="ignore"):
+            if name == "CLARABEL":
+                import clarabel
+
+                cones = ([clarabel.NonnegativeConeT(blocks.bl.size)] if blocks.bl.size else []) + [
+                    clarabel.PSDTriangleConeT(n) for n in sizes]
+                settings = clarabel.DefaultSettings()
+                settings.verbose = False
+                sol = clarabel.DefaultSolver(sp.csc_matrix((m, m)), blocks.c, A, b, cones, settings).solve()
+                return np.array(sol.x), str(sol.status)
+            import scs
+
+            solver = scs.SCS({"A": A, "b": b, "c": blocks.c}, {"l": blocks.bl.size, "s": sizes}, verbose=False,
+                             max_iters=20000, eps_abs=1e-9, eps_rel=1e-9)
+            sol = solver.solve()
+            return np.asarray(sol["x"]), sol["info"]["status"]
+    except (ValueError, RuntimeError, ArithmeticError) as exc:  # a solver's internal failure: try the next one
+        return None, f"error: {type(exc).__name__}: {exc}"[:200]
+
+
 def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what: str = "LMI",
                   rel: float = 1e-5, margin_cap: float = 1.0) -> LMIResult:
     """min g with a verified solution, backing off from the boundary when needed.
@@ -129,9 +218,14 @@ def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what:
     (up to ``margin_cap``), which moves the point inside and makes the verification robust; the
     certified value then is at most g*(1 + rel). Raises NumericsError naming ``what`` otherwise.
     """
-    import cvxpy as cp
+    from fdi_cli.numerics.affine import Affine
 
-    first = solve(cp.Minimize(g), constraints, solvers=solvers, what=what)
+    if isinstance(g, Affine):
+        from fdi_cli.numerics.affine import Maximize, Minimize
+    else:
+        from cvxpy import Maximize, Minimize
+
+    first = solve(Minimize(g), constraints, solvers=solvers, what=what)
     try:
         checks = verify() or {}
         return LMIResult(first.status, first.value, first.solver, first.attempts, checks)
@@ -139,7 +233,7 @@ def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what:
         pass
     gstar = first.value
     bound = gstar + rel * max(abs(gstar), 1e-12)
-    res = solve(cp.Maximize(margin), constraints + [g <= bound, margin <= margin_cap], solvers=solvers,
+    res = solve(Maximize(margin), constraints + [g <= bound, margin <= margin_cap], solvers=solvers,
                 what=f"{what} (backed off to {bound:.6g})", verify=verify)
     return LMIResult(res.status, float(g.value), res.solver, first.attempts + res.attempts, res.checks)
 

@@ -36,6 +36,11 @@ TOL = 1e-8
 #: the same for "AlmostSolved": the best iterate, kept when the Schur complement becomes too ill-conditioned to go on
 #: (Clarabel's "AlmostSolved" allows 1e-4 in the residuals and 5e-5 in the gap)
 TOL_INACCURATE = 1e-5
+#: the same for "Inaccurate": the best iterate when the iteration stalls or diverges before TOL_INACCURATE (a point
+#: for the caller's re-verification: its objective is within about this relative gap of the optimum)
+TOL_LOOSE = 1e-3
+#: the iteration ends when the largest relative residual or gap grows to this multiple of its minimum (diverging)
+DIVERGED = 1e3
 MAX_ITER = 100
 #: the dense coefficient tensors (m · Σ n_k² numbers, held twice) must stay below this count, else the problem is
 #: declined (status ``TooLarge``) and left to the sparse solvers
@@ -83,6 +88,19 @@ def _svec(M: np.ndarray) -> np.ndarray:
     return M[i, j] * w
 
 
+def svec_columns(Fk: np.ndarray, order: str = "upper-columns") -> np.ndarray:
+    """The symmetric matrices Fk (k × n × n) as the k columns of their scaled triangle vectors (off-diagonal
+    entries × √2): ``upper-columns`` the upper triangle column by column (the layout of :func:`solve_conic` and
+    Clarabel), ``upper-rows`` row by row (SCS's lower triangle by columns)."""
+    n = Fk.shape[1]
+    if order == "upper-columns":
+        i, j, w = _triangle(n)
+    else:
+        i, j = np.nonzero(np.triu(np.ones((n, n))))
+        w = np.where(i == j, 1.0, np.sqrt(2.0))
+    return (Fk[:, i, j] * w).T
+
+
 def _step_to_boundary(lam: np.ndarray, D: np.ndarray) -> float:
     """Largest α with diag(λ) + α D ⪰ 0 (a PSD block in the scaled coordinates) or λ + α d ≥ 0 (a vector)."""
     if D.ndim == 1:
@@ -99,7 +117,6 @@ def too_large(unknowns: int, psd) -> bool:
     return 2 * unknowns * sum(int(n) ** 2 for n in psd) > MAX_TENSOR_ENTRIES
 
 
-@np.errstate(over="ignore", invalid="ignore")  # a diverging (infeasible) run ends by the checks below
 def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter: int = MAX_ITER) -> ConicSolution:
     """min cᵀx s.t. A x + s = b, s in the cone described by (zero, nonneg, psd = [n_1, …]); see the module docstring.
 
@@ -113,37 +130,63 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
     c, b = np.asarray(c, float), np.asarray(b, float)
     m = A.shape[1]
     psd = [int(n) for n in psd]
-
-    def fail(status, it=0):
-        return ConicSolution(None, None, None, status, np.nan, it, time.perf_counter() - t0)
-
     if m == 0 or not (psd or nonneg):
-        return fail("Unsupported")
-    if too_large(m, psd):
-        return fail("TooLarge")
+        return ConicSolution(None, None, None, "Unsupported", np.nan, 0, time.perf_counter() - t0)
 
     def dense(rows):
         block = A[rows]
         return np.asarray(block.todense()) if hasattr(block, "todense") else block
 
-    Aeq, beq = dense(slice(0, zero)), b[:zero]
-    Al, bl = dense(slice(zero, zero + nonneg)), b[zero:zero + nonneg]
-    F, G, r0 = [], [], zero + nonneg  # per PSD block: coefficient matrices (m, n, n) and the constant matrix
+    F, G, r0 = [], [], zero + nonneg  # per PSD block: the unknowns it depends on, their matrices, the constant
     for n in psd:
         d = n * (n + 1) // 2
-        F.append(_smat_columns(dense(slice(r0, r0 + d)), n))
+        rows = dense(slice(r0, r0 + d))
+        idx = np.flatnonzero(np.any(rows != 0, axis=0))
+        F.append((idx, _smat_columns(rows[:, idx], n)))
         G.append(_smat_columns(b[r0:r0 + d, None], n)[0])
         r0 += d
-    nu = nonneg + sum(psd)
-    K = range(len(psd))
-    x, y, zl, Z, sl, S = _initial_point(c, b, Aeq, Al, F, G)
-    nb, nc = 1 + np.linalg.norm(b), 1 + np.linalg.norm(c)
+    return solve_blocks(c, dense(slice(0, zero)), b[:zero], dense(slice(zero, zero + nonneg)),
+                        b[zero:zero + nonneg], F, G, tol, max_iter, t0)
+
+
+def blocks_too_large(F) -> bool:
+    """Whether the coefficient tensors of the PSD blocks ``F`` = [(idx_k, F_k)] exceed MAX_TENSOR_ENTRIES (held
+    twice: F_k and its scaled copy)."""
+    return 2 * sum(Fk.size for _, Fk in F) > MAX_TENSOR_ENTRIES
+
+
+@np.errstate(over="ignore", invalid="ignore")  # a diverging (infeasible) run ends by the checks below
+def solve_blocks(c, Aeq, beq, Al, bl, F, G, tol: float = TOL, max_iter: int = MAX_ITER,
+                 t0: float | None = None) -> ConicSolution:
+    """min cᵀx s.t. Aeq x = beq, Al x ≤ bl and S_k = G_k − Σ_j x[idx_k[j]] F_k[j] ⪰ 0 per PSD block (``F`` =
+    [(idx_k, F_k)], F_k of shape (len(idx_k), n_k, n_k): each block holds the coefficient matrices of the unknowns
+    it depends on only, so the Schur complement is assembled block-sparse). The statuses of :func:`solve_conic`;
+    the dual ``z`` of the solution is laid out as the slack of :func:`solve_conic` (zero, nonneg, svec blocks)."""
+    t0 = time.perf_counter() if t0 is None else t0
+    c = np.asarray(c, float)
+    m = c.size
+
+    def fail(status, it=0):
+        return ConicSolution(None, None, None, status, np.nan, it, time.perf_counter() - t0)
+
+    if m == 0 or not (F or Al.shape[0]):
+        return fail("Unsupported")
+    if blocks_too_large(F):
+        return fail("TooLarge")
+    nonneg = Al.shape[0]
+    nu = nonneg + sum(Gk.shape[0] for Gk in G)
+    K = range(len(F))
+    x, y, zl, Z, sl, S = _initial_point(c, beq, bl, Aeq, Al, F, G)
+    nb = 1 + np.sqrt(beq @ beq + bl @ bl + sum(np.vdot(Gk, Gk) for Gk in G))
+    nc = 1 + np.linalg.norm(c)
     best, err, stalled = None, [], False
     for it in range(max_iter):
-        Rp = [S[k] + np.tensordot(x, F[k], 1) - G[k] for k in K]
+        Rp = [S[k] + np.tensordot(x[F[k][0]], F[k][1], 1) - G[k] for k in K]
         rl = sl + Al @ x - bl
         re = Aeq @ x - beq
-        rd = c + Aeq.T @ y + Al.T @ zl + sum(F[k].reshape(m, -1) @ Z[k].ravel() for k in K)
+        rd = c + Aeq.T @ y + Al.T @ zl
+        for (idx, Fk), Zk in zip(F, Z):
+            rd[idx] += Fk.reshape(idx.size, -1) @ Zk.ravel()
         gap = sum(np.vdot(S[k], Z[k]) for k in K) + sl @ zl
         mu = gap / nu
         pres = np.sqrt(sum(np.vdot(R, R) for R in Rp) + rl @ rl + re @ re) / nb
@@ -156,10 +199,10 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
             break
         if err[-1] < tol:
             return _solution(x, y, zl, Z, sl, S, "Solved", pobj, it, t0)
-        if err[-1] < TOL_INACCURATE and (best is None or err[-1] < best[0]):
+        if err[-1] < TOL_LOOSE and (best is None or err[-1] < best[0]):
             best = (err[-1], x.copy(), y.copy(), zl.copy(), [z.copy() for z in Z], sl.copy(), [s.copy() for s in S],
                     pobj)
-        if len(err) > 2 * STALL and min(err[-STALL:]) > 0.5 * min(err[:-STALL]):
+        if len(err) > 2 * STALL and min(err[-STALL:]) > 0.5 * min(err[:-STALL]) or err[-1] > DIVERGED * min(err):
             stalled = True
             break
         try:
@@ -184,30 +227,32 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
     else:
         it = max_iter
     if best is not None:
-        return _solution(*best[1:7], "AlmostSolved", best[7], it, t0)
+        return _solution(*best[1:7], "AlmostSolved" if best[0] < TOL_INACCURATE else "Inaccurate", best[7], it, t0)
     return fail("InsufficientProgress" if stalled else "MaxIterations" if it == max_iter else "NumericalError", it)
 
 
 class _NewtonSystem:
     """The Newton system of one iteration, in the Nesterov–Todd scaled coordinates: per PSD block R with
     R⁻¹ S R⁻ᵀ = Rᵀ Z R = diag(λ) (from the Cholesky factors of S and Z and one SVD), the scaled coefficient matrices
-    F̃_i = R⁻¹ F_i R⁻ᵀ, and the Cholesky factor of the Schur complement M = Σ_k F̃_kᵀ F̃_k (+ the nonnegative rows).
+    F̃_i = R⁻¹ F_i R⁻ᵀ, and the Cholesky factor of the Schur complement M = Σ_k F̃_kᵀ F̃_k (+ the nonnegative rows),
+    each block adding to the rows and columns of the unknowns it depends on only.
     Raises LinAlgError when a scaling or M is not positive definite."""
 
     def __init__(self, S, Z, sl, zl, F, Al, Aeq, Rp, rl, re, rd):
         m = rd.size
         self.R, self.Ri, self.lam, self.Ft = [], [], [], []
         M = np.zeros((m, m))
-        for Sk, Zk, Fk in zip(S, Z, F):
+        for Sk, Zk, (idx, Fk) in zip(S, Z, F):
             Ls, Lz = np.linalg.cholesky(Sk), np.linalg.cholesky(Zk)
             _, lk, Vt = np.linalg.svd(Lz.T @ Ls)
             Rik = (np.sqrt(lk)[:, None] * Vt) @ np.linalg.inv(Ls)
             Ftk = Rik @ Fk @ Rik.T
-            M += Ftk.reshape(m, -1) @ Ftk.reshape(m, -1).T
+            flat = Ftk.reshape(idx.size, -1)
+            M[np.ix_(idx, idx)] += flat @ flat.T
             self.R.append(Ls @ Vt.T / np.sqrt(lk))
             self.Ri.append(Rik)
             self.lam.append(lk)
-            self.Ft.append(Ftk)
+            self.Ft.append((idx, Ftk))
         self.Rs = [Rik @ Rpk @ Rik.T for Rik, Rpk in zip(self.Ri, Rp)]  # the scaled primal residuals
         self.dl, self.laml = np.sqrt(sl / zl), np.sqrt(sl * zl)
         Alt = Al / self.dl[:, None]
@@ -231,18 +276,17 @@ class _NewtonSystem:
     def direction(self, eta, etal):
         """(dx, dy, ΔS̃, ΔZ̃, Δs̃_l, Δz̃_l) for the linearised complementarity Λ∘(ΔS̃ + ΔZ̃) = η per block (∘ the
         symmetrised product) and the residual equations."""
-        m = self.rd.size
         T = [2 * e / (lk[:, None] + lk[None, :]) for e, lk in zip(eta, self.lam)]
         Tl = etal / self.laml
         rhs = -self.rd - self.Al.T @ ((Tl + self.rl / self.dl) / self.dl)
-        for Ftk, Tk, Rsk in zip(self.Ft, T, self.Rs):
-            rhs -= Ftk.reshape(m, -1) @ (Tk + Rsk).ravel()
+        for (idx, Ftk), Tk, Rsk in zip(self.Ft, T, self.Rs):
+            rhs[idx] -= Ftk.reshape(idx.size, -1) @ (Tk + Rsk).ravel()
         if self.Keq is not None:
             dy = np.linalg.solve(self.Keq, self.Aeq @ self._msolve(rhs) + self.re)
             dx = self._msolve(rhs - self.Aeq.T @ dy)
         else:
             dy, dx = np.zeros(0), self._msolve(rhs)
-        dS = [-Rsk - np.tensordot(dx, Ftk, 1) for Rsk, Ftk in zip(self.Rs, self.Ft)]
+        dS = [-Rsk - np.tensordot(dx[idx], Ftk, 1) for Rsk, (idx, Ftk) in zip(self.Rs, self.Ft)]
         dsl = (-self.rl - self.Al @ dx) / self.dl
         return dx, dy, dS, [Tk - dSk for Tk, dSk in zip(T, dS)], dsl, Tl - dsl
 
@@ -252,20 +296,23 @@ class _NewtonSystem:
         return min([1.0] + steps + [_step_to_boundary(self.laml, D) for D in (dsl, dzl)])
 
 
-def _initial_point(c, b, Aeq, Al, F, G):
+def _initial_point(c, beq, bl, Aeq, Al, F, G):
     """Least-squares starting point, shifted into the cone (as CVXOPT's ``conelp`` does): x̂ = argmin ‖A x − b‖,
     ŝ = b − A x̂ and ẑ = argmin ‖z‖ subject to Aᵀ z + c = 0, then ŝ + (1 + α) e when α = −min eig(ŝ) ≥ 0 (e: the
     identity of the cone), and the same for ẑ. Returns (x, y, z_l, Z, s_l, S)."""
     m = c.size
-    AtA = Aeq.T @ Aeq + Al.T @ Al + sum(Fk.reshape(m, -1) @ Fk.reshape(m, -1).T for Fk in F)
+    AtA = Aeq.T @ Aeq + Al.T @ Al
+    Atb = Aeq.T @ beq + Al.T @ bl
+    for (idx, Fk), Gk in zip(F, G):
+        flat = Fk.reshape(idx.size, -1)
+        AtA[np.ix_(idx, idx)] += flat @ flat.T
+        Atb[idx] += flat @ Gk.ravel()
     AtA[np.diag_indices(m)] += 1e-12 * max(1.0, float(np.max(np.diag(AtA))))
-    Atb = Aeq.T @ b[:Aeq.shape[0]] + Al.T @ b[Aeq.shape[0]:Aeq.shape[0] + Al.shape[0]] + sum(
-        Fk.reshape(m, -1) @ Gk.ravel() for Fk, Gk in zip(F, G))
     x = np.linalg.solve(AtA, Atb)
     w = np.linalg.solve(AtA, -c)  # z = A w
-    S = [Gk - np.tensordot(x, Fk, 1) for Fk, Gk in zip(F, G)]
-    Z = [np.tensordot(w, Fk, 1) for Fk in F]
-    sl, zl = b[Aeq.shape[0]:Aeq.shape[0] + Al.shape[0]] - Al @ x, Al @ w
+    S = [Gk - np.tensordot(x[idx], Fk, 1) for (idx, Fk), Gk in zip(F, G)]
+    Z = [np.tensordot(w[idx], Fk, 1) for idx, Fk in F]
+    sl, zl = bl - Al @ x, Al @ w
 
     def shifted(vec, mats):
         alpha = max(([-float(np.min(vec))] if vec.size else []) + [-float(np.linalg.eigvalsh(M)[0]) for M in mats])

@@ -1,4 +1,6 @@
-"""The wall-clock budget of the reference-model refinement (option ``time_limit``) and its progress lines."""
+"""The budget of the reference-model refinement: a number of LMI solves (option ``solve_budget``; work-based, so
+the same spec and options give the same design on an idle and on a loaded machine) and a wall-clock safety cap
+(option ``time_limit``, reported when it cuts); and the refinement's progress lines."""
 
 from __future__ import annotations
 
@@ -7,8 +9,12 @@ import time
 
 from fdi_cli.numerics.defaults import defaults
 
-#: default wall-clock budget [s] of the reference-model refinement (option ``time_limit``)
+#: default wall-clock safety cap [s] of a reference-model design (option ``time_limit``)
 TIME_LIMIT = 60.0
+#: default work budget of the refinement (option ``solve_budget``): at most this many LMI solves after the book's
+#: block-diagonal LMI (the common-P analysis and round, the piece analyses, one round of (L, V) at the pieces'
+#: certificates and its re-analysis on the closed-loop multi-model test, n = 6 with 7 models)
+SOLVE_BUDGET = 12
 
 
 def deadline_of(opts) -> float:
@@ -22,21 +28,27 @@ def round_stalled(new: float, old: float) -> bool:
 
 
 def expired(ctx, kind: str | None = None, reserve: bool = True) -> bool:
-    """Whether the refinement's time budget (option ``time_limit``) is spent, or (``kind``) a solve of that kind, at
-    its last measured duration (:func:`timed`; not yet measured: the costliest solve so far), would not end before
-    it, less (``reserve``: a certified design exists) the duration of one full-P analysis, kept for the d → r
-    certificate after the refinement (an LMI of at most that size); remembered for the report."""
+    """Whether the refinement's budget is spent: the work budget (``solve_budget`` LMI solves begun,
+    :func:`timed`; deterministic), or the wall-clock safety cap ``time_limit``: (``kind``) a solve of that kind, at
+    its last measured duration (not yet measured: the costliest solve so far), would not end before the deadline,
+    less (``reserve``: a certified design exists) the duration of one full-P analysis, kept for the d → r
+    certificate after the refinement (an LMI of at most that size). Both are remembered for the report
+    (``budget_spent``, ``expired``)."""
+    if kind is not None and ctx["solves"] >= ctx["solve_budget"]:
+        ctx["budget_spent"] = True
     costs = ctx["costs"]
     proxy = max(costs.values(), default=0.0)  # a kind not yet measured: the costliest solve so far
     need = 0.0 if kind is None else costs.get(kind, proxy) + (costs.get("analysis", proxy) if reserve else 0.0)
     ctx["expired"] = ctx["expired"] or time.monotonic() + need > ctx["deadline"]
-    return ctx["expired"]
+    return ctx["budget_spent"] or ctx["expired"]
 
 
 def timed(ctx, kind: str, solve, *args, **kwargs):
-    """``solve(*args, **kwargs)``, its wall time recorded as the cost estimate of ``kind`` (a failed solve too) and
-    in ``ctx["solve_times"]``."""
+    """``solve(*args, **kwargs)``, counted against the work budget (the book's block-diagonal LMI excepted), its
+    wall time recorded as the cost estimate of ``kind`` (a failed solve too) and in ``ctx["solve_times"]``."""
     t0 = time.monotonic()
+    if kind != "block-diagonal LMI":
+        ctx["solves"] = ctx.get("solves", 0) + 1
     try:
         return solve(*args, **kwargs)
     finally:
@@ -65,7 +77,11 @@ def progress(ctx, what: str, gamma) -> None:
 
 
 def budget_warnings(info: dict, opts) -> list[str]:
+    """The warning when the wall-clock safety cap ``time_limit`` cut the design (then its result depends on the
+    machine's load); the work budget ``solve_budget`` is reported in the checks only."""
     if not info.get("time_limit_reached"):
         return []
-    return [f"the refinement stopped at its time budget (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s): γ_ref "
-            "is certified for the design returned, a larger time_limit may lower it"]
+    return [f"the wall-clock safety cap time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s cut the design "
+            f"before its work budget (solve_budget = {int(opts.get('solve_budget', SOLVE_BUDGET))} LMI solves) was "
+            "spent: γ_ref is certified for the design returned, but it depends on the machine's load; a larger "
+            "time_limit may lower it"]

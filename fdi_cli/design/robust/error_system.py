@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from fdi_cli.design.robust.budget import deadline_of
+from fdi_cli.design.robust.budget import SOLVE_BUDGET, deadline_of
 from fdi_cli.design.robust.conditions import _solvers
 from fdi_cli.errors import MethodNotApplicable
 from fdi_cli.numerics.defaults import defaults
@@ -141,8 +141,9 @@ def _fixed_V(opts, Vopt, m):
 
 
 def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline=None):
-    """Scaled data of the reference-model LMIs (used by the designs and by bench/lmi_uncertain.py); ``deadline``
-    (time.monotonic) ends the refinement, by default ``time_limit`` seconds from now."""
+    """Scaled data of the reference-model LMIs (used by the designs and by bench/lmi_uncertain.py); the refinement
+    ends after ``solve_budget`` LMI solves (option) or, as a wall-clock safety cap, at ``deadline``
+    (time.monotonic), by default ``time_limit`` seconds from now."""
     from fdi_cli.model.loop import controller_of
 
     mag = None if nb is None else np.abs(nb.E) @ np.ones((nb.q, nb.p)) @ np.abs(nb.Gs)
@@ -165,7 +166,8 @@ def refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadl
            "kappa": None if opts.get("L_bound") is None else float(opts["L_bound"]), "T": T, "solvers": _solvers(opts),
            "kr": Vopt.shape[0], "vertex_deltas": deltas, "ref": (Lo, Vopt), "closed_loop": K, "tracking": tracking,
            "deadline": deadline_of(opts) if deadline is None else deadline, "expired": False,
-           "costs": {}, "solve_times": []}
+           "solve_budget": int(opts.get("solve_budget", SOLVE_BUDGET)), "budget_spent": False,
+           "solves": 0, "costs": {}, "solve_times": []}
     return ctx, T
 
 

@@ -171,17 +171,16 @@ def _zero_dynamics_cause(ps, ds, opts) -> str:
     eig(A)). If no X = blkdiag(Q1, −P2), P2 ≻ 0, satisfies this at every vertex, the block-diagonal
     certificate of the book's convexification cannot certify any γ1 ≥ 0 (e.g. non-minimum-phase f → y,
     or zero dynamics without a block-diagonal Lyapunov matrix). Returns the reason or ""."""
-    import cvxpy as cp
-
     from fdi_cli.analysis.brl import I, Z, bmat, symm
+    from fdi_cli.numerics import affine as af
     from fdi_cli.numerics.lmi import solve, verify_definite
 
     n, kf, m = ps.n, ps.kf, ps.m
     if kf != m or np.linalg.matrix_rank(ps.Ff) < m or plant_controller(ps) is not None:  # the open-loop diagnosis
         return ""
     K = ps.Ef @ np.linalg.inv(ps.Ff)
-    Q1 = cp.Variable((n, n), symmetric=True)
-    P2 = cp.Variable((n, n), symmetric=True)
+    Q1 = af.Variable((n, n), symmetric=True)
+    P2 = af.Variable((n, n), symmetric=True)
     X = bmat([[Q1, Z(n, n)], [Z(n, n), -P2]])
     Azs = [np.block([[ps.A + d["A"] - K @ d["C"], -K @ ps.C], [d["A"] - K @ d["C"], ps.A - K @ ps.C]]) for d in ds]
 
@@ -196,7 +195,7 @@ def _zero_dynamics_cause(ps, ds, opts) -> str:
                 for i, Az in enumerate(Azs)}
 
     try:
-        solve(cp.Minimize(0), cons, solvers=_solvers(opts), what="zero-dynamics condition", verify=verify)
+        solve(af.Minimize(0), cons, solvers=_solvers(opts), what="zero-dynamics condition", verify=verify)
     except NumericsError:
         return ("the SDP finds no common X = blkdiag(Q1, −P2), P2 ≻ 0, for the vertex zero dynamics A_z,i = Â_i − "
                 "Ê_f F̂_f⁻¹ Ĉ_i of f → r with "
@@ -208,14 +207,13 @@ def _zero_dynamics_cause(ps, ds, opts) -> str:
 
 def _norm_cap(kappa, P2, Y, T, mg) -> list:
     """‖L‖₂ ≤ κ (option L_bound) with L = T P2⁻¹ Y: ‖L̃‖ ≤ κ/‖T‖₂ implies ‖L‖ = ‖T L̃‖ ≤ κ."""
-    import cvxpy as cp
-
     from fdi_cli.analysis.brl import I, bmat, symm
+    from fdi_cli.numerics import affine as af
 
     if kappa is None:
         return []
     n, m = Y.shape
-    mu = cp.Variable()
+    mu = af.Variable()
     k = float(kappa) / float(np.linalg.norm(T, 2))
     return [P2 >> mu * I(n), mu >= mg, symm(bmat([[P2, Y], [Y.T, k ** 2 * mu * I(m)]])) >> 0]
 
@@ -225,11 +223,10 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     the sensitivity condition (the corrected vertex form of (8.48)/(8.51) in CT; its DT
     analogue (DT-H−) from Cor. 7.6, derived in the module docstring), convexified with Q2 = −P2,
     L = P2⁻¹Y and a fixed V; maximise γ1² (a vertex certificate)."""
-    import cvxpy as cp
-
     from fdi_cli.analysis.brl import I, neg_def, symm
     from fdi_cli.design.optimal.unified import fdf_generator, unified_defect
     from fdi_cli.model.uncertainty import as_polytope
+    from fdi_cli.numerics import affine as af
     from fdi_cli.numerics.lmi import solve, verify_definite
 
     reason = _hh_defect(plant)
@@ -249,11 +246,11 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     ds = [_scaled_delta(d, T, Ti) for d in deltas]
     lvs = [loop_blocks(ps, d, plant_controller(plant)) for d in ds]  # per vertex, in the declared loop
     nl = lvs[0]["A"].shape[0]
-    P1 = cp.Variable((nl, nl), symmetric=True)
-    P2 = cp.Variable((n, n), symmetric=True)
-    Q1 = cp.Variable((nl, nl), symmetric=True)
-    Y = cp.Variable((n, m))
-    g1 = cp.Variable()
+    P1 = af.Variable((nl, nl), symmetric=True)
+    P2 = af.Variable((n, n), symmetric=True)
+    Q1 = af.Variable((nl, nl), symmetric=True)
+    Y = af.Variable((n, m))
+    g1 = af.Variable()
     sc = max(float(np.max(np.abs(M))) for M in (ps.A, ps.B, ps.C, ps.Ed, ps.Ef, ps.Ff) if M.size)
     mg = float(opts.get("lmi_tol", 1e-8)) * sc
     hinf_name = "Lemma 7.9 BRL (DT)" if discrete else "(8.50)"
@@ -279,7 +276,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
         return out
 
     try:
-        res = solve(cp.Maximize(g1), cons, solvers=_solvers(opts),
+        res = solve(af.Maximize(g1), cons, solvers=_solvers(opts),
                     what=f"Sec. 8.4.2 H−/H∞ design, {hinf_name} + {hminus_name}, γ = {gamma:g}", verify=verify)
     except NumericsError as exc:
         raise NumericsError(f"{exc}. Possible causes: {_zero_dynamics_cause(ps, ds, opts)}γ = {gamma:g} is too small "

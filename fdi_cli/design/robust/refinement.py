@@ -25,6 +25,9 @@ from fdi_cli.errors import NumericsError
 #: 0.647 against 0.565 on one plant); 10 rounds gained < 0.5 % more
 REFINE_ROUNDS = 2
 VERTEX_ROUNDS = 5
+#: default ``pieces``: at most this many sub-polytopes of the piecewise certificates (7 piece analyses for 4 pieces;
+#: 8 pieces took 15 and left the work budget no round of (L, V) at them on the closed-loop multi-model test)
+PIECES = 4
 
 
 def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline=None, common=True):
@@ -82,7 +85,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             if expired(ctx, "piece analysis", reserve=math.isfinite(cand[2])):
                 break
             r = _refine_vertex(ctx, *cand, int(opts.get("vertex_rounds", VERTEX_ROUNDS)), history,
-                               int(opts.get("pieces", 8)))
+                               int(opts.get("pieces", PIECES)))
             if r is not None and r[2] < best[2]:
                 best = r
             if math.isfinite(best[2]):
@@ -92,7 +95,8 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
                  "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
-                 "time_limit_reached": ctx["expired"], "solve_times": ctx["solve_times"],
+                 "time_limit_reached": ctx["expired"], "solve_budget_reached": ctx["budget_spent"],
+                 "refinement_solves": ctx["solves"], "solve_times": ctx["solve_times"],
                  "lyapunov": "parameter-dependent (piecewise)" if label.endswith(VERTEX_TAG) else "common P"})
     return T @ L, V, gamma, info
 
@@ -115,10 +119,12 @@ def _uncertified(ctx, opts, Lopt, nb) -> str:
     gain: a lower bound of every certificate at it) and the time budget when it ended the search."""
     ps = ctx["plant"]
     n_o, verts = ctx["data"][0].order, len(ctx["data"])
-    pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', 8))} pieces"
+    pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', PIECES))} pieces"
               if nb is None and opts.get("lyapunov", "vertex") == "vertex" else "")
-    budget = (f" The time budget (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was spent before "
-              "any certificate: a larger time_limit may find one." if ctx["expired"] else "")
+    budget = (f" The wall-clock safety cap (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was "
+              "reached before any certificate: a larger time_limit may find one." if ctx["expired"] else
+              f" The work budget (solve_budget = {ctx['solve_budget']} LMI solves) was spent before any certificate: "
+              "a larger solve_budget may find one." if ctx["budget_spent"] else "")
     low = "" if nb is not None else f", its worst vertex ‖r_ref − r‖∞ = {_vertex_lower(ctx, *ctx['ref']):.4g}"
     return (f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
             f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}, whose observer decays at {_decay(ps.A - ctx['ref'][0] @ ps.C, ps):.3g} "

@@ -32,7 +32,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
-from fdi_cli.design.robust.budget import TIME_LIMIT, budget_warnings, deadline_of, fits
+from fdi_cli.design.robust.budget import SOLVE_BUDGET, TIME_LIMIT, budget_warnings, deadline_of, fits
 from fdi_cli.design.robust.certificates import _common_checks, postfilter_collapse
 from fdi_cli.design.robust.conditions import (
     SOLVER_CHOICES,
@@ -45,7 +45,7 @@ from fdi_cli.design.robust.conditions import (
     plant_uncertainty,
 )
 from fdi_cli.design.robust.error_system import RefModelData, _nb_blocks, _vertex_error_gains, loop_blocks
-from fdi_cli.design.robust.refinement import REFINE_ROUNDS, VERTEX_ROUNDS, _refmodel_sdp
+from fdi_cli.design.robust.refinement import PIECES, REFINE_ROUNDS, VERTEX_ROUNDS, _refmodel_sdp
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.spec.schema import Bool, F, Map, Num, Str
@@ -68,11 +68,16 @@ COMMON_OPTIONS = {
     "refine": F(Num("at most this many rounds of full-P analysis / fixed-P synthesis after the book's block-diagonal "
                     f"LMI (0: off); a round that lowers γ by less than {defaults['refine_rtol']:.1%} ends them", minimum=0, integer=True),
                 default=REFINE_ROUNDS),
-    "time_limit": F(Num("wall-clock budget in seconds of the whole design (conditions, refinement, certificates): no "
-                        "round, start or piece is begun whose solve, at the last measured duration of its kind (the "
-                        "costliest so far for a new kind), would end past it less one analysis kept for the d → r "
-                        "certificate; the best certified design is returned (none: refused by name) and the d → r "
-                        "certificate keeps its valid, looser piece bounds; a solve under way is finished",
+    "solve_budget": F(Num("work budget of the refinement: at most this many LMI solves after the book's "
+                          "block-diagonal LMI (analyses, syntheses, pieces; the d → r certificate is not counted); "
+                          "deterministic: the same spec and options give the same design on any machine and load",
+                          minimum=0, integer=True), default=SOLVE_BUDGET),
+    "time_limit": F(Num("wall-clock safety cap in seconds of the whole design (conditions, refinement, "
+                        "certificates): no round, start or piece is begun whose solve, at the last measured duration "
+                        "of its kind (the costliest so far for a new kind), would end past it less one analysis kept "
+                        "for the d → r certificate; the best certified design is returned (none: refused by name), "
+                        "the d → r certificate keeps its valid, looser piece bounds, and a warning says the cap cut "
+                        "the design (its result then depends on the machine's load); a solve under way is finished",
                         exclusive_minimum=0), default=TIME_LIMIT),
 }
 
@@ -87,7 +92,7 @@ POLY_OPTIONS = Map({
                       "valid for constant β)", enum=["common", "vertex"]), default="vertex"),
     "pieces": F(Num("lyapunov: vertex — at most this many sub-polytopes (bisected along the longest edge while the "
                     "certificate of the worst exceeds its vertex gains), each with its own slack G",
-                    minimum=1, integer=True), default=8),
+                    minimum=1, integer=True), default=PIECES),
     "vertex_rounds": F(Num("lyapunov: vertex — at most this many rounds of (L, V) at the fixed piecewise certificates "
                            f"and re-analysis; a round that lowers γ by less than {defaults['refine_rtol']:.1%} ends them",
                            minimum=0, integer=True), default=VERTEX_ROUNDS),
@@ -148,7 +153,9 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     err_sys = [RefModelData(plant, Lopt, Vopt, loop=lv).system(L, V, ts) for lv in loops]
     checks = {"gamma_ref_lmi": gamma}
     gamma_ref = gamma
-    if fits(deadline, info["solve_times"], "analysis"):  # else the design's own verified certificate is kept
+    if not fits(deadline, info["solve_times"], "analysis"):  # the design's own verified certificate is kept
+        info["time_limit_reached"] = True
+    else:
         try:
             cert = robust_hinf_polytopic(err_sys, solvers=_solvers(opts))
             checks["gamma_ref_full_P"] = cert["gamma"]
@@ -163,7 +170,15 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
                    "unified_worst_vertex_gain_ref": max(base), **info})
     longest = max((dt for _, dt in info["solve_times"]), default=0.0)  # no piece begun that would end past the budget
     t0 = time.monotonic()
-    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=lambda: time.monotonic() + longest > deadline)
+    capped = []
+
+    def stop():  # the wall-clock safety cap of the d → r certificate's pieces, reported when it cuts
+        capped.extend([True] if time.monotonic() + longest > deadline else [])
+        return bool(capped)
+
+    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=stop)
+    info["time_limit_reached"] = info["time_limit_reached"] or bool(capped)
+    checks["time_limit_reached"] = info["time_limit_reached"]
     checks.update(more, certification_seconds=time.monotonic() - t0)
     warnings += budget_warnings(info, opts)
     if info.get("blockdiag_error"):

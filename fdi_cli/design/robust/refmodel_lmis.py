@@ -36,20 +36,19 @@ def _Ebar(ctx, L):
 
 def _synth_blockdiag(ctx):
     """The design LMI of the book: P = blkdiag(P_xx, P33), Y = P33 L ((8.38)/(8.29) linearised)."""
-    import cvxpy as cp
-
     from fdi_cli.analysis.brl import I, Z, bmat, neg_def, symm
+    from fdi_cli.numerics import affine as af
     from fdi_cli.numerics.lmi import solve, verify_definite
 
     ps, data, nb, mg = ctx["plant"], ctx["data"], ctx["nb"], ctx["mg"]
     n, m = ps.n, ps.m
     nx = data[0].order - n  # [x_ref; x_l]
-    Pxx = cp.Variable((nx, nx), symmetric=True)
-    P33 = cp.Variable((n, n), symmetric=True)
-    Y = cp.Variable((n, m))
-    V = cp.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
-    g = cp.Variable()
-    eps = cp.Variable() if nb is not None else None
+    Pxx = af.Variable((nx, nx), symmetric=True)
+    P33 = af.Variable((n, n), symmetric=True)
+    Y = af.Variable((n, m))
+    V = af.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
+    g = af.Variable()
+    eps = af.Variable() if nb is not None else None
 
     def rows_for(dd, Pxx_, P33_, Y_, V_, g_, eps_):
         PA, PB, C, D = dd.products(Pxx_, P33_, Y_, V_)
@@ -69,7 +68,7 @@ def _synth_blockdiag(ctx):
     if eps is not None:
         cons.append(eps >= mg)
     if ctx["kappa"] is not None:  # ‖L̃‖ ≤ κ/‖T‖₂ implies ‖L‖ = ‖T L̃‖ ≤ κ in the original coordinates
-        mu = cp.Variable()
+        mu = af.Variable()
         k = float(ctx["kappa"]) / float(np.linalg.norm(ctx["T"], 2))
         cons += [P33 >> mu * I(n), mu >= mg, symm(bmat([[P33, Y], [Y.T, k ** 2 * mu * I(m)]])) >> 0]
 
@@ -85,7 +84,8 @@ def _synth_blockdiag(ctx):
     what = ("Alg. 8.1 / Thm 8.1 (8.29), reference-model FDF, norm-bounded" if nb is not None
             else f"Alg. 8.2 {'(8.40)–(8.43) DT' if ps.discrete else '(8.37)–(8.39)'}, reference-model FDF, polytopic")
     try:
-        res = solve(cp.Minimize(g), cons, solvers=ctx["solvers"], what=what, verify=verify)
+        # interior-point solvers only: SCS spent 100 s on the n = 12 closed-loop test's LMI for a point that failed
+        res = solve(af.Minimize(g), cons, solvers=interior_point(ctx["solvers"]), what=what, verify=verify)
     except NumericsError as exc:
         raise NumericsError(f"{exc}. Possible causes: no common quadratic Lyapunov function of the plant over the "
                             "uncertainty (quadratic stability fails), or the norm cap L_bound is too tight") from None
@@ -125,19 +125,18 @@ def _synth_fixed(ctx, cert: dict):
       (polytopes only): G A_o = G [A_xx; A_e0] − G_e L A_e1 stays linear in L; or fixed vertex matrices P_i of
       the Ramos–Peres pairs (:func:`fdi_cli.analysis.robust_polytopic.robust_hinf_polytopic_pq`).
     """
-    import cvxpy as cp
-
     from fdi_cli.analysis.brl import I, bmat, extended_brl_blocks, symm
     from fdi_cli.analysis.robust_polytopic import vertex_pairs
+    from fdi_cli.numerics import affine as af
     from fdi_cli.numerics.lmi import solve_backoff, verify_definite
 
     ps, nb, mg = ctx["plant"], ctx["nb"], ctx["mg"]
     n, m = ps.n, ps.m
     no = ctx["data"][0].order
-    L = cp.Variable((n, m))
-    V = cp.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
-    g = cp.Variable()
-    eps = cp.Variable() if nb is not None else None
+    L = af.Variable((n, m))
+    V = af.Variable((ctx["kr"], m)) if ctx["Vfix"] is None else ctx["Vfix"]
+    g = af.Variable()
+    eps = af.Variable() if nb is not None else None
     # blocks: constraint terms [(vertex data, matrix multiplying A_o from the left, Lyapunov matrix)], ε, the free
     # P_i of an extended BRL (None: fixed-P BRL, the sum of the terms ≺ 0)
     blocks = []
@@ -145,7 +144,7 @@ def _synth_fixed(ctx, cert: dict):
         data = p["data"]
         if "G" in p:
             for dd in data:
-                Pi = cp.Variable((no, no), symmetric=True)
+                Pi = af.Variable((no, no), symmetric=True)
                 blocks.append(([(dd, p["G"], Pi)], p["eps"], Pi))
         elif "P_vertices" in p:  # Ramos–Peres pairs: M(P_i, S_j) + M(P_j, S_i) ≺ 0
             Pv = p["P_vertices"]
@@ -174,7 +173,7 @@ def _synth_fixed(ctx, cert: dict):
         return sum(bmat(rows_for(t, t[2] if Pfree is None else Pfree, L_, V_, g_, eps_, ew, Pvar is not None))
                    for t in terms)
 
-    mu = cp.Variable()  # strictness margin (≥ mg), maximised when the optimum must be backed off
+    mu = af.Variable()  # strictness margin (≥ mg), maximised when the optimum must be backed off
     cons = [mu >= mg]
     for b in blocks:
         M = block_matrix(b, L, V, g, eps)

@@ -1,5 +1,5 @@
-"""The time budget of the reference-model refinement (fdi_cli.design.robust.refinement, budget): checked before every
-solve, the block-diagonal certificate kept when the analysis fails, a closed-loop design checked independently."""
+"""The budget of the reference-model refinement (fdi_cli.design.robust.refinement, budget): a work budget of LMI solves
+(deterministic) and the wall-clock safety cap time_limit, checked before every solve, the block-diagonal certificate kept when the analysis fails, a closed-loop design checked independently."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def test_spent_budget_begins_no_further_solve(monkeypatch):
     assert calls == {"_synth_blockdiag": 1, "_analysis": 0, "_synth_fixed": 0, "_refine_vertex": 0}
     assert res.checks["time_limit_reached"] is True
     assert res.checks["gamma_ref"] == pytest.approx(res.checks["gamma_blockdiag_lmi"])
-    assert any("time budget" in w for w in res.warnings)
+    assert any("safety cap time_limit" in w for w in res.warnings)
     _independent_check(p, U, res)
 
 
@@ -87,23 +87,34 @@ def test_ramos_peres_pairs_skipped_when_the_ipm_declines_them():
     assert _pq_affordable(small, ("IPM",))
 
 
-def test_design_ends_within_its_time_limit_plus_the_stated_slack():
-    """time_limit T covers the whole design; a solve whose last measured duration (a kind not yet measured: the
-    costliest so far) would not end before the deadline (less one analysis, kept for the d → r certificate) is not
-    begun, nor a piece of the d → r certificate's parameter-dependent split. Stated slack: the solve under way at
-    the deadline (at most the longest solve recorded), the d → r certification (its common-P LMI and the split
-    pieces begun in time: checks["certification_seconds"]) and 1 s of post-processing."""
+def test_same_design_on_an_idle_and_on_a_loaded_machine(monkeypatch):
+    """The refinement's budget is work-based (solve_budget LMI solves): with time.monotonic running 20 times faster
+    than real time (a loaded machine: every solve takes 20 times the wall seconds) the design ends with the
+    same (L, V) and γ_ref, bit for bit, as long as the wall-clock safety cap time_limit is not reached; when the
+    cap is reached it is reported (checks, warning)."""
     import time
 
     p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
-    T = 3.0
-    t0 = time.monotonic()
-    res = get_method("refmodel-polytopic").design(p, {"time_limit": T})
-    elapsed = time.monotonic() - t0
-    times, cert = res.checks["solve_times"], res.checks["certification_seconds"]
-    assert times and all(k in ("block-diagonal LMI", "analysis", "fixed-P synthesis", "piece analysis",
-                                "piecewise synthesis") for k, _ in times)
-    assert elapsed <= T + max(dt for _, dt in times) + cert + 1.0
+    idle = get_method("refmodel-polytopic").design(p, {"solve_budget": 6})
+    real, t0 = time.monotonic, time.monotonic()
+    monkeypatch.setattr(time, "monotonic", lambda: t0 + 20 * (real() - t0))
+    loaded = get_method("refmodel-polytopic").design(p, {"solve_budget": 6, "time_limit": 1e4})
+    assert idle.checks["refinement_solves"] == loaded.checks["refinement_solves"] <= 6
+    assert not idle.checks["time_limit_reached"] and not loaded.checks["time_limit_reached"]
+    assert loaded.checks["gamma_ref"] == idle.checks["gamma_ref"]
+    assert np.array_equal(loaded.generator.matrices["L"], idle.generator.matrices["L"])
+    capped = get_method("refmodel-polytopic").design(p, {"solve_budget": 6, "time_limit": 1e-3})
+    assert capped.checks["time_limit_reached"] and any("safety cap" in w for w in capped.warnings)
+    _independent_check(p, U, idle)
+
+
+def test_work_budget_bounds_the_refinement_solves(monkeypatch):
+    """solve_budget = k: at most k LMI solves after the block-diagonal LMI, reported in the checks."""
+    calls = _counting(monkeypatch, ["_synth_blockdiag", "_analysis", "_synth_fixed"])
+    p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
+    res = get_method("refmodel-polytopic").design(p, {"solve_budget": 2, "lyapunov": "common"})
+    assert calls["_analysis"] + calls["_synth_fixed"] <= 2 and res.checks["refinement_solves"] <= 2
+    assert res.checks["solve_budget_reached"] is True and not res.checks["time_limit_reached"]
     _independent_check(p, U, res)
 
 

@@ -11,7 +11,6 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from budget import scaled
 from conftest import random_closed_loop_plant
 
 from fdi_cli.design.registry import all_methods, get_method
@@ -105,21 +104,27 @@ def test_the_named_route_nominal_design_over_every_model_closed_loop():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["refmodel-polytopic", "hminus-hinf-polytopic"])
 def test_polytope_of_the_models_certifies_every_model_in_its_own_coordinates(name):
-    """The same models in common coordinates, declared as a polytope: the design's certified d → r gain γ bounds
-    the gain of the exported generator composed with every model in its own coordinates, γ (1 + 1e-6), all closed
-    loops stable with the generator. (The gain is invariant under the model's similarity, the certificate is not
-    computed from those realisations.)"""
+    """The same 7 models in common coordinates, declared as a polytope, default options (hminus-hinf-polytopic: its
+    required robustness bound γ = 30): the design's certified d → r gain γ bounds the gain of the exported generator
+    composed with every model in its own coordinates, γ (1 + 1e-6), all closed loops stable with the generator.
+    (The gain is invariant under the model's similarity, the certificate is not computed from those realisations.)
+    The CPU time is printed, and asserted < 10 s only at the full budget (FDI_SLOW_BUDGET ≥ 1): a timed assert must
+    not fail on a loaded machine."""
+    from budget import SLOW
+
     from fdi_cli.analysis.robust_generators import sampled_gains
 
-    # refmodel-polytopic (about 60 s on 7 models) scales its model count with the budget; the H−/H∞ design (9 s)
-    # always gets the 7 models it was set up for (on the first 5 no solver returns a verified solution at γ = 30)
-    hminus = name == "hminus-hinf-polytopic"
-    plant, poly, _ = closed_loop_model_set(0, count=7 if hminus else scaled(7, minimum=5))
-    opts = {"gamma": 30.0} if hminus else {}
+    plant, poly, _ = closed_loop_model_set(0)
+    opts = {"gamma": 30.0} if name == "hminus-hinf-polytopic" else {}
+    t = time.process_time()
     res = get_method(name).design(replace(plant, meta={**plant.meta, "uncertainty": poly}), opts)
+    cpu = time.process_time() - t
+    print(f"{name}: {cpu:.2f} s CPU on 7 models, n = 6")
     g = res.checks.get("certified_gamma_dr") or res.checks.get("gamma")
     own = _loop_gains(plant, res.generator.system)
     assert all(ok for ok, _ in own)
     assert max(gain for _, gain in own) <= g * (1 + 1e-6)
     s = sampled_gains(plant, poly, res.generator.system, count=poly.count)
     assert s["max"] == pytest.approx(max(gain for _, gain in own), rel=1e-5)
+    if SLOW >= 1:
+        assert cpu < 10, f"{name}: {cpu:.1f} s CPU"
