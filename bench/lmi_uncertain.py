@@ -90,7 +90,8 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
 
 def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
     """Per (n, vertices): the wall time of a whole refmodel-polytopic design (default options: the block-diagonal LMI,
-    the refinement rounds within the 60 s time_limit and the d → r re-certification) beside one plain BRL LMI of the
+    the refinement rounds within the work budget solve_budget, cut only by the 60 s wall-clock safety cap
+    time_limit, and the d → r re-certification) beside one plain BRL LMI of the
     same size (Lemma 7.8 on the 3n-state error system at one vertex, interior-point method: the building block the
     design repeats), measured in the same run; ratio = design / BRL."""
     from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
@@ -118,7 +119,7 @@ def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
             t0, c0 = time.perf_counter(), time.process_time()
             try:
                 res = get_method("refmodel-polytopic").design(plant, {})
-                g, out = f"{res.checks['gamma_ref']:.6g}", ("budget reached" if res.checks.get("time_limit_reached")
+                g, out = f"{res.checks['gamma_ref']:.6g}", ("time cap reached" if res.checks.get("time_limit_reached")
                                                             else "certified")
             except Exception as exc:  # noqa: BLE001
                 g, out = "-", f"refused: {str(exc)[:60]}"
@@ -153,13 +154,14 @@ def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
 
 def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
     """Each design runs in a child process with a time limit (large n with many vertices: minutes per SDP); the
-    design's own refinement budget (option ``time_limit``) is half of it, so that it returns its best certified
-    design (marked * in the table) before the process is stopped. ``seeds`` (a range) selects plants of the
+    design's own wall-clock safety cap (option ``time_limit``) is half of it, so that it returns its best certified
+    design (marked * in the table) before the process is stopped (the refinement otherwise ends at its work budget,
+    option ``solve_budget``). ``seeds`` (a range) selects plants of the
     sequence, ``modes`` the Lyapunov options run."""
     import multiprocessing as mp
 
     print("\nPart 2: refmodel-polytopic vs the nominal unified design on the same polytope")
-    print(f"(per design at most {timeout:g} s, refinement budget {timeout / 2:g} s, * = budget reached; 'common': one "
+    print(f"(per design at most {timeout:g} s, wall-clock cap {timeout / 2:g} s, * = cap reached; 'common': one "
           "P as in Alg. 8.2, 'vertex': the default refinement)")
     print("(ratio_vtx = gamma_ref / unif. worst vtx, the criterion of #7: a certified bound against a lower bound; "
           "vtx/vtx = the worst vertex gains of the two designs, like for like)")

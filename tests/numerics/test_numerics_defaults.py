@@ -18,6 +18,7 @@ ALLOWED_CONSTANTS = {
     ("monitor.py", "TIME_RTOL"),  # sample-time consistency of a CSV file (input checking)
     ("numerics/sdp.py", "TOL"),  # stopping criterion of the interior-point iteration (a solver setting)
     ("numerics/sdp.py", "TOL_INACCURATE"),  # ditto, for an iteration that had to stop
+    ("numerics/sdp.py", "TOL_LOOSE"),  # ditto, the best iterate of a stalled or diverging run (re-verified)
 }
 NAMED = re.compile(r"(^|_)(R?TOL|MARGIN|ATOL|RTOL)(_|$)")
 

@@ -64,6 +64,19 @@ def fits(deadline: float, solve_times, kind: str) -> bool:
     return time.monotonic() + (last[-1] if last else 0.0) <= deadline
 
 
+def capped_stop(deadline: float, longest: float):
+    """(stop, cut): ``stop()`` is True once a solve of ``longest`` seconds begun now would end past ``deadline`` (the
+    wall-clock safety cap of the d → r certificate's pieces); ``cut()`` tells whether it ever was."""
+    cut = []
+
+    def stop() -> bool:
+        if time.monotonic() + longest > deadline:
+            cut.append(True)
+        return bool(cut)
+
+    return stop, lambda: bool(cut)
+
+
 def progress(ctx, what: str, gamma) -> None:
     """One line per refinement round on stderr when it is a terminal (the time budget in view)."""
     import sys

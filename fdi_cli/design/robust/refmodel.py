@@ -32,7 +32,14 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
-from fdi_cli.design.robust.budget import SOLVE_BUDGET, TIME_LIMIT, budget_warnings, deadline_of, fits
+from fdi_cli.design.robust.budget import (
+    SOLVE_BUDGET,
+    TIME_LIMIT,
+    budget_warnings,
+    capped_stop,
+    deadline_of,
+    fits,
+)
 from fdi_cli.design.robust.certificates import _common_checks, postfilter_collapse
 from fdi_cli.design.robust.conditions import (
     SOLVER_CHOICES,
@@ -170,14 +177,9 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
                    "unified_worst_vertex_gain_ref": max(base), **info})
     longest = max((dt for _, dt in info["solve_times"]), default=0.0)  # no piece begun that would end past the budget
     t0 = time.monotonic()
-    capped = []
-
-    def stop():  # the wall-clock safety cap of the d → r certificate's pieces, reported when it cuts
-        capped.extend([True] if time.monotonic() + longest > deadline else [])
-        return bool(capped)
-
+    stop, cut = capped_stop(deadline, longest)
     more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=stop)
-    info["time_limit_reached"] = info["time_limit_reached"] or bool(capped)
+    info["time_limit_reached"] = info["time_limit_reached"] or cut()
     checks["time_limit_reached"] = info["time_limit_reached"]
     checks.update(more, certification_seconds=time.monotonic() - t0)
     warnings += budget_warnings(info, opts)
