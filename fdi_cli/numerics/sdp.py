@@ -9,8 +9,9 @@ by the infeasible-start path-following method with Nesterov–Todd scaling and M
 (Todd, Toh & Tütüncü 1998, "On the Nesterov–Todd direction in semidefinite programming"; the scaling matrix R with
 Rᵀ Z R = R⁻¹ S R⁻ᵀ = Λ as in Vandenberghe 2010, "The CVXOPT linear and quadratic cone program solvers", §4.4). Each
 Newton system is reduced to the m × m Schur complement M_ij = Σ_k ⟨R_k⁻¹ A_ki R_k⁻ᵀ, R_k⁻¹ A_kj R_k⁻ᵀ⟩ (Jacobi-scaled
-before its Cholesky factorisation, one step of iterative refinement), so an iteration costs O(m² Σ n_k² + m Σ n_k³)
-flops in dense BLAS. A sparse KKT solver (Clarabel) factors dense blocks of the squared cone dimension instead. Measured
+before its Cholesky factorisation, one step of iterative refinement), so an iteration costs O(Σ_k (m_k² n_k² +
+m_k n_k³) + m³) flops in dense BLAS, m_k the unknowns block k depends on (:func:`solve_blocks` keeps per block only
+those: the vertex matrices P_i of a parameter-dependent certificate enter their own blocks only). A sparse KKT solver (Clarabel) factors dense blocks of the squared cone dimension instead. Measured
 (bench/lmi_uncertain.py, part 1, one thread): the full-P analysis LMI of Ch. 8 at n = 8 with 8 vertices (301 unknowns,
 8 blocks of 31 rows and P of 24) takes 1.75 s against 19.7 s with Clarabel, at n = 10 with 7 vertices (466 unknowns)
 5.7 s against 32.9 s, with the same γ to 1e-6.
@@ -42,7 +43,7 @@ TOL_LOOSE = 1e-3
 #: the iteration ends when the largest relative residual or gap grows to this multiple of its minimum (diverging)
 DIVERGED = 1e3
 MAX_ITER = 100
-#: the dense coefficient tensors (m · Σ n_k² numbers, held twice) must stay below this count, else the problem is
+#: the coefficient tensors (Σ_k m_k n_k² numbers, held twice) must stay below this count, else the problem is
 #: declined (status ``TooLarge``) and left to the sparse solvers
 MAX_TENSOR_ENTRIES = 2e7
 #: fraction of the step to the boundary of the cone
