@@ -65,6 +65,8 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
                 starts.append((Lo, Vopt, "unified", None))
         finals = []
+        if _beyond_the_ipm(ctx):  # a sparse solver would take minutes per analysis: the starts keep their own γ
+            starts = [st for st in starts if st[3] is not None]
         # the start with the lowest worst vertex gain first (a lower bound of every certificate of it): a start
         # whose lower bound is not below a certified γ cannot win and is not analysed (the book's block-diagonal
         # LMI returns ‖L‖ ~ 1e7 on the closed-loop test plants, γ 6.0 against the unified gain's 0.0084)
@@ -80,7 +82,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     else:
         ranked = [(Lo, Vopt, math.inf, "unified")]
     best = ranked[0] if ranked else None
-    if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
+    if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex" and not _beyond_the_ipm(ctx):
         for cand in ranked:  # the best common-P design; the other starts only while none is certified
             if expired(ctx, "piece analysis", reserve=math.isfinite(cand[2])):
                 break
@@ -99,6 +101,23 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
                  "refinement_solves": ctx["solves"], "solve_times": ctx["solve_times"],
                  "lyapunov": "parameter-dependent (piecewise)" if label.endswith(VERTEX_TAG) else "common P"})
     return T @ L, V, gamma, info
+
+
+def _beyond_the_ipm(ctx) -> bool:
+    """Whether the full-P analysis LMI (P of the error system's order, one BRL block per vertex) is beyond the
+    interior-point method's size (:func:`fdi_cli.numerics.sdp.too_large`) while the solver is ``auto``: Clarabel
+    then takes minutes per analysis (n = 12 closed loop, 11 vertices: 667 unknowns, 11 blocks of 46 rows), so the
+    refinement is skipped and its starts keep their own certificates (none: refused by name with the size)."""
+    from fdi_cli.numerics.lmi import IPM
+    from fdi_cli.numerics.sdp import too_large
+
+    if ctx["nb"] is not None or tuple(ctx["solvers"])[:1] != (IPM,):
+        return False
+    dd, ps = ctx["data"][0], ctx["plant"]
+    no = dd.order
+    rows = no * (2 if ps.discrete else 1) + dd.k + ctx["kr"]
+    ctx["beyond_ipm"] = too_large(no * (no + 1) // 2 + 2, [no] + [rows] * len(ctx["data"]))
+    return ctx["beyond_ipm"]
 
 
 def _vertex_lower(ctx, L, V) -> float:
@@ -121,7 +140,11 @@ def _uncertified(ctx, opts, Lopt, nb) -> str:
     n_o, verts = ctx["data"][0].order, len(ctx["data"])
     pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', PIECES))} pieces"
               if nb is None and opts.get("lyapunov", "vertex") == "vertex" else "")
-    budget = (f" The wall-clock safety cap (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was "
+    size = (f" The analysis LMI ({n_o * (n_o + 1) // 2 + 2} unknowns, {verts} blocks) is beyond the interior-point "
+            "method's size and was not tried with a sparse solver (minutes per solve): solver: CLARABEL runs it, "
+            "fewer vertices or the multi-model route (the nominal design with a threshold over the models) avoid it."
+            if ctx.get("beyond_ipm") else "")
+    budget = size + (f" The wall-clock safety cap (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was "
               "reached before any certificate: a larger time_limit may find one." if ctx["expired"] else
               f" The work budget (solve_budget = {ctx['solve_budget']} LMI solves) was spent before any certificate: "
               "a larger solve_budget may find one." if ctx["budget_spent"] else "")
