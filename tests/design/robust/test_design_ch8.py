@@ -126,7 +126,7 @@ def test_uncertified_design_names_the_failed_condition(monkeypatch, lyapunov):
     plant, _ = random_polytopic_plant(1, n=3, nv=2)
     with pytest.raises(NumericsError, match=r"full-P analysis LMI \(9 states, 2 vertex system") as info:
         get_method("refmodel-polytopic").design(plant, {"lyapunov": lyapunov})
-    assert ("piecewise certificates on up to 8 pieces" in str(info.value)) == (lyapunov == "vertex")
+    assert (f"piecewise certificates on up to {R.PIECES} pieces" in str(info.value)) == (lyapunov == "vertex")
 
 
 def test_reference_gain_examples_7_6_and_8_1():
