@@ -77,6 +77,23 @@ def capped_stop(deadline: float, longest: float):
     return stop, lambda: bool(cut)
 
 
+#: work budget of the d → r certificate's parameter-dependent split in the designs without a refinement budget
+#: (hminus-hinf-polytopic): at most this many rounds of splitting or tightening (each one or two piece LMIs)
+CERTIFICATE_ROUNDS = 3
+
+
+def work_stop(rounds: int = CERTIFICATE_ROUNDS):
+    """A ``stop()`` for :func:`fdi_cli.analysis.robust_polytopic.bisect_pieces`: True from its ``rounds``-th call on
+    (a deterministic, work-based end of the splitting; the bound stays valid, only looser)."""
+    calls = []
+
+    def stop() -> bool:
+        calls.append(True)
+        return len(calls) > rounds
+
+    return stop
+
+
 def progress(ctx, what: str, gamma) -> None:
     """One line per refinement round on stderr when it is a terminal (the time budget in view)."""
     import sys

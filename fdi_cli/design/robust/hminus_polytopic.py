@@ -50,6 +50,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
+from fdi_cli.design.robust.budget import work_stop
 from fdi_cli.design.robust.certificates import _common_checks, postfilter_collapse
 from fdi_cli.design.robust.conditions import (
     _kind_defect,
@@ -288,7 +289,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     actual = _vertex_hminus(plant, gen, poly)
     checks = {"gamma": gamma, "gamma1_hminus_vertex": gamma1, "vertex_hminus_fr": actual, "solver": res.solver,
               "status": res.status, "lmi_margins": res.checks, "V_choice": "opt" if use_opt else "identity"}
-    more, warnings = _common_checks(plant, unc, gen, L, V, opts)
+    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=work_stop())
     checks.update(more)
     coll, why = postfilter_collapse(plant, gen, V, V)
     checks.update(coll)

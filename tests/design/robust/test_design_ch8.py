@@ -239,7 +239,7 @@ def test_refmodel_polytopic_time_limit():
     plant, U = random_polytopic_plant(1, n=3, nv=2)
     short = get_method("refmodel-polytopic").design(plant, {"time_limit": 1e-9})
     c, g = short.checks, short.generator.matrices
-    assert c["time_limit_reached"] and any("time budget" in w for w in short.warnings)
+    assert c["time_limit_reached"] and any("safety cap time_limit" in w for w in short.warnings)
     assert [h for h, _ in c["refinement"]] == ["Alg. 8.x block-diagonal P"]  # the budget is checked before every solve
     for d in U.deltas(plant):
         assert hinf_norm(RefModelData(plant, c["L_opt"], c["V_opt"], d).system(g["L"], g["V"])) <= c["gamma_ref"] * (
@@ -247,7 +247,7 @@ def test_refmodel_polytopic_time_limit():
     sampled = sampled_gains(plant, U, short.generator.system, count=40)
     assert sampled["stable"].all() and sampled["max"] <= c["certified_gamma_dr"] * (1 + 1e-6)
     full = _polytopic_design(1, 2, "continuous")[2]  # the same plant, the full refinement (the promise test's)
-    assert not full.checks["time_limit_reached"] and not any("time budget" in w for w in full.warnings)
+    assert not full.checks["time_limit_reached"] and not any("safety cap" in w for w in full.warnings)
     assert full.checks["gamma_ref"] <= c["gamma_ref"] * (1 + 1e-6)
 
 
