@@ -186,15 +186,19 @@ def trace(expr) -> Affine:
 
 
 def bmat(rows) -> Affine:
-    """The block matrix of expressions / arrays (scalars as 1 × 1 blocks), as ``np.block``."""
+    """The block matrix of expressions / arrays (scalars as 1 × 1 blocks), as ``np.block``: each row of blocks is
+    laid out on its own (the rows may split the columns differently, their widths must agree)."""
     rows = [[Affine.lift(b) for b in r] for r in rows]
     heights = [_shape2(r[0].shape)[0] for r in rows]
-    widths = [_shape2(b.shape)[1] for b in rows[0]]
-    H, W = sum(heights), sum(widths)
-    r0, c0 = np.cumsum([0] + heights), np.cumsum([0] + widths)
+    W = sum(_shape2(b.shape)[1] for b in rows[0])
+    H = sum(heights)
+    r0 = np.cumsum([0] + heights)
     const = np.zeros((H, W))
     terms: dict = {}
     for i, r in enumerate(rows):
+        c0 = np.cumsum([0] + [_shape2(b.shape)[1] for b in r])
+        if c0[-1] != W:
+            raise ValueError(f"block row {i} is {c0[-1]} wide, the first {W}")  # programming error
         for j, b in enumerate(r):
             sl = (slice(r0[i], r0[i + 1]), slice(c0[j], c0[j + 1]))
             const[sl] = b.const

@@ -80,7 +80,7 @@ def capped_stop(deadline: float, longest: float):
 #: work budget of the d → r certificate's parameter-dependent split in the designs without a refinement budget
 #: (hminus-hinf-polytopic, whose design LMI certifies ‖(u, d) → r‖∞ < γ with a common P itself): at most this many
 #: rounds of splitting or tightening (each one or two piece LMIs). 0: Lemma 8.2's common P only; on the n = 12
-#: closed-loop multi-model test (11 models) the split's 3 rounds cost 9 s CPU for 20.9 instead of the common P's bound
+#: closed-loop multi-model test (11 models) the split's 3 rounds cost 12 s CPU and did not lower the common P's 20.85
 CERTIFICATE_ROUNDS = 0
 
 
