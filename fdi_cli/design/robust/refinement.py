@@ -25,6 +25,9 @@ from fdi_cli.errors import NumericsError
 #: 0.647 against 0.565 on one plant); 10 rounds gained < 0.5 % more
 REFINE_ROUNDS = 2
 VERTEX_ROUNDS = 5
+#: default ``pieces``: at most this many sub-polytopes of the piecewise certificates (7 piece analyses for 4 pieces;
+#: 8 pieces took 15 and left the work budget no round of (L, V) at them on the closed-loop multi-model test)
+PIECES = 4
 
 
 def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline=None, common=True):
@@ -62,6 +65,8 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
                 starts.append((Lo, Vopt, "unified", None))
         finals = []
+        if _beyond_the_ipm(ctx):  # a sparse solver would take minutes per analysis: the starts keep their own γ
+            starts = [st for st in starts if st[3] is not None]
         # the start with the lowest worst vertex gain first (a lower bound of every certificate of it): a start
         # whose lower bound is not below a certified γ cannot win and is not analysed (the book's block-diagonal
         # LMI returns ‖L‖ ~ 1e7 on the closed-loop test plants, γ 6.0 against the unified gain's 0.0084)
@@ -77,12 +82,12 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     else:
         ranked = [(Lo, Vopt, math.inf, "unified")]
     best = ranked[0] if ranked else None
-    if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex":
+    if best is not None and nb is None and opts.get("lyapunov", "vertex") == "vertex" and not _beyond_the_ipm(ctx):
         for cand in ranked:  # the best common-P design; the other starts only while none is certified
             if expired(ctx, "piece analysis", reserve=math.isfinite(cand[2])):
                 break
             r = _refine_vertex(ctx, *cand, int(opts.get("vertex_rounds", VERTEX_ROUNDS)), history,
-                               int(opts.get("pieces", 8)))
+                               int(opts.get("pieces", PIECES)))
             if r is not None and r[2] < best[2]:
                 best = r
             if math.isfinite(best[2]):
@@ -92,9 +97,27 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
                  "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
-                 "time_limit_reached": ctx["expired"], "solve_times": ctx["solve_times"],
+                 "time_limit_reached": ctx["expired"], "solve_budget_reached": ctx["budget_spent"],
+                 "refinement_solves": ctx["solves"], "solve_times": ctx["solve_times"],
                  "lyapunov": "parameter-dependent (piecewise)" if label.endswith(VERTEX_TAG) else "common P"})
     return T @ L, V, gamma, info
+
+
+def _beyond_the_ipm(ctx) -> bool:
+    """Whether the full-P analysis LMI (P of the error system's order, one BRL block per vertex) is beyond the
+    interior-point method's size (:func:`fdi_cli.numerics.sdp.too_large`) while the solver is ``auto``: Clarabel
+    then takes minutes per analysis (n = 12 closed loop, 11 vertices: 667 unknowns, 11 blocks of 46 rows), so the
+    refinement is skipped and its starts keep their own certificates (none: refused by name with the size)."""
+    from fdi_cli.numerics.lmi import IPM
+    from fdi_cli.numerics.sdp import too_large
+
+    if ctx["nb"] is not None or tuple(ctx["solvers"])[:1] != (IPM,):
+        return False
+    dd, ps = ctx["data"][0], ctx["plant"]
+    no = dd.order
+    rows = no * (2 if ps.discrete else 1) + dd.k + ctx["kr"]
+    ctx["beyond_ipm"] = too_large(no * (no + 1) // 2 + 2, [no] + [rows] * len(ctx["data"]))
+    return ctx["beyond_ipm"]
 
 
 def _vertex_lower(ctx, L, V) -> float:
@@ -115,10 +138,16 @@ def _uncertified(ctx, opts, Lopt, nb) -> str:
     gain: a lower bound of every certificate at it) and the time budget when it ended the search."""
     ps = ctx["plant"]
     n_o, verts = ctx["data"][0].order, len(ctx["data"])
-    pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', 8))} pieces"
+    pieces = (f", nor by the piecewise certificates on up to {int(opts.get('pieces', PIECES))} pieces"
               if nb is None and opts.get("lyapunov", "vertex") == "vertex" else "")
-    budget = (f" The time budget (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was spent before "
-              "any certificate: a larger time_limit may find one." if ctx["expired"] else "")
+    size = (f" The analysis LMI ({n_o * (n_o + 1) // 2 + 2} unknowns, {verts} blocks) is beyond the interior-point "
+            "method's size and was not tried with a sparse solver (minutes per solve): solver: CLARABEL runs it, "
+            "fewer vertices or the multi-model route (the nominal design with a threshold over the models) avoid it."
+            if ctx.get("beyond_ipm") else "")
+    budget = size + (f" The wall-clock safety cap (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was "
+              "reached before any certificate: a larger time_limit may find one." if ctx["expired"] else
+              f" The work budget (solve_budget = {ctx['solve_budget']} LMI solves) was spent before any certificate: "
+              "a larger solve_budget may find one." if ctx["budget_spent"] else "")
     low = "" if nb is not None else f", its worst vertex ‖r_ref − r‖∞ = {_vertex_lower(ctx, *ctx['ref']):.4g}"
     return (f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
             f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}, whose observer decays at {_decay(ps.A - ctx['ref'][0] @ ps.C, ps):.3g} "
