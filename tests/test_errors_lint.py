@@ -40,6 +40,7 @@ ALLOWED = {
     "fdi_cli/numerics/sdp.py": (1, 0),
     "fdi_cli/numerics/statespace.py": (1, 0),
     "fdi_cli/numerics/timedomain.py": (1, 0),
+    "fdi_cli/report/jobs.py": (0, 1),
     "fdi_cli/simulate/lti.py": (1, 0),
     "fdi_cli/simulate/montecarlo.py": (1, 0),
     "fdi_cli/simulate/nonlinear.py": (3, 0),

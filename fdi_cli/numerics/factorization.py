@@ -48,10 +48,11 @@ def inv_sqrt_psd(H: np.ndarray, what: str = "matrix") -> np.ndarray:
     """A normalising factor V with V H Vᵀ = I of a positive definite H, e.g. the post-filter
     V = (F Fᵀ)^{−1/2} of Ding 2008, Lemma 7.4.
 
-    Computed on the unit-diagonal scaling H_n = D^{−½} H D^{−½} (D = diag H) as V = H_n^{−½} D^{−½}, so that
-    outputs in other units (y → S y, S diagonal) neither make H look singular nor cost accuracy; V is the
-    symmetric H^{−½} when the diagonal of H is constant, otherwise it differs from it by an orthogonal factor
-    (the same post-filter up to a rotation of the residual).
+    The definiteness test and the factor are computed on the unit-diagonal scaling H_n = D^{−½} H D^{−½}
+    (D = diag H), so that outputs in other units (y → S y, S diagonal) do not make H look singular:
+    W = H_n^{−½} D^{−½} has W H Wᵀ = I to rounding. V is the symmetric H^{−½} the book writes, the symmetric
+    polar factor of W (W = U P, V = P), whenever it keeps V H V = I to ``equation_rtol``; for H so badly scaled
+    that it does not (its error grows with cond W), V = W, the same post-filter up to a rotation of the residual.
 
     Parameters
     ----------
@@ -79,7 +80,13 @@ def inv_sqrt_psd(H: np.ndarray, what: str = "matrix") -> np.ndarray:
     if w.size and w[0] <= 1e-13 * max(w[-1], np.finfo(float).tiny):
         raise NumericsError(f"{what} is not positive definite (λ_min/λ_max = {w[0] / max(w[-1], 1e-300):.2e} "
                             "with unit diagonal)")
-    return ((U / np.sqrt(w)[None, :]) @ U.T) * s[None, :]
+    W = ((U / np.sqrt(w)[None, :]) @ U.T) * s[None, :]
+    _, sv, Yt = np.linalg.svd(W)
+    V = (Yt.T * sv[None, :]) @ Yt
+    V = (V + V.T) / 2
+    if np.linalg.norm(V @ H @ V - np.eye(len(H)), 2) <= defaults["equation_rtol"]:
+        return V
+    return W
 
 
 def _normalised_lambda_min(H: np.ndarray) -> float:

@@ -123,7 +123,7 @@ def _helper(jobs: list, bounds, send) -> None:
 
     try:
         message = ("ok", _take(jobs, bounds, front=False))
-    except BaseException as exc:  # noqa: BLE001 - sent to the caller, which raises it again
+    except BaseException as exc:  # noqa: BLE001  # boundary: the forked process sends any exception to the caller, which raises it again
         error = [exc, f"{exc.__class__.__name__}: {exc}", traceback.format_exc(), getattr(exc, "exit_code", EXIT_NUMERICS)]
         try:
             pickle.loads(pickle.dumps(exc))

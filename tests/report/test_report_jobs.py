@@ -16,17 +16,34 @@ def _pid_job(i):
     return lambda: (i, os.getpid())
 
 
+def _gate():
+    """An event the forked helper shares: the caller's first job waits at it until the helper has started the last
+    job, so both processes surely work whatever the machine's load (no race against a sleep)."""
+    import multiprocessing as mp
+
+    return mp.get_context("fork").Event()
+
+
+def _waits(gate, job):
+    def run():
+        assert gate.wait(120), "the helper never started a job"
+        return job()
+    return run
+
+
+def _opens(gate, job):
+    def run():
+        gate.set()
+        return job()
+    return run
+
+
 @needs_fork
 def test_results_in_job_order_with_both_processes_working():
-    import time
-
-    def job(i):
-        def run():
-            time.sleep(0.05)  # long enough that the helper takes some jobs from the back
-            return i, os.getpid()
-        return run
-
-    got = run_jobs([job(i) for i in range(8)], processes=2)
+    gate = _gate()
+    jobs = [_pid_job(i) for i in range(8)]
+    jobs[0], jobs[-1] = _waits(gate, jobs[0]), _opens(gate, jobs[-1])
+    got = run_jobs(jobs, processes=2)
     assert [i for i, _ in got] == list(range(8))
     pids = {pid for _, pid in got}
     assert os.getpid() in pids and len(pids) == 2  # the caller from the front, the helper from the back
@@ -42,16 +59,14 @@ def _failing():
 
 
 def _slow():
-    import time
-
-    time.sleep(1.0)  # the caller is busy: the helper surely takes the last job
     return "slow"
 
 
 @needs_fork
 def test_an_error_in_the_helper_is_raised_in_the_caller():
     with pytest.raises(NumericsError, match="a solver failed") as info:
-        run_jobs([_slow, _failing], processes=2)
+        gate = _gate()
+        run_jobs([_waits(gate, _slow), _opens(gate, _failing)], processes=2)
     assert isinstance(info.value.__cause__, FigureProcessError)
     assert "_failing" in str(info.value.__cause__)  # the helper's traceback
 
@@ -68,7 +83,8 @@ def test_a_helper_that_dies_is_reported():
         os._exit(7)
 
     with pytest.raises(FigureProcessError, match="exit code 7"):
-        run_jobs([_slow, die], processes=2)
+        gate = _gate()
+        run_jobs([_waits(gate, _slow), _opens(gate, die)], processes=2)
 
 
 def _same_files(out, tmp_path) -> list[str]:
@@ -120,7 +136,8 @@ def test_an_error_that_cannot_travel_keeps_its_message_and_exit_code():
     from fdi_cli.errors import EXIT_SPEC
 
     with pytest.raises(FigureProcessError, match="SpecError: spec: report.formats: not a format") as info:
-        run_jobs([_slow, _spec_error], processes=2)
+        gate = _gate()
+        run_jobs([_waits(gate, _slow), _opens(gate, _spec_error)], processes=2)
     assert info.value.exit_code == EXIT_SPEC
     assert "_spec_error" in str(info.value.__cause__)
 
