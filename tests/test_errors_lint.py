@@ -33,6 +33,7 @@ ALLOWED = {
     "fdi_cli/evaluation/norm/threshold_generator.py": (1, 0),
     "fdi_cli/isolation/decision.py": (2, 0),
     "fdi_cli/monitor.py": (1, 0),
+    "fdi_cli/numerics/affine.py": (6, 0),
     "fdi_cli/numerics/defaults.py": (1, 0),
     "fdi_cli/numerics/hminus.py": (3, 0),
     "fdi_cli/numerics/lmi.py": (0, 1),

@@ -64,8 +64,8 @@ def _slow():
 
 @needs_fork
 def test_an_error_in_the_helper_is_raised_in_the_caller():
+    gate = _gate()
     with pytest.raises(NumericsError, match="a solver failed") as info:
-        gate = _gate()
         run_jobs([_waits(gate, _slow), _opens(gate, _failing)], processes=2)
     assert isinstance(info.value.__cause__, FigureProcessError)
     assert "_failing" in str(info.value.__cause__)  # the helper's traceback
@@ -82,8 +82,8 @@ def test_a_helper_that_dies_is_reported():
     def die():
         os._exit(7)
 
+    gate = _gate()
     with pytest.raises(FigureProcessError, match="exit code 7"):
-        gate = _gate()
         run_jobs([_waits(gate, _slow), _opens(gate, die)], processes=2)
 
 
@@ -125,21 +125,24 @@ def test_two_processes_write_the_same_benchmark_report(tmp_path):
     assert {"uncertainty_band.png", "uncertainty_gains.png", "isolability.png", "far_curve.png"} <= set(files)
 
 
-def _spec_error():
-    from fdi_cli.errors import SpecError
+def _local_error():
+    from fdi_cli.errors import EXIT_SPEC, FdiError
 
-    raise SpecError("report.formats", "not a format")  # its __init__ takes other arguments: not re-creatable
+    class LocalError(FdiError):  # a class defined in a function cannot be pickled: it cannot travel as itself
+        exit_code = EXIT_SPEC
+
+    raise LocalError("report.formats: not a format")
 
 
 @needs_fork
 def test_an_error_that_cannot_travel_keeps_its_message_and_exit_code():
     from fdi_cli.errors import EXIT_SPEC
 
-    with pytest.raises(FigureProcessError, match="SpecError: spec: report.formats: not a format") as info:
-        gate = _gate()
-        run_jobs([_waits(gate, _slow), _opens(gate, _spec_error)], processes=2)
+    gate = _gate()
+    with pytest.raises(FigureProcessError, match="LocalError: report.formats: not a format") as info:
+        run_jobs([_waits(gate, _slow), _opens(gate, _local_error)], processes=2)
     assert info.value.exit_code == EXIT_SPEC
-    assert "_spec_error" in str(info.value.__cause__)
+    assert "_local_error" in str(info.value.__cause__)
 
 
 def test_no_fork_while_another_thread_runs():
