@@ -40,9 +40,11 @@ def _opens(gate, job):
 
 @needs_fork
 def test_results_in_job_order_with_both_processes_working():
-    gate = _gate()
+    # a handshake both ways: the first job (the caller's: the helper starts from the back) waits for the helper's
+    # last job, which waits for the first: neither process can finish all jobs alone
+    front, back = _gate(), _gate()
     jobs = [_pid_job(i) for i in range(8)]
-    jobs[0], jobs[-1] = _waits(gate, jobs[0]), _opens(gate, jobs[-1])
+    jobs[0], jobs[-1] = _opens(front, _waits(back, jobs[0])), _opens(back, _waits(front, jobs[-1]))
     got = run_jobs(jobs, processes=2)
     assert [i for i, _ in got] == list(range(8))
     pids = {pid for _, pid in got}
