@@ -1,7 +1,8 @@
 """Nonlinear plants in simulation: whitelisted expressions, linearisation, the vectorised RK4 simulator.
 
 References: Ding (2008), Sec. 3.7.2 (LIP100 nonlinear model 3.55–3.56, linear model 3.57) and Sec. 3.7.3
-(DTS200 Torricelli model, linear model 3.66); digest /work/shared/reference/ch01-04.md §2A.2–2A.3.
+(DTS200 Torricelli model, linear model 3.66), with the corrections stated at each test (the printed A[3][4]
+sign, the printed point not an equilibrium).
 """
 
 from __future__ import annotations
@@ -99,7 +100,7 @@ def _model(name):
 
 def test_three_tank_linearisation():
     s, m = _model("three_tank")
-    # at the printed point h = (45, 15, 30): the unrounded A of the digest and (3.66) to its 4 decimals
+    # at the printed point h = (45, 15, 30): the unrounded A from the Torricelli model and (3.66) to its 4 decimals
     lin = linearise(m, [45.0, 15.0, 30.0], [39.4569, 12.8664])
     A_exact = np.array([[-0.00854045, 0, 0.00854045], [0, -0.01949452, 0.00835479],
                         [0.00854045, 0.00835479, -0.01689525]])
@@ -107,7 +108,7 @@ def test_three_tank_linearisation():
     assert np.max(np.abs(lin["A"] - s.plant.A)) < 5.1e-5
     assert np.max(np.abs(lin["B"] - s.plant.B)) < 1e-5 and np.max(np.abs(lin["B"][:2] - np.eye(2) / 154)) < 1e-10
     assert np.allclose(lin["C"], np.eye(3), atol=1e-9) and np.allclose(lin["D"], 0, atol=1e-9)
-    # the printed point is not an equilibrium: dh3/dt = +0.00557 cm/s (digest §2A.3)
+    # the printed point is not an equilibrium: dh3/dt = +0.00557 cm/s (recomputed from the model of Sec. 3.7.3)
     xd, _ = m.evaluate(np.array([[45.0, 15.0, 30.0]]), np.array([[39.4569, 12.8664]]), 0.0)
     assert abs(xd[0, 2] - 0.0055699) < 2e-6 and np.all(np.abs(xd[0, :2]) < 1e-5)
     # at the spec's operating point (the exact equilibrium): the draft's A_linearised, relative mismatch ~1 %
@@ -131,7 +132,7 @@ def test_pendulum_linearisation():
     nz = P != 0
     rel = np.abs(A - P)[nz] / np.abs(P[nz])
     off = np.zeros_like(P, dtype=bool)
-    off[2, 3] = True  # A[3][4] (1-based): printed -0.0082, physics +8.16e-4 (digest §2A.2)
+    off[2, 3] = True  # A[3][4] (1-based): printed -0.0082, physics +8.16e-4 (a sign/digit error of (3.66))
     assert np.all(rel[~off[nz]] < 1e-3)
     assert abs(A[2, 3] - 8.16e-4) < 1e-5
     assert np.max(np.abs(A[~nz & ~off])) < 1e-9

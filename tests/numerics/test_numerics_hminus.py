@@ -1,5 +1,6 @@
 """H− index / H∞ norm by LMI (Ding 2008, Thm 7.13, Cor. 7.6, Lemmas 7.8–7.9), the filter Riccati
-equation / CIOF (Lemmas 7.4–7.5) and the finite-band H− index; reference values from the Ch. 7 digest.
+equation / CIOF (Lemmas 7.4–7.5) and the finite-band H− index; reference values recomputed from the book's
+Ch. 7 examples with the corrections stated at each test.
 
 The LMI values are compared with the independent frequency sweep (fdi_cli.numerics.norms) and with
 slycot (hinf_norm). 25 random systems per case by default; 75 more per case (100 in all) under
@@ -77,7 +78,7 @@ def test_hminus_lmi_vs_sweep_100_per_case():
     _run_cases(count, 5000, count)
 
 
-def test_digest_reference_cases_surjective_dual_consistency():
+def test_reference_cases_surjective_dual_consistency():
     """G surjective and Gᵀ injective have the same index (the case II LMI is the dual of case I)."""
     rng = np.random.default_rng(3)
     for discrete in (False, True):
@@ -124,7 +125,7 @@ def test_ciof_coinner_ct_and_dt():
 
 
 def test_example_7_1_kalman_filter_gain_and_fdf_predictor_gain():
-    """Ding 2008 Ex. 7.1 with the corrected B_d = [−0.0653; 3.4462] (digest Ex. 7.1)."""
+    """Ding 2008 Ex. 7.1 with the corrected B_d = [−0.0653; 3.4462] (the printed B_d does not reproduce Ex. 7.1's numbers)."""
     from fdi_cli.design.observer_parity.fdf import riccati_gain
 
     A = np.array([[0.6333, -0.0672], [2.0570, 0.6082]])
@@ -149,7 +150,7 @@ EHSA_Ed = np.array([[0], [-1 / 7], [0], [0], [0]])
 
 
 def test_example_7_4_h2_gain_and_failed_stabilising_condition():
-    """Ding 2008 Ex. 7.4 (EHSA, extended E_d = [E_d, 0], F_d = [0, I₂], digest): L₂ and tr(CXCᵀ);
+    """Ding 2008 Ex. 7.4 (EHSA, extended E_d = [E_d, 0], F_d = [0, I₂], as the example's numbers require): L₂ and tr(CXCᵀ);
     A3 of Thm 7.9 fails at ω = 0, so the strict routine must refuse the non-stabilising solution."""
     Ed = np.hstack([EHSA_Ed, np.zeros((5, 2))])
     Fd = np.hstack([np.zeros((2, 1)), np.eye(2)])
