@@ -9,7 +9,7 @@ deciding numbers are those of :func:`fdi_cli.numerics.zeros.normal_rank` on that
 
 from __future__ import annotations
 
-from collections import OrderedDict
+from functools import lru_cache
 
 import numpy as np
 
@@ -18,11 +18,18 @@ from fdi_cli.numerics.zeros import NormalRank, normal_rank
 
 #: answers kept (a check of l faults asks about 3·l + 4 distinct channels)
 MEMO_SIZE = 64
-_ANSWERS: OrderedDict = OrderedDict()
 
 
 def _key(arrays: tuple, rtol: float, points: int, seed: int) -> tuple:
-    return tuple((M.shape, hash(M.tobytes())) for M in arrays), rtol, points, seed
+    """The question as a hashable value: shapes and exact bytes of the arrays (as statespace.shared_freqresp)."""
+    return tuple((M.shape, M.tobytes()) for M in arrays), rtol, points, seed
+
+
+@lru_cache(maxsize=MEMO_SIZE)
+def _answer(key: tuple) -> NormalRank:
+    blobs, rtol, points, seed = key
+    arrays = tuple(np.frombuffer(b, dtype=float).reshape(shape) for shape, b in blobs)
+    return normal_rank(arrays, rtol=rtol, points=points, seed=seed)
 
 
 def shared_normal_rank(A, B, C, D, rtol: float | None = None, points: int = 5, seed: int = 0) -> NormalRank:
@@ -49,16 +56,7 @@ def shared_normal_rank(A, B, C, D, rtol: float | None = None, points: int = 5, s
     """
     rt = float(resolve("rank_rtol", rtol))
     arrays = tuple(np.ascontiguousarray(M, dtype=float) for M in (A, B, C, D))
-    key = _key(arrays, rt, int(points), int(seed))
-    hit = _ANSWERS.get(key)
-    if hit is not None and all(np.array_equal(x, y) for x, y in zip(hit[0], arrays)):  # the same data, exactly
-        _ANSWERS.move_to_end(key)
-        return hit[1]
-    answer = normal_rank(arrays, rtol=rt, points=points, seed=seed)
-    _ANSWERS[key] = (arrays, answer)
-    if len(_ANSWERS) > MEMO_SIZE:
-        _ANSWERS.popitem(last=False)
-    return answer
+    return _answer(_key(arrays, rt, int(points), int(seed)))
 
 
 __all__ = ["shared_normal_rank"]

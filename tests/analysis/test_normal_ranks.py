@@ -18,7 +18,7 @@ def _counting(monkeypatch):
         return normal_rank(sys, **kw)
 
     monkeypatch.setattr(normal_ranks, "normal_rank", counted)
-    monkeypatch.setattr(normal_ranks, "_ANSWERS", type(normal_ranks._ANSWERS)())
+    normal_ranks._answer.cache_clear()  # no answer left from an earlier test
     return calls
 
 
