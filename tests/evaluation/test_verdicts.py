@@ -70,8 +70,9 @@ def test_fdr_one_with_far_zero_is_detected():
 
 
 def test_a_threshold_most_fault_free_runs_cross_detects_nothing():
-    """FAR 0.6 and FDR 1.0: the Fisher test alone is significant (p = 6.7e-15 for 100 of 100 against 60 of 100), but a threshold that most fault-free
-    runs cross separates nothing (FAR_SEPARATION_LEVEL), as the result's warning says: not detected."""
+    """FAR 0.6 and FDR 1.0: the Fisher test alone is significant (p = 6.7e-15 for 100 of 100 against 60 of 100),
+    but a threshold that most fault-free runs cross separates nothing (FAR_SEPARATION_LEVEL), as the result's
+    warning says: not detected."""
     from fdi_cli.simulate.montecarlo import FAR_SEPARATION_LEVEL
 
     faulty = _alarms(100, 100, {i: 52 for i in range(100)})
