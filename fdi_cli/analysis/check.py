@@ -177,7 +177,10 @@ def format_check_table(result: dict) -> str:
     iso = result.get("isolability", {})
     lines.append("")
     lines.append(f"isolable (all faults): {_yn(result['isolable'])}   rank [G_f1 … G_fl] = {iso.get('rank_all')} vs "
-                 f"Σ rank G_fi = {iso.get('sum_of_ranks')} (Thm 4.2: isolable iff equal)")
+                 f"Σ rank G_fi = {iso.get('sum_of_ranks')} (Thm 4.2: isolable iff equal and every G_fi ≠ 0)")
+    undetectable = [nm for nm in names if result["detectable"].get(nm) is False]
+    if undetectable and iso.get("rank_all") == iso.get("sum_of_ranks"):
+        lines.append(f"  not detectable, so not isolable: {', '.join(undetectable)} (G_fi ≡ 0)")
     claim = iso.get("claim_l_le_m", {})
     if claim.get("holds") is False:
         lines.append(f"  {claim['l']} faults > {claim['m']} outputs: not all can be isolated if they are additive "

@@ -160,6 +160,19 @@ def test_ehsa_full_check_json():
     assert "  f1 f2 f3\n   1  1  1   weak only" in table
 
 
+def test_an_undetectable_fault_is_named_as_why_equal_ranks_are_not_isolable():
+    """rank [G_f1 G_f2] = Σ rank G_fi = 1 with G_f1 ≡ 0: Thm 4.2's rank equality holds, isolability does not (a fault
+    the outputs never see cannot be told apart); the table must say why, not print equal ranks next to 'no'."""
+    P = plant(-np.eye(1), np.ones((1, 1)), np.ones((1, 1)), Ef=np.zeros((1, 2)), Ff=np.array([[0.0, 1.0]]),
+              faults=[Fault(name="leak", kind="process", column=0), Fault(name="sensor", kind="sensor", column=1)])
+    res = check_plant(P)
+    assert res["isolable"] is False and res["detectable"] == {"leak": False, "sensor": True}
+    assert res["isolability"]["rank_all"] == res["isolability"]["sum_of_ranks"] == 1
+    table = format_check_table(res)
+    assert "isolable iff equal and every G_fi ≠ 0" in table
+    assert "  not detectable, so not isolable: leak (G_fi ≡ 0)" in table
+
+
 def test_example_13_1_fault_subset_scheme():
     """5 generic faults, 3 outputs: 10 residuals each decoupled from 2 faults (Table 13.1)."""
     rng = np.random.default_rng(13)
