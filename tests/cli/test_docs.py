@@ -97,3 +97,73 @@ def test_chapter_from_the_attribute_or_else_the_section():
 def test_method_role_accepts_names_and_aliases_only():
     names = fdi_docs.method_names()
     assert names["uido"] == "uido" and "no-such-method" not in names
+
+
+def _literal_blocks(rst: str) -> list[list[str]]:
+    """The literal blocks (after a line ending in ``::``) of a reST text, each as its dedented lines."""
+    blocks, lines = [], rst.splitlines()
+    for i, line in enumerate(lines):
+        if line.rstrip().endswith("::"):
+            block = []
+            for nxt in lines[i + 1:]:
+                if nxt.strip() and not nxt.startswith("    "):
+                    break
+                block.append(nxt[4:].rstrip())
+            blocks.append([b for b in block if b.strip()])
+    return blocks
+
+
+def _tutorial_spec() -> str:
+    """The tutorial's ``tank.yaml``: its first literal block."""
+    return "\n".join(_literal_blocks((ROOT / "docs" / "tutorial.rst").read_text(encoding="utf-8"))[0]) + "\n"
+
+
+#: the broken copies of the tutorial's tank.yaml that docs/faq.rst shows, the command and its exit code
+FAQ_CASES = {
+    "bad_key.yaml": (("  ts: 0.1", "  sampling: 0.1"), ["validate"], 2),
+    "missing.yaml": (("  domain: continuous\n", ""), ["validate"], 2),
+    "bad_shape.yaml": (("C: [[1.0]]", "C: [[1.0, 2.0]]"), ["validate"], 2),
+    "badname.yaml": (("output: y1", "output: y2"), ["validate"], 2),
+    "syntax.yaml": (("A: [[-1.0]]", "A: [[-1.0]"), ["validate"], 2),
+    "pols.yaml": (("poles:", "pols:"), ["design", "--runs", "5"], 2),
+    "undetectable.yaml": (("faults:\n", "faults:\n  - {name: leak, kind: process, B: [0.0], D: [0.0]}\n"),
+                          ["check"], 1),
+    "unstable.yaml": (("A: [[-1.0]]", "A: [[1.0]]"), ["design", "-o", "L=[[0.5]]", "--runs", "5"], 3),
+}
+FAQ_TANK_CASES = [(["design", "tank.yaml", "-m", "uido"], 3), (["design", "tank.yaml", "-m", "nosuch"], 2),
+                  (["design", "tank.yaml", "-o", "poles=[-5.0, -6.0]"], 2), (["design", "tank.yaml", "--out", "mine"], 2)]
+
+
+def test_faq_messages_are_real_output(tmp_path, monkeypatch):
+    """Every output line docs/faq.rst shows ("real output for a broken copy of the tutorial's tank.yaml") is
+    printed by the command for that copy, with the exit code the FAQ states; ``...`` elides text."""
+    from click.testing import CliRunner
+
+    from fdi_cli.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    tank = _tutorial_spec()
+    (tmp_path / "tank.yaml").write_text(tank)
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine\n")
+    runs = [(args, code) for args, code in FAQ_TANK_CASES]
+    for name, ((old, new), args, code) in FAQ_CASES.items():
+        text = tank.replace(old, new, 1)
+        if name == "unstable.yaml":
+            text = text.replace("design: {method: fdf, options: {poles: [-5.0]}}", "design: {method: fdf}")
+        assert text != tank, name
+        (tmp_path / name).write_text(text)
+        runs.append(([args[0], name, *args[1:]], code))
+    printed = []
+    for args, code in runs:
+        res = CliRunner().invoke(main, args)
+        assert res.exit_code == code, (args, res.output)
+        printed += [" ".join(line.split()) for line in res.output.splitlines()]
+    faq = (ROOT / "docs" / "faq.rst").read_text(encoding="utf-8")
+    shown = [" ".join(line.split()) for block in _literal_blocks(faq) for line in block
+             if not line.lstrip().startswith("$") and line.strip() != "..."]
+    assert len(shown) >= 10
+    for line in shown:
+        pieces = [p.strip() for p in line.split("...") if p.strip()]
+        assert any(all(p in out for p in pieces) and out.index(pieces[0]) <= out.index(pieces[-1])
+                   for out in printed), line
