@@ -256,7 +256,7 @@ SCENARIO = Map({
 })
 
 SIMULATION = Map({
-    "duration": F(Num("simulated time [s] (samples for discrete plants)", **_pos), required=True),
+    "duration": F(Num("simulated time [s], for discrete plants too: duration / ts + 1 samples", **_pos), required=True),
     "plant": F(Str("model simulated for the assessment: the linear model, or plant.nonlinear (the design stays "
                    "linear; threshold from the linear model)", enum=["linear", "nonlinear"]), default="linear"),
     "nonlinear": F(Map({

@@ -68,3 +68,23 @@ def test_unknown_scenario_and_foreign_output_are_refused(tmp_path):
     assert mine.read_text() == "a,b\n1,2\n"
     assert invoke("simulate", "three_tank", "--out", tmp_path / "r.csv").exit_code == 0
     assert invoke("simulate", "three_tank", "--out", tmp_path / "r.csv").exit_code == 0  # its own recording
+
+
+def test_duration_is_in_seconds_for_a_discrete_plant_as_documented(tmp_path):
+    """simulation.duration is seconds whatever the domain: 20 s at ts = 0.1 are 201 samples, at t = 0, 0.1, …, 20;
+    the spec reference (generated from the schema) says so."""
+    from fdi_cli.spec.format import json_schema
+
+    spec = {"fdi": 1, "name": "disc", "plant": {"domain": "discrete", "ts": 0.1, "A": [[0.5]], "B": [[1.0]],
+                                                 "C": [[1.0]]},
+            "faults": [{"name": "s", "kind": "sensor", "output": "y1"}], "design": {"method": "fdf"},
+            "simulation": {"duration": 20.0, "scenarios": [{"name": "o", "fault": "s", "shape": "step",
+                                                            "start": 10.0, "magnitude": 1.0}]}}
+    (tmp_path / "disc.yaml").write_text(json.dumps(spec))
+    res = invoke("simulate", tmp_path / "disc.yaml", "--out", tmp_path / "run.csv", "--json")
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["samples"] == 201
+    t = read(tmp_path / "run.csv")[1][:, 0]
+    assert t[0] == 0.0 and t[-1] == pytest.approx(20.0, rel=1e-12)
+    doc = json_schema()["properties"]["simulation"]["properties"]["duration"]["description"]
+    assert "[s]" in doc and "samples for discrete" not in doc and "201" not in doc and "duration / ts + 1" in doc
