@@ -438,12 +438,25 @@ def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, s
         if as_json:
             click.echo(json_text(summary))
         else:
-            for k, v in summary.items():
-                if not isinstance(v, dict | list):
-                    click.echo(f"{k}: {v}")
+            click.echo(_monitor_text(summary))
         return EXIT_OK
 
     _run(go, as_json)
+
+
+def _monitor_text(summary: dict) -> str:
+    """The console lines of ``fdi monitor``: what was read and written, the threshold, the alarms."""
+    from fdi_cli.numfmt import sig
+
+    th = summary["threshold"]
+    how = ", ".join(str(th[k]) for k in ("method", "function") if th.get(k)) + (
+        f", window {sig(th['window'])} s" if th.get("window") else "")
+    first = summary["first_alarm_time"]
+    alarms = (f"alarm in {summary['alarm_samples']} of {summary['samples']} samples, first at t = {sig(first)} s"
+              if first is not None else f"no alarm in {summary['samples']} samples")
+    return (f"{summary['spec']}: {summary['data']} → {summary['output']}"
+            + (" (generator ZOH-discretised at ts)" if summary["generator_discretised"] else "")
+            + f"\n  threshold ({how or 'given'}): {sig(th['value'])}\n  {alarms}")
 
 
 @main.command()

@@ -47,6 +47,16 @@ def test_simulate_then_monitor_alarms_after_the_onset(tmp_path):
     assert res.exit_code == 0, res.output
     summary = json.loads(res.stdout)
     assert summary["alarm_samples"] > 0 and summary["first_alarm_time"] >= 12.0  # the offset starts at 12 s
+    # the console says the same in words: the threshold it used (to 4 digits), the alarms, each file once
+    res = invoke("monitor", "three_tank", "--data", run, "--out", tmp_path / "mon.csv", "--runs", 20)
+    assert res.exit_code == 0, res.output
+    th = summary["threshold"]
+    assert f"threshold ({th['method']}, {th['function']}, window {th['window']:g} s): {th['value']:.4g}" in res.output
+    assert (f"alarm in {summary['alarm_samples']} of {summary['samples']} samples, "
+            f"first at t = {summary['first_alarm_time']:.4g} s") in res.output
+    assert res.output.count("mon.csv") == 1 and "csv_out" not in res.output
+    res = invoke("monitor", "three_tank", "--data", run, "--out", tmp_path / "mon.csv", "--threshold", 1e12)
+    assert res.exit_code == 0 and "threshold (given): 1e+12" in res.output and "no alarm in" in res.output
 
 
 @pytest.mark.parametrize("written,read_as", [("none", "auto"), ("operating-point", "none")])
