@@ -167,3 +167,20 @@ def test_faq_messages_are_real_output(tmp_path, monkeypatch):
         pieces = [p.strip() for p in line.split("...") if p.strip()]
         assert any(all(p in out for p in pieces) and out.index(pieces[0]) <= out.index(pieces[-1])
                    for out in printed), line
+
+
+@pytest.mark.parametrize("command", ["validate", "check", "export"])
+def test_tutorial_outputs_are_real(tmp_path, monkeypatch, command):
+    """The tutorial's ``fdi validate``, ``fdi check`` and ``fdi export`` of tank.yaml print what it shows (its design
+    outputs were produced the same way; they take a Monte Carlo run each and are not repeated here)."""
+    from click.testing import CliRunner
+
+    from fdi_cli.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tank.yaml").write_text(_tutorial_spec())
+    blocks = _literal_blocks((ROOT / "docs" / "tutorial.rst").read_text(encoding="utf-8"))
+    shown = next(b for b in blocks if b[0] == f"$ fdi {command} tank.yaml")[1:]
+    res = CliRunner().invoke(main, [command, "tank.yaml"])
+    assert res.exit_code == 0, res.output
+    assert [line.rstrip() for line in res.output.splitlines() if line.strip()] == shown
