@@ -61,6 +61,10 @@ def validate_options(schema: Map, options: dict, path: str, ctx: Context | None,
         name = re.match(r"[^.\[]*", rest).group()
         if name and name in given:
             raise SpecError(f"-o {rest}", exc.message) from None
+        if not name and given:  # the mapping as a whole, e.g. -o L beside the spec's poles: name both sides
+            where = f"{exc.file or 'spec'}" + (f":{exc.line}" if exc.line is not None else "")
+            raise SpecError(f"-o {', '.join(sorted(given))}", f"{exc.message} (-o adds to the spec's {exc.path}, "
+                            f"{where}: remove the other key there)") from None
         raise
     out.key, out.ctx, out.overrides = key, ctx, given
     return out

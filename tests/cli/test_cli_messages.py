@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -49,4 +50,14 @@ def test_option_errors_name_the_command_line(tmp_path, value, says):
     res = CliRunner().invoke(main, ["design", "dc_motor", "-o", f"poles={value}", "--out", str(tmp_path / "r")])
     assert res.exit_code == 2, res.output
     assert f"fdi: error: {says}" in res.stderr and ".yaml" not in res.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_an_option_conflicting_with_the_spec_names_both_sides(tmp_path):
+    """-o L beside the spec's design.options.poles (L and poles exclude each other): the message starts at the
+    command line and points to the spec line, not to the spec alone."""
+    res = CliRunner().invoke(main, ["design", "dc_motor", "-o", "L=[[1.0], [2.0], [3.0]]", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2, res.output
+    assert "fdi: error: -o L: give only one of poles, L; got poles, L (-o adds to the spec's design.options, " in res.stderr
+    assert re.search(r"dc_motor(\.yaml)?:\d+: remove the other key there\)", res.stderr), res.stderr
     assert not (tmp_path / "r").exists()
