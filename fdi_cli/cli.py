@@ -269,6 +269,7 @@ def validate(specs, as_json):
         rows = []
         for sp in specs:
             s = load_spec(sp)
+            _validate_design_options(s)
             p = s.plant
             rows.append({"spec": s.name, "file": str(sp), "domain": p.domain, "ts": p.ts, "n": p.n,
                          "inputs": list(p.inputs), "outputs": list(p.outputs),
@@ -412,6 +413,17 @@ def _truncate(text: str, width: int) -> str:
     if space > width // 2:
         cut = cut[:space]
     return cut.rstrip(" ,;:(") + "…"
+
+
+def _validate_design_options(spec) -> None:
+    """The options of each named design method against that method's option keys, as ``fdi design`` checks them
+    (a misspelt option is an error of ``fdi validate`` too, at its spec line)."""
+    from fdi_cli.design.registry import get_method
+    from fdi_cli.model.options import validate_options
+
+    for choice in spec.designs:
+        if choice.method is not None:
+            validate_options(get_method(choice.method).options, dict(choice.options), choice.path, spec.context)
 
 
 @main.command()

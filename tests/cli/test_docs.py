@@ -125,7 +125,7 @@ FAQ_CASES = {
     "bad_shape.yaml": (("C: [[1.0]]", "C: [[1.0, 2.0]]"), ["validate"], 2),
     "badname.yaml": (("output: y1", "output: y2"), ["validate"], 2),
     "syntax.yaml": (("A: [[-1.0]]", "A: [[-1.0]"), ["validate"], 2),
-    "pols.yaml": (("poles:", "pols:"), ["design", "--runs", "5"], 2),
+    "pols.yaml": (("poles:", "pols:"), ["validate"], 2),
     "undetectable.yaml": (("faults:\n", "faults:\n  - {name: leak, kind: process, B: [0.0], D: [0.0]}\n"),
                           ["check"], 1),
     "unstable.yaml": (("A: [[-1.0]]", "A: [[1.0]]"), ["design", "-o", "L=[[0.5]]", "--runs", "5"], 3),
