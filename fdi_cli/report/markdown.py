@@ -187,11 +187,25 @@ def _model_section(spec, plant) -> list[str]:
         ["disturbances", ", ".join(f"{g.name} ({g.bound_kind} ≤ {g.bound:g})" if g.bound else g.name
                                    for g in plant.disturbances) or "–"],
         ["faults", ", ".join(f"{f.name} ({f.kind})" for f in plant.faults)],
-        ["noise", ", ".join(n for n, cov in (("process", plant.Qw), ("measurement", plant.Rv)) if cov is not None)
-         or "–"],
+        ["noise", ", ".join(f"{n} (covariance {_covariance(cov)})" for n, cov in (("process", plant.Qw),
+                                                                              ("measurement", plant.Rv))
+                            if cov is not None) or "–"],
         ["controller", "closed loop (Sec. 3.6)" if spec.controller is not None else "open loop"],
     ])
     return L
+
+
+def _covariance(cov) -> str:
+    """A noise covariance in a few characters: ``0.1 I₃``, ``diag(1, 2)`` or ``3 × 3, largest eigenvalue 2``."""
+    import numpy as np
+
+    cov = np.atleast_2d(np.asarray(cov, float))
+    d = np.diag(cov)
+    if not np.any(cov - np.diag(d)):
+        if np.all(d == d[0]):
+            return _fmt(d[0]) + (f" I{''.join('₀₁₂₃₄₅₆₇₈₉'[int(c)] for c in str(d.size))}" if d.size > 1 else "")
+        return f"diag({', '.join(_fmt(x) for x in d)})" if d.size <= 4 else f"diagonal {d.size} × {d.size}"
+    return f"{cov.shape[0]} × {cov.shape[1]}, largest eigenvalue {_fmt(np.linalg.eigvalsh(cov).max())}"
 
 
 def _check_section(chk: dict, figures: dict) -> list[str]:

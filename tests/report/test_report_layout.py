@@ -5,6 +5,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
@@ -57,7 +58,7 @@ def test_report_opens_with_summary_box_and_contents(tank_report):
 
 def test_noise_design_matrices_and_checks_are_readable(tank_report):
     md = (tank_report[0] / "report.md").read_text()
-    assert "| noise | process, measurement |" in md
+    assert "| noise | process (covariance 1e-06), measurement (covariance 1e-06) |" in md
     assert "| L (1 × 1) | 1 |" in md and "Design matrices: L = [" not in md
     row = next(r for r in md.splitlines() if r.startswith("| gain |"))
     assert len([c for c in row.strip("|").split("|") if c.strip()]) == 3  # name, value, what it is
@@ -113,3 +114,11 @@ def test_far_zero_is_not_drawn_as_a_floor(tmp_path):
     assert np.all(line.get_ydata() > 0) and line.get_xdata().max() == pytest.approx(0.8)
     assert any("FAR = 0" in t.get_text() for t in ax.get_legend().get_texts())
     orig(closed[0])
+
+
+def test_noise_covariances_are_written_compactly():
+    from fdi_cli.report.markdown import _covariance
+
+    assert _covariance(0.1 * np.eye(3)) == "0.1 I₃" and _covariance([[1e-6]]) == "1e-06"
+    assert _covariance(np.diag([1.0, 2.0])) == "diag(1, 2)"
+    assert _covariance([[2.0, 1.0], [1.0, 2.0]]) == "2 × 2, largest eigenvalue 3"
