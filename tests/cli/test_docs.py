@@ -184,3 +184,12 @@ def test_tutorial_outputs_are_real(tmp_path, monkeypatch, command):
     res = CliRunner().invoke(main, [command, "tank.yaml"])
     assert res.exit_code == 0, res.output
     assert [line.rstrip() for line in res.output.splitlines() if line.strip()] == shown
+
+
+def test_the_method_guide_states_the_default_selection_as_the_pipeline_ranks():
+    """A spec without a method is designed by the objective-driven selection: the guide gives its runs and its
+    ranking in the pipeline's own words (fdi_cli.pipeline.SELECTION_RULE, SELECTION_RUNS)."""
+    from fdi_cli.pipeline import SELECTION_RULE, SELECTION_RUNS
+
+    text = " ".join((ROOT / "docs" / "methods.rst").read_text(encoding="utf-8").split())
+    assert f"ranked by: {SELECTION_RULE}" in text and f"threshold rule and {SELECTION_RUNS} runs" in text
