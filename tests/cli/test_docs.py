@@ -193,3 +193,15 @@ def test_the_method_guide_states_the_default_selection_as_the_pipeline_ranks():
 
     text = " ".join((ROOT / "docs" / "methods.rst").read_text(encoding="utf-8").split())
     assert f"ranked by: {SELECTION_RULE}" in text and f"threshold rule and {SELECTION_RUNS} runs" in text
+
+
+def test_the_contract_names_every_requirement_item():
+    """Each kind of requirement item the pipeline writes (``"what": "…"``) is named in the JSON contract."""
+    import re
+
+    source = (ROOT / "fdi_cli" / "pipeline.py").read_text(encoding="utf-8")
+    kinds = set(re.findall(r'"what": f?"([a-z_]+(?:\[sampled plants\])?)', source))
+    assert {"far", "fdr", "delay", "simulation", "detectable"} <= kinds
+    contract = " ".join((ROOT / "docs" / "contract.rst").read_text(encoding="utf-8").split())
+    for kind in kinds:
+        assert f"``{kind}``" in contract or f"``{kind}[" in contract, kind
