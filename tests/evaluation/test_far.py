@@ -76,6 +76,8 @@ def test_simulation_threshold_per_sample(tmp_path):
     spec, d = _ex101_spec(tmp_path, 1, thr="simulation", window=4, far=0.05, far_per="sample")
     th, _, _ = pipeline.assess(spec, d, runs=100)
     assert th["far_per"] == "sample" and "pooled" in th["basis"] and "far_interval_99" not in th
+    # the conversion to the other convention is for comparison; the χ² family's conservativeness is not claimed
+    assert "for comparison only" in th["far_relation"] and "χ²" not in th["far_relation"]
     alarm = _alarms(spec, d, th, 1000, stream=9)
     assert abs(float(alarm.mean()) - 0.05) < 0.01  # pooled over correlated samples: a loose band
 

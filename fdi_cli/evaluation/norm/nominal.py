@@ -204,8 +204,10 @@ def _simulation(ctx) -> dict:
     where = ("on plants sampled from the declared uncertainty (vertices first; Ding 2008, Sec. 11.3: the FAR over "
              "the uncertainty as a probability)" if sampled else "on the nominal plant")
     what = "every evaluated sample of J pooled" if per_sample else "the per-run maximum of J"
-    return {**qt, "far_target": ctx.far, **far_convention(ctx.far, ctx.far_per, J.shape[1]),
-            "plants": "sampled" if sampled else "nominal",
+    conv = far_convention(ctx.far, ctx.far_per, J.shape[1])
+    conv["far_relation"] = (f"1 − (1 − α)^N over N = {J.shape[1]} samples if they were independent; for comparison "
+                            f"only: the threshold is set empirically on {what}, and the samples of J are correlated")
+    return {**qt, "far_target": ctx.far, **conv, "plants": "sampled" if sampled else "nominal",
             "basis": f"empirical (1 − FAR) quantile of {what} over fault-free runs independent "
                      f"of the assessment runs, {where}"}
 
