@@ -224,9 +224,10 @@ def _print_summary(result: dict) -> None:
             delay = "–" if v["median_delay"] is None else f"{v['median_delay']:.4g} s"
             onset = f", {v['runs_in_alarm_at_onset']} in alarm at onset" if v["runs_in_alarm_at_onset"] else ""
             size = sizes.get(a["scenarios"][name]["fault"]) or {}
-            smallest = "".join(f"  smallest detectable {what} {x:.3g}" for what, x in
-                               (("step", (size.get("step") or {}).get("magnitude")), ("constant", size.get("constant")))
-                               if x is not None)
+            sure = [f"{what} {x:.3g}" for what, x in
+                    (("step", (size.get("step") or {}).get("magnitude")), ("constant", size.get("constant")))
+                    if x is not None]
+            smallest = f"  guaranteed from: {', '.join(sure)}" if sure else ""
             click.echo(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}{smallest}")
 
 

@@ -75,7 +75,7 @@ def _verdict_section(result: dict) -> list[str]:
     sampled = bool(un.get("verdict"))
     L += _table(["scenario", "fault", "verdict", "FDR", "FAR"] + (["verdict sampled", "FDR sampled", "FAR sampled"]
                                                                   if sampled else [])
-                + ["median delay [s]", "runs counted", "in alarm at onset", "smallest detectable step", "smallest detectable constant"],
+                + ["median delay [s]", "runs counted", "in alarm at onset", "guaranteed step size", "guaranteed constant size"],
                 [[n, a["scenarios"][n]["fault"], v["verdict"], v["fdr"], v["far"]]
                  + ([un["verdict"][n]["verdict"], un["fdr"][n], un["far"]] if sampled else [])
                  + [v["median_delay"], v["runs_counted"], v["runs_in_alarm_at_onset"],
@@ -86,8 +86,10 @@ def _verdict_section(result: dict) -> list[str]:
           "runs whose alarm was off at the onset."
           + (f" Sampled: the same scenarios on {un['runs']} runs over {un['plants']} plants sampled from the declared "
              f"{un['uncertainty']} uncertainty, against their own FAR." if sampled else "")
-          + " Smallest detectable: the size of a step fault the threshold guarantees to detect at the step response's "
-          "best instant, and of a constant fault in steady state (–: a multiplicative fault; the formula and its assumptions are in the design section).", ""]
+          + " Guaranteed sizes: the smallest size of a step fault the threshold guarantees to detect at the step "
+          "response's best instant, and of a constant fault in steady state; smaller faults may still be detected, "
+          "without the guarantee (–: a multiplicative fault; the formula and its assumptions are in the design "
+          "section).", ""]
     warnings = [f"- Warning: {w}" for w in assessment_warnings(result["threshold"], a)]
     return L + (warnings + [""] if warnings else [])
 

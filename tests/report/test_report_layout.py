@@ -122,3 +122,14 @@ def test_noise_covariances_are_written_compactly():
     assert _covariance(0.1 * np.eye(3)) == "0.1 I₃" and _covariance([[1e-6]]) == "1e-06"
     assert _covariance(np.diag([1.0, 2.0])) == "diag(1, 2)"
     assert _covariance([[2.0, 1.0], [1.0, 2.0]]) == "2 × 2, largest eigenvalue 3"
+
+
+def test_guaranteed_sizes_are_named_as_guarantees(tank_report):
+    """The threshold's guaranteed fault sizes are labelled as guarantees (console and report): next to a smaller
+    fault that is detected, 'smallest detectable' read as a contradiction."""
+    folder, output = tank_report
+    md = (folder / "report.md").read_text()
+    assert re.search(r"offset +detected .* guaranteed from: step \S+, constant \S+$", output, re.M), output
+    assert "| guaranteed step size | guaranteed constant size |" in md
+    assert "smaller faults may still be detected, without the guarantee" in md
+    assert "smallest detectable" not in output + md.split("## Design")[0]
