@@ -457,6 +457,16 @@ def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, s
     _run(go, as_json)
 
 
+def _sweep_text(head: list[str], lines: list[list]) -> str:
+    """The sweep table on the console, tab-separated, numbers to 4 significant digits (sweep.csv keeps them all)."""
+    from fdi_cli.numfmt import sig
+
+    def cell(x):
+        return "" if x is None else sig(x) if isinstance(x, float) else str(x)
+
+    return "\n".join("\t".join(cell(x) for x in row) for row in [head, *lines])
+
+
 def _monitor_text(summary: dict) -> str:
     """The console lines of ``fdi monitor``: what was read and written, the threshold, the alarms."""
     from fdi_cli.numfmt import sig
@@ -613,10 +623,7 @@ def sweep(spec, params, out_dir, runs, seed, scheduler, as_json):
         if as_json:
             click.echo(json_text(rows))
         else:
-            head, lines = table(rows)
-            click.echo("\t".join(head))
-            for ln in lines:
-                click.echo("\t".join("" if x is None else str(x) for x in ln))
+            click.echo(_sweep_text(*table(rows)))
             click.echo(f"sweep: {Path(out_dir) / 'sweep.csv'}")
         return max((r.get("exit_code", EXIT_OK) for r in rows), default=EXIT_OK)
 
