@@ -254,15 +254,16 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
                 items.append({"what": f"delay[{name}]", "required": f"<= {limit}", "achieved": d,
                               "met": d is not None and d <= limit})
     if assessment is not None and assessment.get("divergence"):
-        items.append({"what": "simulation", "required": "finite, bounded signals",
-                      "achieved": assessment["divergence"]["reason"], "met": False})
+        items.append({"what": "simulation", "required": "finite, bounded signals", "achieved": None,
+                      "achieved_text": assessment["divergence"]["reason"], "met": False})
     undetectable = []
     sens = design.result.indices.get("sensitive_to", {})
     for sc in (spec.simulation or {}).get("scenarios") or []:
         if sens.get(sc["fault"]) is False:
             undetectable.append(sc["fault"])
     for f in sorted(set(undetectable)):
-        items.append({"what": f"detectable[{f}]", "required": "R_f != 0", "achieved": "R_f = 0", "met": False})
+        items.append({"what": f"detectable[{f}]", "required": "R_f != 0", "achieved": None, "achieved_text": "R_f = 0",
+                      "met": False})
     declared = any(v is not None for k, v in req.items() if k != "far_on")
     return {"declared": declared, "met": all(i["met"] for i in items), "items": items, "qualified": qualified}
 

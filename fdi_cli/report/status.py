@@ -11,7 +11,8 @@ def requirement_status(result: dict) -> str:
     items, declared, threshold = result["requirements"], result["requirements_declared"], result["threshold"]
     failed = [i for i in items if not i["met"]]
     if failed:
-        what = "; ".join(f"{i['what']} {i['required']} (achieved {_short(i['achieved'])})" for i in failed)
+        what = "; ".join(f"{i['what']} {i['required']} (achieved {_short(i.get('achieved_text', i['achieved']))})"
+                         for i in failed)
         return f"not met: {what}" + ("" if declared else " (no requirements declared)")
     if not declared:
         return "no requirements declared"

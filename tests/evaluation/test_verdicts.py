@@ -264,6 +264,9 @@ def test_a_decoupled_fault_is_not_detectable_by_this_design(write_spec, tmp_path
     assert result["design"]["indices"]["sensitive_to"]["f1"] is False, res.output
     assert result["assessment"]["verdict"]["s1"]["verdict"] == NOT_DETECTABLE
     assert res.exit_code == 1  # the implicit detectable[f1] item fails
+    item = next(i for i in result["requirements"] if i["what"] == "detectable[f1]")
+    assert item["achieved"] is None and item["achieved_text"] == "R_f = 0"  # achieved: numbers or null, never text
+    assert "| detectable[f1] | R_f != 0 | R_f = 0 | no |" in (tmp_path / "r" / "report.md").read_text()
 
 
 # ---- threshold floor and --method label ----------------------------------------------------------------------
