@@ -162,19 +162,20 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods, s
         from fdi_cli.executor import from_scheduler, use
         from fdi_cli.pipeline import run_design
         from fdi_cli.report.folder import check_out_folder
-        from fdi_cli.report.writer import write_report
+        from fdi_cli.report.writer import ReportDraft, write_report
         from fdi_cli.spec import load_spec
 
         s = load_spec(spec)
         folder = check_out_folder(Path(out_dir) if out_dir else Path("reports") / s.name)
         opts = _parse_overrides(overrides)
         progress = _progress(as_json)
-        with use(from_scheduler(scheduler)):
-            out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress,
-                             include_expensive=all_methods)
-        if progress:
-            progress(f"report → {folder}")
-        result = write_report(out, folder)
+        with ReportDraft(folder) as draft:  # figures drawn on two processes while the design is assessed
+            with use(from_scheduler(scheduler)):
+                out = run_design(s, method=method, options=opts, runs=runs, seed=seed, progress=progress,
+                                 include_expensive=all_methods, before_assessment=draft.begin)
+            if progress:
+                progress(f"report → {folder}")
+            result = write_report(out, folder, draft=draft)
         if as_json:
             from fdi_cli.report.jsonout import finite_json
 

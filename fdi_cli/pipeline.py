@@ -347,10 +347,11 @@ def select_method(spec, seed=None, include_expensive: bool = False, say=None) ->
 
 
 def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True, progress=None,
-               include_expensive: bool = False) -> Outcome:
+               include_expensive: bool = False, before_assessment=None) -> Outcome:
     """Check, design, threshold, assessment and requirements for one spec; ``progress(message)`` is called at each stage (the CLI
     passes one that writes to a terminal's stderr). A spec that names no method (and no ``method``) gets the
-    winner of :func:`select_method` (``include_expensive``: expensive candidates too), assessed with the full runs."""
+    winner of :func:`select_method` (``include_expensive``: expensive candidates too), assessed with the full runs.
+    ``before_assessment(outcome)`` is called when the assessment starts (the CLI starts drawing the report then)."""
     say = progress or (lambda msg: None)
     say("structural check")
     check = run_check(spec)
@@ -371,6 +372,8 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
     if simulate and spec.simulation is not None:
         if not designs[0].result.generator.system.is_stable():
             raise MethodNotApplicable(designs[0].label, "the residual generator is unstable; cannot assess it")
+        if before_assessment is not None:
+            before_assessment(out)
         say(f"threshold and Monte Carlo assessment ({runs or spec.simulation['runs']} runs, "
             f"{len(spec.simulation.get('scenarios') or [])} scenarios)")
         out.threshold, out.assessment, out.signals = assess(spec, designs[0], runs, seed)

@@ -84,20 +84,132 @@ def run_jobs(jobs: list, processes: int | None = None) -> list:
         recv.close()
         raise
     try:
-        status, payload = recv.recv()
+        message = recv.recv()
     except EOFError:
         helper.join()
-        raise FigureProcessError(f"the report's figure process died (exit code {helper.exitcode}) before it "
-                                 "finished its figures") from None
+        raise _died(helper) from None
     finally:
         recv.close()
     helper.join()
+    results.update(_answer(message))
+    return [results[i] for i in range(len(jobs))]
+
+
+class FigureProcesses:
+    """Two forked processes that draw while the caller goes on (the CLI: while the design is assessed).
+
+    Each process first calls ``prepare`` (imports the plotting library, so its CPU seconds overlap the caller's
+    work), then the first one runs the jobs ``first``: what can be drawn already. :meth:`finish` sends them the
+    payload the other jobs need (pickled through a pipe); each process makes the jobs ``later(payload)`` from it
+    and runs them from one end of that list, as :func:`run_jobs` does. Start only where
+    :func:`parallel_possible`. A context manager: leaving it stops processes still running.
+
+    Parameters
+    ----------
+    prepare : callable
+        Called first in each process, without arguments.
+    first : list of callables
+        Jobs of the first process, run at once.
+    later : callable
+        ``later(payload)``: the list of the other jobs.
+    """
+
+    def __init__(self, prepare, first: list, later):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")
+        self._later = later
+        self._bounds = ctx.Array("i", [0, 0])  # as run_jobs': set by finish, before the payload is sent
+        self._conns, self._procs = [], []
+        for index in range(2):
+            mine, theirs = ctx.Pipe()
+            proc = ctx.Process(target=_early_helper, name=f"fdi report figures {index + 1}",
+                               args=(index, prepare, first if index == 0 else [], later, self._bounds, theirs))
+            proc.start()
+            theirs.close()
+            self._conns.append(mine)
+            self._procs.append(proc)
+
+    def finish(self, payload) -> tuple[list, list]:
+        """Results of the jobs ``first`` and of the jobs ``later(payload)``, each in job order.
+
+        Raises
+        ------
+        BaseException
+            The exception of a job (the first process' before the second's).
+        FigureProcessError
+            A process died without an answer, or its exception could not be sent back.
+        """
+        from multiprocessing.connection import wait
+
+        count = len(self._later(payload))
+        with self._bounds.get_lock():
+            self._bounds[0], self._bounds[1] = 0, count
+        data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+        waiting = list(self._conns)
+        while waiting:  # each process says when it waits for the payload: sent then, a send never blocks
+            for conn in wait(waiting):
+                message = self._receive(conn)
+                if message[0] != "ready":
+                    _answer(message)  # an exception before the payload: raised here
+                conn.send_bytes(data)
+                waiting.remove(conn)
+        (first, done), (_, rest) = (_answer(self._receive(conn)) for conn in self._conns)
+        done.update(rest)
+        return first, [done[i] for i in range(count)]
+
+    def _receive(self, conn):
+        try:
+            return conn.recv()
+        except EOFError:
+            proc = self._procs[self._conns.index(conn)]
+            proc.join()
+            raise _died(proc) from None
+
+    def close(self) -> None:
+        """Stop the processes (killed if still running) and close their pipes."""
+        for conn, proc in zip(self._conns, self._procs):
+            if proc.is_alive():
+                proc.kill()
+            proc.join()
+            conn.close()
+        self._conns, self._procs = [], []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _early_helper(index: int, prepare, first: list, later, bounds, conn) -> None:
+    """A process of :class:`FigureProcesses`: ``prepare()``, its ``first`` jobs, then the later jobs from the
+    front (index 0) or the back (index 1). Sends ("ready", None) when it waits for the payload, then ("ok", (results
+    of first, index → result)); or ("error", …) instead at the first exception."""
+
+    def work():
+        prepare()
+        done_first = [job() for job in first]
+        conn.send(("ready", None))
+        jobs = later(pickle.loads(conn.recv_bytes()))
+        return done_first, _take(jobs, bounds, front=index == 0)
+
+    _send(conn, work)
+
+
+def _died(helper) -> FigureProcessError:
+    return FigureProcessError(f"the report's figure process died (exit code {helper.exitcode}) before it "
+                              "finished its figures")
+
+
+def _answer(message):
+    """The payload of a helper's ("ok", payload) message; its exception raised again for ("error", …)."""
+    status, payload = message
     if status == "error":
         exc, summary, text, code = payload
         cause = FigureProcessError(f"in the report's figure process:\n{text}", code)
         raise (exc or FigureProcessError(f"in the report's figure process: {summary}", code)) from cause
-    results.update(payload)
-    return [results[i] for i in range(len(jobs))]
+    return payload
 
 
 def _take(jobs: list, bounds, front: bool) -> dict:
@@ -117,12 +229,17 @@ def _take(jobs: list, bounds, front: bool) -> dict:
 
 
 def _helper(jobs: list, bounds, send) -> None:
-    """The forked process: jobs from the back; sends ("ok", results) or ("error", (exception or None, its class
-    and message, traceback, exit code))."""
+    """The forked process of :func:`run_jobs`: jobs from the back."""
+    _send(send, lambda: _take(jobs, bounds, front=False))
+
+
+def _send(send, work) -> None:
+    """Send ("ok", work()) or ("error", (exception or None, its class and message, traceback, exit code)) through
+    the connection ``send`` and close it."""
     import traceback
 
     try:
-        message = ("ok", _take(jobs, bounds, front=False))
+        message = ("ok", work())
     except BaseException as exc:  # noqa: BLE001  # boundary: the forked process sends any exception to the caller, which raises it again
         error = [exc, f"{exc.__class__.__name__}: {exc}", traceback.format_exc(), getattr(exc, "exit_code", EXIT_NUMERICS)]
         try:

@@ -21,20 +21,22 @@ from fdi_cli.report.plots import (
 )
 
 
-def write_report(out, folder: Path, processes: int | None = None) -> dict:
+def write_report(out, folder: Path, processes: int | None = None, draft: ReportDraft | None = None) -> dict:
     """Write plots, report.md, report.html, result.json for the pipeline outcome ``out``.
 
     ``processes``: 1 draws the figures here, 2 on this and a forked helper process, None (default) on two
-    when the machine has two cores (:func:`fdi_cli.report.jobs.run_jobs`); the files are the same.
+    when the machine has two cores (:func:`fdi_cli.report.jobs.run_jobs`); the files are the same. ``draft``: the
+    :class:`ReportDraft` begun before the assessment of ``out``, whose processes draw the figures then.
 
     Raises :class:`~fdi_cli.errors.UsageError` (exit 2) when ``folder`` holds files fdi did not write.
     """
     from fdi_cli.report.jsonout import finite_json, result_json
 
     folder = check_out_folder(folder)
-    tmp = temporary_folder(folder)
+    begun = draft is not None and draft.processes is not None
+    tmp = draft.tmp if begun else temporary_folder(folder)
     try:
-        figures = _figures(out, tmp, processes)
+        figures = _figures(out, tmp, processes, draft.processes if begun else None)
         formats = out.spec.report.get("formats") or ["html", "md", "json"]
         paths = {}
         if "md" in formats:
@@ -58,15 +60,65 @@ def write_report(out, folder: Path, processes: int | None = None) -> dict:
         raise
 
 
-def _figures(out, tmp: Path, processes: int | None = None) -> dict:
-    """Draw the report's figures (on two processes where possible, :mod:`fdi_cli.report.jobs`) and collect
-    their entries in report order."""
+class ReportDraft:
+    """A report begun before the design's assessment (``fdi design``).
+
+    :meth:`begin`, called by the pipeline when the assessment starts, creates the temporary report folder and
+    starts two figure processes (:class:`~fdi_cli.report.jobs.FigureProcesses`): they import matplotlib and draw
+    the figures that need only the design while the assessment runs; :func:`write_report` with this draft has
+    them draw the rest. Where two processes cannot draw (:func:`~fdi_cli.report.jobs.parallel_possible`) nothing
+    is started and write_report draws as without a draft; the files are the same. A context manager: leaving it
+    stops the processes and removes the temporary folder unless write_report has made it the report.
+
+    Parameters
+    ----------
+    folder : Path
+        The report folder (checked, :func:`~fdi_cli.report.folder.check_out_folder`).
+    """
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self.tmp = None
+        self.processes = None
+
+    def begin(self, out) -> None:
+        """Start drawing the figures of ``out`` (designed, its assessment about to start) where possible."""
+        from fdi_cli.report.jobs import FigureProcesses, parallel_possible
+        from fdi_cli.report.plots import agg_pyplot
+
+        if not parallel_possible():
+            return
+        self.tmp = temporary_folder(self.folder)
+        first = [job for job, late in _figure_jobs(out, self.tmp, assessed=True) if not late]
+        self.processes = FigureProcesses(agg_pyplot, first,
+                                         lambda final: [job for job, late in _figure_jobs(final, self.tmp) if late])
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.processes is not None:
+            self.processes.close()
+        if self.tmp is not None and self.tmp.exists():
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def _figures(out, tmp: Path, processes: int | None = None, begun=None) -> dict:
+    """Draw the report's figures (on two processes where possible, :mod:`fdi_cli.report.jobs`; by the
+    :class:`~fdi_cli.report.jobs.FigureProcesses` ``begun`` before the assessment) and collect their entries in
+    report order."""
     from fdi_cli.report.jobs import run_jobs
     from fdi_cli.report.plots import agg_pyplot
 
-    agg_pyplot()  # imported before the fork: the helper inherits it (0.6 s CPU not spent twice)
+    jobs = _figure_jobs(out, tmp)
+    if begun is not None:
+        first, later = (iter(results) for results in begun.finish(out))
+        results = [next(later) if late else next(first) for _, late in jobs]
+    else:
+        agg_pyplot()  # imported before the fork: the helper inherits it (0.6 s CPU not spent twice)
+        results = run_jobs([job for job, _ in jobs], processes)
     figs = {"scenarios": {}}
-    for entries in run_jobs(_figure_jobs(out, tmp), processes):
+    for entries in results:
         for key, value in entries.items():
             if key in ("scenarios", "estimates"):
                 figs.setdefault(key, {}).update(value)
@@ -80,30 +132,34 @@ def _drawn(key: str, fname: str, drawn) -> dict:
     return {} if drawn is False else {key: fname}
 
 
-def _figure_jobs(out, tmp: Path) -> list:
-    """The figure jobs of ``out`` in report order (each a function without arguments returning figure entries)."""
+def _figure_jobs(out, tmp: Path, assessed: bool | None = None) -> list:
+    """The figure jobs of ``out`` in report order, each (job, late): a function without arguments returning figure
+    entries, and whether it needs the assessment (late False: the design alone; ``assessed``: whether ``out``
+    is or will be assessed, default ``out.assessment is not None``)."""
     name, d = out.spec.name, out.primary
+    assessed = out.assessment is not None if assessed is None else assessed
     jobs = []
     if out.check is not None and len(out.check.get("faults", [])) > 1 and "isolability" in out.check:
-        jobs.append(lambda: _drawn("isolability", "isolability.png", isolability_plot(
-            tmp / "isolability.png", out.check, f"{name}: pairwise isolability")))
-    jobs.append(lambda: _drawn("fault_transfer", "fault_transfer.png", fault_transfer_plot(
-        tmp / "fault_transfer.png", out.spec.plant, f"{name}: fault and disturbance transfer matrices G_yf, G_yd")))
-    jobs.append(lambda: _drawn("frequency", "frequency.png", frequency_plot(
-        tmp / "frequency.png", d.form, d.plant_used, f"{name}: singular values of R_d and R_f ({d.label})")))
+        jobs.append((lambda: _drawn("isolability", "isolability.png", isolability_plot(
+            tmp / "isolability.png", out.check, f"{name}: pairwise isolability")), False))
+    jobs.append((lambda: _drawn("fault_transfer", "fault_transfer.png", fault_transfer_plot(
+        tmp / "fault_transfer.png", out.spec.plant, f"{name}: fault and disturbance transfer matrices G_yf, G_yd")),
+        False))
+    jobs.append((lambda: _drawn("frequency", "frequency.png", frequency_plot(
+        tmp / "frequency.png", d.form, d.plant_used, f"{name}: singular values of R_d and R_f ({d.label})")), False))
     if len(out.designs) > 1 and out.spec.plant.kf:
-        jobs.append(lambda: _drawn("comparison", "comparison.png", comparison_plot(
+        jobs.append((lambda: _drawn("comparison", "comparison.png", comparison_plot(
             tmp / "comparison.png", out.designs, d.plant_used,
-            f"{name}: fault sensitivity relative to robustness, per design")))
-    if out.assessment is not None:
-        for i, scenario in enumerate(out.signals["scenarios"]):
-            jobs.append(lambda i=i, scenario=scenario: _evaluation_figure(out, tmp, i, scenario))
-        jobs.append(lambda: _drawn("rates", "rates.png", rates_plot(
-            tmp / "rates.png", out.assessment, f"{name}: false alarm and detection rates")))
+            f"{name}: fault sensitivity relative to robustness, per design")), False))
+    if assessed:
+        for i, scenario in enumerate(out.signals["scenarios"] if out.signals else ()):
+            jobs.append((lambda i=i, scenario=scenario: _evaluation_figure(out, tmp, i, scenario), True))
+        jobs.append((lambda: _drawn("rates", "rates.png", rates_plot(
+            tmp / "rates.png", out.assessment, f"{name}: false alarm and detection rates")), True))
         # the sampled-plant table last: the helper process, taking jobs from the back, starts it at once
-        jobs += [lambda: _far_curve(out, tmp), lambda: _statistic_histogram(out, tmp),
-                 lambda: _uncertainty_band(out, tmp), lambda: _uncertainty_table(out, tmp)]
-    jobs.append(lambda: _bank_figures(out, tmp))
+        jobs += [(lambda: _far_curve(out, tmp), True), (lambda: _statistic_histogram(out, tmp), True),
+                 (lambda: _uncertainty_band(out, tmp), True), (lambda: _uncertainty_table(out, tmp), False)]
+    jobs.append((lambda: _bank_figures(out, tmp), True))
     return jobs
 
 
