@@ -95,21 +95,21 @@ def run_jobs(jobs: list, processes: int | None = None) -> list:
     return [results[i] for i in range(len(jobs))]
 
 
-class FigureProcesses:
-    """Two forked processes that draw while the caller goes on (the CLI: while the design is assessed).
+class EarlyFigures:
+    """A forked process that draws while the caller goes on (the CLI: while the design is assessed).
 
-    Each process first calls ``prepare`` (imports the plotting library, so its CPU seconds overlap the caller's
-    work), then the first one runs the jobs ``first``: what can be drawn already. :meth:`finish` sends them the
-    payload the other jobs need (pickled through a pipe); each process makes the jobs ``later(payload)`` from it
-    and runs them from one end of that list, as :func:`run_jobs` does. Start only where
-    :func:`parallel_possible`. A context manager: leaving it stops processes still running.
+    The process first calls ``prepare`` (imports the plotting library: its CPU seconds overlap the caller's work)
+    and runs the jobs ``first``, what can be drawn already; :meth:`finish` sends it the payload the other jobs
+    need (pickled through a pipe), and it runs the jobs ``later(payload)`` with :func:`run_jobs`: on itself and a
+    helper forked from it, which inherits the imports. Start only where :func:`parallel_possible`. A context
+    manager: leaving it stops the process if it still runs.
 
     Parameters
     ----------
     prepare : callable
-        Called first in each process, without arguments.
+        Called first in the process, without arguments.
     first : list of callables
-        Jobs of the first process, run at once.
+        Jobs run at once.
     later : callable
         ``later(payload)``: the list of the other jobs.
     """
@@ -118,17 +118,11 @@ class FigureProcesses:
         import multiprocessing as mp
 
         ctx = mp.get_context("fork")
-        self._later = later
-        self._bounds = ctx.Array("i", [0, 0])  # as run_jobs': set by finish, before the payload is sent
-        self._conns, self._procs = [], []
-        for index in range(2):
-            mine, theirs = ctx.Pipe()
-            proc = ctx.Process(target=_early_helper, name=f"fdi report figures {index + 1}",
-                               args=(index, prepare, first if index == 0 else [], later, self._bounds, theirs))
-            proc.start()
-            theirs.close()
-            self._conns.append(mine)
-            self._procs.append(proc)
+        self._conn, theirs = ctx.Pipe()
+        self._proc = ctx.Process(target=_early_helper, args=(prepare, first, later, theirs),
+                                 name="fdi report figures")
+        self._proc.start()
+        theirs.close()
 
     def finish(self, payload) -> tuple[list, list]:
         """Results of the jobs ``first`` and of the jobs ``later(payload)``, each in job order.
@@ -136,44 +130,30 @@ class FigureProcesses:
         Raises
         ------
         BaseException
-            The exception of a job (the first process' before the second's).
+            The exception of a job.
         FigureProcessError
-            A process died without an answer, or its exception could not be sent back.
+            The process died without an answer, or its exception could not be sent back.
         """
-        from multiprocessing.connection import wait
-
-        count = len(self._later(payload))
-        with self._bounds.get_lock():
-            self._bounds[0], self._bounds[1] = 0, count
         data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
-        waiting = list(self._conns)
-        while waiting:  # each process says when it waits for the payload: sent then, a send never blocks
-            for conn in wait(waiting):
-                message = self._receive(conn)
-                if message[0] != "ready":
-                    _answer(message)  # an exception before the payload: raised here
-                conn.send_bytes(data)
-                waiting.remove(conn)
-        (first, done), (_, rest) = (_answer(self._receive(conn)) for conn in self._conns)
-        done.update(rest)
-        return first, [done[i] for i in range(count)]
+        message = self._receive()  # ("ready", None) when it waits for the payload: the send does not block then
+        if message[0] != "ready":
+            _answer(message)  # an exception before the payload: raised here
+        self._conn.send_bytes(data)
+        return _answer(self._receive())
 
-    def _receive(self, conn):
+    def _receive(self):
         try:
-            return conn.recv()
+            return self._conn.recv()
         except EOFError:
-            proc = self._procs[self._conns.index(conn)]
-            proc.join()
-            raise _died(proc) from None
+            self._proc.join()
+            raise _died(self._proc) from None
 
     def close(self) -> None:
-        """Stop the processes (killed if still running) and close their pipes."""
-        for conn, proc in zip(self._conns, self._procs):
-            if proc.is_alive():
-                proc.kill()
-            proc.join()
-            conn.close()
-        self._conns, self._procs = [], []
+        """Stop the process (killed if it still runs) and close the pipe."""
+        if self._proc.is_alive():
+            self._proc.kill()
+        self._proc.join()
+        self._conn.close()
 
     def __enter__(self):
         return self
@@ -182,20 +162,17 @@ class FigureProcesses:
         self.close()
 
 
-def _early_helper(index: int, prepare, first: list, later, bounds, conn) -> None:
-    """A process of :class:`FigureProcesses`: ``prepare()``, its ``first`` jobs, then the later jobs from the
-    front (index 0) or the back (index 1). Sends ("ready", None) when it waits for the payload, then ("ok", (results
-    of first, index → result)); or ("error", …) instead at the first exception."""
+def _early_helper(prepare, first: list, later, conn) -> None:
+    """The process of :class:`EarlyFigures`: ``prepare()``, the ``first`` jobs, ("ready", None), then the later
+    jobs; sends ("ok", (results of first, results of later)), or ("error", …) at the first exception."""
 
     def work():
         prepare()
         done_first = [job() for job in first]
         conn.send(("ready", None))
-        jobs = later(pickle.loads(conn.recv_bytes()))
-        return done_first, _take(jobs, bounds, front=index == 0)
+        return done_first, run_jobs(later(pickle.loads(conn.recv_bytes())))
 
     _send(conn, work)
-
 
 def _died(helper) -> FigureProcessError:
     return FigureProcessError(f"the report's figure process died (exit code {helper.exitcode}) before it "

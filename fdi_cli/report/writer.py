@@ -33,10 +33,10 @@ def write_report(out, folder: Path, processes: int | None = None, draft: ReportD
     from fdi_cli.report.jsonout import finite_json, result_json
 
     folder = check_out_folder(folder)
-    begun = draft is not None and draft.processes is not None
+    begun = draft is not None and draft.early is not None
     tmp = draft.tmp if begun else temporary_folder(folder)
     try:
-        figures = _figures(out, tmp, processes, draft.processes if begun else None)
+        figures = _figures(out, tmp, processes, draft.early if begun else None)
         formats = out.spec.report.get("formats") or ["html", "md", "json"]
         paths = {}
         if "md" in formats:
@@ -64,9 +64,9 @@ class ReportDraft:
     """A report begun before the design's assessment (``fdi design``).
 
     :meth:`begin`, called by the pipeline when the assessment starts, creates the temporary report folder and
-    starts two figure processes (:class:`~fdi_cli.report.jobs.FigureProcesses`): they import matplotlib and draw
-    the figures that need only the design while the assessment runs; :func:`write_report` with this draft has
-    them draw the rest. Where two processes cannot draw (:func:`~fdi_cli.report.jobs.parallel_possible`) nothing
+    starts a figure process (:class:`~fdi_cli.report.jobs.EarlyFigures`): it imports matplotlib and draws the
+    figures that need only the design while the assessment runs; :func:`write_report` with this draft has it
+    draw the rest (on two processes). Where two processes cannot draw (:func:`~fdi_cli.report.jobs.parallel_possible`) nothing
     is started and write_report draws as without a draft; the files are the same. A context manager: leaving it
     stops the processes and removes the temporary folder unless write_report has made it the report.
 
@@ -79,33 +79,33 @@ class ReportDraft:
     def __init__(self, folder: Path):
         self.folder = folder
         self.tmp = None
-        self.processes = None
+        self.early = None
 
     def begin(self, out) -> None:
         """Start drawing the figures of ``out`` (designed, its assessment about to start) where possible."""
-        from fdi_cli.report.jobs import FigureProcesses, parallel_possible
+        from fdi_cli.report.jobs import EarlyFigures, parallel_possible
         from fdi_cli.report.plots import agg_pyplot
 
         if not parallel_possible():
             return
         self.tmp = temporary_folder(self.folder)
         first = [job for job, late in _figure_jobs(out, self.tmp, assessed=True) if not late]
-        self.processes = FigureProcesses(agg_pyplot, first,
-                                         lambda final: [job for job, late in _figure_jobs(final, self.tmp) if late])
+        self.early = EarlyFigures(agg_pyplot, first,
+                                     lambda final: [job for job, late in _figure_jobs(final, self.tmp) if late])
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc) -> None:
-        if self.processes is not None:
-            self.processes.close()
+        if self.early is not None:
+            self.early.close()
         if self.tmp is not None and self.tmp.exists():
             shutil.rmtree(self.tmp, ignore_errors=True)
 
 
 def _figures(out, tmp: Path, processes: int | None = None, begun=None) -> dict:
     """Draw the report's figures (on two processes where possible, :mod:`fdi_cli.report.jobs`; by the
-    :class:`~fdi_cli.report.jobs.FigureProcesses` ``begun`` before the assessment) and collect their entries in
+    :class:`~fdi_cli.report.jobs.EarlyFigures` ``begun`` before the assessment) and collect their entries in
     report order."""
     from fdi_cli.report.jobs import run_jobs
     from fdi_cli.report.plots import agg_pyplot
