@@ -7,7 +7,7 @@ import pytest
 from conftest import small_spec
 
 from fdi_cli.errors import NumericsError
-from fdi_cli.report.jobs import FigureProcessError, parallel_possible, run_jobs
+from fdi_cli.report.jobs import EarlyFigures, FigureProcessError, parallel_possible, run_jobs
 
 needs_fork = pytest.mark.skipif(not parallel_possible(), reason="needs two cores and the fork start method")
 
@@ -95,14 +95,19 @@ def _same_files(out, tmp_path) -> list[str]:
 
     one = write_report(out, tmp_path / "one", processes=1)
     two = write_report(out, tmp_path / "two", processes=2)
-    files = sorted(p.name for p in (tmp_path / "one").iterdir())
-    assert files == sorted(p.name for p in (tmp_path / "two").iterdir())
-    for name in files:
-        a, b = (tmp_path / "one" / name).read_bytes(), (tmp_path / "two" / name).read_bytes()
-        if name == "result.json":  # it names its folder
-            a = a.replace(str(tmp_path / "one").encode(), str(tmp_path / "two").encode())
-        assert a == b, name
     assert one.keys() == two.keys()
+    return _same_folders(tmp_path / "one", tmp_path / "two")
+
+
+def _same_folders(one, two) -> list[str]:
+    """Assert the two report folders hold the same files, the same bytes (result.json up to its folder's name)."""
+    files = sorted(p.name for p in one.iterdir())
+    assert files == sorted(p.name for p in two.iterdir())
+    for name in files:
+        a, b = (one / name).read_bytes(), (two / name).read_bytes()
+        if name == "result.json":  # it names its folder
+            a = a.replace(str(one).encode(), str(two).encode())
+        assert a == b, name
     return files
 
 
@@ -161,3 +166,70 @@ def test_no_fork_while_another_thread_runs():
     finally:
         release.set()
         t.join()
+
+
+@needs_fork
+def test_early_figures_first_jobs_elsewhere_later_ones_on_two_processes_in_order():
+    front, back = _gate(), _gate()
+
+    def later(payload):  # made in the early process from the payload it was sent
+        jobs = [lambda i=i: (payload["tag"], i, os.getpid()) for i in range(6)]
+        jobs[0], jobs[-1] = _opens(front, _waits(back, jobs[0])), _opens(back, _waits(front, jobs[-1]))
+        return jobs
+
+    with EarlyFigures(lambda: None, [_pid_job(0), _pid_job(1)], later) as early:
+        first, rest = early.finish({"tag": "late"})
+    assert [i for i, _ in first] == [0, 1] and {pid for _, pid in first} != {os.getpid()}
+    assert [(tag, i) for tag, i, _ in rest] == [("late", i) for i in range(6)]
+    pids = {pid for _, _, pid in rest}
+    assert len(pids) == 2 and os.getpid() not in pids  # the early process and the helper it forked
+    assert first[0][1] in pids
+
+
+@needs_fork
+@pytest.mark.parametrize("where", ["first", "later"])
+def test_early_figures_an_error_is_raised_in_the_caller(where):
+    first, later = ([_failing], []) if where == "first" else ([_pid_job(0)], [_slow, _failing])
+    with EarlyFigures(lambda: None, first, lambda payload: later) as early:
+        with pytest.raises(NumericsError, match="a solver failed"):
+            early.finish(None)
+
+
+@needs_fork
+def test_early_figures_a_process_that_dies_is_reported():
+    def die():
+        os._exit(7)
+
+    with EarlyFigures(lambda: None, [die], lambda payload: []) as early:
+        with pytest.raises(FigureProcessError, match="exit code 7"):
+            early.finish(None)
+
+
+@needs_fork
+def test_a_report_begun_before_the_assessment_writes_the_same_files(tmp_path, write_spec):
+    """fdi design's way (the figures of the design drawn while it is assessed) against one process."""
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.report.writer import ReportDraft, write_report
+    from fdi_cli.spec import load_spec
+
+    with ReportDraft(tmp_path / "early") as draft:
+        out = run_design(load_spec(write_spec(small_spec("early"))), before_assessment=draft.begin)
+        assert draft.early is not None and draft.tmp.is_dir()
+        early = write_report(out, tmp_path / "early", draft=draft)
+    assert early.keys() == write_report(out, tmp_path / "one", processes=1).keys()
+    files = _same_folders(tmp_path / "one", tmp_path / "early")
+    assert {"evaluation_01_s1.png", "frequency.png", "rates.png", "report.html"} <= set(files)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["early", "one", "spec.yaml"]  # no temporary folder left
+
+
+@needs_fork
+def test_a_report_draft_left_without_a_report_removes_its_folder_and_process(tmp_path, write_spec):
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.report.writer import ReportDraft
+    from fdi_cli.spec import load_spec
+
+    with pytest.raises(KeyboardInterrupt), ReportDraft(tmp_path / "out") as draft:
+        run_design(load_spec(write_spec(small_spec("left"))), before_assessment=draft.begin)
+        raise KeyboardInterrupt
+    assert not draft.tmp.exists() and not (tmp_path / "out").exists()
+    assert not draft.early._proc.is_alive()
