@@ -112,11 +112,13 @@ def fit_axes(fig) -> bool:
     return True
 
 
-def sigma_lines(ax, omega, sv, color, label: str, lw: float = 1.2, ls: str = "-") -> None:
-    """σ_max (solid or ``ls``) and, for matrices, σ_min (dotted) of one transfer over frequency."""
-    ax.loglog(omega, np.maximum(sv[:, 0], 1e-300), color=color, lw=lw, ls=ls, label=f"σ_max {label}")
+def sigma_lines(ax, omega, sv, color, label: str, lw: float = 1.2, ls: str = "-"):
+    """σ_max (solid or ``ls``) and, for matrices, σ_min (dotted) of one transfer over frequency; returns the
+    σ_max line."""
+    (line,) = ax.loglog(omega, np.maximum(sv[:, 0], 1e-300), color=color, lw=lw, ls=ls, label=f"σ_max {label}")
     if sv.shape[1] > 1:
         ax.loglog(omega, np.maximum(sv[:, -1], 1e-300), color=color, lw=0.8, ls=":", label=f"σ_min {label}")
+    return line
 
 
 #: a σ plot spans at most this many decades below its largest curve; curves entirely below it are named in a note
@@ -142,6 +144,38 @@ def sigma_limits(ax, curves: dict) -> None:
     if below:
         ax.text(0.01, 0.02, f"below the axis (< {bottom:.2g}, decoupled): " + ", ".join(below),
                 transform=ax.transAxes, fontsize=7, color="tab:red")
+
+
+def coincident_groups(curves: dict, tol_decades: float) -> list[list[str]]:
+    """Groups (two or more, in order) of the positive ``curves`` (label → values on one grid) that agree within
+    ``tol_decades`` in log10 at every point: each curve with the later ones close to it."""
+    logs = {k: np.log10(np.maximum(np.asarray(v, float), 1e-300)) for k, v in curves.items()}
+    groups, taken = [], set()
+    for k, a in logs.items():
+        if k in taken:
+            continue
+        group = [k] + [j for j, b in logs.items() if j not in taken and j != k and b.shape == a.shape
+                       and np.all(np.abs(a - b) <= tol_decades)]
+        if len(group) > 1:
+            groups.append(group)
+            taken.update(group)
+    return groups
+
+
+def interleave_coincident(ax, lines: dict, curves: dict) -> None:
+    """Curves of a log plot that lie within a pixel of each other everywhere (one would hide the others): drawn as
+    interleaved dashes, one colour after the other along the line, and named in the legend ("f2 ≈ f3: within a
+    pixel, at most 2.6 % apart", or "the same values"). ``lines``: label → its Line2D; ``curves``: label → the values drawn."""
+    lo, hi = ax.get_ylim()
+    pixel = math.log10(hi / lo) / max(ax.bbox.height, 1.0)  # decades per pixel of the axes
+    for group in coincident_groups(curves, pixel):
+        dash = 5.0
+        for i, name in enumerate(group):
+            lines[name].set_linestyle((i * dash, (dash, (len(group) - 1) * dash)))
+        ref = np.maximum(np.asarray(curves[group[0]], float), 1e-300)
+        apart = max(float(np.max(np.abs(np.asarray(curves[k], float) / ref - 1.0))) for k in group[1:])
+        ax.plot([], [], " ", label=" = ".join(group) + ": the same values" if apart == 0 else
+                " ≈ ".join(group) + f":\nwithin a pixel, at most {100 * apart:.2g} % apart")
 
 
 def _frequency_axes(ax, ylabel: str, title: str) -> None:
@@ -230,13 +264,14 @@ def frequency_plot(path: Path, form, plant, title: str):
     omega = frequency_grid([s for _, s in systems])
     fig, ax = plt.subplots(figsize=(9.5, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    curves = {}
+    curves, lines = {}, {}
     for i, (name, sys) in enumerate(systems):
         curves[name] = sigma_over_frequency(sys, omega)
-        sigma_lines(ax, omega, curves[name], colors[i % len(colors)], name,
-                    lw=1.5 if name == "R_d" else 1.1, ls="-." if name == "R_d" else "-")
-    _frequency_axes(ax, "singular value [residual units / input unit]", title)
+        lines[name] = sigma_lines(ax, omega, curves[name], colors[i % len(colors)], name,
+                                  lw=1.5 if name == "R_d" else 1.1, ls="-." if name == "R_d" else "-")
     sigma_limits(ax, curves)
+    interleave_coincident(ax, lines, {k: v[:, 0] for k, v in curves.items()})
+    _frequency_axes(ax, "singular value [residual units / input unit]", title)
     minor_log_grid(ax)
     save_figure(fig, path)
     return True

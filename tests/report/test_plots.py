@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from fdi_cli.report.plots import SIGMA_DECADES, agg_pyplot, sigma_limits
+from fdi_cli.report.plots import (
+    SIGMA_DECADES,
+    agg_pyplot,
+    coincident_groups,
+    interleave_coincident,
+    sigma_limits,
+)
 
 
 def _axes():
@@ -52,3 +58,32 @@ def test_equal_sampled_gains_draw_one_visible_bar_beside_its_legend(tmp_path, mo
     renderer = fig.canvas.get_renderer()
     assert ax.get_legend().get_window_extent(renderer).x0 > ax.get_window_extent(renderer).x1  # beside, not over
     agg_pyplot().close(fig)
+
+
+def test_coincident_groups_are_curves_within_the_tolerance_everywhere():
+    w = np.logspace(-2, 2, 50)
+    base = 1.0 / (1.0 + w)
+    curves = {"R_d": base * 3, "R_f f1": base, "R_f f2": base * 1.01, "R_f f3": base * np.where(w > 1, 1.0, 1.5),
+              "R_f f4": base * 3 * (1 - 1e-9)}
+    # log10(1.01) = 0.0043: f1 and f2 within 0.005 decades; f3 only above ω = 1; R_d and f4 equal to rounding
+    assert coincident_groups(curves, 0.005) == [["R_d", "R_f f4"], ["R_f f1", "R_f f2"]]
+    assert coincident_groups(curves, 0.004) == [["R_d", "R_f f4"]]
+
+
+def test_curves_within_a_pixel_are_interleaved_and_named_in_the_legend():
+    """three_tank's σ plot drew R_f f4 exactly over R_f f5 and R_f f2 within a pixel over R_f f3: one colour hid
+    the other. They are drawn as interleaved dashes now, each colour visible, and the legend says they coincide."""
+    plt, fig, ax = _axes()
+    w = np.logspace(-2, 2, 50)
+    curves = {"a": 1.0 / (1.0 + w), "b": 1.0 / (1.0 + w), "c": 1.002 / (1.0 + w), "d": 10.0 / (1.0 + w ** 2)}
+    lines = {k: ax.loglog(w, v, label=k)[0] for k, v in curves.items()}
+    sigma_limits(ax, curves)
+    pixel = np.log10(np.divide(*ax.get_ylim()[::-1])) / ax.bbox.height
+    assert np.log10(1.002) < pixel  # c lies within a pixel of a and b: the plot cannot tell them apart
+    interleave_coincident(ax, lines, curves)
+    assert lines["d"].get_linestyle() == "-"  # d untouched
+    dashes = [lines[k]._unscaled_dash_pattern for k in "abc"]
+    assert [off for off, _ in dashes] == [0.0, 5.0, 10.0] and all(list(seq) == [5.0, 10.0] for _, seq in dashes)
+    notes = [t.get_label() for t in ax.lines[4:]]
+    assert notes == ["a ≈ b ≈ c:\nwithin a pixel, at most 0.2 % apart"]
+    plt.close(fig)
