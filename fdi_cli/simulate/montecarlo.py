@@ -83,18 +83,18 @@ def run_block_rng(seed: int, stream: int, block: int) -> np.random.Generator:
 
 def _sources(setup: SimulationSetup, asm, runs: int, rng: np.random.Generator) -> list:
     """The random exogenous inputs as [(columns of E, draw)], in the order they draw from ``rng``: disturbances,
-    process noise, measurement noise; ``draw()`` returns (runs, N, len(columns))."""
+    process noise, measurement noise; ``draw(out)`` writes (runs, N, len(columns)) into ``out``."""
     plant = setup.plant
     N = setup.t.size
     energy_dt = 1.0 if plant.discrete else setup.ts
     out = []
     if plant.kd:
         out.append((_cols(asm.inputs["d"]),
-                    lambda: disturbance_signals(plant.disturbances, setup.t, runs, rng, energy_dt)))
+                    lambda o: disturbance_signals(plant.disturbances, setup.t, runs, rng, energy_dt, o)))
     if plant.Qw is not None:
-        out.append((_cols(asm.inputs["w"]), lambda: gaussian_noise(plant.Qw, runs, N, rng)))
+        out.append((_cols(asm.inputs["w"]), lambda o: gaussian_noise(plant.Qw, runs, N, rng, o)))
     if plant.Rv is not None:
-        out.append((_cols(asm.inputs["v"]), lambda: gaussian_noise(plant.Rv, runs, N, rng)))
+        out.append((_cols(asm.inputs["v"]), lambda o: gaussian_noise(plant.Rv, runs, N, rng, o)))
     return out
 
 
@@ -106,7 +106,7 @@ def _random_inputs(setup: SimulationSetup, asm, runs: int, rng: np.random.Genera
     out = np.empty((runs, setup.t.size, len(cols))) if out is None else out
     j = 0
     for cs, draw in sources:
-        out[:, :, j:j + len(cs)] = draw()
+        draw(out[:, :, j:j + len(cs)])
         j += len(cs)
     return cols, out
 

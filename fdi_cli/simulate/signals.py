@@ -75,21 +75,24 @@ def fault_signal(scenario: dict, t: np.ndarray) -> np.ndarray:
 
 
 def disturbance_signals(groups, t: np.ndarray, runs: int, rng: np.random.Generator,
-                        energy_dt: float) -> np.ndarray:
+                        energy_dt: float, out: np.ndarray | None = None) -> np.ndarray:
     """Random d for every run, (runs, N, k_d), each group scaled to meet its bound with equality.
 
     ``energy_dt`` is the measure of one sample in the energy (ts for continuous plants, 1 for
-    discrete ones). Piecewise-constant random levels held for ~N/50 samples.
+    discrete ones). Piecewise-constant random levels held for ~N/50 samples. ``out``: an array of that
+    shape to write into (the groups' columns cover it), else a new one.
     """
     N = t.size
     kd = sum(len(g.cols) for g in groups)
-    out = np.zeros((runs, N, kd))
+    out = np.zeros((runs, N, kd)) if out is None else out
     hold = max(1, N // 50)
     nblk = -(-N // hold)
     for g in groups:
         k = len(g.cols)
         if g.signal == "constant":
-            sig = np.repeat(rng.standard_normal((runs, 1, k)), N, axis=1)
+            sig = rng.standard_normal((runs, 1, k))
+            if g.bound_kind != "peak":  # a peak is that of the one value; an energy sums all N samples
+                sig = np.repeat(sig, N, axis=1)
         elif g.signal == "sine":
             freq = rng.uniform(0.5, 10.0, (runs, 1, k)) / max(t[-1], 1e-12)
             phase = rng.uniform(0, 2 * np.pi, (runs, 1, k))
@@ -105,14 +108,16 @@ def disturbance_signals(groups, t: np.ndarray, runs: int, rng: np.random.Generat
             sig = sig * (g.bound / np.maximum(energy, 1e-300))[:, None, None]
         else:
             raise SpecError(f"plant.disturbances.{g.name}", "has no bound; it cannot be simulated")
-        out[:, :, list(g.cols)] = sig
+        out[:, :, g.cols[0]:g.cols[0] + k] = sig  # the columns of a group are consecutive (plant_section)
     return out
 
 
-def gaussian_noise(cov: np.ndarray | None, runs: int, N: int, rng: np.random.Generator) -> np.ndarray:
-    """Zero-mean white Gaussian samples with covariance ``cov`` (PSD allowed), (runs, N, q)."""
+def gaussian_noise(cov: np.ndarray | None, runs: int, N: int, rng: np.random.Generator,
+                   out: np.ndarray | None = None) -> np.ndarray:
+    """Zero-mean white Gaussian samples with covariance ``cov`` (PSD allowed), (runs, N, q); written into
+    ``out`` of that shape if given."""
     if cov is None or cov.size == 0:
-        return np.zeros((runs, N, 0))
+        return np.zeros((runs, N, 0)) if out is None else out
     w, V = np.linalg.eigh((cov + cov.T) / 2)
     S = V * np.sqrt(np.clip(w, 0.0, None))[None, :]
-    return rng.standard_normal((runs, N, cov.shape[0])) @ S.T
+    return np.matmul(rng.standard_normal((runs, N, cov.shape[0])), S.T, out=out)
