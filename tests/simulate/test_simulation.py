@@ -154,6 +154,27 @@ def test_disturbances_meet_bound_with_equality(signal):
     assert not np.allclose(d[0], d[1])
 
 
+def test_signals_written_into_a_given_array_are_the_numbers_drawn_alone():
+    """The Monte Carlo blocks pass a slice of one array (simulate.montecarlo._random_inputs): the same numbers as
+    a new array; a constant peak-bounded group scaled once per run is the held level scaled at every sample."""
+    from fdi_cli.simulate.signals import disturbance_signals, gaussian_noise, time_grid
+
+    t = time_grid(20.0, 0.05)
+    groups = [DisturbanceGroup("a", (0, 1), "peak", 0.4, "constant"), DisturbanceGroup("b", (2,), "l2", 1.5, "constant")]
+    whole = np.full((7, t.size, 6), np.nan)
+    disturbance_signals(groups, t, 7, np.random.default_rng(5), 0.05, whole[:, :, 1:4])
+    cov = np.array([[2.0, 0.6], [0.6, 1.0]])
+    gaussian_noise(cov, 7, t.size, np.random.default_rng(6), whole[:, :, 4:6])
+    alone = disturbance_signals(groups, t, 7, np.random.default_rng(5), 0.05)
+    np.testing.assert_array_equal(whole[:, :, 1:4], alone)
+    np.testing.assert_array_equal(whole[:, :, 4:6], gaussian_noise(cov, 7, t.size, np.random.default_rng(6)))
+    assert np.isnan(whole[:, :, 0]).all()
+    rng = np.random.default_rng(5)  # the definition: a level held over the run, scaled to its peak at every sample
+    held = np.repeat(rng.standard_normal((7, 1, 2)), t.size, axis=1)
+    expect = held * (0.4 / np.sqrt((held ** 2).sum(axis=2)).max(axis=1))[:, None, None]
+    np.testing.assert_array_equal(alone[:, :, :2], expect)
+
+
 def test_gaussian_noise_covariance():
     from fdi_cli.simulate.signals import gaussian_noise
 
