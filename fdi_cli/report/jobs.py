@@ -100,8 +100,9 @@ class EarlyFigures:
 
     The process first calls ``prepare`` (imports the plotting library: its CPU seconds overlap the caller's work)
     and runs the jobs ``first``, what can be drawn already; :meth:`finish` sends it the payload the other jobs
-    need (pickled through a pipe), and it runs the jobs ``later(payload)`` with :func:`run_jobs`: on itself and a
-    helper forked from it, which inherits the imports. Start only where :func:`parallel_possible`. A context
+    need (pickled through a pipe), and it runs the jobs ``later(payload)``, with those of ``first`` it had not
+    begun when the payload was announced, by :func:`run_jobs`: on itself and a helper forked from it, which
+    inherits the imports. Start only where :func:`parallel_possible`. A context
     manager: leaving it stops the process if it still runs.
 
     Parameters
@@ -135,16 +136,23 @@ class EarlyFigures:
             The process died without an answer, or its exception could not be sent back.
         """
         data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+        self._send(lambda: self._conn.send(("go", None)))  # a few bytes: never blocks; no first jobs begun after it
         message = self._receive()  # ("ready", None) when it waits for the payload: the send does not block then
         if message[0] != "ready":
             _answer(message)  # an exception before the payload: raised here
-        self._conn.send_bytes(data)
+        self._send(lambda: self._conn.send_bytes(data))
         return _answer(self._receive())
+
+    def _send(self, send) -> None:
+        try:
+            send()
+        except ConnectionError:  # the process has ended: its answer, or its death, is read next
+            pass
 
     def _receive(self):
         try:
             return self._conn.recv()
-        except EOFError:
+        except (EOFError, ConnectionError):
             self._proc.join()
             raise _died(self._proc) from None
 
@@ -163,14 +171,22 @@ class EarlyFigures:
 
 
 def _early_helper(prepare, first: list, later, conn) -> None:
-    """The process of :class:`EarlyFigures`: ``prepare()``, the ``first`` jobs, ("ready", None), then the later
-    jobs; sends ("ok", (results of first, results of later)), or ("error", …) at the first exception."""
+    """The process of :class:`EarlyFigures`: ``prepare()``, the ``first`` jobs until the caller says "go", then
+    ("ready", None), the payload, and the first jobs left with the later ones on two processes; sends ("ok",
+    (results of first, results of later)), or ("error", …) at the first exception."""
 
     def work():
         prepare()
-        done_first = [job() for job in first]
+        done = []
+        for job in first:
+            if conn.poll():  # the payload is announced: the jobs left go with the later ones, on two processes
+                break
+            done.append(job())
+        conn.recv()  # ("go", None)
         conn.send(("ready", None))
-        return done_first, run_jobs(later(pickle.loads(conn.recv_bytes())))
+        jobs = first[len(done):] + later(pickle.loads(conn.recv_bytes()))
+        results = run_jobs(jobs)
+        return done + results[:len(first) - len(done)], results[len(first) - len(done):]
 
     _send(conn, work)
 

@@ -233,3 +233,20 @@ def test_a_report_draft_left_without_a_report_removes_its_folder_and_process(tmp
         raise KeyboardInterrupt
     assert not draft.tmp.exists() and not (tmp_path / "out").exists()
     assert not draft.early._proc.is_alive()
+
+
+@needs_fork
+def test_early_figures_first_jobs_not_begun_when_the_payload_comes_run_with_the_later_ones():
+    """The payload announced while the first job runs (it waits for an event set 2 s after finish starts): the
+    other first jobs go with the later ones onto two processes; all results in job order."""
+    import threading
+
+    gate = _gate()
+    first = [_waits(gate, _pid_job(0)), _pid_job(1), _pid_job(2)]
+    with EarlyFigures(lambda: None, first, lambda payload: [_pid_job(10 + i) for i in range(payload)]) as early:
+        timer = threading.Timer(2.0, gate.set)
+        timer.start()
+        got_first, got_later = early.finish(3)
+        timer.join()
+    assert [i for i, _ in got_first] == [0, 1, 2] and [i for i, _ in got_later] == [10, 11, 12]
+    assert got_first[0][1] != os.getpid() and os.getpid() not in {pid for _, pid in got_first + got_later}
