@@ -15,6 +15,10 @@ Targets (issue #21, 2 idle cores): ``check`` ≤ 2 s wall on a benchmark, ``desi
 runs. Each command runs REPEAT times (default 3); the smallest CPU and wall are printed, and the median wall.
 
     .venv/bin/python bench/first_hour.py [REPEAT] [BENCHMARK ...]
+
+On a machine other processes keep busy, the wall seconds measure the neighbours; ``chrt -f 10 .venv/bin/python
+bench/first_hour.py …`` (real-time scheduling, inherited by every command and its figure processes; needs the
+privilege) gives the commands the cores as on an idle machine, for the few seconds each runs.
 """
 
 from __future__ import annotations
