@@ -66,9 +66,10 @@ class ReportDraft:
     :meth:`begin`, called by the pipeline when the assessment starts, creates the temporary report folder and
     starts a figure process (:class:`~fdi_cli.report.jobs.EarlyFigures`): it imports matplotlib and draws the
     figures that need only the design while the assessment runs; :func:`write_report` with this draft has it
-    draw the rest (on two processes). Where two processes cannot draw (:func:`~fdi_cli.report.jobs.parallel_possible`) nothing
-    is started and write_report draws as without a draft; the files are the same. A context manager: leaving it
-    stops the processes and removes the temporary folder unless write_report has made it the report.
+    draw the rest (on two processes). Where two processes cannot draw
+    (:func:`~fdi_cli.report.jobs.parallel_possible`) nothing is started and write_report draws as without a
+    draft; the files are the same. A context manager: leaving it stops the process and removes the temporary
+    folder unless write_report has made it the report.
 
     Parameters
     ----------
@@ -91,7 +92,7 @@ class ReportDraft:
         self.tmp = temporary_folder(self.folder)
         first = [job for job, late in _figure_jobs(out, self.tmp, assessed=True) if not late]
         self.early = EarlyFigures(agg_pyplot, first,
-                                     lambda final: [job for job, late in _figure_jobs(final, self.tmp) if late])
+                                  lambda final: [job for job, late in _figure_jobs(final, self.tmp) if late])
 
     def __enter__(self):
         return self
