@@ -5,6 +5,9 @@ figures dictionary. :func:`run_jobs` returns the results in the order of the job
 calling process takes jobs from the front of the list, a forked helper process from the back, until they
 meet, so a long job placed last starts at once. A figure is drawn by the same code whichever process draws
 it, so the files are the same bytes as when drawn one after the other (``tests/report/test_report_jobs.py``).
+:class:`EarlyFigures` starts drawing sooner (``fdi design``: when the assessment starts): a process that imports
+matplotlib and draws what needs only the design while the caller assesses it, then the rest with
+:func:`run_jobs`; the caller's own CPU seconds then go to the assessment alone.
 
 An exception of a job in the helper is raised again in the caller (the helper's traceback chained as its
 cause); a helper that dies without answering is reported as such. Serial where a fork is not possible, not
@@ -102,8 +105,8 @@ class EarlyFigures:
     and runs the jobs ``first``, what can be drawn already; :meth:`finish` sends it the payload the other jobs
     need (pickled through a pipe), and it runs the jobs ``later(payload)``, with those of ``first`` it had not
     begun when the payload was announced, by :func:`run_jobs`: on itself and a helper forked from it, which
-    inherits the imports. Start only where :func:`parallel_possible`. A context
-    manager: leaving it stops the process if it still runs.
+    inherits the imports. Start only where :func:`parallel_possible`. A context manager: leaving it stops the
+    process if it still runs.
 
     Parameters
     ----------
