@@ -165,7 +165,8 @@ def coincident_groups(curves: dict, tol_decades: float) -> list[list[str]]:
 def interleave_coincident(ax, lines: dict, curves: dict) -> None:
     """Curves of a log plot that lie within a pixel of each other everywhere (one would hide the others): drawn as
     interleaved dashes, one colour after the other along the line, and named in the legend ("f2 ≈ f3: within a
-    pixel, at most 2.6 % apart", or "the same values"). ``lines``: label → its Line2D; ``curves``: label → the values drawn."""
+    pixel, at most 2.6 % apart", or "the same values"). ``lines``: label → its Line2D; ``curves``: label → the
+    values drawn. Call after the y limits are set (the pixel is that of the axes)."""
     lo, hi = ax.get_ylim()
     pixel = math.log10(hi / lo) / max(ax.bbox.height, 1.0)  # decades per pixel of the axes
     for group in coincident_groups(curves, pixel):
