@@ -5,6 +5,9 @@ figures dictionary. :func:`run_jobs` returns the results in the order of the job
 calling process takes jobs from the front of the list, a forked helper process from the back, until they
 meet, so a long job placed last starts at once. A figure is drawn by the same code whichever process draws
 it, so the files are the same bytes as when drawn one after the other (``tests/report/test_report_jobs.py``).
+:class:`EarlyFigures` starts drawing sooner (``fdi design``: when the assessment starts): a process that imports
+matplotlib and draws what needs only the design while the caller assesses it, then the rest with
+:func:`run_jobs`; the caller's own CPU seconds then go to the assessment alone.
 
 An exception of a job in the helper is raised again in the caller (the helper's traceback chained as its
 cause); a helper that dies without answering is reported as such. Serial where a fork is not possible, not
@@ -84,20 +87,125 @@ def run_jobs(jobs: list, processes: int | None = None) -> list:
         recv.close()
         raise
     try:
-        status, payload = recv.recv()
+        message = recv.recv()
     except EOFError:
         helper.join()
-        raise FigureProcessError(f"the report's figure process died (exit code {helper.exitcode}) before it "
-                                 "finished its figures") from None
+        raise _died(helper) from None
     finally:
         recv.close()
     helper.join()
+    results.update(_answer(message))
+    return [results[i] for i in range(len(jobs))]
+
+
+class EarlyFigures:
+    """A forked process that draws while the caller goes on (the CLI: while the design is assessed).
+
+    The process first calls ``prepare`` (imports the plotting library: its CPU seconds overlap the caller's work)
+    and runs the jobs ``first``, what can be drawn already; :meth:`finish` sends it the payload the other jobs
+    need (pickled through a pipe), and it runs the jobs ``later(payload)``, with those of ``first`` it had not
+    begun when the payload was announced, by :func:`run_jobs`: on itself and a helper forked from it, which
+    inherits the imports. Start only where :func:`parallel_possible`. A context manager: leaving it stops the
+    process if it still runs.
+
+    Parameters
+    ----------
+    prepare : callable
+        Called first in the process, without arguments.
+    first : list of callables
+        Jobs run at once.
+    later : callable
+        ``later(payload)``: the list of the other jobs.
+    """
+
+    def __init__(self, prepare, first: list, later):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")
+        self._conn, theirs = ctx.Pipe()
+        self._proc = ctx.Process(target=_early_helper, args=(prepare, first, later, theirs),
+                                 name="fdi report figures")
+        self._proc.start()
+        theirs.close()
+
+    def finish(self, payload) -> tuple[list, list]:
+        """Results of the jobs ``first`` and of the jobs ``later(payload)``, each in job order.
+
+        Raises
+        ------
+        BaseException
+            The exception of a job.
+        FigureProcessError
+            The process died without an answer, or its exception could not be sent back.
+        """
+        data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+        self._send(lambda: self._conn.send(("go", None)))  # a few bytes: never blocks; no first jobs begun after it
+        message = self._receive()  # ("ready", None) when it waits for the payload: the send does not block then
+        if message[0] != "ready":
+            _answer(message)  # an exception before the payload: raised here
+        self._send(lambda: self._conn.send_bytes(data))
+        return _answer(self._receive())
+
+    def _send(self, send) -> None:
+        try:
+            send()
+        except ConnectionError:  # the process has ended: its answer, or its death, is read next
+            pass
+
+    def _receive(self):
+        try:
+            return self._conn.recv()
+        except (EOFError, ConnectionError):
+            self._proc.join()
+            raise _died(self._proc) from None
+
+    def close(self) -> None:
+        """Stop the process (killed if it still runs) and close the pipe."""
+        if self._proc.is_alive():
+            self._proc.kill()
+        self._proc.join()
+        self._conn.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _early_helper(prepare, first: list, later, conn) -> None:
+    """The process of :class:`EarlyFigures`: ``prepare()``, the ``first`` jobs until the caller says "go", then
+    ("ready", None), the payload, and the first jobs left with the later ones on two processes; sends ("ok",
+    (results of first, results of later)), or ("error", …) at the first exception."""
+
+    def work():
+        prepare()
+        done = []
+        for job in first:
+            if conn.poll():  # the payload is announced: the jobs left go with the later ones, on two processes
+                break
+            done.append(job())
+        conn.recv()  # ("go", None)
+        conn.send(("ready", None))
+        jobs = first[len(done):] + later(pickle.loads(conn.recv_bytes()))
+        results = run_jobs(jobs)
+        return done + results[:len(first) - len(done)], results[len(first) - len(done):]
+
+    _send(conn, work)
+
+def _died(helper) -> FigureProcessError:
+    return FigureProcessError(f"the report's figure process died (exit code {helper.exitcode}) before it "
+                              "finished its figures")
+
+
+def _answer(message):
+    """The payload of a helper's ("ok", payload) message; its exception raised again for ("error", …)."""
+    status, payload = message
     if status == "error":
         exc, summary, text, code = payload
         cause = FigureProcessError(f"in the report's figure process:\n{text}", code)
         raise (exc or FigureProcessError(f"in the report's figure process: {summary}", code)) from cause
-    results.update(payload)
-    return [results[i] for i in range(len(jobs))]
+    return payload
 
 
 def _take(jobs: list, bounds, front: bool) -> dict:
@@ -117,12 +225,17 @@ def _take(jobs: list, bounds, front: bool) -> dict:
 
 
 def _helper(jobs: list, bounds, send) -> None:
-    """The forked process: jobs from the back; sends ("ok", results) or ("error", (exception or None, its class
-    and message, traceback, exit code))."""
+    """The forked process of :func:`run_jobs`: jobs from the back."""
+    _send(send, lambda: _take(jobs, bounds, front=False))
+
+
+def _send(send, work) -> None:
+    """Send ("ok", work()) or ("error", (exception or None, its class and message, traceback, exit code)) through
+    the connection ``send`` and close it."""
     import traceback
 
     try:
-        message = ("ok", _take(jobs, bounds, front=False))
+        message = ("ok", work())
     except BaseException as exc:  # noqa: BLE001  # boundary: the forked process sends any exception to the caller, which raises it again
         error = [exc, f"{exc.__class__.__name__}: {exc}", traceback.format_exc(), getattr(exc, "exit_code", EXIT_NUMERICS)]
         try:
