@@ -30,8 +30,8 @@ def test_far_under_the_declared_uncertainty():
     res, out = cli_design("dc_motor")  # fdi design dc_motor --runs RUNS, shared (tests/benchmark_runs.py)
     assert res.exit_code == 0, res.output
     fu = json.loads((out / "result.json").read_text())["assessment"]["far_uncertain"]
-    # one run on each of min(runs, 50) sampled plants (fdi_cli.assessment)
-    assert fu["uncertainty"] == "norm_bounded" and fu["plants"] == fu["runs"] == min(RUNS, 50)
+    # the runs spread over min(runs, 50) sampled plants (fdi_cli.assessment._under_uncertainty)
+    assert fu["uncertainty"] == "norm_bounded" and fu["plants"] == min(RUNS, 50) and fu["runs"] == RUNS
     assert fu["far"] == 0.0 and fu["diverged_runs"] == 0
     assert "Under the declared norm_bounded uncertainty" in (out / "report.md").read_text()
 
