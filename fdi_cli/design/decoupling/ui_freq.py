@@ -50,7 +50,8 @@ OPTIONS = Map({
     "L": F(Matrix("the LCF/FDF gain L (n x m), used as given")),
     "poles_filter": F(Poles("post_filter annihilator: poles of R(p) (as many as its order, reported as "
                             "filter_order); default: filter-Riccati gain")),
-    "V": F(Matrix("post_filter annihilator: output combination V (rows x d-free outputs); identity if omitted")),
+    "V": F(Matrix("post_filter annihilator: output combination V (rows x d-free outputs); default: "
+                  "(Y_a R Y_a^T)^(-1/2), R the default filter weight of the outputs (as fdf)")),
     "rank_tol": F(Num(exclusive_minimum=0, maximum=1e-2, doc="relative rank tolerance (default: the rank_rtol tolerance, 1e-9)")),
     **DECOUPLE_FIELD,
 }, exclusive=[("poles", "L")])
@@ -115,7 +116,12 @@ def annihilator_filter(plant, cols, L, opts, dom: TimeDomain, rtol):
     S* of Alg. 6.6 is invariant under output injection: from T₂[A E_d] = A₂₂T₂[I 0] + K[C F_d] follows
     T₂[A − LC, E_d − LF_d] = A₂₂T₂[I 0] + (K − T₂L)[C F_d], so the decomposition is computed once on the
     (better scaled) plant data and shifted by K ← K − T₂L."""
-    from fdi_cli.design.decoupling.uifdf_geometric import geometric_decomposition, output_injection
+    from fdi_cli.design.decoupling.uifdf_geometric import (
+        block_weights,
+        geometric_decomposition,
+        output_injection,
+        output_whitening,
+    )
     from fdi_cli.numerics.statespace import SS
 
     geo = geometric_decomposition(plant, cols, rtol)
@@ -128,9 +134,10 @@ def annihilator_filter(plant, cols, L, opts, dom: TimeDomain, rtol):
                                   "(rank C <= rank E_d, Thm 6.9 / Thm 6.1)", ALTERNATIVES)
     A221, C21, K21 = geo["A221"], geo["C21"], O @ K
     expect_count(opts, "poles_filter", A221.shape[0], "the order of the post-filter block")
-    L221, how, perr = output_injection(A221, C21, opts.get("poles_filter"), dom, METHOD, "post-filter block")
+    L221, how, perr = output_injection(A221, C21, opts.get("poles_filter"), dom, METHOD, "post-filter block",
+                                       block_weights(plant, geo["T21"], geo["K21"], Ya))
     Kt = K21 + L221 @ Ya
-    V = opts.get("V") if opts.get("V") is not None else np.eye(q)
+    V = opts.get("V") if opts.get("V") is not None else output_whitening(plant, Ya)
     if V.shape[1] != q:
         raise option_error(opts, "V", f"expected {q} columns (the number of d-free outputs)")
     info = {"subspace_dims_alg_6_6": dims, "dfree_outputs": int(q), "filter_gain": how,

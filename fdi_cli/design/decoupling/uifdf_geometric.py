@@ -158,26 +158,53 @@ def unobservable_split(A22, Cb, rtol: float | None = None):
     return O, Nb
 
 
-def _stabilising_riccati_gain(A, C, dom: TimeDomain):
-    """Filter-Riccati gain with identity weights on the norm-scaled pair (A/‖A‖, C/‖C‖) (continuous;
-    discrete: C/‖C‖ only). Only stability of A − LC matters here (the decoupling is structural), so the
-    gain is accepted when the closed loop is stable; None if no stabilising solution is found."""
+def _stabilising_riccati_gain(A, C, weights, dom: TimeDomain):
+    """Filter-Riccati gain with weights (Q, R, S) (S the cross term, None for none), solved on the norm-scaled
+    pair (A/‖A‖, C/‖C‖) (continuous; discrete: C/‖C‖ only) with the weights scaled so that the solution P is that
+    of (A, C, Q, R, S): the CT equation divided by sa is
+    Â P + P Âᵀ + Q/sa − (P Ĉᵀ + S/sc)(sa R / sc²)⁻¹(Ĉ P + Sᵀ/sc) = 0. Only stability of A − LC is verified here
+    (the decoupling is structural); None if no stabilising solution is found."""
     from fdi_cli.numerics.factorization import solve_filter_riccati
 
-    k, q = A.shape[0], C.shape[0]
+    Q, R, S = weights
     sa = dom.time_scale(max(np.linalg.norm(A, 2), 1e-12))
     sc = max(np.linalg.norm(C, 2), 1e-300)
     Ah, Ch = A / sa, C / sc
     try:
-        L = solve_filter_riccati(Ah, Ch, np.eye(k), np.eye(q), None, dom.discrete).L
+        L = solve_filter_riccati(Ah, Ch, Q / sa, R * (sa / sc**2), None if S is None else S / sc, dom.discrete).L
     except NumericsError:  # no stabilising gain: the caller reports the failed condition
         return None
     return L * sa / sc  # A − LC = sa (Â − L̂ Ĉ): stable with Â − L̂ Ĉ (verified by the solver)
 
 
-def output_injection(A, C, poles, dom: TimeDomain, method: str, what: str):
+def block_weights(plant, T, K, Y) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The filter weights (Q_b, R_b, S_b) of a decoupled block ξ = T x with T A = A_b T + K C and outputs Y y = C_b ξ
+    (+ Y v), from the plant's default weights (Q, R) (:func:`fdi_cli.design.observer_parity.fdf.default_filter_weights`):
+    ξ' = A_b ξ + K (y − v) + T w, so Q_b = T Q Tᵀ + K R Kᵀ, R_b = Y R Yᵀ and the cross term S_b = −K R Yᵀ — the
+    Kalman filter of the block (Ding 2008, Sec. 7.2, with correlated noise). Its gain is the same for every basis
+    of the block and every choice of K (A_b → A_b + X C_b, K → K − X Y shifts the gain by X), so the plant in other
+    coordinates (x = T' z) or with outputs in other units (y → S y) gets the same residual."""
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights
+
+    Q, R = default_filter_weights(plant)
+    return T @ Q @ T.T + K @ R @ K.T, Y @ R @ Y.T, -K @ R @ Y.T
+
+
+def output_whitening(plant, Y) -> np.ndarray:
+    """The default post-filter of the d-free output combinations Y y: (Y R Yᵀ)^{−1/2}, R of
+    :func:`~fdi_cli.design.observer_parity.fdf.default_filter_weights` (the V_opt = (F_d F_dᵀ)^{−1/2} of the unified
+    solution, Ding 2008, Sec. 7.10, Thm 7.16, with F_d F_dᵀ → R): unit-free, y → S y changes the residual only by
+    an orthogonal factor."""
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights
+    from fdi_cli.numerics.factorization import inv_sqrt_psd
+
+    R = Y @ default_filter_weights(plant)[1] @ Y.T
+    return inv_sqrt_psd((R + R.T) / 2, "the weight Y_a R Y_aᵀ of the d-free outputs")
+
+
+def output_injection(A, C, poles, dom: TimeDomain, method: str, what: str, weights):
     """Gain L with eig(A − LC) = poles (:func:`~fdi_cli.numerics.placement.place_poles` on the transposes), or, when
-    poles is None, the filter-Riccati gain (identity weights; fdi_cli.design.observer_parity.fdf.riccati_gain).
+    poles is None, the filter-Riccati gain with ``weights`` (Q, R, S) (:func:`block_weights`).
     Returns (L, how, pole error or None)."""
     from fdi_cli.design.common import pole_error
 
@@ -191,7 +218,7 @@ def output_injection(A, C, poles, dom: TimeDomain, method: str, what: str):
                                           f"(eigenvalues {np.round(np.linalg.eigvals(A), 6).tolist()})",
                                           ALTERNATIVES)
             return np.zeros((k, 0)), "none", None
-        L = _stabilising_riccati_gain(A, C, dom)
+        L = _stabilising_riccati_gain(A, C, weights, dom)
         if L is None:
             raise MethodNotApplicable(method, f"the {what} cannot be stabilised by output injection: it has "
                                       "unstable fixed modes (invariant zeros of (A, E_d, C, F_d))", ALTERNATIVES)
@@ -240,8 +267,8 @@ GEOMETRIC_OPTIONS = Map({
                      "residual_order); default: filter-Riccati gain")),
     "poles_complement": F(Poles("form full: poles of the complementary block (n - residual_order values); "
                                 "default: filter-Riccati gain")),
-    "V2": F(Matrix("post-filter V_2 (rows x number of d-free outputs) of r = V_2 (Y_a y - C_21 z); identity "
-                   "if omitted")),
+    "V2": F(Matrix("post-filter V_2 (rows x number of d-free outputs) of r = V_2 (Y_a y - C_21 z); default: "
+                   "(Y_a R Y_a^T)^(-1/2), R the default filter weight of the outputs (as fdf)")),
     "rank_tol": F(Num(exclusive_minimum=0, maximum=1e-2, doc="relative rank tolerance of the subspace "
                                                                "recursions (default 1e-9)")),
     **DECOUPLE_FIELD,
@@ -258,6 +285,16 @@ def _fault_checks(plant, gen) -> dict:
     return {f.name: relative_transfer(plant, gen, "f", [f.column]) for f in plant.additive_faults}
 
 
+def _complement_weights(plant, N):
+    """Weights of the complementary block Nᵀ x of the full-order UIFDF: (Nᵀ Q N, R) of the plant's default weights.
+    Its gain Z only places modes that the residual does not see (r = V₂ Y_a (y − C x̂) depends on the residual
+    block alone, Alg. 6.7), so that these weights follow the orthonormal basis N does not change the residual."""
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights
+
+    Q, R = default_filter_weights(plant)
+    return N.T @ Q @ N, R, None
+
+
 def _full_order_filter(plant, geo, Kt, V2, opts: dict, dom: TimeDomain, method: str):
     """Alg. 6.7 (eqs. 6.33–6.37): the full-order FDF with L = T₂₁ᵀ K_t + N Z, Z stabilising the complementary
     block N ⟂ T₂₁. Returns (generator, its matrices L, v, how Z was found, Z's pole error or None)."""
@@ -271,7 +308,7 @@ def _full_order_filter(plant, geo, Kt, V2, opts: dict, dom: TimeDomain, method: 
     A11 = N.T @ (A - Lp @ C) @ N
     expect_count(opts, "poles_complement", A11.shape[0], "the order of the complementary block")
     Z, how_c, perr_c = output_injection(A11, C @ N, opts.get("poles_complement"), dom, method,
-                                        "complementary block")
+                                        "complementary block", _complement_weights(plant, N))
     if not dom.is_stable(np.linalg.eigvals(A11 - Z @ C @ N)):
         raise MethodNotApplicable(method, "the complementary block of the full-order UIFDF cannot be "
                                   "stabilised (unstable invariant zeros of (A, E_d, C, F_d), Cor. 6.2); "
@@ -323,10 +360,11 @@ def design_uifdf_geometric(plant, opts: dict) -> DesignResult:
                                   "rank C <= rank E_d (Thm 6.9)", ALTERNATIVES)
     nr = T21.shape[0]
     expect_count(opts, "poles", A221.shape[0], "the order of the residual block")
-    L221, how_r, perr_r = output_injection(A221, C21, opts.get("poles"), dom, method, "residual block")
+    L221, how_r, perr_r = output_injection(A221, C21, opts.get("poles"), dom, method, "residual block",
+                                           block_weights(plant, T21, K21, Ya))
     Kt = K21 + L221 @ Ya
     Ar = A221 - L221 @ C21
-    V2 = opts.get("V2") if opts.get("V2") is not None else np.eye(q)
+    V2 = opts.get("V2") if opts.get("V2") is not None else output_whitening(plant, Ya)
     if V2.shape[1] != q:
         raise option_error(opts, "V2", f"expected {q} columns (the number of d-free outputs)")
     form = opts.get("form", "full")

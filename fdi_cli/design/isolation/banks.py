@@ -83,8 +83,9 @@ def _pure_sensor_rows(plant, cols):
 def output_observer(plant, rows, poles=None, method: str = "dos") -> tuple[SS, np.ndarray, str]:
     """Full-order observer driven by the outputs ``rows`` only (Ding 2008, Remark 13.7; eq. 13.54 in
     state space): [u; y] → r = y_S − C_S x̂ − D_S u. Gain by pole placement (``poles``, n values) or the
-    identity-weight Riccati gain; requires (C_S, A) detectable."""
-    from fdi_cli.design.observer_parity.fdf import placed_or_riccati_gain
+    Riccati gain with the plant's default filter weights (fdf.default_filter_weights, R restricted to
+    the rows); requires (C_S, A) detectable."""
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, placed_or_riccati_gain
 
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     m = plant.m
@@ -93,7 +94,8 @@ def output_observer(plant, rows, poles=None, method: str = "dos") -> tuple[SS, n
     S = np.eye(m)[rows]
     names = [plant.outputs[i] for i in rows] if plant.outputs else rows
     dom = TimeDomain.of(plant.discrete, plant.ts)
-    L, how = placed_or_riccati_gain(A, CS, poles, dom.discrete, method,
+    Q, R = default_filter_weights(plant)
+    L, how = placed_or_riccati_gain(A, CS, poles, dom.discrete, method, (Q, R[np.ix_(rows, rows)]),
                                     f"observer on outputs {names}; Ding 2008, Remark 13.7 needs (C_i, A) detectable")
     gen = SS(A - L @ CS, np.hstack([B - L @ DS, L @ S]), -CS, np.hstack([-DS, S]), dom.ts)
     if not gen.is_stable():
@@ -545,7 +547,7 @@ BANK_OPTIONS = Map({
                         "residual per input, decoupled from the other inputs); auto: sensor if any sensor fault"),
                 default="auto"),
     "poles": F(Poles("observer poles (n values) of every output observer (Example 13.6: [-6, -8]); default: "
-                     "Riccati gain with identity weights")),
+                     "Riccati gain with the default filter weights (as fdf)")),
     "seed": F(Num(integer=True, minimum=0, doc="seed of the parity-vector combination (actuator schemes)"), default=0),
 })
 

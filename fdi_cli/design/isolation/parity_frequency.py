@@ -399,7 +399,7 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     division-free Gauss–Jordan result on the pivot rows with its scalar row factors removed (R = φ adj(S) Π,
     see :func:`freq_postfilter`)."""
     from fdi_cli.design.isolation.filter import diagonal_test
-    from fdi_cli.design.observer_parity.fdf import placed_or_riccati_gain
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, placed_or_riccati_gain
     from fdi_cli.numerics.statespace import series
 
     method = FREQ
@@ -412,7 +412,7 @@ def design_isolation_freq(plant, opts: dict) -> DesignResult:
     dom = TimeDomain.of(pa.discrete, pa.ts)
     ts = dom.ts
     expect_count(opts, "poles", n, "the observer order n")
-    L, how = placed_or_riccati_gain(A, C, opts.get("poles"), pa.discrete, method,
+    L, how = placed_or_riccati_gain(A, C, opts.get("poles"), pa.discrete, method, default_filter_weights(pa),
                                     "the LCF M̂_u needs (C, A) detectable (Ding 2008, Sec. 13.2)")
     Ao = A - L @ C
     fdf = SS(Ao, np.hstack([B - L @ D, L]), -C, np.hstack([-D, np.eye(m)]), ts)
@@ -485,8 +485,8 @@ PARITY_OPTIONS = Map({
 
 FREQ_OPTIONS = Map({
     "faults": _FAULTS,
-    "poles": F(Poles("eigenvalues of A − LC of the FDF behind M̂_u (n values); default: identity-weight Riccati "
-                     "gain")),
+    "poles": F(Poles("eigenvalues of A − LC of the FDF behind M̂_u (n values); default: Riccati gain "
+                     "with the default filter weights (as fdf)")),
 })
 
 

@@ -3,8 +3,13 @@
     x̂' = A x̂ + B u + L (y − C x̂ − D u),      r = V (y − C x̂ − D u)
 
 Implementation form from [u; y]: (A − LC, [B − LD, L], −VC, [−VD, V]). The observer gain L is
-given, placed at given poles, or (default) the steady-state Kalman/Riccati gain for the declared
-noise (identity weights when none is declared), which exists whenever (C, A) is detectable.
+given, placed at given poles, or (default) the steady-state Kalman/Riccati gain (Ding 2008, Sec. 7.2) with the
+weights of :func:`default_filter_weights` — the declared noise, or the plant's own input directions when none
+is declared — which exists whenever (C, A) is detectable. The default post-filter is the residual whitening of
+the Kalman filter / unified solution (Ding 2008, Sec. 7.10, Thms 7.16 and 7.18): V = R^{−1/2} in continuous
+time, V = (C P Cᵀ + R)^{−1/2} in discrete time (P the steady-state estimation error covariance of the gain
+used, for the same weights), so that the residual does not depend on the units the outputs are written in
+(y → S y changes V r only by an orthogonal factor, which leaves ‖r‖ unchanged).
 """
 
 from __future__ import annotations
@@ -16,13 +21,14 @@ from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
 from fdi_cli.numerics.stability import unstable_mask
-from fdi_cli.numerics.statespace import SS
+from fdi_cli.numerics.statespace import SS, eigenvalues
 from fdi_cli.spec.schema import F, Map, Matrix, Poles
 
 OPTIONS = Map({
     "poles": F(Poles("observer poles (eigenvalues of A − LC); n values")),
     "L": F(Matrix("observer gain L (n x m), used as given")),
-    "V": F(Matrix("constant post-filter V (q x m); identity if omitted")),
+    "V": F(Matrix("constant post-filter V (q x m); default: the residual whitening (C P C^T + R)^(-1/2) "
+                  "(discrete) or R^(-1/2) (continuous) of the default filter weights")),
 }, exclusive=[("poles", "L")])
 
 
@@ -53,11 +59,82 @@ def riccati_gain(A, C, Q, R, discrete: bool) -> np.ndarray:
     return solve_filter_riccati(A, C, Q, R, None, discrete, "filter Riccati equation (give poles or L instead)").L
 
 
-def placed_or_riccati_gain(A, C, poles, discrete: bool, method: str, why: str = "") -> tuple[np.ndarray, str]:
-    """Observer gain L for (C, A): pole placement at ``poles`` (n values), or — without poles — the
-    identity-weight filter Riccati gain, which exists when (C, A) is detectable. Failures exit 3 naming
-    the method and ``why`` (the condition the caller's construction rests on)."""
-    n, m = A.shape[0], C.shape[0]
+def _reachability_gramian(A, E, discrete: bool) -> np.ndarray:
+    """Finite-horizon reachability Gramian of (A, E) on a horizon fixed by the eigenvalues of A (coordinate-free):
+    ∫₀^τ e^{At} E Eᵀ e^{Aᵀt} dt with τ = 1/ρ(A) (τ = 1 if ρ(A) = 0), or Σ_{k<n} Â^k E Eᵀ Â^{kᵀ} with Â = A/max(ρ(A), 1).
+    Under x = T z it becomes T⁻¹ W T⁻ᵀ; it is positive definite iff (A, E) is controllable."""
+    n = A.shape[0]
+    rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 0.0
+    Q0 = E @ E.T
+    if discrete:
+        Ah, W, Ak = A / max(rho, 1.0), np.zeros((n, n)), np.eye(n)
+        for _ in range(n):
+            W += Ak @ Q0 @ Ak.T
+            Ak = Ah @ Ak
+        return (W + W.T) / 2
+    from scipy.linalg import expm
+
+    tau = 1.0 / rho if rho > 0 else 1.0
+    F = expm(np.block([[-A, Q0], [np.zeros((n, n)), A.T]]) * tau)
+    W = F[n:, n:].T @ F[:n, n:]
+    return (W + W.T) / 2
+
+
+def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray]:
+    """The default weights (Q, R) of the filter Riccati equation of every default observer gain: chosen so that
+    the same plant in other state coordinates (x = T z: Q → T⁻¹ Q T⁻ᵀ, hence L → T⁻¹ L and the same residual
+    transfer matrices) or with outputs in other units (y → S y, S diagonal: R → S R S) gets the same residual.
+
+    Q is the declared process noise B_w Q_w B_wᵀ (the Kalman filter of Ding 2008, Sec. 7.2), or without one the
+    plant's input directions E Eᵀ, E = [B  E_d  E_f] (the E_d Eᵀ_d of the unified solution, Sec. 7.10, extended to
+    every input). A singular Q is regularised by 10⁻⁶ λ_max(W⁻¹ Q) W, W the finite-horizon reachability Gramian of
+    all these inputs (:func:`_reachability_gramian`), itself coordinate-free; only when (A, [B E_d E_f B_w]) is not
+    controllable (W singular) does a term 10⁻⁹ tr(Q)/n I remain, which depends on the coordinates (it weighs
+    modes that no input excites). R is the declared measurement noise covariance, or the diagonal of the
+    outputs' response C W Cᵀ + D_* D_*ᵀ to the same inputs (D_* = [D  F_d  F_f]), i.e. each sensor weighted by its
+    own signal level (1 for an output that no input reaches).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (the noise model as declared).
+
+    Returns
+    -------
+    tuple of ndarray
+        Q (n × n, positive definite) and R (m × m, positive definite).
+    """
+    n, m = plant.n, plant.m
+    E = np.hstack([plant.B, plant.Ed, plant.Ef])
+    noise = plant.Bw is not None and plant.Qw is not None
+    Ew = plant.Bw @ _psd_factor(plant.Qw) if noise else np.zeros((n, 0))
+    W = _reachability_gramian(plant.A, np.hstack([E, Ew]), plant.discrete)
+    Q = Ew @ Ew.T if noise else E @ E.T
+    scale = max(float(np.trace(Q)), float(np.trace(W)), 1e-300)
+    if n and np.linalg.eigvalsh(W / scale)[0] > 1e-12:
+        Q = Q + 1e-6 * float(np.max(np.linalg.eigvals(np.linalg.solve(W, Q)).real)) * W
+    if n and np.linalg.eigvalsh(Q / max(float(np.trace(Q)), 1e-300))[0] <= 1e-12:
+        Q = Q + 1e-9 * max(float(np.trace(Q)), 1e-300) / n * np.eye(n)
+    if plant.Rv is not None and np.linalg.matrix_rank(plant.Rv) == m:
+        return Q, plant.Rv
+    Dst = np.hstack([plant.D, plant.Fd, plant.Ff])
+    r = np.diag(plant.C @ W @ plant.C.T + Dst @ Dst.T).copy()
+    r[r <= 1e-12 * max(float(np.max(r, initial=0.0)), 1e-300)] = 1.0
+    return Q, np.diag(r)
+
+
+def _psd_factor(M: np.ndarray) -> np.ndarray:
+    """A factor F with F Fᵀ = M of a symmetric positive semidefinite M (eigen-decomposition)."""
+    w, U = np.linalg.eigh((M + M.T) / 2)
+    return U * np.sqrt(np.clip(w, 0.0, None))
+
+
+def placed_or_riccati_gain(A, C, poles, discrete: bool, method: str, weights, why: str = "") -> tuple[np.ndarray, str]:
+    """Observer gain L for (C, A): pole placement at ``poles`` (n values), or — without poles — the filter
+    Riccati gain with ``weights`` (Q, R) (:func:`default_filter_weights` of the plant, its rows of R for an
+    observer on some outputs), which exists when (C, A) is detectable. Failures exit 3 naming the method and
+    ``why`` (the condition the caller's construction rests on)."""
+    n = A.shape[0]
     if poles is not None:
         from fdi_cli.numerics.placement import place_poles
 
@@ -71,7 +148,7 @@ def placed_or_riccati_gain(A, C, poles, discrete: bool, method: str, why: str = 
     defect = detectability_defect(A, C, discrete)
     if defect:
         raise MethodNotApplicable(method, f"{defect}{why and ': ' + why}")
-    return riccati_gain(A, C, np.eye(n), np.eye(m), discrete), "riccati"
+    return riccati_gain(A, C, *weights, discrete), "riccati"
 
 
 def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
@@ -92,28 +169,60 @@ def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
         except ValueError as exc:
             raise MethodNotApplicable("fdf", f"pole placement failed: {exc}") from None
         return K.T, "placed"
-    if plant.Bw is not None and plant.Qw is not None:
-        Q = plant.Bw @ plant.Qw @ plant.Bw.T
-        Q = Q + 1e-9 * max(np.trace(Q), 1e-300) / n * np.eye(n)
-    else:
-        Q = np.eye(n)
-    R = plant.Rv if plant.Rv is not None and np.linalg.matrix_rank(plant.Rv) == m else np.eye(m)
+    Q, R = default_filter_weights(plant)
     return riccati_gain(A, C, Q, R, plant.discrete), "riccati"
+
+
+def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
+    """The default post-filter V of the output estimation error r₀ = y − C x̂ − D u of the observer with gain L:
+    V = R^{−1/2} (continuous) or V = (C P Cᵀ + R)^{−1/2} (discrete, P = (A − LC) P (A − LC)ᵀ + Q + L R Lᵀ the
+    steady-state error covariance), (Q, R) = :func:`default_filter_weights`. For the default (Riccati) gain this is
+    the V_opt of the unified solution (Ding 2008, Sec. 7.10, Thm 7.16 / Thm 7.18, E_d E_dᵀ → Q, F_d F_dᵀ → R).
+    Unit-free: y → S y gives V → U V S⁻¹ with U orthogonal, so ‖V r₀‖ does not change.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (A − LC stable).
+    L : ndarray
+        The observer gain, n × m.
+
+    Returns
+    -------
+    ndarray
+        V, m × m.
+
+    Raises
+    ------
+    NumericsError
+        C P Cᵀ + R not positive definite.
+    """
+    from fdi_cli.numerics.factorization import inv_sqrt_psd
+
+    Q, R = default_filter_weights(plant)
+    H = R
+    if plant.discrete:
+        dom = plant.time_domain
+        Ao = plant.A - L @ plant.C
+        P = dom.lyapunov(Ao, Q + L @ R @ L.T)[0]
+        H = plant.C @ P @ plant.C.T + R
+    return inv_sqrt_psd((H + H.T) / 2, "the residual covariance C P Cᵀ + R of the default post-filter")
 
 
 def design_fdf(plant, opts: dict) -> DesignResult:
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     L, how = observer_gain(plant, opts)
-    V = opts.get("V") if opts.get("V") is not None else np.eye(plant.m)
-    if V.shape[1] != plant.m:
+    V = opts.get("V")
+    if V is not None and V.shape[1] != plant.m:
         raise option_error(opts, "V", f"expected m = {plant.m} columns, got {V.shape[1]}")
     Ao = A - L @ C
-    ts = plant.time_domain.ts
-    gen = SS(Ao, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), ts)
-    poles = gen.poles()
-    if not gen.is_stable():
+    dom = plant.time_domain
+    poles = eigenvalues(Ao)
+    if not dom.is_stable(poles):
         raise NumericsError(f"fdf: A − LC is not stable (poles {np.round(poles, 6).tolist()}); "
                             "choose stable poles or another L")
+    V = residual_whitening(plant, L) if V is None else V
+    gen = SS(Ao, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), dom.ts)
     checks = {"gain": how}
     warnings = []
     if how == "placed":

@@ -20,7 +20,7 @@ Both NMIs are bilinear in (L, multipliers). They are solved by alternating LMIs
 Step 2 keeps the current L feasible, so the certified g never decreases. The returned L is the iterate
 (including the start) with the best *swept* H−/robustness trade-off; its indices are re-certified by the
 LMIs of :mod:`fdi_cli.numerics.hminus` (H− by Thm 7.13, H∞ by the BRL Lemma 7.8) and by frequency sweeps.
-The default start is the plain ``fdf`` gain (Riccati with identity weights), so the result is never
+The default start is the plain ``fdf`` gain (Riccati with the default filter weights), so the result is never
 worse than it; the unified solution or Alg. 7.8 as start (``start``).
 Local optima only (the book: "requires advanced nonlinear optimisation"). Continuous time only: the DT
 forms (7.258)/(7.265)/(7.267) are not delivered.
