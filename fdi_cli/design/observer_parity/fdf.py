@@ -53,30 +53,31 @@ def detectability_defect(A: np.ndarray, C: np.ndarray, discrete: bool) -> str | 
 
 def riccati_gain(A, C, Q, R, discrete: bool) -> np.ndarray:
     """Steady-state Kalman (predictor) gain of the filter Riccati equation with weights Q, R, verified
-    (:func:`fdi_cli.numerics.factorization.solve_filter_riccati`)."""
-    from fdi_cli.numerics.factorization import solve_filter_riccati
+    (:func:`fdi_cli.numerics.factorization.solve_filter_riccati`). Solved on the normalised outputs W y
+    (W R Wᵀ = I, :func:`~fdi_cli.numerics.factorization.inv_sqrt_psd`): the same P, and L = L̂ W, but outputs
+    written in very different units do not strain the solver."""
+    from fdi_cli.numerics.factorization import inv_sqrt_psd, solve_filter_riccati
 
-    return solve_filter_riccati(A, C, Q, R, None, discrete, "filter Riccati equation (give poles or L instead)").L
+    W = inv_sqrt_psd((R + R.T) / 2, "the measurement weight R of the filter Riccati equation")
+    what = "filter Riccati equation (give poles or L instead)"
+    return solve_filter_riccati(A, W @ C, Q, np.eye(C.shape[0]), None, discrete, what).L @ W
 
 
-def _reachability_gramian(A, E, discrete: bool) -> np.ndarray:
-    """Finite-horizon reachability Gramian of (A, E) on a horizon fixed by the eigenvalues of A (coordinate-free):
-    ∫₀^τ e^{At} E Eᵀ e^{Aᵀt} dt with τ = 1/ρ(A) (τ = 1 if ρ(A) = 0), or Σ_{k<n} Â^k E Eᵀ Â^{kᵀ} with Â = A/max(ρ(A), 1).
-    Under x = T z it becomes T⁻¹ W T⁻ᵀ; it is positive definite iff (A, E) is controllable."""
+def _reachability_gramian(A, E, dom) -> np.ndarray:
+    """The reachability Gramian of (A, E) with A shifted to a stability margin fixed by the eigenvalues of A
+    (coordinate-free): (A − σI) W + W (A − σI)ᵀ + E Eᵀ = 0 with σ = max(0, max Re λ) + 0.1 |λ|_min (|λ|_min the
+    smallest |λ| above 10⁻⁸ ρ(A), 1 if A is nilpotent), or W = Â W Âᵀ + E Eᵀ with Â = A / (1.1 max(ρ(A), 1)) in discrete
+    time. Under x = T z it becomes T⁻¹ W T⁻ᵀ; it is positive definite iff (A, E) is controllable."""
     n = A.shape[0]
-    rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 0.0
-    Q0 = E @ E.T
-    if discrete:
-        Ah, W, Ak = A / max(rho, 1.0), np.zeros((n, n)), np.eye(n)
-        for _ in range(n):
-            W += Ak @ Q0 @ Ak.T
-            Ak = Ah @ Ak
-        return (W + W.T) / 2
-    from scipy.linalg import expm
-
-    tau = 1.0 / rho if rho > 0 else 1.0
-    F = expm(np.block([[-A, Q0], [np.zeros((n, n)), A.T]]) * tau)
-    W = F[n:, n:].T @ F[:n, n:]
+    lam = np.linalg.eigvals(A)
+    if dom.discrete:
+        As = A / (1.1 * max(float(np.max(np.abs(lam))), 1.0))
+    else:
+        mags = np.abs(lam)
+        big = mags > 1e-8 * float(np.max(mags, initial=0.0))
+        slow = float(np.min(mags[big])) if np.any(mags > 0) else 1.0
+        As = A - (max(0.0, float(np.max(lam.real))) + 0.1 * slow) * np.eye(n)
+    W = dom.lyapunov(As, E @ E.T)[0]
     return (W + W.T) / 2
 
 
@@ -86,13 +87,12 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray]:
     transfer matrices) or with outputs in other units (y → S y, S diagonal: R → S R S) gets the same residual.
 
     Q is the declared process noise B_w Q_w B_wᵀ (the Kalman filter of Ding 2008, Sec. 7.2), or without one the
-    plant's input directions E Eᵀ, E = [B  E_d  E_f] (the E_d Eᵀ_d of the unified solution, Sec. 7.10, extended to
-    every input). A singular Q is regularised by 10⁻⁶ λ_max(W⁻¹ Q) W, W the finite-horizon reachability Gramian of
-    all these inputs (:func:`_reachability_gramian`), itself coordinate-free; only when (A, [B E_d E_f B_w]) is not
-    controllable (W singular) does a term 10⁻⁹ tr(Q)/n I remain, which depends on the coordinates (it weighs
-    modes that no input excites). R is the declared measurement noise covariance, or the diagonal of the
-    outputs' response C W Cᵀ + D_* D_*ᵀ to the same inputs (D_* = [D  F_d  F_f]), i.e. each sensor weighted by its
-    own signal level (1 for an output that no input reaches).
+    plant's input directions E Eᵀ, E = [B  E_d  E_f] (the E_d E_dᵀ of the unified solution, Sec. 7.10, extended to
+    every input), plus 10⁻⁹ tr(Q)/n I on the balanced state (the one term that depends on the coordinates: it
+    keeps the Riccati equation solvable for modes that no input excites, and is 10⁻⁹ of the input weight). R is the
+    declared measurement noise covariance, or the diagonal of the outputs' response C W Cᵀ + D_* D_*ᵀ to the same
+    inputs (D_* = [D  F_d  F_f], W the reachability Gramian of :func:`_reachability_gramian`), i.e. each sensor
+    weighted by its own signal level (an output that no input reaches: by the size of its row of C).
 
     Parameters
     ----------
@@ -104,22 +104,26 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray]:
     tuple of ndarray
         Q (n × n, positive definite) and R (m × m, positive definite).
     """
+    from fdi_cli.numerics.balancing import system_balance
+
     n, m = plant.n, plant.m
     E = np.hstack([plant.B, plant.Ed, plant.Ef])
     noise = plant.Bw is not None and plant.Qw is not None
     Ew = plant.Bw @ _psd_factor(plant.Qw) if noise else np.zeros((n, 0))
-    W = _reachability_gramian(plant.A, np.hstack([E, Ew]), plant.discrete)
-    Q = Ew @ Ew.T if noise else E @ E.T
-    scale = max(float(np.trace(Q)), float(np.trace(W)), 1e-300)
-    if n and np.linalg.eigvalsh(W / scale)[0] > 1e-12:
-        Q = Q + 1e-6 * float(np.max(np.linalg.eigvals(np.linalg.solve(W, Q)).real)) * W
-    if n and np.linalg.eigvalsh(Q / max(float(np.trace(Q)), 1e-300))[0] <= 1e-12:
-        Q = Q + 1e-9 * max(float(np.trace(Q)), 1e-300) / n * np.eye(n)
+    # computed on the balanced state x = diag(t) x_b (an exact similarity: the same Q, up to rounding)
+    Ab, Eb, Cb, t = system_balance(plant.A, np.hstack([E, Ew]), plant.C)
+    Ef = Eb[:, E.shape[1]:] if noise else Eb[:, :E.shape[1]]
+    Q = Ef @ Ef.T
+    Q = Q + 1e-9 * max(float(np.trace(Q)), 1e-300) / max(n, 1) * np.eye(n)
+    Q = t[:, None] * Q * t[None, :]
     if plant.Rv is not None and np.linalg.matrix_rank(plant.Rv) == m:
         return Q, plant.Rv
+    W = _reachability_gramian(Ab, Eb, plant.time_domain)
     Dst = np.hstack([plant.D, plant.Fd, plant.Ff])
-    r = np.diag(plant.C @ W @ plant.C.T + Dst @ Dst.T).copy()
-    r[r <= 1e-12 * max(float(np.max(r, initial=0.0)), 1e-300)] = 1.0
+    r = np.diag(Cb @ W @ Cb.T + Dst @ Dst.T).copy()
+    own = np.sum(Cb**2, axis=1) * np.linalg.norm(W, 2) + np.sum(Dst**2, axis=1)
+    dead = r <= 1e-12 * own
+    r[dead] = np.where(own[dead] > 0, own[dead], 1.0)
     return Q, np.diag(r)
 
 

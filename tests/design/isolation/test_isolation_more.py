@@ -142,11 +142,11 @@ def test_freq_rows_are_the_books_rows_up_to_a_scalar_factor():
     """R_i = φ_i adj(S)_i Π is the division-free elimination's row i times a scalar (Ding 2008, Alg. 13.1):
     at random points the two rows are parallel."""
     from fdi_cli.design.isolation.parity_frequency import freq_postfilter
-    from fdi_cli.design.observer_parity.fdf import placed_or_riccati_gain
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, placed_or_riccati_gain
 
     for s in (2, 8, 14, 26):  # k_f = 3
         pl = _freq_plant(s)
-        L, _ = placed_or_riccati_gain(pl.A, pl.C, None, pl.discrete, "t")
+        L, _ = placed_or_riccati_gain(pl.A, pl.C, None, pl.discrete, "t", default_filter_weights(pl))
         Ao, Bf = pl.A - L @ pl.C, pl.Ef - L @ pl.Ff
         rows, piv, _, _ = freq_postfilter(Ao, Bf, pl.C, pl.Ff, pl.discrete, None)
         pts = np.array([0.3 + 0.7j, 1.1j, -0.2 + 2.0j])

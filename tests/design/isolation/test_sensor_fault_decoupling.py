@@ -56,7 +56,7 @@ def test_freq_bank_cancels_sensor_faults_to_rounding_and_disconnects_them(seed, 
     """Alg. 13.1 on m = 3, a sensor and an actuator fault (before: relative transfer 2.7e-8 (discrete, seed 11) and
     1.26e-8 (continuous, seed 42) > 1e-8, NumericsError). The transfer R_i M̂_u e_j that the design disconnects is
     recomputed here from the post-filter and the FDF without the disconnection: ≤ 1e-12 ‖R_y‖ at every point."""
-    from fdi_cli.design.observer_parity.fdf import placed_or_riccati_gain
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, placed_or_riccati_gain
 
     pl = _tall(seed, domain)
     res = design_isolation_freq(pl, vo(FREQ_OPTIONS, {}, "d", None))
@@ -67,7 +67,7 @@ def test_freq_bank_cancels_sensor_faults_to_rounding_and_disconnects_them(seed, 
     assert np.max(np.abs(_ry(gen, pl.ku, pl.m, _points(pl.discrete))[:, 1, 0])) == 0.0  # r_f2 does not read y1
     assert relative_transfer(pl, gen, "u") <= 1e-12
     # the undisconnected composition: the same rows rebuilt from the package's pieces
-    L, _ = placed_or_riccati_gain(pl.A, pl.C, None, pl.discrete, "t")
+    L, _ = placed_or_riccati_gain(pl.A, pl.C, None, pl.discrete, "t", default_filter_weights(pl))
     ts = pl.ts if pl.discrete else None
     Ao = pl.A - L @ pl.C
     fdf = SS(Ao, np.hstack([pl.B - L @ pl.D, L]), -pl.C, np.hstack([-pl.D, np.eye(pl.m)]), ts)
