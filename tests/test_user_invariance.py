@@ -371,30 +371,74 @@ def test_same_plant_written_another_way_gets_the_same_verdicts(seed, slot):
     same_verdicts(seed, methods[slot])
 
 
-#: designs whose verdicts depend on how the plant is written, found by this test on other seeds (seed, method,
-#: the measured violation; None: the default design). A design decision, not a one-line fix: see each reason.
-FOUND = [
-    (300, "fdf", "fdf's residual r = y − ŷ (V = I) weighs the outputs in the units they are written in: with "
-                 "y → S y, S = diag(1e-3, 0.10, 1e3, 4.1e-3), process fault f2 goes from detected (FDR 0.975, FAR "
-                 "0.025) to not detected (FDR 0.025, FAR 0.05); x = T z alone changes no verdict (measured)"),
-    (312, "fdf", "as seed 300: S = diag(1e3, 0.31, 3.2e-3, 1e-3) turns process fault f1 from detected (FDR 0.975, "
-                 "FAR 0.1) to not detected (FDR 0.025, FAR 0.025)"),
-    (303, "ui-freq", "x = T z alone (cond T = 6.7, S = I) turns process fault f1 from detected (FDR 1.0, FAR "
-                     "0.05) to not detected (FDR 0.05, FAR 0.025): the design depends on the state coordinates "
-                     "(the same transfer matrices give another residual)"),
-    (308, None, "the default selection picks fdf on one writing and parity on the other; sensor fault f2: detected "
-                "(FDR 0.4, FAR 0) vs not detected (FDR 0.025, FAR 0.05)"),
-]
+#: designs whose verdicts depended on how the plant is written, found by this test on other seeds (seed, method; None:
+#: the default design). Measured before the default observer weights and post-filters were made coordinate- and
+#: unit-free (fdi_cli.design.observer_parity.fdf.default_filter_weights / residual_whitening,
+#: fdi_cli.design.decoupling.uifdf_geometric.block_weights / output_whitening): fdf on 300 and 312 (V = I weighed
+#: the outputs in their units: a process fault went from detected, FDR 0.975, to not detected, FDR 0.025), ui-freq
+#: on 303 (x = T z alone: FDR 1.0 → 0.05, identity weights in the spec's state coordinates) and the default design
+#: on 308 (fdf on one writing, parity on the other; sensor fault f2 detected, FDR 0.4, vs not, FDR 0.025).
+WRITING_FIXED = [(300, "fdf"), (312, "fdf"), (303, "ui-freq"), (308, None)]
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(SLOW < 1, reason="the known realisation-dependent designs run at the full budget")
-@pytest.mark.parametrize(("seed", "method"), [pytest.param(s, m, id=f"{s}-{m or 'default'}",
-                                                           marks=pytest.mark.xfail(strict=True, reason=r))
-                                              for s, m, r in FOUND])
-def test_known_realisation_dependent_designs(seed, method):
-    """The cases of :data:`FOUND`: still realisation-dependent (strict xfail: a fix makes them pass)."""
+@pytest.mark.parametrize(("seed", "method"), [pytest.param(s, m, id=f"{s}-{m or 'default'}") for s, m in WRITING_FIXED])
+def test_formerly_realisation_dependent_designs(seed, method):
+    """The cases of :data:`WRITING_FIXED` give the same verdicts in both writings (the rule of :func:`same_verdicts`)."""
     same_verdicts(seed, method)
+
+
+RTOL_SAME = 1e-8  #: ‖H_bᴴH_b − H_aᴴH_a‖ ≤ RTOL_SAME ‖H_aᴴH_a‖ for the stacked fault/disturbance responses H below
+
+
+def _group_responses(spec: dict, gen: dict, pts) -> list[np.ndarray]:
+    """Per residual group, [R_d(p₁) R_f(p₁) … R_d(p_k) R_f(p_k)] of the exported generator composed here with the
+    plant (R_· = G_r,y G_y,·; a sensor fault's column times its scenario magnitude, so that both writings describe
+    the same physical fault), rows of the group only."""
+    import fdi_cli as fdi
+
+    plant = fdi.load_spec(spec).plant
+    assert (gen["domain"] != "continuous") == plant.discrete, "generator and plant in one domain"
+    mag = {sc["fault"]: sc["magnitude"] for sc in spec["simulation"]["scenarios"]}
+    w = np.ones(plant.kd + plant.Ef.shape[1])
+    for f in plant.additive_faults:
+        w[plant.kd + f.column] = mag[f.name] if f.kind == "sensor" else 1.0
+    ng, ni, no = len(gen["A"]), len(gen["inputs"]), len(gen["outputs"])
+    Ag, Bg = np.asarray(gen["A"], float).reshape(ng, ng), np.asarray(gen["B"], float).reshape(ng, ni)
+    Cg, Dg = np.asarray(gen["C"], float).reshape(no, ng), np.asarray(gen["D"], float).reshape(no, ni)
+    E, F = np.hstack([plant.Ed, plant.Ef]), np.hstack([plant.Fd, plant.Ff])
+    H = np.hstack([(_tf(Ag, Bg, Cg, Dg, p)[:, plant.ku:] @ _tf(plant.A, E, plant.C, F, p)) * w for p in pts])
+    groups = [g["rows"] for g in gen["groups"]] if gen.get("groups") else [list(range(no))]
+    return [H[rows] for rows in groups]
+
+
+#: (seed, method) whose default generator is composed in both writings (x = T z and y → S y together)
+SAME_GENERATOR = [(300, "fdf"), (303, "fdf"), (308, "fdf"), (312, "fdf"), (300, "ui-freq"), (303, "ui-freq"),
+                  (312, "ui-freq"), (303, "uifdf-geometric"), (312, "uifdf-geometric"), (308, "dos"), (312, "dos")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("seed", "method"), SAME_GENERATOR)
+def test_default_generator_has_the_same_transfer_matrices_in_every_writing(seed, method):
+    """Default gains and post-filters (no ``poles``/``L``/``V`` given): the exported generators of both writings,
+    each composed here with its own plant, have the same fault and disturbance responses up to an orthogonal
+    factor (the post-filter V → U V S⁻¹) and one positive factor per residual group (the residual scaling, a power
+    of two): equal Gram matrices of the stacked responses at points on the stability boundary, relative
+    tolerance :data:`RTOL_SAME`. Ding 2008, Sec. 7.2 (Kalman filter) and Sec. 7.10 (unified solution): a Riccati
+    solution with Q → T⁻¹QT⁻ᵀ, R → S R S gives L → T⁻¹ L S⁻¹ and the same residual."""
+    import fdi_cli as fdi
+
+    spec, other, where = _writings(seed)
+    ga, gb = fdi.export(spec, method=method), fdi.export(other, method=method)
+    rng = np.random.default_rng(seed)
+    discrete = ga["domain"] != "continuous"
+    pts = np.exp(1j * rng.uniform(0.01, math.pi, 8)) if discrete else 1j * 10 ** rng.uniform(-2, 2, 8)
+    for k, (ha, hb) in enumerate(zip(_group_responses(spec, ga, pts), _group_responses(other, gb, pts),
+                                     strict=True)):
+        hb = hb * (np.linalg.norm(ha) / np.linalg.norm(hb))
+        Ga, Gb = ha.conj().T @ ha, hb.conj().T @ hb
+        err = np.linalg.norm(Gb - Ga) / np.linalg.norm(Ga)
+        assert err <= RTOL_SAME, f"{method} on {where}, group {k}: Gram matrices differ by {err:.2e} (relative)"
 
 
 @pytest.mark.slow

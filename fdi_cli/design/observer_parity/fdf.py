@@ -88,8 +88,10 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray]:
 
     Q is the declared process noise B_w Q_w B_wᵀ (the Kalman filter of Ding 2008, Sec. 7.2), or without one the
     plant's input directions E Eᵀ, E = [B  E_d  E_f] (the E_d E_dᵀ of the unified solution, Sec. 7.10, extended to
-    every input), plus 10⁻⁹ tr(Q)/n I on the balanced state (the one term that depends on the coordinates: it
-    keeps the Riccati equation solvable for modes that no input excites, and is 10⁻⁹ of the input weight). R is the
+    every input), regularised by 10⁻⁹ λ_max(W⁻¹Q) W, W the reachability Gramian of all these inputs
+    (:func:`_reachability_gramian`, coordinate-free like Q). Only when W is singular to 10⁻¹² (a mode that no input
+    reaches) is 10⁻⁹ tr(Q)/n I on the balanced state added instead: the one term that depends on the coordinates
+    (it keeps the Riccati equation solvable for the modes no input excites). R is the
     declared measurement noise covariance, or the diagonal of the outputs' response C W Cᵀ + D_* D_*ᵀ to the same
     inputs (D_* = [D  F_d  F_f], W the reachability Gramian of :func:`_reachability_gramian`), i.e. each sensor
     weighted by its own signal level (an output that no input reaches: by the size of its row of C).
@@ -114,11 +116,17 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray]:
     Ab, Eb, Cb, t = system_balance(plant.A, np.hstack([E, Ew]), plant.C)
     Ef = Eb[:, E.shape[1]:] if noise else Eb[:, :E.shape[1]]
     Q = Ef @ Ef.T
-    Q = Q + 1e-9 * max(float(np.trace(Q)), 1e-300) / max(n, 1) * np.eye(n)
+    W = _reachability_gramian(Ab, Eb, plant.time_domain)
+    w = np.linalg.eigvalsh(W)
+    if n and w[0] > 1e-12 * w[-1]:  # coordinate-free regularisation by the Gramian
+        from scipy.linalg import eigh
+
+        Q = Q + 1e-9 * float(eigh(Q, W, eigvals_only=True)[-1]) * W
+    else:  # a mode no input reaches: the one coordinate-dependent term
+        Q = Q + 1e-9 * max(float(np.trace(Q)), 1e-300) / max(n, 1) * np.eye(n)
     Q = t[:, None] * Q * t[None, :]
     if plant.Rv is not None and np.linalg.matrix_rank(plant.Rv) == m:
         return Q, plant.Rv
-    W = _reachability_gramian(Ab, Eb, plant.time_domain)
     Dst = np.hstack([plant.D, plant.Fd, plant.Ff])
     r = np.diag(Cb @ W @ Cb.T + Dst @ Dst.T).copy()
     own = np.sum(Cb**2, axis=1) * np.linalg.norm(W, 2) + np.sum(Dst**2, axis=1)
