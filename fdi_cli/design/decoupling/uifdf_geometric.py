@@ -159,35 +159,39 @@ def unobservable_split(A22, Cb, rtol: float | None = None):
 
 
 def _stabilising_riccati_gain(A, C, weights, dom: TimeDomain):
-    """Filter-Riccati gain with weights (Q, R, S) (S the cross term, None for none), solved on the norm-scaled
+    """Filter-Riccati gain with weights (Q, R, S, decay) (S the cross term, None for none; decay the degree of
+    stability of :func:`fdi_cli.design.observer_parity.fdf.riccati_gain`), solved on the norm-scaled
     pair (A/‖A‖, C/‖C‖) (continuous; discrete: C/‖C‖ only) with the weights scaled so that the solution P is that
     of (A, C, Q, R, S): the CT equation divided by sa is
     Â P + P Âᵀ + Q/sa − (P Ĉᵀ + S/sc)(sa R / sc²)⁻¹(Ĉ P + Sᵀ/sc) = 0. Only stability of A − LC is verified here
     (the decoupling is structural); None if no stabilising solution is found."""
     from fdi_cli.numerics.factorization import solve_filter_riccati
 
-    Q, R, S = weights
+    Q, R, S, decay = weights
     sa = dom.time_scale(max(np.linalg.norm(A, 2), 1e-12))
     sc = max(np.linalg.norm(C, 2), 1e-300)
-    Ah, Ch = A / sa, C / sc
+    As = (1.0 + decay) * A if dom.discrete else A + decay * np.eye(A.shape[0])  # as fdf.riccati_gain's decay
+    Ah, Ch = As / sa, C / sc
     try:
         L = solve_filter_riccati(Ah, Ch, Q / sa, R * (sa / sc**2), None if S is None else S / sc, dom.discrete).L
     except NumericsError:  # no stabilising gain: the caller reports the failed condition
         return None
-    return L * sa / sc  # A − LC = sa (Â − L̂ Ĉ): stable with Â − L̂ Ĉ (verified by the solver)
+    L = L * sa / sc  # A_s − LC = sa (Â − L̂ Ĉ): stable with Â − L̂ Ĉ (verified by the solver)
+    return L / (1.0 + decay) if dom.discrete else L
 
 
-def block_weights(plant, T, K, Y) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def block_weights(plant, T, K, Y) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """The filter weights (Q_b, R_b, S_b) of a decoupled block ξ = T x with T A = A_b T + K C and outputs Y y = C_b ξ
     (+ Y v), from the plant's default weights (Q, R) (:func:`fdi_cli.design.observer_parity.fdf.default_filter_weights`):
     ξ' = A_b ξ + K (y − v) + T w, so Q_b = T Q Tᵀ + K R Kᵀ, R_b = Y R Yᵀ and the cross term S_b = −K R Yᵀ — the
     Kalman filter of the block (Ding 2008, Sec. 7.2, with correlated noise). Its gain is the same for every basis
     of the block and every choice of K (A_b → A_b + X C_b, K → K − X Y shifts the gain by X), so the plant in other
-    coordinates (x = T' z) or with outputs in other units (y → S y) gets the same residual."""
+    coordinates (x = T' z) or with outputs in other units (y → S y) gets the same residual. The decay of the plant's
+    default gain (fdf.default_decay) is passed on."""
     from fdi_cli.design.observer_parity.fdf import default_filter_weights
 
-    Q, R = default_filter_weights(plant)
-    return T @ Q @ T.T + K @ R @ K.T, Y @ R @ Y.T, -K @ R @ Y.T
+    Q, R, decay = default_filter_weights(plant)
+    return T @ Q @ T.T + K @ R @ K.T, Y @ R @ Y.T, -K @ R @ Y.T, decay
 
 
 def output_whitening(plant, Y) -> np.ndarray:
@@ -286,13 +290,14 @@ def _fault_checks(plant, gen) -> dict:
 
 
 def _complement_weights(plant, N):
-    """Weights of the complementary block Nᵀ x of the full-order UIFDF: (Nᵀ Q N, R) of the plant's default weights.
+    """Weights of the complementary block Nᵀ x of the full-order UIFDF: (Nᵀ Q N, R, no cross term, the decay) of the
+    plant's default weights.
     Its gain Z only places modes that the residual does not see (r = V₂ Y_a (y − C x̂) depends on the residual
     block alone, Alg. 6.7), so that these weights follow the orthonormal basis N does not change the residual."""
     from fdi_cli.design.observer_parity.fdf import default_filter_weights
 
-    Q, R = default_filter_weights(plant)
-    return N.T @ Q @ N, R, None
+    Q, R, decay = default_filter_weights(plant)
+    return N.T @ Q @ N, R, None, decay
 
 
 def _full_order_filter(plant, geo, Kt, V2, opts: dict, dom: TimeDomain, method: str):

@@ -94,8 +94,8 @@ def output_observer(plant, rows, poles=None, method: str = "dos") -> tuple[SS, n
     S = np.eye(m)[rows]
     names = [plant.outputs[i] for i in rows] if plant.outputs else rows
     dom = TimeDomain.of(plant.discrete, plant.ts)
-    Q, R = default_filter_weights(plant)
-    L, how = placed_or_riccati_gain(A, CS, poles, dom.discrete, method, (Q, R[np.ix_(rows, rows)]),
+    Q, R, decay = default_filter_weights(plant)
+    L, how = placed_or_riccati_gain(A, CS, poles, dom.discrete, method, (Q, R[np.ix_(rows, rows)], decay),
                                     f"observer on outputs {names}; Ding 2008, Remark 13.7 needs (C_i, A) detectable")
     gen = SS(A - L @ CS, np.hstack([B - L @ DS, L @ S]), -CS, np.hstack([-DS, S]), dom.ts)
     if not gen.is_stable():

@@ -51,16 +51,39 @@ def detectability_defect(A: np.ndarray, C: np.ndarray, discrete: bool) -> str | 
     return None
 
 
-def riccati_gain(A, C, Q, R, discrete: bool) -> np.ndarray:
+def riccati_gain(A, C, Q, R, discrete: bool, decay: float = 0.0) -> np.ndarray:
     """Steady-state Kalman (predictor) gain of the filter Riccati equation with weights Q, R, verified
     (:func:`fdi_cli.numerics.factorization.solve_filter_riccati`). Solved on the normalised outputs W y
     (W R Wᵀ = I, :func:`~fdi_cli.numerics.factorization.inv_sqrt_psd`): the same P, and L = L̂ W, but outputs
-    written in very different units do not strain the solver."""
+    written in very different units do not strain the solver. ``decay`` > 0 prescribes a degree of stability
+    (Anderson and Moore's shifted equation): the equation for A + decay·I (continuous; eig(A − LC) then has real
+    parts below −decay) or for (1 + decay)·A with L = L̂/(1 + decay) (discrete; |eig(A − LC)| < 1/(1 + decay))."""
     from fdi_cli.numerics.factorization import inv_sqrt_psd, solve_filter_riccati
 
     W = inv_sqrt_psd((R + R.T) / 2, "the measurement weight R of the filter Riccati equation")
     what = "filter Riccati equation (give poles or L instead)"
-    return solve_filter_riccati(A, W @ C, Q, np.eye(C.shape[0]), None, discrete, what).L @ W
+    n = A.shape[0]
+    As = (1.0 + decay) * A if discrete else A + decay * np.eye(n)
+    L = solve_filter_riccati(As, W @ C, Q, np.eye(C.shape[0]), None, discrete, what).L @ W
+    return L / (1.0 + decay) if discrete else L
+
+
+def _slowest_rate(lam: np.ndarray) -> float:
+    """The smallest |λ| above 10⁻⁸ ρ (1 if every λ is 0): a rate fixed by the eigenvalues alone."""
+    mags = np.abs(lam)
+    big = mags > 1e-8 * float(np.max(mags, initial=0.0))
+    return float(np.min(mags[big])) if np.any(mags > 0) else 1.0
+
+
+def default_decay(plant) -> float:
+    """The degree of stability of the default observer gain (:func:`riccati_gain` ``decay``): none (0) for the Kalman
+    filter of declared process noise (Ding 2008, Sec. 7.2); otherwise 0.01 |λ|_min(A) in continuous time (a hundredth
+    of the slowest plant mode, :func:`_slowest_rate`) and 0.01 in discrete time (|eig(A − LC)| < 1/1.01), so that the
+    heuristic default weights cannot leave a weakly observable mode nearly unstable (the EHSA's observer on the
+    pressure alone: a pole at −7e-5 without it, −11 with it). Coordinate-free (eigenvalues)."""
+    if plant.Bw is not None and plant.Qw is not None:
+        return 0.0
+    return 0.01 if plant.discrete else 0.01 * _slowest_rate(np.linalg.eigvals(plant.A))
 
 
 def _reachability_gramian(A, E, dom) -> np.ndarray:
@@ -73,16 +96,13 @@ def _reachability_gramian(A, E, dom) -> np.ndarray:
     if dom.discrete:
         As = A / (1.1 * max(float(np.max(np.abs(lam))), 1.0))
     else:
-        mags = np.abs(lam)
-        big = mags > 1e-8 * float(np.max(mags, initial=0.0))
-        slow = float(np.min(mags[big])) if np.any(mags > 0) else 1.0
-        As = A - (max(0.0, float(np.max(lam.real))) + 0.1 * slow) * np.eye(n)
+        As = A - (max(0.0, float(np.max(lam.real))) + 0.1 * _slowest_rate(lam)) * np.eye(n)
     W = dom.lyapunov(As, E @ E.T)[0]
     return (W + W.T) / 2
 
 
-def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray]:
-    """The default weights (Q, R) of the filter Riccati equation of every default observer gain: chosen so that
+def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
+    """The default weights (Q, R) and degree of stability (:func:`default_decay`) of the filter Riccati equation of every default observer gain: chosen so that
     the same plant in other state coordinates (x = T z: Q → T⁻¹ Q T⁻ᵀ, hence L → T⁻¹ L and the same residual
     transfer matrices) or with outputs in other units (y → S y, S diagonal: R → S R S) gets the same residual.
 
@@ -103,8 +123,8 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    tuple of ndarray
-        Q (n × n, positive definite) and R (m × m, positive definite).
+    tuple
+        Q (n × n, positive definite), R (m × m, positive definite) and the decay of :func:`default_decay`.
     """
     from fdi_cli.numerics.balancing import system_balance
 
@@ -126,13 +146,13 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray]:
         Q = Q + 1e-9 * max(float(np.trace(Q)), 1e-300) / max(n, 1) * np.eye(n)
     Q = t[:, None] * Q * t[None, :]
     if plant.Rv is not None and np.linalg.matrix_rank(plant.Rv) == m:
-        return Q, plant.Rv
+        return Q, plant.Rv, default_decay(plant)
     Dst = np.hstack([plant.D, plant.Fd, plant.Ff])
     r = np.diag(Cb @ W @ Cb.T + Dst @ Dst.T).copy()
     own = np.sum(Cb**2, axis=1) * np.linalg.norm(W, 2) + np.sum(Dst**2, axis=1)
     dead = r <= 1e-12 * own
     r[dead] = np.where(own[dead] > 0, own[dead], 1.0)
-    return Q, np.diag(r)
+    return Q, np.diag(r), default_decay(plant)
 
 
 def _psd_factor(M: np.ndarray) -> np.ndarray:
@@ -143,7 +163,7 @@ def _psd_factor(M: np.ndarray) -> np.ndarray:
 
 def placed_or_riccati_gain(A, C, poles, discrete: bool, method: str, weights, why: str = "") -> tuple[np.ndarray, str]:
     """Observer gain L for (C, A): pole placement at ``poles`` (n values), or — without poles — the filter
-    Riccati gain with ``weights`` (Q, R) (:func:`default_filter_weights` of the plant, its rows of R for an
+    Riccati gain with ``weights`` (Q, R, decay) (:func:`default_filter_weights` of the plant, its rows of R for an
     observer on some outputs), which exists when (C, A) is detectable. Failures exit 3 naming the method and
     ``why`` (the condition the caller's construction rests on)."""
     n = A.shape[0]
@@ -160,7 +180,8 @@ def placed_or_riccati_gain(A, C, poles, discrete: bool, method: str, weights, wh
     defect = detectability_defect(A, C, discrete)
     if defect:
         raise MethodNotApplicable(method, f"{defect}{why and ': ' + why}")
-    return riccati_gain(A, C, *weights, discrete), "riccati"
+    Q, R, decay = weights
+    return riccati_gain(A, C, Q, R, discrete, decay), "riccati"
 
 
 def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
@@ -181,8 +202,7 @@ def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
         except ValueError as exc:
             raise MethodNotApplicable("fdf", f"pole placement failed: {exc}") from None
         return K.T, "placed"
-    Q, R = default_filter_weights(plant)
-    return riccati_gain(A, C, Q, R, plant.discrete), "riccati"
+    return riccati_gain(A, C, *default_filter_weights(plant)[:2], plant.discrete, default_decay(plant)), "riccati"
 
 
 def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
@@ -211,7 +231,7 @@ def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
     """
     from fdi_cli.numerics.factorization import inv_sqrt_psd
 
-    Q, R = default_filter_weights(plant)
+    Q, R, _ = default_filter_weights(plant)
     H = R
     if plant.discrete:
         dom = plant.time_domain
