@@ -167,10 +167,12 @@ def _stabilising_riccati_gain(A, C, weights, dom: TimeDomain):
     (the decoupling is structural); None if no stabilising solution is found."""
     from fdi_cli.numerics.factorization import solve_filter_riccati
 
-    Q, R, S, decay = weights
+    k, q = A.shape[0], C.shape[0]
     sa = dom.time_scale(max(np.linalg.norm(A, 2), 1e-12))
     sc = max(np.linalg.norm(C, 2), 1e-300)
-    As = (1.0 + decay) * A if dom.discrete else A + decay * np.eye(A.shape[0])  # as fdf.riccati_gain's decay
+    # None: identity weights on the normalised pair (the complementary block of the full-order UIFDF)
+    Q, R, S, decay = weights or (np.eye(k) * sa, np.eye(q) * (sc**2 / sa), None, 0.0)
+    As = (1.0 + decay) * A if dom.discrete else A + decay * np.eye(k)  # as fdf.riccati_gain's decay
     Ah, Ch = As / sa, C / sc
     try:
         L = solve_filter_riccati(Ah, Ch, Q / sa, R * (sa / sc**2), None if S is None else S / sc, dom.discrete).L
@@ -208,7 +210,8 @@ def output_whitening(plant, Y) -> np.ndarray:
 
 def output_injection(A, C, poles, dom: TimeDomain, method: str, what: str, weights):
     """Gain L with eig(A − LC) = poles (:func:`~fdi_cli.numerics.placement.place_poles` on the transposes), or, when
-    poles is None, the filter-Riccati gain with ``weights`` (Q, R, S) (:func:`block_weights`).
+    poles is None, the filter-Riccati gain with ``weights`` (Q, R, S, decay) (:func:`block_weights`; None: identity
+    weights on the norm-scaled pair, for a block whose gain the residual does not see).
     Returns (L, how, pole error or None)."""
     from fdi_cli.design.common import pole_error
 
@@ -289,17 +292,6 @@ def _fault_checks(plant, gen) -> dict:
     return {f.name: relative_transfer(plant, gen, "f", [f.column]) for f in plant.additive_faults}
 
 
-def _complement_weights(plant, N):
-    """Weights of the complementary block Nᵀ x of the full-order UIFDF: (Nᵀ Q N, R, no cross term, the decay) of the
-    plant's default weights.
-    Its gain Z only places modes that the residual does not see (r = V₂ Y_a (y − C x̂) depends on the residual
-    block alone, Alg. 6.7), so that these weights follow the orthonormal basis N does not change the residual."""
-    from fdi_cli.design.observer_parity.fdf import default_filter_weights
-
-    Q, R, decay = default_filter_weights(plant)
-    return N.T @ Q @ N, R, None, decay
-
-
 def _full_order_filter(plant, geo, Kt, V2, opts: dict, dom: TimeDomain, method: str):
     """Alg. 6.7 (eqs. 6.33–6.37): the full-order FDF with L = T₂₁ᵀ K_t + N Z, Z stabilising the complementary
     block N ⟂ T₂₁. Returns (generator, its matrices L, v, how Z was found, Z's pole error or None)."""
@@ -312,8 +304,10 @@ def _full_order_filter(plant, geo, Kt, V2, opts: dict, dom: TimeDomain, method: 
     Lp = T21.T @ Kt
     A11 = N.T @ (A - Lp @ C) @ N
     expect_count(opts, "poles_complement", A11.shape[0], "the order of the complementary block")
+    # Z only places modes the residual does not see (r = V₂ Y_a (y − C x̂) depends on the residual block alone,
+    # Alg. 6.7): its weights (None: identity on the normalised pair, fast modes) change no transfer matrix of r
     Z, how_c, perr_c = output_injection(A11, C @ N, opts.get("poles_complement"), dom, method,
-                                        "complementary block", _complement_weights(plant, N))
+                                        "complementary block", None)
     if not dom.is_stable(np.linalg.eigvals(A11 - Z @ C @ N)):
         raise MethodNotApplicable(method, "the complementary block of the full-order UIFDF cannot be "
                                   "stabilised (unstable invariant zeros of (A, E_d, C, F_d), Cor. 6.2); "
