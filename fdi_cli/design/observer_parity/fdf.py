@@ -6,10 +6,10 @@ Implementation form from [u; y]: (A − LC, [B − LD, L], −VC, [−VD, V]). T
 given, placed at given poles, or (default) the steady-state Kalman/Riccati gain (Ding 2008, Sec. 7.2) with the
 weights of :func:`default_filter_weights` — the declared noise, or the plant's own input directions when none
 is declared — which exists whenever (C, A) is detectable. The default post-filter is the residual whitening of
-the Kalman filter / unified solution (Ding 2008, Sec. 7.10, Thms 7.16 and 7.18): V = R^{−1/2} in continuous
-time, V = (C P Cᵀ + R)^{−1/2} in discrete time (P the steady-state estimation error covariance of the gain
-used, for the same weights), so that the residual does not depend on the units the outputs are written in
-(y → S y changes V r only by an orthogonal factor, which leaves ‖r‖ unchanged).
+the Kalman filter / unified solution (Ding 2008, Sec. 7.10, Thm 7.18): V = (C P Cᵀ + R)^{−1/2}, P the
+steady-state estimation error covariance of the gain used for the same weights (:func:`residual_whitening`), so
+that the residual does not depend on the units the outputs are written in (y → S y changes V r only by an
+orthogonal factor, which leaves ‖r‖ unchanged).
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ from fdi_cli.spec.schema import F, Map, Matrix, Poles
 OPTIONS = Map({
     "poles": F(Poles("observer poles (eigenvalues of A − LC); n values")),
     "L": F(Matrix("observer gain L (n x m), used as given")),
-    "V": F(Matrix("constant post-filter V (q x m); default: the residual whitening (C P C^T + R)^(-1/2) "
-                  "(discrete) or R^(-1/2) (continuous) of the default filter weights")),
+    "V": F(Matrix("constant post-filter V (q x m); default: the residual whitening (C P C^T + R)^(-1/2), P the "
+                  "estimation error covariance for the default filter weights")),
 }, exclusive=[("poles", "L")])
 
 
@@ -207,9 +207,13 @@ def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
 
 def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
     """The default post-filter V of the output estimation error r₀ = y − C x̂ − D u of the observer with gain L:
-    V = R^{−1/2} (continuous) or V = (C P Cᵀ + R)^{−1/2} (discrete, P = (A − LC) P (A − LC)ᵀ + Q + L R Lᵀ the
-    steady-state error covariance), (Q, R) = :func:`default_filter_weights`. For the default (Riccati) gain this is
-    the V_opt of the unified solution (Ding 2008, Sec. 7.10, Thm 7.16 / Thm 7.18, E_d E_dᵀ → Q, F_d F_dᵀ → R).
+    V = (C P Cᵀ + R)^{−1/2}, the inverse square root of r₀'s covariance for the weights (Q, R) of
+    :func:`default_filter_weights` taken as noise covariances per sample: P the steady-state error covariance,
+    P = (A − LC) P (A − LC)ᵀ + Q + L R Lᵀ (discrete) or (A − LC) P + P (A − LC)ᵀ + (Q + L R Lᵀ) h = 0 (continuous, the
+    noise held over each sample h = ts as simulated; 1/ρ(A) without ts). For the default (Riccati) gain in discrete
+    time this is the V_opt of the unified solution (Ding 2008, Sec. 7.10, Thm 7.18, E_d E_dᵀ → Q, F_d F_dᵀ → R); in
+    continuous time Thm 7.16's (F_d F_dᵀ)^{−1/2} would whiten the measurement noise alone, which lets the most
+    precise sensor dominate the residual even where the process noise dominates its signal.
     Unit-free: y → S y gives V → U V S⁻¹ with U orthogonal, so ‖V r₀‖ does not change.
 
     Parameters
@@ -232,12 +236,14 @@ def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
     from fdi_cli.numerics.factorization import inv_sqrt_psd
 
     Q, R, _ = default_filter_weights(plant)
-    H = R
+    Ao = plant.A - L @ plant.C
     if plant.discrete:
-        dom = plant.time_domain
-        Ao = plant.A - L @ plant.C
-        P = dom.lyapunov(Ao, Q + L @ R @ L.T)[0]
-        H = plant.C @ P @ plant.C.T + R
+        P = plant.time_domain.lyapunov(Ao, Q + L @ R @ L.T)[0]
+    else:  # noise held over each sample h (as simulated): intensities Q h, R h
+        rho = float(np.max(np.abs(np.linalg.eigvals(plant.A)), initial=0.0))
+        h = plant.ts if plant.ts else (1.0 / rho if rho > 0 else 1.0)
+        P = plant.time_domain.lyapunov(Ao, (Q + L @ R @ L.T) * h)[0]
+    H = plant.C @ P @ plant.C.T + R
     return inv_sqrt_psd((H + H.T) / 2, "the residual covariance C P Cᵀ + R of the default post-filter")
 
 
