@@ -104,7 +104,8 @@ def test_hinf_to_hminus_lmi_between_fdf_and_unified_on_random_plants():
         assert c["lmi_hminus"] <= a["Sf_minus"] * (1 + RTOL) and c["lmi_Rd_hinf"] >= a["Rd"] * (1 - RTOL)
         assert relative_transfer(p, r.generator.system, "u") < 1e-9
         au = achieved(p, get_method("unified").design(p, {}))
-        af = achieved(p, get_method("fdf").design(p, {}))
+        # the baseline is the fdf gain with V = I, the post-filter the LMI design iterates with (not fdf's default)
+        af = achieved(p, get_method("fdf").design(p, {"V": np.eye(p.m)}))
         assert a["J0"] <= au["J0"] * (1 + 1e-4), (i, a["J0"], au["J0"])  # unified is optimal (Thm 7.15)
         assert a["J0"] >= af["J0"] * (1 - 1e-6), (i, a["J0"], af["J0"])  # never below its start
         count += a["J0"] > af["J0"] * (1 + 1e-3)
@@ -115,11 +116,11 @@ def test_hinf_to_hminus_lmi_with_gamma_and_vehicle():
     p = vehicle_ex75()  # k_f = 3 > m = 2: surjective case (linearised B_LB_Lᵀ)
     r = get_method("hinf_to_hminus_lmi").design(p, {"iterations": 4})
     a = achieved(p, r)
-    af = achieved(p, get_method("fdf").design(p, {}))
+    af = achieved(p, get_method("fdf").design(p, {"V": np.eye(p.m)}))
     assert rel(r.checks["claimed_J_0"], a["J0"]) < RTOL
     assert af["J0"] * (1 - 1e-6) <= a["J0"] <= (1 / 2.903) * (1 + 1e-3)  # Alg. 7.8 is the global optimum (Thm 7.14)
     q = random_plant(np.random.default_rng(9), 3, 2, 3, 2)
-    rf = achieved(q, get_method("fdf").design(q, {}))
+    rf = achieved(q, get_method("fdf").design(q, {"V": np.eye(q.m)}))
     gamma = 1.2 * rf["Rd"]
     rg = get_method("hinf_to_hminus_lmi").design(q, {"gamma": gamma, "start": "fdf", "iterations": 4})
     ag = achieved(q, rg)
