@@ -388,7 +388,7 @@ def test_formerly_realisation_dependent_designs(seed, method):
     same_verdicts(seed, method)
 
 
-RTOL_SAME = 1e-8  #: ‖H_bᴴH_b − H_aᴴH_a‖ ≤ RTOL_SAME ‖H_aᴴH_a‖ for the stacked fault/disturbance responses H below
+RTOL_SAME = 1e-10  #: ‖H_bᴴH_b − H_aᴴH_a‖ ≤ RTOL_SAME ‖H_aᴴH_a‖ for the stacked fault/disturbance responses H below
 
 
 def _group_responses(spec: dict, gen: dict, pts) -> list[np.ndarray]:
@@ -424,7 +424,7 @@ def test_default_generator_has_the_same_transfer_matrices_in_every_writing(seed,
     each composed here with its own plant, have the same fault and disturbance responses up to an orthogonal
     factor (the post-filter V → U V S⁻¹) and one positive factor per residual group (the residual scaling, a power
     of two): equal Gram matrices of the stacked responses at points on the stability boundary, relative
-    tolerance :data:`RTOL_SAME`. Ding 2008, Sec. 7.2 (Kalman filter) and Sec. 7.10 (unified solution): a Riccati
+    tolerance :data:`RTOL_SAME` (measured: ≤ 7.3e-12 on these cases). Ding 2008, Sec. 7.2 (Kalman filter) and Sec. 7.10 (unified solution): a Riccati
     solution with Q → T⁻¹QT⁻ᵀ, R → S R S gives L → T⁻¹ L S⁻¹ and the same residual."""
     import fdi_cli as fdi
 
