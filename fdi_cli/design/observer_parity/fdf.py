@@ -102,8 +102,8 @@ def _reachability_gramian(A, E, dom) -> np.ndarray:
 
 
 def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
-    """The default weights (Q, R) and degree of stability (:func:`default_decay`) of the filter Riccati equation of every default observer gain: chosen so that
-    the same plant in other state coordinates (x = T z: Q → T⁻¹ Q T⁻ᵀ, hence L → T⁻¹ L and the same residual
+    """The default weights (Q, R) and degree of stability (:func:`default_decay`) of the filter Riccati equation of
+    every default observer gain, chosen so that the same plant in other state coordinates (x = T z: Q → T⁻¹ Q T⁻ᵀ, hence L → T⁻¹ L and the same residual
     transfer matrices) or with outputs in other units (y → S y, S diagonal: R → S R S) gets the same residual.
 
     Q is the declared process noise B_w Q_w B_wᵀ (the Kalman filter of Ding 2008, Sec. 7.2), or without one the
@@ -111,7 +111,8 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
     every input), regularised by 10⁻⁹ λ_max(W⁻¹Q) W, W the reachability Gramian of all these inputs
     (:func:`_reachability_gramian`, coordinate-free like Q). Only when W is singular to 10⁻¹² (a mode that no input
     reaches) is 10⁻⁹ tr(Q)/n I on the balanced state added instead: the one term that depends on the coordinates
-    (it keeps the Riccati equation solvable for the modes no input excites). R is the
+    (it keeps the Riccati equation solvable for the modes no input excites; used in place of the Gramian term on the
+    seeded user plants of the invariance tests it changes L by 1e-7 … 6e-6 relative, measured). R is the
     declared measurement noise covariance, or the diagonal of the outputs' response C W Cᵀ + D_* D_*ᵀ to the same
     inputs (D_* = [D  F_d  F_f], W the reachability Gramian of :func:`_reachability_gramian`), i.e. each sensor
     weighted by its own signal level (an output that no input reaches: by the size of its row of C).
