@@ -162,8 +162,9 @@ uncertainty:
 # so the benchmark is used open loop (as in Examples 4.1-4.3, 10.1, 11.1).
 
 design:
-  # No gain given, so fdf uses its default: the steady-state Kalman/Riccati gain for the declared noise. This
-  # follows Example 10.1, which uses a Kalman-filter residual generator. assumed: placed poles (e.g. -0.1 .. -0.14)
+  # No gain given, so fdf uses its default: the steady-state Kalman/Riccati gain for the declared noise, and as
+  # post-filter the whitening (C P C^T + R)^(-1/2) of its residual. This follows Example 10.1, which uses a
+  # Kalman-filter residual generator. assumed: placed poles (e.g. -0.1 .. -0.14)
   # make a slow observer. It lets the process noise dominate the residual and detects the 5 cm offset in only a
   # few runs (our trial).
   method: fdf
