@@ -19,7 +19,11 @@ def benchmark_names() -> list[str]:
 def resolve_spec_path(arg: str) -> Path:
     """A path as given, or a bare benchmark name (``three_tank``) → the bundled spec."""
     p = Path(arg)
-    if p.exists() or p.suffix in (".yaml", ".yml") or "/" in arg:
+    try:
+        exists = p.exists()
+    except OSError:  # a name the file system refuses (too long): reading it reports the error (exit 2)
+        return p
+    if exists or p.suffix in (".yaml", ".yml") or "/" in arg:
         return p
     bundled = BENCHMARK_DIR / f"{arg}.yaml"
     if bundled.exists():

@@ -219,3 +219,10 @@ def test_an_evaluation_window_longer_than_the_run_is_refused(write_spec):
     with pytest.raises(SpecError, match="50 s is longer than the simulated run") as exc:
         load_spec(write_spec(text))
     assert exc.value.path == "evaluation.window" and exc.value.line == 5
+
+
+def test_a_spec_name_the_file_system_refuses_is_a_spec_error():
+    """A name too long for the file system (Errno 36) is bad input (exit 2), not an internal OSError."""
+    with pytest.raises(SpecError, match="cannot read the file") as exc:
+        load_spec("a" * 300)
+    assert exc.value.exit_code == 2
