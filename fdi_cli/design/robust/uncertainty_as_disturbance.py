@@ -81,6 +81,14 @@ def design_uncertainty_as_disturbance(plant, opts: dict) -> DesignResult:
             warnings.append(f"no robust d → r certificate: {exc}")
     if L is not None:
         checks["L_norm"] = float(np.linalg.norm(L, 2))
+    from fdi_cli.design.robust.certificates import postfilter_collapse
+
+    V = gen.matrices.get("V")
+    V = np.eye(len(gen.residuals)) if V is None else np.asarray(V)
+    coll, why = postfilter_collapse(plant, gen.system, V, V)  # no reference model: the residual's collapse
+    checks.update(coll)
+    if why:
+        warnings.append(why)
     rg = ResidualGenerator(gen.system, "uncertainty-as-disturbance", opts, gen.residuals,
                            dict(gen.matrices), gen.groups, gen.signatures, gen.estimates)
     notes = [f"Sec. 8.2: φ = Δ[G H J][x; u; d] modelled as an unknown input (weight {w:g}), base method {base_name}; "
