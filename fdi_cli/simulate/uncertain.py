@@ -32,9 +32,18 @@ from fdi_cli.simulate.signals import fault_signal
 _KINDS = ("norm_bounded", "polytopic", "parametric", "multimodel")
 
 
-def _group_sizes(runs: int, count: int) -> list[int]:
-    base, extra = divmod(runs, count)
-    return [base + (1 if g < extra else 0) for g in range(count)]
+def _group_sizes(runs: int, count: int, weights=None) -> list[int]:
+    """Runs per plant: equal shares (the first ``runs % count`` one more), or, with a model set's declared
+    probabilities ``weights``, shares in proportion to them (largest remainders), so that the pooled runs sample the
+    declared distribution (Ding 2008, Sec. 11.3: the FAR over the uncertainty as a probability)."""
+    if weights is None:
+        base, extra = divmod(runs, count)
+        return [base + (1 if g < extra else 0) for g in range(count)]
+    w = np.asarray(weights[:count], float)
+    exact = runs * w / w.sum()
+    sizes = np.floor(exact).astype(int)
+    sizes[np.argsort(sizes - exact, kind="stable")[:runs - int(sizes.sum())]] += 1
+    return [int(x) for x in sizes]
 
 
 def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, scenarios=(),
@@ -48,7 +57,8 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
     unc : a NormBounded, Polytopic or ParametricBox uncertainty of ``setup.plant`` (``plant.meta["uncertainty"]``,
         ``spec.uncertainty``; a raw spec dict is converted with :func:`~fdi_cli.model.uncertainty.from_spec`).
     count : number of sampled plants (run groups), 1 ≤ count ≤ setup.runs; group g gets ``runs // count``
-        runs (the first ``runs % count`` groups one more). A multimodel uncertainty gives at most its models.
+        runs (the first ``runs % count`` groups one more). A multimodel uncertainty gives at most its models, and
+        with declared weights each model runs in proportion to its weight (:func:`_group_sizes`).
     stream : random stream (independent of :func:`~fdi_cli.simulate.montecarlo.fault_free_runs`'s stream when
         different); the plants come from ``default_rng([seed, stream, 0])``, the signals of group g from
         ``default_rng([seed, stream, 1, g])``.
@@ -82,7 +92,7 @@ def sampled_plant_runs(setup: SimulationSetup, unc, count: int, stream: int, sce
     count = len(plants)  # a model set (multimodel) enumerates its models: fewer groups when it has fewer
     g0, g1 = groups or (0, count)
     t = setup.t
-    sizes = _group_sizes(runs, count)[g0:g1]
+    sizes = _group_sizes(runs, count, getattr(unc, "weights", None) if kind == "multimodel" else None)[g0:g1]
     plants = plants[g0:g1]
     count = g1 - g0
     asms = [assemble(pv, setup.controller, setup.generator) for pv in plants]

@@ -121,9 +121,9 @@ def stochastic_spec(seed, size=0.3, **kw):
     return d
 
 
-def multimodel_spec(seed, count=5, size=0.5, **kw):
+def multimodel_spec(seed, count=5, size=0.5, last_weight=2.0, **kw):
     """``count`` models A + δA_i: every second one in random coordinates x = T z, the last with one more (stable,
-    unobserved, u-driven) state; weights 1, …, 1, 2; nominal model 0."""
+    unobserved, u-driven) state; weights 1, …, 1, ``last_weight``; nominal model 0."""
     d, rng, (A, B, C, _, Acl) = plant_spec(seed, **kw)
     n, m = A.shape[0], C.shape[0]
     disc = kw.get("domain") == "discrete"
@@ -143,7 +143,8 @@ def multimodel_spec(seed, count=5, size=0.5, **kw):
         mo = {"A": Ai, "B": Bi, "C": Ci, "Ed": Edi, "Fd": Fd, "Ef": np.hstack([np.zeros((Ai.shape[0], 1)), Efi]),
               "Ff": np.array([[1.0, 0.0], [0.0, 0.0]])}
         models.append({k: np.asarray(v).tolist() for k, v in mo.items()})
-    d["uncertainty"] = {"multimodel": {"models": models, "weights": [1.0] * (count - 1) + [2.0], "nominal": 0}}
+    d["uncertainty"] = {"multimodel": {"models": models, "weights": [1.0] * (count - 1) + [last_weight],
+                                       "nominal": 0}}
     return d
 
 
@@ -175,20 +176,25 @@ def plants_of(d, rng, count):
             for mo in u["multimodel"]["models"]]
 
 
-def loop_with_generator(pv, K, g):
-    """(A, B, C, D) of [d, v, f] → r (v: measurement noise): plant (D = 0) under u = K y + w (w = 0), the exported
-    generator fed with [u; y]."""
+def loop_with_generator(pv, K, g, with_w=False):
+    """(A, B, C, D) of [d, v, f] → r (v: measurement noise; with ``with_w`` [w, d, v, f]): plant (D = 0) under
+    u = K y + w (open loop: u = w), the exported generator fed with [u; y]."""
     A, B, C, Ed, Fd, Ef, Ff = pv
     Ag, Bg, Cg, Dg = (np.array(g[k], float).reshape(len(g["A"]), -1) if k in "AB" else np.array(g[k], float)
                       for k in "ABCD")
-    m = C.shape[0]
-    Kf = np.zeros((B.shape[1], m)) if K is None else K
-    M = np.vstack([Kf, np.eye(m)])  # [u; y] = M y
+    m, ku = C.shape[0], B.shape[1]
+    Kf = np.zeros((ku, m)) if K is None else K
+    M = np.vstack([Kf, np.eye(m)])  # [u; y] = M y + [I; 0] w
     W = np.hstack([Fd, np.eye(m), Ff])  # y = C x + W [d; v; f]
     Ein = np.hstack([Ed, np.zeros((A.shape[0], m)), Ef])
     Af = np.block([[A + B @ Kf @ C, np.zeros((A.shape[0], Ag.shape[0]))], [Bg @ M @ C, Ag]])
     Bf = np.vstack([Ein + B @ Kf @ W, Bg @ M @ W])
-    return Af, Bf, np.hstack([Dg @ M @ C, Cg]), Dg @ M @ W
+    Cf, Df = np.hstack([Dg @ M @ C, Cg]), Dg @ M @ W
+    if with_w:
+        Iw = np.vstack([np.eye(ku), np.zeros((m, ku))])
+        Bf = np.hstack([np.vstack([B, Bg @ Iw]), Bf])
+        Df = np.hstack([Dg @ Iw, Df])
+    return Af, Bf, Cf, Df
 
 
 def _sigma(A, B, C, D, z):
@@ -273,3 +279,128 @@ def test_certified_gamma_bounds_the_exported_generator_on_every_plant(case, buil
     worst = max(g for _, g in gains)
     assert worst <= cert["gamma_dr"] * (1 + RTOL), f"{case}: composed {worst:.9g} > certified {cert['gamma_dr']:.9g}"
     assert cert["postfilter_collapse"] in (False, True), f"{case}: the post-filter collapse is not reported"
+
+
+# ---- (b), (c) FAR and FDR over the models: an own Monte Carlo --------------------------------------------------
+
+def own_monte_carlo(d, e, threshold, runs, seed):
+    """Alarms of ``runs`` runs per model (fault-free and every scenario, the same signals), simulated here: the loop
+    of :func:`loop_with_generator` discretised by ZOH at ts (continuous plants; the signals are held over a
+    sample), w the spec's sine sampled, d piecewise-constant uniform levels held N // 50 samples scaled to
+    ‖d‖₂ = bound (energy Σ |d_k|² ts, continuous, or Σ |d_k|², discrete), v ~ N(0, Σ_v), x0 = 0; J the rms of r over
+    the trailing window, an alarm J > threshold. Returns {"far": [per model], "fdr": {scenario: [per model]}}."""
+    sim, pl = d["simulation"], d["plant"]
+    ts, disc = pl["ts"], pl["domain"] == "discrete"
+    t = np.arange(int(np.floor(sim["duration"] / ts + 1e-9)) + 1) * ts
+    N, nw = t.size, int(round(d["evaluation"]["window"] / ts))
+    K = np.array(d["controller"]["D"]) if "controller" in d else None
+    cov = np.array(d["noise"]["measurement"]["covariance"])
+    rng = np.random.default_rng(seed)
+    out = {"far": [], "fdr": {sc["name"]: [] for sc in sim["scenarios"]}}
+    names = [f["name"] for f in d["faults"]]
+    for pv in plants_of(d, rng, 0):
+        A, B, C, Dm = loop_with_generator(pv, K, e, with_w=True)
+        ku, kd, m = pv[1].shape[1], pv[3].shape[1], pv[2].shape[0]
+        if not disc:
+            n, k = A.shape[0], B.shape[1]
+            Phi = expm(np.block([[A, B], [np.zeros((k, n + k))]]) * ts)
+            A, B = Phi[:n, :n], Phi[:n, n:]
+        w = np.broadcast_to(np.array(sim["input"]["amplitude"])[None, :] * np.sin(2 * np.pi * sim["input"]["frequency"]
+                                                                                 * t)[:, None], (runs, N, ku))
+        hold = max(1, N // 50)
+        lev = np.repeat(rng.uniform(-1, 1, (runs, -(-N // hold), kd)), hold, axis=1)[:, :N]
+        dsig = lev / np.sqrt((lev ** 2).sum(axis=(1, 2)) * (1.0 if disc else ts))[:, None, None]
+        v = rng.standard_normal((runs, N, m)) @ np.linalg.cholesky(cov).T
+        base = np.concatenate([w, dsig, v, np.zeros((runs, N, 2))], axis=2)
+
+        def J(U):
+            x, r2 = np.zeros((runs, A.shape[0])), np.zeros((runs, N))
+            for k in range(N):
+                r2[:, k] = ((x @ C.T + U[:, k] @ Dm.T) ** 2).sum(axis=1)
+                x = x @ A.T + U[:, k] @ B.T
+            c = np.cumsum(r2, axis=1)
+            c[:, nw:] -= c[:, :-nw].copy()
+            return np.sqrt(np.maximum(c, 0) / nw)
+
+        out["far"].append(float((J(base) > threshold).any(axis=1).mean()))
+        for sc in sim["scenarios"]:
+            U = base.copy()
+            k0 = int(np.searchsorted(t, sc["start"] - 1e-12))
+            U[:, k0:, ku + kd + m + names.index(sc["fault"])] = sc["magnitude"]
+            al = J(U) > threshold
+            counted = ~al[:, k0 - 1]
+            out["fdr"][sc["name"]].append(float(al[counted, k0:].any(axis=1).mean()))
+    return out
+
+
+def _agree(p1, n1, p2, n2):
+    """|p1 − p2| within binomial noise: 4 √(p̄ (1 − p̄) (1/n1 + 1/n2)) + 2 / min(n1, n2)."""
+    p = (p1 * n1 + p2 * n2) / (n1 + n2)
+    return abs(p1 - p2) <= 4 * np.sqrt(p * (1 - p) * (1 / n1 + 1 / n2)) + 2 / min(n1, n2)
+
+
+MODEL_SETS = [
+    ("models, closed loop, continuous", lambda: multimodel_spec(31, amplitude=1.0, **SMALL)),
+    ("models, closed loop, discrete", lambda: multimodel_spec(32, domain="discrete", amplitude=1.0, **SMALL)),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case,build", MODEL_SETS, ids=[c[0] for c in MODEL_SETS])
+def test_far_and_fdr_over_the_models_agree_with_an_own_monte_carlo(case, build):
+    """The nominal unified design with a simulation threshold over the models (the route the Ch. 8 refusal
+    names): the pipeline's FAR and per-scenario FDR on the models (pooled and per model: min, median) agree with an
+    own Monte Carlo, the threshold covers its FAR target on the models, and a scenario is called detected over the
+    uncertainty exactly when the own runs show it above the false alarms on the models."""
+    from fdi_cli.assessment import assess
+
+    d = build()
+    s, o, e = design_and_export(d, "unified")
+    th, a, _ = assess(s, o)
+    un = a["uncertainty"]
+    assert un["plants"] == un["models_simulated"] == 5
+    w = np.array(d["uncertainty"]["multimodel"]["weights"])
+    w = w / w.sum()
+    per_model_pipe = np.floor(un["runs"] * w)  # the pipeline runs each model in proportion to its weight
+    runs = scaled(200, 60)
+    n = 5 * runs
+    mine = own_monte_carlo(d, e, th["value"], runs, seed=7)
+    far_mine = float(w @ mine["far"])  # the FAR under the declared probabilities
+    assert _agree(far_mine, n, un["far"], un["runs"]), (case, far_mine, un["far"])
+    sigma = np.sqrt(np.sum(w ** 2 * np.array(mine["far"]) * (1 - np.array(mine["far"])) / runs))
+    assert far_mine <= th["far_interval_99"][1] + 4 * sigma + 1 / runs, (case, far_mine, th["far_interval_99"])
+    for name, sc in un["scenarios"].items():
+        per = np.array(mine["fdr"][name])
+        assert _agree(float(w @ per), n, sc["fdr"], sc["runs_counted"]), (case, name, w @ per, sc["fdr"])
+        worst = int(np.argmin(per))
+        assert _agree(float(per.min()), runs, sc["fdr_min"], int(per_model_pipe[worst])), (case, name, per, sc)
+        assert _agree(float(np.median(per)), runs, sc["fdr_median"], int(per_model_pipe.min())), (case, name)
+        shown = w @ per > far_mine + 4 * np.sqrt(far_mine * (1 - far_mine) / n) + 2 / n
+        hidden = w @ per <= far_mine + 2 / n
+        verdict = un["verdict"][name]["verdict"]
+        if shown:
+            assert verdict == "detected", (case, name, verdict)
+        if hidden:
+            assert verdict != "detected", (case, name, verdict)
+
+
+@pytest.mark.slow
+def test_threshold_over_weighted_models_covers_its_far_under_the_declared_probabilities():
+    """A model set with declared weights 1, 1, 1, 1, 8 (the last model the one with the most false alarms): the
+    simulation threshold over the models (2000 fault-free runs) claims its FAR target with a 99 % interval; the FAR
+    under the declared probabilities, Σ w_i FAR_i from an own Monte Carlo per model, is inside that interval's upper
+    end (+ 4 σ of the own estimate). Before: the threshold runs were split equally over the models, so it held the
+    unweighted mean (measured 0.050) while Σ w_i FAR_i was 0.113 against the interval's upper end 0.063."""
+    from fdi_cli.assessment import assess
+
+    d = multimodel_spec(31, amplitude=1.0, last_weight=8.0, **SMALL)
+    d["evaluation"]["threshold"]["runs"] = 2000
+    s, o, e = design_and_export(d, "unified")
+    th, a, _ = assess(s, o)
+    runs = scaled(1000, 400)
+    far = np.array(own_monte_carlo(d, e, th["value"], runs, seed=5)["far"])
+    w = np.array([1, 1, 1, 1, 8]) / 12
+    weighted = float(w @ far)
+    sigma = np.sqrt(np.sum(w ** 2 * far * (1 - far) / runs))
+    assert weighted <= th["far_interval_99"][1] + 4 * sigma + 1 / runs, (weighted, th["far_interval_99"], far)
+    assert a["uncertainty"]["far_weighted"] == pytest.approx(float(w @ a["far_uncertain"]["far_per_plant"]["per_plant"]))
