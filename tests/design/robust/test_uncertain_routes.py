@@ -19,6 +19,8 @@ Every promise is checked from the raw arrays of the spec and of ``fdi export --j
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 import pytest
 from budget import scaled
@@ -248,6 +250,15 @@ def design_and_export(d, method, options=None):
     return s, o, exported(s, o)
 
 
+@cache
+def designed(case: str):
+    """(spec dict, spec, outcome, export) of a case of :data:`CERTIFIED` or :data:`COLLAPSE_CASES`, built once and
+    shared (read only) by the tests that check different things of it."""
+    _, build, method, options = next(c for c in CERTIFIED + COLLAPSE_CASES if c[0] == case)
+    d = build()
+    return (d,) + design_and_export(d, method, options)
+
+
 # ---- (a) certified γ against the composed gains ----------------------------------------------------------
 
 CERTIFIED = [
@@ -269,8 +280,7 @@ CERTIFIED = [
 @pytest.mark.slow
 @pytest.mark.parametrize("case,build,method,options", CERTIFIED, ids=[c[0] for c in CERTIFIED])
 def test_certified_gamma_bounds_the_exported_generator_on_every_plant(case, build, method, options):
-    d = build()
-    _, o, e = design_and_export(d, method, options)
+    d, _, o, e = designed(case)
     cert = e["certificate"]
     assert cert is not None and cert["gamma_dr"] is not None, case
     assert cert["loop"].startswith("closed") == ("controller" in d)
@@ -282,6 +292,19 @@ def test_certified_gamma_bounds_the_exported_generator_on_every_plant(case, buil
 
 
 # ---- (b), (c) FAR and FDR over the models: an own Monte Carlo --------------------------------------------------
+
+def _rms(A, B, C, D, U, nw):
+    """J = rms of r over the trailing ``nw`` samples (zero-padded start) of x⁺ = A x + B u, r = C x + D u, x0 = 0,
+    for the inputs U (runs, N, k)."""
+    runs, N = U.shape[:2]
+    x, r2 = np.zeros((runs, A.shape[0])), np.zeros((runs, N))
+    for k in range(N):
+        r2[:, k] = ((x @ C.T + U[:, k] @ D.T) ** 2).sum(axis=1)
+        x = x @ A.T + U[:, k] @ B.T
+    c = np.cumsum(r2, axis=1)
+    c[:, nw:] -= c[:, :-nw].copy()
+    return np.sqrt(np.maximum(c, 0) / nw)
+
 
 def own_monte_carlo(d, e, threshold, runs, seed):
     """Alarms of ``runs`` runs per model (fault-free and every scenario, the same signals), simulated here: the loop
@@ -313,21 +336,12 @@ def own_monte_carlo(d, e, threshold, runs, seed):
         v = rng.standard_normal((runs, N, m)) @ np.linalg.cholesky(cov).T
         base = np.concatenate([w, dsig, v, np.zeros((runs, N, 2))], axis=2)
 
-        def J(U):
-            x, r2 = np.zeros((runs, A.shape[0])), np.zeros((runs, N))
-            for k in range(N):
-                r2[:, k] = ((x @ C.T + U[:, k] @ Dm.T) ** 2).sum(axis=1)
-                x = x @ A.T + U[:, k] @ B.T
-            c = np.cumsum(r2, axis=1)
-            c[:, nw:] -= c[:, :-nw].copy()
-            return np.sqrt(np.maximum(c, 0) / nw)
-
-        out["far"].append(float((J(base) > threshold).any(axis=1).mean()))
+        out["far"].append(float((_rms(A, B, C, Dm, base, nw) > threshold).any(axis=1).mean()))
         for sc in sim["scenarios"]:
             U = base.copy()
             k0 = int(np.searchsorted(t, sc["start"] - 1e-12))
             U[:, k0:, ku + kd + m + names.index(sc["fault"])] = sc["magnitude"]
-            al = J(U) > threshold
+            al = _rms(A, B, C, Dm, U, nw) > threshold
             counted = ~al[:, k0 - 1]
             out["fdr"][sc["name"]].append(float(al[counted, k0:].any(axis=1).mean()))
     return out
@@ -404,3 +418,115 @@ def test_threshold_over_weighted_models_covers_its_far_under_the_declared_probab
     sigma = np.sqrt(np.sum(w ** 2 * far * (1 - far) / runs))
     assert weighted <= th["far_interval_99"][1] + 4 * sigma + 1 / runs, (weighted, th["far_interval_99"], far)
     assert a["uncertainty"]["far_weighted"] == pytest.approx(float(w @ a["far_uncertain"]["far_per_plant"]["per_plant"]))
+
+
+# ---- (d) the post-filter collapse is reported ----------------------------------------------------------------
+
+COLLAPSE_CASES = CERTIFIED[2:5] + [
+    ("white parameters, open loop, discrete", lambda: stochastic_spec(23, controller=False, **SMALL),
+     "stochastic-refmodel", {}),
+    ("white parameters, open loop, discrete, alt", lambda: stochastic_spec(23, controller=False, **SMALL),
+     "stochastic-refmodel-alt", {}),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case,build,method,options", COLLAPSE_CASES, ids=[c[0] for c in COLLAPSE_CASES])
+def test_every_ch8_design_reports_the_postfilter_collapse(case, build, method, options):
+    """The design reports ``postfilter_collapse`` (a bool) in its checks, consistent with ‖V‖₂ / ‖V_opt‖₂ recomputed
+    from the exported matrices (collapsed below 1e-3); and the detector the designs share flags the same generator
+    with its post-filter and output scaled by 1e-6 against the design's reference post-filter."""
+    from dataclasses import replace as dc_replace
+
+    from fdi_cli.design.robust.certificates import postfilter_collapse
+    from fdi_cli.numerics.defaults import defaults
+
+    _, s, o, e = designed(case)
+    flag = o.result.checks.get("postfilter_collapse")
+    assert flag in (False, True), f"{case}: not reported"
+    mats = e["matrices"]
+    if "V" in mats and "V_opt" in mats:
+        ratio = np.linalg.norm(np.array(mats["V"]), 2) / np.linalg.norm(np.array(mats["V_opt"]), 2)
+        assert (ratio < defaults["collapse_rtol"]) <= flag, (case, ratio)
+        g = o.result.generator.system
+        small = dc_replace(g, C=1e-6 * g.C, D=1e-6 * g.D)
+        checks, why = postfilter_collapse(s.plant, small, 1e-6 * np.array(mats["V"]), np.array(mats["V_opt"]))
+        assert checks["postfilter_collapse"] and "collapsed" in why
+
+
+@pytest.mark.xfail(strict=True, reason="the stochastic designs (Sec. 8.5) certify mean / variance bounds (γ1, γ2 or "
+                   "γ, in result.json checks) but `fdi export --json` writes certificate: null for them, so the "
+                   "exported generator carries neither its bound nor its postfilter_collapse flag; what to write "
+                   "(the bound's kind and the white parameters it covers) is a contract decision")
+def test_stochastic_export_carries_its_certificate():
+    e = designed("white parameters, open loop, discrete, alt")[3]
+    assert e["certificate"] is not None and e["certificate"]["postfilter_collapse"] is False
+
+
+# ---- (e) every route ends in a result or an FdiError; CLI exit codes -------------------------------------------
+
+ROUTE_SPECS = {
+    "polytope, closed, continuous": lambda: polytopic_spec(51, **SMALL),
+    "polytope, open, discrete": lambda: polytopic_spec(52, domain="discrete", controller=False, **SMALL),
+    "norm-bounded, closed, continuous": lambda: norm_bounded_spec(53, **SMALL),
+    "white parameters, closed, discrete": lambda: stochastic_spec(54, **SMALL),
+    "models, closed, continuous": lambda: multimodel_spec(55, **SMALL),
+    "models, open, discrete": lambda: multimodel_spec(56, domain="discrete", controller=False, **SMALL),
+}
+
+
+@pytest.mark.parametrize("case", list(ROUTE_SPECS))
+def test_every_ch8_route_refuses_by_name_or_applies(case):
+    """Every Ch. 8 method on every spec: ``applies`` names the failed condition, and then the design raises an
+    FdiError subclass (exit 3, MethodNotApplicable) — never another exception; the applicable routes are designed
+    in the tests above. hminus-hinf-polytopic without its required γ is a spec error (exit 2) naming the option."""
+    from fdi_cli.design.registry import all_methods, get_method
+    from fdi_cli.errors import MethodNotApplicable, SpecError
+
+    s = load_spec(ROUTE_SPECS[case]())
+    for m in (m for m in all_methods() if m.chapter == 8):
+        why = m.applies(s.plant)
+        if why is None:
+            if m.name == "hminus-hinf-polytopic":
+                with pytest.raises(SpecError, match="gamma") as exc:
+                    design_one(s, s.designs[0], m.name)
+                assert exc.value.exit_code == 2
+            continue
+        with pytest.raises(FdiError) as exc:
+            get_method(m.name).design(s.plant, {})
+        assert isinstance(exc.value, MethodNotApplicable) and exc.value.exit_code == 3, (case, m.name, exc.value)
+
+
+def test_cli_exit_codes_and_export_certificate(tmp_path):
+    """As a user runs it, from YAML files: a model set refused by a Ch. 8 method (exit 3, the named route in the
+    message), a malformed model set (exit 2, its YAML path), and `fdi export --json` of a certified design carrying
+    its certificate (exit 0), γ the one the design reports."""
+    import json
+
+    import yaml
+    from click.testing import CliRunner
+
+    from fdi_cli.cli import main
+
+    def write(name, d):
+        p = tmp_path / f"{name}.yaml"
+        p.write_text(yaml.safe_dump(d))
+        return str(p)
+
+    mm = write("mm", multimodel_spec(55, **SMALL))
+    r = CliRunner().invoke(main, ["export", mm, "-m", "refmodel-polytopic", "--json"])
+    assert r.exit_code == 3 and "multimodel uncertainty" in r.output
+    bad = multimodel_spec(55, **SMALL)
+    bad["uncertainty"]["multimodel"]["weights"] = [1.0, 2.0]
+    r = CliRunner().invoke(main, ["validate", write("bad", bad)])
+    assert r.exit_code == 2 and "uncertainty.multimodel.weights" in r.output
+    bad = multimodel_spec(55, **SMALL)
+    bad["uncertainty"]["multimodel"]["models"][2]["C"] = [[1.0, 0.0]]
+    r = CliRunner().invoke(main, ["validate", write("bad2", bad)])
+    assert r.exit_code == 2 and "models[2].C" in r.output
+    nb, _, o, _ = designed("norm-bounded, closed loop, discrete")
+    r = CliRunner().invoke(main, ["export", write("nb", nb), "-m", "uncertainty-as-disturbance", "--json"])
+    assert r.exit_code == 0, r.output
+    cert = json.loads(r.output)["certificate"]
+    assert cert["gamma_dr"] == pytest.approx(o.result.checks["certified_gamma_dr"], rel=1e-12)
+    assert cert["loop"].startswith("closed") and cert["uncertainty"] == "norm_bounded"
