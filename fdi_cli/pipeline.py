@@ -225,8 +225,9 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
     both; default both) keeps one of the two. With ``far_on: sampled`` and no sampled plants (no norm-bounded,
     polytopic or parametric uncertainty) the FAR requirement is checked on the nominal plant, the only one
     assessed; with ``far_on: nominal`` a sampled-plant FAR above the requirement is kept in ``qualified`` (the
-    status says "met, but …"). A simulated fault the design cannot see adds a failed ``detectable[f]`` item whether
-    or not requirements are declared."""
+    status says "met, but …"). An FDR requirement is checked on the nominal plant; an FDR below it over the sampled
+    plants (the pooled FDR of ``_under_uncertainty``) is kept in ``qualified``. A simulated fault the design cannot
+    see adds a failed ``detectable[f]`` item whether or not requirements are declared."""
     req = spec.requirements or {}
     items, qualified = [], []
     if assessment is not None:
@@ -248,6 +249,12 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
             if need is not None:
                 items.append({"what": f"fdr[{name}]", "required": f">= {need}", "achieved": sc["fdr"],
                               "met": sc["fdr"] >= need})
+                su = (assessment.get("uncertainty") or {}).get("scenarios", {}).get(name)
+                if su is not None and su["fdr"] < need:
+                    worst = f" (worst plant {su['fdr_min']:.3g})" if su.get("fdr_min") is not None else ""
+                    qualified.append(f"fdr[{name}] is checked on the nominal plant: on the "
+                                     f"{assessment['uncertainty']['plants']} plants sampled from the declared "
+                                     f"uncertainty the FDR is {su['fdr']:.3g} < {need:g}{worst}")
             limit = _per_scenario(req.get("max_delay"), name, sc["fault"])
             if limit is not None:
                 d = sc["delay_mean"]

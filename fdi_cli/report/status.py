@@ -7,7 +7,8 @@ from __future__ import annotations
 def requirement_status(result: dict) -> str:
     """The requirement status of a ``result.json`` in words, as the console and the report show it: "met" only
     when requirements are declared and all are met; qualified when the threshold is at rounding level and
-    when the FAR requirement was checked on the nominal plant only while the sampled plants exceed it."""
+    when the FAR requirement was checked on the nominal plant only while the sampled plants exceed it, or an FDR
+    requirement is missed on the sampled plants."""
     items, declared, threshold = result["requirements"], result["requirements_declared"], result["threshold"]
     failed = [i for i in items if not i["met"]]
     if failed:

@@ -530,3 +530,35 @@ def test_cli_exit_codes_and_export_certificate(tmp_path):
     cert = json.loads(r.output)["certificate"]
     assert cert["gamma_dr"] == pytest.approx(o.result.checks["certified_gamma_dr"], rel=1e-12)
     assert cert["loop"].startswith("closed") and cert["uncertainty"] == "norm_bounded"
+
+
+@pytest.mark.slow
+def test_fdr_requirement_met_on_the_nominal_plant_only_is_qualified():
+    """A model set on which the actuator acts with 5 % of its nominal effect in models 2 and 3: the FDR requirement
+    on the actuator fault is met on the nominal plant, the own Monte Carlo shows models 2 and 3 missing the fault
+    (FDR ≤ FAR + binomial noise) and the pipeline's per-model FDR agrees; the requirements are then not reported
+    as plainly met: the status names the FDR over the sampled plants. Before: "met" with no qualification."""
+    from fdi_cli.pipeline import run_design
+    from fdi_cli.report.status import requirement_status
+
+    d = multimodel_spec(31, amplitude=1.0, **SMALL)
+    for mo in d["uncertainty"]["multimodel"]["models"][2:4]:
+        Ef = np.array(mo["Ef"])
+        Ef[:, 1] *= 0.05
+        mo["Ef"] = Ef.tolist()
+    d["simulation"]["scenarios"] = d["simulation"]["scenarios"][1:2]
+    d["simulation"]["scenarios"][0]["magnitude"] = 1.0
+    d["design"] = {"method": "unified"}
+    d["requirements"] = {"far": 0.1, "fdr": {"a_big": 0.95}}
+    out = run_design(load_spec(d))
+    req, a = out.requirements, out.assessment
+    assert [i["met"] for i in req["items"] if i["what"] == "fdr[a_big]"] == [True]
+    mine = own_monte_carlo(d, exported(out.spec, out.primary), out.threshold["value"], scaled(200, 60), seed=3)
+    per = np.array(mine["fdr"]["a_big"])
+    assert per[2] <= 0.2 and per[3] <= 0.2 and per[0] >= 0.95, per
+    pipe = a["uncertainty"]["scenarios"]["a_big"]["fdr_per_plant"]
+    assert pipe[2] <= 0.2 and pipe[3] <= 0.2, pipe
+    assert any(q.startswith("fdr[a_big]") for q in req["qualified"]), req
+    status = requirement_status({"requirements": req["items"], "requirements_declared": True, "threshold": None,
+                                 "requirements_qualified": req["qualified"]})
+    assert status.startswith("met, but") and "sampled from the declared uncertainty the FDR" in status
