@@ -79,7 +79,13 @@ def plant_spec(seed, n=3, m=2, ku=1, kd=2, domain="continuous", controller=True,
                                       {"name": "a_big", "fault": "fa", "shape": "step", "start": 5.0, "magnitude": 2.0},
                                       {"name": "s_tiny", "fault": "fs", "shape": "step", "start": 5.0,
                                        "magnitude": 1e-3}]}}
-    if controller:
+    if controller == "dynamic":  # u = K y + C_c x_c + w, x_c⁺ = a x_c + B_c y: a small dynamic part on K
+        Bc, Cc = 0.2 * rng.standard_normal((1, m)), 0.2 * rng.standard_normal((ku, 1))
+        a = 0.5 if disc else -2.0
+        Acl = np.block([[Acl, B @ Cc], [Bc @ C, a * np.eye(1)]])
+        assert is_stable(np.linalg.eigvals(Acl), disc)
+        d["controller"] = {"feedback": "positive", "A": [[a]], "B": Bc.tolist(), "C": Cc.tolist(), "D": K.tolist()}
+    elif controller:
         d["controller"] = {"feedback": "positive", "D": K.tolist()}
     return d, rng, (A, B, C, K, Acl)
 
@@ -106,12 +112,19 @@ def polytopic_spec(seed, nv=3, size=0.5, **kw):
     return d
 
 
-def norm_bounded_spec(seed, size=0.5, **kw):
-    d, rng, (A, _, _, _, Acl) = plant_spec(seed, **kw)
-    n = A.shape[0]
+def norm_bounded_spec(seed, size=0.5, full=False, **kw):
+    """Δ in A through E, G (``full``: also F, J, i.e. in C, E_d, F_d, and H in B, D for an open loop: with a
+    controller's feedthrough, H D_c F makes the Δ loop algebraic), ‖E‖‖G‖ at ``size`` × the radius."""
+    d, rng, (A, B, C, _, Acl) = plant_spec(seed, **kw)
+    n, m, ku, kd = A.shape[0], C.shape[0], B.shape[1], kw.get("kd", 2)
     E, G = rng.standard_normal((n, 1)), rng.standard_normal((1, n))
     E *= size * _radius(Acl, kw.get("domain") == "discrete") / (np.linalg.norm(E) * np.linalg.norm(G))
     d["uncertainty"] = {"norm_bounded": {"E": E.tolist(), "G": G.tolist(), "bound": 1.0}}
+    if full:
+        d["uncertainty"]["norm_bounded"].update(F=(0.2 * rng.standard_normal((m, 1))).tolist(),
+                                                H=(0.1 * rng.standard_normal((1, ku)) * (not kw.get("controller", True))
+                                                   ).tolist(),
+                                                J=(0.5 * rng.standard_normal((1, kd))).tolist())
     return d
 
 
@@ -153,50 +166,77 @@ def multimodel_spec(seed, count=5, size=0.5, last_weight=2.0, **kw):
 # ---- independent composition and gains ---------------------------------------------------------------------
 
 def plants_of(d, rng, count):
-    """(A, B, C, E_d, F_d, E_f, F_f) of every vertex / model and ``count`` sampled plants, from the raw spec dict
-    (a polytope: Dirichlet(½) combinations; a norm-bounded Δ: uniform entries scaled to σ_max = bound on every
-    second sample, inside the ball on the others)."""
-    A, B, C = (np.array(d["plant"][k]) for k in "ABC")
+    """(A, B, C, D, E_d, F_d, E_f, F_f) of every vertex / model and ``count`` sampled plants, from the raw spec dict
+    (a polytope: Dirichlet(½) combinations; a norm-bounded Δ: [A B E_d; C D F_d] + [E; F] Δ [G H J] with uniform
+    entries scaled to σ_max = bound on every second sample, inside the ball on the others)."""
+    A, B, C, D = (np.array(d["plant"][k]) for k in "ABCD")
     Ed, Fd = np.array(d["disturbances"][0]["B"]), np.array(d["disturbances"][0]["D"])
-    Ef = np.hstack([np.zeros((A.shape[0], 1)), B[:, :1]])
-    Ff = np.array([[1.0, 0.0], [0.0, 0.0]])
+    n, m, ku, kd = A.shape[0], C.shape[0], B.shape[1], Ed.shape[1]
+    Ef = np.hstack([np.zeros((n, 1)), B[:, :1]]) if d["faults"][1]["kind"] == "actuator" else np.zeros((n, 2))
+    Ff = np.array([[1.0, 0.0], [0.0, 0.0]]) if d["faults"][1]["kind"] == "actuator" else np.eye(2)
     u = d["uncertainty"]
     if "polytopic" in u:
         V = [np.array(v["A"]) for v in u["polytopic"]["vertices"]]
         mats = V + [sum(w * Av for w, Av in zip(rng.dirichlet(0.5 * np.ones(len(V))), V)) for _ in range(count)]
-        return [(Av, B, C, Ed, Fd, Ef, Ff) for Av in mats]
+        return [(Av, B, C, D, Ed, Fd, Ef, Ff) for Av in mats]
     if "norm_bounded" in u:
         nb = u["norm_bounded"]
-        E, G = np.array(nb["E"]), np.array(nb["G"])
+        E = np.array(nb["E"]).reshape(n, -1)
+        q = E.shape[1]
+        get = lambda k, cols: np.array(nb[k], float).reshape(-1, cols) if k in nb else None  # noqa: E731
+        F = get("F", q) if "F" in nb else np.zeros((m, q))
+        G, H, J = get("G", n), get("H", ku), get("J", kd)
+        p = next(x.shape[0] for x in (G, H, J) if x is not None)
+        G, H, J = (np.zeros((p, c)) if x is None else x for x, c in ((G, n), (H, ku), (J, kd)))
         out = []
         for i in range(count):
-            De = rng.uniform(-1, 1, (E.shape[1], G.shape[0]))
+            De = rng.uniform(-1, 1, (q, p))
             De *= nb["bound"] * (1 if i % 2 == 0 else rng.uniform()) / np.linalg.norm(De, 2)
-            out.append((A + E @ De @ G, B, C, Ed, Fd, Ef, Ff))
+            out.append((A + E @ De @ G, B + E @ De @ H, C + F @ De @ G, D + F @ De @ H, Ed + E @ De @ J,
+                        Fd + F @ De @ J, Ef, Ff))
         return out
-    return [tuple(np.array(mo[k]) for k in ("A", "B", "C", "Ed", "Fd", "Ef", "Ff"))
+    return [tuple(np.array(mo[k]) if k in mo else np.zeros((m, ku)) for k in ("A", "B", "C", "D", "Ed", "Fd", "Ef",
+                                                                            "Ff"))
             for mo in u["multimodel"]["models"]]
 
 
-def loop_with_generator(pv, K, g, with_w=False):
-    """(A, B, C, D) of [d, v, f] → r (v: measurement noise; with ``with_w`` [w, d, v, f]): plant (D = 0) under
-    u = K y + w (open loop: u = w), the exported generator fed with [u; y]."""
-    A, B, C, Ed, Fd, Ef, Ff = pv
-    Ag, Bg, Cg, Dg = (np.array(g[k], float).reshape(len(g["A"]), -1) if k in "AB" else np.array(g[k], float)
-                      for k in "ABCD")
-    m, ku = C.shape[0], B.shape[1]
-    Kf = np.zeros((ku, m)) if K is None else K
-    M = np.vstack([Kf, np.eye(m)])  # [u; y] = M y + [I; 0] w
-    W = np.hstack([Fd, np.eye(m), Ff])  # y = C x + W [d; v; f]
-    Ein = np.hstack([Ed, np.zeros((A.shape[0], m)), Ef])
-    Af = np.block([[A + B @ Kf @ C, np.zeros((A.shape[0], Ag.shape[0]))], [Bg @ M @ C, Ag]])
-    Bf = np.vstack([Ein + B @ Kf @ W, Bg @ M @ W])
-    Cf, Df = np.hstack([Dg @ M @ C, Cg]), Dg @ M @ W
+def controller_of(d, ku, m):
+    """(A_c, B_c, C_c, D_c, B_w, D_w) of the spec's controller in positive feedback (u = C_c x_c + D_c y + D_w w);
+    open loop: u = w."""
+    c = d.get("controller")
+    if c is None:
+        return np.zeros((0, 0)), np.zeros((0, m)), np.zeros((ku, 0)), np.zeros((ku, m)), np.zeros((0, ku)), np.eye(ku)
+    Ac = np.array(c["A"], float) if "A" in c else np.zeros((0, 0))
+    nc = Ac.shape[0]
+    get = lambda k, shape: np.array(c[k], float).reshape(shape) if k in c else np.zeros(shape)  # noqa: E731
+    return (Ac, get("B", (nc, m)), get("C", (ku, nc)), get("D", (ku, m)), get("Bw", (nc, ku)),
+            np.array(c["Dw"], float) if "Dw" in c else np.eye(ku))
+
+
+def loop_with_generator(pv, ctrl, g, with_w=False):
+    """(A, B, C, D) of [d, v, f] → r (v: measurement noise; with ``with_w`` [w, d, v, f]): the plant
+    x⁺ = A x + B u + E e, y = C x + D u + W e (e = [d; v; f]) under the controller ``ctrl`` (:func:`controller_of`),
+    the exported generator fed with [u; y]; the algebraic loop u = (I − D_c D)⁻¹ (…) solved."""
+    A, B, C, D, Ed, Fd, Ef, Ff = pv
+    Ac, Bc, Cc, Dc, Bw, Dw = ctrl
+    Ag, Bg, Cg, Dg = (np.array(g[k], float) for k in "ABCD")
+    Ag, Bg = Ag.reshape(len(g["A"]), -1), Bg.reshape(len(g["A"]), -1)
+    n, nc, ng, m, ku = A.shape[0], Ac.shape[0], Ag.shape[0], C.shape[0], B.shape[1]
+    W = np.hstack([Fd, np.eye(m), Ff])
+    Ein = np.hstack([Ed, np.zeros((n, m)), Ef])
+    Z = np.linalg.inv(np.eye(ku) - Dc @ D)
+    Ux, Ue, Uw = Z @ np.hstack([Dc @ C, Cc, np.zeros((ku, ng))]), Z @ Dc @ W, Z @ Dw
+    Yx, Ye, Yw = np.hstack([C, np.zeros((m, nc + ng))]) + D @ Ux, W + D @ Ue, D @ Uw
+    blk = lambda *M: np.hstack(M)  # noqa: E731
+    Af = np.vstack([blk(A, np.zeros((n, nc + ng))) + B @ Ux, blk(np.zeros((nc, n)), Ac, np.zeros((nc, ng))) + Bc @ Yx,
+                    blk(np.zeros((ng, n + nc)), Ag) + Bg @ np.vstack([Ux, Yx])])
+    Be = np.vstack([B @ Ue + Ein, Bc @ Ye, Bg @ np.vstack([Ue, Ye])])
+    Bwf = np.vstack([B @ Uw, Bc @ Yw + Bw, Bg @ np.vstack([Uw, Yw])])
+    Cf = blk(np.zeros((Cg.shape[0], n + nc)), Cg) + Dg @ np.vstack([Ux, Yx])
+    De, Dwf = Dg @ np.vstack([Ue, Ye]), Dg @ np.vstack([Uw, Yw])
     if with_w:
-        Iw = np.vstack([np.eye(ku), np.zeros((m, ku))])
-        Bf = np.hstack([np.vstack([B, Bg @ Iw]), Bf])
-        Df = np.hstack([Dg @ Iw, Df])
-    return Af, Bf, Cf, Df
+        return Af, np.hstack([Bwf, Be]), Cf, np.hstack([Dwf, De])
+    return Af, Be, Cf, De
 
 
 def _sigma(A, B, C, D, z):
@@ -227,12 +267,11 @@ def own_hinf(A, B, C, D, discrete, points=600):
 
 def composed_dr_gains(d, e, count):
     """[(stable, ‖d → r‖∞)] of the exported generator ``e`` over the vertices / models and ``count`` samples."""
-    K = np.array(d["controller"]["D"]) if "controller" in d else None
     disc = d["plant"]["domain"] == "discrete"
     kd = np.array(d["disturbances"][0]["B"]).shape[1]
     out = []
     for pv in plants_of(d, np.random.default_rng(0), count):
-        Af, Bf, Cf, Df = loop_with_generator(pv, K, e)
+        Af, Bf, Cf, Df = loop_with_generator(pv, controller_of(d, pv[1].shape[1], pv[2].shape[0]), e)
         Bd, Dd = Bf[:, :kd], Df[:, :kd]
         if not is_stable(np.linalg.eigvals(Af), disc):
             out.append((False, np.inf, None))
@@ -264,13 +303,16 @@ def designed(case: str):
 CERTIFIED = [
     ("polytope, closed loop, continuous", lambda: polytopic_spec(11, **SMALL), "refmodel-polytopic",
      {"lyapunov": "common", "time_limit": 3600}),
-    ("polytope, closed loop, discrete", lambda: polytopic_spec(12, domain="discrete", **SMALL), "refmodel-polytopic",
-     {"lyapunov": "common", "time_limit": 3600}),
     ("norm-bounded, closed loop, continuous", lambda: norm_bounded_spec(13, **SMALL), "refmodel-normbounded", {}),
-    ("norm-bounded, open loop, discrete", lambda: norm_bounded_spec(14, domain="discrete", controller=False, **SMALL),
-     "refmodel-normbounded", {}),
     ("norm-bounded, closed loop, discrete", lambda: norm_bounded_spec(14, domain="discrete", **SMALL),
      "uncertainty-as-disturbance", {}),
+    ("norm-bounded in every matrix, dynamic controller, continuous",
+     lambda: norm_bounded_spec(16, full=True, controller="dynamic", **SMALL), "refmodel-normbounded", {}),
+    ("norm-bounded in every matrix, open loop, discrete",
+     lambda: norm_bounded_spec(18, full=True, controller=False, domain="discrete", **SMALL), "refmodel-normbounded", {}),
+    ("polytope, dynamic controller, discrete", lambda: polytopic_spec(17, domain="discrete", controller="dynamic",
+                                                                      **SMALL),
+     "refmodel-polytopic", {"lyapunov": "common", "time_limit": 3600}),
     ("polytope, open loop, continuous, sensor faults", lambda: polytopic_spec(15, controller=False,
                                                                              sensor_faults=True, **SMALL),
      "hminus-hinf-polytopic", {"gamma": 30.0}),
@@ -316,14 +358,13 @@ def own_monte_carlo(d, e, threshold, runs, seed):
     ts, disc = pl["ts"], pl["domain"] == "discrete"
     t = np.arange(int(np.floor(sim["duration"] / ts + 1e-9)) + 1) * ts
     N, nw = t.size, int(round(d["evaluation"]["window"] / ts))
-    K = np.array(d["controller"]["D"]) if "controller" in d else None
     cov = np.array(d["noise"]["measurement"]["covariance"])
     rng = np.random.default_rng(seed)
     out = {"far": [], "fdr": {sc["name"]: [] for sc in sim["scenarios"]}}
     names = [f["name"] for f in d["faults"]]
     for pv in plants_of(d, rng, 0):
-        A, B, C, Dm = loop_with_generator(pv, K, e, with_w=True)
-        ku, kd, m = pv[1].shape[1], pv[3].shape[1], pv[2].shape[0]
+        ku, kd, m = pv[1].shape[1], pv[4].shape[1], pv[2].shape[0]
+        A, B, C, Dm = loop_with_generator(pv, controller_of(d, ku, m), e, with_w=True)
         if not disc:
             n, k = A.shape[0], B.shape[1]
             Phi = expm(np.block([[A, B], [np.zeros((k, n + k))]]) * ts)
@@ -422,7 +463,7 @@ def test_threshold_over_weighted_models_covers_its_far_under_the_declared_probab
 
 # ---- (d) the post-filter collapse is reported ----------------------------------------------------------------
 
-COLLAPSE_CASES = CERTIFIED[2:5] + [
+COLLAPSE_CASES = [c for c in CERTIFIED if c[2] in ("refmodel-normbounded", "uncertainty-as-disturbance")] + [
     ("white parameters, open loop, discrete", lambda: stochastic_spec(23, controller=False, **SMALL),
      "stochastic-refmodel", {}),
     ("white parameters, open loop, discrete, alt", lambda: stochastic_spec(23, controller=False, **SMALL),
