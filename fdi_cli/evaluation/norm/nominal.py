@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from fdi_cli.errors import NumericsError
+from fdi_cli.errors import NumericsError, SpecError
 from fdi_cli.evaluation.registry import ThresholdMethod
 from fdi_cli.numerics.statespace import SS
 from fdi_cli.spec.schema import F, Map, Str
@@ -189,8 +189,9 @@ def _simulation(ctx) -> dict:
     runs = int(ctx.options.get("runs") or max(ctx.default_runs, math.ceil(5 / ctx.far)))
     sampled = ctx.options.get("plants") == "sampled"
     if sampled and ctx.fault_free_sampled is None:
-        raise NumericsError("threshold option plants: sampled needs a norm-bounded, polytopic or parametric "
-                            "uncertainty section and the linear model simulated")
+        raise SpecError("evaluation.threshold.options.plants", "plants: sampled needs a norm-bounded, polytopic, "
+                        "parametric or multimodel uncertainty section and the linear model simulated (white "
+                        "parameters, uncertainty.stochastic, are no set of constant plants to sample)")
     if sampled:
         with np.errstate(all="ignore"):  # a sampled plant may be unstable: its runs diverge and count as alarms
             J = ctx.evaluate(ctx.fault_free_sampled(runs, SAMPLED_THRESHOLD_STREAM).r)

@@ -565,6 +565,16 @@ def test_cli_exit_codes_and_export_certificate(tmp_path):
     bad["uncertainty"]["multimodel"]["models"][2]["C"] = [[1.0, 0.0]]
     r = CliRunner().invoke(main, ["validate", write("bad2", bad)])
     assert r.exit_code == 2 and "models[2].C" in r.output
+    st = stochastic_spec(23, controller=False, **SMALL)
+    st["design"] = {"method": "stochastic-refmodel-alt"}
+    r = CliRunner().invoke(main, ["design", write("st", st), "--runs", "20", "--out", str(tmp_path / "st")])
+    assert r.exit_code == 2 and "evaluation.threshold.options.plants" in r.output  # before: exit 3, no path
+    mm = multimodel_spec(55, controller=False, **SMALL)
+    mm["design"] = {"method": "unified"}
+    r = CliRunner().invoke(main, ["design", write("mm_open", mm), "--runs", "20", "--json"])
+    assert r.exit_code == 0, r.output
+    un = json.loads(r.output)["assessment"]["uncertainty"]
+    assert un["plants"] == 5 and un["nominal_model"] == 0 and set(un["fdr_min"]) == {"s_big", "a_big", "s_tiny"}
     nb, _, o, _ = designed("norm-bounded, closed loop, discrete")
     r = CliRunner().invoke(main, ["export", write("nb", nb), "-m", "uncertainty-as-disturbance", "--json"])
     assert r.exit_code == 0, r.output
