@@ -533,10 +533,14 @@ def _parametric(u: dict, plant, path: str) -> ParametricBox:
     return ParametricBox(tuple(names), tuple(lo), tuple(hi), tuple(per))
 
 
+#: the state-side matrices of a model, which a model of another state dimension must give
+_STATE_SIDE = {"B": "the input matrix B", "Ed": "the disturbance entry matrix E_d", "Ef": "the fault entry matrix E_f"}
+
+
 def _multimodel(u: dict, plant, path: str) -> Multimodel:
     """The validated :class:`Multimodel`: every model's shapes against its own state dimension (taken from its A)
-    and the plant's channels; E_f, F_f default to the plant's when the model has the plant's state dimension
-    (else E_f is required unless the plant has no state-entering fault)."""
+    and the plant's channels. An omitted D, F_d, F_f is the plant's; an omitted B, E_d, E_f is the plant's when the
+    model has the plant's state dimension, else required (unless the plant's is zero): never silently zero."""
     ms = u.get("models")
     if not ms or len(ms) < 2:
         raise SpecError(f"{path}.models", "expected a list of at least 2 models")
@@ -558,11 +562,11 @@ def _multimodel(u: dict, plant, path: str) -> Multimodel:
         for k, shape in dims.items():
             if mo.get(k) is not None:
                 model[k] = _arr(mo[k], shape, f"{pp}.{k}")
-            elif k in ("Ef", "Ff") and (k == "Ff" or n == plant.n):
+            elif k in ("D", "Fd", "Ff") or n == plant.n:  # output side, or the plant's state dimension
                 model[k] = np.array(getattr(plant, k), float)
-            elif k == "Ef" and np.any(plant.Ef):
-                raise SpecError(f"{pp}.Ef", f"missing: the model has {n} states (the plant {plant.n}), so the "
-                                            "fault entry matrix E_f in its coordinates is needed")
+            elif np.any(getattr(plant, k)):
+                raise SpecError(f"{pp}.{k}", f"missing: the model has {n} states (the plant {plant.n}), so "
+                                             f"{_STATE_SIDE[k]} in its coordinates is needed")
             else:
                 model[k] = np.zeros(shape)
             if not np.all(np.isfinite(model[k])):

@@ -140,8 +140,10 @@ UNCERTAINTY = Map({
         "models": F(List(Map({
             "A": F(Matrix("the model's own state matrix (n_i x n_i; n_i may differ from the plant's n)", square=True),
                    required=True),
-            "B": F(Matrix()), "C": F(Matrix(), required=True), "D": F(Matrix()), "Ed": F(Matrix()),
-            "Fd": F(Matrix()),
+            "B": F(Matrix("input matrix in the model's coordinates (default: the plant's when n_i = n)")),
+            "C": F(Matrix(), required=True), "D": F(Matrix("input feedthrough (default: the plant's)")),
+            "Ed": F(Matrix("disturbance entry in the model's coordinates (default: the plant's when n_i = n)")),
+            "Fd": F(Matrix("disturbance feedthrough (default: the plant's)")),
             "Ef": F(Matrix("fault entry in the model's coordinates (default: the plant's when n_i = n)")),
             "Ff": F(Matrix("fault feedthrough (default: the plant's)")),
         }), doc="one LTI model with the plant's inputs, outputs, disturbances and faults", min_len=2,

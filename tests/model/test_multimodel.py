@@ -73,3 +73,19 @@ def test_shapes_located():
     with pytest.raises(SpecError) as e:
         from_spec({"multimodel": {"models": bad}}, plant)
     assert "models[1].C" in e.value.path
+
+
+def test_omitted_matrices_are_the_plants_never_silently_zero():
+    """A model given by A and C only (the plant's state dimension) has the plant's B, D, E_d, F_d, E_f, F_f; a model
+    of another state dimension without its B is refused at models[i].B. Before: B, D, E_d, F_d defaulted to zero,
+    so the input and the disturbance did not act on such a model (a FAR over the set too optimistic)."""
+    plant, U = model_set()
+    ms = [dict(mo) for mo in U.models]
+    ms[0] = {"A": ms[0]["A"], "C": ms[0]["C"]}
+    got = from_spec({"multimodel": {"models": ms}}, plant).models[0]
+    for k in ("B", "D", "Ed", "Fd", "Ef", "Ff"):
+        assert np.array_equal(got[k], getattr(plant, k)), k
+    ms[3] = {k: v for k, v in ms[3].items() if k != "B"}  # the model with 4 states
+    with pytest.raises(SpecError) as e:
+        from_spec({"multimodel": {"models": ms}}, plant)
+    assert e.value.path.endswith("models[3].B") and "input matrix B" in e.value.message
