@@ -165,9 +165,9 @@ def multimodel_spec(seed, count=5, size=0.5, last_weight=2.0, **kw):
 
 # ---- independent composition and gains ---------------------------------------------------------------------
 
-def plants_of(d, rng, count):
+def plants_of(d, rng, count, alpha=0.5):
     """(A, B, C, D, E_d, F_d, E_f, F_f) of every vertex / model and ``count`` sampled plants, from the raw spec dict
-    (a polytope: Dirichlet(½) combinations; a norm-bounded Δ: [A B E_d; C D F_d] + [E; F] Δ [G H J] with uniform
+    (a polytope: Dirichlet(``alpha``) combinations; a norm-bounded Δ: [A B E_d; C D F_d] + [E; F] Δ [G H J] with uniform
     entries scaled to σ_max = bound on every second sample, inside the ball on the others)."""
     A, B, C, D = (np.array(d["plant"][k]) for k in "ABCD")
     Ed, Fd = np.array(d["disturbances"][0]["B"]), np.array(d["disturbances"][0]["D"])
@@ -177,7 +177,7 @@ def plants_of(d, rng, count):
     u = d["uncertainty"]
     if "polytopic" in u:
         V = [np.array(v["A"]) for v in u["polytopic"]["vertices"]]
-        mats = V + [sum(w * Av for w, Av in zip(rng.dirichlet(0.5 * np.ones(len(V))), V)) for _ in range(count)]
+        mats = V + [sum(w * Av for w, Av in zip(rng.dirichlet(alpha * np.ones(len(V))), V)) for _ in range(count)]
         return [(Av, B, C, D, Ed, Fd, Ef, Ff) for Av in mats]
     if "norm_bounded" in u:
         nb = u["norm_bounded"]
@@ -348,12 +348,13 @@ def _rms(A, B, C, D, U, nw):
     return np.sqrt(np.maximum(c, 0) / nw)
 
 
-def own_monte_carlo(d, e, threshold, runs, seed):
+def own_monte_carlo(d, e, threshold, runs, seed, plants=None):
     """Alarms of ``runs`` runs per model (fault-free and every scenario, the same signals), simulated here: the loop
     of :func:`loop_with_generator` discretised by ZOH at ts (continuous plants; the signals are held over a
     sample), w the spec's sine sampled, d piecewise-constant uniform levels held N // 50 samples scaled to
     ‖d‖₂ = bound (energy Σ |d_k|² ts, continuous, or Σ |d_k|², discrete), v ~ N(0, Σ_v), x0 = 0; J the rms of r over
-    the trailing window, an alarm J > threshold. Returns {"far": [per model], "fdr": {scenario: [per model]}}."""
+    the trailing window, an alarm J > threshold. ``plants``: those of :func:`plants_of` (default its vertices /
+    models). Returns {"far": [per plant], "fdr": {scenario: [per plant]}}."""
     sim, pl = d["simulation"], d["plant"]
     ts, disc = pl["ts"], pl["domain"] == "discrete"
     t = np.arange(int(np.floor(sim["duration"] / ts + 1e-9)) + 1) * ts
@@ -362,7 +363,7 @@ def own_monte_carlo(d, e, threshold, runs, seed):
     rng = np.random.default_rng(seed)
     out = {"far": [], "fdr": {sc["name"]: [] for sc in sim["scenarios"]}}
     names = [f["name"] for f in d["faults"]]
-    for pv in plants_of(d, rng, 0):
+    for pv in plants_of(d, rng, 0) if plants is None else plants:
         ku, kd, m = pv[1].shape[1], pv[4].shape[1], pv[2].shape[0]
         A, B, C, Dm = loop_with_generator(pv, controller_of(d, ku, m), e, with_w=True)
         if not disc:
@@ -613,3 +614,23 @@ def test_fdr_requirement_met_on_the_nominal_plant_only_is_qualified():
     status = requirement_status({"requirements": req["items"], "requirements_declared": True, "threshold": None,
                                  "requirements_qualified": req["qualified"]})
     assert status.startswith("met, but") and "sampled from the declared uncertainty the FDR" in status
+
+
+@pytest.mark.slow
+def test_threshold_over_a_polytope_covers_its_far_on_sampled_plants():
+    """A closed-loop polytope with a known input (so that R_u ≠ 0 off the nominal plant): the ``plants: sampled``
+    simulation threshold (Sec. 11.3: the FAR over the uncertainty as a probability, the plants being the vertices and
+    Dirichlet(1) points, as the threshold samples them) holds its FAR on an own Monte Carlo over the vertices and
+    fresh Dirichlet(1) plants: the FAR measured here is ≤ the upper end of the threshold's 99 % interval + 4 σ."""
+    from fdi_cli.assessment import assess
+
+    d = polytopic_spec(61, size=0.9, amplitude=1.0, **SMALL)
+    s, o, e = design_and_export(d, "unified")
+    th, a, _ = assess(s, o)
+    count, runs = scaled(40, 20), scaled(40, 20)
+    plants = plants_of(d, np.random.default_rng(4), count, alpha=1.0)
+    far = np.array(own_monte_carlo(d, e, th["value"], runs, seed=8, plants=plants)["far"])
+    n = far.size * runs
+    mean = float(far.mean())
+    assert mean <= th["far_interval_99"][1] + 4 * np.sqrt(mean * (1 - mean) / n) + 1 / n, (mean, th["far_interval_99"])
+    assert _agree(mean, n, a["far_uncertain"]["far"], a["far_uncertain"]["runs"]), (mean, a["far_uncertain"])
