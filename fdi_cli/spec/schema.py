@@ -241,7 +241,8 @@ class List(Node):
         if not isinstance(value, list):
             raise ctx.error(path, f"expected a list, got {_describe(value)}")
         if len(value) < self.min_len:
-            raise ctx.error(path, f"expected a list of at least {self.min_len} entries, got an empty list")
+            raise ctx.error(path, f"expected a list of at least {self.min_len} entries, got "
+                                  f"{'an empty list' if not value else f'{len(value)}'}")
         if self.max_len is not None and len(value) > self.max_len:
             note = f" ({self.limit_note})" if self.limit_note else ""
             raise ctx.error(path, f"expected at most {self.max_len} entries, got {len(value)}{note}")

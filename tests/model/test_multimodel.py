@@ -89,3 +89,19 @@ def test_omitted_matrices_are_the_plants_never_silently_zero():
     with pytest.raises(SpecError) as e:
         from_spec({"multimodel": {"models": ms}}, plant)
     assert e.value.path.endswith("models[3].B") and "input matrix B" in e.value.message
+
+
+def test_a_single_model_is_refused_with_its_count():
+    """A model set of one model: exit 2 at uncertainty.multimodel.models, saying 1 was given (before: 'got an empty
+    list')."""
+    import yaml
+
+    from fdi_cli.api import load_spec
+    from fdi_cli.spec import resolve_spec_path
+
+    data = yaml.safe_load(resolve_spec_path("vehicle_lateral").read_text())
+    one = {"A": data["plant"]["A"], "C": data["plant"]["C"]}
+    data["uncertainty"] = {"multimodel": {"models": [one]}}
+    with pytest.raises(SpecError, match="at least 2 entries, got 1$") as e:
+        load_spec(data)
+    assert e.value.path == "uncertainty.multimodel.models" and e.value.exit_code == 2
