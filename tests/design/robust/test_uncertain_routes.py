@@ -385,7 +385,7 @@ def own_monte_carlo(d, e, threshold, runs, seed, plants=None):
             U[:, k0:, ku + kd + m + names.index(sc["fault"])] = sc["magnitude"]
             al = _rms(A, B, C, Dm, U, nw) > threshold
             counted = ~al[:, k0 - 1]
-            out["fdr"][sc["name"]].append(float(al[counted, k0:].any(axis=1).mean()))
+            out["fdr"][sc["name"]].append(float(al[counted, k0:].any(axis=1).mean()) if counted.any() else np.nan)
     return out
 
 
@@ -621,15 +621,48 @@ def test_threshold_over_a_polytope_covers_its_far_on_sampled_plants():
     """A closed-loop polytope with a known input (so that R_u ≠ 0 off the nominal plant): the ``plants: sampled``
     simulation threshold (Sec. 11.3: the FAR over the uncertainty as a probability, the plants being the vertices and
     Dirichlet(1) points, as the threshold samples them) holds its FAR on an own Monte Carlo over the vertices and
-    fresh Dirichlet(1) plants: the FAR measured here is ≤ the upper end of the threshold's 99 % interval + 4 σ."""
+    fresh Dirichlet(1) plants: the FAR measured here is ≤ the upper end of the threshold's 99 % interval + 4 σ, and
+    agrees with the pipeline's over its sampled plants. (The uncertainty matters here: the nominal-plant threshold,
+    1.81 against 2.72, gave a FAR of 0.52 on the sampled plants.)"""
     from fdi_cli.assessment import assess
 
-    d = polytopic_spec(61, size=0.9, amplitude=1.0, **SMALL)
+    d = polytopic_spec(61, size=0.9, amplitude=5.0, **SMALL)
     s, o, e = design_and_export(d, "unified")
     th, a, _ = assess(s, o)
     count, runs = scaled(40, 20), scaled(40, 20)
     plants = plants_of(d, np.random.default_rng(4), count, alpha=1.0)
     far = np.array(own_monte_carlo(d, e, th["value"], runs, seed=8, plants=plants)["far"])
+    n = far.size * runs
+    mean = float(far.mean())
+    assert mean <= th["far_interval_99"][1] + 4 * np.sqrt(mean * (1 - mean) / n) + 1 / n, (mean, th["far_interval_99"])
+    assert _agree(mean, n, a["far_uncertain"]["far"], a["far_uncertain"]["runs"]), (mean, a["far_uncertain"])
+
+
+@pytest.mark.slow
+def test_threshold_over_a_norm_bounded_delta_in_every_matrix_covers_its_far():
+    """Δ in A, C, E_d, F_d (E, F, G, J) of a closed loop with a known input: the ``plants: sampled`` threshold holds
+    its FAR on an own Monte Carlo over plants perturbed here, [A E_d; C F_d] + [E; F] Δ [G J], with Δ distributed as
+    the threshold samples it (scalar Δ: ±bound on a quarter of the plants, uniform in [−bound, bound] on the
+    others); and the pipeline's FAR over its sampled plants agrees with the own one within binomial noise. (The
+    uncertainty matters here: the nominal-plant threshold, 0.904 against 1.030, gave a FAR of 0.38 on the sampled
+    plants.)"""
+    from fdi_cli.assessment import assess
+
+    d = norm_bounded_spec(62, size=0.9, full=True, amplitude=5.0, **SMALL)
+    s, o, e = design_and_export(d, "unified")
+    th, a, _ = assess(s, o)
+    count, runs = scaled(40, 20), scaled(40, 20)
+    rng = np.random.default_rng(6)
+    b = d["uncertainty"]["norm_bounded"]["bound"]
+    deltas = [b * rng.choice([-1.0, 1.0]) if i < count // 4 else rng.uniform(-b, b) for i in range(count)]
+    base = plants_of(d, rng, 1)[0]  # one sampled plant: recover the nominal one and the Δ channel from the spec
+    nb = d["uncertainty"]["norm_bounded"]
+    E, F, G, J = (np.array(nb[k], float).reshape(shape) for k, shape in
+                  (("E", (3, 1)), ("F", (2, 1)), ("G", (1, 3)), ("J", (1, 2))))
+    A, B, C, D = (np.array(d["plant"][k]) for k in "ABCD")
+    Ed, Fd = np.array(d["disturbances"][0]["B"]), np.array(d["disturbances"][0]["D"])
+    plants = [(A + E * x @ G, B, C + F * x @ G, D, Ed + E * x @ J, Fd + F * x @ J) + base[6:] for x in deltas]
+    far = np.array(own_monte_carlo(d, e, th["value"], runs, seed=9, plants=plants)["far"])
     n = far.size * runs
     mean = float(far.mean())
     assert mean <= th["far_interval_99"][1] + 4 * np.sqrt(mean * (1 - mean) / n) + 1 / n, (mean, th["far_interval_99"])
