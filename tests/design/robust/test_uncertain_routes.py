@@ -398,6 +398,8 @@ def _agree(p1, n1, p2, n2):
 MODEL_SETS = [
     ("models, closed loop, continuous", lambda: multimodel_spec(31, amplitude=1.0, **SMALL)),
     ("models, closed loop, discrete", lambda: multimodel_spec(32, domain="discrete", amplitude=1.0, **SMALL)),
+    ("models, dynamic controller, discrete", lambda: multimodel_spec(33, domain="discrete", controller="dynamic",
+                                                                     amplitude=1.0, **SMALL)),
 ]
 
 
