@@ -395,6 +395,20 @@ def _agree(p1, n1, p2, n2):
     return abs(p1 - p2) <= 4 * np.sqrt(p * (1 - p) * (1 / n1 + 1 / n2)) + 2 / min(n1, n2)
 
 
+def _fdr_agrees(mine, un, n):
+    """The pipeline's pooled FDR over its sampled plants and its verdict against the own Monte Carlo's (``n`` runs,
+    equally many per plant): the rates agree within binomial noise; "detected" when the own runs show the fault
+    above the own false alarms, not when they do not."""
+    far = float(np.mean(mine["far"]))
+    for name, sc in un["scenarios"].items():
+        fdr = float(np.nanmean(mine["fdr"][name]))
+        assert _agree(fdr, n, sc["fdr"], sc["runs_counted"]), (name, fdr, sc["fdr"])
+        if fdr > far + 4 * np.sqrt(far * (1 - far) / n) + 2 / n:
+            assert un["verdict"][name]["verdict"] == "detected", (name, fdr, far)
+        if fdr <= far + 2 / n:
+            assert un["verdict"][name]["verdict"] != "detected", (name, fdr, far)
+
+
 MODEL_SETS = [
     ("models, closed loop, continuous", lambda: multimodel_spec(31, amplitude=1.0, **SMALL)),
     ("models, closed loop, discrete", lambda: multimodel_spec(32, domain="discrete", amplitude=1.0, **SMALL)),
@@ -631,13 +645,15 @@ def test_threshold_over_a_polytope_covers_its_far_on_sampled_plants():
     d = polytopic_spec(61, size=0.9, amplitude=5.0, **SMALL)
     s, o, e = design_and_export(d, "unified")
     th, a, _ = assess(s, o)
-    count, runs = scaled(40, 20), scaled(40, 20)
-    plants = plants_of(d, np.random.default_rng(4), count, alpha=1.0)
-    far = np.array(own_monte_carlo(d, e, th["value"], runs, seed=8, plants=plants)["far"])
+    runs = scaled(40, 20)  # on 50 plants, the vertices among them, as the assessment samples them
+    plants = plants_of(d, np.random.default_rng(4), 50 - 3, alpha=1.0)
+    mine = own_monte_carlo(d, e, th["value"], runs, seed=8, plants=plants)
+    far = np.array(mine["far"])
     n = far.size * runs
     mean = float(far.mean())
     assert mean <= th["far_interval_99"][1] + 4 * np.sqrt(mean * (1 - mean) / n) + 1 / n, (mean, th["far_interval_99"])
     assert _agree(mean, n, a["far_uncertain"]["far"], a["far_uncertain"]["runs"]), (mean, a["far_uncertain"])
+    _fdr_agrees(mine, a["uncertainty"], n)
 
 
 @pytest.mark.slow
@@ -653,10 +669,10 @@ def test_threshold_over_a_norm_bounded_delta_in_every_matrix_covers_its_far():
     d = norm_bounded_spec(62, size=0.9, full=True, amplitude=5.0, **SMALL)
     s, o, e = design_and_export(d, "unified")
     th, a, _ = assess(s, o)
-    count, runs = scaled(40, 20), scaled(40, 20)
+    runs = scaled(40, 20)  # on 50 plants, 12 of them on the boundary, as the assessment samples them
     rng = np.random.default_rng(6)
     b = d["uncertainty"]["norm_bounded"]["bound"]
-    deltas = [b * rng.choice([-1.0, 1.0]) if i < count // 4 else rng.uniform(-b, b) for i in range(count)]
+    deltas = [b * rng.choice([-1.0, 1.0]) if i < 12 else rng.uniform(-b, b) for i in range(50)]
     base = plants_of(d, rng, 1)[0]  # one sampled plant: recover the nominal one and the Δ channel from the spec
     nb = d["uncertainty"]["norm_bounded"]
     E, F, G, J = (np.array(nb[k], float).reshape(shape) for k, shape in
@@ -664,8 +680,10 @@ def test_threshold_over_a_norm_bounded_delta_in_every_matrix_covers_its_far():
     A, B, C, D = (np.array(d["plant"][k]) for k in "ABCD")
     Ed, Fd = np.array(d["disturbances"][0]["B"]), np.array(d["disturbances"][0]["D"])
     plants = [(A + E * x @ G, B, C + F * x @ G, D, Ed + E * x @ J, Fd + F * x @ J) + base[6:] for x in deltas]
-    far = np.array(own_monte_carlo(d, e, th["value"], runs, seed=9, plants=plants)["far"])
+    mine = own_monte_carlo(d, e, th["value"], runs, seed=9, plants=plants)
+    far = np.array(mine["far"])
     n = far.size * runs
     mean = float(far.mean())
     assert mean <= th["far_interval_99"][1] + 4 * np.sqrt(mean * (1 - mean) / n) + 1 / n, (mean, th["far_interval_99"])
     assert _agree(mean, n, a["far_uncertain"]["far"], a["far_uncertain"]["runs"]), (mean, a["far_uncertain"])
+    _fdr_agrees(mine, a["uncertainty"], n)
