@@ -220,6 +220,7 @@ def _print_summary(result: dict) -> None:
                    + (f", {fu['far']:.4g} on {fu['plants']} sampled plants" if fu else "")
                    + f"; verdicts at level {a['verdict_level']:g}")
         sizes = d.get("smallest_detectable") or {}
+        un = a.get("uncertainty") or {}
         for name, v in a["verdict"].items():
             delay = "–" if v["median_delay"] is None else f"{v['median_delay']:.4g} s"
             onset = f", {v['runs_in_alarm_at_onset']} in alarm at onset" if v["runs_in_alarm_at_onset"] else ""
@@ -227,7 +228,11 @@ def _print_summary(result: dict) -> None:
             smallest = "".join(f"  smallest detectable {what} {x:.3g}" for what, x in
                                (("step", (size.get("step") or {}).get("magnitude")), ("constant", size.get("constant")))
                                if x is not None)
-            click.echo(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}{smallest}")
+            uv, low = (un.get("verdict") or {}).get(name), (un.get("fdr_min") or {}).get(name)
+            sampled = (f"; on {un['plants']} sampled plants {uv['verdict']}, FDR {uv['fdr']:.4g}"
+                       + (f" (min {low:.4g})" if low is not None else "") if uv else "")
+            click.echo(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}{smallest}"
+                       + sampled)
 
 
 @main.command()

@@ -410,10 +410,14 @@ def _summary_box(result: dict) -> list[str]:
     if a:
         fu = a.get("far_uncertain")
         detected = [n for n, v in a["verdict"].items() if v["verdict"] == "detected"]
+        uv = (a.get("uncertainty") or {}).get("verdict") or {}
+        on_sampled = [n for n, v in uv.items() if v["verdict"] == "detected"]
         box.append(f"Assessment: {a['runs']} runs, FAR {_fmt(a['far'])}"
                    + (f" ({_fmt(fu['far'])} on {fu['plants']} sampled plants)" if fu else "")
                    + f"; {len(detected)} of {len(a['verdict'])} fault scenarios detected"
-                   + (f" ({', '.join(detected)})" if detected else "") + ".")
+                   + (f" ({', '.join(detected)})" if detected else "")
+                   + (f", on the sampled plants {len(on_sampled)}" + (f" ({', '.join(on_sampled)})" if on_sampled else "")
+                      if uv else "") + ".")
     if result["warnings"]:
         box.append(f"{len(result['warnings'])} warning{'s' if len(result['warnings']) > 1 else ''}: "
                    "see [Warnings](#warnings).")

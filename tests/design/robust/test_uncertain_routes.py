@@ -687,3 +687,40 @@ def test_threshold_over_a_norm_bounded_delta_in_every_matrix_covers_its_far():
     assert mean <= th["far_interval_99"][1] + 4 * np.sqrt(mean * (1 - mean) / n) + 1 / n, (mean, th["far_interval_99"])
     assert _agree(mean, n, a["far_uncertain"]["far"], a["far_uncertain"]["runs"]), (mean, a["far_uncertain"])
     _fdr_agrees(mine, a["uncertainty"], n)
+
+
+@pytest.mark.slow
+def test_console_and_report_show_the_verdict_over_the_sampled_plants(tmp_path):
+    """The actuator acts with 5 % of its nominal effect in every model: the fault is detected on the nominal plant,
+    and the own Monte Carlo over the models shows it at the false-alarm level; the console line of the scenario and
+    the report's summary box say so (before: only the nominal verdict, "detected FDR 1", was printed)."""
+    import yaml
+    from click.testing import CliRunner
+
+    from fdi_cli.cli import main
+
+    d = multimodel_spec(31, amplitude=1.0, **SMALL)
+    for mo in d["uncertainty"]["multimodel"]["models"]:
+        Ef = np.array(mo["Ef"])
+        Ef[:, 1] *= 0.05
+        mo["Ef"] = Ef.tolist()
+    d["simulation"]["scenarios"] = d["simulation"]["scenarios"][:2]
+    d["simulation"]["scenarios"][1]["magnitude"] = 1.0
+    d["design"] = {"method": "unified"}
+    d["report"] = {"formats": ["md"]}
+    p = tmp_path / "weak.yaml"
+    p.write_text(yaml.safe_dump(d))
+    r = CliRunner().invoke(main, ["design", str(p), "--out", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    line = next(x for x in r.output.splitlines() if x.strip().startswith("a_big"))
+    assert line.split()[1] == "detected" and "on 5 sampled plants not detected" in line, line
+    box = (tmp_path / "out" / "report.md").read_text()
+    assert "on the sampled plants 1 (s_big)" in box
+    s, o, e = design_and_export(d, "unified")
+    from fdi_cli.assessment import assess
+
+    th, _, _ = assess(s, o)
+    runs = scaled(200, 60)
+    mine = own_monte_carlo(d, e, th["value"], runs, seed=2)
+    far, fdr = float(np.mean(mine["far"])), float(np.mean(mine["fdr"]["a_big"]))
+    assert fdr <= far + 4 * np.sqrt(far * (1 - far) / (5 * runs)) + 2 / (5 * runs), (fdr, far)
