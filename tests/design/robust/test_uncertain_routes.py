@@ -1,7 +1,8 @@
 """The uncertain-plant routes as a user brings them (Ding 2008, Ch. 8 with Sec. 3.6 for the declared loop, Sec. 11.3
 for thresholds over the uncertainty): seeded random specs, given as the dicts a YAML file parses to, with a
 polytope, a norm-bounded Δ, white parameters or a set of LTI models (``multimodel``: own coordinates, another state
-dimension, weights, a nominal index), open or closed by a static output feedback, continuous and discrete.
+dimension, weights, a nominal index), open or closed by a static or dynamic output feedback, continuous and
+discrete.
 
 Every promise is checked from the raw arrays of the spec and of ``fdi export --json`` (``fdi_cli.api.exported``):
 
@@ -9,11 +10,12 @@ Every promise is checked from the raw arrays of the spec and of ``fdi export --j
   ``scaled(200)`` sampled plants, to γ (1 + 1e-6). The gain is the larger of this file's own peak search (a dense
   frequency grid, then a bounded scalar refinement around the five largest grid values: a lower bound of the H∞
   norm) and, on the three plants with the largest own gains, the project's ``numerics.norms.hinf_norm``;
-* FAR and FDR over the models: a Monte Carlo run here (own loop, own ZOH, own signals of the documented
-  distributions, the pipeline's threshold) agrees with the pipeline's per-plant rates within binomial noise: two
+* FAR and FDR over the models / sampled plants: a Monte Carlo run here (own loop, own ZOH, own signals of the
+  documented distributions, the pipeline's threshold) agrees with the pipeline's rates within binomial noise: two
   estimates p1 (n1 runs), p2 (n2 runs) agree when |p1 − p2| ≤ 4 √(p̄ (1 − p̄) (1/n1 + 1/n2)) + 2 / min(n1, n2);
-  the threshold covers the FAR it claims when the FAR measured here on the models is ≤ target + 4 √(target (1 −
-  target) / n) + 1/n;
+  the threshold covers the FAR it claims when the FAR measured here (under the declared model probabilities) is
+  ≤ the upper end of the threshold's 99 % FAR interval + 4 σ of the own estimate + 1/n; a verdict "detected" over the sampled plants is checked against the own FDR and FAR
+  (:func:`_verdict_consistent`);
 * every route ends in a result or an FdiError subclass, and the CLI exit codes are the documented ones.
 """
 
@@ -395,18 +397,26 @@ def _agree(p1, n1, p2, n2):
     return abs(p1 - p2) <= 4 * np.sqrt(p * (1 - p) * (1 / n1 + 1 / n2)) + 2 / min(n1, n2)
 
 
+def _verdict_consistent(fdr, far, n, n_pipe, verdict):
+    """The pipeline's verdict (from its ``n_pipe`` runs) against the own rates (``n`` runs): "detected" when the own
+    FDR exceeds the own FAR by more than the pipeline's runs can miss (4 σ of a difference of two rates over
+    ``n_pipe`` runs each, + 2 / n_pipe), not "detected" when the own FDR is at the own FAR (+ 2 / n)."""
+    p = (fdr + far) / 2
+    if fdr - far > 4 * np.sqrt(p * (1 - p) * 2 / n_pipe) + 2 / n_pipe:
+        return verdict == "detected"
+    if fdr <= far + 2 / n:
+        return verdict != "detected"
+    return True
+
+
 def _fdr_agrees(mine, un, n):
     """The pipeline's pooled FDR over its sampled plants and its verdict against the own Monte Carlo's (``n`` runs,
-    equally many per plant): the rates agree within binomial noise; "detected" when the own runs show the fault
-    above the own false alarms, not when they do not."""
+    equally many per plant): the rates agree within binomial noise, the verdict by :func:`_verdict_consistent`."""
     far = float(np.mean(mine["far"]))
     for name, sc in un["scenarios"].items():
         fdr = float(np.nanmean(mine["fdr"][name]))
         assert _agree(fdr, n, sc["fdr"], sc["runs_counted"]), (name, fdr, sc["fdr"])
-        if fdr > far + 4 * np.sqrt(far * (1 - far) / n) + 2 / n:
-            assert un["verdict"][name]["verdict"] == "detected", (name, fdr, far)
-        if fdr <= far + 2 / n:
-            assert un["verdict"][name]["verdict"] != "detected", (name, fdr, far)
+        assert _verdict_consistent(fdr, far, n, sc["runs_counted"], un["verdict"][name]["verdict"]), (name, fdr, far)
 
 
 MODEL_SETS = [
@@ -423,7 +433,8 @@ def test_far_and_fdr_over_the_models_agree_with_an_own_monte_carlo(case, build):
     """The nominal unified design with a simulation threshold over the models (the route the Ch. 8 refusal
     names): the pipeline's FAR and per-scenario FDR on the models (pooled and per model: min, median) agree with an
     own Monte Carlo, the threshold covers its FAR target on the models, and a scenario is called detected over the
-    uncertainty exactly when the own runs show it above the false alarms on the models."""
+    uncertainty when the own runs show it above the false alarms on the models by more than the pipeline's runs can
+    miss, and not when they show it at the false-alarm level (:func:`_verdict_consistent`)."""
     from fdi_cli.assessment import assess
 
     d = build()
@@ -447,13 +458,8 @@ def test_far_and_fdr_over_the_models_agree_with_an_own_monte_carlo(case, build):
         worst = int(np.argmin(per))
         assert _agree(float(per.min()), runs, sc["fdr_min"], int(per_model_pipe[worst])), (case, name, per, sc)
         assert _agree(float(np.median(per)), runs, sc["fdr_median"], int(per_model_pipe.min())), (case, name)
-        shown = w @ per > far_mine + 4 * np.sqrt(far_mine * (1 - far_mine) / n) + 2 / n
-        hidden = w @ per <= far_mine + 2 / n
         verdict = un["verdict"][name]["verdict"]
-        if shown:
-            assert verdict == "detected", (case, name, verdict)
-        if hidden:
-            assert verdict != "detected", (case, name, verdict)
+        assert _verdict_consistent(float(w @ per), far_mine, n, sc["runs_counted"], verdict), (case, name, verdict)
 
 
 @pytest.mark.slow
