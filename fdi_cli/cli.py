@@ -206,8 +206,10 @@ def _print_summary(result: dict) -> None:
                f"{'stable' if d['stable'] else 'UNSTABLE'})")
     sel = result.get("design_selection")
     if sel:
+        from fdi_cli.report.status import selection_counts
+
         click.echo(f"  design selection: '{sel['winner']}' of {len(sel['candidates'])} candidates "
-                   f"({sel['runs']} runs each): {sel['reason']}")
+                   f"({selection_counts(sel)}): {sel['reason']}")
     click.echo(f"  requirements: {requirement_status(result)}")
     for w in result["warnings"]:
         click.echo(f"  warning: {w}")

@@ -281,9 +281,21 @@ def run_check(spec) -> dict | None:
 #: Monte Carlo runs per candidate of the design selection (at most the spec's runs); the winner is re-assessed
 #: with the full runs
 SELECTION_RUNS = 50
+#: above this many plant states the design selection assesses by Monte Carlo only the candidate of best screening
+#: index (screening_index) of each book chapter; the others are designed and their index shown (SCREENING_RULE)
+SCREENING_STATES = 50
+#: frequencies of the screening index's grid (screening_index)
+SCREENING_POINTS = 40
 #: the selection's ranking, in words (select_method)
 SELECTION_RULE = ("requirements met first, then fewer failed requirements, then more scenarios detected, then the "
                   "higher mean FDR, then the shorter median detection delay, then book order")
+#: the screening, in words (select_method, above SCREENING_STATES plant states)
+SCREENING_RULE = (f"above {SCREENING_STATES} plant states no candidate is assessed by Monte Carlo during the selection "
+                  "(its norm threshold alone costs an H∞ norm per disturbance group of the composed system): the "
+                  "winner is the candidate of best screening index, more scenario faults the residual is sensitive "
+                  "to first, then exact decoupling of d (R_d = 0), then the higher geometric mean over those faults "
+                  "of the sensitivity/robustness ratio max_ω ‖R_f‖ / max_ω ‖R_d‖ on a frequency grid (Ding 2008, "
+                  "Sec. 7.2), then book order; it is assessed with the full runs")
 
 
 def _selection_key(row: dict) -> tuple:
@@ -296,55 +308,183 @@ _KEY_WORDS = ("it meets the requirements", "fewer requirements fail", "more scen
               "its mean FDR is higher", "its median detection delay is shorter")
 
 
-def select_method(spec, seed=None, include_expensive: bool = False, say=None) -> tuple[str, dict]:
+def screening_index(spec, generator) -> dict:
+    """The design selection's screening index of a designed candidate: frequency-domain sizes of the generator
+    composed with the plant on a grid of SCREENING_POINTS frequencies (no H∞ norm, no threshold, no simulation).
+
+    Parameters
+    ----------
+    spec : Spec
+        The loaded spec (its scenarios name the faults that count).
+    generator : ResidualGenerator
+        The candidate's generator (``DesignResult.generator``).
+
+    Returns
+    -------
+    dict
+        ``sensitive``: how many scenario faults (additive) the residual is sensitive to (relative transfer above
+        ``sensitivity_rtol``, as :func:`design_indices`); ``decoupled``: R_d = 0 (relative transfer at most
+        ``decoupling_rtol``); ``ratio``: the geometric mean over those faults of max_ω ‖R_f(jω)‖ / max_ω
+        ‖R_d(jω)‖ on the grid, the sensitivity/robustness ratio of Ding 2008, Sec. 7.2 read on a grid; None when
+        R_d = 0, no fault is seen or no disturbance is declared.
+    """
+    from fdi_cli.model.internal import plant_in_domain, relative_transfer, transfer_at
+    from fdi_cli.numerics.norms import frequency_grid
+    from fdi_cli.numerics.statespace import SS
+
+    plant, sysg = spec.plant, generator.system
+    names = sorted({sc["fault"] for sc in spec.simulation.get("scenarios") or []})
+    cols = [plant.fault(f).column for f in names if plant.fault(f).additive]
+    seen = [c for c in cols if relative_transfer(plant, sysg, "f", [c]) > defaults["sensitivity_rtol"]]
+    decoupled = bool(plant.kd) and relative_transfer(plant, sysg, "d") <= defaults["decoupling_rtol"]
+    ratio = None
+    if seen and plant.kd and not decoupled:
+        p = plant_in_domain(plant, sysg)
+        omega = frequency_grid([SS(p.A, p.B, p.C, p.D, sysg.ts), sysg], SCREENING_POINTS)
+        pts = sysg.domain.boundary_points(omega)
+        peak_d = max(np.linalg.norm(R, 2) for R in transfer_at(plant, sysg, "d", list(range(plant.kd)), pts))
+        peaks_f = np.linalg.norm(transfer_at(plant, sysg, "f", seen, pts), axis=1).max(axis=0)
+        if peak_d > 0 and np.all(np.isfinite(peaks_f)) and np.all(peaks_f > 0):
+            ratio = float(np.exp(np.mean(np.log(peaks_f / peak_d))))
+    return {"sensitive": len(seen), "decoupled": decoupled, "ratio": ratio}
+
+
+def _screening_key(row: dict) -> tuple:
+    ix = row["screening"]
+    return (-ix["sensitive"], not ix["decoupled"], -(ix["ratio"] or 0.0))
+
+
+def _screening_winner(spec, rows: list[dict], designs: dict) -> tuple[dict, str]:
+    """Above SCREENING_STATES plant states: the designed candidate of best screening index (:func:`_screening_key`,
+    stable: book order among equals) that :func:`design_one` designs too; the others are screened out. Returns its
+    row and the reason in words."""
+    from fdi_cli.errors import FdiError
+
+    order = sorted((r for r in rows if "status" not in r), key=_screening_key)
+    for r in order:
+        r["status"] = "screened out"
+    for i, r in enumerate(order):
+        try:
+            designs[r["method"]] = design_one(spec, spec.designs[0], r["method"])
+        except FdiError as exc:
+            r["status"] = f"failed: {exc}"
+            continue
+        r.update(status="chosen by screening", rank=1)
+        ix = r["screening"]
+        what = "R_d = 0" if ix["decoupled"] else ("no R_d" if ix["ratio"] is None else f"ratio {ix['ratio']:.3g}")
+        nxt = next((o["method"] for o in order[i + 1:]), None)
+        return r, (f"the best screening index at n = {spec.plant.n} (sensitive to {ix['sensitive']} scenario "
+                   f"faults, {what})" + (f", ahead of '{nxt}'" if nxt else ""))
+    raise MethodNotApplicable("auto", "no candidate method could be designed (" + "; ".join(
+        f"{r['method']}: {r['status']}" for r in rows) + ")")
+
+
+def _assessed_row(spec, d, runs, seed) -> dict:
+    """The selection table's entry of one assessed candidate (the fields of SELECTION_RULE, the FARs)."""
+    with np.errstate(all="ignore"):
+        _, a, _ = assess(spec, d, runs, seed)
+    req = check_requirements(spec, a, d)
+    verdicts = list(a["verdict"].values())
+    delays = [v["median_delay"] for v in verdicts if v["verdict"] == "detected" and v["median_delay"] is not None]
+    return {"status": "assessed", "requirements_met": bool(req["met"]),
+            "failed_requirements": sum(not i["met"] for i in req["items"]),
+            "detected": sum(v["verdict"] == "detected" for v in verdicts),
+            "mean_fdr": float(np.mean([v["fdr"] for v in verdicts])) if verdicts else 0.0,
+            "median_delay": float(np.median(delays)) if delays else None,
+            "far": a["far"], "far_sampled": (a.get("far_uncertain") or {}).get("far")}
+
+
+def _stable_design(spec, name: str, full: bool):
+    """A candidate with its default options: :func:`design_one` (``full``), or for screening only the method's own
+    design (no residual scaling, no achieved indices); MethodNotApplicable for an unstable generator."""
+    if full:
+        d = design_one(spec, spec.designs[0], name)
+        gen = d.result.generator
+    else:
+        from fdi_cli.design.registry import get_method
+        from fdi_cli.model.options import validate_options
+
+        m = get_method(name)
+        d = None
+        gen = m.design(spec.plant, validate_options(m.options, {}, spec.designs[0].path, spec.context, {})).generator
+    if not gen.system.is_stable():
+        raise MethodNotApplicable(name, "the residual generator is unstable")
+    return d, gen
+
+
+def _design_candidates(spec, methods, say) -> tuple[list[dict], dict]:
+    """Every candidate designed with its default options unless the size rule skips it, with its screening index:
+    the table's rows (book order) and the designs by name (DesignOutcome; None above SCREENING_STATES states, where
+    only the screening's winner gets the full :func:`design_one`)."""
+    from fdi_cli.design.registry import size_defect
+    from fdi_cli.errors import FdiError
+
+    rows, designs = [], {}
+    full = spec.plant.n <= SCREENING_STATES
+    for m in progress.track(methods, "design selection: designs", lambda m: m.name):
+        row = {"method": m.name, "section": m.section, "cost": m.cost, "chapter": m.chapter}
+        rows.append(row)
+        skip = size_defect(m, spec.plant.n)
+        if skip is not None:
+            row["status"] = f"skipped: {skip}"
+            continue
+        say(f"design selection: designing {m.name}")
+        try:
+            designs[m.name], gen = _stable_design(spec, m.name, full)
+            row["screening"] = screening_index(spec, gen)
+        except FdiError as exc:
+            row["status"] = f"failed: {exc}"
+    return rows, designs
+
+
+def _reason(ranked: list[dict]) -> str:
+    if len(ranked) == 1:
+        return "the only candidate that could be designed and assessed"
+    win, second = ranked[0], ranked[1]
+    kw, kr = _selection_key(win), _selection_key(second)
+    i = next((j for j in range(len(kw)) if kw[j] != kr[j]), None)
+    return (f"ranked above '{second['method']}' because " + _KEY_WORDS[i] if i is not None else
+            f"tied with '{second['method']}' on every criterion, first in book order")
+
+
+def select_method(spec, seed=None, include_expensive: bool = False, say=None) -> tuple[str, dict, DesignOutcome]:
     """Objective-driven default design (a spec without a method): every candidate method
-    (:func:`~fdi_cli.design.registry.candidate_methods`) is designed with its default options and assessed on the
-    spec's scenarios with the same seed and threshold rule and min(SELECTION_RUNS, runs) runs; the winner ranks
-    first by SELECTION_RULE. Returns (the winner's name, ``design_selection``: candidates table, winner, reason)."""
+    (:func:`~fdi_cli.design.registry.candidate_methods`) that the size rule
+    (:func:`~fdi_cli.design.registry.size_defect`) keeps is designed with its default options; those the screening
+    keeps (all up to SCREENING_STATES plant states, else SCREENING_RULE) are assessed on the spec's scenarios with
+    the same seed and threshold rule and min(SELECTION_RUNS, runs) runs; the winner ranks first by SELECTION_RULE.
+    Returns (the winner's name, ``design_selection``: candidates table, winner, reason, counts; the winner's
+    DesignOutcome, the design :func:`design_one` gives it with its default options)."""
     from fdi_cli.design.registry import candidate_methods
     from fdi_cli.errors import FdiError
 
     say = say or (lambda msg: None)
     runs = min(SELECTION_RUNS, int(spec.simulation["runs"]))
-    rows = []
-    for m in progress.track(candidate_methods(spec.plant, include_expensive), "design selection: candidates", lambda m: m.name):
-        say(f"design selection: {m.name} ({runs} runs)")
-        row = {"method": m.name, "section": m.section, "cost": m.cost}
-        try:
-            d = design_one(spec, spec.designs[0], m.name)
-            if not d.result.generator.system.is_stable():
-                raise MethodNotApplicable(m.name, "the residual generator is unstable")
-            with np.errstate(all="ignore"):
-                _, a, _ = assess(spec, d, runs, seed)
-        except FdiError as exc:
-            rows.append({**row, "status": f"failed: {exc}"})
-            continue
-        req = check_requirements(spec, a, d)
-        verdicts = list(a["verdict"].values())
-        delays = [v["median_delay"] for v in verdicts if v["verdict"] == "detected" and v["median_delay"] is not None]
-        rows.append({**row, "status": "assessed", "requirements_met": bool(req["met"]),
-                     "failed_requirements": sum(not i["met"] for i in req["items"]),
-                     "detected": sum(v["verdict"] == "detected" for v in verdicts),
-                     "mean_fdr": float(np.mean([v["fdr"] for v in verdicts])) if verdicts else 0.0,
-                     "median_delay": float(np.median(delays)) if delays else None,
-                     "far": a["far"], "far_sampled": (a.get("far_uncertain") or {}).get("far")})
-    ranked = sorted((r for r in rows if r["status"] == "assessed"), key=_selection_key)  # stable: book order
-    if not ranked:
-        raise MethodNotApplicable("auto", "no candidate method could be designed and assessed ("
-                                  + "; ".join(f"{r['method']}: {r['status']}" for r in rows) + ")")
-    win = ranked[0]
-    if len(ranked) == 1:
-        reason = "the only candidate that could be designed and assessed"
+    rows, designs = _design_candidates(spec, candidate_methods(spec.plant, include_expensive), say)
+    if spec.plant.n > SCREENING_STATES:
+        win, reason = _screening_winner(spec, rows, designs)
     else:
-        second = ranked[1]
-        kw, kr = _selection_key(win), _selection_key(second)
-        i = next((j for j in range(len(kw)) if kw[j] != kr[j]), None)
-        reason = (f"ranked above '{second['method']}' because " + _KEY_WORDS[i] if i is not None else
-                  f"tied with '{second['method']}' on every criterion, first in book order")
-    for i, r in enumerate(ranked):
-        r["rank"] = i + 1
-    return win["method"], {"candidates": rows, "winner": win["method"], "reason": reason, "runs": runs,
-                           "rule": SELECTION_RULE, "include_expensive": include_expensive}
+        for r in progress.track([r for r in rows if "status" not in r], "design selection: assessments",
+                                lambda r: r["method"]):
+            say(f"design selection: assessing {r['method']} ({runs} runs)")
+            try:
+                r.update(_assessed_row(spec, designs[r["method"]], runs, seed))
+            except FdiError as exc:
+                r["status"] = f"failed: {exc}"
+        ranked = sorted((r for r in rows if r["status"] == "assessed"), key=_selection_key)  # stable: book order
+        if not ranked:
+            raise MethodNotApplicable("auto", "no candidate method could be designed and assessed ("
+                                      + "; ".join(f"{r['method']}: {r['status']}" for r in rows) + ")")
+        for i, r in enumerate(ranked):
+            r["rank"] = i + 1
+        win, reason = ranked[0], _reason(ranked)
+    count = {k: sum(r["status"].startswith(k) for r in rows) for k in ("assessed", "screened", "skipped", "failed")}
+    return win["method"], {
+        "candidates": rows, "winner": win["method"], "reason": reason, "runs": runs, "rule": SELECTION_RULE,
+        "include_expensive": include_expensive, "states": spec.plant.n, "assessed": count["assessed"],
+        "screened_out": count["screened"], "skipped": count["skipped"], "failed": count["failed"],
+        "screening_rule": SCREENING_RULE if spec.plant.n > SCREENING_STATES else None,
+    }, designs[win["method"]]
 
 
 def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=True, progress=None,
@@ -357,12 +497,13 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
     say("structural check")
     check = run_check(spec)
     choices = spec.designs[:1] if method else spec.designs
-    selection = None
+    selection = chosen = None
     if (not method and len(choices) == 1 and choices[0].method is None and simulate
             and spec.simulation is not None):
-        method, selection = select_method(spec, seed, include_expensive, say)
+        method, selection, chosen = select_method(spec, seed, include_expensive, say)
     say(f"design ({', '.join(method or c.method or 'auto' for c in choices)})")
-    designs = [design_one(spec, c, method, options) for c in choices]
+    # the selection's design of the winner is design_one's with the default options: reused unless -o options
+    designs = [chosen if chosen is not None and not options else design_one(spec, c, method, options) for c in choices]
     if selection is not None:
         designs[0].result.notes[:0] = [f"no method named in the spec: chose '{method}' by assessing "
                                        f"{len(selection['candidates'])} candidate methods (design selection); "

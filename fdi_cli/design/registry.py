@@ -114,6 +114,7 @@ class Method:
     priority: int = 0  # larger is preferred when the spec names no method and has no simulation to assess
     uses_uncertainty: bool = False  # designs for the declared model uncertainty (Ch. 8)
     aliases: tuple[str, ...] = ()  # former names, still accepted in specs and on the command line
+    needs_options: tuple[str, ...] = ()  # options without a default the design cannot do without (besides required keys)
     chapter: int = 0  # set by the registry from the method's family
     family: str = ""  # set by the registry: the subpackage of fdi_cli.design
     cost: str = ""  # set by the registry (method_cost): cheap | moderate | expensive
@@ -132,6 +133,34 @@ COSTS = ("cheap", "moderate", "expensive")
 #: chapters whose methods design a residual generator for detection: the candidates of an objective-driven default
 #: design (Ch. 13 isolation banks and Ch. 14 identification filters serve other objectives and are named explicitly)
 DETECTION_CHAPTERS = (5, 6, 7, 8, 12)
+
+
+#: the default design's size rule (select_method): above this many plant states a candidate is not designed, with
+#: the cost that rules it out (measured by bench/selection.py on its seeded random plants, one core)
+SIZE_LIMITS = {
+    "hinf-fi": (12, "an LMI in n² unknowns: 52 s at n = 26, over 60 s and 2.6 GB at n = 50"),
+}
+
+
+def size_defect(method: Method, n: int) -> str | None:
+    """The size rule of the default design: why ``method`` is not designed at ``n`` plant states, or None.
+
+    Parameters
+    ----------
+    method : Method
+        A candidate of the design selection.
+    n : int
+        The plant's states.
+
+    Returns
+    -------
+    str or None
+        "size rule: n = 200 > 12 (…the cost…)" when :data:`SIZE_LIMITS` rules it out.
+    """
+    limit, cost = SIZE_LIMITS.get(method.name, (None, ""))
+    if limit is None or n <= limit:
+        return None
+    return f"size rule: n = {n} > {limit} ({cost})"
 
 
 def method_cost(name: str, family: str) -> str:
@@ -272,8 +301,46 @@ def unknown_method_message(name: str) -> str:
     return f"unknown method {name!r}{hint}; available: {', '.join(method_names())}"
 
 
+def required_options(method: Method) -> list[str]:
+    """The options a design of ``method`` cannot do without: the required keys of its option schema and its
+    ``needs_options``.
+
+    Parameters
+    ----------
+    method : Method
+
+    Returns
+    -------
+    list of str
+    """
+    return [k for k, f in method.options.fields.items() if f.required] + list(method.needs_options)
+
+
+def applicability(method: Method, plant, options: dict | None = None) -> str | None:
+    """Whether ``method`` applies to ``plant`` with ``options`` (None: its defaults): None, or the failed condition.
+
+    An option without a default that the design needs comes first (a default design cannot supply it), then the
+    method's own conditions (``method.applies``: dimensions, ranks, time domain, declared spec sections).
+
+    Parameters
+    ----------
+    method : Method
+    plant : Plant
+    options : dict, optional
+        The options the design would get.
+
+    Returns
+    -------
+    str or None
+    """
+    missing = [k for k in required_options(method) if k not in (options or {})]
+    if missing:
+        return f"needs option {', '.join(missing)} (no default)"
+    return method.applies(plant)
+
+
 def applicable_methods(plant) -> list[Method]:
-    """The methods whose applicability conditions hold for ``plant``, in book order.
+    """The methods whose applicability conditions hold for ``plant`` with their default options, in book order.
 
     Parameters
     ----------
@@ -284,7 +351,7 @@ def applicable_methods(plant) -> list[Method]:
     -------
     list of Method
     """
-    return [m for m in all_methods() if m.applies(plant) is None]
+    return [m for m in all_methods() if applicability(m, plant) is None]
 
 
 def candidate_methods(plant, include_expensive: bool = False) -> list[Method]:
@@ -325,9 +392,9 @@ def choose_method(plant) -> Method:
         If no registered method applies (every method's failed condition is listed).
     """
     for m in sorted(all_methods(), key=lambda m: -m.priority):  # stable: book order among equals
-        if m.applies(plant) is None:
+        if applicability(m, plant) is None:
             return m  # the later ones need not be tested
-    reasons = "; ".join(f"{m.name}: {m.applies(plant)}" for m in all_methods())
+    reasons = "; ".join(f"{m.name}: {applicability(m, plant)}" for m in all_methods())
     raise MethodNotApplicable("auto", f"no registered method applies ({reasons})")
 
 

@@ -137,6 +137,36 @@ def _product_form(p, g: SS, block: str, cols: list, pts: np.ndarray) -> tuple:
     return R, den, G, Ry
 
 
+def transfer_at(plant, generator_system: SS, block: str, cols: list, points: np.ndarray) -> np.ndarray:
+    """R(p), the transfer of the channel ``block``/``cols`` to r at complex points, read as
+    :func:`relative_transfer` reads it: on the composition (:func:`internal_form`) below PRODUCT_FORM_ORDER
+    composed states, else as the product of the plant's and the generator's responses (:func:`_product_form`).
+
+    Parameters
+    ----------
+    plant : Plant
+    generator_system : SS
+        The generator [u; y] → r.
+    block : str
+        ``u``, ``d`` or ``f``.
+    cols : list of int
+        Columns of the block.
+    points : ndarray
+        Complex points (s, or z for a discrete generator).
+
+    Returns
+    -------
+    ndarray
+        Shape (len(points), n_r, len(cols)).
+    """
+    p = plant_in_domain(plant, generator_system)
+    if p.n + generator_system.n >= PRODUCT_FORM_ORDER:
+        return _product_form(p, generator_system, block, list(cols), points)[0]
+    form = internal_form(plant, generator_system)
+    start = form.slices[block].start
+    return form.system.columns([start + c for c in cols]).freqresp(points)
+
+
 def _test_points(plant, generator_system: SS, npoints: int, seed: int) -> np.ndarray:
     """Random complex points at the time scale of plant and generator (discrete: near the unit circle)."""
     rng = np.random.default_rng(seed)

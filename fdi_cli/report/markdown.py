@@ -463,16 +463,31 @@ def _selection_section(sel: dict | None) -> list[str]:
     """The objective-driven default design: every candidate's assessment and why the winner won."""
     if not sel:
         return []
+    from fdi_cli.report.status import selection_counts
+
+    how = (f"; {sel['screening_rule']}" if sel.get("screening_rule") else
+           f" and assessed on the spec's scenarios with {sel['runs']} runs each (same seed and threshold rule); "
+           f"ranking: {sel['rule']}")
     L = [f"No method named in the spec: {len(sel['candidates'])} candidate methods (cheap and moderate cost"
-         + (", expensive too" if sel["include_expensive"] else "") + f") designed with default options and "
-         f"assessed on the spec's scenarios with {sel['runs']} runs each (same seed and threshold rule); ranking: "
-         f"{sel['rule']}. The winner, **{sel['winner']}**, {sel['reason']}; it is re-assessed below with the full "
-         "runs.", ""]
-    rows = [[r.get("rank", "–"), r["method"], r["cost"], r.get("requirements_met"), r.get("failed_requirements"),
-             r.get("detected"), r.get("mean_fdr"), r.get("median_delay"), r.get("far"), r.get("far_sampled"),
-             "" if r["status"] == "assessed" else r["status"]] for r in sel["candidates"]]
-    return L + _table(["rank", "method", "cost", "requirements met", "failed", "detected", "mean FDR",
-                       "median delay [s]", "FAR", "FAR sampled", "not assessed"], rows)
+         + (", expensive too" if sel["include_expensive"] else "") + f") designed with default options{how}. "
+         f"Candidates: {selection_counts(sel)}. The winner, **{sel['winner']}**, {sel['reason']}; it is assessed "
+         "below with the full runs.", ""]
+    rows = [[r.get("rank", "–"), r["method"], r["cost"], _screening_cell(r.get("screening")), r.get("requirements_met"),
+             r.get("failed_requirements"), r.get("detected"), r.get("mean_fdr"), r.get("median_delay"), r.get("far"),
+             r.get("far_sampled"), "" if r["status"] == "assessed" else r["status"]] for r in sel["candidates"]]
+    return L + _table(["rank", "method", "cost", "screening: sensitive, ‖R_f‖∞/‖R_d‖∞", "requirements met",
+                       "failed", "detected", "mean FDR", "median delay [s]", "FAR", "FAR sampled", "not assessed"],
+                      rows)
+
+
+def _screening_cell(ix: dict | None) -> str:
+    """A candidate's screening index in the selection table: scenario faults seen, then the ratio or R_d = 0."""
+    if not ix:
+        return "–"
+    from fdi_cli.numfmt import sig
+
+    ratio = "R_d = 0" if ix["decoupled"] else ("–" if ix["ratio"] is None else sig(ix["ratio"]))
+    return f"{ix['sensitive']}, {ratio}"
 
 
 def _constant_size(entry: dict | None):

@@ -1,5 +1,5 @@
-"""The status lines every output opens with: the requirement status in words and the warnings that
-qualify all verdicts of an assessment (console, report, result.json)."""
+"""The status lines every output opens with: the requirement status in words, the design selection's counts and the
+warnings that qualify all verdicts of an assessment (console, report, result.json)."""
 
 from __future__ import annotations
 
@@ -20,6 +20,26 @@ def requirement_status(result: dict) -> str:
         return "met, but only in a simulation that reproduces the model exactly (the threshold is at rounding level)"
     qualified = result.get("requirements_qualified") or []
     return "met" + (f", but {'; '.join(qualified)}" if qualified else "")
+
+
+def selection_counts(sel: dict) -> str:
+    """The design selection's candidates in words (console and report): how many were assessed and with how many
+    runs, which the size rule skipped, how many the screening left out and how many failed."""
+    rows = sel["candidates"]
+    if sel.get("screening_rule"):
+        designed = sum(r.get("screening") is not None for r in rows)
+        parts = [f"{designed} designed and screened, none assessed by Monte Carlo at n = {sel['states']}"]
+    else:
+        parts = [f"{sel.get('assessed', sum(r['status'] == 'assessed' for r in rows))} assessed, {sel['runs']} runs each"]
+    skipped = [r["method"] for r in rows if r["status"].startswith("skipped")]
+    if skipped:
+        parts.append(f"skipped by the size rule at n = {sel.get('states')}: {', '.join(skipped)}")
+    if sel.get("screened_out"):
+        parts.append(f"{sel['screened_out']} screened out by the screening index")
+    failed = sum(r["status"].startswith("failed") for r in rows)
+    if failed:
+        parts.append(f"{failed} could not be designed or assessed")
+    return "; ".join(parts)
 
 
 def _short(x) -> str:

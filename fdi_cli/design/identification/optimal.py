@@ -620,7 +620,7 @@ METHODS = [
     Method(WTD, "Ding 2008, Secs. 14.4–14.5 (Alg. 14.4, Alg. 14.6, Lemma 7.7)",
            "weighted fault identification per isolated channel: Nehari min ‖w̄ − q̄ḡ‖∞, q = q̄ g_o⁻¹",
            WEIGHTED_OPTIONS, "isolated fault channels (Ḡ_f permuted diagonal), weighting given",
-           _applies, design_weighted, priority=0),
+           _applies, design_weighted, priority=0, needs_options=("weighting",)),
     Method(SIZE, "Ding 2008, Sec. 14.5 (Alg. 14.5, Alg. 14.7)",
            "fault-size estimation per isolated channel: q = g_o⁻¹, f̂ = ḡ g_jω f, ‖f̂‖₂ ≈ ‖f‖₂",
            SIZE_OPTIONS, "isolated fault channels (Ḡ_f permuted diagonal)", _applies,
