@@ -77,7 +77,7 @@ def design_one(spec, choice, method_override=None, option_overrides=None) -> Des
     scaling_mode = _scaling_mode(choice, option_overrides.pop("scaling", None))
     options.update(option_overrides)
     opts = validate_options(method.options, options, choice.path, spec.context, option_overrides)
-    check_applies(method, plant)
+    check_applies(method, plant, opts)
     result = method.design(plant, opts)
     result.notes[:0] = notes
     result.generator, scaling, peaks = residual_scaling(plant, result.generator, scaling_mode, result.checks)  # before thresholds

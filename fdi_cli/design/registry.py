@@ -115,6 +115,7 @@ class Method:
     uses_uncertainty: bool = False  # designs for the declared model uncertainty (Ch. 8)
     aliases: tuple[str, ...] = ()  # former names, still accepted in specs and on the command line
     needs_options: tuple[str, ...] = ()  # options without a default the design cannot do without (besides required keys)
+    needs: Callable | None = None  # (plant, options: dict) -> None, or a failed condition that depends on the options
     chapter: int = 0  # set by the registry from the method's family
     family: str = ""  # set by the registry: the subpackage of fdi_cli.design
     cost: str = ""  # set by the registry (method_cost): cheap | moderate | expensive
@@ -320,7 +321,9 @@ def applicability(method: Method, plant, options: dict | None = None) -> str | N
     """Whether ``method`` applies to ``plant`` with ``options`` (None: its defaults): None, or the failed condition.
 
     An option without a default that the design needs comes first (a default design cannot supply it), then the
-    method's own conditions (``method.applies``: dimensions, ranks, time domain, declared spec sections).
+    method's own conditions (``method.applies``: dimensions, ranks, time domain, declared spec sections), then those
+    that depend on the options (``method.needs``, e.g. the faults an isolation filter selects, a covariance given as
+    an option instead of in the spec).
 
     Parameters
     ----------
@@ -333,10 +336,14 @@ def applicability(method: Method, plant, options: dict | None = None) -> str | N
     -------
     str or None
     """
-    missing = [k for k in required_options(method) if k not in (options or {})]
+    options = options or {}
+    missing = [k for k in required_options(method) if options.get(k) is None]
     if missing:
         return f"needs option {', '.join(missing)} (no default)"
-    return method.applies(plant)
+    why = method.applies(plant)
+    if why is None and method.needs is not None:
+        why = method.needs(plant, options)
+    return why
 
 
 def applicable_methods(plant) -> list[Method]:
@@ -398,8 +405,9 @@ def choose_method(plant) -> Method:
     raise MethodNotApplicable("auto", f"no registered method applies ({reasons})")
 
 
-def check_applies(method: Method, plant) -> None:
-    """Refuse a method whose applicability condition fails for ``plant``.
+def check_applies(method: Method, plant, options: dict | None = None) -> None:
+    """Refuse a method whose applicability condition fails for ``plant`` with ``options``
+    (:func:`applicability`).
 
     Parameters
     ----------
@@ -407,13 +415,15 @@ def check_applies(method: Method, plant) -> None:
         A registered method.
     plant : Plant
         The plant.
+    options : dict, optional
+        The design's validated options (None: the defaults).
 
     Raises
     ------
     MethodNotApplicable
         Naming the failed condition and the methods that apply (exit code 3).
     """
-    reason = method.applies(plant)
+    reason = applicability(method, plant, options)
     if reason is not None:
         others = [m.name for m in applicable_methods(plant) if m.name != method.name]
         raise MethodNotApplicable(method.name, reason, others)

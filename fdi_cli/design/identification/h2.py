@@ -41,14 +41,42 @@ from fdi_cli.spec.schema import Map
 H2 = "fid-optimal-h2"
 
 
+def _feedthrough_defect(aug: dict) -> str | None:
+    """The continuous-time conditions on the feedthroughs of the augmented problem (module docstring): D_y D_yᵀ
+    nonsingular (a proper filter attains the infimum) and D_z = D_R D_y solvable (a finite H2 norm); None, or the
+    failed one."""
+    Dy, Dz = aug["Dy"], aug["Dz"]
+    Rn, m = Dy @ Dy.T, Dy.shape[0]
+    rk = int(np.linalg.matrix_rank(Rn, tol=1e-12 * max(float(np.linalg.norm(Rn)), 1e-300)))
+    if rk < m:
+        return (f"singular H2 problem: rank [ρF_d, F_f] = {rk} < m = {m} (some output has no direct feedthrough of d "
+                "or f): the infimum is not attained by a proper filter; use fid-optimal (H∞) or model measurement "
+                "noise as a disturbance with F_d")
+    res = float(np.linalg.norm(Dz - np.linalg.solve(Rn, Dy @ Dz.T).T @ Dy))
+    if res > 1e-9 * max(1.0, float(np.linalg.norm(Dz)), float(np.linalg.norm(Dy))):
+        return (f"w(∞)I − R(∞)F_f and R(∞)ρF_d cannot both vanish (residual {res:.2e}): with these feedthroughs "
+                "the continuous-time H2 norm is infinite for every R; use a strictly proper weighting w")
+    return None
+
+
+def _needs(plant, opts: dict) -> str | None:
+    """The feedthrough conditions of the continuous-time problem (:func:`_feedthrough_defect`), checked before the
+    Riccati equation."""
+    if plant.discrete:
+        return None
+    try:
+        aug = optimal_setup(plant, opts, H2)[-1]
+    except (MethodNotApplicable, NumericsError):  # the FDF or the weighting: the design meets the same refusal
+        return None
+    return _feedthrough_defect(aug)
+
+
 def h2_filter(aug: dict, discrete: bool, method: str = H2):
     """The H2-optimal estimator of z from y (module docstring): returns (R as SS without ts, J, info)."""
     from fdi_cli.numerics.factorization import solve_filter_riccati
 
     A, B, Cy, Dy, Cz, Dz = (aug[k] for k in ("A", "B", "Cy", "Dy", "Cz", "Dz"))
     Rn = Dy @ Dy.T
-    m = Cy.shape[0]
-    sc = max(1.0, float(np.linalg.norm(Dz)), float(np.linalg.norm(Dy)))
     riccati = "the H2 filter Riccati equation"
     try:
         if discrete:  # the discrete H2 filter has its own formula (feedthrough D_R from the DARE)
@@ -57,18 +85,10 @@ def h2_filter(aug: dict, discrete: bool, method: str = H2):
             DR = np.linalg.solve(Sg.T, (Cz @ X @ Cy.T + Dz @ Dy.T).T).T
             J2 = float(np.trace(Cz @ X @ Cz.T + Dz @ Dz.T - DR @ Sg @ DR.T))
         else:
-            rk = int(np.linalg.matrix_rank(Rn, tol=1e-12 * max(float(np.linalg.norm(Rn)), 1e-300)))
-            if rk < m:
-                raise MethodNotApplicable(method, f"singular H2 problem: rank [ρF_d, F_f] = {rk} < m = {m} (some "
-                                          "output has no direct feedthrough of d or f): the infimum is not attained "
-                                          "by a proper filter; use fid-optimal (H∞) or model measurement noise as a "
-                                          "disturbance with F_d")
+            why = _feedthrough_defect(aug)
+            if why is not None:
+                raise MethodNotApplicable(method, why)
             DR = np.linalg.solve(Rn, Dy @ Dz.T).T
-            res = float(np.linalg.norm(Dz - DR @ Dy))
-            if res > 1e-9 * sc:
-                raise MethodNotApplicable(method, f"w(∞)I − R(∞)F_f and R(∞)ρF_d cannot both vanish (residual "
-                                          f"{res:.2e}): the continuous-time H2 norm is infinite for every R; use a "
-                                          "strictly proper weighting w")
             ric = solve_filter_riccati(A, Cy, B @ B.T, Rn, B @ Dy.T, False, riccati)
             X, L = ric.P, ric.L
             Ct = Cz - DR @ Cy
@@ -135,5 +155,5 @@ METHODS = [
     Method(H2, "Ding 2008, Secs. 14.3–14.4 ((14.19), (14.26)), H2 counterpart",
            "H2-optimal fault identification min ‖[W − RḠ_f, ρRḠ_d]‖₂ by the Kalman filter of W f (CARE/DARE)",
            H2_OPTIONS, "additive faults, (C, A) detectable; continuous time: [ρF_d, F_f] of full row rank",
-           _applies, design_optimal_h2, priority=0),
+           _applies, design_optimal_h2, priority=0, needs=_needs),
 ]

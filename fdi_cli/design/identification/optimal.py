@@ -612,6 +612,21 @@ def _applies(plant):
     return None
 
 
+def _isolated_needs(method: str):
+    """needs(plant, options) of the per-channel methods: the selected fault channels of the FDF (option ``L``,
+    else the default gain) are isolated, the check :func:`_channels` makes before any design step."""
+    def needs(plant, opts: dict) -> str | None:
+        try:
+            _channels(plant, _faults(plant, opts.get("faults"), method), _fdf_gain(plant, opts, method)[0], method)
+        except MethodNotApplicable as exc:
+            return exc.condition
+        except NumericsError:  # the FDF gain itself failed: the design fails the same way, not for a structure
+            return None
+        return None
+
+    return needs
+
+
 METHODS = [
     Method(OPT, "Ding 2008, Secs. 14.3–14.4 ((14.19), (14.26), Thm 14.5)",
            "optimal fault identification min ‖[W(s) − RḠ_f, ρRḠ_d]‖∞ by an H∞ filter LMI (W = w(s) I)",
@@ -620,9 +635,9 @@ METHODS = [
     Method(WTD, "Ding 2008, Secs. 14.4–14.5 (Alg. 14.4, Alg. 14.6, Lemma 7.7)",
            "weighted fault identification per isolated channel: Nehari min ‖w̄ − q̄ḡ‖∞, q = q̄ g_o⁻¹",
            WEIGHTED_OPTIONS, "isolated fault channels (Ḡ_f permuted diagonal), weighting given",
-           _applies, design_weighted, priority=0, needs_options=("weighting",)),
+           _applies, design_weighted, priority=0, needs_options=("weighting",), needs=_isolated_needs(WTD)),
     Method(SIZE, "Ding 2008, Sec. 14.5 (Alg. 14.5, Alg. 14.7)",
            "fault-size estimation per isolated channel: q = g_o⁻¹, f̂ = ḡ g_jω f, ‖f̂‖₂ ≈ ‖f‖₂",
            SIZE_OPTIONS, "isolated fault channels (Ḡ_f permuted diagonal)", _applies,
-           design_size, priority=0),
+           design_size, priority=0, needs=_isolated_needs(SIZE)),
 ]

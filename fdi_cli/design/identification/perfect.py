@@ -148,23 +148,42 @@ def identity_error(plant, gen: SS, faults, npts: int = 100) -> float:
     return float(np.max(np.linalg.norm(G - np.eye(len(faults))[None], ord=2, axis=(1, 2))))
 
 
+def _left_inverse_defect(plant, pre: dict) -> str | None:
+    """The dimension and rank conditions of the left inverse (Ding 2008, Thm 14.1, Cor. 14.1) on
+    :func:`pfi_prechecks`: None, or the failed one."""
+    kf = pre["k_f"]
+    if plant.m < kf:
+        return f"m = {plant.m} < k_f = {kf}: G_yf cannot be left invertible (Thm 14.1)"
+    if pre["rank_Gyf"] < kf:
+        return f"rank G_yf = {pre['rank_Gyf']} < k_f = {kf}: the faults are not isolable, no left inverse (Ding 2008, Thm 14.1)"
+    if pre["zeros_at_infinity"]:
+        return (f"rank F_f = {pre['rank_Ff']} < k_f = {kf}: G_yf has zeros at infinity "
+                "(Cor. 14.1: PFI only for faults that reach y directly); "
+                + (f"ẏ up to order {pre['minimal_derivative_order']} would help (Thm 14.4); "
+                   if pre["minimal_derivative_order"] else "")
+                + "use fid-two-step (estimates a filtered f)")
+    return None
+
+
+def _lcf_defect(plant, faults) -> str | None:
+    """The conditions of Thm 14.2 on the dimensions and F_f: None, or the failed one."""
+    Ff = plant.Ff[:, [f.column for f in faults]]
+    if plant.m != len(faults):
+        return f"m = {plant.m} ≠ k_f = {len(faults)}: Thm 14.2 needs a square G_yf (co-inner = constant)"
+    if np.linalg.matrix_rank(Ff @ Ff.T) < plant.m:
+        return ("F_f F_fᵀ is singular (faults that do not reach every output directly): "
+                "Thm 14.2 does not apply (Cor. 14.1: zeros at ∞); use fid-two-step")
+    return None
+
+
 def design_pfi(plant, opts: dict) -> DesignResult:
     """Ding 2008, Alg. 14.1 (Thm 14.1, Cor. 14.1): perfect fault identification by the left inverse."""
     method = "fid-pfi"
     faults = _faults(plant, opts.get("faults"), method)
     pre = pfi_prechecks(plant, faults)
-    kf = pre["k_f"]
-    if plant.m < kf:
-        raise MethodNotApplicable(method, f"m = {plant.m} < k_f = {kf}: G_yf cannot be left invertible (Thm 14.1)")
-    if pre["rank_Gyf"] < kf:
-        raise MethodNotApplicable(method, f"rank G_yf = {pre['rank_Gyf']} < k_f = {kf}: the faults are not isolable, "
-                                  "no left inverse (Ding 2008, Thm 14.1)")
-    if pre["zeros_at_infinity"]:
-        raise MethodNotApplicable(method, f"rank F_f = {pre['rank_Ff']} < k_f = {kf}: G_yf has zeros at infinity "
-                                  "(Cor. 14.1: PFI only for faults that reach y directly); "
-                                  + (f"ẏ up to order {pre['minimal_derivative_order']} would help (Thm 14.4); "
-                                     if pre["minimal_derivative_order"] else "")
-                                  + "use fid-two-step (estimates a filtered f)")
+    why = _left_inverse_defect(plant, pre)
+    if why is not None:
+        raise MethodNotApplicable(method, why)
     cols = [f.column for f in faults]
     Ef, Ff = plant.Ef[:, cols], plant.Ff[:, cols]
     gen, Fm, K, how = _left_inverse_system(plant, Ef, Ff, opts.get("poles"))
@@ -220,12 +239,9 @@ def design_lcf(plant, opts: dict) -> DesignResult:
     faults = _faults(plant, opts.get("faults"), method)
     cols = [f.column for f in faults]
     Ef, Ff = plant.Ef[:, cols], plant.Ff[:, cols]
-    kf, m = len(cols), plant.m
-    if m != kf:
-        raise MethodNotApplicable(method, f"m = {m} ≠ k_f = {kf}: Thm 14.2 needs a square G_yf (co-inner = constant)")
-    if np.linalg.matrix_rank(Ff @ Ff.T) < m:
-        raise MethodNotApplicable(method, "F_f F_fᵀ is singular (faults that do not reach every output directly): "
-                                  "Thm 14.2 does not apply (Cor. 14.1: zeros at ∞); use fid-two-step")
+    why = _lcf_defect(plant, faults)
+    if why is not None:
+        raise MethodNotApplicable(method, why)
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     L, V, X = filter_riccati_gain(A, C, Ef, Ff, plant.discrete)
     W = (V @ Ff).T @ V
@@ -314,17 +330,41 @@ def _applies_pfi(plant):
     return fault_count_defect(plant, source="Thm 14.1")
 
 
+def _identification_needs(method: str):
+    """needs(plant, options) of the three methods on the faults option ``faults`` selects: the conditions each
+    checks before designing (fid-pfi: Thm 14.1 and stable finite zeros, Cor. 14.1; fid-lcf: Thm 14.2; fid-two-step:
+    the isolation filter's stable zeros, Alg. 13.3 without post-filter)."""
+    def needs(plant, opts: dict) -> str | None:
+        try:
+            faults = _faults(plant, opts.get("faults"), method)
+        except MethodNotApplicable as exc:
+            return exc.condition
+        if method == "fid-lcf":
+            return _lcf_defect(plant, faults)
+        pre = pfi_prechecks(plant, faults) if method == "fid-pfi" else None
+        why = _left_inverse_defect(plant, pre) if pre is not None else None
+        cols = [f.column for f in faults]
+        bad = _zeros_report(plant, plant.Ef[:, cols], plant.Ff[:, cols])[1]
+        if why is None and bad:
+            why = (f"finite zeros of (A, E_f, C, F_f) not stable: {np.round(bad, 6).tolist()} (Ding 2008, Cor. 14.1"
+                   + ("" if method == "fid-pfi" else "; the isolation filter of Alg. 13.3 keeps them as poles") + ")")
+        return why
+
+    return needs
+
+
 METHODS = [
     Method("fid-pfi", "Ding 2008, Sec. 14.1 (Alg. 14.1, Thm 14.1, Cor. 14.1)",
            "perfect fault identification: state-space left inverse of G_yf, f̂ → f", PFI_OPTIONS,
            "rank G_yf = k_f ≤ m, rank F_f = k_f and every finite zero of (A, E_f, C, F_f) stable", _applies_pfi,
-           design_pfi, priority=1),
+           design_pfi, priority=1, needs=_identification_needs("fid-pfi")),
     Method("fid-lcf", "Ding 2008, Sec. 14.1 (Thm 14.2)",
            "fault identification filter by the LCF = CIOF Riccati filter with (E_f, F_f)", LCF_OPTIONS,
-           "m = k_f, F_f F_fᵀ > 0, Riccati solution exists", _applies_pfi, design_lcf, priority=1),
+           "m = k_f, F_f F_fᵀ > 0, Riccati solution exists", _applies_pfi, design_lcf, priority=1,
+           needs=_identification_needs("fid-lcf")),
     Method("fid-two-step", "Ding 2008, Sec. 14.4–14.5 (Alg. 13.3 + Alg. 14.5)",
            "two-step fault identification: isolation filter, then q_i = g_o⁻¹; estimates f_i/(τs+1)^ρ_i "
            "(discrete: ((1 − a)/(z − a))^ρ_i f_i, a = e^{−t_s/τ})",
            TWO_STEP_OPTIONS, "the conditions of the isolation filter (Alg. 13.3) with stable zeros", _applies_pfi,
-           design_two_step, priority=1),
+           design_two_step, priority=1, needs=_identification_needs("fid-two-step")),
 ]

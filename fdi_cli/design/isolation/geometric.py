@@ -103,10 +103,9 @@ def design_isolation_geometric(plant, opts: dict) -> DesignResult:
     cols = [f.column for f in faults]
     A, B, C, D = pa.A, pa.B, pa.C, pa.D
     Ef, Ff = pa.Ef[:, cols], pa.Ff[:, cols]
-    if np.any(Ff):
-        bad = [f.name for f, c in zip(faults, Ff.T) if np.any(c)]
-        raise MethodNotApplicable(METHOD, f"faults {bad} act on y directly (F_f ≠ 0): Alg. 13.2 is for model (13.9), "
-                                  "y = C x (Ding 2008, Sec. 13.3.1–13.3.2); use isolation-filter (Alg. 13.3)")
+    why = _direct_faults(faults, Ff)
+    if why is not None:
+        raise MethodNotApplicable(METHOD, why)
     if kf != m:
         raise MethodNotApplicable(METHOD, f"k_f = {kf} ≠ m = {m}: Thm 13.7 needs as many faults as outputs (Ding 2008, "
                                   "Sec. 13.3.2); select m faults with option 'faults' or use isolation-filter")
@@ -175,10 +174,32 @@ OPTIONS = Map({
 })
 
 
+def _direct_faults(faults, Ff) -> str | None:
+    """Alg. 13.2 is for model (13.9), y = C x: None, or the faults that act on y directly."""
+    bad = [f.name for f, c in zip(faults, np.asarray(Ff).T) if np.any(c)]
+    if bad:
+        return (f"faults {bad} act on y directly (F_f ≠ 0): Alg. 13.2 is for model (13.9), y = C x (Ding 2008, "
+                "Sec. 13.3.1–13.3.2); use isolation-filter (Alg. 13.3)")
+    return None
+
+
 def _applies(plant) -> str | None:
     from fdi_cli.design.isolation.filter import fault_count_defect
 
     return fault_count_defect(plant, exact=True, source="Thm 13.7")
+
+
+def _needs(plant, opts: dict) -> str | None:
+    """The selected faults (option ``faults``) must not act on y directly (checked before designing)."""
+    from fdi_cli.design.isolation.banks import additive_plant
+    from fdi_cli.design.isolation.filter import selected_faults
+
+    pa = additive_plant(plant)
+    try:
+        faults = selected_faults(pa, opts.get("faults"), METHOD)
+    except MethodNotApplicable as exc:
+        return exc.condition
+    return _direct_faults(faults, pa.Ff[:, [f.column for f in faults]])
 
 
 METHODS = [Method(
@@ -190,4 +211,5 @@ METHODS = [Method(
     conditions="F_f = 0, k_f = m, F_iso invertible, transmission zeros of (A, E_f, C) stable (Thm 13.7)",
     applies=_applies,
     design=design_isolation_geometric,
+    needs=_needs,
 )]

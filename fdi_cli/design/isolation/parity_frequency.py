@@ -494,15 +494,29 @@ def _freq_applies(plant) -> str | None:
     return outputs_and_additive_faults(plant)
 
 
+def _selection_needs(method: str):
+    """needs(plant, options) of the two PFI banks: the checks of :func:`_select` (Cor. 13.1, Thm 13.1) on the
+    faults option ``faults`` selects (all additive faults by default), before any design step."""
+    def needs(plant, opts: dict) -> str | None:
+        try:
+            _select(additive_plant(plant), opts.get("faults"), method)
+        except MethodNotApplicable as exc:
+            return exc.condition
+        return None
+
+    return needs
+
+
 METHODS = [
     Method(PARITY, "Ding 2008, Sec. 13.4 (Thm 13.9, Alg. 13.4)",
            "bank of minimum-order parity residual generators, r_i decoupled from the other selected faults "
            "(and d) and sensitive to f_i; signature table I", PARITY_OPTIONS,
            "k_f ≤ m selected faults with rank G_yf = k_f (Cor. 13.1, Thm 13.1); per fault a parity vector "
-           "v [H_o,s H^i_f,s] = 0 with v H̄^i_f,s ≠ 0", outputs_and_additive_faults, design_isolation_parity, priority=1),
+           "v [H_o,s H^i_f,s] = 0 with v H̄^i_f,s ≠ 0", outputs_and_additive_faults, design_isolation_parity, priority=1,
+           needs=_selection_needs(PARITY)),
     Method(FREQ, "Ding 2008, Sec. 13.2 (Alg. 13.1, Alg. 6.3)",
            "frequency-domain PFIs: Gaussian elimination of M̂_u G_yf with transfer-function arithmetic, "
            "R M̂_u G_yf = diag(t_i)", FREQ_OPTIONS,
            "k_f ≤ m selected faults with rank G_yf = k_f (Thm 13.1); (C, A) detectable", _freq_applies,
-           design_isolation_freq, priority=1),
+           design_isolation_freq, priority=1, needs=_selection_needs(FREQ)),
 ]

@@ -197,6 +197,13 @@ def _applies(plant):
     return None
 
 
+def _needs(plant, opts: dict) -> str | None:
+    """The condition of Alg. 7.1 that an option can meet: Σ_ν from the plant's R_v or option R."""
+    if plant.Rv is None and opts.get("R") is None:
+        return "no measurement-noise covariance: declare plant noise (R_v) or give option R"
+    return None
+
+
 METHODS = [Method(
     name="kalman",
     section="Ding 2008, Sec. 7.2, Alg. 7.1 and eqs. (7.70)-(7.75)",
@@ -206,5 +213,6 @@ METHODS = [Method(
                "no uncontrollable unit-circle modes of (A, E_eta)",
     applies=_applies,
     design=design_kalman,
+    needs=_needs,
     priority=1,
 )]

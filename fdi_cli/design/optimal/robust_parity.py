@@ -331,6 +331,19 @@ def _applies(plant) -> str | None:
         return getattr(exc, "condition", str(exc))
 
 
+def _order_select_applies(plant) -> str | None:
+    """parity-order-select raises s until J_s converges and refuses at the first s with rank H̄_d,s < α: besides
+    the test at the automatic order (:func:`_applies`), perfect decoupling must be unsolvable at every order
+    (Ding 2008, Thm 6.2)."""
+    from fdi_cli.design.common import decoupling_exists
+
+    why = _applies(plant)
+    if why is None and decoupling_exists(plant) is None:
+        return ("perfect unknown-input decoupling is solvable at some parity order (Ding 2008, Thm 6.2), where the "
+                "order search stops — use an exact-decoupling method of Ch. 6 (e.g. uido, ui-parity)")
+    return why
+
+
 COND = "plant.ts for continuous plants; k_d > 0; rank H̄_d,s = α (perfect decoupling unsolvable)"
 METHODS = [
     Method("parity-opt", "Ding 2008, Sec. 7.5, Thms 7.1–7.5, Alg. 7.4",
@@ -338,7 +351,7 @@ METHODS = [
            OPT_OPTIONS, COND, _applies, design_parity_opt, priority=6, aliases=("parity_opt",)),
     Method("parity-order-select", "Ding 2008, Sec. 7.5, Thm 7.6, Alg. 7.5",
            "optimal parity vector with the parity order s increased until J_s,opt converges",
-           SELECT_OPTIONS, COND, _applies, design_parity_order_select, priority=5, aliases=("parity_order_select",)),
+           SELECT_OPTIONS, COND + " at every order s", _order_select_applies, design_parity_order_select, priority=5, aliases=("parity_order_select",)),
     Method("ud-approx-parity", "Ding 2008, Sec. 7.3.2, Alg. 7.3",
            "approximate decoupling: parity vector decoupling the rank-(α−1) SVD truncation of H_d,s",
            APPROX_OPTIONS, COND, _applies, design_ud_approx_parity, priority=2, aliases=("ud_approx_parity",)),
