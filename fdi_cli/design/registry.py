@@ -138,8 +138,11 @@ DETECTION_CHAPTERS = (5, 6, 7, 8, 12)
 
 #: the default design's size rule (select_method): above this many plant states a candidate is not designed, with
 #: the cost that rules it out (measured by bench/selection.py on its seeded random plants, one core)
+_PARITY_COST = "a parity space of order s ≈ n/m: parity took 0.7 s at n = 50, over 25 s at n = 100, over 60 s at n = 200"
 SIZE_LIMITS = {
     "hinf-fi": (12, "an LMI in n² unknowns: 52 s at n = 26, over 60 s and 2.6 GB at n = 50"),
+    **{name: (50, _PARITY_COST) for name in ("parity", "ui-parity", "uido-minorder", "parity-opt",
+                                             "parity-order-select", "ud-approx-parity")},
 }
 
 
@@ -320,10 +323,10 @@ def required_options(method: Method) -> list[str]:
 def applicability(method: Method, plant, options: dict | None = None) -> str | None:
     """Whether ``method`` applies to ``plant`` with ``options`` (None: its defaults): None, or the failed condition.
 
-    An option without a default that the design needs comes first (a default design cannot supply it), then the
-    method's own conditions (``method.applies``: dimensions, ranks, time domain, declared spec sections), then those
-    that depend on the options (``method.needs``, e.g. the faults an isolation filter selects, a covariance given as
-    an option instead of in the spec).
+    The method's own conditions come first (``method.applies``: dimensions, ranks, time domain, declared spec
+    sections), then an option without a default that the design needs (a default design cannot supply it), then the
+    conditions that depend on the options (``method.needs``, e.g. the faults an isolation filter selects, a
+    covariance given as an option instead of in the spec).
 
     Parameters
     ----------
@@ -337,10 +340,10 @@ def applicability(method: Method, plant, options: dict | None = None) -> str | N
     str or None
     """
     options = options or {}
-    missing = [k for k in required_options(method) if options.get(k) is None]
-    if missing:
-        return f"needs option {', '.join(missing)} (no default)"
     why = method.applies(plant)
+    missing = [k for k in required_options(method) if options.get(k) is None]
+    if why is None and missing:
+        why = f"needs option {', '.join(missing)} (no default)"
     if why is None and method.needs is not None:
         why = method.needs(plant, options)
     return why

@@ -8,7 +8,8 @@ structural are a comparison of dimensions (``k_f = 4 > m = 3``), a rank of the p
 matrices (``rank F_f``, ``rank G_yf``, ``rank [ρF_d, F_f]``, ``F_f F_fᵀ is singular``, feedthroughs that rule out a
 finite norm), the time domain, a spec
 section or option to declare (``declare``, ``needs option``, ``required``), no faults / disturbances / outputs, a
-fault that acts on y directly where the algorithm needs F_f = 0, and fault channels that are not isolated. Not
+fault that acts on y directly where the algorithm needs F_f = 0, fault channels that are not isolated, sensors that
+may or may not fail, and the finite (transmission) zeros of the plant's fault channel (A, E_f, C, F_f). Not
 structural is everything the design computes on its way: a Riccati or LMI solution, chosen eigenvalues or poles, a
 zero that meets a chosen eigenvalue, the verification of the result.
 
@@ -37,7 +38,8 @@ STRUCTURAL = re.compile(
     r"|\bdeclare|needs option|\brequired\b|missing required key"  # a spec section or option
     r"|continuous[- ]time only|discrete[- ]time only|needs plant\.ts"  # the time domain
     r"|\bno (additive )?faults\b|\bno unknown inputs?\b|\bno outputs\b|\bno disturbances?\b"
-    r"|act on y directly|fault channels are not isolated")
+    r"|act on y directly|fault channels are not isolated|every output may fail|every output is declared fault-free"
+    r"|finite zeros of \(A, E_f, C, F_f\)|transmission zeros .* of \(A, E_f, C, F_f\)")  # the plant's fault zeros
 LMI = {"hinf-fi", "fid-optimal"}
 LMI_STATES = 3
 

@@ -345,14 +345,27 @@ DERIV_OPTIONS = Map({**_COMMON, "poles": F(Poles("eigenvalues placed by the free
 UIO_OPTIONS = Map({**_COMMON, "poles": F(Poles("eigenvalues of N = TA − L̃C placed by L = L_0 P (n values)"))})
 
 
+def _needs(method: str):
+    """needs(plant, options) of both methods: the conditions C1/C2 of Thm 14.3 (:func:`_common_checks`) on the
+    faults option ``faults`` selects, checked before designing."""
+    def needs(plant, opts: dict) -> str | None:
+        try:
+            _common_checks(plant, _faults(plant, opts.get("faults"), method), method)
+        except MethodNotApplicable as exc:
+            return exc.condition
+        return None
+
+    return needs
+
+
 METHODS = [
     Method(DERIV, "Ding 2008, Sec. 14.2 (Thm 14.3, Alg. 14.2)",
            "fault identification with ẏ: Alg. 14.1 on the extended model [y; Pẏ]; ẏ by s/(τs+1), f̂ = f/(τs+1) "
            "(DT: y(k+1) by one sample of delay, f̂(k) = f(k−1))",
            DERIV_OPTIONS, "rank G_yf = k_f ≤ m, rank [F_f; P C E_f] = k_f (14.13), finite zeros stable (14.14; DT: "
-           "inside the unit disc)", _applies_pfi, design_derivative, priority=1),
+           "inside the unit disc)", _applies_pfi, design_derivative, priority=1, needs=_needs(DERIV)),
     Method(UIO, "Ding 2008, Sec. 14.2 (Alg. 14.3)",
            "UIO-based fault identification filter: f-independent state estimate, f̂ from y − ŷ and P(ẏ − …)",
            UIO_OPTIONS, "the conditions of Thm 14.3 (= UIO conditions, Cor. 6.6, for F_f = 0); DT: P y(k+1) delayed",
-           _applies_pfi, design_uio_fif, priority=1),
+           _applies_pfi, design_uio_fif, priority=1, needs=_needs(UIO)),
 ]

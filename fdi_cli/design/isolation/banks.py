@@ -393,17 +393,13 @@ def design_dos_modified(plant, opts: dict) -> DesignResult:
     if not sens:
         raise MethodNotApplicable(method, "no sensor faults declared (the modified DOS isolates sensor faults, "
                                   "Ding 2008, Remark 13.8)")
-    free = opts.get("fault_free")
-    if free is None:
-        free = [o for o in outs if o not in {f.target for f in sens}]
+    free = _fault_free_outputs(plant, opts)
     unknown = [o for o in free if o not in outs]
     if unknown:
         raise option_error(opts, "fault_free", f"names unknown outputs {unknown}; outputs: {outs}")
-    if not free:
-        raise MethodNotApplicable(method, "every output may fail: no fault-free output to add, the modified DOS is "
-                                  "the DOS (Ding 2008, Remark 13.8)")
-    if len(free) == len(outs):
-        raise MethodNotApplicable(method, "every output is declared fault-free: no sensor left to isolate")
+    why = _fault_free_defect(plant, free)
+    if why is not None:
+        raise MethodNotApplicable(method, why)
     return _sensor_bank(plant, opts, method, True, healthy=sorted(outs.index(o) for o in free))
 
 
@@ -586,6 +582,30 @@ def _gos_applies(plant) -> str | None:
     return None
 
 
+def _fault_free_outputs(plant, opts: dict) -> list[str]:
+    """The modified DOS's fault-free outputs: option ``fault_free``, else the outputs without a sensor fault."""
+    free = opts.get("fault_free")
+    if free is None:
+        sens = {f.target for f in plant.faults if f.additive and f.kind == "sensor"}
+        free = [o for o in plant.outputs if o not in sens]
+    return list(free)
+
+
+def _fault_free_defect(plant, free: list[str]) -> str | None:
+    """Remark 13.8 needs a fault-free output and a sensor that may fail: None, or the missing one."""
+    if not free:
+        return "every output may fail: no fault-free output to add, the modified DOS is the DOS (Ding 2008, Remark 13.8)"
+    if len(free) == len(plant.outputs):
+        return "every output is declared fault-free: no sensor left to isolate"
+    return None
+
+
+def _dos_modified_needs(plant, opts: dict) -> str | None:
+    """The fault-free outputs (option ``fault_free``) of Remark 13.8, checked before designing."""
+    free = _fault_free_outputs(plant, opts)
+    return _fault_free_defect(plant, free) if set(free) <= set(plant.outputs) else None
+
+
 def _dos_modified_applies(plant) -> str | None:
     if plant.m < 2:
         return "the modified DOS needs m ≥ 2 outputs (one to isolate, one fault-free)"
@@ -607,7 +627,7 @@ METHODS = [
     Method("dos-modified", "Ding 2008, Sec. 13.5.1 (Remark 13.8)", "modified dedicated observer scheme: observer "
            "i uses y_i and the fault-free outputs; signature table I on the sensors that may fail",
            MODIFIED_DOS_OPTIONS, "at least one fault-free output; (C_S, A) detectable for S = {i} ∪ fault-free",
-           _dos_modified_applies, design_dos_modified),
+           _dos_modified_applies, design_dos_modified, needs=_dos_modified_needs),
     Method("fault-subsets", "Ding 2008, Sec. 13.1.2 (Example 13.1)", "bank of residuals each decoupled from a "
            "fault subset (and d), built on the achievable signatures", SUBSET_OPTIONS,
            "a residual decoupled from the subset (and d) exists: rank[G_yd G_yS] < m (Thm 6.2)",
