@@ -356,11 +356,21 @@ def export(spec, method, overrides, fmt, out_file, as_json):
 @click.argument("name", required=False)
 @click.option("--json", "as_json", is_flag=True, help="write only JSON to stdout")
 def methods(name, as_json):
-    """The design methods by chapter of the book, one line each; NAME: the full entry of one method."""
+    """The design methods by chapter of the book, one line each; NAME: the full entry of one method, or, for a spec
+    file or bundled benchmark name, whether each method applies to its plant with its default options (the reason
+    when not)."""
 
     def go():
-        from fdi_cli.design.registry import FAMILIES, all_methods, get_method, unknown_method_message
+        from fdi_cli.design.registry import (
+            FAMILIES,
+            all_methods,
+            get_method,
+            is_method_name,
+            unknown_method_message,
+        )
 
+        if name is not None and not is_method_name(name) and _names_a_spec(name):
+            return _applicable_methods(name, as_json)
         if name is not None:
             try:
                 m = get_method(name)
@@ -390,6 +400,36 @@ def methods(name, as_json):
         return EXIT_OK
 
     _run(go, as_json)
+
+
+def _names_a_spec(name: str) -> bool:
+    """Whether the argument of ``fdi methods`` is a spec: an existing file, a YAML path or a bundled benchmark."""
+    from pathlib import Path
+
+    from fdi_cli.spec import benchmark_names
+
+    return Path(name).exists() or Path(name).suffix in (".yaml", ".yml") or name in benchmark_names()
+
+
+def _applicable_methods(spec_arg: str, as_json: bool) -> int:
+    """``fdi methods SPEC``: per method whether it applies to the spec's plant (registry ``applicability``)."""
+    from fdi_cli.design.registry import all_methods, applicability
+    from fdi_cli.spec import load_spec
+
+    s = load_spec(spec_arg)
+    rows = []
+    for m in all_methods():
+        why = applicability(m, s.plant)
+        rows.append({"name": m.name, "chapter": m.chapter, "cost": m.cost, "applies": why is None, "reason": why})
+    if as_json:
+        click.echo(json_text({"spec": s.name, "methods": rows}))
+        return EXIT_OK
+    width = max(len(r["name"]) for r in rows)
+    click.echo(f"{s.name}: {sum(r['applies'] for r in rows)} of {len(rows)} methods apply with their default options")
+    for r in rows:
+        click.echo(f"  Ch. {r['chapter']:<2} {r['name']:<{width}}  "
+                   + ("applies" if r["applies"] else _truncate(f"no: {r['reason']}", 100)))
+    return EXIT_OK
 
 
 def _method_row(m) -> dict:

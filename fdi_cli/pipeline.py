@@ -295,7 +295,7 @@ SCREENING_RULE = (f"above {SCREENING_STATES} plant states no candidate is assess
                   "winner is the candidate of best screening index, more scenario faults the residual is sensitive "
                   "to first, then exact decoupling of d (R_d = 0), then the higher geometric mean over those faults "
                   "of the sensitivity/robustness ratio max_ω ‖R_f‖ / max_ω ‖R_d‖ on a frequency grid (Ding 2008, "
-                  "Sec. 7.2), then book order; it is assessed with the full runs")
+                  "Sec. 7.2), then the lower generator order, then book order; it is assessed with the full runs")
 
 
 def _selection_key(row: dict) -> tuple:
@@ -326,7 +326,7 @@ def screening_index(spec, generator) -> dict:
         ``sensitivity_rtol``, as :func:`design_indices`); ``decoupled``: R_d = 0 (relative transfer at most
         ``decoupling_rtol``); ``ratio``: the geometric mean over those faults of max_ω ‖R_f(jω)‖ / max_ω
         ‖R_d(jω)‖ on the grid, the sensitivity/robustness ratio of Ding 2008, Sec. 7.2 read on a grid; None when
-        R_d = 0, no fault is seen or no disturbance is declared.
+        R_d = 0, no fault is seen or no disturbance is declared; ``order``: the generator's order.
     """
     from fdi_cli.model.internal import plant_in_domain, relative_transfer, transfer_at
     from fdi_cli.numerics.norms import frequency_grid
@@ -346,12 +346,12 @@ def screening_index(spec, generator) -> dict:
         peaks_f = np.linalg.norm(transfer_at(plant, sysg, "f", seen, pts), axis=1).max(axis=0)
         if peak_d > 0 and np.all(np.isfinite(peaks_f)) and np.all(peaks_f > 0):
             ratio = float(np.exp(np.mean(np.log(peaks_f / peak_d))))
-    return {"sensitive": len(seen), "decoupled": decoupled, "ratio": ratio}
+    return {"sensitive": len(seen), "decoupled": decoupled, "ratio": ratio, "order": int(sysg.n)}
 
 
 def _screening_key(row: dict) -> tuple:
     ix = row["screening"]
-    return (-ix["sensitive"], not ix["decoupled"], -(ix["ratio"] or 0.0))
+    return (-ix["sensitive"], not ix["decoupled"], -(ix["ratio"] or 0.0), ix["order"])
 
 
 def _screening_winner(spec, rows: list[dict], designs: dict) -> tuple[dict, str]:

@@ -141,6 +141,7 @@ DETECTION_CHAPTERS = (5, 6, 7, 8, 12)
 _PARITY_COST = "a parity space of order s ≈ n/m: parity took 0.7 s at n = 50, over 25 s at n = 100, over 60 s at n = 200"
 SIZE_LIMITS = {
     "hinf-fi": (12, "an LMI in n² unknowns: 52 s at n = 26, over 60 s and 2.6 GB at n = 50"),
+    "uido-gefang": (50, "0.9 s at n = 50, over 70 s at n = 200"),
     **{name: (50, _PARITY_COST) for name in ("parity", "ui-parity", "uido-minorder", "parity-opt",
                                              "parity-order-select", "ud-approx-parity")},
 }
@@ -324,9 +325,9 @@ def applicability(method: Method, plant, options: dict | None = None) -> str | N
     """Whether ``method`` applies to ``plant`` with ``options`` (None: its defaults): None, or the failed condition.
 
     The method's own conditions come first (``method.applies``: dimensions, ranks, time domain, declared spec
-    sections), then an option without a default that the design needs (a default design cannot supply it), then the
-    conditions that depend on the options (``method.needs``, e.g. the faults an isolation filter selects, a
-    covariance given as an option instead of in the spec).
+    sections), then those that depend on the options (``method.needs``, e.g. the faults an isolation filter
+    selects, a covariance given as an option instead of in the spec), in the order the design checks them, then an
+    option without a default that the design needs (a default design cannot supply it).
 
     Parameters
     ----------
@@ -341,11 +342,11 @@ def applicability(method: Method, plant, options: dict | None = None) -> str | N
     """
     options = options or {}
     why = method.applies(plant)
+    if why is None and method.needs is not None:
+        why = method.needs(plant, options)
     missing = [k for k in required_options(method) if options.get(k) is None]
     if why is None and missing:
         why = f"needs option {', '.join(missing)} (no default)"
-    if why is None and method.needs is not None:
-        why = method.needs(plant, options)
     return why
 
 

@@ -88,3 +88,26 @@ def test_every_applicable_method_designs_or_fails_for_a_non_structural_reason(se
 ])
 def test_the_rule_that_tells_structural_refusals(text, structural):
     assert bool(STRUCTURAL.search(text)) is structural
+
+
+def test_fdi_methods_spec_lists_applicability_with_reasons(write_spec):
+    import json
+
+    from click.testing import CliRunner
+    from conftest import plant_spec_dict
+
+    from fdi_cli.cli import main
+
+    plant = random_plant(np.random.default_rng(5), 3, 2, ku=1, kd=1, kf=3, fault_kinds=["sensor", "process"])
+    path = write_spec(plant_spec_dict(plant, "three_faults", None))
+    res = CliRunner().invoke(main, ["methods", path, "--json"])
+    assert res.exit_code == 0, res.output
+    rows = {r["name"]: r for r in json.loads(res.output)["methods"]}
+    assert len(rows) == len(all_methods())
+    for r in rows.values():
+        assert r["applies"] is (r["reason"] is None), r
+    for name in ("isolation-freq", "isolation-parity"):  # k_f = 3 > m = 2 with the default faults (all three)
+        assert not rows[name]["applies"] and "k_f = 3 > m = 2" in rows[name]["reason"]
+    assert rows["fdf"]["applies"] and "needs option G" in rows["do-gefang"]["reason"]
+    text = CliRunner().invoke(main, ["methods", path])
+    assert text.exit_code == 0 and "isolation-freq" in text.output and "k_f = 3 > m = 2" in text.output
