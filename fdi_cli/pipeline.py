@@ -283,7 +283,7 @@ def run_check(spec) -> dict | None:
 SELECTION_RUNS = 50
 #: above this many plant states the design selection assesses by Monte Carlo only the candidate of best screening
 #: index (screening_index) of each book chapter; the others are designed and their index shown (SCREENING_RULE)
-SCREENING_STATES = 50
+SCREENING_STATES = 20
 #: frequencies of the screening index's grid (screening_index)
 SCREENING_POINTS = 40
 #: the selection's ranking, in words (select_method)
