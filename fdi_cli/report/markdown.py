@@ -475,7 +475,7 @@ def _selection_section(sel: dict | None) -> list[str]:
     rows = [[r.get("rank", "–"), r["method"], r["cost"], _screening_cell(r.get("screening")), r.get("requirements_met"),
              r.get("failed_requirements"), r.get("detected"), r.get("mean_fdr"), r.get("median_delay"), r.get("far"),
              r.get("far_sampled"), "" if r["status"] == "assessed" else r["status"]] for r in sel["candidates"]]
-    return L + _table(["rank", "method", "cost", "screening: sensitive, ‖R_f‖∞/‖R_d‖∞", "requirements met",
+    return L + _table(["rank", "method", "cost", "screening: faults seen, max_ω ‖R_f‖ / max_ω ‖R_d‖", "requirements met",
                        "failed", "detected", "mean FDR", "median delay [s]", "FAR", "FAR sampled", "not assessed"],
                       rows)
 
