@@ -368,8 +368,9 @@ def methods(name, as_json):
             is_method_name,
             unknown_method_message,
         )
+        from fdi_cli.spec import names_a_spec
 
-        if name is not None and not is_method_name(name) and _names_a_spec(name):
+        if name is not None and not is_method_name(name) and names_a_spec(name):
             return _applicable_methods(name, as_json)
         if name is not None:
             try:
@@ -402,33 +403,21 @@ def methods(name, as_json):
     _run(go, as_json)
 
 
-def _names_a_spec(name: str) -> bool:
-    """Whether the argument of ``fdi methods`` is a spec: an existing file, a YAML path or a bundled benchmark."""
-    from pathlib import Path
-
-    from fdi_cli.spec import benchmark_names
-
-    return Path(name).exists() or Path(name).suffix in (".yaml", ".yml") or name in benchmark_names()
-
-
 def _applicable_methods(spec_arg: str, as_json: bool) -> int:
-    """``fdi methods SPEC``: per method whether it applies to the spec's plant (registry ``applicability``)."""
-    from fdi_cli.design.registry import all_methods, applicability
+    """``fdi methods SPEC``: per method whether it applies to the spec's plant (registry ``applicability_rows``)."""
+    from fdi_cli.design.registry import applicability_rows
     from fdi_cli.spec import load_spec
 
     s = load_spec(spec_arg)
-    rows = []
-    for m in all_methods():
-        why = applicability(m, s.plant)
-        rows.append({"name": m.name, "chapter": m.chapter, "cost": m.cost, "applies": why is None, "reason": why})
+    rows = applicability_rows(s.plant)
     if as_json:
         click.echo(json_text({"spec": s.name, "methods": rows}))
         return EXIT_OK
     width = max(len(r["name"]) for r in rows)
     click.echo(f"{s.name}: {sum(r['applies'] for r in rows)} of {len(rows)} methods apply with their default options")
     for r in rows:
-        click.echo(f"  Ch. {r['chapter']:<2} {r['name']:<{width}}  "
-                   + ("applies" if r["applies"] else _truncate(f"no: {r['reason']}", 100)))
+        verdict = "applies" if r["applies"] else _truncate(f"no: {r['reason']}", 100)
+        click.echo(f"  Ch. {r['chapter']:<2} {r['name']:<{width}}  {verdict}")
     return EXIT_OK
 
 

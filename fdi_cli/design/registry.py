@@ -350,6 +350,25 @@ def applicability(method: Method, plant, options: dict | None = None) -> str | N
     return why
 
 
+def applicability_rows(plant) -> list[dict]:
+    """``fdi methods SPEC``: per method (book order) ``name``, ``chapter``, ``cost``, ``applies`` and ``reason`` (the
+    failed condition of :func:`applicability` with the default options, None when it applies).
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    list of dict
+    """
+    rows = []
+    for m in all_methods():
+        why = applicability(m, plant)
+        rows.append({"name": m.name, "chapter": m.chapter, "cost": m.cost, "applies": why is None, "reason": why})
+    return rows
+
+
 def applicable_methods(plant) -> list[Method]:
     """The methods whose applicability conditions hold for ``plant`` with their default options, in book order.
 

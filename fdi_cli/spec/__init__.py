@@ -7,13 +7,28 @@ from pathlib import Path
 from fdi_cli.errors import SpecError
 from fdi_cli.spec.build import Controller, DesignChoice, Spec, build_spec
 
-__all__ = ["Controller", "DesignChoice", "Spec", "load_spec", "resolve_spec_path", "benchmark_names"]
+__all__ = ["Controller", "DesignChoice", "Spec", "load_spec", "resolve_spec_path", "benchmark_names", "names_a_spec"]
 
 BENCHMARK_DIR = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
 def benchmark_names() -> list[str]:
     return sorted(p.stem for p in BENCHMARK_DIR.glob("*.yaml"))
+
+
+def names_a_spec(arg: str) -> bool:
+    """Whether ``arg`` reads as a spec: an existing file, a YAML path or a bundled benchmark name.
+
+    Parameters
+    ----------
+    arg : str
+
+    Returns
+    -------
+    bool
+    """
+    p = Path(arg)
+    return p.exists() or p.suffix in (".yaml", ".yml") or arg in benchmark_names()
 
 
 def resolve_spec_path(arg: str) -> Path:
