@@ -342,10 +342,11 @@ def screening_index(spec, generator) -> dict:
         p = plant_in_domain(plant, sysg)
         omega = frequency_grid([SS(p.A, p.B, p.C, p.D, sysg.ts), sysg], SCREENING_POINTS)
         pts = sysg.domain.boundary_points(omega)
-        peak_d = max(np.linalg.norm(R, 2) for R in transfer_at(plant, sysg, "d", list(range(plant.kd)), pts))
-        peaks_f = np.linalg.norm(transfer_at(plant, sysg, "f", seen, pts), axis=1).max(axis=0)
-        if peak_d > 0 and np.all(np.isfinite(peaks_f)) and np.all(peaks_f > 0):
-            ratio = float(np.exp(np.mean(np.log(peaks_f / peak_d))))
+        Rd, Rf = transfer_at(plant, sysg, "d", list(range(plant.kd)), pts), transfer_at(plant, sysg, "f", seen, pts)
+        if np.all(np.isfinite(Rd)) and np.all(np.isfinite(Rf)):  # a grid point on a pole: no ratio
+            peak_d, peaks_f = max(np.linalg.norm(R, 2) for R in Rd), np.linalg.norm(Rf, axis=1).max(axis=0)
+            if peak_d > 0 and np.all(peaks_f > 0):
+                ratio = float(np.exp(np.mean(np.log(peaks_f / peak_d))))
     return {"sensitive": len(seen), "decoupled": decoupled, "ratio": ratio, "order": int(sysg.n)}
 
 
