@@ -361,6 +361,7 @@ def methods(name, as_json):
     when not)."""
 
     def go():
+        from fdi_cli.design.listing import method_entry, method_row, truncate
         from fdi_cli.design.registry import (
             FAMILIES,
             all_methods,
@@ -377,13 +378,13 @@ def methods(name, as_json):
                 m = get_method(name)
             except KeyError:
                 raise SpecError("methods NAME", unknown_method_message(name)) from None
-            row = _method_row(m)
+            row = method_row(m)
             if as_json:
                 click.echo(json_text(row))
             else:
-                click.echo(_method_entry(row))
+                click.echo(method_entry(row))
             return EXIT_OK
-        rows = [_method_row(m) for m in all_methods()]
+        rows = [method_row(m) for m in all_methods()]
         if as_json:
             click.echo(json_text(rows))
             return EXIT_OK
@@ -396,7 +397,7 @@ def methods(name, as_json):
                 click.echo(("" if r is rows[0] else "\n") + f"Ch. {chapter}  {titles.get(chapter, '')}")
             sec = ".".join(str(x) for x in r["section_number"])
             head = f"  {r['name']:<{width}}  {sec:<7} "
-            click.echo(head + _truncate(r["summary"], max(110 - len(head), 30)))
+            click.echo(head + truncate(r["summary"], max(110 - len(head), 30)))
         click.echo("\n`fdi methods NAME` prints a method's full entry: conditions, options, former names.")
         return EXIT_OK
 
@@ -405,47 +406,14 @@ def methods(name, as_json):
 
 def _applicable_methods(spec_arg: str, as_json: bool) -> int:
     """``fdi methods SPEC``: per method whether it applies to the spec's plant (registry ``applicability_rows``)."""
+    from fdi_cli.design.listing import applicability_lines
     from fdi_cli.design.registry import applicability_rows
     from fdi_cli.spec import load_spec
 
     s = load_spec(spec_arg)
     rows = applicability_rows(s.plant)
-    if as_json:
-        click.echo(json_text({"spec": s.name, "methods": rows}))
-        return EXIT_OK
-    width = max(len(r["name"]) for r in rows)
-    click.echo(f"{s.name}: {sum(r['applies'] for r in rows)} of {len(rows)} methods apply with their default options")
-    for r in rows:
-        verdict = "applies" if r["applies"] else _truncate(f"no: {r['reason']}", 100)
-        click.echo(f"  Ch. {r['chapter']:<2} {r['name']:<{width}}  {verdict}")
+    click.echo(json_text({"spec": s.name, "methods": rows}) if as_json else "\n".join(applicability_lines(s.name, rows)))
     return EXIT_OK
-
-
-def _method_row(m) -> dict:
-    return {"name": m.name, "chapter": m.chapter, "family": m.family, "section": m.section,
-            "section_number": list(m.section_number), "summary": m.summary, "conditions": m.conditions,
-            "options": {k: f.node.doc or "" for k, f in m.options.fields.items()}, "aliases": list(m.aliases),
-            "cost": m.cost}
-
-
-def _method_entry(r: dict) -> str:
-    lines = [r["name"] + (f"  (also: {', '.join(r['aliases'])})" if r["aliases"] else ""),
-             f"    {r['section']}  [Ch. {r['chapter']}, family {r['family']}, cost {r['cost']}]",
-             f"    {r['summary']}", f"    applies when: {r['conditions']}"]
-    lines += [f"    option {k}: {doc}" for k, doc in r["options"].items()] or ["    no options"]
-    return "\n".join(lines)
-
-
-def _truncate(text: str, width: int) -> str:
-    """One line of at most ``width`` characters, cut at a word boundary with an ellipsis."""
-    text = " ".join(text.split())
-    if len(text) <= width:
-        return text
-    cut = text[: width - 1]
-    space = cut.rfind(" ")
-    if space > width // 2:
-        cut = cut[:space]
-    return cut.rstrip(" ,;:(") + "…"
 
 
 def _validate_design_options(spec) -> None:
