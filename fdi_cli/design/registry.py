@@ -114,6 +114,8 @@ class Method:
     priority: int = 0  # larger is preferred when the spec names no method and has no simulation to assess
     uses_uncertainty: bool = False  # designs for the declared model uncertainty (Ch. 8)
     aliases: tuple[str, ...] = ()  # former names, still accepted in specs and on the command line
+    needs_options: tuple[str, ...] = ()  # options without a default the design cannot do without (besides required keys)
+    needs: Callable | None = None  # (plant, options: dict) -> None, or a failed condition that depends on the options
     chapter: int = 0  # set by the registry from the method's family
     family: str = ""  # set by the registry: the subpackage of fdi_cli.design
     cost: str = ""  # set by the registry (method_cost): cheap | moderate | expensive
@@ -132,6 +134,38 @@ COSTS = ("cheap", "moderate", "expensive")
 #: chapters whose methods design a residual generator for detection: the candidates of an objective-driven default
 #: design (Ch. 13 isolation banks and Ch. 14 identification filters serve other objectives and are named explicitly)
 DETECTION_CHAPTERS = (5, 6, 7, 8, 12)
+
+
+#: the default design's size rule (select_method): above this many plant states a candidate is not designed, with
+#: the cost that rules it out (measured by bench/selection.py on its seeded random plants, one core)
+_PARITY_COST = "a parity space of order s ≈ n/m: parity took 0.7 s at n = 50, over 25 s at n = 100, over 60 s at n = 200"
+SIZE_LIMITS = {
+    "hinf-fi": (12, "an LMI in n² unknowns: 52 s at n = 26, over 60 s and 2.6 GB at n = 50"),
+    "uido-gefang": (50, "0.9 s at n = 50, over 70 s at n = 200"),
+    **{name: (50, _PARITY_COST) for name in ("parity", "ui-parity", "uido-minorder", "parity-opt",
+                                             "parity-order-select", "ud-approx-parity")},
+}
+
+
+def size_defect(method: Method, n: int) -> str | None:
+    """The size rule of the default design: why ``method`` is not designed at ``n`` plant states, or None.
+
+    Parameters
+    ----------
+    method : Method
+        A candidate of the design selection.
+    n : int
+        The plant's states.
+
+    Returns
+    -------
+    str or None
+        "size rule: n = 200 > 12 (…the cost…)" when :data:`SIZE_LIMITS` rules it out.
+    """
+    limit, cost = SIZE_LIMITS.get(method.name, (None, ""))
+    if limit is None or n <= limit:
+        return None
+    return f"size rule: n = {n} > {limit} ({cost})"
 
 
 def method_cost(name: str, family: str) -> str:
@@ -272,8 +306,71 @@ def unknown_method_message(name: str) -> str:
     return f"unknown method {name!r}{hint}; available: {', '.join(method_names())}"
 
 
+def required_options(method: Method) -> list[str]:
+    """The options a design of ``method`` cannot do without: the required keys of its option schema and its
+    ``needs_options``.
+
+    Parameters
+    ----------
+    method : Method
+
+    Returns
+    -------
+    list of str
+    """
+    return [k for k, f in method.options.fields.items() if f.required] + list(method.needs_options)
+
+
+def applicability(method: Method, plant, options: dict | None = None) -> str | None:
+    """Whether ``method`` applies to ``plant`` with ``options`` (None: its defaults): None, or the failed condition.
+
+    The method's own conditions come first (``method.applies``: dimensions, ranks, time domain, declared spec
+    sections), then those that depend on the options (``method.needs``, e.g. the faults an isolation filter
+    selects, a covariance given as an option instead of in the spec), in the order the design checks them, then an
+    option without a default that the design needs (a default design cannot supply it).
+
+    Parameters
+    ----------
+    method : Method
+    plant : Plant
+    options : dict, optional
+        The options the design would get.
+
+    Returns
+    -------
+    str or None
+    """
+    options = options or {}
+    why = method.applies(plant)
+    if why is None and method.needs is not None:
+        why = method.needs(plant, options)
+    missing = [k for k in required_options(method) if options.get(k) is None]
+    if why is None and missing:
+        why = f"needs option {', '.join(missing)} (no default)"
+    return why
+
+
+def applicability_rows(plant) -> list[dict]:
+    """``fdi methods SPEC``: per method (book order) ``name``, ``chapter``, ``cost``, ``applies`` and ``reason`` (the
+    failed condition of :func:`applicability` with the default options, None when it applies).
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    list of dict
+    """
+    rows = []
+    for m in all_methods():
+        why = applicability(m, plant)
+        rows.append({"name": m.name, "chapter": m.chapter, "cost": m.cost, "applies": why is None, "reason": why})
+    return rows
+
+
 def applicable_methods(plant) -> list[Method]:
-    """The methods whose applicability conditions hold for ``plant``, in book order.
+    """The methods whose applicability conditions hold for ``plant`` with their default options, in book order.
 
     Parameters
     ----------
@@ -284,7 +381,7 @@ def applicable_methods(plant) -> list[Method]:
     -------
     list of Method
     """
-    return [m for m in all_methods() if m.applies(plant) is None]
+    return [m for m in all_methods() if applicability(m, plant) is None]
 
 
 def candidate_methods(plant, include_expensive: bool = False) -> list[Method]:
@@ -325,14 +422,15 @@ def choose_method(plant) -> Method:
         If no registered method applies (every method's failed condition is listed).
     """
     for m in sorted(all_methods(), key=lambda m: -m.priority):  # stable: book order among equals
-        if m.applies(plant) is None:
+        if applicability(m, plant) is None:
             return m  # the later ones need not be tested
-    reasons = "; ".join(f"{m.name}: {m.applies(plant)}" for m in all_methods())
+    reasons = "; ".join(f"{m.name}: {applicability(m, plant)}" for m in all_methods())
     raise MethodNotApplicable("auto", f"no registered method applies ({reasons})")
 
 
-def check_applies(method: Method, plant) -> None:
-    """Refuse a method whose applicability condition fails for ``plant``.
+def check_applies(method: Method, plant, options: dict | None = None) -> None:
+    """Refuse a method whose applicability condition fails for ``plant`` with ``options``
+    (:func:`applicability`).
 
     Parameters
     ----------
@@ -340,13 +438,15 @@ def check_applies(method: Method, plant) -> None:
         A registered method.
     plant : Plant
         The plant.
+    options : dict, optional
+        The design's validated options (None: the defaults).
 
     Raises
     ------
     MethodNotApplicable
         Naming the failed condition and the methods that apply (exit code 3).
     """
-    reason = method.applies(plant)
+    reason = applicability(method, plant, options)
     if reason is not None:
         others = [m.name for m in applicable_methods(plant) if m.name != method.name]
         raise MethodNotApplicable(method.name, reason, others)
