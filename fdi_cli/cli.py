@@ -181,7 +181,9 @@ def design(spec, method, overrides, out_dir, runs, seed, as_json, all_methods, s
 
             click.echo(json_text(finite_json(result)))
         else:
-            _print_summary(result)
+            from fdi_cli.report.console import design_summary
+
+            click.echo(design_summary(result))
             click.echo(f"report: {folder / 'report.html'}")
         return EXIT_OK if result["requirements_met"] else EXIT_REQUIREMENT
 
@@ -196,47 +198,6 @@ def _progress(as_json: bool):
 
     progress.enable()
     return lambda msg: progress.message(f"fdi: {msg} ...")
-
-
-def _print_summary(result: dict) -> None:
-    from fdi_cli.report.status import requirement_status
-
-    d = result["design"]
-    click.echo(f"{result['spec']}: method {d['method']} (order {d['order']}, {d['domain']}, "
-               f"{'stable' if d['stable'] else 'UNSTABLE'})")
-    sel = result.get("design_selection")
-    if sel:
-        from fdi_cli.report.status import selection_counts
-
-        click.echo(f"  design selection: '{sel['winner']}' of {len(sel['candidates'])} candidates "
-                   f"({selection_counts(sel)}): {sel['reason']}")
-    click.echo(f"  requirements: {requirement_status(result)}")
-    for w in result["warnings"]:
-        click.echo(f"  warning: {w}")
-    th = result.get("threshold")
-    if th:
-        click.echo(f"  threshold ({th['method']}, {th['function']}, window {th['window']:g} s): {th['value']:.6g}")
-    a = result.get("assessment")
-    if a:
-        fu = a.get("far_uncertain")
-        click.echo(f"  FAR {a['far']:.4g} over {a['runs']} runs (seed {a['seed']})"
-                   + (f", {fu['far']:.4g} on {fu['plants']} sampled plants" if fu else "")
-                   + f"; verdicts at level {a['verdict_level']:g}")
-        sizes = d.get("smallest_detectable") or {}
-        un = a.get("uncertainty") or {}
-        for name, v in a["verdict"].items():
-            delay = "–" if v["median_delay"] is None else f"{v['median_delay']:.4g} s"
-            onset = f", {v['runs_in_alarm_at_onset']} in alarm at onset" if v["runs_in_alarm_at_onset"] else ""
-            size = sizes.get(a["scenarios"][name]["fault"]) or {}
-            sure = [f"{what} {x:.3g}" for what, x in
-                    (("step", (size.get("step") or {}).get("magnitude")), ("constant", size.get("constant")))
-                    if x is not None]
-            smallest = f"  guaranteed from: {', '.join(sure)}" if sure else ""
-            uv, low = (un.get("verdict") or {}).get(name), (un.get("fdr_min") or {}).get(name)
-            sampled = (f"; on {un['plants']} sampled plants {uv['verdict']}, FDR {uv['fdr']:.4g}"
-                       + (f" (min {low:.4g})" if low is not None else "") if uv else "")
-            click.echo(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}{smallest}"
-                       + sampled)
 
 
 @main.command()
@@ -456,35 +417,12 @@ def monitor(spec, data, out_file, method, overrides, offsets, threshold, runs, s
         if as_json:
             click.echo(json_text(summary))
         else:
-            click.echo(_monitor_text(summary))
+            from fdi_cli.report.console import monitor_text
+
+            click.echo(monitor_text(summary))
         return EXIT_OK
 
     _run(go, as_json)
-
-
-def _sweep_text(head: list[str], lines: list[list]) -> str:
-    """The sweep table on the console, tab-separated, numbers to 4 significant digits (sweep.csv keeps them all)."""
-    from fdi_cli.numfmt import sig
-
-    def cell(x):
-        return "" if x is None else sig(x) if isinstance(x, float) else str(x)
-
-    return "\n".join("\t".join(cell(x) for x in row) for row in [head, *lines])
-
-
-def _monitor_text(summary: dict) -> str:
-    """The console lines of ``fdi monitor``: what was read and written, the threshold, the alarms."""
-    from fdi_cli.numfmt import sig
-
-    th = summary["threshold"]
-    how = ", ".join(str(th[k]) for k in ("method", "function") if th.get(k)) + (
-        f", window {sig(th['window'])} s" if th.get("window") else "")
-    first = summary["first_alarm_time"]
-    alarms = (f"alarm in {summary['alarm_samples']} of {summary['samples']} samples, first at t = {sig(first)} s"
-              if first is not None else f"no alarm in {summary['samples']} samples")
-    return (f"{summary['spec']}: {summary['data']} → {summary['output']}"
-            + (" (generator ZOH-discretised at ts)" if summary["generator_discretised"] else "")
-            + f"\n  threshold ({how or 'given'}): {sig(th['value'])}\n  {alarms}")
 
 
 @main.command()
@@ -628,7 +566,9 @@ def sweep(spec, params, out_dir, runs, seed, scheduler, as_json):
         if as_json:
             click.echo(json_text(rows))
         else:
-            click.echo(_sweep_text(*table(rows)))
+            from fdi_cli.report.console import sweep_text
+
+            click.echo(sweep_text(*table(rows)))
             click.echo(f"sweep: {Path(out_dir) / 'sweep.csv'}")
         return max((r.get("exit_code", EXIT_OK) for r in rows), default=EXIT_OK)
 

@@ -89,9 +89,9 @@ def test_a_foreign_file_in_the_out_folder_is_refused_and_kept(tmp_path):
 
 
 def test_the_console_sweep_table_gives_4_significant_digits():
-    from fdi_cli.cli import _sweep_text
+    from fdi_cli.report.console import sweep_text
 
-    text = _sweep_text(["design.options.poles", "threshold", "fdr", "error"],
+    text = sweep_text(["design.options.poles", "threshold", "fdr", "error"],
                        [[[-2.0], 0.07071067811865475, 1.0, None], [[-5.0], 0.05656854249492377, 0.035, "x"]])
     assert text.splitlines() == ["design.options.poles\tthreshold\tfdr\terror", "[-2.0]\t0.07071\t1\t",
                                  "[-5.0]\t0.05657\t0.035\tx"]
