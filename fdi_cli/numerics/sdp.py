@@ -46,6 +46,11 @@ MAX_ITER = 100
 #: the coefficient tensors (Σ_k m_k n_k² numbers, held twice) must stay below this count, else the problem is
 #: declined (status ``TooLarge``) and left to the sparse solvers
 MAX_TENSOR_ENTRIES = 2e7
+#: the iteration ends with the best iterate ("AlmostSolved") once that is below TOL_INACCURATE and this many further
+#: iterations have not improved on it: near the optimum the residuals reach the accuracy floor of the Schur complement
+#: (measured on the Ch. 8 analysis LMIs: about 1e-7, then they grow again while the STALL window runs out, a quarter
+#: of the iterations)
+PLATEAU = 3
 #: fraction of the step to the boundary of the cone
 STEP = 0.99
 #: the iteration ends (no convergence: infeasible, unbounded or ill-posed; or the best accuracy reached) when the
@@ -100,6 +105,15 @@ def svec_columns(Fk: np.ndarray, order: str = "upper-columns") -> np.ndarray:
         i, j = np.nonzero(np.triu(np.ones((n, n))))
         w = np.where(i == j, 1.0, np.sqrt(2.0))
     return (Fk[:, i, j] * w).T
+
+
+def _block_index(idx: np.ndarray):
+    """The index of the rows and columns ``idx`` of the Schur complement: slices when ``idx`` is a range (a
+    variable's unknowns are numbered consecutively; ``np.ix_`` would copy the block twice)."""
+    if idx.size and idx[-1] - idx[0] == idx.size - 1 and np.all(np.diff(idx) == 1):
+        sl = slice(int(idx[0]), int(idx[-1]) + 1)
+        return sl, sl
+    return np.ix_(idx, idx)
 
 
 def _step_to_boundary(lam: np.ndarray, D: np.ndarray) -> float:
@@ -203,6 +217,8 @@ def solve_blocks(c, Aeq, beq, Al, bl, F, G, tol: float = TOL, max_iter: int = MA
         if err[-1] < TOL_LOOSE and (best is None or err[-1] < best[0]):
             best = (err[-1], x.copy(), y.copy(), zl.copy(), [z.copy() for z in Z], sl.copy(), [s.copy() for s in S],
                     pobj)
+        if best is not None and best[0] < TOL_INACCURATE and min(err[-PLATEAU:]) > best[0]:
+            break
         if len(err) > 2 * STALL and min(err[-STALL:]) > 0.5 * min(err[:-STALL]) or err[-1] > DIVERGED * min(err):
             stalled = True
             break
@@ -249,7 +265,7 @@ class _NewtonSystem:
             Rik = (np.sqrt(lk)[:, None] * Vt) @ np.linalg.inv(Ls)
             Ftk = Rik @ Fk @ Rik.T
             flat = Ftk.reshape(idx.size, -1)
-            M[np.ix_(idx, idx)] += flat @ flat.T
+            M[_block_index(idx)] += flat @ flat.T
             self.R.append(Ls @ Vt.T / np.sqrt(lk))
             self.Ri.append(Rik)
             self.lam.append(lk)

@@ -108,7 +108,7 @@ def _analysis(ctx, L, V):
     systems = [dd.system(L, V, ts) for dd in ctx["data"]]
     if nb is None:
         r = robust_hinf_polytopic(systems, solvers=interior_point(ctx["solvers"]))  # output-aware coordinates
-        ctx["last_common_p"] = (systems, r)
+        ctx.setdefault("common_p", []).append((systems, r))
         return r["gamma_lmi"], r["P"]
     r = robust_hinf_normbounded(systems[0], _Ebar(ctx, L), -V @ nb["F"], nb["Gn"], nb["Hn"], solvers=ctx["solvers"],
                                 scale_states=False)
@@ -220,13 +220,14 @@ def _analysis_piece(ctx, L, V, data, eps=None, tighten=False) -> dict:
 
 
 def _solved_common_p(ctx, systems) -> dict | None:
-    """The common-P result (Lemma 8.2) of the last full-P analysis when it was solved on the same vertex systems
-    (equal matrices: the whole polytope at the (L, V) the common-P rounds ended with), else None."""
-    last = ctx.get("last_common_p")
-    if last is None or len(last[0]) != len(systems):
-        return None
-    same = all(np.array_equal(getattr(a, k), getattr(b, k)) for a, b in zip(last[0], systems) for k in "ABCD")
-    return last[1] if same else None
+    """The common-P result (Lemma 8.2) of a full-P analysis solved on the same vertex systems (equal matrices: the
+    whole polytope at an (L, V) the common-P rounds analysed, typically the one they ended with; the last analysis of
+    the rounds may be of a candidate they rejected), else None."""
+    for done, r in reversed(ctx.get("common_p", [])):
+        if len(done) == len(systems) and all(np.array_equal(getattr(a, k), getattr(b, k))
+                                             for a, b in zip(done, systems) for k in "ABCD"):
+            return r
+    return None
 
 
 def _piece_data(ctx, W) -> list:
