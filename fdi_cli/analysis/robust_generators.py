@@ -19,6 +19,7 @@ import numpy as np
 from fdi_cli.analysis.robust import robust_hinf_normbounded
 from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic, robust_hinf_polytopic_split
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import DEFAULT_SOLVERS
 from fdi_cli.numerics.statespace import SS
 
@@ -65,7 +66,7 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
     the generator composed with the plant (the internal form, :func:`fdi_cli.model.internal.internal_form`).
 
     Polytopic / parametric: Lemma 8.2 on the vertex internal forms; when that common-P bound exceeds the vertex
-    gains, the piecewise parameter-dependent bound (:func:`robust_hinf_polytopic_split`, ended by ``stop()``, and not
+    gains (by more than the ``certificate_split_rtol`` default, relative), the piecewise parameter-dependent bound (:func:`robust_hinf_polytopic_split`, ended by ``stop()``, and not
     begun when ``stop()`` is already true and the common-P bound exists) if smaller. Norm-bounded: Lemma 8.1 + BRL on the LFT with Bp = [E; B_gy F], Dp = D_gy F, Cz = bound·[G 0],
     Dzw = bound·(H | J | 0).
     """
@@ -82,9 +83,10 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
         except NumericsError:
             out = None
         spent = out is not None and stop is not None and stop()  # a valid common-P bound, the budget spent
-        if (out is None or out["gamma_lmi"] > out["vertex_gamma_lower"] * (1 + 1e-6)) and not spent:
+        loose = out is None or out["gamma_lmi"] > out["vertex_gamma_lower"] * (1 + defaults["certificate_split_rtol"])
+        if loose and not spent:
             try:
-                pd = robust_hinf_polytopic_split(systems, solvers=solvers, stop=stop)
+                pd = robust_hinf_polytopic_split(systems, solvers=solvers, stop=stop, common=out)
             except NumericsError:
                 if out is None:
                     raise

@@ -380,7 +380,7 @@ def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3, t
 
 
 def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=DEFAULT_SOLVERS,
-                                rtol: float = 1e-3, stop=None) -> dict:
+                                rtol: float = 1e-3, stop=None, common: dict | None = None) -> dict:
     """Robust H∞ bound over a polytope with *piecewise* parameter-dependent Lyapunov matrices.
 
     The better of Lemma 8.2 (common P) and :func:`robust_hinf_polytopic_pd` on the whole polytope, then,
@@ -391,6 +391,8 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
     tends to the true worst case as the pieces shrink). Returns ``{"gamma", "gamma_lmi", "pieces",
     "vertex_gains", "vertex_gamma_lower", "margins"}`` with ``pieces`` = [(W, γ_piece)]. ``stop()`` (optional)
     returning True ends the splitting and tightening (a time budget; the bound stays valid, only looser).
+    ``common``: the result of :func:`robust_hinf_polytopic` on ``systems`` when already solved (the whole polytope's
+    common P is not solved again).
     """
     from fdi_cli.numerics.norms import hinf_norm
 
@@ -402,7 +404,8 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
 
     def certify(W, parent):  # the halves reuse the ε of their parent's extended BRL (one solve instead of the search)
         return summary(piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol,
-                                         eps_values=None if parent is None else parent.get("eps"), defer=True))
+                                         eps_values=None if parent is None else parent.get("eps"), defer=True,
+                                         common=common if parent is None else None))
 
     def tighten(p):
         return summary(robust_hinf_polytopic_pq([combine_systems(systems, w) for w in p["W"]], solvers=solvers))

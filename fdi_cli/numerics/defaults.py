@@ -131,6 +131,12 @@ _BUILTIN: tuple[Default, ...] = (
     Default("refine_rtol", 1e-3,
             "analysis/synthesis refinement rounds end when a round lowers the certified γ by less than "
             "this (relative)"),
+    Default("certificate_split_rtol", 1e-2,
+            "the robust gain certificate of an exported generator (analysis.robust_generators.generator_hinf_bound) "
+            "tries the piecewise parameter-dependent bound only when the common-P bound exceeds the worst vertex "
+            "gain (a lower bound of every certificate) by more than this (relative): on the closed-loop n = 6 "
+            "multi-model test the common-P bound 1.00366 is 0.1 % above the worst vertex gain 1.00265, and the "
+            "split (extended-BRL solves of 692 unknowns, 20 s of CPU) did not lower it"),
 )
 
 _BY_NAME: dict[str, Default] = {d.name: d for d in _BUILTIN}

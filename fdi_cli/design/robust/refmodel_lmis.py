@@ -170,8 +170,12 @@ def _synth_fixed(ctx, cert: dict):
 
     def block_matrix(b, L_, V_, g_, eps_, Pfree=None):
         terms, ew, Pvar = b  # an extended BRL has its own free P_i (DT: ε is None)
-        return sum(bmat(rows_for(t, t[2] if Pfree is None else Pfree, L_, V_, g_, eps_, ew, Pvar is not None))
-                   for t in terms)
+        M = sum(bmat(rows_for(t, t[2] if Pfree is None else Pfree, L_, V_, g_, eps_, ew, Pvar is not None))
+                for t in terms)
+        if Pvar is not None:
+            return M
+        T = _lyapunov_congruence(sum(t[2] for t in terms) / len(terms), M.shape[0], ps.discrete)
+        return T.T @ M @ T
 
     mu = af.Variable()  # strictness margin (≥ mg), maximised when the optimum must be backed off
     cons = [mu >= mg]
@@ -200,6 +204,21 @@ def _synth_fixed(ctx, cert: dict):
                   what="reference-model design, (L, V) at fixed Lyapunov certificates")
     gv = float(g.value)
     return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
+
+
+def _lyapunov_congruence(P: np.ndarray, size: int, discrete: bool) -> np.ndarray:
+    """T = blkdiag(P^(-1/2) per state block row (one CT, two DT), I) for a BRL matrix M of ``size`` rows at a fixed
+    Lyapunov matrix P: Tᵀ M T ≺ 0 ⟺ M ≺ 0, and Tᵀ M T is the BRL in the state coordinates where P = I. The fixed
+    P of a full-P analysis spans many decades (P ⪰ W_o/γ, Ding 2008, Sec. 8.3, near-unobservable error states):
+    at it the BRL matrix of the closed-loop n = 6 test has entries from 1e-2 (the γ blocks) to 1e5 and the
+    interior-point method stalls; in these coordinates it is balanced."""
+    w, U = np.linalg.eigh((P + P.T) / 2)
+    Q = (U / np.sqrt(w)) @ U.T
+    no = P.shape[0]
+    T = np.eye(size)
+    for k in range(2 if discrete else 1):
+        T[k * no:(k + 1) * no, k * no:(k + 1) * no] = Q
+    return T
 
 
 def _analysis_piece(ctx, L, V, data, eps=None, tighten=False) -> dict:
