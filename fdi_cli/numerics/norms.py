@@ -16,6 +16,7 @@ raise NumericsError naming the poles.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -207,7 +208,25 @@ def hinf_norm(sys: SS, sweep_points: int = 400, zero_test: bool = True) -> float
     ------
     NumericsError
         If the transfer matrix is unstable (the poles are named) or slycot fails.
+
+    Notes
+    -----
+    The value is computed once per content of (A, B, C, D, ts) and options (a small cache of the pure function):
+    the robust designs ask for the norms of the same vertex systems in every piece of a polytope that shares them.
     """
+    mats = [np.ascontiguousarray(getattr(sys, k), dtype=float) for k in "ABCD"]
+    return _hinf_norm_cached(tuple(M.shape for M in mats), tuple(M.tobytes() for M in mats), sys.ts, sweep_points,
+                             zero_test)
+
+
+@lru_cache(maxsize=64)
+def _hinf_norm_cached(shapes: tuple, blobs: tuple, ts, sweep_points: int, zero_test: bool) -> float:
+    A, B, C, D = (np.frombuffer(b, dtype=float).reshape(sh) for sh, b in zip(shapes, blobs))
+    return _hinf_norm(SS(A, B, C, D, ts), sweep_points, zero_test)
+
+
+def _hinf_norm(sys: SS, sweep_points: int, zero_test: bool) -> float:
+    """:func:`hinf_norm`, computed."""
     if zero_test and _is_zero_system(sys):
         return 0.0
     st = stable_part(sys, "H-infinity norm")
