@@ -168,12 +168,12 @@ def _direct_solve(name: str, blocks) -> tuple:
     the PSD blocks in their triangle layouts). Raises ImportError when the solver is not installed."""
     import scipy.sparse as sp
 
-    from fdi_cli.numerics.sdp import solve_blocks, svec_columns
+    from fdi_cli.numerics.sdp import size_refusal, solve_blocks, svec_columns
 
     m = blocks.c.size
     if name == IPM:
         sol = solve_blocks(blocks.c, np.zeros((0, m)), np.zeros(0), blocks.Al, blocks.bl, blocks.F, blocks.G)
-        return sol.x, sol.status
+        return sol.x, size_refusal(blocks.F, m) if sol.status == "TooLarge" else sol.status
     if name not in ("CLARABEL", "SCS"):
         return None, "unknown solver"
     order = "upper-columns" if name == "CLARABEL" else "upper-rows"  # Clarabel: triu by columns; SCS: tril by columns

@@ -91,3 +91,15 @@ def test_declines_problems_it_does_not_handle(monkeypatch):
     monkeypatch.setattr(sdp, "MAX_TENSOR_ENTRIES", 10)
     with pytest.raises(NumericsError, match="TooLarge"):
         sdp.solve_problem(cp.Problem(cp.Minimize(cp.trace(P)), [P >> np.eye(4)]))
+
+
+def test_a_too_large_affine_lmi_is_refused_with_its_size(monkeypatch):
+    """The refusal names the LMI's rows, blocks and unknowns and the limit (no solve is begun)."""
+    from fdi_cli.numerics import affine as af
+    from fdi_cli.numerics.lmi import IPM, solve
+
+    monkeypatch.setattr(sdp, "MAX_TENSOR_ENTRIES", 100)
+    P = af.Variable((4, 4), symmetric=True)
+    with pytest.raises(NumericsError, match=r"LMI of 8 rows in 2 blocks \(largest 4\) with 10 unknowns needs 640 "
+                                            r"dense coefficient entries, beyond the interior-point method's 100"):
+        solve(af.Minimize(af.trace(P)), [P >> np.eye(4), P << 10 * np.eye(4)], solvers=(IPM,))
