@@ -2,7 +2,9 @@
 
 Part 1: LMI size and solve time of the book's block-diagonal SDP and of the full-P analysis LMI at the unified gain
 (the step the refinement repeats) against n (4, 8, 16) and the number of vertices (2, 8, 32), with the
-Schur-complement interior-point method (IPM, fdi_cli.numerics.sdp), Clarabel and SCS (status, γ, re-verified or not).
+Schur-complement interior-point method (IPM, fdi_cli.numerics.sdp), Clarabel and SCS (status, γ, re-verified or not;
+an LMI beyond the IPM's size is refused before it is assembled, naming its size; the sparse solvers are not run where
+they were measured to take minutes without a verified point, see SKIP, unless --all).
 Part 2: on seeded random polytopic plants (n = 2..10, 2–8 vertices), the certified γ_ref of
 refmodel-polytopic against the nominal unified design applied to the same uncertain plant: its worst
 vertex gain (an uncertified lower bound of its worst case) and its full-P certificate.
@@ -35,9 +37,18 @@ def random_polytopic(seed, n, nv):
     return random_polytopic_plant(seed, n=n, nv=nv)
 
 
-#: SCS is skipped from this order on (n = 8 with 32 vertices already takes ~190 s and fails); --all runs it
-SCS_MAX_N = 16
+#: the sparse solvers are not run where they were measured to take minutes without a verified point (part 1 then
+#: runs in minutes; --all runs every solver): (largest LMI rows they are run on, the measurement that is printed)
+SKIP = {"SCS": (60, "SCS (first order) took 71 s and returned no verified point at n = 4 with 8 vertices"),
+        "CLARABEL": (1000, "Clarabel took 76-239 s per solve and returned no verified point at n = 16")}
 ALL = "--all" in sys.argv
+
+
+def _skipped(solver: str, rows: int) -> str | None:
+    """Why ``solver`` is not run on an LMI of ``rows`` rows (None: it is run)."""
+    if ALL or solver not in SKIP or rows <= SKIP[solver][0]:
+        return None
+    return f"not run: {SKIP[solver][1]} (--all runs it)"
 
 
 def _timed(fn):
@@ -46,7 +57,8 @@ def _timed(fn):
         g, st = fn()
         out = f"{g:.6g}", st + " (verified)"
     except Exception as exc:  # noqa: BLE001
-        out = "-", f"FAILED: {str(exc)[:70]}"
+        msg = str(exc)
+        out = "-", f"FAILED: {msg[msg.find('TooLarge'):] if 'TooLarge' in msg else msg[:150]}"
     return time.perf_counter() - t0, out
 
 
@@ -69,7 +81,13 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
             m, k = plant.m, plant.ku + plant.kd + plant.kf
             sizes = {"Alg. 8.2": (nv * (3 * n + k + m), (2 * n) * (2 * n + 1) // 2 + n * (n + 1) // 2 + n * m + m * m + 1),
                      "analysis": (3 * n + nv * (3 * n + k + m), 3 * n * (3 * n + 1) // 2 + 1)}
-            for solver in ("IPM", "CLARABEL", "SCS") if (n < SCS_MAX_N or ALL) else ("IPM", "CLARABEL"):
+            for solver in ("IPM", "CLARABEL", "SCS"):
+                why = {name: _skipped(solver, sizes[name][0]) for name in sizes}
+                for name in (name for name in sizes if why[name]):
+                    rows, nvar = sizes[name]
+                    print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {'-':>9} {'-':>10}  {why[name]}")
+                if all(why.values()):
+                    continue
                 ctx, _ = refmodel_context(plant, Lopt, Vopt, {"solver": solver}, vertex_deltas=U.deltas(plant))
                 systems = [dd.system(*ctx["ref"]) for dd in ctx["data"]]
 
@@ -82,6 +100,8 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
                     return r["gamma_lmi"], r["status"]
 
                 for name, fn in (("Alg. 8.2", blockdiag), ("analysis", analysis)):
+                    if why[name]:
+                        continue
                     dt, (gs, st) = _timed(fn)
                     rows, nvar = sizes[name]
                     print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {dt:>9.3f} {gs:>10}  {st}")

@@ -34,6 +34,7 @@ from fdi_cli.numerics.lmi import (
     DEFAULT_SOLVERS,
     brl_coordinates,
     interior_point,
+    refuse_beyond_ipm,
     solve,
     solve_backoff,
     system_coordinates,
@@ -89,6 +90,9 @@ def _common_p_lmi(T, sysd, sc, mg, solvers) -> dict:
     from fdi_cli.numerics import affine as af
 
     discrete, n = sysd[0].discrete, sysd[0].n
+    what = "robust H∞ bound, Lemma 8.2 (common P over the vertices)"
+    brl = n * (2 if discrete else 1) + sysd[0].B.shape[1] + sysd[0].C.shape[0]
+    refuse_beyond_ipm(solvers, n * (n + 1) // 2 + 1, [n] + [brl] * len(sysd), what)
     P = af.Variable((n, n), symmetric=True)
     g = af.Variable()
     cons = [P >> mg * I(n)]
@@ -102,8 +106,7 @@ def _common_p_lmi(T, sysd, sc, mg, solvers) -> dict:
             mats[f"(8.6) vertex {i}"] = (bmat(brl_blocks(Pv, Pv @ s.A, Pv @ s.B, s.C, s.D, gv, discrete, False)), -1)
         return verify_all(mats)
 
-    res = solve(af.Minimize(g), cons, solvers=solvers, what="robust H∞ bound, Lemma 8.2 (common P over the vertices)",
-                verify=verify)
+    res = solve(af.Minimize(g), cons, solvers=solvers, what=what, verify=verify)
     return {"gamma_lmi": float(g.value), "P": to_original_coordinates(T, P.value), "solver": res.solver,
             "status": res.status, "margins": res.checks}
 

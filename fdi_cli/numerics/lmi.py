@@ -173,7 +173,9 @@ def _direct_solve(name: str, blocks) -> tuple:
     m = blocks.c.size
     if name == IPM:
         sol = solve_blocks(blocks.c, np.zeros((0, m)), np.zeros(0), blocks.Al, blocks.bl, blocks.F, blocks.G)
-        return sol.x, size_refusal(blocks.F, m) if sol.status == "TooLarge" else sol.status
+        if sol.status == "TooLarge":
+            return None, size_refusal(m, [Fk.shape[1] for _, Fk in blocks.F], 2 * sum(Fk.size for _, Fk in blocks.F))
+        return sol.x, sol.status
     if name not in ("CLARABEL", "SCS"):
         return None, "unknown solver"
     order = "upper-columns" if name == "CLARABEL" else "upper-rows"  # Clarabel: triu by columns; SCS: tril by columns
@@ -205,6 +207,24 @@ def _direct_solve(name: str, blocks) -> tuple:
             return np.asarray(sol["x"]), sol["info"]["status"]
     except (ValueError, RuntimeError, ArithmeticError) as exc:  # a solver's internal failure: try the next one
         return None, f"error: {type(exc).__name__}: {exc}"[:200]
+
+
+def refuse_beyond_ipm(solvers, unknowns: int, sizes, what: str) -> None:
+    """Refuse an LMI before it is assembled when the interior-point method is the only solver and the LMI is beyond
+    its size (:func:`fdi_cli.numerics.sdp.too_large`: every block taken to depend on all ``unknowns``): the dense
+    coefficient tensors alone would take seconds and gigabytes to build.
+
+    Raises
+    ------
+    NumericsError
+        Naming ``what``, the LMI's rows, blocks and unknowns and the limit.
+    """
+    from fdi_cli.numerics.sdp import size_refusal, too_large
+
+    if tuple(solvers) == (IPM,) and too_large(unknowns, sizes):
+        entries = 2 * unknowns * sum(int(n) ** 2 for n in sizes)
+        raise NumericsError(f"{what}: not solved ({IPM}: {size_refusal(unknowns, sizes, entries)}; "
+                            "solver: CLARABEL takes it, at minutes per solve)")
 
 
 def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what: str = "LMI",
@@ -393,5 +413,5 @@ def value(expr) -> np.ndarray:
     return v
 
 
-__all__ = ["DEFAULT_SOLVERS", "LMIResult", "brl_coordinates", "lmi_coordinates", "solve", "solve_backoff", "sym", "system_coordinates", "value",
+__all__ = ["DEFAULT_SOLVERS", "LMIResult", "brl_coordinates", "lmi_coordinates", "refuse_beyond_ipm", "solve", "solve_backoff", "sym", "system_coordinates", "value",
            "verify_definite"]

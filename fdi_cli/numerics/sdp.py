@@ -170,13 +170,13 @@ def blocks_too_large(F) -> bool:
     return 2 * sum(Fk.size for _, Fk in F) > MAX_TENSOR_ENTRIES
 
 
-def size_refusal(F, unknowns: int) -> str:
-    """Why :func:`solve_blocks` declines the PSD blocks ``F`` (status ``TooLarge``), with the numbers: the LMI's
-    rows, blocks and unknowns and the coefficient entries against MAX_TENSOR_ENTRIES."""
-    sizes = [Fk.shape[1] for _, Fk in F]
+def size_refusal(unknowns: int, sizes, entries: float) -> str:
+    """Why :func:`solve_blocks` declines an LMI (status ``TooLarge``), with the numbers: its rows, blocks (``sizes``)
+    and unknowns and its dense coefficient ``entries`` against MAX_TENSOR_ENTRIES."""
+    sizes = [int(n) for n in sizes]
     return (f"TooLarge: an LMI of {sum(sizes)} rows in {len(sizes)} blocks (largest {max(sizes, default=0)}) with "
-            f"{unknowns} unknowns needs {2 * sum(Fk.size for _, Fk in F):.3g} dense coefficient entries, beyond "
-            f"the interior-point method's {MAX_TENSOR_ENTRIES:.3g}")
+            f"{unknowns} unknowns needs {entries:.3g} dense coefficient entries, beyond the interior-point "
+            f"method's {MAX_TENSOR_ENTRIES:.3g}")
 
 
 @np.errstate(over="ignore", invalid="ignore")  # a diverging (infeasible) run ends by the checks below

@@ -9,7 +9,7 @@ import numpy as np
 
 from fdi_cli.design.robust.error_system import RefModelData
 from fdi_cli.errors import NumericsError
-from fdi_cli.numerics.lmi import interior_point
+from fdi_cli.numerics.lmi import interior_point, refuse_beyond_ipm
 
 
 def _val(x):
@@ -43,6 +43,12 @@ def _synth_blockdiag(ctx):
     ps, data, nb, mg = ctx["plant"], ctx["data"], ctx["nb"], ctx["mg"]
     n, m = ps.n, ps.m
     nx = data[0].order - n  # [x_ref; x_l]
+    what = ("Alg. 8.1 / Thm 8.1 (8.29), reference-model FDF, norm-bounded" if nb is not None
+            else f"Alg. 8.2 {'(8.40)–(8.43) DT' if ps.discrete else '(8.37)–(8.39)'}, reference-model FDF, polytopic")
+    rows = data[0].order * (2 if ps.discrete else 1) + data[0].k + ctx["kr"] + (0 if nb is None else nb["q"])
+    kv = 0 if ctx["Vfix"] is not None else ctx["kr"] * m
+    refuse_beyond_ipm(interior_point(ctx["solvers"]), nx * (nx + 1) // 2 + n * (n + 1) // 2 + n * m + kv + 2,
+                      [nx, n] + [rows] * len(data), what)
     Pxx = af.Variable((nx, nx), symmetric=True)
     P33 = af.Variable((n, n), symmetric=True)
     Y = af.Variable((n, m))
@@ -81,8 +87,6 @@ def _synth_blockdiag(ctx):
             out[name] = verify_definite(bmat(rows_for(dd, Pxv, P3v, Yv, Vv, gv, ev)), name, -1)
         return out
 
-    what = ("Alg. 8.1 / Thm 8.1 (8.29), reference-model FDF, norm-bounded" if nb is not None
-            else f"Alg. 8.2 {'(8.40)–(8.43) DT' if ps.discrete else '(8.37)–(8.39)'}, reference-model FDF, polytopic")
     try:
         # interior-point solvers only: SCS spent 100 s on the n = 12 closed-loop test's LMI for a point that failed
         res = solve(af.Minimize(g), cons, solvers=interior_point(ctx["solvers"]), what=what, verify=verify)
