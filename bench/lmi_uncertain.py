@@ -52,14 +52,15 @@ def _skipped(solver: str, rows: int) -> str | None:
 
 
 def _timed(fn):
-    t0 = time.perf_counter()
+    """(wall seconds, CPU seconds of this process, (γ, status)) of one solve."""
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         g, st = fn()
         out = f"{g:.6g}", st + " (verified)"
     except Exception as exc:  # noqa: BLE001
         msg = str(exc)
         out = "-", f"FAILED: {msg[msg.find('TooLarge'):] if 'TooLarge' in msg else msg[:150]}"
-    return time.perf_counter() - t0, out
+    return time.perf_counter() - t0, time.process_time() - c0, out
 
 
 def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
@@ -73,7 +74,10 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
 
     print("Part 1: size and time of the Alg. 8.2 SDP (block-diagonal P) and of the full-P analysis LMI (Lemma 8.2, "
           "3n states, at the unified gain)")
-    print(f"{'n':>3} {'verts':>5} {'LMI':>9} {'rows':>6} {'vars':>6} | {'solver':>8} {'time [s]':>9} {'gamma':>10}  status")
+    print("(wall and CPU seconds of this process: on a shared machine the CPU time is the comparable one)")
+    print(f"{'n':>3} {'verts':>5} {'LMI':>9} {'rows':>6} {'vars':>6} | {'solver':>8} {'time [s]':>9} {'cpu [s]':>8} "
+          f"{'gamma':>10}  status")
+    t_all, c_all = time.perf_counter(), time.process_time()
     for n in ns:
         for nv in nvs:
             plant, U = random_polytopic(100 + n + nv, n, nv)
@@ -85,7 +89,8 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
                 why = {name: _skipped(solver, sizes[name][0]) for name in sizes}
                 for name in (name for name in sizes if why[name]):
                     rows, nvar = sizes[name]
-                    print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {'-':>9} {'-':>10}  {why[name]}")
+                    print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {'-':>9} {'-':>8} {'-':>10}  "
+                          f"{why[name]}")
                 if all(why.values()):
                     continue
                 ctx, _ = refmodel_context(plant, Lopt, Vopt, {"solver": solver}, vertex_deltas=U.deltas(plant))
@@ -102,10 +107,12 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
                 for name, fn in (("Alg. 8.2", blockdiag), ("analysis", analysis)):
                     if why[name]:
                         continue
-                    dt, (gs, st) = _timed(fn)
+                    dt, cpu, (gs, st) = _timed(fn)
                     rows, nvar = sizes[name]
-                    print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {dt:>9.3f} {gs:>10}  {st}")
+                    print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {dt:>9.3f} {cpu:>8.3f} {gs:>10}  "
+                          f"{st}")
                 sys.stdout.flush()
+    print(f"part 1: {time.perf_counter() - t_all:.0f} s wall, {time.process_time() - c_all:.0f} s CPU")
 
 
 def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
