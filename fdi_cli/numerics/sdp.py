@@ -273,9 +273,8 @@ class _NewtonSystem:
             _, lk, Vt = np.linalg.svd(Lz.T @ Ls)
             Rik = (np.sqrt(lk)[:, None] * Vt) @ np.linalg.inv(Ls)
             Ftk = Rik @ Fk @ Rik.T
-            i, j, w = _triangle(Ftk.shape[1])
-            tri = Ftk[:, i, j] * w  # svec rows: ⟨F̃_a, F̃_b⟩ = svec(F̃_a)ᵀ svec(F̃_b), half the columns of the full matrices
-            M[_block_index(idx)] += tri @ tri.T
+            flat = Ftk.reshape(idx.size, -1)
+            M[_block_index(idx)] += flat @ flat.T
             self.R.append(Ls @ Vt.T / np.sqrt(lk))
             self.Ri.append(Rik)
             self.lam.append(lk)
