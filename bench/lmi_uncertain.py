@@ -39,8 +39,10 @@ def random_polytopic(seed, n, nv):
 
 #: the sparse solvers are not run where they were measured to take minutes without a verified point (part 1 then
 #: runs in minutes; --all runs every solver): (largest LMI rows they are run on, the measurement that is printed)
-SKIP = {"SCS": (60, "SCS (first order) took 71 s and returned no verified point at n = 4 with 8 vertices"),
-        "CLARABEL": (1000, "Clarabel took 76-239 s per solve and returned no verified point at n = 16")}
+SKIP = {"SCS": (60, "beyond 60 rows SCS (first order) takes minutes without a verified point (71 s and no verified "
+                   "point at n = 4 with 8 vertices)"),
+        "CLARABEL": (700, "beyond 700 rows Clarabel takes minutes per solve (76-239 s and no verified point at "
+                          "n = 16)")}
 ALL = "--all" in sys.argv
 
 
