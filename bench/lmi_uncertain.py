@@ -61,7 +61,7 @@ def _timed(fn):
         out = f"{g:.6g}", st + " (verified)"
     except Exception as exc:  # noqa: BLE001
         msg = str(exc)
-        out = "-", f"FAILED: {msg[msg.find('TooLarge'):] if 'TooLarge' in msg else msg[:150]}"
+        out = "-", f"FAILED: {msg[msg.find('TooLarge'):].rstrip(')') if 'TooLarge' in msg else msg[:150]}"
     return time.perf_counter() - t0, time.process_time() - c0, out
 
 
