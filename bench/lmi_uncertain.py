@@ -38,17 +38,17 @@ def random_polytopic(seed, n, nv):
 
 
 #: the sparse solvers are not run where they were measured to take minutes without a verified point (part 1 then
-#: runs in minutes; --all runs every solver): (largest LMI rows they are run on, the measurement that is printed)
-SKIP = {"SCS": (60, "beyond 60 rows SCS (first order) takes minutes without a verified point (71 s and no verified "
-                   "point at n = 4 with 8 vertices)"),
-        "CLARABEL": (700, "beyond 700 rows Clarabel takes minutes per solve (76-239 s and no verified point at "
-                          "n = 16)")}
+#: runs in minutes; --all runs every solver): (largest LMI size, rows × unknowns, they are run on, the measurement)
+SKIP = {"SCS": (5e3, "beyond 5e3 rows × unknowns SCS (first order) takes minutes without a verified point (71 s and "
+                     "no verified point at n = 4 with 8 vertices)"),
+        "CLARABEL": (2e5, "beyond 2e5 rows × unknowns Clarabel takes minutes per solve (76-239 s and no verified "
+                          "point at n = 16 with 8 and 32 vertices)")}
 ALL = "--all" in sys.argv
 
 
-def _skipped(solver: str, rows: int) -> str | None:
-    """Why ``solver`` is not run on an LMI of ``rows`` rows (None: it is run)."""
-    if ALL or solver not in SKIP or rows <= SKIP[solver][0]:
+def _skipped(solver: str, rows: int, unknowns: int) -> str | None:
+    """Why ``solver`` is not run on an LMI of ``rows`` rows and ``unknowns`` unknowns (None: it is run)."""
+    if ALL or solver not in SKIP or rows * unknowns <= SKIP[solver][0]:
         return None
     return f"not run: {SKIP[solver][1]} (--all runs it)"
 
@@ -88,7 +88,7 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
             sizes = {"Alg. 8.2": (nv * (3 * n + k + m), (2 * n) * (2 * n + 1) // 2 + n * (n + 1) // 2 + n * m + m * m + 1),
                      "analysis": (3 * n + nv * (3 * n + k + m), 3 * n * (3 * n + 1) // 2 + 1)}
             for solver in ("IPM", "CLARABEL", "SCS"):
-                why = {name: _skipped(solver, sizes[name][0]) for name in sizes}
+                why = {name: _skipped(solver, *sizes[name]) for name in sizes}
                 for name in (name for name in sizes if why[name]):
                     rows, nvar = sizes[name]
                     print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {'-':>9} {'-':>8} {'-':>10}  "
