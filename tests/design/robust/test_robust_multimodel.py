@@ -111,8 +111,8 @@ def test_polytope_of_the_models_certifies_every_model_in_its_own_coordinates(nam
     The CPU time is printed, and asserted < 10 s only at the full budget (FDI_SLOW_BUDGET ≥ 1): a timed assert must
     not fail on a loaded machine. refmodel-polytopic is not held to it: with its default solve budget it measured
     12.6 s CPU idle before the IPM's plateau stop, the reuse of solved analyses and the balanced fixed-P syntheses,
-    then 9.9-11.0 s against 13.1-13.3 s for the former code in the same runs on a machine loaded 6-10 times over
-    (γ_ref 0.01055 against 0.01081): at the target, not safely below it."""
+    then 8.9-9.5 s against 11.9-12.5 s for the former code in the same runs (same rounds, wall-clock cap out of
+    reach, on a machine loaded 6 times over; γ_ref 0.01055 against 0.01081): at the target, not safely below it."""
     from budget import SLOW
 
     from fdi_cli.analysis.robust_generators import sampled_gains
