@@ -89,12 +89,6 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
                      "analysis": (3 * n + nv * (3 * n + k + m), 3 * n * (3 * n + 1) // 2 + 1)}
             for solver in ("IPM", "CLARABEL", "SCS"):
                 why = {name: _skipped(solver, *sizes[name]) for name in sizes}
-                for name in (name for name in sizes if why[name]):
-                    rows, nvar = sizes[name]
-                    print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {'-':>9} {'-':>8} {'-':>10}  "
-                          f"{why[name]}")
-                if all(why.values()):
-                    continue
                 ctx, _ = refmodel_context(plant, Lopt, Vopt, {"solver": solver}, vertex_deltas=U.deltas(plant))
                 systems = [dd.system(*ctx["ref"]) for dd in ctx["data"]]
 
@@ -107,10 +101,12 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
                     return r["gamma_lmi"], r["status"]
 
                 for name, fn in (("Alg. 8.2", blockdiag), ("analysis", analysis)):
+                    rows, nvar = sizes[name]
                     if why[name]:
+                        print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {'-':>9} {'-':>8} {'-':>10}  "
+                              f"{why[name]}")
                         continue
                     dt, cpu, (gs, st) = _timed(fn)
-                    rows, nvar = sizes[name]
                     print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {dt:>9.3f} {cpu:>8.3f} {gs:>10}  "
                           f"{st}")
                 sys.stdout.flush()
