@@ -2,7 +2,9 @@
 
 Part 1: LMI size and solve time of the book's block-diagonal SDP and of the full-P analysis LMI at the unified gain
 (the step the refinement repeats) against n (4, 8, 16) and the number of vertices (2, 8, 32), with the
-Schur-complement interior-point method (IPM, fdi_cli.numerics.sdp), Clarabel and SCS (status, γ, re-verified or not).
+Schur-complement interior-point method (IPM, fdi_cli.numerics.sdp), Clarabel and SCS (status, γ, re-verified or not;
+an LMI beyond the IPM's size is refused before it is assembled, naming its size; the sparse solvers are not run where
+they were measured to take minutes without a verified point, see SKIP, unless --all).
 Part 2: on seeded random polytopic plants (n = 2..10, 2–8 vertices), the certified γ_ref of
 refmodel-polytopic against the nominal unified design applied to the same uncertain plant: its worst
 vertex gain (an uncertified lower bound of its worst case) and its full-P certificate.
@@ -35,19 +37,32 @@ def random_polytopic(seed, n, nv):
     return random_polytopic_plant(seed, n=n, nv=nv)
 
 
-#: SCS is skipped from this order on (n = 8 with 32 vertices already takes ~190 s and fails); --all runs it
-SCS_MAX_N = 16
+#: the sparse solvers are not run where they were measured to take minutes without a verified point (part 1 then
+#: runs in minutes; --all runs every solver): (largest LMI size, rows × unknowns, they are run on, the measurement)
+SKIP = {"SCS": (5e3, "beyond 5e3 rows × unknowns SCS (first order) takes minutes without a verified point (71 s and "
+                     "no verified point at n = 4 with 8 vertices)"),
+        "CLARABEL": (2e5, "beyond 2e5 rows × unknowns Clarabel takes minutes per solve (76-239 s and no verified "
+                          "point at n = 16 with 8 and 32 vertices)")}
 ALL = "--all" in sys.argv
 
 
+def _skipped(solver: str, rows: int, unknowns: int) -> str | None:
+    """Why ``solver`` is not run on an LMI of ``rows`` rows and ``unknowns`` unknowns (None: it is run)."""
+    if ALL or solver not in SKIP or rows * unknowns <= SKIP[solver][0]:
+        return None
+    return f"not run: {SKIP[solver][1]} (--all runs it)"
+
+
 def _timed(fn):
-    t0 = time.perf_counter()
+    """(wall seconds, CPU seconds of this process, (γ, status)) of one solve."""
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         g, st = fn()
         out = f"{g:.6g}", st + " (verified)"
     except Exception as exc:  # noqa: BLE001
-        out = "-", f"FAILED: {str(exc)[:70]}"
-    return time.perf_counter() - t0, out
+        msg = str(exc)
+        out = "-", f"FAILED: {msg[msg.find('TooLarge'):].rstrip(')') if 'TooLarge' in msg else msg[:150]}"
+    return time.perf_counter() - t0, time.process_time() - c0, out
 
 
 def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
@@ -61,7 +76,10 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
 
     print("Part 1: size and time of the Alg. 8.2 SDP (block-diagonal P) and of the full-P analysis LMI (Lemma 8.2, "
           "3n states, at the unified gain)")
-    print(f"{'n':>3} {'verts':>5} {'LMI':>9} {'rows':>6} {'vars':>6} | {'solver':>8} {'time [s]':>9} {'gamma':>10}  status")
+    print("(wall and CPU seconds of this process: on a shared machine the CPU time is the comparable one)")
+    print(f"{'n':>3} {'verts':>5} {'LMI':>9} {'rows':>6} {'vars':>6} | {'solver':>8} {'time [s]':>9} {'cpu [s]':>8} "
+          f"{'gamma':>10}  status")
+    t_all, c_all = time.perf_counter(), time.process_time()
     for n in ns:
         for nv in nvs:
             plant, U = random_polytopic(100 + n + nv, n, nv)
@@ -69,7 +87,8 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
             m, k = plant.m, plant.ku + plant.kd + plant.kf
             sizes = {"Alg. 8.2": (nv * (3 * n + k + m), (2 * n) * (2 * n + 1) // 2 + n * (n + 1) // 2 + n * m + m * m + 1),
                      "analysis": (3 * n + nv * (3 * n + k + m), 3 * n * (3 * n + 1) // 2 + 1)}
-            for solver in ("IPM", "CLARABEL", "SCS") if (n < SCS_MAX_N or ALL) else ("IPM", "CLARABEL"):
+            for solver in ("IPM", "CLARABEL", "SCS"):
+                why = {name: _skipped(solver, *sizes[name]) for name in sizes}
                 ctx, _ = refmodel_context(plant, Lopt, Vopt, {"solver": solver}, vertex_deltas=U.deltas(plant))
                 systems = [dd.system(*ctx["ref"]) for dd in ctx["data"]]
 
@@ -82,10 +101,16 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
                     return r["gamma_lmi"], r["status"]
 
                 for name, fn in (("Alg. 8.2", blockdiag), ("analysis", analysis)):
-                    dt, (gs, st) = _timed(fn)
                     rows, nvar = sizes[name]
-                    print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {dt:>9.3f} {gs:>10}  {st}")
+                    if why[name]:
+                        print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {'-':>9} {'-':>8} {'-':>10}  "
+                              f"{why[name]}")
+                        continue
+                    dt, cpu, (gs, st) = _timed(fn)
+                    print(f"{n:>3} {nv:>5} {name:>9} {rows:>6} {nvar:>6} | {solver:>8} {dt:>9.3f} {cpu:>8.3f} {gs:>10}  "
+                          f"{st}")
                 sys.stdout.flush()
+    print(f"part 1: {time.perf_counter() - t_all:.0f} s wall, {time.process_time() - c_all:.0f} s CPU")
 
 
 def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):

@@ -9,7 +9,7 @@ import numpy as np
 
 from fdi_cli.design.robust.error_system import RefModelData
 from fdi_cli.errors import NumericsError
-from fdi_cli.numerics.lmi import interior_point
+from fdi_cli.numerics.lmi import interior_point, refuse_beyond_ipm
 
 
 def _val(x):
@@ -43,6 +43,12 @@ def _synth_blockdiag(ctx):
     ps, data, nb, mg = ctx["plant"], ctx["data"], ctx["nb"], ctx["mg"]
     n, m = ps.n, ps.m
     nx = data[0].order - n  # [x_ref; x_l]
+    what = ("Alg. 8.1 / Thm 8.1 (8.29), reference-model FDF, norm-bounded" if nb is not None
+            else f"Alg. 8.2 {'(8.40)–(8.43) DT' if ps.discrete else '(8.37)–(8.39)'}, reference-model FDF, polytopic")
+    rows = data[0].order * (2 if ps.discrete else 1) + data[0].k + ctx["kr"] + (0 if nb is None else nb["q"])
+    kv = 0 if ctx["Vfix"] is not None else ctx["kr"] * m
+    refuse_beyond_ipm(interior_point(ctx["solvers"]), nx * (nx + 1) // 2 + n * (n + 1) // 2 + n * m + kv + 2,
+                      [nx, n] + [rows] * len(data), what)
     Pxx = af.Variable((nx, nx), symmetric=True)
     P33 = af.Variable((n, n), symmetric=True)
     Y = af.Variable((n, m))
@@ -81,8 +87,6 @@ def _synth_blockdiag(ctx):
             out[name] = verify_definite(bmat(rows_for(dd, Pxv, P3v, Yv, Vv, gv, ev)), name, -1)
         return out
 
-    what = ("Alg. 8.1 / Thm 8.1 (8.29), reference-model FDF, norm-bounded" if nb is not None
-            else f"Alg. 8.2 {'(8.40)–(8.43) DT' if ps.discrete else '(8.37)–(8.39)'}, reference-model FDF, polytopic")
     try:
         # interior-point solvers only: SCS spent 100 s on the n = 12 closed-loop test's LMI for a point that failed
         res = solve(af.Minimize(g), cons, solvers=interior_point(ctx["solvers"]), what=what, verify=verify)
@@ -108,7 +112,7 @@ def _analysis(ctx, L, V):
     systems = [dd.system(L, V, ts) for dd in ctx["data"]]
     if nb is None:
         r = robust_hinf_polytopic(systems, solvers=interior_point(ctx["solvers"]))  # output-aware coordinates
-        ctx["last_common_p"] = (systems, r)
+        ctx.setdefault("common_p", []).append((systems, r))
         return r["gamma_lmi"], r["P"]
     r = robust_hinf_normbounded(systems[0], _Ebar(ctx, L), -V @ nb["F"], nb["Gn"], nb["Hn"], solvers=ctx["solvers"],
                                 scale_states=False)
@@ -170,8 +174,12 @@ def _synth_fixed(ctx, cert: dict):
 
     def block_matrix(b, L_, V_, g_, eps_, Pfree=None):
         terms, ew, Pvar = b  # an extended BRL has its own free P_i (DT: ε is None)
-        return sum(bmat(rows_for(t, t[2] if Pfree is None else Pfree, L_, V_, g_, eps_, ew, Pvar is not None))
-                   for t in terms)
+        M = sum(bmat(rows_for(t, t[2] if Pfree is None else Pfree, L_, V_, g_, eps_, ew, Pvar is not None))
+                for t in terms)
+        if Pvar is not None:
+            return M
+        T = _lyapunov_congruence(sum(t[2] for t in terms) / len(terms), M.shape[0], ps.discrete)
+        return T.T @ M @ T
 
     mu = af.Variable()  # strictness margin (≥ mg), maximised when the optimum must be backed off
     cons = [mu >= mg]
@@ -202,6 +210,21 @@ def _synth_fixed(ctx, cert: dict):
     return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
 
 
+def _lyapunov_congruence(P: np.ndarray, size: int, discrete: bool) -> np.ndarray:
+    """T = blkdiag(P^(-1/2) per state block row (one CT, two DT), I) for a BRL matrix M of ``size`` rows at a fixed
+    Lyapunov matrix P: Tᵀ M T ≺ 0 ⟺ M ≺ 0, and Tᵀ M T is the BRL in the state coordinates where P = I. The fixed
+    P of a full-P analysis spans many decades (P ⪰ W_o/γ, Ding 2008, Sec. 8.3, near-unobservable error states):
+    at it the BRL matrix of the closed-loop n = 6 test has entries from 1e-2 (the γ blocks) to 1e5 and the
+    interior-point method stalls; in these coordinates it is balanced."""
+    w, U = np.linalg.eigh((P + P.T) / 2)
+    Q = (U / np.sqrt(w)) @ U.T
+    no = P.shape[0]
+    T = np.eye(size)
+    for k in range(2 if discrete else 1):
+        T[k * no:(k + 1) * no, k * no:(k + 1) * no] = Q
+    return T
+
+
 def _analysis_piece(ctx, L, V, data, eps=None, tighten=False) -> dict:
     """Certificate of ‖r_ref − r‖ at fixed (L, V) on the piece of the polytope spanned by the vertex ``data``
     (:func:`fdi_cli.analysis.robust_polytopic.piece_certificate`, the Ramos–Peres pairs deferred; ``tighten``: those pairs
@@ -220,13 +243,14 @@ def _analysis_piece(ctx, L, V, data, eps=None, tighten=False) -> dict:
 
 
 def _solved_common_p(ctx, systems) -> dict | None:
-    """The common-P result (Lemma 8.2) of the last full-P analysis when it was solved on the same vertex systems
-    (equal matrices: the whole polytope at the (L, V) the common-P rounds ended with), else None."""
-    last = ctx.get("last_common_p")
-    if last is None or len(last[0]) != len(systems):
-        return None
-    same = all(np.array_equal(getattr(a, k), getattr(b, k)) for a, b in zip(last[0], systems) for k in "ABCD")
-    return last[1] if same else None
+    """The common-P result (Lemma 8.2) of a full-P analysis solved on the same vertex systems (equal matrices: the
+    whole polytope at an (L, V) the common-P rounds analysed, typically the one they ended with; the last analysis of
+    the rounds may be of a candidate they rejected), else None."""
+    for done, r in reversed(ctx.get("common_p", [])):
+        if len(done) == len(systems) and all(np.array_equal(getattr(a, k), getattr(b, k))
+                                             for a, b in zip(done, systems) for k in "ABCD"):
+            return r
+    return None
 
 
 def _piece_data(ctx, W) -> list:
