@@ -205,18 +205,34 @@ def test_early_figures_a_process_that_dies_is_reported():
             early.finish(None)
 
 
+def _in_fresh_process(code: str) -> None:
+    """Run ``code`` in a new interpreter: :class:`~fdi_cli.report.writer.ReportDraft` forks only while no other
+    thread runs (:func:`~fdi_cli.report.jobs.parallel_possible`), and an earlier test in this worker may have
+    left one (a Dask client's event loop), which would turn the draft serial and the test vacuous."""
+    import subprocess
+    import sys
+    import textwrap
+
+    res = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+
+
 @needs_fork
 def test_a_report_begun_before_the_assessment_writes_the_same_files(tmp_path, write_spec):
     """fdi design's way (the figures of the design drawn while it is assessed) against one process."""
-    from fdi_cli.pipeline import run_design
-    from fdi_cli.report.writer import ReportDraft, write_report
-    from fdi_cli.spec import load_spec
+    spec = write_spec(small_spec("early"))
+    _in_fresh_process(f"""
+        from pathlib import Path
+        from fdi_cli.pipeline import run_design
+        from fdi_cli.report.writer import ReportDraft, write_report
+        from fdi_cli.spec import load_spec
 
-    with ReportDraft(tmp_path / "early") as draft:
-        out = run_design(load_spec(write_spec(small_spec("early"))), before_assessment=draft.begin)
-        assert draft.early is not None and draft.tmp.is_dir()
-        early = write_report(out, tmp_path / "early", draft=draft)
-    assert early.keys() == write_report(out, tmp_path / "one", processes=1).keys()
+        with ReportDraft(Path({str(tmp_path / "early")!r})) as draft:
+            out = run_design(load_spec({spec!r}), before_assessment=draft.begin)
+            assert draft.early is not None and draft.tmp.is_dir()
+            early = write_report(out, Path({str(tmp_path / "early")!r}), draft=draft)
+        assert early.keys() == write_report(out, Path({str(tmp_path / "one")!r}), processes=1).keys()
+        """)
     files = _same_folders(tmp_path / "one", tmp_path / "early")
     assert {"evaluation_01_s1.png", "frequency.png", "rates.png", "report.html"} <= set(files)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["early", "one", "spec.yaml"]  # no temporary folder left
@@ -224,15 +240,23 @@ def test_a_report_begun_before_the_assessment_writes_the_same_files(tmp_path, wr
 
 @needs_fork
 def test_a_report_draft_left_without_a_report_removes_its_folder_and_process(tmp_path, write_spec):
-    from fdi_cli.pipeline import run_design
-    from fdi_cli.report.writer import ReportDraft
-    from fdi_cli.spec import load_spec
+    spec = write_spec(small_spec("left"))
+    _in_fresh_process(f"""
+        from pathlib import Path
+        from fdi_cli.pipeline import run_design
+        from fdi_cli.report.writer import ReportDraft
+        from fdi_cli.spec import load_spec
 
-    with pytest.raises(KeyboardInterrupt), ReportDraft(tmp_path / "out") as draft:
-        run_design(load_spec(write_spec(small_spec("left"))), before_assessment=draft.begin)
-        raise KeyboardInterrupt
-    assert not draft.tmp.exists() and not (tmp_path / "out").exists()
-    assert not draft.early._proc.is_alive()
+        try:
+            with ReportDraft(Path({str(tmp_path / "out")!r})) as draft:
+                run_design(load_spec({spec!r}), before_assessment=draft.begin)
+                assert draft.early is not None
+                raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            pass
+        assert not draft.tmp.exists() and not draft.early._proc.is_alive()
+        """)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml"]
 
 
 @needs_fork
