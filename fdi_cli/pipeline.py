@@ -288,8 +288,8 @@ def run_check(spec) -> dict | None:
 #: Monte Carlo runs per candidate of the design selection (at most the spec's runs); the winner is re-assessed
 #: with the full runs
 SELECTION_RUNS = 50
-#: above this many plant states the design selection assesses by Monte Carlo only the candidate of best screening
-#: index (screening_index) of each book chapter; the others are designed and their index shown (SCREENING_RULE)
+#: above this many plant states the design selection assesses no candidate by Monte Carlo: the winner is the
+#: candidate of best screening index (screening_index); the others are designed and their index shown (SCREENING_RULE)
 SCREENING_STATES = 20
 #: frequencies of the screening index's grid (screening_index)
 SCREENING_POINTS = 40
