@@ -76,9 +76,10 @@ def test_tight_plant_1p05_detected_0p5_hidden(tmp_path):
     spec, out = _design(tmp_path, _tight_spec())
     size = out.primary.smallest_detectable["fa"]
     th = out.threshold["value"]
-    # R_d = R_f = 1/(s + 3) here, times the residual scaling s: J_d,max = J_th = s δ/3 (up to the quadrature of the
-    # peak gain), R_f(0) = s/3; the size does not depend on s
-    assert th == pytest.approx(out.primary.scaling["factor"] * DELTA / 3, rel=1e-3)
+    # R_d = R_f = V/(s + 3) here (V the fdf post-filter, a scalar), times the residual scaling s: J_d,max = J_th =
+    # s V δ/3 (up to the quadrature of the peak gain), R_f(0) = s V/3; the size depends on neither
+    V = float(np.asarray(out.primary.result.generator.matrices["V"]).item())
+    assert th == pytest.approx(out.primary.scaling["factor"] * abs(V) * DELTA / 3, rel=1e-3)
     assert size["constant"] == pytest.approx(2 * DELTA, rel=1e-3)
     assert size["step"]["magnitude"] >= size["constant"] * (1 - 1e-6)  # the step response rises monotonically
     assert size["sinusoidal"]["magnitude"] > size["constant"]
