@@ -46,12 +46,13 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
     Lo = ctx["ref"][0]
     rounds = int(opts.get("refine", REFINE_ROUNDS))
     history, starts = [], []
+    book = f"Alg. 8.{2 if vertex_deltas is not None else 1} block-diagonal P"
     g0, info = None, {"blockdiag_error": "skipped: no common Lyapunov matrix of the vertex loops", "solver": None,
                       "status": None, "lmi_margins": {}}
     if common:
         try:
             L0, V0, g0, info = timed(ctx, "block-diagonal LMI", _synth_blockdiag, ctx)
-            history.append(("Alg. 8.x block-diagonal P", g0))
+            history.append((book, g0))
             progress(ctx, "block-diagonal LMI", g0)
             starts.append((L0, V0, "LMI", g0))
         except NumericsError as exc:
@@ -60,7 +61,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             if rounds == 0:
                 raise
             info = {"blockdiag_error": str(exc), "solver": None, "status": None, "lmi_margins": {}}
-            history.append(("Alg. 8.x block-diagonal P: failed", float("nan")))
+            history.append((f"{book}: failed", float("nan")))
         if ctx["Vfix"] is None or np.allclose(ctx["Vfix"], Vopt):
             if opts.get("L_bound") is None or np.linalg.norm(Lopt, 2) <= float(opts["L_bound"]):
                 starts.append((Lo, Vopt, "unified", None))

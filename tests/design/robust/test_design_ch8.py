@@ -245,7 +245,7 @@ def test_refmodel_polytopic_time_limit():
     short = get_method("refmodel-polytopic").design(plant, {"time_limit": 1e-9})
     c, g = short.checks, short.generator.matrices
     assert c["time_limit_reached"] and any("safety cap time_limit" in w for w in short.warnings)
-    assert [h for h, _ in c["refinement"]] == ["Alg. 8.x block-diagonal P"]  # the budget is checked before every solve
+    assert [h for h, _ in c["refinement"]] == ["Alg. 8.2 block-diagonal P"]  # the budget is checked before every solve
     for d in U.deltas(plant):
         assert hinf_norm(RefModelData(plant, c["L_opt"], c["V_opt"], d).system(g["L"], g["V"])) <= c["gamma_ref"] * (
             1 + 1e-6)
