@@ -128,6 +128,9 @@ _BUILTIN: tuple[Default, ...] = (
             "relative to the observability gramian over γ, of the Lyapunov matrix that covers the unobservable "
             "directions; 1e-4 certified the closed-loop reference-model error systems (κ(T) ≤ 100) where 1e-2 "
             "was looser"),
+    Default("gamma_search_rtol", 1e-2,
+            "the default γ search of hminus-hinf-polytopic ends when its bracket [lo, hi] (lo without, hi with a "
+            "verified solution) satisfies hi ≤ lo·(1 + gamma_search_rtol)"),
     Default("refine_rtol", 1e-3,
             "analysis/synthesis refinement rounds end when a round lowers the certified γ by less than "
             "this (relative)"),

@@ -50,7 +50,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.common import reference_model
 from fdi_cli.design.registry import Method
-from fdi_cli.design.robust.budget import work_stop
+from fdi_cli.design.robust.budget import TIME_LIMIT, timed, work_stop
 from fdi_cli.design.robust.certificates import _common_checks, postfilter_collapse
 from fdi_cli.design.robust.conditions import (
     _kind_defect,
@@ -60,23 +60,33 @@ from fdi_cli.design.robust.conditions import (
     plant_uncertainty,
 )
 from fdi_cli.design.robust.error_system import _scaled, _scaled_delta, lmi_state_coordinates, loop_blocks
+from fdi_cli.design.robust.gamma_search import SEARCH_BUDGET
 from fdi_cli.design.robust.refmodel import COMMON_OPTIONS
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.loop import controller_of as plant_controller
+from fdi_cli.numerics.defaults import defaults
 from fdi_cli.spec.schema import F, Map, Num, Str
 
 # ---------------------------------------------------------------------------------------------
 # hminus-hinf-polytopic (Sec. 8.4.2)
 # ---------------------------------------------------------------------------------------------
 HH_OPTIONS = Map({
-    "gamma": F(Num("robustness bound γ of (8.44): ‖(u, d) → r‖∞ < γ over the polytope", exclusive_minimum=0),
-               required=True),
+    "gamma": F(Num("robustness bound γ of (8.44): ‖(u, d) → r‖∞ < γ over the polytope; not given: the smallest γ at "
+                   "which the design LMIs have a verified solution (an estimate, then bracketing and bisection to the "
+                   "relative tolerance gamma_search_rtol)", exclusive_minimum=0)),
     "V": F(Str("fixed post-filter V (the H− part is bilinear in V): opt (V_opt of the unified solution) or identity",
                enum=["opt", "identity"]), default="opt"),
     "scale_states": COMMON_OPTIONS["scale_states"],
     "solver": COMMON_OPTIONS["solver"],
     "lmi_tol": COMMON_OPTIONS["lmi_tol"],
     "L_bound": COMMON_OPTIONS["L_bound"],
+    "solve_budget": F(Num("work budget of the γ search (gamma not given): at most this many LMI solves, the estimate "
+                          "included; deterministic: the same spec and options give the same design on any machine "
+                          "and load", minimum=1, integer=True), default=SEARCH_BUDGET),
+    "time_limit": F(Num("wall-clock safety cap in seconds of the γ search: no probe is begun whose solve, at the last "
+                        "measured duration, would end past it; the smallest certified γ found is returned (none: "
+                        "refused by name), with a warning when the bracket is wider than gamma_search_rtol",
+                        exclusive_minimum=0), default=TIME_LIMIT),
 })
 
 
@@ -219,91 +229,196 @@ def _norm_cap(kappa, P2, Y, T, mg) -> list:
     return [P2 >> mu * I(n), mu >= mg, symm(bmat([[P2, Y], [Y.T, k ** 2 * mu * I(m)]])) >> 0]
 
 
-def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Sec. 8.4.2, (8.44)–(8.51): per vertex the robustness BRL ((8.50) CT, Lemma 7.9 DT) and
-    the sensitivity condition (the corrected vertex form of (8.48)/(8.51) in CT; its DT
-    analogue (DT-H−) from Cor. 7.6, derived in the module docstring), convexified with Q2 = −P2,
-    L = P2⁻¹Y and a fixed V; maximise γ1² (a vertex certificate)."""
-    from fdi_cli.analysis.brl import I, neg_def, symm
-    from fdi_cli.design.optimal.unified import fdf_generator, unified_defect
+def _hh_problem(plant, opts: dict) -> dict:
+    """The data and LMI variables of the Sec. 8.4.2 design in the coordinates of :func:`lmi_state_coordinates` (the
+    rescaling of the LMIs): the vertex loop blocks, the fixed V, the variables P1, P2, Q1, Y, g1 = γ1² and the
+    strictness margin."""
+    from fdi_cli.design.optimal.unified import unified_defect
     from fdi_cli.model.uncertainty import as_polytope
     from fdi_cli.numerics import affine as af
-    from fdi_cli.numerics.lmi import solve, verify_definite
 
-    reason = _hh_defect(plant)
-    if reason:
-        raise MethodNotApplicable("hminus-hinf-polytopic", reason)
     unc = plant_uncertainty(plant)
     poly = as_polytope(unc, plant)
     _require_quadratic_stability(plant, poly, opts, "hminus-hinf-polytopic")
-    n, m = plant.n, plant.m
-    gamma = float(opts["gamma"])
-    discrete = plant.discrete
     use_opt = opts.get("V", "opt") == "opt" and unified_defect(plant) is None
-    V = reference_model(plant, {"reference": "unified"})[1] if use_opt else np.eye(m)
+    V = reference_model(plant, {"reference": "unified"})[1] if use_opt else np.eye(plant.m)
     deltas = poly.deltas(plant)
     T, Ti = lmi_state_coordinates(plant, opts, deltas)
     ps = _scaled(plant, T, Ti)
     ds = [_scaled_delta(d, T, Ti) for d in deltas]
     lvs = [loop_blocks(ps, d, plant_controller(plant)) for d in ds]  # per vertex, in the declared loop
-    nl = lvs[0]["A"].shape[0]
-    P1 = af.Variable((nl, nl), symmetric=True)
-    P2 = af.Variable((n, n), symmetric=True)
-    Q1 = af.Variable((nl, nl), symmetric=True)
-    Y = af.Variable((n, m))
-    g1 = af.Variable()
+    nl, n = lvs[0]["A"].shape[0], plant.n
     sc = max(float(np.max(np.abs(M))) for M in (ps.A, ps.B, ps.C, ps.Ed, ps.Ef, ps.Ff) if M.size)
-    mg = float(opts.get("lmi_tol", 1e-8)) * sc
-    hinf_name = "Lemma 7.9 BRL (DT)" if discrete else "(8.50)"
-    hminus_name = "(DT-H−), Cor. 7.6" if discrete else "H− (corrected vertex form of (8.48)/(8.51))"
+    return {"plant": plant, "opts": opts, "unc": unc, "poly": poly, "use_opt": use_opt, "V": V, "T": T, "ps": ps,
+            "ds": ds, "lvs": lvs, "P1": af.Variable((nl, nl), symmetric=True), "P2": af.Variable((n, n), symmetric=True),
+            "Q1": af.Variable((nl, nl), symmetric=True), "Y": af.Variable((n, plant.m)), "g1": af.Variable(),
+            "mg": float(opts.get("lmi_tol", 1e-8)) * sc,
+            "hinf_name": "Lemma 7.9 BRL (DT)" if plant.discrete else "(8.50)",
+            "hminus_name": "(DT-H−), Cor. 7.6" if plant.discrete else "H− (corrected vertex form of (8.48)/(8.51))"}
 
-    cons = [P1 >> mg * I(nl), P2 >> mg * I(n), g1 >= 0]
-    for lv in lvs:
-        rows = _error_system_rows(ps, lv, P1, P2, Y, V)
+
+def _hh_constraints(h: dict, gamma) -> list:
+    """The design LMIs at the robustness bound ``gamma`` (a number, or an LMI variable for the estimate)."""
+    from fdi_cli.analysis.brl import I, neg_def, symm
+
+    P1, P2, mg, discrete = h["P1"], h["P2"], h["mg"], h["plant"].discrete
+    cons = [P1 >> mg * I(P1.shape[0]), P2 >> mg * I(P2.shape[0]), h["g1"] >= 0]
+    for lv in h["lvs"]:
+        rows = _error_system_rows(h["ps"], lv, P1, P2, h["Y"], h["V"])
         cons.append(neg_def(_hinf_lmi(rows, P1, P2, gamma, discrete), mg))
-        M = _hminus_lmi(rows, Q1, P2, g1, discrete)
+        M = _hminus_lmi(rows, h["Q1"], P2, h["g1"], discrete)
         cons.append(symm(M) >> mg * I(M.shape[0]))
-    cons += _norm_cap(opts.get("L_bound"), P2, Y, T, mg)
+    return cons + _norm_cap(h["opts"].get("L_bound"), P2, h["Y"], h["T"], mg)
+
+
+def _hh_solve(h: dict, gamma: float, solvers) -> dict:
+    """max γ1² at the fixed ``gamma``, re-verified; returns the solution's values (kept when a later solve overwrites
+    the variables). Raises NumericsError when no solver returns a verified solution."""
+    from fdi_cli.numerics import affine as af
+    from fdi_cli.numerics.lmi import solve, verify_definite
+
+    discrete, hinf_name, hminus_name = h["plant"].discrete, h["hinf_name"], h["hminus_name"]
 
     def verify():
-        P1v, P2v, Q1v, Yv, gv = P1.value, P2.value, Q1.value, Y.value, float(g1.value)
+        P1v, P2v, Q1v, Yv, gv = h["P1"].value, h["P2"].value, h["Q1"].value, h["Y"].value, float(h["g1"].value)
         out = {"P1 ≻ 0": verify_definite(P1v, "P1 ≻ 0", 1), "P2 ≻ 0": verify_definite(P2v, "P2 ≻ 0", 1)}
-        for i, lv in enumerate(lvs):
-            rows = _error_system_rows(ps, lv, P1v, P2v, Yv, V)
+        for i, lv in enumerate(h["lvs"]):
+            rows = _error_system_rows(h["ps"], lv, P1v, P2v, Yv, h["V"])
             out[f"{hinf_name} vertex {i}"] = verify_definite(_hinf_lmi(rows, P1v, P2v, gamma, discrete),
                                                              f"{hinf_name} vertex {i}", -1)
             out[f"{hminus_name} vertex {i}"] = verify_definite(_hminus_lmi(rows, Q1v, P2v, gv, discrete),
                                                                f"{hminus_name} vertex {i}", 1)
         return out
 
+    res = solve(af.Maximize(h["g1"]), _hh_constraints(h, gamma), solvers=solvers,
+                what=f"Sec. 8.4.2 H−/H∞ design, {hinf_name} + {hminus_name}, γ = {gamma:g}", verify=verify)
+    return {"res": res, "P2": h["P2"].value, "Y": h["Y"].value, "g1": float(h["g1"].value)}
+
+
+def _gamma_estimate(h: dict) -> float | None:
+    """min γ of the design LMIs with γ a variable (it enters the BRL linearly): the first guess of the γ search,
+    not trusted (not re-verified; the solver stops on the boundary). None when the solve fails."""
+    from fdi_cli.numerics import affine as af
+    from fdi_cli.numerics.lmi import interior_point, solve
+
+    g = af.Variable()
     try:
-        res = solve(af.Maximize(g1), cons, solvers=_solvers(opts),
-                    what=f"Sec. 8.4.2 H−/H∞ design, {hinf_name} + {hminus_name}, γ = {gamma:g}", verify=verify)
-    except NumericsError as exc:
-        raise NumericsError(f"{exc}. Possible causes: {_zero_dynamics_cause(ps, ds, opts)}γ = {gamma:g} is too small "
-                            f"for the robustness condition {hinf_name} with the structure P = blkdiag(P1, P2), "
-                            "Q2 = −P2 (try a larger gamma), or the norm cap L_bound is too tight") from None
-    L = T @ np.linalg.solve(P2.value, Y.value)
+        solve(af.Minimize(g), _hh_constraints(h, g) + [g >= 0], solvers=interior_point(_solvers(h["opts"])),
+              what="Sec. 8.4.2 estimate of the smallest γ")
+    except NumericsError:
+        return None
+    val = float(g.value)
+    return val if math.isfinite(val) and val > 0 else None
+
+
+def _search_gamma(h: dict) -> tuple[float, dict, dict]:
+    """The default γ (option gamma not given): the smallest γ at which the design LMIs have a verified solution
+    (:func:`fdi_cli.design.robust.gamma_search.smallest_feasible`), from the direct estimate (a bracket of
+    gamma_search_rtol around it), else from the worst vertex (u, d) → r gain of the nominal unified FDF (by factors
+    2, 4, 16, …). Returns (γ, the solution there, the search's checks); refused by name when no γ verified."""
+    from fdi_cli.design.robust.budget import deadline_of
+    from fdi_cli.design.robust.gamma_search import smallest_feasible
+    from fdi_cli.numerics.lmi import interior_point
+
+    opts, rtol = h["opts"], defaults["gamma_search_rtol"]
+    ctx = {"deadline": deadline_of(opts), "expired": False, "solve_budget": int(opts.get("solve_budget", SEARCH_BUDGET)),
+           "budget_spent": False, "solves": 0, "costs": {}, "solve_times": []}
+    est = timed(ctx, "estimate", _gamma_estimate, h)
+    guess, step = (est * (1 + rtol / 2), 1 + rtol) if est is not None else (_unified_vertex_gain(h), 2.0)
+    solvers = interior_point(_solvers(opts))  # a failed probe only narrows the bracket: no first-order solver
+    s = smallest_feasible(lambda g: _hh_solve(h, g, solvers), guess, rtol, ctx, step=step)
+    checks = {"gamma_source": "search", "gamma_search_estimate": est, "gamma_search_bracket": s["bracket"],
+              "gamma_search_probes": s["probes"], "gamma_search_feasible": s["feasible"],
+              "gamma_search_converged": s["converged"], "gamma_search_solves": ctx["solves"],
+              "solve_budget_reached": ctx["budget_spent"], "time_limit_reached": ctx["expired"]}
+    if s["result"] is None:
+        raise NumericsError(
+            f"Sec. 8.4.2 H−/H∞ design: no γ with a verified solution of {h['hinf_name']} + {h['hminus_name']} among "
+            f"the {len(s['probes'])} tried (largest {max(s['probes']):.4g}; "
+            + ("the wall-clock safety cap time_limit" if ctx["expired"] else f"solve_budget = {ctx['solve_budget']}")
+            + f" ended the search). Possible causes: {_zero_dynamics_cause(h['ps'], h['ds'], opts)}the robustness "
+            "condition with the structure P = blkdiag(P1, P2), Q2 = −P2 (a larger solve_budget, or a gamma given), or "
+            "the norm cap L_bound is too tight; the search uses the interior-point solvers only, solver: SCS tries a "
+            "first-order one")
+    return s["gamma"], s["result"], checks
+
+
+def _unified_vertex_gain(h: dict) -> float:
+    """The worst vertex ‖(u, d) → r‖∞ of the nominal unified FDF with the design's V (the fallback start of the γ
+    search; the design's γ can be above or below it)."""
+    from fdi_cli.analysis.robust_generators import composed_channel
+    from fdi_cli.design.optimal.unified import fdf_generator
+    from fdi_cli.numerics.norms import hinf_norm
+
+    plant = h["plant"]
+    gen = fdf_generator(plant, reference_model(plant, {"reference": "unified"})[0], h["V"])
+    chans = [composed_channel(pv, gen, ch) for pv in h["poly"].vertex_plants(plant) for ch in ("u", "d")]
+    return max([hinf_norm(c) for c in chans if c.B.shape[1]] + [1e-12])
+
+
+def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
+    """Ding 2008, Sec. 8.4.2, (8.44)–(8.51): per vertex the robustness BRL ((8.50) CT, Lemma 7.9 DT) and
+    the sensitivity condition (the corrected vertex form of (8.48)/(8.51) in CT; its DT
+    analogue (DT-H−) from Cor. 7.6, derived in the module docstring), convexified with Q2 = −P2,
+    L = P2⁻¹Y and a fixed V; maximise γ1² (a vertex certificate). Without the option gamma, γ is the smallest
+    robustness bound with a verified solution (:func:`_search_gamma`; the book leaves γ to the user)."""
+    from fdi_cli.design.optimal.unified import fdf_generator
+
+    reason = _hh_defect(plant)
+    if reason:
+        raise MethodNotApplicable("hminus-hinf-polytopic", reason)
+    h = _hh_problem(plant, opts)
+    if opts.get("gamma") is None:
+        gamma, sol, search = _search_gamma(h)
+    else:
+        gamma, search = float(opts["gamma"]), {"gamma_source": "given"}
+        try:
+            sol = _hh_solve(h, gamma, _solvers(opts))
+        except NumericsError as exc:
+            raise NumericsError(f"{exc}. Possible causes: {_zero_dynamics_cause(h['ps'], h['ds'], opts)}γ = {gamma:g} "
+                                f"is too small for the robustness condition {h['hinf_name']} with the structure "
+                                "P = blkdiag(P1, P2), Q2 = −P2 (try a larger gamma, or leave it out: the smallest "
+                                "feasible γ is searched), or the norm cap L_bound is too tight") from None
+    V, res = h["V"], sol["res"]
+    L = h["T"] @ np.linalg.solve(sol["P2"], sol["Y"])
     gen = fdf_generator(plant, L, V)
-    gamma1 = math.sqrt(max(float(g1.value), 0.0))
-    actual = _vertex_hminus(plant, gen, poly)
-    checks = {"gamma": gamma, "gamma1_hminus_vertex": gamma1, "vertex_hminus_fr": actual, "solver": res.solver,
-              "status": res.status, "lmi_margins": res.checks, "V_choice": "opt" if use_opt else "identity"}
-    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=work_stop())
+    gamma1 = math.sqrt(max(sol["g1"], 0.0))
+    actual = _vertex_hminus(plant, gen, h["poly"])
+    checks = {"gamma": gamma, **search, "gamma1_hminus_vertex": gamma1, "vertex_hminus_fr": actual,
+              "solver": res.solver, "status": res.status, "lmi_margins": res.checks,
+              "V_choice": "opt" if h["use_opt"] else "identity"}
+    more, warnings = _common_checks(plant, h["unc"], gen, L, V, opts, stop=work_stop())
     checks.update(more)
     coll, why = postfilter_collapse(plant, gen, V, V)
     checks.update(coll)
     warnings += [why] if why else []
+    warnings += _search_warnings(search)
     if min(actual) < gamma1 * (1 - 1e-6):
         warnings.append(f"the certified vertex H− bound γ1 = {gamma1:.6g} exceeds the swept H− index "
                         f"{min(actual):.6g} of f → r at a vertex (numerical trouble in the SDP)")
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
     rg = ResidualGenerator(gen, "hminus-hinf-polytopic", opts, names, {"L": L, "V": V})
-    return DesignResult(rg, checks=checks, warnings=warnings, notes=_notes(plant, hinf_name))
+    return DesignResult(rg, checks=checks, warnings=warnings, notes=_notes(plant, h["hinf_name"], search))
 
 
-def _notes(plant, hinf_name: str) -> list[str]:
-    return [f"Sec. 8.4.2 with Q2 = −P2 and a fixed V (conservative); the H− bound γ1 is certified at the vertices "
+def _search_warnings(search: dict) -> list[str]:
+    """The warning when the γ search ended before its bracket reached gamma_search_rtol (the γ returned is
+    certified, a smaller one may exist)."""
+    if search["gamma_source"] != "search" or search["gamma_search_converged"]:
+        return []
+    lo, hi = search["gamma_search_bracket"]
+    cause = "the wall-clock safety cap time_limit" if search["time_limit_reached"] else "the work budget solve_budget"
+    return [f"the γ search ended at {cause} with the bracket [{lo:.6g}, {hi:.6g}] wider than "
+            f"gamma_search_rtol = {defaults['gamma_search_rtol']:g}: γ = {hi:.6g} is certified, a smaller γ may be "
+            "feasible (a larger solve_budget narrows the bracket)"]
+
+
+def _notes(plant, hinf_name: str, search: dict) -> list[str]:
+    found = ("" if search["gamma_source"] != "search" else
+             f"γ = {search['gamma_search_bracket'][1]:.6g} is the smallest robustness bound found with a verified "
+             f"solution (bracket {search['gamma_search_bracket']}, {search['gamma_search_solves']} LMI solves; the book "
+             "leaves γ to the user); ")
+    return [found + f"Sec. 8.4.2 with Q2 = −P2 and a fixed V (conservative); the H− bound γ1 is certified at the vertices "
             f"(vertex condition of Lemma 8.3; interior points not certified); ‖(u, d) → r‖∞ < γ is certified over the polytope by {hinf_name}"
             + ("; in the declared closed loop (Sec. 3.6) u is the controller's reference w and the error system is "
                "[x_l; e] with the loop state x_l per vertex" if plant_controller(plant) is not None else "")]
