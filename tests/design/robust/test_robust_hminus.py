@@ -140,3 +140,31 @@ def test_dt_infeasible_names_the_cause():
     assert "more faults than outputs" in get_method(METHOD).applies(p1)
     with pytest.raises(MethodNotApplicable):
         get_method(METHOD).design(p1, {"gamma": 20.0})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed,domain,nv", [(1, "continuous", 2), (2, "discrete", 2)])
+def test_default_gamma_is_the_smallest_verified_one(seed, domain, nv):
+    """No gamma given: the search ends converged (the wall-clock cap out of reach), the design keeps its promise at
+    the γ found (composed independently with every vertex and 200 sampled plants), and the design at
+    γ (1 − gamma_search_rtol) is refused by name."""
+    from fdi_cli.numerics.defaults import defaults
+
+    plant, U = _plant(seed, domain, nv)
+    res = get_method(METHOD).design(plant, {"time_limit": 3600})
+    c, rtol = res.checks, defaults["gamma_search_rtol"]
+    lo, hi = c["gamma_search_bracket"]
+    assert c["gamma_search_converged"] and 0 < lo < hi == c["gamma"] <= lo * (1 + rtol) * (1 + 1e-12)
+    assert not res.warnings
+    _check_design(plant, U, res, c["gamma"])
+    with pytest.raises(NumericsError, match="Sec. 8.4.2 H−/H∞ design"):
+        get_method(METHOD).design(plant, {"gamma": c["gamma"] * (1 - rtol)})
+
+
+def test_default_gamma_search_refuses_by_name():
+    """The DT plant whose vertex zero dynamics admit no block-diagonal certificate: no γ verifies, the search spends
+    its work budget and the refusal names the search and the cause."""
+    plant, _ = _plant(3, "discrete")
+    with pytest.raises(NumericsError, match="no γ with a verified solution") as exc:
+        get_method(METHOD).design(plant, {"time_limit": 3600, "solve_budget": 4})
+    assert "zero dynamics" in str(exc.value) and "solve_budget = 4" in str(exc.value)
