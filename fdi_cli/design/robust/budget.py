@@ -31,14 +31,15 @@ def expired(ctx, kind: str | None = None, reserve: bool = True) -> bool:
     """Whether the refinement's budget is spent: the work budget (``solve_budget`` LMI solves begun,
     :func:`timed`; deterministic), or the wall-clock safety cap ``time_limit``: (``kind``) a solve of that kind, at
     its last measured duration (not yet measured: the costliest solve so far), would not end before the deadline,
-    less (``reserve``: a certified design exists) the duration of one full-P analysis, kept for the d → r
-    certificate after the refinement (an LMI of at most that size). Both are remembered for the report
-    (``budget_spent``, ``expired``)."""
+    less (``reserve``: a certified design exists) twice the duration of one full-P analysis, kept for the two LMIs
+    after the refinement: the full-P re-certification of γ_ref and the d → r certificate (an LMI of at most that
+    size; with one analysis kept, the family of bench/lmi_uncertain.py --part2 ended 0.4–1.2 s past a 60 s cap).
+    Both are remembered for the report (``budget_spent``, ``expired``)."""
     if kind is not None and ctx["solves"] >= ctx["solve_budget"]:
         ctx["budget_spent"] = True
     costs = ctx["costs"]
     proxy = max(costs.values(), default=0.0)  # a kind not yet measured: the costliest solve so far
-    need = 0.0 if kind is None else costs.get(kind, proxy) + (costs.get("analysis", proxy) if reserve else 0.0)
+    need = 0.0 if kind is None else costs.get(kind, proxy) + (2 * costs.get("analysis", proxy) if reserve else 0.0)
     ctx["expired"] = ctx["expired"] or time.monotonic() + need > ctx["deadline"]
     return ctx["budget_spent"] or ctx["expired"]
 
