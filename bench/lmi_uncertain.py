@@ -10,10 +10,12 @@ vertex gain (an uncertified lower bound of its worst case) and its full-P certif
 Part 2 runs every plant twice, with ``lyapunov: common`` (one P, the book's Alg. 8.2) and ``vertex`` (the default
 refinement with vertex-dependent Lyapunov matrices), each design in a child process with a time limit.
 
+``--gamma-search``: CPU time of hminus-hinf-polytopic's default γ search beside the design at the γ it found.
+
 ``--design``: the wall time of whole refmodel-polytopic designs for n = 4, 8, 16 and 2, 8, 32 vertices beside one
 plain BRL LMI of the same size (the building block), measured in the same run.
 
-Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--design | --part1 | --part2] [--timeout=SECONDS] [--seeds=A-B | --seeds=I,J,…]
+Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--design | --gamma-search | --part1 | --part2] [--timeout=SECONDS] [--seeds=A-B | --seeds=I,J,…]
       [--modes=common,vertex]
 """
 
@@ -129,6 +131,40 @@ def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
             sys.stdout.flush()
 
 
+def gamma_search_times(seeds=(0, 2)):
+    """hminus-hinf-polytopic (Ding 2008, Sec. 8.4.2) on the closed-loop model sets of the tests (n = 6, 7 models as a
+    polytope; n = 12, 11 models): CPU time of the default design (γ searched: the estimate, the probes, the d → r
+    certificate) beside the design at the γ it found, given (one solve and the same certificate), measured in the same
+    run; ratio = search / given."""
+    from dataclasses import replace
+
+    from test_robust_multimodel import closed_loop_model_set
+
+    from fdi_cli.design.registry import get_method
+    from fdi_cli.errors import FdiError
+
+    print("\nhminus-hinf-polytopic: default γ search vs the design at the γ found (CPU seconds, wall-clock cap off)")
+    print(f"{'n':>3} {'models':>6} | {'search':>8} {'solves':>6} {'gamma':>9} {'bracket':>21} | {'given':>8} {'ratio':>6}")
+    m = get_method("hminus-hinf-polytopic")
+    for seed, n, count in ((0, 6, 7), (2, 12, 11))[:len(seeds)]:
+        plant, poly, _ = closed_loop_model_set(seed, n=n, count=count)
+        pp = replace(plant, meta={**plant.meta, "uncertainty": poly})
+        c0 = time.process_time()
+        try:
+            c = m.design(pp, {"time_limit": 3600}).checks
+        except FdiError as exc:
+            print(f"{n:>3} {count:>6} | refused after {time.process_time() - c0:.1f} s: {str(exc)[:90]}")
+            continue
+        ts = time.process_time() - c0
+        c0 = time.process_time()
+        m.design(pp, {"gamma": c["gamma"]})
+        tg = time.process_time() - c0
+        lo, hi = c["gamma_search_bracket"]
+        print(f"{n:>3} {count:>6} | {ts:>8.2f} {c['gamma_search_solves']:>6} {c['gamma']:>9.4g} "
+              f"[{lo:>9.4g}, {hi:>9.4g}] | {tg:>8.2f} {ts / tg:>6.2f}")
+        sys.stdout.flush()
+
+
 def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
     from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.registry import get_method
@@ -211,6 +247,10 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
 
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
+    if "--gamma-search" in sys.argv:
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "design" / "robust"))
+        gamma_search_times(seeds=(0,) if quick else (0, 2))
+        sys.exit(0)
     if "--design" in sys.argv:
         design_times(ns=(4, 8) if quick else (4, 8, 16), nvs=(2, 8) if quick else (2, 8, 32))
         sys.exit(0)
