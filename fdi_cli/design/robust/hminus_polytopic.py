@@ -36,6 +36,15 @@ Limitation of the block-diagonal certificate (found while validating the DT form
 X = blkdiag(Q1, −P2) to be a Lyapunov-type certificate of the vertex zero dynamics of f → r, which fails
 for a non-minimum-phase f → y or strong vertex coupling; the design then reports that cause.
 
+Default γ (the option gamma not given; the book leaves γ to the user): the smallest γ at which these LMIs have a
+verified solution. γ enters the BRL linearly and the feasible set grows with γ, so the search
+(:mod:`fdi_cli.design.robust.gamma_search`) first solves min γ over the same LMIs (an estimate, not re-verified),
+then probes max γ1² at fixed γ around it (bracketing, bisection) until the bracket [lo, hi] — lo without, hi with
+a verified solution — is within gamma_search_rtol; at most solve_budget solves, within time_limit. A verified
+solution at γ certifies every larger γ, so no probe is repeated above a feasible one; the probes use the
+interior-point solvers only (the first-order one never verified on the closed-loop multi-model test and cost 8
+times as much). The search adds no new condition: the design at the γ found is the book's.
+
 The H− bound is a vertex certificate (exact KYP sufficiency at each vertex; interior plants are not
 certified since C_βᵀC_β is convex in β); the design re-computes the H− index of f → r of
 the exported generator at every vertex by frequency sweep (``checks["vertex_hminus_fr"]``).
