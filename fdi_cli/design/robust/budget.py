@@ -66,12 +66,18 @@ def fits(deadline: float, solve_times, kind: str) -> bool:
 
 
 def capped_stop(deadline: float, longest: float):
-    """(stop, cut): ``stop()`` is True once a solve of ``longest`` seconds begun now would end past ``deadline`` (the
-    wall-clock safety cap of the d → r certificate's pieces); ``cut()`` tells whether it ever was."""
-    cut = []
+    """(stop, cut): ``stop()`` is True once a solve of the longest duration seen — ``longest`` seconds, or the time
+    between two calls (a piece solved in between; the first call measures the common-P bound solved before it),
+    whichever is larger — begun now would end past ``deadline`` (the wall-clock safety cap of the d → r
+    certificate's pieces, whose LMIs differ from the refinement's: with ``longest`` alone a 60 s cap ended 5 s late
+    on bench/lmi_uncertain.py --part2 seed 6); ``cut()`` tells whether it ever was."""
+    cut, seen = [], {"last": time.monotonic(), "longest": longest}
 
     def stop() -> bool:
-        if time.monotonic() + longest > deadline:
+        now = time.monotonic()
+        seen["longest"] = max(seen["longest"], now - seen["last"])
+        seen["last"] = now
+        if now + seen["longest"] > deadline:
             cut.append(True)
         return bool(cut)
 
