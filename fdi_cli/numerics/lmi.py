@@ -275,7 +275,8 @@ def verify_definite(M: np.ndarray, name: str, sign: int = 1, rtol: float | None 
     margin = float(ev[0]) / sc
     if not np.isfinite(margin) or margin < -rtol:
         rel = "≻ 0" if sign > 0 else "≺ 0"
-        raise NumericsError(f"LMI verification failed: {name} {rel} does not hold for the returned solution "
+        what = name if name.endswith(rel) else f"{name} {rel}"  # names like "P1 ≻ 0" carry the relation already
+        raise NumericsError(f"LMI verification failed: {what} does not hold for the returned solution "
                             f"(λ_min(±M)/scale = {margin:.3e} < −{rtol:g})")
     return margin
 

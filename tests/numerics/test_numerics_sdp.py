@@ -103,3 +103,14 @@ def test_a_too_large_affine_lmi_is_refused_with_its_size(monkeypatch):
     with pytest.raises(NumericsError, match=r"LMI of 8 rows in 2 blocks \(largest 4\) with 10 unknowns needs 640 "
                                             r"dense coefficient entries, beyond the interior-point method's 100"):
         solve(af.Minimize(af.trace(P)), [P >> np.eye(4), P << 10 * np.eye(4)], solvers=(IPM,))
+
+
+def test_verify_definite_names_the_relation_once():
+    """A name that carries its relation ("P1 ≻ 0") is not given it twice in the failure message."""
+    from fdi_cli.numerics.lmi import verify_definite
+
+    for name, sign, M in (("P1 ≻ 0", 1, -np.eye(2)), ("Lyapunov LMI", -1, np.eye(2))):
+        with pytest.raises(NumericsError) as exc:
+            verify_definite(M, name, sign)
+        rel = "≻ 0" if sign > 0 else "≺ 0"
+        assert str(exc.value).count(rel) == 1 and f"{name.removesuffix(' ' + rel)} {rel} does not hold" in str(exc.value)
