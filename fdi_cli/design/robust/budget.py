@@ -104,15 +104,14 @@ def work_stop(rounds: int = CERTIFICATE_ROUNDS):
 
 
 def progress(ctx, what: str, gamma) -> None:
-    """One line per refinement round on stderr when it is a terminal (the time budget in view)."""
-    import sys
+    """One line per refinement round on the progress stream (:mod:`fdi_cli.progress`: stderr when the command line
+    switched it on, a terminal without ``--json``), with the work and time budgets in view."""
+    from fdi_cli import progress as stream
 
-    if not sys.stderr.isatty():
-        return
     left = ctx["deadline"] - time.monotonic()
     g = f"{gamma:.6g}" if gamma is not None and math.isfinite(gamma) else "none"
-    print(f"  refinement: {what}: γ = {g} ({max(left, 0.0):.0f} s of the time budget left)", file=sys.stderr,
-          flush=True)
+    budget = f"solve {ctx.get('solves', 0)} of {ctx['solve_budget']}, " if ctx.get("solve_budget") is not None else ""
+    stream.message(f"  refinement: {what}: γ = {g} ({budget}{max(left, 0.0):.0f} s of the time cap left)")
 
 
 def budget_warnings(info: dict, opts) -> list[str]:

@@ -142,3 +142,25 @@ def test_whole_polytope_piece_reuses_the_full_p_analysis_only_on_equal_systems(m
     assert _solved_common_p(ctx, [dd.system(L, V, ts) for dd in half]) is None
     _analysis_piece(ctx, L, V, half)
     assert calls == [1]
+
+
+def test_refinement_rounds_are_reported_on_the_progress_stream_only():
+    """One line per round, with the work budget, when the command line switched progress on (a terminal without
+    --json); nothing otherwise (library use, pipes, --json)."""
+    import io
+    import time
+
+    from fdi_cli import progress as stream
+    from fdi_cli.design.robust.budget import progress
+
+    ctx = {"deadline": time.monotonic() + 30.0, "solves": 3, "solve_budget": 12}
+    out = io.StringIO()
+    progress(ctx, "polytope: common-P round", 0.125)
+    stream.enable(out)
+    try:
+        progress(ctx, "polytope: common-P round", 0.125)
+    finally:
+        stream.disable()
+    progress(ctx, "polytope: common-P round", 0.125)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 1 and "refinement: polytope: common-P round: γ = 0.125 (solve 3 of 12, " in lines[0]
