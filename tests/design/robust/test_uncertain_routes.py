@@ -543,18 +543,20 @@ ROUTE_SPECS = {
 def test_every_ch8_route_refuses_by_name_or_applies(case):
     """Every Ch. 8 method on every spec: ``applies`` names the failed condition, and then the design raises an
     FdiError subclass (exit 3, MethodNotApplicable) — never another exception; the applicable routes are designed
-    in the tests above. hminus-hinf-polytopic without its required γ is a spec error (exit 2) naming the option."""
+    in the tests above. hminus-hinf-polytopic without γ runs its default γ search: a design, or a refusal (exit 3)
+    that names γ."""
     from fdi_cli.design.registry import all_methods, get_method
-    from fdi_cli.errors import MethodNotApplicable, SpecError
+    from fdi_cli.errors import MethodNotApplicable
 
     s = load_spec(ROUTE_SPECS[case]())
     for m in (m for m in all_methods() if m.chapter == 8):
         why = m.applies(s.plant)
         if why is None:
-            if m.name == "hminus-hinf-polytopic":
-                with pytest.raises(SpecError, match="gamma") as exc:
+            if m.name == "hminus-hinf-polytopic":  # without γ: its default γ search designs or refuses by name
+                try:
                     design_one(s, s.designs[0], m.name)
-                assert exc.value.exit_code == 2
+                except FdiError as exc:
+                    assert exc.exit_code == 3 and "γ" in str(exc), (case, exc)
             continue
         with pytest.raises(FdiError) as exc:
             get_method(m.name).design(s.plant, {})
