@@ -103,3 +103,40 @@ def test_a_too_large_affine_lmi_is_refused_with_its_size(monkeypatch):
     with pytest.raises(NumericsError, match=r"LMI of 8 rows in 2 blocks \(largest 4\) with 10 unknowns needs 640 "
                                             r"dense coefficient entries, beyond the interior-point method's 100"):
         solve(af.Minimize(af.trace(P)), [P >> np.eye(4), P << 10 * np.eye(4)], solvers=(IPM,))
+
+
+def _blas_threads():
+    from threadpoolctl import threadpool_info
+
+    return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+
+def test_the_iteration_runs_one_blas_thread_unless_the_user_chose(monkeypatch):
+    """The solver's many small products run single-threaded (sdp.one_blas_thread) when no thread variable is set,
+    and the caller's setting is restored afterwards; a user's variable is respected (no limit)."""
+    from threadpoolctl import threadpool_limits
+
+    seen = []
+    newton = sdp._NewtonSystem
+
+    def recording(*args):
+        seen.append(_blas_threads())
+        return newton(*args)
+
+    monkeypatch.setattr(sdp, "_NewtonSystem", recording)
+    for v in sdp.BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(v, raising=False)
+    rng = np.random.default_rng(0)
+    A, B, C = _stable(rng, 3), rng.standard_normal((3, 1)), rng.standard_normal((1, 3))
+    P, g = cp.Variable((3, 3), symmetric=True), cp.Variable()
+    prob = cp.Problem(cp.Minimize(g), [P >> 1e-9 * np.eye(3)] + _brl([A], B, C, np.zeros((1, 1)), P, g))
+    with threadpool_limits(2, user_api="blas"):
+        before = _blas_threads()
+        sdp.solve_problem(prob)
+        assert _blas_threads() == before  # restored
+        assert seen and all(set(s.values()) == {1} for s in seen)
+        seen.clear()
+        monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+        sdp.solve_problem(prob)
+        assert seen and all(s == before for s in seen)
+    assert prob.value == pytest.approx(hinf_norm(SS(A, B, C, np.zeros((1, 1)))), rel=1e-5)
