@@ -23,8 +23,6 @@ result is re-verified by the caller anyway (the LMI layer's eigenvalue checks).
 
 from __future__ import annotations
 
-import contextlib
-import functools
 import os
 import time
 from dataclasses import dataclass
@@ -167,35 +165,32 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
                         b[zero:zero + nonneg], F, G, tol, max_iter, t0)
 
 
-#: environment variables by which a user chooses the number of BLAS threads (then :func:`solve_blocks` keeps it)
+#: environment variables that set the number of BLAS threads, the first one set wins (see :func:`single_blas_thread`)
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+def blas_threads() -> int:
+    """The number of BLAS threads for fdi's numerics: the first of BLAS_THREAD_VARIABLES that is set to a positive
+    integer, else 1 (the CLI sets OPENBLAS_NUM_THREADS=1 unless the user did)."""
+    for v in BLAS_THREAD_VARIABLES:
+        value = os.environ.get(v, "").strip()
+        if value.isdigit() and int(value) > 0:
+            return int(value)
+    return 1
+
+
 @lru_cache(maxsize=1)
-def _blas_controller():
-    from threadpoolctl import ThreadpoolController
+def single_blas_thread():
+    """Set the BLAS libraries loaded now to :func:`blas_threads` threads (one unless the user chose), for the rest of
+    the process: the variable alone acts only on the libraries loaded after it was set, and numpy's may have been
+    loaded before (a Python caller that imports numpy, then fdi_cli.cli). Called by :func:`solve_blocks`, once: the
+    iteration is many small products and factorisations (blocks of tens of rows), for which OpenBLAS threads cost
+    far more than they gain. Measured on the Ch. 8 reference-model design of a 3-state plant with 3 vertices
+    (``refmodel-polytopic``, defaults) called from Python with numpy loaded at two threads, on two busy cores: 43–45 s
+    CPU (wall 25 s, the time limit reached) against 3.4 s, the same γ. Returns the threadpoolctl limiter (kept)."""
+    from threadpoolctl import threadpool_limits
 
-    return ThreadpoolController()  # the BLAS libraries loaded now (numpy's and scipy's: both imported above)
-
-
-def one_blas_thread():
-    """A context in which the BLAS libraries run one thread, unless the user chose a number (one of
-    BLAS_THREAD_VARIABLES is set; the CLI sets OPENBLAS_NUM_THREADS=1 itself). The iteration is many small products
-    and factorisations (blocks of tens of rows), for which OpenBLAS threads cost far more than they gain: measured
-    on the Ch. 8 reference-model design of a 3-state plant with 3 vertices (``refmodel-polytopic``, defaults) called
-    from Python without those variables on two busy cores, 27 s CPU before against 7 s in this context (3.6 s when
-    OPENBLAS_NUM_THREADS=1 is set before numpy is loaded: threads woken earlier still cost), the same γ."""
-    if any(v in os.environ for v in BLAS_THREAD_VARIABLES):
-        return contextlib.nullcontext()
-    return _blas_controller().limit(limits=1, user_api="blas")
-
-
-def _single_threaded(solver):
-    @functools.wraps(solver)
-    def run(*args, **kwargs):
-        with one_blas_thread():
-            return solver(*args, **kwargs)
-    return run
+    return threadpool_limits(limits=blas_threads(), user_api="blas")
 
 
 def blocks_too_large(F) -> bool:
@@ -213,7 +208,6 @@ def size_refusal(unknowns: int, sizes, entries: float) -> str:
             f"method's {MAX_TENSOR_ENTRIES:.3g}")
 
 
-@_single_threaded  # see one_blas_thread
 @np.errstate(over="ignore", invalid="ignore")  # a diverging (infeasible) run ends by the checks below
 def solve_blocks(c, Aeq, beq, Al, bl, F, G, tol: float = TOL, max_iter: int = MAX_ITER,
                  t0: float | None = None) -> ConicSolution:
@@ -221,8 +215,9 @@ def solve_blocks(c, Aeq, beq, Al, bl, F, G, tol: float = TOL, max_iter: int = MA
     [(idx_k, F_k)], F_k of shape (len(idx_k), n_k, n_k): each block holds the coefficient matrices of the unknowns
     it depends on only, so the Schur complement is assembled block-sparse). The statuses of :func:`solve_conic`;
     the dual ``z`` of the solution is laid out as the slack of :func:`solve_conic` (zero, nonneg, svec blocks).
-    BLAS runs one thread meanwhile (:func:`one_blas_thread`)."""
+    The first call sets the BLAS threads (:func:`single_blas_thread`)."""
     t0 = time.perf_counter() if t0 is None else t0
+    single_blas_thread()
     c = np.asarray(c, float)
     m = c.size
 

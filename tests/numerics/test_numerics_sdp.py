@@ -108,12 +108,13 @@ def test_a_too_large_affine_lmi_is_refused_with_its_size(monkeypatch):
 def _blas_threads():
     from threadpoolctl import threadpool_info
 
-    return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+    return {i["filepath"]: i["num_threads"] for i in threadpool_info()
+            if i["user_api"] == "blas" and i.get("threading_layer") != "disabled"}  # SCS's is built single-threaded
 
 
-def test_the_iteration_runs_one_blas_thread_unless_the_user_chose(monkeypatch):
-    """The solver's many small products run single-threaded (sdp.one_blas_thread) when no thread variable is set,
-    and the caller's setting is restored afterwards; a user's variable is respected (no limit)."""
+def test_the_iteration_sets_the_blas_threads_of_libraries_loaded_before_the_variable(monkeypatch):
+    """numpy loaded with two BLAS threads, then the solver called: its iteration runs one thread (the default, or
+    what OPENBLAS_NUM_THREADS says, sdp.single_blas_thread), and the optimum is the H∞ norm."""
     from threadpoolctl import threadpool_limits
 
     seen = []
@@ -124,19 +125,20 @@ def test_the_iteration_runs_one_blas_thread_unless_the_user_chose(monkeypatch):
         return newton(*args)
 
     monkeypatch.setattr(sdp, "_NewtonSystem", recording)
+    rng = np.random.default_rng(0)
+    A, B, C, D = _stable(rng, 3), rng.standard_normal((3, 1)), rng.standard_normal((1, 3)), np.zeros((1, 1))
+    P, g = cp.Variable((3, 3), symmetric=True), cp.Variable()
+    prob = cp.Problem(cp.Minimize(g), [P >> 1e-9 * np.eye(3)] + _brl([A], B, C, D, P, g))
     for v in sdp.BLAS_THREAD_VARIABLES:
         monkeypatch.delenv(v, raising=False)
-    rng = np.random.default_rng(0)
-    A, B, C = _stable(rng, 3), rng.standard_normal((3, 1)), rng.standard_normal((1, 3))
-    P, g = cp.Variable((3, 3), symmetric=True), cp.Variable()
-    prob = cp.Problem(cp.Minimize(g), [P >> 1e-9 * np.eye(3)] + _brl([A], B, C, np.zeros((1, 1)), P, g))
-    with threadpool_limits(2, user_api="blas"):
-        before = _blas_threads()
-        sdp.solve_problem(prob)
-        assert _blas_threads() == before  # restored
-        assert seen and all(set(s.values()) == {1} for s in seen)
+    for value, before, expected in ((None, 2, 1), ("2", 1, 2), ("many", 2, 1)):
+        if value is not None:
+            monkeypatch.setenv("OPENBLAS_NUM_THREADS", value)
+        sdp.single_blas_thread.cache_clear()
         seen.clear()
-        monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
-        sdp.solve_problem(prob)
-        assert seen and all(s == before for s in seen)
-    assert prob.value == pytest.approx(hinf_norm(SS(A, B, C, np.zeros((1, 1)))), rel=1e-5)
+        with threadpool_limits(before, user_api="blas"):
+            assert set(_blas_threads().values()) == {before}
+            sdp.solve_problem(prob)
+        assert seen and all(set(s.values()) == {expected} for s in seen), (value, seen[0])
+        assert prob.value == pytest.approx(hinf_norm(SS(A, B, C, D)), rel=1e-5)
+    sdp.single_blas_thread.cache_clear()
