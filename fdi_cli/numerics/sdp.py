@@ -185,9 +185,11 @@ def single_blas_thread():
     the process: the variable alone acts only on the libraries loaded after it was set, and numpy's may have been
     loaded before (a Python caller that imports numpy, then fdi_cli.cli). Called by :func:`solve_blocks`, once: the
     iteration is many small products and factorisations (blocks of tens of rows), for which OpenBLAS threads cost
-    far more than they gain. Measured on the Ch. 8 reference-model design of a 3-state plant with 3 vertices
-    (``refmodel-polytopic``, defaults) called from Python with numpy loaded at two threads, on two busy cores: 43–45 s
-    CPU (wall 25 s, the time limit reached) against 3.4 s, the same γ. Returns the threadpoolctl limiter (kept)."""
+    far more than they gain. Measured (bench/blas_threads.py) on the Ch. 8 reference-model design of a 3-state plant
+    with 3 vertices (``refmodel-polytopic``, defaults) called from Python with numpy loaded at two threads, on two
+    busy cores: 36–45 s CPU (wall over 60 s, the time limit reached) at two threads against 3.5 s at one, the same
+    γ. Returns the threadpoolctl limiter (kept)."""
+
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=blas_threads(), user_api="blas")
