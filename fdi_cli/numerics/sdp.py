@@ -165,7 +165,7 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
                         b[zero:zero + nonneg], F, G, tol, max_iter, t0)
 
 
-#: environment variables that set the number of BLAS threads, the first one set wins (see :func:`single_blas_thread`)
+#: environment variables that set the number of BLAS threads, the first one set wins (see :func:`set_blas_threads`)
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
@@ -180,7 +180,7 @@ def blas_threads() -> int:
 
 
 @lru_cache(maxsize=1)
-def single_blas_thread():
+def set_blas_threads():
     """Set the BLAS libraries loaded now to :func:`blas_threads` threads (one unless the user chose), for the rest of
     the process: the variable alone acts only on the libraries loaded after it was set, and numpy's may have been
     loaded before (a Python caller that imports numpy, then fdi_cli.cli). Called by :func:`solve_blocks`, once: the
@@ -189,7 +189,6 @@ def single_blas_thread():
     with 3 vertices (``refmodel-polytopic``, defaults) called from Python with numpy loaded at two threads, on two
     busy cores: 36–45 s CPU (wall over 60 s, the time limit reached) at two threads against 3.5 s at one, the same
     γ. Returns the threadpoolctl limiter (kept)."""
-
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=blas_threads(), user_api="blas")
@@ -217,9 +216,9 @@ def solve_blocks(c, Aeq, beq, Al, bl, F, G, tol: float = TOL, max_iter: int = MA
     [(idx_k, F_k)], F_k of shape (len(idx_k), n_k, n_k): each block holds the coefficient matrices of the unknowns
     it depends on only, so the Schur complement is assembled block-sparse). The statuses of :func:`solve_conic`;
     the dual ``z`` of the solution is laid out as the slack of :func:`solve_conic` (zero, nonneg, svec blocks).
-    The first call sets the BLAS threads (:func:`single_blas_thread`)."""
+    The first call sets the BLAS threads (:func:`set_blas_threads`)."""
     t0 = time.perf_counter() if t0 is None else t0
-    single_blas_thread()
+    set_blas_threads()
     c = np.asarray(c, float)
     m = c.size
 

@@ -114,7 +114,7 @@ def _blas_threads():
 
 def test_the_iteration_sets_the_blas_threads_of_libraries_loaded_before_the_variable(monkeypatch):
     """numpy loaded with two BLAS threads, then the solver called: its iteration runs one thread (the default, or
-    what OPENBLAS_NUM_THREADS says, sdp.single_blas_thread), and the optimum is the H∞ norm."""
+    what OPENBLAS_NUM_THREADS says, sdp.set_blas_threads), and the optimum is the H∞ norm."""
     from threadpoolctl import threadpool_limits
 
     seen = []
@@ -134,11 +134,11 @@ def test_the_iteration_sets_the_blas_threads_of_libraries_loaded_before_the_vari
     for value, before, expected in ((None, 2, 1), ("2", 1, 2), ("many", 2, 1)):
         if value is not None:
             monkeypatch.setenv("OPENBLAS_NUM_THREADS", value)
-        sdp.single_blas_thread.cache_clear()
+        sdp.set_blas_threads.cache_clear()
         seen.clear()
         with threadpool_limits(before, user_api="blas"):
             assert set(_blas_threads().values()) == {before}
             sdp.solve_problem(prob)
         assert seen and all(set(s.values()) == {expected} for s in seen), (value, seen[0])
         assert prob.value == pytest.approx(hinf_norm(SS(A, B, C, D)), rel=1e-5)
-    sdp.single_blas_thread.cache_clear()
+    sdp.set_blas_threads.cache_clear()
