@@ -83,28 +83,6 @@ def test_off_diagonal_layout_matches_cvxpy():
     assert X.value[0, 1] == pytest.approx(2.0, rel=1e-6)
 
 
-def test_declines_problems_it_does_not_handle(monkeypatch):
-    x = cp.Variable(3)
-    with pytest.raises(ValueError, match="not an LMI problem"):
-        sdp.solve_problem(cp.Problem(cp.Minimize(cp.norm(x, 2)), [x[0] == 1]))
-    P = cp.Variable((4, 4), symmetric=True)
-    monkeypatch.setattr(sdp, "MAX_TENSOR_ENTRIES", 10)
-    with pytest.raises(NumericsError, match="TooLarge"):
-        sdp.solve_problem(cp.Problem(cp.Minimize(cp.trace(P)), [P >> np.eye(4)]))
-
-
-def test_a_too_large_affine_lmi_is_refused_with_its_size(monkeypatch):
-    """The refusal names the LMI's rows, blocks and unknowns and the limit (no solve is begun)."""
-    from fdi_cli.numerics import affine as af
-    from fdi_cli.numerics.lmi import IPM, solve
-
-    monkeypatch.setattr(sdp, "MAX_TENSOR_ENTRIES", 100)
-    P = af.Variable((4, 4), symmetric=True)
-    with pytest.raises(NumericsError, match=r"LMI of 8 rows in 2 blocks \(largest 4\) with 10 unknowns needs 640 "
-                                            r"dense coefficient entries, beyond the interior-point method's 100"):
-        solve(af.Minimize(af.trace(P)), [P >> np.eye(4), P << 10 * np.eye(4)], solvers=(IPM,))
-
-
 def _blas_threads():
     from threadpoolctl import threadpool_info
 
@@ -142,3 +120,26 @@ def test_the_iteration_sets_the_blas_threads_of_libraries_loaded_before_the_vari
         assert seen and all(set(s.values()) == {expected} for s in seen), (value, seen[0])
         assert prob.value == pytest.approx(hinf_norm(SS(A, B, C, D)), rel=1e-5)
     sdp.set_blas_threads.cache_clear()
+
+
+def test_declines_problems_it_does_not_handle(monkeypatch):
+    x = cp.Variable(3)
+    with pytest.raises(ValueError, match="not an LMI problem"):
+        sdp.solve_problem(cp.Problem(cp.Minimize(cp.norm(x, 2)), [x[0] == 1]))
+    P = cp.Variable((4, 4), symmetric=True)
+    monkeypatch.setattr(sdp, "MAX_TENSOR_ENTRIES", 10)
+    with pytest.raises(NumericsError, match="TooLarge"):
+        sdp.solve_problem(cp.Problem(cp.Minimize(cp.trace(P)), [P >> np.eye(4)]))
+
+
+def test_a_too_large_affine_lmi_is_refused_with_its_size(monkeypatch):
+    """The refusal names the LMI's rows, blocks and unknowns and the limit (no solve is begun)."""
+    from fdi_cli.numerics import affine as af
+    from fdi_cli.numerics.lmi import IPM, solve
+
+    monkeypatch.setattr(sdp, "MAX_TENSOR_ENTRIES", 100)
+    P = af.Variable((4, 4), symmetric=True)
+    with pytest.raises(NumericsError, match=r"LMI of 8 rows in 2 blocks \(largest 4\) with 10 unknowns needs 640 "
+                                            r"dense coefficient entries, beyond the interior-point method's 100"):
+        solve(af.Minimize(af.trace(P)), [P >> np.eye(4), P << 10 * np.eye(4)], solvers=(IPM,))
+
