@@ -142,4 +142,3 @@ def test_a_too_large_affine_lmi_is_refused_with_its_size(monkeypatch):
     with pytest.raises(NumericsError, match=r"LMI of 8 rows in 2 blocks \(largest 4\) with 10 unknowns needs 640 "
                                             r"dense coefficient entries, beyond the interior-point method's 100"):
         solve(af.Minimize(af.trace(P)), [P >> np.eye(4), P << 10 * np.eye(4)], solvers=(IPM,))
-
