@@ -23,6 +23,7 @@ result is re-verified by the caller anyway (the LMI layer's eigenvalue checks).
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -164,6 +165,35 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
                         b[zero:zero + nonneg], F, G, tol, max_iter, t0)
 
 
+#: environment variables that set the number of BLAS threads, the first one set wins (see :func:`set_blas_threads`)
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def blas_threads() -> int:
+    """The number of BLAS threads for fdi's numerics: the first of BLAS_THREAD_VARIABLES that is set to a positive
+    integer, else 1 (the CLI sets OPENBLAS_NUM_THREADS=1 unless the user did)."""
+    for v in BLAS_THREAD_VARIABLES:
+        value = os.environ.get(v, "").strip()
+        if value.isdigit() and int(value) > 0:
+            return int(value)
+    return 1
+
+
+@lru_cache(maxsize=1)
+def set_blas_threads():
+    """Set the BLAS libraries loaded now to :func:`blas_threads` threads (one unless the user chose), for the rest of
+    the process: the variable alone acts only on the libraries loaded after it was set, and numpy's may have been
+    loaded before (a Python caller that imports numpy, then fdi_cli.cli). Called by :func:`solve_blocks`, once: the
+    iteration is many small products and factorisations (blocks of tens of rows), for which OpenBLAS threads cost
+    far more than they gain. Measured (bench/blas_threads.py) on the Ch. 8 reference-model design of a 3-state plant
+    with 3 vertices (``refmodel-polytopic``, defaults) called from Python with numpy loaded at two threads, on two
+    busy cores: 36–45 s CPU (wall over 60 s, the time limit reached) at two threads against 3.5 s at one, the same
+    γ. Returns the threadpoolctl limiter (kept)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=blas_threads(), user_api="blas")
+
+
 def blocks_too_large(F) -> bool:
     """Whether the coefficient tensors of the PSD blocks ``F`` = [(idx_k, F_k)] exceed MAX_TENSOR_ENTRIES (held
     twice: F_k and its scaled copy)."""
@@ -185,8 +215,10 @@ def solve_blocks(c, Aeq, beq, Al, bl, F, G, tol: float = TOL, max_iter: int = MA
     """min cᵀx s.t. Aeq x = beq, Al x ≤ bl and S_k = G_k − Σ_j x[idx_k[j]] F_k[j] ⪰ 0 per PSD block (``F`` =
     [(idx_k, F_k)], F_k of shape (len(idx_k), n_k, n_k): each block holds the coefficient matrices of the unknowns
     it depends on only, so the Schur complement is assembled block-sparse). The statuses of :func:`solve_conic`;
-    the dual ``z`` of the solution is laid out as the slack of :func:`solve_conic` (zero, nonneg, svec blocks)."""
+    the dual ``z`` of the solution is laid out as the slack of :func:`solve_conic` (zero, nonneg, svec blocks).
+    The first call sets the BLAS threads (:func:`set_blas_threads`)."""
     t0 = time.perf_counter() if t0 is None else t0
+    set_blas_threads()
     c = np.asarray(c, float)
     m = c.size
 

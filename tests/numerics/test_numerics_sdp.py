@@ -83,6 +83,45 @@ def test_off_diagonal_layout_matches_cvxpy():
     assert X.value[0, 1] == pytest.approx(2.0, rel=1e-6)
 
 
+def _blas_threads():
+    from threadpoolctl import threadpool_info
+
+    return {i["filepath"]: i["num_threads"] for i in threadpool_info()
+            if i["user_api"] == "blas" and i.get("threading_layer") != "disabled"}  # SCS's is built single-threaded
+
+
+def test_the_iteration_sets_the_blas_threads_of_libraries_loaded_before_the_variable(monkeypatch):
+    """numpy loaded with two BLAS threads, then the solver called: its iteration runs one thread (the default, or
+    what OPENBLAS_NUM_THREADS says, sdp.set_blas_threads), and the optimum is the H∞ norm."""
+    from threadpoolctl import threadpool_limits
+
+    seen = []
+    newton = sdp._NewtonSystem
+
+    def recording(*args):
+        seen.append(_blas_threads())
+        return newton(*args)
+
+    monkeypatch.setattr(sdp, "_NewtonSystem", recording)
+    rng = np.random.default_rng(0)
+    A, B, C, D = _stable(rng, 3), rng.standard_normal((3, 1)), rng.standard_normal((1, 3)), np.zeros((1, 1))
+    P, g = cp.Variable((3, 3), symmetric=True), cp.Variable()
+    prob = cp.Problem(cp.Minimize(g), [P >> 1e-9 * np.eye(3)] + _brl([A], B, C, D, P, g))
+    for v in sdp.BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(v, raising=False)
+    for value, before, expected in ((None, 2, 1), ("2", 1, 2), ("many", 2, 1)):
+        if value is not None:
+            monkeypatch.setenv("OPENBLAS_NUM_THREADS", value)
+        sdp.set_blas_threads.cache_clear()
+        seen.clear()
+        with threadpool_limits(before, user_api="blas"):
+            assert set(_blas_threads().values()) == {before}
+            sdp.solve_problem(prob)
+        assert seen and all(set(s.values()) == {expected} for s in seen), (value, seen[0])
+        assert prob.value == pytest.approx(hinf_norm(SS(A, B, C, D)), rel=1e-5)
+    sdp.set_blas_threads.cache_clear()
+
+
 def test_declines_problems_it_does_not_handle(monkeypatch):
     x = cp.Variable(3)
     with pytest.raises(ValueError, match="not an LMI problem"):
