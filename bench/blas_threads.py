@@ -4,10 +4,10 @@ The design ``refmodel-polytopic`` (default options) of the seeded polytopic plan
 (``random_polytopic_plant(11, n=3, nv=3)``) is run in two fresh processes, numpy imported first (its BLAS starts
 with one thread per core, as for any Python caller that does not set OPENBLAS_NUM_THREADS):
 
-* baseline: OPENBLAS_NUM_THREADS=2 (the user's choice, kept by fdi_cli.numerics.sdp.set_blas_threads: the
+* baseline: OPENBLAS_NUM_THREADS=2 (the user's choice, kept by fdi_cli.numerics.sdp.blas_limited: the
   behaviour before the solver set the threads), and
 * default: no variable (set to 1 only after numpy is loaded, by the test helpers as by fdi_cli.cli), which
-  sdp.set_blas_threads applies to the loaded libraries at the first solve.
+  sdp.blas_limited applies to the loaded libraries during each solve.
 
 Prints CPU and wall time, γ_ref, whether the time limit was reached, and the CPU ratio (target: default ≤ 10 s CPU,
 the same γ_ref).

@@ -165,7 +165,7 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
                         b[zero:zero + nonneg], F, G, tol, max_iter, t0)
 
 
-#: environment variables that set the number of BLAS threads, the first one set wins (see :func:`set_blas_threads`)
+#: environment variables that set the number of BLAS threads, the first one set wins (see :func:`blas_limited`)
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
@@ -179,19 +179,24 @@ def blas_threads() -> int:
     return 1
 
 
-@lru_cache(maxsize=1)
-def set_blas_threads():
-    """Set the BLAS libraries loaded now to :func:`blas_threads` threads (one unless the user chose), for the rest of
-    the process: the variable alone acts only on the libraries loaded after it was set, and numpy's may have been
-    loaded before (a Python caller that imports numpy, then fdi_cli.cli). Called by :func:`solve_blocks`, once: the
-    iteration is many small products and factorisations (blocks of tens of rows), for which OpenBLAS threads cost
-    far more than they gain. Measured (bench/blas_threads.py) on the Ch. 8 reference-model design of a 3-state plant
-    with 3 vertices (``refmodel-polytopic``, defaults) called from Python with numpy loaded at two threads, on two
-    busy cores: 36–45 s CPU (wall over 60 s, the time limit reached) at two threads against 3.5 s at one, the same
-    γ. Returns the threadpoolctl limiter (kept)."""
-    from threadpoolctl import threadpool_limits
+def blas_limited(solve):
+    """``solve`` run with the BLAS libraries loaded now at :func:`blas_threads` threads (one unless the user chose),
+    their former counts restored afterwards: the variable alone acts only on the libraries loaded after it was set,
+    and numpy's may have been loaded before (a Python caller that imports numpy, then fdi_cli). The iteration is many
+    small products and factorisations (blocks of tens of rows), for which OpenBLAS threads cost far more than they
+    gain. Measured (bench/blas_threads.py) on the Ch. 8 reference-model design of a 3-state plant with 3 vertices
+    (``refmodel-polytopic``, defaults) called from Python with numpy loaded at two threads, on two busy cores:
+    36–45 s CPU (wall over 60 s, the time limit reached) at two threads against 3.5 s at one, the same γ."""
+    import functools
 
-    return threadpool_limits(limits=blas_threads(), user_api="blas")
+    @functools.wraps(solve)
+    def limited(*args, **kwargs):
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=blas_threads(), user_api="blas"):
+            return solve(*args, **kwargs)
+
+    return limited
 
 
 def blocks_too_large(F) -> bool:
@@ -210,15 +215,15 @@ def size_refusal(unknowns: int, sizes, entries: float) -> str:
 
 
 @np.errstate(over="ignore", invalid="ignore")  # a diverging (infeasible) run ends by the checks below
+@blas_limited
 def solve_blocks(c, Aeq, beq, Al, bl, F, G, tol: float = TOL, max_iter: int = MAX_ITER,
                  t0: float | None = None) -> ConicSolution:
     """min cᵀx s.t. Aeq x = beq, Al x ≤ bl and S_k = G_k − Σ_j x[idx_k[j]] F_k[j] ⪰ 0 per PSD block (``F`` =
     [(idx_k, F_k)], F_k of shape (len(idx_k), n_k, n_k): each block holds the coefficient matrices of the unknowns
     it depends on only, so the Schur complement is assembled block-sparse). The statuses of :func:`solve_conic`;
     the dual ``z`` of the solution is laid out as the slack of :func:`solve_conic` (zero, nonneg, svec blocks).
-    The first call sets the BLAS threads (:func:`set_blas_threads`)."""
+    It runs at :func:`blas_threads` BLAS threads (:func:`blas_limited`)."""
     t0 = time.perf_counter() if t0 is None else t0
-    set_blas_threads()
     c = np.asarray(c, float)
     m = c.size
 

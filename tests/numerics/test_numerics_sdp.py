@@ -92,7 +92,8 @@ def _blas_threads():
 
 def test_the_iteration_sets_the_blas_threads_of_libraries_loaded_before_the_variable(monkeypatch):
     """numpy loaded with two BLAS threads, then the solver called: its iteration runs one thread (the default, or
-    what OPENBLAS_NUM_THREADS says, sdp.set_blas_threads), and the optimum is the H∞ norm."""
+    what OPENBLAS_NUM_THREADS says, sdp.blas_limited), the caller's count is restored after it, and the optimum is the
+    H∞ norm."""
     from threadpoolctl import threadpool_limits
 
     seen = []
@@ -112,14 +113,13 @@ def test_the_iteration_sets_the_blas_threads_of_libraries_loaded_before_the_vari
     for value, before, expected in ((None, 2, 1), ("2", 1, 2), ("many", 2, 1)):
         if value is not None:
             monkeypatch.setenv("OPENBLAS_NUM_THREADS", value)
-        sdp.set_blas_threads.cache_clear()
         seen.clear()
         with threadpool_limits(before, user_api="blas"):
             assert set(_blas_threads().values()) == {before}
             sdp.solve_problem(prob)
+            assert set(_blas_threads().values()) == {before}  # no side effect on the caller's process
         assert seen and all(set(s.values()) == {expected} for s in seen), (value, seen[0])
         assert prob.value == pytest.approx(hinf_norm(SS(A, B, C, D)), rel=1e-5)
-    sdp.set_blas_threads.cache_clear()
 
 
 def test_declines_problems_it_does_not_handle(monkeypatch):
