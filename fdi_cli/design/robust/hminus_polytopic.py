@@ -372,6 +372,7 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
     L = P2⁻¹Y and a fixed V; maximise γ1² (a vertex certificate). Without the option gamma, γ is the smallest
     robustness bound with a verified solution (:func:`_search_gamma`; the book leaves γ to the user)."""
     from fdi_cli.design.optimal.unified import fdf_generator
+    from fdi_cli.numerics.lmi import interior_point
 
     reason = _hh_defect(plant)
     if reason:
@@ -381,8 +382,8 @@ def design_hminus_hinf_polytopic(plant, opts: dict) -> DesignResult:
         gamma, sol, search = _search_gamma(h)
     else:
         gamma, search = float(opts["gamma"]), {"gamma_source": "given"}
-        try:
-            sol = _hh_solve(h, gamma, _solvers(opts))
+        try:  # the interior-point solvers only, as in the search: SCS spent 13 s on a refusal and never verified
+            sol = _hh_solve(h, gamma, interior_point(_solvers(opts)))
         except NumericsError as exc:
             raise NumericsError(f"{exc}. Possible causes: {_zero_dynamics_cause(h['ps'], h['ds'], opts)}γ = {gamma:g} "
                                 f"is too small for the robustness condition {h['hinf_name']} with the structure "
