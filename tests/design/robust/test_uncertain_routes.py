@@ -640,6 +640,17 @@ def test_fdr_requirement_met_on_the_nominal_plant_only_is_qualified():
     assert status.startswith("met, but") and "sampled from the declared uncertainty the FDR" in status
 
 
+def _threshold_holds_its_far(mine, runs, th, a):
+    """The own Monte Carlo's FAR (``mine``, ``runs`` per plant) is within the threshold's 99 % interval plus 4
+    binomial σ, and agrees with the pipeline's FAR over its sampled plants and its per-fault FDR (``a``)."""
+    far = np.array(mine["far"])
+    n = far.size * runs
+    mean = float(far.mean())
+    assert mean <= th["far_interval_99"][1] + 4 * np.sqrt(mean * (1 - mean) / n) + 1 / n, (mean, th["far_interval_99"])
+    assert _agree(mean, n, a["far_uncertain"]["far"], a["far_uncertain"]["runs"]), (mean, a["far_uncertain"])
+    _fdr_agrees(mine, a["uncertainty"], n)
+
+
 @pytest.mark.slow
 def test_threshold_over_a_polytope_covers_its_far_on_sampled_plants():
     """A closed-loop polytope with a known input (so that R_u ≠ 0 off the nominal plant): the ``plants: sampled``
@@ -656,12 +667,7 @@ def test_threshold_over_a_polytope_covers_its_far_on_sampled_plants():
     runs = scaled(40, 20)  # on 50 plants, the vertices among them, as the assessment samples them
     plants = plants_of(d, np.random.default_rng(4), 50 - 3, alpha=1.0)
     mine = own_monte_carlo(d, e, th["value"], runs, seed=8, plants=plants)
-    far = np.array(mine["far"])
-    n = far.size * runs
-    mean = float(far.mean())
-    assert mean <= th["far_interval_99"][1] + 4 * np.sqrt(mean * (1 - mean) / n) + 1 / n, (mean, th["far_interval_99"])
-    assert _agree(mean, n, a["far_uncertain"]["far"], a["far_uncertain"]["runs"]), (mean, a["far_uncertain"])
-    _fdr_agrees(mine, a["uncertainty"], n)
+    _threshold_holds_its_far(mine, runs, th, a)
 
 
 @pytest.mark.slow
@@ -689,12 +695,7 @@ def test_threshold_over_a_norm_bounded_delta_in_every_matrix_covers_its_far():
     Ed, Fd = np.array(d["disturbances"][0]["B"]), np.array(d["disturbances"][0]["D"])
     plants = [(A + E * x @ G, B, C + F * x @ G, D, Ed + E * x @ J, Fd + F * x @ J) + base[6:] for x in deltas]
     mine = own_monte_carlo(d, e, th["value"], runs, seed=9, plants=plants)
-    far = np.array(mine["far"])
-    n = far.size * runs
-    mean = float(far.mean())
-    assert mean <= th["far_interval_99"][1] + 4 * np.sqrt(mean * (1 - mean) / n) + 1 / n, (mean, th["far_interval_99"])
-    assert _agree(mean, n, a["far_uncertain"]["far"], a["far_uncertain"]["runs"]), (mean, a["far_uncertain"])
-    _fdr_agrees(mine, a["uncertainty"], n)
+    _threshold_holds_its_far(mine, runs, th, a)
 
 
 @pytest.mark.slow
