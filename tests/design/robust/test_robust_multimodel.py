@@ -108,11 +108,11 @@ def test_polytope_of_the_models_certifies_every_model_in_its_own_coordinates(nam
     (hminus-hinf-polytopic: γ found by its default search): the design's certified d → r gain γ bounds the gain of the
     exported generator composed with every model in its own coordinates, γ (1 + 1e-6), all closed loops stable with
     the generator. (The gain is invariant under the model's similarity, the certificate is not computed from those
-    realisations.) The CPU time is printed; the criterion (≤ 10 s CPU) is not asserted: a timed assert must not fail
-    on a loaded machine. Measured on a loaded machine: refmodel-polytopic 8.9-9.5 s CPU with its default solve budget
-    (12.6 s before the IPM's plateau stop, the reuse of solved analyses and the balanced fixed-P syntheses; γ_ref
-    0.01055 against 0.01081), hminus-hinf-polytopic 12.5-13.3 s with its γ search (three interior-point solves of
-    3.7, 3.8 and 1.9 s and the d → r certificate of 3.3 s)."""
+    realisations.) The CPU time is printed, and asserted (≤ 10 s, the criterion) for hminus-hinf-polytopic at the full
+    budget only: a timed assert must not fail on a loaded machine, and refmodel-polytopic is too close to it. Measured
+    idle: refmodel-polytopic 8.1 s CPU with its default solve budget (γ_ref 0.010548; 12.6 s before the IPM's plateau
+    stop, the reuse of solved analyses and the balanced fixed-P syntheses), hminus-hinf-polytopic 1.06 s with its γ
+    search (12.5 s when called with numpy's BLAS at two threads, before sdp.blas_limited)."""
     from budget import SLOW
 
     from fdi_cli.analysis.robust_generators import sampled_gains
@@ -136,6 +136,8 @@ def test_polytope_of_the_models_certifies_every_model_in_its_own_coordinates(nam
     assert max(gain for _, gain in own) <= g * (1 + 1e-6)
     s = sampled_gains(plant, poly, res.generator.system, count=poly.count)
     assert s["max"] == pytest.approx(max(gain for _, gain in own), rel=1e-5)
+    if SLOW >= 1 and name == "hminus-hinf-polytopic":
+        assert cpu < 10, f"{name}: {cpu:.1f} s CPU"
 
 
 @pytest.mark.slow
