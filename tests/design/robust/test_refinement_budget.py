@@ -52,13 +52,14 @@ def test_spent_budget_begins_no_further_solve(monkeypatch):
 
 def test_failed_analysis_keeps_the_block_diagonal_certificate(monkeypatch):
     """Every full-P analysis fails (numerically): the verified block-diagonal γ certifies the design (before, the
-    start was dropped as uncertified)."""
+    start was dropped as uncertified). Our interior-point method only: the promise does not depend on the solver, and
+    the default cascade spends 8 s of SCS on the d → r certificate's common-P analysis here."""
     def fail(*a, **k):
         raise NumericsError("solver failed")
 
     monkeypatch.setattr(R, "_analysis", fail)
     p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
-    res = get_method("refmodel-polytopic").design(p, {"lyapunov": "common"})
+    res = get_method("refmodel-polytopic").design(p, {"lyapunov": "common", "solver": "IPM"})
     g0 = res.checks["gamma_blockdiag_lmi"]
     assert np.isfinite(g0) and res.checks["gamma_ref"] <= g0 * (1 + 1e-9)
     assert res.checks["selected_start"] == "LMI"
