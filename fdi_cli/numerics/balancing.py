@@ -93,20 +93,34 @@ def system_balance(A, B, C):
     return A * t[None, :] / t[:, None], B / t[:, None], C * t[None, :], t
 
 
+def psd_factor(M: np.ndarray) -> np.ndarray:
+    """A factor F with F Fᵀ = M of a symmetric positive semidefinite M (its eigen-decomposition, negative rounding
+    eigenvalues clipped to 0).
+
+    Parameters
+    ----------
+    M : ndarray
+        Symmetric positive semidefinite (n × n); only its symmetric part is used.
+
+    Returns
+    -------
+    ndarray
+        F (n × n).
+    """
+    w, U = np.linalg.eigh((M + M.T) / 2)
+    return U * np.sqrt(np.clip(w, 0.0, None))[None, :]
+
+
 def gramian_balance(A, B, C, discrete: bool):
     """Internally balanced (A, B, C) of a stable system (module docstring); the given coordinates when
     the system is close to non-minimal (Hankel singular values below ``gramian_balance_rtol`` relative) or a
     gramian cannot be computed."""
     from fdi_cli.numerics.timedomain import TimeDomain
 
-    def sqrt_psd(M):
-        w, V = np.linalg.eigh((M + M.T) / 2)
-        return V * np.sqrt(np.clip(w, 0, None))[None, :]
-
     try:
         domain = TimeDomain.of(discrete)
         P, Q = domain.lyapunov(A, B @ B.T)[0], domain.lyapunov(A.T, C.T @ C)[0]
-        R, L = sqrt_psd(P), sqrt_psd(Q)
+        R, L = psd_factor(P), psd_factor(Q)
         U, sv, Vt = np.linalg.svd(L.T @ R)
     except (np.linalg.LinAlgError, ValueError):
         return A, B, C

@@ -127,12 +127,12 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
     tuple
         Q (n × n, positive definite), R (m × m, positive definite) and the decay of :func:`default_decay`.
     """
-    from fdi_cli.numerics.balancing import system_balance
+    from fdi_cli.numerics.balancing import psd_factor, system_balance
 
     n, m = plant.n, plant.m
     E = np.hstack([plant.B, plant.Ed, plant.Ef])
     noise = plant.Bw is not None and plant.Qw is not None
-    Ew = plant.Bw @ _psd_factor(plant.Qw) if noise else np.zeros((n, 0))
+    Ew = plant.Bw @ psd_factor(plant.Qw) if noise else np.zeros((n, 0))
     # computed on the balanced state x = diag(t) x_b (an exact similarity: the same Q, up to rounding)
     Ab, Eb, Cb, t = system_balance(plant.A, np.hstack([E, Ew]), plant.C)
     Ef = Eb[:, E.shape[1]:] if noise else Eb[:, :E.shape[1]]
@@ -154,12 +154,6 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
     dead = r <= 1e-12 * own
     r[dead] = np.where(own[dead] > 0, own[dead], 1.0)
     return Q, np.diag(r), default_decay(plant)
-
-
-def _psd_factor(M: np.ndarray) -> np.ndarray:
-    """A factor F with F Fᵀ = M of a symmetric positive semidefinite M (eigen-decomposition)."""
-    w, U = np.linalg.eigh((M + M.T) / 2)
-    return U * np.sqrt(np.clip(w, 0.0, None))
 
 
 def placed_or_riccati_gain(A, C, poles, discrete: bool, method: str, weights, why: str = "") -> tuple[np.ndarray, str]:
