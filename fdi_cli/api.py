@@ -52,7 +52,7 @@ def load_spec(source):
         from fdi_cli.spec.schema import Context
 
         ctx = Context(file="<dict>")
-        spec = build_spec(SPEC.validate(source, (), ctx), ctx)
+        spec = build_spec(SPEC.validate(_systems_as_matrices(source), (), ctx), ctx)
         spec.file = None
         return spec
     if isinstance(source, str | Path):
@@ -60,6 +60,30 @@ def load_spec(source):
 
         return load(source)
     raise SpecError("", f"expected a spec file, a benchmark name or a spec dict, got {type(source).__name__}")
+
+
+def _systems_as_matrices(source: dict) -> dict:
+    """``source`` with the python-control systems of ``uncertainty.multimodel.models`` (``StateSpace`` or
+    ``TransferFunction``, inputs: the plant's known inputs, disturbance channels, process faults) replaced by their
+    matrices in the plant's signal partition (:func:`fdi_cli.model.model_set.model_from`)."""
+    models = ((source.get("uncertainty") or {}).get("multimodel") or {}).get("models")
+    if not isinstance(models, list) or all(isinstance(mo, dict) for mo in models):
+        return source
+    from fdi_cli.model.model_set import model_from
+    from fdi_cli.spec.format import SPEC
+    from fdi_cli.spec.plant_section import build_plant
+    from fdi_cli.spec.schema import Context
+
+    ctx = Context(file="<dict>")
+    plant_part = {k: source[k] for k in ("fdi", "name", "plant", "disturbances", "noise", "faults") if k in source}
+    plant = build_plant(SPEC.validate(plant_part, (), ctx), ctx)
+    converted = []
+    for i, mo in enumerate(models):
+        got = None if isinstance(mo, dict) else model_from(mo, plant, f"uncertainty.multimodel.models[{i}]")
+        converted.append(mo if got is None else {k: np.asarray(M).tolist() for k, M in got.items()})
+    unc = dict(source["uncertainty"])
+    unc["multimodel"] = {**unc["multimodel"], "models": converted}
+    return {**source, "uncertainty": unc}
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ ALLOWED = {
     "fdi_cli/evaluation/functions.py": (2, 0),
     "fdi_cli/evaluation/norm/threshold_generator.py": (1, 0),
     "fdi_cli/isolation/decision.py": (2, 0),
+    "fdi_cli/model/transfer.py": (0, 1),
     "fdi_cli/monitor.py": (1, 0),
     "fdi_cli/numerics/affine.py": (6, 0),
     "fdi_cli/numerics/defaults.py": (1, 0),
@@ -48,7 +49,6 @@ ALLOWED = {
     "fdi_cli/simulate/reduction.py": (1, 0),
     "fdi_cli/simulate/signals.py": (2, 0),
     "fdi_cli/spec/model_sections.py": (0, 1),
-    "fdi_cli/spec/plant_section.py": (0, 1),
 }
 
 

@@ -540,7 +540,11 @@ _STATE_SIDE = {"B": "the input matrix B", "Ed": "the disturbance entry matrix E_
 def _multimodel(u: dict, plant, path: str) -> Multimodel:
     """The validated :class:`Multimodel`: every model's shapes against its own state dimension (taken from its A)
     and the plant's channels. An omitted D, F_d, F_f is the plant's; an omitted B, E_d, E_f is the plant's when the
-    model has the plant's state dimension, else required (unless the plant's is zero): never silently zero."""
+    model has the plant's state dimension, else required (unless the plant's is zero): never silently zero. A model
+    given as a transfer matrix (``tf``) or a python-control system is realised in the plant's signal partition
+    (:func:`fdi_cli.model.model_set.model_from`)."""
+    from fdi_cli.model.model_set import model_from
+
     ms = u.get("models")
     if not ms or len(ms) < 2:
         raise SpecError(f"{path}.models", "expected a list of at least 2 models")
@@ -548,9 +552,16 @@ def _multimodel(u: dict, plant, path: str) -> Multimodel:
     models = []
     for i, mo in enumerate(ms):
         pp = f"{path}.models[{i}]"
+        given = model_from(mo, plant, pp)  # a transfer matrix or a python-control system (fdi_cli.model.model_set)
+        if given is not None:
+            bad = [k for k, M in given.items() if not np.all(np.isfinite(M))]
+            if bad:
+                raise SpecError(pp, f"non-finite entries in its realisation ({bad[0]})")
+            models.append(given)
+            continue
         for k in ("A", "C"):
             if mo.get(k) is None:
-                raise SpecError(f"{pp}.{k}", f"missing required key '{k}'")
+                raise SpecError(f"{pp}.{k}", f"missing required key '{k}' (or give the model as 'tf')")
         A = np.asarray(mo["A"], float)
         A = A.reshape(1, 1) if A.size == 1 else A
         if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:

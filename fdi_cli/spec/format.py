@@ -17,13 +17,13 @@ from fdi_cli.spec.limits import (
     MAX_SUBSTEPS,
     MAX_UNCERTAIN_PARAMETERS,
     MAX_VERTICES,
+    STATES_LIMIT_NOTE,
 )
 from fdi_cli.spec.schema import AnyOf, AnyValue, Dict, F, List, Map, Matrix, Name, Num, Str, Vector
 
 SPEC_VERSION = 1
 
 
-STATES_LIMIT_NOTE = f"fdi designs for at most {MAX_STATES} states; reduce the model (e.g. balanced truncation)"
 _RUNS_NOTE = f"at most {MAX_RUNS} Monte Carlo runs; for more, run several seeds and pool the results"
 
 _pos = dict(exclusive_minimum=0.0)
@@ -138,15 +138,23 @@ UNCERTAINTY = Map({
     }, doc="affine parameters with box bounds; expands to the 2^p box corners (a polytope)")),
     "multimodel": F(Map({
         "models": F(List(Map({
-            "A": F(Matrix("the model's own state matrix (n_i x n_i; n_i may differ from the plant's n)", square=True),
-                   required=True),
+            "A": F(Matrix("the model's own state matrix (n_i x n_i; n_i may differ from the plant's n); required "
+                          "unless tf is given", square=True)),
             "B": F(Matrix("input matrix in the model's coordinates (default: the plant's when n_i = n)")),
-            "C": F(Matrix(), required=True), "D": F(Matrix("input feedthrough (default: the plant's)")),
+            "C": F(Matrix("output matrix (m x n_i); required unless tf is given")),
+            "D": F(Matrix("input feedthrough (default: the plant's)")),
             "Ed": F(Matrix("disturbance entry in the model's coordinates (default: the plant's when n_i = n)")),
             "Fd": F(Matrix("disturbance feedthrough (default: the plant's)")),
             "Ef": F(Matrix("fault entry in the model's coordinates (default: the plant's when n_i = n)")),
             "Ff": F(Matrix("fault feedthrough (default: the plant's)")),
-        }), doc="one LTI model with the plant's inputs, outputs, disturbances and faults", min_len=2,
+            "tf": F(Map(TF.fields, doc="the model as a transfer matrix instead of A, B, C, D, Ed, Fd, Ef, Ff: m rows "
+                        "(the plant's outputs); columns the plant's inputs, then its disturbance channels, then its "
+                        "process faults (one each, in the order of faults); the trailing groups may be omitted when "
+                        "they do not enter the plant's states. Realised minimally in its own coordinates; actuator "
+                        "and sensor faults act as in the plant")),
+        }, exclusive=[("A", "tf"), ("B", "tf"), ("C", "tf"), ("D", "tf"), ("Ed", "tf"), ("Fd", "tf"),
+                      ("Ef", "tf"), ("Ff", "tf")]),
+            doc="one LTI model with the plant's inputs, outputs, disturbances and faults: state space or tf", min_len=2,
             max_len=MAX_VERTICES), required=True),
         "weights": F(List(Num(minimum=0.0), doc="weight of each model in the FAR over the set (normalised)")),
         "nominal": F(Num("index of the model that is the nominal plant", minimum=0, integer=True)),

@@ -17,6 +17,8 @@ them (each refused with a message naming the YAML path and the limit; the readin
 from __future__ import annotations
 
 MAX_STATES = 500  #: states n: the design numerics cost O(n^3) and more (the LMI methods O(n^6))
+#: what to do about a model above :data:`MAX_STATES`
+STATES_LIMIT_NOTE = f"fdi designs for at most {MAX_STATES} states; reduce the model (e.g. balanced truncation)"
 MAX_CHANNELS = 200  #: inputs, outputs, disturbance or noise channels, faults (each)
 MAX_UNCERTAIN_PARAMETERS = 12  #: parameters of a parametric box: 2^12 = 4096 corner plants
 MAX_VERTICES = 2 ** MAX_UNCERTAIN_PARAMETERS  #: vertices of a polytope

@@ -5,13 +5,12 @@ eq. 3.45), ``uncertainty`` (Ch. 8: norm-bounded, polytopic, stochastic, parametr
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from fdi_cli.model.plant import Plant
-from fdi_cli.spec.plant_section import check_shape
+from fdi_cli.spec.plant_section import check_shape, located
 
 
 @dataclass
@@ -138,10 +137,7 @@ def typed_uncertainty(uncertainty: dict, plant: Plant, ctx):
     try:
         return from_spec(uncertainty, plant)
     except SpecError as exc:  # "uncertainty.parametric.parameters[0].A" -> YAML path with line
-        parts = []
-        for name, idx in re.findall(r"([^.\[\]]+)|\[(\d+)\]", exc.path):
-            parts.append(int(idx) if idx else name)
-        raise ctx.error(tuple(parts), exc.message) from None
+        raise located(exc, ctx) from None
 
 
 def check_nonlinear(nl, plant: Plant, ctx):

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from fdi_cli.errors import SpecError
 from fdi_cli.model.plant import DisturbanceGroup, Fault, Plant
-from fdi_cli.spec.format import STATES_LIMIT_NOTE
-from fdi_cli.spec.limits import MAX_CHANNELS, MAX_STATES
+from fdi_cli.spec.limits import MAX_CHANNELS, MAX_STATES, STATES_LIMIT_NOTE
 from fdi_cli.spec.schema import Context
+from fdi_cli.spec.yamlio import format_path, parse_path
 
 
 def check_shape(M, rows, cols, path, ctx, what):
@@ -247,63 +248,31 @@ def _check_covariance(M, path, ctx):
         raise ctx.error(path, f"a covariance must be positive semidefinite (smallest eigenvalue {w.min():.3g})")
 
 
-def _realise_tf(data, ctx):
-    """Joint minimal realisation of [G_yu, G_yd (tf disturbances), G_yf (tf process faults)]."""
-    p = data["plant"]
-    blocks = [(("plant",), p["tf"])]
-    for i, d in enumerate(data.get("disturbances") or []):
-        if d.get("tf") is not None:
-            blocks.append((("disturbances", i), d["tf"]))
-    for i, f in enumerate(data.get("faults") or []):
-        if f.get("kind") == "process" and f.get("tf") is not None:
-            blocks.append((("faults", i), f["tf"]))
-    nums, dens, widths, m = [], [], [], None
-    for path, tf in blocks:
-        num = tf["num"]
-        rows = len(num)
-        cols = {len(r) for r in num}
-        if len(cols) != 1:
-            raise ctx.error(path + ("tf", "num"), "rows have different lengths; expected num[i][j] for every output i, input j")
-        cols = cols.pop()
-        if m is None:
-            m = rows
-        elif rows != m:
-            raise ctx.error(path + ("tf", "num"), f"expected {m} rows (outputs), got {rows}")
-        den = tf["den"]
-        if isinstance(den, np.ndarray):
-            den_rows = [[den for _ in range(cols)] for _ in range(rows)]
-        else:
-            if len(den) != rows or any(len(r) != cols for r in den):
-                raise ctx.error(path + ("tf", "den"), f"expected a common denominator or {rows}x{cols} denominators")
-            den_rows = den
-        for i in range(rows):
-            for j in range(cols):
-                dd = den_rows[i][j]
-                if not np.any(dd != 0):
-                    raise ctx.error(path + ("tf", "den"), "a denominator is zero")
-                nn = np.trim_zeros(num[i][j], "f")
-                dn = np.trim_zeros(dd, "f")
-                if dn.size - 1 > MAX_STATES:
-                    raise ctx.error(path + ("tf", "den"), f"a denominator of degree {dn.size - 1}; {STATES_LIMIT_NOTE}")
-                if nn.size > dn.size:
-                    raise ctx.error(path + ("tf", "num", i, j), "improper transfer function (numerator degree > denominator degree)")
-        nums.append(num)
-        dens.append(den_rows)
-        widths.append(cols)
-    full_num = [[list(blk[i][j]) for blk, w in zip(nums, widths) for j in range(w)] for i in range(m)]
-    full_den = [[list(blk[i][j]) for blk, w in zip(dens, widths) for j in range(w)] for i in range(m)]
-    ts = p.get("ts") if p["domain"] == "discrete" else 0
-    import control
+def located(exc, ctx: Context):
+    """A :class:`~fdi_cli.errors.SpecError` raised at a path string (a model-layer check) located in the YAML."""
+    return ctx.error(parse_path(exc.path), exc.message)
 
+
+def _realise_tf(data, ctx):
+    """Joint minimal realisation of [G_yu, G_yd (tf disturbances), G_yf (tf process faults)]
+    (:func:`fdi_cli.model.transfer.realise`)."""
+    from fdi_cli.model.transfer import realise, tf_entries
+
+    p = data["plant"]
+    paths = [("plant",)]
+    paths += [("disturbances", i) for i, d in enumerate(data.get("disturbances") or []) if d.get("tf") is not None]
+    paths += [("faults", i) for i, f in enumerate(data.get("faults") or [])
+              if f.get("kind") == "process" and f.get("tf") is not None]
+    tfs = [p["tf"]] + [data[path[0]][path[1]]["tf"] for path in paths[1:]]
     try:
-        G = control.tf(full_num, full_den, ts if ts else 0)
-        sys = control.minreal(control.ss(G), verbose=False)
-    except Exception as exc:  # boundary: python-control raises a zoo of types; reported as a SpecError
-        raise ctx.error(("plant", "tf"), f"cannot realise the transfer matrix: {exc}") from None
-    A, Ball, C, Dall = (np.asarray(x, dtype=float) for x in (sys.A, sys.B, sys.C, sys.D))
-    out, col = {}, 0
-    for (path, _), w in zip(blocks, widths):
-        out[path] = (Ball[:, col:col + w], Dall[:, col:col + w])
-        col += w
+        blocks, m = [], None
+        for path, tf in zip(paths, tfs):
+            num, den, _ = tf_entries(tf, format_path(path + ("tf",)), m)
+            m = len(num)
+            blocks.append((num, den))
+        A, Bs, C, Ds = realise(blocks, p.get("ts") if p["domain"] == "discrete" else None, "plant.tf")
+    except SpecError as exc:
+        raise located(exc, ctx) from None
+    out = dict(zip(paths, zip(Bs, Ds)))
     B, D = out.pop(("plant",))
     return A, B, C, D, out

@@ -62,6 +62,11 @@ def format_path(path: PathKey) -> str:
     return out
 
 
+def parse_path(text: str) -> PathKey:
+    """``plant.A[0][2]`` → ``("plant", "A", 0, 2)`` (the inverse of :func:`format_path`)."""
+    return tuple(int(idx) if idx else name for name, idx in re.findall(r"([^.\[\]]+)|\[(\d+)\]", text))
+
+
 def _show_tag(tag: str) -> str:
     return "!!" + tag[len(_CORE):] if tag.startswith(_CORE) else tag
 
