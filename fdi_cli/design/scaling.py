@@ -114,6 +114,8 @@ def _not_scaled(mode: str, reason: str) -> dict:
 CERTIFIED = {"certified_gamma_dr": "the design certifies the d → r gain γ of its own residual over the uncertainty "
                                    "(Ding 2008, Ch. 8)",
              "gamma_ref": "the design certifies its distance γ_ref to the reference residual (Ding 2008, Ch. 8)",
+             "mean_square_certificate": "the design certifies mean and variance bounds of its own residual over the "
+                                        "white parameters (Ding 2008, Sec. 8.5)",
              "threshold_l2": "the integrated design fixes its own threshold for this residual (Ding 2008, Ch. 12)"}
 
 

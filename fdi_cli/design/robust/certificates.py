@@ -64,20 +64,56 @@ def postfilter_collapse(plant, gen, V, Vref) -> tuple[dict, str | None]:
                     "holds; fix V (option V: opt or identity), give a smaller uncertainty or the norm cap L_bound")
 
 
+#: what the mean-square certificates of the stochastic designs (Ding 2008, Sec. 8.5) cover
+WHITE_PARAMETERS = ("zero-mean white random parameters p_i(k) of the declared variances, independent from sample to "
+                    "sample (time-varying), x(0) = x̂(0) = 0")
+
+
+def mean_square_certificate(kind: str, bounds: dict, statement: str, uncertified: tuple = ()) -> dict:
+    """The certificate of a stochastic design (Ding 2008, Sec. 8.5) for :func:`certificate`: mean and variance
+    bounds of the residual, not an H∞ bound of d → r.
+
+    Parameters
+    ----------
+    kind : str
+        What is bounded (the per-sample bounds of Thms 8.2–8.3, or the accumulated ones of Alg. 8.4).
+    bounds : dict
+        The certified numbers by name (α1, α2, γ1, γ2, or α, γ) and their factors.
+    statement : str
+        The inequalities the numbers enter, as the design's notes state them.
+    uncertified : tuple of str
+        Names in ``bounds`` that the design computed without certifying them.
+
+    Returns
+    -------
+    dict
+        ``kind``, ``bounds`` (name → number), ``statement``, ``uncertified`` (names) and ``covers``.
+    """
+    return {"kind": kind, "bounds": {k: float(v) for k, v in bounds.items()}, "statement": statement,
+            "uncertified": list(uncertified), "covers": WHITE_PARAMETERS}
+
+
 def certificate(checks: dict, plant) -> dict | None:
     """The robust certificate of a Ch. 8 design for ``fdi export --json``: the certified d → r gain γ of the exported
-    generator, the lemma, the uncertainty it covers (constant or time-varying parameters) and the loop (open, or
-    closed by the declared controller); None when the design has none."""
+    generator, the lemma, the uncertainty it covers (constant or time-varying parameters), the loop (open, or closed
+    by the declared controller) and the ``kind`` of bound; for a stochastic design (Sec. 8.5) its mean-square bounds
+    (``bounds``, ``statement``, ``uncertified``; ``gamma_dr`` null: no H∞ bound). None when the design has none."""
     from fdi_cli.model.loop import controller_of
     from fdi_cli.model.uncertainty import get_uncertainty
 
-    if "certified_gamma_dr" not in checks and "gamma_ref" not in checks:
+    ms = checks.get("mean_square_certificate")
+    if "certified_gamma_dr" not in checks and "gamma_ref" not in checks and ms is None:
         return None
     unc = get_uncertainty(plant)
     lemma = str(checks.get("certified_gamma_dr_lemma") or "")
     covers = ("constant uncertain parameters" if "constant" in lemma else
               "time-varying uncertain parameters (common Lyapunov matrix)" if lemma else None)
-    return {"gamma_dr": checks.get("certified_gamma_dr"), "lemma": lemma or None, "covers": covers,
-            "gamma_ref": checks.get("gamma_ref"), "uncertainty": getattr(unc, "kind", None),
-            "loop": "closed (declared controller)" if controller_of(plant) is not None else "open",
-            "postfilter_collapse": checks.get("postfilter_collapse")}
+    kind = ("H∞ bound of the d → r gain over the uncertainty" if checks.get("certified_gamma_dr") is not None else
+            "H∞ bound of the distance to the reference residual (γ_ref)")
+    out = {"gamma_dr": checks.get("certified_gamma_dr"), "lemma": lemma or None, "covers": covers,
+           "gamma_ref": checks.get("gamma_ref"), "uncertainty": getattr(unc, "kind", None),
+           "loop": "closed (declared controller)" if controller_of(plant) is not None else "open",
+           "postfilter_collapse": checks.get("postfilter_collapse"), "kind": kind}
+    if ms is not None:
+        out.update(ms)
+    return out

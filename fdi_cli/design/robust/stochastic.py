@@ -404,10 +404,15 @@ def design_stochastic_refmodel(plant, opts: dict) -> DesignResult:
     notes.append(f"γ1 = {g1:.4g}: {record['gamma1_reason']}; α1, α2, γ2: {how}")
     warnings = [] if g1 >= record["gamma1_target"] else [
         f"γ1 = {g1:.4g} used instead of the target {record['gamma1_target']:.4g}: {record['gamma1_reason']}"]
-    from fdi_cli.design.robust.certificates import postfilter_collapse
+    from fdi_cli.design.robust.certificates import mean_square_certificate, postfilter_collapse
 
     coll, why = postfilter_collapse(plant, gen, V, Vopt)
     checks.update(coll)
+    checks["mean_square_certificate"] = mean_square_certificate(
+        "mean-square, per sample (Ding 2008, Thms 8.2–8.3): the mean tracking error to the reference residual and "
+        "the residual variance; not an H∞ bound of d → r",
+        {"alpha1": checks["alpha1"], "alpha2": checks["alpha2"], "gamma1": g1, "gamma2": checks["gamma2"],
+         "mean_factor": 2.0, "variance_factor": c_var}, notes[0].partition(": ")[2])
     warnings += [why] if why else []
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
     rg = ResidualGenerator(gen, "stochastic-refmodel", opts, names, {"L": L, "V": V, "L_opt": Lopt, "V_opt": Vopt})

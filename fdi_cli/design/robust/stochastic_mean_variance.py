@@ -174,10 +174,16 @@ def design_stochastic_refmodel_alt(plant, opts: dict) -> DesignResult:
              "(8.101)" + ("; extra C_r0 row for the state-covariance term" if corrected else "")]
     warnings = [] if corrected else ["variance_lmi: book — the printed (8.101) omits trace(C_r0ᵀC_r0 E x_r x_rᵀ); "
                                      "γ is not a certified bound"]
-    from fdi_cli.design.robust.certificates import postfilter_collapse
+    from fdi_cli.design.robust.certificates import mean_square_certificate, postfilter_collapse
 
     coll, why = postfilter_collapse(plant, gen, V, Vopt)
     checks.update(coll)
+    checks["mean_square_certificate"] = mean_square_certificate(
+        "mean-square, accumulated (Ding 2008, Alg. 8.4): the accumulated mean tracking error to the reference "
+        "residual (an H∞ bound of the mean error system) and the accumulated residual variance; not an H∞ bound of "
+        "d → r", {"alpha": sol["alpha"], "gamma": g},
+        "Σ_{j≤k}‖r̄(j) − r_ref(j)‖² ≤ α² Σ_{j≤k}‖[d; f](j)‖², Σ_{j≤k} E‖r(j) − r̄(j)‖² ≤ γ² Σ_{j≤k}‖[u; d; f](j)‖²",
+        () if corrected else ("gamma",))
     warnings += [why] if why else []
     names = tuple(f"r{i + 1}" for i in range(V.shape[0]))
     rg = ResidualGenerator(gen, NAME, opts, names, {"L": L, "V": V, "L_opt": Lopt, "V_opt": Vopt})

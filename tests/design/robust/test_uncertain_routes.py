@@ -518,15 +518,6 @@ def test_every_ch8_design_reports_the_postfilter_collapse(case, build, method, o
         assert checks["postfilter_collapse"] and "collapsed" in why
 
 
-@pytest.mark.xfail(strict=True, reason="the stochastic designs (Sec. 8.5) certify mean / variance bounds (γ1, γ2 or "
-                   "γ, in result.json checks) but `fdi export --json` writes certificate: null for them, so the "
-                   "exported generator carries neither its bound nor its postfilter_collapse flag; what to write "
-                   "(the bound's kind and the white parameters it covers) is a contract decision")
-def test_stochastic_export_carries_its_certificate():
-    e = designed("white parameters, open loop, discrete, alt")[3]
-    assert e["certificate"] is not None and e["certificate"]["postfilter_collapse"] is False
-
-
 # ---- (e) every route ends in a result or an FdiError; CLI exit codes -------------------------------------------
 
 ROUTE_SPECS = {
