@@ -263,6 +263,7 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
     if assessment is not None and assessment.get("divergence"):
         items.append({"what": "simulation", "required": "finite, bounded signals", "achieved": None,
                       "achieved_text": assessment["divergence"]["reason"], "met": False})
+    unassessable = _not_assessable(spec, assessment, items)
     undetectable = []
     sens = design.result.indices.get("sensitive_to", {})
     for sc in (spec.simulation or {}).get("scenarios") or []:
@@ -272,7 +273,43 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
         items.append({"what": f"detectable[{f}]", "required": "R_f != 0", "achieved": None, "achieved_text": "R_f = 0",
                       "met": False})
     declared = any(v is not None for k, v in req.items() if k != "far_on")
-    return {"declared": declared, "met": all(i["met"] for i in items), "items": items, "qualified": qualified}
+    return {"declared": declared, "met": all(i["met"] for i in items), "items": items, "qualified": qualified,
+            "assessable": unassessable is None, "not_assessable": unassessable}
+
+
+def _not_assessable(spec, assessment: dict | None, items: list) -> str | None:
+    """Mark the requirement items that a diverging simulation makes meaningless (``assessable: false``, not met)
+    and return why, or None. The nominal simulation diverged: every item. Plants sampled from the declared
+    uncertainty give an unstable installation (their residual grows without bound, so no finite threshold bounds
+    it): the items checked on those plants, and every item when the threshold was set over them
+    (``evaluation.threshold.options.plants: sampled``); an item ``installation[sampled plants]`` says which and why."""
+    if assessment is None:
+        return None
+    fu = assessment.get("far_uncertain") or {}
+    over_sampled = ((spec.evaluation.get("threshold") or {}).get("options") or {}).get("plants") == "sampled"
+    why = None
+    if assessment.get("divergence"):
+        why = f"the simulation diverges ({assessment['divergence']['reason']})"
+    if fu.get("unstable_plants"):
+        sampled = (f"{fu['unstable_plants']} of the {fu['plants']} plants of the declared {fu['uncertainty']} "
+                   f"uncertainty give an unstable installation (its fastest mode grows by up to {fu['growth']:.3g}× "
+                   "over one run): the residual grows without bound on them, so a threshold, FAR or FDR over them "
+                   "is meaningless")
+        if over_sampled or any(i["what"] == "far[sampled plants]" for i in items):
+            items.append({"what": "installation[sampled plants]", "required": "stable on every sampled plant",
+                          "achieved": None, "achieved_text": sampled, "met": False})
+        why = why or (sampled + (" (the threshold is set over them)" if over_sampled else ""))
+        if not over_sampled and not assessment.get("divergence"):
+            for i in items:
+                if i["what"].endswith("[sampled plants]"):
+                    i.update(met=False, assessable=False)
+            return why if any(i.get("assessable") is False for i in items) else None
+    if why is None:
+        return None
+    for i in items:
+        if not i["what"].startswith("detectable["):
+            i.update(met=False, assessable=False)
+    return why
 
 
 # ---- one spec ------------------------------------------------------------------------------------
@@ -533,6 +570,8 @@ def run_design(spec, method=None, options=None, runs=None, seed=None, simulate=T
         for i, d in enumerate(designs):
             d.smallest_detectable = smallest_detectable_sizes(spec, d, out.threshold if i == 0 else None)
     out.requirements = check_requirements(spec, out.assessment, designs[0])
+    if out.threshold is not None and out.requirements["not_assessable"]:
+        out.threshold["not_assessable"] = out.requirements["not_assessable"]
     integrated = next((d for d in designs if d.result.generator.method == "integrated"), None)
     if integrated is not None:  # Ding 2008, Sec. 12.2.4: the same FAR for every method, who detects what
         from fdi_cli.design.integrated.comparison import compare_at_far

@@ -105,6 +105,7 @@ def result_json(out, report_paths: dict | None = None) -> dict:
         "requirements_met": bool(out.requirements["met"]) if out.requirements else True,
         "requirements_declared": bool(out.requirements["declared"]) if out.requirements else False,
         "requirements_qualified": list(out.requirements.get("qualified", [])) if out.requirements else [],
+        "requirements_assessable": bool(out.requirements.get("assessable", True)) if out.requirements else True,
         "warnings": out.warnings,
         "integrated_comparison": out.comparison,
         "design_selection": out.selection,

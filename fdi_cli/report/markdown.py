@@ -171,7 +171,8 @@ def render(out, result: dict, figures: dict) -> str:
     if result["requirements"]:
         L += ["## Requirements", ""]
         L += _table(["requirement", "required", "achieved", "met"],
-                    [[i["what"], i["required"], i.get("achieved_text", i["achieved"]), i["met"]]
+                    [[i["what"], i["required"], i.get("achieved_text", i["achieved"]),
+                      "not assessable" if i.get("assessable") is False else i["met"]]
                      for i in result["requirements"]])
     if result["warnings"]:
         L += ["## Warnings", ""] + [f"- {w}" for w in result["warnings"]] + [""]

@@ -6,15 +6,24 @@ from __future__ import annotations
 
 def requirement_status(result: dict) -> str:
     """The requirement status of a ``result.json`` in words, as the console and the report show it: "met" only
-    when requirements are declared and all are met; qualified when the threshold is at rounding level and
-    when the FAR requirement was checked on the nominal plant only while the sampled plants exceed it, or an FDR
-    requirement is missed on the sampled plants."""
+    when requirements are declared and all are met; "not assessable" with its cause for the items that a diverging
+    simulation or an unstable installation on sampled plants makes meaningless; qualified when the threshold is at
+    rounding level and when the FAR requirement was checked on the nominal plant only while the sampled plants
+    exceed it, or an FDR requirement is missed on the sampled plants."""
     items, declared, threshold = result["requirements"], result["requirements_declared"], result["threshold"]
-    failed = [i for i in items if not i["met"]]
-    if failed:
-        what = "; ".join(f"{i['what']} {i['required']} (achieved {_short(i.get('achieved_text', i['achieved']))})"
-                         for i in failed)
-        return f"not met: {what}" + ("" if declared else " (no requirements declared)")
+    failed = [i for i in items if not i["met"] and i.get("assessable", True)]
+    unassessable = [i for i in items if i.get("assessable") is False]
+    if failed or unassessable:
+        def listed(rows):
+            return "; ".join(f"{i['what']} {i['required']} (achieved {_short(i.get('achieved_text', i['achieved']))})"
+                             for i in rows)
+
+        parts = [f"not met: {listed(failed)}"] if failed else []
+        if unassessable:  # the requirements, then why: the items that name the cause carry it as achieved_text
+            named = [f"{i['what']} {i['required']}" for i in unassessable if "achieved_text" not in i]
+            causes = [i["achieved_text"] for i in unassessable if "achieved_text" in i]
+            parts.append("not assessable: " + (", ".join(named) + " — " if named else "") + "; ".join(causes))
+        return "; ".join(parts) + ("" if declared else " (no requirements declared)")
     if not declared:
         return "no requirements declared"
     if (threshold or {}).get("at_rounding_level"):
