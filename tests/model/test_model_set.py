@@ -132,6 +132,11 @@ def test_python_control_systems_in_the_model_list():
         assert np.max(np.abs(Ga - Gb)) <= 1e-8 * np.max(np.abs(Ga)), i
     for k in ("A", "B", "C", "Ed", "Ef"):  # a StateSpace keeps its own coordinates
         assert np.allclose(got[1][k], np.asarray(ms[1][k]), rtol=0, atol=1e-14), k
+    from fdi_cli.model.uncertainty import from_spec  # the model layer takes the systems directly, too
+
+    plant = load_spec(d).plant
+    direct = from_spec({"multimodel": {"models": [ms[0], sys_ss]}}, plant).models[1]
+    assert all(np.array_equal(direct[k], got[1][k]) for k in got[1])
     api["uncertainty"]["multimodel"]["models"][3] = control.tf(tfd["num"], tfd["den"])  # continuous in a discrete set
     with pytest.raises(SpecError, match="dt = 0 does not match") as e:
         load_spec(api)
