@@ -251,18 +251,77 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensi
     nominal design, evaluation and threshold (Ding 2008, Ch. 8: the installation runs on an uncertain plant).
 
     Returns (``far_uncertain``: the fault-free statistics, ``uncertainty``: {far, fdr, delay, scenarios, ...}
-    keyed like the nominal assessment, with a ``verdict`` per scenario against the FAR of these runs) or None
-    without such an uncertainty. With ``chunk_task`` (a :class:`~fdi_cli.simulate.chunked.MonteCarloTask`) the
-    runs are simulated in chunks of run groups on the current executor. Diverging runs (an unstable sampled plant)
-    get J = ∞: they raise alarms, counted in ``diverged_runs``."""
+    keyed like the nominal assessment, with a ``verdict`` per scenario over the sampled plants,
+    :func:`~fdi_cli.simulate.uncertain.verdict_over_plants`: "detected" only when every sampled plant detects the
+    fault; the test on the pooled runs is kept as ``pooled_verdict``) or None without such an uncertainty. With
+    ``chunk_task`` (a :class:`~fdi_cli.simulate.chunked.MonteCarloTask`) the runs are simulated in chunks of run
+    groups on the current executor (the same numbers). Diverging runs (an unstable sampled plant) get J = ∞: they
+    raise alarms, counted in ``diverged_runs``."""
     from fdi_cli.model.uncertainty import get_uncertainty
-    from fdi_cli.simulate.montecarlo import alarms, detection_statistics, detection_verdict, far_statistics
-    from fdi_cli.simulate.uncertain import model_set_far, per_plant_rates, rate_spread, sampled_plant_runs
+    from fdi_cli.simulate.uncertain import count_rates, model_set_far, rate_spread
 
     unc = get_uncertainty(plant)
     if unc is None or unc.kind == "stochastic":
         return None
     count = min(n_runs, unc.count if unc.kind == "multimodel" else 50)  # a model set: every model (enumerated)
+    if chunk_task is not None:  # chunks of run groups on the cluster (fdi_cli.simulate.chunked): the same numbers
+        from dataclasses import replace
+
+        from fdi_cli.simulate.chunked import monte_carlo
+
+        mc = monte_carlo(replace(chunk_task, uncertain={"uncertainty": unc, "plants": count, "stream": 9}))
+        far_u, stats, per = {**mc["far"], "plants": count, "uncertainty": unc.kind}, mc["scenarios"], mc["per_plant"]
+    else:
+        far_u, stats, per = _sampled_in_process(setup, unc, count, J_of, series, scenarios)
+        count = far_u["plants"]
+    plant_runs, plant_alarms = per["far"]
+    far_rates = count_rates(plant_runs, plant_alarms, plant_runs)
+    far_u["far_per_plant"] = spread = rate_spread(far_rates, worst="max")
+    out = {"plants": count, "uncertainty": unc.kind, "runs": far_u["runs"], "far": far_u["far"], "fdr": {},
+           "delay": {}, "scenarios": {}, "verdict": {}, "far_max_plant": spread["max"], "fdr_min": {},
+           "fdr_median": {}, "verdict_rule": SAMPLED_VERDICT_RULE, **model_set_far(unc, spread["per_plant"], count)}
+    for sc in scenarios:
+        name = sc["name"]
+        counted, detected = per["scenarios"][name]
+        fs = rate_spread(count_rates(counted, detected, plant_runs))
+        out["scenarios"][name] = {"fault": sc["fault"], **stats[name], "fdr_min": fs["min"],
+                                  "fdr_median": fs["median"], "fdr_worst_plant": fs["worst_plant"],
+                                  "fdr_per_plant": fs["per_plant"]}
+        out["fdr_min"][name], out["fdr_median"][name] = fs["min"], fs["median"]
+        out["fdr"][name] = stats[name]["fdr"]
+        out["delay"][name] = stats[name]["delay_mean"]
+        out["verdict"][name] = _sampled_verdict(stats[name], far_u, counted, detected, far_rates,
+                                                sensitive.get(sc["fault"], True))
+        out["scenarios"][name]["p_value_per_plant"] = out["verdict"][name].pop("plant_p_values")
+    return far_u, out
+
+
+#: the verdict over the sampled plants, in words (simulate.uncertain.verdict_over_plants), for the JSON and the report
+SAMPLED_VERDICT_RULE = (
+    "over the sampled plants: the detection test on each plant (its runs off at the onset against the fault-free "
+    "runs of all sampled plants; its own FAR below the separation level too); detected only when every sampled "
+    "plant detects the fault, else not detected, with the plants detected counted and the worst plant named; "
+    "pooled_verdict: the test on the runs of all plants together")
+
+
+def _sampled_verdict(st: dict, far_u: dict, counted, detected, far_rates, sensitive: bool) -> dict:
+    """One scenario's verdict entry over the sampled plants: the pooled test's fields
+    (:func:`~fdi_cli.simulate.montecarlo.detection_verdict`, its verdict as ``pooled_verdict``) with the verdict
+    over the plants (:func:`~fdi_cli.simulate.uncertain.verdict_over_plants`)."""
+    from fdi_cli.simulate.montecarlo import detection_verdict
+    from fdi_cli.simulate.uncertain import verdict_over_plants
+
+    pooled = detection_verdict(st, far_u, sensitive)
+    over = verdict_over_plants(counted, detected, far_u["runs"], far_u["false_alarm_runs"], far_rates, sensitive)
+    return {**pooled, "pooled_verdict": pooled["verdict"], **over}
+
+
+def _sampled_in_process(setup, unc, count: int, J_of, series, scenarios) -> tuple[dict, dict, dict]:
+    """The runs on ``count`` sampled plants in this process: the fault-free statistics (with the unstable sampled
+    installations), the statistics of every scenario, and the counts per plant (as
+    :func:`fdi_cli.simulate.chunked.monte_carlo`'s ``per_plant``)."""
+    from fdi_cli.simulate.montecarlo import alarms, detection_statistics, far_statistics
+    from fdi_cli.simulate.uncertain import plant_counts, sampled_plant_runs
 
     def evaluated(r):
         with np.errstate(all="ignore"):  # a sampled plant may be unstable: its runs diverge
@@ -270,46 +329,20 @@ def _under_uncertainty(plant, setup, n_runs: int, J_of, series, scenarios, sensi
         finite = np.isfinite(J).all(axis=1)
         return np.where(np.isfinite(J), J, np.inf), int((~finite).sum())
 
-    if chunk_task is not None:  # chunks of run groups on the cluster (fdi_cli.simulate.chunked): the same numbers
-        from dataclasses import replace
-
-        from fdi_cli.simulate.chunked import monte_carlo
-
-        mc = monte_carlo(replace(chunk_task, uncertain={"uncertainty": unc, "plants": count, "stream": 9}))
-        far_u, stats = {**mc["far"], "plants": count, "uncertainty": unc.kind}, mc["scenarios"]
-        spread, fdr_spread = None, {}  # per-plant rates: in process only
-    else:
-        with np.errstate(all="ignore"):
-            runs = sampled_plant_runs(setup, unc, count, stream=9, scenarios=scenarios)
-        count = len(runs.extra["plants"])
-        J, diverged = evaluated(runs.r)
-        far_u = {**far_statistics(alarms(J, series)), "plants": count, "uncertainty": unc.kind,
-                 "diverged_runs": diverged, "unstable_plants": len(runs.extra["unstable"]["plants"]),
-                 "growth": runs.extra["unstable"]["growth"]}
-        group = runs.extra["group"]
-        far_u["far_per_plant"] = spread = rate_spread(per_plant_rates(alarms(J, series), group, count), worst="max")
-        stats, fdr_spread = {}, {}
-        for sc in scenarios:
-            Jf, div_f = evaluated(runs.extra["scenario_r"][sc["name"]])
-            af = alarms(Jf, series)
-            stats[sc["name"]] = {**detection_statistics(af, runs.t, sc["start"]), "diverged_runs": div_f}
-            fdr_spread[sc["name"]] = rate_spread(per_plant_rates(af, group, count, runs.t, sc["start"]))
-    out = {"plants": count, "uncertainty": unc.kind, "runs": far_u["runs"], "far": far_u["far"], "fdr": {},
-           "delay": {}, "scenarios": {}, "verdict": {}, "far_max_plant": spread["max"] if spread else None,
-           "fdr_min": {}, "fdr_median": {}}
-    if spread is not None:
-        out.update(model_set_far(unc, spread["per_plant"], count))
+    with np.errstate(all="ignore"):
+        runs = sampled_plant_runs(setup, unc, count, stream=9, scenarios=scenarios)
+    count = len(runs.extra["plants"])
+    J, diverged = evaluated(runs.r)
+    a0, group = alarms(J, series), runs.extra["group"]
+    far_u = {**far_statistics(a0), "plants": count, "uncertainty": unc.kind, "diverged_runs": diverged,
+             "unstable_plants": len(runs.extra["unstable"]["plants"]), "growth": runs.extra["unstable"]["growth"]}
+    stats, per = {}, {"far": plant_counts(a0, group, count), "scenarios": {}}
     for sc in scenarios:
-        st, fs = stats[sc["name"]], fdr_spread.get(sc["name"])
-        out["scenarios"][sc["name"]] = {"fault": sc["fault"], **st}
-        if fs is not None:
-            out["scenarios"][sc["name"]].update(fdr_min=fs["min"], fdr_median=fs["median"],
-                                                fdr_worst_plant=fs["worst_plant"], fdr_per_plant=fs["per_plant"])
-            out["fdr_min"][sc["name"]], out["fdr_median"][sc["name"]] = fs["min"], fs["median"]
-        out["fdr"][sc["name"]] = st["fdr"]
-        out["delay"][sc["name"]] = st["delay_mean"]
-        out["verdict"][sc["name"]] = detection_verdict(st, far_u, sensitive.get(sc["fault"], True))
-    return far_u, out
+        Jf, div_f = evaluated(runs.extra["scenario_r"][sc["name"]])
+        af = alarms(Jf, series)
+        stats[sc["name"]] = {**detection_statistics(af, runs.t, sc["start"]), "diverged_runs": div_f}
+        per["scenarios"][sc["name"]] = plant_counts(af, group, count, runs.t, sc["start"])
+    return far_u, stats, per
 
 
 def _group_thresholds(outcome, plant, method: str, th_spec, ctx, independent_runs, J_of, floor) -> list:

@@ -18,6 +18,9 @@ from fdi_cli.numerics.defaults import defaults
 
 #: requirements.far_on when the spec does not set it: the FAR requirement holds on the nominal and the sampled plants
 FAR_ON_DEFAULT = "both"
+#: requirements.fdr_on when the spec does not set it: the FDR requirement holds on the nominal plant and on the worst
+#: of the sampled plants
+FDR_ON_DEFAULT = "both"
 
 
 @dataclass
@@ -216,6 +219,25 @@ def _per_scenario(req, scenario: str, fault: str):
     return req
 
 
+def _fdr_items(name: str, sc: dict, need: float, fdr_on: str, under: dict | None, items: list, qualified: list):
+    """The FDR requirement ``need`` of scenario ``name`` (nominal statistics ``sc``; ``under``: the assessment over
+    the sampled plants or None) as requirement items, or a qualification (:func:`check_requirements`)."""
+    su = (under or {}).get("scenarios", {}).get(name)
+    worst = su.get("fdr_min") if su is not None else None
+    if fdr_on != "sampled" or worst is None:
+        items.append({"what": f"fdr[{name}]", "required": f">= {need}", "achieved": sc["fdr"],
+                      "met": sc["fdr"] >= need})
+    if worst is None:
+        return
+    if fdr_on != "nominal":
+        items.append({"what": f"fdr[{name}][worst sampled plant]", "required": f">= {need}", "achieved": worst,
+                      "met": worst >= need})
+    elif worst < need:
+        qualified.append(f"fdr[{name}] is checked on the nominal plant only (requirements.fdr_on: nominal): on the "
+                         f"{under['plants']} plants sampled from the declared uncertainty the worst plant's FDR is "
+                         f"{worst:.3g} < {need:g} (plant {su['fdr_worst_plant']}; pooled FDR {su['fdr']:.3g})")
+
+
 def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> dict:
     """The spec's requirements against the assessment: {"declared", "met", "items"}.
 
@@ -225,9 +247,12 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
     both; default both) keeps one of the two. With ``far_on: sampled`` and no sampled plants (no norm-bounded,
     polytopic or parametric uncertainty) the FAR requirement is checked on the nominal plant, the only one
     assessed; with ``far_on: nominal`` a sampled-plant FAR above the requirement is kept in ``qualified`` (the
-    status says "met, but …"). An FDR requirement is checked on the nominal plant; an FDR below it over the sampled
-    plants (the pooled FDR of ``_under_uncertainty``) is kept in ``qualified``. A simulated fault the design cannot
-    see adds a failed ``detectable[f]`` item whether or not requirements are declared."""
+    status says "met, but …"). An FDR requirement is checked on the nominal plant (item ``fdr[s]``) and, with
+    sampled plants, on the worst of them (item ``fdr[s][worst sampled plant]``: the lowest FDR of a sampled plant
+    over its own runs, ``fdr_min``); ``requirements.fdr_on`` (nominal, sampled, both; default both) keeps one of
+    the two, and with ``fdr_on: nominal`` a worst sampled plant below the requirement is kept in ``qualified``. A
+    simulated fault the design cannot see adds a failed ``detectable[f]`` item whether or not requirements are
+    declared."""
     req = spec.requirements or {}
     items, qualified = [], []
     if assessment is not None:
@@ -247,14 +272,8 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
         for name, sc in assessment["scenarios"].items():
             need = _per_scenario(req.get("fdr"), name, sc["fault"])
             if need is not None:
-                items.append({"what": f"fdr[{name}]", "required": f">= {need}", "achieved": sc["fdr"],
-                              "met": sc["fdr"] >= need})
-                su = (assessment.get("uncertainty") or {}).get("scenarios", {}).get(name)
-                if su is not None and su["fdr"] < need:
-                    worst = f" (worst plant {su['fdr_min']:.3g})" if su.get("fdr_min") is not None else ""
-                    qualified.append(f"fdr[{name}] is checked on the nominal plant: on the "
-                                     f"{assessment['uncertainty']['plants']} plants sampled from the declared "
-                                     f"uncertainty the FDR is {su['fdr']:.3g} < {need:g}{worst}")
+                _fdr_items(name, sc, need, req.get("fdr_on") or FDR_ON_DEFAULT, assessment.get("uncertainty"),
+                           items, qualified)
             limit = _per_scenario(req.get("max_delay"), name, sc["fault"])
             if limit is not None:
                 d = sc["delay_mean"]
@@ -271,7 +290,7 @@ def check_requirements(spec, assessment: dict | None, design: DesignOutcome) -> 
     for f in sorted(set(undetectable)):
         items.append({"what": f"detectable[{f}]", "required": "R_f != 0", "achieved": None, "achieved_text": "R_f = 0",
                       "met": False})
-    declared = any(v is not None for k, v in req.items() if k != "far_on")
+    declared = any(v is not None for k, v in req.items() if k not in ("far_on", "fdr_on"))
     return {"declared": declared, "met": all(i["met"] for i in items), "items": items, "qualified": qualified}
 
 

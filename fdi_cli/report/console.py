@@ -30,7 +30,9 @@ def design_summary(result: dict) -> str:
         fu = a.get("far_uncertain")
         lines.append(f"  FAR {a['far']:.4g} over {a['runs']} runs (seed {a['seed']})"
                      + (f", {fu['far']:.4g} on {fu['plants']} sampled plants" if fu else "")
-                     + f"; verdicts at level {a['verdict_level']:g}")
+                     + f"; verdicts at level {a['verdict_level']:g}"
+                     + (" (nominal plant; over the sampled plants detected only when every sampled plant detects)"
+                        if (a.get("uncertainty") or {}).get("verdict") else ""))
         sizes = d.get("smallest_detectable") or {}
         un = a.get("uncertainty") or {}
         for name, v in a["verdict"].items():
@@ -41,12 +43,18 @@ def design_summary(result: dict) -> str:
                     (("step", (size.get("step") or {}).get("magnitude")), ("constant", size.get("constant")))
                     if x is not None]
             smallest = f"  guaranteed from: {', '.join(sure)}" if sure else ""
-            uv, low = (un.get("verdict") or {}).get(name), (un.get("fdr_min") or {}).get(name)
-            sampled = (f"; on {un['plants']} sampled plants {uv['verdict']}, FDR {uv['fdr']:.4g}"
-                       + (f" (min {low:.4g})" if low is not None else "") if uv else "")
+            uv = (un.get("verdict") or {}).get(name)
+            sampled = f"; {_over_plants(uv)}" if uv else ""
             lines.append(f"  {name:<28} {v['verdict']:<29} FDR {v['fdr']:.4g}  median delay {delay}{onset}{smallest}"
                          + sampled)
     return "\n".join(lines)
+
+
+def _over_plants(v: dict) -> str:
+    """A scenario's verdict over the sampled plants in words, with the pooled FDR (verdict entries of an older
+    result.json, without ``over_plants``: the pooled verdict)."""
+    words = v.get("over_plants") or f"{v['verdict']} on the sampled plants (pooled)"
+    return f"{words}, pooled FDR {v['fdr']:.4g}"
 
 
 def sweep_text(head: list[str], lines: list[list]) -> str:

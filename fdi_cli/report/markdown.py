@@ -73,11 +73,13 @@ def _verdict_section(result: dict) -> list[str]:
     sizes = result["design"].get("smallest_detectable") or {}
     un = a.get("uncertainty") or {}
     sampled = bool(un.get("verdict"))
-    L += _table(["scenario", "fault", "verdict", "FDR", "FAR"] + (["verdict sampled", "FDR sampled", "FAR sampled"]
-                                                                  if sampled else [])
+    L += _table(["scenario", "fault", "verdict", "FDR", "FAR"] + (["verdict over the sampled plants",
+                                                                   "FDR sampled (pooled)", "FDR worst plant",
+                                                                   "FAR sampled"] if sampled else [])
                 + ["median delay [s]", "runs counted", "in alarm at onset", "guaranteed step size", "guaranteed constant size"],
                 [[n, a["scenarios"][n]["fault"], v["verdict"], v["fdr"], v["far"]]
-                 + ([un["verdict"][n]["verdict"], un["fdr"][n], un["far"]] if sampled else [])
+                 + ([_sampled_words(un["verdict"][n]), un["fdr"][n], (un.get("fdr_min") or {}).get(n), un["far"]]
+                    if sampled else [])
                  + [v["median_delay"], v["runs_counted"], v["runs_in_alarm_at_onset"],
                     ((sizes.get(a["scenarios"][n]["fault"]) or {}).get("step") or {}).get("magnitude"),
                     _constant_size(sizes.get(a["scenarios"][n]["fault"]))]
@@ -85,13 +87,19 @@ def _verdict_section(result: dict) -> list[str]:
     L += [f"Verdict rule ({a['runs']} runs, seed {a['seed']}): {a['verdict_rule']}. FDR and delays count only the "
           "runs whose alarm was off at the onset."
           + (f" Sampled: the same scenarios on {un['runs']} runs over {un['plants']} plants sampled from the declared "
-             f"{un['uncertainty']} uncertainty, against their own FAR." if sampled else "")
+             f"{un['uncertainty']} uncertainty (plants numbered from 0 in sampling order), against their own FAR; "
+             + un.get("verdict_rule", "the verdict of the pooled runs") + "." if sampled else "")
           + " Guaranteed sizes: the smallest size of a step fault the threshold guarantees to detect at the step "
           "response's best instant, and of a constant fault in steady state; smaller faults may still be detected, "
           "without the guarantee (–: a multiplicative fault; the formula and its assumptions are in the design "
           "section).", ""]
     warnings = [f"- Warning: {w}" for w in assessment_warnings(result["threshold"], a)]
     return L + (warnings + [""] if warnings else [])
+
+
+def _sampled_words(v: dict) -> str:
+    """A scenario's verdict over the sampled plants in words (the pooled verdict for an older result.json)."""
+    return v.get("over_plants") or v["verdict"]
 
 
 #: cell marks of the signature table (report/html.py colours them as a heat map)
@@ -355,7 +363,7 @@ def _assessment_section(a: dict, figures: dict) -> list[str]:
         L += _table(["scenario", "fault", "FDR nominal", "FDR uncertain", "FDR worst plant", "FDR median plant",
                      "verdict uncertain", "mean delay nominal [s]", "mean delay uncertain [s]", "p90 uncertain [s]"],
                     [[n, s["fault"], a["scenarios"].get(n, {}).get("fdr"), s["fdr"], s.get("fdr_min"),
-                      s.get("fdr_median"), un["verdict"][n]["verdict"], a["scenarios"].get(n, {}).get("delay_mean"),
+                      s.get("fdr_median"), _sampled_words(un["verdict"][n]), a["scenarios"].get(n, {}).get("delay_mean"),
                       s["delay_mean"], s["delay_p90"]]
                      for n, s in un["scenarios"].items()])
         L += ["FDR uncertain: over all sampled runs; worst / median plant: the FDR of each sampled plant over its "
@@ -429,12 +437,14 @@ def _summary_box(result: dict) -> list[str]:
         detected = [n for n, v in a["verdict"].items() if v["verdict"] == "detected"]
         uv = (a.get("uncertainty") or {}).get("verdict") or {}
         on_sampled = [n for n, v in uv.items() if v["verdict"] == "detected"]
+        partly = [f"{n} {v['over_plants']}" for n, v in uv.items()
+                  if v["verdict"] != "detected" and v.get("plants_detected")]
         box.append(f"Assessment: {a['runs']} runs, FAR {_fmt(a['far'])}"
                    + (f" ({_fmt(fu['far'])} on {fu['plants']} sampled plants)" if fu else "")
-                   + f"; {len(detected)} of {len(a['verdict'])} fault scenarios detected"
+                   + f"; {len(detected)} of {len(a['verdict'])} fault scenarios detected on the nominal plant"
                    + (f" ({', '.join(detected)})" if detected else "")
-                   + (f", on the sampled plants {len(on_sampled)}" + (f" ({', '.join(on_sampled)})" if on_sampled else "")
-                      if uv else "") + ".")
+                   + (f", {len(on_sampled)} on every sampled plant" + (f" ({', '.join(on_sampled)})" if on_sampled else "")
+                      if uv else "") + (f"; {'; '.join(partly)}" if partly else "") + ".")
     if result["warnings"]:
         box.append(f"{len(result['warnings'])} warning{'s' if len(result['warnings']) > 1 else ''}: "
                    "see [Warnings](#warnings).")

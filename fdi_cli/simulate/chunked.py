@@ -108,16 +108,26 @@ def _simulate(task: MonteCarloTask, lo: int, hi: int):
 def run_chunk(task: MonteCarloTask, lo: int, hi: int) -> dict:
     """The counts of runs lo … hi − 1: ``far`` (:func:`~fdi_cli.simulate.reduction.far_counts`), ``scenarios``
     {name: :func:`~fdi_cli.simulate.reduction.detection_counts`}, ``top`` (the largest fault-free run maxima)."""
+    from fdi_cli.simulate.uncertain import plant_counts
+
     t = task.setup.t
     base, faulty = _simulate(task, lo, hi)
     J0, diverged = _evaluated(task, base.r)
-    out = {"far": {**far_counts(alarms(J0, task.threshold)), "diverged_runs": diverged}, "scenarios": {},
+    a0 = alarms(J0, task.threshold)
+    out = {"far": {**far_counts(a0), "diverged_runs": diverged}, "scenarios": {},
            "top": merge_top(J0.max(axis=1), np.empty(0), task.top) if task.top else np.empty(0)}
+    group = base.extra.get("group") if task.uncertain is not None else None
+    plants = task.uncertain["plants"] if group is not None else 0
+    if group is not None:  # per sampled plant (arrays over all plants, zero outside this chunk's groups: they add)
+        out["far"]["plant_runs"], out["far"]["plant_alarms"] = plant_counts(a0, group, plants)
     del base
     for sc in task.scenarios:
         J, diverged = _evaluated(task, faulty.pop(sc["name"]).r)
-        out["scenarios"][sc["name"]] = {**detection_counts(alarms(J, task.threshold), onset_index(t, sc["start"])),
-                                        "diverged_runs": diverged}
+        a = alarms(J, task.threshold)
+        out["scenarios"][sc["name"]] = {**detection_counts(a, onset_index(t, sc["start"])), "diverged_runs": diverged}
+        if group is not None:
+            out["scenarios"][sc["name"]]["plant_counted"], out["scenarios"][sc["name"]]["plant_detected"] = \
+                plant_counts(a, group, plants, t, sc["start"])
     return out
 
 
@@ -154,7 +164,9 @@ def monte_carlo(task: MonteCarloTask, chunk_size: int | None = None, executor=No
     dict with ``far`` (the keys of :func:`~fdi_cli.simulate.montecarlo.far_statistics` and ``diverged_runs``: runs
     with a non-finite J, counted as alarms), ``scenarios`` {name: the keys of
     :func:`~fdi_cli.simulate.montecarlo.detection_statistics` and ``diverged_runs``}, ``top`` (the ``task.top`` largest fault-free
-    run maxima of J, decreasing), ``chunks`` (how many).
+    run maxima of J, decreasing), ``chunks`` (how many) and, on sampled plants (``task.uncertain``), ``per_plant``:
+    {"far": (runs, alarm runs), "scenarios": {name: (counted, detected)}}, arrays over the plants
+    (:func:`fdi_cli.simulate.uncertain.plant_counts`).
     """
     from fdi_cli.executor import current
 
@@ -174,7 +186,12 @@ def monte_carlo(task: MonteCarloTask, chunk_size: int | None = None, executor=No
         counts = total["scenarios"][sc["name"]]
         scen[sc["name"]] = {**detection_from_counts(counts, t, k0, sc["start"]), "diverged_runs": counts["diverged_runs"]}
     far = {**far_from_counts(total["far"]), "diverged_runs": total["far"]["diverged_runs"]}
-    return {"far": far, "scenarios": scen, "top": total["top"], "chunks": len(spans)}
+    out = {"far": far, "scenarios": scen, "top": total["top"], "chunks": len(spans)}
+    if task.uncertain is not None:  # counts per sampled plant: (runs, alarm runs), per scenario (counted, detected)
+        out["per_plant"] = {"far": (total["far"]["plant_runs"], total["far"]["plant_alarms"]),
+                            "scenarios": {k: (v["plant_counted"], v["plant_detected"])
+                                          for k, v in total["scenarios"].items()}}
+    return out
 
 
 def assessment_statistics(spec, setup: SimulationSetup, ev_options: dict, nw: int, threshold) -> dict:

@@ -236,14 +236,14 @@ def _batch_simulate(segments, U: np.ndarray, x0=None) -> np.ndarray:
 
 
 
-def per_plant_rates(alarm: np.ndarray, group: np.ndarray, count: int, t=None, start=None) -> np.ndarray:
-    """The alarm rate of each sampled plant, over the runs of its group (``group``: the plant index of each run, as
-    ``Runs.extra["group"]`` of :func:`sampled_plant_runs`), counted by one bincount over the runs.
+def plant_counts(alarm: np.ndarray, group: np.ndarray, count: int, t=None, start=None) -> tuple[np.ndarray, np.ndarray]:
+    """Per sampled plant, the runs counted and those alarming, by one bincount over the runs (``group``: the plant
+    index of each run, as ``Runs.extra["group"]`` of :func:`sampled_plant_runs`).
 
-    ``start`` None: the FAR of fault-free runs (share of the plant's runs with any alarm). ``start`` (the onset [s],
-    ``t`` the time grid): the FDR of one fault scenario by the rule of
-    :func:`~fdi_cli.simulate.montecarlo.detection_statistics` (share of the plant's runs whose alarm was off at the
-    onset that alarm at or after it). Returns (count,) rates, NaN for a plant with no counted run."""
+    ``start`` None: fault-free runs, (runs of each plant, its runs with any alarm). ``start`` (the onset [s], ``t``
+    the time grid): one fault scenario by the rule of :func:`~fdi_cli.simulate.montecarlo.detection_statistics`
+    (runs of the plant whose alarm was off at the onset, those of them alarming at or after it). Counts of disjoint
+    sets of runs add (the chunks of :mod:`fdi_cli.simulate.chunked`)."""
     alarm = np.asarray(alarm, bool)
     if start is None:
         counted, hit = np.ones(alarm.shape[0], bool), alarm.any(axis=1)
@@ -251,9 +251,95 @@ def per_plant_rates(alarm: np.ndarray, group: np.ndarray, count: int, t=None, st
         k0 = int(np.searchsorted(t, start - 1e-12))
         counted = ~alarm[:, k0 - 1] if k0 else np.ones(alarm.shape[0], bool)
         hit = counted & alarm[:, k0:].any(axis=1)
-    n = np.bincount(group[counted], minlength=count)
-    h = np.bincount(group[hit], minlength=count)
-    return np.where(n > 0, h / np.maximum(n, 1), np.nan)
+    return np.bincount(group[counted], minlength=count), np.bincount(group[hit], minlength=count)
+
+
+def per_plant_rates(alarm: np.ndarray, group: np.ndarray, count: int, t=None, start=None) -> np.ndarray:
+    """The alarm rate of each sampled plant from :func:`plant_counts` (same arguments): the FAR of fault-free runs
+    (``start`` None) or the FDR of one fault scenario (:func:`count_rates`)."""
+    return count_rates(*plant_counts(alarm, group, count, t, start), np.bincount(group, minlength=count))
+
+
+def count_rates(counted, hit, runs) -> np.ndarray:
+    """Rates hit / counted per plant from :func:`plant_counts` and the runs of each plant: NaN for a plant without
+    runs; 0 for a plant whose runs were all in alarm at the onset (no run detected the fault, the FDR of
+    :func:`~fdi_cli.simulate.montecarlo.detection_statistics`)."""
+    n, h, total = (np.asarray(x) for x in (counted, hit, runs))
+    return np.where(n > 0, h / np.maximum(n, 1), np.where(total > 0, 0.0, np.nan))
+
+
+def verdict_over_plants(counted, detected, far_runs: int, far_alarm_runs: int, far_per_plant, sensitive: bool = True,
+                        level: float | None = None) -> dict:
+    """The verdict on one fault scenario over the sampled plants: the detection verdict's test on each plant.
+
+    Plant j is *detected* when its runs that were off at the onset alarm significantly more often than the
+    fault-free runs over all sampled plants (the one-sided Fisher exact test of
+    :func:`~fdi_cli.simulate.montecarlo.detection_verdict` at ``level``: plant j's counted and detecting runs
+    against ``far_alarm_runs`` of ``far_runs``) and both its own FAR and the FAR over the plants are below
+    ``FAR_SEPARATION_LEVEL``. The scenario is *detected* over the uncertainty only when every sampled plant is;
+    otherwise *not detected* (also when no plant is), with the plants detected counted and the worst named.
+    A plant whose counted runs are too few for the test (p ≥ ``level`` even if all of them detected) is
+    *undecided*, counted apart; it is not a detection.
+
+    Parameters
+    ----------
+    counted, detected : array_like (count,)
+        Per plant, the faulty runs off at the onset and those of them alarming at or after it (:func:`plant_counts`).
+    far_runs, far_alarm_runs : int
+        Fault-free runs over all sampled plants and those with any alarm.
+    far_per_plant : array_like (count,)
+        The FAR of each plant (:func:`per_plant_rates`; NaN: no runs).
+    sensitive : bool
+        False: the design's fault transfer is a numerical cancellation ("not detectable by this design").
+    level : float, optional
+        Significance level (default ``VERDICT_LEVEL``).
+
+    Returns
+    -------
+    dict
+        ``verdict`` (detected / not detected / not detectable by this design), ``over_plants`` (the verdict in
+        words: "detected on all N sampled plants", "detected on k of N sampled plants (worst FDR x at plant j)",
+        "not detected on any of the N sampled plants"), ``plants``, ``plants_detected``, ``plants_undecided``,
+        ``fdr_worst`` and ``worst_plant`` (the lowest per-plant FDR and its plant), ``plant_p_values``.
+    """
+    from fdi_cli.numerics.tail_probabilities import fisher_greater
+    from fdi_cli.simulate.montecarlo import (
+        DETECTED,
+        FAR_SEPARATION_LEVEL,
+        NOT_DETECTABLE,
+        NOT_DETECTED,
+        VERDICT_LEVEL,
+    )
+
+    level = VERDICT_LEVEL if level is None else level
+    n1, k1 = np.asarray(counted, int), np.asarray(detected, int)
+    far_j = np.asarray(far_per_plant, float)
+    count = n1.size
+    k0, n0 = int(far_alarm_runs), int(far_runs)
+    separates = n0 > 0 and k0 / n0 < FAR_SEPARATION_LEVEL
+    p = [fisher_greater([[int(a), int(n - a)], [k0, n0 - k0]]) if n and n0 else None for n, a in zip(n1, k1)]
+    best = [fisher_greater([[int(n), 0], [k0, n0 - k0]]) if n and n0 else 1.0 for n in n1]
+    hit = np.array([separates and q is not None and q < level and not far_j[j] >= FAR_SEPARATION_LEVEL
+                    for j, q in enumerate(p)], bool)
+    undecided = int(sum(1 for j in range(count) if not hit[j] and best[j] >= level))
+    fdr = np.where(n1 > 0, k1 / np.maximum(n1, 1), 0.0)
+    worst = int(np.argmin(fdr)) if count else None
+    k = int(hit.sum())
+    if not sensitive:
+        verdict, words = NOT_DETECTABLE, NOT_DETECTABLE
+    elif count and k == count:
+        verdict, words = DETECTED, f"detected on all {count} sampled plants"
+    elif k:
+        verdict, words = NOT_DETECTED, (f"detected on {k} of {count} sampled plants (worst FDR {fdr[worst]:.3g} "
+                                        f"at plant {worst})")
+    else:
+        verdict, words = NOT_DETECTED, f"not detected on any of the {count} sampled plants"
+    if undecided and sensitive:
+        words += (f"; {undecided} plant{'s' if undecided > 1 else ''} with too few runs for the test (p ≥ {level:g} "
+                  "even if every run detected)")
+    return {"verdict": verdict, "over_plants": words, "plants": count, "plants_detected": k,
+            "plants_undecided": undecided, "fdr_worst": float(fdr[worst]) if count else None, "worst_plant": worst,
+            "plant_p_values": p}
 
 
 def rate_spread(rates: np.ndarray, worst: str = "min") -> dict:
@@ -285,4 +371,4 @@ def model_set_far(unc, far_per_plant: list, count: int) -> dict:
     return out
 
 
-__all__ = ["model_set_far", "per_plant_rates", "rate_spread", "sampled_plant_runs"]
+__all__ = ["model_set_far", "per_plant_rates", "count_rates", "plant_counts", "rate_spread", "sampled_plant_runs", "verdict_over_plants"]

@@ -228,6 +228,7 @@ REQUIREMENTS = Map({
     "far_on": F(Str("plants the FAR requirement is checked on: the nominal one, those sampled from the declared uncertainty, or both", enum=["nominal", "sampled", "both"]), default="both"),
     "fdr": F(AnyOf(Num(minimum=0.0, maximum=1.0), Dict(Num(minimum=0.0, maximum=1.0)),
                    expected="a rate for every scenario, or a mapping scenario-or-fault: rate")),
+    "fdr_on": F(Str("plants the FDR requirement is checked on: the nominal one, the worst of those sampled from the declared uncertainty (the lowest FDR of a sampled plant over its own runs), or both", enum=["nominal", "sampled", "both"]), default="both"),
     "max_delay": F(AnyOf(Num(minimum=0.0), Dict(Num(minimum=0.0)),
                          expected="a mean detection delay [s] for every scenario, or a mapping scenario-or-fault: delay",
                          doc="maximum mean detection delay [s]")),
