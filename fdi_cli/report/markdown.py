@@ -21,7 +21,9 @@ def _part_gain(part):
 def _decoupled(value, relative, floor):
     """A transfer's norm, or "0 (decoupled, …)" when its scale-free size ``relative`` is ≤ ``floor`` (the
     computed norm is then rounding: a tiny number, or ∞ for an H2 norm with a rounding-level feedthrough)."""
-    if isinstance(relative, float | int) and not isinstance(relative, bool) and relative <= floor:
+    from fdi_cli.report.plots import below_floor
+
+    if below_floor(relative, floor):
         return f"0 (decoupled, relative {relative:.1e} ≤ {floor:g})"
     return value
 

@@ -283,18 +283,35 @@ VERDICT_COLORS = {"detected": "tab:green", "not detected": "tab:gray", "not dete
 
 
 def rates_plot(path: Path, assessment: dict, title: str):
-    """FAR and, per scenario, the FDR coloured by its verdict, with the FAR as a reference line."""
+    """FAR and, per scenario, the FDR coloured by its verdict, with the FAR as a reference line; under a declared
+    uncertainty also the FAR and FDR over the sampled plants (pooled) and the worst plant's FDR, the label naming
+    how many sampled plants detect."""
     plt = agg_pyplot()
     verdicts = assessment["verdict"]
-    names = ["fault-free (FAR)"] + [f"{n} ({v['verdict']})" for n, v in verdicts.items()]
+    under = (assessment.get("uncertainty") or {}).get("verdict") or {}
+
+    def sampled(n):
+        v = under.get(n)
+        return f"; {v['plants_detected']}/{v['plants']} sampled plants" if v and "plants_detected" in v else ""
+
+    names = ["fault-free (FAR)"] + [f"{n} ({v['verdict']}{sampled(n)})" for n, v in verdicts.items()]
     vals = [assessment["far"]] + [v["fdr"] for v in verdicts.values()]
     colors = ["tab:red"] + [VERDICT_COLORS[v["verdict"]] for v in verdicts.values()]
-    fig, ax = plt.subplots(figsize=(8, 0.5 * len(names) + 1.4), dpi=100)
+    fig, ax = plt.subplots(figsize=(8 + 2.5 * bool(under), 0.5 * len(names) + 1.4), dpi=100)
     y = np.arange(len(names))
     ax.barh(y, vals, color=colors)
     ax.axvline(assessment["far"], color="tab:red", lw=0.8, ls="--")
     for yi, v in zip(y, vals):
         ax.text(min(v + 0.01, 0.92), yi, f"{v:.3f}", va="center", fontsize=8)
+    if under:
+        un = assessment["uncertainty"]
+        pooled = [un["far"]] + [under[n]["fdr"] if n in under else np.nan for n in verdicts]
+        worst = [(un.get("far_max_plant"))] + [under.get(n, {}).get("fdr_worst") for n in verdicts]
+        ax.scatter(pooled, y, marker="o", facecolors="white", edgecolors="black", zorder=3,
+                   label="sampled plants, pooled")
+        ax.scatter([np.nan if w is None else w for w in worst], y, marker="D", color="black", s=18, zorder=3,
+                   label="worst sampled plant (FAR: highest, FDR: lowest)")
+        outside_legend(ax)
     ax.set_yticks(y, names, fontsize=8)
     ax.set_xlim(0, 1)
     ax.invert_yaxis()
@@ -312,29 +329,56 @@ def comparison_plot(path: Path, designs: list, plant, title: str):
     fig, ax = plt.subplots(figsize=(9.5, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     omega = frequency_grid([d.form.block("f") for d in designs])
-    curves = {}
+    curves, decoupled = {}, []
     for i, d in enumerate(designs):
         rd = d.result.indices.get("Rd_hinf")
+        if _rd_decoupled(d.result.indices):  # ‖R_d‖ at the generator's rounding level: no ratio to draw
+            decoupled.append(f"{d.label}: R_d decoupled (‖R_d‖∞ relative {d.result.indices['Rd_relative']:.1e}"
+                             "), ratio unbounded, not drawn")
+            continue
         scale = rd if rd and rd > 0 else 1.0
         sv = sigma_over_frequency(d.form.block("f"), omega) / scale
         curves[d.label] = sv
         sigma_lines(ax, omega, sv, colors[i % len(colors)], d.label, lw=1.3)
+    for note in decoupled:
+        ax.plot([], [], " ", label=note)
     _frequency_axes(ax, "σ(R_f(jω)) / ‖R_d‖∞ [-]", title)
     sigma_limits(ax, curves)
     minor_log_grid(ax)
     save_figure(fig, path)
 
 
+def below_floor(relative, floor: float) -> bool:
+    """Whether a transfer's scale-free size ``relative`` (a number; None or a flag: unknown) is ≤ ``floor``: the
+    computed norm is then rounding (decoupled), and a ratio over it is no robustness figure."""
+    return isinstance(relative, float | int) and not isinstance(relative, bool) and relative <= floor
+
+
+def _rd_decoupled(indices: dict) -> bool:
+    """Whether a design's ‖R_d‖ is at the generator's rounding level (``Rd_relative`` ≤ ``decoupling_rtol``)."""
+    from fdi_cli.numerics.defaults import defaults
+
+    return below_floor(indices.get("Rd_relative"), defaults["decoupling_rtol"])
+
+
 def isolability_plot(path: Path, check: dict, title: str):
-    """Pairwise isolability (Ding 2008, Thm 4.2 applied to each pair) as a heat map."""
+    """Pairwise isolability (Ding 2008, Thm 4.2 applied to each pair) as a heat map, with a legend: off the
+    diagonal whether the pair is isolable, on it (outlined) whether the fault is detectable (Thm 4.1)."""
     plt = agg_pyplot()
     names = check["faults"]
     M = np.array(check["isolability"]["pairwise"], dtype=float)
     k = len(names)
-    fig, ax = plt.subplots(figsize=(max(4.0, 1.4 + 0.42 * k), max(3.6, 1.2 + 0.42 * k)), dpi=100)
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.4 + 0.42 * k) + 2.6, max(3.6, 1.2 + 0.42 * k)), dpi=100)
     from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch, Rectangle
 
-    ax.imshow(M, cmap=ListedColormap(["#d62728", "#2ca02c"]), vmin=0, vmax=1)
+    colors = ["#d62728", "#2ca02c"]
+    ax.imshow(M, cmap=ListedColormap(colors), vmin=0, vmax=1)
+    for i in range(k):
+        ax.add_patch(Rectangle((i - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="black", lw=1.2))
+    ax.legend(handles=[Patch(color=colors[1], label="✓ isolable pair\n(diagonal: detectable)"),
+                       Patch(color=colors[0], label="✗ not isolable\n(diagonal: not detectable)")],
+              fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     ax.set_xticks(range(k), names, rotation=90, fontsize=7)
     ax.set_yticks(range(k), names, fontsize=7)
     # one marker collection per symbol, not one text artist per cell (k² texts dominate the drawing time)
@@ -363,10 +407,15 @@ def fault_transfer_plot(path: Path, plant, title: str):
     omega = frequency_grid([s for _, s in systems])
     fig, ax = plt.subplots(figsize=(9.5, 3.8), dpi=100)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    curves, lines = {}, {}
     for i, (name, sys) in enumerate(systems):
         with np.errstate(all="ignore"):
             sv = sigma_over_frequency(sys, omega)
-        sigma_lines(ax, omega, sv, colors[i % len(colors)], name, ls="-." if name == "G_yd" else "-")
+        curves[name] = sv[:, 0]
+        lines[name] = sigma_lines(ax, omega, sv, colors[i % len(colors)], name, ls="-." if name == "G_yd" else "-")
+    finite = {k: v for k, v in curves.items() if np.all(np.isfinite(v))}
+    ax.autoscale_view()
+    interleave_coincident(ax, lines, finite)  # equal transfers (sensors of unit gain) would hide each other
     _frequency_axes(ax, "singular value [output unit / input unit]", title)
     minor_log_grid(ax)
     save_figure(fig, path)

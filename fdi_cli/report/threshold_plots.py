@@ -93,18 +93,32 @@ def far_threshold_tables(samples=None, thresholds=None, fars=(0.1, 0.05, 0.02, 0
     return "\n".join(lines)
 
 
-def plot_far_curve(path, thresholds, far, chosen=None, target=None) -> str:
+def plot_far_curve(path, thresholds, far, chosen=None, target=None, adaptive=None, runs=None, run_max=None) -> str:
+    """FAR(J_th) of a constant threshold from the fault-free run maxima, with the chosen threshold: ``chosen`` a
+    constant J_th (a vertical line), or ``adaptive`` = (min, max, FAR) of a time-varying J_th(t) (its range marked,
+    with the FAR of the runs against it: the curve is that of constant thresholds). ``runs``: the number of runs and
+    ``run_max`` = (smallest, largest) of their maxima of J, named on the plot when they lie within 1 % of each other
+    (the curve is then one step)."""
     plt = agg_pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.2))
     th, far = np.asarray(thresholds, float), np.asarray(far, float)
     seen = far > 0  # FAR = 0 has no place on a log axis: shaded, not drawn as a floor
-    ax.semilogy(th[seen], far[seen], lw=1.2, label="FAR(J_th)")
+    ax.semilogy(th[seen], far[seen], lw=1.2, marker="o" if seen.sum() < 3 else None, ms=4, label="FAR(J_th)")
     if not seen.all():
         ax.axvspan(th[~seen].min(), th.max(), color="0.88", label="FAR = 0 (no fault-free run above J_th)")
     if not seen.any():
         ax.set_ylim(1e-3, 1.0)
+        ax.text(0.02, 0.5, f"no fault-free run{f' of {runs}' if runs else ''} above J_th = {th.min():.4g} "
+                "(every run's maximum J is at or below it)", transform=ax.transAxes, fontsize=8)
+    if run_max is not None and run_max[1] - run_max[0] <= 0.01 * abs(run_max[1]):
+        ax.text(0.02, 0.08, f"the {runs} fault-free run maxima of J lie in {run_max[0]:.4g} … {run_max[1]:.4g}: "
+                "FAR(J_th) is one step", transform=ax.transAxes, fontsize=8)
     if chosen is not None:
-        ax.axvline(chosen, color="r", ls="--", label="chosen threshold")
+        ax.axvline(chosen, color="r", ls="--", label=f"chosen threshold J_th = {chosen:.4g}")
+    if adaptive is not None:
+        lo, hi, achieved = adaptive
+        ax.axvspan(lo, hi, facecolor="none", edgecolor="r", hatch="//", lw=0.8,
+                   label=f"adaptive threshold J_th(t): {lo:.4g} … {hi:.4g}\n(FAR of the runs against it: {achieved:.3g})")
     if target is not None:
         ax.axhline(target, color="g", ls=":", label="target FAR")
     ax.set_xlabel("threshold J_th [residual units]")

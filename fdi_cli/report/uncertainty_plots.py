@@ -50,7 +50,8 @@ def uncertain_residual_runs(plant, unc, gen_system, u, d, f, ts: float, count: i
 def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, unit="s", r_unit="residual units",
                        title=None, count_label=None, quantity="‖r(t)‖") -> str:
     """``quantity`` (‖r(t)‖ of ``runs``, or an evaluation J passed as one channel) over the sampled plants:
-    min–max band (grey), nominal (blue), threshold (red), onset (dotted)."""
+    min–max band (grey), nominal (blue), threshold (red: a constant, or a series over ``t`` drawn as such),
+    onset (dotted)."""
     plt = agg_pyplot()
     norms = np.linalg.norm(np.asarray(runs), axis=2)
     fig, ax = plt.subplots(figsize=(9, 3.2))
@@ -58,15 +59,19 @@ def plot_residual_band(path, t, runs, nominal=None, threshold=None, onset=None, 
                     label=f"{quantity} over {count_label or norms.shape[0]} sampled plants (min–max)")
     if nominal is not None:
         ax.plot(t, np.linalg.norm(nominal, axis=1), lw=1, color="C0", label="nominal plant")
-    if threshold is not None:
-        ax.axhline(float(threshold), color="r", ls="--", lw=1, label="threshold")
+    th = None if threshold is None else np.asarray(threshold, float)
+    if th is not None and th.ndim == 0:
+        ax.axhline(float(th), color="r", ls="--", lw=1, label=f"threshold J_th = {float(th):.4g}")
+    elif th is not None:
+        ax.plot(t, np.broadcast_to(th, np.shape(t)), color="r", ls="--", lw=1,
+                label=f"adaptive threshold J_th(t), {th.min():.4g} … {th.max():.4g}")
     if onset is not None:
         ax.axvline(onset, color="k", ls=":", lw=1, label="fault onset")
     ax.set_xlabel(f"time [{unit}]")
     ax.set_ylabel(f"{quantity} [{r_unit}]")
     outside_legend(ax)
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
     return save_figure(fig, path, dpi=110)
 
 

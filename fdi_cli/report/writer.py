@@ -220,12 +220,13 @@ def _far_curve(out, tmp: Path) -> dict:
     runmax = np.asarray(out.signals.get("J_fault_free_max"))
     if runmax.size < 10 or not np.all(np.isfinite(runmax)) or runmax.max() <= 0:
         return {}
-    chosen = out.threshold["value"]
-    lo, hi = float(runmax.min()), float(max(runmax.max(), chosen))
+    chosen, adaptive = out.threshold["value"], out.threshold.get("adaptive")
+    lo, hi = float(min(runmax.min(), out.threshold.get("value_min", chosen))), float(max(runmax.max(), chosen))
     grid = np.linspace(lo, hi * 1.05, 200)
     th, far = far_curve(runmax, grid)
-    plot_far_curve(tmp / "far_curve.png", th, far, chosen=chosen if not out.threshold.get("adaptive") else None,
-                   target=out.threshold.get("far_target"))
+    plot_far_curve(tmp / "far_curve.png", th, far, chosen=None if adaptive else chosen,
+                   target=out.threshold.get("far_target"), runs=runmax.size, run_max=(float(runmax.min()), float(runmax.max())),
+                   adaptive=(out.threshold["value_min"], chosen, out.assessment["far"]) if adaptive else None)
     table = far_threshold_tables(runmax, np.linspace(lo, hi, 6))
     return {"far_curve": "far_curve.png", "far_table": table}
 
@@ -255,7 +256,7 @@ def _uncertainty_band(out, tmp: Path) -> dict:
     if unc is None:
         return {}
     spec, plant = out.spec, out.spec.plant
-    scen = next((s for s in spec.simulation.get("scenarios") or [] if plant.fault(s["fault"]).additive), None)
+    scen = _band_scenario(spec, (out.assessment or {}).get("uncertainty") or {})
     t = out.signals["t"]
     f = np.zeros((t.size, plant.kf))
     if scen is not None:
@@ -271,11 +272,25 @@ def _uncertainty_band(out, tmp: Path) -> dict:
     J = evaluate(res["runs"], out.threshold["function"], nw)
     Jn = evaluate(res["nominal"][None], out.threshold["function"], nw)[0]
     # plot_residual_band draws ‖·‖ of its inputs: pass J as a one-channel residual
-    plot_residual_band(tmp / "uncertainty_band.png", t, J[:, :, None], Jn[:, None],
-                       threshold=float(np.max(out.threshold["value"])),
+    plot_residual_band(tmp / "uncertainty_band.png", t, J[:, :, None], Jn[:, None], threshold=out.signals["threshold"],
                        onset=scen["start"] if scen else None, r_unit="residual units", quantity=f"J ({out.threshold['function']})",
-                       title=f"{spec.name}: J over 50 sampled plants ({unc.kind}), {scen['name'] if scen else ''}")
+                       title=f"{spec.name}: J over 50 sampled plants ({unc.kind}), {scen['name'] if scen else 'no fault'}"
+                       + (" (lowest worst-plant FDR)" if scen and scen.get("worst") else ""))
     return {"uncertainty_band": "uncertainty_band.png"}
+
+
+def _band_scenario(spec, under: dict) -> dict | None:
+    """The additive fault scenario the uncertainty band shows: the one of lowest worst-plant FDR over the sampled
+    plants (``under``: the assessment's ``uncertainty``; ``worst`` set when it is below another scenario's), else
+    the first additive one; None without."""
+    plant = spec.plant
+    additive = [s for s in spec.simulation.get("scenarios") or [] if plant.fault(s["fault"]).additive]
+    if not additive:
+        return None
+    low = under.get("fdr_min") or {}
+    worst = min(additive, key=lambda s: 2.0 if low.get(s["name"]) is None else low[s["name"]])
+    lowest = {low.get(s["name"]) for s in additive}
+    return {**worst, "worst": len(lowest) > 1} if low.get(worst["name"]) is not None else additive[0]
 
 
 def _uncertainty_table(out, tmp: Path) -> dict:
