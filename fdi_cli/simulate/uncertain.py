@@ -325,18 +325,20 @@ def verdict_over_plants(counted, detected, far_runs: int, far_alarm_runs: int, f
     fdr = np.where(n1 > 0, k1 / np.maximum(n1, 1), 0.0)
     worst = int(np.argmin(fdr)) if count else None
     k = int(hit.sum())
+    few = (f"too few runs per plant for the test (p ≥ {level:g} even if every run detected; more runs decide)"
+           if undecided else "")
     if not sensitive:
         verdict, words = NOT_DETECTABLE, NOT_DETECTABLE
     elif count and k == count:
         verdict, words = DETECTED, f"detected on all {count} sampled plants"
+    elif undecided == count:
+        verdict, words = NOT_DETECTED, f"undecided on all {count} sampled plants: {few}"
     elif k:
         verdict, words = NOT_DETECTED, (f"detected on {k} of {count} sampled plants (worst FDR {fdr[worst]:.3g} "
-                                        f"at plant {worst})")
+                                        f"at plant {worst})" + (f"; {undecided} undecided: {few}" if few else ""))
     else:
-        verdict, words = NOT_DETECTED, f"not detected on any of the {count} sampled plants"
-    if undecided and sensitive:
-        words += (f"; {undecided} plant{'s' if undecided > 1 else ''} with too few runs for the test (p ≥ {level:g} "
-                  "even if every run detected)")
+        verdict, words = NOT_DETECTED, (f"not detected on any of the {count} sampled plants"
+                                        + (f"; {undecided} undecided: {few}" if few else ""))
     return {"verdict": verdict, "over_plants": words, "plants": count, "plants_detected": k,
             "plants_undecided": undecided, "fdr_worst": float(fdr[worst]) if count else None, "worst_plant": worst,
             "plant_p_values": p}

@@ -6,7 +6,11 @@
 * no "met" without declared requirements;
 * the verdict function on planted alarm arrays;
 * a design whose threshold is forced to ~0 (FAR 1) detects nothing; a fault the design decouples is
-  "not detectable by this design".
+  "not detectable by this design";
+* over a declared uncertainty (issue #20, item 5): "detected" only when every sampled plant detects the fault
+  (the per-plant test recomputed from raw alarm arrays for the benchmarks), and a polytope whose fast corner
+  hides a fault gives "detected on k of N sampled plants", the worst plant named, in the console's, the report's
+  and result.json's first lines alike.
 
 The benchmark check is @slow: FDI_SLOW_BUDGET scales its Monte Carlo runs (60 at budget 1); its designs and reports
 are shared with the tests that read them (tests/benchmark_runs.py).
@@ -173,6 +177,163 @@ def test_benchmark_verdicts_match_an_independent_recomputation(name):
     first_table = next(line for line in md if line.startswith("|"))
     header = [c.strip() for c in first_table.strip("|").split("|")]
     assert header[:5] == ["scenario", "fault", "verdict", "FDR", "FAR"] and "median delay [s]" in header
+
+
+def _sampled_alarms(spec, out, runs: int):
+    """The runs on the sampled plants as the pipeline simulates them (stream 9, min(runs, 50) plants, a model set
+    every model): (fault-free alarms, {scenario: alarms}, the plant of each run, the time grid)."""
+    from fdi_cli.evaluation.functions import evaluate, prepare_options
+    from fdi_cli.model.uncertainty import get_uncertainty
+    from fdi_cli.simulate.montecarlo import SimulationSetup, window_samples
+    from fdi_cli.simulate.uncertain import sampled_plant_runs
+
+    plant, ev, sim = spec.plant, spec.evaluation, spec.simulation
+    d = out.primary
+    setup = SimulationSetup(plant, spec.controller, d.result.generator.system, sim, runs, int(sim["seed"]), plant.ts)
+    nw = window_samples(ev.get("window"), plant.ts)
+    opts = prepare_options(ev["function"], ev.get("options") or {}, d.form, plant)
+    unc = get_uncertainty(plant)
+    count = min(runs, unc.count if unc.kind == "multimodel" else 50)
+    with np.errstate(all="ignore"):
+        R = sampled_plant_runs(setup, unc, count, stream=9, scenarios=sim["scenarios"])
+    th = np.asarray(out.signals["threshold"])
+
+    def alarm(r):
+        with np.errstate(all="ignore"):
+            J = evaluate(r, ev["function"], nw, opts)
+        return np.where(np.isfinite(J), J, np.inf) > th
+
+    return alarm(R.r), {n: alarm(r) for n, r in R.extra["scenario_r"].items()}, R.extra["group"], R.t
+
+
+def _recompute_over_plants(a0, faulty, group, t, scenarios, rel) -> dict:
+    """Scenario → (verdict, plants detected, per-plant FDR, pooled verdict), counted plant by plant here."""
+    plants = int(group.max()) + 1
+    k_fa, n_fa = int(a0.any(axis=1).sum()), a0.shape[0]
+    far_j = [float(a0[group == j].any(axis=1).mean()) for j in range(plants)]
+    out = {}
+    for sc in scenarios:
+        a = faulty[sc["name"]]
+        k0 = int(np.searchsorted(t, sc["start"] - 1e-12))
+        det, fdr, n_all, k_all = [], [], 0, 0
+        for j in range(plants):
+            aj = a[group == j]
+            keep = ~aj[:, k0 - 1] if k0 else np.ones(aj.shape[0], bool)
+            n1, k1 = int(keep.sum()), int(aj[keep, k0:].any(axis=1).sum())
+            n_all, k_all = n_all + n1, k_all + k1
+            p = _fisher_greater(k1, n1, k_fa, n_fa) if n1 else None
+            det.append(p is not None and p < VERDICT_LEVEL and far_j[j] < 0.5 and k_fa / n_fa < 0.5)
+            fdr.append(k1 / n1 if n1 else 0.0)
+        p = _fisher_greater(k_all, n_all, k_fa, n_fa) if n_all else None
+        pooled = DETECTED if p is not None and p < VERDICT_LEVEL and k_fa / n_fa < 0.5 else NOT_DETECTED
+        if sc["fault"] in rel and rel[sc["fault"]] <= 1e-8:
+            out[sc["name"]] = (NOT_DETECTABLE, sum(det), fdr, NOT_DETECTABLE)
+        else:
+            out[sc["name"]] = (DETECTED if all(det) else NOT_DETECTED, sum(det), fdr, pooled)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [pytest.param(b, marks=shared(b)) for b in BENCHMARKS if b != "ehsa"])
+def test_benchmark_verdicts_over_the_sampled_plants_match_an_independent_recomputation(name):
+    """Every benchmark with a declared uncertainty: the verdict over the sampled plants, the plants detected, the
+    worst plant's FDR and the pooled verdict equal those counted here plant by plant from the raw alarm arrays."""
+    spec, out, result, folder = pipeline_design(name)
+    un = result["assessment"]["uncertainty"]
+    a0, faulty, group, t = _sampled_alarms(spec, out, RUNS)
+    rel = {f: v["relative_transfer"] for f, v in out.primary.result.indices["faults"].items()}
+    want = _recompute_over_plants(a0, faulty, group, t, spec.simulation["scenarios"], rel)
+    assert un["plants"] == int(group.max()) + 1
+    for sc, (verdict, k, fdr, pooled) in want.items():
+        got = un["verdict"][sc]
+        assert (got["verdict"], got["plants_detected"], got["pooled_verdict"]) == (verdict, k, pooled), (name, sc)
+        assert got["fdr_worst"] == pytest.approx(min(fdr), abs=1e-12) and fdr[got["worst_plant"]] == min(fdr)
+        assert un["fdr_min"][sc] == pytest.approx(min(fdr), abs=1e-12)
+        assert (verdict == DETECTED) == got["over_plants"].startswith("detected on all"), got["over_plants"]
+
+
+def test_the_verdict_over_plants_on_planted_counts():
+    """Five plants of four counted runs, no fault-free alarm in 20 runs: each plant's test recomputed here."""
+    from fdi_cli.simulate.uncertain import verdict_over_plants
+
+    far = np.zeros(5)
+    v = verdict_over_plants([4] * 5, [4] * 5, 20, 0, far)
+    assert v["verdict"] == DETECTED and v["over_plants"] == "detected on all 5 sampled plants"
+    v = verdict_over_plants([4] * 5, [4, 4, 3, 0, 4], 20, 0, far)
+    assert v["verdict"] == NOT_DETECTED and v["plants_detected"] == 4 and v["worst_plant"] == 3
+    assert v["over_plants"] == "detected on 4 of 5 sampled plants (worst FDR 0 at plant 3)"
+    assert v["plant_p_values"] == pytest.approx([_fisher_greater(k, 4, 0, 20) for k in (4, 4, 3, 0, 4)], rel=1e-9)
+    # one plant with a FAR of 0.5 (two of its four fault-free runs): its detections separate nothing
+    v = verdict_over_plants([4] * 5, [4] * 5, 20, 2, [0, 0, 0.5, 0, 0])
+    assert v["plants_detected"] == 4 and v["verdict"] == NOT_DETECTED
+    # one run per plant against 5 fault-free runs: even a detecting run gives p = 1/6 ≥ 0.01, nothing decided
+    v = verdict_over_plants([1] * 5, [1] * 5, 5, 0, far)
+    assert v["verdict"] == NOT_DETECTED and v["plants_undecided"] == 5 and v["plants_detected"] == 0
+    assert v["over_plants"].startswith("undecided on all 5 sampled plants: too few runs per plant")
+    v = verdict_over_plants([4] * 5, [0] * 5, 20, 0, far)
+    assert v["over_plants"] == "not detected on any of the 5 sampled plants" and v["fdr_worst"] == 0.0
+    assert verdict_over_plants([4] * 5, [4] * 5, 20, 0, far, sensitive=False)["verdict"] == NOT_DETECTABLE
+
+
+def _hidden_corner(fdr_on: str = "both") -> dict:
+    """A first-order plant x' = a x + f_p, a anywhere in [−20, −1] (a 2-vertex polytope, the vertices sampled
+    first): a step process fault of 4 moves y by 4/|a| in steady state, so the fast corner hides it."""
+    return {"fdi": 1, "name": "hidden_corner",
+            "plant": {"domain": "continuous", "ts": 0.05, "A": [[-1.0]], "B": [[1.0]], "C": [[1.0]], "D": [[0.0]]},
+            "disturbances": [{"name": "d", "B": [0.0], "D": [0.1], "bound": {"l2": 1.0}}],
+            "faults": [{"name": "fp", "kind": "process", "B": [1.0], "D": [0.0]}],
+            "uncertainty": {"polytopic": {"vertices": [{"A": [[-1.0]]}, {"A": [[-20.0]]}]}},
+            "design": {"method": "fdf", "options": {"poles": [-5.0]}},
+            "evaluation": {"function": "rms", "window": 1.0, "threshold": {"method": "norm"}},
+            "simulation": {"duration": 10.0, "runs": 200, "seed": 1, "scenarios": [
+                {"name": "process_step", "fault": "fp", "shape": "step", "start": 5.0, "magnitude": 4.0}]},
+            "requirements": {"far": 0.0, "fdr": 0.99, "fdr_on": fdr_on},
+            "report": {"formats": ["md", "json"]}}
+
+
+def _steady_J(generator: dict, a: float, size: float) -> float:
+    """rms J of the exported generator [u; y] → r in steady state under a constant process fault ``size`` on the
+    plant x' = a x + f (y = x, u = 0): y = −size / a, r = (D_y − C (A)⁻¹ B_y) y, composed here."""
+    A, B, C, D = (np.atleast_2d(np.array(generator[k], float)) for k in "ABCD")
+    y = -size / a
+    dc = D[:, 1:] - C @ np.linalg.solve(A, B[:, 1:])  # the columns of y (after the one known input)
+    return float(np.linalg.norm(dc * y))
+
+
+def test_a_corner_that_hides_a_fault_is_not_detected_over_the_uncertainty(write_spec, tmp_path):
+    """The pooled runs of all sampled plants show the fault far above the false alarms (the former verdict:
+    "detected", the pooled test is kept as pooled_verdict), but the fast corner hides it: the exported generator
+    composed here with a = −20 stays below J_th in steady state (and above it at a = −1). The verdict over the
+    sampled plants is "not detected", names the worst plant (a vertex), and the console's scenario line, the
+    report's summary box and result.json say the same; the FDR requirement fails on the worst sampled plant
+    (exit 1), and with fdr_on: nominal it is met with the worst plant named in the status."""
+    res = CliRunner().invoke(main, ["design", write_spec(_hidden_corner()), "--out", str(tmp_path / "r")])
+    assert res.exit_code == 1, res.output
+    result = json.loads((tmp_path / "r" / "result.json").read_text())
+    a = result["assessment"]
+    v = a["uncertainty"]["verdict"]["process_step"]
+    assert a["verdict"]["process_step"]["verdict"] == DETECTED  # on the nominal plant
+    assert v["pooled_verdict"] == DETECTED and v["verdict"] == NOT_DETECTED, v
+    assert v["fdr_worst"] == 0.0 and v["worst_plant"] == 1 and 0 < v["plants_detected"] < v["plants"] == 50
+    assert v["over_plants"] == (f"detected on {v['plants_detected']} of 50 sampled plants (worst FDR 0 at plant 1)")
+    per = a["uncertainty"]["scenarios"]["process_step"]["fdr_per_plant"]
+    assert per[1] == 0.0 and per[0] == 1.0 and sum(p == 1.0 for p in per) >= v["plants_detected"]
+    exported = json.loads(CliRunner().invoke(main, ["export", write_spec(_hidden_corner(), "again"), "--json"]).output)
+    th = result["threshold"]["value"]
+    assert _steady_J(exported, -20.0, 4.0) < th < _steady_J(exported, -1.0, 4.0), th
+    line = next(x for x in res.output.splitlines() if x.strip().startswith("process_step"))
+    assert v["over_plants"] in line
+    box = (tmp_path / "r" / "report.md").read_text().split("\n\n")[1]
+    assert f"process_step {v['over_plants']}" in box and "0 on every sampled plant" in box
+    assert "**Requirements: not met: fdr[process_step][worst sampled plant] >= 0.99 (achieved 0)" in box
+    assert next(i for i in result["requirements"] if i["what"] == "fdr[process_step][worst sampled plant]")["met"] \
+        is False
+    res = CliRunner().invoke(main, ["design", write_spec(_hidden_corner("nominal"), "nominal"), "--json"])
+    assert res.exit_code == 0, res.output
+    status = json.loads(res.output)["requirements_qualified"]
+    assert status == [f"fdr[process_step] is checked on the nominal plant only (requirements.fdr_on: nominal): on "
+                      f"the 50 plants sampled from the declared uncertainty the worst plant's FDR is 0 < 0.99 (plant 1; "
+                      f"pooled FDR {a['uncertainty']['fdr']['process_step']:.3g})"]
 
 
 # ---- requirement status -------------------------------------------------------------------------------
