@@ -46,11 +46,10 @@ def test_design_on_a_local_cluster_assesses_as_in_process(name, local_cluster):
         there = run_design(spec, runs=130, seed=5).assessment
     for key in ("far", "false_alarm_runs", "runs", "sample_alarm_rate", "fdr", "delay", "scenarios", "verdict"):
         assert there.get(key) == here.get(key), key
-    # under uncertainty the chunks give the pooled statistics; the per-plant spreads and the count of unstable
-    # sampled installations are computed in process only
-    in_process_only = {"far_per_plant", "unstable_plants", "growth", "far_max_plant", "fdr_min", "fdr_median",
-                       "fdr_worst_plant", "fdr_per_plant", "far_weighted", "far_weighted_rule", "nominal_model",
-                       "models_simulated"}
+    # under uncertainty the chunks give the pooled statistics and the counts per sampled plant (so the per-plant
+    # spreads and the verdicts over the plants agree too); the unstable sampled installations are counted in
+    # process only
+    in_process_only = {"unstable_plants", "growth"}
 
     def pooled(d):
         if isinstance(d, dict):

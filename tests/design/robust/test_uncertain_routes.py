@@ -416,7 +416,10 @@ def _fdr_agrees(mine, un, n):
     for name, sc in un["scenarios"].items():
         fdr = float(np.nanmean(mine["fdr"][name]))
         assert _agree(fdr, n, sc["fdr"], sc["runs_counted"]), (name, fdr, sc["fdr"])
-        assert _verdict_consistent(fdr, far, n, sc["runs_counted"], un["verdict"][name]["verdict"]), (name, fdr, far)
+        assert _verdict_consistent(fdr, far, n, sc["runs_counted"], un["verdict"][name]["pooled_verdict"]), \
+            (name, fdr, far)
+        if un["verdict"][name]["verdict"] == "detected":  # over the plants: only when the pooled runs show it too
+            assert un["verdict"][name]["pooled_verdict"] == "detected", (name, un["verdict"][name])
 
 
 MODEL_SETS = [
@@ -458,8 +461,13 @@ def test_far_and_fdr_over_the_models_agree_with_an_own_monte_carlo(case, build):
         worst = int(np.argmin(per))
         assert _agree(float(per.min()), runs, sc["fdr_min"], int(per_model_pipe[worst])), (case, name, per, sc)
         assert _agree(float(np.median(per)), runs, sc["fdr_median"], int(per_model_pipe.min())), (case, name)
-        verdict = un["verdict"][name]["verdict"]
+        verdict = un["verdict"][name]["pooled_verdict"]
         assert _verdict_consistent(float(w @ per), far_mine, n, sc["runs_counted"], verdict), (case, name, verdict)
+        # over the models: "detected" only when every model's own FDR is not at the false-alarm level
+        if un["verdict"][name]["verdict"] == "detected":
+            assert all(fj > far_mine + 2 / runs for fj in per), (case, name, per, far_mine)
+        if any(fj <= far_mine + 2 / runs for fj in per):
+            assert un["verdict"][name]["verdict"] != "detected", (case, name, per, un["verdict"][name])
 
 
 @pytest.mark.slow
@@ -613,7 +621,8 @@ def test_fdr_requirement_met_on_the_nominal_plant_only_is_qualified():
     """A model set on which the actuator acts with 5 % of its nominal effect in models 2 and 3: the FDR requirement
     on the actuator fault is met on the nominal plant, the own Monte Carlo shows models 2 and 3 missing the fault
     (FDR ≤ FAR + binomial noise) and the pipeline's per-model FDR agrees; the requirements are then not reported
-    as plainly met: the status names the FDR over the sampled plants. Before: "met" with no qualification."""
+    as plainly met: by default (fdr_on: both) the requirement fails on the worst sampled model, and with fdr_on:
+    nominal the status names the worst model's FDR. Before: "met" with no qualification."""
     from fdi_cli.pipeline import run_design
     from fdi_cli.report.status import requirement_status
 
@@ -627,8 +636,12 @@ def test_fdr_requirement_met_on_the_nominal_plant_only_is_qualified():
     d["design"] = {"method": "unified"}
     d["requirements"] = {"far": 0.1, "fdr": {"a_big": 0.95}}
     out = run_design(load_spec(d))
+    req = out.requirements
+    assert [i["met"] for i in req["items"] if i["what"].startswith("fdr[a_big]")] == [True, False], req["items"]
+    d["requirements"]["fdr_on"] = "nominal"
+    out = run_design(load_spec(d))
     req, a = out.requirements, out.assessment
-    assert [i["met"] for i in req["items"] if i["what"] == "fdr[a_big]"] == [True]
+    assert [i["met"] for i in req["items"] if i["what"].startswith("fdr[a_big]")] == [True]
     mine = own_monte_carlo(d, exported(out.spec, out.primary), out.threshold["value"], scaled(200, 60), seed=3)
     per = np.array(mine["fdr"]["a_big"])
     assert per[2] <= 0.2 and per[3] <= 0.2 and per[0] >= 0.95, per
@@ -637,7 +650,7 @@ def test_fdr_requirement_met_on_the_nominal_plant_only_is_qualified():
     assert any(q.startswith("fdr[a_big]") for q in req["qualified"]), req
     status = requirement_status({"requirements": req["items"], "requirements_declared": True, "threshold": None,
                                  "requirements_qualified": req["qualified"]})
-    assert status.startswith("met, but") and "sampled from the declared uncertainty the FDR" in status
+    assert status.startswith("met, but") and "sampled from the declared uncertainty the worst plant's FDR" in status
 
 
 def _threshold_holds_its_far(mine, runs, th, a):
@@ -722,9 +735,9 @@ def test_console_and_report_show_the_verdict_over_the_sampled_plants(tmp_path):
     r = CliRunner().invoke(main, ["design", str(p), "--out", str(tmp_path / "out")])
     assert r.exit_code == 0, r.output
     line = next(x for x in r.output.splitlines() if x.strip().startswith("a_big"))
-    assert line.split()[1] == "detected" and "on 5 sampled plants not detected" in line, line
+    assert line.split()[1] == "detected" and "not detected on any of the 5 sampled plants" in line, line
     box = (tmp_path / "out" / "report.md").read_text()
-    assert "on the sampled plants 1 (s_big)" in box
+    assert "1 on every sampled plant (s_big)" in box
     s, o, e = design_and_export(d, "unified")
     from fdi_cli.assessment import assess
 
