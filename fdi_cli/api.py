@@ -191,6 +191,10 @@ class DesignResult:
         a = self.json.get("assessment")
         if a:
             rows.append(("FAR", f"{a['far']:.4g} over {a['runs']} runs (seed {a['seed']})"))
+            over = (a.get("uncertainty") or {}).get("verdict") or {}
+            if over:  # the verdict over the sampled plants: detected only on every one of them
+                rows.append(("sampled plants", "; ".join(f"{n} {v.get('over_plants', v['verdict'])}"
+                                                         for n, v in over.items())))
         scen = [(name, v["verdict"], f"{v['fdr']:.4g}", "–" if v["median_delay"] is None else f"{v['median_delay']:.4g} s")
                 for name, v in self.verdicts.items()]
         return head, rows, scen

@@ -169,9 +169,12 @@ def _evaluation_figure(out, tmp: Path, i: int, name: str) -> dict:
     sig = out.signals
     sc = sig["scenarios"][name]
     fname = f"evaluation_{i + 1:02d}_{name}.png"
+    over = ((out.assessment.get("uncertainty") or {}).get("verdict") or {}).get(name) or {}
+    sampled = (f" on the nominal plant, on {over['plants_detected']}/{over['plants']} sampled plants"
+               if "plants_detected" in over else "")
     evaluation_plot(tmp / fname, sig["t"], sc, sig["threshold"], out.threshold["function"],
                     sig["J_fault_free"], f"{out.spec.name} / {name}: fault {sc['fault']}, "
-                    f"{out.assessment['runs']} runs: {out.assessment['verdict'][name]['verdict']}")
+                    f"{out.assessment['runs']} runs: {out.assessment['verdict'][name]['verdict']}{sampled}")
     return {"scenarios": {name: fname}}
 
 

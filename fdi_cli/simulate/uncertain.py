@@ -299,7 +299,8 @@ def verdict_over_plants(counted, detected, far_runs: int, far_alarm_runs: int, f
     dict
         ``verdict`` (detected / not detected / not detectable by this design), ``over_plants`` (the verdict in
         words: "detected on all N sampled plants", "detected on k of N sampled plants (worst FDR x at plant j)",
-        "not detected on any of the N sampled plants"), ``plants``, ``plants_detected``, ``plants_undecided``,
+        "not detected on any of the N sampled plants", "undecided on all N sampled plants: too few runs …"),
+        ``plants``, ``plants_detected``, ``plants_undecided``,
         ``fdr_worst`` and ``worst_plant`` (the lowest per-plant FDR and its plant), ``plant_p_values``.
     """
     from fdi_cli.numerics.tail_probabilities import fisher_greater
