@@ -397,7 +397,9 @@ def _uncertainty_section(figures: dict) -> list[str]:
     """The design on plants sampled from the declared uncertainty: table of nominal vs worst, band and gains."""
     L = ["### Under the declared model uncertainty", "",
           "The design evaluated on 50 plants sampled from the uncertainty (vertices first for polytopes): "
-          "the evaluation function of the first fault scenario without disturbance, and the d → r gain "
+          f"the evaluation function of a fault scenario without disturbance "
+          f"({figures.get('uncertainty_band_scenario', 'the first additive one')}; the threshold as assessed), "
+          "and the d → r gain "
           "of the exported generator composed with each sampled plant"
           + (f" ({figures['uncertainty_unstable']} sampled plants give an unstable composition)"
              if figures.get("uncertainty_unstable") else "") + ".", ""]

@@ -279,7 +279,10 @@ def _uncertainty_band(out, tmp: Path) -> dict:
                        onset=scen["start"] if scen else None, r_unit="residual units", quantity=f"J ({out.threshold['function']})",
                        title=f"{spec.name}: J over 50 sampled plants ({unc.kind}), {scen['name'] if scen else 'no fault'}"
                        + (" (lowest worst-plant FDR)" if scen and scen.get("worst") else ""))
-    return {"uncertainty_band": "uncertainty_band.png"}
+    return {"uncertainty_band": "uncertainty_band.png",
+            "uncertainty_band_scenario": (scen["name"] + (", the scenario of lowest worst-plant FDR over the "
+                                                          "assessment's sampled plants" if scen.get("worst") else ""))
+            if scen else "no fault scenario"}
 
 
 def _band_scenario(spec, under: dict) -> dict | None:

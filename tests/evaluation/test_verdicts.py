@@ -478,6 +478,7 @@ def test_a_nominal_only_far_requirement_is_qualified_when_the_sampled_plants_exc
                                             "G": [[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]],
                                             "H": [[0.0], [3.2], [0.0]], "J": [[0.0], [3.2], [0.0]], "bound": 1.7221}}
     data["requirements"]["far_on"] = "nominal"
+    data["requirements"]["fdr_on"] = "nominal"  # the unstable sampled loops miss faults too: kept as qualifications
     path = tmp_path / "inverted_pendulum.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))  # the definitions are read in order
     res = CliRunner().invoke(main, ["design", str(path), "--runs", "20", "--out", str(tmp_path / "r"), "--json"])
