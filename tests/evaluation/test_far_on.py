@@ -11,7 +11,7 @@ from fdi_cli.pipeline import check_requirements
 
 
 def _check(req: dict, sampled: bool):
-    spec = SimpleNamespace(requirements=req, simulation={"scenarios": []})
+    spec = SimpleNamespace(requirements=req, simulation={"scenarios": []}, evaluation={})
     design = SimpleNamespace(result=SimpleNamespace(indices={"sensitive_to": {}}))
     assessment = {"far": 0.0, "scenarios": {}}
     if sampled:
@@ -47,7 +47,7 @@ def _check_fdr(fdr_on: str | None, worst: float | None):
     """One scenario "s" of FDR 1 on the nominal plant; ``worst``: the lowest FDR of a sampled plant (None: no
     sampled plants)."""
     req = {"fdr": 0.9} if fdr_on is None else {"fdr": 0.9, "fdr_on": fdr_on}
-    spec = SimpleNamespace(requirements=req, simulation={"scenarios": []})
+    spec = SimpleNamespace(requirements=req, simulation={"scenarios": []}, evaluation={})
     design = SimpleNamespace(result=SimpleNamespace(indices={"sensitive_to": {}}))
     assessment = {"far": 0.0, "scenarios": {"s": {"fault": "f", "fdr": 1.0, "delay_mean": 0.1}}}
     if worst is not None:
