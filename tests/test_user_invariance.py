@@ -100,17 +100,27 @@ def _output_scales(m: int, rng) -> np.ndarray:
     return rng.permutation(s)
 
 
-def transformed(spec: dict, seed: int, states: bool = True, outputs: bool = True) -> tuple[dict, np.ndarray, np.ndarray]:
+def _state_scales(n: int, rng) -> np.ndarray:
+    """A badly conditioned diagonal state scaling: 1e-3 and 1e3 among the entries (n ≥ 2), the others log-uniform
+    in between (cond T = 1e6: states written in units a million apart)."""
+    return np.diag(_output_scales(n, rng))
+
+
+def transformed(spec: dict, seed: int, states: bool | str = True,
+                outputs: bool = True) -> tuple[dict, np.ndarray, np.ndarray]:
     """The same plant with x = T z and y → S y: A' = T⁻¹AT, every state column T⁻¹(·), every output row S(·);
     a sensor fault's magnitude, the measurement noise covariance (S Σ S) and the controller's matrices from y
     (B_c S⁻¹, D_c S⁻¹) follow, so the signals and the faults are those of the original plant. ``states`` /
-    ``outputs`` False: T = I / S = I (one of the two changes alone)."""
+    ``outputs`` False: T = I / S = I (one of the two changes alone); ``states="diagonal"``: T the diagonal scaling
+    of :func:`_state_scales` instead of the random similarity."""
     rng = np.random.default_rng(10_000 + seed)
     out = copy.deepcopy(spec)
     p = out["plant"]
     A = np.asarray(p["A"], float)
     n, m = A.shape[0], len(p["C"])
     T, S = _similarity(n, rng), _output_scales(m, rng)
+    if states == "diagonal":
+        T = _state_scales(n, rng)
     T, S = (T if states else np.eye(n)), (S if outputs else np.ones(m))
     Ti = np.linalg.inv(T)
 
@@ -200,21 +210,28 @@ def _tf(A, B, C, D, p):
     return C @ np.linalg.solve(p * np.eye(A.shape[0]) - A, B) + D if A.shape[0] else D.astype(complex)
 
 
-def decoupling_residuals(plant, gen: dict, points: int = 6, seed: int = 0) -> tuple[float, float]:
-    """(max relative ‖R_u‖, max relative ‖R_d‖) of the exported generator [u; y] → r composed here with the
-    plant (ZOH-sampled by ``expm`` when the generator is discrete and the plant continuous) at points on and
-    off the stability boundary: R_u = G_r,u + G_r,y G_y,u, R_d = G_r,y G_y,d, each relative to
-    ‖G_r,y‖ ‖G_y,·‖."""
+def _in_generator_domain(plant, B: np.ndarray, gen: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the plant in the generator's domain: ZOH-sampled by ``expm`` at the generator's ts when the
+    generator is discrete and the plant continuous (a parity or Kalman design of a continuous plant), else as given."""
     from scipy.linalg import expm
 
-    A, B = plant.A, np.hstack([plant.B, plant.Ed])
-    discrete = gen["domain"] != "continuous"
-    if discrete and plant.domain == "continuous":
+    A = plant.A
+    if gen["domain"] != "continuous" and plant.domain == "continuous":
         n, k = B.shape
         M = np.zeros((n + k, n + k))
         M[:n, :n], M[:n, n:] = A, B
         E = expm(M * float(gen["ts"]))
         A, B = E[:n, :n], E[:n, n:]
+    return A, B
+
+
+def decoupling_residuals(plant, gen: dict, points: int = 6, seed: int = 0) -> tuple[float, float]:
+    """(max relative ‖R_u‖, max relative ‖R_d‖) of the exported generator [u; y] → r composed here with the
+    plant (ZOH-sampled by ``expm`` when the generator is discrete and the plant continuous) at points on and
+    off the stability boundary: R_u = G_r,u + G_r,y G_y,u, R_d = G_r,y G_y,d, each relative to
+    ‖G_r,y‖ ‖G_y,·‖."""
+    discrete = gen["domain"] != "continuous"
+    A, B = _in_generator_domain(plant, np.hstack([plant.B, plant.Ed]), gen)
     D = np.hstack([plant.D, plant.Fd])
     ng, ni, no = len(gen["A"]), len(gen["inputs"]), len(gen["outputs"])
     Ag, Bg = np.asarray(gen["A"], float).reshape(ng, ng), np.asarray(gen["B"], float).reshape(ng, ni)
@@ -391,14 +408,15 @@ def test_formerly_realisation_dependent_designs(seed, method):
 RTOL_SAME = 1e-10  #: ‖H_bᴴH_b − H_aᴴH_a‖ ≤ RTOL_SAME ‖H_aᴴH_a‖ for the stacked fault/disturbance responses H below
 
 
-def _group_responses(spec: dict, gen: dict, pts) -> list[np.ndarray]:
+def _group_responses(spec: dict, gen: dict, pts, rows_apart: bool = False) -> list[np.ndarray]:
     """Per residual group, [R_d(p₁) R_f(p₁) … R_d(p_k) R_f(p_k)] of the exported generator composed here with the
     plant (R_· = G_r,y G_y,·; a sensor fault's column times its scenario magnitude, so that both writings describe
-    the same physical fault), rows of the group only."""
+    the same physical fault; the plant ZOH-sampled for a discrete generator of a continuous plant), rows of the
+    group only; ``rows_apart``: every residual row its own group (an identification filter's f̂_i is in the units
+    of its fault)."""
     import fdi_cli as fdi
 
     plant = fdi.load_spec(spec).plant
-    assert (gen["domain"] != "continuous") == plant.discrete, "generator and plant in one domain"
     mag = {sc["fault"]: sc["magnitude"] for sc in spec["simulation"]["scenarios"]}
     w = np.ones(plant.kd + plant.Ef.shape[1])
     for f in plant.additive_faults:
@@ -406,8 +424,10 @@ def _group_responses(spec: dict, gen: dict, pts) -> list[np.ndarray]:
     ng, ni, no = len(gen["A"]), len(gen["inputs"]), len(gen["outputs"])
     Ag, Bg = np.asarray(gen["A"], float).reshape(ng, ng), np.asarray(gen["B"], float).reshape(ng, ni)
     Cg, Dg = np.asarray(gen["C"], float).reshape(no, ng), np.asarray(gen["D"], float).reshape(no, ni)
-    E, F = np.hstack([plant.Ed, plant.Ef]), np.hstack([plant.Fd, plant.Ff])
-    H = np.hstack([(_tf(Ag, Bg, Cg, Dg, p)[:, plant.ku:] @ _tf(plant.A, E, plant.C, F, p)) * w for p in pts])
+    (A, E), F = _in_generator_domain(plant, np.hstack([plant.Ed, plant.Ef]), gen), np.hstack([plant.Fd, plant.Ff])
+    H = np.hstack([(_tf(Ag, Bg, Cg, Dg, p)[:, plant.ku:] @ _tf(A, E, plant.C, F, p)) * w for p in pts])
+    if rows_apart:
+        return [H[[i]] for i in range(no)]
     groups = [g["rows"] for g in gen["groups"]] if gen.get("groups") else [list(range(no))]
     return [H[rows] for rows in groups]
 
@@ -430,15 +450,28 @@ def test_default_generator_has_the_same_transfer_matrices_in_every_writing(seed,
 
     spec, other, where = _writings(seed)
     ga, gb = fdi.export(spec, method=method), fdi.export(other, method=method)
+    for k, err in enumerate(gram_differences(spec, other, ga, gb, seed)):
+        assert err <= RTOL_SAME, f"{method} on {where}, group {k}: Gram matrices differ by {err:.2e} (relative)"
+
+
+def gram_differences(spec: dict, other: dict, ga: dict, gb: dict, seed: int, rows_apart: bool = False) -> list[float]:
+    """Per residual group (:func:`_group_responses`), ‖H_bᴴH_b − H_aᴴH_a‖ / ‖H_aᴴH_a‖ of the two writings' stacked
+    fault/disturbance responses, H_b first scaled to ‖H_a‖ (one positive factor per group is free), at 8 seeded
+    points on the stability boundary: 0 when both generators give the same residual up to an orthogonal factor."""
     rng = np.random.default_rng(seed)
     discrete = ga["domain"] != "continuous"
     pts = np.exp(1j * rng.uniform(0.01, math.pi, 8)) if discrete else 1j * 10 ** rng.uniform(-2, 2, 8)
-    for k, (ha, hb) in enumerate(zip(_group_responses(spec, ga, pts), _group_responses(other, gb, pts),
-                                     strict=True)):
-        hb = hb * (np.linalg.norm(ha) / np.linalg.norm(hb))
+    out = []
+    for ha, hb in zip(_group_responses(spec, ga, pts, rows_apart), _group_responses(other, gb, pts, rows_apart),
+                      strict=True):
+        na, nb = np.linalg.norm(ha), np.linalg.norm(hb)
+        if na == 0 or nb == 0:  # a row that sees nothing in one writing only differs entirely
+            out.append(0.0 if na == nb else 1.0)
+            continue
+        hb = hb * (na / nb)
         Ga, Gb = ha.conj().T @ ha, hb.conj().T @ hb
-        err = np.linalg.norm(Gb - Ga) / np.linalg.norm(Ga)
-        assert err <= RTOL_SAME, f"{method} on {where}, group {k}: Gram matrices differ by {err:.2e} (relative)"
+        out.append(float(np.linalg.norm(Gb - Ga) / np.linalg.norm(Ga)))
+    return out
 
 
 @pytest.mark.slow

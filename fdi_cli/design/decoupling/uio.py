@@ -17,8 +17,9 @@ Methods
   Conditions I (rank CE_d = rank E_d = k_d) and II ((C, TA) detectable) are checked and reported
   (reusing :func:`fdi_cli.analysis.decoupling.uio_conditions`). ``V: maximin`` takes the scalar
   combination of the decoupled residuals whose smallest fault gain is largest
-  (:func:`fdi_cli.design.common.maximin_post_filter`); V = I (default) keeps the whole residual vector,
-  whose gains ‖R_f,j‖ no unit row exceeds.
+  (:func:`fdi_cli.design.common.maximin_post_filter`); the default V whitens the whole residual vector for the
+  default filter weights (as fdf), and M_ce is the left inverse of C E_d weighted by R⁻¹, so that the residual does not
+  depend on the state coordinates or the output units.
 """
 
 from __future__ import annotations
@@ -126,10 +127,12 @@ def design_uido_minorder(plant, opts: dict) -> DesignResult:
 
 UIO_OPTIONS = Map({
     "poles": F(Poles("poles of TA − LC (n values; the invariant zeros of (A, E_d, C) are fixed and must be "
-                     "among them); default: Riccati gain")),
+                     "among them); default: Riccati gain with the default filter weights (as fdf)")),
     "L": F(Matrix("the free gain L (n x m) of G = TA − LC, used as given")),
     "V": F(AnyOf(Str(enum=["maximin"]), Matrix(), expected="'maximin' or a q x m matrix",
-                 doc="post-filter V (q x m) of r = V((I − C E_d M_ce) ỹ − C z); identity if omitted; 'maximin': "
+                 doc="post-filter V (q x m) of r = V((I − C E_d M_ce) ỹ − C z); default: the residual whitening "
+                     "(C Π C^T + P R P^T)^(-1/2), Π the error covariance for the default filter weights (as fdf); "
+                     "'maximin': "
                      "the scalar residual v (1 x m) whose smallest fault gain is largest")),
     **DECOUPLE_FIELD,
 }, exclusive=[("poles", "L")])
@@ -162,9 +165,10 @@ def _uio_failure(c, plant) -> str | None:
     return None
 
 
-def _uio_gain(TA, C, opts: dict, discrete: bool) -> tuple[np.ndarray, str]:
+def _uio_gain(TA, C, opts: dict, discrete: bool, weights) -> tuple[np.ndarray, str]:
     """The observer gain L of G = TA − LC (Alg. 6.10 Step 3): given, placed at ``poles`` (checked), or the
-    filter-Riccati gain. Returns (L, how)."""
+    filter-Riccati gain with the plant's default weights (Q, R) (``weights``, no prescribed decay: the fixed
+    invariant zeros may be slow). Returns (L, how)."""
     from fdi_cli.design.common import pole_error
     from fdi_cli.design.observer_parity.fdf import riccati_gain
 
@@ -175,7 +179,7 @@ def _uio_gain(TA, C, opts: dict, discrete: bool) -> tuple[np.ndarray, str]:
             raise option_error(opts, "L", f"expected a {n}x{m} (n x m) matrix, got {L.shape[0]}x{L.shape[1]}")
         return L, "given"
     if opts.get("poles") is None:
-        return riccati_gain(TA, C, np.eye(n), np.eye(m), discrete), "riccati"
+        return riccati_gain(TA, C, *weights, discrete), "riccati"
     from fdi_cli.numerics.placement import place_poles
 
     if opts["poles"].size != n:
@@ -193,10 +197,28 @@ def _uio_gain(TA, C, opts: dict, discrete: bool) -> tuple[np.ndarray, str]:
     return L, "placed"
 
 
+def _uio_whitening(plant, G, T, K, P) -> np.ndarray:
+    """The default post-filter of the UIO residual r₀ = P ỹ − C z = C e + P v (e = T x − z, e' = G e + T w − K v):
+    its whitening (C Π Cᵀ + P R Pᵀ)^{−1/2} for the default weights as noise covariances
+    (:func:`fdi_cli.design.observer_parity.fdf.observer_residual_whitening`; the V_opt of Ding 2008, Sec. 7.10,
+    Thm 7.18 for this observer), so that y → S y changes V r₀ only by an orthogonal factor. A residual covariance
+    that is singular (the UIO residual confined to a subspace) keeps V = I."""
+    from fdi_cli.design.observer_parity.fdf import observer_residual_whitening
+
+    try:
+        return observer_residual_whitening(plant, G, T, K, plant.C, P)
+    except NumericsError:
+        return np.eye(plant.m)
+
+
 def design_uio(plant, opts: dict) -> DesignResult:
-    """Ding 2008, Alg. 6.10 (Thm 6.11): UIO with M_ce = (C E_d)⁺, T = I − E_d M_ce C."""
+    """Ding 2008, Alg. 6.10 (Thm 6.11): UIO with M_ce = (N C E_d)⁺ N, T = I − E_d M_ce C (N R Nᵀ = I, R the default
+    measurement weight: the left inverse of C E_d weighted by R⁻¹; any left inverse satisfies Thm 6.11, this one
+    follows the outputs' units, M_ce → M_ce S⁻¹ for y → S y); default gain the filter Riccati gain with the default
+    weights (Q, R) and default post-filter the residual whitening (:func:`_uio_whitening`)."""
     from fdi_cli.analysis.decoupling import uio_conditions
     from fdi_cli.design.common import plant_with_ed, pole_error, selected_disturbances
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, normalising_factors
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS
 
@@ -209,14 +231,17 @@ def design_uio(plant, opts: dict) -> DesignResult:
     A, B, C, D, Ed = plant.A, plant.B, plant.C, plant.D, pd.Ed
     n, m = plant.n, plant.m
     CE = C @ Ed
-    Mce = np.linalg.pinv(CE)
+    N = normalising_factors(plant)[1]
+    Mce = np.linalg.pinv(N @ CE) @ N
     T = np.eye(n) - Ed @ Mce @ C
     TA = T @ A
-    L, how = _uio_gain(TA, C, opts, plant.discrete)
+    L, how = _uio_gain(TA, C, opts, plant.discrete, default_filter_weights(plant)[:2])
     G = TA - L @ C
     K = G @ Ed @ Mce + L  # y-gain
     P = np.eye(m) - C @ Ed @ Mce
-    V = opts.get("V") if opts.get("V") is not None else np.eye(m)
+    V = opts.get("V")
+    if V is None:
+        V = _uio_whitening(plant, G, T, K, P)
     maximin = None
     if isinstance(V, str):  # 'maximin': the most fault-sensitive scalar combination of the decoupled residuals
         V, maximin = maximin_post_filter(plant, SS(G, np.hstack([T @ B - K @ D, K]), -C, np.hstack([-P @ D, P]),

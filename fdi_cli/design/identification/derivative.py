@@ -48,6 +48,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult
 from fdi_cli.design.identification.perfect import (
     _applies_pfi,
+    _default_weights,
     _faults,
     _left_inverse_system,
     _result,
@@ -63,16 +64,20 @@ DERIV = "fid-derivative"
 UIO = "fid-uio"
 
 
-def _left_null_rows(Ff, m):
-    """Orthonormal P with P F_f = 0 (rows spanning the left null space)."""
+def _left_null_rows(Ff, N):
+    """P = P_N N with P F_f = 0: P_N orthonormal rows spanning the left null space of N F_f, N the output
+    normalisation of the default filter weights (N R Nᵀ = I), so that P y is the same signal up to an orthogonal
+    factor however the outputs are scaled (y → S y: P → U P S⁻¹)."""
     if Ff.size == 0 or not np.any(Ff):
-        return np.eye(m)
-    U, s, _ = np.linalg.svd(Ff)
+        return N
+    U, s, _ = np.linalg.svd(N @ Ff)
     r = int(np.sum(s > 1e-12 * max(s[0], 1e-300)))
-    return U[:, r:].T
+    return U[:, r:].T @ N
 
 
 def _common_checks(plant, faults, method):
+    from fdi_cli.design.observer_parity.fdf import normalising_factors
+
     pre = pfi_prechecks(plant, faults)
     kf = pre["k_f"]
     cols = [f.column for f in faults]
@@ -82,7 +87,7 @@ def _common_checks(plant, faults, method):
     if pre["rank_Gyf"] < kf:
         raise MethodNotApplicable(method, f"rank G_yf = {pre['rank_Gyf']} < k_f = {kf} (Ding 2008, Thm 14.3 needs "
                                   "rank G_yf = k_f)")
-    P = _left_null_rows(Ff, plant.m)
+    P = _left_null_rows(Ff, normalising_factors(plant)[1])
     Ffe = np.vstack([Ff, P @ plant.C @ Ef])
     rke = int(np.linalg.matrix_rank(Ffe, tol=1e-10 * max(np.linalg.norm(Ffe), 1e-300)))
     pre["rank_Ff_e"] = rke
@@ -175,7 +180,7 @@ def design_derivative(plant, opts: dict) -> DesignResult:
     ts = TimeDomain.of(plant.discrete, plant.ts).ts
     ext = SimpleNamespace(A=A, B=Be, C=Ce, D=De, n=n, m=m + p, discrete=plant.discrete, ts=ts)
     try:
-        inv, Fm, K, how = _left_inverse_system(ext, Ef, Ffe, opts.get("poles"))
+        inv, Fm, K, how = _left_inverse_system(ext, Ef, Ffe, _default_weights(plant, p), opts.get("poles"))
     except MethodNotApplicable as exc:
         raise MethodNotApplicable(method, exc.condition) from None
     if not inv.is_stable():
@@ -210,9 +215,17 @@ def design_derivative(plant, opts: dict) -> DesignResult:
 
 # ---- Alg. 14.3 ------------------------------------------------------------------------------------------
 
-def _structured_left_inverse(Ff, PCE):
+def _structured_left_inverse(Ff, PCE, N):
     """W = [W_1 W_2] with W_1 F_f + W_2 P C E_f = I and, if possible, W_1 F_f = diag(δ_i): returns (W_1,
-    W_2, δ) (δ_i = 1: f_i estimated from F_f alone)."""
+    W_2, δ) (δ_i = 1: f_i estimated from F_f alone). The pseudo-inverses are taken on the normalised outputs N y
+    (N R Nᵀ = I; P y is normalised already, :func:`_left_null_rows`): left inverses that do not depend on the
+    outputs' units."""
+    W1, W2, delta, ok = _normalised_left_inverse(N @ Ff, PCE)
+    return W1 @ N, W2, delta, ok
+
+
+def _normalised_left_inverse(Ff, PCE):
+    """:func:`_structured_left_inverse` on normalised outputs (pseudo-inverses as they are)."""
     kf = Ff.shape[1]
     Fe = np.vstack([Ff, PCE])
     nz = [i for i in range(kf) if np.linalg.norm(Ff[:, i]) > 1e-12 * max(np.linalg.norm(Ff), 1e-300)]
@@ -236,9 +249,10 @@ def _structured_left_inverse(Ff, PCE):
     return W[:, :m], W[:, m:], None, False
 
 
-def _uio_free_gain(A1, PC, opts: dict, discrete: bool, method: str) -> tuple[np.ndarray, str]:
+def _uio_free_gain(A1, PC, opts: dict, discrete: bool, method: str, Q) -> tuple[np.ndarray, str]:
     """Alg. 14.3 Step 3: the free gain L_0 of N = T A − E_f W_1 C − L_0 P C, placed at ``poles`` or the
-    filter-Riccati gain (after the detectability test of (P C, T A − E_f W_1 C)). Returns (L_0, how)."""
+    filter-Riccati gain with state weight Q (the plant's default filter weight; P y is normalised, so its weight is
+    I) after the detectability test of (P C, T A − E_f W_1 C). Returns (L_0, how)."""
     n = A1.shape[0]
     if not PC.shape[0]:
         return np.zeros((n, 0)), "none (P C empty)"
@@ -257,7 +271,7 @@ def _uio_free_gain(A1, PC, opts: dict, discrete: bool, method: str) -> tuple[np.
         raise MethodNotApplicable(method, f"(P C, T A − E_f W_1 C): {defect}: the UIO does not exist "
                                   "(Ding 2008, Alg. 14.3 Step 3; Cor. 6.6)")
     try:
-        return riccati_gain(A1, PC, np.eye(n), np.eye(PC.shape[0]), discrete), "riccati"
+        return riccati_gain(A1, PC, Q, np.eye(PC.shape[0]), discrete), "riccati"
     except NumericsError as exc:
         raise MethodNotApplicable(method, f"the Riccati gain for (P C, T A − E_f W_1 C) failed ({exc}); "
                                   "give option poles") from None
@@ -291,6 +305,8 @@ def _uio_fif_realisation(plant, N, G, K, H, W1, W2, P, tau: float) -> SS:
 def design_uio_fif(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 14.2, Alg. 14.3 (FIF via the UIO scheme), reconstructed coordinate-free (read with E_f for the printed E_d and M_22 F_f = 0 added): f-independent state estimate, f̂ from y − ŷ (exact part) and P(ẏ − …) (low-passed part).
     Discrete time: the same algebra with P(y(k+1) − …) delayed by one sample (that part gives f(k − 1))."""
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, normalising_factors
+
     method = UIO
     faults = _faults(plant, opts.get("faults"), method)
     pre, Ef, Ff, P, Ffe = _common_checks(plant, faults, method)
@@ -298,10 +314,11 @@ def design_uio_fif(plant, opts: dict) -> DesignResult:
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, kf = plant.n, len(faults)
     dom = TimeDomain.of(plant.discrete, plant.ts)
-    W1, W2, delta, structured = _structured_left_inverse(Ff, P @ C @ Ef)
+    W1, W2, delta, structured = _structured_left_inverse(Ff, P @ C @ Ef, normalising_factors(plant)[1])
     H = Ef @ W2 @ P
     T = np.eye(n) - H @ C
-    L0, how = _uio_free_gain(T @ A - Ef @ W1 @ C, P @ C, opts, plant.discrete, method)
+    L0, how = _uio_free_gain(T @ A - Ef @ W1 @ C, P @ C, opts, plant.discrete, method,
+                             default_filter_weights(plant)[0])
     Lt = Ef @ W1 + L0 @ P
     N = T @ A - Lt @ C
     if n and not dom.is_stable(np.linalg.eigvals(N)):

@@ -97,15 +97,31 @@ def pfi_prechecks(plant, faults) -> dict:
     return out
 
 
-def _left_inverse_system(plant, Ef, Ff, poles=None):
-    """The order-n left inverse of G_yf (Alg. 14.1 in one observer)."""
+def _default_weights(plant, extra_outputs: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, N) of :func:`_left_inverse_system` from the plant's default filter weights: Q, and the output normalisation
+    N of :func:`fdf.normalising_factors <fdi_cli.design.observer_parity.fdf.normalising_factors>`, extended by the
+    identity for ``extra_outputs`` outputs already normalised (the P ẏ of Alg. 14.2)."""
+    from scipy.linalg import block_diag
+
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, normalising_factors
+
+    return default_filter_weights(plant)[0], block_diag(normalising_factors(plant)[1], np.eye(extra_outputs))
+
+
+def _left_inverse_system(plant, Ef, Ff, weights, poles=None):
+    """The order-n left inverse of G_yf (Alg. 14.1 in one observer). ``weights`` (Q, N): the state weight of the free
+    gain's Riccati equation and the output normalisation N (N R Nᵀ = I, R the measurement weight) in which F_f⁻ =
+    (N F_f)⁺ N and the free output directions Π = Π_N N are taken: any left inverse F_f⁻ satisfies Alg. 14.1, this one
+    and the Riccati gain do not depend on how the plant is written when (Q, N) are the default filter weights
+    (:func:`fdi_cli.design.observer_parity.fdf.normalising_factors`)."""
     from fdi_cli.design.observer_parity.fdf import riccati_gain
 
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, m = plant.n, plant.m
-    Fm = np.linalg.pinv(Ff)
-    P = np.eye(m) - Ff @ Fm
-    Pb = _range_rows(P)
+    Q, N = weights
+    Fn = np.linalg.pinv(N @ Ff)
+    Fm = Fn @ N
+    Pb = _range_rows(np.eye(m) - (N @ Ff) @ Fn) @ N
     A0 = A - Ef @ Fm @ C
     how = "none (m = k_f: all eigenvalues are the zeros of (A, E_f, C, F_f))"
     K = np.zeros((n, Pb.shape[0]))
@@ -121,7 +137,7 @@ def _left_inverse_system(plant, Ef, Ff, poles=None):
             how = "placed"
         else:
             try:
-                K = riccati_gain(A0, C0, np.eye(n), np.eye(C0.shape[0]), plant.discrete)
+                K = riccati_gain(A0, C0, Q, np.eye(C0.shape[0]), plant.discrete)
                 how = "riccati"
             except NumericsError:
                 how = "none (free part not detectable)"
@@ -186,7 +202,7 @@ def design_pfi(plant, opts: dict) -> DesignResult:
         raise MethodNotApplicable(method, why)
     cols = [f.column for f in faults]
     Ef, Ff = plant.Ef[:, cols], plant.Ff[:, cols]
-    gen, Fm, K, how = _left_inverse_system(plant, Ef, Ff, opts.get("poles"))
+    gen, Fm, K, how = _left_inverse_system(plant, Ef, Ff, _default_weights(plant), opts.get("poles"))
     if not gen.is_stable():
         z = pre["unstable_finite_zeros"]
         raise MethodNotApplicable(method, f"the left inverse is unstable: eigenvalues {np.round(gen.poles(), 6).tolist()} "

@@ -197,18 +197,65 @@ def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
         except ValueError as exc:
             raise MethodNotApplicable("fdf", f"pole placement failed: {exc}") from None
         return K.T, "placed"
-    return riccati_gain(A, C, *default_filter_weights(plant)[:2], plant.discrete, default_decay(plant)), "riccati"
+    return default_gain(plant), "riccati"
+
+
+def default_gain(plant) -> np.ndarray:
+    """The default observer gain of the plant: the filter Riccati gain (:func:`riccati_gain`) with the weights and
+    degree of stability of :func:`default_filter_weights` (Ding 2008, Sec. 7.2), L → T⁻¹ L S⁻¹ when the plant is
+    written with x = T z and y → S y.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant ((C, A) detectable).
+
+    Returns
+    -------
+    ndarray
+        L, n × m.
+
+    Raises
+    ------
+    NumericsError
+        The Riccati solution does not verify.
+    """
+    Q, R, decay = default_filter_weights(plant)
+    return riccati_gain(plant.A, plant.C, Q, R, plant.discrete, decay)
+
+
+def normalising_factors(plant) -> tuple[np.ndarray, np.ndarray]:
+    """(W, N) with W Wᵀ = Q and N R Nᵀ = I for the default filter weights (Q, R) of :func:`default_filter_weights`:
+    in the coordinates x = W x_w with outputs y_w = N y both weights are identities, so a construction that uses
+    identity weights, orthogonal complements or pseudo-inverses there (and is itself unchanged by orthogonal changes
+    of x_w and y_w) gives the same residual however the plant is written (x = T z: W → T⁻¹ W U; y → S y: N → U' N S⁻¹,
+    U, U' orthogonal).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+
+    Returns
+    -------
+    tuple
+        W (n × n, invertible) and N (m × m, invertible).
+    """
+    from fdi_cli.numerics.balancing import psd_factor
+    from fdi_cli.numerics.factorization import inv_sqrt_psd
+
+    Q, R, _ = default_filter_weights(plant)
+    return psd_factor(Q), inv_sqrt_psd(R, "the default measurement weight R")
 
 
 def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
     """The default post-filter V of the output estimation error r₀ = y − C x̂ − D u of the observer with gain L:
     V = (C P Cᵀ + R)^{−1/2}, the inverse square root of r₀'s covariance for the weights (Q, R) of
-    :func:`default_filter_weights` taken as noise covariances per sample: P the steady-state error covariance,
-    P = (A − LC) P (A − LC)ᵀ + Q + L R Lᵀ (discrete) or (A − LC) P + P (A − LC)ᵀ + (Q + L R Lᵀ) h = 0 (continuous, the
-    noise held over each sample h = ts as simulated; 1/ρ(A) without ts). For the default (Riccati) gain in discrete
-    time this is the V_opt of the unified solution (Ding 2008, Sec. 7.10, Thm 7.18, E_d E_dᵀ → Q, F_d F_dᵀ → R); in
-    continuous time Thm 7.16's (F_d F_dᵀ)^{−1/2} would whiten the measurement noise alone, which lets the most
-    precise sensor dominate the residual even where the process noise dominates its signal.
+    :func:`default_filter_weights` taken as noise covariances per sample (:func:`observer_residual_whitening` with
+    e' = (A − LC) e + w − L v, r₀ = C e + v). For the default (Riccati) gain in discrete time this is the V_opt of
+    the unified solution (Ding 2008, Sec. 7.10, Thm 7.18, E_d E_dᵀ → Q, F_d F_dᵀ → R); in continuous time
+    Thm 7.16's (F_d F_dᵀ)^{−1/2} would whiten the measurement noise alone, which lets the most precise sensor
+    dominate the residual even where the process noise dominates its signal.
     Unit-free: y → S y gives V → U V S⁻¹ with U orthogonal, so ‖V r₀‖ does not change.
 
     Parameters
@@ -228,17 +275,53 @@ def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
     NumericsError
         C P Cᵀ + R not positive definite.
     """
+    n, m = plant.n, plant.m
+    return observer_residual_whitening(plant, plant.A - L @ plant.C, np.eye(n), L, plant.C, np.eye(m))
+
+
+def observer_residual_whitening(plant, Ao, Bw, Kv, Cr, Dr) -> np.ndarray:
+    """The whitening post-filter (Σ_r)^{−1/2} of an observer-form residual r = C_r e + D_r v with error
+    e' = A_o e + B_w w − K_v v, the process and measurement noises w, v of covariances (Q, R) of
+    :func:`default_filter_weights` per sample: Σ_r = C_r P C_rᵀ + D_r R D_rᵀ with P the steady-state error covariance,
+    P = A_o P A_oᵀ + B_w Q B_wᵀ + K_v R K_vᵀ (discrete) or A_o P + P A_oᵀ + (B_w Q B_wᵀ + K_v R K_vᵀ) h = 0
+    (continuous, the noise held over each sample h = ts as simulated; 1/ρ(A) without ts). The residual whitening of
+    the Kalman filter / unified solution (Ding 2008, Sec. 7.10, Thm 7.18) for any observer-based residual: with
+    y → S y the residual becomes S r (or keeps r), and the post-filter changes by U (·) S⁻¹ with U orthogonal.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    Ao : ndarray
+        The error dynamics (stable), k × k.
+    Bw : ndarray
+        How the process noise enters the error, k × n.
+    Kv : ndarray
+        How the measurement noise enters the error, k × m.
+    Cr : ndarray
+        The residual's error output, q × k.
+    Dr : ndarray
+        The residual's measurement-noise feedthrough, q × m.
+
+    Returns
+    -------
+    ndarray
+        V, q × q, V Σ_r Vᵀ = I.
+
+    Raises
+    ------
+    NumericsError
+        Σ_r not positive definite.
+    """
     from fdi_cli.numerics.factorization import inv_sqrt_psd
 
     Q, R, _ = default_filter_weights(plant)
-    Ao = plant.A - L @ plant.C
-    if plant.discrete:
-        P = plant.time_domain.lyapunov(Ao, Q + L @ R @ L.T)[0]
-    else:  # noise held over each sample h (as simulated): intensities Q h, R h
+    M = Bw @ Q @ Bw.T + Kv @ R @ Kv.T
+    if not plant.discrete:  # noise held over each sample h (as simulated): intensities Q h, R h
         rho = float(np.max(np.abs(np.linalg.eigvals(plant.A)), initial=0.0))
-        h = plant.ts if plant.ts else (1.0 / rho if rho > 0 else 1.0)
-        P = plant.time_domain.lyapunov(Ao, (Q + L @ R @ L.T) * h)[0]
-    H = plant.C @ P @ plant.C.T + R
+        M = M * (plant.ts if plant.ts else (1.0 / rho if rho > 0 else 1.0))
+    P = plant.time_domain.lyapunov(Ao, M)[0] if Ao.shape[0] else np.zeros((0, 0))
+    H = Cr @ P @ Cr.T + Dr @ R @ Dr.T
     return inv_sqrt_psd((H + H.T) / 2, "the residual covariance C P Cᵀ + R of the default post-filter")
 
 
