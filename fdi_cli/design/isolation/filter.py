@@ -11,7 +11,9 @@ For the selected faults f_1 … f_kf (k_f ≤ m):
   μ_i = p_i(0), i.e. unit DC gain of r_i/f_i;
 * L = ([e_fi (static) | A^{ρ_i} e_fi − Σ_k α_ik A^k e_fi (dynamic)] − …) F_iso⁺ (13.23–13.24),
   V = diag(μ_i) F_iso⁺ (13.26); for m > k_f the free part Z (I − F_iso F_iso⁺) of L (Thm 13.4) places
-  the assignable eigenvalues of the quotient dynamics (pole placement or Riccati);
+  the assignable eigenvalues of the quotient dynamics (pole placement or Riccati); F_iso⁺, the quotient's complement
+  and the Riccati weights are taken in the coordinates where the default filter weights of fdf are identities
+  (:func:`_normalised_gains`: the R⁻¹-weighted left inverse, unchanged by state coordinates and output units);
 * FDF x̂' = A x̂ + B u + L(y − ŷ), r = V(y − ŷ): r_i = μ_i f_i (static) or μ_i/p_i(s) f_i (dynamic).
 
 The remaining eigenvalues of A − LC are the transmission zeros of (A, E_f, C, F_f) (Thm 13.8); if
@@ -226,6 +228,23 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
     return L0 + Q2 @ K @ Pb, how
 
 
+def _normalised_gains(plant, Ef, Ff, rho, Fiso, pole_sets, mu, free_poles):
+    """L, V, T and how the free part was found (:func:`isolation_gains`, :func:`free_gain`), computed in the
+    coordinates x = W x_w, y_w = N y in which the default filter weights are identities
+    (:func:`fdi_cli.design.observer_parity.fdf.normalising_factors`) and mapped back: F_iso⁺ becomes the left inverse
+    of F_iso weighted by R⁻¹, the complement of range T the Q⁻¹-orthogonal one and the free part's Riccati weights
+    (Q, R) restricted to it, so that the same plant in other state coordinates or output units gets the same filter
+    (r_i = μ_i f_i is unchanged: it does not depend on these choices)."""
+    from fdi_cli.design.observer_parity.fdf import normalising_factors
+
+    W, N = normalising_factors(plant)
+    Wi = np.linalg.inv(W)
+    Aw, Cw = Wi @ plant.A @ W, N @ plant.C @ W
+    L0, V, T, Fp = isolation_gains(Aw, Cw, Wi @ Ef, N @ Ff, rho, N @ Fiso, pole_sets, mu)
+    L, how = free_gain(Aw, Cw, L0, T, N @ Fiso, Fp, free_poles, plant.discrete)
+    return W @ L @ N, V @ N, W @ T, how
+
+
 def _require_stable(poles, name, dom: TimeDomain):
     """Requested poles must lie in the stability region: Re s < 0, or |z| < 1 for a discrete plant."""
     if poles is not None and not dom.is_stable(poles):
@@ -429,8 +448,7 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     for name in ("poles", "free_poles", "postfilter_poles"):
         _require_stable(opts.get(name), name, dom)
     pole_sets, mu = _pole_sets_and_gains(rho, opts, dom)
-    L0, V, T, Fp = isolation_gains(A, C, Ef, Ff, rho, Fiso, pole_sets, mu)
-    L, free_how = free_gain(A, C, L0, T, Fiso, Fp, opts.get("free_poles"), dom.discrete)
+    L, V, T, free_how = _normalised_gains(plant, Ef, Ff, rho, Fiso, pole_sets, mu, opts.get("free_poles"))
     gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), dom.ts)
     lam = np.linalg.eigvals(A - L @ C)
     unstable = lam[unstable_mask(lam, dom.discrete, scale=_scale(A))]
@@ -467,7 +485,7 @@ OPTIONS = Map({
                   "r_i/f_i)"), default="unit"),
     "mu": F(Num(exclusive_minimum=0, doc="common scaling of all μ_i"), default=1.0),
     "free_poles": F(Poles("eigenvalues assigned by the free part of L when m > k_f (n − Σρ_i minus the fixed "
-                          "zeros); default: Riccati")),
+                          "zeros); default: Riccati gain with the default filter weights (as fdf)")),
     "postfilter": F(Str(enum=["auto", "off"], doc="stabilising post-filter for unstable transmission zeros "
                         "(Example 13.4); off: refuse unstable filters"), default="auto"),
     "postfilter_poles": F(Poles("poles of the post-filter R(s), one per unstable zero (Example 13.4: [-1, -3]); "

@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
+from fdi_cli.design.observer_parity.fdf import default_gain
 from fdi_cli.design.optimal.unified import fdf_generator, unified_defect
 from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
@@ -32,12 +33,6 @@ H2H2_OPTIONS = Map({
     "bandwidth": F(Num("relative bandwidth of the realised band-pass (CT damping ζ; DT 1 − pole radius)",
                        exclusive_minimum=0, maximum=0.9), default=0.02),
 })
-
-
-def _stabilising_gain(plant) -> np.ndarray:
-    from fdi_cli.design.observer_parity.fdf import riccati_gain
-
-    return riccati_gain(plant.A, plant.C, np.eye(plant.n), np.eye(plant.m), plant.discrete)
 
 
 def lambda_max_curve(plant, L, omega) -> tuple[np.ndarray, np.ndarray]:
@@ -99,7 +94,7 @@ def design_h2h2(plant, opts: dict) -> DesignResult:
     reason = _h2h2_defect(plant)
     if reason:
         raise MethodNotApplicable("h2h2", reason)
-    L = _stabilising_gain(plant)
+    L = default_gain(plant)
     ts = plant.time_domain.ts
     ref = SS(plant.A - L @ plant.C, np.hstack([plant.Ed, plant.Ef]), plant.C, np.hstack([plant.Fd, plant.Ff]), ts)
     npts = int(opts.get("points", 2000))
