@@ -332,8 +332,11 @@ def _frequency_grid(plant, gen: SS, npts: int) -> np.ndarray:
 
 
 def diagonal_test(plant, gen: SS, faults, npts: int = 200) -> dict:
-    """max off-diagonal gain / min diagonal gain of the f → r transfer over a frequency grid (the jω
-    axis, or the unit circle for a discrete filter)."""
+    """The leakage of the f → r transfer over a frequency grid (the jω axis, or the unit circle for a discrete
+    filter): per fault j, its largest off-diagonal gain |R_ij| (i ≠ j) relative to its own diagonal gain |R_jj| —
+    over the grid (``ratio``: max off-diagonal / min diagonal) and per frequency (``ratio_per_frequency``) — the
+    largest over the faults. Column by column, so that faults in other units (f_j → c_j f_j scales column j) do not
+    change it; ``max_off_diagonal`` and ``min_diagonal`` are over all entries."""
     from fdi_cli.model.internal import internal_form
 
     form = internal_form(plant, gen)
@@ -344,11 +347,13 @@ def diagonal_test(plant, gen: SS, faults, npts: int = 200) -> dict:
     k = len(faults)
     absG = np.abs(G)
     mask = ~np.eye(k, dtype=bool)
-    offw = absG[:, mask].max(axis=1) if k > 1 else np.zeros(len(om))
-    diagw = np.min(np.stack([absG[:, i, i] for i in range(k)], axis=1), axis=1)
-    off, diag = float(offw.max()), float(diagw.min())
-    perw = float(np.max(offw / np.maximum(diagw, 1e-300)))
-    return {"max_off_diagonal": off, "min_diagonal": diag, "ratio": off / diag if diag > 0 else np.inf,
+    diag_j = np.stack([absG[:, j, j] for j in range(k)], axis=1)  # (points, k)
+    off_j = np.where(mask[None], absG, 0.0).max(axis=1) if k > 1 else np.zeros_like(diag_j)  # per column j
+    off, diag = float(off_j.max()), float(diag_j.min())
+    lo = diag_j.min(axis=0)
+    ratio = float(np.max(np.where(lo > 0, off_j.max(axis=0) / np.maximum(lo, 1e-300), np.inf)))
+    perw = float(np.max(off_j / np.maximum(diag_j, 1e-300)))
+    return {"max_off_diagonal": off, "min_diagonal": diag, "ratio": ratio,
             "ratio_per_frequency": perw, "omega_range": [float(om[0]), float(om[-1])], "points": npts}
 
 
