@@ -101,6 +101,14 @@ def _reachability_gramian(A, E, dom) -> np.ndarray:
     return (W + W.T) / 2
 
 
+def _weighed_fault_columns(plant) -> list[int]:
+    """The fault columns of E_f, F_f that enter the default weights: all but the sensor faults'. A sensor fault is
+    written in the units of its output (F_f column e_i), so its unit column would weigh the output by a constant that
+    does not follow y → S y; it is left out, and the outputs are weighed by the signals that do."""
+    sensor = {f.column for f in plant.additive_faults if f.kind == "sensor"}
+    return [j for j in range(plant.Ef.shape[1]) if j not in sensor]
+
+
 def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
     """The default weights (Q, R) and degree of stability (:func:`default_decay`) of the filter Riccati equation of
     every default observer gain, chosen so that the same plant in other state coordinates (x = T z: Q → T⁻¹ Q T⁻ᵀ, hence L → T⁻¹ L and the same residual
@@ -108,13 +116,13 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
 
     Q is the declared process noise B_w Q_w B_wᵀ (the Kalman filter of Ding 2008, Sec. 7.2), or without one the
     plant's input directions E Eᵀ, E = [B  E_d  E_f] (the E_d E_dᵀ of the unified solution, Sec. 7.10, extended to
-    every input), regularised by 10⁻⁹ λ_max(W⁻¹Q) W, W the reachability Gramian of all these inputs
+    every input; the sensor faults' columns left out, :func:`_weighed_fault_columns`), regularised by 10⁻⁹ λ_max(W⁻¹Q) W, W the reachability Gramian of all these inputs
     (:func:`_reachability_gramian`, coordinate-free like Q). Only when W is singular to 10⁻¹² (a mode that no input
     reaches) is 10⁻⁹ tr(Q)/n I on the balanced state added instead: the one term that depends on the coordinates
     (it keeps the Riccati equation solvable for the modes no input excites; used in place of the Gramian term on the
     seeded user plants of the invariance tests it changes L by 1e-7 … 6e-6 relative, measured). R is the
     declared measurement noise covariance, or the diagonal of the outputs' response C W Cᵀ + D_* D_*ᵀ to the same
-    inputs (D_* = [D  F_d  F_f], W the reachability Gramian of :func:`_reachability_gramian`), i.e. each sensor
+    inputs (D_* = [D  F_d  F_f], the same fault columns, W the reachability Gramian of :func:`_reachability_gramian`), i.e. each sensor
     weighted by its own signal level (an output that no input reaches: by the size of its row of C).
 
     Parameters
@@ -130,7 +138,8 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
     from fdi_cli.numerics.balancing import psd_factor, system_balance
 
     n, m = plant.n, plant.m
-    E = np.hstack([plant.B, plant.Ed, plant.Ef])
+    keep = _weighed_fault_columns(plant)
+    E = np.hstack([plant.B, plant.Ed, plant.Ef[:, keep]])
     noise = plant.Bw is not None and plant.Qw is not None
     Ew = plant.Bw @ psd_factor(plant.Qw) if noise else np.zeros((n, 0))
     # computed on the balanced state x = diag(t) x_b (an exact similarity: the same Q, up to rounding)
@@ -148,7 +157,7 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
     Q = t[:, None] * Q * t[None, :]
     if plant.Rv is not None and np.linalg.matrix_rank(plant.Rv) == m:
         return Q, plant.Rv, default_decay(plant)
-    Dst = np.hstack([plant.D, plant.Fd, plant.Ff])
+    Dst = np.hstack([plant.D, plant.Fd, plant.Ff[:, keep]])
     r = np.diag(Cb @ W @ Cb.T + Dst @ Dst.T).copy()
     own = np.sum(Cb**2, axis=1) * np.linalg.norm(W, 2) + np.sum(Dst**2, axis=1)
     dead = r <= 1e-12 * own
