@@ -335,11 +335,14 @@ def decoupling_error(gen: SS, A, B, C, D, Ech, Fch, with_u: bool, ku: int, point
 
 # ---- step 2: stable realisation of the whole basis ------------------------------------------------------
 
-def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
+def injection_gain(ns: NullspaceBasis, poles=None, weights=None) -> tuple[np.ndarray, str]:
     """The output injection L of the basis realisation (module docstring, step 2).
 
     eig(Ā − L C̄) = ``poles`` (:func:`~fdi_cli.numerics.placement.place_poles`) or, without poles, the filter-Riccati gain
-    with identity weights on the time-scaled pair (always stabilising: (Ā, C̄) is observable).
+    (always stabilising: (Ā, C̄) is observable) with ``weights`` (Q_b, R_b, S_b) — the Kalman weights of the basis
+    state ε = T x − z, ε' = Ā ε + T w − K v, ρ = C̄ ε + Y_a v (Ding 2008, Sec. 7.2 with correlated noise; the design
+    layer derives them from the plant's default filter weights, so that the residual does not depend on how the plant
+    is written) — or, without weights, identity weights on the time-scaled pair.
 
     Parameters
     ----------
@@ -347,6 +350,8 @@ def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
         The basis (order n_r, q rows).
     poles : array_like, optional
         n_r poles in real time.
+    weights : tuple, optional
+        (Q_b n_r × n_r, R_b q × q, S_b n_r × q) in real time.
 
     Returns
     -------
@@ -379,13 +384,17 @@ def injection_gain(ns: NullspaceBasis, poles=None) -> tuple[np.ndarray, str]:
         return a * L, "placed"
     from fdi_cli.numerics.factorization import solve_filter_riccati
 
-    # unit weights on the time-scaled basis; the CT gain scales back with α, the DT predictor gain does not
-    ric = solve_filter_riccati(Ah, ns.Cbar, np.eye(nr), np.eye(q), discrete=discrete,
+    # on the time-scaled basis (CT: the equation divided by α, Q/α, α R, S; the gain scales back with α, the DT
+    # predictor gain does not); unit weights there without given ones
+    Q, R, S = weights if weights is not None else (np.eye(nr), np.eye(q), None)
+    if not discrete:
+        Q, R = Q / a, R * a
+    ric = solve_filter_riccati(Ah, ns.Cbar, (Q + Q.T) / 2, (R + R.T) / 2, S, discrete=discrete,
                                what="nullspace basis: stabilising injection (filter Riccati equation)")
     return (ric.L if discrete else a * ric.L), "riccati"
 
 
-def stable_basis(ns: NullspaceBasis, poles=None, rows=None) -> tuple[SS, np.ndarray, str]:
+def stable_basis(ns: NullspaceBasis, poles=None, rows=None, weights=None) -> tuple[SS, np.ndarray, str]:
     """The basis with output injection, [u; y] → ρ (module docstring, step 2).
 
     Parameters
@@ -396,6 +405,8 @@ def stable_basis(ns: NullspaceBasis, poles=None, rows=None) -> tuple[SS, np.ndar
         Poles of the injection (:func:`injection_gain`).
     rows : sequence of int, optional
         Rows of ρ to keep (default all).
+    weights : tuple, optional
+        The Riccati weights of :func:`injection_gain`.
 
     Returns
     -------
@@ -407,7 +418,7 @@ def stable_basis(ns: NullspaceBasis, poles=None, rows=None) -> tuple[SS, np.ndar
     PoleError
         If ``poles`` does not hold n_r poles, or the injected basis is not stable.
     """
-    L, how = injection_gain(ns, poles)
+    L, how = injection_gain(ns, poles, weights)
     sysm = SS(ns.Abar - L @ ns.Cbar, ns.Bz + L @ ns.Drho, -ns.Cbar, ns.Drho, ns.ts)
     if rows is not None:
         sysm = sysm.rows(list(rows))

@@ -80,10 +80,16 @@ def design_uido(plant, opts: dict) -> DesignResult:
 def design_uido_nullspace(plant, opts: dict) -> DesignResult:
     """The whole residual basis of the PUIDP by the nullspace core (Varga 2017, nullspace method;
     :mod:`fdi_cli.numerics.nullspace`): r = M_L(λ) N(λ) [u; y], N a minimal basis of the left nullspace of
-    [G_u G_d; I 0], stabilised by output injection (``poles``: as many as the basis order; default a
-    filter-Riccati gain). Same existence condition as Alg. 6.12 (Thm 6.2)."""
+    [G_u G_d; I 0], stabilised by output injection (``poles``: as many as the basis order; default the
+    filter-Riccati gain with the basis state's Kalman weights from the default filter weights,
+    :func:`~fdi_cli.design.decoupling.uifdf_geometric.block_weights`) and the residual whitened for the same weights
+    (:func:`~fdi_cli.design.observer_parity.fdf.observer_residual_whitening`). Same existence condition as Alg. 6.12
+    (Thm 6.2)."""
+    from fdi_cli.design.decoupling.uifdf_geometric import block_weights
+    from fdi_cli.design.observer_parity.fdf import observer_residual_whitening
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.nullspace import nullspace_basis, stable_basis
+    from fdi_cli.numerics.statespace import SS
 
     method = "uido"
     cols = decoupled_columns(plant, opts, method, ["fdf", "kalman"])
@@ -92,9 +98,12 @@ def design_uido_nullspace(plant, opts: dict) -> DesignResult:
     if ns.q == 0:
         raise MethodNotApplicable(method, f"rank G_d = m = {plant.m}: no residual is decoupled from d (Thm 6.2)")
     try:
-        gen, L, how = stable_basis(ns, opts.get("poles"))
+        gen, L, how = stable_basis(ns, opts.get("poles"), weights=block_weights(plant, ns.T, ns.K, ns.Ya)[:3])
     except ValueError as exc:
         raise MethodNotApplicable(method, f"nullspace route: {exc}") from None
+    # ρ = C̄ ε + Y_a v with ε' = (Ā − L C̄) ε + T w − (K + L Y_a) v: whitened for the default weights (as fdf)
+    V = observer_residual_whitening(plant, ns.Abar - L @ ns.Cbar, ns.T, ns.K + L @ ns.Ya, ns.Cbar, ns.Ya)
+    gen = SS(gen.A, gen.B, V @ gen.C, V @ gen.D, gen.ts)
     checks = {"route": "nullspace", "basis_order": ns.order, "basis_degrees": list(ns.degrees),
               "residual_dim": ns.q, "gain": how, "invariant_zeros": [[float(z.real), float(z.imag)] for z in ns.zeros],
               **ns.checks,
@@ -107,7 +116,7 @@ def design_uido_nullspace(plant, opts: dict) -> DesignResult:
         raise NumericsError(f"{method}: the nullspace design does not verify (R_u {checks['known_input_decoupling']:.1e}, "
                             f"R_d {checks['Rd_relative']:.1e})")
     names = tuple(f"r{i + 1}" for i in range(ns.q))
-    mats = {"Abar": ns.Abar, "K": ns.K, "T": ns.T, "Ya": ns.Ya, "Cbar": ns.Cbar, "L": L}
+    mats = {"Abar": ns.Abar, "K": ns.K, "T": ns.T, "Ya": ns.Ya, "Cbar": ns.Cbar, "L": L, "V": V}
     notes = [f"nullspace route: residual basis of dimension {ns.q}, order {ns.order} (row degrees "
              f"{list(ns.degrees)})"]
     # ε = T x − z is d-free (nullspace module docstring): the generator is in observer form with state map T
@@ -218,7 +227,7 @@ def design_uio(plant, opts: dict) -> DesignResult:
     weights (Q, R) and default post-filter the residual whitening (:func:`_uio_whitening`)."""
     from fdi_cli.analysis.decoupling import uio_conditions
     from fdi_cli.design.common import plant_with_ed, pole_error, selected_disturbances
-    from fdi_cli.design.observer_parity.fdf import default_filter_weights, normalising_factors
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, output_normalisation
     from fdi_cli.model.internal import relative_transfer
     from fdi_cli.numerics.statespace import SS
 
@@ -231,7 +240,7 @@ def design_uio(plant, opts: dict) -> DesignResult:
     A, B, C, D, Ed = plant.A, plant.B, plant.C, plant.D, pd.Ed
     n, m = plant.n, plant.m
     CE = C @ Ed
-    N = normalising_factors(plant)[1]
+    N = output_normalisation(plant)
     Mce = np.linalg.pinv(N @ CE) @ N
     T = np.eye(n) - Ed @ Mce @ C
     TA = T @ A

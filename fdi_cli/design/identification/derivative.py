@@ -76,7 +76,7 @@ def _left_null_rows(Ff, N):
 
 
 def _common_checks(plant, faults, method):
-    from fdi_cli.design.observer_parity.fdf import normalising_factors
+    from fdi_cli.design.observer_parity.fdf import output_normalisation
 
     pre = pfi_prechecks(plant, faults)
     kf = pre["k_f"]
@@ -87,7 +87,7 @@ def _common_checks(plant, faults, method):
     if pre["rank_Gyf"] < kf:
         raise MethodNotApplicable(method, f"rank G_yf = {pre['rank_Gyf']} < k_f = {kf} (Ding 2008, Thm 14.3 needs "
                                   "rank G_yf = k_f)")
-    P = _left_null_rows(Ff, normalising_factors(plant)[1])
+    P = _left_null_rows(Ff, output_normalisation(plant))
     Ffe = np.vstack([Ff, P @ plant.C @ Ef])
     rke = int(np.linalg.matrix_rank(Ffe, tol=1e-10 * max(np.linalg.norm(Ffe), 1e-300)))
     pre["rank_Ff_e"] = rke
@@ -305,7 +305,7 @@ def _uio_fif_realisation(plant, N, G, K, H, W1, W2, P, tau: float) -> SS:
 def design_uio_fif(plant, opts: dict) -> DesignResult:
     """Ding 2008, Sec. 14.2, Alg. 14.3 (FIF via the UIO scheme), reconstructed coordinate-free (read with E_f for the printed E_d and M_22 F_f = 0 added): f-independent state estimate, f̂ from y − ŷ (exact part) and P(ẏ − …) (low-passed part).
     Discrete time: the same algebra with P(y(k+1) − …) delayed by one sample (that part gives f(k − 1))."""
-    from fdi_cli.design.observer_parity.fdf import default_filter_weights, normalising_factors
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, output_normalisation
 
     method = UIO
     faults = _faults(plant, opts.get("faults"), method)
@@ -314,7 +314,7 @@ def design_uio_fif(plant, opts: dict) -> DesignResult:
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     n, kf = plant.n, len(faults)
     dom = TimeDomain.of(plant.discrete, plant.ts)
-    W1, W2, delta, structured = _structured_left_inverse(Ff, P @ C @ Ef, normalising_factors(plant)[1])
+    W1, W2, delta, structured = _structured_left_inverse(Ff, P @ C @ Ef, output_normalisation(plant))
     H = Ef @ W2 @ P
     T = np.eye(n) - H @ C
     L0, how = _uio_free_gain(T @ A - Ef @ W1 @ C, P @ C, opts, plant.discrete, method,

@@ -99,13 +99,13 @@ def pfi_prechecks(plant, faults) -> dict:
 
 def _default_weights(plant, extra_outputs: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(Q, N) of :func:`_left_inverse_system` from the plant's default filter weights: Q, and the output normalisation
-    N of :func:`fdf.normalising_factors <fdi_cli.design.observer_parity.fdf.normalising_factors>`, extended by the
+    N of :func:`fdf.output_normalisation <fdi_cli.design.observer_parity.fdf.output_normalisation>`, extended by the
     identity for ``extra_outputs`` outputs already normalised (the P ẏ of Alg. 14.2)."""
     from scipy.linalg import block_diag
 
-    from fdi_cli.design.observer_parity.fdf import default_filter_weights, normalising_factors
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, output_normalisation
 
-    return default_filter_weights(plant)[0], block_diag(normalising_factors(plant)[1], np.eye(extra_outputs))
+    return default_filter_weights(plant)[0], block_diag(output_normalisation(plant), np.eye(extra_outputs))
 
 
 def _left_inverse_system(plant, Ef, Ff, weights, poles=None):
@@ -113,7 +113,7 @@ def _left_inverse_system(plant, Ef, Ff, weights, poles=None):
     gain's Riccati equation and the output normalisation N (N R Nᵀ = I, R the measurement weight) in which F_f⁻ =
     (N F_f)⁺ N and the free output directions Π = Π_N N are taken: any left inverse F_f⁻ satisfies Alg. 14.1, this one
     and the Riccati gain do not depend on how the plant is written when (Q, N) are the default filter weights
-    (:func:`fdi_cli.design.observer_parity.fdf.normalising_factors`)."""
+    (:func:`fdi_cli.design.observer_parity.fdf.output_normalisation`)."""
     from fdi_cli.design.observer_parity.fdf import riccati_gain
 
     A, B, C, D = plant.A, plant.B, plant.C, plant.D

@@ -190,9 +190,12 @@ def isolation_gains(A, C, Ef, Ff, rho, Fiso, pole_sets, mu):
     return L0, V, T, Fp
 
 
-def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
+def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False, Q=None):
     """Thm 13.4's free part Z (I − F_iso F_iso⁺) of L for m > k_f: place (or Riccati-stabilise) the
-    assignable eigenvalues of the quotient dynamics on range(T)^⊥ (range T is (A − LC)-invariant)."""
+    assignable eigenvalues of the quotient dynamics x mod range T (range T is (A − LC)-invariant), in the coordinates
+    ξ = Q₂ᵀ x (Q₂ orthonormal, Q₂ᵀ T = 0) with the embedding J = Q Q₂ (Q₂ᵀ Q Q₂)⁻¹ (the Q⁻¹-orthogonal complement of
+    range T) and Riccati weights (Q₂ᵀ Q Q₂, I) — for the plant's default state weight Q (outputs normalised, F_iso⁺
+    the pseudo-inverse there) the same free part however the state is written; Q None: Q = I."""
     from fdi_cli.design.observer_parity.fdf import riccati_gain
     from fdi_cli.numerics.linalg import left_null_space, orth
 
@@ -203,8 +206,11 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
         return L0, "none (k_f = m)"
     Q1 = orth(T) if T.size else np.zeros((n, 0))
     Q2 = left_null_space(Q1).T if Q1.shape[1] else np.eye(n)
-    A2 = Q2.T @ (A - L0 @ C) @ Q2
-    C2 = Pb @ C @ Q2
+    Qx = np.eye(n) if Q is None else Q
+    Qq = Q2.T @ Qx @ Q2
+    J = Qx @ Q2 @ np.linalg.inv(Qq) if Q2.shape[1] else Q2
+    A2 = Q2.T @ (A - L0 @ C) @ J
+    C2 = Pb @ C @ J
     if A2.shape[0] == 0:
         return L0, "none (n = Σρ_i: no free eigenvalues)"
     if poles is not None:
@@ -221,28 +227,27 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
         how = "placed"
     else:
         try:
-            K = riccati_gain(A2, C2, np.eye(A2.shape[0]), np.eye(C2.shape[0]), discrete)
+            K = riccati_gain(A2, C2, Qq, np.eye(C2.shape[0]), discrete)
         except NumericsError:
             return L0, "none (quotient not detectable: unstable transmission zeros)"
         how = "riccati"
-    return L0 + Q2 @ K @ Pb, how
+    return L0 + J @ K @ Pb, how
 
 
 def _normalised_gains(plant, Ef, Ff, rho, Fiso, pole_sets, mu, free_poles):
-    """L, V, T and how the free part was found (:func:`isolation_gains`, :func:`free_gain`), computed in the
-    coordinates x = W x_w, y_w = N y in which the default filter weights are identities
-    (:func:`fdi_cli.design.observer_parity.fdf.normalising_factors`) and mapped back: F_iso⁺ becomes the left inverse
-    of F_iso weighted by R⁻¹, the complement of range T the Q⁻¹-orthogonal one and the free part's Riccati weights
-    (Q, R) restricted to it, so that the same plant in other state coordinates or output units gets the same filter
-    (r_i = μ_i f_i is unchanged: it does not depend on these choices)."""
-    from fdi_cli.design.observer_parity.fdf import normalising_factors
+    """L, V, T and how the free part was found (:func:`isolation_gains`, :func:`free_gain`), computed on the outputs
+    y_w = N y in which the default measurement weight is the identity
+    (:func:`fdi_cli.design.observer_parity.fdf.output_normalisation`) and mapped back, with the default state weight Q
+    for the free part: F_iso⁺ becomes the left inverse of F_iso weighted by R⁻¹, the complement of range T the
+    Q⁻¹-orthogonal one and the free part's Riccati weights (Q, R) restricted to it, so that the same plant in other
+    state coordinates or output units gets the same filter (r_i = μ_i f_i does not depend on these choices)."""
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, output_normalisation
 
-    W, N = normalising_factors(plant)
-    Wi = np.linalg.inv(W)
-    Aw, Cw = Wi @ plant.A @ W, N @ plant.C @ W
-    L0, V, T, Fp = isolation_gains(Aw, Cw, Wi @ Ef, N @ Ff, rho, N @ Fiso, pole_sets, mu)
-    L, how = free_gain(Aw, Cw, L0, T, N @ Fiso, Fp, free_poles, plant.discrete)
-    return W @ L @ N, V @ N, W @ T, how
+    N = output_normalisation(plant)
+    Cw = N @ plant.C
+    L0, V, T, Fp = isolation_gains(plant.A, Cw, Ef, N @ Ff, rho, N @ Fiso, pole_sets, mu)
+    L, how = free_gain(plant.A, Cw, L0, T, N @ Fiso, Fp, free_poles, plant.discrete, default_filter_weights(plant)[0])
+    return L @ N, V @ N, T, how
 
 
 def _require_stable(poles, name, dom: TimeDomain):

@@ -233,12 +233,11 @@ def default_gain(plant) -> np.ndarray:
     return riccati_gain(plant.A, plant.C, Q, R, plant.discrete, decay)
 
 
-def normalising_factors(plant) -> tuple[np.ndarray, np.ndarray]:
-    """(W, N) with W Wᵀ = Q and N R Nᵀ = I for the default filter weights (Q, R) of :func:`default_filter_weights`:
-    in the coordinates x = W x_w with outputs y_w = N y both weights are identities, so a construction that uses
-    identity weights, orthogonal complements or pseudo-inverses there (and is itself unchanged by orthogonal changes
-    of x_w and y_w) gives the same residual however the plant is written (x = T z: W → T⁻¹ W U; y → S y: N → U' N S⁻¹,
-    U, U' orthogonal).
+def output_normalisation(plant) -> np.ndarray:
+    """N with N R Nᵀ = I for the default measurement weight R of :func:`default_filter_weights`: on the outputs N y a
+    construction that uses pseudo-inverses, orthonormal bases or identity weights (and is itself unchanged by
+    orthogonal changes of N y) gives the same residual however the outputs are scaled (y → S y: N → U N S⁻¹, U
+    orthogonal); e.g. (N F)⁺ N is the left inverse of F weighted by R⁻¹.
 
     Parameters
     ----------
@@ -247,14 +246,17 @@ def normalising_factors(plant) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    tuple
-        W (n × n, invertible) and N (m × m, invertible).
+    ndarray
+        N (m × m, invertible).
+
+    Raises
+    ------
+    NumericsError
+        R not positive definite.
     """
-    from fdi_cli.numerics.balancing import psd_factor
     from fdi_cli.numerics.factorization import inv_sqrt_psd
 
-    Q, R, _ = default_filter_weights(plant)
-    return psd_factor(Q), inv_sqrt_psd(R, "the default measurement weight R")
+    return inv_sqrt_psd(default_filter_weights(plant)[1], "the default measurement weight R")
 
 
 def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
