@@ -69,7 +69,11 @@ def test_fault_subset_scheme_reproduces_table_13_1(rng):
 #: observer on the pressure alone had poles near −1.6e6 with the former identity weights (R = 1 on an output of
 #: 1e9 Pa) and has −11 / −18 now (R = the output's own signal level); its fault-free residual in this sampled
 #: simulation is 0.18 (1e-10 of the pressure signal) against 0.65 for the smallest sensitive response (the sensor
-#: fault on y1), measured; give ``poles`` for a fast bank
+#: fault on y1), measured; give ``poles`` for a fast bank. A per-group whitening post-filter cannot help: with m = 2
+#: every DOS/GOS group is one residual (the estimation error of one sensor), so its V is a positive scalar and the
+#: ratio lo/hi = 0.176/0.645 = 0.27 stays (the test needs < 1e-3). The exported generator decouples u exactly
+#: (R_u composed with the plant: 4.3e-14 relative); the fault-free 0.18 grows with the input over the run (0.14 at
+#: 10 ms, 0.17 at 120 ms): a floor of the simulation (1e-10 of the pressure signal), not a leak of the design
 SLUGGISH = {("ehsa", "dos"), ("ehsa", "gos")}
 
 
