@@ -563,3 +563,87 @@ def test_cli_ends_with_a_documented_exit_code(seed, tmp_path):
                 if args[0] == "design":
                     for name, v in doc["assessment"]["verdict"].items():
                         assert v["verdict"] != "detected" or v["fdr"] > doc["assessment"]["far"], (name, v)
+
+
+# ---- every method, one rewrite at a time --------------------------------------------------------------------
+
+#: the rewrites of :func:`test_every_method_has_the_same_residual_in_every_writing`: x = T z with a random similarity
+#: (cond T ≤ 20), x = T z with a badly conditioned diagonal scaling (1e-3 … 1e3, cond T = 1e6), outputs in other units
+REWRITES = {"similarity": {"states": True, "outputs": False}, "diagonal": {"states": "diagonal", "outputs": False},
+            "units": {"states": False, "outputs": True}}
+#: relative tolerance of :func:`gram_differences` per rewrite (measured on SURVEY_SEEDS: ≤ 4e-10 for a similarity or
+#: output units, ≤ 1.3e-7 for the diagonal scaling, whose cond T = 1e6 the Riccati solutions pass on to the gains)
+RTOL_REWRITE = {"similarity": 1e-8, "units": 1e-8, "diagonal": 1e-6}
+#: user plants of the survey: continuous and discrete, k_d = 0 … 2, m = 1 … 4, with and without declared noise; between
+#: them every method below LMI_OR_LONG and the expensive ones applies to at least one
+SURVEY_SEEDS = [300, 301, 303, 306, 307, 308, 310, 312, 324]
+#: families whose residual rows are compared one by one: an identification filter's f̂_i is in the units of its fault
+#: (a sensor fault's estimate follows y → S y), an isolation filter's r_i = μ_i f_i likewise
+ROWS_APART_FAMILIES = frozenset({"identification"})
+ROWS_APART = frozenset({"isolation-filter"})
+#: default designs whose residual depends on how the plant is written by the book's own construction (the method's
+#: ``fdi methods NAME`` entry says why): method → {rewrite: (seed, measured Gram difference)} of one case that shows it
+WRITING_DEPENDENT: dict[str, dict[str, tuple[int, float]]] = {}
+
+
+def _survey_methods(spec: dict) -> list:
+    """The methods of the survey that apply to the spec's plant (below the full budget not the expensive ones nor
+    LMI_OR_LONG)."""
+    import fdi_cli as fdi
+    from fdi_cli.design.registry import applicable_methods
+
+    return [m for m in applicable_methods(fdi.load_spec(spec).plant)
+            if SLOW >= 1 or (m.cost != "expensive" and m.name not in LMI_OR_LONG)]
+
+
+def _rewrite_differences(seed: int, rewrite: str, methods) -> dict:
+    """method name → the largest Gram difference of its exported generators in both writings (rows apart for
+    :data:`ROWS_APART`), or the FdiError class name of the writing that ends in one (None when both do)."""
+    import fdi_cli as fdi
+    from fdi_cli.errors import FdiError
+
+    spec, _ = user_spec(seed)
+    other = transformed(spec, seed, **REWRITES[rewrite])[0]
+    out = {}
+    for m in methods:
+        gens = []
+        for s in (spec, other):
+            try:
+                gens.append(fdi.export(s, method=m.name))
+            except FdiError as exc:
+                gens.append(type(exc).__name__)
+        if all(isinstance(g, str) for g in gens):
+            out[m.name] = None
+        elif any(isinstance(g, str) for g in gens):
+            out[m.name] = next(g for g in gens if isinstance(g, str))
+        else:
+            apart = m.family in ROWS_APART_FAMILIES or m.name in ROWS_APART
+            out[m.name] = max(gram_differences(spec, other, *gens, seed, rows_apart=apart), default=0.0)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rewrite", list(REWRITES))
+@pytest.mark.parametrize("seed", SURVEY_SEEDS)
+def test_every_method_has_the_same_residual_in_every_writing(seed, rewrite):
+    """Every applicable method's default generator (no options) in both writings of one rewrite (:data:`REWRITES`),
+    each composed here with its own plant: the same fault and disturbance responses up to an orthogonal factor and a
+    positive factor per residual group (:func:`gram_differences` ≤ :data:`RTOL_REWRITE`), except the methods of
+    :data:`WRITING_DEPENDENT`. A design that refuses one writing only must do so with a NumericsError (a solver's
+    honest failure at rounding level), never with a structural refusal."""
+    diffs = _rewrite_differences(seed, rewrite, _survey_methods(user_spec(seed)[0]))
+    bad = {m: d for m, d in diffs.items() if m not in WRITING_DEPENDENT
+           and (d not in (None, "NumericsError") and (isinstance(d, str) or d > RTOL_REWRITE[rewrite]))}
+    assert not bad, f"seed {seed}, {rewrite}: the residual depends on the writing: {bad}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", sorted(WRITING_DEPENDENT))
+def test_writing_dependent_methods_are_so(method):
+    """Each method of :data:`WRITING_DEPENDENT` does differ on its recorded case (so that the list stays true: a
+    method made coordinate-free must leave it)."""
+    from fdi_cli.design.registry import get_method
+
+    for rewrite, (seed, measured) in WRITING_DEPENDENT[method].items():
+        d = _rewrite_differences(seed, rewrite, [get_method(method)])[method]
+        assert isinstance(d, float) and d > 1e3 * RTOL_REWRITE[rewrite], (method, rewrite, seed, d, measured)

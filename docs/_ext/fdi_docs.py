@@ -230,6 +230,8 @@ def methods_rst() -> str:
             if aliases:
                 lines += ["Also accepted as " + ", ".join(f"``{a}``" for a in aliases) + ".", ""]
             lines += [f"**Applies when:** {sentence(m.conditions)}", ""]
+            if m.invariance:
+                lines += [f"**Plant writing:** {sentence(m.invariance)}", ""]
             if m.uses_uncertainty:
                 lines += ["Designs for the declared ``uncertainty``.", ""]
             if m.options.fields:

@@ -16,12 +16,13 @@ def method_row(m) -> dict:
     Returns
     -------
     dict
-        name, chapter, family, section, section_number, summary, conditions, options (name → doc), aliases, cost.
+        name, chapter, family, section, section_number, summary, conditions, options (name → doc), aliases, cost,
+        invariance (how the default design depends on the plant's state coordinates and output units, where stated).
     """
     return {"name": m.name, "chapter": m.chapter, "family": m.family, "section": m.section,
             "section_number": list(m.section_number), "summary": m.summary, "conditions": m.conditions,
             "options": {k: f.node.doc or "" for k, f in m.options.fields.items()}, "aliases": list(m.aliases),
-            "cost": m.cost}
+            "cost": m.cost, "invariance": m.invariance}
 
 
 def method_entry(r: dict) -> str:
@@ -39,6 +40,8 @@ def method_entry(r: dict) -> str:
              f"    {r['section']}  [Ch. {r['chapter']}, family {r['family']}, cost {r['cost']}]",
              f"    {r['summary']}", f"    applies when: {r['conditions']}"]
     lines += [f"    option {k}: {doc}" for k, doc in r["options"].items()] or ["    no options"]
+    if r["invariance"]:
+        lines.append(f"    plant writing: {r['invariance']}")
     return "\n".join(lines)
 
 

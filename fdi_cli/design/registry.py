@@ -116,6 +116,10 @@ class Method:
     aliases: tuple[str, ...] = ()  # former names, still accepted in specs and on the command line
     needs_options: tuple[str, ...] = ()  # options without a default the design cannot do without (besides required keys)
     needs: Callable | None = None  # (plant, options: dict) -> None, or a failed condition that depends on the options
+    #: how the default design depends on how the plant is written (state coordinates, output units), as measured by
+    #: tests/test_user_invariance.py: which default choice makes it coordinate- and unit-free, or why the book's
+    #: definition is not; "" where not stated
+    invariance: str = ""
     chapter: int = 0  # set by the registry from the method's family
     family: str = ""  # set by the registry: the subpackage of fdi_cli.design
     cost: str = ""  # set by the registry (method_cost): cheap | moderate | expensive

@@ -107,7 +107,7 @@ class Scaling:
 
 
 def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = True,
-               output_scaling: bool = False):
+               output_scaling: bool = False, output_scales=None):
     """Time-scale (and optionally balance) a state-space model for rank and null-space work.
 
     Ding 2008 Sec. 5.5.3 / 6.2.3 with the scaling that stiff plants need (Ex 6.3):
@@ -126,6 +126,9 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
         Apply diagonal similarity balancing (:func:`fdi_cli.numerics.balancing.diagonal_scaling`).
     output_scaling : bool
         Also normalise the rows of C T to unit 2-norm (diagonal S).
+    output_scales : array_like, optional
+        With ``output_scaling``, the diagonal of S itself (m positive values) instead of the row norms of C T, which
+        depend on the state coordinates: e.g. the inverse signal levels of the outputs, which do not.
 
     Returns
     -------
@@ -157,7 +160,9 @@ def time_scale(A, *inputs, C=None, alpha: float | None = None, balance: bool = T
         C = np.asarray(C, dtype=float).reshape(-1, n) if n else np.asarray(C, dtype=float).reshape(-1, 0)
         Cb = C * t[None, :]
         out = np.ones(C.shape[0])
-        if output_scaling and n:
+        if output_scaling and output_scales is not None:
+            out = np.asarray(output_scales, dtype=float).reshape(C.shape[0])
+        elif output_scaling and n:
             nr = np.linalg.norm(Cb, axis=1)
             out = np.where(nr > 0, 1.0 / np.where(nr > 0, nr, 1.0), 1.0)
         scaled.append(Cb * out[:, None])

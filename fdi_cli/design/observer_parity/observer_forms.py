@@ -176,12 +176,14 @@ def parity_shift(A, discrete: bool) -> float:
 
 
 def scaled_parity_problem(A, B, C, s: int, Ed=None, Fd=None, faults=(), rtol: float | None = None,
-                          alpha: float | None = None, shift: float = 0.0) -> ScaledParityProblem:
+                          alpha: float | None = None, shift: float = 0.0, output_scales=None) -> ScaledParityProblem:
     """Build the scaled parity problem of order s and the basis of {v̂ : v̂ [Ĥ_o Ĥ_d] = 0}.
 
     Ding 2008, eq. (5.70) (no E_d) and eq. (6.83) / Alg. 6.12 Step 1 (with E_d); scaling as in the
     balanced and time-scaled. ``faults`` is a sequence of (E_i, F_i) pairs whose parity matrices H_f,s
-    are kept for the sensitivity checks.
+    are kept for the sensitivity checks. ``output_scales``: the output scaling S of
+    :func:`~fdi_cli.numerics.parity.time_scale` (default the row norms of the balanced C): the metric in which the
+    basis is orthonormal and the vectors are selected.
     """
     from fdi_cli.numerics.linalg import left_null_space, rank_info
     from fdi_cli.numerics.parity import (
@@ -201,7 +203,7 @@ def scaled_parity_problem(A, B, C, s: int, Ed=None, Fd=None, faults=(), rtol: fl
     Fd = np.zeros((m, Ed.shape[1])) if Fd is None else np.asarray(Fd, dtype=float).reshape(m, -1)
     faults = [(np.asarray(E, float).reshape(n, -1), np.asarray(F, float).reshape(m, -1)) for E, F in faults]
     mats = [B, Ed] + [E for E, _ in faults]
-    alpha, sc, scaling = time_scale(A, *mats, C=C, alpha=alpha, output_scaling=True)
+    alpha, sc, scaling = time_scale(A, *mats, C=C, alpha=alpha, output_scaling=True, output_scales=output_scales)
     Ah, Ch = sc[0], sc[-1]
     Bh, Edh = sc[1], sc[2]
     S = scaling.out
@@ -214,7 +216,7 @@ def scaled_parity_problem(A, B, C, s: int, Ed=None, Fd=None, faults=(), rtol: fl
     if shift:
         # null space of the shifted problem (better conditioned), mapped to the unshifted scaled basis
         At = A - shift * np.eye(n)
-        alpha_t, sct, sclt = time_scale(At, Ed, C=C, output_scaling=True)
+        alpha_t, sct, sclt = time_scale(At, Ed, C=C, output_scaling=True, output_scales=output_scales)
         Hot = _unit_columns(observability_matrix(sct[0], sct[-1], s))
         Hdt = (_unit_columns(markov_toeplitz(sct[0], sct[1], sct[-1], Fd * sclt.out[:, None], s)) if Ed.shape[1]
                else np.zeros((Hot.shape[0], 0)))

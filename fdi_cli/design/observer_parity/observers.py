@@ -158,8 +158,11 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     bound = smin + smax
     order = opts.get("order", "auto")
 
+    out = output_levels(p)
+
     def build(s):
-        return scaled_parity_problem(A, B, C, s, Ed, Fd, fmats, rtol=rtol, alpha=opts.get("alpha"), shift=shift)
+        return scaled_parity_problem(A, B, C, s, Ed, Fd, fmats, rtol=rtol, alpha=opts.get("alpha"), shift=shift,
+                                     output_scales=out)
 
     prob, vis, table = _parity_order(build, faults, want, order, order_auto, decouple, (smin, smax, p.n),
                                      method, warnings)
@@ -200,6 +203,16 @@ def parity_observer_design(plant, opts: dict, method: str, decouple: bool, sampl
     matrices = _observer_matrices(p, observers, vectors, g, prob.shift, opts, checks, warnings)
     return DesignResult(ResidualGenerator(gen, method, opts, names, matrices), checks=checks, warnings=warnings,
                         notes=notes)
+
+
+def output_levels(plant) -> np.ndarray:
+    """The output scaling of the parity problems: 1/√R_ii, R the default measurement weight of fdf
+    (:func:`fdi_cli.design.observer_parity.fdf.default_filter_weights`: the declared measurement noise, or each
+    output's response level to the plant's inputs), so that the parity vectors are selected in a metric that does not
+    depend on the state coordinates (the row norms of C did) and follows the output units."""
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights
+
+    return 1.0 / np.sqrt(np.diag(default_filter_weights(plant)[1]))
 
 
 def _parity_plant(plant, opts: dict, method: str, decouple: bool, sampled: bool):
