@@ -11,7 +11,9 @@ For the selected faults f_1 … f_kf (k_f ≤ m):
   μ_i = p_i(0), i.e. unit DC gain of r_i/f_i;
 * L = ([e_fi (static) | A^{ρ_i} e_fi − Σ_k α_ik A^k e_fi (dynamic)] − …) F_iso⁺ (13.23–13.24),
   V = diag(μ_i) F_iso⁺ (13.26); for m > k_f the free part Z (I − F_iso F_iso⁺) of L (Thm 13.4) places
-  the assignable eigenvalues of the quotient dynamics (pole placement or Riccati);
+  the assignable eigenvalues of the quotient dynamics (pole placement or Riccati); F_iso⁺, the quotient's complement
+  and the Riccati weights are taken in the coordinates where the default filter weights of fdf are identities
+  (:func:`_normalised_gains`: the R⁻¹-weighted left inverse, unchanged by state coordinates and output units);
 * FDF x̂' = A x̂ + B u + L(y − ŷ), r = V(y − ŷ): r_i = μ_i f_i (static) or μ_i/p_i(s) f_i (dynamic).
 
 The remaining eigenvalues of A − LC are the transmission zeros of (A, E_f, C, F_f) (Thm 13.8); if
@@ -188,9 +190,12 @@ def isolation_gains(A, C, Ef, Ff, rho, Fiso, pole_sets, mu):
     return L0, V, T, Fp
 
 
-def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
+def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False, Q=None):
     """Thm 13.4's free part Z (I − F_iso F_iso⁺) of L for m > k_f: place (or Riccati-stabilise) the
-    assignable eigenvalues of the quotient dynamics on range(T)^⊥ (range T is (A − LC)-invariant)."""
+    assignable eigenvalues of the quotient dynamics x mod range T (range T is (A − LC)-invariant), in the coordinates
+    ξ = Q₂ᵀ x (Q₂ orthonormal, Q₂ᵀ T = 0) with the embedding J = Q Q₂ (Q₂ᵀ Q Q₂)⁻¹ (the Q⁻¹-orthogonal complement of
+    range T) and Riccati weights (Q₂ᵀ Q Q₂, I) — for the plant's default state weight Q (outputs normalised, F_iso⁺
+    the pseudo-inverse there) the same free part however the state is written; Q None: Q = I."""
     from fdi_cli.design.observer_parity.fdf import riccati_gain
     from fdi_cli.numerics.linalg import left_null_space, orth
 
@@ -201,8 +206,11 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
         return L0, "none (k_f = m)"
     Q1 = orth(T) if T.size else np.zeros((n, 0))
     Q2 = left_null_space(Q1).T if Q1.shape[1] else np.eye(n)
-    A2 = Q2.T @ (A - L0 @ C) @ Q2
-    C2 = Pb @ C @ Q2
+    Qx = np.eye(n) if Q is None else Q
+    Qq = Q2.T @ Qx @ Q2
+    J = Qx @ Q2 @ np.linalg.inv(Qq) if Q2.shape[1] else Q2
+    A2 = Q2.T @ (A - L0 @ C) @ J
+    C2 = Pb @ C @ J
     if A2.shape[0] == 0:
         return L0, "none (n = Σρ_i: no free eigenvalues)"
     if poles is not None:
@@ -219,11 +227,27 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False):
         how = "placed"
     else:
         try:
-            K = riccati_gain(A2, C2, np.eye(A2.shape[0]), np.eye(C2.shape[0]), discrete)
+            K = riccati_gain(A2, C2, Qq, np.eye(C2.shape[0]), discrete)
         except NumericsError:
             return L0, "none (quotient not detectable: unstable transmission zeros)"
         how = "riccati"
-    return L0 + Q2 @ K @ Pb, how
+    return L0 + J @ K @ Pb, how
+
+
+def _normalised_gains(plant, Ef, Ff, rho, Fiso, pole_sets, mu, free_poles):
+    """L, V, T and how the free part was found (:func:`isolation_gains`, :func:`free_gain`), computed on the outputs
+    y_w = N y in which the default measurement weight is the identity
+    (:func:`fdi_cli.design.observer_parity.fdf.output_normalisation`) and mapped back, with the default state weight Q
+    for the free part: F_iso⁺ becomes the left inverse of F_iso weighted by R⁻¹, the complement of range T the
+    Q⁻¹-orthogonal one and the free part's Riccati weights (Q, R) restricted to it, so that the same plant in other
+    state coordinates or output units gets the same filter (r_i = μ_i f_i does not depend on these choices)."""
+    from fdi_cli.design.observer_parity.fdf import default_filter_weights, output_normalisation
+
+    N = output_normalisation(plant)
+    Cw = N @ plant.C
+    L0, V, T, Fp = isolation_gains(plant.A, Cw, Ef, N @ Ff, rho, N @ Fiso, pole_sets, mu)
+    L, how = free_gain(plant.A, Cw, L0, T, N @ Fiso, Fp, free_poles, plant.discrete, default_filter_weights(plant)[0])
+    return L @ N, V @ N, T, how
 
 
 def _require_stable(poles, name, dom: TimeDomain):
@@ -313,8 +337,11 @@ def _frequency_grid(plant, gen: SS, npts: int) -> np.ndarray:
 
 
 def diagonal_test(plant, gen: SS, faults, npts: int = 200) -> dict:
-    """max off-diagonal gain / min diagonal gain of the f → r transfer over a frequency grid (the jω
-    axis, or the unit circle for a discrete filter)."""
+    """The leakage of the f → r transfer over a frequency grid (the jω axis, or the unit circle for a discrete
+    filter): per fault j, its largest off-diagonal gain |R_ij| (i ≠ j) relative to its own diagonal gain |R_jj| —
+    over the grid (``ratio``: max off-diagonal / min diagonal) and per frequency (``ratio_per_frequency``) — the
+    largest over the faults. Column by column, so that faults in other units (f_j → c_j f_j scales column j) do not
+    change it; ``max_off_diagonal`` and ``min_diagonal`` are over all entries."""
     from fdi_cli.model.internal import internal_form
 
     form = internal_form(plant, gen)
@@ -325,11 +352,13 @@ def diagonal_test(plant, gen: SS, faults, npts: int = 200) -> dict:
     k = len(faults)
     absG = np.abs(G)
     mask = ~np.eye(k, dtype=bool)
-    offw = absG[:, mask].max(axis=1) if k > 1 else np.zeros(len(om))
-    diagw = np.min(np.stack([absG[:, i, i] for i in range(k)], axis=1), axis=1)
-    off, diag = float(offw.max()), float(diagw.min())
-    perw = float(np.max(offw / np.maximum(diagw, 1e-300)))
-    return {"max_off_diagonal": off, "min_diagonal": diag, "ratio": off / diag if diag > 0 else np.inf,
+    diag_j = np.stack([absG[:, j, j] for j in range(k)], axis=1)  # (points, k)
+    off_j = np.where(mask[None], absG, 0.0).max(axis=1) if k > 1 else np.zeros_like(diag_j)  # per column j
+    off, diag = float(off_j.max()), float(diag_j.min())
+    lo = diag_j.min(axis=0)
+    ratio = float(np.max(np.where(lo > 0, off_j.max(axis=0) / np.maximum(lo, 1e-300), np.inf)))
+    perw = float(np.max(off_j / np.maximum(diag_j, 1e-300)))
+    return {"max_off_diagonal": off, "min_diagonal": diag, "ratio": ratio,
             "ratio_per_frequency": perw, "omega_range": [float(om[0]), float(om[-1])], "points": npts}
 
 
@@ -429,8 +458,7 @@ def design_isolation_filter(plant, opts: dict) -> DesignResult:
     for name in ("poles", "free_poles", "postfilter_poles"):
         _require_stable(opts.get(name), name, dom)
     pole_sets, mu = _pole_sets_and_gains(rho, opts, dom)
-    L0, V, T, Fp = isolation_gains(A, C, Ef, Ff, rho, Fiso, pole_sets, mu)
-    L, free_how = free_gain(A, C, L0, T, Fiso, Fp, opts.get("free_poles"), dom.discrete)
+    L, V, T, free_how = _normalised_gains(plant, Ef, Ff, rho, Fiso, pole_sets, mu, opts.get("free_poles"))
     gen = SS(A - L @ C, np.hstack([B - L @ D, L]), -V @ C, np.hstack([-V @ D, V]), dom.ts)
     lam = np.linalg.eigvals(A - L @ C)
     unstable = lam[unstable_mask(lam, dom.discrete, scale=_scale(A))]
@@ -467,7 +495,7 @@ OPTIONS = Map({
                   "r_i/f_i)"), default="unit"),
     "mu": F(Num(exclusive_minimum=0, doc="common scaling of all μ_i"), default=1.0),
     "free_poles": F(Poles("eigenvalues assigned by the free part of L when m > k_f (n − Σρ_i minus the fixed "
-                          "zeros); default: Riccati")),
+                          "zeros); default: Riccati gain with the default filter weights (as fdf)")),
     "postfilter": F(Str(enum=["auto", "off"], doc="stabilising post-filter for unstable transmission zeros "
                         "(Example 13.4); off: refuse unstable filters"), default="auto"),
     "postfilter_poles": F(Poles("poles of the post-filter R(s), one per unstable zero (Example 13.4: [-1, -3]); "

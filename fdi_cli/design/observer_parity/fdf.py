@@ -101,6 +101,14 @@ def _reachability_gramian(A, E, dom) -> np.ndarray:
     return (W + W.T) / 2
 
 
+def _weighed_fault_columns(plant) -> list[int]:
+    """The fault columns of E_f, F_f that enter the default weights: all but the sensor faults'. A sensor fault is
+    written in the units of its output (F_f column e_i), so its unit column would weigh the output by a constant that
+    does not follow y → S y; it is left out, and the outputs are weighed by the signals that do."""
+    sensor = {f.column for f in plant.additive_faults if f.kind == "sensor"}
+    return [j for j in range(plant.Ef.shape[1]) if j not in sensor]
+
+
 def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
     """The default weights (Q, R) and degree of stability (:func:`default_decay`) of the filter Riccati equation of
     every default observer gain, chosen so that the same plant in other state coordinates (x = T z: Q → T⁻¹ Q T⁻ᵀ, hence L → T⁻¹ L and the same residual
@@ -108,13 +116,13 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
 
     Q is the declared process noise B_w Q_w B_wᵀ (the Kalman filter of Ding 2008, Sec. 7.2), or without one the
     plant's input directions E Eᵀ, E = [B  E_d  E_f] (the E_d E_dᵀ of the unified solution, Sec. 7.10, extended to
-    every input), regularised by 10⁻⁹ λ_max(W⁻¹Q) W, W the reachability Gramian of all these inputs
+    every input; the sensor faults' columns left out, :func:`_weighed_fault_columns`), regularised by 10⁻⁹ λ_max(W⁻¹Q) W, W the reachability Gramian of all these inputs
     (:func:`_reachability_gramian`, coordinate-free like Q). Only when W is singular to 10⁻¹² (a mode that no input
     reaches) is 10⁻⁹ tr(Q)/n I on the balanced state added instead: the one term that depends on the coordinates
     (it keeps the Riccati equation solvable for the modes no input excites; used in place of the Gramian term on the
     seeded user plants of the invariance tests it changes L by 1e-7 … 6e-6 relative, measured). R is the
     declared measurement noise covariance, or the diagonal of the outputs' response C W Cᵀ + D_* D_*ᵀ to the same
-    inputs (D_* = [D  F_d  F_f], W the reachability Gramian of :func:`_reachability_gramian`), i.e. each sensor
+    inputs (D_* = [D  F_d  F_f], the same fault columns, W the reachability Gramian of :func:`_reachability_gramian`), i.e. each sensor
     weighted by its own signal level (an output that no input reaches: by the size of its row of C).
 
     Parameters
@@ -130,7 +138,8 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
     from fdi_cli.numerics.balancing import psd_factor, system_balance
 
     n, m = plant.n, plant.m
-    E = np.hstack([plant.B, plant.Ed, plant.Ef])
+    keep = _weighed_fault_columns(plant)
+    E = np.hstack([plant.B, plant.Ed, plant.Ef[:, keep]])
     noise = plant.Bw is not None and plant.Qw is not None
     Ew = plant.Bw @ psd_factor(plant.Qw) if noise else np.zeros((n, 0))
     # computed on the balanced state x = diag(t) x_b (an exact similarity: the same Q, up to rounding)
@@ -148,7 +157,7 @@ def default_filter_weights(plant) -> tuple[np.ndarray, np.ndarray, float]:
     Q = t[:, None] * Q * t[None, :]
     if plant.Rv is not None and np.linalg.matrix_rank(plant.Rv) == m:
         return Q, plant.Rv, default_decay(plant)
-    Dst = np.hstack([plant.D, plant.Fd, plant.Ff])
+    Dst = np.hstack([plant.D, plant.Fd, plant.Ff[:, keep]])
     r = np.diag(Cb @ W @ Cb.T + Dst @ Dst.T).copy()
     own = np.sum(Cb**2, axis=1) * np.linalg.norm(W, 2) + np.sum(Dst**2, axis=1)
     dead = r <= 1e-12 * own
@@ -197,18 +206,67 @@ def observer_gain(plant, opts) -> tuple[np.ndarray, str]:
         except ValueError as exc:
             raise MethodNotApplicable("fdf", f"pole placement failed: {exc}") from None
         return K.T, "placed"
-    return riccati_gain(A, C, *default_filter_weights(plant)[:2], plant.discrete, default_decay(plant)), "riccati"
+    return default_gain(plant), "riccati"
+
+
+def default_gain(plant) -> np.ndarray:
+    """The default observer gain of the plant: the filter Riccati gain (:func:`riccati_gain`) with the weights and
+    degree of stability of :func:`default_filter_weights` (Ding 2008, Sec. 7.2), L → T⁻¹ L S⁻¹ when the plant is
+    written with x = T z and y → S y.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant ((C, A) detectable).
+
+    Returns
+    -------
+    ndarray
+        L, n × m.
+
+    Raises
+    ------
+    NumericsError
+        The Riccati solution does not verify.
+    """
+    Q, R, decay = default_filter_weights(plant)
+    return riccati_gain(plant.A, plant.C, Q, R, plant.discrete, decay)
+
+
+def output_normalisation(plant) -> np.ndarray:
+    """N with N R Nᵀ = I for the default measurement weight R of :func:`default_filter_weights`: on the outputs N y a
+    construction that uses pseudo-inverses, orthonormal bases or identity weights (and is itself unchanged by
+    orthogonal changes of N y) gives the same residual however the outputs are scaled (y → S y: N → U N S⁻¹, U
+    orthogonal); e.g. (N F)⁺ N is the left inverse of F weighted by R⁻¹.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+
+    Returns
+    -------
+    ndarray
+        N (m × m, invertible).
+
+    Raises
+    ------
+    NumericsError
+        R not positive definite.
+    """
+    from fdi_cli.numerics.factorization import inv_sqrt_psd
+
+    return inv_sqrt_psd(default_filter_weights(plant)[1], "the default measurement weight R")
 
 
 def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
     """The default post-filter V of the output estimation error r₀ = y − C x̂ − D u of the observer with gain L:
     V = (C P Cᵀ + R)^{−1/2}, the inverse square root of r₀'s covariance for the weights (Q, R) of
-    :func:`default_filter_weights` taken as noise covariances per sample: P the steady-state error covariance,
-    P = (A − LC) P (A − LC)ᵀ + Q + L R Lᵀ (discrete) or (A − LC) P + P (A − LC)ᵀ + (Q + L R Lᵀ) h = 0 (continuous, the
-    noise held over each sample h = ts as simulated; 1/ρ(A) without ts). For the default (Riccati) gain in discrete
-    time this is the V_opt of the unified solution (Ding 2008, Sec. 7.10, Thm 7.18, E_d E_dᵀ → Q, F_d F_dᵀ → R); in
-    continuous time Thm 7.16's (F_d F_dᵀ)^{−1/2} would whiten the measurement noise alone, which lets the most
-    precise sensor dominate the residual even where the process noise dominates its signal.
+    :func:`default_filter_weights` taken as noise covariances per sample (:func:`observer_residual_whitening` with
+    e' = (A − LC) e + w − L v, r₀ = C e + v). For the default (Riccati) gain in discrete time this is the V_opt of
+    the unified solution (Ding 2008, Sec. 7.10, Thm 7.18, E_d E_dᵀ → Q, F_d F_dᵀ → R); in continuous time
+    Thm 7.16's (F_d F_dᵀ)^{−1/2} would whiten the measurement noise alone, which lets the most precise sensor
+    dominate the residual even where the process noise dominates its signal.
     Unit-free: y → S y gives V → U V S⁻¹ with U orthogonal, so ‖V r₀‖ does not change.
 
     Parameters
@@ -228,17 +286,53 @@ def residual_whitening(plant, L: np.ndarray) -> np.ndarray:
     NumericsError
         C P Cᵀ + R not positive definite.
     """
+    n, m = plant.n, plant.m
+    return observer_residual_whitening(plant, plant.A - L @ plant.C, np.eye(n), L, plant.C, np.eye(m))
+
+
+def observer_residual_whitening(plant, Ao, Bw, Kv, Cr, Dr) -> np.ndarray:
+    """The whitening post-filter (Σ_r)^{−1/2} of an observer-form residual r = C_r e + D_r v with error
+    e' = A_o e + B_w w − K_v v, the process and measurement noises w, v of covariances (Q, R) of
+    :func:`default_filter_weights` per sample: Σ_r = C_r P C_rᵀ + D_r R D_rᵀ with P the steady-state error covariance,
+    P = A_o P A_oᵀ + B_w Q B_wᵀ + K_v R K_vᵀ (discrete) or A_o P + P A_oᵀ + (B_w Q B_wᵀ + K_v R K_vᵀ) h = 0
+    (continuous, the noise held over each sample h = ts as simulated; 1/ρ(A) without ts). The residual whitening of
+    the Kalman filter / unified solution (Ding 2008, Sec. 7.10, Thm 7.18) for any observer-based residual: with
+    y → S y the residual becomes S r (or keeps r), and the post-filter changes by U (·) S⁻¹ with U orthogonal.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    Ao : ndarray
+        The error dynamics (stable), k × k.
+    Bw : ndarray
+        How the process noise enters the error, k × n.
+    Kv : ndarray
+        How the measurement noise enters the error, k × m.
+    Cr : ndarray
+        The residual's error output, q × k.
+    Dr : ndarray
+        The residual's measurement-noise feedthrough, q × m.
+
+    Returns
+    -------
+    ndarray
+        V, q × q, V Σ_r Vᵀ = I.
+
+    Raises
+    ------
+    NumericsError
+        Σ_r not positive definite.
+    """
     from fdi_cli.numerics.factorization import inv_sqrt_psd
 
     Q, R, _ = default_filter_weights(plant)
-    Ao = plant.A - L @ plant.C
-    if plant.discrete:
-        P = plant.time_domain.lyapunov(Ao, Q + L @ R @ L.T)[0]
-    else:  # noise held over each sample h (as simulated): intensities Q h, R h
+    M = Bw @ Q @ Bw.T + Kv @ R @ Kv.T
+    if not plant.discrete:  # noise held over each sample h (as simulated): intensities Q h, R h
         rho = float(np.max(np.abs(np.linalg.eigvals(plant.A)), initial=0.0))
-        h = plant.ts if plant.ts else (1.0 / rho if rho > 0 else 1.0)
-        P = plant.time_domain.lyapunov(Ao, (Q + L @ R @ L.T) * h)[0]
-    H = plant.C @ P @ plant.C.T + R
+        M = M * (plant.ts if plant.ts else (1.0 / rho if rho > 0 else 1.0))
+    P = plant.time_domain.lyapunov(Ao, M)[0] if Ao.shape[0] else np.zeros((0, 0))
+    H = Cr @ P @ Cr.T + Dr @ R @ Dr.T
     return inv_sqrt_psd((H + H.T) / 2, "the residual covariance C P Cᵀ + R of the default post-filter")
 
 
