@@ -190,15 +190,15 @@ def _normalise_columns(M: np.ndarray) -> np.ndarray:
     return M[:, keep] / nc[keep]
 
 
-def scaled_parity_matrices(A, C, s: int, blocks=(), alpha: float | None = None):
+def scaled_parity_matrices(A, C, s: int, blocks=(), alpha: float | None = None, output_scales=None):
     """Scaled H_{o,s} and H_{·,s} for the (E, F) pairs in ``blocks``.
 
     Returns (Ho_hat, [H_hat...], scaling). The scaled matrices equal
     diag(α^{-i} S) · H · (regular right factor), so ranks and (mapped) left null spaces agree with
-    the unscaled ones.
+    the unscaled ones. ``output_scales``: S (:func:`time_scale`; default the row norms of the balanced C).
     """
     Es = [np.asarray(E, dtype=float).reshape(np.atleast_2d(A).shape[0], -1) for E, _ in blocks]
-    alpha, sc, scaling = time_scale(A, *Es, C=C, alpha=alpha, output_scaling=True)
+    alpha, sc, scaling = time_scale(A, *Es, C=C, alpha=alpha, output_scaling=True, output_scales=output_scales)
     Ah, Ch = sc[0], sc[-1]
     Ho = observability_matrix(Ah, Ch, s)
     Hs = []
@@ -276,21 +276,24 @@ def observability_indices(A, C, rtol: float | None = None):
     return int(sigma_min), int(sigma_max), [int(r) for r in rho]
 
 
-def parity_space(A, C, s: int, Ed=None, Fd=None, rtol: float | None = None):
+def parity_space(A, C, s: int, Ed=None, Fd=None, rtol: float | None = None, output_scales=None):
     """Basis of the (d-decoupled) parity space P_s = {v_s : v_s [H_{o,s} H_{d,s}] = 0}.
 
     Ding 2008, eq. (5.89) and (6.11). Computed on the scaled problem and mapped back with
     v_{s,i} = α^{-i} v̂_{s,i} S; rows are a basis (not orthonormal after the mapping), each row
-    normalised to unit 2-norm. Returns (V, RankInfo of the scaled [H_o H_d]).
+    normalised to unit 2-norm. With ``output_scales`` (S of :func:`time_scale`, e.g. inverse signal levels of the
+    outputs, which do not depend on the state coordinates and follow the output units) the rows are left as mapped:
+    orthonormal in that metric, so that the basis is the same up to an orthogonal factor however the plant is
+    written. Returns (V, RankInfo of the scaled [H_o H_d]).
     """
     rt = resolve("rank_rtol", rtol)
     blocks = [] if Ed is None or np.asarray(Ed).size == 0 else [(Ed, Fd)]
-    Ho, Hs, scaling = scaled_parity_matrices(A, C, s, blocks)
+    Ho, Hs, scaling = scaled_parity_matrices(A, C, s, blocks, output_scales=output_scales)
     M = _normalise_columns(np.hstack([Ho] + Hs))
     info = rank_info(M, rt)
     Nh = left_null_space(M, rt) if M.size else np.eye(Ho.shape[0])
     V = scaling.unscale_parity(Nh, s) if Nh.size else Nh
-    if V.size:
+    if V.size and output_scales is None:
         V = V / np.linalg.norm(V, axis=1, keepdims=True)
     return V, info
 

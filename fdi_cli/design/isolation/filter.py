@@ -228,9 +228,15 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False, Q=None):
     else:
         try:
             K = riccati_gain(A2, C2, Qq, np.eye(C2.shape[0]), discrete)
+            how = "riccati"
         except NumericsError:
-            return L0, "none (quotient not detectable: unstable transmission zeros)"
-        how = "riccati"
+            if Q is None:
+                return L0, "none (quotient not detectable: unstable transmission zeros)"
+            # the default weights can be nearly singular (cond 1e13 measured on a random DT plant), which the
+            # solver's verification refuses: the identity weights of the quotient, which depend on the coordinates
+            L, how = free_gain(A, C, L0, T, Fiso, Fp, None, discrete)
+            return L, how + (" with identity weights (the default weights' equation did not verify; depends on the "
+                             "state coordinates)" if how == "riccati" else "")
     return L0 + J @ K @ Pb, how
 
 

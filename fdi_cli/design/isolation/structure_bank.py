@@ -77,7 +77,6 @@ def _row_gains(ns, L, E, F, pts):
 def design_row(plant, zero, one, pts, poles=None, seed: int = 0) -> dict:
     """One structure row: {"system", "order", "degrees", "q", "rank_dec"} or {"infeasible": reason}.
     ``zero``/``one``: fault column indices; ``pts``: strong points λ₀ (real time)."""
-    from fdi_cli.design.decoupling.uifdf_geometric import block_weights
     from fdi_cli.numerics.nullspace import check_points, nullspace_basis, stable_basis
     from fdi_cli.numerics.nullspace_rows import least_order_row
 
@@ -91,7 +90,7 @@ def design_row(plant, zero, one, pts, poles=None, seed: int = 0) -> dict:
     if ns.q == 0:
         return {**info, "infeasible": f"rank [G_d G_0] = {rank_dec} = m: no residual is decoupled from d and the "
                                       "0-faults"}
-    basis, L, _ = stable_basis(ns, weights=block_weights(plant, ns.T, ns.K, ns.Ya)[:3])
+    basis, L, _ = stable_basis(ns)  # for the visibility tests only (the row is realised by least_order_row)
     probe = check_points(A, basis, VISIBILITY_POINTS, seed)
     Ef1, Ff1 = plant.Ef[:, one], plant.Ff[:, one]
     vis = _row_gains(ns, L, Ef1, Ff1, probe).max(axis=1)

@@ -90,8 +90,11 @@ def design_parity(plant, opts: dict) -> DesignResult:
         res.generator.matrices["vs_Hus"] = res.generator.matrices["parity_vectors"] @ Hu
         return res
 
+    from fdi_cli.design.observer_parity.observers import output_levels
+
     plant_d = plant.sampled("parity")
     A, B, C, D = plant_d.A, plant_d.B, plant_d.C, plant_d.D
+    out = output_levels(plant_d)  # the parity space's metric: coordinate-free, in the outputs' units
     order = opts.get("order", "auto")
     s, info = parity_order(plant_d, order)
     # A numerically rank-deficient but ill-conditioned H_o,s (poles clustered near z = 1) yields
@@ -101,7 +104,7 @@ def design_parity(plant, opts: dict) -> DesignResult:
     dropped = 0
     while True:
         g = _companion_g(opts, s)
-        Vs, rinfo = parity_space(A, C, s)
+        Vs, rinfo = parity_space(A, C, s, output_scales=out)
         kept, systems, worst = [], [], {"luenberger_TA_GT_LC": 0.0, "output_vC_wT": 0.0}
         for v in Vs:
             obs = do_from_parity_vector(A, B, C, D, v, g)
