@@ -82,10 +82,16 @@ def _pure_sensor_rows(plant, cols):
 
 def output_observer(plant, rows, poles=None, method: str = "dos") -> tuple[SS, np.ndarray, str]:
     """Full-order observer driven by the outputs ``rows`` only (Ding 2008, Remark 13.7; eq. 13.54 in
-    state space): [u; y] → r = y_S − C_S x̂ − D_S u. Gain by pole placement (``poles``, n values) or the
+    state space): [u; y] → r = V (y_S − C_S x̂ − D_S u). Gain by pole placement (``poles``, n values) or the
     Riccati gain with the plant's default filter weights (fdf.default_filter_weights, R restricted to
-    the rows); requires (C_S, A) detectable."""
-    from fdi_cli.design.observer_parity.fdf import default_filter_weights, placed_or_riccati_gain
+    the rows); requires (C_S, A) detectable. V = 1 for one output; for several (GOS, modified DOS) the group's
+    residual whitening (fdf.observer_residual_whitening: e' = (A − L C_S) e + w − L v_S, r₀ = C_S e + v_S), so
+    that outputs in other units change the group's residual only by an orthogonal factor."""
+    from fdi_cli.design.observer_parity.fdf import (
+        default_filter_weights,
+        observer_residual_whitening,
+        placed_or_riccati_gain,
+    )
 
     A, B, C, D = plant.A, plant.B, plant.C, plant.D
     m = plant.m
@@ -97,9 +103,11 @@ def output_observer(plant, rows, poles=None, method: str = "dos") -> tuple[SS, n
     Q, R, decay = default_filter_weights(plant)
     L, how = placed_or_riccati_gain(A, CS, poles, dom.discrete, method, (Q, R[np.ix_(rows, rows)], decay),
                                     f"observer on outputs {names}; Ding 2008, Remark 13.7 needs (C_i, A) detectable")
-    gen = SS(A - L @ CS, np.hstack([B - L @ DS, L @ S]), -CS, np.hstack([-DS, S]), dom.ts)
-    if not gen.is_stable():
-        raise NumericsError(f"observer on outputs {rows} is not stable (poles {np.round(gen.poles(), 6).tolist()})")
+    if not dom.is_stable(np.linalg.eigvals(A - L @ CS)):
+        raise NumericsError(f"observer on outputs {rows} is not stable (poles "
+                            f"{np.round(np.linalg.eigvals(A - L @ CS), 6).tolist()})")
+    V = observer_residual_whitening(plant, A - L @ CS, np.eye(plant.n), L @ S, CS, S) if len(rows) > 1 else np.eye(1)
+    gen = SS(A - L @ CS, np.hstack([B - L @ DS, L @ S]), -V @ CS, np.hstack([-V @ DS, V @ S]), dom.ts)
     return gen, L, how
 
 
