@@ -102,6 +102,11 @@ def section_number(section: str) -> tuple[int, ...]:
     return tuple(int(x) for x in m.group(1).split("."))
 
 
+#: the start of a method's ``invariance`` text when its default design does not depend on how the plant is written
+WRITING_FREE = ("the same residual, up to an orthogonal factor (one per residual group), with the state in other "
+                "coordinates (x = T z) or the outputs in other units (y → S y), measured")
+
+
 @dataclass(frozen=True)
 class Method:
     name: str

@@ -19,7 +19,7 @@ from fdi_cli.design.observer_parity.observers import (
     SELECTION_FIELDS,
     order_field,
 )
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.spec.schema import Map
 
 OPTIONS = Map({
@@ -57,6 +57,7 @@ def _applies(plant):
 
 METHODS = [Method(
     name="ui-parity",
+    invariance=f"{WRITING_FREE}: as uido (parity vectors chosen with each output scaled by 1/sqrt(R_ii))",
     section="Ding 2008, Sec. 6.6, Alg. 6.13",
     summary="decoupled parity relation r = v_s(y_s − H_u,s u_s), v_s[H_o H_d] = 0 (dead-beat observer form)",
     options=OPTIONS,

@@ -215,6 +215,8 @@ def design_uido_gefang(plant, opts: dict) -> DesignResult:
 METHODS = [
     Method(
         name="uido-gefang",
+        invariance=("depends on the state coordinates: Alg. 6.9 is solved on the balanced, row-normalised data and its "
+                    "solution is taken in those coordinates"),
         section="Ding 2008, Sec. 6.5.1, Thm 6.10 / Alg. 6.9",
         summary="Ge & Fang unknown-input diagnostic observer with a Jordan-block G = qI + N (joint solve of the "
                 "decoupling and output conditions, smallest order)",

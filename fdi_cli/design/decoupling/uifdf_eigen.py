@@ -274,6 +274,9 @@ def design_uifdf_eigen(plant, opts: dict) -> DesignResult:
 METHODS = [
     Method(
         name=METHOD,
+        invariance=("depends on the state coordinates and the output units: Alg. 6.5 takes its free parameter vectors "
+                    "(seeded random) in the given coordinates and V_2 = I on the d-free outputs Y_a y; uifdf-geometric "
+                    "gives the same decoupling without that"),
         section="Ding 2008, Sec. 6.4.1, Alg. 6.5 (Lemmas 6.1-6.2, Thms 6.5-6.8, Cor. 6.1); Cor. 6.5 for F_d != 0",
         summary="unknown-input FDF by eigenstructure assignment: left eigenvectors from the Rosenbrock pencil "
                 "annihilate E_d, L = [alpha]^-1 [p], v C in their span",

@@ -36,7 +36,7 @@ from fdi_cli.design.observer_parity.observers import (
     order_field,
     parity_observer_design,
 )
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
@@ -293,6 +293,9 @@ def design_uio(plant, opts: dict) -> DesignResult:
 METHODS = [
     Method(
         name="uido",
+        invariance=(f"{WRITING_FREE}: the parity vectors are chosen with each output scaled by its default signal "
+                    "level 1/sqrt(R_ii) (R the default measurement weight of fdf); the nullspace route stabilises "
+                    "its basis with the basis state's Kalman gain for the default weights and whitens it"),
         section="Ding 2008, Sec. 6.5.4, Alg. 6.12 (with Thm 5.7 realisation)",
         summary="unknown-input diagnostic observer from a decoupled parity vector v_s[H_o H_d] = 0, v_s H_f != 0 "
                 "(recommended general PUIDP solution)",
@@ -305,6 +308,7 @@ METHODS = [
     ),
     Method(
         name="uido-minorder",
+        invariance=f"{WRITING_FREE}: as uido (parity route)",
         section="Ding 2008, Sec. 6.8 (minimum order by Alg. 6.12 looped over s; Alg. 6.14 not implemented)",
         summary="minimum-order decoupled diagnostic observer (smallest s with (6.12))",
         options=MINORDER_OPTIONS,
@@ -315,8 +319,10 @@ METHODS = [
     ),
     Method(
         name="uio",
+        invariance=(f"{WRITING_FREE}: M_ce is the left inverse of C E_d weighted by R^-1, L the Riccati gain of the "
+                    "default filter weights (as fdf) and V the residual whitening"),
         section="Ding 2008, Sec. 6.5.2, Thm 6.11 / Alg. 6.10 (Cor. 6.6 with E_d)",
-        summary="full-order unknown input observer, T = I - E_d (CE_d)^+ C, G = TA - LC",
+        summary="full-order unknown input observer, T = I - E_d M_ce C (M_ce C E_d = I), G = TA - LC",
         options=UIO_OPTIONS,
         conditions="F_d = 0; m > k_d; Condition I rank CE_d = rank E_d = k_d; Condition II (C, TA) detectable "
                    "(no unstable invariant zeros of (A, E_d, C))",

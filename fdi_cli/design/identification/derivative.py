@@ -54,7 +54,7 @@ from fdi_cli.design.identification.perfect import (
     _result,
     pfi_prechecks,
 )
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.statespace import SS, series
 from fdi_cli.numerics.timedomain import TimeDomain
@@ -380,9 +380,13 @@ METHODS = [
            "fault identification with ẏ: Alg. 14.1 on the extended model [y; Pẏ]; ẏ by s/(τs+1), f̂ = f/(τs+1) "
            "(DT: y(k+1) by one sample of delay, f̂(k) = f(k−1))",
            DERIV_OPTIONS, "rank G_yf = k_f ≤ m, rank [F_f; P C E_f] = k_f (14.13), finite zeros stable (14.14; DT: "
-           "inside the unit disc)", _applies_pfi, design_derivative, priority=1, needs=_needs(DERIV)),
+           "inside the unit disc)", _applies_pfi, design_derivative, priority=1, needs=_needs(DERIV),
+           invariance=f"{WRITING_FREE} (rows compared one by one: f_hat_i is in the units of its fault): P is orthonormal "
+                      "on the outputs normalised by the default measurement weight, then as fid-pfi"),
     Method(UIO, "Ding 2008, Sec. 14.2 (Alg. 14.3)",
            "UIO-based fault identification filter: f-independent state estimate, f̂ from y − ŷ and P(ẏ − …)",
            UIO_OPTIONS, "the conditions of Thm 14.3 (= UIO conditions, Cor. 6.6, for F_f = 0); DT: P y(k+1) delayed",
-           _applies_pfi, design_uio_fif, priority=1, needs=_needs(UIO)),
+           _applies_pfi, design_uio_fif, priority=1, needs=_needs(UIO),
+           invariance=f"{WRITING_FREE} (rows compared one by one): P and the left inverse W on the outputs normalised by "
+                      "the default measurement weight, L_0 the Riccati gain with the default state weight Q"),
 ]

@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.stability import unstable_mask
 from fdi_cli.numerics.statespace import SS
@@ -373,7 +373,10 @@ METHODS = [
     Method("fid-pfi", "Ding 2008, Sec. 14.1 (Alg. 14.1, Thm 14.1, Cor. 14.1)",
            "perfect fault identification: state-space left inverse of G_yf, f̂ → f", PFI_OPTIONS,
            "rank G_yf = k_f ≤ m, rank F_f = k_f and every finite zero of (A, E_f, C, F_f) stable", _applies_pfi,
-           design_pfi, priority=1, needs=_identification_needs("fid-pfi")),
+           design_pfi, priority=1, needs=_identification_needs("fid-pfi"),
+           invariance=f"{WRITING_FREE} (rows compared one by one: f̂_i is in the units of its fault): F_f⁻ = (N F_f)⁺ N "
+                      "and the free directions are taken on the outputs normalised by the default measurement weight "
+                      "(N R Nᵀ = I), the free gain is the Riccati gain with the default state weight Q"),
     Method("fid-lcf", "Ding 2008, Sec. 14.1 (Thm 14.2)",
            "fault identification filter by the LCF = CIOF Riccati filter with (E_f, F_f)", LCF_OPTIONS,
            "m = k_f, F_f F_fᵀ > 0, Riccati solution exists", _applies_pfi, design_lcf, priority=1,
@@ -382,5 +385,6 @@ METHODS = [
            "two-step fault identification: isolation filter, then q_i = g_o⁻¹; estimates f_i/(τs+1)^ρ_i "
            "(discrete: ((1 − a)/(z − a))^ρ_i f_i, a = e^{−t_s/τ})",
            TWO_STEP_OPTIONS, "the conditions of the isolation filter (Alg. 13.3) with stable zeros", _applies_pfi,
-           design_two_step, priority=1, needs=_identification_needs("fid-two-step")),
+           design_two_step, priority=1, needs=_identification_needs("fid-two-step"),
+           invariance=f"{WRITING_FREE} (rows compared one by one): as isolation-filter"),
 ]

@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
@@ -524,6 +524,9 @@ def fault_count_defect(plant, exact: bool = False, source: str = "Cor. 13.1") ->
 
 METHODS = [Method(
     name=METHOD,
+    invariance=(f"{WRITING_FREE} (rows compared one by one: r_i = mu_i f_i): F_iso^+ is weighted by R^-1, the "
+                "free part uses the Q^-1-orthogonal complement of range T and the default filter weights "
+                "(identity weights only when that Riccati equation does not verify, stated in the checks)"),
     section="Ding 2008, Sec. 13.3.3 (Alg. 13.3, Thm 13.8; Thm 13.4 for F_f = 0)",
     summary="fault isolation filter: FDF with diagonal f → r (r_i = μ_i f_i or μ_i/p_i(s) f_i, p_i(z) in "
             "discrete time), stabilising post-filter for unstable zeros",

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
 from fdi_cli.numerics.stability import unstable_mask
@@ -372,6 +372,9 @@ def _applies(plant) -> str | None:
 
 METHODS = [Method(
     name="fdf",
+    invariance=(f"{WRITING_FREE}: the gain is the Riccati gain of the default filter weights (the declared noise, "
+                "or the plant's input directions with each output weighed by its own signal level) and V the "
+                "residual whitening (C P C^T + R)^(-1/2)"),
     section="Ding 2008, Sec. 5.4",
     summary="fault detection filter: full-order observer, output estimation error with post-filter V",
     options=OPTIONS,

@@ -18,7 +18,7 @@ from fdi_cli.design.observer_parity.observer_forms import (
     do_from_parity_vector,
     luenberger_residuals,
 )
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.internal import relative_transfer
 from fdi_cli.model.options import option_error
@@ -155,6 +155,8 @@ def _applies(plant) -> str | None:
 
 METHODS = [Method(
     name="parity",
+    invariance=(f"{WRITING_FREE}: the parity-space basis is orthonormal with each output scaled by 1/sqrt(R_ii) "
+                "(R the default measurement weight of fdf)"),
     section="Ding 2008, Sec. 5.6 (realised by Thm 5.12, Sec. 5.7)",
     summary="parity space: residual v_s (y_s − H_u,s u_s) on a window of s+1 samples, dead-beat observer form",
     options=OPTIONS,

@@ -20,7 +20,7 @@ import numpy as np
 from fdi_cli.design.base import DesignResult, ResidualGenerator
 from fdi_cli.design.observer_parity.fdf import default_gain
 from fdi_cli.design.optimal.unified import fdf_generator, unified_defect
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.statespace import SS, series
@@ -215,7 +215,8 @@ METHODS = [
     Method("h2h2", "Ding 2008, Sec. 7.7, Thm 7.7 / Cor. 7.4",
            "H2/H2 design: frequency of the largest generalised eigenvalue of (ḠfḠf*, ḠdḠd*), narrow band-pass",
            H2H2_OPTIONS, "k_d ≥ m with Ḡ_dḠ_d* ≻ 0 on the grid, (C, A) detectable, faults declared",
-           _h2h2_defect, design_h2h2, priority=3),
+           _h2h2_defect, design_h2h2, priority=3,
+           invariance=f"{WRITING_FREE}: the stabilising gain L is the default gain of fdf"),
     Method("h2-observer", "Ding 2008, Sec. 7.9.1, Thm 7.9",
            "H2-optimal observer gain for the disturbance (normalised by (F_dF_dᵀ)^{-1/2}, Remark 7.8)",
            Map({}), "as unified (A1–A3 of Thm 7.9): F_d full row rank, no boundary zeros, detectable",

@@ -206,6 +206,9 @@ def _needs(plant, opts: dict) -> str | None:
 
 METHODS = [Method(
     name="kalman",
+    invariance=("per output the same residual in any writing, but the residual is the innovation y − ŷ in the units of "
+                "the outputs (Ding 2008, Sec. 7.2): its norm weighs the outputs by their units (evaluation chi2 "
+                "normalises it by its covariance)"),
     section="Ding 2008, Sec. 7.2, Alg. 7.1 and eqs. (7.70)-(7.75)",
     summary="Kalman-filter residual generator: the innovation y - C x(k|k-1) - D u, white with covariance Sigma_r",
     options=OPTIONS,
