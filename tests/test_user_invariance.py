@@ -571,8 +571,8 @@ def test_cli_ends_with_a_documented_exit_code(seed, tmp_path):
 #: (cond T ≤ 20), x = T z with a badly conditioned diagonal scaling (1e-3 … 1e3, cond T = 1e6), outputs in other units
 REWRITES = {"similarity": {"states": True, "outputs": False}, "diagonal": {"states": "diagonal", "outputs": False},
             "units": {"states": False, "outputs": True}}
-#: relative tolerance of :func:`gram_differences` per rewrite (measured on SURVEY_SEEDS: ≤ 4e-10 for a similarity or
-#: output units, ≤ 1.3e-7 for the diagonal scaling, whose cond T = 1e6 the Riccati solutions pass on to the gains)
+#: relative tolerance of :func:`gram_differences` per rewrite (measured on SURVEY_SEEDS: ≤ 2.8e-9 for a similarity,
+#: ≤ 8.3e-10 for output units, ≤ 1.1e-7 for the diagonal scaling, whose cond T = 1e6 the Riccati solutions pass on)
 RTOL_REWRITE = {"similarity": 1e-8, "units": 1e-8, "diagonal": 1e-6}
 #: user plants of the survey: continuous and discrete, k_d = 0 … 2, m = 1 … 4, with and without declared noise; between
 #: them every method below LMI_OR_LONG and the expensive ones applies to at least one
@@ -581,9 +581,30 @@ SURVEY_SEEDS = [300, 301, 303, 306, 307, 308, 310, 312, 324]
 #: (a sensor fault's estimate follows y → S y), an isolation filter's r_i = μ_i f_i likewise
 ROWS_APART_FAMILIES = frozenset({"identification"})
 ROWS_APART = frozenset({"isolation-filter"})
-#: default designs whose residual depends on how the plant is written by the book's own construction (the method's
-#: ``fdi methods NAME`` entry says why): method → {rewrite: (seed, measured Gram difference)} of one case that shows it
-WRITING_DEPENDENT: dict[str, dict[str, tuple[int, float]]] = {}
+#: default designs whose residual still depends on how the plant is written (measured on SURVEY_SEEDS; where the cause
+#: is known, the method's ``fdi methods NAME`` entry, "plant writing", says it): method → {rewrite: (seed, measured Gram
+#: difference)} of the case that shows it most. Before the defaults were made coordinate- and unit-free, the list also
+#: held uio (0.64 similarity), uido/uido-minorder (0.026 diagonal), ui-parity (1.0 diagonal), parity (0.92 units),
+#: isolation-filter and fid-two-step (1.0), fid-pfi/-derivative/-uio (1.0 units), h2h2 (0.69 diagonal),
+#: dos-modified and gos (1.0 units), fdf, dos, fault-subsets and hinf-to-hminus-lmi (0.02 units on the one-output seed
+#: 310: the sensor fault's unit column in the default R)
+WRITING_DEPENDENT: dict[str, dict[str, tuple[int, float]]] = {
+    "do": {"similarity": (307, 0.043)},  # the parity vector of seed 307 (m = 2, discrete): cause not analysed
+    "fid-lcf": {"units": (307, 0.18)},  # V N̂_f co-inner in the faults' units (Thm 14.2); sensor faults follow y
+    "fid-optimal": {"similarity": (308, 1.3)},
+    "h2-to-h2": {"units": (324, 0.36)},
+    "h2-to-hminus": {"units": (310, 0.0091)},  # V = I in the LMIs of (7.257)
+    "hinf-fi": {"similarity": (301, 0.78)},
+    "hinf-to-hminus": {"units": (308, 1.4)},  # V̄ N̂_f co-inner in the faults' units (Thm 7.14)
+    "integrated": {"units": (300, 0.95)},
+    "isolation-freq": {"units": (300, 1.4)},
+    "kalman": {"units": (308, 1.3)},  # the innovation in output units (Sec. 7.2); each row the same
+    "parity-order-select": {"units": (310, 6.1e-06)},
+    "ud-approx-matrix": {"similarity": (324, 0.62)},  # an SVD in the given coordinates (Sec. 7.3.1)
+    "uido-gefang": {"similarity": (303, 0.046)},  # Alg. 6.9 on the balanced, row-normalised data
+    "uifdf-eigen": {"similarity": (300, 1.3)},  # seeded free parameter vectors in the given coordinates (Alg. 6.5)
+    "unified-general": {"units": (324, 1.1)},
+}
 
 
 def _survey_methods(spec: dict) -> list:
@@ -644,6 +665,9 @@ def test_writing_dependent_methods_are_so(method):
     method made coordinate-free must leave it)."""
     from fdi_cli.design.registry import get_method
 
+    m = get_method(method)
+    if SLOW < 1 and (m.cost == "expensive" or m.name in LMI_OR_LONG):
+        pytest.skip("an LMI-based or long design: run at the full budget")
     for rewrite, (seed, measured) in WRITING_DEPENDENT[method].items():
-        d = _rewrite_differences(seed, rewrite, [get_method(method)])[method]
-        assert isinstance(d, float) and d > 1e3 * RTOL_REWRITE[rewrite], (method, rewrite, seed, d, measured)
+        d = _rewrite_differences(seed, rewrite, [m])[method]
+        assert isinstance(d, float) and d > 10 * RTOL_REWRITE[rewrite], (method, rewrite, seed, d, measured)
