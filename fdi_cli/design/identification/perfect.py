@@ -380,7 +380,10 @@ METHODS = [
     Method("fid-lcf", "Ding 2008, Sec. 14.1 (Thm 14.2)",
            "fault identification filter by the LCF = CIOF Riccati filter with (E_f, F_f)", LCF_OPTIONS,
            "m = k_f, F_f F_fᵀ > 0, Riccati solution exists", _applies_pfi, design_lcf, priority=1,
-           needs=_identification_needs("fid-lcf")),
+           needs=_identification_needs("fid-lcf"),
+           invariance=("the same estimate in other state coordinates; it depends on the units of the faults (a sensor "
+                       "fault is in the units of its output): V N̂_f is co-inner, every fault direction gets the same "
+                       "gain in its own units (Ding 2008, Thm 14.2)")),
     Method("fid-two-step", "Ding 2008, Sec. 14.4–14.5 (Alg. 13.3 + Alg. 14.5)",
            "two-step fault identification: isolation filter, then q_i = g_o⁻¹; estimates f_i/(τs+1)^ρ_i "
            "(discrete: ((1 − a)/(z − a))^ρ_i f_i, a = e^{−t_s/τ})",

@@ -42,7 +42,7 @@ from fdi_cli.design.observer_parity.observer_forms import (
     select_parity_vectors,
     visible_faults,
 )
-from fdi_cli.design.registry import WRITING_FREE, Method
+from fdi_cli.design.registry import Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
@@ -626,8 +626,10 @@ def fdf_to_do(A, B, C, D, Lf, Ar, Br, Cr, Dr) -> dict:
 METHODS = [
     Method(
         name="do",
-        invariance=(f"{WRITING_FREE}: the parity vector is chosen with each output scaled by its default signal level "
-                    "1/sqrt(R_ii) (R the default measurement weight of fdf)"),
+        invariance=("the parity vector is chosen with each output scaled by its default signal level 1/sqrt(R_ii) (R the "
+                    "default measurement weight of fdf), not by the row norms of C: the same residual with the state in "
+                    "other coordinates or the outputs in other units on 8 of 9 measured plants; on one (discrete, two "
+                    "sensor faults) a similarity still changes it by 4 % (cause not analysed)"),
         section="Ding 2008, Sec. 5.5.3, Alg. 5.1 / Thm 5.7 (= Thm 5.12)",
         summary="diagnostic observer of order s from a parity vector: z' = Gz + Hu + Ly, r = vy − wz − qu "
                 "(continuous or discrete, poles assigned)",

@@ -85,6 +85,9 @@ def design_hinf_to_hminus(plant, opts: dict) -> DesignResult:
 
 METHODS = [Method(
     name="hinf-to-hminus",
+    invariance=("the same residual in other state coordinates; it depends on the units of the faults (a sensor fault is "
+                "in the units of its output): V̄ N̂_f is co-inner, every fault direction gets the same gain in its own "
+                "units (Ding 2008, Sec. 7.9.5, Thm 7.14)"),
     section="Ding 2008, Sec. 7.9.5, Thm 7.14, Alg. 7.8",
     summary="analytic H∞/H− design: CIOF of the fault model, all fault singular values equal α",
     options=OPTIONS,

@@ -428,7 +428,8 @@ METHODS = [
     Method(name="h2-to-hminus", section="Ding 2008, Sec. 7.9.3, (7.244)–(7.258)",
            summary="H2/H− trade-off FDF gain by alternating LMIs (NMI (7.257)), V = I",
            options=_options("h2"), conditions=COND,
-           applies=lambda p: hminus_defect(p, "h2-to-hminus"), design=design_h2_to_hminus, priority=2, aliases=("h2_to_hminus",)),
+           applies=lambda p: hminus_defect(p, "h2-to-hminus"), design=design_h2_to_hminus, priority=2, aliases=("h2_to_hminus",),
+           invariance="depends on the output units: V = I in the LMIs of (7.257) weighs the outputs as given"),
 ]
 
 

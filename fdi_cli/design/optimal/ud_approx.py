@@ -127,6 +127,8 @@ def design_ud_approx_matrix(plant, opts: dict) -> DesignResult:
 
 METHODS = [Method(
     name=METHOD,
+    invariance=("depends on the state coordinates and the output units by its definition: the Eckart–Young truncation of "
+                "[E_d; F_d] (Ding 2008, Sec. 7.3.1, (7.80)–(7.83)) is optimal in the norm of the given coordinates"),
     section="Ding 2008, Sec. 7.3.1, Alg. 7.2",
     summary="approximate decoupling: exact UIDO design for the rank-(m−1) SVD truncation of [E_d; F_d]",
     options=_options(),
