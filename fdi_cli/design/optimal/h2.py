@@ -36,9 +36,14 @@ H2H2_OPTIONS = Map({
 
 
 def lambda_max_curve(plant, L, omega) -> tuple[np.ndarray, np.ndarray]:
-    """λ_max(ω) of v(Ḡ_fḠ_f* − λḠ_dḠ_d*) = 0 and the row eigenvectors v_max(ω) (Thm 7.7 (7.159))."""
+    """λ_max(ω) of v(Ḡ_fḠ_f* − λḠ_dḠ_d*) = 0 and the row eigenvectors v_max(ω) (Thm 7.7 (7.159)), solved on the
+    outputs normalised by the default measurement weight (fdf.output_normalisation N: the same λ, v = v_N N), so that
+    the singularity test of Ḡ_dḠ_d* does not depend on the outputs' units."""
     from scipy.linalg import eigh
 
+    from fdi_cli.design.observer_parity.fdf import output_normalisation
+
+    N = output_normalisation(plant)
     ts = plant.time_domain.ts
     Ao = plant.A - L @ plant.C
     Gd = SS(Ao, plant.Ed - L @ plant.Fd, plant.C, plant.Fd, ts).at_frequencies(omega)
@@ -46,6 +51,7 @@ def lambda_max_curve(plant, L, omega) -> tuple[np.ndarray, np.ndarray]:
     lam = np.empty(len(omega))
     vecs = np.empty((len(omega), plant.m), complex)
     for i, (gd, gf) in enumerate(zip(Gd, Gf)):
+        gd, gf = N @ gd, N @ gf
         Md, Mf = gd @ gd.conj().T, gf @ gf.conj().T
         wd = np.linalg.eigvalsh(Md)
         if wd[0] <= 1e-12 * max(wd[-1], 1e-300):
@@ -53,7 +59,7 @@ def lambda_max_curve(plant, L, omega) -> tuple[np.ndarray, np.ndarray]:
                                       "exists there: the H2/H2 ratio is unbounded) — use an exact-decoupling method")
         w, X = eigh((Mf + Mf.conj().T) / 2, (Md + Md.conj().T) / 2)
         lam[i] = w[-1]
-        vecs[i] = X[:, -1].conj()
+        vecs[i] = X[:, -1].conj() @ N
     return lam, vecs
 
 
