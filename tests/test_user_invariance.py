@@ -16,7 +16,10 @@ declared on about half of them. For each:
 (b) every applicable method through the Python API (``fdi_cli.design``) ends with a result or an
     :class:`~fdi_cli.errors.FdiError`, and through the CLI with a documented exit code and no traceback;
 (c) a scenario reported "detected" has its FDR above the FAR of its own result, and a result without declared
-    requirements says so.
+    requirements says so;
+(d) every applicable method's default generator, one rewrite at a time (a random similarity, a diagonal state scaling
+    1e-3 … 1e3, output units), has the same fault and disturbance responses up to an orthogonal factor per residual
+    group, except the methods of :data:`WRITING_DEPENDENT` (measured, and shown to differ).
 
 Counts scale with ``FDI_SLOW_BUDGET`` (tests/budget.py).
 """
