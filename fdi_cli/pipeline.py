@@ -154,6 +154,11 @@ def design_indices(plant, gen, form, peaks: dict | None = None) -> dict:
             idx["Rd_h2"] = h2_norm(Rd)  # inf for a continuous-time feedthrough (h2_norm says so itself)
         except NumericsError as exc:  # a Lyapunov solution that does not verify: no number, and why
             idx["Rd_h2"], idx["Rd_h2_error"] = None, str(exc)
+        if sysg.discrete and idx["Rd_h2"] is not None:
+            # discrete time, by Parseval: ‖R_d‖₂ ≤ √min(rows, columns) ‖R_d‖∞; a Gramian value above that bound is the
+            # rounding of a non-minimal composition whose R_d cancels (an exactly decoupled UIO measured 1.8e-4 for
+            # ‖R_d‖∞ = 8e-10: the square root of a rounding-level trace)
+            idx["Rd_h2"] = min(idx["Rd_h2"], math.sqrt(min(Rd.C.shape[0], Rd.B.shape[1])) * idx["Rd_hinf"])
     known = dict(peaks or {}) if stable and form.system.n >= HINF_MINIMAL_ORDER else {}
     faults = {}
     for f in plant.additive_faults:
