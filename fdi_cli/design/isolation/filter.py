@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdi_cli.design.base import DesignResult, ResidualGenerator
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.options import option_error
 from fdi_cli.numerics.defaults import defaults
@@ -228,9 +228,15 @@ def free_gain(A, C, L0, T, Fiso, Fp, poles=None, discrete=False, Q=None):
     else:
         try:
             K = riccati_gain(A2, C2, Qq, np.eye(C2.shape[0]), discrete)
+            how = "riccati"
         except NumericsError:
-            return L0, "none (quotient not detectable: unstable transmission zeros)"
-        how = "riccati"
+            if Q is None:
+                return L0, "none (quotient not detectable: unstable transmission zeros)"
+            # the default weights can be nearly singular (cond 1e13 measured on a random DT plant), which the
+            # solver's verification refuses: the identity weights of the quotient, which depend on the coordinates
+            L, how = free_gain(A, C, L0, T, Fiso, Fp, None, discrete)
+            return L, how + (" with identity weights (the default weights' equation did not verify; depends on the "
+                             "state coordinates)" if how == "riccati" else "")
     return L0 + J @ K @ Pb, how
 
 
@@ -518,6 +524,9 @@ def fault_count_defect(plant, exact: bool = False, source: str = "Cor. 13.1") ->
 
 METHODS = [Method(
     name=METHOD,
+    invariance=(f"{WRITING_FREE} (rows compared one by one: r_i = mu_i f_i): F_iso^+ is weighted by R^-1, the "
+                "free part uses the Q^-1-orthogonal complement of range T and the default filter weights "
+                "(identity weights only when that Riccati equation does not verify, stated in the checks)"),
     section="Ding 2008, Sec. 13.3.3 (Alg. 13.3, Thm 13.8; Thm 13.4 for F_f = 0)",
     summary="fault isolation filter: FDF with diagonal f → r (r_i = μ_i f_i or μ_i/p_i(s) f_i, p_i(z) in "
             "discrete time), stabilising post-filter for unstable zeros",

@@ -626,6 +626,10 @@ def fdf_to_do(A, B, C, D, Lf, Ar, Br, Cr, Dr) -> dict:
 METHODS = [
     Method(
         name="do",
+        invariance=("the parity vector is chosen with each output scaled by its default signal level 1/sqrt(R_ii) (R the "
+                    "default measurement weight of fdf), not by the row norms of C: the same residual with the state in "
+                    "other coordinates or the outputs in other units on 8 of 9 measured plants; on one (discrete, two "
+                    "sensor faults) a similarity still changes it by 4 % (cause not analysed)"),
         section="Ding 2008, Sec. 5.5.3, Alg. 5.1 / Thm 5.7 (= Thm 5.12)",
         summary="diagnostic observer of order s from a parity vector: z' = Gz + Hu + Ly, r = vy − wz − qu "
                 "(continuous or discrete, poles assigned)",

@@ -18,7 +18,7 @@ from fdi_cli.design.observer_parity.observer_forms import (
     do_from_parity_vector,
     luenberger_residuals,
 )
-from fdi_cli.design.registry import Method
+from fdi_cli.design.registry import WRITING_FREE, Method
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.model.internal import relative_transfer
 from fdi_cli.model.options import option_error
@@ -90,8 +90,11 @@ def design_parity(plant, opts: dict) -> DesignResult:
         res.generator.matrices["vs_Hus"] = res.generator.matrices["parity_vectors"] @ Hu
         return res
 
+    from fdi_cli.design.observer_parity.observers import output_levels
+
     plant_d = plant.sampled("parity")
     A, B, C, D = plant_d.A, plant_d.B, plant_d.C, plant_d.D
+    out = output_levels(plant_d)  # the parity space's metric: coordinate-free, in the outputs' units
     order = opts.get("order", "auto")
     s, info = parity_order(plant_d, order)
     # A numerically rank-deficient but ill-conditioned H_o,s (poles clustered near z = 1) yields
@@ -101,7 +104,7 @@ def design_parity(plant, opts: dict) -> DesignResult:
     dropped = 0
     while True:
         g = _companion_g(opts, s)
-        Vs, rinfo = parity_space(A, C, s)
+        Vs, rinfo = parity_space(A, C, s, output_scales=out)
         kept, systems, worst = [], [], {"luenberger_TA_GT_LC": 0.0, "output_vC_wT": 0.0}
         for v in Vs:
             obs = do_from_parity_vector(A, B, C, D, v, g)
@@ -152,6 +155,8 @@ def _applies(plant) -> str | None:
 
 METHODS = [Method(
     name="parity",
+    invariance=(f"{WRITING_FREE}: the parity-space basis is orthonormal with each output scaled by 1/sqrt(R_ii) "
+                "(R the default measurement weight of fdf)"),
     section="Ding 2008, Sec. 5.6 (realised by Thm 5.12, Sec. 5.7)",
     summary="parity space: residual v_s (y_s − H_u,s u_s) on a window of s+1 samples, dead-beat observer form",
     options=OPTIONS,
