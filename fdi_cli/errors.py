@@ -3,6 +3,7 @@
 * :class:`SpecError`  — invalid spec or usage: exit 2, message names the YAML path.
 * :class:`MethodNotApplicable` — the design method does not apply to this plant: exit 3.
 * :class:`NumericsError` — a solver failed or a result did not verify: exit 3.
+* :class:`TimeLimitError` — a solve was cut, or not begun, by the wall-clock safety cap ``time_limit``: exit 3.
 * :class:`UsageError` — a command-line problem outside the spec (e.g. an output path): exit 2.
 * :class:`ExpressionError` — an expression of a nonlinear plant model that is not allowed: exit 2.
 * :class:`PoleError` — poles given for an injection or a realisation that cannot be used: exit 3.
@@ -71,6 +72,11 @@ class NumericsError(FdiError):
     """A numerical computation failed or its result did not pass verification."""
 
     exit_code = EXIT_NUMERICS
+
+
+class TimeLimitError(NumericsError):
+    """An LMI solve was cut by the wall-clock safety cap (option ``time_limit``), or not begun because it was
+    predicted to end past it; the message names the LMI and its size."""
 
 
 class UsageError(FdiError):

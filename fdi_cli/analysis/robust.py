@@ -42,7 +42,7 @@ from fdi_cli.numerics.statespace import SS
 
 
 def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndarray, Dzw: np.ndarray,
-                            solvers=DEFAULT_SOLVERS, scale_states: bool = True) -> dict:
+                            solvers=DEFAULT_SOLVERS, scale_states: bool = True, deadline=None) -> dict:
     """min γ with ‖r‖₂ < γ‖w‖₂ for the system ``x' = (A + Bp Δ Cz) x + (B + Bp Δ Dzw) w``,
     ``r = (C + Dp Δ Cz) x + (D + Dp Δ Dzw) w`` and every ΔᵀΔ ≤ I (also time varying).
 
@@ -91,7 +91,7 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
         return verify_all({"P": (Pv, 1), "(8.29)/(9.37) robust BRL": (bmat(rows_of(Pv, gv, ev)), -1)})
 
     what = "robust H∞ bound, Lemma 8.1 + BRL (Thm 8.1 (8.29) / Thm 9.2 (9.37) form)"
-    res = solve(af.Minimize(g), cons, solvers=solvers, what=what, verify=verify)
+    res = solve(af.Minimize(g), cons, solvers=solvers, what=what, verify=verify, deadline=deadline)
     gamma = math.sqrt(max(float(g.value), 0.0))
     return {"gamma": gamma, "eps": float(eps.value), "P": to_original_coordinates(T, P.value), "solver": res.solver, "status": res.status,
             "margins": res.checks}

@@ -18,7 +18,7 @@ import numpy as np
 
 from fdi_cli.analysis.robust import robust_hinf_normbounded
 from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic, robust_hinf_polytopic_split
-from fdi_cli.errors import NumericsError
+from fdi_cli.errors import NumericsError, TimeLimitError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import DEFAULT_SOLVERS
 from fdi_cli.numerics.statespace import SS
@@ -61,14 +61,16 @@ def composed_channel(pv, gen_system: SS, channel: str = "d") -> SS:
     return _error_coordinates(sys.columns(list(range(c.start, c.stop))), pv.n, sys.n - gen_system.n)
 
 
-def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers=DEFAULT_SOLVERS, stop=None) -> dict:
+def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers=DEFAULT_SOLVERS, stop=None,
+                         deadline=None) -> dict:
     """Certified sup over the declared uncertainty of ‖``channel`` → r‖ (channel u, d or f) of
     the generator composed with the plant (the internal form, :func:`fdi_cli.model.internal.internal_form`).
 
     Polytopic / parametric: Lemma 8.2 on the vertex internal forms; when that common-P bound exceeds the vertex
     gains (by more than the ``certificate_split_rtol`` default, relative), the piecewise parameter-dependent bound (:func:`robust_hinf_polytopic_split`, ended by ``stop()``, and not
     begun when ``stop()`` is already true and the common-P bound exists) if smaller. Norm-bounded: Lemma 8.1 + BRL on the LFT with Bp = [E; B_gy F], Dp = D_gy F, Cz = bound·[G 0],
-    Dzw = bound·(H | J | 0).
+    Dzw = bound·(H | J | 0). ``deadline``: the wall-clock cap of the LMI solves (:func:`fdi_cli.numerics.lmi.solve`;
+    a cut common-P bound raises TimeLimitError, a cut split keeps the common-P bound).
     """
     from fdi_cli.model.internal import internal_form
     from fdi_cli.model.loop import compose_generator, controller_of, normbounded_loop
@@ -78,15 +80,17 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
     if poly is not None:
         systems = [composed_channel(pv, gen_system, channel) for pv in poly.vertex_plants(plant)]
         try:
-            out = robust_hinf_polytopic(systems, solvers=solvers)
+            out = robust_hinf_polytopic(systems, solvers=solvers, deadline=deadline)
             out["lemma"] = "Lemma 8.2 (common P over the vertices)"
+        except TimeLimitError:
+            raise
         except NumericsError:
             out = None
         spent = out is not None and stop is not None and stop()  # a valid common-P bound, the budget spent
         loose = out is None or out["gamma_lmi"] > out["vertex_gamma_lower"] * (1 + defaults["certificate_split_rtol"])
         if loose and not spent:
             try:
-                pd = robust_hinf_polytopic_split(systems, solvers=solvers, stop=stop, common=out)
+                pd = robust_hinf_polytopic_split(systems, solvers=solvers, stop=stop, common=out, deadline=deadline)
             except NumericsError:
                 if out is None:
                     raise
@@ -129,7 +133,7 @@ def generator_hinf_bound(plant, unc, gen_system: SS, channel: str = "d", solvers
             T = _error_transform(plant.n, nl)
             sys = _error_coordinates(sys, plant.n, nl)
             Bp, Cz = T @ Bp, Cz @ T
-        out = robust_hinf_normbounded(sys, Bp, Dp, Cz, Dzw, solvers=solvers)
+        out = robust_hinf_normbounded(sys, Bp, Dp, Cz, Dzw, solvers=solvers, deadline=deadline)
         out["lemma"] = "Lemma 8.1 + BRL"
         return out
     raise NumericsError(f"robust H∞ bound: uncertainty kind {getattr(unc, 'kind', unc)!r} has no H∞ certificate "

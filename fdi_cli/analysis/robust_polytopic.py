@@ -28,7 +28,7 @@ from fdi_cli.analysis.brl import (
     to_original_coordinates,
     verify_all,
 )
-from fdi_cli.errors import NumericsError
+from fdi_cli.errors import NumericsError, TimeLimitError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.numerics.lmi import (
     DEFAULT_SOLVERS,
@@ -58,7 +58,8 @@ def _vertex_setup(systems: list[SS], scale_states: bool, what: str, gamma: float
     return T, sysd, sc, defaults["lmi_margin"] * sc
 
 
-def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True) -> dict:
+def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True,
+                          deadline=None) -> dict:
     """Lemma 8.2 (CT (8.6)) / its DT analogue (Lemma 7.9 per vertex): min γ with a common P ≻ 0.
 
     With ``scale_states`` the LMI is solved in the output-aware coordinates of
@@ -67,7 +68,8 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
     Returns ``{"gamma", "P", "solver", "status", "margins", "vertex_gamma_lower"}``; raises
     NumericsError (naming the failed condition) when a vertex is unstable or the LMI is infeasible.
     Only *sufficient* (quadratic stability); ``vertex_gamma_lower`` = max exact vertex H∞ norm is
-    a lower bound of the true worst case.
+    a lower bound of the true worst case. ``deadline``: the wall-clock cap of the solves
+    (:func:`fdi_cli.numerics.lmi.solve`; TimeLimitError when it cuts them).
     """
     from fdi_cli.numerics.norms import hinf_norm
 
@@ -75,16 +77,18 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
     gains = [hinf_norm(s) for s in systems]
     lower = max(gains)
     try:
-        out = _common_p_lmi(*_vertex_setup(systems, scale_states, "Lemma 8.2", lower), solvers)
+        out = _common_p_lmi(*_vertex_setup(systems, scale_states, "Lemma 8.2", lower), solvers, deadline)
+    except TimeLimitError:
+        raise
     except NumericsError:
         As, Cs = [s.A for s in systems], [s.C for s in systems]
         if not scale_states or brl_coordinates(As, Cs, systems[0].discrete, lower) is None:
             raise  # the Lyapunov coordinates were the ones tried
-        out = _common_p_lmi(*_vertex_setup(systems, scale_states, "Lemma 8.2"), solvers)
+        out = _common_p_lmi(*_vertex_setup(systems, scale_states, "Lemma 8.2"), solvers, deadline)
     return {**out, "gamma": max(out["gamma_lmi"], lower), "vertex_gamma_lower": lower, "vertex_gains": gains}
 
 
-def _common_p_lmi(T, sysd, sc, mg, solvers) -> dict:
+def _common_p_lmi(T, sysd, sc, mg, solvers, deadline=None) -> dict:
     """min γ of Lemma 8.2 on the vertex systems ``sysd`` in the coordinates x = T x̃ (P returned in the original
     ones)."""
     from fdi_cli.numerics import affine as af
@@ -106,7 +110,7 @@ def _common_p_lmi(T, sysd, sc, mg, solvers) -> dict:
             mats[f"(8.6) vertex {i}"] = (bmat(brl_blocks(Pv, Pv @ s.A, Pv @ s.B, s.C, s.D, gv, discrete, False)), -1)
         return verify_all(mats)
 
-    res = solve(af.Minimize(g), cons, solvers=solvers, what=what, verify=verify)
+    res = solve(af.Minimize(g), cons, solvers=solvers, what=what, verify=verify, deadline=deadline)
     return {"gamma_lmi": float(g.value), "P": to_original_coordinates(T, P.value), "solver": res.solver,
             "status": res.status, "margins": res.checks}
 
@@ -118,7 +122,7 @@ EPS_GRID = (1.0, 10.0, 0.1, 100.0)
 
 
 def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True,
-                             eps_values=None) -> dict:
+                             eps_values=None, deadline=None) -> dict:
     """Robust H∞ bound over a polytope with a parameter-dependent Lyapunov matrix P(β) = Σ βᵢ P_i:
     min γ s.t. the extended BRL (:func:`extended_brl_blocks`) holds at every vertex with one slack G.
 
@@ -128,7 +132,8 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
     the scaled data; the best is kept, the search stops within 1e-4 of the vertex gains). Only the first
     of ``solvers`` is used for the search (a first-order fallback returns unverifiable points here). Returns
     ``{"gamma", "gamma_lmi", "P_vertices", "G", "eps", "solver", "status", "margins", "vertex_gains"}``;
-    raises NumericsError when no ε gives a verified solution.
+    raises NumericsError when no ε gives a verified solution. ``deadline`` (:func:`robust_hinf_polytopic`) ends the
+    search: with the best ε so far, or TimeLimitError before any.
     """
     from fdi_cli.numerics import affine as af
     from fdi_cli.numerics.norms import hinf_norm
@@ -169,7 +174,12 @@ def robust_hinf_polytopic_pd(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
         try:
             res = solve_backoff(g, mu, constraints(None if discrete else float(ev)), verify,
                                 solvers=interior_point(solvers), margin_cap=1e-3 * sc,
-                                what="robust H∞ bound, parameter-dependent P (extended BRL at the vertices)")
+                                what="robust H∞ bound, parameter-dependent P (extended BRL at the vertices)",
+                                deadline=deadline)
+        except TimeLimitError:
+            if best is None:
+                raise
+            break
         except NumericsError as exc:
             errors.append(str(exc))
             continue
@@ -190,7 +200,8 @@ def vertex_pairs(k: int) -> list[tuple[int, int]]:
     return [(i, j) for i in range(k) for j in range(i, k)]
 
 
-def robust_hinf_polytopic_pq(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True) -> dict:
+def robust_hinf_polytopic_pq(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_states: bool = True,
+                             deadline=None) -> dict:
     """Robust H∞ bound over a polytope with P(β) = Σ βᵢ P_i and no slack (Ramos & Peres 2002): the BRL matrix
     M(β) is a homogeneous quadratic form in β, M(β) = Σᵢ βᵢ² M(P_i, S_i) + Σ_{i<j} βᵢβⱼ (M(P_i, S_j) + M(P_j, S_i))
     (M affine in P and in the system S, the constant terms multiplied by (Σβ)² = 1), so
@@ -231,7 +242,7 @@ def robust_hinf_polytopic_pq(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_s
         return verify_all(mats)
 
     res = solve_backoff(g, mu, cons, verify, solvers=interior_point(solvers), margin_cap=1e-3 * sc,
-                        what="robust H∞ bound, parameter-dependent P (Ramos–Peres vertex pairs)")
+                        what="robust H∞ bound, parameter-dependent P (Ramos–Peres vertex pairs)", deadline=deadline)
     gains = [hinf_norm(s) for s in systems]
     return {"gamma": max(res.value, max(gains)), "gamma_lmi": res.value, "P_vertices": [to_original_coordinates(T, P.value) for P in Ps],
             "solver": res.solver, "status": res.status, "margins": res.checks, "vertex_gains": gains,
@@ -286,7 +297,7 @@ def _pq_affordable(systems: list[SS], solvers) -> bool:
 
 
 def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 1e-3, eps_values=None,
-                      defer: bool = False, common: dict | None = None) -> dict:
+                      defer: bool = False, common: dict | None = None, deadline=None) -> dict:
     """The best certificate of one (sub-)polytope: Lemma 8.2's common P (cheap, and tight on small pieces) or,
     when that exceeds the vertex gains by more than ``rtol``, a parameter-dependent one: the extended BRL with
     vertex P_i (:func:`robust_hinf_polytopic_pd`, ε from ``eps_values``) while it has at most PD_MAX_UNKNOWNS
@@ -295,11 +306,14 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
     ``P_vertices`` only. With ``defer``, a certified common P is returned with ``deferred: True`` instead of solving
     the Ramos–Peres pairs (10–20 times its cost): :func:`tighten_worst` solves them only for the pieces that
     determine the bound. ``common``: the result of :func:`robust_hinf_polytopic` on these ``systems`` with the
-    interior-point solver, when already solved (it is not solved again)."""
+    interior-point solver, when already solved (it is not solved again). ``deadline``: see
+    :func:`robust_hinf_polytopic` (a cut common P is raised, a cut refinement keeps the common P)."""
     best = common
     if best is None:
         try:
-            best = robust_hinf_polytopic(systems, solvers=interior_point(solvers))
+            best = robust_hinf_polytopic(systems, solvers=interior_point(solvers), deadline=deadline)
+        except TimeLimitError:
+            raise
         except NumericsError:
             pass
     n, k = systems[0].n, len(systems)
@@ -313,7 +327,7 @@ def piece_certificate(systems: list[SS], solvers=DEFAULT_SOLVERS, rtol: float = 
         refine = robust_hinf_polytopic_pq
     if refine is not None:
         try:
-            r = refine(systems, solvers=solvers, **kw)
+            r = refine(systems, solvers=solvers, deadline=deadline, **kw)
         except NumericsError:
             if best is None:
                 raise
@@ -383,7 +397,7 @@ def bisect_pieces(certify, X: np.ndarray, max_pieces: int, rtol: float = 1e-3, t
 
 
 def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=DEFAULT_SOLVERS,
-                                rtol: float = 1e-3, stop=None, common: dict | None = None) -> dict:
+                                rtol: float = 1e-3, stop=None, common: dict | None = None, deadline=None) -> dict:
     """Robust H∞ bound over a polytope with *piecewise* parameter-dependent Lyapunov matrices.
 
     The better of Lemma 8.2 (common P) and :func:`robust_hinf_polytopic_pd` on the whole polytope, then,
@@ -395,7 +409,8 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
     "vertex_gains", "vertex_gamma_lower", "margins"}`` with ``pieces`` = [(W, γ_piece)]. ``stop()`` (optional)
     returning True ends the splitting and tightening (a time budget; the bound stays valid, only looser).
     ``common``: the result of :func:`robust_hinf_polytopic` on ``systems`` when already solved (the whole polytope's
-    common P is not solved again).
+    common P is not solved again). ``deadline``: see :func:`robust_hinf_polytopic` (a piece cut by it keeps its
+    parent's bound, as a failed one).
     """
     from fdi_cli.numerics.norms import hinf_norm
 
@@ -408,10 +423,11 @@ def robust_hinf_polytopic_split(systems: list[SS], max_pieces: int = 4, solvers=
     def certify(W, parent):  # the halves reuse the ε of their parent's extended BRL (one solve instead of the search)
         return summary(piece_certificate([combine_systems(systems, w) for w in W], solvers=solvers, rtol=rtol,
                                          eps_values=None if parent is None else parent.get("eps"), defer=True,
-                                         common=common if parent is None else None))
+                                         common=common if parent is None else None, deadline=deadline))
 
     def tighten(p):
-        return summary(robust_hinf_polytopic_pq([combine_systems(systems, w) for w in p["W"]], solvers=solvers))
+        return summary(robust_hinf_polytopic_pq([combine_systems(systems, w) for w in p["W"]], solvers=solvers,
+                                                deadline=deadline))
 
     pieces = bisect_pieces(certify, X, max_pieces, rtol, tighten, stop)
     gains = [hinf_norm(s) for s in systems]

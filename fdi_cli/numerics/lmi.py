@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fdi_cli.errors import NumericsError
+from fdi_cli.errors import NumericsError, TimeLimitError
 from fdi_cli.numerics.defaults import resolve
 from fdi_cli.numerics.timedomain import TimeDomain
 
@@ -57,7 +57,7 @@ def interior_point(solvers) -> tuple:
 
 
 def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", verbose: bool = False,
-          accept_inaccurate: bool = True, verify=None) -> LMIResult:
+          accept_inaccurate: bool = True, verify=None, deadline=None) -> LMIResult:
     """Solve a cvxpy problem, trying ``solvers`` in order until one reports (near) optimality.
 
     Parameters
@@ -73,9 +73,16 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
         Re-verification of the returned variable values (e.g. :func:`verify_definite` on the
         constraint matrices); it raises NumericsError on failure, and then the next solver is
         tried. Its dict is stored in ``LMIResult.checks``.
+    deadline : fdi_cli.numerics.deadline.Deadline, optional
+        The wall-clock cap of the solve: the interior-point method stops at it (checked per iteration) and is not
+        begun when it is predicted to end past it (:meth:`~fdi_cli.numerics.deadline.Deadline.overruns`), Clarabel
+        and SCS get the time left as their time limits; no solver is tried once it has passed.
 
     Raises
     ------
+    TimeLimitError
+        When the deadline cut a solve or kept it from beginning before a verified solution was found; the message
+        names ``what``, the LMI's size and the attempts.
     NumericsError
         If no solver reached an optimal status; the message lists every attempt (infeasible /
         unbounded / solver error), so the user sees which condition failed.
@@ -83,18 +90,21 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
     from fdi_cli.numerics.affine import Maximize, Minimize
 
     if isinstance(objective, (Minimize, Maximize)):
-        return _solve_affine(objective, constraints, solvers, what, accept_inaccurate, verify)
+        return _solve_affine(objective, constraints, solvers, what, accept_inaccurate, verify, deadline)
     import cvxpy as cp
 
     prob = cp.Problem(objective, constraints)
     attempts = []
     ok = {cp.OPTIMAL} | ({cp.OPTIMAL_INACCURATE} if accept_inaccurate else set())
+    size = f"{prob.size_metrics.num_scalar_variables} unknowns, {len(constraints)} constraints"
     for name in solvers:
         if name != IPM and name not in cp.installed_solvers():
             attempts.append((name, "not installed"))
             continue
+        _check_deadline(deadline, what, size, attempts)
         try:
             kw = {"max_iters": 20000, "eps": 1e-9} if name == "SCS" else {}
+            kw.update(_time_limits(name, deadline))
             import warnings
 
             with warnings.catch_warnings():
@@ -102,11 +112,12 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
                 if name == IPM:
                     from fdi_cli.numerics.sdp import solve_problem
 
-                    solve_problem(prob)
+                    solve_problem(prob, deadline)
                 else:
                     prob.solve(solver=name, verbose=verbose, **kw)
         except Exception as exc:  # noqa: BLE001 — boundary: a solver may fail with any exception; try the next one
             attempts.append((name, f"error: {type(exc).__name__}: {exc}"[:200]))
+            _check_deadline(deadline, what, size, attempts)
             continue
         attempts.append((name, prob.status))
         if prob.status in ok and prob.value is not None and np.isfinite(prob.value):
@@ -116,8 +127,10 @@ def solve(objective, constraints, solvers=DEFAULT_SOLVERS, what: str = "LMI", ve
                 checks = verify() or {}
             except NumericsError as exc:
                 attempts[-1] = (name, f"{prob.status}, but {exc}")
+                _check_deadline(deadline, what, size, attempts)
                 continue
             return LMIResult(prob.status, float(prob.value), name, attempts, checks)
+        _check_deadline(deadline, what, size, attempts)
     detail = "; ".join(f"{s}: {st}" for s, st in attempts)
     raise NumericsError(f"{what}: no solver returned an optimal, verified solution ({detail})")
 
@@ -129,23 +142,27 @@ _OPTIMAL = {"Solved": "optimal", "solved": "optimal", "AlmostSolved": "optimal_i
             "solved_inaccurate": "optimal_inaccurate", "solved (inaccurate - reached max_iters)": "optimal_inaccurate"}
 
 
-def _solve_affine(objective, constraints, solvers, what, accept_inaccurate, verify) -> LMIResult:
+def _solve_affine(objective, constraints, solvers, what, accept_inaccurate, verify, deadline=None) -> LMIResult:
     """:func:`solve` for a problem of :mod:`fdi_cli.numerics.affine` expressions: its conic data are assembled
     once and handed to each solver directly (no modelling layer)."""
     from fdi_cli.numerics.affine import conic_blocks
 
     blocks = conic_blocks(objective, constraints)
+    sizes = [Gk.shape[0] for Gk in blocks.G]
+    size = lmi_size(blocks.c.size, sizes)
     ok = {"optimal"} | ({"optimal_inaccurate"} if accept_inaccurate else set())
     attempts = []
     for name in solvers:
+        _check_deadline(deadline, what, size, attempts, blocks if name == IPM else None)
         try:
-            x, raw = _direct_solve(name, blocks)
+            x, raw = _direct_solve(name, blocks, deadline)
         except ImportError:
             attempts.append((name, "not installed"))
             continue
         status = _OPTIMAL.get(raw, raw)
         attempts.append((name, status))
         if status not in ok or x is None or not np.all(np.isfinite(x)):
+            _check_deadline(deadline, what, size, attempts, cut=raw in _CUT)
             continue
         blocks.load(x)
         val = objective.expr.value if hasattr(objective.expr, "value") else float(objective.expr)
@@ -155,6 +172,7 @@ def _solve_affine(objective, constraints, solvers, what, accept_inaccurate, veri
             checks = verify() or {}
         except NumericsError as exc:
             attempts[-1] = (name, f"{status}, but {exc}")
+            _check_deadline(deadline, what, size, attempts)
             continue
         return LMIResult(status, float(val), name, attempts, checks)
     blocks.load(None)
@@ -162,19 +180,66 @@ def _solve_affine(objective, constraints, solvers, what, accept_inaccurate, veri
     raise NumericsError(f"{what}: no solver returned an optimal, verified solution ({detail})")
 
 
-def _direct_solve(name: str, blocks) -> tuple:
+def lmi_size(unknowns: int, sizes) -> str:
+    """The size of an LMI in words: its rows, blocks (``sizes``: the rows of each) and unknowns."""
+    sizes = [int(n) for n in sizes]
+    return f"{sum(sizes)} rows in {len(sizes)} blocks (largest {max(sizes, default=0)}), {unknowns} unknowns"
+
+
+def _work(blocks) -> float:
+    """:func:`fdi_cli.numerics.deadline.ipm_work` of the conic data ``blocks``."""
+    from fdi_cli.numerics.deadline import ipm_work
+
+    return ipm_work(blocks.c.size, [(idx.size, Fk.shape[1]) for idx, Fk in blocks.F])
+
+
+#: the statuses of a solve stopped by its time limit (the interior-point method, Clarabel, SCS)
+_CUT = {"TimeLimit", "MaxTime", "solved (inaccurate - reached time_limit_secs)"}
+
+
+def _check_deadline(deadline, what: str, size: str, attempts, blocks=None, cut: bool = False) -> None:
+    """Raise TimeLimitError when ``deadline`` has passed or a solver reported its time limit (``cut``; then no
+    further solver is tried), or, with the conic data ``blocks`` of an interior-point solve about to begin, when
+    that solve is predicted to end past it."""
+    if deadline is None:
+        return
+    detail = "; ".join(f"{s}: {st}" for s, st in attempts)
+    if cut or deadline.passed():
+        raise TimeLimitError(f"{what}: the wall-clock safety cap cut the solve of this LMI ({size})"
+                             + (f" ({detail})" if detail else ""))
+    if blocks is not None and deadline.overruns(_work(blocks)):
+        raise TimeLimitError(f"{what}: not begun, the interior-point solve of this LMI ({size}) is predicted to take "
+                             f"{deadline.predicted(_work(blocks)):.3g} s (from the solves measured before it), beyond "
+                             f"the {max(deadline.left(), 0.0):.3g} s left to the wall-clock safety cap"
+                             + (f" ({detail})" if detail else ""))
+
+
+def _time_limits(name: str, deadline) -> dict:
+    """The time-limit option of solver ``name`` (its own name) at the time left to ``deadline``; {} without one."""
+    if deadline is None or name not in ("CLARABEL", "SCS"):
+        return {}
+    left = max(deadline.left(), 1e-3)
+    return {"time_limit": left} if name == "CLARABEL" else {"time_limit_secs": left}
+
+
+def _direct_solve(name: str, blocks, deadline=None) -> tuple:
     """(x or None, the solver's status) of the conic data ``blocks`` (:class:`fdi_cli.numerics.affine.ConicBlocks`)
     with ``name``: IPM (:func:`fdi_cli.numerics.sdp.solve_blocks`), CLARABEL or SCS (their own interfaces, with
-    the PSD blocks in their triangle layouts). Raises ImportError when the solver is not installed."""
+    the PSD blocks in their triangle layouts), each stopped at ``deadline`` (its time limit; an interior-point solve
+    that ends is recorded in it). Raises ImportError when the solver is not installed."""
     import scipy.sparse as sp
 
     from fdi_cli.numerics.sdp import size_refusal, solve_blocks, svec_columns
 
     m = blocks.c.size
+    limits = _time_limits(name, deadline)
     if name == IPM:
-        sol = solve_blocks(blocks.c, np.zeros((0, m)), np.zeros(0), blocks.Al, blocks.bl, blocks.F, blocks.G)
+        sol = solve_blocks(blocks.c, np.zeros((0, m)), np.zeros(0), blocks.Al, blocks.bl, blocks.F, blocks.G,
+                           deadline=deadline)
         if sol.status == "TooLarge":
             return None, size_refusal(m, [Fk.shape[1] for _, Fk in blocks.F], 2 * sum(Fk.size for _, Fk in blocks.F))
+        if deadline is not None and sol.status != "TimeLimit":
+            deadline.record(_work(blocks), sol.iterations, sol.solve_time)
         return sol.x, sol.status
     if name not in ("CLARABEL", "SCS"):
         return None, "unknown solver"
@@ -197,12 +262,14 @@ def _direct_solve(name: str, blocks) -> tuple:
                     clarabel.PSDTriangleConeT(n) for n in sizes]
                 settings = clarabel.DefaultSettings()
                 settings.verbose = False
+                if limits:
+                    settings.time_limit = limits["time_limit"]
                 sol = clarabel.DefaultSolver(sp.csc_matrix((m, m)), blocks.c, A, b, cones, settings).solve()
                 return np.array(sol.x), str(sol.status)
             import scs
 
             solver = scs.SCS({"A": A, "b": b, "c": blocks.c}, {"l": blocks.bl.size, "s": sizes}, verbose=False,
-                             max_iters=20000, eps_abs=1e-9, eps_rel=1e-9)
+                             max_iters=20000, eps_abs=1e-9, eps_rel=1e-9, **limits)
             sol = solver.solve()
             return np.asarray(sol["x"]), sol["info"]["status"]
     except (ValueError, RuntimeError, ArithmeticError) as exc:  # a solver's internal failure: try the next one
@@ -228,7 +295,7 @@ def refuse_beyond_ipm(solvers, unknowns: int, sizes, what: str) -> None:
 
 
 def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what: str = "LMI",
-                  rel: float = 1e-5, margin_cap: float = 1.0) -> LMIResult:
+                  rel: float = 1e-5, margin_cap: float = 1.0, deadline=None) -> LMIResult:
     """min g with a verified solution, backing off from the boundary when needed.
 
     ``margin`` is a cvxpy variable used as the strictness margin of the constraints (``M ⪯ −margin·I``,
@@ -236,7 +303,8 @@ def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what:
     solution does not pass ``verify`` (interior-point solutions sit on the boundary of the feasible
     set, within the solver's tolerance), phase 2 fixes ``g ≤ g*·(1 + rel)`` and maximises the margin
     (up to ``margin_cap``), which moves the point inside and makes the verification robust; the
-    certified value then is at most g*(1 + rel). Raises NumericsError naming ``what`` otherwise.
+    certified value then is at most g*(1 + rel). Raises NumericsError naming ``what`` otherwise (TimeLimitError
+    when ``deadline``, of :func:`solve`, cut either phase).
     """
     from fdi_cli.numerics.affine import Affine
 
@@ -245,7 +313,7 @@ def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what:
     else:
         from cvxpy import Maximize, Minimize
 
-    first = solve(Minimize(g), constraints, solvers=solvers, what=what)
+    first = solve(Minimize(g), constraints, solvers=solvers, what=what, deadline=deadline)
     try:
         checks = verify() or {}
         return LMIResult(first.status, first.value, first.solver, first.attempts, checks)
@@ -254,7 +322,7 @@ def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what:
     gstar = first.value
     bound = gstar + rel * max(abs(gstar), 1e-12)
     res = solve(Maximize(margin), constraints + [g <= bound, margin <= margin_cap], solvers=solvers,
-                what=f"{what} (backed off to {bound:.6g})", verify=verify)
+                what=f"{what} (backed off to {bound:.6g})", verify=verify, deadline=deadline)
     return LMIResult(res.status, float(g.value), res.solver, first.attempts + res.attempts, res.checks)
 
 
@@ -414,5 +482,5 @@ def value(expr) -> np.ndarray:
     return v
 
 
-__all__ = ["DEFAULT_SOLVERS", "LMIResult", "brl_coordinates", "lmi_coordinates", "refuse_beyond_ipm", "solve", "solve_backoff", "sym", "system_coordinates", "value",
+__all__ = ["DEFAULT_SOLVERS", "LMIResult", "brl_coordinates", "lmi_coordinates", "lmi_size", "refuse_beyond_ipm", "solve", "solve_backoff", "sym", "system_coordinates", "value",
            "verify_definite"]

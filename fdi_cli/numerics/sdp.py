@@ -133,13 +133,15 @@ def too_large(unknowns: int, psd) -> bool:
     return 2 * unknowns * sum(int(n) ** 2 for n in psd) > MAX_TENSOR_ENTRIES
 
 
-def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter: int = MAX_ITER) -> ConicSolution:
+def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter: int = MAX_ITER,
+                deadline=None) -> ConicSolution:
     """min cᵀx s.t. A x + s = b, s in the cone described by (zero, nonneg, psd = [n_1, …]); see the module docstring.
 
     ``A`` may be a scipy sparse matrix. Returns a :class:`ConicSolution` with status ``Solved`` (residuals and gap
     below ``tol``), ``AlmostSolved`` (below TOL_INACCURATE when the iteration had to stop), ``InsufficientProgress``
     (see STALL), ``MaxIterations``, ``NumericalError`` (a scaling or Schur complement lost definiteness),
-    ``TooLarge`` (see MAX_TENSOR_ENTRIES) or ``Unsupported`` (no unknowns, or no inequality cone).
+    ``TooLarge`` (see MAX_TENSOR_ENTRIES), ``Unsupported`` (no unknowns, or no inequality cone) or ``TimeLimit``
+    (``deadline`` passed, :func:`solve_blocks`).
     """
     t0 = time.perf_counter()
     A = A.tocsr() if hasattr(A, "tocsr") else np.asarray(A, float)
@@ -162,7 +164,7 @@ def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter
         G.append(_smat_columns(b[r0:r0 + d, None], n)[0])
         r0 += d
     return solve_blocks(c, dense(slice(0, zero)), b[:zero], dense(slice(zero, zero + nonneg)),
-                        b[zero:zero + nonneg], F, G, tol, max_iter, t0)
+                        b[zero:zero + nonneg], F, G, tol, max_iter, t0, deadline)
 
 
 #: environment variables that set the number of BLAS threads, the first one set wins (see :func:`blas_limited`)
@@ -217,12 +219,13 @@ def size_refusal(unknowns: int, sizes, entries: float) -> str:
 @np.errstate(over="ignore", invalid="ignore")  # a diverging (infeasible) run ends by the checks below
 @blas_limited
 def solve_blocks(c, Aeq, beq, Al, bl, F, G, tol: float = TOL, max_iter: int = MAX_ITER,
-                 t0: float | None = None) -> ConicSolution:
+                 t0: float | None = None, deadline=None) -> ConicSolution:
     """min cᵀx s.t. Aeq x = beq, Al x ≤ bl and S_k = G_k − Σ_j x[idx_k[j]] F_k[j] ⪰ 0 per PSD block (``F`` =
     [(idx_k, F_k)], F_k of shape (len(idx_k), n_k, n_k): each block holds the coefficient matrices of the unknowns
-    it depends on only, so the Schur complement is assembled block-sparse). The statuses of :func:`solve_conic`;
-    the dual ``z`` of the solution is laid out as the slack of :func:`solve_conic` (zero, nonneg, svec blocks).
-    It runs at :func:`blas_threads` BLAS threads (:func:`blas_limited`)."""
+    it depends on only, so the Schur complement is assembled block-sparse). The statuses of :func:`solve_conic`,
+    and ``TimeLimit`` (no point) when ``deadline`` (a :class:`fdi_cli.numerics.deadline.Deadline`) has passed at
+    the start of an iteration; the dual ``z`` of the solution is laid out as the slack of :func:`solve_conic`
+    (zero, nonneg, svec blocks). It runs at :func:`blas_threads` BLAS threads (:func:`blas_limited`)."""
     t0 = time.perf_counter() if t0 is None else t0
     c = np.asarray(c, float)
     m = c.size
@@ -242,6 +245,8 @@ def solve_blocks(c, Aeq, beq, Al, bl, F, G, tol: float = TOL, max_iter: int = MA
     nc = 1 + np.linalg.norm(c)
     best, err, stalled = None, [], False
     for it in range(max_iter):
+        if deadline is not None and deadline.passed():
+            return fail("TimeLimit", it)
         Rp = [S[k] + np.tensordot(x[F[k][0]], F[k][1], 1) - G[k] for k in K]
         rl = sl + Al @ x - bl
         re = Aeq @ x - beq
@@ -394,9 +399,10 @@ def _solution(x, y, zl, Z, sl, S, status, pobj, it, t0) -> ConicSolution:
     return ConicSolution(x, z, s, status, float(pobj), it, time.perf_counter() - t0)
 
 
-def solve_problem(prob) -> None:
+def solve_problem(prob, deadline=None) -> None:
     """Solve a cvxpy problem (an LMI problem: zero, nonnegative and PSD cones, linear objective) with
-    :func:`solve_conic` and load the result into it (``prob.status``, ``prob.value``, the variables' values).
+    :func:`solve_conic` (stopped at ``deadline``, see :func:`solve_blocks`) and load the result into it
+    (``prob.status``, ``prob.value``, the variables' values).
 
     Raises ValueError when the problem has other cones or a quadratic objective, or when the method did not reach
     ``Solved`` / ``AlmostSolved`` (the status is named)."""
@@ -408,7 +414,7 @@ def solve_problem(prob) -> None:
                                                                           and data["P"].nnz):
         # programming error: fdi poses only LMIs
         raise ValueError("not an LMI problem (second-order, exponential or power cones, or a quadratic objective)")
-    sol = solve_conic(data["c"], data["A"], data["b"], dims.zero, dims.nonneg, dims.psd)
+    sol = solve_conic(data["c"], data["A"], data["b"], dims.zero, dims.nonneg, dims.psd, deadline=deadline)
     if sol.x is None:
         raise NumericsError(f"interior-point method: {sol.status} after {sol.iterations} iterations")
     prob.unpack_results(sol, chain, inverse)

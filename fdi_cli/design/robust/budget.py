@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 import time
 
+from fdi_cli.errors import TimeLimitError
+from fdi_cli.numerics.deadline import Deadline
 from fdi_cli.numerics.defaults import defaults
 
 #: default wall-clock safety cap [s] of a reference-model design (option ``time_limit``)
@@ -17,9 +19,10 @@ TIME_LIMIT = 60.0
 SOLVE_BUDGET = 12
 
 
-def deadline_of(opts) -> float:
-    """time.monotonic() at which the budget ``time_limit`` (option) from now is spent."""
-    return time.monotonic() + float(opts.get("time_limit", TIME_LIMIT))
+def deadline_of(opts) -> Deadline:
+    """The deadline (:class:`fdi_cli.numerics.deadline.Deadline`) at which the budget ``time_limit`` (option) from
+    now is spent: the LMI solves of the design stop at it (:func:`fdi_cli.numerics.lmi.solve`)."""
+    return Deadline.after(float(opts.get("time_limit", TIME_LIMIT)))
 
 
 def round_stalled(new: float, old: float) -> bool:
@@ -40,32 +43,37 @@ def expired(ctx, kind: str | None = None, reserve: bool = True) -> bool:
     costs = ctx["costs"]
     proxy = max(costs.values(), default=0.0)  # a kind not yet measured: the costliest solve so far
     need = 0.0 if kind is None else costs.get(kind, proxy) + (2 * costs.get("analysis", proxy) if reserve else 0.0)
-    ctx["expired"] = ctx["expired"] or time.monotonic() + need > ctx["deadline"]
+    ctx["expired"] = ctx["expired"] or time.monotonic() + need > ctx["deadline"].at
     return ctx["budget_spent"] or ctx["expired"]
 
 
 def timed(ctx, kind: str, solve, *args, **kwargs):
     """``solve(*args, **kwargs)``, counted against the work budget (the book's block-diagonal LMI excepted), its
-    wall time recorded as the cost estimate of ``kind`` (a failed solve too) and in ``ctx["solve_times"]``."""
+    wall time recorded as the cost estimate of ``kind`` (a failed solve too) and in ``ctx["solve_times"]``; a solve
+    cut (or not begun) by the wall-clock safety cap (TimeLimitError) marks the budget ``expired`` and is remembered
+    (``ctx["cut"]``, its message: the LMI and its size) before the error is raised on."""
     t0 = time.monotonic()
     if kind != "block-diagonal LMI":
         ctx["solves"] = ctx.get("solves", 0) + 1
     try:
         return solve(*args, **kwargs)
+    except TimeLimitError as exc:
+        ctx["expired"], ctx["cut"] = True, f"{kind}: {exc}"
+        raise
     finally:
         dt = time.monotonic() - t0
         ctx["costs"][kind] = dt
         ctx["solve_times"].append((kind, dt))
 
 
-def fits(deadline: float, solve_times, kind: str) -> bool:
+def fits(deadline: Deadline, solve_times, kind: str) -> bool:
     """Whether a solve of ``kind``, at its last duration in ``solve_times`` ([(kind, seconds)], the record of
-    :func:`timed`; 0 when none was measured), ends before ``deadline`` (time.monotonic)."""
+    :func:`timed`; 0 when none was measured), ends before ``deadline``."""
     last = [dt for k, dt in solve_times if k == kind]
-    return time.monotonic() + (last[-1] if last else 0.0) <= deadline
+    return time.monotonic() + (last[-1] if last else 0.0) <= deadline.at
 
 
-def capped_stop(deadline: float, longest: float):
+def capped_stop(deadline: Deadline, longest: float):
     """(stop, cut): ``stop()`` is True once a solve of the longest duration seen — ``longest`` seconds, or the time
     between two calls (a piece solved in between; the first call measures the common-P bound solved before it),
     whichever is larger — begun now would end past ``deadline`` (the wall-clock safety cap of the d → r
@@ -77,7 +85,7 @@ def capped_stop(deadline: float, longest: float):
         now = time.monotonic()
         seen["longest"] = max(seen["longest"], now - seen["last"])
         seen["last"] = now
-        if now + seen["longest"] > deadline:
+        if now + seen["longest"] > deadline.at:
             cut.append(True)
         return bool(cut)
 
@@ -108,7 +116,7 @@ def progress(ctx, what: str, gamma) -> None:
     switched it on, a terminal without ``--json``), with the work and time budgets in view."""
     from fdi_cli import progress as stream
 
-    left = ctx["deadline"] - time.monotonic()
+    left = ctx["deadline"].left()
     g = f"{gamma:.6g}" if gamma is not None and math.isfinite(gamma) else "none"
     budget = f"solve {ctx.get('solves', 0)} of {ctx['solve_budget']}, " if ctx.get("solve_budget") is not None else ""
     stream.message(f"  refinement: {what}: γ = {g} ({budget}{max(left, 0.0):.0f} s of the time cap left)")

@@ -10,9 +10,10 @@ from fdi_cli.errors import NumericsError
 from fdi_cli.numerics.defaults import defaults
 
 
-def _common_checks(plant, unc, gen, L, V, opts, stop=None) -> tuple[dict, list]:
+def _common_checks(plant, unc, gen, L, V, opts, stop=None, deadline=None) -> tuple[dict, list]:
     """Independent certificate of the d → r gain of the exported generator over the uncertainty (``stop()``: the
-    time budget, which ends the splitting of the polytope)."""
+    time budget, which ends the splitting of the polytope; ``deadline``: the wall-clock cap of its LMI solves, a cut
+    certificate is reported as missing, with the cap named)."""
     from fdi_cli.analysis.robust_generators import generator_hinf_bound
 
     checks, warnings = {}, []
@@ -21,7 +22,7 @@ def _common_checks(plant, unc, gen, L, V, opts, stop=None) -> tuple[dict, list]:
     checks["L_norm"] = float(np.linalg.norm(L, 2))
     if plant.kd:
         try:
-            cert = generator_hinf_bound(plant, unc, gen, "d", solvers=_solvers(opts), stop=stop)
+            cert = generator_hinf_bound(plant, unc, gen, "d", solvers=_solvers(opts), stop=stop, deadline=deadline)
             checks["certified_gamma_dr"] = cert["gamma"]
             checks["certified_gamma_dr_lemma"] = cert["lemma"]
             checks["certified_gamma_dr_margins"] = cert["margins"]

@@ -16,7 +16,7 @@ from fdi_cli.design.robust.refmodel_lmis import (
     _synth_blockdiag,
     _synth_fixed,
 )
-from fdi_cli.errors import NumericsError
+from fdi_cli.errors import NumericsError, TimeLimitError
 
 #: default ``refine`` (common-P rounds) and ``vertex_rounds`` (rounds at the piecewise certificates): at most this many
 #: analysis/synthesis rounds; a round that lowers the certified γ by less than the refine_rtol tolerance (relative) ends them.
@@ -94,7 +94,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             if math.isfinite(best[2]):
                 break
     if best is None or not math.isfinite(best[2]):
-        raise NumericsError(_uncertified(ctx, opts, Lopt, nb))
+        raise (TimeLimitError if ctx["expired"] else NumericsError)(_uncertified(ctx, opts, Lopt, nb))
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
                  "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
@@ -145,8 +145,11 @@ def _uncertified(ctx, opts, Lopt, nb) -> str:
             "method's size and was not tried with a sparse solver (minutes per solve): solver: CLARABEL runs it, "
             "fewer vertices or the multi-model route (the nominal design with a threshold over the models) avoid it."
             if ctx.get("beyond_ipm") else "")
+    cut = f" It cut the {ctx['cut']}." if ctx.get("cut") else ""
     budget = size + (f" The wall-clock safety cap (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was "
-              "reached before any certificate: a larger time_limit may find one." if ctx["expired"] else
+              f"reached before any certificate.{cut} A larger time_limit may find one; a smaller polytope (fewer "
+              "vertices, narrower parameter ranges) makes the LMIs smaller, and the multi-model route (a nominal "
+              "design with a threshold over the models) needs none." if ctx["expired"] else
               f" The work budget (solve_budget = {ctx['solve_budget']} LMI solves) was spent before any certificate: "
               "a larger solve_budget may find one." if ctx["budget_spent"] else "")
     low = "" if nb is not None else f", its worst vertex ‖r_ref − r‖∞ = {_vertex_lower(ctx, *ctx['ref']):.4g}"

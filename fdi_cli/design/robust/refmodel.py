@@ -164,11 +164,11 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
         info["time_limit_reached"] = True
     else:
         try:
-            cert = robust_hinf_polytopic(err_sys, solvers=_solvers(opts))
+            cert = robust_hinf_polytopic(err_sys, solvers=_solvers(opts), deadline=deadline)
             checks["gamma_ref_full_P"] = cert["gamma"]
             checks["gamma_ref_margins"] = cert["margins"]
             gamma_ref = min(gamma, cert["gamma"])
-        except NumericsError:
+        except NumericsError:  # the design's own certificate is kept (a cut solve too: the cap is reported below)
             pass
     vg = _vertex_error_gains(plant, Lopt, Vopt, L, V, loops)
     base = _vertex_error_gains(plant, Lopt, Vopt, Lopt, Vopt, loops)
@@ -178,8 +178,8 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     longest = max((dt for _, dt in info["solve_times"]), default=0.0)  # no piece begun that would end past the budget
     t0 = time.monotonic()
     stop, cut = capped_stop(deadline, longest)
-    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=stop)
-    info["time_limit_reached"] = info["time_limit_reached"] or cut()
+    more, warnings = _common_checks(plant, unc, gen, L, V, opts, stop=stop, deadline=deadline)
+    info["time_limit_reached"] = info["time_limit_reached"] or cut() or deadline.passed()
     checks["time_limit_reached"] = info["time_limit_reached"]
     checks.update(more, certification_seconds=time.monotonic() - t0)
     warnings += budget_warnings(info, opts)

@@ -5,16 +5,16 @@ linearly), within a deterministic work budget."""
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 
 from fdi_cli.design.robust.gamma_search import smallest_feasible
 from fdi_cli.errors import NumericsError
+from fdi_cli.numerics.deadline import Deadline
 
 
 def _ctx(budget: int) -> dict:
-    return {"deadline": time.monotonic() + 3600, "expired": False, "solve_budget": budget, "budget_spent": False,
+    return {"deadline": Deadline.after(3600), "expired": False, "solve_budget": budget, "budget_spent": False,
             "solves": 0, "costs": {}, "solve_times": []}
 
 

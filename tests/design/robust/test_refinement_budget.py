@@ -149,12 +149,12 @@ def test_refinement_rounds_are_reported_on_the_progress_stream_only():
     """One line per round, with the work budget, when the command line switched progress on (a terminal without
     --json); nothing otherwise (library use, pipes, --json)."""
     import io
-    import time
 
     from fdi_cli import progress as stream
     from fdi_cli.design.robust.budget import progress
+    from fdi_cli.numerics.deadline import Deadline
 
-    ctx = {"deadline": time.monotonic() + 30.0, "solves": 3, "solve_budget": 12}
+    ctx = {"deadline": Deadline.after(30.0), "solves": 3, "solve_budget": 12}
     out = io.StringIO()
     progress(ctx, "polytope: common-P round", 0.125)
     stream.enable(out)
