@@ -197,20 +197,21 @@ def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
     from fdi_cli.errors import NumericsError
 
     plant, U = random_polytopic(500 + seed, n, nv)
-    t0 = time.process_time()
+    t0, w0 = time.process_time(), time.perf_counter()
     try:
         c = get_method("refmodel-polytopic").design(plant, {"lyapunov": lyapunov, "time_limit": time_limit}).checks
     except Exception as exc:  # noqa: BLE001
-        queue.put(("failed", f"({time.process_time() - t0:.1f} s CPU) {str(exc)[:300]}"))
+        queue.put(("failed", f"({time.process_time() - t0:.1f} s CPU, {time.perf_counter() - w0:.1f} s wall) "
+                             f"{type(exc).__name__}: {str(exc)[:400]}"))
         return
-    dt = time.process_time() - t0
+    dt, wall = time.process_time() - t0, time.perf_counter() - w0
     try:  # the unified design's own common-P certificate (for n = 10 it may fail numerically: nan)
         uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
                                      for d in U.deltas(plant)])["gamma"]
     except NumericsError:
         uni = float("nan")
     queue.put(("ok", c["gamma_ref"], max(c["vertex_gains_ref"]), c["unified_worst_vertex_gain_ref"], uni, dt,
-               c["time_limit_reached"]))
+               c["time_limit_reached"], wall))
 
 
 def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
@@ -228,7 +229,7 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
           "vtx/vtx = the worst vertex gains of the two designs, like for like)")
     print(f"{'seed':>4} {'n':>3} {'verts':>5} {'lyapunov':>8} {'gamma_ref':>10} {'ref worst vtx':>13} "
           f"{'unif. worst vtx':>15} {'unif. cert.':>11} {'ratio_vtx':>9} {'vtx/vtx':>7} {'ratio_cert':>10} "
-          f"{'cpu [s]':>8}")
+          f"{'cpu [s]':>8} {'wall [s]':>8}")
     ratios = {"common": [], "vertex": []}
     rng = np.random.default_rng(2024)
     ctx = mp.get_context("fork")
@@ -250,10 +251,10 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
             if out[0] != "ok":
                 print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  FAILED: {out[1]}")
                 continue
-            _, g, rv, uv, uc, dt, budget = out
+            _, g, rv, uv, uc, dt, budget, wall = out
             ratios[lyap].append((g / uv, rv / uv, g / uc))
             print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8} {g:>10.4g} {rv:>13.4g} {uv:>15.4g} {uc:>11.4g} {g / uv:>9.3f} "
-                  f"{rv / uv:>7.3f} {g / uc:>10.3f} {dt:>8.2f}{'*' if budget else ''}")
+                  f"{rv / uv:>7.3f} {g / uc:>10.3f} {dt:>8.2f}{'*' if budget else ' '} {wall:>7.2f}")
             sys.stdout.flush()
     q = lambda r: ", ".join(f"{p}%: {np.percentile(r, p):.3f}" for p in (0, 25, 50, 75, 100))  # noqa: E731
     for lyap, rs in ratios.items():

@@ -33,6 +33,11 @@ class Deadline:
         """The deadline ``seconds`` from now."""
         return cls(time.monotonic() + float(seconds))
 
+    def earlier(self, seconds: float) -> Deadline:
+        """The deadline ``seconds`` before this one, sharing its record of measured solves (the cap of a step that
+        must leave that much time to the steps after it)."""
+        return Deadline(self.at - float(seconds), self.measured)
+
     def left(self) -> float:
         """Seconds until the deadline (negative once it has passed)."""
         return self.at - time.monotonic()

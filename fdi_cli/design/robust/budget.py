@@ -42,9 +42,17 @@ def expired(ctx, kind: str | None = None, reserve: bool = True) -> bool:
         ctx["budget_spent"] = True
     costs = ctx["costs"]
     proxy = max(costs.values(), default=0.0)  # a kind not yet measured: the costliest solve so far
-    need = 0.0 if kind is None else costs.get(kind, proxy) + (2 * costs.get("analysis", proxy) if reserve else 0.0)
+    ctx["reserve"] = 2 * costs.get("analysis", proxy) if reserve else 0.0
+    need = 0.0 if kind is None else costs.get(kind, proxy) + ctx["reserve"]
     ctx["expired"] = ctx["expired"] or time.monotonic() + need > ctx["deadline"].at
     return ctx["budget_spent"] or ctx["expired"]
+
+
+def solve_deadline(ctx) -> Deadline:
+    """The deadline of a refinement solve: the design's, less the time that the last :func:`expired` kept for the
+    two LMIs after the refinement (``reserve``: a certified design exists), so that a solve cut by it leaves them
+    their time."""
+    return ctx["deadline"].earlier(ctx.get("reserve", 0.0))
 
 
 def timed(ctx, kind: str, solve, *args, **kwargs):

@@ -153,12 +153,12 @@ def _uncertified(ctx, opts, Lopt, nb) -> str:
               f" The work budget (solve_budget = {ctx['solve_budget']} LMI solves) was spent before any certificate: "
               "a larger solve_budget may find one." if ctx["budget_spent"] else "")
     low = "" if nb is not None else f", its worst vertex ‖r_ref − r‖∞ = {_vertex_lower(ctx, *ctx['ref']):.4g}"
+    why = (" within the wall-clock safety cap." if ctx.get("cut") else ": the solver stopped with a numerical error or "
+           "reported infeasibility. Try solver: SCS, a smaller uncertainty, or a better-conditioned model.")
     return (f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
             f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}, whose observer decays at {_decay(ps.A - ctx['ref'][0] @ ps.C, ps):.3g} "
             f"against the loop's {_decay(ctx['data'][0].loop['A'], ps):.3g} at vertex 1{low}) could be certified by the full-P analysis "
-            f"LMI ({n_o} states, {verts} vertex system(s)){pieces}: the solver stopped with a numerical "
-            "error or reported infeasibility. Try solver: SCS, a smaller uncertainty, or a "
-            f"better-conditioned model.{budget}")
+            f"LMI ({n_o} states, {verts} vertex system(s)){pieces}{why}{budget}")
 
 
 def _decay(A, plant) -> float:

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from fdi_cli.design.robust.budget import solve_deadline
 from fdi_cli.design.robust.error_system import RefModelData
 from fdi_cli.errors import NumericsError, TimeLimitError
 from fdi_cli.numerics.lmi import interior_point, refuse_beyond_ipm
@@ -90,7 +91,7 @@ def _synth_blockdiag(ctx):
     try:
         # interior-point solvers only: SCS spent 100 s on the n = 12 closed-loop test's LMI for a point that failed
         res = solve(af.Minimize(g), cons, solvers=interior_point(ctx["solvers"]), what=what, verify=verify,
-                    deadline=ctx["deadline"])
+                    deadline=solve_deadline(ctx))
     except TimeLimitError:
         raise
     except NumericsError as exc:
@@ -115,11 +116,11 @@ def _analysis(ctx, L, V):
     systems = [dd.system(L, V, ts) for dd in ctx["data"]]
     if nb is None:
         r = robust_hinf_polytopic(systems, solvers=interior_point(ctx["solvers"]),  # output-aware coordinates
-                                  deadline=ctx["deadline"])
+                                  deadline=solve_deadline(ctx))
         ctx.setdefault("common_p", []).append((systems, r))
         return r["gamma_lmi"], r["P"]
     r = robust_hinf_normbounded(systems[0], _Ebar(ctx, L), -V @ nb["F"], nb["Gn"], nb["Hn"], solvers=ctx["solvers"],
-                                scale_states=False, deadline=ctx["deadline"])
+                                scale_states=False, deadline=solve_deadline(ctx))
     return r["gamma"], r["P"]
 
 
@@ -209,7 +210,7 @@ def _synth_fixed(ctx, cert: dict):
         return out
 
     solve_backoff(g, mu, cons, verify, solvers=interior_point(ctx["solvers"]), margin_cap=1e-3 * ctx["scale"],
-                  what="reference-model design, (L, V) at fixed Lyapunov certificates", deadline=ctx["deadline"])
+                  what="reference-model design, (L, V) at fixed Lyapunov certificates", deadline=solve_deadline(ctx))
     gv = float(g.value)
     return _val(L), _val(V), (math.sqrt(max(gv, 0.0)) if nb is not None else gv)
 
@@ -237,9 +238,9 @@ def _analysis_piece(ctx, L, V, data, eps=None, tighten=False) -> dict:
 
     ps = ctx["plant"]
     systems = [dd.system(L, V, ps.ts if ps.discrete else None) for dd in data]
-    r = (robust_hinf_polytopic_pq(systems, solvers=ctx["solvers"], deadline=ctx["deadline"]) if tighten
+    r = (robust_hinf_polytopic_pq(systems, solvers=ctx["solvers"], deadline=solve_deadline(ctx)) if tighten
          else piece_certificate(systems, solvers=ctx["solvers"], eps_values=eps, defer=True,
-                                common=_solved_common_p(ctx, systems), deadline=ctx["deadline"]))
+                                common=_solved_common_p(ctx, systems), deadline=solve_deadline(ctx)))
     cert = ({"G": r["G"], "eps": r["eps"]} if "G" in r else {"P_vertices": r["P_vertices"]} if "P_vertices" in r
             else {"P": r["P"]})
     return {"gamma": r["gamma_lmi"], "lower": r["vertex_gamma_lower"], "data": data,

@@ -1,5 +1,5 @@
 """The budget of the reference-model refinement (fdi_cli.design.robust.refinement, budget): a work budget of LMI solves
-(deterministic) and the wall-clock safety cap time_limit, checked before every solve, the block-diagonal certificate kept when the analysis fails, a closed-loop design checked independently."""
+(deterministic) and the wall-clock safety cap time_limit, checked before every solve and inside it, the block-diagonal certificate kept when the analysis fails, a closed-loop design checked independently."""
 
 from __future__ import annotations
 
@@ -38,16 +38,20 @@ def _independent_check(p, U, res):
 
 
 def test_spent_budget_begins_no_further_solve(monkeypatch):
-    """time_limit spent after the block-diagonal LMI: no analysis, no fixed-P synthesis, no piecewise round is
-    begun; the block-diagonal certificate is returned and the budget reported."""
+    """time_limit spent before the first LMI: the block-diagonal LMI is cut before its first iteration (the cap holds
+    inside solves), no analysis, no fixed-P synthesis, no piecewise round is begun, and the design is refused by name
+    (TimeLimitError, exit 3: the cap, the LMI it cut with its size, what would help). The cap spent after the
+    block-diagonal LMI keeps its certificate: tests/design/robust/test_time_cap.py."""
+    from fdi_cli.errors import TimeLimitError
+
     p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
     calls = _counting(monkeypatch, ["_synth_blockdiag", "_analysis", "_synth_fixed", "_refine_vertex"])
-    res = get_method("refmodel-polytopic").design(p, {"time_limit": 1e-6})
+    with pytest.raises(TimeLimitError) as exc:
+        get_method("refmodel-polytopic").design(p, {"time_limit": 1e-6})
     assert calls == {"_synth_blockdiag": 1, "_analysis": 0, "_synth_fixed": 0, "_refine_vertex": 0}
-    assert res.checks["time_limit_reached"] is True
-    assert res.checks["gamma_ref"] == pytest.approx(res.checks["gamma_blockdiag_lmi"])
-    assert any("safety cap time_limit" in w for w in res.warnings)
-    _independent_check(p, U, res)
+    msg = str(exc.value)
+    assert "time_limit = 1e-06 s" in msg and "It cut the block-diagonal LMI: Alg. 8.2" in msg
+    assert "rows in" in msg and "unknowns" in msg and "multi-model route" in msg and exc.value.exit_code == 3
 
 
 def test_failed_analysis_keeps_the_block_diagonal_certificate(monkeypatch):
@@ -92,7 +96,7 @@ def test_same_design_on_an_idle_and_on_a_loaded_machine(monkeypatch):
     """The refinement's budget is work-based (solve_budget LMI solves): with time.monotonic running 20 times faster
     than real time (a loaded machine: every solve takes 20 times the wall seconds) the design ends with the
     same (L, V) and γ_ref, bit for bit, as long as the wall-clock safety cap time_limit is not reached; when the
-    cap is reached it is reported (checks, warning)."""
+    cap is spent before any LMI could end, the design is refused by name."""
     import time
 
     p, U, _ = random_closed_loop_plant(1, n=3, nv=3, size=1.0)
@@ -104,8 +108,8 @@ def test_same_design_on_an_idle_and_on_a_loaded_machine(monkeypatch):
     assert not idle.checks["time_limit_reached"] and not loaded.checks["time_limit_reached"]
     assert loaded.checks["gamma_ref"] == idle.checks["gamma_ref"]
     assert np.array_equal(loaded.generator.matrices["L"], idle.generator.matrices["L"])
-    capped = get_method("refmodel-polytopic").design(p, {"solve_budget": 6, "time_limit": 1e-3})
-    assert capped.checks["time_limit_reached"] and any("safety cap" in w for w in capped.warnings)
+    with pytest.raises(NumericsError, match=r"wall-clock safety cap \(time_limit = 0.001 s\)"):
+        get_method("refmodel-polytopic").design(p, {"solve_budget": 6, "time_limit": 1e-3})
     _independent_check(p, U, idle)
 
 
