@@ -18,7 +18,7 @@ refinement with vertex-dependent Lyapunov matrices), each design in a child proc
 plain BRL LMI of the same size (the building block), measured in the same run.
 
 Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--design | --gamma-search | --part1 | --part2] [--timeout=SECONDS] [--seeds=A-B | --seeds=I,J,…]
-      [--modes=common,vertex]
+      [--modes=common,vertex] [--cpu-clock]
 """
 
 from __future__ import annotations
@@ -190,11 +190,14 @@ def gamma_search_times(seeds=(0, 2)):
         sys.stdout.flush()
 
 
-def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
+def _part2_case(seed, n, nv, lyapunov, time_limit, queue, cpu_clock=False):
+    if cpu_clock:  # the design's wall-clock cap measured on this process's CPU clock: an idle machine emulated
+        time.monotonic = time.process_time
     from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.registry import get_method
     from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.errors import NumericsError
+    from fdi_cli.numerics.deadline import Deadline
 
     plant, U = random_polytopic(500 + seed, n, nv)
     t0, w0 = time.process_time(), time.perf_counter()
@@ -205,21 +208,24 @@ def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
                              f"{type(exc).__name__}: {str(exc)[:400]}"))
         return
     dt, wall = time.process_time() - t0, time.perf_counter() - w0
-    try:  # the unified design's own common-P certificate (for n = 10 it may fail numerically: nan)
+    try:  # the unified design's own common-P certificate (for n = 10 it may fail numerically, or take minutes in
+        # the SCS fallback: capped at the design's time_limit; nan)
         uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
-                                     for d in U.deltas(plant)])["gamma"]
+                                     for d in U.deltas(plant)], deadline=Deadline.after(time_limit))["gamma"]
     except NumericsError:
         uni = float("nan")
     queue.put(("ok", c["gamma_ref"], max(c["vertex_gains_ref"]), c["unified_worst_vertex_gain_ref"], uni, dt,
                c["time_limit_reached"], wall))
 
 
-def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
+def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex"), cpu_clock=False):
     """Each design runs in a child process with a time limit (large n with many vertices: minutes per SDP); the
     design's own wall-clock safety cap (option ``time_limit``) is half of it, so that it returns its best certified
     design (marked * in the table) before the process is stopped (the refinement otherwise ends at its work budget,
     option ``solve_budget``). ``seeds`` (a range) selects plants of the
-    sequence, ``modes`` the Lyapunov options run."""
+    sequence, ``modes`` the Lyapunov options run. ``cpu_clock`` (``--cpu-clock``): the design's cap (time.monotonic)
+    runs on the child's CPU clock, as on an idle machine (one BLAS thread: wall ≈ CPU there), and the child's own
+    limit is then four times ``timeout``, for a loaded machine."""
     import multiprocessing as mp
 
     print("\nPart 2: refmodel-polytopic vs the nominal unified design on the same polytope")
@@ -230,6 +236,9 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
     print(f"{'seed':>4} {'n':>3} {'verts':>5} {'lyapunov':>8} {'gamma_ref':>10} {'ref worst vtx':>13} "
           f"{'unif. worst vtx':>15} {'unif. cert.':>11} {'ratio_vtx':>9} {'vtx/vtx':>7} {'ratio_cert':>10} "
           f"{'cpu [s]':>8} {'wall [s]':>8}")
+    if cpu_clock:
+        print("(--cpu-clock: the cap counts the CPU seconds of the design's process, as the wall seconds of an idle "
+              "machine would)")
     ratios = {"common": [], "vertex": []}
     rng = np.random.default_rng(2024)
     ctx = mp.get_context("fork")
@@ -239,9 +248,9 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
             continue
         for lyap in modes:
             q = ctx.Queue()
-            proc = ctx.Process(target=_part2_case, args=(seed, n, nv, lyap, timeout / 2, q))
+            proc = ctx.Process(target=_part2_case, args=(seed, n, nv, lyap, timeout / 2, q, cpu_clock))
             proc.start()
-            proc.join(timeout)
+            proc.join(timeout * (4 if cpu_clock else 1))
             if proc.is_alive():
                 proc.terminate()
                 proc.join()
@@ -290,4 +299,4 @@ if __name__ == "__main__":
         seeds = (None if sel is None else [int(x) for x in sel.split(",")] if "," in sel
                  else range(int(sel.split("-")[0]), int(sel.split("-")[-1]) + 1))
         part2(8 if quick else 16, timeout=float(limit) if limit else (60.0 if quick else 180.0), seeds=seeds,
-              modes=tuple(modes.split(",")) if modes else ("common", "vertex"))
+              modes=tuple(modes.split(",")) if modes else ("common", "vertex"), cpu_clock="--cpu-clock" in sys.argv)
