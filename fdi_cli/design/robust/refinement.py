@@ -158,7 +158,33 @@ def _uncertified(ctx, opts, Lopt, nb) -> str:
     return (f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
             f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}, whose observer decays at {_decay(ps.A - ctx['ref'][0] @ ps.C, ps):.3g} "
             f"against the loop's {_decay(ctx['data'][0].loop['A'], ps):.3g} at vertex 1{low}) could be certified by the full-P analysis "
-            f"LMI ({n_o} states, {verts} vertex system(s)){pieces}{why}{budget}")
+            f"LMI ({n_o} states, {verts} vertex system(s)){pieces}{why}{_mirrored_zero(ps, ctx['ref'][0], ctx['data'][0].loop['A'])}{budget}")
+
+
+def _mirrored_zero(plant, Lref, Aloop) -> str:
+    """The cause of a slow reference, when it is one: the reference observer A − L_opt C decays slower than the loop
+    (``Aloop``, vertex 1) and its slowest pole is the mirror image (CT −z̄, DT 1/z̄) of an invariant zero z of
+    (A, E_d, C, F_d) outside the stability region (the unified solution places its poles at the mirror images of
+    those zeros, Ding 2008, Sec. 7.10); "" otherwise."""
+    from fdi_cli.numerics.zeros import invariant_zeros
+
+    if _decay(plant.A - Lref @ plant.C, plant) >= _decay(Aloop, plant):
+        return ""
+    poles = np.linalg.eigvals(plant.A - Lref @ plant.C)
+    slow = poles[np.argmax(np.abs(poles) if plant.discrete else poles.real)]
+    try:
+        zeros = invariant_zeros(plant.A, plant.Ed, plant.C, plant.Fd)
+    except NumericsError:
+        return ""
+    zeros = zeros[np.abs(zeros) > 0] if plant.discrete else zeros
+    mirrors = 1 / np.conj(zeros) if plant.discrete else -np.conj(zeros)
+    hit = [z for z, mz in zip(zeros, mirrors) if abs(mz - slow) <= 1e-6 * (1 + abs(slow))]
+    if not hit:
+        return ""
+    return (f" The reference observer's slowest pole {complex(slow):.4g} is the mirror image of the invariant zero "
+            f"{complex(hit[0]):.4g} of (A, E_d, C, F_d) outside the stability region: the unified solution places its "
+            "poles at these mirror images (Ding 2008, Sec. 7.10); a regularised reference (option reference: "
+            "unified_general with a larger delta, Sec. 7.11) moves that pole.")
 
 
 def _decay(A, plant) -> float:

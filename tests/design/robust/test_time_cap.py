@@ -172,3 +172,30 @@ def test_the_cap_holds_on_a_medium_polytope():
     assert elapsed <= cap + 4.0, elapsed
     if res is not None and res.checks["certified_gamma_dr"] is not None:
         _check_vertices(plant, U, res)
+
+
+def test_a_slow_reference_is_explained_by_its_mirrored_invariant_zero():
+    """Seed 8 of bench/lmi_uncertain.py --part2 (n = 10, 4 vertices; its LMIs stop with numerical errors): the nominal
+    unified reference observer decays at 0.0167 against the plant's 0.416, because (A, E_d, C, F_d) has the zeros
+    0.0167 ± 2.878j (computed here from the Rosenbrock pencil) and the unified solution places poles at their
+    mirror images; the refusal's explanation names that zero and the option that moves the pole."""
+    import scipy.linalg as sla
+
+    from fdi_cli.design.common import reference_model
+    from fdi_cli.design.robust.refinement import _mirrored_zero
+
+    plant, _ = random_polytopic_plant(508, n=10, nv=4)
+    L, _, _ = reference_model(plant, {})
+    n, k = plant.n, plant.Ed.shape[1]
+    M = np.block([[plant.A, plant.Ed], [plant.C, plant.Fd]])
+    N = np.block([[np.eye(n), np.zeros((n, k))], [np.zeros((plant.C.shape[0], n + k))]])
+    z = sla.eigvals(M, N)
+    z = z[np.isfinite(z)]
+    bad = z[z.real > 0]
+    assert bad.size == 2 and np.allclose(sorted(bad.imag), [-2.8781, 2.8781], atol=1e-3)
+    poles = np.linalg.eigvals(plant.A - L @ plant.C)
+    assert min(abs(poles - (-np.conj(bad[0])))) <= 1e-6 * abs(bad[0])  # the mirror image is a reference pole
+    assert -max(poles.real) == pytest.approx(bad[0].real, rel=1e-6)  # and the slowest one
+    msg = _mirrored_zero(plant, L, plant.A)
+    assert "mirror image of the invariant zero 0.0167" in msg and "reference: unified_general" in msg
+    assert _mirrored_zero(plant, L, plant.A + 0.41 * np.eye(n)) == ""  # a loop slower than the reference: none given
