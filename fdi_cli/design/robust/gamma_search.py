@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from fdi_cli.design.robust.budget import expired, timed
-from fdi_cli.errors import NumericsError
+from fdi_cli.errors import NumericsError, TimeLimitError
 
 #: default ``solve_budget`` of the γ search: at most this many LMI solves (the estimate included). With the direct
 #: estimate it ends after 3 on the closed-loop multi-model test (n = 6, 7 models); without, the bracketing by factors
@@ -26,7 +26,8 @@ def smallest_feasible(probe, guess: float, rtol: float, ctx: dict, step: float =
     Parameters
     ----------
     probe : callable (γ) -> object
-        The design at γ; raises NumericsError when no solver returns a verified solution.
+        The design at γ; raises NumericsError when no solver returns a verified solution, TimeLimitError when the
+        wall-clock cap cut its solve (then the search ends; the cut γ is not taken as infeasible, nor listed).
     guess : float
         The first γ tried (> 0).
     rtol : float
@@ -51,6 +52,9 @@ def smallest_feasible(probe, guess: float, rtol: float, ctx: dict, step: float =
         try:
             r = timed(ctx, "probe", probe, g)
             ok = True
+        except TimeLimitError:
+            converged = math.isfinite(hi) and lo > 0 and hi <= lo * (1 + rtol) * (1 + 1e-12)
+            break
         except NumericsError:
             r, ok = None, False
         probes.append(g)

@@ -71,7 +71,7 @@ from fdi_cli.design.robust.conditions import (
 from fdi_cli.design.robust.error_system import _scaled, _scaled_delta, lmi_state_coordinates, loop_blocks
 from fdi_cli.design.robust.gamma_search import SEARCH_BUDGET
 from fdi_cli.design.robust.refmodel import COMMON_OPTIONS
-from fdi_cli.errors import MethodNotApplicable, NumericsError
+from fdi_cli.errors import MethodNotApplicable, NumericsError, TimeLimitError
 from fdi_cli.model.loop import controller_of as plant_controller
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.spec.schema import F, Map, Num, Str
@@ -280,7 +280,7 @@ def _hh_constraints(h: dict, gamma) -> list:
     return cons + _norm_cap(h["opts"].get("L_bound"), P2, h["Y"], h["T"], mg)
 
 
-def _hh_solve(h: dict, gamma: float, solvers) -> dict:
+def _hh_solve(h: dict, gamma: float, solvers, deadline=None) -> dict:
     """max γ1² at the fixed ``gamma``, re-verified; returns the solution's values (kept when a later solve overwrites
     the variables). Raises NumericsError when no solver returns a verified solution."""
     from fdi_cli.numerics import affine as af
@@ -300,20 +300,24 @@ def _hh_solve(h: dict, gamma: float, solvers) -> dict:
         return out
 
     res = solve(af.Maximize(h["g1"]), _hh_constraints(h, gamma), solvers=solvers,
-                what=f"Sec. 8.4.2 H−/H∞ design, {hinf_name} + {hminus_name}, γ = {gamma:g}", verify=verify)
+                what=f"Sec. 8.4.2 H−/H∞ design, {hinf_name} + {hminus_name}, γ = {gamma:g}", verify=verify,
+                deadline=deadline)
     return {"res": res, "P2": h["P2"].value, "Y": h["Y"].value, "g1": float(h["g1"].value)}
 
 
-def _gamma_estimate(h: dict) -> float | None:
+def _gamma_estimate(h: dict, deadline=None) -> float | None:
     """min γ of the design LMIs with γ a variable (it enters the BRL linearly): the first guess of the γ search,
-    not trusted (not re-verified; the solver stops on the boundary). None when the solve fails."""
+    not trusted (not re-verified; the solver stops on the boundary). None when the solve fails; TimeLimitError when
+    ``deadline`` (:func:`fdi_cli.numerics.lmi.solve`) cut it."""
     from fdi_cli.numerics import affine as af
     from fdi_cli.numerics.lmi import interior_point, solve
 
     g = af.Variable()
     try:
         solve(af.Minimize(g), _hh_constraints(h, g) + [g >= 0], solvers=interior_point(_solvers(h["opts"])),
-              what="Sec. 8.4.2 estimate of the smallest γ")
+              what="Sec. 8.4.2 estimate of the smallest γ", deadline=deadline)
+    except TimeLimitError:
+        raise
     except NumericsError:
         return None
     val = float(g.value)
@@ -332,19 +336,23 @@ def _search_gamma(h: dict) -> tuple[float, dict, dict]:
     opts, rtol = h["opts"], defaults["gamma_search_rtol"]
     ctx = {"deadline": deadline_of(opts), "expired": False, "solve_budget": int(opts.get("solve_budget", SEARCH_BUDGET)),
            "budget_spent": False, "solves": 0, "costs": {}, "solve_times": []}
-    est = timed(ctx, "estimate", _gamma_estimate, h)
+    try:
+        est = timed(ctx, "estimate", _gamma_estimate, h, ctx["deadline"])
+    except TimeLimitError:
+        est = None  # the search then ends at its first probe
     guess, step = (est * (1 + rtol / 2), 1 + rtol) if est is not None else (_unified_vertex_gain(h), 2.0)
     solvers = interior_point(_solvers(opts))  # a failed probe only narrows the bracket: no first-order solver
-    s = smallest_feasible(lambda g: _hh_solve(h, g, solvers), guess, rtol, ctx, step=step)
+    s = smallest_feasible(lambda g: _hh_solve(h, g, solvers, ctx["deadline"]), guess, rtol, ctx, step=step)
     checks = {"gamma_source": "search", "gamma_search_estimate": est, "gamma_search_bracket": s["bracket"],
               "gamma_search_probes": s["probes"], "gamma_search_feasible": s["feasible"],
               "gamma_search_converged": s["converged"], "gamma_search_solves": ctx["solves"],
               "solve_budget_reached": ctx["budget_spent"], "time_limit_reached": ctx["expired"]}
     if s["result"] is None:
-        raise NumericsError(
+        cut = f": it cut the {ctx['cut']}" if ctx.get("cut") else ""
+        raise (TimeLimitError if ctx["expired"] else NumericsError)(
             f"Sec. 8.4.2 H−/H∞ design: no γ with a verified solution of {h['hinf_name']} + {h['hminus_name']} among "
-            f"the {len(s['probes'])} tried (largest {max(s['probes']):.4g}; "
-            + ("the wall-clock safety cap time_limit" if ctx["expired"] else f"solve_budget = {ctx['solve_budget']}")
+            f"the {len(s['probes'])} tried (largest {max(s['probes'], default=math.nan):.4g}; "
+            + (f"the wall-clock safety cap time_limit{cut}" if ctx["expired"] else f"solve_budget = {ctx['solve_budget']}")
             + f" ended the search). Possible causes: {_zero_dynamics_cause(h['ps'], h['ds'], opts)}the robustness "
             "condition with the structure P = blkdiag(P1, P2), Q2 = −P2 (a larger solve_budget, or a gamma given), or "
             "the norm cap L_bound is too tight; the search uses the interior-point solvers only, solver: SCS tries a "

@@ -57,3 +57,25 @@ def test_no_feasible_probe_returns_none_and_inf():
     s = smallest_feasible(_probe(math.inf, []), 1.0, 1e-2, _ctx(4))
     assert s["result"] is None and s["gamma"] == math.inf and s["feasible"] == [False] * 4
     assert s["probes"] == [1.0, 2.0, 8.0, 128.0]  # the step squared on the same side
+
+
+def test_a_probe_cut_by_the_time_cap_ends_the_search_and_is_not_taken_as_infeasible():
+    """The fourth probe is cut by the wall-clock cap (TimeLimitError): the search ends there with the feasible γ
+    found so far, the cut γ is neither listed nor taken as a lower end of the bracket, and the cap is reported."""
+    from fdi_cli.errors import TimeLimitError
+
+    calls = []
+    inner = _probe(1.2345, calls)
+
+    def probe(g):
+        if len(calls) == 3:
+            calls.append(g)
+            raise TimeLimitError("cut")
+        return inner(g)
+
+    ctx = _ctx(40)
+    s = smallest_feasible(probe, 100.0, 1e-2, ctx)
+    assert len(calls) == 4 and s["probes"] == calls[:3]
+    assert s["bracket"][0] == max([0.0] + [g for g in calls[:3] if g < 1.2345])
+    assert s["gamma"] == min(g for g in calls[:3] if g >= 1.2345) and not s["converged"]
+    assert ctx["expired"] and "cut" in ctx["cut"]
