@@ -94,7 +94,8 @@ HH_OPTIONS = Map({
                           "and load", minimum=1, integer=True), default=SEARCH_BUDGET),
     "time_limit": F(Num("wall-clock safety cap in seconds of the γ search: no probe is begun whose solve, at the last "
                         "measured duration, would end past it; the smallest certified γ found is returned (none: "
-                        "refused by name), with a warning when the bracket is wider than gamma_search_rtol",
+                        "refused by name), with a warning when the bracket is wider than gamma_search_rtol; a probe "
+                        "under way stops at it and ends the search",
                         exclusive_minimum=0), default=TIME_LIMIT),
 })
 

@@ -84,7 +84,9 @@ COMMON_OPTIONS = {
                         "of its kind (the costliest so far for a new kind), would end past it less one analysis kept "
                         "for the d → r certificate; the best certified design is returned (none: refused by name), "
                         "the d → r certificate keeps its valid, looser piece bounds, and a warning says the cap cut "
-                        "the design (its result then depends on the machine's load); a solve under way is finished",
+                        "the design (its result then depends on the machine's load); a solve under way stops at it "
+                        "(the refinement's at it less the time kept for the certificates after it), and a solve "
+                        "predicted from the ones measured before it to end past it is not begun",
                         exclusive_minimum=0), default=TIME_LIMIT),
 }
 
