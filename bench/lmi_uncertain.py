@@ -190,9 +190,25 @@ def gamma_search_times(seeds=(0, 2)):
         sys.stdout.flush()
 
 
+def _cpu_clock():
+    """An idle machine emulated on a loaded one: time.monotonic (the design's cap) becomes this process's CPU clock,
+    and the sparse solvers' own time limits, which count wall seconds, are stretched by the process's wall/CPU ratio
+    so far."""
+    import fdi_cli.numerics.lmi as lmi
+
+    w0, c0, plain = time.perf_counter(), time.process_time(), lmi._time_limits
+    time.monotonic = time.process_time
+
+    def stretched(name, deadline):
+        load = max((time.perf_counter() - w0) / max(time.process_time() - c0, 1e-3), 1.0)
+        return {k: v * load for k, v in plain(name, deadline).items()}
+
+    lmi._time_limits = stretched
+
+
 def _part2_case(seed, n, nv, lyapunov, time_limit, queue, cpu_clock=False):
     if cpu_clock:  # the design's wall-clock cap measured on this process's CPU clock: an idle machine emulated
-        time.monotonic = time.process_time
+        _cpu_clock()
     from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.registry import get_method
     from fdi_cli.design.robust.error_system import RefModelData
