@@ -17,6 +17,7 @@ cvxpy is imported inside the functions only (``fdi --help`` stays fast).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -234,12 +235,13 @@ def _direct_solve(name: str, blocks, deadline=None) -> tuple:
     m = blocks.c.size
     limits = _time_limits(name, deadline)
     if name == IPM:
+        t0 = time.monotonic()  # the deadline's clock
         sol = solve_blocks(blocks.c, np.zeros((0, m)), np.zeros(0), blocks.Al, blocks.bl, blocks.F, blocks.G,
                            deadline=deadline)
         if sol.status == "TooLarge":
             return None, size_refusal(m, [Fk.shape[1] for _, Fk in blocks.F], 2 * sum(Fk.size for _, Fk in blocks.F))
         if deadline is not None and sol.status != "TimeLimit":
-            deadline.record(_work(blocks), sol.iterations, sol.solve_time)
+            deadline.record(_work(blocks), sol.iterations, time.monotonic() - t0)
         return sol.x, sol.status
     if name not in ("CLARABEL", "SCS"):
         return None, "unknown solver"
