@@ -233,16 +233,28 @@ def test_refmodel_polytopic_with_ramos_peres_pieces(monkeypatch):
 
 
 @POLY1
-def test_refmodel_polytopic_time_limit():
-    """A spent time budget ends the refinement after the first certified design: it is still certified (the tracking
-    error at the vertices stays below γ_ref; the d → r certificate, whose splitting the budget also ends, holds on
-    the vertices and 40 sampled plants), the report says why it stopped, and the full refinement is no worse."""
+def test_refmodel_polytopic_time_limit(monkeypatch):
+    """A time budget spent right after the first certified design (the book's block-diagonal LMI; marked spent
+    there, so that the certificates after the refinement still run: a cap spent before any LMI refuses the design,
+    tests/design/robust/test_time_cap.py) ends the refinement: the design is still certified (the tracking error at
+    the vertices stays below γ_ref; the d → r certificate holds on the vertices and 40 sampled plants), the report
+    says why it stopped, and the full refinement is no worse."""
+    import fdi_cli.design.robust.refinement as R
     from fdi_cli.analysis.robust_generators import sampled_gains
     from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.numerics.norms import hinf_norm
 
+    blockdiag = R._synth_blockdiag
+
+    def spent_after(ctx):
+        out = blockdiag(ctx)
+        ctx["expired"] = True  # as budget.expired marks a spent time budget
+        return out
+
+    monkeypatch.setattr(R, "_synth_blockdiag", spent_after)
     plant, U = random_polytopic_plant(1, n=3, nv=2)
-    short = get_method("refmodel-polytopic").design(plant, {"time_limit": 1e-9})
+    short = get_method("refmodel-polytopic").design(plant, {})
+    monkeypatch.undo()
     c, g = short.checks, short.generator.matrices
     assert c["time_limit_reached"] and any("safety cap time_limit" in w for w in short.warnings)
     assert [h for h, _ in c["refinement"]] == ["Alg. 8.2 block-diagonal P"]  # the budget is checked before every solve
