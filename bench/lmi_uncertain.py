@@ -224,10 +224,11 @@ def _part2_case(seed, n, nv, lyapunov, time_limit, queue, cpu_clock=False):
                              f"{type(exc).__name__}: {str(exc)[:400]}"))
         return
     dt, wall = time.process_time() - t0, time.perf_counter() - w0
-    try:  # the unified design's own common-P certificate (for n = 10 it may fail numerically, or take minutes in
-        # the SCS fallback: capped at the design's time_limit; nan)
+    try:  # the unified design's own common-P certificate, with the interior-point method (for n = 10 it may fail
+        # numerically: nan; the sparse fallbacks took minutes there), capped at the design's time_limit
         uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
-                                     for d in U.deltas(plant)], deadline=Deadline.after(time_limit))["gamma"]
+                                     for d in U.deltas(plant)], solvers=("IPM",),
+                                    deadline=Deadline.after(time_limit))["gamma"]
     except NumericsError:
         uni = float("nan")
     queue.put(("ok", c["gamma_ref"], max(c["vertex_gains_ref"]), c["unified_worst_vertex_gain_ref"], uni, dt,
@@ -241,7 +242,7 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex"), cpu_c
     option ``solve_budget``). ``seeds`` (a range) selects plants of the
     sequence, ``modes`` the Lyapunov options run. ``cpu_clock`` (``--cpu-clock``): the design's cap (time.monotonic)
     runs on the child's CPU clock, as on an idle machine (one BLAS thread: wall ≈ CPU there), and the child's own
-    limit is then four times ``timeout``, for a loaded machine."""
+    limit is then ten times ``timeout``, for a loaded machine."""
     import multiprocessing as mp
 
     print("\nPart 2: refmodel-polytopic vs the nominal unified design on the same polytope")
@@ -266,11 +267,11 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex"), cpu_c
             q = ctx.Queue()
             proc = ctx.Process(target=_part2_case, args=(seed, n, nv, lyap, timeout / 2, q, cpu_clock))
             proc.start()
-            proc.join(timeout * (4 if cpu_clock else 1))
+            proc.join(timeout * (10 if cpu_clock else 1))
             if proc.is_alive():
                 proc.terminate()
                 proc.join()
-                print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  time limit ({timeout:g} s) reached")
+                print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  time limit ({timeout * (10 if cpu_clock else 1):g} s) reached")
                 continue
             out = q.get() if not q.empty() else ("failed", f"exit code {proc.exitcode}")
             if out[0] != "ok":
