@@ -193,7 +193,8 @@ def gamma_search_times(seeds=(0, 2)):
 def _cpu_clock():
     """An idle machine emulated on a loaded one: time.monotonic (the design's cap) becomes this process's CPU clock,
     and the sparse solvers' own time limits, which count wall seconds, are stretched by the process's wall/CPU ratio
-    so far."""
+    so far (an average: when the load falls during a sparse solve it gets more CPU than the cap left; measured
+    2026-12-18 on seed 3, Clarabel's fallback of a full-P analysis ended 8 s of CPU past the cap)."""
     import fdi_cli.numerics.lmi as lmi
 
     w0, c0, plain = time.perf_counter(), time.process_time(), lmi._time_limits
