@@ -18,7 +18,7 @@ refinement with vertex-dependent Lyapunov matrices), each design in a child proc
 plain BRL LMI of the same size (the building block), measured in the same run.
 
 Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--design | --gamma-search | --part1 | --part2] [--timeout=SECONDS] [--seeds=A-B | --seeds=I,J,…]
-      [--modes=common,vertex]
+      [--modes=common,vertex] [--cpu-clock]
 """
 
 from __future__ import annotations
@@ -190,35 +190,60 @@ def gamma_search_times(seeds=(0, 2)):
         sys.stdout.flush()
 
 
-def _part2_case(seed, n, nv, lyapunov, time_limit, queue):
+def _cpu_clock():
+    """An idle machine emulated on a loaded one: time.monotonic (the design's cap) becomes this process's CPU clock,
+    and the sparse solvers' own time limits, which count wall seconds, are stretched by the process's wall/CPU ratio
+    so far (an average: when the load falls during a sparse solve it gets more CPU than the cap left; measured
+    2026-12-18 on seed 3, Clarabel's fallback of a full-P analysis ended 8 s of CPU past the cap)."""
+    import fdi_cli.numerics.lmi as lmi
+
+    w0, c0, plain = time.perf_counter(), time.process_time(), lmi._time_limits
+    time.monotonic = time.process_time
+
+    def stretched(name, deadline):
+        load = max((time.perf_counter() - w0) / max(time.process_time() - c0, 1e-3), 1.0)
+        return {k: v * load for k, v in plain(name, deadline).items()}
+
+    lmi._time_limits = stretched
+
+
+def _part2_case(seed, n, nv, lyapunov, time_limit, queue, cpu_clock=False):
+    if cpu_clock:  # the design's wall-clock cap measured on this process's CPU clock: an idle machine emulated
+        _cpu_clock()
     from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.registry import get_method
     from fdi_cli.design.robust.error_system import RefModelData
     from fdi_cli.errors import NumericsError
+    from fdi_cli.numerics.deadline import Deadline
 
     plant, U = random_polytopic(500 + seed, n, nv)
-    t0 = time.process_time()
+    t0, w0 = time.process_time(), time.perf_counter()
     try:
         c = get_method("refmodel-polytopic").design(plant, {"lyapunov": lyapunov, "time_limit": time_limit}).checks
     except Exception as exc:  # noqa: BLE001
-        queue.put(("failed", f"({time.process_time() - t0:.1f} s CPU) {str(exc)[:300]}"))
+        queue.put(("failed", f"({time.process_time() - t0:.1f} s CPU, {time.perf_counter() - w0:.1f} s wall) "
+                             f"{type(exc).__name__}: {str(exc)[:400]}"))
         return
-    dt = time.process_time() - t0
-    try:  # the unified design's own common-P certificate (for n = 10 it may fail numerically: nan)
+    dt, wall = time.process_time() - t0, time.perf_counter() - w0
+    try:  # the unified design's own common-P certificate, with the interior-point method (for n = 10 it may fail
+        # numerically: nan; the sparse fallbacks took minutes there), capped at the design's time_limit
         uni = robust_hinf_polytopic([RefModelData(plant, c["L_opt"], c["V_opt"], d).system(c["L_opt"], c["V_opt"])
-                                     for d in U.deltas(plant)])["gamma"]
+                                     for d in U.deltas(plant)], solvers=("IPM",),
+                                    deadline=Deadline.after(time_limit))["gamma"]
     except NumericsError:
         uni = float("nan")
     queue.put(("ok", c["gamma_ref"], max(c["vertex_gains_ref"]), c["unified_worst_vertex_gain_ref"], uni, dt,
-               c["time_limit_reached"]))
+               c["time_limit_reached"], wall))
 
 
-def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
+def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex"), cpu_clock=False):
     """Each design runs in a child process with a time limit (large n with many vertices: minutes per SDP); the
     design's own wall-clock safety cap (option ``time_limit``) is half of it, so that it returns its best certified
     design (marked * in the table) before the process is stopped (the refinement otherwise ends at its work budget,
     option ``solve_budget``). ``seeds`` (a range) selects plants of the
-    sequence, ``modes`` the Lyapunov options run."""
+    sequence, ``modes`` the Lyapunov options run. ``cpu_clock`` (``--cpu-clock``): the design's cap (time.monotonic)
+    runs on the child's CPU clock, as on an idle machine (one BLAS thread: wall ≈ CPU there), and the child's own
+    limit is then ten times ``timeout``, for a loaded machine."""
     import multiprocessing as mp
 
     print("\nPart 2: refmodel-polytopic vs the nominal unified design on the same polytope")
@@ -228,7 +253,10 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
           "vtx/vtx = the worst vertex gains of the two designs, like for like)")
     print(f"{'seed':>4} {'n':>3} {'verts':>5} {'lyapunov':>8} {'gamma_ref':>10} {'ref worst vtx':>13} "
           f"{'unif. worst vtx':>15} {'unif. cert.':>11} {'ratio_vtx':>9} {'vtx/vtx':>7} {'ratio_cert':>10} "
-          f"{'cpu [s]':>8}")
+          f"{'cpu [s]':>8} {'wall [s]':>8}")
+    if cpu_clock:
+        print("(--cpu-clock: the cap counts the CPU seconds of the design's process, as the wall seconds of an idle "
+              "machine would)")
     ratios = {"common": [], "vertex": []}
     rng = np.random.default_rng(2024)
     ctx = mp.get_context("fork")
@@ -238,22 +266,22 @@ def part2(count=24, timeout=180.0, seeds=None, modes=("common", "vertex")):
             continue
         for lyap in modes:
             q = ctx.Queue()
-            proc = ctx.Process(target=_part2_case, args=(seed, n, nv, lyap, timeout / 2, q))
+            proc = ctx.Process(target=_part2_case, args=(seed, n, nv, lyap, timeout / 2, q, cpu_clock))
             proc.start()
-            proc.join(timeout)
+            proc.join(timeout * (10 if cpu_clock else 1))
             if proc.is_alive():
                 proc.terminate()
                 proc.join()
-                print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  time limit ({timeout:g} s) reached")
+                print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  time limit ({timeout * (10 if cpu_clock else 1):g} s) reached")
                 continue
             out = q.get() if not q.empty() else ("failed", f"exit code {proc.exitcode}")
             if out[0] != "ok":
                 print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8}  FAILED: {out[1]}")
                 continue
-            _, g, rv, uv, uc, dt, budget = out
+            _, g, rv, uv, uc, dt, budget, wall = out
             ratios[lyap].append((g / uv, rv / uv, g / uc))
             print(f"{seed:>4} {n:>3} {nv:>5} {lyap:>8} {g:>10.4g} {rv:>13.4g} {uv:>15.4g} {uc:>11.4g} {g / uv:>9.3f} "
-                  f"{rv / uv:>7.3f} {g / uc:>10.3f} {dt:>8.2f}{'*' if budget else ''}")
+                  f"{rv / uv:>7.3f} {g / uc:>10.3f} {dt:>8.2f}{'*' if budget else ' '} {wall:>7.2f}")
             sys.stdout.flush()
     q = lambda r: ", ".join(f"{p}%: {np.percentile(r, p):.3f}" for p in (0, 25, 50, 75, 100))  # noqa: E731
     for lyap, rs in ratios.items():
@@ -289,4 +317,4 @@ if __name__ == "__main__":
         seeds = (None if sel is None else [int(x) for x in sel.split(",")] if "," in sel
                  else range(int(sel.split("-")[0]), int(sel.split("-")[-1]) + 1))
         part2(8 if quick else 16, timeout=float(limit) if limit else (60.0 if quick else 180.0), seeds=seeds,
-              modes=tuple(modes.split(",")) if modes else ("common", "vertex"))
+              modes=tuple(modes.split(",")) if modes else ("common", "vertex"), cpu_clock="--cpu-clock" in sys.argv)

@@ -16,7 +16,7 @@ from fdi_cli.design.robust.refmodel_lmis import (
     _synth_blockdiag,
     _synth_fixed,
 )
-from fdi_cli.errors import NumericsError
+from fdi_cli.errors import NumericsError, TimeLimitError
 
 #: default ``refine`` (common-P rounds) and ``vertex_rounds`` (rounds at the piecewise certificates): at most this many
 #: analysis/synthesis rounds; a round that lowers the certified γ by less than the refine_rtol tolerance (relative) ends them.
@@ -94,7 +94,7 @@ def _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=None, nb=None, deadline
             if math.isfinite(best[2]):
                 break
     if best is None or not math.isfinite(best[2]):
-        raise NumericsError(_uncertified(ctx, opts, Lopt, nb))
+        raise (TimeLimitError if ctx["expired"] else NumericsError)(_uncertified(ctx, opts, Lopt, nb))
     L, V, gamma, label = best
     info.update({"gamma_blockdiag_lmi": g0, "refinement": [(h, float(v)) for h, v in history],
                  "selected_start": label, "state_coordinates_cond": float(np.linalg.cond(T)),
@@ -145,17 +145,46 @@ def _uncertified(ctx, opts, Lopt, nb) -> str:
             "method's size and was not tried with a sparse solver (minutes per solve): solver: CLARABEL runs it, "
             "fewer vertices or the multi-model route (the nominal design with a threshold over the models) avoid it."
             if ctx.get("beyond_ipm") else "")
+    cut = f" It cut the {ctx['cut']}." if ctx.get("cut") else ""
     budget = size + (f" The wall-clock safety cap (time_limit = {float(opts.get('time_limit', TIME_LIMIT)):g} s) was "
-              "reached before any certificate: a larger time_limit may find one." if ctx["expired"] else
+              f"reached before any certificate.{cut} A larger time_limit may find one; a smaller polytope (fewer "
+              "vertices, narrower parameter ranges) makes the LMIs smaller, and the multi-model route (a nominal "
+              "design with a threshold over the models) needs none." if ctx["expired"] else
               f" The work budget (solve_budget = {ctx['solve_budget']} LMI solves) was spent before any certificate: "
               "a larger solve_budget may find one." if ctx["budget_spent"] else "")
     low = "" if nb is not None else f", its worst vertex ‖r_ref − r‖∞ = {_vertex_lower(ctx, *ctx['ref']):.4g}"
+    why = (" within the wall-clock safety cap." if ctx.get("cut") else ": the solver stopped with a numerical error or "
+           "reported infeasibility. Try solver: SCS, a smaller uncertainty, or a better-conditioned model.")
     return (f"reference-model design: no candidate (L, V) (the LMI's, the nominal unified gain "
             f"‖L_opt‖₂ = {np.linalg.norm(Lopt, 2):.3g}, whose observer decays at {_decay(ps.A - ctx['ref'][0] @ ps.C, ps):.3g} "
             f"against the loop's {_decay(ctx['data'][0].loop['A'], ps):.3g} at vertex 1{low}) could be certified by the full-P analysis "
-            f"LMI ({n_o} states, {verts} vertex system(s)){pieces}: the solver stopped with a numerical "
-            "error or reported infeasibility. Try solver: SCS, a smaller uncertainty, or a "
-            f"better-conditioned model.{budget}")
+            f"LMI ({n_o} states, {verts} vertex system(s)){pieces}{why}{_mirrored_zero(ps, ctx['ref'][0], ctx['data'][0].loop['A'])}{budget}")
+
+
+def _mirrored_zero(plant, Lref, Aloop) -> str:
+    """The cause of a slow reference, when it is one: the reference observer A − L_opt C decays slower than the loop
+    (``Aloop``, vertex 1) and its slowest pole is the mirror image (CT −z̄, DT 1/z̄) of an invariant zero z of
+    (A, E_d, C, F_d) outside the stability region (the unified solution places its poles at the mirror images of
+    those zeros, Ding 2008, Sec. 7.10); "" otherwise."""
+    from fdi_cli.numerics.zeros import invariant_zeros
+
+    if _decay(plant.A - Lref @ plant.C, plant) >= _decay(Aloop, plant):
+        return ""
+    poles = np.linalg.eigvals(plant.A - Lref @ plant.C)
+    slow = poles[np.argmax(np.abs(poles) if plant.discrete else poles.real)]
+    try:
+        zeros = invariant_zeros(plant.A, plant.Ed, plant.C, plant.Fd)
+    except NumericsError:
+        return ""
+    zeros = zeros[np.abs(zeros) > 0] if plant.discrete else zeros
+    mirrors = 1 / np.conj(zeros) if plant.discrete else -np.conj(zeros)
+    hit = [z for z, mz in zip(zeros, mirrors) if abs(mz - slow) <= 1e-6 * (1 + abs(slow))]
+    if not hit:
+        return ""
+    return (f" The reference observer's slowest pole {complex(slow):.4g} is the mirror image of the invariant zero "
+            f"{complex(hit[0]):.4g} of (A, E_d, C, F_d) outside the stability region: the unified solution places its "
+            "poles at these mirror images (Ding 2008, Sec. 7.10); a regularised reference (option reference: "
+            "unified_general with a larger delta, Sec. 7.11) moves that pole.")
 
 
 def _decay(A, plant) -> float:
