@@ -129,10 +129,6 @@ def _vertex_lower(ctx, L, V) -> float:
     return max(hinf_norm(dd.system(L, V, ps.ts if ps.discrete else None)) for dd in ctx["data"])
 
 
-def _certified(finals) -> bool:
-    return any(math.isfinite(f[2]) for f in finals)
-
-
 def _uncertified(ctx, opts, Lopt, nb) -> str:
     """The refusal when no candidate (L, V) was certified: the LMI sizes, the deciding numbers of the reference model
     (‖L_opt‖, the decay rate of its observer against the loop's, the worst vertex tracking error of the unified
