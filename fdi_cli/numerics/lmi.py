@@ -330,8 +330,14 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
     then spans a dozen decades and every solver stops inaccurate. Here T = R⁻¹ with
     X = RᵀR = W_o/γ + δ·(λ_max(W_o)/γ)·X_l/λ_max(X_l) for the balanced centre (mean of A_i, C_i), X_l its
     Lyapunov matrix of I (the unobservable directions, regularised by δ = ``brl_coordinates_reg``), after the
-    diagonal balancing of Σ|A_i|, scaled to |det T| = 1. Returns None when the centre is not stable, γ ≤ 0 or
-    the outputs are zero.
+    diagonal balancing of Σ|A_i|. T is not rescaled (to |det T| = 1 as :func:`lmi_coordinates` is): its scale makes
+    the Lyapunov matrix near X itself near I, so that the LMIs' strictness margin (``lmi_margin`` × the data scale)
+    stays far below it; at |det T| = 1 that matrix is the geometric mean of the eigenvalues of X times I, which for a
+    nearly unobservable error system is close to the margin, and the margin then decides the optimum (measured on the
+    reference-model error system of bench/lmi_uncertain.py at n = 8 with 32 vertices, Lemma 8.2: at |det T| = 1 it is
+    9.7e-6·I against a margin of 1.1e-6 and the interior-point method stops without convergence after 43 iterations;
+    unscaled, I against 2.3e-6, it converges in 29). Returns None when the centre is not stable, γ ≤ 0 or the
+    outputs are zero.
 
     Parameters
     ----------
@@ -371,8 +377,7 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
         R = np.linalg.cholesky((X + X.T) / 2).T
     except np.linalg.LinAlgError:
         return None
-    T = np.diag(t) @ np.linalg.inv(R)
-    return T * np.exp(-np.linalg.slogdet(T)[1] / n)
+    return np.diag(t) @ np.linalg.inv(R)
 
 
 def system_coordinates(systems, scale_states: bool, gamma: float | None = None) -> tuple[np.ndarray, list]:
