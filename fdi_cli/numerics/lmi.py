@@ -210,21 +210,25 @@ def _direct_solve(name: str, blocks) -> tuple:
 
 
 def refuse_beyond_ipm(solvers, unknowns: int, sizes, what: str) -> None:
-    """Refuse an LMI before it is assembled when the interior-point method is the only solver and the LMI is beyond
-    its size (:func:`fdi_cli.numerics.sdp.too_large`: every block taken to depend on all ``unknowns``): the dense
-    coefficient tensors alone would take seconds and gigabytes to build.
+    """Refuse an LMI before it is assembled when the interior-point method is the first solver (the automatic choice
+    of the designs, or ``solver: IPM``) and the LMI is beyond its size (:func:`fdi_cli.numerics.sdp.too_large`: every
+    block taken to depend on all ``unknowns``): the dense coefficient tensors alone would take seconds and gigabytes
+    to build, and the sparse solvers after it take minutes per solve (Clarabel: 76–239 s without a verified point on
+    the n = 16 reference-model LMIs with 8 and 32 vertices, bench/lmi_uncertain.py), so they are used beyond the
+    interior-point method's size only when chosen explicitly.
 
     Raises
     ------
     NumericsError
-        Naming ``what``, the LMI's rows, blocks and unknowns and the limit.
+        Naming ``what``, the LMI's rows, blocks and unknowns, the limit and what would help.
     """
     from fdi_cli.numerics.sdp import size_refusal, too_large
 
-    if tuple(solvers) == (IPM,) and too_large(unknowns, sizes):
+    if tuple(solvers)[:1] == (IPM,) and too_large(unknowns, sizes):
         entries = 2 * unknowns * sum(int(n) ** 2 for n in sizes)
         raise NumericsError(f"{what}: not solved ({IPM}: {size_refusal(unknowns, sizes, entries)}; "
-                            "solver: CLARABEL takes it, at minutes per solve)")
+                            "solver: CLARABEL takes it, at minutes per solve; fewer vertices or states, or the "
+                            "multi-model route, keep it within the interior-point method's size)")
 
 
 def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what: str = "LMI",

@@ -15,6 +15,7 @@ from fdi_cli.design.robust.refmodel_lmis import (
     _piece_data,
     _synth_blockdiag,
     _synth_fixed,
+    blockdiag_size,
 )
 from fdi_cli.errors import NumericsError
 
@@ -119,6 +120,44 @@ def _beyond_the_ipm(ctx) -> bool:
     rows = no * (2 if ps.discrete else 1) + dd.k + ctx["kr"]
     ctx["beyond_ipm"] = too_large(no * (no + 1) // 2 + 2, [no] + [rows] * len(ctx["data"]))
     return ctx["beyond_ipm"]
+
+
+def size_refusal_of(plant, Lopt, Vopt, opts, vertex_deltas) -> str | None:
+    """Why a polytopic reference-model design (Alg. 8.2 and its refinement) is refused by size before any LMI, or
+    None: while the solver is ``auto`` (or IPM) and neither the book's block-diagonal LMI nor the full-P analysis LMI
+    is within the interior-point method's size (:func:`fdi_cli.numerics.sdp.too_large`; the sparse solvers take
+    minutes per solve there), both LMIs with their rows, blocks and unknowns and what would help (the largest vertex
+    count that fits, a smaller model, a sparse solver by name). Costs the LMI context only (no solve).
+
+    Parameters
+    ----------
+    plant, Lopt, Vopt, opts, vertex_deltas
+        As for :func:`_refmodel_sdp`.
+
+    Returns
+    -------
+    str or None
+        The refusal message.
+    """
+    from fdi_cli.numerics.sdp import MAX_TENSOR_ENTRIES, size_refusal, too_large
+
+    ctx, _ = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas)
+    if not (_beyond_the_ipm(ctx) and too_large(*blockdiag_size(ctx))):
+        return None
+    ps, dd, k = ctx["plant"], ctx["data"][0], len(ctx["data"])
+    no = dd.order
+    rows = no * (2 if ps.discrete else 1) + dd.k + ctx["kr"]
+    u_bd, s_bd = blockdiag_size(ctx)
+    u_an, s_an = no * (no + 1) // 2 + 2, [no] + [rows] * k
+    fits = int((MAX_TENSOR_ENTRIES / (2 * u_an) - no ** 2) // rows ** 2)  # vertices whose analysis LMI fits
+    lmis = "; ".join(f"{name}: {size_refusal(u, s, 2 * u * sum(r * r for r in s)).removeprefix('TooLarge: ')}"
+                     for name, u, s in (("Alg. 8.2 block-diagonal LMI", u_bd, s_bd), ("full-P analysis LMI (Lemma 8.2)",
+                                                                                    u_an, s_an)))
+    helps = (f"at most {fits} vertices fit at this order" if fits >= 1 else
+             f"no vertex count fits at this order ({no} error-system states)")
+    return (f"reference-model design refused by size before any LMI ({k} vertices, {ps.n} states): {lmis}. "
+            f"What would help: {helps}, a model with fewer states, the multi-model route (the nominal design with a "
+            "threshold over the models), or solver: CLARABEL, which takes these LMIs at minutes per solve")
 
 
 def _vertex_lower(ctx, L, V) -> float:

@@ -52,7 +52,13 @@ from fdi_cli.design.robust.conditions import (
     plant_uncertainty,
 )
 from fdi_cli.design.robust.error_system import RefModelData, _nb_blocks, _vertex_error_gains, loop_blocks
-from fdi_cli.design.robust.refinement import PIECES, REFINE_ROUNDS, VERTEX_ROUNDS, _refmodel_sdp
+from fdi_cli.design.robust.refinement import (
+    PIECES,
+    REFINE_ROUNDS,
+    VERTEX_ROUNDS,
+    _refmodel_sdp,
+    size_refusal_of,
+)
 from fdi_cli.errors import MethodNotApplicable, NumericsError
 from fdi_cli.numerics.defaults import defaults
 from fdi_cli.spec.schema import Bool, F, Map, Num, Str
@@ -142,9 +148,12 @@ def design_refmodel_polytopic(plant, opts: dict) -> DesignResult:
     K = controller_of(plant)
     vertex_mode = opts.get("lyapunov", "vertex") == "vertex"
     _require_hull_stability(plant, poly)
+    Lopt, Vopt, ref = reference_model(plant, opts)
+    too_large = size_refusal_of(plant, Lopt, Vopt, opts, deltas)  # before any LMI (no solver takes it in seconds)
+    if too_large:
+        raise NumericsError(too_large)
     # seconds: the common-P LMIs need a common Lyapunov matrix; without one only the vertex-dependent rounds remain
     common = _require_quadratic_stability(plant, poly, opts, "refmodel-polytopic", refuse=not vertex_mode)
-    Lopt, Vopt, ref = reference_model(plant, opts)
     try:
         L, V, gamma, info = _refmodel_sdp(plant, Lopt, Vopt, opts, vertex_deltas=deltas, deadline=deadline,
                                           common=common is None)

@@ -34,6 +34,17 @@ def _Ebar(ctx, L):
     return np.vstack([np.zeros((n, nb["q"])), nb["Ex"], nb["E"] - L @ nb["F"]])
 
 
+def blockdiag_size(ctx) -> tuple[int, list[int]]:
+    """(unknowns, PSD block sizes) of :func:`_synth_blockdiag`'s LMI: P_xx, P33, Y, V (unless fixed), γ (and ε), the
+    blocks P_xx ⪰ 0, P33 ⪰ 0 and one BRL block per vertex."""
+    ps, data, nb = ctx["plant"], ctx["data"], ctx["nb"]
+    n, m = ps.n, ps.m
+    nx = data[0].order - n
+    rows = data[0].order * (2 if ps.discrete else 1) + data[0].k + ctx["kr"] + (0 if nb is None else nb["q"])
+    kv = 0 if ctx["Vfix"] is not None else ctx["kr"] * m
+    return nx * (nx + 1) // 2 + n * (n + 1) // 2 + n * m + kv + 2, [nx, n] + [rows] * len(data)
+
+
 def _synth_blockdiag(ctx):
     """The design LMI of the book: P = blkdiag(P_xx, P33), Y = P33 L ((8.38)/(8.29) linearised)."""
     from fdi_cli.analysis.brl import I, Z, bmat, neg_def, symm
@@ -45,10 +56,7 @@ def _synth_blockdiag(ctx):
     nx = data[0].order - n  # [x_ref; x_l]
     what = ("Alg. 8.1 / Thm 8.1 (8.29), reference-model FDF, norm-bounded" if nb is not None
             else f"Alg. 8.2 {'(8.40)–(8.43) DT' if ps.discrete else '(8.37)–(8.39)'}, reference-model FDF, polytopic")
-    rows = data[0].order * (2 if ps.discrete else 1) + data[0].k + ctx["kr"] + (0 if nb is None else nb["q"])
-    kv = 0 if ctx["Vfix"] is not None else ctx["kr"] * m
-    refuse_beyond_ipm(interior_point(ctx["solvers"]), nx * (nx + 1) // 2 + n * (n + 1) // 2 + n * m + kv + 2,
-                      [nx, n] + [rows] * len(data), what)
+    refuse_beyond_ipm(interior_point(ctx["solvers"]), *blockdiag_size(ctx), what)
     Pxx = af.Variable((nx, nx), symmetric=True)
     P33 = af.Variable((n, n), symmetric=True)
     Y = af.Variable((n, m))
