@@ -67,6 +67,20 @@ def _timed(fn):
     return time.perf_counter() - t0, time.process_time() - c0, out
 
 
+def _brl_check(systems, P, gamma) -> str:
+    """Independent check of a Lemma 8.2 certificate (CT, the bench's plants): the BRL matrix of (8.6) of every vertex
+    at (P, γ) in the original coordinates, recomputed with numpy, [[AᵀP + PA, PB, Cᵀ], [·, −γI, Dᵀ], [·, ·, −γI]]:
+    max over vertices of λ_max / ‖M‖₂ (≤ 1e-7: holds to that relative tolerance) and λ_min(P) / ‖P‖₂ (> 0)."""
+    def brl(s):
+        return np.block([[s.A.T @ P + P @ s.A, P @ s.B, s.C.T],
+                         [s.B.T @ P, -gamma * np.eye(s.B.shape[1]), s.D.T],
+                         [s.C, s.D, -gamma * np.eye(s.C.shape[0])]])
+
+    worst = max(float(np.linalg.eigvalsh((M + M.T) / 2)[-1] / np.linalg.norm(M, 2)) for M in map(brl, systems))
+    ev = np.linalg.eigvalsh((P + P.T) / 2)
+    return f"own check: max λ_max(BRL)/‖BRL‖ = {worst:.1e}, λ_min(P)/‖P‖ = {ev[0] / ev[-1]:.1e}"
+
+
 def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
     """Per (n, vertices): the book's block-diagonal SDP (one solve of Alg. 8.2) and the full-P analysis LMI at the
     nominal unified gain (Lemma 8.2 on the 3n-state error system: the step the refinement repeats), each with every
@@ -98,9 +112,9 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
                     _, _, g, info = _synth_blockdiag(ctx)
                     return g, info["status"]
 
-                def analysis():
-                    r = robust_hinf_polytopic(systems, solvers=(solver,), scale_states=False)
-                    return r["gamma_lmi"], r["status"]
+                def analysis():  # in the design's (output-aware) coordinates, as the refinement solves it
+                    r = robust_hinf_polytopic(systems, solvers=(solver,))
+                    return r["gamma_lmi"], f"{r['status']}, {_brl_check(systems, r['P'], r['gamma_lmi'])}"
 
                 for name, fn in (("Alg. 8.2", blockdiag), ("analysis", analysis)):
                     rows, nvar = sizes[name]
@@ -116,11 +130,13 @@ def part1(ns=(4, 8, 16), nvs=(2, 8, 32)):
 
 
 def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
-    """Per (n, vertices): the wall time of a whole refmodel-polytopic design (default options: the block-diagonal LMI,
+    """Per (n, vertices): the time of a whole refmodel-polytopic design (default options: the block-diagonal LMI,
     the refinement rounds within the work budget solve_budget, cut only by the 60 s wall-clock safety cap
-    time_limit, and the d → r re-certification) beside one plain BRL LMI of the
-    same size (Lemma 7.8 on the 3n-state error system at one vertex, interior-point method: the building block the
-    design repeats), measured in the same run; ratio = design / BRL."""
+    time_limit, and the d → r re-certification; refused by size before any LMI where neither the block-diagonal nor
+    the analysis LMI fits the interior-point method) beside one plain BRL LMI of the same size (Lemma 7.8 on the
+    3n-state error system at one vertex, at the unified gain, in the coordinates the design's analysis uses,
+    interior-point method: the building block the design repeats), measured in the same run; ratio = design CPU /
+    BRL CPU, printed per row and as an n × vertices table at the end."""
     from fdi_cli.analysis.robust_polytopic import robust_hinf_polytopic
     from fdi_cli.design.common import reference_model
     from fdi_cli.design.registry import get_method
@@ -130,6 +146,7 @@ def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
     print("(wall and CPU seconds of this process: on a shared machine the CPU time is the comparable one; "
           "ratio = design CPU / BRL CPU)")
     print(f"{'n':>3} {'verts':>5} | {'design [s]':>10} {'cpu [s]':>8} {'BRL cpu':>8} {'ratio':>7} | {'gamma_ref':>10}  outcome")
+    table = {}
     for n in ns:
         for nv in nvs:
             plant, U = random_polytopic(100 + n + nv, n, nv)
@@ -138,7 +155,7 @@ def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
             one = [ctx["data"][0].system(*ctx["ref"])]
             t0 = time.process_time()
             try:
-                robust_hinf_polytopic(one, solvers=("IPM",), scale_states=False)
+                robust_hinf_polytopic(one, solvers=("IPM",))
                 brl = "ok"
             except Exception as exc:  # noqa: BLE001
                 brl = f"BRL failed: {str(exc)[:40]}"
@@ -149,11 +166,19 @@ def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
                 g, out = f"{res.checks['gamma_ref']:.6g}", ("time cap reached" if res.checks.get("time_limit_reached")
                                                             else "certified")
             except Exception as exc:  # noqa: BLE001
-                g, out = "-", f"refused: {str(exc)[:60]}"
+                msg = str(exc)
+                g, out = "-", ("refused by size" if "refused by size" in msg else f"refused: {msg[:60]}")
             td, tc = time.perf_counter() - t0, time.process_time() - c0
+            table[n, nv] = f"{tc / tb:.0f}" + ("*" if out == "time cap reached" else "s" if out == "refused by size"
+                                              else "" if out == "certified" else "r")
             print(f"{n:>3} {nv:>5} | {td:>10.2f} {tc:>8.2f} {tb:>8.3f} {tc / tb:>7.0f} | {g:>10}  {out}"
                   + ("" if brl == "ok" else f" ({brl})"))
             sys.stdout.flush()
+    print("\nratio design CPU / BRL CPU (* = the 60 s wall-clock cap reached, s = refused by size before any LMI, "
+          "r = refused otherwise)")
+    print(f"{'n / verts':>10} " + " ".join(f"{nv:>8}" for nv in nvs))
+    for n in ns:
+        print(f"{n:>10} " + " ".join(f"{table[n, nv]:>8}" for nv in nvs))
 
 
 def gamma_search_times(seeds=(0, 2)):

@@ -41,3 +41,24 @@ def test_unstable_centre_or_zero_output_falls_back():
     assert np.allclose(np.linalg.inv(T) @ s.A @ T, out[0].A)
     T, out = system_coordinates([s], False, 1.0)
     assert np.array_equal(T, np.eye(4))
+
+
+def test_brl_coordinates_are_not_rescaled():
+    """T maps the regularised gramian X of brl_coordinates to I (Tᵀ X T = I, not a multiple: at |det T| = 1 the
+    Lyapunov matrix would sit near the geometric mean of X's eigenvalues, 1e-5 on the bench's error system, close to
+    the LMIs' strictness margin). X is recomputed here from its definition."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    from fdi_cli.numerics.balancing import balance
+    from fdi_cli.numerics.defaults import defaults
+
+    s = _nearly_unobservable(np.random.default_rng(2))
+    g = 3.0
+    T = brl_coordinates([s.A], [s.C], False, g)
+    t = balance(np.abs(s.A))[3]
+    Ab, Cb = s.A * t[None, :] / t[:, None], s.C * t[None, :]
+    Wo = solve_continuous_lyapunov(Ab.T, -Cb.T @ Cb) / g
+    Xl = solve_continuous_lyapunov(Ab.T, -np.eye(4))
+    X = Wo + defaults["brl_coordinates_reg"] * np.linalg.eigvalsh(Wo)[-1] * Xl / np.linalg.eigvalsh(Xl)[-1]
+    Tb = np.linalg.inv(np.diag(t)) @ T  # T in the balanced coordinates
+    assert np.allclose(Tb.T @ X @ Tb, np.eye(4), rtol=0, atol=1e-8)

@@ -165,3 +165,36 @@ def test_refinement_rounds_are_reported_on_the_progress_stream_only():
     progress(ctx, "polytope: common-P round", 0.125)
     lines = out.getvalue().splitlines()
     assert len(lines) == 1 and "refinement: polytope: common-P round: γ = 0.125 (solve 3 of 12, " in lines[0]
+
+
+@pytest.mark.parametrize("nv", [8, 32])
+def test_beyond_the_interior_point_method_refused_by_size_before_any_lmi(monkeypatch, nv):
+    """n = 16 with 8 and 32 vertices (bench/lmi_uncertain.py --design; Clarabel took minutes there): with solver auto
+    neither the Alg. 8.2 LMI nor the full-P analysis fits the interior-point method, so the design is refused before
+    any LMI solve (every solver entry point raises here), naming both LMIs' rows, blocks and unknowns (recomputed
+    here from the plant's dimensions) and what would help."""
+    from conftest import random_polytopic_plant
+
+    import fdi_cli.numerics.lmi as lmi
+    import fdi_cli.numerics.sdp as sdp
+
+    def no_solve(*a, **k):
+        raise AssertionError("an LMI solve was begun")
+
+    monkeypatch.setattr(lmi, "_direct_solve", no_solve)
+    monkeypatch.setattr(sdp, "solve_blocks", no_solve)
+    p, _ = random_polytopic_plant(116 + nv, n=16, nv=nv)
+    n, k, m = p.n, p.ku + p.kd + p.kf, p.m
+    no = 3 * n  # error-system states [x_ref; x; e]
+    rows = no + k + m  # one BRL block per vertex (V has m rows)
+    unknowns = {"block-diagonal": 2 * n * (2 * n + 1) // 2 + n * (n + 1) // 2 + n * m + m * m + 2,
+                "analysis": no * (no + 1) // 2 + 2}
+    with pytest.raises(NumericsError) as exc:
+        get_method("refmodel-polytopic").design(p, {})
+    msg = str(exc.value)
+    assert "refused by size before any LMI" in msg
+    assert f"an LMI of {nv * rows + 3 * n} rows in {nv + 2} blocks (largest {rows}) with {unknowns['block-diagonal']} " \
+           "unknowns" in msg
+    assert f"an LMI of {nv * rows + no} rows in {nv + 1} blocks (largest {rows}) with {unknowns['analysis']} " \
+           "unknowns" in msg
+    assert "at most 2 vertices fit" in msg and "solver: CLARABEL" in msg

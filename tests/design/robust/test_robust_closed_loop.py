@@ -87,7 +87,38 @@ def test_no_common_lyapunov_matrix_refused_in_seconds_with_the_margin():
         t = time.monotonic()
         with pytest.raises((NumericsError, MethodNotApplicable), match="common stability margin|inside the polytope"):
             get_method("refmodel-polytopic").design(bad, {"lyapunov": lyap})
-        assert time.monotonic() - t < 10 * max(1.0, 2.0)
+        assert time.monotonic() - t < 10
+
+
+def test_stable_hull_without_common_lyapunov_matrix_refused_in_seconds():
+    """10 states, 11 vertex loops whose whole hull is stable (every loop on the segment: spectral abscissa ≤ −0.5)
+    but with no common Lyapunov matrix (a 2 × 2 pair A1, A2 with A1 A2 having a negative real eigenvalue, Shorten &
+    Narendra 2003, Thm 3.1 for 2 × 2 pairs; checked here), plus 8 stable decoupled states, in rotated coordinates:
+    lyapunov: common is refused by name with the missing margin (the deciding number) in ≤ 10 s of CPU time (the
+    bisection of the margin LMI: 2.9 s CPU, 18 s wall on a machine shared by eight workers, so CPU time is asserted)."""
+    from fdi_cli.model.uncertainty import Polytopic
+
+    A1 = np.array([[-1.07, 2.53], [-0.72, -2.49]])
+    A2 = np.array([[-0.4, 1.35], [-5.15, -0.75]])
+    ev = np.linalg.eigvals(A1 @ A2)
+    assert np.any((np.abs(ev.imag) < 1e-12) & (ev.real < 0))  # no common quadratic Lyapunov function
+    segment = [t * A1 + (1 - t) * A2 for t in np.linspace(0, 1, 11)]
+    assert max(np.max(np.linalg.eigvals(t * A1 + (1 - t) * A2).real) for t in np.linspace(0, 1, 1001)) < -0.5
+    p, _, Kgain = random_closed_loop_plant(4, n=10, nv=11)
+    Q, _r = np.linalg.qr(np.random.default_rng(1).standard_normal((p.n, p.n)))
+    verts = []
+    for As in segment:
+        v = {k: np.array(getattr(p, k)) for k in ("A", "B", "C", "D", "Ed", "Fd")}
+        Acl = np.block([[As, np.zeros((2, 8))], [np.zeros((8, 2)), np.diag(-np.linspace(1.0, 2.0, 8))]])
+        v["A"] = Q @ Acl @ Q.T - p.B @ Kgain @ p.C  # the declared controller closes it to Q Acl Qᵀ
+        verts.append(v)
+    bad = replace(p, A=verts[5]["A"], meta={**p.meta, "uncertainty": Polytopic(tuple(verts))})
+    assert bad.n == 10 and len(verts) == 11
+    t = time.process_time()
+    with pytest.raises(NumericsError, match=r"no common quadratic Lyapunov matrix .* common stability margin of "
+                                            r"[0-9.]+"):
+        get_method("refmodel-polytopic").design(bad, {"lyapunov": "common"})
+    assert time.process_time() - t < 10
 
 
 def test_hminus_hinf_polytopic_applies_to_the_closed_loop():
