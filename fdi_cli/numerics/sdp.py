@@ -127,10 +127,16 @@ def _step_to_boundary(lam: np.ndarray, D: np.ndarray) -> float:
     return -1 / e if e < 0 else np.inf
 
 
+def dense_entries(unknowns: int, psd) -> int:
+    """The dense coefficient entries (held twice) of a problem with ``unknowns`` unknowns and PSD blocks of the sizes
+    ``psd`` when every block depends on every unknown."""
+    return 2 * unknowns * sum(int(n) ** 2 for n in psd)
+
+
 def too_large(unknowns: int, psd) -> bool:
     """Whether :func:`solve_conic` declines a problem with ``unknowns`` unknowns and PSD blocks of the sizes ``psd``
     (status ``TooLarge``: its dense coefficient tensors would exceed MAX_TENSOR_ENTRIES)."""
-    return 2 * unknowns * sum(int(n) ** 2 for n in psd) > MAX_TENSOR_ENTRIES
+    return dense_entries(unknowns, psd) > MAX_TENSOR_ENTRIES
 
 
 def solve_conic(c, A, b, zero: int, nonneg: int, psd, tol: float = TOL, max_iter: int = MAX_ITER) -> ConicSolution:
