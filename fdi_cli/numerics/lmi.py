@@ -222,11 +222,10 @@ def refuse_beyond_ipm(solvers, unknowns: int, sizes, what: str) -> None:
     NumericsError
         Naming ``what``, the LMI's rows, blocks and unknowns, the limit and what would help.
     """
-    from fdi_cli.numerics.sdp import size_refusal, too_large
+    from fdi_cli.numerics.sdp import dense_entries, size_refusal, too_large
 
     if tuple(solvers)[:1] == (IPM,) and too_large(unknowns, sizes):
-        entries = 2 * unknowns * sum(int(n) ** 2 for n in sizes)
-        raise NumericsError(f"{what}: not solved ({IPM}: {size_refusal(unknowns, sizes, entries)}; "
+        raise NumericsError(f"{what}: not solved ({IPM}: {size_refusal(unknowns, sizes, dense_entries(unknowns, sizes))}; "
                             "solver: CLARABEL takes it, at minutes per solve; fewer vertices or states, or the "
                             "multi-model route, keep it within the interior-point method's size)")
 

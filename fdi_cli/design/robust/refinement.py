@@ -115,11 +115,17 @@ def _beyond_the_ipm(ctx) -> bool:
 
     if ctx["nb"] is not None or tuple(ctx["solvers"])[:1] != (IPM,):
         return False
+    ctx["beyond_ipm"] = too_large(*_analysis_size(ctx))
+    return ctx["beyond_ipm"]
+
+
+def _analysis_size(ctx, vertices: int | None = None) -> tuple[int, list[int]]:
+    """(unknowns, PSD block sizes) of the full-P analysis LMI (Lemma 8.2 on the error system) over ``vertices``
+    vertices (default: all of the context)."""
     dd, ps = ctx["data"][0], ctx["plant"]
     no = dd.order
     rows = no * (2 if ps.discrete else 1) + dd.k + ctx["kr"]
-    ctx["beyond_ipm"] = too_large(no * (no + 1) // 2 + 2, [no] + [rows] * len(ctx["data"]))
-    return ctx["beyond_ipm"]
+    return no * (no + 1) // 2 + 2, [no] + [rows] * (len(ctx["data"]) if vertices is None else vertices)
 
 
 def size_refusal_of(plant, Lopt, Vopt, opts, vertex_deltas) -> str | None:
@@ -139,23 +145,19 @@ def size_refusal_of(plant, Lopt, Vopt, opts, vertex_deltas) -> str | None:
     str or None
         The refusal message.
     """
-    from fdi_cli.numerics.sdp import MAX_TENSOR_ENTRIES, size_refusal, too_large
+    from fdi_cli.numerics.sdp import dense_entries, size_refusal, too_large
 
     ctx, _ = refmodel_context(plant, Lopt, Vopt, opts, vertex_deltas)
     if not (_beyond_the_ipm(ctx) and too_large(*blockdiag_size(ctx))):
         return None
-    ps, dd, k = ctx["plant"], ctx["data"][0], len(ctx["data"])
-    no = dd.order
-    rows = no * (2 if ps.discrete else 1) + dd.k + ctx["kr"]
-    u_bd, s_bd = blockdiag_size(ctx)
-    u_an, s_an = no * (no + 1) // 2 + 2, [no] + [rows] * k
-    fits = int((MAX_TENSOR_ENTRIES / (2 * u_an) - no ** 2) // rows ** 2)  # vertices whose analysis LMI fits
-    lmis = "; ".join(f"{name}: {size_refusal(u, s, 2 * u * sum(r * r for r in s)).removeprefix('TooLarge: ')}"
-                     for name, u, s in (("Alg. 8.2 block-diagonal LMI", u_bd, s_bd), ("full-P analysis LMI (Lemma 8.2)",
-                                                                                    u_an, s_an)))
+    k, no = len(ctx["data"]), ctx["data"][0].order
+    fits = next((j for j in range(k, 0, -1) if not too_large(*_analysis_size(ctx, j))), 0)  # vertices that fit
+    lmis = "; ".join(f"{name}: {size_refusal(u, s, dense_entries(u, s)).removeprefix('TooLarge: ')}"
+                     for name, (u, s) in (("Alg. 8.2 block-diagonal LMI", blockdiag_size(ctx)),
+                                          ("full-P analysis LMI (Lemma 8.2)", _analysis_size(ctx))))
     helps = (f"at most {fits} vertices fit at this order" if fits >= 1 else
              f"no vertex count fits at this order ({no} error-system states)")
-    return (f"reference-model design refused by size before any LMI ({k} vertices, {ps.n} states): {lmis}. "
+    return (f"reference-model design refused by size before any LMI ({k} vertices, {plant.n} states): {lmis}. "
             f"What would help: {helps}, a model with fewer states, the multi-model route (the nominal design with a "
             "threshold over the models), or solver: CLARABEL, which takes these LMIs at minutes per solve")
 
