@@ -1,7 +1,8 @@
 """Benchmark of the Ch. 8 polytopic reference-model LMI (Ding 2008, Alg. 8.2, (8.37)–(8.39)).
 
 Part 1: LMI size and solve time of the book's block-diagonal SDP and of the full-P analysis LMI at the unified gain
-(the step the refinement repeats) against n (4, 8, 16) and the number of vertices (2, 8, 32), with the
+(the step the refinement repeats, in the output-aware coordinates it is solved in, its BRL matrices re-checked here with
+numpy) against n (4, 8, 16) and the number of vertices (2, 8, 32), with the
 Schur-complement interior-point method (IPM, fdi_cli.numerics.sdp), Clarabel and SCS (status, γ, re-verified or not;
 an LMI beyond the IPM's size is refused before it is assembled, naming its size; the sparse solvers are not run where
 they were measured to take minutes without a verified point, see SKIP, unless --all).
@@ -14,8 +15,10 @@ refinement with vertex-dependent Lyapunov matrices), each design in a child proc
 
 ``--gamma-search``: CPU time of hminus-hinf-polytopic's default γ search beside the design at the γ it found.
 
-``--design``: the wall time of whole refmodel-polytopic designs for n = 4, 8, 16 and 2, 8, 32 vertices beside one
-plain BRL LMI of the same size (the building block), measured in the same run.
+``--design``: the wall and CPU time of whole refmodel-polytopic designs for n = 4, 8, 16 and 2, 8, 32 vertices beside
+one plain BRL LMI of the same size (the building block), measured in the same run, and the table of their ratios
+(design CPU / BRL CPU); a design none of whose LMIs fits the interior-point method is refused by size before any
+LMI (n = 16 with 8 and 32 vertices).
 
 Run:  .venv/bin/python bench/lmi_uncertain.py [--quick] [--design | --gamma-search | --part1 | --part2] [--timeout=SECONDS] [--seeds=A-B | --seeds=I,J,…]
       [--modes=common,vertex]
