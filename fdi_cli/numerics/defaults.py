@@ -128,6 +128,14 @@ _BUILTIN: tuple[Default, ...] = (
             "relative to the observability gramian over γ, of the Lyapunov matrix that covers the unobservable "
             "directions; 1e-4 certified the closed-loop reference-model error systems (κ(T) ≤ 100) where 1e-2 "
             "was looser"),
+    Default("brl_coordinates_margin_ratio", 1e3,
+            "the output-aware LMI coordinates (numerics.lmi.system_coordinates) are kept at |det T| = 1 while the "
+            "Lyapunov matrix there (about c²·I) is at least this many times the LMIs' strictness margin "
+            "(lmi_margin × data scale), else T maps it to I. Measured c² / margin on the reference-model error "
+            "systems of bench/lmi_uncertain.py: the interior-point method stopped without convergence at |det T| = 1 "
+            "at 8.8 (n = 8, 32 vertices) and on three of its single vertices at 38, 65 and 138; the seeded plants of "
+            "part 2 with n ≤ 6 (≥ 5.4e3) keep |det T| = 1 and their refinement (which certified lower γ there than "
+            "from the coordinates mapping it to I: 0.50 against 0.75 of the unified worst-vertex gain on seed 9)"),
     Default("gamma_search_rtol", 1e-2,
             "the default γ search of hminus-hinf-polytopic ends when its bracket [lo, hi] (lo without, hi with a "
             "verified solution) satisfies hi ≤ lo·(1 + gamma_search_rtol)"),

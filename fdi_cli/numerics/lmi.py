@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fdi_cli.errors import NumericsError
-from fdi_cli.numerics.defaults import resolve
+from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.numerics.timedomain import TimeDomain
 
 #: the Schur-complement interior-point method of :mod:`fdi_cli.numerics.sdp` (not a cvxpy solver)
@@ -333,14 +333,8 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
     then spans a dozen decades and every solver stops inaccurate. Here T = R⁻¹ with
     X = RᵀR = W_o/γ + δ·(λ_max(W_o)/γ)·X_l/λ_max(X_l) for the balanced centre (mean of A_i, C_i), X_l its
     Lyapunov matrix of I (the unobservable directions, regularised by δ = ``brl_coordinates_reg``), after the
-    diagonal balancing of Σ|A_i|. T is not rescaled (to |det T| = 1 as :func:`lmi_coordinates` is): its scale makes
-    the Lyapunov matrix near X itself near I, so that the LMIs' strictness margin (``lmi_margin`` × the data scale)
-    stays far below it; at |det T| = 1 that matrix is the geometric mean of the eigenvalues of X times I, which for a
-    nearly unobservable error system is close to the margin, and the margin then decides the optimum (measured on the
-    reference-model error system of bench/lmi_uncertain.py at n = 8 with 32 vertices, Lemma 8.2: at |det T| = 1 it is
-    9.7e-6·I against a margin of 1.1e-6 and the interior-point method stops without convergence after 43 iterations;
-    unscaled, I against 2.3e-6, it converges in 29). Returns None when the centre is not stable, γ ≤ 0 or the
-    outputs are zero.
+    diagonal balancing of Σ|A_i|, not rescaled: Tᵀ X T = I in the balanced coordinates (:func:`system_coordinates`
+    chooses the scale). Returns None when the centre is not stable, γ ≤ 0 or the outputs are zero.
 
     Parameters
     ----------
@@ -357,7 +351,6 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
         T (n × n).
     """
     from fdi_cli.numerics.balancing import balance
-    from fdi_cli.numerics.defaults import defaults
 
     As = [np.asarray(A, dtype=float) for A in As]
     n = As[0].shape[0]
@@ -387,6 +380,13 @@ def system_coordinates(systems, scale_states: bool, gamma: float | None = None) 
     """(T, the state-space systems in the coordinates x = T x̃ of :func:`brl_coordinates` at the gain level ``gamma``
     (given, and the centre stable), else of :func:`lmi_coordinates`); T = I when ``scale_states`` is off.
 
+    The output-aware T is scaled to |det T| = 1 (the Lyapunov matrix near X then is about c²·I, c = |det T₁|^(−1/n)
+    of the unscaled T₁) unless c² is below ``brl_coordinates_margin_ratio`` times the LMIs' strictness margin
+    (``lmi_margin`` × the largest entry of the systems' data there): then the margin, not the system, would decide
+    the optimum (a nearly unobservable error system: X spanning 2e-11 … 0.7, c² = 9.7e-6 against a margin of
+    1.1e-6 at n = 8 with 32 vertices in bench/lmi_uncertain.py, where the interior-point method stopped without
+    convergence), and T₁ is used, which maps it to I.
+
     Parameters
     ----------
     systems : list of SS
@@ -406,12 +406,21 @@ def system_coordinates(systems, scale_states: bool, gamma: float | None = None) 
     n = systems[0].n
     if not scale_states or n == 0:
         return np.eye(n), list(systems)
-    T = None if gamma is None else brl_coordinates([s.A for s in systems], [s.C for s in systems],
-                                                   systems[0].discrete, gamma)
-    if T is None:
+    def transformed(T):
+        Ti = np.linalg.inv(T)
+        return [SS(Ti @ s.A @ T, Ti @ s.B, s.C @ T, s.D, s.ts) for s in systems]
+
+    T1 = None if gamma is None else brl_coordinates([s.A for s in systems], [s.C for s in systems],
+                                                    systems[0].discrete, gamma)
+    if T1 is None:
         T = lmi_coordinates([s.A for s in systems], systems[0].discrete)
-    Ti = np.linalg.inv(T)
-    return T, [SS(Ti @ s.A @ T, Ti @ s.B, s.C @ T, s.D, s.ts) for s in systems]
+        return T, transformed(T)
+    c = float(np.exp(-np.linalg.slogdet(T1)[1] / n))
+    out = transformed(c * T1)
+    scale = max(float(np.max(np.abs(M), initial=0.0)) for s in out for M in (s.A, s.B, s.C, s.D))
+    if c * c >= defaults["brl_coordinates_margin_ratio"] * defaults["lmi_margin"] * scale:
+        return c * T1, out
+    return T1, transformed(T1)
 
 
 def value(expr) -> np.ndarray:
