@@ -128,7 +128,7 @@ _BUILTIN: tuple[Default, ...] = (
             "relative to the observability gramian over γ, of the Lyapunov matrix that covers the unobservable "
             "directions; 1e-4 certified the closed-loop reference-model error systems (κ(T) ≤ 100) where 1e-2 "
             "was looser"),
-    Default("brl_coordinates_margin_ratio", 1e3,
+    Default("brl_coordinates_margin_limit", 1e3,
             "the output-aware LMI coordinates (numerics.lmi.system_coordinates) are kept at |det T| = 1 while the "
             "Lyapunov matrix there (about c²·I) is at least this many times the LMIs' strictness margin "
             "(lmi_margin × data scale), else T maps it to I. Measured c² / margin on the reference-model error "

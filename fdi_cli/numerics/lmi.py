@@ -381,7 +381,7 @@ def system_coordinates(systems, scale_states: bool, gamma: float | None = None) 
     (given, and the centre stable), else of :func:`lmi_coordinates`); T = I when ``scale_states`` is off.
 
     The output-aware T is scaled to |det T| = 1 (the Lyapunov matrix near X then is about c²·I, c = |det T₁|^(−1/n)
-    of the unscaled T₁) unless c² is below ``brl_coordinates_margin_ratio`` times the LMIs' strictness margin
+    of the unscaled T₁) unless c² is below ``brl_coordinates_margin_limit`` times the LMIs' strictness margin
     (``lmi_margin`` × the largest entry of the systems' data there): then the margin, not the system, would decide
     the optimum (a nearly unobservable error system: X spanning 2e-11 … 0.7, c² = 9.7e-6 against a margin of
     1.1e-6 at n = 8 with 32 vertices in bench/lmi_uncertain.py, where the interior-point method stopped without
@@ -418,7 +418,7 @@ def system_coordinates(systems, scale_states: bool, gamma: float | None = None) 
     c = float(np.exp(-np.linalg.slogdet(T1)[1] / n))
     out = transformed(c * T1)
     scale = max(float(np.max(np.abs(M), initial=0.0)) for s in out for M in (s.A, s.B, s.C, s.D))
-    if c * c >= defaults["brl_coordinates_margin_ratio"] * defaults["lmi_margin"] * scale:
+    if c * c >= defaults["brl_coordinates_margin_limit"] * defaults["lmi_margin"] * scale:
         return c * T1, out
     return T1, transformed(T1)
 
