@@ -172,7 +172,7 @@ def design_times(ns=(4, 8, 16), nvs=(2, 8, 32)):
                 msg = str(exc)
                 g, out = "-", ("refused by size" if "refused by size" in msg else f"refused: {msg[:60]}")
             td, tc = time.perf_counter() - t0, time.process_time() - c0
-            table[n, nv] = f"{tc / tb:.0f}" + ("*" if out == "time cap reached" else "s" if out == "refused by size"
+            table[n, nv] = f"{tc / tb:.3g}" + ("*" if out == "time cap reached" else "s" if out == "refused by size"
                                               else "" if out == "certified" else "r")
             print(f"{n:>3} {nv:>5} | {td:>10.2f} {tc:>8.2f} {tb:>8.3f} {tc / tb:>7.0f} | {g:>10}  {out}"
                   + ("" if brl == "ok" else f" ({brl})"))
