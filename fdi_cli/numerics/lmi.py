@@ -383,9 +383,9 @@ def system_coordinates(systems, scale_states: bool, gamma: float | None = None) 
     The output-aware T is scaled to |det T| = 1 (the Lyapunov matrix near X then is about c²·I, c = |det T₁|^(−1/n)
     of the unscaled T₁) unless c² is below ``brl_coordinates_margin_limit`` times the LMIs' strictness margin
     (``lmi_margin`` × the largest entry of the systems' data there): then the margin, not the system, would decide
-    the optimum (a nearly unobservable error system: X spanning 2e-11 … 0.7, c² = 9.7e-6 against a margin of
-    1.1e-6 at n = 8 with 32 vertices in bench/lmi_uncertain.py, where the interior-point method stopped without
-    convergence), and T₁ is used, which maps it to I.
+    the optimum (a nearly unobservable error system, its minimal BRL solution at a vertex spanning 2e-11 … 0.7:
+    c² = 9.7e-6 against a margin of 1.1e-6 at n = 8 with 32 vertices in bench/lmi_uncertain.py, where the
+    interior-point method stopped without convergence), and T₁ is used, which maps it to I.
 
     Parameters
     ----------
