@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fdi_cli.errors import NumericsError, TimeLimitError
-from fdi_cli.numerics.defaults import resolve
+from fdi_cli.numerics.defaults import defaults, resolve
 from fdi_cli.numerics.timedomain import TimeDomain
 
 #: the Schur-complement interior-point method of :mod:`fdi_cli.numerics.sdp` (not a cvxpy solver)
@@ -279,21 +279,24 @@ def _direct_solve(name: str, blocks, deadline=None) -> tuple:
 
 
 def refuse_beyond_ipm(solvers, unknowns: int, sizes, what: str) -> None:
-    """Refuse an LMI before it is assembled when the interior-point method is the only solver and the LMI is beyond
-    its size (:func:`fdi_cli.numerics.sdp.too_large`: every block taken to depend on all ``unknowns``): the dense
-    coefficient tensors alone would take seconds and gigabytes to build.
+    """Refuse an LMI before it is assembled when the interior-point method is the first solver (the automatic choice
+    of the designs, or ``solver: IPM``) and the LMI is beyond its size (:func:`fdi_cli.numerics.sdp.too_large`: every
+    block taken to depend on all ``unknowns``): the dense coefficient tensors alone would take seconds and gigabytes
+    to build, and the sparse solvers after it take minutes per solve (Clarabel: 76–239 s without a verified point on
+    the n = 16 reference-model LMIs with 8 and 32 vertices, bench/lmi_uncertain.py), so they are used beyond the
+    interior-point method's size only when chosen explicitly.
 
     Raises
     ------
     NumericsError
-        Naming ``what``, the LMI's rows, blocks and unknowns and the limit.
+        Naming ``what``, the LMI's rows, blocks and unknowns, the limit and what would help.
     """
-    from fdi_cli.numerics.sdp import size_refusal, too_large
+    from fdi_cli.numerics.sdp import dense_entries, size_refusal, too_large
 
-    if tuple(solvers) == (IPM,) and too_large(unknowns, sizes):
-        entries = 2 * unknowns * sum(int(n) ** 2 for n in sizes)
-        raise NumericsError(f"{what}: not solved ({IPM}: {size_refusal(unknowns, sizes, entries)}; "
-                            "solver: CLARABEL takes it, at minutes per solve)")
+    if tuple(solvers)[:1] == (IPM,) and too_large(unknowns, sizes):
+        raise NumericsError(f"{what}: not solved ({IPM}: {size_refusal(unknowns, sizes, dense_entries(unknowns, sizes))}; "
+                            "solver: CLARABEL takes it, at minutes per solve; fewer vertices or states, or the "
+                            "multi-model route, keep it within the interior-point method's size)")
 
 
 def solve_backoff(g, margin, constraints, verify, solvers=DEFAULT_SOLVERS, what: str = "LMI",
@@ -400,8 +403,8 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
     then spans a dozen decades and every solver stops inaccurate. Here T = R⁻¹ with
     X = RᵀR = W_o/γ + δ·(λ_max(W_o)/γ)·X_l/λ_max(X_l) for the balanced centre (mean of A_i, C_i), X_l its
     Lyapunov matrix of I (the unobservable directions, regularised by δ = ``brl_coordinates_reg``), after the
-    diagonal balancing of Σ|A_i|, scaled to |det T| = 1. Returns None when the centre is not stable, γ ≤ 0 or
-    the outputs are zero.
+    diagonal balancing of Σ|A_i|, not rescaled: Tᵀ X T = I in the balanced coordinates (:func:`system_coordinates`
+    chooses the scale). Returns None when the centre is not stable, γ ≤ 0 or the outputs are zero.
 
     Parameters
     ----------
@@ -418,7 +421,6 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
         T (n × n).
     """
     from fdi_cli.numerics.balancing import balance
-    from fdi_cli.numerics.defaults import defaults
 
     As = [np.asarray(A, dtype=float) for A in As]
     n = As[0].shape[0]
@@ -441,13 +443,19 @@ def brl_coordinates(As, Cs, discrete: bool, gamma: float) -> np.ndarray | None:
         R = np.linalg.cholesky((X + X.T) / 2).T
     except np.linalg.LinAlgError:
         return None
-    T = np.diag(t) @ np.linalg.inv(R)
-    return T * np.exp(-np.linalg.slogdet(T)[1] / n)
+    return np.diag(t) @ np.linalg.inv(R)
 
 
 def system_coordinates(systems, scale_states: bool, gamma: float | None = None) -> tuple[np.ndarray, list]:
     """(T, the state-space systems in the coordinates x = T x̃ of :func:`brl_coordinates` at the gain level ``gamma``
     (given, and the centre stable), else of :func:`lmi_coordinates`); T = I when ``scale_states`` is off.
+
+    The output-aware T is scaled to |det T| = 1 (the Lyapunov matrix near X then is about c²·I, c = |det T₁|^(−1/n)
+    of the unscaled T₁) unless c² is below ``brl_coordinates_margin_limit`` times the LMIs' strictness margin
+    (``lmi_margin`` × the largest entry of the systems' data there): then the margin, not the system, would decide
+    the optimum (a nearly unobservable error system, its minimal BRL solution at a vertex spanning 2e-11 … 0.7:
+    c² = 9.7e-6 against a margin of 1.1e-6 at n = 8 with 32 vertices in bench/lmi_uncertain.py, where the
+    interior-point method stopped without convergence), and T₁ is used, which maps it to I.
 
     Parameters
     ----------
@@ -468,12 +476,21 @@ def system_coordinates(systems, scale_states: bool, gamma: float | None = None) 
     n = systems[0].n
     if not scale_states or n == 0:
         return np.eye(n), list(systems)
-    T = None if gamma is None else brl_coordinates([s.A for s in systems], [s.C for s in systems],
-                                                   systems[0].discrete, gamma)
-    if T is None:
+    def transformed(T):
+        Ti = np.linalg.inv(T)
+        return [SS(Ti @ s.A @ T, Ti @ s.B, s.C @ T, s.D, s.ts) for s in systems]
+
+    T1 = None if gamma is None else brl_coordinates([s.A for s in systems], [s.C for s in systems],
+                                                    systems[0].discrete, gamma)
+    if T1 is None:
         T = lmi_coordinates([s.A for s in systems], systems[0].discrete)
-    Ti = np.linalg.inv(T)
-    return T, [SS(Ti @ s.A @ T, Ti @ s.B, s.C @ T, s.D, s.ts) for s in systems]
+        return T, transformed(T)
+    c = float(np.exp(-np.linalg.slogdet(T1)[1] / n))
+    out = transformed(c * T1)
+    scale = max(float(np.max(np.abs(M), initial=0.0)) for s in out for M in (s.A, s.B, s.C, s.D))
+    if c * c >= defaults["brl_coordinates_margin_limit"] * defaults["lmi_margin"] * scale:
+        return c * T1, out
+    return T1, transformed(T1)
 
 
 def value(expr) -> np.ndarray:
