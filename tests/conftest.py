@@ -263,21 +263,42 @@ class _SharedExecutor:
         return None
 
 
+#: the LocalClusters started by :func:`local_cluster`, by worker count (closed when the tests sharing them are done)
+_CLUSTERS: dict = {}
+#: the xdist group of the tests that use :func:`local_cluster`
+CLUSTER_GROUP = "dask-local-cluster"
+
+
 @pytest.fixture(scope="session")
 def local_cluster():
     """``local_cluster(workers)`` → a :class:`fdi_cli.executor.DaskExecutor` on a LocalCluster of ``workers``
-    processes, started on first use (a few seconds) and shared by the session's tests; tests using it are marked
-    ``xdist_group("dask-local-cluster")`` so that ``make test`` starts each cluster on one worker only."""
+    processes, started on first use (a few seconds) and shared by the tests of the xdist group
+    ``dask-local-cluster``, which ``make test`` runs on one worker, one after another; the clusters are closed after
+    the group's last test (:func:`pytest_runtest_teardown`: an idle cluster costs about 3 s CPU a minute, measured,
+    for the rest of the session otherwise)."""
     pytest.importorskip("dask.distributed")
     from fdi_cli.executor import DaskExecutor
 
-    started = {}
-
     def get(workers: int):
-        if workers not in started:
-            started[workers] = DaskExecutor(workers=workers)
-        return _SharedExecutor(started[workers])
+        if workers not in _CLUSTERS:
+            _CLUSTERS[workers] = DaskExecutor(workers=workers)
+        return _SharedExecutor(_CLUSTERS[workers])
 
     yield get
-    for ex in started.values():
-        ex.close()
+    _close_clusters()
+
+
+def _close_clusters() -> None:
+    while _CLUSTERS:
+        _CLUSTERS.popitem()[1].close()
+
+
+def _in_cluster_group(item) -> bool:
+    return any(m.args[:1] == (CLUSTER_GROUP,) for m in item.iter_markers("xdist_group"))
+
+
+def pytest_runtest_teardown(item, nextitem):
+    """Close the shared LocalClusters when the next test is not one of the group that shares them (started again if a
+    later test asks: a run without xdist reaches the group's files apart)."""
+    if _CLUSTERS and (nextitem is None or not _in_cluster_group(nextitem)):
+        _close_clusters()
