@@ -67,7 +67,8 @@ def robust_hinf_polytopic(systems: list[SS], solvers=DEFAULT_SOLVERS, scale_stat
     Returns ``{"gamma", "P", "solver", "status", "margins", "vertex_gamma_lower"}``; raises
     NumericsError (naming the failed condition) when a vertex is unstable or the LMI is infeasible.
     Only *sufficient* (quadratic stability); ``vertex_gamma_lower`` = max exact vertex H∞ norm is
-    a lower bound of the true worst case.
+    a lower bound of the true worst case. The first-order solvers in ``solvers`` are left out
+    (:func:`fdi_cli.numerics.lmi.interior_point`) unless they are the only ones.
     """
     from fdi_cli.numerics.norms import hinf_norm
 
@@ -106,7 +107,8 @@ def _common_p_lmi(T, sysd, sc, mg, solvers) -> dict:
             mats[f"(8.6) vertex {i}"] = (bmat(brl_blocks(Pv, Pv @ s.A, Pv @ s.B, s.C, s.D, gv, discrete, False)), -1)
         return verify_all(mats)
 
-    res = solve(af.Minimize(g), cons, solvers=solvers, what=what, verify=verify)
+    # interior-point solvers only (as the refinements): SCS spent seconds here on points that failed the verification
+    res = solve(af.Minimize(g), cons, solvers=interior_point(solvers), what=what, verify=verify)
     return {"gamma_lmi": float(g.value), "P": to_original_coordinates(T, P.value), "solver": res.solver,
             "status": res.status, "margins": res.checks}
 

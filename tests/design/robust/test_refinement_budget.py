@@ -52,8 +52,9 @@ def test_spent_budget_begins_no_further_solve(monkeypatch):
 
 def test_failed_analysis_keeps_the_block_diagonal_certificate(monkeypatch):
     """Every full-P analysis fails (numerically): the verified block-diagonal γ certifies the design (before, the
-    start was dropped as uncertified). Our interior-point method only: the promise does not depend on the solver, and
-    the default cascade spends 8 s of SCS on the d → r certificate's common-P analysis here."""
+    start was dropped as uncertified). Our interior-point method only: the promise does not depend on the solver (the
+    default cascade spent 8 s of SCS on the d → r certificate's common-P analysis here before Lemma 8.2's LMI left the
+    first-order solvers out)."""
     def fail(*a, **k):
         raise NumericsError("solver failed")
 
