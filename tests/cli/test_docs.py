@@ -17,6 +17,10 @@ sys.path.insert(0, str(ROOT / "docs" / "_ext"))
 
 import fdi_docs  # noqa: E402
 
+#: the tests reading the built docs: one xdist group, so that ``make test`` (--dist loadgroup) builds them once (the
+#: module-scoped build ran on both workers: 3.5 and 3.0 s CPU of Sphinx, measured)
+HTML = pytest.mark.xdist_group("docs-html")
+
 
 @pytest.fixture(scope="module")
 def html(tmp_path_factory):
@@ -28,10 +32,12 @@ def html(tmp_path_factory):
     return {p.stem: p.read_text(encoding="utf-8") for p in out.glob("*.html")}
 
 
+@HTML
 def test_docs_build_without_warnings(html):
     assert {"index", "tutorial", "spec", "methods", "cli", "contract", "faq"} <= set(html)
 
 
+@HTML
 def test_every_command_and_option_is_in_the_cli_reference(html):
     from fdi_cli.cli import main
 
@@ -61,6 +67,7 @@ def _sections(rst: str) -> dict[str, str]:
     return {p.split(":", 1)[0].removeprefix(".. _"): p for p in parts}
 
 
+@HTML
 def test_every_spec_key_is_in_the_spec_reference(html):
     from fdi_cli.spec.format import json_schema
 
@@ -74,6 +81,7 @@ def test_every_spec_key_is_in_the_spec_reference(html):
         assert f'id="{label}"' in html["spec"], label
 
 
+@HTML
 def test_every_method_and_option_is_in_the_method_guide(html):
     from fdi_cli.design.registry import all_methods
 
