@@ -99,7 +99,10 @@ def _check(got_r, got_J, got_alarm, ref, nr, label):
     assert not differ.any(), label
 
 
-@pytest.fixture(scope="module", params=BENCHMARKS)
+#: the C and the Python test of one benchmark share its recorded run and monitor output (the module-scoped fixture):
+#: one xdist group per benchmark, so that make test (--dist loadgroup) computes it once (measured: the pairs split over
+#: two workers took 1.1 + 1.1 s CPU for inverted_pendulum, 2.8 + 2.8 for three_tank; dc_motor on one worker 2.2 + 0.7)
+@pytest.fixture(scope="module", params=[pytest.param(b, marks=pytest.mark.xdist_group(f"codegen-{b}")) for b in BENCHMARKS])
 def monitored(request, tmp_path_factory):
     bench = request.param
     tmp = tmp_path_factory.mktemp(bench)
