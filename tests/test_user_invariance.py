@@ -502,7 +502,6 @@ def test_parity_order_select_on_outputs_in_other_units_ends_in_an_fdi_error():
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(SLOW < 1, reason="one full default design, run at the full budget")
 def test_a_far_warning_and_the_verdicts_agree():
     """(c) a result that warns that no scenario can be called detected calls none detected. Seed 331 in other units,
     default design: FAR 0.675 at a rounding-level threshold; s_f1 had FDR 1.0, "detected" by the Fisher test
@@ -669,8 +668,6 @@ def test_writing_dependent_methods_are_so(method):
     from fdi_cli.design.registry import get_method
 
     m = get_method(method)
-    if SLOW < 1 and (m.cost == "expensive" or m.name in LMI_OR_LONG):
-        pytest.skip("an LMI-based or long design: run at the full budget")
     for rewrite, (seed, measured) in WRITING_DEPENDENT[method].items():
         d = _rewrite_differences(seed, rewrite, [m])[method]
         assert isinstance(d, float) and d > 10 * RTOL_REWRITE[rewrite], (method, rewrite, seed, d, measured)
