@@ -122,6 +122,56 @@ def verify_all(mats: dict, tol: float | None = None) -> dict:
     return out
 
 
+def strict_input_weight(M0: np.ndarray, w: slice, g: float) -> float:
+    """The smallest g' ≥ g for which ``M0 − g'·J_w`` is negative definite in floating point, J_w the identity on the
+    input block ``w`` (the BRL in the γ²-form: g = γ² enters only as −gI there).
+
+    An LMI solution verifies within a relative tolerance (``lmi_verify_rtol``), so the returned γ² need not make the
+    matrix ≺ 0; a certificate must. With the other blocks M0_rr ≺ 0, ``M0 − g'J_w ≺ 0`` ⟺ g' > λ_max(M0_ww −
+    M0_wr M0_rr⁻¹ M0_rw) (Schur complement), so the bound is raised to that value (a bound only when it holds
+    strictly, Ding 2008, Lemmas 7.8–7.9 and 8.1).
+
+    Parameters
+    ----------
+    M0 : ndarray
+        The numeric LMI matrix at g = 0 (symmetric up to rounding).
+    w : slice
+        Rows/columns of the input block.
+    g : float
+        The solver's g = γ².
+
+    Returns
+    -------
+    float
+        g' with λ_max(M0 − g'J_w) < 0.
+
+    Raises
+    ------
+    NumericsError
+        When the blocks other than w are not negative definite (the Lyapunov matrix itself fails: no γ helps).
+    """
+    from fdi_cli.errors import NumericsError
+
+    S = (M0 + M0.T) / 2
+    k = S.shape[0]
+    r = np.r_[0:w.start, w.stop:k]
+    Srr = S[np.ix_(r, r)]
+    top = float(np.linalg.eigvalsh(Srr)[-1]) if r.size else -1.0
+    if not top < 0:
+        raise NumericsError(f"the LMI solution holds only within the verification tolerance: the blocks other than "
+                            f"the input block have λ_max = {top:.3e} ≥ 0, so it certifies no bound")
+    Swr = S[np.ix_(w_idx := np.arange(w.start, w.stop), r)]
+    schur = S[np.ix_(w_idx, w_idx)] - Swr @ np.linalg.solve(Srr, Swr.T)
+    out = max(g, float(np.linalg.eigvalsh((schur + schur.T) / 2)[-1]))
+    J = np.zeros(k)
+    J[w] = 1.0
+    for _ in range(60):
+        if np.linalg.eigvalsh(S - out * np.diag(J))[-1] < 0:
+            return out
+        out = out * (1 + 1e-9) + np.finfo(float).tiny
+    raise NumericsError("the LMI solution holds only within the verification tolerance and no larger γ makes it strict")
+
+
 def to_original_coordinates(T: np.ndarray, M: np.ndarray) -> np.ndarray:
     """A Lyapunov-type matrix found in the coordinates x̃ = T⁻¹x, in the original ones: T⁻ᵀ M T⁻¹."""
     Ti = np.linalg.inv(T)
@@ -129,4 +179,4 @@ def to_original_coordinates(T: np.ndarray, M: np.ndarray) -> np.ndarray:
 
 
 __all__ = ["I", "Z", "bmat", "brl_blocks", "data_scale", "domain", "extended_brl_blocks", "neg_def", "robustify", "symm",
-           "to_original_coordinates", "verify_all"]
+           "strict_input_weight", "to_original_coordinates", "verify_all"]

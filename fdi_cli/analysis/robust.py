@@ -31,6 +31,7 @@ from fdi_cli.analysis.brl import (
     domain,
     neg_def,
     robustify,
+    strict_input_weight,
     symm,
     to_original_coordinates,
     verify_all,
@@ -92,8 +93,15 @@ def robust_hinf_normbounded(sys: SS, Bp: np.ndarray, Dp: np.ndarray, Cz: np.ndar
 
     what = "robust H∞ bound, Lemma 8.1 + BRL (Thm 8.1 (8.29) / Thm 9.2 (9.37) form)"
     res = solve(af.Minimize(g), cons, solvers=solvers, what=what, verify=verify)
-    gamma = math.sqrt(max(float(g.value), 0.0))
-    return {"gamma": gamma, "eps": float(eps.value), "P": to_original_coordinates(T, P.value), "solver": res.solver, "status": res.status,
+    gv, ev = float(g.value), float(eps.value)
+    if min(res.checks.values()) < 0:  # verified within the tolerance only: γ raised until the LMI holds strictly
+        if res.checks["P"] < 0:
+            raise NumericsError(f"{what}: the returned P is not positive definite (within the verification tolerance "
+                                "only), so it certifies no bound")
+        wstart = (2 if discrete else 1) * n
+        gv = strict_input_weight(bmat(rows_of(P.value, 0.0, ev)), slice(wstart, wstart + B.shape[1]), gv)
+    gamma = math.sqrt(max(gv, 0.0))
+    return {"gamma": gamma, "eps": ev, "P": to_original_coordinates(T, P.value), "solver": res.solver, "status": res.status,
             "margins": res.checks}
 
 
