@@ -119,6 +119,10 @@ def _require_hull_stability(plant, poly) -> None:
                                       "certified over the polytope; shrink or split it")
 
 
+#: the LMIs of each method that need one Lyapunov matrix for every vertex (the refusal names them)
+COMMON_P_LMIS = {"hminus-hinf-polytopic": "the robustness LMIs (8.50) of Sec. 8.4.2 (one P for every vertex)"}
+
+
 def _require_quadratic_stability(plant, poly, opts, method, refuse: bool = True) -> str | None:
     """Whether the vertex loops have a common quadratic Lyapunov matrix (necessary for the common-P LMIs of
     Lemma 8.2 / Alg. 8.2 and for their block-diagonal start; one small LMI, seconds). Without one: with ``refuse``
@@ -132,7 +136,8 @@ def _require_quadratic_stability(plant, poly, opts, method, refuse: bool = True)
         return None
     loop = "closed-loop" if plant.meta.get("controller") is not None else "vertex"
     why = (f"the {loop} vertex matrices are stable but have no common quadratic Lyapunov matrix (quadratic stability "
-           f"fails: {r['deciding']}), so the common-P LMIs of Lemma 8.2 / Alg. 8.2 are infeasible; would help: a "
+           f"fails: {r['deciding']}), so {COMMON_P_LMIS.get(method, 'the common-P LMIs of Lemma 8.2 / Alg. 8.2')} "
+           "are infeasible; would help: a "
            "smaller polytope, splitting it into sub-polytopes designed separately, or a controller with more "
            "stability margin")
     if refuse:

@@ -90,6 +90,28 @@ def test_no_common_lyapunov_matrix_refused_in_seconds_with_the_margin():
         assert time.monotonic() - t < 10 * max(1.0, 2.0)
 
 
+def test_hminus_refusal_without_common_lyapunov_matrix_names_its_own_lmis():
+    """The same 10-state, 11-vertex loops without a common Lyapunov matrix: hminus-hinf-polytopic refuses in seconds
+    with the missing margin and names its own common-P LMIs (Sec. 8.4.2), not the reference-model ones of Alg. 8.2."""
+    from fdi_cli.model.uncertainty import Polytopic
+
+    p, U, Kgain = random_closed_loop_plant(4, n=10, nv=11)
+    BKC = p.B @ Kgain @ p.C
+    rng = np.random.default_rng(0)
+    J = np.diag(-np.linspace(0.5, 1.5, p.n)) + np.diag(30.0 * np.ones(p.n - 1), 1)
+    verts = []
+    for _ in range(11):
+        Q, _r = np.linalg.qr(rng.standard_normal((p.n, p.n)))
+        verts.append({**{k: np.array(getattr(p, k)) for k in ("A", "B", "C", "D", "Ed", "Fd")}, "A": Q @ J @ Q.T - BKC})
+    bad = replace(p, A=verts[0]["A"], meta={**p.meta, "uncertainty": Polytopic(tuple(verts))})
+    t = time.process_time()
+    with pytest.raises(NumericsError, match=r"common stability margin of [0-9.]+\), so the robustness LMIs \(8.50\) "
+                                            r"of Sec. 8.4.2") as exc:
+        get_method("hminus-hinf-polytopic").design(bad, {})
+    assert "Alg. 8.2" not in str(exc.value)
+    assert time.process_time() - t < 10
+
+
 def test_hminus_hinf_polytopic_applies_to_the_closed_loop():
     p, _, _ = random_closed_loop_plant(0, n=4, nv=3)
     assert get_method("hminus-hinf-polytopic").applies(p) is None
