@@ -30,6 +30,7 @@ def _common_checks(plant, unc, gen, L, V, opts, stop=None) -> tuple[dict, list]:
                 checks["dr_worst_vertex"] = cert["worst_vertex"]
         except NumericsError as exc:
             checks["certified_gamma_dr"] = None
+            checks["certified_gamma_dr_missing"] = str(exc)
             warnings.append(f"no robust d → r certificate: {exc}")
     kappa = opts.get("L_bound")
     if kappa is not None and checks["L_norm"] > float(kappa) * (1 + 1e-6):
@@ -67,7 +68,8 @@ def postfilter_collapse(plant, gen, V, Vref) -> tuple[dict, str | None]:
 def certificate(checks: dict, plant) -> dict | None:
     """The robust certificate of a Ch. 8 design for ``fdi export --json``: the certified d → r gain γ of the exported
     generator, the lemma, the uncertainty it covers (constant or time-varying parameters) and the loop (open, or
-    closed by the declared controller); None when the design has none."""
+    closed by the declared controller); None when the design has none. ``gamma_dr_missing``: why γ is null (the
+    failed certificate LMI), else null."""
     from fdi_cli.model.loop import controller_of
     from fdi_cli.model.uncertainty import get_uncertainty
 
@@ -80,4 +82,6 @@ def certificate(checks: dict, plant) -> dict | None:
     return {"gamma_dr": checks.get("certified_gamma_dr"), "lemma": lemma or None, "covers": covers,
             "gamma_ref": checks.get("gamma_ref"), "uncertainty": getattr(unc, "kind", None),
             "loop": "closed (declared controller)" if controller_of(plant) is not None else "open",
-            "postfilter_collapse": checks.get("postfilter_collapse")}
+            "postfilter_collapse": checks.get("postfilter_collapse"),
+            "gamma_dr_missing": None if checks.get("certified_gamma_dr") is not None else
+            checks.get("certified_gamma_dr_missing", "the design certifies no d → r gain")}

@@ -78,6 +78,7 @@ def design_uncertainty_as_disturbance(plant, opts: dict) -> DesignResult:
             checks["certified_gamma_dr_margins"] = cert["margins"]
         except NumericsError as exc:
             checks["certified_gamma_dr"] = None
+            checks["certified_gamma_dr_missing"] = str(exc)
             warnings.append(f"no robust d → r certificate: {exc}")
     if L is not None:
         checks["L_norm"] = float(np.linalg.norm(L, 2))

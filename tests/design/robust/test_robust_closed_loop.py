@@ -152,6 +152,10 @@ def test_certificate_for_export_names_gamma_lemma_and_loop():
     assert c["gamma_dr"] == 1.5 and c["covers"] == "constant uncertain parameters"
     assert c["loop"].startswith("closed") and c["uncertainty"] == "polytopic"
     assert certificate({}, p) is None
+    assert c["gamma_dr_missing"] is None
+    why = "robust H∞ bound, Lemma 8.1 + BRL: no solver returned an optimal, verified solution"
+    miss = certificate({"certified_gamma_dr": None, "certified_gamma_dr_missing": why, "gamma_ref": 0.3}, p)
+    assert miss["gamma_dr"] is None and miss["gamma_dr_missing"] == why  # the export says why γ is null
     assert static_feedback(K).D.shape == K.shape
 
 
