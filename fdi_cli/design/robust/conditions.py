@@ -82,8 +82,8 @@ def _stability_defect(plant, unc) -> str | None:
         for i, pv in enumerate(poly.vertex_plants(plant)):
             v, bad = _abscissa(loop_matrix(pv), plant.discrete)
             if bad:
-                return (f"the {loop} at vertex {i} of the polytope is unstable ({what} {v:.4g}); Alg. 8.2 needs every "
-                        f"vertex {loop} stable: shrink the polytope{'' if closed else ' or close the loop (controller)'}")
+                return (f"the {loop} at vertex {i} of the polytope is unstable ({what} {v:.4g}); the robust LMIs over "
+                        f"the polytope (Alg. 8.2, (8.50)) need every vertex {loop} stable: shrink the polytope{'' if closed else ' or close the loop (controller)'}")
     if isinstance(unc, NormBounded):
         rng = np.random.default_rng(12345)
         for D in unc.sample_deltas(16, rng, boundary_fraction=1.0):

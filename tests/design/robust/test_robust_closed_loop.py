@@ -64,6 +64,9 @@ def test_closed_loop_unstable_vertex_refused_in_seconds():
     with pytest.raises(MethodNotApplicable, match="closed loop at vertex 4 of the polytope is unstable"):
         get_method("refmodel-polytopic").design(bad, {})
     assert time.monotonic() - t < 10
+    with pytest.raises(MethodNotApplicable, match=r"vertex 4 .* \(spectral abscissa [0-9.]+\); the robust LMIs over "
+                                                  r"the polytope \(Alg. 8.2, \(8.50\)\)"):
+        get_method("hminus-hinf-polytopic").design(bad, {})  # its own LMI named, not only the reference-model one
 
 
 def test_no_common_lyapunov_matrix_refused_in_seconds_with_the_margin():
