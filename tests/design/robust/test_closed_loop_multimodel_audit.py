@@ -12,8 +12,9 @@ Balakrishnan–Bruinsma–Steinbuch; discrete time through the norm-preserving C
 certificate γ (1 + 1e-6), all compositions stable. A design may refuse by name (exit 3 errors) instead.
 
 CPU times are printed; a ≤ 10 s assert is made on the refusals only (a timed assert on a design would fail on a
-loaded machine; the design times are measured in the audit table of the issue). The designs are slow (10–30 s of
-CPU each at n = 6–8): marked slow, the sampled plants scaled by FDI_SLOW_BUDGET.
+loaded machine; the design times are measured in the audit table of the issue). The designs are slow (5–30 s of
+CPU each at n = 6–8, refmodel-polytopic minutes): marked slow, the sampled plants scaled by FDI_SLOW_BUDGET,
+refmodel-polytopic at the full budget only.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import time
 
 import numpy as np
 import pytest
-from budget import scaled
+from budget import SLOW, scaled
 from scipy.linalg import block_diag, expm, solve_continuous_are, solve_discrete_are
 
 import fdi_cli
@@ -262,6 +263,9 @@ def test_certificate_bounds_every_model_and_sampled_plants(case, method):
     independently with every model in its own coordinates and 200 × FDI_SLOW_BUDGET sampled plants, all stable.
     A design without a certificate must say so (a warning on the design, gamma_dr null)."""
     kind = KIND_OF[method]
+    if method == "refmodel-polytopic" and SLOW < 1:
+        pytest.skip("refmodel-polytopic runs minutes of CPU on these loops (measured: > 95 s at n = 6 with its "
+                    "default rounds, > 8 min of wall time with lyapunov common on a loaded machine); full budget only")
     if kind == "stochastic" and not case["discrete"]:
         pytest.skip("the stochastic designs are discrete-time")
     t = time.process_time()
