@@ -31,6 +31,7 @@ def _common_checks(plant, unc, gen, L, V, opts, stop=None, deadline=None) -> tup
                 checks["dr_worst_vertex"] = cert["worst_vertex"]
         except NumericsError as exc:
             checks["certified_gamma_dr"] = None
+            checks["certified_gamma_dr_missing"] = str(exc)
             warnings.append(f"no robust d → r certificate: {exc}")
     kappa = opts.get("L_bound")
     if kappa is not None and checks["L_norm"] > float(kappa) * (1 + 1e-6):
@@ -98,7 +99,8 @@ def certificate(checks: dict, plant) -> dict | None:
     """The robust certificate of a Ch. 8 design for ``fdi export --json``: the certified d → r gain γ of the exported
     generator, the lemma, the uncertainty it covers (constant or time-varying parameters), the loop (open, or closed
     by the declared controller) and the ``kind`` of bound; for a stochastic design (Sec. 8.5) its mean-square bounds
-    (``bounds``, ``statement``, ``uncertified``; ``gamma_dr`` null: no H∞ bound). None when the design has none."""
+    (``bounds``, ``statement``, ``uncertified``; ``gamma_dr`` null: no H∞ bound). None when the design has none.
+    ``gamma_dr_missing``: why γ is null (the failed certificate LMI, or a mean-square design), else null."""
     from fdi_cli.model.loop import controller_of
     from fdi_cli.model.uncertainty import get_uncertainty
 
@@ -111,10 +113,13 @@ def certificate(checks: dict, plant) -> dict | None:
               "time-varying uncertain parameters (common Lyapunov matrix)" if lemma else None)
     kind = ("H∞ bound of the d → r gain over the uncertainty" if checks.get("certified_gamma_dr") is not None else
             "H∞ bound of the distance to the reference residual (γ_ref)")
+    missing = (None if checks.get("certified_gamma_dr") is not None else
+               "a mean-square design: its bounds are in bounds, no H∞ bound of d → r" if ms is not None else
+               checks.get("certified_gamma_dr_missing", "the design certifies no d → r gain"))
     out = {"gamma_dr": checks.get("certified_gamma_dr"), "lemma": lemma or None, "covers": covers,
            "gamma_ref": checks.get("gamma_ref"), "uncertainty": getattr(unc, "kind", None),
            "loop": "closed (declared controller)" if controller_of(plant) is not None else "open",
-           "postfilter_collapse": checks.get("postfilter_collapse"), "kind": kind}
+           "postfilter_collapse": checks.get("postfilter_collapse"), "kind": kind, "gamma_dr_missing": missing}
     if ms is not None:
         out.update(ms)
     return out
