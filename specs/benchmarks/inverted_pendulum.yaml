@@ -152,6 +152,8 @@ designs:
           [-0.2552, 13.7523,  -13.2474],
           [-0.4027,  0.0192,   11.9981],
           [ 3.5602, 64.3490, -158.1113]]
+      # The book's residual r = y - C x_hat (Sec. 3.7.2; V = I as in Ex. 9.3), not the default whitening post-filter.
+      V: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
   - name: uido
     method: uido
 
