@@ -254,6 +254,20 @@ def test_every_ch8_method_is_audited():
     assert sorted(_ch8()) == sorted(KIND_OF)
 
 
+def _options(method) -> dict | None:
+    """:data:`OPTIONS`; below the full budget the γ search of hminus-hinf-polytopic gets the work budget
+    :data:`REDUCED_SOLVES` (deterministic: the design ends with its best verified γ or a named refusal, both checked;
+    measured on seed 1007: 25 s → 9.5 s)."""
+    opts = dict(OPTIONS.get(method) or {})
+    if SLOW < 1 and method in REDUCED_SOLVES:
+        opts["solve_budget"] = REDUCED_SOLVES[method]
+    return opts or None
+
+
+#: work budgets (LMI solves) of the γ searches below the full budget
+REDUCED_SOLVES = {"hminus-hinf-polytopic": 4}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("method", sorted(KIND_OF))
 def test_certificate_bounds_every_model_and_sampled_plants(case, method):
@@ -265,12 +279,13 @@ def test_certificate_bounds_every_model_and_sampled_plants(case, method):
     kind = KIND_OF[method]
     if method == "refmodel-polytopic" and SLOW < 1:
         pytest.skip("refmodel-polytopic runs minutes of CPU on these loops (measured: > 95 s at n = 6 with its "
-                    "default rounds, > 8 min of wall time with lyapunov common on a loaded machine); full budget only")
+                    "default rounds, 66 s with a work budget of 1 solve and then no d → r certificate); full budget "
+                    "only")
     if kind == "stochastic" and not case["discrete"]:
         pytest.skip("the stochastic designs are discrete-time")
     t = time.process_time()
     try:
-        doc = fdi_cli.export(spec_dict(case, kind), method=method, options=OPTIONS.get(method))
+        doc = fdi_cli.export(spec_dict(case, kind), method=method, options=_options(method))
     except (MethodNotApplicable, NumericsError) as exc:
         print(f"{method}: refused by name in {time.process_time() - t:.1f} s CPU: {exc}")
         assert len(str(exc)) > 40
