@@ -213,3 +213,35 @@ def test_the_contract_names_every_requirement_item():
     contract = " ".join((ROOT / "docs" / "contract.rst").read_text(encoding="utf-8").split())
     for kind in kinds:
         assert f"``{kind}``" in contract or f"``{kind}[" in contract, kind
+
+
+@pytest.mark.slow
+def test_tutorial_batch_output_is_real(tmp_path, monkeypatch):
+    """The tutorial's ``fdi batch`` block (the tuned tank.yaml: 10 s window, the small offset added, beside the
+    bundled dc_motor.yaml) is what the command prints, the time column aside."""
+    import re
+    import shutil
+
+    from click.testing import CliRunner
+
+    from fdi_cli.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "ci").mkdir()
+    tank = _tutorial_spec().replace("window: 2.0", "window: 10.0")
+    offset = "    - {name: offset, fault: sensor, shape: step, start: 10.0, magnitude: 0.5}\n"
+    assert offset in tank
+    tank = tank.replace(offset, offset + offset.replace("name: offset", "name: small_offset")
+                        .replace("magnitude: 0.5", "magnitude: 0.03"))
+    (tmp_path / "ci" / "tank.yaml").write_text(tank)
+    shutil.copy(ROOT / "specs" / "benchmarks" / "dc_motor.yaml", tmp_path / "ci")
+    command = "$ fdi batch ci --jobs 2 --runs 50 --out ci-reports --junit ci-reports/junit.xml"
+    blocks = _literal_blocks((ROOT / "docs" / "tutorial.rst").read_text(encoding="utf-8"))
+    shown = next(b for b in blocks if b[0] == command)[1:]
+    res = CliRunner().invoke(main, command.split()[2:])
+    assert res.exit_code == 0, res.output
+
+    def untimed(lines):
+        return [re.sub(r"\s+[0-9.]+s$", "", line.rstrip()) for line in lines if line.strip()]
+
+    assert untimed(res.output.splitlines()) == untimed(shown)
