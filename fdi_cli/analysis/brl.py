@@ -122,9 +122,10 @@ def verify_all(mats: dict, tol: float | None = None) -> dict:
     return out
 
 
-def strict_input_weight(M0: np.ndarray, w: slice, g: float) -> float:
+def strict_input_weight(M0: np.ndarray, w, g: float) -> float:
     """The smallest g' ≥ g for which ``M0 − g'·J_w`` is negative definite in floating point, J_w the identity on the
-    input block ``w`` (the BRL in the γ²-form: g = γ² enters only as −gI there).
+    blocks ``w`` where g enters (the BRL in the γ²-form: g = γ² enters only as −gI on the input block; in the γ-form
+    of (8.6) g = γ enters as −gI on the input and the output blocks).
 
     An LMI solution verifies within a relative tolerance (``lmi_verify_rtol``), so the returned γ² need not make the
     matrix ≺ 0; a certificate must. With the other blocks M0_rr ≺ 0, ``M0 − g'J_w ≺ 0`` ⟺ g' > λ_max(M0_ww −
@@ -135,8 +136,8 @@ def strict_input_weight(M0: np.ndarray, w: slice, g: float) -> float:
     ----------
     M0 : ndarray
         The numeric LMI matrix at g = 0 (symmetric up to rounding).
-    w : slice
-        Rows/columns of the input block.
+    w : slice or ndarray of int
+        Rows/columns where g enters as −gI.
     g : float
         The solver's g = γ².
 
@@ -154,17 +155,18 @@ def strict_input_weight(M0: np.ndarray, w: slice, g: float) -> float:
 
     S = (M0 + M0.T) / 2
     k = S.shape[0]
-    r = np.r_[0:w.start, w.stop:k]
+    w_idx = np.arange(k)[w]
+    r = np.setdiff1d(np.arange(k), w_idx)
     Srr = S[np.ix_(r, r)]
     top = float(np.linalg.eigvalsh(Srr)[-1]) if r.size else -1.0
     if not top < 0:
         raise NumericsError(f"the LMI solution holds only within the verification tolerance: the blocks other than "
                             f"the input block have λ_max = {top:.3e} ≥ 0, so it certifies no bound")
-    Swr = S[np.ix_(w_idx := np.arange(w.start, w.stop), r)]
+    Swr = S[np.ix_(w_idx, r)]
     schur = S[np.ix_(w_idx, w_idx)] - Swr @ np.linalg.solve(Srr, Swr.T)
     out = max(g, float(np.linalg.eigvalsh((schur + schur.T) / 2)[-1]))
     J = np.zeros(k)
-    J[w] = 1.0
+    J[w_idx] = 1.0
     for _ in range(60):
         if np.linalg.eigvalsh(S - out * np.diag(J))[-1] < 0:
             return out

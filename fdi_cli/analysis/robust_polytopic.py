@@ -24,6 +24,7 @@ from fdi_cli.analysis.brl import (
     data_scale,
     extended_brl_blocks,
     neg_def,
+    strict_input_weight,
     symm,
     to_original_coordinates,
     verify_all,
@@ -113,7 +114,16 @@ def _common_p_lmi(T, sysd, sc, mg, solvers, deadline=None) -> dict:
 
     # interior-point solvers only (as the refinements): SCS spent seconds here on points that failed the verification
     res = solve(af.Minimize(g), cons, solvers=interior_point(solvers), what=what, verify=verify, deadline=deadline)
-    return {"gamma_lmi": float(g.value), "P": to_original_coordinates(T, P.value), "solver": res.solver,
+    gv = float(g.value)
+    if min(res.checks.values()) < 0:  # verified within the tolerance only: γ raised until every vertex LMI is strict
+        if res.checks["P"] < 0:
+            raise NumericsError(f"{what}: the returned P is not positive definite (within the verification tolerance "
+                                "only), so it certifies no bound")
+        Pv = P.value
+        for s in sysd:
+            M0, M1 = (bmat(brl_blocks(Pv, Pv @ s.A, Pv @ s.B, s.C, s.D, gg, discrete, False)) for gg in (0.0, 1.0))
+            gv = strict_input_weight(M0, np.flatnonzero(np.diag(M0 - M1) > 0.5), gv)  # where γ enters as −γI
+    return {"gamma_lmi": gv, "P": to_original_coordinates(T, P.value), "solver": res.solver,
             "status": res.status, "margins": res.checks}
 
 

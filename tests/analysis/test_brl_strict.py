@@ -71,3 +71,19 @@ def test_a_lyapunov_matrix_that_fails_certifies_nothing():
     w = slice(2 * s.n, 2 * s.n + s.B.shape[1])
     with pytest.raises(NumericsError, match="certifies no bound"):
         strict_input_weight(_M0(s, P), w, 1.0)
+
+
+def test_the_gamma_form_is_raised_on_both_blocks_where_gamma_enters():
+    """Lemma 8.2's γ-form (8.6): γ enters as −γI on the input and the output blocks; the index set of both (read off
+    M(0) − M(1), as robust_polytopic._common_p_lmi does) is raised to the strict γ*, found by bisection."""
+    s = _system(2)
+    P = _lyapunov_P(s, 4.0)
+    M0, M1 = (np.block(brl_blocks(P, P @ s.A, P @ s.B, s.C, s.D, g, True, squared=False)) for g in (0.0, 1.0))
+    idx = np.flatnonzero(np.diag(M0 - M1) > 0.5)
+    assert idx.size == s.B.shape[1] + s.C.shape[0]
+    J = np.diag((np.diag(M0 - M1) > 0.5).astype(float))
+    gstar = _smallest_g(M0, J)
+    g2 = strict_input_weight(M0, idx, gstar * (1 - 1e-9))
+    assert np.linalg.eigvalsh(M0 - g2 * J)[-1] < 0
+    assert gstar * (1 - 1e-9) <= g2 <= gstar * (1 + 1e-6)
+    assert g2 >= hinf_norm(s)  # Lemma 7.9 in the γ-form: γ itself bounds the norm
